@@ -1,0 +1,226 @@
+"""The typed event stream every reader yields (contract: ``shared/spec/tour-log.md``).
+
+Tour folders, CARMEN logs and ROS bags all become the same sequence of these events,
+so the mapper, the server and the validator see one door. Scans keep their ranges as a
+float64 numpy array; "no return" (``null``, ``Infinity`` or a value outside
+``[range_min, range_max]``) is decided by :meth:`ScanEvent.valid_mask`.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Any, Literal, Union
+
+import numpy as np
+from numpy.typing import NDArray
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from mapping.errors import InputError
+
+Finite = Annotated[float, Field(allow_inf_nan=False)]
+
+
+class _Event(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="ignore", arbitrary_types_allowed=True)
+
+    t: Finite
+    #: Where the event came from (``file:line``), for error messages; never serialised.
+    where: str | None = Field(default=None, exclude=True, repr=False)
+
+    def to_record(self) -> dict[str, Any]:
+        """The event as one JSON-ready tour-log line."""
+        return self.model_dump(mode="json", exclude_none=True)
+
+
+class OdometryEvent(_Event):
+    """Cumulative wheel-odometry pose of the base (CARMEN ``ODOM``); only differences matter."""
+
+    type: Literal["odometry"] = "odometry"
+    x: Finite
+    y: Finite
+    theta: Finite
+
+    @property
+    def pose(self) -> NDArray[np.float64]:
+        return np.array([self.x, self.y, self.theta])
+
+
+class ScanEvent(_Event):
+    """One planar laser scan, field names of ``sensor_msgs/LaserScan``."""
+
+    type: Literal["scan"] = "scan"
+    angle_min: Finite
+    angle_increment: Finite
+    range_min: Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
+    range_max: Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
+    ranges: NDArray[np.float64]
+    angle_max: Finite | None = None
+    laser_pose: tuple[Finite, Finite, Finite] = (0.0, 0.0, 0.0)
+
+    @field_validator("ranges", mode="before")
+    @classmethod
+    def _ranges_to_array(cls, v: Any) -> NDArray[np.float64]:
+        if isinstance(v, np.ndarray):
+            arr = v.astype(np.float64, copy=False).ravel()
+        else:
+            if not isinstance(v, (list, tuple)):
+                raise ValueError("must be a list of numbers (null or Infinity for no return)")
+            out = np.empty(len(v), dtype=np.float64)
+            for i, r in enumerate(v):
+                if r is None:
+                    out[i] = np.inf
+                elif isinstance(r, bool) or not isinstance(r, (int, float)):
+                    raise ValueError(f"item {i} is {type(r).__name__}, not a number or null")
+                else:
+                    out[i] = float(r)
+            arr = out
+        if arr.size == 0:
+            raise ValueError("is empty")
+        if np.isnan(arr).any():
+            i = int(np.flatnonzero(np.isnan(arr))[0])
+            raise ValueError(f"item {i} is NaN (use null or Infinity for no return)")
+        return arr
+
+    @model_validator(mode="after")
+    def _check_geometry(self) -> ScanEvent:
+        if self.angle_increment == 0.0:
+            raise ValueError("angle_increment: must not be 0")
+        if self.range_max <= self.range_min:
+            raise ValueError("range_max: must exceed range_min")
+        if self.angle_max is not None:
+            n_expected = round((self.angle_max - self.angle_min) / self.angle_increment) + 1
+            if n_expected != self.ranges.size:
+                raise ValueError(
+                    f"ranges: {self.ranges.size} ranges do not match angle_min..angle_max "
+                    f"({self.angle_min:g}..{self.angle_max:g} by {self.angle_increment:g} gives {n_expected})"
+                )
+        return self
+
+    @property
+    def n_beams(self) -> int:
+        return int(self.ranges.size)
+
+    def angles(self) -> NDArray[np.float64]:
+        """Beam angles in the laser frame, ``(n,)``."""
+        return self.angle_min + self.angle_increment * np.arange(self.ranges.size)
+
+    def valid_mask(self) -> NDArray[np.bool_]:
+        """True where the beam returned: finite and inside ``[range_min, range_max]``."""
+        r = self.ranges
+        return np.isfinite(r) & (r >= self.range_min) & (r <= self.range_max)
+
+    def points(self, *, in_base: bool = True) -> NDArray[np.float64]:
+        """Returned beams as ``(m, 2)`` points, in the base frame (through ``laser_pose``) or the laser frame."""
+        m = self.valid_mask()
+        a = self.angles()[m]
+        r = self.ranges[m]
+        pts = np.column_stack([r * np.cos(a), r * np.sin(a)])
+        if in_base and any(self.laser_pose):
+            lx, ly, lt = self.laser_pose
+            c, s = math.cos(lt), math.sin(lt)
+            pts = pts @ np.array([[c, s], [-s, c]]) + np.array([lx, ly])
+        return pts
+
+    def to_record(self) -> dict[str, Any]:
+        rec: dict[str, Any] = {
+            "t": self.t,
+            "type": "scan",
+            "angle_min": self.angle_min,
+            "angle_increment": self.angle_increment,
+            "range_min": self.range_min,
+            "range_max": self.range_max,
+            "ranges": [float(r) if math.isfinite(r) else None for r in self.ranges.tolist()],
+        }
+        if self.angle_max is not None:
+            rec["angle_max"] = self.angle_max
+        if any(self.laser_pose):
+            rec["laser_pose"] = list(self.laser_pose)
+        return rec
+
+
+class ImageEvent(_Event):
+    """One camera frame: a path relative to the tour folder, or a server blob name."""
+
+    type: Literal["image"] = "image"
+    file: Annotated[str, Field(min_length=1)]
+
+
+class AppearanceEvent(_Event):
+    """An external scene classifier's output for the current place; replaces that source's built-in classifier."""
+
+    type: Literal["appearance"] = "appearance"
+    source: Literal["laser", "camera"]
+    probs: dict[str, Annotated[float, Field(ge=0.0, allow_inf_nan=False)]]
+
+    @field_validator("probs")
+    @classmethod
+    def _probs_sum(cls, v: dict[str, float]) -> dict[str, float]:
+        total = sum(v.values())
+        if not v or total <= 0.0:
+            raise ValueError("must hold at least one positive probability")
+        return v
+
+
+class UtteranceEvent(_Event):
+    """One typed narration from the guide."""
+
+    type: Literal["utterance"] = "utterance"
+    text: Annotated[str, Field(min_length=1)]
+
+
+Event = Annotated[
+    Union[OdometryEvent, ScanEvent, ImageEvent, AppearanceEvent, UtteranceEvent],
+    Field(discriminator="type"),
+]
+EVENT_TYPES: dict[str, type[_Event]] = {
+    "odometry": OdometryEvent,
+    "scan": ScanEvent,
+    "image": ImageEvent,
+    "appearance": AppearanceEvent,
+    "utterance": UtteranceEvent,
+}
+AnyEvent = OdometryEvent | ScanEvent | ImageEvent | AppearanceEvent | UtteranceEvent
+
+
+def event_from_record(record: Any, *, file: str = "<events>", line: int = 0) -> AnyEvent | None:
+    """Validate one decoded JSON record into an event.
+
+    Returns ``None`` for an unknown ``type`` (the contract skips those with a warning);
+    raises :class:`InputError` naming ``file:line: field`` for anything malformed.
+    """
+    if not isinstance(record, dict):
+        raise InputError(file, line, "", f"expected a JSON object, got {type(record).__name__}")
+    kind = record.get("type")
+    if kind is None:
+        raise InputError(file, line, "type", "missing")
+    if not isinstance(kind, str):
+        raise InputError(file, line, "type", f"must be a string, got {type(kind).__name__}")
+    model = EVENT_TYPES.get(kind)
+    if model is None:
+        return None
+    try:
+        return model.model_validate({**record, "where": f"{file}:{line}"})
+    except ValidationError as exc:
+        raise input_error_from_validation(exc, file=file, line=line) from None
+
+
+def input_error_from_validation(exc: ValidationError, *, file: str, line: int) -> InputError:
+    """The first pydantic error as ``file:line: field: reason`` (the field path dotted, list items ``[i]``)."""
+    err = exc.errors(include_url=False)[0]
+    loc = err.get("loc", ())
+    parts: list[str] = []
+    for p in loc:
+        if isinstance(p, int):
+            parts.append(f"[{p}]")
+        else:
+            parts.append(("." if parts else "") + str(p))
+    field = "".join(parts)
+    msg = str(err.get("msg", "invalid"))
+    if msg.startswith("Value error, "):
+        msg = msg[len("Value error, "):]
+    if err.get("type") == "missing":
+        msg = "missing"
+    # Model-level checks name their field at the start of the message ("ranges: ...").
+    if not field and ": " in msg:
+        field, msg = msg.split(": ", 1)
+    return InputError(file, line, field, msg)

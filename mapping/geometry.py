@@ -1,0 +1,93 @@
+"""SE(2) helpers on plain numpy: composition, inversion, interpolation, angle wrapping.
+
+Poses are ``(x, y, theta)`` with theta counter-clockwise in radians (ROS REP 103).
+Batch functions take ``(N, 3)`` arrays.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+FloatArray = NDArray[np.float64]
+
+
+def wrap_angle(a: ArrayLike) -> FloatArray | float:
+    """Wrap angles to ``[-pi, pi)``."""
+    out = (np.asarray(a, dtype=float) + np.pi) % (2.0 * np.pi) - np.pi
+    return float(out) if np.ndim(out) == 0 else out
+
+
+def compose(a: ArrayLike, b: ArrayLike) -> FloatArray:
+    """``a ⊕ b``: pose ``b`` given in frame ``a`` expressed in ``a``'s parent frame. Broadcasts over ``(..., 3)``."""
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    c, s = np.cos(a[..., 2]), np.sin(a[..., 2])
+    x = a[..., 0] + c * b[..., 0] - s * b[..., 1]
+    y = a[..., 1] + s * b[..., 0] + c * b[..., 1]
+    th = wrap_angle(a[..., 2] + b[..., 2])
+    return np.stack([x, y, np.asarray(th)], axis=-1)
+
+
+def inverse(a: ArrayLike) -> FloatArray:
+    """``a⁻¹`` so that ``compose(a, inverse(a)) == 0``."""
+    a = np.asarray(a, dtype=float)
+    c, s = np.cos(a[..., 2]), np.sin(a[..., 2])
+    x = -c * a[..., 0] - s * a[..., 1]
+    y = s * a[..., 0] - c * a[..., 1]
+    return np.stack([x, y, np.asarray(wrap_angle(-a[..., 2]))], axis=-1)
+
+
+def between(a: ArrayLike, b: ArrayLike) -> FloatArray:
+    """``a⁻¹ ⊕ b``: pose ``b`` expressed in the frame of ``a`` (a relative motion)."""
+    return compose(inverse(a), b)
+
+
+def interpolate(a: ArrayLike, b: ArrayLike, s: float) -> FloatArray:
+    """Pose at fraction ``s`` in [0, 1] from ``a`` to ``b`` along the SE(2) geodesic ``a ⊕ exp(s·log(a⁻¹b))``."""
+    d = between(a, b)
+    return compose(a, exp_map(s * log_map(d)))
+
+
+def log_map(p: ArrayLike) -> FloatArray:
+    """SE(2) logarithm: pose ``(x, y, theta)`` to twist ``(vx, vy, w)``."""
+    x, y, th = (float(v) for v in np.asarray(p, dtype=float))
+    if abs(th) < 1e-9:
+        return np.array([x, y, th])
+    half = 0.5 * th
+    k = half / np.tan(half)
+    vx = k * x + half * y
+    vy = -half * x + k * y
+    return np.array([vx, vy, th])
+
+
+def exp_map(v: ArrayLike) -> FloatArray:
+    """SE(2) exponential: twist ``(vx, vy, w)`` to pose ``(x, y, theta)``."""
+    vx, vy, w = (float(c) for c in np.asarray(v, dtype=float))
+    if abs(w) < 1e-9:
+        return np.array([vx, vy, w])
+    s, c = np.sin(w), np.cos(w)
+    x = (s * vx - (1.0 - c) * vy) / w
+    y = ((1.0 - c) * vx + s * vy) / w
+    return np.array([x, y, float(wrap_angle(w))])
+
+
+def transform_points(pose: ArrayLike, pts: ArrayLike) -> FloatArray:
+    """Map ``(N, 2)`` points from the frame of ``pose`` into its parent frame."""
+    pose = np.asarray(pose, dtype=float)
+    pts = np.asarray(pts, dtype=float).reshape(-1, 2)
+    c, s = np.cos(pose[2]), np.sin(pose[2])
+    rot = np.array([[c, -s], [s, c]])
+    return pts @ rot.T + pose[:2]
+
+
+def yaw_to_quaternion(theta: ArrayLike) -> FloatArray:
+    """Yaw to quaternion ``(qx, qy, qz, qw)``; broadcasts to ``(..., 4)``."""
+    th = np.asarray(theta, dtype=float)
+    z = np.zeros_like(th)
+    return np.stack([z, z, np.sin(th / 2.0), np.cos(th / 2.0)], axis=-1)
+
+
+def quaternion_to_yaw(qx: float, qy: float, qz: float, qw: float) -> float:
+    """Yaw (rotation about z) of a quaternion."""
+    return float(np.arctan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz)))

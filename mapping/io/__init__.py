@@ -1,0 +1,1 @@
+"""Readers and writers at the edges: tour folders, CARMEN logs, ROS bags, maps, trajectories."""

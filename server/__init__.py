@@ -1,0 +1,1 @@
+"""semmap's web service: a thin FastAPI layer over :mod:`mapping`."""

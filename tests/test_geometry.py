@@ -1,0 +1,53 @@
+"""SE(2) helpers: property tests for composition, inversion and interpolation."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import given
+from hypothesis import strategies as st
+
+from mapping.geometry import between, compose, exp_map, interpolate, inverse, log_map, wrap_angle
+
+coord = st.floats(-50, 50, allow_nan=False)
+angle = st.floats(-np.pi, np.pi, allow_nan=False, exclude_max=True)
+pose = st.tuples(coord, coord, angle).map(np.array)
+
+
+def _close(a: np.ndarray, b: np.ndarray) -> bool:
+    d = np.asarray(a) - np.asarray(b)
+    d[..., 2] = wrap_angle(d[..., 2])
+    return bool(np.allclose(d, 0.0, atol=1e-7))
+
+
+@given(pose)
+def test_inverse_cancels(p: np.ndarray) -> None:
+    assert _close(compose(p, inverse(p)), np.zeros(3))
+
+
+@given(pose, pose, pose)
+def test_compose_is_associative(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> None:
+    assert _close(compose(compose(a, b), c), compose(a, compose(b, c)))
+
+
+@given(pose, pose)
+def test_between_recovers_b(a: np.ndarray, b: np.ndarray) -> None:
+    assert _close(compose(a, between(a, b)), b)
+
+
+@given(st.tuples(coord, coord, st.floats(-3.0, 3.0)).map(np.array))
+def test_exp_log_roundtrip(p: np.ndarray) -> None:
+    assert _close(exp_map(log_map(p)), p)
+
+
+@given(pose, pose)
+def test_interpolate_endpoints(a: np.ndarray, b: np.ndarray) -> None:
+    assert _close(interpolate(a, b, 0.0), a)
+    assert _close(interpolate(a, b, 1.0), b)
+
+
+def test_interpolate_midpoint_of_a_turn_lies_on_the_arc() -> None:
+    # Quarter circle of radius 1 about (0, 1): the midpoint is at 45 degrees.
+    a = np.array([0.0, 0.0, 0.0])
+    b = np.array([1.0, 1.0, np.pi / 2])
+    m = interpolate(a, b, 0.5)
+    assert np.allclose(m, [np.sin(np.pi / 4), 1 - np.cos(np.pi / 4), np.pi / 4])

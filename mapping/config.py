@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -59,12 +59,33 @@ class SimulationConfig(_Section):
     images: bool = Field(False, description="render camera frames into images/")
 
 
+class EvaluationConfig(_Section):
+    """The metrics of ICRA 2014 §V and of Kümmerle et al. 2009 (``docs/metrics.md``)."""
+
+    close_pair_distance: float = Field(
+        1.0, gt=0.0, description="metres; node pairs strictly closer than this in TRUE poses are 'close' (§V-A, eq. 13)"
+    )
+    # The paper does not say whether consecutive nodes count; they are close pairs like any other.
+    include_consecutive_pairs: bool = Field(True, description="count consecutive nodes as close pairs")
+    max_hops: int = Field(1, ge=0, description="close pairs more region hops apart than this are errors (§V-A)")
+    truth_time_tolerance: float = Field(
+        0.5, gt=0.0, description="s; a node whose t has no truth record this close is an error, not a guess"
+    )
+    timestamp_tolerance: float = Field(1e-4, gt=0.0, description="s; a trajectory stamp this close is an exact match")
+    interpolation_gap: float = Field(
+        0.5, gt=0.0, description="s; interpolate in SE(2) only between stamps at most this far apart"
+    )
+    rpe_delta: float = Field(1.0, gt=0.0, description="RPE step: metres of true travel (or seconds)")
+    rpe_unit: Literal["m", "s"] = Field("m", description="unit of rpe_delta")
+
+
 class SemmapConfig(_Section):
     """All sections together: what ``semmap map`` and a server session run with."""
 
     nodes: NodeConfig = NodeConfig()
     particles: ParticleConfig = ParticleConfig()
     simulation: SimulationConfig = SimulationConfig()
+    evaluation: EvaluationConfig = EvaluationConfig()
 
 
 def load_config(path: str | Path | None = None, **overrides: Any) -> SemmapConfig:

@@ -79,12 +79,76 @@ class EvaluationConfig(_Section):
     rpe_unit: Literal["m", "s"] = Field("m", description="unit of rpe_delta")
 
 
+class ScanMatchConfig(_Section):
+    """2D scan registration (``mapping/scan_matching.py``): point-to-line ICP plus an optional
+    multi-resolution correlative search (Olson 2009). The paper (§IV-A.2) only says an edge is
+    accepted "upon convergence of the scan-match routine"; the thresholds below define convergence."""
+
+    max_iterations: int = Field(30, ge=1)
+    max_correspondence_distance: float = Field(0.5, gt=0.0, description="metres; pairs farther apart are trimmed")
+    huber_delta: float = Field(0.05, gt=0.0, description="metres; Huber kernel width on point-to-line residuals")
+    normal_neighbours: int = Field(5, ge=3, description="reference neighbours fitted by PCA for each normal")
+    normal_max_spread: float = Field(0.5, gt=0.0, description="metres; farther neighbours make a normal invalid")
+    translation_tolerance: float = Field(1e-4, gt=0.0, description="metres; stop when the step is smaller")
+    rotation_tolerance: float = Field(1e-4, gt=0.0, description="radians; stop when the step is smaller")
+    inlier_distance: float = Field(0.1, gt=0.0, description="metres; a point within this of the reference is an inlier")
+    min_fitness: float = Field(0.6, ge=0.0, le=1.0, description="inlier fraction needed to call a match converged")
+    max_rmse: float = Field(0.05, gt=0.0, description="metres; inlier point-to-line RMSE needed to converge")
+    min_conditioning: float = Field(
+        0.005, ge=0.0, description="smallest/largest eigenvalue of the translational Hessian; below = degenerate"
+    )
+    min_points: int = Field(20, ge=3, description="fewer returns than this in either scan: not converged")
+    residual_std_floor: float = Field(0.01, gt=0.0, description="metres; floor on the residual std in the information")
+    correlative: Literal["off", "auto", "always"] = Field(
+        "auto", description="auto: run the correlative search only when ICP from the initial guess fails"
+    )
+    search_window_xy: float = Field(1.5, gt=0.0, description="metres, half-width of the correlative window")
+    search_window_theta_deg: float = Field(30.0, gt=0.0, description="degrees, half-width of the rotation window")
+    search_step_theta_deg: float = Field(1.0, gt=0.0, description="degrees between correlative rotations")
+    search_resolution: float = Field(0.05, gt=0.0, description="metres; fine grid of the correlative search")
+    search_coarse_factor: int = Field(4, ge=2, description="fine cells per coarse cell side (branch and bound)")
+    search_sigma: float = Field(0.1, gt=0.0, description="metres; std of the correlative likelihood field")
+
+
+class BisectionConfig(_Section):
+    """Region creation by spectral bisection (ICRA 2014 §IV-A.1, eq. 6; Blanco et al. 2006)."""
+
+    alpha: float = Field(
+        100.0,
+        gt=0.0,
+        description="eq. 6 P = 1/(1+alpha*Nc^3); paper gives no value. 100 gives P=0.91 at Nc=0.1, "
+        "0.5 at Nc~0.22 and 0.01 at Nc=1 (a split through one open room), see docs/semantic-graph-core.md",
+    )
+    overlap_radius: float = Field(
+        0.2, gt=0.0, description="metres; laser points closer than this overlap (similarity matrix of the cut)"
+    )
+
+
+class PoseGraphConfig(_Section):
+    """Per-particle pose graph on iSAM2 (§IV-B, eq. 12). Odometry sigma grows with the motion, with a floor."""
+
+    prior_sigmas: tuple[float, float, float] = Field((1e-3, 1e-3, 1e-3), description="anchor of the first node")
+    odom_trans_per_m: float = Field(0.05, ge=0.0, description="x/y sigma per metre travelled")
+    odom_rot_per_rad: float = Field(0.05, ge=0.0, description="theta sigma per radian turned")
+    odom_rot_per_m: float = Field(0.01, ge=0.0, description="theta sigma (rad) per metre travelled")
+    odom_trans_floor: float = Field(0.01, gt=0.0, description="metres; minimum x/y sigma")
+    odom_rot_floor: float = Field(0.005, gt=0.0, description="radians; minimum theta sigma")
+    constraint_huber: float | None = Field(
+        1.345, gt=0.0, description="Huber threshold (in sigmas) on scan-match constraints; None = Gaussian"
+    )
+    relinearize_threshold: float = Field(0.01, gt=0.0, description="iSAM2 relinearisation threshold")
+    relinearize_skip: int = Field(1, ge=1, description="iSAM2: relinearise every this many updates")
+
+
 class SemmapConfig(_Section):
     """All sections together: what ``semmap map`` and a server session run with."""
 
     nodes: NodeConfig = NodeConfig()
     particles: ParticleConfig = ParticleConfig()
     simulation: SimulationConfig = SimulationConfig()
+    scan_match: ScanMatchConfig = ScanMatchConfig()
+    bisection: BisectionConfig = BisectionConfig()
+    pose_graph: PoseGraphConfig = PoseGraphConfig()
     evaluation: EvaluationConfig = EvaluationConfig()
 
 

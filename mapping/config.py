@@ -140,6 +140,45 @@ class PoseGraphConfig(_Section):
     relinearize_skip: int = Field(1, ge=1, description="iSAM2: relinearise every this many updates")
 
 
+class UrbanConfig(_Section):
+    """Semantic communities of a city drive (Urban-paper §3-4; docs/urban.md lists each deviation)."""
+
+    # Entities (§3.1): connected components of each class, at most two per class (paper).
+    max_entities_per_class: int = Field(2, ge=1, description="paper: at most two entities per class")
+    min_entity_fraction: float = Field(
+        0.0015, ge=0.0, lt=1.0, description="blobs below this share of the image are noise (paper: unstated)"
+    )
+    connectivity: int = Field(8, description="8 = Moore neighbourhood, as the paper's boundary tracing")
+    # Centroids (§3.1): depth = f·B/d, median of valid pixels; monocular fallback when no depth exists.
+    max_depth: float = Field(80.0, gt=0.0, description="metres; farther or invalid (sky) pixels are clipped here")
+    monocular: Literal["image_plane", "flat_ground"] = Field(
+        "image_plane", description="centroids when a frame has no depth (CamVid): not in the paper"
+    )
+    camera_height: float = Field(1.5, gt=0.0, description="metres, for the flat-ground fallback")
+    sgbm_num_disparities: int = Field(128, ge=16, multiple_of=16)
+    sgbm_block_size: int = Field(5, ge=1)
+    # Descriptors (§4.2 Cases 1-4) and similarity (eq. 1, 4, 5).
+    descriptor: Literal["case1", "case2", "case3", "case4"] = Field("case2", description="paper's best: Case 2")
+    similarity: Literal["l2", "sad", "jaccard"] = Field("l2", description="paper's best: L2-score (eq. 1)")
+    # Graph: the paper's dense M, or kNN + temporal window for scale (not in the paper).
+    graph: Literal["dense", "knn"] = "knn"
+    knn: int = Field(15, ge=1, description="nearest neighbours per frame in descriptor space")
+    temporal_window: int = Field(8, ge=0, description="each frame linked to the next this many frames")
+    exact_knn_max_frames: int = Field(20000, ge=1, description="above this the kNN uses a faiss IVF index")
+    # Communities (eq. 2): Leiden (paper) or Louvain, best modularity over seeds.
+    algorithm: Literal["leiden", "louvain"] = Field("leiden", description="paper: Leiden (LeCDA)")
+    implementation: Literal["igraph", "leidenalg"] = "igraph"
+    resolution: float | None = Field(None, gt=0.0, description="gamma of eq. 2; None = sweep (paper ref [39])")
+    sweep: tuple[float, ...] = (0.1, 0.2, 0.3, 0.5, 0.7, 1.0, 1.4, 2.0)
+    seed: int = 0
+    n_seeds: int = Field(5, ge=1, description="runs with seeds seed..seed+n-1; the max-modularity one is kept")
+    # Workers for per-frame feature extraction (I/O + connected components).
+    workers: int = Field(2, ge=1)
+    # Baselines (§4.2, Table 2): bag of visual words.
+    bow_vocabulary: int = Field(200, ge=2, description="k-means words (paper: unstated)")
+    bow_features: int = Field(500, ge=10, description="keypoints per frame")
+
+
 class SemmapConfig(_Section):
     """All sections together: what ``semmap map`` and a server session run with."""
 
@@ -150,6 +189,7 @@ class SemmapConfig(_Section):
     bisection: BisectionConfig = BisectionConfig()
     pose_graph: PoseGraphConfig = PoseGraphConfig()
     evaluation: EvaluationConfig = EvaluationConfig()
+    urban: UrbanConfig = UrbanConfig()
 
 
 def load_config(path: str | Path | None = None, **overrides: Any) -> SemmapConfig:

@@ -56,7 +56,14 @@ class SimulationConfig(_Section):
     narration_per_room: float = Field(0.8, ge=0.0, le=1.0, description="P(the guide names a visited room)")
     allocentric_fraction: float = Field(0.4, ge=0.0, le=1.0, description="share of utterances that are allocentric")
     revisit_fraction: float = Field(0.3, ge=0.0, le=1.0, description="share of rooms the tour visits twice")
-    images: bool = Field(False, description="render camera frames into images/")
+    images: bool = Field(False, description="render camera frames into images/ (not implemented yet)")
+    # Tour planning and driving (simulator extension; the paper drove a wheelchair by joystick).
+    tour_rooms: int = Field(8, ge=1, description="rooms (non-hallway) the tour visits; `semmap simulate --rooms`")
+    max_tour_length: float = Field(400.0, gt=0.0, description="metres; visits are dropped from the end beyond it")
+    min_clearance: float = Field(0.3, ge=0.0, description="metres the planned path keeps from walls")
+    plan_resolution: float = Field(0.1, gt=0.0, description="metres per cell of the planning grid")
+    turn_rate: float = Field(0.8, gt=0.0, description="rad/s, maximum turn rate (turns in place at room centres)")
+    dwell_s: float = Field(3.0, ge=0.0, description="seconds the guide pauses at each visited room")
 
 
 class EvaluationConfig(_Section):

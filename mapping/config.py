@@ -162,6 +162,7 @@ class UrbanConfig(_Section):
         "image_plane", description="centroids when a frame has no depth (CamVid): not in the paper"
     )
     camera_height: float = Field(1.5, gt=0.0, description="metres, for the flat-ground fallback")
+    image_plane_scale: float = Field(20.0, gt=0.0, description="metres per image width, image-plane fallback")
     sgbm_num_disparities: int = Field(128, ge=16, multiple_of=16)
     sgbm_block_size: int = Field(5, ge=1)
     # Descriptors (§4.2 Cases 1-4) and similarity (eq. 1, 4, 5).

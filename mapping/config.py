@@ -102,7 +102,7 @@ class ScanMatchConfig(_Section):
     min_fitness: float = Field(0.6, ge=0.0, le=1.0, description="inlier fraction needed to call a match converged")
     max_rmse: float = Field(0.05, gt=0.0, description="metres; inlier point-to-line RMSE needed to converge")
     min_conditioning: float = Field(
-        0.005, ge=0.0, description="smallest/largest eigenvalue of the translational Hessian; below = degenerate"
+        0.05, ge=0.0, description="smallest/largest eigenvalue of the translational Hessian; below = degenerate"
     )
     min_points: int = Field(20, ge=3, description="fewer returns than this in either scan: not converged")
     residual_std_floor: float = Field(0.01, gt=0.0, description="metres; floor on the residual std in the information")
@@ -121,13 +121,15 @@ class BisectionConfig(_Section):
     """Region creation by spectral bisection (ICRA 2014 §IV-A.1, eq. 6; Blanco et al. 2006)."""
 
     alpha: float = Field(
-        100.0,
+        50.0,
         gt=0.0,
-        description="eq. 6 P = 1/(1+alpha*Nc^3); paper gives no value. 100 gives P=0.91 at Nc=0.1, "
-        "0.5 at Nc~0.22 and 0.01 at Nc=1 (a split through one open room), see docs/semantic-graph-core.md",
+        description="eq. 6 P = 1/(1+alpha*Nc^3); the paper gives no value. 50 gives P=0.43 at Nc=0.3 "
+        "(two rooms split at a door), 0.085 at Nc=0.6 and 0.011 at Nc=1.2 (a split through one room); "
+        "see docs/semantic-graph-core.md",
     )
     overlap_radius: float = Field(
-        0.2, gt=0.0, description="metres; laser points closer than this overlap (similarity matrix of the cut)"
+        0.1, gt=0.0, description="metres; laser points closer than this overlap. Below a wall's thickness, "
+        "so the two faces of a shared wall do not count as the same place"
     )
 
 

@@ -1,0 +1,122 @@
+"""Spectral bisection of a region and the probability of accepting it (ICRA 2014 §IV-A.1, eq. 6).
+
+The normalised cut of Shi & Malik (2000), as used by Blanco et al. (2006) on laser-overlap
+similarities: for a partition ``(A, B)`` of the nodes,
+
+    Ncut(A, B) = cut(A, B) / assoc(A, V) + cut(A, B) / assoc(B, V),
+
+relaxed to the generalised eigenproblem ``(D − W) y = λ D y``; the eigenvector of the second smallest
+eigenvalue is split at the sweep point (between consecutive sorted entries) of minimum Ncut.
+
+Conventions the mapper relies on: ``labels[-1]`` is always ``True`` (with nodes in creation order the
+``True`` side holds the newest node, so the new region of the paper is the ``False`` side); with
+``K < 2`` there is no split (``ncut = inf``, so eq. 6 gives probability 0); a similarity graph that
+is already disconnected splits off the component holding the last node with ``ncut = 0``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.linalg import eigh
+from scipy.sparse.csgraph import connected_components
+
+FloatArray = NDArray[np.float64]
+
+#: Similarities at or below this count as "no edge" when looking for disconnected components.
+_EDGE_EPS = 1e-12
+
+
+@dataclass(frozen=True)
+class Bisection:
+    """A two-way split: ``labels`` ``(K,)`` bool (``labels[-1]`` is True) and its normalised cut."""
+
+    labels: NDArray[np.bool_]
+    ncut: float
+
+
+def ncut_value(similarity: ArrayLike, labels: ArrayLike) -> float:
+    """Shi & Malik's Ncut of the partition ``labels`` (inf when a side is empty or has no volume)."""
+    w = np.asarray(similarity, dtype=float)
+    a = np.asarray(labels, dtype=bool)
+    if a.all() or not a.any():
+        return math.inf
+    off = w.copy()
+    np.fill_diagonal(off, 0.0)
+    cut = float(off[np.ix_(a, ~a)].sum())
+    vol_a = float(off[a].sum())
+    vol_b = float(off[~a].sum())
+    if cut == 0.0:
+        return 0.0
+    if vol_a <= 0.0 or vol_b <= 0.0:
+        return math.inf
+    return cut / vol_a + cut / vol_b
+
+
+def bisect(similarity: ArrayLike) -> Bisection:
+    """Best normalised-cut split of a symmetric non-negative similarity ``(K, K)``.
+
+    Self-similarities (the diagonal) are ignored: they add to both the degree and nothing to the cut,
+    which would only bias the volumes.
+    """
+    w = np.array(similarity, dtype=float)
+    if w.ndim != 2 or w.shape[0] != w.shape[1]:
+        raise ValueError(f"similarity: must be square, got shape {w.shape}")
+    if not np.isfinite(w).all() or (w < 0).any():
+        raise ValueError("similarity: must be finite and non-negative")
+    k = w.shape[0]
+    if k < 2:
+        return Bisection(labels=np.ones(k, dtype=bool), ncut=math.inf)
+    w = 0.5 * (w + w.T)
+    np.fill_diagonal(w, 0.0)
+
+    # 1. Disconnected similarity graph: any union of components is a cut of value 0.
+    n_comp, comp = connected_components(w > _EDGE_EPS, directed=False)
+    if n_comp > 1:
+        labels = comp == comp[-1]
+        return Bisection(labels=labels, ncut=0.0)
+
+    # 2. Second generalised eigenvector of (D − W) y = λ D y (D > 0 since the graph is connected).
+    deg = w.sum(axis=1)
+    lap = np.diag(deg) - w
+    _, vec = eigh(lap, np.diag(deg), subset_by_index=[1, 1])
+    y = vec[:, 0]
+
+    # 3. Sweep: the prefix sets of the sorted eigenvector; Ncut of each in O(K²) via cumulative sums.
+    order = np.argsort(y, kind="stable")
+    ws = w[np.ix_(order, order)]
+    d_sorted = deg[order]
+    vol_prefix = np.cumsum(d_sorted)[:-1]
+    inner = np.cumsum(np.cumsum(ws, axis=0), axis=1).diagonal()[:-1]  # W(S, S) for each prefix S
+    cut = vol_prefix - inner
+    vol_total = float(deg.sum())
+    vol_rest = vol_total - vol_prefix
+    with np.errstate(divide="ignore", invalid="ignore"):
+        nc = np.where((vol_prefix > 0) & (vol_rest > 0), cut / vol_prefix + cut / vol_rest, np.inf)
+    # Only split between distinct eigenvector values: equal entries cannot be told apart.
+    ys = y[order]
+    nc = np.where(np.diff(ys) > 1e-12 * max(1.0, float(np.abs(ys).max())), nc, np.inf)
+    if not np.isfinite(nc).any():
+        # Degenerate spectrum (e.g. all similarities equal): fall back to the median split.
+        best = k // 2 - 1
+    else:
+        best = int(np.argmin(nc))
+    labels = np.zeros(k, dtype=bool)
+    labels[order[: best + 1]] = True
+    if not labels[-1]:
+        labels = ~labels
+    return Bisection(labels=labels, ncut=ncut_value(w, labels))
+
+
+def bisection_probability(ncut: float, *, alpha: float) -> float:
+    """Eq. 6: ``P(s | Ncut) = 1 / (1 + α·Nc³)``; 0 for an impossible split (``ncut = inf``)."""
+    if alpha < 0:
+        raise ValueError("alpha: must be non-negative")
+    if ncut < 0 or math.isnan(ncut):
+        raise ValueError(f"ncut: must be a non-negative number, got {ncut}")
+    if math.isinf(ncut):
+        return 0.0
+    return 1.0 / (1.0 + alpha * ncut**3)

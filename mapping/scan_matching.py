@@ -1,0 +1,338 @@
+"""2D scan registration for node-to-node and region-edge constraints (ICRA 2014 §IV-A.2, §IV-B).
+
+Two stages, both over plain numpy arrays:
+
+1. Point-to-line ICP (Censi 2008's PL-ICP objective, Gauss-Newton on ``(x, y, θ)``): each current
+   point ``p_i`` mapped by the pose, ``q_i = R p_i + t``, is paired with its nearest reference point
+   ``r_j`` (``scipy.spatial.cKDTree``) and the residual is the distance to the reference's local line,
+   ``e_i = n_jᵀ (q_i − r_j)`` with ``n_j`` the PCA normal of ``r_j``'s neighbours. Pairs farther than
+   ``max_correspondence_distance`` are trimmed and the rest get Huber weights.
+2. Correlative search (Olson, "Real-time correlative scan matching", ICRA 2009): the reference becomes
+   a likelihood field ``exp(−d²/2σ²)``; every rotation in a window is scored over a grid of
+   translations by two-level branch and bound (a max-pooled coarse field bounds the fine scores).
+   It is used when the initial guess is too far off for ICP (``correlative='auto'``) and is followed
+   by ICP.
+
+The paper only says an edge is accepted "upon convergence of the scan-match routine"; here a match is
+``converged`` when ICP's steps fell below tolerance AND the inlier fraction, the inlier RMSE and the
+conditioning of the translational Hessian pass the thresholds of :class:`ScanMatchConfig`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
+from numpy.typing import ArrayLike, NDArray
+from scipy import ndimage
+from scipy.spatial import cKDTree
+
+from mapping.config import ScanMatchConfig
+from mapping.events import ScanEvent
+
+FloatArray = NDArray[np.float64]
+
+_DEFAULT = ScanMatchConfig()
+
+
+@dataclass(frozen=True)
+class ScanMatchResult:
+    """Outcome of :func:`match_scans`.
+
+    ``pose`` is the current scan's frame in the reference frame; ``fitness`` the fraction of current
+    points within ``inlier_distance`` of a reference point; ``rmse`` the point-to-line RMSE of those
+    inliers; ``information`` ``JᵀWJ / σ²`` — the Gauss-Newton Hessian of the final weighted problem
+    divided by the residual variance ``σ² = max(Σwe²/(n−3), residual_std_floor²)`` (order x, y, θ).
+    ``reason`` says why a match is not converged ("" when it is).
+    """
+
+    pose: FloatArray
+    converged: bool
+    fitness: float
+    rmse: float
+    iterations: int
+    information: FloatArray
+    conditioning: float = 0.0
+    used_correlative: bool = False
+    reason: str = ""
+
+
+@dataclass
+class _LikelihoodField:
+    origin: FloatArray  # world coordinates of cell (0, 0)
+    fine: FloatArray  # (nx, ny) exp(-d²/2σ²)
+    coarse: FloatArray  # (nx, ny) max of fine over [i, i+k) × [j, j+k)
+    resolution: float
+    factor: int
+
+
+@dataclass
+class ReferenceScan:
+    """A reference scan prepared once and reused: points, KD-tree, unit normals and their validity.
+
+    Build with :func:`prepare_reference`; the correlative likelihood field is built lazily.
+    """
+
+    points: FloatArray
+    tree: cKDTree
+    normals: FloatArray
+    normal_ok: NDArray[np.bool_]
+    config: ScanMatchConfig
+    _field: _LikelihoodField | None = field(default=None, repr=False)
+
+    def likelihood_field(self) -> _LikelihoodField:
+        if self._field is None:
+            self._field = _build_field(self.points, self.config)
+        return self._field
+
+
+def scan_points(scan: ScanEvent) -> FloatArray:
+    """The returned beams of ``scan`` as ``(m, 2)`` points in the robot base frame."""
+    return scan.points(in_base=True)
+
+
+def prepare_reference(points: ArrayLike, *, config: ScanMatchConfig | None = None) -> ReferenceScan:
+    """KD-tree and PCA normals of a reference scan ``(N, 2)``, to reuse across many matches."""
+    cfg = config or _DEFAULT
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    tree = cKDTree(pts)
+    normals, ok = _normals(pts, tree, k=cfg.normal_neighbours, max_spread=cfg.normal_max_spread)
+    return ReferenceScan(points=pts, tree=tree, normals=normals, normal_ok=ok, config=cfg)
+
+
+def _normals(
+    pts: FloatArray, tree: cKDTree, *, k: int, max_spread: float
+) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """Unit normals from the PCA of each point's ``k`` nearest neighbours within ``max_spread``.
+
+    A normal is invalid where fewer than 3 neighbours are close enough or the neighbourhood is not
+    line-like (eigenvalue ratio > 0.2, e.g. a corner or clutter): such points get no residual.
+    """
+    n = len(pts)
+    normals = np.zeros((n, 2))
+    if n < 3:
+        return normals, np.zeros(n, dtype=bool)
+    kk = min(k, n)
+    d, idx = tree.query(pts, k=kk)
+    near = d <= max_spread
+    cnt = near.sum(axis=1)
+    nb = pts[idx]  # (n, k, 2)
+    w = near.astype(float)
+    mean = (nb * w[..., None]).sum(axis=1) / np.maximum(cnt, 1)[:, None]
+    c = (nb - mean[:, None, :]) * w[..., None]
+    a = (c[..., 0] ** 2).sum(axis=1)
+    b = (c[..., 0] * c[..., 1]).sum(axis=1)
+    cc = (c[..., 1] ** 2).sum(axis=1)
+    # Principal axis of [[a, b], [b, cc]] in closed form; the normal is perpendicular to it.
+    phi = 0.5 * np.arctan2(2.0 * b, a - cc)
+    normals[:, 0] = -np.sin(phi)
+    normals[:, 1] = np.cos(phi)
+    half = 0.5 * (a + cc)
+    rad = np.sqrt((0.5 * (a - cc)) ** 2 + b**2)
+    lmax, lmin = half + rad, half - rad
+    ok = (cnt >= 3) & (lmax > 0) & (lmin <= 0.2 * np.maximum(lmax, 1e-300))
+    return normals, ok
+
+
+def match_scans(
+    reference: ArrayLike | ReferenceScan,
+    current: ArrayLike,
+    *,
+    initial: ArrayLike,
+    config: ScanMatchConfig | None = None,
+) -> ScanMatchResult:
+    """Register ``current`` ``(M, 2)`` to ``reference`` ``(N, 2)`` (or a prepared :class:`ReferenceScan`).
+
+    ``initial`` is the guess of the current frame in the reference frame ``(x, y, θ)``.
+    """
+    cfg = config or (reference.config if isinstance(reference, ReferenceScan) else _DEFAULT)
+    ref = reference if isinstance(reference, ReferenceScan) else prepare_reference(reference, config=cfg)
+    cur = np.asarray(current, dtype=float).reshape(-1, 2)
+    init = np.asarray(initial, dtype=float).reshape(3)
+    if len(cur) < cfg.min_points or len(ref.points) < cfg.min_points or int(ref.normal_ok.sum()) < 3:
+        return ScanMatchResult(
+            pose=init.copy(), converged=False, fitness=0.0, rmse=math.inf, iterations=0,
+            information=np.zeros((3, 3)), reason="too few points",
+        )
+
+    # 1. ICP from the initial guess unless the correlative search is forced.
+    if cfg.correlative != "always":
+        first = _icp(ref, cur, init, cfg)
+        if first.converged or cfg.correlative == "off":
+            return first
+    else:
+        first = None
+    # 2. Correlative search around the guess, then ICP from its best pose.
+    guess = correlative_search(ref, cur, initial=init, config=cfg)
+    second = _icp(ref, cur, guess, cfg)
+    second = ScanMatchResult(**{**second.__dict__, "used_correlative": True})
+    if first is None or second.converged or second.fitness >= first.fitness:
+        return second
+    return first
+
+
+def _icp(ref: ReferenceScan, cur: FloatArray, init: FloatArray, cfg: ScanMatchConfig) -> ScanMatchResult:
+    """Gauss-Newton point-to-line ICP with trimming and Huber weights."""
+    pose = init.copy()
+    steps_converged = False
+    it = 0
+    for it in range(1, cfg.max_iterations + 1):
+        lin = _linearise(ref, cur, pose, cfg, cfg.max_correspondence_distance)
+        if lin is None:
+            break
+        jac, res, w = lin
+        hess = jac.T @ (w[:, None] * jac)
+        grad = jac.T @ (w * res)
+        try:
+            delta = -np.linalg.solve(hess + 1e-9 * np.eye(3), grad)
+        except np.linalg.LinAlgError:
+            break
+        pose = pose + delta
+        pose[2] = math.atan2(math.sin(pose[2]), math.cos(pose[2]))
+        if math.hypot(delta[0], delta[1]) < cfg.translation_tolerance and abs(delta[2]) < cfg.rotation_tolerance:
+            steps_converged = True
+            break
+    return _assess(ref, cur, pose, it, steps_converged, cfg)
+
+
+def _linearise(
+    ref: ReferenceScan, cur: FloatArray, pose: FloatArray, cfg: ScanMatchConfig, max_dist: float
+) -> tuple[FloatArray, FloatArray, FloatArray] | None:
+    """Jacobian ``(n, 3)``, residuals ``(n,)`` and Huber weights of the paired points at ``pose``."""
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    rot = np.array([[c, -s], [s, c]])
+    rp = cur @ rot.T  # rotated current points
+    q = rp + pose[:2]
+    d, idx = ref.tree.query(q, k=1, distance_upper_bound=max_dist)
+    keep = np.isfinite(d)
+    keep[keep] = ref.normal_ok[idx[keep]]
+    if int(keep.sum()) < 3:
+        return None
+    j = idx[keep]
+    nrm = ref.normals[j]
+    res = np.einsum("ij,ij->i", nrm, q[keep] - ref.points[j])
+    # d q / d θ = R' p = (−(R p)_y, (R p)_x)
+    dq = np.column_stack([-rp[keep, 1], rp[keep, 0]])
+    jac = np.column_stack([nrm, np.einsum("ij,ij->i", nrm, dq)])
+    a = np.abs(res)
+    w = np.where(a <= cfg.huber_delta, 1.0, cfg.huber_delta / np.maximum(a, 1e-12))
+    return jac, res, w
+
+
+def _assess(
+    ref: ReferenceScan, cur: FloatArray, pose: FloatArray, iterations: int, steps_converged: bool,
+    cfg: ScanMatchConfig,
+) -> ScanMatchResult:
+    """Fitness, inlier RMSE, information and the convergence verdict at the final pose."""
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    q = cur @ np.array([[c, -s], [s, c]]).T + pose[:2]
+    d, _ = ref.tree.query(q, k=1, distance_upper_bound=cfg.inlier_distance)
+    inlier = np.isfinite(d)
+    fitness = float(inlier.mean())
+    lin = _linearise(ref, cur, pose, cfg, cfg.inlier_distance)
+    if lin is None:
+        return ScanMatchResult(
+            pose=pose, converged=False, fitness=fitness, rmse=math.inf, iterations=iterations,
+            information=np.zeros((3, 3)), reason="no correspondences at the final pose",
+        )
+    jac, res, w = lin
+    n = len(res)
+    rmse = float(np.sqrt(np.mean(res**2)))
+    hess = jac.T @ (w[:, None] * jac)
+    var = max(float(np.sum(w * res**2)) / max(n - 3, 1), cfg.residual_std_floor**2)
+    info = hess / var
+    ev = np.linalg.eigvalsh(hess[:2, :2])
+    conditioning = float(ev[0] / ev[1]) if ev[1] > 0 else 0.0
+    reasons = []
+    if not steps_converged:
+        reasons.append(f"no convergence in {cfg.max_iterations} iterations")
+    if fitness < cfg.min_fitness:
+        reasons.append(f"fitness {fitness:.2f} < {cfg.min_fitness:.2f}")
+    if rmse > cfg.max_rmse:
+        reasons.append(f"rmse {rmse:.3f} m > {cfg.max_rmse:.3f} m")
+    if conditioning < cfg.min_conditioning:
+        reasons.append(f"degenerate (conditioning {conditioning:.4f})")
+    return ScanMatchResult(
+        pose=pose, converged=not reasons, fitness=fitness, rmse=rmse, iterations=iterations,
+        information=0.5 * (info + info.T), conditioning=conditioning, reason="; ".join(reasons),
+    )
+
+
+# --- correlative search (Olson 2009) -----------------------------------------------------------
+
+
+def _build_field(pts: FloatArray, cfg: ScanMatchConfig) -> _LikelihoodField:
+    """Likelihood field of the reference and its max-pooled bound, on a grid padded by the window."""
+    res, k = cfg.search_resolution, cfg.search_coarse_factor
+    margin = 3.0 * cfg.search_sigma + res
+    lo = pts.min(axis=0) - margin
+    hi = pts.max(axis=0) + margin
+    shape = tuple(int(v) for v in np.ceil((hi - lo) / res).astype(int) + 1)
+    free = np.ones(shape, dtype=bool)
+    ij = np.floor((pts - lo) / res).astype(int)
+    free[ij[:, 0], ij[:, 1]] = False
+    dist = ndimage.distance_transform_edt(free) * res
+    fine = np.exp(-0.5 * (dist / cfg.search_sigma) ** 2)
+    # coarse[i, j] = max fine[i:i+k, j:j+k]: an upper bound on any fine score inside a k×k block.
+    pad = np.pad(fine, ((0, k - 1), (0, k - 1)))
+    coarse = sliding_window_view(pad, k, axis=0).max(axis=-1)
+    coarse = sliding_window_view(coarse, k, axis=1).max(axis=-1)
+    return _LikelihoodField(origin=lo, fine=fine, coarse=coarse, resolution=res, factor=k)
+
+
+def _lookup(grid: FloatArray, ix: NDArray[np.int64], iy: NDArray[np.int64]) -> FloatArray:
+    ix, iy = np.broadcast_arrays(ix, iy)
+    ok = (ix >= 0) & (ix < grid.shape[0]) & (iy >= 0) & (iy < grid.shape[1])
+    out = np.zeros(ix.shape)
+    out[ok] = grid[ix[ok], iy[ok]]
+    return out
+
+
+def correlative_search(
+    reference: ArrayLike | ReferenceScan,
+    current: ArrayLike,
+    *,
+    initial: ArrayLike,
+    config: ScanMatchConfig | None = None,
+) -> FloatArray:
+    """Best pose ``(3,)`` of ``current`` on the reference's likelihood field, searched exhaustively
+    over the window around ``initial`` (rotations step by step; translations by branch and bound)."""
+    cfg = config or (reference.config if isinstance(reference, ReferenceScan) else _DEFAULT)
+    ref = reference if isinstance(reference, ReferenceScan) else prepare_reference(reference, config=cfg)
+    cur = np.asarray(current, dtype=float).reshape(-1, 2)
+    init = np.asarray(initial, dtype=float).reshape(3)
+    fld = ref.likelihood_field()
+    res, k = fld.resolution, fld.factor
+    half = int(math.ceil(cfg.search_window_xy / res))
+    n_th = int(math.floor(cfg.search_window_theta_deg / cfg.search_step_theta_deg))
+    thetas = init[2] + np.deg2rad(cfg.search_step_theta_deg) * np.arange(-n_th, n_th + 1)
+    starts = np.arange(-half, half + 1, k)  # first fine offset of each coarse block
+    # Integer cell of every rotated point at the window centre, per rotation: (n_theta, M).
+    c, s = np.cos(thetas)[:, None], np.sin(thetas)[:, None]
+    wx = c * cur[None, :, 0] - s * cur[None, :, 1] + init[0]
+    wy = s * cur[None, :, 0] + c * cur[None, :, 1] + init[1]
+    ix0 = np.floor((wx - fld.origin[0]) / res).astype(np.int64)
+    iy0 = np.floor((wy - fld.origin[1]) / res).astype(np.int64)
+    # Upper bounds of every (rotation, block): (n_theta, B, B).
+    bx = ix0[:, None, None, :] + starts[None, :, None, None]
+    by = iy0[:, None, None, :] + starts[None, None, :, None]
+    bounds = _lookup(fld.coarse, bx, by).sum(axis=-1)
+    order = np.argsort(bounds, axis=None)[::-1]
+    offs = np.arange(k)
+    best_score, best = -1.0, (n_th, half, half)
+    for flat in order:
+        ti, bi, bj = np.unravel_index(flat, bounds.shape)
+        if bounds[ti, bi, bj] <= best_score:
+            break  # no remaining block can beat the best fine score
+        ox = starts[bi] + offs[offs + starts[bi] <= half]
+        oy = starts[bj] + offs[offs + starts[bj] <= half]
+        fx = ix0[ti][None, None, :] + ox[:, None, None]
+        fy = iy0[ti][None, None, :] + oy[None, :, None]
+        scores = _lookup(fld.fine, fx, fy).sum(axis=-1)
+        a, b = np.unravel_index(int(np.argmax(scores)), scores.shape)
+        if scores[a, b] > best_score:
+            best_score, best = float(scores[a, b]), (int(ti), int(ox[a]), int(oy[b]))
+    ti, ox, oy = best
+    return np.array([init[0] + ox * res, init[1] + oy * res, math.atan2(math.sin(thetas[ti]), math.cos(thetas[ti]))])

@@ -1,0 +1,114 @@
+"""Point-to-line ICP and correlative search on ray-cast scans of synthetic layouts."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mapping.config import ScanMatchConfig
+from mapping.events import ScanEvent
+from mapping.geometry import between, compose, wrap_angle
+from mapping.scan_matching import correlative_search, match_scans, prepare_reference, scan_points
+
+
+def _err(pose: np.ndarray, truth: np.ndarray) -> tuple[float, float]:
+    return float(np.hypot(*(pose[:2] - truth[:2]))), float(abs(wrap_angle(pose[2] - truth[2])))
+
+
+@pytest.mark.parametrize("offset", [(0.3, -0.2, 5.0), (-0.4, 0.25, -8.0), (0.1, 0.1, 0.0)])
+def test_icp_recovers_known_offset(room, rng, offset):
+    a_pose = np.array([4.0, 2.5, 0.3])
+    b_pose = compose(a_pose, [offset[0], offset[1], np.deg2rad(offset[2])])
+    a, b = room.cast(a_pose, rng=rng), room.cast(b_pose, rng=rng)
+    truth = between(a_pose, b_pose)
+    res = match_scans(a, b, initial=np.zeros(3), config=ScanMatchConfig(correlative="off"))
+    dt, dth = _err(res.pose, truth)
+    assert res.converged, res.reason
+    assert dt < 0.02 and dth < np.deg2rad(0.5)
+    assert res.fitness > 0.8 and res.rmse < 0.03
+    # Information is symmetric positive definite (from the final Hessian).
+    assert np.allclose(res.information, res.information.T)
+    assert np.linalg.eigvalsh(res.information)[0] > 0
+
+
+def test_correlative_search_recovers_large_offset(room, rng):
+    a_pose = np.array([4.0, 2.5, 0.3])
+    b_pose = compose(a_pose, [0.3, -0.2, np.deg2rad(5.0)])
+    a, b = room.cast(a_pose, rng=rng), room.cast(b_pose, rng=rng)
+    truth = between(a_pose, b_pose)
+    guess = compose(truth, [0.8, 0.6, np.deg2rad(-20.0)])  # 1 m and 20° off
+    ref = prepare_reference(a)
+    coarse = correlative_search(ref, b, initial=guess)
+    full = match_scans(ref, b, initial=guess, config=ScanMatchConfig(correlative="always"))
+    auto = match_scans(ref, b, initial=guess)
+    # The grid search alone lands within a couple of cells and one angular step...
+    dt, dth = _err(coarse, truth)
+    assert dt < 0.1 and dth <= np.deg2rad(1.0) + 1e-9
+    # ...and ICP from there is as exact as from a good guess.
+    for r in (full, auto):
+        dt, dth = _err(r.pose, truth)
+        assert r.converged and dt < 0.02 and dth < np.deg2rad(0.5)
+    assert full.used_correlative
+
+
+def test_icp_alone_fails_where_correlative_succeeds(room, rng):
+    a_pose = np.array([4.0, 2.5, 0.3])
+    b_pose = compose(a_pose, [0.3, -0.2, np.deg2rad(5.0)])
+    a, b = room.cast(a_pose, rng=rng), room.cast(b_pose, rng=rng)
+    truth = between(a_pose, b_pose)
+    guess = compose(truth, [1.0, 1.0, np.deg2rad(28.0)])
+    icp_only = match_scans(a, b, initial=guess, config=ScanMatchConfig(correlative="off"))
+    auto = match_scans(a, b, initial=guess)
+    assert not (icp_only.converged and _err(icp_only.pose, truth)[0] < 0.05)
+    assert auto.converged and auto.used_correlative
+    assert _err(auto.pose, truth)[0] < 0.02
+
+
+def test_corridor_against_room_is_rejected(room, corridor, rng):
+    a = room.cast((4.0, 2.5, 0.3), rng=rng)
+    c = corridor.cast((30.0, 1.0, 0.0), rng=rng)
+    res = match_scans(a, c, initial=np.zeros(3))
+    assert not res.converged
+    assert res.reason
+
+
+def test_unresolvable_offset_is_rejected(room, rng):
+    a_pose = np.array([2.0, 1.5, 0.0])
+    a = room.cast(a_pose, rng=rng)
+    b = room.cast((6.0, 4.5, np.pi), rng=rng)  # facing the other way across the room
+    truth = between(a_pose, np.array([6.0, 4.5, np.pi]))
+    res = match_scans(a, b, initial=compose(truth, [3.0, -2.0, 1.5]), config=ScanMatchConfig(correlative="off"))
+    assert not res.converged
+
+
+def test_featureless_corridor_is_degenerate(corridor, rng):
+    a = corridor.cast((30.0, 1.0, 0.0), rng=rng)
+    b = corridor.cast((30.5, 1.0, 0.0), rng=rng)
+    res = match_scans(a, b, initial=np.zeros(3))
+    assert not res.converged
+    assert "degenerate" in res.reason
+
+
+def test_too_few_points_is_not_converged():
+    pts = np.array([[1.0, 0.0], [1.0, 0.1], [1.0, 0.2]])
+    res = match_scans(pts, pts, initial=np.zeros(3))
+    assert not res.converged and res.reason == "too few points"
+
+
+def test_reference_reuse_gives_identical_results(room, rng):
+    a = room.cast((4.0, 2.5, 0.3), rng=rng)
+    b = room.cast(compose([4.0, 2.5, 0.3], [0.2, 0.1, 0.05]), rng=rng)
+    ref = prepare_reference(a)
+    r1 = match_scans(ref, b, initial=np.zeros(3))
+    r2 = match_scans(a, b, initial=np.zeros(3))
+    assert np.array_equal(r1.pose, r2.pose) and r1.iterations == r2.iterations
+
+
+def test_scan_points_uses_laser_pose():
+    scan = ScanEvent(
+        t=0.0, angle_min=-np.pi / 2, angle_increment=np.pi / 2, range_min=0.1, range_max=10.0,
+        ranges=[1.0, 2.0, None], laser_pose=(0.5, 0.0, 0.0),
+    )
+    pts = scan_points(scan)
+    assert pts.shape == (2, 2)
+    assert np.allclose(pts, [[0.5, -1.0], [2.5, 0.0]])

@@ -52,3 +52,10 @@ class InputErrors(SemmapError):
         head = "\n".join(str(e) for e in self.errors[:20])
         more = f"\n... and {len(self.errors) - 20} more" if len(self.errors) > 20 else ""
         super().__init__(head + more)
+
+
+def raise_or_collect(error: InputError, errors: list[InputError] | None) -> None:
+    """The readers' two modes: fail-fast (``errors is None``: raise) or collect-all (append and go on)."""
+    if errors is None:
+        raise error
+    errors.append(error)

@@ -1,0 +1,279 @@
+"""One particle's pose graph on iSAM2 (ICRA 2014 §IV-B, eq. 12).
+
+Each particle of the Rao-Blackwellised filter keeps the Gaussian over its node poses
+``p(X_t | G_t, z^t, u^t) = N⁻¹(X_t; Σ⁻¹, η)`` in an incremental smoother. The paper uses iSAM
+(Kaess et al. 2008); this uses its successor iSAM2 (Bayes tree, fluid relinearisation) through gtsam,
+with ``Pose2`` variables keyed by the node id.
+
+Noise models (a choice; the paper gives none): an odometry edge of translation ``d`` and turn ``φ`` has
+``σ_xy = max(floor_xy, k_t·d)`` and ``σ_θ = max(floor_θ, k_r·|φ| + k_θt·d)`` (:class:`PoseGraphConfig`);
+a scan-match constraint uses the matcher's information matrix (or sigmas), optionally wrapped in a
+Huber kernel so one wrong accepted edge cannot drag the whole graph. Covariances and information are
+in gtsam's ``Pose2`` tangent order ``(x, y, θ)`` in the body frame, as g2o's.
+
+Copies: ``gtsam.ISAM2(other)`` deep-copies the Bayes tree (tested: updating the copy leaves the parent
+unchanged), so :meth:`PoseGraph.copy` costs about a millisecond at 1000 nodes; :attr:`factors` keeps every
+factor for replay (:meth:`PoseGraph.rebuild`) and export.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+import gtsam
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from mapping.config import PoseGraphConfig
+from mapping.geometry import between
+from mapping.io.g2o import G2OEdge, G2OGraph, write_g2o
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class FactorRecord:
+    """One factor as added, enough to rebuild the graph or export it."""
+
+    kind: Literal["prior", "odometry", "constraint"]
+    keys: tuple[int, ...]
+    measurement: FloatArray  # prior pose, or relative pose of keys[1] in keys[0]'s frame
+    information: FloatArray  # (3, 3)
+    huber: float | None = None
+
+
+def odometry_sigmas(relative: ArrayLike, *, config: PoseGraphConfig | None = None) -> FloatArray:
+    """Sigmas ``(σx, σy, σθ)`` of an odometry edge: proportional to distance and turn, with floors."""
+    cfg = config or PoseGraphConfig()
+    r = np.asarray(relative, dtype=float)
+    d = math.hypot(r[0], r[1])
+    s_xy = max(cfg.odom_trans_floor, cfg.odom_trans_per_m * d)
+    s_th = max(cfg.odom_rot_floor, cfg.odom_rot_per_rad * abs(r[2]) + cfg.odom_rot_per_m * d)
+    return np.array([s_xy, s_xy, s_th])
+
+
+def _info_from(information: ArrayLike | None, sigmas: ArrayLike | None) -> FloatArray:
+    if information is not None:
+        info = np.asarray(information, dtype=float).reshape(3, 3)
+        return 0.5 * (info + info.T)
+    if sigmas is None:
+        raise ValueError("information or sigmas: one is required")
+    s = np.asarray(sigmas, dtype=float).reshape(3)
+    if (s <= 0).any():
+        raise ValueError("sigmas: must be positive")
+    return np.diag(1.0 / s**2)
+
+
+def _noise(info: FloatArray, huber: float | None) -> gtsam.noiseModel.Base:
+    base = gtsam.noiseModel.Gaussian.Information(info)
+    if huber is None:
+        return base
+    return gtsam.noiseModel.Robust.Create(gtsam.noiseModel.mEstimator.Huber.Create(huber), base)
+
+
+def _pose2(p: ArrayLike) -> gtsam.Pose2:
+    x, y, th = (float(v) for v in np.asarray(p, dtype=float).reshape(3))
+    return gtsam.Pose2(x, y, th)
+
+
+def _arr(p: gtsam.Pose2) -> FloatArray:
+    return np.array([p.x(), p.y(), p.theta()])
+
+
+class PoseGraph:
+    """Incremental SE(2) pose graph of one particle (iSAM2). Factors are buffered until :meth:`update`;
+    reading an estimate flushes the buffer first."""
+
+    def __init__(self, *, config: PoseGraphConfig | None = None) -> None:
+        self.config = config or PoseGraphConfig()
+        params = gtsam.ISAM2Params()
+        params.setRelinearizeThreshold(self.config.relinearize_threshold)
+        params.relinearizeSkip = self.config.relinearize_skip
+        self._isam = gtsam.ISAM2(params)
+        self.factors: list[FactorRecord] = []
+        self.initial: dict[int, FloatArray] = {}
+        self._graph = gtsam.NonlinearFactorGraph()
+        self._values = gtsam.Values()
+        self._estimates: dict[int, FloatArray] | None = {}
+        self._cov: dict[int, FloatArray] = {}
+
+    # --- building ---------------------------------------------------------------------------
+
+    def __len__(self) -> int:
+        return len(self.initial)
+
+    def __contains__(self, key: int) -> bool:
+        return key in self.initial
+
+    @property
+    def keys(self) -> list[int]:
+        return sorted(self.initial)
+
+    def add_node(
+        self,
+        key: int,
+        initial_pose: ArrayLike,
+        *,
+        odometry_from: int | None = None,
+        relative: ArrayLike | None = None,
+        sigmas: ArrayLike | None = None,
+    ) -> None:
+        """Add node ``key`` at ``initial_pose`` (map frame).
+
+        With ``odometry_from`` an odometry edge is added (``relative`` defaults to the motion between the
+        two initial poses; ``sigmas`` default to :func:`odometry_sigmas`). Without it the node is
+        anchored by a prior: the first node with ``config.prior_sigmas``, any later one only if
+        ``sigmas`` are given (an unanchored, unconnected node would make the system singular).
+        """
+        if key in self.initial:
+            raise ValueError(f"key: node {key} already exists")
+        pose = np.asarray(initial_pose, dtype=float).reshape(3)
+        if odometry_from is None:
+            if self.initial and sigmas is None:
+                raise ValueError(f"odometry_from: node {key} needs an odometry edge or prior sigmas")
+            info = _info_from(None, sigmas if sigmas is not None else self.config.prior_sigmas)
+            rec = FactorRecord("prior", (key,), pose.copy(), info)
+        else:
+            if odometry_from not in self.initial:
+                raise ValueError(f"odometry_from: node {odometry_from} does not exist")
+            rel = (
+                np.asarray(relative, dtype=float).reshape(3)
+                if relative is not None
+                else between(self.initial[odometry_from], pose)
+            )
+            sig = sigmas if sigmas is not None else odometry_sigmas(rel, config=self.config)
+            rec = FactorRecord("odometry", (odometry_from, key), rel.copy(), _info_from(None, sig))
+        self.initial[key] = pose
+        self._values.insert(key, _pose2(pose))
+        self._push(rec)
+
+    def add_constraint(
+        self,
+        a: int,
+        b: int,
+        relative: ArrayLike,
+        *,
+        information: ArrayLike | None = None,
+        sigmas: ArrayLike | None = None,
+        huber: float | None | Literal["default"] = "default",
+    ) -> None:
+        """A scan-match edge: pose of ``b`` in ``a``'s frame, with ``information`` ``(3, 3)`` or ``sigmas``.
+
+        ``huber`` is the kernel threshold in sigmas (``"default"``: ``config.constraint_huber``; None: Gaussian).
+        """
+        for k in (a, b):
+            if k not in self.initial:
+                raise ValueError(f"constraint: node {k} does not exist")
+        k_h = self.config.constraint_huber if huber == "default" else huber
+        rel = np.asarray(relative, dtype=float).reshape(3)
+        self._push(FactorRecord("constraint", (a, b), rel.copy(), _info_from(information, sigmas), k_h))
+
+    def _push(self, rec: FactorRecord) -> None:
+        self.factors.append(rec)
+        self._graph.add(gtsam_factor(rec))
+        self._estimates = None
+        self._cov.clear()
+
+    # --- solving ----------------------------------------------------------------------------
+
+    def update(self, *, iterations: int = 1) -> None:
+        """Hand buffered factors to iSAM2, then ``iterations − 1`` extra relinearisation passes
+        (useful after a loop closure, where one Gauss-Newton step is not enough)."""
+        self._isam.update(self._graph, self._values)
+        self._graph = gtsam.NonlinearFactorGraph()
+        self._values = gtsam.Values()
+        for _ in range(max(iterations, 1) - 1):
+            self._isam.update()
+        self._estimates = None
+        self._cov.clear()
+
+    def _flush(self) -> None:
+        if self._graph.size() or self._values.size():
+            self.update()
+
+    def estimates(self) -> dict[int, FloatArray]:
+        """Current mean pose of every node, ``{key: (3,)}``."""
+        self._flush()
+        if self._estimates is None:
+            vals = self._isam.calculateEstimate()
+            self._estimates = {k: _arr(vals.atPose2(k)) for k in self.initial}
+        return dict(self._estimates)
+
+    def estimate(self, key: int) -> FloatArray:
+        return self.estimates()[key].copy()
+
+    def estimate_array(self) -> FloatArray:
+        """Mean poses ``(K, 3)`` in key order (:attr:`keys`)."""
+        est = self.estimates()
+        return np.array([est[k] for k in self.keys]).reshape(-1, 3)
+
+    def marginal_covariance(self, key: int) -> FloatArray:
+        """Marginal ``(3, 3)`` covariance of ``key`` (body-frame ``x, y, θ``).
+
+        Cost: iSAM2 recovers it from the Bayes tree by walking the clique path to the root (cached
+        shortcuts), roughly O(depth · clique size³) — milliseconds for long chains; cached here until the
+        next change of the graph.
+        """
+        self._flush()
+        if key not in self._cov:
+            self._cov[key] = np.array(self._isam.marginalCovariance(key))
+        return self._cov[key].copy()
+
+    def error(self) -> float:
+        """Total weighted squared error ``½ Σ ‖e‖²_Σ`` of all factors at the current estimate."""
+        self._flush()
+        return float(self._isam.getFactorsUnsafe().error(self._isam.calculateEstimate()))
+
+    # --- copying and export -----------------------------------------------------------------
+
+    def copy(self) -> PoseGraph:
+        """An independent copy (iSAM2's copy constructor deep-copies the Bayes tree)."""
+        self._flush()
+        new = PoseGraph.__new__(PoseGraph)
+        new.config = self.config
+        new._isam = gtsam.ISAM2(self._isam)
+        new.factors = list(self.factors)  # records are immutable: a shallow list copy suffices
+        new.initial = dict(self.initial)  # values are never mutated in place
+        new._graph = gtsam.NonlinearFactorGraph()
+        new._values = gtsam.Values()
+        new._estimates = None if self._estimates is None else dict(self._estimates)
+        new._cov = dict(self._cov)
+        return new
+
+    @classmethod
+    def rebuild(
+        cls, factors: list[FactorRecord], initial: dict[int, FloatArray], *, config: PoseGraphConfig | None = None
+    ) -> PoseGraph:
+        """A fresh graph replaying ``factors`` with ``initial`` poses (one batch iSAM2 update)."""
+        g = cls(config=config)
+        g.initial = {k: np.asarray(v, dtype=float).copy() for k, v in initial.items()}
+        for k, v in g.initial.items():
+            g._values.insert(k, _pose2(v))
+        for rec in factors:
+            g._push(rec)
+        g.update()
+        return g
+
+    def to_g2o_graph(self) -> G2OGraph:
+        """Current estimates as vertices, odometry and constraint factors as edges, priors as FIX."""
+        est = self.estimates()
+        edges = [
+            G2OEdge(i=r.keys[0], j=r.keys[1], measurement=r.measurement, information=r.information)
+            for r in self.factors
+            if r.kind != "prior"
+        ]
+        fixed = [r.keys[0] for r in self.factors if r.kind == "prior"]
+        return G2OGraph(vertices={k: est[k] for k in self.keys}, edges=edges, fixed=fixed)
+
+    def to_g2o(self, path: str | Path) -> None:
+        write_g2o(path, self.to_g2o_graph())
+
+
+def gtsam_factor(rec: FactorRecord) -> gtsam.NonlinearFactor:
+    noise = _noise(rec.information, rec.huber)
+    if rec.kind == "prior":
+        return gtsam.PriorFactorPose2(rec.keys[0], _pose2(rec.measurement), noise)
+    return gtsam.BetweenFactorPose2(rec.keys[0], rec.keys[1], _pose2(rec.measurement), noise)

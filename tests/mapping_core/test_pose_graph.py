@@ -1,0 +1,154 @@
+"""Per-particle iSAM2 pose graph: loop closure, copy independence, covariance growth, g2o export."""
+
+from __future__ import annotations
+
+import gtsam
+import numpy as np
+import pytest
+
+from mapping.config import PoseGraphConfig
+from mapping.geometry import between, compose, wrap_angle
+from mapping.io.g2o import read_g2o
+from mapping.pose_graph import PoseGraph, gtsam_factor, odometry_sigmas
+
+
+def _square(rng: np.random.Generator, *, side: int = 5) -> tuple[np.ndarray, list[np.ndarray]]:
+    """True poses around a square (1 m steps, 90° turns at corners) and noisy odometry between them."""
+    truth = [np.zeros(3)]
+    for i in range(4 * side):
+        turn = np.pi / 2 if (i + 1) % side == 0 else 0.0
+        truth.append(compose(truth[-1], [1.0, 0.0, turn]))
+    truth = np.array(truth)
+    odo = [compose(between(a, b), rng.normal(0, [0.03, 0.03, 0.03])) for a, b in zip(truth, truth[1:])]
+    return truth, odo
+
+
+def _chain(
+    odo: list[np.ndarray], *, config: PoseGraphConfig | None = None, sigmas: list[float] | None = None
+) -> PoseGraph:
+    g = PoseGraph(config=config)
+    pose = np.zeros(3)
+    g.add_node(0, pose)
+    for k, rel in enumerate(odo, start=1):
+        pose = compose(pose, rel)
+        g.add_node(k, pose, odometry_from=k - 1, relative=rel, sigmas=sigmas)
+        g.update()
+    return g
+
+
+def _ate(g: PoseGraph, truth: np.ndarray) -> float:
+    est = g.estimate_array()
+    return float(np.sqrt(np.mean(np.sum((est[:, :2] - truth[:, :2]) ** 2, axis=1))))
+
+
+def test_loop_closure_reduces_error(rng):
+    truth, odo = _square(rng)
+    g = _chain(odo, sigmas=[0.03, 0.03, 0.03])  # the noise the odometry was drawn with
+    before = _ate(g, truth)
+    last = len(truth) - 1
+    # The robot is back at the start: a scan match says node `last` sits on node 0.
+    g.add_constraint(0, last, between(truth[0], truth[last]), sigmas=[0.02, 0.02, 0.01])
+    g.update(iterations=3)
+    after = _ate(g, truth)
+    assert before > 0.1
+    assert after < 0.6 * before
+    assert np.hypot(*(g.estimate(last)[:2] - truth[last][:2])) < 0.05
+    # iSAM2's incremental answer is the batch optimum of the same factors.
+    graph = gtsam.NonlinearFactorGraph()
+    for rec in g.factors:
+        graph.add(gtsam_factor(rec))
+    init = gtsam.Values()
+    for k, v in g.initial.items():
+        init.insert(k, gtsam.Pose2(*v))
+    batch = gtsam.LevenbergMarquardtOptimizer(graph, init).optimize()
+    for k in g.keys:
+        b = batch.atPose2(k)
+        assert np.allclose(g.estimate(k), [b.x(), b.y(), b.theta()], atol=1e-3)
+
+
+def test_copy_is_independent(rng):
+    truth, odo = _square(rng)
+    parent = _chain(odo)
+    last = len(truth) - 1
+    before = parent.estimates()
+    child = parent.copy()
+    child.add_constraint(0, last, np.zeros(3), sigmas=[0.02, 0.02, 0.01])
+    child.update(iterations=3)
+    moved = np.hypot(*(child.estimate(last)[:2] - before[last][:2]))
+    assert moved > 0.1  # the copy really changed...
+    after = parent.estimates()
+    for k in before:  # ...and the parent did not
+        assert np.allclose(after[k], before[k], atol=1e-12)
+    assert len(parent.factors) == len(child.factors) - 1
+    # The parent keeps working on its own: a different closure moves it elsewhere.
+    parent.add_constraint(0, last, [0.5, 0.0, 0.0], sigmas=[0.02, 0.02, 0.01])
+    parent.update(iterations=3)
+    assert np.hypot(*(parent.estimate(last)[:2] - child.estimate(last)[:2])) > 0.3
+
+
+def test_rebuild_replays_the_same_solution(rng):
+    truth, odo = _square(rng)
+    g = _chain(odo)
+    g.add_constraint(0, len(truth) - 1, np.zeros(3), sigmas=[0.02, 0.02, 0.01])
+    g.update(iterations=5)
+    r = PoseGraph.rebuild(g.factors, g.initial)
+    r.update(iterations=5)
+    assert np.allclose(r.estimate_array(), g.estimate_array(), atol=1e-4)
+
+
+def test_marginal_covariance_grows_along_chain(rng):
+    _, odo = _square(rng)
+    g = _chain(odo)
+    heading = [g.marginal_covariance(k)[2, 2] for k in range(len(odo) + 1)]
+    assert all(b > a for a, b in zip(heading, heading[1:]))
+    cov = g.marginal_covariance(3)
+    assert np.allclose(cov, cov.T) and np.linalg.eigvalsh(cov)[0] > 0
+    # On a straight chain the position uncertainty grows too (around a loop it need not: the lever
+    # arm of early heading errors shrinks as the robot comes back).
+    line = _chain([np.array([1.0, 0.0, 0.0])] * 10)
+    traces = [np.trace(line.marginal_covariance(k)[:2, :2]) for k in range(11)]
+    assert all(b > a for a, b in zip(traces, traces[1:]))
+    # Cached until the graph changes, then recomputed.
+    c10 = line.marginal_covariance(10)
+    line.add_constraint(0, 10, [10.0, 0.0, 0.0], sigmas=[0.01, 0.01, 0.01])
+    assert np.trace(line.marginal_covariance(10)[:2, :2]) < 0.1 * np.trace(c10[:2, :2])
+
+
+def test_odometry_sigmas_scale_with_motion_and_have_floors():
+    cfg = PoseGraphConfig()
+    still = odometry_sigmas([0.0, 0.0, 0.0], config=cfg)
+    assert still.tolist() == [cfg.odom_trans_floor, cfg.odom_trans_floor, cfg.odom_rot_floor]
+    s1 = odometry_sigmas([1.0, 0.0, 0.0], config=cfg)
+    s2 = odometry_sigmas([2.0, 0.0, 0.5], config=cfg)
+    assert s1[0] == pytest.approx(cfg.odom_trans_per_m)
+    assert s2[0] == pytest.approx(2 * s1[0])
+    assert s2[2] == pytest.approx(cfg.odom_rot_per_rad * 0.5 + cfg.odom_rot_per_m * 2.0)
+
+
+def test_bad_calls_name_the_problem():
+    g = PoseGraph()
+    g.add_node(0, np.zeros(3))
+    with pytest.raises(ValueError, match="already exists"):
+        g.add_node(0, np.zeros(3))
+    with pytest.raises(ValueError, match="odometry_from"):
+        g.add_node(1, np.ones(3))
+    with pytest.raises(ValueError, match="node 5 does not exist"):
+        g.add_constraint(0, 5, np.zeros(3), sigmas=[1, 1, 1])
+
+
+def test_to_g2o_round_trip(tmp_path, rng):
+    truth, odo = _square(rng)
+    g = _chain(odo)
+    g.add_constraint(0, len(truth) - 1, np.zeros(3), sigmas=[0.02, 0.02, 0.01])
+    path = tmp_path / "graph.g2o"
+    g.to_g2o(path)
+    back = read_g2o(path)
+    est = g.estimates()
+    assert sorted(back.vertices) == g.keys
+    for k, v in back.vertices.items():
+        assert np.array_equal(v, est[k])
+    assert back.fixed == [0]
+    assert len(back.edges) == len(odo) + 1
+    assert np.allclose(back.edges[-1].information, np.diag([2500.0, 2500.0, 10000.0]))
+    # Headings in the file are wrapped like gtsam's.
+    assert all(abs(wrap_angle(v[2]) - v[2]) < 1e-12 for v in back.vertices.values())

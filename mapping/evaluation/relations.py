@@ -76,21 +76,20 @@ def relations_from_trajectory(trajectory: Trajectory, pairs: NDArray[np.int64]) 
 
 
 class ErrorStats(BaseModel):
-    """mean ± std (ddof 0), max, mean of squares and RMS of one error component over the used relations."""
+    """mean ± std (ddof 0), max, mean of squares and RMS of one error component; ``None`` when there are no values."""
 
     model_config = ConfigDict(frozen=True)
 
-    mean: float
-    std: float
-    max: float
-    mean_squared: float
-    rms: float
+    mean: float | None
+    std: float | None
+    max: float | None
+    mean_squared: float | None
+    rms: float | None
 
     @classmethod
     def of(cls, values: NDArray[np.float64]) -> ErrorStats:
         if len(values) == 0:
-            nan = float("nan")
-            return cls(mean=nan, std=nan, max=nan, mean_squared=nan, rms=nan)
+            return cls(mean=None, std=None, max=None, mean_squared=None, rms=None)
         sq = float(np.mean(values**2))
         return cls(
             mean=float(np.mean(values)),

@@ -24,7 +24,7 @@ def map_metrics_tables(m: MapMetrics) -> list[Table]:
     overall.add_row("segmentation accuracy % (§V-C)", _pct(m.segmentation_accuracy), "–")
     overall.add_row("semantic accuracy % (§V-D)", _pct(m.semantic_accuracy), "–")
 
-    accuracy = Table(title="Segmentation and semantic accuracy by region type (%, Table II)")
+    accuracy = Table(title="Accuracy by region type (%, Table II)")
     for col in ("type", "regions", "nodes", "segmentation", "semantic"):
         accuracy.add_column(col, justify="left" if col == "type" else "right")
     for c in m.by_category:

@@ -1,0 +1,313 @@
+"""ROS bags (ROS1 ``.bag``, ROS2 bag folders, ``.mcap``) as the typed event stream, via ``rosbags``.
+
+No ROS install is needed: ``rosbags.highlevel.AnyReader`` registers every message type from
+the connections' embedded definitions (so ``tf2_msgs/msg/TFMessage`` in the Freiburg bags
+works), falling back to the ``LATEST`` type store for bags without them.
+
+Mapping: ``sensor_msgs/LaserScan`` → scan, ``nav_msgs/Odometry`` → odometry (yaw from the
+quaternion), ``sensor_msgs/Image`` and ``CompressedImage`` → image (frame written as PNG into
+``image_dir``, named by the hash of its bytes; the event's ``file`` is relative to
+``image_dir``'s parent, so ``image_dir=TOUR/images`` makes a tour folder), ``std_msgs/String``
+→ utterance. Events are sorted by ``header.stamp`` (String has none: bag time).
+The laser mounting comes from ``/tf_static`` (base → laser frame) as ``laser_pose``.
+
+Deviations, all with a warning: a NaN range becomes "no return" (``Infinity``); a scan whose
+``angle_max`` disagrees with its beam count keeps ``angle_min`` + i·``angle_increment`` and
+drops ``angle_max`` (the Freiburg clinic bag has such scans).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import warnings
+from collections.abc import Iterator, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, ValidationError
+
+from mapping.errors import InputError, raise_or_collect
+from mapping.events import (
+    AnyEvent,
+    ImageEvent,
+    OdometryEvent,
+    ScanEvent,
+    UtteranceEvent,
+    input_error_from_validation,
+)
+from mapping.geometry import compose, quaternion_to_yaw
+
+MSGTYPES: dict[str, str] = {
+    "scan": "sensor_msgs/msg/LaserScan",
+    "odom": "nav_msgs/msg/Odometry",
+    "image": "sensor_msgs/msg/Image",
+    "compressed_image": "sensor_msgs/msg/CompressedImage",
+    "utterance": "std_msgs/msg/String",
+    "tf_static": "tf2_msgs/msg/TFMessage",
+}
+_BASE_FRAMES = ("base_link", "base_footprint", "base")
+
+
+class BagTopics(BaseModel):
+    """Topic per role. A role whose topic is absent from the bag falls back to the topic of its type
+    with the most messages; set a role to ``""`` to ignore it."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    scan: str = "/scan"
+    odom: str = "/odom"
+    image: str = "/camera/image_raw"
+    compressed_image: str = "/camera/image_raw/compressed"
+    utterance: str = "/utterance"
+    tf_static: str = "/tf_static"
+
+
+def is_rosbag(path: Path) -> bool:
+    """A ROS1 ``.bag``, an ``.mcap`` file, or a ROS2 bag folder (``metadata.yaml`` inside)."""
+    if path.is_dir():
+        return (path / "metadata.yaml").is_file()
+    return path.suffix in {".bag", ".mcap", ".db3"}
+
+
+def _stamp(header: Any) -> float:
+    return float(header.stamp.sec) + float(header.stamp.nanosec) * 1e-9
+
+
+def read_rosbag(
+    path: str | Path,
+    *,
+    topics: BagTopics | Mapping[str, str] | None = None,
+    image_dir: str | Path | None = None,
+    errors: list[InputError] | None = None,
+) -> Iterator[AnyEvent]:
+    """Yield the events of a bag sorted by ``header.stamp``.
+
+    ``errors=None`` fails fast (the events read so far are yielded, then the error raised);
+    a list collects every bad message. An unreadable bag is an :class:`InputError` naming it.
+    Bad messages are named ``file: topic#k.field: reason`` (``k`` counts from 1 per topic).
+    """
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    p = Path(path)
+    where = str(p)
+    if not p.exists():
+        raise InputError(where, 0, "", "does not exist")
+    chosen = topics if isinstance(topics, BagTopics) else BagTopics.model_validate(dict(topics or {}))
+    explicit = set(topics.keys()) if isinstance(topics, Mapping) else set()
+    img_dir = Path(image_dir) if image_dir is not None else None
+    collected: list[tuple[float, int, AnyEvent]] = []
+    pending: InputError | None = None
+    try:
+        with AnyReader([p], default_typestore=get_typestore(Stores.LATEST)) as reader:
+            roles = _pick_connections(reader.connections, chosen, explicit, where)
+            laser_poses = _LaserPoses(reader, roles)
+            counts: dict[str, int] = {}
+            notes: dict[str, int] = {}
+            wanted = [c for role, cs in roles.items() if role != "tf_static" for c in cs]
+            role_of = {c.id: role for role, cs in roles.items() for c in cs}
+            for conn, bag_ns, raw in reader.messages(connections=wanted):
+                k = counts[conn.topic] = counts.get(conn.topic, 0) + 1
+                try:
+                    msg = reader.deserialize(raw, conn.msgtype)
+                    ev = _convert(role_of[conn.id], msg, bag_ns, laser_poses, img_dir, notes)
+                except InputError as err:
+                    raise_or_collect(InputError(where, 0, f"{conn.topic}#{k}" + _dot(err.field), err.reason), errors)
+                    continue
+                except ValidationError as exc:
+                    e = input_error_from_validation(exc, file=where, line=0)
+                    raise_or_collect(InputError(where, 0, f"{conn.topic}#{k}" + _dot(e.field), e.reason), errors)
+                    continue
+                if ev is not None:
+                    collected.append((ev.t, len(collected), ev))
+            for note, n in notes.items():
+                warnings.warn(f"{where}: {n} {note}", stacklevel=2)
+    except InputError as err:
+        pending = err
+    except Exception as exc:  # rosbags raises many kinds on corrupt input; all mean "bad file"
+        pending = InputError(where, 0, "", f"cannot read bag ({type(exc).__name__}: {exc})")
+    if pending is not None and errors is not None:
+        errors.append(pending)
+        pending = None
+    collected.sort(key=lambda r: (r[0], r[1]))
+    for rec in collected:
+        yield rec[2]
+    if pending is not None:
+        raise pending
+
+
+def _dot(field: str) -> str:
+    return ("" if field.startswith("[") else ".") + field if field else ""
+
+
+def _pick_connections(conns: list[Any], chosen: BagTopics, explicit: set[str], where: str) -> dict[str, list[Any]]:
+    out: dict[str, list[Any]] = {}
+    for role, msgtype in MSGTYPES.items():
+        topic = getattr(chosen, role)
+        if topic == "" and role in explicit:
+            continue
+        of_type = [c for c in conns if c.msgtype == msgtype]
+        named = [c for c in of_type if c.topic == topic]
+        if named:
+            out[role] = named
+        elif role in explicit:
+            have = sorted({c.topic for c in of_type})
+            raise InputError(where, 0, f"topics.{role}", f"no {msgtype} topic {topic!r} in the bag (has {have})")
+        elif of_type:
+            by_topic: dict[str, int] = {}
+            for c in of_type:
+                by_topic[c.topic] = by_topic.get(c.topic, 0) + c.msgcount
+            best = max(sorted(by_topic), key=lambda t: by_topic[t])
+            out[role] = [c for c in of_type if c.topic == best]
+    return out
+
+
+class _LaserPoses:
+    """Laser mounting per scan frame from ``/tf_static``: the chain from the base frame to the laser frame."""
+
+    def __init__(self, reader: Any, roles: dict[str, list[Any]]) -> None:
+        self.parent: dict[str, tuple[str, np.ndarray]] = {}
+        self.base: str | None = None
+        self.cache: dict[str, tuple[float, float, float]] = {}
+        tf_conns = roles.get("tf_static", [])
+        if tf_conns:
+            for conn, _, raw in reader.messages(connections=tf_conns):
+                for tr in reader.deserialize(raw, conn.msgtype).transforms:
+                    q = tr.transform.rotation
+                    yaw = quaternion_to_yaw(q.x, q.y, q.z, q.w)
+                    pose = np.array([tr.transform.translation.x, tr.transform.translation.y, yaw])
+                    self.parent[tr.child_frame_id.lstrip("/")] = (tr.header.frame_id.lstrip("/"), pose)
+        odom_conns = roles.get("odom", [])
+        if odom_conns and self.parent:
+            for conn, _, raw in reader.messages(connections=odom_conns):
+                self.base = reader.deserialize(raw, conn.msgtype).child_frame_id.lstrip("/")
+                break
+
+    def __call__(self, frame: str) -> tuple[float, float, float]:
+        frame = frame.lstrip("/")
+        if frame not in self.cache:
+            self.cache[frame] = self._resolve(frame)
+        return self.cache[frame]
+
+    def _resolve(self, frame: str) -> tuple[float, float, float]:
+        chain: list[tuple[str, np.ndarray]] = []  # (parent, pose of child in parent), laser first
+        cur, seen = frame, {frame}
+        while cur in self.parent:
+            par, pose = self.parent[cur]
+            chain.append((par, pose))
+            if par in seen:
+                break
+            seen.add(par)
+            cur = par
+        ancestors = [par for par, _ in chain]
+        if not ancestors:
+            return (0.0, 0.0, 0.0)
+        if self.base in ancestors:
+            stop = ancestors.index(self.base)
+        else:
+            named = [i for i, a in enumerate(ancestors) if a in _BASE_FRAMES]
+            stop = named[0] if named else len(ancestors) - 1
+        pose = np.zeros(3)
+        for _, step in reversed(chain[: stop + 1]):
+            pose = compose(pose, step)
+        return (float(pose[0]), float(pose[1]), float(pose[2]))
+
+
+def _convert(
+    role: str,
+    msg: Any,
+    bag_ns: int,
+    laser_poses: _LaserPoses,
+    img_dir: Path | None,
+    notes: dict[str, int],
+) -> AnyEvent | None:
+    if role == "scan":
+        return _scan(msg, laser_poses, notes)
+    if role == "odom":
+        pos, q = msg.pose.pose.position, msg.pose.pose.orientation
+        return OdometryEvent(t=_stamp(msg.header), x=pos.x, y=pos.y, theta=quaternion_to_yaw(q.x, q.y, q.z, q.w))
+    if role == "utterance":
+        return UtteranceEvent(t=bag_ns * 1e-9, text=msg.data)
+    if role in ("image", "compressed_image"):
+        if img_dir is None:
+            notes["image messages skipped: no image_dir given"] = notes.get("image messages skipped: no image_dir given", 0) + 1
+            return None
+        png = _png_bytes(msg, compressed=role == "compressed_image")
+        name = hashlib.sha256(png).hexdigest()[:20] + ".png"
+        img_dir.mkdir(parents=True, exist_ok=True)
+        target = img_dir / name
+        if not target.exists():
+            target.write_bytes(png)
+        return ImageEvent(t=_stamp(msg.header), file=f"{img_dir.name}/{name}")
+    return None
+
+
+def _scan(msg: Any, laser_poses: _LaserPoses, notes: dict[str, int]) -> ScanEvent:
+    ranges = np.asarray(msg.ranges, dtype=np.float64)
+    nan = np.isnan(ranges)
+    if nan.any():
+        ranges = np.where(nan, np.inf, ranges)
+        notes["scans had NaN ranges, read as no return"] = notes.get("scans had NaN ranges, read as no return", 0) + 1
+    amin, amax, inc = float(msg.angle_min), float(msg.angle_max), float(msg.angle_increment)
+    angle_max: float | None = amax
+    if inc != 0.0 and ranges.size and round((amax - amin) / inc) + 1 != ranges.size:
+        angle_max = None
+        key = "scans had angle_max inconsistent with their beam count; angle_max dropped"
+        notes[key] = notes.get(key, 0) + 1
+    return ScanEvent(
+        t=_stamp(msg.header),
+        angle_min=amin,
+        angle_increment=inc,
+        angle_max=angle_max,
+        range_min=float(msg.range_min),
+        range_max=float(msg.range_max),
+        ranges=ranges,
+        laser_pose=laser_poses(msg.header.frame_id),
+    )
+
+
+_RAW_MODES = {
+    "rgb8": ("RGB", 3, False),
+    "bgr8": ("RGB", 3, True),
+    "rgba8": ("RGBA", 4, False),
+    "bgra8": ("RGBA", 4, True),
+    "mono8": ("L", 1, False),
+    "8uc1": ("L", 1, False),
+    "8uc3": ("RGB", 3, True),  # OpenCV's default channel order is BGR
+}
+
+
+def _png_bytes(msg: Any, *, compressed: bool) -> bytes:
+    from PIL import Image, UnidentifiedImageError
+
+    if compressed:
+        try:
+            with Image.open(io.BytesIO(bytes(msg.data))) as im:
+                im.load()
+                frame = im.copy()
+        except (UnidentifiedImageError, OSError) as exc:
+            raise InputError("", 0, "data", f"does not decode as an image ({exc})") from None
+    else:
+        enc = msg.encoding.lower()
+        h, w, step = int(msg.height), int(msg.width), int(msg.step)
+        data = np.asarray(msg.data, dtype=np.uint8)
+        if enc in ("mono16", "16uc1"):
+            arr16 = data[: h * step].reshape(h, step)[:, : 2 * w].copy().view(">u2" if msg.is_bigendian else "<u2")
+            frame = Image.fromarray(arr16.astype(np.uint16))
+        elif enc in _RAW_MODES:
+            _, ch, swap = _RAW_MODES[enc]
+            if h * w == 0 or data.size < h * step or step < w * ch:
+                raise InputError("", 0, "data", f"{data.size} bytes do not hold a {w}x{h} {enc} image (step {step})")
+            arr = data[: h * step].reshape(h, step)[:, : w * ch].reshape(h, w, ch)
+            if swap:
+                arr = arr[:, :, [2, 1, 0, 3][:ch]]
+            frame = Image.fromarray(np.ascontiguousarray(arr[:, :, 0] if ch == 1 else arr))
+        else:
+            raise InputError("", 0, "encoding", f"{msg.encoding!r} is not supported")
+    buf = io.BytesIO()
+    frame.save(buf, format="PNG")
+    return buf.getvalue()
+
+

@@ -3,7 +3,7 @@
 
 from __future__ import annotations
 
-from mapping.evaluation.association import Association, lookup_poses
+from mapping.evaluation.association import Association, lookup_poses, node_pose_residuals
 from mapping.evaluation.map_metrics import CategoryScores, MapMetrics, RegionScore, evaluate_map, evaluate_map_files
 from mapping.evaluation.relations import (
     ErrorStats,
@@ -31,6 +31,7 @@ __all__ = [
     "evaluate_map",
     "evaluate_map_files",
     "lookup_poses",
+    "node_pose_residuals",
     "read_relations",
     "relations_error",
     "relations_from_trajectory",

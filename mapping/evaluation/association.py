@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from mapping.geometry import interpolate
+from mapping.geometry import between, interpolate
 from mapping.io.tum import Trajectory
 
 
@@ -66,3 +66,17 @@ def lookup_poses(
     found[cand] = True
     interp[cand] = True
     return Association(out, found, interp)
+
+
+def node_pose_residuals(
+    trajectory: Trajectory, node_t: ArrayLike, node_poses: ArrayLike, *, exact_tolerance: float = 1e-4
+) -> NDArray[np.float64]:
+    """Per node ``(N, 2)``: translation (m) and |rotation| (rad) between the trajectory at the node's ``t``
+    and the node's pose; NaN where the trajectory has no stamp within ``exact_tolerance``.
+
+    The contract (``shared/spec/semantic-map.md``) says the exported trajectory's pose at a node's
+    ``t`` equals that node's ``pose``; this is the check (no interpolation: the node is a scan).
+    """
+    a = lookup_poses(trajectory, node_t, exact_tolerance=exact_tolerance, interpolation_gap=0.0)
+    d = between(np.asarray(node_poses, dtype=float).reshape(-1, 3), a.poses)
+    return np.column_stack([np.hypot(d[:, 0], d[:, 1]), np.abs(d[:, 2])])

@@ -9,7 +9,7 @@ straddles a true boundary).
 
 from __future__ import annotations
 
-from collections.abc import Hashable
+from typing import cast
 from pathlib import Path
 
 import numpy as np
@@ -89,7 +89,7 @@ def evaluate_map(
     pairs = close_pairs(
         nt.true_poses[:, :2], distance=cfg.close_pair_distance, include_consecutive=cfg.include_consecutive_pairs
     )
-    map_labels: list[Hashable] = [int(r) for r in nt.map_regions]
+    map_labels: list[int] = [int(r) for r in nt.map_regions]
     map_edges = [(int(a), int(b)) for a, b in semantic_map.region_edges]
     true_edges = truth_region_edges(truth)
     # 3. Topological error and compactness of the map, and of the ground truth (the ceiling).
@@ -99,7 +99,7 @@ def evaluate_map(
     matches = best_matches(nt.true_regions, map_labels)
     jac = {g: m.score for g, m in matches.items()}
     dists = {r.id: r.category for r in semantic_map.regions}
-    sem = semantic_accuracy(nt.true_regions, nt.true_categories, [dists[int(r)] for r in map_labels])  # type: ignore[call-overload]
+    sem = semantic_accuracy(nt.true_regions, nt.true_categories, [dists[r] for r in map_labels])
     # A true region's category is the one its nodes' truth records carry.
     node_cat = {g: c for g, c in zip(nt.true_regions, nt.true_categories, strict=True)}
     sizes = {g: nt.true_regions.count(g) for g in jac}
@@ -108,7 +108,7 @@ def evaluate_map(
             region=g,
             category=node_cat[g],
             nodes=sizes[g],
-            best_region=int(matches[g].region),  # type: ignore[call-overload]
+            best_region=cast(int, matches[g].region),
             segmentation_accuracy=jac[g],
             semantic_accuracy=sem[g],
         )

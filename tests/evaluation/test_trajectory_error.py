@@ -71,3 +71,18 @@ def test_estimate_outside_truth_is_counted_missing() -> None:
     assert e.ate.translation_m.max < 1e-9
     with pytest.raises(ValueError, match="no estimated pose"):
         trajectory_error(Trajectory(np.array([100.0]), np.zeros((1, 3))), truth)
+
+
+def test_node_pose_residuals_check_the_map_trajectory_contract(truth, make_oracle) -> None:  # type: ignore[no-untyped-def]
+    from mapping.evaluation.association import node_pose_residuals
+
+    m = make_oracle(truth)
+    traj = truth_trajectory(truth)
+    t = [n.t for n in m.nodes]
+    poses = np.array([n.pose for n in m.nodes])
+    res = node_pose_residuals(traj, t, poses)
+    assert np.nanmax(res) < 1e-12 and not np.isnan(res).any()
+    poses[3, 0] += 0.25
+    res = node_pose_residuals(traj, t, poses)
+    assert res[3, 0] == pytest.approx(0.25) and np.delete(res[:, 0], 3).max() < 1e-12
+    assert np.isnan(node_pose_residuals(traj, [t[0] + 0.01], poses[:1])).all()

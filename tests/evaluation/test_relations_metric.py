@@ -6,6 +6,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from mapping.errors import InputError
 from mapping.evaluation import lookup_poses, read_relations, relations_error, relations_from_trajectory
@@ -127,3 +129,19 @@ def test_mit_csail_raw_odometry_against_relations(shared_data: Path) -> None:
     a2 = lookup_poses(odom, rel.t2).poses
     same = np.hypot(*(between(a1, a2)[:, :2] - rel.delta[:, :2]).T) < 1e-3
     assert int(same.sum()) == 534
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    st.floats(-50, 50), st.floats(-50, 50), st.floats(-np.pi, np.pi), st.integers(0, 2**31 - 1)
+)
+def test_relations_error_is_invariant_to_moving_the_whole_estimate(x: float, y: float, th: float, seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    truth = curvy(30, rng)
+    pairs = np.sort(rng.choice(30, size=(20, 2)), axis=1)
+    rel = relations_from_trajectory(truth, pairs)
+    noisy = Trajectory(truth.t, compose(truth.poses, rng.normal(0, [0.05, 0.05, 0.02], size=(30, 3))))
+    moved = Trajectory(truth.t, compose(np.array([x, y, th]), noisy.poses))
+    a, b = relations_error(noisy, rel), relations_error(moved, rel)
+    assert b.translation_m.mean == pytest.approx(a.translation_m.mean, abs=1e-9)
+    assert b.rotation_deg.mean == pytest.approx(a.rotation_deg.mean, abs=1e-7)

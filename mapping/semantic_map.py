@@ -175,6 +175,16 @@ class SemanticMap(_Strict):
             raise InputError(source, 0, field, reason) from None
 
 
+def exported_first(particles: Iterable[ParticleSummary]) -> list[ParticleSummary]:
+    """The contract's particle order: the exported one (highest cumulative log-weight, ties to the
+    lowest id) first, then the others by id."""
+    ps = sorted(particles, key=lambda p: p.id)
+    if not ps:
+        return ps
+    best = min(ps, key=lambda p: (-p.log_weight, p.id))
+    return [best, *(p for p in ps if p is not best)]
+
+
 def _problems(m: SemanticMap) -> Iterable[tuple[str, str]]:
     """Cross-field checks of the contract, as ``(field, reason)``, in document order."""
     node_index: dict[int, int] = {}

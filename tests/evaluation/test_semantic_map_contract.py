@@ -159,3 +159,29 @@ def test_input_digest_is_sha256_of_bytes(tmp_path: Path) -> None:
     p.write_bytes(b"abc")
     # sha256("abc"), FIPS 180-2 test vector.
     assert input_digest([p]) == "sha256:ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad"
+
+
+def test_python_construction_and_particle_order() -> None:
+    from pydantic import ValidationError
+
+    from mapping.semantic_map import MapNode, MapRegion, ParticleSummary, Provenance, exported_first
+
+    ps = exported_first(
+        [
+            ParticleSummary(id=2, weight=0.2, log_weight=-5.0, regions=1),
+            ParticleSummary(id=1, weight=0.5, log_weight=-2.0, regions=1),
+            ParticleSummary(id=0, weight=0.3, log_weight=-2.0, regions=1),
+        ]
+    )
+    assert [p.id for p in ps] == [0, 1, 2]
+    prov = Provenance(version="0.1.0", seed=0, particles=3, config={}, input="sha256:" + "f" * 64)
+    m = SemanticMap(
+        provenance=prov,
+        nodes=[MapNode(id=0, t=1.0, pose=(0.0, 0.0, 0.0), region=0)],
+        regions=[MapRegion(id=0, nodes=[0], category={"office": 1.0}, labels={"office": 1.0})],
+        region_edges=[],
+        particles=ps,
+    )
+    assert m.schema_ == SCHEMA and SemanticMap.from_json(m.to_json()) == m
+    with pytest.raises(ValidationError, match=r"region_edges\[0\]\[1\]: region 5 is not in regions"):
+        SemanticMap(provenance=prov, nodes=m.nodes, regions=m.regions, region_edges=[(0, 5)], particles=ps)

@@ -16,6 +16,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict
 
 from mapping.config import EvaluationConfig
+from mapping.errors import InputError
 from mapping.evaluation.node_truth import node_truth, truth_region_edges
 from mapping.evaluation.segmentation_metrics import best_matches, mean_by_category
 from mapping.evaluation.semantic_metrics import semantic_accuracy
@@ -151,4 +152,7 @@ def evaluate_map_files(
     map_path: str | Path, tour: str | Path, *, config: EvaluationConfig | None = None
 ) -> MapMetrics:
     """:func:`evaluate_map` on a map JSON file and a tour folder (or a ``truth.jsonl`` file)."""
-    return evaluate_map(read_map(map_path), read_truth(tour), config=config, source=str(map_path))
+    t = Path(tour)
+    if t.is_dir() and not (t / "truth.jsonl").exists():
+        raise InputError(t / "truth.jsonl", 0, "", "does not exist: the tour has no ground truth to score against")
+    return evaluate_map(read_map(map_path), read_truth(t), config=config, source=str(map_path))

@@ -68,3 +68,12 @@ def test_bad_inputs_exit_with_a_located_message(tmp_path: Path, tour_dir: Path) 
     assert res.exit_code != 0 and "nothing to evaluate" in res.output
     res = runner.invoke(app, ["evaluate", "--relations", str(bad)])
     assert res.exit_code != 0 and "--trajectory" in res.output
+
+
+def test_tour_without_truth_is_named(tmp_path: Path, truth: Truth, make_oracle) -> None:  # type: ignore[no-untyped-def]
+    map_path = write_map(tmp_path / "map.json", make_oracle(truth))
+    tour = tmp_path / "bare"
+    tour.mkdir()
+    res = runner.invoke(app, ["evaluate", str(map_path), str(tour)])
+    assert res.exit_code == 2
+    assert f"error: {tour / 'truth.jsonl'}: does not exist" in res.output

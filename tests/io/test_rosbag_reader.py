@@ -216,3 +216,22 @@ def test_scan_without_tf_has_zero_laser_pose(tmp_path: Path) -> None:
         events = list(read_rosbag(bag, topics={"tf_static": ""}))
     assert all(e.laser_pose == (0.0, 0.0, 0.0) for e in events if isinstance(e, ScanEvent))
     shutil.rmtree(bag)
+
+
+def test_ros1_fast_decoder_matches_generic_deserializer(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from rosbags.highlevel import AnyReader
+
+    import mapping.io.rosbag as rosbag_mod
+
+    bag = write_ros1(tmp_path / "t.bag", n_scans=5)
+    with AnyReader([bag]) as r:
+        digests = {c.msgtype: c.digest for c in r.connections}
+    # The writer's standard definitions are the ones the fast path is keyed on, so it is exercised here.
+    for msgtype, digest in rosbag_mod._ROS1_FAST_DIGESTS.items():
+        assert digests[msgtype] == digest
+    with pytest.warns(UserWarning):
+        fast = [e.to_record() for e in read_rosbag(bag)]
+    monkeypatch.setattr(rosbag_mod, "_ROS1_FAST_DIGESTS", {})
+    with pytest.warns(UserWarning):
+        generic = [e.to_record() for e in read_rosbag(bag)]
+    assert fast == generic and len(fast) == 5 + 4 + 1

@@ -147,6 +147,9 @@ class PoseGraphConfig(_Section):
     )
     relinearize_threshold: float = Field(0.01, gt=0.0, description="iSAM2 relinearisation threshold")
     relinearize_skip: int = Field(1, ge=1, description="iSAM2: relinearise every this many updates")
+    factorization: Literal["QR", "CHOLESKY"] = Field(
+        "QR", description="iSAM2 elimination; QR survives ill-conditioned information (CSAIL, degenerate scans)"
+    )
 
 
 class UrbanConfig(_Section):

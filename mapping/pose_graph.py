@@ -92,6 +92,7 @@ class PoseGraph:
         params = gtsam.ISAM2Params()
         params.setRelinearizeThreshold(self.config.relinearize_threshold)
         params.relinearizeSkip = self.config.relinearize_skip
+        params.setFactorization(self.config.factorization)
         self._isam = gtsam.ISAM2(params)
         self.factors: list[FactorRecord] = []
         self.initial: dict[int, FloatArray] = {}
@@ -120,21 +121,23 @@ class PoseGraph:
         odometry_from: int | None = None,
         relative: ArrayLike | None = None,
         sigmas: ArrayLike | None = None,
+        information: ArrayLike | None = None,
     ) -> None:
         """Add node ``key`` at ``initial_pose`` (map frame).
 
         With ``odometry_from`` an odometry edge is added (``relative`` defaults to the motion between the
-        two initial poses; ``sigmas`` default to :func:`odometry_sigmas`). Without it the node is
-        anchored by a prior: the first node with ``config.prior_sigmas``, any later one only if
-        ``sigmas`` are given (an unanchored, unconnected node would make the system singular).
+        two initial poses; its noise is ``information`` ``(3, 3)``, else ``sigmas``, else
+        :func:`odometry_sigmas`). Without it the node is anchored by a prior: the first node with
+        ``config.prior_sigmas``, any later one only if ``sigmas`` or ``information`` are given (an
+        unanchored, unconnected node would make the system singular).
         """
         if key in self.initial:
             raise ValueError(f"key: node {key} already exists")
         pose = np.asarray(initial_pose, dtype=float).reshape(3)
         if odometry_from is None:
-            if self.initial and sigmas is None:
+            if self.initial and sigmas is None and information is None:
                 raise ValueError(f"odometry_from: node {key} needs an odometry edge or prior sigmas")
-            info = _info_from(None, sigmas if sigmas is not None else self.config.prior_sigmas)
+            info = _info_from(information, sigmas if sigmas is not None else self.config.prior_sigmas)
             rec = FactorRecord("prior", (key,), pose.copy(), info)
         else:
             if odometry_from not in self.initial:
@@ -144,8 +147,9 @@ class PoseGraph:
                 if relative is not None
                 else between(self.initial[odometry_from], pose)
             )
-            sig = sigmas if sigmas is not None else odometry_sigmas(rel, config=self.config)
-            rec = FactorRecord("odometry", (odometry_from, key), rel.copy(), _info_from(None, sig))
+            if information is None and sigmas is None:
+                sigmas = odometry_sigmas(rel, config=self.config)
+            rec = FactorRecord("odometry", (odometry_from, key), rel.copy(), _info_from(information, sigmas))
         self.initial[key] = pose
         self._values.insert(key, _pose2(pose))
         self._push(rec)
@@ -203,12 +207,25 @@ class PoseGraph:
         return dict(self._estimates)
 
     def estimate(self, key: int) -> FloatArray:
-        return self.estimates()[key].copy()
+        """Current mean pose of one node ``(3,)``; cheaper than :meth:`estimates` (one variable only)."""
+        self._flush()
+        if self._estimates is not None:
+            return self._estimates[key].copy()
+        if key not in self.initial:
+            raise KeyError(key)
+        return _arr(self._isam.calculateEstimatePose2(key))
 
     def estimate_array(self) -> FloatArray:
         """Mean poses ``(K, 3)`` in key order (:attr:`keys`)."""
         est = self.estimates()
         return np.array([est[k] for k in self.keys]).reshape(-1, 3)
+
+    def latest_estimate(self, key: int) -> FloatArray:
+        """Mean pose of one node straight from iSAM2, without re-reading every other node (O(1) in the graph size)."""
+        self._flush()
+        if self._estimates is not None and key in self._estimates:
+            return self._estimates[key].copy()
+        return _arr(self._isam.calculateEstimatePose2(key))
 
     def marginal_covariance(self, key: int) -> FloatArray:
         """Marginal ``(3, 3)`` covariance of ``key`` (body-frame ``x, y, θ``).

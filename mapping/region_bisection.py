@@ -80,10 +80,13 @@ def bisect(similarity: ArrayLike) -> Bisection:
         return Bisection(labels=labels, ncut=0.0)
 
     # 2. Second generalised eigenvector of (D − W) y = λ D y (D > 0 since the graph is connected).
+    # Solved in the equivalent symmetric form D^-½ (D − W) D^-½ z = λ z, y = D^-½ z (cheaper than
+    # the generalised solver for the same eigenpairs).
     deg = w.sum(axis=1)
-    lap = np.diag(deg) - w
-    _, vec = eigh(lap, np.diag(deg), subset_by_index=[1, 1])
-    y = vec[:, 0]
+    inv_sqrt = 1.0 / np.sqrt(deg)
+    norm_lap = np.eye(k) - inv_sqrt[:, None] * w * inv_sqrt[None, :]
+    _, vec = eigh(norm_lap, subset_by_index=[1, 1], driver="evr")
+    y = inv_sqrt * vec[:, 0]
 
     # 3. Sweep: the prefix sets of the sorted eigenvector; Ncut of each in O(K²) via cumulative sums.
     order = np.argsort(y, kind="stable")

@@ -102,7 +102,8 @@ def read_rosbag(
     if not p.exists():
         raise InputError(where, 0, "", "does not exist")
     chosen = topics if isinstance(topics, BagTopics) else BagTopics.model_validate(dict(topics or {}))
-    explicit = set(topics.keys()) if isinstance(topics, Mapping) else set()
+    # Topics the caller named must exist; defaults may fall back to auto-detection by type.
+    explicit = set(topics.keys()) if isinstance(topics, Mapping) else set(chosen.model_fields_set)
     img_dir = Path(image_dir) if image_dir is not None else None
     collected: list[tuple[float, int, AnyEvent]] = []
     pending: InputError | None = None

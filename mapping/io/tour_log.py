@@ -102,12 +102,12 @@ def read_tour(
         raise InputError(where, 0, "", "no tour.jsonl in the tour folder" if Path(path).is_dir() else "does not exist")
     last_t = -math.inf
     last_line = 0
-    with file.open("r", encoding="utf-8", errors="replace") as fh:
-        for lineno, text in enumerate(fh, start=1):
-            if not text.strip():
+    with file.open("rb") as fh:
+        for lineno, data in enumerate(fh, start=1):
+            if not data.strip():
                 continue
             try:
-                event = _parse_line(text, where=where, line=lineno)
+                event = _parse_line(_decode(data, where=where, line=lineno), where=where, line=lineno)
                 if event is None:
                     continue
                 if event.t < last_t:
@@ -121,6 +121,13 @@ def read_tour(
                 continue
             last_t, last_line = event.t, lineno
             yield event
+
+
+def _decode(data: bytes, *, where: str, line: int) -> str:
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise InputError(where, line, "", f"not valid UTF-8 (byte 0x{data[exc.start]:02x} at column {exc.start + 1})") from None
 
 
 def _parse_line(text: str, *, where: str, line: int) -> AnyEvent | None:

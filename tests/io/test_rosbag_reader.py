@@ -235,3 +235,24 @@ def test_ros1_fast_decoder_matches_generic_deserializer(tmp_path: Path, monkeypa
     with pytest.warns(UserWarning):
         generic = [e.to_record() for e in read_rosbag(bag)]
     assert fast == generic and len(fast) == 5 + 4 + 1
+
+
+def test_validate_mcap_bag_decodes_its_frames(tmp_path: Path) -> None:
+    from mapping.io.validation import validate
+
+    bag = write_ros2(tmp_path / "b")
+    rep = validate(next(bag.glob("*.mcap")))
+    assert rep.ok, rep.errors
+    assert rep.kind == "rosbag"
+    assert rep.counts == {"image": 2, "odometry": 4, "scan": 3, "utterance": 1}
+    assert rep.beams == {5: 3}
+    assert rep.odometry_path_length == pytest.approx(0.3)
+    assert rep.warnings == [f"{next(bag.glob('*.mcap'))}: 3 scans had NaN ranges, read as no return"]
+
+
+def test_bag_topics_model_named_topic_must_exist(tmp_path: Path) -> None:
+    from mapping.io.rosbag import BagTopics
+
+    bag = write_ros2(tmp_path / "b")
+    with pytest.raises(InputError, match=r"topics.odom: no nav_msgs/msg/Odometry topic '/wheels'"):
+        list(read_rosbag(bag, topics=BagTopics(odom="/wheels")))

@@ -105,6 +105,15 @@ def test_collect_all_reports_every_bad_line_and_keeps_good_ones(tmp_path: Path) 
     assert all(isinstance(e, UtteranceEvent) for e in events[1:])
 
 
+def test_invalid_utf8_line(tmp_path: Path) -> None:
+    folder = _tour(tmp_path, ODOM)
+    with (folder / "tour.jsonl").open("ab") as fh:
+        fh.write(b'{"t": 2, "type": "utterance", "text": "caf\xe9"}\n')
+    errors: list[InputError] = []
+    assert len(list(read_tour(folder, errors=errors))) == 1
+    assert [str(e) for e in errors] == [f"{folder / 'tour.jsonl'}:2: not valid UTF-8 (byte 0xe9 at column 43)"]
+
+
 def test_unknown_type_is_skipped_with_warning(tmp_path: Path) -> None:
     folder = _tour(tmp_path, ODOM, '{"t": 2, "type": "imu", "wz": 0.1}', ODOM.replace('"t": 1', '"t": 3'))
     with pytest.warns(UnknownEventTypeWarning, match=r"tour.jsonl:2: type: unknown type 'imu' skipped"):

@@ -32,22 +32,32 @@ def synthetic(n_nodes: int, rng: np.random.Generator) -> tuple[SemanticMap, Trut
     rooms = (xy // 4.0).astype(int)
     names = [f"R{a}_{b}" for a, b in rooms]
     cat_of = {g: CATS[hash(g) % 6] for g in set(names)}
-    recs = [TruthRecord(t=float(k), x=x, y=y, theta=0.0, region=g, category=cat_of[g])
-            for k, ((x, y), g) in enumerate(zip(xy, names))]
+    recs = [
+        TruthRecord(t=float(k), x=x, y=y, theta=0.0, region=g, category=cat_of[g])
+        for k, ((x, y), g) in enumerate(zip(xy, names, strict=False))
+    ]
     ids = {g: k for k, g in enumerate(sorted(set(names)))}
     assign = np.array([ids[g] for g in names])
     moved = rng.random(n_nodes) < 0.2
     assign[moved] = rng.integers(0, len(ids), moved.sum())
     used = sorted(set(assign.tolist()))
-    edges = sorted({(min(a, b), max(a, b)) for a, b in zip(assign, assign[1:]) if a != b})
+    edges = sorted({(min(a, b), max(a, b)) for a, b in zip(assign, assign[1:], strict=False) if a != b})
     doc = {
         "schema": SCHEMA,
         "provenance": {"version": "bench", "seed": 0, "particles": 1, "config": {}, "input": "sha256:" + "0" * 64},
-        "nodes": [{"id": k, "t": float(k), "pose": [float(x), float(y), 0.0], "region": int(a)}
-                  for k, ((x, y), a) in enumerate(zip(xy, assign))],
-        "regions": [{"id": g, "nodes": np.flatnonzero(assign == g).tolist(),
-                     "category": {c: (0.5 if i == g % 6 else 0.1) for i, c in enumerate(CATS)},
-                     "labels": {"x": 1.0}} for g in used],
+        "nodes": [
+            {"id": k, "t": float(k), "pose": [float(x), float(y), 0.0], "region": int(a)}
+            for k, ((x, y), a) in enumerate(zip(xy, assign, strict=False))
+        ],
+        "regions": [
+            {
+                "id": g,
+                "nodes": np.flatnonzero(assign == g).tolist(),
+                "category": {c: (0.5 if i == g % 6 else 0.1) for i, c in enumerate(CATS)},
+                "labels": {"x": 1.0},
+            }
+            for g in used
+        ],
         "region_edges": [[int(a), int(b)] for a, b in edges],
         "particles": [{"id": 0, "weight": 1.0, "log_weight": 0.0, "regions": len(used)}],
     }
@@ -64,9 +74,17 @@ def bench_map_metrics() -> list[dict]:
         t0 = time.perf_counter()
         SemanticMap.from_json(m.to_json())
         rt = time.perf_counter() - t0
-        rows.append({"nodes": n, "close_pairs": r.topology.close_pairs, "evaluate_s": round(dt, 4),
-                     "json_round_trip_s": round(rt, 4), "S_c": r.topology.compactness,
-                     "ceiling_S_c": r.ceiling.compactness, "topological_error": r.topology.topological_error})
+        rows.append(
+            {
+                "nodes": n,
+                "close_pairs": r.topology.close_pairs,
+                "evaluate_s": round(dt, 4),
+                "json_round_trip_s": round(rt, 4),
+                "S_c": r.topology.compactness,
+                "ceiling_S_c": r.ceiling.compactness,
+                "topological_error": r.topology.topological_error,
+            }
+        )
     return rows
 
 
@@ -83,7 +101,12 @@ def bench_relations(data: Path) -> list[dict]:
     base = data / "carmen_slam_benchmark"
     jobs = [("mit-csail", base / "logs" / "mit-csail.clf")] + [
         (name, base / "rosbag" / f"{bag}.sort.bag")
-        for name, bag in (("aces", "aces"), ("intel", "intel"), ("fr079", "fr079"), ("fr-clinic", "fr-clinic_robotlaser"))
+        for name, bag in (
+            ("aces", "aces"),
+            ("intel", "intel"),
+            ("fr079", "fr079"),
+            ("fr-clinic", "fr-clinic_robotlaser"),
+        )
     ]
     rows = []
     for name, src in jobs:
@@ -97,13 +120,22 @@ def bench_relations(data: Path) -> list[dict]:
         t_read = time.perf_counter() - t0
         t0 = time.perf_counter()
         r = relations_error(traj, read_relations(rel_path))
-        rows.append({
-            "dataset": name, "relations": r.relations, "used": r.used, "missing": r.missing,
-            "interpolated": r.interpolated,
-            "trans_mean_m": r.translation_m.mean, "trans_std_m": r.translation_m.std, "trans_max_m": r.translation_m.max,
-            "rot_mean_deg": r.rotation_deg.mean, "rot_std_deg": r.rotation_deg.std,
-            "read_s": round(t_read, 3), "score_s": round(time.perf_counter() - t0, 4),
-        })
+        rows.append(
+            {
+                "dataset": name,
+                "relations": r.relations,
+                "used": r.used,
+                "missing": r.missing,
+                "interpolated": r.interpolated,
+                "trans_mean_m": r.translation_m.mean,
+                "trans_std_m": r.translation_m.std,
+                "trans_max_m": r.translation_m.max,
+                "rot_mean_deg": r.rotation_deg.mean,
+                "rot_std_deg": r.rotation_deg.std,
+                "read_s": round(t_read, 3),
+                "score_s": round(time.perf_counter() - t0, 4),
+            }
+        )
     return rows
 
 
@@ -113,19 +145,33 @@ def main() -> None:
     res = {"map_metrics": bench_map_metrics(), "relations_raw_odometry": bench_relations(data) if data.is_dir() else []}
     OUT.mkdir(parents=True, exist_ok=True)
     (OUT / "evaluation.json").write_text(json.dumps(res, indent=2) + "\n")
-    lines = ["# Evaluation benchmark", "", "## §V map metrics on synthetic maps", "",
-             "| nodes | close pairs | evaluate (s) | JSON round trip (s) | S_c | ceiling S_c | topo error |",
-             "|---|---|---|---|---|---|---|"]
+    lines = [
+        "# Evaluation benchmark",
+        "",
+        "## §V map metrics on synthetic maps",
+        "",
+        "| nodes | close pairs | evaluate (s) | JSON round trip (s) | S_c | ceiling S_c | topo error |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for r in res["map_metrics"]:
-        lines.append(f"| {r['nodes']} | {r['close_pairs']} | {r['evaluate_s']} | {r['json_round_trip_s']} | "
-                     f"{r['S_c']:.3f} | {r['ceiling_S_c']:.3f} | {r['topological_error']:.3f} |")
-    lines += ["", "## Relations error of the RAW odometry (Kümmerle et al. 2009), posed at every scan stamp (mapping.odometry)",
-              "", "| dataset | relations | used | missing | interpolated | trans mean ± std (m) | trans max (m) | rot mean ± std (deg) |",
-              "|---|---|---|---|---|---|---|---|"]
+        lines.append(
+            f"| {r['nodes']} | {r['close_pairs']} | {r['evaluate_s']} | {r['json_round_trip_s']} | "
+            f"{r['S_c']:.3f} | {r['ceiling_S_c']:.3f} | {r['topological_error']:.3f} |"
+        )
+    lines += [
+        "",
+        "## Relations error of the RAW odometry (Kümmerle et al. 2009), posed at every scan stamp (mapping.odometry)",
+        "",
+        "| dataset | relations | used | missing | interpolated | trans mean ± std (m) | trans max (m) "
+        "| rot mean ± std (deg) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for r in res["relations_raw_odometry"]:
-        lines.append(f"| {r['dataset']} | {r['relations']} | {r['used']} | {r['missing']} | {r['interpolated']} | "
-                     f"{r['trans_mean_m']:.3f} ± {r['trans_std_m']:.3f} | {r['trans_max_m']:.3f} | "
-                     f"{r['rot_mean_deg']:.2f} ± {r['rot_std_deg']:.2f} |")
+        lines.append(
+            f"| {r['dataset']} | {r['relations']} | {r['used']} | {r['missing']} | {r['interpolated']} | "
+            f"{r['trans_mean_m']:.3f} ± {r['trans_std_m']:.3f} | {r['trans_max_m']:.3f} | "
+            f"{r['rot_mean_deg']:.2f} ± {r['rot_std_deg']:.2f} |"
+        )
     (OUT / "evaluation.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 

@@ -32,18 +32,31 @@ CATS = ("conference_room", "elevator_lobby", "hallway", "lab", "lounge", "office
 UNIFORM = {c: 1 / 6 for c in CATS}
 
 
-def make_map(t: list[float], poses: np.ndarray, assign: list[int], cats: dict[int, dict[str, float]],
-             edges: set[tuple[int, int]]) -> SemanticMap:
+def make_map(
+    t: list[float], poses: np.ndarray, assign: list[int], cats: dict[int, dict[str, float]], edges: set[tuple[int, int]]
+) -> SemanticMap:
     used = sorted(set(assign))
-    return SemanticMap.model_validate({
-        "schema": SCHEMA,
-        "provenance": {"version": "bench", "seed": 0, "particles": 1, "config": {}, "input": "sha256:" + "0" * 64},
-        "nodes": [{"id": k, "t": tk, "pose": p.tolist(), "region": a} for k, (tk, p, a) in enumerate(zip(t, poses, assign))],
-        "regions": [{"id": g, "nodes": [k for k, a in enumerate(assign) if a == g], "category": cats[g],
-                     "labels": {"unknown": 1.0}} for g in used],
-        "region_edges": sorted({(min(a, b), max(a, b)) for a, b in edges if a != b}),
-        "particles": [{"id": 0, "weight": 1.0, "log_weight": 0.0, "regions": len(used)}],
-    })
+    return SemanticMap.model_validate(
+        {
+            "schema": SCHEMA,
+            "provenance": {"version": "bench", "seed": 0, "particles": 1, "config": {}, "input": "sha256:" + "0" * 64},
+            "nodes": [
+                {"id": k, "t": tk, "pose": p.tolist(), "region": a}
+                for k, (tk, p, a) in enumerate(zip(t, poses, assign, strict=False))
+            ],
+            "regions": [
+                {
+                    "id": g,
+                    "nodes": [k for k, a in enumerate(assign) if a == g],
+                    "category": cats[g],
+                    "labels": {"unknown": 1.0},
+                }
+                for g in used
+            ],
+            "region_edges": sorted({(min(a, b), max(a, b)) for a, b in edges if a != b}),
+            "particles": [{"id": 0, "weight": 1.0, "log_weight": 0.0, "regions": len(used)}],
+        }
+    )
 
 
 def one_seed(seed: int) -> dict:
@@ -65,9 +78,13 @@ def one_seed(seed: int) -> dict:
     names = sorted({r.region for r in true})
     ids = {g: k for k, g in enumerate(names)}
     cat_of = {ids[r.region]: r.category for r in true}
-    oracle = make_map(t, poses, [ids[r.region] for r in true],
-                      {g: {c: float(c == cat_of[g]) for c in CATS} for g in ids.values()},
-                      {(ids[a], ids[b]) for a, b in truth_region_edges(truth) if a in ids and b in ids})
+    oracle = make_map(
+        t,
+        poses,
+        [ids[r.region] for r in true],
+        {g: {c: float(c == cat_of[g]) for c in CATS} for g in ids.values()},
+        {(ids[a], ids[b]) for a, b in truth_region_edges(truth) if a in ids and b in ids},
+    )
     fixed = [k // 5 for k in range(len(t))]
     fixed_map = make_map(t, poses, fixed, {g: UNIFORM for g in set(fixed)}, {(g, g + 1) for g in range(max(fixed))})
     single = make_map(t, poses, [0] * len(t), {0: UNIFORM}, set())
@@ -75,14 +92,24 @@ def one_seed(seed: int) -> dict:
     for name, m in (("oracle", oracle), ("fixed-5", fixed_map), ("one-region", single)):
         t0 = time.perf_counter()
         r = evaluate_map(m, truth)
-        row[name] = {"S_c": r.topology.compactness, "topological_error": r.topology.topological_error,
-                     "segmentation": r.segmentation_accuracy, "semantic": r.semantic_accuracy,
-                     "close_pairs": r.topology.close_pairs, "seconds": round(time.perf_counter() - t0, 4)}
+        row[name] = {
+            "S_c": r.topology.compactness,
+            "topological_error": r.topology.topological_error,
+            "segmentation": r.segmentation_accuracy,
+            "semantic": r.semantic_accuracy,
+            "close_pairs": r.topology.close_pairs,
+            "seconds": round(time.perf_counter() - t0, 4),
+        }
     row["ceiling_S_c"] = r.ceiling.compactness
     e = trajectory_error(odo, truth_trajectory(truth))
-    row["raw_odometry"] = {"ate_rms_m": e.ate.translation_m.rms, "ate_max_m": e.ate.translation_m.max,
-                           "rpe_1m_trans_rms_m": e.rpe.translation_m.rms, "rpe_1m_rot_rms_deg": e.rpe.rotation_deg.rms,
-                           "matched": e.matched, "missing": e.missing}
+    row["raw_odometry"] = {
+        "ate_rms_m": e.ate.translation_m.rms,
+        "ate_max_m": e.ate.translation_m.max,
+        "rpe_1m_trans_rms_m": e.rpe.translation_m.rms,
+        "rpe_1m_rot_rms_deg": e.rpe.rotation_deg.rms,
+        "matched": e.matched,
+        "missing": e.missing,
+    }
     return row
 
 
@@ -90,19 +117,32 @@ def main() -> None:
     rows = [one_seed(s) for s in (0, 1, 2)]
     OUT.mkdir(parents=True, exist_ok=True)
     (OUT / "metrics_simulated.json").write_text(json.dumps(rows, indent=2) + "\n")
-    lines = ["# §V metrics of reference segmentations on simulated tours (generated floors, default SimulationConfig)", "",
-             "| seed | nodes | true regions | map | S_c | topo error | segmentation | semantic |", "|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "# §V metrics of reference segmentations on simulated tours (generated floors, default SimulationConfig)",
+        "",
+        "| seed | nodes | true regions | map | S_c | topo error | segmentation | semantic |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for r in rows:
         for name in ("oracle", "fixed-5", "one-region"):
             m = r[name]
-            lines.append(f"| {r['seed']} | {r['nodes']} | {r['true_regions']} | {name} | {m['S_c']:.3f} | "
-                         f"{100 * m['topological_error']:.1f} % | {m['segmentation']:.3f} | {m['semantic']:.3f} |")
-    lines += ["", "Raw odometry (posed at every scan) vs truth:", "",
-              "| seed | scans | ATE rms (m) | ATE max (m) | RPE/1 m trans rms (m) | RPE/1 m rot rms (deg) |", "|---|---|---|---|---|---|"]
+            lines.append(
+                f"| {r['seed']} | {r['nodes']} | {r['true_regions']} | {name} | {m['S_c']:.3f} | "
+                f"{100 * m['topological_error']:.1f} % | {m['segmentation']:.3f} | {m['semantic']:.3f} |"
+            )
+    lines += [
+        "",
+        "Raw odometry (posed at every scan) vs truth:",
+        "",
+        "| seed | scans | ATE rms (m) | ATE max (m) | RPE/1 m trans rms (m) | RPE/1 m rot rms (deg) |",
+        "|---|---|---|---|---|---|",
+    ]
     for r in rows:
         o = r["raw_odometry"]
-        lines.append(f"| {r['seed']} | {o['matched']} | {o['ate_rms_m']:.3f} | {o['ate_max_m']:.3f} | "
-                     f"{o['rpe_1m_trans_rms_m']:.4f} | {o['rpe_1m_rot_rms_deg']:.3f} |")
+        lines.append(
+            f"| {r['seed']} | {o['matched']} | {o['ate_rms_m']:.3f} | {o['ate_max_m']:.3f} | "
+            f"{o['rpe_1m_trans_rms_m']:.4f} | {o['rpe_1m_rot_rms_deg']:.3f} |"
+        )
     (OUT / "metrics_simulated.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 

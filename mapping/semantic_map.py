@@ -122,7 +122,7 @@ class Provenance(_Strict):
 class SemanticMap(_Strict):
     """The whole output document of a mapping session (schema ``semmap.semantic-map/1``)."""
 
-    schema_: Literal["semmap.semantic-map/1"] = Field(SCHEMA, alias="schema")
+    schema_: Literal["semmap.semantic-map/1"] = Field("semmap.semantic-map/1", alias="schema")
     frame: str = DEFAULT_FRAME
     provenance: Provenance
     nodes: list[MapNode]

@@ -31,8 +31,8 @@ def evaluate(
     from mapping.evaluation.map_metrics import evaluate_map_files
     from mapping.evaluation.relations import read_relations, relations_error
     from mapping.evaluation.trajectory_error import trajectory_error
-    from mapping.io.tum import read_tum, truth_trajectory
     from mapping.io.truth import read_truth
+    from mapping.io.tum import read_tum, truth_trajectory
 
     cfg = load_config(config).evaluation
     console = Console()
@@ -49,7 +49,9 @@ def evaluate(
             raise typer.BadParameter("--relations and --truth score a --trajectory", param_hint="--trajectory")
         if trajectory is not None:
             if relations is None and truth is None:
-                raise typer.BadParameter("score the trajectory against --relations or --truth", param_hint="--trajectory")
+                raise typer.BadParameter(
+                    "score the trajectory against --relations or --truth", param_hint="--trajectory"
+                )
             traj = read_tum(trajectory)
             if relations is not None:
                 rel = relations_error(
@@ -72,7 +74,9 @@ def evaluate(
                 results["trajectory"] = err.model_dump(mode="json")
                 tables.append(report.trajectory_table(err))
         if not results:
-            raise typer.BadParameter("nothing to evaluate: give MAP.json TOUR/, or --trajectory with --relations/--truth")
+            raise typer.BadParameter(
+                "nothing to evaluate: give MAP.json TOUR/, or --trajectory with --relations/--truth"
+            )
     except (SemmapError, OSError, ValueError) as exc:
         typer.echo(f"error: {exc}", err=True)
         raise typer.Exit(2) from None

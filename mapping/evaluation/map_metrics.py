@@ -9,7 +9,6 @@ straddles a true boundary).
 
 from __future__ import annotations
 
-from typing import cast
 from pathlib import Path
 
 import numpy as np
@@ -109,7 +108,7 @@ def evaluate_map(
             region=g,
             category=node_cat[g],
             nodes=sizes[g],
-            best_region=cast(int, matches[g].region),
+            best_region=matches[g].region,
             segmentation_accuracy=jac[g],
             semantic_accuracy=sem[g],
         )
@@ -148,9 +147,7 @@ def evaluate_map(
     )
 
 
-def evaluate_map_files(
-    map_path: str | Path, tour: str | Path, *, config: EvaluationConfig | None = None
-) -> MapMetrics:
+def evaluate_map_files(map_path: str | Path, tour: str | Path, *, config: EvaluationConfig | None = None) -> MapMetrics:
     """:func:`evaluate_map` on a map JSON file and a tour folder (or a ``truth.jsonl`` file)."""
     t = Path(tour)
     if t.is_dir() and not (t / "truth.jsonl").exists():

@@ -28,9 +28,7 @@ class NodeTruth:
     true_categories: list[str]
 
 
-def node_truth(
-    semantic_map: SemanticMap, truth: Truth, *, tolerance: float = 0.5, source: str = "map"
-) -> NodeTruth:
+def node_truth(semantic_map: SemanticMap, truth: Truth, *, tolerance: float = 0.5, source: str = "map") -> NodeTruth:
     """Look each node's truth up at its ``t``; a node with no record within ``tolerance`` s is an error.
 
     The check catches a map evaluated against the wrong tour, which would otherwise score garbage.

@@ -15,7 +15,9 @@ def _pct(v: float | None) -> str:
 
 def map_metrics_tables(m: MapMetrics) -> list[Table]:
     """Overall scores with the ground-truth ceiling, then Table II-style rows by category type (in %)."""
-    overall = Table(title=f"Semantic map vs truth: {m.nodes} nodes, {m.map_regions} map / {m.true_regions} true regions")
+    overall = Table(
+        title=f"Semantic map vs truth: {m.nodes} nodes, {m.map_regions} map / {m.true_regions} true regions"
+    )
     for col in ("metric", "map", "ground truth (ceiling)"):
         overall.add_column(col, justify="right" if col != "metric" else "left")
     overall.add_row("topological error % (§V-A)", _pct(m.topology.topological_error), _pct(m.ceiling.topological_error))

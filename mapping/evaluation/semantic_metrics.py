@@ -12,6 +12,9 @@ from __future__ import annotations
 import math
 from collections import defaultdict
 from collections.abc import Hashable, Mapping, Sequence
+from typing import TypeVar
+
+G = TypeVar("G", bound=Hashable)
 
 
 def cosine_to_one_hot(distribution: Mapping[str, float], category: str) -> float:
@@ -23,12 +26,12 @@ def cosine_to_one_hot(distribution: Mapping[str, float], category: str) -> float
 
 
 def semantic_accuracy(
-    true_labels: Sequence[Hashable],
+    true_labels: Sequence[G],
     true_categories: Sequence[str],
     node_distributions: Sequence[Mapping[str, float]],
-) -> dict[Hashable, float]:
+) -> dict[G, float]:
     """True region → mean over its nodes of cos(map category distribution, one-hot true category)."""
-    sums: dict[Hashable, list[float]] = defaultdict(list)
+    sums: dict[G, list[float]] = defaultdict(list)
     for g, c, p in zip(true_labels, true_categories, node_distributions, strict=True):
         sums[g].append(cosine_to_one_hot(p, c))
     return {g: math.fsum(v) / len(v) for g, v in sums.items()}

@@ -21,8 +21,19 @@ ROOMS = {
     "L": ((12.0, 16.0, -3.0, 3.0), "lab"),
 }
 # Down the hall, into and out of each office, into the lab and back down the hall (revisits).
-WAYPOINTS = [(0.2, 0.0), (2.5, 0.0), (2.5, 3.2), (2.5, 0.0), (7.5, 0.0), (7.5, 3.2), (7.5, 0.0), (14.0, 0.0),
-             (14.0, 2.0), (14.0, 0.0), (0.2, 0.0)]
+WAYPOINTS = [
+    (0.2, 0.0),
+    (2.5, 0.0),
+    (2.5, 3.2),
+    (2.5, 0.0),
+    (7.5, 0.0),
+    (7.5, 3.2),
+    (7.5, 0.0),
+    (14.0, 0.0),
+    (14.0, 2.0),
+    (14.0, 0.0),
+    (0.2, 0.0),
+]
 
 
 def region_at(x: float, y: float) -> str:
@@ -38,7 +49,7 @@ def tour_truth(step: float = 0.3, dt: float = 0.25, t0: float = 100.0) -> Truth:
     """Truth records every ``step`` m along the waypoints, ``dt`` s apart, heading along the path."""
     recs = []
     t = t0
-    for (ax, ay), (bx, by) in zip(WAYPOINTS, WAYPOINTS[1:]):
+    for (ax, ay), (bx, by) in zip(WAYPOINTS, WAYPOINTS[1:], strict=False):
         seg = np.hypot(bx - ax, by - ay)
         th = float(np.arctan2(by - ay, bx - ax))
         for s in np.arange(0.0, seg, step):
@@ -53,7 +64,7 @@ def node_records(truth: Truth, spacing: float = 1.0) -> list[TruthRecord]:
     """The paper's node rule on true poses: the first record after ``spacing`` m of travel since the last node."""
     out = [truth.records[0]]
     travelled = 0.0
-    for a, b in zip(truth.records, truth.records[1:]):
+    for a, b in zip(truth.records, truth.records[1:], strict=False):
         travelled += float(np.hypot(b.x - a.x, b.y - a.y))
         if travelled >= spacing:
             out.append(b)
@@ -79,7 +90,7 @@ def build_map(
         "provenance": {"version": "test", "seed": 0, "particles": 1, "config": {}, "input": "sha256:" + "0" * 64},
         "nodes": [
             {"id": i, "t": r.t, "pose": [r.x, r.y, r.theta], "region": a}
-            for i, (r, a) in enumerate(zip(nodes, assignment))
+            for i, (r, a) in enumerate(zip(nodes, assignment, strict=False))
         ],
         "regions": [
             {

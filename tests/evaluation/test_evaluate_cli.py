@@ -37,10 +37,14 @@ def test_evaluate_trajectory_against_relations_and_truth(tmp_path: Path, tour_di
     rel = relations_from_trajectory(truth_traj, np.array([[i, i + 3] for i in range(0, len(truth_traj) - 3, 5)]))
     rel_path = tmp_path / "tour.relations"
     rel_path.write_text(
-        "".join(f"{a:.6f} {b:.6f} {d[0]:.9f} {d[1]:.9f} 0 0 0 {d[2]:.9f}\n" for a, b, d in zip(rel.t1, rel.t2, rel.delta))
+        "".join(
+            f"{a:.6f} {b:.6f} {d[0]:.9f} {d[1]:.9f} 0 0 0 {d[2]:.9f}\n"
+            for a, b, d in zip(rel.t1, rel.t2, rel.delta, strict=True)
+        )
     )
     res = runner.invoke(
-        app, ["evaluate", "--trajectory", str(est_path), "--relations", str(rel_path), "--truth", str(tour_dir), "--json"]
+        app,
+        ["evaluate", "--trajectory", str(est_path), "--relations", str(rel_path), "--truth", str(tour_dir), "--json"],
     )
     assert res.exit_code == 0, res.output
     out = json.loads(res.output)

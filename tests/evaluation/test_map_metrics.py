@@ -8,7 +8,6 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
-from mapping.config import EvaluationConfig
 from mapping.errors import InputError
 from mapping.evaluation import close_pairs, evaluate_map, topology_scores
 from mapping.evaluation.node_truth import truth_region_edges
@@ -123,17 +122,21 @@ def test_over_segmented_map_without_edges_has_topological_errors(truth: Truth, n
     chain = [(i, i + 1) for i in range(len(nodes) - 1)]
     r2 = evaluate_map(make_map(nodes, list(range(len(nodes))), {i: UNIFORM for i in range(len(nodes))}, chain), truth)
     n_t, _ = _brute_force(truth, m, lambda i, rec: i)
-    n_consecutive = sum(
-        1 for a, b in zip(nodes, nodes[1:]) if np.hypot(a.x - b.x, a.y - b.y) < 1.0
-    )
+    n_consecutive = sum(1 for a, b in zip(nodes, nodes[1:], strict=False) if np.hypot(a.x - b.x, a.y - b.y) < 1.0)
     assert r2.topology.far_pairs == n_t - n_consecutive
 
 
 def test_small_hand_computed_map() -> None:
     # Four nodes on a line 0.6 m apart: rooms A = {0, 1} (office), B = {2, 3} (hallway).
     recs = [
-        TruthRecord(t=float(k), x=0.6 * k, y=0.0, theta=0.0, region="A" if k < 2 else "B",
-                    category="office" if k < 2 else "hallway")
+        TruthRecord(
+            t=float(k),
+            x=0.6 * k,
+            y=0.0,
+            theta=0.0,
+            region="A" if k < 2 else "B",
+            category="office" if k < 2 else "hallway",
+        )
         for k in range(4)
     ]
     truth = Truth(recs)
@@ -141,7 +144,9 @@ def test_small_hand_computed_map() -> None:
     doc = {
         "provenance": {"version": "t", "seed": 0, "particles": 1, "config": {}, "input": "sha256:" + "0" * 64},
         # Map: region 0 = {0}, region 1 = {1, 2, 3}; no region edges.
-        "nodes": [{"id": k, "t": float(k), "pose": [0.6 * k, 0.0, 0.0], "region": 0 if k == 0 else 1} for k in range(4)],
+        "nodes": [
+            {"id": k, "t": float(k), "pose": [0.6 * k, 0.0, 0.0], "region": 0 if k == 0 else 1} for k in range(4)
+        ],
         "regions": [
             {"id": 0, "nodes": [0], "category": {"office": 1.0, "hallway": 0.0}, "labels": {"office": 1.0}},
             {"id": 1, "nodes": [1, 2, 3], "category": {"office": 0.5, "hallway": 0.5}, "labels": {"hall": 1.0}},

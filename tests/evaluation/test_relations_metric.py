@@ -132,9 +132,7 @@ def test_mit_csail_raw_odometry_against_relations(shared_data: Path) -> None:
 
 
 @settings(max_examples=30, deadline=None)
-@given(
-    st.floats(-50, 50), st.floats(-50, 50), st.floats(-np.pi, np.pi), st.integers(0, 2**31 - 1)
-)
+@given(st.floats(-50, 50), st.floats(-50, 50), st.floats(-np.pi, np.pi), st.integers(0, 2**31 - 1))
 def test_relations_error_is_invariant_to_moving_the_whole_estimate(x: float, y: float, th: float, seed: int) -> None:
     rng = np.random.default_rng(seed)
     truth = curvy(30, rng)

@@ -37,10 +37,13 @@ def doc() -> dict[str, Any]:
             {"id": 2, "t": 14.7, "pose": [2.0, 0.1, 1e-17], "region": 4},
         ],
         "regions": [
-            {"id": 3, "nodes": [0, 1], "category": {"hallway": 0.1, "office": 0.7, "lab": 0.2},
-             "labels": {"office": 0.6, "study": 0.4}},
-            {"id": 4, "nodes": [2], "category": {"hallway": 0.3, "office": 0.3, "lab": 0.4},
-             "labels": {"lab": 1.0}},
+            {
+                "id": 3,
+                "nodes": [0, 1],
+                "category": {"hallway": 0.1, "office": 0.7, "lab": 0.2},
+                "labels": {"office": 0.6, "study": 0.4},
+            },
+            {"id": 4, "nodes": [2], "category": {"hallway": 0.3, "office": 0.3, "lab": 0.4}, "labels": {"lab": 1.0}},
         ],
         "region_edges": [[3, 4]],
         "particles": [
@@ -102,8 +105,10 @@ CASES = [
     (_set("nodes/0/pose", [0.0, 0.0]), "nodes[0].pose[2]: missing"),
     (_set("schema", "semmap.semantic-map/0"), "schema: Input should be 'semmap.semantic-map/1'"),
     (_set("provenance/input", "md5:00"), "provenance.input: String should match pattern '^sha256:[0-9a-f]{64}$'"),
-    (_set("particles/0/log_weight", -400.0),
-     "particles[0]: particle 1 is not the exported one (highest log_weight, lowest id): 0"),
+    (
+        _set("particles/0/log_weight", -400.0),
+        "particles[0]: particle 1 is not the exported one (highest log_weight, lowest id): 0",
+    ),
     (_set("particles/1/weight", 0.5), "particles: weights sum to 1.25, not 1"),
     (_set("provenance/particles", 10), "particles: lists 2 particles but provenance.particles is 10"),
     (_set("particles/0/regions", 5), "particles[0].regions: is 5 but the map has 2 regions"),

@@ -66,12 +66,22 @@ def test_oracle_map_of_a_simulated_tour_scores_the_ceiling(sim_tour: Path, tmp_p
     doc = {
         "schema": SCHEMA,
         "provenance": {"version": "t", "seed": 5, "particles": 1, "config": {}, "input": "sha256:" + "0" * 64},
-        "nodes": [{"id": i, "t": float(odo.t[k]), "pose": odo.poses[k].tolist(), "region": ids[r.region]}
-                  for i, (k, r) in enumerate(zip(idx, recs))],
-        "regions": [{"id": g, "nodes": [i for i, r in enumerate(recs) if ids[r.region] == g],
-                     "category": {c: float(c == cat_of[g]) for c in cats}, "labels": {"x": 1.0}} for g in ids.values()],
-        "region_edges": sorted({(min(ids[a], ids[b]), max(ids[a], ids[b])) for a, b in truth_region_edges(truth)
-                                if a in ids and b in ids}),
+        "nodes": [
+            {"id": i, "t": float(odo.t[k]), "pose": odo.poses[k].tolist(), "region": ids[r.region]}
+            for i, (k, r) in enumerate(zip(idx, recs, strict=False))
+        ],
+        "regions": [
+            {
+                "id": g,
+                "nodes": [i for i, r in enumerate(recs) if ids[r.region] == g],
+                "category": {c: float(c == cat_of[g]) for c in cats},
+                "labels": {"x": 1.0},
+            }
+            for g in ids.values()
+        ],
+        "region_edges": sorted(
+            {(min(ids[a], ids[b]), max(ids[a], ids[b])) for a, b in truth_region_edges(truth) if a in ids and b in ids}
+        ),
         "particles": [{"id": 0, "weight": 1.0, "log_weight": 0.0, "regions": len(ids)}],
     }
     map_path = write_map(tmp_path / "map.json", SemanticMap.model_validate(doc))

@@ -256,3 +256,31 @@ def test_bag_topics_model_named_topic_must_exist(tmp_path: Path) -> None:
     bag = write_ros2(tmp_path / "b")
     with pytest.raises(InputError, match=r"topics.odom: no nav_msgs/msg/Odometry topic '/wheels'"):
         list(read_rosbag(bag, topics=BagTopics(odom="/wheels")))
+
+
+def test_bad_messages_are_named_by_topic_and_index(tmp_path: Path) -> None:
+    msgs = _msgs(TS2, ros1=False)
+    odoms = [m for m in msgs if m[0] == "/odom"]
+    odoms[1][3].pose.pose.position.x = float("nan")
+    bad_text = ("/utterance", "std_msgs/msg/String", 100_300_000_000, TS2.types["std_msgs/msg/String"](data=""))
+    bag = tmp_path / "bad"
+    with Writer2(bag, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        conns: dict[str, Any] = {}
+        for topic, msgtype, ns, msg in [*msgs, bad_text]:
+            if topic not in conns:
+                conns[topic] = w.add_connection(topic, msgtype, typestore=TS2)
+            w.write(conns[topic], ns, TS2.serialize_cdr(msg, msgtype))
+    errors: list[InputError] = []
+    with pytest.warns(UserWarning):
+        events = list(read_rosbag(bag, errors=errors))
+    assert [str(e) for e in errors] == [
+        f"{bag}: /odom#2.x: Input should be a finite number",
+        f"{bag}: /utterance#2.text: String should have at least 1 character",
+    ]
+    assert [e.type for e in events].count("odometry") == 3
+    # Fail-fast: the events before the bad message come out (in stamp order), then the error.
+    got: list[Any] = []
+    with pytest.raises(InputError, match=r"/odom#2\.x"):
+        for ev in read_rosbag(bag):
+            got.append(ev)
+    assert got and [e.t for e in got] == sorted(e.t for e in got)

@@ -161,6 +161,7 @@ class UrbanConfig(_Section):
         0.0015, ge=0.0, lt=1.0, description="blobs below this share of the image are noise (paper: unstated)"
     )
     connectivity: int = Field(8, description="8 = Moore neighbourhood, as the paper's boundary tracing")
+    pixel_stride: int = Field(2, ge=1, description="use every n-th row/column of label and depth (speed; paper: 1)")
     # Centroids (§3.1): depth = f·B/d, median of valid pixels; monocular fallback when no depth exists.
     max_depth: float = Field(80.0, gt=0.0, description="metres; farther or invalid (sky) pixels are clipped here")
     monocular: Literal["image_plane", "flat_ground"] = Field(

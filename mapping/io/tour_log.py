@@ -9,8 +9,9 @@ Contract: ``shared/spec/tour-log.md``. Two modes, chosen by ``errors``:
 
 Unknown ``type``s are skipped with an :class:`UnknownEventTypeWarning` (python ``warnings``,
 so a library user can filter or escalate them; ``semmap validate`` counts them).
-Image events are checked lazily here (the file must exist inside the folder); with
-``decode_images=True`` (what validation uses) the image is decoded with Pillow too.
+Image events are checked lazily here: the file must exist inside the folder and its header
+must identify a PNG or JPEG (Pillow's ``Image.open`` reads only the header); with
+``decode_images=True`` (what validation uses) the whole image is decoded too.
 """
 
 from __future__ import annotations
@@ -42,7 +43,7 @@ def tour_file(path: str | Path) -> Path:
 
 
 def resolve_image(root: str | Path, file: str, *, where: str, line: int, decode: bool = False) -> Path:
-    """The image an ``image`` event names, checked: inside ``root``, existing, and (``decode``) decodable.
+    """The image an ``image`` event names, checked: inside ``root``, existing, a PNG/JPEG header, and (``decode``) decodable.
 
     Raises :class:`InputError` on field ``file`` otherwise.
     """
@@ -56,19 +57,22 @@ def resolve_image(root: str | Path, file: str, *, where: str, line: int, decode:
         raise InputError(where, line, "file", f"{file!r} leads outside the tour folder")
     if not p.is_file():
         raise InputError(where, line, "file", f"{file} does not exist")
-    if decode:
-        decode_image(p, where=where, line=line, name=file)
+    decode_image(p, where=where, line=line, name=file, full=decode)
     return p
 
 
-def decode_image(path: Path, *, where: str, line: int, name: str) -> tuple[int, int]:
-    """Fully decode an image with Pillow; returns ``(width, height)``; PNG and JPEG only (the contract's formats)."""
+def decode_image(path: Path, *, where: str, line: int, name: str, full: bool = True) -> tuple[int, int]:
+    """Check an image with Pillow: its header (``full=False``) or every pixel; returns ``(width, height)``.
+
+    PNG and JPEG only (the contract's formats).
+    """
     from PIL import Image, UnidentifiedImageError
 
     try:
         with Image.open(path) as im:
             fmt = im.format
-            im.load()
+            if full:
+                im.load()
             size = im.size
     except (UnidentifiedImageError, OSError, SyntaxError, ValueError) as exc:
         raise InputError(where, line, "file", f"{name} does not decode as an image ({_short(exc)})") from None

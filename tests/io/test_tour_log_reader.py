@@ -140,30 +140,40 @@ def test_missing_tour_file(tmp_path: Path) -> None:
     assert str(info.value) == f"{tmp_path / 'tour.jsonl'}: no tour.jsonl in the tour folder"
 
 
-def test_images_lazy_in_reader_full_in_validation_mode(tmp_path: Path) -> None:
+def test_unreadable_image_is_rejected_by_its_header(tmp_path: Path) -> None:
     folder = _tour(tmp_path, '{"t": 1, "type": "image", "file": "images/good.png"}',
                    '{"t": 2, "type": "image", "file": "images/bad.png"}')  # fmt: skip
     (folder / "images").mkdir()
     Image.fromarray(np.zeros((4, 5, 3), dtype=np.uint8)).save(folder / "images" / "good.png")
     (folder / "images" / "bad.png").write_bytes(b"\x89PNG\r\n\x1a\n not really a png")
-    # Lazy: both files exist, so the reader accepts both.
-    assert [e.file for e in read_tour(folder)] == ["images/good.png", "images/bad.png"]
-    with pytest.raises(InputError) as info:
-        list(read_tour(folder, decode_images=True))
-    assert str(info.value) == (
-        f"{folder / 'tour.jsonl'}:2: file: images/bad.png does not decode as an image (cannot identify image file)"
-    )
+    expected = f"{folder / 'tour.jsonl'}:2: file: images/bad.png does not decode as an image (cannot identify image file)"
+    for full in (False, True):
+        got: list[object] = []
+        with pytest.raises(InputError) as info:
+            got.extend(read_tour(folder, decode_images=full))
+        assert str(info.value) == expected
+        assert [e.file for e in got] == ["images/good.png"]  # type: ignore[attr-defined]
 
 
-def test_truncated_png_is_unreadable(tmp_path: Path) -> None:
+def test_truncated_png_passes_lazy_check_fails_full_decode(tmp_path: Path) -> None:
     folder = _tour(tmp_path, '{"t": 1, "type": "image", "file": "images/cut.png"}')
     (folder / "images").mkdir()
     Image.fromarray(np.arange(3000, dtype=np.uint8).reshape(30, 100)).save(folder / "images" / "full.png")
     data = (folder / "images" / "full.png").read_bytes()
     (folder / "images" / "cut.png").write_bytes(data[: len(data) // 2])
+    assert len(list(read_tour(folder))) == 1  # the header is intact
     with pytest.raises(InputError) as info:
         list(read_tour(folder, decode_images=True))
     assert str(info.value).startswith(f"{folder / 'tour.jsonl'}:1: file: images/cut.png does not decode as an image (")
+
+
+def test_image_of_other_format_is_rejected(tmp_path: Path) -> None:
+    folder = _tour(tmp_path, '{"t": 1, "type": "image", "file": "images/a.gif"}')
+    (folder / "images").mkdir()
+    Image.fromarray(np.zeros((2, 2), dtype=np.uint8)).save(folder / "images" / "a.gif")
+    with pytest.raises(InputError) as info:
+        list(read_tour(folder))
+    assert str(info.value) == f"{folder / 'tour.jsonl'}:1: file: images/a.gif is GIF, not PNG or JPEG"
 
 
 def test_image_symlink_out_of_folder_is_rejected(tmp_path: Path) -> None:

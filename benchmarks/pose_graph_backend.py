@@ -27,9 +27,8 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from mapping.config import PoseGraphConfig  # noqa: E402
-from mapping.geometry import compose  # noqa: E402
 from mapping.io.g2o import G2OGraph, initial_from_odometry, read_g2o  # noqa: E402
-from mapping.pose_graph import PoseGraph  # noqa: E402
+from mapping.pose_graph import from_g2o  # noqa: E402
 from mapping.pose_graph_objective import g2o_chi2, se_sync_objective  # noqa: E402
 
 # SE-Sync (Rosen et al. 2019) Table 1, via the data folder's SOURCE.md.
@@ -99,38 +98,16 @@ def _batch(g: G2OGraph, init: dict[int, np.ndarray], method: str) -> tuple[dict[
     return _poses(res, g.ids()), time.perf_counter() - t0, int(opt.iterations())
 
 
-def _incremental(g: G2OGraph, factorization: str = "QR") -> tuple[dict[int, np.ndarray], float, float]:
-    """iSAM2 through PoseGraph, vertices in id order; returns poses, total time, max single-step time
-    (empty poses when iSAM2 throws, e.g. Cholesky on CSAIL's ill-conditioned information)."""
-    by_last: dict[int, list] = {}
-    for e in g.edges:
-        by_last.setdefault(max(e.i, e.j), []).append(e)
-    ids = g.ids()
-    pg = PoseGraph(config=PoseGraphConfig(constraint_huber=None, factorization=factorization))
+def _incremental(g: G2OGraph, factorization: str = "QR") -> tuple[dict[int, np.ndarray], float, int]:
+    """iSAM2 through :func:`mapping.pose_graph.from_g2o` (vertices in id order, one update each) plus
+    five extra relinearisation passes; empty poses when iSAM2 throws (e.g. Cholesky on CSAIL)."""
     t0 = time.perf_counter()
-    worst = 0.0
-    for k in ids:
-        ts = time.perf_counter()
-        edges = by_last.get(k, [])
-        odo = next((e for e in edges if e.i == k - 1 and e.j == k), None)
-        if not pg.initial:
-            pg.add_node(k, np.zeros(3))
-        else:
-            guess = compose(pg.estimate(k - 1), odo.measurement) if odo is not None else pg.estimate(max(pg.keys))
-            if odo is not None:
-                pg.add_node(k, guess, odometry_from=k - 1, relative=odo.measurement, information=odo.information)
-            else:
-                pg.add_node(k, guess, sigmas=[1e3, 1e3, 1e3])  # a vague prior keeps an unlinked vertex solvable
-        for e in edges:
-            if e is not odo and e.i in pg and e.j in pg:
-                pg.add_constraint(e.i, e.j, e.measurement, information=e.information, huber=None)
-        try:
-            pg.update()
-        except RuntimeError:
-            return {}, time.perf_counter() - t0, worst
-        worst = max(worst, time.perf_counter() - ts)
-    pg.update(iterations=5)
-    return pg.estimates(), time.perf_counter() - t0, worst
+    try:
+        pg = from_g2o(g, config=PoseGraphConfig(factorization=factorization))
+        pg.update(iterations=5)
+    except RuntimeError:
+        return {}, time.perf_counter() - t0, 0
+    return pg.estimates(), time.perf_counter() - t0, len(pg)
 
 
 def main() -> None:
@@ -156,15 +133,14 @@ def main() -> None:
                 "relative_gap": (f - PUBLISHED[name]) / PUBLISHED[name] if ok else float("nan"),
                 "g2o_chi2": g2o_chi2(g, p) if ok else float("nan"), "seconds": secs,
             }
-            if method.startswith("iSAM2"):
-                row["max_step_seconds"] = extra
-            elif method != "initial":
+            if method != "initial" and not method.startswith("iSAM2"):
                 row["iterations"] = extra
             rows.append(row)
             print(f"{name:10s} {method:28s} F={f:12.4f} (pub {PUBLISHED[name]:g}) t={secs:7.3f}s", flush=True)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     meta = {"gtsam": getattr(gtsam, "__version__", "unknown"), "python": platform.python_version(),
             "OMP_NUM_THREADS": os.environ.get("OMP_NUM_THREADS", "unset"),
+            "load_average_1min": round(os.getloadavg()[0], 2),
             "machine": platform.processor() or platform.machine()}
     args.out.with_suffix(".json").write_text(json.dumps({"meta": meta, "rows": rows}, indent=2))
     lines = [
@@ -176,7 +152,9 @@ def main() -> None:
         "the optimum of g2o's χ² (what LM/GN/iSAM2 on the file's information minimise) is a different point and",
         "scores higher on SE-Sync's objective. `SE-Sync weights LM` minimises SE-Sync's problem itself",
         "(precisions diag(τ, τ, 2κ), its second-order form) and reaches the published optimum.",
-        f"Produced by `benchmarks/pose_graph_backend.py` ({meta['machine']}, Python {meta['python']}).",
+        f"Produced by `benchmarks/pose_graph_backend.py` ({meta['machine']}, Python {meta['python']}, "
+        f"OMP_NUM_THREADS={meta['OMP_NUM_THREADS']}, load average {meta['load_average_1min']} on a shared 2-core machine:",
+        "wall times are indicative only).",
         "",
         "iSAM2 rows add one vertex (and its edges) per update, QR factorisation unless noted; a row with",
         "objective `nan` means the solver threw (Cholesky: indeterminate system on CSAIL's near-singular information).",

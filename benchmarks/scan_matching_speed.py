@@ -66,6 +66,17 @@ def timeit(fn: Callable[[], object], *, repeat: int) -> float:
     return float(np.median(times))
 
 
+def _on_fresh_copy(g: PoseGraph, fn: Callable[[PoseGraph], object], *, repeat: int = 10) -> float:
+    """Median seconds of ``fn`` on a new copy each time, so no cache of an earlier call is hit."""
+    times = []
+    for _ in range(repeat):
+        c = g.copy()
+        t = time.perf_counter()
+        fn(c)
+        times.append(time.perf_counter() - t)
+    return float(np.median(times))
+
+
 def main() -> None:
     rng = np.random.default_rng(0)
     res: dict[str, float] = {}
@@ -120,15 +131,15 @@ def main() -> None:
     res["pose_graph_copy_1000_nodes_ms"] = 1e3 * timeit(g.copy, repeat=30)
     res["pose_graph_10_copies_1000_nodes_ms"] = 1e3 * timeit(lambda: [g.copy() for _ in range(10)], repeat=5)
     res["pose_graph_rebuild_replay_1000_nodes_ms"] = 1e3 * timeit(lambda: PoseGraph.rebuild(g.factors, g.initial), repeat=3)
-    res["estimates_1000_nodes_ms"] = 1e3 * timeit(lambda: g.copy().estimates(), repeat=10) - res["pose_graph_copy_1000_nodes_ms"]
-    res["marginal_covariance_last_node_ms"] = 1e3 * timeit(lambda: g.copy().marginal_covariance(999), repeat=10) - res[
-        "pose_graph_copy_1000_nodes_ms"
-    ]
+    res["estimates_1000_nodes_ms"] = 1e3 * _on_fresh_copy(g, lambda c: c.estimates())
+    res["marginal_covariance_last_node_ms"] = 1e3 * _on_fresh_copy(g, lambda c: c.marginal_covariance(999))
+    res["marginal_covariance_middle_node_ms"] = 1e3 * _on_fresh_copy(g, lambda c: c.marginal_covariance(500))
 
     out = REPO / "benchmarks" / "results" / "scan_matching_speed"
     out.parent.mkdir(parents=True, exist_ok=True)
     meta = {"python": platform.python_version(), "machine": platform.processor() or platform.machine(),
-            "OMP_NUM_THREADS": os.environ.get("OMP_NUM_THREADS", "unset")}
+            "OMP_NUM_THREADS": os.environ.get("OMP_NUM_THREADS", "unset"),
+            "load_average_1min": round(os.getloadavg()[0], 2)}
     out.with_suffix(".json").write_text(json.dumps({"meta": meta, "results": res}, indent=2))
     lines = [
         "# Speed of the semantic-graph core",
@@ -136,7 +147,8 @@ def main() -> None:
         "Median wall time per call; 181-beam ray-cast scans; pose graph of 1000 nodes with a loop closure",
         f"every 50. Produced by `benchmarks/scan_matching_speed.py` ({meta['machine']}, Python {meta['python']},",
         f"OMP_NUM_THREADS={meta['OMP_NUM_THREADS']}: OpenBLAS threads on this shared 2-core machine make",
-        "dense eigensolvers 10-40x slower, e.g. bisect of 200 nodes ~3 ms single-threaded vs 40-80 ms threaded).",
+        "dense eigensolvers 10-40x slower, e.g. bisect of 200 nodes ~3 ms single-threaded vs 40-80 ms threaded;",
+        f"load average {meta['load_average_1min']} during the run).",
         "",
         "| quantity | value |",
         "|---|---|",

@@ -28,7 +28,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from mapping.config import PoseGraphConfig
-from mapping.geometry import between
+from mapping.geometry import between, compose
 from mapping.io.g2o import G2OEdge, G2OGraph, write_g2o
 
 FloatArray = NDArray[np.float64]
@@ -294,3 +294,32 @@ def gtsam_factor(rec: FactorRecord) -> gtsam.NonlinearFactor:
     if rec.kind == "prior":
         return gtsam.PriorFactorPose2(rec.keys[0], _pose2(rec.measurement), noise)
     return gtsam.BetweenFactorPose2(rec.keys[0], rec.keys[1], _pose2(rec.measurement), noise)
+
+
+def from_g2o(graph: G2OGraph, *, config: PoseGraphConfig | None = None) -> PoseGraph:
+    """Replay a g2o graph incrementally, as the mapper grows one: vertices in id order, each with its
+    edges to earlier vertices, one iSAM2 update per vertex. A vertex is initialised by composing its
+    odometry edge ``(k−1 → k)`` onto the current estimate; one with no such edge gets a vague prior
+    (σ = 1000) at the previous estimate so the system stays solvable. The first vertex is anchored
+    at the origin. Edges keep the file's information and no robust kernel."""
+    by_last: dict[int, list[G2OEdge]] = {}
+    for e in graph.edges:
+        by_last.setdefault(max(e.i, e.j), []).append(e)
+    pg = PoseGraph(config=config)
+    prev: int | None = None
+    for k in graph.ids():
+        edges = by_last.get(k, [])
+        odo = next((e for e in edges if e.i == prev and e.j == k), None)
+        if prev is None:
+            pg.add_node(k, np.zeros(3))
+        elif odo is not None:
+            guess = compose(pg.estimate(prev), odo.measurement)
+            pg.add_node(k, guess, odometry_from=prev, relative=odo.measurement, information=odo.information)
+        else:
+            pg.add_node(k, pg.estimate(prev), sigmas=[1e3, 1e3, 1e3])
+        for e in edges:
+            if e is not odo:
+                pg.add_constraint(e.i, e.j, e.measurement, information=e.information, huber=None)
+        pg.update()
+        prev = k
+    return pg

@@ -152,3 +152,29 @@ def test_to_g2o_round_trip(tmp_path, rng):
     assert np.allclose(back.edges[-1].information, np.diag([2500.0, 2500.0, 10000.0]))
     # Headings in the file are wrapped like gtsam's.
     assert all(abs(wrap_angle(v[2]) - v[2]) < 1e-12 for v in back.vertices.values())
+
+
+@pytest.mark.realdata
+def test_incremental_csail_reaches_the_batch_optimum(shared_data):
+    """iSAM2, one vertex at a time on the real CSAIL graph (ill-conditioned information), ends where batch LM does."""
+    from mapping.io.g2o import initial_from_odometry
+    from mapping.pose_graph import from_g2o
+    from mapping.pose_graph_objective import g2o_chi2
+
+    g = read_g2o(shared_data / "pose_graphs_2d" / "se_sync" / "CSAIL.g2o")
+    pg = from_g2o(g)
+    pg.update(iterations=3)
+    fg = gtsam.NonlinearFactorGraph()
+    fg.add(gtsam.PriorFactorPose2(0, gtsam.Pose2(0, 0, 0), gtsam.noiseModel.Isotropic.Sigma(3, 1e-6)))
+    for e in g.edges:
+        fg.add(gtsam.BetweenFactorPose2(e.i, e.j, gtsam.Pose2(*e.measurement), gtsam.noiseModel.Gaussian.Information(e.information)))
+    init = gtsam.Values()
+    for k, v in initial_from_odometry(g).items():
+        init.insert(k, gtsam.Pose2(*v))
+    batch = gtsam.LevenbergMarquardtOptimizer(fg, init).optimize()
+    best = {k: np.array([batch.atPose2(k).x(), batch.atPose2(k).y(), batch.atPose2(k).theta()]) for k in g.ids()}
+    start = g2o_chi2(g, initial_from_odometry(g))
+    optimum = g2o_chi2(g, best)
+    reached = g2o_chi2(g, pg.estimates())
+    assert optimum < 1e-3 * start
+    assert reached == pytest.approx(optimum, rel=1e-3)

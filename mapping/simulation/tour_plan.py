@@ -104,7 +104,10 @@ class _PlanGrid:
     def node_xy(self, floor: FloorPlan, nodes: NDArray[np.int64]) -> NDArray[np.float64]:
         rc = self.rc[nodes]
         centre = (rc + 0.5) * self.f - 0.5
-        return floor.pixel_to_world(centre[:, 0], centre[:, 1])
+        # Off the cell centre by unequal fractions of a pixel (inside the cell): a robot standing exactly on
+        # a pixel corner with an axis-aligned heading would send its 45° beams exactly through pixel
+        # corners, where the exact ray cast is ambiguous.
+        return floor.pixel_to_world(centre[:, 0] - 0.31, centre[:, 1] + 0.17)
 
 
 def _room_nodes(

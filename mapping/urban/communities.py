@@ -1,0 +1,159 @@
+"""Semantic communities of the frame graph (Urban-paper §3.2, eq. 2): Leiden or Louvain, seeded.
+
+Both algorithms maximise modularity with resolution γ (eq. 2; Reichardt-Bornholdt's configuration
+Hamiltonian, paper ref. [39]). Implementations: igraph's ``community_leiden(objective_function=
+"modularity")`` and ``community_multilevel`` (Louvain), or leidenalg's ``RBConfigurationVertexPartition``
+(Louvain = the same optimiser with refinement off). Each run is seeded; the kept partition is the one
+of highest modularity over ``n_seeds`` seeds, as the paper keeps the maximum-modularity configuration.
+
+Beyond the paper: each frame's *confidence* is the share of seed runs that put it in its kept
+community (runs aligned to the kept one by Hungarian matching of their overlap), and γ can be chosen
+by a sweep: the γ whose seed runs agree best (mean confidence), among those giving ≥ 2 communities,
+near-ties (within ``tolerance``) going to the γ closest to 1; a persistence criterion in the spirit
+of ref. [39], which reads significant structure as the partitions that persist.
+"""
+
+from __future__ import annotations
+
+import random
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Literal
+
+import igraph as ig
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+Algorithm = Literal["leiden", "louvain"]
+Implementation = Literal["igraph", "leidenalg"]
+Cancel = Callable[[], bool]
+
+
+class Cancelled(Exception):
+    """Raised when a ``should_cancel`` hook returned True."""
+
+
+def _relabel(membership: Sequence[int]) -> np.ndarray:
+    """Communities numbered 0.. in order of first appearance along the route (stable output)."""
+    m = np.asarray(membership, np.int64)
+    _, first, inv = np.unique(m, return_index=True, return_inverse=True)
+    rank = np.argsort(np.argsort(first))
+    return rank[inv]
+
+
+def partition_once(
+    g: ig.Graph, *, algorithm: Algorithm, implementation: Implementation, resolution: float, seed: int
+) -> np.ndarray:
+    """One seeded run; returns membership (N,) numbered in route order."""
+    if implementation == "igraph":
+        # igraph draws from the RNG installed with set_random_number_generator (Python's `random` by
+        # default): a private seeded Random keeps runs reproducible without touching global state.
+        ig.set_random_number_generator(random.Random(seed))
+        try:
+            if algorithm == "leiden":
+                cl = g.community_leiden(
+                    objective_function="modularity", weights="weight", resolution=resolution, n_iterations=-1
+                )
+            else:
+                cl = g.community_multilevel(weights="weight", resolution=resolution)
+        finally:
+            ig.set_random_number_generator(random)
+        return _relabel(cl.membership)
+    import leidenalg as la
+
+    part = la.RBConfigurationVertexPartition(g, weights="weight", resolution_parameter=resolution)
+    opt = la.Optimiser()
+    opt.set_rng_seed(seed)
+    opt.refine_partition = algorithm == "leiden"  # without refinement leidenalg's optimiser is Louvain
+    opt.optimise_partition(part, n_iterations=-1)
+    return _relabel(part.membership)
+
+
+def modularity(g: ig.Graph, membership: np.ndarray, *, resolution: float = 1.0) -> float:
+    """Newman's weighted modularity Q at resolution γ (eq. 2 normalised by 2m)."""
+    return float(g.modularity(membership.tolist(), weights="weight", resolution=resolution, directed=False))
+
+
+def align(reference: np.ndarray, other: np.ndarray) -> np.ndarray:
+    """``other`` relabelled onto ``reference`` by maximum-overlap one-to-one matching; unmatched -> -1."""
+    nr, no = int(reference.max()) + 1, int(other.max()) + 1
+    overlap = np.zeros((no, nr), np.int64)
+    np.add.at(overlap, (other, reference), 1)
+    ro, rr = linear_sum_assignment(-overlap)
+    mapping = np.full(no, -1, np.int64)
+    mapping[ro] = rr
+    return mapping[other]
+
+
+@dataclass
+class Partition:
+    """The kept partition, its modularity at γ, per-frame confidence and every seed's run."""
+
+    membership: np.ndarray
+    modularity: float
+    resolution: float
+    seed: int
+    confidence: np.ndarray
+    runs: list[tuple[int, float]] = field(default_factory=list)  # (seed, modularity) of every run
+
+    @property
+    def n_communities(self) -> int:
+        return int(self.membership.max()) + 1 if self.membership.size else 0
+
+    @property
+    def stability(self) -> float:
+        return float(self.confidence.mean()) if self.confidence.size else 1.0
+
+
+def best_partition(
+    g: ig.Graph,
+    *,
+    algorithm: Algorithm,
+    implementation: Implementation,
+    resolution: float,
+    seed: int = 0,
+    n_seeds: int = 5,
+    should_cancel: Cancel | None = None,
+) -> Partition:
+    """Max-modularity partition over seeds ``seed .. seed+n_seeds-1`` plus consensus confidence."""
+    results: list[tuple[int, float, np.ndarray]] = []
+    for s in range(seed, seed + n_seeds):
+        if should_cancel is not None and should_cancel():
+            raise Cancelled("cancelled during community detection")
+        m = partition_once(g, algorithm=algorithm, implementation=implementation, resolution=resolution, seed=s)
+        results.append((s, modularity(g, m, resolution=resolution), m))
+    best = max(results, key=lambda r: (r[1], -r[0]))
+    agree = np.mean([align(best[2], m) == best[2] for _, _, m in results], axis=0)
+    return Partition(best[2], best[1], resolution, best[0], agree, [(s, q) for s, q, _ in results])
+
+
+def sweep_resolution(
+    g: ig.Graph,
+    *,
+    grid: Sequence[float],
+    algorithm: Algorithm,
+    implementation: Implementation,
+    seed: int = 0,
+    n_seeds: int = 5,
+    should_cancel: Cancel | None = None,
+    progress: Callable[[float], None] | None = None,
+    tolerance: float = 0.02,
+) -> tuple[Partition, list[Partition]]:
+    """Best partition at each γ of ``grid`` and the chosen one (most stable with ≥ 2 communities)."""
+    parts: list[Partition] = []
+    for n, gamma in enumerate(grid):
+        parts.append(
+            best_partition(
+                g, algorithm=algorithm, implementation=implementation, resolution=float(gamma),
+                seed=seed, n_seeds=n_seeds, should_cancel=should_cancel,
+            )
+        )  # fmt: skip
+        if progress is not None:
+            progress((n + 1) / len(grid))
+    eligible = [p for p in parts if p.n_communities >= 2] or parts
+    # Within `tolerance` of the best stability, seed noise should not decide: prefer the γ nearest 1,
+    # where eq. 2 is Newman's modularity itself.
+    top = max(p.stability for p in eligible)
+    near = [p for p in eligible if p.stability >= top - tolerance]
+    chosen = min(near, key=lambda p: (abs(np.log(p.resolution)), p.resolution))
+    return chosen, parts

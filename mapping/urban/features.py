@@ -1,0 +1,143 @@
+"""Per-frame feature extraction: label image -> entities -> 3-D centroids -> slot arrays (§3.1)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
+
+import cv2
+import numpy as np
+
+from mapping.config import UrbanConfig
+from mapping.errors import InputError
+from mapping.urban.centroids import (
+    depth_from_disparity_png,
+    depth_from_mm_png,
+    disparity_sgbm,
+    entity_centroids,
+)
+from mapping.urban.classes import ClassTable
+from mapping.urban.descriptors import SlotFeatures, frame_slots
+from mapping.urban.entities import extract_entities, min_area_pixels
+from mapping.urban.route import Frame, Route
+
+
+def read_image(path: object, *, frames_file: object, line: int, field: str, flags: int) -> np.ndarray:
+    img = cv2.imread(str(path), flags)
+    if img is None:
+        raise InputError(str(frames_file), line, field, f"cannot read image {path}")
+    return img
+
+
+def frame_depth(frame: Frame, *, cfg: UrbanConfig, frames_file: object, stride: int = 1) -> np.ndarray | None:
+    """Depth in metres (NaN invalid) from disparity, depth or a stereo pair; None when the frame has none.
+    ``stride`` keeps every n-th row/column (converting only what is used)."""
+    cam = frame.camera
+    if frame.disparity is not None and cam is not None and cam.baseline is not None:
+        png = read_image(frame.disparity, frames_file=frames_file, line=frame.line, field="disparity",
+                         flags=cv2.IMREAD_UNCHANGED)  # fmt: skip
+        return depth_from_disparity_png(png[::stride, ::stride], fx=cam.fx, baseline=cam.baseline)
+    if frame.depth is not None:
+        png = read_image(frame.depth, frames_file=frames_file, line=frame.line, field="depth",
+                         flags=cv2.IMREAD_UNCHANGED)  # fmt: skip
+        return depth_from_mm_png(png[::stride, ::stride])
+    if frame.left is not None and frame.right is not None and cam is not None and cam.baseline is not None:
+        left = read_image(frame.left, frames_file=frames_file, line=frame.line, field="left", flags=cv2.IMREAD_GRAYSCALE)
+        right = read_image(frame.right, frames_file=frames_file, line=frame.line, field="right", flags=cv2.IMREAD_GRAYSCALE)
+        disp = disparity_sgbm(left, right, num_disparities=cfg.sgbm_num_disparities, block_size=cfg.sgbm_block_size)
+        with np.errstate(divide="ignore"):
+            return np.where(disp > 0, cam.fx * cam.baseline / disp, np.nan).astype(np.float32)[::stride, ::stride]
+    return None
+
+
+def labels_to_slots(
+    labels: np.ndarray,
+    depth: np.ndarray | None,
+    frame: Frame | None,
+    *,
+    classes: ClassTable,
+    cfg: UrbanConfig,
+    prestrided: bool = False,
+) -> SlotFeatures:
+    """One frame's slot features from its label image and optional depth.
+
+    With ``cfg.pixel_stride`` > 1 every n-th row and column is used (intrinsics scaled to match): a
+    speed choice, not the paper's; blobs above the area threshold keep their centroids within a pixel.
+    """
+    camera = None if frame is None else frame.camera
+    if depth is not None and depth.shape != labels.shape:
+        raise ValueError(f"depth shape {depth.shape} differs from label shape {labels.shape}")
+    st = cfg.pixel_stride
+    if st > 1:
+        if not prestrided:
+            labels = labels[::st, ::st]
+            depth = None if depth is None else depth[::st, ::st]
+        if camera is not None:
+            camera = camera.model_copy(
+                update={"fx": camera.fx / st, "fy": camera.fy / st, "cx": camera.cx / st, "cy": camera.cy / st}
+            )
+    ents = extract_entities(
+        labels,
+        classes=classes,
+        max_per_class=cfg.max_entities_per_class,
+        min_area=min_area_pixels(labels.shape, cfg.min_entity_fraction),
+        connectivity=8 if cfg.connectivity == 8 else 4,
+    )
+    pts = entity_centroids(
+        ents, depth=depth, camera=camera, shape=labels.shape,
+        max_depth=cfg.max_depth, monocular=cfg.monocular, camera_height=cfg.camera_height,
+        image_plane_scale=cfg.image_plane_scale,
+    )  # fmt: skip
+    return frame_slots(ents, pts, entity_classes=classes.entity_classes, max_per_class=cfg.max_entities_per_class)
+
+
+def frame_slots_from_files(frame: Frame, *, classes: ClassTable, cfg: UrbanConfig, frames_file: object) -> SlotFeatures:
+    labels = read_image(frame.labels, frames_file=frames_file, line=frame.line, field="labels", flags=cv2.IMREAD_UNCHANGED)
+    if labels.ndim != 2:
+        raise InputError(str(frames_file), frame.line, "labels", f"label image must have one channel: {frame.labels}")
+    st = cfg.pixel_stride
+    depth = frame_depth(frame, cfg=cfg, frames_file=frames_file, stride=st)
+    small = labels[::st, ::st]
+    if depth is not None and depth.shape != small.shape:
+        key = "disparity" if frame.disparity else "depth" if frame.depth else "left"
+        raise InputError(str(frames_file), frame.line, key, f"image size differs from the label image's")
+    return labels_to_slots(small, depth, frame, classes=classes, cfg=cfg, prestrided=True)
+
+
+def _chunk_worker(args: tuple[list[Frame], ClassTable, UrbanConfig, str]) -> SlotFeatures:
+    frames, classes, cfg, ff = args
+    return SlotFeatures.stack([frame_slots_from_files(f, classes=classes, cfg=cfg, frames_file=ff) for f in frames])
+
+
+def route_slots(
+    route: Route,
+    *,
+    cfg: UrbanConfig,
+    progress: Callable[[float], None] | None = None,
+    should_cancel: Callable[[], bool] | None = None,
+    chunk: int = 100,
+) -> SlotFeatures:
+    """Slot features of every frame of a route, in chunks over ``cfg.workers`` processes."""
+    from mapping.urban.communities import Cancelled
+
+    ff = str(route.root / "frames.jsonl")
+    chunks = [route.frames[i : i + chunk] for i in range(0, len(route.frames), chunk)]
+    out: list[SlotFeatures] = []
+    jobs = [(c, route.classes, cfg, ff) for c in chunks]
+    if cfg.workers <= 1 or len(chunks) <= 1:
+        results = map(_chunk_worker, jobs)
+        pool = None
+    else:
+        pool = ProcessPoolExecutor(max_workers=cfg.workers)
+        results = pool.map(_chunk_worker, jobs)
+    try:
+        for n, r in enumerate(results):
+            out.append(r)
+            if progress is not None:
+                progress((n + 1) / len(chunks))
+            if should_cancel is not None and should_cancel():
+                raise Cancelled("cancelled during feature extraction")
+    finally:
+        if pool is not None:
+            pool.shutdown(wait=False, cancel_futures=True)
+    return SlotFeatures.stack(out)

@@ -1,0 +1,142 @@
+"""Frame graphs for community detection: the paper's dense matrix M (§3.2), or a sparse kNN graph.
+
+The dense graph links every pair of frames with its similarity, O(N²) edges, as the paper does.
+The sparse graph (not in the paper, for routes of 10⁴-10⁵ frames) keeps, per frame, its ``k`` most
+similar frames in descriptor space (loop closures, revisits) plus the next ``window`` frames along
+the route (route contiguity); each edge weighs the exact similarity of its two frames.
+
+Neighbour search: exact blocked matrix products up to ``exact_max`` frames; above, a faiss IVF index
+(inner product, seeded k-means coarse quantiser, ``nprobe`` of ``√N`` lists), because exact kd-trees
+do not finish in hundreds of dimensions. Candidates are found by cosine on the measure's prepared
+vectors (exactly the L2-score order for ``l2``; a close proxy for ``sad`` and ``jaccard``, whose
+``2k`` cosine candidates are re-ranked by the exact measure).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import igraph as ig
+import numpy as np
+
+from mapping.urban.similarity import SimilarityName, pair_scores, pairwise
+
+GraphKind = Literal["dense", "knn"]
+
+
+@dataclass(frozen=True)
+class SimilarityGraph:
+    """Undirected weighted frame graph: ``edges`` (E, 2) with i < j, ``weights`` (E,) in (0, 1]."""
+
+    n: int
+    edges: np.ndarray
+    weights: np.ndarray
+    kind: GraphKind
+
+    def to_igraph(self) -> ig.Graph:
+        g = ig.Graph(n=self.n, edges=self.edges, directed=False)
+        g.es["weight"] = self.weights
+        return g
+
+
+def dense_graph(x: np.ndarray, similarity: SimilarityName) -> SimilarityGraph:
+    """All pairs i < j of prepared rows ``x`` weighted by the similarity matrix M (paper §3.2)."""
+    m = pairwise(x, x, similarity)
+    i, j = np.triu_indices(len(x), 1)
+    w = m[i, j].astype(np.float64)
+    keep = w > 0  # modularity needs positive weights; a zero similarity is no edge
+    return SimilarityGraph(len(x), np.column_stack([i[keep], j[keep]]), w[keep], "dense")
+
+
+def _unit(x: np.ndarray) -> np.ndarray:
+    n = np.linalg.norm(x, axis=1, keepdims=True)
+    return np.ascontiguousarray(x / np.where(n > 0, n, 1.0), dtype=np.float32)
+
+
+def _exact_candidates(u: np.ndarray, kc: int, block: int = 2048) -> np.ndarray:
+    n = len(u)
+    out = np.empty((n, kc), np.int64)
+    for s in range(0, n, block):
+        sim = u[s : s + block] @ u.T
+        sim[np.arange(sim.shape[0]), np.arange(s, s + sim.shape[0])] = -np.inf  # no self-neighbour
+        out[s : s + block] = np.argpartition(-sim, kc - 1, axis=1)[:, :kc]
+    return out
+
+
+def _faiss_candidates(u: np.ndarray, kc: int, *, seed: int, nprobe: int = 12) -> np.ndarray:
+    import faiss
+
+    n, d = u.shape
+    nlist = max(1, int(np.sqrt(n)))
+    quantiser = faiss.IndexFlatIP(d)
+    index = faiss.IndexIVFFlat(quantiser, d, nlist, faiss.METRIC_INNER_PRODUCT)
+    index.cp.seed = seed
+    rng = np.random.default_rng(seed)
+    train = u[rng.choice(n, size=min(n, 64 * nlist), replace=False)]
+    index.train(train)
+    index.add(u)
+    index.nprobe = min(nprobe, nlist)
+    _, idx = index.search(u, kc + 1)
+    out = np.empty((n, kc), np.int64)
+    for r in range(n):  # drop the query itself (or the last extra when a duplicate displaced it)
+        row = idx[r][idx[r] != r]
+        row = row[row >= 0]
+        out[r, : min(kc, row.size)] = row[:kc]
+        if row.size < kc:
+            out[r, row.size :] = r  # padding self-pairs are removed below
+    return out
+
+
+def knn_graph(
+    x: np.ndarray,
+    similarity: SimilarityName,
+    *,
+    k: int = 15,
+    window: int = 8,
+    exact_max: int = 20000,
+    seed: int = 0,
+) -> SimilarityGraph:
+    """Sparse graph: ``k`` nearest frames in descriptor space ∪ the next ``window`` frames in time."""
+    n = len(x)
+    pieces: list[np.ndarray] = []
+    if n > 1 and k > 0:
+        kc = min(n - 1, k if similarity == "l2" else 2 * k)
+        u = _unit(x)
+        cand = _exact_candidates(u, kc) if n <= exact_max else _faiss_candidates(u, kc, seed=seed)
+        rows = np.repeat(np.arange(n), kc)
+        cols = cand.ravel()
+        if kc > k:  # re-rank cosine candidates by the exact measure, keep the top k
+            s = pair_scores(x, rows, cols, similarity).reshape(n, kc)
+            top = np.argsort(-s, axis=1, kind="stable")[:, :k]
+            cols = np.take_along_axis(cand, top, axis=1).ravel()
+            rows = np.repeat(np.arange(n), k)
+        pieces.append(np.column_stack([rows, cols]))
+    for step in range(1, min(window, n - 1) + 1):
+        a = np.arange(n - step)
+        pieces.append(np.column_stack([a, a + step]))
+    if not pieces:
+        return SimilarityGraph(n, np.zeros((0, 2), np.int64), np.zeros(0), "knn")
+    e = np.concatenate(pieces)
+    e = e[e[:, 0] != e[:, 1]]
+    e = np.sort(e, axis=1)
+    e = np.unique(e[:, 0].astype(np.int64) * n + e[:, 1], return_counts=False)
+    edges = np.column_stack([e // n, e % n])
+    w = pair_scores(x, edges[:, 0], edges[:, 1], similarity)
+    keep = w > 0
+    return SimilarityGraph(n, edges[keep], w[keep], "knn")
+
+
+def build_graph(
+    x: np.ndarray,
+    similarity: SimilarityName,
+    *,
+    kind: GraphKind,
+    k: int = 15,
+    window: int = 8,
+    exact_max: int = 20000,
+    seed: int = 0,
+) -> SimilarityGraph:
+    if kind == "dense":
+        return dense_graph(x, similarity)
+    return knn_graph(x, similarity, k=k, window=window, exact_max=exact_max, seed=seed)

@@ -183,7 +183,9 @@ class UrbanConfig(_Section):
     algorithm: Literal["leiden", "louvain"] = Field("leiden", description="paper: Leiden (LeCDA)")
     implementation: Literal["igraph", "leidenalg"] = "igraph"
     resolution: float | None = Field(None, gt=0.0, description="gamma of eq. 2; None = sweep (paper ref [39])")
-    sweep: tuple[float, ...] = (0.1, 0.2, 0.3, 0.5, 0.7, 1.0, 1.4, 2.0)
+    sweep: tuple[float, ...] = Field(
+        tuple(round(2.0 ** (k / 3.0), 3) for k in range(-10, 4)), description="γ grid, log-spaced 0.1..2 with 1"
+    )
     seed: int = 0
     n_seeds: int = Field(5, ge=1, description="runs with seeds seed..seed+n-1; the max-modularity one is kept")
     # Workers for per-frame feature extraction (I/O + connected components).

@@ -141,9 +141,19 @@ def _smooth(floor: FloorPlan, pts: NDArray[np.float64], min_clearance: float) ->
     # Pin the ends (the start and the room's visit point) and blend in over one sigma.
     ramp = np.clip(np.minimum(si, si[-1] - si) / _SMOOTH_SIGMA, 0.0, 1.0)[:, None]
     sm = ramp * sm + (1.0 - ramp) * raw
-    bad = floor.clearance_at(sm) < min_clearance
-    sm[bad] = raw[bad]
-    return sm
+    # Where smoothing would cut a corner, fall back to the raw path with a Gaussian blend around the spot
+    # (a hard per-point fallback leaves kinks); widen the blend until every sample keeps its clearance.
+    out = sm
+    for width in (1.0, 2.0, 4.0):
+        bad = floor.clearance_at(out) < min_clearance
+        if not bad.any():
+            return out
+        gap = ndimage.distance_transform_edt(~bad) * PATH_STEP
+        keep_raw = np.exp(-0.5 * (gap / (width * _SMOOTH_SIGMA)) ** 2)[:, None]
+        out = keep_raw * raw + (1.0 - keep_raw) * sm
+    bad = floor.clearance_at(out) < min_clearance
+    out[bad] = raw[bad]
+    return out
 
 
 def plan_tour(floor: FloorPlan, *, config: SimulationConfig, rng: np.random.Generator) -> TourPlan:

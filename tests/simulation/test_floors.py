@@ -29,10 +29,9 @@ def test_doorway_pixels_go_to_nearest_room() -> None:
     free = np.argwhere(~occ & (seeds < 0))
     d, i = tree.query(free)
     nearest = seeds[tuple(seeded[i].T)]
-    # Ties (equal distance to both rooms) may go either way.
-    d2, _ = cKDTree(np.argwhere(seeds == 1 - nearest[0])).query(free[:1])
     got = out[tuple(free.T)]
     ok = got == nearest
+    # Where the answers differ it is a tie: the other room is exactly as near.
     for (r, c), g, dd in zip(free[~ok], got[~ok], d[~ok]):
         alt, _ = cKDTree(np.argwhere(seeds == g)).query([r, c])
         assert abs(alt - dd) < 1e-9

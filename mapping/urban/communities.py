@@ -3,14 +3,14 @@
 Both algorithms maximise modularity with resolution γ (eq. 2; Reichardt-Bornholdt's configuration
 Hamiltonian, paper ref. [39]). Implementations: igraph's ``community_leiden(objective_function=
 "modularity")`` and ``community_multilevel`` (Louvain), or leidenalg's ``RBConfigurationVertexPartition``
-(Louvain = the same optimiser with refinement off). Each run is seeded; the kept partition is the one
+(Leiden only: its Louvain mode crashes, see :func:`partition_once`). Each run is seeded; the kept partition is the one
 of highest modularity over ``n_seeds`` seeds, as the paper keeps the maximum-modularity configuration.
 
 Beyond the paper: each frame's *confidence* is the share of seed runs that put it in its kept
 community (runs aligned to the kept one by Hungarian matching of their overlap), and γ can be chosen
-by a sweep: the γ whose seed runs agree best (mean confidence), among those giving ≥ 2 communities,
-near-ties (within ``tolerance``) going to the γ closest to 1; a persistence criterion in the spirit
-of ref. [39], which reads significant structure as the partitions that persist.
+by a sweep over a log-spaced grid: the partition that persists over the widest range of γ (ref. [39]
+reads significant structure as what persists as the Hamiltonian's γ varies), see
+:func:`choose_resolution`.
 """
 
 from __future__ import annotations
@@ -59,12 +59,15 @@ def partition_once(
         finally:
             ig.set_random_number_generator(random)
         return _relabel(cl.membership)
+    if algorithm == "louvain":
+        # Louvain would be leidenalg's optimiser with refinement off, but leidenalg 0.12 segfaults
+        # with `Optimiser.refine_partition = False` (measured here): use igraph's multilevel.
+        raise ValueError("louvain runs with implementation='igraph' (leidenalg has no working Louvain mode)")
     import leidenalg as la
 
     part = la.RBConfigurationVertexPartition(g, weights="weight", resolution_parameter=resolution)
     opt = la.Optimiser()
     opt.set_rng_seed(seed)
-    opt.refine_partition = algorithm == "leiden"  # without refinement leidenalg's optimiser is Louvain
     opt.optimise_partition(part, n_iterations=-1)
     return _relabel(part.membership)
 
@@ -137,10 +140,11 @@ def sweep_resolution(
     n_seeds: int = 5,
     should_cancel: Cancel | None = None,
     progress: Callable[[float], None] | None = None,
-    tolerance: float = 0.02,
+    same: float = 0.95,
 ) -> tuple[Partition, list[Partition]]:
-    """Best partition at each γ of ``grid`` and the chosen one (most stable with ≥ 2 communities)."""
+    """Best partition at each γ of ``grid`` (ascending) and the chosen one (:func:`choose_resolution`)."""
     parts: list[Partition] = []
+    grid = sorted(grid)
     for n, gamma in enumerate(grid):
         parts.append(
             best_partition(
@@ -150,10 +154,27 @@ def sweep_resolution(
         )  # fmt: skip
         if progress is not None:
             progress((n + 1) / len(grid))
-    eligible = [p for p in parts if p.n_communities >= 2] or parts
-    # Within `tolerance` of the best stability, seed noise should not decide: prefer the γ nearest 1,
-    # where eq. 2 is Newman's modularity itself.
-    top = max(p.stability for p in eligible)
-    near = [p for p in eligible if p.stability >= top - tolerance]
-    chosen = min(near, key=lambda p: (abs(np.log(p.resolution)), p.resolution))
-    return chosen, parts
+    return choose_resolution(parts, same=same), parts
+
+
+def choose_resolution(parts: list[Partition], *, same: float = 0.95) -> Partition:
+    """The partition that persists over the widest run of γ (adjacent sweep partitions with NMI ≥
+    ``same``), ignoring single-community runs; equal runs go to the one nearest γ = 1 (eq. 2 is then
+    Newman's modularity), and inside the run the most seed-stable partition, nearest γ = 1, is kept."""
+    runs: list[list[Partition]] = []
+    for p in parts:
+        if runs and _nmi(runs[-1][-1].membership, p.membership) >= same:
+            runs[-1].append(p)
+        else:
+            runs.append([p])
+    eligible = [r for r in runs if r[0].n_communities >= 2] or runs
+
+    def distance_to_one(run: list[Partition]) -> float:
+        return min(abs(np.log(p.resolution)) for p in run)
+
+    best = max(eligible, key=lambda r: (len(r), -distance_to_one(r)))
+    return max(best, key=lambda p: (round(p.stability, 2), -abs(np.log(p.resolution))))
+
+
+def _nmi(a: np.ndarray, b: np.ndarray) -> float:
+    return float(ig.compare_communities(a.tolist(), b.tolist(), method="nmi"))

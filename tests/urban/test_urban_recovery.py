@@ -1,0 +1,78 @@
+"""A synthetic 3-area drive with revisits is recovered exactly; settings are reproducible."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mapping.config import UrbanConfig
+from mapping.urban.communities import Cancelled
+from mapping.urban.evaluation import chunking_floor, per_area_accuracy
+from mapping.urban.pipeline import run_communities
+from mapping.urban.synthetic_route import simulate_route
+
+
+@pytest.fixture(scope="module")
+def route3(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    root = tmp_path_factory.mktemp("route3")
+    r = simulate_route(root, rng=np.random.default_rng(7), n_frames=240, n_areas=3, width=160, height=120)
+    assert 0.5 < r.miou < 0.8  # the segmenter-like noise is on
+    return root
+
+
+def test_three_areas_recovered_exactly(route3: Path) -> None:
+    res = run_communities(route3, settings=UrbanConfig(workers=1))
+    ev = res.evaluation
+    assert ev is not None and res.n_communities == 3
+    assert ev["per_area"] == {"0": 1.0, "1": 1.0, "2": 1.0}
+    assert set(res.communities.values()) == {0, 1, 2} and 0 <= res.modularity <= 1
+    assert res.sweep is not None and sum(s.chosen for s in res.sweep) == 1
+
+
+@pytest.mark.parametrize(
+    "kw",
+    [
+        dict(algorithm="louvain", implementation="igraph", resolution=1.0),
+        dict(algorithm="leiden", implementation="leidenalg", resolution=1.0),
+        dict(graph="dense", resolution=1.0, descriptor="case1"),
+        dict(similarity="sad", resolution=1.0),
+        dict(similarity="jaccard", resolution=1.0, descriptor="case1"),
+    ],
+)
+def test_other_settings_also_recover_areas(route3: Path, kw: dict) -> None:
+    res = run_communities(route3, settings=UrbanConfig(workers=1, **kw))
+    assert res.evaluation is not None and res.evaluation["mean_per_area"] >= 0.9, res.evaluation
+    assert (res.algorithm, res.implementation, res.graph) == (
+        kw.get("algorithm", "leiden"), kw.get("implementation", "igraph"), kw.get("graph", "knn"))  # fmt: skip
+
+
+def test_same_seed_same_partition_and_progress(route3: Path) -> None:
+    seen: list[float] = []
+    a = run_communities(route3, settings=UrbanConfig(workers=2, resolution=1.0, seed=3),
+                        progress=lambda f, m: seen.append(f))  # fmt: skip
+    b = run_communities(route3, settings=UrbanConfig(workers=1, resolution=1.0, seed=3))
+    assert a.communities == b.communities and a.modularity == b.modularity
+    assert seen[0] == 0.0 and seen[-1] == 1.0 and seen == sorted(seen)
+    assert all(0.0 <= c <= 1.0 for c in a.confidence.values())  # type: ignore[union-attr]
+
+
+def test_louvain_with_leidenalg_is_refused(route3: Path) -> None:
+    with pytest.raises(ValueError, match="louvain runs with implementation='igraph'"):
+        run_communities(route3, settings=UrbanConfig(workers=1, algorithm="louvain", implementation="leidenalg"))
+
+
+def test_cancellation_hook_stops_the_job(route3: Path) -> None:
+    with pytest.raises(Cancelled):
+        run_communities(route3, settings=UrbanConfig(workers=1), should_cancel=lambda: True)
+
+
+def test_hungarian_per_area_accuracy_and_floor() -> None:
+    truth = [0] * 4 + [1] * 4 + [0] * 2
+    pred = [5] * 4 + [7] * 3 + [5] * 3  # one frame of area 1 wrong
+    acc = per_area_accuracy(truth, pred)
+    assert acc.per_area == {0: 1.0, 1: 0.75} and acc.matched == {0: 5, 1: 7}
+    assert per_area_accuracy([0, 0, 1, 1, 2], [0, 0, 0, 0, 0]).per_area == {0: 1.0, 1: 0.0, 2: 0.0}
+    floor = chunking_floor(truth, 2)  # chunks [0..4] and [5..9]
+    assert floor.per_area == {0: pytest.approx(4 / 6), 1: pytest.approx(3 / 4)}

@@ -178,6 +178,7 @@ def _icp(ref: ReferenceScan, cur: FloatArray, init: FloatArray, cfg: ScanMatchCo
     pose = init.copy()
     steps_converged = False
     it = 0
+    before = np.full(3, np.inf)  # the pose two iterations back
     for it in range(1, cfg.max_iterations + 1):
         lin = _linearise(ref, cur, pose, cfg, cfg.max_correspondence_distance)
         if lin is None:
@@ -185,15 +186,32 @@ def _icp(ref: ReferenceScan, cur: FloatArray, init: FloatArray, cfg: ScanMatchCo
         jac, res, w = lin
         hess = jac.T @ (w[:, None] * jac)
         grad = jac.T @ (w * res)
+        # Tikhonov damping at 0.1 % of the mean curvature of each block: negligible when the problem
+        # is well posed, but along a corridor's unobservable axis it keeps the pose at the guess
+        # instead of taking a huge Gauss-Newton step (seen on MIT CSAIL scans without it).
+        lam_t = 1e-3 * 0.5 * (hess[0, 0] + hess[1, 1]) + 1e-12
+        lam_r = 1e-3 * hess[2, 2] + 1e-12
         try:
-            delta = -np.linalg.solve(hess + 1e-9 * np.eye(3), grad)
+            delta = -np.linalg.solve(hess + np.diag([lam_t, lam_t, lam_r]), grad)
         except np.linalg.LinAlgError:
             break
-        pose = pose + delta
+        # Trust region: never move further than the correspondence gate in one step.
+        step = math.hypot(delta[0], delta[1])
+        if step > cfg.max_correspondence_distance:
+            delta[:2] *= cfg.max_correspondence_distance / step
+        delta[2] = float(np.clip(delta[2], -0.2, 0.2))
+        last, pose = pose, pose + delta
         pose[2] = math.atan2(math.sin(pose[2]), math.cos(pose[2]))
         if math.hypot(delta[0], delta[1]) < cfg.translation_tolerance and abs(delta[2]) < cfg.rotation_tolerance:
             steps_converged = True
             break
+        # A two-cycle (nearest neighbours flipping back and forth, seen on MIT CSAIL scans) is as
+        # converged as it gets: stop when the pose returns to where it was two iterations ago.
+        back = pose - before
+        if math.hypot(back[0], back[1]) < cfg.translation_tolerance and abs(math.remainder(back[2], math.tau)) < cfg.rotation_tolerance:
+            steps_converged = True
+            break
+        before = last
     return _assess(ref, cur, pose, it, steps_converged, cfg)
 
 

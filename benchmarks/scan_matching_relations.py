@@ -96,7 +96,9 @@ def main() -> None:
         "# Scan matching vs Kümmerle et al. relations (MIT CSAIL, real 361-beam FLASER scans)",
         "",
         "Initial guess = odometry between the two scans. Local = guess within 0.5 m / 20° of the truth.",
-        "The relations are themselves estimates (hand-checked scan matches), good to a few cm.",
+        "The relations are themselves estimates. In this file their translations coincide with the odometry's",
+        "(median difference below 0.01 mm), so the translation rows measure the distance to odometry, not an",
+        "error; the rotation rows (odometry 1.85° vs ICP ~0.25°) are the informative comparison.",
         f"Produced by `benchmarks/scan_matching_relations.py` (OMP_NUM_THREADS={meta['OMP_NUM_THREADS']}, "
         f"load average {meta['load_average_1min']}).",
         "",

@@ -112,3 +112,30 @@ def test_scan_points_uses_laser_pose():
     pts = scan_points(scan)
     assert pts.shape == (2, 2)
     assert np.allclose(pts, [[0.5, -1.0], [2.5, 0.0]])
+
+
+def test_forward_and_backward_matches_are_inverse(room, rng):
+    from mapping.geometry import inverse
+
+    a_pose, b_pose = np.array([3.0, 2.0, 0.2]), np.array([3.6, 2.3, 0.45])
+    a, b = room.cast(a_pose, rng=rng), room.cast(b_pose, rng=rng)
+    ab = match_scans(a, b, initial=np.zeros(3))
+    ba = match_scans(b, a, initial=np.zeros(3))
+    assert ab.converged and ba.converged
+    loop = compose(ab.pose, ba.pose)
+    assert np.hypot(*loop[:2]) < 0.01 and abs(loop[2]) < np.deg2rad(0.3)
+    assert np.allclose(inverse(ba.pose), ab.pose, atol=0.01)
+
+
+def test_robust_to_clutter_points(room, rng):
+    """15 % of the current scan replaced by points on things the reference never saw (people walking by)."""
+    a_pose = np.array([4.0, 2.5, 0.3])
+    b_pose = compose(a_pose, [0.25, 0.15, np.deg2rad(-6.0)])
+    a, b = room.cast(a_pose, rng=rng), room.cast(b_pose, rng=rng)
+    idx = rng.choice(len(b), size=int(0.15 * len(b)), replace=False)
+    b = b.copy()
+    b[idx] *= rng.uniform(0.3, 0.8, (len(idx), 1))  # returns cut short by an obstacle
+    res = match_scans(a, b, initial=np.zeros(3), config=ScanMatchConfig(correlative="off"))
+    dt, dth = _err(res.pose, between(a_pose, b_pose))
+    assert res.converged and dt < 0.02 and dth < np.deg2rad(0.5)
+    assert res.fitness < 0.9  # the clutter is not counted as inliers

@@ -72,7 +72,7 @@ def _first_hit_on_axis(
     fu = np.floor(u0)[:, None]
     fwd = du[:, None] > 0
     bound = np.where(fwd, fu + 1.0 + k, fu - k)
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         t = (bound - u0[:, None]) / du[:, None]
     t[du == 0.0] = np.inf
     cell_u = (bound - np.where(fwd, 0.0, 1.0)).astype(np.intp)

@@ -116,3 +116,39 @@ def test_dropouts_are_null_in_the_file(small_tour: Tour, tmp_path) -> None:
                 total += len(rec["ranges"])
     # Indoors nearly every beam returns: the nulls are the 1 % dropouts (binomial, generous bound).
     assert 0.004 < nulls / total < 0.02
+
+
+_GRID_RNG = np.random.default_rng(17)
+_GRID = _GRID_RNG.random((60, 60)) < 0.05
+
+
+def _check_against_march(ox: float, oy: float, a: float) -> None:
+    r = float(cast_rays(_GRID, 0.05, np.array([ox, oy]), np.array([a]), max_range=30.0)[0])
+    ref = march(_GRID, 0.05, np.array([ox, oy]), a, 30.0)
+    if ref == 0.0:
+        assert r == 0.0
+        return
+    assert r <= ref + 1e-9
+    if math.isfinite(r) and r < ref - STEP - 1e-9:
+        p = np.array([ox, oy]) + (r + 1e-7) * np.array([math.cos(a), math.sin(a)])
+        assert _GRID[int(np.floor(60 - p[1] / 0.05)), int(np.floor(p[0] / 0.05))]
+        assert math.isinf(march(_GRID, 0.05, np.array([ox, oy]), a, r - 1e-7))
+    if not math.isfinite(r):
+        assert not math.isfinite(ref)
+
+
+def test_property_cast_never_misses_what_the_march_sees() -> None:
+    from hypothesis import assume, given, settings
+    from hypothesis import strategies as st
+
+    coord = st.floats(min_value=-0.5, max_value=3.5, allow_nan=False)
+
+    @settings(max_examples=300, deadline=None, derandomize=True)
+    @given(coord, coord, st.floats(min_value=-math.pi, max_value=math.pi, allow_nan=False))
+    def prop(ox: float, oy: float, a: float) -> None:
+        # An origin on a grid line can send a ray exactly along it: measure zero, and either answer is right.
+        for v in (ox / 0.05, oy / 0.05):
+            assume(abs(v - round(v)) > 1e-6)
+        _check_against_march(ox, oy, a)
+
+    prop()

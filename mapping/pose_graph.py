@@ -204,6 +204,8 @@ class PoseGraph:
         if self._estimates is None:
             vals = self._isam.calculateEstimate()
             self._estimates = {k: _arr(vals.atPose2(k)) for k in self.initial}
+            for v in self._estimates.values():
+                v.setflags(write=False)  # shared with copies and callers: never mutated in place
         return dict(self._estimates)
 
     def estimate(self, key: int) -> FloatArray:
@@ -227,8 +229,9 @@ class PoseGraph:
             return self._estimates[key].copy()
         return _arr(self._isam.calculateEstimatePose2(key))
 
-    def marginal_covariance(self, key: int) -> FloatArray:
-        """Marginal ``(3, 3)`` covariance of ``key`` (body-frame ``x, y, θ``).
+    def marginal_covariance(self, key: int, *, frame: Literal["body", "world"] = "body") -> FloatArray:
+        """Marginal ``(3, 3)`` covariance of ``key``: iSAM2's body-frame ``x, y, θ``, or rotated into the
+        map frame by the node's heading (``frame="world"``, e.g. for a position ellipse).
 
         Cost: iSAM2 recovers it from the Bayes tree by walking the clique path to the root (cached
         shortcuts), roughly O(depth · clique size³) — milliseconds for long chains; cached here until the
@@ -237,7 +240,13 @@ class PoseGraph:
         self._flush()
         if key not in self._cov:
             self._cov[key] = np.array(self._isam.marginalCovariance(key))
-        return self._cov[key].copy()
+        cov = self._cov[key].copy()
+        if frame == "world":
+            th = self.estimate(key)[2]
+            rot = np.eye(3)
+            rot[:2, :2] = [[math.cos(th), -math.sin(th)], [math.sin(th), math.cos(th)]]
+            cov = rot @ cov @ rot.T
+        return cov
 
     def error(self) -> float:
         """Total weighted squared error ``½ Σ ‖e‖²_Σ`` of all factors at the current estimate."""

@@ -58,6 +58,11 @@ class ScanMatchResult:
     used_correlative: bool = False
     reason: str = ""
 
+    @property
+    def covariance(self) -> FloatArray:
+        """``information⁻¹`` (pseudo-inverse, so a degenerate match gives large, not infinite, variances)."""
+        return np.linalg.pinv(self.information)
+
 
 @dataclass
 class _LikelihoodField:

@@ -178,3 +178,22 @@ def test_incremental_csail_reaches_the_batch_optimum(shared_data):
     reached = g2o_chi2(g, pg.estimates())
     assert optimum < 1e-3 * start
     assert reached == pytest.approx(optimum, rel=1e-3)
+
+
+def test_world_frame_covariance_rotates_with_heading():
+    g = PoseGraph()
+    g.add_node(0, np.zeros(3))
+    # Facing +y after a 90° turn, then driving 5 m: the along-track (body x) uncertainty is world y.
+    g.add_node(1, [0.0, 0.0, np.pi / 2], odometry_from=0, sigmas=[0.01, 0.01, 0.001])
+    pose = np.array([0.0, 0.0, np.pi / 2])
+    for k in range(2, 7):
+        pose = compose(pose, [1.0, 0.0, 0.0])
+        g.add_node(k, pose, odometry_from=k - 1, sigmas=[0.2, 0.01, 0.001])
+    body = g.marginal_covariance(6)
+    world = g.marginal_covariance(6, frame="world")
+    assert body[0, 0] > 10 * body[1, 1]
+    assert world[1, 1] > 10 * world[0, 0]
+    assert np.isclose(np.trace(world), np.trace(body))
+    est = g.estimates()
+    with pytest.raises(ValueError):
+        est[6][0] = 1.0  # cached estimates are read-only

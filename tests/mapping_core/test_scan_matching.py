@@ -139,3 +139,31 @@ def test_robust_to_clutter_points(room, rng):
     dt, dth = _err(res.pose, between(a_pose, b_pose))
     assert res.converged and dt < 0.02 and dth < np.deg2rad(0.5)
     assert res.fitness < 0.9  # the clutter is not counted as inliers
+
+
+def test_branch_and_bound_equals_exhaustive_search(room, rng):
+    """The two-level bound never prunes the optimum: same best score as scoring every cell."""
+    from mapping.scan_matching import _lookup
+
+    a = room.cast((4.0, 2.5, 0.3), rng=rng)
+    b = room.cast(compose([4.0, 2.5, 0.3], [0.4, -0.3, 0.2]), rng=rng)
+    cfg = ScanMatchConfig(search_window_xy=0.6, search_window_theta_deg=6.0, search_step_theta_deg=2.0)
+    ref = prepare_reference(a, config=cfg)
+    init = np.array([0.1, 0.1, 0.1])
+    best = correlative_search(ref, b, initial=init, config=cfg)
+    fld = ref.likelihood_field()
+
+    def score(pose: np.ndarray) -> float:
+        c, s = np.cos(pose[2]), np.sin(pose[2])
+        w = b @ np.array([[c, -s], [s, c]]).T + pose[:2]
+        ij = np.floor((w - fld.origin) / fld.resolution).astype(np.int64)
+        return float(_lookup(fld.fine, ij[:, 0], ij[:, 1]).sum())
+
+    res, half = fld.resolution, int(np.ceil(cfg.search_window_xy / fld.resolution))
+    brute = max(
+        score(np.array([init[0] + i * res, init[1] + j * res, init[2] + np.deg2rad(t)]))
+        for t in (-6.0, -4.0, -2.0, 0.0, 2.0, 4.0, 6.0)
+        for i in range(-half, half + 1)
+        for j in range(-half, half + 1)
+    )
+    assert score(best) == pytest.approx(brute, rel=1e-12)

@@ -87,7 +87,8 @@ def narration_moments(floor: FloorPlan, traj: Trajectory) -> list[float]:
                 if dist[-1] >= _HALL_STRETCH:
                     times.append(float(t[start + int(np.searchsorted(dist, 0.4 * dist[-1]))]))
             start = i
-    return sorted(times)
+    # Rounded as written to the tour, so pose-dependent truth is evaluated at the stamp the file holds.
+    return sorted(round(t, 6) for t in times)
 
 
 def narrate(

@@ -155,7 +155,6 @@ def simulate_tour(floor: FloorPlan, *, config: SimulationConfig, rng: np.random.
                 events.append(AppearanceEvent(t=float(t), source=source, probs=probs))  # type: ignore[arg-type]
     # 5. The guide's narration.
     narration = narrate(floor, traj, labels, config=config, rng=r_talk)
-    narration = [n.model_copy(update={"t": round(n.t, 6)}) for n in narration]
     events += [UtteranceEvent(t=n.t, text=n.text) for n in narration]
     events.sort(key=lambda e: (e.t, _TYPE_ORDER[e.type]))
     return Tour(floor, plan, traj, events, truth, narration, labels, start)

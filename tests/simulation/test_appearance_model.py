@@ -36,3 +36,18 @@ def test_tour_appearance_events_follow_rooms(small_tour: Tour) -> None:
     # Accuracies 0.8 and 0.7 by default; ~250 events each: generous 4-sigma bounds.
     assert abs(np.mean(correct["laser"]) - 0.8) < 0.12
     assert abs(np.mean(correct["camera"]) - 0.7) < 0.13
+
+
+def test_vocabulary_holds_the_paper_labels() -> None:
+    from mapping.simulation import CATEGORIES, load_vocabulary
+
+    vocab = load_vocabulary()
+    assert sorted(vocab) == sorted(CATEGORIES)
+    assert {"hall", "hallway", "corridor", "walkway"} <= set(vocab["hallway"])
+    assert {"laboratory", "workshop"} <= set(vocab["lab"])
+    assert {"lounge", "break room", "coffee room", "kitchen"} <= set(vocab["lounge"])
+    assert {"office", "study"} <= set(vocab["office"])
+    assert {"conference room", "meeting room"} <= set(vocab["conference_room"])
+    assert {"elevator lobby", "lobby"} <= set(vocab["elevator_lobby"])
+    words = [w for ws in vocab.values() for w in ws]
+    assert len(words) == len(set(words))  # a word names one category only

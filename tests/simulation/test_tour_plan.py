@@ -77,3 +77,12 @@ def test_tour_length_is_capped() -> None:
     plan = plan_tour(floor, config=cfg, rng=np.random.default_rng(1))
     assert plan.length <= 60.0 + 1e-6
     assert len(plan.visits) >= 1
+
+
+def test_default_tour_is_moderately_sized() -> None:
+    """Default config on generated floors: a few hundred metres at most, a few minutes of driving."""
+    cfg = SimulationConfig()
+    for seed in range(3):
+        plan = plan_tour(generated_floor(seed=seed), config=cfg, rng=np.random.default_rng(seed))
+        assert 80.0 < plan.length < cfg.max_tour_length
+        assert len(set(plan.visits)) == cfg.tour_rooms

@@ -171,12 +171,13 @@ def read_frames(root: Path, *, check_files: bool = True) -> tuple[list[Frame], t
         camera = rec.camera or camera  # the camera of the first line holds until a line gives another
         if rec.labels is None:
             errors.append(InputError(path, no, "labels", "missing: every frame needs a label image"))
-        if (rec.disparity or rec.left) and (camera is None or camera.baseline is None):
+        if (rec.disparity or rec.right) and (camera is None or camera.baseline is None):
             errors.append(InputError(path, no, "camera", "disparity or stereo needs a camera with a baseline"))
         if rec.depth and camera is None:
             errors.append(InputError(path, no, "camera", "depth needs camera intrinsics"))
-        if bool(rec.left) != bool(rec.right):
-            errors.append(InputError(path, no, "right" if rec.left else "left", "stereo needs both left and right"))
+        # "left" alone is a monocular RGB frame (the BoW baselines use it); "right" needs its left image.
+        if rec.right and not rec.left:
+            errors.append(InputError(path, no, "left", "a right image needs its left image"))
         if rec.pose is not None and rec.gnss is not None:
             errors.append(InputError(path, no, "gnss", "give pose or gnss, not both"))
         files: dict[str, Path | None] = {}

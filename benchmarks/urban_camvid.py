@@ -1,0 +1,125 @@
+"""Per-area accuracy on a REAL route made of the CamVid (SegNet) label sequences, no depth.
+
+Areas = the four source sequences; each is split in halves and the halves interleaved, so every area
+is revisited (benchmarks/urban_common.py). CamVid is monocular: the no-depth descriptors are Case 1
+(existence), Jaccard, and Cases 2/3 on the documented monocular centroid fallbacks. Also reported:
+the consecutive-chunking floor, and a ceiling diagnostic: how often a frame's nearest descriptors in
+the *other* half of the route come from its own sequence (if that is low, no clustering of these
+descriptors can merge the two halves of a sequence).
+
+    .venv/bin/python benchmarks/urban_camvid.py [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from urban_common import DATA, camvid_route, fmt_pct, write_results  # noqa: E402
+
+from mapping.config import UrbanConfig  # noqa: E402
+from mapping.urban.descriptors import descriptors  # noqa: E402
+from mapping.urban.evaluation import chunking_floor, per_area_accuracy  # noqa: E402
+from mapping.urban.features import route_slots  # noqa: E402
+from mapping.urban.pipeline import cluster_descriptors  # noqa: E402
+from mapping.urban.route import read_route  # noqa: E402
+from mapping.urban.similarity import pairwise, prepare  # noqa: E402
+
+
+def halves(truth: np.ndarray) -> np.ndarray:
+    """0 for a frame in its sequence's first visit, 1 in the revisit."""
+    seen: list[int] = []
+    out = np.zeros(len(truth), int)
+    prev = None
+    for i, a in enumerate(truth):
+        if a != prev:
+            seen.append(int(a))
+            prev = a
+        out[i] = seen.count(int(a)) - 1
+    return out
+
+
+def cross_half_knn(desc: np.ndarray, truth: np.ndarray, half: np.ndarray, k: int = 15) -> float:
+    x = prepare(desc, "l2")
+    s = pairwise(x[half == 1], x[half == 0], "l2")
+    top = np.argsort(-s, axis=1)[:, :k]
+    ref = truth[half == 0][top]
+    pred = np.array([np.bincount(v, minlength=truth.max() + 1).argmax() for v in ref])
+    return float(np.mean(pred == truth[half == 1]))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--quick", action="store_true")
+    args = ap.parse_args()
+    if not (DATA / "camvid_segnet").is_dir():
+        print(f"skipped: {DATA / 'camvid_segnet'} not found")
+        return
+    root = camvid_route(Path(tempfile.gettempdir()) / "semmap_urban_camvid")
+    route = read_route(root)
+    truth = np.array([route.truth[n] for n in route.names])  # type: ignore[index]
+    half = halves(truth)
+    settings = [("case1", "l2", "image_plane"), ("case1", "sad", "image_plane"), ("case1", "jaccard", "image_plane"),
+                ("case2", "l2", "image_plane"), ("case3", "l2", "image_plane"), ("case2", "l2", "flat_ground"),
+                ("case4", "l2", "flat_ground")]  # fmt: skip
+    algos = ["leiden", "louvain"]
+    if args.quick:
+        settings, algos = settings[:1] + settings[3:4], ["leiden"]
+    rows: list[dict[str, object]] = []
+    slots_by_mode: dict[str, object] = {}
+    for case, sim, mono in settings:
+        cfg0 = UrbanConfig(monocular=mono)  # type: ignore[arg-type]
+        if mono not in slots_by_mode:
+            t = time.perf_counter()
+            slots_by_mode[mono] = (route_slots(route, cfg=cfg0), time.perf_counter() - t)
+        slots, t_feat = slots_by_mode[mono]  # type: ignore[misc]
+        desc = descriptors(slots, case=case)  # type: ignore[arg-type]
+        for algo in algos:
+            for gamma in (None, 1.0):
+                cfg = UrbanConfig(descriptor=case, similarity=sim, algorithm=algo, monocular=mono,  # type: ignore[arg-type]
+                                  resolution=gamma)  # fmt: skip
+                part, _, _ = cluster_descriptors(desc, cfg=cfg)
+                acc = per_area_accuracy(truth, part.membership)
+                rows.append({"case": case, "similarity": sim, "monocular": mono, "algorithm": algo,
+                             "resolution": part.resolution, "swept": gamma is None, "mean": acc.mean,
+                             "per_area": acc.per_area, "n_communities": part.n_communities,
+                             "feature_seconds": t_feat})  # fmt: skip
+                print(rows[-1], flush=True)
+    hist = np.array([np.bincount(cv2.imread(str(f.labels), 0).ravel(), minlength=12)[:11] for f in route.frames], float)
+    slots_ip = slots_by_mode["image_plane"][0]  # type: ignore[index]
+    ceiling = {
+        "case1": cross_half_knn(descriptors(slots_ip, case="case1"), truth, half),
+        "case2 (image plane)": cross_half_knn(descriptors(slots_ip, case="case2"), truth, half),
+        "class pixel histogram": cross_half_knn(hist, truth, half),
+    }
+    floors = {n: chunking_floor(truth, n).mean for n in (4, 8)}
+    lines = [
+        "# Urban per-area accuracy on the real CamVid route (no depth)",
+        "",
+        f"{len(truth)} label frames of 4 sequences (areas), halves interleaved A1 B1 C1 D1 A2 B2 C2 D2.",
+        "",
+        "| descriptor | similarity | centroids | algorithm | γ | mean per-area | per area | communities |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        per = " / ".join(fmt_pct(v) for v in r["per_area"].values())  # type: ignore[union-attr]
+        g = f"{r['resolution']} ({'sweep' if r['swept'] else 'fixed'})"
+        lines.append(f"| {r['case']} | {r['similarity']} | {r['monocular']} | {r['algorithm']} | {g} | "
+                     f"{fmt_pct(float(r['mean']))} | {per} | {r['n_communities']} |")  # type: ignore[arg-type]  # fmt: skip
+    lines += ["", "Floor (consecutive chunks): " + ", ".join(f"{n} chunks {fmt_pct(v)}" for n, v in floors.items()),
+              "", "Ceiling diagnostic: 15-NN vote of a revisit frame among the first-visit frames picks its own "
+              "sequence in " + ", ".join(f"{k} {fmt_pct(v)}" for k, v in ceiling.items()) + " of frames.", ""]  # fmt: skip
+    write_results("urban_camvid_quick" if args.quick else "urban_camvid",
+                  {"rows": rows, "floor": floors, "ceiling": ceiling, "frames": len(truth)}, "\n".join(lines))  # fmt: skip
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,28 @@
+"""Shared helpers of the urban benchmarks: routes, configs and result tables."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+RESULTS = REPO / "benchmarks" / "results"
+DATA = REPO.parent / "shared" / "data"
+
+def camvid_route(out: Path, *, data: Path = DATA / "camvid_segnet") -> Path:
+    """The interleaved-halves CamVid route (see mapping.urban.camvid)."""
+    from mapping.urban.camvid import build_camvid_route
+
+    return build_camvid_route(data, out)
+
+
+def write_results(name: str, payload: dict[str, object], table: str) -> None:
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    (RESULTS / f"{name}.json").write_text(json.dumps(payload, indent=1, default=float) + "\n")
+    (RESULTS / f"{name}.md").write_text(table)
+
+
+def fmt_pct(x: float | None) -> str:
+    return "-" if x is None or (isinstance(x, float) and np.isnan(x)) else f"{100 * x:.1f}%"

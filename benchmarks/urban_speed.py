@@ -1,0 +1,139 @@
+"""Speed of the urban pipeline on 2 cores.
+
+(a) a 1,500-frame synthetic route from label + disparity PNGs to communities (goal ≤ 10 s);
+(b) the paper's dense graph vs the sparse kNN graph at 1.5k frames, side by side (accuracy, time);
+(c) clustering 10k and 100k-frame descriptor sets with the sparse graph (goal ≤ 60 s at 100k).
+The large sets are long drives re-assembled from the route's per-frame entity slots: random
+stretches of 100-200 frames of a random area, centroids jittered by 0.3 m and 5 % of entities dropped.
+
+    .venv/bin/python benchmarks/urban_speed.py [--quick]      # quick: (a), (b) and 10k only
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from urban_accuracy import get_route  # noqa: E402
+from urban_common import fmt_pct, write_results  # noqa: E402
+
+from mapping.config import UrbanConfig  # noqa: E402
+from mapping.urban.descriptors import SlotFeatures, descriptors  # noqa: E402
+from mapping.urban.evaluation import per_area_accuracy  # noqa: E402
+from mapping.urban.features import route_slots  # noqa: E402
+from mapping.urban.pipeline import cluster_descriptors, run_communities  # noqa: E402
+from mapping.urban.route import read_route  # noqa: E402
+
+
+def long_drive(slots: SlotFeatures, truth: np.ndarray, n: int, rng: np.random.Generator) -> tuple[SlotFeatures, np.ndarray]:
+    by_area = {a: np.nonzero(truth == a)[0] for a in np.unique(truth)}
+    idx: list[np.ndarray] = []
+    lab: list[np.ndarray] = []
+    total = 0
+    prev = -1
+    while total < n:
+        a = int(rng.choice([x for x in by_area if x != prev]))
+        prev = a
+        frames = by_area[a]
+        length = int(rng.integers(100, 201))
+        start = int(rng.integers(0, max(1, len(frames) - length)))
+        pick = frames[start : start + length]
+        idx.append(pick)
+        lab.append(np.full(len(pick), a))
+        total += len(pick)
+    sel = np.concatenate(idx)[:n]
+    presence = slots.presence[sel] & (rng.random(slots.presence[sel].shape) > 0.05)
+    points = slots.points[sel] + rng.normal(0.0, 0.3, slots.points[sel].shape).astype(np.float32)
+    return SlotFeatures(presence, slots.side[sel] * presence, points), np.concatenate(lab)[:n]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--quick", action="store_true")
+    args = ap.parse_args()
+    root, miou = get_route(0, 1500, 5, 480, 360)
+    route = read_route(root)
+    truth = np.array([route.truth[n] for n in route.names])  # type: ignore[index]
+    out: dict[str, object] = {"cpu_count": os.cpu_count(), "load_average_at_start": os.getloadavg()}
+    lines = ["# Urban pipeline speed (2 cores; the machine is shared, see load average)", "",
+             f"Load average at start: {', '.join(f'{x:.1f}' for x in os.getloadavg())}.", ""]  # fmt: skip
+    # (a) end to end
+    lines += ["## (a) 1,500-frame route, label images to communities", "",
+              "| setting | frames | total s | read | features | cluster | mean per-area |", "|---|---|---|---|---|---|---|"]  # fmt: skip
+    a_rows = []
+    for label, cfg in [("sweep (default)", UrbanConfig()), ("γ = 1, 5 seeds", UrbanConfig(resolution=1.0)),
+                       ("γ = 1, 1 worker", UrbanConfig(resolution=1.0, workers=1)),
+                       ("γ = 1, full resolution (stride 1)", UrbanConfig(resolution=1.0, pixel_stride=1))]:  # fmt: skip
+        t = time.perf_counter()
+        res = run_communities(root, settings=cfg)
+        total = time.perf_counter() - t
+        ev = res.evaluation or {}
+        a_rows.append({"setting": label, "seconds": total, "timings": res.timings, "mean": ev.get("mean_per_area")})
+        tm = res.timings
+        lines.append(f"| {label} | {len(res.communities)} | {total:.1f} | {tm['read']:.2f} | {tm['features']:.1f} | "
+                     f"{tm['cluster']:.2f} | {fmt_pct(ev.get('mean_per_area'))} |")  # type: ignore[arg-type]  # fmt: skip
+        print(lines[-1], flush=True)
+    out["end_to_end"] = a_rows
+    # (b) dense vs sparse
+    slots = route_slots(route, cfg=UrbanConfig())
+    desc = descriptors(slots, case="case2")
+    lines += ["", "## (b) dense M (paper) vs sparse kNN graph, 1.5k frames, Case 2 + L2, Leiden", "",
+              "| graph | γ | edges | seconds (graph + 5 seed runs) | communities | mean per-area |", "|---|---|---|---|---|---|"]  # fmt: skip
+    b_rows = []
+    for kind in ("dense", "knn"):
+        for gamma in (1.0, None):
+            if kind == "dense" and gamma is None and args.quick:
+                continue
+            cfg = UrbanConfig(graph=kind, resolution=gamma)  # type: ignore[arg-type]
+            t = time.perf_counter()
+            part, _, graph = cluster_descriptors(desc, cfg=cfg)
+            sec = time.perf_counter() - t
+            acc = per_area_accuracy(truth, part.membership)
+            b_rows.append({"graph": kind, "resolution": part.resolution, "swept": gamma is None, "edges": len(graph.weights),
+                           "seconds": sec, "n_communities": part.n_communities, "mean": acc.mean})  # fmt: skip
+            lines.append(f"| {kind} | {part.resolution} ({'sweep' if gamma is None else 'fixed'}) | {len(graph.weights):,} | "
+                         f"{sec:.2f} | {part.n_communities} | {fmt_pct(acc.mean)} |")  # fmt: skip
+            print(lines[-1], flush=True)
+    out["dense_vs_sparse"] = b_rows
+    # (c) large descriptor sets
+    lines += ["", "## (c) large descriptor sets, sparse graph, Case 2 + L2, Leiden γ = 1", "",
+              "| frames | search | graph s | cluster s (1 seed) | total s | edges | communities | mean per-area |",
+              "|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    c_rows = []
+    for n in (10_000,) if args.quick else (10_000, 100_000):
+        big, big_truth = long_drive(slots, truth, n, np.random.default_rng(1))
+        d = descriptors(big, case="case2")
+        cfg = UrbanConfig(resolution=1.0, n_seeds=1)
+        from mapping.urban.similarity import prepare
+        from mapping.urban.similarity_graph import knn_graph
+        from mapping.urban.communities import best_partition
+
+        t = time.perf_counter()
+        graph = knn_graph(prepare(d, "l2"), "l2", k=cfg.knn, window=cfg.temporal_window,
+                          exact_max=cfg.exact_knn_max_frames, seed=0)  # fmt: skip
+        t_graph = time.perf_counter() - t
+        t = time.perf_counter()
+        part = best_partition(graph.to_igraph(), algorithm="leiden", implementation="igraph", resolution=1.0, n_seeds=1)
+        t_cl = time.perf_counter() - t
+        acc = per_area_accuracy(big_truth, part.membership)
+        search = "exact blocked" if n <= cfg.exact_knn_max_frames else "faiss IVF"
+        c_rows.append({"frames": n, "search": search, "graph_seconds": t_graph, "cluster_seconds": t_cl,
+                       "edges": len(graph.weights), "n_communities": part.n_communities, "mean": acc.mean})  # fmt: skip
+        lines.append(f"| {n:,} | {search} | {t_graph:.1f} | {t_cl:.1f} | {t_graph + t_cl:.1f} | {len(graph.weights):,} | "
+                     f"{part.n_communities} | {fmt_pct(acc.mean)} |")  # fmt: skip
+        print(lines[-1], flush=True)
+    out["large"] = c_rows
+    out["load_average_at_end"] = os.getloadavg()
+    lines += ["", f"Load average at end: {', '.join(f'{x:.1f}' for x in os.getloadavg())}.", ""]
+    write_results("urban_speed_quick" if args.quick else "urban_speed", out, "\n".join(lines))
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()

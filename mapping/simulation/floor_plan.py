@@ -151,7 +151,8 @@ def build_floor(
     meta: dict[str, str] | None = None,
 ) -> FloorPlan:
     """Assemble a :class:`FloorPlan` from room seeds (doorways filled in) and one category per room."""
-    room_index = assign_free_pixels(occupied, seeds)
+    done = ((seeds >= 0) != occupied).all()
+    room_index = seeds.astype(np.int32) if done else assign_free_pixels(occupied, seeds)
     free_clear = ndimage.distance_transform_edt(~occupied)
     rooms: list[Room] = []
     h = occupied.shape[0]

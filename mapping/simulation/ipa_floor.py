@@ -13,6 +13,7 @@ The maps carry no categories, so each room gets one by the documented geometric 
 from __future__ import annotations
 
 import os
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -26,6 +27,7 @@ from mapping.simulation.floor_plan import (
     Category,
     FloorPlan,
     adjacency_counts,
+    appearance_of,
     assign_free_pixels,
     build_floor,
 )
@@ -145,10 +147,11 @@ def ipa_floor(name: str, *, data_dir: str | Path | None = None, resolution: floa
         room_index = np.where(room_index >= 0, remap[np.maximum(room_index, 0)], -1).astype(np.int32)
         m = int(present.sum())
     # Shape statistics first (with placeholder categories), then the category rule on them.
-    probe = build_floor(name, occupied, room_index, ["office"] * m, resolution=resolution)
+    probe = build_floor(name, occupied, room_index, ["office"] * m, resolution=resolution,
+                        meta={"source": f"ipa_room_segmentation/test_maps/{name}.png"})
     cats = categorise_rooms(
         [r.area for r in probe.rooms], [r.width for r in probe.rooms], [r.elongation for r in probe.rooms],
         adjacency_counts(room_index),
     )
-    return build_floor(name, occupied, room_index, cats, resolution=resolution,
-                       meta={"source": f"ipa_room_segmentation/test_maps/{name}.png"})
+    rooms = tuple(replace(r, category=c, appearance=appearance_of(c, r.area)) for r, c in zip(probe.rooms, cats))
+    return replace(probe, rooms=rooms)

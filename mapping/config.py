@@ -131,6 +131,12 @@ class BisectionConfig(_Section):
         0.1, gt=0.0, description="metres; laser points closer than this overlap. Below a wall's thickness, "
         "so the two faces of a shared wall do not count as the same place"
     )
+    similarity: Literal["points", "area"] = Field(
+        "points", description="points: the paper's laser point overlap of single node scans (Blanco et al.); "
+        "area: Dice overlap of the free space sensed by all scans of each node (mapping/sensed_area.py)"
+    )
+    area_resolution: float = Field(0.2, gt=0.0, description="metres; raster of the sensed area")
+    area_max_range: float = Field(8.0, gt=0.0, description="metres; free space farther than this is not counted")
 
 
 class PoseGraphConfig(_Section):
@@ -195,6 +201,58 @@ class UrbanConfig(_Section):
     bow_features: int = Field(500, ge=10, description="keypoints per frame")
 
 
+class TopologyConfig(_Section):
+    """Region edges, merges and the old-framework baseline (ICRA 2014 §IV-A.2-3, eq. 7-11)."""
+
+    gamma: float = Field(0.3, gt=0.0, description="eq. 9 distance bias of 1/(1+gamma d^2) (paper: 0.3)")
+    edge_radius: float = Field(
+        12.0, gt=0.0, description="metres; only regions whose mean nodes are this close are proposed "
+        "(eq. 9 gives < 0.03 beyond it; keeps the cost flat as the tour grows)"
+    )
+    max_edge_proposals: int = Field(8, ge=0, description="at most this many sampled edges are scan-matched per new region")
+    region_scan_nodes: int = Field(12, ge=1, description="nodes nearest the mean node whose scans form a region's cloud")
+    merge_overlap: float = Field(
+        0.6, ge=0.0, le=1.0, description="merge when this share of the smaller region's laser points lies within "
+        "merge_radius of the larger region's points after the accepted alignment (docs/semantic-graph.md)"
+    )
+    merge_radius: float = Field(0.25, gt=0.0, description="metres; see merge_overlap")
+    region_match_fitness: float = Field(
+        0.45, ge=0.0, le=1.0, description="inlier share a region-to-region match needs (two regions rarely cover the "
+        "same extent, so less than ScanMatchConfig.min_fitness for scan pairs)"
+    )
+    baseline: Literal["none", "fixed"] = Field("none", description="fixed = the old framework (Walter et al. 2013)")
+    min_region_nodes: int = Field(2, ge=1, description="a bisection leaving a side smaller than this is not proposed")
+    register_consecutive: bool = Field(
+        True, description="refine each odometry edge by scan matching the two nodes' scans (paper: odometry only)"
+    )
+    register_scans: bool = Field(
+        True, description="register every scan to its node's scan for the per-scan trajectory export"
+    )
+    refresh_every: int = Field(25, ge=1, description="nodes between full re-reads of a particle's iSAM2 estimate")
+    baseline_region_nodes: int = Field(
+        5, ge=1, description="old framework: nodes per sequential region (paper: unstated; 5 m at 1 m spacing)"
+    )
+
+
+class WeightConfig(_Section):
+    """Particle weights (§IV-D as Walter et al. 2013): laser likelihood of the new scan under the particle's map."""
+
+    sigma: float = Field(0.1, gt=0.0, description="metres; likelihood-field std of a beam endpoint")
+    z_hit: float = Field(0.9, gt=0.0, le=1.0, description="mixture weight of the Gaussian hit term")
+    max_distance: float = Field(1.0, gt=0.0, description="metres; distances are clipped here (unexplained beam)")
+    beams: int = Field(60, ge=1, description="beams of the new scan evaluated (evenly subsampled)")
+    map_nodes: int = Field(8, ge=1, description="nearest earlier nodes whose scans form the map the new scan is scored on")
+    map_radius: float = Field(5.0, gt=0.0, description="metres; only nodes this close to the new node's estimate count")
+    exclude_recent: int = Field(
+        5, ge=0, description="the newest nodes are left out of the map: they explain every scan equally in all "
+        "particles, so only revisited places separate the particles"
+    )
+    temperature: float = Field(
+        0.1, gt=0.0, le=1.0, description="log-likelihood scale; beams are not independent, so the full product "
+        "would collapse every filter to one particle (a standard tempering, documented)"
+    )
+
+
 class SemmapConfig(_Section):
     """All sections together: what ``semmap map`` and a server session run with."""
 
@@ -206,6 +264,8 @@ class SemmapConfig(_Section):
     pose_graph: PoseGraphConfig = PoseGraphConfig()
     evaluation: EvaluationConfig = EvaluationConfig()
     urban: UrbanConfig = UrbanConfig()
+    topology: TopologyConfig = TopologyConfig()
+    weights: WeightConfig = WeightConfig()
 
 
 def load_config(path: str | Path | None = None, **overrides: Any) -> SemmapConfig:

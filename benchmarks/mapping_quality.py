@@ -1,0 +1,117 @@
+"""Mapping quality against ground truth (ICRA 2014 Table I/II metrics) on simulated tours.
+
+For every floor (generated office floors and real ipa floor plans) and seed: simulate a
+guided tour, map it with the semantic-graph filter and with the old-framework baseline
+(fixed-size sequential regions, no bisection, no merges), and score the maximum-likelihood
+map: compactness S_c (eq. 13) beside the S_c of the ground-truth segmentation (the ceiling),
+topological error and segmentation Jaccard.
+
+    .venv/bin/python benchmarks/mapping_quality.py            # 5 generated + 8 ipa floors x 3 seeds
+    .venv/bin/python benchmarks/mapping_quality.py --quick    # 2 generated floors x 1 seed
+
+Writes benchmarks/results/mapping_quality.{json,md}.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from mapping.config import ParticleConfig, SemmapConfig, SimulationConfig, TopologyConfig  # noqa: E402
+from mapping.evaluation.map_metrics import evaluate_map  # noqa: E402
+from mapping.io.truth import Truth  # noqa: E402
+from mapping.map_export import semantic_map  # noqa: E402
+from mapping.semantic_graph import SemanticGraphMapper  # noqa: E402
+from mapping.simulation.generated_floor import generated_floor  # noqa: E402
+from mapping.simulation.ipa_floor import ipa_floor  # noqa: E402
+from mapping.simulation.simulator import simulate_tour  # noqa: E402
+
+IPA_FLOORS = ["lab_ipa", "lab_c_scan", "Freiburg52_scan", "Freiburg79_scan", "lab_d_scan", "office_a", "office_d", "office_e"]
+
+
+def run_one(job: tuple[str, int, int]) -> dict[str, object]:
+    floor_name, seed, particles = job
+    floor = generated_floor(seed=int(floor_name.split(":")[1])) if floor_name.startswith("gen:") else ipa_floor(floor_name)
+    tour = simulate_tour(floor, config=SimulationConfig(), rng=np.random.default_rng(seed))
+    truth = Truth(tour.truth)
+    row: dict[str, object] = {"floor": floor_name, "seed": seed, "length_m": round(tour.length, 1)}
+    for mode in ("none", "fixed"):
+        cfg = SemmapConfig(particles=ParticleConfig(count=particles, seed=seed), topology=TopologyConfig(baseline=mode))
+        t0 = time.perf_counter()
+        mapper = SemanticGraphMapper(cfg).run(tour.events)
+        dt = time.perf_counter() - t0
+        m = evaluate_map(semantic_map(mapper, input_digest="sha256:" + "0" * 64), truth)
+        key = "method" if mode == "none" else "baseline"
+        row[key] = {
+            "nodes": m.nodes,
+            "regions": m.map_regions,
+            "S_c": round(m.topology.compactness, 4),
+            "topological_error": round(m.topology.topological_error, 4),
+            "jaccard": round(m.segmentation_accuracy, 4),
+            "ms_per_node": round(1000 * dt / max(m.nodes, 1), 1),
+        }
+        row["ceiling_S_c"] = round(m.ceiling.compactness, 4)
+        row["true_regions"] = m.true_regions
+    return row
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--particles", type=int, default=10)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "mapping_quality"))
+    args = ap.parse_args()
+    if args.quick:
+        floors, seeds = ["gen:1", "gen:2"], [0]
+    else:
+        floors, seeds = [f"gen:{i}" for i in range(1, 6)] + IPA_FLOORS, [0, 1, 2]
+    jobs = [(f, s, args.particles) for f in floors for s in seeds]
+    with ProcessPoolExecutor(max_workers=args.workers) as pool:
+        rows = list(pool.map(run_one, jobs))
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.with_suffix(".json").write_text(json.dumps(rows, indent=1) + "\n")
+    lines = [
+        "# Mapping quality (ICRA 2014 §V metrics), ML particle, "
+        f"{args.particles} particles",
+        "",
+        "| floor | seed | m | nodes | ceiling S_c | S_c | S_c baseline | S_c/ceiling | topo err | topo err base | Jaccard | Jaccard base | ms/node |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        a, b = r["method"], r["baseline"]
+        ratio = a["S_c"] / r["ceiling_S_c"] if r["ceiling_S_c"] else float("nan")
+        lines.append(
+            f"| {r['floor']} | {r['seed']} | {r['length_m']} | {a['nodes']} | {r['ceiling_S_c']:.3f} | {a['S_c']:.3f} | "
+            f"{b['S_c']:.3f} | {ratio:.2f} | {100 * a['topological_error']:.1f}% | {100 * b['topological_error']:.1f}% | "
+            f"{a['jaccard']:.3f} | {b['jaccard']:.3f} | {a['ms_per_node']} |"
+        )
+
+    def med(key: str, part: str) -> float:
+        return float(np.median([r[part][key] for r in rows]))  # type: ignore[index]
+
+    ratios = [r["method"]["S_c"] / r["ceiling_S_c"] for r in rows if r["ceiling_S_c"]]  # type: ignore[index]
+    lines += [
+        "",
+        f"Medians: S_c {med('S_c', 'method'):.3f} (baseline {med('S_c', 'baseline'):.3f}), "
+        f"S_c/ceiling {np.median(ratios):.2f}, topological error {100 * med('topological_error', 'method'):.1f}% "
+        f"(baseline {100 * med('topological_error', 'baseline'):.1f}%), Jaccard {med('jaccard', 'method'):.3f} "
+        f"(baseline {med('jaccard', 'baseline'):.3f}).",
+        "Targets (issue 3): S_c >= 0.85 x ceiling, topological error <= 3 %, mean Jaccard >= 0.6.",
+    ]
+    out.with_suffix(".md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,78 @@
+"""``semmap map PATH``: build the semantic graph of a tour, log or bag and write its outputs."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+from mapping.config import ParticleConfig, SemmapConfig, TopologyConfig, load_config
+from mapping.errors import SemmapError
+from mapping.map_export import occupancy_grid, semantic_map, trajectory, write_grid
+from mapping.io.tum import write_tum
+from mapping.pipeline import map_path
+from mapping.semantic_map import write_map
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("map")
+    def map_cmd(
+        path: Annotated[Path, typer.Argument(help="tour folder/archive, CARMEN log, ROS bag or MCAP")],
+        out: Annotated[Path, typer.Option("--out", help="semantic-map JSON to write")] = Path("map.json"),
+        particles: Annotated[int, typer.Option("--particles", min=1, help="particle count")] = 10,
+        seed: Annotated[int, typer.Option("--seed", help="random seed")] = 0,
+        traj: Annotated[Path | None, typer.Option("--trajectory", help="TUM trajectory, one pose per scan")] = None,
+        grid: Annotated[Path | None, typer.Option("--grid", help="occupancy grid PREFIX (.pgm + .yaml)")] = None,
+        g2o: Annotated[Path | None, typer.Option("--g2o", help="the ML particle's pose graph")] = None,
+        baseline: Annotated[str, typer.Option("--baseline", help="'none' or 'fixed' (the old framework)")] = "none",
+        config_file: Annotated[Path | None, typer.Option("--config", help="JSON/YAML config override")] = None,
+        pose_source: Annotated[str, typer.Option("--pose-source", help="CARMEN: 'odom' or 'flaser'")] = "odom",
+    ) -> None:
+        """Run the Rao-Blackwellized semantic-graph filter and write the ML particle's map."""
+        if baseline not in ("none", "fixed"):
+            raise typer.BadParameter("must be 'none' or 'fixed'", param_hint="--baseline")
+        base = load_config(config_file) if config_file else SemmapConfig()
+        cfg = base.model_copy(
+            update={
+                "particles": ParticleConfig(**{**base.particles.model_dump(), "count": particles, "seed": seed}),
+                "topology": TopologyConfig(**{**base.topology.model_dump(), "baseline": baseline}),
+            }
+        )
+        start = time.perf_counter()
+        with Progress(
+            TextColumn("[bold]mapping"), BarColumn(bar_width=None), TextColumn("{task.fields[info]}"),
+            TimeElapsedColumn(), transient=True,
+        ) as bar:
+            task = bar.add_task("map", total=None, info="")
+
+            def progress(mapper) -> None:  # type: ignore[no-untyped-def]
+                n = len(mapper.nodes)
+                rate = n / max(time.perf_counter() - start, 1e-9)
+                regions = len(mapper.ml_particle().topology.members)
+                bar.update(task, info=f"{n} nodes, {rate:.1f} nodes/s, {regions} regions")
+
+            try:
+                mapper, digest = map_path(path, config=cfg, pose_source=pose_source, progress=progress)  # type: ignore[arg-type]
+            except SemmapError as exc:
+                typer.echo(str(exc), err=True)
+                raise typer.Exit(code=1) from None
+        if not mapper.nodes:
+            typer.echo(f"{path}: no scans with odometry to map", err=True)
+            raise typer.Exit(code=1)
+        doc = semantic_map(mapper, input_digest=digest)
+        write_map(out, doc)
+        if traj is not None:
+            write_tum(traj, trajectory(mapper))
+        if grid is not None:
+            image, origin = occupancy_grid(mapper)
+            write_grid(grid, image, origin)
+        if g2o is not None:
+            mapper.ml_particle().poses.to_g2o(g2o)
+        dt = time.perf_counter() - start
+        typer.echo(
+            f"{len(doc.nodes)} nodes, {len(doc.regions)} regions, {len(doc.region_edges)} region edges "
+            f"in {dt:.1f} s ({1000 * dt / len(doc.nodes):.1f} ms/node, {particles} particles) -> {out}"
+        )

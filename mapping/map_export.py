@@ -1,0 +1,147 @@
+"""Outputs of a mapping run: the semantic-map document, the per-scan trajectory, an occupancy grid.
+
+All of them describe the maximum-likelihood particle (highest cumulative log-weight).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+import mapping
+from mapping.geometry import compose, transform_points
+from mapping.io.tum import Trajectory
+from mapping.particle import Particle
+from mapping.semantic_graph import SemanticGraphMapper
+from mapping.semantic_map import MapNode, MapRegion, ParticleSummary, Provenance, SemanticMap
+
+FloatArray = NDArray[np.float64]
+_MIN_LABEL_MASS = 1e-4  # labels below this are left out of the map (the contract: "non-negligible mass")
+
+
+def _distribution(names: tuple[str, ...], probs: FloatArray, *, min_mass: float = 0.0) -> dict[str, float]:
+    keep = {n: float(p) for n, p in zip(names, probs) if p >= min_mass}
+    total = sum(keep.values())
+    return {n: v / total for n, v in keep.items()}
+
+
+def semantic_map(mapper: SemanticGraphMapper, *, input_digest: str) -> SemanticMap:
+    """The ML particle's semantic graph as the contract's document."""
+    ml = mapper.ml_particle()
+    topo = ml.topology
+    nodes = [
+        MapNode(id=n.id, t=n.t, pose=tuple(float(v) for v in ml.est[n.id]), region=topo.region_of[n.id])
+        for n in mapper.nodes
+    ]
+    sem = ml.semantics
+    regions = [
+        MapRegion(
+            id=r,
+            nodes=list(topo.members[r]),
+            category=_distribution(sem.categories, sem.category_distribution(r)),
+            labels=_distribution(sem.labels, sem.label_distribution(r), min_mass=_MIN_LABEL_MASS),
+        )
+        for r in topo.regions()
+    ]
+    weights = mapper.weights()
+    ordered = sorted(mapper.particles, key=lambda p: (p is not ml, p.id))
+    particles = [
+        ParticleSummary(
+            id=p.id,
+            weight=float(weights[mapper.particles.index(p)]),
+            log_weight=float(p.cumulative),
+            regions=len(p.topology.members),
+        )
+        for p in ordered
+    ]
+    cfg = mapper.config
+    return SemanticMap(
+        provenance=Provenance(
+            version=mapping.__version__,
+            seed=cfg.particles.seed,
+            particles=cfg.particles.count,
+            config=cfg.model_dump(mode="json", exclude={"simulation", "urban", "evaluation"}),
+            input=input_digest,
+        ),
+        nodes=nodes,
+        regions=regions,
+        region_edges=sorted(topo.adjacency()),
+        particles=particles,
+    )
+
+
+def trajectory(mapper: SemanticGraphMapper, particle: Particle | None = None) -> Trajectory:
+    """A corrected pose for every scan: its node's optimised pose ⊕ the scan's registration to the node's scan.
+
+    Where registration failed the odometry between node and scan is used instead (recorded in
+    ``mapper.evidence.scan_registered``). At a node's own scan the pose equals the node's pose.
+    """
+    p = particle or mapper.ml_particle()
+    ev = mapper.evidence
+    if not ev.scan_t:
+        return Trajectory(t=np.zeros(0), poses=np.zeros((0, 3)))
+    node_pose = p.est[np.asarray(ev.scan_node)]
+    poses = compose(node_pose, np.asarray(ev.scan_rel))
+    t = np.asarray(ev.scan_t)
+    # Equal stamps keep input order; a stable sort keeps TUM non-decreasing.
+    order = np.argsort(t, kind="stable")
+    return Trajectory(t=t[order], poses=poses[order])
+
+
+def occupancy_grid(
+    mapper: SemanticGraphMapper, *, resolution: float = 0.05, particle: Particle | None = None
+) -> tuple[NDArray[np.uint8], FloatArray]:
+    """An occupancy image (0 occupied, 254 free, 205 unknown; row 0 at the top) and its lower-left origin.
+
+    Built from the node scans at the particle's poses: free cells along each beam, occupied at its end.
+    """
+    p = particle or mapper.ml_particle()
+    starts, ends = [], []
+    for n in mapper.nodes:
+        pose = p.est[n.id]
+        if len(n.points) == 0:
+            continue
+        ends.append(transform_points(pose, n.points))
+        starts.append(np.repeat(pose[None, :2], len(n.points), axis=0))
+    if not ends:
+        return np.full((1, 1), 205, np.uint8), np.zeros(3)
+    e = np.vstack(ends)
+    s = np.vstack(starts)
+    lo = np.minimum(e.min(axis=0), s.min(axis=0)) - 1.0
+    hi = np.maximum(e.max(axis=0), s.max(axis=0)) + 1.0
+    w, h = (np.ceil((hi - lo) / resolution).astype(int) + 1).tolist()
+    free = np.zeros((h, w), np.int32)
+    hit = np.zeros((h, w), np.int32)
+    # Sample every beam at half-cell steps (vectorised per step count bucket).
+    length = np.hypot(*(e - s).T)
+    steps = np.maximum((length / (0.5 * resolution)).astype(int), 1)
+    for k in np.unique(np.minimum(steps, 2000)):
+        sel = np.minimum(steps, 2000) == k
+        frac = np.arange(k)[None, :, None] / k
+        pts = s[sel, None, :] + frac * (e[sel] - s[sel])[:, None, :]
+        cells = np.floor((pts.reshape(-1, 2) - lo) / resolution).astype(int)
+        np.add.at(free, (cells[:, 1], cells[:, 0]), 1)
+    cells = np.floor((e - lo) / resolution).astype(int)
+    np.add.at(hit, (cells[:, 1], cells[:, 0]), 1)
+    img = np.full((h, w), 205, np.uint8)
+    img[free > 0] = 254
+    img[hit >= np.maximum(1, free // 4)] = 0
+    return img[::-1].copy(), np.array([lo[0], lo[1], 0.0])
+
+
+def write_grid(prefix: str | Path, image: NDArray[np.uint8], origin: FloatArray, *, resolution: float = 0.05) -> Path:
+    """PGM + YAML in the nav2 map_server convention (origin = lower-left pixel, image row 0 = top)."""
+    prefix = Path(prefix)
+    pgm = prefix.with_suffix(".pgm")
+    h, w = image.shape
+    with pgm.open("wb") as fh:
+        fh.write(f"P5\n{w} {h}\n255\n".encode())
+        fh.write(image.tobytes())
+    yaml = prefix.with_suffix(".yaml")
+    yaml.write_text(
+        f"image: {pgm.name}\nmode: trinary\nresolution: {resolution}\n"
+        f"origin: [{origin[0]:.6f}, {origin[1]:.6f}, 0.0]\nnegate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.25\n"
+    )
+    return yaml

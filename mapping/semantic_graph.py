@@ -1,0 +1,274 @@
+"""The semantic-graph mapper: Algorithm 1 of Hemachandra et al. (ICRA 2014) as one short loop.
+
+For every new node, each particle (eq. 3-4):
+
+1. adds the node to its current region and its iSAM2 pose graph (odometry edge);
+2. proposes a new region by spectral bisection of the current region (eq. 6, §IV-A.1);
+3. when a region was created, samples region edges from the spatial-semantic prior
+   (eq. 7-11, §IV-A.2) and accepts those whose scan match converges, as pose-graph constraints;
+4. merges the new region into a connected one whose laser points explain it (§IV-A.3);
+5. updates the metric map (eq. 12, iSAM2) and the semantic layer (§IV-C, :mod:`mapping.semantic_layer`);
+6. re-weights by the laser likelihood of the new scan (§IV-D);
+
+then the weights are normalised and the particles resampled when the effective sample size
+falls below half the count. Everything random draws from one seeded generator, so a run is
+exactly reproducible. Work that does not depend on the particle (node scans, overlap values,
+bisections of one node set, region matches from one initial guess) is shared through
+:class:`~mapping.shared_evidence.SharedEvidence`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+
+import numpy as np
+
+from mapping.config import SemmapConfig
+from mapping.events import AnyEvent, AppearanceEvent, ImageEvent, OdometryEvent, ScanEvent, UtteranceEvent
+from mapping.geometry import compose
+from mapping.nodes import Node, NodeBuilder
+from mapping.odometry import ScanPoser
+from mapping.particle import Particle
+from mapping.particle_weights import effective_sample_size, normalise_log_weights, systematic_resample
+from mapping.pose_graph import PoseGraph
+from mapping.region_bisection import bisection_probability
+from mapping.region_edges import sample_edges, semantic_prior, spatial_prior
+from mapping.semantic_layer import SemanticLayer, UniformSemantics
+from mapping.shared_evidence import SharedEvidence
+from mapping.topology import Topology
+
+SemanticsFactory = Callable[[], SemanticLayer]
+
+
+class SemanticGraphMapper:
+    """Feed tour events with :meth:`push` (or :meth:`run`); read particles, nodes and the ML particle."""
+
+    def __init__(self, config: SemmapConfig | None = None, *, semantics: SemanticsFactory | None = None) -> None:
+        self.config = config or SemmapConfig()
+        self.rng = np.random.default_rng(self.config.particles.seed)
+        self.evidence = SharedEvidence(self.config)
+        self._poser = ScanPoser()
+        self._builder = NodeBuilder(spacing=self.config.nodes.spacing)
+        factory = semantics or UniformSemantics
+        self.particles = [
+            Particle(id=i, topology=Topology(), poses=PoseGraph(config=self.config.pose_graph), semantics=factory())
+            for i in range(self.config.particles.count)
+        ]
+        self.utterances: list[tuple[UtteranceEvent, int]] = []  # (event, node at that time), for §IV-C.2
+        self.images: list[tuple[ImageEvent, int]] = []
+        self._pending_appearance: list[AppearanceEvent] = []
+        self.resamples = 0
+        self.ess_history: list[float] = []
+        self._closed = False
+
+    # -- input ---------------------------------------------------------------------------
+    @property
+    def nodes(self) -> list[Node]:
+        return self.evidence.nodes
+
+    def run(self, events: Iterable[AnyEvent], *, progress: Callable[[int], None] | None = None) -> SemanticGraphMapper:
+        for ev in events:
+            made = self.push(ev)
+            if made and progress is not None:
+                progress(len(self.nodes))
+        self.finish()
+        return self
+
+    def push(self, event: AnyEvent) -> int:
+        """Feed one event; returns how many nodes it created."""
+        made = 0
+        if isinstance(event, (OdometryEvent, ScanEvent)):
+            for scan, odom in self._poser.push(event):
+                made += self._take_scan(scan, odom)
+        elif isinstance(event, AppearanceEvent):
+            if self.nodes:
+                self._observe(event, self.nodes[-1].id)
+            else:
+                self._pending_appearance.append(event)
+        elif isinstance(event, UtteranceEvent):
+            self.utterances.append((event, len(self.nodes) - 1))
+        elif isinstance(event, ImageEvent):
+            self.images.append((event, len(self.nodes) - 1))
+        return made
+
+    def finish(self) -> None:
+        """End of the stream: scans still waiting for odometry take the latest reading, and the current
+        region is closed as if the robot had left it (its edges proposed and merge tested), so that a tour
+        ending where it started is not scored on a region the filter never got to close."""
+        for scan, odom in self._poser.flush():
+            self._take_scan(scan, odom)
+        if self._closed or not self.nodes or self.config.topology.baseline == "fixed":
+            return
+        self._closed = True
+        for p in self.particles:
+            self._connect(p, p.topology.current_region, merge=True, exclude_current=False)
+        self._normalise_and_resample()
+
+    def _take_scan(self, scan: ScanEvent, odom: np.ndarray) -> int:
+        node, posed = self._builder.push(scan, odom)
+        if node is not None:
+            self.evidence.add_node(node)
+        self.evidence.add_posed_scan(posed)
+        if node is not None:
+            self._add_node(node)
+        return int(node is not None)
+
+    def _observe(self, event: AppearanceEvent, node: int) -> None:
+        for p in self.particles:
+            p.semantics.observe_appearance(node, event.source, dict(event.probs))
+
+    # -- Algorithm 1 ------------------------------------------------------------------------
+    def _add_node(self, node: Node) -> None:
+        for p in self.particles:
+            self._step(p, node)
+        if node.id == 0:
+            for ev in self._pending_appearance:
+                self._observe(ev, 0)
+            self._pending_appearance.clear()
+        self._normalise_and_resample()
+
+    def _step(self, p: Particle, node: Node) -> None:
+        k = node.id
+        # 1. Add the node to the current region and the pose graph (odometry edge).
+        new_region = self._allocate_region(p, k)
+        region = p.topology.add_node(k, new_region)
+        p.semantics.add_node(k, region)
+        if k == 0:
+            p.poses.add_node(0, np.zeros(3))
+        else:
+            rel, sigmas = self.evidence.odometry_edge(k)
+            p.poses.add_node(k, compose(p.est[k - 1], rel), odometry_from=k - 1, relative=rel, sigmas=sigmas)
+        p.poses.update()
+        self._append_estimate(p, k)
+        if self.config.topology.baseline == "fixed":
+            if new_region is not None and k > 0:
+                previous = p.topology.region_of[k - 1]
+                self._connect(p, previous, merge=False)
+        else:
+            # 2. Probabilistic bisection of the current region (eq. 6).
+            created = self._bisect(p, region)
+            if created is not None:
+                # 3-4. Edge proposals, scan-match verification, merge.
+                self._connect(p, created, merge=True)
+        # 6. Weight by the laser likelihood of the new scan.
+        ll = self.evidence.scan_log_likelihood(node.id, p.est)
+        p.log_weight += ll
+        p.cumulative += ll
+
+    def _allocate_region(self, p: Particle, k: int) -> int | None:
+        """Baseline (old framework): a new sequential region every ``baseline_region_nodes`` nodes."""
+        if k == 0:
+            return None
+        cfg = self.config.topology
+        if cfg.baseline == "fixed" and len(p.topology.members[p.topology.current_region]) >= cfg.baseline_region_nodes:
+            return p.topology.new_region()
+        return None
+
+    def _bisect(self, p: Particle, region: int) -> int | None:
+        """Split ``region`` with probability 1/(1+α Nc³); the part without the new node becomes R_i."""
+        members = p.topology.members[region]
+        min_side = self.config.topology.min_region_nodes
+        if len(members) < 2 * min_side:
+            return None
+        cut = self.evidence.bisection(tuple(members), p.est)
+        moved = [n for n, side in zip(members, cut.labels) if not side]
+        if len(moved) < min_side or len(members) - len(moved) < min_side:
+            return None
+        if self.rng.random() >= bisection_probability(cut.ncut, alpha=self.config.bisection.alpha):
+            return None
+        created = p.topology.split(region, moved)
+        p.semantics.split(region, created, moved)
+        return created
+
+    def _connect(self, p: Particle, ri: int, *, merge: bool, exclude_current: bool = True) -> None:
+        """Sample edges from R_i to other regions (eq. 7-11), verify them by scan matching, then merge."""
+        cfg = self.config.topology
+        topo = p.topology
+        rc = topo.current_region if exclude_current else -1
+        mi = topo.mean_node(ri, p.est)
+        existing = topo.neighbours(ri)
+        labels_i = p.semantics.label_distribution(ri)
+        probs: dict[int, float] = {}
+        for rj in topo.regions():
+            if rj in (ri, rc) or rj in existing:
+                continue
+            mj = topo.mean_node(rj, p.est)
+            if np.hypot(*(p.est[mi, :2] - p.est[mj, :2])) > cfg.edge_radius:
+                continue
+            cov = self._position_covariance(p, mi) + self._position_covariance(p, mj)
+            px = spatial_prior(p.est[mi], p.est[mj], cov, gamma=cfg.gamma)
+            ps = semantic_prior(labels_i, p.semantics.label_distribution(rj))
+            probs[rj] = px * ps
+        accepted = []
+        for rj in sample_edges(probs, rng=self.rng, max_edges=cfg.max_edge_proposals):
+            p.edges_tried += 1
+            match = self.evidence.match_regions(topo.members[ri], topo.members[rj], p.est, topo)
+            if not match.result.converged:
+                continue
+            p.poses.add_constraint(match.ref_node, match.cur_node, match.result.pose, information=match.result.information)
+            topo.accept_edge(ri, rj)
+            p.edges_accepted += 1
+            accepted.append((rj, match))
+        if accepted:
+            # 5. Metric update after loop closures: a few extra iSAM2 relinearisations.
+            p.poses.update(iterations=3)
+            self._refresh_estimates(p)
+        if not merge:
+            return
+        # Merge test (§IV-A.3) against the regions just connected by an accepted edge. Regions adjacent
+        # only through consecutive nodes are not tested: neighbouring rooms see into each other through
+        # their door, and the point test cannot tell that from a revisit (measured: it merged two rooms).
+        for rj, match in sorted(accepted, key=lambda a: -a[1].result.fitness):
+            if self.evidence.explains(match, len(topo.members[ri]), len(topo.members[rj])):
+                topo.merge(rj, ri)
+                p.semantics.merge(rj, ri)
+                p.merges += 1
+                break
+
+    def _position_covariance(self, p: Particle, node: int) -> np.ndarray:
+        """World-frame (2, 2) position covariance of ``node`` (iSAM2's marginal is in the body frame)."""
+        cov = p.poses.marginal_covariance(node)[:2, :2]
+        c, s = np.cos(p.est[node, 2]), np.sin(p.est[node, 2])
+        rot = np.array([[c, -s], [s, c]])
+        return rot @ cov @ rot.T
+
+    def _append_estimate(self, p: Particle, k: int) -> None:
+        if k % self.config.topology.refresh_every == 0 or len(p.est) != k:
+            self._refresh_estimates(p)
+            return
+        p.est = np.vstack([p.est, p.poses.latest_estimate(k)])
+
+    @staticmethod
+    def _refresh_estimates(p: Particle) -> None:
+        p.est = p.poses.estimate_array()
+
+    def _normalise_and_resample(self) -> None:
+        w = normalise_log_weights([p.log_weight for p in self.particles])
+        ess = effective_sample_size(w)
+        self.ess_history.append(ess)
+        n = len(self.particles)
+        if ess >= self.config.particles.resample_ess_fraction * n:
+            lw = np.log(w)
+            for p, v in zip(self.particles, lw):
+                p.log_weight = float(v)
+            return
+        picks = systematic_resample(w, rng=self.rng)
+        used: set[int] = set()
+        new: list[Particle] = []
+        for slot, i in enumerate(picks.tolist()):
+            src = self.particles[i]
+            child = src.copy(new_id=slot) if i in used else src
+            used.add(i)
+            child.id = slot
+            child.log_weight = -np.log(n)
+            new.append(child)
+        self.particles = new
+        self.resamples += 1
+
+    # -- results -----------------------------------------------------------------------------
+    def weights(self) -> np.ndarray:
+        return normalise_log_weights([p.log_weight for p in self.particles])
+
+    def ml_particle(self) -> Particle:
+        """Highest cumulative log-weight; ties to the lowest id (the contract)."""
+        return max(self.particles, key=lambda p: (p.cumulative, -p.id))

@@ -1,0 +1,84 @@
+"""The seam between the topology filter and the semantic layer S of each particle (eq. 4, §IV-C).
+
+The particle filter only talks to a :class:`SemanticLayer`: it reports nodes, appearance
+observations, splits and merges, and asks for each region's category and label
+distributions (the label distribution feeds the semantic edge prior, eq. 10-11).
+:class:`UniformSemantics` is the layer with no evidence at all: every distribution uniform.
+"""
+
+from __future__ import annotations
+
+import json
+from functools import lru_cache
+from importlib import resources
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+
+@lru_cache(maxsize=1)
+def default_vocabulary() -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """(categories, labels) of the shipped vocabulary; labels are every category's names, in file order."""
+    text = resources.files("mapping").joinpath("data/default_vocabulary.json").read_text()
+    data = json.loads(text)
+    cats = tuple(data["categories"])
+    labels: list[str] = []
+    for words in data["categories"].values():
+        for w in words:
+            if w not in labels:
+                labels.append(w)
+    return cats, tuple(labels)
+
+
+class SemanticLayer(Protocol):
+    """What the particle filter needs from a particle's semantic layer."""
+
+    categories: tuple[str, ...]
+    labels: tuple[str, ...]
+
+    def add_node(self, node: int, region: int) -> None: ...
+
+    def observe_appearance(self, node: int, source: str, probs: dict[str, float]) -> None: ...
+
+    def split(self, region: int, new_region: int, moved: list[int]) -> None: ...
+
+    def merge(self, keep: int, absorb: int) -> None: ...
+
+    def category_distribution(self, region: int) -> NDArray[np.float64]: ...
+
+    def label_distribution(self, region: int) -> NDArray[np.float64]: ...
+
+    def copy(self) -> SemanticLayer: ...
+
+
+class UniformSemantics:
+    """No semantic evidence: uniform category and label distributions for every region."""
+
+    def __init__(self, categories: tuple[str, ...] | None = None, labels: tuple[str, ...] | None = None) -> None:
+        cats, labs = default_vocabulary()
+        self.categories = categories or cats
+        self.labels = labels or labs
+        self._cat = np.full(len(self.categories), 1.0 / len(self.categories))
+        self._lab = np.full(len(self.labels), 1.0 / len(self.labels))
+
+    def add_node(self, node: int, region: int) -> None:
+        return None
+
+    def observe_appearance(self, node: int, source: str, probs: dict[str, float]) -> None:
+        return None
+
+    def split(self, region: int, new_region: int, moved: list[int]) -> None:
+        return None
+
+    def merge(self, keep: int, absorb: int) -> None:
+        return None
+
+    def category_distribution(self, region: int) -> NDArray[np.float64]:
+        return self._cat.copy()
+
+    def label_distribution(self, region: int) -> NDArray[np.float64]:
+        return self._lab.copy()
+
+    def copy(self) -> UniformSemantics:
+        return self  # stateless: sharing is safe

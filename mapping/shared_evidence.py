@@ -1,0 +1,260 @@
+"""Evidence every particle shares: node scans, registered odometry, overlap values, cached matches.
+
+Particles differ in topology and in their pose graphs, but much of the per-node work depends
+only on the data: a node's scan and KD-tree, the scan match of consecutive nodes, the bisection
+of a given node set, a region match from a given initial guess. Computing these once and
+sharing them keeps the cost of N particles far below N times the cost of one.
+
+Approximation (documented in docs/semantic-graph.md): a laser-overlap value between two nodes
+is computed once, with the poses of the first particle that asks, and reused by all. Overlap
+only depends on the two nodes' relative pose, which particles agree on for nodes of one region.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial import cKDTree
+
+from mapping.config import SemmapConfig
+from mapping.geometry import between, inverse, transform_points, wrap_angle
+from mapping.laser_overlap import NodeScan, directed_overlap
+from mapping.nodes import Node, PosedScan
+from mapping.particle_weights import scan_log_likelihood, subsample
+from mapping.pose_graph import odometry_sigmas
+from mapping.region_bisection import Bisection, bisect
+from mapping.sensed_area import SensedArea, area_overlap, build_sensed_area
+from mapping.scan_matching import ReferenceScan, ScanMatchResult, match_scans, prepare_reference
+
+FloatArray = NDArray[np.float64]
+_MATCH_POINTS = 300  # points of a region cloud used to search a region match
+_REGISTER_POINTS = 90  # points of a scan registered to its node's scan
+
+
+class _Lru(OrderedDict):
+    def __init__(self, size: int) -> None:
+        super().__init__()
+        self.size = size
+
+    def put(self, key: object, value: object) -> None:
+        self[key] = value
+        self.move_to_end(key)
+        while len(self) > self.size:
+            self.popitem(last=False)
+
+
+@dataclass(frozen=True)
+class RegionMatch:
+    """A scan match of region R_i's cloud (frame of its mean node ``cur_node``) to R_j's (``ref_node``)."""
+
+    ref_node: int
+    cur_node: int
+    result: ScanMatchResult
+    ref_cloud: FloatArray
+    cur_cloud: FloatArray
+
+
+def voxel_downsample(points: FloatArray, size: float) -> FloatArray:
+    """One point (the first) per ``size`` square cell, order kept."""
+    if len(points) == 0:
+        return points
+    cells = np.floor(points / size).astype(np.int64)
+    _, idx = np.unique(cells, axis=0, return_index=True)
+    return points[np.sort(idx)]
+
+
+class SharedEvidence:
+    """Per-node data and caches shared by all particles of one mapper."""
+
+    def __init__(self, config: SemmapConfig) -> None:
+        self.config = config
+        self.nodes: list[Node] = []
+        self.scans: list[NodeScan] = []
+        self._refs: dict[int, ReferenceScan] = {}
+        self._odometry: list[tuple[FloatArray, FloatArray]] = []  # node k: (relative pose from k-1, sigmas)
+        self._overlap: dict[tuple[int, int], float] = {}
+        self._views: dict[int, list[tuple[FloatArray, FloatArray, FloatArray]]] = {}
+        self._areas: dict[int, SensedArea] = {}
+        self._bisections = _Lru(512)
+        self._matches = _Lru(512)
+        self._likelihoods = _Lru(256)
+        # Per-scan registration to its node, for the trajectory export.
+        self.scan_t: list[float] = []
+        self.scan_node: list[int] = []
+        self.scan_rel: list[FloatArray] = []
+        self.scan_registered: list[bool] = []
+
+    # -- nodes and odometry edges ------------------------------------------------------------
+    def add_node(self, node: Node) -> None:
+        self.nodes.append(node)
+        self.scans.append(NodeScan(node.points))
+        if node.id == 0:
+            self._odometry.append((np.zeros(3), np.zeros(3)))
+            return
+        prev = self.nodes[node.id - 1]
+        guess = between(prev.odom, node.odom)
+        rel, sigmas = guess, odometry_sigmas(guess, config=self.config.pose_graph)
+        if self.config.topology.register_consecutive:
+            res = self._register(prev.id, node.points, guess, max_shift=0.5, max_turn=0.25)
+            if res is not None:
+                rel = res.pose
+                cov = np.linalg.pinv(res.information)
+                pg = self.config.pose_graph
+                floor = np.array([pg.odom_trans_floor, pg.odom_trans_floor, pg.odom_rot_floor])
+                sigmas = np.sqrt(np.clip(np.diag(cov), 0.0, None)) + floor
+        self._odometry.append((rel, sigmas))
+
+    def odometry_edge(self, k: int) -> tuple[FloatArray, FloatArray]:
+        """Relative pose of node ``k`` in node ``k-1``'s frame and its sigmas."""
+        return self._odometry[k]
+
+    def reference(self, node: int) -> ReferenceScan:
+        ref = self._refs.get(node)
+        if ref is None:
+            ref = prepare_reference(self.nodes[node].points, config=self.config.scan_match)
+            self._refs[node] = ref
+        return ref
+
+    def _register(
+        self, node: int, points: FloatArray, guess: FloatArray, *, max_shift: float, max_turn: float
+    ) -> ScanMatchResult | None:
+        """ICP of ``points`` to node ``node``'s scan; ``None`` unless converged close to the odometry guess."""
+        if len(points) < self.config.scan_match.min_points or len(self.nodes[node].points) < 3:
+            return None
+        cfg = self.config.scan_match.model_copy(update={"correlative": "off"})
+        # Consecutive scans start from an odometry guess good to centimetres: a thinned scan suffices.
+        res = match_scans(self.reference(node), subsample(points, _REGISTER_POINTS), initial=guess, config=cfg)
+        if not res.converged:
+            return None
+        d = res.pose - guess
+        if np.hypot(d[0], d[1]) > max_shift or abs(float(wrap_angle(d[2]))) > max_turn:
+            return None
+        return res
+
+    def add_posed_scan(self, posed: PosedScan) -> None:
+        node = self.nodes[posed.node]
+        guess = between(node.odom, posed.odom)
+        rel, ok = guess, False
+        if posed.t == node.t:
+            rel, ok = np.zeros(3), True
+        elif self.config.topology.register_scans:
+            res = self._register(node.id, posed.points, guess, max_shift=0.3, max_turn=0.15)
+            if res is not None:
+                rel, ok = res.pose, True
+        if self.config.bisection.similarity == "area":
+            self._views.setdefault(posed.node, []).append((rel, posed.laser_origin, posed.points))
+        self.scan_t.append(posed.t)
+        self.scan_node.append(posed.node)
+        self.scan_rel.append(rel)
+        self.scan_registered.append(ok)
+
+    # -- region creation (eq. 6) ---------------------------------------------------------
+    def overlap(self, i: int, j: int, est: FloatArray) -> float:
+        key = (i, j) if i < j else (j, i)
+        v = self._overlap.get(key)
+        if v is None:
+            r = self.config.bisection.overlap_radius
+            a, b = self.scans[i], self.scans[j]
+            if self.config.bisection.similarity == "area":
+                v = area_overlap(self.sensed_area(i), est[i], self.sensed_area(j), est[j])
+                if max(i, j) == len(self.nodes) - 1:
+                    return v  # the newest node's area still grows with its next scans: not cached
+            else:
+                v = 0.5 * (
+                    directed_overlap(a, est[i], b, est[j], radius=r) + directed_overlap(b, est[j], a, est[i], radius=r)
+                )
+            self._overlap[key] = v
+        return v
+
+    def sensed_area(self, node: int) -> SensedArea:
+        """Free space sensed by the node's scans (final once the next node exists)."""
+        area = self._areas.get(node)
+        if area is None:
+            cfg = self.config.bisection
+            area = build_sensed_area(self._views[node], resolution=cfg.area_resolution, max_range=cfg.area_max_range)
+            if node < len(self.nodes) - 1:
+                self._areas[node] = area
+                del self._views[node]
+        return area
+
+    def bisection(self, members: tuple[int, ...], est: FloatArray) -> Bisection:
+        cut = self._bisections.get(members)
+        if cut is None:
+            k = len(members)
+            w = np.eye(k)
+            for a in range(k):
+                for b in range(a + 1, k):
+                    w[a, b] = w[b, a] = self.overlap(members[a], members[b], est)
+            cut = bisect(w)
+            self._bisections.put(members, cut)
+        return cut
+
+    # -- region edges and merges (§IV-A.2-3) ------------------------------------------------
+    def region_cloud(self, members: list[int], est: FloatArray) -> tuple[int, FloatArray]:
+        """The region's mean node and its nodes' points (nearest ``region_scan_nodes``) in that node's frame."""
+        xy = est[members, :2]
+        centre = xy.mean(axis=0)
+        order = np.argsort(((xy - centre) ** 2).sum(axis=1), kind="stable")
+        mean = members[int(order[0])]
+        use = [members[int(i)] for i in order[: self.config.topology.region_scan_nodes]]
+        pts = [transform_points(between(est[mean], est[n]), self.nodes[n].points) for n in use]
+        cloud = voxel_downsample(np.vstack(pts), 0.05) if pts else np.zeros((0, 2))
+        return mean, cloud
+
+    def match_regions(self, cur: list[int], ref: list[int], est: FloatArray, _topology: object = None) -> RegionMatch:
+        """Scan-match R_i (``cur``) to R_j (``ref``) from the particle's relative pose of their mean nodes."""
+        cur_node, cur_cloud = self.region_cloud(cur, est)
+        ref_node, ref_cloud = self.region_cloud(ref, est)
+        guess = between(est[ref_node], est[cur_node])
+        bucket = tuple(np.round(guess / np.array([0.2, 0.2, 0.05])).astype(int).tolist())
+        key = (tuple(cur), tuple(ref), bucket)
+        hit = self._matches.get(key)
+        if hit is not None:
+            return hit
+        # The current cloud is thinned for the search (its cost is linear in the points); the
+        # reference keeps full density, which is what the likelihood field and normals need.
+        probe = subsample(voxel_downsample(cur_cloud, 0.1), _MATCH_POINTS)
+        cfg = self.config.scan_match.model_copy(
+            update={"min_fitness": self.config.topology.region_match_fitness, "search_step_theta_deg": 2.0}
+        )
+        result = match_scans(prepare_reference(ref_cloud, config=cfg), probe, initial=guess, config=cfg)
+        match = RegionMatch(ref_node=ref_node, cur_node=cur_node, result=result, ref_cloud=ref_cloud, cur_cloud=cur_cloud)
+        self._matches.put(key, match)
+        return match
+
+    def explains(self, match: RegionMatch, n_cur: int, n_ref: int) -> bool:
+        """Merge test: the smaller region's points lie within ``merge_radius`` of the larger's after alignment."""
+        cfg = self.config.topology
+        if n_cur <= n_ref:
+            small = transform_points(match.result.pose, match.cur_cloud)
+            large = match.ref_cloud
+        else:
+            small = transform_points(inverse(match.result.pose), match.ref_cloud)
+            large = match.cur_cloud
+        if len(small) == 0 or len(large) == 0:
+            return False
+        d, _ = cKDTree(large).query(small, distance_upper_bound=cfg.merge_radius)
+        return float(np.isfinite(d).mean()) >= cfg.merge_overlap
+
+    # -- weights (§IV-D) ---------------------------------------------------------------------
+    def scan_log_likelihood(self, k: int, est: FloatArray) -> float:
+        """Likelihood of node ``k``'s scan at its estimate against nearby earlier nodes (not the newest)."""
+        cfg = self.config.weights
+        last = k - cfg.exclude_recent
+        if last <= 0:
+            return 0.0
+        d = np.hypot(*(est[:last, :2] - est[k, :2]).T)
+        near = np.flatnonzero(d <= cfg.map_radius)
+        if near.size == 0:
+            return 0.0
+        near = near[np.argsort(d[near], kind="stable")[: cfg.map_nodes]]
+        key = (k, tuple(near.tolist()), np.round(est[near], 3).tobytes(), np.round(est[k], 3).tobytes())
+        v = self._likelihoods.get(key)
+        if v is None:
+            world = np.vstack([transform_points(est[n], self.nodes[n].points) for n in near])
+            v = scan_log_likelihood(self.nodes[k].points, est[k], world, config=cfg)
+            self._likelihoods.put(key, v)
+        return float(v)

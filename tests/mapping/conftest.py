@@ -1,0 +1,81 @@
+"""Small exact worlds for the semantic-graph filter: rooms joined by doors, driven along waypoints."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from mapping.events import AnyEvent, OdometryEvent, ScanEvent
+from mapping.geometry import between, compose
+from mapping.simulation.raycast import cast_rays
+
+RES = 0.05
+
+
+def two_rooms() -> tuple[np.ndarray, dict[str, tuple[float, float, float, float]]]:
+    """Two 6 m x 5 m rooms side by side (x in [0.5, 6.5] and [6.6, 12.6]), joined by a 1 m door at y = 3."""
+    occ = np.zeros((int(6.0 / RES), int(13.1 / RES)), dtype=bool)  # rows = y from the top
+    h = occ.shape[0]
+
+    def wall(x0: float, y0: float, x1: float, y1: float) -> None:
+        r0, r1 = sorted((h - int(y1 / RES) - 1, h - int(y0 / RES) - 1))
+        c0, c1 = sorted((int(x0 / RES), int(x1 / RES)))
+        occ[r0 : r1 + 2, c0 : c1 + 2] = True
+
+    wall(0.4, 0.4, 12.7, 0.4)
+    wall(0.4, 5.6, 12.7, 5.6)
+    wall(0.4, 0.4, 0.4, 5.6)
+    wall(12.7, 0.4, 12.7, 5.6)
+    wall(6.5, 0.4, 6.5, 2.5)  # the shared wall, with a door between y = 2.5 and 3.5
+    wall(6.5, 3.5, 6.5, 5.6)
+    # Furniture-like clutter so the rooms are not perfect boxes (and not mirror images of each other).
+    wall(2.0, 4.2, 3.0, 4.3)
+    wall(9.5, 1.2, 9.6, 2.0)
+    wall(11.0, 4.5, 12.0, 4.6)
+    rooms = {"A": (0.5, 0.5, 6.4, 5.5), "B": (6.6, 0.5, 12.6, 5.5)}
+    return occ, rooms
+
+
+def drive(
+    occ: np.ndarray, waypoints: list[tuple[float, float]], *, seed: int = 0, speed: float = 0.5, rate: float = 5.0
+) -> tuple[list[AnyEvent], np.ndarray, np.ndarray]:
+    """Events (odometry + 181-beam scans) along straight legs between waypoints; returns events, times, true poses."""
+    rng = np.random.default_rng(seed)
+    poses = []
+    for (x0, y0), (x1, y1) in zip(waypoints, waypoints[1:]):
+        heading = math.atan2(y1 - y0, x1 - x0)
+        if poses:  # turn on the spot towards the next leg
+            last = poses[-1][2]
+            d = (heading - last + math.pi) % (2 * math.pi) - math.pi
+            for s in np.linspace(0, 1, max(2, int(abs(d) / 0.3)))[1:]:
+                poses.append((x0, y0, last + s * d))
+        n = max(2, int(math.hypot(x1 - x0, y1 - y0) / (speed / rate)))
+        for s in np.linspace(0, 1, n, endpoint=False):
+            poses.append((x0 + s * (x1 - x0), y0 + s * (y1 - y0), heading))
+    truth = np.array(poses)
+    t = np.arange(len(truth)) / rate
+    angles = np.linspace(-math.pi / 2, math.pi / 2, 181)
+    events: list[AnyEvent] = []
+    odom = truth[0].copy()
+    for k in range(len(truth)):
+        if k:
+            rel = between(truth[k - 1], truth[k])
+            noisy = rel + rng.normal(0.0, [0.01 * abs(rel[0]) + 1e-4, 0.005 * abs(rel[0]) + 1e-4, 0.01 * abs(rel[2]) + 1e-4])
+            odom = compose(odom, noisy)
+        events.append(OdometryEvent(t=float(t[k]), x=float(odom[0]), y=float(odom[1]), theta=float(odom[2])))
+        r = cast_rays(occ, RES, truth[k, :2], truth[k, 2] + angles, max_range=30.0)
+        r = r + rng.normal(0.0, 0.01, r.size)
+        events.append(
+            ScanEvent(
+                t=float(t[k]) + 1e-3, angle_min=-math.pi / 2, angle_increment=math.pi / 180, range_min=0.05,
+                range_max=30.0, ranges=np.where(np.isfinite(r), r, np.inf),
+            )
+        )
+    return events, t, truth
+
+
+@pytest.fixture(scope="module")
+def world() -> tuple[np.ndarray, dict[str, tuple[float, float, float, float]]]:
+    return two_rooms()

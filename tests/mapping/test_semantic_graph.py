@@ -1,0 +1,147 @@
+"""The semantic-graph filter (ICRA 2014 Algorithm 1) on small exact worlds."""
+
+from __future__ import annotations
+
+from collections import Counter
+
+import numpy as np
+import pytest
+from conftest import drive, two_rooms
+
+from mapping.config import BisectionConfig, ParticleConfig, SemmapConfig, TopologyConfig
+from mapping.map_export import semantic_map, trajectory
+from mapping.particle_weights import normalise_log_weights
+from mapping.semantic_graph import SemanticGraphMapper
+
+DIGEST = "sha256:" + "0" * 64
+# Room A (x < 6.5) then through the door into room B, staying there a while.
+TWO_ROOM_PATH = [(1.5, 1.5), (4, 3), (5.5, 3), (8, 3), (11.5, 2.5), (11.5, 4.5), (8.5, 4.5)]
+# A -> B -> back into A: the revisit of A.
+REVISIT_PATH = [(1.5, 1.5), (4, 3), (5.5, 3), (8, 3), (11.5, 2.5), (11.5, 4.5), (8.5, 4.5), (8, 3), (4, 3), (1.5, 2.0), (1.5, 4.5), (4.5, 4.5)]
+
+
+def _room_of(t_nodes: list[float], t: np.ndarray, truth: np.ndarray) -> np.ndarray:
+    idx = np.searchsorted(t, np.asarray(t_nodes) - 1e-3)
+    return np.where(truth[idx, 0] < 6.5, "A", "B")
+
+
+def _majority(p, nodes: np.ndarray) -> int:
+    return Counter(p.topology.region_of[i] for i in nodes).most_common(1)[0][0]
+
+
+@pytest.fixture(scope="module")
+def two_room_run():
+    occ, _ = two_rooms()
+    events, t, truth = drive(occ, TWO_ROOM_PATH)
+    cfg = SemmapConfig(particles=ParticleConfig(count=10, seed=0), bisection=BisectionConfig(alpha=20.0))
+    mapper = SemanticGraphMapper(cfg).run(events)
+    return mapper, _room_of([n.t for n in mapper.nodes], t, truth)
+
+
+def test_two_room_tour_splits_at_the_door(two_room_run) -> None:
+    mapper, rooms = two_room_run
+    a, b = np.flatnonzero(rooms == "A"), np.flatnonzero(rooms == "B")
+    separated = [p for p in mapper.particles if _majority(p, a) != _majority(p, b)]
+    assert len(separated) >= 8  # measured 9/10 at alpha = 20
+    ml = mapper.ml_particle()
+    ra, rb = _majority(ml, a), _majority(ml, b)
+    assert ra != rb
+    # The regions are the rooms: each room's majority region holds (almost) only that room's nodes.
+    for region, own in ((ra, a), (rb, b)):
+        members = set(ml.topology.members[region])
+        assert len(members & set(own.tolist())) / len(members) >= 0.8
+
+
+def test_weights_stay_normalised_through_resampling() -> None:
+    occ, _ = two_rooms()
+    events, _, _ = drive(occ, TWO_ROOM_PATH)
+    # ESS fraction 1.0 resamples whenever the weights are not exactly uniform.
+    cfg = SemmapConfig(particles=ParticleConfig(count=6, seed=3, resample_ess_fraction=1.0))
+    mapper = SemanticGraphMapper(cfg)
+    for ev in events:
+        if mapper.push(ev):
+            w = mapper.weights()
+            assert w.shape == (6,) and abs(w.sum() - 1.0) < 1e-9 and (w >= 0).all()
+    assert mapper.resamples > 0
+    assert sorted(p.id for p in mapper.particles) == list(range(6))
+
+
+@pytest.fixture(scope="module")
+def revisit_run():
+    occ, _ = two_rooms()
+    events, t, truth = drive(occ, REVISIT_PATH, seed=1)
+    cfg = SemmapConfig(particles=ParticleConfig(count=10, seed=0), bisection=BisectionConfig(alpha=20.0))
+    mapper = SemanticGraphMapper(cfg).run(events)
+    return mapper, events, _room_of([n.t for n in mapper.nodes], t, truth)
+
+
+def test_revisit_closes_a_loop_with_a_converged_scan_match(revisit_run) -> None:
+    mapper, _, _ = revisit_run
+    closed = [p for p in mapper.particles if p.edges_accepted > 0]
+    assert closed, "no particle accepted a region edge"
+    p = closed[0]
+    constraints = [f for f in p.poses.factors if f.kind == "constraint"]
+    assert constraints, "an accepted edge must add a pose-graph constraint"
+
+
+def test_revisit_merges_back_into_the_old_region(revisit_run) -> None:
+    mapper, _, rooms = revisit_run
+    a = np.flatnonzero(rooms == "A")
+    first = a[a < len(rooms) // 2]
+    again = a[a >= len(rooms) // 2]
+    merged = [p for p in mapper.particles if p.merges > 0 and _majority(p, first) == _majority(p, again)]
+    assert merged, "no particle merged the revisit of room A into its first visit"
+
+
+def test_same_seed_gives_the_identical_map(revisit_run) -> None:
+    mapper, events, _ = revisit_run
+    again = SemanticGraphMapper(mapper.config).run(events)
+    assert semantic_map(again, input_digest=DIGEST).to_json() == semantic_map(mapper, input_digest=DIGEST).to_json()
+
+
+def test_trajectory_has_a_pose_per_scan_and_nodes_agree(revisit_run) -> None:
+    mapper, events, _ = revisit_run
+    traj = trajectory(mapper)
+    n_scans = sum(1 for e in events if e.type == "scan")
+    assert len(traj) == n_scans
+    ml = mapper.ml_particle()
+    for node in mapper.nodes:
+        k = int(np.searchsorted(traj.t, node.t))
+        assert np.allclose(traj.poses[k], ml.est[node.id])
+
+
+def test_particle_copy_is_independent_of_its_parent(revisit_run) -> None:
+    mapper, _, _ = revisit_run
+    parent = mapper.particles[0]
+    before_regions = {r: list(m) for r, m in parent.topology.members.items()}
+    before_pose = parent.poses.estimate(len(mapper.nodes) - 1)
+    child = parent.copy(new_id=99)
+    k = len(mapper.nodes)
+    child.topology.add_node(k)
+    child.poses.add_node(k, child.est[-1] + np.array([1.0, 0.0, 0.0]), odometry_from=k - 1)
+    child.poses.add_constraint(0, k - 1, np.array([5.0, 5.0, 1.0]), sigmas=np.array([0.01, 0.01, 0.01]))
+    child.poses.update()
+    assert {r: list(m) for r, m in parent.topology.members.items()} == before_regions
+    assert k not in parent.poses
+    assert np.allclose(parent.poses.estimate(k - 1), before_pose)
+    assert not np.allclose(child.poses.estimate(k - 1), before_pose)
+
+
+def test_baseline_makes_fixed_sequential_regions_and_never_merges() -> None:
+    occ, _ = two_rooms()
+    events, _, _ = drive(occ, REVISIT_PATH, seed=1)
+    cfg = SemmapConfig(particles=ParticleConfig(count=3), topology=TopologyConfig(baseline="fixed", baseline_region_nodes=4))
+    mapper = SemanticGraphMapper(cfg).run(events)
+    for p in mapper.particles:
+        assert p.merges == 0
+        sizes = [len(p.topology.members[r]) for r in p.topology.regions()]
+        assert all(s == 4 for s in sizes[:-1]) and 1 <= sizes[-1] <= 4
+        # Sequential: every region is a run of consecutive nodes.
+        for r in p.topology.regions():
+            m = p.topology.members[r]
+            assert m == list(range(m[0], m[0] + len(m)))
+
+
+def test_weights_from_log_weights() -> None:
+    w = normalise_log_weights([-1000.0, -1000.0 + np.log(3.0)])
+    assert np.allclose(w, [0.25, 0.75])

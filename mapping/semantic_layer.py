@@ -41,6 +41,16 @@ class SemanticLayer(Protocol):
 
     def observe_appearance(self, node: int, source: str, probs: dict[str, float]) -> None: ...
 
+    def observe_label(self, node: int, label: str, correspondence: float, *, key: str) -> None:
+        """A label observation λ_k with P(Φ_k = 1) = ``correspondence`` on the region holding ``node`` (§IV-C.2).
+
+        The factor follows its node through splits and merges; ``key`` names it for :meth:`retract`."""
+        ...
+
+    def retract(self, key: str) -> None:
+        """Remove every factor added under ``key`` (a withdrawn utterance)."""
+        ...
+
     def split(self, region: int, new_region: int, moved: list[int]) -> None: ...
 
     def merge(self, keep: int, absorb: int) -> None: ...
@@ -66,6 +76,12 @@ class UniformSemantics:
         return None
 
     def observe_appearance(self, node: int, source: str, probs: dict[str, float]) -> None:
+        return None
+
+    def observe_label(self, node: int, label: str, correspondence: float, *, key: str) -> None:
+        return None
+
+    def retract(self, key: str) -> None:
         return None
 
     def split(self, region: int, new_region: int, moved: list[int]) -> None:

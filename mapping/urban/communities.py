@@ -8,8 +8,9 @@ of highest modularity over ``n_seeds`` seeds, as the paper keeps the maximum-mod
 
 Beyond the paper: each frame's *confidence* is the share of seed runs that put it in its kept
 community (runs aligned to the kept one by Hungarian matching of their overlap), and γ can be chosen
-by a sweep over a log-spaced grid: the partition that persists over the widest range of γ (ref. [39]
-reads significant structure as what persists as the Hamiltonian's γ varies), see
+by a sweep over a log-spaced grid: of the partitions found at each γ, the one of maximum plain
+modularity, as the paper keeps "maximum modularity"; ties go to the partition that persists over the
+widest range of γ (ref. [39] reads significant structure as what persists as γ varies), see
 :func:`choose_resolution`.
 """
 
@@ -154,26 +155,26 @@ def sweep_resolution(
         )  # fmt: skip
         if progress is not None:
             progress((n + 1) / len(grid))
-    return choose_resolution(parts, same=same), parts
+    return choose_resolution(parts, g=g, same=same), parts
 
 
-def choose_resolution(parts: list[Partition], *, same: float = 0.95) -> Partition:
-    """The partition that persists over the widest run of γ (adjacent sweep partitions with NMI ≥
-    ``same``), ignoring single-community runs; equal runs go to the one nearest γ = 1 (eq. 2 is then
-    Newman's modularity), and inside the run the most seed-stable partition, nearest γ = 1, is kept."""
-    runs: list[list[Partition]] = []
-    for p in parts:
-        if runs and _nmi(runs[-1][-1].membership, p.membership) >= same:
-            runs[-1].append(p)
-        else:
-            runs.append([p])
-    eligible = [r for r in runs if r[0].n_communities >= 2] or runs
-
-    def distance_to_one(run: list[Partition]) -> float:
-        return min(abs(np.log(p.resolution)) for p in run)
-
-    best = max(eligible, key=lambda r: (len(r), -distance_to_one(r)))
-    return max(best, key=lambda p: (round(p.stability, 2), -abs(np.log(p.resolution))))
+def choose_resolution(parts: list[Partition], *, g: ig.Graph, same: float = 0.95) -> Partition:
+    """The paper's rule (§3.2: "we choose maximum modularity"): the sweep partition of highest plain
+    modularity Q (γ = 1), to 3 decimals; ties go to the partition persisting over the widest run of γ
+    (adjacent sweep partitions with NMI ≥ ``same``, ref. [39]), then to the γ nearest 1."""
+    run_length: dict[int, int] = {}
+    start = 0
+    for i in range(1, len(parts) + 1):
+        if i == len(parts) or _nmi(parts[i - 1].membership, parts[i].membership) < same:
+            for j in range(start, i):
+                run_length[j] = i - start
+            start = i
+    q1 = [modularity(g, p.membership) for p in parts]
+    best = max(
+        range(len(parts)),
+        key=lambda i: (round(q1[i], 3), run_length[i], -abs(np.log(parts[i].resolution))),
+    )
+    return parts[best]
 
 
 def _nmi(a: np.ndarray, b: np.ndarray) -> float:

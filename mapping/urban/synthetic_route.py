@@ -154,11 +154,13 @@ def simulate_route(
         style = AREA_STYLES[area]
         street = make_street(style, n_visit * FRAME_SPACING, rng)
         heading = np.pi / 2 * visits_seen[area] + 0.3 * area
+        # Each visit has its own light (another time of day), as the paper's three recording times.
+        light = tuple(float(v) for v in rng.uniform(0.6, 1.25) * rng.uniform(0.9, 1.1, 3))
         visits_seen[area] += 1
         start = centres[area] - 0.5 * n_visit * FRAME_SPACING * np.array([np.cos(heading), np.sin(heading)])
         for k in range(n_visit):
             s = k * FRAME_SPACING
-            labels, depth, image = render(street, s, rig, rgb=rgb or stereo)
+            labels, depth, image = render(street, s, rig, rgb=rgb or stereo, light=light)  # type: ignore[arg-type]
             noisy = corrupt(labels, rng, noise) if noise is not None else labels
             cm += confusion(labels, noisy)
             name = f"{idx:06d}"
@@ -180,7 +182,7 @@ def simulate_route(
                 cv2.imwrite(str(root / "left" / f"{name}.png"), image[..., ::-1])
                 rec["left"] = f"left/{name}.png"
             if stereo:
-                _, _, right = render(street, s, rig, lateral=-rig.baseline, rgb=True)
+                _, _, right = render(street, s, rig, lateral=-rig.baseline, rgb=True, light=light)  # type: ignore[arg-type]
                 assert right is not None
                 cv2.imwrite(str(root / "right" / f"{name}.png"), right[..., ::-1])
                 rec["right"] = f"right/{name}.png"

@@ -51,15 +51,15 @@ class AreaStyle:
 
 AREA_STYLES: tuple[AreaStyle, ...] = (
     AreaStyle("downtown", 7.0, (4.0, 4.0), (True, True), (18.0, 32.0), 0.0, 0.05, (0.0, 0.0), (False, False),
-              (0.08, 0.08), 0.04, 0.6, 0.06, 0.0, True, (1.0, 0.95, 0.9)),
+              (0.08, 0.08), 0.04, 0.6, 0.06, 0.0, True, (1.0, 0.97, 0.95)),
     AreaStyle("residential", 4.0, (2.0, 2.0), (True, True), (5.0, 8.0), 6.0, 0.45, (0.05, 0.05), (True, True),
-              (0.0, 0.1), 0.02, 0.1, 0.01, 0.005, False, (1.1, 1.0, 0.9)),
+              (0.0, 0.1), 0.02, 0.1, 0.01, 0.005, False, (1.03, 1.0, 0.97)),
     AreaStyle("park", 3.5, (3.0, 0.0), (False, False), (0.0, 0.0), 0.0, 0.0, (0.12, 0.12), (False, False),
-              (0.0, 0.0), 0.015, 0.2, 0.03, 0.02, True, (0.9, 1.1, 0.9)),
+              (0.0, 0.0), 0.015, 0.2, 0.03, 0.02, True, (0.97, 1.03, 0.97)),
     AreaStyle("industrial", 5.0, (0.0, 0.0), (False, True), (7.0, 10.0), 14.0, 0.2, (0.0, 0.0), (True, True),
-              (0.0, 0.0), 0.03, 0.5, 0.0, 0.0, True, (0.9, 0.9, 1.1)),
+              (0.0, 0.0), 0.03, 0.5, 0.0, 0.0, True, (0.97, 0.97, 1.03)),
     AreaStyle("old_town", 3.0, (1.5, 3.0), (True, False), (10.0, 14.0), 0.0, 0.0, (0.0, 0.08), (False, False),
-              (0.0, 0.05), 0.01, 0.3, 0.05, 0.01, False, (1.1, 0.9, 0.8)),
+              (0.0, 0.05), 0.01, 0.3, 0.05, 0.01, False, (1.03, 0.97, 0.95)),
     AreaStyle("avenue", 6.0, (3.0, 3.0), (False, True), (12.0, 20.0), 2.0, 0.1, (0.1, 0.0), (False, False),
               (0.05, 0.0), 0.03, 0.3, 0.02, 0.01, True, (1.0, 1.0, 1.0)),
 )  # fmt: skip
@@ -173,10 +173,18 @@ def _pattern(a: np.ndarray, b: np.ndarray, material: np.ndarray) -> np.ndarray:
 
 
 def render(
-    street: Street, s: float, rig: PinholeRig, *, lateral: float = 0.0, rgb: bool = False, max_range: float = 200.0
+    street: Street,
+    s: float,
+    rig: PinholeRig,
+    *,
+    lateral: float = 0.0,
+    rgb: bool = False,
+    light: tuple[float, float, float] = (1.0, 1.0, 1.0),
+    max_range: float = 200.0,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """(labels uint8 (H, W), depth float32 metres along the optical axis, inf for sky, RGB or None)
-    seen from distance ``s`` along the street; ``lateral`` shifts the camera (the right camera: −B)."""
+    seen from distance ``s`` along the street; ``lateral`` shifts the camera (the right camera: −B);
+    ``light`` scales the RGB channels (time of day of a visit)."""
     h, w = rig.height, rig.width
     u = np.arange(w, dtype=np.float32)
     v = np.arange(h, dtype=np.float32)
@@ -253,7 +261,7 @@ def render(
         material[rr, cc] = b.material
     image = None
     if rgb:
-        base = _COLOURS[np.minimum(labels, 11)] * np.asarray(st.tint, np.float32)
+        base = _COLOURS[np.minimum(labels, 11)] * np.asarray(st.tint, np.float32) * np.asarray(light, np.float32)
         base[labels == UNLABELLED] = (90, 140, 70)  # verges: grass
         shade = _pattern(tex_a, tex_b, material)
         shade[labels == SKY] = 1.0

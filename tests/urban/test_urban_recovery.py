@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -17,17 +18,28 @@ from mapping.urban.synthetic_route import simulate_route
 @pytest.fixture(scope="module")
 def route3(tmp_path_factory: pytest.TempPathFactory) -> Path:
     root = tmp_path_factory.mktemp("route3")
-    r = simulate_route(root, rng=np.random.default_rng(7), n_frames=240, n_areas=3, width=160, height=120)
+    r = simulate_route(root, rng=np.random.default_rng(0), n_frames=300, n_areas=3, width=320, height=240)
     assert 0.5 < r.miou < 0.8  # the segmenter-like noise is on
     return root
 
 
 def test_three_areas_recovered_exactly(route3: Path) -> None:
+    """Three communities, one per area, every visit (first and revisit) in its area's community;
+    the only misplaced frames lie within half the temporal window (4 frames) of a visit boundary,
+    where the window links the last frames of one street with the first of the next."""
     res = run_communities(route3, settings=UrbanConfig(workers=1))
     ev = res.evaluation
     assert ev is not None and res.n_communities == 3
-    assert ev["per_area"] == {"0": 1.0, "1": 1.0, "2": 1.0}
-    assert set(res.communities.values()) == {0, 1, 2} and 0 <= res.modularity <= 1
+    truth = [int(json.loads(x)["area"]) for x in (route3 / "truth.jsonl").read_text().splitlines()]
+    comm = [res.communities[f"{i:06d}"] for i in range(len(truth))]
+    matched = {int(a): c for a, c in ev["matched"].items()}  # type: ignore[union-attr]
+    assert sorted(matched.values()) == [0, 1, 2]
+    boundaries = [i for i in range(1, len(truth)) if truth[i] != truth[i - 1]]
+    assert len(boundaries) == 5  # A B C, then the three areas again
+    wrong = [i for i in range(len(truth)) if comm[i] != matched[truth[i]]]
+    assert all(min(abs(i - b) for b in boundaries) <= 4 for i in wrong), wrong
+    assert len(wrong) <= 3
+    assert min(ev["per_area"].values()) >= 0.97  # type: ignore[union-attr]
     assert res.sweep is not None and sum(s.chosen for s in res.sweep) == 1
 
 

@@ -1,0 +1,274 @@
+"""Per-region semantic factor graph with exact sum-product belief propagation (ICRA 2014 §IV-C, Fig. 4).
+
+For each region r the graph is a tree rooted at the category C_r:
+
+- C_r — Λ_r through ψ(C, Λ) = P(Λ | C) (the category–label factor, §IV-C.2);
+- C_r — a_n for every node n of r through P(a_n | C_r) (the category→appearance factor, §IV-C.1);
+- a_n — l_n (laser) and a_n — i_n (camera) through the classifiers' confusion matrices P(l | a); each
+  classifier output q is a unary factor on l_n, so the message into a_n is e(a) = Σ_l P(l | a) q(l);
+- Λ_r — λ_k for every label observation, with correspondence Φ_k: P(Φ_k = 1) = ρ_k; given Φ_k = 1 the
+  heard word w has P(w | Λ) = the co-occurrence table, given Φ_k = 0 it is uniform, so (summing Φ_k out)
+  the message into Λ_r is m_k(Λ) = ρ_k · P(w | Λ) + (1 − ρ_k) / L.
+
+Sum-product on this tree is exact. Each region keeps the sum of its nodes' log-messages into C_r and of
+its label observations' log-messages into Λ_r, so a new node or observation costs O(1) messages (one
+(K, A) product and a K-vector add); the marginals of C_r and Λ_r are then two (K, L) contractions.
+Splits and retractions recompute the affected regions from their members' stored messages; merges add
+the two sums. Copies share the (immutable) per-node messages and copy only the dictionaries that index them.
+
+**No double counting** (tour-log contract): evidence is stored per (node, source, built-in?). The first
+external ``appearance`` event of a source drops every built-in observation of that source already added,
+and later built-in observations of that source are ignored.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mapping.semantics.model import SemanticModel, default_semantic_model
+
+FloatArray = NDArray[np.float64]
+log = logging.getLogger(__name__)
+_TINY = 1e-300
+
+
+def _logsumexp_rows(log_a: FloatArray, table: FloatArray) -> FloatArray:
+    """log Σ_j exp(log_a[j]) · table[j, i] for every i (``log_a`` (J,), ``table`` (J, I))."""
+    m = float(log_a.max())
+    return m + np.log(np.maximum(np.exp(log_a - m) @ table, _TINY))
+
+
+def _normalise_log(v: FloatArray) -> FloatArray:
+    p = np.exp(v - v.max())
+    return p / p.sum()
+
+
+class FactorGraphSemantics:
+    """The semantic layer S of one particle (implements :class:`mapping.semantic_layer.SemanticLayer`)."""
+
+    def __init__(self, model: SemanticModel | None = None) -> None:
+        m = model or default_semantic_model()
+        self.model = m
+        self.categories: tuple[str, ...] = m.category_names
+        self.labels: tuple[str, ...] = m.label_names
+        self._classes = tuple(m.appearance_classes)
+        # Shared immutable tables.
+        self._log_prior = np.log(np.maximum(m.prior, _TINY))
+        self._app = m.appearance_table  # (K, A)
+        self._conf = {s: m.confusion_table(s) for s in ("laser", "camera")}
+        self._psi = m.label_table  # (K, L)
+        self._co = m.cooccurrence  # (L, L)
+        # Per-particle state (values immutable; dicts copied by copy()).
+        self._region_of: dict[int, int] = {}
+        self._members: dict[int, list[int]] = {}
+        self._evidence: dict[int, dict[tuple[str, bool], FloatArray]] = {}  # node → (source, builtin) → log e(a)
+        self._node_msg: dict[int, FloatArray] = {}  # node → log message a_n → C_r, (K,)
+        self._node_labels: dict[int, tuple[tuple[str, FloatArray], ...]] = {}  # node → ((key, log m_k(Λ)), ...)
+        self._key_nodes: dict[str, frozenset[int]] = {}
+        self._app_sum: dict[int, FloatArray] = {}  # region → Σ log messages into C_r
+        self._lab_sum: dict[int, FloatArray] = {}  # region → Σ log messages into Λ_r
+        self._external: frozenset[str] = frozenset()
+        self._beliefs: dict[int, tuple[FloatArray, FloatArray]] = {}
+
+    # -- topology --------------------------------------------------------------------------
+    def add_node(self, node: int, region: int) -> None:
+        if node in self._region_of:
+            raise ValueError(f"node {node} already added")
+        self._region_of[node] = region
+        self._members.setdefault(region, []).append(node)
+        self._app_sum.setdefault(region, np.zeros(len(self.categories)))
+        msg = self._node_msg.get(node)
+        if msg is not None:  # observed before it was placed
+            self._app_sum[region] = self._app_sum[region] + msg
+        for _, lm in self._node_labels.get(node, ()):
+            self._lab_sum[region] = self._lab_sum.get(region, 0.0) + lm
+        self._beliefs.pop(region, None)
+
+    def split(self, region: int, new_region: int, moved: list[int]) -> None:
+        """Move ``moved`` into ``new_region``; both sides recomputed from their own nodes' messages."""
+        gone = set(moved)
+        self._members[region] = [n for n in self._members[region] if n not in gone]
+        self._members[new_region] = self._members.get(new_region, []) + list(moved)
+        for n in moved:
+            self._region_of[n] = new_region
+        self._recompute(region)
+        self._recompute(new_region)
+
+    def merge(self, keep: int, absorb: int) -> None:
+        """``absorb``'s nodes join ``keep``; the two regions' factor sums combine."""
+        nodes = self._members.pop(absorb, [])
+        self._members.setdefault(keep, []).extend(nodes)
+        for n in nodes:
+            self._region_of[n] = keep
+        self._app_sum[keep] = self._app_sum.get(keep, np.zeros(len(self.categories))) + self._app_sum.pop(
+            absorb, np.zeros(len(self.categories))
+        )
+        if absorb in self._lab_sum:
+            self._lab_sum[keep] = self._lab_sum.get(keep, 0.0) + self._lab_sum.pop(absorb)
+        self._beliefs.pop(keep, None)
+        self._beliefs.pop(absorb, None)
+
+    def _recompute(self, region: int) -> None:
+        k = len(self.categories)
+        app = np.zeros(k)
+        lab: FloatArray | None = None
+        for n in self._members.get(region, []):
+            if n in self._node_msg:
+                app = app + self._node_msg[n]
+            for _, lm in self._node_labels.get(n, ()):
+                lab = lm if lab is None else lab + lm
+        self._app_sum[region] = app
+        if lab is None:
+            self._lab_sum.pop(region, None)
+        else:
+            self._lab_sum[region] = lab
+        self._beliefs.pop(region, None)
+
+    # -- observations ----------------------------------------------------------------------
+    def observe_appearance(self, node: int, source: str, probs: dict[str, float]) -> None:
+        """An external classifier's output (tour ``appearance`` event): replaces the built-in one of ``source``."""
+        if source not in self._external:
+            self._external = self._external | {source}
+            self._drop_builtin(source)
+        self._add_evidence(node, source, probs, builtin=False)
+
+    def observe_builtin(self, node: int, source: str, probs: dict[str, float]) -> None:
+        """A built-in classifier's output; ignored once the tour has given external events of ``source``."""
+        if source in self._external:
+            return
+        self._add_evidence(node, source, probs, builtin=True)
+
+    def uses_builtin(self, source: str) -> bool:
+        return source not in self._external
+
+    def _vector(self, probs: dict[str, float]) -> FloatArray | None:
+        q = np.array([float(probs.get(c, 0.0)) for c in self._classes])
+        if not np.isfinite(q).all() or q.sum() <= 0.0:
+            return None
+        return q / q.sum()
+
+    def _add_evidence(self, node: int, source: str, probs: dict[str, float], *, builtin: bool) -> None:
+        q = self._vector(probs)
+        if q is None:
+            log.warning("appearance of node %d from %s names no known class: ignored", node, source)
+            return
+        conf = self._conf.get(source, np.eye(len(self._classes)))
+        e = np.log(np.maximum(conf @ q, _TINY))  # Σ_l P(l | a) q(l) for every a
+        ev = dict(self._evidence.get(node, {}))
+        key = (source, builtin)
+        ev[key] = ev[key] + e if key in ev else e
+        self._evidence[node] = ev
+        self._refresh_node(node)
+
+    def _drop_builtin(self, source: str) -> None:
+        touched = [n for n, ev in self._evidence.items() if (source, True) in ev]
+        for n in touched:
+            ev = dict(self._evidence[n])
+            del ev[(source, True)]
+            self._evidence[n] = ev
+            self._refresh_node(n, incremental=False)
+        for r in {self._region_of[n] for n in touched if n in self._region_of}:
+            self._recompute(r)
+
+    def _node_evidence(self, node: int) -> FloatArray:
+        ev = self._evidence.get(node)
+        if not ev:
+            return np.zeros(len(self._classes))
+        return np.sum(list(ev.values()), axis=0)
+
+    def _refresh_node(self, node: int, *, incremental: bool = True) -> None:
+        """Message a_n → C_r: log Σ_a P(a | C) e_n(a); the region sum is updated by the difference."""
+        new = _logsumexp_rows(self._node_evidence(node), self._app.T)
+        old = self._node_msg.get(node)
+        self._node_msg[node] = new
+        r = self._region_of.get(node)
+        if incremental and r is not None:
+            self._app_sum[r] = self._app_sum[r] + (new if old is None else new - old)
+            self._beliefs.pop(r, None)
+
+    def observe_label(self, node: int, label: str, correspondence: float, *, key: str) -> None:
+        """λ_k = ``label`` with P(Φ_k = 1) = ``correspondence`` on the region of ``node`` (§IV-C.2)."""
+        if not 0.0 <= correspondence <= 1.0:
+            raise ValueError(f"correspondence must be in [0, 1], got {correspondence}")
+        w = self.model.label_index(label)
+        if w is None:
+            log.warning("label %r is not in the vocabulary: ignored", label)
+            return
+        msg = np.log(correspondence * self._co[:, w] + (1.0 - correspondence) / len(self.labels))
+        self._node_labels[node] = self._node_labels.get(node, ()) + ((key, msg),)
+        self._key_nodes[key] = self._key_nodes.get(key, frozenset()) | {node}
+        r = self._region_of.get(node)
+        if r is not None:
+            self._lab_sum[r] = self._lab_sum.get(r, 0.0) + msg
+            self._beliefs.pop(r, None)
+
+    def retract(self, key: str) -> None:
+        """Remove every label factor added under ``key``; its regions are recomputed from what remains."""
+        nodes = self._key_nodes.pop(key, frozenset())
+        for n in nodes:
+            kept = tuple(item for item in self._node_labels.get(n, ()) if item[0] != key)
+            if kept:
+                self._node_labels[n] = kept
+            else:
+                self._node_labels.pop(n, None)
+        for r in {self._region_of[n] for n in nodes if n in self._region_of}:
+            self._recompute(r)
+
+    # -- marginals -----------------------------------------------------------------------------
+    def _belief(self, region: int) -> tuple[FloatArray, FloatArray]:
+        """(P(C_r | ·), P(Λ_r | ·)): the two messages across ψ, then products at each variable."""
+        cached = self._beliefs.get(region)
+        if cached is not None:
+            return cached
+        alpha = self._log_prior + self._app_sum.get(region, 0.0)  # into C from prior and nodes
+        beta = self._lab_sum.get(region)
+        if beta is None:
+            beta = np.zeros(len(self.labels))
+        mu = _logsumexp_rows(beta, self._psi.T)  # Λ → C
+        nu = _logsumexp_rows(alpha, self._psi)  # C → Λ
+        out = (_normalise_log(alpha + mu), _normalise_log(beta + nu))
+        self._beliefs[region] = out
+        return out
+
+    def category_distribution(self, region: int) -> FloatArray:
+        return self._belief(region)[0].copy()
+
+    def label_distribution(self, region: int) -> FloatArray:
+        return self._belief(region)[1].copy()
+
+    def appearance_distribution(self, node: int) -> FloatArray:
+        """P(a_n | all evidence), over the model's appearance classes (the per-node marginal)."""
+        e = self._node_evidence(node)
+        r = self._region_of.get(node)
+        if r is None:
+            return _normalise_log(e + _logsumexp_rows(self._log_prior, self._app))
+        cat = self._belief(r)[0]
+        # Divide C's belief by this node's own message, then send it back through P(a | C).
+        rest = np.log(np.maximum(cat, _TINY)) - self._node_msg.get(node, 0.0)
+        return _normalise_log(e + _logsumexp_rows(rest, self._app))
+
+    @property
+    def appearance_classes(self) -> tuple[str, ...]:
+        return self._classes
+
+    def region_of(self, node: int) -> int | None:
+        return self._region_of.get(node)
+
+    # -- particles -------------------------------------------------------------------------------
+    def copy(self) -> FactorGraphSemantics:
+        """Independent copy: dictionaries copied, their (never mutated) arrays and tuples shared."""
+        new = object.__new__(FactorGraphSemantics)
+        new.__dict__.update(self.__dict__)
+        new._region_of = dict(self._region_of)
+        new._members = {r: list(v) for r, v in self._members.items()}
+        new._evidence = dict(self._evidence)
+        new._node_msg = dict(self._node_msg)
+        new._node_labels = dict(self._node_labels)
+        new._key_nodes = dict(self._key_nodes)
+        new._app_sum = dict(self._app_sum)
+        new._lab_sum = dict(self._lab_sum)
+        new._beliefs = dict(self._beliefs)
+        return new

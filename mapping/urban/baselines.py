@@ -1,8 +1,8 @@
 """Hand-crafted baselines of Urban-paper Table 2: bag-of-visual-words histograms of SIFT / ORB / SURF.
 
 Per frame: up to ``n_features`` keypoints (OpenCV); a vocabulary of ``n_words`` by k-means over a
-seeded sample of all descriptors (k-means++ seeding then Lloyd iterations, by matrix products); each frame's histogram of nearest words (L1
-counts). The histograms then go through the same similarity, graph and community code as the
+seeded sample of all descriptors (k-means++ seeding then Lloyd iterations, by matrix products);
+each frame's histogram of nearest words (L1 counts). The histograms then go through the same similarity, graph and community code as the
 graph descriptors (the paper scores them with eq. 1). ORB's binary descriptors are clustered as
 0/1 vectors in Euclidean space (a common simplification of binary k-majority, documented).
 SURF is patented and only in opencv-contrib's non-free build: it is skipped with a message when

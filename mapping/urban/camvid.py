@@ -44,10 +44,12 @@ def build_camvid_route(data: Path, out: Path) -> Path:
     for area, frames in order:
         for p in frames:
             name = f"{len(lines):06d}"
-            lines.append(json.dumps({"frame": name, "t": float(len(lines)), "labels": str(p.resolve()), "source": p.stem}))
+            rec = {"frame": name, "t": float(len(lines)), "labels": str(p.resolve()), "source": p.stem}
+            lines.append(json.dumps(rec))
             truth.append(json.dumps({"frame": name, "area": area}))
     (out / "frames.jsonl").write_text("\n".join(lines) + "\n")
     (out / "truth.jsonl").write_text("\n".join(truth) + "\n")
-    (out / "classes.json").write_text(json.dumps({"classes": list(SEGNET_CLASSES), "unlabelled": SEGNET_UNLABELLED}) + "\n")
+    table = {"classes": list(SEGNET_CLASSES), "unlabelled": SEGNET_UNLABELLED}
+    (out / "classes.json").write_text(json.dumps(table) + "\n")
     (out / "areas.json").write_text(json.dumps(dict(enumerate(names))) + "\n")
     return out

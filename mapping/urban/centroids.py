@@ -78,8 +78,8 @@ def entity_centroids(
     """(E, 3) optical-frame centroids: per-axis median of the back-projected valid pixels (robust to holes).
 
     Pixels with no depth are left out and depths beyond ``max_depth`` are clipped to it; an entity
-    with no valid pixel (the sky) sits at ``max_depth`` along its mean ray. Without depth: ``image_plane`` puts the pixel
-    centroid on a plane, in image widths × ``image_plane_scale`` metres (not metric, documented);
+    with no valid pixel (the sky) sits at ``max_depth`` along its mean ray. Without depth:
+    ``image_plane`` puts the pixel centroid on a plane, in image widths × ``image_plane_scale`` metres (not metric, documented);
     ``flat_ground`` ranges the blob's lowest pixel on the ground plane ``camera_height`` below the camera.
     """
     h, w = shape

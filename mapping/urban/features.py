@@ -42,8 +42,9 @@ def frame_depth(frame: Frame, *, cfg: UrbanConfig, frames_file: object, stride: 
                          flags=cv2.IMREAD_UNCHANGED)  # fmt: skip
         return depth_from_mm_png(png[::stride, ::stride])
     if frame.left is not None and frame.right is not None and cam is not None and cam.baseline is not None:
-        left = read_image(frame.left, frames_file=frames_file, line=frame.line, field="left", flags=cv2.IMREAD_GRAYSCALE)
-        right = read_image(frame.right, frames_file=frames_file, line=frame.line, field="right", flags=cv2.IMREAD_GRAYSCALE)
+        gray = cv2.IMREAD_GRAYSCALE
+        left = read_image(frame.left, frames_file=frames_file, line=frame.line, field="left", flags=gray)
+        right = read_image(frame.right, frames_file=frames_file, line=frame.line, field="right", flags=gray)
         disp = disparity_sgbm(left, right, num_disparities=cfg.sgbm_num_disparities, block_size=cfg.sgbm_block_size)
         with np.errstate(divide="ignore"):
             return np.where(disp > 0, cam.fx * cam.baseline / disp, np.nan).astype(np.float32)[::stride, ::stride]
@@ -92,7 +93,8 @@ def labels_to_slots(
 
 
 def frame_slots_from_files(frame: Frame, *, classes: ClassTable, cfg: UrbanConfig, frames_file: object) -> SlotFeatures:
-    labels = read_image(frame.labels, frames_file=frames_file, line=frame.line, field="labels", flags=cv2.IMREAD_UNCHANGED)
+    labels = read_image(frame.labels, frames_file=frames_file, line=frame.line, field="labels",
+                        flags=cv2.IMREAD_UNCHANGED)  # fmt: skip
     if labels.ndim != 2:
         raise InputError(str(frames_file), frame.line, "labels", f"label image must have one channel: {frame.labels}")
     st = cfg.pixel_stride

@@ -224,7 +224,9 @@ def read_truth(path: Path, names: set[str]) -> dict[str, int]:
             obj = json.loads(raw)
         except json.JSONDecodeError as exc:
             raise InputError(path, no, "json", exc.msg) from None
-        name, area = obj.get("frame") if isinstance(obj, dict) else None, obj.get("area") if isinstance(obj, dict) else None
+        if not isinstance(obj, dict):
+            raise InputError(path, no, "record", "expected a JSON object")
+        name, area = obj.get("frame"), obj.get("area")
         if not isinstance(name, str) or name not in names:
             raise InputError(path, no, "frame", f"unknown frame {name!r}")
         if not isinstance(area, int) or isinstance(area, bool):

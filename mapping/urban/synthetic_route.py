@@ -182,7 +182,8 @@ def simulate_route(
                 cv2.imwrite(str(root / "left" / f"{name}.png"), image[..., ::-1])
                 rec["left"] = f"left/{name}.png"
             if stereo:
-                _, _, right = render(street, s, rig, lateral=-rig.baseline, rgb=True, light=light)  # type: ignore[arg-type]
+                _, _, right = render(street, s, rig, lateral=-rig.baseline, rgb=True,
+                                     light=light)  # type: ignore[arg-type]  # fmt: skip
                 assert right is not None
                 cv2.imwrite(str(root / "right" / f"{name}.png"), right[..., ::-1])
                 rec["right"] = f"right/{name}.png"

@@ -1,0 +1,77 @@
+"""Similarity graphs: the faiss IVF path agrees with exact search; kNN ∪ window structure; properties."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from mapping.urban.descriptors import SlotFeatures, descriptors
+from mapping.urban.similarity import pairwise, prepare
+from mapping.urban.similarity_graph import dense_graph, knn_graph
+
+
+def clustered(n: int, d: int, rng: np.random.Generator) -> np.ndarray:
+    centres = rng.random((8, d)) * (rng.random((8, d)) < 0.3)
+    return np.abs(centres[rng.integers(0, 8, n)] + 0.05 * rng.normal(size=(n, d)))
+
+
+def edge_set(g) -> set[tuple[int, int]]:
+    return {(int(a), int(b)) for a, b in g.edges}
+
+
+def test_faiss_ivf_neighbours_match_exact_search() -> None:
+    x = prepare(clustered(3000, 64, np.random.default_rng(0)), "l2")
+    exact = knn_graph(x, "l2", k=10, window=0, exact_max=10**6)
+    approx = knn_graph(x, "l2", k=10, window=0, exact_max=100, seed=0)
+    e, a = edge_set(exact), edge_set(approx)
+    # Both hold every frame's 10 neighbours (deduplicated undirected); recall of the exact edges:
+    assert len(e & a) / len(e) > 0.9
+    np.testing.assert_allclose(approx.weights, 1 - 0.5 * np.linalg.norm(x[approx.edges[:, 0]] - x[approx.edges[:, 1]],
+                                                                         axis=1), atol=1e-5)  # fmt: skip
+
+
+def test_knn_graph_has_window_edges_and_positive_exact_weights() -> None:
+    x = prepare(clustered(200, 16, np.random.default_rng(1)), "sad")
+    g = knn_graph(x, "sad", k=5, window=3)
+    e = edge_set(g)
+    assert all((i, i + s) in e for i in range(197) for s in (1, 2, 3))
+    assert np.all(g.edges[:, 0] < g.edges[:, 1]) and np.all(g.weights > 0) and np.all(g.weights <= 1)
+    m = pairwise(x, x, "sad")
+    np.testing.assert_allclose(g.weights, m[g.edges[:, 0], g.edges[:, 1]], atol=1e-5)
+    degree = np.bincount(g.edges.ravel(), minlength=200)
+    assert degree.min() >= 5
+
+
+def test_dense_graph_is_the_paper_matrix() -> None:
+    x = prepare(clustered(40, 8, np.random.default_rng(2)), "l2")
+    g = dense_graph(x, "l2")
+    assert len(g.weights) == 40 * 39 // 2
+    m = pairwise(x, x, "l2")
+    np.testing.assert_allclose(g.weights, m[g.edges[:, 0], g.edges[:, 1]], atol=1e-6)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(1, 6))
+def test_descriptor_structure(seed: int, k_half: int) -> None:
+    rng = np.random.default_rng(seed)
+    k = 2 * k_half
+    presence = rng.random((5, k)) < 0.6
+    side = np.where(presence, rng.integers(1, 3, (5, k)), 0).astype(np.int8)
+    pts = rng.normal(0, 10, (5, k, 3)).astype(np.float32)
+    s = SlotFeatures(presence, side, pts)
+    iu = np.triu_indices(k)
+    for case in ("case1", "case2", "case3", "case4"):
+        d = descriptors(s, case=case)  # type: ignore[arg-type]
+        assert d.shape == (5, k * (k + 1) // 2) and np.all(d >= 0)
+        both = presence[:, iu[0]] & presence[:, iu[1]]
+        diag = iu[0] == iu[1]
+        # An entry is non-zero only where its entities exist, and every present pair has an edge.
+        assert np.all((d != 0) <= both)
+        assert np.all(d[:, ~diag][both[:, ~diag]] > 0)
+    c2 = descriptors(s, case="case2")
+    np.testing.assert_array_equal(c2[:, diag], side)
+    a, b = iu[0][~diag], iu[1][~diag]
+    np.testing.assert_allclose(c2[:, ~diag][both[:, ~diag]],
+                               np.maximum(np.linalg.norm(pts[:, a] - pts[:, b], axis=2), 1e-3)[both[:, ~diag]],
+                               rtol=1e-5)  # fmt: skip

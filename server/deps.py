@@ -1,0 +1,80 @@
+"""Dependencies of the routes, as ``Annotated`` aliases (the full-stack template's ``deps.py``)."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import Depends, HTTPException, Path, Request
+
+from server.auth import COOKIE_NAME, TicketSigner, tokens_equal
+from server.jobs import JobManager
+from server.live_session import LiveSession
+from server.registry import SessionRegistry
+from server.settings import Settings
+from server.store import Store
+
+
+def _state(request: Request, name: str):  # type: ignore[no-untyped-def]
+    return getattr(request.app.state, name)
+
+
+def get_settings(request: Request) -> Settings:
+    return _state(request, "settings")
+
+
+def get_store(request: Request) -> Store:
+    return _state(request, "store")
+
+
+def get_registry(request: Request) -> SessionRegistry:
+    return _state(request, "registry")
+
+
+def get_jobs(request: Request) -> JobManager:
+    return _state(request, "jobs")
+
+
+def get_signer(request: Request) -> TicketSigner:
+    return _state(request, "signer")
+
+
+SettingsDep = Annotated[Settings, Depends(get_settings)]
+StoreDep = Annotated[Store, Depends(get_store)]
+RegistryDep = Annotated[SessionRegistry, Depends(get_registry)]
+JobsDep = Annotated[JobManager, Depends(get_jobs)]
+SignerDep = Annotated[TicketSigner, Depends(get_signer)]
+
+
+def bearer_or_cookie(request: Request) -> str | None:
+    header = request.headers.get("authorization", "")
+    scheme, _, value = header.partition(" ")
+    if scheme.lower() == "bearer" and value:
+        return value.strip()
+    return request.cookies.get(COOKIE_NAME)
+
+
+def is_authorized(request: Request) -> bool:
+    return tokens_equal(bearer_or_cookie(request), request.app.state.token)
+
+
+def require_token(request: Request) -> None:
+    """Bearer header or login cookie; 401 otherwise."""
+    if not is_authorized(request):
+        given = bearer_or_cookie(request)
+        why = "wrong token" if given else "missing (send 'Authorization: Bearer <token>' or log in)"
+        raise HTTPException(401, f"Authorization: {why}", headers={"WWW-Authenticate": "Bearer"})
+
+
+Authorized = Depends(require_token)
+
+
+def get_live_session(
+    registry: RegistryDep, session_id: Annotated[str, Path(description="session id")]
+) -> LiveSession:
+    live = registry.get(session_id)
+    if live is None:
+        raise HTTPException(404, f"session_id: no session {session_id!r}")
+    return live
+
+
+LiveSessionDep = Annotated[LiveSession, Depends(get_live_session)]

@@ -1,0 +1,74 @@
+"""The ``log`` job: replay an uploaded log (tour archive, CARMEN, ROS bag, MCAP) into a session.
+
+Events are appended to the session in batches, each batch committed together with the job's
+offset in the log, so a job interrupted by a crash resumes exactly after the last committed
+batch and the session ends with the same records as an uninterrupted run. A log continuing a
+session that already has events ("the robot comes back another day") is shifted in time to
+start one second after the session's last event, since events must not go back in time.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+from mapping.errors import SemmapError
+from mapping.io.sources import open_events
+from server.jobs import JobContext
+from server.registry import SessionRegistry
+from server.store import EVENT, FINISH, canonical
+
+#: Upload names the log job accepts, by suffix (the blob keeps it so the reader can dispatch).
+LOG_SUFFIXES = (".tar.gz", ".tgz", ".tar", ".zip", ".clf.gz", ".log.gz", ".clf", ".log", ".bag", ".mcap", ".jsonl")
+BATCH = 50
+
+
+def log_suffix(filename: str) -> str | None:
+    name = filename.lower()
+    return next((s for s in LOG_SUFFIXES if name.endswith(s)), None)
+
+
+def make_log_job(registry: SessionRegistry):  # type: ignore[no-untyped-def]
+    def run_log(ctx: JobContext) -> dict[str, object]:
+        row = ctx.row
+        live = registry.get(row.session or "")
+        if live is None:
+            raise SemmapError(f"session: {row.session} no longer exists")
+        path = registry.store.blob_path(row.blob or "")
+        label = str(row.params.get("filename", path.name))
+        try:
+            total = sum(1 for _ in open_events(path))
+            first_t = next((ev.t for ev in open_events(path)), 0.0)
+        except SemmapError as exc:
+            raise SemmapError(str(exc).replace(str(path), label)) from None
+        shift = row.params.get("time_shift")
+        if shift is None:
+            # Decided once, at the first start, and kept in the job's params for a resumed run.
+            with live.append_lock:
+                shift = max(0.0, live.last_t + 1.0 - first_t) if math.isfinite(live.last_t) else 0.0
+            params = {**row.params, "time_shift": shift}
+            registry.store.update_job(ctx.id, params=json.dumps(params))
+        offset = row.offset
+        if offset > total:  # the finish record is already in
+            return {"session": live.row.id, "events": total}
+        batch: list[tuple[str, str]] = []
+        for i, ev in enumerate(open_events(path)):
+            if i < offset:
+                continue
+            rec = ev.to_record()
+            if shift:
+                rec["t"] = rec["t"] + shift
+            batch.append((EVENT, canonical(rec)))
+            if len(batch) == BATCH:
+                ctx.check_cancel()
+                with live.append_lock:
+                    live.append(batch, job=(ctx.id, i + 1))
+                batch = []
+                ctx.progress((i + 1) / max(total, 1))
+        ctx.check_cancel()
+        with live.append_lock:
+            live.append([*batch, (FINISH, "{}")], job=(ctx.id, total + 1))
+        ctx.progress(1.0)
+        return {"session": live.row.id, "events": total, "time_shift": shift, "source": label}
+
+    return run_log

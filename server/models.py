@@ -1,0 +1,108 @@
+"""Pydantic models of the API's bodies and answers (the boundary; the library has its own)."""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+
+class _Body(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class SessionCreate(_Body):
+    particles: int = Field(10, ge=1, le=200, description="particle count (paper: 10)")
+    seed: int = Field(0, ge=0, description="random seed: same seed and events, same map")
+    language: bool = Field(True, description="parse utterances with mapping.language when it is available")
+    name: str = Field("", max_length=200)
+
+
+SessionState = Literal["stored", "empty", "mapping", "ready", "finished", "error"]
+
+
+class SessionOut(BaseModel):
+    id: str
+    name: str
+    created: float
+    particles: int
+    seed: int
+    language: bool
+    state: SessionState
+    events: int = Field(description="records stored (the next seq)")
+    applied: int = Field(description="records applied to the mapper so far")
+    nodes: int
+    regions: int
+    error: str | None = None
+
+
+class EventBatch(_Body):
+    events: list[dict[str, Any]] = Field(description="tour-log event records (tour-log.md)")
+    seq: int = Field(ge=0, description="sequence number of the batch's first event")
+
+
+class EventsAccepted(BaseModel):
+    accepted: int
+    next_seq: int
+    duplicate: bool = Field(False, description="the batch had been applied before; acknowledged again")
+
+
+class UtteranceIn(_Body):
+    text: str = Field(min_length=1, max_length=2000)
+    t: float | None = Field(None, allow_inf_nan=False, description="default: the latest event's time")
+
+
+class RegionSummary(BaseModel):
+    region: int
+    nodes: int
+    category: dict[str, float]
+    labels: dict[str, float]
+    top_category: str
+    top_label: str
+
+
+class UtteranceOut(BaseModel):
+    seq: int
+    t: float
+    parse: dict[str, Any] | None = Field(description="mapping.language's parse (model_dump), or null")
+    understood: bool
+    reason: str | None = Field(None, description="why it was not understood (or why no parse exists)")
+    regions_changed: list[int]
+    region: RegionSummary | None = Field(None, description="the robot's region after the utterance")
+
+
+class FileStored(BaseModel):
+    file: str
+
+
+class JobCreated(BaseModel):
+    job: str
+    events_url: str = Field(description="SSE progress stream, with a signed ticket")
+
+
+class JobOut(BaseModel):
+    id: str
+    kind: str
+    session: str | None
+    state: Literal["queued", "running", "done", "failed", "cancelled"]
+    progress: float
+    error: str | None
+    events_url: str
+
+
+class WhereAnswer(BaseModel):
+    label: str
+    regions: list[dict[str, Any]] = Field(description="regions ranked by p(label), each with its centre")
+
+
+class LoginIn(_Body):
+    token: str = Field(min_length=1)
+
+
+class TicketIn(_Body):
+    scope: str = Field(min_length=1, max_length=200, description="'job:<id>' or 'viewer:<session id>'")
+
+
+class TicketOut(BaseModel):
+    ticket: str
+    expires: int

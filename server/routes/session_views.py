@@ -1,0 +1,161 @@
+"""``/api/sessions/{id}/...`` reads: the map, trajectory, grid, particles, regions, "where am I", "where is X", export."""
+
+from __future__ import annotations
+
+import io
+import json
+from typing import Annotated, Any
+
+from fastapi import APIRouter, File, HTTPException, Query, UploadFile
+from fastapi.responses import PlainTextResponse, Response
+
+from mapping.io.tum import format_tum_line
+from mapping.map_export import occupancy_grid, semantic_map, trajectory
+from mapping.semantic_map import input_digest
+from server.deps import Authorized, LiveSessionDep, RegistryDep, StoreDep
+from server.live_session import LiveSession
+from server.models import RegionSummary, SessionOut, WhereAnswer
+from server.routes.sessions import check_time_order, session_out, validate_records
+from server.store import EVENT, FINISH, Store
+from server.views import all_regions, current_region, particles_view, where_is
+
+router = APIRouter(prefix="/api/sessions", tags=["session maps"], dependencies=[Authorized])
+
+EXPORT_HEADER = "semmap.session"
+
+
+def provenance_input(live: LiveSession, store: Store) -> str:
+    """A session made of exactly one uploaded log digests that file, like ``semmap map FILE``; else its records."""
+    jobs = [j for j in store.jobs(states=("done",)) if j.session == live.row.id and j.kind == "log"]
+    if len(jobs) == 1 and not jobs[0].params.get("time_shift") and jobs[0].offset == live.next_seq and jobs[0].blob:
+        try:
+            return input_digest([store.blob_path(jobs[0].blob)])
+        except KeyError:
+            pass
+    return live.digest()
+
+
+def _need_nodes(live: LiveSession) -> None:
+    if not live.mapper.nodes:
+        raise HTTPException(409, f"session_id: session {live.row.id!r} has no nodes yet (post scans with odometry)")
+
+
+@router.get("/{session_id}/map")
+def get_map(live: LiveSessionDep, store: StoreDep) -> dict[str, Any]:
+    """The semantic-map document of the ML particle (``semantic-map.md``)."""
+    with live.reading() as mapper:
+        _need_nodes(live)
+        return semantic_map(mapper, input_digest=provenance_input(live, store)).to_dict()
+
+
+@router.get("/{session_id}/trajectory", response_class=PlainTextResponse)
+def get_trajectory(live: LiveSessionDep) -> str:
+    """TUM text, one corrected pose per scan."""
+    with live.reading() as mapper:
+        traj = trajectory(mapper)
+    return "".join(format_tum_line(float(t), p) + "\n" for t, p in zip(traj.t, traj.poses))
+
+
+@router.get("/{session_id}/grid.png", response_class=Response, responses={200: {"content": {"image/png": {}}}})
+def get_grid(live: LiveSessionDep, resolution: Annotated[float, Query(gt=0.01, le=1.0)] = 0.05) -> Response:
+    """Occupancy grid PNG (0 occupied, 254 free, 205 unknown); origin and resolution in headers."""
+    from PIL import Image
+
+    with live.reading() as mapper:
+        _need_nodes(live)
+        img, origin = occupancy_grid(mapper, resolution=resolution)
+    buf = io.BytesIO()
+    Image.fromarray(img).save(buf, format="PNG")
+    headers = {"X-Grid-Origin": f"{origin[0]:.6f},{origin[1]:.6f}", "X-Grid-Resolution": repr(resolution)}
+    return Response(buf.getvalue(), media_type="image/png", headers=headers)
+
+
+@router.get("/{session_id}/particles")
+def get_particles(live: LiveSessionDep) -> dict[str, Any]:
+    """Weights, ESS history and each particle's region-graph summary."""
+    with live.reading() as mapper:
+        return particles_view(mapper)
+
+
+@router.get("/{session_id}/regions", response_model=list[RegionSummary])
+def get_regions(live: LiveSessionDep) -> list[RegionSummary]:
+    """Every region of the ML particle with its category and label distributions."""
+    with live.reading() as mapper:
+        return all_regions(mapper)
+
+
+@router.get("/{session_id}/region", response_model=RegionSummary)
+def get_current_region(live: LiveSessionDep) -> RegionSummary:
+    """Which region am I in: the newest node's region with its category and label distributions."""
+    with live.reading() as mapper:
+        region = current_region(mapper)
+    if region is None:
+        raise HTTPException(409, f"session_id: session {live.row.id!r} has no nodes yet")
+    return region
+
+
+@router.get("/{session_id}/where", response_model=WhereAnswer)
+def get_where(live: LiveSessionDep, label: Annotated[str, Query(min_length=1, max_length=100)]) -> WhereAnswer:
+    """Where is X: regions ranked by p(label = X)."""
+    with live.reading() as mapper:
+        _need_nodes(live)
+        try:
+            ranked = where_is(mapper, label)
+        except KeyError:
+            known = ", ".join(mapper.ml_particle().semantics.labels)
+            raise HTTPException(422, f"label: {label!r} is not in the vocabulary ({known})") from None
+    return WhereAnswer(label=label, regions=ranked)
+
+
+@router.get("/{session_id}/export", response_class=PlainTextResponse)
+def export_session(live: LiveSessionDep, store: StoreDep) -> PlainTextResponse:
+    """The session as one JSON-lines file: a header, then its records (a tour log; readers skip the extras)."""
+    row = live.row
+    header = {"type": EXPORT_HEADER, "version": 1, "name": row.name, "particles": row.particles,
+              "seed": row.seed, "language": row.language}  # fmt: skip
+    lines = [json.dumps(header)]
+    for _seq, kind, body in store.iter_records(row.id):
+        lines.append(body if kind == EVENT else json.dumps({"type": "semmap.finish"}))
+    return PlainTextResponse(
+        "\n".join(lines) + "\n", media_type="application/x-ndjson",
+        headers={"Content-Disposition": f'attachment; filename="session-{row.id}.jsonl"'},
+    )  # fmt: skip
+
+
+@router.post("/import", status_code=201, response_model=SessionOut)
+def import_session(registry: RegistryDep, store: StoreDep, file: Annotated[UploadFile, File()]) -> SessionOut:
+    """A file from ``/export`` becomes a new session with the same records (so the same map)."""
+    name = file.filename or "upload"
+    lines = [ln for ln in file.file.read().decode("utf-8", errors="replace").splitlines() if ln.strip()]
+    try:
+        header = json.loads(lines[0]) if lines else {}
+    except json.JSONDecodeError:
+        header = {}
+    if not isinstance(header, dict) or header.get("type") != EXPORT_HEADER:
+        raise HTTPException(422, f"file: {name}:1: not a semmap session export (first line type {EXPORT_HEADER!r})")
+    records: list[tuple[str, str]] = []
+    pending: list[dict[str, Any]] = []
+    for lineno, text in enumerate(lines[1:], start=2):
+        try:
+            rec = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise HTTPException(422, f"file: {name}:{lineno}: not valid JSON ({exc.msg})") from None
+        if isinstance(rec, dict) and rec.get("type") == "semmap.finish":
+            records += [(EVENT, b) for b in validate_records(pending, store, prefix=f"{name}:lines")]
+            pending = []
+            records.append((FINISH, "{}"))
+        else:
+            pending.append(rec)
+    records += [(EVENT, b) for b in validate_records(pending, store, prefix=f"{name}:lines")]
+    check_time_order([b for k, b in records if k == EVENT], float("-inf"), prefix=f"{name}:events")
+    try:
+        live = registry.create(
+            name=str(header.get("name", "")), particles=int(header.get("particles", 10)),
+            seed=int(header.get("seed", 0)), language=bool(header.get("language", True)),
+        )  # fmt: skip
+    except (TypeError, ValueError) as exc:
+        raise HTTPException(422, f"file: {name}:1: {exc}") from None
+    with live.append_lock:
+        if records:
+            live.append(records)
+    return session_out(registry, live.row.id)

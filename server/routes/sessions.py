@@ -1,0 +1,203 @@
+"""``/api/sessions``: create, list, delete, and everything a session ingests (events, images, utterances, logs)."""
+
+from __future__ import annotations
+
+import json
+import math
+from typing import Annotated, Any
+
+from fastapi import APIRouter, File, HTTPException, Response, UploadFile
+from fastapi.responses import JSONResponse
+
+from mapping.errors import InputError
+from mapping.events import ImageEvent, UtteranceEvent, event_from_record
+from server.deps import Authorized, JobsDep, LiveSessionDep, RegistryDep, SettingsDep, SignerDep, StoreDep
+from server.language import parse_text
+from server.live_session import LiveSession
+from server.log_replay import LOG_SUFFIXES, log_suffix
+from server.models import (
+    EventBatch, EventsAccepted, FileStored, JobCreated, SessionCreate, SessionOut, UtteranceIn, UtteranceOut,
+)  # fmt: skip
+from server.registry import SessionRegistry
+from server.store import EVENT, FINISH, Store, canonical
+from server.views import changed_regions, current_region, label_snapshot
+
+router = APIRouter(prefix="/api/sessions", tags=["sessions"], dependencies=[Authorized])
+
+
+def session_out(registry: SessionRegistry, session_id: str) -> SessionOut:
+    row = registry.store.session(session_id)
+    if row is None:
+        raise HTTPException(404, f"session_id: no session {session_id!r}")
+    live = registry.loaded(session_id)
+    if live is None:
+        n = registry.store.next_seq(session_id)
+        return SessionOut(**row.__dict__, state="stored", events=n, applied=0, nodes=0, regions=0)
+    if live.error:
+        state = "error"
+    elif live.finished:
+        state = "finished"
+    elif live.next_seq == 0:
+        state = "empty"
+    else:
+        state = "ready" if live.applied >= live.next_seq else "mapping"
+    return SessionOut(
+        **row.__dict__, state=state, events=live.next_seq, applied=live.applied,
+        nodes=live.node_count, regions=live.region_count, error=live.error,
+    )  # fmt: skip
+
+
+@router.post("", status_code=201, response_model=SessionOut)
+def create_session(body: SessionCreate, registry: RegistryDep) -> SessionOut:
+    live = registry.create(name=body.name, particles=body.particles, seed=body.seed, language=body.language)
+    return session_out(registry, live.row.id)
+
+
+@router.get("", response_model=list[SessionOut])
+def list_sessions(registry: RegistryDep) -> list[SessionOut]:
+    return [session_out(registry, row.id) for row in registry.rows()]
+
+
+@router.get("/{session_id}", response_model=SessionOut)
+def get_session(live: LiveSessionDep, registry: RegistryDep) -> SessionOut:
+    return session_out(registry, live.row.id)
+
+
+@router.delete("/{session_id}", status_code=204)
+def delete_session(session_id: str, registry: RegistryDep) -> Response:
+    if not registry.delete(session_id):
+        raise HTTPException(404, f"session_id: no session {session_id!r}")
+    return Response(status_code=204)
+
+
+def validate_records(records: list[dict[str, Any]], store: Store, *, prefix: str = "events") -> list[str]:
+    """Each record as its stored text; 422 naming ``events[i].field`` for the first bad one."""
+    out = []
+    for i, rec in enumerate(records):
+        try:
+            event = event_from_record(rec, file=prefix, line=i)
+        except InputError as err:
+            where = f"{prefix}[{i}]" + (f".{err.field}" if err.field else "")
+            raise HTTPException(422, f"{where}: {err.reason}") from None
+        if event is None:
+            raise HTTPException(422, f"{prefix}[{i}].type: unknown event type {rec.get('type')!r}")
+        if isinstance(event, ImageEvent):
+            try:
+                store.blob_path(event.file)
+            except KeyError:
+                raise HTTPException(
+                    422, f"{prefix}[{i}].file: no uploaded image {event.file!r} (POST .../images first)"
+                ) from None
+        out.append(canonical(event.to_record()))
+    return out
+
+
+def check_time_order(bodies: list[str], last_t: float, *, prefix: str = "events", offset: int = 0) -> None:
+    for i, body in enumerate(bodies):
+        t = json.loads(body)["t"]
+        if t < last_t:
+            raise HTTPException(
+                422, f"{prefix}[{i + offset}].t: time goes backwards ({t!r} < {last_t!r}, the session's latest)"
+            )
+        last_t = t
+
+
+@router.post("/{session_id}/events", response_model=EventsAccepted, responses={409: {"description": "seq gap"}})
+def post_events(body: EventBatch, live: LiveSessionDep, store: StoreDep, settings: SettingsDep) -> Any:
+    """Append a batch whole or not at all; a batch already applied is acknowledged again, a gap is 409."""
+    if len(body.events) > settings.max_batch_events:
+        raise HTTPException(422, f"events: {len(body.events)} events, more than {settings.max_batch_events} per batch")
+    bodies = validate_records(body.events, store)
+    with live.append_lock:
+        expected = live.next_seq
+        if body.seq > expected:
+            return JSONResponse(
+                {"detail": f"seq: {body.seq} would leave a gap; expected {expected}", "next_seq": expected}, 409
+            )
+        overlap = min(expected - body.seq, len(bodies))
+        if overlap:
+            stored = [b for _, _, b in store.records(live.row.id, body.seq, body.seq + overlap)]
+            if stored != bodies[:overlap]:
+                return JSONResponse(
+                    {"detail": f"seq: events {body.seq}..{body.seq + overlap - 1} differ from the ones stored there",
+                     "next_seq": expected}, 409,
+                )  # fmt: skip
+        fresh = bodies[overlap:]
+        check_time_order(fresh, live.last_t, offset=overlap)
+        if fresh:
+            live.append([(EVENT, b) for b in fresh])
+        return EventsAccepted(accepted=len(bodies), next_seq=live.next_seq, duplicate=not fresh and bool(bodies))
+
+
+_IMAGE_MAGIC = {b"\x89PNG\r\n\x1a\n": ".png", b"\xff\xd8\xff": ".jpg"}
+
+
+@router.post("/{session_id}/images", status_code=201, response_model=FileStored)
+def post_image(live: LiveSessionDep, store: StoreDep, settings: SettingsDep, file: Annotated[UploadFile, File()]) -> FileStored:
+    head = file.file.read(8)
+    file.file.seek(0)
+    suffix = next((s for magic, s in _IMAGE_MAGIC.items() if head.startswith(magic)), None)
+    if suffix is None:
+        raise HTTPException(422, f"file: {file.filename!r} is neither a PNG nor a JPEG")
+    try:
+        name, _ = store.put_blob(file.file, suffix=suffix, limit=settings.max_upload_bytes)
+    except ValueError as exc:
+        raise HTTPException(413, f"file: {exc}") from None
+    return FileStored(file=name)
+
+
+def post_utterance_record(live: LiveSession, text: str, t: float | None) -> UtteranceOut:
+    """Store the utterance like any event, wait until it is applied, and say what it changed."""
+    with live.append_lock:
+        last = live.last_t if math.isfinite(live.last_t) else 0.0
+        t = last if t is None else t
+        if t < last:
+            raise HTTPException(422, f"t: {t!r} is before the session's latest event ({last!r})")
+        body = canonical(UtteranceEvent(t=t, text=text).to_record())
+        live.wait()
+        with live.lock:
+            before = label_snapshot(live.mapper)
+        seq = live.append([(EVENT, body)])
+    parse, reason = parse_text(text) if live.row.language else (None, "language: off for this session")
+    with live.reading() as mapper:
+        after = label_snapshot(mapper)
+        region = current_region(mapper)
+    return UtteranceOut(
+        seq=seq, t=t, parse=parse, understood=parse is not None and reason is None, reason=reason,
+        regions_changed=changed_regions(before, after) if before else [], region=region,
+    )  # fmt: skip
+
+
+@router.post("/{session_id}/utterances", response_model=UtteranceOut)
+def post_utterance(body: UtteranceIn, live: LiveSessionDep) -> UtteranceOut:
+    return post_utterance_record(live, body.text, body.t)
+
+
+@router.post("/{session_id}/log", status_code=202, response_model=JobCreated)
+def post_log(
+    live: LiveSessionDep, store: StoreDep, jobs: JobsDep, settings: SettingsDep, signer: SignerDep,
+    file: Annotated[UploadFile, File()],
+) -> JobCreated:  # fmt: skip
+    """Upload a whole log; it is replayed into the session in the background (``/api/jobs/{job}``)."""
+    filename = file.filename or ""
+    suffix = log_suffix(filename)
+    if suffix is None:
+        raise HTTPException(422, f"file: {filename!r} is not a known log kind (expected {', '.join(LOG_SUFFIXES)})")
+    try:
+        name, size = store.put_blob(file.file, suffix=suffix, limit=settings.max_upload_bytes)
+    except ValueError as exc:
+        raise HTTPException(413, f"file: {exc}") from None
+    job = jobs.create("log", session=live.row.id, blob=name, params={"filename": filename, "bytes": size})
+    ticket, _ = signer.issue(f"job:{job}")
+    return JobCreated(job=job, events_url=f"/api/jobs/{job}/events?ticket={ticket}")
+
+
+@router.post("/{session_id}/finish", response_model=SessionOut)
+def finish_session(live: LiveSessionDep, registry: RegistryDep) -> SessionOut:
+    """End of the tour: the current region is closed as ``semmap map`` does at the end of its input."""
+    with live.append_lock:
+        last = live.store.records(live.row.id, live.next_seq - 1, live.next_seq)
+        if not last or last[0][1] != FINISH:
+            live.append([(FINISH, "{}")])
+    live.wait()
+    return session_out(registry, live.row.id)

@@ -1,0 +1,106 @@
+"""The live viewer: ``GET /api/sessions/{id}/viewer`` and the authenticated proxy at ``/viewer/{id}/``.
+
+viser serves its client and websocket on one loopback port per session, with no auth of its
+own. The browser reaches it only through this proxy: the page URL carries a signed ticket,
+which the proxy turns into a cookie scoped to ``/viewer/{id}/`` — the viser client derives its
+websocket URL from the page's path (dropping the query), and a websocket handshake sends
+cookies but no custom headers.
+"""
+
+from __future__ import annotations
+
+import asyncio
+from importlib import resources
+from typing import Annotated
+
+from fastapi import APIRouter, HTTPException, Query, Request, WebSocket
+from fastapi.responses import HTMLResponse
+from pydantic import BaseModel
+from starlette.websockets import WebSocketDisconnect
+
+from server.auth import COOKIE_NAME, tokens_equal
+from server.deps import Authorized, LiveSessionDep, SignerDep
+
+router = APIRouter(tags=["viewer"])
+VIEWER_COOKIE = "semmap_viewer"
+
+
+class ViewerOut(BaseModel):
+    url: str
+    port: int
+    expires: int
+
+
+@router.get("/api/sessions/{session_id}/viewer", response_model=ViewerOut, dependencies=[Authorized])
+def get_viewer(live: LiveSessionDep, request: Request, signer: SignerDep) -> ViewerOut:
+    """Start (or find) the session's viser viewer; ``url`` opens it through the proxy with a signed ticket."""
+    viewer = request.app.state.viewers.get(live)
+    ticket, expires = signer.issue(f"viewer:{live.row.id}")
+    return ViewerOut(url=f"/viewer/{live.row.id}/?ticket={ticket}", port=viewer.port, expires=expires)
+
+
+def _viewer_allowed(app, session_id: str, ticket: str | None, cookies: dict[str, str]) -> str | None:  # type: ignore[no-untyped-def]
+    """None when allowed, else why not."""
+    if tokens_equal(cookies.get(COOKIE_NAME), app.state.token):
+        return None
+    for candidate in (ticket, cookies.get(VIEWER_COOKIE)):
+        if candidate and app.state.signer.check(candidate, f"viewer:{session_id}") is None:
+            return None
+    return "ticket: missing, expired or not for this viewer"
+
+
+@router.get("/viewer/{session_id}/", response_class=HTMLResponse, include_in_schema=False)
+def viewer_page(session_id: str, request: Request, ticket: Annotated[str | None, Query()] = None) -> HTMLResponse:
+    problem = _viewer_allowed(request.app, session_id, ticket, dict(request.cookies))
+    if problem:
+        raise HTTPException(401, problem)
+    viewers = request.app.state.viewers
+    live = request.app.state.registry.get(session_id)
+    if live is None:
+        raise HTTPException(404, f"session_id: no session {session_id!r}")
+    viewers.get(live)
+    html = resources.files("viser").joinpath("client/build/index.html").read_text()
+    response = HTMLResponse(html)
+    if ticket:
+        response.set_cookie(VIEWER_COOKIE, ticket, httponly=True, samesite="strict", path=f"/viewer/{session_id}/")
+    return response
+
+
+@router.websocket("/viewer/{session_id}/")
+async def viewer_socket(websocket: WebSocket, session_id: str) -> None:
+    import websockets
+
+    problem = _viewer_allowed(websocket.app, session_id, None, dict(websocket.cookies))
+    viewer = websocket.app.state.viewers.existing(session_id)
+    if problem or viewer is None:
+        await websocket.close(code=4401 if problem else 4404)
+        return
+    protocols = list(websocket.scope.get("subprotocols", []))
+    async with websockets.connect(
+        f"ws://127.0.0.1:{viewer.port}", subprotocols=protocols or None, max_size=None, compression=None,  # type: ignore[arg-type]
+    ) as upstream:  # fmt: skip
+        await websocket.accept(subprotocol=upstream.subprotocol)
+
+        async def down() -> None:
+            async for message in upstream:
+                if isinstance(message, bytes):
+                    await websocket.send_bytes(message)
+                else:
+                    await websocket.send_text(message)
+
+        async def up() -> None:
+            while True:
+                msg = await websocket.receive()
+                if msg["type"] == "websocket.disconnect":
+                    return
+                data = msg.get("bytes")
+                await upstream.send(data if data is not None else msg.get("text", ""))
+
+        tasks = [asyncio.create_task(down()), asyncio.create_task(up())]
+        try:
+            await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)
+        except WebSocketDisconnect:
+            pass
+        finally:
+            for t in tasks:
+                t.cancel()

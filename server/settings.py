@@ -1,0 +1,46 @@
+"""The service's one settings object: where data lives, limits, ticket lifetimes."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from pydantic import BaseModel, ConfigDict, Field
+
+#: The browser page's files (``web/`` at the repository root, beside ``server/``).
+DEFAULT_WEB_DIR = Path(__file__).resolve().parent.parent / "web"
+
+
+class Settings(BaseModel):
+    """Everything the app reads at start; built from arguments and ``SEMMAP_*`` environment variables."""
+
+    model_config = ConfigDict(frozen=True)
+
+    data_dir: Path = Field(Path(".semmap-data"), description="SQLite file, blobs and the generated token")
+    token: str | None = Field(None, description="API token; None = $SEMMAP_TOKEN, else generated and stored")
+    web_dir: Path = DEFAULT_WEB_DIR
+    max_upload_bytes: int = Field(512 * 1024 * 1024, gt=0, description="largest accepted log or image upload")
+    max_batch_events: int = Field(10_000, gt=0, description="events in one POST /events batch")
+    ticket_seconds: float = Field(300.0, gt=0.0, description="lifetime of a signed ?ticket= for SSE and the viewer")
+    viewer: bool = Field(True, description="start a viser viewer per session on demand")
+    viewer_host: str = "127.0.0.1"
+    job_workers: int = Field(2, ge=1, description="threads of the default local job runner")
+
+    @classmethod
+    def from_env(cls, **overrides: object) -> Settings:
+        """Arguments win over ``SEMMAP_TOKEN`` / ``SEMMAP_MAX_UPLOAD_BYTES``; unset ones keep their defaults."""
+        values: dict[str, object] = {}
+        if os.environ.get("SEMMAP_TOKEN"):
+            values["token"] = os.environ["SEMMAP_TOKEN"]
+        if os.environ.get("SEMMAP_MAX_UPLOAD_BYTES"):
+            values["max_upload_bytes"] = int(os.environ["SEMMAP_MAX_UPLOAD_BYTES"])
+        values.update({k: v for k, v in overrides.items() if v is not None})
+        return cls.model_validate(values)
+
+    @property
+    def db_path(self) -> Path:
+        return self.data_dir / "semmap.sqlite3"
+
+    @property
+    def blob_dir(self) -> Path:
+        return self.data_dir / "blobs"

@@ -1,0 +1,229 @@
+"""SQLite persistence: sessions, their event records in order, jobs; blobs as files named by content hash.
+
+Every accepted record is committed before the request that sent it is acknowledged (WAL,
+``synchronous=FULL``), so a session is rebuilt exactly after a crash by replaying its records.
+One connection guarded by a lock: SQLite serialises writers anyway, and the calls are short.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import sqlite3
+import tempfile
+import threading
+import time
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+_SCHEMA = """
+CREATE TABLE IF NOT EXISTS sessions (
+    id TEXT PRIMARY KEY, name TEXT NOT NULL, created REAL NOT NULL,
+    particles INTEGER NOT NULL, seed INTEGER NOT NULL, language INTEGER NOT NULL
+);
+CREATE TABLE IF NOT EXISTS records (
+    session TEXT NOT NULL, seq INTEGER NOT NULL, kind TEXT NOT NULL, body TEXT NOT NULL,
+    PRIMARY KEY (session, seq)
+) WITHOUT ROWID;
+CREATE TABLE IF NOT EXISTS jobs (
+    id TEXT PRIMARY KEY, kind TEXT NOT NULL, session TEXT, state TEXT NOT NULL,
+    progress REAL NOT NULL, error TEXT, blob TEXT, params TEXT NOT NULL,
+    offset INTEGER NOT NULL DEFAULT 0, result TEXT, created REAL NOT NULL
+);
+"""
+
+#: Record kinds: a tour-log event, or the end of a log (the mapper closes its current region).
+EVENT, FINISH = "event", "finish"
+
+
+@dataclass(frozen=True)
+class SessionRow:
+    id: str
+    name: str
+    created: float
+    particles: int
+    seed: int
+    language: bool
+
+
+@dataclass(frozen=True)
+class JobRow:
+    id: str
+    kind: str
+    session: str | None
+    state: str
+    progress: float
+    error: str | None
+    blob: str | None
+    params: dict[str, Any]
+    offset: int
+    result: Any
+    created: float
+
+
+def canonical(record: dict[str, Any]) -> str:
+    """The stored text of a record: compact JSON, floats in shortest round-trip form."""
+    return json.dumps(record, separators=(",", ":"), allow_nan=False)
+
+
+class Store:
+    """The database file plus the blob folder."""
+
+    def __init__(self, db_path: Path, blob_dir: Path) -> None:
+        db_path.parent.mkdir(parents=True, exist_ok=True)
+        blob_dir.mkdir(parents=True, exist_ok=True)
+        self.blob_dir = blob_dir
+        self._lock = threading.Lock()
+        self._db = sqlite3.connect(db_path, check_same_thread=False, isolation_level=None)
+        self._db.execute("PRAGMA journal_mode=WAL")
+        self._db.execute("PRAGMA synchronous=FULL")
+        self._db.executescript(_SCHEMA)
+
+    def close(self) -> None:
+        with self._lock:
+            self._db.close()
+
+    # -- sessions ---------------------------------------------------------------------------
+    def add_session(self, row: SessionRow) -> None:
+        with self._lock:
+            self._db.execute(
+                "INSERT INTO sessions VALUES (?, ?, ?, ?, ?, ?)",
+                (row.id, row.name, row.created, row.particles, row.seed, int(row.language)),
+            )
+
+    def sessions(self) -> list[SessionRow]:
+        with self._lock:
+            rows = self._db.execute("SELECT * FROM sessions ORDER BY created, id").fetchall()
+        return [SessionRow(r[0], r[1], r[2], r[3], r[4], bool(r[5])) for r in rows]
+
+    def session(self, session_id: str) -> SessionRow | None:
+        with self._lock:
+            r = self._db.execute("SELECT * FROM sessions WHERE id = ?", (session_id,)).fetchone()
+        return None if r is None else SessionRow(r[0], r[1], r[2], r[3], r[4], bool(r[5]))
+
+    def delete_session(self, session_id: str) -> None:
+        with self._lock:
+            self._db.execute("BEGIN IMMEDIATE")
+            self._db.execute("DELETE FROM records WHERE session = ?", (session_id,))
+            self._db.execute("DELETE FROM sessions WHERE id = ?", (session_id,))
+            self._db.execute("COMMIT")
+
+    # -- records ----------------------------------------------------------------------------
+    def next_seq(self, session_id: str) -> int:
+        with self._lock:
+            (n,) = self._db.execute("SELECT COUNT(*) FROM records WHERE session = ?", (session_id,)).fetchone()
+        return int(n)
+
+    def append(
+        self, session_id: str, first_seq: int, records: Sequence[tuple[str, str]], *, job: tuple[str, int] | None = None
+    ) -> None:
+        """Insert ``(kind, body)`` records at ``first_seq..`` in one transaction (and a job's log offset with them)."""
+        with self._lock:
+            self._db.execute("BEGIN IMMEDIATE")
+            try:
+                self._db.executemany(
+                    "INSERT INTO records VALUES (?, ?, ?, ?)",
+                    [(session_id, first_seq + i, kind, body) for i, (kind, body) in enumerate(records)],
+                )
+                if job is not None:
+                    self._db.execute("UPDATE jobs SET offset = ? WHERE id = ?", (job[1], job[0]))
+                self._db.execute("COMMIT")
+            except BaseException:
+                self._db.execute("ROLLBACK")
+                raise
+
+    def records(self, session_id: str, start: int = 0, stop: int | None = None) -> list[tuple[int, str, str]]:
+        """``(seq, kind, body)`` in order, ``start <= seq < stop``."""
+        with self._lock:
+            rows = self._db.execute(
+                "SELECT seq, kind, body FROM records WHERE session = ? AND seq >= ? AND seq < ? ORDER BY seq",
+                (session_id, start, stop if stop is not None else 2**62),
+            ).fetchall()
+        return [(int(s), k, b) for s, k, b in rows]
+
+    def iter_records(self, session_id: str, *, chunk: int = 2000) -> Iterator[tuple[int, str, str]]:
+        start = 0
+        while True:
+            rows = self.records(session_id, start, start + chunk)
+            yield from rows
+            if len(rows) < chunk:
+                return
+            start += chunk
+
+    def last_event_body(self, session_id: str) -> str | None:
+        with self._lock:
+            r = self._db.execute(
+                "SELECT body FROM records WHERE session = ? AND kind = ? ORDER BY seq DESC LIMIT 1",
+                (session_id, EVENT),
+            ).fetchone()
+        return None if r is None else str(r[0])
+
+    # -- jobs -------------------------------------------------------------------------------
+    def add_job(self, job_id: str, kind: str, session: str | None, blob: str | None, params: dict[str, Any]) -> None:
+        with self._lock:
+            self._db.execute(
+                "INSERT INTO jobs (id, kind, session, state, progress, blob, params, created) "
+                "VALUES (?, ?, ?, 'queued', 0, ?, ?, ?)",
+                (job_id, kind, session, blob, json.dumps(params), time.time()),
+            )
+
+    def update_job(self, job_id: str, **fields: Any) -> None:
+        if "result" in fields:
+            fields["result"] = json.dumps(fields["result"])
+        cols = ", ".join(f"{k} = ?" for k in fields)
+        with self._lock:
+            self._db.execute(f"UPDATE jobs SET {cols} WHERE id = ?", (*fields.values(), job_id))
+
+    def job(self, job_id: str) -> JobRow | None:
+        with self._lock:
+            r = self._db.execute("SELECT * FROM jobs WHERE id = ?", (job_id,)).fetchone()
+        return None if r is None else _job_row(r)
+
+    def jobs(self, *, states: Sequence[str] | None = None) -> list[JobRow]:
+        with self._lock:
+            rows = self._db.execute("SELECT * FROM jobs ORDER BY created, id").fetchall()
+        out = [_job_row(r) for r in rows]
+        return [j for j in out if states is None or j.state in states]
+
+    # -- blobs ------------------------------------------------------------------------------
+    def put_blob(self, source: Any, *, suffix: str, limit: int) -> tuple[str, int]:
+        """Copy a binary file object into ``blobs/<sha256><suffix>``; returns (name, size).
+
+        Raises :class:`ValueError` when it holds more than ``limit`` bytes (nothing is kept)."""
+        h = hashlib.sha256()
+        size = 0
+        fd, tmp = tempfile.mkstemp(dir=self.blob_dir, prefix=".upload-")
+        try:
+            with os.fdopen(fd, "wb") as out:
+                while block := source.read(1 << 20):
+                    size += len(block)
+                    if size > limit:
+                        raise ValueError(f"larger than the upload limit of {limit} bytes")
+                    h.update(block)
+                    out.write(block)
+            name = h.hexdigest() + suffix
+            os.replace(tmp, self.blob_dir / name)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+        return name, size
+
+    def blob_path(self, name: str) -> Path:
+        """The file of a blob name this store issued; :class:`KeyError` for anything else (no path escapes)."""
+        stem = name.split(".", 1)[0]
+        if len(stem) != 64 or any(c not in "0123456789abcdef" for c in stem) or "/" in name or "\\" in name:
+            raise KeyError(name)
+        p = self.blob_dir / name
+        if not p.is_file():
+            raise KeyError(name)
+        return p
+
+
+def _job_row(r: tuple[Any, ...]) -> JobRow:
+    return JobRow(
+        id=r[0], kind=r[1], session=r[2], state=r[3], progress=float(r[4]), error=r[5], blob=r[6],
+        params=json.loads(r[7]), offset=int(r[8]), result=None if r[9] is None else json.loads(r[9]), created=r[10],
+    )

@@ -1,0 +1,215 @@
+"""A live viser viewer per session: the ML particle's semantic graph, redrawn after each applied burst.
+
+Each viewer binds ``127.0.0.1`` on a port the OS picks (``port=0``: viser would otherwise
+silently move to the next free port) and is reached through the main server's authenticated
+proxy (:mod:`server.routes.viewer`). Updates are batched in ``server.atomic()`` so a client
+never sees half a redraw; points use ``precision="float32"`` (viser's float16 default rounds
+metre coordinates to centimetres at 20 m).
+"""
+
+from __future__ import annotations
+
+import colorsys
+import threading
+import time
+from typing import Any
+
+import numpy as np
+
+from mapping.geometry import transform_points
+from mapping.map_export import occupancy_grid
+from server.live_session import LiveSession
+from server.registry import SessionRegistry
+
+Z_NODES, Z_GRID = 0.05, -0.01
+
+
+def region_colour(region: int) -> tuple[float, float, float]:
+    """A stable, well-spread colour per region id (golden-ratio hues)."""
+    return colorsys.hsv_to_rgb((region * 0.618033988749895) % 1.0, 0.75, 0.95)
+
+
+class SceneState:
+    """Arrays drawn for one particle, extracted from the mapper under its lock (cheap, pure numpy)."""
+
+    def __init__(self, live: LiveSession, particle: int | None, upto: int | None) -> None:
+        m = live.mapper
+        ml = m.ml_particle() if m.nodes else None
+        p = ml if particle is None or particle >= len(m.particles) else m.particles[particle]
+        self.n_particles = len(m.particles)
+        self.ml_id = ml.id if ml is not None else 0
+        n = len(m.nodes) if upto is None else min(upto, len(m.nodes))
+        self.n_total = len(m.nodes)
+        if p is None or n == 0:
+            self.nodes = np.zeros((0, 3))
+            self.regions = np.zeros(0, int)
+            self.labels: list[tuple[int, np.ndarray, str]] = []
+            self.edges = np.zeros((0, 2, 3))
+            self.scan = np.zeros((0, 3))
+            self.pose = np.zeros(3)
+            self.ghosts: list[np.ndarray] = []
+            return
+        est = p.est[:n]
+        self.pose = est[-1].copy()
+        self.nodes = np.column_stack([est[:, 0], est[:, 1], np.full(n, Z_NODES)])
+        self.regions = np.array([p.topology.region_of[i] for i in range(n)])
+        sem = p.semantics
+        self.labels = []
+        centres: dict[int, np.ndarray] = {}
+        for r in sorted(set(self.regions.tolist())):
+            members = [i for i in p.topology.members.get(r, []) if i < n]
+            if not members:
+                continue
+            c = est[members, :2].mean(axis=0)
+            centres[r] = c
+            cat = sem.category_distribution(r)
+            lab = sem.label_distribution(r)
+            top_c = np.argsort(cat)[::-1][:3]
+            bars = "  ".join(f"{sem.categories[j]} {'█' * max(1, round(8 * cat[j]))}" for j in top_c)
+            text = f"R{r}: {sem.labels[int(np.argmax(lab))]}\n{bars}"
+            self.labels.append((r, c, text))
+        segs = [
+            [[*centres[a], 0.3], [*centres[b], 0.3]]
+            for a, b in sorted(p.topology.adjacency()) if a in centres and b in centres
+        ]  # fmt: skip
+        self.edges = np.array(segs, dtype=np.float64).reshape(-1, 2, 3)
+        pts = transform_points(est[-1], m.nodes[n - 1].points) if len(m.nodes[n - 1].points) else np.zeros((0, 2))
+        self.scan = np.column_stack([pts, np.full(len(pts), 0.1)]) if len(pts) else np.zeros((0, 3))
+        self.ghosts = [q.est[:n, :2].copy() for q in m.particles if q is not p and len(q.est) >= n]
+
+
+def _path_segments(xy: np.ndarray, z: float) -> np.ndarray:
+    if len(xy) < 2:
+        return np.zeros((0, 2, 3))
+    a = np.column_stack([xy[:-1], np.full(len(xy) - 1, z)])
+    b = np.column_stack([xy[1:], np.full(len(xy) - 1, z)])
+    return np.stack([a, b], axis=1)
+
+
+class SessionViewer:
+    """The viser server of one session and the GUI controls that choose what it draws."""
+
+    def __init__(self, live: LiveSession, *, host: str = "127.0.0.1") -> None:
+        import viser
+
+        self.live = live
+        self.server = viser.ViserServer(host=host, port=0, label=f"semmap session {live.row.id}", verbose=False)
+        self.port = int(self.server.get_port())
+        self.lags: list[float] = []
+        self.updates = 0
+        self._grid_nodes = -1
+        self._labels: dict[int, Any] = {}
+        self._lock = threading.Lock()
+        gui = self.server.gui
+        with gui.add_folder("Particles"):
+            self.particle = gui.add_dropdown("particle", ["ML"] + [str(i) for i in range(live.row.particles)], initial_value="ML")
+            self.ghosts = gui.add_checkbox("ghost all trajectories", False)
+        with gui.add_folder("Layers"):
+            self.layer = {
+                name: gui.add_checkbox(name, True) for name in ("nodes", "region edges", "trajectory", "scan", "grid", "labels")
+            }
+        self.time = gui.add_slider("time (nodes)", min=0, max=1, step=1, initial_value=1)
+        self.follow = gui.add_checkbox("follow live", True)
+        for handle in (self.particle, self.ghosts, self.time, self.follow, *self.layer.values()):
+            handle.on_update(lambda _event: self.redraw())
+        self.server.scene.add_frame("/robot", axes_length=0.6, axes_radius=0.04)
+        live.listeners.append(self._on_applied)
+        self.redraw()
+
+    def _on_applied(self, live: LiveSession) -> None:
+        self.redraw(enqueued=live.last_batch_enqueued)
+
+    def redraw(self, *, enqueued: float | None = None) -> None:
+        with self._lock:
+            choice = self.particle.value
+            particle = None if choice == "ML" else int(choice)
+            with self.live.lock:
+                total = len(self.live.mapper.nodes)
+                upto = None if self.follow.value else int(self.time.value)
+                state = SceneState(self.live, particle, upto)
+                grid = None
+                if self.layer["grid"].value and total and total != self._grid_nodes and (
+                    self._grid_nodes < 0 or total - self._grid_nodes >= 10 or upto is not None
+                ):
+                    grid = occupancy_grid(self.live.mapper, resolution=0.1)
+                    self._grid_nodes = total
+            self._draw(state, grid, total)
+            self.updates += 1
+            if enqueued is not None:
+                self.lags.append(time.perf_counter() - enqueued)
+
+    def _draw(self, s: SceneState, grid: tuple[np.ndarray, np.ndarray] | None, total: int) -> None:
+        scene = self.server.scene
+        show = {k: v.value for k, v in self.layer.items()}
+        with self.server.atomic():
+            if self.follow.value and total > 1:
+                self.time.max = total
+                self.time.value = total
+            colours = np.array([region_colour(int(r)) for r in s.regions]).reshape(-1, 3)
+            scene.add_point_cloud("/nodes", s.nodes.astype(np.float32), colours, point_size=0.25,
+                                  point_shape="circle", precision="float32", visible=show["nodes"])  # fmt: skip
+            scene.add_line_segments("/region_edges", s.edges, (40, 40, 40), thickness=0.06, visible=show["region edges"])
+            scene.add_line_segments("/trajectory", _path_segments(s.nodes[:, :2], Z_NODES), (30, 90, 200),
+                                    thickness=0.04, visible=show["trajectory"])  # fmt: skip
+            ghosts = [_path_segments(g, 0.02) for g in s.ghosts] if self.ghosts.value else []
+            ghost = np.concatenate(ghosts) if ghosts else np.zeros((0, 2, 3))
+            scene.add_line_segments("/ghosts", ghost, (170, 170, 170), thickness=0.02, visible=bool(len(ghost)))
+            scene.add_point_cloud("/scan", s.scan.astype(np.float32), (220, 30, 30), point_size=0.06,
+                                  precision="float32", visible=show["scan"])  # fmt: skip
+            x, y, th = (float(v) for v in s.pose)
+            self.server.scene.add_frame("/robot", axes_length=0.6, axes_radius=0.04, position=(x, y, 0.1),
+                                        wxyz=(np.cos(th / 2), 0.0, 0.0, np.sin(th / 2)))  # fmt: skip
+            seen = set()
+            for r, c, text in s.labels:
+                seen.add(r)
+                self._labels[r] = scene.add_label(f"/labels/r{r}", text, position=(float(c[0]), float(c[1]), 0.6),
+                                                  visible=show["labels"])  # fmt: skip
+            for r in list(self._labels):
+                if r not in seen:
+                    self._labels.pop(r).remove()
+            if grid is not None:
+                img, origin = grid
+                h, w = img.shape
+                rgb = np.repeat(img[:, :, None], 3, axis=2)
+                scene.add_image("/grid", rgb, render_width=w * 0.1, render_height=h * 0.1, format="png",
+                                position=(origin[0] + w * 0.05, origin[1] + h * 0.05, Z_GRID), visible=show["grid"])  # fmt: skip
+
+    def close(self) -> None:
+        if self._on_applied in self.live.listeners:
+            self.live.listeners.remove(self._on_applied)
+        self.server.stop()
+
+
+class ViewerPool:
+    """Viewers started on demand, one per session, stopped with the session or the server."""
+
+    def __init__(self, registry: SessionRegistry, *, host: str = "127.0.0.1") -> None:
+        self.registry = registry
+        self.host = host
+        self._viewers: dict[str, SessionViewer] = {}
+        self._lock = threading.Lock()
+        registry.on_delete.append(self.stop)
+
+    def get(self, live: LiveSession) -> SessionViewer:
+        with self._lock:
+            v = self._viewers.get(live.row.id)
+            if v is None:
+                v = self._viewers[live.row.id] = SessionViewer(live, host=self.host)
+            return v
+
+    def existing(self, session_id: str) -> SessionViewer | None:
+        with self._lock:
+            return self._viewers.get(session_id)
+
+    def stop(self, session_id: str) -> None:
+        with self._lock:
+            v = self._viewers.pop(session_id, None)
+        if v is not None:
+            v.close()
+
+    def close(self) -> None:
+        with self._lock:
+            viewers = list(self._viewers.values())
+            self._viewers.clear()
+        for v in viewers:
+            v.close()

@@ -220,6 +220,10 @@ class TopologyConfig(_Section):
         0.45, ge=0.0, le=1.0, description="inlier share a region-to-region match needs (two regions rarely cover the "
         "same extent, so less than ScanMatchConfig.min_fitness for scan pairs)"
     )
+    search_xy_min: float = Field(1.0, gt=0.0, description="metres; smallest correlative window of a region match")
+    search_xy_max: float = Field(4.0, gt=0.0, description="metres; largest (3 sigma of the relative pose, clipped)")
+    search_theta_min_deg: float = Field(20.0, gt=0.0, description="degrees; smallest rotation window")
+    search_theta_max_deg: float = Field(60.0, gt=0.0, description="degrees; largest rotation window")
     baseline: Literal["none", "fixed"] = Field("none", description="fixed = the old framework (Walter et al. 2013)")
     min_region_nodes: int = Field(2, ge=1, description="a bisection leaving a side smaller than this is not proposed")
     register_consecutive: bool = Field(
@@ -253,6 +257,20 @@ class WeightConfig(_Section):
     )
 
 
+class SemanticsConfig(_Section):
+    """Semantic layer (ICRA 2014 §IV-C, Fig. 4): model file and built-in scene classifiers (docs/semantic-layer.md)."""
+
+    layer: Literal["factor_graph", "uniform"] = Field("factor_graph", description="uniform = no semantic evidence")
+    model: str | None = Field(None, description="semantic model JSON; None = mapping/data/semantic_model.json")
+    laser_classifier: str | None = Field(
+        "builtin", description="'builtin' = mapping/data/laser_classifier.json, a model path, or None = off; "
+        "a tour's laser appearance events replace it (tour-log contract)"
+    )
+    camera_classifier: str | None = Field(
+        None, description="camera model JSON from `semmap train-camera`; none ships (no indoor image model)"
+    )
+
+
 class SemmapConfig(_Section):
     """All sections together: what ``semmap map`` and a server session run with."""
 
@@ -266,6 +284,7 @@ class SemmapConfig(_Section):
     urban: UrbanConfig = UrbanConfig()
     topology: TopologyConfig = TopologyConfig()
     weights: WeightConfig = WeightConfig()
+    semantics: SemanticsConfig = SemanticsConfig()
 
 
 def load_config(path: str | Path | None = None, **overrides: Any) -> SemmapConfig:

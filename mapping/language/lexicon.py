@@ -75,12 +75,13 @@ def _build() -> dict[str, RelationEntry]:
         "at the end of": r("at_end_of"), "at the far end of": r("at_end_of"), "at the other end of": r("at_end_of"),
         "on the end of": r("at_end_of"), "at the top of": r("at_end_of"), "at the bottom of": r("at_end_of"),
         "at the end": r("at_end_of", optional_landmark=True),
+        "to the end of": r("at_end_of"), "to the far end of": r("at_end_of"), "to the other end of": r("at_end_of"),
         # path relations
         "past": r("past"), "just past": r("past"), "passed": r("past"), "beyond": r("past"),
         "after": r("past"), "right after": r("past"), "just after": r("past"), "just beyond": r("past"),
         "through": r("through"), "thru": r("through"), "via": r("through"),
         "between": r("between"), "in between": r("between"),
-        "around": r("around"), "round": r("around"), "around the corner from": r("around"),
+        "around": r("around"), "around the corner from": r("around"),
         # containment
         "in": r("in"), "inside": r("in"), "inside of": r("in"), "within": r("in"), "into": r("in"),
     }
@@ -107,7 +108,7 @@ WH_WORDS = frozenset({"what", "where", "which", "who", "whom", "whose", "how", "
 AUX_FIRST = frozenset({"is", "are", "was", "were", "do", "does", "did", "can", "could", "would", "will",
                        "shall", "should", "may", "might", "am", "have", "has"})
 FILLERS = frozenset({"ok", "okay", "so", "now", "and", "then", "alright", "well", "um", "uh", "hey", "please",
-                     "next", "finally", "first", "oh", "look", "see"})
+                     "next", "finally", "first", "oh"})
 COMMAND_VERBS = frozenset({
     "go", "take", "turn", "walk", "head", "follow", "stop", "wait", "come", "move", "drive", "exit", "enter",
     "continue", "proceed", "make", "pass", "climb", "keep", "leave", "cross", "bear", "veer", "face", "find",
@@ -124,3 +125,21 @@ PREPOSITIONS = frozenset({"of", "with", "on", "to", "from", "for", "onto", "out"
                           "over", "under", "above", "below", "beneath", "upstairs", "downstairs", "outside",
                           "underneath", "against", "atop", "upon", "without"})
 COORDINATORS = frozenset({"and", ",", "or", "but", "while", "where", "which"})
+#: Relations of a path: in a command they describe the addressee's motion, not the noun before them.
+PATH_RELATIONS = frozenset({"down", "past", "through", "across", "around", "in"})
+#: Words that end a noun phrase in a command ("take a hard left through the door").
+COMMAND_NP_STOP = frozenset({"left", "right", "straight", "forward", "forwards", "midway", "slightly", "hard",
+                             "back", "around", "again", "onward", "onwards", "ahead", "there", "halfway", "until"})
+
+
+def is_verb_form(word: str) -> bool:
+    """A command verb or its -ing / -s form ("walking", "stopping", "taking", "leads")."""
+    if word in COMMAND_VERBS:
+        return True
+    stems: list[str] = []
+    if word.endswith("ing") and len(word) > 5:
+        st = word[:-3]
+        stems += [st, st + "e", st[:-1] if len(st) > 2 and st[-1] == st[-2] else st]
+    if word.endswith("s") and len(word) > 3:
+        stems.append(word[:-1])
+    return any(st in COMMAND_VERBS | {"lead", "look", "face", "open"} for st in stems)

@@ -124,9 +124,10 @@ def lex(words: list[str]) -> list[Tok]:
 class _Parser:
     """Recursive descent with backtracking over a token list (positions are plain ints)."""
 
-    def __init__(self, toks: list[Tok]) -> None:
+    def __init__(self, toks: list[Tok], *, command: bool = False) -> None:
         self.t = toks
         self.prev_figure: str | None = None
+        self.command = command  # in commands, verbs and manner adverbs end a noun phrase
 
     def text(self, i: int) -> str | None:
         return self.t[i].text if i < len(self.t) else None
@@ -142,7 +143,10 @@ class _Parser:
             j += 1
         words: list[str] = []
         while self.kind(j) == "WORD" and self._content(self.text(j)):
-            words.append(self.t[j].text)
+            w = self.t[j].text
+            if self.command and self._ends_np(j, after_det=not words and j > i):
+                break
+            words.append(w)
             j += 1
         if not words:
             if allow_pronoun and self.text(i) in {"it", "them", "there"} and self.prev_figure:
@@ -155,6 +159,17 @@ class _Parser:
             if tail is not None:
                 return " ".join(words) + " of " + tail[0], tail[1]
         return " ".join(words), j
+
+    def _ends_np(self, j: int, *, after_det: bool) -> bool:
+        """In a command, a verb taking its own phrase ("the bed walking in the room") or a manner adverb
+        ("a hard left through") ends the noun phrase; "the left side", "the double open doors" do not."""
+        w = self.t[j].text
+        nxt = self.t[j + 1] if j + 1 < len(self.t) else None
+        if w in lx.COMMAND_NP_STOP:
+            return not (after_det and nxt is not None and nxt.kind == "WORD")
+        if lx.is_verb_form(w):
+            return not after_det  # "the opening", "the landing": a noun right after its determiner
+        return False
 
     @staticmethod
     def _content(w: str | None) -> bool:
@@ -195,6 +210,9 @@ class _Parser:
                     return rel, [a[0], b[0]], b[1]
             raise _Fail("unparsed", "'between' needs two landmarks: 'between the A and the B'")
         if self.text(j) in lx.ROBOT_WORDS or self.text(j) == "here":
+            nxt = self.text(j + 1)
+            if self.text(j) == "you" and nxt is not None and (lx.is_verb_form(nxt) or nxt in {"are", "have", "get"}):
+                return None  # temporal: "after you leave the office"
             return rel, [ROBOT], j + 1
         if self.text(j) == "the" and self.text(j + 1) == "robot":
             return rel, [ROBOT], j + 2
@@ -355,8 +373,8 @@ class _Parser:
 
 def _command_clauses(toks: list[Tok]) -> list[Clause]:
     """The SDCs of an imperative ("walk past the table next to the sink"): the addressee's path is the
-    figure of each prepositional phrase, unless the phrase directly modifies a noun phrase."""
-    p = _Parser(toks)
+    figure of each path phrase; a static relation right after a noun phrase modifies that noun."""
+    p = _Parser(toks, command=True)
     out: list[Clause] = []
     last_np_end, last_np = -1, None
     i = 0
@@ -368,18 +386,25 @@ def _command_clauses(toks: list[Tok]) -> list[Clause]:
                 got = None
             if got is not None:
                 rel, lms, j = got
-                fig = last_np if last_np_end == i and last_np else ROBOT
+                attach = last_np_end == i and last_np and rel not in lx.PATH_RELATIONS
+                fig = last_np if attach and last_np else ROBOT
                 out.append(Clause(figure=fig, figures=[fig], relation=rel, landmark=lms[0], landmarks=lms))
                 last_np, last_np_end = (lms[0] if lms[0] != ROBOT else None), j
                 i = j
                 continue
         np_ = p.np(i) if toks[i].kind in {"DET", "THIS", "WORD"} else None
-        if np_ is not None and toks[i].text not in lx.COMMAND_VERBS:
+        if np_ is not None and not lx.is_verb_form(toks[i].text):
             last_np, last_np_end = np_
             i = last_np_end
             continue
         i += 1
     return out
+
+
+def _has_command_clause(words: list[str]) -> bool:
+    """A command verb used as a verb (not right after a determiner: "the exit", "a turn")."""
+    return any(w in lx.COMMAND_VERBS and (k == 0 or words[k - 1] not in lx.DETERMINERS | {"this"})
+               for k, w in enumerate(words))
 
 
 def _reject(reason: RejectReason, detail: str, clauses: list[Clause] | None = None) -> UtteranceParse:
@@ -414,6 +439,10 @@ def parse_sentence(text: str, *, previous: str | None = None) -> UtteranceParse:
     try:
         kind, clauses = parser.utterance()
     except _Fail as f:
+        # A route instruction with a subordinate clause first ("after you leave the office go to ..."):
+        # a command verb opening any clause makes it a command.
+        if f.reason in {"unparsed", "no_spatial_content"} and _has_command_clause(words):
+            return _reject("command", "commands say where to go, not what is where", _command_clauses(toks))
         return _reject(f.reason, f.detail)
     top = clauses[0]
     return UtteranceParse(kind=kind, clauses=clauses, figure=top.figure, relation=top.relation,  # type: ignore[arg-type]

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import time
 
 from mapping.errors import SemmapError
 from mapping.io.sources import open_events
@@ -21,6 +23,8 @@ from server.store import EVENT, FINISH, canonical
 #: Upload names the log job accepts, by suffix (the blob keeps it so the reader can dispatch).
 LOG_SUFFIXES = (".tar.gz", ".tgz", ".tar", ".zip", ".clf.gz", ".log.gz", ".clf", ".log", ".bag", ".mcap", ".jsonl")
 BATCH = 50
+#: Seconds to sleep between batches: only for the crash-resume test, so it can kill a replay midway.
+_TEST_DELAY = float(os.environ.get("SEMMAP_TEST_REPLAY_DELAY", "0") or 0)
 
 
 def log_suffix(filename: str) -> str | None:
@@ -65,6 +69,8 @@ def make_log_job(registry: SessionRegistry):  # type: ignore[no-untyped-def]
                     live.append(batch, job=(ctx.id, i + 1))
                 batch = []
                 ctx.progress((i + 1) / max(total, 1))
+                if _TEST_DELAY:
+                    time.sleep(_TEST_DELAY)
         ctx.check_cancel()
         with live.append_lock:
             live.append([*batch, (FINISH, "{}")], job=(ctx.id, total + 1))

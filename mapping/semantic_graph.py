@@ -34,6 +34,7 @@ from mapping.pose_graph import PoseGraph
 from mapping.region_bisection import bisection_probability
 from mapping.region_edges import sample_edges, semantic_prior, spatial_prior
 from mapping.semantic_layer import SemanticLayer, UniformSemantics
+from mapping.semantics.builtin import SceneClassifiers, observe_builtin, semantic_layer_factory, wants_builtin
 from mapping.shared_evidence import SharedEvidence
 from mapping.topology import Topology
 
@@ -49,7 +50,8 @@ class SemanticGraphMapper:
         self.evidence = SharedEvidence(self.config)
         self._poser = ScanPoser()
         self._builder = NodeBuilder(spacing=self.config.nodes.spacing)
-        factory = semantics or UniformSemantics
+        factory = semantics or semantic_layer_factory(self.config.semantics)
+        self.scene = SceneClassifiers.from_config(self.config.semantics)  # built-in laser/camera classifiers
         self.particles = [
             Particle(id=i, topology=Topology(), poses=PoseGraph(config=self.config.pose_graph), semantics=factory())
             for i in range(self.config.particles.count)
@@ -89,6 +91,9 @@ class SemanticGraphMapper:
             self.utterances.append((event, len(self.nodes) - 1))
         elif isinstance(event, ImageEvent):
             self.images.append((event, len(self.nodes) - 1))
+            probs = self.scene.camera(event) if self.nodes else None
+            for p in self.particles if probs is not None else ():
+                observe_builtin(p.semantics, self.nodes[-1].id, "camera", probs)
         return made
 
     def finish(self) -> None:
@@ -119,6 +124,11 @@ class SemanticGraphMapper:
 
     # -- Algorithm 1 ------------------------------------------------------------------------
     def _add_node(self, node: Node) -> None:
+        # Built-in laser scene classifier: once per node, same output for every particle; skipped once the
+        # tour's own laser appearance events replaced it (tour-log contract, docs/semantic-layer.md).
+        probs = self.scene.laser(node) if wants_builtin(self.particles[0].semantics, "laser") else None
+        for p in self.particles if probs is not None else ():
+            observe_builtin(p.semantics, node.id, "laser", probs)
         for p in self.particles:
             self._step(p, node)
         if node.id == 0:

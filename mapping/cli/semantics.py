@@ -1,0 +1,114 @@
+"""``semmap train-semantics``, ``semmap train-laser``, ``semmap train-camera``: fit the semantic layer's tables and models."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
+import typer
+
+from mapping.errors import SemmapError
+
+
+def _base_model(path: Path | None):  # type: ignore[no-untyped-def]
+    from mapping.semantics.model import default_semantic_model, load_semantic_model
+
+    return load_semantic_model(path) if path else default_semantic_model()
+
+
+def _write_model(model, out: Path, source: Path | None) -> None:  # type: ignore[no-untyped-def]
+    text = model.to_json()
+    if model.vocabulary is not None and source is None:
+        # The default references the packaged vocabulary; written elsewhere it must carry its categories.
+        data = json.loads(text)
+        data.pop("vocabulary", None)
+        data["categories"] = model.categories
+        text = json.dumps(data, indent=1) + "\n"
+    out.write_text(text)
+
+
+def _confusion_table(rows: list[list[float]], classes: list[str]) -> dict[str, dict[str, float]]:
+    out = {}
+    for c, row in zip(classes, rows):
+        r = np.round(np.asarray(row, dtype=float), 4)
+        r[np.argmax(r)] += 1.0 - r.sum()
+        out[c] = {k: float(v) for k, v in zip(classes, r)}
+    return out
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("train-semantics")
+    def train_semantics(
+        tours: Annotated[list[Path], typer.Argument(help="annotated tour folders (tour.jsonl + truth.jsonl)")],
+        out: Annotated[Path, typer.Option("--out", help="semantic model JSON to write")] = Path("semantic_model.json"),
+        model: Annotated[Path | None, typer.Option("--model", help="base model (default: the shipped one)")] = None,
+        pseudo: Annotated[float, typer.Option("--pseudo", min=0.0, help="Dirichlet pseudo-count per cell")] = 1.0,
+    ) -> None:
+        """Fit the category→appearance factor P(a | C) from tours' truth categories (EM, §IV-C.1)."""
+        from mapping.semantics.builtin import default_laser_classifier
+        from mapping.semantics.fit_tables import fit_category_appearance, tour_samples
+
+        try:
+            base = _base_model(model)
+            samples: dict[str, list] = {}
+            for t in tours:
+                for cat, ev in tour_samples(t, base, laser=default_laser_classifier()).items():
+                    samples.setdefault(cat, []).extend(ev)
+            table, counts = fit_category_appearance(samples, base, pseudo=pseudo)
+            fitted = base.with_tables(category_appearance=table, provenance={
+                "category_appearance": f"semmap train-semantics on {len(tours)} tours", "samples": counts})
+        except SemmapError as exc:
+            typer.echo(str(exc), err=True)
+            raise typer.Exit(code=1) from None
+        _write_model(fitted, out, model)
+        for c, row in table.items():
+            typer.echo(f"{c:16s} n={counts[c]:5d}  " + "  ".join(f"{a}={v:.3f}" for a, v in row.items()))
+        typer.echo(f"-> {out}")
+
+    @app.command("train-laser")
+    def train_laser_cmd(
+        data: Annotated[Path, typer.Option("--data", help="shared data folder holding ipa_room_segmentation/")],
+        out: Annotated[Path, typer.Option("--out", help="classifier JSON")] = Path("laser_classifier.json"),
+        scans: Annotated[int, typer.Option("--scans", min=10, help="scans per map")] = 300,
+        seed: Annotated[int, typer.Option("--seed")] = 0,
+        report: Annotated[Path | None, typer.Option("--report", help="held-out report JSON")] = None,
+        update_model: Annotated[Path | None, typer.Option("--update-model", help="write the held-out confusion "
+                                                          "into this semantic model file")] = None,
+    ) -> None:
+        """Train the laser scene classifier (generated floors + ipa training maps); test on held-out ipa maps."""
+        from mapping.semantics.laser_training import train_laser
+
+        try:
+            clf, rep = train_laser(data, per_map=scans, seed=seed)
+        except SemmapError as exc:
+            typer.echo(str(exc), err=True)
+            raise typer.Exit(code=1) from None
+        clf.save(out)
+        if report is not None:
+            report.write_text(rep.model_dump_json(indent=1) + "\n")
+        if update_model is not None:
+            m = _base_model(update_model)
+            m = m.with_tables(confusion={"laser": _confusion_table(rep.confusion, rep.classes)},
+                              provenance={"confusion.laser": f"held-out ipa maps, {rep.test_scans} scans ({clf.meta['command']})"})
+            update_model.write_text(m.to_json())
+        typer.echo(f"held-out: accuracy {rep.accuracy:.3f}, room vs hallway {rep.room_vs_hallway_accuracy:.3f} "
+                   f"on {rep.test_scans} scans; confusion (rows true {rep.classes}): {rep.confusion} -> {out}")
+
+    @app.command("train-camera")
+    def train_camera_cmd(
+        folder: Annotated[Path, typer.Argument(help="DIR/<class>/*.png|jpg, class = appearance class")],
+        out: Annotated[Path, typer.Option("--out", help="classifier JSON")] = Path("camera_classifier.json"),
+    ) -> None:
+        """Train the CRFH-like camera scene classifier on labelled image folders (no indoor model ships)."""
+        from mapping.semantics.crfh import train_camera
+
+        try:
+            clf = train_camera(folder)
+        except SemmapError as exc:
+            typer.echo(str(exc), err=True)
+            raise typer.Exit(code=1) from None
+        clf.save(out)
+        typer.echo(f"{clf.meta['images']} images, classes {clf.classes} -> {out}; use it with "
+                   f"config semantics.camera_classifier")

@@ -1,0 +1,93 @@
+"""Built-in scene classifiers run by the mapper, and the semantic-layer factory (docs/semantic-layer.md).
+
+The laser classifier runs once per node on the node's scan (particle-independent: the mapper computes it
+once and gives the same output to every particle); the camera classifier, when a model is configured,
+runs on each ``image`` event. Both enter the factor graph as *built-in* evidence, which the first
+external ``appearance`` event of the same source replaces (:class:`FactorGraphSemantics`).
+"""
+
+from __future__ import annotations
+
+import logging
+from functools import lru_cache
+from importlib import resources
+from pathlib import Path
+
+from mapping.config import SemanticsConfig
+from mapping.events import ImageEvent
+from mapping.nodes import Node
+from mapping.semantic_layer import SemanticLayer, UniformSemantics
+from mapping.semantics.crfh import classify_image
+from mapping.semantics.factor_graph import FactorGraphSemantics
+from mapping.semantics.laser_features import scan_features
+from mapping.semantics.model import default_semantic_model, load_semantic_model
+from mapping.semantics.scene_classifier import LinearSceneClassifier, load_classifier
+
+log = logging.getLogger(__name__)
+
+
+@lru_cache(maxsize=1)
+def default_laser_classifier() -> LinearSceneClassifier:
+    """The shipped ``mapping/data/laser_classifier.json`` (model card: docs/models/laser-classifier.md)."""
+    text = resources.files("mapping").joinpath("data/laser_classifier.json").read_text()
+    return LinearSceneClassifier.model_validate_json(text)
+
+
+class SceneClassifiers:
+    """The configured built-in laser / camera classifiers (either may be ``None``: off)."""
+
+    def __init__(self, *, laser: LinearSceneClassifier | None, camera: LinearSceneClassifier | None) -> None:
+        self.laser_model = laser
+        self.camera_model = camera
+
+    @classmethod
+    def from_config(cls, cfg: SemanticsConfig) -> SceneClassifiers:
+        if cfg.laser_classifier is None:
+            laser = None
+        elif cfg.laser_classifier == "builtin":
+            laser = default_laser_classifier()
+        else:
+            laser = load_classifier(cfg.laser_classifier)
+        camera = load_classifier(cfg.camera_classifier) if cfg.camera_classifier else None
+        return cls(laser=laser, camera=camera)
+
+    def laser(self, node: Node) -> dict[str, float] | None:
+        """P(appearance | the node's scan), or ``None`` when no laser model is loaded."""
+        if self.laser_model is None:
+            return None
+        scan = node.scan
+        feats = scan_features(scan.ranges, scan.angles(), range_max=scan.range_max)
+        return self.laser_model.probs_dict(feats)
+
+    def camera(self, event: ImageEvent) -> dict[str, float] | None:
+        """P(appearance | image) for an image event of a tour folder, or ``None`` (no model / no file)."""
+        if self.camera_model is None:
+            return None
+        path = Path(event.file)
+        if not path.is_absolute() and event.where:
+            path = Path(event.where.rsplit(":", 1)[0]).parent / path
+        if not path.is_file():
+            log.warning("image %s not found: not classified", path)
+            return None
+        return classify_image(self.camera_model, path)
+
+
+def observe_builtin(layer: SemanticLayer, node: int, source: str, probs: dict[str, float]) -> None:
+    """Give a built-in classifier's output to a layer that separates built-in from external evidence."""
+    method = getattr(layer, "observe_builtin", None)
+    if method is not None:
+        method(node, source, probs)
+
+
+def wants_builtin(layer: SemanticLayer, source: str) -> bool:
+    """False once the layer has external evidence of ``source`` (then running the classifier is wasted)."""
+    check = getattr(layer, "uses_builtin", None)
+    return bool(check(source)) if check is not None else False
+
+
+def semantic_layer_factory(cfg: SemanticsConfig):  # type: ignore[no-untyped-def]
+    """A zero-argument factory of the configured layer (one call per particle)."""
+    if cfg.layer == "uniform":
+        return UniformSemantics
+    model = load_semantic_model(cfg.model) if cfg.model else default_semantic_model()
+    return lambda: FactorGraphSemantics(model)

@@ -1,0 +1,112 @@
+"""Train the laser scene classifier and measure it on ipa test maps of buildings not used in training.
+
+``semmap train-laser`` calls :func:`train_laser`; the held-out confusion matrix it reports (rows = true
+class, normalised) is the P(l | a) table of the semantic model's ``confusion.laser``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from pydantic import BaseModel
+
+from mapping.config import SimulationConfig
+from mapping.semantics.laser_data import (
+    CLASSES,
+    HELD_OUT_MAPS,
+    SAME_BUILDING_MAPS,
+    VORONOI_TRAINING,
+    LabelledMap,
+    from_floor,
+    from_voronoi_training,
+    sample_scans,
+)
+from mapping.semantics.laser_features import FEATURE_NAMES, batch_features
+from mapping.semantics.scene_classifier import LinearSceneClassifier, confusion_matrix, fit_linear_classifier
+from mapping.simulation.generated_floor import generated_floor
+from mapping.simulation.ipa_floor import ipa_floor
+
+
+class LaserReport(BaseModel):
+    """Held-out accuracy: three classes, room-vs-hallway (room ∪ open_area against hallway), per map."""
+
+    classes: list[str]
+    train_scans: int
+    test_scans: int
+    accuracy: float
+    room_vs_hallway_accuracy: float
+    confusion_counts: list[list[int]]
+    confusion: list[list[float]]
+    per_map_accuracy: dict[str, float]
+    train_maps: list[str]
+    test_maps: list[str]
+
+
+def labelled_scans(
+    maps: list[LabelledMap], *, per_map: int, config: SimulationConfig, rng: np.random.Generator
+) -> tuple[np.ndarray, list[str], list[str]]:
+    """Features (N, F), class names and map names of ``per_map`` scans from every map."""
+    feats, labels, names = [], [], []
+    for m in maps:
+        r, angles, lab = sample_scans(m, count=per_map, config=config, rng=rng)
+        feats.append(batch_features(r, angles, range_max=config.range_max))
+        labels += lab
+        names += [m.name] * len(lab)
+    return np.vstack(feats), labels, names
+
+
+def training_maps(data_dir: Path, *, generated_seeds: range) -> list[LabelledMap]:
+    folder = data_dir / "ipa_room_segmentation" / "training_maps" / "voronoi_random_field"
+    maps = [from_voronoi_training(folder / f) for f in VORONOI_TRAINING]
+    maps += [from_floor(ipa_floor(n, data_dir=data_dir)) for n in SAME_BUILDING_MAPS]
+    maps += [from_floor(generated_floor(seed=s)) for s in generated_seeds]
+    return maps
+
+
+def room_vs_hallway(truth: list[str], pred: list[str]) -> float:
+    return float(np.mean([(t == "hallway") == (p == "hallway") for t, p in zip(truth, pred)]))
+
+
+def evaluate(clf: LinearSceneClassifier, x: np.ndarray, y: list[str], names: list[str]) -> LaserReport:
+    pred = clf.predict(x)
+    counts = confusion_matrix(y, pred, list(CLASSES))
+    rows = counts / np.maximum(counts.sum(axis=1, keepdims=True), 1.0)
+    per_map = {n: float(np.mean([t == p for t, p, m in zip(y, pred, names) if m == n])) for n in dict.fromkeys(names)}
+    return LaserReport(
+        classes=list(CLASSES), train_scans=0, test_scans=len(y),
+        accuracy=float(np.mean([t == p for t, p in zip(y, pred)])),
+        room_vs_hallway_accuracy=room_vs_hallway(y, pred),
+        confusion_counts=counts.astype(int).tolist(), confusion=rows.round(4).tolist(),
+        per_map_accuracy=per_map, train_maps=[], test_maps=list(dict.fromkeys(names)),
+    )
+
+
+def train_laser(
+    data_dir: Path,
+    *,
+    per_map: int = 300,
+    generated_seeds: range = range(100, 106),
+    seed: int = 0,
+    config: SimulationConfig | None = None,
+    l2: float = 1e-3,
+) -> tuple[LinearSceneClassifier, LaserReport]:
+    """Fit on training maps + same-building ipa maps + generated floors; test on :data:`HELD_OUT_MAPS`."""
+    cfg = config or SimulationConfig()
+    rng = np.random.default_rng(seed)
+    train = training_maps(data_dir, generated_seeds=generated_seeds)
+    x, y, _ = labelled_scans(train, per_map=per_map, config=cfg, rng=rng)
+    meta = {
+        "trained_on": [m.name for m in train], "scans_per_map": per_map, "seed": seed,
+        "laser": {"beams": cfg.beams, "fov_deg": cfg.fov_deg, "range_max": cfg.range_max,
+                  "range_noise_std": cfg.range_noise_std, "dropout_rate": cfg.dropout_rate},
+        "command": f"semmap train-laser --data {data_dir} --scans {per_map} --seed {seed}",
+    }
+    clf = fit_linear_classifier(x, y, kind="laser", classes=list(CLASSES), feature_names=list(FEATURE_NAMES),
+                                l2=l2, meta=meta)
+    test = [from_floor(ipa_floor(n, data_dir=data_dir)) for n in HELD_OUT_MAPS]
+    xt, yt, nt = labelled_scans(test, per_map=per_map, config=cfg, rng=rng)
+    report = evaluate(clf, xt, yt, nt).model_copy(
+        update={"train_scans": len(y), "train_maps": [m.name for m in train]}
+    )
+    return clf, report

@@ -199,6 +199,7 @@ class SemanticGraphMapper:
         existing = topo.neighbours(ri)
         labels_i = p.semantics.label_distribution(ri)
         probs: dict[int, float] = {}
+        windows: dict[int, tuple[float, float]] = {}
         for rj in topo.regions():
             if rj in (ri, rc) or rj in existing:
                 continue
@@ -209,10 +210,11 @@ class SemanticGraphMapper:
             px = spatial_prior(p.est[mi], p.est[mj], cov, gamma=cfg.gamma)
             ps = semantic_prior(labels_i, p.semantics.label_distribution(rj))
             probs[rj] = px * ps
+            windows[rj] = self._search_window(p, mi, mj, cov)
         accepted = []
         for rj in sample_edges(probs, rng=self.rng, max_edges=cfg.max_edge_proposals):
             p.edges_tried += 1
-            match = self.evidence.match_regions(topo.members[ri], topo.members[rj], p.est, topo)
+            match = self.evidence.match_regions(topo.members[ri], topo.members[rj], p.est, window=windows[rj])
             if not match.result.converged:
                 continue
             p.poses.add_constraint(match.ref_node, match.cur_node, match.result.pose, information=match.result.information)
@@ -234,6 +236,17 @@ class SemanticGraphMapper:
                 p.semantics.merge(rj, ri)
                 p.merges += 1
                 break
+
+    def _search_window(self, p: Particle, mi: int, mj: int, cov_xy: np.ndarray) -> tuple[float, float]:
+        """Correlative window (m, deg) for matching two mean nodes: 3 sigma of their relative pose, clipped."""
+        cfg = self.config.topology
+        s_xy = 3.0 * float(np.sqrt(max(np.linalg.eigvalsh(cov_xy)[-1], 0.0)))
+        var_th = p.poses.marginal_covariance(mi)[2, 2] + p.poses.marginal_covariance(mj)[2, 2]
+        s_th = 3.0 * float(np.degrees(np.sqrt(max(var_th, 0.0))))
+        return (
+            float(np.clip(s_xy, cfg.search_xy_min, cfg.search_xy_max)),
+            float(np.clip(s_th, cfg.search_theta_min_deg, cfg.search_theta_max_deg)),
+        )
 
     def _position_covariance(self, p: Particle, node: int) -> np.ndarray:
         """World-frame (2, 2) position covariance of ``node`` (iSAM2's marginal is in the body frame)."""

@@ -32,6 +32,9 @@ from mapping.scan_matching import ReferenceScan, ScanMatchResult, match_scans, p
 FloatArray = NDArray[np.float64]
 _MATCH_POINTS = 300  # points of a region cloud used to search a region match
 _REGISTER_POINTS = 90  # points of a scan registered to its node's scan
+_COVER_DISTANCE = 1.0  # metres: a point this close to the other region's cloud lies over that region
+_MIN_COVER = 0.3  # share of R_i's cloud that must lie over R_j for a region match to count
+_MIN_INLIERS = 40
 
 
 class _Lru(OrderedDict):
@@ -204,26 +207,59 @@ class SharedEvidence:
         cloud = voxel_downsample(np.vstack(pts), 0.05) if pts else np.zeros((0, 2))
         return mean, cloud
 
-    def match_regions(self, cur: list[int], ref: list[int], est: FloatArray, _topology: object = None) -> RegionMatch:
-        """Scan-match R_i (``cur``) to R_j (``ref``) from the particle's relative pose of their mean nodes."""
+    def match_regions(
+        self, cur: list[int], ref: list[int], est: FloatArray, *, window: tuple[float, float] | None = None
+    ) -> RegionMatch:
+        """Scan-match R_i (``cur``) to R_j (``ref``) from the particle's relative pose of their mean nodes.
+
+        ``window`` is the correlative search half-width (metres, degrees), sized by the caller from the
+        pose uncertainty. Two regions rarely cover the same extent, so the match is judged on the part of
+        R_i's cloud that lies over R_j's (points within ``_COVER_DISTANCE`` of it): at least
+        ``region_match_fitness`` of those must be inliers, and they must be a fair share of R_i's cloud.
+        """
         cur_node, cur_cloud = self.region_cloud(cur, est)
         ref_node, ref_cloud = self.region_cloud(ref, est)
         guess = between(est[ref_node], est[cur_node])
+        sm = self.config.scan_match
+        xy, th = window or (sm.search_window_xy, sm.search_window_theta_deg)
         bucket = tuple(np.round(guess / np.array([0.2, 0.2, 0.05])).astype(int).tolist())
-        key = (tuple(cur), tuple(ref), bucket)
+        key = (tuple(cur), tuple(ref), bucket, round(xy, 1), round(th))
         hit = self._matches.get(key)
         if hit is not None:
             return hit
         # The current cloud is thinned for the search (its cost is linear in the points); the
         # reference keeps full density, which is what the likelihood field and normals need.
         probe = subsample(voxel_downsample(cur_cloud, 0.1), _MATCH_POINTS)
-        cfg = self.config.scan_match.model_copy(
-            update={"min_fitness": self.config.topology.region_match_fitness, "search_step_theta_deg": 2.0}
+        cfg = sm.model_copy(
+            update={
+                "min_fitness": 0.0, "correlative": "always", "search_window_xy": xy, "search_window_theta_deg": th,
+                "search_step_theta_deg": 2.0 if th <= 40.0 else 3.0, "search_resolution": 0.05 if xy <= 1.5 else 0.1,
+            }
         )
-        result = match_scans(prepare_reference(ref_cloud, config=cfg), probe, initial=guess, config=cfg)
+        reference = prepare_reference(ref_cloud, config=cfg)
+        result = self._judge(match_scans(reference, probe, initial=guess, config=cfg), reference, probe)
         match = RegionMatch(ref_node=ref_node, cur_node=cur_node, result=result, ref_cloud=ref_cloud, cur_cloud=cur_cloud)
         self._matches.put(key, match)
         return match
+
+    def _judge(self, res: ScanMatchResult, reference: ReferenceScan, probe: FloatArray) -> ScanMatchResult:
+        """Region-match verdict: ICP converged (steps, RMSE, conditioning) and the overlap-restricted fitness holds."""
+        q = transform_points(res.pose, probe)
+        d, _ = reference.tree.query(q, distance_upper_bound=_COVER_DISTANCE)
+        near = np.isfinite(d)
+        inliers = int((d <= self.config.scan_match.inlier_distance).sum())
+        covered = float(near.mean()) if len(near) else 0.0
+        fitness = inliers / max(int(near.sum()), 1)
+        reasons = [res.reason] if res.reason else []
+        if covered < _MIN_COVER:
+            reasons.append(f"only {covered:.2f} of the cloud over the other region")
+        if fitness < self.config.topology.region_match_fitness or inliers < _MIN_INLIERS:
+            reasons.append(f"overlap fitness {fitness:.2f} ({inliers} inliers)")
+        return ScanMatchResult(
+            pose=res.pose, converged=not reasons, fitness=fitness, rmse=res.rmse, iterations=res.iterations,
+            information=res.information, conditioning=res.conditioning, used_correlative=res.used_correlative,
+            reason="; ".join(reasons),
+        )
 
     def explains(self, match: RegionMatch, n_cur: int, n_ref: int) -> bool:
         """Merge test: the smaller region's points lie within ``merge_radius`` of the larger's after alignment."""

@@ -1,0 +1,146 @@
+"""Kümmerle et al. (2009) relations error of the exported trajectory on the real SLAM benchmark logs.
+
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/mapping_relations.py [--only intel,aces] [--particles 10]
+
+Reads ``$SEMMAP_DATA`` or ``../shared/data`` (carmen_slam_benchmark: the intel, aces, fr079 and fr-clinic
+bags and the MIT CSAIL CARMEN log with their relation files), maps each with ``semmap``'s filter
+(the same code as ``semmap map``), scores the per-scan TUM trajectory against the relations, and
+writes benchmarks/results/mapping_relations.{json,md} beside the published numbers. The raw
+odometry (the input's odometry at every scan) is scored too, as the floor.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from mapping.config import ParticleConfig, SemmapConfig  # noqa: E402
+from mapping.evaluation.relations import read_relations, relation_errors, relations_error  # noqa: E402
+from mapping.io.sources import open_events  # noqa: E402
+from mapping.io.tum import Trajectory  # noqa: E402
+from mapping.map_export import trajectory  # noqa: E402
+from mapping.odometry import posed_scans  # noqa: E402
+from mapping.pipeline import map_path  # noqa: E402
+
+# Kümmerle et al. 2009, translational error (m): graph mapping, GMapping (SOURCE.md of the data folder).
+PUBLISHED = {
+    "intel": (0.031, 0.070),
+    "aces": (0.044, 0.060),
+    "fr079": (0.056, 0.061),
+    "mit-csail": (0.004, 0.049),
+    "fr-clinic": (0.143, 0.637),
+}
+LOGS = {
+    "intel": "rosbag/intel.sort.bag",
+    "aces": "rosbag/aces.sort.bag",
+    "fr079": "rosbag/fr079.sort.bag",
+    "fr-clinic": "rosbag/fr-clinic_robotlaser.sort.bag",
+    "mit-csail": "logs/mit-csail.clf",
+}
+
+
+def data_dir() -> Path:
+    env = os.environ.get("SEMMAP_DATA")
+    return Path(env) if env else ROOT.parent / "shared" / "data"
+
+
+def odometry_trajectory(path: Path) -> Trajectory:
+    pairs = list(posed_scans(open_events(path)))
+    return Trajectory(t=np.array([s.t for s, _ in pairs]), poses=np.array([p for _, p in pairs]))
+
+
+def split_stats(traj: Trajectory, relations) -> dict[str, float]:  # type: ignore[no-untyped-def]
+    """Mean translational error of relations under and over 10 s apart (local accuracy vs loop closure)."""
+    err, used, _ = relation_errors(traj, relations)
+    e = np.hypot(err[:, 0], err[:, 1])
+    dt = np.abs(relations.t2 - relations.t1)
+    short = used & (dt < 10.0)
+    long = used & (dt >= 10.0)
+    return {
+        "short_mean_m": round(float(e[short].mean()), 4) if short.any() else float("nan"),
+        "long_mean_m": round(float(e[long].mean()), 4) if long.any() else float("nan"),
+        "short_n": int(short.sum()),
+        "long_n": int(long.sum()),
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--only", default="", help="comma-separated subset of " + ",".join(LOGS))
+    ap.add_argument("--particles", type=int, default=10)
+    ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "mapping_relations"))
+    args = ap.parse_args()
+    base = data_dir() / "carmen_slam_benchmark"
+    if not base.is_dir():
+        sys.exit(f"real data not found at {base}: set SEMMAP_DATA")
+    names = [n for n in LOGS if not args.only or n in args.only.split(",")]
+    rows = []
+    for name in names:
+        path = base / LOGS[name]
+        rel = read_relations(base / "relations" / f"{name}.relations")
+        cfg = SemmapConfig(particles=ParticleConfig(count=args.particles, seed=0))
+        t0 = time.perf_counter()
+        mapper, _ = map_path(path, config=cfg)
+        dt = time.perf_counter() - t0
+        traj = trajectory(mapper)
+        ours = relations_error(traj, rel)
+        odo_traj = odometry_trajectory(path)
+        odo = relations_error(odo_traj, rel)
+        row = {
+            "log": name,
+            "nodes": len(mapper.nodes),
+            "scans": len(traj),
+            "seconds": round(dt, 1),
+            "ms_per_node": round(1000 * dt / max(len(mapper.nodes), 1), 1),
+            "regions": len(mapper.ml_particle().topology.members),
+            "trans_mean_m": round(ours.translation_m.mean, 4),
+            "trans_std_m": round(ours.translation_m.std, 4),
+            "trans_max_m": round(ours.translation_m.max, 4),
+            "rot_mean_deg": round(ours.rotation_deg.mean, 3),
+            "rot_std_deg": round(ours.rotation_deg.std, 3),
+            "used": ours.used,
+            "missing": ours.missing,
+            "odometry_trans_mean_m": round(odo.translation_m.mean, 4),
+            "published_graph_m": PUBLISHED[name][0],
+            "published_gmapping_m": PUBLISHED[name][1],
+            **split_stats(traj, rel),
+        }
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.with_suffix(".json").write_text(json.dumps(rows, indent=1) + "\n")
+    lines = [
+        f"# Kümmerle relations error of semmap's trajectory ({args.particles} particles, seed 0)",
+        "",
+        "| log | nodes | translational m (mean ± std, max) | rotational deg | relations < 10 s apart | ≥ 10 s apart "
+        "| raw odometry | graph mapping (2009) | GMapping | ms/node |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['log']} | {r['nodes']} | {r['trans_mean_m']:.3f} ± {r['trans_std_m']:.3f}, {r['trans_max_m']:.2f} "
+            f"| {r['rot_mean_deg']:.2f} ± {r['rot_std_deg']:.2f} | {r['short_mean_m']:.3f} (n={r['short_n']}) "
+            f"| {r['long_mean_m']:.3f} (n={r['long_n']}) | {r['odometry_trans_mean_m']:.3f} | {r['published_graph_m']} "
+            f"| {r['published_gmapping_m']} | {r['ms_per_node']} |"
+        )
+    lines += [
+        "",
+        "Relations under 10 s apart measure local accuracy (scan registration); those 10 s or more apart need loop",
+        "closure, which in this filter happens only through region edges accepted by scan matching (§IV-A.2).",
+    ]
+    out.with_suffix(".md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,118 @@
+"""Speed and memory of the semantic-graph filter on a ~1,000-node simulated tour.
+
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/mapping_speed.py [--particles 1,10,30,100] [--nodes 1000]
+
+For each particle count, in a fresh process (so peak RSS is that run's own): ms per node for all
+particles (median over the whole tour and over nodes 50-150 vs 900-1000, the growth check of issue 3)
+and peak RSS. The tour is simulated on the real ipa floor plan office_g (the largest; generated
+floors are used when the data is absent) until it has the requested number of nodes. Writes
+benchmarks/results/mapping_speed.{json,md}.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+
+def make_tour(nodes: int):  # type: ignore[no-untyped-def]
+    from mapping.config import SimulationConfig
+    from mapping.simulation.generated_floor import generated_floor
+    from mapping.simulation.ipa_floor import ipa_floor
+    from mapping.simulation.simulator import simulate_tour
+
+    try:
+        floor = ipa_floor("office_g")
+    except Exception:  # noqa: BLE001 - no real data: a generated floor
+        floor = generated_floor(seed=7)
+    cfg = SimulationConfig(tour_rooms=60, max_tour_length=nodes * 1.25, revisit_fraction=0.4)
+    return simulate_tour(floor, config=cfg, rng=np.random.default_rng(0))
+
+
+def run_child(particles: int, nodes: int) -> dict[str, object]:
+    from mapping.config import ParticleConfig, SemmapConfig
+    from mapping.semantic_graph import SemanticGraphMapper
+
+    tour = make_tour(nodes)
+    mapper = SemanticGraphMapper(SemmapConfig(particles=ParticleConfig(count=particles, seed=0)))
+    per_node: list[float] = []
+    last = time.perf_counter()
+    start = last
+    for ev in tour.events:
+        if mapper.push(ev):
+            now = time.perf_counter()
+            per_node.append(now - last)
+            last = now
+        if len(mapper.nodes) >= nodes:
+            break
+    total = time.perf_counter() - start
+    ms = 1000 * np.array(per_node)
+    early = ms[50:150] if len(ms) > 150 else ms
+    late = ms[-100:]
+    return {
+        "particles": particles,
+        "nodes": len(mapper.nodes),
+        "ms_per_node_median": round(float(np.median(ms)), 2),
+        "ms_per_node_mean": round(1000 * total / max(len(ms), 1), 2),
+        "ms_per_node_nodes_50_150": round(float(np.median(early)), 2),
+        "ms_per_node_last_100": round(float(np.median(late)), 2),
+        "growth_last_vs_early": round(float(np.median(late) / np.median(early)), 2),
+        "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
+        "regions_ml": len(mapper.ml_particle().topology.members),
+        "resamples": mapper.resamples,
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--particles", default="1,10,30,100")
+    ap.add_argument("--nodes", type=int, default=1000)
+    ap.add_argument("--child", type=int, default=0, help=argparse.SUPPRESS)
+    ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "mapping_speed"))
+    args = ap.parse_args()
+    if args.child:
+        print(json.dumps(run_child(args.child, args.nodes)))
+        return
+    rows = []
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+    for n in [int(x) for x in args.particles.split(",")]:
+        res = subprocess.run(
+            [sys.executable, __file__, "--child", str(n), "--nodes", str(args.nodes)],
+            capture_output=True, text=True, env=env, check=True,
+        )
+        row = json.loads(res.stdout.strip().splitlines()[-1])
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.with_suffix(".json").write_text(json.dumps(rows, indent=1) + "\n")
+    lines = [
+        f"# Semantic-graph filter speed, {args.nodes}-node simulated tour (office_g), one thread",
+        "",
+        "| particles | nodes | ms/node median | ms/node mean | median nodes 50-150 | median last 100 | growth | peak RSS MB |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['particles']} | {r['nodes']} | {r['ms_per_node_median']} | {r['ms_per_node_mean']} | "
+            f"{r['ms_per_node_nodes_50_150']} | {r['ms_per_node_last_100']} | {r['growth_last_vs_early']} | "
+            f"{r['peak_rss_mb']} |"
+        )
+    lines += ["", "Goals (issue 3): 10 particles <= 20 ms/node, growth <= 1.5x from node 100 to 1000."]
+    out.with_suffix(".md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()

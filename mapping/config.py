@@ -271,6 +271,27 @@ class SemanticsConfig(_Section):
     )
 
 
+class LanguageConfig(_Section):
+    """Narration grounding (ICRA 2014 §IV-C.2, §V-E; docs/language.md). Values the paper leaves open say why."""
+
+    enabled: bool = Field(True, description="ground utterances; False = `semmap map --no-language` (ablation)")
+    egocentric_correspondence: float = Field(0.8, ge=0.0, le=1.0, description="P(Φ=1) on the current region (paper)")
+    allocentric_correspondence: float = Field(
+        0.8, ge=0.0, le=1.0, description="P(Φ=1) ceiling of one referent region (paper: unstated; the egocentric value)"
+    )
+    unmapped_mass: float = Field(
+        0.25, ge=0.0, description="relation mass kept for a referent not (yet) in the map, against Σ of candidates"
+    )
+    landmark_keep: float = Field(0.3, gt=0.0, le=1.0, description="landmarks with weight below this × the best are pruned")
+    max_landmarks: int = Field(5, ge=1, description="landmark regions kept per landmark phrase")
+    max_figures: int = Field(5, ge=1, description="referent regions that receive a label factor per clause")
+    min_correspondence: float = Field(0.02, ge=0.0, le=1.0, description="smaller P(Φ=1) are not attached")
+    radius: float = Field(30.0, gt=0.0, description="metres; regions farther from the robot are not candidates")
+    reground: bool = Field(
+        True, description="re-ground earlier allocentric utterances at each new one (regions seen since count)"
+    )
+
+
 class SemmapConfig(_Section):
     """All sections together: what ``semmap map`` and a server session run with."""
 
@@ -285,6 +306,7 @@ class SemmapConfig(_Section):
     topology: TopologyConfig = TopologyConfig()
     weights: WeightConfig = WeightConfig()
     semantics: SemanticsConfig = SemanticsConfig()
+    language: LanguageConfig = LanguageConfig()
 
 
 def load_config(path: str | Path | None = None, **overrides: Any) -> SemmapConfig:

@@ -15,7 +15,7 @@ from server.auth import TicketSigner, load_or_create_token
 from server.jobs import JobManager, JobRunner, LocalJobRunner
 from server.log_replay import make_log_job
 from server.registry import SessionRegistry
-from server.routes import auth, health, jobs, session_views, sessions, web
+from server.routes import auth, health, jobs, session_views, sessions, tours, web
 from server.settings import Settings
 from server.store import Store
 
@@ -74,7 +74,7 @@ def create_app(
         return await call_next(request)
 
     errors.install(app)
-    for module in (health, auth, sessions, session_views, jobs, web):
+    for module in (health, auth, sessions, session_views, tours, jobs, web):
         app.include_router(module.router)
     if cfg.viewer:
         from server.routes import viewer

@@ -55,15 +55,24 @@ def make_log_job(registry: SessionRegistry):  # type: ignore[no-untyped-def]
         offset = row.offset
         if offset > total:  # the finish record is already in
             return {"session": live.row.id, "events": total}
+        # A paced replay (``speed`` tour seconds per wall second) lets a viewer watch the tour unfold.
+        speed = float(row.params.get("speed") or 0.0)
+        size = 5 if speed else BATCH
+        wall0, tour0 = time.monotonic(), None
         batch: list[tuple[str, str]] = []
         for i, ev in enumerate(open_events(path)):
             if i < offset:
                 continue
+            if speed:
+                tour0 = ev.t if tour0 is None else tour0
+                ahead = (ev.t - tour0) / speed - (time.monotonic() - wall0)
+                if ahead > 0:
+                    time.sleep(ahead)
             rec = ev.to_record()
             if shift:
                 rec["t"] = rec["t"] + shift
             batch.append((EVENT, canonical(rec)))
-            if len(batch) == BATCH:
+            if len(batch) == size:
                 ctx.check_cancel()
                 with live.append_lock:
                     live.append(batch, job=(ctx.id, i + 1))

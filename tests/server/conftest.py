@@ -53,7 +53,8 @@ class ServerProcess:
         raise RuntimeError("server did not start: " + self.log_text())
 
     def log_text(self) -> str:
-        self.log.flush()
+        if not self.log.closed:
+            self.log.flush()
         return (self.data.parent / f"server-{self.port}.log").read_text()[-3000:]
 
     def client(self, *, auth: bool = True) -> httpx.Client:

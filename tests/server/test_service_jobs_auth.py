@@ -1,0 +1,139 @@
+"""Log uploads as jobs (progress, SSE, cancel, bad input) and the token rules (bearer, cookie, tickets)."""
+
+from __future__ import annotations
+
+import io
+import json
+import tarfile
+import time
+
+import httpx
+from conftest import TOKEN
+
+
+def _sse(server, url: str, **kw) -> list[tuple[str, dict]]:
+    events = []
+    with httpx.stream("GET", server.base + url, timeout=60, **kw) as r:
+        assert r.status_code == 200, r.read()
+        assert r.headers["content-type"].startswith("text/event-stream")
+        kind = None
+        for line in r.iter_lines():
+            if line.startswith("event: "):
+                kind = line[7:]
+            elif line.startswith("data: "):
+                events.append((kind, json.loads(line[6:])))
+                if kind == "end":
+                    break
+    return events
+
+
+def test_log_job_progress_over_sse_with_ticket(server, tour_archive) -> None:
+    c = server.client()
+    sid = c.post("/api/sessions", json={"particles": 2}).json()["id"]
+    with tour_archive.open("rb") as fh:
+        r = c.post(f"/api/sessions/{sid}/log", files={"file": (tour_archive.name, fh)})
+    assert r.status_code == 202
+    body = r.json()
+    # The SSE URL works with no header and no cookie: the ticket is the credential.
+    events = _sse(server, body["events_url"])
+    assert events[-1] == ("end", {"state": "done"})
+    progress = [d["progress"] for k, d in events if k == "progress"]
+    assert progress == sorted(progress) and progress[-1] == 1.0
+    job = c.get(f"/api/jobs/{body['job']}").json()
+    assert (job["state"], job["session"], job["error"]) == ("done", sid, None)
+    assert c.get(f"/api/jobs/{body['job']}/result").json()["schema"] == "semmap.semantic-map/1"
+    # Without the ticket, or with a ticket of another job, the stream is refused.
+    bare = httpx.get(f"{server.base}/api/jobs/{body['job']}/events")
+    assert bare.status_code == 401 and bare.json() == {"detail": "ticket: missing (or send the bearer token)"}
+    other = c.post("/api/tickets", json={"scope": "job:someotherjob"}).json()["ticket"]
+    wrong = httpx.get(f"{server.base}/api/jobs/{body['job']}/events", params={"ticket": other})
+    assert wrong.status_code == 401 and wrong.json() == {"detail": "ticket: not valid for this URL"}
+
+
+def test_bad_logs_fail_with_a_message_naming_the_file(server, tmp_path) -> None:
+    c = server.client()
+    sid = c.post("/api/sessions", json={}).json()["id"]
+    r = c.post(f"/api/sessions/{sid}/log", files={"file": ("notes.docx", b"hello")})
+    assert r.status_code == 422 and r.json()["detail"].startswith("file: 'notes.docx' is not a known log kind")
+    # An archive whose member escapes its folder is rejected by the safe extraction.
+    evil = io.BytesIO()
+    with tarfile.open(fileobj=evil, mode="w:gz") as tar:
+        data = b'{"t": 0, "type": "odometry", "x": 0, "y": 0, "theta": 0}\n'
+        info = tarfile.TarInfo("../escape/tour.jsonl")
+        info.size = len(data)
+        tar.addfile(info, io.BytesIO(data))
+    job = c.post(f"/api/sessions/{sid}/log", files={"file": ("evil.tar.gz", evil.getvalue())}).json()["job"]
+    for _ in range(200):
+        row = c.get(f"/api/jobs/{job}").json()
+        if row["state"] in ("done", "failed"):
+            break
+        time.sleep(0.05)
+    assert row["state"] == "failed"
+    assert "evil.tar.gz" in row["error"] and "../escape/tour.jsonl" in row["error"]
+    assert str(server.data) not in row["error"]
+    assert c.get(f"/api/jobs/{job}/result").status_code == 409
+    # A bad line inside a tour names the member file and the line.
+    bad = io.BytesIO()
+    with tarfile.open(fileobj=bad, mode="w:gz") as tar:
+        data = b'{"t": 0, "type": "odometry", "x": 0, "y": 0}\n'
+        info = tarfile.TarInfo("tour/tour.jsonl")
+        info.size = len(data)
+        tar.addfile(info, io.BytesIO(data))
+    job = c.post(f"/api/sessions/{sid}/log", files={"file": ("bad.tar.gz", bad.getvalue())}).json()["job"]
+    for _ in range(200):
+        row = c.get(f"/api/jobs/{job}").json()
+        if row["state"] in ("done", "failed"):
+            break
+        time.sleep(0.05)
+    assert row["state"] == "failed" and row["error"].endswith("tour/tour.jsonl:1: theta: missing"), row
+
+
+def test_cancel_a_running_log_job(start_server, tour_archive) -> None:
+    server = start_server(env={"SEMMAP_TEST_REPLAY_DELAY": "0.2"})
+    c = server.client()
+    sid = c.post("/api/sessions", json={"particles": 2}).json()["id"]
+    with tour_archive.open("rb") as fh:
+        job = c.post(f"/api/sessions/{sid}/log", files={"file": (tour_archive.name, fh)}).json()["job"]
+    time.sleep(0.3)
+    assert c.delete(f"/api/jobs/{job}").status_code == 200
+    for _ in range(100):
+        row = c.get(f"/api/jobs/{job}").json()
+        if row["state"] == "cancelled":
+            break
+        time.sleep(0.05)
+    assert row["state"] == "cancelled" and row["progress"] < 1.0
+    assert c.get("/api/jobs/nope").json() == {"detail": "job_id: no job 'nope'"}
+
+
+def test_token_rules(server) -> None:
+    anon = server.client(auth=False)
+    assert anon.get("/api/health").json()["status"] == "ok"
+    assert anon.get("/openapi.json").status_code == 200
+    assert anon.get("/").status_code == 200
+    r = anon.get("/api/sessions")
+    assert r.status_code == 401 and r.json()["detail"].startswith("Authorization: missing")
+    wrong = anon.get("/api/sessions", headers={"Authorization": "Bearer nope"})
+    assert wrong.json() == {"detail": "Authorization: wrong token"}
+    assert anon.post("/api/login", json={"token": "nope"}).json() == {"detail": "token: wrong token"}
+    login = anon.post("/api/login", json={"token": TOKEN})
+    assert login.status_code == 204 and "httponly" in login.headers["set-cookie"].lower()
+    assert anon.get("/api/sessions").status_code == 200  # the cookie now rides along
+    # The OpenAPI document states the one error shape, validation errors included.
+    spec = anon.get("/openapi.json").json()
+    post = spec["paths"]["/api/sessions/{session_id}/events"]["post"]
+    assert post["responses"]["422"]["content"]["application/json"]["schema"] == {"$ref": "#/components/schemas/ErrorDetail"}
+    assert "HTTPValidationError" not in spec["components"]["schemas"]
+    assert anon.get("/static/../server/auth.py").status_code == 404
+
+
+def test_generated_token_is_stored_and_printed_once(start_server, tmp_path) -> None:
+    data = tmp_path / "gen"
+    s = start_server(data, env={"SEMMAP_TOKEN": ""})
+    token = (data / "token").read_text().strip()
+    assert len(token) >= 32 and (data / "token").stat().st_mode & 0o777 == 0o600
+    assert httpx.get(s.base + "/api/sessions", headers={"Authorization": f"Bearer {token}"}).status_code == 200
+    s.stop()
+    assert s.log_text().count(token) == 1
+    again = start_server(data, env={"SEMMAP_TOKEN": ""})
+    again.stop()
+    assert token not in again.log_text()

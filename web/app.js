@@ -1,0 +1,220 @@
+// The guided-tour page: plain JS over the semmap REST API (it talks to nothing else).
+"use strict";
+
+const $ = (id) => document.getElementById(id);
+const state = { session: null, job: null, events: null, poll: null };
+
+async function api(path, options = {}) {
+  const res = await fetch(path, { credentials: "same-origin", ...options });
+  if (res.status === 204) return null;
+  const type = res.headers.get("content-type") || "";
+  const body = type.includes("json") ? await res.json() : await res.text();
+  if (!res.ok) {
+    const err = new Error(body && body.detail ? body.detail : `HTTP ${res.status}`);
+    err.status = res.status;
+    throw err;
+  }
+  return body;
+}
+const postJSON = (path, body) =>
+  api(path, { method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify(body) });
+
+function setStatus(text) { $("status").textContent = text; }
+
+// -- login --------------------------------------------------------------------------------
+async function login(token) {
+  await postJSON("/api/login", { token });
+  history.replaceState(null, "", location.pathname);  // the token never stays in the address bar
+}
+
+async function start() {
+  const fromHash = new URLSearchParams(location.hash.slice(1)).get("token");
+  if (fromHash) { try { await login(fromHash); } catch (e) { $("login-error").textContent = e.message; } }
+  try {
+    await loadSessions();
+  } catch (e) {
+    if (e.status === 401) { $("login").hidden = false; setStatus("log in with the token the server printed"); return; }
+    throw e;
+  }
+  $("login").hidden = true;
+  $("app").hidden = false;
+  const wanted = new URLSearchParams(location.search).get("session");
+  if (wanted) await pickSession(wanted);
+  else if ($("session-select").value) await pickSession($("session-select").value);
+  setStatus("ready");
+}
+
+$("login-form").addEventListener("submit", async (ev) => {
+  ev.preventDefault();
+  try { await login($("token").value); await start(); } catch (e) { $("login-error").textContent = e.message; }
+});
+
+// -- sessions -----------------------------------------------------------------------------
+async function loadSessions() {
+  const sessions = await api("/api/sessions");
+  const sel = $("session-select");
+  sel.innerHTML = "";
+  for (const s of sessions) {
+    const opt = document.createElement("option");
+    opt.value = s.id;
+    opt.textContent = `${s.name || s.id} · ${s.particles} particles · ${s.events} events`;
+    sel.appendChild(opt);
+  }
+  if (state.session) sel.value = state.session;
+  return sessions;
+}
+
+$("session-select").addEventListener("change", () => pickSession($("session-select").value));
+
+$("create-session").addEventListener("click", async () => {
+  try {
+    const s = await postJSON("/api/sessions", {
+      particles: Number($("particles").value), seed: Number($("seed").value), name: `tour ${new Date().toLocaleTimeString()}`,
+    });
+    state.session = s.id;
+    await loadSessions();
+    await pickSession(s.id);
+    setStatus(`session ${s.id} created`);
+  } catch (e) { setStatus(e.message); }
+});
+
+async function pickSession(id) {
+  state.session = id;
+  $("session-select").value = id;
+  $("chat-log").innerHTML = "";
+  try {
+    const v = await api(`/api/sessions/${id}/viewer`);
+    $("viewer").src = v.url;
+  } catch (e) { $("viewer").removeAttribute("src"); }
+  if (state.poll) clearInterval(state.poll);
+  state.poll = setInterval(refresh, 1500);
+  await refresh();
+}
+
+async function refresh() {
+  if (!state.session) return;
+  const id = state.session;
+  try {
+    const s = await api(`/api/sessions/${id}`);
+    $("session-info").textContent = `${s.state}: ${s.events} events, ${s.nodes} nodes, ${s.regions} regions`;
+    if (s.nodes > 0) {
+      const [regions, here] = await Promise.all([api(`/api/sessions/${id}/regions`), api(`/api/sessions/${id}/region`)]);
+      drawRegions(regions, here);
+      $("grid").src = `/api/sessions/${id}/grid.png?r=${s.applied}`;
+    }
+  } catch (e) { $("session-info").textContent = e.message; }
+}
+
+function drawRegions(regions, here) {
+  $("current-region").textContent = here
+    ? `You are in region ${here.region}: ${here.top_label} (${here.top_category})` : "";
+  const ul = $("regions");
+  ul.innerHTML = "";
+  for (const r of regions) {
+    const li = document.createElement("li");
+    li.dataset.region = r.region;
+    if (here && here.region === r.region) li.className = "here";
+    const title = document.createElement("div");
+    title.textContent = `R${r.region} · ${r.top_label} · ${r.nodes} nodes`;
+    li.appendChild(title);
+    const cats = Object.entries(r.category).sort((a, b) => b[1] - a[1]).slice(0, 4);
+    for (const [name, p] of cats) {
+      const bar = document.createElement("div");
+      bar.className = "bar";
+      bar.innerHTML = `<span class="name"></span><span class="fill"></span><span class="p"></span>`;
+      bar.querySelector(".name").textContent = name;
+      bar.querySelector(".fill").style.width = `${Math.round(p * 100)}px`;
+      bar.querySelector(".p").textContent = p.toFixed(2);
+      li.appendChild(bar);
+    }
+    ul.appendChild(li);
+  }
+}
+
+// -- tours and uploads --------------------------------------------------------------------
+function followJob(job, eventsUrl) {
+  state.job = job;
+  if (state.events) state.events.close();
+  const es = new EventSource(eventsUrl);
+  state.events = es;
+  es.addEventListener("progress", (ev) => {
+    const d = JSON.parse(ev.data);
+    $("progress").value = d.progress;
+    $("job-status").textContent = `replay ${d.state} ${(100 * d.progress).toFixed(0)}%` + (d.error ? `: ${d.error}` : "");
+  });
+  es.addEventListener("end", (ev) => {
+    const d = JSON.parse(ev.data);
+    $("job-status").textContent = `replay ${d.state}`;
+    es.close();
+    refresh();
+    loadSessions();
+  });
+}
+
+$("run-tour").addEventListener("click", async () => {
+  if (!state.session) { setStatus("create or pick a session first"); return; }
+  try {
+    const j = await postJSON(`/api/sessions/${state.session}/simulate`, {
+      rooms: Number($("rooms").value), seed: Number($("seed").value), speed: Number($("speed").value),
+    });
+    $("job-status").textContent = "replay queued";
+    followJob(j.job, j.events_url);
+  } catch (e) { $("job-status").textContent = e.message; }
+});
+
+$("log-file").addEventListener("change", () => {
+  const file = $("log-file").files[0];
+  if (!file || !state.session) return;
+  const form = new FormData();
+  form.append("file", file);
+  const xhr = new XMLHttpRequest();
+  xhr.open("POST", `/api/sessions/${state.session}/log`);
+  xhr.upload.onprogress = (ev) => {
+    if (ev.lengthComputable) {
+      $("progress").value = ev.loaded / ev.total;
+      $("job-status").textContent = `uploading ${(100 * ev.loaded / ev.total).toFixed(0)}%`;
+    }
+  };
+  xhr.onload = () => {
+    const body = JSON.parse(xhr.responseText || "{}");
+    if (xhr.status === 202) followJob(body.job, body.events_url);
+    else $("job-status").textContent = body.detail || `upload failed (${xhr.status})`;
+  };
+  xhr.send(form);
+});
+
+// -- narration ----------------------------------------------------------------------------
+function describe(reply) {
+  if (!reply.understood) return `not understood: ${reply.reason}`;
+  const p = reply.parse || {};
+  const parts = [`understood (${p.kind || "parse"})`];
+  if (p.figure) parts.push(`figure "${p.figure}"`);
+  if (p.relation) parts.push(`relation "${p.relation}"`);
+  if (p.landmark) parts.push(`landmark "${p.landmark}"`);
+  parts.push(reply.regions_changed.length ? `changed regions ${reply.regions_changed.join(", ")}` : "no region changed");
+  if (reply.region) parts.push(`you are in R${reply.region.region} (${reply.region.top_label})`);
+  return parts.join(" · ");
+}
+
+$("chat-form").addEventListener("submit", async (ev) => {
+  ev.preventDefault();
+  const text = $("chat-input").value.trim();
+  if (!text || !state.session) return;
+  const li = document.createElement("li");
+  li.innerHTML = `<div class="said"></div><div class="reply">…</div>`;
+  li.querySelector(".said").textContent = text;
+  $("chat-log").appendChild(li);
+  $("chat-input").value = "";
+  const out = li.querySelector(".reply");
+  try {
+    const reply = await postJSON(`/api/sessions/${state.session}/utterances`, { text });
+    out.textContent = describe(reply);
+    out.className = `reply ${reply.understood ? "understood" : "rejected"}`;
+    refresh();
+  } catch (e) {
+    out.textContent = `rejected: ${e.message}`;
+    out.className = "reply rejected";
+  }
+});
+
+start().catch((e) => setStatus(e.message));

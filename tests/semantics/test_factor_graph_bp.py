@@ -152,7 +152,7 @@ def test_label_observation_raises_that_region_only_and_retract_restores():
     cat_before = sem.category_distribution(1)
     sem.observe_label(5, "kitchen", 0.8, key="utt-3")
     after = [sem.label_distribution(r) for r in (0, 1)]
-    assert after[1][i] > before[1][i] + 0.2
+    assert after[1][i] > 5 * before[1][i]
     np.testing.assert_array_equal(after[0], before[0])
     lounge = sem.categories.index("lounge")
     assert sem.category_distribution(1)[lounge] > cat_before[lounge]

@@ -42,7 +42,8 @@ def test_round_trip(tmp_path):
 @pytest.mark.parametrize(
     ("edit", "field", "reason"),
     [
-        (lambda d: d["category_appearance"]["lab"].update(room=0.9), "category_appearance.lab", "row must sum to 1, sums to 1.6"),
+        (lambda d: d["category_appearance"].update(lab={"room": 0.9, "hallway": 0.5, "open_area": 0.2}),
+         "category_appearance.lab", "row must sum to 1, sums to 1.6"),
         (lambda d: d["category_appearance"]["lab"].pop("room"), "category_appearance.lab.room", "missing entry"),
         (lambda d: d["category_appearance"].pop("office"), "category_appearance.office", "missing row"),
         (lambda d: d["confusion"]["laser"]["room"].update(room=-0.1, hallway=1.0), "confusion.laser.room.room",

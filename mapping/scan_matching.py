@@ -298,6 +298,10 @@ def _build_field(pts: FloatArray, cfg: ScanMatchConfig) -> _LikelihoodField:
     free[ij[:, 0], ij[:, 1]] = False
     dist = ndimage.distance_transform_edt(free) * res
     fine = np.exp(-0.5 * (dist / cfg.search_sigma) ** 2)
+    # A zero border (3 sigma from any point, so it changes no score) lets _lookup clip indices instead
+    # of masking them: a point off the grid lands on the border and scores 0.
+    fine[[0, -1], :] = 0.0
+    fine[:, [0, -1]] = 0.0
     # coarse[i, j] = max fine[i:i+k, j:j+k]: an upper bound on any fine score inside a k×k block.
     pad = np.pad(fine, ((0, k - 1), (0, k - 1)))
     coarse = sliding_window_view(pad, k, axis=0).max(axis=-1)
@@ -305,12 +309,14 @@ def _build_field(pts: FloatArray, cfg: ScanMatchConfig) -> _LikelihoodField:
     return _LikelihoodField(origin=lo, fine=fine, coarse=coarse, resolution=res, factor=k)
 
 
+_BATCH = 32  # correlative-search blocks evaluated per vectorised step
+
+
 def _lookup(grid: FloatArray, ix: NDArray[np.int64], iy: NDArray[np.int64]) -> FloatArray:
-    ix, iy = np.broadcast_arrays(ix, iy)
-    ok = (ix >= 0) & (ix < grid.shape[0]) & (iy >= 0) & (iy < grid.shape[1])
-    out = np.zeros(ix.shape)
-    out[ok] = grid[ix[ok], iy[ok]]
-    return out
+    """``grid[ix, iy]`` with off-grid cells read from the border (zero on the fine grid; on the coarse grid any
+    border value is still an upper bound of the zero it stands for)."""
+    nx, ny = grid.shape
+    return grid[np.clip(ix, 0, nx - 1), np.clip(iy, 0, ny - 1)]
 
 
 def correlative_search(
@@ -343,19 +349,24 @@ def correlative_search(
     by = iy0[:, None, None, :] + starts[None, None, :, None]
     bounds = _lookup(fld.coarse, bx, by).sum(axis=-1)
     order = np.argsort(bounds, axis=None)[::-1]
+    flat_bounds = bounds.ravel()[order]
     offs = np.arange(k)
     best_score, best = -1.0, (n_th, half, half)
-    for flat in order:
-        ti, bi, bj = np.unravel_index(flat, bounds.shape)
-        if bounds[ti, bi, bj] <= best_score:
+    # Blocks are opened in batches (same order, same stopping rule as one at a time: a batch is only
+    # opened while its best bound can still beat the best score), so Python overhead stays small.
+    for s0 in range(0, len(order), _BATCH):
+        if flat_bounds[s0] <= best_score:
             break  # no remaining block can beat the best fine score
-        ox = starts[bi] + offs[offs + starts[bi] <= half]
-        oy = starts[bj] + offs[offs + starts[bj] <= half]
-        fx = ix0[ti][None, None, :] + ox[:, None, None]
-        fy = iy0[ti][None, None, :] + oy[None, :, None]
-        scores = _lookup(fld.fine, fx, fy).sum(axis=-1)
-        a, b = np.unravel_index(int(np.argmax(scores)), scores.shape)
-        if scores[a, b] > best_score:
-            best_score, best = float(scores[a, b]), (int(ti), int(ox[a]), int(oy[b]))
+        batch = order[s0 : s0 + _BATCH][flat_bounds[s0 : s0 + _BATCH] > best_score]
+        ti, bi, bj = np.unravel_index(batch, bounds.shape)
+        ox = starts[bi][:, None] + offs[None, :]  # (b, k); offsets beyond the window are masked below
+        oy = starts[bj][:, None] + offs[None, :]
+        fx = ix0[ti][:, None, None, :] + ox[:, :, None, None]
+        fy = iy0[ti][:, None, None, :] + oy[:, None, :, None]
+        scores = _lookup(fld.fine, fx, fy).sum(axis=-1)  # (b, k, k)
+        scores[(ox > half)[:, :, None] | (oy > half)[:, None, :]] = -1.0
+        i, a_, b_ = np.unravel_index(int(np.argmax(scores)), scores.shape)
+        if scores[i, a_, b_] > best_score:
+            best_score, best = float(scores[i, a_, b_]), (int(ti[i]), int(ox[i, a_]), int(oy[i, b_]))
     ti, ox, oy = best
     return np.array([init[0] + ox * res, init[1] + oy * res, math.atan2(math.sin(thetas[ti]), math.cos(thetas[ti]))])

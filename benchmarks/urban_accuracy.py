@@ -107,7 +107,7 @@ def main() -> None:
         "",
         f"{len(seeds)} seed(s) × {frames}+ frames, {areas} areas each visited twice, {w}×{h}, label mIoU "
         f"{', '.join(f'{m:.3f}' for m in mious)}. Per-area accuracy = % of an area's frames in its "
-        "Hungarian-matched community (paper Tables 1-2); γ by the persistence sweep unless stated.",
+        "Hungarian-matched community (paper Tables 1-2); γ by the sweep (max plain modularity, persistence as tie-break) unless stated.",
         "",
         "| setting | mean per-area (± sd over seeds) | worst area | communities | γ |",
         "|---|---|---|---|---|",

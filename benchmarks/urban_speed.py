@@ -7,6 +7,10 @@ The large sets are long drives re-assembled from the route's per-frame entity sl
 stretches of 100-200 frames of a random area, centroids jittered by 0.3 m and 5 % of entities dropped.
 
     .venv/bin/python benchmarks/urban_speed.py [--quick]      # quick: (a), (b) and 10k only
+
+The machine is shared: wall times are inflated by other jobs (load average recorded). The "CPU s"
+column of the 1-worker row is the extraction's own CPU time, which contention inflates much less;
+on 2 idle cores the 2-worker wall time is about half of it plus the clustering.
 """
 
 from __future__ import annotations
@@ -65,19 +69,21 @@ def main() -> None:
              f"Load average at start: {', '.join(f'{x:.1f}' for x in os.getloadavg())}.", ""]  # fmt: skip
     # (a) end to end
     lines += ["## (a) 1,500-frame route, label images to communities", "",
-              "| setting | frames | total s | read | features | cluster | mean per-area |", "|---|---|---|---|---|---|---|"]  # fmt: skip
+              "| setting | frames | total s | read | features | cluster | CPU s (main process) | mean per-area |",
+              "|---|---|---|---|---|---|---|---|"]  # fmt: skip
     a_rows = []
     for label, cfg in [("sweep (default)", UrbanConfig()), ("γ = 1, 5 seeds", UrbanConfig(resolution=1.0)),
                        ("γ = 1, 1 worker", UrbanConfig(resolution=1.0, workers=1)),
                        ("γ = 1, full resolution (stride 1)", UrbanConfig(resolution=1.0, pixel_stride=1))]:  # fmt: skip
-        t = time.perf_counter()
+        t, cpu = time.perf_counter(), time.process_time()
         res = run_communities(root, settings=cfg)
-        total = time.perf_counter() - t
+        total, cpu = time.perf_counter() - t, time.process_time() - cpu
         ev = res.evaluation or {}
-        a_rows.append({"setting": label, "seconds": total, "timings": res.timings, "mean": ev.get("mean_per_area")})
+        a_rows.append({"setting": label, "seconds": total, "cpu_seconds": cpu, "timings": res.timings,
+                       "mean": ev.get("mean_per_area")})  # fmt: skip
         tm = res.timings
         lines.append(f"| {label} | {len(res.communities)} | {total:.1f} | {tm['read']:.2f} | {tm['features']:.1f} | "
-                     f"{tm['cluster']:.2f} | {fmt_pct(ev.get('mean_per_area'))} |")  # type: ignore[arg-type]  # fmt: skip
+                     f"{tm['cluster']:.2f} | {cpu:.1f} | {fmt_pct(ev.get('mean_per_area'))} |")  # type: ignore[arg-type]  # fmt: skip
         print(lines[-1], flush=True)
     out["end_to_end"] = a_rows
     # (b) dense vs sparse

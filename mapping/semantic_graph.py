@@ -89,6 +89,11 @@ class SemanticGraphMapper:
                 self._pending_appearance.append(event)
         elif isinstance(event, UtteranceEvent):
             self.utterances.append((event, len(self.nodes) - 1))
+            if self.config.language.enabled and self.nodes:  # §IV-C.2: ground into every particle
+                from mapping.language.grounding import narration_of
+
+                narration_of(self).hear(self.particles, event.text, node=len(self.nodes) - 1,
+                                        key=f"utterance:{len(self.utterances) - 1}")
         elif isinstance(event, ImageEvent):
             self.images.append((event, len(self.nodes) - 1))
             probs = self.scene.camera(event) if self.nodes else None

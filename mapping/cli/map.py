@@ -30,6 +30,7 @@ def register(app: typer.Typer) -> None:
         baseline: Annotated[str, typer.Option("--baseline", help="'none' or 'fixed' (the old framework)")] = "none",
         config_file: Annotated[Path | None, typer.Option("--config", help="JSON/YAML config override")] = None,
         pose_source: Annotated[str, typer.Option("--pose-source", help="CARMEN: 'odom' or 'flaser'")] = "odom",
+        no_language: Annotated[bool, typer.Option("--no-language", help="ablation: do not ground utterances")] = False,
     ) -> None:
         """Run the Rao-Blackwellized semantic-graph filter and write the ML particle's map."""
         if baseline not in ("none", "fixed"):
@@ -39,6 +40,7 @@ def register(app: typer.Typer) -> None:
             update={
                 "particles": ParticleConfig(**{**base.particles.model_dump(), "count": particles, "seed": seed}),
                 "topology": TopologyConfig(**{**base.topology.model_dump(), "baseline": baseline}),
+                "language": base.language.model_copy(update={"enabled": base.language.enabled and not no_language}),
             }
         )
         start = time.perf_counter()

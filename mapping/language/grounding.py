@@ -1,0 +1,260 @@
+"""Grounding parsed narration into each particle's semantic layer (ICRA 2014 §IV-C.2, §V-E).
+
+* **Egocentric** ("this is the kitchen"): one label observation λ_k on the region of the node where the
+  words were said, P(Φ_k = 1) = 0.8 (paper), through the layer's co-occurrence factor.
+* **Allocentric** ("the lounge is down the hall"): for every candidate landmark region R_l a weight
+  w(R_l) = Σ_v P(Λ_l = v) · P(λ_l | Λ = v) — the probability of hearing the landmark word from that
+  region's label marginal, which carries its appearance-inferred category, so a never-labelled hall is
+  still found (§V-E, Fig. 8). For every candidate referent region R_f the relation models give
+  p(rel | R_f, R_l, robot pose); landmarks are marginalised, Φ(R_f) = Σ_l w_l p_l(R_f) / Σ_l w_l, and
+  the referent's correspondence is P(Φ = 1) = ρ · Φ(R_f) / (Σ_g Φ(R_g) + ν): ρ the egocentric 0.8 as
+  a ceiling, ν the mass kept for a referent not in the map yet (the paper's future-work case). Each
+  kept referent gets a label factor on its mean node. Pruning (config ``language``): landmarks below
+  ``landmark_keep`` × the best weight and beyond ``radius`` are dropped, at most ``max_figures``
+  referents receive a factor.
+* **Robot as figure** ("we are next to the kitchen"): the landmark's word is grounded instead, with the
+  roles swapped (the current region as landmark) — exact for the symmetric relations, an approximation
+  for the others (stated deviation).
+* **Retraction and re-grounding**: all factors of one utterance share a key; :meth:`Narration.withdraw`
+  retracts it in every particle, which restores the marginals exactly (the layer recomputes from what
+  remains). A factor sits on a node, so splits and merges carry it with that node's region; because
+  regions seen after an allocentric utterance may be its true referent, each new utterance re-grounds
+  the earlier allocentric ones (retract, then ground on the current topology and poses).
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mapping.config import LanguageConfig
+from mapping.language.labels import cooccurrence, resolve_label
+from mapping.language.lexicon import PROJECTIVE
+from mapping.language.parser import ROBOT, Clause, UtteranceParse, parse_utterance
+from mapping.language.relations import Figures, Shape, corridor_likeness, score
+from mapping.particle import Particle
+
+log = logging.getLogger(__name__)
+#: Relations that still mean something with the robot as landmark when the landmark word is unknown.
+_ROBOT_FALLBACK = PROJECTIVE | {"around", "near"}
+
+
+@dataclass
+class ClauseGrounding:
+    """What one clause did in one particle: referent regions and their P(Φ = 1), or why nothing."""
+
+    label: str | None
+    regions: dict[int, float] = field(default_factory=dict)
+    skipped: str | None = None  # unknown_label, no_landmark_candidate, no_referent_candidate
+
+
+def _landmark_weights(p: Particle, regions: list[int], idx: int, co: NDArray[np.float64]) -> NDArray[np.float64]:
+    """P(hear the landmark word | R) for each region, from its label marginal (appearance-informed)."""
+    return np.array([float(p.semantics.label_distribution(r) @ co[:, idx]) for r in regions])
+
+
+def _halls(p: Particle, regions: list[int], shapes: dict[int, Shape]) -> list[tuple[Shape, float]]:
+    """The three most corridor-like regions with their weight P(C = hallway) (for "across from")."""
+    cats = p.semantics.categories
+    hk = cats.index("hallway") if "hallway" in cats else None
+    scored = []
+    for r in regions:
+        s = shapes[r]
+        w = float(p.semantics.category_distribution(r)[hk]) if hk is not None else 1.0
+        scored.append((w * corridor_likeness(s), s, w))
+    scored.sort(key=lambda t: -t[0])
+    return [(s, w) for _, s, w in scored[:3]]
+
+
+class _Context:
+    """One particle's regions, shapes and adjacency at the utterance's node (built once per grounding)."""
+
+    def __init__(self, p: Particle, node: int, cfg: LanguageConfig) -> None:
+        topo = p.topology
+        self.p = p
+        self.viewer = p.est[node].copy()
+        self.current = topo.region_of[node]
+        self.xy = {r: p.est[topo.members[r], :2] for r in topo.regions()}
+        self.regions = [r for r in topo.regions()
+                        if np.min(np.linalg.norm(self.xy[r] - self.viewer[:2], axis=1)) <= cfg.radius]
+        self.adjacency = topo.adjacency()
+        self._shapes: dict[int, Shape] = {}
+
+    def shape(self, r: int) -> Shape:
+        if r not in self._shapes:
+            self._shapes[r] = Shape.of(self.xy[r])
+        return self._shapes[r]
+
+    def adjacent(self, figs: list[int], r: int) -> NDArray[np.bool_]:
+        return np.array([(min(f, r), max(f, r)) in self.adjacency for f in figs])
+
+
+def _landmark_candidates(ctx: _Context, phrase: str, relation: str, cfg: LanguageConfig,
+                         co: NDArray[np.float64]) -> list[tuple[int | None, float]] | None:
+    """[(region or None for the robot, weight)], pruned; ``None`` when the phrase names nothing we know."""
+    if phrase == ROBOT:
+        return [(None, 1.0)]
+    lab = resolve_label(ctx.p.semantics, phrase)
+    if lab is None:
+        return [(None, 1.0)] if relation in _ROBOT_FALLBACK else None
+    w = _landmark_weights(ctx.p, ctx.regions, lab.index, co)
+    if w.size == 0:
+        return []
+    order = np.argsort(-w, kind="stable")[: cfg.max_landmarks]
+    keep = [i for i in order if w[i] >= cfg.landmark_keep * w[order[0]]]
+    return [(ctx.regions[i], float(w[i])) for i in keep]
+
+
+def _referent_scores(ctx: _Context, figs: list[int], relation: str, lm_sets: list[list[tuple[int | None, float]]],
+                     halls: list[tuple[Shape, float]]) -> NDArray[np.float64]:
+    """Φ(R_f) with the landmarks marginalised (pairs of landmarks for "between")."""
+    f = Figures.of([ctx.xy[r] for r in figs])
+    fig_ids = np.array(figs)
+    total = np.zeros(len(figs))
+    norm = 0.0
+    combos: list[list[tuple[int | None, float]]] = [[a] for a in lm_sets[0]]
+    if len(lm_sets) > 1:
+        combos = [[a, b] for a in lm_sets[0] for b in lm_sets[1] if a[0] is None or a[0] != b[0]]
+    for combo in combos:
+        weight = float(np.prod([w for _, w in combo]))
+        shapes = [None if r is None else ctx.shape(r) for r, _ in combo]
+        first = combo[0][0]
+        same = np.zeros(len(figs), bool)
+        for r, _ in combo:
+            if r is not None:
+                same |= fig_ids == r
+        adj = ctx.adjacent(figs, first) if first is not None else ctx.adjacent(figs, ctx.current)
+        total += weight * score(relation, f, shapes, ctx.viewer, adjacent=adj, halls=halls, same=same)
+        norm += weight
+    return total / norm if norm > 0 else total
+
+
+def ground_clause(p: Particle, clause: Clause, *, node: int, key: str, cfg: LanguageConfig,
+                  ctx: _Context | None = None) -> ClauseGrounding:
+    """Add one clause's label factors to particle ``p`` (under ``key``) and say where they went."""
+    sem = p.semantics
+    ctx = ctx or _Context(p, node, cfg)
+    if clause.relation is None:  # egocentric: the region where the words were said
+        out = ClauseGrounding(label=None)
+        for fig in clause.figures:
+            lab = resolve_label(sem, fig)
+            if lab is None:
+                return ClauseGrounding(label=fig, skipped="unknown_label")
+            sem.observe_label(node, lab.label, cfg.egocentric_correspondence, key=key)
+            out.label = lab.label
+            out.regions[ctx.current] = cfg.egocentric_correspondence
+        return out
+    co = cooccurrence(sem)
+    robot_figure = clause.figure == ROBOT
+    named = clause.landmarks if robot_figure else clause.figures
+    labs = [resolve_label(sem, w) for w in named[:1] if w != ROBOT] if robot_figure else \
+        [resolve_label(sem, w) for w in named]
+    if not labs or any(lab is None for lab in labs):
+        return ClauseGrounding(label=named[0], skipped="unknown_label")
+    if robot_figure:
+        lm_sets: list[list[tuple[int | None, float]]] = [[(ctx.current, 1.0)]]
+        figs = [r for r in ctx.regions if r != ctx.current]
+    else:
+        lm_sets = []
+        for phrase in clause.landmarks:
+            cands = _landmark_candidates(ctx, phrase, clause.relation, cfg, co)
+            if not cands:
+                return ClauseGrounding(label=labs[0].label, skipped="no_landmark_candidate")  # type: ignore[union-attr]
+            lm_sets.append(cands)
+        robot_landmark = all(r is None for r, _ in lm_sets[0])
+        figs = [r for r in ctx.regions if not (robot_landmark and r == ctx.current)]
+    if not figs:
+        return ClauseGrounding(label=labs[0].label, skipped="no_referent_candidate")  # type: ignore[union-attr]
+    halls = _halls(p, ctx.regions, {r: ctx.shape(r) for r in ctx.regions}) if clause.relation == "across_from" else []
+    phi = _referent_scores(ctx, figs, clause.relation, lm_sets, halls)
+    rho = cfg.allocentric_correspondence * phi / (phi.sum() + cfg.unmapped_mass)
+    out = ClauseGrounding(label=labs[0].label)  # type: ignore[union-attr]
+    for i in np.argsort(-rho, kind="stable")[: cfg.max_figures]:
+        if rho[i] < cfg.min_correspondence:
+            break
+        region = figs[int(i)]
+        anchor = p.topology.mean_node(region, p.est)
+        for lab in labs:
+            sem.observe_label(anchor, lab.label, float(rho[i]), key=key)  # type: ignore[union-attr]
+        out.regions[region] = float(rho[i])
+    return out
+
+
+def ground_parse(p: Particle, parse: UtteranceParse, *, node: int, key: str, cfg: LanguageConfig) -> list[ClauseGrounding]:
+    """Every clause of a usable parse; a rejected parse adds nothing."""
+    if not parse.usable or node < 0 or node >= len(p.est):
+        return []
+    ctx = _Context(p, node, cfg)
+    return [ground_clause(p, c, node=node, key=key, cfg=cfg, ctx=ctx) for c in parse.clauses]
+
+
+@dataclass
+class HeardUtterance:
+    key: str
+    text: str
+    node: int
+    parse: UtteranceParse
+    withdrawn: bool = False
+    #: particle id → one ClauseGrounding per clause (the latest grounding)
+    groundings: dict[int, list[ClauseGrounding]] = field(default_factory=dict)
+
+    def regions_changed(self, particle_id: int) -> list[int]:
+        return sorted({r for g in self.groundings.get(particle_id, []) for r in g.regions})
+
+
+class Narration:
+    """The utterances a mapper has heard, grounded into every particle (one per mapper)."""
+
+    def __init__(self, config: LanguageConfig | None = None) -> None:
+        self.config = config or LanguageConfig()
+        self.heard: dict[str, HeardUtterance] = {}
+
+    def hear(self, particles: list[Particle], text: str, *, node: int, key: str | None = None) -> HeardUtterance:
+        """Parse ``text`` said at ``node``, re-ground earlier allocentric utterances, ground this one."""
+        key = key or f"utterance:{len(self.heard)}"
+        if key in self.heard:
+            raise ValueError(f"utterance key {key!r} already used")
+        heard = HeardUtterance(key=key, text=text, node=node, parse=parse_utterance(text))
+        if not heard.parse.usable:
+            log.info("utterance %r not grounded: %s (%s)", text, heard.parse.reason, heard.parse.detail)
+        if self.config.reground:
+            for old in self.heard.values():
+                if not old.withdrawn and old.parse.kind == "allocentric":
+                    self._ground(particles, old, retract=True)
+        self.heard[key] = heard
+        self._ground(particles, heard, retract=False)
+        return heard
+
+    def _ground(self, particles: list[Particle], h: HeardUtterance, *, retract: bool) -> None:
+        for p in particles:
+            if retract:
+                p.semantics.retract(h.key)
+            h.groundings[p.id] = ground_parse(p, h.parse, node=h.node, key=h.key, cfg=self.config)
+
+    def withdraw(self, particles: list[Particle], key: str) -> None:
+        """Retract one utterance's factors from every particle (the API's ``DELETE``)."""
+        h = self.heard[key]
+        h.withdrawn = True
+        for p in particles:
+            p.semantics.retract(key)
+        h.groundings.clear()
+
+    def reground(self, particles: list[Particle]) -> None:
+        """Ground every live allocentric utterance again on the particles' current topology and poses."""
+        for h in self.heard.values():
+            if not h.withdrawn and h.parse.kind == "allocentric":
+                self._ground(particles, h, retract=True)
+
+
+def narration_of(mapper: object) -> Narration:
+    """The :class:`Narration` attached to a mapper (created on first use, with the mapper's config)."""
+    existing = getattr(mapper, "narration", None)
+    if isinstance(existing, Narration):
+        return existing
+    cfg = getattr(getattr(mapper, "config", None), "language", None)
+    n = Narration(cfg)
+    setattr(mapper, "narration", n)
+    return n

@@ -1,0 +1,173 @@
+"""Grounding narration into a particle's semantic layer (the real factor-graph layer, small exact layouts)."""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+import pytest
+
+from mapping.config import LanguageConfig, PoseGraphConfig
+from mapping.language.grounding import Narration, ground_parse
+from mapping.language.parser import parse_utterance
+from mapping.particle import Particle
+from mapping.pose_graph import PoseGraph
+from mapping.semantics import FactorGraphSemantics
+from mapping.topology import Topology
+
+HALL = {"hallway": 0.8, "room": 0.1, "open_area": 0.1}
+ROOM = {"room": 0.8, "hallway": 0.1, "open_area": 0.1}
+
+
+def build(layout: dict[str, tuple[list[tuple[float, float]], dict[str, float]]]) -> tuple[Particle, dict[str, int]]:
+    """A particle whose regions hold the given node positions, each node observed with the given appearance."""
+    topo, sem = Topology(), FactorGraphSemantics()
+    poses: list[tuple[float, float]] = []
+    ids: dict[str, int] = {}
+    for name, (xy, app) in layout.items():
+        rid = topo.new_region()
+        ids[name] = rid
+        for x, y in xy:
+            k = len(poses)
+            topo.add_node(k, rid)
+            sem.add_node(k, rid)
+            sem.observe_appearance(k, "laser", app)
+            poses.append((x, y))
+    est = np.column_stack([np.array(poses), np.zeros(len(poses))])
+    p = Particle(id=0, topology=topo, poses=PoseGraph(config=PoseGraphConfig()), semantics=sem, est=est)
+    return p, ids
+
+
+def room(x: float, y: float) -> list[tuple[float, float]]:
+    return [(x - 0.5, y - 0.5), (x + 0.5, y - 0.5), (x + 0.5, y + 0.5), (x - 0.5, y + 0.5)]
+
+
+LAYOUT = {
+    "hall": ([(float(x), 0.0) for x in range(21)], HALL),  # node 0 = the robot's position, facing east
+    "near_room": (room(1.0, 3.5), ROOM),  # beside the robot
+    "far_room": (room(15.0, 3.5), ROOM),  # down the hall
+    "south_room": (room(15.0, -3.5), ROOM),  # down the hall, other side
+    "away": (room(10.0, 16.0), ROOM),  # not on the hall
+}
+
+
+def labels_of(p: Particle) -> dict[int, np.ndarray]:
+    return {r: p.semantics.label_distribution(r) for r in p.topology.regions()}
+
+
+def idx(p: Particle, label: str) -> int:
+    return p.semantics.labels.index(label)
+
+
+def test_egocentric_label_raises_only_the_current_region() -> None:
+    p, ids = build(LAYOUT)
+    before = labels_of(p)
+    node = p.topology.members[ids["far_room"]][0]
+    ground_parse(p, parse_utterance("this is the kitchen"), node=node, key="u0", cfg=LanguageConfig())
+    after = labels_of(p)
+    k = idx(p, "kitchen")
+    assert after[ids["far_room"]][k] > 5 * before[ids["far_room"]][k]
+    assert int(np.argmax(after[ids["far_room"]])) == k
+    for name, r in ids.items():
+        if name != "far_room":
+            assert np.allclose(after[r], before[r])
+
+
+def test_rejected_utterances_change_no_marginal() -> None:
+    p, ids = build(LAYOUT)
+    before = labels_of(p)
+    for text in ("is this the kitchen?", "go to the kitchen", "this is not the kitchen", "the gym is upstairs",
+                 "hello robot", "the kitchen is next to"):
+        assert ground_parse(p, parse_utterance(text), node=0, key=text, cfg=LanguageConfig()) == []
+    after = labels_of(p)
+    assert all(np.array_equal(before[r], after[r]) for r in before)
+
+
+def test_allocentric_finds_an_unlabelled_hall_by_its_appearance() -> None:
+    """Fig. 8: "the lounge is down the hall" with no hall ever named."""
+    p, ids = build(LAYOUT)
+    before = labels_of(p)
+    out = ground_parse(p, parse_utterance("the lounge is down the hall"), node=0, key="u0", cfg=LanguageConfig())
+    assert out[0].skipped is None and out[0].label == "lounge"
+    # Two rooms really are down the hall: the description is ambiguous between them, and says so.
+    assert set(out[0].regions) == {ids["far_room"], ids["south_room"]}
+    after = labels_of(p)
+    k = idx(p, "lounge")
+    gain = {n: after[r][k] / before[r][k] for n, r in ids.items()}
+    assert gain["far_room"] > 2.0 and gain["south_room"] > 2.0
+    assert gain["near_room"] < 1.01 and gain["away"] < 1.01 and gain["hall"] < 1.01
+    # One room down the hall: the named label comes first there.
+    p, ids = build({k_: v for k_, v in LAYOUT.items() if k_ != "south_room"})
+    ground_parse(p, parse_utterance("the lounge is down the hall"), node=0, key="u0", cfg=LanguageConfig())
+    assert int(np.argmax(p.semantics.label_distribution(ids["far_room"]))) == k
+
+
+def test_robot_frame_relation_and_between() -> None:
+    layout = {**LAYOUT, "mid_room": (room(8.0, 3.5), ROOM)}
+    p, ids = build(layout)
+    cfg = LanguageConfig()
+    ground_parse(p, parse_utterance("this is the office"), node=p.topology.members[ids["near_room"]][0], key="a", cfg=cfg)
+    ground_parse(p, parse_utterance("this is the conference room"), node=p.topology.members[ids["far_room"]][0],
+                 key="b", cfg=cfg)
+    out = ground_parse(p, parse_utterance("the lab is between the office and the conference room"), node=0, key="c",
+                       cfg=cfg)
+    best = max(out[0].regions, key=out[0].regions.get)
+    assert best == ids["mid_room"]
+    viewer = np.array([8.0, 0.0, 0.0])  # stand in the hall at x = 8 facing east: mid_room is on the left
+    node = int(np.argmin(np.linalg.norm(p.est[:, :2] - viewer[:2], axis=1)))
+    out = ground_parse(p, parse_utterance("the study is on the left"), node=node, key="d", cfg=cfg)
+    assert max(out[0].regions, key=out[0].regions.get) == ids["mid_room"]
+
+
+def test_withdraw_restores_the_marginals_exactly() -> None:
+    p, ids = build(LAYOUT)
+    before = labels_of(p)
+    narration = Narration(LanguageConfig())
+    heard = narration.hear([p], "the lounge is down the hall", node=0)
+    assert heard.regions_changed(p.id)
+    assert not all(np.allclose(before[r], labels_of(p)[r]) for r in before)
+    narration.withdraw([p], heard.key)
+    after = labels_of(p)
+    assert all(np.allclose(before[r], after[r], atol=1e-12) for r in before)
+
+
+def test_factors_follow_their_node_through_a_split() -> None:
+    p, ids = build(LAYOUT)
+    r = ids["far_room"]
+    node = p.topology.members[r][0]
+    ground_parse(p, parse_utterance("we are in the lab"), node=node, key="u", cfg=LanguageConfig())
+    moved = p.topology.members[r][2:]
+    new = p.topology.split(r, moved)
+    p.semantics.split(r, new, moved)
+    k = idx(p, "lab")
+    assert p.semantics.label_distribution(r)[k] > p.semantics.label_distribution(new)[k] + 0.2
+
+
+def test_unknown_label_is_tied_to_its_nearest_category(caplog: pytest.LogCaptureFixture) -> None:
+    p, ids = build(LAYOUT)
+    node = p.topology.members[ids["far_room"]][0]
+    with caplog.at_level(logging.WARNING):
+        out = ground_parse(p, parse_utterance("this is the cafeteria"), node=node, key="u", cfg=LanguageConfig())
+    assert out[0].label == "lounge" and "cafeteria" in caplog.text
+    out = ground_parse(p, parse_utterance("this is the zorblax"), node=node, key="v", cfg=LanguageConfig())
+    assert out[0].skipped == "unknown_label"
+
+
+def test_reground_sees_regions_mapped_after_the_utterance() -> None:
+    """An utterance about a room not mapped yet: re-grounding at the next utterance moves it there."""
+    p, ids = build({k: v for k, v in LAYOUT.items() if k in ("hall", "near_room")})
+    narration = Narration(LanguageConfig())
+    first = narration.hear([p], "the lounge is down the hall", node=0)
+    assert first.regions_changed(p.id) in ([], [ids["near_room"]])
+    # The robot drives on and maps the far room.
+    far = p.topology.new_region()
+    for x, y in room(15.0, 3.5):
+        k = p.topology.n_nodes
+        p.topology.add_node(k, far)
+        p.semantics.add_node(k, far)
+        p.semantics.observe_appearance(k, "laser", ROOM)
+        p.est = np.vstack([p.est, [x, y, 0.0]])
+    narration.hear([p], "hello robot", node=0)
+    assert far in first.regions_changed(p.id)
+    k = idx(p, "lounge")
+    assert int(np.argmax(p.semantics.label_distribution(far))) == k

@@ -58,7 +58,7 @@ class FactorGraphSemantics:
         # Shared immutable tables.
         self._log_prior = np.log(np.maximum(m.prior, _TINY))
         self._app = m.appearance_table  # (K, A)
-        self._conf = {s: m.confusion_table(s) for s in ("laser", "camera")}
+        self._conf = {s: m.confusion_table(s) for s in m.confusion}  # other sources: identity
         self._psi = m.label_table  # (K, L)
         self._co = m.cooccurrence  # (L, L)
         # Per-particle state (values immutable; dicts copied by copy()).
@@ -155,8 +155,8 @@ class FactorGraphSemantics:
         if q is None:
             log.warning("appearance of node %d from %s names no known class: ignored", node, source)
             return
-        conf = self._conf.get(source, np.eye(len(self._classes)))
-        e = np.log(np.maximum(conf @ q, _TINY))  # Σ_l P(l | a) q(l) for every a
+        conf = self._conf.get(source)
+        e = np.log(np.maximum(q if conf is None else conf @ q, _TINY))  # Σ_l P(l | a) q(l) for every a
         ev = dict(self._evidence.get(node, {}))
         key = (source, builtin)
         ev[key] = ev[key] + e if key in ev else e
@@ -177,7 +177,10 @@ class FactorGraphSemantics:
         ev = self._evidence.get(node)
         if not ev:
             return np.zeros(len(self._classes))
-        return np.sum(list(ev.values()), axis=0)
+        total = np.zeros(len(self._classes))
+        for v in ev.values():  # one or two entries: a loop beats np.sum's list conversion
+            total = total + v
+        return total
 
     def _refresh_node(self, node: int, *, incremental: bool = True) -> None:
         """Message a_n → C_r: log Σ_a P(a | C) e_n(a); the region sum is updated by the difference."""

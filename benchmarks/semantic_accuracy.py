@@ -1,0 +1,206 @@
+"""Semantic accuracy by category without language (ICRA 2014 Table II, "Without Lang"), and pie charts.
+
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/semantic_accuracy.py [--floors 1,2,3,4] [--particles 10]
+
+Simulated tours of generated floors (simulator defaults: laser classifier accuracy 0.8, camera 0.7, each
+wrong class equally likely; utterances removed), mapped by ``SemanticGraphMapper`` with the factor-graph
+layer, in four modes:
+
+- ``laser``: only the tour's laser ``appearance`` events; ``camera``: only camera events; ``both``;
+  in these the semantic model's confusion tables are the simulator's (0.8 / 0.7) and the built-in
+  classifiers are off;
+- ``builtin_laser``: no appearance events at all; the shipped laser classifier runs on every node's scan,
+  with the shipped model (its held-out ipa confusion).
+
+Semantic accuracy per true region = mean over its nodes of cos(map category distribution, one-hot truth)
+(``mapping.evaluation.map_metrics.evaluate_map``), averaged per category over all regions of all tours.
+Writes ``benchmarks/results/semantic_accuracy.{json,md}`` and the pie-chart figures
+``semantic_pies_map.png`` (Fig. 1/6: every region's category distribution at its mean node) and
+``semantic_pies_regions.png`` (Fig. 7a: a few regions with appearance only).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+from PIL import Image, ImageDraw
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+RESULTS = ROOT / "benchmarks" / "results"
+
+from mapping.config import ParticleConfig, SemanticsConfig, SemmapConfig, SimulationConfig  # noqa: E402
+from mapping.evaluation.map_metrics import evaluate_map  # noqa: E402
+from mapping.io.truth import Truth  # noqa: E402
+from mapping.map_export import semantic_map  # noqa: E402
+from mapping.semantic_graph import SemanticGraphMapper  # noqa: E402
+from mapping.semantics import FactorGraphSemantics, default_semantic_model  # noqa: E402
+from mapping.simulation import generated_floor, simulate_tour  # noqa: E402
+
+MODES = ("laser", "camera", "both", "builtin_laser")
+CATS = ("conference_room", "elevator_lobby", "hallway", "lab", "lounge", "office")
+COLOURS = {"conference_room": (228, 26, 28), "elevator_lobby": (55, 126, 184), "hallway": (77, 175, 74),
+           "lab": (152, 78, 163), "lounge": (255, 200, 0), "office": (166, 86, 40)}
+DIGEST = "sha256:" + "0" * 64
+
+
+def simulated_confusion(accuracy: float, classes: list[str]) -> dict[str, dict[str, float]]:
+    off = (1.0 - accuracy) / (len(classes) - 1)
+    return {a: {b: (accuracy if a == b else off) for b in classes} for a in classes}
+
+
+def run_mode(tour, mode: str, *, particles: int):  # type: ignore[no-untyped-def]
+    sim = SimulationConfig()
+    events = [e for e in tour.events if e.type != "utterance"]
+    if mode == "builtin_laser":
+        events = [e for e in events if e.type != "appearance"]
+        model = default_semantic_model()
+        sem_cfg = SemanticsConfig()
+    else:
+        keep = {"laser": {"laser"}, "camera": {"camera"}, "both": {"laser", "camera"}}[mode]
+        events = [e for e in events if e.type != "appearance" or e.source in keep]
+        base = default_semantic_model()
+        model = base.with_tables(confusion={
+            "laser": simulated_confusion(sim.laser_classifier_accuracy, base.appearance_classes),
+            "camera": simulated_confusion(sim.camera_classifier_accuracy, base.appearance_classes)})
+        sem_cfg = SemanticsConfig(laser_classifier=None)
+    cfg = SemmapConfig(particles=ParticleConfig(count=particles), semantics=sem_cfg)
+    t0 = time.perf_counter()
+    mapper = SemanticGraphMapper(cfg, semantics=lambda: FactorGraphSemantics(model)).run(events)
+    dt = time.perf_counter() - t0
+    doc = semantic_map(mapper, input_digest=DIGEST)
+    return doc, evaluate_map(doc, Truth(tour.truth)), dt, mapper
+
+
+def pie(draw: ImageDraw.ImageDraw, cx: float, cy: float, r: float, dist: dict[str, float]) -> None:
+    start = -90.0
+    for c in CATS:
+        sweep = 360.0 * dist.get(c, 0.0)
+        if sweep > 0.2:
+            draw.pieslice([cx - r, cy - r, cx + r, cy + r], start, start + sweep, fill=COLOURS[c])
+        start += sweep
+    draw.ellipse([cx - r, cy - r, cx + r, cy + r], outline=(0, 0, 0))
+
+
+def legend(draw: ImageDraw.ImageDraw, x: int, y: int) -> None:
+    for i, c in enumerate(CATS):
+        draw.rectangle([x, y + 16 * i, x + 12, y + 16 * i + 12], fill=COLOURS[c])
+        draw.text((x + 18, y + 16 * i), c, fill=(0, 0, 0))
+
+
+def map_figure(doc, tour, path: Path, title: str) -> None:  # type: ignore[no-untyped-def]
+    """Fig. 1/6 style: the floor, the ML particle's nodes, a pie of each region's category distribution."""
+    floor = tour.floor
+    scale = 8.0  # px per metre
+    w, h = floor.extent
+    img = Image.new("RGB", (int(w * scale) + 180, int(h * scale) + 40), "white")
+    grey = Image.fromarray(np.where(floor.occupied, 90, 255).astype(np.uint8)).resize(
+        (int(w * scale), int(h * scale)), Image.NEAREST)
+    img.paste(grey.convert("RGB"), (0, 30))
+    draw = ImageDraw.Draw(img)
+    draw.text((4, 4), title, fill=(0, 0, 0))
+    # Map frame → floor frame through the truth frame (the map frame is the first node's odometry frame).
+    sx, sy, st = tour.start_pose
+    c, s = math.cos(st), math.sin(st)
+
+    def to_px(x: float, y: float) -> tuple[float, float]:
+        wx, wy = sx + c * x - s * y, sy + s * x + c * y
+        return wx * scale, 30 + (h - wy) * scale
+
+    for n in doc.nodes:
+        px, py = to_px(n.pose[0], n.pose[1])
+        draw.ellipse([px - 1.5, py - 1.5, px + 1.5, py + 1.5], fill=(120, 120, 120))
+    for r in doc.regions:
+        pts = np.array([doc.nodes[i].pose[:2] for i in r.nodes])
+        px, py = to_px(*pts.mean(axis=0))
+        pie(draw, px, py, 7 + 2 * math.sqrt(len(r.nodes)), r.category)
+    legend(draw, int(w * scale) + 10, 40)
+    img.save(path)
+
+
+def region_figure(doc, metrics, path: Path) -> None:  # type: ignore[no-untyped-def]
+    """Fig. 7a style: the category pie of the best-matching map region of one true region per category."""
+    img = Image.new("RGB", (140 * len(CATS) + 160, 190), "white")
+    draw = ImageDraw.Draw(img)
+    dists = {r.id: r.category for r in doc.regions}
+    x = 10
+    for cat in CATS:
+        rs = [r for r in metrics.by_region if r.category == cat]
+        if not rs:
+            continue
+        best = max(rs, key=lambda r: r.nodes)
+        pie(draw, x + 60, 95, 55, dists[best.best_region])
+        draw.text((x, 160), f"{best.region}: {cat}", fill=(0, 0, 0))
+        draw.text((x, 174), f"accuracy {best.semantic_accuracy:.2f}", fill=(0, 0, 0))
+        x += 140
+    draw.text((10, 5), "appearance only (laser + camera), no language", fill=(0, 0, 0))
+    legend(draw, x + 10, 30)
+    img.save(path)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--floors", default="1,2,3,4")
+    ap.add_argument("--particles", type=int, default=10)
+    args = ap.parse_args()
+    seeds = [int(s) for s in args.floors.split(",")]
+    per_region: dict[str, dict[str, list[float]]] = {m: defaultdict(list) for m in MODES}
+    overall: dict[str, list[float]] = defaultdict(list)
+    times: dict[str, list[float]] = defaultdict(list)
+    sim = SimulationConfig()
+    for seed in seeds:
+        tour = simulate_tour(generated_floor(seed=seed), config=sim, rng=np.random.default_rng(seed))
+        for mode in MODES:
+            doc, met, dt, mapper = run_mode(tour, mode, particles=args.particles)
+            for r in met.by_region:
+                per_region[mode][r.category].append(r.semantic_accuracy)
+            overall[mode].append(met.semantic_accuracy)
+            times[mode].append(1000 * dt / max(len(doc.nodes), 1))
+            print(f"floor {seed} {mode:14s} nodes {len(doc.nodes)} regions {len(doc.regions)} "
+                  f"semantic {met.semantic_accuracy:.3f} ({times[mode][-1]:.1f} ms/node)", flush=True)
+            if seed == seeds[0] and mode == "both":
+                map_figure(doc, tour, RESULTS / "semantic_pies_map.png",
+                           f"generated floor {seed}: ML particle, category per region (laser + camera, no language)")
+                region_figure(doc, met, RESULTS / "semantic_pies_regions.png")
+    table = {m: {c: (float(np.mean(v)) if (v := per_region[m].get(c)) else None) for c in CATS} for m in MODES}
+    counts = {c: len(per_region["both"].get(c, [])) for c in CATS}
+    out = {"floors": seeds, "particles": args.particles,
+           "simulated_classifiers": {"laser_accuracy": sim.laser_classifier_accuracy,
+                                     "camera_accuracy": sim.camera_classifier_accuracy,
+                                     "wrong_class": "uniform over the other two", "top_probability": "U(0.5, 0.95)"},
+           "by_category": table, "regions_per_category": counts,
+           "mean_over_regions": {m: float(np.mean([x for v in per_region[m].values() for x in v])) for m in MODES},
+           "ms_per_node": {m: float(np.median(times[m])) for m in MODES}}
+    (RESULTS / "semantic_accuracy.json").write_text(json.dumps(out, indent=1) + "\n")
+    lines = [
+        "# Semantic accuracy without language (ICRA 2014 Table II), simulated tours", "",
+        f"Generated floors {seeds}, default tours, {args.particles} particles, utterances removed. Simulated "
+        f"classifiers: laser correct {sim.laser_classifier_accuracy:.0%}, camera {sim.camera_classifier_accuracy:.0%} "
+        "(each wrong class equally likely, top probability U(0.5, 0.95)); `builtin_laser` = no appearance events, "
+        "the shipped laser classifier on each node's scan. Score = cosine of the node's region category "
+        "distribution with the true one-hot category, averaged per region then per category (%).", "",
+        "| category | regions | " + " | ".join(MODES) + " |", "|---|---|" + "---|" * len(MODES),
+    ]
+    for c in CATS:
+        cells = [f"{100 * table[m][c]:.1f}" if table[m][c] is not None else "–" for m in MODES]
+        lines.append(f"| {c} | {counts[c]} | " + " | ".join(cells) + " |")
+    lines.append("| **all regions** | " + str(sum(counts.values())) + " | "
+                 + " | ".join(f"{100 * out['mean_over_regions'][m]:.1f}" for m in MODES) + " |")
+    lines += ["", "Paper, without language (S3 / MF): conference 8.8 / 15.1, elevator lobby 18.8 / 12.8, hallway "
+              "44.5 / 58.5, lab 11.8 / 27.2, lounge 28.6 / 36.6, office 78.1 / 45.6.", "",
+              "Mapper cost (median ms per node, all particles): "
+              + ", ".join(f"{m} {out['ms_per_node'][m]:.1f}" for m in MODES), "",
+              "Figures: `semantic_pies_map.png` (Fig. 1/6 style), `semantic_pies_regions.png` (Fig. 7a style)."]
+    (RESULTS / "semantic_accuracy.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()

@@ -4,33 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 from PIL import Image
-from scipy import ndimage
+from semantics_helpers import make_set, texture
 
+from mapping.config import ParticleConfig, SemanticsConfig, SemmapConfig
+from mapping.events import ImageEvent, OdometryEvent, ScanEvent
+from mapping.semantic_graph import SemanticGraphMapper
 from mapping.semantics.crfh import classify_image, train_camera
-
-
-def texture(cls: str, rng: np.random.Generator, size: int = 72) -> np.ndarray:
-    """hallway: oriented stripes (long vertical edges); room: smooth blobs; open_area: fine isotropic grain."""
-    noise = rng.standard_normal((size, size))
-    if cls == "hallway":
-        period = rng.uniform(6, 12)
-        x = np.arange(size)[None, :] + rng.uniform(0, period)
-        img = np.sin(2 * np.pi * x / period) + 0.6 * ndimage.gaussian_filter(noise, 1.0)
-    elif cls == "room":
-        img = ndimage.gaussian_filter(noise, rng.uniform(4, 6))
-        img /= img.std()
-    else:
-        img = ndimage.gaussian_filter(noise, 0.7)
-        img /= img.std()
-    img = (img - img.min()) / (np.ptp(img) + 1e-9) * rng.uniform(0.6, 1.0) + rng.uniform(0, 0.2)
-    return (np.clip(img, 0, 1) * 255).astype(np.uint8)
-
-
-def make_set(root, rng, per_class):
-    for cls in ("room", "hallway", "open_area"):
-        (root / cls).mkdir(parents=True)
-        for i in range(per_class):
-            Image.fromarray(texture(cls, rng)).save(root / cls / f"{i:03d}.png")
 
 
 def test_camera_classifier_separates_texture_classes(tmp_path):
@@ -55,3 +34,42 @@ def test_camera_classifier_separates_texture_classes(tmp_path):
     again = load_classifier(p)
     f = next((tmp_path / "test" / "room").iterdir())
     assert classify_image(again, f) == classify_image(model, f)
+
+
+def _corridor_events(tour_dir, n_images):
+    """A 6 m straight drive in an open space with one image event per metre (files under tour_dir/images)."""
+    angles = np.linspace(-np.pi / 2, np.pi / 2, 91)
+    sin = np.maximum(np.abs(np.sin(angles)), 1e-9)
+    ranges = np.minimum(1.0 / sin, 20.0)  # walls 1 m to either side, open ahead
+    events = []
+    for k in range(31):
+        t = 0.2 * k
+        events.append(OdometryEvent(t=t, x=0.2 * k, y=0.0, theta=0.0))
+        events.append(ScanEvent(t=t, angle_min=-np.pi / 2, angle_increment=float(angles[1] - angles[0]),
+                                range_min=0.05, range_max=30.0, ranges=ranges))
+        if k % 5 == 2 and k // 5 < n_images:
+            events.append(ImageEvent(t=t, file=f"images/{k:03d}.png", where=f"{tour_dir / 'tour.jsonl'}:{k + 1}"))
+    return events
+
+
+def test_mapper_classifies_image_events_with_a_loaded_camera_model(tmp_path):
+    rng = np.random.default_rng(11)
+    make_set(tmp_path / "train", rng, 12)
+    model_path = train_camera(tmp_path / "train").save(tmp_path / "camera.json")
+    tour = tmp_path / "tour"
+    (tour / "images").mkdir(parents=True)
+    for k in range(31):
+        Image.fromarray(texture("hallway", rng)).save(tour / "images" / f"{k:03d}.png")
+    events = _corridor_events(tour, n_images=6)
+
+    def run(**sem):
+        cfg = SemmapConfig(particles=ParticleConfig(count=1), semantics=SemanticsConfig(laser_classifier=None, **sem))
+        return SemanticGraphMapper(cfg).run(events).particles[0]
+
+    with_camera = run(camera_classifier=str(model_path))
+    without = run()
+    r = with_camera.topology.region_of[0]
+    hall = with_camera.semantics.categories.index("hallway")
+    assert with_camera.semantics.category_distribution(r)[hall] > 0.5
+    np.testing.assert_allclose(without.semantics.category_distribution(without.topology.region_of[0]),
+                               without.semantics.model.prior, atol=1e-12)

@@ -290,6 +290,7 @@ class LanguageConfig(_Section):
     reground: bool = Field(
         True, description="re-ground earlier allocentric utterances at each new one (regions seen since count)"
     )
+    reground_window: int = Field(5, ge=0, description="how many of the latest allocentric utterances are re-grounded")
 
 
 class SemmapConfig(_Section):

@@ -56,31 +56,35 @@ def _landmark_weights(p: Particle, regions: list[int], idx: int, co: NDArray[np.
     return np.array([float(p.semantics.label_distribution(r) @ co[:, idx]) for r in regions])
 
 
-def _halls(p: Particle, regions: list[int], shapes: dict[int, Shape]) -> list[tuple[Shape, float]]:
-    """The three most corridor-like regions with their weight P(C = hallway) (for "across from")."""
-    cats = p.semantics.categories
-    hk = cats.index("hallway") if "hallway" in cats else None
-    scored = []
-    for r in regions:
-        s = shapes[r]
-        w = float(p.semantics.category_distribution(r)[hk]) if hk is not None else 1.0
-        scored.append((w * corridor_likeness(s), s, w))
-    scored.sort(key=lambda t: -t[0])
-    return [(s, w) for _, s, w in scored[:3]]
+def _halls(ctx: _Context) -> list[tuple[Shape, float]]:
+    """The three most corridor-like of the five likeliest hallways, with P(C = hallway) (for "across from")."""
+    cats = ctx.p.semantics.categories
+    if "hallway" not in cats:
+        return []
+    hk = cats.index("hallway")
+    w = np.array([float(ctx.p.semantics.category_distribution(r)[hk]) for r in ctx.regions])
+    top = [ctx.regions[i] for i in np.argsort(-w, kind="stable")[:5]]
+    scored = sorted(((float(w[ctx.regions.index(r)]) * corridor_likeness(ctx.shape(r)), r) for r in top), reverse=True)
+    return [(ctx.shape(r), float(w[ctx.regions.index(r)])) for _, r in scored[:3]]
 
 
 class _Context:
-    """One particle's regions, shapes and adjacency at the utterance's node (built once per grounding)."""
+    """One particle's regions near the robot, flattened for the relation models (built once per utterance)."""
 
     def __init__(self, p: Particle, node: int, cfg: LanguageConfig) -> None:
         topo = p.topology
         self.p = p
         self.viewer = p.est[node].copy()
         self.current = topo.region_of[node]
-        self.xy = {r: p.est[topo.members[r], :2] for r in topo.regions()}
-        self.regions = [r for r in topo.regions()
-                        if np.min(np.linalg.norm(self.xy[r] - self.viewer[:2], axis=1)) <= cfg.radius]
-        self.adjacency = topo.adjacency()
+        region_of = np.asarray(topo.region_of)
+        near = np.linalg.norm(p.est[: len(region_of), :2] - self.viewer[:2], axis=1) <= cfg.radius
+        self.regions = sorted(set(region_of[near].tolist()) | {self.current})
+        nodes = [topo.members[r] for r in self.regions]
+        self.xy = {r: p.est[m, :2] for r, m in zip(self.regions, nodes)}
+        self.figures = Figures.of([self.xy[r] for r in self.regions])
+        self.ids = np.array(self.regions)
+        self._topology = topo
+        self._adjacency: set[tuple[int, int]] | None = None
         self._shapes: dict[int, Shape] = {}
 
     def shape(self, r: int) -> Shape:
@@ -88,8 +92,10 @@ class _Context:
             self._shapes[r] = Shape.of(self.xy[r])
         return self._shapes[r]
 
-    def adjacent(self, figs: list[int], r: int) -> NDArray[np.bool_]:
-        return np.array([(min(f, r), max(f, r)) in self.adjacency for f in figs])
+    def adjacent(self, r: int) -> NDArray[np.bool_]:
+        if self._adjacency is None:
+            self._adjacency = self._topology.adjacency()
+        return np.array([(min(f, r), max(f, r)) in self._adjacency for f in self.regions])
 
 
 def _landmark_candidates(ctx: _Context, phrase: str, relation: str, cfg: LanguageConfig,
@@ -108,12 +114,10 @@ def _landmark_candidates(ctx: _Context, phrase: str, relation: str, cfg: Languag
     return [(ctx.regions[i], float(w[i])) for i in keep]
 
 
-def _referent_scores(ctx: _Context, figs: list[int], relation: str, lm_sets: list[list[tuple[int | None, float]]],
+def _referent_scores(ctx: _Context, relation: str, lm_sets: list[list[tuple[int | None, float]]],
                      halls: list[tuple[Shape, float]]) -> NDArray[np.float64]:
-    """Φ(R_f) with the landmarks marginalised (pairs of landmarks for "between")."""
-    f = Figures.of([ctx.xy[r] for r in figs])
-    fig_ids = np.array(figs)
-    total = np.zeros(len(figs))
+    """Φ(R_f) for every region of the context, landmarks marginalised (pairs of landmarks for "between")."""
+    total = np.zeros(len(ctx.regions))
     norm = 0.0
     combos: list[list[tuple[int | None, float]]] = [[a] for a in lm_sets[0]]
     if len(lm_sets) > 1:
@@ -122,12 +126,13 @@ def _referent_scores(ctx: _Context, figs: list[int], relation: str, lm_sets: lis
         weight = float(np.prod([w for _, w in combo]))
         shapes = [None if r is None else ctx.shape(r) for r, _ in combo]
         first = combo[0][0]
-        same = np.zeros(len(figs), bool)
+        same = np.zeros(len(ctx.regions), bool)
         for r, _ in combo:
             if r is not None:
-                same |= fig_ids == r
-        adj = ctx.adjacent(figs, first) if first is not None else ctx.adjacent(figs, ctx.current)
-        total += weight * score(relation, f, shapes, ctx.viewer, adjacent=adj, halls=halls, same=same)
+                same |= ctx.ids == r
+        needs_adj = relation in ("next_to", "through")
+        adj = ctx.adjacent(first if first is not None else ctx.current) if needs_adj else None
+        total += weight * score(relation, ctx.figures, shapes, ctx.viewer, adjacent=adj, halls=halls, same=same)
         norm += weight
     return total / norm if norm > 0 else total
 
@@ -154,9 +159,9 @@ def ground_clause(p: Particle, clause: Clause, *, node: int, key: str, cfg: Lang
         [resolve_label(sem, w) for w in named]
     if not labs or any(lab is None for lab in labs):
         return ClauseGrounding(label=named[0], skipped="unknown_label")
+    exclude_current = True
     if robot_figure:
         lm_sets: list[list[tuple[int | None, float]]] = [[(ctx.current, 1.0)]]
-        figs = [r for r in ctx.regions if r != ctx.current]
     else:
         lm_sets = []
         for phrase in clause.landmarks:
@@ -164,12 +169,14 @@ def ground_clause(p: Particle, clause: Clause, *, node: int, key: str, cfg: Lang
             if not cands:
                 return ClauseGrounding(label=labs[0].label, skipped="no_landmark_candidate")  # type: ignore[union-attr]
             lm_sets.append(cands)
-        robot_landmark = all(r is None for r, _ in lm_sets[0])
-        figs = [r for r in ctx.regions if not (robot_landmark and r == ctx.current)]
-    if not figs:
+        exclude_current = all(r is None for r, _ in lm_sets[0])
+    figs = ctx.regions
+    if len(figs) <= int(exclude_current):
         return ClauseGrounding(label=labs[0].label, skipped="no_referent_candidate")  # type: ignore[union-attr]
-    halls = _halls(p, ctx.regions, {r: ctx.shape(r) for r in ctx.regions}) if clause.relation == "across_from" else []
-    phi = _referent_scores(ctx, figs, clause.relation, lm_sets, halls)
+    halls = _halls(ctx) if clause.relation == "across_from" else []
+    phi = _referent_scores(ctx, clause.relation, lm_sets, halls)
+    if exclude_current:
+        phi = np.where(ctx.ids == ctx.current, 0.0, phi)
     rho = cfg.allocentric_correspondence * phi / (phi.sum() + cfg.unmapped_mass)
     out = ClauseGrounding(label=labs[0].label)  # type: ignore[union-attr]
     for i in np.argsort(-rho, kind="stable")[: cfg.max_figures]:
@@ -221,9 +228,9 @@ class Narration:
         if not heard.parse.usable:
             log.info("utterance %r not grounded: %s (%s)", text, heard.parse.reason, heard.parse.detail)
         if self.config.reground:
-            for old in self.heard.values():
-                if not old.withdrawn and old.parse.kind == "allocentric":
-                    self._ground(particles, old, retract=True)
+            live = [h for h in self.heard.values() if not h.withdrawn and h.parse.kind == "allocentric"]
+            for old in live[len(live) - self.config.reground_window:] if self.config.reground_window else []:
+                self._ground(particles, old, retract=True)
         self.heard[key] = heard
         self._ground(particles, heard, retract=False)
         return heard

@@ -33,7 +33,7 @@ HALL_ELONGATION = 2.0  # ratio of principal lengths above which a region reads a
 
 
 def _sig(x: FloatArray | float) -> FloatArray:
-    return 1.0 / (1.0 + np.exp(-np.asarray(x, dtype=np.float64)))
+    return 1.0 / (1.0 + np.exp(-np.clip(np.asarray(x, dtype=np.float64), -500.0, 500.0)))
 
 
 def _wrap(a: FloatArray) -> FloatArray:
@@ -90,8 +90,9 @@ class Figures:
     def of(cls, shapes: list[FloatArray]) -> Figures:
         arrs = [np.asarray(a, dtype=np.float64).reshape(-1, 2) for a in shapes]
         sizes = np.array([len(a) for a in arrs], dtype=np.int64)
-        return cls(np.array([a.mean(axis=0) for a in arrs]).reshape(-1, 2), np.concatenate(arrs),
-                   np.concatenate([[0], np.cumsum(sizes)]))
+        xy = np.concatenate(arrs)
+        starts = np.concatenate([[0], np.cumsum(sizes)])
+        return cls(np.add.reduceat(xy, starts[:-1], axis=0) / sizes[:, None], xy, starts)
 
     def __len__(self) -> int:
         return len(self.centroids)

@@ -1,0 +1,164 @@
+"""Narration grounding on simulated tours (issue 5 "Measure"; ICRA 2014 Table II and Fig. 8).
+
+1. Semantic accuracy by category WITH and WITHOUT language (``config.language.enabled``), mean over tours.
+2. Fig. 8: allocentric utterances whose landmark region was never labelled egocentrically: is the named
+   label first in the label distribution of the map region holding most of the referent's nodes (ML
+   particle)? Reported as mapped by ``semmap map`` and after one final re-grounding
+   (:meth:`Narration.reground`, for utterances about rooms mapped after the last utterance).
+3. Cost per utterance (parse + ground) at 10 particles and 100 regions (synthetic layout).
+
+Run: ``.venv/bin/python benchmarks/language_grounding.py [--seeds 5]`` → ``benchmarks/results/language_grounding.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+from mapping.config import LanguageConfig, PoseGraphConfig, SemmapConfig  # noqa: E402
+from mapping.evaluation.map_metrics import evaluate_map  # noqa: E402
+from mapping.io.truth import read_truth  # noqa: E402
+from mapping.language.grounding import Narration, narration_of  # noqa: E402
+from mapping.language.labels import resolve_label  # noqa: E402
+from mapping.map_export import semantic_map  # noqa: E402
+from mapping.particle import Particle  # noqa: E402
+from mapping.pipeline import map_path  # noqa: E402
+from mapping.pose_graph import PoseGraph  # noqa: E402
+from mapping.semantics import FactorGraphSemantics  # noqa: E402
+from mapping.topology import Topology  # noqa: E402
+
+OUT = ROOT / "benchmarks" / "results" / "language_grounding.json"
+
+
+def _by_category(mapper, digest: str, tour: Path) -> dict[str, float]:  # type: ignore[no-untyped-def]
+    m = evaluate_map(semantic_map(mapper, input_digest=digest), read_truth(tour / "truth.jsonl"))
+    return {c.category: c.semantic_accuracy for c in m.by_category} | {"_all": m.semantic_accuracy}
+
+
+def _fig8(mapper, tour: Path) -> tuple[int, int, int, int]:  # type: ignore[no-untyped-def]
+    """(cases, named label first, category first, unmapped referents) over never-labelled-landmark utterances."""
+    lines = [json.loads(x) for x in (tour / "narration_truth.jsonl").read_text().splitlines() if x.strip()]
+    labelled = {ln["referent"] for ln in lines if ln["kind"] == "egocentric"}
+    truth = read_truth(tour / "truth.jsonl")
+    p = mapper.ml_particle()
+    node_region = [truth.at(n.t).region for n in mapper.nodes]
+    cases = first = cat_first = unmapped = 0
+    for ln in lines:
+        if ln["kind"] != "allocentric" or ln["frame"] != "map" or any(lm in labelled for lm in ln["landmarks"]):
+            continue
+        nodes = [i for i, r in enumerate(node_region) if r == ln["referent"]]
+        cases += 1
+        if not nodes:
+            unmapped += 1
+            continue
+        regions = [p.topology.region_of[i] for i in nodes]
+        region = max(set(regions), key=regions.count)
+        lab = resolve_label(p.semantics, ln["referent_label"])
+        first += lab is not None and int(np.argmax(p.semantics.label_distribution(region))) == lab.index
+        cat = truth.at(mapper.nodes[nodes[0]].t).category
+        cat_first += p.semantics.categories[int(np.argmax(p.semantics.category_distribution(region)))] == cat
+    return cases, first, cat_first, unmapped
+
+
+def tours(seeds: list[int]) -> dict:
+    acc: dict[str, dict[str, list[float]]] = {"with": defaultdict(list), "without": defaultdict(list),
+                                              "with_final_reground": defaultdict(list)}
+    fig8 = {"as_mapped": [0, 0, 0, 0], "final_reground": [0, 0, 0, 0]}
+    utter = 0
+    with tempfile.TemporaryDirectory() as tmp:
+        for seed in seeds:
+            tour = Path(tmp) / f"tour{seed}"
+            subprocess.run([str(ROOT / ".venv/bin/semmap"), "simulate", "--seed", str(seed), "--out", str(tour)],
+                           check=True, capture_output=True)
+            utter += sum(1 for _ in (tour / "narration_truth.jsonl").open())
+            for name, enabled in (("without", False), ("with", True)):
+                cfg = SemmapConfig().model_copy(update={"language": LanguageConfig(enabled=enabled)})
+                mapper, digest = map_path(tour, config=cfg)
+                for c, v in _by_category(mapper, digest, tour).items():
+                    acc[name][c].append(v)
+                if enabled:
+                    fig8["as_mapped"] = [a + b for a, b in zip(fig8["as_mapped"], _fig8(mapper, tour))]
+                    narration_of(mapper).reground(mapper.particles)
+                    for c, v in _by_category(mapper, digest, tour).items():
+                        acc["with_final_reground"][c].append(v)
+                    fig8["final_reground"] = [a + b for a, b in zip(fig8["final_reground"], _fig8(mapper, tour))]
+            print(f"seed {seed}: without {acc['without']['_all'][-1]:.3f} with {acc['with']['_all'][-1]:.3f}", flush=True)
+    table = {name: {c: {"mean": float(np.mean(v)), "tours": len(v)} for c, v in d.items()} for name, d in acc.items()}
+    f8 = {k: {"cases": v[0], "named_label_first": v[1], "category_first": v[2], "referent_unmapped": v[3],
+              "fraction_named_first_of_mapped": v[1] / max(v[0] - v[3], 1)} for k, v in fig8.items()}
+    return {"seeds": seeds, "utterances": utter, "semantic_accuracy": table, "fig8_unlabelled_landmark": f8}
+
+
+def synthetic_particles(n_particles: int, n_regions: int, rng: np.random.Generator) -> list[Particle]:
+    """Rooms of 6 nodes on both sides of parallel corridors, ``n_regions`` regions in all."""
+    out = []
+    for pid in range(n_particles):
+        topo, sem, poses = Topology(), FactorGraphSemantics(), []
+        for r in range(n_regions):
+            rid = topo.new_region()
+            hall = r % 5 == 0
+            base = np.array([(r // 10) * 12.0, (r % 10) * 4.0])
+            pts = base + (np.column_stack([np.arange(6.0) * 2, np.zeros(6)]) if hall else rng.normal(0, 0.7, (6, 2)))
+            for xy in pts:
+                k = len(poses)
+                topo.add_node(k, rid)
+                sem.add_node(k, rid)
+                sem.observe_appearance(k, "laser", {"hallway": 0.8, "room": 0.1, "open_area": 0.1} if hall
+                                       else {"room": 0.8, "hallway": 0.1, "open_area": 0.1})
+                poses.append([*xy, 0.0])
+        out.append(Particle(id=pid, topology=topo, poses=PoseGraph(config=PoseGraphConfig()), semantics=sem,
+                            est=np.array(poses)))
+    return out
+
+
+def cost() -> dict:
+    rng = np.random.default_rng(0)
+    particles = synthetic_particles(10, 100, rng)
+    texts = ["this is the kitchen", "the lounge is down the hall", "the lab is between the office and the kitchen",
+             "the office is across from the lab", "the study is on the left", "we are next to the conference room",
+             "the meeting room is just past the lounge", "the elevator lobby is near the office"]
+    cfg = LanguageConfig(reground=False)
+    narration = Narration(cfg)
+    times = []
+    for i, text in enumerate(texts * 3):
+        node = int(rng.integers(len(particles[0].est)))
+        t0 = time.perf_counter()
+        narration.hear(particles, text, node=node)
+        times.append(time.perf_counter() - t0)
+    t0 = time.perf_counter()
+    narration.reground(particles)
+    reground = time.perf_counter() - t0
+    live = sum(1 for h in narration.heard.values() if h.parse.kind == "allocentric")
+    return {"particles": 10, "regions": 100, "utterances": len(times),
+            "ms_per_utterance_all_particles": {"median": 1000 * float(np.median(times)), "max": 1000 * float(np.max(times))},
+            "ms_reground_all": 1000 * reground, "allocentric_regrounded": live}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--seeds", type=int, default=5)
+    args = ap.parse_args()
+    report = {"cost": cost()}
+    print(json.dumps(report["cost"]), flush=True)
+    report |= tours(list(range(args.seeds)))
+    OUT.parent.mkdir(parents=True, exist_ok=True)
+    OUT.write_text(json.dumps(report, indent=1))
+    sa = report["semantic_accuracy"]
+    for c in sorted(sa["with"]):
+        print(f"{c:16s} without {sa['without'][c]['mean']:.3f}  with {sa['with'][c]['mean']:.3f}  "
+              f"with+final {sa['with_final_reground'][c]['mean']:.3f}")
+    print(json.dumps(report["fig8_unlabelled_landmark"]))
+
+
+if __name__ == "__main__":
+    main()

@@ -82,8 +82,9 @@ def trajectory(mapper: SemanticGraphMapper, particle: Particle | None = None) ->
     ev = mapper.evidence
     if not ev.scan_t:
         return Trajectory(t=np.zeros(0), poses=np.zeros((0, 3)))
+    rel = ev.scan_relatives()
     node_pose = p.est[np.asarray(ev.scan_node)]
-    poses = compose(node_pose, np.asarray(ev.scan_rel))
+    poses = compose(node_pose, rel)
     t = np.asarray(ev.scan_t)
     # Equal stamps keep input order; a stable sort keeps TUM non-decreasing.
     order = np.argsort(t, kind="stable")

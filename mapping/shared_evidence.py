@@ -89,6 +89,8 @@ class SharedEvidence:
         self.scan_node: list[int] = []
         self.scan_rel: list[FloatArray] = []
         self.scan_registered: list[bool] = []
+        self._scan_points: list[FloatArray | None] = []
+        self._registered_upto = 0
 
     # -- nodes and odometry edges ------------------------------------------------------------
     def add_node(self, node: Node) -> None:
@@ -138,21 +140,34 @@ class SharedEvidence:
         return res
 
     def add_posed_scan(self, posed: PosedScan) -> None:
+        """Keep a scan for the trajectory export; it is registered to its node's scan only when asked
+        (:meth:`scan_relatives`), so the cost is paid once per export, not on the mapping path."""
         node = self.nodes[posed.node]
         guess = between(node.odom, posed.odom)
-        rel, ok = guess, False
-        if posed.t == node.t:
-            rel, ok = np.zeros(3), True
-        elif self.config.topology.register_scans:
-            res = self._register(node.id, posed.points, guess, max_shift=0.3, max_turn=0.15)
-            if res is not None:
-                rel, ok = res.pose, True
         if self.config.bisection.similarity == "area":
-            self._views.setdefault(posed.node, []).append((rel, posed.laser_origin, posed.points))
+            self._views.setdefault(posed.node, []).append((guess, posed.laser_origin, posed.points))
+        own = posed.t == node.t
         self.scan_t.append(posed.t)
         self.scan_node.append(posed.node)
-        self.scan_rel.append(rel)
-        self.scan_registered.append(ok)
+        self.scan_rel.append(np.zeros(3) if own else guess)
+        self.scan_registered.append(own)
+        self._scan_points.append(None if own else posed.points)
+
+    def scan_relatives(self) -> FloatArray:
+        """``(n_scans, 3)``: each scan's pose in its node's frame, registered by ICP where it converges
+        (odometry otherwise; ``scan_registered`` says which). Computed once per scan and kept."""
+        if self.config.topology.register_scans:
+            for i in range(self._registered_upto, len(self.scan_t)):
+                pts = self._scan_points[i]
+                if pts is None:
+                    continue
+                res = self._register(self.scan_node[i], pts, self.scan_rel[i], max_shift=0.3, max_turn=0.15)
+                if res is not None:
+                    self.scan_rel[i] = res.pose
+                    self.scan_registered[i] = True
+                self._scan_points[i] = None
+            self._registered_upto = len(self.scan_t)
+        return np.asarray(self.scan_rel).reshape(-1, 3)
 
     # -- region creation (eq. 6) ---------------------------------------------------------
     def overlap(self, i: int, j: int, est: FloatArray) -> float:

@@ -1,0 +1,55 @@
+"""The language hook in the filter on a small simulated tour, and the `--no-language` ablation of `semmap map`."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from mapping.cli import app
+from mapping.config import LanguageConfig, ParticleConfig, SemmapConfig, SimulationConfig
+from mapping.pipeline import map_path
+from mapping.simulation import generated_floor, simulate_tour
+
+
+@pytest.fixture(scope="module")
+def tour(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("tour") / "small"
+    floor = generated_floor(seed=1)
+    simulate_tour(floor, config=SimulationConfig(tour_rooms=2), rng=np.random.default_rng(1)).write(out)
+    return out
+
+
+def _config(enabled: bool) -> SemmapConfig:
+    return SemmapConfig().model_copy(update={"particles": ParticleConfig(count=2),
+                                             "language": LanguageConfig(enabled=enabled)})
+
+
+def test_egocentric_utterances_reach_the_ml_particle_and_the_ablation_removes_them(tour: Path) -> None:
+    lines = [json.loads(x) for x in (tour / "narration_truth.jsonl").read_text().splitlines()]
+    ego = [ln for ln in lines if ln["kind"] == "egocentric"]
+    assert ego, "the fixture tour must carry an egocentric utterance"
+    with_lang, _ = map_path(tour, config=_config(True))
+    without, _ = map_path(tour, config=_config(False))
+    assert not hasattr(without, "narration")
+    heard = with_lang.narration.heard  # type: ignore[attr-defined]
+    assert len(heard) == len(lines) == len(with_lang.utterances)
+    for ln in ego:
+        h = next(h for h in heard.values() if h.text == ln["text"])
+        got = {}
+        for name, mapper in (("with", with_lang), ("without", without)):
+            p = mapper.ml_particle()
+            k = p.semantics.labels.index(ln["referent_label"])
+            got[name] = p.semantics.label_distribution(p.topology.region_of[h.node])
+        assert int(np.argmax(got["with"])) == k
+        assert got["with"][k] > got["without"][k] + 0.1
+
+
+def test_semmap_map_no_language_flag(tour: Path, tmp_path: Path) -> None:
+    res = CliRunner().invoke(app, ["map", str(tour), "--particles", "2", "--no-language", "--out",
+                                   str(tmp_path / "m.json")])
+    assert res.exit_code == 0, res.output
+    assert json.loads((tmp_path / "m.json").read_text())["regions"]

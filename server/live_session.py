@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import logging
 import math
 import queue
 import threading
@@ -23,6 +24,7 @@ from mapping.events import event_from_record
 from mapping.semantic_graph import SemanticGraphMapper
 from server.store import EVENT, FINISH, SessionRow, Store
 
+log = logging.getLogger(__name__)
 Listener = Callable[["LiveSession"], None]
 
 
@@ -50,7 +52,8 @@ class LiveSession:
         self.finished = False
         self.error: str | None = None
         self.listeners: list[Listener] = []
-        self.last_batch_enqueued = 0.0
+        self.last_batch_enqueued = 0.0  # perf_counter of the oldest record of the latest applied burst
+        self.last_batch_applied = 0.0  # perf_counter when that burst had been applied
         self._digest = hashlib.sha256()
         self._queue: queue.SimpleQueue[tuple[str, str, float] | None] = queue.SimpleQueue()
         self.next_seq = 0
@@ -102,6 +105,7 @@ class LiveSession:
                 self.node_count = len(self.mapper.nodes)
                 self.region_count = len(self.mapper.ml_particle().topology.members) if self.node_count else 0
             self.last_batch_enqueued = batch[0][2]
+            self.last_batch_applied = time.perf_counter()
             with self._applied_cv:
                 self.applied += len(batch)
                 self._applied_cv.notify_all()
@@ -109,7 +113,7 @@ class LiveSession:
                 try:
                     listener(self)
                 except Exception:  # a viewer failure must not stop mapping
-                    pass
+                    log.exception("session %s: listener failed", self.row.id)
 
     def _apply(self, kind: str, body: str) -> None:
         self._digest.update(body.encode() + b"\n")

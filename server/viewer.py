@@ -95,11 +95,13 @@ class SessionViewer:
         self.live = live
         self.server = viser.ViserServer(host=host, port=0, label=f"semmap session {live.row.id}", verbose=False)
         self.port = int(self.server.get_port())
-        self.lags: list[float] = []
+        self.lags: list[float] = []  # seconds from a burst being applied to its redraw being queued
+        self.ingest_lags: list[float] = []  # seconds from its oldest record being stored to the same
         self.updates = 0
         self._grid_nodes = -1
         self._labels: dict[int, Any] = {}
-        self._lock = threading.Lock()
+        self._lock = threading.RLock()
+        self._setting = False  # True while we move the slider ourselves (its callback must not redraw)
         gui = self.server.gui
         with gui.add_folder("Particles"):
             self.particle = gui.add_dropdown("particle", ["ML"] + [str(i) for i in range(live.row.particles)], initial_value="ML")
@@ -111,15 +113,15 @@ class SessionViewer:
         self.time = gui.add_slider("time (nodes)", min=0, max=1, step=1, initial_value=1)
         self.follow = gui.add_checkbox("follow live", True)
         for handle in (self.particle, self.ghosts, self.time, self.follow, *self.layer.values()):
-            handle.on_update(lambda _event: self.redraw())
+            handle.on_update(lambda _event: None if self._setting else self.redraw())
         self.server.scene.add_frame("/robot", axes_length=0.6, axes_radius=0.04)
         live.listeners.append(self._on_applied)
         self.redraw()
 
     def _on_applied(self, live: LiveSession) -> None:
-        self.redraw(enqueued=live.last_batch_enqueued)
+        self.redraw(enqueued=live.last_batch_enqueued, applied=live.last_batch_applied)
 
-    def redraw(self, *, enqueued: float | None = None) -> None:
+    def redraw(self, *, enqueued: float | None = None, applied: float | None = None) -> None:
         with self._lock:
             choice = self.particle.value
             particle = None if choice == "ML" else int(choice)
@@ -135,16 +137,22 @@ class SessionViewer:
                     self._grid_nodes = total
             self._draw(state, grid, total)
             self.updates += 1
-            if enqueued is not None:
-                self.lags.append(time.perf_counter() - enqueued)
+            now = time.perf_counter()
+            if enqueued is not None and applied is not None:
+                self.lags.append(now - applied)
+                self.ingest_lags.append(now - enqueued)
 
     def _draw(self, s: SceneState, grid: tuple[np.ndarray, np.ndarray] | None, total: int) -> None:
         scene = self.server.scene
         show = {k: v.value for k, v in self.layer.items()}
         with self.server.atomic():
             if self.follow.value and total > 1:
-                self.time.max = total
-                self.time.value = total
+                self._setting = True
+                try:
+                    self.time.max = total
+                    self.time.value = total
+                finally:
+                    self._setting = False
             colours = np.array([region_colour(int(r)) for r in s.regions]).reshape(-1, 3)
             scene.add_point_cloud("/nodes", s.nodes.astype(np.float32), colours, point_size=0.25,
                                   point_shape="circle", precision="float32", visible=show["nodes"])  # fmt: skip

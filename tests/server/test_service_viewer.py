@@ -1,0 +1,91 @@
+"""The live viser viewer: started per session on loopback, reached through the ticketed proxy, updated as nodes arrive."""
+
+from __future__ import annotations
+
+import asyncio
+import time
+
+import httpx
+import numpy as np
+import viser
+import websockets
+from conftest import post_tour
+
+
+def test_viewer_proxy_needs_a_ticket_and_streams_the_scene(server, tour_records) -> None:
+    c = server.client()
+    sid = c.post("/api/sessions", json={"particles": 2}).json()["id"]
+    post_tour(c, sid, tour_records[:300])
+    v = c.get(f"/api/sessions/{sid}/viewer").json()
+    assert v["url"].startswith(f"/viewer/{sid}/?ticket=")
+    anon = httpx.Client(base_url=server.base)
+    assert anon.get(f"/viewer/{sid}/").status_code == 401
+    page = anon.get(v["url"])
+    assert page.status_code == 200 and "<html" in page.text.lower()
+    cookie = page.headers["set-cookie"]
+    assert f"Path=/viewer/{sid}/" in cookie and "httponly" in cookie.lower()
+    ticket = v["url"].split("ticket=", 1)[1]
+
+    async def receive() -> tuple[str | None, int]:
+        url = f"ws://127.0.0.1:{server.port}/viewer/{sid}/"
+        proto = [f"viser-v{viser.__version__}"]
+        headers = {"Cookie": f"semmap_viewer={ticket}"}
+        async with websockets.connect(url, subprotocols=proto, additional_headers=headers, max_size=None) as ws:  # type: ignore[arg-type]
+            # viser sends its persistent scene as one window: one binary message holding many.
+            msg = await asyncio.wait_for(ws.recv(), timeout=10)
+            return ws.subprotocol, len(msg)
+
+    protocol, size = asyncio.run(receive())
+    assert protocol == f"viser-v{viser.__version__}" and size > 1000
+    async def refused() -> None:
+        url = f"ws://127.0.0.1:{server.port}/viewer/{sid}/"
+        async with websockets.connect(url, subprotocols=[f"viser-v{viser.__version__}"]) as ws:  # type: ignore[arg-type]
+            await ws.recv()
+
+    try:
+        asyncio.run(refused())
+        raise AssertionError("a websocket without the ticket cookie was served")
+    except websockets.exceptions.ConnectionClosed as exc:
+        assert exc.rcvd is not None and exc.rcvd.code == 4401
+    except websockets.exceptions.InvalidStatus:
+        pass
+
+
+def test_scene_follows_the_mapper_in_float32(tmp_path, tour_records) -> None:
+    """In-process: after a burst is applied the adapter draws every node at float32, coloured by region."""
+    from mapping.events import event_from_record
+    from server.live_session import LiveSession
+    from server.store import EVENT, SessionRow, Store, canonical
+    from server.viewer import SessionViewer, region_colour
+
+    store = Store(tmp_path / "db.sqlite3", tmp_path / "blobs")
+    row = SessionRow("s1", "", 0.0, 2, 0, True)
+    store.add_session(row)
+    live = LiveSession(row, store)
+    viewer = SessionViewer(live)
+    try:
+        bodies = [(EVENT, canonical(event_from_record(r).to_record())) for r in tour_records[:400]]  # type: ignore[union-attr]
+        with live.append_lock:
+            live.append(bodies)
+        live.wait()
+        with live.lock:
+            n = len(live.mapper.nodes)
+            ml = live.mapper.ml_particle()
+            regions = [ml.topology.region_of[i] for i in range(n)]
+        # The redraw after the last burst runs right after it is applied.
+        deadline = time.monotonic() + 0.2 * 10
+        while time.monotonic() < deadline:
+            handle = viewer.server.scene._handle_from_node_name["/nodes"]  # noqa: SLF001
+            pts = np.asarray(handle.points)
+            if len(pts) == n and viewer.lags:
+                break
+            time.sleep(0.005)
+        assert pts.dtype == np.float32 and pts.shape == (n, 3)
+        np.testing.assert_allclose(pts[:, :2], ml.est[:n, :2], atol=1e-5)
+        expected = (np.array([region_colour(r) for r in regions]) * 255).round()
+        assert np.abs(np.asarray(handle.colors, dtype=float) - expected).max() <= 1
+        assert viewer.lags and viewer.ingest_lags  # measured here, reported by benchmarks/service_load.py
+    finally:
+        viewer.close()
+        live.stop()
+        store.close()

@@ -9,6 +9,7 @@ from mapping.config import ParticleConfig, SemanticsConfig, SemmapConfig, Simula
 from mapping.map_export import semantic_map
 from mapping.semantic_graph import SemanticGraphMapper
 from mapping.semantics import FactorGraphSemantics
+from mapping.semantics.export import appearance_marginals
 from mapping.simulation import generated_floor, simulate_tour
 
 DIGEST = "sha256:" + "0" * 64
@@ -67,3 +68,19 @@ def test_hallway_regions_of_a_tour_end_hallway(tour):
         if len(members) >= 4 and cats.count("hallway") == len(cats):
             votes.append(int(np.argmax(p.semantics.category_distribution(r))) == hall)
     assert votes and np.mean(votes) >= 0.8
+
+
+def test_per_node_appearance_marginals_on_request(tour):
+    events = [e for e in tour.events if e.type != "utterance"]
+    mapper = _map(events, laser_classifier=None)
+    marg = appearance_marginals(mapper)
+    assert sorted(marg) == [n.id for n in mapper.nodes]
+    truth_app = {r.id: r.appearance for r in tour.floor.rooms}
+    hits = []
+    for n in mapper.nodes:
+        p = marg[n.id]
+        assert abs(sum(p.values()) - 1) < 1e-9
+        rec = min(tour.truth, key=lambda t: abs(t.t - n.t))
+        if rec.region in truth_app:
+            hits.append(max(p, key=p.get) == truth_app[rec.region])
+    assert np.mean(hits) >= 0.7

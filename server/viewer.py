@@ -154,16 +154,19 @@ class SessionViewer:
                 finally:
                     self._setting = False
             colours = np.array([region_colour(int(r)) for r in s.regions]).reshape(-1, 3)
-            scene.add_point_cloud("/nodes", s.nodes.astype(np.float32), colours, point_size=0.25,
-                                  point_shape="circle", precision="float32", visible=show["nodes"])  # fmt: skip
-            scene.add_line_segments("/region_edges", s.edges, (40, 40, 40), thickness=0.06, visible=show["region edges"])
-            scene.add_line_segments("/trajectory", _path_segments(s.nodes[:, :2], Z_NODES), (30, 90, 200),
-                                    thickness=0.04, visible=show["trajectory"])  # fmt: skip
+            # The client rejects empty colour buffers: an empty layer is one hidden point instead.
+            nodes, shown = (s.nodes, show["nodes"]) if len(s.nodes) else (np.zeros((1, 3)), False)
+            colours = colours if len(s.nodes) else np.zeros((1, 3))
+            scene.add_point_cloud("/nodes", nodes.astype(np.float32), colours, point_size=0.15,
+                                  point_shape="circle", precision="float32", visible=shown)  # fmt: skip
+            self._segments("/region_edges", s.edges, (40, 40, 40), 0.06, show["region edges"])
+            self._segments("/trajectory", _path_segments(s.nodes[:, :2], Z_NODES), (30, 90, 200), 0.04, show["trajectory"])
             ghosts = [_path_segments(g, 0.02) for g in s.ghosts] if self.ghosts.value else []
             ghost = np.concatenate(ghosts) if ghosts else np.zeros((0, 2, 3))
-            scene.add_line_segments("/ghosts", ghost, (170, 170, 170), thickness=0.02, visible=bool(len(ghost)))
-            scene.add_point_cloud("/scan", s.scan.astype(np.float32), (220, 30, 30), point_size=0.06,
-                                  precision="float32", visible=show["scan"])  # fmt: skip
+            self._segments("/ghosts", ghost, (170, 170, 170), 0.02, True)
+            scan, shown = (s.scan, show["scan"]) if len(s.scan) else (np.zeros((1, 3)), False)
+            scene.add_point_cloud("/scan", scan.astype(np.float32), (220, 30, 30), point_size=0.06,
+                                  precision="float32", visible=shown)  # fmt: skip
             x, y, th = (float(v) for v in s.pose)
             self.server.scene.add_frame("/robot", axes_length=0.6, axes_radius=0.04, position=(x, y, 0.1),
                                         wxyz=(np.cos(th / 2), 0.0, 0.0, np.sin(th / 2)))  # fmt: skip
@@ -181,6 +184,11 @@ class SessionViewer:
                 rgb = np.repeat(img[:, :, None], 3, axis=2)
                 scene.add_image("/grid", rgb, render_width=w * 0.1, render_height=h * 0.1, format="png",
                                 position=(origin[0] + w * 0.05, origin[1] + h * 0.05, Z_GRID), visible=show["grid"])  # fmt: skip
+
+    def _segments(self, name: str, segs: np.ndarray, colour: tuple[int, int, int], thickness: float, visible: bool) -> None:
+        if not len(segs):
+            segs, visible = np.zeros((1, 2, 3)), False
+        self.server.scene.add_line_segments(name, segs, colour, thickness=thickness, visible=visible)
 
     def close(self) -> None:
         if self._on_applied in self.live.listeners:

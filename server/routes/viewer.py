@@ -62,10 +62,12 @@ def viewer_page(session_id: str, request: Request, ticket: Annotated[str | None,
     html = resources.files("viser").joinpath("client/build/index.html").read_text()
     response = HTMLResponse(html)
     if ticket:
-        response.set_cookie(VIEWER_COOKIE, ticket, httponly=True, samesite="strict", path=f"/viewer/{session_id}/")
+        # Path without the slash: the viser client opens its websocket at "/viewer/<id>" (no slash).
+        response.set_cookie(VIEWER_COOKIE, ticket, httponly=True, samesite="strict", path=f"/viewer/{session_id}")
     return response
 
 
+@router.websocket("/viewer/{session_id}")
 @router.websocket("/viewer/{session_id}/")
 async def viewer_socket(websocket: WebSocket, session_id: str) -> None:
     import websockets

@@ -23,11 +23,11 @@ def test_viewer_proxy_needs_a_ticket_and_streams_the_scene(server, tour_records)
     page = anon.get(v["url"])
     assert page.status_code == 200 and "<html" in page.text.lower()
     cookie = page.headers["set-cookie"]
-    assert f"Path=/viewer/{sid}/" in cookie and "httponly" in cookie.lower()
+    assert f"Path=/viewer/{sid};" in cookie and "httponly" in cookie.lower()
     ticket = v["url"].split("ticket=", 1)[1]
 
     async def receive() -> tuple[str | None, int]:
-        url = f"ws://127.0.0.1:{server.port}/viewer/{sid}/"
+        url = f"ws://127.0.0.1:{server.port}/viewer/{sid}"  # where the viser client connects
         proto = [f"viser-v{viser.__version__}"]
         headers = {"Cookie": f"semmap_viewer={ticket}"}
         async with websockets.connect(url, subprotocols=proto, additional_headers=headers, max_size=None) as ws:  # type: ignore[arg-type]

@@ -1,0 +1,68 @@
+"""The guided-tour page in a real browser (Playwright driving Debian's chromium): create session → run tour →
+type "this is the kitchen" → see how it was understood."""
+
+from __future__ import annotations
+
+import os
+import shutil
+from pathlib import Path
+
+import pytest
+from conftest import TOKEN
+
+CHROMIUM = Path("/usr/bin/chromium")
+ARGS = [
+    "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+    "--disable-background-networking", "--disable-component-update", "--disable-sync",
+]  # fmt: skip
+
+
+@pytest.mark.skipif(not CHROMIUM.exists(), reason="needs /usr/bin/chromium (scripts/test.sh installs it)")
+def test_tour_page_create_run_narrate(server, tmp_path) -> None:
+    from playwright.sync_api import expect, sync_playwright
+
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=str(CHROMIUM), args=ARGS, headless=True)
+        try:
+            page = browser.new_page(viewport={"width": 1280, "height": 800})
+            console: list[str] = []
+            page.on("console", lambda m: console.append(m.text) if m.type == "error" else None)
+            # The token rides in the fragment (never sent to the server); the page logs in and drops it.
+            page.goto(f"{server.base}/#token={TOKEN}")
+            expect(page.locator("#app")).to_be_visible()
+            assert "token" not in page.url
+            page.fill("#particles", "3")
+            page.click("#create-session")
+            expect(page.locator("#session-info")).to_contain_text("empty: 0 events")
+            page.click("#run-tour")
+            expect(page.locator("#job-status")).to_have_text("replay done", timeout=60_000)
+            expect(page.locator("#session-info")).to_contain_text("finished", timeout=30_000)
+            expect(page.locator("#regions li").first).to_be_visible(timeout=10_000)
+            expect(page.locator("#current-region")).to_contain_text("You are in region")
+            page.fill("#chat-input", "this is the kitchen")
+            page.click("#chat-send")
+            reply = page.locator("#chat-log li").last.locator(".reply")
+            expect(reply).to_contain_text('figure "kitchen"', timeout=30_000)
+            expect(reply).to_have_class("reply understood")
+            # The narration is grounded: the reply says which region's labels it moved.
+            expect(reply).to_contain_text("changed regions")
+            page.fill("#chat-input", "purple monkey dishwasher")
+            page.press("#chat-input", "Enter")
+            rejected = page.locator("#chat-log li").last.locator(".reply")
+            expect(rejected).to_contain_text("not understood", timeout=30_000)
+            # The viewer is embedded through the ticketed proxy.
+            src = page.locator("#viewer").get_attribute("src") or ""
+            assert src.startswith("/viewer/") and "ticket=" in src
+            # ... and the viser client inside it connected: it shows the session's label and our GUI.
+            viewer = page.frame_locator("#viewer")
+            expect(viewer.get_by_text("semmap session").first).to_be_visible(timeout=20_000)
+            expect(viewer.get_by_text("ghost all trajectories").first).to_be_visible(timeout=20_000)
+            page.wait_for_timeout(1500)
+            shot = tmp_path / "tour_page.png"
+            page.screenshot(path=str(shot), full_page=True)
+            assert shot.stat().st_size > 10_000
+            if out := os.environ.get("SEMMAP_SCREENSHOT"):
+                shutil.copy(shot, out)
+            assert not [c for c in console if "Failed to load resource" not in c], console
+        finally:
+            browser.close()

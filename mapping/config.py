@@ -291,6 +291,24 @@ class LanguageConfig(_Section):
         True, description="re-ground earlier allocentric utterances at each new one (regions seen since count)"
     )
     reground_window: int = Field(5, ge=0, description="how many of the latest allocentric utterances are re-grounded")
+    referent_mass: Literal["normalised", "independent"] = Field(
+        "normalised", description="normalised: the referents of one clause share P(Φ=1) (one region is meant); "
+        "independent: each candidate keeps ρ·Φ(R_f) (ambiguous clauses label every fitting region)"
+    )
+
+
+class DistributedConfig(_Section):
+    """Scale-out on Dask distributed (docs/scale-out.md): batch mapping and blocked community graphs."""
+
+    scheduler: str | None = Field(
+        None, description="address of an existing Dask scheduler (tcp://host:8786); None = a LocalCluster here"
+    )
+    workers: int = Field(2, ge=1, description="worker processes of the LocalCluster (ignored with a scheduler)")
+    threads_per_worker: int = Field(
+        1, ge=1, description="1: the mapper is CPU-bound Python/numpy, processes (not threads) give parallelism"
+    )
+    memory_limit: str = Field("4GiB", description="per LocalCluster worker; Dask pauses/restarts a worker above it")
+    graph_block: int = Field(50_000, ge=1, description="frames per block of the distributed candidate graph")
 
 
 class SemmapConfig(_Section):
@@ -308,6 +326,7 @@ class SemmapConfig(_Section):
     weights: WeightConfig = WeightConfig()
     semantics: SemanticsConfig = SemanticsConfig()
     language: LanguageConfig = LanguageConfig()
+    distributed: DistributedConfig = DistributedConfig()
 
 
 def load_config(path: str | Path | None = None, **overrides: Any) -> SemmapConfig:

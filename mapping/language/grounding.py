@@ -177,7 +177,10 @@ def ground_clause(p: Particle, clause: Clause, *, node: int, key: str, cfg: Lang
     phi = _referent_scores(ctx, clause.relation, lm_sets, halls)
     if exclude_current:
         phi = np.where(ctx.ids == ctx.current, 0.0, phi)
-    rho = cfg.allocentric_correspondence * phi / (phi.sum() + cfg.unmapped_mass)
+    if cfg.referent_mass == "normalised":
+        rho = cfg.allocentric_correspondence * phi / (phi.sum() + cfg.unmapped_mass)
+    else:  # each region's own G³ correspondence, as the paper's §IV-C.2 reads
+        rho = cfg.allocentric_correspondence * phi
     out = ClauseGrounding(label=labs[0].label)  # type: ignore[union-attr]
     for i in np.argsort(-rho, kind="stable")[: cfg.max_figures]:
         if rho[i] < cfg.min_correspondence:

@@ -6,7 +6,8 @@ particle's estimate of the new node's pose, scores a Gaussian of its distance to
 point of the current region's other scans (placed at their estimated poses), mixed with a
 uniform term for unexplained beams. Beams of one scan are strongly correlated, so the summed
 log-likelihood is scaled by a temperature (``WeightConfig.temperature``) — without it the
-filter collapses to one particle after a few nodes.
+filter collapses to one particle after a few nodes. Scores are log-likelihood *ratios* against an
+unmapped place, so "no earlier scan nearby" is neutral rather than the best possible score.
 """
 
 from __future__ import annotations
@@ -45,10 +46,16 @@ def scan_log_likelihood(
         tree = cKDTree(map_points)
     d, _ = tree.query(pts, distance_upper_bound=config.max_distance)
     d = np.minimum(d, config.max_distance)
-    hit = np.exp(-0.5 * (d / config.sigma) ** 2)
-    # Uniform term: a beam that lands anywhere within max_distance of the map, normalised to the hit peak.
-    p = config.z_hit * hit + (1.0 - config.z_hit) * 0.01
-    return float(config.temperature * np.log(p).sum())
+    p = _beam_likelihood(d, config)
+    # Relative to an unmapped place (every beam unexplained): a particle whose estimate has no earlier
+    # scans nearby scores 0, not the best possible score, and aligned revisits score above it.
+    p0 = _beam_likelihood(np.array([config.max_distance]), config)[0]
+    return float(config.temperature * np.log(p / p0).sum())
+
+
+def _beam_likelihood(d: FloatArray, config: WeightConfig) -> FloatArray:
+    """Endpoint model: a Gaussian hit term mixed with a small uniform term for unexplained beams."""
+    return config.z_hit * np.exp(-0.5 * (d / config.sigma) ** 2) + (1.0 - config.z_hit) * 0.01
 
 
 def normalise_log_weights(log_w: ArrayLike) -> FloatArray:

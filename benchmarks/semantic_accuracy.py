@@ -96,9 +96,10 @@ def legend(draw: ImageDraw.ImageDraw, x: int, y: int) -> None:
 
 
 def map_figure(doc, tour, path: Path, title: str) -> None:  # type: ignore[no-untyped-def]
-    """Fig. 1/6 style: the floor, the ML particle's nodes, a pie of each region's category distribution."""
+    """Fig. 1/6 style: the floor, the ML particle's nodes drawn at their TRUE poses (so each pie sits in the room
+    its nodes were in, whatever the map's drift), a pie of each region's category distribution at its mean node."""
     floor = tour.floor
-    scale = 8.0  # px per metre
+    scale = 14.0  # px per metre
     w, h = floor.extent
     img = Image.new("RGB", (int(w * scale) + 180, int(h * scale) + 40), "white")
     grey = Image.fromarray(np.where(floor.occupied, 90, 255).astype(np.uint8)).resize(
@@ -114,11 +115,13 @@ def map_figure(doc, tour, path: Path, title: str) -> None:  # type: ignore[no-un
         wx, wy = sx + c * x - s * y, sy + s * x + c * y
         return wx * scale, 30 + (h - wy) * scale
 
+    truth = Truth(tour.truth)
+    true_xy = {n.id: (truth.at(n.t).x, truth.at(n.t).y) for n in doc.nodes}
     for n in doc.nodes:
-        px, py = to_px(n.pose[0], n.pose[1])
+        px, py = to_px(*true_xy[n.id])
         draw.ellipse([px - 1.5, py - 1.5, px + 1.5, py + 1.5], fill=(120, 120, 120))
     for r in doc.regions:
-        pts = np.array([doc.nodes[i].pose[:2] for i in r.nodes])
+        pts = np.array([true_xy[i] for i in r.nodes])
         px, py = to_px(*pts.mean(axis=0))
         pie(draw, px, py, 7 + 2 * math.sqrt(len(r.nodes)), r.category)
     legend(draw, int(w * scale) + 10, 40)
@@ -167,7 +170,7 @@ def main() -> None:
                   f"semantic {met.semantic_accuracy:.3f} ({times[mode][-1]:.1f} ms/node)", flush=True)
             if seed == seeds[0] and mode == "both":
                 map_figure(doc, tour, RESULTS / "semantic_pies_map.png",
-                           f"generated floor {seed}: ML particle, category per region (laser + camera, no language)")
+                           f"generated floor {seed}: ML particle regions at true node positions, category pies (laser + camera, no language)")
                 region_figure(doc, met, RESULTS / "semantic_pies_regions.png")
     table = {m: {c: (float(np.mean(v)) if (v := per_region[m].get(c)) else None) for c in CATS} for m in MODES}
     counts = {c: len(per_region["both"].get(c, [])) for c in CATS}
@@ -195,7 +198,8 @@ def main() -> None:
                  + " | ".join(f"{100 * out['mean_over_regions'][m]:.1f}" for m in MODES) + " |")
     lines += ["", "Paper, without language (S3 / MF): conference 8.8 / 15.1, elevator lobby 18.8 / 12.8, hallway "
               "44.5 / 58.5, lab 11.8 / 27.2, lounge 28.6 / 36.6, office 78.1 / 45.6.", "",
-              "Mapper cost (median ms per node, all particles): "
+              "Mapper cost (median ms per node, all particles; shared 2-core machine under load, so only "
+              "indicative — the layer's own cost is in bp_speed.md): "
               + ", ".join(f"{m} {out['ms_per_node'][m]:.1f}" for m in MODES), "",
               "Figures: `semantic_pies_map.png` (Fig. 1/6 style), `semantic_pies_regions.png` (Fig. 7a style)."]
     (RESULTS / "semantic_accuracy.md").write_text("\n".join(lines) + "\n")

@@ -18,15 +18,12 @@ def _base_model(path: Path | None):  # type: ignore[no-untyped-def]
     return load_semantic_model(path) if path else default_semantic_model()
 
 
-def _write_model(model, out: Path, source: Path | None) -> None:  # type: ignore[no-untyped-def]
-    text = model.to_json()
-    if model.vocabulary is not None and source is None:
-        # The default references the packaged vocabulary; written elsewhere it must carry its categories.
-        data = json.loads(text)
-        data.pop("vocabulary", None)
-        data["categories"] = model.categories
-        text = json.dumps(data, indent=1) + "\n"
-    out.write_text(text)
+def _write_model(model, out: Path) -> None:  # type: ignore[no-untyped-def]
+    """Written with its categories inline: a relative ``vocabulary`` would not resolve from another folder."""
+    data = json.loads(model.to_json())
+    data.pop("vocabulary", None)
+    data["categories"] = model.categories
+    out.write_text(json.dumps(data, indent=1) + "\n")
 
 
 def _confusion_table(rows: list[list[float]], classes: list[str]) -> dict[str, dict[str, float]]:
@@ -62,7 +59,7 @@ def register(app: typer.Typer) -> None:
         except SemmapError as exc:
             typer.echo(str(exc), err=True)
             raise typer.Exit(code=1) from None
-        _write_model(fitted, out, model)
+        _write_model(fitted, out)
         for c, row in table.items():
             typer.echo(f"{c:16s} n={counts[c]:5d}  " + "  ".join(f"{a}={v:.3f}" for a, v in row.items()))
         typer.echo(f"-> {out}")

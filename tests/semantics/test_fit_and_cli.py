@@ -59,3 +59,26 @@ def test_train_camera_cli_rejects_an_empty_folder(tmp_path):
     res = CliRunner().invoke(app, ["train-camera", str(tmp_path)])
     assert res.exit_code == 1
     assert f"{tmp_path}: no images: expected DIR/<class>/*.png|*.jpg" in res.output
+
+
+@pytest.mark.realdata
+@pytest.mark.slow
+def test_train_laser_cli_writes_model_report_and_confusion(shared_data, tmp_path):
+    model = tmp_path / "model.json"
+    data = json.loads(default_semantic_model().to_json())
+    data.pop("vocabulary")
+    data["categories"] = default_semantic_model().categories
+    model.write_text(json.dumps(data))
+    out, report = tmp_path / "laser.json", tmp_path / "report.json"
+    res = CliRunner().invoke(app, ["train-laser", "--data", str(shared_data), "--out", str(out), "--scans", "10",
+                                   "--report", str(report), "--update-model", str(model)])
+    assert res.exit_code == 0, res.output
+    rep = json.loads(report.read_text())
+    assert rep["test_scans"] == 100 and len(rep["test_maps"]) == 10
+    counts = np.array(rep["confusion_counts"])
+    assert counts.sum() == 100
+    fitted = load_semantic_model(model)
+    table = fitted.confusion_table("laser")
+    np.testing.assert_allclose(table.sum(axis=1), 1.0, atol=1e-9)
+    rows = counts / np.maximum(counts.sum(axis=1, keepdims=True), 1)
+    np.testing.assert_allclose(table[counts.sum(axis=1) > 0], rows[counts.sum(axis=1) > 0], atol=2e-4)

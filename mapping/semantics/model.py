@@ -214,10 +214,19 @@ def parse_semantic_model(data: Any, *, file: str = "<semantic model>", base: Pat
 
 
 def load_semantic_model(path: str | Path) -> SemanticModel:
-    """Read and validate a semantic-model JSON file."""
+    """Read and validate a semantic-model file (JSON, or YAML when it ends in ``.yaml``/``.yml``)."""
     p = Path(path)
     try:
-        data = json.loads(p.read_text())
+        text = p.read_text()
+        if p.suffix in {".yaml", ".yml"}:
+            import yaml  # optional, as for config files
+
+            try:
+                data = yaml.safe_load(text)
+            except yaml.YAMLError as exc:
+                raise InputError(p, 0, "", f"not YAML: {exc}") from None
+        else:
+            data = json.loads(text)
     except OSError as exc:
         raise InputError(p, 0, "", f"cannot read: {exc}") from None
     except json.JSONDecodeError as exc:

@@ -79,3 +79,10 @@ def test_referenced_vocabulary_is_resolved_next_to_the_file(tmp_path):
     data["vocabulary"] = "missing.json"
     with pytest.raises(InputError, match="vocabulary: cannot read"):
         load_semantic_model(_write(tmp_path, data))
+
+
+def test_yaml_model_file(tmp_path):
+    yaml = pytest.importorskip("yaml")
+    p = tmp_path / "model.yaml"
+    p.write_text(yaml.safe_dump(_default_data()))
+    assert load_semantic_model(p).category_appearance == default_semantic_model().category_appearance

@@ -108,32 +108,35 @@ def main() -> None:
             print(lines[-1], flush=True)
     out["dense_vs_sparse"] = b_rows
     # (c) large descriptor sets
-    lines += ["", "## (c) large descriptor sets, sparse graph, Case 2 + L2, Leiden γ = 1", "",
-              "| frames | search | graph s | cluster s (1 seed) | total s | edges | communities | mean per-area |",
-              "|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    lines += ["", "## (c) large descriptor sets, sparse graph (kNN via keyframes above 20k), Case 2 + L2, Leiden", "",
+              "| frames | graph s | edges | γ | cluster s (1 seed) | graph + cluster s | communities | Q(γ=1) | mean per-area |",
+              "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
     c_rows = []
+    from mapping.urban.communities import best_partition, modularity
+    from mapping.urban.similarity import prepare
+    from mapping.urban.similarity_graph import knn_graph
+
     for n in (10_000,) if args.quick else (10_000, 100_000):
         big, big_truth = long_drive(slots, truth, n, np.random.default_rng(1))
         d = descriptors(big, case="case2")
-        cfg = UrbanConfig(resolution=1.0, n_seeds=1)
-        from mapping.urban.similarity import prepare
-        from mapping.urban.similarity_graph import knn_graph
-        from mapping.urban.communities import best_partition
-
+        cfg = UrbanConfig()
         t = time.perf_counter()
         graph = knn_graph(prepare(d, "l2"), "l2", k=cfg.knn, window=cfg.temporal_window,
                           exact_max=cfg.exact_knn_max_frames, seed=0)  # fmt: skip
         t_graph = time.perf_counter() - t
-        t = time.perf_counter()
-        part = best_partition(graph.to_igraph(), algorithm="leiden", implementation="igraph", resolution=1.0, n_seeds=1)
-        t_cl = time.perf_counter() - t
-        acc = per_area_accuracy(big_truth, part.membership)
-        search = "exact blocked" if n <= cfg.exact_knn_max_frames else "faiss IVF"
-        c_rows.append({"frames": n, "search": search, "graph_seconds": t_graph, "cluster_seconds": t_cl,
-                       "edges": len(graph.weights), "n_communities": part.n_communities, "mean": acc.mean})  # fmt: skip
-        lines.append(f"| {n:,} | {search} | {t_graph:.1f} | {t_cl:.1f} | {t_graph + t_cl:.1f} | {len(graph.weights):,} | "
-                     f"{part.n_communities} | {fmt_pct(acc.mean)} |")  # fmt: skip
-        print(lines[-1], flush=True)
+        g = graph.to_igraph()
+        for gamma in (1.0, 0.5, 0.25):
+            t = time.perf_counter()
+            part = best_partition(g, algorithm="leiden", implementation="igraph", resolution=gamma, n_seeds=1)
+            t_cl = time.perf_counter() - t
+            acc = per_area_accuracy(big_truth, part.membership)
+            q1 = modularity(g, part.membership)
+            c_rows.append({"frames": n, "graph_seconds": t_graph, "resolution": gamma, "cluster_seconds": t_cl,
+                           "edges": len(graph.weights), "n_communities": part.n_communities, "q1": q1,
+                           "mean": acc.mean})  # fmt: skip
+            lines.append(f"| {n:,} | {t_graph:.1f} | {len(graph.weights):,} | {gamma} | {t_cl:.1f} | "
+                         f"{t_graph + t_cl:.1f} | {part.n_communities} | {q1:.3f} | {fmt_pct(acc.mean)} |")  # fmt: skip
+            print(lines[-1], flush=True)
     out["large"] = c_rows
     out["load_average_at_end"] = os.getloadavg()
     lines += ["", f"Load average at end: {', '.join(f'{x:.1f}' for x in os.getloadavg())}.", ""]

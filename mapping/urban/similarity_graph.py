@@ -5,9 +5,13 @@ The sparse graph (not in the paper, for routes of 10⁴-10⁵ frames) keeps, per
 similar frames in descriptor space (loop closures, revisits) plus the next ``window`` frames along
 the route (route contiguity); each edge weighs the exact similarity of its two frames.
 
-Neighbour search: exact blocked matrix products up to ``exact_max`` frames; above, a faiss IVF index
-(inner product, seeded k-means coarse quantiser, ``nprobe`` of ``√N`` lists), because exact kd-trees
-do not finish in hundreds of dimensions. Candidates are found by cosine on the measure's prepared
+Neighbour search: exact blocked matrix products up to ``exact_max`` frames. Above, each frame's
+neighbours are searched among *keyframes* only (every s-th frame, at most ``keyframes`` of them),
+still by exact blocked products: a drive's consecutive frames are near-duplicates, so a revisit is
+found through the keyframes of the earlier visit, and the temporal window keeps every frame linked
+to its own keyframes. ``large="faiss"`` uses a faiss IVF index over all frames instead (inner
+product, seeded coarse k-means, 12 of √N lists probed); on this 2-core machine it was slower
+(IVF lists are unbalanced on redundant drives). Exact kd-trees do not finish in 300 dimensions. Candidates are found by cosine on the measure's prepared
 vectors (exactly the L2-score order for ``l2``; a close proxy for ``sad`` and ``jaccard``, whose
 ``2k`` cosine candidates are re-ranked by the exact measure).
 """
@@ -54,13 +58,19 @@ def _unit(x: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(x / np.where(n > 0, n, 1.0), dtype=np.float32)
 
 
-def _exact_candidates(u: np.ndarray, kc: int, block: int = 2048) -> np.ndarray:
+def _exact_candidates(u: np.ndarray, kc: int, block: int = 2048, stride: int = 1) -> np.ndarray:
+    """(N, kc) most cosine-similar frames among every ``stride``-th frame (exact, blocked BLAS)."""
     n = len(u)
+    keys = np.arange(0, n, stride)
+    ref = np.ascontiguousarray(u[keys])
+    kc = min(kc, len(keys) - 1)
     out = np.empty((n, kc), np.int64)
     for s in range(0, n, block):
-        sim = u[s : s + block] @ u.T
-        sim[np.arange(sim.shape[0]), np.arange(s, s + sim.shape[0])] = -np.inf  # no self-neighbour
-        out[s : s + block] = np.argpartition(-sim, kc - 1, axis=1)[:, :kc]
+        sim = u[s : s + block] @ ref.T
+        rows = np.arange(s, min(s + block, n))
+        own = rows % stride == 0  # a keyframe is not its own neighbour
+        sim[np.nonzero(own)[0], rows[own] // stride] = -np.inf
+        out[s : s + block] = keys[np.argpartition(-sim, kc - 1, axis=1)[:, :kc]]
     return out
 
 
@@ -96,6 +106,8 @@ def knn_graph(
     window: int = 8,
     exact_max: int = 20000,
     seed: int = 0,
+    large: Literal["keyframes", "faiss"] = "keyframes",
+    keyframes: int = 5000,
 ) -> SimilarityGraph:
     """Sparse graph: ``k`` nearest frames in descriptor space ∪ the next ``window`` frames in time."""
     n = len(x)
@@ -103,7 +115,13 @@ def knn_graph(
     if n > 1 and k > 0:
         kc = min(n - 1, k if similarity == "l2" else 2 * k)
         u = _unit(x)
-        cand = _exact_candidates(u, kc) if n <= exact_max else _faiss_candidates(u, kc, seed=seed)
+        if n <= exact_max:
+            cand = _exact_candidates(u, kc)
+        elif large == "keyframes":
+            cand = _exact_candidates(u, kc, stride=int(np.ceil(n / keyframes)))
+        else:
+            cand = _faiss_candidates(u, kc, seed=seed)
+        kc = cand.shape[1]
         rows = np.repeat(np.arange(n), kc)
         cols = cand.ravel()
         if kc > k:  # re-rank cosine candidates by the exact measure, keep the top k

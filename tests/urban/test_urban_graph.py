@@ -23,7 +23,7 @@ def edge_set(g) -> set[tuple[int, int]]:
 def test_faiss_ivf_neighbours_match_exact_search() -> None:
     x = prepare(clustered(3000, 64, np.random.default_rng(0)), "l2")
     exact = knn_graph(x, "l2", k=10, window=0, exact_max=10**6)
-    approx = knn_graph(x, "l2", k=10, window=0, exact_max=100, seed=0)
+    approx = knn_graph(x, "l2", k=10, window=0, exact_max=100, seed=0, large="faiss")
     e, a = edge_set(exact), edge_set(approx)
     # Both hold every frame's 10 neighbours (deduplicated undirected); recall of the exact edges:
     assert len(e & a) / len(e) > 0.9

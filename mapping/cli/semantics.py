@@ -97,15 +97,36 @@ def register(app: typer.Typer) -> None:
     def train_camera_cmd(
         folder: Annotated[Path, typer.Argument(help="DIR/<class>/*.png|jpg, class = appearance class")],
         out: Annotated[Path, typer.Option("--out", help="classifier JSON")] = Path("camera_classifier.json"),
+        holdout: Annotated[float, typer.Option("--holdout", min=0.0, max=0.9, help="share of each class's images "
+                                               "held out to measure the confusion")] = 0.25,
+        seed: Annotated[int, typer.Option("--seed")] = 0,
+        update_model: Annotated[Path | None, typer.Option("--update-model", help="write the held-out confusion "
+                                                          "into this semantic model file")] = None,
     ) -> None:
         """Train the CRFH-like camera scene classifier on labelled image folders (no indoor model ships)."""
-        from mapping.semantics.crfh import train_camera
+        from mapping.semantics.crfh import camera_confusion, labelled_folder, split_holdout, train_camera
 
         try:
-            clf = train_camera(folder)
+            pairs = labelled_folder(folder)
+            train, test = split_holdout(pairs, fraction=holdout, rng=np.random.default_rng(seed))
+            clf = train_camera(folder, pairs=train)
+            m = _base_model(update_model) if update_model is not None else None
+            if m is not None and sorted(m.appearance_classes) != clf.classes:
+                raise SemmapError(f"{folder}: classes {clf.classes} differ from the model's {m.appearance_classes}")
         except SemmapError as exc:
             typer.echo(str(exc), err=True)
             raise typer.Exit(code=1) from None
         clf.save(out)
-        typer.echo(f"{clf.meta['images']} images, classes {clf.classes} -> {out}; use it with "
-                   f"config semantics.camera_classifier")
+        msg = f"{len(train)} training images, classes {clf.classes} -> {out}"
+        if test:
+            counts = camera_confusion(clf, test)
+            rows = counts / np.maximum(counts.sum(axis=1, keepdims=True), 1.0)
+            msg += f"; held-out ({len(test)} images) accuracy {np.trace(counts) / counts.sum():.3f}, " \
+                   f"confusion (rows true) {rows.round(3).tolist()}"
+            if m is not None:
+                order = [clf.classes.index(c) for c in m.appearance_classes]
+                table = _confusion_table(rows[np.ix_(order, order)].tolist(), list(m.appearance_classes))
+                m = m.with_tables(confusion={"camera": table}, provenance={
+                    "confusion.camera": f"held-out {len(test)} images of {folder} (semmap train-camera)"})
+                update_model.write_text(m.to_json())  # type: ignore[union-attr]
+        typer.echo(msg + "; use it with config semantics.camera_classifier")

@@ -86,9 +86,9 @@ def labelled_folder(folder: str | Path) -> list[tuple[Path, str]]:
     return pairs
 
 
-def train_camera(folder: str | Path, *, l2: float = 1e-2) -> LinearSceneClassifier:
-    """Fit the camera classifier on a labelled image folder."""
-    pairs = labelled_folder(folder)
+def train_camera(folder: str | Path, *, l2: float = 1e-2, pairs: list[tuple[Path, str]] | None = None) -> LinearSceneClassifier:
+    """Fit the camera classifier on a labelled image folder (or on the given (image, class) ``pairs`` of it)."""
+    pairs = labelled_folder(folder) if pairs is None else pairs
     images = [grey_image(p) for p, _ in pairs]
     scales = channel_scales(images)
     x = np.stack([crfh_descriptor(im, scales) for im in images])
@@ -99,6 +99,29 @@ def train_camera(folder: str | Path, *, l2: float = 1e-2) -> LinearSceneClassifi
         meta={"channel_scales": scales.tolist(), "images": len(pairs), "trained_on": str(folder),
               "command": f"semmap train-camera {folder}"},
     )
+
+
+def split_holdout(
+    pairs: list[tuple[Path, str]], *, fraction: float, rng: np.random.Generator
+) -> tuple[list[tuple[Path, str]], list[tuple[Path, str]]]:
+    """Stratified split: ``fraction`` of each class's images (at least one when it has two) held out."""
+    train, test = [], []
+    for cls in sorted({c for _, c in pairs}):
+        items = [p for p in pairs if p[1] == cls]
+        k = min(len(items) - 1, max(1, round(fraction * len(items)))) if fraction > 0 else 0
+        pick = set(rng.choice(len(items), size=k, replace=False).tolist()) if k > 0 else set()
+        for i, item in enumerate(items):
+            (test if i in pick else train).append(item)
+    return train, test
+
+
+def camera_confusion(model: LinearSceneClassifier, pairs: list[tuple[Path, str]]) -> NDArray[np.float64]:
+    """(C, C) counts on ``pairs``, rows = true class, columns = predicted, in ``model.classes`` order."""
+    m = np.zeros((len(model.classes), len(model.classes)))
+    for path, cls in pairs:
+        probs = classify_image(model, path)
+        m[model.classes.index(cls), model.classes.index(max(probs, key=probs.get))] += 1
+    return m
 
 
 def classify_image(model: LinearSceneClassifier, path: str | Path) -> dict[str, float]:

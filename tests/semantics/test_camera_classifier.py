@@ -73,3 +73,28 @@ def test_mapper_classifies_image_events_with_a_loaded_camera_model(tmp_path):
     assert with_camera.semantics.category_distribution(r)[hall] > 0.5
     np.testing.assert_allclose(without.semantics.category_distribution(without.topology.region_of[0]),
                                without.semantics.model.prior, atol=1e-12)
+
+
+def test_train_camera_cli_measures_held_out_confusion_into_the_model(tmp_path):
+    import json
+
+    from typer.testing import CliRunner
+
+    from mapping.cli import app
+    from mapping.semantics import default_semantic_model, load_semantic_model
+
+    make_set(tmp_path / "imgs", np.random.default_rng(5), 12)
+    model = tmp_path / "model.json"
+    data = json.loads(default_semantic_model().to_json())
+    data.pop("vocabulary")
+    data["categories"] = default_semantic_model().categories
+    model.write_text(json.dumps(data))
+    out = tmp_path / "camera.json"
+    res = CliRunner().invoke(app, ["train-camera", str(tmp_path / "imgs"), "--out", str(out), "--holdout", "0.25",
+                                   "--update-model", str(model)])
+    assert res.exit_code == 0, res.output
+    assert "27 training images" in res.output and "held-out (9 images)" in res.output
+    conf = load_semantic_model(model).confusion_table("camera")
+    np.testing.assert_allclose(conf.sum(axis=1), 1.0, atol=1e-9)
+    assert np.trace(conf) / 3 >= 0.6  # textures separate well; 3 test images per class
+    assert load_semantic_model(model).provenance["confusion.camera"].startswith("held-out 9 images")

@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 from collections.abc import AsyncIterator
+import sys
 from contextlib import asynccontextmanager
 from pathlib import Path
 
-from fastapi import FastAPI, Request
+from fastapi import FastAPI
 from fastapi.responses import JSONResponse
 
 import mapping
@@ -20,6 +21,25 @@ from server.settings import Settings
 from server.store import Store
 
 
+class UploadLimit:
+    """Refuse a body whose Content-Length exceeds the upload limit before the multipart parser spools it.
+
+    Plain ASGI (not ``BaseHTTPMiddleware``, which costs milliseconds per request with a body)."""
+
+    def __init__(self, app, *, limit: int) -> None:  # type: ignore[no-untyped-def]
+        self.app = app
+        self.limit = limit
+
+    async def __call__(self, scope, receive, send):  # type: ignore[no-untyped-def]
+        if scope["type"] == "http":
+            for key, value in scope.get("headers", ()):
+                if key == b"content-length" and value.isdigit() and int(value) > self.limit + (1 << 20):
+                    detail = f"file: request body of {int(value)} bytes exceeds the upload limit of {self.limit}"
+                    await JSONResponse({"detail": detail}, status_code=413)(scope, receive, send)
+                    return
+        await self.app(scope, receive, send)
+
+
 def create_app(
     *, data_dir: str | Path | None = None, settings: Settings | None = None, runner: JobRunner | None = None
 ) -> FastAPI:
@@ -30,7 +50,9 @@ def create_app(
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-        store = Store(cfg.db_path, cfg.blob_dir)
+        # Mapper threads are CPU-bound; a short switch interval keeps request threads' latency low.
+        sys.setswitchinterval(cfg.switch_interval)
+        store = Store(cfg.db_path, cfg.blob_dir, synchronous="FULL" if cfg.durability == "power" else "NORMAL")
         registry = SessionRegistry(store)
         manager = JobManager(store, runner or LocalJobRunner(cfg.job_workers))
         manager.register("log", make_log_job(registry))
@@ -62,17 +84,7 @@ def create_app(
     app.state.signer = TicketSigner(token, lifetime=cfg.ticket_seconds)
     app.state.data_dir = cfg.data_dir
 
-    @app.middleware("http")
-    async def upload_limit(request: Request, call_next):  # type: ignore[no-untyped-def]
-        # Refuse oversized bodies before the multipart parser spools them to disk.
-        length = request.headers.get("content-length")
-        if length is not None and length.isdigit() and int(length) > cfg.max_upload_bytes + (1 << 20):
-            return JSONResponse(
-                {"detail": f"file: request body of {length} bytes exceeds the upload limit of {cfg.max_upload_bytes}"},
-                status_code=413,
-            )
-        return await call_next(request)
-
+    app.add_middleware(UploadLimit, limit=cfg.max_upload_bytes)
     errors.install(app)
     for module in (health, auth, sessions, session_views, tours, jobs, web):
         app.include_router(module.router)

@@ -1,4 +1,8 @@
-"""Dependencies of the routes, as ``Annotated`` aliases (the full-stack template's ``deps.py``)."""
+"""Dependencies of the routes, as ``Annotated`` aliases (the full-stack template's ``deps.py``).
+
+They are ``async`` on purpose: FastAPI runs a plain ``def`` dependency in its thread pool, one
+hop per dependency per request, which costs milliseconds when mapper threads hold the GIL.
+"""
 
 from __future__ import annotations
 
@@ -18,23 +22,23 @@ def _state(request: Request, name: str):  # type: ignore[no-untyped-def]
     return getattr(request.app.state, name)
 
 
-def get_settings(request: Request) -> Settings:
+async def get_settings(request: Request) -> Settings:
     return _state(request, "settings")
 
 
-def get_store(request: Request) -> Store:
+async def get_store(request: Request) -> Store:
     return _state(request, "store")
 
 
-def get_registry(request: Request) -> SessionRegistry:
+async def get_registry(request: Request) -> SessionRegistry:
     return _state(request, "registry")
 
 
-def get_jobs(request: Request) -> JobManager:
+async def get_jobs(request: Request) -> JobManager:
     return _state(request, "jobs")
 
 
-def get_signer(request: Request) -> TicketSigner:
+async def get_signer(request: Request) -> TicketSigner:
     return _state(request, "signer")
 
 
@@ -57,7 +61,7 @@ def is_authorized(request: Request) -> bool:
     return tokens_equal(bearer_or_cookie(request), request.app.state.token)
 
 
-def require_token(request: Request) -> None:
+async def require_token(request: Request) -> None:
     """Bearer header or login cookie; 401 otherwise."""
     if not is_authorized(request):
         given = bearer_or_cookie(request)
@@ -68,7 +72,7 @@ def require_token(request: Request) -> None:
 Authorized = Depends(require_token)
 
 
-def get_live_session(
+async def get_live_session(
     registry: RegistryDep, session_id: Annotated[str, Path(description="session id")]
 ) -> LiveSession:
     live = registry.get(session_id)

@@ -52,6 +52,7 @@ class LiveSession:
         self.finished = False
         self.error: str | None = None
         self.listeners: list[Listener] = []
+        self.yield_seconds = 0.005
         self.last_batch_enqueued = 0.0  # perf_counter of the oldest record of the latest applied burst
         self.last_batch_applied = 0.0  # perf_counter when that burst had been applied
         self._digest = hashlib.sha256()
@@ -88,6 +89,9 @@ class LiveSession:
     # -- applying ---------------------------------------------------------------------------
     def _run(self) -> None:
         while (item := self._queue.get()) is not None:
+            # Let the request that queued this record send its acknowledgement first: the mapper's
+            # C++ calls hold the GIL for milliseconds at a time.
+            time.sleep(self.yield_seconds)
             batch = [item]
             # Drain what is already queued so listeners (the viewer) run once per burst.
             while True:

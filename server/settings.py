@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -25,6 +26,13 @@ class Settings(BaseModel):
     viewer: bool = Field(True, description="start a viser viewer per session on demand")
     viewer_host: str = "127.0.0.1"
     job_workers: int = Field(2, ge=1, description="threads of the default local job runner")
+    durability: Literal["process", "power"] = Field(
+        "process", description="process: an acknowledged record survives the server being killed (SQLite WAL, "
+        "synchronous=NORMAL); power: also a power cut (synchronous=FULL, one fsync per commit, ~4 ms here)",
+    )
+    switch_interval: float = Field(
+        0.001, gt=0.0, description="sys.setswitchinterval: mapper threads hand the GIL to request threads this often",
+    )
 
     @classmethod
     def from_env(cls, **overrides: object) -> Settings:

@@ -1,7 +1,8 @@
 """SQLite persistence: sessions, their event records in order, jobs; blobs as files named by content hash.
 
-Every accepted record is committed before the request that sent it is acknowledged (WAL,
-``synchronous=FULL``), so a session is rebuilt exactly after a crash by replaying its records.
+Every accepted record is committed before the request that sent it is acknowledged (WAL;
+``synchronous=NORMAL`` survives a killed process, ``FULL`` also a power cut), so a session is
+rebuilt exactly after a crash by replaying its records.
 One connection guarded by a lock: SQLite serialises writers anyway, and the calls are short.
 """
 
@@ -72,14 +73,15 @@ def canonical(record: dict[str, Any]) -> str:
 class Store:
     """The database file plus the blob folder."""
 
-    def __init__(self, db_path: Path, blob_dir: Path) -> None:
+    def __init__(self, db_path: Path, blob_dir: Path, *, synchronous: str = "NORMAL") -> None:
         db_path.parent.mkdir(parents=True, exist_ok=True)
         blob_dir.mkdir(parents=True, exist_ok=True)
         self.blob_dir = blob_dir
         self._lock = threading.Lock()
         self._db = sqlite3.connect(db_path, check_same_thread=False, isolation_level=None)
         self._db.execute("PRAGMA journal_mode=WAL")
-        self._db.execute("PRAGMA synchronous=FULL")
+        # WAL + NORMAL: a committed transaction survives the process being killed (not a power cut).
+        self._db.execute(f"PRAGMA synchronous={'FULL' if synchronous == 'FULL' else 'NORMAL'}")
         self._db.executescript(_SCHEMA)
 
     def close(self) -> None:

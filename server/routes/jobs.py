@@ -62,7 +62,7 @@ def get_result(job_id: str, store: StoreDep, registry: RegistryDep) -> Any:
     return row.result
 
 
-def ticket_or_token(request: Request, job_id: str, ticket: Annotated[str | None, Query()] = None) -> None:
+async def ticket_or_token(request: Request, job_id: str, ticket: Annotated[str | None, Query()] = None) -> None:
     if is_authorized(request):
         return
     if ticket is None:

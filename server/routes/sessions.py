@@ -103,7 +103,7 @@ def check_time_order(bodies: list[str], last_t: float, *, prefix: str = "events"
 
 
 @router.post("/{session_id}/events", response_model=EventsAccepted, responses={409: {"description": "seq gap"}})
-def post_events(body: EventBatch, live: LiveSessionDep, store: StoreDep, settings: SettingsDep) -> Any:
+async def post_events(body: EventBatch, live: LiveSessionDep, store: StoreDep, settings: SettingsDep) -> Any:
     """Append a batch whole or not at all; a batch already applied is acknowledged again, a gap is 409."""
     if len(body.events) > settings.max_batch_events:
         raise HTTPException(422, f"events: {len(body.events)} events, more than {settings.max_batch_events} per batch")

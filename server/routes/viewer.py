@@ -15,7 +15,8 @@ from typing import Annotated
 
 from fastapi import APIRouter, HTTPException, Query, Request, WebSocket
 from fastapi.responses import HTMLResponse
-from pydantic import BaseModel
+import numpy as np
+from pydantic import BaseModel, Field
 from starlette.websockets import WebSocketDisconnect
 
 from server.auth import COOKIE_NAME, tokens_equal
@@ -27,8 +28,17 @@ VIEWER_COOKIE = "semmap_viewer"
 
 class ViewerOut(BaseModel):
     url: str
-    port: int
-    expires: int
+    port: int = Field(description="the viser server's loopback port (reached through the proxy)")
+    expires: int = Field(description="Unix time the ticket in url expires")
+    updates: int = Field(description="redraws so far")
+    lag_ms_p50: float | None = Field(description="median ms from a burst of records applied to its redraw queued")
+    lag_ms_p99: float | None
+    ingest_lag_ms_p50: float | None = Field(description="median ms from a record stored to its redraw queued")
+    ingest_lag_ms_p99: float | None
+
+
+def _pct(values: list[float], q: float) -> float | None:
+    return round(float(np.percentile(np.asarray(values) * 1000.0, q)), 3) if values else None
 
 
 @router.get("/api/sessions/{session_id}/viewer", response_model=ViewerOut, dependencies=[Authorized])
@@ -36,7 +46,12 @@ def get_viewer(live: LiveSessionDep, request: Request, signer: SignerDep) -> Vie
     """Start (or find) the session's viser viewer; ``url`` opens it through the proxy with a signed ticket."""
     viewer = request.app.state.viewers.get(live)
     ticket, expires = signer.issue(f"viewer:{live.row.id}")
-    return ViewerOut(url=f"/viewer/{live.row.id}/?ticket={ticket}", port=viewer.port, expires=expires)
+    lags, ingest = list(viewer.lags), list(viewer.ingest_lags)
+    return ViewerOut(
+        url=f"/viewer/{live.row.id}/?ticket={ticket}", port=viewer.port, expires=expires, updates=viewer.updates,
+        lag_ms_p50=_pct(lags, 50), lag_ms_p99=_pct(lags, 99),
+        ingest_lag_ms_p50=_pct(ingest, 50), ingest_lag_ms_p99=_pct(ingest, 99),
+    )  # fmt: skip
 
 
 def _viewer_allowed(app, session_id: str, ticket: str | None, cookies: dict[str, str]) -> str | None:  # type: ignore[no-untyped-def]

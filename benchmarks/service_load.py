@@ -1,0 +1,157 @@
+"""Load on the service: N concurrent sessions each posting a scan (with its odometry) 5 times a second.
+
+Run: ``.venv/bin/python benchmarks/service_load.py [--sessions 20 --seconds 60 --particles 10]``
+(writes ``benchmarks/results/service_load.json`` and ``.md``). Loopback only and bounded: a
+``semmap serve`` child process on a free 127.0.0.1 port, stopped at the end. Each session
+replays its own simulated tour in real time (one scan and the odometry before it per 200 ms
+tick), with its viewer started so every applied burst is redrawn. Reported: ingest latency
+(POST /events until the durable acknowledgement) p50/p99 over all posts, the viewer's lag
+(burst applied → redraw queued, and record stored → redraw queued), and how far the mappers
+fell behind (records stored but not yet applied) at the end.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import os
+import platform
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import httpx
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+OUT = ROOT / "benchmarks" / "results"
+TOKEN = "bench-token"
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _tour_ticks(seed: int, seconds: float) -> list[list[dict]]:
+    """Records grouped into one post per scan: the odometry (and anything else) since the last scan, then the scan."""
+    from mapping.config import SimulationConfig
+    from mapping.simulation.generated_floor import generated_floor
+    from mapping.simulation.simulator import simulate_tour
+
+    tour = simulate_tour(generated_floor(seed=seed), config=SimulationConfig(tour_rooms=3), rng=np.random.default_rng(seed))
+    ticks: list[list[dict]] = [[]]
+    for ev in tour.events:
+        rec = ev.to_record()
+        ticks[-1].append(rec)
+        if rec["type"] == "scan":
+            ticks.append([])
+    return [t for t in ticks if t][: int(seconds * 5)]
+
+
+async def _session(client: httpx.AsyncClient, ticks: list[list[dict]], particles: int, t0: float) -> dict:
+    sid = (await client.post("/api/sessions", json={"particles": particles, "seed": 0})).json()["id"]
+    await client.get(f"/api/sessions/{sid}/viewer")
+    lat: list[float] = []
+    seq = 0
+    for k, batch in enumerate(ticks):
+        # A fixed 5 Hz schedule from a common start; a late post is sent at once, never skipped.
+        await asyncio.sleep(max(0.0, t0 + 0.2 * k - time.perf_counter()))
+        start = time.perf_counter()
+        r = await client.post(f"/api/sessions/{sid}/events", json={"seq": seq, "events": batch})
+        lat.append(time.perf_counter() - start)
+        r.raise_for_status()
+        seq = r.json()["next_seq"]
+    return {"id": sid, "latencies": lat, "events": seq}
+
+
+async def _run(base: str, sessions: int, seconds: float, particles: int) -> dict:
+    ticks = [_tour_ticks(i, seconds) for i in range(sessions)]
+    limits = httpx.Limits(max_connections=sessions + 4)
+    async with httpx.AsyncClient(base_url=base, headers={"Authorization": f"Bearer {TOKEN}"}, timeout=60, limits=limits) as c:
+        t0 = time.perf_counter() + 1.0
+        results = await asyncio.gather(*(_session(c, t, particles, t0) for t in ticks))
+        wall = time.perf_counter() - t0
+        behind = []
+        for r in results:
+            info = (await c.get(f"/api/sessions/{r['id']}")).json()
+            behind.append(info["events"] - info["applied"])
+            r["nodes_at_end_of_posting"] = info["nodes"]
+        viewers = [(await c.get(f"/api/sessions/{r['id']}/viewer")).json() for r in results]
+        catch_up = time.perf_counter()
+        for r in results:
+            while (info := (await c.get(f"/api/sessions/{r['id']}")).json())["applied"] < info["events"]:
+                await asyncio.sleep(0.1)
+        catch_up = time.perf_counter() - catch_up
+    lat = np.concatenate([r["latencies"] for r in results]) * 1000.0
+    pct = lambda key, q: float(np.nanmax([v[key] for v in viewers if v[key] is not None] or [np.nan]))  # noqa: E731
+    return {
+        "sessions": sessions, "seconds": seconds, "particles": particles, "posts": int(lat.size),
+        "scans_per_second_offered": round(sessions * 5.0, 1), "wall_s": round(wall, 2),
+        "ingest_ms": {"p50": round(float(np.percentile(lat, 50)), 2), "p99": round(float(np.percentile(lat, 99)), 2),
+                      "max": round(float(lat.max()), 2)},
+        "viewer_lag_ms_worst_session": {"applied_to_redraw_p50": pct("lag_ms_p50", 50),
+                                        "applied_to_redraw_p99": pct("lag_ms_p99", 99),
+                                        "stored_to_redraw_p50": pct("ingest_lag_ms_p50", 50),
+                                        "stored_to_redraw_p99": pct("ingest_lag_ms_p99", 99)},
+        "viewer_updates": int(sum(v["updates"] for v in viewers)),
+        "records_not_yet_applied_at_end": {"max": int(max(behind)), "mean": round(float(np.mean(behind)), 1)},
+        "catch_up_s": round(catch_up, 2),
+        "nodes_per_session": [r["nodes_at_end_of_posting"] for r in results],
+    }  # fmt: skip
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sessions", type=int, default=20)
+    ap.add_argument("--seconds", type=float, default=60.0)
+    ap.add_argument("--particles", type=int, default=10)
+    ap.add_argument("--name", default="service_load")
+    args = ap.parse_args()
+    assert args.seconds <= 300 and args.sessions <= 50, "bounded benchmark"
+    port = _free_port()
+    with tempfile.TemporaryDirectory(prefix="semmap-load-") as tmp:
+        env = {**os.environ, "SEMMAP_TOKEN": TOKEN}
+        log = open(Path(tmp) / "server.log", "w")  # noqa: SIM115
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "server.cli", "serve", "--host", "127.0.0.1", "--port", str(port), "--data", tmp],
+            cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT,
+        )  # fmt: skip
+        base = f"http://127.0.0.1:{port}"
+        try:
+            for _ in range(600):
+                try:
+                    if httpx.get(base + "/api/health", timeout=1).status_code == 200:
+                        break
+                except httpx.HTTPError:
+                    time.sleep(0.1)
+            result = asyncio.run(_run(base, args.sessions, args.seconds, args.particles))
+        finally:
+            proc.send_signal(signal.SIGINT)
+            proc.wait(timeout=60)
+            log.close()
+    result["machine"] = {"cpus": os.cpu_count(), "python": platform.python_version(), "sqlite_synchronous": "NORMAL (durability=process)"}
+    OUT.mkdir(parents=True, exist_ok=True)
+    (OUT / f"{args.name}.json").write_text(json.dumps(result, indent=2) + "\n")
+    i, v = result["ingest_ms"], result["viewer_lag_ms_worst_session"]
+    md = (
+        f"# Service load ({args.sessions} sessions x 5 scans/s x {args.seconds:g} s, {args.particles} particles)\n\n"
+        f"| metric | value |\n| --- | --- |\n| posts | {result['posts']} |\n"
+        f"| ingest p50 / p99 / max (ms) | {i['p50']} / {i['p99']} / {i['max']} |\n"
+        f"| viewer lag, applied → redraw, worst session p50 / p99 (ms) | {v['applied_to_redraw_p50']} / {v['applied_to_redraw_p99']} |\n"
+        f"| viewer lag, stored → redraw, worst session p50 / p99 (ms) | {v['stored_to_redraw_p50']} / {v['stored_to_redraw_p99']} |\n"
+        f"| records not yet applied when posting ended (max / mean) | {result['records_not_yet_applied_at_end']['max']} / "
+        f"{result['records_not_yet_applied_at_end']['mean']} |\n| catch-up after posting (s) | {result['catch_up_s']} |\n"
+    )  # fmt: skip
+    (OUT / f"{args.name}.md").write_text(md)
+    print(md)
+
+
+if __name__ == "__main__":
+    main()

@@ -16,7 +16,8 @@ Semantic accuracy per true region = mean over its nodes of cos(map category dist
 (``mapping.evaluation.map_metrics.evaluate_map``), averaged per category over all regions of all tours.
 Writes ``benchmarks/results/semantic_accuracy.{json,md}`` and the pie-chart figures
 ``semantic_pies_map.png`` (Fig. 1/6: every region's category distribution at its mean node) and
-``semantic_pies_regions.png`` (Fig. 7a: a few regions with appearance only).
+``semantic_pies_regions.png`` (one region per category, appearance only) and ``semantic_fig7_lounge.png``
+(Fig. 7: a lounge's pie without and with an egocentric label). ``--figures-only`` redraws the figures.
 """
 
 from __future__ import annotations
@@ -148,10 +149,33 @@ def region_figure(doc, metrics, path: Path) -> None:  # type: ignore[no-untyped-
     img.save(path)
 
 
+def fig7_figure(mapper, metrics, tour, path: Path) -> None:  # type: ignore[no-untyped-def]
+    """Fig. 7: a lounge region's category pie (a) from appearance only, (b) after the egocentric label the guide
+    would give it ("this is the <word>", correspondence 0.8, §IV-C.2), on a copy of the ML particle's layer."""
+    p = mapper.ml_particle()
+    lounges = [r for r in metrics.by_region if r.category == "lounge"] or list(metrics.by_region)
+    best = max(lounges, key=lambda r: r.nodes)
+    region = best.best_region
+    room = next(rm for rm in tour.floor.rooms if rm.id == best.region)
+    word = tour.labels[room.index]
+    with_label = p.semantics.copy()
+    with_label.observe_label(p.topology.members[region][0], word, 0.8, key="fig7")
+    img = Image.new("RGB", (470, 200), "white")
+    draw = ImageDraw.Draw(img)
+    for i, (dist, title) in enumerate([(p.semantics.category_distribution(region), "(a) appearance only"),
+                                       (with_label.category_distribution(region), f'(b) + "this is the {word}"')]):
+        pie(draw, 80 + 160 * i, 95, 60, dict(zip(p.semantics.categories, dist.tolist())))
+        draw.text((20 + 160 * i, 170), title, fill=(0, 0, 0))
+    draw.text((10, 5), f"true {best.region} ({room.category}) -> map region {region}", fill=(0, 0, 0))
+    legend(draw, 340, 40)
+    img.save(path)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--floors", default="1,2,3,4")
     ap.add_argument("--particles", type=int, default=10)
+    ap.add_argument("--figures-only", action="store_true", help="first floor, 'both' mode: figures, no table")
     args = ap.parse_args()
     seeds = [int(s) for s in args.floors.split(",")]
     per_region: dict[str, dict[str, list[float]]] = {m: defaultdict(list) for m in MODES}
@@ -160,7 +184,7 @@ def main() -> None:
     sim = SimulationConfig()
     for seed in seeds:
         tour = simulate_tour(generated_floor(seed=seed), config=sim, rng=np.random.default_rng(seed))
-        for mode in MODES:
+        for mode in (("both",) if args.figures_only else MODES):
             doc, met, dt, mapper = run_mode(tour, mode, particles=args.particles)
             for r in met.by_region:
                 per_region[mode][r.category].append(r.semantic_accuracy)
@@ -172,6 +196,9 @@ def main() -> None:
                 map_figure(doc, tour, RESULTS / "semantic_pies_map.png",
                            f"generated floor {seed}: ML particle regions at true node positions, category pies (laser + camera, no language)")
                 region_figure(doc, met, RESULTS / "semantic_pies_regions.png")
+                fig7_figure(mapper, met, tour, RESULTS / "semantic_fig7_lounge.png")
+                if args.figures_only:
+                    return
     table = {m: {c: (float(np.mean(v)) if (v := per_region[m].get(c)) else None) for c in CATS} for m in MODES}
     counts = {c: len(per_region["both"].get(c, [])) for c in CATS}
     out = {"floors": seeds, "particles": args.particles,

@@ -220,6 +220,8 @@ class TopologyConfig(_Section):
         0.45, ge=0.0, le=1.0, description="inlier share a region-to-region match needs (two regions rarely cover the "
         "same extent, so less than ScanMatchConfig.min_fitness for scan pairs)"
     )
+    edge_sigma_xy: float = Field(0.1, gt=0.0, description="metres; covariance floor of a region-edge constraint")
+    edge_sigma_theta: float = Field(0.035, gt=0.0, description="radians (2 deg); covariance floor, see edge_sigma_xy")
     search_xy_min: float = Field(1.0, gt=0.0, description="metres; smallest correlative window of a region match")
     search_xy_max: float = Field(4.0, gt=0.0, description="metres; largest (3 sigma of the relative pose, clipped)")
     search_theta_min_deg: float = Field(20.0, gt=0.0, description="degrees; smallest rotation window")

@@ -222,7 +222,7 @@ class SemanticGraphMapper:
             match = self.evidence.match_regions(topo.members[ri], topo.members[rj], p.est, window=windows[rj])
             if not match.result.converged:
                 continue
-            p.poses.add_constraint(match.ref_node, match.cur_node, match.result.pose, information=match.result.information)
+            p.poses.add_constraint(match.ref_node, match.cur_node, match.result.pose, information=self._edge_information(match))
             topo.accept_edge(ri, rj)
             p.edges_accepted += 1
             accepted.append((rj, match))
@@ -241,6 +241,14 @@ class SemanticGraphMapper:
                 p.semantics.merge(rj, ri)
                 p.merges += 1
                 break
+
+    def _edge_information(self, match) -> np.ndarray:  # type: ignore[no-untyped-def]
+        """Information of a region-edge constraint: ICP's (optimistic: it ignores correspondence errors) plus a
+        covariance floor, so one wrong match among many cannot pin the graph (the Huber kernel does the rest)."""
+        cfg = self.config.topology
+        floor = np.diag([cfg.edge_sigma_xy**2, cfg.edge_sigma_xy**2, cfg.edge_sigma_theta**2])
+        cov = np.linalg.pinv(match.result.information) + floor
+        return np.linalg.inv(cov)
 
     def _search_window(self, p: Particle, mi: int, mj: int, cov_xy: np.ndarray) -> tuple[float, float]:
         """Correlative window (m, deg) for matching two mean nodes: 3 sigma of their relative pose, clipped."""

@@ -42,6 +42,13 @@ def _relabel(membership: Sequence[int]) -> np.ndarray:
     return rank[inv]
 
 
+def check_supported(algorithm: Algorithm, implementation: Implementation) -> None:
+    """Louvain would be leidenalg's optimiser with refinement off, but leidenalg 0.12 segfaults with
+    ``Optimiser.refine_partition = False`` (measured here), so Louvain runs with igraph only."""
+    if algorithm == "louvain" and implementation == "leidenalg":
+        raise ValueError("louvain runs with implementation='igraph' (leidenalg has no working Louvain mode)")
+
+
 def partition_once(
     g: ig.Graph, *, algorithm: Algorithm, implementation: Implementation, resolution: float, seed: int
 ) -> np.ndarray:
@@ -60,10 +67,7 @@ def partition_once(
         finally:
             ig.set_random_number_generator(random)
         return _relabel(cl.membership)
-    if algorithm == "louvain":
-        # Louvain would be leidenalg's optimiser with refinement off, but leidenalg 0.12 segfaults
-        # with `Optimiser.refine_partition = False` (measured here): use igraph's multilevel.
-        raise ValueError("louvain runs with implementation='igraph' (leidenalg has no working Louvain mode)")
+    check_supported(algorithm, implementation)
     import leidenalg as la
 
     part = la.RBConfigurationVertexPartition(g, weights="weight", resolution_parameter=resolution)

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from mapping.config import UrbanConfig
-from mapping.urban.communities import Cancelled, Partition, best_partition, sweep_resolution
+from mapping.urban.communities import Cancelled, Partition, best_partition, check_supported, sweep_resolution
 from mapping.urban.descriptors import descriptors
 from mapping.urban.evaluation import per_area_accuracy
 from mapping.urban.features import route_slots
@@ -89,6 +89,7 @@ def run_communities(
 ) -> CommunityResult:
     """Semantic communities of a route folder; ``index_out`` also saves the localisation index (.npz)."""
     cfg = settings or UrbanConfig()
+    check_supported(cfg.algorithm, cfg.implementation)
     report = progress or (lambda f, m: None)
     t0 = time.perf_counter()
     report(0.0, "reading route")

@@ -43,6 +43,15 @@ def test_three_areas_recovered_exactly(route3: Path) -> None:
     assert res.sweep is not None and sum(s.chosen for s in res.sweep) == 1
 
 
+@pytest.fixture(scope="module")
+def slots3(route3: Path):
+    from mapping.urban.features import route_slots
+    from mapping.urban.route import read_route
+
+    route = read_route(route3)
+    return route_slots(route, cfg=UrbanConfig(workers=1)), [route.truth[n] for n in route.names]  # type: ignore[index]
+
+
 @pytest.mark.parametrize(
     "kw",
     [
@@ -51,13 +60,18 @@ def test_three_areas_recovered_exactly(route3: Path) -> None:
         dict(graph="dense", resolution=1.0, descriptor="case1"),
         dict(similarity="sad", resolution=1.0),
         dict(similarity="jaccard", resolution=1.0, descriptor="case1"),
+        dict(descriptor="case4", algorithm="louvain"),
     ],
 )
-def test_other_settings_also_recover_areas(route3: Path, kw: dict) -> None:
-    res = run_communities(route3, settings=UrbanConfig(workers=1, **kw))
-    assert res.evaluation is not None and res.evaluation["mean_per_area"] >= 0.9, res.evaluation
-    assert (res.algorithm, res.implementation, res.graph) == (
-        kw.get("algorithm", "leiden"), kw.get("implementation", "igraph"), kw.get("graph", "knn"))  # fmt: skip
+def test_other_settings_also_recover_areas(slots3, kw: dict) -> None:
+    from mapping.urban.descriptors import descriptors
+    from mapping.urban.pipeline import cluster_descriptors
+
+    slots, truth = slots3
+    cfg = UrbanConfig(workers=1, **kw)
+    part, sweep, graph = cluster_descriptors(descriptors(slots, case=cfg.descriptor), cfg=cfg)
+    assert per_area_accuracy(truth, part.membership).mean >= 0.9
+    assert graph.kind == cfg.graph and (sweep is None) == (cfg.resolution is not None)
 
 
 def test_same_seed_same_partition_and_progress(route3: Path) -> None:

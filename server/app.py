@@ -15,6 +15,7 @@ from server import errors
 from server.auth import TicketSigner, load_or_create_token
 from server.jobs import JobManager, JobRunner, LocalJobRunner
 from server.log_replay import make_log_job
+from server.live_session import host_factory
 from server.registry import SessionRegistry
 from server.routes import auth, health, jobs, session_views, sessions, tours, web
 from server.settings import Settings
@@ -53,7 +54,7 @@ def create_app(
         # Mapper threads are CPU-bound; a short switch interval keeps request threads' latency low.
         sys.setswitchinterval(cfg.switch_interval)
         store = Store(cfg.db_path, cfg.blob_dir, synchronous="FULL" if cfg.durability == "power" else "NORMAL")
-        registry = SessionRegistry(store)
+        registry = SessionRegistry(store, host=host_factory(cfg.mappers))
         manager = JobManager(store, runner or LocalJobRunner(cfg.job_workers))
         manager.register("log", make_log_job(registry))
         app.state.store, app.state.registry, app.state.jobs = store, registry, manager

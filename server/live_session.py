@@ -1,10 +1,10 @@
-"""A mapping session in memory: its mapper, rebuilt by replaying its stored records, and its apply worker.
+"""A mapping session in memory: its mapper (in a :mod:`~server.mapper_host`), rebuilt by replaying its
+stored records, and its apply worker.
 
 Requests append records to the store and hand them to this session's worker thread, which
-pushes them into the :class:`~mapping.semantic_graph.SemanticGraphMapper` in sequence order.
-So a post is acknowledged as soon as it is durable, and readers wait (:meth:`LiveSession.wait`)
-until everything acknowledged before them has been applied: replay after a restart and live
-ingestion are the same code path, hence the same map.
+feeds them to the mapper in sequence order. So a post is acknowledged as soon as it is durable,
+and readers wait (:meth:`LiveSession.query`) until everything acknowledged before them has been
+applied: replay after a restart and live ingestion are the same code path, hence the same map.
 """
 
 from __future__ import annotations
@@ -16,16 +16,16 @@ import math
 import queue
 import threading
 import time
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable
+from typing import Any
 
 from mapping.config import ParticleConfig, SemmapConfig
-from mapping.events import event_from_record
-from mapping.semantic_graph import SemanticGraphMapper
-from server.store import EVENT, FINISH, SessionRow, Store
+from server.mapper_host import InProcessHost, MapperHost, ProcessHost
+from server.store import SessionRow, Store
 
 log = logging.getLogger(__name__)
 Listener = Callable[["LiveSession"], None]
+HostFactory = Callable[[SemmapConfig], MapperHost]
 
 
 def session_config(row: SessionRow) -> SemmapConfig:
@@ -36,14 +36,17 @@ def session_config(row: SessionRow) -> SemmapConfig:
     )
 
 
-class LiveSession:
-    """One session's mapper, guarded by ``lock``; ``applied`` records of ``next_seq`` have been pushed."""
+def host_factory(kind: str) -> HostFactory:
+    return ProcessHost if kind == "process" else InProcessHost
 
-    def __init__(self, row: SessionRow, store: Store) -> None:
+
+class LiveSession:
+    """One session's mapper; ``applied`` of ``next_seq`` stored records have been fed to it."""
+
+    def __init__(self, row: SessionRow, store: Store, *, host: HostFactory = InProcessHost) -> None:
         self.row = row
         self.store = store
-        self.mapper = SemanticGraphMapper(session_config(row))
-        self.lock = threading.RLock()  # held while the mapper changes or is read
+        self.host = host(session_config(row))
         self.append_lock = threading.Lock()  # serialises seq assignment + store append
         self._applied_cv = threading.Condition()
         self.applied = 0
@@ -52,7 +55,6 @@ class LiveSession:
         self.finished = False
         self.error: str | None = None
         self.listeners: list[Listener] = []
-        self.yield_seconds = 0.005
         self.last_batch_enqueued = 0.0  # perf_counter of the oldest record of the latest applied burst
         self.last_batch_applied = 0.0  # perf_counter when that burst had been applied
         self._digest = hashlib.sha256()
@@ -82,19 +84,16 @@ class LiveSession:
         for kind, body in records:
             self._enqueue(kind, body)
         for kind, body in records:
-            if kind == EVENT:
+            if kind == "event":
                 self.last_t = max(self.last_t, float(json.loads(body)["t"]))
         return first
 
     # -- applying ---------------------------------------------------------------------------
     def _run(self) -> None:
         while (item := self._queue.get()) is not None:
-            # Let the request that queued this record send its acknowledgement first: the mapper's
-            # C++ calls hold the GIL for milliseconds at a time.
-            time.sleep(self.yield_seconds)
             batch = [item]
-            # Drain what is already queued so listeners (the viewer) run once per burst.
-            while True:
+            # Drain what is already queued: one host call and one redraw per burst.
+            while len(batch) < 500:
                 try:
                     nxt = self._queue.get_nowait()
                 except queue.Empty:
@@ -103,11 +102,14 @@ class LiveSession:
                     self._queue.put(None)
                     break
                 batch.append(nxt)
-            with self.lock:
-                for kind, body, _ in batch:
-                    self._apply(kind, body)
-                self.node_count = len(self.mapper.nodes)
-                self.region_count = len(self.mapper.ml_particle().topology.members) if self.node_count else 0
+            for _kind, body, _ in batch:
+                self._digest.update(body.encode() + b"\n")
+            try:
+                status = self.host.apply([(k, b) for k, b, _ in batch], self.applied)
+                self.node_count, self.region_count = status.nodes, status.regions
+                self.finished, self.error = status.finished, status.error
+            except Exception as exc:  # the host died: reads fail, the records stay stored
+                self.error = f"mapper: {type(exc).__name__}: {exc}"
             self.last_batch_enqueued = batch[0][2]
             self.last_batch_applied = time.perf_counter()
             with self._applied_cv:
@@ -119,33 +121,17 @@ class LiveSession:
                 except Exception:  # a viewer failure must not stop mapping
                     log.exception("session %s: listener failed", self.row.id)
 
-    def _apply(self, kind: str, body: str) -> None:
-        self._digest.update(body.encode() + b"\n")
-        if self.error is not None:
-            return
-        try:
-            if kind == FINISH:
-                self.mapper.finish()
-                self.finished = True
-                return
-            event = event_from_record(json.loads(body), file="record", line=self.applied + 1)
-            if event is not None:
-                self.mapper.push(event)
-        except Exception as exc:  # recorded and reported; the stored records stay for a fixed replay
-            self.error = f"record {self.applied + 1}: {type(exc).__name__}: {exc}"
-
     def wait(self, seq: int | None = None, *, timeout: float = 600.0) -> bool:
         """Block until every record below ``seq`` (default: all acknowledged ones) has been applied."""
         target = self.next_seq if seq is None else seq
         with self._applied_cv:
             return self._applied_cv.wait_for(lambda: self.applied >= target, timeout=timeout)
 
-    @contextmanager
-    def reading(self, *, timeout: float = 600.0) -> Iterator[SemanticGraphMapper]:
-        """The mapper, up to date with every acknowledged record, locked against the worker."""
-        self.wait(timeout=timeout)
-        with self.lock:
-            yield self.mapper
+    def query(self, fn: Callable[..., Any], *args: Any, fresh: bool = True) -> Any:
+        """``fn(mapper, *args)`` in the mapper's host, after every acknowledged record (``fresh``) was applied."""
+        if fresh:
+            self.wait()
+        return self.host.call(fn, *args)
 
     def digest(self) -> str:
         """``sha256:`` over the applied records' stored text, one per line (the session's ``provenance.input``)."""
@@ -153,4 +139,5 @@ class LiveSession:
 
     def stop(self) -> None:
         self._queue.put(None)
-        self._worker.join(timeout=10)
+        self._worker.join(timeout=30)
+        self.host.close()

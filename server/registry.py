@@ -6,15 +6,17 @@ import secrets
 import threading
 import time
 
-from server.live_session import LiveSession
+from server.live_session import HostFactory, LiveSession
+from server.mapper_host import InProcessHost
 from server.store import SessionRow, Store
 
 
 class SessionRegistry:
     """Creates, finds, lists and deletes sessions; owns their :class:`LiveSession` objects."""
 
-    def __init__(self, store: Store) -> None:
+    def __init__(self, store: Store, *, host: HostFactory = InProcessHost) -> None:
         self.store = store
+        self.host = host
         self._live: dict[str, LiveSession] = {}
         self._lock = threading.Lock()
         self.on_delete: list[callable] = []  # type: ignore[valid-type]
@@ -34,7 +36,7 @@ class SessionRegistry:
             row = self.store.session(session_id)
             if row is None:
                 return None
-            live = self._live[session_id] = LiveSession(row, self.store)
+            live = self._live[session_id] = LiveSession(row, self.store, host=self.host)
             return live
 
     def rows(self) -> list[SessionRow]:

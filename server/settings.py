@@ -26,6 +26,10 @@ class Settings(BaseModel):
     viewer: bool = Field(True, description="start a viser viewer per session on demand")
     viewer_host: str = "127.0.0.1"
     job_workers: int = Field(2, ge=1, description="threads of the default local job runner")
+    mappers: Literal["process", "thread"] = Field(
+        "process", description="process: each session's mapper in a child process (the web process stays "
+        "responsive); thread: in the web process",
+    )
     durability: Literal["process", "power"] = Field(
         "process", description="process: an acknowledged record survives the server being killed (SQLite WAL, "
         "synchronous=NORMAL); power: also a power cut (synchronous=FULL, one fsync per commit, ~4 ms here)",

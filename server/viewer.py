@@ -16,66 +16,14 @@ from typing import Any
 
 import numpy as np
 
-from mapping.geometry import transform_points
-from mapping.map_export import occupancy_grid
 from server.live_session import LiveSession
+from server.scene import Z_GRID, Z_NODES, SceneState, scene_state
 from server.registry import SessionRegistry
-
-Z_NODES, Z_GRID = 0.05, -0.01
 
 
 def region_colour(region: int) -> tuple[float, float, float]:
     """A stable, well-spread colour per region id (golden-ratio hues)."""
     return colorsys.hsv_to_rgb((region * 0.618033988749895) % 1.0, 0.75, 0.95)
-
-
-class SceneState:
-    """Arrays drawn for one particle, extracted from the mapper under its lock (cheap, pure numpy)."""
-
-    def __init__(self, live: LiveSession, particle: int | None, upto: int | None) -> None:
-        m = live.mapper
-        ml = m.ml_particle() if m.nodes else None
-        p = ml if particle is None or particle >= len(m.particles) else m.particles[particle]
-        self.n_particles = len(m.particles)
-        self.ml_id = ml.id if ml is not None else 0
-        n = len(m.nodes) if upto is None else min(upto, len(m.nodes))
-        self.n_total = len(m.nodes)
-        if p is None or n == 0:
-            self.nodes = np.zeros((0, 3))
-            self.regions = np.zeros(0, int)
-            self.labels: list[tuple[int, np.ndarray, str]] = []
-            self.edges = np.zeros((0, 2, 3))
-            self.scan = np.zeros((0, 3))
-            self.pose = np.zeros(3)
-            self.ghosts: list[np.ndarray] = []
-            return
-        est = p.est[:n]
-        self.pose = est[-1].copy()
-        self.nodes = np.column_stack([est[:, 0], est[:, 1], np.full(n, Z_NODES)])
-        self.regions = np.array([p.topology.region_of[i] for i in range(n)])
-        sem = p.semantics
-        self.labels = []
-        centres: dict[int, np.ndarray] = {}
-        for r in sorted(set(self.regions.tolist())):
-            members = [i for i in p.topology.members.get(r, []) if i < n]
-            if not members:
-                continue
-            c = est[members, :2].mean(axis=0)
-            centres[r] = c
-            cat = sem.category_distribution(r)
-            lab = sem.label_distribution(r)
-            top_c = np.argsort(cat)[::-1][:3]
-            bars = "  ".join(f"{sem.categories[j]} {'█' * max(1, round(8 * cat[j]))}" for j in top_c)
-            text = f"R{r}: {sem.labels[int(np.argmax(lab))]}\n{bars}"
-            self.labels.append((r, c, text))
-        segs = [
-            [[*centres[a], 0.3], [*centres[b], 0.3]]
-            for a, b in sorted(p.topology.adjacency()) if a in centres and b in centres
-        ]  # fmt: skip
-        self.edges = np.array(segs, dtype=np.float64).reshape(-1, 2, 3)
-        pts = transform_points(est[-1], m.nodes[n - 1].points) if len(m.nodes[n - 1].points) else np.zeros((0, 2))
-        self.scan = np.column_stack([pts, np.full(len(pts), 0.1)]) if len(pts) else np.zeros((0, 3))
-        self.ghosts = [q.est[:n, :2].copy() for q in m.particles if q is not p and len(q.est) >= n]
 
 
 def _path_segments(xy: np.ndarray, z: float) -> np.ndarray:
@@ -125,16 +73,16 @@ class SessionViewer:
         with self._lock:
             choice = self.particle.value
             particle = None if choice == "ML" else int(choice)
-            with self.live.lock:
-                total = len(self.live.mapper.nodes)
-                upto = None if self.follow.value else int(self.time.value)
-                state = SceneState(self.live, particle, upto)
-                grid = None
-                if self.layer["grid"].value and total and total != self._grid_nodes and (
-                    self._grid_nodes < 0 or total - self._grid_nodes >= 10 or upto is not None
-                ):
-                    grid = occupancy_grid(self.live.mapper, resolution=0.1)
-                    self._grid_nodes = total
+            total = self.live.node_count
+            upto = None if self.follow.value else int(self.time.value)
+            # The grid is the costly part: redrawn every 10 nodes, or when replaying a past time.
+            want_grid = self.layer["grid"].value and total and total != self._grid_nodes and (
+                self._grid_nodes < 0 or total - self._grid_nodes >= 10 or upto is not None
+            )
+            state, grid = self.live.query(scene_state, particle, upto, 0.1 if want_grid else None, fresh=False)
+            if grid is not None:
+                self._grid_nodes = total
+            total = state.n_total
             self._draw(state, grid, total)
             self.updates += 1
             now = time.perf_counter()

@@ -100,3 +100,34 @@ def particles_view(mapper: SemanticGraphMapper) -> dict[str, Any]:
             for i, p in enumerate(mapper.particles)
         ],
     }
+
+
+def map_document(mapper: SemanticGraphMapper, digest: str) -> dict[str, Any] | None:
+    """The semantic-map document as JSON-ready data, or None before the first node."""
+    from mapping.map_export import semantic_map
+
+    return semantic_map(mapper, input_digest=digest).to_dict() if mapper.nodes else None
+
+
+def trajectory_text(mapper: SemanticGraphMapper) -> str:
+    from mapping.io.tum import format_tum_line
+    from mapping.map_export import trajectory
+
+    traj = trajectory(mapper)
+    return "".join(format_tum_line(float(t), p) + "\n" for t, p in zip(traj.t, traj.poses))
+
+
+def grid_image(mapper: SemanticGraphMapper, resolution: float) -> tuple[np.ndarray, np.ndarray] | None:
+    from mapping.map_export import occupancy_grid
+
+    return occupancy_grid(mapper, resolution=resolution) if mapper.nodes else None
+
+
+def where_or_vocabulary(mapper: SemanticGraphMapper, label: str) -> tuple[list[dict[str, Any]] | None, tuple[str, ...]]:
+    """``where_is`` or, for an unknown label, None and the known labels."""
+    if not mapper.nodes:
+        return [], ()
+    try:
+        return where_is(mapper, label), ()
+    except KeyError:
+        return None, tuple(mapper.ml_particle().semantics.labels)

@@ -9,15 +9,15 @@ from typing import Annotated, Any
 from fastapi import APIRouter, File, HTTPException, Query, UploadFile
 from fastapi.responses import PlainTextResponse, Response
 
-from mapping.io.tum import format_tum_line
-from mapping.map_export import occupancy_grid, semantic_map, trajectory
 from mapping.semantic_map import input_digest
 from server.deps import Authorized, LiveSessionDep, RegistryDep, StoreDep
 from server.live_session import LiveSession
 from server.models import RegionSummary, SessionOut, WhereAnswer
 from server.routes.sessions import check_time_order, session_out, validate_records
 from server.store import EVENT, FINISH, Store
-from server.views import all_regions, current_region, particles_view, where_is
+from server.views import (
+    all_regions, current_region, grid_image, map_document, particles_view, trajectory_text, where_or_vocabulary,
+)  # fmt: skip
 
 router = APIRouter(prefix="/api/sessions", tags=["session maps"], dependencies=[Authorized])
 
@@ -35,25 +35,24 @@ def provenance_input(live: LiveSession, store: Store) -> str:
     return live.digest()
 
 
-def _need_nodes(live: LiveSession) -> None:
-    if not live.mapper.nodes:
-        raise HTTPException(409, f"session_id: session {live.row.id!r} has no nodes yet (post scans with odometry)")
+def _no_nodes(live: LiveSession) -> HTTPException:
+    return HTTPException(409, f"session_id: session {live.row.id!r} has no nodes yet (post scans with odometry)")
 
 
 @router.get("/{session_id}/map")
 def get_map(live: LiveSessionDep, store: StoreDep) -> dict[str, Any]:
     """The semantic-map document of the ML particle (``semantic-map.md``)."""
-    with live.reading() as mapper:
-        _need_nodes(live)
-        return semantic_map(mapper, input_digest=provenance_input(live, store)).to_dict()
+    live.wait()
+    doc = live.query(map_document, provenance_input(live, store))
+    if doc is None:
+        raise _no_nodes(live)
+    return doc  # type: ignore[no-any-return]
 
 
 @router.get("/{session_id}/trajectory", response_class=PlainTextResponse)
 def get_trajectory(live: LiveSessionDep) -> str:
     """TUM text, one corrected pose per scan."""
-    with live.reading() as mapper:
-        traj = trajectory(mapper)
-    return "".join(format_tum_line(float(t), p) + "\n" for t, p in zip(traj.t, traj.poses))
+    return live.query(trajectory_text)  # type: ignore[no-any-return]
 
 
 @router.get("/{session_id}/grid.png", response_class=Response, responses={200: {"content": {"image/png": {}}}})
@@ -61,9 +60,10 @@ def get_grid(live: LiveSessionDep, resolution: Annotated[float, Query(gt=0.01, l
     """Occupancy grid PNG (0 occupied, 254 free, 205 unknown); origin and resolution in headers."""
     from PIL import Image
 
-    with live.reading() as mapper:
-        _need_nodes(live)
-        img, origin = occupancy_grid(mapper, resolution=resolution)
+    grid = live.query(grid_image, resolution)
+    if grid is None:
+        raise _no_nodes(live)
+    img, origin = grid
     buf = io.BytesIO()
     Image.fromarray(img).save(buf, format="PNG")
     headers = {"X-Grid-Origin": f"{origin[0]:.6f},{origin[1]:.6f}", "X-Grid-Resolution": repr(resolution)}
@@ -73,22 +73,19 @@ def get_grid(live: LiveSessionDep, resolution: Annotated[float, Query(gt=0.01, l
 @router.get("/{session_id}/particles")
 def get_particles(live: LiveSessionDep) -> dict[str, Any]:
     """Weights, ESS history and each particle's region-graph summary."""
-    with live.reading() as mapper:
-        return particles_view(mapper)
+    return live.query(particles_view)  # type: ignore[no-any-return]
 
 
 @router.get("/{session_id}/regions", response_model=list[RegionSummary])
 def get_regions(live: LiveSessionDep) -> list[RegionSummary]:
     """Every region of the ML particle with its category and label distributions."""
-    with live.reading() as mapper:
-        return all_regions(mapper)
+    return live.query(all_regions)  # type: ignore[no-any-return]
 
 
 @router.get("/{session_id}/region", response_model=RegionSummary)
 def get_current_region(live: LiveSessionDep) -> RegionSummary:
     """Which region am I in: the newest node's region with its category and label distributions."""
-    with live.reading() as mapper:
-        region = current_region(mapper)
+    region = live.query(current_region)
     if region is None:
         raise HTTPException(409, f"session_id: session {live.row.id!r} has no nodes yet")
     return region
@@ -97,13 +94,11 @@ def get_current_region(live: LiveSessionDep) -> RegionSummary:
 @router.get("/{session_id}/where", response_model=WhereAnswer)
 def get_where(live: LiveSessionDep, label: Annotated[str, Query(min_length=1, max_length=100)]) -> WhereAnswer:
     """Where is X: regions ranked by p(label = X)."""
-    with live.reading() as mapper:
-        _need_nodes(live)
-        try:
-            ranked = where_is(mapper, label)
-        except KeyError:
-            known = ", ".join(mapper.ml_particle().semantics.labels)
-            raise HTTPException(422, f"label: {label!r} is not in the vocabulary ({known})") from None
+    ranked, known = live.query(where_or_vocabulary, label)
+    if ranked is None:
+        raise HTTPException(422, f"label: {label!r} is not in the vocabulary ({', '.join(known)})")
+    if not ranked:
+        raise _no_nodes(live)
     return WhereAnswer(label=label, regions=ranked)
 
 

@@ -154,14 +154,10 @@ def post_utterance_record(live: LiveSession, text: str, t: float | None) -> Utte
         if t < last:
             raise HTTPException(422, f"t: {t!r} is before the session's latest event ({last!r})")
         body = canonical(UtteranceEvent(t=t, text=text).to_record())
-        live.wait()
-        with live.lock:
-            before = label_snapshot(live.mapper)
+        before = live.query(label_snapshot)
         seq = live.append([(EVENT, body)])
     parse, reason = parse_text(text) if live.row.language else (None, "language: off for this session")
-    with live.reading() as mapper:
-        after = label_snapshot(mapper)
-        region = current_region(mapper)
+    after, region = live.query(label_snapshot), live.query(current_region)
     return UtteranceOut(
         seq=seq, t=t, parse=parse, understood=parse is not None and reason is None, reason=reason,
         regions_changed=changed_regions(before, after) if before else [], region=region,

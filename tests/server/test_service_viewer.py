@@ -68,10 +68,10 @@ def test_scene_follows_the_mapper_in_float32(tmp_path, tour_records) -> None:
         with live.append_lock:
             live.append(bodies)
         live.wait()
-        with live.lock:
-            n = len(live.mapper.nodes)
-            ml = live.mapper.ml_particle()
-            regions = [ml.topology.region_of[i] for i in range(n)]
+        mapper = live.host._core.mapper  # noqa: SLF001 (the in-process host of this test)
+        n = len(mapper.nodes)
+        ml = mapper.ml_particle()
+        regions = [ml.topology.region_of[i] for i in range(n)]
         # The redraw after the last burst runs right after it is applied.
         deadline = time.monotonic() + 0.2 * 10
         while time.monotonic() < deadline:

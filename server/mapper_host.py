@@ -1,0 +1,162 @@
+"""Where a session's mapper runs: in this process, or in a child process of its own (the default).
+
+The mapper's numerical core (iSAM2, scan matching) holds the GIL for milliseconds at a time, so
+with many sessions in the web process every request waits behind the mappers (measured: p50 of
+200 ms at 20 sessions × 5 scans/s). A child process per session keeps the web process free to
+acknowledge. Both hosts offer the same two calls: :meth:`apply` a burst of stored records, and
+:meth:`call` a module-level function ``fn(mapper, *args)`` (a read-only view) and return its result.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import multiprocessing as mp
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+from mapping.config import SemmapConfig
+from mapping.events import event_from_record
+from mapping.semantic_graph import SemanticGraphMapper
+
+FINISH = "finish"
+
+
+@dataclass
+class ApplyStatus:
+    """What the web process keeps about a mapper after a burst."""
+
+    nodes: int
+    regions: int
+    finished: bool
+    error: str | None
+
+
+class MapperHost(Protocol):
+    def apply(self, records: list[tuple[str, str]], first_index: int) -> ApplyStatus: ...
+
+    def call(self, fn: Callable[..., Any], *args: Any) -> Any: ...
+
+    def close(self) -> None: ...
+
+
+class _Core:
+    """The mapper and the replay rules, shared by both hosts."""
+
+    def __init__(self, config: SemmapConfig) -> None:
+        self.mapper = SemanticGraphMapper(config)
+        self.finished = False
+        self.error: str | None = None
+
+    def apply(self, records: list[tuple[str, str]], first_index: int) -> ApplyStatus:
+        for i, (kind, body) in enumerate(records):
+            if self.error is not None:
+                break
+            try:
+                if kind == FINISH:
+                    self.mapper.finish()
+                    self.finished = True
+                    continue
+                event = event_from_record(json.loads(body), file="record", line=first_index + i + 1)
+                if event is not None:
+                    self.mapper.push(event)
+            except Exception as exc:  # reported; the stored records stay for a fixed replay
+                self.error = f"record {first_index + i + 1}: {type(exc).__name__}: {exc}"
+        m = self.mapper
+        regions = len(m.ml_particle().topology.members) if m.nodes else 0
+        return ApplyStatus(nodes=len(m.nodes), regions=regions, finished=self.finished, error=self.error)
+
+
+class InProcessHost:
+    """The mapper in this process (tests, debugging, a single session)."""
+
+    def __init__(self, config: SemmapConfig) -> None:
+        self._core = _Core(config)
+        self._lock = threading.Lock()
+
+    def apply(self, records: list[tuple[str, str]], first_index: int) -> ApplyStatus:
+        with self._lock:
+            return self._core.apply(records, first_index)
+
+    def call(self, fn: Callable[..., Any], *args: Any) -> Any:
+        with self._lock:
+            return fn(self._core.mapper, *args)
+
+    def close(self) -> None:
+        return None
+
+
+def _resolve(name: str) -> Callable[..., Any]:
+    module, _, attr = name.rpartition(".")
+    return getattr(importlib.import_module(module), attr)
+
+
+def _child(conn: Any, config_json: str) -> None:
+    core = _Core(SemmapConfig.model_validate_json(config_json))
+    while True:
+        try:
+            op, payload = conn.recv()
+        except EOFError:  # the web process is gone (even kill -9): stop with it
+            return
+        try:
+            if op == "apply":
+                conn.send(("ok", core.apply(*payload)))
+            elif op == "call":
+                name, args = payload
+                conn.send(("ok", _resolve(name)(core.mapper, *args)))
+            else:
+                conn.send(("ok", None))
+                return
+        except Exception as exc:  # a view failed: the caller re-raises it
+            conn.send(("error", exc))
+
+
+_CONTEXT: Any = None
+
+
+def _context() -> Any:
+    """A forkserver preloaded with the mapping modules: fast, and no fork of a threaded web process."""
+    global _CONTEXT
+    if _CONTEXT is None:
+        ctx = mp.get_context("forkserver")
+        ctx.set_forkserver_preload(["mapping.semantic_graph", "mapping.map_export", "server.views", "server.scene"])
+        _CONTEXT = ctx
+    return _CONTEXT
+
+
+class ProcessHost:
+    """The mapper in a child process; calls go over a pipe, one at a time."""
+
+    def __init__(self, config: SemmapConfig) -> None:
+        ctx = _context()
+        self._conn, child_conn = ctx.Pipe()
+        self._proc = ctx.Process(target=_child, args=(child_conn, config.model_dump_json()), daemon=True)
+        self._proc.start()
+        child_conn.close()
+        self._lock = threading.Lock()
+
+    def _request(self, op: str, payload: Any) -> Any:
+        with self._lock:
+            self._conn.send((op, payload))
+            status, value = self._conn.recv()
+        if status == "error":
+            raise value
+        return value
+
+    def apply(self, records: list[tuple[str, str]], first_index: int) -> ApplyStatus:
+        return self._request("apply", (records, first_index))  # type: ignore[no-any-return]
+
+    def call(self, fn: Callable[..., Any], *args: Any) -> Any:
+        return self._request("call", (f"{fn.__module__}.{fn.__qualname__}", args))
+
+    def close(self) -> None:
+        try:
+            self._request("stop", None)
+        except (OSError, EOFError):
+            pass
+        self._proc.join(timeout=5)
+        if self._proc.is_alive():
+            self._proc.kill()
+        self._conn.close()

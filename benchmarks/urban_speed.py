@@ -60,6 +60,7 @@ def long_drive(slots: SlotFeatures, truth: np.ndarray, n: int, rng: np.random.Ge
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--large-only", action="store_true", help="only (c); writes urban_speed_large.*")
     args = ap.parse_args()
     root, miou = get_route(0, 1500, 5, 480, 360)
     route = read_route(root)
@@ -67,6 +68,10 @@ def main() -> None:
     out: dict[str, object] = {"cpu_count": os.cpu_count(), "load_average_at_start": os.getloadavg()}
     lines = ["# Urban pipeline speed (2 cores; the machine is shared, see load average)", "",
              f"Load average at start: {', '.join(f'{x:.1f}' for x in os.getloadavg())}.", ""]  # fmt: skip
+    slots = route_slots(route, cfg=UrbanConfig())
+    if args.large_only:
+        large(args, slots, truth, out, lines)
+        return
     # (a) end to end
     lines += ["## (a) 1,500-frame route, label images to communities", "",
               "| setting | frames | total s | read | features | cluster | CPU s (main process) | mean per-area |",
@@ -87,7 +92,6 @@ def main() -> None:
         print(lines[-1], flush=True)
     out["end_to_end"] = a_rows
     # (b) dense vs sparse
-    slots = route_slots(route, cfg=UrbanConfig())
     desc = descriptors(slots, case="case2")
     lines += ["", "## (b) dense M (paper) vs sparse kNN graph, 1.5k frames, Case 2 + L2, Leiden", "",
               "| graph | γ | edges | seconds (graph + 5 seed runs) | communities | mean per-area |", "|---|---|---|---|---|---|"]  # fmt: skip
@@ -107,10 +111,15 @@ def main() -> None:
                          f"{sec:.2f} | {part.n_communities} | {fmt_pct(acc.mean)} |")  # fmt: skip
             print(lines[-1], flush=True)
     out["dense_vs_sparse"] = b_rows
+    large(args, slots, truth, out, lines)
+
+
+def large(args: argparse.Namespace, slots: SlotFeatures, truth: np.ndarray, out: dict[str, object],
+          lines: list[str]) -> None:  # fmt: skip
     # (c) large descriptor sets
     lines += ["", "## (c) large descriptor sets, sparse graph (kNN via keyframes above 20k), Case 2 + L2, Leiden", "",
-              "| frames | graph s | edges | γ | cluster s (1 seed) | graph + cluster s | communities | Q(γ=1) | mean per-area |",
-              "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+              "| frames | graph s (CPU s) | edges | γ | cluster s (1 seed, CPU s) | graph + cluster s | communities | Q(γ=1) "
+              "| mean per-area |", "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
     c_rows = []
     from mapping.urban.communities import best_partition, modularity
     from mapping.urban.similarity import prepare
@@ -120,27 +129,30 @@ def main() -> None:
         big, big_truth = long_drive(slots, truth, n, np.random.default_rng(1))
         d = descriptors(big, case="case2")
         cfg = UrbanConfig()
-        t = time.perf_counter()
+        t, cpu = time.perf_counter(), time.process_time()
         graph = knn_graph(prepare(d, "l2"), "l2", k=cfg.knn, window=cfg.temporal_window,
                           exact_max=cfg.exact_knn_max_frames, seed=0)  # fmt: skip
-        t_graph = time.perf_counter() - t
+        t_graph, cpu_graph = time.perf_counter() - t, time.process_time() - cpu
         g = graph.to_igraph()
         for gamma in (1.0, 0.5, 0.25):
-            t = time.perf_counter()
+            t, cpu = time.perf_counter(), time.process_time()
             part = best_partition(g, algorithm="leiden", implementation="igraph", resolution=gamma, n_seeds=1)
-            t_cl = time.perf_counter() - t
+            t_cl, cpu_cl = time.perf_counter() - t, time.process_time() - cpu
             acc = per_area_accuracy(big_truth, part.membership)
             q1 = modularity(g, part.membership)
             c_rows.append({"frames": n, "graph_seconds": t_graph, "resolution": gamma, "cluster_seconds": t_cl,
                            "edges": len(graph.weights), "n_communities": part.n_communities, "q1": q1,
+                           "cpu_graph": cpu_graph, "cpu_cluster": cpu_cl,
                            "mean": acc.mean})  # fmt: skip
-            lines.append(f"| {n:,} | {t_graph:.1f} | {len(graph.weights):,} | {gamma} | {t_cl:.1f} | "
+            lines.append(f"| {n:,} | {t_graph:.1f} ({cpu_graph:.1f}) | {len(graph.weights):,} | {gamma} | "
+                         f"{t_cl:.1f} ({cpu_cl:.1f}) | "
                          f"{t_graph + t_cl:.1f} | {part.n_communities} | {q1:.3f} | {fmt_pct(acc.mean)} |")  # fmt: skip
             print(lines[-1], flush=True)
     out["large"] = c_rows
     out["load_average_at_end"] = os.getloadavg()
     lines += ["", f"Load average at end: {', '.join(f'{x:.1f}' for x in os.getloadavg())}.", ""]
-    write_results("urban_speed_quick" if args.quick else "urban_speed", out, "\n".join(lines))
+    name = "urban_speed_large" if args.large_only else "urban_speed_quick" if args.quick else "urban_speed"
+    write_results(name, out, "\n".join(lines))
     print("\n".join(lines))
 
 

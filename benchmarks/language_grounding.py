@@ -45,7 +45,10 @@ def _by_category(mapper, digest: str, tour: Path) -> dict[str, float]:  # type: 
     return {c.category: c.semantic_accuracy for c in m.by_category} | {"_all": m.semantic_accuracy}
 
 
-def _fig8(mapper, tour: Path) -> tuple[int, int, int, int]:  # type: ignore[no-untyped-def]
+CASES: list[dict] = []  # one record per Fig. 8 case (relation, landmark category, outcome)
+
+
+def _fig8(mapper, tour: Path, *, record: str | None = None) -> tuple[int, int, int, int]:  # type: ignore[no-untyped-def]
     """(cases, named label first, category first, unmapped referents) over never-labelled-landmark utterances."""
     lines = [json.loads(x) for x in (tour / "narration_truth.jsonl").read_text().splitlines() if x.strip()]
     labelled = {ln["referent"] for ln in lines if ln["kind"] == "egocentric"}
@@ -58,13 +61,20 @@ def _fig8(mapper, tour: Path) -> tuple[int, int, int, int]:  # type: ignore[no-u
             continue
         nodes = [i for i, r in enumerate(node_region) if r == ln["referent"]]
         cases += 1
+        lm_cats = sorted({c for rec in truth.records for c in [rec.category] if rec.region in ln["landmarks"]})
+        rec = {"tour": tour.name, "text": ln["text"], "relation": ln["relation"], "landmark_categories": lm_cats,
+               "mapped": bool(nodes), "named_first": False}
+        if record:
+            CASES.append(rec)
         if not nodes:
             unmapped += 1
             continue
         regions = [p.topology.region_of[i] for i in nodes]
         region = max(set(regions), key=regions.count)
         lab = resolve_label(p.semantics, ln["referent_label"])
-        first += lab is not None and int(np.argmax(p.semantics.label_distribution(region))) == lab.index
+        ok = lab is not None and int(np.argmax(p.semantics.label_distribution(region))) == lab.index
+        first += ok
+        rec["named_first"] = bool(ok)
         cat = truth.at(mapper.nodes[nodes[0]].t).category
         cat_first += p.semantics.categories[int(np.argmax(p.semantics.category_distribution(region)))] == cat
     return cases, first, cat_first, unmapped
@@ -87,7 +97,7 @@ def tours(seeds: list[int]) -> dict:
                 for c, v in _by_category(mapper, digest, tour).items():
                     acc[name][c].append(v)
                 if enabled:
-                    fig8["as_mapped"] = [a + b for a, b in zip(fig8["as_mapped"], _fig8(mapper, tour))]
+                    fig8["as_mapped"] = [a + b for a, b in zip(fig8["as_mapped"], _fig8(mapper, tour, record="as_mapped"))]
                     narration_of(mapper).reground(mapper.particles)
                     for c, v in _by_category(mapper, digest, tour).items():
                         acc["with_final_reground"][c].append(v)
@@ -96,7 +106,15 @@ def tours(seeds: list[int]) -> dict:
     table = {name: {c: {"mean": float(np.mean(v)), "tours": len(v)} for c, v in d.items()} for name, d in acc.items()}
     f8 = {k: {"cases": v[0], "named_label_first": v[1], "category_first": v[2], "referent_unmapped": v[3],
               "fraction_named_first_of_mapped": v[1] / max(v[0] - v[3], 1)} for k, v in fig8.items()}
-    return {"seeds": seeds, "utterances": utter, "semantic_accuracy": table, "fig8_unlabelled_landmark": f8}
+    by_lm: dict[str, list[int]] = defaultdict(lambda: [0, 0])
+    for c in CASES:
+        if c["mapped"]:
+            k = "hallway landmark" if "hallway" in c["landmark_categories"] else "room landmark"
+            by_lm[k][0] += 1
+            by_lm[k][1] += c["named_first"]
+    f8["as_mapped"]["by_landmark"] = {k: {"mapped": v[0], "named_first": v[1]} for k, v in by_lm.items()}
+    return {"seeds": seeds, "utterances": utter, "semantic_accuracy": table, "fig8_unlabelled_landmark": f8,
+            "fig8_cases": CASES}
 
 
 def synthetic_particles(n_particles: int, n_regions: int, rng: np.random.Generator) -> list[Particle]:

@@ -161,3 +161,18 @@ def test_left_and_right_swap_under_reflection() -> None:
     right = score("right_of", Figures.of([ROOMS[n] * mirror for n in names]), [None], viewer)
     assert left.max() > 0.5
     assert np.allclose(left, right)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.floats(-20, 20), st.floats(-20, 20))
+def test_between_is_symmetric_in_its_landmarks(x: float, y: float) -> None:
+    figs = Figures.of([room(x, y), ROOMS["C"]])
+    a, b = Shape.of(ROOMS["E"]), Shape.of(ROOMS["D"])
+    assert np.allclose(score("between", figs, [a, b], ROBOT), score("between", figs, [b, a], ROBOT))
+
+
+@given(st.floats(0.0, 30.0), st.floats(0.1, 10.0))
+def test_near_falls_with_distance(d: float, extra: float) -> None:
+    lm = Shape.of(room(0.0, 0.0))
+    s = score("near", Figures.of([room(d, 0.0), room(d + extra, 0.0)]), [lm], ROBOT)
+    assert s[0] >= s[1]

@@ -297,6 +297,10 @@ class LanguageConfig(_Section):
         "normalised", description="normalised: the referents of one clause share P(Φ=1) (one region is meant); "
         "independent: each candidate keeps ρ·Φ(R_f) (ambiguous clauses label every fitting region)"
     )
+    referent_prior: bool = Field(
+        True, description="weight referent candidates by P(hear the figure word | region) before normalising "
+        "(not in the paper; +2.6 points semantic accuracy on 3 tours, docs/language.md)"
+    )
 
 
 class DistributedConfig(_Section):

@@ -177,6 +177,11 @@ def ground_clause(p: Particle, clause: Clause, *, node: int, key: str, cfg: Lang
     phi = _referent_scores(ctx, clause.relation, lm_sets, halls)
     if exclude_current:
         phi = np.where(ctx.ids == ctx.current, 0.0, phi)
+    if cfg.referent_prior:
+        # P(referent = R | words) ∝ p(rel | R) · P(hear the figure word | R): a corridor segment beside the
+        # hall is a poor referent of "the lounge" even when it is geometrically "down the hall".
+        compat = _landmark_weights(p, ctx.regions, labs[0].index, co)  # type: ignore[union-attr]
+        phi = phi * compat / max(float(compat.max()), 1e-12)
     if cfg.referent_mass == "normalised":
         rho = cfg.allocentric_correspondence * phi / (phi.sum() + cfg.unmapped_mass)
     else:  # each region's own G³ correspondence, as the paper's §IV-C.2 reads

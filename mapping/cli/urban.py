@@ -46,6 +46,8 @@ def register(app: typer.Typer) -> None:
         except SemmapError as exc:
             typer.echo(str(exc), err=True)
             raise typer.Exit(2) from None
+        except ValueError as exc:  # a setting combination the library refuses (e.g. louvain + leidenalg)
+            raise typer.BadParameter(str(exc)) from None
         result.write(out)
         if geojson is not None:
             from mapping.urban.result import write_geojson

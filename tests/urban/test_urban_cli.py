@@ -57,6 +57,9 @@ def test_round_trip(cli_route: Path, tmp_path: Path) -> None:
 def test_bad_option_and_bad_route(cli_route: Path, tmp_path: Path) -> None:
     res = runner.invoke(app, ["communities", str(cli_route), "--out", str(tmp_path / "r.json"), "--similarity", "cos"])
     assert res.exit_code != 0 and "similarity" in res.output
+    res = runner.invoke(app, ["communities", str(cli_route), "--out", str(tmp_path / "r.json"), "--algorithm", "louvain",
+                              "--implementation", "leidenalg"])  # fmt: skip
+    assert res.exit_code != 0 and "louvain runs with implementation='igraph'" in res.output
     bad = tmp_path / "bad"
     bad.mkdir()
     (bad / "frames.jsonl").write_text('{"frame": "a", "t": 0, "labels": "labels/a.png"}\n')

@@ -55,9 +55,10 @@ def _tour_ticks(seed: int, seconds: float) -> list[list[dict]]:
     return [t for t in ticks if t][: int(seconds * 5)]
 
 
-async def _session(client: httpx.AsyncClient, ticks: list[list[dict]], particles: int, t0: float) -> dict:
+async def _session(client: httpx.AsyncClient, ticks: list[list[dict]], particles: int, t0: float, viewer: bool) -> dict:
     sid = (await client.post("/api/sessions", json={"particles": particles, "seed": 0})).json()["id"]
-    await client.get(f"/api/sessions/{sid}/viewer")
+    if viewer:
+        await client.get(f"/api/sessions/{sid}/viewer")
     lat: list[float] = []
     seq = 0
     for k, batch in enumerate(ticks):
@@ -71,19 +72,19 @@ async def _session(client: httpx.AsyncClient, ticks: list[list[dict]], particles
     return {"id": sid, "latencies": lat, "events": seq}
 
 
-async def _run(base: str, sessions: int, seconds: float, particles: int) -> dict:
+async def _run(base: str, sessions: int, seconds: float, particles: int, viewer: bool) -> dict:
     ticks = [_tour_ticks(i, seconds) for i in range(sessions)]
     limits = httpx.Limits(max_connections=sessions + 4)
     async with httpx.AsyncClient(base_url=base, headers={"Authorization": f"Bearer {TOKEN}"}, timeout=60, limits=limits) as c:
         t0 = time.perf_counter() + 1.0
-        results = await asyncio.gather(*(_session(c, t, particles, t0) for t in ticks))
+        results = await asyncio.gather(*(_session(c, t, particles, t0, viewer) for t in ticks))
         wall = time.perf_counter() - t0
         behind = []
         for r in results:
             info = (await c.get(f"/api/sessions/{r['id']}")).json()
             behind.append(info["events"] - info["applied"])
             r["nodes_at_end_of_posting"] = info["nodes"]
-        viewers = [(await c.get(f"/api/sessions/{r['id']}/viewer")).json() for r in results]
+        viewers = [(await c.get(f"/api/sessions/{r['id']}/viewer")).json() for r in results] if viewer else []
         catch_up = time.perf_counter()
         for r in results:
             while (info := (await c.get(f"/api/sessions/{r['id']}")).json())["applied"] < info["events"]:
@@ -92,7 +93,7 @@ async def _run(base: str, sessions: int, seconds: float, particles: int) -> dict
     lat = np.concatenate([r["latencies"] for r in results]) * 1000.0
     pct = lambda key, q: float(np.nanmax([v[key] for v in viewers if v[key] is not None] or [np.nan]))  # noqa: E731
     return {
-        "sessions": sessions, "seconds": seconds, "particles": particles, "posts": int(lat.size),
+        "sessions": sessions, "seconds": seconds, "viewers": viewer, "particles": particles, "posts": int(lat.size),
         "scans_per_second_offered": round(sessions * 5.0, 1), "wall_s": round(wall, 2),
         "ingest_ms": {"p50": round(float(np.percentile(lat, 50)), 2), "p99": round(float(np.percentile(lat, 99)), 2),
                       "max": round(float(lat.max()), 2)},
@@ -113,9 +114,11 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=60.0)
     ap.add_argument("--particles", type=int, default=10)
     ap.add_argument("--name", default="service_load")
+    ap.add_argument("--no-viewer", action="store_true", help="do not start the sessions' viewers")
     args = ap.parse_args()
     assert args.seconds <= 300 and args.sessions <= 50, "bounded benchmark"
     port = _free_port()
+    load_before = os.getloadavg()
     with tempfile.TemporaryDirectory(prefix="semmap-load-") as tmp:
         env = {**os.environ, "SEMMAP_TOKEN": TOKEN}
         log = open(Path(tmp) / "server.log", "w")  # noqa: SIM115
@@ -131,17 +134,21 @@ def main() -> None:
                         break
                 except httpx.HTTPError:
                     time.sleep(0.1)
-            result = asyncio.run(_run(base, args.sessions, args.seconds, args.particles))
+            result = asyncio.run(_run(base, args.sessions, args.seconds, args.particles, not args.no_viewer))
         finally:
             proc.send_signal(signal.SIGINT)
             proc.wait(timeout=60)
             log.close()
-    result["machine"] = {"cpus": os.cpu_count(), "python": platform.python_version(), "sqlite_synchronous": "NORMAL (durability=process)"}
+    # The machine is shared: other work running at the same time shows in the load average.
+    result["machine"] = {"cpus": os.cpu_count(), "loadavg_before": [round(x, 2) for x in load_before],
+                         "loadavg_after": [round(x, 2) for x in os.getloadavg()], "python": platform.python_version(), "sqlite_synchronous": "NORMAL (durability=process)"}
     OUT.mkdir(parents=True, exist_ok=True)
     (OUT / f"{args.name}.json").write_text(json.dumps(result, indent=2) + "\n")
     i, v = result["ingest_ms"], result["viewer_lag_ms_worst_session"]
     md = (
         f"# Service load ({args.sessions} sessions x 5 scans/s x {args.seconds:g} s, {args.particles} particles)\n\n"
+        f"Machine load average before the run (1/5/15 min): {result['machine']['loadavg_before']} on "
+        f"{result['machine']['cpus']} cores (shared machine).\n\n"
         f"| metric | value |\n| --- | --- |\n| posts | {result['posts']} |\n"
         f"| ingest p50 / p99 / max (ms) | {i['p50']} / {i['p99']} / {i['max']} |\n"
         f"| viewer lag, applied → redraw, worst session p50 / p99 (ms) | {v['applied_to_redraw_p50']} / {v['applied_to_redraw_p99']} |\n"

@@ -12,6 +12,7 @@ from __future__ import annotations
 import importlib
 import json
 import multiprocessing as mp
+import os
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -93,7 +94,10 @@ def _resolve(name: str) -> Callable[..., Any]:
     return getattr(importlib.import_module(module), attr)
 
 
-def _child(conn: Any, config_json: str) -> None:
+def _child(conn: Any, config_json: str, niceness: int) -> None:
+    # Below the web process: when the cores are saturated, acknowledging a post comes before mapping it.
+    if niceness:
+        os.nice(niceness)
     core = _Core(SemmapConfig.model_validate_json(config_json))
     while True:
         try:
@@ -129,10 +133,10 @@ def _context() -> Any:
 class ProcessHost:
     """The mapper in a child process; calls go over a pipe, one at a time."""
 
-    def __init__(self, config: SemmapConfig) -> None:
+    def __init__(self, config: SemmapConfig, *, niceness: int = 10) -> None:
         ctx = _context()
         self._conn, child_conn = ctx.Pipe()
-        self._proc = ctx.Process(target=_child, args=(child_conn, config.model_dump_json()), daemon=True)
+        self._proc = ctx.Process(target=_child, args=(child_conn, config.model_dump_json(), niceness), daemon=True)
         self._proc.start()
         child_conn.close()
         self._lock = threading.Lock()

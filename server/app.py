@@ -13,6 +13,7 @@ from fastapi.responses import JSONResponse
 import mapping
 from server import errors
 from server.auth import TicketSigner, load_or_create_token
+from server.communities_job import make_communities_job
 from server.jobs import JobManager, JobRunner, LocalJobRunner
 from server.log_replay import make_log_job
 from server.live_session import host_factory
@@ -57,6 +58,7 @@ def create_app(
         registry = SessionRegistry(store, host=host_factory(cfg.mappers))
         manager = JobManager(store, runner or LocalJobRunner(cfg.job_workers))
         manager.register("log", make_log_job(registry))
+        manager.register("communities", make_communities_job(store))
         app.state.store, app.state.registry, app.state.jobs = store, registry, manager
         app.state.viewers = None
         if cfg.viewer:

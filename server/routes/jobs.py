@@ -5,14 +5,14 @@ from __future__ import annotations
 import asyncio
 import json
 from collections.abc import AsyncIterator
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
-from fastapi import APIRouter, Depends, HTTPException, Query, Request
+from fastapi import APIRouter, Depends, File, Form, HTTPException, Query, Request, UploadFile
 from fastapi.responses import StreamingResponse
 
-from server.deps import Authorized, JobsDep, RegistryDep, SignerDep, StoreDep, is_authorized
+from server.deps import Authorized, JobsDep, RegistryDep, SettingsDep, SignerDep, StoreDep, is_authorized
 from server.jobs import TERMINAL
-from server.models import JobOut
+from server.models import JobCreated, JobOut
 from server.store import JobRow, Store
 
 router = APIRouter(prefix="/api/jobs", tags=["jobs"])
@@ -31,6 +31,40 @@ def job_out(row: JobRow, signer: Any) -> JobOut:
         id=row.id, kind=row.kind, session=row.session, state=row.state,  # type: ignore[arg-type]
         progress=row.progress, error=row.error, events_url=f"/api/jobs/{row.id}/events?ticket={ticket}",
     )  # fmt: skip
+
+
+@router.post("/communities", status_code=202, response_model=JobCreated, dependencies=[Authorized])
+def post_communities(
+    store: StoreDep, jobs: JobsDep, settings: SettingsDep, signer: SignerDep,
+    file: Annotated[UploadFile, File(description="a route folder as .zip/.tar.gz")],
+    descriptor: Annotated[Literal["case1", "case2", "case3", "case4"] | None, Form()] = None,
+    similarity: Annotated[Literal["l2", "sad", "jaccard"] | None, Form()] = None,
+    algorithm: Annotated[Literal["leiden", "louvain"] | None, Form()] = None,
+    resolution: Annotated[float | None, Form(gt=0.0)] = None,
+    graph: Annotated[Literal["dense", "knn"] | None, Form()] = None,
+    seed: Annotated[int | None, Form(ge=0)] = None,
+) -> JobCreated:  # fmt: skip
+    """Semantic communities of an urban route (``urban-route.md``) as a background job."""
+    from mapping.config import UrbanConfig
+
+    filename = file.filename or ""
+    suffix = next((s for s in (".tar.gz", ".tgz", ".tar", ".zip") if filename.lower().endswith(s)), None)
+    if suffix is None:
+        raise HTTPException(422, f"file: {filename!r} is not a .zip/.tar.gz route folder")
+    given = {"descriptor": descriptor, "similarity": similarity, "algorithm": algorithm,
+             "resolution": resolution, "graph": graph, "seed": seed}  # fmt: skip
+    chosen = {k: v for k, v in given.items() if v is not None}
+    try:
+        UrbanConfig(**chosen)
+    except ValueError as exc:
+        raise HTTPException(422, f"settings: {exc}") from None
+    try:
+        name, size = store.put_blob(file.file, suffix=suffix, limit=settings.max_upload_bytes)
+    except ValueError as exc:
+        raise HTTPException(413, f"file: {exc}") from None
+    job = jobs.create("communities", session=None, blob=name, params={"filename": filename, "settings": chosen})
+    ticket, _ = signer.issue(f"job:{job}")
+    return JobCreated(job=job, events_url=f"/api/jobs/{job}/events?ticket={ticket}")
 
 
 @router.get("/{job_id}", response_model=JobOut, dependencies=[Authorized])

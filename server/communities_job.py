@@ -1,0 +1,54 @@
+"""The ``communities`` job: semantic communities of an uploaded urban route folder (``mapping.urban``)."""
+
+from __future__ import annotations
+
+import json
+import tempfile
+from pathlib import Path
+from typing import Any
+
+from mapping.errors import InputError, SemmapError
+from mapping.io.archive import extract_archive
+from server.jobs import Cancelled, JobContext
+from server.store import Store
+
+ROUTE_FILE = "frames.jsonl"
+
+
+def route_folder(archive: Path, dest: Path, *, label: str) -> Path:
+    """Safely extract ``archive`` (members escaping it are rejected) and find the route folder in it."""
+    try:
+        extract_archive(archive, dest)
+    except InputError as exc:
+        # The safe extraction has run; it only failed to find a *tour* folder, which a route is not.
+        if not exc.reason.startswith("holds no"):
+            raise SemmapError(str(exc).replace(str(archive), label)) from None
+    found = sorted(dest.rglob(ROUTE_FILE), key=lambda p: (len(p.parts), str(p)))
+    if not found:
+        raise SemmapError(f"{label}: holds no {ROUTE_FILE} (not an urban route folder)")
+    return found[0].parent
+
+
+def make_communities_job(store: Store):  # type: ignore[no-untyped-def]
+    def run(ctx: JobContext) -> dict[str, Any]:
+        from mapping.config import UrbanConfig
+        from mapping.urban.communities import Cancelled as UrbanCancelled
+        from mapping.urban.pipeline import run_communities
+
+        params = ctx.row.params
+        label = str(params.get("filename", "route"))
+        settings = UrbanConfig(**params.get("settings", {}))
+        with tempfile.TemporaryDirectory(prefix="semmap-route-") as tmp:
+            folder = route_folder(store.blob_path(ctx.row.blob or ""), Path(tmp), label=label)
+            try:
+                result = run_communities(
+                    folder, settings=settings, progress=lambda f, _msg: ctx.progress(f),
+                    should_cancel=lambda: ctx.jobs.cancel_requested(ctx.id),
+                )  # fmt: skip
+            except UrbanCancelled:
+                raise Cancelled() from None
+            except InputError as exc:
+                raise SemmapError(str(exc).replace(str(folder), label)) from None
+        return json.loads(result.model_dump_json(exclude_none=True))
+
+    return run

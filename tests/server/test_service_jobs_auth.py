@@ -137,3 +137,29 @@ def test_generated_token_is_stored_and_printed_once(start_server, tmp_path) -> N
     again = start_server(data, env={"SEMMAP_TOKEN": ""})
     again.stop()
     assert token not in again.log_text()
+
+
+def test_a_finished_session_continues_with_a_further_log(server, tour_archive) -> None:
+    """The robot comes back another day: the second log is shifted in time and appended to the same session."""
+    c = server.client()
+    sid = c.post("/api/sessions", json={"particles": 2}).json()["id"]
+    jobs = []
+    for _ in range(2):
+        with tour_archive.open("rb") as fh:
+            jobs.append(c.post(f"/api/sessions/{sid}/log", files={"file": (tour_archive.name, fh)}).json()["job"])
+        for _ in range(600):
+            if c.get(f"/api/jobs/{jobs[-1]}").json()["state"] in ("done", "failed"):
+                break
+            time.sleep(0.1)
+    assert [c.get(f"/api/jobs/{j}").json()["state"] for j in jobs] == ["done", "done"]
+    doc = c.get(f"/api/sessions/{sid}/map").json()
+    ts = [n["t"] for n in doc["nodes"]]
+    assert ts == sorted(ts)
+    lines = [json.loads(x) for x in c.get(f"/api/sessions/{sid}/export").text.splitlines()[1:]]
+    ends = [i for i, x in enumerate(lines) if x["type"] == "semmap.finish"]
+    assert len(ends) == 2 and ends[1] == len(lines) - 1 and ends[1] == 2 * ends[0] + 1
+    first, second = lines[: ends[0]], lines[ends[0] + 1 : ends[1]]
+    # Same log, shifted to start one second after the first day's last event.
+    assert second[0]["t"] == first[-1]["t"] + 1.0
+    assert [x["type"] for x in first] == [x["type"] for x in second]
+    assert c.get(f"/api/sessions/{sid}").json()["state"] == "finished"

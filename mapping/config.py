@@ -298,8 +298,8 @@ class LanguageConfig(_Section):
         "independent: each candidate keeps ρ·Φ(R_f) (ambiguous clauses label every fitting region)"
     )
     referent_prior: bool = Field(
-        True, description="weight referent candidates by P(hear the figure word | region) before normalising "
-        "(not in the paper; +2.6 points semantic accuracy on 3 tours, docs/language.md)"
+        False, description="weight referent candidates by P(hear the figure word | region) before normalising "
+        "(not in the paper; mixed on 6 tours, docs/language.md)"
     )
 
 

@@ -7,6 +7,7 @@
   region's label marginal, which carries its appearance-inferred category, so a never-labelled hall is
   still found (§V-E, Fig. 8). For every candidate referent region R_f the relation models give
   p(rel | R_f, R_l, robot pose); landmarks are marginalised, Φ(R_f) = Σ_l w_l p_l(R_f) / Σ_l w_l, and
+  (optionally weighted by P(hear the figure word | R_f), config ``referent_prior``, not in the paper)
   the referent's correspondence is P(Φ = 1) = ρ · Φ(R_f) / (Σ_g Φ(R_g) + ν): ρ the egocentric 0.8 as
   a ceiling, ν the mass kept for a referent not in the map yet (the paper's future-work case). Each
   kept referent gets a label factor on its mean node. Pruning (config ``language``): landmarks below

@@ -13,7 +13,8 @@ is ``robot`` when the phrase places the addressee or its path, else the noun the
 ("turn left") are not clauses. A predicted clause matches a gold one when the relation is equal and the
 figure and landmark agree on their head word (one phrase contains the other's last word).
 Caveat: the 50 sentences (seeded sample) were annotated after a first look at the parser's output on
-them, so they are not a blind test; the full-split numbers (coverage, reasons) are.
+them, so they are not a blind test; the full-split numbers (coverage, reasons) are, and so was the first
+run on ``GOLD_BLIND`` (20 val_unseen sentences: precision 0.70, recall 0.70; one bug fixed since).
 
 Run: ``.venv/bin/python benchmarks/parser_r2r.py`` → ``benchmarks/results/parser_r2r.json``.
 """
@@ -92,6 +93,30 @@ GOLD: dict[tuple[int, int, int], list[tuple[str, str, list[str]]]] = {
     (7130, 2, 1): [(R, "past", ["stairs"]), (R, "in", ["doorway"]), ("doorway", "left_of", [R])],
 }
 
+# Blind set: 20 sentences of R2R_val_unseen.json (seed 11), annotated before the parser saw them.
+GOLD_BLIND: dict[tuple[int, int, int], list[tuple[str, str, list[str]]]] = {
+    (2693, 2, 1): [(R, "in", ["doorway"])],
+    (7212, 2, 0): [],
+    (6157, 1, 0): [],
+    (1326, 2, 1): [("fireplace", "right_of", [R]), (R, "down", ["walkway"]), (R, "at_end_of", ["walkway"])],
+    (6766, 0, 0): [(R, "past", ["stairs"]), (R, "down", ["hall"])],
+    (5379, 1, 0): [(R, "in", ["doorway"]), ("doorway", "left_of", [R])],
+    (805, 2, 2): [("door", "right_of", [R]), (R, "in", ["bathroom"]), (R, "in", ["doorway"])],
+    (722, 0, 2): [],
+    (2312, 1, 0): [(R, "down", ["stairs"])],
+    (6898, 0, 0): [],
+    (3108, 0, 2): [(R, "in", ["bathroom"]), (R, "in_front_of", ["bathtub"]), (R, "past", ["doorway"])],
+    (1679, 1, 2): [("wood storage", "left_of", [R])],
+    (6093, 0, 1): [("table", "right_of", [R]), (R, "past", ["table"])],
+    (4645, 2, 0): [],
+    (2194, 1, 0): [(R, "down", ["stairs"]), ("doors", "in_front_of", [R]), ("doors", "right_of", [R])],
+    (4063, 1, 0): [],
+    (1027, 2, 6): [(R, "through", ["four doors"]), ("doors", "around", [R])],
+    (2027, 2, 2): [(R, "next_to", ["plan"]), ("table", "in", ["entryway"])],
+    (1549, 1, 2): [(R, "through", ["room"]), (R, "in", ["kitchen area"]), (R, "past", ["stove"])],
+    (3992, 1, 1): [(R, "down", ["stairs"]), (R, "at_end_of", ["stairs"])],
+}
+
 
 def sentences(path: Path) -> list[tuple[int, int, int, str]]:
     """Every sentence of every instruction: (path_id, instruction index, sentence index, text)."""
@@ -127,6 +152,15 @@ def match(pred: list[tuple[str, str, list[str]]], gold: list[tuple[str, str, lis
     return hits
 
 
+def score_set(gold_set: dict, index: dict) -> dict:
+    tp = n_pred = n_gold = 0
+    for key, gold in gold_set.items():
+        pred = [(c.figure, c.relation or "", c.landmarks) for c in parse_utterance(index[key]).clauses]
+        tp, n_pred, n_gold = tp + match(pred, gold), n_pred + len(pred), n_gold + len(gold)
+    return {"sentences": len(gold_set), "gold_clauses": n_gold, "predicted_clauses": n_pred, "matched": tp,
+            "precision": tp / max(n_pred, 1), "recall": tp / max(n_gold, 1)}
+
+
 def main() -> None:
     report: dict = {"splits": {}}
     for split in ("R2R_val_seen", "R2R_val_unseen"):
@@ -155,6 +189,7 @@ def main() -> None:
         }
     # Hand-annotated precision / recall.
     index = {(a, b, c): s for a, b, c, s in sentences(DATA / "R2R_val_seen.json")}
+    report["blind"] = score_set(GOLD_BLIND, {(a, b, c): s for a, b, c, s in sentences(DATA / "R2R_val_unseen.json")})
     tp = n_pred = n_gold = 0
     per: list[dict] = []
     for key, gold in GOLD.items():
@@ -174,6 +209,7 @@ def main() -> None:
     a = report["annotated"]
     print(f"annotated: {a['sentences']} sentences, {a['gold_clauses']} gold, {a['predicted_clauses']} predicted, "
           f"{a['matched']} matched: precision {a['precision']:.3f} recall {a['recall']:.3f}")
+    print("blind:", report["blind"])
 
 
 if __name__ == "__main__":

@@ -343,7 +343,8 @@ def _command_clauses(toks: list[Tok]) -> list[Clause]:
                 rel, lms, j = got
                 attach = last_np_end == i and last_np and rel not in lx.PATH_RELATIONS
                 fig = last_np if attach and last_np else ROBOT
-                out.append(Clause(figure=fig, figures=[fig], relation=rel, landmark=lms[0], landmarks=lms))
+                if fig not in lms:  # "go to your left": the robot related to itself is a turn, not a clause
+                    out.append(Clause(figure=fig, figures=[fig], relation=rel, landmark=lms[0], landmarks=lms))
                 last_np, last_np_end = (lms[0] if lms[0] != ROBOT else None), j
                 i = j
                 continue

@@ -46,3 +46,7 @@ def cluster() -> Iterator[object]:
         n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
     ) as c:
         yield c
+
+
+# The service tests' simulated tour, reused (same seed, same records) by the fault tests.
+from tests.server.conftest import tour_dir, tour_records  # noqa: E402,F401

@@ -6,6 +6,11 @@ import os
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
+
+# Hypothesis' per-example deadline is a timing assert; on a shared 2-core machine it fails at random.
+settings.register_profile("semmap", deadline=None)
+settings.load_profile("semmap")
 
 REPO = Path(__file__).resolve().parents[1]
 

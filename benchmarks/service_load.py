@@ -4,7 +4,7 @@ Run: ``.venv/bin/python benchmarks/service_load.py [--sessions 20 --seconds 60 -
 (writes ``benchmarks/results/service_load.json`` and ``.md``). Loopback only and bounded: a
 ``semmap serve`` child process on a free 127.0.0.1 port, stopped at the end. Each session
 replays its own simulated tour in real time (one scan and the odometry before it per 200 ms
-tick), with its viewer started so every applied burst is redrawn. Reported: ingest latency
+tick, pre-encoded raw HTTP/1.1 on one keep-alive connection per session), with its viewer started so every applied burst is redrawn. Reported: ingest latency
 (POST /events until the durable acknowledgement) p50/p99 over all posts, the viewer's lag
 (burst applied → redraw queued, and record stored → redraw queued), and how far the mappers
 fell behind (records stored but not yet applied) at the end.
@@ -55,29 +55,73 @@ def _tour_ticks(seed: int, seconds: float) -> list[list[dict]]:
     return [t for t in ticks if t][: int(seconds * 5)]
 
 
-async def _session(client: httpx.AsyncClient, ticks: list[list[dict]], particles: int, t0: float, viewer: bool) -> dict:
+def _requests(port: int, sid: str, ticks: list[list[dict]]) -> list[bytes]:
+    """Every POST of a session as raw HTTP/1.1 bytes, encoded up front: the client must stay cheap, since
+    it shares the two cores with the server (httpx alone took most of a core at 100 posts/s)."""
+    out, seq = [], 0
+    for batch in ticks:
+        body = json.dumps({"seq": seq, "events": batch}, separators=(",", ":")).encode()
+        head = (f"POST /api/sessions/{sid}/events HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\n"
+                f"Authorization: Bearer {TOKEN}\r\nContent-Type: application/json\r\n"
+                f"Content-Length: {len(body)}\r\n\r\n").encode()  # fmt: skip
+        out.append(head + body)
+        seq += len(batch)
+    return out
+
+
+async def _read_response(reader: asyncio.StreamReader) -> tuple[int, bytes]:
+    head = await reader.readuntil(b"\r\n\r\n")
+    status = int(head.split(b" ", 2)[1])
+    length = next(int(v) for k, _, v in (ln.partition(b":") for ln in head.split(b"\r\n")) if k.lower() == b"content-length")
+    return status, await reader.readexactly(length)
+
+
+async def _session(
+    client: httpx.AsyncClient, port: int, ticks: list[list[dict]], particles: int, t0: float, viewer: bool
+) -> dict:
     sid = (await client.post("/api/sessions", json={"particles": particles, "seed": 0})).json()["id"]
     if viewer:
         await client.get(f"/api/sessions/{sid}/viewer")
+    requests = _requests(port, sid, ticks)
+    reader, writer = await asyncio.open_connection("127.0.0.1", port)
     lat: list[float] = []
-    seq = 0
-    for k, batch in enumerate(ticks):
+    for k, raw in enumerate(requests):
         # A fixed 5 Hz schedule from a common start; a late post is sent at once, never skipped.
         await asyncio.sleep(max(0.0, t0 + 0.2 * k - time.perf_counter()))
         start = time.perf_counter()
+        writer.write(raw)
+        status, body = await _read_response(reader)
+        lat.append(time.perf_counter() - start)
+        if status != 200:
+            raise RuntimeError(f"POST answered {status}: {body[:200]!r}")
+    writer.close()
+    return {"id": sid, "latencies": lat, "events": json.loads(body)["next_seq"]}
+
+
+async def _idle(client: httpx.AsyncClient, ticks: list[list[dict]]) -> list[float]:
+    """One session alone, posts back to back: the latency floor of the stack on this machine."""
+    sid = (await client.post("/api/sessions", json={"particles": 1, "seed": 0})).json()["id"]
+    lat, seq = [], 0
+    for batch in ticks[:100]:
+        start = time.perf_counter()
         r = await client.post(f"/api/sessions/{sid}/events", json={"seq": seq, "events": batch})
         lat.append(time.perf_counter() - start)
-        r.raise_for_status()
         seq = r.json()["next_seq"]
-    return {"id": sid, "latencies": lat, "events": seq}
+    await client.delete(f"/api/sessions/{sid}")
+    return lat
 
 
 async def _run(base: str, sessions: int, seconds: float, particles: int, viewer: bool) -> dict:
-    ticks = [_tour_ticks(i, seconds) for i in range(sessions)]
+    # Four simulated tours shared round-robin (each session maps its copy on its own); sessions post at
+    # evenly spread phases of the 200 ms period, as independent robots would.
+    tours = [_tour_ticks(i, seconds) for i in range(min(4, sessions))]
+    ticks = [tours[i % len(tours)] for i in range(sessions)]
+    port = int(base.rsplit(":", 1)[1])
     limits = httpx.Limits(max_connections=sessions + 4)
     async with httpx.AsyncClient(base_url=base, headers={"Authorization": f"Bearer {TOKEN}"}, timeout=60, limits=limits) as c:
-        t0 = time.perf_counter() + 1.0
-        results = await asyncio.gather(*(_session(c, t, particles, t0, viewer) for t in ticks))
+        idle = np.asarray(await _idle(c, ticks[0])) * 1000.0
+        t0 = time.perf_counter() + 3.0  # time for every session to be created first
+        results = await asyncio.gather(*(_session(c, port, t, particles, t0 + 0.2 * i / sessions, viewer) for i, t in enumerate(ticks)))
         wall = time.perf_counter() - t0
         behind = []
         for r in results:
@@ -95,6 +139,7 @@ async def _run(base: str, sessions: int, seconds: float, particles: int, viewer:
     return {
         "sessions": sessions, "seconds": seconds, "viewers": viewer, "particles": particles, "posts": int(lat.size),
         "scans_per_second_offered": round(sessions * 5.0, 1), "wall_s": round(wall, 2),
+        "idle_ingest_ms": {"p50": round(float(np.percentile(idle, 50)), 2), "p99": round(float(np.percentile(idle, 99)), 2)},
         "ingest_ms": {"p50": round(float(np.percentile(lat, 50)), 2), "p99": round(float(np.percentile(lat, 99)), 2),
                       "max": round(float(lat.max()), 2)},
         "viewer_lag_ms_worst_session": {"applied_to_redraw_p50": pct("lag_ms_p50", 50),
@@ -150,6 +195,8 @@ def main() -> None:
         f"Machine load average before the run (1/5/15 min): {result['machine']['loadavg_before']} on "
         f"{result['machine']['cpus']} cores (shared machine).\n\n"
         f"| metric | value |\n| --- | --- |\n| posts | {result['posts']} |\n"
+        f"| one idle session, back-to-back posts: ingest p50 / p99 (ms) | {result['idle_ingest_ms']['p50']} / "
+        f"{result['idle_ingest_ms']['p99']} |\n"
         f"| ingest p50 / p99 / max (ms) | {i['p50']} / {i['p99']} / {i['max']} |\n"
         f"| viewer lag, applied → redraw, worst session p50 / p99 (ms) | {v['applied_to_redraw_p50']} / {v['applied_to_redraw_p99']} |\n"
         f"| viewer lag, stored → redraw, worst session p50 / p99 (ms) | {v['stored_to_redraw_p50']} / {v['stored_to_redraw_p99']} |\n"

@@ -5,6 +5,7 @@ from __future__ import annotations
 import secrets
 import threading
 import time
+from collections.abc import Callable
 
 from server.live_session import HostFactory, LiveSession
 from server.mapper_host import InProcessHost
@@ -19,7 +20,7 @@ class SessionRegistry:
         self.host = host
         self._live: dict[str, LiveSession] = {}
         self._lock = threading.Lock()
-        self.on_delete: list[callable] = []  # type: ignore[valid-type]
+        self.on_delete: list[Callable[[str], None]] = []  # e.g. the viewer pool stopping the session's viewer
 
     def create(self, *, name: str, particles: int, seed: int, language: bool) -> LiveSession:
         row = SessionRow(

@@ -47,6 +47,7 @@ class SessionViewer:
         self.ingest_lags: list[float] = []  # seconds from its oldest record being stored to the same
         self.updates = 0
         self._grid_nodes = -1
+        self._drawn_nodes = -1
         self._labels: dict[int, Any] = {}
         self._lock = threading.RLock()
         self._setting = False  # True while we move the slider ourselves (its callback must not redraw)
@@ -67,6 +68,9 @@ class SessionViewer:
         self.redraw()
 
     def _on_applied(self, live: LiveSession) -> None:
+        # The scene changes with nodes only (the current scan is the newest node's): skip other bursts.
+        if live.node_count == self._drawn_nodes:
+            return
         self.redraw(enqueued=live.last_batch_enqueued, applied=live.last_batch_applied)
 
     def redraw(self, *, enqueued: float | None = None, applied: float | None = None) -> None:
@@ -84,6 +88,7 @@ class SessionViewer:
                 self._grid_nodes = total
             total = state.n_total
             self._draw(state, grid, total)
+            self._drawn_nodes = total
             self.updates += 1
             now = time.perf_counter()
             if enqueued is not None and applied is not None:

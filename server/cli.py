@@ -31,6 +31,7 @@ def serve(
 ) -> None:
     """Start the semmap web service."""
     server, _ = _uvicorn_server(host, port, data, viewer=viewer)
+    typer.echo(f"semmap: tour page at http://{host}:{port}/ (log in with the API token)")
     server.run()
 
 

@@ -9,7 +9,7 @@ import sys
 import time
 
 import httpx
-from conftest import ROOT, free_port
+from service_helpers import ROOT, free_port
 
 
 def test_demo_prints_a_working_tour_page_url(tmp_path) -> None:

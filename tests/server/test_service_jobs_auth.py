@@ -8,7 +8,7 @@ import tarfile
 import time
 
 import httpx
-from conftest import TOKEN
+from service_helpers import TOKEN
 
 
 def _sse(server, url: str, **kw) -> list[tuple[str, dict]]:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import time
 
 import httpx
-from conftest import post_tour, without_input
+from service_helpers import post_tour, without_input
 
 
 def _wait_job(c: httpx.Client, job: str, *, timeout: float = 120) -> dict:

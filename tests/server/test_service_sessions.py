@@ -7,7 +7,7 @@ import json
 
 import numpy as np
 
-from conftest import post_tour, without_input
+from service_helpers import post_tour, without_input
 from PIL import Image
 
 

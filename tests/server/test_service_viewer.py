@@ -9,7 +9,7 @@ import httpx
 import numpy as np
 import viser
 import websockets
-from conftest import post_tour
+from service_helpers import post_tour
 
 
 def test_viewer_proxy_needs_a_ticket_and_streams_the_scene(server, tour_records) -> None:
@@ -85,6 +85,14 @@ def test_scene_follows_the_mapper_in_float32(tmp_path, tour_records) -> None:
         expected = (np.array([region_colour(r) for r in regions]) * 255).round()
         assert np.abs(np.asarray(handle.colors, dtype=float) - expected).max() <= 1
         assert viewer.lags and viewer.ingest_lags  # measured here, reported by benchmarks/service_load.py
+        # The particle switch redraws another particle; the time slider replays an earlier state.
+        viewer.follow.value = False
+        viewer.particle.value = "1"
+        viewer.time.value = 5
+        viewer.redraw()
+        other = mapper.particles[1]
+        pts = np.asarray(viewer.server.scene._handle_from_node_name["/nodes"].points)  # noqa: SLF001
+        np.testing.assert_allclose(pts[:, :2], other.est[:5, :2], atol=1e-5)
     finally:
         viewer.close()
         live.stop()

@@ -8,7 +8,7 @@ import shutil
 from pathlib import Path
 
 import pytest
-from conftest import TOKEN
+from service_helpers import TOKEN
 
 CHROMIUM = Path("/usr/bin/chromium")
 ARGS = [

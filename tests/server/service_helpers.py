@@ -1,0 +1,86 @@
+"""Helpers of the service tests (a uniquely named module: every test folder has its own conftest)."""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import httpx
+
+TOKEN = "test-token-0123456789"
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+class ServerProcess:
+    """``semmap serve`` as a child process (so a test can kill -9 it)."""
+
+    def __init__(self, data: Path, *, env: dict[str, str] | None = None) -> None:
+        self.data = data
+        self.port = free_port()
+        self.base = f"http://127.0.0.1:{self.port}"
+        full_env = {**os.environ, "SEMMAP_TOKEN": TOKEN, **(env or {})}
+        self.log = open(data.parent / f"server-{self.port}.log", "w")  # noqa: SIM115
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "server.cli", "serve", "--host", "127.0.0.1", "--port", str(self.port),
+             "--data", str(data)],
+            cwd=ROOT, env=full_env, stdout=self.log, stderr=subprocess.STDOUT,
+        )  # fmt: skip
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            if self.proc.poll() is not None:
+                raise RuntimeError(f"server exited with {self.proc.returncode}: {self.log_text()}")
+            try:
+                if httpx.get(self.base + "/api/health", timeout=1).status_code == 200:
+                    return
+            except httpx.HTTPError:
+                time.sleep(0.1)
+        raise RuntimeError("server did not start: " + self.log_text())
+
+    def log_text(self) -> str:
+        if not self.log.closed:
+            self.log.flush()
+        return (self.data.parent / f"server-{self.port}.log").read_text()[-3000:]
+
+    def client(self, *, auth: bool = True) -> httpx.Client:
+        headers = {"Authorization": f"Bearer {TOKEN}"} if auth else {}
+        return httpx.Client(base_url=self.base, headers=headers, timeout=120)
+
+    def kill9(self) -> None:
+        self.proc.send_signal(signal.SIGKILL)
+        self.proc.wait(timeout=10)
+
+    def stop(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+            try:
+                self.proc.wait(timeout=15)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        self.log.close()
+
+
+
+def post_tour(client: httpx.Client, session: str, records: list[dict], *, batch: int = 40, start: int = 0) -> int:
+    """Post records[start:] in batches; returns the next seq."""
+    seq = start
+    for i in range(start, len(records), batch):
+        r = client.post(f"/api/sessions/{session}/events", json={"seq": i, "events": records[i : i + batch]})
+        assert r.status_code == 200, r.text
+        seq = r.json()["next_seq"]
+    return seq
+
+
+def without_input(doc: dict) -> dict:
+    return {**doc, "provenance": {k: v for k, v in doc["provenance"].items() if k != "input"}}

@@ -11,14 +11,20 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 import os
+import tempfile
 import time
 
 from mapping.errors import SemmapError
+from mapping.events import ImageEvent
+from mapping.io.archive import extract_archive, is_archive
 from mapping.io.sources import open_events
+from mapping.io.tour_log import resolve_image
 from server.jobs import JobContext
+from server.live_session import LiveSession
 from server.registry import SessionRegistry
-from server.store import EVENT, FINISH, canonical
+from server.store import EVENT, FINISH, Store, canonical
 
 #: Upload names the log job accepts, by suffix (the blob keeps it so the reader can dispatch).
 LOG_SUFFIXES = (".tar.gz", ".tgz", ".tar", ".zip", ".clf.gz", ".log.gz", ".clf", ".log", ".bag", ".mcap", ".jsonl")
@@ -40,50 +46,73 @@ def make_log_job(registry: SessionRegistry):  # type: ignore[no-untyped-def]
             raise SemmapError(f"session: {row.session} no longer exists")
         path = registry.store.blob_path(row.blob or "")
         label = str(row.params.get("filename", path.name))
-        try:
-            total = sum(1 for _ in open_events(path))
-            first_t = next((ev.t for ev in open_events(path)), 0.0)
-        except SemmapError as exc:
-            raise SemmapError(str(exc).replace(str(path), label)) from None
-        shift = row.params.get("time_shift")
-        if shift is None:
-            # Decided once, at the first start, and kept in the job's params for a resumed run.
-            with live.append_lock:
-                shift = max(0.0, live.last_t + 1.0 - first_t) if math.isfinite(live.last_t) else 0.0
-            params = {**row.params, "time_shift": shift}
-            registry.store.update_job(ctx.id, params=json.dumps(params))
-        offset = row.offset
-        if offset > total:  # the finish record is already in
-            return {"session": live.row.id, "events": total}
-        # A paced replay (``speed`` tour seconds per wall second) lets a viewer watch the tour unfold.
-        speed = float(row.params.get("speed") or 0.0)
-        size = 5 if speed else BATCH
-        wall0, tour0 = time.monotonic(), None
-        batch: list[tuple[str, str]] = []
-        for i, ev in enumerate(open_events(path)):
-            if i < offset:
-                continue
-            if speed:
-                tour0 = ev.t if tour0 is None else tour0
-                ahead = (ev.t - tour0) / speed - (time.monotonic() - wall0)
-                if ahead > 0:
-                    time.sleep(ahead)
-            rec = ev.to_record()
-            if shift:
-                rec["t"] = rec["t"] + shift
-            batch.append((EVENT, canonical(rec)))
-            if len(batch) == size:
-                ctx.check_cancel()
-                with live.append_lock:
-                    live.append(batch, job=(ctx.id, i + 1))
-                batch = []
-                ctx.progress((i + 1) / max(total, 1))
-                if _TEST_DELAY:
-                    time.sleep(_TEST_DELAY)
-        ctx.check_cancel()
-        with live.append_lock:
-            live.append([*batch, (FINISH, "{}")], job=(ctx.id, total + 1))
-        ctx.progress(1.0)
-        return {"session": live.row.id, "events": total, "time_shift": shift, "source": label}
+        with tempfile.TemporaryDirectory(prefix="semmap-log-") as tmp:
+            try:
+                source = extract_archive(path, tmp) if is_archive(path) else path
+                return _replay(ctx, live, registry, source, label)
+            except SemmapError as exc:
+                # Name the upload, not the blob or the temporary folder it was unpacked to.
+                raise SemmapError(str(exc).replace(str(path), label).replace(tmp, label)) from None
 
     return run_log
+
+
+def _image_blob(store: Store, root: Path, file: str, limit: int) -> str:
+    """An image of the log stored as a blob; the event then names the blob (as a posted image would)."""
+    image = resolve_image(root, file, where="image", line=0)
+    with image.open("rb") as fh:
+        head = fh.read(8)
+        fh.seek(0)
+        suffix = ".png" if head.startswith(b"\x89PNG") else ".jpg"
+        name, _ = store.put_blob(fh, suffix=suffix, limit=limit)
+    return name
+
+
+def _replay(ctx: JobContext, live: LiveSession, registry: SessionRegistry, source: Path, label: str) -> dict[str, object]:
+    """Append the events of ``source`` (a tour folder or a log file) after ``ctx.row.offset`` in batches."""
+    row = ctx.row
+    root = source if source.is_dir() else source.parent
+    total = sum(1 for _ in open_events(source))
+    first_t = next((ev.t for ev in open_events(source)), 0.0)
+    shift = row.params.get("time_shift")
+    if shift is None:
+        # Decided once, at the first start, and kept in the job's params for a resumed run.
+        with live.append_lock:
+            shift = max(0.0, live.last_t + 1.0 - first_t) if math.isfinite(live.last_t) else 0.0
+        params = {**row.params, "time_shift": shift}
+        registry.store.update_job(ctx.id, params=json.dumps(params))
+    offset = row.offset
+    if offset > total:  # the finish record is already in
+        return {"session": live.row.id, "events": total}
+    # A paced replay (``speed`` tour seconds per wall second) lets a viewer watch the tour unfold.
+    speed = float(row.params.get("speed") or 0.0)
+    size = 5 if speed else BATCH
+    wall0, tour0 = time.monotonic(), None
+    batch: list[tuple[str, str]] = []
+    for i, ev in enumerate(open_events(source)):
+        if i < offset:
+            continue
+        if speed:
+            tour0 = ev.t if tour0 is None else tour0
+            ahead = (ev.t - tour0) / speed - (time.monotonic() - wall0)
+            if ahead > 0:
+                time.sleep(ahead)
+        rec = ev.to_record()
+        if isinstance(ev, ImageEvent):
+            rec["file"] = _image_blob(registry.store, root, ev.file, limit=1 << 30)
+        if shift:
+            rec["t"] = rec["t"] + shift
+        batch.append((EVENT, canonical(rec)))
+        if len(batch) == size:
+            ctx.check_cancel()
+            with live.append_lock:
+                live.append(batch, job=(ctx.id, i + 1))
+            batch = []
+            ctx.progress((i + 1) / max(total, 1))
+            if _TEST_DELAY:
+                time.sleep(_TEST_DELAY)
+    ctx.check_cancel()
+    with live.append_lock:
+        live.append([*batch, (FINISH, "{}")], job=(ctx.id, total + 1))
+    ctx.progress(1.0)
+    return {"session": live.row.id, "events": total, "time_shift": shift, "source": label}

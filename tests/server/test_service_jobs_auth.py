@@ -163,3 +163,30 @@ def test_a_finished_session_continues_with_a_further_log(server, tour_archive) -
     assert second[0]["t"] == first[-1]["t"] + 1.0
     assert [x["type"] for x in first] == [x["type"] for x in second]
     assert c.get(f"/api/sessions/{sid}").json()["state"] == "finished"
+
+
+def test_images_in_an_uploaded_tour_become_blobs(server, tour_records, tmp_path) -> None:
+    from PIL import Image
+
+    folder = tmp_path / "tour"
+    (folder / "images").mkdir(parents=True)
+    Image.new("RGB", (8, 6), (200, 10, 10)).save(folder / "images" / "f0.png")
+    records = [*tour_records[:20], {"t": tour_records[19]["t"], "type": "image", "file": "images/f0.png"}]
+    (folder / "tour.jsonl").write_text("".join(json.dumps(r) + "\n" for r in records))
+    archive = tmp_path / "with_images.tar.gz"
+    with tarfile.open(archive, "w:gz") as tar:
+        tar.add(folder, arcname="tour")
+    c = server.client()
+    sid = c.post("/api/sessions", json={"particles": 2}).json()["id"]
+    job = c.post(f"/api/sessions/{sid}/log", files={"file": (archive.name, archive.read_bytes())}).json()["job"]
+    for _ in range(300):
+        row = c.get(f"/api/jobs/{job}").json()
+        if row["state"] in ("done", "failed"):
+            break
+        time.sleep(0.1)
+    assert row["state"] == "done", row
+    image = [json.loads(x) for x in c.get(f"/api/sessions/{sid}/export").text.splitlines() if '"image"' in x][0]
+    import hashlib
+
+    digest = hashlib.sha256((folder / "images" / "f0.png").read_bytes()).hexdigest()
+    assert image["file"] == f"{digest}.png" and (server.data / "blobs" / image["file"]).is_file()

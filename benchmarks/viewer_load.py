@@ -32,7 +32,7 @@ import websockets
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests" / "server"))
-from conftest import TOKEN, ServerProcess  # noqa: E402  (the tests' loopback server starter)
+from service_helpers import TOKEN, ServerProcess  # noqa: E402  (the service tests' loopback server starter)
 
 OUT = ROOT / "benchmarks" / "results"
 

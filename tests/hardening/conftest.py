@@ -48,5 +48,15 @@ def cluster() -> Iterator[object]:
         yield c
 
 
-# The service tests' simulated tour, reused (same seed, same records) by the fault tests.
-from tests.server.conftest import tour_dir, tour_records  # noqa: E402,F401
+@pytest.fixture(scope="session")
+def tour_records(tmp_path_factory: pytest.TempPathFactory) -> list[dict]:
+    """The records of a one-room simulated tour (about 220 scans), as the service tests post them."""
+    import json
+
+    from mapping.config import SimulationConfig
+    from mapping.simulation.generated_floor import generated_floor
+    from mapping.simulation.simulator import simulate_tour
+
+    out = tmp_path_factory.mktemp("tour") / "tour"
+    simulate_tour(generated_floor(seed=1), config=SimulationConfig(tour_rooms=1), rng=np.random.default_rng(1)).write(out)
+    return [json.loads(line) for line in (out / "tour.jsonl").read_text().splitlines() if line.strip()]

@@ -20,7 +20,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tests.server.conftest import ROOT, TOKEN, ServerProcess, free_port
+import tests.server.service_helpers as sc
+from tests.server.service_helpers import ROOT, TOKEN, ServerProcess, free_port
 
 
 def _wait_job(c, job: str, timeout: float = 300) -> dict:  # type: ignore[no-untyped-def]
@@ -74,20 +75,15 @@ def test_kill9_with_a_batch_in_flight_keeps_every_acknowledged_event(tmp_path: P
         second.stop()
 
 
-@pytest.mark.slow
-def test_kill9_during_a_community_job_resumes_or_fails_with_a_reason(tmp_path: Path) -> None:
-    from mapping.config import UrbanConfig
-    from mapping.urban.pipeline import run_communities
-    from mapping.urban.synthetic_route import simulate_route
+def _community_job_running(data: Path, root: Path, port: int | None = None) -> tuple[ServerProcess, str, list[int]]:
+    """A server with a community job past its first progress report; also the server's child pids."""
+    import psutil
 
-    root = tmp_path / "route"
-    simulate_route(root, rng=np.random.default_rng(5), n_frames=600, n_areas=3, width=160, height=120)
     buf = io.BytesIO()
     with tarfile.open(fileobj=buf, mode="w:gz") as tar:
         tar.add(root, arcname="route")
-    data = tmp_path / "data"
-    first = ServerProcess(data)
-    c = first.client()
+    server = _server(data, port)
+    c = server.client()
     r = c.post("/api/jobs/communities", files={"file": ("route.tar.gz", buf.getvalue())},
                data={"algorithm": "louvain", "resolution": "1.0", "seed": "3"})  # fmt: skip
     assert r.status_code == 202, r.text
@@ -97,8 +93,53 @@ def test_kill9_during_a_community_job_resumes_or_fails_with_a_reason(tmp_path: P
         assert row["state"] not in ("done", "failed"), f"job ended before the kill: {row}"
         assert time.monotonic() < deadline, row
         time.sleep(0.05)
+    children = [p.pid for p in psutil.Process(server.proc.pid).children(recursive=True)]
+    return server, job, children
+
+
+def _server(data: Path, port: int | None) -> ServerProcess:
+    if port is None:
+        return ServerProcess(data)
+
+    # ServerProcess picks its port in __init__; a production restart reuses the same one.
+    original = sc.free_port
+    sc.free_port = lambda: port  # type: ignore[assignment]
+    try:
+        return ServerProcess(data)
+    finally:
+        sc.free_port = original
+
+
+def _reap(pids: list[int]) -> list[int]:
+    """Kill (by pid) whatever the killed server left running; returns the pids that were still alive."""
+    import psutil
+
+    alive = [p for p in pids if psutil.pid_exists(p) and psutil.Process(p).status() != psutil.STATUS_ZOMBIE]
+    for p in alive:
+        psutil.Process(p).kill()
+    return alive
+
+
+@pytest.fixture(scope="module")
+def route(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    from mapping.urban.synthetic_route import simulate_route
+
+    root = tmp_path_factory.mktemp("route") / "route"
+    simulate_route(root, rng=np.random.default_rng(5), n_frames=600, n_areas=3, width=160, height=120)
+    return root
+
+
+@pytest.mark.slow
+def test_kill9_during_a_community_job_resumes_or_fails_with_a_reason(tmp_path: Path, route: Path) -> None:
+    from mapping.config import UrbanConfig
+    from mapping.urban.pipeline import run_communities
+
+    data = tmp_path / "data"
+    first, job, children = _community_job_running(data, route)
     first.kill9()
     first.stop()
+    time.sleep(2)
+    _reap(children)
     second = ServerProcess(data)
     try:
         c = second.client()
@@ -108,10 +149,26 @@ def test_kill9_during_a_community_job_resumes_or_fails_with_a_reason(tmp_path: P
             assert done["error"], "a failed job names its reason"
         else:
             got = c.get(f"/api/jobs/{job}/result").json()
-            want = run_communities(root, settings=UrbanConfig(algorithm="louvain", resolution=1.0, seed=3))
+            want = run_communities(route, settings=UrbanConfig(algorithm="louvain", resolution=1.0, seed=3))
             assert got["communities"] == want.communities and got["modularity"] == want.modularity
     finally:
         second.stop()
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="server: the community job's feature-extraction process pool is forked "
+                   "from the server, so its workers inherit the listening socket and outlive a kill -9; a restart "
+                   "on the same port then cannot bind (fix: spawn/forkserver context or close the socket in workers)")
+def test_kill9_during_a_community_job_leaves_nothing_holding_the_port(tmp_path: Path, route: Path) -> None:
+    data = tmp_path / "data"
+    first, _job, children = _community_job_running(data, route)
+    port = first.port
+    first.kill9()
+    first.stop()
+    time.sleep(2)
+    orphans = _reap(children)
+    assert not orphans, f"processes {orphans} of the killed server were still running 2 s after kill -9"
+    _server(data, port).stop()
 
 
 def _serve_on_tmpfs(tmp_path: Path, mount_opts: str, fill: bool) -> subprocess.CompletedProcess[str]:

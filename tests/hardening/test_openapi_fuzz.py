@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.server.conftest import TOKEN, ServerProcess
+from tests.server.service_helpers import TOKEN, ServerProcess
 
 EXAMPLES = 8
 STREAMS = ("/api/jobs/{job_id}/events", "/api/sessions/{session_id}/viewer")

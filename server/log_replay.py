@@ -57,6 +57,11 @@ def make_log_job(registry: SessionRegistry):  # type: ignore[no-untyped-def]
     return run_log
 
 
+def _still_there(registry: SessionRegistry, live: LiveSession) -> None:
+    if registry.loaded(live.row.id) is not live:
+        raise SemmapError(f"session: {live.row.id} was deleted during the replay")
+
+
 def _image_blob(store: Store, root: Path, file: str, limit: int) -> str:
     """An image of the log stored as a blob; the event then names the blob (as a posted image would)."""
     image = resolve_image(root, file, where="image", line=0)
@@ -105,6 +110,7 @@ def _replay(ctx: JobContext, live: LiveSession, registry: SessionRegistry, sourc
         batch.append((EVENT, canonical(rec)))
         if len(batch) == size:
             ctx.check_cancel()
+            _still_there(registry, live)
             with live.append_lock:
                 live.append(batch, job=(ctx.id, i + 1))
             batch = []
@@ -112,6 +118,7 @@ def _replay(ctx: JobContext, live: LiveSession, registry: SessionRegistry, sourc
             if _TEST_DELAY:
                 time.sleep(_TEST_DELAY)
     ctx.check_cancel()
+    _still_there(registry, live)
     with live.append_lock:
         live.append([*batch, (FINISH, "{}")], job=(ctx.id, total + 1))
     ctx.progress(1.0)

@@ -147,14 +147,18 @@ def post_image(live: LiveSessionDep, store: StoreDep, settings: SettingsDep, fil
 
 
 def post_utterance_record(live: LiveSession, text: str, t: float | None) -> UtteranceOut:
-    """Store the utterance like any event, wait until it is applied, and say what it changed."""
+    """Store the utterance like any event, wait until it is applied, and say what it changed.
+
+    The "before" state is read outside ``append_lock`` (the async event route takes that lock on the
+    event loop, so it is only ever held for a store append); a record posted in between by another
+    client counts as the utterance's change."""
+    before = live.query(label_snapshot)
     with live.append_lock:
         last = live.last_t if math.isfinite(live.last_t) else 0.0
         t = last if t is None else t
         if t < last:
             raise HTTPException(422, f"t: {t!r} is before the session's latest event ({last!r})")
         body = canonical(UtteranceEvent(t=t, text=text).to_record())
-        before = live.query(label_snapshot)
         seq = live.append([(EVENT, body)])
     parse, reason = parse_text(text) if live.row.language else (None, "language: off for this session")
     after, region = live.query(label_snapshot), live.query(current_region)

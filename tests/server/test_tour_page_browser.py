@@ -66,3 +66,30 @@ def test_tour_page_create_run_narrate(server, tmp_path) -> None:
             assert not [c for c in console if "Failed to load resource" not in c], console
         finally:
             browser.close()
+
+
+@pytest.mark.skipif(not CHROMIUM.exists(), reason="needs /usr/bin/chromium (scripts/test.sh installs it)")
+def test_tour_page_uploads_a_log_with_progress(server, tour_archive) -> None:
+    from playwright.sync_api import expect, sync_playwright
+
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=str(CHROMIUM), args=ARGS, headless=True)
+        try:
+            page = browser.new_page()
+            page.goto(f"{server.base}/")
+            # No token in the URL: the page asks for it.
+            expect(page.locator("#login")).to_be_visible()
+            page.fill("#token", "wrong")
+            page.click("#login-form button")
+            expect(page.locator("#login-error")).to_have_text("token: wrong token")
+            page.fill("#token", TOKEN)
+            page.click("#login-form button")
+            expect(page.locator("#app")).to_be_visible()
+            page.click("#create-session")
+            expect(page.locator("#session-info")).to_contain_text("empty")
+            page.set_input_files("#log-file", str(tour_archive))
+            expect(page.locator("#job-status")).to_have_text("replay done", timeout=60_000)
+            assert page.locator("#progress").evaluate("p => p.value") == 1
+            expect(page.locator("#session-info")).to_contain_text("finished", timeout=30_000)
+        finally:
+            browser.close()

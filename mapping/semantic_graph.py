@@ -235,12 +235,22 @@ class SemanticGraphMapper:
         # Merge test (§IV-A.3) against the regions just connected by an accepted edge. Regions adjacent
         # only through consecutive nodes are not tested: neighbouring rooms see into each other through
         # their door, and the point test cannot tell that from a revisit (measured: it merged two rooms).
+        # "...whether it is possible to merge with each region to which it is connected": every accepted
+        # region that passes joins one region (the best-fitting keeps its id), so a revisit spanning two
+        # earlier regions of one place unites them.
+        size_i = len(topo.members[ri])
+        target: int | None = None
         for rj, match in sorted(accepted, key=lambda a: -a[1].result.fitness):
-            if self.evidence.explains(match, len(topo.members[ri]), len(topo.members[rj])):
+            if not self.evidence.explains(match, size_i, len(topo.members[rj])):
+                continue
+            if target is None:
                 topo.merge(rj, ri)
                 p.semantics.merge(rj, ri)
-                p.merges += 1
-                break
+                target = rj
+            else:
+                topo.merge(target, rj)
+                p.semantics.merge(target, rj)
+            p.merges += 1
 
     def _edge_information(self, match) -> np.ndarray:  # type: ignore[no-untyped-def]
         """Information of a region-edge constraint: ICP's (optimistic: it ignores correspondence errors) plus a

@@ -52,6 +52,7 @@ def make_tours(root: Path, n: int, rooms: int) -> Path:
 
 
 def run(inputs: list[Path], out: Path, workers: int) -> dict[str, float]:
+    load_before = os.getloadavg()[0]
     t0 = time.perf_counter()
     with engine_client(DistributedConfig(workers=workers)) as client:
         t1 = time.perf_counter()
@@ -60,7 +61,8 @@ def run(inputs: list[Path], out: Path, workers: int) -> dict[str, float]:
     assert all(r.error is None for r in res), [r.error for r in res if r.error]
     return {"workers": workers, "startup_s": round(t1 - t0, 2), "map_s": round(t2 - t1, 2),
             "total_s": round(time.perf_counter() - t0, 2), "per_tour_s": round(float(np.mean([r.seconds for r in res])), 3),
-            "nodes": int(sum(r.nodes for r in res))}  # fmt: skip
+            "nodes": int(sum(r.nodes for r in res)),
+            "load_1min_before_after": [round(load_before, 2), round(os.getloadavg()[0], 2)]}  # fmt: skip
 
 
 def main() -> None:
@@ -95,9 +97,10 @@ def main() -> None:
     md = [
         f"# Batch mapping, {len(inputs)} simulated tours ({args.rooms} rooms, 10 particles), Dask LocalCluster",
         "",
-        "| workers | engine start (s) | mapping (s) | per tour on a worker (s) |",
-        "|---|---|---|---|",
-        *(f"| {r['workers']} | {r['startup_s']} | {r['map_s']} | {r['per_tour_s']} |" for r in (one, two)),
+        "| workers | engine start (s) | mapping (s) | per tour on a worker (s) | machine load before/after |",
+        "|---|---|---|---|---|",
+        *(f"| {r['workers']} | {r['startup_s']} | {r['map_s']} | {r['per_tour_s']} | {r['load_1min_before_after']} |"
+          for r in (one, two)),
         "",
         f"Speed-up 2 vs 1 worker: **{result['speedup_2_vs_1']}x** on {cores} cores; maps identical: {same}.",
         "",

@@ -1,6 +1,7 @@
 """schemathesis against the running server's /openapi.json: no 5xx, no response outside the documented schema.
 
-A real ``semmap serve`` on a free loopback port, the bearer token supplied, a bounded number of examples per
+A request that takes longer than 30 s counts as a failure of its route (schemathesis reports it as a
+non-fatal ReadTimeout error). A real ``semmap serve`` on a free loopback port, the bearer token supplied, a bounded number of examples per
 operation and a fixed seed. Failures are reported per route (operation label and check) in the assertion
 message, so a regression names the route rather than a count. Two streaming routes are left out because a
 fuzzer's request to them does not end until the stream does: ``GET /api/jobs/{job_id}/events`` (SSE, open
@@ -28,6 +29,10 @@ def failures(ndjson: Path) -> dict[str, set[str]]:
     out: dict[str, set[str]] = {}
     for line in ndjson.read_text().splitlines():
         event = json.loads(line) if line.strip() else {}
+        problem = event.get("NonFatalError")  # e.g. a request that timed out: named with its type and message
+        if problem is not None:
+            value = problem.get("value") or {}
+            out.setdefault(problem.get("label", "?"), set()).add(f"{value.get('type')}: {value.get('message')}")
         scenario = event.get("ScenarioFinished")
         if scenario is None:
             continue
@@ -72,5 +77,6 @@ def test_failure_parser_names_the_route(tmp_path: Path) -> None:
                                                                     "status": "success"}]}}}}  # fmt: skip
     ok = {"ScenarioFinished": {"status": "success", "recorder": {"label": "GET /api/y", "checks": {}}}}
     path = tmp_path / "ev.ndjson"
-    path.write_text(json.dumps(ev) + "\n" + json.dumps(ok) + "\n")
-    assert failures(path) == {"GET /api/x": {"not_a_server_error", "failure"}}
+    slow = {"NonFatalError": {"label": "DELETE /api/z", "value": {"type": "ReadTimeout", "message": "timed out"}}}
+    path.write_text("\n".join(json.dumps(e) for e in (ev, ok, slow)) + "\n")
+    assert failures(path) == {"GET /api/x": {"not_a_server_error", "failure"}, "DELETE /api/z": {"ReadTimeout: timed out"}}

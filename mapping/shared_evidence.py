@@ -30,7 +30,7 @@ from mapping.sensed_area import SensedArea, area_overlap, build_sensed_area
 from mapping.scan_matching import ReferenceScan, ScanMatchResult, match_scans, prepare_reference
 
 FloatArray = NDArray[np.float64]
-_MATCH_POINTS = 150  # points of a region cloud used to search a region match
+_MATCH_POINTS = 300  # points of a region cloud used to search a region match
 _REGISTER_POINTS = 90  # points of a scan registered to its node's scan
 _COVER_DISTANCE = 1.0  # metres: a point this close to the other region's cloud lies over that region
 _MIN_COVER = 0.3  # share of R_i's cloud that must lie over R_j for a region match to count

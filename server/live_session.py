@@ -67,6 +67,7 @@ class LiveSession:
         last = store.last_event_body(row.id)
         if last is not None:
             self.last_t = float(json.loads(last)["t"])
+        self._stopping = threading.Event()
         self._worker = threading.Thread(target=self._run, name=f"session-{row.id}", daemon=True)
         self._worker.start()
 
@@ -102,6 +103,8 @@ class LiveSession:
                     self._queue.put(None)
                     break
                 batch.append(nxt)
+            if self._stopping.is_set():
+                break  # deleted or shutting down: the records are stored; replay rebuilds the session
             for _kind, body, _ in batch:
                 self._digest.update(body.encode() + b"\n")
             try:
@@ -138,6 +141,8 @@ class LiveSession:
         return "sha256:" + self._digest.copy().hexdigest()
 
     def stop(self) -> None:
+        """Stop without applying what is still queued (it stays stored), then close the mapper host."""
+        self._stopping.set()
         self._queue.put(None)
         self._worker.join(timeout=30)
         self.host.close()

@@ -19,7 +19,7 @@ from server.log_replay import make_log_job
 from server.live_session import host_factory
 from server.registry import SessionRegistry
 from server.routes import auth, health, jobs, session_views, sessions, tours, web
-from server.settings import Settings
+from server.settings import Settings, check_data_folder
 from server.store import Store
 
 
@@ -47,6 +47,7 @@ def create_app(
 ) -> FastAPI:
     """Build the app; ``data_dir`` holds the database, uploaded blobs and the token."""
     cfg = settings or Settings.from_env(data_dir=Path(data_dir) if data_dir is not None else None)
+    check_data_folder(cfg.data_dir)
     # The token is settled before serving, so it is printed once at start, not at the first request.
     token = load_or_create_token(cfg.data_dir, cfg.token)
 

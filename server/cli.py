@@ -14,10 +14,14 @@ def _uvicorn_server(host: str, port: int, data: str, *, viewer: bool = True):  #
     import uvicorn
 
     from server.app import create_app
-    from server.settings import Settings
+    from server.settings import DataFolderError, Settings
 
     settings = Settings.from_env(data_dir=data, viewer=viewer)
-    application = create_app(settings=settings)
+    try:
+        application = create_app(settings=settings)
+    except DataFolderError as exc:
+        typer.echo(str(exc), err=True)
+        raise typer.Exit(code=2) from None
     config = uvicorn.Config(application, host=host, port=port, log_level="info")
     return uvicorn.Server(config), application
 

@@ -56,3 +56,33 @@ class Settings(BaseModel):
     @property
     def blob_dir(self) -> Path:
         return self.data_dir / "blobs"
+
+
+class DataFolderError(RuntimeError):
+    """The data folder cannot hold the database: the message names the folder and the reason."""
+
+
+def check_data_folder(folder: Path) -> None:
+    """Fail at start, with one line naming ``folder``, when it cannot be written (read-only, full, no rights)."""
+    import errno
+
+    reasons = {
+        errno.ENOSPC: "is full (no space left on device)",
+        errno.EDQUOT: "is full (disk quota exceeded)",
+        errno.EROFS: "is on a read-only file system",
+        errno.EACCES: "is not writable (permission denied)",
+        errno.EPERM: "is not writable (operation not permitted)",
+    }
+    probe = folder / ".write-probe"
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        # Big enough that a nearly full disk fails here, not in the middle of the first SQLite commit.
+        with probe.open("wb") as fh:
+            fh.write(b"\0" * 65536)
+            fh.flush()
+            os.fsync(fh.fileno())
+        probe.unlink()
+    except OSError as exc:
+        reason = reasons.get(exc.errno or 0, f"cannot be used ({exc.strerror or exc})")
+        raise DataFolderError(f"semmap: {folder}: data folder {reason}") from None
+

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+import multiprocessing
 from concurrent.futures import ProcessPoolExecutor
 
 import cv2
@@ -106,6 +107,17 @@ def frame_slots_from_files(frame: Frame, *, classes: ClassTable, cfg: UrbanConfi
     return labels_to_slots(small, depth, frame, classes=classes, cfg=cfg, prestrided=True)
 
 
+def _die_with_parent() -> None:
+    """Linux: a pool worker is terminated when the process that started it dies (even by kill -9)."""
+    import ctypes
+    import signal
+    import sys
+
+    if sys.platform.startswith("linux"):
+        pr_set_pdeathsig = 1
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(pr_set_pdeathsig, int(signal.SIGTERM))
+
+
 def _chunk_worker(args: tuple[list[Frame], ClassTable, UrbanConfig, str]) -> SlotFeatures:
     frames, classes, cfg, ff = args
     return SlotFeatures.stack([frame_slots_from_files(f, classes=classes, cfg=cfg, frames_file=ff) for f in frames])
@@ -130,7 +142,11 @@ def route_slots(
         results = map(_chunk_worker, jobs)
         pool = None
     else:
-        pool = ProcessPoolExecutor(max_workers=cfg.workers)
+        # forkserver, not fork: a forked worker would inherit the host process's open sockets and files
+        # (in the server: its listening socket, which then outlives a kill -9 of the server).
+        pool = ProcessPoolExecutor(
+            max_workers=cfg.workers, mp_context=multiprocessing.get_context("forkserver"), initializer=_die_with_parent
+        )
         results = pool.map(_chunk_worker, jobs)
     try:
         for n, r in enumerate(results):

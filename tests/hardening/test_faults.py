@@ -156,9 +156,9 @@ def test_kill9_during_a_community_job_resumes_or_fails_with_a_reason(tmp_path: P
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="server: the community job's feature-extraction process pool is forked "
-                   "from the server, so its workers inherit the listening socket and outlive a kill -9; a restart "
-                   "on the same port then cannot bind (fix: spawn/forkserver context or close the socket in workers)")
+@pytest.mark.xfail(strict=True, reason="server: after kill -9 the community job's pool (now forkserver workers that "
+                   "take SIGTERM when their parent dies) and the multiprocessing resource tracker still outlive the "
+                   "server by more than 2 s (fix: reap them in the server)")
 def test_kill9_during_a_community_job_leaves_nothing_holding_the_port(tmp_path: Path, route: Path) -> None:
     data = tmp_path / "data"
     first, _job, children = _community_job_running(data, route)
@@ -199,8 +199,6 @@ def test_read_only_data_folder_is_a_clear_error(tmp_path: Path) -> None:
     _check_clear(r, tmp_path / "mnt" / "data", "read-only")
 
 
-@pytest.mark.xfail(strict=True, reason="server: SQLite says 'database or disk is full' without the folder; "
-                   "needs a start-up check of the data folder in server/app.py (see docs/reliability.md)")
 def test_full_data_folder_is_a_clear_error(tmp_path: Path) -> None:
     r = _serve_on_tmpfs(tmp_path, "size=1m", fill=True)
     _check_clear(r, tmp_path / "mnt" / "data", "full")

@@ -81,8 +81,9 @@ def _open_text(path: Path) -> IO[str]:
     with path.open("rb") as fh:
         magic = fh.read(2)
     if magic == b"\x1f\x8b":
-        return gzip.open(path, "rt", encoding="ascii", errors="replace")
-    return path.open("r", encoding="ascii", errors="replace")
+        return gzip.open(path, "rt", encoding="ascii", errors="replace", newline="\n")
+    # Lines end at "\n" only, as an editor numbers them: a stray "\r" must not shift the line numbers.
+    return path.open("r", encoding="ascii", errors="replace", newline="\n")
 
 
 class _Line:

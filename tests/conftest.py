@@ -9,8 +9,11 @@ import pytest
 from hypothesis import settings
 
 # Hypothesis' per-example deadline is a timing assert; on a shared 2-core machine it fails at random.
+# Under CI the examples are derandomised, so a run's verdict depends on the code, not on the draw;
+# local runs keep exploring new examples.
 settings.register_profile("semmap", deadline=None)
-settings.load_profile("semmap")
+settings.register_profile("ci", deadline=None, derandomize=True)
+settings.load_profile("ci" if os.environ.get("CI") else "semmap")
 
 REPO = Path(__file__).resolve().parents[1]
 

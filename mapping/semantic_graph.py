@@ -33,7 +33,7 @@ from mapping.particle_weights import effective_sample_size, normalise_log_weight
 from mapping.pose_graph import PoseGraph
 from mapping.region_bisection import bisection_probability
 from mapping.region_edges import sample_edges, semantic_prior, spatial_prior
-from mapping.semantic_layer import SemanticLayer, UniformSemantics
+from mapping.semantic_layer import SemanticLayer
 from mapping.semantics.builtin import SceneClassifiers, observe_builtin, semantic_layer_factory, wants_builtin
 from mapping.shared_evidence import SharedEvidence
 from mapping.topology import Topology

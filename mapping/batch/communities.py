@@ -22,8 +22,8 @@ from typing import Any
 import numpy as np
 
 from mapping.config import UrbanConfig
-from mapping.urban.similarity import SimilarityName, pair_scores, prepare
-from mapping.urban.similarity_graph import SimilarityGraph
+from mapping.urban.similarity import SimilarityName, prepare
+from mapping.urban.similarity_graph import SimilarityGraph, assemble_knn_graph
 
 Client = Any  # distributed.Client; imported lazily so `import mapping.batch` stays light
 NPROBE = 12  # as mapping.urban.similarity_graph
@@ -84,7 +84,6 @@ def blocked_knn_graph(
 ) -> SimilarityGraph:
     """:func:`~mapping.urban.similarity_graph.knn_graph` with the candidate search split into worker blocks."""
     n = len(x)
-    pieces: list[np.ndarray] = []
     if n > 1 and k > 0:
         kc = min(n - 1, k if similarity == "l2" else 2 * k)
         u = _unit(x)
@@ -97,27 +96,9 @@ def blocked_knn_graph(
             futures = [client.submit(_ivf_block, index_remote, u_remote, s, e, kc, NPROBE, pure=False) for s, e in bounds]
         cand = np.concatenate(client.gather(futures))
         del u_remote, futures
-        rows = np.repeat(np.arange(n), kc)
-        cols = cand.ravel()
-        if kc > k:  # re-rank cosine candidates by the exact measure, as knn_graph does
-            s = pair_scores(x, rows, cols, similarity).reshape(n, kc)
-            top = np.argsort(-s, axis=1, kind="stable")[:, :k]
-            cols = np.take_along_axis(cand, top, axis=1).ravel()
-            rows = np.repeat(np.arange(n), k)
-        pieces.append(np.column_stack([rows, cols]))
-    for step in range(1, min(window, n - 1) + 1):
-        a = np.arange(n - step)
-        pieces.append(np.column_stack([a, a + step]))
-    if not pieces:
-        return SimilarityGraph(n, np.zeros((0, 2), np.int64), np.zeros(0), "knn")
-    e = np.concatenate(pieces)
-    e = e[e[:, 0] != e[:, 1]]
-    e = np.sort(e, axis=1)
-    e = np.unique(e[:, 0].astype(np.int64) * n + e[:, 1])
-    edges = np.column_stack([e // n, e % n])
-    w = pair_scores(x, edges[:, 0], edges[:, 1], similarity)
-    keep = w > 0
-    return SimilarityGraph(n, edges[keep], w[keep], "knn")
+    else:
+        cand = None
+    return assemble_knn_graph(x, cand, similarity, k=k, window=window)
 
 
 def _slots_chunk(frames: list[Any], classes: Any, cfg: UrbanConfig, frames_file: str) -> Any:

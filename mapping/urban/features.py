@@ -103,7 +103,7 @@ def frame_slots_from_files(frame: Frame, *, classes: ClassTable, cfg: UrbanConfi
     small = labels[::st, ::st]
     if depth is not None and depth.shape != small.shape:
         key = "disparity" if frame.disparity else "depth" if frame.depth else "left"
-        raise InputError(str(frames_file), frame.line, key, f"image size differs from the label image's")
+        raise InputError(str(frames_file), frame.line, key, "image size differs from the label image's")
     return labels_to_slots(small, depth, frame, classes=classes, cfg=cfg, prestrided=True)
 
 

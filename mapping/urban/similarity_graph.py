@@ -111,7 +111,6 @@ def knn_graph(
 ) -> SimilarityGraph:
     """Sparse graph: ``k`` nearest frames in descriptor space ∪ the next ``window`` frames in time."""
     n = len(x)
-    pieces: list[np.ndarray] = []
     if n > 1 and k > 0:
         kc = min(n - 1, k if similarity == "l2" else 2 * k)
         u = _unit(x)
@@ -121,6 +120,20 @@ def knn_graph(
             cand = _exact_candidates(u, kc, stride=int(np.ceil(n / keyframes)))
         else:
             cand = _faiss_candidates(u, kc, seed=seed)
+    else:
+        cand = None
+    return assemble_knn_graph(x, cand, similarity, k=k, window=window)
+
+
+def assemble_knn_graph(
+    x: np.ndarray, cand: np.ndarray | None, similarity: SimilarityName, *, k: int, window: int
+) -> SimilarityGraph:
+    """The sparse graph from nearest-neighbour candidates ``(n, kc)`` (or none): candidates re-ranked by the exact
+    measure to the top ``k``, joined with the next ``window`` frames in time, deduplicated, weighted, zero weights
+    dropped. Shared by :func:`knn_graph` and the distributed builder (:mod:`mapping.batch.communities`)."""
+    n = len(x)
+    pieces: list[np.ndarray] = []
+    if cand is not None:
         kc = cand.shape[1]
         rows = np.repeat(np.arange(n), kc)
         cols = cand.ravel()
@@ -138,7 +151,7 @@ def knn_graph(
     e = np.concatenate(pieces)
     e = e[e[:, 0] != e[:, 1]]
     e = np.sort(e, axis=1)
-    e = np.unique(e[:, 0].astype(np.int64) * n + e[:, 1], return_counts=False)
+    e = np.unique(e[:, 0].astype(np.int64) * n + e[:, 1])
     edges = np.column_stack([e // n, e % n])
     w = pair_scores(x, edges[:, 0], edges[:, 1], similarity)
     keep = w > 0

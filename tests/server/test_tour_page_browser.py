@@ -4,6 +4,7 @@ type "this is the kitchen" → see how it was understood."""
 from __future__ import annotations
 
 import os
+import re
 import shutil
 from pathlib import Path
 
@@ -30,7 +31,8 @@ def test_tour_page_create_run_narrate(server, tmp_path) -> None:
             # The token rides in the fragment (never sent to the server); the page logs in and drops it.
             page.goto(f"{server.base}/#token={TOKEN}")
             expect(page.locator("#app")).to_be_visible()
-            assert "token" not in page.url
+            # The page drops the token from the address bar once its login has answered (retried, not raced).
+            expect(page).not_to_have_url(re.compile("token"))
             page.fill("#particles", "3")
             page.click("#create-session")
             expect(page.locator("#session-info")).to_contain_text("empty: 0 events")

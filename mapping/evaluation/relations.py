@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict
 
 from mapping.errors import InputError
+from mapping.io.numeric_lines import numeric_rows
 from mapping.evaluation.association import lookup_poses
 from mapping.geometry import between, wrap_angle
 from mapping.io.tum import Trajectory
@@ -43,26 +44,7 @@ def read_relations(path: str | Path) -> Relations:
     benchmark file). Errors name file, line and field.
     """
     p = Path(path)
-    rows: list[list[float]] = []
-    with p.open() as fh:
-        for lineno, text in enumerate(fh, start=1):
-            s = text.strip()
-            if not s or s.startswith("#"):
-                continue
-            parts = s.split()
-            if len(parts) != len(RELATION_FIELDS):
-                field = RELATION_FIELDS[len(parts)] if len(parts) < len(RELATION_FIELDS) else ""
-                raise InputError(p, lineno, field, f"expected 8 numbers 't1 t2 x y z roll pitch yaw', got {len(parts)}")
-            vals: list[float] = []
-            for name, tok in zip(RELATION_FIELDS, parts, strict=True):
-                try:
-                    v = float(tok)
-                except ValueError:
-                    raise InputError(p, lineno, name, f"not a number: {tok!r}") from None
-                if not math.isfinite(v):
-                    raise InputError(p, lineno, name, f"not finite: {tok!r}")
-                vals.append(v)
-            rows.append(vals)
+    rows = [vals for _, vals in numeric_rows(p, RELATION_FIELDS)]
     if not rows:
         raise InputError(p, 0, "", "no relations")
     a = np.array(rows)

@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mapping.errors import InputError
+from mapping.io.numeric_lines import numeric_rows
 from mapping.geometry import quaternion_to_yaw, wrap_angle, yaw_to_quaternion
 from mapping.io.truth import Truth, read_truth
 
@@ -70,32 +71,15 @@ def read_tum(path: str | Path) -> Trajectory:
     p = Path(path)
     ts: list[float] = []
     poses: list[tuple[float, float, float]] = []
-    with p.open() as fh:
-        for lineno, text in enumerate(fh, start=1):
-            s = text.strip()
-            if not s or s.startswith("#"):
-                continue
-            parts = s.replace(",", " ").split()
-            if len(parts) != len(TUM_FIELDS):
-                field = TUM_FIELDS[len(parts)] if len(parts) < len(TUM_FIELDS) else ""
-                raise InputError(p, lineno, field, f"expected 8 numbers 't x y z qx qy qz qw', got {len(parts)}")
-            vals: list[float] = []
-            for name, tok in zip(TUM_FIELDS, parts, strict=True):
-                try:
-                    v = float(tok)
-                except ValueError:
-                    raise InputError(p, lineno, name, f"not a number: {tok!r}") from None
-                if not math.isfinite(v):
-                    raise InputError(p, lineno, name, f"not finite: {tok!r}")
-                vals.append(v)
-            t, x, y, _z, qx, qy, qz, qw = vals
-            norm = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
-            if norm < 1e-9:
-                raise InputError(p, lineno, "qw", "zero quaternion")
-            if ts and t < ts[-1]:
-                raise InputError(p, lineno, "t", f"time goes backwards ({t!r} after {ts[-1]!r})")
-            ts.append(t)
-            poses.append((x, y, quaternion_to_yaw(qx / norm, qy / norm, qz / norm, qw / norm)))
+    for lineno, vals in numeric_rows(p, TUM_FIELDS, commas=True):
+        t, x, y, _z, qx, qy, qz, qw = vals
+        norm = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+        if norm < 1e-9:
+            raise InputError(p, lineno, "qw", "zero quaternion")
+        if ts and t < ts[-1]:
+            raise InputError(p, lineno, "t", f"time goes backwards ({t!r} after {ts[-1]!r})")
+        ts.append(t)
+        poses.append((x, y, quaternion_to_yaw(qx / norm, qy / norm, qz / norm, qw / norm)))
     if not ts:
         raise InputError(p, 0, "", "no poses")
     return Trajectory(np.array(ts), np.array(poses))

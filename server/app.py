@@ -66,6 +66,11 @@ def create_app(
             from server.viewer import ViewerPool
 
             app.state.viewers = ViewerPool(registry, host=cfg.viewer_host)
+        app.state.job_viewers = None
+        if cfg.viewer:
+            from server.urban_viewer import CommunityViewerPool
+
+            app.state.job_viewers = CommunityViewerPool(host=cfg.viewer_host)
         manager.resume()
         try:
             yield
@@ -73,6 +78,8 @@ def create_app(
             manager.shutdown()
             if app.state.viewers is not None:
                 app.state.viewers.close()
+            if app.state.job_viewers is not None:
+                app.state.job_viewers.close()
             registry.close()
             store.close()
 

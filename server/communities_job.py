@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -13,6 +14,13 @@ from server.jobs import Cancelled, JobContext
 from server.store import Store
 
 ROUTE_FILE = "frames.jsonl"
+
+
+def job_files(store: Store, job_id: str) -> Path:
+    """The folder of a community job's files (localisation index, layout, pictures) in the data folder."""
+    if not job_id.isalnum():
+        raise KeyError(job_id)
+    return store.blob_dir.parent / "jobs" / job_id
 
 
 def route_folder(archive: Path, dest: Path, *, label: str) -> Path:
@@ -34,21 +42,31 @@ def make_communities_job(store: Store):  # type: ignore[no-untyped-def]
         from mapping.config import UrbanConfig
         from mapping.urban.communities import Cancelled as UrbanCancelled
         from mapping.urban.pipeline import run_communities
+        from mapping.urban.result_files import INDEX, write_result_files
+        from mapping.urban.route import read_route
 
         params = ctx.row.params
         label = str(params.get("filename", "route"))
         settings = UrbanConfig(**params.get("settings", {}))
+        out = job_files(store, ctx.id)
+        # A resumed job starts over: files of an interrupted run are replaced.
+        shutil.rmtree(out, ignore_errors=True)
+        out.mkdir(parents=True)
         with tempfile.TemporaryDirectory(prefix="semmap-route-") as tmp:
             folder = route_folder(store.blob_path(ctx.row.blob or ""), Path(tmp), label=label)
             try:
                 result = run_communities(
-                    folder, settings=settings, progress=lambda f, _msg: ctx.progress(f),
-                    should_cancel=lambda: ctx.jobs.cancel_requested(ctx.id),
+                    folder, settings=settings, progress=lambda f, _msg: ctx.progress(min(f, 0.98)),
+                    should_cancel=lambda: ctx.jobs.cancel_requested(ctx.id), index_out=out / INDEX,
                 )  # fmt: skip
             except UrbanCancelled:
                 raise Cancelled() from None
             except InputError as exc:
                 raise SemmapError(str(exc).replace(str(folder), label)) from None
-        return json.loads(result.model_dump_json(exclude_none=True))
+            # The thumbnails read the route's label images, so this runs before the folder goes.
+            names = write_result_files(out, read_route(folder), result.confidence or {})
+        doc = json.loads(result.model_dump_json(exclude_none=True))
+        doc["files"] = {n: f"/api/jobs/{ctx.id}/files/{n}" for n in names}
+        return doc
 
     return run

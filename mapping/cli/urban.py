@@ -88,7 +88,7 @@ def register(app: typer.Typer) -> None:
         k: int = typer.Option(10, help="nearest route frames that vote"),
     ) -> None:
         """Community and confidence of new frames, one JSON line each."""
-        from mapping.urban.localisation import LocalisationIndex, localise_images
+        from mapping.urban.localisation import LocalisationIndex, LocalisationInputError, localise_images
         from mapping.urban.route import Camera
 
         path = result_dir
@@ -104,7 +104,10 @@ def register(app: typer.Typer) -> None:
         cam = Camera.model_validate_json(camera) if camera else None
         if disparity and len(disparity) != len(frames):
             raise typer.BadParameter("give one --disparity per frame")
-        locs = localise_images(index, list(frames), disparity=list(disparity) if disparity else None, camera=cam, k=k)
+        try:
+            locs = localise_images(index, list(frames), disparity=list(disparity) if disparity else None, camera=cam, k=k)
+        except LocalisationInputError as exc:
+            typer.echo(str(exc), err=True)
+            raise typer.Exit(2) from None
         for f, loc in zip(frames, locs):
-            typer.echo(json.dumps({"frame": str(f), "community": loc.community, "confidence": round(loc.confidence, 4),
-                                   "nearest": loc.nearest, "similarity": round(loc.similarity, 4)}))  # fmt: skip
+            typer.echo(json.dumps(loc.record(str(f))))

@@ -49,6 +49,11 @@ class Localisation:
     nearest: str  # the most similar route frame
     similarity: float
 
+    def record(self, frame: str) -> dict[str, object]:
+        """The JSON line of ``semmap localise`` and the REST route (same rounding)."""
+        return {"frame": frame, "community": self.community, "confidence": round(self.confidence, 4),
+                "nearest": self.nearest, "similarity": round(self.similarity, 4)}  # fmt: skip
+
 
 def localise_descriptors(index: LocalisationIndex, desc: np.ndarray, *, k: int = 10) -> list[Localisation]:
     """Community and confidence of each (M, d) raw descriptor by similarity-weighted kNN vote."""
@@ -69,6 +74,63 @@ def localise_descriptors(index: LocalisationIndex, desc: np.ndarray, *, k: int =
     return out
 
 
+class LocalisationInputError(ValueError):
+    """A bad query image or field; the message starts with the field and the file it names."""
+
+
+def localise_arrays(
+    index: LocalisationIndex,
+    labels: list[np.ndarray],
+    *,
+    names: list[str] | None = None,
+    depth_names: list[str] | None = None,
+    disparity: list[np.ndarray] | None = None,
+    depth: list[np.ndarray] | None = None,
+    camera: Camera | None = None,
+    k: int = 10,
+) -> list[Localisation]:
+    """Localise decoded label images (with optional 16-bit disparity or depth images, same order).
+
+    ``names`` name the label images and ``depth_names`` the disparity or depth images in error
+    messages (``labels: NAME: reason``)."""
+    from mapping.urban.route import Frame
+
+    cfg = index.cfg
+    names = names or [f"#{n}" for n in range(len(labels))]
+    for field, extra in (("disparity", disparity), ("depth", depth)):
+        if extra is not None and len(extra) != len(labels):
+            raise LocalisationInputError(f"{field}: {len(extra)} image(s) for {len(labels)} label image(s)")
+    if disparity is not None and (camera is None or camera.baseline is None):
+        raise LocalisationInputError("camera: disparity needs a camera with fx and a baseline")
+    frame = Frame("query", 0.0, 0, np.zeros(4), camera, np.zeros(4))
+    slots: list[SlotFeatures] = []
+    for n, lab in enumerate(labels):
+        if lab is None or lab.ndim != 2:
+            raise LocalisationInputError(f"labels: {names[n]}: not a one-channel label image")
+        dep = None
+        if disparity is not None:
+            assert camera is not None and camera.baseline is not None
+            dep = depth_from_disparity_png(disparity[n], fx=camera.fx, baseline=camera.baseline)
+        elif depth is not None:
+            dep = depth_from_mm_png(depth[n])
+        if dep is not None and dep.shape != lab.shape:
+            field = "disparity" if disparity is not None else "depth"
+            who = depth_names[n] if depth_names else names[n]
+            raise LocalisationInputError(
+                f"{field}: {who}: image size {dep.shape[::-1]} differs from its label image's {lab.shape[::-1]}"
+            )
+        slots.append(labels_to_slots(lab, dep, frame, classes=index.classes, cfg=cfg))
+    desc = descriptors(SlotFeatures.stack(slots), case=cfg.descriptor)  # type: ignore[arg-type]
+    return localise_descriptors(index, desc, k=k)
+
+
+def _read(path: Path, field: str) -> np.ndarray:
+    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if img is None:
+        raise LocalisationInputError(f"{field}: {path}: cannot read image")
+    return img
+
+
 def localise_images(
     index: LocalisationIndex,
     labels: list[Path],
@@ -79,23 +141,10 @@ def localise_images(
     k: int = 10,
 ) -> list[Localisation]:
     """Localise label images (with optional disparity or depth PNGs, same order) against the index."""
-    cfg = index.cfg
-    slots: list[SlotFeatures] = []
-    for n, lp in enumerate(labels):
-        lab = cv2.imread(str(lp), cv2.IMREAD_UNCHANGED)
-        if lab is None or lab.ndim != 2:
-            raise ValueError(f"{lp}: not a one-channel label image")
-        dep = None
-        if disparity is not None:
-            if camera is None or camera.baseline is None:
-                raise ValueError("disparity needs a camera with a baseline")
-            dep = depth_from_disparity_png(cv2.imread(str(disparity[n]), cv2.IMREAD_UNCHANGED), fx=camera.fx,
-                                           baseline=camera.baseline)  # fmt: skip
-        elif depth is not None:
-            dep = depth_from_mm_png(cv2.imread(str(depth[n]), cv2.IMREAD_UNCHANGED))
-        from mapping.urban.route import Frame
-
-        frame = Frame("query", 0.0, 0, np.zeros(4), camera, np.zeros(4))
-        slots.append(labels_to_slots(lab, dep, frame, classes=index.classes, cfg=cfg))
-    desc = descriptors(SlotFeatures.stack(slots), case=cfg.descriptor)  # type: ignore[arg-type]
-    return localise_descriptors(index, desc, k=k)
+    return localise_arrays(
+        index, [_read(p, "labels") for p in labels], names=[str(p) for p in labels],
+        depth_names=[str(p) for p in (disparity or depth or [])] or None,
+        disparity=None if disparity is None else [_read(p, "disparity") for p in disparity],
+        depth=None if depth is None else [_read(p, "depth") for p in depth],
+        camera=camera, k=k,
+    )  # fmt: skip

@@ -7,8 +7,12 @@ import json
 from collections.abc import AsyncIterator
 from typing import Annotated, Any, Literal
 
-from fastapi import APIRouter, Depends, File, Form, HTTPException, Query, Request, UploadFile
-from fastapi.responses import StreamingResponse
+from pathlib import Path
+
+import numpy as np
+from fastapi import APIRouter, Depends, File, Form, HTTPException, Query, Request, UploadFile, WebSocket
+from fastapi.responses import FileResponse, HTMLResponse, StreamingResponse
+from pydantic import BaseModel, Field, ValidationError
 
 from server.deps import Authorized, JobsDep, RegistryDep, SettingsDep, SignerDep, StoreDep, is_authorized
 from server.jobs import TERMINAL
@@ -133,3 +137,176 @@ async def job_events(job_id: str, store: StoreDep) -> StreamingResponse:
             await asyncio.sleep(0.2)
 
     return StreamingResponse(stream(), media_type="text/event-stream", headers={"Cache-Control": "no-cache"})
+
+
+# -- community jobs: files, localisation, viewer ------------------------------------------------
+def _done_communities(store: Store, job_id: str) -> JobRow:
+    row = _job(store, job_id)
+    if row.kind != "communities":
+        raise HTTPException(409, f"job_id: job {job_id!r} is a {row.kind} job, not a communities job")
+    if row.state != "done":
+        raise HTTPException(409, f"job_id: job {job_id!r} is {row.state}, not done" + (f": {row.error}" if row.error else ""))
+    return row
+
+
+def _job_folder(store: Store, job_id: str) -> Path:
+    from server.communities_job import job_files
+
+    folder = job_files(store, job_id)
+    if not (folder / "layout.npz").exists():
+        raise HTTPException(404, f"job_id: job {job_id!r} kept no result files (it finished before they were kept)")
+    return folder
+
+
+@router.get("/{job_id}/files/{name:path}", dependencies=[Authorized], response_class=FileResponse,
+            responses={200: {"content": {"image/png": {}, "application/octet-stream": {}}}})  # fmt: skip
+def get_job_file(job_id: str, name: str, store: StoreDep) -> FileResponse:
+    """A file a community job kept (``result["files"]``): pictures, thumbnails, the localisation index."""
+    _done_communities(store, job_id)
+    folder = _job_folder(store, job_id).resolve()
+    path = (folder / name).resolve()
+    if not path.is_relative_to(folder) or not path.is_file():
+        raise HTTPException(404, f"name: job {job_id!r} has no file {name!r}")
+    return FileResponse(path, media_type="image/png" if path.suffix == ".png" else "application/octet-stream")
+
+
+class LocalisedFrame(BaseModel):
+    frame: str = Field(description="the uploaded label file's name")
+    community: int
+    confidence: float = Field(description="the winning community's share of the similarity-weighted vote")
+    nearest: str = Field(description="the most similar route frame")
+    similarity: float
+
+
+class LocalisationOut(BaseModel):
+    frames: list[LocalisedFrame]
+
+
+async def _decode(files: list[UploadFile], field: str) -> tuple[list[Any], list[str]]:
+    import cv2
+
+    images, names = [], []
+    for n, f in enumerate(files):
+        name = f.filename or f"#{n}"
+        data = await f.read()
+        img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED) if data else None
+        if img is None:
+            raise HTTPException(422, f"{field}: {name}: cannot decode as an image")
+        images.append(img)
+        names.append(name)
+    return images, names
+
+
+@router.post("/{job_id}/localise", response_model=LocalisationOut, dependencies=[Authorized])
+async def localise(
+    job_id: str, store: StoreDep,
+    labels: Annotated[list[UploadFile], File(description="label PNGs (class index per pixel) of the frames")],
+    disparity: Annotated[list[UploadFile] | None, File(description="16-bit disparity PNGs, one per label image")] = None,
+    depth: Annotated[list[UploadFile] | None, File(description="16-bit depth PNGs in mm, one per label image")] = None,
+    camera: Annotated[str | None, Form(description='JSON {"fx", "fy", "cx", "cy", "baseline"}')] = None,
+    k: Annotated[int, Form(ge=1, le=1000, description="nearest route frames that vote")] = 10,
+) -> LocalisationOut:  # fmt: skip
+    """Community and confidence of new frames in a finished community job's map (as ``semmap localise``)."""
+    from mapping.urban.localisation import LocalisationIndex, LocalisationInputError, localise_arrays
+    from mapping.urban.result_files import INDEX
+    from mapping.urban.route import Camera
+
+    _done_communities(store, job_id)
+    index_file = _job_folder(store, job_id) / INDEX
+    cam = None
+    if camera:
+        try:
+            cam = Camera.model_validate_json(camera)
+        except ValidationError as exc:
+            err = exc.errors()[0]
+            where = ".".join(str(p) for p in err["loc"])
+            raise HTTPException(422, f"camera: {where + ': ' if where else ''}{err['msg']}") from None
+    if disparity and depth:
+        raise HTTPException(422, "depth: give disparity or depth images, not both")
+    lab, names = await _decode(labels, "labels")
+    disp, disp_names = await _decode(disparity, "disparity") if disparity else (None, None)
+    dep, dep_names = await _decode(depth, "depth") if depth else (None, None)
+
+    def run() -> list[Any]:
+        index = LocalisationIndex.load(index_file)
+        return localise_arrays(index, lab, names=names, depth_names=disp_names or dep_names, disparity=disp, depth=dep,
+                               camera=cam, k=k)  # fmt: skip
+
+    try:
+        locs = await asyncio.to_thread(run)
+    except LocalisationInputError as exc:
+        raise HTTPException(422, str(exc)) from None
+    return LocalisationOut(frames=[LocalisedFrame(**loc.record(n)) for n, loc in zip(names, locs)])  # type: ignore[arg-type]
+
+
+class JobViewerOut(BaseModel):
+    url: str = Field(description="opens the viewer through the proxy (signed ticket)")
+    port: int = Field(description="the viser server's loopback port (reached through the proxy)")
+    expires: int = Field(description="Unix time the ticket in url expires")
+    frames: int
+    communities: int
+
+
+def _job_viewers(request: Request):  # type: ignore[no-untyped-def]
+    pool = getattr(request.app.state, "job_viewers", None)
+    if pool is None:
+        raise HTTPException(404, "viewer: viewers are disabled in the server's settings")
+    return pool
+
+
+@router.get("/{job_id}/viewer", response_model=JobViewerOut, dependencies=[Authorized])
+def get_job_viewer(job_id: str, request: Request, store: StoreDep, signer: SignerDep) -> JobViewerOut:
+    """Start (or find) the viser viewer of a finished community job; ``url`` opens it."""
+    _done_communities(store, job_id)
+    folder = _job_folder(store, job_id)
+    viewer = _job_viewers(request).get(job_id, folder)
+    ticket, expires = signer.issue(f"jobviewer:{job_id}")
+    from mapping.urban.result_files import ResultLayout
+
+    layout = ResultLayout.load(folder)
+    return JobViewerOut(url=f"/api/jobs/{job_id}/viewer/?ticket={ticket}", port=viewer.port, expires=expires,
+                        frames=len(layout.names), communities=int(layout.membership.max()) + 1)  # fmt: skip
+
+
+def _job_viewer_allowed(app: Any, job_id: str, ticket: str | None, cookies: dict[str, str]) -> str | None:
+    from server.auth import COOKIE_NAME, tokens_equal
+
+    if tokens_equal(cookies.get(COOKIE_NAME), app.state.token):
+        return None
+    for candidate in (ticket, cookies.get(JOB_VIEWER_COOKIE)):
+        if candidate and app.state.signer.check(candidate, f"jobviewer:{job_id}") is None:
+            return None
+    return "ticket: missing, expired or not for this viewer"
+
+
+JOB_VIEWER_COOKIE = "semmap_job_viewer"
+
+
+@router.get("/{job_id}/viewer/", response_class=HTMLResponse, include_in_schema=False)
+def job_viewer_page(job_id: str, request: Request, store: StoreDep, ticket: Annotated[str | None, Query()] = None) -> HTMLResponse:
+    from importlib import resources
+
+    problem = _job_viewer_allowed(request.app, job_id, ticket, dict(request.cookies))
+    if problem:
+        raise HTTPException(401, problem)
+    _done_communities(store, job_id)
+    _job_viewers(request).get(job_id, _job_folder(store, job_id))
+    response = HTMLResponse(resources.files("viser").joinpath("client/build/index.html").read_text())
+    if ticket:
+        # The viser client opens its websocket at the page's path without the slash.
+        response.set_cookie(JOB_VIEWER_COOKIE, ticket, httponly=True, samesite="strict", path=f"/api/jobs/{job_id}/viewer")
+    return response
+
+
+@router.websocket("/{job_id}/viewer")
+@router.websocket("/{job_id}/viewer/")
+async def job_viewer_socket(websocket: WebSocket, job_id: str) -> None:
+    from server.routes.viewer import relay_to_viser
+
+    problem = _job_viewer_allowed(websocket.app, job_id, None, dict(websocket.cookies))
+    pool = getattr(websocket.app.state, "job_viewers", None)
+    viewer = None if pool is None else pool.existing(job_id)
+    if problem or viewer is None:
+        await websocket.close(code=4401 if problem else 4404)
+        return
+    await relay_to_viser(websocket, viewer.port)

@@ -85,16 +85,21 @@ def viewer_page(session_id: str, request: Request, ticket: Annotated[str | None,
 @router.websocket("/viewer/{session_id}")
 @router.websocket("/viewer/{session_id}/")
 async def viewer_socket(websocket: WebSocket, session_id: str) -> None:
-    import websockets
-
     problem = _viewer_allowed(websocket.app, session_id, None, dict(websocket.cookies))
     viewer = websocket.app.state.viewers.existing(session_id)
     if problem or viewer is None:
         await websocket.close(code=4401 if problem else 4404)
         return
+    await relay_to_viser(websocket, viewer.port)
+
+
+async def relay_to_viser(websocket: WebSocket, port: int) -> None:
+    """Accept ``websocket`` with the viser subprotocol and relay both ways to the viser server on ``port``."""
+    import websockets
+
     protocols = list(websocket.scope.get("subprotocols", []))
     async with websockets.connect(
-        f"ws://127.0.0.1:{viewer.port}", subprotocols=protocols or None, max_size=None, compression=None,  # type: ignore[arg-type]
+        f"ws://127.0.0.1:{port}", subprotocols=protocols or None, max_size=None, compression=None,  # type: ignore[arg-type]
     ) as upstream:  # fmt: skip
         await websocket.accept(subprotocol=upstream.subprotocol)
 

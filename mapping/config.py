@@ -209,6 +209,10 @@ class TopologyConfig(_Section):
         12.0, gt=0.0, description="metres; only regions whose mean nodes are this close are proposed "
         "(eq. 9 gives < 0.03 beyond it; keeps the cost flat as the tour grows)"
     )
+    edge_distance: Literal["mean_nodes", "nearest_node"] = Field(
+        "nearest_node",
+        description="eq. 8-9 distance: between mean nodes (paper) or from R_i's mean node to R_j's nearest node",
+    )
     max_edge_proposals: int = Field(8, ge=0, description="at most this many sampled edges are scan-matched per new region")
     region_scan_nodes: int = Field(12, ge=1, description="nodes nearest the mean node whose scans form a region's cloud")
     merge_overlap: float = Field(
@@ -296,6 +300,10 @@ class LanguageConfig(_Section):
     referent_mass: Literal["normalised", "independent"] = Field(
         "normalised", description="normalised: the referents of one clause share P(Φ=1) (one region is meant); "
         "independent: each candidate keeps ρ·Φ(R_f) (ambiguous clauses label every fitting region)"
+    )
+    exclusive_referent: bool = Field(
+        True, description="normalised mode: each candidate's P(Φ=1) is its exact marginal when one region is the "
+        "referent, so competitors whose labels cannot explain the word (hallways for 'the kitchen') give way"
     )
     referent_prior: bool = Field(
         False, description="weight referent candidates by P(hear the figure word | region) before normalising "

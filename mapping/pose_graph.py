@@ -28,7 +28,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from mapping.config import PoseGraphConfig
-from mapping.geometry import between, compose
+from mapping.geometry import between, compose, inverse
 from mapping.io.g2o import G2OEdge, G2OGraph, write_g2o
 
 FloatArray = NDArray[np.float64]
@@ -247,6 +247,32 @@ class PoseGraph:
             rot[:2, :2] = [[math.cos(th), -math.sin(th)], [math.sin(th), math.cos(th)]]
             cov = rot @ cov @ rot.T
         return cov
+
+    def relative_covariance(self, a: int, b: int) -> FloatArray:
+        """``(3, 3)`` covariance of node ``b``'s pose relative to node ``a`` (``a⁻¹·b``), from iSAM2's joint
+        marginal of the two nodes; its (x, y) block is rotated into the map frame (by ``b``'s heading), so it
+        can be projected on the map-frame line between the nodes (eq. 8).
+
+        Unlike Σ_a + Σ_b it keeps the nodes' cross-covariance: two nodes that are uncertain in the anchor
+        frame but close along the chain, or tied by a loop closure, get the small relative uncertainty they
+        really have. First order: with right perturbations T·Exp(δ), δ_rel = −Ad(rel⁻¹)·δ_a + δ_b.
+        About 0.1-0.7 ms per pair.
+        """
+        self._flush()
+        if a == b:
+            return np.zeros((3, 3))
+        joint = np.asarray(self._isam.jointMarginalCovariance([a, b]).fullMatrix())
+        pa, pb = self.estimate(a), self.estimate(b)
+        x, y, th = inverse(between(pa, pb))
+        c, s = math.cos(th), math.sin(th)
+        adjoint = np.array([[c, -s, y], [s, c, -x], [0.0, 0.0, 1.0]])
+        jac = np.hstack([-adjoint, np.eye(3)])
+        cov = jac @ joint @ jac.T
+        rot = np.eye(3)
+        cb, sb = math.cos(pb[2]), math.sin(pb[2])
+        rot[:2, :2] = [[cb, -sb], [sb, cb]]
+        cov = rot @ cov @ rot.T
+        return 0.5 * (cov + cov.T)
 
     def error(self) -> float:
         """Total weighted squared error ``½ Σ ‖e‖²_Σ`` of all factors at the current estimate."""

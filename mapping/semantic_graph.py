@@ -205,21 +205,25 @@ class SemanticGraphMapper:
         labels_i = p.semantics.label_distribution(ri)
         probs: dict[int, float] = {}
         windows: dict[int, tuple[float, float]] = {}
+        anchors: dict[int, int] = {}
         for rj in topo.regions():
             if rj in (ri, rc) or rj in existing:
                 continue
-            mj = topo.mean_node(rj, p.est)
+            mj = self._anchor_node(p, rj, mi)
+            anchors[rj] = mj
             if np.hypot(*(p.est[mi, :2] - p.est[mj, :2])) > cfg.edge_radius:
                 continue
-            cov = self._position_covariance(p, mi) + self._position_covariance(p, mj)
-            px = spatial_prior(p.est[mi], p.est[mj], cov, gamma=cfg.gamma)
+            rel_cov = p.poses.relative_covariance(mi, mj)
+            px = spatial_prior(p.est[mi], p.est[mj], rel_cov[:2, :2], gamma=cfg.gamma)
             ps = semantic_prior(labels_i, p.semantics.label_distribution(rj))
             probs[rj] = px * ps
-            windows[rj] = self._search_window(p, mi, mj, cov)
+            windows[rj] = self._search_window(rel_cov)
         accepted = []
         for rj in sample_edges(probs, rng=self.rng, max_edges=cfg.max_edge_proposals):
             p.edges_tried += 1
-            match = self.evidence.match_regions(topo.members[ri], topo.members[rj], p.est, window=windows[rj])
+            match = self.evidence.match_regions(
+                topo.members[ri], topo.members[rj], p.est, window=windows[rj], ref_anchor=anchors[rj]
+            )
             if not match.result.converged:
                 continue
             p.poses.add_constraint(match.ref_node, match.cur_node, match.result.pose, information=self._edge_information(match))
@@ -260,23 +264,25 @@ class SemanticGraphMapper:
         cov = np.linalg.pinv(match.result.information) + floor
         return np.linalg.inv(cov)
 
-    def _search_window(self, p: Particle, mi: int, mj: int, cov_xy: np.ndarray) -> tuple[float, float]:
+    def _search_window(self, rel_cov: np.ndarray) -> tuple[float, float]:
         """Correlative window (m, deg) for matching two mean nodes: 3 sigma of their relative pose, clipped."""
         cfg = self.config.topology
-        s_xy = 3.0 * float(np.sqrt(max(np.linalg.eigvalsh(cov_xy)[-1], 0.0)))
-        var_th = p.poses.marginal_covariance(mi)[2, 2] + p.poses.marginal_covariance(mj)[2, 2]
-        s_th = 3.0 * float(np.degrees(np.sqrt(max(var_th, 0.0))))
+        s_xy = 3.0 * float(np.sqrt(max(np.linalg.eigvalsh(rel_cov[:2, :2])[-1], 0.0)))
+        s_th = 3.0 * float(np.degrees(np.sqrt(max(rel_cov[2, 2], 0.0))))
         return (
             float(np.clip(s_xy, cfg.search_xy_min, cfg.search_xy_max)),
             float(np.clip(s_th, cfg.search_theta_min_deg, cfg.search_theta_max_deg)),
         )
 
-    def _position_covariance(self, p: Particle, node: int) -> np.ndarray:
-        """World-frame (2, 2) position covariance of ``node`` (iSAM2's marginal is in the body frame)."""
-        cov = p.poses.marginal_covariance(node)[:2, :2]
-        c, s = np.cos(p.est[node, 2]), np.sin(p.est[node, 2])
-        rot = np.array([[c, -s], [s, c]])
-        return rot @ cov @ rot.T
+    def _anchor_node(self, p: Particle, rj: int, mi: int) -> int:
+        """R_j's end of a proposed edge from R_i (mean node ``mi``): R_j's mean node (the paper, eq. 8-9), or
+        with ``edge_distance = "nearest_node"`` R_j's node nearest to ``mi`` (a revisit covers part of a
+        long region, whose mean node may lie far from it)."""
+        members = p.topology.members[rj]
+        if self.config.topology.edge_distance == "mean_nodes":
+            return p.topology.mean_node(rj, p.est)
+        d = ((p.est[members, :2] - p.est[mi, :2]) ** 2).sum(axis=1)
+        return members[int(np.argmin(d))]
 
     def _append_estimate(self, p: Particle, k: int) -> None:
         if k % self.config.topology.refresh_every == 0 or len(p.est) != k:

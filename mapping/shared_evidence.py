@@ -211,10 +211,11 @@ class SharedEvidence:
         return cut
 
     # -- region edges and merges (§IV-A.2-3) ------------------------------------------------
-    def region_cloud(self, members: list[int], est: FloatArray) -> tuple[int, FloatArray]:
-        """The region's mean node and its nodes' points (nearest ``region_scan_nodes``) in that node's frame."""
+    def region_cloud(self, members: list[int], est: FloatArray, *, anchor: int | None = None) -> tuple[int, FloatArray]:
+        """The region's mean node (or ``anchor``, one of its nodes) and the points of its nodes nearest to it
+        (``region_scan_nodes`` of them) in that node's frame."""
         xy = est[members, :2]
-        centre = xy.mean(axis=0)
+        centre = xy.mean(axis=0) if anchor is None else est[anchor, :2]
         order = np.argsort(((xy - centre) ** 2).sum(axis=1), kind="stable")
         mean = members[int(order[0])]
         use = [members[int(i)] for i in order[: self.config.topology.region_scan_nodes]]
@@ -223,7 +224,13 @@ class SharedEvidence:
         return mean, cloud
 
     def match_regions(
-        self, cur: list[int], ref: list[int], est: FloatArray, *, window: tuple[float, float] | None = None
+        self,
+        cur: list[int],
+        ref: list[int],
+        est: FloatArray,
+        *,
+        window: tuple[float, float] | None = None,
+        ref_anchor: int | None = None,
     ) -> RegionMatch:
         """Scan-match R_i (``cur``) to R_j (``ref``) from the particle's relative pose of their mean nodes.
 
@@ -233,12 +240,12 @@ class SharedEvidence:
         ``region_match_fitness`` of those must be inliers, and they must be a fair share of R_i's cloud.
         """
         cur_node, cur_cloud = self.region_cloud(cur, est)
-        ref_node, ref_cloud = self.region_cloud(ref, est)
+        ref_node, ref_cloud = self.region_cloud(ref, est, anchor=ref_anchor)
         guess = between(est[ref_node], est[cur_node])
         sm = self.config.scan_match
         xy, th = window or (sm.search_window_xy, sm.search_window_theta_deg)
         bucket = tuple(np.round(guess / np.array([0.2, 0.2, 0.05])).astype(int).tolist())
-        key = (tuple(cur), tuple(ref), bucket, round(xy, 1), round(th))
+        key = (tuple(cur), tuple(ref), ref_node, bucket, round(xy, 1), round(th))
         hit = self._matches.get(key)
         if hit is not None:
             return hit

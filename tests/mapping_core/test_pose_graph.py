@@ -197,3 +197,24 @@ def test_world_frame_covariance_rotates_with_heading():
     est = g.estimates()
     with pytest.raises(ValueError):
         est[6][0] = 1.0  # cached estimates are read-only
+
+
+def test_relative_covariance_is_that_of_the_chain_between_the_nodes(rng):
+    """On a chain the relative uncertainty of nodes a and b comes only from the odometry between them: the
+    joint-marginal answer equals the marginal of b in a chain started at a; Σ_a + Σ_b overstates it."""
+    _, odo = _square(rng, side=6)
+    g = _chain(odo)
+    a, b = 9, 15
+    sub = PoseGraph()
+    pose = g.estimate(a)
+    sub.add_node(0, pose)
+    for k in range(a, b):
+        pose = compose(pose, odo[k])
+        sub.add_node(k - a + 1, pose, odometry_from=k - a, relative=odo[k])
+        sub.update()
+    want = sub.marginal_covariance(b - a, frame="world")
+    got = g.relative_covariance(a, b)
+    assert np.allclose(got, want, rtol=0.05, atol=1e-6)
+    summed = g.marginal_covariance(a, frame="world") + g.marginal_covariance(b, frame="world")
+    assert np.trace(got[:2, :2]) < 0.5 * np.trace(summed[:2, :2])
+    assert np.allclose(g.relative_covariance(a, a), 0.0)

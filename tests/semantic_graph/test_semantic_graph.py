@@ -6,7 +6,7 @@ from collections import Counter
 
 import numpy as np
 import pytest
-from conftest import drive, two_rooms
+from two_room_world import drive, two_rooms
 
 from mapping.config import BisectionConfig, ParticleConfig, SemmapConfig, TopologyConfig
 from mapping.map_export import semantic_map, trajectory

@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pytest
 
 from mapping.events import AnyEvent, OdometryEvent, ScanEvent
 from mapping.geometry import between, compose
@@ -74,8 +73,3 @@ def drive(
             )
         )
     return events, t, truth
-
-
-@pytest.fixture(scope="module")
-def world() -> tuple[np.ndarray, dict[str, tuple[float, float, float, float]]]:
-    return two_rooms()

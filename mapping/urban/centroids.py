@@ -64,6 +64,20 @@ def _robust_sample(e: Entity) -> tuple[np.ndarray, np.ndarray]:
     return e.rows[::step], e.cols[::step]
 
 
+def _row_medians(a: np.ndarray) -> np.ndarray:
+    """``np.median(a, axis=1)`` of a finite (3, n) array, the same values in one partition call.
+
+    np.median's per-call overhead (NaN checks, axis handling) is most of its cost at these sizes;
+    z's median in float64 is the exact mean of two float32 values, which rounds back to the float32
+    median exactly, so the slots are bit-identical to three separate medians."""
+    n = a.shape[1]
+    h = n // 2
+    if n % 2:
+        return np.partition(a, h, axis=1)[:, h]
+    part = np.partition(a, (h - 1, h), axis=1)
+    return (part[:, h - 1] + part[:, h]) / 2.0
+
+
 def entity_centroids(
     entities: list[Entity],
     *,
@@ -87,18 +101,21 @@ def entity_centroids(
     if not entities:
         return out
     cam = camera or Camera(fx=float(w), fy=float(w), cx=w / 2.0, cy=h / 2.0)  # ~53° HFOV guess when unknown
+    flat_depth = None if depth is None else depth.ravel()
     for k, e in enumerate(entities):
         rr, cc = _robust_sample(e)
-        if depth is not None:
-            z = depth[rr, cc]
+        if flat_depth is not None:
+            z = flat_depth[rr * w + cc]  # one flat gather is ~2x faster than 2-D fancy indexing
             valid = np.isfinite(z)
             if valid.any():
                 rr, cc, z = rr[valid], cc[valid], np.minimum(z[valid], max_depth)
             else:  # nothing measured (sky, or a hole the size of the blob): far along its mean ray
                 z = np.full(rr.shape, max_depth)
-            x = (cc - cam.cx) * z / cam.fx
-            y = (rr - cam.cy) * z / cam.fy
-            out[k] = (np.median(x), np.median(y), np.median(z))
+            xyz = np.empty((3, z.size))
+            xyz[0] = (cc - cam.cx) * z / cam.fx
+            xyz[1] = (rr - cam.cy) * z / cam.fy
+            xyz[2] = z
+            out[k] = _row_medians(xyz)
         elif monocular == "image_plane":
             out[k] = ((e.u - w / 2.0) / w * image_plane_scale, (e.v - h / 2.0) / w * image_plane_scale, 0.0)
         else:

@@ -107,11 +107,15 @@ def frame_slots_from_files(frame: Frame, *, classes: ClassTable, cfg: UrbanConfi
     return labels_to_slots(small, depth, frame, classes=classes, cfg=cfg, prestrided=True)
 
 
-def _die_with_parent() -> None:
-    """Linux: a pool worker is terminated when the process that started it dies (even by kill -9)."""
+def _worker_init() -> None:
+    """A pool worker: one OpenCV thread (the pool already has a process per core; OpenCV's own threads
+    would oversubscribe them, and its parallel labelling costs ~1.6x the CPU of the serial one), and
+    terminated when the process that started it dies (Linux, even by kill -9)."""
     import ctypes
     import signal
     import sys
+
+    cv2.setNumThreads(1)
 
     if sys.platform.startswith("linux"):
         pr_set_pdeathsig = 1
@@ -145,7 +149,7 @@ def route_slots(
         # forkserver, not fork: a forked worker would inherit the host process's open sockets and files
         # (in the server: its listening socket, which then outlives a kill -9 of the server).
         pool = ProcessPoolExecutor(
-            max_workers=cfg.workers, mp_context=multiprocessing.get_context("forkserver"), initializer=_die_with_parent
+            max_workers=cfg.workers, mp_context=multiprocessing.get_context("forkserver"), initializer=_worker_init
         )
         results = pool.map(_chunk_worker, jobs)
     try:

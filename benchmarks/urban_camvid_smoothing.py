@@ -1,0 +1,95 @@
+"""Two attempts at the CamVid route's revisits (issue 7 goal: 85 %), neither adopted.
+
+(1) Temporal smoothing: each frame's D_v replaced by the mean over ±w frames along the route, so
+    a frame stands for its stretch of street rather than one noisy label image.
+(2) Revisit-only neighbours: a frame's k = 15 descriptor neighbours are searched only among frames
+    more than E frames away in time (the temporal window of 8 still links the route), so that kNN
+    edges have to go to another visit rather than to the frame's own neighbours.
+
+Case 2 + L2 on flat-ground centroids (the best setting of urban_camvid.py), Leiden and Louvain,
+γ chosen by the library's label-free sweep rule (maximum plain modularity). No value here is tuned
+into a default: every row is on the evaluation route itself, so a best row would be optimistic.
+The "own-sequence kNN" column is urban_camvid.py's ceiling diagnostic on the smoothed descriptors.
+
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/urban_camvid_smoothing.py
+"""
+
+from __future__ import annotations
+
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from urban_camvid import cross_half_knn, halves  # noqa: E402
+from urban_common import DATA, camvid_route, fmt_pct, write_results  # noqa: E402
+
+from mapping.config import UrbanConfig  # noqa: E402
+from mapping.urban.communities import sweep_resolution  # noqa: E402
+from mapping.urban.descriptors import descriptors  # noqa: E402
+from mapping.urban.evaluation import per_area_accuracy  # noqa: E402
+from mapping.urban.features import route_slots  # noqa: E402
+from mapping.urban.route import read_route  # noqa: E402
+from mapping.urban.similarity import prepare  # noqa: E402
+from mapping.urban.similarity_graph import assemble_knn_graph  # noqa: E402
+
+
+def smooth(d: np.ndarray, w: int) -> np.ndarray:
+    """Mean of each row over ±w rows (shrinking at the ends), by cumulative sums."""
+    if w == 0:
+        return d
+    c = np.cumsum(np.vstack([np.zeros((1, d.shape[1])), d.astype(np.float64)]), axis=0)
+    i = np.arange(len(d))
+    lo, hi = np.maximum(0, i - w), np.minimum(len(d), i + w + 1)
+    return ((c[hi] - c[lo]) / (hi - lo)[:, None]).astype(np.float32)
+
+
+def revisit_candidates(x: np.ndarray, k: int, exclude: int) -> np.ndarray:
+    """(N, k) most cosine-similar frames more than ``exclude`` frames away in time (exact)."""
+    u = x / np.maximum(np.linalg.norm(x, axis=1, keepdims=True), 1e-12)
+    s = u @ u.T
+    i = np.arange(len(u))
+    s[np.abs(i[:, None] - i[None, :]) <= exclude] = -np.inf
+    return np.argpartition(-s, k - 1, axis=1)[:, :k]
+
+
+def main() -> None:
+    if not (DATA / "camvid_segnet").is_dir():
+        print(f"skipped: {DATA / 'camvid_segnet'} not found")
+        return
+    route = read_route(camvid_route(Path(tempfile.gettempdir()) / "semmap_urban_camvid"))
+    truth = np.array([route.truth[n] for n in route.names])  # type: ignore[index]
+    half = halves(truth)
+    cfg = UrbanConfig(monocular="flat_ground")
+    d0 = descriptors(route_slots(route, cfg=cfg), case="case2")
+    rows: list[dict[str, object]] = []
+    lines = ["# CamVid route: temporal smoothing and revisit-only neighbours (Case 2, L2, flat ground)", "",
+             f"{len(truth)} frames, 4 areas, halves interleaved; γ by the sweep (max plain modularity).", "",
+             "| smoothing ±w | kNN excludes ±E | own-sequence kNN | algorithm | γ | communities | mean per-area |",
+             "|---|---|---|---|---|---|---|"]  # fmt: skip
+    for w in (0, 3, 8, 15):
+        x = prepare(smooth(d0, w), "l2")
+        ceiling = cross_half_knn(x, truth, half)
+        for exclude in (0, 40, 100):
+            cand = revisit_candidates(x, cfg.knn, exclude)
+            g = assemble_knn_graph(x, cand, "l2", k=cfg.knn, window=cfg.temporal_window).to_igraph()
+            for algo in ("leiden", "louvain"):
+                part, _ = sweep_resolution(g, grid=cfg.sweep, algorithm=algo, implementation="igraph")  # type: ignore[arg-type]
+                acc = per_area_accuracy(truth, part.membership).mean
+                rows.append({"window": w, "exclude": exclude, "own_sequence_knn": ceiling, "algorithm": algo,
+                             "resolution": part.resolution, "n_communities": part.n_communities, "mean": acc})  # fmt: skip
+                lines.append(f"| {w} | {exclude} | {fmt_pct(ceiling)} | {algo} | {part.resolution} | "
+                             f"{part.n_communities} | {fmt_pct(acc)} |")  # fmt: skip
+                print(lines[-1], flush=True)
+    best = max(rows, key=lambda r: float(r["mean"]))  # type: ignore[arg-type]
+    base = [r for r in rows if r["window"] == 0 and r["exclude"] == 0]
+    lines += ["", f"Without either (first rows): {', '.join(fmt_pct(float(r['mean'])) for r in base)}; best row "  # type: ignore[arg-type]
+              f"{fmt_pct(float(best['mean']))} (w = {best['window']}, E = {best['exclude']}, {best['algorithm']}).", ""]  # type: ignore[arg-type]  # fmt: skip
+    write_results("urban_camvid_smoothing", {"rows": rows, "frames": len(truth)}, "\n".join(lines))
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()

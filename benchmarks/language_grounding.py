@@ -63,7 +63,9 @@ def _fig8(mapper, tour: Path, *, record: str | None = None) -> tuple[int, int, i
         cases += 1
         lm_cats = sorted({c for rec in truth.records for c in [rec.category] if rec.region in ln["landmarks"]})
         rec = {"tour": tour.name, "text": ln["text"], "relation": ln["relation"], "landmark_categories": lm_cats,
-               "mapped": bool(nodes), "named_first": False}
+               "mapped": bool(nodes), "named_first": False,
+               # the referent also named egocentrically in the tour: then the label need not come from this utterance
+               "referent_labelled": ln["referent"] in labelled}
         if record:
             CASES.append(rec)
         if not nodes:
@@ -80,19 +82,20 @@ def _fig8(mapper, tour: Path, *, record: str | None = None) -> tuple[int, int, i
     return cases, first, cat_first, unmapped
 
 
-def tours(seeds: list[int]) -> dict:
+def tours(seeds: list[int], *, language: dict | None = None, tour_dir: Path | None = None) -> dict:
     acc: dict[str, dict[str, list[float]]] = {"with": defaultdict(list), "without": defaultdict(list),
                                               "with_final_reground": defaultdict(list)}
     fig8 = {"as_mapped": [0, 0, 0, 0], "final_reground": [0, 0, 0, 0]}
     utter = 0
     with tempfile.TemporaryDirectory() as tmp:
         for seed in seeds:
-            tour = Path(tmp) / f"tour{seed}"
-            subprocess.run([str(ROOT / ".venv/bin/semmap"), "simulate", "--seed", str(seed), "--out", str(tour)],
-                           check=True, capture_output=True)
+            tour = (tour_dir or Path(tmp)) / f"tour{seed}"
+            if not (tour / "tour.jsonl").exists():
+                subprocess.run([str(ROOT / ".venv/bin/semmap"), "simulate", "--seed", str(seed), "--out", str(tour)],
+                               check=True, capture_output=True)
             utter += sum(1 for _ in (tour / "narration_truth.jsonl").open())
             for name, enabled in (("without", False), ("with", True)):
-                cfg = SemmapConfig().model_copy(update={"language": LanguageConfig(enabled=enabled)})
+                cfg = SemmapConfig().model_copy(update={"language": LanguageConfig(enabled=enabled, **(language or {}))})
                 mapper, digest = map_path(tour, config=cfg)
                 for c, v in _by_category(mapper, digest, tour).items():
                     acc[name][c].append(v)
@@ -113,6 +116,10 @@ def tours(seeds: list[int]) -> dict:
             by_lm[k][0] += 1
             by_lm[k][1] += c["named_first"]
     f8["as_mapped"]["by_landmark"] = {k: {"mapped": v[0], "named_first": v[1]} for k, v in by_lm.items()}
+    only = [c for c in CASES if c["mapped"] and not c["referent_labelled"]]
+    f8["as_mapped"]["referent_never_labelled"] = {"mapped": len(only), "named_first": sum(c["named_first"] for c in only)}
+    cats = [c for c in table["with"] if c != "_all"]
+    table["mean_gain_over_categories"] = float(np.mean([table["with"][c]["mean"] - table["without"][c]["mean"] for c in cats]))
     return {"seeds": seeds, "utterances": utter, "semantic_accuracy": table, "fig8_unlabelled_landmark": f8,
             "fig8_cases": CASES}
 
@@ -162,16 +169,33 @@ def cost() -> dict:
             "ms_reground_all": 1000 * reground, "allocentric_regrounded": live}
 
 
+def _commit() -> str:
+    """HEAD and whether the working tree differs (the shared checkout changes under a run)."""
+    head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
+    dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=ROOT, capture_output=True,
+                           text=True).stdout.strip()
+    return head + ("+dirty" if dirty else "")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--seeds", type=int, default=5)
+    ap.add_argument("--seeds", type=int, default=10)
+    ap.add_argument("--set", action="append", default=[], metavar="FIELD=JSON",
+                    help="LanguageConfig override for the with-language run (ablations), e.g. exclusive_referent=false")
+    ap.add_argument("--tours", type=Path, default=None, help="keep the simulated tours here (reused when present)")
+    ap.add_argument("--out", type=Path, default=OUT)
+    ap.add_argument("--no-cost", action="store_true")
     args = ap.parse_args()
-    report = {"cost": cost()}
-    print(json.dumps(report["cost"]), flush=True)
-    report |= tours(list(range(args.seeds)))
-    OUT.parent.mkdir(parents=True, exist_ok=True)
-    OUT.write_text(json.dumps(report, indent=1))
+    overrides = {k: json.loads(v) for k, v in (a.split("=", 1) for a in args.set)}
+    report: dict = {"language_overrides": overrides, "commit": _commit()}
+    if not args.no_cost:
+        report["cost"] = cost()
+        print(json.dumps(report["cost"]), flush=True)
+    report |= tours(list(range(args.seeds)), language=overrides, tour_dir=args.tours)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(report, indent=1))
     sa = report["semantic_accuracy"]
+    print(f"mean gain over categories {sa['mean_gain_over_categories']:+.3f}")
     for c in sorted(sa["with"]):
         print(f"{c:16s} without {sa['without'][c]['mean']:.3f}  with {sa['with'][c]['mean']:.3f}  "
               f"with+final {sa['with_final_reground'][c]['mean']:.3f}")

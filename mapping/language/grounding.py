@@ -184,19 +184,44 @@ def ground_clause(p: Particle, clause: Clause, *, node: int, key: str, cfg: Lang
         compat = _landmark_weights(p, ctx.regions, labs[0].index, co)  # type: ignore[union-attr]
         phi = phi * compat / max(float(compat.max()), 1e-12)
     if cfg.referent_mass == "normalised":
-        rho = cfg.allocentric_correspondence * phi / (phi.sum() + cfg.unmapped_mass)
+        prior = cfg.allocentric_correspondence * phi / (phi.sum() + cfg.unmapped_mass)
     else:  # each region's own G³ correspondence, as the paper's §IV-C.2 reads
-        rho = cfg.allocentric_correspondence * phi
+        prior = cfg.allocentric_correspondence * phi
     out = ClauseGrounding(label=labs[0].label)  # type: ignore[union-attr]
-    for i in np.argsort(-rho, kind="stable")[: cfg.max_figures]:
-        if rho[i] < cfg.min_correspondence:
-            break
-        region = figs[int(i)]
-        anchor = p.topology.mean_node(region, p.est)
-        for lab in labs:
-            sem.observe_label(anchor, lab.label, float(rho[i]), key=key)  # type: ignore[union-attr]
-        out.regions[region] = float(rho[i])
+    anchors: dict[int, int] = {}
+    for lab in labs:
+        if cfg.referent_mass == "normalised" and cfg.exclusive_referent:
+            rho = exclusive_correspondence(prior, _landmark_weights(p, ctx.regions, lab.index, co), len(sem.labels))  # type: ignore[union-attr]
+        else:
+            rho = prior
+        for i in np.argsort(-rho, kind="stable")[: cfg.max_figures]:
+            if rho[i] < cfg.min_correspondence:
+                break
+            region = figs[int(i)]
+            if region not in anchors:
+                anchors[region] = p.topology.mean_node(region, p.est)
+            sem.observe_label(anchors[region], lab.label, float(rho[i]), key=key)  # type: ignore[union-attr]
+            out.regions[region] = max(out.regions.get(region, 0.0), float(rho[i]))
     return out
+
+
+def exclusive_correspondence(prior: NDArray[np.float64], heard: NDArray[np.float64], n_labels: int) -> NDArray[np.float64]:
+    """P(Φ_f = 1) per candidate f such that the label factor ρ_f P(w | Λ) + (1 − ρ_f)/L on f alone gives
+    f's exact marginal under "exactly one region (or none) is the referent".
+
+    ``prior[f]`` = π_f, the relation's P(referent = f); 1 − Σπ is "none of the mapped regions" (the word
+    is then uninformative, 1/L). ``heard[g]`` = ℓ_g = Σ_Λ P(Λ_g | its other evidence) P(w | Λ_g), how
+    well region g's current label belief explains the word. Summing the referent out of
+    Π_g P(Λ_g | ·) · [Σ_f π_f P(w | Λ_f) + π_∅ / L] leaves on region f the message
+    π_f P(w | Λ_f) + K_f with K_f = Σ_{g≠f} π_g ℓ_g + π_∅ / L, i.e. the factor above with
+    ρ_f = π_f / (π_f + L K_f). When every competitor is uninformative (ℓ_g = 1/L) this is π_f; a
+    competitor that cannot be a "kitchen" (a hallway, ℓ_g ≪ 1/L) hands its share to the rooms that can,
+    one whose belief already favours the word (labelled before) takes it from them (explaining away).
+    Region f's own appearance is not used for its own factor, so nothing is counted twice."""
+    total = float(prior @ heard)
+    none = max(1.0 - float(prior.sum()), 0.0)
+    k = total - prior * heard + none / n_labels
+    return prior / np.maximum(prior + n_labels * k, 1e-300)
 
 
 def ground_parse(p: Particle, parse: UtteranceParse, *, node: int, key: str, cfg: LanguageConfig) -> list[ClauseGrounding]:

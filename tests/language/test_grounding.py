@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from mapping.config import LanguageConfig, PoseGraphConfig
-from mapping.language.grounding import Narration, ground_parse
+from mapping.language.grounding import Narration, exclusive_correspondence, ground_parse
+from mapping.language.labels import cooccurrence
 from mapping.language.parser import parse_utterance
 from mapping.particle import Particle
 from mapping.pose_graph import PoseGraph
@@ -171,3 +172,44 @@ def test_reground_sees_regions_mapped_after_the_utterance() -> None:
     assert far in first.regions_changed(p.id)
     k = idx(p, "lounge")
     assert int(np.argmax(p.semantics.label_distribution(far))) == k
+
+
+def test_exclusive_correspondence_is_the_exact_marginal_of_one_referent() -> None:
+    """Brute force over "which region is the referent" (or none) against one label factor per region."""
+    p, ids = build(LAYOUT)
+    sem = p.semantics
+    regions = [ids[n] for n in ("hall", "near_room", "far_room", "south_room")]
+    co = cooccurrence(sem)
+    w = idx(p, "lounge")
+    prior = np.array([0.3, 0.1, 0.25, 0.15])  # P(referent = f); 0.2 left for "none of these"
+    before = [sem.label_distribution(r) for r in regions]
+    heard = np.array([float(b @ co[:, w]) for b in before])
+    rho = exclusive_correspondence(prior, heard, len(sem.labels))
+    L = len(sem.labels)
+    for f, r in enumerate(regions):
+        # Σ_z P(z) Π_g P(Λ_g | ·) P(w | Λ_z), the others summed out, normalised over Λ_f
+        exact = before[f] * (prior[f] * co[:, w] + sum(prior[g] * heard[g] for g in range(4) if g != f)
+                             + (1 - prior.sum()) / L)
+        sem.observe_label(p.topology.members[r][0], "lounge", float(rho[f]), key=f"k{f}")
+        assert np.allclose(sem.label_distribution(r), exact / exact.sum(), atol=1e-12)
+        sem.retract(f"k{f}")
+    # Uninformative competitors: the prior itself.
+    flat = exclusive_correspondence(prior, np.full(4, 1.0 / L), L)
+    assert np.allclose(flat, prior)
+    # The hall cannot be a lounge: it hands its share to the rooms, which end above their prior.
+    assert heard[0] < 0.5 / L and rho[2] > prior[2] and rho[3] > prior[3]
+
+
+def test_a_labelled_competitor_explains_the_word_away() -> None:
+    """"the kitchen is down the hall" when one of the two rooms down the hall was already called the kitchen."""
+    rho = {}
+    for exclusive in (True, False):
+        p, ids = build(LAYOUT)
+        cfg = LanguageConfig(exclusive_referent=exclusive)
+        ground_parse(p, parse_utterance("this is the kitchen"), node=p.topology.members[ids["south_room"]][0],
+                     key="a", cfg=cfg)
+        out = ground_parse(p, parse_utterance("the kitchen is down the hall"), node=0, key="b", cfg=cfg)
+        rho[exclusive] = {n: out[0].regions.get(r, 0.0) for n, r in ids.items()}
+    assert rho[False]["far_room"] == pytest.approx(rho[False]["south_room"], rel=0.2)  # geometry alone: a tie
+    assert rho[True]["south_room"] > 1.5 * rho[True]["far_room"]
+    assert rho[True]["far_room"] < rho[False]["far_room"]

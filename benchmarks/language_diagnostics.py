@@ -1,0 +1,222 @@
+"""Why does language help a region or not? Per-case diagnosis on the simulated tours (issue 5).
+
+For every tour (``semmap simulate --seed S``) the tour is mapped with and without language; then, on the
+ML particle:
+
+* per true room: semantic accuracy with / without, its nodes' map regions (purity), and each egocentric
+  utterance about it: was the robot's last node inside the named room when it was said, and how much of
+  the room's nodes share that node's final map region;
+* per allocentric map-frame utterance (every one, and flagged when its landmarks were never labelled,
+  the Fig. 8 case): at grounding time (latest re-grounding), which map regions received a label factor
+  with what P(Φ = 1), the true region holding most of each one's nodes, and the P(Φ = 1) the true
+  referent's regions got; at the end, the rank of the named label in the referent's main map region.
+
+Run: ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/language_diagnostics.py [--seeds 6] [--tours DIR]``
+→ ``benchmarks/results/language_diagnostics.json`` plus a short summary on stdout.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+from collections import Counter, defaultdict
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+import mapping.language.grounding as grounding  # noqa: E402
+from mapping.config import LanguageConfig, SemmapConfig  # noqa: E402
+from mapping.evaluation.map_metrics import evaluate_map  # noqa: E402
+from mapping.io.truth import read_truth  # noqa: E402
+from mapping.language.labels import resolve_label  # noqa: E402
+from mapping.map_export import semantic_map  # noqa: E402
+from mapping.pipeline import map_path  # noqa: E402
+
+OUT = ROOT / "benchmarks" / "results" / "language_diagnostics.json"
+
+
+def _majority(regions: list[str]) -> tuple[str, float]:
+    c = Counter(regions)
+    r, k = c.most_common(1)[0]
+    return r, k / len(regions)
+
+
+class Recorder:
+    """Wraps ``grounding.ground_clause`` to keep, per (particle, key, clause), where the factors went."""
+
+    def __init__(self) -> None:
+        self.mapper = None
+        self.truth = None
+        self.calls: dict[tuple[int, str], dict[int, dict]] = {}
+        self._orig = grounding.ground_clause
+
+    def __enter__(self) -> Recorder:
+        grounding.ground_clause = self._wrap
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        grounding.ground_clause = self._orig
+
+    def _wrap(self, p, clause, *, node, key, cfg, ctx=None):  # type: ignore[no-untyped-def]
+        out = self._orig(p, clause, node=node, key=key, cfg=cfg, ctx=ctx)
+        if self.mapper is None or clause.relation is None:
+            return out
+        nodes = self.mapper.nodes
+        node_true = [self.truth.at(nodes[i].t).region for i in range(len(p.topology.region_of))]
+        got = []
+        for r, rho in sorted(out.regions.items(), key=lambda kv: -kv[1]):
+            maj, purity = _majority([node_true[i] for i in p.topology.members[r]])
+            got.append({"region": r, "rho": round(rho, 3), "true": maj, "purity": round(purity, 2),
+                        "nodes": len(p.topology.members[r])})
+        # Keyed by the clause object: a re-grounding overwrites, the first clause stays first.
+        self.calls.setdefault((p.id, key), {})[id(clause)] = {
+            "node": node, "robot_in": node_true[node], "skipped": out.skipped, "factors": got,
+            "node_true": node_true,
+        }
+        return out
+
+
+def diagnose(tour: Path) -> dict:
+    truth = read_truth(tour / "truth.jsonl")
+    lines = [json.loads(x) for x in (tour / "narration_truth.jsonl").read_text().splitlines() if x.strip()]
+    labelled = {ln["referent"] for ln in lines if ln["kind"] == "egocentric"}
+    res: dict = {"tour": tour.name}
+    maps = {}
+    for name, enabled in (("without", False), ("with", True)):
+        cfg = SemmapConfig().model_copy(update={"language": LanguageConfig(enabled=enabled)})
+        rec = Recorder()
+        rec.truth = truth
+        with rec:  # the recorder learns the mapper at its first node (grounding needs nodes anyway)
+            mapper, digest = map_path(tour, config=cfg, progress=lambda mp: setattr(rec, "mapper", mp))
+        m = evaluate_map(semantic_map(mapper, input_digest=digest), truth)
+        maps[name] = (mapper, m, rec)
+    mapper, m_with, rec = maps["with"]
+    m_without = maps["without"][1]
+    p = mapper.ml_particle()
+    node_true = [truth.at(n.t).region for n in mapper.nodes]
+    node_cat = {truth.at(n.t).region: truth.at(n.t).category for n in mapper.nodes}
+    acc_without = {r.region: r.semantic_accuracy for r in m_without.by_region}
+    rooms = []
+    utter_nodes = {u_i: node for u_i, (_, node) in enumerate(mapper.utterances)}
+    for r in m_with.by_region:
+        nodes = [i for i, t in enumerate(node_true) if t == r.region]
+        regs = Counter(p.topology.region_of[i] for i in nodes)
+        cover = []
+        for mr, k in regs.most_common():
+            members = p.topology.members[mr]
+            cover.append({"region": mr, "share_of_room": round(k / len(nodes), 2),
+                          "purity": round(sum(node_true[i] == r.region for i in members) / len(members), 2),
+                          "top_category": p.semantics.categories[int(np.argmax(p.semantics.category_distribution(mr)))]})
+        ego = []
+        for u_i, ln in enumerate(lines):
+            if ln["kind"] == "egocentric" and ln["referent"] == r.region:
+                node = utter_nodes.get(u_i, -1)
+                mr = p.topology.region_of[node] if node >= 0 else None
+                ego.append({"text": ln["text"], "robot_in_named": node >= 0 and node_true[node] == r.region,
+                            "robot_true_region": node_true[node] if node >= 0 else None,
+                            "map_region": mr, "room_share_in_that_region":
+                                round(sum(1 for i in nodes if p.topology.region_of[i] == mr) / len(nodes), 2)})
+        heard = []  # label factors on the room's main map region: (utterance, word, P(Φ = 1))
+        if cover:
+            sem = p.semantics
+            co = np.asarray(sem.model.cooccurrence)
+            n_lab = len(sem.labels)
+            for n in p.topology.members[cover[0]["region"]]:
+                for key, msg in sem._node_labels.get(n, ()):
+                    w = int(np.argmax(msg))
+                    rho = (float(np.exp(msg[w])) - 1.0 / n_lab) / (co[w, w] - 1.0 / n_lab)
+                    u = lines[int(key.split(":")[1])] if key.startswith("utterance:") else {}
+                    heard.append({"key": key, "word": sem.labels[w], "rho": round(rho, 3),
+                                  "kind": u.get("kind"), "about_this_room": u.get("referent") == r.region})
+        rooms.append({"region": r.region, "category": r.category, "nodes": r.nodes, "heard": heard,
+                      "with": round(r.semantic_accuracy, 3), "without": round(acc_without.get(r.region, float("nan")), 3),
+                      "cover": cover[:4], "egocentric": ego})
+    res["rooms"] = rooms
+    allo = []
+    for u_i, ln in enumerate(lines):
+        if ln["kind"] != "allocentric":
+            continue
+        key = f"utterance:{u_i}"
+        per_clause = rec.calls.get((p.id, key))
+        call = next(iter(per_clause.values())) if per_clause else None
+        case = {"text": ln["text"], "relation": ln["relation"], "frame": ln["frame"], "referent": ln["referent"],
+                "fig8": ln["frame"] == "map" and not any(lm in labelled for lm in ln["landmarks"]),
+                "referent_mapped": ln["referent"] in node_true}
+        if call is not None:
+            case["robot_in"] = call["robot_in"]
+            case["skipped"] = call["skipped"]
+            case["factors"] = call["factors"]
+            case["referent_rho"] = round(sum(f["rho"] for f in call["factors"] if f["true"] == ln["referent"]), 3)
+            case["referent_mapped_at_utterance"] = ln["referent"] in call["node_true"]
+        if case["referent_mapped"]:
+            nodes = [i for i, t in enumerate(node_true) if t == ln["referent"]]
+            regs = [p.topology.region_of[i] for i in nodes]
+            mr = max(set(regs), key=regs.count)
+            lab = resolve_label(p.semantics, ln["referent_label"])
+            dist = p.semantics.label_distribution(mr)
+            order = list(np.argsort(-dist))
+            case["named_rank"] = int(order.index(lab.index)) if lab else None
+            case["top_label"] = p.semantics.labels[int(order[0])]
+            case["named_p"] = round(float(dist[lab.index]), 3) if lab else None
+        allo.append(case)
+    res["allocentric"] = allo
+    res["by_category"] = {c.category: {"with": round(c.semantic_accuracy, 3)} for c in m_with.by_category}
+    for c in m_without.by_category:
+        res["by_category"].setdefault(c.category, {})["without"] = round(c.semantic_accuracy, 3)
+    del node_cat
+    return res
+
+
+def summary(all_res: list[dict]) -> dict:
+    cat = defaultdict(lambda: {"with": [], "without": []})
+    ego_in, ego_total, ego_share = 0, 0, []
+    worse = []
+    for res in all_res:
+        for c, v in res["by_category"].items():
+            for k in ("with", "without"):
+                if k in v:
+                    cat[c][k].append(v[k])
+        for r in res["rooms"]:
+            for e in r["egocentric"]:
+                ego_total += 1
+                ego_in += e["robot_in_named"]
+                ego_share.append(e["room_share_in_that_region"])
+            if r["with"] < r["without"] - 0.05:
+                worse.append((res["tour"], r["region"], r["category"], r["without"], r["with"]))
+    f8 = [c for res in all_res for c in res["allocentric"] if c["fig8"] and c["referent_mapped"]]
+    return {
+        "by_category": {c: {k: round(float(np.mean(v)), 3) for k, v in d.items()} for c, d in sorted(cat.items())},
+        "egocentric": {"utterances": ego_total, "robot_in_named_room": ego_in,
+                       "mean_room_share_in_grounded_region": round(float(np.mean(ego_share)), 2) if ego_share else None},
+        "rooms_worse_with_language": worse,
+        "fig8_mapped": len(f8), "fig8_named_first": sum(c.get("named_rank") == 0 for c in f8),
+        "fig8_referent_mapped_at_utterance": sum(bool(c.get("referent_mapped_at_utterance")) for c in f8),
+        "fig8_referent_got_factor": sum(c.get("referent_rho", 0) > 0 for c in f8),
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--seeds", type=int, default=10)
+    ap.add_argument("--tours", type=Path, default=Path("/tmp/semmap_lang_tours"))
+    args = ap.parse_args()
+    out = []
+    for seed in range(args.seeds):
+        tour = args.tours / f"tour{seed}"
+        if not (tour / "tour.jsonl").exists():
+            subprocess.run([str(ROOT / ".venv/bin/semmap"), "simulate", "--seed", str(seed), "--out", str(tour)],
+                           check=True, capture_output=True)
+        out.append(diagnose(tour))
+        print(f"seed {seed} done", flush=True)
+    report = {"summary": summary(out), "tours": out}
+    OUT.parent.mkdir(parents=True, exist_ok=True)
+    OUT.write_text(json.dumps(report, indent=1))
+    print(json.dumps(report["summary"], indent=1))
+
+
+if __name__ == "__main__":
+    main()

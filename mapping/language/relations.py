@@ -193,7 +193,9 @@ def across(f: Figures, hall: Shape, viewer: FloatArray) -> FloatArray:
     s_f, o_f = _hall_frame(f, hall)
     o_v = float((viewer[:2] - hall.centroid) @ hall.normal)
     s_v = float((viewer[:2] - hall.centroid) @ hall.axis)
-    far_side = _sig(-4.0 * o_f * (o_v if abs(o_v) > 0.3 else -1e-3) / max(hall.width, 1.0) ** 2)
+    # A robot on the hall's axis has no side: both sides are equally "across" (a fixed sign here would
+    # depend on the arbitrary orientation of the eigenvector).
+    far_side = _sig(-4.0 * o_f * (o_v if abs(o_v) > 0.3 else 0.0) / max(hall.width, 1.0) ** 2)
     return far_side * np.exp(-(((s_f - s_v) / 4.0) ** 2)) * near(f, hall)
 
 

@@ -121,20 +121,27 @@ class BisectionConfig(_Section):
     """Region creation by spectral bisection (ICRA 2014 §IV-A.1, eq. 6; Blanco et al. 2006)."""
 
     alpha: float = Field(
-        50.0,
+        100.0,
         gt=0.0,
-        description="eq. 6 P = 1/(1+alpha*Nc^3); the paper gives no value. 50 gives P=0.43 at Nc=0.3 "
-        "(two rooms split at a door), 0.085 at Nc=0.6 and 0.011 at Nc=1.2 (a split through one room); "
-        "see docs/semantic-graph-core.md",
+        description="eq. 6 P = 1/(1+alpha*Nc^3); the paper gives no value. Swept on 18 simulated tours with the "
+        "co-visibility similarity (15, 50, 100, 200): 100 balances S_c against Jaccard; "
+        "see docs/semantic-graph.md",
     )
     overlap_radius: float = Field(
         0.1, gt=0.0, description="metres; laser points closer than this overlap. Below a wall's thickness, "
         "so the two faces of a shared wall do not count as the same place"
     )
-    similarity: Literal["points", "area"] = Field(
-        "points", description="points: the paper's laser point overlap of single node scans (Blanco et al.); "
-        "area: Dice overlap of the free space sensed by all scans of each node (mapping/sensed_area.py)"
+    similarity: Literal["points", "area", "visibility", "mixed"] = Field(
+        "visibility", description="points: the paper's laser point overlap of single node scans (Blanco et al.); "
+        "area: Dice overlap of the free space sensed by all scans of each node (mapping/sensed_area.py); "
+        "visibility: either node's position lies in the other's beams (mapping/covisibility.py); "
+        "mixed: the mean of points and visibility"
     )
+    visibility_margin: float = Field(0.3, ge=0.0, description="metres a position must lie short of the beam's return")
+    visibility_aperture: float = Field(
+        1.3, ge=0.0, description="metres; a position seen through a narrower opening (a doorway) is not co-visible"
+    )
+    visibility_open_range: float = Field(8.0, gt=0.0, description="metres a beam without a return is taken to see")
     area_resolution: float = Field(0.2, gt=0.0, description="metres; raster of the sensed area")
     area_max_range: float = Field(8.0, gt=0.0, description="metres; free space farther than this is not counted")
 

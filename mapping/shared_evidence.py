@@ -21,6 +21,7 @@ from scipy.spatial import cKDTree
 
 from mapping.config import SemmapConfig
 from mapping.geometry import between, inverse, transform_points, wrap_angle
+from mapping.covisibility import NodeView, covisibility
 from mapping.laser_overlap import NodeScan, directed_overlap
 from mapping.nodes import Node, PosedScan
 from mapping.particle_weights import scan_log_likelihood, subsample
@@ -81,6 +82,7 @@ class SharedEvidence:
         self._overlap: dict[tuple[int, int], float] = {}
         self._views: dict[int, list[tuple[FloatArray, FloatArray, FloatArray]]] = {}
         self._areas: dict[int, SensedArea] = {}
+        self._node_views: dict[int, NodeView] = {}
         self._bisections = _Lru(512)
         self._matches = _Lru(512)
         self._likelihoods = _Lru(256)
@@ -176,7 +178,18 @@ class SharedEvidence:
         if v is None:
             r = self.config.bisection.overlap_radius
             a, b = self.scans[i], self.scans[j]
-            if self.config.bisection.similarity == "area":
+            kind = self.config.bisection.similarity
+            if kind in ("visibility", "mixed"):
+                cfg = self.config.bisection
+                v = covisibility(
+                    self.view(i), est[i], self.view(j), est[j], margin=cfg.visibility_margin,
+                    min_aperture=cfg.visibility_aperture,
+                )
+                if kind == "mixed":
+                    v = 0.5 * v + 0.25 * (
+                        directed_overlap(a, est[i], b, est[j], radius=r) + directed_overlap(b, est[j], a, est[i], radius=r)
+                    )
+            elif kind == "area":
                 v = area_overlap(self.sensed_area(i), est[i], self.sensed_area(j), est[j])
                 if max(i, j) == len(self.nodes) - 1:
                     return v  # the newest node's area still grows with its next scans: not cached
@@ -185,6 +198,14 @@ class SharedEvidence:
                     directed_overlap(a, est[i], b, est[j], radius=r) + directed_overlap(b, est[j], a, est[i], radius=r)
                 )
             self._overlap[key] = v
+        return v
+
+    def view(self, node: int) -> NodeView:
+        """The node's beams for the co-visibility test (built once)."""
+        v = self._node_views.get(node)
+        if v is None:
+            v = NodeView(self.nodes[node].scan, open_range=self.config.bisection.visibility_open_range)
+            self._node_views[node] = v
         return v
 
     def sensed_area(self, node: int) -> SensedArea:

@@ -65,7 +65,7 @@ def test_hallway_regions_of_a_tour_end_hallway(tour):
     votes = []
     for r, members in p.topology.members.items():
         cats = [truth[n] for n in members]
-        if len(members) >= 4 and cats.count("hallway") == len(cats):
+        if len(members) >= 4 and cats.count("hallway") >= 0.8 * len(cats):  # (mostly) hallway nodes
             votes.append(int(np.argmax(p.semantics.category_distribution(r))) == hall)
     assert votes and np.mean(votes) >= 0.8
 

@@ -1,0 +1,90 @@
+"""Co-visibility of topology nodes: an alternative similarity for region bisection (§IV-A.1).
+
+The paper's similarity is the laser point overlap of two nodes' scans (:mod:`mapping.laser_overlap`).
+With a forward-facing 180° laser the scans taken entering a room (facing its far wall) and leaving it
+(facing its door) share few points, so the normalised cut often runs through the middle of a room
+visit and each half joins the corridor beside it. Two places of one room do see each other, though:
+node ``j``'s position lies inside the free space swept by ``i``'s beams (or the other way round), while
+across a doorway only the few nodes in line with the door do. This is the visibility criterion of
+spectral topological mapping (Brunskill, Kollar and Roy, IROS 2007; Zivkovic et al. 2005), applied to
+the paper's node graph:
+
+    v(i→j) = 1  if j's position, seen from node i, falls within i's field of view and closer than
+               the return of the beam at that bearing (less ``margin``), else 0;
+    S_ij   = max(v(i→j), v(j→i))                     (either node sees the other)
+
+A beam with no return (dropout or out of range) sees up to ``open_range``. The test uses the raw
+ranges of the node's own scan in the laser frame (``laser_pose`` applied), so it costs one
+``searchsorted`` per pair.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from mapping.events import ScanEvent
+from mapping.geometry import between
+
+FloatArray = NDArray[np.float64]
+
+
+class NodeView:
+    """A node's beams as (bearing, free range) in the laser frame, bearings increasing."""
+
+    __slots__ = ("laser_pose", "bearings", "free", "step")
+
+    def __init__(self, scan: ScanEvent, *, open_range: float) -> None:
+        ranges = np.asarray(scan.ranges, dtype=float)
+        bearings = scan.angle_min + scan.angle_increment * np.arange(len(ranges))
+        valid = np.isfinite(ranges) & (ranges >= scan.range_min) & (ranges < scan.range_max)
+        free = np.where(valid, ranges, open_range)
+        order = np.argsort(bearings, kind="stable")
+        self.laser_pose: FloatArray = np.asarray(scan.laser_pose, dtype=float)
+        self.bearings: FloatArray = bearings[order]
+        self.free: FloatArray = free[order]
+        self.step = abs(float(scan.angle_increment)) or 1e-3
+
+    def sees(self, xy: ArrayLike, *, margin: float, min_aperture: float = 0.0) -> bool:
+        """Whether the point ``xy`` (in this node's base frame) lies in the free space of its beams, seen
+        through an opening at least ``min_aperture`` wide (not through a doorway)."""
+        lx, ly, lt = self.laser_pose
+        dx, dy = float(xy[0]) - lx, float(xy[1]) - ly
+        c, s = math.cos(lt), math.sin(lt)
+        x, y = c * dx + s * dy, -s * dx + c * dy
+        r = math.hypot(x, y)
+        if r < 1e-6:
+            return True
+        phi = math.atan2(y, x)
+        b = self.bearings
+        if phi < b[0] - self.step or phi > b[-1] + self.step:
+            return False
+        i = int(np.searchsorted(b, phi))
+        lo, hi = max(i - 1, 0), min(i + 1, len(b))
+        if r >= float(self.free[lo:hi].min()) - margin:
+            return False
+        if min_aperture <= 0.0:
+            return True
+        # The opening the point is seen through: the run of beams reaching past it, bounded by the first
+        # beams on either side that stop short of it. A point seen through a doorway from the other room has
+        # a narrow opening; one in the same room a wide one (or an unbounded one, up to the field of view).
+        blocked = np.flatnonzero(self.free < r - margin)
+        k = int(np.searchsorted(blocked, i))
+        if k == 0 or k == len(blocked):
+            return True
+        left, right = blocked[k - 1], blocked[k]
+        p1 = self.free[left] * np.array([math.cos(b[left]), math.sin(b[left])])
+        p2 = self.free[right] * np.array([math.cos(b[right]), math.sin(b[right])])
+        return float(np.hypot(*(p1 - p2))) >= min_aperture
+
+
+def covisibility(
+    a: NodeView, pose_a: ArrayLike, b: NodeView, pose_b: ArrayLike, *, margin: float, min_aperture: float = 0.0
+) -> float:
+    """S_ab = 1 when either node sees the other's position (module docstring), else 0."""
+    pa, pb = np.asarray(pose_a, dtype=float), np.asarray(pose_b, dtype=float)
+    if a.sees(between(pa, pb)[:2], margin=margin, min_aperture=min_aperture):
+        return 1.0
+    return 1.0 if b.sees(between(pb, pa)[:2], margin=margin, min_aperture=min_aperture) else 0.0

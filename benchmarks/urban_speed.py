@@ -6,7 +6,7 @@
 The large sets are long drives re-assembled from the route's per-frame entity slots: random
 stretches of 100-200 frames of a random area, centroids jittered by 0.3 m and 5 % of entities dropped.
 
-    .venv/bin/python benchmarks/urban_speed.py [--quick]      # quick: (a), (b) and 10k only
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/urban_speed.py [--quick] [--repeats 3]   # quick: (a) once, (b), 10k
 
 The machine is shared: wall times are inflated by other jobs (load average recorded). The "CPU s"
 column of the 1-worker row is the extraction's own CPU time, which contention inflates much less;
@@ -61,6 +61,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--large-only", action="store_true", help="only (c); writes urban_speed_large.*")
+    ap.add_argument("--repeats", type=int, default=3, help="runs of each (a) setting (min and median reported)")
     args = ap.parse_args()
     root, miou = get_route(0, 1500, 5, 480, 360)
     route = read_route(root)
@@ -73,22 +74,31 @@ def main() -> None:
         large(args, slots, truth, out, lines)
         return
     # (a) end to end
+    repeats = 1 if args.quick else args.repeats
     lines += ["## (a) 1,500-frame route, label images to communities", "",
-              "| setting | frames | total s | read | features | cluster | CPU s (main process) | mean per-area |",
+              f"Each setting run {repeats}× in turn; total s = min / median over the runs (contention only adds time,",
+              "so the minimum is the closest to an idle machine); the stage columns are the fastest run's.", "",
+              "| setting | frames | total s (min / median) | read | features | cluster | CPU s (main process) | mean per-area |",
               "|---|---|---|---|---|---|---|---|"]  # fmt: skip
     a_rows = []
-    for label, cfg in [("sweep (default)", UrbanConfig()), ("γ = 1, 5 seeds", UrbanConfig(resolution=1.0)),
-                       ("γ = 1, 1 worker", UrbanConfig(resolution=1.0, workers=1)),
-                       ("γ = 1, full resolution (stride 1)", UrbanConfig(resolution=1.0, pixel_stride=1))]:  # fmt: skip
-        t, cpu = time.perf_counter(), time.process_time()
-        res = run_communities(root, settings=cfg)
-        total, cpu = time.perf_counter() - t, time.process_time() - cpu
-        ev = res.evaluation or {}
-        a_rows.append({"setting": label, "seconds": total, "cpu_seconds": cpu, "timings": res.timings,
-                       "mean": ev.get("mean_per_area")})  # fmt: skip
-        tm = res.timings
-        lines.append(f"| {label} | {len(res.communities)} | {total:.1f} | {tm['read']:.2f} | {tm['features']:.1f} | "
-                     f"{tm['cluster']:.2f} | {cpu:.1f} | {fmt_pct(ev.get('mean_per_area'))} |")  # type: ignore[arg-type]  # fmt: skip
+    settings = [("sweep (default)", UrbanConfig()), ("γ = 1, 5 seeds", UrbanConfig(resolution=1.0)),
+                ("γ = 1, 1 worker", UrbanConfig(resolution=1.0, workers=1)),
+                ("γ = 1, full resolution (stride 1)", UrbanConfig(resolution=1.0, pixel_stride=1))]  # fmt: skip
+    runs: dict[str, list[tuple[float, float, object]]] = {label: [] for label, _ in settings}
+    for _ in range(repeats):
+        for label, cfg in settings:
+            t, cpu = time.perf_counter(), time.process_time()
+            res = run_communities(root, settings=cfg)
+            runs[label].append((time.perf_counter() - t, time.process_time() - cpu, res))
+    for label, _ in settings:
+        walls = [w for w, _, _ in runs[label]]
+        total, cpu, res = min(runs[label], key=lambda r: r[0])
+        ev = res.evaluation or {}  # type: ignore[attr-defined]
+        a_rows.append({"setting": label, "seconds": total, "seconds_all": walls, "seconds_median": float(np.median(walls)),
+                       "cpu_seconds": cpu, "timings": res.timings, "mean": ev.get("mean_per_area")})  # type: ignore[attr-defined]  # fmt: skip
+        tm = res.timings  # type: ignore[attr-defined]
+        lines.append(f"| {label} | {len(res.communities)} | {total:.1f} / {np.median(walls):.1f} | {tm['read']:.2f} | "  # type: ignore[attr-defined]
+                     f"{tm['features']:.1f} | {tm['cluster']:.2f} | {cpu:.1f} | {fmt_pct(ev.get('mean_per_area'))} |")  # type: ignore[arg-type]  # fmt: skip
         print(lines[-1], flush=True)
     out["end_to_end"] = a_rows
     # (b) dense vs sparse

@@ -142,7 +142,11 @@ def route_slots(
     chunks = [route.frames[i : i + chunk] for i in range(0, len(route.frames), chunk)]
     out: list[SlotFeatures] = []
     jobs = [(c, route.classes, cfg, ff) for c in chunks]
+    threads = cv2.getNumThreads()
     if cfg.workers <= 1 or len(chunks) <= 1:
+        # In this process too, one OpenCV thread: its parallel labelling costs ~1.4x the CPU for little
+        # wall time, and the thread count is put back afterwards.
+        cv2.setNumThreads(1)
         results = map(_chunk_worker, jobs)
         pool = None
     else:
@@ -162,4 +166,6 @@ def route_slots(
     finally:
         if pool is not None:
             pool.shutdown(wait=False, cancel_futures=True)
+        else:
+            cv2.setNumThreads(threads)
     return SlotFeatures.stack(out)

@@ -151,7 +151,9 @@ def test_result_keeps_pictures(finished) -> None:
         assert (route == colour).all(axis=1).any()
     thumbs = [name for name in files if name.startswith("thumbs/")]
     assert len(thumbs) == 4 * (membership.max() + 1)
-    assert c.get(f"/api/jobs/{job}/files/../../semmap.sqlite3").status_code == 404
+    # An encoded "../" reaches the route (a plain one the client would normalise away) and is refused.
+    escape = c.get(f"/api/jobs/{job}/files/..%2F..%2Fsemmap.sqlite3")
+    assert escape.status_code == 404 and escape.json()["detail"].startswith("name: job"), escape.text
     assert httpx.get(server.base + files["route.png"]).status_code == 401
 
 

@@ -225,3 +225,26 @@ def test_viewer_shows_the_route_coloured_by_community(finished) -> None:
 
     with pytest.raises((websockets.exceptions.ConnectionClosed, websockets.exceptions.InvalidStatus)):
         asyncio.run(refused())
+
+
+CHROMIUM = Path("/usr/bin/chromium")
+
+
+@pytest.mark.skipif(not CHROMIUM.exists(), reason="needs /usr/bin/chromium (scripts/test.sh installs it)")
+def test_viewer_opens_in_a_browser(finished) -> None:
+    """The real viser client, from the ticketed URL alone: it connects through the proxy and shows our GUI."""
+    from playwright.sync_api import expect, sync_playwright
+
+    server, job, _root, result = finished
+    url = server.client().get(f"/api/jobs/{job}/viewer").json()["url"]
+    args = ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--disable-background-networking"]
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=str(CHROMIUM), args=args, headless=True)
+        try:
+            page = browser.new_page(viewport={"width": 1280, "height": 800})
+            page.goto(server.base + url)
+            n, k = len(result["communities"]), max(result["communities"].values()) + 1
+            expect(page.get_by_text(f"{n} frames, {k} communities").first).to_be_visible(timeout=30_000)
+            expect(page.get_by_text("community 0 (").first).to_be_visible()
+        finally:
+            browser.close()

@@ -1,14 +1,16 @@
-"""Two attempts at the CamVid route's revisits (issue 7 goal: 85 %), neither adopted.
+"""Attempts at the CamVid route's revisits (issue 7 goal: 85 %), none adopted as a default.
 
 (1) Temporal smoothing: each frame's D_v replaced by the mean over ±w frames along the route, so
     a frame stands for its stretch of street rather than one noisy label image.
-(2) Revisit-only neighbours: a frame's k = 15 descriptor neighbours are searched only among frames
-    more than E frames away in time (the temporal window of 8 still links the route), so that kNN
+(2) Revisit-only neighbours: a frame's k descriptor neighbours are searched only among frames
+    more than E frames away in time (the temporal window still links the route), so that kNN
     edges have to go to another visit rather than to the frame's own neighbours.
 
-Case 2 + L2 on flat-ground centroids (the best setting of urban_camvid.py), Leiden and Louvain,
-γ chosen by the library's label-free sweep rule (maximum plain modularity). No value here is tuned
-into a default: every row is on the evaluation route itself, so a best row would be optimistic.
+Case 2 + L2 on flat-ground centroids (the best setting of urban_camvid.py), γ chosen by the
+library's label-free sweep rule (maximum plain modularity). Part A scores every setting on the
+evaluation route itself (so its best row is optimistic). Part B chooses (w, E, k) without the
+held-out labels: two folds of two CamVid sequences each (the route's frames of those sequences, in
+route order); the setting best on one fold is scored on the other fold and on the whole route.
 The "own-sequence kNN" column is urban_camvid.py's ceiling diagnostic on the smoothed descriptors.
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/urban_camvid_smoothing.py
@@ -55,6 +57,40 @@ def revisit_candidates(x: np.ndarray, k: int, exclude: int) -> np.ndarray:
     return np.argpartition(-s, k - 1, axis=1)[:, :k]
 
 
+def score(d0: np.ndarray, truth: np.ndarray, cfg: UrbanConfig, w: int, exclude: int, k: int, algo: str) -> tuple[float, int]:
+    """Mean per-area accuracy and community count of one setting (γ by the sweep)."""
+    x = prepare(smooth(d0, w), "l2")
+    g = assemble_knn_graph(x, revisit_candidates(x, k, exclude), "l2", k=k, window=cfg.temporal_window).to_igraph()
+    part, _ = sweep_resolution(g, grid=cfg.sweep, algorithm=algo, implementation="igraph")  # type: ignore[arg-type]
+    return per_area_accuracy(truth, part.membership).mean, part.n_communities
+
+
+def cross_validated(d0: np.ndarray, truth: np.ndarray, cfg: UrbanConfig, lines: list[str]) -> list[dict[str, object]]:
+    """Part B: (w, E, k) chosen on two sequences (Leiden), scored on the other two and on the whole route."""
+    grid = [(w, e, k) for w in (0, 8, 15, 30) for e in (0, 40, 100) for k in (15, 30, 60)]
+    areas = np.unique(truth)
+    halves_of_areas = [areas[: len(areas) // 2], areas[len(areas) // 2 :]]
+    lines += ["## B. (w, E, k) chosen on two sequences, scored on the other two and on the whole route", "",
+              "| tuned on areas | chosen w, E, k | score there | held-out areas | algorithm | held-out | whole route |",
+              "|---|---|---|---|---|---|---|"]  # fmt: skip
+    out: list[dict[str, object]] = []
+    for tune, test in (halves_of_areas, halves_of_areas[::-1]):
+        it, ih = np.flatnonzero(np.isin(truth, tune)), np.flatnonzero(np.isin(truth, test))
+        scores = {s: score(d0[it], truth[it], cfg, *s, "leiden")[0] for s in grid}
+        chosen = max(grid, key=lambda s: scores[s])  # ties: the first (smallest) setting of the grid
+        for algo in ("leiden", "louvain"):
+            held, _ = score(d0[ih], truth[ih], cfg, *chosen, algo)
+            whole, n_comm = score(d0, truth, cfg, *chosen, algo)
+            out.append({"tuned_on": tune.tolist(), "chosen": chosen, "tuning_score": scores[chosen],
+                        "held_out": test.tolist(), "algorithm": algo, "held_out_score": held, "whole_route": whole,
+                        "whole_route_communities": n_comm})  # fmt: skip
+            lines.append(f"| {tune.tolist()} | {chosen} | {fmt_pct(scores[chosen])} | {test.tolist()} | {algo} | "
+                         f"{fmt_pct(held)} | {fmt_pct(whole)} ({n_comm} communities) |")  # fmt: skip
+            print(lines[-1], flush=True)
+    lines.append("")
+    return out
+
+
 def main() -> None:
     if not (DATA / "camvid_segnet").is_dir():
         print(f"skipped: {DATA / 'camvid_segnet'} not found")
@@ -67,6 +103,7 @@ def main() -> None:
     rows: list[dict[str, object]] = []
     lines = ["# CamVid route: temporal smoothing and revisit-only neighbours (Case 2, L2, flat ground)", "",
              f"{len(truth)} frames, 4 areas, halves interleaved; γ by the sweep (max plain modularity).", "",
+             "## A. Every setting on the evaluation route itself (k = 15 neighbours; optimistic)", "",
              "| smoothing ±w | kNN excludes ±E | own-sequence kNN | algorithm | γ | communities | mean per-area |",
              "|---|---|---|---|---|---|---|"]  # fmt: skip
     for w in (0, 3, 8, 15):
@@ -87,7 +124,8 @@ def main() -> None:
     base = [r for r in rows if r["window"] == 0 and r["exclude"] == 0]
     lines += ["", f"Without either (first rows): {', '.join(fmt_pct(float(r['mean'])) for r in base)}; best row "  # type: ignore[arg-type]
               f"{fmt_pct(float(best['mean']))} (w = {best['window']}, E = {best['exclude']}, {best['algorithm']}).", ""]  # type: ignore[arg-type]  # fmt: skip
-    write_results("urban_camvid_smoothing", {"rows": rows, "frames": len(truth)}, "\n".join(lines))
+    folds = cross_validated(d0, truth, cfg, lines)
+    write_results("urban_camvid_smoothing", {"rows": rows, "folds": folds, "frames": len(truth)}, "\n".join(lines))
     print("\n".join(lines))
 
 

@@ -29,39 +29,19 @@ from urban_camvid import cross_half_knn, halves  # noqa: E402
 from urban_common import DATA, camvid_route, fmt_pct, write_results  # noqa: E402
 
 from mapping.config import UrbanConfig  # noqa: E402
-from mapping.urban.communities import sweep_resolution  # noqa: E402
-from mapping.urban.descriptors import descriptors  # noqa: E402
+from mapping.urban.descriptors import descriptors, smooth_along_route  # noqa: E402
 from mapping.urban.evaluation import per_area_accuracy  # noqa: E402
 from mapping.urban.features import route_slots  # noqa: E402
+from mapping.urban.pipeline import cluster_descriptors  # noqa: E402
 from mapping.urban.route import read_route  # noqa: E402
 from mapping.urban.similarity import prepare  # noqa: E402
-from mapping.urban.similarity_graph import assemble_knn_graph  # noqa: E402
-
-
-def smooth(d: np.ndarray, w: int) -> np.ndarray:
-    """Mean of each row over ±w rows (shrinking at the ends), by cumulative sums."""
-    if w == 0:
-        return d
-    c = np.cumsum(np.vstack([np.zeros((1, d.shape[1])), d.astype(np.float64)]), axis=0)
-    i = np.arange(len(d))
-    lo, hi = np.maximum(0, i - w), np.minimum(len(d), i + w + 1)
-    return ((c[hi] - c[lo]) / (hi - lo)[:, None]).astype(np.float32)
-
-
-def revisit_candidates(x: np.ndarray, k: int, exclude: int) -> np.ndarray:
-    """(N, k) most cosine-similar frames more than ``exclude`` frames away in time (exact)."""
-    u = x / np.maximum(np.linalg.norm(x, axis=1, keepdims=True), 1e-12)
-    s = u @ u.T
-    i = np.arange(len(u))
-    s[np.abs(i[:, None] - i[None, :]) <= exclude] = -np.inf
-    return np.argpartition(-s, k - 1, axis=1)[:, :k]
 
 
 def score(d0: np.ndarray, truth: np.ndarray, cfg: UrbanConfig, w: int, exclude: int, k: int, algo: str) -> tuple[float, int]:
-    """Mean per-area accuracy and community count of one setting (γ by the sweep)."""
-    x = prepare(smooth(d0, w), "l2")
-    g = assemble_knn_graph(x, revisit_candidates(x, k, exclude), "l2", k=k, window=cfg.temporal_window).to_igraph()
-    part, _ = sweep_resolution(g, grid=cfg.sweep, algorithm=algo, implementation="igraph")  # type: ignore[arg-type]
+    """Mean per-area accuracy and community count of one setting (γ by the sweep), through the library's
+    ``UrbanConfig(descriptor_smoothing=w, knn_exclude=E, knn=k)``."""
+    run = cfg.model_copy(update={"descriptor_smoothing": w, "knn_exclude": exclude, "knn": k, "algorithm": algo})
+    part, _, _ = cluster_descriptors(d0, cfg=run)
     return per_area_accuracy(truth, part.membership).mean, part.n_communities
 
 
@@ -104,21 +84,16 @@ def main() -> None:
     lines = ["# CamVid route: temporal smoothing and revisit-only neighbours (Case 2, L2, flat ground)", "",
              f"{len(truth)} frames, 4 areas, halves interleaved; γ by the sweep (max plain modularity).", "",
              "## A. Every setting on the evaluation route itself (k = 15 neighbours; optimistic)", "",
-             "| smoothing ±w | kNN excludes ±E | own-sequence kNN | algorithm | γ | communities | mean per-area |",
-             "|---|---|---|---|---|---|---|"]  # fmt: skip
+             "| smoothing ±w | kNN excludes ±E | own-sequence kNN | algorithm | communities | mean per-area |",
+             "|---|---|---|---|---|---|"]  # fmt: skip
     for w in (0, 3, 8, 15):
-        x = prepare(smooth(d0, w), "l2")
-        ceiling = cross_half_knn(x, truth, half)
+        ceiling = cross_half_knn(prepare(smooth_along_route(d0, w), "l2"), truth, half)
         for exclude in (0, 40, 100):
-            cand = revisit_candidates(x, cfg.knn, exclude)
-            g = assemble_knn_graph(x, cand, "l2", k=cfg.knn, window=cfg.temporal_window).to_igraph()
             for algo in ("leiden", "louvain"):
-                part, _ = sweep_resolution(g, grid=cfg.sweep, algorithm=algo, implementation="igraph")  # type: ignore[arg-type]
-                acc = per_area_accuracy(truth, part.membership).mean
+                acc, n_comm = score(d0, truth, cfg, w, exclude, cfg.knn, algo)
                 rows.append({"window": w, "exclude": exclude, "own_sequence_knn": ceiling, "algorithm": algo,
-                             "resolution": part.resolution, "n_communities": part.n_communities, "mean": acc})  # fmt: skip
-                lines.append(f"| {w} | {exclude} | {fmt_pct(ceiling)} | {algo} | {part.resolution} | "
-                             f"{part.n_communities} | {fmt_pct(acc)} |")  # fmt: skip
+                             "n_communities": n_comm, "mean": acc})  # fmt: skip
+                lines.append(f"| {w} | {exclude} | {fmt_pct(ceiling)} | {algo} | {n_comm} | {fmt_pct(acc)} |")
                 print(lines[-1], flush=True)
     best = max(rows, key=lambda r: float(r["mean"]))  # type: ignore[arg-type]
     base = [r for r in rows if r["window"] == 0 and r["exclude"] == 0]

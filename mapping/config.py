@@ -192,6 +192,13 @@ class UrbanConfig(_Section):
     knn: int = Field(15, ge=1, description="nearest neighbours per frame in descriptor space")
     temporal_window: int = Field(8, ge=0, description="each frame linked to the next this many frames")
     exact_knn_max_frames: int = Field(20000, ge=1, description="above this the kNN uses a faiss IVF index")
+    knn_exclude: int = Field(
+        0, ge=0, description="frames; kNN neighbours only beyond ±this many frames in time, so kNN edges reach "
+        "other visits (not in the paper; 0 = any frame)"
+    )
+    descriptor_smoothing: int = Field(
+        0, ge=0, description="frames; each D_v averaged over ±this many frames before the graph (not in the paper; 0 = off)"
+    )
     # Communities (eq. 2): Leiden (paper) or Louvain, best modularity over seeds.
     algorithm: Literal["leiden", "louvain"] = Field("leiden", description="paper: Leiden (LeCDA)")
     implementation: Literal["igraph", "leidenalg"] = "igraph"

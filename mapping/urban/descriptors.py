@@ -114,3 +114,15 @@ def descriptor_matrix(vector: np.ndarray, k: int) -> np.ndarray:
     m = np.zeros((k, k), np.float32)
     m[np.triu_indices(k)] = vector
     return m
+
+
+def smooth_along_route(desc: np.ndarray, window: int) -> np.ndarray:
+    """(N, d) descriptors averaged over ±``window`` frames along the route (fewer at its ends), by
+    cumulative sums; ``window`` = 0 returns them unchanged. Not in the paper: a frame then stands for
+    its stretch of street (docs/urban.md, CamVid)."""
+    if window <= 0 or len(desc) == 0:
+        return desc
+    c = np.cumsum(np.vstack([np.zeros((1, desc.shape[1])), desc.astype(np.float64)]), axis=0)
+    i = np.arange(len(desc))
+    lo, hi = np.maximum(0, i - window), np.minimum(len(desc), i + window + 1)
+    return ((c[hi] - c[lo]) / (hi - lo)[:, None]).astype(np.float32)

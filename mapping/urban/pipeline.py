@@ -15,7 +15,7 @@ import numpy as np
 
 from mapping.config import UrbanConfig
 from mapping.urban.communities import Cancelled, Partition, best_partition, check_supported, sweep_resolution
-from mapping.urban.descriptors import descriptors
+from mapping.urban.descriptors import descriptors, smooth_along_route
 from mapping.urban.evaluation import per_area_accuracy
 from mapping.urban.features import route_slots
 from mapping.urban.result import CommunityResult, SweepEntry
@@ -34,11 +34,14 @@ def cluster_descriptors(
     should_cancel: ShouldCancel | None = None,
     progress: Callable[[float], None] | None = None,
 ) -> tuple[Partition, list[Partition] | None, SimilarityGraph]:
-    """Similarity graph of (N, d) descriptors and its communities (fixed γ, or the γ sweep)."""
-    x = prepare(desc, cfg.similarity)
+    """Similarity graph of (N, d) descriptors and its communities (fixed γ, or the γ sweep).
+
+    With ``cfg.descriptor_smoothing`` the descriptors are first averaged along the route, and with
+    ``cfg.knn_exclude`` kNN neighbours are searched beyond that many frames only (both off by default)."""
+    x = prepare(smooth_along_route(desc, cfg.descriptor_smoothing), cfg.similarity)
     graph = build_graph(
         x, cfg.similarity, kind=cfg.graph, k=cfg.knn, window=cfg.temporal_window,
-        exact_max=cfg.exact_knn_max_frames, seed=cfg.seed,
+        exact_max=cfg.exact_knn_max_frames, seed=cfg.seed, exclude=cfg.knn_exclude,
     )  # fmt: skip
     if should_cancel is not None and should_cancel():
         raise Cancelled("cancelled after building the graph")

@@ -58,8 +58,10 @@ def _unit(x: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(x / np.where(n > 0, n, 1.0), dtype=np.float32)
 
 
-def _exact_candidates(u: np.ndarray, kc: int, block: int = 2048, stride: int = 1) -> np.ndarray:
-    """(N, kc) most cosine-similar frames among every ``stride``-th frame (exact, blocked BLAS)."""
+def _exact_candidates(u: np.ndarray, kc: int, block: int = 2048, stride: int = 1, exclude: int = 0) -> np.ndarray:
+    """(N, kc) most cosine-similar frames among every ``stride``-th frame (exact, blocked BLAS); with
+    ``exclude`` > 0 only frames more than ``exclude`` frames away in time are candidates (when fewer
+    remain, the nearest excluded ones pad the row: their similarity is -inf, and they are dropped later)."""
     n = len(u)
     keys = np.arange(0, n, stride)
     ref = np.ascontiguousarray(u[keys])
@@ -70,6 +72,8 @@ def _exact_candidates(u: np.ndarray, kc: int, block: int = 2048, stride: int = 1
         rows = np.arange(s, min(s + block, n))
         own = rows % stride == 0  # a keyframe is not its own neighbour
         sim[np.nonzero(own)[0], rows[own] // stride] = -np.inf
+        if exclude > 0:
+            sim[np.abs(rows[:, None] - keys[None, :]) <= exclude] = -np.inf
         out[s : s + block] = keys[np.argpartition(-sim, kc - 1, axis=1)[:, :kc]]
     return out
 
@@ -108,20 +112,31 @@ def knn_graph(
     seed: int = 0,
     large: Literal["keyframes", "faiss"] = "keyframes",
     keyframes: int = 5000,
+    exclude: int = 0,
 ) -> SimilarityGraph:
-    """Sparse graph: ``k`` nearest frames in descriptor space ∪ the next ``window`` frames in time."""
+    """Sparse graph: ``k`` nearest frames in descriptor space ∪ the next ``window`` frames in time.
+
+    ``exclude`` > 0 (not in the paper): the ``k`` neighbours are searched only among frames more than
+    ``exclude`` frames away in time, so every kNN edge links the frame to another visit; the temporal
+    window alone ties it to its own stretch of route."""
     n = len(x)
+    if exclude > 0 and n > exact_max and large == "faiss":
+        raise ValueError("exclude: the faiss search has no temporal exclusion; use large='keyframes'")
     if n > 1 and k > 0:
         kc = min(n - 1, k if similarity == "l2" else 2 * k)
         u = _unit(x)
         if n <= exact_max:
-            cand = _exact_candidates(u, kc)
+            cand = _exact_candidates(u, kc, exclude=exclude)
         elif large == "keyframes":
-            cand = _exact_candidates(u, kc, stride=int(np.ceil(n / keyframes)))
+            cand = _exact_candidates(u, kc, stride=int(np.ceil(n / keyframes)), exclude=exclude)
         else:
             cand = _faiss_candidates(u, kc, seed=seed)
     else:
         cand = None
+    if cand is not None and exclude > 0:
+        # Rows with fewer than kc frames beyond the exclusion were padded with excluded ones: drop those.
+        far = np.abs(cand - np.arange(n)[:, None]) > exclude
+        cand = np.where(far, cand, np.arange(n)[:, None])  # a self-pair, removed by assemble_knn_graph
     return assemble_knn_graph(x, cand, similarity, k=k, window=window)
 
 
@@ -167,7 +182,8 @@ def build_graph(
     window: int = 8,
     exact_max: int = 20000,
     seed: int = 0,
+    exclude: int = 0,
 ) -> SimilarityGraph:
     if kind == "dense":
         return dense_graph(x, similarity)
-    return knn_graph(x, similarity, k=k, window=window, exact_max=exact_max, seed=seed)
+    return knn_graph(x, similarity, k=k, window=window, exact_max=exact_max, seed=seed, exclude=exclude)

@@ -75,3 +75,36 @@ def test_descriptor_structure(seed: int, k_half: int) -> None:
     np.testing.assert_allclose(c2[:, ~diag][both[:, ~diag]],
                                np.maximum(np.linalg.norm(pts[:, a] - pts[:, b], axis=2), 1e-3)[both[:, ~diag]],
                                rtol=1e-5)  # fmt: skip
+
+
+def test_knn_exclusion_links_only_other_visits() -> None:
+    """With ``exclude`` = E each frame's kNN edges go to its k most similar frames beyond ±E (brute force),
+    and the only edges within ±E are the temporal window's; the keyframe search keeps the same rule."""
+    rng = np.random.default_rng(3)
+    x = prepare(np.abs(rng.normal(size=(220, 20))).astype(np.float32), "l2")
+    k, window, exclude = 5, 3, 30
+    g = knn_graph(x, "l2", k=k, window=window, exclude=exclude)
+    edges = {tuple(e) for e in g.edges.tolist()}
+    near = {e for e in edges if e[1] - e[0] <= exclude}
+    assert near == {(i, i + s) for i in range(220) for s in range(1, window + 1) if i + s < 220}
+    s = pairwise(x, x, "l2")
+    i = np.arange(220)
+    s[np.abs(i[:, None] - i[None, :]) <= exclude] = -np.inf
+    for r in range(220):
+        want = set(np.argsort(-s[r], kind="stable")[:k].tolist())
+        got = {b if a == r else a for a, b in edges if r in (a, b) and abs(a - b) > exclude}
+        assert want <= got, (r, want, got)
+    # Keyframe search (above exact_max): no kNN edge within ±E either.
+    g2 = knn_graph(x, "l2", k=k, window=window, exclude=exclude, exact_max=100, keyframes=50)
+    assert {tuple(e) for e in g2.edges.tolist() if e[1] - e[0] <= exclude} == near
+
+
+def test_descriptor_smoothing_is_a_moving_mean() -> None:
+    from mapping.urban.descriptors import smooth_along_route
+
+    d = np.arange(12, dtype=np.float32).reshape(6, 2)
+    out = smooth_along_route(d, 1)
+    np.testing.assert_allclose(out[0], d[:2].mean(0))
+    np.testing.assert_allclose(out[3], d[2:5].mean(0))
+    np.testing.assert_allclose(out[5], d[4:6].mean(0))
+    assert smooth_along_route(d, 0) is d

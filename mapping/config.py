@@ -240,6 +240,15 @@ class TopologyConfig(_Section):
     )
     edge_sigma_xy: float = Field(0.1, gt=0.0, description="metres; covariance floor of a region-edge constraint")
     edge_sigma_theta: float = Field(0.035, gt=0.0, description="radians (2 deg); covariance floor, see edge_sigma_xy")
+    accept_degenerate: bool = Field(
+        False, description="accept a region match that is degenerate along one direction (a corridor) as a region "
+        "edge; its pose-graph constraint leaves that direction free (sigma degenerate_sigma)"
+    )
+    degenerate_sigma: float = Field(2.0, gt=0.0, description="metres; sigma along a degenerate match's weak direction")
+    window_covariance: Literal["relative", "summed"] = Field(
+        "summed", description="covariance sizing the region-match search window: the nodes' relative covariance "
+        "(joint marginal) or the sum of their marginals (wider; covers over-confident registered odometry)"
+    )
     search_xy_min: float = Field(1.0, gt=0.0, description="metres; smallest correlative window of a region match")
     search_xy_max: float = Field(4.0, gt=0.0, description="metres; largest (3 sigma of the relative pose, clipped)")
     search_theta_min_deg: float = Field(20.0, gt=0.0, description="degrees; smallest rotation window")

@@ -217,7 +217,7 @@ class SemanticGraphMapper:
             px = spatial_prior(p.est[mi], p.est[mj], rel_cov[:2, :2], gamma=cfg.gamma)
             ps = semantic_prior(labels_i, p.semantics.label_distribution(rj))
             probs[rj] = px * ps
-            windows[rj] = self._search_window(rel_cov)
+            windows[rj] = self._search_window(rel_cov if cfg.window_covariance == "relative" else self._summed_cov(p, mi, mj))
         accepted = []
         for rj in sample_edges(probs, rng=self.rng, max_edges=cfg.max_edge_proposals):
             p.edges_tried += 1
@@ -261,8 +261,20 @@ class SemanticGraphMapper:
         covariance floor, so one wrong match among many cannot pin the graph (the Huber kernel does the rest)."""
         cfg = self.config.topology
         floor = np.diag([cfg.edge_sigma_xy**2, cfg.edge_sigma_xy**2, cfg.edge_sigma_theta**2])
-        cov = np.linalg.pinv(match.result.information) + floor
-        return np.linalg.inv(cov)
+        info = match.result.information
+        if match.weak_direction is not None:
+            # Degenerate match (a corridor): no information along its weak direction, a wide sigma there instead.
+            e = np.zeros(3)
+            e[:2] = match.weak_direction
+            proj = np.eye(3) - np.outer(e, e)
+            info = proj @ info @ proj
+            floor = floor + cfg.degenerate_sigma**2 * np.outer(e, e)
+        cov = np.linalg.pinv(info) + floor
+        # ICP's (x, y) are the match translation in the reference frame; gtsam's BetweenFactor error is in
+        # the frame of the relative pose itself: rotate by its heading.
+        c, s = np.cos(match.result.pose[2]), np.sin(match.result.pose[2])
+        to_body = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+        return np.linalg.inv(to_body @ cov @ to_body.T)
 
     def _search_window(self, rel_cov: np.ndarray) -> tuple[float, float]:
         """Correlative window (m, deg) for matching two mean nodes: 3 sigma of their relative pose, clipped."""
@@ -273,6 +285,12 @@ class SemanticGraphMapper:
             float(np.clip(s_xy, cfg.search_xy_min, cfg.search_xy_max)),
             float(np.clip(s_th, cfg.search_theta_min_deg, cfg.search_theta_max_deg)),
         )
+
+    @staticmethod
+    def _summed_cov(p: Particle, a: int, b: int) -> np.ndarray:
+        """Σ_a + Σ_b of the two nodes' map-frame marginals: an over-estimate of their relative uncertainty
+        that also covers odometry more wrong than its noise model (registered edges are over-confident)."""
+        return p.poses.marginal_covariance(a, frame="world") + p.poses.marginal_covariance(b, frame="world")
 
     def _anchor_node(self, p: Particle, rj: int, mi: int) -> int:
         """R_j's end of a proposed edge from R_i (mean node ``mi``): R_j's mean node (the paper, eq. 8-9), or

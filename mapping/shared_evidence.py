@@ -59,6 +59,7 @@ class RegionMatch:
     result: ScanMatchResult
     ref_cloud: FloatArray
     cur_cloud: FloatArray
+    weak_direction: FloatArray | None = None  # unit (x, y) the match cannot fix (a corridor's axis), or None
 
 
 def voxel_downsample(points: FloatArray, size: float) -> FloatArray:
@@ -280,29 +281,47 @@ class SharedEvidence:
             }
         )
         reference = prepare_reference(ref_cloud, config=cfg)
-        result = self._judge(match_scans(reference, probe, initial=guess, config=cfg), reference, probe)
-        match = RegionMatch(ref_node=ref_node, cur_node=cur_node, result=result, ref_cloud=ref_cloud, cur_cloud=cur_cloud)
+        raw = match_scans(reference, probe, initial=guess, config=cfg)
+        result, weak = self._judge(raw, reference, probe)
+        match = RegionMatch(
+            ref_node=ref_node, cur_node=cur_node, result=result, ref_cloud=ref_cloud, cur_cloud=cur_cloud,
+            weak_direction=weak,
+        )
         self._matches.put(key, match)
         return match
 
-    def _judge(self, res: ScanMatchResult, reference: ReferenceScan, probe: FloatArray) -> ScanMatchResult:
-        """Region-match verdict: ICP converged (steps, RMSE, conditioning) and the overlap-restricted fitness holds."""
+    def _judge(
+        self, res: ScanMatchResult, reference: ReferenceScan, probe: FloatArray
+    ) -> tuple[ScanMatchResult, FloatArray | None]:
+        """Region-match verdict: ICP converged (steps, RMSE, conditioning) and the overlap-restricted fitness holds.
+
+        A degenerate match (two stretches of one corridor: ICP can slide along its axis, so it may also run
+        out of iterations) still proves that the regions are the same place, which is what a region edge
+        asserts; with ``TopologyConfig.accept_degenerate`` it is accepted and its weak direction returned, so
+        that the pose-graph constraint can leave that direction free (:meth:`SemanticGraphMapper._edge_information`).
+        """
         q = transform_points(res.pose, probe)
         d, _ = reference.tree.query(q, distance_upper_bound=_COVER_DISTANCE)
         near = np.isfinite(d)
         inliers = int((d <= self.config.scan_match.inlier_distance).sum())
         covered = float(near.mean()) if len(near) else 0.0
         fitness = inliers / max(int(near.sum()), 1)
-        reasons = [res.reason] if res.reason else []
+        reasons = [r.strip() for r in res.reason.split(";") if r.strip()]
+        weak: FloatArray | None = None
+        if res.conditioning < self.config.scan_match.min_conditioning and self.config.topology.accept_degenerate:
+            reasons = [r for r in reasons if not r.startswith(("degenerate", "no convergence"))]
+            ev, vec = np.linalg.eigh(res.information[:2, :2])
+            weak = vec[:, 0] / np.linalg.norm(vec[:, 0])
         if covered < _MIN_COVER:
             reasons.append(f"only {covered:.2f} of the cloud over the other region")
         if fitness < self.config.topology.region_match_fitness or inliers < _MIN_INLIERS:
             reasons.append(f"overlap fitness {fitness:.2f} ({inliers} inliers)")
-        return ScanMatchResult(
+        verdict = ScanMatchResult(
             pose=res.pose, converged=not reasons, fitness=fitness, rmse=res.rmse, iterations=res.iterations,
             information=res.information, conditioning=res.conditioning, used_correlative=res.used_correlative,
             reason="; ".join(reasons),
         )
+        return verdict, weak
 
     def explains(self, match: RegionMatch, n_cur: int, n_ref: int) -> bool:
         """Merge test: the smaller region's points lie within ``merge_radius`` of the larger's after alignment."""

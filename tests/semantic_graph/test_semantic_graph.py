@@ -145,3 +145,22 @@ def test_baseline_makes_fixed_sequential_regions_and_never_merges() -> None:
 def test_weights_from_log_weights() -> None:
     w = normalise_log_weights([-1000.0, -1000.0 + np.log(3.0)])
     assert np.allclose(w, [0.25, 0.75])
+
+
+def test_region_edge_information_is_in_the_factor_frame_and_frees_a_degenerate_direction() -> None:
+    from mapping.scan_matching import ScanMatchResult
+    from mapping.shared_evidence import RegionMatch
+
+    mapper = SemanticGraphMapper(SemmapConfig())
+    info = np.diag([1e6, 1e2, 1e5])  # ICP: x (reference frame) well fixed, y weakly
+    pose = np.array([1.0, 2.0, np.pi / 2])
+    res = ScanMatchResult(pose=pose, converged=True, fitness=1.0, rmse=0.01, iterations=5, information=info)
+    empty = np.zeros((0, 2))
+    strong = mapper._edge_information(RegionMatch(0, 1, res, empty, empty))
+    # ICP covariance plus the 0.1 m floor, rotated by the relative heading (90°): the reference x is the
+    # factor's -y, so y is now the stiff axis.
+    assert np.allclose(np.diag(strong)[:2], [1 / (0.01 + 1e-2), 1 / (0.01 + 1e-6)], rtol=1e-6)
+    weak = mapper._edge_information(RegionMatch(0, 1, res, empty, empty, weak_direction=np.array([0.0, 1.0])))
+    cov = np.linalg.inv(weak)
+    assert np.sqrt(cov[0, 0]) > 1.5  # the free direction gets about degenerate_sigma (2 m)
+    assert np.sqrt(cov[1, 1]) < 0.2  # the constrained one keeps the floor

@@ -98,7 +98,6 @@ def diagnose(tour: Path) -> dict:
     m_without = maps["without"][1]
     p = mapper.ml_particle()
     node_true = [truth.at(n.t).region for n in mapper.nodes]
-    node_cat = {truth.at(n.t).region: truth.at(n.t).category for n in mapper.nodes}
     acc_without = {r.region: r.semantic_accuracy for r in m_without.by_region}
     rooms = []
     utter_nodes = {u_i: node for u_i, (_, node) in enumerate(mapper.utterances)}
@@ -167,7 +166,6 @@ def diagnose(tour: Path) -> dict:
     res["by_category"] = {c.category: {"with": round(c.semantic_accuracy, 3)} for c in m_with.by_category}
     for c in m_without.by_category:
         res["by_category"].setdefault(c.category, {})["without"] = round(c.semantic_accuracy, 3)
-    del node_cat
     return res
 
 

@@ -7,7 +7,9 @@
    (:meth:`Narration.reground`, for utterances about rooms mapped after the last utterance).
 3. Cost per utterance (parse + ground) at 10 particles and 100 regions (synthetic layout).
 
-Run: ``.venv/bin/python benchmarks/language_grounding.py [--seeds 5]`` → ``benchmarks/results/language_grounding.json``.
+Run: ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/language_grounding.py [--seeds 20] [--tours DIR]``
+→ ``benchmarks/results/language_grounding.json``; ``--set FIELD=JSON`` (LanguageConfig, with-language run)
+and ``--semantics FIELD=JSON`` (SemanticsConfig, both runs) for ablations, ``--out`` elsewhere.
 """
 
 from __future__ import annotations
@@ -82,7 +84,8 @@ def _fig8(mapper, tour: Path, *, record: str | None = None) -> tuple[int, int, i
     return cases, first, cat_first, unmapped
 
 
-def tours(seeds: list[int], *, language: dict | None = None, tour_dir: Path | None = None) -> dict:
+def tours(seeds: list[int], *, language: dict | None = None, tour_dir: Path | None = None,
+          semantics: dict | None = None) -> dict:
     acc: dict[str, dict[str, list[float]]] = {"with": defaultdict(list), "without": defaultdict(list),
                                               "with_final_reground": defaultdict(list)}
     fig8 = {"as_mapped": [0, 0, 0, 0], "final_reground": [0, 0, 0, 0]}
@@ -95,7 +98,9 @@ def tours(seeds: list[int], *, language: dict | None = None, tour_dir: Path | No
                                check=True, capture_output=True)
             utter += sum(1 for _ in (tour / "narration_truth.jsonl").open())
             for name, enabled in (("without", False), ("with", True)):
-                cfg = SemmapConfig().model_copy(update={"language": LanguageConfig(enabled=enabled, **(language or {}))})
+                base = SemmapConfig()
+                cfg = base.model_copy(update={"language": LanguageConfig(enabled=enabled, **(language or {})),
+                                              "semantics": base.semantics.model_copy(update=semantics or {})})
                 mapper, digest = map_path(tour, config=cfg)
                 for c, v in _by_category(mapper, digest, tour).items():
                     acc[name][c].append(v)
@@ -182,16 +187,19 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--set", action="append", default=[], metavar="FIELD=JSON",
                     help="LanguageConfig override for the with-language run (ablations), e.g. exclusive_referent=false")
+    ap.add_argument("--semantics", action="append", default=[], metavar="FIELD=JSON",
+                    help="SemanticsConfig override for both runs, e.g. model='\"/tmp/model.json\"'")
     ap.add_argument("--tours", type=Path, default=None, help="keep the simulated tours here (reused when present)")
     ap.add_argument("--out", type=Path, default=OUT)
     ap.add_argument("--no-cost", action="store_true")
     args = ap.parse_args()
     overrides = {k: json.loads(v) for k, v in (a.split("=", 1) for a in args.set)}
-    report: dict = {"language_overrides": overrides, "commit": _commit()}
+    sem = {k: json.loads(v) for k, v in (a.split("=", 1) for a in args.semantics)}
+    report: dict = {"language_overrides": overrides, "semantics_overrides": sem, "commit": _commit()}
     if not args.no_cost:
         report["cost"] = cost()
         print(json.dumps(report["cost"]), flush=True)
-    report |= tours(list(range(args.seeds)), language=overrides, tour_dir=args.tours)
+    report |= tours(list(range(args.seeds)), language=overrides, tour_dir=args.tours, semantics=sem)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(report, indent=1))
     sa = report["semantic_accuracy"]

@@ -1,0 +1,120 @@
+"""Fit ν (``LanguageConfig.unmapped_mass``), the relation mass kept for "the referent is not a mapped region".
+
+The paper grounds allocentric language "under the assumption that it refers to concepts that exist in the
+robot's representation" (§VI) and names reasoning about absent referents as future work. A guide does talk
+about rooms the robot never entered ("the kitchen is down the hall"), so the referent prior keeps
+P(none of the mapped regions) = 1 − ρ Σφ / (Σφ + ν). ν is a property of how guides talk, so it is
+estimated like the paper's category→appearance factor: from annotated tours — here simulated tours of
+floors that are NOT the benchmark's (seeds 100 and up; the benchmark uses 0-9).
+
+For every allocentric clause grounded in every particle (the latest grounding of each utterance), the
+relation scores φ over the candidate regions are recorded together with which candidates hold the true
+referent (majority of their nodes) or that none does; ν maximises the mean log-probability of the truth,
+log(ρ Σ_{f ∋ referent} φ_f / (Σφ + ν)) or log(1 − ρ Σφ / (Σφ + ν)), over a grid.
+
+Run: ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/fit_unmapped_mass.py [--seeds 100-107]``
+→ ``benchmarks/results/fit_unmapped_mass.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+import mapping.language.grounding as grounding  # noqa: E402
+from mapping.config import LanguageConfig, SemmapConfig  # noqa: E402
+from mapping.io.truth import read_truth  # noqa: E402
+from mapping.pipeline import map_path  # noqa: E402
+
+OUT = ROOT / "benchmarks" / "results" / "fit_unmapped_mass.json"
+GRID = [0.0, 0.05, 0.1, 0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0]
+
+
+def record_tour(tour: Path) -> list[dict]:
+    """(φ over candidates, which candidates hold the referent) for the latest grounding of each clause."""
+    truth = read_truth(tour / "truth.jsonl")
+    lines = [json.loads(x) for x in (tour / "narration_truth.jsonl").read_text().splitlines() if x.strip()]
+    state: dict = {"mapper": None, "key": None}
+    latest: dict[tuple[int, str], dict] = {}
+    orig_scores, orig_clause = grounding._referent_scores, grounding.ground_clause
+
+    def clause(p, c, *, node, key, cfg, ctx=None):  # type: ignore[no-untyped-def]
+        state["key"], state["p"] = key, p
+        return orig_clause(p, c, node=node, key=key, cfg=cfg, ctx=ctx)
+
+    def scores(ctx, relation, lm_sets, halls):  # type: ignore[no-untyped-def]
+        phi = orig_scores(ctx, relation, lm_sets, halls)
+        mapper, key, p = state["mapper"], state["key"], state["p"]
+        if mapper is None or key is None or not key.startswith("utterance:"):
+            return phi
+        ln = lines[int(key.split(":")[1])]
+        if ln["kind"] != "allocentric":
+            return phi
+        kept = phi.copy()
+        if all(r is None for r, _ in lm_sets[0]) or lm_sets[0] == [(ctx.current, 1.0)]:
+            kept = np.where(ctx.ids == ctx.current, 0.0, kept)
+        holds = []
+        for r in ctx.regions:
+            members = p.topology.members[r]
+            maj = Counter(truth.at(mapper.nodes[i].t).region for i in members).most_common(1)[0][0]
+            holds.append(maj == ln["referent"])
+        latest[(p.id, key)] = {"phi": kept.tolist(), "holds": holds, "relation": relation, "frame": ln["frame"]}
+        return phi
+
+    grounding._referent_scores, grounding.ground_clause = scores, clause
+    try:
+        cfg = SemmapConfig().model_copy(update={"language": LanguageConfig()})
+        map_path(tour, config=cfg, progress=lambda m: state.__setitem__("mapper", m))
+    finally:
+        grounding._referent_scores, grounding.ground_clause = orig_scores, orig_clause
+    return list(latest.values())
+
+
+def log_likelihood(cases: list[dict], nu: float, rho: float) -> float:
+    ll = []
+    for c in cases:
+        phi = np.asarray(c["phi"])
+        hold = np.asarray(c["holds"], bool)
+        total = float(phi.sum())
+        if total <= 0.0:
+            continue
+        p_true = rho * float(phi[hold].sum()) / (total + nu) if hold.any() else 1.0 - rho * total / (total + nu)
+        ll.append(np.log(max(p_true, 1e-12)))
+    return float(np.mean(ll))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--seeds", default="100-107", help="first-last simulator seeds (not the benchmark's 0-9)")
+    args = ap.parse_args()
+    lo, hi = (int(x) for x in args.seeds.split("-"))
+    rho = LanguageConfig().allocentric_correspondence
+    cases: list[dict] = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for seed in range(lo, hi + 1):
+            tour = Path(tmp) / f"tour{seed}"
+            subprocess.run([str(ROOT / ".venv/bin/semmap"), "simulate", "--seed", str(seed), "--out", str(tour)],
+                           check=True, capture_output=True)
+            cases += record_tour(tour)
+            print(f"seed {seed}: {len(cases)} clause groundings", flush=True)
+    table = {nu: log_likelihood(cases, nu, rho) for nu in GRID}
+    best = max(table, key=table.get)
+    mapped = sum(any(c["holds"]) for c in cases)
+    report = {"seeds": [lo, hi], "clause_groundings": len(cases), "referent_among_candidates": mapped,
+              "allocentric_correspondence": rho, "mean_log_likelihood": table, "best_unmapped_mass": best}
+    OUT.parent.mkdir(parents=True, exist_ok=True)
+    OUT.write_text(json.dumps(report, indent=1))
+    print(json.dumps(report, indent=1))
+
+
+if __name__ == "__main__":
+    main()

@@ -99,6 +99,7 @@ class PoseGraph:
         self._graph = gtsam.NonlinearFactorGraph()
         self._values = gtsam.Values()
         self._estimates: dict[int, FloatArray] | None = {}
+        self._est_array: FloatArray | None = np.zeros((0, 3))  # read-only (K, 3) in key order, or None when stale
         self._cov: dict[int, FloatArray] = {}
 
     # --- building ---------------------------------------------------------------------------
@@ -179,6 +180,7 @@ class PoseGraph:
         self.factors.append(rec)
         self._graph.add(gtsam_factor(rec))
         self._estimates = None
+        self._est_array = None
         self._cov.clear()
 
     # --- solving ----------------------------------------------------------------------------
@@ -192,6 +194,7 @@ class PoseGraph:
         for _ in range(max(iterations, 1) - 1):
             self._isam.update()
         self._estimates = None
+        self._est_array = None
         self._cov.clear()
 
     def _flush(self) -> None:
@@ -200,13 +203,20 @@ class PoseGraph:
 
     def estimates(self) -> dict[int, FloatArray]:
         """Current mean pose of every node, ``{key: (3,)}``."""
-        self._flush()
         if self._estimates is None:
-            vals = self._isam.calculateEstimate()
-            self._estimates = {k: _arr(vals.atPose2(k)) for k in self.initial}
-            for v in self._estimates.values():
-                v.setflags(write=False)  # shared with copies and callers: never mutated in place
+            arr = self._estimate_rows()
+            self._estimates = dict(zip(self.keys, arr))  # read-only row views, shared with copies and callers
         return dict(self._estimates)
+
+    def _estimate_rows(self) -> FloatArray:
+        """Read-only ``(K, 3)`` estimate in key order, read from iSAM2 in one call (``extractPose2`` walks
+        the Values in key order; every value is a Pose2) and kept until the graph changes."""
+        self._flush()
+        if self._est_array is None:
+            arr = np.asarray(gtsam.utilities.extractPose2(self._isam.calculateEstimate()), dtype=float).reshape(-1, 3)
+            arr.setflags(write=False)
+            self._est_array = arr
+        return self._est_array
 
     def estimate(self, key: int) -> FloatArray:
         """Current mean pose of one node ``(3,)``; cheaper than :meth:`estimates` (one variable only)."""
@@ -219,8 +229,7 @@ class PoseGraph:
 
     def estimate_array(self) -> FloatArray:
         """Mean poses ``(K, 3)`` in key order (:attr:`keys`)."""
-        est = self.estimates()
-        return np.array([est[k] for k in self.keys]).reshape(-1, 3)
+        return self._estimate_rows().copy()
 
     def latest_estimate(self, key: int) -> FloatArray:
         """Mean pose of one node straight from iSAM2, without re-reading every other node (O(1) in the graph size)."""
@@ -256,12 +265,16 @@ class PoseGraph:
         Unlike Σ_a + Σ_b it keeps the nodes' cross-covariance: two nodes that are uncertain in the anchor
         frame but close along the chain, or tied by a loop closure, get the small relative uncertainty they
         really have. First order: with right perturbations T·Exp(δ), δ_rel = −Ad(rel⁻¹)·δ_a + δ_b.
-        About 0.1-0.7 ms per pair.
+        About 0.1-0.7 ms per pair; the two marginals come with it (cached for :meth:`marginal_covariance`).
         """
         self._flush()
         if a == b:
             return np.zeros((3, 3))
         joint = np.asarray(self._isam.jointMarginalCovariance([a, b]).fullMatrix())
+        # Its diagonal blocks are the two marginals (blocks in the order asked; equal to marginalCovariance
+        # to rounding): kept, so a following marginal_covariance(a or b) costs nothing.
+        self._cov.setdefault(a, joint[:3, :3].copy())
+        self._cov.setdefault(b, joint[3:, 3:].copy())
         pa, pb = self.estimate(a), self.estimate(b)
         x, y, th = inverse(between(pa, pb))
         c, s = math.cos(th), math.sin(th)
@@ -292,6 +305,7 @@ class PoseGraph:
         new._graph = gtsam.NonlinearFactorGraph()
         new._values = gtsam.Values()
         new._estimates = None if self._estimates is None else dict(self._estimates)
+        new._est_array = self._est_array  # read-only: shared
         new._cov = dict(self._cov)
         return new
 

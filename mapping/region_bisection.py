@@ -22,7 +22,6 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import eigh
-from scipy.sparse.csgraph import connected_components
 
 FloatArray = NDArray[np.float64]
 
@@ -56,6 +55,20 @@ def ncut_value(similarity: ArrayLike, labels: ArrayLike) -> float:
     return cut / vol_a + cut / vol_b
 
 
+def _component_of_last(adj: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """Nodes connected to the last one in the symmetric adjacency ``adj`` (breadth-first, one numpy step per
+    hop: the same set as ``connected_components``' label of the last node, without scipy's per-call overhead
+    on the small matrices of one region)."""
+    reach = np.zeros(len(adj), dtype=bool)
+    reach[-1] = True
+    frontier = reach.copy()
+    while frontier.any():
+        nxt = adj[frontier].any(axis=0) & ~reach
+        reach |= nxt
+        frontier = nxt
+    return reach
+
+
 def bisect(similarity: ArrayLike) -> Bisection:
     """Best normalised-cut split of a symmetric non-negative similarity ``(K, K)``.
 
@@ -74,9 +87,8 @@ def bisect(similarity: ArrayLike) -> Bisection:
     np.fill_diagonal(w, 0.0)
 
     # 1. Disconnected similarity graph: any union of components is a cut of value 0.
-    n_comp, comp = connected_components(w > _EDGE_EPS, directed=False)
-    if n_comp > 1:
-        labels = comp == comp[-1]
+    labels = _component_of_last(w > _EDGE_EPS)
+    if not labels.all():
         return Bisection(labels=labels, ncut=0.0)
 
     # 2. Second generalised eigenvector of (D − W) y = λ D y (D > 0 since the graph is connected).

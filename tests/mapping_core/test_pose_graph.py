@@ -218,3 +218,22 @@ def test_relative_covariance_is_that_of_the_chain_between_the_nodes(rng):
     summed = g.marginal_covariance(a, frame="world") + g.marginal_covariance(b, frame="world")
     assert np.trace(got[:2, :2]) < 0.5 * np.trace(summed[:2, :2])
     assert np.allclose(g.relative_covariance(a, a), 0.0)
+
+
+def test_estimate_array_and_cached_marginals_match_isam(rng):
+    """The one-call estimate read (extractPose2) is the per-key estimate in key order, and the marginals kept
+    from a joint marginal equal iSAM2's own marginalCovariance."""
+    truth, odo = _square(rng)
+    g = _chain(odo)
+    g.add_constraint(0, len(odo), between(truth[0], truth[-1]), sigmas=[0.05, 0.05, 0.02])
+    g.update(iterations=3)
+    arr = g.estimate_array()
+    assert arr.shape == (len(odo) + 1, 3)
+    for k in g.keys:
+        pose = g._isam.calculateEstimatePose2(k)
+        np.testing.assert_allclose(arr[k], [pose.x(), pose.y(), pose.theta()], atol=1e-12)
+    arr[0, 0] = 99.0  # a copy: the graph's cached estimate is untouched
+    assert g.estimate_array()[0, 0] != 99.0
+    g.relative_covariance(3, 11)
+    for k in (3, 11):
+        np.testing.assert_allclose(g.marginal_covariance(k), np.asarray(g._isam.marginalCovariance(k)), atol=1e-12)

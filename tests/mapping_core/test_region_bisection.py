@@ -89,3 +89,17 @@ def test_eq6_values():
     assert all(a > b for a, b in zip(p, p[1:]))
     with pytest.raises(ValueError, match="ncut"):
         bisection_probability(-0.1, alpha=1.0)
+
+
+def test_component_of_last_node_matches_connected_components():
+    from scipy.sparse.csgraph import connected_components
+
+    from mapping.region_bisection import _component_of_last
+
+    rng = np.random.default_rng(3)
+    for _ in range(300):
+        k = int(rng.integers(1, 30))
+        adj = rng.random((k, k)) < rng.random() * 0.3
+        adj = adj | adj.T
+        _, comp = connected_components(adj, directed=False)
+        np.testing.assert_array_equal(_component_of_last(adj), comp == comp[-1])

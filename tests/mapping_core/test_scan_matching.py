@@ -167,3 +167,17 @@ def test_branch_and_bound_equals_exhaustive_search(room, rng):
         for j in range(-half, half + 1)
     )
     assert score(best) == pytest.approx(brute, rel=1e-12)
+
+
+def test_field_lookup_matches_clipped_fancy_indexing(rng):
+    """The flat-index lookup of the correlative search reads the same cells as grid[clip(ix), clip(iy)],
+    also for off-grid indices and index arrays that broadcast against each other."""
+    from mapping.scan_matching import _lookup
+
+    grid = rng.random((37, 23))
+    ix = rng.integers(-10, 50, size=(5, 4, 1, 30))
+    iy = rng.integers(-10, 40, size=(5, 1, 4, 30))
+    expected = grid[np.clip(ix, 0, 36), np.clip(iy, 0, 22)]
+    got = _lookup(grid, ix, iy)
+    assert got.shape == (5, 4, 4, 30)
+    np.testing.assert_array_equal(got, expected)

@@ -1,6 +1,7 @@
 """Kümmerle et al. (2009) relations error of the exported trajectory on the real SLAM benchmark logs.
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/mapping_relations.py [--only intel,aces] [--particles 10]
+        [--similarity points --alpha 50 --out benchmarks/results/mapping_relations_points]
 
 Reads ``$SEMMAP_DATA`` or ``../shared/data`` (carmen_slam_benchmark: the intel, aces, fr079 and fr-clinic
 bags and the MIT CSAIL CARMEN log with their relation files), maps each with ``semmap``'s filter
@@ -23,7 +24,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from mapping.config import ParticleConfig, SemmapConfig  # noqa: E402
+from mapping.config import BisectionConfig, ParticleConfig, SemmapConfig  # noqa: E402
 from mapping.evaluation.relations import read_relations, relation_errors, relations_error  # noqa: E402
 from mapping.io.sources import open_events  # noqa: E402
 from mapping.io.tum import Trajectory  # noqa: E402
@@ -77,8 +78,15 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--only", default="", help="comma-separated subset of " + ",".join(LOGS))
     ap.add_argument("--particles", type=int, default=10)
+    ap.add_argument("--similarity", default=None, help="bisection similarity (default: the config's)")
+    ap.add_argument("--alpha", type=float, default=None, help="eq. 6 alpha (default: the config's)")
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "mapping_relations"))
     args = ap.parse_args()
+    bisection = BisectionConfig()
+    if args.similarity is not None:
+        bisection = bisection.model_copy(update={"similarity": args.similarity})
+    if args.alpha is not None:
+        bisection = bisection.model_copy(update={"alpha": args.alpha})
     base = data_dir() / "carmen_slam_benchmark"
     if not base.is_dir():
         sys.exit(f"real data not found at {base}: set SEMMAP_DATA")
@@ -87,7 +95,7 @@ def main() -> None:
     for name in names:
         path = base / LOGS[name]
         rel = read_relations(base / "relations" / f"{name}.relations")
-        cfg = SemmapConfig(particles=ParticleConfig(count=args.particles, seed=0))
+        cfg = SemmapConfig(particles=ParticleConfig(count=args.particles, seed=0), bisection=bisection)
         t0 = time.perf_counter()
         mapper, _ = map_path(path, config=cfg)
         dt = time.perf_counter() - t0
@@ -120,7 +128,8 @@ def main() -> None:
     out.parent.mkdir(parents=True, exist_ok=True)
     out.with_suffix(".json").write_text(json.dumps(rows, indent=1) + "\n")
     lines = [
-        f"# Kümmerle relations error of semmap's trajectory ({args.particles} particles, seed 0)",
+        f"# Kümmerle relations error of semmap's trajectory ({args.particles} particles, seed 0, "
+        f"bisection similarity {bisection.similarity}, alpha {bisection.alpha:g})",
         "",
         "| log | nodes | translational m (mean ± std, max) | rotational deg | relations < 10 s apart | ≥ 10 s apart "
         "| raw odometry | graph mapping (2009) | GMapping | ms/node |",

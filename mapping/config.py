@@ -233,6 +233,14 @@ class TopologyConfig(_Section):
         0.6, ge=0.0, le=1.0, description="merge when this share of the smaller region's laser points lies within "
         "merge_radius of the larger region's points after the accepted alignment (docs/semantic-graph.md)"
     )
+    merge_adjacent_overlap: float | None = Field(
+        0.6, ge=0.0, le=1.0, description="also merge-test regions already adjacent to a new region, with this "
+        "stricter share; None = only regions just connected by an accepted edge"
+    )
+    merge_adjacent_similarity: float = Field(
+        0.5, ge=0.0, le=1.0, description="an adjacent region is merge-tested only when the mean bisection similarity "
+        "of the two regions' nodes reaches this (a room and the corridor outside its door do not)"
+    )
     merge_radius: float = Field(0.25, gt=0.0, description="metres; see merge_overlap")
     region_match_fitness: float = Field(
         0.45, ge=0.0, le=1.0, description="inlier share a region-to-region match needs (two regions rarely cover the "

@@ -236,16 +236,33 @@ class SemanticGraphMapper:
             self._refresh_estimates(p)
         if not merge:
             return
-        # Merge test (§IV-A.3) against the regions just connected by an accepted edge. Regions adjacent
-        # only through consecutive nodes are not tested: neighbouring rooms see into each other through
-        # their door, and the point test cannot tell that from a revisit (measured: it merged two rooms).
-        # "...whether it is possible to merge with each region to which it is connected": every accepted
-        # region that passes joins one region (the best-fitting keeps its id), so a revisit spanning two
-        # earlier regions of one place unites them.
+        # Regions already connected to R_i (through consecutive nodes) are merge-tested too when
+        # ``merge_adjacent_overlap`` is set (eq. 7a proposes only new edges, but §IV-A.3 tests "each region to
+        # which it is connected"): a revisit that starts right where the old visit's region ended is adjacent to
+        # it. Neighbouring rooms also see into each other through their door, so these merges need a stricter
+        # share of explained points than a revisit found by a proposed edge.
+        adjacent: list[tuple[int, object]] = []
+        if cfg.merge_adjacent_overlap is not None:
+            for rj in sorted(existing - {ri, rc}):
+                if rj not in topo.members:
+                    continue
+                mj = self._anchor_node(p, rj, mi)
+                window = self._search_window(self._summed_cov(p, mi, mj))
+                match = self.evidence.match_regions(topo.members[ri], topo.members[rj], p.est, window=window, ref_anchor=mj)
+                if match.result.converged and self._similar(p, topo.members[ri], topo.members[rj], mi, mj):
+                    adjacent.append((rj, match))
+        # Merge test (§IV-A.3) against the regions just connected by an accepted edge and the adjacent ones
+        # that passed the similarity gate above. "...whether it is possible to merge with each region to which
+        # it is connected": every region that passes joins one region (the best-fitting keeps its id), so a
+        # revisit spanning two earlier regions of one place unites them.
         size_i = len(topo.members[ri])
         target: int | None = None
-        for rj, match in sorted(accepted, key=lambda a: -a[1].result.fitness):
-            if not self.evidence.explains(match, size_i, len(topo.members[rj])):
+        tests = [(rj, m, cfg.merge_overlap) for rj, m in accepted]
+        tests += [(rj, m, cfg.merge_adjacent_overlap) for rj, m in adjacent]
+        for rj, match, share in sorted(tests, key=lambda a: -a[1].result.fitness):
+            if rj not in topo.members or rj == target:
+                continue
+            if not self.evidence.explains(match, size_i, len(topo.members[rj]), share=share):
                 continue
             if target is None:
                 topo.merge(rj, ri)
@@ -285,6 +302,19 @@ class SemanticGraphMapper:
             float(np.clip(s_xy, cfg.search_xy_min, cfg.search_xy_max)),
             float(np.clip(s_th, cfg.search_theta_min_deg, cfg.search_theta_max_deg)),
         )
+
+    def _similar(self, p: Particle, a: list[int], b: list[int], ma: int, mb: int) -> bool:
+        """Whether two regions are one place by the bisection's own similarity: the mean similarity of their
+        nodes (up to 12 of each, nearest to ``ma``/``mb``) reaches ``merge_adjacent_similarity``."""
+        k = self.config.topology.region_scan_nodes
+
+        def nearest(nodes: list[int], centre: int) -> list[int]:
+            d = ((p.est[nodes, :2] - p.est[centre, :2]) ** 2).sum(axis=1)
+            return [nodes[int(i)] for i in np.argsort(d, kind="stable")[:k]]
+
+        na, nb = nearest(a, ma), nearest(b, mb)
+        sim = np.mean([self.evidence.overlap(i, j, p.est) for i in na for j in nb])
+        return bool(sim >= self.config.topology.merge_adjacent_similarity)
 
     @staticmethod
     def _summed_cov(p: Particle, a: int, b: int) -> np.ndarray:

@@ -323,8 +323,9 @@ class SharedEvidence:
         )
         return verdict, weak
 
-    def explains(self, match: RegionMatch, n_cur: int, n_ref: int) -> bool:
-        """Merge test: the smaller region's points lie within ``merge_radius`` of the larger's after alignment."""
+    def explains(self, match: RegionMatch, n_cur: int, n_ref: int, *, share: float | None = None) -> bool:
+        """Merge test: a ``share`` (default ``merge_overlap``) of the smaller region's points lies within
+        ``merge_radius`` of the larger's after alignment."""
         cfg = self.config.topology
         if n_cur <= n_ref:
             small = transform_points(match.result.pose, match.cur_cloud)
@@ -335,7 +336,7 @@ class SharedEvidence:
         if len(small) == 0 or len(large) == 0:
             return False
         d, _ = cKDTree(large).query(small, distance_upper_bound=cfg.merge_radius)
-        return float(np.isfinite(d).mean()) >= cfg.merge_overlap
+        return float(np.isfinite(d).mean()) >= (cfg.merge_overlap if share is None else share)
 
     # -- weights (§IV-D) ---------------------------------------------------------------------
     def scan_log_likelihood(self, k: int, est: FloatArray) -> float:

@@ -310,6 +310,7 @@ def _build_field(pts: FloatArray, cfg: ScanMatchConfig) -> _LikelihoodField:
 
 
 _BATCH = 32  # correlative-search blocks evaluated per vectorised step
+_GATHER = 300_000  # field cells gathered per step when bounding all blocks
 
 
 def _lookup(grid: FloatArray, ix: NDArray[np.int64], iy: NDArray[np.int64]) -> FloatArray:
@@ -346,10 +347,18 @@ def correlative_search(
     wy = s * cur[None, :, 0] + c * cur[None, :, 1] + init[1]
     ix0 = np.floor((wx - fld.origin[0]) / res).astype(np.int64)
     iy0 = np.floor((wy - fld.origin[1]) / res).astype(np.int64)
-    # Upper bounds of every (rotation, block): (n_theta, B, B).
-    bx = ix0[:, None, None, :] + starts[None, :, None, None]
-    by = iy0[:, None, None, :] + starts[None, None, :, None]
-    bounds = _lookup(fld.coarse, bx, by).sum(axis=-1)
+    # Upper bounds of every (rotation, block): (n_theta, B, B). Clipped flat indices per axis first, then
+    # a few rotations at a time, so the (rotations, B, B, M) gather stays cache-sized (5x faster than one
+    # pass over the whole array at a 4 m window; the same values, summed in the same order).
+    nx, ny = fld.coarse.shape
+    cx = np.clip(ix0[:, :, None] + starts[None, None, :], 0, nx - 1).transpose(0, 2, 1) * ny  # (n_theta, B, M)
+    cy = np.clip(iy0[:, :, None] + starts[None, None, :], 0, ny - 1).transpose(0, 2, 1)
+    coarse_flat = fld.coarse.reshape(-1)
+    bounds = np.empty((len(thetas), len(starts), len(starts)))
+    step = max(1, _GATHER // (len(starts) ** 2 * max(len(cur), 1)))
+    for t0 in range(0, len(thetas), step):
+        flat = cx[t0 : t0 + step, :, None, :] + cy[t0 : t0 + step, None, :, :]
+        bounds[t0 : t0 + step] = np.take(coarse_flat, flat).sum(axis=-1)
     order = np.argsort(bounds, axis=None)[::-1]
     flat_bounds = bounds.ravel()[order]
     offs = np.arange(k)

@@ -1,6 +1,7 @@
 """Speed and memory of the semantic-graph filter on a ~1,000-node simulated tour.
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/mapping_speed.py [--particles 1,10,30,100] [--nodes 1000]
+        [--relinearize-threshold 0.05] [--out PATH]
 
 For each particle count, in a fresh process (so peak RSS is that run's own): ms per node for all
 particles (median over the whole tour and over nodes 50-150 vs 900-1000, the growth check of issue 3)
@@ -40,12 +41,16 @@ def make_tour(nodes: int):  # type: ignore[no-untyped-def]
     return simulate_tour(floor, config=cfg, rng=np.random.default_rng(0))
 
 
-def run_child(particles: int, nodes: int) -> dict[str, object]:
-    from mapping.config import ParticleConfig, SemmapConfig
+def run_child(particles: int, nodes: int, relinearize_threshold: float | None = None) -> dict[str, object]:
+    from mapping.config import ParticleConfig, PoseGraphConfig, SemmapConfig
     from mapping.semantic_graph import SemanticGraphMapper
 
     tour = make_tour(nodes)
-    mapper = SemanticGraphMapper(SemmapConfig(particles=ParticleConfig(count=particles, seed=0)))
+    pose_graph = PoseGraphConfig()
+    if relinearize_threshold is not None:
+        pose_graph = pose_graph.model_copy(update={"relinearize_threshold": relinearize_threshold})
+    cfg = SemmapConfig(particles=ParticleConfig(count=particles, seed=0), pose_graph=pose_graph)
+    mapper = SemanticGraphMapper(cfg)
     per_node: list[float] = []
     last = time.perf_counter()
     start = last
@@ -62,6 +67,7 @@ def run_child(particles: int, nodes: int) -> dict[str, object]:
     late = ms[-100:]
     return {
         "particles": particles,
+        "relinearize_threshold": pose_graph.relinearize_threshold,
         "nodes": len(mapper.nodes),
         "ms_per_node_median": round(float(np.median(ms)), 2),
         "ms_per_node_mean": round(1000 * total / max(len(ms), 1), 2),
@@ -78,17 +84,19 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--particles", default="1,10,30,100")
     ap.add_argument("--nodes", type=int, default=1000)
+    ap.add_argument("--relinearize-threshold", type=float, default=None, help="iSAM2 (default: the config's)")
     ap.add_argument("--child", type=int, default=0, help=argparse.SUPPRESS)
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "mapping_speed"))
     args = ap.parse_args()
     if args.child:
-        print(json.dumps(run_child(args.child, args.nodes)))
+        print(json.dumps(run_child(args.child, args.nodes, args.relinearize_threshold)))
         return
     rows = []
     env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
     for n in [int(x) for x in args.particles.split(",")]:
+        extra = [] if args.relinearize_threshold is None else ["--relinearize-threshold", str(args.relinearize_threshold)]
         res = subprocess.run(
-            [sys.executable, __file__, "--child", str(n), "--nodes", str(args.nodes)],
+            [sys.executable, __file__, "--child", str(n), "--nodes", str(args.nodes), *extra],
             capture_output=True, text=True, env=env, check=True,
         )
         row = json.loads(res.stdout.strip().splitlines()[-1])
@@ -98,7 +106,8 @@ def main() -> None:
     out.parent.mkdir(parents=True, exist_ok=True)
     out.with_suffix(".json").write_text(json.dumps(rows, indent=1) + "\n")
     lines = [
-        f"# Semantic-graph filter speed, {args.nodes}-node simulated tour (office_g), one thread",
+        f"# Semantic-graph filter speed, {args.nodes}-node simulated tour (office_g), one thread, "
+        f"iSAM2 relinearize threshold {rows[0]['relinearize_threshold'] if rows else '-'}",
         "",
         "| particles | nodes | ms/node median | ms/node mean | median nodes 50-150 | median last 100 | growth | peak RSS MB |",
         "|---|---|---|---|---|---|---|---|",

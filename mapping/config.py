@@ -158,7 +158,10 @@ class PoseGraphConfig(_Section):
     constraint_huber: float | None = Field(
         1.345, gt=0.0, description="Huber threshold (in sigmas) on scan-match constraints; None = Gaussian"
     )
-    relinearize_threshold: float = Field(0.01, gt=0.0, description="iSAM2 relinearisation threshold")
+    relinearize_threshold: float = Field(
+        0.03, gt=0.0, description="iSAM2 relinearisation threshold; 0.01 relinearised ~140 poses per update late in a "
+        "1000-node tour (benchmarks/mapping_speed.py), 0.03 gives the same map quality (docs/semantic-graph-core.md)"
+    )
     relinearize_skip: int = Field(1, ge=1, description="iSAM2: relinearise every this many updates")
     factorization: Literal["QR", "CHOLESKY"] = Field(
         "QR", description="iSAM2 elimination; QR survives ill-conditioned information (CSAIL, degenerate scans)"

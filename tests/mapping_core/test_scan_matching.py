@@ -181,3 +181,14 @@ def test_field_lookup_matches_clipped_fancy_indexing(rng):
     got = _lookup(grid, ix, iy)
     assert got.shape == (5, 4, 4, 30)
     np.testing.assert_array_equal(got, expected)
+
+
+def test_window_max_matches_sliding_window(rng):
+    from numpy.lib.stride_tricks import sliding_window_view
+
+    from mapping.scan_matching import _window_max
+
+    a = rng.random((23, 17))
+    for k in (2, 4, 5):
+        for axis in (0, 1):
+            np.testing.assert_array_equal(_window_max(a, k, axis=axis), sliding_window_view(a, k, axis=axis).max(axis=-1))

@@ -230,6 +230,10 @@ class TopologyConfig(_Section):
         "nearest_node",
         description="eq. 8-9 distance: between mean nodes (paper) or from R_i's mean node to R_j's nearest node",
     )
+    current_proposals_every: int = Field(
+        0, ge=0, description="the current region also proposes edges each time it has grown by this many nodes "
+        "(0 = only new regions propose, the paper)"
+    )
     max_edge_proposals: int = Field(8, ge=0, description="at most this many sampled edges are scan-matched per new region")
     region_scan_nodes: int = Field(12, ge=1, description="nodes nearest the mean node whose scans form a region's cloud")
     merge_overlap: float = Field(

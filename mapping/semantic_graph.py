@@ -165,10 +165,18 @@ class SemanticGraphMapper:
             if created is not None:
                 # 3-4. Edge proposals, scan-match verification, merge.
                 self._connect(p, created, merge=True)
+            elif self._proposes_from_current(p, region):
+                # Beyond the paper: a region that keeps growing (a long corridor) also proposes edges from
+                # itself, so loop closures do not wait for the next split (TopologyConfig.current_proposals_every).
+                self._connect(p, region, merge=False, exclude_current=False)
         # 6. Weight by the laser likelihood of the new scan.
         ll = self.evidence.scan_log_likelihood(node.id, p.est)
         p.log_weight += ll
         p.cumulative += ll
+
+    def _proposes_from_current(self, p: Particle, region: int) -> bool:
+        every = self.config.topology.current_proposals_every
+        return every > 0 and len(p.topology.members[region]) % every == 0
 
     def _allocate_region(self, p: Particle, k: int) -> int | None:
         """Baseline (old framework): a new sequential region every ``baseline_region_nodes`` nodes."""

@@ -164,3 +164,11 @@ def test_region_edge_information_is_in_the_factor_frame_and_frees_a_degenerate_d
     cov = np.linalg.inv(weak)
     assert np.sqrt(cov[0, 0]) > 1.5  # the free direction gets about degenerate_sigma (2 m)
     assert np.sqrt(cov[1, 1]) < 0.2  # the constrained one keeps the floor
+
+
+def test_current_region_proposals_add_edge_attempts(revisit_run) -> None:
+    _, events, _ = revisit_run
+    base = dict(particles=ParticleConfig(count=4, seed=0), bisection=BisectionConfig(alpha=20.0))
+    off = SemanticGraphMapper(SemmapConfig(**base)).run(events)
+    on = SemanticGraphMapper(SemmapConfig(**base, topology=TopologyConfig(current_proposals_every=3))).run(events)
+    assert sum(p.edges_tried for p in on.particles) > sum(p.edges_tried for p in off.particles)

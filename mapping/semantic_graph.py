@@ -251,13 +251,14 @@ class SemanticGraphMapper:
         # share of explained points than a revisit found by a proposed edge.
         adjacent: list[tuple[int, object]] = []
         if cfg.merge_adjacent_overlap is not None:
-            for rj in sorted(existing - {ri, rc}):
-                if rj not in topo.members:
-                    continue
+            for rj in sorted(existing - {rc}):
                 mj = self._anchor_node(p, rj, mi)
+                # The similarity gate reads cached overlaps; the region match is a correlative search: gate first.
+                if not self._similar(p, topo.members[ri], topo.members[rj], mi, mj):
+                    continue
                 window = self._search_window(self._summed_cov(p, mi, mj))
                 match = self.evidence.match_regions(topo.members[ri], topo.members[rj], p.est, window=window, ref_anchor=mj)
-                if match.result.converged and self._similar(p, topo.members[ri], topo.members[rj], mi, mj):
+                if match.result.converged:
                     adjacent.append((rj, match))
         # Merge test (§IV-A.3) against the regions just connected by an accepted edge and the adjacent ones
         # that passed the similarity gate above. "...whether it is possible to merge with each region to which
@@ -268,8 +269,6 @@ class SemanticGraphMapper:
         tests = [(rj, m, cfg.merge_overlap) for rj, m in accepted]
         tests += [(rj, m, cfg.merge_adjacent_overlap) for rj, m in adjacent]
         for rj, match, share in sorted(tests, key=lambda a: -a[1].result.fitness):
-            if rj not in topo.members or rj == target:
-                continue
             if not self.evidence.explains(match, size_i, len(topo.members[rj]), share=share):
                 continue
             if target is None:

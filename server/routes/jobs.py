@@ -284,18 +284,14 @@ JOB_VIEWER_COOKIE = "semmap_job_viewer"
 
 @router.get("/{job_id}/viewer/", response_class=HTMLResponse, include_in_schema=False)
 def job_viewer_page(job_id: str, request: Request, store: StoreDep, ticket: Annotated[str | None, Query()] = None) -> HTMLResponse:
-    from importlib import resources
+    from server.routes.viewer import viser_client_page
 
     problem = _job_viewer_allowed(request.app, job_id, ticket, dict(request.cookies))
     if problem:
         raise HTTPException(401, problem)
     _done_communities(store, job_id)
     _job_viewers(request).get(job_id, _job_folder(store, job_id))
-    response = HTMLResponse(resources.files("viser").joinpath("client/build/index.html").read_text())
-    if ticket:
-        # The viser client opens its websocket at the page's path without the slash.
-        response.set_cookie(JOB_VIEWER_COOKIE, ticket, httponly=True, samesite="strict", path=f"/api/jobs/{job_id}/viewer")
-    return response
+    return viser_client_page(ticket, cookie=JOB_VIEWER_COOKIE, socket_path=f"/api/jobs/{job_id}/viewer")
 
 
 @router.websocket("/{job_id}/viewer")

@@ -74,11 +74,16 @@ def viewer_page(session_id: str, request: Request, ticket: Annotated[str | None,
     if live is None:
         raise HTTPException(404, f"session_id: no session {session_id!r}")
     viewers.get(live)
-    html = resources.files("viser").joinpath("client/build/index.html").read_text()
-    response = HTMLResponse(html)
+    return viser_client_page(ticket, cookie=VIEWER_COOKIE, socket_path=f"/viewer/{session_id}")
+
+
+def viser_client_page(ticket: str | None, *, cookie: str, socket_path: str) -> HTMLResponse:
+    """viser's browser client; a ticket from the URL is kept as an HttpOnly cookie scoped to ``socket_path``,
+    the page's path without the slash, where the client opens its websocket (shared by the session and the
+    community-job viewers)."""
+    response = HTMLResponse(resources.files("viser").joinpath("client/build/index.html").read_text())
     if ticket:
-        # Path without the slash: the viser client opens its websocket at "/viewer/<id>" (no slash).
-        response.set_cookie(VIEWER_COOKIE, ticket, httponly=True, samesite="strict", path=f"/viewer/{session_id}")
+        response.set_cookie(cookie, ticket, httponly=True, samesite="strict", path=socket_path)
     return response
 
 

@@ -84,3 +84,25 @@ def post_tour(client: httpx.Client, session: str, records: list[dict], *, batch:
 
 def without_input(doc: dict) -> dict:
     return {**doc, "provenance": {k: v for k, v in doc["provenance"].items() if k != "input"}}
+
+
+def route_archive(root: Path) -> bytes:
+    """A route folder as the ``.tar.gz`` that ``POST /api/jobs/communities`` takes (one top folder ``route``)."""
+    import io
+    import tarfile
+
+    buf = io.BytesIO()
+    with tarfile.open(fileobj=buf, mode="w:gz") as tar:
+        tar.add(root, arcname="route")
+    return buf.getvalue()
+
+
+def wait_for_job(client: httpx.Client, job: str, *, timeout_s: float = 120.0) -> dict:
+    """Poll ``GET /api/jobs/{job}`` until the job is done, failed or cancelled; returns its last row."""
+    row: dict = {}
+    for _ in range(int(timeout_s / 0.1)):
+        row = client.get(f"/api/jobs/{job}").json()
+        if row["state"] in ("done", "failed", "cancelled"):
+            break
+        time.sleep(0.1)
+    return row

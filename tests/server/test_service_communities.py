@@ -2,12 +2,10 @@
 
 from __future__ import annotations
 
-import io
 import json
-import tarfile
-import time
 
 import numpy as np
+from service_helpers import route_archive, wait_for_job
 
 
 def test_communities_job_equals_the_library(server, tmp_path) -> None:
@@ -17,21 +15,14 @@ def test_communities_job_equals_the_library(server, tmp_path) -> None:
 
     root = tmp_path / "route"
     simulate_route(root, rng=np.random.default_rng(0), n_frames=120, n_areas=3, width=160, height=120)
-    buf = io.BytesIO()
-    with tarfile.open(fileobj=buf, mode="w:gz") as tar:
-        tar.add(root, arcname="route")
     c = server.client()
     r = c.post(
-        "/api/jobs/communities", files={"file": ("route.tar.gz", buf.getvalue())},
+        "/api/jobs/communities", files={"file": ("route.tar.gz", route_archive(root))},
         data={"algorithm": "louvain", "resolution": "1.0", "seed": "3"},
     )  # fmt: skip
     assert r.status_code == 202, r.text
     job = r.json()["job"]
-    for _ in range(1200):
-        row = c.get(f"/api/jobs/{job}").json()
-        if row["state"] in ("done", "failed", "cancelled"):
-            break
-        time.sleep(0.1)
+    row = wait_for_job(c, job)
     assert row["state"] == "done", row
     got = c.get(f"/api/jobs/{job}/result").json()
     want = run_communities(root, settings=UrbanConfig(algorithm="louvain", resolution=1.0, seed=3))

@@ -3,12 +3,9 @@
 from __future__ import annotations
 
 import asyncio
-import io
 import json
 import subprocess
 import sys
-import tarfile
-import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -20,7 +17,7 @@ import pytest
 import viser
 import websockets
 import zstandard
-from service_helpers import ROOT, ServerProcess
+from service_helpers import ROOT, ServerProcess, route_archive, wait_for_job
 
 SETTINGS = {"algorithm": "louvain", "resolution": "1.0", "seed": "3"}
 
@@ -33,20 +30,13 @@ def finished(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[ServerP
     tmp = tmp_path_factory.mktemp("communities")
     root = tmp / "route"
     simulate_route(root, rng=np.random.default_rng(0), n_frames=120, n_areas=3, width=160, height=120)
-    buf = io.BytesIO()
-    with tarfile.open(fileobj=buf, mode="w:gz") as tar:
-        tar.add(root, arcname="route")
     server = ServerProcess(tmp / "data")
     try:
         c = server.client()
-        r = c.post("/api/jobs/communities", files={"file": ("route.tar.gz", buf.getvalue())}, data=SETTINGS)
+        r = c.post("/api/jobs/communities", files={"file": ("route.tar.gz", route_archive(root))}, data=SETTINGS)
         assert r.status_code == 202, r.text
         job = r.json()["job"]
-        for _ in range(1200):
-            row = c.get(f"/api/jobs/{job}").json()
-            if row["state"] in ("done", "failed", "cancelled"):
-                break
-            time.sleep(0.1)
+        row = wait_for_job(c, job)
         assert row["state"] == "done", row
         yield server, job, root, c.get(f"/api/jobs/{job}/result").json()
     finally:

@@ -10,8 +10,6 @@ bound to ``127.0.0.1`` on a port the OS picks, reached only through the authenti
 from __future__ import annotations
 
 import json
-import threading
-from collections import OrderedDict
 from pathlib import Path
 
 import cv2
@@ -19,6 +17,7 @@ import numpy as np
 
 from mapping.urban.figures import community_colours
 from mapping.urban.result_files import SIMILARITY_PNG, THUMBS, ResultLayout
+from server.viewer import KeyedViewers
 
 
 def _read_rgb(path: Path) -> np.ndarray | None:
@@ -78,15 +77,14 @@ class CommunityViewer:
         self.server.stop()
 
 
-class CommunityViewerPool:
+class CommunityViewerPool(KeyedViewers[CommunityViewer]):
     """Viewers of finished community jobs, started on demand; the least recently opened one is
     stopped when more than ``limit`` run (each holds a port and a thread)."""
 
     def __init__(self, *, host: str = "127.0.0.1", limit: int = 4) -> None:
+        super().__init__()
         self.host = host
         self.limit = limit
-        self._viewers: OrderedDict[str, CommunityViewer] = OrderedDict()
-        self._lock = threading.Lock()
 
     def get(self, job_id: str, folder: Path) -> CommunityViewer:
         with self._lock:
@@ -98,14 +96,3 @@ class CommunityViewerPool:
         for o in old:
             o.close()
         return v
-
-    def existing(self, job_id: str) -> CommunityViewer | None:
-        with self._lock:
-            return self._viewers.get(job_id)
-
-    def close(self) -> None:
-        with self._lock:
-            viewers = list(self._viewers.values())
-            self._viewers.clear()
-        for v in viewers:
-            v.close()

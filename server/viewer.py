@@ -12,7 +12,8 @@ from __future__ import annotations
 import colorsys
 import threading
 import time
-from typing import Any
+from collections import OrderedDict
+from typing import Any, Generic, Protocol, TypeVar
 
 import numpy as np
 
@@ -149,14 +150,39 @@ class SessionViewer:
         self.server.stop()
 
 
-class ViewerPool:
+class _Closable(Protocol):
+    def close(self) -> None: ...
+
+
+V = TypeVar("V", bound=_Closable)
+
+
+class KeyedViewers(Generic[V]):
+    """Running viewers by key (a session or a job id), behind one lock; subclasses start them in ``get``."""
+
+    def __init__(self) -> None:
+        self._viewers: OrderedDict[str, V] = OrderedDict()
+        self._lock = threading.Lock()
+
+    def existing(self, key: str) -> V | None:
+        with self._lock:
+            return self._viewers.get(key)
+
+    def close(self) -> None:
+        with self._lock:
+            viewers = list(self._viewers.values())
+            self._viewers.clear()
+        for v in viewers:
+            v.close()
+
+
+class ViewerPool(KeyedViewers["SessionViewer"]):
     """Viewers started on demand, one per session, stopped with the session or the server."""
 
     def __init__(self, registry: SessionRegistry, *, host: str = "127.0.0.1") -> None:
+        super().__init__()
         self.registry = registry
         self.host = host
-        self._viewers: dict[str, SessionViewer] = {}
-        self._lock = threading.Lock()
         registry.on_delete.append(self.stop)
 
     def get(self, live: LiveSession) -> SessionViewer:
@@ -166,19 +192,8 @@ class ViewerPool:
                 v = self._viewers[live.row.id] = SessionViewer(live, host=self.host)
             return v
 
-    def existing(self, session_id: str) -> SessionViewer | None:
-        with self._lock:
-            return self._viewers.get(session_id)
-
     def stop(self, session_id: str) -> None:
         with self._lock:
             v = self._viewers.pop(session_id, None)
         if v is not None:
-            v.close()
-
-    def close(self) -> None:
-        with self._lock:
-            viewers = list(self._viewers.values())
-            self._viewers.clear()
-        for v in viewers:
             v.close()

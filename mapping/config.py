@@ -202,10 +202,19 @@ class UrbanConfig(_Section):
     descriptor_smoothing: int = Field(
         0, ge=0, description="frames; each D_v averaged over ±this many frames before the graph (not in the paper; 0 = off)"
     )
+    temporal_weight: float | None = Field(
+        None, gt=0.0, description="kNN graph: an edge between frames within the temporal window weighs this × its "
+        "similarity (route contiguity vs appearance; not in the paper). None = 4 with the γ sweep's revisit rule, "
+        "else 1 (plain similarity); see route_edge_weight"
+    )
     # Communities (eq. 2): Leiden (paper) or Louvain, best modularity over seeds.
     algorithm: Literal["leiden", "louvain"] = Field("leiden", description="paper: Leiden (LeCDA)")
     implementation: Literal["igraph", "leidenalg"] = "igraph"
     resolution: float | None = Field(None, gt=0.0, description="gamma of eq. 2; None = sweep (paper ref [39])")
+    resolution_rule: Literal["modularity", "revisit_modularity"] = Field(
+        "revisit_modularity", description="sweep: keep the partition of max plain modularity on the whole graph, or on "
+        "the edges beyond the temporal window only (descriptor links, not route contiguity; not in the paper)"
+    )
     sweep: tuple[float, ...] = Field(
         tuple(round(2.0 ** (k / 3.0), 3) for k in range(-10, 4)), description="γ grid, log-spaced 0.1..2 with 1"
     )
@@ -216,6 +225,16 @@ class UrbanConfig(_Section):
     # Baselines (§4.2, Table 2): bag of visual words.
     bow_vocabulary: int = Field(200, ge=2, description="k-means words (paper: unstated)")
     bow_features: int = Field(500, ge=10, description="keypoints per frame")
+
+    @property
+    def route_edge_weight(self) -> float:
+        """The temporal-window edge weight in use. Its default goes with the revisit rule: a strong route chain
+        keeps each swept partition a union of route stretches, and the rule picks the γ whose unions explain
+        the revisit links (chosen on held-out CamVid sequences, docs/urban.md). With a fixed γ or the plain rule
+        the graph stays the plain similarity graph (a fixed γ = 1 would over-split a weighted chain)."""
+        if self.temporal_weight is not None:
+            return self.temporal_weight
+        return 4.0 if self.resolution is None and self.resolution_rule == "revisit_modularity" else 1.0
 
 
 class TopologyConfig(_Section):

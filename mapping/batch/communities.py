@@ -121,11 +121,11 @@ def distributed_communities(
     """:func:`mapping.urban.pipeline.run_communities` with stages 1-2 on ``client``'s workers."""
     from distributed import as_completed
 
-    from mapping.urban.communities import Cancelled, best_partition, sweep_resolution
+    from mapping.urban.communities import Cancelled
     from mapping.urban.descriptors import descriptors
     from mapping.urban.evaluation import per_area_accuracy
     from mapping.urban.features import SlotFeatures
-    from mapping.urban.pipeline import build_result
+    from mapping.urban.pipeline import build_result, communities_of_graph
     from mapping.urban.route import read_route
 
     cfg = settings or UrbanConfig()
@@ -154,13 +154,8 @@ def distributed_communities(
                                   block=block)  # fmt: skip
     if cancelled():
         raise Cancelled("cancelled after building the graph")
-    g = graph.to_igraph()
-    kw = dict(algorithm=cfg.algorithm, implementation=cfg.implementation, seed=cfg.seed, n_seeds=cfg.n_seeds,
-              should_cancel=should_cancel)  # fmt: skip
-    if cfg.resolution is not None:
-        part, sweep = best_partition(g, resolution=cfg.resolution, **kw), None  # type: ignore[arg-type]
-    else:
-        part, sweep = sweep_resolution(g, grid=cfg.sweep, progress=lambda f: report(0.65 + 0.34 * f, "sweep"), **kw)  # type: ignore[arg-type]
+    part, sweep = communities_of_graph(graph, cfg=cfg, should_cancel=should_cancel,
+                                       progress=lambda f: report(0.65 + 0.34 * f, "sweep"))  # fmt: skip
     result = build_result(route.names, part, sweep, cfg=cfg, graph_kind=graph.kind)
     if route.truth is not None:
         result.evaluation = per_area_accuracy(

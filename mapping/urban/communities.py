@@ -146,8 +146,10 @@ def sweep_resolution(
     should_cancel: Cancel | None = None,
     progress: Callable[[float], None] | None = None,
     same: float = 0.95,
+    score_graph: ig.Graph | None = None,
 ) -> tuple[Partition, list[Partition]]:
-    """Best partition at each γ of ``grid`` (ascending) and the chosen one (:func:`choose_resolution`)."""
+    """Best partition at each γ of ``grid`` (ascending) and the chosen one (:func:`choose_resolution`,
+    scored on ``score_graph`` when given, else on ``g``)."""
     parts: list[Partition] = []
     grid = sorted(grid)
     for n, gamma in enumerate(grid):
@@ -159,13 +161,18 @@ def sweep_resolution(
         )  # fmt: skip
         if progress is not None:
             progress((n + 1) / len(grid))
-    return choose_resolution(parts, g=g, same=same), parts
+    return choose_resolution(parts, g=g if score_graph is None else score_graph, same=same), parts
 
 
 def choose_resolution(parts: list[Partition], *, g: ig.Graph, same: float = 0.95) -> Partition:
     """The paper's rule (§3.2: "we choose maximum modularity"): the sweep partition of highest plain
-    modularity Q (γ = 1), to 3 decimals; ties go to the partition persisting over the widest run of γ
-    (adjacent sweep partitions with NMI ≥ ``same``, ref. [39]), then to the γ nearest 1."""
+    modularity Q (γ = 1) on ``g``, to 3 decimals; ties go to the partition persisting over the widest run
+    of γ (adjacent sweep partitions with NMI ≥ ``same``, ref. [39]), then to the γ nearest 1.
+
+    ``g`` may be another graph on the same frames than the one clustered: the pipeline's default passes
+    the revisit edges only (:func:`mapping.urban.similarity_graph.revisit_edges`), so that Q measures how
+    well a partition explains descriptor similarity beyond route contiguity (docs/urban.md). A graph with
+    no edge scores every partition 0 (the tie-breaks decide)."""
     run_length: dict[int, int] = {}
     start = 0
     for i in range(1, len(parts) + 1):
@@ -173,7 +180,7 @@ def choose_resolution(parts: list[Partition], *, g: ig.Graph, same: float = 0.95
             for j in range(start, i):
                 run_length[j] = i - start
             start = i
-    q1 = [modularity(g, p.membership) for p in parts]
+    q1 = [modularity(g, p.membership) if g.ecount() else 0.0 for p in parts]
     best = max(
         range(len(parts)),
         key=lambda i: (round(q1[i], 3), run_length[i], -abs(np.log(parts[i].resolution))),

@@ -21,7 +21,7 @@ from mapping.urban.features import route_slots
 from mapping.urban.result import CommunityResult, SweepEntry
 from mapping.urban.route import read_route
 from mapping.urban.similarity import prepare
-from mapping.urban.similarity_graph import SimilarityGraph, build_graph
+from mapping.urban.similarity_graph import SimilarityGraph, build_graph, revisit_edges, weight_temporal
 
 Progress = Callable[[float, str], None]
 ShouldCancel = Callable[[], bool]
@@ -45,13 +45,33 @@ def cluster_descriptors(
     )  # fmt: skip
     if should_cancel is not None and should_cancel():
         raise Cancelled("cancelled after building the graph")
+    part, parts = communities_of_graph(graph, cfg=cfg, should_cancel=should_cancel, progress=progress)
+    return part, parts, graph
+
+
+def communities_of_graph(
+    graph: SimilarityGraph,
+    *,
+    cfg: UrbanConfig,
+    should_cancel: ShouldCancel | None = None,
+    progress: Callable[[float], None] | None = None,
+) -> tuple[Partition, list[Partition] | None]:
+    """Communities of a frame graph (fixed γ, or the γ sweep), shared by the local and distributed pipelines.
+
+    The kNN graph's temporal-window edges weigh ``cfg.route_edge_weight`` × their similarity, and with
+    ``cfg.resolution_rule = "revisit_modularity"`` the sweep keeps the partition of highest modularity on the
+    edges beyond the window (both not in the paper; docs/urban.md)."""
+    if graph.kind == "knn":
+        graph = weight_temporal(graph, window=cfg.temporal_window, weight=cfg.route_edge_weight)
     g = graph.to_igraph()
     kw = dict(algorithm=cfg.algorithm, implementation=cfg.implementation, seed=cfg.seed, n_seeds=cfg.n_seeds,
               should_cancel=should_cancel)  # fmt: skip
     if cfg.resolution is not None:
-        return best_partition(g, resolution=cfg.resolution, **kw), None, graph  # type: ignore[arg-type]
-    chosen, parts = sweep_resolution(g, grid=cfg.sweep, progress=progress, **kw)  # type: ignore[arg-type]
-    return chosen, parts, graph
+        return best_partition(g, resolution=cfg.resolution, **kw), None  # type: ignore[arg-type]
+    score = None
+    if cfg.resolution_rule == "revisit_modularity":
+        score = revisit_edges(graph, window=cfg.temporal_window).to_igraph()
+    return sweep_resolution(g, grid=cfg.sweep, progress=progress, score_graph=score, **kw)  # type: ignore[arg-type]
 
 
 def build_result(

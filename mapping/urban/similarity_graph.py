@@ -173,6 +173,26 @@ def assemble_knn_graph(
     return SimilarityGraph(n, edges[keep], w[keep], "knn")
 
 
+def weight_temporal(graph: SimilarityGraph, *, window: int, weight: float) -> SimilarityGraph:
+    """The graph with every edge between frames at most ``window`` apart along the route (the temporal
+    window's edges, and kNN edges that fall inside it) weighted ``weight`` × its similarity.
+
+    Not in the paper (whose M has no route edges): the window encodes route contiguity, the odometry
+    side of a drive, and ``weight`` sets how much it counts against appearance. Modularity is invariant
+    to scaling all weights, so only this ratio matters. ``weight`` = 1 returns the graph unchanged."""
+    if weight == 1.0 or window <= 0 or len(graph.weights) == 0:
+        return graph
+    near = (graph.edges[:, 1] - graph.edges[:, 0]) <= window
+    return SimilarityGraph(graph.n, graph.edges, np.where(near, weight * graph.weights, graph.weights), graph.kind)
+
+
+def revisit_edges(graph: SimilarityGraph, *, window: int) -> SimilarityGraph:
+    """Only the edges between frames more than ``window`` apart along the route: the links that descriptor
+    similarity alone put there (a revisit, a look-alike street), not route contiguity."""
+    far = (graph.edges[:, 1] - graph.edges[:, 0]) > window
+    return SimilarityGraph(graph.n, graph.edges[far], graph.weights[far], graph.kind)
+
+
 def build_graph(
     x: np.ndarray,
     similarity: SimilarityName,

@@ -31,13 +31,18 @@ def test_round_trip(cli_route: Path, tmp_path: Path) -> None:
     gj = tmp_path / "res" / "communities.geojson"
     res = runner.invoke(app, ["communities", str(cli_route), "--out", str(out), "--descriptor", "case2",
                               "--similarity", "l2", "--algorithm", "leiden", "--implementation", "igraph",
-                              "--graph", "knn", "--seed", "4", "--resolution", "1.0", "--geojson", str(gj)])  # fmt: skip
+                              "--graph", "knn", "--seed", "4", "--geojson", str(gj)])  # fmt: skip
     assert res.exit_code == 0, res.output
     doc = json.loads(out.read_text())
     for key in ("communities", "modularity", "algorithm", "implementation", "resolution", "descriptor",
                 "similarity", "graph", "seed"):  # fmt: skip
         assert key in doc
-    assert (doc["descriptor"], doc["similarity"], doc["graph"], doc["resolution"]) == ("case2", "l2", "knn", 1.0)
+    assert (doc["descriptor"], doc["similarity"], doc["graph"]) == ("case2", "l2", "knn")
+    assert [e["resolution"] for e in doc["sweep"] if e["chosen"]] == [doc["resolution"]]
+    # A fixed γ is honoured (no sweep in the result).
+    fixed = tmp_path / "fixed" / "result.json"
+    assert runner.invoke(app, ["communities", str(cli_route), "--out", str(fixed), "--resolution", "1.0"]).exit_code == 0
+    assert json.loads(fixed.read_text())["resolution"] == 1.0 and "sweep" not in json.loads(fixed.read_text())
     assert doc["seed"] in range(4, 9) and len(doc["communities"]) >= 180
     result = CommunityResult.read(out)
     assert result.evaluation is not None and result.evaluation["mean_per_area"] >= 0.9
@@ -73,7 +78,7 @@ def test_localise_with_disparity(cli_route: Path, tmp_path: Path) -> None:
     from mapping.urban.route import read_route
 
     idx = tmp_path / "r.index.npz"
-    res = run_communities(cli_route, settings=UrbanConfig(workers=1, resolution=1.0), index_out=idx)
+    res = run_communities(cli_route, settings=UrbanConfig(workers=1), index_out=idx)
     index = LocalisationIndex.load(idx)
     route = read_route(cli_route)
     picks = [5, 60, 120, 170]

@@ -8,7 +8,10 @@ from hypothesis import strategies as st
 
 from mapping.urban.descriptors import SlotFeatures, descriptors
 from mapping.urban.similarity import pairwise, prepare
-from mapping.urban.similarity_graph import dense_graph, knn_graph
+import pytest
+
+from mapping.urban.communities import Partition, choose_resolution, modularity
+from mapping.urban.similarity_graph import SimilarityGraph, dense_graph, knn_graph, revisit_edges, weight_temporal
 
 
 def clustered(n: int, d: int, rng: np.random.Generator) -> np.ndarray:
@@ -108,3 +111,59 @@ def test_descriptor_smoothing_is_a_moving_mean() -> None:
     np.testing.assert_allclose(out[3], d[2:5].mean(0))
     np.testing.assert_allclose(out[5], d[4:6].mean(0))
     assert smooth_along_route(d, 0) is d
+
+
+def revisit_route_graph(temporal: float = 1.0) -> SimilarityGraph:
+    """12 frames in four stretches S1 S2 S3 S4 of 3 frames; S3 revisits S1's area and S4 S2's: a chain of
+    route edges (weight ``temporal``) and three descriptor links between each stretch and its revisit."""
+    chain = [(i, i + 1) for i in range(11)]
+    links = [(i, i + 6) for i in range(6)]
+    return SimilarityGraph(12, np.array(chain + links), np.array([temporal] * 11 + [1.0] * 6), "knn")
+
+
+def test_weight_temporal_scales_only_edges_inside_the_window() -> None:
+    g = SimilarityGraph(4, np.array([[0, 1], [0, 3], [1, 2], [1, 3]]), np.array([0.5, 0.25, 0.75, 1.0]), "knn")
+    w = weight_temporal(g, window=1, weight=4.0)
+    np.testing.assert_array_equal(w.edges, g.edges)
+    np.testing.assert_allclose(w.weights, [2.0, 0.25, 3.0, 1.0])
+    np.testing.assert_allclose(weight_temporal(g, window=2, weight=3.0).weights, [1.5, 0.25, 2.25, 3.0])
+    assert weight_temporal(g, window=1, weight=1.0) is g
+    far = revisit_edges(g, window=1)
+    assert far.edges.tolist() == [[0, 3], [1, 3]] and far.weights.tolist() == [0.25, 1.0]
+
+
+def test_revisit_modularity_prefers_the_partition_joining_revisits() -> None:
+    g = weight_temporal(revisit_route_graph(), window=1, weight=4.0)
+    stretches = np.repeat([0, 1, 2, 3], 3)
+    areas = np.tile(np.repeat([0, 1], 3), 2)
+    parts = [Partition(m, 0.0, r, 0, np.ones(12)) for m, r in ((stretches, 1.0), (areas, 0.5))]
+    full, far = g.to_igraph(), revisit_edges(g, window=1).to_igraph()
+    # Whole graph: route contiguity dominates, cutting the route into its stretches scores higher.
+    # m = 11·4 + 6 = 50; stretches hold 32 of it, degrees 23, 27, 27, 23; the two areas hold 38, degrees 50, 50.
+    assert modularity(full, stretches) == pytest.approx(32 / 50 - 2 * (0.23**2 + 0.27**2))
+    assert modularity(full, areas) == pytest.approx(38 / 50 - 0.5)
+    assert choose_resolution(parts, g=full) is parts[0]
+    # Revisit edges only: each area holds all its links (Q = 1 - 2·(1/2)²), a stretch holds none (Q = -4·(1/4)²).
+    assert modularity(far, areas) == pytest.approx(0.5)
+    assert modularity(far, stretches) == pytest.approx(-0.25)
+    assert choose_resolution(parts, g=far) is parts[1]
+
+
+def test_default_sweep_joins_the_revisits_of_a_hand_made_route() -> None:
+    from mapping.config import UrbanConfig
+    from mapping.urban.pipeline import communities_of_graph
+
+    g = revisit_route_graph(temporal=0.5)  # route edges weigh 4 · 0.5 = 2 after the default temporal_weight
+    joined, _ = communities_of_graph(g, cfg=UrbanConfig(temporal_window=1))
+    assert joined.membership.tolist() == [0, 0, 0, 1, 1, 1, 0, 0, 0, 1, 1, 1]
+    plain, _ = communities_of_graph(g, cfg=UrbanConfig(temporal_window=1, resolution_rule="modularity", temporal_weight=4))
+    assert plain.membership.tolist() == [0, 0, 0, 1, 1, 1, 2, 2, 2, 3, 3, 3]  # the plain rule keeps the stretches
+
+
+def test_route_edge_weight_default_goes_with_the_revisit_rule() -> None:
+    from mapping.config import UrbanConfig
+
+    assert UrbanConfig().route_edge_weight == 4.0
+    assert UrbanConfig(resolution=1.0).route_edge_weight == 1.0  # a fixed γ: the plain similarity graph
+    assert UrbanConfig(resolution_rule="modularity").route_edge_weight == 1.0  # the paper's rule
+    assert UrbanConfig(resolution=1.0, temporal_weight=2.5).route_edge_weight == 2.5

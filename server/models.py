@@ -88,6 +88,10 @@ class JobOut(BaseModel):
     progress: float
     error: str | None
     events_url: str
+    # Extensions (the jobs list of the web page shows them).
+    created: float | None = Field(None, description="Unix time the job was created")
+    filename: str | None = Field(None, description="the uploaded (or simulated) file's name")
+    settings: dict[str, Any] | None = Field(None, description="a communities job's chosen UrbanConfig fields")
 
 
 class WhereAnswer(BaseModel):

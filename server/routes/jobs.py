@@ -34,6 +34,7 @@ def job_out(row: JobRow, signer: Any) -> JobOut:
     return JobOut(
         id=row.id, kind=row.kind, session=row.session, state=row.state,  # type: ignore[arg-type]
         progress=row.progress, error=row.error, events_url=f"/api/jobs/{row.id}/events?ticket={ticket}",
+        created=row.created, filename=row.params.get("filename"), settings=row.params.get("settings"),
     )  # fmt: skip
 
 
@@ -69,6 +70,17 @@ def post_communities(
     job = jobs.create("communities", session=None, blob=name, params={"filename": filename, "settings": chosen})
     ticket, _ = signer.issue(f"job:{job}")
     return JobCreated(job=job, events_url=f"/api/jobs/{job}/events?ticket={ticket}")
+
+
+@router.get("", response_model=list[JobOut], dependencies=[Authorized])
+def list_jobs(
+    store: StoreDep, signer: SignerDep,
+    kind: Annotated[Literal["log", "communities"] | None, Query(description="only jobs of this kind")] = None,
+    limit: Annotated[int, Query(ge=1, le=1000)] = 100,
+) -> list[JobOut]:  # fmt: skip
+    """Jobs, newest first (extension: the web page's jobs panel lists them)."""
+    rows = [r for r in store.jobs() if kind is None or r.kind == kind]
+    return [job_out(r, signer) for r in reversed(rows[-limit:])]
 
 
 @router.get("/{job_id}", response_model=JobOut, dependencies=[Authorized])

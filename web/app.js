@@ -21,6 +21,10 @@ const postJSON = (path, body) =>
 
 function setStatus(text) { $("status").textContent = text; }
 
+// Other panels (jobs.js) start once the page has logged in, whichever script loads first.
+let signalReady;
+const appReady = new Promise((resolve) => { signalReady = resolve; });
+
 // -- login --------------------------------------------------------------------------------
 async function login(token) {
   await postJSON("/api/login", { token });
@@ -38,6 +42,7 @@ async function start() {
   }
   $("login").hidden = true;
   $("app").hidden = false;
+  signalReady();
   const wanted = new URLSearchParams(location.search).get("session");
   if (wanted) await pickSession(wanted);
   else if ($("session-select").value) await pickSession($("session-select").value);

@@ -1,0 +1,192 @@
+// The "Community jobs" panel: urban community clustering jobs over the REST API (docs/web.md).
+// Uses app.js's $, api and appReady; plain JS, no dependencies.
+"use strict";
+
+const TERMINAL_STATES = ["done", "failed", "cancelled"];
+// Each SSE stream holds one of the browser's ~6 connections to the server, so only the first few
+// active jobs stream their progress; the others show the list poll's numbers until a stream frees up.
+const MAX_STREAMS = 2;
+const LIST_POLL_MS = 10_000;
+const jobsPanel = { rows: new Map(), streams: new Map(), poll: null };
+
+const isActive = (row) => !TERMINAL_STATES.includes(row.state);
+
+function describeSettings(settings) {
+  const s = settings || {};
+  const gamma = s.resolution === undefined ? "γ sweep" : `γ ${s.resolution}`;
+  return [s.descriptor || "case2 (default)", s.similarity || "l2", s.algorithm || "leiden", gamma].join(" · ");
+}
+
+function link(text, href, cls) {
+  const a = document.createElement("a");
+  a.textContent = text;
+  a.href = href;
+  a.className = cls;
+  return a;
+}
+
+function button(text, cls, onClick) {
+  const b = document.createElement("button");
+  b.type = "button";
+  b.textContent = text;
+  b.className = cls;
+  b.addEventListener("click", onClick);
+  return b;
+}
+
+// -- one job's list item, updated in place --------------------------------------------------
+function jobItem(id) {
+  let li = $("cj-list").querySelector(`li[data-job="${id}"]`);
+  if (li) return li;
+  li = document.createElement("li");
+  li.dataset.job = id;
+  li.innerHTML = `<div class="cj-head"><span class="cj-name"></span><span class="cj-state"></span></div>
+    <div class="cj-meta muted"></div><progress max="1" value="0"></progress>
+    <div class="cj-error-text error"></div><div class="cj-actions"></div>`;
+  $("cj-list").prepend(li);  // newest first, as the list answer
+  return li;
+}
+
+function renderJob(id) {
+  const row = jobsPanel.rows.get(id);
+  const li = jobItem(id);
+  li.dataset.state = row.state;
+  li.querySelector(".cj-name").textContent = row.filename || id;
+  li.querySelector(".cj-state").textContent =
+    row.state === "running" ? `running ${(100 * row.progress).toFixed(0)}%` : row.state;
+  const created = row.created ? new Date(row.created * 1000).toLocaleString() : "";
+  li.querySelector(".cj-meta").textContent = `${id} · ${created} · ${describeSettings(row.settings)}`;
+  li.querySelector("progress").value = row.state === "done" ? 1 : row.progress;
+  // Server errors verbatim (a failed job names the archive member, line and field).
+  if (row.error) li.querySelector(".cj-error-text").textContent = row.error;
+  const actions = li.querySelector(".cj-actions");
+  const kind = isActive(row) ? "active" : row.state;
+  if (actions.dataset.kind === kind) return;
+  actions.dataset.kind = kind;
+  actions.innerHTML = "";
+  if (isActive(row)) actions.appendChild(button("Cancel", "cj-cancel", () => cancelJob(id)));
+  if (row.state === "done") {
+    const result = link("result.json", `/api/jobs/${id}/result`, "cj-result");
+    result.download = `communities-${id}.json`;
+    actions.append(result, " ", link("similarity", `/api/jobs/${id}/files/similarity.png`, "cj-similarity"),
+      " ", link("route", `/api/jobs/${id}/files/route.png`, "cj-route"), " ",
+      button("Viewer", "cj-viewer", () => openViewer(id)));
+    for (const a of actions.querySelectorAll("a:not([download])")) a.target = "_blank";
+  }
+}
+
+function mergeJob(row, { fromStream = false } = {}) {
+  const known = jobsPanel.rows.get(row.id);
+  // While a stream follows a job, its events are newer than a list answer's state and progress.
+  if (known && !fromStream && jobsPanel.streams.has(row.id) && isActive(row)) {
+    row = { ...row, state: known.state, progress: known.progress };
+  }
+  jobsPanel.rows.set(row.id, { ...known, ...row });
+  renderJob(row.id);
+}
+
+// -- progress streams -----------------------------------------------------------------------
+function follow(id) {
+  const row = jobsPanel.rows.get(id);
+  const es = new EventSource(row.events_url);
+  jobsPanel.streams.set(id, es);
+  const stop = () => { es.close(); jobsPanel.streams.delete(id); };
+  es.addEventListener("progress", (ev) => mergeJob(JSON.parse(ev.data), { fromStream: true }));
+  es.addEventListener("end", async () => {
+    stop();
+    await refreshJob(id);  // the full row: error text, final progress
+    ensureStreams();
+  });
+  // An expired ticket or a restarted server: ask for the job again (a fresh ticket) and re-follow.
+  es.onerror = () => {
+    stop();
+    setTimeout(async () => { await refreshJob(id); ensureStreams(); }, 2000);
+  };
+}
+
+function ensureStreams() {
+  const waiting = [...jobsPanel.rows.values()]
+    .filter((r) => isActive(r) && !jobsPanel.streams.has(r.id))
+    .sort((a, b) => (a.state === "running" ? 0 : 1) - (b.state === "running" ? 0 : 1) || a.created - b.created);
+  for (const row of waiting.slice(0, Math.max(0, MAX_STREAMS - jobsPanel.streams.size))) follow(row.id);
+}
+
+async function refreshJob(id) {
+  try {
+    mergeJob(await api(`/api/jobs/${id}`));
+  } catch (e) {
+    if (e.status === 404) { jobsPanel.rows.delete(id); jobItem(id).remove(); }
+  }
+}
+
+async function loadJobs() {
+  try {
+    const rows = await api("/api/jobs?kind=communities&limit=50");
+    const ids = new Set(rows.map((r) => r.id));
+    for (const id of [...jobsPanel.rows.keys()]) {
+      if (!ids.has(id)) { jobsPanel.rows.delete(id); jobItem(id).remove(); }
+    }
+    for (const row of [...rows].reverse()) mergeJob(row);  // oldest first, each prepended
+    ensureStreams();
+  } catch (e) { $("cj-error").textContent = e.message; }
+}
+
+// -- actions --------------------------------------------------------------------------------
+async function cancelJob(id) {
+  try { mergeJob(await api(`/api/jobs/${id}`, { method: "DELETE" })); } catch (e) {
+    jobItem(id).querySelector(".cj-error-text").textContent = e.message;
+  }
+}
+
+async function openViewer(id) {
+  try {
+    const v = await api(`/api/jobs/${id}/viewer`);
+    $("viewer").src = v.url;
+    setStatus(`community viewer of job ${id}: ${v.frames} frames, ${v.communities} communities`);
+  } catch (e) { jobItem(id).querySelector(".cj-error-text").textContent = e.message; }
+}
+
+$("cj-fixed").addEventListener("change", () => {
+  $("cj-resolution").disabled = !$("cj-fixed").checked;
+  $("cj-sweep").hidden = $("cj-fixed").checked;
+});
+
+$("cj-form").addEventListener("submit", (ev) => {
+  ev.preventDefault();
+  const file = $("cj-file").files[0];
+  if (!file) return;
+  const form = new FormData();
+  form.append("file", file);
+  const settings = {};
+  for (const name of ["descriptor", "similarity", "algorithm"]) settings[name] = $(`cj-${name}`).value;
+  if ($("cj-fixed").checked) settings.resolution = Number($("cj-resolution").value);
+  for (const [name, value] of Object.entries(settings)) form.append(name, String(value));
+  $("cj-error").textContent = "";
+  $("cj-start").disabled = true;
+  const bar = $("cj-upload");
+  bar.hidden = false;
+  bar.value = 0;
+  const xhr = new XMLHttpRequest();
+  xhr.open("POST", "/api/jobs/communities");
+  xhr.upload.onprogress = (e) => { if (e.lengthComputable) bar.value = e.loaded / e.total; };
+  const done = () => { $("cj-start").disabled = false; bar.hidden = true; };
+  xhr.onerror = () => { done(); $("cj-error").textContent = "upload failed: the server did not answer"; };
+  xhr.onload = () => {
+    done();
+    let body = {};
+    try { body = JSON.parse(xhr.responseText || "{}"); } catch (e) { body = { detail: xhr.responseText }; }
+    if (xhr.status !== 202) {
+      $("cj-error").textContent = body.detail || `upload failed (HTTP ${xhr.status})`;
+      return;
+    }
+    mergeJob({ id: body.job, kind: "communities", state: "queued", progress: 0, error: null,
+      events_url: body.events_url, created: Date.now() / 1000, filename: file.name, settings });
+    ensureStreams();
+  };
+  xhr.send(form);
+});
+
+appReady.then(() => {
+  loadJobs();
+  if (!jobsPanel.poll) jobsPanel.poll = setInterval(loadJobs, LIST_POLL_MS);
+});

@@ -55,6 +55,32 @@ def cross_half_knn(desc: np.ndarray, truth: np.ndarray, half: np.ndarray, k: int
     return float(np.mean(pred == truth[half == 1]))
 
 
+def other_half_links(desc: np.ndarray, seg: np.ndarray, k: int = 15) -> np.ndarray:
+    """Per half (area·2 + visit), the share of its frames' k most similar frames *outside that half* that lie in the
+    same area's other half (a label-using diagnostic: 1.0 = every descriptor link that leaves a stretch finds
+    its revisit; the kNN graph cannot join two halves whose links go elsewhere)."""
+    x = prepare(desc, "l2")
+    s = pairwise(x, x, "l2")
+    s[seg[:, None] == seg[None, :]] = -np.inf
+    top = np.argsort(-s, axis=1)[:, :k]
+    return np.array([float(np.mean(seg[top[seg == h]] == (h ^ 1))) for h in range(int(seg.max()) + 1)])
+
+
+def majority_accuracy(truth: np.ndarray, membership: np.ndarray) -> float:
+    """Mean per-area accuracy when every community goes to its majority area (many-to-one): what the
+    one-to-one matching costs."""
+    pred = np.empty_like(truth)
+    for c in np.unique(membership):
+        pred[membership == c] = np.bincount(truth[membership == c]).argmax()
+    return float(np.mean([np.mean(pred[truth == a] == a) for a in np.unique(truth)]))
+
+
+def confusion(seg: np.ndarray, membership: np.ndarray) -> np.ndarray:
+    out = np.zeros((int(seg.max()) + 1, int(membership.max()) + 1), int)
+    np.add.at(out, (seg, membership), 1)
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
@@ -66,14 +92,19 @@ def main() -> None:
     route = read_route(root)
     truth = np.array([route.truth[n] for n in route.names])  # type: ignore[index]
     half = halves(truth)
+    seg = 2 * truth + half
     settings = [("case1", "l2", "image_plane"), ("case1", "sad", "image_plane"), ("case1", "jaccard", "image_plane"),
                 ("case2", "l2", "image_plane"), ("case3", "l2", "image_plane"), ("case2", "l2", "flat_ground"),
                 ("case4", "l2", "flat_ground")]  # fmt: skip
     algos = ["leiden", "louvain"]
     if args.quick:
-        settings, algos = settings[:1] + settings[3:4], ["leiden"]
+        settings, algos = settings[:1] + settings[5:6], ["leiden"]
     rows: list[dict[str, object]] = []
     slots_by_mode: dict[str, object] = {}
+    confusions: dict[str, object] = {}
+    # Each setting: the default sweep (route edges α = 4, revisit rule), the paper's sweep rule (plain Q, α = 1)
+    # and a fixed γ = 1 (plain graph).
+    runs = [("sweep", None, "revisit_modularity"), ("paper rule", None, "modularity"), ("fixed", 1.0, "modularity")]
     for case, sim, mono in settings:
         cfg0 = UrbanConfig(monocular=mono)  # type: ignore[arg-type]
         if mono not in slots_by_mode:
@@ -82,15 +113,20 @@ def main() -> None:
         slots, t_feat = slots_by_mode[mono]  # type: ignore[misc]
         desc = descriptors(slots, case=case)  # type: ignore[arg-type]
         for algo in algos:
-            for gamma in (None, 1.0):
+            for how, gamma, rule in runs:
                 cfg = UrbanConfig(descriptor=case, similarity=sim, algorithm=algo, monocular=mono,  # type: ignore[arg-type]
-                                  resolution=gamma)  # fmt: skip
-                part, _, _ = cluster_descriptors(desc, cfg=cfg)
+                                  resolution=gamma, resolution_rule=rule)  # type: ignore[arg-type]  # fmt: skip
+                part, sweep, _ = cluster_descriptors(desc, cfg=cfg)
                 acc = per_area_accuracy(truth, part.membership)
-                rows.append({"case": case, "similarity": sim, "monocular": mono, "algorithm": algo,
-                             "resolution": part.resolution, "swept": gamma is None, "mean": acc.mean,
-                             "per_area": acc.per_area, "n_communities": part.n_communities,
+                best = None if sweep is None else max(per_area_accuracy(truth, p.membership).mean for p in sweep)
+                rows.append({"case": case, "similarity": sim, "monocular": mono, "algorithm": algo, "run": how,
+                             "temporal_weight": cfg.route_edge_weight, "resolution": part.resolution,
+                             "swept": gamma is None, "mean": acc.mean, "per_area": acc.per_area,
+                             "n_communities": part.n_communities, "best_swept_gamma": best,
+                             "many_to_one": majority_accuracy(truth, part.membership),
                              "feature_seconds": t_feat})  # fmt: skip
+                if (case, mono) == ("case2", "flat_ground") and how != "fixed":
+                    confusions[f"{how}, {algo}"] = confusion(seg, part.membership).tolist()
                 print(rows[-1], flush=True)
     hist = np.array([np.bincount(cv2.imread(str(f.labels), 0).ravel(), minlength=12)[:11] for f in route.frames], float)
     slots_ip = slots_by_mode["image_plane"][0]  # type: ignore[index]
@@ -105,19 +141,41 @@ def main() -> None:
         "",
         f"{len(truth)} label frames of 4 sequences (areas), halves interleaved A1 B1 C1 D1 A2 B2 C2 D2.",
         "",
-        "| descriptor | similarity | centroids | algorithm | γ | mean per-area | per area | communities |",
-        "|---|---|---|---|---|---|---|---|",
+        "Runs: **sweep** = the defaults (route edges α = 4 × similarity, γ by the revisit rule: max modularity on the "
+        "edges beyond the temporal window); **paper rule** = γ by max plain modularity on the plain graph (α = 1, "
+        "the defaults before); **fixed** = γ = 1 on the plain graph. Diagnostics that use the labels (never used to "
+        "choose anything): *best γ* = the best partition of the sweep, *many-to-one* = each community scored "
+        "as its majority area.",
+        "",
+        "| descriptor | similarity | centroids | algorithm | run | γ | mean per-area | per area | communities "
+        "| best γ | many-to-one |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         per = " / ".join(fmt_pct(v) for v in r["per_area"].values())  # type: ignore[union-attr]
-        g = f"{r['resolution']} ({'sweep' if r['swept'] else 'fixed'})"
-        lines.append(f"| {r['case']} | {r['similarity']} | {r['monocular']} | {r['algorithm']} | {g} | "
-                     f"{fmt_pct(float(r['mean']))} | {per} | {r['n_communities']} |")  # type: ignore[arg-type]  # fmt: skip
+        lines.append(f"| {r['case']} | {r['similarity']} | {r['monocular']} | {r['algorithm']} | {r['run']} | "
+                     f"{r['resolution']} | {fmt_pct(float(r['mean']))} | {per} | {r['n_communities']} | "  # type: ignore[arg-type]
+                     f"{fmt_pct(r['best_swept_gamma'])} | {fmt_pct(float(r['many_to_one']))} |")  # type: ignore[arg-type]  # fmt: skip
+    seg_names = [f"{'ABCD'[h // 2]}{h % 2 + 1}" for h in range(int(seg.max()) + 1)]
+    lines += ["", "Confusion, Case 2 flat ground: rows = halves (A1 = sequence 0's first visit, A2 its revisit; "
+              "sizes " + ", ".join(f"{n} {int(np.sum(seg == h))}" for h, n in enumerate(seg_names)) + "), "
+              "columns = communities in order of first appearance.", ""]  # fmt: skip
+    for name, mat in confusions.items():
+        lines += [f"- {name}: " + "; ".join(f"{seg_names[h]} {' '.join(str(v) for v in row)}"
+                                            for h, row in enumerate(mat))]  # type: ignore[union-attr]  # fmt: skip
+    d_fg = descriptors(slots_by_mode["flat_ground"][0], case="case2")  # type: ignore[index]
+    links = {"case2 flat ground": other_half_links(d_fg, seg),
+             "case1": other_half_links(descriptors(slots_by_mode["image_plane"][0], case="case1"), seg)}  # type: ignore[index]
+    lines += ["", "Other-half links (labels used): share of each half's 15 most similar frames outside that half "
+              "that lie in its own area's other half:", "",
+              "| descriptor | " + " | ".join(seg_names) + " |", "|---|" + "---|" * len(seg_names)]  # fmt: skip
+    lines += [f"| {k} | " + " | ".join(fmt_pct(float(v)) for v in vals) + " |" for k, vals in links.items()]
     lines += ["", "Floor (consecutive chunks): " + ", ".join(f"{n} chunks {fmt_pct(v)}" for n, v in floors.items()),
               "", "Ceiling diagnostic: 15-NN vote of a revisit frame among the first-visit frames picks its own "
               "sequence in " + ", ".join(f"{k} {fmt_pct(v)}" for k, v in ceiling.items()) + " of frames.", ""]  # fmt: skip
     write_results("urban_camvid_quick" if args.quick else "urban_camvid",
-                  {"rows": rows, "floor": floors, "ceiling": ceiling, "frames": len(truth)}, "\n".join(lines))  # fmt: skip
+                  {"rows": rows, "floor": floors, "ceiling": ceiling, "frames": len(truth), "confusion": confusions,
+                   "other_half_links": {k: v.tolist() for k, v in links.items()}}, "\n".join(lines))  # fmt: skip
     print("\n".join(lines))
 
 

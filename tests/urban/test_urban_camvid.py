@@ -22,7 +22,7 @@ def test_camvid_route_no_depth(shared_data: Path, tmp_path: Path) -> None:
     res = run_communities(root, settings=UrbanConfig(descriptor="case2"))
     ev = res.evaluation
     assert ev is not None
-    # Defaults (image-plane centroids, γ by the sweep): measured 0.625 (benchmarks/results/urban_camvid.md);
-    # it must beat the consecutive-chunking floor (0.448).
-    assert ev["mean_per_area"] > chunking_floor(truth, 4).mean
+    # Defaults (flat-ground centroids, route edges α = 4, γ by the revisit rule): measured 0.849
+    # (benchmarks/results/urban_camvid.md); it must beat the consecutive-chunking floor (0.448) by far.
+    assert ev["mean_per_area"] > chunking_floor(truth, 4).mean + 0.3
     assert np.isfinite(res.modularity) and res.n_communities is not None and res.n_communities >= 4

@@ -333,6 +333,11 @@ class SemanticsConfig(_Section):
     camera_classifier: str | None = Field(
         None, description="camera model JSON from `semmap train-camera`; none ships (no indoor image model)"
     )
+    appearance_correlation: float = Field(
+        0.44, ge=0.0, le=1.0, description="τ: a node's appearance is its region's shared appearance A_r with "
+        "probability τ, else independent (0 = Fig. 4's independent a_n); 0.44 = ML fit on the map regions of "
+        "held-out simulated tours (benchmarks/fit_appearance_correlation.py); docs/semantic-layer.md"
+    )
 
 
 class LanguageConfig(_Section):

@@ -4,13 +4,16 @@ For each region r the graph is a tree rooted at the category C_r:
 
 - C_r — Λ_r through ψ(C, Λ) = P(Λ | C) (the category–label factor, §IV-C.2);
 - C_r — a_n for every node n of r through P(a_n | C_r) (the category→appearance factor, §IV-C.1);
+  with ``appearance_correlation`` τ > 0 (a deviation, docs/semantic-layer.md) the nodes of one region share
+  a region appearance A_r ~ P(A | C_r): each a_n equals A_r with probability τ, else it is drawn from
+  P(a | C_r) on its own (τ = 0 is Fig. 4's independent a_n; the marginal P(a_n | C) is the table either way);
 - a_n — l_n (laser) and a_n — i_n (camera) through the classifiers' confusion matrices P(l | a); each
   classifier output q is a unary factor on l_n, so the message into a_n is e(a) = Σ_l P(l | a) q(l);
 - Λ_r — λ_k for every label observation, with correspondence Φ_k: P(Φ_k = 1) = ρ_k; given Φ_k = 1 the
   heard word w has P(w | Λ) = the co-occurrence table, given Φ_k = 0 it is uniform, so (summing Φ_k out)
   the message into Λ_r is m_k(Λ) = ρ_k · P(w | Λ) + (1 − ρ_k) / L.
 
-Sum-product on this tree is exact. Each region keeps the sum of its nodes' log-messages into C_r and of
+Sum-product on this tree is exact (with τ > 0 the pair (C_r, A_r) is one K·A-state variable, still a tree). Each region keeps the sum of its nodes' log-messages into C_r and of
 its label observations' log-messages into Λ_r, so a new node or observation costs O(1) messages (one
 (K, A) product and a K-vector add); the marginals of C_r and Λ_r are then two (K, L) contractions.
 Splits and retractions recompute the affected regions from their members' stored messages; merges add
@@ -49,8 +52,11 @@ def _normalise_log(v: FloatArray) -> FloatArray:
 class FactorGraphSemantics:
     """The semantic layer S of one particle (implements :class:`mapping.semantic_layer.SemanticLayer`)."""
 
-    def __init__(self, model: SemanticModel | None = None) -> None:
+    def __init__(self, model: SemanticModel | None = None, *, appearance_correlation: float = 0.0) -> None:
+        if not 0.0 <= appearance_correlation <= 1.0:
+            raise ValueError(f"appearance_correlation must be in [0, 1], got {appearance_correlation}")
         m = model or default_semantic_model()
+        self.appearance_correlation = float(appearance_correlation)
         self.model = m
         self.categories: tuple[str, ...] = m.category_names
         self.labels: tuple[str, ...] = m.label_names
@@ -58,6 +64,7 @@ class FactorGraphSemantics:
         # Shared immutable tables.
         self._log_prior = np.log(np.maximum(m.prior, _TINY))
         self._app = m.appearance_table  # (K, A)
+        self._log_app = np.log(np.maximum(self._app, _TINY))  # log P(A_r | C), (K, A)
         self._conf = {s: m.confusion_table(s) for s in m.confusion}  # other sources: identity
         self._psi = m.label_table  # (K, L)
         self._co = m.cooccurrence  # (L, L)
@@ -65,10 +72,10 @@ class FactorGraphSemantics:
         self._region_of: dict[int, int] = {}
         self._members: dict[int, list[int]] = {}
         self._evidence: dict[int, dict[tuple[str, bool], FloatArray]] = {}  # node → (source, builtin) → log e(a)
-        self._node_msg: dict[int, FloatArray] = {}  # node → log message a_n → C_r, (K,)
+        self._node_msg: dict[int, FloatArray] = {}  # node → log message a_n → (C_r, A_r), (K, A)
         self._node_labels: dict[int, tuple[tuple[str, FloatArray], ...]] = {}  # node → ((key, log m_k(Λ)), ...)
         self._key_nodes: dict[str, frozenset[int]] = {}
-        self._app_sum: dict[int, FloatArray] = {}  # region → Σ log messages into C_r
+        self._app_sum: dict[int, FloatArray] = {}  # region → Σ log messages into (C_r, A_r), (K, A)
         self._lab_sum: dict[int, FloatArray] = {}  # region → Σ log messages into Λ_r
         self._external: frozenset[str] = frozenset()
         self._beliefs: dict[int, tuple[FloatArray, FloatArray]] = {}
@@ -79,7 +86,7 @@ class FactorGraphSemantics:
             raise ValueError(f"node {node} already added")
         self._region_of[node] = region
         self._members.setdefault(region, []).append(node)
-        self._app_sum.setdefault(region, np.zeros(len(self.categories)))
+        self._app_sum.setdefault(region, self._zero_app())
         msg = self._node_msg.get(node)
         if msg is not None:  # observed before it was placed
             self._app_sum[region] = self._app_sum[region] + msg
@@ -103,17 +110,17 @@ class FactorGraphSemantics:
         self._members.setdefault(keep, []).extend(nodes)
         for n in nodes:
             self._region_of[n] = keep
-        self._app_sum[keep] = self._app_sum.get(keep, np.zeros(len(self.categories))) + self._app_sum.pop(
-            absorb, np.zeros(len(self.categories))
-        )
+        self._app_sum[keep] = self._app_sum.get(keep, self._zero_app()) + self._app_sum.pop(absorb, self._zero_app())
         if absorb in self._lab_sum:
             self._lab_sum[keep] = self._lab_sum.get(keep, 0.0) + self._lab_sum.pop(absorb)
         self._beliefs.pop(keep, None)
         self._beliefs.pop(absorb, None)
 
+    def _zero_app(self) -> FloatArray:
+        return np.zeros((len(self.categories), len(self._classes)))
+
     def _recompute(self, region: int) -> None:
-        k = len(self.categories)
-        app = np.zeros(k)
+        app = self._zero_app()
         lab: FloatArray | None = None
         for n in self._members.get(region, []):
             if n in self._node_msg:
@@ -173,6 +180,10 @@ class FactorGraphSemantics:
         for r in {self._region_of[n] for n in touched if n in self._region_of}:
             self._recompute(r)
 
+    def node_evidence(self, node: int) -> FloatArray:
+        """log e_n(a) = Σ over the node's classifier outputs of log Σ_l P(l | a) q(l), (A,) (zeros: none)."""
+        return self._node_evidence(node).copy()
+
     def _node_evidence(self, node: int) -> FloatArray:
         ev = self._evidence.get(node)
         if not ev:
@@ -183,8 +194,14 @@ class FactorGraphSemantics:
         return total
 
     def _refresh_node(self, node: int, *, incremental: bool = True) -> None:
-        """Message a_n → C_r: log Σ_a P(a | C) e_n(a); the region sum is updated by the difference."""
-        new = _logsumexp_rows(self._node_evidence(node), self._app.T)
+        """Message a_n → (C_r, A_r): log(τ e_n(A) + (1 − τ) Σ_a P(a | C) e_n(a)), (K, A); the region sum is
+        updated by the difference. With τ = 0 every column is Fig. 4's log Σ_a P(a | C) e_n(a)."""
+        e = self._node_evidence(node)
+        top = float(e.max())
+        ex = np.exp(e - top)
+        mix = self._app @ ex  # (K,)
+        tau = self.appearance_correlation
+        new = top + np.log(np.maximum(tau * ex[None, :] + (1.0 - tau) * mix[:, None], _TINY))
         old = self._node_msg.get(node)
         self._node_msg[node] = new
         r = self._region_of.get(node)
@@ -226,7 +243,7 @@ class FactorGraphSemantics:
         cached = self._beliefs.get(region)
         if cached is not None:
             return cached
-        alpha = self._log_prior + self._app_sum.get(region, 0.0)  # into C from prior and nodes
+        alpha = self._log_prior + self._region_appearance(self._app_sum.get(region))  # into C from prior and nodes
         beta = self._lab_sum.get(region)
         if beta is None:
             beta = np.zeros(len(self.labels))
@@ -235,6 +252,14 @@ class FactorGraphSemantics:
         out = (_normalise_log(alpha + mu), _normalise_log(beta + nu))
         self._beliefs[region] = out
         return out
+
+    def _region_appearance(self, app_sum: FloatArray | None) -> FloatArray:
+        """log Σ_A P(A | C) exp(Σ_n log-message(C, A)) for every C: A_r summed out, (K,)."""
+        if app_sum is None:
+            return np.zeros(len(self.categories))
+        j = self._log_app + app_sum
+        m = j.max(axis=1)
+        return m + np.log(np.exp(j - m[:, None]).sum(axis=1))
 
     def category_distribution(self, region: int) -> FloatArray:
         return self._belief(region)[0].copy()
@@ -246,12 +271,19 @@ class FactorGraphSemantics:
         """P(a_n | all evidence), over the model's appearance classes (the per-node marginal)."""
         e = self._node_evidence(node)
         r = self._region_of.get(node)
-        if r is None:
-            return _normalise_log(e + _logsumexp_rows(self._log_prior, self._app))
-        cat = self._belief(r)[0]
-        # Divide C's belief by this node's own message, then send it back through P(a | C).
-        rest = np.log(np.maximum(cat, _TINY)) - self._node_msg.get(node, 0.0)
-        return _normalise_log(e + _logsumexp_rows(rest, self._app))
+        # J(C, A): everything but this node's own message, i.e. prior, label message Λ → C, P(A | C), other nodes.
+        j = self._log_prior[:, None] + self._log_app
+        if r is not None:
+            beta = self._lab_sum.get(r)
+            if beta is not None:
+                j = j + _logsumexp_rows(beta, self._psi.T)[:, None]
+            own = self._node_msg.get(node)
+            j = j + self._app_sum.get(r, 0.0) - (0.0 if own is None else own)
+        j = np.exp(j - j.max())
+        tau = self.appearance_correlation
+        # Sent back to a_n: τ · [a = A_r] + (1 − τ) · P(a | C).
+        w = tau * j.sum(axis=0) + (1.0 - tau) * (j.sum(axis=1) @ self._app)
+        return _normalise_log(e + np.log(np.maximum(w, _TINY)))
 
     @property
     def appearance_classes(self) -> tuple[str, ...]:

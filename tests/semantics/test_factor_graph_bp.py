@@ -27,12 +27,17 @@ def small_model(**over):  # 3 categories, 5 labels, 2 appearance classes
     return parse_semantic_model(data)
 
 
-def brute_force(model, node_obs, label_obs):
-    """Enumerate C, Λ, every a_n, every l (one per classifier output) and every Φ_k; return (P(C), P(Λ))."""
+def brute_force(model, node_obs, label_obs, tau=None):
+    """Enumerate C, Λ, every a_n, every l (one per classifier output) and every Φ_k; return (P(C), P(Λ)).
+
+    With ``tau`` (appearance correlation) also the region appearance A_r ~ P(A | C) and per node a switch
+    z_n ~ Bernoulli(τ): z_n = 1 → a_n = A_r, z_n = 0 → a_n ~ P(a | C) (the generative model, enumerated)."""
     k, nl, na = len(model.category_names), len(model.label_names), len(model.appearance_classes)
     shape = [k, nl] + [na] * len(node_obs)
     obs_vars = [(i, src, q) for i, obs in enumerate(node_obs) for src, q in obs]
     shape += [na] * len(obs_vars) + [2] * len(label_obs)
+    if tau is not None:
+        shape += [na] + [2] * len(node_obs)
     nd = len(shape)
     joint = np.ones(shape)
 
@@ -46,8 +51,18 @@ def brute_force(model, node_obs, label_obs):
 
     nonlocal_joint = [joint]
     nonlocal_joint[0] = joint * factor([0], model.prior) * factor([0, 1], model.label_table)
-    for i in range(len(node_obs)):
-        nonlocal_joint[0] = nonlocal_joint[0] * factor([0, 2 + i], model.appearance_table)
+    ax_region = 2 + len(node_obs) + len(obs_vars) + len(label_obs)
+    if tau is None:
+        for i in range(len(node_obs)):
+            nonlocal_joint[0] = nonlocal_joint[0] * factor([0, 2 + i], model.appearance_table)
+    else:
+        nonlocal_joint[0] = nonlocal_joint[0] * factor([0, ax_region], model.appearance_table)
+        # (C, A_r, z, a): z = 0 → τ0 · P(a | C); z = 1 → τ · [a = A_r]
+        node_f = np.zeros((k, na, 2, na))
+        node_f[:, :, 0, :] = (1.0 - tau) * model.appearance_table[:, None, :]
+        node_f[:, :, 1, :] = tau * np.eye(na)[None, :, :]
+        for i in range(len(node_obs)):
+            nonlocal_joint[0] = nonlocal_joint[0] * factor([0, ax_region, ax_region + 1 + i, 2 + i], node_f)
     base = 2 + len(node_obs)
     for j, (i, src, q) in enumerate(obs_vars):
         conf = model.confusion_table(src)  # P(l | a)
@@ -90,6 +105,48 @@ def test_bp_marginals_equal_brute_force(seed):
     np.testing.assert_allclose(sem.label_distribution(0), pl, atol=1e-12)
     for i in range(n_nodes):
         np.testing.assert_allclose(sem.appearance_distribution(i), pa[i], atol=1e-12)
+
+
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("tau", [0.0, 0.4, 0.9, 1.0])
+def test_correlated_appearance_equals_brute_force(seed, tau):
+    rng = np.random.default_rng(100 + seed)
+    model = small_model()
+    n_nodes = int(rng.integers(1, 4))
+    node_obs = [[(str(src), rng.dirichlet(np.ones(2))) for src in rng.choice(["laser", "camera"], size=int(rng.integers(0, 3)))]
+                for _ in range(n_nodes)]
+    words = ["hall", "corridor", "office", "lab", "workshop"]
+    label_obs = [(str(rng.choice(words)), float(rng.uniform(0.1, 0.95))) for _ in range(int(rng.integers(0, 3)))]
+    sem = FactorGraphSemantics(model, appearance_correlation=tau)
+    for i, obs in enumerate(node_obs):
+        sem.add_node(i, 0)
+        for src, q in obs:
+            sem.observe_appearance(i, src, dict(zip(model.appearance_classes, q.tolist())))
+    for j, (word, rho) in enumerate(label_obs):
+        sem.observe_label(int(rng.integers(n_nodes)), word, rho, key=f"u{j}")
+    pc, pl, pa = brute_force(model, node_obs, label_obs, tau=tau)
+    np.testing.assert_allclose(sem.category_distribution(0), pc, atol=1e-12)
+    np.testing.assert_allclose(sem.label_distribution(0), pl, atol=1e-12)
+    for i in range(n_nodes):
+        np.testing.assert_allclose(sem.appearance_distribution(i), pa[i], atol=1e-12)
+
+
+def test_correlated_appearance_saturates_while_independent_grows():
+    """Many room-looking nodes: independent a_n multiply P(room | C) per node, a shared A_r counts it once."""
+    model = default_semantic_model()
+    office, lounge = model.category_names.index("office"), model.category_names.index("lounge")
+    ratio = {}
+    for tau in (0.0, 1.0):
+        sem = FactorGraphSemantics(model, appearance_correlation=tau)
+        for n in range(30):
+            sem.add_node(n, 0)
+            sem.observe_appearance(n, "laser", {"room": 0.9, "hallway": 0.05, "open_area": 0.05})
+        cat = sem.category_distribution(0)
+        ratio[tau] = cat[office] / cat[lounge]
+    app = model.appearance_table
+    # fully correlated: at most P(room | office) / P(room | lounge) (A_r certain), far below the independent power
+    assert ratio[1.0] <= app[office, 0] / app[lounge, 0] * (1 + 1e-9)
+    assert ratio[0.0] > 100 * ratio[1.0]
 
 
 def test_hallway_looking_region_ends_hallway():

@@ -59,7 +59,7 @@ def create_app(
         registry = SessionRegistry(store, host=host_factory(cfg.mappers))
         manager = JobManager(store, runner or LocalJobRunner(cfg.job_workers))
         manager.register("log", make_log_job(registry))
-        manager.register("communities", make_communities_job(store))
+        manager.register("communities", make_communities_job(store, data_root=cfg.data_root))
         app.state.store, app.state.registry, app.state.jobs = store, registry, manager
         app.state.viewers = None
         if cfg.viewer:

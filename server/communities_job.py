@@ -1,4 +1,4 @@
-"""The ``communities`` job: semantic communities of an uploaded urban route folder (``mapping.urban``)."""
+"""The ``communities`` job: semantic communities of an urban route, uploaded or on the server (``mapping.urban``)."""
 
 from __future__ import annotations
 
@@ -11,9 +11,8 @@ from typing import Any
 from mapping.errors import InputError, SemmapError
 from mapping.io.archive import extract_archive
 from server.jobs import Cancelled, JobContext
+from server.route_source import ROUTE_FILE, check_images_inside, resolve_route_path
 from server.store import Store
-
-ROUTE_FILE = "frames.jsonl"
 
 
 def job_files(store: Store, job_id: str) -> Path:
@@ -37,7 +36,9 @@ def route_folder(archive: Path, dest: Path, *, label: str) -> Path:
     return found[0].parent
 
 
-def make_communities_job(store: Store):  # type: ignore[no-untyped-def]
+def make_communities_job(store: Store, *, data_root: Path | None = None):  # type: ignore[no-untyped-def]
+    """The job body; ``data_root`` is where a job's ``path`` (a server-side route) is resolved."""
+
     def run(ctx: JobContext) -> dict[str, Any]:
         from mapping.config import UrbanConfig
         from mapping.urban.communities import Cancelled as UrbanCancelled
@@ -46,22 +47,33 @@ def make_communities_job(store: Store):  # type: ignore[no-untyped-def]
         from mapping.urban.route import read_route
 
         params = ctx.row.params
-        label = str(params.get("filename", "route"))
+        given = params.get("path")
+        label = str(given if given is not None else params.get("filename", "route"))
         settings = UrbanConfig(**params.get("settings", {}))
         out = job_files(store, ctx.id)
         # A resumed job starts over: files of an interrupted run are replaced.
         shutil.rmtree(out, ignore_errors=True)
         out.mkdir(parents=True)
         with tempfile.TemporaryDirectory(prefix="semmap-route-") as tmp:
-            folder = route_folder(store.blob_path(ctx.row.blob or ""), Path(tmp), label=label)
+            allowed: list[Path] = []
+            if given is None:
+                folder = route_folder(store.blob_path(ctx.row.blob or ""), Path(tmp), label=label)
+            else:
+                # Checked again here: a resumed job must not follow a link swapped in since it was posted.
+                source = resolve_route_path(data_root, str(given))
+                folder = source if source.is_dir() else route_folder(source, Path(tmp), label=label)
+                assert data_root is not None  # resolve_route_path refuses paths without a root
+                allowed = [Path(tmp).resolve(), data_root.resolve()]
             try:
+                if allowed:
+                    check_images_inside(read_route(folder), allowed)
                 result = run_communities(
                     folder, settings=settings, progress=lambda f, _msg: ctx.progress(min(f, 0.98)),
                     should_cancel=lambda: ctx.jobs.cancel_requested(ctx.id), index_out=out / INDEX,
                 )  # fmt: skip
             except UrbanCancelled:
                 raise Cancelled() from None
-            except InputError as exc:
+            except SemmapError as exc:  # InputError, or InputErrors when several records are bad
                 raise SemmapError(str(exc).replace(str(folder), label)) from None
             # The thumbnails read the route's label images, so this runs before the folder goes.
             names = write_result_files(out, read_route(folder), result.confidence or {})

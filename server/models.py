@@ -91,6 +91,7 @@ class JobOut(BaseModel):
     # Extensions (the jobs list of the web page shows them).
     created: float | None = Field(None, description="Unix time the job was created")
     filename: str | None = Field(None, description="the uploaded (or simulated) file's name")
+    path: str | None = Field(None, description="a communities job's server-side route, relative to the data root")
     settings: dict[str, Any] | None = Field(None, description="a communities job's chosen UrbanConfig fields")
 
 

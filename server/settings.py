@@ -19,6 +19,10 @@ class Settings(BaseModel):
 
     data_dir: Path = Field(Path(".semmap-data"), description="SQLite file, blobs and the generated token")
     token: str | None = Field(None, description="API token; None = $SEMMAP_TOKEN, else generated and stored")
+    data_root: Path | None = Field(
+        None, description="read-only input data ($SEMMAP_DATA): community jobs may name a route folder or archive "
+        "under it (form field path), read in place; None = only uploads",
+    )
     web_dir: Path = DEFAULT_WEB_DIR
     max_upload_bytes: int = Field(512 * 1024 * 1024, gt=0, description="largest accepted log or image upload")
     max_batch_events: int = Field(10_000, gt=0, description="events in one POST /events batch")
@@ -40,8 +44,12 @@ class Settings(BaseModel):
 
     @classmethod
     def from_env(cls, **overrides: object) -> Settings:
-        """Arguments win over ``SEMMAP_TOKEN`` / ``SEMMAP_MAX_UPLOAD_BYTES``; unset ones keep their defaults."""
+        """Arguments win over ``SEMMAP_TOKEN`` / ``SEMMAP_MAX_UPLOAD_BYTES`` / ``SEMMAP_DATA``; unset ones keep
+        their defaults."""
         values: dict[str, object] = {}
+        # The same variable the benchmarks read real data from (the shared read-only data folder).
+        if os.environ.get("SEMMAP_DATA"):
+            values["data_root"] = Path(os.environ["SEMMAP_DATA"])
         if os.environ.get("SEMMAP_TOKEN"):
             values["token"] = os.environ["SEMMAP_TOKEN"]
         if os.environ.get("SEMMAP_MAX_UPLOAD_BYTES"):

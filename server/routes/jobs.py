@@ -34,14 +34,17 @@ def job_out(row: JobRow, signer: Any) -> JobOut:
     return JobOut(
         id=row.id, kind=row.kind, session=row.session, state=row.state,  # type: ignore[arg-type]
         progress=row.progress, error=row.error, events_url=f"/api/jobs/{row.id}/events?ticket={ticket}",
-        created=row.created, filename=row.params.get("filename"), settings=row.params.get("settings"),
+        created=row.created, filename=row.params.get("filename"), path=row.params.get("path"),
+        settings=row.params.get("settings"),
     )  # fmt: skip
 
 
 @router.post("/communities", status_code=202, response_model=JobCreated, dependencies=[Authorized])
 def post_communities(
     store: StoreDep, jobs: JobsDep, settings: SettingsDep, signer: SignerDep,
-    file: Annotated[UploadFile, File(description="a route folder as .zip/.tar.gz")],
+    file: Annotated[UploadFile | None, File(description="a route folder as .zip/.tar.gz (or give path)")] = None,
+    path: Annotated[str | None, Form(description="extension: a route folder or archive on the server, relative to "
+                                     "its data root ($SEMMAP_DATA), read in place (or give file)")] = None,
     descriptor: Annotated[Literal["case1", "case2", "case3", "case4"] | None, Form()] = None,
     similarity: Annotated[Literal["l2", "sad", "jaccard"] | None, Form()] = None,
     algorithm: Annotated[Literal["leiden", "louvain"] | None, Form()] = None,
@@ -51,23 +54,44 @@ def post_communities(
 ) -> JobCreated:  # fmt: skip
     """Semantic communities of an urban route (``urban-route.md``) as a background job."""
     from mapping.config import UrbanConfig
+    from server.route_source import RoutePathError, normalised, resolve_route_path
 
-    filename = file.filename or ""
-    suffix = next((s for s in (".tar.gz", ".tgz", ".tar", ".zip") if filename.lower().endswith(s)), None)
-    if suffix is None:
-        raise HTTPException(422, f"file: {filename!r} is not a .zip/.tar.gz route folder")
-    given = {"descriptor": descriptor, "similarity": similarity, "algorithm": algorithm,
-             "resolution": resolution, "graph": graph, "seed": seed}  # fmt: skip
-    chosen = {k: v for k, v in given.items() if v is not None}
+    # 1. The route's source: exactly one of an upload and a server-side path (a blank path is none).
+    given = normalised(path) if path is not None and path.strip() else None
+    if file is not None and given is not None:
+        raise HTTPException(422, "path: give either file (an uploaded route archive) or path, not both")
+    if file is None and given is None:
+        raise HTTPException(422, "file: missing: upload a route archive as file, or name a server-side route in path")
+    suffix = None
+    if file is not None:
+        filename = file.filename or ""
+        suffix = next((s for s in (".tar.gz", ".tgz", ".tar", ".zip") if filename.lower().endswith(s)), None)
+        if suffix is None:
+            raise HTTPException(422, f"file: {filename!r} is not a .zip/.tar.gz route folder")
+    else:
+        try:
+            resolve_route_path(settings.data_root, str(given))
+        except RoutePathError as exc:
+            raise HTTPException(422, str(exc)) from None
+    # 2. The settings, validated as the library's config.
+    given_settings = {"descriptor": descriptor, "similarity": similarity, "algorithm": algorithm,
+                      "resolution": resolution, "graph": graph, "seed": seed}  # fmt: skip
+    chosen = {k: v for k, v in given_settings.items() if v is not None}
     try:
         UrbanConfig(**chosen)
     except ValueError as exc:
         raise HTTPException(422, f"settings: {exc}") from None
-    try:
-        name, size = store.put_blob(file.file, suffix=suffix, limit=settings.max_upload_bytes)
-    except ValueError as exc:
-        raise HTTPException(413, f"file: {exc}") from None
-    job = jobs.create("communities", session=None, blob=name, params={"filename": filename, "settings": chosen})
+    # 3. The job: an upload is stored as a blob; a path is stored as given and read in place by the job.
+    if file is not None:
+        assert suffix is not None
+        try:
+            name, size = store.put_blob(file.file, suffix=suffix, limit=settings.max_upload_bytes)
+        except ValueError as exc:
+            raise HTTPException(413, f"file: {exc}") from None
+        params: dict[str, Any] = {"filename": filename, "settings": chosen}
+    else:
+        name, params = None, {"path": given, "settings": chosen}
+    job = jobs.create("communities", session=None, blob=name, params=params)
     ticket, _ = signer.issue(f"job:{job}")
     return JobCreated(job=job, events_url=f"/api/jobs/{job}/events?ticket={ticket}")
 

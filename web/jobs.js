@@ -51,7 +51,7 @@ function renderJob(id) {
   const row = jobsPanel.rows.get(id);
   const li = jobItem(id);
   li.dataset.state = row.state;
-  li.querySelector(".cj-name").textContent = row.filename || id;
+  li.querySelector(".cj-name").textContent = row.filename || row.path || id;
   li.querySelector(".cj-state").textContent =
     row.state === "running" ? `running ${(100 * row.progress).toFixed(0)}%` : row.state;
   const created = row.created ? new Date(row.created * 1000).toLocaleString() : "";
@@ -153,10 +153,12 @@ $("cj-fixed").addEventListener("change", () => {
 
 $("cj-form").addEventListener("submit", (ev) => {
   ev.preventDefault();
+  // An uploaded archive or a path under the server's data root; the server checks that exactly one is given.
   const file = $("cj-file").files[0];
-  if (!file) return;
+  const path = $("cj-path").value.trim();
   const form = new FormData();
-  form.append("file", file);
+  if (file) form.append("file", file);
+  if (path) form.append("path", path);
   const settings = {};
   for (const name of ["descriptor", "similarity", "algorithm"]) settings[name] = $(`cj-${name}`).value;
   if ($("cj-fixed").checked) settings.resolution = Number($("cj-resolution").value);
@@ -180,7 +182,8 @@ $("cj-form").addEventListener("submit", (ev) => {
       return;
     }
     mergeJob({ id: body.job, kind: "communities", state: "queued", progress: 0, error: null,
-      events_url: body.events_url, created: Date.now() / 1000, filename: file.name, settings });
+      events_url: body.events_url, created: Date.now() / 1000, filename: file ? file.name : null,
+      path: file ? null : path, settings });
     ensureStreams();
   };
   xhr.send(form);

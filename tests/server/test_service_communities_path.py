@@ -219,3 +219,42 @@ def test_a_path_job_survives_a_restart(start_server, tmp_path, data_root, tour_a
     settings = UrbanConfig(algorithm="louvain", resolution=1.0, seed=3)
     want = run_communities(data_root / "drives" / "route", settings=settings)
     assert got["communities"] == want.communities and got["modularity"] == want.modularity
+
+
+def test_the_jobs_panel_starts_a_path_job(start_server, data_root) -> None:
+    from test_tour_page_browser import ARGS, CHROMIUM
+
+    if not CHROMIUM.exists():
+        pytest.skip("needs /usr/bin/chromium (scripts/test.sh installs it)")
+    from playwright.sync_api import expect, sync_playwright
+    from service_helpers import TOKEN
+
+    server = start_server(env={"SEMMAP_DATA": str(data_root)})
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=str(CHROMIUM), args=ARGS, headless=True)
+        try:
+            page = browser.new_page(viewport={"width": 1280, "height": 900})
+            page.goto(f"{server.base}/#token={TOKEN}")
+            # Refused: the server's detail verbatim in the form's error line, and no job listed.
+            page.fill("#cj-path", "../elsewhere")
+            page.click("#cj-start")
+            expect(page.locator("#cj-error")).to_have_text("path: '../elsewhere' leads outside the server's data root")
+            page.fill("#cj-path", "")
+            page.click("#cj-start")
+            expect(page.locator("#cj-error")).to_have_text(
+                "file: missing: upload a route archive as file, or name a server-side route in path")
+            expect(page.locator("#cj-list li")).to_have_count(0)
+            # Accepted: the job is listed under its path and runs to done.
+            page.fill("#cj-path", "drives/route")
+            page.select_option("#cj-algorithm", "louvain")
+            page.click("#cj-start")
+            expect(page.locator("#cj-error")).to_have_text("")
+            item = page.locator("#cj-list li").first
+            expect(item.locator(".cj-name")).to_have_text("drives/route")
+            expect(item).to_have_attribute("data-state", "done", timeout=60_000)
+            job = item.get_attribute("data-job")
+        finally:
+            browser.close()
+    with server.client() as c:
+        row = c.get(f"/api/jobs/{job}").json()
+    assert (row["path"], row["filename"], row["settings"]["algorithm"]) == ("drives/route", None, "louvain")

@@ -213,31 +213,34 @@ class SemanticGraphMapper:
         labels_i = p.semantics.label_distribution(ri)
         probs: dict[int, float] = {}
         windows: dict[int, tuple[float, float]] = {}
-        anchors: dict[int, int] = {}
+        ends: dict[int, tuple[int, int]] = {}
         for rj in topo.regions():
             if rj in (ri, rc) or rj in existing:
                 continue
-            mj = self._anchor_node(p, rj, mi)
-            anchors[rj] = mj
-            if np.hypot(*(p.est[mi, :2] - p.est[mj, :2])) > cfg.edge_radius:
+            ni, nj = self._edge_ends(p, ri, rj, mi)
+            ends[rj] = (ni, nj)
+            if np.hypot(*(p.est[ni, :2] - p.est[nj, :2])) > cfg.edge_radius:
                 continue
-            rel_cov = p.poses.relative_covariance(mi, mj)
-            px = spatial_prior(p.est[mi], p.est[mj], rel_cov[:2, :2], gamma=cfg.gamma)
+            rel_cov = p.poses.relative_covariance(ni, nj)
+            px = spatial_prior(p.est[ni], p.est[nj], rel_cov[:2, :2], gamma=cfg.gamma)
             ps = semantic_prior(labels_i, p.semantics.label_distribution(rj))
+            ps = cfg.semantic_prior_floor + (1.0 - cfg.semantic_prior_floor) * ps
             probs[rj] = px * ps
-            windows[rj] = self._search_window(rel_cov if cfg.window_covariance == "relative" else self._summed_cov(p, mi, mj))
+            windows[rj] = self._search_window(rel_cov if cfg.window_covariance == "relative" else self._summed_cov(p, ni, nj))
         accepted = []
         for rj in sample_edges(probs, rng=self.rng, max_edges=cfg.max_edge_proposals):
             p.edges_tried += 1
+            ni, nj = ends[rj]
             match = self.evidence.match_regions(
-                topo.members[ri], topo.members[rj], p.est, window=windows[rj], ref_anchor=anchors[rj]
+                topo.members[ri], topo.members[rj], p.est, window=windows[rj], ref_anchor=nj,
+                cur_anchor=ni if cfg.edge_distance == "nearest_pair" else None,
             )
             if not match.result.converged:
                 continue
             p.poses.add_constraint(match.ref_node, match.cur_node, match.result.pose, information=self._edge_information(match))
             topo.accept_edge(ri, rj)
             p.edges_accepted += 1
-            accepted.append((rj, match))
+            accepted.append((rj, match, ni, nj))
         if accepted:
             # 5. Metric update after loop closures: a few extra iSAM2 relinearisations.
             p.poses.update(iterations=3)
@@ -266,7 +269,12 @@ class SemanticGraphMapper:
         # revisit spanning two earlier regions of one place unites them.
         size_i = len(topo.members[ri])
         target: int | None = None
-        tests = [(rj, m, cfg.merge_overlap) for rj, m in accepted]
+        gate = cfg.merge_edge_similarity
+        tests = [
+            (rj, m, cfg.merge_overlap)
+            for rj, m, ni, nj in accepted
+            if gate is None or self._similar(p, topo.members[ri], topo.members[rj], ni, nj, threshold=gate)
+        ]
         tests += [(rj, m, cfg.merge_adjacent_overlap) for rj, m in adjacent]
         for rj, match, share in sorted(tests, key=lambda a: -a[1].result.fitness):
             if not self.evidence.explains(match, size_i, len(topo.members[rj]), share=share):
@@ -310,9 +318,12 @@ class SemanticGraphMapper:
             float(np.clip(s_th, cfg.search_theta_min_deg, cfg.search_theta_max_deg)),
         )
 
-    def _similar(self, p: Particle, a: list[int], b: list[int], ma: int, mb: int) -> bool:
+    def _similar(
+        self, p: Particle, a: list[int], b: list[int], ma: int, mb: int, *, threshold: float | None = None
+    ) -> bool:
         """Whether two regions are one place by the bisection's own similarity: the mean similarity of their
-        nodes (up to 12 of each, nearest to ``ma``/``mb``) reaches ``merge_adjacent_similarity``."""
+        nodes (up to 12 of each, nearest to ``ma``/``mb``) reaches ``threshold`` (default
+        ``merge_adjacent_similarity``)."""
         k = self.config.topology.region_scan_nodes
 
         def nearest(nodes: list[int], centre: int) -> list[int]:
@@ -321,13 +332,24 @@ class SemanticGraphMapper:
 
         na, nb = nearest(a, ma), nearest(b, mb)
         sim = np.mean([self.evidence.overlap(i, j, p.est) for i in na for j in nb])
-        return bool(sim >= self.config.topology.merge_adjacent_similarity)
+        return bool(sim >= (self.config.topology.merge_adjacent_similarity if threshold is None else threshold))
 
     @staticmethod
     def _summed_cov(p: Particle, a: int, b: int) -> np.ndarray:
         """Σ_a + Σ_b of the two nodes' map-frame marginals: an over-estimate of their relative uncertainty
         that also covers odometry more wrong than its noise model (registered edges are over-confident)."""
         return p.poses.marginal_covariance(a, frame="world") + p.poses.marginal_covariance(b, frame="world")
+
+    def _edge_ends(self, p: Particle, ri: int, rj: int, mi: int) -> tuple[int, int]:
+        """The nodes of R_i and R_j between which eq. 8-9 measure the distance: ``mi`` and R_j's anchor
+        (:meth:`_anchor_node`), or with ``edge_distance = "nearest_pair"`` the two regions' closest nodes
+        (a revisit may touch an earlier region far from both regions' centres)."""
+        if self.config.topology.edge_distance != "nearest_pair":
+            return mi, self._anchor_node(p, rj, mi)
+        a, b = p.topology.members[ri], p.topology.members[rj]
+        d = ((p.est[a, None, :2] - p.est[None, b, :2]) ** 2).sum(axis=2)
+        i, j = np.unravel_index(int(np.argmin(d)), d.shape)
+        return a[int(i)], b[int(j)]
 
     def _anchor_node(self, p: Particle, rj: int, mi: int) -> int:
         """R_j's end of a proposed edge from R_i (mean node ``mi``): R_j's mean node (the paper, eq. 8-9), or

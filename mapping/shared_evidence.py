@@ -253,6 +253,7 @@ class SharedEvidence:
         *,
         window: tuple[float, float] | None = None,
         ref_anchor: int | None = None,
+        cur_anchor: int | None = None,
     ) -> RegionMatch:
         """Scan-match R_i (``cur``) to R_j (``ref``) from the particle's relative pose of their mean nodes.
 
@@ -261,13 +262,13 @@ class SharedEvidence:
         R_i's cloud that lies over R_j's (points within ``_COVER_DISTANCE`` of it): at least
         ``region_match_fitness`` of those must be inliers, and they must be a fair share of R_i's cloud.
         """
-        cur_node, cur_cloud = self.region_cloud(cur, est)
+        cur_node, cur_cloud = self.region_cloud(cur, est, anchor=cur_anchor)
         ref_node, ref_cloud = self.region_cloud(ref, est, anchor=ref_anchor)
         guess = between(est[ref_node], est[cur_node])
         sm = self.config.scan_match
         xy, th = window or (sm.search_window_xy, sm.search_window_theta_deg)
         bucket = tuple(np.round(guess / np.array([0.2, 0.2, 0.05])).astype(int).tolist())
-        key = (tuple(cur), tuple(ref), ref_node, bucket, round(xy, 1), round(th))
+        key = (tuple(cur), tuple(ref), cur_node, ref_node, bucket, round(xy, 1), round(th))
         hit = self._matches.get(key)
         if hit is not None:
             return hit

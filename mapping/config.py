@@ -246,9 +246,14 @@ class TopologyConfig(_Section):
         12.0, gt=0.0, description="metres; only regions whose mean nodes are this close are proposed "
         "(eq. 9 gives < 0.03 beyond it; keeps the cost flat as the tour grows)"
     )
-    edge_distance: Literal["mean_nodes", "nearest_node"] = Field(
+    edge_distance: Literal["mean_nodes", "nearest_node", "nearest_pair"] = Field(
         "nearest_node",
-        description="eq. 8-9 distance: between mean nodes (paper) or from R_i's mean node to R_j's nearest node",
+        description="eq. 8-9 distance: between mean nodes (paper), from R_i's mean node to R_j's nearest node, "
+        "or between the two regions' closest pair of nodes (the match is then anchored at that pair)",
+    )
+    semantic_prior_floor: float = Field(
+        0.0, ge=0.0, le=1.0, description="p_s of eq. 10-11 becomes floor + (1 - floor) * cosine (0 = the paper; "
+        "1 = no semantic prior)"
     )
     current_proposals_every: int = Field(
         0, ge=0, description="the current region also proposes edges each time it has grown by this many nodes "
@@ -267,6 +272,10 @@ class TopologyConfig(_Section):
     merge_adjacent_similarity: float = Field(
         0.5, ge=0.0, le=1.0, description="an adjacent region is merge-tested only when the mean bisection similarity "
         "of the two regions' nodes reaches this (a room and the corridor outside its door do not)"
+    )
+    merge_edge_similarity: float | None = Field(
+        None, ge=0.0, le=1.0, description="a region just connected by an accepted edge is merge-tested only when "
+        "the mean bisection similarity of the two regions' nodes at the edge reaches this (None = always tested)"
     )
     merge_radius: float = Field(0.25, gt=0.0, description="metres; see merge_overlap")
     region_match_fitness: float = Field(

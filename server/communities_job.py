@@ -55,7 +55,8 @@ def make_communities_job(store: Store, *, data_root: Path | None = None):  # typ
         shutil.rmtree(out, ignore_errors=True)
         out.mkdir(parents=True)
         with tempfile.TemporaryDirectory(prefix="semmap-route-") as tmp:
-            allowed: list[Path] = []
+            # Where the route's images may be: the extracted archive, and for a path job the data root.
+            allowed, outside = [Path(tmp).resolve()], "the uploaded archive"
             if given is None:
                 folder = route_folder(store.blob_path(ctx.row.blob or ""), Path(tmp), label=label)
             else:
@@ -63,10 +64,9 @@ def make_communities_job(store: Store, *, data_root: Path | None = None):  # typ
                 source = resolve_route_path(data_root, str(given))
                 folder = source if source.is_dir() else route_folder(source, Path(tmp), label=label)
                 assert data_root is not None  # resolve_route_path refuses paths without a root
-                allowed = [Path(tmp).resolve(), data_root.resolve()]
+                allowed, outside = [*allowed, data_root.resolve()], "the server's data root"
             try:
-                if allowed:
-                    check_images_inside(read_route(folder), allowed)
+                check_images_inside(read_route(folder), allowed, outside=outside)
                 result = run_communities(
                     folder, settings=settings, progress=lambda f, _msg: ctx.progress(min(f, 0.98)),
                     should_cancel=lambda: ctx.jobs.cancel_requested(ctx.id), index_out=out / INDEX,

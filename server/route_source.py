@@ -65,13 +65,14 @@ def resolve_route_path(data_root: Path | None, given: str) -> Path:
     return target
 
 
-def check_images_inside(route: Route, allowed: list[Path]) -> None:
+def check_images_inside(route: Route, allowed: list[Path], *, outside: str = "the server's data root") -> None:
     """Every image a route names must resolve inside one of ``allowed`` (resolved folders).
 
     A route folder under the data root may name its images by relative or absolute paths (the CamVid
-    route names the shared label images in place); the check keeps a path job from reading, through
-    ``frames.jsonl`` or a symbolic link in the folder, files outside what the server exposes. Errors are
-    ``frames.jsonl:LINE: KEY: ...`` like the route reader's own.
+    route names the shared label images in place); the check keeps a job from reading, through
+    ``frames.jsonl`` or a symbolic link in the folder, files outside what the server exposes (for an
+    upload: outside the extracted archive). Errors are ``frames.jsonl:LINE: KEY: ...`` like the route
+    reader's own, ``outside`` naming what the image left.
     """
     errors: list[InputError] = []
     for frame in route.frames:
@@ -83,6 +84,6 @@ def check_images_inside(route: Route, allowed: list[Path]) -> None:
             if not any(real.is_relative_to(a) for a in allowed):
                 shown = path.relative_to(route.root) if path.is_relative_to(route.root) else path
                 errors.append(InputError(route.root / ROUTE_FILE, frame.line, key,
-                                         f"{shown} leads outside the server's data root"))  # fmt: skip
+                                         f"{shown} leads outside {outside}"))  # fmt: skip
     if errors:
         raise errors[0] if len(errors) == 1 else InputErrors(errors)

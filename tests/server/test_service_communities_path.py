@@ -152,6 +152,14 @@ def test_each_refused_path_names_the_field(start_server, tmp_path, data_root) ->
         f"drives/leaky/frames.jsonl:2: labels: {records[1]['labels']} leads outside the server's data root"
     )
 
+    # An upload may not name server files either: its images must be inside the archive.
+    named = tmp_path / "named"
+    _write_records(named, [{**records[0], "labels": str(outside / records[0]["labels"])}])
+    row = _run(c, upload=("named.tar.gz", route_archive(named)))
+    image = outside / records[0]["labels"]
+    assert (row["state"], row["error"]) == (
+        "failed", f"named.tar.gz/frames.jsonl:1: labels: {image} leads outside the uploaded archive")
+
     # Without a data root (SEMMAP_DATA unset) the server reads no path at all.
     plain = start_server(tmp_path / "plain", env={"SEMMAP_DATA": ""})
     with plain.client() as c2:

@@ -84,6 +84,8 @@ def main() -> None:
                            t_feat)  # fmt: skip
         desc2 = descriptors(slots, case="case2")
         record("case2 l2 leiden γ=1 (no sweep)", desc2, UrbanConfig(resolution=1.0), t_feat)
+        record("case2 l2 leiden, paper's sweep rule (plain Q, α = 1)", desc2, UrbanConfig(resolution_rule="modularity"),
+               t_feat)  # fmt: skip
         imgs = [f.left for f in route.frames]
         for feat in feats:
             try:
@@ -107,7 +109,9 @@ def main() -> None:
         "",
         f"{len(seeds)} seed(s) × {frames}+ frames, {areas} areas each visited twice, {w}×{h}, label mIoU "
         f"{', '.join(f'{m:.3f}' for m in mious)}. Per-area accuracy = % of an area's frames in its "
-        "Hungarian-matched community (paper Tables 1-2); γ by the sweep (max plain modularity, persistence as tie-break) unless stated.",
+        "Hungarian-matched community (paper Tables 1-2); γ by the sweep unless stated: route edges weigh α = 4 × their "
+        "similarity and the kept partition has the highest modularity on the edges beyond the temporal window "
+        "(the revisit rule, docs/urban.md; persistence as tie-break).",
         "",
         "| setting | mean per-area (± sd over seeds) | worst area | communities | γ |",
         "|---|---|---|---|---|",

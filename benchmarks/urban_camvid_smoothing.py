@@ -78,7 +78,9 @@ def main() -> None:
     route = read_route(camvid_route(Path(tempfile.gettempdir()) / "semmap_urban_camvid"))
     truth = np.array([route.truth[n] for n in route.names])  # type: ignore[index]
     half = halves(truth)
-    cfg = UrbanConfig(monocular="flat_ground")
+    # The paper's sweep rule on the plain graph (the defaults when these results were taken; with today's
+    # defaults, α = 4 and the revisit rule, see urban_camvid_temporal.py, smoothing lowers the score: 73.8 %).
+    cfg = UrbanConfig(monocular="flat_ground", resolution_rule="modularity")
     d0 = descriptors(route_slots(route, cfg=cfg), case="case2")
     rows: list[dict[str, object]] = []
     lines = ["# CamVid route: temporal smoothing and revisit-only neighbours (Case 2, L2, flat ground)", "",

@@ -181,8 +181,7 @@ class UrbanConfig(_Section):
     # Centroids (§3.1): depth = f·B/d, median of valid pixels; monocular fallback when no depth exists.
     max_depth: float = Field(80.0, gt=0.0, description="metres; farther or invalid (sky) pixels are clipped here")
     monocular: Literal["image_plane", "flat_ground"] = Field(
-        "flat_ground", description="centroids when a frame has no depth (CamVid): not in the paper; flat ground "
-        "scores higher on both held-out CamVid sequence pairs (docs/urban.md)"
+        "image_plane", description="centroids when a frame has no depth (CamVid): not in the paper"
     )
     camera_height: float = Field(1.5, gt=0.0, description="metres, for the flat-ground fallback")
     image_plane_scale: float = Field(20.0, gt=0.0, description="metres per image width, image-plane fallback")

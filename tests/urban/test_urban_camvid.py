@@ -19,10 +19,10 @@ def test_camvid_route_no_depth(shared_data: Path, tmp_path: Path) -> None:
     assert len(route.frames) == 701 and route.classes.index("road") == 3 and route.classes.index("sidewalk") == 4
     truth = [route.truth[n] for n in route.names]  # type: ignore[index]
     assert sorted(set(truth)) == [0, 1, 2, 3]
-    res = run_communities(root, settings=UrbanConfig(descriptor="case2"))
+    res = run_communities(root, settings=UrbanConfig(descriptor="case2", monocular="flat_ground"))
     ev = res.evaluation
     assert ev is not None
-    # Defaults (flat-ground centroids, route edges α = 4, γ by the revisit rule): measured 0.849
+    # Flat-ground centroids, default sweep (route edges α = 4, γ by the revisit rule): measured 0.849
     # (benchmarks/results/urban_camvid.md); it must beat the consecutive-chunking floor (0.448) by far.
     assert ev["mean_per_area"] > chunking_floor(truth, 4).mean + 0.3
     assert np.isfinite(res.modularity) and res.n_communities is not None and res.n_communities >= 4

@@ -98,6 +98,8 @@ def build_result(
         ],
         knn=cfg.knn if graph_kind == "knn" else None,
         temporal_window=cfg.temporal_window if graph_kind == "knn" else None,
+        temporal_weight=cfg.route_edge_weight if graph_kind == "knn" else None,
+        resolution_rule=cfg.resolution_rule if sweep is not None else None,
         n_seeds=cfg.n_seeds,
     )
 

@@ -3,7 +3,8 @@
 Contract fields: ``communities``, ``modularity``, ``algorithm``, ``implementation``, ``resolution``,
 ``descriptor``, ``similarity``, ``graph``, ``seed``. Documented extras (optional, additive):
 ``confidence`` (per frame, share of seed runs agreeing), ``n_communities``, ``sweep`` (γ, modularity,
-communities, stability for each swept γ, with ``chosen``), ``knn``, ``temporal_window``, ``n_seeds``,
+communities, stability for each swept γ, with ``chosen``), ``knn``, ``temporal_window``,
+``temporal_weight`` and ``resolution_rule`` (how the graph was weighted and γ chosen), ``n_seeds``,
 ``timings`` (seconds per stage) and ``evaluation`` (per-area accuracy when the route has truth).
 """
 
@@ -47,6 +48,8 @@ class CommunityResult(BaseModel):
     sweep: list[SweepEntry] | None = None
     knn: int | None = None
     temporal_window: int | None = None
+    temporal_weight: float | None = None  # weight of the window's edges (× similarity) in the clustered graph
+    resolution_rule: Literal["modularity", "revisit_modularity"] | None = None  # how the sweep chose γ
     n_seeds: int | None = None
     timings: dict[str, float] = Field(default_factory=dict)
     evaluation: dict[str, object] | None = None

@@ -39,10 +39,13 @@ def test_round_trip(cli_route: Path, tmp_path: Path) -> None:
         assert key in doc
     assert (doc["descriptor"], doc["similarity"], doc["graph"]) == ("case2", "l2", "knn")
     assert [e["resolution"] for e in doc["sweep"] if e["chosen"]] == [doc["resolution"]]
-    # A fixed γ is honoured (no sweep in the result).
+    assert (doc["temporal_weight"], doc["resolution_rule"]) == (4.0, "revisit_modularity")
+    # A fixed γ is honoured (no sweep in the result) on the plain similarity graph.
     fixed = tmp_path / "fixed" / "result.json"
     assert runner.invoke(app, ["communities", str(cli_route), "--out", str(fixed), "--resolution", "1.0"]).exit_code == 0
-    assert json.loads(fixed.read_text())["resolution"] == 1.0 and "sweep" not in json.loads(fixed.read_text())
+    fdoc = json.loads(fixed.read_text())
+    assert fdoc["resolution"] == 1.0 and "sweep" not in fdoc and "resolution_rule" not in fdoc
+    assert fdoc["temporal_weight"] == 1.0
     assert doc["seed"] in range(4, 9) and len(doc["communities"]) >= 180
     result = CommunityResult.read(out)
     assert result.evaluation is not None and result.evaluation["mean_per_area"] >= 0.9

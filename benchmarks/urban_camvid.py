@@ -7,7 +7,12 @@ the consecutive-chunking floor, and a ceiling diagnostic: how often a frame's ne
 the *other* half of the route come from its own sequence (if that is low, no clustering of these
 descriptors can merge the two halves of a sequence).
 
-    .venv/bin/python benchmarks/urban_camvid.py [--quick]
+Each setting runs with the default sweep (route edges α = 4, revisit rule), the paper's sweep rule on
+the plain graph, and a fixed γ = 1. Label-using diagnostics (never used to choose a setting): the best
+partition of each sweep, a many-to-one score (each community as its majority area), the confusion of
+route halves × communities, and the other-half link share per half.
+
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/urban_camvid.py [--quick]
 """
 
 from __future__ import annotations

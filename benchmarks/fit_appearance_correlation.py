@@ -6,12 +6,13 @@ its own (τ = 0: Fig. 4's independent a_n). For a region with classifier evidenc
 
     P(evidence_r | c; τ) = Σ_A P(A | c) Π_n [τ e_n(A) + (1 − τ) Σ_a P(a | c) e_n(a)],
 
+(``appearance_outliers="marginal"``: the (1 − τ) branch draws from Σ_c P(c) P(a | c) instead of P(a | c)),
 and τ is the maximum-likelihood value over the regions of simulated tours of generated floors
 ``--seeds`` (default 100–119, disjoint from the language / semantic benchmarks' 0–19 and from the P(a | C)
 fit's 200–205), with c each region's majority true category, on a grid of step 0.01. Two groupings:
 
 - ``map``: the regions of the ML particle after ``semmap map`` without language (what the layer sees,
-  including segmentation errors: corridor nodes in a room's region) — the value adopted;
+  including segmentation errors: corridor nodes in a room's region) — the grouping adopted;
 - ``truth``: the true rooms (an upper bound; the simulator gives each room one appearance class).
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/fit_appearance_correlation.py [--seeds 100-119]
@@ -40,11 +41,12 @@ OUT = ROOT / "benchmarks" / "results" / "semantic_appearance_correlation.json"
 GRID = np.round(np.linspace(0.0, 1.0, 101), 2)
 
 
-def region_loglik(ev: np.ndarray, table_c: np.ndarray, grid: np.ndarray) -> np.ndarray:
-    """log P(evidence of one region | c; τ) for every τ of ``grid``; ``ev`` (n, A) log e_n, ``table_c`` (A,)."""
+def region_loglik(ev: np.ndarray, table_c: np.ndarray, grid: np.ndarray, outlier: np.ndarray | None = None) -> np.ndarray:
+    """log P(evidence of one region | c; τ) for every τ of ``grid``; ``ev`` (n, A) log e_n, ``table_c`` (A,)
+    = P(A | c); ``outlier`` (A,) where a node not sharing A_r draws from (default ``table_c``: "category")."""
     ex = np.exp(ev - ev.max(axis=1, keepdims=True))
     const = ev.max(axis=1).sum()
-    mix = ex @ table_c  # (n,)
+    mix = ex @ (table_c if outlier is None else outlier)  # (n,)
     # (τ, n, A): τ e_n(A) + (1 − τ) mix_n
     per = grid[:, None, None] * ex[None] + (1.0 - grid)[:, None, None] * mix[None, :, None]
     s = np.log(np.maximum(per, 1e-300)).sum(axis=1) + np.log(np.maximum(table_c, 1e-300))[None]  # (τ, A)
@@ -84,7 +86,11 @@ def main() -> None:
     args = ap.parse_args()
     lo, hi = (int(x) for x in args.seeds.split("-"))
     seeds = list(range(lo, hi + 1))
-    ll = {"map": np.zeros(len(GRID)), "truth": np.zeros(len(GRID))}
+    from mapping.semantics import default_semantic_model
+
+    model = default_semantic_model()
+    marginal = model.prior @ model.appearance_table
+    ll = {f"{g}/{o}": np.zeros(len(GRID)) for g in ("map", "truth") for o in ("category", "marginal")}
     regions = {"map": 0, "truth": 0}
     per_tour = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -94,17 +100,16 @@ def main() -> None:
                 subprocess.run([str(ROOT / ".venv/bin/semmap"), "simulate", "--seed", str(seed), "--out", str(tour)],
                                check=True, capture_output=True)
             groups = groups_of_tour(tour)
-            from mapping.semantics import default_semantic_model
-
-            model = default_semantic_model()
             row = {"seed": seed}
             for name, items in groups.items():
-                t_ll = np.zeros(len(GRID))
-                for cat, ev in items:
-                    t_ll += region_loglik(ev, model.appearance_table[model.category_names.index(cat)], GRID)
-                ll[name] += t_ll
                 regions[name] += len(items)
-                row[f"{name}_tau"] = float(GRID[int(np.argmax(t_ll))])
+                for o in ("category", "marginal"):
+                    t_ll = np.zeros(len(GRID))
+                    for cat, ev in items:
+                        t_ll += region_loglik(ev, model.appearance_table[model.category_names.index(cat)], GRID,
+                                              None if o == "category" else marginal)
+                    ll[f"{name}/{o}"] += t_ll
+                    row[f"{name}/{o}"] = float(GRID[int(np.argmax(t_ll))])
             per_tour.append(row)
             print(row, flush=True)
     report = {

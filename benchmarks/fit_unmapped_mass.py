@@ -12,7 +12,11 @@ relation scores φ over the candidate regions are recorded together with which c
 referent (majority of their nodes) or that none does; ν maximises the mean log-probability of the truth,
 log(ρ Σ_{f ∋ referent} φ_f / (Σφ + ν)) or log(1 − ρ Σφ / (Σφ + ν)), over a grid.
 
-Run: ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/fit_unmapped_mass.py [--seeds 100-107]``
+Also reported: the joint maximum over (ν, ρ) with ρ = ``allocentric_correspondence`` on ``RHO_GRID`` (ρ is then
+P(the guide means a mapped region | the relation fits all of them perfectly), the paper's 0.8 unstated for
+allocentric clauses).
+
+Run: ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/fit_unmapped_mass.py [--seeds 100-107] [--tours DIR]``
 → ``benchmarks/results/fit_unmapped_mass.json``.
 """
 
@@ -37,6 +41,7 @@ from mapping.pipeline import map_path  # noqa: E402
 
 OUT = ROOT / "benchmarks" / "results" / "fit_unmapped_mass.json"
 GRID = [0.0, 0.05, 0.1, 0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0]
+RHO_GRID = [0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0]
 
 
 def record_tour(tour: Path) -> list[dict]:
@@ -95,24 +100,33 @@ def log_likelihood(cases: list[dict], nu: float, rho: float) -> float:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seeds", default="100-107", help="first-last simulator seeds (not the benchmark's 0-9)")
+    ap.add_argument("--tours", type=Path, default=None, help="keep the simulated tours here (reused when present)")
+    ap.add_argument("--out", type=Path, default=OUT)
     args = ap.parse_args()
     lo, hi = (int(x) for x in args.seeds.split("-"))
     rho = LanguageConfig().allocentric_correspondence
     cases: list[dict] = []
     with tempfile.TemporaryDirectory() as tmp:
         for seed in range(lo, hi + 1):
-            tour = Path(tmp) / f"tour{seed}"
-            subprocess.run([str(ROOT / ".venv/bin/semmap"), "simulate", "--seed", str(seed), "--out", str(tour)],
-                           check=True, capture_output=True)
+            tour = (args.tours or Path(tmp)) / f"tour{seed}"
+            if not (tour / "tour.jsonl").exists():
+                subprocess.run([str(ROOT / ".venv/bin/semmap"), "simulate", "--seed", str(seed), "--out", str(tour)],
+                               check=True, capture_output=True)
             cases += record_tour(tour)
             print(f"seed {seed}: {len(cases)} clause groundings", flush=True)
     table = {nu: log_likelihood(cases, nu, rho) for nu in GRID}
     best = max(table, key=table.get)
     mapped = sum(any(c["holds"]) for c in cases)
+    joint = {f"{nu},{r}": log_likelihood(cases, nu, r) for nu in GRID for r in RHO_GRID}
+    best_joint = max(joint, key=joint.get)
     report = {"seeds": [lo, hi], "clause_groundings": len(cases), "referent_among_candidates": mapped,
-              "allocentric_correspondence": rho, "mean_log_likelihood": table, "best_unmapped_mass": best}
-    OUT.parent.mkdir(parents=True, exist_ok=True)
-    OUT.write_text(json.dumps(report, indent=1))
+              "allocentric_correspondence": rho, "mean_log_likelihood": table, "best_unmapped_mass": best,
+              "joint_mean_log_likelihood": joint,
+              "best_joint": {"unmapped_mass": float(best_joint.split(",")[0]),
+                             "allocentric_correspondence": float(best_joint.split(",")[1]),
+                             "mean_log_likelihood": joint[best_joint]}}
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(report, indent=1))
     print(json.dumps(report, indent=1))
 
 

@@ -11,7 +11,7 @@ ML particle:
   with what P(Φ = 1), the true region holding most of each one's nodes, and the P(Φ = 1) the true
   referent's regions got; at the end, the rank of the named label in the referent's main map region.
 
-Run: ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/language_diagnostics.py [--seeds 6] [--tours DIR]``
+Run: ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/language_diagnostics.py [--seeds 6] [--first 100] [--tours DIR]``
 → ``benchmarks/results/language_diagnostics.json`` plus a short summary on stdout.
 """
 
@@ -200,10 +200,12 @@ def summary(all_res: list[dict]) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seeds", type=int, default=10)
+    ap.add_argument("--first", type=int, default=0, help="first seed (e.g. 100: held-out tours, not the benchmark's)")
     ap.add_argument("--tours", type=Path, default=Path("/tmp/semmap_lang_tours"))
+    ap.add_argument("--out", type=Path, default=OUT)
     args = ap.parse_args()
     out = []
-    for seed in range(args.seeds):
+    for seed in range(args.first, args.first + args.seeds):
         tour = args.tours / f"tour{seed}"
         if not (tour / "tour.jsonl").exists():
             subprocess.run([str(ROOT / ".venv/bin/semmap"), "simulate", "--seed", str(seed), "--out", str(tour)],
@@ -211,8 +213,8 @@ def main() -> None:
         out.append(diagnose(tour))
         print(f"seed {seed} done", flush=True)
     report = {"summary": summary(out), "tours": out}
-    OUT.parent.mkdir(parents=True, exist_ok=True)
-    OUT.write_text(json.dumps(report, indent=1))
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(report, indent=1))
     print(json.dumps(report["summary"], indent=1))
 
 

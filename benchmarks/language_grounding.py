@@ -85,7 +85,7 @@ def _fig8(mapper, tour: Path, *, record: str | None = None) -> tuple[int, int, i
 
 
 def tours(seeds: list[int], *, language: dict | None = None, tour_dir: Path | None = None,
-          semantics: dict | None = None) -> dict:
+          semantics: dict | None = None, without: dict | None = None) -> dict:
     acc: dict[str, dict[str, list[float]]] = {"with": defaultdict(list), "without": defaultdict(list),
                                               "with_final_reground": defaultdict(list)}
     fig8 = {"as_mapped": [0, 0, 0, 0], "final_reground": [0, 0, 0, 0]}
@@ -97,7 +97,7 @@ def tours(seeds: list[int], *, language: dict | None = None, tour_dir: Path | No
                 subprocess.run([str(ROOT / ".venv/bin/semmap"), "simulate", "--seed", str(seed), "--out", str(tour)],
                                check=True, capture_output=True)
             utter += sum(1 for _ in (tour / "narration_truth.jsonl").open())
-            for name, enabled in (("without", False), ("with", True)):
+            for name, enabled in ((("without", False),) if without is None else ()) + (("with", True),):
                 base = SemmapConfig()
                 cfg = base.model_copy(update={"language": LanguageConfig(enabled=enabled, **(language or {})),
                                               "semantics": base.semantics.model_copy(update=semantics or {})})
@@ -110,8 +110,11 @@ def tours(seeds: list[int], *, language: dict | None = None, tour_dir: Path | No
                     for c, v in _by_category(mapper, digest, tour).items():
                         acc["with_final_reground"][c].append(v)
                     fig8["final_reground"] = [a + b for a, b in zip(fig8["final_reground"], _fig8(mapper, tour))]
-            print(f"seed {seed}: without {acc['without']['_all'][-1]:.3f} with {acc['with']['_all'][-1]:.3f}", flush=True)
+            w = acc["without"]["_all"][-1] if acc["without"]["_all"] else float("nan")
+            print(f"seed {seed}: without {w:.3f} with {acc['with']['_all'][-1]:.3f}", flush=True)
     table = {name: {c: {"mean": float(np.mean(v)), "tours": len(v)} for c, v in d.items()} for name, d in acc.items()}
+    if without is not None:  # reused from an earlier run of the same commit and semantics (quick ablations)
+        table["without"] = without
     f8 = {k: {"cases": v[0], "named_label_first": v[1], "category_first": v[2], "referent_unmapped": v[3],
               "fraction_named_first_of_mapped": v[1] / max(v[0] - v[3], 1)} for k, v in fig8.items()}
     by_lm: dict[str, list[int]] = defaultdict(lambda: [0, 0])
@@ -192,6 +195,8 @@ def main() -> None:
     ap.add_argument("--tours", type=Path, default=None, help="keep the simulated tours here (reused when present)")
     ap.add_argument("--out", type=Path, default=OUT)
     ap.add_argument("--no-cost", action="store_true")
+    ap.add_argument("--without-from", type=Path, default=None,
+                    help="reuse the without-language column of this results file (same commit, seeds, --semantics)")
     args = ap.parse_args()
     overrides = {k: json.loads(v) for k, v in (a.split("=", 1) for a in args.set)}
     sem = {k: json.loads(v) for k, v in (a.split("=", 1) for a in args.semantics)}
@@ -199,7 +204,14 @@ def main() -> None:
     if not args.no_cost:
         report["cost"] = cost()
         print(json.dumps(report["cost"]), flush=True)
-    report |= tours(list(range(args.seeds)), language=overrides, tour_dir=args.tours, semantics=sem)
+    without = None
+    if args.without_from is not None:
+        prev = json.loads(args.without_from.read_text())
+        if prev["seeds"] != list(range(args.seeds)) or prev.get("semantics_overrides", {}) != sem:
+            raise SystemExit(f"{args.without_from}: other seeds or semantics overrides")
+        without = prev["semantic_accuracy"]["without"]
+        report["without_from"] = str(args.without_from)
+    report |= tours(list(range(args.seeds)), language=overrides, tour_dir=args.tours, semantics=sem, without=without)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(report, indent=1))
     sa = report["semantic_accuracy"]

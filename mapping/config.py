@@ -246,12 +246,12 @@ class TopologyConfig(_Section):
         "(eq. 9 gives < 0.03 beyond it; keeps the cost flat as the tour grows)"
     )
     edge_distance: Literal["mean_nodes", "nearest_node", "nearest_pair"] = Field(
-        "nearest_node",
+        "nearest_pair",
         description="eq. 8-9 distance: between mean nodes (paper), from R_i's mean node to R_j's nearest node, "
         "or between the two regions' closest pair of nodes (the match is then anchored at that pair)",
     )
     semantic_prior_floor: float = Field(
-        0.0, ge=0.0, le=1.0, description="p_s of eq. 10-11 becomes floor + (1 - floor) * cosine (0 = the paper; "
+        1.0, ge=0.0, le=1.0, description="p_s of eq. 10-11 becomes floor + (1 - floor) * cosine (0 = the paper; "
         "1 = no semantic prior)"
     )
     current_proposals_every: int = Field(
@@ -273,7 +273,7 @@ class TopologyConfig(_Section):
         "of the two regions' nodes reaches this (a room and the corridor outside its door do not)"
     )
     merge_edge_similarity: float | None = Field(
-        None, ge=0.0, le=1.0, description="a region just connected by an accepted edge is merge-tested only when "
+        0.3, ge=0.0, le=1.0, description="a region just connected by an accepted edge is merge-tested only when "
         "the mean bisection similarity of the two regions' nodes at the edge reaches this (None = always tested)"
     )
     merge_radius: float = Field(0.25, gt=0.0, description="metres; see merge_overlap")
@@ -342,9 +342,13 @@ class SemanticsConfig(_Section):
         None, description="camera model JSON from `semmap train-camera`; none ships (no indoor image model)"
     )
     appearance_correlation: float = Field(
-        0.44, ge=0.0, le=1.0, description="τ: a node's appearance is its region's shared appearance A_r with "
-        "probability τ, else independent (0 = Fig. 4's independent a_n); 0.44 = ML fit on the map regions of "
-        "held-out simulated tours (benchmarks/fit_appearance_correlation.py); docs/semantic-layer.md"
+        0.94, ge=0.0, le=1.0, description="τ: a node's appearance is its region's shared appearance A_r with "
+        "probability τ, else an outlier (0 with 'category' outliers = Fig. 4's independent a_n); 0.94 = ML fit on "
+        "the map regions of held-out simulated tours (benchmarks/fit_appearance_correlation.py); docs/semantic-layer.md"
+    )
+    appearance_outliers: Literal["category", "marginal"] = Field(
+        "marginal", description="a node not sharing A_r draws its appearance from the category-independent marginal "
+        "(marginal: a node of another place; fits the map regions better) or from P(a | C) (category)"
     )
 
 

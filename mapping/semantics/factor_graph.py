@@ -6,7 +6,9 @@ For each region r the graph is a tree rooted at the category C_r:
 - C_r — a_n for every node n of r through P(a_n | C_r) (the category→appearance factor, §IV-C.1);
   with ``appearance_correlation`` τ > 0 (a deviation, docs/semantic-layer.md) the nodes of one region share
   a region appearance A_r ~ P(A | C_r): each a_n equals A_r with probability τ, else it is drawn from
-  P(a | C_r) on its own (τ = 0 is Fig. 4's independent a_n; the marginal P(a_n | C) is the table either way);
+  P(a | C_r) on its own (τ = 0 is Fig. 4's independent a_n; the marginal P(a_n | C) is the table either way),
+  or, with ``appearance_outliers="marginal"``, from the category-independent Σ_c P(c) P(a | c) (a node that
+  belongs to another place: segmentation mixes corridor nodes into rooms);
 - a_n — l_n (laser) and a_n — i_n (camera) through the classifiers' confusion matrices P(l | a); each
   classifier output q is a unary factor on l_n, so the message into a_n is e(a) = Σ_l P(l | a) q(l);
 - Λ_r — λ_k for every label observation, with correspondence Φ_k: P(Φ_k = 1) = ρ_k; given Φ_k = 1 the
@@ -52,11 +54,15 @@ def _normalise_log(v: FloatArray) -> FloatArray:
 class FactorGraphSemantics:
     """The semantic layer S of one particle (implements :class:`mapping.semantic_layer.SemanticLayer`)."""
 
-    def __init__(self, model: SemanticModel | None = None, *, appearance_correlation: float = 0.0) -> None:
+    def __init__(self, model: SemanticModel | None = None, *, appearance_correlation: float = 0.0,
+                 appearance_outliers: str = "category") -> None:
         if not 0.0 <= appearance_correlation <= 1.0:
             raise ValueError(f"appearance_correlation must be in [0, 1], got {appearance_correlation}")
+        if appearance_outliers not in ("category", "marginal"):
+            raise ValueError(f"appearance_outliers must be 'category' or 'marginal', got {appearance_outliers!r}")
         m = model or default_semantic_model()
         self.appearance_correlation = float(appearance_correlation)
+        self.appearance_outliers = appearance_outliers
         self.model = m
         self.categories: tuple[str, ...] = m.category_names
         self.labels: tuple[str, ...] = m.label_names
@@ -65,6 +71,12 @@ class FactorGraphSemantics:
         self._log_prior = np.log(np.maximum(m.prior, _TINY))
         self._app = m.appearance_table  # (K, A)
         self._log_app = np.log(np.maximum(self._app, _TINY))  # log P(A_r | C), (K, A)
+        # Where a node that does not share A_r draws its appearance from: P(a | C) ("category", Fig. 4 at τ = 0)
+        # or the category-independent marginal Σ_c P(c) P(a | c) ("marginal": a node of another place).
+        if appearance_outliers == "marginal":
+            self._outlier = np.broadcast_to(m.prior @ self._app, self._app.shape).copy()
+        else:
+            self._outlier = self._app
         self._conf = {s: m.confusion_table(s) for s in m.confusion}  # other sources: identity
         self._psi = m.label_table  # (K, L)
         self._co = m.cooccurrence  # (L, L)
@@ -199,7 +211,7 @@ class FactorGraphSemantics:
         e = self._node_evidence(node)
         top = float(e.max())
         ex = np.exp(e - top)
-        mix = self._app @ ex  # (K,)
+        mix = self._outlier @ ex  # (K,)
         tau = self.appearance_correlation
         new = top + np.log(np.maximum(tau * ex[None, :] + (1.0 - tau) * mix[:, None], _TINY))
         old = self._node_msg.get(node)
@@ -281,8 +293,8 @@ class FactorGraphSemantics:
             j = j + self._app_sum.get(r, 0.0) - (0.0 if own is None else own)
         j = np.exp(j - j.max())
         tau = self.appearance_correlation
-        # Sent back to a_n: τ · [a = A_r] + (1 − τ) · P(a | C).
-        w = tau * j.sum(axis=0) + (1.0 - tau) * (j.sum(axis=1) @ self._app)
+        # Sent back to a_n: τ · [a = A_r] + (1 − τ) · outlier(a | C).
+        w = tau * j.sum(axis=0) + (1.0 - tau) * (j.sum(axis=1) @ self._outlier)
         return _normalise_log(e + np.log(np.maximum(w, _TINY)))
 
     @property

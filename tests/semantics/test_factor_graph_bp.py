@@ -27,7 +27,7 @@ def small_model(**over):  # 3 categories, 5 labels, 2 appearance classes
     return parse_semantic_model(data)
 
 
-def brute_force(model, node_obs, label_obs, tau=None):
+def brute_force(model, node_obs, label_obs, tau=None, outliers="category"):
     """Enumerate C, Λ, every a_n, every l (one per classifier output) and every Φ_k; return (P(C), P(Λ)).
 
     With ``tau`` (appearance correlation) also the region appearance A_r ~ P(A | C) and per node a switch
@@ -59,7 +59,8 @@ def brute_force(model, node_obs, label_obs, tau=None):
         nonlocal_joint[0] = nonlocal_joint[0] * factor([0, ax_region], model.appearance_table)
         # (C, A_r, z, a): z = 0 → τ0 · P(a | C); z = 1 → τ · [a = A_r]
         node_f = np.zeros((k, na, 2, na))
-        node_f[:, :, 0, :] = (1.0 - tau) * model.appearance_table[:, None, :]
+        out = model.appearance_table if outliers == "category" else np.tile(model.prior @ model.appearance_table, (k, 1))
+        node_f[:, :, 0, :] = (1.0 - tau) * out[:, None, :]
         node_f[:, :, 1, :] = tau * np.eye(na)[None, :, :]
         for i in range(len(node_obs)):
             nonlocal_joint[0] = nonlocal_joint[0] * factor([0, ax_region, ax_region + 1 + i, 2 + i], node_f)
@@ -109,7 +110,8 @@ def test_bp_marginals_equal_brute_force(seed):
 
 @pytest.mark.parametrize("seed", range(6))
 @pytest.mark.parametrize("tau", [0.0, 0.4, 0.9, 1.0])
-def test_correlated_appearance_equals_brute_force(seed, tau):
+@pytest.mark.parametrize("outliers", ["category", "marginal"])
+def test_correlated_appearance_equals_brute_force(seed, tau, outliers):
     rng = np.random.default_rng(100 + seed)
     model = small_model()
     n_nodes = int(rng.integers(1, 4))
@@ -117,14 +119,14 @@ def test_correlated_appearance_equals_brute_force(seed, tau):
                 for _ in range(n_nodes)]
     words = ["hall", "corridor", "office", "lab", "workshop"]
     label_obs = [(str(rng.choice(words)), float(rng.uniform(0.1, 0.95))) for _ in range(int(rng.integers(0, 3)))]
-    sem = FactorGraphSemantics(model, appearance_correlation=tau)
+    sem = FactorGraphSemantics(model, appearance_correlation=tau, appearance_outliers=outliers)
     for i, obs in enumerate(node_obs):
         sem.add_node(i, 0)
         for src, q in obs:
             sem.observe_appearance(i, src, dict(zip(model.appearance_classes, q.tolist())))
     for j, (word, rho) in enumerate(label_obs):
         sem.observe_label(int(rng.integers(n_nodes)), word, rho, key=f"u{j}")
-    pc, pl, pa = brute_force(model, node_obs, label_obs, tau=tau)
+    pc, pl, pa = brute_force(model, node_obs, label_obs, tau=tau, outliers=outliers)
     np.testing.assert_allclose(sem.category_distribution(0), pc, atol=1e-12)
     np.testing.assert_allclose(sem.label_distribution(0), pl, atol=1e-12)
     for i in range(n_nodes):
@@ -147,6 +149,21 @@ def test_correlated_appearance_saturates_while_independent_grows():
     # fully correlated: at most P(room | office) / P(room | lounge) (A_r certain), far below the independent power
     assert ratio[1.0] <= app[office, 0] / app[lounge, 0] * (1 + 1e-9)
     assert ratio[0.0] > 100 * ratio[1.0]
+
+
+def test_marginal_outliers_bound_the_appearance_evidence_at_any_tau_below_one():
+    """Outlier nodes drawn independently of C carry no category evidence: office/lounge stays below the
+    one-region bound P(room | office) / P(room | lounge) however many nodes, also with τ < 1."""
+    model = default_semantic_model()
+    office, lounge = model.category_names.index("office"), model.category_names.index("lounge")
+    bound = model.appearance_table[office, 0] / model.appearance_table[lounge, 0]
+    for n in (5, 50):
+        sem = FactorGraphSemantics(model, appearance_correlation=0.7, appearance_outliers="marginal")
+        for i in range(n):
+            sem.add_node(i, 0)
+            sem.observe_appearance(i, "laser", {"room": 0.9, "hallway": 0.05, "open_area": 0.05})
+        cat = sem.category_distribution(0)
+        assert 1.0 < cat[office] / cat[lounge] <= bound * (1 + 1e-9)
 
 
 def test_hallway_looking_region_ends_hallway():

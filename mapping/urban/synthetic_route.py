@@ -100,7 +100,13 @@ def miou_from_confusion(cm: np.ndarray) -> float:
 
 
 def visit_schedule(n_areas: int, n_frames: int, rng: np.random.Generator) -> list[tuple[int, int]]:
-    """(area, frames) per visit: every area once in order, then seeded revisits, ≥ ``n_frames`` in all."""
+    """(area, frames) per visit: every area once in order, then seeded revisits, ≥ ``n_frames`` in all.
+
+    One area cannot be left and revisited: its drive is a single visit."""
+    if n_areas < 1:
+        raise ValueError("n_areas must be at least 1")
+    if n_areas == 1:
+        return [(0, max(int(n_frames), 5))]
     order = list(range(n_areas))
     while True:
         perm = [int(a) for a in rng.permutation(n_areas)]

@@ -102,3 +102,18 @@ def test_hungarian_per_area_accuracy_and_floor() -> None:
     assert per_area_accuracy([0, 0, 1, 1, 2], [0, 0, 0, 0, 0]).per_area == {0: 1.0, 1: 0.0, 2: 0.0}
     floor = chunking_floor(truth, 2)  # chunks [0..4] and [5..9]
     assert floor.per_area == {0: pytest.approx(4 / 6), 1: pytest.approx(3 / 4)}
+
+
+def test_visit_schedule_visits_every_area_then_revisits_and_one_area_is_one_visit() -> None:
+    from mapping.urban.synthetic_route import visit_schedule
+
+    rng = np.random.default_rng(3)
+    visits = visit_schedule(4, 400, rng)
+    areas = [a for a, _ in visits]
+    assert areas[:4] == [0, 1, 2, 3] and sorted(areas[4:]) == [0, 1, 2, 3]
+    assert all(a != b for a, b in zip(areas, areas[1:]))  # a revisit never continues the visit before it
+    assert sum(n for _, n in visits) >= 400
+    # One area cannot be left and come back to (this used to loop forever).
+    assert visit_schedule(1, 60, rng) == [(0, 60)]
+    with pytest.raises(ValueError, match="at least 1"):
+        visit_schedule(0, 60, rng)

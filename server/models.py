@@ -6,6 +6,8 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
+SQLITE_MAX_INT = 2**63 - 1  # SQLite stores INTEGER as 8-byte signed; larger ints cannot be kept
+
 
 class _Body(BaseModel):
     model_config = ConfigDict(extra="forbid")
@@ -13,7 +15,7 @@ class _Body(BaseModel):
 
 class SessionCreate(_Body):
     particles: int = Field(10, ge=1, le=200, description="particle count (paper: 10)")
-    seed: int = Field(0, ge=0, description="random seed: same seed and events, same map")
+    seed: int = Field(0, ge=0, le=SQLITE_MAX_INT, description="random seed: same seed and events, same map")
     language: bool = Field(True, description="parse utterances with mapping.language when it is available")
     name: str = Field("", max_length=200)
 

@@ -8,11 +8,12 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, File, HTTPException, Query, UploadFile
 from fastapi.responses import PlainTextResponse, Response
+from pydantic import ValidationError
 
 from mapping.semantic_map import input_digest
 from server.deps import Authorized, LiveSessionDep, RegistryDep, StoreDep
 from server.live_session import LiveSession
-from server.models import RegionSummary, SessionOut, WhereAnswer
+from server.models import RegionSummary, SessionCreate, SessionOut, WhereAnswer
 from server.routes.sessions import check_time_order, session_out, validate_records
 from server.store import EVENT, FINISH, Store
 from server.views import (
@@ -144,12 +145,14 @@ def import_session(registry: RegistryDep, store: StoreDep, file: Annotated[Uploa
     records += [(EVENT, b) for b in validate_records(pending, store, prefix=f"{name}:lines")]
     check_time_order([b for k, b in records if k == EVENT], float("-inf"), prefix=f"{name}:events")
     try:
-        live = registry.create(
-            name=str(header.get("name", "")), particles=int(header.get("particles", 10)),
-            seed=int(header.get("seed", 0)), language=bool(header.get("language", True)),
-        )  # fmt: skip
-    except (TypeError, ValueError) as exc:
-        raise HTTPException(422, f"file: {name}:1: {exc}") from None
+        # The same bounds as POST /api/sessions (a seed SQLite cannot store used to be a 500).
+        body = SessionCreate.model_validate(
+            {k: header[k] for k in ("name", "particles", "seed", "language") if k in header}
+        )
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        raise HTTPException(422, f"file: {name}:1: {'.'.join(map(str, err['loc']))}: {err['msg']}") from None
+    live = registry.create(name=body.name, particles=body.particles, seed=body.seed, language=body.language)
     with live.append_lock:
         if records:
             live.append(records)

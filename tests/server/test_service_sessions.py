@@ -67,6 +67,11 @@ def test_bad_requests_name_the_field(server, tour_records) -> None:
     assert c.post("/api/sessions", json={"particles": 0}).json() == {
         "detail": "particles: Input should be greater than or equal to 1"
     }
+    assert c.post("/api/sessions", json={"seed": 2**70}).json() == {
+        "detail": "seed: Input should be less than or equal to 9223372036854775807"
+    }  # SQLite keeps 8-byte integers: this used to be a 500
+    lone = c.post("/api/sessions", content=b'{"name": "a\\ud800b"}', headers={"content-type": "application/json"})
+    assert lone.status_code == 422 and lone.json()["detail"].startswith("name: Input should be a valid string")
     assert c.post("/api/sessions", content=b"{", headers={"content-type": "application/json"}).status_code == 422
     assert c.get("/api/sessions/nope/map").json() == {"detail": "session_id: no session 'nope'"}
     c.post(url, json={"seq": 0, "events": tour_records[:3]})
@@ -112,6 +117,11 @@ def test_queries_grid_particles_utterance(server, tour_records) -> None:
     assert imported.status_code == 201, imported.text
     other = imported.json()["id"]
     assert c.get(f"/api/sessions/{other}/map").json() == c.get(f"/api/sessions/{sid}/map").json()
+    # A header the session model refuses names the file, its line and the field.
+    bad_header = json.dumps({**lines[0], "seed": 2**64}) + "\n" + "\n".join(export.splitlines()[1:])
+    refused = c.post("/api/sessions/import", files={"file": ("s.jsonl", bad_header.encode())})
+    assert refused.status_code == 422
+    assert refused.json() == {"detail": "file: s.jsonl:1: seed: Input should be less than or equal to 9223372036854775807"}
 
 
 def test_images_are_blobs_by_content_hash(server) -> None:

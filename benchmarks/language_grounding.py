@@ -136,7 +136,9 @@ def synthetic_particles(n_particles: int, n_regions: int, rng: np.random.Generat
     """Rooms of 6 nodes on both sides of parallel corridors, ``n_regions`` regions in all."""
     out = []
     for pid in range(n_particles):
-        topo, sem, poses = Topology(), FactorGraphSemantics(), []
+        sc = SemmapConfig().semantics
+        topo, poses = Topology(), []
+        sem = FactorGraphSemantics(appearance_correlation=sc.appearance_correlation, appearance_outliers=sc.appearance_outliers)
         for r in range(n_regions):
             rid = topo.new_region()
             hall = r % 5 == 0

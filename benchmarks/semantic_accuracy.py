@@ -74,7 +74,9 @@ def run_mode(tour, mode: str, *, particles: int):  # type: ignore[no-untyped-def
         sem_cfg = SemanticsConfig(laser_classifier=None)
     cfg = SemmapConfig(particles=ParticleConfig(count=particles), semantics=sem_cfg)
     t0 = time.perf_counter()
-    mapper = SemanticGraphMapper(cfg, semantics=lambda: FactorGraphSemantics(model)).run(events)
+    mapper = SemanticGraphMapper(cfg, semantics=lambda: FactorGraphSemantics(
+        model, appearance_correlation=sem_cfg.appearance_correlation,
+        appearance_outliers=sem_cfg.appearance_outliers)).run(events)
     dt = time.perf_counter() - t0
     doc = semantic_map(mapper, input_digest=DIGEST)
     return doc, evaluate_map(doc, Truth(tour.truth)), dt, mapper

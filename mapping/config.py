@@ -365,7 +365,9 @@ class LanguageConfig(_Section):
     )
     landmark_keep: float = Field(0.3, gt=0.0, le=1.0, description="landmarks with weight below this × the best are pruned")
     max_landmarks: int = Field(5, ge=1, description="landmark regions kept per landmark phrase")
-    max_figures: int = Field(5, ge=1, description="referent regions that receive a label factor per clause")
+    max_figures: int = Field(
+        10, ge=1, description="referent regions that receive a label factor per clause (pruning of the exact grounding)"
+    )
     min_correspondence: float = Field(0.02, ge=0.0, le=1.0, description="smaller P(Φ=1) are not attached")
     radius: float = Field(30.0, gt=0.0, description="metres; regions farther from the robot are not candidates")
     reground: bool = Field(

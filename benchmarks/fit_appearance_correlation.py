@@ -11,7 +11,8 @@ and τ is the maximum-likelihood value over the regions of simulated tours of ge
 ``--seeds`` (default 100–119, disjoint from the language / semantic benchmarks' 0–19 and from the P(a | C)
 fit's 200–205), with c each region's majority true category, on a grid of step 0.01. Two groupings:
 
-- ``map``: the regions of the ML particle after ``semmap map`` without language (what the layer sees,
+- ``map``: the regions of the ML particle after ``semmap map`` without language and with Fig. 4's independent
+  appearance (what the layer sees,
   including segmentation errors: corridor nodes in a room's region) — the grouping adopted;
 - ``truth``: the true rooms (an upper bound; the simulator gives each room one appearance class).
 
@@ -56,7 +57,8 @@ def region_loglik(ev: np.ndarray, table_c: np.ndarray, grid: np.ndarray, outlier
 
 def groups_of_tour(tour: Path) -> dict[str, list[tuple[str, np.ndarray]]]:
     cfg = SemmapConfig().model_copy(update={"language": LanguageConfig(enabled=False)})
-    cfg = cfg.model_copy(update={"semantics": cfg.semantics.model_copy(update={"appearance_correlation": 0.0})})
+    cfg = cfg.model_copy(update={"semantics": cfg.semantics.model_copy(update={"appearance_correlation": 0.0,
+                                                                        "appearance_outliers": "category"})})
     mapper, _ = map_path(tour, config=cfg)
     truth = read_truth(tour / "truth.jsonl")
     p = mapper.ml_particle()

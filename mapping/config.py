@@ -261,7 +261,7 @@ class TopologyConfig(_Section):
     max_edge_proposals: int = Field(8, ge=0, description="at most this many sampled edges are scan-matched per new region")
     region_scan_nodes: int = Field(12, ge=1, description="nodes nearest the mean node whose scans form a region's cloud")
     merge_overlap: float = Field(
-        0.6, ge=0.0, le=1.0, description="merge when this share of the smaller region's laser points lies within "
+        0.5, ge=0.0, le=1.0, description="merge when this share of the smaller region's laser points lies within "
         "merge_radius of the larger region's points after the accepted alignment (docs/semantic-graph.md)"
     )
     merge_adjacent_overlap: float | None = Field(

@@ -276,6 +276,10 @@ class TopologyConfig(_Section):
         0.3, ge=0.0, le=1.0, description="a region just connected by an accepted edge is merge-tested only when "
         "the mean bisection similarity of the two regions' nodes at the edge reaches this (None = always tested)"
     )
+    closure_chi2: float | None = Field(
+        None, gt=0.0, description="after the update, a new region-edge constraint whose squared Mahalanobis error "
+        "exceeds this is removed again, worst first (None = keep every converged match, the paper)"
+    )
     merge_radius: float = Field(0.25, gt=0.0, description="metres; see merge_overlap")
     region_match_fitness: float = Field(
         0.45, ge=0.0, le=1.0, description="inlier share a region-to-region match needs (two regions rarely cover the "

@@ -95,6 +95,7 @@ class PoseGraph:
         params.setFactorization(self.config.factorization)
         self._isam = gtsam.ISAM2(params)
         self.factors: list[FactorRecord] = []
+        self._slots: list[int] = []  # iSAM2 factor index of each record handed to iSAM2 (records in order)
         self.initial: dict[int, FloatArray] = {}
         self._graph = gtsam.NonlinearFactorGraph()
         self._values = gtsam.Values()
@@ -188,7 +189,8 @@ class PoseGraph:
     def update(self, *, iterations: int = 1) -> None:
         """Hand buffered factors to iSAM2, then ``iterations − 1`` extra relinearisation passes
         (useful after a loop closure, where one Gauss-Newton step is not enough)."""
-        self._isam.update(self._graph, self._values)
+        result = self._isam.update(self._graph, self._values)
+        self._slots.extend(int(i) for i in result.getNewFactorsIndices())
         self._graph = gtsam.NonlinearFactorGraph()
         self._values = gtsam.Values()
         for _ in range(max(iterations, 1) - 1):
@@ -287,6 +289,32 @@ class PoseGraph:
         cov = rot @ cov @ rot.T
         return 0.5 * (cov + cov.T)
 
+    def chi2(self, position: int) -> float:
+        """Squared Mahalanobis error of record ``factors[position]`` at the current estimate, without its robust
+        kernel (2 × the Gaussian factor's error)."""
+        rec = self.factors[position]
+        if rec.kind == "prior":
+            raise ValueError("chi2: only between-factors")
+        a, b = rec.keys
+        values = gtsam.Values()
+        values.insert(a, _pose2(self.estimate(a)))
+        values.insert(b, _pose2(self.estimate(b)))
+        plain = FactorRecord(rec.kind, rec.keys, rec.measurement, rec.information, None)
+        return 2.0 * float(gtsam_factor(plain).error(values))
+
+    def remove(self, position: int) -> None:
+        """Take record ``factors[position]`` (a constraint) out of the graph: iSAM2 drops the factor and
+        re-solves; later records keep their order."""
+        if self.factors[position].kind != "constraint":
+            raise ValueError("remove: only scan-match constraints can be removed")
+        self._flush()
+        self._isam.update(gtsam.NonlinearFactorGraph(), gtsam.Values(), [self._slots[position]])
+        del self.factors[position]
+        del self._slots[position]
+        self._estimates = None
+        self._est_array = None
+        self._cov.clear()
+
     def error(self) -> float:
         """Total weighted squared error ``½ Σ ‖e‖²_Σ`` of all factors at the current estimate."""
         self._flush()
@@ -301,6 +329,7 @@ class PoseGraph:
         new.config = self.config
         new._isam = gtsam.ISAM2(self._isam)
         new.factors = list(self.factors)  # records are immutable: a shallow list copy suffices
+        new._slots = list(self._slots)
         new.initial = dict(self.initial)  # values are never mutated in place
         new._graph = gtsam.NonlinearFactorGraph()
         new._values = gtsam.Values()

@@ -238,13 +238,16 @@ class SemanticGraphMapper:
             if not match.result.converged:
                 continue
             p.poses.add_constraint(match.ref_node, match.cur_node, match.result.pose, information=self._edge_information(match))
-            topo.accept_edge(ri, rj)
-            p.edges_accepted += 1
-            accepted.append((rj, match, ni, nj))
+            accepted.append((rj, match, ni, nj, len(p.poses.factors) - 1))
         if accepted:
             # 5. Metric update after loop closures: a few extra iSAM2 relinearisations.
             p.poses.update(iterations=3)
             self._refresh_estimates(p)
+            if cfg.closure_chi2 is not None:
+                accepted = self._consistent(p, accepted, cfg.closure_chi2)
+        for rj, *_ in accepted:
+            topo.accept_edge(ri, rj)
+            p.edges_accepted += 1
         if not merge:
             return
         # Regions already connected to R_i (through consecutive nodes) are merge-tested too when
@@ -272,7 +275,7 @@ class SemanticGraphMapper:
         gate = cfg.merge_edge_similarity
         tests = [
             (rj, m, cfg.merge_overlap)
-            for rj, m, ni, nj in accepted
+            for rj, m, ni, nj, _ in accepted
             if gate is None or self._similar(p, topo.members[ri], topo.members[rj], ni, nj, threshold=gate)
         ]
         tests += [(rj, m, cfg.merge_adjacent_overlap) for rj, m in adjacent]
@@ -287,6 +290,23 @@ class SemanticGraphMapper:
                 topo.merge(target, rj)
                 p.semantics.merge(target, rj)
             p.merges += 1
+
+    def _consistent(self, p: Particle, accepted: list, threshold: float) -> list:  # type: ignore[type-arg]
+        """Beyond the paper: drop the just-added closures that the re-solved graph disagrees with (squared
+        Mahalanobis error above ``threshold``, without the robust kernel), worst first, re-solving after each, so
+        one wrong match cannot bend the map (a consistency test in the spirit of switchable constraints)."""
+        kept = list(accepted)
+        while kept:
+            chi = [p.poses.chi2(pos) for *_, pos in kept]
+            worst = int(np.argmax(chi))
+            if chi[worst] <= threshold:
+                break
+            pos = kept[worst][-1]
+            p.poses.remove(pos)
+            kept = [k[:-1] + (k[-1] - (k[-1] > pos),) for i, k in enumerate(kept) if i != worst]
+            p.poses.update(iterations=3)
+            self._refresh_estimates(p)
+        return kept
 
     def _edge_information(self, match) -> np.ndarray:  # type: ignore[no-untyped-def]
         """Information of a region-edge constraint: ICP's (optimistic: it ignores correspondence errors) plus a

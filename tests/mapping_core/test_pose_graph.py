@@ -237,3 +237,31 @@ def test_estimate_array_and_cached_marginals_match_isam(rng):
     g.relative_covariance(3, 11)
     for k in (3, 11):
         np.testing.assert_allclose(g.marginal_covariance(k), np.asarray(g._isam.marginalCovariance(k)), atol=1e-12)
+
+
+def test_a_wrong_closure_has_a_large_chi2_and_removing_it_restores_the_graph(rng):
+    truth, odo = _square(rng)
+    g = _chain(odo, sigmas=[0.03, 0.03, 0.03])
+    last = len(truth) - 1
+    g.add_constraint(0, last, between(truth[0], truth[last]), sigmas=[0.02, 0.02, 0.01])
+    g.update(iterations=3)
+    right = len(g.factors) - 1
+    before = g.estimate_array().copy()
+    # A perceptual-aliasing match: node 10 "is" 3 m beside node 2.
+    g.add_constraint(2, 10, [3.0, 0.0, 0.0], sigmas=[0.1, 0.1, 0.035])
+    g.update(iterations=3)
+    wrong = len(g.factors) - 1
+    assert g.chi2(wrong) > 16.3 > g.chi2(right)  # 99.9 % of chi2 with 3 dof
+    g.remove(wrong)
+    g.update(iterations=3)
+    assert len(g.factors) == wrong and g.factors[right].keys == (0, last)
+    assert np.allclose(g.estimate_array(), before, atol=1e-3)
+    # The removal is kept by a copy, and a later factor still goes in (the slots stay aligned).
+    c = g.copy()
+    c.add_constraint(0, last, between(truth[0], truth[last]), sigmas=[0.02, 0.02, 0.01])
+    c.update()
+    c.remove(len(c.factors) - 1)
+    c.update()
+    assert np.allclose(c.estimate_array(), before, atol=1e-3)
+    with pytest.raises(ValueError, match="only scan-match constraints"):
+        g.remove(0)

@@ -192,3 +192,18 @@ def test_nearest_pair_edge_ends_are_the_two_regions_closest_nodes() -> None:
     # nearest_node keeps R_i's mean node and takes R_j's node nearest to it.
     ni, nj = mean._edge_ends(p, 1, 0, mi)
     assert ni == mi and nj == int(np.argmin(np.hypot(*(est[:4, :2] - est[mi, :2]).T)))
+
+
+def test_the_closure_consistency_test_keeps_the_true_revisit_closure(revisit_run) -> None:
+    _, events, _ = revisit_run
+    cfg = SemmapConfig(
+        particles=ParticleConfig(count=10, seed=0), bisection=BisectionConfig(alpha=20.0),
+        topology=TopologyConfig(closure_chi2=16.3),
+    )  # fmt: skip
+    mapper = SemanticGraphMapper(cfg).run(events)
+    kept = [p for p in mapper.particles if p.edges_accepted > 0]
+    assert kept, "the consistency test removed the revisit's (correct) closure"
+    for p in kept:  # every accepted edge has its constraint (removed ones left the graph), agreeing with it
+        positions = [i for i, f in enumerate(p.poses.factors) if f.kind == "constraint"]
+        assert len(positions) == p.edges_accepted
+        assert max(p.poses.chi2(i) for i in positions) <= 16.3

@@ -104,7 +104,8 @@ class SemanticGraphMapper:
     def finish(self) -> None:
         """End of the stream: scans still waiting for odometry take the latest reading, and the current
         region is closed as if the robot had left it (its edges proposed and merge tested), so that a tour
-        ending where it started is not scored on a region the filter never got to close."""
+        ending where it started is not scored on a region the filter never got to close; then the tour's
+        allocentric utterances are grounded again on the final map."""
         for scan, odom in self._poser.flush():
             self._take_scan(scan, odom)
         if self._closed or not self.nodes or self.config.topology.baseline == "fixed":
@@ -113,6 +114,10 @@ class SemanticGraphMapper:
         for p in self.particles:
             self._connect(p, p.topology.current_region, merge=True, exclude_current=False)
         self._normalise_and_resample()
+        if self.config.language.enabled and getattr(self, "narration", None) is not None:
+            # A referent is often mapped only after it was described: ground every allocentric utterance once
+            # more on the final topology and poses (docs/language.md, re-grounding).
+            self.narration.reground(self.particles)  # type: ignore[attr-defined]
 
     def _take_scan(self, scan: ScanEvent, odom: np.ndarray) -> int:
         node, posed = self._builder.push(scan, odom)

@@ -53,3 +53,15 @@ def test_semmap_map_no_language_flag(tour: Path, tmp_path: Path) -> None:
                                    str(tmp_path / "m.json")])
     assert res.exit_code == 0, res.output
     assert json.loads((tmp_path / "m.json").read_text())["regions"]
+
+
+def test_finish_grounds_the_allocentric_utterances_again_on_the_final_map(tour: Path) -> None:
+    lines = [json.loads(x) for x in (tour / "narration_truth.jsonl").read_text().splitlines()]
+    assert any(ln["kind"] == "allocentric" for ln in lines), "the fixture tour must carry an allocentric utterance"
+    mapper, _ = map_path(tour, config=_config(True))
+    p = mapper.ml_particle()
+    after_finish = {r: p.semantics.label_distribution(r) for r in p.topology.regions()}
+    mapper.narration.reground(mapper.particles)  # type: ignore[attr-defined]
+    # Already grounded on the final topology and poses: grounding once more changes nothing.
+    for r, dist in after_finish.items():
+        assert np.allclose(p.semantics.label_distribution(r), dist, atol=1e-9), r

@@ -15,9 +15,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.spatial import cKDTree
 
 FloatArray = NDArray[np.float64]
 
@@ -72,6 +74,11 @@ class Shape:
         width = float(o.max() - o.min()) + 2.0 * ROOM_RADIUS
         return cls(xy, c, u, n, length, width, (length + 2.0 * ROOM_RADIUS) / width)
 
+    @cached_property
+    def tree(self) -> cKDTree:
+        """k-d tree of the nodes (built once per shape: one landmark is scored against many figures)."""
+        return cKDTree(self.xy)
+
     @classmethod
     def point(cls, p: FloatArray) -> Shape:
         return cls.of(np.asarray(p, dtype=np.float64)[None, :2])
@@ -105,7 +112,7 @@ class Figures:
 
     def gap(self, lm: Shape) -> FloatArray:
         """Distance between each figure's nodes and the landmark's nodes, less both room radii (≥ 0)."""
-        d = np.sqrt(((self.xy[:, None, :] - lm.xy[None, :, :]) ** 2).sum(axis=2)).min(axis=1)
+        d, _ = lm.tree.query(self.xy)  # nearest landmark node of every figure node
         return np.maximum(self.per_region_min(d) - 2.0 * ROOM_RADIUS, 0.0)
 
 

@@ -72,7 +72,39 @@ function renderJob(id) {
       " ", link("route", `/api/jobs/${id}/files/route.png`, "cj-route"), " ",
       button("Viewer", "cj-viewer", () => openViewer(id)));
     for (const a of actions.querySelectorAll("a:not([download])")) a.target = "_blank";
+    actions.appendChild(localiseControl(id));
   }
+}
+
+// -- localise new frames in a finished job's communities (POST /api/jobs/{id}/localise) -------------
+function localiseControl(id) {
+  const box = document.createElement("div");
+  box.className = "cj-localise";
+  const input = document.createElement("input");
+  input.type = "file";
+  input.accept = "image/png";
+  input.multiple = true;
+  input.className = "cj-localise-files";
+  input.setAttribute("aria-label", `label images to localise in job ${id}`);
+  const out = document.createElement("ol");
+  out.className = "cj-localise-out";
+  const go = button("Localise", "cj-localise-go", async () => {
+    if (!input.files.length) return;
+    const form = new FormData();
+    for (const f of input.files) form.append("labels", f);
+    out.innerHTML = "";
+    jobItem(id).querySelector(".cj-error-text").textContent = "";
+    try {
+      const answer = await api(`/api/jobs/${id}/localise`, { method: "POST", body: form });
+      for (const f of answer.frames) {
+        const li = document.createElement("li");
+        li.textContent = `${f.frame}: community ${f.community} (confidence ${f.confidence.toFixed(2)})`;
+        out.appendChild(li);
+      }
+    } catch (e) { jobItem(id).querySelector(".cj-error-text").textContent = e.message; }
+  });
+  box.append(input, go, out);
+  return box;
 }
 
 function mergeJob(row, { fromStream = false } = {}) {

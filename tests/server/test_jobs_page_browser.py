@@ -53,7 +53,7 @@ def _open_page(pw, server):  # type: ignore[no-untyped-def]
     return browser, page
 
 
-def test_jobs_page_runs_a_job_to_its_result_and_viewer(server, small_route) -> None:
+def test_jobs_page_runs_a_job_to_its_result_and_viewer(server, small_route, tmp_path) -> None:
     from playwright.sync_api import expect, sync_playwright
 
     with sync_playwright() as pw:
@@ -107,6 +107,22 @@ def test_jobs_page_runs_a_job_to_its_result_and_viewer(server, small_route) -> N
             assert src.startswith(f"/api/jobs/{job}/viewer/?ticket=")
             viewer = page.frame_locator("#viewer")
             expect(viewer.get_by_text(f"{frames} frames, {communities} communities").first).to_be_visible(timeout=20_000)
+            # Localise two of the route's own label frames from the page: the answer the server gives over REST.
+            labels = sorted((small_route.parent / "route" / "labels").glob("*.png"))[:2]
+            item.locator(".cj-localise-files").set_input_files([str(x) for x in labels])
+            item.locator(".cj-localise-go").click()
+            expect(item.locator(".cj-localise-out li")).to_have_count(2)
+            with server.client() as c:
+                files = [("labels", (x.name, x.read_bytes(), "image/png")) for x in labels]
+                answer = c.post(f"/api/jobs/{job}/localise", files=files).json()["frames"]
+            expect(item.locator(".cj-localise-out li")).to_have_text(
+                [f"{f['frame']}: community {f['community']} (confidence {f['confidence']:.2f})" for f in answer]
+            )
+            not_png = tmp_path / "x.png"
+            not_png.write_text("not an image")
+            item.locator(".cj-localise-files").set_input_files(str(not_png))
+            item.locator(".cj-localise-go").click()
+            expect(item.locator(".cj-error-text")).to_have_text("labels: x.png: cannot decode as an image")
             if out := os.environ.get("SEMMAP_JOBS_SCREENSHOT"):
                 page.wait_for_timeout(1500)
                 page.screenshot(path=out, full_page=True)

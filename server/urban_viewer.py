@@ -49,6 +49,11 @@ class CommunityViewer:
             segs = np.stack([points[:-1], points[1:]], axis=1)
             seg_colours = np.repeat(colours[:-1, None, :], 2, axis=1)
             scene.add_line_segments("/route/path", segs, seg_colours, thickness=max(span / 600.0, 0.02))
+        # Start every client above the whole route (viser's default camera sits a few metres from the
+        # origin, inside the points of a km-long drive), looking down at its centre.
+        centre = (xy.min(axis=0) + xy.max(axis=0)) / 2 if n else np.zeros(2)
+        self.server.initial_camera.look_at = (float(centre[0]), float(centre[1]), 0.0)
+        self.server.initial_camera.position = (float(centre[0]), float(centre[1]) - 0.6 * span, 1.2 * span)
         where = "route poses" if layout.from_poses else "no poses: frames laid out along their index"
         gui.add_markdown(f"**{n} frames, {n_comm} communities** ({where}). Colour = community.")
         sim = _read_rgb(folder / SIMILARITY_PNG)

@@ -196,6 +196,8 @@ def test_viewer_shows_the_route_coloured_by_community(finished) -> None:
                                                   "colors": _array(props["colors"], buffers).copy()}  # fmt: skip
                     if m.get("type") in ("GuiImageMessage", "ImageMessage"):
                         found.setdefault("images", {"count": 0})["count"] += 1
+                    if "Camera" in str(m.get("type")):
+                        found.setdefault("camera", {})[m["type"]] = m
                 if any(m.get("type") == "ReplayDoneMessage" for m in messages):
                     break
         return found
@@ -207,6 +209,12 @@ def test_viewer_shows_the_route_coloured_by_community(finished) -> None:
     assert len(points) == n and (colours == community_colours(membership)).all()
     # The similarity matrix (GUI image and textured plane) and 4 thumbnails per community.
     assert got["images"]["count"] == 2 + 4 * (membership.max() + 1)
+    # Clients start above the whole route looking at its centre (not at viser's default, inside the points).
+    xy = points[:, :2].astype(float)
+    centre, span = (xy.min(axis=0) + xy.max(axis=0)) / 2, float(np.ptp(xy, axis=0).max())
+    cam = got["camera"]
+    assert np.allclose(cam["SetCameraLookAtMessage"]["look_at"], [*centre, 0.0], atol=1e-3 * span)
+    assert cam["SetCameraPositionMessage"]["position"][2] >= span
 
     async def refused() -> None:
         url = f"ws://127.0.0.1:{server.port}/api/jobs/{job}/viewer"

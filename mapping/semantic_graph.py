@@ -243,7 +243,7 @@ class SemanticGraphMapper:
             if not match.result.converged:
                 continue
             p.poses.add_constraint(match.ref_node, match.cur_node, match.result.pose, information=self._edge_information(match))
-            accepted.append((rj, match, ni, nj, len(p.poses.factors) - 1))
+            accepted.append((rj, match, ni, nj))
         if accepted:
             # 5. Metric update after loop closures: a few extra iSAM2 relinearisations.
             p.poses.update(iterations=3)
@@ -280,7 +280,7 @@ class SemanticGraphMapper:
         gate = cfg.merge_edge_similarity
         tests = [
             (rj, m, cfg.merge_overlap)
-            for rj, m, ni, nj, _ in accepted
+            for rj, m, ni, nj in accepted
             if gate is None or self._similar(p, topo.members[ri], topo.members[rj], ni, nj, threshold=gate)
         ]
         tests += [(rj, m, cfg.merge_adjacent_overlap) for rj, m in adjacent]
@@ -299,16 +299,17 @@ class SemanticGraphMapper:
     def _consistent(self, p: Particle, accepted: list, threshold: float) -> list:  # type: ignore[type-arg]
         """Beyond the paper: drop the just-added closures that the re-solved graph disagrees with (squared
         Mahalanobis error above ``threshold``, without the robust kernel), worst first, re-solving after each, so
-        one wrong match cannot bend the map (a consistency test in the spirit of switchable constraints)."""
+        one wrong match cannot bend the map (a consistency test in the spirit of switchable constraints).
+        ``accepted`` are in the order their constraints were added: the pose graph's last records."""
         kept = list(accepted)
         while kept:
-            chi = [p.poses.chi2(pos) for *_, pos in kept]
+            first = len(p.poses.factors) - len(kept)
+            chi = [p.poses.chi2(first + i) for i in range(len(kept))]
             worst = int(np.argmax(chi))
             if chi[worst] <= threshold:
                 break
-            pos = kept[worst][-1]
-            p.poses.remove(pos)
-            kept = [k[:-1] + (k[-1] - (k[-1] > pos),) for i, k in enumerate(kept) if i != worst]
+            p.poses.remove(first + worst)
+            del kept[worst]
             p.poses.update(iterations=3)
             self._refresh_estimates(p)
         return kept

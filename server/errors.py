@@ -11,7 +11,7 @@ from typing import Any
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
-from pydantic import BaseModel
+from pydantic import BaseModel, ValidationError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from mapping.errors import SemmapError
@@ -33,7 +33,7 @@ def dotted(loc: tuple[Any, ...] | list[Any]) -> str:
     return out
 
 
-def validation_message(exc: RequestValidationError) -> str:
+def validation_message(exc: RequestValidationError | ValidationError) -> str:
     err = exc.errors()[0]
     loc = list(err.get("loc", ()))
     # "body.events[0]" names the field as the client wrote it: "events[0]".

@@ -12,6 +12,7 @@ from pydantic import ValidationError
 
 from mapping.semantic_map import input_digest
 from server.deps import Authorized, LiveSessionDep, RegistryDep, StoreDep
+from server.errors import validation_message
 from server.live_session import LiveSession
 from server.models import RegionSummary, SessionCreate, SessionOut, WhereAnswer
 from server.routes.sessions import check_time_order, session_out, validate_records
@@ -150,8 +151,7 @@ def import_session(registry: RegistryDep, store: StoreDep, file: Annotated[Uploa
             {k: header[k] for k in ("name", "particles", "seed", "language") if k in header}
         )
     except ValidationError as exc:
-        err = exc.errors()[0]
-        raise HTTPException(422, f"file: {name}:1: {'.'.join(map(str, err['loc']))}: {err['msg']}") from None
+        raise HTTPException(422, f"file: {name}:1: {validation_message(exc)}") from None
     live = registry.create(name=body.name, particles=body.particles, seed=body.seed, language=body.language)
     with live.append_lock:
         if records:

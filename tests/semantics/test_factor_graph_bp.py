@@ -81,6 +81,18 @@ def brute_force(model, node_obs, label_obs, tau=None, outliers="category"):
     return pc / pc.sum(), pl / pl.sum(), [p / p.sum() for p in pa]
 
 
+def _fed(sem, model, node_obs, label_obs, rng):  # type: ignore[no-untyped-def]
+    """``sem`` with the nodes (all in region 0), their appearance outputs and the label observations, each
+    label on a node drawn from ``rng``."""
+    for i, obs in enumerate(node_obs):
+        sem.add_node(i, 0)
+        for src, q in obs:
+            sem.observe_appearance(i, src, dict(zip(model.appearance_classes, q.tolist())))
+    for j, (word, rho) in enumerate(label_obs):
+        sem.observe_label(int(rng.integers(len(node_obs))), word, rho, key=f"u{j}")
+    return sem
+
+
 @pytest.mark.parametrize("seed", range(6))
 def test_bp_marginals_equal_brute_force(seed):
     rng = np.random.default_rng(seed)
@@ -94,13 +106,7 @@ def test_bp_marginals_equal_brute_force(seed):
         node_obs.append(obs)
     words = ["hall", "corridor", "office", "lab", "workshop"]
     label_obs = [(str(rng.choice(words)), float(rng.uniform(0.1, 0.95))) for _ in range(int(rng.integers(0, 3)))]
-    sem = FactorGraphSemantics(model)
-    for i, obs in enumerate(node_obs):
-        sem.add_node(i, 0)
-        for src, q in obs:
-            sem.observe_appearance(i, src, dict(zip(model.appearance_classes, q.tolist())))
-    for j, (word, rho) in enumerate(label_obs):
-        sem.observe_label(int(rng.integers(n_nodes)), word, rho, key=f"u{j}")
+    sem = _fed(FactorGraphSemantics(model), model, node_obs, label_obs, rng)
     pc, pl, pa = brute_force(model, node_obs, label_obs)
     np.testing.assert_allclose(sem.category_distribution(0), pc, atol=1e-12)
     np.testing.assert_allclose(sem.label_distribution(0), pl, atol=1e-12)
@@ -119,13 +125,8 @@ def test_correlated_appearance_equals_brute_force(seed, tau, outliers):
                 for _ in range(n_nodes)]
     words = ["hall", "corridor", "office", "lab", "workshop"]
     label_obs = [(str(rng.choice(words)), float(rng.uniform(0.1, 0.95))) for _ in range(int(rng.integers(0, 3)))]
-    sem = FactorGraphSemantics(model, appearance_correlation=tau, appearance_outliers=outliers)
-    for i, obs in enumerate(node_obs):
-        sem.add_node(i, 0)
-        for src, q in obs:
-            sem.observe_appearance(i, src, dict(zip(model.appearance_classes, q.tolist())))
-    for j, (word, rho) in enumerate(label_obs):
-        sem.observe_label(int(rng.integers(n_nodes)), word, rho, key=f"u{j}")
+    sem = _fed(FactorGraphSemantics(model, appearance_correlation=tau, appearance_outliers=outliers), model, node_obs,
+               label_obs, rng)
     pc, pl, pa = brute_force(model, node_obs, label_obs, tau=tau, outliers=outliers)
     np.testing.assert_allclose(sem.category_distribution(0), pc, atol=1e-12)
     np.testing.assert_allclose(sem.label_distribution(0), pl, atol=1e-12)

@@ -106,3 +106,14 @@ def wait_for_job(client: httpx.Client, job: str, *, timeout_s: float = 120.0) ->
             break
         time.sleep(0.1)
     return row
+
+
+def occupy_job_threads(client: httpx.Client, tour_archive: Path, *, threads: int = 2) -> list[str]:
+    """Start ``threads`` log replays (slowed by the server's ``SEMMAP_TEST_REPLAY_DELAY``) so that every job
+    thread is busy and the next job waits in the queue; returns their job ids."""
+    jobs = []
+    for _ in range(threads):
+        sid = client.post("/api/sessions", json={"particles": 1}).json()["id"]
+        with tour_archive.open("rb") as fh:
+            jobs.append(client.post(f"/api/sessions/{sid}/log", files={"file": (tour_archive.name, fh)}).json()["job"])
+    return jobs

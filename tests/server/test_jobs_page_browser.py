@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from service_helpers import TOKEN, route_archive, wait_for_job
+from service_helpers import TOKEN, occupy_job_threads, route_archive, wait_for_job
 from test_tour_page_browser import ARGS, CHROMIUM
 
 pytestmark = pytest.mark.skipif(not CHROMIUM.exists(), reason="needs /usr/bin/chromium (scripts/test.sh installs it)")
@@ -172,11 +172,7 @@ def test_jobs_page_cancels_a_queued_job(start_server, tour_archive, small_route)
     # Two slowed log replays hold both job threads, so the community job waits in the queue.
     server = start_server(env={"SEMMAP_TEST_REPLAY_DELAY": "3"})
     c = server.client()
-    blockers = []
-    for _ in range(2):
-        sid = c.post("/api/sessions", json={"particles": 1}).json()["id"]
-        with tour_archive.open("rb") as fh:
-            blockers.append(c.post(f"/api/sessions/{sid}/log", files={"file": (tour_archive.name, fh)}).json()["job"])
+    blockers = occupy_job_threads(c, tour_archive)
     try:
         with sync_playwright() as pw:
             browser, page = _open_page(pw, server)

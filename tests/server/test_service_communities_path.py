@@ -16,7 +16,7 @@ from pathlib import Path
 import httpx
 import numpy as np
 import pytest
-from service_helpers import route_archive, wait_for_job
+from service_helpers import occupy_job_threads, route_archive, wait_for_job
 
 SETTINGS = {"algorithm": "louvain", "resolution": "1.0", "seed": "3"}
 
@@ -197,11 +197,7 @@ def test_a_path_job_survives_a_restart(start_server, tmp_path, data_root, tour_a
     # Two slowed log replays hold both job threads, so the path job is still queued at the kill.
     first = start_server(data, env={"SEMMAP_DATA": str(data_root), "SEMMAP_TEST_REPLAY_DELAY": "3"})
     c = first.client()
-    blockers = []
-    for _ in range(2):
-        sid = c.post("/api/sessions", json={"particles": 1}).json()["id"]
-        with tour_archive.open("rb") as fh:
-            blockers.append(c.post(f"/api/sessions/{sid}/log", files={"file": (tour_archive.name, fh)}).json()["job"])
+    blockers = occupy_job_threads(c, tour_archive)
     r = _post(c, path="drives/route")
     assert r.status_code == 202, r.text
     job = r.json()["job"]

@@ -180,8 +180,10 @@ class UrbanConfig(_Section):
     pixel_stride: int = Field(2, ge=1, description="use every n-th row/column of label and depth (speed; paper: 1)")
     # Centroids (§3.1): depth = f·B/d, median of valid pixels; monocular fallback when no depth exists.
     max_depth: float = Field(80.0, gt=0.0, description="metres; farther or invalid (sky) pixels are clipped here")
-    monocular: Literal["image_plane", "flat_ground"] = Field(
-        "image_plane", description="centroids when a frame has no depth (CamVid): not in the paper"
+    monocular: Literal["auto", "image_plane", "flat_ground"] = Field(
+        "auto", description="centroids when a frame has no depth (CamVid): not in the paper. auto = flat_ground on a "
+        "route without any depth (scores higher on held-out CamVid sequences), image_plane for depth-less frames "
+        "of, or queries against, a route with depth (docs/urban.md)"
     )
     camera_height: float = Field(1.5, gt=0.0, description="metres, for the flat-ground fallback")
     image_plane_scale: float = Field(20.0, gt=0.0, description="metres per image width, image-plane fallback")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Literal
 import multiprocessing
 from concurrent.futures import ProcessPoolExecutor
 
@@ -28,6 +29,35 @@ def read_image(path: object, *, frames_file: object, line: int, field: str, flag
     if img is None:
         raise InputError(str(frames_file), line, field, f"cannot read image {path}")
     return img
+
+
+def has_depth(frame: Frame) -> bool:
+    """Whether :func:`frame_depth` finds depth for the frame (disparity or a stereo pair with a baseline, or depth)."""
+    cam = frame.camera
+    baseline = cam is not None and cam.baseline is not None
+    return (frame.disparity is not None and baseline) or frame.depth is not None or (
+        frame.left is not None and frame.right is not None and baseline
+    )
+
+
+def monocular_mode(cfg: UrbanConfig, route: Route | None = None) -> Literal["image_plane", "flat_ground"]:
+    """The centroid fallback for frames without depth: ``cfg.monocular``, or with ``"auto"`` (the default, not in
+    the paper) ``flat_ground`` when the route has no depth at all (a monocular route such as CamVid: it scores
+    higher than the image plane on held-out CamVid sequence pairs and on the whole route, docs/urban.md) and
+    ``image_plane`` when it has (its depth-less frames, and label-only queries localised against its metric
+    index, matched the metric descriptors better on the image plane). Without a route (one frame): flat_ground."""
+    if cfg.monocular != "auto":
+        return cfg.monocular
+    if route is not None and any(has_depth(f) for f in route.frames):
+        return "image_plane"
+    return "flat_ground"
+
+
+def resolve_monocular(cfg: UrbanConfig, route: Route) -> UrbanConfig:
+    """``cfg`` with ``monocular`` resolved for ``route`` (:func:`monocular_mode`); saved in the localisation index,
+    so that query frames get the route's fallback."""
+    mode = monocular_mode(cfg, route)
+    return cfg if mode == cfg.monocular else cfg.model_copy(update={"monocular": mode})
 
 
 def frame_depth(frame: Frame, *, cfg: UrbanConfig, frames_file: object, stride: int = 1) -> np.ndarray | None:
@@ -87,7 +117,7 @@ def labels_to_slots(
     )
     pts = entity_centroids(
         ents, depth=depth, camera=camera, shape=labels.shape,
-        max_depth=cfg.max_depth, monocular=cfg.monocular, camera_height=cfg.camera_height,
+        max_depth=cfg.max_depth, monocular=monocular_mode(cfg), camera_height=cfg.camera_height,
         image_plane_scale=cfg.image_plane_scale,
     )  # fmt: skip
     return frame_slots(ents, pts, entity_classes=classes.entity_classes, max_per_class=cfg.max_entities_per_class)
@@ -135,8 +165,11 @@ def route_slots(
     should_cancel: Callable[[], bool] | None = None,
     chunk: int = 100,
 ) -> SlotFeatures:
-    """Slot features of every frame of a route, in chunks over ``cfg.workers`` processes."""
+    """Slot features of every frame of a route, in chunks over ``cfg.workers`` processes (the monocular fallback
+    resolved for the route, :func:`resolve_monocular`)."""
     from mapping.urban.communities import Cancelled
+
+    cfg = resolve_monocular(cfg, route)
 
     ff = str(route.root / "frames.jsonl")
     chunks = [route.frames[i : i + chunk] for i in range(0, len(route.frames), chunk)]

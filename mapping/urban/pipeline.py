@@ -17,7 +17,7 @@ from mapping.config import UrbanConfig
 from mapping.urban.communities import Cancelled, Partition, best_partition, check_supported, sweep_resolution
 from mapping.urban.descriptors import descriptors, smooth_along_route
 from mapping.urban.evaluation import per_area_accuracy
-from mapping.urban.features import route_slots
+from mapping.urban.features import has_depth, monocular_mode, resolve_monocular, route_slots
 from mapping.urban.result import CommunityResult, SweepEntry
 from mapping.urban.route import read_route
 from mapping.urban.similarity import prepare
@@ -119,6 +119,7 @@ def run_communities(
     t0 = time.perf_counter()
     report(0.0, "reading route")
     route = read_route(route_dir)
+    cfg = resolve_monocular(cfg, route)  # "auto": flat ground on a route without depth (saved in the index)
     t1 = time.perf_counter()
     slots = route_slots(
         route, cfg=cfg, should_cancel=should_cancel,
@@ -133,6 +134,8 @@ def run_communities(
     )
     t3 = time.perf_counter()
     result = build_result(route.names, part, sweep, cfg=cfg, graph_kind=graph.kind)
+    if not all(has_depth(f) for f in route.frames):
+        result.monocular = monocular_mode(cfg, route)
     result.timings = {"read": round(t1 - t0, 3), "features": round(t2 - t1, 3), "cluster": round(t3 - t2, 3)}
     if route.truth is not None:
         result.evaluation = per_area_accuracy(

@@ -5,7 +5,7 @@ Contract fields: ``communities``, ``modularity``, ``algorithm``, ``implementatio
 ``confidence`` (per frame, share of seed runs agreeing), ``n_communities``, ``sweep`` (γ, modularity,
 communities, stability for each swept γ, with ``chosen``), ``knn``, ``temporal_window``,
 ``temporal_weight`` and ``resolution_rule`` (how the graph was weighted and γ chosen), ``n_seeds``,
-``timings`` (seconds per stage) and ``evaluation`` (per-area accuracy when the route has truth).
+``monocular`` (the centroid fallback used, when some frame had no depth), ``timings`` (seconds per stage) and ``evaluation`` (per-area accuracy when the route has truth).
 """
 
 from __future__ import annotations
@@ -51,6 +51,7 @@ class CommunityResult(BaseModel):
     temporal_weight: float | None = None  # weight of the window's edges (× similarity) in the clustered graph
     resolution_rule: Literal["modularity", "revisit_modularity"] | None = None  # how the sweep chose γ
     n_seeds: int | None = None
+    monocular: Literal["image_plane", "flat_ground"] | None = None  # centroid fallback, when some frame had no depth
     timings: dict[str, float] = Field(default_factory=dict)
     evaluation: dict[str, object] | None = None
 

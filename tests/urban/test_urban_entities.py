@@ -97,3 +97,33 @@ def test_monocular_fallbacks() -> None:
     flat = entity_centroids(ents, depth=None, camera=cam, shape=lab.shape, monocular="flat_ground", camera_height=1.5)
     road = [p for e, p in zip(ents, flat) if e.cls == ROAD][0]
     assert road[2] == pytest.approx(50.0 * 1.5 / (39 - 20))  # its lowest row meets the ground
+
+
+def test_monocular_auto_follows_the_route() -> None:
+    from pathlib import Path
+
+    from mapping.config import UrbanConfig
+    from mapping.urban.features import has_depth, labels_to_slots, monocular_mode, resolve_monocular
+    from mapping.urban.route import Frame, Route
+
+    cam = Camera(fx=50.0, fy=50.0, cx=30.0, cy=20.0, baseline=0.12)
+    z = np.zeros(4)
+    mono = Frame("a", 0.0, 1, z, None, z, labels=Path("a.png"))
+    stereo = Frame("b", 1.0, 2, z, cam, z, labels=Path("b.png"), disparity=Path("b_d.png"))
+    no_baseline = Frame("c", 2.0, 3, z, Camera(fx=50.0, fy=50.0, cx=30.0, cy=20.0), z, labels=Path("c.png"),
+                        disparity=Path("c_d.png"))  # fmt: skip
+    assert [has_depth(f) for f in (mono, stereo, no_baseline)] == [False, True, False]
+    auto = UrbanConfig()
+    assert auto.monocular == "auto"
+    assert monocular_mode(auto, Route(Path("."), [mono, no_baseline], TABLE)) == "flat_ground"
+    assert monocular_mode(auto, Route(Path("."), [mono, stereo], TABLE)) == "image_plane"
+    assert monocular_mode(auto) == "flat_ground"  # one frame, no route: it has no depth
+    explicit = UrbanConfig(monocular="image_plane")
+    assert resolve_monocular(explicit, Route(Path("."), [mono], TABLE)) is explicit
+    assert resolve_monocular(auto, Route(Path("."), [mono], TABLE)).monocular == "flat_ground"
+    # A frame without depth under "auto" gets exactly the flat-ground centroids.
+    lab = scene()
+    a = labels_to_slots(lab, None, None, classes=TABLE, cfg=UrbanConfig(pixel_stride=1))
+    b = labels_to_slots(lab, None, None, classes=TABLE, cfg=UrbanConfig(pixel_stride=1, monocular="flat_ground"))
+    c = labels_to_slots(lab, None, None, classes=TABLE, cfg=UrbanConfig(pixel_stride=1, monocular="image_plane"))
+    assert np.array_equal(a.points, b.points) and not np.array_equal(a.points, c.points)

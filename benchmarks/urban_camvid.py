@@ -33,9 +33,10 @@ from mapping.config import UrbanConfig  # noqa: E402
 from mapping.urban.descriptors import descriptors  # noqa: E402
 from mapping.urban.evaluation import chunking_floor, per_area_accuracy  # noqa: E402
 from mapping.urban.features import route_slots  # noqa: E402
-from mapping.urban.pipeline import cluster_descriptors  # noqa: E402
+from mapping.urban.pipeline import cluster_descriptors, run_communities  # noqa: E402
 from mapping.urban.route import read_route  # noqa: E402
 from mapping.urban.similarity import pairwise, prepare  # noqa: E402
+from mapping.urban.similarity_graph import build_graph, revisit_edges  # noqa: E402
 
 
 def halves(truth: np.ndarray) -> np.ndarray:
@@ -69,6 +70,21 @@ def other_half_links(desc: np.ndarray, seg: np.ndarray, k: int = 15) -> np.ndarr
     s[seg[:, None] == seg[None, :]] = -np.inf
     top = np.argsort(-s, axis=1)[:, :k]
     return np.array([float(np.mean(seg[top[seg == h]] == (h ^ 1))) for h in range(int(seg.max()) + 1)])
+
+
+def revisit_link_ratio(desc: np.ndarray, seg: np.ndarray, cfg: UrbanConfig) -> np.ndarray:
+    """Half × half: weight of the default kNN graph's revisit edges (beyond the temporal window) between two halves,
+    over what a configuration model with the same per-half degrees expects (1 = chance; > 1 = the descriptors link
+    the two halves; a label-using diagnostic). The revisit rule's modularity rewards merging halves whose ratio
+    exceeds 1."""
+    graph = build_graph(prepare(desc, cfg.similarity), cfg.similarity, kind="knn", k=cfg.knn, window=cfg.temporal_window)
+    r = revisit_edges(graph, window=cfg.temporal_window)
+    n = int(seg.max()) + 1
+    w = np.zeros((n, n))
+    np.add.at(w, (seg[r.edges[:, 0]], seg[r.edges[:, 1]]), r.weights)
+    w = w + w.T - np.diag(np.diag(w))
+    deg = w.sum(axis=1)
+    return w / (np.outer(deg, deg) / deg.sum())
 
 
 def majority_accuracy(truth: np.ndarray, membership: np.ndarray) -> float:
@@ -133,6 +149,14 @@ def main() -> None:
                 if (case, mono) == ("case2", "flat_ground") and how != "fixed":
                     confusions[f"{how}, {algo}"] = confusion(seg, part.membership).tolist()
                 print(rows[-1], flush=True)
+    # What `semmap communities ROUTE` gives with no flags (monocular="auto" resolves to flat ground here).
+    t = time.perf_counter()
+    res = run_communities(root, settings=UrbanConfig())
+    ev = res.evaluation or {}
+    defaults = {"monocular": res.monocular, "descriptor": res.descriptor, "similarity": res.similarity,
+                "algorithm": res.algorithm, "resolution": res.resolution, "n_communities": res.n_communities,
+                "mean": ev.get("mean_per_area"), "per_area": ev.get("per_area"), "seconds": time.perf_counter() - t}
+    print("defaults", defaults, flush=True)
     hist = np.array([np.bincount(cv2.imread(str(f.labels), 0).ravel(), minlength=12)[:11] for f in route.frames], float)
     slots_ip = slots_by_mode["image_plane"][0]  # type: ignore[index]
     ceiling = {
@@ -151,6 +175,12 @@ def main() -> None:
         "the defaults before); **fixed** = γ = 1 on the plain graph. Diagnostics that use the labels (never used to "
         "choose anything): *best γ* = the best partition of the sweep, *many-to-one* = each community scored "
         "as its majority area.",
+        "",
+        f"**Defaults** (`semmap communities ROUTE` with no flags; centroids `auto` -> {defaults['monocular']}, "
+        f"{defaults['descriptor']}, {defaults['similarity']}, {defaults['algorithm']}): "
+        f"**{fmt_pct(defaults['mean'])}** mean per-area ("
+        + " / ".join(fmt_pct(v) for v in (defaults["per_area"] or {}).values())  # type: ignore[union-attr]
+        + f"), {defaults['n_communities']} communities at γ = {defaults['resolution']}.",
         "",
         "| descriptor | similarity | centroids | algorithm | run | γ | mean per-area | per area | communities "
         "| best γ | many-to-one |",
@@ -175,11 +205,16 @@ def main() -> None:
               "that lie in its own area's other half:", "",
               "| descriptor | " + " | ".join(seg_names) + " |", "|---|" + "---|" * len(seg_names)]  # fmt: skip
     lines += [f"| {k} | " + " | ".join(fmt_pct(float(v)) for v in vals) + " |" for k, vals in links.items()]
+    ratio = revisit_link_ratio(d_fg, seg, UrbanConfig())
+    lines += ["", "Revisit links between halves (labels used; Case 2 flat ground, the default kNN graph's edges beyond "
+              "the temporal window): weight between two halves over the configuration-model expectation (1 = chance).",
+              "", "| | " + " | ".join(seg_names) + " |", "|---|" + "---|" * len(seg_names)]  # fmt: skip
+    lines += [f"| {seg_names[i]} | " + " | ".join(f"{v:.2f}" for v in ratio[i]) + " |" for i in range(len(seg_names))]
     lines += ["", "Floor (consecutive chunks): " + ", ".join(f"{n} chunks {fmt_pct(v)}" for n, v in floors.items()),
               "", "Ceiling diagnostic: 15-NN vote of a revisit frame among the first-visit frames picks its own "
               "sequence in " + ", ".join(f"{k} {fmt_pct(v)}" for k, v in ceiling.items()) + " of frames.", ""]  # fmt: skip
     write_results("urban_camvid_quick" if args.quick else "urban_camvid",
-                  {"rows": rows, "floor": floors, "ceiling": ceiling, "frames": len(truth), "confusion": confusions,
+                  {"defaults": defaults, "revisit_link_ratio": ratio.tolist(), "rows": rows, "floor": floors, "ceiling": ceiling, "frames": len(truth), "confusion": confusions,
                    "other_half_links": {k: v.tolist() for k, v in links.items()}}, "\n".join(lines))  # fmt: skip
     print("\n".join(lines))
 

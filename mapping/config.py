@@ -31,6 +31,10 @@ class ParticleConfig(_Section):
     count: int = Field(10, ge=1, description="particles (paper: 10)")
     seed: int = 0
     resample_ess_fraction: float = Field(0.5, gt=0.0, le=1.0, description="resample when ESS < fraction·N")
+    share_pose_graphs: bool = Field(
+        True, description="copies made by resampling share their parent's iSAM2 graph until one of them adds a "
+        "constraint of its own (copy on write); the same maps as independent copies, each shared step solved once"
+    )
 
 
 class SimulationConfig(_Section):
@@ -375,6 +379,14 @@ class LanguageConfig(_Section):
         10, ge=1, description="referent regions that receive a label factor per clause (pruning of the exact grounding)"
     )
     min_correspondence: float = Field(0.02, ge=0.0, le=1.0, description="smaller P(Φ=1) are not attached")
+    corridor_chain: bool = Field(
+        True, description="'down'/'at the end of' a hall use the corridor pieces that continue the landmark region "
+        "along its axis (the segmentation splits corridors; docs/language.md)"
+    )
+    unmapped_landmark_mass: float = Field(
+        0.0, ge=0.0, description="prior weight (in regions) of 'the landmark is a place not in the map'; the clause's "
+        "referent masses are scaled by P(landmark mapped | word) (not in the paper; docs/language.md)"
+    )
     radius: float = Field(30.0, gt=0.0, description="metres; regions farther from the robot are not candidates")
     reground: bool = Field(
         True, description="re-ground earlier allocentric utterances at each new one (regions seen since count)"

@@ -35,12 +35,16 @@ class Particle:
     edges_accepted: int = 0
     merges: int = 0
 
-    def copy(self, *, new_id: int) -> Particle:
-        """An independent deep copy (iSAM2 through its copy constructor; ``copy.deepcopy`` cannot copy it)."""
+    def copy(self, *, new_id: int, share_poses: bool = False) -> Particle:
+        """An independent deep copy (iSAM2 through its copy constructor; ``copy.deepcopy`` cannot copy it).
+
+        With ``share_poses`` the copy holds the parent's very :class:`PoseGraph` object: the mapper then treats it
+        as copy on write (:meth:`SemanticGraphMapper._own_poses` before any change only one of them makes).
+        """
         return Particle(
             id=new_id,
             topology=self.topology.copy(),
-            poses=self.poses.copy(),
+            poses=self.poses if share_poses else self.poses.copy(),
             semantics=self.semantics.copy(),
             log_weight=self.log_weight,
             cumulative=self.cumulative,

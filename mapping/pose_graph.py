@@ -102,6 +102,7 @@ class PoseGraph:
         self._estimates: dict[int, FloatArray] | None = {}
         self._est_array: FloatArray | None = np.zeros((0, 3))  # read-only (K, 3) in key order, or None when stale
         self._cov: dict[int, FloatArray] = {}
+        self._rel_cov: dict[tuple[int, int], FloatArray] = {}  # relative_covariance(a, b), until the graph changes
 
     # --- building ---------------------------------------------------------------------------
 
@@ -183,6 +184,7 @@ class PoseGraph:
         self._estimates = None
         self._est_array = None
         self._cov.clear()
+        self._rel_cov.clear()
 
     # --- solving ----------------------------------------------------------------------------
 
@@ -198,6 +200,7 @@ class PoseGraph:
         self._estimates = None
         self._est_array = None
         self._cov.clear()
+        self._rel_cov.clear()
 
     def _flush(self) -> None:
         if self._graph.size() or self._values.size():
@@ -272,6 +275,9 @@ class PoseGraph:
         self._flush()
         if a == b:
             return np.zeros((3, 3))
+        hit = self._rel_cov.get((a, b))
+        if hit is not None:
+            return hit.copy()
         joint = np.asarray(self._isam.jointMarginalCovariance([a, b]).fullMatrix())
         # Its diagonal blocks are the two marginals (blocks in the order asked; equal to marginalCovariance
         # to rounding): kept, so a following marginal_covariance(a or b) costs nothing.
@@ -287,7 +293,9 @@ class PoseGraph:
         cb, sb = math.cos(pb[2]), math.sin(pb[2])
         rot[:2, :2] = [[cb, -sb], [sb, cb]]
         cov = rot @ cov @ rot.T
-        return 0.5 * (cov + cov.T)
+        cov = 0.5 * (cov + cov.T)
+        self._rel_cov[(a, b)] = cov
+        return cov.copy()
 
     def chi2(self, position: int) -> float:
         """Squared Mahalanobis error of record ``factors[position]`` at the current estimate, without its robust
@@ -314,6 +322,7 @@ class PoseGraph:
         self._estimates = None
         self._est_array = None
         self._cov.clear()
+        self._rel_cov.clear()
 
     def error(self) -> float:
         """Total weighted squared error ``½ Σ ‖e‖²_Σ`` of all factors at the current estimate."""
@@ -336,6 +345,7 @@ class PoseGraph:
         new._estimates = None if self._estimates is None else dict(self._estimates)
         new._est_array = self._est_array  # read-only: shared
         new._cov = dict(self._cov)
+        new._rel_cov = dict(self._rel_cov)
         return new
 
     @classmethod

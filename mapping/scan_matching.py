@@ -67,9 +67,24 @@ class ScanMatchResult:
 class _LikelihoodField:
     origin: FloatArray  # world coordinates of cell (0, 0)
     fine: FloatArray  # (nx, ny) exp(-d²/2σ²)
-    coarse: FloatArray  # (nx, ny) max of fine over [i, i+k) × [j, j+k)
     resolution: float
-    factor: int
+    factor: int  # k: the branch and bound's middle level has blocks of k × k fine cells, its top 2k × 2k
+    _pooled: dict[int, FloatArray] = field(default_factory=dict, repr=False)
+
+    def pooled(self, size: int) -> FloatArray:
+        """``(nx, ny)``: max of ``fine`` over ``[i, i + size) × [j, j + size)`` (cells past the end count as 0), an upper
+        bound on any fine score inside such a block; ``size`` a power of two or ``k`` times one. Built on first use."""
+        if size == 1:
+            return self.fine
+        grid = self._pooled.get(size)
+        if grid is None:
+            half = size // 2 if size % 2 == 0 and size != self.factor else None
+            below, r = (self.pooled(half), 2) if half else (self.fine, size)
+            step = half or 1
+            pad = np.pad(below, ((0, (r - 1) * step), (0, (r - 1) * step)))
+            grid = _window_max(_window_max(pad, r, axis=0, step=step), r, axis=1, step=step)
+            self._pooled[size] = grid
+        return grid
 
 
 @dataclass
@@ -286,8 +301,8 @@ def _assess(
 
 
 def _build_field(pts: FloatArray, cfg: ScanMatchConfig) -> _LikelihoodField:
-    """Likelihood field of the reference and its max-pooled bound, on a grid padded by the window."""
-    res, k = cfg.search_resolution, cfg.search_coarse_factor
+    """Likelihood field of the reference on a grid padded by the window; its max-pooled levels are built on demand."""
+    res = cfg.search_resolution
     margin = 3.0 * cfg.search_sigma + res
     lo = pts.min(axis=0) - margin
     hi = pts.max(axis=0) + margin
@@ -301,20 +316,17 @@ def _build_field(pts: FloatArray, cfg: ScanMatchConfig) -> _LikelihoodField:
     # of masking them: a point off the grid lands on the border and scores 0.
     fine[[0, -1], :] = 0.0
     fine[:, [0, -1]] = 0.0
-    # coarse[i, j] = max fine[i:i+k, j:j+k]: an upper bound on any fine score inside a k×k block.
-    pad = np.pad(fine, ((0, k - 1), (0, k - 1)))
-    coarse = _window_max(_window_max(pad, k, axis=0), k, axis=1)
-    return _LikelihoodField(origin=lo, fine=fine, coarse=coarse, resolution=res, factor=k)
+    return _LikelihoodField(origin=lo, fine=fine, resolution=res, factor=cfg.search_coarse_factor)
 
 
-def _window_max(a: FloatArray, k: int, *, axis: int) -> FloatArray:
-    """``out[i] = max(a[i : i + k])`` along ``axis`` (length shrinks by ``k − 1``): ``k − 1`` shifted maxima,
-    the same values as a sliding-window max, about 20x faster."""
-    n = a.shape[axis] - k + 1
+def _window_max(a: FloatArray, k: int, *, axis: int, step: int = 1) -> FloatArray:
+    """``out[i] = max(a[i], a[i + step], …, a[i + (k − 1)·step])`` along ``axis`` (length shrinks by
+    ``(k − 1)·step``): ``k − 1`` shifted maxima, the same values as a sliding-window max, about 20x faster."""
+    n = a.shape[axis] - (k - 1) * step
 
     def shifted(d: int) -> FloatArray:
         index = [slice(None)] * a.ndim
-        index[axis] = slice(d, d + n)
+        index[axis] = slice(d * step, d * step + n)
         return a[tuple(index)]
 
     out = shifted(0).copy()
@@ -323,7 +335,7 @@ def _window_max(a: FloatArray, k: int, *, axis: int) -> FloatArray:
     return out
 
 
-_BATCH = 32  # correlative-search blocks evaluated per vectorised step
+_BATCH = 32  # correlative-search blocks opened per vectorised step
 _GATHER = 300_000  # field cells gathered per step when bounding all blocks
 
 
@@ -354,44 +366,60 @@ def correlative_search(
     half = int(math.ceil(cfg.search_window_xy / res))
     n_th = int(math.floor(cfg.search_window_theta_deg / cfg.search_step_theta_deg))
     thetas = init[2] + np.deg2rad(cfg.search_step_theta_deg) * np.arange(-n_th, n_th + 1)
-    starts = np.arange(-half, half + 1, k)  # first fine offset of each coarse block
     # Integer cell of every rotated point at the window centre, per rotation: (n_theta, M).
     c, s = np.cos(thetas)[:, None], np.sin(thetas)[:, None]
     wx = c * cur[None, :, 0] - s * cur[None, :, 1] + init[0]
     wy = s * cur[None, :, 0] + c * cur[None, :, 1] + init[1]
     ix0 = np.floor((wx - fld.origin[0]) / res).astype(np.int64)
     iy0 = np.floor((wy - fld.origin[1]) / res).astype(np.int64)
-    # Upper bounds of every (rotation, block): (n_theta, B, B). Clipped flat indices per axis first, then
-    # a few rotations at a time, so the (rotations, B, B, M) gather stays cache-sized (5x faster than one
-    # pass over the whole array at a 4 m window; the same values, summed in the same order).
-    nx, ny = fld.coarse.shape
+    # Three-level branch and bound (Olson 2009 §IV): blocks of 2k × 2k offsets are bounded exhaustively, by the
+    # sum over the points of the field max-pooled over such a block; a block that can still beat the best fine
+    # score opens into 2 × 2 blocks of k × k, and those into their fine cells. Blocks open best bound first, a
+    # batch at a time, depth first (a good fine score early prunes the most); the result is the exhaustive optimum.
+    sizes = (2 * k, k, 1)
+    starts = np.arange(-half, half + 1, sizes[0])  # first fine offset of each top block
+    nx, ny = fld.fine.shape
     cx = np.clip(ix0[:, :, None] + starts[None, None, :], 0, nx - 1).transpose(0, 2, 1) * ny  # (n_theta, B, M)
     cy = np.clip(iy0[:, :, None] + starts[None, None, :], 0, ny - 1).transpose(0, 2, 1)
-    coarse_flat = fld.coarse.reshape(-1)
+    top_flat = fld.pooled(sizes[0]).reshape(-1)
     bounds = np.empty((len(thetas), len(starts), len(starts)))
-    step = max(1, _GATHER // (len(starts) ** 2 * max(len(cur), 1)))
+    step = max(1, _GATHER // (len(starts) ** 2 * max(len(cur), 1)))  # a few rotations at a time: cache-sized gathers
     for t0 in range(0, len(thetas), step):
         flat = cx[t0 : t0 + step, :, None, :] + cy[t0 : t0 + step, None, :, :]
-        bounds[t0 : t0 + step] = np.take(coarse_flat, flat).sum(axis=-1)
-    order = np.argsort(bounds, axis=None)[::-1]
-    flat_bounds = bounds.ravel()[order]
-    offs = np.arange(k)
-    best_score, best = -1.0, (n_th, half, half)
-    # Blocks are opened in batches (same order, same stopping rule as one at a time: a batch is only
-    # opened while its best bound can still beat the best score), so Python overhead stays small.
-    for s0 in range(0, len(order), _BATCH):
-        if flat_bounds[s0] <= best_score:
-            break  # no remaining block can beat the best fine score
-        batch = order[s0 : s0 + _BATCH][flat_bounds[s0 : s0 + _BATCH] > best_score]
-        ti, bi, bj = np.unravel_index(batch, bounds.shape)
-        ox = starts[bi][:, None] + offs[None, :]  # (b, k); offsets beyond the window are masked below
-        oy = starts[bj][:, None] + offs[None, :]
-        fx = ix0[ti][:, None, None, :] + ox[:, :, None, None]
-        fy = iy0[ti][:, None, None, :] + oy[:, None, :, None]
-        scores = _lookup(fld.fine, fx, fy).sum(axis=-1)  # (b, k, k)
-        scores[(ox > half)[:, :, None] | (oy > half)[:, None, :]] = -1.0
-        i, a_, b_ = np.unravel_index(int(np.argmax(scores)), scores.shape)
-        if scores[i, a_, b_] > best_score:
-            best_score, best = float(scores[i, a_, b_]), (int(ti[i]), int(ox[i, a_]), int(oy[i, b_]))
-    ti, ox, oy = best
-    return np.array([init[0] + ox * res, init[1] + oy * res, math.atan2(math.sin(thetas[ti]), math.cos(thetas[ti]))])
+        bounds[t0 : t0 + step] = np.take(top_flat, flat).sum(axis=-1)
+    order = np.argsort(bounds, axis=None, kind="stable")[::-1]
+    ti, bi, bj = np.unravel_index(order, bounds.shape)
+    # Depth-first stack of block lists, each sorted by bound (descending): (level, rotation, x0, y0, bound, next).
+    stack = [[0, ti, starts[bi], starts[bj], bounds.ravel()[order], 0]]
+    best_score, best = -1.0, (n_th, 0, 0)
+    while stack:
+        entry = stack[-1]
+        lvl, bt, bx, by, bb, pos = entry
+        if pos >= len(bb) or bb[pos] <= best_score:
+            stack.pop()
+            continue
+        end = pos + _BATCH
+        sel = slice(pos, end)
+        entry[5] = end
+        keep = bb[sel] > best_score
+        t_, x_, y_ = bt[sel][keep], bx[sel][keep], by[sel][keep]
+        size, r = sizes[lvl + 1], sizes[lvl] // sizes[lvl + 1]
+        offs = size * np.arange(r)
+        ox = x_[:, None] + offs[None, :]  # (b, r) first offsets of the children
+        oy = y_[:, None] + offs[None, :]
+        fx = ix0[t_][:, None, None, :] + ox[:, :, None, None]
+        fy = iy0[t_][:, None, None, :] + oy[:, None, :, None]
+        scores = _lookup(fld.pooled(size), fx, fy).sum(axis=-1)  # (b, r, r)
+        scores[(ox > half)[:, :, None] | (oy > half)[:, None, :]] = -1.0  # children beyond the window
+        if size == 1:  # fine cells: exact scores
+            i, a_, b_ = np.unravel_index(int(np.argmax(scores)), scores.shape)
+            if scores[i, a_, b_] > best_score:
+                best_score, best = float(scores[i, a_, b_]), (int(t_[i]), int(ox[i, a_]), int(oy[i, b_]))
+            continue
+        flat_scores = scores.ravel()
+        nxt = np.argsort(flat_scores, kind="stable")[::-1]
+        nxt = nxt[flat_scores[nxt] > best_score]
+        i, a_, b_ = np.unravel_index(nxt, scores.shape)
+        stack.append([lvl + 1, t_[i], ox[i, a_], oy[i, b_], flat_scores[nxt], 0])
+    ti_, ox_, oy_ = best
+    return np.array([init[0] + ox_ * res, init[1] + oy_ * res, math.atan2(math.sin(thetas[ti_]), math.cos(thetas[ti_]))])

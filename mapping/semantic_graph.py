@@ -155,10 +155,11 @@ class SemanticGraphMapper:
         p.semantics.add_node(k, region)
         if k == 0:
             p.poses.add_node(0, np.zeros(3))
-        else:
+            p.poses.update()
+        elif k not in p.poses:  # else a particle sharing this graph (copy on write) already added node k
             rel, sigmas = self.evidence.odometry_edge(k)
             p.poses.add_node(k, compose(p.est[k - 1], rel), odometry_from=k - 1, relative=rel, sigmas=sigmas)
-        p.poses.update()
+            p.poses.update()
         self._append_estimate(p, k)
         if self.config.topology.baseline == "fixed":
             if new_region is not None and k > 0:
@@ -242,6 +243,7 @@ class SemanticGraphMapper:
             )
             if not match.result.converged:
                 continue
+            self._own_poses(p)
             p.poses.add_constraint(match.ref_node, match.cur_node, match.result.pose, information=self._edge_information(match))
             accepted.append((rj, match, ni, nj))
         if accepted:
@@ -295,6 +297,17 @@ class SemanticGraphMapper:
                 topo.merge(target, rj)
                 p.semantics.merge(target, rj)
             p.merges += 1
+
+    def _own_poses(self, p: Particle) -> None:
+        """Copy on write: before ``p`` changes a pose graph other particles share, it takes its own copy.
+
+        Resampling leaves duplicates holding their parent's graph (``ParticleConfig.share_pose_graphs``). While
+        they add the same odometry nodes the graph is advanced once per step for all of them (:meth:`_step`);
+        a constraint only one of them accepted is where their graphs part. The result is the same as copying
+        at resampling — the same factors in the same order — at a fraction of the iSAM2 updates and copies.
+        """
+        if any(q is not p and q.poses is p.poses for q in self.particles):
+            p.poses = p.poses.copy()
 
     def _consistent(self, p: Particle, accepted: list, threshold: float) -> list:  # type: ignore[type-arg]
         """Beyond the paper: drop the just-added closures that the re-solved graph disagrees with (squared
@@ -412,7 +425,7 @@ class SemanticGraphMapper:
         new: list[Particle] = []
         for slot, i in enumerate(picks.tolist()):
             src = self.particles[i]
-            child = src.copy(new_id=slot) if i in used else src
+            child = src.copy(new_id=slot, share_poses=self.config.particles.share_pose_graphs) if i in used else src
             used.add(i)
             child.id = slot
             child.log_weight = -np.log(n)

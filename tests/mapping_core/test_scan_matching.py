@@ -192,3 +192,24 @@ def test_window_max_matches_sliding_window(rng):
     for k in (2, 4, 5):
         for axis in (0, 1):
             np.testing.assert_array_equal(_window_max(a, k, axis=axis), sliding_window_view(a, k, axis=axis).max(axis=-1))
+
+
+def test_window_max_with_a_step_matches_strided_maxima(rng):
+    from mapping.scan_matching import _window_max
+
+    a = rng.random((40, 9))
+    got = _window_max(a, 3, axis=0, step=4)
+    expected = np.maximum(np.maximum(a[0:32], a[4:36]), a[8:40])
+    np.testing.assert_array_equal(got, expected)
+
+
+def test_pooled_fields_bound_every_block_of_their_size(room, rng):
+    """Each branch-and-bound level is the max of the fine field over its block (cells past the end count as 0)."""
+    from numpy.lib.stride_tricks import sliding_window_view
+
+    ref = prepare_reference(room.cast((4.0, 2.5, 0.3), rng=rng))
+    fld = ref.likelihood_field()
+    for size in (4, 8):
+        pad = np.pad(fld.fine, ((0, size - 1), (0, size - 1)))
+        expected = sliding_window_view(pad, (size, size)).max(axis=(-1, -2))
+        np.testing.assert_array_equal(fld.pooled(size), expected)

@@ -207,3 +207,47 @@ def test_the_closure_consistency_test_keeps_the_true_revisit_closure(revisit_run
         positions = [i for i, f in enumerate(p.poses.factors) if f.kind == "constraint"]
         assert len(positions) == p.edges_accepted
         assert max(p.poses.chi2(i) for i in positions) <= 16.3
+
+
+def test_copy_on_write_pose_graphs_give_the_same_map_as_independent_copies(revisit_run) -> None:
+    """Resampled duplicates share their parent's iSAM2 graph until one adds its own constraint; the map, every
+    particle's estimates and weights are those of copying at resampling."""
+    mapper, events, _ = revisit_run
+    assert mapper.config.particles.share_pose_graphs
+    cfg = mapper.config.model_copy(
+        update={"particles": mapper.config.particles.model_copy(update={"share_pose_graphs": False})}
+    )
+    shared_seen: list[int] = []
+    apart = SemanticGraphMapper(cfg).run(events)
+    again = SemanticGraphMapper(mapper.config)
+    for ev in events:
+        if again.push(ev):
+            shared_seen.append(len(again.particles) - len({id(p.poses) for p in again.particles}))
+    again.finish()
+    assert max(shared_seen) > 0, "no two particles ever shared a pose graph: the test would prove nothing"
+    assert len({id(p.poses) for p in apart.particles}) == len(apart.particles)
+    flag = '"share_pose_graphs": '
+    shared_json = semantic_map(again, input_digest=DIGEST).to_json()
+    assert flag + "true" in shared_json
+    assert shared_json.replace(flag + "true", flag + "false") == semantic_map(apart, input_digest=DIGEST).to_json()
+    for a, b in zip(again.particles, apart.particles, strict=True):
+        assert a.topology.region_of == b.topology.region_of and a.topology.accepted == b.topology.accepted
+        np.testing.assert_array_equal(a.est, b.est)
+        assert a.cumulative == b.cumulative and len(a.poses.factors) == len(b.poses.factors)
+
+
+def test_a_particle_adding_a_constraint_to_a_shared_graph_takes_its_own_copy(revisit_run) -> None:
+    mapper, _, _ = revisit_run
+    parent = mapper.particles[0]
+    child = parent.copy(new_id=99, share_poses=True)
+    assert child.poses is parent.poses
+    mapper.particles.append(child)
+    try:
+        before = len(parent.poses.factors)
+        mapper._own_poses(child)
+        assert child.poses is not parent.poses
+        child.poses.add_constraint(0, len(mapper.nodes) - 1, np.array([5.0, 5.0, 1.0]), sigmas=np.array([0.01] * 3))
+        child.poses.update()
+        assert len(parent.poses.factors) == before and len(child.poses.factors) == before + 1
+    finally:
+        mapper.particles.remove(child)

@@ -11,6 +11,7 @@ from typing import Any
 from mapping.errors import InputError, SemmapError
 from mapping.io.archive import extract_archive
 from server.jobs import Cancelled, JobContext
+from server.mapper_host import forkserver_context
 from server.route_source import ROUTE_FILE, check_images_inside, resolve_route_path
 from server.store import Store
 
@@ -38,6 +39,9 @@ def route_folder(archive: Path, dest: Path, *, label: str) -> Path:
 
 def make_communities_job(store: Store, *, data_root: Path | None = None):  # type: ignore[no-untyped-def]
     """The job body; ``data_root`` is where a job's ``path`` (a server-side route) is resolved."""
+    # The feature pool's workers come from multiprocessing's one forkserver: settle its preloads (the guard
+    # that ends it and them with the server, docs/reliability.md) before a resumed job can start it.
+    forkserver_context()
 
     def run(ctx: JobContext) -> dict[str, Any]:
         from mapping.config import UrbanConfig

@@ -118,14 +118,21 @@ def _child(conn: Any, config_json: str, niceness: int) -> None:
 
 
 _CONTEXT: Any = None
+# The guard comes first, so the forkserver is tied to the server while it imports the rest.
+PRELOAD = ["server.forkserver_guard", "mapping.semantic_graph", "mapping.map_export", "server.views", "server.scene"]
 
 
-def _context() -> Any:
-    """A forkserver preloaded with the mapping modules: fast, and no fork of a threaded web process."""
+def forkserver_context() -> Any:
+    """The server's one forkserver context, preloaded with the mapping modules: fast, no fork of a threaded web
+    process, and (:mod:`server.forkserver_guard`) gone with the server, children included, even after kill -9.
+
+    multiprocessing keeps a single forkserver per process, so this must run before anything else in the
+    server starts it (the community job's pool asks for ``get_context("forkserver")`` too and gets this one).
+    """
     global _CONTEXT
     if _CONTEXT is None:
         ctx = mp.get_context("forkserver")
-        ctx.set_forkserver_preload(["mapping.semantic_graph", "mapping.map_export", "server.views", "server.scene"])
+        ctx.set_forkserver_preload(PRELOAD)
         _CONTEXT = ctx
     return _CONTEXT
 
@@ -134,7 +141,7 @@ class ProcessHost:
     """The mapper in a child process; calls go over a pipe, one at a time."""
 
     def __init__(self, config: SemmapConfig, *, niceness: int = 10) -> None:
-        ctx = _context()
+        ctx = forkserver_context()
         self._conn, child_conn = ctx.Pipe()
         self._proc = ctx.Process(target=_child, args=(child_conn, config.model_dump_json(), niceness), daemon=True)
         self._proc.start()

@@ -3,7 +3,8 @@
 - kill -9 while a batch of events is *in flight*: every acknowledged batch survives, and the in-flight
   one is either wholly applied or not at all (a batch is one transaction);
 - kill -9 during a community job: after the restart the job ends ``done`` with the library's result,
-  or ``failed`` with a reason — never stuck ``running``;
+  or ``failed`` with a reason — never stuck ``running``; and 2 s after the kill none of the server's child
+  processes (feature pool, forkserver, resource tracker) is left, so a restart gets the same port;
 - a read-only or full data folder at start: the server exits non-zero with one line naming the folder.
 """
 
@@ -156,13 +157,16 @@ def test_kill9_during_a_community_job_resumes_or_fails_with_a_reason(tmp_path: P
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="server: after kill -9 the community job's pool (now forkserver workers that "
-                   "take SIGTERM when their parent dies) and the multiprocessing resource tracker still outlive the "
-                   "server by more than 2 s (fix: reap them in the server)")
 def test_kill9_during_a_community_job_leaves_nothing_holding_the_port(tmp_path: Path, route: Path) -> None:
+    import psutil
+
     data = tmp_path / "data"
     first, _job, children = _community_job_running(data, route)
     port = first.port
+    # The feature pool, its forkserver and the resource tracker run now; none of them has the listening socket.
+    assert children, "the community job started no processes (nothing to check)"
+    holders = [p for p in children if any(c.laddr.port == port for c in psutil.Process(p).net_connections("inet"))]
+    assert not holders, f"processes {holders} hold the server's port {port}"
     first.kill9()
     first.stop()
     time.sleep(2)

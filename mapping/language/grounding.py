@@ -35,12 +35,14 @@ from mapping.config import LanguageConfig
 from mapping.language.labels import cooccurrence, resolve_label
 from mapping.language.lexicon import PROJECTIVE
 from mapping.language.parser import ROBOT, Clause, UtteranceParse, parse_utterance
-from mapping.language.relations import Figures, Shape, corridor_likeness, score
+from mapping.language.relations import Figures, Shape, corridor_chain, corridor_likeness, corridor_shape, score
 from mapping.particle import Particle
 
 log = logging.getLogger(__name__)
 #: Relations that still mean something with the robot as landmark when the landmark word is unknown.
 _ROBOT_FALLBACK = PROJECTIVE | {"around", "near"}
+#: Relations measured along the landmark corridor as a whole (its continuing pieces joined, see relations.py).
+_CORRIDOR_RELATIONS = ("down", "at_end_of")
 
 
 @dataclass
@@ -87,6 +89,15 @@ class _Context:
         self._topology = topo
         self._adjacency: set[tuple[int, int]] | None = None
         self._shapes: dict[int, Shape] = {}
+        self._chains: dict[int, list[int]] = {}
+        self.config = cfg
+
+    def chain(self, r: int) -> list[int]:
+        """Regions that continue corridor ``r`` along its axis (:func:`relations.corridor_chain`)."""
+        if r not in self._chains:
+            others = [g for g in self.regions if g != r]
+            self._chains[r] = [others[i] for i in corridor_chain(self.shape(r), [self.shape(g) for g in others])]
+        return self._chains[r]
 
     def shape(self, r: int) -> Shape:
         if r not in self._shapes:
@@ -115,6 +126,20 @@ def _landmark_candidates(ctx: _Context, phrase: str, relation: str, cfg: Languag
     return [(ctx.regions[i], float(w[i])) for i in keep]
 
 
+def _landmark_mapped(ctx: _Context, phrase: str, cfg: LanguageConfig, co: NDArray[np.float64]) -> float:
+    """P(the landmark phrase names one of the context's regions | the word), against "a place not in the map"
+    (a room the robot has not entered). Every region r is a priori as likely as one unmapped place worth
+    ``unmapped_landmark_mass`` regions; the word's likelihood is w_r = P(hear it | Λ_r) for a mapped region and
+    1/L (chance, its label unknown) for the unmapped one: P = Σ_r w_r / (Σ_r w_r + μ / L). A landmark the map
+    labelled (w ≈ 0.5-0.9) is almost surely mapped; "the break room" when no region looks like one is often not,
+    and then the clause's geometry, measured from the wrong regions, should move no label much."""
+    lab = resolve_label(ctx.p.semantics, phrase)
+    if lab is None:
+        return 1.0
+    total = float(_landmark_weights(ctx.p, ctx.regions, lab.index, co).sum())
+    return total / (total + cfg.unmapped_landmark_mass / len(ctx.p.semantics.labels))
+
+
 def _referent_scores(ctx: _Context, relation: str, lm_sets: list[list[tuple[int | None, float]]],
                      halls: list[tuple[Shape, float]]) -> NDArray[np.float64]:
     """Φ(R_f) for every region of the context, landmarks marginalised (pairs of landmarks for "between")."""
@@ -133,7 +158,13 @@ def _referent_scores(ctx: _Context, relation: str, lm_sets: list[list[tuple[int 
                 same |= ctx.ids == r
         needs_adj = relation in ("next_to", "through")
         adj = ctx.adjacent(first if first is not None else ctx.current) if needs_adj else None
-        total += weight * score(relation, ctx.figures, shapes, ctx.viewer, adjacent=adj, halls=halls, same=same)
+        corridor = None
+        if relation in _CORRIDOR_RELATIONS and first is not None and ctx.config.corridor_chain:
+            pieces = ctx.chain(first)
+            same |= np.isin(ctx.ids, pieces)
+            corridor = corridor_shape(ctx.shape(first), [ctx.shape(r) for r in pieces])
+        total += weight * score(relation, ctx.figures, shapes, ctx.viewer, adjacent=adj, halls=halls, same=same,
+                                corridor=corridor)
         norm += weight
     return total / norm if norm > 0 else total
 
@@ -161,6 +192,7 @@ def ground_clause(p: Particle, clause: Clause, *, node: int, key: str, cfg: Lang
     if not labs or any(lab is None for lab in labs):
         return ClauseGrounding(label=named[0], skipped="unknown_label")
     exclude_current = True
+    landmark_mapped = 1.0  # P(every landmark phrase names a region of the map)
     if robot_figure:
         lm_sets: list[list[tuple[int | None, float]]] = [[(ctx.current, 1.0)]]
     else:
@@ -170,6 +202,8 @@ def ground_clause(p: Particle, clause: Clause, *, node: int, key: str, cfg: Lang
             if not cands:
                 return ClauseGrounding(label=labs[0].label, skipped="no_landmark_candidate")  # type: ignore[union-attr]
             lm_sets.append(cands)
+            if cfg.unmapped_landmark_mass > 0 and cands[0][0] is not None:
+                landmark_mapped *= _landmark_mapped(ctx, phrase, cfg, co)
         exclude_current = all(r is None for r, _ in lm_sets[0])
     figs = ctx.regions
     if len(figs) <= int(exclude_current):
@@ -184,7 +218,7 @@ def ground_clause(p: Particle, clause: Clause, *, node: int, key: str, cfg: Lang
         compat = _landmark_weights(p, ctx.regions, labs[0].index, co)  # type: ignore[union-attr]
         phi = phi * compat / max(float(compat.max()), 1e-12)
     if cfg.referent_mass == "normalised":
-        prior = cfg.allocentric_correspondence * phi / (phi.sum() + cfg.unmapped_mass)
+        prior = landmark_mapped * cfg.allocentric_correspondence * phi / (phi.sum() + cfg.unmapped_mass)
     else:  # each region's own G³ correspondence, as the paper's §IV-C.2 reads
         prior = cfg.allocentric_correspondence * phi
     out = ClauseGrounding(label=labs[0].label)  # type: ignore[union-attr]

@@ -165,6 +165,50 @@ def corridor_likeness(h: Shape) -> float:
     return float(_sig(3.0 * (h.elongation - HALL_ELONGATION)))
 
 
+CHAIN_LATERAL = 1.2  # m: a corridor piece continues a hall when all its nodes lie this close to the hall's axis line
+CHAIN_GAP = 2.0  # m: ... and it is this close to the hall's nodes (the region graph split one corridor)
+
+
+def corridor_chain(hall: Shape, others: list[Shape]) -> list[int]:
+    """Indices of ``others`` that continue ``hall`` along its axis: the segmentation often cuts one corridor into
+    several regions, and "the end of the hall" or "down the hall" mean the corridor's, not the piece's. A piece
+    continues the hall when every node of it lies within CHAIN_LATERAL of the hall's axis line and it is within
+    CHAIN_GAP of the hall or of a piece already in the chain (grown transitively). Only geometry: a room's nodes
+    reach ≥ 2 m into it from the corridor, so a room is not a piece. The hall must itself be corridor-like."""
+    if corridor_likeness(hall) < 0.5:
+        return []
+    chain: list[int] = []
+    members = [hall]
+    for _ in range(len(others)):
+        grown = False
+        for i, g in enumerate(others):
+            if i in chain or len(g.xy) == 0:
+                continue
+            lateral = np.abs((g.xy - hall.centroid) @ hall.normal)
+            if lateral.max() > CHAIN_LATERAL:
+                continue
+            gap = min(float(m.tree.query(g.xy)[0].min()) for m in members)
+            if gap <= CHAIN_GAP:
+                chain.append(i)
+                members.append(g)
+                grown = True
+        if not grown:
+            break
+    return chain
+
+
+def corridor_shape(hall: Shape, pieces: list[Shape]) -> Shape:
+    """The hall with its continuing pieces: their nodes together, the hall's own axis kept (they are collinear)."""
+    if not pieces:
+        return hall
+    xy = np.concatenate([hall.xy, *[g.xy for g in pieces]])
+    s, o = (xy - hall.centroid) @ hall.axis, (xy - hall.centroid) @ hall.normal
+    mid = hall.centroid + hall.axis * 0.5 * (s.max() + s.min())
+    length = float(s.max() - s.min())
+    width = float(o.max() - o.min()) + 2.0 * ROOM_RADIUS
+    return Shape(xy, mid, hall.axis, hall.normal, length, width, (length + 2.0 * ROOM_RADIUS) / width)
+
+
 def down(f: Figures, hall: Shape, viewer: FloatArray) -> FloatArray:
     """"down the hall": beside the hall, within its extent, ≥ DOWN_MIN along it from the robot (either way)."""
     s, _ = _hall_frame(f, hall)
@@ -258,10 +302,13 @@ def score(
     adjacent: NDArray[np.bool_] | None = None,
     halls: list[tuple[Shape, float]] = (),  # type: ignore[assignment]
     same: NDArray[np.bool_] | None = None,
+    corridor: Shape | None = None,
 ) -> FloatArray:
     """p(relation | each figure, landmark(s), robot pose ``(x, y, θ)``), ``(K,)``. A landmark ``None`` is the
     robot: projective relations then use the robot frame, other relations the robot's position.
-    ``adjacent``/``same``: figure k is region-graph adjacent to / identical with the (first) landmark."""
+    ``adjacent``/``same``: figure k is region-graph adjacent to / identical with the (first) landmark.
+    ``corridor``: the first landmark with the corridor pieces that continue it (:func:`corridor_shape`), used
+    by "down" and "at the end of" in its place (mark the pieces in ``same``)."""
     k = len(figures)
     adjacent = np.zeros(k, bool) if adjacent is None else adjacent
     same = np.zeros(k, bool) if same is None else same
@@ -283,9 +330,9 @@ def score(
         elif relation == "across":
             out = across(figures, lm, viewer)
         elif relation == "down":
-            out = down(figures, lm, viewer)
+            out = down(figures, corridor or lm, viewer)
         elif relation == "at_end_of":
-            out = at_end_of(figures, lm)
+            out = at_end_of(figures, corridor or lm)
         elif relation == "past":
             out = past(figures, lm, viewer)
         elif relation == "through":

@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from mapping.language import CANONICAL_RELATIONS
-from mapping.language.relations import Figures, Shape, score
+from mapping.language.relations import Figures, Shape, corridor_chain, corridor_shape, score
 
 
 def room(x: float, y: float) -> np.ndarray:
@@ -176,3 +176,41 @@ def test_near_falls_with_distance(d: float, extra: float) -> None:
     lm = Shape.of(room(0.0, 0.0))
     s = score("near", Figures.of([room(d, 0.0), room(d + extra, 0.0)]), [lm], ROBOT)
     assert s[0] >= s[1]
+
+
+# The same hall cut by the segmentation into two regions at x = 10.5 (a common over-segmentation).
+P1 = H[H[:, 0] <= 10.0]
+P2 = H[H[:, 0] >= 11.0]
+JUNCTION = room(10.5, 3.5)  # a room beside the cut, in the middle of the real hall
+
+
+def test_corridor_chain_joins_collinear_pieces_only() -> None:
+    pieces = [Shape.of(P2), Shape.of(JUNCTION), Shape.of(H + [0.0, 8.0]), Shape.of(P2 + [15.0, 0.0])]
+    # P2 continues P1; the room (nodes 3 m off the axis), a parallel corridor and a collinear piece 15 m
+    # further (not touching the chain) do not.
+    assert corridor_chain(Shape.of(P1), pieces) == [0]
+    # Grown transitively: P2 shifted 15 m touches nothing until P2 is in.
+    far = np.column_stack([np.arange(21.0, 30.0), np.zeros(9)])
+    assert corridor_chain(Shape.of(P1), [Shape.of(far), Shape.of(P2)]) == [1, 0]
+    # A room-shaped landmark has no chain.
+    assert corridor_chain(Shape.of(ROOMS["A"]), [Shape.of(P2)]) == []
+
+
+def test_end_of_a_cut_hall_is_the_end_of_the_whole_corridor() -> None:
+    figs = Figures.of([ROOMS["D"], JUNCTION])
+    p1 = Shape.of(P1)
+    whole = corridor_shape(p1, [Shape.of(P2)])
+    piece_only = score("at_end_of", figs, [p1], ROBOT)
+    joined = score("at_end_of", figs, [p1], ROBOT, corridor=whole)
+    assert piece_only[1] > piece_only[0]  # the wrong answer the piece alone gives: the cut looks like an end
+    assert joined[0] > 0.8 and joined[0] > 5 * joined[1]
+    # The joined corridor scores exactly as the uncut hall.
+    np.testing.assert_allclose(joined, score("at_end_of", figs, [Shape.of(H)], ROBOT), atol=1e-6)
+
+
+def test_down_a_cut_hall_reaches_beyond_the_piece() -> None:
+    figs = Figures.of([ROOMS["C"], ROOMS["F"]])  # C at x = 15, beside P2; F beside the robot
+    p1 = Shape.of(P1)
+    joined = score("down", figs, [p1], ROBOT, corridor=corridor_shape(p1, [Shape.of(P2)]))
+    assert score("down", figs, [p1], ROBOT)[0] < 0.2  # the piece alone ends before C
+    assert joined[0] > 0.5 and joined[0] > 3 * joined[1]

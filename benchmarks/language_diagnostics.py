@@ -11,7 +11,8 @@ ML particle:
   with what P(Φ = 1), the true region holding most of each one's nodes, and the P(Φ = 1) the true
   referent's regions got; at the end, the rank of the named label in the referent's main map region.
 
-Run: ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/language_diagnostics.py [--seeds 6] [--first 100] [--tours DIR]``
+Run: ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/language_diagnostics.py [--seeds 6] [--first 100] [--tours DIR]
+[--set FIELD=JSON]``
 → ``benchmarks/results/language_diagnostics.json`` plus a short summary on stdout.
 """
 
@@ -80,14 +81,14 @@ class Recorder:
         return out
 
 
-def diagnose(tour: Path) -> dict:
+def diagnose(tour: Path, language: dict | None = None) -> dict:
     truth = read_truth(tour / "truth.jsonl")
     lines = [json.loads(x) for x in (tour / "narration_truth.jsonl").read_text().splitlines() if x.strip()]
     labelled = {ln["referent"] for ln in lines if ln["kind"] == "egocentric"}
     res: dict = {"tour": tour.name}
     maps = {}
     for name, enabled in (("without", False), ("with", True)):
-        cfg = SemmapConfig().model_copy(update={"language": LanguageConfig(enabled=enabled)})
+        cfg = SemmapConfig().model_copy(update={"language": LanguageConfig(enabled=enabled, **(language or {}))})
         rec = Recorder()
         rec.truth = truth
         with rec:  # the recorder learns the mapper at its first node (grounding needs nodes anyway)
@@ -163,10 +164,38 @@ def diagnose(tour: Path) -> dict:
             case["named_p"] = round(float(dist[lab.index]), 3) if lab else None
         allo.append(case)
     res["allocentric"] = allo
+    res["hallway_nodes"] = hallway_loss(maps["without"][0], mapper, node_true, truth, lines)
     res["by_category"] = {c.category: {"with": round(c.semantic_accuracy, 3)} for c in m_with.by_category}
     for c in m_without.by_category:
         res["by_category"].setdefault(c.category, {})["without"] = round(c.semantic_accuracy, 3)
     return res
+
+
+def _cos(dist: np.ndarray, k: int) -> float:
+    return float(dist[k] / max(np.linalg.norm(dist), 1e-12))
+
+
+def hallway_loss(without, with_, node_true: list[str], truth, lines: list[dict]) -> dict:  # type: ignore[no-untyped-def]
+    """Where language costs hallway nodes accuracy (ML particles): Σ over true-hallway nodes of
+    cos(without) − cos(with), split by the node's map region in the with-language map: pure (≥ 80 % hallway
+    nodes) or mixed, and whether an egocentric label sits in it (a room named while standing in a mixed region)."""
+    pw, p = without.ml_particle(), with_.ml_particle()
+    hall_cat = p.semantics.categories.index("hallway")
+    is_hall = [truth.at(n.t).category == "hallway" for n in with_.nodes]
+    out: dict[str, list[float]] = defaultdict(lambda: [0, 0.0])
+    for i, h in enumerate(is_hall):
+        if not h:
+            continue
+        r, rw = p.topology.region_of[i], pw.topology.region_of[i]
+        members = p.topology.members[r]
+        pure = sum(is_hall[j] for j in members) / len(members) >= 0.8
+        ego = any(key.startswith("utterance:") and lines[int(key.split(":")[1])]["kind"] == "egocentric"
+                  for j in members for key, _ in p.semantics._node_labels.get(j, ()))
+        k = ("pure" if pure else "mixed") + (" +egocentric" if ego else "")
+        d = _cos(pw.semantics.category_distribution(rw), hall_cat) - _cos(p.semantics.category_distribution(r), hall_cat)
+        out[k][0] += 1
+        out[k][1] += d
+    return {k: {"nodes": v[0], "loss_sum": round(v[1], 2)} for k, v in out.items()}
 
 
 def summary(all_res: list[dict]) -> dict:
@@ -185,12 +214,18 @@ def summary(all_res: list[dict]) -> dict:
                 ego_share.append(e["room_share_in_that_region"])
             if r["with"] < r["without"] - 0.05:
                 worse.append((res["tour"], r["region"], r["category"], r["without"], r["with"]))
+    hall: dict[str, list[float]] = defaultdict(lambda: [0, 0.0])
+    for res in all_res:
+        for k, v in res.get("hallway_nodes", {}).items():
+            hall[k][0] += v["nodes"]
+            hall[k][1] += v["loss_sum"]
     f8 = [c for res in all_res for c in res["allocentric"] if c["fig8"] and c["referent_mapped"]]
     return {
         "by_category": {c: {k: round(float(np.mean(v)), 3) for k, v in d.items()} for c, d in sorted(cat.items())},
         "egocentric": {"utterances": ego_total, "robot_in_named_room": ego_in,
                        "mean_room_share_in_grounded_region": round(float(np.mean(ego_share)), 2) if ego_share else None},
         "rooms_worse_with_language": worse,
+        "hallway_nodes_loss": {k: {"nodes": v[0], "loss_sum": round(v[1], 2)} for k, v in sorted(hall.items())},
         "fig8_mapped": len(f8), "fig8_named_first": sum(c.get("named_rank") == 0 for c in f8),
         "fig8_referent_mapped_at_utterance": sum(bool(c.get("referent_mapped_at_utterance")) for c in f8),
         "fig8_referent_got_factor": sum(c.get("referent_rho", 0) > 0 for c in f8),
@@ -203,16 +238,18 @@ def main() -> None:
     ap.add_argument("--first", type=int, default=0, help="first seed (e.g. 100: held-out tours, not the benchmark's)")
     ap.add_argument("--tours", type=Path, default=Path("/tmp/semmap_lang_tours"))
     ap.add_argument("--out", type=Path, default=OUT)
+    ap.add_argument("--set", action="append", default=[], metavar="FIELD=JSON", help="LanguageConfig override")
     args = ap.parse_args()
+    overrides = {k: json.loads(v) for k, v in (a.split("=", 1) for a in args.set)}
     out = []
     for seed in range(args.first, args.first + args.seeds):
         tour = args.tours / f"tour{seed}"
         if not (tour / "tour.jsonl").exists():
             subprocess.run([str(ROOT / ".venv/bin/semmap"), "simulate", "--seed", str(seed), "--out", str(tour)],
                            check=True, capture_output=True)
-        out.append(diagnose(tour))
+        out.append(diagnose(tour, overrides))
         print(f"seed {seed} done", flush=True)
-    report = {"summary": summary(out), "tours": out}
+    report = {"language_overrides": overrides, "summary": summary(out), "tours": out}
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(report, indent=1))
     print(json.dumps(report["summary"], indent=1))

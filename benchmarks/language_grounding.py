@@ -7,7 +7,7 @@
    (:meth:`Narration.reground`, for utterances about rooms mapped after the last utterance).
 3. Cost per utterance (parse + ground) at 10 particles and 100 regions (synthetic layout).
 
-Run: ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/language_grounding.py [--seeds 20] [--tours DIR]``
+Run: ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/language_grounding.py [--seeds 20] [--first 0] [--tours DIR]``
 → ``benchmarks/results/language_grounding.json``; ``--set FIELD=JSON`` (LanguageConfig, with-language run)
 and ``--semantics FIELD=JSON`` (SemanticsConfig, both runs) for ablations, ``--out`` elsewhere.
 """
@@ -50,6 +50,46 @@ def _by_category(mapper, digest: str, tour: Path) -> dict[str, float]:  # type: 
 CASES: list[dict] = []  # one record per Fig. 8 case (relation, landmark category, outcome)
 
 
+def laser_coverage(tour: Path, *, scan_step: int = 4, beam_step: int = 2, ds: float = 0.2) -> dict[str, float]:
+    """True room id → share of its free pixels that a laser beam crossed (every 4th scan, every 2nd beam,
+    0.2 m samples along each beam, dilated by 0.1 m), from the true poses. Tells whether a room the robot never
+    entered was at least seen from the corridor (through its door): the map still has no region for it, because
+    regions are sets of trajectory nodes (§III-A)."""
+    from PIL import Image
+    from scipy import ndimage
+
+    floor = json.loads((tour / "floor.json").read_text())
+    rooms = np.asarray(Image.open(tour / "rooms.png")).astype(np.int32) - 1
+    res, (h, w) = float(floor["resolution"]), rooms.shape
+    tx, ty, tt = floor["truth_frame_in_map"]
+    c, s = np.cos(tt), np.sin(tt)
+    truth = read_truth(tour / "truth.jsonl")
+    seen = np.zeros(rooms.shape, dtype=bool)
+    k = 0
+    for line in (tour / "tour.jsonl").open():
+        if '"scan"' not in line[:40]:
+            continue
+        k += 1
+        if k % scan_step:
+            continue
+        ev = json.loads(line)
+        rec = truth.at(ev["t"])
+        x, y, th = tx + c * rec.x - s * rec.y, ty + s * rec.x + c * rec.y, rec.theta + tt
+        r = np.array([ev["range_max"] if v is None else v for v in ev["ranges"]], dtype=float)[::beam_step]
+        a = ev["angle_min"] + ev["angle_increment"] * np.arange(len(ev["ranges"]))[::beam_step]
+        steps = np.arange(0.0, float(ev["range_max"]), ds)
+        m = steps[None, :] < r[:, None] - 0.1
+        px = x + steps[None, :] * np.cos(th + a)[:, None]
+        py = y + steps[None, :] * np.sin(th + a)[:, None]
+        cols, rows = np.floor(px[m] / res).astype(int), np.floor(h - py[m] / res).astype(int)
+        ok = (rows >= 0) & (rows < h) & (cols >= 0) & (cols < w)
+        seen[rows[ok], cols[ok]] = True
+    seen = ndimage.binary_dilation(seen, np.ones((5, 5), bool))
+    area = np.bincount(rooms[rooms >= 0], minlength=len(floor["rooms"]))
+    hit = np.bincount(rooms[(rooms >= 0) & seen], minlength=len(floor["rooms"]))
+    return {room["id"]: float(hit[i] / max(area[i], 1)) for i, room in enumerate(floor["rooms"])}
+
+
 def _fig8(mapper, tour: Path, *, record: str | None = None) -> tuple[int, int, int, int]:  # type: ignore[no-untyped-def]
     """(cases, named label first, category first, unmapped referents) over never-labelled-landmark utterances."""
     lines = [json.loads(x) for x in (tour / "narration_truth.jsonl").read_text().splitlines() if x.strip()]
@@ -58,6 +98,7 @@ def _fig8(mapper, tour: Path, *, record: str | None = None) -> tuple[int, int, i
     p = mapper.ml_particle()
     node_region = [truth.at(n.t).region for n in mapper.nodes]
     cases = first = cat_first = unmapped = 0
+    coverage = laser_coverage(tour) if record else {}
     for ln in lines:
         if ln["kind"] != "allocentric" or ln["frame"] != "map" or any(lm in labelled for lm in ln["landmarks"]):
             continue
@@ -67,7 +108,10 @@ def _fig8(mapper, tour: Path, *, record: str | None = None) -> tuple[int, int, i
         rec = {"tour": tour.name, "text": ln["text"], "relation": ln["relation"], "landmark_categories": lm_cats,
                "mapped": bool(nodes), "named_first": False,
                # the referent also named egocentrically in the tour: then the label need not come from this utterance
-               "referent_labelled": ln["referent"] in labelled}
+               "referent_labelled": ln["referent"] in labelled,
+               # the paper's Fig. 8 case proper: the landmark is a region of the map, only never labelled
+               "landmarks_mapped": all(lm in node_region for lm in ln["landmarks"]),
+               "referent_laser_coverage": round(coverage.get(ln["referent"], float("nan")), 3)}
         if record:
             CASES.append(rec)
         if not nodes:
@@ -124,6 +168,16 @@ def tours(seeds: list[int], *, language: dict | None = None, tour_dir: Path | No
             by_lm[k][0] += 1
             by_lm[k][1] += c["named_first"]
     f8["as_mapped"]["by_landmark"] = {k: {"mapped": v[0], "named_first": v[1]} for k, v in by_lm.items()}
+    both = [c for c in CASES if c["mapped"] and c["landmarks_mapped"]]
+    f8["as_mapped"]["referent_and_landmarks_mapped"] = {"cases": len(both), "named_first": sum(c["named_first"] for c in both),
+                                                        "referent_never_labelled": sum(not c["referent_labelled"] for c in both),
+                                                        "named_first_referent_never_labelled":
+                                                            sum(c["named_first"] and not c["referent_labelled"] for c in both)}
+    f8["as_mapped"]["fraction_named_first_of_all"] = f8["as_mapped"]["named_label_first"] / max(f8["as_mapped"]["cases"], 1)
+    cov = [c["referent_laser_coverage"] for c in CASES if not c["mapped"]]
+    f8["as_mapped"]["unmapped_referents_laser_coverage"] = {
+        "cases": len(cov), "median": float(np.median(cov)) if cov else None,
+        "at_least_half_seen": int(sum(v >= 0.5 for v in cov))}
     only = [c for c in CASES if c["mapped"] and not c["referent_labelled"]]
     f8["as_mapped"]["referent_never_labelled"] = {"mapped": len(only), "named_first": sum(c["named_first"] for c in only)}
     cats = [c for c in table["with"] if c != "_all"]
@@ -190,6 +244,7 @@ def _commit() -> str:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seeds", type=int, default=10)
+    ap.add_argument("--first", type=int, default=0, help="first seed (100: held-out tours for fitting constants)")
     ap.add_argument("--set", action="append", default=[], metavar="FIELD=JSON",
                     help="LanguageConfig override for the with-language run (ablations), e.g. exclusive_referent=false")
     ap.add_argument("--semantics", action="append", default=[], metavar="FIELD=JSON",
@@ -206,14 +261,15 @@ def main() -> None:
     if not args.no_cost:
         report["cost"] = cost()
         print(json.dumps(report["cost"]), flush=True)
+    seeds = list(range(args.first, args.first + args.seeds))
     without = None
     if args.without_from is not None:
         prev = json.loads(args.without_from.read_text())
-        if prev["seeds"] != list(range(args.seeds)) or prev.get("semantics_overrides", {}) != sem:
+        if prev["seeds"] != seeds or prev.get("semantics_overrides", {}) != sem:
             raise SystemExit(f"{args.without_from}: other seeds or semantics overrides")
         without = prev["semantic_accuracy"]["without"]
         report["without_from"] = str(args.without_from)
-    report |= tours(list(range(args.seeds)), language=overrides, tour_dir=args.tours, semantics=sem, without=without)
+    report |= tours(seeds, language=overrides, tour_dir=args.tours, semantics=sem, without=without)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(report, indent=1))
     sa = report["semantic_accuracy"]

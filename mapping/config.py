@@ -167,6 +167,11 @@ class PoseGraphConfig(_Section):
         "1000-node tour (benchmarks/mapping_speed.py), 0.03 gives the same map quality (docs/semantic-graph-core.md)"
     )
     relinearize_skip: int = Field(1, ge=1, description="iSAM2: relinearise every this many updates")
+    batch_odometry: bool = Field(
+        True, description="odometry nodes wait in the graph's buffer and enter iSAM2 together when the graph is next "
+        "read (a covariance, a constraint, the periodic refresh), the newest node's estimate meanwhile its odometry "
+        "prediction (the exact solution of a chain extension); False = one iSAM2 update per node"
+    )
     factorization: Literal["QR", "CHOLESKY"] = Field(
         "QR", description="iSAM2 elimination; QR survives ill-conditioned information (CSAIL, degenerate scans)"
     )
@@ -382,6 +387,10 @@ class LanguageConfig(_Section):
     corridor_chain: bool = Field(
         True, description="'down'/'at the end of' a hall use the corridor pieces that continue the landmark region "
         "along its axis (the segmentation splits corridors; docs/language.md)"
+    )
+    relation_sharpness: dict[str, float] = Field(
+        default_factory=dict, description="γ per canonical relation: p(rel | figure, landmark) = score^γ (1 when "
+        "absent); benchmarks/fit_relation_sharpness.py fits it on held-out simulated tours (docs/language.md)"
     )
     unmapped_landmark_mass: float = Field(
         0.0, ge=0.0, description="prior weight (in regions) of 'the landmark is a place not in the map'; the clause's "

@@ -145,6 +145,7 @@ def _referent_scores(ctx: _Context, relation: str, lm_sets: list[list[tuple[int 
     """Φ(R_f) for every region of the context, landmarks marginalised (pairs of landmarks for "between")."""
     total = np.zeros(len(ctx.regions))
     norm = 0.0
+    gamma = float(ctx.config.relation_sharpness.get(relation, 1.0))  # p(rel | ·) = score^γ (fitted, see config)
     combos: list[list[tuple[int | None, float]]] = [[a] for a in lm_sets[0]]
     if len(lm_sets) > 1:
         combos = [[a, b] for a in lm_sets[0] for b in lm_sets[1] if a[0] is None or a[0] != b[0]]
@@ -163,8 +164,8 @@ def _referent_scores(ctx: _Context, relation: str, lm_sets: list[list[tuple[int 
             pieces = ctx.chain(first)
             same |= np.isin(ctx.ids, pieces)
             corridor = corridor_shape(ctx.shape(first), [ctx.shape(r) for r in pieces])
-        total += weight * score(relation, ctx.figures, shapes, ctx.viewer, adjacent=adj, halls=halls, same=same,
-                                corridor=corridor)
+        s = score(relation, ctx.figures, shapes, ctx.viewer, adjacent=adj, halls=halls, same=same, corridor=corridor)
+        total += weight * (s if gamma == 1.0 else s**gamma)
         norm += weight
     return total / norm if norm > 0 else total
 

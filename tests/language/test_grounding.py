@@ -213,3 +213,23 @@ def test_a_labelled_competitor_explains_the_word_away() -> None:
     assert rho[False]["far_room"] == pytest.approx(rho[False]["south_room"], rel=0.2)  # geometry alone: a tie
     assert rho[True]["south_room"] > 1.5 * rho[True]["far_room"]
     assert rho[True]["far_room"] < rho[False]["far_room"]
+
+
+def test_relation_sharpness_is_a_power_of_the_relation_score() -> None:
+    """γ = 1 is the plain model; γ > 1 shifts a clause's mass to the regions that fit the relation best."""
+    layout = {**LAYOUT, "mid_room": (room(8.0, 3.5), ROOM), "ahead_left": (room(11.0, 4.0), ROOM)}
+    viewer = np.array([8.0, 0.0, 0.0])  # in the hall at x = 8 facing east: mid_room at 90°, ahead_left at ≈ 53°
+
+    def ground(sharpness: dict[str, float]) -> dict[int, float]:
+        p, ids = build(layout)
+        node = int(np.argmin(np.linalg.norm(p.est[:, :2] - viewer[:2], axis=1)))
+        cfg = LanguageConfig(relation_sharpness=sharpness)
+        out = ground_parse(p, parse_utterance("the study is on the left"), node=node, key="u", cfg=cfg)
+        return {n: out[0].regions.get(r, 0.0) for n, r in ids.items()}
+
+    plain, one, sharp = ground({}), ground({"left_of": 1.0}), ground({"left_of": 3.0})
+    assert plain == one
+    assert plain["ahead_left"] > 0.02  # partly on the left: a share of the clause
+    assert sharp["mid_room"] > plain["mid_room"]
+    assert sharp["mid_room"] / max(sharp["ahead_left"], 1e-9) > 3 * plain["mid_room"] / plain["ahead_left"]
+    assert ground({"behind": 3.0}) == plain  # another relation's γ changes nothing here

@@ -1,0 +1,145 @@
+"""Fit γ_rel (``LanguageConfig.relation_sharpness``): p(rel | figure, landmark) = score^γ per relation.
+
+The relation models (``mapping/language/relations.py``) are closed-form with hand-set widths; G³ learns its
+relation factors from a corpus. Here one exponent per relation is estimated from annotated tours that are not
+the benchmark's (simulated seeds 100 and up; the benchmark uses 0-19): γ > 1 sharpens a model that calls too
+many regions related, γ < 1 flattens one that is too strict. For every allocentric clause grounded in every
+particle (latest grounding of each utterance) the score vector of every landmark combination, its weight and
+which candidate regions hold the true referent (majority of their nodes) are recorded; for each relation γ
+maximises the mean log-probability of the truth under the grounding's referent prior,
+log(ρ Σ_{f ∋ referent} Φ_f / (ΣΦ + ν)) or, for a referent no region holds, log(1 − ρ ΣΦ / (ΣΦ + ν)), with
+Φ_f = Σ_c w_c s_c(f)^γ / Σ_c w_c, at the configured ρ and ν.
+
+Run: ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/fit_relation_sharpness.py [--seeds 100-111] [--tours DIR]``
+→ ``benchmarks/results/fit_relation_sharpness.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+from collections import Counter, defaultdict
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+import mapping.language.grounding as grounding  # noqa: E402
+from mapping.config import LanguageConfig, SemmapConfig  # noqa: E402
+from mapping.io.truth import read_truth  # noqa: E402
+from mapping.pipeline import map_path  # noqa: E402
+
+OUT = ROOT / "benchmarks" / "results" / "fit_relation_sharpness.json"
+GRID = [0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0]
+
+
+def record_tour(tour: Path, language: dict) -> list[dict]:
+    truth = read_truth(tour / "truth.jsonl")
+    lines = [json.loads(x) for x in (tour / "narration_truth.jsonl").read_text().splitlines() if x.strip()]
+    state: dict = {"mapper": None, "key": None, "p": None, "calls": None}
+    latest: dict[tuple[int, str], dict] = {}
+    orig_scores, orig_clause, orig_score = grounding._referent_scores, grounding.ground_clause, grounding.score
+
+    def clause(p, c, *, node, key, cfg, ctx=None):  # type: ignore[no-untyped-def]
+        state["key"], state["p"] = key, p
+        return orig_clause(p, c, node=node, key=key, cfg=cfg, ctx=ctx)
+
+    def one(*args, **kw):  # type: ignore[no-untyped-def]
+        out = orig_score(*args, **kw)
+        if state["calls"] is not None:
+            state["calls"].append(np.asarray(out, dtype=float))
+        return out
+
+    def scores(ctx, relation, lm_sets, halls):  # type: ignore[no-untyped-def]
+        state["calls"] = []
+        phi = orig_scores(ctx, relation, lm_sets, halls)
+        calls, state["calls"] = state["calls"], None
+        mapper, key, p = state["mapper"], state["key"], state["p"]
+        if mapper is None or key is None or not key.startswith("utterance:"):
+            return phi
+        ln = lines[int(key.split(":")[1])]
+        if ln["kind"] != "allocentric":
+            return phi
+        combos = [[a] for a in lm_sets[0]]
+        if len(lm_sets) > 1:
+            combos = [[a, b] for a in lm_sets[0] for b in lm_sets[1] if a[0] is None or a[0] != b[0]]
+        weights = [float(np.prod([w for _, w in c])) for c in combos]
+        excluded = all(r is None for r, _ in lm_sets[0]) or lm_sets[0] == [(ctx.current, 1.0)]
+        holds = []
+        for r in ctx.regions:
+            members = p.topology.members[r]
+            maj = Counter(truth.at(mapper.nodes[i].t).region for i in members).most_common(1)[0][0]
+            holds.append(maj == ln["referent"])
+        keep = (ctx.ids != ctx.current) if excluded else np.ones(len(ctx.regions), bool)
+        latest[(p.id, key)] = {"relation": relation, "weights": weights, "scores": [c.tolist() for c in calls],
+                               "keep": keep.tolist(), "holds": holds}
+        return phi
+
+    grounding._referent_scores, grounding.ground_clause, grounding.score = scores, clause, one
+    try:
+        cfg = SemmapConfig().model_copy(update={"language": LanguageConfig(**language)})
+        map_path(tour, config=cfg, progress=lambda m: state.__setitem__("mapper", m))
+    finally:
+        grounding._referent_scores, grounding.ground_clause, grounding.score = orig_scores, orig_clause, orig_score
+    return list(latest.values())
+
+
+def log_likelihood(cases: list[dict], gamma: float, nu: float, rho: float) -> float:
+    ll = []
+    for c in cases:
+        w = np.asarray(c["weights"])
+        s = np.asarray(c["scores"])
+        if s.size == 0 or w.sum() <= 0:
+            continue
+        phi = (w[:, None] * s**gamma).sum(axis=0) / w.sum() * np.asarray(c["keep"], float)
+        hold = np.asarray(c["holds"], bool)
+        total = float(phi.sum())
+        if total <= 0.0:
+            continue
+        p_true = rho * float(phi[hold].sum()) / (total + nu) if hold.any() else 1.0 - rho * total / (total + nu)
+        ll.append(np.log(max(p_true, 1e-12)))
+    return float(np.mean(ll)) if ll else float("nan")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--seeds", default="100-111", help="first-last simulator seeds (not the benchmark's 0-19)")
+    ap.add_argument("--tours", type=Path, default=None, help="keep the simulated tours here (reused when present)")
+    ap.add_argument("--set", action="append", default=[], metavar="FIELD=JSON", help="LanguageConfig override")
+    ap.add_argument("--out", type=Path, default=OUT)
+    args = ap.parse_args()
+    language = {k: json.loads(v) for k, v in (a.split("=", 1) for a in args.set)}
+    lo, hi = (int(x) for x in args.seeds.split("-"))
+    cfg = LanguageConfig(**language)
+    rho, nu = cfg.allocentric_correspondence, cfg.unmapped_mass
+    by_rel: dict[str, list[dict]] = defaultdict(list)
+    with tempfile.TemporaryDirectory() as tmp:
+        for seed in range(lo, hi + 1):
+            tour = (args.tours or Path(tmp)) / f"tour{seed}"
+            if not (tour / "tour.jsonl").exists():
+                subprocess.run([str(ROOT / ".venv/bin/semmap"), "simulate", "--seed", str(seed), "--out", str(tour)],
+                               check=True, capture_output=True)
+            for c in record_tour(tour, language):
+                by_rel[c["relation"]].append(c)
+            print(f"seed {seed}: {sum(map(len, by_rel.values()))} clause groundings", flush=True)
+    fits = {}
+    for rel, cases in sorted(by_rel.items()):
+        table = {g: log_likelihood(cases, g, nu, rho) for g in GRID}
+        best = max(table, key=lambda g: -np.inf if np.isnan(table[g]) else table[g])
+        fits[rel] = {"clause_groundings": len(cases), "referent_among_candidates": sum(any(c["holds"]) for c in cases),
+                     "mean_log_likelihood": table, "best_gamma": best}
+    report = {"seeds": [lo, hi], "language_overrides": language, "allocentric_correspondence": rho,
+              "unmapped_mass": nu, "fits": fits, "relation_sharpness": {r: f["best_gamma"] for r, f in fits.items()}}
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(report, indent=1))
+    print(json.dumps(report["relation_sharpness"]))
+    for r, f in fits.items():
+        print(r, f["clause_groundings"], {g: round(v, 3) for g, v in f["mean_log_likelihood"].items()})
+
+
+if __name__ == "__main__":
+    main()

@@ -6,7 +6,8 @@ the benchmark's (simulated seeds 100 and up; the benchmark uses 0-19): γ > 1 sh
 many regions related, γ < 1 flattens one that is too strict. For every allocentric clause grounded in every
 particle (latest grounding of each utterance) the score vector of every landmark combination, its weight and
 which candidate regions hold the true referent (majority of their nodes) are recorded; for each relation γ
-maximises the mean log-probability of the truth under the grounding's referent prior,
+maximises the mean log-probability of the truth under the grounding's referent prior (and, jointly with γ, a
+floor ε: p = ε + (1 − ε) score^γ, the relation model's chance of being wrong about a region),
 log(ρ Σ_{f ∋ referent} Φ_f / (ΣΦ + ν)) or, for a referent no region holds, log(1 − ρ ΣΦ / (ΣΦ + ν)), with
 Φ_f = Σ_c w_c s_c(f)^γ / Σ_c w_c, at the configured ρ and ν.
 
@@ -34,7 +35,8 @@ from mapping.io.truth import read_truth  # noqa: E402
 from mapping.pipeline import map_path  # noqa: E402
 
 OUT = ROOT / "benchmarks" / "results" / "fit_relation_sharpness.json"
-GRID = [0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0]
+GRID = [0.1, 0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0]
+FLOOR_GRID = [0.0, 0.01, 0.03, 0.1, 0.2, 0.3]
 
 
 def record_tour(tour: Path, language: dict) -> list[dict]:
@@ -52,10 +54,11 @@ def record_tour(tour: Path, language: dict) -> list[dict]:
         out = orig_score(*args, **kw)
         if state["calls"] is not None:
             state["calls"].append(np.asarray(out, dtype=float))
+            state["same"].append(np.asarray(kw["same"], bool) & (args[0] != "in"))
         return out
 
     def scores(ctx, relation, lm_sets, halls):  # type: ignore[no-untyped-def]
-        state["calls"] = []
+        state["calls"], state["same"] = [], []
         phi = orig_scores(ctx, relation, lm_sets, halls)
         calls, state["calls"] = state["calls"], None
         mapper, key, p = state["mapper"], state["key"], state["p"]
@@ -76,6 +79,7 @@ def record_tour(tour: Path, language: dict) -> list[dict]:
             holds.append(maj == ln["referent"])
         keep = (ctx.ids != ctx.current) if excluded else np.ones(len(ctx.regions), bool)
         latest[(p.id, key)] = {"relation": relation, "weights": weights, "scores": [c.tolist() for c in calls],
+                               "same": [m.tolist() for m in state["same"]],
                                "keep": keep.tolist(), "holds": holds}
         return phi
 
@@ -88,14 +92,15 @@ def record_tour(tour: Path, language: dict) -> list[dict]:
     return list(latest.values())
 
 
-def log_likelihood(cases: list[dict], gamma: float, nu: float, rho: float) -> float:
+def log_likelihood(cases: list[dict], gamma: float, nu: float, rho: float, floor: float = 0.0) -> float:
     ll = []
     for c in cases:
         w = np.asarray(c["weights"])
         s = np.asarray(c["scores"])
         if s.size == 0 or w.sum() <= 0:
             continue
-        phi = (w[:, None] * s**gamma).sum(axis=0) / w.sum() * np.asarray(c["keep"], float)
+        s = np.where(np.asarray(c["same"], bool), 0.0, floor + (1.0 - floor) * s**gamma)
+        phi = (w[:, None] * s).sum(axis=0) / w.sum() * np.asarray(c["keep"], float)
         hold = np.asarray(c["holds"], bool)
         total = float(phi.sum())
         if total <= 0.0:
@@ -111,34 +116,55 @@ def main() -> None:
     ap.add_argument("--tours", type=Path, default=None, help="keep the simulated tours here (reused when present)")
     ap.add_argument("--set", action="append", default=[], metavar="FIELD=JSON", help="LanguageConfig override")
     ap.add_argument("--out", type=Path, default=OUT)
+    ap.add_argument("--cases", type=Path, default=None, help="read the recorded clause groundings from this file "
+                    "when it exists, else record them and write it")
     args = ap.parse_args()
     language = {k: json.loads(v) for k, v in (a.split("=", 1) for a in args.set)}
     lo, hi = (int(x) for x in args.seeds.split("-"))
     cfg = LanguageConfig(**language)
     rho, nu = cfg.allocentric_correspondence, cfg.unmapped_mass
     by_rel: dict[str, list[dict]] = defaultdict(list)
+    if args.cases is not None and args.cases.exists():
+        by_rel.update(json.loads(args.cases.read_text()))
+    else:
+        record(by_rel, lo, hi, args.tours, language)
+        if args.cases is not None:
+            args.cases.write_text(json.dumps(by_rel))
+    fit(by_rel, args.out, lo, hi, language, rho, nu)
+
+
+def record(by_rel: dict[str, list[dict]], lo: int, hi: int, tours: Path | None, language: dict) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         for seed in range(lo, hi + 1):
-            tour = (args.tours or Path(tmp)) / f"tour{seed}"
+            tour = (tours or Path(tmp)) / f"tour{seed}"
             if not (tour / "tour.jsonl").exists():
                 subprocess.run([str(ROOT / ".venv/bin/semmap"), "simulate", "--seed", str(seed), "--out", str(tour)],
                                check=True, capture_output=True)
             for c in record_tour(tour, language):
                 by_rel[c["relation"]].append(c)
             print(f"seed {seed}: {sum(map(len, by_rel.values()))} clause groundings", flush=True)
+
+
+def fit(by_rel: dict[str, list[dict]], out: Path, lo: int, hi: int, language: dict, rho: float, nu: float) -> None:
     fits = {}
     for rel, cases in sorted(by_rel.items()):
         table = {g: log_likelihood(cases, g, nu, rho) for g in GRID}
         best = max(table, key=lambda g: -np.inf if np.isnan(table[g]) else table[g])
+        joint = {f"{g},{e}": log_likelihood(cases, g, nu, rho, e) for g in GRID for e in FLOOR_GRID}
+        bj = max(joint, key=lambda k: -np.inf if np.isnan(joint[k]) else joint[k])
         fits[rel] = {"clause_groundings": len(cases), "referent_among_candidates": sum(any(c["holds"]) for c in cases),
-                     "mean_log_likelihood": table, "best_gamma": best}
+                     "mean_log_likelihood": table, "best_gamma": best, "mean_log_likelihood_at_1": table[1.0],
+                     "joint_gamma_floor": {"gamma": float(bj.split(",")[0]), "floor": float(bj.split(",")[1]),
+                                           "mean_log_likelihood": joint[bj]}}
     report = {"seeds": [lo, hi], "language_overrides": language, "allocentric_correspondence": rho,
-              "unmapped_mass": nu, "fits": fits, "relation_sharpness": {r: f["best_gamma"] for r, f in fits.items()}}
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(report, indent=1))
+              "unmapped_mass": nu, "fits": fits, "relation_sharpness": {r: f["best_gamma"] for r, f in fits.items()},
+              "relation_floor_joint": {r: f["joint_gamma_floor"] for r, f in fits.items()}}
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(report, indent=1))
     print(json.dumps(report["relation_sharpness"]))
     for r, f in fits.items():
-        print(r, f["clause_groundings"], {g: round(v, 3) for g, v in f["mean_log_likelihood"].items()})
+        print(r, f["clause_groundings"], {g: round(v, 3) for g, v in f["mean_log_likelihood"].items()},
+              "joint", f["joint_gamma_floor"])
 
 
 if __name__ == "__main__":

@@ -387,6 +387,10 @@ class LanguageConfig(_Section):
         default_factory=dict, description="γ per canonical relation: p(rel | figure, landmark) = score^γ (1 when "
         "absent); benchmarks/fit_relation_sharpness.py fits it on held-out simulated tours (docs/language.md)"
     )
+    relation_floor: dict[str, float] = Field(
+        default_factory=dict, description="ε per canonical relation: p(rel | ·) = ε + (1 − ε) score^γ, the chance the "
+        "relation model is wrong about a region (0 when absent); fitted with relation_sharpness"
+    )
     unmapped_landmark_mass: float = Field(
         0.0, ge=0.0, description="prior weight (in regions) of 'the landmark is a place not in the map'; the clause's "
         "referent masses are scaled by P(landmark mapped | word) (not in the paper; docs/language.md)"

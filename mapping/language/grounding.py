@@ -145,7 +145,9 @@ def _referent_scores(ctx: _Context, relation: str, lm_sets: list[list[tuple[int 
     """Φ(R_f) for every region of the context, landmarks marginalised (pairs of landmarks for "between")."""
     total = np.zeros(len(ctx.regions))
     norm = 0.0
-    gamma = float(ctx.config.relation_sharpness.get(relation, 1.0))  # p(rel | ·) = score^γ (fitted, see config)
+    # p(rel | ·) = ε + (1 − ε) score^γ per relation (fitted on held-out tours, see config; γ = 1, ε = 0 = the model)
+    gamma = float(ctx.config.relation_sharpness.get(relation, 1.0))
+    floor = float(ctx.config.relation_floor.get(relation, 0.0))
     combos: list[list[tuple[int | None, float]]] = [[a] for a in lm_sets[0]]
     if len(lm_sets) > 1:
         combos = [[a, b] for a in lm_sets[0] for b in lm_sets[1] if a[0] is None or a[0] != b[0]]
@@ -165,7 +167,11 @@ def _referent_scores(ctx: _Context, relation: str, lm_sets: list[list[tuple[int 
             same |= np.isin(ctx.ids, pieces)
             corridor = corridor_shape(ctx.shape(first), [ctx.shape(r) for r in pieces])
         s = score(relation, ctx.figures, shapes, ctx.viewer, adjacent=adj, halls=halls, same=same, corridor=corridor)
-        total += weight * (s if gamma == 1.0 else s**gamma)
+        if gamma != 1.0:
+            s = s**gamma
+        if floor > 0.0:
+            s = np.where(same & (relation != "in"), 0.0, floor + (1.0 - floor) * s)  # still never related to itself
+        total += weight * s
         norm += weight
     return total / norm if norm > 0 else total
 
@@ -230,7 +236,7 @@ def ground_clause(p: Particle, clause: Clause, *, node: int, key: str, cfg: Lang
         else:
             rho = prior
         for i in np.argsort(-rho, kind="stable")[: cfg.max_figures]:
-            if rho[i] < cfg.min_correspondence:
+            if rho[i] < cfg.min_correspondence or rho[i] <= 0.0:
                 break
             region = figs[int(i)]
             if region not in anchors:

@@ -233,3 +233,16 @@ def test_relation_sharpness_is_a_power_of_the_relation_score() -> None:
     assert sharp["mid_room"] > plain["mid_room"]
     assert sharp["mid_room"] / max(sharp["ahead_left"], 1e-9) > 3 * plain["mid_room"] / plain["ahead_left"]
     assert ground({"behind": 3.0}) == plain  # another relation's γ changes nothing here
+
+
+def test_relation_floor_gives_every_region_a_share_but_not_the_landmark() -> None:
+    p, ids = build(LAYOUT)
+    plain = ground_parse(p, parse_utterance("the lounge is down the hall"), node=0, key="u", cfg=LanguageConfig())
+    p2, _ = build(LAYOUT)
+    cfg = LanguageConfig(relation_floor={"down": 0.2}, min_correspondence=0.0)
+    floored = ground_parse(p2, parse_utterance("the lounge is down the hall"), node=0, key="u", cfg=cfg)
+    assert ids["away"] not in plain[0].regions and floored[0].regions[ids["away"]] > 0.0
+    assert ids["hall"] not in floored[0].regions  # the landmark is never its own referent
+    # The rooms that are down the hall still come first.
+    top = sorted(floored[0].regions, key=floored[0].regions.get, reverse=True)[:2]
+    assert set(top) == {ids["far_room"], ids["south_room"]}

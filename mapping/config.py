@@ -167,6 +167,11 @@ class PoseGraphConfig(_Section):
         "1000-node tour (benchmarks/mapping_speed.py), 0.03 gives the same map quality (docs/semantic-graph-core.md)"
     )
     relinearize_skip: int = Field(1, ge=1, description="iSAM2: relinearise every this many updates")
+    batch_odometry: bool = Field(
+        True, description="odometry nodes wait in the graph's buffer and enter iSAM2 together when the graph is next "
+        "read (a covariance, a constraint, the periodic refresh), the newest node's estimate meanwhile its odometry "
+        "prediction (the exact solution of a chain extension); False = one iSAM2 update per node"
+    )
     factorization: Literal["QR", "CHOLESKY"] = Field(
         "QR", description="iSAM2 elimination; QR survives ill-conditioned information (CSAIL, degenerate scans)"
     )

@@ -372,11 +372,13 @@ def correlative_search(
     wy = s * cur[None, :, 0] + c * cur[None, :, 1] + init[1]
     ix0 = np.floor((wx - fld.origin[0]) / res).astype(np.int64)
     iy0 = np.floor((wy - fld.origin[1]) / res).astype(np.int64)
-    # Three-level branch and bound (Olson 2009 §IV): blocks of 2k × 2k offsets are bounded exhaustively, by the
+    # Multi-level branch and bound (Olson 2009 §IV): blocks of 2k × 2k offsets are bounded exhaustively, by the
     # sum over the points of the field max-pooled over such a block; a block that can still beat the best fine
-    # score opens into 2 × 2 blocks of k × k, and those into their fine cells. Blocks open best bound first, a
-    # batch at a time, depth first (a good fine score early prunes the most); the result is the exhaustive optimum.
-    sizes = (2 * k, k, 1)
+    # score opens into 2 × 2 blocks of k × k, those into blocks of k/2 (k even) and those into their fine cells.
+    # Blocks open best bound first, a batch at a time, depth first (a good fine score early prunes the most); the
+    # result is the exhaustive optimum. Measured on 228 region matches of a tour: 1.4-1.5x faster than bounding
+    # every k × k block, the same poses (docs/semantic-graph-core.md).
+    sizes = (2 * k, k, k // 2, 1) if k % 2 == 0 and k > 2 else (2 * k, k, 1)
     starts = np.arange(-half, half + 1, sizes[0])  # first fine offset of each top block
     nx, ny = fld.fine.shape
     cx = np.clip(ix0[:, :, None] + starts[None, None, :], 0, nx - 1).transpose(0, 2, 1) * ny  # (n_theta, B, M)

@@ -159,7 +159,8 @@ class SemanticGraphMapper:
         elif k not in p.poses:  # else a particle sharing this graph (copy on write) already added node k
             rel, sigmas = self.evidence.odometry_edge(k)
             p.poses.add_node(k, compose(p.est[k - 1], rel), odometry_from=k - 1, relative=rel, sigmas=sigmas)
-            p.poses.update()
+            if not self.config.pose_graph.batch_odometry:
+                p.poses.update()
         self._append_estimate(p, k)
         if self.config.topology.baseline == "fixed":
             if new_region is not None and k > 0:
@@ -403,6 +404,11 @@ class SemanticGraphMapper:
     def _append_estimate(self, p: Particle, k: int) -> None:
         if k % self.config.topology.refresh_every == 0 or len(p.est) != k:
             self._refresh_estimates(p)
+            return
+        if self.config.pose_graph.batch_odometry:
+            # The odometry prediction compose(est[k-1], rel), the node's initial value: what iSAM2 returns for a
+            # chain extension, without the update (the buffer is handed over when the graph is next read).
+            p.est = np.vstack([p.est, p.poses.initial[k]])
             return
         p.est = np.vstack([p.est, p.poses.latest_estimate(k)])
 

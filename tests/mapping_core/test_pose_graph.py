@@ -265,3 +265,20 @@ def test_a_wrong_closure_has_a_large_chi2_and_removing_it_restores_the_graph(rng
     assert np.allclose(c.estimate_array(), before, atol=1e-3)
     with pytest.raises(ValueError, match="only scan-match constraints"):
         g.remove(0)
+
+
+def test_a_buffered_odometry_node_is_solved_at_its_odometry_prediction(rng):
+    """Batched odometry (the mapper's default): nodes extending the chain after a loop closure wait in the buffer;
+    iSAM2, when handed them in one update, puts each at compose(previous estimate, odometry) as the mapper assumed."""
+    truth, odo = _square(rng)
+    g = _chain(odo[:-4], sigmas=[0.03, 0.03, 0.03])
+    last = len(odo) - 4
+    g.add_constraint(0, last, between(truth[0], truth[last]), sigmas=[0.02, 0.02, 0.01])
+    g.update(iterations=3)
+    predicted = [g.estimate(last)]
+    for k, rel in enumerate(odo[-4:], start=last + 1):
+        predicted.append(compose(predicted[-1], rel))
+        g.add_node(k, predicted[-1], odometry_from=k - 1, relative=rel, sigmas=[0.03, 0.03, 0.03])
+    assert g._graph.size() == 4  # still buffered
+    solved = g.estimate_array()[last:]
+    np.testing.assert_allclose(solved, np.array(predicted), atol=1e-6)

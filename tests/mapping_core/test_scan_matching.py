@@ -141,13 +141,16 @@ def test_robust_to_clutter_points(room, rng):
     assert res.fitness < 0.9  # the clutter is not counted as inliers
 
 
-def test_branch_and_bound_equals_exhaustive_search(room, rng):
-    """The two-level bound never prunes the optimum: same best score as scoring every cell."""
+@pytest.mark.parametrize("factor", [3, 4])
+def test_branch_and_bound_equals_exhaustive_search(room, rng, factor):
+    """The multi-level bound never prunes the optimum: same best score as scoring every cell."""
     from mapping.scan_matching import _lookup
 
     a = room.cast((4.0, 2.5, 0.3), rng=rng)
     b = room.cast(compose([4.0, 2.5, 0.3], [0.4, -0.3, 0.2]), rng=rng)
-    cfg = ScanMatchConfig(search_window_xy=0.6, search_window_theta_deg=6.0, search_step_theta_deg=2.0)
+    cfg = ScanMatchConfig(
+        search_window_xy=0.6, search_window_theta_deg=6.0, search_step_theta_deg=2.0, search_coarse_factor=factor
+    )
     ref = prepare_reference(a, config=cfg)
     init = np.array([0.1, 0.1, 0.1])
     best = correlative_search(ref, b, initial=init, config=cfg)

@@ -35,7 +35,7 @@ from mapping.io.truth import read_truth  # noqa: E402
 from mapping.pipeline import map_path  # noqa: E402
 
 OUT = ROOT / "benchmarks" / "results" / "fit_relation_sharpness.json"
-GRID = [0.1, 0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0]
+GRID = [0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0]
 FLOOR_GRID = [0.0, 0.01, 0.03, 0.1, 0.2, 0.3]
 
 

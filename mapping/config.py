@@ -367,6 +367,15 @@ class SemanticsConfig(_Section):
     )
 
 
+#: γ per relation fitted on held-out simulated tours 100-111 (benchmarks/results/fit_relation_sharpness.json):
+#: robot-frame relations sharper than the hand-set models, map-frame ones flatter (their referent or landmark is
+#: often not a map region, docs/language.md). "down" keeps 1: its fit (γ = 8, the grid's edge) rests on 6
+#: utterances and would halve what an unambiguous "down the hall" gives its one room (score 0.9 → 0.43).
+FITTED_RELATION_SHARPNESS = {"across_from": 0.25, "at_end_of": 0.25, "behind": 4.0, "between": 0.25,
+                             "in_front_of": 2.0, "left_of": 1.5, "near": 0.25, "next_to": 0.25, "past": 0.25,
+                             "right_of": 1.0}
+
+
 class LanguageConfig(_Section):
     """Narration grounding (ICRA 2014 §IV-C.2, §V-E; docs/language.md). Values the paper leaves open say why."""
 
@@ -389,8 +398,9 @@ class LanguageConfig(_Section):
         "along its axis (the segmentation splits corridors; docs/language.md)"
     )
     relation_sharpness: dict[str, float] = Field(
-        default_factory=dict, description="γ per canonical relation: p(rel | figure, landmark) = score^γ (1 when "
-        "absent); benchmarks/fit_relation_sharpness.py fits it on held-out simulated tours (docs/language.md)"
+        default_factory=lambda: dict(FITTED_RELATION_SHARPNESS), description="γ per canonical relation: "
+        "p(rel | figure, landmark) = score^γ (1 when absent); the default is the maximum-likelihood fit of "
+        "benchmarks/fit_relation_sharpness.py on simulated tours 100-111 (not the benchmark's; docs/language.md)"
     )
     relation_floor: dict[str, float] = Field(
         default_factory=dict, description="ε per canonical relation: p(rel | ·) = ε + (1 − ε) score^γ, the chance the "

@@ -86,6 +86,8 @@ class SharedEvidence:
         self._node_views: dict[int, NodeView] = {}
         self._bisections = _Lru(512)
         self._matches = _Lru(512)
+        self._clouds = _Lru(256)
+        self._references = _Lru(16)
         self._likelihoods = _Lru(256)
         # Per-scan registration to its node, for the trajectory export.
         self.scan_t: list[float] = []
@@ -236,14 +238,27 @@ class SharedEvidence:
     def region_cloud(self, members: list[int], est: FloatArray, *, anchor: int | None = None) -> tuple[int, FloatArray]:
         """The region's mean node (or ``anchor``, one of its nodes) and the points of its nodes nearest to it
         (``region_scan_nodes`` of them) in that node's frame."""
+        mean, use = self._cloud_nodes(members, est, anchor)
+        return mean, self._cloud(mean, use, est)[1]
+
+    def _cloud_nodes(self, members: list[int], est: FloatArray, anchor: int | None) -> tuple[int, list[int]]:
+        """The cloud's frame node (the mean node, or ``anchor``) and the ``region_scan_nodes`` members nearest it."""
         xy = est[members, :2]
         centre = xy.mean(axis=0) if anchor is None else est[anchor, :2]
         order = np.argsort(((xy - centre) ** 2).sum(axis=1), kind="stable")
-        mean = members[int(order[0])]
-        use = [members[int(i)] for i in order[: self.config.topology.region_scan_nodes]]
-        pts = [transform_points(between(est[mean], est[n]), self.nodes[n].points) for n in use]
-        cloud = voxel_downsample(np.vstack(pts), 0.05) if pts else np.zeros((0, 2))
-        return mean, cloud
+        return members[int(order[0])], [members[int(i)] for i in order[: self.config.topology.region_scan_nodes]]
+
+    def _cloud(self, mean: int, use: list[int], est: FloatArray) -> tuple[tuple[object, ...], FloatArray]:
+        """The cloud of nodes ``use`` in ``mean``'s frame, and its key: particles whose estimates agree exactly on
+        these relative poses (shared pose graphs) share the cloud and, in :meth:`match_regions`, its reference."""
+        rel = between(est[mean], est[use]) if use else np.zeros((0, 3))
+        key = (mean, tuple(use), rel.tobytes())
+        cloud = self._clouds.get(key)
+        if cloud is None:
+            pts = [transform_points(r, self.nodes[n].points) for r, n in zip(rel, use)]
+            cloud = voxel_downsample(np.vstack(pts), 0.05) if pts else np.zeros((0, 2))
+            self._clouds.put(key, cloud)
+        return key, cloud
 
     def match_regions(
         self,
@@ -262,8 +277,8 @@ class SharedEvidence:
         R_i's cloud that lies over R_j's (points within ``_COVER_DISTANCE`` of it): at least
         ``region_match_fitness`` of those must be inliers, and they must be a fair share of R_i's cloud.
         """
-        cur_node, cur_cloud = self.region_cloud(cur, est, anchor=cur_anchor)
-        ref_node, ref_cloud = self.region_cloud(ref, est, anchor=ref_anchor)
+        cur_node, cur_use = self._cloud_nodes(cur, est, cur_anchor)
+        ref_node, ref_use = self._cloud_nodes(ref, est, ref_anchor)
         guess = between(est[ref_node], est[cur_node])
         sm = self.config.scan_match
         xy, th = window or (sm.search_window_xy, sm.search_window_theta_deg)
@@ -272,6 +287,8 @@ class SharedEvidence:
         hit = self._matches.get(key)
         if hit is not None:
             return hit
+        _, cur_cloud = self._cloud(cur_node, cur_use, est)
+        ref_key, ref_cloud = self._cloud(ref_node, ref_use, est)
         # The current cloud is thinned for the search (its cost is linear in the points); the
         # reference keeps full density, which is what the likelihood field and normals need.
         probe = subsample(voxel_downsample(cur_cloud, 0.1), _MATCH_POINTS)
@@ -281,7 +298,10 @@ class SharedEvidence:
                 "search_step_theta_deg": 2.0 if th <= 40.0 else 3.0, "search_resolution": 0.05 if xy <= 1.5 else 0.1,
             }
         )
-        reference = prepare_reference(ref_cloud, config=cfg)
+        reference = self._references.get((ref_key, cfg.search_resolution))
+        if reference is None:  # KD-tree, normals and (built on first use) likelihood field of this cloud
+            reference = prepare_reference(ref_cloud, config=cfg)
+            self._references.put((ref_key, cfg.search_resolution), reference)
         raw = match_scans(reference, probe, initial=guess, config=cfg)
         result, weak = self._judge(raw, reference, probe)
         match = RegionMatch(

@@ -35,7 +35,15 @@ from mapping.config import LanguageConfig
 from mapping.language.labels import cooccurrence, resolve_label
 from mapping.language.lexicon import PROJECTIVE
 from mapping.language.parser import ROBOT, Clause, UtteranceParse, parse_utterance
-from mapping.language.relations import Figures, Shape, corridor_chain, corridor_likeness, corridor_shape, score
+from mapping.language.relations import (
+    CHAIN_LATERAL,
+    Figures,
+    Shape,
+    corridor_chain,
+    corridor_likeness,
+    corridor_shape,
+    score,
+)
 from mapping.particle import Particle
 
 log = logging.getLogger(__name__)
@@ -95,8 +103,12 @@ class _Context:
     def chain(self, r: int) -> list[int]:
         """Regions that continue corridor ``r`` along its axis (:func:`relations.corridor_chain`)."""
         if r not in self._chains:
-            others = [g for g in self.regions if g != r]
-            self._chains[r] = [others[i] for i in corridor_chain(self.shape(r), [self.shape(g) for g in others])]
+            hall = self.shape(r)
+            # corridor_chain's own lateral test, vectorised over all nodes first: shapes only for the few that pass
+            lateral = np.abs((self.figures.xy - hall.centroid) @ hall.normal)
+            widest = np.maximum.reduceat(lateral, self.figures.starts[:-1])
+            others = [g for g, m in zip(self.regions, widest) if g != r and m <= CHAIN_LATERAL]
+            self._chains[r] = [others[i] for i in corridor_chain(hall, [self.shape(g) for g in others])]
         return self._chains[r]
 
     def shape(self, r: int) -> Shape:

@@ -246,3 +246,24 @@ def test_relation_floor_gives_every_region_a_share_but_not_the_landmark() -> Non
     # The rooms that are down the hall still come first.
     top = sorted(floored[0].regions, key=floored[0].regions.get, reverse=True)[:2]
     assert set(top) == {ids["far_room"], ids["south_room"]}
+
+
+def test_context_chain_matches_the_relation_model_on_all_regions() -> None:
+    """The grounding prefilters corridor pieces by their nodes' distance to the hall's axis; same answer."""
+    from mapping.language.grounding import _Context
+    from mapping.language.relations import corridor_chain
+
+    layout = {"piece1": ([(float(x), 0.0) for x in range(11)], HALL),
+              "piece2": ([(float(x), 0.0) for x in range(12, 22)], HALL),
+              "side": ([(float(x), 6.0) for x in range(0, 21, 2)], HALL),
+              **{k: v for k, v in LAYOUT.items() if k != "hall"}}
+    p, ids = build(layout)
+    ctx = _Context(p, 0, LanguageConfig())
+    others = [g for g in ctx.regions if g != ids["piece1"]]
+    full = [others[i] for i in corridor_chain(ctx.shape(ids["piece1"]), [ctx.shape(g) for g in others])]
+    assert ctx.chain(ids["piece1"]) == full == [ids["piece2"]]
+    # "at the end of the hall" said in piece 1 goes past the cut: the room beyond piece 2's end, not the cut.
+    p, ids = build({**layout, "end_room": (room(24.0, 0.0), ROOM), "cut_room": (room(11.0, 3.5), ROOM)})
+    out = ground_parse(p, parse_utterance("the kitchen is at the end of the hall"), node=0, key="u", cfg=LanguageConfig())
+    got = {n: out[0].regions.get(r, 0.0) for n, r in ids.items()}
+    assert got["end_room"] > 2 * got["cut_room"] and got["end_room"] > got["far_room"]  # (flattened by γ = 0.25)

@@ -272,17 +272,29 @@ class PoseGraph:
         really have. First order: with right perturbations T·Exp(δ), δ_rel = −Ad(rel⁻¹)·δ_a + δ_b.
         About 0.1-0.7 ms per pair; the two marginals come with it (cached for :meth:`marginal_covariance`).
         """
+        return self.relative_covariances([(a, b)])[0]
+
+    def relative_covariances(self, pairs: list[tuple[int, int]]) -> list[FloatArray]:
+        """:meth:`relative_covariance` of several pairs from ONE joint marginal of all their nodes (a 10-node
+        joint costs about what two pairs do); pairs already known since the graph last changed are not asked."""
         self._flush()
-        if a == b:
-            return np.zeros((3, 3))
-        hit = self._rel_cov.get((a, b))
-        if hit is not None:
-            return hit.copy()
-        joint = np.asarray(self._isam.jointMarginalCovariance([a, b]).fullMatrix())
-        # Its diagonal blocks are the two marginals (blocks in the order asked; equal to marginalCovariance
-        # to rounding): kept, so a following marginal_covariance(a or b) costs nothing.
-        self._cov.setdefault(a, joint[:3, :3].copy())
-        self._cov.setdefault(b, joint[3:, 3:].copy())
+        todo = sorted({k for a, b in pairs if a != b and (a, b) not in self._rel_cov for k in (a, b)})
+        if todo:
+            joint = np.asarray(self._isam.jointMarginalCovariance(todo).fullMatrix())
+            at = {k: 3 * i for i, k in enumerate(todo)}  # blocks in the order asked
+            for k, i in at.items():
+                # Diagonal blocks are the marginals (equal to marginalCovariance to rounding): kept, so a following
+                # marginal_covariance(k) costs nothing.
+                self._cov.setdefault(k, joint[i : i + 3, i : i + 3].copy())
+            for a, b in pairs:
+                if a == b or (a, b) in self._rel_cov:
+                    continue
+                idx = np.r_[at[a] : at[a] + 3, at[b] : at[b] + 3]
+                self._rel_cov[(a, b)] = self._relative(a, b, joint[np.ix_(idx, idx)])
+        return [np.zeros((3, 3)) if a == b else self._rel_cov[(a, b)].copy() for a, b in pairs]
+
+    def _relative(self, a: int, b: int, joint: FloatArray) -> FloatArray:
+        """First-order covariance of ``a⁻¹·b`` from the ``(6, 6)`` joint marginal of ``(a, b)``, map-frame (x, y)."""
         pa, pb = self.estimate(a), self.estimate(b)
         x, y, th = inverse(between(pa, pb))
         c, s = math.cos(th), math.sin(th)
@@ -293,9 +305,7 @@ class PoseGraph:
         cb, sb = math.cos(pb[2]), math.sin(pb[2])
         rot[:2, :2] = [[cb, -sb], [sb, cb]]
         cov = rot @ cov @ rot.T
-        cov = 0.5 * (cov + cov.T)
-        self._rel_cov[(a, b)] = cov
-        return cov.copy()
+        return 0.5 * (cov + cov.T)
 
     def chi2(self, position: int) -> float:
         """Squared Mahalanobis error of record ``factors[position]`` at the current estimate, without its robust

@@ -225,10 +225,10 @@ class SemanticGraphMapper:
             if rj in (ri, rc) or rj in existing:
                 continue
             ni, nj = self._edge_ends(p, ri, rj, mi)
-            ends[rj] = (ni, nj)
-            if np.hypot(*(p.est[ni, :2] - p.est[nj, :2])) > cfg.edge_radius:
-                continue
-            rel_cov = p.poses.relative_covariance(ni, nj)
+            if np.hypot(*(p.est[ni, :2] - p.est[nj, :2])) <= cfg.edge_radius:
+                ends[rj] = (ni, nj)
+        covs = p.poses.relative_covariances(list(ends.values()))  # one joint marginal for all candidates
+        for (rj, (ni, nj)), rel_cov in zip(ends.items(), covs):
             px = spatial_prior(p.est[ni], p.est[nj], rel_cov[:2, :2], gamma=cfg.gamma)
             ps = semantic_prior(labels_i, p.semantics.label_distribution(rj))
             ps = cfg.semantic_prior_floor + (1.0 - cfg.semantic_prior_floor) * ps

@@ -282,3 +282,16 @@ def test_a_buffered_odometry_node_is_solved_at_its_odometry_prediction(rng):
     assert g._graph.size() == 4  # still buffered
     solved = g.estimate_array()[last:]
     np.testing.assert_allclose(solved, np.array(predicted), atol=1e-6)
+
+
+def test_relative_covariances_of_many_pairs_equal_those_asked_one_by_one(rng):
+    truth, odo = _square(rng, side=6)
+    g = _chain(odo)
+    g.add_constraint(0, len(odo), between(truth[0], truth[-1]), sigmas=[0.02, 0.02, 0.01])
+    g.update(iterations=3)
+    pairs = [(3, 17), (9, 15), (3, 22), (9, 9), (20, 4)]
+    alone = [g.copy().relative_covariance(a, b) for a, b in pairs]  # each copy asks iSAM2 for its one pair
+    together = g.relative_covariances(pairs)
+    for got, want in zip(together, alone, strict=True):
+        np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-14)
+    assert not np.allclose(together[0], together[1])

@@ -168,9 +168,11 @@ class PoseGraphConfig(_Section):
     )
     relinearize_skip: int = Field(1, ge=1, description="iSAM2: relinearise every this many updates")
     batch_odometry: bool = Field(
-        True, description="odometry nodes wait in the graph's buffer and enter iSAM2 together when the graph is next "
+        False, description="odometry nodes wait in the graph's buffer and enter iSAM2 together when the graph is next "
         "read (a covariance, a constraint, the periodic refresh), the newest node's estimate meanwhile its odometry "
-        "prediction (the exact solution of a chain extension); False = one iSAM2 update per node"
+        "prediction (the exact solution of a chain extension); False = one iSAM2 update per node. Off: it changes "
+        "the maps (iSAM2's thresholds depend on update batching), slightly for the worse on 39 tours, and was not "
+        "faster once pose graphs are shared (docs/semantic-graph-core.md)"
     )
     factorization: Literal["QR", "CHOLESKY"] = Field(
         "QR", description="iSAM2 elimination; QR survives ill-conditioned information (CSAIL, degenerate scans)"

@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import subprocess
 import sys
 import tempfile
 from collections import Counter, defaultdict
@@ -34,6 +33,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+from language_common import simulated_tour  # noqa: E402
 from mapping.config import LanguageConfig, SemmapConfig  # noqa: E402
 from mapping.io.truth import read_truth  # noqa: E402
 from mapping.pipeline import map_path  # noqa: E402
@@ -97,10 +97,7 @@ def main() -> None:
     per_tour = []
     with tempfile.TemporaryDirectory() as tmp:
         for seed in seeds:
-            tour = (args.tours or Path(tmp)) / f"tour{seed}"
-            if not (tour / "tour.jsonl").exists():
-                subprocess.run([str(ROOT / ".venv/bin/semmap"), "simulate", "--seed", str(seed), "--out", str(tour)],
-                               check=True, capture_output=True)
+            tour = simulated_tour(args.tours or Path(tmp), seed)
             groups = groups_of_tour(tour)
             row = {"seed": seed}
             for name, items in groups.items():

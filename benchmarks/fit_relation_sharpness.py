@@ -19,16 +19,16 @@ from __future__ import annotations
 
 import argparse
 import json
-import subprocess
 import sys
 import tempfile
-from collections import Counter, defaultdict
+from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+from language_common import allocentric_truth, referent_holds, simulated_tour  # noqa: E402
 import mapping.language.grounding as grounding  # noqa: E402
 from mapping.config import LanguageConfig, SemmapConfig  # noqa: E402
 from mapping.io.truth import read_truth  # noqa: E402
@@ -61,22 +61,16 @@ def record_tour(tour: Path, language: dict) -> list[dict]:
         state["calls"], state["same"] = [], []
         phi = orig_scores(ctx, relation, lm_sets, halls)
         calls, state["calls"] = state["calls"], None
+        ln = allocentric_truth(state, lines)
+        if ln is None:
+            return phi
         mapper, key, p = state["mapper"], state["key"], state["p"]
-        if mapper is None or key is None or not key.startswith("utterance:"):
-            return phi
-        ln = lines[int(key.split(":")[1])]
-        if ln["kind"] != "allocentric":
-            return phi
         combos = [[a] for a in lm_sets[0]]
         if len(lm_sets) > 1:
             combos = [[a, b] for a in lm_sets[0] for b in lm_sets[1] if a[0] is None or a[0] != b[0]]
         weights = [float(np.prod([w for _, w in c])) for c in combos]
         excluded = all(r is None for r, _ in lm_sets[0]) or lm_sets[0] == [(ctx.current, 1.0)]
-        holds = []
-        for r in ctx.regions:
-            members = p.topology.members[r]
-            maj = Counter(truth.at(mapper.nodes[i].t).region for i in members).most_common(1)[0][0]
-            holds.append(maj == ln["referent"])
+        holds = referent_holds(mapper, truth, p, ctx.regions, ln["referent"])
         keep = (ctx.ids != ctx.current) if excluded else np.ones(len(ctx.regions), bool)
         latest[(p.id, key)] = {"relation": relation, "weights": weights, "scores": [c.tolist() for c in calls],
                                "same": [m.tolist() for m in state["same"]],
@@ -136,10 +130,7 @@ def main() -> None:
 def record(by_rel: dict[str, list[dict]], lo: int, hi: int, tours: Path | None, language: dict) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         for seed in range(lo, hi + 1):
-            tour = (tours or Path(tmp)) / f"tour{seed}"
-            if not (tour / "tour.jsonl").exists():
-                subprocess.run([str(ROOT / ".venv/bin/semmap"), "simulate", "--seed", str(seed), "--out", str(tour)],
-                               check=True, capture_output=True)
+            tour = simulated_tour(tours or Path(tmp), seed)
             for c in record_tour(tour, language):
                 by_rel[c["relation"]].append(c)
             print(f"seed {seed}: {sum(map(len, by_rel.values()))} clause groundings", flush=True)

@@ -24,16 +24,15 @@ from __future__ import annotations
 
 import argparse
 import json
-import subprocess
 import sys
 import tempfile
-from collections import Counter
 from pathlib import Path
 
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+from language_common import allocentric_truth, referent_holds, simulated_tour  # noqa: E402
 import mapping.language.grounding as grounding  # noqa: E402
 from mapping.config import LanguageConfig, SemmapConfig  # noqa: E402
 from mapping.io.truth import read_truth  # noqa: E402
@@ -58,20 +57,14 @@ def record_tour(tour: Path) -> list[dict]:
 
     def scores(ctx, relation, lm_sets, halls):  # type: ignore[no-untyped-def]
         phi = orig_scores(ctx, relation, lm_sets, halls)
+        ln = allocentric_truth(state, lines)
+        if ln is None:
+            return phi
         mapper, key, p = state["mapper"], state["key"], state["p"]
-        if mapper is None or key is None or not key.startswith("utterance:"):
-            return phi
-        ln = lines[int(key.split(":")[1])]
-        if ln["kind"] != "allocentric":
-            return phi
         kept = phi.copy()
         if all(r is None for r, _ in lm_sets[0]) or lm_sets[0] == [(ctx.current, 1.0)]:
             kept = np.where(ctx.ids == ctx.current, 0.0, kept)
-        holds = []
-        for r in ctx.regions:
-            members = p.topology.members[r]
-            maj = Counter(truth.at(mapper.nodes[i].t).region for i in members).most_common(1)[0][0]
-            holds.append(maj == ln["referent"])
+        holds = referent_holds(mapper, truth, p, ctx.regions, ln["referent"])
         latest[(p.id, key)] = {"phi": kept.tolist(), "holds": holds, "relation": relation, "frame": ln["frame"]}
         return phi
 
@@ -108,10 +101,7 @@ def main() -> None:
     cases: list[dict] = []
     with tempfile.TemporaryDirectory() as tmp:
         for seed in range(lo, hi + 1):
-            tour = (args.tours or Path(tmp)) / f"tour{seed}"
-            if not (tour / "tour.jsonl").exists():
-                subprocess.run([str(ROOT / ".venv/bin/semmap"), "simulate", "--seed", str(seed), "--out", str(tour)],
-                               check=True, capture_output=True)
+            tour = simulated_tour(args.tours or Path(tmp), seed)
             cases += record_tour(tour)
             print(f"seed {seed}: {len(cases)} clause groundings", flush=True)
     table = {nu: log_likelihood(cases, nu, rho) for nu in GRID}

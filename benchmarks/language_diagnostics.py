@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import subprocess
 import sys
 from collections import Counter, defaultdict
 from pathlib import Path
@@ -29,6 +28,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+from language_common import simulated_tour  # noqa: E402
 import mapping.language.grounding as grounding  # noqa: E402
 from mapping.config import LanguageConfig, SemmapConfig  # noqa: E402
 from mapping.evaluation.map_metrics import evaluate_map  # noqa: E402
@@ -243,10 +243,7 @@ def main() -> None:
     overrides = {k: json.loads(v) for k, v in (a.split("=", 1) for a in args.set)}
     out = []
     for seed in range(args.first, args.first + args.seeds):
-        tour = args.tours / f"tour{seed}"
-        if not (tour / "tour.jsonl").exists():
-            subprocess.run([str(ROOT / ".venv/bin/semmap"), "simulate", "--seed", str(seed), "--out", str(tour)],
-                           check=True, capture_output=True)
+        tour = simulated_tour(args.tours, seed)
         out.append(diagnose(tour, overrides))
         print(f"seed {seed} done", flush=True)
     report = {"language_overrides": overrides, "summary": summary(out), "tours": out}

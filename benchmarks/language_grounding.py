@@ -27,6 +27,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+from language_common import simulated_tour  # noqa: E402
 from mapping.config import LanguageConfig, PoseGraphConfig, SemmapConfig  # noqa: E402
 from mapping.evaluation.map_metrics import evaluate_map  # noqa: E402
 from mapping.io.truth import read_truth  # noqa: E402
@@ -136,10 +137,7 @@ def tours(seeds: list[int], *, language: dict | None = None, tour_dir: Path | No
     utter = 0
     with tempfile.TemporaryDirectory() as tmp:
         for seed in seeds:
-            tour = (tour_dir or Path(tmp)) / f"tour{seed}"
-            if not (tour / "tour.jsonl").exists():
-                subprocess.run([str(ROOT / ".venv/bin/semmap"), "simulate", "--seed", str(seed), "--out", str(tour)],
-                               check=True, capture_output=True)
+            tour = simulated_tour(tour_dir or Path(tmp), seed)
             utter += sum(1 for _ in (tour / "narration_truth.jsonl").open())
             for name, enabled in ((("without", False),) if without is None else ()) + (("with", True),):
                 base = SemmapConfig()

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -27,14 +26,13 @@ import cv2
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from urban_common import DATA, camvid_route, fmt_pct, write_results  # noqa: E402
+from urban_common import fmt_pct, load_camvid_route, write_results  # noqa: E402
 
 from mapping.config import UrbanConfig  # noqa: E402
 from mapping.urban.descriptors import descriptors  # noqa: E402
 from mapping.urban.evaluation import chunking_floor, per_area_accuracy  # noqa: E402
 from mapping.urban.features import route_slots  # noqa: E402
 from mapping.urban.pipeline import cluster_descriptors, run_communities  # noqa: E402
-from mapping.urban.route import read_route  # noqa: E402
 from mapping.urban.similarity import pairwise, prepare  # noqa: E402
 from mapping.urban.similarity_graph import build_graph, revisit_edges  # noqa: E402
 
@@ -106,12 +104,10 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
     args = ap.parse_args()
-    if not (DATA / "camvid_segnet").is_dir():
-        print(f"skipped: {DATA / 'camvid_segnet'} not found")
+    loaded = load_camvid_route()
+    if loaded is None:
         return
-    root = camvid_route(Path(tempfile.gettempdir()) / "semmap_urban_camvid")
-    route = read_route(root)
-    truth = np.array([route.truth[n] for n in route.names])  # type: ignore[index]
+    route, truth = loaded
     half = halves(truth)
     seg = 2 * truth + half
     settings = [("case1", "l2", "image_plane"), ("case1", "sad", "image_plane"), ("case1", "jaccard", "image_plane"),
@@ -151,7 +147,7 @@ def main() -> None:
                 print(rows[-1], flush=True)
     # What `semmap communities ROUTE` gives with no flags (monocular="auto" resolves to flat ground here).
     t = time.perf_counter()
-    res = run_communities(root, settings=UrbanConfig())
+    res = run_communities(route.root, settings=UrbanConfig())
     ev = res.evaluation or {}
     defaults = {"monocular": res.monocular, "descriptor": res.descriptor, "similarity": res.similarity,
                 "algorithm": res.algorithm, "resolution": res.resolution, "n_communities": res.n_communities,

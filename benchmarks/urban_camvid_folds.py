@@ -20,20 +20,18 @@ then to the α nearest 4.
 from __future__ import annotations
 
 import sys
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from urban_common import DATA, camvid_route, fmt_pct, write_results  # noqa: E402
+from urban_common import fmt_pct, load_camvid_route, write_results  # noqa: E402
 
 from mapping.config import UrbanConfig  # noqa: E402
 from mapping.urban.descriptors import descriptors  # noqa: E402
 from mapping.urban.evaluation import per_area_accuracy  # noqa: E402
 from mapping.urban.features import route_slots  # noqa: E402
 from mapping.urban.pipeline import cluster_descriptors  # noqa: E402
-from mapping.urban.route import read_route  # noqa: E402
 
 ALPHAS = (2.0, 3.0, 4.0, 6.0, 8.0)
 GRAPHS = ((15, 8), (30, 16))
@@ -46,11 +44,10 @@ def complement(s: tuple[int, ...]) -> tuple[int, ...]:
 
 
 def main() -> None:
-    if not (DATA / "camvid_segnet").is_dir():
-        print(f"skipped: {DATA / 'camvid_segnet'} not found")
+    loaded = load_camvid_route()
+    if loaded is None:
         return
-    route = read_route(camvid_route(Path(tempfile.gettempdir()) / "semmap_urban_camvid"))
-    truth = np.array([route.truth[n] for n in route.names])  # type: ignore[index]
+    route, truth = loaded
     slots = route_slots(route, cfg=UrbanConfig())  # "auto": flat ground on this route (no depth)
     slots_ip = route_slots(route, cfg=UrbanConfig(monocular="image_plane"))
     cases = {"case2 flat ground": descriptors(slots, case="case2"), "case1": descriptors(slots_ip, case="case1")}

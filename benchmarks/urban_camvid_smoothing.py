@@ -19,21 +19,19 @@ The "own-sequence kNN" column is urban_camvid.py's ceiling diagnostic on the smo
 from __future__ import annotations
 
 import sys
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from urban_camvid import cross_half_knn, halves  # noqa: E402
-from urban_common import DATA, camvid_route, fmt_pct, write_results  # noqa: E402
+from urban_common import fmt_pct, load_camvid_route, write_results  # noqa: E402
 
 from mapping.config import UrbanConfig  # noqa: E402
 from mapping.urban.descriptors import descriptors, smooth_along_route  # noqa: E402
 from mapping.urban.evaluation import per_area_accuracy  # noqa: E402
 from mapping.urban.features import route_slots  # noqa: E402
 from mapping.urban.pipeline import cluster_descriptors  # noqa: E402
-from mapping.urban.route import read_route  # noqa: E402
 from mapping.urban.similarity import prepare  # noqa: E402
 
 
@@ -72,11 +70,10 @@ def cross_validated(d0: np.ndarray, truth: np.ndarray, cfg: UrbanConfig, lines: 
 
 
 def main() -> None:
-    if not (DATA / "camvid_segnet").is_dir():
-        print(f"skipped: {DATA / 'camvid_segnet'} not found")
+    loaded = load_camvid_route()
+    if loaded is None:
         return
-    route = read_route(camvid_route(Path(tempfile.gettempdir()) / "semmap_urban_camvid"))
-    truth = np.array([route.truth[n] for n in route.names])  # type: ignore[index]
+    route, truth = loaded
     half = halves(truth)
     # The paper's sweep rule on the plain graph (the defaults when these results were taken; with today's
     # defaults, α = 4 and the revisit rule, see urban_camvid_temporal.py, smoothing lowers the score: 73.8 %).

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from urban_common import DATA, camvid_route, fmt_pct, write_results  # noqa: E402
+from urban_common import fmt_pct, load_camvid_route, write_results  # noqa: E402
 
 from mapping.config import UrbanConfig  # noqa: E402
 from mapping.urban.descriptors import descriptors  # noqa: E402
@@ -53,11 +53,10 @@ def synthetic_drives() -> list[tuple[np.ndarray, np.ndarray]]:
 
 
 def main() -> None:
-    if not (DATA / "camvid_segnet").is_dir():
-        print(f"skipped: {DATA / 'camvid_segnet'} not found")
+    loaded = load_camvid_route()
+    if loaded is None:
         return
-    route = read_route(camvid_route(Path(tempfile.gettempdir()) / "semmap_urban_camvid"))
-    truth = np.array([route.truth[n] for n in route.names])  # type: ignore[index]
+    route, truth = loaded
     fg = UrbanConfig(monocular="flat_ground")
     ip = UrbanConfig(monocular="image_plane")
     d_fg = descriptors(route_slots(route, cfg=fg), case="case2")

@@ -18,6 +18,20 @@ def camvid_route(out: Path, *, data: Path = DATA / "camvid_segnet") -> Path:
     return build_camvid_route(data, out)
 
 
+def load_camvid_route():  # type: ignore[no-untyped-def]
+    """``(route, truth)`` of the CamVid route built in the temp folder (reused when there), ``truth`` the area of
+    every frame in route order; None (after saying so) when the CamVid data is absent."""
+    import tempfile
+
+    from mapping.urban.route import read_route
+
+    if not (DATA / "camvid_segnet").is_dir():
+        print(f"skipped: {DATA / 'camvid_segnet'} not found")
+        return None
+    route = read_route(camvid_route(Path(tempfile.gettempdir()) / "semmap_urban_camvid"))
+    return route, np.array([route.truth[n] for n in route.names])  # type: ignore[index]
+
+
 def write_results(name: str, payload: dict[str, object], table: str) -> None:
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / f"{name}.json").write_text(json.dumps(payload, indent=1, default=float) + "\n")

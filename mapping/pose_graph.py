@@ -181,10 +181,7 @@ class PoseGraph:
     def _push(self, rec: FactorRecord) -> None:
         self.factors.append(rec)
         self._graph.add(gtsam_factor(rec))
-        self._estimates = None
-        self._est_array = None
-        self._cov.clear()
-        self._rel_cov.clear()
+        self._stale()
 
     # --- solving ----------------------------------------------------------------------------
 
@@ -197,6 +194,10 @@ class PoseGraph:
         self._values = gtsam.Values()
         for _ in range(max(iterations, 1) - 1):
             self._isam.update()
+        self._stale()
+
+    def _stale(self) -> None:
+        """The graph changed: cached estimates and covariances are out of date."""
         self._estimates = None
         self._est_array = None
         self._cov.clear()
@@ -329,10 +330,7 @@ class PoseGraph:
         self._isam.update(gtsam.NonlinearFactorGraph(), gtsam.Values(), [self._slots[position]])
         del self.factors[position]
         del self._slots[position]
-        self._estimates = None
-        self._est_array = None
-        self._cov.clear()
-        self._rel_cov.clear()
+        self._stale()
 
     def error(self) -> float:
         """Total weighted squared error ``½ Σ ‖e‖²_Σ`` of all factors at the current estimate."""

@@ -235,14 +235,9 @@ class SharedEvidence:
         return cut
 
     # -- region edges and merges (§IV-A.2-3) ------------------------------------------------
-    def region_cloud(self, members: list[int], est: FloatArray, *, anchor: int | None = None) -> tuple[int, FloatArray]:
-        """The region's mean node (or ``anchor``, one of its nodes) and the points of its nodes nearest to it
-        (``region_scan_nodes`` of them) in that node's frame."""
-        mean, use = self._cloud_nodes(members, est, anchor)
-        return mean, self._cloud(mean, use, est)[1]
-
     def _cloud_nodes(self, members: list[int], est: FloatArray, anchor: int | None) -> tuple[int, list[int]]:
-        """The cloud's frame node (the mean node, or ``anchor``) and the ``region_scan_nodes`` members nearest it."""
+        """A region cloud's frame node (the region's mean node, or ``anchor``, one of its nodes) and the
+        ``region_scan_nodes`` members nearest it, whose scans form the cloud (:meth:`_cloud`)."""
         xy = est[members, :2]
         centre = xy.mean(axis=0) if anchor is None else est[anchor, :2]
         order = np.argsort(((xy - centre) ** 2).sum(axis=1), kind="stable")

@@ -1,0 +1,37 @@
+"""Shared helpers of the language benchmarks and fitters: simulated tours and the clause being grounded."""
+
+from __future__ import annotations
+
+import subprocess
+from collections import Counter
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def simulated_tour(folder: Path, seed: int) -> Path:
+    """``folder/tour{seed}``, simulated with ``semmap simulate`` unless it is already there."""
+    tour = folder / f"tour{seed}"
+    if not (tour / "tour.jsonl").exists():
+        subprocess.run([str(ROOT / ".venv/bin/semmap"), "simulate", "--seed", str(seed), "--out", str(tour)],
+                       check=True, capture_output=True)  # fmt: skip
+    return tour
+
+
+def allocentric_truth(state: dict, lines: list[dict]) -> dict | None:
+    """The narration-truth line of the utterance ``state`` says is being grounded (keys ``mapper``, ``key``), when
+    the mapper is known and that utterance is allocentric; else None."""
+    key = state["key"]
+    if state["mapper"] is None or key is None or not key.startswith("utterance:"):
+        return None
+    line = lines[int(key.split(":")[1])]
+    return line if line["kind"] == "allocentric" else None
+
+
+def referent_holds(mapper, truth, p, regions: list[int], referent: object) -> list[bool]:  # type: ignore[no-untyped-def]
+    """For each region of particle ``p``: whether the majority of its nodes lie in the true region ``referent``."""
+    holds = []
+    for r in regions:
+        members = p.topology.members[r]
+        holds.append(Counter(truth.at(mapper.nodes[i].t).region for i in members).most_common(1)[0][0] == referent)
+    return holds

@@ -65,9 +65,7 @@ def record_tour(tour: Path, language: dict) -> list[dict]:
         if ln is None:
             return phi
         mapper, key, p = state["mapper"], state["key"], state["p"]
-        combos = [[a] for a in lm_sets[0]]
-        if len(lm_sets) > 1:
-            combos = [[a, b] for a in lm_sets[0] for b in lm_sets[1] if a[0] is None or a[0] != b[0]]
+        combos = grounding.landmark_combos(lm_sets, ctx.config.landmark_keep)
         weights = [float(np.prod([w for _, w in c])) for c in combos]
         excluded = all(r is None for r, _ in lm_sets[0]) or lm_sets[0] == [(ctx.current, 1.0)]
         holds = referent_holds(mapper, truth, p, ctx.regions, ln["referent"])

@@ -52,6 +52,7 @@ class Recorder:
     def __init__(self) -> None:
         self.mapper = None
         self.truth = None
+        self.lines: list[dict] = []
         self.calls: dict[tuple[int, str], dict[int, dict]] = {}
         self._orig = grounding.ground_clause
 
@@ -63,11 +64,16 @@ class Recorder:
         grounding.ground_clause = self._orig
 
     def _wrap(self, p, clause, *, node, key, cfg, ctx=None):  # type: ignore[no-untyped-def]
-        out = self._orig(p, clause, node=node, key=key, cfg=cfg, ctx=ctx)
         if self.mapper is None or clause.relation is None:
-            return out
+            return self._orig(p, clause, node=node, key=key, cfg=cfg, ctx=ctx)
         nodes = self.mapper.nodes
         node_true = [self.truth.at(nodes[i].t).region for i in range(len(p.topology.region_of))]
+        why = None
+        line = self.lines[int(key.split(":")[1])] if key.startswith("utterance:") else None
+        if line is not None and line["kind"] == "allocentric":
+            why = explain(p, clause, node=node, cfg=cfg, node_true=node_true, line=line, truth=self.truth,
+                          nodes=nodes)  # before the clause's own factors are attached
+        out = self._orig(p, clause, node=node, key=key, cfg=cfg, ctx=ctx)
         got = []
         for r, rho in sorted(out.regions.items(), key=lambda kv: -kv[1]):
             maj, purity = _majority([node_true[i] for i in p.topology.members[r]])
@@ -76,9 +82,89 @@ class Recorder:
         # Keyed by the clause object: a re-grounding overwrites, the first clause stays first.
         self.calls.setdefault((p.id, key), {})[id(clause)] = {
             "node": node, "robot_in": node_true[node], "skipped": out.skipped, "factors": got,
-            "node_true": node_true,
+            "node_true": node_true, "why": why,
         }
         return out
+
+
+def _true_category(truth, nodes, node_true: list[str], region_id: str) -> str:  # type: ignore[no-untyped-def]
+    for i, t in enumerate(node_true):
+        if t == region_id:
+            return truth.at(nodes[i].t).category
+    return "?"
+
+
+def explain(p, clause, *, node: int, cfg, node_true: list[str], line: dict, truth, nodes) -> dict:  # type: ignore[no-untyped-def]
+    """Where one allocentric clause's P(Φ = 1) goes and why (ML particle, before its factors are attached):
+    per candidate its true region, Φ (relation model, landmarks marginalised), ℓ (how well its label belief
+    explains the word: the exclusive-referent competitor term) and ρ = P(Φ = 1); the landmark candidates with
+    their weights and true regions; Φ recomputed with the true landmark region(s) alone (is the geometry right
+    given the right landmark?); and a one-word cause."""
+    ctx = grounding._Context(p, node, cfg)
+    terms = grounding.allocentric_terms(p, clause, ctx=ctx, cfg=cfg)
+    if terms.skipped is not None:
+        return {"skipped": terms.skipped}
+    majority = {r: _majority([node_true[i] for i in p.topology.members[r]]) for r in terms.regions}
+    ref = line["referent"]
+    cand = []
+    for i, r in enumerate(terms.regions):
+        maj, purity = majority[r]
+        cand.append({"region": r, "true": maj, "purity": round(purity, 2), "nodes": len(p.topology.members[r]),
+                     "true_category": _true_category(truth, nodes, node_true, maj),
+                     "phi": round(float(terms.phi[i]), 4), "heard": round(float(terms.heard[0][i]), 4),
+                     "rho": round(float(terms.rho[0][i]), 4)})
+    by_rho = sorted(cand, key=lambda c: -c["rho"])
+    by_phi = sorted(cand, key=lambda c: -c["phi"])
+    ref_idx = [i for i, c in enumerate(cand) if c["true"] == ref]
+
+    def rank(order: list[dict]) -> int | None:
+        ranks = [k for k, c in enumerate(order) if c["true"] == ref]
+        return ranks[0] if ranks else None
+
+    lms = []
+    for phrase_set in terms.landmarks:
+        lms.append([{"region": r, "true": majority[r][0] if r in majority else "robot", "weight": round(w, 4)}
+                    for r, w in phrase_set])
+    true_lms = line["landmarks"]
+    # the landmark(s) as the truth has them: the map region holding most of each true landmark's nodes
+    lm_regions = []
+    for lm in true_lms:
+        regs = [p.topology.region_of[i] for i, t in enumerate(node_true) if t == lm]
+        lm_regions.append(max(set(regs), key=regs.count) if regs else None)
+    oracle = None
+    if ref_idx and lm_regions and all(r is not None and r in ctx.regions for r in lm_regions):
+        sets = [[(r, 1.0)] for r in lm_regions]
+        halls = grounding._halls(ctx) if clause.relation == "across_from" or (clause.relation == "between" and cfg.door_geometry) else []
+        phi_o = grounding._referent_scores(ctx, clause.relation, sets, halls)
+        phi_o = np.where(ctx.ids == ctx.current, 0.0, phi_o)
+        order = np.argsort(-phi_o, kind="stable")
+        oracle = {"referent_rank": int(next(k for k, i in enumerate(order) if cand[int(i)]["true"] == ref)),
+                  "referent_phi": round(float(max(phi_o[i] for i in ref_idx)), 4),
+                  "best": [{"true": cand[int(i)]["true"], "true_category": cand[int(i)]["true_category"],
+                            "phi": round(float(phi_o[i]), 4)} for i in order[:3]]}
+    lm_found = [any(c["region"] == r for c in (lms[k] if k < len(lms) else [])) for k, r in enumerate(lm_regions)]
+    if not ref_idx:
+        # its nodes, when there are any yet, are a minority of some other region (a mixed region)
+        cause = "referent_no_region_of_its_own" if ref in node_true else "referent_not_mapped_when_said"
+    elif any(r is None for r in lm_regions):
+        cause = "landmark_not_mapped"
+    elif rank(by_rho) == 0:
+        cause = "top_rho"  # the clause did its part: a miss is then the end belief (appearance, other factors)
+    elif oracle is not None and oracle["referent_rank"] > 0:
+        cause = "geometry"  # even with the true landmark the relation model prefers another region
+    elif not all(lm_found):
+        cause = "landmark_pruned"
+    elif rank(by_phi) != 0:
+        cause = "landmark_weights"  # right landmark candidate, right geometry, other landmarks outweigh it
+    else:
+        cause = "competitor_term"  # Φ puts it first, the exclusive-referent term gives the mass elsewhere
+    return {"cause": cause, "robot_in": node_true[node], "referent_rank_phi": rank(by_phi),
+            "referent_rank_rho": rank(by_rho), "candidates": len(cand),
+            "referent_phi": round(max((cand[i]["phi"] for i in ref_idx), default=0.0), 4),
+            "referent_rho": round(max((cand[i]["rho"] for i in ref_idx), default=0.0), 4),
+            "top_rho": by_rho[:4], "top_phi": by_phi[:3], "landmarks": lms, "true_landmark_regions": lm_regions,
+            "true_landmark_found": lm_found, "oracle_landmark": oracle,
+            "robot_heading": round(float(p.est[node, 2]), 3)}
 
 
 def diagnose(tour: Path, language: dict | None = None) -> dict:
@@ -91,6 +177,7 @@ def diagnose(tour: Path, language: dict | None = None) -> dict:
         cfg = SemmapConfig().model_copy(update={"language": LanguageConfig(enabled=enabled, **(language or {}))})
         rec = Recorder()
         rec.truth = truth
+        rec.lines = lines
         with rec:  # the recorder learns the mapper at its first node (grounding needs nodes anyway)
             mapper, digest = map_path(tour, config=cfg, progress=lambda mp: setattr(rec, "mapper", mp))
         m = evaluate_map(semantic_map(mapper, input_digest=digest), truth)
@@ -126,7 +213,7 @@ def diagnose(tour: Path, language: dict | None = None) -> dict:
             co = np.asarray(sem.model.cooccurrence)
             n_lab = len(sem.labels)
             for n in p.topology.members[cover[0]["region"]]:
-                for key, msg in sem._node_labels.get(n, ()):
+                for key, msg in sem.labels_at(n):
                     w = int(np.argmax(msg))
                     rho = (float(np.exp(msg[w])) - 1.0 / n_lab) / (co[w, w] - 1.0 / n_lab)
                     u = lines[int(key.split(":")[1])] if key.startswith("utterance:") else {}
@@ -162,6 +249,21 @@ def diagnose(tour: Path, language: dict | None = None) -> dict:
             case["named_rank"] = int(order.index(lab.index)) if lab else None
             case["top_label"] = p.semantics.labels[int(order[0])]
             case["named_p"] = round(float(dist[lab.index]), 3) if lab else None
+            case["referent_region"] = int(mr)
+            case["referent_region_purity"] = round(sum(node_true[i] == ln["referent"] for i in p.topology.members[mr])
+                                                   / len(p.topology.members[mr]), 2)
+            case["referent_top_category"] = p.semantics.categories[int(np.argmax(p.semantics.category_distribution(mr)))]
+            case["referent_category"] = truth.at(mapper.nodes[nodes[0]].t).category
+            if call is not None:
+                case["why"] = call["why"]
+                if call["why"] and "cause" in call["why"] and case["named_rank"] != 0 and call["why"]["cause"] == "top_rho":
+                    case["why"]["cause"] = "end_belief"  # top ρ at grounding, yet not first at the end
+            heard = []
+            for n in p.topology.members[mr]:
+                for k2, msg in p.semantics.labels_at(n):
+                    w = int(np.argmax(msg))
+                    heard.append({"key": k2, "word": p.semantics.labels[w]})
+            case["factors_on_referent"] = heard
         allo.append(case)
     res["allocentric"] = allo
     res["hallway_nodes"] = hallway_loss(maps["without"][0], mapper, node_true, truth, lines)
@@ -190,7 +292,7 @@ def hallway_loss(without, with_, node_true: list[str], truth, lines: list[dict])
         members = p.topology.members[r]
         pure = sum(is_hall[j] for j in members) / len(members) >= 0.8
         ego = any(key.startswith("utterance:") and lines[int(key.split(":")[1])]["kind"] == "egocentric"
-                  for j in members for key, _ in p.semantics._node_labels.get(j, ()))
+                  for j in members for key, _ in p.semantics.labels_at(j))
         k = ("pure" if pure else "mixed") + (" +egocentric" if ego else "")
         d = _cos(pw.semantics.category_distribution(rw), hall_cat) - _cos(p.semantics.category_distribution(r), hall_cat)
         out[k][0] += 1
@@ -229,6 +331,12 @@ def summary(all_res: list[dict]) -> dict:
         "fig8_mapped": len(f8), "fig8_named_first": sum(c.get("named_rank") == 0 for c in f8),
         "fig8_referent_mapped_at_utterance": sum(bool(c.get("referent_mapped_at_utterance")) for c in f8),
         "fig8_referent_got_factor": sum(c.get("referent_rho", 0) > 0 for c in f8),
+        "fig8_misses_by_cause": dict(Counter((c.get("why") or {}).get("cause", "no_record")
+                                             for c in f8 if c.get("named_rank") != 0)),
+        "fig8_hits_by_cause": dict(Counter((c.get("why") or {}).get("cause", "no_record")
+                                           for c in f8 if c.get("named_rank") == 0)),
+        "fig8_misses_by_relation": dict(Counter(c["relation"] for c in f8 if c.get("named_rank") != 0)),
+        "fig8_by_relation": dict(Counter(c["relation"] for c in f8)),
     }
 
 

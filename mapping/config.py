@@ -399,6 +399,11 @@ class LanguageConfig(_Section):
         True, description="'down'/'at the end of' a hall use the corridor pieces that continue the landmark region "
         "along its axis (the segmentation splits corridors; docs/language.md)"
     )
+    door_geometry: bool = Field(
+        True, description="'down', 'at the end of', 'past', 'between', 'across from' measured at each region's door "
+        "onto the corridor (where its nodes nearest the corridor meet the corridor's edge) rather than its centroid "
+        "(docs/language.md)"
+    )
     relation_sharpness: dict[str, float] = Field(
         default_factory=lambda: dict(FITTED_RELATION_SHARPNESS), description="γ per canonical relation: "
         "p(rel | figure, landmark) = score^γ (1 when absent); the default is the maximum-likelihood fit of "

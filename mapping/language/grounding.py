@@ -68,7 +68,8 @@ def _landmark_weights(p: Particle, regions: list[int], idx: int, co: NDArray[np.
 
 
 def _halls(ctx: _Context) -> list[tuple[Shape, float]]:
-    """The three most corridor-like of the five likeliest hallways, with P(C = hallway) (for "across from")."""
+    """The three most corridor-like of the five likeliest hallways, with P(C = hallway) (for "across from" and,
+    with door geometry, "between"); with ``door_geometry`` each joined with the pieces that continue it."""
     cats = ctx.p.semantics.categories
     if "hallway" not in cats:
         return []
@@ -76,7 +77,8 @@ def _halls(ctx: _Context) -> list[tuple[Shape, float]]:
     w = np.array([float(ctx.p.semantics.category_distribution(r)[hk]) for r in ctx.regions])
     top = [ctx.regions[i] for i in np.argsort(-w, kind="stable")[:5]]
     scored = sorted(((float(w[ctx.regions.index(r)]) * corridor_likeness(ctx.shape(r)), r) for r in top), reverse=True)
-    return [(ctx.shape(r), float(w[ctx.regions.index(r)])) for _, r in scored[:3]]
+    return [(ctx.corridor(r) if ctx.config.door_geometry else ctx.shape(r), float(w[ctx.regions.index(r)]))
+            for _, r in scored[:3]]
 
 
 class _Context:
@@ -111,6 +113,17 @@ class _Context:
             self._chains[r] = [others[i] for i in corridor_chain(hall, [self.shape(g) for g in others])]
         return self._chains[r]
 
+    def corridor(self, r: int) -> Shape:
+        """Region ``r`` with the corridor pieces that continue it (itself when it is no corridor)."""
+        return corridor_shape(self.shape(r), [self.shape(g) for g in self.chain(r)])
+
+    def robot_corridor(self) -> tuple[Shape | None, list[int]]:
+        """The corridor the robot stands in (its region, continued) and that corridor's regions; None when the
+        robot's region is not corridor-like (then "past" falls back to centroids)."""
+        if corridor_likeness(self.shape(self.current)) < 0.5:
+            return None, []
+        return self.corridor(self.current), [self.current, *self.chain(self.current)]
+
     def shape(self, r: int) -> Shape:
         if r not in self._shapes:
             self._shapes[r] = Shape.of(self.xy[r])
@@ -123,8 +136,9 @@ class _Context:
 
 
 def _landmark_candidates(ctx: _Context, phrase: str, relation: str, cfg: LanguageConfig,
-                         co: NDArray[np.float64]) -> list[tuple[int | None, float]] | None:
-    """[(region or None for the robot, weight)], pruned; ``None`` when the phrase names nothing we know."""
+                         co: NDArray[np.float64], *, keep: float | None = None) -> list[tuple[int | None, float]] | None:
+    """[(region or None for the robot, weight)], pruned (below ``keep``, default ``landmark_keep``, × the best);
+    ``None`` when the phrase names nothing we know."""
     if phrase == ROBOT:
         return [(None, 1.0)]
     lab = resolve_label(ctx.p.semantics, phrase)
@@ -134,8 +148,9 @@ def _landmark_candidates(ctx: _Context, phrase: str, relation: str, cfg: Languag
     if w.size == 0:
         return []
     order = np.argsort(-w, kind="stable")[: cfg.max_landmarks]
-    keep = [i for i in order if w[i] >= cfg.landmark_keep * w[order[0]]]
-    return [(ctx.regions[i], float(w[i])) for i in keep]
+    ratio = cfg.landmark_keep if keep is None else keep
+    kept = [i for i in order if w[i] >= ratio * w[order[0]]]
+    return [(ctx.regions[i], float(w[i])) for i in kept]
 
 
 def _landmark_mapped(ctx: _Context, phrase: str, cfg: LanguageConfig, co: NDArray[np.float64]) -> float:
@@ -152,6 +167,17 @@ def _landmark_mapped(ctx: _Context, phrase: str, cfg: LanguageConfig, co: NDArra
     return total / (total + cfg.unmapped_landmark_mass / len(ctx.p.semantics.labels))
 
 
+def landmark_combos(lm_sets: list[list[tuple[int | None, float]]], keep: float) -> list[list[tuple[int | None, float]]]:
+    """The landmark assignments a clause is marginalised over: each candidate of a one-landmark clause; for two
+    landmarks ("between") the pairs of distinct regions, pruned by their joint weight (below ``keep`` × the best
+    pair). Pruning each phrase on its own can leave one region that is the best for both words, and no pair."""
+    if len(lm_sets) == 1:
+        return [[a] for a in lm_sets[0]]
+    combos = [[a, b] for a in lm_sets[0] for b in lm_sets[1] if a[0] is None or a[0] != b[0]]
+    best = max((a[1] * b[1] for a, b in combos), default=0.0)
+    return [c for c in combos if c[0][1] * c[1][1] >= keep * best]
+
+
 def _referent_scores(ctx: _Context, relation: str, lm_sets: list[list[tuple[int | None, float]]],
                      halls: list[tuple[Shape, float]]) -> NDArray[np.float64]:
     """Φ(R_f) for every region of the context, landmarks marginalised (pairs of landmarks for "between")."""
@@ -160,10 +186,7 @@ def _referent_scores(ctx: _Context, relation: str, lm_sets: list[list[tuple[int 
     # p(rel | ·) = ε + (1 − ε) score^γ per relation (fitted on held-out tours, see config; γ = 1, ε = 0 = the model)
     gamma = float(ctx.config.relation_sharpness.get(relation, 1.0))
     floor = float(ctx.config.relation_floor.get(relation, 0.0))
-    combos: list[list[tuple[int | None, float]]] = [[a] for a in lm_sets[0]]
-    if len(lm_sets) > 1:
-        combos = [[a, b] for a in lm_sets[0] for b in lm_sets[1] if a[0] is None or a[0] != b[0]]
-    for combo in combos:
+    for combo in landmark_combos(lm_sets, ctx.config.landmark_keep):
         weight = float(np.prod([w for _, w in combo]))
         shapes = [None if r is None else ctx.shape(r) for r, _ in combo]
         first = combo[0][0]
@@ -178,7 +201,12 @@ def _referent_scores(ctx: _Context, relation: str, lm_sets: list[list[tuple[int 
             pieces = ctx.chain(first)
             same |= np.isin(ctx.ids, pieces)
             corridor = corridor_shape(ctx.shape(first), [ctx.shape(r) for r in pieces])
-        s = score(relation, ctx.figures, shapes, ctx.viewer, adjacent=adj, halls=halls, same=same, corridor=corridor)
+        robot_corridor = None
+        if relation == "past" and ctx.config.door_geometry:
+            robot_corridor, pieces = ctx.robot_corridor()
+            same |= np.isin(ctx.ids, pieces)  # the corridor one walks along is no referent of "past"
+        s = score(relation, ctx.figures, shapes, ctx.viewer, adjacent=adj, halls=halls, same=same, corridor=corridor,
+                  robot_corridor=robot_corridor, doors=ctx.config.door_geometry)
         if gamma != 1.0:
             s = s**gamma
         if floor > 0.0:
@@ -203,13 +231,50 @@ def ground_clause(p: Particle, clause: Clause, *, node: int, key: str, cfg: Lang
             out.label = lab.label
             out.regions[ctx.current] = cfg.egocentric_correspondence
         return out
+    terms = allocentric_terms(p, clause, ctx=ctx, cfg=cfg)
+    if terms.skipped is not None:
+        return ClauseGrounding(label=terms.label, skipped=terms.skipped)
+    out = ClauseGrounding(label=terms.label)
+    anchors: dict[int, int] = {}
+    for lab, rho in zip(terms.labels, terms.rho):
+        for i in np.argsort(-rho, kind="stable")[: cfg.max_figures]:
+            if rho[i] < cfg.min_correspondence or rho[i] <= 0.0:
+                break
+            region = terms.regions[int(i)]
+            if region not in anchors:
+                anchors[region] = p.topology.mean_node(region, p.est)
+            sem.observe_label(anchors[region], lab, float(rho[i]), key=key)
+            out.regions[region] = max(out.regions.get(region, 0.0), float(rho[i]))
+    return out
+
+
+@dataclass
+class AllocentricTerms:
+    """Every intermediate of one allocentric clause in one particle (nothing attached yet): what
+    :func:`ground_clause` attaches, and what ``benchmarks/language_diagnostics.py`` explains a miss with."""
+
+    label: str | None
+    skipped: str | None = None
+    regions: list[int] = field(default_factory=list)  # candidate referents (the context's regions)
+    landmarks: list[list[tuple[int | None, float]]] = field(default_factory=list)  # per phrase: (region, w_l)
+    phi: NDArray[np.float64] | None = None  # Φ(R_f), landmarks marginalised
+    prior: NDArray[np.float64] | None = None  # π_f
+    labels: list[str] = field(default_factory=list)  # figure label(s)
+    heard: list[NDArray[np.float64]] = field(default_factory=list)  # per label: ℓ_g, P(hear it | Λ_g)
+    rho: list[NDArray[np.float64]] = field(default_factory=list)  # per label: P(Φ_f = 1)
+
+
+def allocentric_terms(p: Particle, clause: Clause, *, ctx: _Context, cfg: LanguageConfig) -> AllocentricTerms:
+    """Landmark weights, relation scores Φ, referent prior π and correspondences P(Φ = 1) of one clause."""
+    sem = p.semantics
     co = cooccurrence(sem)
     robot_figure = clause.figure == ROBOT
     named = clause.landmarks if robot_figure else clause.figures
     labs = [resolve_label(sem, w) for w in named[:1] if w != ROBOT] if robot_figure else \
         [resolve_label(sem, w) for w in named]
     if not labs or any(lab is None for lab in labs):
-        return ClauseGrounding(label=named[0], skipped="unknown_label")
+        return AllocentricTerms(label=named[0], skipped="unknown_label")
+    first = labs[0].label  # type: ignore[union-attr]
     exclude_current = True
     landmark_mapped = 1.0  # P(every landmark phrase names a region of the map)
     if robot_figure:
@@ -217,18 +282,20 @@ def ground_clause(p: Particle, clause: Clause, *, node: int, key: str, cfg: Lang
     else:
         lm_sets = []
         for phrase in clause.landmarks:
-            cands = _landmark_candidates(ctx, phrase, clause.relation, cfg, co)
+            # several landmarks ("between"): pruned as pairs in _referent_scores
+            keep = 0.0 if len(clause.landmarks) > 1 else None
+            cands = _landmark_candidates(ctx, phrase, clause.relation, cfg, co, keep=keep)  # type: ignore[arg-type]
             if not cands:
-                return ClauseGrounding(label=labs[0].label, skipped="no_landmark_candidate")  # type: ignore[union-attr]
+                return AllocentricTerms(label=first, skipped="no_landmark_candidate")
             lm_sets.append(cands)
             if cfg.unmapped_landmark_mass > 0 and cands[0][0] is not None:
                 landmark_mapped *= _landmark_mapped(ctx, phrase, cfg, co)
         exclude_current = all(r is None for r, _ in lm_sets[0])
-    figs = ctx.regions
-    if len(figs) <= int(exclude_current):
-        return ClauseGrounding(label=labs[0].label, skipped="no_referent_candidate")  # type: ignore[union-attr]
-    halls = _halls(ctx) if clause.relation == "across_from" else []
-    phi = _referent_scores(ctx, clause.relation, lm_sets, halls)
+    if len(ctx.regions) <= int(exclude_current):
+        return AllocentricTerms(label=first, skipped="no_referent_candidate")
+    door_between = clause.relation == "between" and cfg.door_geometry
+    halls = _halls(ctx) if clause.relation == "across_from" or door_between else []
+    phi = _referent_scores(ctx, clause.relation, lm_sets, halls)  # type: ignore[arg-type]
     if exclude_current:
         phi = np.where(ctx.ids == ctx.current, 0.0, phi)
     if cfg.referent_prior:
@@ -240,22 +307,14 @@ def ground_clause(p: Particle, clause: Clause, *, node: int, key: str, cfg: Lang
         prior = landmark_mapped * cfg.allocentric_correspondence * phi / (phi.sum() + cfg.unmapped_mass)
     else:  # each region's own G³ correspondence, as the paper's §IV-C.2 reads
         prior = cfg.allocentric_correspondence * phi
-    out = ClauseGrounding(label=labs[0].label)  # type: ignore[union-attr]
-    anchors: dict[int, int] = {}
+    terms = AllocentricTerms(label=first, regions=list(ctx.regions), landmarks=lm_sets, phi=phi, prior=prior)
     for lab in labs:
-        if cfg.referent_mass == "normalised" and cfg.exclusive_referent:
-            rho = exclusive_correspondence(prior, _landmark_weights(p, ctx.regions, lab.index, co), len(sem.labels))  # type: ignore[union-attr]
-        else:
-            rho = prior
-        for i in np.argsort(-rho, kind="stable")[: cfg.max_figures]:
-            if rho[i] < cfg.min_correspondence or rho[i] <= 0.0:
-                break
-            region = figs[int(i)]
-            if region not in anchors:
-                anchors[region] = p.topology.mean_node(region, p.est)
-            sem.observe_label(anchors[region], lab.label, float(rho[i]), key=key)  # type: ignore[union-attr]
-            out.regions[region] = max(out.regions.get(region, 0.0), float(rho[i]))
-    return out
+        heard = _landmark_weights(p, ctx.regions, lab.index, co)  # type: ignore[union-attr]
+        exclusive = cfg.referent_mass == "normalised" and cfg.exclusive_referent
+        terms.labels.append(lab.label)  # type: ignore[union-attr]
+        terms.heard.append(heard)
+        terms.rho.append(exclusive_correspondence(prior, heard, len(sem.labels)) if exclusive else prior)
+    return terms
 
 
 def exclusive_correspondence(prior: NDArray[np.float64], heard: NDArray[np.float64], n_labels: int) -> NDArray[np.float64]:

@@ -31,7 +31,8 @@ ROBOT_RANGE = 12.0  # m: projective relations about the robot fade beyond this (
 DOWN_MIN = 3.0  # m: "down the hall" starts this far along the hall from the robot
 END_MARGIN = 2.5  # m: "at the end of" within this of an end of the hall's node extent
 BETWEEN_OFF = 2.5  # m: lateral tolerance of "between"
-HALL_ELONGATION = 2.0  # ratio of principal lengths above which a region reads as a corridor
+HALL_ELONGATION = 2.0
+DOOR_BAND = 0.5  # m: a figure's nodes this close to its closest distance to a corridor make up its front  # ratio of principal lengths above which a region reads as a corridor
 
 
 def _sig(x: FloatArray | float) -> FloatArray:
@@ -107,8 +108,25 @@ class Figures:
     def per_region_min(self, values: FloatArray) -> FloatArray:
         return np.minimum.reduceat(values, self.starts[:-1])
 
+    def per_region_max(self, values: FloatArray) -> FloatArray:
+        return np.maximum.reduceat(values, self.starts[:-1])
+
     def per_region_mean(self, values: FloatArray) -> FloatArray:
         return np.add.reduceat(values, self.starts[:-1]) / np.diff(self.starts)
+
+    def doors(self, h: Shape) -> FloatArray:
+        """``(K, 2)``: where each figure opens onto corridor ``h``. Its front is the mean of its nodes closest to
+        ``h`` (within DOOR_BAND of its closest distance: the middle of a room's front, not one corner); the door
+        is where the line from the corridor's axis to that front crosses the corridor's edge, ROOM_RADIUS off
+        the axis (the corridor's nodes are its centre line). The robot crossed the doorway there, so this, not
+        the centroid, is what "past", "between", "down" and "at the end of" are about (a room's centroid sits
+        metres off the corridor, its door on it; the simulator's truth uses doors)."""
+        d, _ = h.tree.query(self.xy)
+        front = d <= np.repeat(self.per_region_min(d), np.diff(self.starts)) + DOOR_BAND
+        pts = np.add.reduceat(self.xy * front[:, None], self.starts[:-1], axis=0)
+        pts = pts / np.add.reduceat(front, self.starts[:-1])[:, None]
+        off = (pts - h.centroid) @ h.normal
+        return pts - np.outer(off - np.clip(off, -ROOM_RADIUS, ROOM_RADIUS), h.normal)
 
     def gap(self, lm: Shape) -> FloatArray:
         """Distance between each figure's nodes and the landmark's nodes, less both room radii (≥ 0)."""
@@ -161,6 +179,18 @@ def _hall_frame(f: Figures, h: Shape) -> tuple[FloatArray, FloatArray]:
     return rel @ h.axis, rel @ h.normal
 
 
+def _part_of(f: Figures, h: Shape) -> NDArray[np.bool_]:
+    """Figures that are pieces of corridor ``h`` itself (every node within CHAIN_LATERAL of its axis line and
+    touching it): the corridor a relation is measured along is its reference object, not one of its figures."""
+    lateral = f.per_region_max(np.abs((f.xy - h.centroid) @ h.normal))
+    return (lateral <= CHAIN_LATERAL) & (f.gap(h) <= 0.0)
+
+
+def _door_along(f: Figures, h: Shape) -> FloatArray:
+    """Position of each figure's door (:meth:`Figures.doors`) along corridor ``h``'s axis, from its centre."""
+    return (f.doors(h) - h.centroid) @ h.axis
+
+
 def corridor_likeness(h: Shape) -> float:
     return float(_sig(3.0 * (h.elongation - HALL_ELONGATION)))
 
@@ -209,9 +239,10 @@ def corridor_shape(hall: Shape, pieces: list[Shape]) -> Shape:
     return Shape(xy, mid, hall.axis, hall.normal, length, width, (length + 2.0 * ROOM_RADIUS) / width)
 
 
-def down(f: Figures, hall: Shape, viewer: FloatArray) -> FloatArray:
-    """"down the hall": beside the hall, within its extent, ≥ DOWN_MIN along it from the robot (either way)."""
-    s, _ = _hall_frame(f, hall)
+def down(f: Figures, hall: Shape, viewer: FloatArray, *, doors: bool = True) -> FloatArray:
+    """"down the hall": beside the hall, its door within the hall's extent and ≥ DOWN_MIN along it from the
+    robot (either way). ``doors=False``: the figures' centroids instead (the model before doors)."""
+    s = _door_along(f, hall) if doors else _hall_frame(f, hall)[0]
     s_robot = float((viewer[:2] - hall.centroid) @ hall.axis)
     along = _sig(2.0 * (np.abs(s - s_robot) - DOWN_MIN))
     inside = _sig(2.0 * (hall.length / 2.0 + END_MARGIN - np.abs(s)))
@@ -219,23 +250,32 @@ def down(f: Figures, hall: Shape, viewer: FloatArray) -> FloatArray:
     return corridor_likeness(hall) * along * inside * near(f, hall) * robot_at_hall
 
 
-def at_end_of(f: Figures, hall: Shape) -> FloatArray:
-    s, _ = _hall_frame(f, hall)
+def at_end_of(f: Figures, hall: Shape, *, doors: bool = True) -> FloatArray:
+    """Its door (``doors=False``: centroid) within END_MARGIN of an end of the hall's extent, and near the hall."""
+    s = _door_along(f, hall) if doors else _hall_frame(f, hall)[0]
     short = np.maximum(hall.length / 2.0 - END_MARGIN - np.abs(s), 0.0)
     return corridor_likeness(hall) * np.exp(-((short / 2.0) ** 2)) * near(f, hall)
 
 
-def across_from(f: Figures, lm: Shape, halls: list[tuple[Shape, float]]) -> FloatArray:
+def across_from(f: Figures, lm: Shape, halls: list[tuple[Shape, float]], *, doors: bool = True) -> FloatArray:
     """Opposite sides of a corridor, about level along it (slimd "across": crossing the hall transversally).
     ``halls`` are candidate corridors with their weight (p(category = hallway))."""
     best = np.zeros(len(f))
     for h, w in halls:
-        s_f, o_f = _hall_frame(f, h)
-        s_l, o_l = float((lm.centroid - h.centroid) @ h.axis), float((lm.centroid - h.centroid) @ h.normal)
+        _, o_f = _hall_frame(f, h)
+        o_l = float((lm.centroid - h.centroid) @ h.normal)
         opposite = _sig(-4.0 * o_f * o_l / max(h.width, 1.0) ** 2)
+        # level along the hall at the doors (two rooms face each other through their doorways)
+        if doors:
+            s_f = _door_along(f, h)
+            s_l = float(_door_along(Figures.of([lm.xy]), h)[0])
+        else:
+            s_f = _hall_frame(f, h)[0]
+            s_l = float((lm.centroid - h.centroid) @ h.axis)
         level = np.exp(-(((s_f - s_l) / 3.0) ** 2))
         both_near = near(f, h) * float(np.exp(-((Figures.of([lm.xy]).gap(h)[0] / NEAR_TAU) ** 2)))
-        best = np.maximum(best, w * corridor_likeness(h) * opposite * level * both_near)
+        fit = w * corridor_likeness(h) * opposite * level * both_near
+        best = np.maximum(best, np.where(_part_of(f, h), 0.0, fit) if doors else fit)
     return best
 
 
@@ -250,15 +290,23 @@ def across(f: Figures, hall: Shape, viewer: FloatArray) -> FloatArray:
     return far_side * np.exp(-(((s_f - s_v) / 4.0) ** 2)) * near(f, hall)
 
 
-def past(f: Figures, lm: Shape, viewer: FloatArray) -> FloatArray:
-    """Beyond the landmark on the same bearing from the robot, the landmark ahead (slimd "past")."""
-    v_l = lm.centroid - viewer[:2]
-    v_f = f.centroids - viewer[:2]
+def past(f: Figures, lm: Shape, viewer: FloatArray, corridor: Shape | None = None) -> FloatArray:
+    """Beyond the landmark on the same bearing from the robot, the landmark ahead (slimd "past"). With the
+    corridor the robot stands in, bearings and distances are those of the doors onto it (walking down the
+    corridor one passes the landmark's door, then the figure's); else of the centroids."""
+    on_corridor = np.zeros(len(f), bool)
+    if corridor is not None:
+        v_l = Figures.of([lm.xy]).doors(corridor)[0] - viewer[:2]
+        v_f = f.doors(corridor) - viewer[:2]
+        on_corridor = _part_of(f, corridor)
+    else:
+        v_l = lm.centroid - viewer[:2]
+        v_f = f.centroids - viewer[:2]
     b_l = math.atan2(v_l[1], v_l[0])
     ahead = float(np.clip(math.cos(b_l - viewer[2]), 0.0, 1.0)) ** 0.5
     spread = np.abs(_wrap(np.arctan2(v_f[:, 1], v_f[:, 0]) - b_l))
     further = np.linalg.norm(v_f, axis=1) - np.linalg.norm(v_l)
-    return ahead * np.exp(-((spread / 0.45) ** 2)) * _sig(2.0 * (further - 1.0))
+    return np.where(on_corridor, 0.0, ahead * np.exp(-((spread / 0.45) ** 2)) * _sig(2.0 * (further - 1.0)))
 
 
 def through(f: Figures, lm: Shape, viewer: FloatArray, adjacent: NDArray[np.bool_]) -> FloatArray:
@@ -271,13 +319,35 @@ def through(f: Figures, lm: Shape, viewer: FloatArray, adjacent: NDArray[np.bool
     return (0.2 + 0.8 * adjacent) * further * np.exp(-((spread / 0.8) ** 2))
 
 
-def between(f: Figures, a: Shape, b: Shape) -> FloatArray:
-    ab = b.centroid - a.centroid
+def _between_points(p: FloatArray, a: FloatArray, b: FloatArray) -> FloatArray:
+    ab = b - a
     L = max(float(np.linalg.norm(ab)), 1e-6)
-    rel = f.centroids - a.centroid
+    rel = p - a
     t = rel @ ab / L**2
     off = np.abs(rel[:, 0] * ab[1] - rel[:, 1] * ab[0]) / L
     return _sig(30.0 * (t - 0.1)) * _sig(30.0 * (0.9 - t)) * np.exp(-((off / BETWEEN_OFF) ** 2))
+
+
+def between(f: Figures, a: Shape, b: Shape, halls: list[tuple[Shape, float]] = ()) -> FloatArray:  # type: ignore[assignment]
+    """On the segment between the two landmarks. With candidate corridors ``halls`` (shape, P(hallway)) it is
+    measured along the corridor the three share: the positions of their doors on its axis (rooms on both
+    sides of a hall: their doors line up along it, their centroids do not; across it the corridor is one
+    place), max over corridors, each × all three near it; else on the centroids' segment."""
+    if not halls:
+        return _between_points(f.centroids, a.centroid, b.centroid)
+    best = np.zeros(len(f))
+    lms = Figures.of([a.xy, b.xy])
+    for h, w in halls:
+        s_a, s_b = _door_along(lms, h)
+        span = s_b - s_a
+        if abs(span) < 1e-6:
+            continue
+        t = (_door_along(f, h) - s_a) / span
+        inside = _sig(30.0 * (t - 0.1)) * _sig(30.0 * (0.9 - t))
+        lm_near = float(np.prod(np.exp(-((lms.gap(h) / NEAR_TAU) ** 2))))
+        fit = w * corridor_likeness(h) * lm_near * near(f, h) * inside
+        best = np.maximum(best, np.where(_part_of(f, h), 0.0, fit))
+    return best
 
 
 def around(f: Figures, lm: Shape, viewer: FloatArray) -> FloatArray:
@@ -303,12 +373,16 @@ def score(
     halls: list[tuple[Shape, float]] = (),  # type: ignore[assignment]
     same: NDArray[np.bool_] | None = None,
     corridor: Shape | None = None,
+    robot_corridor: Shape | None = None,
+    doors: bool = True,
 ) -> FloatArray:
     """p(relation | each figure, landmark(s), robot pose ``(x, y, θ)``), ``(K,)``. A landmark ``None`` is the
     robot: projective relations then use the robot frame, other relations the robot's position.
     ``adjacent``/``same``: figure k is region-graph adjacent to / identical with the (first) landmark.
     ``corridor``: the first landmark with the corridor pieces that continue it (:func:`corridor_shape`), used
-    by "down" and "at the end of" in its place (mark the pieces in ``same``)."""
+    by "down" and "at the end of" in its place (mark the pieces in ``same``). ``robot_corridor``: the corridor
+    the robot stands in, for "past" (doors onto it). ``halls`` also serve "between" (doors onto the shared
+    corridor). ``doors=False``: "down", "at the end of", "across from" from the figures' centroids (ablation)."""
     k = len(figures)
     adjacent = np.zeros(k, bool) if adjacent is None else adjacent
     same = np.zeros(k, bool) if same is None else same
@@ -326,20 +400,20 @@ def score(
         elif relation == "next_to":
             out = next_to(figures, lm, adjacent)
         elif relation == "across_from":
-            out = across_from(figures, lm, list(halls))
+            out = across_from(figures, lm, list(halls), doors=doors)
         elif relation == "across":
             out = across(figures, lm, viewer)
         elif relation == "down":
-            out = down(figures, corridor or lm, viewer)
+            out = down(figures, corridor or lm, viewer, doors=doors)
         elif relation == "at_end_of":
-            out = at_end_of(figures, corridor or lm)
+            out = at_end_of(figures, corridor or lm, doors=doors)
         elif relation == "past":
-            out = past(figures, lm, viewer)
+            out = past(figures, lm, viewer, robot_corridor)
         elif relation == "through":
             out = through(figures, lm, viewer, adjacent)
         elif relation == "between":
             second = landmarks[1] if len(landmarks) > 1 and landmarks[1] is not None else Shape.point(viewer)
-            out = between(figures, lm, second)
+            out = between(figures, lm, second, list(halls))
         elif relation == "around":
             out = around(figures, lm, viewer)
         elif relation == "in":

@@ -214,3 +214,60 @@ def test_down_a_cut_hall_reaches_beyond_the_piece() -> None:
     joined = score("down", figs, [p1], ROBOT, corridor=corridor_shape(p1, [Shape.of(P2)]))
     assert score("down", figs, [p1], ROBOT)[0] < 0.2  # the piece alone ends before C
     assert joined[0] > 0.5 and joined[0] > 3 * joined[1]
+
+
+# --- door geometry: relations about the doorway are measured where a region meets the corridor ----------
+
+
+def test_a_rooms_door_is_the_middle_of_its_front_onto_the_corridor() -> None:
+    doors = Figures.of([ROOMS["A"], ROOMS["B"]]).doors(Shape.of(H))
+    # A's front onto the hall is its two southern nodes (4.5, 3) and (5.5, 3), its door on the hall's edge 1 m
+    # north of the hall's centre line; B's the same to the south
+    assert np.allclose(doors[0], [5.0, 1.0]) and np.allclose(doors[1], [5.0, -1.0])
+
+
+def _corridor_scores(relation: str, names: list[str], landmarks: list[np.ndarray], *, doors: bool) -> dict[str, float]:
+    figs = Figures.of([ROOMS[n] for n in names])
+    hall = Shape.of(H)
+    got = score(relation, figs, [Shape.of(lm) for lm in landmarks], ROBOT, halls=[(hall, 1.0)] if doors else [],
+                robot_corridor=hall if doors else None, doors=doors)
+    return dict(zip(names, got.tolist()))
+
+
+def test_past_is_measured_at_the_doors_along_the_robots_corridor() -> None:
+    # Robot at the hall's west end facing east. L's door (5, 1) is ahead; R, on the other side, opens onto the
+    # hall at (12, −1), on about the same bearing (11° and −5°) and further: past L. Their centroids are 56° apart.
+    ROOMS["PL"], ROOMS["PR"], ROOMS["PN"] = room(5, 3.5), room(12, -3.5), room(3, -3.5)
+    with_doors = _corridor_scores("past", ["PR", "PN"], [ROOMS["PL"]], doors=True)
+    centroids = _corridor_scores("past", ["PR", "PN"], [ROOMS["PL"]], doors=False)
+    assert with_doors["PR"] > 0.3 and with_doors["PR"] > 10 * centroids["PR"]
+    assert with_doors["PN"] < 0.05  # before the landmark's door, not past it
+
+
+def test_between_two_rooms_on_one_side_includes_a_room_across_the_hall() -> None:
+    # A and B open north onto the hall at x = 3 and x = 13; S opens south at x = 8: between them along the hall.
+    ROOMS["BA"], ROOMS["BB"], ROOMS["BS"], ROOMS["BX"] = room(3, 3.5), room(13, 3.5), room(8, -3.5), room(19, -3.5)
+    with_doors = _corridor_scores("between", ["BS", "BX", "G"], [ROOMS["BA"], ROOMS["BB"]], doors=True)
+    centroids = _corridor_scores("between", ["BS"], [ROOMS["BA"], ROOMS["BB"]], doors=False)
+    assert with_doors["BS"] > 0.2 and centroids["BS"] < 0.01
+    assert with_doors["BX"] < 0.01 and with_doors["G"] < 0.01  # beyond B along the hall; off the hall
+
+
+def test_the_corridor_a_relation_runs_along_is_not_its_referent() -> None:
+    # the hall's own nodes lie "between" A's and C's doors and "past" A from the robot; it is the reference
+    figs = Figures.of([H, ROOMS["C"]])
+    hall = Shape.of(H)
+    for relation, lms in (("between", [ROOMS["A"], ROOMS["D"]]), ("past", [ROOMS["A"]]),
+                          ("across_from", [ROOMS["B"]])):
+        got = score(relation, figs, [Shape.of(lm) for lm in lms], ROBOT, halls=[(hall, 1.0)], robot_corridor=hall)
+        assert got[0] == 0.0, relation
+
+
+def test_at_end_of_uses_the_door_of_a_long_room() -> None:
+    # A long room beside the hall's east end: its nodes reach back to x = 10, its door onto the hall is at x ≈ 19.
+    long_room = np.column_stack([np.linspace(10.0, 19.0, 10), np.full(10, 4.0)])
+    long_room = np.vstack([long_room, [[19.0, 2.5]]])  # the robot entered at the east end
+    ROOMS["LR"] = long_room
+    s_doors = _corridor_scores("at_end_of", ["LR"], [H], doors=True)["LR"]
+    s_centroid = _corridor_scores("at_end_of", ["LR"], [H], doors=False)["LR"]
+    assert s_doors > 0.7 and s_doors > 2 * s_centroid

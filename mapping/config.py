@@ -399,6 +399,11 @@ class LanguageConfig(_Section):
         True, description="'down'/'at the end of' a hall use the corridor pieces that continue the landmark region "
         "along its axis (the segmentation splits corridors; docs/language.md)"
     )
+    egocentric_place: bool = Field(
+        False, description="an egocentric label is about the place of the node where it was said: informative for "
+        "its region only when that node shares the region's appearance (FactorGraphSemantics.observe_place_label; "
+        "docs/semantic-layer.md)"
+    )
     door_geometry: bool = Field(
         True, description="'down', 'at the end of', 'past', 'between', 'across from' measured at each region's door "
         "onto the corridor (where its nodes nearest the corridor meet the corridor's edge) rather than its centroid "

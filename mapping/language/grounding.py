@@ -227,7 +227,10 @@ def ground_clause(p: Particle, clause: Clause, *, node: int, key: str, cfg: Lang
             lab = resolve_label(sem, fig)
             if lab is None:
                 return ClauseGrounding(label=fig, skipped="unknown_label")
-            sem.observe_label(node, lab.label, cfg.egocentric_correspondence, key=key)
+            place = getattr(sem, "observe_place_label", None) if cfg.egocentric_place else None
+            # about the place of the node where it was said (coupled to that node's appearance switch, so a
+            # room named from a node the segmentation put in a corridor's region barely moves the corridor)
+            (place or sem.observe_label)(node, lab.label, cfg.egocentric_correspondence, key=key)
             out.label = lab.label
             out.regions[ctx.current] = cfg.egocentric_correspondence
         return out

@@ -13,9 +13,15 @@ For each region r the graph is a tree rooted at the category C_r:
   classifier output q is a unary factor on l_n, so the message into a_n is e(a) = Σ_l P(l | a) q(l);
 - Λ_r — λ_k for every label observation, with correspondence Φ_k: P(Φ_k = 1) = ρ_k; given Φ_k = 1 the
   heard word w has P(w | Λ) = the co-occurrence table, given Φ_k = 0 it is uniform, so (summing Φ_k out)
-  the message into Λ_r is m_k(Λ) = ρ_k · P(w | Λ) + (1 − ρ_k) / L.
+  the message into Λ_r is m_k(Λ) = ρ_k · P(w | Λ) + (1 − ρ_k) / L;
+- a *place* label (:meth:`FactorGraphSemantics.observe_place_label`, the egocentric "this is the kitchen")
+  describes the place of the node where it was said, which is the region's place only when that node shares
+  the region appearance (z_n = 1, the same switch as above; an outlier node belongs to another place that the
+  segmentation mixed in): given z_n = 1 it is the factor above, given z_n = 0 uniform. Such a node sends one
+  joint message log(τ e_n(A) Π_k m_k(Λ) + (1 − τ) Σ_a out(a | C) e_n(a) · L^−k) into (C_r, A_r, Λ_r) (a
+  deviation, docs/semantic-layer.md); a region holding one is marginalised over its K·A·L joint states.
 
-Sum-product on this tree is exact (with τ > 0 the pair (C_r, A_r) is one K·A-state variable, still a tree). Each region keeps the sum of its nodes' log-messages into C_r and of
+Sum-product on this tree (with place labels: on the joint of C_r, A_r, Λ_r) is exact (with τ > 0 the pair (C_r, A_r) is one K·A-state variable, still a tree). Each region keeps the sum of its nodes' log-messages into C_r and of
 its label observations' log-messages into Λ_r, so a new node or observation costs O(1) messages (one
 (K, A) product and a K-vector add); the marginals of C_r and Λ_r are then two (K, L) contractions.
 Splits and retractions recompute the affected regions from their members' stored messages; merges add
@@ -86,6 +92,9 @@ class FactorGraphSemantics:
         self._evidence: dict[int, dict[tuple[str, bool], FloatArray]] = {}  # node → (source, builtin) → log e(a)
         self._node_msg: dict[int, FloatArray] = {}  # node → log message a_n → (C_r, A_r), (K, A)
         self._node_labels: dict[int, tuple[tuple[str, FloatArray], ...]] = {}  # node → ((key, log m_k(Λ)), ...)
+        self._place_labels: dict[int, tuple[tuple[str, FloatArray], ...]] = {}  # the same, coupled to z_n
+        self._joint_msg: dict[int, FloatArray] = {}  # node with place labels → log message into (C, A, Λ), (K, A, L)
+        self._joint_sum: dict[int, FloatArray] = {}  # region → Σ of its nodes' joint log messages, (K, A, L)
         self._key_nodes: dict[str, frozenset[int]] = {}
         self._app_sum: dict[int, FloatArray] = {}  # region → Σ log messages into (C_r, A_r), (K, A)
         self._lab_sum: dict[int, FloatArray] = {}  # region → Σ log messages into Λ_r
@@ -100,7 +109,10 @@ class FactorGraphSemantics:
         self._members.setdefault(region, []).append(node)
         self._app_sum.setdefault(region, self._zero_app())
         msg = self._node_msg.get(node)
-        if msg is not None:  # observed before it was placed
+        joint = self._joint_msg.get(node)
+        if joint is not None:  # a place label said before it was placed
+            self._joint_sum[region] = self._joint_sum[region] + joint if region in self._joint_sum else joint
+        elif msg is not None:  # observed before it was placed
             self._app_sum[region] = self._app_sum[region] + msg
         for _, lm in self._node_labels.get(node, ()):
             self._lab_sum[region] = self._lab_sum.get(region, 0.0) + lm
@@ -125,6 +137,9 @@ class FactorGraphSemantics:
         self._app_sum[keep] = self._app_sum.get(keep, self._zero_app()) + self._app_sum.pop(absorb, self._zero_app())
         if absorb in self._lab_sum:
             self._lab_sum[keep] = self._lab_sum.get(keep, 0.0) + self._lab_sum.pop(absorb)
+        if absorb in self._joint_sum:
+            other = self._joint_sum.pop(absorb)
+            self._joint_sum[keep] = self._joint_sum[keep] + other if keep in self._joint_sum else other
         self._beliefs.pop(keep, None)
         self._beliefs.pop(absorb, None)
 
@@ -134,8 +149,11 @@ class FactorGraphSemantics:
     def _recompute(self, region: int) -> None:
         app = self._zero_app()
         lab: FloatArray | None = None
+        joint: FloatArray | None = None
         for n in self._members.get(region, []):
-            if n in self._node_msg:
+            if n in self._joint_msg:
+                joint = self._joint_msg[n] if joint is None else joint + self._joint_msg[n]
+            elif n in self._node_msg:
                 app = app + self._node_msg[n]
             for _, lm in self._node_labels.get(n, ()):
                 lab = lm if lab is None else lab + lm
@@ -144,6 +162,10 @@ class FactorGraphSemantics:
             self._lab_sum.pop(region, None)
         else:
             self._lab_sum[region] = lab
+        if joint is None:
+            self._joint_sum.pop(region, None)
+        else:
+            self._joint_sum[region] = joint
         self._beliefs.pop(region, None)
 
     # -- observations ----------------------------------------------------------------------
@@ -217,6 +239,11 @@ class FactorGraphSemantics:
         old = self._node_msg.get(node)
         self._node_msg[node] = new
         r = self._region_of.get(node)
+        if node in self._place_labels:  # its message is the joint one (rare: one per egocentric utterance)
+            self._joint_msg[node] = self._joint_message(node)
+            if r is not None:
+                self._recompute(r)
+            return
         if incremental and r is not None:
             self._app_sum[r] = self._app_sum[r] + (new if old is None else new - old)
             self._beliefs.pop(r, None)
@@ -237,6 +264,42 @@ class FactorGraphSemantics:
             self._lab_sum[r] = self._lab_sum.get(r, 0.0) + msg
             self._beliefs.pop(r, None)
 
+    def observe_place_label(self, node: int, label: str, correspondence: float, *, key: str) -> None:
+        """λ_k = ``label`` about the place where ``node`` is (the egocentric "this is the kitchen"), P(Φ_k = 1) =
+        ``correspondence`` when that node belongs to its region's place (z_n = 1, see the module doc), else
+        uninformative. With τ = 1 every node shares the region's place and this is :meth:`observe_label`."""
+        if not 0.0 <= correspondence <= 1.0:
+            raise ValueError(f"correspondence must be in [0, 1], got {correspondence}")
+        w = self.model.label_index(label)
+        if w is None:
+            log.warning("label %r is not in the vocabulary: ignored", label)
+            return
+        msg = np.log(correspondence * self._co[:, w] + (1.0 - correspondence) / len(self.labels))
+        self._place_labels[node] = self._place_labels.get(node, ()) + ((key, msg),)
+        self._key_nodes[key] = self._key_nodes.get(key, frozenset()) | {node}
+        self._joint_msg[node] = self._joint_message(node)
+        r = self._region_of.get(node)
+        if r is not None:
+            self._recompute(r)
+
+    def _joint_message(self, node: int) -> FloatArray:
+        """log(τ e_n(A) Π_k m_k(Λ) + (1 − τ) Σ_a out(a | C) e_n(a) · L^−k), (K, A, L), for a node with place labels."""
+        e = self._node_evidence(node)
+        top = float(e.max())
+        ex = np.exp(e - top)
+        mix = self._outlier @ ex  # (K,)
+        msgs = [m for _, m in self._place_labels[node]]
+        lab = np.sum(msgs, axis=0)  # Σ_k log m_k(Λ), (L,)
+        lm = float(lab.max())
+        tau = self.appearance_correlation
+        inlier = tau * ex[None, :, None] * np.exp(lab - lm)[None, None, :]
+        outlier = (1.0 - tau) * mix[:, None, None] * np.exp(-len(msgs) * np.log(len(self.labels)) - lm)
+        return top + lm + np.log(np.maximum(inlier + outlier, _TINY))
+
+    def labels_at(self, node: int) -> tuple[tuple[str, FloatArray], ...]:
+        """Every label factor on ``node``: (key, log m_k(Λ)), region labels then place labels."""
+        return self._node_labels.get(node, ()) + self._place_labels.get(node, ())
+
     def retract(self, key: str) -> None:
         """Remove every label factor added under ``key``; its regions are recomputed from what remains."""
         nodes = self._key_nodes.pop(key, frozenset())
@@ -246,6 +309,14 @@ class FactorGraphSemantics:
                 self._node_labels[n] = kept
             else:
                 self._node_labels.pop(n, None)
+            if n in self._place_labels:
+                kept = tuple(item for item in self._place_labels[n] if item[0] != key)
+                if kept:
+                    self._place_labels[n] = kept
+                    self._joint_msg[n] = self._joint_message(n)
+                else:
+                    self._place_labels.pop(n)
+                    self._joint_msg.pop(n)
         for r in {self._region_of[n] for n in nodes if n in self._region_of}:
             self._recompute(r)
 
@@ -255,15 +326,29 @@ class FactorGraphSemantics:
         cached = self._beliefs.get(region)
         if cached is not None:
             return cached
-        alpha = self._log_prior + self._region_appearance(self._app_sum.get(region))  # into C from prior and nodes
         beta = self._lab_sum.get(region)
         if beta is None:
             beta = np.zeros(len(self.labels))
+        joint = self._joint_sum.get(region)
+        if joint is not None:  # place labels: C, A, Λ are marginalised jointly
+            j = self._joint_log(region, joint, beta)
+            j = np.exp(j - j.max())
+            pc, pl = j.sum(axis=(1, 2)), j.sum(axis=(0, 1))
+            out = (pc / pc.sum(), pl / pl.sum())
+            self._beliefs[region] = out
+            return out
+        alpha = self._log_prior + self._region_appearance(self._app_sum.get(region))  # into C from prior and nodes
         mu = _logsumexp_rows(beta, self._psi.T)  # Λ → C
         nu = _logsumexp_rows(alpha, self._psi)  # C → Λ
         out = (_normalise_log(alpha + mu), _normalise_log(beta + nu))
         self._beliefs[region] = out
         return out
+
+    def _joint_log(self, region: int, joint: FloatArray, beta: FloatArray) -> FloatArray:
+        """log of the region's unnormalised joint over (C, A, Λ), (K, A, L)."""
+        app = self._app_sum.get(region, self._zero_app())
+        cat_app = self._log_prior[:, None] + self._log_app + app  # (K, A)
+        return cat_app[:, :, None] + np.log(np.maximum(self._psi, _TINY))[:, None, :] + beta[None, None, :] + joint
 
     def _region_appearance(self, app_sum: FloatArray | None) -> FloatArray:
         """log Σ_A P(A | C) exp(Σ_n log-message(C, A)) for every C: A_r summed out, (K,)."""
@@ -283,6 +368,8 @@ class FactorGraphSemantics:
         """P(a_n | all evidence), over the model's appearance classes (the per-node marginal)."""
         e = self._node_evidence(node)
         r = self._region_of.get(node)
+        if r is not None and (r in self._joint_sum or node in self._joint_msg):
+            return self._appearance_distribution_joint(node, r, e)
         # J(C, A): everything but this node's own message, i.e. prior, label message Λ → C, P(A | C), other nodes.
         j = self._log_prior[:, None] + self._log_app
         if r is not None:
@@ -296,6 +383,30 @@ class FactorGraphSemantics:
         # Sent back to a_n: τ · [a = A_r] + (1 − τ) · outlier(a | C).
         w = tau * j.sum(axis=0) + (1.0 - tau) * (j.sum(axis=1) @ self._outlier)
         return _normalise_log(e + np.log(np.maximum(w, _TINY)))
+
+    def _appearance_distribution_joint(self, node: int, r: int, e: FloatArray) -> FloatArray:
+        """:meth:`appearance_distribution` in a region with place labels: everything but the node's own message
+        on (C, A, Λ), then sent back through its switch z_n (with its own place labels on the inlier branch)."""
+        beta = self._lab_sum.get(r)
+        beta = np.zeros(len(self.labels)) if beta is None else beta
+        joint = self._joint_sum.get(r)
+        own_joint = self._joint_msg.get(node)
+        if own_joint is not None:
+            joint = None if joint is None else joint - own_joint
+        j = self._joint_log(r, np.zeros((1, 1, 1)) if joint is None else joint, beta)
+        if own_joint is None:
+            own = self._node_msg.get(node)
+            if own is not None:
+                j = j - own[:, :, None]
+            lab, k = np.zeros(len(self.labels)), 0
+        else:
+            lab = np.sum([m for _, m in self._place_labels[node]], axis=0)
+            k = len(self._place_labels[node])
+        j = np.exp(j - j.max())
+        tau = self.appearance_correlation
+        inlier = (j * np.exp(lab - lab.max())[None, None, :]).sum(axis=(0, 2))  # (A,): a_n = A_r
+        outlier = j.sum(axis=(1, 2)) @ self._outlier * np.exp(-k * np.log(len(self.labels)) - lab.max())
+        return _normalise_log(e + np.log(np.maximum(tau * inlier + (1.0 - tau) * outlier, _TINY)))
 
     @property
     def appearance_classes(self) -> tuple[str, ...]:
@@ -314,6 +425,9 @@ class FactorGraphSemantics:
         new._evidence = dict(self._evidence)
         new._node_msg = dict(self._node_msg)
         new._node_labels = dict(self._node_labels)
+        new._place_labels = dict(self._place_labels)
+        new._joint_msg = dict(self._joint_msg)
+        new._joint_sum = dict(self._joint_sum)
         new._key_nodes = dict(self._key_nodes)
         new._app_sum = dict(self._app_sum)
         new._lab_sum = dict(self._lab_sum)

@@ -27,14 +27,16 @@ def small_model(**over):  # 3 categories, 5 labels, 2 appearance classes
     return parse_semantic_model(data)
 
 
-def brute_force(model, node_obs, label_obs, tau=None, outliers="category"):
+def brute_force(model, node_obs, label_obs, tau=None, outliers="category", place_obs=()):
     """Enumerate C, Λ, every a_n, every l (one per classifier output) and every Φ_k; return (P(C), P(Λ)).
 
     With ``tau`` (appearance correlation) also the region appearance A_r ~ P(A | C) and per node a switch
-    z_n ~ Bernoulli(τ): z_n = 1 → a_n = A_r, z_n = 0 → a_n ~ P(a | C) (the generative model, enumerated)."""
+    z_n ~ Bernoulli(τ): z_n = 1 → a_n = A_r, z_n = 0 → a_n ~ P(a | C) (the generative model, enumerated).
+    ``place_obs`` (word, ρ, node): a label about node's place, informative only when z_node = 1."""
     k, nl, na = len(model.category_names), len(model.label_names), len(model.appearance_classes)
     shape = [k, nl] + [na] * len(node_obs)
     obs_vars = [(i, src, q) for i, obs in enumerate(node_obs) for src, q in obs]
+    label_obs = list(label_obs) + [(w, r) for w, r, _ in place_obs]
     shape += [na] * len(obs_vars) + [2] * len(label_obs)
     if tau is not None:
         shape += [na] + [2] * len(node_obs)
@@ -73,7 +75,14 @@ def brute_force(model, node_obs, label_obs, tau=None, outliers="category"):
         w = model.label_index(word)
         # Φ=1: P(w | Λ) co-occurrence; Φ=0: uniform 1/L; P(Φ).
         lik = np.stack([np.full(nl, 1.0 / nl), model.cooccurrence[:, w]], axis=1)  # (L, 2)
-        nonlocal_joint[0] = nonlocal_joint[0] * factor([1, base + j], lik) * factor([base + j], np.array([1 - rho, rho]))
+        place = j - (len(label_obs) - len(place_obs))
+        if place >= 0:  # z_n = 0: the word is about another place, uniform whatever Φ
+            z_ax = ax_region + 1 + place_obs[place][2]
+            lik = np.stack([np.full((nl, 2), 1.0 / nl), lik], axis=2)  # (L, Φ, z)
+            nonlocal_joint[0] = nonlocal_joint[0] * factor([1, base + j, z_ax], lik)
+        else:
+            nonlocal_joint[0] = nonlocal_joint[0] * factor([1, base + j], lik)
+        nonlocal_joint[0] = nonlocal_joint[0] * factor([base + j], np.array([1 - rho, rho]))
     j = nonlocal_joint[0]
     pc = j.sum(axis=tuple(range(1, nd)))
     pl = j.sum(axis=tuple([0] + list(range(2, nd))))
@@ -132,6 +141,76 @@ def test_correlated_appearance_equals_brute_force(seed, tau, outliers):
     np.testing.assert_allclose(sem.label_distribution(0), pl, atol=1e-12)
     for i in range(n_nodes):
         np.testing.assert_allclose(sem.appearance_distribution(i), pa[i], atol=1e-12)
+
+
+@pytest.mark.parametrize("seed", range(8))
+@pytest.mark.parametrize("tau", [0.0, 0.6, 0.94, 1.0])
+def test_place_labels_equal_brute_force(seed, tau):
+    """Egocentric labels coupled to their node's switch z_n, with region labels beside them; then a retraction."""
+    rng = np.random.default_rng(300 + seed)
+    model = small_model()
+    n_nodes = int(rng.integers(1, 4))
+    node_obs = [[(str(src), rng.dirichlet(np.ones(2))) for src in rng.choice(["laser", "camera"], size=int(rng.integers(0, 3)))]
+                for _ in range(n_nodes)]
+    words = ["hall", "corridor", "office", "lab", "workshop"]
+    label_obs = [(str(rng.choice(words)), float(rng.uniform(0.1, 0.95))) for _ in range(int(rng.integers(0, 2)))]
+    place_obs = [(str(rng.choice(words)), float(rng.uniform(0.1, 0.95)), int(rng.integers(n_nodes)))
+                 for _ in range(int(rng.integers(1, 3)))]
+    sem = _fed(FactorGraphSemantics(model, appearance_correlation=tau, appearance_outliers="marginal"), model, node_obs,
+               label_obs, rng)
+    for j, (word, rho, node) in enumerate(place_obs):
+        sem.observe_place_label(node, word, rho, key=f"p{j}")
+    pc, pl, pa = brute_force(model, node_obs, label_obs, tau=tau, outliers="marginal", place_obs=place_obs)
+    np.testing.assert_allclose(sem.category_distribution(0), pc, atol=1e-10)
+    np.testing.assert_allclose(sem.label_distribution(0), pl, atol=1e-10)
+    for i in range(n_nodes):
+        np.testing.assert_allclose(sem.appearance_distribution(i), pa[i], atol=1e-10)
+    sem.retract("p0")
+    pc, pl, pa = brute_force(model, node_obs, label_obs, tau=tau, outliers="marginal", place_obs=place_obs[1:])
+    np.testing.assert_allclose(sem.category_distribution(0), pc, atol=1e-10)
+    np.testing.assert_allclose(sem.label_distribution(0), pl, atol=1e-10)
+
+
+def test_place_label_at_an_outlier_node_moves_a_corridor_region_less():
+    """A lab named while its node sits in a long corridor's region: that node (laser and camera: open area) does
+    not look like the corridor, so the label is likely about another place (z_n = 0) and moves the corridor's
+    category less than the same label as a region label does."""
+    model = default_semantic_model()
+    hall = model.category_names.index("hallway")
+    out = {}
+    for how in ("none", "region", "place"):
+        sem = FactorGraphSemantics(model, appearance_correlation=0.94, appearance_outliers="marginal")
+        for i in range(30):
+            sem.add_node(i, 0)
+            sem.observe_appearance(i, "laser", {"hallway": 0.9, "room": 0.05, "open_area": 0.05})
+        sem.add_node(30, 0)
+        for src in ("laser", "camera"):
+            sem.observe_appearance(30, src, {"open_area": 0.95, "room": 0.03, "hallway": 0.02})
+        if how == "region":
+            sem.observe_label(30, "lab", 0.8, key="u")
+        elif how == "place":
+            sem.observe_place_label(30, "lab", 0.8, key="u")
+        out[how] = sem.category_distribution(0)[hall]
+    assert out["none"] - out["place"] < 0.5 * (out["none"] - out["region"])
+
+
+def test_place_label_follows_its_node_when_the_room_splits_off():
+    model = default_semantic_model()
+    lab = model.label_names.index("lab")
+    sem = FactorGraphSemantics(model, appearance_correlation=0.94, appearance_outliers="marginal")
+    for i in range(10):
+        sem.add_node(i, 0)
+        sem.observe_appearance(i, "laser", {"hallway": 0.9, "room": 0.05, "open_area": 0.05})
+    for i in range(10, 14):
+        sem.add_node(i, 0)
+        sem.observe_appearance(i, "laser", {"open_area": 0.95, "room": 0.03, "hallway": 0.02})
+    sem.observe_place_label(12, "lab", 0.8, key="u")
+    inside = sem.label_distribution(0)[lab]
+    sem.split(0, 1, [10, 11, 12, 13])
+    own = sem.label_distribution(1)
+    assert int(np.argmax(own)) == lab and own[lab] > 2 * inside  # in its own room's region the label decides it
+    sem.merge(0, 1)
+    np.testing.assert_allclose(sem.label_distribution(0)[lab], inside, atol=1e-12)
 
 
 def test_correlated_appearance_saturates_while_independent_grows():

@@ -313,6 +313,11 @@ class TopologyConfig(_Section):
     search_xy_max: float = Field(4.0, gt=0.0, description="metres; largest (3 sigma of the relative pose, clipped)")
     search_theta_min_deg: float = Field(20.0, gt=0.0, description="degrees; smallest rotation window")
     search_theta_max_deg: float = Field(60.0, gt=0.0, description="degrees; largest rotation window")
+    match_workers: int | None = Field(
+        None, ge=1, description="processes for the region matches of one proposal round, this one included "
+        "(None: the available cores, at most 2; 1 in a multiprocessing child). Changes the wall time only: the "
+        "results are the same for any value (mapping/match_workers.py)"
+    )
     baseline: Literal["none", "fixed"] = Field("none", description="fixed = the old framework (Walter et al. 2013)")
     min_region_nodes: int = Field(2, ge=1, description="a bisection leaving a side smaller than this is not proposed")
     register_consecutive: bool = Field(

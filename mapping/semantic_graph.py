@@ -35,7 +35,7 @@ from mapping.region_bisection import bisection_probability
 from mapping.region_edges import sample_edges, semantic_prior, spatial_prior
 from mapping.semantic_layer import SemanticLayer
 from mapping.semantics.builtin import SceneClassifiers, observe_builtin, semantic_layer_factory, wants_builtin
-from mapping.shared_evidence import SharedEvidence
+from mapping.shared_evidence import MatchRequest, SharedEvidence
 from mapping.topology import Topology
 
 SemanticsFactory = Callable[[], SemanticLayer]
@@ -235,13 +235,18 @@ class SemanticGraphMapper:
             probs[rj] = px * ps
             windows[rj] = self._search_window(rel_cov if cfg.window_covariance == "relative" else self._summed_cov(p, ni, nj))
         accepted = []
-        for rj in sample_edges(probs, rng=self.rng, max_edges=cfg.max_edge_proposals):
+        sampled = sample_edges(probs, rng=self.rng, max_edges=cfg.max_edge_proposals)
+        # The round's matches all start from the estimate before any constraint: one batch (match_workers).
+        matches = self.evidence.match_regions_many([
+            MatchRequest(
+                topo.members[ri], topo.members[rj], p.est, windows[rj], ref_anchor=ends[rj][1],
+                cur_anchor=ends[rj][0] if cfg.edge_distance == "nearest_pair" else None,
+            )
+            for rj in sampled
+        ])
+        for rj, match in zip(sampled, matches):
             p.edges_tried += 1
             ni, nj = ends[rj]
-            match = self.evidence.match_regions(
-                topo.members[ri], topo.members[rj], p.est, window=windows[rj], ref_anchor=nj,
-                cur_anchor=ni if cfg.edge_distance == "nearest_pair" else None,
-            )
             if not match.result.converged:
                 continue
             self._own_poses(p)
@@ -265,15 +270,16 @@ class SemanticGraphMapper:
         # share of explained points than a revisit found by a proposed edge.
         adjacent: list[tuple[int, object]] = []
         if cfg.merge_adjacent_overlap is not None:
+            gated: list[tuple[int, MatchRequest]] = []
             for rj in sorted(existing - {rc}):
                 mj = self._anchor_node(p, rj, mi)
                 # The similarity gate reads cached overlaps; the region match is a correlative search: gate first.
                 if not self._similar(p, topo.members[ri], topo.members[rj], mi, mj):
                     continue
                 window = self._search_window(self._summed_cov(p, mi, mj))
-                match = self.evidence.match_regions(topo.members[ri], topo.members[rj], p.est, window=window, ref_anchor=mj)
-                if match.result.converged:
-                    adjacent.append((rj, match))
+                gated.append((rj, MatchRequest(topo.members[ri], topo.members[rj], p.est, window, ref_anchor=mj)))
+            found = self.evidence.match_regions_many([req for _, req in gated])
+            adjacent = [(rj, match) for (rj, _), match in zip(gated, found) if match.result.converged]
         # Merge test (§IV-A.3) against the regions just connected by an accepted edge and the adjacent ones
         # that passed the similarity gate above. "...whether it is possible to merge with each region to which
         # it is connected": every region that passes joins one region (the best-fitting keeps its id), so a

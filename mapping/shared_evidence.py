@@ -28,14 +28,12 @@ from mapping.particle_weights import scan_log_likelihood, subsample
 from mapping.pose_graph import odometry_sigmas
 from mapping.region_bisection import Bisection, bisect
 from mapping.sensed_area import SensedArea, area_overlap, build_sensed_area
+from mapping.match_workers import MatchJob, MatchVerdict, resolve_workers, run_job, run_round
 from mapping.scan_matching import ReferenceScan, ScanMatchResult, match_scans, prepare_reference
 
 FloatArray = NDArray[np.float64]
 _MATCH_POINTS = 300  # points of a region cloud used to search a region match
 _REGISTER_POINTS = 90  # points of a scan registered to its node's scan
-_COVER_DISTANCE = 1.0  # metres: a point this close to the other region's cloud lies over that region
-_MIN_COVER = 0.3  # share of R_i's cloud that must lie over R_j for a region match to count
-_MIN_INLIERS = 40
 
 
 class _Lru(OrderedDict):
@@ -60,6 +58,31 @@ class RegionMatch:
     ref_cloud: FloatArray
     cur_cloud: FloatArray
     weak_direction: FloatArray | None = None  # unit (x, y) the match cannot fix (a corridor's axis), or None
+
+
+@dataclass(frozen=True)
+class MatchRequest:
+    """One region match a particle asks for (arguments of :meth:`SharedEvidence.match_regions`)."""
+
+    cur: list[int]
+    ref: list[int]
+    est: FloatArray
+    window: tuple[float, float] | None = None
+    ref_anchor: int | None = None
+    cur_anchor: int | None = None
+
+
+@dataclass(frozen=True)
+class _MatchPlan:
+    key: tuple[object, ...]
+    cur_node: int
+    cur_use: list[int]
+    ref_node: int
+    ref_use: list[int]
+    guess: FloatArray
+    xy: float
+    th: float
+    est: FloatArray
 
 
 def voxel_downsample(points: FloatArray, size: float) -> FloatArray:
@@ -268,76 +291,77 @@ class SharedEvidence:
         """Scan-match R_i (``cur``) to R_j (``ref``) from the particle's relative pose of their mean nodes.
 
         ``window`` is the correlative search half-width (metres, degrees), sized by the caller from the
-        pose uncertainty. Two regions rarely cover the same extent, so the match is judged on the part of
-        R_i's cloud that lies over R_j's (points within ``_COVER_DISTANCE`` of it): at least
-        ``region_match_fitness`` of those must be inliers, and they must be a fair share of R_i's cloud.
+        pose uncertainty; the verdict is :func:`mapping.match_workers.judge`'s.
         """
-        cur_node, cur_use = self._cloud_nodes(cur, est, cur_anchor)
-        ref_node, ref_use = self._cloud_nodes(ref, est, ref_anchor)
-        guess = between(est[ref_node], est[cur_node])
+        return self.match_regions_many([MatchRequest(cur, ref, est, window, ref_anchor, cur_anchor)])[0]
+
+    def match_regions_many(self, requests: list[MatchRequest]) -> list[RegionMatch]:
+        """The matches of one proposal round, as :meth:`match_regions` one after another would return them.
+
+        The round's cache misses run side by side (:mod:`mapping.match_workers`); the cache is then read and
+        written in request order exactly as one request at a time would, so the results do not depend on the
+        number of workers (a key seen earlier in the round, or evicted by a result of the round, is handled as
+        the sequential order would)."""
+        plans = [self._plan(r) for r in requests]
+        todo: dict[tuple[object, ...], _MatchPlan] = {}
+        for plan in plans:
+            if plan.key not in self._matches and plan.key not in todo:
+                todo[plan.key] = plan
+        jobs = [self._job(plan) for plan in todo.values()]
+        workers = resolve_workers(self.config.topology.match_workers)
+        computed = dict(zip(todo, run_round(jobs, self._run_local, workers=workers)))
+        out = []
+        for plan in plans:
+            match = self._matches.get(plan.key)
+            if match is None:
+                result, weak = computed.get(plan.key) or self._run_local(self._job(plan))
+                match = RegionMatch(
+                    ref_node=plan.ref_node, cur_node=plan.cur_node, result=result,
+                    ref_cloud=self._cloud(plan.ref_node, plan.ref_use, plan.est)[1],
+                    cur_cloud=self._cloud(plan.cur_node, plan.cur_use, plan.est)[1], weak_direction=weak,
+                )
+                self._matches.put(plan.key, match)
+            out.append(match)
+        return out
+
+    def _plan(self, r: MatchRequest) -> _MatchPlan:
+        cur_node, cur_use = self._cloud_nodes(r.cur, r.est, r.cur_anchor)
+        ref_node, ref_use = self._cloud_nodes(r.ref, r.est, r.ref_anchor)
+        guess = between(r.est[ref_node], r.est[cur_node])
         sm = self.config.scan_match
-        xy, th = window or (sm.search_window_xy, sm.search_window_theta_deg)
+        xy, th = r.window or (sm.search_window_xy, sm.search_window_theta_deg)
         bucket = tuple(np.round(guess / np.array([0.2, 0.2, 0.05])).astype(int).tolist())
-        key = (tuple(cur), tuple(ref), cur_node, ref_node, bucket, round(xy, 1), round(th))
-        hit = self._matches.get(key)
-        if hit is not None:
-            return hit
-        _, cur_cloud = self._cloud(cur_node, cur_use, est)
-        ref_key, ref_cloud = self._cloud(ref_node, ref_use, est)
-        # The current cloud is thinned for the search (its cost is linear in the points); the
-        # reference keeps full density, which is what the likelihood field and normals need.
-        probe = subsample(voxel_downsample(cur_cloud, 0.1), _MATCH_POINTS)
+        key = (tuple(r.cur), tuple(r.ref), cur_node, ref_node, bucket, round(xy, 1), round(th))
+        return _MatchPlan(key, cur_node, cur_use, ref_node, ref_use, guess, xy, th, r.est)
+
+    def _job(self, plan: _MatchPlan) -> MatchJob:
+        """The plan's search: the current cloud thinned (the search cost is linear in its points), the
+        reference at full density (what the likelihood field and normals need)."""
+        _, cur_cloud = self._cloud(plan.cur_node, plan.cur_use, plan.est)
+        ref_key, ref_cloud = self._cloud(plan.ref_node, plan.ref_use, plan.est)
+        sm = self.config.scan_match
         cfg = sm.model_copy(
             update={
-                "min_fitness": 0.0, "correlative": "always", "search_window_xy": xy, "search_window_theta_deg": th,
-                "search_step_theta_deg": 2.0 if th <= 40.0 else 3.0, "search_resolution": 0.05 if xy <= 1.5 else 0.1,
+                "min_fitness": 0.0, "correlative": "always", "search_window_xy": plan.xy,
+                "search_window_theta_deg": plan.th, "search_step_theta_deg": 2.0 if plan.th <= 40.0 else 3.0,
+                "search_resolution": 0.05 if plan.xy <= 1.5 else 0.1,
             }
         )
-        reference = self._references.get((ref_key, cfg.search_resolution))
+        verdict = MatchVerdict(
+            inlier_distance=sm.inlier_distance, min_conditioning=sm.min_conditioning,
+            accept_degenerate=self.config.topology.accept_degenerate,
+            region_match_fitness=self.config.topology.region_match_fitness,
+        )
+        probe = subsample(voxel_downsample(cur_cloud, 0.1), _MATCH_POINTS)
+        return MatchJob(ref_cloud, probe, plan.guess, cfg, verdict, reference_key=ref_key)
+
+    def _run_local(self, job: MatchJob) -> tuple[ScanMatchResult, FloatArray | None]:
+        key = (job.reference_key, job.config.search_resolution)
+        reference = self._references.get(key)
         if reference is None:  # KD-tree, normals and (built on first use) likelihood field of this cloud
-            reference = prepare_reference(ref_cloud, config=cfg)
-            self._references.put((ref_key, cfg.search_resolution), reference)
-        raw = match_scans(reference, probe, initial=guess, config=cfg)
-        result, weak = self._judge(raw, reference, probe)
-        match = RegionMatch(
-            ref_node=ref_node, cur_node=cur_node, result=result, ref_cloud=ref_cloud, cur_cloud=cur_cloud,
-            weak_direction=weak,
-        )
-        self._matches.put(key, match)
-        return match
-
-    def _judge(
-        self, res: ScanMatchResult, reference: ReferenceScan, probe: FloatArray
-    ) -> tuple[ScanMatchResult, FloatArray | None]:
-        """Region-match verdict: ICP converged (steps, RMSE, conditioning) and the overlap-restricted fitness holds.
-
-        A degenerate match (two stretches of one corridor: ICP can slide along its axis, so it may also run
-        out of iterations) still proves that the regions are the same place, which is what a region edge
-        asserts; with ``TopologyConfig.accept_degenerate`` it is accepted and its weak direction returned, so
-        that the pose-graph constraint can leave that direction free (:meth:`SemanticGraphMapper._edge_information`).
-        """
-        q = transform_points(res.pose, probe)
-        d, _ = reference.tree.query(q, distance_upper_bound=_COVER_DISTANCE)
-        near = np.isfinite(d)
-        inliers = int((d <= self.config.scan_match.inlier_distance).sum())
-        covered = float(near.mean()) if len(near) else 0.0
-        fitness = inliers / max(int(near.sum()), 1)
-        reasons = [r.strip() for r in res.reason.split(";") if r.strip()]
-        weak: FloatArray | None = None
-        if res.conditioning < self.config.scan_match.min_conditioning and self.config.topology.accept_degenerate:
-            reasons = [r for r in reasons if not r.startswith(("degenerate", "no convergence"))]
-            ev, vec = np.linalg.eigh(res.information[:2, :2])
-            weak = vec[:, 0] / np.linalg.norm(vec[:, 0])
-        if covered < _MIN_COVER:
-            reasons.append(f"only {covered:.2f} of the cloud over the other region")
-        if fitness < self.config.topology.region_match_fitness or inliers < _MIN_INLIERS:
-            reasons.append(f"overlap fitness {fitness:.2f} ({inliers} inliers)")
-        verdict = ScanMatchResult(
-            pose=res.pose, converged=not reasons, fitness=fitness, rmse=res.rmse, iterations=res.iterations,
-            information=res.information, conditioning=res.conditioning, used_correlative=res.used_correlative,
-            reason="; ".join(reasons),
-        )
-        return verdict, weak
+            reference = prepare_reference(job.reference_cloud, config=job.config)
+            self._references.put(key, reference)
+        return run_job(job, reference)
 
     def explains(self, match: RegionMatch, n_cur: int, n_ref: int, *, share: float | None = None) -> bool:
         """Merge test: a ``share`` (default ``merge_overlap``) of the smaller region's points lies within

@@ -5,7 +5,11 @@ from __future__ import annotations
 import io
 import multiprocessing as mp
 import pickle
+import signal
 import struct
+import subprocess
+import sys
+import time
 
 import numpy as np
 import pytest
@@ -120,3 +124,32 @@ def test_a_multiprocessing_child_matches_in_its_own_process() -> None:
     assert queue.get(timeout=60) == 1
     proc.join()
     assert match_workers.resolve_workers(3) == 3 and match_workers.resolve_workers(None) >= 1
+
+
+def _alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/status") as f:
+            state = next(line for line in f if line.startswith("State:"))
+    except (FileNotFoundError, ProcessLookupError):
+        return False
+    return "Z" not in state.split()[1]  # a zombie has exited
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_a_worker_ends_with_its_parent_even_after_kill_9() -> None:
+    script = (
+        "from mapping import match_workers; w = match_workers._workers(1)[0]; "
+        "print(w.proc.pid, flush=True); import time; time.sleep(120)"
+    )
+    parent = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
+    try:
+        worker = int(parent.stdout.readline())  # type: ignore[union-attr]
+        assert _alive(worker)
+        parent.send_signal(signal.SIGKILL)
+        parent.wait()
+        deadline = time.monotonic() + 10.0
+        while _alive(worker) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert not _alive(worker), f"worker {worker} outlived its killed parent"
+    finally:
+        parent.kill()

@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from mapping.events import ScanEvent
-from mapping.geometry import between
+from mapping.geometry import relative_xy
 
 FloatArray = NDArray[np.float64]
 
@@ -84,7 +84,6 @@ def covisibility(
     a: NodeView, pose_a: ArrayLike, b: NodeView, pose_b: ArrayLike, *, margin: float, min_aperture: float = 0.0
 ) -> float:
     """S_ab = 1 when either node sees the other's position (module docstring), else 0."""
-    pa, pb = np.asarray(pose_a, dtype=float), np.asarray(pose_b, dtype=float)
-    if a.sees(between(pa, pb)[:2], margin=margin, min_aperture=min_aperture):
+    if a.sees(relative_xy(pose_a, pose_b), margin=margin, min_aperture=min_aperture):
         return 1.0
-    return 1.0 if b.sees(between(pb, pa)[:2], margin=margin, min_aperture=min_aperture) else 0.0
+    return 1.0 if b.sees(relative_xy(pose_b, pose_a), margin=margin, min_aperture=min_aperture) else 0.0

@@ -43,6 +43,19 @@ def between(a: ArrayLike, b: ArrayLike) -> FloatArray:
     return compose(inverse(a), b)
 
 
+def relative_xy(a: ArrayLike, b: ArrayLike) -> tuple[float, float]:
+    """``between(a, b)[:2]`` for one pair, bit for bit (the same numpy float64 operations in the same order, on
+    scalars): about 10x faster where a hot loop needs only the position of ``b`` in ``a``'s frame."""
+    a0, a1, a2 = np.float64(a[0]), np.float64(a[1]), np.float64(a[2])  # type: ignore[index]
+    b0, b1 = np.float64(b[0]), np.float64(b[1])  # type: ignore[index]
+    c, s = np.cos(a2), np.sin(a2)
+    ix = -c * a0 - s * a1  # inverse(a)
+    iy = s * a0 - c * a1
+    ith = (-a2 + np.pi) % (2.0 * np.pi) - np.pi
+    c, s = np.cos(ith), np.sin(ith)  # compose(inverse(a), b)
+    return float(ix + c * b0 - s * b1), float(iy + s * b0 + c * b1)
+
+
 def interpolate(a: ArrayLike, b: ArrayLike, s: float) -> FloatArray:
     """Pose at fraction ``s`` in [0, 1] from ``a`` to ``b`` along the SE(2) geodesic ``a ⊕ exp(s·log(a⁻¹b))``."""
     d = between(a, b)

@@ -6,7 +6,7 @@ import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
 
-from mapping.geometry import between, compose, exp_map, interpolate, inverse, log_map, wrap_angle
+from mapping.geometry import between, compose, exp_map, interpolate, inverse, log_map, relative_xy, wrap_angle
 
 coord = st.floats(-50, 50, allow_nan=False)
 angle = st.floats(-np.pi, np.pi, allow_nan=False, exclude_max=True)
@@ -27,6 +27,21 @@ def test_inverse_cancels(p: np.ndarray) -> None:
 @given(pose, pose, pose)
 def test_compose_is_associative(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> None:
     assert _close(compose(compose(a, b), c), compose(a, compose(b, c)))
+
+
+@given(pose, pose)
+def test_relative_xy_is_between_bit_for_bit(a: np.ndarray, b: np.ndarray) -> None:
+    x, y = between(a, b)[:2]
+    assert relative_xy(a, b) == (x, y)  # exact: the co-visibility test is a threshold on these
+
+
+def test_relative_xy_is_between_bit_for_bit_on_many_poses() -> None:
+    rng = np.random.default_rng(0)
+    a = rng.uniform([-200, -200, -np.pi], [200, 200, np.pi], size=(20_000, 3))
+    b = a + rng.normal(0.0, [5.0, 5.0, 1.0], size=a.shape)
+    expected = between(a, b)[:, :2]
+    got = np.array([relative_xy(p, q) for p, q in zip(a, b)])
+    assert np.array_equal(got, expected)
 
 
 @given(pose, pose)

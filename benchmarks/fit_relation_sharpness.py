@@ -37,6 +37,7 @@ from mapping.pipeline import map_path  # noqa: E402
 OUT = ROOT / "benchmarks" / "results" / "fit_relation_sharpness.json"
 GRID = [0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0]
 FLOOR_GRID = [0.0, 0.01, 0.03, 0.1, 0.2, 0.3]
+SALIENCE_GRID: list[float | None] = [None, 5.0, 7.5, 10.0, 12.5, 15.0, 20.0, 30.0]
 
 
 def record_tour(tour: Path, language: dict) -> list[dict]:
@@ -70,9 +71,10 @@ def record_tour(tour: Path, language: dict) -> list[dict]:
         excluded = all(r is None for r, _ in lm_sets[0]) or lm_sets[0] == [(ctx.current, 1.0)]
         holds = referent_holds(mapper, truth, p, ctx.regions, ln["referent"])
         keep = (ctx.ids != ctx.current) if excluded else np.ones(len(ctx.regions), bool)
+        dist = np.linalg.norm(ctx.figures.centroids - ctx.viewer[:2], axis=1)
         latest[(p.id, key)] = {"relation": relation, "weights": weights, "scores": [c.tolist() for c in calls],
                                "same": [m.tolist() for m in state["same"]],
-                               "keep": keep.tolist(), "holds": holds}
+                               "keep": keep.tolist(), "holds": holds, "distance": dist.round(3).tolist()}
         return phi
 
     grounding._referent_scores, grounding.ground_clause, grounding.score = scores, clause, one
@@ -84,7 +86,8 @@ def record_tour(tour: Path, language: dict) -> list[dict]:
     return list(latest.values())
 
 
-def log_likelihood(cases: list[dict], gamma: float, nu: float, rho: float, floor: float = 0.0) -> float:
+def log_likelihood(cases: list[dict], gamma: float, nu: float, rho: float, floor: float = 0.0,
+                   salience: float | None = None) -> float:
     ll = []
     for c in cases:
         w = np.asarray(c["weights"])
@@ -93,6 +96,8 @@ def log_likelihood(cases: list[dict], gamma: float, nu: float, rho: float, floor
             continue
         s = np.where(np.asarray(c["same"], bool), 0.0, floor + (1.0 - floor) * s**gamma)
         phi = (w[:, None] * s).sum(axis=0) / w.sum() * np.asarray(c["keep"], float)
+        if salience is not None:
+            phi = phi * np.exp(-((np.asarray(c["distance"]) / salience) ** 2))
         hold = np.asarray(c["holds"], bool)
         total = float(phi.sum())
         if total <= 0.0:
@@ -145,12 +150,22 @@ def fit(by_rel: dict[str, list[dict]], out: Path, lo: int, hi: int, language: di
                      "mean_log_likelihood": table, "best_gamma": best, "mean_log_likelihood_at_1": table[1.0],
                      "joint_gamma_floor": {"gamma": float(bj.split(",")[0]), "floor": float(bj.split(",")[1]),
                                            "mean_log_likelihood": joint[bj]}}
-    report = {"seeds": [lo, hi], "language_overrides": language, "allocentric_correspondence": rho,
+    # one salience radius σ for all relations, each at its fitted γ (LanguageConfig.referent_salience)
+    n = sum(len(c) for c in by_rel.values())
+    sal = {}
+    for sigma in SALIENCE_GRID:
+        total = 0.0
+        for rel, cases in by_rel.items():
+            v = log_likelihood(cases, fits[rel]["best_gamma"], nu, rho, salience=sigma)
+            total += (0.0 if np.isnan(v) else v) * len(cases)
+        sal["none" if sigma is None else str(sigma)] = total / n
+    report = {"referent_salience": {"mean_log_likelihood": sal, "best": max(sal, key=lambda k: sal[k])},
+              "seeds": [lo, hi], "language_overrides": language, "allocentric_correspondence": rho,
               "unmapped_mass": nu, "fits": fits, "relation_sharpness": {r: f["best_gamma"] for r, f in fits.items()},
               "relation_floor_joint": {r: f["joint_gamma_floor"] for r, f in fits.items()}}
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(report, indent=1))
-    print(json.dumps(report["relation_sharpness"]))
+    print(json.dumps(report["relation_sharpness"]), json.dumps(report["referent_salience"]))
     for r, f in fits.items():
         print(r, f["clause_groundings"], {g: round(v, 3) for g, v in f["mean_log_likelihood"].items()},
               "joint", f["joint_gamma_floor"])

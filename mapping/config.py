@@ -379,7 +379,7 @@ class SemanticsConfig(_Section):
 #: often not a map region, docs/language.md). "down" keeps 1: its fit (γ = 8, the grid's edge) rests on 6
 #: utterances and would halve what an unambiguous "down the hall" gives its one room (score 0.9 → 0.43).
 FITTED_RELATION_SHARPNESS = {"across_from": 0.25, "at_end_of": 0.25, "behind": 4.0, "between": 0.25,
-                             "in_front_of": 2.0, "left_of": 1.5, "near": 0.25, "next_to": 0.25, "past": 0.25,
+                             "in_front_of": 2.0, "left_of": 1.5, "near": 0.25, "next_to": 1.5, "past": 0.5,
                              "right_of": 1.0}
 
 
@@ -418,6 +418,11 @@ class LanguageConfig(_Section):
         default_factory=lambda: dict(FITTED_RELATION_SHARPNESS), description="γ per canonical relation: "
         "p(rel | figure, landmark) = score^γ (1 when absent); the default is the maximum-likelihood fit of "
         "benchmarks/fit_relation_sharpness.py on simulated tours 100-111 (not the benchmark's; docs/language.md)"
+    )
+    referent_salience: float | None = Field(
+        10.0, gt=0.0, description="metres σ: a guide describes places near them, so the referent prior is "
+        "Φ(R_f) · exp(−(d_f/σ)²), d_f the distance from the robot to R_f's centroid (None: off); the maximum-"
+        "likelihood σ of benchmarks/fit_relation_sharpness.py on tours 100-111 (docs/language.md)"
     )
     relation_floor: dict[str, float] = Field(
         default_factory=dict, description="ε per canonical relation: p(rel | ·) = ε + (1 − ε) score^γ, the chance the "

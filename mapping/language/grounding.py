@@ -301,6 +301,9 @@ def allocentric_terms(p: Particle, clause: Clause, *, ctx: _Context, cfg: Langua
     phi = _referent_scores(ctx, clause.relation, lm_sets, halls)  # type: ignore[arg-type]
     if exclude_current:
         phi = np.where(ctx.ids == ctx.current, 0.0, phi)
+    if cfg.referent_salience is not None:  # the guide talks about places near them
+        d = np.linalg.norm(ctx.figures.centroids - ctx.viewer[:2], axis=1)
+        phi = phi * np.exp(-((d / cfg.referent_salience) ** 2))
     if cfg.referent_prior:
         # P(referent = R | words) ∝ p(rel | R) · P(hear the figure word | R): a corridor segment beside the
         # hall is a poor referent of "the lounge" even when it is geometrically "down the hall".

@@ -267,3 +267,15 @@ def test_context_chain_matches_the_relation_model_on_all_regions() -> None:
     out = ground_parse(p, parse_utterance("the kitchen is at the end of the hall"), node=0, key="u", cfg=LanguageConfig())
     got = {n: out[0].regions.get(r, 0.0) for n, r in ids.items()}
     assert got["end_room"] > 2 * got["cut_room"] and got["end_room"] > got["far_room"]  # (flattened by γ = 0.25)
+
+
+def test_referent_salience_prefers_the_place_near_the_guide() -> None:
+    # near_room and far_room are equally "near the hall"; the guide stands at node 0, 3.6 m from one, 15.4 m from the other
+    out = {}
+    for sigma in (None, 10.0):
+        p, ids = build(LAYOUT)
+        g = ground_parse(p, parse_utterance("the kitchen is near the hallway"), node=0, key="u0",
+                         cfg=LanguageConfig(referent_salience=sigma))[0]
+        out[sigma] = (g.regions.get(ids["near_room"], 0.0), g.regions.get(ids["far_room"], 0.0))
+    assert out[None][0] == pytest.approx(out[None][1], rel=0.05)
+    assert out[10.0][0] > 3 * out[10.0][1]

@@ -420,9 +420,10 @@ class LanguageConfig(_Section):
         "benchmarks/fit_relation_sharpness.py on simulated tours 100-111 (not the benchmark's; docs/language.md)"
     )
     referent_salience: float | None = Field(
-        10.0, gt=0.0, description="metres σ: a guide describes places near them, so the referent prior is "
-        "Φ(R_f) · exp(−(d_f/σ)²), d_f the distance from the robot to R_f's centroid (None: off); the maximum-"
-        "likelihood σ of benchmarks/fit_relation_sharpness.py on tours 100-111 (docs/language.md)"
+        None, gt=0.0, description="metres σ: a guide describes places near them, so the referent prior is "
+        "Φ(R_f) · exp(−(d_f/σ)²), d_f the distance from the robot to R_f's centroid (None: off). The maximum-"
+        "likelihood σ on tours 100-111 is 10 m; off because it weakens the factor on well-fitting referents "
+        "(docs/language.md)"
     )
     relation_floor: dict[str, float] = Field(
         default_factory=dict, description="ε per canonical relation: p(rel | ·) = ε + (1 − ε) score^γ, the chance the "

@@ -70,6 +70,11 @@ class MatchJob:
     verdict: MatchVerdict
     reference_key: tuple[object, ...] | None = field(default=None, compare=False)  # the caller's cache key
 
+    @property
+    def content_key(self) -> tuple[bytes, float]:
+        """The reference's identity for a worker's cache: its cloud's bytes and the search grid."""
+        return (hashlib.sha1(self.reference_cloud.tobytes()).digest(), self.config.search_resolution)
+
 
 def judge(res: ScanMatchResult, reference: ReferenceScan, probe: FloatArray, v: MatchVerdict) -> tuple[ScanMatchResult, FloatArray | None]:
     """Region-match verdict: ICP converged (steps, RMSE, conditioning) and the overlap-restricted fitness holds.
@@ -114,17 +119,22 @@ def run_job(job: MatchJob, reference: ReferenceScan) -> tuple[ScanMatchResult, F
 
 # -- worker side ---------------------------------------------------------------------------------------
 _WORKER_REFERENCES: OrderedDict[tuple[bytes, float], ReferenceScan] = OrderedDict()
+_WORKER_CACHE = 16  # prepared references a worker keeps (first in, first out)
+
+
+def _remember(cache: OrderedDict[tuple[bytes, float], object], key: tuple[bytes, float], value: object) -> None:
+    cache[key] = value
+    while len(cache) > _WORKER_CACHE:
+        cache.popitem(last=False)
 
 
 def _remote(job: MatchJob) -> tuple[ScanMatchResult, FloatArray | None]:
     """In a worker: the job, with the reference prepared once per cloud (keyed by its content)."""
-    key = (hashlib.sha1(job.reference_cloud.tobytes()).digest(), job.config.search_resolution)
+    key = job.content_key
     ref = _WORKER_REFERENCES.get(key)
     if ref is None:
         ref = prepare_reference(job.reference_cloud, config=job.config)
-        _WORKER_REFERENCES[key] = ref
-        while len(_WORKER_REFERENCES) > 16:
-            _WORKER_REFERENCES.popitem(last=False)
+        _remember(_WORKER_REFERENCES, key, ref)
     return run_job(job, ref)
 
 
@@ -169,9 +179,12 @@ class _Worker:
         )
         assert self.proc.stdin is not None and self.proc.stdout is not None
         self._in, self._out = self.proc.stdin, self.proc.stdout
+        self.known: OrderedDict[tuple[bytes, float], object] = OrderedDict()  # mirrors the worker's cache
 
     def submit(self, job: MatchJob) -> None:
         _write_frame(self._in, job)
+        if job.content_key not in self.known:
+            _remember(self.known, job.content_key, None)
 
     def ready(self) -> bool:
         return bool(select.select([self._out], [], [], 0)[0])
@@ -241,19 +254,25 @@ def run_round(
     local: Callable[[MatchJob], tuple[ScanMatchResult, FloatArray | None]],
     *,
     workers: int,
+    prepared_here: Callable[[MatchJob], bool] | None = None,
 ) -> list[tuple[ScanMatchResult, FloatArray | None]]:
-    """Results of ``jobs`` in order: ``local`` runs jobs in this process from the front while (``workers`` > 1)
-    each worker process takes one job at a time from the back. A worker that fails hands its job back to
-    ``local`` and parallel rounds stop for this process (with a warning). A round that finds the workers busy
-    (another mapper's round, in another thread) runs in this process."""
+    """Results of ``jobs`` in order. ``local`` runs jobs in this process from the front of a queue while (``workers``
+    > 1) each worker process takes one job at a time from its back. The queue puts first the jobs whose reference
+    is prepared here (``prepared_here``) and last those a worker has prepared, so neither side builds a
+    likelihood field the other already holds. A worker that fails hands its job back to ``local`` and parallel
+    rounds stop for this process (with a warning). A round that finds the workers busy (another mapper's round,
+    in another thread) runs in this process."""
     if workers <= 1 or len(jobs) < 2 or _DISABLED or not _ROUND.acquire(blocking=False):
         return [local(j) for j in jobs]
     out: list[tuple[ScanMatchResult, FloatArray | None] | None] = [None] * len(jobs)
-    pending = deque(range(len(jobs)))
     lost: list[str] = []
     STATS["rounds"] += 1
     try:
         idle = _workers(workers - 1)
+        known = set().union(*(w.known for w in idle))
+        here = [prepared_here(j) if prepared_here else False for j in jobs]
+        rank = [0 if h else 2 if j.content_key in known else 1 for j, h in zip(jobs, here)]
+        pending = deque(sorted(range(len(jobs)), key=lambda i: (rank[i], i)))
         busy: list[tuple[int, _Worker]] = []
         while pending or busy:
             while idle and len(pending) > 1 and not lost:

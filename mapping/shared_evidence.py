@@ -309,7 +309,7 @@ class SharedEvidence:
                 todo[plan.key] = plan
         jobs = [self._job(plan) for plan in todo.values()]
         workers = resolve_workers(self.config.topology.match_workers)
-        computed = dict(zip(todo, run_round(jobs, self._run_local, workers=workers)))
+        computed = dict(zip(todo, run_round(jobs, self._run_local, workers=workers, prepared_here=self._prepared)))
         out = []
         for plan in plans:
             match = self._matches.get(plan.key)
@@ -354,6 +354,9 @@ class SharedEvidence:
         )
         probe = subsample(voxel_downsample(cur_cloud, 0.1), _MATCH_POINTS)
         return MatchJob(ref_cloud, probe, plan.guess, cfg, verdict, reference_key=ref_key)
+
+    def _prepared(self, job: MatchJob) -> bool:
+        return (job.reference_key, job.config.search_resolution) in self._references
 
     def _run_local(self, job: MatchJob) -> tuple[ScanMatchResult, FloatArray | None]:
         key = (job.reference_key, job.config.search_resolution)

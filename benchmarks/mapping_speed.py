@@ -134,7 +134,7 @@ def main() -> None:
     out.parent.mkdir(parents=True, exist_ok=True)
     out.with_suffix(".json").write_text(json.dumps(rows, indent=1) + "\n")
     lines = [
-        f"# Semantic-graph filter speed, {args.nodes}-node simulated tour (office_g), one thread, "
+        f"# Semantic-graph filter speed, {args.nodes}-node simulated tour (office_g), one thread per process, "
         f"iSAM2 relinearize threshold {rows[0]['relinearize_threshold'] if rows else '-'}",
         "",
         "| particles | processes | nodes | ms/node median | ms/node mean | median nodes 50-150 | median last 100 | growth "

@@ -25,12 +25,11 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from urban_common import fmt_pct, load_camvid_route, write_results  # noqa: E402
+from urban_common import camvid_slots, fmt_pct, write_results  # noqa: E402
 
 from mapping.config import UrbanConfig  # noqa: E402
 from mapping.urban.descriptors import descriptors  # noqa: E402
 from mapping.urban.evaluation import per_area_accuracy  # noqa: E402
-from mapping.urban.features import route_slots  # noqa: E402
 from mapping.urban.pipeline import cluster_descriptors  # noqa: E402
 
 ALPHAS = (2.0, 3.0, 4.0, 6.0, 8.0)
@@ -44,12 +43,10 @@ def complement(s: tuple[int, ...]) -> tuple[int, ...]:
 
 
 def main() -> None:
-    loaded = load_camvid_route()
+    loaded = camvid_slots()
     if loaded is None:
         return
-    route, truth = loaded
-    slots = route_slots(route, cfg=UrbanConfig())  # "auto": flat ground on this route (no depth)
-    slots_ip = route_slots(route, cfg=UrbanConfig(monocular="image_plane"))
+    truth, slots, slots_ip = loaded
     cases = {"case2 flat ground": descriptors(slots, case="case2"), "case1": descriptors(slots_ip, case="case1")}
     configs = [(a, kw) for a in ALPHAS for kw in GRAPHS]
     subsets = list(PAIRS) + [complement((h,)) for h in range(4)] + [(0, 1, 2, 3)]

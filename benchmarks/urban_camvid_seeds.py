@@ -34,13 +34,12 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from urban_common import fmt_pct, load_camvid_route, write_results  # noqa: E402
+from urban_common import camvid_slots, fmt_pct, write_results  # noqa: E402
 
 import mapping.urban.communities as communities  # noqa: E402
 from mapping.config import UrbanConfig  # noqa: E402
 from mapping.urban.descriptors import descriptors  # noqa: E402
 from mapping.urban.evaluation import per_area_accuracy  # noqa: E402
-from mapping.urban.features import route_slots  # noqa: E402
 from mapping.urban.pipeline import cluster_descriptors, communities_of_graph  # noqa: E402
 from mapping.urban.similarity import pairwise, prepare  # noqa: E402
 from mapping.urban.similarity_graph import SimilarityGraph, build_graph, revisit_edges  # noqa: E402
@@ -167,12 +166,10 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--blocks", type=int, default=20)
     args = ap.parse_args()
-    loaded = load_camvid_route()
+    loaded = camvid_slots()
     if loaded is None:
         return
-    route, truth = loaded
-    slots = route_slots(route, cfg=UrbanConfig())  # "auto": flat ground on this route (no depth)
-    slots_ip = route_slots(route, cfg=UrbanConfig(monocular="image_plane"))
+    truth, slots, slots_ip = loaded
     d2, d1 = descriptors(slots, case="case2"), descriptors(slots_ip, case="case1")
     payload: dict[str, object] = {"frames": len(truth)}
     lines = ["# CamVid route: seed stability of the score, and the remaining levers", "",

@@ -32,6 +32,19 @@ def load_camvid_route():  # type: ignore[no-untyped-def]
     return route, np.array([route.truth[n] for n in route.names])  # type: ignore[index]
 
 
+def camvid_slots():  # type: ignore[no-untyped-def]
+    """``(truth, slots, slots_image_plane)`` on the CamVid route: entity slots on the default centroids ("auto":
+    flat ground, the route has no depth) and on image-plane ones; None when the data is absent."""
+    from mapping.config import UrbanConfig
+    from mapping.urban.features import route_slots
+
+    loaded = load_camvid_route()
+    if loaded is None:
+        return None
+    route, truth = loaded
+    return truth, route_slots(route, cfg=UrbanConfig()), route_slots(route, cfg=UrbanConfig(monocular="image_plane"))
+
+
 def write_results(name: str, payload: dict[str, object], table: str) -> None:
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / f"{name}.json").write_text(json.dumps(payload, indent=1, default=float) + "\n")

@@ -248,15 +248,22 @@ class FactorGraphSemantics:
             self._app_sum[r] = self._app_sum[r] + (new if old is None else new - old)
             self._beliefs.pop(r, None)
 
-    def observe_label(self, node: int, label: str, correspondence: float, *, key: str) -> None:
-        """λ_k = ``label`` with P(Φ_k = 1) = ``correspondence`` on the region of ``node`` (§IV-C.2)."""
+    def _label_message(self, label: str, correspondence: float) -> FloatArray | None:
+        """log P(λ = ``label`` | Λ) with correspondence: log(ρ P(λ | Λ) + (1 − ρ)/L) over Λ, or None (with a
+        warning) for a word outside the vocabulary."""
         if not 0.0 <= correspondence <= 1.0:
             raise ValueError(f"correspondence must be in [0, 1], got {correspondence}")
         w = self.model.label_index(label)
         if w is None:
             log.warning("label %r is not in the vocabulary: ignored", label)
+            return None
+        return np.log(correspondence * self._co[:, w] + (1.0 - correspondence) / len(self.labels))  # type: ignore[no-any-return]
+
+    def observe_label(self, node: int, label: str, correspondence: float, *, key: str) -> None:
+        """λ_k = ``label`` with P(Φ_k = 1) = ``correspondence`` on the region of ``node`` (§IV-C.2)."""
+        msg = self._label_message(label, correspondence)
+        if msg is None:
             return
-        msg = np.log(correspondence * self._co[:, w] + (1.0 - correspondence) / len(self.labels))
         self._node_labels[node] = self._node_labels.get(node, ()) + ((key, msg),)
         self._key_nodes[key] = self._key_nodes.get(key, frozenset()) | {node}
         r = self._region_of.get(node)
@@ -268,13 +275,9 @@ class FactorGraphSemantics:
         """λ_k = ``label`` about the place where ``node`` is (the egocentric "this is the kitchen"), P(Φ_k = 1) =
         ``correspondence`` when that node belongs to its region's place (z_n = 1, see the module doc), else
         uninformative. With τ = 1 every node shares the region's place and this is :meth:`observe_label`."""
-        if not 0.0 <= correspondence <= 1.0:
-            raise ValueError(f"correspondence must be in [0, 1], got {correspondence}")
-        w = self.model.label_index(label)
-        if w is None:
-            log.warning("label %r is not in the vocabulary: ignored", label)
+        msg = self._label_message(label, correspondence)
+        if msg is None:
             return
-        msg = np.log(correspondence * self._co[:, w] + (1.0 - correspondence) / len(self.labels))
         self._place_labels[node] = self._place_labels.get(node, ()) + ((key, msg),)
         self._key_nodes[key] = self._key_nodes.get(key, frozenset()) | {node}
         self._joint_msg[node] = self._joint_message(node)

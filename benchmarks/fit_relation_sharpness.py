@@ -28,7 +28,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-from language_common import allocentric_truth, referent_holds, simulated_tour  # noqa: E402
+from language_common import allocentric_truth, referent_holds, referent_log_likelihood, simulated_tour  # noqa: E402
 import mapping.language.grounding as grounding  # noqa: E402
 from mapping.config import LanguageConfig, SemmapConfig  # noqa: E402
 from mapping.io.truth import read_truth  # noqa: E402
@@ -98,12 +98,9 @@ def log_likelihood(cases: list[dict], gamma: float, nu: float, rho: float, floor
         phi = (w[:, None] * s).sum(axis=0) / w.sum() * np.asarray(c["keep"], float)
         if salience is not None:
             phi = phi * np.exp(-((np.asarray(c["distance"]) / salience) ** 2))
-        hold = np.asarray(c["holds"], bool)
-        total = float(phi.sum())
-        if total <= 0.0:
-            continue
-        p_true = rho * float(phi[hold].sum()) / (total + nu) if hold.any() else 1.0 - rho * total / (total + nu)
-        ll.append(np.log(max(p_true, 1e-12)))
+        v = referent_log_likelihood(phi, c["holds"], nu, rho)
+        if v is not None:
+            ll.append(v)
     return float(np.mean(ll)) if ll else float("nan")
 
 

@@ -6,6 +6,8 @@ import subprocess
 from collections import Counter
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -35,3 +37,16 @@ def referent_holds(mapper, truth, p, regions: list[int], referent: object) -> li
         members = p.topology.members[r]
         holds.append(Counter(truth.at(mapper.nodes[i].t).region for i in members).most_common(1)[0][0] == referent)
     return holds
+
+
+def referent_log_likelihood(phi, hold, nu: float, rho: float) -> float | None:  # type: ignore[no-untyped-def]
+    """log P(the truth | one clause's referent scores ``phi``) under the grounding's referent prior
+    π_f = ρ Φ_f / (Σ Φ + ν): the mass on the true referent(s) ``hold``, or when none of the candidates is the
+    referent, 1 − Σ π ("not a mapped region"). None when no candidate scored."""
+    phi = np.asarray(phi, dtype=float)
+    hold = np.asarray(hold, dtype=bool)
+    total = float(phi.sum())
+    if total <= 0.0:
+        return None
+    p_true = rho * float(phi[hold].sum()) / (total + nu) if hold.any() else 1.0 - rho * total / (total + nu)
+    return float(np.log(max(p_true, 1e-12)))

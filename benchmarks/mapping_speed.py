@@ -80,7 +80,7 @@ def run_child(
         if len(mapper.nodes) >= nodes:
             break
     total = time.perf_counter() - start
-    worker_rss = max((_peak_rss_mb(w.proc.pid) for w in mw._WORKERS), default=0.0)
+    worker_rss = max((_peak_rss_mb(pid) for pid in mw.worker_pids()), default=0.0)
     mw.shutdown()
     ms = 1000 * np.array(per_node)
     early = ms[50:150] if len(ms) > 150 else ms

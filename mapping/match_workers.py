@@ -69,6 +69,14 @@ class MatchJob:
     config: ScanMatchConfig
     verdict: MatchVerdict
     reference_key: tuple[object, ...] | None = field(default=None, compare=False)  # the caller's cache key
+    current_cloud: FloatArray | None = field(default=None, compare=False, repr=False)  # R_i's full cloud, caller only
+
+    def __getstate__(self) -> dict[str, object]:
+        """A worker gets what it computes with: not the caller's cache key or R_i's full cloud."""
+        return {**self.__dict__, "reference_key": None, "current_cloud": None}
+
+    def __setstate__(self, state: dict[str, object]) -> None:
+        self.__dict__.update(state)
 
     @property
     def content_key(self) -> tuple[bytes, float]:
@@ -214,7 +222,7 @@ _WORKERS: list[_Worker] = []
 _LOCK = threading.Lock()  # guards _WORKERS
 _ROUND = threading.Lock()  # held by the round that is using the workers
 _DISABLED: list[str] = []  # why parallel rounds were switched off in this process, if they were
-STATS = {"rounds": 0, "remote_jobs": 0}  # parallel rounds run and jobs a worker returned, in this process
+STATS = {"remote_jobs": 0}  # jobs a worker returned, in this process
 
 
 def resolve_workers(setting: int | None) -> int:
@@ -229,6 +237,12 @@ def resolve_workers(setting: int | None) -> int:
     except AttributeError:  # not Linux
         cores = os.cpu_count() or 1
     return max(1, min(MAX_WORKERS, cores))
+
+
+def worker_pids() -> list[int]:
+    """Process ids of the running workers."""
+    with _LOCK:
+        return [w.proc.pid for w in _WORKERS]
 
 
 def _workers(extra: int) -> list[_Worker]:
@@ -266,7 +280,6 @@ def run_round(
         return [local(j) for j in jobs]
     out: list[tuple[ScanMatchResult, FloatArray | None] | None] = [None] * len(jobs)
     lost: list[str] = []
-    STATS["rounds"] += 1
     try:
         idle = _workers(workers - 1)
         known = set().union(*(w.known for w in idle))

@@ -307,18 +307,19 @@ class SharedEvidence:
         for plan in plans:
             if plan.key not in self._matches and plan.key not in todo:
                 todo[plan.key] = plan
-        jobs = [self._job(plan) for plan in todo.values()]
+        jobs = {key: self._job(plan) for key, plan in todo.items()}
         workers = resolve_workers(self.config.topology.match_workers)
-        computed = dict(zip(todo, run_round(jobs, self._run_local, workers=workers, prepared_here=self._prepared)))
+        found = run_round(list(jobs.values()), self._run_local, workers=workers, prepared_here=self._prepared)
+        computed = dict(zip(jobs, found))
         out = []
         for plan in plans:
             match = self._matches.get(plan.key)
             if match is None:
-                result, weak = computed.get(plan.key) or self._run_local(self._job(plan))
+                job = jobs.get(plan.key) or self._job(plan)  # not in the round: evicted by one of its results
+                result, weak = computed[plan.key] if plan.key in computed else self._run_local(job)
                 match = RegionMatch(
-                    ref_node=plan.ref_node, cur_node=plan.cur_node, result=result,
-                    ref_cloud=self._cloud(plan.ref_node, plan.ref_use, plan.est)[1],
-                    cur_cloud=self._cloud(plan.cur_node, plan.cur_use, plan.est)[1], weak_direction=weak,
+                    ref_node=plan.ref_node, cur_node=plan.cur_node, result=result, ref_cloud=job.reference_cloud,
+                    cur_cloud=job.current_cloud, weak_direction=weak,
                 )
                 self._matches.put(plan.key, match)
             out.append(match)
@@ -353,7 +354,7 @@ class SharedEvidence:
             region_match_fitness=self.config.topology.region_match_fitness,
         )
         probe = subsample(voxel_downsample(cur_cloud, 0.1), _MATCH_POINTS)
-        return MatchJob(ref_cloud, probe, plan.guess, cfg, verdict, reference_key=ref_key)
+        return MatchJob(ref_cloud, probe, plan.guess, cfg, verdict, reference_key=ref_key, current_cloud=cur_cloud)
 
     def _prepared(self, job: MatchJob) -> bool:
         return (job.reference_key, job.config.search_resolution) in self._references

@@ -29,6 +29,7 @@ from scipy import ndimage
 from scipy.spatial import cKDTree
 
 from mapping.config import ScanMatchConfig
+from mapping.correlative_kernel import branch_and_bound
 from mapping.events import ScanEvent
 
 FloatArray = NDArray[np.float64]
@@ -354,9 +355,13 @@ def correlative_search(
     *,
     initial: ArrayLike,
     config: ScanMatchConfig | None = None,
+    engine: str = "compiled",
 ) -> FloatArray:
     """Best pose ``(3,)`` of ``current`` on the reference's likelihood field, searched exhaustively
-    over the window around ``initial`` (rotations step by step; translations by branch and bound)."""
+    over the window around ``initial`` (rotations step by step; translations by branch and bound).
+
+    ``engine="compiled"`` runs the branch and bound in :mod:`mapping.correlative_kernel` (numba);
+    ``"numpy"`` the vectorised version below, kept as its reference: both return the same pose bit for bit."""
     cfg = config or (reference.config if isinstance(reference, ReferenceScan) else _DEFAULT)
     ref = reference if isinstance(reference, ReferenceScan) else prepare_reference(reference, config=cfg)
     cur = np.asarray(current, dtype=float).reshape(-1, 2)
@@ -380,6 +385,12 @@ def correlative_search(
     # every k × k block, the same poses (docs/semantic-graph-core.md).
     sizes = (2 * k, k, k // 2, 1) if k % 2 == 0 and k > 2 else (2 * k, k, 1)
     starts = np.arange(-half, half + 1, sizes[0])  # first fine offset of each top block
+    if engine == "compiled":
+        grids = tuple(np.ascontiguousarray(fld.pooled(size)) for size in sizes)
+        ti_, ox_, oy_ = branch_and_bound(grids, np.array(sizes, dtype=np.int64), ix0, iy0, starts, half, n_th)
+        return np.array([init[0] + ox_ * res, init[1] + oy_ * res, math.atan2(math.sin(thetas[ti_]), math.cos(thetas[ti_]))])
+    if engine != "numpy":
+        raise ValueError(f"engine must be 'compiled' or 'numpy', not {engine!r}")
     nx, ny = fld.fine.shape
     cx = np.clip(ix0[:, :, None] + starts[None, None, :], 0, nx - 1).transpose(0, 2, 1) * ny  # (n_theta, B, M)
     cy = np.clip(iy0[:, :, None] + starts[None, None, :], 0, ny - 1).transpose(0, 2, 1)

@@ -29,7 +29,6 @@ from scipy import ndimage
 from scipy.spatial import cKDTree
 
 from mapping.config import ScanMatchConfig
-from mapping.correlative_kernel import branch_and_bound
 from mapping.events import ScanEvent
 
 FloatArray = NDArray[np.float64]
@@ -386,6 +385,9 @@ def correlative_search(
     sizes = (2 * k, k, k // 2, 1) if k % 2 == 0 and k > 2 else (2 * k, k, 1)
     starts = np.arange(-half, half + 1, sizes[0])  # first fine offset of each top block
     if engine == "compiled":
+        # Imported here: numba and the compiled code cost ~100 MB, only in processes that really search.
+        from mapping.correlative_kernel import branch_and_bound
+
         grids = tuple(np.ascontiguousarray(fld.pooled(size)) for size in sizes)
         ti_, ox_, oy_ = branch_and_bound(grids, np.array(sizes, dtype=np.int64), ix0, iy0, starts, half, n_th)
         return np.array([init[0] + ox_ * res, init[1] + oy_ * res, math.atan2(math.sin(thetas[ti_]), math.cos(thetas[ti_]))])

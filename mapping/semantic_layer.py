@@ -59,6 +59,11 @@ class SemanticLayer(Protocol):
 
     def label_distribution(self, region: int) -> NDArray[np.float64]: ...
 
+    def state_token(self) -> bytes:
+        """Equal bytes for two layers only when every marginal and every later update is the same bit for bit
+        (narration grounding is done once per distinct state and replayed on the others)."""
+        ...
+
     def copy(self) -> SemanticLayer: ...
 
 
@@ -95,6 +100,9 @@ class UniformSemantics:
 
     def label_distribution(self, region: int) -> NDArray[np.float64]:
         return self._lab.copy()
+
+    def state_token(self) -> bytes:
+        return repr((self.categories, self.labels)).encode()  # no other state
 
     def copy(self) -> UniformSemantics:
         return self  # stateless: sharing is safe

@@ -21,12 +21,16 @@
   remains). A factor sits on a node, so splits and merges carry it with that node's region; because
   regions seen after an allocentric utterance may be its true referent, each new utterance re-grounds
   the earlier allocentric ones (retract, then ground on the current topology and poses).
+* **Identical particles** (resampled copies that have not diverged) are grounded once: the first of each group
+  of equal pose estimates, topology and ``state_token()`` is grounded and its label factors are replayed, in
+  order, on the others (:data:`DEDUPE_GROUNDING`; the same factors and groundings bit for bit).
 """
 
 from __future__ import annotations
 
+import itertools
 import logging
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -45,8 +49,16 @@ from mapping.language.relations import (
     score,
 )
 from mapping.particle import Particle
+from mapping.semantic_layer import SemanticLayer
+from mapping.topology import Topology
 
 log = logging.getLogger(__name__)
+#: :meth:`Narration._ground` grounds each distinct particle state once and replays its label factors on the
+#: particles whose state is identical (resampled copies that have not diverged); False grounds every particle on
+#: its own. Both give the same factors and groundings bit for bit (tests/language/test_grounding_dedupe.py).
+DEDUPE_GROUNDING = True
+#: One label factor a clause attached: (place label?, node, label, P(Φ = 1)), in the order it was attached.
+Attachment = tuple[bool, int, str, float]
 #: Relations that still mean something with the robot as landmark when the landmark word is unknown.
 _ROBOT_FALLBACK = PROJECTIVE | {"around", "near"}
 #: Relations measured along the landmark corridor as a whole (its continuing pieces joined, see relations.py).
@@ -216,9 +228,18 @@ def _referent_scores(ctx: _Context, relation: str, lm_sets: list[list[tuple[int 
     return total / norm if norm > 0 else total
 
 
+def _attach(sem: SemanticLayer, a: Attachment, key: str, record: list[Attachment] | None) -> None:
+    """Add label factor ``a`` to ``sem`` under ``key`` (and append it to ``record``)."""
+    place, node, label, rho = a
+    (getattr(sem, "observe_place_label") if place else sem.observe_label)(node, label, rho, key=key)
+    if record is not None:
+        record.append(a)
+
+
 def ground_clause(p: Particle, clause: Clause, *, node: int, key: str, cfg: LanguageConfig,
-                  ctx: _Context | None = None) -> ClauseGrounding:
-    """Add one clause's label factors to particle ``p`` (under ``key``) and say where they went."""
+                  ctx: _Context | None = None, record: list[Attachment] | None = None) -> ClauseGrounding:
+    """Add one clause's label factors to particle ``p`` (under ``key``) and say where they went; every factor
+    is also appended to ``record`` when given."""
     sem = p.semantics
     ctx = ctx or _Context(p, node, cfg)
     if clause.relation is None:  # egocentric: the region where the words were said
@@ -227,10 +248,10 @@ def ground_clause(p: Particle, clause: Clause, *, node: int, key: str, cfg: Lang
             lab = resolve_label(sem, fig)
             if lab is None:
                 return ClauseGrounding(label=fig, skipped="unknown_label")
-            place = getattr(sem, "observe_place_label", None) if cfg.egocentric_place else None
+            place = cfg.egocentric_place and hasattr(sem, "observe_place_label")
             # about the place of the node where it was said (coupled to that node's appearance switch, so a
             # room named from a node the segmentation put in a corridor's region barely moves the corridor)
-            (place or sem.observe_label)(node, lab.label, cfg.egocentric_correspondence, key=key)
+            _attach(sem, (place, node, lab.label, cfg.egocentric_correspondence), key, record)
             out.label = lab.label
             out.regions[ctx.current] = cfg.egocentric_correspondence
         return out
@@ -246,7 +267,7 @@ def ground_clause(p: Particle, clause: Clause, *, node: int, key: str, cfg: Lang
             region = terms.regions[int(i)]
             if region not in anchors:
                 anchors[region] = p.topology.mean_node(region, p.est)
-            sem.observe_label(anchors[region], lab, float(rho[i]), key=key)
+            _attach(sem, (False, anchors[region], lab, float(rho[i])), key, record)
             out.regions[region] = max(out.regions.get(region, 0.0), float(rho[i]))
     return out
 
@@ -342,12 +363,61 @@ def exclusive_correspondence(prior: NDArray[np.float64], heard: NDArray[np.float
     return prior / np.maximum(prior + n_labels * k, 1e-300)
 
 
-def ground_parse(p: Particle, parse: UtteranceParse, *, node: int, key: str, cfg: LanguageConfig) -> list[ClauseGrounding]:
-    """Every clause of a usable parse; a rejected parse adds nothing."""
+def ground_parse(p: Particle, parse: UtteranceParse, *, node: int, key: str, cfg: LanguageConfig,
+                 record: list[Attachment] | None = None) -> list[ClauseGrounding]:
+    """Every clause of a usable parse; a rejected parse adds nothing. The label factors attached, in order,
+    are appended to ``record`` when given (:func:`replay` adds them to an identical particle)."""
     if not parse.usable or node < 0 or node >= len(p.est):
         return []
     ctx = _Context(p, node, cfg)
-    return [ground_clause(p, c, node=node, key=key, cfg=cfg, ctx=ctx) for c in parse.clauses]
+    if record is None:  # the call a wrapped ground_clause (benchmarks/language_diagnostics.py) knows
+        return [ground_clause(p, c, node=node, key=key, cfg=cfg, ctx=ctx) for c in parse.clauses]
+    return [ground_clause(p, c, node=node, key=key, cfg=cfg, ctx=ctx, record=record) for c in parse.clauses]
+
+
+def replay(p: Particle, record: list[Attachment], key: str) -> None:
+    """Add the label factors another particle's :func:`ground_parse` attached (same calls, same order)."""
+    for a in record:
+        _attach(p.semantics, a, key, None)
+
+
+def _topology_token(t: Topology) -> bytes:
+    """Everything of a topology that grounding reads: node → region, each region's members in order, the
+    accepted edges (lengths first, so that the bytes decode one way)."""
+    regions = sorted(t.members)
+    sizes = np.array([(r, len(t.members[r])) for r in regions], np.int64)
+    flat = np.fromiter(itertools.chain.from_iterable(t.members[r] for r in regions), np.int64)
+    accepted = np.array(sorted(t.accepted), np.int64)
+    head = np.array([len(t.region_of), len(regions), len(accepted)], np.int64)
+    return b"".join((head.tobytes(), np.asarray(t.region_of, np.int64).tobytes(), sizes.tobytes(), flat.tobytes(),
+                     accepted.tobytes()))
+
+
+def identical_groups(particles: list[Particle]) -> list[list[int]]:
+    """Indices of ``particles`` grouped by identical state (pose estimates, topology, semantic layer): ground_parse
+    gives the same result and attaches the same factors on every particle of a group (each particle must own its
+    semantic layer object). A layer without ``state_token`` puts its particle in a group of its own."""
+    by_est: dict[tuple[tuple[int, ...], bytes], list[int]] = {}
+    for i, p in enumerate(particles):  # the pose estimates first: cheap, and most distinct particles differ there
+        by_est.setdefault((p.est.shape, np.ascontiguousarray(p.est, np.float64).tobytes()), []).append(i)
+    groups: list[list[int]] = []
+    for same_est in by_est.values():
+        by_state: dict[tuple[bytes, bytes], list[int]] = {}
+        for i in same_est:
+            token = getattr(particles[i].semantics, "state_token", None) if len(same_est) > 1 else None
+            if token is None:
+                groups.append([i])
+            else:
+                by_state.setdefault((_topology_token(particles[i].topology), token()), []).append(i)
+        groups.extend(by_state.values())
+    return sorted(groups)
+
+
+def _steps_wrapped() -> bool:
+    """Whether a tool has replaced one of the grounding steps of this module to look at every particle's clauses
+    (the fitting and diagnostics benchmarks wrap ground_clause, _referent_scores and score): then every particle
+    is grounded on its own, as without dedupe, so that the tool still sees each of them."""
+    return any(globals()[name] is not step for name, step in _STEPS.items())
 
 
 @dataclass
@@ -388,10 +458,30 @@ class Narration:
         return heard
 
     def _ground(self, particles: list[Particle], h: HeardUtterance, *, retract: bool) -> None:
-        for p in particles:
-            if retract:
+        """(Retract and) ground ``h`` in every particle: each group of identical particles (after retraction) is
+        grounded once and the factors replayed on the others (:data:`DEDUPE_GROUNDING`)."""
+        # Two particles holding one layer object (a stateless layer's copies) see each other's factors: one after
+        # the other then, as without dedupe.
+        if not DEDUPE_GROUNDING or _steps_wrapped() or len({id(p.semantics) for p in particles}) < len(particles):
+            for p in particles:
+                if retract:
+                    p.semantics.retract(h.key)
+                h.groundings[p.id] = ground_parse(p, h.parse, node=h.node, key=h.key, cfg=self.config)
+            return
+        if retract:  # before the state is compared: the old factors are no part of it
+            for p in particles:
                 p.semantics.retract(h.key)
-            h.groundings[p.id] = ground_parse(p, h.parse, node=h.node, key=h.key, cfg=self.config)
+        groups = identical_groups(particles)
+        out: dict[int, list[ClauseGrounding]] = {}
+        for group in groups:
+            record: list[Attachment] = []
+            first = particles[group[0]]
+            out[group[0]] = ground_parse(first, h.parse, node=h.node, key=h.key, cfg=self.config, record=record)
+            for i in group[1:]:
+                replay(particles[i], record, h.key)
+                out[i] = [replace(g, regions=dict(g.regions)) for g in out[group[0]]]
+        for i, p in enumerate(particles):  # in particle order, as without dedupe
+            h.groundings[p.id] = out[i]
 
     def withdraw(self, particles: list[Particle], key: str) -> None:
         """Retract one utterance's factors from every particle (the API's ``DELETE``)."""
@@ -406,6 +496,10 @@ class Narration:
         for h in self.heard.values():
             if not h.withdrawn and h.parse.kind == "allocentric":
                 self._ground(particles, h, retract=True)
+
+
+_STEPS = {"ground_clause": ground_clause, "allocentric_terms": allocentric_terms, "_referent_scores": _referent_scores,
+          "score": score}
 
 
 def narration_of(mapper: object) -> Narration:

@@ -34,6 +34,8 @@ and later built-in observations of that source are ignored.
 
 from __future__ import annotations
 
+import hashlib
+import itertools
 import logging
 
 import numpy as np
@@ -99,6 +101,9 @@ class FactorGraphSemantics:
         self._app_sum: dict[int, FloatArray] = {}  # region → Σ log messages into (C_r, A_r), (K, A)
         self._lab_sum: dict[int, FloatArray] = {}  # region → Σ log messages into Λ_r
         self._external: frozenset[str] = frozenset()
+        # Digest of every appearance observation in order (chained BLAKE2b): what _evidence and _node_msg hold,
+        # for state_token without hashing every node's evidence at each call.
+        self._evidence_digest = bytes(32)
         self._beliefs: dict[int, tuple[FloatArray, FloatArray]] = {}
 
     # -- topology --------------------------------------------------------------------------
@@ -202,9 +207,14 @@ class FactorGraphSemantics:
         key = (source, builtin)
         ev[key] = ev[key] + e if key in ev else e
         self._evidence[node] = ev
+        self._chain_evidence(repr((node, source, builtin)).encode() + b"\0" + e.tobytes())
         self._refresh_node(node)
 
+    def _chain_evidence(self, item: bytes) -> None:
+        self._evidence_digest = hashlib.blake2b(self._evidence_digest + item, digest_size=32).digest()
+
     def _drop_builtin(self, source: str) -> None:
+        self._chain_evidence(repr(("drop builtin", source)).encode())
         touched = [n for n, ev in self._evidence.items() if (source, True) in ev]
         for n in touched:
             ev = dict(self._evidence[n])
@@ -419,6 +429,37 @@ class FactorGraphSemantics:
         return self._region_of.get(node)
 
     # -- particles -------------------------------------------------------------------------------
+    def state_token(self) -> bytes:
+        """Bytes equal for two layers (of one model) only if every marginal and every future update is the same
+        bit for bit: narration grounding is done once per distinct token (``Narration._ground``).
+
+        Covered: each region's members in order (hence node → region), its three factor sums (into (C, A), Λ and
+        the (C, A, Λ) joint: their bits depend on the order they were summed in, so they are compared, not
+        rebuilt), every region and place label factor with its key, the joint messages, which nodes each key
+        touches, the external sources, τ, the outlier mode and the model object. The appearance evidence (and
+        the per-node messages made from it) enters as the chained digest of every observation in order, so two
+        layers fed the same observations in another order count as different, and the digest (256-bit BLAKE2b)
+        is the one place where equality is assumed from a hash. Not covered: the belief cache (a function of the
+        sums)."""
+        regions = sorted(self._members)
+        parts = [self._evidence_digest, repr((self.appearance_correlation, self.appearance_outliers, id(self.model),
+                                              sorted(self._external), regions)).encode(), b"\0"]
+        sums = [[table.get(r) for r in regions] for table in (self._app_sum, self._lab_sum, self._joint_sum)]
+        # per region: its size and which sums it has; then every member, then the sums (each of a fixed shape)
+        head = [(len(self._members[r]), *(s[i] is not None for s in sums)) for i, r in enumerate(regions)]
+        parts.append(np.array(head, np.int64).tobytes())
+        parts.append(np.fromiter(itertools.chain.from_iterable(self._members[r] for r in regions), np.int64).tobytes())
+        parts.extend(np.asarray(a, np.float64).tobytes() for a in itertools.chain.from_iterable(sums) if a is not None)
+        for table in (self._node_labels, self._place_labels):
+            items = sorted(table.items())
+            parts.append(repr([(n, [k for k, _ in msgs]) for n, msgs in items]).encode() + b"\0")
+            parts.extend(m.tobytes() for _, msgs in items for _, m in msgs)
+        joints = sorted(self._joint_msg.items())
+        parts.append(repr([n for n, _ in joints]).encode() + b"\0")
+        parts.extend(m.tobytes() for _, m in joints)
+        parts.append(repr(sorted((k, sorted(v)) for k, v in self._key_nodes.items())).encode())
+        return b"".join(parts)
+
     def copy(self) -> FactorGraphSemantics:
         """Independent copy: dictionaries copied, their (never mutated) arrays and tuples shared."""
         new = object.__new__(FactorGraphSemantics)

@@ -8,6 +8,8 @@ topological error and segmentation Jaccard.
 
     .venv/bin/python benchmarks/mapping_quality.py            # 5 generated + 8 ipa floors x 3 seeds
     .venv/bin/python benchmarks/mapping_quality.py --quick    # 2 generated floors x 1 seed
+    .venv/bin/python benchmarks/mapping_quality.py --set topology.finish_proposals=edges \
+        --out benchmarks/results/mapping_quality_finish_edges     # an opt-in TopologyConfig field
 
 Writes benchmarks/results/mapping_quality.{json,md}.
 """
@@ -38,14 +40,42 @@ from mapping.simulation.simulator import simulate_tour  # noqa: E402
 IPA_FLOORS = ["lab_ipa", "lab_c_scan", "Freiburg52_scan", "Freiburg79_scan", "lab_d_scan", "office_a", "office_d", "office_e"]
 
 
-def run_one(job: tuple[str, int, int]) -> dict[str, object]:
-    floor_name, seed, particles = job
+def make_tour(floor_name: str, seed: int):  # type: ignore[no-untyped-def]
+    """The simulated tour of one (floor, seed) job: a generated floor ``gen:N`` or an ipa floor plan."""
     floor = generated_floor(seed=int(floor_name.split(":")[1])) if floor_name.startswith("gen:") else ipa_floor(floor_name)
-    tour = simulate_tour(floor, config=SimulationConfig(), rng=np.random.default_rng(seed))
+    return simulate_tour(floor, config=SimulationConfig(), rng=np.random.default_rng(seed))
+
+
+def make_config(mode: str, particles: int, seed: int, overrides: dict[str, object] | None = None) -> SemmapConfig:
+    """The mapper configuration of one run; ``overrides`` ({"FIELD": value}) go to TopologyConfig."""
+    topology = TopologyConfig(baseline=mode, **(overrides or {}))
+    return SemmapConfig(particles=ParticleConfig(count=particles, seed=seed), topology=topology)
+
+
+def parse_set(items: list[str]) -> dict[str, object]:
+    """``topology.FIELD=VALUE`` options as TopologyConfig overrides (VALUE as JSON, else as a string)."""
+    out: dict[str, object] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        section, _, field = key.partition(".")
+        if not sep or section != "topology" or field not in TopologyConfig.model_fields:
+            raise SystemExit(f"--set {item}: expected topology.FIELD=VALUE with a TopologyConfig field")
+        try:
+            out[field] = json.loads(value)
+        except json.JSONDecodeError:
+            out[field] = value
+    TopologyConfig(**out)  # validate now, not in the workers
+    return out
+
+
+def run_one(job: tuple) -> dict[str, object]:  # type: ignore[type-arg]
+    floor_name, seed, particles, *rest = job
+    overrides = rest[0] if rest else {}
+    tour = make_tour(floor_name, seed)
     truth = Truth(tour.truth)
     row: dict[str, object] = {"floor": floor_name, "seed": seed, "length_m": round(tour.length, 1)}
     for mode in ("none", "fixed"):
-        cfg = SemmapConfig(particles=ParticleConfig(count=particles, seed=seed), topology=TopologyConfig(baseline=mode))
+        cfg = make_config(mode, particles, seed, overrides if mode == "none" else None)
         t0 = time.perf_counter()
         mapper = SemanticGraphMapper(cfg).run(tour.events)
         dt = time.perf_counter() - t0
@@ -70,12 +100,17 @@ def main() -> None:
     ap.add_argument("--particles", type=int, default=10)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "mapping_quality"))
+    ap.add_argument("--set", action="append", default=[], metavar="topology.FIELD=VALUE",
+                    help="override a TopologyConfig field of the method's runs (not the baseline); use with --out")
     args = ap.parse_args()
+    overrides = parse_set(args.set)
+    if overrides and Path(args.out) == ROOT / "benchmarks" / "results" / "mapping_quality":
+        raise SystemExit("--set: give --out too (the default results are those of the default configuration)")
     if args.quick:
         floors, seeds = ["gen:1", "gen:2"], [0]
     else:
         floors, seeds = [f"gen:{i}" for i in range(1, 6)] + IPA_FLOORS, [0, 1, 2]
-    jobs = [(f, s, args.particles) for f in floors for s in seeds]
+    jobs = [(f, s, args.particles, overrides) for f in floors for s in seeds]
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
         rows = list(pool.map(run_one, jobs))
     out = Path(args.out)
@@ -83,7 +118,7 @@ def main() -> None:
     out.with_suffix(".json").write_text(json.dumps(rows, indent=1) + "\n")
     lines = [
         "# Mapping quality (ICRA 2014 §V metrics), ML particle, "
-        f"{args.particles} particles",
+        f"{args.particles} particles" + "".join(f", {k} = {v}" for k, v in overrides.items()),
         "",
         "| floor | seed | m | nodes | ceiling S_c | S_c | S_c baseline | S_c/ceiling | topo err | topo err base | Jaccard | Jaccard base | ms/node |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|",

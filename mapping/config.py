@@ -272,6 +272,12 @@ class TopologyConfig(_Section):
         "(0 = only new regions propose, the paper)"
     )
     max_edge_proposals: int = Field(8, ge=0, description="at most this many sampled edges are scan-matched per new region")
+    finish_proposals: Literal["current", "edges", "merge"] = Field(
+        "current", description="at the end of the tour: only the current region proposes edges and is merge-tested "
+        "(current); or every region, oldest first, proposes edges once more (edges: merge test only for the current "
+        "region, as with current; merge: every region is merge-tested too). Edges are otherwise drawn once, when a "
+        "region is created (benchmarks/results/topology_diagnostics.md)"
+    )
     region_scan_nodes: int = Field(12, ge=1, description="nodes nearest the mean node whose scans form a region's cloud")
     merge_overlap: float = Field(
         0.5, ge=0.0, le=1.0, description="merge when this share of the smaller region's laser points lies within "

@@ -113,6 +113,14 @@ class SemanticGraphMapper:
         self._closed = True
         for p in self.particles:
             self._connect(p, p.topology.current_region, merge=True, exclude_current=False)
+        final = self.config.topology.finish_proposals
+        for p in self.particles if final != "current" else ():
+            # Opt-in: every other region draws its edges once more on the final estimate (a revisit whose edge was
+            # not drawn, or whose match failed from a worse estimate, gets a second chance). After the default
+            # round of every particle, so with "edges" the maps only gain edges.
+            for ri in p.topology.regions():
+                if ri in p.topology.members and ri != p.topology.current_region:
+                    self._connect(p, ri, merge=final == "merge", exclude_current=False)
         self._normalise_and_resample()
         if self.config.language.enabled and getattr(self, "narration", None) is not None:
             # A referent is often mapped only after it was described: ground every allocentric utterance once

@@ -276,7 +276,9 @@ class TopologyConfig(_Section):
         "current", description="at the end of the tour: only the current region proposes edges and is merge-tested "
         "(current); or every region, oldest first, proposes edges once more (edges: merge test only for the current "
         "region, as with current; merge: every region is merge-tested too). Edges are otherwise drawn once, when a "
-        "region is created (benchmarks/results/topology_diagnostics.md)"
+        "region is created (benchmarks/results/topology_diagnostics.md)",
+        # Dumped (map provenance) only when set, so maps of the default configuration are byte for byte as before.
+        exclude_if=lambda v: v == "current",
     )
     region_scan_nodes: int = Field(12, ge=1, description="nodes nearest the mean node whose scans form a region's cloud")
     merge_overlap: float = Field(

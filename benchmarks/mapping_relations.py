@@ -2,6 +2,7 @@
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/mapping_relations.py [--only intel,aces] [--particles 10]
         [--similarity points --alpha 50 --out benchmarks/results/mapping_relations_points]
+        [--set topology.FIELD=VALUE --out PATH]   (as mapping_quality.py's --set)
 
 Reads ``$SEMMAP_DATA`` or ``../shared/data`` (carmen_slam_benchmark: the intel, aces, fr079 and fr-clinic
 bags and the MIT CSAIL CARMEN log with their relation files), maps each with ``semmap``'s filter
@@ -24,9 +25,11 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from mapping.config import BisectionConfig, ParticleConfig, SemmapConfig  # noqa: E402
+from mapping.config import BisectionConfig, ParticleConfig, SemmapConfig, TopologyConfig  # noqa: E402
 from mapping.evaluation.relations import read_relations, relation_errors, relations_error  # noqa: E402
 from mapping.io.sources import open_events  # noqa: E402
+
+from mapping_quality import parse_set  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
 from mapping.io.tum import Trajectory  # noqa: E402
 from mapping.map_export import trajectory  # noqa: E402
 from mapping.odometry import posed_scans  # noqa: E402
@@ -81,7 +84,12 @@ def main() -> None:
     ap.add_argument("--similarity", default=None, help="bisection similarity (default: the config's)")
     ap.add_argument("--alpha", type=float, default=None, help="eq. 6 alpha (default: the config's)")
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "mapping_relations"))
+    ap.add_argument("--set", action="append", default=[], metavar="topology.FIELD=VALUE",
+                    help="a TopologyConfig override (repeatable; needs --out)")
     args = ap.parse_args()
+    overrides = parse_set(args.set)
+    if overrides and "--out" not in sys.argv:
+        raise SystemExit("--set: give --out too (the default results are those of the default configuration)")
     bisection = BisectionConfig()
     if args.similarity is not None:
         bisection = bisection.model_copy(update={"similarity": args.similarity})
@@ -95,7 +103,8 @@ def main() -> None:
     for name in names:
         path = base / LOGS[name]
         rel = read_relations(base / "relations" / f"{name}.relations")
-        cfg = SemmapConfig(particles=ParticleConfig(count=args.particles, seed=0), bisection=bisection)
+        cfg = SemmapConfig(particles=ParticleConfig(count=args.particles, seed=0), bisection=bisection,
+                           topology=TopologyConfig(**overrides))
         t0 = time.perf_counter()
         mapper, _ = map_path(path, config=cfg)
         dt = time.perf_counter() - t0

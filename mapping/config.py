@@ -273,12 +273,11 @@ class TopologyConfig(_Section):
     )
     max_edge_proposals: int = Field(8, ge=0, description="at most this many sampled edges are scan-matched per new region")
     finish_proposals: Literal["current", "edges", "merge"] = Field(
-        "current", description="at the end of the tour: only the current region proposes edges and is merge-tested "
-        "(current); or every region, oldest first, proposes edges once more (edges: merge test only for the current "
-        "region, as with current; merge: every region is merge-tested too). Edges are otherwise drawn once, when a "
-        "region is created (benchmarks/results/topology_diagnostics.md)",
-        # Dumped (map provenance) only when set, so maps of the default configuration are byte for byte as before.
-        exclude_if=lambda v: v == "current",
+        "edges", description="at the end of the tour: every region, oldest first, proposes edges once more after the "
+        "current region's usual round (edges, the default: merge test only for the current region); only the current "
+        "region proposes and is merge-tested (current, the behaviour before); or every region is merge-tested too "
+        "(merge). Beyond the paper, whose edges are drawn once, when a region is created: on 39 simulated tours the "
+        "mean topological error falls from 4.7 to 1.7 %, and no real log gets worse (docs/semantic-graph.md)",
     )
     region_scan_nodes: int = Field(12, ge=1, description="nodes nearest the mean node whose scans form a region's cloud")
     merge_overlap: float = Field(

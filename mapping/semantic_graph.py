@@ -104,8 +104,9 @@ class SemanticGraphMapper:
     def finish(self) -> None:
         """End of the stream: scans still waiting for odometry take the latest reading, and the current
         region is closed as if the robot had left it (its edges proposed and merge tested), so that a tour
-        ending where it started is not scored on a region the filter never got to close; then the tour's
-        allocentric utterances are grounded again on the final map."""
+        ending where it started is not scored on a region the filter never got to close; with
+        ``finish_proposals`` (default "edges", beyond the paper) every other region then draws its edges once more;
+        last, the tour's allocentric utterances are grounded again on the final map."""
         for scan, odom in self._poser.flush():
             self._take_scan(scan, odom)
         if self._closed or not self.nodes or self.config.topology.baseline == "fixed":
@@ -115,7 +116,7 @@ class SemanticGraphMapper:
             self._connect(p, p.topology.current_region, merge=True, exclude_current=False)
         final = self.config.topology.finish_proposals
         for p in self.particles if final != "current" else ():
-            # Opt-in: every other region draws its edges once more on the final estimate (a revisit whose edge was
+            # Every other region draws its edges once more on the final estimate (a revisit whose edge was
             # not drawn, or whose match failed from a worse estimate, gets a second chance). After the default
             # round of every particle, so with "edges" the maps only gain edges.
             for ri in p.topology.regions():

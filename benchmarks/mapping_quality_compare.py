@@ -16,16 +16,17 @@ from pathlib import Path
 import numpy as np
 
 
-def stats(rows: list[dict], keys: set[tuple[str, int]]) -> dict[str, tuple[float, float]]:  # type: ignore[type-arg]
+def stats(rows: list[dict], keys: set[tuple[str, int]]) -> tuple[dict[str, tuple[float, float]], int]:  # type: ignore[type-arg]
+    """(mean, median) per column over the tours in ``keys``, and how many of them have a topological error > 3 %."""
     rows = [r for r in rows if (r["floor"], r["seed"]) in keys]
     cols = {
         "S_c/ceiling": [r["method"]["S_c"] / r["ceiling_S_c"] for r in rows],
         "topo err %": [100 * r["method"]["topological_error"] for r in rows],
         "Jaccard": [r["method"]["jaccard"] for r in rows],
         "ms/node": [r["method"]["ms_per_node"] for r in rows],
-        "tours > 3 %": [float(r["method"]["topological_error"] > 0.03) for r in rows],
     }
-    return {k: (float(np.mean(v)), float(np.median(v))) for k, v in cols.items()}
+    over = sum(r["method"]["topological_error"] > 0.03 for r in rows)
+    return {k: (float(np.mean(v)), float(np.median(v))) for k, v in cols.items()}, over
 
 
 def main() -> None:
@@ -42,10 +43,8 @@ def main() -> None:
         "|---|---|---|---|---|---|",
     ]
     for f, rows in data.items():
-        s = stats(rows, keys)
-        cells = [f"{m:.3f} / {d:.3f}" if k != "ms/node" else f"{m:.1f} / {d:.1f}" for k, (m, d) in s.items()
-                 if k != "tours > 3 %"]
-        n_bad = int(round(s["tours > 3 %"][0] * len(keys)))
+        s, n_bad = stats(rows, keys)
+        cells = [f"{m:.3f} / {d:.3f}" if k != "ms/node" else f"{m:.1f} / {d:.1f}" for k, (m, d) in s.items()]
         lines.append(f"| {Path(f).name} | " + " | ".join(cells) + f" | {n_bad} |")
     text = "\n".join(lines) + "\n"
     if args.out:

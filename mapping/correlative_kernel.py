@@ -50,19 +50,22 @@ def _block_sum(a: NDArray[np.float64], lo: int, n: int) -> float:  # pragma: no 
 
 @njit(cache=True, nogil=True)
 def _pairwise_sum(a: NDArray[np.float64], lo: int, n: int) -> float:  # pragma: no cover - compiled
+    """``a[lo:lo + n].sum()`` in numpy's order, bit for bit (see :func:`_pairwise_sum_in`)."""
+    return _pairwise_sum_in(a, lo, n, np.empty((64, 3), np.int64), np.empty(64))
+
+
+@njit(cache=True, nogil=True)
+def _pairwise_sum_in(a: NDArray[np.float64], lo: int, n: int, stack: NDArray[np.int64],
+                     vals: NDArray[np.float64]) -> float:  # pragma: no cover - compiled
     """``a[lo:lo + n].sum()`` in numpy's order, bit for bit: blocks of at most 128 values, halves (cut at a multiple
-    of 8) added pairwise. numpy recurses; this walks the same tree with a stack (numba's cache cannot hold
-    recursive functions)."""
+    of 8) added pairwise. numpy recurses; this walks the same tree with ``stack`` (rows: first, length, stage) and
+    ``vals`` (partial sums), work arrays the caller allocates once (numba's cache cannot hold recursive functions)."""
     if n <= _BLOCK:
         return _block_sum(a, lo, n)
-    st_lo = np.empty(64, np.int64)
-    st_n = np.empty(64, np.int64)
-    st_stage = np.empty(64, np.int64)
-    vals = np.empty(64)
     sp, vp = 0, 0
-    st_lo[0], st_n[0], st_stage[0] = lo, n, 0
+    stack[0, 0], stack[0, 1], stack[0, 2] = lo, n, 0
     while sp >= 0:
-        l, k = st_lo[sp], st_n[sp]
+        l, k = stack[sp, 0], stack[sp, 1]
         if k <= _BLOCK:
             vals[vp] = _block_sum(a, l, k)
             vp += 1
@@ -70,14 +73,14 @@ def _pairwise_sum(a: NDArray[np.float64], lo: int, n: int) -> float:  # pragma: 
             continue
         n2 = k // 2
         n2 -= n2 % 8
-        stage = st_stage[sp]
-        st_stage[sp] = stage + 1
+        stage = stack[sp, 2]
+        stack[sp, 2] = stage + 1
         if stage == 0:  # left half first
             sp += 1
-            st_lo[sp], st_n[sp], st_stage[sp] = l, n2, 0
+            stack[sp, 0], stack[sp, 1], stack[sp, 2] = l, n2, 0
         elif stage == 1:
             sp += 1
-            st_lo[sp], st_n[sp], st_stage[sp] = l + n2, k - n2, 0
+            stack[sp, 0], stack[sp, 1], stack[sp, 2] = l + n2, k - n2, 0
         else:  # both halves done: left + right
             vp -= 1
             vals[vp - 1] = vals[vp - 1] + vals[vp]
@@ -87,15 +90,16 @@ def _pairwise_sum(a: NDArray[np.float64], lo: int, n: int) -> float:  # pragma: 
 
 @njit(cache=True, nogil=True)
 def _score(grid: NDArray[np.float64], ix0: NDArray[np.int64], iy0: NDArray[np.int64], t: int, ox: int, oy: int,
-           buf: NDArray[np.float64]) -> float:  # pragma: no cover - compiled
-    """Σ_m grid[clip(ix0[t, m] + ox), clip(iy0[t, m] + oy)]: off-grid cells read from the border."""
+           buf: NDArray[np.float64], stack: NDArray[np.int64], vals: NDArray[np.float64]) -> float:  # pragma: no cover
+    """Σ_m grid[clip(ix0[t, m] + ox), clip(iy0[t, m] + oy)]: off-grid cells read from the border; ``buf`` (M,),
+    ``stack`` and ``vals`` are work arrays (:func:`_pairwise_sum_in`)."""
     nx, ny = grid.shape
     m = ix0.shape[1]
     for j in range(m):
         i = min(max(ix0[t, j] + ox, 0), nx - 1)
         k = min(max(iy0[t, j] + oy, 0), ny - 1)
         buf[j] = grid[i, k]
-    return _pairwise_sum(buf, 0, m)
+    return _pairwise_sum_in(buf, 0, m, stack, vals)
 
 
 @njit(cache=True, nogil=True)
@@ -120,12 +124,14 @@ def branch_and_bound(
     n_t = ix0.shape[0]
     m = ix0.shape[1]
     buf = np.empty(max(m, 1))
+    stack = np.empty((64, 3), np.int64)  # work arrays of every score's pairwise sum, allocated once
+    vals = np.empty(64)
     nb = starts.shape[0]
     top = np.empty(n_t * nb * nb)
     for t in range(n_t):
         for a in range(nb):
             for b in range(nb):
-                top[(t * nb + a) * nb + b] = _score(grids[0], ix0, iy0, t, starts[a], starts[b], buf)
+                top[(t * nb + a) * nb + b] = _score(grids[0], ix0, iy0, t, starts[a], starts[b], buf, stack, vals)
     levels = sizes.shape[0]
     # Per level one list of blocks sorted by bound (at most one per level is open: depth first).
     lt = [np.empty(0, np.int64) for _ in range(levels - 1)]
@@ -170,7 +176,7 @@ def branch_and_bound(
                 for b in range(r):
                     oy = ly[depth][i] + size * b
                     ct[c], cx[c], cy[c] = t, ox, oy
-                    cs[c] = -1.0 if ox > half or oy > half else _score(grid, ix0, iy0, t, ox, oy, buf)
+                    cs[c] = -1.0 if ox > half or oy > half else _score(grid, ix0, iy0, t, ox, oy, buf, stack, vals)
                     c += 1
         if c == 0:
             continue

@@ -78,11 +78,13 @@ def record_tour(tour: Path, language: dict) -> list[dict]:
         return phi
 
     grounding._referent_scores, grounding.ground_clause, grounding.score = scores, clause, one
+    grounding.DEDUPE_GROUNDING = False  # every particle grounded on its own, so the wrappers see each
     try:
         cfg = SemmapConfig().model_copy(update={"language": LanguageConfig(**language)})
         map_path(tour, config=cfg, progress=lambda m: state.__setitem__("mapper", m))
     finally:
         grounding._referent_scores, grounding.ground_clause, grounding.score = orig_scores, orig_clause, orig_score
+        grounding.DEDUPE_GROUNDING = True
     return list(latest.values())
 
 

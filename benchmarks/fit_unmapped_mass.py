@@ -69,11 +69,13 @@ def record_tour(tour: Path) -> list[dict]:
         return phi
 
     grounding._referent_scores, grounding.ground_clause = scores, clause
+    grounding.DEDUPE_GROUNDING = False  # every particle grounded on its own, so the wrappers see each
     try:
         cfg = SemmapConfig().model_copy(update={"language": LanguageConfig()})
         map_path(tour, config=cfg, progress=lambda m: state.__setitem__("mapper", m))
     finally:
         grounding._referent_scores, grounding.ground_clause = orig_scores, orig_clause
+        grounding.DEDUPE_GROUNDING = True
     return list(latest.values())
 
 

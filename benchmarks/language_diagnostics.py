@@ -58,10 +58,12 @@ class Recorder:
 
     def __enter__(self) -> Recorder:
         grounding.ground_clause = self._wrap
+        grounding.DEDUPE_GROUNDING = False  # every particle grounded on its own, so the wrapper sees each
         return self
 
     def __exit__(self, *exc: object) -> None:
         grounding.ground_clause = self._orig
+        grounding.DEDUPE_GROUNDING = True
 
     def _wrap(self, p, clause, *, node, key, cfg, ctx=None):  # type: ignore[no-untyped-def]
         if self.mapper is None or clause.relation is None:

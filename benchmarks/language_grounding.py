@@ -133,6 +133,7 @@ def tours(seeds: list[int], *, language: dict | None = None, tour_dir: Path | No
           semantics: dict | None = None, without: dict | None = None) -> dict:
     acc: dict[str, dict[str, list[float]]] = {"with": defaultdict(list), "without": defaultdict(list),
                                               "with_final_reground": defaultdict(list)}
+    per_tour: dict[str, dict[str, dict[str, float]]] = {k: defaultdict(dict) for k in acc}  # seed → value
     fig8 = {"as_mapped": [0, 0, 0, 0], "final_reground": [0, 0, 0, 0]}
     utter = 0
     with tempfile.TemporaryDirectory() as tmp:
@@ -146,6 +147,7 @@ def tours(seeds: list[int], *, language: dict | None = None, tour_dir: Path | No
                 mapper, digest = map_path(tour, config=cfg)
                 for c, v in _by_category(mapper, digest, tour).items():
                     acc[name][c].append(v)
+                    per_tour[name][c][str(seed)] = v
                 if enabled:
                     fig8["as_mapped"] = [a + b for a, b in zip(fig8["as_mapped"], _fig8(mapper, tour, record="as_mapped"))]
                     narration_of(mapper).reground(mapper.particles)
@@ -154,7 +156,8 @@ def tours(seeds: list[int], *, language: dict | None = None, tour_dir: Path | No
                     fig8["final_reground"] = [a + b for a, b in zip(fig8["final_reground"], _fig8(mapper, tour))]
             w = acc["without"]["_all"][-1] if acc["without"]["_all"] else float("nan")
             print(f"seed {seed}: without {w:.3f} with {acc['with']['_all'][-1]:.3f}", flush=True)
-    table = {name: {c: {"mean": float(np.mean(v)), "tours": len(v)} for c, v in d.items()} for name, d in acc.items()}
+    table = {name: {c: {"mean": float(np.mean(v)), "tours": len(v), "per_tour": per_tour[name][c]} for c, v in d.items()}
+             for name, d in acc.items()}
     if without is not None:  # reused from an earlier run of the same commit and semantics (quick ablations)
         table["without"] = without
     f8 = {k: {"cases": v[0], "named_label_first": v[1], "category_first": v[2], "referent_unmapped": v[3],
@@ -180,8 +183,63 @@ def tours(seeds: list[int], *, language: dict | None = None, tour_dir: Path | No
     f8["as_mapped"]["referent_never_labelled"] = {"mapped": len(only), "named_first": sum(c["named_first"] for c in only)}
     cats = [c for c in table["with"] if c != "_all"]
     table["mean_gain_over_categories"] = float(np.mean([table["with"][c]["mean"] - table["without"][c]["mean"] for c in cats]))
-    return {"seeds": seeds, "utterances": utter, "semantic_accuracy": table, "fig8_unlabelled_landmark": f8,
-            "fig8_cases": CASES}
+    out = {"seeds": seeds, "utterances": utter, "semantic_accuracy": table, "fig8_unlabelled_landmark": f8,
+           "fig8_cases": CASES}
+    out["ci95"] = bootstrap(out)
+    return out
+
+
+def pool(results: list[dict]) -> dict:
+    """Several results files of disjoint seeds as one: per-tour values and Fig. 8 cases joined, means recomputed."""
+    seeds = [s for r in results for s in r["seeds"]]
+    if len(set(seeds)) < len(seeds) or len({json.dumps(r["language_overrides"], sort_keys=True) for r in results}) > 1:
+        raise SystemExit("--pool: the files must hold disjoint seeds of one configuration")
+    table: dict = {}
+    for name in ("with", "without"):
+        cats = sorted({c for r in results for c in r["semantic_accuracy"][name]})
+        table[name] = {}
+        for c in cats:
+            per = {t: v for r in results for t, v in r["semantic_accuracy"][name].get(c, {}).get("per_tour", {}).items()}
+            table[name][c] = {"mean": float(np.mean(list(per.values()))), "tours": len(per), "per_tour": per}
+    cats = [c for c in table["with"] if c != "_all"]
+    table["mean_gain_over_categories"] = float(np.mean([table["with"][c]["mean"] - table["without"][c]["mean"] for c in cats]))
+    cases = [c for r in results for c in r["fig8_cases"]]
+    out = {"language_overrides": results[0]["language_overrides"], "seeds": seeds, "semantic_accuracy": table,
+           "fig8_cases": cases, "fig8_mapped": sum(c["mapped"] for c in cases),
+           "fig8_named_first_of_mapped": sum(c["mapped"] and c["named_first"] for c in cases)}
+    out["ci95"] = bootstrap(out)
+    return out
+
+
+def bootstrap(result: dict, *, draws: int = 2000, seed: int = 0) -> dict | None:
+    """95 % intervals of the mean gain over categories and of the Fig. 8 fraction (named label first among mapped
+    referents), from a paired bootstrap over tours: the with and without columns and the cases of one tour are drawn
+    together, so the interval is the spread a different set of as many tours would give. None when a column has no
+    per-tour values (an old ``--without-from`` file)."""
+    acc = result["semantic_accuracy"]
+    cats = [c for c in acc["with"] if c != "_all"]
+    if any("per_tour" not in acc[k][c] for k in ("with", "without") for c in cats):
+        return None
+    tours = [str(s) for s in result["seeds"]]
+    rng = np.random.default_rng(seed)
+    cases = [(str(c["tour"]).removeprefix("tour"), c["named_first"]) for c in result["fig8_cases"] if c["mapped"]]
+    gains, fig8 = [], []
+    for _ in range(draws):
+        pick = rng.choice(tours, size=len(tours))
+        g = []
+        for c in cats:
+            w, wo = acc["with"][c]["per_tour"], acc["without"][c]["per_tour"]
+            both = [t for t in pick if t in w and t in wo]
+            if both:
+                g.append(np.mean([w[t] for t in both]) - np.mean([wo[t] for t in both]))
+        gains.append(float(np.mean(g)))
+        count = {t: int(n) for t, n in zip(*np.unique(pick, return_counts=True))}
+        hits = [(count.get(t, 0), ok) for t, ok in cases]
+        total = sum(n for n, _ in hits)
+        fig8.append(sum(n for n, ok in hits if ok) / total if total else float("nan"))
+    return {"mean_gain_over_categories": [float(np.percentile(gains, 2.5)), float(np.percentile(gains, 97.5))],
+            "fig8_fraction_named_first_of_mapped": [float(np.nanpercentile(fig8, 2.5)), float(np.nanpercentile(fig8, 97.5))],
+            "draws": draws, "tours": len(tours)}
 
 
 def synthetic_particles(n_particles: int, n_regions: int, rng: np.random.Generator) -> list[Particle]:
@@ -252,7 +310,17 @@ def main() -> None:
     ap.add_argument("--no-cost", action="store_true")
     ap.add_argument("--without-from", type=Path, default=None,
                     help="reuse the without-language column of this results file (same commit, seeds, --semantics)")
+    ap.add_argument("--pool", type=Path, nargs="+", default=None, metavar="FILE",
+                    help="pool results files of disjoint seeds (same configuration) into --out, with intervals")
     args = ap.parse_args()
+    if args.pool:
+        pooled = pool([json.loads(f.read_text()) for f in args.pool])
+        pooled["pooled_from"] = [str(f) for f in args.pool]
+        args.out.write_text(json.dumps(pooled, indent=1))
+        sa = pooled["semantic_accuracy"]
+        print(f"{len(pooled['seeds'])} tours: mean gain {sa['mean_gain_over_categories']:+.3f}, Fig. 8 "
+              f"{pooled['fig8_named_first_of_mapped']} of {pooled['fig8_mapped']}; 95 %: {json.dumps(pooled['ci95'])}")
+        return
     overrides = {k: json.loads(v) for k, v in (a.split("=", 1) for a in args.set)}
     sem = {k: json.loads(v) for k, v in (a.split("=", 1) for a in args.semantics)}
     report: dict = {"language_overrides": overrides, "semantics_overrides": sem, "commit": _commit()}
@@ -276,6 +344,7 @@ def main() -> None:
         print(f"{c:16s} without {sa['without'][c]['mean']:.3f}  with {sa['with'][c]['mean']:.3f}  "
               f"with+final {sa['with_final_reground'][c]['mean']:.3f}")
     print(json.dumps(report["fig8_unlabelled_landmark"]))
+    print(f"95 % intervals (paired bootstrap over tours): {json.dumps(report['ci95'])}")
 
 
 if __name__ == "__main__":

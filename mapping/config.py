@@ -457,6 +457,16 @@ class LanguageConfig(_Section):
         False, description="weight referent candidates by P(hear the figure word | region) before normalising "
         "(not in the paper; mixed on 6 tours, docs/language.md)"
     )
+    adjacency: Literal["graph", "walked"] = Field(
+        "graph", description="what 'next to' and 'through' count as adjacent: graph = every region edge (walked "
+        "transitions and accepted scan-match edges, the paper's region graph); walked = only regions the robot "
+        "walked from one into the other (loop-closure edges join revisits of one place, not neighbours)"
+    )
+    weigh_particles: bool = Field(
+        False, description="an egocentric label also weighs each particle by its predictive likelihood "
+        "p(λ | the particle's map so far) = Σ_Λ P(Λ_Rc) (ρ P(λ | Λ) + (1 − ρ)/L) (beyond the paper: its §VI names "
+        "laser-only weights as what discards good segmentations; docs/language.md)"
+    )
 
 
 class DistributedConfig(_Section):

@@ -40,9 +40,10 @@ class Topology:
     def regions(self) -> list[int]:
         return sorted(self.members)
 
-    def adjacency(self) -> set[tuple[int, int]]:
-        """Region edges: consecutive nodes in different regions ∪ accepted edges, as ``(min, max)`` pairs."""
-        edges = set(self.accepted)
+    def adjacency(self, *, walked_only: bool = False) -> set[tuple[int, int]]:
+        """Region edges: consecutive nodes in different regions ∪ accepted edges (without them when
+        ``walked_only``), as ``(min, max)`` pairs."""
+        edges = set() if walked_only else set(self.accepted)
         r = self.region_of
         for a, b in zip(r, r[1:]):
             if a != b:

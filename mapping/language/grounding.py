@@ -55,7 +55,9 @@ from mapping.topology import Topology
 log = logging.getLogger(__name__)
 #: :meth:`Narration._ground` grounds each distinct particle state once and replays its label factors on the
 #: particles whose state is identical (resampled copies that have not diverged); False grounds every particle on
-#: its own. Both give the same factors and groundings bit for bit (tests/language/test_grounding_dedupe.py).
+#: its own. Both give the same factors and groundings bit for bit (tests/language/test_grounding_dedupe.py). Tools
+#: that wrap this module's steps to look at every particle's clauses (benchmarks/language_diagnostics.py,
+#: fit_relation_sharpness.py, fit_unmapped_mass.py) set it to False while they run.
 DEDUPE_GROUNDING = True
 #: One label factor a clause attached: (place label?, node, label, P(Φ = 1)), in the order it was attached.
 Attachment = tuple[bool, int, str, float]
@@ -143,7 +145,7 @@ class _Context:
 
     def adjacent(self, r: int) -> NDArray[np.bool_]:
         if self._adjacency is None:
-            self._adjacency = self._topology.adjacency()
+            self._adjacency = self._topology.adjacency(walked_only=self.config.adjacency == "walked")
         return np.array([(min(f, r), max(f, r)) in self._adjacency for f in self.regions])
 
 
@@ -370,7 +372,7 @@ def ground_parse(p: Particle, parse: UtteranceParse, *, node: int, key: str, cfg
     if not parse.usable or node < 0 or node >= len(p.est):
         return []
     ctx = _Context(p, node, cfg)
-    if record is None:  # the call a wrapped ground_clause (benchmarks/language_diagnostics.py) knows
+    if record is None:  # the signature the benchmarks that wrap ground_clause know (they turn dedupe off)
         return [ground_clause(p, c, node=node, key=key, cfg=cfg, ctx=ctx) for c in parse.clauses]
     return [ground_clause(p, c, node=node, key=key, cfg=cfg, ctx=ctx, record=record) for c in parse.clauses]
 
@@ -413,13 +415,6 @@ def identical_groups(particles: list[Particle]) -> list[list[int]]:
     return sorted(groups)
 
 
-def _steps_wrapped() -> bool:
-    """Whether a tool has replaced one of the grounding steps of this module to look at every particle's clauses
-    (the fitting and diagnostics benchmarks wrap ground_clause, _referent_scores and score): then every particle
-    is grounded on its own, as without dedupe, so that the tool still sees each of them."""
-    return any(globals()[name] is not step for name, step in _STEPS.items())
-
-
 @dataclass
 class HeardUtterance:
     key: str
@@ -454,15 +449,33 @@ class Narration:
             for old in live[len(live) - self.config.reground_window:] if self.config.reground_window else []:
                 self._ground(particles, old, retract=True)
         self.heard[key] = heard
+        if self.config.weigh_particles and heard.parse.kind == "egocentric":
+            self._weigh(particles, heard)
         self._ground(particles, heard, retract=False)
         return heard
+
+    def _weigh(self, particles: list[Particle], h: HeardUtterance) -> None:
+        """``weigh_particles``: multiply each particle's weight by p(λ | its map before λ) for every egocentric
+        label of ``h``. Particles whose current region already looks like the named place (a room split off the
+        corridor before it was named) gain against those that hold it inside a corridor's region."""
+        rho = self.config.egocentric_correspondence
+        for p in particles:
+            like = getattr(p.semantics, "label_log_likelihood", None)
+            if like is None or h.node >= len(p.est):
+                continue
+            for fig in (f for c in h.parse.clauses for f in c.figures):
+                lab = resolve_label(p.semantics, fig)
+                ll = like(h.node, lab.label, rho) if lab is not None else None
+                if ll is not None:
+                    p.log_weight += ll
+                    p.cumulative += ll
 
     def _ground(self, particles: list[Particle], h: HeardUtterance, *, retract: bool) -> None:
         """(Retract and) ground ``h`` in every particle: each group of identical particles (after retraction) is
         grounded once and the factors replayed on the others (:data:`DEDUPE_GROUNDING`)."""
         # Two particles holding one layer object (a stateless layer's copies) see each other's factors: one after
         # the other then, as without dedupe.
-        if not DEDUPE_GROUNDING or _steps_wrapped() or len({id(p.semantics) for p in particles}) < len(particles):
+        if not DEDUPE_GROUNDING or len({id(p.semantics) for p in particles}) < len(particles):
             for p in particles:
                 if retract:
                     p.semantics.retract(h.key)
@@ -496,10 +509,6 @@ class Narration:
         for h in self.heard.values():
             if not h.withdrawn and h.parse.kind == "allocentric":
                 self._ground(particles, h, retract=True)
-
-
-_STEPS = {"ground_clause": ground_clause, "allocentric_terms": allocentric_terms, "_referent_scores": _referent_scores,
-          "score": score}
 
 
 def narration_of(mapper: object) -> Narration:

@@ -377,6 +377,16 @@ class FactorGraphSemantics:
     def label_distribution(self, region: int) -> FloatArray:
         return self._belief(region)[1].copy()
 
+    def label_log_likelihood(self, node: int, label: str, correspondence: float) -> float | None:
+        """log p(λ = ``label`` | the evidence so far) on the region of ``node``: log Σ_Λ P(Λ | ·) (ρ P(λ | Λ) +
+        (1 − ρ)/L), the observation's predictive likelihood (its particle weight in a Rao-Blackwellized filter).
+        None for a word outside the vocabulary or a node in no region."""
+        r = self._region_of.get(node)
+        msg = self._label_message(label, correspondence) if r is not None else None
+        if msg is None or r is None:
+            return None
+        return float(np.log(self.label_distribution(r) @ np.exp(msg)))
+
     def appearance_distribution(self, node: int) -> FloatArray:
         """P(a_n | all evidence), over the model's appearance classes (the per-node marginal)."""
         e = self._node_evidence(node)

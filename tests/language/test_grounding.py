@@ -279,3 +279,59 @@ def test_referent_salience_prefers_the_place_near_the_guide() -> None:
         out[sigma] = (g.regions.get(ids["near_room"], 0.0), g.regions.get(ids["far_room"], 0.0))
     assert out[None][0] == pytest.approx(out[None][1], rel=0.05)
     assert out[10.0][0] > 3 * out[10.0][1]
+
+
+def test_weigh_particles_favours_the_segmentation_that_explains_the_label() -> None:
+    """``weigh_particles``: "this is the kitchen" said in a room weighs a particle whose current region is that room
+    above one that holds the room inside the corridor's region, by exactly the ratio of the label's predictive
+    likelihoods; off (the default) the weights do not move."""
+    split, ids = build({"hall": ([(float(x), 0.0) for x in range(10)], HALL), "kitchen": (room(12.0, 0.0), ROOM)})
+    joined, jids = build({"hall": ([(float(x), 0.0) for x in range(10)] + room(12.0, 0.0), HALL)})
+    for k in range(10, 14):  # the joined particle saw the same room appearance on the same nodes
+        joined.semantics.observe_appearance(k, "laser", ROOM)
+    joined.id = 1
+    node = 13
+    rho = LanguageConfig().egocentric_correspondence
+    expect = [p.semantics.label_log_likelihood(node, "kitchen", rho) for p in (split, joined)]
+    assert expect[0] > expect[1] + 0.5
+    Narration(LanguageConfig()).hear([split, joined], "this is the kitchen", node=node)
+    assert split.log_weight == joined.log_weight == 0.0
+    split.semantics.retract("utterance:0"), joined.semantics.retract("utterance:0")
+    Narration(LanguageConfig(weigh_particles=True)).hear([split, joined], "this is the kitchen", node=node)
+    assert split.log_weight == pytest.approx(expect[0]) and joined.log_weight == pytest.approx(expect[1])
+    assert split.cumulative - joined.cumulative == pytest.approx(expect[0] - expect[1])
+    # a rejected or allocentric utterance does not weigh
+    Narration(LanguageConfig(weigh_particles=True)).hear([split, joined], "is this the kitchen?", node=node)
+    assert split.log_weight == pytest.approx(expect[0])
+
+
+def test_label_log_likelihood_is_the_bayes_normaliser_of_the_label_update() -> None:
+    """P(Λ | λ) = P(Λ) p(λ | Λ) / p(λ): the label marginal after "this is the lounge" is the one before, times the
+    factor, divided by exp(label_log_likelihood)."""
+    p, ids = build(LAYOUT)
+    r = ids["far_room"]
+    node = p.topology.members[r][0]
+    sem = p.semantics
+    before = sem.label_distribution(r)
+    ll = sem.label_log_likelihood(node, "lounge", 0.8)
+    factor = 0.8 * cooccurrence(sem)[:, sem.labels.index("lounge")] + 0.2 / len(sem.labels)
+    sem.observe_label(node, "lounge", 0.8, key="u")
+    assert np.allclose(sem.label_distribution(r), before * factor / np.exp(ll), atol=1e-12)
+    assert sem.label_log_likelihood(node, "no_such_place", 0.8) is None
+
+
+def test_walked_adjacency_leaves_out_scan_matched_edges() -> None:
+    """``adjacency="walked"``: "next to" and "through" count only regions the robot walked between, not a
+    loop-closure edge (which joins two visits of one place); "graph" (the default) counts both."""
+    from mapping.language.grounding import _Context
+
+    p, ids = build({"hall": ([(float(x), 0.0) for x in range(10)], HALL), "room": (room(12.0, 0.0), ROOM),
+                    "far": (room(12.0, 8.0), ROOM)})
+    hall, rm, far = ids["hall"], ids["room"], ids["far"]
+    p.topology.accept_edge(hall, far)
+    assert p.topology.adjacency() == {(hall, rm), (rm, far), (hall, far)}
+    assert p.topology.adjacency(walked_only=True) == {(hall, rm), (rm, far)}
+    graph = _Context(p, 0, LanguageConfig())
+    walked = _Context(p, 0, LanguageConfig(adjacency="walked"))
+    assert graph.adjacent(hall).tolist() == [False, True, True]
+    assert walked.adjacent(hall).tolist() == [False, True, False]

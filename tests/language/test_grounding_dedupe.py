@@ -138,17 +138,24 @@ def test_dedupe_gives_every_particle_the_same_factors_and_groundings(
         assert s_on.state_token() == s_off.state_token()
 
 
-def test_a_wrapped_ground_clause_still_sees_every_particle(tour: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_a_wrapped_ground_clause_sees_every_particle_only_with_dedupe_off(
+        tour: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """The diagnostics and fitting benchmarks wrap ground_clause (with its old signature) to record every
-    particle's clauses: with such a wrapper each particle is grounded on its own."""
-    seen: dict[str, set[int]] = {}
+    particle's clauses, and turn DEDUPE_GROUNDING off while they do: with it on, identical particles are not
+    grounded again and such a wrapper would miss them."""
+    seen: dict[bool, dict[str, set[int]]] = {True: {}, False: {}}
     real = grounding.ground_clause
+    for dedupe in (True, False):
+        def wrapper(p, clause, *, node, key, cfg, ctx=None, _seen=seen[dedupe], **record):  # type: ignore[no-untyped-def]
+            _seen.setdefault(key, set()).add(p.id)
+            return real(p, clause, node=node, key=key, cfg=cfg, ctx=ctx, **record)
 
-    def wrapper(p, clause, *, node, key, cfg, ctx=None):  # type: ignore[no-untyped-def]
-        seen.setdefault(key, set()).add(p.id)
-        return real(p, clause, node=node, key=key, cfg=cfg, ctx=ctx)
-
-    monkeypatch.setattr(grounding, "ground_clause", wrapper)
-    mapper, _ = _run(tour, LanguageConfig(), True, monkeypatch)
-    usable = [k for k, h in mapper.narration.heard.items() if h.parse.usable]  # type: ignore[attr-defined]
-    assert usable and all(seen[k] == {p.id for p in mapper.particles} for k in usable)
+        monkeypatch.setattr(grounding, "ground_clause", wrapper)
+        mapper, _ = _run(tour, LanguageConfig(), dedupe, monkeypatch)
+        usable = [k for k, h in mapper.narration.heard.items() if h.parse.usable]  # type: ignore[attr-defined]
+        everyone = {p.id for p in mapper.particles}
+        assert usable
+        if dedupe:
+            assert any(seen[True].get(k, set()) != everyone for k in usable)
+        else:
+            assert all(seen[False][k] == everyone for k in usable)

@@ -1,0 +1,61 @@
+"""The paired bootstrap that benchmarks/language_grounding.py reports its intervals with."""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import pytest
+
+BENCH = Path(__file__).resolve().parents[2] / "benchmarks"
+
+
+def _bench():  # type: ignore[no-untyped-def]
+    sys.path.insert(0, str(BENCH))
+    spec = importlib.util.spec_from_file_location("language_grounding_bench", BENCH / "language_grounding.py")
+    assert spec and spec.loader
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _result(with_: dict[str, dict[str, float]], without: dict[str, dict[str, float]], cases: list[tuple[str, bool]]) -> dict:
+    def column(d: dict[str, dict[str, float]]) -> dict:
+        return {c: {"mean": 0.0, "tours": len(v), "per_tour": v} for c, v in d.items()}
+
+    return {"seeds": sorted({int(t) for v in with_.values() for t in v}),
+            "semantic_accuracy": {"with": column(with_), "without": column(without)},
+            "fig8_cases": [{"tour": f"tour{t}", "mapped": True, "named_first": ok} for t, ok in cases]
+                          + [{"tour": "tour0", "mapped": False, "named_first": False}]}
+
+
+def test_bootstrap_is_paired_over_tours() -> None:
+    boot = _bench().bootstrap
+    # the same gain of 0.1 on every tour, whatever the tours' levels: the interval is that one value
+    same = _result({"lab": {"0": 0.9, "1": 0.3}}, {"lab": {"0": 0.8, "1": 0.2}}, [("0", True), ("1", True)])
+    ci = boot(same)
+    assert ci["mean_gain_over_categories"] == pytest.approx([0.1, 0.1])
+    assert ci["fig8_fraction_named_first_of_mapped"] == [1.0, 1.0]
+    # gains 0 and 0.2 on two tours, Fig. 8 right on one of them: the interval spans both ends
+    apart = _result({"lab": {"0": 0.5, "1": 0.7}}, {"lab": {"0": 0.5, "1": 0.5}}, [("0", False), ("1", True)])
+    ci = boot(apart)
+    assert ci["mean_gain_over_categories"] == pytest.approx([0.0, 0.2])
+    assert ci["fig8_fraction_named_first_of_mapped"] == [0.0, 1.0]
+    # a column without per-tour values (an old --without-from file): no interval
+    del apart["semantic_accuracy"]["without"]["lab"]["per_tour"]
+    assert boot(apart) is None
+
+
+def test_pool_joins_disjoint_tours_and_refuses_overlaps() -> None:
+    bench = _bench()
+    a = _result({"lab": {"0": 0.9}}, {"lab": {"0": 0.8}}, [("0", True)]) | {"language_overrides": {}}
+    b = _result({"lab": {"1": 0.5}, "office": {"1": 0.6}}, {"lab": {"1": 0.2}, "office": {"1": 0.6}},
+                [("1", False)]) | {"language_overrides": {}}
+    p = bench.pool([a, b])
+    assert p["seeds"] == [0, 1]
+    assert p["semantic_accuracy"]["with"]["lab"]["mean"] == pytest.approx(0.7)
+    assert p["semantic_accuracy"]["mean_gain_over_categories"] == pytest.approx((0.2 + 0.0) / 2)
+    assert (p["fig8_mapped"], p["fig8_named_first_of_mapped"]) == (2, 1)
+    with pytest.raises(SystemExit, match="disjoint seeds"):
+        bench.pool([a, a])

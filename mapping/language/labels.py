@@ -2,11 +2,21 @@
 
 The phrase is matched to the vocabulary by, in order: the whole phrase, the semantic model's synonym
 table, the longest vocabulary label inside the phrase ("the big conference room"), then a small
-curated table of room words outside the vocabulary, each tied to its closest category (the paper's
-"limited subset of labels associated with each region category"). A word reached through that table
-is observed as that category's first label, with a warning: the semantic layer's label set is fixed
-by its model file, so a truly new label value would need the layer to grow one (issue 5 asks for
-that; here the word is tied to its category instead — a stated deviation).
+curated table of room words outside the vocabulary (:data:`NEAREST_CATEGORY`), each tied to its
+closest category (the paper's "limited subset of labels associated with each region category").
+
+A word reached through that table is a NEW label value (issue 5; the tour-log contract's vocabulary
+"accepts new words"): the phrase resolves to the word itself ("the cafeteria" → ``cafeteria``, not
+``lounge``), and the first label factor that names it grows the layer's label set with the word as one
+more label of its category (:meth:`FactorGraphSemantics.grow_label`, with a warning naming the word and
+the category). The grown layer's marginals are exactly those of a model file listing the word under
+that category from the start; later mentions ("the cafeteria is down the hall") resolve to the same
+value through the vocabulary, and no mention adds a second one. Resolving never changes the layer, so
+particles given the same factors (replayed ones too) grow the same labels. Until a factor has named
+it, the word has no label value of its own: as a landmark, in a referent prior or for a particle weight
+it is weighed as its category's first label (``ResolvedLabel.index``), except
+:meth:`FactorGraphSemantics.label_log_likelihood`, which scores it on a grown copy. A layer that cannot
+grow (:class:`UniformSemantics`, a model without the category) observes the category's first label.
 """
 
 from __future__ import annotations
@@ -21,31 +31,21 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mapping.semantic_layer import SemanticLayer
+from mapping.semantics.model import NEAREST_CATEGORY as _NEAREST_CATEGORY
 
 log = logging.getLogger(__name__)
 
-#: Room words outside the default vocabulary → closest default category (curated by hand).
-NEAREST_CATEGORY: dict[str, str] = {
-    "cafeteria": "lounge", "canteen": "lounge", "dining room": "lounge", "dining hall": "lounge",
-    "kitchenette": "lounge", "pantry": "lounge", "common room": "lounge", "living room": "lounge",
-    "gym": "lounge", "sitting area": "lounge", "waiting room": "lounge", "tea room": "lounge",
-    "boardroom": "conference_room", "board room": "conference_room", "seminar room": "conference_room",
-    "classroom": "conference_room", "auditorium": "conference_room", "meeting area": "conference_room",
-    "foyer": "elevator_lobby", "entrance": "elevator_lobby", "entrance hall": "elevator_lobby",
-    "reception": "elevator_lobby", "elevator": "elevator_lobby", "elevators": "elevator_lobby",
-    "lift": "elevator_lobby", "exit": "elevator_lobby", "stairs": "elevator_lobby", "stairwell": "elevator_lobby",
-    "passage": "hallway", "passageway": "hallway", "aisle": "hallway", "hall way": "hallway",
-    "server room": "lab", "machine room": "lab", "research lab": "lab", "robot lab": "lab", "studio": "lab",
-    "cubicle": "office", "workspace": "office", "library": "office", "copy room": "office",
-    "printer room": "office", "mail room": "office", "den": "office", "bedroom": "office",
-}
+#: Room words outside the default vocabulary → closest default category (curated by hand; kept with the model,
+#: which grows them as new label values).
+NEAREST_CATEGORY = _NEAREST_CATEGORY
 
 
 @dataclass(frozen=True)
 class ResolvedLabel:
-    label: str  # a label value of the semantic layer
-    index: int
-    via: str  # "vocabulary", "synonym", "contained", "nearest_category"
+    label: str  # a label value of the semantic layer, or (via "new") the word a label factor will grow into one
+    index: int  # its index in layer.labels; for "new", the index of its category's first label (until it grows)
+    via: str  # "vocabulary", "synonym", "contained", "new" (a new label value), "nearest_category" (cannot grow)
+    category: str | None = None  # for "new" and "nearest_category": the category the word is tied to
 
 
 def _label_index(layer: SemanticLayer, word: str) -> int | None:
@@ -73,9 +73,14 @@ def resolve_label(layer: SemanticLayer, phrase: str) -> ResolvedLabel | None:
         for i in range(len(words) - n + 1):
             cat = NEAREST_CATEGORY.get(" ".join(words[i:i + n]))
             if cat is not None and cat in layer.categories:
-                label = _category_words(layer, cat)[0]
-                log.warning("label %r is not in the vocabulary: observed as %r (category %s)", phrase, label, cat)
-                return ResolvedLabel(label, layer.labels.index(label), "nearest_category")
+                first = _category_words(layer, cat)[0]
+                if hasattr(layer, "grow_label"):  # a label factor naming the word grows it (FactorGraphSemantics)
+                    word = " ".join(words[i:i + n])
+                    log.info("label %r is not in the vocabulary yet: new label value %r of category %s",
+                             phrase, word, cat)
+                    return ResolvedLabel(word, layer.labels.index(first), "new", cat)
+                log.warning("label %r is not in the vocabulary: observed as %r (category %s)", phrase, first, cat)
+                return ResolvedLabel(first, layer.labels.index(first), "nearest_category", cat)
     return None
 
 

@@ -27,6 +27,14 @@ its label observations' log-messages into Λ_r, so a new node or observation cos
 Splits and retractions recompute the affected regions from their members' stored messages; merges add
 the two sums. Copies share the (immutable) per-node messages and copy only the dictionaries that index them.
 
+**New label values** (issue 5): a label factor naming a room word outside the vocabulary that the curated
+table ties to a category (:meth:`SemanticModel.new_label_category`) grows the layer's label set: the layer
+switches to the memoised grown model (:meth:`SemanticModel.with_label`; every layer growing that word from the
+same model gets the same object) and rebuilds every stored label message from the (word, correspondence) it
+keeps with each factor, then the regions' label sums, so the marginals are those of a model file listing the word
+from the start. Growth happens only when a factor is attached (never on a query), so particles given the same
+factors (replayed ones included) grow the same labels in the same order.
+
 **No double counting** (tour-log contract): evidence is stored per (node, source, built-in?). The first
 external ``appearance`` event of a source drops every built-in observation of that source already added,
 and later built-in observations of that source are ignored.
@@ -46,6 +54,7 @@ from mapping.semantics.model import SemanticModel, default_semantic_model
 FloatArray = NDArray[np.float64]
 log = logging.getLogger(__name__)
 _TINY = 1e-300
+_LabelFactor = tuple[str, FloatArray, str, float]  # (key, log m_k(Λ), heard word, correspondence ρ_k)
 
 
 def _logsumexp_rows(log_a: FloatArray, table: FloatArray) -> FloatArray:
@@ -93,8 +102,9 @@ class FactorGraphSemantics:
         self._members: dict[int, list[int]] = {}
         self._evidence: dict[int, dict[tuple[str, bool], FloatArray]] = {}  # node → (source, builtin) → log e(a)
         self._node_msg: dict[int, FloatArray] = {}  # node → log message a_n → (C_r, A_r), (K, A)
-        self._node_labels: dict[int, tuple[tuple[str, FloatArray], ...]] = {}  # node → ((key, log m_k(Λ)), ...)
-        self._place_labels: dict[int, tuple[tuple[str, FloatArray], ...]] = {}  # the same, coupled to z_n
+        # node → ((key, log m_k(Λ), word, ρ_k), ...): the word and correspondence rebuild m_k when labels grow
+        self._node_labels: dict[int, tuple[_LabelFactor, ...]] = {}
+        self._place_labels: dict[int, tuple[_LabelFactor, ...]] = {}  # the same, coupled to z_n
         self._joint_msg: dict[int, FloatArray] = {}  # node with place labels → log message into (C, A, Λ), (K, A, L)
         self._joint_sum: dict[int, FloatArray] = {}  # region → Σ of its nodes' joint log messages, (K, A, L)
         self._key_nodes: dict[str, frozenset[int]] = {}
@@ -119,7 +129,7 @@ class FactorGraphSemantics:
             self._joint_sum[region] = self._joint_sum[region] + joint if region in self._joint_sum else joint
         elif msg is not None:  # observed before it was placed
             self._app_sum[region] = self._app_sum[region] + msg
-        for _, lm in self._node_labels.get(node, ()):
+        for _, lm, _, _ in self._node_labels.get(node, ()):
             self._lab_sum[region] = self._lab_sum.get(region, 0.0) + lm
         self._beliefs.pop(region, None)
 
@@ -153,16 +163,21 @@ class FactorGraphSemantics:
 
     def _recompute(self, region: int) -> None:
         app = self._zero_app()
+        for n in self._members.get(region, []):
+            if n not in self._joint_msg and n in self._node_msg:
+                app = app + self._node_msg[n]
+        self._app_sum[region] = app
+        self._recompute_labels(region)
+
+    def _recompute_labels(self, region: int) -> None:
+        """The region's label sum and joint sum from its members' stored messages (its (C, A) sum is kept)."""
         lab: FloatArray | None = None
         joint: FloatArray | None = None
         for n in self._members.get(region, []):
             if n in self._joint_msg:
                 joint = self._joint_msg[n] if joint is None else joint + self._joint_msg[n]
-            elif n in self._node_msg:
-                app = app + self._node_msg[n]
-            for _, lm in self._node_labels.get(n, ()):
+            for _, lm, _, _ in self._node_labels.get(n, ()):
                 lab = lm if lab is None else lab + lm
-        self._app_sum[region] = app
         if lab is None:
             self._lab_sum.pop(region, None)
         else:
@@ -258,23 +273,54 @@ class FactorGraphSemantics:
             self._app_sum[r] = self._app_sum[r] + (new if old is None else new - old)
             self._beliefs.pop(r, None)
 
-    def _label_message(self, label: str, correspondence: float) -> FloatArray | None:
-        """log P(λ = ``label`` | Λ) with correspondence: log(ρ P(λ | Λ) + (1 − ρ)/L) over Λ, or None (with a
-        warning) for a word outside the vocabulary."""
+    def _label_message(self, label: str, correspondence: float, *, grow: bool = True) -> FloatArray | None:
+        """log P(λ = ``label`` | Λ) with correspondence: log(ρ P(λ | Λ) + (1 − ρ)/L) over Λ. A word outside the
+        vocabulary that the curated table ties to a category first grows the label set (``grow``, see
+        :meth:`grow_label`); any other unknown word gives None, with a warning."""
         if not 0.0 <= correspondence <= 1.0:
             raise ValueError(f"correspondence must be in [0, 1], got {correspondence}")
         w = self.model.label_index(label)
+        if w is None and grow:
+            category = self.model.new_label_category(label)
+            if category is not None:
+                self.grow_label(label, category)
+                w = self.model.label_index(label)
         if w is None:
             log.warning("label %r is not in the vocabulary: ignored", label)
             return None
+        return self._message(w, correspondence)
+
+    def _message(self, w: int, correspondence: float) -> FloatArray:
         return np.log(correspondence * self._co[:, w] + (1.0 - correspondence) / len(self.labels))  # type: ignore[no-any-return]
+
+    def grow_label(self, word: str, category: str) -> None:
+        """Make ``word`` a new label value of ``category`` (issue 5): the layer takes the grown model
+        (:meth:`SemanticModel.with_label`, the same object for every layer growing this word from this model) and
+        rebuilds every stored label message, joint message and region label sum from the (word, ρ) of each
+        factor, so every marginal is the one of a model file that listed the word under ``category``."""
+        model = self.model.with_label(word, category)
+        log.warning("label %r is not in the vocabulary: a new label value of category %s",
+                    " ".join(word.lower().split()), category)
+        self.model = model
+        self.labels = model.label_names
+        self._psi = model.label_table
+        self._co = model.cooccurrence
+        for table in (self._node_labels, self._place_labels):
+            for n, items in table.items():
+                table[n] = tuple((k, self._message(model.label_index(w), rho), w, rho)  # type: ignore[arg-type]
+                                 for k, _, w, rho in items)
+        for n in self._place_labels:
+            self._joint_msg[n] = self._joint_message(n)
+        for r in self._members:
+            self._recompute_labels(r)
+        self._beliefs = {}
 
     def observe_label(self, node: int, label: str, correspondence: float, *, key: str) -> None:
         """λ_k = ``label`` with P(Φ_k = 1) = ``correspondence`` on the region of ``node`` (§IV-C.2)."""
         msg = self._label_message(label, correspondence)
         if msg is None:
             return
-        self._node_labels[node] = self._node_labels.get(node, ()) + ((key, msg),)
+        self._node_labels[node] = self._node_labels.get(node, ()) + ((key, msg, label, float(correspondence)),)
         self._key_nodes[key] = self._key_nodes.get(key, frozenset()) | {node}
         r = self._region_of.get(node)
         if r is not None:
@@ -288,7 +334,7 @@ class FactorGraphSemantics:
         msg = self._label_message(label, correspondence)
         if msg is None:
             return
-        self._place_labels[node] = self._place_labels.get(node, ()) + ((key, msg),)
+        self._place_labels[node] = self._place_labels.get(node, ()) + ((key, msg, label, float(correspondence)),)
         self._key_nodes[key] = self._key_nodes.get(key, frozenset()) | {node}
         self._joint_msg[node] = self._joint_message(node)
         r = self._region_of.get(node)
@@ -301,7 +347,7 @@ class FactorGraphSemantics:
         top = float(e.max())
         ex = np.exp(e - top)
         mix = self._outlier @ ex  # (K,)
-        msgs = [m for _, m in self._place_labels[node]]
+        msgs = [m for _, m, _, _ in self._place_labels[node]]
         lab = np.sum(msgs, axis=0)  # Σ_k log m_k(Λ), (L,)
         lm = float(lab.max())
         tau = self.appearance_correlation
@@ -311,7 +357,7 @@ class FactorGraphSemantics:
 
     def labels_at(self, node: int) -> tuple[tuple[str, FloatArray], ...]:
         """Every label factor on ``node``: (key, log m_k(Λ)), region labels then place labels."""
-        return self._node_labels.get(node, ()) + self._place_labels.get(node, ())
+        return tuple((k, m) for k, m, _, _ in self._node_labels.get(node, ()) + self._place_labels.get(node, ()))
 
     def retract(self, key: str) -> None:
         """Remove every label factor added under ``key``; its regions are recomputed from what remains."""
@@ -380,9 +426,16 @@ class FactorGraphSemantics:
     def label_log_likelihood(self, node: int, label: str, correspondence: float) -> float | None:
         """log p(λ = ``label`` | the evidence so far) on the region of ``node``: log Σ_Λ P(Λ | ·) (ρ P(λ | Λ) +
         (1 − ρ)/L), the observation's predictive likelihood (its particle weight in a Rao-Blackwellized filter).
-        None for a word outside the vocabulary or a node in no region."""
+        A word that would grow a new label value (:meth:`grow_label`) is scored on a grown copy: this layer is
+        not changed by the query. None for a word outside the vocabulary or a node in no region."""
         r = self._region_of.get(node)
-        msg = self._label_message(label, correspondence) if r is not None else None
+        if r is not None and self.model.label_index(label) is None:
+            category = self.model.new_label_category(label)
+            if category is not None:
+                grown = self.copy()
+                grown.grow_label(label, category)
+                return grown.label_log_likelihood(node, label, correspondence)
+        msg = self._label_message(label, correspondence, grow=False) if r is not None else None
         if msg is None or r is None:
             return None
         return float(np.log(self.label_distribution(r) @ np.exp(msg)))
@@ -423,7 +476,7 @@ class FactorGraphSemantics:
                 j = j - own[:, :, None]
             lab, k = np.zeros(len(self.labels)), 0
         else:
-            lab = np.sum([m for _, m in self._place_labels[node]], axis=0)
+            lab = np.sum([m for _, m, _, _ in self._place_labels[node]], axis=0)
             k = len(self._place_labels[node])
         j = np.exp(j - j.max())
         tau = self.appearance_correlation
@@ -462,8 +515,8 @@ class FactorGraphSemantics:
         parts.extend(np.asarray(a, np.float64).tobytes() for a in itertools.chain.from_iterable(sums) if a is not None)
         for table in (self._node_labels, self._place_labels):
             items = sorted(table.items())
-            parts.append(repr([(n, [k for k, _ in msgs]) for n, msgs in items]).encode() + b"\0")
-            parts.extend(m.tobytes() for _, msgs in items for _, m in msgs)
+            parts.append(repr([(n, [(k, w, rho) for k, _, w, rho in msgs]) for n, msgs in items]).encode() + b"\0")
+            parts.extend(m.tobytes() for _, msgs in items for _, m, _, _ in msgs)
         joints = sorted(self._joint_msg.items())
         parts.append(repr([n for n, _ in joints]).encode() + b"\0")
         parts.extend(m.tobytes() for _, m in joints)

@@ -11,6 +11,12 @@ One pydantic document holds everything the per-region factor graph needs:
   confusion-matrix factors between a_n and l_n / i_n;
 - the label-factor constants (``label_association``, ``synonym_cooccurrence``).
 
+A model grows new label values at run time (:meth:`SemanticModel.with_label`): a room word outside the
+vocabulary that :data:`NEAREST_CATEGORY` ties to a category becomes one more word of that category, so the
+grown model is the one a file listing the word under that category would give (issue 5). The model itself is
+never changed: growing returns a child model, memoised on its parent, so every layer that grows the same word
+from the same model holds the same (immutable) child object, and two mappers never see each other's words.
+
 Malformed tables are rejected with an :class:`~mapping.errors.InputError` naming the field
 (``category_appearance.lab.room``, ``confusion.laser.hallway``, ...).
 """
@@ -18,6 +24,7 @@ Malformed tables are rejected with an :class:`~mapping.errors.InputError` naming
 from __future__ import annotations
 
 import json
+import threading
 from functools import cached_property, lru_cache
 from importlib import resources
 from pathlib import Path
@@ -33,6 +40,24 @@ from mapping.events import input_error_from_validation
 FloatArray = NDArray[np.float64]
 Table = dict[str, dict[str, float]]
 _ROW_TOL = 1e-3
+_GROW_LOCK = threading.Lock()
+
+#: Room words outside the default vocabulary → closest default category (curated by hand). A word met here is
+#: a new label value of that category (:meth:`SemanticModel.new_label_category`).
+NEAREST_CATEGORY: dict[str, str] = {
+    "cafeteria": "lounge", "canteen": "lounge", "dining room": "lounge", "dining hall": "lounge",
+    "kitchenette": "lounge", "pantry": "lounge", "common room": "lounge", "living room": "lounge",
+    "gym": "lounge", "sitting area": "lounge", "waiting room": "lounge", "tea room": "lounge",
+    "boardroom": "conference_room", "board room": "conference_room", "seminar room": "conference_room",
+    "classroom": "conference_room", "auditorium": "conference_room", "meeting area": "conference_room",
+    "foyer": "elevator_lobby", "entrance": "elevator_lobby", "entrance hall": "elevator_lobby",
+    "reception": "elevator_lobby", "elevator": "elevator_lobby", "elevators": "elevator_lobby",
+    "lift": "elevator_lobby", "exit": "elevator_lobby", "stairs": "elevator_lobby", "stairwell": "elevator_lobby",
+    "passage": "hallway", "passageway": "hallway", "aisle": "hallway", "hall way": "hallway",
+    "server room": "lab", "machine room": "lab", "research lab": "lab", "robot lab": "lab", "studio": "lab",
+    "cubicle": "office", "workspace": "office", "library": "office", "copy room": "office",
+    "printer room": "office", "mail room": "office", "den": "office", "bedroom": "office",
+}
 
 
 def _table_errors(name: str, table: Table, rows: tuple[str, ...], cols: tuple[str, ...]) -> None:
@@ -171,6 +196,40 @@ class SemanticModel(BaseModel):
             return self.label_names.index(w)
         except ValueError:
             return None
+
+    def new_label_category(self, word: str) -> str | None:
+        """The category a word outside the vocabulary grows a new label value of (:data:`NEAREST_CATEGORY`,
+        when that category is one of this model's), or ``None`` (a vocabulary word, or one we know nothing of)."""
+        w = " ".join(word.lower().split())
+        if self.label_index(w) is not None:
+            return None
+        cat = NEAREST_CATEGORY.get(w)
+        return cat if cat in self.categories else None
+
+    @cached_property
+    def grown_models(self) -> dict[tuple[str, str], SemanticModel]:
+        """(word, category) → the child of :meth:`with_label` (memo: one child object per parent and word)."""
+        return {}
+
+    def with_label(self, word: str, category: str) -> SemanticModel:
+        """This model with ``word`` as one more label of ``category`` (after its own words): the model a file
+        listing it there would give. Memoised, so the same parent and word always give the same object."""
+        w = " ".join(word.lower().split())
+        if category not in self.categories:
+            raise ValueError(f"unknown category {category!r}")
+        if self.label_index(w) is not None:
+            raise ValueError(f"{w!r} is already a label (or synonym) of the model")
+        with _GROW_LOCK:
+            child = self.grown_models.get((w, category))
+            if child is None:
+                data = self.model_dump(by_alias=True)
+                data["vocabulary"] = None  # the categories below are the grown model's own
+                data["categories"] = {c: list(ws) + ([w] if c == category else []) for c, ws in self.categories.items()}
+                grown = list(self.provenance.get("grown_labels", []))
+                data["provenance"] = {**self.provenance, "grown_labels": [*grown, [w, category]]}
+                child = SemanticModel.model_validate(data)
+                self.grown_models[(w, category)] = child
+        return child
 
     def with_tables(
         self, *, category_appearance: Table | None = None, confusion: dict[str, Table] | None = None,

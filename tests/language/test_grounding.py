@@ -149,7 +149,9 @@ def test_unknown_label_is_tied_to_its_nearest_category(caplog: pytest.LogCapture
     node = p.topology.members[ids["far_room"]][0]
     with caplog.at_level(logging.WARNING):
         out = ground_parse(p, parse_utterance("this is the cafeteria"), node=node, key="u", cfg=LanguageConfig())
-    assert out[0].label == "lounge" and "cafeteria" in caplog.text
+    # a new label value of the lounge category (issue 5), not the lounge's first word
+    assert out[0].label == "cafeteria" and "cafeteria" in p.semantics.labels
+    assert "cafeteria" in caplog.text and "lounge" in caplog.text
     out = ground_parse(p, parse_utterance("this is the zorblax"), node=node, key="v", cfg=LanguageConfig())
     assert out[0].skipped == "unknown_label"
 

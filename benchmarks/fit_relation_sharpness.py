@@ -47,9 +47,9 @@ def record_tour(tour: Path, language: dict) -> list[dict]:
     latest: dict[tuple[int, str], dict] = {}
     orig_scores, orig_clause, orig_score = grounding._referent_scores, grounding.ground_clause, grounding.score
 
-    def clause(p, c, *, node, key, cfg, ctx=None):  # type: ignore[no-untyped-def]
+    def clause(p, c, *, node, key, cfg, ctx=None, record=None):  # type: ignore[no-untyped-def]
         state["key"], state["p"] = key, p
-        return orig_clause(p, c, node=node, key=key, cfg=cfg, ctx=ctx)
+        return orig_clause(p, c, node=node, key=key, cfg=cfg, ctx=ctx, record=record)
 
     def one(*args, **kw):  # type: ignore[no-untyped-def]
         out = orig_score(*args, **kw)

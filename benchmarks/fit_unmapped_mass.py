@@ -51,9 +51,9 @@ def record_tour(tour: Path) -> list[dict]:
     latest: dict[tuple[int, str], dict] = {}
     orig_scores, orig_clause = grounding._referent_scores, grounding.ground_clause
 
-    def clause(p, c, *, node, key, cfg, ctx=None):  # type: ignore[no-untyped-def]
+    def clause(p, c, *, node, key, cfg, ctx=None, record=None):  # type: ignore[no-untyped-def]
         state["key"], state["p"] = key, p
-        return orig_clause(p, c, node=node, key=key, cfg=cfg, ctx=ctx)
+        return orig_clause(p, c, node=node, key=key, cfg=cfg, ctx=ctx, record=record)
 
     def scores(ctx, relation, lm_sets, halls):  # type: ignore[no-untyped-def]
         phi = orig_scores(ctx, relation, lm_sets, halls)

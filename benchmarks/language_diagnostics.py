@@ -65,9 +65,9 @@ class Recorder:
         grounding.ground_clause = self._orig
         grounding.DEDUPE_GROUNDING = True
 
-    def _wrap(self, p, clause, *, node, key, cfg, ctx=None):  # type: ignore[no-untyped-def]
+    def _wrap(self, p, clause, *, node, key, cfg, ctx=None, record=None):  # type: ignore[no-untyped-def]
         if self.mapper is None or clause.relation is None:
-            return self._orig(p, clause, node=node, key=key, cfg=cfg, ctx=ctx)
+            return self._orig(p, clause, node=node, key=key, cfg=cfg, ctx=ctx, record=record)
         nodes = self.mapper.nodes
         node_true = [self.truth.at(nodes[i].t).region for i in range(len(p.topology.region_of))]
         why = None
@@ -75,7 +75,7 @@ class Recorder:
         if line is not None and line["kind"] == "allocentric":
             why = explain(p, clause, node=node, cfg=cfg, node_true=node_true, line=line, truth=self.truth,
                           nodes=nodes)  # before the clause's own factors are attached
-        out = self._orig(p, clause, node=node, key=key, cfg=cfg, ctx=ctx)
+        out = self._orig(p, clause, node=node, key=key, cfg=cfg, ctx=ctx, record=record)
         got = []
         for r, rho in sorted(out.regions.items(), key=lambda kv: -kv[1]):
             maj, purity = _majority([node_true[i] for i in p.topology.members[r]])

@@ -8,6 +8,7 @@ float64 numpy array; "no return" (``null``, ``Infinity`` or a value outside
 
 from __future__ import annotations
 
+import json
 import math
 from typing import Annotated, Any, Literal, Union
 
@@ -168,8 +169,16 @@ class UtteranceEvent(_Event):
     text: Annotated[str, Field(min_length=1)]
 
 
+class WithdrawEvent(_Event):
+    """The guide takes an earlier utterance back (extension of the tour-log contract, docs/io.md): its factors leave
+    every particle's semantic graph. ``utterance`` counts this log's ``utterance`` events from 0."""
+
+    type: Literal["withdraw"] = "withdraw"
+    utterance: Annotated[int, Field(ge=0, strict=True)]
+
+
 Event = Annotated[
-    Union[OdometryEvent, ScanEvent, ImageEvent, AppearanceEvent, UtteranceEvent],
+    Union[OdometryEvent, ScanEvent, ImageEvent, AppearanceEvent, UtteranceEvent, WithdrawEvent],
     Field(discriminator="type"),
 ]
 EVENT_TYPES: dict[str, type[_Event]] = {
@@ -178,8 +187,51 @@ EVENT_TYPES: dict[str, type[_Event]] = {
     "image": ImageEvent,
     "appearance": AppearanceEvent,
     "utterance": UtteranceEvent,
+    "withdraw": WithdrawEvent,
 }
-AnyEvent = OdometryEvent | ScanEvent | ImageEvent | AppearanceEvent | UtteranceEvent
+AnyEvent = OdometryEvent | ScanEvent | ImageEvent | AppearanceEvent | UtteranceEvent | WithdrawEvent
+
+
+class Withdrawals:
+    """The stream rule of ``withdraw`` events: each names an earlier utterance of the same stream, at most once."""
+
+    def __init__(self) -> None:
+        self.utterances = 0
+        self.withdrawn: dict[int, str] = {}  # utterance index → where it was withdrawn
+
+    def status(self, k: int) -> Literal["unknown", "withdrawn", "live"]:
+        return "unknown" if k >= self.utterances else "withdrawn" if k in self.withdrawn else "live"
+
+    def check(self, event: AnyEvent) -> str | None:
+        """Why ``event`` breaks the rule (a message for its ``utterance`` field), else None; counts it when valid."""
+        if isinstance(event, UtteranceEvent):
+            self.utterances += 1
+        elif isinstance(event, WithdrawEvent):
+            k = event.utterance
+            state = self.status(k)
+            if state == "unknown":
+                return f"no utterance {k} before this event ({self.utterances} so far, counted from 0)"
+            if state == "withdrawn":
+                return f"utterance {k} is already withdrawn ({self.withdrawn[k]})"
+            self.withdrawn[k] = event.where or "earlier"
+        return None
+
+    def first_error(self, bodies: list[str]) -> tuple[int, str] | None:
+        """(position, message) of the first stored record text in ``bodies`` that breaks the rule after the events
+        seen so far, or None; this object is not changed."""
+        trial = self.copy()
+        for i, body in enumerate(bodies):
+            if '"type":"utterance"' in body or '"type":"withdraw"' in body:  # a cheap test: scans are not parsed
+                event = event_from_record(json.loads(body), file="record", line=i)
+                bad = trial.check(event) if event is not None else None
+                if bad is not None:
+                    return i, bad
+        return None
+
+    def copy(self) -> Withdrawals:
+        out = Withdrawals()
+        out.utterances, out.withdrawn = self.utterances, dict(self.withdrawn)
+        return out
 
 
 def event_from_record(record: Any, *, file: str = "<events>", line: int = 0) -> AnyEvent | None:

@@ -24,7 +24,9 @@ from collections.abc import Callable, Iterable
 import numpy as np
 
 from mapping.config import SemmapConfig
-from mapping.events import AnyEvent, AppearanceEvent, ImageEvent, OdometryEvent, ScanEvent, UtteranceEvent
+from mapping.events import (
+    AnyEvent, AppearanceEvent, ImageEvent, OdometryEvent, ScanEvent, UtteranceEvent, WithdrawEvent,
+)  # fmt: skip
 from mapping.geometry import compose
 from mapping.nodes import Node, NodeBuilder
 from mapping.odometry import ScanPoser
@@ -57,6 +59,7 @@ class SemanticGraphMapper:
             for i in range(self.config.particles.count)
         ]
         self.utterances: list[tuple[UtteranceEvent, int]] = []  # (event, node at that time), for §IV-C.2
+        self.withdrawn: dict[int, WithdrawEvent] = {}  # utterance index → the event that took it back
         self.images: list[tuple[ImageEvent, int]] = []
         self._pending_appearance: list[AppearanceEvent] = []
         self.resamples = 0
@@ -94,12 +97,27 @@ class SemanticGraphMapper:
 
                 narration_of(self).hear(self.particles, event.text, node=len(self.nodes) - 1,
                                         key=f"utterance:{len(self.utterances) - 1}")
+        elif isinstance(event, WithdrawEvent):
+            self._withdraw(event)
         elif isinstance(event, ImageEvent):
             self.images.append((event, len(self.nodes) - 1))
             probs = self.scene.camera(event) if self.nodes else None
             for p in self.particles if probs is not None else ():
                 observe_builtin(p.semantics, self.nodes[-1].id, "camera", probs)
         return made
+
+    def _withdraw(self, event: WithdrawEvent) -> None:
+        """Take utterance ``event.utterance`` back: its factors leave every particle and later re-groundings skip
+        it. ValueError for an utterance not heard yet or withdrawn already (readers check this first, naming the
+        line)."""
+        k = event.utterance
+        if k >= len(self.utterances) or k in self.withdrawn:
+            why = "was withdrawn already" if k in self.withdrawn else f"is not one of the {len(self.utterances)} heard"
+            raise ValueError(f"withdraw: utterance {k} {why}")
+        self.withdrawn[k] = event
+        narration = getattr(self, "narration", None)
+        if narration is not None and f"utterance:{k}" in narration.heard:  # grounded (language on, after a node)
+            narration.withdraw(self.particles, f"utterance:{k}")
 
     def finish(self) -> None:
         """End of the stream: scans still waiting for odometry take the latest reading, and the current

@@ -20,8 +20,9 @@ from collections.abc import Callable
 from typing import Any
 
 from mapping.config import ParticleConfig, SemmapConfig
+from mapping.events import Withdrawals, event_from_record
 from server.mapper_host import InProcessHost, MapperHost, ProcessHost
-from server.store import SessionRow, Store
+from server.store import EVENT, SessionRow, Store
 
 log = logging.getLogger(__name__)
 Listener = Callable[["LiveSession"], None]
@@ -61,6 +62,8 @@ class LiveSession:
         self._queue: queue.SimpleQueue[tuple[str, str, float] | None] = queue.SimpleQueue()
         self.next_seq = 0
         self.last_t = -math.inf
+        #: utterances stored so far and which were withdrawn (routes check a withdraw against it before storing)
+        self.withdrawals = Withdrawals()
         # Replay: every stored record goes through the worker like a live one.
         for _seq, kind, body in store.iter_records(row.id):
             self._enqueue(kind, body)
@@ -73,6 +76,10 @@ class LiveSession:
 
     # -- writing ----------------------------------------------------------------------------
     def _enqueue(self, kind: str, body: str) -> None:
+        if kind == EVENT and ('"type":"utterance"' in body or '"type":"withdraw"' in body):  # cheap: no scan parsed
+            event = event_from_record(json.loads(body), file="record", line=self.next_seq + 1)
+            if event is not None:
+                self.withdrawals.check(event)
         self.next_seq += 1
         self._queue.put((kind, body, time.perf_counter()))
 

@@ -17,7 +17,7 @@ import tempfile
 import time
 
 from mapping.errors import SemmapError
-from mapping.events import ImageEvent
+from mapping.events import ImageEvent, WithdrawEvent
 from mapping.io.archive import extract_archive, is_archive
 from mapping.io.sources import open_events
 from mapping.io.tour_log import resolve_image
@@ -73,6 +73,14 @@ def _image_blob(store: Store, root: Path, file: str, limit: int) -> str:
     return name
 
 
+def _check_withdrawals(live: LiveSession, batch: list[tuple[str, str]], label: str, first: int) -> None:
+    """A withdraw of the log that no longer names a live utterance of the session (utterances posted by another
+    client during the replay moved the numbering) fails the job before it is stored."""
+    bad = live.withdrawals.first_error([b for _, b in batch])
+    if bad is not None:
+        raise SemmapError(f"{label}: event {first + bad[0] + 1}: utterance: {bad[1]}")
+
+
 def _replay(ctx: JobContext, live: LiveSession, registry: SessionRegistry, source: Path, label: str) -> dict[str, object]:
     """Append the events of ``source`` (a tour folder or a log file) after ``ctx.row.offset`` in batches."""
     row = ctx.row
@@ -80,11 +88,14 @@ def _replay(ctx: JobContext, live: LiveSession, registry: SessionRegistry, sourc
     total = sum(1 for _ in open_events(source))
     first_t = next((ev.t for ev in open_events(source)), 0.0)
     shift = row.params.get("time_shift")
+    base = int(row.params.get("utterance_offset") or 0)
     if shift is None:
-        # Decided once, at the first start, and kept in the job's params for a resumed run.
+        # Decided once, at the first start, and kept in the job's params for a resumed run. A withdraw event counts
+        # the log's own utterances: they follow the session's, so their indices shift by that many.
         with live.append_lock:
             shift = max(0.0, live.last_t + 1.0 - first_t) if math.isfinite(live.last_t) else 0.0
-        params = {**row.params, "time_shift": shift}
+            base = live.withdrawals.utterances
+        params = {**row.params, "time_shift": shift, "utterance_offset": base}
         registry.store.update_job(ctx.id, params=json.dumps(params))
     offset = row.offset
     if offset > total:  # the finish record is already in
@@ -107,11 +118,14 @@ def _replay(ctx: JobContext, live: LiveSession, registry: SessionRegistry, sourc
             rec["file"] = _image_blob(registry.store, root, ev.file, limit=1 << 30)
         if shift:
             rec["t"] = rec["t"] + shift
+        if isinstance(ev, WithdrawEvent):
+            rec["utterance"] = ev.utterance + base
         batch.append((EVENT, canonical(rec)))
         if len(batch) == size:
             ctx.check_cancel()
             _still_there(registry, live)
             with live.append_lock:
+                _check_withdrawals(live, batch, label, i + 1 - len(batch))
                 live.append(batch, job=(ctx.id, i + 1))
             batch = []
             ctx.progress((i + 1) / max(total, 1))
@@ -120,6 +134,7 @@ def _replay(ctx: JobContext, live: LiveSession, registry: SessionRegistry, sourc
     ctx.check_cancel()
     _still_there(registry, live)
     with live.append_lock:
+        _check_withdrawals(live, batch, label, total - len(batch))
         live.append([*batch, (FINISH, "{}")], job=(ctx.id, total + 1))
     ctx.progress(1.0)
     return {"session": live.row.id, "events": total, "time_shift": shift, "source": label}

@@ -71,6 +71,16 @@ class UtteranceOut(BaseModel):
     reason: str | None = Field(None, description="why it was not understood (or why no parse exists)")
     regions_changed: list[int]
     region: RegionSummary | None = Field(None, description="the robot's region after the utterance")
+    utterance: int | None = Field(
+        None, description="its index among the session's utterances, from 0 (DELETE .../utterances/{index} takes it back)"
+    )
+
+
+class WithdrawOut(BaseModel):
+    seq: int = Field(description="the stored withdraw record's sequence number")
+    t: float
+    utterance: int
+    regions_changed: list[int] = Field(description="regions whose label distribution moved (ML particle)")
 
 
 class FileStored(BaseModel):

@@ -23,7 +23,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 from mapping.errors import InputError, raise_or_collect
-from mapping.events import AnyEvent, ImageEvent, event_from_record
+from mapping.events import AnyEvent, ImageEvent, Withdrawals, event_from_record
 
 TOUR_FILE = "tour.jsonl"
 
@@ -106,6 +106,7 @@ def read_tour(
         raise InputError(where, 0, "", "no tour.jsonl in the tour folder" if Path(path).is_dir() else "does not exist")
     last_t = -math.inf
     last_line = 0
+    withdrawals = Withdrawals()
     with file.open("rb") as fh:
         for lineno, data in enumerate(fh, start=1):
             if not data.strip():
@@ -120,6 +121,9 @@ def read_tour(
                     )
                 if isinstance(event, ImageEvent):
                     resolve_image(root, event.file, where=where, line=lineno, decode=decode_images)
+                bad = withdrawals.check(event)
+                if bad is not None:
+                    raise InputError(where, lineno, "utterance", bad)
             except InputError as err:
                 raise_or_collect(err, errors)
                 continue

@@ -372,8 +372,6 @@ def ground_parse(p: Particle, parse: UtteranceParse, *, node: int, key: str, cfg
     if not parse.usable or node < 0 or node >= len(p.est):
         return []
     ctx = _Context(p, node, cfg)
-    if record is None:  # the signature the benchmarks that wrap ground_clause know (they turn dedupe off)
-        return [ground_clause(p, c, node=node, key=key, cfg=cfg, ctx=ctx) for c in parse.clauses]
     return [ground_clause(p, c, node=node, key=key, cfg=cfg, ctx=ctx, record=record) for c in parse.clauses]
 
 
@@ -435,6 +433,10 @@ class Narration:
     def __init__(self, config: LanguageConfig | None = None) -> None:
         self.config = config or LanguageConfig()
         self.heard: dict[str, HeardUtterance] = {}
+        # The latest utterance and the groundings its re-grounding displaced (Particle.displaced holds the factors):
+        # withdrawing it while nothing else was heard or re-grounded puts them back.
+        self._displaced_by: str | None = None
+        self._displaced_groundings: dict[str, dict[int, list[ClauseGrounding]]] = {}
 
     def hear(self, particles: list[Particle], text: str, *, node: int, key: str | None = None) -> HeardUtterance:
         """Parse ``text`` said at ``node``, re-ground earlier allocentric utterances, ground this one."""
@@ -444,10 +446,13 @@ class Narration:
         heard = HeardUtterance(key=key, text=text, node=node, parse=parse_utterance(text))
         if not heard.parse.usable:
             log.info("utterance %r not grounded: %s (%s)", text, heard.parse.reason, heard.parse.detail)
+        self._forget_displaced(particles)
         if self.config.reground:
             live = [h for h in self.heard.values() if not h.withdrawn and h.parse.kind == "allocentric"]
             for old in live[len(live) - self.config.reground_window:] if self.config.reground_window else []:
-                self._ground(particles, old, retract=True)
+                self._displaced_groundings[old.key] = {i: list(g) for i, g in old.groundings.items()}
+                self._ground(particles, old, retract=True, keep_displaced=True)
+        self._displaced_by = key
         self.heard[key] = heard
         if self.config.weigh_particles and heard.parse.kind == "egocentric":
             self._weigh(particles, heard)
@@ -470,42 +475,77 @@ class Narration:
                     p.log_weight += ll
                     p.cumulative += ll
 
-    def _ground(self, particles: list[Particle], h: HeardUtterance, *, retract: bool) -> None:
+    def _ground(self, particles: list[Particle], h: HeardUtterance, *, retract: bool, keep_displaced: bool = False) -> None:
         """(Retract and) ground ``h`` in every particle: each group of identical particles (after retraction) is
-        grounded once and the factors replayed on the others (:data:`DEDUPE_GROUNDING`)."""
+        grounded once and the factors replayed on the others (:data:`DEDUPE_GROUNDING`). Each particle keeps the
+        factors it holds from ``h`` (``Particle.language``); with ``keep_displaced`` the retracted ones go to
+        ``Particle.displaced``."""
+
+        def take_back(p: Particle) -> None:
+            p.semantics.retract(h.key)
+            old = p.language.pop(h.key, ())
+            if keep_displaced:
+                p.displaced[h.key] = old
+
         # Two particles holding one layer object (a stateless layer's copies) see each other's factors: one after
         # the other then, as without dedupe.
         if not DEDUPE_GROUNDING or len({id(p.semantics) for p in particles}) < len(particles):
             for p in particles:
                 if retract:
-                    p.semantics.retract(h.key)
-                h.groundings[p.id] = ground_parse(p, h.parse, node=h.node, key=h.key, cfg=self.config)
+                    take_back(p)
+                record: list[Attachment] = []
+                h.groundings[p.id] = ground_parse(p, h.parse, node=h.node, key=h.key, cfg=self.config, record=record)
+                p.language[h.key] = tuple(record)
             return
         if retract:  # before the state is compared: the old factors are no part of it
             for p in particles:
-                p.semantics.retract(h.key)
+                take_back(p)
         groups = identical_groups(particles)
         out: dict[int, list[ClauseGrounding]] = {}
         for group in groups:
-            record: list[Attachment] = []
+            record = []
             first = particles[group[0]]
             out[group[0]] = ground_parse(first, h.parse, node=h.node, key=h.key, cfg=self.config, record=record)
+            first.language[h.key] = tuple(record)
             for i in group[1:]:
                 replay(particles[i], record, h.key)
+                particles[i].language[h.key] = tuple(record)
                 out[i] = [replace(g, regions=dict(g.regions)) for g in out[group[0]]]
         for i, p in enumerate(particles):  # in particle order, as without dedupe
             h.groundings[p.id] = out[i]
 
+    def _forget_displaced(self, particles: list[Particle]) -> None:
+        for p in particles:
+            p.displaced.clear()
+        self._displaced_by = None
+        self._displaced_groundings = {}
+
     def withdraw(self, particles: list[Particle], key: str) -> None:
-        """Retract one utterance's factors from every particle (the API's ``DELETE``)."""
+        """Retract one utterance's factors from every particle (a ``withdraw`` event, the API's ``DELETE``).
+
+        When it is the latest utterance and nothing was re-grounded since, the earlier allocentric utterances that
+        its hearing re-grounded get their previous factors back, so the marginals are exactly those before it was
+        said. An older utterance is retracted alone: the re-groundings made while it was in the graph stay (they
+        saw its labels as competitors), and the topology it steered stays (docs/language.md)."""
         h = self.heard[key]
         h.withdrawn = True
         for p in particles:
             p.semantics.retract(key)
+            p.language.pop(key, None)
         h.groundings.clear()
+        if self._displaced_by == key:
+            for old_key, groundings in self._displaced_groundings.items():
+                for p in particles:
+                    if old_key in p.displaced:
+                        p.semantics.retract(old_key)
+                        replay(p, list(p.displaced[old_key]), old_key)
+                        p.language[old_key] = p.displaced[old_key]
+                self.heard[old_key].groundings = groundings
+        self._forget_displaced(particles)
 
     def reground(self, particles: list[Particle]) -> None:
         """Ground every live allocentric utterance again on the particles' current topology and poses."""
+        self._forget_displaced(particles)
         for h in self.heard.values():
             if not h.withdrawn and h.parse.kind == "allocentric":
                 self._ground(particles, h, retract=True)

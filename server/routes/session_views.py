@@ -10,12 +10,13 @@ from fastapi import APIRouter, File, HTTPException, Query, UploadFile
 from fastapi.responses import PlainTextResponse, Response
 from pydantic import ValidationError
 
+from mapping.events import Withdrawals
 from mapping.semantic_map import input_digest
 from server.deps import Authorized, LiveSessionDep, RegistryDep, StoreDep
 from server.errors import validation_message
 from server.live_session import LiveSession
 from server.models import RegionSummary, SessionCreate, SessionOut, WhereAnswer
-from server.routes.sessions import check_time_order, session_out, validate_records
+from server.routes.sessions import check_time_order, check_withdrawals, session_out, validate_records
 from server.store import EVENT, FINISH, Store
 from server.views import (
     all_regions, current_region, grid_image, map_document, particles_view, trajectory_text, where_or_vocabulary,
@@ -145,6 +146,7 @@ def import_session(registry: RegistryDep, store: StoreDep, file: Annotated[Uploa
             pending.append(rec)
     records += [(EVENT, b) for b in validate_records(pending, store, prefix=f"{name}:lines")]
     check_time_order([b for k, b in records if k == EVENT], float("-inf"), prefix=f"{name}:events")
+    check_withdrawals([b for k, b in records if k == EVENT], Withdrawals(), prefix=f"{name}:events")
     try:
         # The same bounds as POST /api/sessions (a seed SQLite cannot store used to be a 500).
         body = SessionCreate.model_validate(

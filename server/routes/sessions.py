@@ -10,13 +10,14 @@ from fastapi import APIRouter, File, HTTPException, Response, UploadFile
 from fastapi.responses import JSONResponse
 
 from mapping.errors import InputError
-from mapping.events import ImageEvent, UtteranceEvent, event_from_record
+from mapping.events import ImageEvent, UtteranceEvent, WithdrawEvent, Withdrawals, event_from_record
 from server.deps import Authorized, JobsDep, LiveSessionDep, RegistryDep, SettingsDep, SignerDep, StoreDep
 from server.language import parse_text
 from server.live_session import LiveSession
 from server.log_replay import LOG_SUFFIXES, log_suffix
 from server.models import (
     EventBatch, EventsAccepted, FileStored, JobCreated, SessionCreate, SessionOut, UtteranceIn, UtteranceOut,
+    WithdrawOut,
 )  # fmt: skip
 from server.registry import SessionRegistry
 from server.store import EVENT, FINISH, Store, canonical
@@ -124,9 +125,18 @@ async def post_events(body: EventBatch, live: LiveSessionDep, store: StoreDep, s
                 )  # fmt: skip
         fresh = bodies[overlap:]
         check_time_order(fresh, live.last_t, offset=overlap)
+        check_withdrawals(fresh, live.withdrawals, offset=overlap)
         if fresh:
             live.append([(EVENT, b) for b in fresh])
         return EventsAccepted(accepted=len(bodies), next_seq=live.next_seq, duplicate=not fresh and bool(bodies))
+
+
+def check_withdrawals(bodies: list[str], state: Withdrawals, *, prefix: str = "events", offset: int = 0) -> None:
+    """422 naming ``events[i].utterance`` for a withdraw of an utterance the session (with this batch) does not
+    hold, or holds withdrawn already; ``state`` is not changed (storing the records updates it)."""
+    bad = state.first_error(bodies)
+    if bad is not None:
+        raise HTTPException(422, f"{prefix}[{bad[0] + offset}].utterance: {bad[1]}")
 
 
 _IMAGE_MAGIC = {b"\x89PNG\r\n\x1a\n": ".png", b"\xff\xd8\xff": ".jpg"}
@@ -159,18 +169,38 @@ def post_utterance_record(live: LiveSession, text: str, t: float | None) -> Utte
         if t < last:
             raise HTTPException(422, f"t: {t!r} is before the session's latest event ({last!r})")
         body = canonical(UtteranceEvent(t=t, text=text).to_record())
+        index = live.withdrawals.utterances
         seq = live.append([(EVENT, body)])
     parse, reason = parse_text(text) if live.row.language else (None, "language: off for this session")
     after, region = live.query(label_snapshot), live.query(current_region)
     return UtteranceOut(
         seq=seq, t=t, parse=parse, understood=parse is not None and reason is None, reason=reason,
-        regions_changed=changed_regions(before, after) if before else [], region=region,
+        regions_changed=changed_regions(before, after) if before else [], region=region, utterance=index,
     )  # fmt: skip
 
 
 @router.post("/{session_id}/utterances", response_model=UtteranceOut)
 def post_utterance(body: UtteranceIn, live: LiveSessionDep) -> UtteranceOut:
     return post_utterance_record(live, body.text, body.t)
+
+
+@router.delete("/{session_id}/utterances/{index}", response_model=WithdrawOut,
+               responses={404: {"description": "no such utterance"}, 409: {"description": "withdrawn already"}})
+def withdraw_utterance(index: int, live: LiveSessionDep) -> WithdrawOut:
+    """Take utterance ``index`` back (issue 5, retraction): stored as a ``withdraw`` event like any other, so a
+    replay repeats it; its factors leave every particle and the marginals return to their values without it."""
+    before = live.query(label_snapshot)
+    with live.append_lock:
+        state = live.withdrawals.status(index) if index >= 0 else "unknown"
+        if state == "unknown":
+            raise HTTPException(404, f"index: no utterance {index} in this session "
+                                     f"({live.withdrawals.utterances}, counted from 0)")
+        if state == "withdrawn":
+            raise HTTPException(409, f"index: utterance {index} is already withdrawn")
+        t = live.last_t if math.isfinite(live.last_t) else 0.0
+        seq = live.append([(EVENT, canonical(WithdrawEvent(t=t, utterance=index).to_record()))])
+    after = live.query(label_snapshot)
+    return WithdrawOut(seq=seq, t=t, utterance=index, regions_changed=changed_regions(before, after) if before else [])
 
 
 @router.post("/{session_id}/log", status_code=202, response_model=JobCreated)

@@ -17,6 +17,7 @@ from mapping.events import (
     OdometryEvent,
     ScanEvent,
     UtteranceEvent,
+    WithdrawEvent,
 )
 from mapping.io.tour_log import UnknownEventTypeWarning, read_tour
 from mapping.io.tour_writer import write_tour
@@ -55,6 +56,8 @@ CORPUS = [
     ("appearance_negative_prob", '{"t": 2, "type": "appearance", "source": "laser", "probs": {"room": -1}}',
      "probs.room: Input should be greater than or equal to 0"),
     ("empty_utterance", '{"t": 2, "type": "utterance", "text": ""}', "text: String should have at least 1 character"),
+    ("withdraw_negative", '{"t": 2, "type": "withdraw", "utterance": -1}', "utterance: Input should be greater than or equal to 0"),
+    ("withdraw_not_integer", '{"t": 2, "type": "withdraw", "utterance": "first"}', "utterance: Input should be a valid integer"),
     ("image_without_file", '{"t": 2, "type": "image"}', "file: missing"),
     ("image_missing", '{"t": 2, "type": "image", "file": "images/nope.png"}', "file: images/nope.png does not exist"),
     ("image_escaping", '{"t": 2, "type": "image", "file": "../outside.png"}',
@@ -218,3 +221,22 @@ def test_round_trip_through_tour_writer(tmp_path: Path) -> None:
     again = write_tour(tmp_path / "again", back)
     assert (again / "tour.jsonl").read_bytes() == (folder / "tour.jsonl").read_bytes()
     json.loads((folder / "tour.jsonl").read_text().splitlines()[1])  # plain JSON, no NaN
+
+
+def test_withdraw_names_an_earlier_utterance_once(tmp_path: Path) -> None:
+    """The ``withdraw`` extension (docs/io.md): it counts this log's utterances from 0, and each one may be taken
+    back once; anything else names the line and the field."""
+    said = '{"t": 2, "type": "utterance", "text": "this is the kitchen"}'
+    back = '{"t": 3, "type": "withdraw", "utterance": 0}'
+    events = list(read_tour(_tour(tmp_path, ODOM, said, back)))
+    assert isinstance(events[2], WithdrawEvent) and events[2].utterance == 0
+    folder = _tour(tmp_path, ODOM, said, back, back.replace('"t": 3', '"t": 4'), back.replace("0}", "1}"))
+    errors: list[InputError] = []
+    assert len(list(read_tour(folder, errors=errors))) == 3
+    where = folder / "tour.jsonl"
+    assert [str(e) for e in errors] == [
+        f"{where}:4: utterance: utterance 0 is already withdrawn ({where}:3)",
+        f"{where}:5: utterance: no utterance 1 before this event (1 so far, counted from 0)",
+    ]
+    with pytest.raises(InputError, match=r":2: utterance: no utterance 0 before this event \(0 so far"):
+        list(read_tour(_tour(tmp_path, ODOM, back)))

@@ -140,9 +140,9 @@ def test_dedupe_gives_every_particle_the_same_factors_and_groundings(
 
 def test_a_wrapped_ground_clause_sees_every_particle_only_with_dedupe_off(
         tour: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    """The diagnostics and fitting benchmarks wrap ground_clause (with its old signature) to record every
-    particle's clauses, and turn DEDUPE_GROUNDING off while they do: with it on, identical particles are not
-    grounded again and such a wrapper would miss them."""
+    """The diagnostics and fitting benchmarks wrap ground_clause to record every particle's clauses, and turn
+    DEDUPE_GROUNDING off while they do: with it on, identical particles are not grounded again and such a wrapper
+    would miss them."""
     seen: dict[bool, dict[str, set[int]]] = {True: {}, False: {}}
     real = grounding.ground_clause
     for dedupe in (True, False):

@@ -6,6 +6,7 @@ import io
 import json
 
 import numpy as np
+import pytest
 
 from service_helpers import post_tour, without_input
 from PIL import Image
@@ -140,3 +141,37 @@ def test_images_are_blobs_by_content_hash(server) -> None:
     assert ok.status_code == 200
     bad = c.post(f"/api/sessions/{sid}/images", files={"file": ("x.png", b"GIF89a....")})
     assert bad.status_code == 422 and bad.json() == {"detail": "file: 'x.png' is neither a PNG nor a JPEG"}
+
+
+def test_delete_utterance_takes_it_back_and_survives_a_restart(start_server, tmp_path, tour_records) -> None:
+    """DELETE /api/sessions/{id}/utterances/{index}: stored as a withdraw event, so the region's labels return to
+    their values before the utterance, and a restarted server (the records replayed) holds the same map."""
+    data = tmp_path / "data"
+    first = start_server(data)
+    c = first.client()
+    sid = c.post("/api/sessions", json={"particles": 3, "seed": 0}).json()["id"]
+    post_tour(c, sid, tour_records[:400])
+    before = c.get(f"/api/sessions/{sid}/region").json()
+    said = c.post(f"/api/sessions/{sid}/utterances", json={"text": "this is the kitchen"}).json()
+    k = sum(r["type"] == "utterance" for r in tour_records[:400])  # the tour's own utterances come first
+    assert said["utterance"] == k and said["regions_changed"] == [before["region"]]
+    assert c.get(f"/api/sessions/{sid}/region").json()["labels"]["kitchen"] > before["labels"]["kitchen"]
+    gone = c.delete(f"/api/sessions/{sid}/utterances/{k}")
+    assert gone.status_code == 200, gone.text
+    assert gone.json()["utterance"] == k and gone.json()["seq"] == 401 and gone.json()["regions_changed"] == [before["region"]]
+    after = c.get(f"/api/sessions/{sid}/region").json()
+    assert after["labels"] == pytest.approx(before["labels"], abs=1e-12)
+    again = c.delete(f"/api/sessions/{sid}/utterances/{k}")
+    assert again.status_code == 409 and again.json() == {"detail": f"index: utterance {k} is already withdrawn"}
+    missing = c.delete(f"/api/sessions/{sid}/utterances/{k + 1}")
+    assert missing.status_code == 404
+    assert missing.json() == {"detail": f"index: no utterance {k + 1} in this session ({k + 1}, counted from 0)"}
+    batch = c.post(f"/api/sessions/{sid}/events", json={"seq": 402, "events": [
+        {"t": tour_records[399]["t"], "type": "withdraw", "utterance": k}]})
+    assert batch.status_code == 422
+    assert batch.json()["detail"].startswith(f"events[0].utterance: utterance {k} is already withdrawn (record:")
+    the_map = c.get(f"/api/sessions/{sid}/map").json()
+    first.kill9()
+    c = start_server(data).client()
+    assert c.get(f"/api/sessions/{sid}/map").json() == the_map
+    assert c.delete(f"/api/sessions/{sid}/utterances/{k}").status_code == 409

@@ -11,12 +11,14 @@ A word reached through that table is a NEW label value (issue 5; the tour-log co
 more label of its category (:meth:`FactorGraphSemantics.grow_label`, with a warning naming the word and
 the category). The grown layer's marginals are exactly those of a model file listing the word under
 that category from the start; later mentions ("the cafeteria is down the hall") resolve to the same
-value through the vocabulary, and no mention adds a second one. Resolving never changes the layer, so
-particles given the same factors (replayed ones too) grow the same labels. Until a factor has named
-it, the word has no label value of its own: as a landmark, in a referent prior or for a particle weight
-it is weighed as its category's first label (``ResolvedLabel.index``), except
-:meth:`FactorGraphSemantics.label_log_likelihood`, which scores it on a grown copy. A layer that cannot
-grow (:class:`UniformSemantics`, a model without the category) observes the category's first label.
+value through the vocabulary, and no mention adds a second one. The value lasts while some label factor
+names it: withdrawing the only utterance that did drops it again. Resolving never changes the layer, so
+particles given the same factors (replayed ones too) hold the same labels. Until a factor has named
+it, the word has no label value of its own: as a landmark or in a referent prior it is weighed as its
+category's first label (``ResolvedLabel.index``); a particle weight (``weigh_particles``,
+:meth:`FactorGraphSemantics.label_log_likelihood`) scores it on a grown copy of the layer. A layer that
+cannot grow (:class:`UniformSemantics`) observes the category's first label instead, as before. A word
+whose category the model lacks is unknown.
 """
 
 from __future__ import annotations

@@ -29,11 +29,13 @@ the two sums. Copies share the (immutable) per-node messages and copy only the d
 
 **New label values** (issue 5): a label factor naming a room word outside the vocabulary that the curated
 table ties to a category (:meth:`SemanticModel.new_label_category`) grows the layer's label set: the layer
-switches to the memoised grown model (:meth:`SemanticModel.with_label`; every layer growing that word from the
-same model gets the same object) and rebuilds every stored label message from the (word, correspondence) it
-keeps with each factor, then the regions' label sums, so the marginals are those of a model file listing the word
-from the start. Growth happens only when a factor is attached (never on a query), so particles given the same
-factors (replayed ones included) grow the same labels in the same order.
+switches to the memoised grown model (:meth:`SemanticModel.with_labels` of the model it was built with; the
+same object for the same set of new words) and rebuilds every stored label message from the (word,
+correspondence) it keeps with each factor, then the regions' label sums, so the marginals are those of a model
+file listing the word from the start. The label set is the model's words and the new words some live factor
+names: a retraction that removes the last factor naming a new word shrinks the set again (a withdrawn utterance
+leaves no label value behind). So the label set is a function of the factors: layers given the same factors
+(replayed ones included) hold the same labels, and queries never change it.
 
 **No double counting** (tour-log contract): evidence is stored per (node, source, built-in?). The first
 external ``appearance`` event of a source drops every built-in observation of that source already added,
@@ -81,6 +83,9 @@ class FactorGraphSemantics:
         self.appearance_correlation = float(appearance_correlation)
         self.appearance_outliers = appearance_outliers
         self.model = m
+        self._base_model = m  # the model as given; self.model is it grown by self._grown
+        self._grown: tuple[tuple[str, str], ...] = ()  # (new word, its category), sorted
+        self._announced: frozenset[str] = frozenset()  # new words already warned about (by this layer's lineage)
         self.categories: tuple[str, ...] = m.category_names
         self.labels: tuple[str, ...] = m.label_names
         self._classes = tuple(m.appearance_classes)
@@ -294,13 +299,22 @@ class FactorGraphSemantics:
         return np.log(correspondence * self._co[:, w] + (1.0 - correspondence) / len(self.labels))  # type: ignore[no-any-return]
 
     def grow_label(self, word: str, category: str) -> None:
-        """Make ``word`` a new label value of ``category`` (issue 5): the layer takes the grown model
-        (:meth:`SemanticModel.with_label`, the same object for every layer growing this word from this model) and
-        rebuilds every stored label message, joint message and region label sum from the (word, ρ) of each
-        factor, so every marginal is the one of a model file that listed the word under ``category``."""
-        model = self.model.with_label(word, category)
-        log.warning("label %r is not in the vocabulary: a new label value of category %s",
-                    " ".join(word.lower().split()), category)
+        """Make ``word`` a new label value of ``category`` (issue 5), with a warning the first time; the value
+        stays while some label factor names it (see the module doc)."""
+        w = " ".join(word.lower().split())
+        if w not in self._announced:
+            log.warning("label %r is not in the vocabulary: a new label value of category %s", w, category)
+            self._announced = self._announced | {w}
+        self._set_grown(self._grown + ((w, category),))
+
+    def _set_grown(self, grown: tuple[tuple[str, str], ...]) -> None:
+        """Take the model grown by ``grown`` (:meth:`SemanticModel.with_labels`, the same object for the same
+        set) and rebuild every stored label message, joint message and region label sum from the (word, ρ) of
+        each factor, so every marginal is the one of a model file that listed the new words from the start."""
+        model = self._base_model.with_labels(grown)
+        self._grown = tuple(sorted(set(grown)))
+        if model is self.model:
+            return
         self.model = model
         self.labels = model.label_names
         self._psi = model.label_table
@@ -314,6 +328,14 @@ class FactorGraphSemantics:
         for r in self._members:
             self._recompute_labels(r)
         self._beliefs = {}
+
+    def _shrink_labels(self) -> None:
+        """Drop the new words no live label factor names any more (after a retraction)."""
+        named = {" ".join(w.lower().split()) for table in (self._node_labels, self._place_labels)
+                 for items in table.values() for _, _, w, _ in items}
+        kept = tuple(item for item in self._grown if item[0] in named)
+        if kept != self._grown:
+            self._set_grown(kept)
 
     def observe_label(self, node: int, label: str, correspondence: float, *, key: str) -> None:
         """λ_k = ``label`` with P(Φ_k = 1) = ``correspondence`` on the region of ``node`` (§IV-C.2)."""
@@ -360,8 +382,13 @@ class FactorGraphSemantics:
         return tuple((k, m) for k, m, _, _ in self._node_labels.get(node, ()) + self._place_labels.get(node, ()))
 
     def retract(self, key: str) -> None:
-        """Remove every label factor added under ``key``; its regions are recomputed from what remains."""
+        """Remove every label factor added under ``key``; its regions are recomputed from what remains. A new
+        label value no remaining factor names is dropped (the label set shrinks back)."""
         nodes = self._key_nodes.pop(key, frozenset())
+        new_words = {w for w, _ in self._grown}
+        shrink = bool(new_words) and any(
+            item[0] == key and " ".join(item[2].lower().split()) in new_words
+            for n in nodes for item in self._node_labels.get(n, ()) + self._place_labels.get(n, ()))
         for n in nodes:
             kept = tuple(item for item in self._node_labels.get(n, ()) if item[0] != key)
             if kept:
@@ -378,6 +405,8 @@ class FactorGraphSemantics:
                     self._joint_msg.pop(n)
         for r in {self._region_of[n] for n in nodes if n in self._region_of}:
             self._recompute(r)
+        if shrink:
+            self._shrink_labels()
 
     # -- marginals -----------------------------------------------------------------------------
     def _belief(self, region: int) -> tuple[FloatArray, FloatArray]:
@@ -433,7 +462,7 @@ class FactorGraphSemantics:
             category = self.model.new_label_category(label)
             if category is not None:
                 grown = self.copy()
-                grown.grow_label(label, category)
+                grown._set_grown(grown._grown + ((" ".join(label.lower().split()), category),))  # no warning
                 return grown.label_log_likelihood(node, label, correspondence)
         msg = self._label_message(label, correspondence, grow=False) if r is not None else None
         if msg is None or r is None:

@@ -11,11 +11,12 @@ One pydantic document holds everything the per-region factor graph needs:
   confusion-matrix factors between a_n and l_n / i_n;
 - the label-factor constants (``label_association``, ``synonym_cooccurrence``).
 
-A model grows new label values at run time (:meth:`SemanticModel.with_label`): a room word outside the
+A model grows new label values at run time (:meth:`SemanticModel.with_labels`): a room word outside the
 vocabulary that :data:`NEAREST_CATEGORY` ties to a category becomes one more word of that category, so the
 grown model is the one a file listing the word under that category would give (issue 5). The model itself is
-never changed: growing returns a child model, memoised on its parent, so every layer that grows the same word
-from the same model holds the same (immutable) child object, and two mappers never see each other's words.
+never changed: growing returns a child model, memoised on its parent by the set of new words, so every layer
+holding the same new words over the same model holds the same (immutable) child object, and two mappers never
+see each other's words.
 
 Malformed tables are rejected with an :class:`~mapping.errors.InputError` naming the field
 (``category_appearance.lab.room``, ``confusion.laser.hallway``, ...).
@@ -27,6 +28,7 @@ import json
 import threading
 from functools import cached_property, lru_cache
 from importlib import resources
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -207,28 +209,34 @@ class SemanticModel(BaseModel):
         return cat if cat in self.categories else None
 
     @cached_property
-    def grown_models(self) -> dict[tuple[str, str], SemanticModel]:
-        """(word, category) → the child of :meth:`with_label` (memo: one child object per parent and word)."""
+    def grown_models(self) -> dict[tuple[tuple[str, str], ...], SemanticModel]:
+        """((word, category), ...) → the child of :meth:`with_labels` (memo: one child object per parent and set)."""
         return {}
 
-    def with_label(self, word: str, category: str) -> SemanticModel:
-        """This model with ``word`` as one more label of ``category`` (after its own words): the model a file
-        listing it there would give. Memoised, so the same parent and word always give the same object."""
-        w = " ".join(word.lower().split())
-        if category not in self.categories:
-            raise ValueError(f"unknown category {category!r}")
-        if self.label_index(w) is not None:
-            raise ValueError(f"{w!r} is already a label (or synonym) of the model")
+    def with_labels(self, extra: Iterable[tuple[str, str]]) -> SemanticModel:
+        """This model with every (word, category) of ``extra`` as one more label of that category (after its own
+        words, new words in alphabetical order): the model a file listing them there would give. It depends on
+        the set only and is memoised, so the same parent and set always give the same object (the parent itself
+        for an empty set)."""
+        key = tuple(sorted({(" ".join(w.lower().split()), c) for w, c in extra}))
+        if not key:
+            return self
+        for w, c in key:
+            if c not in self.categories:
+                raise ValueError(f"unknown category {c!r}")
+            if self.label_index(w) is not None:
+                raise ValueError(f"{w!r} is already a label (or synonym) of the model")
+        if len({w for w, _ in key}) < len(key):
+            raise ValueError(f"a word can grow one label value only: {key}")
         with _GROW_LOCK:
-            child = self.grown_models.get((w, category))
+            child = self.grown_models.get(key)
             if child is None:
                 data = self.model_dump(by_alias=True)
                 data["vocabulary"] = None  # the categories below are the grown model's own
-                data["categories"] = {c: list(ws) + ([w] if c == category else []) for c, ws in self.categories.items()}
-                grown = list(self.provenance.get("grown_labels", []))
-                data["provenance"] = {**self.provenance, "grown_labels": [*grown, [w, category]]}
+                data["categories"] = {c: list(ws) + [w for w, wc in key if wc == c] for c, ws in self.categories.items()}
+                data["provenance"] = {**self.provenance, "grown_labels": [list(item) for item in key]}
                 child = SemanticModel.model_validate(data)
-                self.grown_models[(w, category)] = child
+                self.grown_models[key] = child
         return child
 
     def with_tables(

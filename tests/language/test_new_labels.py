@@ -153,3 +153,21 @@ def test_a_tour_with_new_words_dedupes_exactly_and_exports_them(
     again = SemanticMap.from_json(doc.to_json())  # the contract's validation
     assert any(reg.labels.get("cafeteria", 0.0) > 0.05 for reg in again.regions)
     assert all(set(reg.labels) <= set(on.ml_particle().semantics.labels) for reg in again.regions)
+
+
+def test_withdrawing_the_utterance_that_grew_a_word_drops_the_value() -> None:
+    p, ids = corridor_and_rooms(FactorGraphSemantics())
+    sem = p.semantics
+    narration = Narration(LanguageConfig())
+    narration.hear([p], "the office is down the hall", node=0)
+    before = {r: (sem.label_distribution(r), sem.category_distribution(r)) for r in p.topology.regions()}
+    narration.hear([p], "the cafeteria is down the hall", node=0)
+    assert "cafeteria" in sem.labels
+    narration.hear([p], "hello robot", node=0)  # re-grounds both allocentric utterances: the value stays
+    assert sem.labels.count("cafeteria") == 1
+    narration.withdraw([p], "utterance:1")
+    assert sem.labels == default_semantic_model().label_names
+    narration.reground([p])
+    for r, (lab, cat) in before.items():
+        np.testing.assert_allclose(sem.label_distribution(r), lab, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(sem.category_distribution(r), cat, rtol=0, atol=1e-12)

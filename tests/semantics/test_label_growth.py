@@ -41,8 +41,9 @@ def test_grown_model_is_the_model_listing_the_word() -> None:
     assert base.new_label_category("cafeteria") == "lounge"
     assert base.new_label_category("kitchen") is None  # a vocabulary word
     assert base.new_label_category("zorblax") is None  # nothing we know
-    grown = base.with_label("cafeteria", "lounge")
-    assert grown is base.with_label("Cafeteria", "lounge")  # memoised: one child per parent and word
+    grown = base.with_labels([("cafeteria", "lounge")])
+    assert grown is base.with_labels([("Cafeteria", "lounge")])  # memoised: one child per parent and set
+    assert base.with_labels([]) is base
     assert "cafeteria" not in base.label_names  # the parent is unchanged
     ref = listing({"lounge": ["cafeteria"]})
     assert grown.label_names == ref.label_names
@@ -50,10 +51,15 @@ def test_grown_model_is_the_model_listing_the_word() -> None:
     np.testing.assert_array_equal(grown.label_table, ref.label_table)
     np.testing.assert_array_equal(grown.cooccurrence, ref.cooccurrence)
     assert grown.new_label_category("cafeteria") is None
+    two = base.with_labels([("gym", "lounge"), ("cafeteria", "lounge")])
+    assert two is base.with_labels([("cafeteria", "lounge"), ("gym", "lounge")])  # the set, not the order
+    assert two.label_names == listing({"lounge": ["cafeteria", "gym"]}).label_names
     with pytest.raises(ValueError):
-        grown.with_label("cafeteria", "lounge")
+        grown.with_labels([("cafeteria", "lounge")])
     with pytest.raises(ValueError):
-        base.with_label("canteen", "no_such_category")
+        base.with_labels([("canteen", "no_such_category")])
+    with pytest.raises(ValueError):
+        base.with_labels([("canteen", "lounge"), ("canteen", "lab")])
 
 
 @settings(max_examples=40, deadline=None)
@@ -69,7 +75,7 @@ def test_growing_at_runtime_equals_a_model_listing_the_word(seed: int, tau: floa
         for listed in (frozenset(), frozenset({"cafeteria"}), frozenset({"boardroom"}), frozenset(extra))
     }
     layers = (grown, *refs.values())
-    observed: set[str] = set()
+    named: dict[str, set[str]] = {}  # key → the new words its live factors name
     words = list(default_semantic_model().label_names)
     region_of: dict[int, int] = {}
     keys: list[str] = []
@@ -102,12 +108,13 @@ def test_growing_at_runtime_equals_a_model_listing_the_word(seed: int, tau: floa
                 (s.observe_place_label if place else s.observe_label)(n, w, rho, key=key)
             keys.append(key)
             if op == "new":
-                observed.add(w.lower())
+                named.setdefault(key, set()).add(w.lower())
         elif op == "retract" and keys:
             key = str(rng.choice(keys))
             for s in layers:
                 s.retract(key)
             keys = [k for k in keys if k != key]
+            named.pop(key, None)
         elif op == "split":
             r = int(rng.choice(regions))
             members = [n for n, q in region_of.items() if q == r]
@@ -126,7 +133,8 @@ def test_growing_at_runtime_equals_a_model_listing_the_word(seed: int, tau: floa
             for n, q in region_of.items():
                 if q == absorb:
                     region_of[n] = keep
-    # a word is a label value once a factor named it, whatever became of the factor (retracted, moved)
+    # a new word is a label value while a live factor names it (wherever splits and merges moved the factor)
+    observed = set().union(*named.values())
     base = set(default_semantic_model().label_names)
     assert set(grown.labels) - base == observed
     for w in observed:
@@ -158,11 +166,12 @@ def test_grow_after_evidence_then_retract_restores_the_marginals() -> None:
         assert_same_marginals(grown, ref, {0, 1}, set(range(8)))
     for s in (grown, ref):
         s.retract("c")
-    assert "cafeteria" in grown.labels  # the value stays; only its factor is gone
-    assert_same_marginals(grown, ref, {0, 1}, set(range(8)))
-    plain = FactorGraphSemantics(ref.model, appearance_correlation=0.5)
+    # no factor names it any more: the label set shrinks back, as if it had never been said
+    assert grown.labels == default_semantic_model().label_names and grown.model is default_semantic_model()
+    plain = FactorGraphSemantics(appearance_correlation=0.5)
     _regions(plain)
     assert_same_marginals(grown, plain, {0, 1}, set(range(8)))
+    assert grown.state_token() == plain.state_token()
 
 
 def test_growth_warns_once_per_layer_and_a_second_mention_adds_no_value(caplog: pytest.LogCaptureFixture) -> None:

@@ -211,6 +211,44 @@ def pool(results: list[dict]) -> dict:
     return out
 
 
+def compare(base: dict, other: dict, *, draws: int = 2000, seed: int = 0) -> dict:
+    """``other`` − ``base`` on the same tours (two results files of one seed set): the change of the mean gain and
+    of the Fig. 8 count, with 95 % intervals from a bootstrap that draws tours for both at once (so the spread of
+    tours, which both share, cancels)."""
+    if base["seeds"] != other["seeds"]:
+        raise SystemExit("--compare: the two files hold other seeds")
+    tours = [str(s) for s in base["seeds"]]
+    cats = [c for c in base["semantic_accuracy"]["with"] if c != "_all"]
+
+    def gain(res: dict, pick: list[str]) -> float:
+        acc, g = res["semantic_accuracy"], []
+        for c in cats:
+            w, wo = acc["with"][c]["per_tour"], acc["without"][c]["per_tour"]
+            both = [t for t in pick if t in w and t in wo]
+            if both:
+                g.append(np.mean([w[t] for t in both]) - np.mean([wo[t] for t in both]))
+        return float(np.mean(g))
+
+    def hits(res: dict) -> dict[str, int]:
+        out: dict[str, int] = defaultdict(int)
+        for c in res["fig8_cases"]:
+            out[str(c["tour"]).removeprefix("tour")] += int(c["mapped"] and c["named_first"])
+        return out
+
+    hb, ho = hits(base), hits(other)
+    rng = np.random.default_rng(seed)
+    dg, dh = [], []
+    for _ in range(draws):
+        pick = list(rng.choice(tours, size=len(tours)))
+        dg.append(gain(other, pick) - gain(base, pick))
+        dh.append(sum(ho[t] - hb[t] for t in pick))
+    return {"mean_gain_change": gain(other, tours) - gain(base, tours),
+            "mean_gain_change_ci95": [float(np.percentile(dg, 2.5)), float(np.percentile(dg, 97.5))],
+            "fig8_named_first_change": sum(ho[t] - hb[t] for t in tours),
+            "fig8_named_first_change_ci95": [float(np.percentile(dh, 2.5)), float(np.percentile(dh, 97.5))],
+            "tours": len(tours), "draws": draws}
+
+
 def bootstrap(result: dict, *, draws: int = 2000, seed: int = 0) -> dict | None:
     """95 % intervals of the mean gain over categories and of the Fig. 8 fraction (named label first among mapped
     referents), from a paired bootstrap over tours: the with and without columns and the cases of one tour are drawn
@@ -312,7 +350,17 @@ def main() -> None:
                     help="reuse the without-language column of this results file (same commit, seeds, --semantics)")
     ap.add_argument("--pool", type=Path, nargs="+", default=None, metavar="FILE",
                     help="pool results files of disjoint seeds (same configuration) into --out, with intervals")
+    ap.add_argument("--compare", type=Path, nargs=2, default=None, metavar=("BASE", "OTHER"),
+                    help="paired change OTHER - BASE (two results files of the same seeds), with intervals")
     args = ap.parse_args()
+    if args.compare:
+        base, other = (json.loads(f.read_text()) for f in args.compare)
+        # both with-language runs must share the without column (--without-from) for the change to be paired
+        diff = compare(base, other) | {"base": str(args.compare[0]), "other": str(args.compare[1])}
+        print(json.dumps(diff))
+        if args.out != OUT:
+            args.out.write_text(json.dumps(diff, indent=1))
+        return
     if args.pool:
         pooled = pool([json.loads(f.read_text()) for f in args.pool])
         pooled["pooled_from"] = [str(f) for f in args.pool]

@@ -201,6 +201,31 @@ function describe(reply) {
   return parts.join(" · ");
 }
 
+// "take back": DELETE the utterance (stored as a withdraw event); its factors leave the map.
+function withdrawButton(session, index, li) {
+  const btn = document.createElement("button");
+  btn.type = "button";
+  btn.className = "withdraw";
+  btn.textContent = "take back";
+  btn.addEventListener("click", async () => {
+    btn.disabled = true;
+    const out = li.querySelector(".reply");
+    try {
+      const gone = await api(`/api/sessions/${session}/utterances/${index}`, { method: "DELETE" });
+      out.textContent = "withdrawn · " + (gone.regions_changed.length
+        ? `changed regions ${gone.regions_changed.join(", ")}` : "no region changed");
+      out.className = "reply withdrawn";
+      li.classList.add("withdrawn");
+      btn.remove();
+      refresh();
+    } catch (e) {
+      out.textContent = `not withdrawn: ${e.message}`;
+      btn.disabled = false;
+    }
+  });
+  return btn;
+}
+
 $("chat-form").addEventListener("submit", async (ev) => {
   ev.preventDefault();
   const text = $("chat-input").value.trim();
@@ -215,6 +240,9 @@ $("chat-form").addEventListener("submit", async (ev) => {
     const reply = await postJSON(`/api/sessions/${state.session}/utterances`, { text });
     out.textContent = describe(reply);
     out.className = `reply ${reply.understood ? "understood" : "rejected"}`;
+    if (reply.understood && reply.utterance !== null && reply.utterance !== undefined) {
+      li.appendChild(withdrawButton(state.session, reply.utterance, li));
+    }
     refresh();
   } catch (e) {
     out.textContent = `rejected: ${e.message}`;

@@ -59,3 +59,16 @@ def test_pool_joins_disjoint_tours_and_refuses_overlaps() -> None:
     assert (p["fig8_mapped"], p["fig8_named_first_of_mapped"]) == (2, 1)
     with pytest.raises(SystemExit, match="disjoint seeds"):
         bench.pool([a, a])
+
+
+def test_compare_is_the_paired_change() -> None:
+    bench = _bench()
+    base = _result({"lab": {"0": 0.5, "1": 0.6}}, {"lab": {"0": 0.4, "1": 0.2}}, [("0", False), ("1", True)])
+    # the same tours, every tour 0.05 better with the option and one more Fig. 8 case right
+    other = _result({"lab": {"0": 0.55, "1": 0.65}}, {"lab": {"0": 0.4, "1": 0.2}}, [("0", True), ("1", True)])
+    d = bench.compare(base, other)
+    assert d["mean_gain_change"] == pytest.approx(0.05)
+    assert d["mean_gain_change_ci95"] == pytest.approx([0.05, 0.05])  # tour spread cancels
+    assert d["fig8_named_first_change"] == 1 and d["fig8_named_first_change_ci95"] == [0.0, 2.0]
+    with pytest.raises(SystemExit, match="other seeds"):
+        bench.compare(base, _result({"lab": {"5": 0.5}}, {"lab": {"5": 0.5}}, []))

@@ -48,6 +48,12 @@ def test_tour_page_create_run_narrate(server, tmp_path) -> None:
             expect(reply).to_have_class("reply understood")
             # The narration is grounded: the reply says which region's labels it moved.
             expect(reply).to_contain_text("changed regions")
+            # ... and can be taken back: DELETE .../utterances/{index}, the labels it moved move back.
+            said = page.locator("#chat-log li").last
+            said.locator("button.withdraw").click()
+            expect(said.locator(".reply")).to_contain_text("withdrawn · changed regions", timeout=30_000)
+            expect(said).to_have_class(re.compile("withdrawn"))
+            expect(said.locator("button.withdraw")).to_have_count(0)
             page.fill("#chat-input", "purple monkey dishwasher")
             page.press("#chat-input", "Enter")
             rejected = page.locator("#chat-log li").last.locator(".reply")

@@ -527,8 +527,9 @@ class FactorGraphSemantics:
 
         Covered: each region's members in order (hence node → region), its three factor sums (into (C, A), Λ and
         the (C, A, Λ) joint: their bits depend on the order they were summed in, so they are compared, not
-        rebuilt), every region and place label factor with its key, the joint messages, which nodes each key
-        touches, the external sources, τ, the outlier mode and the model object. The appearance evidence (and
+        rebuilt), every region and place label factor with its key, word and correspondence, the joint messages,
+        which nodes each key touches, the external sources, τ, the outlier mode and the model object (grown models
+        are memoised by their set of new words, so the object also stands for the label set). The appearance evidence (and
         the per-node messages made from it) enters as the chained digest of every observation in order, so two
         layers fed the same observations in another order count as different, and the digest (256-bit BLAKE2b)
         is the one place where equality is assumed from a hash. Not covered: the belief cache (a function of the

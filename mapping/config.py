@@ -457,6 +457,11 @@ class LanguageConfig(_Section):
         False, description="weight referent candidates by P(hear the figure word | region) before normalising "
         "(not in the paper; mixed on 6 tours, docs/language.md)"
     )
+    utterance_pose: Literal["odometry", "node"] = Field(
+        "odometry", description="where the robot was when the words were said: odometry = the latest node's "
+        "estimate composed with the odometry travelled since (issue 5: the robot pose at utterance time); node = "
+        "the latest node's pose (before session 7)"
+    )
     adjacency: Literal["graph", "walked"] = Field(
         "graph", description="what 'next to' and 'through' count as adjacent: graph = every region edge (walked "
         "transitions and accepted scan-match edges, the paper's region graph); walked = only regions the robot "

@@ -27,7 +27,7 @@ from mapping.config import SemmapConfig
 from mapping.events import (
     AnyEvent, AppearanceEvent, ImageEvent, OdometryEvent, ScanEvent, UtteranceEvent, WithdrawEvent,
 )  # fmt: skip
-from mapping.geometry import compose
+from mapping.geometry import between, compose
 from mapping.nodes import Node, NodeBuilder
 from mapping.odometry import ScanPoser
 from mapping.particle import Particle
@@ -96,7 +96,7 @@ class SemanticGraphMapper:
                 from mapping.language.grounding import narration_of
 
                 narration_of(self).hear(self.particles, event.text, node=len(self.nodes) - 1,
-                                        key=f"utterance:{len(self.utterances) - 1}")
+                                        key=f"utterance:{len(self.utterances) - 1}", offset=self._since_node(event.t))
         elif isinstance(event, WithdrawEvent):
             self._withdraw(event)
         elif isinstance(event, ImageEvent):
@@ -105,6 +105,14 @@ class SemanticGraphMapper:
             for p in self.particles if probs is not None else ():
                 observe_builtin(p.semantics, self.nodes[-1].id, "camera", probs)
         return made
+
+    def _since_node(self, t: float) -> np.ndarray | None:
+        """The odometry motion from the latest node to time ``t``, in the node's frame (None with
+        ``language.utterance_pose = "node"``): the guide speaks between nodes, and turning on the spot makes none."""
+        if self.config.language.utterance_pose == "node":
+            return None
+        now = self._poser.odometry.pose_at(t)
+        return None if now is None else between(self.nodes[-1].odom, now)
 
     def _withdraw(self, event: WithdrawEvent) -> None:
         """Take utterance ``event.utterance`` back: its factors leave every particle and later re-groundings skip

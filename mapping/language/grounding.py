@@ -36,6 +36,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mapping.config import LanguageConfig
+from mapping.geometry import compose
 from mapping.language.labels import cooccurrence, resolve_label
 from mapping.language.lexicon import PROJECTIVE
 from mapping.language.parser import ROBOT, Clause, UtteranceParse, parse_utterance
@@ -98,10 +99,12 @@ def _halls(ctx: _Context) -> list[tuple[Shape, float]]:
 class _Context:
     """One particle's regions near the robot, flattened for the relation models (built once per utterance)."""
 
-    def __init__(self, p: Particle, node: int, cfg: LanguageConfig) -> None:
+    def __init__(self, p: Particle, node: int, cfg: LanguageConfig, offset: NDArray[np.float64] | None = None) -> None:
         topo = p.topology
         self.p = p
-        self.viewer = p.est[node].copy()
+        # The robot when the words were said: the latest node's estimate composed with the odometry travelled since
+        # (issue 5: "robot pose at utterance time"); the node itself without an offset.
+        self.viewer = p.est[node].copy() if offset is None else compose(p.est[node], offset)
         self.current = topo.region_of[node]
         region_of = np.asarray(topo.region_of)
         near = np.linalg.norm(p.est[: len(region_of), :2] - self.viewer[:2], axis=1) <= cfg.radius
@@ -366,12 +369,13 @@ def exclusive_correspondence(prior: NDArray[np.float64], heard: NDArray[np.float
 
 
 def ground_parse(p: Particle, parse: UtteranceParse, *, node: int, key: str, cfg: LanguageConfig,
-                 record: list[Attachment] | None = None) -> list[ClauseGrounding]:
+                 record: list[Attachment] | None = None, offset: NDArray[np.float64] | None = None) -> list[ClauseGrounding]:
     """Every clause of a usable parse; a rejected parse adds nothing. The label factors attached, in order,
-    are appended to ``record`` when given (:func:`replay` adds them to an identical particle)."""
+    are appended to ``record`` when given (:func:`replay` adds them to an identical particle). ``offset``: the
+    robot's motion from ``node`` to the moment the words were said, in the node's frame (odometry)."""
     if not parse.usable or node < 0 or node >= len(p.est):
         return []
-    ctx = _Context(p, node, cfg)
+    ctx = _Context(p, node, cfg, offset)
     return [ground_clause(p, c, node=node, key=key, cfg=cfg, ctx=ctx, record=record) for c in parse.clauses]
 
 
@@ -420,6 +424,8 @@ class HeardUtterance:
     node: int
     parse: UtteranceParse
     withdrawn: bool = False
+    #: odometry motion from ``node`` to the utterance's time, in the node's frame (None: said at the node)
+    offset: NDArray[np.float64] | None = None
     #: particle id → one ClauseGrounding per clause (the latest grounding)
     groundings: dict[int, list[ClauseGrounding]] = field(default_factory=dict)
 
@@ -438,12 +444,14 @@ class Narration:
         self._displaced_by: str | None = None
         self._displaced_groundings: dict[str, dict[int, list[ClauseGrounding]]] = {}
 
-    def hear(self, particles: list[Particle], text: str, *, node: int, key: str | None = None) -> HeardUtterance:
-        """Parse ``text`` said at ``node``, re-ground earlier allocentric utterances, ground this one."""
+    def hear(self, particles: list[Particle], text: str, *, node: int, key: str | None = None,
+             offset: NDArray[np.float64] | None = None) -> HeardUtterance:
+        """Parse ``text`` said at ``node`` (``offset``: the odometry motion since that node), re-ground earlier
+        allocentric utterances, ground this one."""
         key = key or f"utterance:{len(self.heard)}"
         if key in self.heard:
             raise ValueError(f"utterance key {key!r} already used")
-        heard = HeardUtterance(key=key, text=text, node=node, parse=parse_utterance(text))
+        heard = HeardUtterance(key=key, text=text, node=node, parse=parse_utterance(text), offset=offset)
         if not heard.parse.usable:
             log.info("utterance %r not grounded: %s (%s)", text, heard.parse.reason, heard.parse.detail)
         self._forget_displaced(particles)
@@ -494,7 +502,8 @@ class Narration:
                 if retract:
                     take_back(p)
                 record: list[Attachment] = []
-                h.groundings[p.id] = ground_parse(p, h.parse, node=h.node, key=h.key, cfg=self.config, record=record)
+                h.groundings[p.id] = ground_parse(p, h.parse, node=h.node, key=h.key, cfg=self.config, record=record,
+                                                  offset=h.offset)
                 p.language[h.key] = tuple(record)
             return
         if retract:  # before the state is compared: the old factors are no part of it
@@ -505,7 +514,8 @@ class Narration:
         for group in groups:
             record = []
             first = particles[group[0]]
-            out[group[0]] = ground_parse(first, h.parse, node=h.node, key=h.key, cfg=self.config, record=record)
+            out[group[0]] = ground_parse(first, h.parse, node=h.node, key=h.key, cfg=self.config, record=record,
+                                         offset=h.offset)
             first.language[h.key] = tuple(record)
             for i in group[1:]:
                 replay(particles[i], record, h.key)

@@ -337,3 +337,18 @@ def test_walked_adjacency_leaves_out_scan_matched_edges() -> None:
     walked = _Context(p, 0, LanguageConfig(adjacency="walked"))
     assert graph.adjacent(hall).tolist() == [False, True, True]
     assert walked.adjacent(hall).tolist() == [False, True, False]
+
+
+def test_robot_frame_relations_use_the_pose_when_the_words_were_said() -> None:
+    """``offset`` (the odometry motion since the latest node, ``utterance_pose = "odometry"``): the robot at node 0
+    faces east along the hall; turned on the spot (no new node), "the lounge is in front of us" means the far room
+    only when the turn is counted."""
+    rho: dict[str, float] = {}
+    for name, offset in (("at the node", None), ("turned back", np.array([0.0, 0.0, np.pi]))):
+        p, ids = build({"hall": ([(float(x), 0.0) for x in range(-10, 11)], HALL), "east": (room(8.0, 1.5), ROOM),
+                        "west": (room(-8.0, 1.5), ROOM)})
+        node = 10  # x = 0
+        out = ground_parse(p, parse_utterance("the lounge is in front of us"), node=node, key="u", cfg=LanguageConfig(),
+                           offset=offset)
+        rho[name] = out[0].regions.get(ids["west"], 0.0) - out[0].regions.get(ids["east"], 0.0)
+    assert rho["at the node"] < 0 < rho["turned back"]

@@ -68,3 +68,32 @@ def test_withdraw_of_an_unheard_or_withdrawn_utterance_is_refused(events: list[A
               WithdrawEvent(t=events[199].t, utterance=heard)]:
         off.push(e)
     assert list(off.withdrawn) == [heard]
+
+
+@pytest.mark.parametrize("pose", ["odometry", "node"])
+def test_an_utterance_is_grounded_at_the_odometry_pose_of_its_time(events: list[AnyEvent], pose: str) -> None:
+    """``utterance_pose``: the offset from the latest node to the utterance is the odometry travelled since that
+    node (the latest reading at the utterance's time), in the node's frame; "node" grounds at the node itself."""
+    from mapping.events import OdometryEvent
+    from mapping.geometry import between
+
+    m = SemanticGraphMapper(SemmapConfig(particles=ParticleConfig(count=2, seed=0),
+                                         language=LanguageConfig(utterance_pose=pose)))  # type: ignore[arg-type]
+    last_odom = None
+    checked = 0
+    for e in events:
+        if isinstance(e, UtteranceEvent) and m.nodes:
+            node = m.nodes[-1]
+            m.push(e)
+            h = m.narration.heard[f"utterance:{len(m.utterances) - 1}"]  # type: ignore[attr-defined]
+            if pose == "node":
+                assert h.offset is None
+            else:
+                assert last_odom is not None
+                np.testing.assert_allclose(h.offset, between(node.odom, last_odom.pose), atol=1e-12)
+            checked += 1
+            continue
+        if isinstance(e, OdometryEvent):
+            last_odom = e
+        m.push(e)
+    assert checked >= 3

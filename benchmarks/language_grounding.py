@@ -346,6 +346,7 @@ def main() -> None:
     ap.add_argument("--tours", type=Path, default=None, help="keep the simulated tours here (reused when present)")
     ap.add_argument("--out", type=Path, default=OUT)
     ap.add_argument("--no-cost", action="store_true")
+    ap.add_argument("--cost-only", action="store_true", help="only the cost per utterance (10 particles x 100 regions)")
     ap.add_argument("--without-from", type=Path, default=None,
                     help="reuse the without-language column of this results file (same commit, seeds, --semantics)")
     ap.add_argument("--pool", type=Path, nargs="+", default=None, metavar="FILE",
@@ -375,6 +376,9 @@ def main() -> None:
     if not args.no_cost:
         report["cost"] = cost()
         print(json.dumps(report["cost"]), flush=True)
+    if args.cost_only:
+        args.out.write_text(json.dumps(report, indent=1))
+        return
     seeds = list(range(args.first, args.first + args.seeds))
     without = None
     if args.without_from is not None:

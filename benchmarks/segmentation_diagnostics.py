@@ -1,0 +1,442 @@
+"""Why do rooms the robot entered get no region of their own? Each case, by cause, along the ML particle's lineage.
+
+The cases are the 17 rooms of the language benchmark's simulated tours (seeds 0-19 in /work/tours20/tourS,
+100-119 in /work/tours100/tourS) whose nodes all end in a corridor's (or another room's) region of the
+maximum-likelihood particle (``CASES`` below; the list of benchmarks/language_diagnostics.py's referents without
+a region of their own). Each tour is mapped as benchmarks/language_grounding.py does
+(``map_path(tour, config=SemmapConfig())``: 10 particles, language on) with the bisection and merge steps
+recorded (methods wrapped at run time, no mapping code changed; a per-particle log copied on resampling, as in
+benchmarks/topology_diagnostics.py), and the script checks that the wrapped run's map equals a plain run's
+(ML particle's regions, accepted edges, pose estimates, cumulative weights).
+
+Every eq. 6 proposal (mapping/semantic_graph.py ``_bisect``) on a region holding room nodes is logged with its
+segment, Nc, P(split) = 1/(1+alpha Nc^3) and outcome (``accepted`` / ``rejected`` by the eq. 6 draw /
+``small_side`` below ``min_region_nodes``). A side of a proposal *isolates* the room when it holds at least
+half of the room's nodes existing then and at least half of the side is room nodes. The room *has a region of
+its own* at a moment when one region holds at least half its existing nodes with a room share of at least
+half. The cause is the first that applies:
+
+* ``never_cut``: no proposal ever had a side isolating the room;
+* ``cut_rejected``: some did, none was accepted (``small_side`` ones are counted apart in the record);
+* ``merged_back``: one was accepted, and the room last lost its own region in a merge (``_connect``, merge test);
+* ``split_elsewhere``: it last lost it in a later bisection that put its nodes with corridor nodes;
+* ``diluted``: it last lost it as the robot walked on: nodes of the next place were appended to the room's
+  region (the current region) and no later accepted cut took them off again (``isolating_after_last_loss``
+  counts the exit cuts proposed after that, by outcome).
+
+A merge that ends the room's own region is recorded with the regions joined, their sizes, the test that joined
+them (``adjacent``: merge_adjacent_overlap on a region already adjacent; ``accepted_edge``: merge_overlap on one
+connected by an edge accepted in that round) and whether it was the end-of-tour round (``finish``).
+
+Per room it also records: its visits (runs of consecutive nodes) and nodes per visit; the Nc of the cut
+{room nodes} vs {rest} of the ML region holding most of them at the end, with the similarity the mapper used
+(mapping/shared_evidence.py ``overlap``: co-visibility by default, values cached when the mapper computed them,
+the pairs it never computed taken from the ML particle's final estimate; ``fresh_pairs`` counts them), eq. 6
+for it, and the spectral bisection's own choice on that region (Nc, room share of its sides); the best
+room-vs-rest Nc over the proposals whose region held most of the room's nodes then (at least two).
+
+    OMP_NUM_THREADS=1 SEMMAP_DATA=/work/shared/data .venv/bin/python benchmarks/segmentation_diagnostics.py
+    ... --tours 0,110        # only the cases of these seeds
+    ... --from-json          # only print the summary of the results file
+
+Writes benchmarks/results/segmentation_diagnostics.json and prints a summary table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from mapping.config import SemmapConfig  # noqa: E402
+from mapping.io.truth import read_truth  # noqa: E402
+from mapping.particle import Particle  # noqa: E402
+from mapping.pipeline import map_path  # noqa: E402
+from mapping.region_bisection import bisect, bisection_probability, ncut_value  # noqa: E402
+from mapping.semantic_graph import SemanticGraphMapper  # noqa: E402
+from mapping.topology import Topology  # noqa: E402
+
+# (seed, true room id as in truth.jsonl ``region``): the 17 rooms entered but without a region of their own.
+CASES = [(0, "R15"), (3, "R18"), (6, "R5"), (9, "R13"), (10, "R19"), (12, "R11"), (16, "R12"), (18, "R11"),
+         (19, "R4"), (104, "R15"), (105, "R4"), (110, "R12"), (110, "R19"), (112, "R12"), (114, "R9"),
+         (115, "R17"), (119, "R23")]
+CAUSES = ["never_cut", "cut_rejected", "merged_back", "split_elsewhere", "diluted"]
+SHORT_VISIT = 5  # nodes (about 5 m of path): a single visit this short is "a single short visit"
+
+
+def tour_dir(seed: int) -> Path:
+    return Path("/work/tours20" if seed < 100 else "/work/tours100") / f"tour{seed}"
+
+
+# -- instrumentation (wraps methods at run time; the map is unchanged) --------------------------------------------
+def _log(p: Particle) -> list:  # type: ignore[type-arg]
+    if not hasattr(p, "diag_log"):
+        p.diag_log = []  # type: ignore[attr-defined]
+    return p.diag_log  # type: ignore[attr-defined]
+
+
+_saved: dict[str, object] = {}
+_merges: list[list[tuple[int, int]]] = []  # the (keep, absorb) merges of the _connect call in progress
+
+
+def install() -> None:
+    if _saved:
+        return
+    orig_copy = Particle.copy
+    orig_bisect = SemanticGraphMapper._bisect
+    orig_connect = SemanticGraphMapper._connect
+    orig_merge = Topology.merge
+    _saved.update(copy=orig_copy, bisect=orig_bisect, connect=orig_connect, merge=orig_merge)
+
+    def merge_(self, keep, absorb):  # type: ignore[no-untyped-def]
+        if _merges:
+            _merges[-1].append((keep, absorb))
+        orig_merge(self, keep, absorb)
+
+    def copy(self, **kw):  # type: ignore[no-untyped-def]
+        child = orig_copy(self, **kw)
+        child.diag_log = list(_log(self))  # type: ignore[attr-defined]
+        return child
+
+    def bisect_(self, p, region):  # type: ignore[no-untyped-def]
+        members = tuple(p.topology.members[region])
+        pre = tuple(p.topology.region_of)
+        created = orig_bisect(self, p, region)
+        if len(members) < 2 * self.config.topology.min_region_nodes:
+            return created  # no proposal (too few nodes)
+        # After the original call: the cut and every member pair's similarity are cached, so this reads them.
+        cut = self.evidence.bisection(members, p.est)
+        moved = tuple(n for n, side in zip(members, cut.labels) if not side)
+        min_side = self.config.topology.min_region_nodes
+        prob = bisection_probability(cut.ncut, alpha=self.config.bisection.alpha)
+        if len(moved) < min_side or len(members) - len(moved) < min_side:
+            outcome = "small_side"
+        else:
+            outcome = "accepted" if created is not None else "rejected"
+        _log(p).append({"kind": "bisect", "n": len(pre), "region": region, "members": members, "moved": moved,
+                        "ncut": float(cut.ncut), "prob": float(prob), "outcome": outcome, "pre": pre,
+                        "post": tuple(p.topology.region_of)})
+        return created
+
+    def connect(self, p, ri, *, merge, exclude_current=True):  # type: ignore[no-untyped-def]
+        pre = tuple(p.topology.region_of)
+        # Regions already adjacent to R_i are merge-tested with merge_adjacent_overlap, the others (connected by
+        # an edge accepted in this round) with merge_overlap: which test joined them.
+        existing = p.topology.neighbours(ri)
+        sizes = {r: len(m) for r, m in p.topology.members.items()}
+        _merges.append([])
+        try:
+            orig_connect(self, p, ri, merge=merge, exclude_current=exclude_current)
+        finally:
+            pairs = _merges.pop()
+        if pairs:
+            joined = [{"keep": k, "absorb": a, "keep_size": sizes.get(k), "absorb_size": sizes.get(a),
+                       "test": "adjacent" if (k if a == ri else a) in existing else "accepted_edge"} for k, a in pairs]
+            _log(p).append({"kind": "merge", "n": len(pre), "ri": ri, "pre": pre, "post": tuple(p.topology.region_of),
+                            "at_finish": self._closed, "joined": joined})
+
+    Particle.copy = copy  # type: ignore[method-assign]
+    SemanticGraphMapper._bisect = bisect_  # type: ignore[method-assign]
+    SemanticGraphMapper._connect = connect  # type: ignore[method-assign]
+    Topology.merge = merge_  # type: ignore[method-assign]
+
+
+def uninstall() -> None:
+    if _saved:
+        Particle.copy = _saved.pop("copy")  # type: ignore[method-assign]
+        SemanticGraphMapper._bisect = _saved.pop("bisect")  # type: ignore[method-assign]
+        SemanticGraphMapper._connect = _saved.pop("connect")  # type: ignore[method-assign]
+        Topology.merge = _saved.pop("merge")  # type: ignore[method-assign]
+
+
+# -- analysis --------------------------------------------------------------------------------------------------------
+def own_region(region_of: tuple[int, ...], room: set[int]) -> int | None:
+    """The region that is the room's own in this assignment (module docstring), or None."""
+    have = [n for n in room if n < len(region_of)]
+    if not have:
+        return None
+    for g, k in Counter(region_of[n] for n in have).most_common():
+        size = sum(1 for r in region_of if r == g)
+        if k >= 0.5 * len(have) and k >= 0.5 * size:
+            return g
+    return None
+
+
+def isolating_side(rec: dict, room: set[int]) -> str | None:
+    """Which side of a proposal isolates the room ("moved" = the older side, R_i; "kept" = the newest node's)."""
+    have = [n for n in room if n < rec["n"]]
+    if not have:
+        return None
+    moved = set(rec["moved"])
+    kept = set(rec["members"]) - moved
+    for name, side in (("moved", moved), ("kept", kept)):
+        k = len(side & room)
+        if side and k >= 0.5 * len(have) and k >= 0.5 * len(side):
+            return name
+    return None
+
+
+def similarity(mapper: SemanticGraphMapper, members: list[int], est: np.ndarray) -> tuple[np.ndarray, int]:
+    """The bisection's similarity matrix of ``members`` as ``SharedEvidence.bisection`` builds it (cached values
+    where the mapper computed them; the others from ``est``) and how many pairs were not cached."""
+    ev = mapper.evidence
+    k = len(members)
+    w = np.eye(k)
+    fresh = 0
+    for a in range(k):
+        for b in range(a + 1, k):
+            i, j = members[a], members[b]
+            key = (i, j) if i < j else (j, i)
+            fresh += key not in ev._overlap
+            w[a, b] = w[b, a] = ev.overlap(i, j, est)
+    return w, fresh
+
+
+def runs(nodes: list[int]) -> list[list[int]]:
+    out: list[list[int]] = []
+    for n in sorted(nodes):
+        if out and n == out[-1][-1] + 1:
+            out[-1].append(n)
+        else:
+            out.append([n])
+    return out
+
+
+def _p6(nc: float, alpha: float) -> float:
+    return round(bisection_probability(nc, alpha=alpha), 4)
+
+
+def _finite(x: object) -> object:
+    """JSON without Infinity: an impossible cut (a side empty) is written as null."""
+    if isinstance(x, float) and not np.isfinite(x):
+        return None
+    if isinstance(x, dict):
+        return {k: _finite(v) for k, v in x.items()}
+    if isinstance(x, list):
+        return [_finite(v) for v in x]
+    return x
+
+
+def classify(room_id: str, room: set[int], node_true: list[str], node_cat: list[str], log: list,
+             mapper: SemanticGraphMapper, ml: Particle) -> dict:  # type: ignore[type-arg]
+    alpha = mapper.config.bisection.alpha
+    topo = ml.topology
+    props = []
+    for rec in log:
+        if rec["kind"] != "bisect" or not room & set(rec["members"]):
+            continue
+        side = isolating_side(rec, room)
+        members = list(rec["members"])
+        # The room-vs-rest cut of this proposal's region, on the similarity the mapper used (all pairs cached).
+        w, _ = similarity(mapper, members, ml.est)
+        labels = np.array([n in room for n in members])
+        nc_room = ncut_value(w, labels) if 0 < labels.sum() < len(labels) else float("inf")
+        moved = set(rec["moved"])
+        props.append({
+            "n": rec["n"], "region": rec["region"], "size": len(members), "room_in_region": int(labels.sum()),
+            "room_existing": sum(1 for x in room if x < rec["n"]),
+            "room_moved": len(moved & room), "moved": len(moved), "ncut": round(rec["ncut"], 4),
+            "prob": round(rec["prob"], 4), "outcome": rec["outcome"], "isolating": side,
+            "ncut_room_vs_rest": round(nc_room, 4), "prob_room_vs_rest": _p6(nc_room, alpha),
+        })
+    # Ownership along the lineage: before and after every logged event, and at the end.
+    events = []
+    was = None
+    for rec in log:
+        a, b = own_region(rec["pre"], room), own_region(rec["post"], room)
+        if a is None and was is not None:
+            events.append({"n": rec["n"], "lost_by": "diluted"})
+        if a is not None and b is None:
+            ev = {"n": rec["n"], "lost_by": "merged_back" if rec["kind"] == "merge" else "split_elsewhere"}
+            if rec["kind"] == "merge":
+                ev.update(own_region=a, joined=rec["joined"], at_finish=rec["at_finish"])
+            events.append(ev)
+        if b is not None and a is None:
+            events.append({"n": rec["n"], "gained_by": rec["kind"] if rec["kind"] == "merge" else "cut"})
+        elif b is not None and was is None and a is not None:
+            events.append({"n": rec["n"], "gained_by": "node additions"})
+        was = b
+    final_own = own_region(tuple(topo.region_of), room)
+    if final_own is None and was is not None:
+        events.append({"n": topo.n_nodes, "lost_by": "diluted"})
+    iso = [q for q in props if q["isolating"]]
+    lost_at = max((e["n"] for e in events if "lost_by" in e), default=None)
+    iso_acc = [q for q in iso if q["outcome"] == "accepted"]
+    losses = [e["lost_by"] for e in events if "lost_by" in e]
+    if final_own is not None:
+        cause = "has_own_region"
+    elif not iso:
+        cause = "never_cut"
+    elif not iso_acc:
+        cause = "cut_rejected"
+    elif losses and losses[-1] == "merged_back":
+        cause = "merged_back"
+    elif losses and losses[-1] == "split_elsewhere":
+        cause = "split_elsewhere"
+    else:
+        cause = "diluted"
+    # The region(s) holding the room at the end, and the room-vs-rest cut of the main one.
+    holding = Counter(topo.region_of[n] for n in room)
+    held = []
+    for g, k in holding.most_common():
+        members = topo.members[g]
+        held.append({"region": g, "share_of_room": round(k / len(room), 2), "size": len(members),
+                     "purity": round(k / len(members), 2),
+                     "majority_category": Counter(node_cat[n] for n in members).most_common(1)[0][0]})
+    g = holding.most_common(1)[0][0]
+    members = topo.members[g]
+    w, fresh = similarity(mapper, members, ml.est)
+    labels = np.array([n in room for n in members])
+    nc = ncut_value(w, labels) if 0 < labels.sum() < len(labels) else float("inf")
+    spectral = bisect(w)
+    sp_side = set(np.array(members)[~spectral.labels].tolist())
+    # The room's similarity inside and to the rest of its region (mean over pairs).
+    ri = np.flatnonzero(labels)
+    ro = np.flatnonzero(~labels)
+    inner = float(w[np.ix_(ri, ri)][~np.eye(len(ri), dtype=bool)].mean()) if len(ri) > 1 else float("nan")
+    across = float(w[np.ix_(ri, ro)].mean()) if len(ro) else float("nan")
+    visits = runs(sorted(room))
+    # The best room-vs-rest cut over proposals whose region held most of the room's nodes then (at least 2).
+    best = min((q["ncut_room_vs_rest"] for q in props
+                if q["room_in_region"] >= max(2, 0.5 * q["room_existing"]) and q["room_in_region"] < q["size"]),
+               default=float("inf"))
+    return {
+        "room": room_id, "category": node_cat[min(room)], "nodes": len(room), "cause": cause,
+        "visits": len(visits), "nodes_per_visit": [len(v) for v in visits], "visit_starts": [v[0] for v in visits],
+        "single_short_visit": len(visits) == 1 and len(room) <= SHORT_VISIT,
+        "held_by": held,
+        "final_region_ncut_room_vs_rest": round(nc, 4), "final_region_prob_room_vs_rest": _p6(nc, alpha),
+        "final_region_fresh_pairs": fresh,
+        "final_region_similarity_room_inner_mean": round(inner, 3),
+        "final_region_similarity_room_to_rest_mean": round(across, 3),
+        "final_region_spectral_ncut": round(spectral.ncut, 4), "final_region_spectral_prob": _p6(spectral.ncut, alpha),
+        "final_region_spectral_older_side": len(sp_side), "final_region_spectral_older_side_room": len(sp_side & room),
+        "proposals_with_room": len(props), "isolating_proposals": len(iso),
+        "isolating_by_outcome": dict(Counter(q["outcome"] for q in iso)),
+        # Chance that the eq. 6 draws accept at least one of the isolating proposals the lineage made.
+        "isolating_after_last_loss": dict(Counter(q["outcome"] for q in iso
+                                                  if lost_at is not None and q["n"] >= lost_at)),
+        "p_any_isolating_accepted": round(1.0 - float(np.prod([1.0 - q["prob"] for q in iso
+                                                               if q["outcome"] != "small_side"])), 4),
+        "best_proposal_ncut_room_vs_rest": round(best, 4), "best_proposal_prob_room_vs_rest": _p6(best, alpha),
+        "ownership": events, "proposals": props,
+    }
+
+
+def _fingerprint(mapper: SemanticGraphMapper) -> dict:
+    ml = mapper.ml_particle()
+    return {"ml_id": ml.id, "region_of": list(ml.topology.region_of), "accepted": sorted(ml.topology.accepted),
+            "est": ml.est.round(9).tolist(), "cumulative": [round(p.cumulative, 6) for p in mapper.particles]}
+
+
+def diagnose(seed: int, rooms: list[str]) -> dict:
+    tour = tour_dir(seed)
+    truth = read_truth(tour / "truth.jsonl")
+    uninstall()
+    plain, _ = map_path(tour, config=SemmapConfig())
+    ref = _fingerprint(plain)
+    del plain
+    install()
+    mapper, _ = map_path(tour, config=SemmapConfig())
+    same = _fingerprint(mapper) == ref
+    ml = mapper.ml_particle()
+    recs = [truth.at(n.t) for n in mapper.nodes]
+    node_true = [r.region for r in recs]
+    node_cat = [r.category for r in recs]
+    out = []
+    for room_id in rooms:
+        room = {i for i, r in enumerate(node_true) if r == room_id}
+        if not room:
+            out.append({"room": room_id, "cause": "no_nodes"})
+            continue
+        out.append(classify(room_id, room, node_true, node_cat, _log(ml), mapper, ml))
+    return {"tour": f"tour{seed}", "seed": seed, "nodes": len(mapper.nodes), "same_map_as_plain_run": same,
+            "ml_regions": len(ml.topology.members), "ml_log_events": len(_log(ml)), "rooms": out}
+
+
+def summarise(rows: list[dict]) -> list[str]:
+    lines = ["| tour | room | category | nodes | visits (nodes each) | cause | isolating proposals (outcomes) | "
+             "P(any accepted) | min room/rest Nc at proposals, P6 | end region size, purity | end Nc room/rest, P6 | "
+             "end spectral Nc, P6 |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    causes: Counter[str] = Counter()
+    done = [c for r in rows for c in r["rooms"] if "held_by" in c]
+    for r in rows:
+        for c in r["rooms"]:
+            if "held_by" not in c:
+                lines.append(f"| {r['tour']} | {c['room']} | | 0 | | {c['cause']} | | | | | | |")
+                continue
+            causes[c["cause"]] += 1
+            h = c["held_by"][0]
+            outs = ", ".join(f"{k} {v}" for k, v in sorted(c["isolating_by_outcome"].items())) or "-"
+            lines.append(
+                f"| {r['tour']} | {c['room']} | {c['category']} | {c['nodes']} | {c['visits']} "
+                f"({'+'.join(map(str, c['nodes_per_visit']))}) | {c['cause']} | {c['isolating_proposals']} ({outs}) | "
+                f"{c['p_any_isolating_accepted']:.2f} | {_f(c['best_proposal_ncut_room_vs_rest'])}, "
+                f"{c['best_proposal_prob_room_vs_rest']:.3f} | {h['size']}, {h['purity']:.2f} | "
+                f"{_f(c['final_region_ncut_room_vs_rest'])}, {c['final_region_prob_room_vs_rest']:.3f} | "
+                f"{_f(c['final_region_spectral_ncut'])}, {c['final_region_spectral_prob']:.3f} |")
+    lines += ["", "Causes: " + ", ".join(f"{k} {causes.get(k, 0)}" for k in CAUSES + ["has_own_region"]
+                                         if causes.get(k, 0) or k in CAUSES)]
+    if done:
+        nc = [c["final_region_ncut_room_vs_rest"] for c in done if c["final_region_ncut_room_vs_rest"] is not None]
+        pr = [c["final_region_prob_room_vs_rest"] for c in done]
+        q = lambda v: " / ".join(f"{x:.3f}" for x in np.percentile(v, [0, 50, 100]))  # noqa: E731
+        lines.append(f"End region, Nc of room vs rest (min / median / max): {q(nc)}; eq. 6 P: {q(pr)}")
+        lines.append("P that the eq. 6 draws accept at least one isolating proposal of the ML lineage (min / median / "
+                     f"max): {q([c['p_any_isolating_accepted'] for c in done])}")
+        lines.append(f"Single visit: {sum(c['visits'] == 1 for c in done)} of {len(done)}; single visit of at most "
+                     f"{SHORT_VISIT} nodes: {sum(c['single_short_visit'] for c in done)}")
+        for c in done:
+            for e in c["ownership"]:
+                if e.get("lost_by") == "merged_back":
+                    tests = ", ".join(f"{j['absorb']}({j['absorb_size']})->{j['keep']}({j['keep_size']}) "
+                                      f"{j['test']}" for j in e["joined"])
+                    lines.append(f"- {c['room']} ({c['category']}): own region {e['own_region']} lost at node "
+                                 f"{e['n']}{' (finish)' if e['at_finish'] else ''}: {tests}")
+    same = [r["tour"] for r in rows if not r["same_map_as_plain_run"]]
+    lines.append("Wrapped runs equal to plain runs: " + ("all" if not same else "NOT " + ", ".join(same)))
+    return lines
+
+
+def _f(x: float | None) -> str:
+    return "-" if x is None or not np.isfinite(x) else f"{x:.3f}"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--tours", default=None, help="comma-separated seeds (default: every seed of CASES)")
+    ap.add_argument("--rooms", default=None, help="comma-separated SEED:ROOM cases instead of CASES (e.g. 0:R15)")
+    ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "segmentation_diagnostics.json"))
+    ap.add_argument("--from-json", action="store_true", help="only print the summary of OUT (no mapping)")
+    args = ap.parse_args()
+    if args.from_json:
+        print("\n".join(summarise(json.loads(Path(args.out).read_text()))))
+        return
+    cases = CASES if args.rooms is None else [(int(s), r) for s, r in (x.split(":") for x in args.rooms.split(","))]
+    if args.tours:
+        keep = {int(s) for s in args.tours.split(",")}
+        cases = [c for c in cases if c[0] in keep]
+    by_seed: dict[int, list[str]] = {}
+    for s, r in cases:
+        by_seed.setdefault(s, []).append(r)
+    rows = []
+    for s, rooms in by_seed.items():
+        rows.append(diagnose(s, rooms))
+        print(f"tour{s}: " + ", ".join(f"{c['room']} {c['cause']}" for c in rows[-1]["rooms"])
+              + ("" if rows[-1]["same_map_as_plain_run"] else "  (WRAPPED MAP DIFFERS)"), flush=True)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(_finite(rows), indent=1) + "\n")
+    print("\n".join(summarise(rows)))
+
+
+if __name__ == "__main__":
+    main()

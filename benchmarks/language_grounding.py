@@ -211,6 +211,22 @@ def pool(results: list[dict]) -> dict:
     return out
 
 
+def _gain(acc: dict, pick: list[str]) -> float:
+    """Mean over categories of (with − without) on the tours ``pick`` (repeats count), from per-tour values."""
+    g = []
+    for c in (c for c in acc["with"] if c != "_all"):
+        w, wo = acc["with"][c]["per_tour"], acc["without"][c]["per_tour"]
+        both = [t for t in pick if t in w and t in wo]
+        if both:
+            g.append(np.mean([w[t] for t in both]) - np.mean([wo[t] for t in both]))
+    return float(np.mean(g))
+
+
+def _interval(draws: list[float]) -> list[float]:
+    """The central 95 % of bootstrap draws (NaN draws, a resample without cases, left out)."""
+    return [float(np.nanpercentile(draws, 2.5)), float(np.nanpercentile(draws, 97.5))]
+
+
 def compare(base: dict, other: dict, *, draws: int = 2000, seed: int = 0) -> dict:
     """``other`` − ``base`` on the same tours (two results files of one seed set): the change of the mean gain and
     of the Fig. 8 count, with 95 % intervals from a bootstrap that draws tours for both at once (so the spread of
@@ -218,16 +234,9 @@ def compare(base: dict, other: dict, *, draws: int = 2000, seed: int = 0) -> dic
     if base["seeds"] != other["seeds"]:
         raise SystemExit("--compare: the two files hold other seeds")
     tours = [str(s) for s in base["seeds"]]
-    cats = [c for c in base["semantic_accuracy"]["with"] if c != "_all"]
 
     def gain(res: dict, pick: list[str]) -> float:
-        acc, g = res["semantic_accuracy"], []
-        for c in cats:
-            w, wo = acc["with"][c]["per_tour"], acc["without"][c]["per_tour"]
-            both = [t for t in pick if t in w and t in wo]
-            if both:
-                g.append(np.mean([w[t] for t in both]) - np.mean([wo[t] for t in both]))
-        return float(np.mean(g))
+        return _gain(res["semantic_accuracy"], pick)
 
     def hits(res: dict) -> dict[str, int]:
         out: dict[str, int] = defaultdict(int)
@@ -242,10 +251,8 @@ def compare(base: dict, other: dict, *, draws: int = 2000, seed: int = 0) -> dic
         pick = list(rng.choice(tours, size=len(tours)))
         dg.append(gain(other, pick) - gain(base, pick))
         dh.append(sum(ho[t] - hb[t] for t in pick))
-    return {"mean_gain_change": gain(other, tours) - gain(base, tours),
-            "mean_gain_change_ci95": [float(np.percentile(dg, 2.5)), float(np.percentile(dg, 97.5))],
-            "fig8_named_first_change": sum(ho[t] - hb[t] for t in tours),
-            "fig8_named_first_change_ci95": [float(np.percentile(dh, 2.5)), float(np.percentile(dh, 97.5))],
+    return {"mean_gain_change": gain(other, tours) - gain(base, tours), "mean_gain_change_ci95": _interval(dg),
+            "fig8_named_first_change": sum(ho[t] - hb[t] for t in tours), "fig8_named_first_change_ci95": _interval(dh),
             "tours": len(tours), "draws": draws}
 
 
@@ -264,19 +271,12 @@ def bootstrap(result: dict, *, draws: int = 2000, seed: int = 0) -> dict | None:
     gains, fig8 = [], []
     for _ in range(draws):
         pick = rng.choice(tours, size=len(tours))
-        g = []
-        for c in cats:
-            w, wo = acc["with"][c]["per_tour"], acc["without"][c]["per_tour"]
-            both = [t for t in pick if t in w and t in wo]
-            if both:
-                g.append(np.mean([w[t] for t in both]) - np.mean([wo[t] for t in both]))
-        gains.append(float(np.mean(g)))
+        gains.append(_gain(acc, list(pick)))
         count = {t: int(n) for t, n in zip(*np.unique(pick, return_counts=True))}
         hits = [(count.get(t, 0), ok) for t, ok in cases]
         total = sum(n for n, _ in hits)
         fig8.append(sum(n for n, ok in hits if ok) / total if total else float("nan"))
-    return {"mean_gain_over_categories": [float(np.percentile(gains, 2.5)), float(np.percentile(gains, 97.5))],
-            "fig8_fraction_named_first_of_mapped": [float(np.nanpercentile(fig8, 2.5)), float(np.nanpercentile(fig8, 97.5))],
+    return {"mean_gain_over_categories": _interval(gains), "fig8_fraction_named_first_of_mapped": _interval(fig8),
             "draws": draws, "tours": len(tours)}
 
 

@@ -8,7 +8,6 @@ float64 numpy array; "no return" (``null``, ``Infinity`` or a value outside
 
 from __future__ import annotations
 
-import json
 import math
 from typing import Annotated, Any, Literal, Union
 
@@ -214,18 +213,6 @@ class Withdrawals:
             if state == "withdrawn":
                 return f"utterance {k} is already withdrawn ({self.withdrawn[k]})"
             self.withdrawn[k] = event.where or "earlier"
-        return None
-
-    def first_error(self, bodies: list[str]) -> tuple[int, str] | None:
-        """(position, message) of the first stored record text in ``bodies`` that breaks the rule after the events
-        seen so far, or None; this object is not changed."""
-        trial = self.copy()
-        for i, body in enumerate(bodies):
-            if '"type":"utterance"' in body or '"type":"withdraw"' in body:  # a cheap test: scans are not parsed
-                event = event_from_record(json.loads(body), file="record", line=i)
-                bad = trial.check(event) if event is not None else None
-                if bad is not None:
-                    return i, bad
         return None
 
     def copy(self) -> Withdrawals:

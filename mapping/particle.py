@@ -34,8 +34,6 @@ class Particle:
     edges_tried: int = 0
     edges_accepted: int = 0
     merges: int = 0
-    #: utterance key → the label factors its grounding attached to this particle (mapping.language.grounding)
-    language: dict[str, tuple] = field(default_factory=dict)  # type: ignore[type-arg]
     #: utterance key → the factors the latest utterance's re-grounding displaced (a withdraw puts them back)
     displaced: dict[str, tuple] = field(default_factory=dict)  # type: ignore[type-arg]
 
@@ -56,6 +54,5 @@ class Particle:
             edges_tried=self.edges_tried,
             edges_accepted=self.edges_accepted,
             merges=self.merges,
-            language=dict(self.language),
             displaced=dict(self.displaced),
         )

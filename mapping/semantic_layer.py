@@ -51,6 +51,10 @@ class SemanticLayer(Protocol):
         """Remove every factor added under ``key`` (a withdrawn utterance)."""
         ...
 
+    def label_factors(self, key: str) -> tuple[tuple[bool, int, str, float], ...]:
+        """The label factors held under ``key``: (place label?, node, word, P(Φ = 1)) each."""
+        ...
+
     def split(self, region: int, new_region: int, moved: list[int]) -> None: ...
 
     def merge(self, keep: int, absorb: int) -> None: ...
@@ -88,6 +92,9 @@ class UniformSemantics:
 
     def retract(self, key: str) -> None:
         return None
+
+    def label_factors(self, key: str) -> tuple[tuple[bool, int, str, float], ...]:
+        return ()
 
     def split(self, region: int, new_region: int, moved: list[int]) -> None:
         return None

@@ -20,7 +20,7 @@ from collections.abc import Callable
 from typing import Any
 
 from mapping.config import ParticleConfig, SemmapConfig
-from mapping.events import Withdrawals, event_from_record
+from mapping.events import AnyEvent, Withdrawals, event_from_record
 from server.mapper_host import InProcessHost, MapperHost, ProcessHost
 from server.store import EVENT, SessionRow, Store
 
@@ -39,6 +39,27 @@ def session_config(row: SessionRow) -> SemmapConfig:
 
 def host_factory(kind: str) -> HostFactory:
     return ProcessHost if kind == "process" else InProcessHost
+
+
+def narration_event(body: str, *, line: int = 0) -> AnyEvent | None:
+    """The event of a stored record's text when it is an utterance or a withdraw (what :class:`Withdrawals`
+    counts), else None. A text test comes first (``canonical`` writes ``"type":"…"`` without spaces), so scans are
+    not parsed."""
+    if '"type":"utterance"' not in body and '"type":"withdraw"' not in body:
+        return None
+    return event_from_record(json.loads(body), file="record", line=line)
+
+
+def first_withdrawal_error(state: Withdrawals, bodies: list[str]) -> tuple[int, str] | None:
+    """(position, message) of the first record text in ``bodies`` that breaks the withdraw rule after the events
+    ``state`` has seen, or None; ``state`` is not changed."""
+    trial = state.copy()
+    for i, body in enumerate(bodies):
+        event = narration_event(body, line=i)
+        bad = trial.check(event) if event is not None else None
+        if bad is not None:
+            return i, bad
+    return None
 
 
 class LiveSession:
@@ -76,10 +97,9 @@ class LiveSession:
 
     # -- writing ----------------------------------------------------------------------------
     def _enqueue(self, kind: str, body: str) -> None:
-        if kind == EVENT and ('"type":"utterance"' in body or '"type":"withdraw"' in body):  # cheap: no scan parsed
-            event = event_from_record(json.loads(body), file="record", line=self.next_seq + 1)
-            if event is not None:
-                self.withdrawals.check(event)
+        event = narration_event(body, line=self.next_seq + 1) if kind == EVENT else None
+        if event is not None:
+            self.withdrawals.check(event)
         self.next_seq += 1
         self._queue.put((kind, body, time.perf_counter()))
 

@@ -22,7 +22,7 @@ from mapping.io.archive import extract_archive, is_archive
 from mapping.io.sources import open_events
 from mapping.io.tour_log import resolve_image
 from server.jobs import JobContext
-from server.live_session import LiveSession
+from server.live_session import LiveSession, first_withdrawal_error
 from server.registry import SessionRegistry
 from server.store import EVENT, FINISH, Store, canonical
 
@@ -76,7 +76,7 @@ def _image_blob(store: Store, root: Path, file: str, limit: int) -> str:
 def _check_withdrawals(live: LiveSession, batch: list[tuple[str, str]], label: str, first: int) -> None:
     """A withdraw of the log that no longer names a live utterance of the session (utterances posted by another
     client during the replay moved the numbering) fails the job before it is stored."""
-    bad = live.withdrawals.first_error([b for _, b in batch])
+    bad = first_withdrawal_error(live.withdrawals, [b for _, b in batch])
     if bad is not None:
         raise SemmapError(f"{label}: event {first + bad[0] + 1}: utterance: {bad[1]}")
 

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import itertools
 import logging
+from collections.abc import Iterable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -379,7 +380,7 @@ def ground_parse(p: Particle, parse: UtteranceParse, *, node: int, key: str, cfg
     return [ground_clause(p, c, node=node, key=key, cfg=cfg, ctx=ctx, record=record) for c in parse.clauses]
 
 
-def replay(p: Particle, record: list[Attachment], key: str) -> None:
+def replay(p: Particle, record: Iterable[Attachment], key: str) -> None:
     """Add the label factors another particle's :func:`ground_parse` attached (same calls, same order)."""
     for a in record:
         _attach(p.semantics, a, key, None)
@@ -485,15 +486,13 @@ class Narration:
 
     def _ground(self, particles: list[Particle], h: HeardUtterance, *, retract: bool, keep_displaced: bool = False) -> None:
         """(Retract and) ground ``h`` in every particle: each group of identical particles (after retraction) is
-        grounded once and the factors replayed on the others (:data:`DEDUPE_GROUNDING`). Each particle keeps the
-        factors it holds from ``h`` (``Particle.language``); with ``keep_displaced`` the retracted ones go to
-        ``Particle.displaced``."""
+        grounded once and the factors replayed on the others (:data:`DEDUPE_GROUNDING`). With ``keep_displaced``
+        the retracted factors are kept in ``Particle.displaced``."""
 
         def take_back(p: Particle) -> None:
-            p.semantics.retract(h.key)
-            old = p.language.pop(h.key, ())
             if keep_displaced:
-                p.displaced[h.key] = old
+                p.displaced[h.key] = p.semantics.label_factors(h.key)
+            p.semantics.retract(h.key)
 
         # Two particles holding one layer object (a stateless layer's copies) see each other's factors: one after
         # the other then, as without dedupe.
@@ -501,10 +500,7 @@ class Narration:
             for p in particles:
                 if retract:
                     take_back(p)
-                record: list[Attachment] = []
-                h.groundings[p.id] = ground_parse(p, h.parse, node=h.node, key=h.key, cfg=self.config, record=record,
-                                                  offset=h.offset)
-                p.language[h.key] = tuple(record)
+                h.groundings[p.id] = ground_parse(p, h.parse, node=h.node, key=h.key, cfg=self.config, offset=h.offset)
             return
         if retract:  # before the state is compared: the old factors are no part of it
             for p in particles:
@@ -512,14 +508,12 @@ class Narration:
         groups = identical_groups(particles)
         out: dict[int, list[ClauseGrounding]] = {}
         for group in groups:
-            record = []
+            record: list[Attachment] = []
             first = particles[group[0]]
             out[group[0]] = ground_parse(first, h.parse, node=h.node, key=h.key, cfg=self.config, record=record,
                                          offset=h.offset)
-            first.language[h.key] = tuple(record)
             for i in group[1:]:
                 replay(particles[i], record, h.key)
-                particles[i].language[h.key] = tuple(record)
                 out[i] = [replace(g, regions=dict(g.regions)) for g in out[group[0]]]
         for i, p in enumerate(particles):  # in particle order, as without dedupe
             h.groundings[p.id] = out[i]
@@ -541,15 +535,13 @@ class Narration:
         h.withdrawn = True
         for p in particles:
             p.semantics.retract(key)
-            p.language.pop(key, None)
         h.groundings.clear()
         if self._displaced_by == key:
             for old_key, groundings in self._displaced_groundings.items():
                 for p in particles:
                     if old_key in p.displaced:
                         p.semantics.retract(old_key)
-                        replay(p, list(p.displaced[old_key]), old_key)
-                        p.language[old_key] = p.displaced[old_key]
+                        replay(p, p.displaced[old_key], old_key)
                 self.heard[old_key].groundings = groundings
         self._forget_displaced(particles)
 

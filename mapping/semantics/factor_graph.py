@@ -381,6 +381,15 @@ class FactorGraphSemantics:
         """Every label factor on ``node``: (key, log m_k(Λ)), region labels then place labels."""
         return tuple((k, m) for k, m, _, _ in self._node_labels.get(node, ()) + self._place_labels.get(node, ()))
 
+    def label_factors(self, key: str) -> tuple[tuple[bool, int, str, float], ...]:
+        """The label factors held under ``key`` as (place label?, node, word, ρ), node by node: observing them again
+        (``observe_place_label`` / ``observe_label``) rebuilds them."""
+        out: list[tuple[bool, int, str, float]] = []
+        for place, table in ((False, self._node_labels), (True, self._place_labels)):
+            for n in sorted(self._key_nodes.get(key, ())):
+                out += [(place, n, w, rho) for k, _, w, rho in table.get(n, ()) if k == key]
+        return tuple(out)
+
     def retract(self, key: str) -> None:
         """Remove every label factor added under ``key``; its regions are recomputed from what remains. A new
         label value no remaining factor names is dropped (the label set shrinks back)."""

@@ -13,7 +13,7 @@ from mapping.errors import InputError
 from mapping.events import ImageEvent, UtteranceEvent, WithdrawEvent, Withdrawals, event_from_record
 from server.deps import Authorized, JobsDep, LiveSessionDep, RegistryDep, SettingsDep, SignerDep, StoreDep
 from server.language import parse_text
-from server.live_session import LiveSession
+from server.live_session import LiveSession, first_withdrawal_error
 from server.log_replay import LOG_SUFFIXES, log_suffix
 from server.models import (
     EventBatch, EventsAccepted, FileStored, JobCreated, SessionCreate, SessionOut, UtteranceIn, UtteranceOut,
@@ -134,7 +134,7 @@ async def post_events(body: EventBatch, live: LiveSessionDep, store: StoreDep, s
 def check_withdrawals(bodies: list[str], state: Withdrawals, *, prefix: str = "events", offset: int = 0) -> None:
     """422 naming ``events[i].utterance`` for a withdraw of an utterance the session (with this batch) does not
     hold, or holds withdrawn already; ``state`` is not changed (storing the records updates it)."""
-    bad = state.first_error(bodies)
+    bad = first_withdrawal_error(state, bodies)
     if bad is not None:
         raise HTTPException(422, f"{prefix}[{bad[0] + offset}].utterance: {bad[1]}")
 

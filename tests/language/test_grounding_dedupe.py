@@ -3,30 +3,27 @@ the same label factors (keys, messages, order), groundings and marginals in ever
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 import mapping.language.grounding as grounding
-from mapping.config import LanguageConfig, ParticleConfig, PoseGraphConfig, SemmapConfig, SimulationConfig
+from mapping.config import LanguageConfig, ParticleConfig, PoseGraphConfig, SemmapConfig
 from mapping.particle import Particle
 from mapping.pipeline import map_path
 from mapping.pose_graph import PoseGraph
 from mapping.semantic_graph import SemanticGraphMapper
 from mapping.semantics import FactorGraphSemantics
-from mapping.simulation import generated_floor, simulate_tour
 from mapping.topology import Topology
 
 HALL = {"hallway": 0.8, "room": 0.1, "open_area": 0.1}
 
 
 @pytest.fixture(scope="module")
-def tour(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp("tour") / "small"
-    floor = generated_floor(seed=1)
-    simulate_tour(floor, config=SimulationConfig(tour_rooms=3), rng=np.random.default_rng(1)).write(out)
-    return out
+def tour(small_tour: Callable[[int], Path]) -> Path:
+    return small_tour(3)
 
 
 def _layer() -> FactorGraphSemantics:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -10,17 +11,13 @@ import pytest
 from typer.testing import CliRunner
 
 from mapping.cli import app
-from mapping.config import LanguageConfig, ParticleConfig, SemmapConfig, SimulationConfig
+from mapping.config import LanguageConfig, ParticleConfig, SemmapConfig
 from mapping.pipeline import map_path
-from mapping.simulation import generated_floor, simulate_tour
 
 
 @pytest.fixture(scope="module")
-def tour(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp("tour") / "small"
-    floor = generated_floor(seed=1)
-    simulate_tour(floor, config=SimulationConfig(tour_rooms=2), rng=np.random.default_rng(1)).write(out)
-    return out
+def tour(small_tour: Callable[[int], Path]) -> Path:
+    return small_tour(2)
 
 
 def _config(enabled: bool) -> SemmapConfig:

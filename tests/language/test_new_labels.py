@@ -5,13 +5,15 @@ shows in the exported semantic map."""
 from __future__ import annotations
 
 import json
+import shutil
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 import mapping.language.grounding as grounding
-from mapping.config import LanguageConfig, ParticleConfig, PoseGraphConfig, SemmapConfig, SimulationConfig
+from mapping.config import LanguageConfig, ParticleConfig, PoseGraphConfig, SemmapConfig
 from mapping.language.grounding import Narration, ground_parse
 from mapping.language.labels import resolve_label
 from mapping.language.parser import parse_utterance
@@ -22,7 +24,6 @@ from mapping.pose_graph import PoseGraph
 from mapping.semantic_layer import UniformSemantics
 from mapping.semantic_map import SemanticMap
 from mapping.semantics import FactorGraphSemantics, default_semantic_model
-from mapping.simulation import generated_floor, simulate_tour
 from mapping.topology import Topology
 
 RENAMED = {"office": "library", "workshop": "server room", "meeting room": "seminar room",
@@ -98,13 +99,12 @@ def test_uniform_layer_still_grounds_a_new_word() -> None:
 
 
 @pytest.fixture(scope="module")
-def renamed_tour(tmp_path_factory: pytest.TempPathFactory) -> Path:
+def renamed_tour(tmp_path_factory: pytest.TempPathFactory, small_tour: Callable[[int], Path]) -> Path:
     """A small simulated tour whose utterances say words outside the vocabulary: "cafeteria" for the lounge words,
     "library" for "office", "server room" for "workshop" (there a landmark only), "seminar room" for the meeting
     and conference rooms."""
     out = tmp_path_factory.mktemp("tour") / "renamed"
-    floor = generated_floor(seed=1)
-    simulate_tour(floor, config=SimulationConfig(tour_rooms=3), rng=np.random.default_rng(1)).write(out)
+    shutil.copytree(small_tour(3), out)
     lounge = default_semantic_model().categories["lounge"]
     lines = []
     for line in (out / "tour.jsonl").read_text().splitlines():

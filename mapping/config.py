@@ -472,6 +472,12 @@ class LanguageConfig(_Section):
         "p(λ | the particle's map so far) = Σ_Λ P(Λ_Rc) (ρ P(λ | Λ) + (1 − ρ)/L) (beyond the paper: its §VI names "
         "laser-only weights as what discards good segmentations; docs/language.md)"
     )
+    # Not in model_dump (so not in a map's provenance): both values give the same map bit for bit.
+    dedupe_grounding: bool = Field(
+        True, exclude=True, description="ground each group of identical particles once and replay its label factors "
+        "on the others (same factors and groundings bit for bit); False grounds every particle on its own, so "
+        "grounding events (mapping.trace) come for every particle"
+    )
 
 
 class DistributedConfig(_Section):

@@ -15,19 +15,26 @@ falls below half the count. Everything random draws from one seeded generator, s
 exactly reproducible. Work that does not depend on the particle (node scans, overlap values,
 bisections of one node set, region matches from one initial guess) is shared through
 :class:`~mapping.shared_evidence.SharedEvidence`.
+
+Collaborators are declared at construction: the semantic layer factory, the narration that grounds utterances
+(:class:`Narrator`, by default :class:`~mapping.language.grounding.Narration` when language is on) and the
+observers that watch each step (:mod:`mapping.trace`).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from typing import Protocol
 
 import numpy as np
+from numpy.typing import NDArray
 
 from mapping.config import SemmapConfig
 from mapping.events import (
     AnyEvent, AppearanceEvent, ImageEvent, OdometryEvent, ScanEvent, UtteranceEvent, WithdrawEvent,
 )  # fmt: skip
 from mapping.geometry import between, compose
+from mapping.language.grounding import Narration
 from mapping.nodes import Node, NodeBuilder
 from mapping.odometry import ScanPoser
 from mapping.particle import Particle
@@ -39,15 +46,52 @@ from mapping.semantic_layer import SemanticLayer
 from mapping.semantics.builtin import SceneClassifiers, observe_builtin, semantic_layer_factory, wants_builtin
 from mapping.shared_evidence import MatchRequest, SharedEvidence
 from mapping.topology import Topology
+from mapping.trace import (
+    BisectionProposed, EdgesAccepted, EdgesProposed, MapperObserver, MatchChecked, NodeAdded, ParticleWeighted,
+    ProposalRoundDone, RegionsMerged, Resampled, Trace,
+)  # fmt: skip
 
 SemanticsFactory = Callable[[], SemanticLayer]
 
 
-class SemanticGraphMapper:
-    """Feed tour events with :meth:`push` (or :meth:`run`); read particles, nodes and the ML particle."""
+class Narrator(Protocol):
+    """What the mapper asks of its narration (§IV-C.2): ground an utterance in every particle, take one back,
+    ground the live ones again on the final map. :class:`~mapping.language.grounding.Narration` is one."""
 
-    def __init__(self, config: SemmapConfig | None = None, *, semantics: SemanticsFactory | None = None) -> None:
+    @property
+    def heard(self) -> Mapping[str, object]:
+        """Utterance key → what was heard under it (grounded utterances only)."""
+        ...
+
+    def hear(self, particles: list[Particle], text: str, *, node: int, key: str | None = None,
+             offset: NDArray[np.float64] | None = None) -> object: ...
+
+    def withdraw(self, particles: list[Particle], key: str) -> None: ...
+
+    def reground(self, particles: list[Particle]) -> None: ...
+
+
+class SemanticGraphMapper:
+    """Feed tour events with :meth:`push` (or :meth:`run`); read particles, nodes and the ML particle.
+
+    ``semantics`` makes each particle's semantic layer (default: from ``config.semantics``); ``narration`` grounds
+    the utterances (default: a :class:`Narration` with ``config.language`` and the observers when
+    ``language.enabled``, else none); ``observers`` are called with each step's :mod:`mapping.trace` event.
+    """
+
+    def __init__(
+        self,
+        config: SemmapConfig | None = None,
+        *,
+        semantics: SemanticsFactory | None = None,
+        narration: Narrator | None = None,
+        observers: Sequence[MapperObserver] = (),
+    ) -> None:
         self.config = config or SemmapConfig()
+        self.trace = Trace(observers)
+        if narration is None and self.config.language.enabled:
+            narration = Narration(self.config.language, trace=self.trace)
+        self.narration: Narrator | None = narration
         self.rng = np.random.default_rng(self.config.particles.seed)
         self.evidence = SharedEvidence(self.config)
         self._poser = ScanPoser()
@@ -92,11 +136,9 @@ class SemanticGraphMapper:
                 self._pending_appearance.append(event)
         elif isinstance(event, UtteranceEvent):
             self.utterances.append((event, len(self.nodes) - 1))
-            if self.config.language.enabled and self.nodes:  # §IV-C.2: ground into every particle
-                from mapping.language.grounding import narration_of
-
-                narration_of(self).hear(self.particles, event.text, node=len(self.nodes) - 1,
-                                        key=f"utterance:{len(self.utterances) - 1}", offset=self._since_node(event.t))
+            if self.narration is not None and self.nodes:  # §IV-C.2: ground into every particle
+                self.narration.hear(self.particles, event.text, node=len(self.nodes) - 1,
+                                    key=f"utterance:{len(self.utterances) - 1}", offset=self._since_node(event.t))
         elif isinstance(event, WithdrawEvent):
             self._withdraw(event)
         elif isinstance(event, ImageEvent):
@@ -123,9 +165,8 @@ class SemanticGraphMapper:
             why = "was withdrawn already" if k in self.withdrawn else f"is not one of the {len(self.utterances)} heard"
             raise ValueError(f"withdraw: utterance {k} {why}")
         self.withdrawn[k] = event
-        narration = getattr(self, "narration", None)
-        if narration is not None and f"utterance:{k}" in narration.heard:  # grounded (language on, after a node)
-            narration.withdraw(self.particles, f"utterance:{k}")
+        if self.narration is not None and f"utterance:{k}" in self.narration.heard:  # grounded (after a node)
+            self.narration.withdraw(self.particles, f"utterance:{k}")
 
     def finish(self) -> None:
         """End of the stream: scans still waiting for odometry take the latest reading, and the current
@@ -149,10 +190,10 @@ class SemanticGraphMapper:
                 if ri in p.topology.members and ri != p.topology.current_region:
                     self._connect(p, ri, merge=final == "merge", exclude_current=False)
         self._normalise_and_resample()
-        if self.config.language.enabled and getattr(self, "narration", None) is not None:
+        if self.narration is not None:
             # A referent is often mapped only after it was described: ground every allocentric utterance once
             # more on the final topology and poses (docs/language.md, re-grounding).
-            self.narration.reground(self.particles)  # type: ignore[attr-defined]
+            self.narration.reground(self.particles)
 
     def _take_scan(self, scan: ScanEvent, odom: np.ndarray) -> int:
         node, posed = self._builder.push(scan, odom)
@@ -169,6 +210,8 @@ class SemanticGraphMapper:
 
     # -- Algorithm 1 ------------------------------------------------------------------------
     def _add_node(self, node: Node) -> None:
+        if self.trace:
+            self.trace.emit(NodeAdded(node=node.id, t=node.t))
         # Built-in laser scene classifier: once per node, same output for every particle; skipped once the
         # tour's own laser appearance events replaced it (tour-log contract, docs/semantic-layer.md).
         probs = self.scene.laser(node) if wants_builtin(self.particles[0].semantics, "laser") else None
@@ -215,6 +258,8 @@ class SemanticGraphMapper:
         ll = self.evidence.scan_log_likelihood(node.id, p.est)
         p.log_weight += ll
         p.cumulative += ll
+        if self.trace:
+            self.trace.emit(ParticleWeighted(particle=p.id, node=k, log_likelihood=float(ll)))
 
     def _proposes_from_current(self, p: Particle, region: int) -> bool:
         every = self.config.topology.current_proposals_every
@@ -235,14 +280,23 @@ class SemanticGraphMapper:
         min_side = self.config.topology.min_region_nodes
         if len(members) < 2 * min_side:
             return None
-        cut = self.evidence.bisection(tuple(members), p.est)
-        moved = [n for n, side in zip(members, cut.labels) if not side]
-        if len(moved) < min_side or len(members) - len(moved) < min_side:
-            return None
-        if self.rng.random() >= bisection_probability(cut.ncut, alpha=self.config.bisection.alpha):
-            return None
-        created = p.topology.split(region, moved)
-        p.semantics.split(region, created, moved)
+        nodes = tuple(members)  # before the split changes ``members``
+        cut = self.evidence.bisection(nodes, p.est)
+        moved = [n for n, side in zip(nodes, cut.labels) if not side]
+        prob = bisection_probability(cut.ncut, alpha=self.config.bisection.alpha)
+        if len(moved) < min_side or len(nodes) - len(moved) < min_side:
+            outcome = "small_side"
+        else:
+            outcome = "rejected" if self.rng.random() >= prob else "accepted"
+        created = None
+        if outcome == "accepted":
+            created = p.topology.split(region, moved)
+            p.semantics.split(region, created, moved)
+        if self.trace:
+            self.trace.emit(BisectionProposed(
+                particle=p.id, region=region, members=nodes, moved=tuple(moved), ncut=float(cut.ncut),
+                probability=float(prob), outcome=outcome, created=created,  # type: ignore[arg-type]
+            ))  # fmt: skip
         return created
 
     def _connect(self, p: Particle, ri: int, *, merge: bool, exclude_current: bool = True) -> None:
@@ -270,7 +324,15 @@ class SemanticGraphMapper:
             probs[rj] = px * ps
             windows[rj] = self._search_window(rel_cov if cfg.window_covariance == "relative" else self._summed_cov(p, ni, nj))
         accepted = []
-        sampled = sample_edges(probs, rng=self.rng, max_edges=cfg.max_edge_proposals)
+        # Every draw of eq. 7a, then the most probable max_edge_proposals of them (what sample_edges keeps).
+        drawn = sample_edges(probs, rng=self.rng, max_edges=len(probs))
+        sampled = drawn[: cfg.max_edge_proposals]
+        if self.trace:
+            self.trace.emit(EdgesProposed(
+                particle=p.id, region=ri, excluded=rc,
+                candidates=tuple(sorted(probs.items(), key=lambda kv: (-kv[1], kv[0]))), drawn=tuple(drawn),
+                sampled=tuple(sampled), merge=merge, at_finish=self._closed,
+            ))  # fmt: skip
         # The round's matches all start from the estimate before any constraint: one batch (match_workers).
         matches = self.evidence.match_regions_many([
             MatchRequest(
@@ -282,11 +344,14 @@ class SemanticGraphMapper:
         for rj, match in zip(sampled, matches):
             p.edges_tried += 1
             ni, nj = ends[rj]
+            if self.trace:
+                self._emit_match(p, ri, rj, "edge", match)
             if not match.result.converged:
                 continue
             self._own_poses(p)
             p.poses.add_constraint(match.ref_node, match.cur_node, match.result.pose, information=self._edge_information(match))
             accepted.append((rj, match, ni, nj))
+        verified = [rj for rj, *_ in accepted]
         if accepted:
             # 5. Metric update after loop closures: a few extra iSAM2 relinearisations.
             p.poses.update(iterations=3)
@@ -296,8 +361,20 @@ class SemanticGraphMapper:
         for rj, *_ in accepted:
             topo.accept_edge(ri, rj)
             p.edges_accepted += 1
-        if not merge:
-            return
+        if self.trace:
+            kept = tuple(rj for rj, *_ in accepted)
+            self.trace.emit(EdgesAccepted(particle=p.id, region=ri, accepted=kept,
+                                          inconsistent=tuple(rj for rj in verified if rj not in kept)))
+        if merge:
+            self._merge(p, ri, rc, mi, existing, accepted)
+        if self.trace:
+            self.trace.emit(ProposalRoundDone(particle=p.id, region=ri))
+
+    def _merge(self, p: Particle, ri: int, rc: int, mi: int, existing: set[int], accepted: list) -> None:  # type: ignore[type-arg]
+        """Step 4 (§IV-A.3): merge R_i into the regions whose laser points explain it: those just connected by an
+        ``accepted`` edge and (with ``merge_adjacent_overlap``) the ``existing`` neighbours that look alike."""
+        cfg = self.config.topology
+        topo = p.topology
         # Regions already connected to R_i (through consecutive nodes) are merge-tested too when
         # ``merge_adjacent_overlap`` is set (eq. 7a proposes only new edges, but §IV-A.3 tests "each region to
         # which it is connected"): a revisit that starts right where the old visit's region ended is adjacent to
@@ -314,6 +391,9 @@ class SemanticGraphMapper:
                 window = self._search_window(self._summed_cov(p, mi, mj))
                 gated.append((rj, MatchRequest(topo.members[ri], topo.members[rj], p.est, window, ref_anchor=mj)))
             found = self.evidence.match_regions_many([req for _, req in gated])
+            if self.trace:
+                for (rj, _), match in zip(gated, found):
+                    self._emit_match(p, ri, rj, "adjacent", match)
             adjacent = [(rj, match) for (rj, _), match in zip(gated, found) if match.result.converged]
         # Merge test (§IV-A.3) against the regions just connected by an accepted edge and the adjacent ones
         # that passed the similarity gate above. "...whether it is possible to merge with each region to which
@@ -323,22 +403,29 @@ class SemanticGraphMapper:
         target: int | None = None
         gate = cfg.merge_edge_similarity
         tests = [
-            (rj, m, cfg.merge_overlap)
+            (rj, m, cfg.merge_overlap, "accepted_edge")
             for rj, m, ni, nj in accepted
             if gate is None or self._similar(p, topo.members[ri], topo.members[rj], ni, nj, threshold=gate)
         ]
-        tests += [(rj, m, cfg.merge_adjacent_overlap) for rj, m in adjacent]
-        for rj, match, share in sorted(tests, key=lambda a: -a[1].result.fitness):
+        tests += [(rj, m, cfg.merge_adjacent_overlap, "adjacent") for rj, m in adjacent]
+        for rj, match, share, test in sorted(tests, key=lambda a: -a[1].result.fitness):
             if not self.evidence.explains(match, size_i, len(topo.members[rj]), share=share):
                 continue
             if target is None:
-                topo.merge(rj, ri)
-                p.semantics.merge(rj, ri)
+                keep, absorb = rj, ri
                 target = rj
             else:
-                topo.merge(target, rj)
-                p.semantics.merge(target, rj)
+                keep, absorb = target, rj
+            topo.merge(keep, absorb)
+            p.semantics.merge(keep, absorb)
             p.merges += 1
+            if self.trace:
+                self.trace.emit(RegionsMerged(particle=p.id, keep=keep, absorb=absorb, test=test))  # type: ignore[arg-type]
+
+    def _emit_match(self, p: Particle, ri: int, rj: int, proposal: str, match) -> None:  # type: ignore[no-untyped-def]
+        r = match.result
+        self.trace.emit(MatchChecked(particle=p.id, region=ri, other=rj, proposal=proposal,  # type: ignore[arg-type]
+                                     converged=bool(r.converged), reason=r.reason, fitness=float(r.fitness)))
 
     def _own_poses(self, p: Particle) -> None:
         """Copy on write: before ``p`` changes a pose graph other particles share, it takes its own copy.
@@ -468,6 +555,8 @@ class SemanticGraphMapper:
                 p.log_weight = float(v)
             return
         picks = systematic_resample(w, rng=self.rng)
+        if self.trace:
+            self.trace.emit(Resampled(parents=tuple(picks.tolist()), ess=float(ess)))
         used: set[int] = set()
         new: list[Particle] = []
         for slot, i in enumerate(picks.tolist()):

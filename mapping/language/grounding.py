@@ -23,7 +23,10 @@
   the earlier allocentric ones (retract, then ground on the current topology and poses).
 * **Identical particles** (resampled copies that have not diverged) are grounded once: the first of each group
   of equal pose estimates, topology and ``state_token()`` is grounded and its label factors are replayed, in
-  order, on the others (:data:`DEDUPE_GROUNDING`; the same factors and groundings bit for bit).
+  order, on the others (``LanguageConfig.dedupe_grounding``; the same factors and groundings bit for bit).
+* **Observers**: with a :class:`~mapping.trace.Trace`, each clause grounded reports a
+  :class:`~mapping.trace.ClauseGroundingStarted` before its factors are attached and a
+  :class:`~mapping.trace.ClauseGrounded` after.
 """
 
 from __future__ import annotations
@@ -53,14 +56,9 @@ from mapping.language.relations import (
 from mapping.particle import Particle
 from mapping.semantic_layer import SemanticLayer
 from mapping.topology import Topology
+from mapping.trace import ClauseGrounded, ClauseGroundingStarted, Trace
 
 log = logging.getLogger(__name__)
-#: :meth:`Narration._ground` grounds each distinct particle state once and replays its label factors on the
-#: particles whose state is identical (resampled copies that have not diverged); False grounds every particle on
-#: its own. Both give the same factors and groundings bit for bit (tests/language/test_grounding_dedupe.py). Tools
-#: that wrap this module's steps to look at every particle's clauses (benchmarks/language_diagnostics.py,
-#: fit_relation_sharpness.py, fit_unmapped_mass.py) set it to False while they run.
-DEDUPE_GROUNDING = True
 #: One label factor a clause attached: (place label?, node, label, P(Φ = 1)), in the order it was attached.
 Attachment = tuple[bool, int, str, float]
 #: Relations that still mean something with the robot as landmark when the landmark word is unknown.
@@ -370,14 +368,25 @@ def exclusive_correspondence(prior: NDArray[np.float64], heard: NDArray[np.float
 
 
 def ground_parse(p: Particle, parse: UtteranceParse, *, node: int, key: str, cfg: LanguageConfig,
-                 record: list[Attachment] | None = None, offset: NDArray[np.float64] | None = None) -> list[ClauseGrounding]:
+                 record: list[Attachment] | None = None, offset: NDArray[np.float64] | None = None,
+                 trace: Trace | None = None) -> list[ClauseGrounding]:
     """Every clause of a usable parse; a rejected parse adds nothing. The label factors attached, in order,
     are appended to ``record`` when given (:func:`replay` adds them to an identical particle). ``offset``: the
-    robot's motion from ``node`` to the moment the words were said, in the node's frame (odometry)."""
+    robot's motion from ``node`` to the moment the words were said, in the node's frame (odometry). ``trace``
+    reports each clause before and after it is grounded."""
     if not parse.usable or node < 0 or node >= len(p.est):
         return []
     ctx = _Context(p, node, cfg, offset)
-    return [ground_clause(p, c, node=node, key=key, cfg=cfg, ctx=ctx, record=record) for c in parse.clauses]
+    if not trace:
+        return [ground_clause(p, c, node=node, key=key, cfg=cfg, ctx=ctx, record=record) for c in parse.clauses]
+    out = []
+    for i, c in enumerate(parse.clauses):
+        trace.emit(ClauseGroundingStarted(particle=p.id, key=key, node=node, clause_index=i, clause=c))
+        g = ground_clause(p, c, node=node, key=key, cfg=cfg, ctx=ctx, record=record)
+        trace.emit(ClauseGrounded(particle=p.id, key=key, node=node, clause_index=i, clause=c, label=g.label,
+                                  regions=tuple(g.regions.items()), skipped=g.skipped))
+        out.append(g)
+    return out
 
 
 def replay(p: Particle, record: Iterable[Attachment], key: str) -> None:
@@ -435,10 +444,11 @@ class HeardUtterance:
 
 
 class Narration:
-    """The utterances a mapper has heard, grounded into every particle (one per mapper)."""
+    """The utterances a mapper has heard, grounded into every particle (one per mapper; ``trace``: its observers)."""
 
-    def __init__(self, config: LanguageConfig | None = None) -> None:
+    def __init__(self, config: LanguageConfig | None = None, *, trace: Trace | None = None) -> None:
         self.config = config or LanguageConfig()
+        self.trace = trace or Trace()
         self.heard: dict[str, HeardUtterance] = {}
         # The latest utterance and the groundings its re-grounding displaced (Particle.displaced holds the factors):
         # withdrawing it while nothing else was heard or re-grounded puts them back.
@@ -486,7 +496,7 @@ class Narration:
 
     def _ground(self, particles: list[Particle], h: HeardUtterance, *, retract: bool, keep_displaced: bool = False) -> None:
         """(Retract and) ground ``h`` in every particle: each group of identical particles (after retraction) is
-        grounded once and the factors replayed on the others (:data:`DEDUPE_GROUNDING`). With ``keep_displaced``
+        grounded once and the factors replayed on the others (``config.dedupe_grounding``). With ``keep_displaced``
         the retracted factors are kept in ``Particle.displaced``."""
 
         def take_back(p: Particle) -> None:
@@ -496,11 +506,12 @@ class Narration:
 
         # Two particles holding one layer object (a stateless layer's copies) see each other's factors: one after
         # the other then, as without dedupe.
-        if not DEDUPE_GROUNDING or len({id(p.semantics) for p in particles}) < len(particles):
+        if not self.config.dedupe_grounding or len({id(p.semantics) for p in particles}) < len(particles):
             for p in particles:
                 if retract:
                     take_back(p)
-                h.groundings[p.id] = ground_parse(p, h.parse, node=h.node, key=h.key, cfg=self.config, offset=h.offset)
+                h.groundings[p.id] = ground_parse(p, h.parse, node=h.node, key=h.key, cfg=self.config, offset=h.offset,
+                                                  trace=self.trace)
             return
         if retract:  # before the state is compared: the old factors are no part of it
             for p in particles:
@@ -511,7 +522,7 @@ class Narration:
             record: list[Attachment] = []
             first = particles[group[0]]
             out[group[0]] = ground_parse(first, h.parse, node=h.node, key=h.key, cfg=self.config, record=record,
-                                         offset=h.offset)
+                                         offset=h.offset, trace=self.trace)
             for i in group[1:]:
                 replay(particles[i], record, h.key)
                 out[i] = [replace(g, regions=dict(g.regions)) for g in out[group[0]]]
@@ -552,13 +563,3 @@ class Narration:
             if not h.withdrawn and h.parse.kind == "allocentric":
                 self._ground(particles, h, retract=True)
 
-
-def narration_of(mapper: object) -> Narration:
-    """The :class:`Narration` attached to a mapper (created on first use, with the mapper's config)."""
-    existing = getattr(mapper, "narration", None)
-    if isinstance(existing, Narration):
-        return existing
-    cfg = getattr(getattr(mapper, "config", None), "language", None)
-    n = Narration(cfg)
-    setattr(mapper, "narration", n)
-    return n

@@ -1,0 +1,195 @@
+"""What the mapper reports at each step of Algorithm 1, for whoever watches it (diagnostics, tests, tools).
+
+A :class:`SemanticGraphMapper` built with ``observers=[...]`` calls each observer with one small frozen event per
+step, in the order the steps run: the step's inputs and outputs as plain values, never the mapper's objects. An
+observer that wants more of the state reads the mapper's public attributes (``mapper.particles[event.particle]``)
+while it is called: events are delivered synchronously, before the mapper goes on. Without observers nothing is
+built, so watching costs nothing when nobody watches, and the map is the same either way (tests/test_trace.py).
+
+Events of one particle carry its index in ``mapper.particles`` (equal to its ``id``); :class:`Resampled` says which
+old index each new slot descends from, so a lineage's history can follow its particle through resampling.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Literal, Protocol, TypeAlias
+
+if TYPE_CHECKING:
+    from mapping.language.parser import Clause
+
+
+@dataclass(frozen=True, slots=True)
+class NodeAdded:
+    """A new trajectory node ``node`` (scan time ``t``), before the particles take their step for it."""
+
+    node: int
+    t: float
+
+
+@dataclass(frozen=True, slots=True)
+class BisectionProposed:
+    """Step 2 (eq. 6, §IV-A.1): the spectral cut of ``region`` (nodes ``members``) proposed in one particle.
+
+    ``moved`` are the nodes of the side without the newest node (R_i if created); ``probability`` is
+    1/(1 + α Nc³). ``outcome`` is ``small_side`` when a side has fewer than ``min_region_nodes`` (no draw),
+    else the eq. 6 draw's ``accepted`` / ``rejected``; ``created`` is the new region's id when accepted."""
+
+    particle: int
+    region: int
+    members: tuple[int, ...]
+    moved: tuple[int, ...]
+    ncut: float
+    probability: float
+    outcome: Literal["accepted", "rejected", "small_side"]
+    created: int | None
+
+
+@dataclass(frozen=True, slots=True)
+class EdgesProposed:
+    """Step 3 (eq. 7-11, §IV-A.2): one proposal round from ``region`` in one particle, before any match.
+
+    ``candidates`` are the regions within ``edge_radius`` with their p_x · p_s (eq. 8-11, after the semantic
+    floor), most probable first; ``drawn`` those the eq. 7a draws kept, ``sampled`` the first
+    ``max_edge_proposals`` of them (the ones scan-matched). ``excluded`` is the current region when it may not
+    be a candidate, else -1; ``merge`` whether the round ends with the merge test; ``at_finish`` whether it is
+    one of the end-of-tour rounds (:meth:`SemanticGraphMapper.finish`)."""
+
+    particle: int
+    region: int
+    excluded: int
+    candidates: tuple[tuple[int, float], ...]
+    drawn: tuple[int, ...]
+    sampled: tuple[int, ...]
+    merge: bool
+    at_finish: bool
+
+
+@dataclass(frozen=True, slots=True)
+class MatchChecked:
+    """The scan-match verification of ``region`` against ``other`` (§IV-A.2-3): ``proposal = "edge"`` for a sampled
+    edge, ``"adjacent"`` for a connected region that passed the similarity gate (``merge_adjacent_overlap``)."""
+
+    particle: int
+    region: int
+    other: int
+    proposal: Literal["edge", "adjacent"]
+    converged: bool
+    reason: str
+    fitness: float
+
+
+@dataclass(frozen=True, slots=True)
+class EdgesAccepted:
+    """The round's verified edges that became region edges (``accepted``), and those the closure consistency test
+    (``closure_chi2``) removed again (``inconsistent``); emitted for every round, both possibly empty."""
+
+    particle: int
+    region: int
+    accepted: tuple[int, ...]
+    inconsistent: tuple[int, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class RegionsMerged:
+    """Step 4 (§IV-A.3): region ``absorb`` joined region ``keep``; ``test`` is the merge test that region passed
+    (``accepted_edge``: merge_overlap on a region joined by an edge of this round; ``adjacent``:
+    merge_adjacent_overlap on a region already connected)."""
+
+    particle: int
+    keep: int
+    absorb: int
+    test: Literal["accepted_edge", "adjacent"]
+
+
+@dataclass(frozen=True, slots=True)
+class ProposalRoundDone:
+    """The proposal round of :class:`EdgesProposed` ended (after its merges, if any)."""
+
+    particle: int
+    region: int
+
+
+@dataclass(frozen=True, slots=True)
+class ParticleWeighted:
+    """Step 6 (§IV-D): the laser log-likelihood of node ``node``'s scan added to the particle's weight."""
+
+    particle: int
+    node: int
+    log_likelihood: float
+
+
+@dataclass(frozen=True, slots=True)
+class Resampled:
+    """Systematic resampling (effective sample size ``ess`` below the threshold): new slot i descends from the
+    particle at old index ``parents[i]`` (the first pick keeps the object, later picks are copies)."""
+
+    parents: tuple[int, ...]
+    ess: float
+
+
+@dataclass(frozen=True, slots=True)
+class ClauseGroundingStarted:
+    """§IV-C.2: clause ``clause_index`` of utterance ``key`` is about to be grounded in one particle (nothing
+    attached yet). With ``LanguageConfig.dedupe_grounding`` only the first particle of each group of identical
+    particles is grounded (the others get its factors replayed), so only it is reported."""
+
+    particle: int
+    key: str
+    node: int
+    clause_index: int
+    clause: Clause
+
+
+@dataclass(frozen=True, slots=True)
+class ClauseGrounded:
+    """The clause of :class:`ClauseGroundingStarted` grounded: the referent regions and their P(Φ = 1), in the
+    order they were attached, or why nothing was (``skipped``)."""
+
+    particle: int
+    key: str
+    node: int
+    clause_index: int
+    clause: Clause
+    label: str | None
+    regions: tuple[tuple[int, float], ...]
+    skipped: str | None
+
+
+MapperEvent: TypeAlias = (
+    NodeAdded | BisectionProposed | EdgesProposed | MatchChecked | EdgesAccepted | RegionsMerged | ProposalRoundDone
+    | ParticleWeighted | Resampled | ClauseGroundingStarted | ClauseGrounded
+)
+
+
+class MapperObserver(Protocol):
+    """Anything called with each :data:`MapperEvent` (a function, or an object with ``__call__``)."""
+
+    def __call__(self, event: MapperEvent) -> None: ...
+
+
+class Trace:
+    """The observers of one mapper. Falsy without observers: callers test it before building an event."""
+
+    __slots__ = ("_observers",)
+
+    def __init__(self, observers: Iterable[MapperObserver] = ()) -> None:
+        self._observers = tuple(observers)
+
+    def __bool__(self) -> bool:
+        return bool(self._observers)
+
+    def emit(self, event: MapperEvent) -> None:
+        for observer in self._observers:
+            observer(event)
+
+
+class EventLog:
+    """An observer that keeps every event, in order (tests, small tools)."""
+
+    def __init__(self) -> None:
+        self.events: list[MapperEvent] = []
+
+    def __call__(self, event: MapperEvent) -> None:
+        self.events.append(event)

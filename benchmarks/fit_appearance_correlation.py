@@ -33,7 +33,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-from language_common import simulated_tour  # noqa: E402
+from benchmarks.language.common import simulated_tour  # noqa: E402
 from mapping.config import LanguageConfig, SemmapConfig  # noqa: E402
 from mapping.io.truth import read_truth  # noqa: E402
 from mapping.pipeline import map_path  # noqa: E402

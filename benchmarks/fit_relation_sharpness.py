@@ -28,7 +28,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-from language_common import allocentric_truth, referent_holds, referent_log_likelihood, simulated_tour  # noqa: E402
+from benchmarks.language.common import allocentric_truth, referent_holds, referent_log_likelihood, simulated_tour  # noqa: E402
 import mapping.language.grounding as grounding  # noqa: E402
 from mapping.config import LanguageConfig, SemmapConfig  # noqa: E402
 from mapping.io.truth import read_truth  # noqa: E402
@@ -78,13 +78,12 @@ def record_tour(tour: Path, language: dict) -> list[dict]:
         return phi
 
     grounding._referent_scores, grounding.ground_clause, grounding.score = scores, clause, one
-    grounding.DEDUPE_GROUNDING = False  # every particle grounded on its own, so the wrappers see each
     try:
-        cfg = SemmapConfig().model_copy(update={"language": LanguageConfig(**language)})
+        # every particle grounded on its own, so the wrappers see each
+        cfg = SemmapConfig().model_copy(update={"language": LanguageConfig(**{"dedupe_grounding": False, **language})})
         map_path(tour, config=cfg, progress=lambda m: state.__setitem__("mapper", m))
     finally:
         grounding._referent_scores, grounding.ground_clause, grounding.score = orig_scores, orig_clause, orig_score
-        grounding.DEDUPE_GROUNDING = True
     return list(latest.values())
 
 

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from mapping.config import SemmapConfig
 from mapping.io.sources import PoseSource, open_events
 from mapping.semantic_graph import SemanticGraphMapper
 from mapping.semantic_map import input_digest
+from mapping.trace import MapperObserver
 
 
 def input_files(path: str | Path) -> list[Path]:
@@ -26,9 +27,11 @@ def map_path(
     config: SemmapConfig | None = None,
     pose_source: PoseSource = "odom",
     progress: Callable[[SemanticGraphMapper], None] | None = None,
+    observers: Sequence[MapperObserver] = (),
 ) -> tuple[SemanticGraphMapper, str]:
-    """Map every event of ``path``; returns the mapper (after :meth:`~SemanticGraphMapper.finish`) and the input digest."""
-    mapper = SemanticGraphMapper(config)
+    """Map every event of ``path``; returns the mapper (after :meth:`~SemanticGraphMapper.finish`) and the input digest.
+    ``observers`` watch each step (:mod:`mapping.trace`)."""
+    mapper = SemanticGraphMapper(config, observers=observers)
     for event in open_events(path, pose_source=pose_source):
         if mapper.push(event) and progress is not None:
             progress(mapper)

@@ -1,14 +1,23 @@
-"""Shared helpers of the language benchmarks and fitters: simulated tours and the clause being grounded."""
+"""Shared helpers of the language benchmarks and fitters: simulated tours, observed mapping runs and the clause
+being grounded."""
 
 from __future__ import annotations
 
 import subprocess
 from collections import Counter
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
+from mapping.config import SemmapConfig
+from mapping.io.sources import open_events
+from mapping.pipeline import input_files
+from mapping.semantic_graph import SemanticGraphMapper
+from mapping.semantic_map import input_digest
+from mapping.trace import MapperEvent
+
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def simulated_tour(folder: Path, seed: int) -> Path:
@@ -18,6 +27,24 @@ def simulated_tour(folder: Path, seed: int) -> Path:
         subprocess.run([str(ROOT / ".venv/bin/semmap"), "simulate", "--seed", str(seed), "--out", str(tour)],
                        check=True, capture_output=True)  # fmt: skip
     return tour
+
+
+class MapperWatcher(Protocol):
+    """A mapper observer that reads the mapper it watches (``mapper`` is set before the first event)."""
+
+    mapper: SemanticGraphMapper | None
+
+    def __call__(self, event: MapperEvent) -> None: ...
+
+
+def observed_map(tour: Path, config: SemmapConfig, watcher: MapperWatcher) -> tuple[SemanticGraphMapper, str]:
+    """``mapping.pipeline.map_path(tour, config=config)`` with ``watcher`` observing the mapper."""
+    mapper = SemanticGraphMapper(config, observers=[watcher])
+    watcher.mapper = mapper
+    for event in open_events(tour):
+        mapper.push(event)
+    mapper.finish()
+    return mapper, input_digest(input_files(tour))
 
 
 def allocentric_truth(state: dict, lines: list[dict]) -> dict | None:

@@ -11,8 +11,8 @@ ML particle:
   with what P(Φ = 1), the true region holding most of each one's nodes, and the P(Φ = 1) the true
   referent's regions got; at the end, the rank of the named label in the referent's main map region.
 
-Run: ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/language_diagnostics.py [--seeds 6] [--first 100] [--tours DIR]
-[--set FIELD=JSON]``
+Run: ``OMP_NUM_THREADS=1 .venv/bin/python -m benchmarks.language.language_diagnostics [--seeds 6] [--first 100]
+[--tours DIR] [--set FIELD=JSON]``
 → ``benchmarks/results/language_diagnostics.json`` plus a short summary on stdout.
 """
 
@@ -20,22 +20,22 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from collections import Counter, defaultdict
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-from language_common import simulated_tour  # noqa: E402
-import mapping.language.grounding as grounding  # noqa: E402
-from mapping.config import LanguageConfig, SemmapConfig  # noqa: E402
-from mapping.evaluation.map_metrics import evaluate_map  # noqa: E402
-from mapping.io.truth import read_truth  # noqa: E402
-from mapping.language.labels import resolve_label  # noqa: E402
-from mapping.map_export import semantic_map  # noqa: E402
-from mapping.pipeline import map_path  # noqa: E402
+import mapping.language.grounding as grounding
+from benchmarks.language.common import observed_map, simulated_tour
+from mapping.config import LanguageConfig, SemmapConfig
+from mapping.evaluation.map_metrics import evaluate_map
+from mapping.io.truth import read_truth
+from mapping.language.labels import resolve_label
+from mapping.map_export import semantic_map
+from mapping.semantic_graph import SemanticGraphMapper
+from mapping.trace import ClauseGrounded, ClauseGroundingStarted, MapperEvent
+
+ROOT = Path(__file__).resolve().parents[2]
 
 OUT = ROOT / "benchmarks" / "results" / "language_diagnostics.json"
 
@@ -47,46 +47,44 @@ def _majority(regions: list[str]) -> tuple[str, float]:
 
 
 class Recorder:
-    """Wraps ``grounding.ground_clause`` to keep, per (particle, key, clause), where the factors went."""
+    """A mapper observer keeping, per (particle, key, clause), where the factors of a spatial clause went (the
+    latest grounding), and for allocentric ones why (:func:`explain`, before the clause's factors are attached).
+    Needs every particle grounded on its own (``LanguageConfig.dedupe_grounding = False``: the same map)."""
 
-    def __init__(self) -> None:
-        self.mapper = None
-        self.truth = None
-        self.lines: list[dict] = []
+    def __init__(self, truth, lines: list[dict]) -> None:  # type: ignore[no-untyped-def]
+        self.mapper: SemanticGraphMapper | None = None
+        self.truth = truth
+        self.lines = lines
         self.calls: dict[tuple[int, str], dict[int, dict]] = {}
-        self._orig = grounding.ground_clause
+        self._started: dict[tuple[int, str, int], tuple[list[str], dict | None]] = {}
 
-    def __enter__(self) -> Recorder:
-        grounding.ground_clause = self._wrap
-        grounding.DEDUPE_GROUNDING = False  # every particle grounded on its own, so the wrapper sees each
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        grounding.ground_clause = self._orig
-        grounding.DEDUPE_GROUNDING = True
-
-    def _wrap(self, p, clause, *, node, key, cfg, ctx=None, record=None):  # type: ignore[no-untyped-def]
-        if self.mapper is None or clause.relation is None:
-            return self._orig(p, clause, node=node, key=key, cfg=cfg, ctx=ctx, record=record)
-        nodes = self.mapper.nodes
-        node_true = [self.truth.at(nodes[i].t).region for i in range(len(p.topology.region_of))]
-        why = None
-        line = self.lines[int(key.split(":")[1])] if key.startswith("utterance:") else None
-        if line is not None and line["kind"] == "allocentric":
-            why = explain(p, clause, node=node, cfg=cfg, node_true=node_true, line=line, truth=self.truth,
-                          nodes=nodes)  # before the clause's own factors are attached
-        out = self._orig(p, clause, node=node, key=key, cfg=cfg, ctx=ctx, record=record)
+    def __call__(self, ev: MapperEvent) -> None:
+        if not isinstance(ev, (ClauseGroundingStarted, ClauseGrounded)) or ev.clause.relation is None:
+            return
+        assert self.mapper is not None
+        p = self.mapper.particles[ev.particle]
+        at = (ev.particle, ev.key, ev.clause_index)
+        if isinstance(ev, ClauseGroundingStarted):
+            nodes = self.mapper.nodes
+            node_true = [self.truth.at(nodes[i].t).region for i in range(len(p.topology.region_of))]
+            why = None
+            line = self.lines[int(ev.key.split(":")[1])] if ev.key.startswith("utterance:") else None
+            if line is not None and line["kind"] == "allocentric":
+                why = explain(p, ev.clause, node=ev.node, cfg=self.mapper.config.language, node_true=node_true,
+                              line=line, truth=self.truth, nodes=nodes)  # before the clause's own factors are attached
+            self._started[at] = (node_true, why)
+            return
+        node_true, why = self._started.pop(at)
         got = []
-        for r, rho in sorted(out.regions.items(), key=lambda kv: -kv[1]):
+        for r, rho in sorted(ev.regions, key=lambda kv: -kv[1]):
             maj, purity = _majority([node_true[i] for i in p.topology.members[r]])
             got.append({"region": r, "rho": round(rho, 3), "true": maj, "purity": round(purity, 2),
                         "nodes": len(p.topology.members[r])})
-        # Keyed by the clause object: a re-grounding overwrites, the first clause stays first.
-        self.calls.setdefault((p.id, key), {})[id(clause)] = {
-            "node": node, "robot_in": node_true[node], "skipped": out.skipped, "factors": got,
+        # Keyed by the clause: a re-grounding overwrites, the first clause stays first.
+        self.calls.setdefault((ev.particle, ev.key), {})[ev.clause_index] = {
+            "node": ev.node, "robot_in": node_true[ev.node], "skipped": ev.skipped, "factors": got,
             "node_true": node_true, "why": why,
         }
-        return out
 
 
 def _true_category(truth, nodes, node_true: list[str], region_id: str) -> str:  # type: ignore[no-untyped-def]
@@ -176,12 +174,11 @@ def diagnose(tour: Path, language: dict | None = None) -> dict:
     res: dict = {"tour": tour.name}
     maps = {}
     for name, enabled in (("without", False), ("with", True)):
-        cfg = SemmapConfig().model_copy(update={"language": LanguageConfig(enabled=enabled, **(language or {}))})
-        rec = Recorder()
-        rec.truth = truth
-        rec.lines = lines
-        with rec:  # the recorder learns the mapper at its first node (grounding needs nodes anyway)
-            mapper, digest = map_path(tour, config=cfg, progress=lambda mp: setattr(rec, "mapper", mp))
+        # every particle grounded on its own, so the recorder sees each
+        language_cfg = LanguageConfig(enabled=enabled, **{"dedupe_grounding": False, **(language or {})})
+        cfg = SemmapConfig().model_copy(update={"language": language_cfg})
+        rec = Recorder(truth, lines)
+        mapper, digest = observed_map(tour, cfg, rec)
         m = evaluate_map(semantic_map(mapper, input_digest=digest), truth)
         maps[name] = (mapper, m, rec)
     mapper, m_with, rec = maps["with"]

@@ -7,7 +7,8 @@
    (:meth:`Narration.reground`, for utterances about rooms mapped after the last utterance).
 3. Cost per utterance (parse + ground) at 10 particles and 100 regions (synthetic layout).
 
-Run: ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/language_grounding.py [--seeds 20] [--first 0] [--tours DIR]``
+Run: ``OMP_NUM_THREADS=1 .venv/bin/python -m benchmarks.language.language_grounding [--seeds 20] [--first 0]
+[--tours DIR]``
 → ``benchmarks/results/language_grounding.json``; ``--set FIELD=JSON`` (LanguageConfig, with-language run)
 and ``--semantics FIELD=JSON`` (SemanticsConfig, both runs) for ablations, ``--out`` elsewhere.
 """
@@ -17,7 +18,6 @@ from __future__ import annotations
 import argparse
 import json
 import subprocess
-import sys
 import tempfile
 import time
 from collections import defaultdict
@@ -25,20 +25,20 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-from language_common import simulated_tour  # noqa: E402
-from mapping.config import LanguageConfig, PoseGraphConfig, SemmapConfig  # noqa: E402
-from mapping.evaluation.map_metrics import evaluate_map  # noqa: E402
-from mapping.io.truth import read_truth  # noqa: E402
-from mapping.language.grounding import Narration, narration_of  # noqa: E402
-from mapping.language.labels import resolve_label  # noqa: E402
-from mapping.map_export import semantic_map  # noqa: E402
-from mapping.particle import Particle  # noqa: E402
-from mapping.pipeline import map_path  # noqa: E402
-from mapping.pose_graph import PoseGraph  # noqa: E402
-from mapping.semantics import FactorGraphSemantics  # noqa: E402
-from mapping.topology import Topology  # noqa: E402
+from benchmarks.language.common import simulated_tour
+from mapping.config import LanguageConfig, PoseGraphConfig, SemmapConfig
+from mapping.evaluation.map_metrics import evaluate_map
+from mapping.io.truth import read_truth
+from mapping.language.grounding import Narration
+from mapping.language.labels import resolve_label
+from mapping.map_export import semantic_map
+from mapping.particle import Particle
+from mapping.pipeline import map_path
+from mapping.pose_graph import PoseGraph
+from mapping.semantics import FactorGraphSemantics
+from mapping.topology import Topology
+
+ROOT = Path(__file__).resolve().parents[2]
 
 OUT = ROOT / "benchmarks" / "results" / "language_grounding.json"
 
@@ -150,7 +150,8 @@ def tours(seeds: list[int], *, language: dict | None = None, tour_dir: Path | No
                     per_tour[name][c][str(seed)] = v
                 if enabled:
                     fig8["as_mapped"] = [a + b for a, b in zip(fig8["as_mapped"], _fig8(mapper, tour, record="as_mapped"))]
-                    narration_of(mapper).reground(mapper.particles)
+                    assert mapper.narration is not None  # language on
+                    mapper.narration.reground(mapper.particles)
                     for c, v in _by_category(mapper, digest, tour).items():
                         acc["with_final_reground"][c].append(v)
                     fig8["final_reground"] = [a + b for a, b in zip(fig8["final_reground"], _fig8(mapper, tour))]

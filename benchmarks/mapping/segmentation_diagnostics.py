@@ -1,15 +1,15 @@
 """Why do rooms the robot entered get no region of their own? Each case, by cause, along the ML particle's lineage.
 
-The cases are the 17 rooms of the language benchmark's simulated tours (seeds 0-19 in /work/tours20/tourS,
-100-119 in /work/tours100/tourS) whose nodes all end in a corridor's (or another room's) region of the
-maximum-likelihood particle (``CASES`` below; the list of benchmarks/language_diagnostics.py's referents without
-a region of their own). Each tour is mapped as benchmarks/language_grounding.py does
-(``map_path(tour, config=SemmapConfig())``: 10 particles, language on) with the bisection and merge steps
-recorded (methods wrapped at run time, no mapping code changed; a per-particle log copied on resampling, as in
-benchmarks/topology_diagnostics.py), and the script checks that the wrapped run's map equals a plain run's
-(ML particle's regions, accepted edges, pose estimates, cumulative weights).
+The cases are the 17 rooms of the language benchmark's simulated tours (``semmap simulate --seed S``, seeds 0-19
+and 100-119, kept in ``--tours DIR``/tourS and simulated when absent) whose nodes all end in a corridor's (or another
+room's) region of the maximum-likelihood particle (``CASES`` below; the list of
+benchmarks/language/language_diagnostics.py's referents without a region of their own). Each tour is mapped as
+benchmarks/language/language_grounding.py does (``SemmapConfig()``: 10 particles, language on) with the bisection
+and merge steps recorded by a mapper observer (mapping/trace.py; a per-particle log that follows each lineage through
+resampling, as in benchmarks/mapping/topology_diagnostics.py), and the script checks that the observed run's map
+equals a plain run's (ML particle's regions, accepted edges, pose estimates, cumulative weights).
 
-Every eq. 6 proposal (mapping/semantic_graph.py ``_bisect``) on a region holding room nodes is logged with its
+Every eq. 6 proposal (mapping.trace.BisectionProposed) on a region holding room nodes is logged with its
 segment, Nc, P(split) = 1/(1+alpha Nc^3) and outcome (``accepted`` / ``rejected`` by the eq. 6 draw /
 ``small_side`` below ``min_region_nodes``). A side of a proposal *isolates* the room when it holds at least
 half of the room's nodes existing then and at least half of the side is room nodes. The room *has a region of
@@ -18,7 +18,7 @@ half. The cause is the first that applies:
 
 * ``never_cut``: no proposal ever had a side isolating the room;
 * ``cut_rejected``: some did, none was accepted (``small_side`` ones are counted apart in the record);
-* ``merged_back``: one was accepted, and the room last lost its own region in a merge (``_connect``, merge test);
+* ``merged_back``: one was accepted, and the room last lost its own region in a merge (the merge test, §IV-A.3);
 * ``split_elsewhere``: it last lost it in a later bisection that put its nodes with corridor nodes;
 * ``diluted``: it last lost it as the robot walked on: nodes of the next place were appended to the room's
   region (the current region) and no later accepted cut took them off again (``isolating_after_last_loss``
@@ -35,7 +35,7 @@ the pairs it never computed taken from the ML particle's final estimate; ``fresh
 for it, and the spectral bisection's own choice on that region (Nc, room share of its sides); the best
 room-vs-rest Nc over the proposals whose region held most of the room's nodes then (at least two).
 
-    OMP_NUM_THREADS=1 SEMMAP_DATA=/work/shared/data .venv/bin/python benchmarks/segmentation_diagnostics.py
+    OMP_NUM_THREADS=1 .venv/bin/python -m benchmarks.mapping.segmentation_diagnostics --tours-dir DIR
     ... --tours 0,110        # only the cases of these seeds
     ... --from-json          # only print the summary of the results file
 
@@ -46,22 +46,21 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from collections import Counter
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from benchmarks.language.common import observed_map, simulated_tour
+from mapping.config import SemmapConfig
+from mapping.io.truth import read_truth
+from mapping.particle import Particle
+from mapping.pipeline import map_path
+from mapping.region_bisection import bisect, bisection_probability, ncut_value
+from mapping.semantic_graph import SemanticGraphMapper
+from mapping.trace import BisectionProposed, EdgesProposed, MapperEvent, ProposalRoundDone, RegionsMerged, Resampled
 
-from mapping.config import SemmapConfig  # noqa: E402
-from mapping.io.truth import read_truth  # noqa: E402
-from mapping.particle import Particle  # noqa: E402
-from mapping.pipeline import map_path  # noqa: E402
-from mapping.region_bisection import bisect, bisection_probability, ncut_value  # noqa: E402
-from mapping.semantic_graph import SemanticGraphMapper  # noqa: E402
-from mapping.topology import Topology  # noqa: E402
+ROOT = Path(__file__).resolve().parents[2]
 
 # (seed, true room id as in truth.jsonl ``region``): the 17 rooms entered but without a region of their own.
 CASES = [(0, "R15"), (3, "R18"), (6, "R5"), (9, "R13"), (10, "R19"), (12, "R11"), (16, "R12"), (18, "R11"),
@@ -71,89 +70,52 @@ CAUSES = ["never_cut", "cut_rejected", "merged_back", "split_elsewhere", "dilute
 SHORT_VISIT = 5  # nodes (about 5 m of path): a single visit this short is "a single short visit"
 
 
-def tour_dir(seed: int) -> Path:
-    return Path("/work/tours20" if seed < 100 else "/work/tours100") / f"tour{seed}"
+# -- instrumentation (a mapper observer; the map is unchanged) ------------------------------------------------------
+class LineageLog:
+    """Per particle, the bisection proposals and the merging proposal rounds of its lineage (a resampled copy starts
+    with its parent's log). Reads the topology of ``mapper`` (set before the first event) while it is called."""
 
+    def __init__(self) -> None:
+        self.mapper: SemanticGraphMapper | None = None
+        self.logs: list[list[dict]] = []  # type: ignore[type-arg]
+        self._rounds: dict[int, tuple[tuple[int, ...], dict[int, int], bool, list[tuple[int, int, str]]]] = {}
 
-# -- instrumentation (wraps methods at run time; the map is unchanged) --------------------------------------------
-def _log(p: Particle) -> list:  # type: ignore[type-arg]
-    if not hasattr(p, "diag_log"):
-        p.diag_log = []  # type: ignore[attr-defined]
-    return p.diag_log  # type: ignore[attr-defined]
+    def of(self, p: Particle) -> list[dict]:  # type: ignore[type-arg]
+        return self.logs[p.id]
 
-
-_saved: dict[str, object] = {}
-_merges: list[list[tuple[int, int]]] = []  # the (keep, absorb) merges of the _connect call in progress
-
-
-def install() -> None:
-    if _saved:
-        return
-    orig_copy = Particle.copy
-    orig_bisect = SemanticGraphMapper._bisect
-    orig_connect = SemanticGraphMapper._connect
-    orig_merge = Topology.merge
-    _saved.update(copy=orig_copy, bisect=orig_bisect, connect=orig_connect, merge=orig_merge)
-
-    def merge_(self, keep, absorb):  # type: ignore[no-untyped-def]
-        if _merges:
-            _merges[-1].append((keep, absorb))
-        orig_merge(self, keep, absorb)
-
-    def copy(self, **kw):  # type: ignore[no-untyped-def]
-        child = orig_copy(self, **kw)
-        child.diag_log = list(_log(self))  # type: ignore[attr-defined]
-        return child
-
-    def bisect_(self, p, region):  # type: ignore[no-untyped-def]
-        members = tuple(p.topology.members[region])
-        pre = tuple(p.topology.region_of)
-        created = orig_bisect(self, p, region)
-        if len(members) < 2 * self.config.topology.min_region_nodes:
-            return created  # no proposal (too few nodes)
-        # After the original call: the cut and every member pair's similarity are cached, so this reads them.
-        cut = self.evidence.bisection(members, p.est)
-        moved = tuple(n for n, side in zip(members, cut.labels) if not side)
-        min_side = self.config.topology.min_region_nodes
-        prob = bisection_probability(cut.ncut, alpha=self.config.bisection.alpha)
-        if len(moved) < min_side or len(members) - len(moved) < min_side:
-            outcome = "small_side"
+    def __call__(self, ev: MapperEvent) -> None:
+        assert self.mapper is not None
+        if not self.logs:
+            self.logs = [[] for _ in self.mapper.particles]
+        if isinstance(ev, Resampled):
+            self.logs = [list(self.logs[i]) for i in ev.parents]
+            return
+        if not isinstance(ev, (BisectionProposed, EdgesProposed, RegionsMerged, ProposalRoundDone)):
+            return
+        topo = self.mapper.particles[ev.particle].topology
+        if isinstance(ev, BisectionProposed):
+            post = tuple(topo.region_of)
+            pre = post
+            if ev.outcome == "accepted":  # the moved nodes were in ``region`` before the split
+                moved = set(ev.moved)
+                pre = tuple(ev.region if n in moved else r for n, r in enumerate(post))
+            self.logs[ev.particle].append({
+                "kind": "bisect", "n": len(pre), "region": ev.region, "members": ev.members, "moved": ev.moved,
+                "ncut": ev.ncut, "prob": ev.probability, "outcome": ev.outcome, "pre": pre, "post": post,
+            })  # fmt: skip
+        elif isinstance(ev, EdgesProposed):  # the round's start: nothing changed yet
+            sizes = {r: len(m) for r, m in topo.members.items()}
+            self._rounds[ev.particle] = (tuple(topo.region_of), sizes, ev.at_finish, [])
+        elif isinstance(ev, RegionsMerged):
+            self._rounds[ev.particle][3].append((ev.keep, ev.absorb, ev.test))
         else:
-            outcome = "accepted" if created is not None else "rejected"
-        _log(p).append({"kind": "bisect", "n": len(pre), "region": region, "members": members, "moved": moved,
-                        "ncut": float(cut.ncut), "prob": float(prob), "outcome": outcome, "pre": pre,
-                        "post": tuple(p.topology.region_of)})
-        return created
-
-    def connect(self, p, ri, *, merge, exclude_current=True):  # type: ignore[no-untyped-def]
-        pre = tuple(p.topology.region_of)
-        # Regions already adjacent to R_i are merge-tested with merge_adjacent_overlap, the others (connected by
-        # an edge accepted in this round) with merge_overlap: which test joined them.
-        existing = p.topology.neighbours(ri)
-        sizes = {r: len(m) for r, m in p.topology.members.items()}
-        _merges.append([])
-        try:
-            orig_connect(self, p, ri, merge=merge, exclude_current=exclude_current)
-        finally:
-            pairs = _merges.pop()
-        if pairs:
-            joined = [{"keep": k, "absorb": a, "keep_size": sizes.get(k), "absorb_size": sizes.get(a),
-                       "test": "adjacent" if (k if a == ri else a) in existing else "accepted_edge"} for k, a in pairs]
-            _log(p).append({"kind": "merge", "n": len(pre), "ri": ri, "pre": pre, "post": tuple(p.topology.region_of),
-                            "at_finish": self._closed, "joined": joined})
-
-    Particle.copy = copy  # type: ignore[method-assign]
-    SemanticGraphMapper._bisect = bisect_  # type: ignore[method-assign]
-    SemanticGraphMapper._connect = connect  # type: ignore[method-assign]
-    Topology.merge = merge_  # type: ignore[method-assign]
-
-
-def uninstall() -> None:
-    if _saved:
-        Particle.copy = _saved.pop("copy")  # type: ignore[method-assign]
-        SemanticGraphMapper._bisect = _saved.pop("bisect")  # type: ignore[method-assign]
-        SemanticGraphMapper._connect = _saved.pop("connect")  # type: ignore[method-assign]
-        Topology.merge = _saved.pop("merge")  # type: ignore[method-assign]
+            pre, sizes, at_finish, pairs = self._rounds.pop(ev.particle)
+            if pairs:
+                joined = [{"keep": k, "absorb": a, "keep_size": sizes.get(k), "absorb_size": sizes.get(a), "test": t}
+                          for k, a, t in pairs]
+                self.logs[ev.particle].append({"kind": "merge", "n": len(pre), "ri": ev.region, "pre": pre,
+                                               "post": tuple(topo.region_of), "at_finish": at_finish,
+                                               "joined": joined})
 
 
 # -- analysis --------------------------------------------------------------------------------------------------------
@@ -336,15 +298,14 @@ def _fingerprint(mapper: SemanticGraphMapper) -> dict:
             "est": ml.est.round(9).tolist(), "cumulative": [round(p.cumulative, 6) for p in mapper.particles]}
 
 
-def diagnose(seed: int, rooms: list[str]) -> dict:
-    tour = tour_dir(seed)
+def diagnose(seed: int, rooms: list[str], tours: Path) -> dict:
+    tour = simulated_tour(tours, seed)
     truth = read_truth(tour / "truth.jsonl")
-    uninstall()
     plain, _ = map_path(tour, config=SemmapConfig())
     ref = _fingerprint(plain)
     del plain
-    install()
-    mapper, _ = map_path(tour, config=SemmapConfig())
+    log = LineageLog()
+    mapper, _ = observed_map(tour, SemmapConfig(), log)
     same = _fingerprint(mapper) == ref
     ml = mapper.ml_particle()
     recs = [truth.at(n.t) for n in mapper.nodes]
@@ -356,9 +317,9 @@ def diagnose(seed: int, rooms: list[str]) -> dict:
         if not room:
             out.append({"room": room_id, "cause": "no_nodes"})
             continue
-        out.append(classify(room_id, room, node_true, node_cat, _log(ml), mapper, ml))
+        out.append(classify(room_id, room, node_true, node_cat, log.of(ml), mapper, ml))
     return {"tour": f"tour{seed}", "seed": seed, "nodes": len(mapper.nodes), "same_map_as_plain_run": same,
-            "ml_regions": len(ml.topology.members), "ml_log_events": len(_log(ml)), "rooms": out}
+            "ml_regions": len(ml.topology.members), "ml_log_events": len(log.of(ml)), "rooms": out}
 
 
 def summarise(rows: list[dict]) -> list[str]:
@@ -402,7 +363,7 @@ def summarise(rows: list[dict]) -> list[str]:
                     lines.append(f"- {c['room']} ({c['category']}): own region {e['own_region']} lost at node "
                                  f"{e['n']}{' (finish)' if e['at_finish'] else ''}: {tests}")
     same = [r["tour"] for r in rows if not r["same_map_as_plain_run"]]
-    lines.append("Wrapped runs equal to plain runs: " + ("all" if not same else "NOT " + ", ".join(same)))
+    lines.append("Observed runs equal to plain runs: " + ("all" if not same else "NOT " + ", ".join(same)))
     return lines
 
 
@@ -414,6 +375,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--tours", default=None, help="comma-separated seeds (default: every seed of CASES)")
     ap.add_argument("--rooms", default=None, help="comma-separated SEED:ROOM cases instead of CASES (e.g. 0:R15)")
+    ap.add_argument("--tours-dir", type=Path, default=Path("/tmp/semmap_lang_tours"),
+                    help="simulated tours, DIR/tourS (simulated when absent; language_diagnostics' default)")
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "segmentation_diagnostics.json"))
     ap.add_argument("--from-json", action="store_true", help="only print the summary of OUT (no mapping)")
     args = ap.parse_args()
@@ -429,9 +392,9 @@ def main() -> None:
         by_seed.setdefault(s, []).append(r)
     rows = []
     for s, rooms in by_seed.items():
-        rows.append(diagnose(s, rooms))
+        rows.append(diagnose(s, rooms, args.tours_dir))
         print(f"tour{s}: " + ", ".join(f"{c['room']} {c['cause']}" for c in rows[-1]["rooms"])
-              + ("" if rows[-1]["same_map_as_plain_run"] else "  (WRAPPED MAP DIFFERS)"), flush=True)
+              + ("" if rows[-1]["same_map_as_plain_run"] else "  (OBSERVED MAP DIFFERS)"), flush=True)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(_finite(rows), indent=1) + "\n")

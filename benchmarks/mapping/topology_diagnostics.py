@@ -2,9 +2,9 @@
 
 For each (floor, seed) tour of benchmarks/mapping_quality.py (the same tour and configuration, 10 particles)
 whose ML particle has a topological error above ``--threshold``, the mapper is run again with its proposal
-rounds recorded (methods wrapped at run time; no mapping code changes, and the map is the same: the script
-checks that its topological error equals a plain run's). Each particle carries the log of its lineage
-(copied on resampling), so the ML particle's log is the history of the map that is scored.
+rounds recorded by a mapper observer (mapping/trace.py; an observer changes no map). Each particle has the log of
+its lineage (a resampled copy starts with its parent's), so the ML particle's log is the history of the map that is
+scored.
 
 An erroneous close pair (a, b), a < b (true positions < 1 m apart, map regions more than one hop apart) is
 classified by the first cause that applies, looking at every proposal round of the ML lineage in which a
@@ -26,7 +26,7 @@ Besides, each pair records whether its map regions are in different connected co
 larger than ``REVISIT_GAP``), the two nodes' distance in the ML particle's final map, and in how many proposal
 rounds the edge was a candidate.
 
-    OMP_NUM_THREADS=1 SEMMAP_DATA=/work/shared/data .venv/bin/python benchmarks/topology_diagnostics.py
+    OMP_NUM_THREADS=1 .venv/bin/python -m benchmarks.mapping.topology_diagnostics
     ... --tours gen:2/1,lab_c_scan/0           # only these
 
 Writes benchmarks/results/topology_diagnostics.{json,md}.
@@ -36,102 +36,69 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from collections import Counter
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "benchmarks"))
+from benchmarks.mapping_quality import IPA_FLOORS, make_config, make_tour, parse_set
+from mapping.evaluation.map_metrics import evaluate_map
+from mapping.evaluation.node_truth import truth_region_edges
+from mapping.evaluation.topology_metrics import close_pairs
+from mapping.io.truth import Truth
+from mapping.map_export import semantic_map
+from mapping.particle import Particle
+from mapping.semantic_graph import SemanticGraphMapper
+from mapping.trace import BisectionProposed, EdgesProposed, MapperEvent, MatchChecked, ProposalRoundDone, Resampled
 
-import mapping.semantic_graph as sg  # noqa: E402
-from mapping.evaluation.map_metrics import evaluate_map  # noqa: E402
-from mapping.evaluation.node_truth import truth_region_edges  # noqa: E402
-from mapping.evaluation.topology_metrics import close_pairs  # noqa: E402
-from mapping.io.truth import Truth  # noqa: E402
-from mapping.map_export import semantic_map  # noqa: E402
-from mapping.particle import Particle  # noqa: E402
-from mapping.semantic_graph import SemanticGraphMapper  # noqa: E402
-from mapping.shared_evidence import SharedEvidence  # noqa: E402
-
-from mapping_quality import IPA_FLOORS, make_config, make_tour, parse_set  # noqa: E402
+ROOT = Path(__file__).resolve().parents[2]
 
 REVISIT_GAP = 10  # nodes (about 10 m of path): a close pair further apart in time is a revisit
 CAUSES = ["undone_split", "match_failed", "truncated", "not_drawn", "out_of_radius", "adjacent_then", "no_round"]
 
-# -- instrumentation (wraps methods at run time; the map is unchanged) --------------------------------------------
-_ctx: dict[str, object] = {}
+# -- instrumentation (a mapper observer; the map is unchanged) ------------------------------------------------------
+class ProposalLog:
+    """Per particle, the proposal rounds and accepted splits of its lineage (a resampled copy starts with its
+    parent's log). Reads the topology of ``mapper`` (set before the first event) while it is called."""
 
+    def __init__(self) -> None:
+        self.mapper: SemanticGraphMapper | None = None
+        self.logs: list[list[dict]] = []  # type: ignore[type-arg]
+        self._open: dict[int, dict] = {}  # type: ignore[type-arg]  # particle -> its round in progress
 
-def _log(p: Particle) -> list:  # type: ignore[type-arg]
-    if not hasattr(p, "diag_log"):
-        p.diag_log = []  # type: ignore[attr-defined]
-    return p.diag_log  # type: ignore[attr-defined]
+    def of(self, p: Particle) -> list[dict]:  # type: ignore[type-arg]
+        return self.logs[p.id]
 
-
-def install() -> None:
-    orig_copy = Particle.copy
-    orig_connect = SemanticGraphMapper._connect
-    orig_bisect = SemanticGraphMapper._bisect
-    orig_sample = sg.sample_edges
-    orig_many = SharedEvidence.match_regions_many
-
-    def copy(self, **kw):  # type: ignore[no-untyped-def]
-        child = orig_copy(self, **kw)
-        child.diag_log = list(_log(self))  # type: ignore[attr-defined]
-        return child
-
-    def connect(self, p, ri, *, merge, exclude_current=True):  # type: ignore[no-untyped-def]
-        topo = p.topology
-        rec = {
-            "kind": "connect", "n": topo.n_nodes, "ri": ri, "rc": topo.current_region if exclude_current else -1,
-            "pre": tuple(topo.region_of), "pre_adj": frozenset(topo.adjacency()), "probs": {}, "drawn": [],
-            "sampled": [], "matches": {}, "accepted_pre": frozenset(topo.accepted),
-        }
-        _ctx["rec"] = rec
-        _ctx["phase"] = "candidates"
-        try:
-            orig_connect(self, p, ri, merge=merge, exclude_current=exclude_current)
-        finally:
-            _ctx.pop("rec", None)
-        rec["post"] = tuple(topo.region_of)
-        rec["accepted_post"] = frozenset(topo.accepted)
-        _log(p).append(rec)
-
-    def bisect(self, p, region):  # type: ignore[no-untyped-def]
-        created = orig_bisect(self, p, region)
-        if created is not None:
-            _log(p).append({"kind": "split", "n": p.topology.n_nodes, "region": region, "created": created,
-                            "moved": tuple(p.topology.members[created])})
-        return created
-
-    def sample(probabilities, *, rng, max_edges):  # type: ignore[no-untyped-def]
-        drawn = orig_sample(probabilities, rng=rng, max_edges=10**9)  # the same draws; then the truncation
-        rec = _ctx.get("rec")
-        if rec is not None:
-            rec["probs"] = dict(probabilities)  # type: ignore[index]
-            rec["drawn"] = list(drawn)  # type: ignore[index]
-            rec["sampled"] = list(drawn[:max_edges])  # type: ignore[index]
-            _ctx["phase"] = "proposals"
-        return drawn[:max_edges]
-
-    def many(self, requests):  # type: ignore[no-untyped-def]
-        out = orig_many(self, requests)
-        rec = _ctx.get("rec")
-        if rec is not None and _ctx.get("phase") == "proposals":
-            for rj, m in zip(rec["sampled"], out):  # type: ignore[index]
-                rec["matches"][rj] = (bool(m.result.converged), m.result.reason, float(m.result.fitness))  # type: ignore[index]
-            _ctx["phase"] = "adjacent"
-        return out
-
-    Particle.copy = copy  # type: ignore[method-assign]
-    SemanticGraphMapper._connect = connect  # type: ignore[method-assign]
-    SemanticGraphMapper._bisect = bisect  # type: ignore[method-assign]
-    sg.sample_edges = sample  # type: ignore[assignment]
-    SharedEvidence.match_regions_many = many  # type: ignore[method-assign]
+    def __call__(self, ev: MapperEvent) -> None:
+        assert self.mapper is not None
+        if not self.logs:
+            self.logs = [[] for _ in self.mapper.particles]
+        if isinstance(ev, Resampled):
+            self.logs = [list(self.logs[i]) for i in ev.parents]
+            return
+        if not isinstance(ev, (BisectionProposed, EdgesProposed, MatchChecked, ProposalRoundDone)):
+            return
+        topo = self.mapper.particles[ev.particle].topology
+        if isinstance(ev, BisectionProposed):
+            if ev.created is not None:
+                self.logs[ev.particle].append({"kind": "split", "n": topo.n_nodes, "region": ev.region,
+                                               "created": ev.created, "moved": tuple(topo.members[ev.created])})
+        elif isinstance(ev, EdgesProposed):  # the round's start: nothing changed yet
+            self._open[ev.particle] = {
+                "kind": "connect", "n": topo.n_nodes, "ri": ev.region, "rc": ev.excluded,
+                "pre": tuple(topo.region_of), "pre_adj": frozenset(topo.adjacency()), "probs": dict(ev.candidates),
+                "drawn": list(ev.drawn), "sampled": list(ev.sampled), "matches": {},
+                "accepted_pre": frozenset(topo.accepted),
+            }  # fmt: skip
+        elif isinstance(ev, MatchChecked):
+            if ev.proposal == "edge":
+                self._open[ev.particle]["matches"][ev.other] = (ev.converged, ev.reason, ev.fitness)
+        else:
+            rec = self._open.pop(ev.particle)
+            rec["post"] = tuple(topo.region_of)
+            rec["accepted_post"] = frozenset(topo.accepted)
+            self.logs[ev.particle].append(rec)
 
 
 # -- classification --------------------------------------------------------------------------------------------------
@@ -216,11 +183,13 @@ def _components(topo) -> dict[int, int]:  # type: ignore[no-untyped-def]
 
 
 def diagnose(job: tuple) -> dict[str, object]:  # type: ignore[type-arg]
-    install()
     floor_name, seed, particles, overrides = job
     tour = make_tour(floor_name, seed)
     truth = Truth(tour.truth)
-    mapper = SemanticGraphMapper(make_config("none", particles, seed, overrides)).run(tour.events)
+    log = ProposalLog()
+    mapper = SemanticGraphMapper(make_config("none", particles, seed, overrides), observers=[log])
+    log.mapper = mapper
+    mapper.run(tour.events)
     m = evaluate_map(semantic_map(mapper, input_digest="sha256:" + "0" * 64), truth)
     ml = mapper.ml_particle()
     topo = ml.topology
@@ -236,7 +205,7 @@ def diagnose(job: tuple) -> dict[str, object]:  # type: ignore[type-arg]
         h = hops_from.setdefault(ra, topo.hop_distances(ra)).get(rb)
         if h is not None and h <= 1:
             continue
-        cause, info = classify_pair(a, b, _log(ml))
+        cause, info = classify_pair(a, b, log.of(ml))
         ta, tb = recs[a], recs[b]
         place = "same true region" if ta.region == tb.region else (
             "adjacent true regions" if (min(ta.region, tb.region), max(ta.region, tb.region)) in true_adj
@@ -263,7 +232,7 @@ def summarise(rows: list[dict[str, object]]) -> list[str]:
         "",
         "Tours of benchmarks/mapping_quality.py with topological error > threshold; every close pair whose map",
         "regions are more than one hop apart, classified by the first cause that applies along the ML lineage",
-        "(benchmarks/topology_diagnostics.py docstring).",
+        "(benchmarks/mapping/topology_diagnostics.py docstring).",
         "",
         "| floor | seed | close pairs | topo err | bad pairs | " + " | ".join(CAUSES) + " | diff. comp. | revisit | "
         "across true boundary |",

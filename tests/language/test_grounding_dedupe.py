@@ -17,6 +17,7 @@ from mapping.pose_graph import PoseGraph
 from mapping.semantic_graph import SemanticGraphMapper
 from mapping.semantics import FactorGraphSemantics
 from mapping.topology import Topology
+from mapping.trace import ClauseGrounded, EventLog
 
 HALL = {"hallway": 0.8, "room": 0.1, "open_area": 0.1}
 
@@ -81,32 +82,24 @@ def test_identical_groups_compare_poses_topology_and_layer() -> None:
     assert grounding.identical_groups(ps) == [[0, 4], [1], [2], [3]]
 
 
-def _run(tour: Path, language: LanguageConfig, dedupe: bool, monkeypatch: pytest.MonkeyPatch) -> tuple[
-        SemanticGraphMapper, int]:
-    monkeypatch.setattr(grounding, "DEDUPE_GROUNDING", dedupe)
-    calls = [0]
-    real = grounding.ground_parse
-
-    def counting(*args, **kwargs):  # type: ignore[no-untyped-def]
-        calls[0] += 1
-        return real(*args, **kwargs)
-
-    monkeypatch.setattr(grounding, "ground_parse", counting)
+def _run(tour: Path, language: LanguageConfig, dedupe: bool) -> tuple[SemanticGraphMapper, list[ClauseGrounded]]:
+    """The mapped tour and every clause grounding it reported (mapping.trace), with dedupe on or off."""
+    log = EventLog()
+    language = language.model_copy(update={"dedupe_grounding": dedupe})
     cfg = SemmapConfig().model_copy(update={"particles": ParticleConfig(count=6, seed=0), "language": language})
-    mapper, _ = map_path(tour, config=cfg)
-    return mapper, calls[0]
+    mapper, _ = map_path(tour, config=cfg, observers=[log])
+    return mapper, [e for e in log.events if isinstance(e, ClauseGrounded)]
 
 
 @pytest.mark.parametrize("language", [LanguageConfig(), LanguageConfig(egocentric_place=True)],
                          ids=["default", "egocentric_place"])
-def test_dedupe_gives_every_particle_the_same_factors_and_groundings(
-        tour: Path, language: LanguageConfig, monkeypatch: pytest.MonkeyPatch) -> None:
-    on, grounded_on = _run(tour, language, True, monkeypatch)
-    off, grounded_off = _run(tour, language, False, monkeypatch)
+def test_dedupe_gives_every_particle_the_same_factors_and_groundings(tour: Path, language: LanguageConfig) -> None:
+    on, grounded_on = _run(tour, language, True)
+    off, grounded_off = _run(tour, language, False)
     heard = off.narration.heard  # type: ignore[attr-defined]
     assert any(h.parse.kind == "allocentric" for h in heard.values())
     assert any(h.parse.kind == "egocentric" for h in heard.values())
-    assert grounded_on < grounded_off  # identical particles were grounded once (else this test shows nothing)
+    assert len(grounded_on) < len(grounded_off)  # identical particles were grounded once (else this shows nothing)
     assert len(on.particles) == len(off.particles)
     for key, h_off in heard.items():
         h_on = on.narration.heard[key]  # type: ignore[attr-defined]
@@ -135,24 +128,18 @@ def test_dedupe_gives_every_particle_the_same_factors_and_groundings(
         assert s_on.state_token() == s_off.state_token()
 
 
-def test_a_wrapped_ground_clause_sees_every_particle_only_with_dedupe_off(
-        tour: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    """The diagnostics and fitting benchmarks wrap ground_clause to record every particle's clauses, and turn
-    DEDUPE_GROUNDING off while they do: with it on, identical particles are not grounded again and such a wrapper
-    would miss them."""
-    seen: dict[bool, dict[str, set[int]]] = {True: {}, False: {}}
-    real = grounding.ground_clause
+def test_grounding_events_come_for_every_particle_only_with_dedupe_off(tour: Path) -> None:
+    """The diagnostics benchmarks record every particle's clauses from the grounding events, and turn
+    ``dedupe_grounding`` off for it: with it on, identical particles are not grounded again and get no event."""
     for dedupe in (True, False):
-        def wrapper(p, clause, *, node, key, cfg, ctx=None, _seen=seen[dedupe], **record):  # type: ignore[no-untyped-def]
-            _seen.setdefault(key, set()).add(p.id)
-            return real(p, clause, node=node, key=key, cfg=cfg, ctx=ctx, **record)
-
-        monkeypatch.setattr(grounding, "ground_clause", wrapper)
-        mapper, _ = _run(tour, LanguageConfig(), dedupe, monkeypatch)
-        usable = [k for k, h in mapper.narration.heard.items() if h.parse.usable]  # type: ignore[attr-defined]
+        mapper, events = _run(tour, LanguageConfig(), dedupe)
+        seen: dict[str, set[int]] = {}
+        for e in events:
+            seen.setdefault(e.key, set()).add(e.particle)
+        usable = [k for k, h in mapper.narration.heard.items() if h.parse.usable]  # type: ignore[union-attr, attr-defined]
         everyone = {p.id for p in mapper.particles}
         assert usable
         if dedupe:
-            assert any(seen[True].get(k, set()) != everyone for k in usable)
+            assert any(seen.get(k, set()) != everyone for k in usable)
         else:
-            assert all(seen[False][k] == everyone for k in usable)
+            assert all(seen[k] == everyone for k in usable)

@@ -1,23 +1,14 @@
-"""The paired bootstrap that benchmarks/language_grounding.py reports its intervals with."""
+"""The paired bootstrap that benchmarks/language/language_grounding.py reports its intervals with."""
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-from pathlib import Path
+import importlib
 
 import pytest
 
-BENCH = Path(__file__).resolve().parents[2] / "benchmarks"
-
 
 def _bench():  # type: ignore[no-untyped-def]
-    sys.path.insert(0, str(BENCH))
-    spec = importlib.util.spec_from_file_location("language_grounding_bench", BENCH / "language_grounding.py")
-    assert spec and spec.loader
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return importlib.import_module("benchmarks.language.language_grounding")
 
 
 def _result(with_: dict[str, dict[str, float]], without: dict[str, dict[str, float]], cases: list[tuple[str, bool]]) -> dict:

@@ -12,7 +12,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import mapping.language.grounding as grounding
 from mapping.config import LanguageConfig, ParticleConfig, PoseGraphConfig, SemmapConfig
 from mapping.language.grounding import Narration, ground_parse
 from mapping.language.labels import resolve_label
@@ -121,8 +120,8 @@ def renamed_tour(tmp_path_factory: pytest.TempPathFactory, small_tour: Callable[
     return out
 
 
-def _run(tour: Path, dedupe: bool, monkeypatch: pytest.MonkeyPatch, language: LanguageConfig):  # type: ignore[no-untyped-def]
-    monkeypatch.setattr(grounding, "DEDUPE_GROUNDING", dedupe)
+def _run(tour: Path, dedupe: bool, language: LanguageConfig):  # type: ignore[no-untyped-def]
+    language = language.model_copy(update={"dedupe_grounding": dedupe})
     cfg = SemmapConfig().model_copy(update={"particles": ParticleConfig(count=6, seed=0), "language": language})
     mapper, digest = map_path(tour, config=cfg)
     return mapper, digest
@@ -131,11 +130,11 @@ def _run(tour: Path, dedupe: bool, monkeypatch: pytest.MonkeyPatch, language: La
 @pytest.mark.parametrize("language", [LanguageConfig(), LanguageConfig(egocentric_place=True, weigh_particles=True)],
                          ids=["default", "place_and_weigh"])
 def test_a_tour_with_new_words_dedupes_exactly_and_exports_them(
-        renamed_tour: Path, language: LanguageConfig, monkeypatch: pytest.MonkeyPatch) -> None:
-    texts = [h.text for h in _run(renamed_tour, True, monkeypatch, language)[0].narration.heard.values()]
+        renamed_tour: Path, language: LanguageConfig) -> None:
+    texts = [h.text for h in _run(renamed_tour, True, language)[0].narration.heard.values()]
     assert any("cafeteria" in t for t in texts) and any("the server room" in t for t in texts)
-    on, digest = _run(renamed_tour, True, monkeypatch, language)
-    off, _ = _run(renamed_tour, False, monkeypatch, language)
+    on, digest = _run(renamed_tour, True, language)
+    off, _ = _run(renamed_tour, False, language)
     models = {id(p.semantics.model) for p in on.particles + off.particles}
     labels = {p.semantics.labels for p in on.particles + off.particles}
     assert len(labels) == 1 and len(models) == 1  # every particle holds the same grown model object

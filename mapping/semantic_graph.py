@@ -24,7 +24,7 @@ observers that watch each step (:mod:`mapping.trace`).
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from typing import Protocol
+from typing import Literal, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -44,7 +44,7 @@ from mapping.region_bisection import bisection_probability
 from mapping.region_edges import sample_edges, semantic_prior, spatial_prior
 from mapping.semantic_layer import SemanticLayer
 from mapping.semantics.builtin import SceneClassifiers, observe_builtin, semantic_layer_factory, wants_builtin
-from mapping.shared_evidence import MatchRequest, SharedEvidence
+from mapping.shared_evidence import MatchRequest, RegionMatch, SharedEvidence
 from mapping.topology import Topology
 from mapping.trace import (
     BisectionProposed, EdgesAccepted, EdgesProposed, MapperObserver, MatchChecked, NodeAdded, ParticleWeighted,
@@ -284,6 +284,7 @@ class SemanticGraphMapper:
         cut = self.evidence.bisection(nodes, p.est)
         moved = [n for n, side in zip(nodes, cut.labels) if not side]
         prob = bisection_probability(cut.ncut, alpha=self.config.bisection.alpha)
+        outcome: Literal["accepted", "rejected", "small_side"]
         if len(moved) < min_side or len(nodes) - len(moved) < min_side:
             outcome = "small_side"
         else:
@@ -295,7 +296,7 @@ class SemanticGraphMapper:
         if self.trace:
             self.trace.emit(BisectionProposed(
                 particle=p.id, region=region, members=nodes, moved=tuple(moved), ncut=float(cut.ncut),
-                probability=float(prob), outcome=outcome, created=created,  # type: ignore[arg-type]
+                probability=float(prob), outcome=outcome, created=created,
             ))  # fmt: skip
         return created
 
@@ -402,13 +403,13 @@ class SemanticGraphMapper:
         size_i = len(topo.members[ri])
         target: int | None = None
         gate = cfg.merge_edge_similarity
-        tests = [
+        tests: list[tuple[int, object, float | None, Literal["accepted_edge", "adjacent"]]] = [
             (rj, m, cfg.merge_overlap, "accepted_edge")
             for rj, m, ni, nj in accepted
             if gate is None or self._similar(p, topo.members[ri], topo.members[rj], ni, nj, threshold=gate)
         ]
         tests += [(rj, m, cfg.merge_adjacent_overlap, "adjacent") for rj, m in adjacent]
-        for rj, match, share, test in sorted(tests, key=lambda a: -a[1].result.fitness):
+        for rj, match, share, test in sorted(tests, key=lambda a: -a[1].result.fitness):  # type: ignore[attr-defined]
             if not self.evidence.explains(match, size_i, len(topo.members[rj]), share=share):
                 continue
             if target is None:
@@ -420,11 +421,11 @@ class SemanticGraphMapper:
             p.semantics.merge(keep, absorb)
             p.merges += 1
             if self.trace:
-                self.trace.emit(RegionsMerged(particle=p.id, keep=keep, absorb=absorb, test=test))  # type: ignore[arg-type]
+                self.trace.emit(RegionsMerged(particle=p.id, keep=keep, absorb=absorb, test=test))
 
-    def _emit_match(self, p: Particle, ri: int, rj: int, proposal: str, match) -> None:  # type: ignore[no-untyped-def]
+    def _emit_match(self, p: Particle, ri: int, rj: int, proposal: Literal["edge", "adjacent"], match: RegionMatch) -> None:
         r = match.result
-        self.trace.emit(MatchChecked(particle=p.id, region=ri, other=rj, proposal=proposal,  # type: ignore[arg-type]
+        self.trace.emit(MatchChecked(particle=p.id, region=ri, other=rj, proposal=proposal,
                                      converged=bool(r.converged), reason=r.reason, fitness=float(r.fitness)))
 
     def _own_poses(self, p: Particle) -> None:

@@ -279,7 +279,7 @@ def ground_clause(p: Particle, clause: Clause, *, node: int, key: str, cfg: Lang
 @dataclass
 class AllocentricTerms:
     """Every intermediate of one allocentric clause in one particle (nothing attached yet): what
-    :func:`ground_clause` attaches, and what ``benchmarks/language_diagnostics.py`` explains a miss with."""
+    :func:`ground_clause` attaches, and what ``benchmarks/language/language_diagnostics.py`` explains a miss with."""
 
     label: str | None
     skipped: str | None = None

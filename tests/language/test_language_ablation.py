@@ -31,7 +31,7 @@ def test_egocentric_utterances_reach_the_ml_particle_and_the_ablation_removes_th
     assert ego, "the fixture tour must carry an egocentric utterance"
     with_lang, _ = map_path(tour, config=_config(True))
     without, _ = map_path(tour, config=_config(False))
-    assert not hasattr(without, "narration")
+    assert without.narration is None  # the ablation has no narration to ground anything
     heard = with_lang.narration.heard  # type: ignore[attr-defined]
     assert len(heard) == len(lines) == len(with_lang.utterances)
     for ln in ego:

@@ -6,6 +6,7 @@ from two_room_world import drive, two_rooms
 
 from mapping.config import BisectionConfig, ParticleConfig, SemmapConfig, TopologyConfig
 from mapping.semantic_graph import SemanticGraphMapper
+from mapping.trace import EdgesProposed, MapperEvent
 from test_semantic_graph import REVISIT_PATH
 
 
@@ -16,18 +17,17 @@ def _run(events, finish: str):  # type: ignore[no-untyped-def]
         particles=ParticleConfig(count=4, seed=0), bisection=BisectionConfig(alpha=20.0),
         topology=TopologyConfig(finish_proposals=finish),
     )
-    mapper = SemanticGraphMapper(cfg)
+    rounds: list[tuple[int, int, bool, frozenset[int], int]] = []
+
+    def watch(ev: MapperEvent) -> None:  # the end-of-tour proposal rounds, as each starts
+        if isinstance(ev, EdgesProposed) and ev.at_finish:
+            topo = mapper.particles[ev.particle].topology
+            rounds.append((ev.particle, ev.region, ev.merge, frozenset(topo.members), topo.current_region))
+
+    mapper = SemanticGraphMapper(cfg, observers=[watch])
     for ev in events:
         mapper.push(ev)
     before = {p.id: (p.topology.current_region, set(p.topology.members)) for p in mapper.particles}
-    rounds: list[tuple[int, int, bool, frozenset[int], int]] = []
-    connect = mapper._connect
-
-    def spy(p, ri, *, merge, exclude_current=True):  # type: ignore[no-untyped-def]
-        rounds.append((p.id, ri, merge, frozenset(p.topology.members), p.topology.current_region))
-        connect(p, ri, merge=merge, exclude_current=exclude_current)
-
-    mapper._connect = spy  # type: ignore[method-assign]
     mapper.finish()
     return mapper, rounds, before
 

@@ -30,7 +30,8 @@ CONFIG = SemmapConfig(particles=ParticleConfig(count=6, seed=0))
 def tour(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """Generated floor 1, three rooms (seed 1): 60 nodes, narration, a few resamplings and merges."""
     out = tmp_path_factory.mktemp("tour") / "small3"
-    simulate_tour(generated_floor(seed=1), config=SimulationConfig(tour_rooms=3), rng=np.random.default_rng(1)).write(out)
+    simulated = simulate_tour(generated_floor(seed=1), config=SimulationConfig(tour_rooms=3), rng=np.random.default_rng(1))
+    simulated.write(out)
     return out
 
 

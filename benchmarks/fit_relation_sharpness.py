@@ -29,10 +29,11 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 from benchmarks.language.common import allocentric_truth, referent_holds, referent_log_likelihood, simulated_tour  # noqa: E402
-import mapping.language.grounding as grounding  # noqa: E402
 from mapping.config import LanguageConfig, SemmapConfig  # noqa: E402
+from mapping.io.sources import open_events  # noqa: E402
 from mapping.io.truth import read_truth  # noqa: E402
-from mapping.pipeline import map_path  # noqa: E402
+from mapping.semantic_graph import SemanticGraphMapper  # noqa: E402
+from mapping.trace import MapperEvent, ReferentsScored  # noqa: E402
 
 OUT = ROOT / "benchmarks" / "results" / "fit_relation_sharpness.json"
 GRID = [0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0]
@@ -43,47 +44,31 @@ SALIENCE_GRID: list[float | None] = [None, 5.0, 7.5, 10.0, 12.5, 15.0, 20.0, 30.
 def record_tour(tour: Path, language: dict) -> list[dict]:
     truth = read_truth(tour / "truth.jsonl")
     lines = [json.loads(x) for x in (tour / "narration_truth.jsonl").read_text().splitlines() if x.strip()]
-    state: dict = {"mapper": None, "key": None, "p": None, "calls": None}
     latest: dict[tuple[int, str], dict] = {}
-    orig_scores, orig_clause, orig_score = grounding._referent_scores, grounding.ground_clause, grounding.score
+    mapper: SemanticGraphMapper | None = None
 
-    def clause(p, c, *, node, key, cfg, ctx=None, record=None):  # type: ignore[no-untyped-def]
-        state["key"], state["p"] = key, p
-        return orig_clause(p, c, node=node, key=key, cfg=cfg, ctx=ctx, record=record)
-
-    def one(*args, **kw):  # type: ignore[no-untyped-def]
-        out = orig_score(*args, **kw)
-        if state["calls"] is not None:
-            state["calls"].append(np.asarray(out, dtype=float))
-            state["same"].append(np.asarray(kw["same"], bool) & (args[0] != "in"))
-        return out
-
-    def scores(ctx, relation, lm_sets, halls):  # type: ignore[no-untyped-def]
-        state["calls"], state["same"] = [], []
-        phi = orig_scores(ctx, relation, lm_sets, halls)
-        calls, state["calls"] = state["calls"], None
-        ln = allocentric_truth(state, lines)
+    def watch(ev: MapperEvent) -> None:  # every landmark assignment's scores of each allocentric clause
+        if not isinstance(ev, ReferentsScored):
+            return
+        ln = allocentric_truth({"mapper": mapper, "key": ev.key}, lines)
         if ln is None:
-            return phi
-        mapper, key, p = state["mapper"], state["key"], state["p"]
-        combos = grounding.landmark_combos(lm_sets, ctx.config.landmark_keep)
-        weights = [float(np.prod([w for _, w in c])) for c in combos]
-        excluded = all(r is None for r, _ in lm_sets[0]) or lm_sets[0] == [(ctx.current, 1.0)]
-        holds = referent_holds(mapper, truth, p, ctx.regions, ln["referent"])
-        keep = (ctx.ids != ctx.current) if excluded else np.ones(len(ctx.regions), bool)
-        dist = np.linalg.norm(ctx.figures.centroids - ctx.viewer[:2], axis=1)
-        latest[(p.id, key)] = {"relation": relation, "weights": weights, "scores": [c.tolist() for c in calls],
-                               "same": [m.tolist() for m in state["same"]],
-                               "keep": keep.tolist(), "holds": holds, "distance": dist.round(3).tolist()}
-        return phi
+            return
+        p = mapper.particles[ev.particle]  # type: ignore[union-attr]
+        ids = np.array(ev.regions)
+        holds = referent_holds(mapper, truth, p, list(ev.regions), ln["referent"])
+        keep = (ids != ev.current) if ev.exclude_current else np.ones(len(ids), bool)
+        dist = np.linalg.norm(np.array(ev.centroids) - np.array(ev.viewer)[:2], axis=1)
+        latest[(ev.particle, ev.key)] = {"relation": ev.relation, "weights": [c.weight for c in ev.combos],
+                                         "scores": [list(c.scores) for c in ev.combos],
+                                         "same": [list(c.never) for c in ev.combos],
+                                         "keep": keep.tolist(), "holds": holds, "distance": dist.round(3).tolist()}
 
-    grounding._referent_scores, grounding.ground_clause, grounding.score = scores, clause, one
-    try:
-        # every particle grounded on its own, so the wrappers see each
-        cfg = SemmapConfig().model_copy(update={"language": LanguageConfig(**{"dedupe_grounding": False, **language})})
-        map_path(tour, config=cfg, progress=lambda m: state.__setitem__("mapper", m))
-    finally:
-        grounding._referent_scores, grounding.ground_clause, grounding.score = orig_scores, orig_clause, orig_score
+    # every particle grounded on its own, so each one's clauses are seen
+    cfg = SemmapConfig().model_copy(update={"language": LanguageConfig(**{"dedupe_grounding": False, **language})})
+    mapper = SemanticGraphMapper(cfg, observers=[watch])
+    for event in open_events(tour):
+        mapper.push(event)
+    mapper.finish()
     return list(latest.values())
 
 

@@ -33,10 +33,11 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 from benchmarks.language.common import allocentric_truth, referent_holds, referent_log_likelihood, simulated_tour  # noqa: E402
-import mapping.language.grounding as grounding  # noqa: E402
 from mapping.config import LanguageConfig, SemmapConfig  # noqa: E402
+from mapping.io.sources import open_events  # noqa: E402
 from mapping.io.truth import read_truth  # noqa: E402
-from mapping.pipeline import map_path  # noqa: E402
+from mapping.semantic_graph import SemanticGraphMapper  # noqa: E402
+from mapping.trace import MapperEvent, ReferentsScored  # noqa: E402
 
 OUT = ROOT / "benchmarks" / "results" / "fit_unmapped_mass.json"
 GRID = [0.0, 0.05, 0.1, 0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0]
@@ -47,34 +48,26 @@ def record_tour(tour: Path) -> list[dict]:
     """(φ over candidates, which candidates hold the referent) for the latest grounding of each clause."""
     truth = read_truth(tour / "truth.jsonl")
     lines = [json.loads(x) for x in (tour / "narration_truth.jsonl").read_text().splitlines() if x.strip()]
-    state: dict = {"mapper": None, "key": None}
     latest: dict[tuple[int, str], dict] = {}
-    orig_scores, orig_clause = grounding._referent_scores, grounding.ground_clause
+    mapper: SemanticGraphMapper | None = None
 
-    def clause(p, c, *, node, key, cfg, ctx=None, record=None):  # type: ignore[no-untyped-def]
-        state["key"], state["p"] = key, p
-        return orig_clause(p, c, node=node, key=key, cfg=cfg, ctx=ctx, record=record)
-
-    def scores(ctx, relation, lm_sets, halls):  # type: ignore[no-untyped-def]
-        phi = orig_scores(ctx, relation, lm_sets, halls)
-        ln = allocentric_truth(state, lines)
+    def watch(ev: MapperEvent) -> None:  # the relation scores of each allocentric clause, in every particle
+        if not isinstance(ev, ReferentsScored):
+            return
+        ln = allocentric_truth({"mapper": mapper, "key": ev.key}, lines)
         if ln is None:
-            return phi
-        mapper, key, p = state["mapper"], state["key"], state["p"]
-        kept = phi.copy()
-        if all(r is None for r, _ in lm_sets[0]) or lm_sets[0] == [(ctx.current, 1.0)]:
-            kept = np.where(ctx.ids == ctx.current, 0.0, kept)
-        holds = referent_holds(mapper, truth, p, ctx.regions, ln["referent"])
-        latest[(p.id, key)] = {"phi": kept.tolist(), "holds": holds, "relation": relation, "frame": ln["frame"]}
-        return phi
+            return
+        p = mapper.particles[ev.particle]  # type: ignore[union-attr]
+        holds = referent_holds(mapper, truth, p, list(ev.regions), ln["referent"])
+        latest[(ev.particle, ev.key)] = {"phi": list(ev.phi), "holds": holds, "relation": ev.relation,
+                                         "frame": ln["frame"]}
 
-    grounding._referent_scores, grounding.ground_clause = scores, clause
-    try:
-        # every particle grounded on its own, so the wrappers see each
-        cfg = SemmapConfig().model_copy(update={"language": LanguageConfig(dedupe_grounding=False)})
-        map_path(tour, config=cfg, progress=lambda m: state.__setitem__("mapper", m))
-    finally:
-        grounding._referent_scores, grounding.ground_clause = orig_scores, orig_clause
+    # every particle grounded on its own, so each one's clauses are seen
+    cfg = SemmapConfig().model_copy(update={"language": LanguageConfig(dedupe_grounding=False)})
+    mapper = SemanticGraphMapper(cfg, observers=[watch])
+    for event in open_events(tour):
+        mapper.push(event)
+    mapper.finish()
     return list(latest.values())
 
 

@@ -143,6 +143,38 @@ class ClauseGroundingStarted:
 
 
 @dataclass(frozen=True, slots=True)
+class LandmarkCombo:
+    """One landmark assignment of an allocentric clause: its weight Π w_l, the relation model's raw score of each
+    candidate region (before the fitted sharpness and floor) and which candidates it never relates (the landmark
+    itself, its corridor)."""
+
+    weight: float
+    scores: tuple[float, ...]
+    never: tuple[bool, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class ReferentsScored:
+    """§IV-C.2: one allocentric clause's relation scores in one particle, reported while it is grounded (after
+    :class:`ClauseGroundingStarted`): the candidate ``regions`` (the robot's ``current`` one excluded when
+    ``exclude_current``), the robot's pose ``viewer`` and the regions' node centroids, every landmark assignment
+    (:class:`LandmarkCombo`), and Φ per region (landmarks marginalised, current excluded; before the optional
+    salience and referent prior)."""
+
+    particle: int
+    key: str
+    node: int
+    relation: str
+    regions: tuple[int, ...]
+    current: int
+    exclude_current: bool
+    viewer: tuple[float, ...]
+    centroids: tuple[tuple[float, ...], ...]
+    combos: tuple[LandmarkCombo, ...]
+    phi: tuple[float, ...]
+
+
+@dataclass(frozen=True, slots=True)
 class ClauseGrounded:
     """The clause of :class:`ClauseGroundingStarted` grounded: the referent regions and their P(Φ = 1), in the
     order they were attached, or why nothing was (``skipped``)."""
@@ -159,7 +191,7 @@ class ClauseGrounded:
 
 MapperEvent: TypeAlias = (
     NodeAdded | BisectionProposed | EdgesProposed | MatchChecked | EdgesAccepted | RegionsMerged | ProposalRoundDone
-    | ParticleWeighted | Resampled | ClauseGroundingStarted | ClauseGrounded
+    | ParticleWeighted | Resampled | ClauseGroundingStarted | ReferentsScored | ClauseGrounded
 )
 
 

@@ -10,13 +10,10 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 LIBRARIES = ("mapping", "server")
 
-# Not done yet (issue 17, item 4), listed so that nothing else joins them; the test fails when one of them no longer
-# needs its entry. The two fitters replace grounding's scoring internals (_referent_scores, ground_clause, score) to
-# record every landmark combination's scores: they need an observer event from inside the relation scoring.
-# urban_camvid_seeds.py replaces mapping.urban.communities' best_partition/modularity to compare variants: it needs
-# the community search to take the variant as an argument.
-PENDING = {"benchmarks/fit_relation_sharpness.py", "benchmarks/fit_unmapped_mass.py",
-           "benchmarks/urban_camvid_seeds.py"}
+# Not done yet (issue 17, item 4), listed so that nothing else joins it; the test fails when it no longer needs its
+# entry. urban_camvid_seeds.py replaces mapping.urban.communities' best_partition/modularity to compare variants: it
+# needs the community search to take the variant as an argument.
+PENDING = {"benchmarks/urban_camvid_seeds.py"}
 
 # Environment variables library modules may read: where the data is, the Dask scheduler (docs/scale-out.md), and
 # PYTHONPATH, passed on to the region-match worker process (mapping/match_workers.py).

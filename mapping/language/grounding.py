@@ -56,7 +56,7 @@ from mapping.language.relations import (
 from mapping.particle import Particle
 from mapping.semantic_layer import SemanticLayer
 from mapping.topology import Topology
-from mapping.trace import ClauseGrounded, ClauseGroundingStarted, Trace
+from mapping.trace import ClauseGrounded, ClauseGroundingStarted, LandmarkCombo, ReferentsScored, Trace
 
 log = logging.getLogger(__name__)
 #: One label factor a clause attached: (place label?, node, label, P(Φ = 1)), in the order it was attached.
@@ -195,8 +195,10 @@ def landmark_combos(lm_sets: list[list[tuple[int | None, float]]], keep: float) 
 
 
 def _referent_scores(ctx: _Context, relation: str, lm_sets: list[list[tuple[int | None, float]]],
-                     halls: list[tuple[Shape, float]]) -> NDArray[np.float64]:
-    """Φ(R_f) for every region of the context, landmarks marginalised (pairs of landmarks for "between")."""
+                     halls: list[tuple[Shape, float]], *,
+                     combos_out: list[LandmarkCombo] | None = None) -> NDArray[np.float64]:
+    """Φ(R_f) for every region of the context, landmarks marginalised (pairs of landmarks for "between"); each
+    landmark assignment's weight, raw relation scores and never-related mask go to ``combos_out`` when given."""
     total = np.zeros(len(ctx.regions))
     norm = 0.0
     # p(rel | ·) = ε + (1 − ε) score^γ per relation (fitted on held-out tours, see config; γ = 1, ε = 0 = the model)
@@ -223,6 +225,8 @@ def _referent_scores(ctx: _Context, relation: str, lm_sets: list[list[tuple[int 
             same |= np.isin(ctx.ids, pieces)  # the corridor one walks along is no referent of "past"
         s = score(relation, ctx.figures, shapes, ctx.viewer, adjacent=adj, halls=halls, same=same, corridor=corridor,
                   robot_corridor=robot_corridor, doors=ctx.config.door_geometry)
+        if combos_out is not None:
+            combos_out.append(LandmarkCombo(weight, tuple(map(float, s)), tuple(map(bool, same & (relation != "in")))))
         if gamma != 1.0:
             s = s**gamma
         if floor > 0.0:
@@ -241,9 +245,11 @@ def _attach(sem: SemanticLayer, a: Attachment, key: str, record: list[Attachment
 
 
 def ground_clause(p: Particle, clause: Clause, *, node: int, key: str, cfg: LanguageConfig,
-                  ctx: _Context | None = None, record: list[Attachment] | None = None) -> ClauseGrounding:
+                  ctx: _Context | None = None, record: list[Attachment] | None = None,
+                  trace: Trace | None = None) -> ClauseGrounding:
     """Add one clause's label factors to particle ``p`` (under ``key``) and say where they went; every factor
-    is also appended to ``record`` when given."""
+    is also appended to ``record`` when given; ``trace`` gets the clause's relation scores
+    (:class:`~mapping.trace.ReferentsScored`)."""
     sem = p.semantics
     ctx = ctx or _Context(p, node, cfg)
     if clause.relation is None:  # egocentric: the region where the words were said
@@ -259,7 +265,14 @@ def ground_clause(p: Particle, clause: Clause, *, node: int, key: str, cfg: Lang
             out.label = lab.label
             out.regions[ctx.current] = cfg.egocentric_correspondence
         return out
-    terms = allocentric_terms(p, clause, ctx=ctx, cfg=cfg)
+    terms = allocentric_terms(p, clause, ctx=ctx, cfg=cfg, detail=bool(trace))
+    if trace and terms.relation_phi is not None:
+        trace.emit(ReferentsScored(
+            particle=p.id, key=key, node=node, relation=str(clause.relation), regions=tuple(terms.regions),
+            current=ctx.current, exclude_current=terms.exclude_current, viewer=tuple(map(float, ctx.viewer)),
+            centroids=tuple(tuple(map(float, c)) for c in ctx.figures.centroids), combos=tuple(terms.combos),
+            phi=tuple(map(float, terms.relation_phi)),
+        ))  # fmt: skip
     if terms.skipped is not None:
         return ClauseGrounding(label=terms.label, skipped=terms.skipped)
     out = ClauseGrounding(label=terms.label)
@@ -290,10 +303,15 @@ class AllocentricTerms:
     labels: list[str] = field(default_factory=list)  # figure label(s)
     heard: list[NDArray[np.float64]] = field(default_factory=list)  # per label: ℓ_g, P(hear it | Λ_g)
     rho: list[NDArray[np.float64]] = field(default_factory=list)  # per label: P(Φ_f = 1)
+    exclude_current: bool = True  # the robot's own region is no candidate (a robot landmark)
+    relation_phi: NDArray[np.float64] | None = None  # Φ from the relation models alone (before salience, prior)
+    combos: list[LandmarkCombo] = field(default_factory=list)  # with ``detail``: one per landmark assignment
 
 
-def allocentric_terms(p: Particle, clause: Clause, *, ctx: _Context, cfg: LanguageConfig) -> AllocentricTerms:
-    """Landmark weights, relation scores Φ, referent prior π and correspondences P(Φ = 1) of one clause."""
+def allocentric_terms(p: Particle, clause: Clause, *, ctx: _Context, cfg: LanguageConfig,
+                      detail: bool = False) -> AllocentricTerms:
+    """Landmark weights, relation scores Φ, referent prior π and correspondences P(Φ = 1) of one clause; with
+    ``detail`` also each landmark assignment's scores (``combos``)."""
     sem = p.semantics
     co = cooccurrence(sem)
     robot_figure = clause.figure == ROBOT
@@ -323,9 +341,11 @@ def allocentric_terms(p: Particle, clause: Clause, *, ctx: _Context, cfg: Langua
         return AllocentricTerms(label=first, skipped="no_referent_candidate")
     door_between = clause.relation == "between" and cfg.door_geometry
     halls = _halls(ctx) if clause.relation == "across_from" or door_between else []
-    phi = _referent_scores(ctx, clause.relation, lm_sets, halls)  # type: ignore[arg-type]
+    combos: list[LandmarkCombo] | None = [] if detail else None
+    phi = _referent_scores(ctx, clause.relation, lm_sets, halls, combos_out=combos)  # type: ignore[arg-type]
     if exclude_current:
         phi = np.where(ctx.ids == ctx.current, 0.0, phi)
+    relation_phi = phi
     if cfg.referent_salience is not None:  # the guide talks about places near them
         d = np.linalg.norm(ctx.figures.centroids - ctx.viewer[:2], axis=1)
         phi = phi * np.exp(-((d / cfg.referent_salience) ** 2))
@@ -338,7 +358,8 @@ def allocentric_terms(p: Particle, clause: Clause, *, ctx: _Context, cfg: Langua
         prior = landmark_mapped * cfg.allocentric_correspondence * phi / (phi.sum() + cfg.unmapped_mass)
     else:  # each region's own G³ correspondence, as the paper's §IV-C.2 reads
         prior = cfg.allocentric_correspondence * phi
-    terms = AllocentricTerms(label=first, regions=list(ctx.regions), landmarks=lm_sets, phi=phi, prior=prior)
+    terms = AllocentricTerms(label=first, regions=list(ctx.regions), landmarks=lm_sets, phi=phi, prior=prior,
+                             exclude_current=exclude_current, relation_phi=relation_phi, combos=combos or [])
     for lab in labs:
         heard = _landmark_weights(p, ctx.regions, lab.index, co)  # type: ignore[union-attr]
         exclusive = cfg.referent_mass == "normalised" and cfg.exclusive_referent
@@ -382,7 +403,7 @@ def ground_parse(p: Particle, parse: UtteranceParse, *, node: int, key: str, cfg
     out = []
     for i, c in enumerate(parse.clauses):
         trace.emit(ClauseGroundingStarted(particle=p.id, key=key, node=node, clause_index=i, clause=c))
-        g = ground_clause(p, c, node=node, key=key, cfg=cfg, ctx=ctx, record=record)
+        g = ground_clause(p, c, node=node, key=key, cfg=cfg, ctx=ctx, record=record, trace=trace)
         trace.emit(ClauseGrounded(particle=p.id, key=key, node=node, clause_index=i, clause=c, label=g.label,
                                   regions=tuple(g.regions.items()), skipped=g.skipped))
         out.append(g)

@@ -20,7 +20,7 @@ from mapping.semantic_graph import SemanticGraphMapper
 from mapping.simulation import generated_floor, simulate_tour
 from mapping.trace import (
     BisectionProposed, ClauseGrounded, ClauseGroundingStarted, EdgesAccepted, EdgesProposed, EventLog, MatchChecked,
-    NodeAdded, ParticleWeighted, ProposalRoundDone, RegionsMerged, Resampled,
+    NodeAdded, ParticleWeighted, ProposalRoundDone, ReferentsScored, RegionsMerged, Resampled,
 )  # fmt: skip
 
 CONFIG = SemmapConfig(particles=ParticleConfig(count=6, seed=0))
@@ -110,6 +110,12 @@ def test_events_describe_the_map(observed: tuple[SemanticGraphMapper, list[trace
     assert tried == [p.edges_tried for p in mapper.particles]
     assert accepted == [p.edges_accepted for p in mapper.particles]
     assert merges == [p.merges for p in mapper.particles]
+    for e in events:
+        if isinstance(e, ReferentsScored):
+            assert e.combos and len(e.phi) == len(e.regions) == len(e.centroids)
+            assert all(len(c.scores) == len(c.never) == len(e.regions) for c in e.combos)
+            if e.exclude_current:
+                assert e.phi[e.regions.index(e.current)] == 0.0
     grounded = [e for e in events if isinstance(e, ClauseGrounded)]
     assert {e.key for e in grounded} <= set(mapper.narration.heard)  # type: ignore[union-attr]
 

@@ -25,8 +25,8 @@
   of equal pose estimates, topology and ``state_token()`` is grounded and its label factors are replayed, in
   order, on the others (``LanguageConfig.dedupe_grounding``; the same factors and groundings bit for bit).
 * **Observers**: with a :class:`~mapping.trace.Trace`, each clause grounded reports a
-  :class:`~mapping.trace.ClauseGroundingStarted` before its factors are attached and a
-  :class:`~mapping.trace.ClauseGrounded` after.
+  :class:`~mapping.trace.ClauseGroundingStarted` before its factors are attached, an allocentric one its
+  relation scores (:class:`~mapping.trace.ReferentsScored`), and a :class:`~mapping.trace.ClauseGrounded` after.
 """
 
 from __future__ import annotations

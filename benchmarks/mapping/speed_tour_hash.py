@@ -1,0 +1,68 @@
+"""The speed tour's map hash: is a change behaviour-neutral? (the tour of benchmarks/mapping_speed.py, 10 particles)
+
+Hashes, after ``--nodes`` nodes and again after :meth:`SemanticGraphMapper.finish`, every particle's topology,
+estimates, weights, counters and beliefs (category and label distribution of each region) and the exported map
+(config included). Two commits that give the same two hashes map the tour the same. ``--observe`` maps with an
+:class:`~mapping.trace.EventLog` watching and prints how many events of each kind it saw (the hashes must not move).
+
+    OMP_NUM_THREADS=1 SEMMAP_DATA=/work/shared/data .venv/bin/python -m benchmarks.mapping.speed_tour_hash --nodes 300
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+from collections import Counter
+
+import numpy as np
+
+from benchmarks.mapping_speed import make_tour
+from mapping import match_workers
+from mapping.config import ParticleConfig, SemmapConfig
+from mapping.map_export import semantic_map
+from mapping.semantic_graph import SemanticGraphMapper
+from mapping.trace import EventLog
+
+
+def _update(h: hashlib._Hash, mapper: SemanticGraphMapper) -> None:  # type: ignore[name-defined]
+    for p in mapper.particles:
+        t = p.topology
+        h.update(json.dumps([p.id, list(t.region_of), {str(k): list(v) for k, v in sorted(t.members.items())},
+                             sorted(map(list, t.accepted)), p.log_weight, p.cumulative, p.edges_tried,
+                             p.edges_accepted, p.merges]).encode())
+        h.update(np.ascontiguousarray(p.est).tobytes())
+        for r in sorted(t.members):
+            h.update(np.asarray(p.semantics.category_distribution(r)).tobytes())
+            h.update(np.asarray(p.semantics.label_distribution(r)).tobytes())
+    h.update(semantic_map(mapper, input_digest="sha256:" + "0" * 64).model_dump_json().encode())
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--nodes", type=int, default=300)
+    ap.add_argument("--observe", action="store_true", help="map with an EventLog watching")
+    args = ap.parse_args()
+    tour = make_tour(args.nodes)
+    log = EventLog()
+    mapper = SemanticGraphMapper(SemmapConfig(particles=ParticleConfig(count=10, seed=0)),
+                                 observers=[log] if args.observe else [])
+    for ev in tour.events:
+        mapper.push(ev)
+        if len(mapper.nodes) >= args.nodes:
+            break
+    h = hashlib.sha256()
+    _update(h, mapper)
+    before = h.hexdigest()[:8]
+    mapper.finish()
+    _update(h, mapper)
+    match_workers.shutdown()
+    out: dict[str, object] = {"nodes": len(mapper.nodes), "hash_before_finish": before,
+                              "hash_after_finish": h.hexdigest()[:8], "resamples": mapper.resamples}
+    if args.observe:
+        out["events"] = dict(Counter(type(e).__name__ for e in log.events))
+    print(json.dumps(out))
+
+
+if __name__ == "__main__":
+    main()

@@ -11,7 +11,7 @@ floor ε: p = ε + (1 − ε) score^γ, the relation model's chance of being wro
 log(ρ Σ_{f ∋ referent} Φ_f / (ΣΦ + ν)) or, for a referent no region holds, log(1 − ρ ΣΦ / (ΣΦ + ν)), with
 Φ_f = Σ_c w_c s_c(f)^γ / Σ_c w_c, at the configured ρ and ν.
 
-Run: ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/fit_relation_sharpness.py [--seeds 100-111] [--tours DIR]``
+Run: ``OMP_NUM_THREADS=1 python -m benchmarks.language.fit_relation_sharpness [--seeds 100-111] [--tours DIR]``
 → ``benchmarks/results/fit_relation_sharpness.json``.
 """
 
@@ -19,20 +19,20 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import tempfile
 from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-from language_common import allocentric_truth, referent_holds, referent_log_likelihood, simulated_tour  # noqa: E402
-import mapping.language.grounding as grounding  # noqa: E402
-from mapping.config import LanguageConfig, SemmapConfig  # noqa: E402
-from mapping.io.truth import read_truth  # noqa: E402
-from mapping.pipeline import map_path  # noqa: E402
+import mapping.language.grounding as grounding
+from benchmarks.language.common import allocentric_truth, referent_holds, referent_log_likelihood, simulated_tour
+from benchmarks.provenance import write_results
+from mapping.config import LanguageConfig, SemmapConfig
+from mapping.io.truth import read_truth
+from mapping.pipeline import map_path
+
+ROOT = Path(__file__).resolve().parents[2]
 
 OUT = ROOT / "benchmarks" / "results" / "fit_relation_sharpness.json"
 GRID = [0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0]
@@ -163,7 +163,7 @@ def fit(by_rel: dict[str, list[dict]], out: Path, lo: int, hi: int, language: di
               "unmapped_mass": nu, "fits": fits, "relation_sharpness": {r: f["best_gamma"] for r, f in fits.items()},
               "relation_floor_joint": {r: f["joint_gamma_floor"] for r, f in fits.items()}}
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(report, indent=1))
+    write_results(out, report)
     print(json.dumps(report["relation_sharpness"]), json.dumps(report["referent_salience"]))
     for r, f in fits.items():
         print(r, f["clause_groundings"], {g: round(v, 3) for g, v in f["mean_log_likelihood"].items()},

@@ -16,7 +16,7 @@ Also reported: the joint maximum over (ν, ρ) with ρ = ``allocentric_correspon
 P(the guide means a mapped region | the relation fits all of them perfectly), the paper's 0.8 unstated for
 allocentric clauses).
 
-Run: ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/fit_unmapped_mass.py [--seeds 100-107] [--tours DIR]``
+Run: ``OMP_NUM_THREADS=1 python -m benchmarks.language.fit_unmapped_mass [--seeds 100-107] [--tours DIR]``
 → ``benchmarks/results/fit_unmapped_mass.json``.
 """
 
@@ -24,19 +24,19 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import tempfile
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-from language_common import allocentric_truth, referent_holds, referent_log_likelihood, simulated_tour  # noqa: E402
-import mapping.language.grounding as grounding  # noqa: E402
-from mapping.config import LanguageConfig, SemmapConfig  # noqa: E402
-from mapping.io.truth import read_truth  # noqa: E402
-from mapping.pipeline import map_path  # noqa: E402
+import mapping.language.grounding as grounding
+from benchmarks.language.common import allocentric_truth, referent_holds, referent_log_likelihood, simulated_tour
+from benchmarks.provenance import write_results
+from mapping.config import LanguageConfig, SemmapConfig
+from mapping.io.truth import read_truth
+from mapping.pipeline import map_path
+
+ROOT = Path(__file__).resolve().parents[2]
 
 OUT = ROOT / "benchmarks" / "results" / "fit_unmapped_mass.json"
 GRID = [0.0, 0.05, 0.1, 0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0]
@@ -114,7 +114,7 @@ def main() -> None:
                              "allocentric_correspondence": float(best_joint.split(",")[1]),
                              "mean_log_likelihood": joint[best_joint]}}
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(report, indent=1))
+    write_results(args.out, report)
     print(json.dumps(report, indent=1))
 
 

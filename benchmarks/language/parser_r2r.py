@@ -16,25 +16,24 @@ Caveat: the 50 sentences (seeded sample) were annotated after a first look at th
 them, so they are not a blind test; the full-split numbers (coverage, reasons) are, and so was the first
 run on ``GOLD_BLIND`` (20 val_unseen sentences: precision 0.70, recall 0.70; one bug fixed since).
 
-Run: ``.venv/bin/python benchmarks/parser_r2r.py`` → ``benchmarks/results/parser_r2r.json``.
+Run: ``python -m benchmarks.language.parser_r2r`` → ``benchmarks/results/parser_r2r.json``.
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import re
-import sys
 import time
 from collections import Counter
 from pathlib import Path
 
-import numpy as np
+from benchmarks.data import data_root
+from benchmarks.provenance import RESULTS, write_results
+from mapping.language import parse_utterance
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from mapping.language import parse_utterance  # noqa: E402
-
-DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "r2r_instructions"
-OUT = Path(__file__).resolve().parent / "results" / "parser_r2r.json"
+DATA = data_root() / "r2r_instructions"
+OUT = RESULTS / "parser_r2r.json"
 R = "robot"
 SEED = 5
 # (path_id, instruction index, sentence index) in R2R_val_seen.json → gold clauses (figure, relation, landmarks)
@@ -203,7 +202,7 @@ def main() -> None:
         "precision": tp / max(n_pred, 1), "recall": tp / max(n_gold, 1), "per_sentence": per,
     }
     OUT.parent.mkdir(parents=True, exist_ok=True)
-    OUT.write_text(json.dumps(report, indent=1))
+    write_results(OUT, report)
     for split, r in report["splits"].items():
         print(split, {k: v for k, v in r.items()})
     a = report["annotated"]
@@ -213,4 +212,6 @@ def main() -> None:
 
 
 if __name__ == "__main__":
+    # No options: --help prints what the benchmark does and writes.
+    argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter).parse_args()
     main()

@@ -1,6 +1,6 @@
 """Batch mapping of simulated tours on Dask distributed: 1 vs 2 workers, and a paper calculation.
 
-    .venv/bin/python benchmarks/batch_mapping.py [--tours 32] [--rooms 2] [--ray-python /path/to/python]
+    python -m benchmarks.mapping.batch [--tours 32] [--rooms 2] [--ray-python /path/to/python]
 
 Writes benchmarks/results/batch_mapping.{json,md}. The per-tour cost is the mean worker-side wall
 time of one ``map_one`` task (map + export + write), measured here; the 16-node figure assumes
@@ -10,20 +10,18 @@ each node runs as many workers as it has cores and adds the measured engine star
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from benchmarks.provenance import write_results
+from mapping.batch import engine_client, map_batch, tour_inputs
+from mapping.config import DistributedConfig, SimulationConfig
 
-from mapping.batch import engine_client, map_batch, tour_inputs  # noqa: E402
-from mapping.config import DistributedConfig, SimulationConfig  # noqa: E402
+ROOT = Path(__file__).resolve().parents[2]
 
 RESULTS = ROOT / "benchmarks" / "results"
 
@@ -93,7 +91,7 @@ def main() -> None:
               "speedup_2_vs_1": round(one["map_s"] / two["map_s"], 2), "identical_maps": same,
               "paper_16_nodes": paper, "ray_startup": ray, "machine_cores": cores}  # fmt: skip
     RESULTS.mkdir(parents=True, exist_ok=True)
-    (RESULTS / "batch_mapping.json").write_text(json.dumps(result, indent=2) + "\n")
+    write_results(RESULTS / "batch_mapping.json", result, indent=2)
     md = [
         f"# Batch mapping, {len(inputs)} simulated tours ({args.rooms} rooms, 10 particles), Dask LocalCluster",
         "",
@@ -110,7 +108,7 @@ def main() -> None:
     ]
     if ray:
         md += ["", f"Ray 2.x for comparison: import {ray['import_s']} s, init + first tasks {ray['init_and_first_tasks_s']} s."]
-    (RESULTS / "batch_mapping.md").write_text("\n".join(md) + "\n")
+    write_results(RESULTS / "batch_mapping.md", "\n".join(md) + "\n")
     print("\n".join(md))
 
 

@@ -1,6 +1,6 @@
 """Belief-propagation cost per node: the incremental numpy layer against gtsam's discrete factor graph.
 
-    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bp_speed.py [--nodes 400] [--particles 10]
+    OMP_NUM_THREADS=1 python -m benchmarks.mapping.bp_speed [--nodes 400] [--particles 10]
 
 A synthetic stream like a tour's: per node, ``add_node``, one laser and one camera observation, the
 current region's category and label marginals read back (as the mapper's edge prior does); a label
@@ -18,17 +18,16 @@ particles, and per particle. Writes ``benchmarks/results/bp_speed.{json,md}``.
 from __future__ import annotations
 
 import argparse
-import json
-import sys
 import time
 from pathlib import Path
 
 import gtsam
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-from mapping.semantics import FactorGraphSemantics, default_semantic_model  # noqa: E402
+from benchmarks.provenance import write_results
+from mapping.semantics import FactorGraphSemantics, default_semantic_model
+
+ROOT = Path(__file__).resolve().parents[2]
 
 RESULTS = ROOT / "benchmarks" / "results"
 
@@ -173,11 +172,11 @@ def main() -> None:
         "gtsam_us_per_node_per_particle": 1e6 * t_gt / args.nodes / args.particles,
         "copy_us_at_end": 1e6 * t_copy, "kept": "numpy" if t_np < t_gt else "gtsam",
     }
-    (RESULTS / "bp_speed.json").write_text(json.dumps(res, indent=1) + "\n")
+    write_results(RESULTS / "bp_speed.json", res, indent=1)
     md = [
         "# Semantic-layer BP cost per node", "",
         f"{args.nodes} nodes, {args.particles} particles; per node add + laser + camera observation + "
-        "category/label read, a label every 10 nodes, a split every 20 (`benchmarks/bp_speed.py`). "
+        "category/label read, a label every 10 nodes, a split every 20 (`benchmarks/mapping/bp_speed.py`). "
         f"Marginals agree to {err:.1e}.", "",
         "| implementation | µs per node (all particles) | µs per node per particle |", "|---|---|---|",
         f"| numpy, incremental (kept) | {res['numpy_us_per_node']:.0f} | {res['numpy_us_per_node_per_particle']:.1f} |",
@@ -185,7 +184,7 @@ def main() -> None:
         f"{res['gtsam_us_per_node_per_particle']:.1f} |", "",
         f"Copy of one layer after the whole stream (resampling): {res['copy_us_at_end']:.0f} µs.",
     ]
-    (RESULTS / "bp_speed.md").write_text("\n".join(md) + "\n")
+    write_results(RESULTS / "bp_speed.md", "\n".join(md) + "\n")
     print("\n".join(md))
 
 

@@ -1,25 +1,26 @@
 """Benchmark of the evaluation module: speed of the §V map metrics on large synthetic maps, and the
 raw-odometry baseline of the Kümmerle et al. 2009 relations metric on every Freiburg dataset we have.
 
-Run: ``.venv/bin/python benchmarks/bench_evaluation.py`` (writes ``benchmarks/results/evaluation.json``
+Run: ``python -m benchmarks.mapping.evaluation`` (writes ``benchmarks/results/evaluation.json``
 and ``.md``). Real data is read from ``$SEMMAP_DATA`` or ``../shared/data``; missing datasets are skipped.
 """
 
 from __future__ import annotations
 
-import json
-import os
+import argparse
 import time
 from pathlib import Path
 
 import numpy as np
 
+from benchmarks.data import data_root
+from benchmarks.provenance import write_results
 from mapping.evaluation import evaluate_map, read_relations, relations_error
 from mapping.io.truth import Truth, TruthRecord
 from mapping.io.tum import Trajectory
 from mapping.semantic_map import SCHEMA, SemanticMap
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 OUT = ROOT / "benchmarks" / "results"
 CATS = ("conference_room", "elevator_lobby", "hallway", "lab", "lounge", "office")
 
@@ -140,11 +141,10 @@ def bench_relations(data: Path) -> list[dict]:
 
 
 def main() -> None:
-    env = os.environ.get("SEMMAP_DATA")
-    data = Path(env) if env else ROOT.parent / "shared" / "data"
+    data = data_root()
     res = {"map_metrics": bench_map_metrics(), "relations_raw_odometry": bench_relations(data) if data.is_dir() else []}
     OUT.mkdir(parents=True, exist_ok=True)
-    (OUT / "evaluation.json").write_text(json.dumps(res, indent=2) + "\n")
+    write_results(OUT / "evaluation.json", res, indent=2)
     lines = [
         "# Evaluation benchmark",
         "",
@@ -172,9 +172,11 @@ def main() -> None:
             f"{r['trans_mean_m']:.3f} ± {r['trans_std_m']:.3f} | {r['trans_max_m']:.3f} | "
             f"{r['rot_mean_deg']:.2f} ± {r['rot_std_deg']:.2f} |"
         )
-    (OUT / "evaluation.md").write_text("\n".join(lines) + "\n")
+    write_results(OUT / "evaluation.md", "\n".join(lines) + "\n")
     print("\n".join(lines))
 
 
 if __name__ == "__main__":
+    # No options: --help prints what the benchmark does and writes.
+    argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter).parse_args()
     main()

@@ -16,7 +16,7 @@ fit's 200–205), with c each region's majority true category, on a grid of step
   including segmentation errors: corridor nodes in a room's region) — the grouping adopted;
 - ``truth``: the true rooms (an upper bound; the simulator gives each room one appearance class).
 
-    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/fit_appearance_correlation.py [--seeds 100-119]
+    OMP_NUM_THREADS=1 python -m benchmarks.mapping.fit_appearance_correlation [--seeds 100-119]
     → benchmarks/results/semantic_appearance_correlation.json
 """
 
@@ -24,19 +24,19 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import tempfile
 from collections import Counter, defaultdict
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-from language_common import simulated_tour  # noqa: E402
-from mapping.config import LanguageConfig, SemmapConfig  # noqa: E402
-from mapping.io.truth import read_truth  # noqa: E402
-from mapping.pipeline import map_path  # noqa: E402
+from benchmarks.language.common import simulated_tour
+from benchmarks.provenance import write_results
+from mapping.config import LanguageConfig, SemmapConfig
+from mapping.io.truth import read_truth
+from mapping.pipeline import map_path
+
+ROOT = Path(__file__).resolve().parents[2]
 
 OUT = ROOT / "benchmarks" / "results" / "semantic_appearance_correlation.json"
 GRID = np.round(np.linspace(0.0, 1.0, 101), 2)
@@ -121,7 +121,7 @@ def main() -> None:
         "per_tour_ml": per_tour,
     }
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(report, indent=1))
+    write_results(args.out, report)
     print(json.dumps({k: report[k] for k in ("regions", "tau_ml", "loglik_at")}, indent=1))
 
 

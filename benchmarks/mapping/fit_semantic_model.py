@@ -6,11 +6,12 @@ whose appearance events come from the simulator's classifiers, so the EM uses *t
 (accuracy 0.8 laser / 0.7 camera, errors uniform). Only ``category_appearance`` is copied into the
 shipped model; its laser confusion stays the one measured on held-out ipa maps (``semmap train-laser``).
 
-    .venv/bin/python benchmarks/fit_semantic_model.py
+    python -m benchmarks.mapping.fit_semantic_model
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import tempfile
 from pathlib import Path
@@ -23,7 +24,7 @@ from mapping.config import SimulationConfig
 from mapping.semantics import default_semantic_model, load_semantic_model
 from mapping.simulation import generated_floor, simulate_tour
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 SEEDS = range(200, 206)
 
 
@@ -58,7 +59,7 @@ def main() -> None:
     doc["category_appearance"] = fitted.category_appearance
     doc.setdefault("provenance", {})["category_appearance"] = (
         f"semmap train-semantics on simulated tours of generated floors {SEEDS.start}-{SEEDS.stop - 1} "
-        "(benchmarks/fit_semantic_model.py), EM through the simulated classifiers' confusion (0.8 / 0.7)")
+        "(benchmarks/mapping/fit_semantic_model.py), EM through the simulated classifiers' confusion (0.8 / 0.7)")
     doc["provenance"]["samples"] = fitted.provenance.get("samples", {})
     load_semantic_model_check = json.dumps(doc, indent=1) + "\n"
     shipped.write_text(load_semantic_model_check)
@@ -66,4 +67,6 @@ def main() -> None:
 
 
 if __name__ == "__main__":
+    # No options: --help prints what the benchmark does and writes.
+    argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter).parse_args()
     main()

@@ -1,30 +1,30 @@
 """Reading speed of the input readers on the real logs, and of a tour folder written from the largest bag.
 
-Run: ``.venv/bin/python benchmarks/io_read_speed.py`` (writes ``benchmarks/results/io_read_speed.json``
+Run: ``python -m benchmarks.mapping.io_read_speed`` (writes ``benchmarks/results/io_read_speed.json``
 and ``.md``). Real data from ``$SEMMAP_DATA`` or ``../shared/data``; missing files are skipped.
 Times are the best of ``REPEATS`` full reads (events materialised), on this machine.
 """
 
 from __future__ import annotations
 
-import json
-import os
+import argparse
 import tempfile
 import time
 import warnings
 from pathlib import Path
 
+from benchmarks.data import data_root
+from benchmarks.provenance import write_results
 from mapping.io.sources import open_events
 from mapping.io.tour_writer import write_tour
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 OUT = ROOT / "benchmarks" / "results"
 REPEATS = 3
 
 
 def _data() -> Path:
-    env = os.environ.get("SEMMAP_DATA")
-    return Path(env) if env else ROOT.parent / "shared" / "data"
+    return data_root()
 
 
 def _time(path: Path, **kw: object) -> tuple[float, int]:
@@ -65,11 +65,13 @@ def main() -> None:
                      "seconds": round(sec, 3), "events_per_s": round(n / sec)})  # fmt: skip
         print(rows[-1])
     OUT.mkdir(parents=True, exist_ok=True)
-    (OUT / "io_read_speed.json").write_text(json.dumps(rows, indent=2) + "\n")
+    write_results(OUT / "io_read_speed.json", rows, indent=2)
     md = ["# Reader speed (best of 3 full reads)", "", "| input | events | seconds | events/s |", "|---|---|---|---|"]
     md += [f"| {r['input']} | {r['events']} | {r['seconds']} | {r['events_per_s']} |" for r in rows]
-    (OUT / "io_read_speed.md").write_text("\n".join(md) + "\n")
+    write_results(OUT / "io_read_speed.md", "\n".join(md) + "\n")
 
 
 if __name__ == "__main__":
+    # No options: --help prints what the benchmark does and writes.
+    argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter).parse_args()
     main()

@@ -7,17 +7,18 @@
 
 Nodes follow the contract: the first scan after 1 m of odometry travel. ATE/RPE are of the raw odometry at
 every scan (what an uncorrected mapper would export). Run:
-``.venv/bin/python benchmarks/bench_metrics_simulated.py`` (writes ``benchmarks/results/metrics_simulated.{json,md}``).
+``python -m benchmarks.mapping.metrics_simulated`` (writes ``benchmarks/results/metrics_simulated.{json,md}``).
 """
 
 from __future__ import annotations
 
-import json
+import argparse
 import time
 from pathlib import Path
 
 import numpy as np
 
+from benchmarks.provenance import write_results
 from mapping.config import SimulationConfig
 from mapping.evaluation import evaluate_map, trajectory_error
 from mapping.evaluation.node_truth import truth_region_edges
@@ -27,7 +28,7 @@ from mapping.odometry import posed_scans
 from mapping.semantic_map import SCHEMA, SemanticMap
 from mapping.simulation.simulator import floor_from_spec, simulate_tour
 
-OUT = Path(__file__).resolve().parents[1] / "benchmarks" / "results"
+OUT = Path(__file__).resolve().parents[2] / "benchmarks" / "results"
 CATS = ("conference_room", "elevator_lobby", "hallway", "lab", "lounge", "office")
 UNIFORM = {c: 1 / 6 for c in CATS}
 
@@ -116,7 +117,7 @@ def one_seed(seed: int) -> dict:
 def main() -> None:
     rows = [one_seed(s) for s in (0, 1, 2)]
     OUT.mkdir(parents=True, exist_ok=True)
-    (OUT / "metrics_simulated.json").write_text(json.dumps(rows, indent=2) + "\n")
+    write_results(OUT / "metrics_simulated.json", rows, indent=2)
     lines = [
         "# §V metrics of reference segmentations on simulated tours (generated floors, default SimulationConfig)",
         "",
@@ -143,9 +144,11 @@ def main() -> None:
             f"| {r['seed']} | {o['matched']} | {o['ate_rms_m']:.3f} | {o['ate_max_m']:.3f} | "
             f"{o['rpe_1m_trans_rms_m']:.4f} | {o['rpe_1m_rot_rms_deg']:.3f} |"
         )
-    (OUT / "metrics_simulated.md").write_text("\n".join(lines) + "\n")
+    write_results(OUT / "metrics_simulated.md", "\n".join(lines) + "\n")
     print("\n".join(lines))
 
 
 if __name__ == "__main__":
+    # No options: --help prints what the benchmark does and writes.
+    argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter).parse_args()
     main()

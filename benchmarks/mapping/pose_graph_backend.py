@@ -7,29 +7,28 @@ initialised by composing its odometry edge onto the current estimate, as the map
 (:func:`mapping.pose_graph_objective.se_sync_objective`) against the published optimum of SE-Sync
 Table 1, g2o's χ², and wall time. Writes ``benchmarks/results/pose_graph_backend.{md,json}``.
 
-Run: ``.venv/bin/python benchmarks/pose_graph_backend.py [--data DIR]``
+Run: ``python -m benchmarks.mapping.pose_graph_backend [--data DIR]``
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
-import sys
 import time
 from pathlib import Path
 
 import gtsam
 import numpy as np
 
-REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
+from benchmarks.data import data_root
+from benchmarks.provenance import write_results
+from mapping.config import PoseGraphConfig
+from mapping.io.g2o import G2OGraph, initial_from_odometry, read_g2o
+from mapping.pose_graph import from_g2o
+from mapping.pose_graph_objective import g2o_chi2, se_sync_objective
 
-from mapping.config import PoseGraphConfig  # noqa: E402
-from mapping.io.g2o import G2OGraph, initial_from_odometry, read_g2o  # noqa: E402
-from mapping.pose_graph import from_g2o  # noqa: E402
-from mapping.pose_graph_objective import g2o_chi2, se_sync_objective  # noqa: E402
+REPO = Path(__file__).resolve().parents[2]
 
 # SE-Sync (Rosen et al. 2019) Table 1, via the data folder's SOURCE.md.
 PUBLISHED = {"intel": 52.35, "CSAIL": 31.70, "manhattan": 6432.0}
@@ -112,7 +111,7 @@ def _incremental(g: G2OGraph, factorization: str = "QR") -> tuple[dict[int, np.n
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--data", type=Path, default=REPO.parent / "shared" / "data" / "pose_graphs_2d" / "se_sync")
+    ap.add_argument("--data", type=Path, default=data_root() / "pose_graphs_2d" / "se_sync")
     ap.add_argument("--out", type=Path, default=REPO / "benchmarks" / "results" / "pose_graph_backend")
     args = ap.parse_args()
     rows = []
@@ -142,7 +141,7 @@ def main() -> None:
             "OMP_NUM_THREADS": os.environ.get("OMP_NUM_THREADS", "unset"),
             "load_average_1min": round(os.getloadavg()[0], 2),
             "machine": platform.processor() or platform.machine()}
-    args.out.with_suffix(".json").write_text(json.dumps({"meta": meta, "rows": rows}, indent=2))
+    write_results(args.out.with_suffix(".json"), {"meta": meta, "rows": rows}, indent=2)
     lines = [
         "# Pose-graph back end on real 2D graphs",
         "",
@@ -152,7 +151,7 @@ def main() -> None:
         "the optimum of g2o's χ² (what LM/GN/iSAM2 on the file's information minimise) is a different point and",
         "scores higher on SE-Sync's objective. `SE-Sync weights LM` minimises SE-Sync's problem itself",
         "(precisions diag(τ, τ, 2κ), its second-order form) and reaches the published optimum.",
-        f"Produced by `benchmarks/pose_graph_backend.py` ({meta['machine']}, Python {meta['python']}, "
+        f"Produced by `benchmarks/mapping/pose_graph_backend.py` ({meta['machine']}, Python {meta['python']}, "
         f"OMP_NUM_THREADS={meta['OMP_NUM_THREADS']}, load average {meta['load_average_1min']} on a shared 2-core machine:",
         "wall times are indicative only).",
         "",
@@ -167,7 +166,7 @@ def main() -> None:
             f"| {r['dataset']} | {r['poses']} | {r['edges']} | {r['method']} | {r['se_sync_objective']:.4f} | "
             f"{r['published_optimum']:g} | {r['relative_gap']:+.2e} | {r['g2o_chi2']:.4f} | {r['seconds']:.3f} |"
         )
-    args.out.with_suffix(".md").write_text("\n".join(lines) + "\n")
+    write_results(args.out.with_suffix(".md"), "\n".join(lines) + "\n")
 
 
 if __name__ == "__main__":

@@ -6,9 +6,9 @@ guided tour, map it with the semantic-graph filter and with the old-framework ba
 map: compactness S_c (eq. 13) beside the S_c of the ground-truth segmentation (the ceiling),
 topological error and segmentation Jaccard.
 
-    .venv/bin/python benchmarks/mapping_quality.py            # 5 generated + 8 ipa floors x 3 seeds
-    .venv/bin/python benchmarks/mapping_quality.py --quick    # 2 generated floors x 1 seed
-    .venv/bin/python benchmarks/mapping_quality.py --set topology.finish_proposals=edges \
+    python -m benchmarks.mapping.quality            # 5 generated + 8 ipa floors x 3 seeds
+    python -m benchmarks.mapping.quality --quick    # 2 generated floors x 1 seed
+    python -m benchmarks.mapping.quality --set topology.finish_proposals=edges \
         --out benchmarks/results/mapping_quality_finish_edges     # an opt-in TopologyConfig field
 
 Writes benchmarks/results/mapping_quality.{json,md}.
@@ -18,24 +18,23 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from benchmarks.provenance import write_results
+from mapping.config import ParticleConfig, SemmapConfig, SimulationConfig, TopologyConfig
+from mapping.evaluation.map_metrics import evaluate_map
+from mapping.io.truth import Truth
+from mapping.map_export import semantic_map
+from mapping.semantic_graph import SemanticGraphMapper
+from mapping.simulation.generated_floor import generated_floor
+from mapping.simulation.ipa_floor import ipa_floor
+from mapping.simulation.simulator import simulate_tour
 
-from mapping.config import ParticleConfig, SemmapConfig, SimulationConfig, TopologyConfig  # noqa: E402
-from mapping.evaluation.map_metrics import evaluate_map  # noqa: E402
-from mapping.io.truth import Truth  # noqa: E402
-from mapping.map_export import semantic_map  # noqa: E402
-from mapping.semantic_graph import SemanticGraphMapper  # noqa: E402
-from mapping.simulation.generated_floor import generated_floor  # noqa: E402
-from mapping.simulation.ipa_floor import ipa_floor  # noqa: E402
-from mapping.simulation.simulator import simulate_tour  # noqa: E402
+ROOT = Path(__file__).resolve().parents[2]
 
 IPA_FLOORS = ["lab_ipa", "lab_c_scan", "Freiburg52_scan", "Freiburg79_scan", "lab_d_scan", "office_a", "office_d", "office_e"]
 
@@ -115,7 +114,7 @@ def main() -> None:
         rows = list(pool.map(run_one, jobs))
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.with_suffix(".json").write_text(json.dumps(rows, indent=1) + "\n")
+    write_results(out.with_suffix(".json"), rows, indent=1)
     lines = [
         "# Mapping quality (ICRA 2014 §V metrics), ML particle, "
         f"{args.particles} particles" + "".join(f", {k} = {v}" for k, v in overrides.items()),
@@ -144,7 +143,7 @@ def main() -> None:
         f"(baseline {med('jaccard', 'baseline'):.3f}).",
         "Targets (issue 3): S_c >= 0.85 x ceiling, topological error <= 3 %, mean Jaccard >= 0.6.",
     ]
-    out.with_suffix(".md").write_text("\n".join(lines) + "\n")
+    write_results(out.with_suffix(".md"), "\n".join(lines) + "\n")
     print("\n".join(lines))
 
 

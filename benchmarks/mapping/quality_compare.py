@@ -1,6 +1,6 @@
-"""Means and medians of mapping_quality.py result files side by side (the method's ML particle).
+"""Means and medians of ``benchmarks.mapping.quality`` result files side by side (the method's ML particle).
 
-    .venv/bin/python benchmarks/mapping_quality_compare.py benchmarks/results/mapping_quality.json \\
+    python -m benchmarks.mapping.quality_compare benchmarks/results/mapping_quality.json \\
         benchmarks/results/mapping_quality_finish_edges.json --out benchmarks/results/mapping_quality_finish_compare.md
 
 Each file is one configuration over the same (floor, seed) tours; only tours present in every file are scored.
@@ -10,10 +10,11 @@ S_c/ceiling is per tour, then averaged. Prints (and with --out writes) a Markdow
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import numpy as np
+
+from benchmarks.provenance import read_results, write_results
 
 
 def stats(rows: list[dict], keys: set[tuple[str, int]]) -> tuple[dict[str, tuple[float, float]], int]:  # type: ignore[type-arg]
@@ -34,7 +35,7 @@ def main() -> None:
     ap.add_argument("files", nargs="+")
     ap.add_argument("--out", default=None)
     args = ap.parse_args()
-    data = {f: json.loads(Path(f).read_text()) for f in args.files}
+    data = {f: read_results(Path(f)) for f in args.files}
     keys = set.intersection(*({(r["floor"], r["seed"]) for r in rows} for rows in data.values()))
     lines = [
         f"# Mapping quality, mean / median over {len(keys)} tours (ML particle)",
@@ -48,7 +49,7 @@ def main() -> None:
         lines.append(f"| {Path(f).name} | " + " | ".join(cells) + f" | {n_bad} |")
     text = "\n".join(lines) + "\n"
     if args.out:
-        Path(args.out).write_text(text)
+        write_results(Path(args.out), text)
     print(text, end="")
 
 

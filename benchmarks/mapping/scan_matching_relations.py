@@ -7,7 +7,7 @@ t1) the FLASER scans at t1 and t2 of ``logs/mit-csail.clf`` are matched from the
 are loop closures far outside the search window, which a correct matcher must reject.
 Writes ``benchmarks/results/scan_matching_relations.{md,json}``.
 
-Run: ``.venv/bin/python benchmarks/scan_matching_relations.py [--data DIR]``
+Run: ``python -m benchmarks.mapping.scan_matching_relations [--data DIR]``
 """
 
 from __future__ import annotations
@@ -15,20 +15,20 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
+from benchmarks.data import data_root
+from benchmarks.provenance import write_results
+from mapping.config import ScanMatchConfig
+from mapping.events import OdometryEvent, ScanEvent
+from mapping.geometry import between, wrap_angle
+from mapping.io.carmen import read_carmen
+from mapping.scan_matching import match_scans, prepare_reference, scan_points
 
-from mapping.config import ScanMatchConfig  # noqa: E402
-from mapping.events import OdometryEvent, ScanEvent  # noqa: E402
-from mapping.geometry import between, wrap_angle  # noqa: E402
-from mapping.io.carmen import read_carmen  # noqa: E402
-from mapping.scan_matching import match_scans, prepare_reference, scan_points  # noqa: E402
+REPO = Path(__file__).resolve().parents[2]
 
 
 def load(data: Path) -> tuple[np.ndarray, dict[float, np.ndarray], dict[float, np.ndarray], np.ndarray]:
@@ -53,7 +53,7 @@ def nearest(keys: np.ndarray, t: float) -> float:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--data", type=Path, default=REPO.parent / "shared" / "data" / "carmen_slam_benchmark")
+    ap.add_argument("--data", type=Path, default=data_root() / "carmen_slam_benchmark")
     args = ap.parse_args()
     keys, scans, odo, rel = load(args.data)
     out: dict[str, dict[str, float]] = {}
@@ -91,7 +91,7 @@ def main() -> None:
     dest = REPO / "benchmarks" / "results" / "scan_matching_relations"
     dest.parent.mkdir(parents=True, exist_ok=True)
     meta = {"OMP_NUM_THREADS": os.environ.get("OMP_NUM_THREADS", "unset"), "load_average_1min": round(os.getloadavg()[0], 2)}
-    dest.with_suffix(".json").write_text(json.dumps({"meta": meta, "results": out}, indent=2))
+    write_results(dest.with_suffix(".json"), {"meta": meta, "results": out}, indent=2)
     lines = [
         "# Scan matching vs Kümmerle et al. relations (MIT CSAIL, real 361-beam FLASER scans)",
         "",
@@ -99,7 +99,7 @@ def main() -> None:
         "The relations are themselves estimates. In this file their translations coincide with the odometry's",
         "(median difference below 0.01 mm), so the translation rows measure the distance to odometry, not an",
         "error; the rotation rows (odometry 1.85° vs ICP ~0.25°) are the informative comparison.",
-        f"Produced by `benchmarks/scan_matching_relations.py` (OMP_NUM_THREADS={meta['OMP_NUM_THREADS']}, "
+        f"Produced by `benchmarks/mapping/scan_matching_relations.py` (OMP_NUM_THREADS={meta['OMP_NUM_THREADS']}, "
         f"load average {meta['load_average_1min']}).",
         "",
         "| quantity | correlative=off | correlative=auto |",
@@ -107,7 +107,7 @@ def main() -> None:
     ]
     for k in out["off"]:
         lines.append(f"| {k} | {out['off'][k]:.4g} | {out['auto'][k]:.4g} |")
-    dest.with_suffix(".md").write_text("\n".join(lines) + "\n")
+    write_results(dest.with_suffix(".md"), "\n".join(lines) + "\n")
 
 
 if __name__ == "__main__":

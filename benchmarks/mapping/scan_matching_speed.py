@@ -5,30 +5,29 @@ part builds a 1000-node odometry chain with a loop closure every 50 nodes, then 
 ``PoseGraph.copy`` (what resampling 10 particles costs), a replay rebuild, and marginals.
 Writes ``benchmarks/results/scan_matching_speed.{md,json}``.
 
-Run: ``.venv/bin/python benchmarks/scan_matching_speed.py``
+Run: ``python -m benchmarks.mapping.scan_matching_speed``
 """
 
 from __future__ import annotations
 
-import json
+import argparse
 import os
 import platform
-import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
+from benchmarks.provenance import write_results
+from mapping.config import ScanMatchConfig
+from mapping.geometry import between, compose
+from mapping.laser_overlap import NodeScan, overlap_row
+from mapping.pose_graph import PoseGraph
+from mapping.region_bisection import bisect
+from mapping.scan_matching import match_scans, prepare_reference
 
-from mapping.config import ScanMatchConfig  # noqa: E402
-from mapping.geometry import between, compose  # noqa: E402
-from mapping.laser_overlap import NodeScan, overlap_row  # noqa: E402
-from mapping.pose_graph import PoseGraph  # noqa: E402
-from mapping.region_bisection import bisect  # noqa: E402
-from mapping.scan_matching import match_scans, prepare_reference  # noqa: E402
+REPO = Path(__file__).resolve().parents[2]
 
 
 def _box(x0: float, y0: float, x1: float, y1: float) -> list[tuple[float, float, float, float]]:
@@ -140,12 +139,12 @@ def main() -> None:
     meta = {"python": platform.python_version(), "machine": platform.processor() or platform.machine(),
             "OMP_NUM_THREADS": os.environ.get("OMP_NUM_THREADS", "unset"),
             "load_average_1min": round(os.getloadavg()[0], 2)}
-    out.with_suffix(".json").write_text(json.dumps({"meta": meta, "results": res}, indent=2))
+    write_results(out.with_suffix(".json"), {"meta": meta, "results": res}, indent=2)
     lines = [
         "# Speed of the semantic-graph core",
         "",
         "Median wall time per call; 181-beam ray-cast scans; pose graph of 1000 nodes with a loop closure",
-        f"every 50. Produced by `benchmarks/scan_matching_speed.py` ({meta['machine']}, Python {meta['python']},",
+        f"every 50. Produced by `benchmarks/mapping/scan_matching_speed.py` ({meta['machine']}, Python {meta['python']},",
         f"OMP_NUM_THREADS={meta['OMP_NUM_THREADS']}: OpenBLAS threads on this shared 2-core machine make",
         "dense eigensolvers 10-40x slower, e.g. bisect of 200 nodes ~3 ms single-threaded vs 40-80 ms threaded;",
         f"load average {meta['load_average_1min']} during the run).",
@@ -154,10 +153,12 @@ def main() -> None:
         "|---|---|",
     ]
     lines += [f"| {k} | {v:.4g} |" for k, v in res.items()]
-    out.with_suffix(".md").write_text("\n".join(lines) + "\n")
+    write_results(out.with_suffix(".md"), "\n".join(lines) + "\n")
     for k, v in res.items():
         print(f"{k:45s} {v:10.4g}")
 
 
 if __name__ == "__main__":
+    # No options: --help prints what the benchmark does and writes.
+    argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter).parse_args()
     main()

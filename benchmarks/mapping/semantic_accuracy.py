@@ -1,6 +1,6 @@
 """Semantic accuracy by category without language (ICRA 2014 Table II, "Without Lang"), and pie charts.
 
-    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/semantic_accuracy.py [--floors 1,2,3,4] [--particles 10]
+    OMP_NUM_THREADS=1 python -m benchmarks.mapping.semantic_accuracy [--floors 1,2,3,4] [--particles 10]
 
 Simulated tours of generated floors (simulator defaults: laser classifier accuracy 0.8, camera 0.7, each
 wrong class equally likely; utterances removed), mapped by ``SemanticGraphMapper`` with the factor-graph
@@ -23,9 +23,7 @@ Writes ``benchmarks/results/semantic_accuracy.{json,md}`` and the pie-chart figu
 from __future__ import annotations
 
 import argparse
-import json
 import math
-import sys
 import time
 from collections import defaultdict
 from pathlib import Path
@@ -33,17 +31,17 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-RESULTS = ROOT / "benchmarks" / "results"
+from benchmarks.provenance import write_results
+from mapping.config import ParticleConfig, SemanticsConfig, SemmapConfig, SimulationConfig
+from mapping.evaluation.map_metrics import evaluate_map
+from mapping.io.truth import Truth
+from mapping.map_export import semantic_map
+from mapping.semantic_graph import SemanticGraphMapper
+from mapping.semantics import FactorGraphSemantics, default_semantic_model
+from mapping.simulation import generated_floor, simulate_tour
 
-from mapping.config import ParticleConfig, SemanticsConfig, SemmapConfig, SimulationConfig  # noqa: E402
-from mapping.evaluation.map_metrics import evaluate_map  # noqa: E402
-from mapping.io.truth import Truth  # noqa: E402
-from mapping.map_export import semantic_map  # noqa: E402
-from mapping.semantic_graph import SemanticGraphMapper  # noqa: E402
-from mapping.semantics import FactorGraphSemantics, default_semantic_model  # noqa: E402
-from mapping.simulation import generated_floor, simulate_tour  # noqa: E402
+ROOT = Path(__file__).resolve().parents[2]
+RESULTS = ROOT / "benchmarks" / "results"
 
 MODES = ("laser", "camera", "both", "builtin_laser")
 CATS = ("conference_room", "elevator_lobby", "hallway", "lab", "lounge", "office")
@@ -210,7 +208,7 @@ def main() -> None:
            "by_category": table, "regions_per_category": counts,
            "mean_over_regions": {m: float(np.mean([x for v in per_region[m].values() for x in v])) for m in MODES},
            "ms_per_node": {m: float(np.median(times[m])) for m in MODES}}
-    (RESULTS / "semantic_accuracy.json").write_text(json.dumps(out, indent=1) + "\n")
+    write_results(RESULTS / "semantic_accuracy.json", out, indent=1)
     lines = [
         "# Semantic accuracy without language (ICRA 2014 Table II), simulated tours", "",
         f"Generated floors {seeds}, default tours, {args.particles} particles, utterances removed. Simulated "
@@ -231,7 +229,7 @@ def main() -> None:
               "indicative — the layer's own cost is in bp_speed.md): "
               + ", ".join(f"{m} {out['ms_per_node'][m]:.1f}" for m in MODES), "",
               "Figures: `semantic_pies_map.png` (Fig. 1/6 style), `semantic_pies_regions.png` (Fig. 7a style)."]
-    (RESULTS / "semantic_accuracy.md").write_text("\n".join(lines) + "\n")
+    write_results(RESULTS / "semantic_accuracy.md", "\n".join(lines) + "\n")
     print("\n".join(lines))
 
 

@@ -1,6 +1,6 @@
 """Benchmark: one simulated guided tour in each of the 20 ipa_room_segmentation maps, plus generated floors.
 
-Run: ``.venv/bin/python benchmarks/simulate_ipa.py`` (writes ``benchmarks/results/simulate_ipa.md``
+Run: ``python -m benchmarks.mapping.simulate_ipa`` (writes ``benchmarks/results/simulate_ipa.md``
 and ``.json``). Maps are read from ``$SEMMAP_DATA`` or ``../shared/data``. A map succeeds when the
 tour visits at least 3 rooms; the goal is 15 of 20. Times are wall-clock on this machine (shared by
 other jobs, so treat them as rough), split into floor loading, planning+driving, ray casting and the
@@ -9,7 +9,7 @@ rest of the simulation.
 
 from __future__ import annotations
 
-import json
+import argparse
 import os
 import platform
 import time
@@ -19,11 +19,12 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks.provenance import write_results
 from mapping.config import SimulationConfig
 from mapping.simulation import IPA_MAPS, generated_floor, ipa_floor, simulate_tour
 from mapping.simulation.simulator import simulate_scans
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 OUT = ROOT / "benchmarks" / "results"
 
 
@@ -73,9 +74,9 @@ def main() -> None:
         "ipa_succeeded": f"{ok}/{len(rows)}",
     }
     OUT.mkdir(parents=True, exist_ok=True)
-    (OUT / "simulate_ipa.json").write_text(json.dumps({"meta": meta, "ipa": rows, "generated": gen}, indent=1) + "\n")
+    write_results(OUT / "simulate_ipa.json", {"meta": meta, "ipa": rows, "generated": gen}, indent=1)
     lines = [
-        "# Simulated guided tours on the 20 ipa maps (`benchmarks/simulate_ipa.py`)",
+        "# Simulated guided tours on the 20 ipa maps (`benchmarks/mapping/simulate_ipa.py`)",
         "",
         f"Default `SimulationConfig` (tour_rooms={cfg.tour_rooms}, revisit_fraction={cfg.revisit_fraction}, "
         f"speed={cfg.speed} m/s, {cfg.beams} beams, scans {cfg.scan_rate_hz} Hz). Success = the tour visits "
@@ -100,9 +101,11 @@ def main() -> None:
     for r in rows:
         if "categories" in r:
             lines.append(f"- {r['map']}: " + ", ".join(f"{k} {v}" for k, v in r["categories"].items()))
-    (OUT / "simulate_ipa.md").write_text("\n".join(lines) + "\n")
+    write_results(OUT / "simulate_ipa.md", "\n".join(lines) + "\n")
     print("\n".join(lines))
 
 
 if __name__ == "__main__":
+    # No options: --help prints what the benchmark does and writes.
+    argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter).parse_args()
     main()

@@ -1,6 +1,6 @@
 """Kümmerle et al. (2009) relations error of the exported trajectory on the real SLAM benchmark logs.
 
-    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/mapping_relations.py [--only intel,aces] [--particles 10]
+    OMP_NUM_THREADS=1 python -m benchmarks.mapping.slam_relations [--only intel,aces] [--particles 10]
         [--similarity points --alpha 50 --out benchmarks/results/mapping_relations_points]
         [--set topology.FIELD=VALUE --out PATH]   (as mapping_quality.py's --set)
 
@@ -15,25 +15,24 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from benchmarks.data import data_root
+from benchmarks.mapping.quality import parse_set
+from benchmarks.provenance import write_results
+from mapping.config import BisectionConfig, ParticleConfig, SemmapConfig, TopologyConfig
+from mapping.evaluation.relations import read_relations, relation_errors, relations_error
+from mapping.io.sources import open_events
+from mapping.io.tum import Trajectory
+from mapping.map_export import trajectory
+from mapping.odometry import posed_scans
+from mapping.pipeline import map_path
 
-from mapping.config import BisectionConfig, ParticleConfig, SemmapConfig, TopologyConfig  # noqa: E402
-from mapping.evaluation.relations import read_relations, relation_errors, relations_error  # noqa: E402
-from mapping.io.sources import open_events  # noqa: E402
-
-from mapping_quality import parse_set  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
-from mapping.io.tum import Trajectory  # noqa: E402
-from mapping.map_export import trajectory  # noqa: E402
-from mapping.odometry import posed_scans  # noqa: E402
-from mapping.pipeline import map_path  # noqa: E402
+ROOT = Path(__file__).resolve().parents[2]
 
 # Kümmerle et al. 2009, translational error (m): graph mapping, GMapping (SOURCE.md of the data folder).
 PUBLISHED = {
@@ -53,8 +52,7 @@ LOGS = {
 
 
 def data_dir() -> Path:
-    env = os.environ.get("SEMMAP_DATA")
-    return Path(env) if env else ROOT.parent / "shared" / "data"
+    return data_root()
 
 
 def odometry_trajectory(path: Path) -> Trajectory:
@@ -135,7 +133,7 @@ def main() -> None:
         print(json.dumps(row), flush=True)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.with_suffix(".json").write_text(json.dumps(rows, indent=1) + "\n")
+    write_results(out.with_suffix(".json"), rows, indent=1)
     lines = [
         f"# Kümmerle relations error of semmap's trajectory ({args.particles} particles, seed 0, "
         f"bisection similarity {bisection.similarity}, alpha {bisection.alpha:g})",
@@ -156,7 +154,7 @@ def main() -> None:
         "Relations under 10 s apart measure local accuracy (scan registration); those 10 s or more apart need loop",
         "closure, which in this filter happens only through region edges accepted by scan matching (§IV-A.2).",
     ]
-    out.with_suffix(".md").write_text("\n".join(lines) + "\n")
+    write_results(out.with_suffix(".md"), "\n".join(lines) + "\n")
     print("\n".join(lines))
 
 

@@ -1,6 +1,6 @@
 """Speed and memory of the semantic-graph filter on a ~1,000-node simulated tour.
 
-    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/mapping_speed.py [--particles 1,10,30,100] [--nodes 1000]
+    OMP_NUM_THREADS=1 python -m benchmarks.mapping.speed [--particles 1,10,30,100] [--nodes 1000]
         [--relinearize-threshold 0.05] [--match-workers 1] [--out PATH]
 
 For each particle count, in a fresh process (so peak RSS is that run's own): ms per node for all
@@ -24,8 +24,9 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from benchmarks.provenance import write_results
+
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def make_tour(nodes: int):  # type: ignore[no-untyped-def]
@@ -124,15 +125,15 @@ def main() -> None:
         extra = [] if args.relinearize_threshold is None else ["--relinearize-threshold", str(args.relinearize_threshold)]
         extra += [] if args.match_workers is None else ["--match-workers", str(args.match_workers)]
         res = subprocess.run(
-            [sys.executable, __file__, "--child", str(n), "--nodes", str(args.nodes), *extra],
-            capture_output=True, text=True, env=env, check=True,
+            [sys.executable, "-m", "benchmarks.mapping.speed", "--child", str(n), "--nodes", str(args.nodes), *extra],
+            capture_output=True, text=True, env=env, check=True, cwd=ROOT,
         )
         row = json.loads(res.stdout.strip().splitlines()[-1])
         rows.append(row)
         print(json.dumps(row), flush=True)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.with_suffix(".json").write_text(json.dumps(rows, indent=1) + "\n")
+    write_results(out.with_suffix(".json"), rows, indent=1)
     lines = [
         f"# Semantic-graph filter speed, {args.nodes}-node simulated tour (office_g), one thread per process, "
         f"iSAM2 relinearize threshold {rows[0]['relinearize_threshold'] if rows else '-'}",
@@ -148,7 +149,7 @@ def main() -> None:
             f"{r['peak_rss_mb']} ({r['worker_peak_rss_mb']}) | {r['remote_matches']} |"
         )
     lines += ["", "Goals (issue 3): 10 particles <= 20 ms/node, growth <= 1.5x from node 100 to 1000."]
-    out.with_suffix(".md").write_text("\n".join(lines) + "\n")
+    write_results(out.with_suffix(".md"), "\n".join(lines) + "\n")
     print("\n".join(lines))
 
 

@@ -1,8 +1,8 @@
 """Per-area accuracy (Urban-paper Tables 1-2) on synthetic drives: Cases 1-4 × L2/SAD/Jaccard ×
 Leiden/Louvain, the SIFT/ORB bag-of-words baselines and the consecutive-chunking floor.
 
-    .venv/bin/python benchmarks/urban_accuracy.py            # 3 seeds × 1,500 frames (~15 min on 2 cores)
-    .venv/bin/python benchmarks/urban_accuracy.py --quick    # 1 seed × 600 frames, a few rows (~2 min)
+    python -m benchmarks.urban.accuracy            # 3 seeds × 1,500 frames (~15 min on 2 cores)
+    python -m benchmarks.urban.accuracy --quick    # 1 seed × 600 frames, a few rows (~2 min)
 
 Writes benchmarks/results/urban_accuracy{,_quick}.{json,md}. Routes are cached under $TMPDIR.
 """
@@ -11,24 +11,21 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from urban_common import fmt_pct, write_results  # noqa: E402
-
-from mapping.config import UrbanConfig  # noqa: E402
-from mapping.urban.baselines import FeatureUnavailable, bow_descriptors  # noqa: E402
-from mapping.urban.descriptors import descriptors  # noqa: E402
-from mapping.urban.evaluation import chunking_floor, per_area_accuracy  # noqa: E402
-from mapping.urban.features import route_slots  # noqa: E402
-from mapping.urban.pipeline import cluster_descriptors  # noqa: E402
-from mapping.urban.route import read_route  # noqa: E402
-from mapping.urban.synthetic_route import simulate_route  # noqa: E402
+from benchmarks.urban.common import fmt_pct, write_results
+from mapping.config import UrbanConfig
+from mapping.urban.baselines import FeatureUnavailable, bow_descriptors
+from mapping.urban.descriptors import descriptors
+from mapping.urban.evaluation import chunking_floor, per_area_accuracy
+from mapping.urban.features import route_slots
+from mapping.urban.pipeline import cluster_descriptors
+from mapping.urban.route import read_route
+from mapping.urban.synthetic_route import simulate_route
 
 
 def get_route(seed: int, frames: int, areas: int, width: int, height: int) -> tuple[Path, float]:

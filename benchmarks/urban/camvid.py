@@ -1,7 +1,7 @@
 """Per-area accuracy on a REAL route made of the CamVid (SegNet) label sequences, no depth.
 
 Areas = the four source sequences; each is split in halves and the halves interleaved, so every area
-is revisited (benchmarks/urban_common.py). CamVid is monocular: the no-depth descriptors are Case 1
+is revisited (benchmarks/urban/common.py). CamVid is monocular: the no-depth descriptors are Case 1
 (existence), Jaccard, and Cases 2/3 on the documented monocular centroid fallbacks. Also reported:
 the consecutive-chunking floor, and a ceiling diagnostic: how often a frame's nearest descriptors in
 the *other* half of the route come from its own sequence (if that is low, no clustering of these
@@ -12,29 +12,25 @@ the plain graph, and a fixed γ = 1. Label-using diagnostics (never used to choo
 partition of each sweep, a many-to-one score (each community as its majority area), the confusion of
 route halves × communities, and the other-half link share per half.
 
-    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/urban_camvid.py [--quick]
+    OMP_NUM_THREADS=1 python -m benchmarks.urban.camvid [--quick]
 """
 
 from __future__ import annotations
 
 import argparse
-import sys
 import time
-from pathlib import Path
 
 import cv2
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from urban_common import fmt_pct, load_camvid_route, write_results  # noqa: E402
-
-from mapping.config import UrbanConfig  # noqa: E402
-from mapping.urban.descriptors import descriptors  # noqa: E402
-from mapping.urban.evaluation import chunking_floor, per_area_accuracy  # noqa: E402
-from mapping.urban.features import route_slots  # noqa: E402
-from mapping.urban.pipeline import cluster_descriptors, run_communities  # noqa: E402
-from mapping.urban.similarity import pairwise, prepare  # noqa: E402
-from mapping.urban.similarity_graph import build_graph, revisit_edges  # noqa: E402
+from benchmarks.urban.common import fmt_pct, load_camvid_route, write_results
+from mapping.config import UrbanConfig
+from mapping.urban.descriptors import descriptors
+from mapping.urban.evaluation import chunking_floor, per_area_accuracy
+from mapping.urban.features import route_slots
+from mapping.urban.pipeline import cluster_descriptors, run_communities
+from mapping.urban.similarity import pairwise, prepare
+from mapping.urban.similarity_graph import build_graph, revisit_edges
 
 
 def halves(truth: np.ndarray) -> np.ndarray:

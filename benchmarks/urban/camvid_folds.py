@@ -14,23 +14,20 @@ default sweep and revisit rule, Leiden; Case 2 on flat-ground centroids (the def
 Case 1 (no metric at all). Ties on the tuning score go to the current default (α = 4, k = 15, window = 8),
 then to the α nearest 4.
 
-    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/urban_camvid_folds.py
+    OMP_NUM_THREADS=1 python -m benchmarks.urban.camvid_folds
 """
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
+import argparse
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from urban_common import camvid_slots, fmt_pct, write_results  # noqa: E402
-
-from mapping.config import UrbanConfig  # noqa: E402
-from mapping.urban.descriptors import descriptors  # noqa: E402
-from mapping.urban.evaluation import per_area_accuracy  # noqa: E402
-from mapping.urban.pipeline import cluster_descriptors  # noqa: E402
+from benchmarks.urban.common import camvid_slots, fmt_pct, write_results
+from mapping.config import UrbanConfig
+from mapping.urban.descriptors import descriptors
+from mapping.urban.evaluation import per_area_accuracy
+from mapping.urban.pipeline import cluster_descriptors
 
 ALPHAS = (2.0, 3.0, 4.0, 6.0, 8.0)
 GRAPHS = ((15, 8), (30, 16))
@@ -149,4 +146,6 @@ def main() -> None:
 
 
 if __name__ == "__main__":
+    # No options: --help prints what the benchmark does and writes.
+    argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter).parse_args()
     main()

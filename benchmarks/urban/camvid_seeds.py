@@ -20,29 +20,25 @@
 
 Labels are used only to score; nothing here sets a default.
 
-    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/urban_camvid_seeds.py [--blocks 20]
+    OMP_NUM_THREADS=1 python -m benchmarks.urban.camvid_seeds [--blocks 20]
 """
 
 from __future__ import annotations
 
 import argparse
-import sys
 from collections import Counter
 from collections.abc import Callable
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from urban_common import camvid_slots, fmt_pct, write_results  # noqa: E402
-
-import mapping.urban.communities as communities  # noqa: E402
-from mapping.config import UrbanConfig  # noqa: E402
-from mapping.urban.descriptors import descriptors  # noqa: E402
-from mapping.urban.evaluation import per_area_accuracy  # noqa: E402
-from mapping.urban.pipeline import cluster_descriptors, communities_of_graph  # noqa: E402
-from mapping.urban.similarity import pairwise, prepare  # noqa: E402
-from mapping.urban.similarity_graph import SimilarityGraph, build_graph, revisit_edges  # noqa: E402
+import mapping.urban.communities as communities
+from benchmarks.urban.common import camvid_slots, fmt_pct, write_results
+from mapping.config import UrbanConfig
+from mapping.urban.descriptors import descriptors
+from mapping.urban.evaluation import per_area_accuracy
+from mapping.urban.pipeline import cluster_descriptors, communities_of_graph
+from mapping.urban.similarity import pairwise, prepare
+from mapping.urban.similarity_graph import SimilarityGraph, build_graph, revisit_edges
 
 PAIRS = ((0, 1), (2, 3), (0, 2), (1, 3), (0, 3), (1, 2))
 WHOLE = (0, 1, 2, 3)

@@ -13,26 +13,23 @@ held-out labels: two folds of two CamVid sequences each (the route's frames of t
 route order); the setting best on one fold is scored on the other fold and on the whole route.
 The "own-sequence kNN" column is urban_camvid.py's ceiling diagnostic on the smoothed descriptors.
 
-    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/urban_camvid_smoothing.py
+    OMP_NUM_THREADS=1 python -m benchmarks.urban.camvid_smoothing
 """
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
+import argparse
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from urban_camvid import cross_half_knn, halves  # noqa: E402
-from urban_common import fmt_pct, load_camvid_route, write_results  # noqa: E402
-
-from mapping.config import UrbanConfig  # noqa: E402
-from mapping.urban.descriptors import descriptors, smooth_along_route  # noqa: E402
-from mapping.urban.evaluation import per_area_accuracy  # noqa: E402
-from mapping.urban.features import route_slots  # noqa: E402
-from mapping.urban.pipeline import cluster_descriptors  # noqa: E402
-from mapping.urban.similarity import prepare  # noqa: E402
+from benchmarks.urban.camvid import cross_half_knn, halves
+from benchmarks.urban.common import fmt_pct, load_camvid_route, write_results
+from mapping.config import UrbanConfig
+from mapping.urban.descriptors import descriptors, smooth_along_route
+from mapping.urban.evaluation import per_area_accuracy
+from mapping.urban.features import route_slots
+from mapping.urban.pipeline import cluster_descriptors
+from mapping.urban.similarity import prepare
 
 
 def score(d0: np.ndarray, truth: np.ndarray, cfg: UrbanConfig, w: int, exclude: int, k: int, algo: str) -> tuple[float, int]:
@@ -104,4 +101,6 @@ def main() -> None:
 
 
 if __name__ == "__main__":
+    # No options: --help prints what the benchmark does and writes.
+    argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter).parse_args()
     main()

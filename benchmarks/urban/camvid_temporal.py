@@ -10,26 +10,24 @@ A. Every α × rule on the whole route (optimistic: this is where the idea was f
 B. α chosen without the held-out labels: on two CamVid sequences (their frames in route order, Leiden,
    revisit rule), scored on the other two and on the whole route, both ways (as urban_camvid_smoothing.py).
 
-    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/urban_camvid_temporal.py
+    OMP_NUM_THREADS=1 python -m benchmarks.urban.camvid_temporal
 """
 
 from __future__ import annotations
 
-import sys
+import argparse
 import tempfile
 from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from urban_common import fmt_pct, load_camvid_route, write_results  # noqa: E402
-
-from mapping.config import UrbanConfig  # noqa: E402
-from mapping.urban.descriptors import descriptors  # noqa: E402
-from mapping.urban.evaluation import per_area_accuracy  # noqa: E402
-from mapping.urban.features import route_slots  # noqa: E402
-from mapping.urban.pipeline import cluster_descriptors  # noqa: E402
-from mapping.urban.route import read_route  # noqa: E402
+from benchmarks.urban.common import fmt_pct, load_camvid_route, write_results
+from mapping.config import UrbanConfig
+from mapping.urban.descriptors import descriptors
+from mapping.urban.evaluation import per_area_accuracy
+from mapping.urban.features import route_slots
+from mapping.urban.pipeline import cluster_descriptors
+from mapping.urban.route import read_route
 
 ALPHAS = (1.0, 2.0, 3.0, 4.0, 6.0, 8.0)
 RULES = ("modularity", "revisit_modularity")
@@ -114,4 +112,6 @@ def main() -> None:
 
 
 if __name__ == "__main__":
+    # No options: --help prints what the benchmark does and writes.
+    argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter).parse_args()
     main()

@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parents[1]
-RESULTS = REPO / "benchmarks" / "results"
-DATA = REPO.parent / "shared" / "data"
+from benchmarks import provenance
+from benchmarks.data import data_root
+
+RESULTS = provenance.RESULTS
+DATA = data_root()
+
 
 def camvid_route(out: Path, *, data: Path = DATA / "camvid_segnet") -> Path:
     """The interleaved-halves CamVid route (see mapping.urban.camvid)."""
@@ -46,9 +48,9 @@ def camvid_slots():  # type: ignore[no-untyped-def]
 
 
 def write_results(name: str, payload: dict[str, object], table: str) -> None:
-    RESULTS.mkdir(parents=True, exist_ok=True)
-    (RESULTS / f"{name}.json").write_text(json.dumps(payload, indent=1, default=float) + "\n")
-    (RESULTS / f"{name}.md").write_text(table)
+    """``results/<name>.json`` and ``results/<name>.md``, each with its provenance (command, commit, date)."""
+    provenance.write_results(RESULTS / f"{name}.json", payload)
+    provenance.write_results(RESULTS / f"{name}.md", table)
 
 
 def fmt_pct(x: float | None) -> str:

@@ -1,6 +1,6 @@
 """City-scale community clustering through the engine: 10^6 synthetic descriptors on a 2-worker Dask cluster.
 
-    .venv/bin/python benchmarks/urban_million.py [--frames 1000000] [--dim 64] [--workers 2]
+    python -m benchmarks.urban.million [--frames 1000000] [--dim 64] [--workers 2]
 
 Synthetic set: a drive through ``areas`` districts, each visited several times in runs of 200 frames; a frame
 is its district's centre plus its street's offset plus noise (non-negative, like D_v). Stages: the candidate
@@ -13,24 +13,22 @@ Writes benchmarks/results/urban_million.{json,md}.
 from __future__ import annotations
 
 import argparse
-import json
 import resource
-import sys
 import threading
 import time
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from benchmarks.provenance import write_results
+from mapping.batch.communities import blocked_knn_graph
+from mapping.batch.engine import engine_client
+from mapping.config import DistributedConfig
+from mapping.urban.communities import best_partition
+from mapping.urban.evaluation import per_area_accuracy
+from mapping.urban.similarity import prepare
 
-from mapping.batch.communities import blocked_knn_graph  # noqa: E402
-from mapping.batch.engine import engine_client  # noqa: E402
-from mapping.config import DistributedConfig  # noqa: E402
-from mapping.urban.communities import best_partition  # noqa: E402
-from mapping.urban.evaluation import per_area_accuracy  # noqa: E402
-from mapping.urban.similarity import prepare  # noqa: E402
+ROOT = Path(__file__).resolve().parents[2]
 
 RESULTS = ROOT / "benchmarks" / "results"
 
@@ -111,7 +109,7 @@ def main() -> None:
         "communities": part.n_communities, "modularity": round(part.modularity, 4), "accuracy": acc,
     }  # fmt: skip
     RESULTS.mkdir(parents=True, exist_ok=True)
-    (RESULTS / f"{args.out}.json").write_text(json.dumps(result, indent=2) + "\n")
+    write_results(RESULTS / f"{args.out}.json", result, indent=2)
     md = [
         f"# Community clustering of {args.frames:,} synthetic frames (d={args.dim}) on {args.workers} Dask workers",
         "",
@@ -125,7 +123,7 @@ def main() -> None:
         f"peak RSS per worker {peaks} GiB, client {result['client_peak_rss_gib']} GiB.",
         f"Mean per-area accuracy against the synthetic districts: {acc['mean_per_area']} ({args.areas} districts).",
     ]
-    (RESULTS / f"{args.out}.md").write_text("\n".join(md) + "\n")
+    write_results(RESULTS / f"{args.out}.md", "\n".join(md) + "\n")
     print("\n".join(md))
 
 

@@ -6,7 +6,7 @@
 The large sets are long drives re-assembled from the route's per-frame entity slots: random
 stretches of 100-200 frames of a random area, centroids jittered by 0.3 m and 5 % of entities dropped.
 
-    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/urban_speed.py [--quick] [--repeats 3]   # quick: (a) once, (b), 10k
+    OMP_NUM_THREADS=1 python -m benchmarks.urban.speed [--quick] [--repeats 3]   # quick: (a) once, (b), 10k
 
 The machine is shared: wall times are inflated by other jobs (load average recorded). The "CPU s"
 column of the 1-worker row is the extraction's own CPU time, which contention inflates much less;
@@ -17,22 +17,18 @@ from __future__ import annotations
 
 import argparse
 import os
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from urban_accuracy import get_route  # noqa: E402
-from urban_common import fmt_pct, write_results  # noqa: E402
-
-from mapping.config import UrbanConfig  # noqa: E402
-from mapping.urban.descriptors import SlotFeatures, descriptors  # noqa: E402
-from mapping.urban.evaluation import per_area_accuracy  # noqa: E402
-from mapping.urban.features import route_slots  # noqa: E402
-from mapping.urban.pipeline import cluster_descriptors, run_communities  # noqa: E402
-from mapping.urban.route import read_route  # noqa: E402
+from benchmarks.urban.accuracy import get_route
+from benchmarks.urban.common import fmt_pct, write_results
+from mapping.config import UrbanConfig
+from mapping.urban.descriptors import SlotFeatures, descriptors
+from mapping.urban.evaluation import per_area_accuracy
+from mapping.urban.features import route_slots
+from mapping.urban.pipeline import cluster_descriptors, run_communities
+from mapping.urban.route import read_route
 
 
 def long_drive(slots: SlotFeatures, truth: np.ndarray, n: int, rng: np.random.Generator) -> tuple[SlotFeatures, np.ndarray]:

@@ -1,0 +1,1 @@
+"""Benchmarks of narration: the parser, grounding and the fits of its parameters."""

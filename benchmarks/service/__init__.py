@@ -1,0 +1,1 @@
+"""Benchmarks of the web service and its viewer under load."""

@@ -1,0 +1,1 @@
+"""Benchmarks of urban semantic communities (synthetic drives, CamVid, a million frames)."""

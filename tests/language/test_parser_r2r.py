@@ -2,24 +2,14 @@
 
 from __future__ import annotations
 
-import importlib.util
 from pathlib import Path
 
+from benchmarks.language import parser_r2r
 from mapping.language import parse_utterance
-
-BENCH = Path(__file__).resolve().parents[2] / "benchmarks" / "parser_r2r.py"
-
-
-def _bench():  # type: ignore[no-untyped-def]
-    spec = importlib.util.spec_from_file_location("parser_r2r", BENCH)
-    assert spec and spec.loader
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
 
 
 def test_r2r_no_crash_and_annotated_precision_recall(shared_data: Path) -> None:
-    bench = _bench()
+    bench = parser_r2r
     sents = bench.sentences(shared_data / "r2r_instructions" / "R2R_val_seen.json")
     unparsed = 0
     for *_, s in sents:
@@ -39,7 +29,7 @@ def test_r2r_no_crash_and_annotated_precision_recall(shared_data: Path) -> None:
 
 
 def test_match_counts_heads_and_relations() -> None:
-    bench = _bench()
+    bench = parser_r2r
     gold = [("robot", "past", ["table"]), ("door", "left_of", ["robot"])]
     assert bench.match([("robot", "past", ["round table"])], gold) == 1
     assert bench.match([("robot", "near", ["table"])], gold) == 0

@@ -50,7 +50,10 @@ def stamp_markdown(text: str, prov: dict[str, str]) -> str:
     line = f"_Made by `{prov['command']}` at commit `{prov['commit']}` on {prov['date']}._"
     lines = text.splitlines()
     at = 1 if lines and lines[0].startswith("# ") else 0
-    return "\n".join([*lines[:at], "", line, "", *lines[at:]]).lstrip("\n").rstrip("\n") + "\n"
+    rest = lines[at:]
+    while rest and not rest[0].strip():
+        rest = rest[1:]
+    return "\n".join([*lines[:at], *([""] if at else []), line, "", *rest]).rstrip("\n") + "\n"
 
 
 def write_results(path: Path, payload: Any, argv: list[str] | None = None, *, indent: int = 1) -> Path:

@@ -2,7 +2,7 @@
 
     OMP_NUM_THREADS=1 python -m benchmarks.mapping.slam_relations [--only intel,aces] [--particles 10]
         [--similarity points --alpha 50 --out benchmarks/results/mapping_relations_points]
-        [--set topology.FIELD=VALUE --out PATH]   (as mapping_quality.py's --set)
+        [--set topology.FIELD=VALUE --out PATH]   (as benchmarks/mapping/quality.py's --set)
 
 Reads ``$SEMMAP_DATA`` or ``../shared/data`` (carmen_slam_benchmark: the intel, aces, fr079 and fr-clinic
 bags and the MIT CSAIL CARMEN log with their relation files), maps each with ``semmap``'s filter

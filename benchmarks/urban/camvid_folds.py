@@ -1,6 +1,6 @@
-"""Leave-sequences-out choice of the graph settings on the CamVid route (more folds than urban_camvid_temporal.py).
+"""Leave-sequences-out choice of the graph settings on the CamVid route (more folds than benchmarks/urban/camvid_temporal.py).
 
-urban_camvid_temporal.py chose the route-edge weight α on one split of the four sequences (0-1 | 2-3). Here
+benchmarks/urban/camvid_temporal.py chose the route-edge weight α on one split of the four sequences (0-1 | 2-3). Here
 every choice is repeated over more folds, each choosing without the held-out sequences' labels:
 
 - **pair folds**: the 3 ways to split the 4 sequences into two pairs, both directions (6 folds); a setting is

@@ -8,7 +8,7 @@
    communities, the kept partition's revisit modularity — the rule's label-free objective).
 2. **Leiden vs Louvain modularity**: at every swept γ, the best modularity at γ over 20 seeds (the
    optimiser's objective) and the revisit modularity of that partition (the rule's), with its accuracy.
-3. **Variants under the fold protocol of urban_camvid_folds.py** (choose a parameter on the tuning
+3. **Variants under the fold protocol of benchmarks/urban/camvid_folds.py** (choose a parameter on the tuning
    sequences' sub-route, score the held-out ones; 6 pair folds and leave-one-sequence-out), Case 2 flat ground:
    - per-frame consensus over the seed runs as the partition (runs aligned to the max-modularity one by
      Hungarian overlap, each frame takes its majority community) instead of the max-modularity run;

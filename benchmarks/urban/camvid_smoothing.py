@@ -6,12 +6,12 @@
     more than E frames away in time (the temporal window still links the route), so that kNN
     edges have to go to another visit rather than to the frame's own neighbours.
 
-Case 2 + L2 on flat-ground centroids (the best setting of urban_camvid.py), γ chosen by the
+Case 2 + L2 on flat-ground centroids (the best setting of benchmarks/urban/camvid.py), γ chosen by the
 library's label-free sweep rule (maximum plain modularity). Part A scores every setting on the
 evaluation route itself (so its best row is optimistic). Part B chooses (w, E, k) without the
 held-out labels: two folds of two CamVid sequences each (the route's frames of those sequences, in
 route order); the setting best on one fold is scored on the other fold and on the whole route.
-The "own-sequence kNN" column is urban_camvid.py's ceiling diagnostic on the smoothed descriptors.
+The "own-sequence kNN" column is benchmarks/urban/camvid.py's ceiling diagnostic on the smoothed descriptors.
 
     OMP_NUM_THREADS=1 python -m benchmarks.urban.camvid_smoothing
 """
@@ -73,7 +73,7 @@ def main() -> None:
     route, truth = loaded
     half = halves(truth)
     # The paper's sweep rule on the plain graph (the defaults when these results were taken; with today's
-    # defaults, α = 4 and the revisit rule, see urban_camvid_temporal.py, smoothing lowers the score: 73.8 %).
+    # defaults, α = 4 and the revisit rule, see benchmarks/urban/camvid_temporal.py, smoothing lowers the score: 73.8 %).
     cfg = UrbanConfig(monocular="flat_ground", resolution_rule="modularity")
     d0 = descriptors(route_slots(route, cfg=cfg), case="case2")
     rows: list[dict[str, object]] = []

@@ -6,9 +6,9 @@ beyond the window only (``resolution_rule="revisit_modularity"``). Case 2 + L2 o
 Case 1 (no metric at all), no smoothing, default k = 15 and window = 8.
 
 A. Every α × rule on the whole route (optimistic: this is where the idea was found), with the synthetic
-   drives of urban_accuracy.py at the same settings (they must stay ≥ 90 %).
+   drives of benchmarks/urban/accuracy.py at the same settings (they must stay ≥ 90 %).
 B. α chosen without the held-out labels: on two CamVid sequences (their frames in route order, Leiden,
-   revisit rule), scored on the other two and on the whole route, both ways (as urban_camvid_smoothing.py).
+   revisit rule), scored on the other two and on the whole route, both ways (as benchmarks/urban/camvid_smoothing.py).
 
     OMP_NUM_THREADS=1 python -m benchmarks.urban.camvid_temporal
 """
@@ -40,7 +40,7 @@ def score(desc: np.ndarray, truth: np.ndarray, cfg: UrbanConfig) -> tuple[float,
 
 
 def synthetic_drives() -> list[tuple[np.ndarray, np.ndarray]]:
-    """(truth, Case 2 D_v) of the cached urban_accuracy.py drives (run it once to create them)."""
+    """(truth, Case 2 D_v) of the cached benchmarks/urban/accuracy.py drives (run it once to create them)."""
     out = []
     for root in SYNTHETIC:
         if (root / "route.json").is_file():
@@ -61,7 +61,7 @@ def main() -> None:
     d_c1 = descriptors(route_slots(route, cfg=ip), case="case1")
     syn = synthetic_drives()
     lines = ["# CamVid route: temporal-edge weight α and the revisit rule (no smoothing, k = 15, window = 8)", "",
-             f"{len(truth)} frames, 4 areas, halves interleaved. Synthetic: {len(syn)} drives of urban_accuracy.py "
+             f"{len(truth)} frames, 4 areas, halves interleaved. Synthetic: {len(syn)} drives of benchmarks/urban/accuracy.py "
              "(Case 2, L2, Leiden).", "",
              "## A. Every α × rule on the whole route (optimistic: the idea was found here)", "",
              "| α | γ rule | Case 2 flat ground, Leiden | Louvain | Case 1, Leiden | Louvain | synthetic (per drive) |",

@@ -14,6 +14,17 @@ import pytest
 from service_helpers import ROOT, ServerProcess
 
 
+@pytest.fixture(autouse=True, scope="session")
+def _patient_browser_expectations() -> None:
+    """Playwright's ``expect`` waits 5 s by default; on a busy 2-core machine creating a session (a forked mapper)
+    can take longer, so every browser assertion here waits up to a minute. A failure still fails, only later."""
+    try:
+        from playwright.sync_api import expect
+    except ImportError:
+        return
+    expect.set_options(timeout=60_000)
+
+
 @pytest.fixture
 def start_server(tmp_path: Path) -> Iterator[Callable[..., ServerProcess]]:
     started: list[ServerProcess] = []

@@ -66,6 +66,15 @@ def _round_requests(events) -> tuple[SharedEvidence, list[MatchRequest]]:
 
 def test_a_round_equals_the_matches_asked_one_at_a_time(revisit_events) -> None:
     evidence, requests = _round_requests(revisit_events)
+    # Both verdicts by construction, not by the CPU's rounding: the last region against itself from the
+    # identity guess (every probe point lies on the reference), and against the first stretch from a guess
+    # 100 m off (the ±2 m search and the 0.5 m ICP gate cannot reach it: no point within COVER_DISTANCE).
+    last = requests[0]
+    far = last.est.copy()
+    far[last.cur, :2] += 100.0
+    requests += [
+        MatchRequest(last.cur, last.cur, last.est, last.window), MatchRequest(last.cur, last.ref, far, last.window),
+    ]  # fmt: skip
     evidence._matches.clear()
     before = match_workers.STATS["remote_jobs"]
     batch = evidence.match_regions_many(requests)
@@ -79,7 +88,10 @@ def test_a_round_equals_the_matches_asked_one_at_a_time(revisit_events) -> None:
         assert (single.result.converged, single.result.fitness, single.result.reason) == (
             got.result.converged, got.result.fitness, got.result.reason,
         )  # fmt: skip
-    assert any(m.result.converged for m in batch) and not all(m.result.converged for m in batch)
+    itself, no_overlap = batch[-2:]
+    assert itself.result.converged, itself.result.reason
+    assert not no_overlap.result.converged
+    assert "only 0.00 of the cloud over the other region" in no_overlap.result.reason
 
 
 def test_a_dead_worker_hands_its_job_back_with_a_warning(revisit_events, monkeypatch) -> None:

@@ -3,13 +3,24 @@
 from __future__ import annotations
 
 import os
+from importlib import resources
 from pathlib import Path
 from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-#: The browser page's files (``web/`` at the repository root, beside ``server/``).
-DEFAULT_WEB_DIR = Path(__file__).resolve().parent.parent / "web"
+
+def _web_dir() -> Path:
+    """The browser page's files: ``server/web/`` of an installed wheel (setup.py copies them in at build), else
+    ``web/`` at the repository root, beside ``server/`` (a checkout or an editable install: the source)."""
+    packaged = resources.files("server") / "web"
+    if packaged.is_dir():
+        return Path(str(packaged))
+    return Path(__file__).resolve().parent.parent / "web"
+
+
+#: Where ``GET /`` and ``GET /static/*`` read the page from (``Settings.web_dir``'s default).
+DEFAULT_WEB_DIR = _web_dir()
 
 
 class Settings(BaseModel):

@@ -207,7 +207,10 @@ class UrbanConfig(_Section):
     graph: Literal["dense", "knn"] = "knn"
     knn: int = Field(15, ge=1, description="nearest neighbours per frame in descriptor space")
     temporal_window: int = Field(8, ge=0, description="each frame linked to the next this many frames")
-    exact_knn_max_frames: int = Field(20000, ge=1, description="above this the kNN uses a faiss IVF index")
+    exact_knn_max_frames: int = Field(
+        20000, ge=1, description="above this the kNN searches among 5,000 keyframes (one process) or in a faiss "
+        "IVF index (mapping.batch.communities, the extra semmap[faiss])",
+    )
     knn_exclude: int = Field(
         0, ge=0, description="frames; kNN neighbours only beyond ±this many frames in time, so kNN edges reach "
         "other visits (not in the paper; 0 = any frame)"

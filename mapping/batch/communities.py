@@ -23,7 +23,7 @@ import numpy as np
 
 from mapping.config import UrbanConfig
 from mapping.urban.similarity import SimilarityName, prepare
-from mapping.urban.similarity_graph import SimilarityGraph, assemble_knn_graph
+from mapping.urban.similarity_graph import SimilarityGraph, assemble_knn_graph, import_faiss
 
 Client = Any  # distributed.Client; imported lazily so `import mapping.batch` stays light
 NPROBE = 12  # as mapping.urban.similarity_graph
@@ -43,7 +43,7 @@ def _exact_block(u: np.ndarray, start: int, stop: int, kc: int) -> np.ndarray:
 
 def _ivf_block(index_bytes: np.ndarray, u: np.ndarray, start: int, stop: int, kc: int, nprobe: int) -> np.ndarray:
     """Top-``kc`` IVF candidates of rows ``start:stop``; the query itself dropped, short rows padded with self."""
-    import faiss
+    faiss = import_faiss()
 
     index = faiss.deserialize_index(index_bytes)
     index.nprobe = min(nprobe, index.nlist)
@@ -59,7 +59,7 @@ def _ivf_block(index_bytes: np.ndarray, u: np.ndarray, start: int, stop: int, kc
 
 def _train_ivf(u: np.ndarray, seed: int) -> np.ndarray:
     """The IVF index of :mod:`mapping.urban.similarity_graph` (√N lists, seeded sample), serialised."""
-    import faiss
+    faiss = import_faiss()
 
     n, d = u.shape
     nlist = max(1, int(np.sqrt(n)))

@@ -19,7 +19,7 @@ vectors (exactly the L2-score order for ``l2``; a close proxy for ``sad`` and ``
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import igraph as ig
 import numpy as np
@@ -78,8 +78,19 @@ def _exact_candidates(u: np.ndarray, kc: int, block: int = 2048, stride: int = 1
     return out
 
 
+def import_faiss() -> Any:
+    """The faiss module, an optional extra (``semmap[faiss]``): only the IVF searches use it (``large="faiss"``
+    here, and the distributed graph above ``exact_max`` frames in :mod:`mapping.batch.communities`)."""
+    try:
+        import faiss
+    except ModuleNotFoundError:
+        msg = "faiss: the IVF neighbour search needs faiss-cpu (pip install 'semmap[faiss]')"
+        raise ModuleNotFoundError(msg) from None
+    return faiss
+
+
 def _faiss_candidates(u: np.ndarray, kc: int, *, seed: int, nprobe: int = 12) -> np.ndarray:
-    import faiss
+    faiss = import_faiss()
 
     n, d = u.shape
     nlist = max(1, int(np.sqrt(n)))

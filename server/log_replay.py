@@ -9,6 +9,7 @@ start one second after the session's last event, since events must not go back i
 
 from __future__ import annotations
 
+import bisect
 import json
 import math
 from pathlib import Path
@@ -81,6 +82,40 @@ def _check_withdrawals(live: LiveSession, batch: list[tuple[str, str]], label: s
         raise SemmapError(f"{label}: event {first + bad[0] + 1}: utterance: {bad[1]}")
 
 
+class _MappedProgress:
+    """The job's progress: the share of the log's events the session's *mapper* has applied, not only stored.
+
+    Each stored batch leaves a mark (the session's ``next_seq`` after it, the log's events through it); the
+    progress is the last mark at or below ``LiveSession.applied``. Events stored by an earlier run of the job
+    (a resumed replay) lie below the session's ``next_seq`` when this run starts."""
+
+    def __init__(self, ctx: JobContext, live: LiveSession, total: int, stored_before: int) -> None:
+        self._ctx, self._live, self._total = ctx, live, max(total, 1)
+        self._seqs, self._events = [live.next_seq], [stored_before]
+        self._reported = -1.0
+
+    def stored(self, first_seq: int, records: int, events: int) -> None:
+        """A batch of ``records`` stored from ``first_seq`` on, the log's first ``events`` events in by then."""
+        self._seqs.append(first_seq + records)
+        self._events.append(events)
+        self.report()
+
+    def report(self) -> None:
+        at = bisect.bisect_right(self._seqs, self._live.applied) - 1
+        fraction = self._events[at] / self._total if at >= 0 else 0.0
+        if fraction != self._reported:
+            self._ctx.progress(fraction)
+            self._reported = fraction
+
+    def wait_mapped(self, registry: SessionRegistry) -> None:
+        """Until the mapper has applied every stored record (the job is ``done`` only then); cancellable."""
+        while not self._live.wait(self._seqs[-1], timeout=0.5):
+            self._ctx.check_cancel()
+            _still_there(registry, self._live)
+            self.report()
+        self.report()
+
+
 def _replay(ctx: JobContext, live: LiveSession, registry: SessionRegistry, source: Path, label: str) -> dict[str, object]:
     """Append the events of ``source`` (a tour folder or a log file) after ``ctx.row.offset`` in batches."""
     row = ctx.row
@@ -98,7 +133,9 @@ def _replay(ctx: JobContext, live: LiveSession, registry: SessionRegistry, sourc
         params = {**row.params, "time_shift": shift, "utterance_offset": base}
         registry.store.update_job(ctx.id, params=json.dumps(params))
     offset = row.offset
+    progress = _MappedProgress(ctx, live, total, min(offset, total))
     if offset > total:  # the finish record is already in
+        progress.wait_mapped(registry)
         return {"session": live.row.id, "events": total}
     # A paced replay (``speed`` tour seconds per wall second) lets a viewer watch the tour unfold.
     speed = float(row.params.get("speed") or 0.0)
@@ -126,15 +163,16 @@ def _replay(ctx: JobContext, live: LiveSession, registry: SessionRegistry, sourc
             _still_there(registry, live)
             with live.append_lock:
                 _check_withdrawals(live, batch, label, i + 1 - len(batch))
-                live.append(batch, job=(ctx.id, i + 1))
+                first = live.append(batch, job=(ctx.id, i + 1))
+            progress.stored(first, len(batch), i + 1)
             batch = []
-            ctx.progress((i + 1) / max(total, 1))
             if _TEST_DELAY:
                 time.sleep(_TEST_DELAY)
     ctx.check_cancel()
     _still_there(registry, live)
     with live.append_lock:
         _check_withdrawals(live, batch, label, total - len(batch))
-        live.append([*batch, (FINISH, "{}")], job=(ctx.id, total + 1))
-    ctx.progress(1.0)
+        first = live.append([*batch, (FINISH, "{}")], job=(ctx.id, total + 1))
+    progress.stored(first, len(batch) + 1, total)
+    progress.wait_mapped(registry)
     return {"session": live.row.id, "events": total, "time_shift": shift, "source": label}

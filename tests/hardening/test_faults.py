@@ -18,6 +18,7 @@ import threading
 import time
 from pathlib import Path
 
+import httpx
 import numpy as np
 import pytest
 
@@ -43,30 +44,39 @@ def test_kill9_with_a_batch_in_flight_keeps_every_acknowledged_event(tmp_path: P
     sid = c.post("/api/sessions", json={"particles": 3, "seed": 0}).json()["id"]
     acked = [0]
     sent = [0]
-    stop = threading.Event()
+    killed = threading.Event()
+    errors: list[BaseException] = []  # the poster's failures, re-raised here: an assert in a thread fails nothing
 
     def post() -> None:
-        with first.client() as cc:
-            i = 0
-            while not stop.is_set() and i < len(tour_records):
-                sent[0] = i + 20
-                try:
-                    r = cc.post(f"/api/sessions/{sid}/events", json={"seq": i, "events": tour_records[i : i + 20]})
-                except Exception:  # the server died under this request: not acknowledged
-                    return
-                assert r.status_code == 200, r.text
-                i = acked[0] = r.json()["next_seq"]
+        try:
+            with first.client() as cc:
+                i = 0
+                while not killed.is_set() and i < len(tour_records):
+                    sent[0] = i + 20
+                    try:
+                        r = cc.post(f"/api/sessions/{sid}/events", json={"seq": i, "events": tour_records[i : i + 20]})
+                    except httpx.TransportError:
+                        if killed.is_set():
+                            return  # the server died under this request: not acknowledged
+                        raise
+                    assert r.status_code == 200, r.text
+                    i = acked[0] = r.json()["next_seq"]
+        except BaseException as exc:
+            errors.append(exc)
 
     poster = threading.Thread(target=post)
     poster.start()
-    deadline = time.monotonic() + 60
-    while acked[0] < 200:
-        assert time.monotonic() < deadline and poster.is_alive()
+    deadline = time.monotonic() + 120
+    while acked[0] < 200 and not errors:
+        assert time.monotonic() < deadline and poster.is_alive(), "the poster stopped before 200 acknowledged events"
         time.sleep(0.01)
+    killed.set()  # before the kill, so that the poster's next transport error is the expected one
     first.kill9()  # at an arbitrary moment of the stream, most likely mid-request
-    stop.set()
-    poster.join(timeout=30)
+    poster.join(timeout=60)
     first.stop()
+    if errors:
+        raise errors[0]
+    assert not poster.is_alive(), "the poster did not end after the kill"
     second = ServerProcess(data)
     try:
         got = second.client().get(f"/api/sessions/{sid}").json()["events"]

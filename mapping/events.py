@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from mapping.errors import InputError
+from mapping.io.limits import MAX_RANGES_PER_SCAN, MAX_T, MAX_UTTERANCE_CHARS, MIN_T
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 
@@ -26,6 +27,14 @@ class _Event(BaseModel):
     t: Finite
     #: Where the event came from (``file:line``), for error messages; never serialised.
     where: str | None = Field(default=None, exclude=True, repr=False)
+
+    @field_validator("t")
+    @classmethod
+    def _t_in_range(cls, v: float) -> float:
+        # A corrupt stamp past the bound would make every later event "go back in time" (docs/io.md, Limits).
+        if not MIN_T <= v <= MAX_T:
+            raise ValueError(f"{v!r} is outside {MIN_T:g}..{MAX_T:.0f} (seconds, at most 2200-01-01 in Unix time)")
+        return v
 
     def to_record(self) -> dict[str, Any]:
         """The event as one JSON-ready tour-log line."""
@@ -60,6 +69,9 @@ class ScanEvent(_Event):
     @field_validator("ranges", mode="before")
     @classmethod
     def _ranges_to_array(cls, v: Any) -> NDArray[np.float64]:
+        n = v.size if isinstance(v, np.ndarray) else len(v) if isinstance(v, (list, tuple)) else 0
+        if n > MAX_RANGES_PER_SCAN:
+            raise ValueError(f"{n} ranges, more than {MAX_RANGES_PER_SCAN} per scan")
         if isinstance(v, np.ndarray):
             arr = v.astype(np.float64, copy=False).ravel()
         else:
@@ -165,7 +177,7 @@ class UtteranceEvent(_Event):
     """One typed narration from the guide."""
 
     type: Literal["utterance"] = "utterance"
-    text: Annotated[str, Field(min_length=1)]
+    text: Annotated[str, Field(min_length=1, max_length=MAX_UTTERANCE_CHARS)]
 
 
 class WithdrawEvent(_Event):

@@ -6,6 +6,8 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from mapping.io.limits import MAX_UTTERANCE_CHARS
+
 SQLITE_MAX_INT = 2**63 - 1  # SQLite stores INTEGER as 8-byte signed; larger ints cannot be kept
 
 
@@ -50,7 +52,7 @@ class EventsAccepted(BaseModel):
 
 
 class UtteranceIn(_Body):
-    text: str = Field(min_length=1, max_length=2000)
+    text: str = Field(min_length=1, max_length=MAX_UTTERANCE_CHARS)
     t: float | None = Field(None, allow_inf_nan=False, description="default: the latest event's time")
 
 

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import gzip
 import math
+import re
 import zlib
 from collections.abc import Iterator
 from pathlib import Path
@@ -42,6 +43,7 @@ from pydantic import ValidationError
 from mapping.errors import InputError, raise_or_collect
 from mapping.events import AnyEvent, OdometryEvent, ScanEvent, input_error_from_validation
 from mapping.geometry import between, compose, inverse
+from mapping.io.limits import bounded_lines
 
 PoseSource = Literal["odom", "flaser"]
 
@@ -153,13 +155,16 @@ def read_carmen(
     offset = [0.0, 0.0, 0.0]
     lineno = 0
     pending: InputError | None = None
+    shape = _Shape()
+    n_errors = len(errors) if errors is not None else 0
     try:
         with _open_text(p) as fh:
-            for lineno, text in enumerate(fh, start=1):
+            for lineno, text in bounded_lines(fh, where=where, errors=errors):
                 tokens = text.split()
                 if not tokens or tokens[0].startswith("#"):
                     continue
                 kind = tokens[0]
+                shape.see(lineno, text, kind)
                 try:
                     ln = _Line(tokens, where, lineno)
                     if kind == "FLASER":
@@ -171,6 +176,7 @@ def read_carmen(
                         x, y, th = (ln.num(1 + k, f) for k, f in enumerate(_ODOM_FIELDS[:3]))
                         t = ln.num(7, "ipc_timestamp")
                         odom_lines.append((t, lineno, _odom(t, (x, y, th), where, lineno)))
+                        shape.records += 1
                         continue
                     elif kind == "PARAM" and len(tokens) >= 3 and tokens[1] in _OFFSET_PARAMS:
                         offset[_OFFSET_PARAMS[tokens[1]]] = ln.num(2, tokens[1])
@@ -185,10 +191,13 @@ def read_carmen(
                     continue
                 scans.append((scan.t, lineno, scan))
                 laser_odom.append((scan.t, lineno, _odom(scan.t, tuple(base), where, lineno)))
+                shape.records += 1
     except InputError as err:
         pending = err
     except (OSError, EOFError, zlib.error, UnicodeDecodeError) as exc:
         pending = InputError(where, lineno + 1, "", f"truncated or corrupt log ({exc})")
+    if pending is None and (errors is None or len(errors) == n_errors):
+        pending = shape.not_carmen(where)
     if pending is not None and errors is not None:
         errors.append(pending)
         pending = None
@@ -202,15 +211,60 @@ def read_carmen(
         raise pending
 
 
+_MESSAGE = re.compile(r"[A-Z][A-Z0-9_]*")
+_BINARY = re.compile(r"[^\t\n\v\f\r\x20-\x7e]")
+
+
+class _Shape:
+    """Whether a file is a CARMEN log at all: a log that yields no record and holds binary data, or holds no line
+    that looks like a CARMEN message (an upper-case name first), is refused rather than read as an empty log."""
+
+    def __init__(self) -> None:
+        self.records = 0
+        self.messages = 0
+        self.foreign: tuple[int, str] | None = None  # first line that is no CARMEN message
+        self.binary: tuple[int, int] | None = None  # first line with bytes that are not text, and its column
+
+    def see(self, line: int, text: str, kind: str) -> None:
+        if self.binary is None and (m := _BINARY.search(text)) is not None:
+            self.binary = (line, m.start() + 1)
+        if _MESSAGE.fullmatch(kind):
+            self.messages += 1
+        elif self.foreign is None:
+            self.foreign = (line, kind)
+
+    def not_carmen(self, where: str) -> InputError | None:
+        if self.records:
+            return None
+        known = "no line is a FLASER, ROBOTLASER1 or ODOM message"
+        if self.binary is not None:
+            line, col = self.binary
+            return InputError(where, line, "", f"not a CARMEN log: binary data at column {col}, and {known}")
+        if self.messages == 0 and self.foreign is not None:
+            line, kind = self.foreign
+            shown = kind if len(kind) <= 20 else kind[:17] + "..."
+            return InputError(where, line, "", f"not a CARMEN log: {known} (this line starts with {shown!r})")
+        return None
+
+
 def _odom(t: float, pose: tuple[float, ...], where: str, line: int) -> OdometryEvent:
-    return OdometryEvent(t=t, x=pose[0], y=pose[1], theta=pose[2], where=f"{where}:{line}")
+    try:
+        return OdometryEvent(t=t, x=pose[0], y=pose[1], theta=pose[2], where=f"{where}:{line}")
+    except ValidationError as exc:
+        raise _carmen_error(exc, where, line) from None
 
 
 def _scan(ln: _Line, **fields: object) -> ScanEvent:
     try:
         return ScanEvent.model_validate({**fields, "where": f"{ln.where}:{ln.line}"})
     except ValidationError as exc:
-        raise input_error_from_validation(exc, file=ln.where, line=ln.line) from None
+        raise _carmen_error(exc, ln.where, ln.line) from None
+
+
+def _carmen_error(exc: ValidationError, where: str, line: int) -> InputError:
+    """A model's error under CARMEN's field names (the event's ``t`` is the line's ``ipc_timestamp``)."""
+    err = input_error_from_validation(exc, file=where, line=line)
+    return InputError(where, line, "ipc_timestamp", err.reason) if err.field == "t" else err
 
 
 def _flaser(

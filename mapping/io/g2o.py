@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 
 from mapping.errors import InputError
 from mapping.geometry import compose
+from mapping.io.limits import bounded_lines
 
 FloatArray = NDArray[np.float64]
 
@@ -73,7 +74,7 @@ def read_g2o(path: str | Path) -> G2OGraph:
     file = str(path)
     g = G2OGraph()
     with open(path, encoding="utf-8") as fh:
-        for ln, raw in enumerate(fh, start=1):
+        for ln, raw in bounded_lines(fh, where=file):
             tok = raw.split()
             if not tok or tok[0].startswith("#"):
                 continue

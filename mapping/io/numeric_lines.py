@@ -7,6 +7,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 from mapping.errors import InputError
+from mapping.io.limits import bounded_lines
 
 
 def numeric_rows(path: Path, fields: tuple[str, ...], *, commas: bool = False) -> Iterator[tuple[int, list[float]]]:
@@ -17,7 +18,7 @@ def numeric_rows(path: Path, fields: tuple[str, ...], *, commas: bool = False) -
     """
     spec = " ".join(fields)
     with path.open() as fh:
-        for lineno, text in enumerate(fh, start=1):
+        for lineno, text in bounded_lines(fh, where=str(path)):
             s = text.strip()
             if not s or s.startswith("#"):
                 continue

@@ -107,11 +107,11 @@ def read_rosbag(
     img_dir = Path(image_dir) if image_dir is not None else None
     collected: list[tuple[float, int, AnyEvent]] = []
     pending: InputError | None = None
+    counts: dict[str, int] = {}
     try:
         with AnyReader([p], default_typestore=get_typestore(Stores.LATEST)) as reader:
             roles = _pick_connections(reader.connections, chosen, explicit, where)
             laser_poses = _LaserPoses(reader, roles)
-            counts: dict[str, int] = {}
             notes: dict[str, int] = {}
             wanted = [c for role, cs in roles.items() if role != "tf_static" for c in cs]
             role_of = {c.id: role for role, cs in roles.items() for c in cs}
@@ -136,8 +136,8 @@ def read_rosbag(
                 warnings.warn(f"{where}: {n} {note}", stacklevel=2)
     except InputError as err:
         pending = err
-    except Exception as exc:  # rosbags raises many kinds on corrupt input; all mean "bad file"
-        pending = InputError(where, 0, "", f"cannot read bag ({type(exc).__name__}: {exc})")
+    except Exception:  # rosbags raises many kinds on corrupt input; all mean "bad file", said in words below
+        pending = InputError(where, 0, "", f"cannot read bag: {_bag_problem(p, sum(counts.values()))}")
     if pending is not None and errors is not None:
         errors.append(pending)
         pending = None
@@ -146,6 +146,39 @@ def read_rosbag(
         yield rec[2]
     if pending is not None:
         raise pending
+
+
+#: The first bytes of each bag file format, and its name.
+_MAGIC = {
+    ".bag": (b"#ROSBAG V2.0\n", "a ROS1 bag (it does not start with '#ROSBAG V2.0')"),
+    ".mcap": (b"\x89MCAP0\r\n", "an MCAP file (it does not start with the MCAP magic bytes)"),
+    ".db3": (b"SQLite format 3\x00", "a ROS2 SQLite bag (it is not an SQLite database)"),
+}
+_DAMAGED = {
+    ".bag": "truncated or damaged: the index a ROS1 bag ends with is missing or unreadable (rosbag reindex rebuilds it)",
+    ".mcap": "truncated or damaged: the footer an MCAP file ends with is missing or unreadable",
+}
+
+
+def _bag_problem(path: Path, n_read: int) -> str:
+    """What is wrong with a bag the reader failed on, from the file itself (the library's exception text names
+    internals and absolute paths)."""
+    if n_read:
+        return f"damaged after {n_read} messages"
+    if path.is_dir():
+        return "the folder's metadata.yaml or one of its storage files is missing or damaged"
+    try:
+        with path.open("rb") as fh:
+            head = fh.read(16)
+    except OSError:
+        return "the file cannot be opened"
+    if not head:
+        return "the file is empty"
+    suffix = path.suffix.lower()
+    magic, kind = _MAGIC.get(suffix, (b"", ""))
+    if magic and not head.startswith(magic):
+        return f"not {kind}"
+    return _DAMAGED.get(suffix, "truncated or damaged")
 
 
 def _dot(field: str) -> str:

@@ -24,6 +24,7 @@ from pathlib import Path
 
 from mapping.errors import InputError, raise_or_collect
 from mapping.events import AnyEvent, ImageEvent, Withdrawals, event_from_record
+from mapping.io.limits import bounded_lines
 
 TOUR_FILE = "tour.jsonl"
 
@@ -108,7 +109,7 @@ def read_tour(
     last_line = 0
     withdrawals = Withdrawals()
     with file.open("rb") as fh:
-        for lineno, data in enumerate(fh, start=1):
+        for lineno, data in bounded_lines(fh, where=where, errors=errors):
             if not data.strip():
                 continue
             try:

@@ -12,6 +12,7 @@ from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from mapping.errors import InputError
+from mapping.io.limits import bounded_lines
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 
@@ -62,7 +63,7 @@ def read_truth(path: str | Path) -> Truth:
         p = p / "truth.jsonl"
     records: list[TruthRecord] = []
     with p.open() as fh:
-        for lineno, text in enumerate(fh, start=1):
+        for lineno, text in bounded_lines(fh, where=str(p)):
             if not text.strip():
                 continue
             try:

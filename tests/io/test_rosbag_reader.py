@@ -187,7 +187,10 @@ def test_truncated_bag_is_an_input_error(tmp_path: Path) -> None:
     with pytest.raises(InputError) as info:
         list(read_rosbag(cut))
     assert info.value.file == str(cut) and info.value.line == 0
-    assert str(info.value).startswith(f"{cut}: cannot read bag (")
+    assert str(info.value) == (
+        f"{cut}: cannot read bag: truncated or damaged: the index a ROS1 bag ends with is missing or unreadable "
+        "(rosbag reindex rebuilds it)"
+    )
 
 
 def test_corrupt_mcap_is_an_input_error(tmp_path: Path) -> None:
@@ -198,7 +201,9 @@ def test_corrupt_mcap_is_an_input_error(tmp_path: Path) -> None:
     bad.write_bytes(bytes(data[: len(data) // 3]))
     errors: list[InputError] = []
     list(read_rosbag(bad, errors=errors))
-    assert len(errors) == 1 and str(errors[0]).startswith(f"{bad}: cannot read bag (")
+    assert [str(e) for e in errors] == [
+        f"{bad}: cannot read bag: truncated or damaged: the footer an MCAP file ends with is missing or unreadable"
+    ]
 
 
 def test_not_a_bag(tmp_path: Path) -> None:
@@ -206,7 +211,11 @@ def test_not_a_bag(tmp_path: Path) -> None:
     p.write_bytes(b"this is not a rosbag at all\n" * 10)
     with pytest.raises(InputError) as info:
         list(read_rosbag(p))
-    assert str(info.value).startswith(f"{p}: cannot read bag (")
+    assert str(info.value) == f"{p}: cannot read bag: not a ROS1 bag (it does not start with '#ROSBAG V2.0')"
+    p.write_bytes(b"")
+    with pytest.raises(InputError) as info:
+        list(read_rosbag(p))
+    assert str(info.value) == f"{p}: cannot read bag: the file is empty"
 
 
 def test_scan_without_tf_has_zero_laser_pose(tmp_path: Path) -> None:

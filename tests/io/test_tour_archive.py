@@ -89,16 +89,24 @@ ESCAPES = [
     ("zip_absolute", "zip", {"/etc/evil": b"x"}, None, "/etc/evil: absolute path, outside the extraction folder"),
     ("zip_dotdot", "zip", {"tour/../../evil": b"x"}, None, "tour/../../evil: '..' leads outside the extraction folder"),
     ("zip_symlink_out", "zip", {}, {"tour/images/b.png": "../../../etc/passwd"},
-     "tour/images/b.png: symbolic link to '../../../etc/passwd' leads outside the extraction folder"),
+     "tour/images/b.png: is a symbolic link (to '../../../etc/passwd'); archives with links are refused"),
     ("zip_symlink_absolute", "zip", {}, {"tour/x": "/etc/passwd"},
-     "tour/x: symbolic link to absolute path '/etc/passwd' leads outside the extraction folder"),
+     "tour/x: is a symbolic link (to '/etc/passwd'); archives with links are refused"),
+    ("zip_symlink_inside", "zip", {}, {"tour/images/c.png": "a.png"},
+     "tour/images/c.png: is a symbolic link (to 'a.png'); archives with links are refused"),
     ("tar_absolute", "tar", {"/tmp/evil": b"x"}, None, "/tmp/evil: absolute path, outside the extraction folder"),
     ("tar_dotdot", "tar", {"../evil": b"x"}, None, "../evil: '..' leads outside the extraction folder"),
     ("tar_symlink_out", "tar", {}, {"tour/link": ("../../secret", tarfile.SYMTYPE)},
-     "tour/link: symbolic link to '../../secret' leads outside the extraction folder"),
+     "tour/link: is a symbolic link (to '../../secret'); archives with links are refused"),
+    ("tar_symlink_inside", "tar", {}, {"tour/images/c.png": ("a.png", tarfile.SYMTYPE)},
+     "tour/images/c.png: is a symbolic link (to 'a.png'); archives with links are refused"),
     ("tar_hardlink_out", "tar", {}, {"tour/hard": ("../secret", tarfile.LNKTYPE)},
-     "tour/hard: hard link to '../secret' leads outside the extraction folder"),
-    ("tar_device", "tar", {}, {"tour/dev": ("", tarfile.CHRTYPE)}, "tour/dev: is not a regular file, folder or link"),
+     "tour/hard: is a hard link (to '../secret'); archives with links are refused"),
+    ("tar_hardlink_inside", "tar", {}, {"tour/hard": ("tour/tour.jsonl", tarfile.LNKTYPE)},
+     "tour/hard: is a hard link (to 'tour/tour.jsonl'); archives with links are refused"),
+    ("tar_device", "tar", {}, {"tour/dev": ("", tarfile.CHRTYPE)}, "tour/dev: is not a regular file or folder"),
+    ("tar_deep", "tar", {"/".join(["d"] * 33) + "/x": b"x"}, None,
+     "/".join(["d"] * 33) + "/x: more than 32 path parts"),
 ]  # fmt: skip
 
 
@@ -119,12 +127,17 @@ def test_escaping_members_are_rejected(
     assert str(again.value) == str(info.value)
 
 
-def test_symlink_inside_archive_is_allowed(tmp_path: Path, good_members: dict[str, bytes]) -> None:
-    members = {**good_members, "tour/images/real.png": good_members["tour/images/a.png"]}
-    members.pop("tour/images/a.png")
-    z = _tar(tmp_path / "t.tgz", members, links={"tour/images/a.png": ("real.png", tarfile.SYMTYPE)})
-    events = list(open_events(z, decode_images=True))
-    assert [e.type for e in events] == ["odometry", "image", "utterance"]
+def test_duplicate_member_is_refused_and_nothing_is_overwritten(tmp_path: Path) -> None:
+    z = tmp_path / "twice.tar"
+    with tarfile.open(z, "w") as tf:
+        for data in (TOUR_LINES.encode(), b"second copy"):
+            info = tarfile.TarInfo("tour/tour.jsonl")
+            info.size = len(data)
+            tf.addfile(info, io.BytesIO(data))
+    with pytest.raises(InputError) as info:
+        extract_archive(z, tmp_path / "d")
+    assert str(info.value) == f"{z}: tour/tour.jsonl: appears twice in the archive"
+    assert (tmp_path / "d" / "tour" / "tour.jsonl").read_text() == TOUR_LINES
 
 
 def test_archive_without_tour_and_corrupt_archive(tmp_path: Path) -> None:

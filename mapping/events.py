@@ -33,7 +33,7 @@ class _Event(BaseModel):
     def _t_in_range(cls, v: float) -> float:
         # A corrupt stamp past the bound would make every later event "go back in time" (docs/io.md, Limits).
         if not MIN_T <= v <= MAX_T:
-            raise ValueError(f"{v!r} is outside {MIN_T:g}..{MAX_T:.0f} (seconds, at most 2200-01-01 in Unix time)")
+            raise ValueError(f"{v!r} is outside {MIN_T:.0f}..{MAX_T:.0f} (seconds; Unix time of 2200-01-01 at most)")
         return v
 
     def to_record(self) -> dict[str, Any]:

@@ -16,12 +16,13 @@ from mapping.errors import InputError
 #: Characters of one utterance (the ``/utterances`` route, ``utterance`` events of every reader).
 MAX_UTTERANCE_CHARS = 2000
 
-#: Latest accepted event time: 2200-01-01T00:00:00Z in Unix seconds. Logs carry either Unix stamps
-#: (CARMEN IPC stamps, ROS header stamps: about 1.0e9 to 1.8e9 today) or seconds from the tour's start;
-#: a later ``t`` is a corrupt stamp, and accepting it would put every later event "back in time".
+#: Largest accepted event time, either way: 2200-01-01T00:00:00Z in Unix seconds. Logs carry Unix stamps
+#: (CARMEN IPC stamps, ROS header stamps: about 1.0e9 to 1.8e9 today) or seconds from the tour's start, and
+#: some real logs hold a few negative ones (the Radish freiburg-079/101 "corrected" logs have ODOM stamps of
+#: -0.96 and -2.88 s), so the bound is on the magnitude. A larger ``t`` is a corrupt stamp, and accepting it
+#: would put every later event "back in time".
 MAX_T = 7_258_118_400.0
-#: Earliest accepted event time: the epoch (or the tour's start).
-MIN_T = 0.0
+MIN_T = -MAX_T
 
 #: Ranges of one scan. Planar lasers give 181 to a few thousand beams per scan (SICK LMS: 181-721,
 #: Hokuyo UTM-30LX: 1081, 360-degree lidars at 0.1 degree: 3600); 100,000 leaves a margin of more

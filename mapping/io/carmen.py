@@ -226,6 +226,8 @@ class _Shape:
         self.binary: tuple[int, int] | None = None  # first line with bytes that are not text, and its column
 
     def see(self, line: int, text: str, kind: str) -> None:
+        if self.records:  # a log with records is a log: nothing more to look at
+            return
         if self.binary is None and (m := _BINARY.search(text)) is not None:
             self.binary = (line, m.start() + 1)
         if _MESSAGE.fullmatch(kind):

@@ -102,3 +102,15 @@ def test_log_uploads_fail_naming_the_upload_line_and_field(server: ServerProcess
     row = wait_for_job(c, r.json()["job"], timeout_s=300)
     assert (row["state"], row["error"]) == ("failed", error(data))
     assert c.get(f"/api/sessions/{sid}").json()["events"] == 0
+
+
+def test_an_imported_export_is_held_to_the_same_caps(server: ServerProcess) -> None:
+    c = server.client()
+    header = json.dumps({"type": "semmap.session", "particles": 1, "seed": 0})
+    for rec, detail in [
+        ({**ODOM, "t": 1e308}, f"s.jsonl:lines[1].t: 1e+308 {T_REASON}"),
+        ({"t": 1.0, "type": "utterance", "text": "u" * 2001}, "s.jsonl:lines[1].text: String should have at most 2000 characters"),
+    ]:  # fmt: skip
+        body = "\n".join([header, json.dumps(ODOM), json.dumps(rec)]) + "\n"
+        r = c.post("/api/sessions/import", files={"file": ("s.jsonl", body.encode())})
+        assert (r.status_code, r.json()) == (422, {"detail": detail})

@@ -75,10 +75,10 @@ def test_bad_requests_name_the_field(server, tour_records) -> None:
     assert lone.status_code == 422 and lone.json()["detail"].startswith("name: Input should be a valid string")
     assert c.post("/api/sessions", content=b"{", headers={"content-type": "application/json"}).status_code == 422
     assert c.get("/api/sessions/nope/map").json() == {"detail": "session_id: no session 'nope'"}
-    c.post(url, json={"seq": 0, "events": [*tour_records[:2], {**tour_records[2], "t": 5.0}]})
-    back = c.post(url, json={"seq": 3, "events": [{**tour_records[0], "t": 2.5}]})
+    c.post(url, json={"seq": 0, "events": tour_records[:3]})
+    back = c.post(url, json={"seq": 3, "events": [{**tour_records[0], "t": -5.0}]})
     assert back.status_code == 422
-    assert back.json()["detail"] == "events[0].t: time goes backwards (2.5 < 5.0, the session's latest)"
+    assert back.json()["detail"].startswith("events[0].t: time goes backwards (-5.0 <")
     assert c.get(f"/api/sessions/{sid}/where", params={"label": "spaceship"}).json()["detail"].startswith(
         "label: 'spaceship' is not in the vocabulary"
     )

@@ -3,8 +3,8 @@
 The cases are the 17 rooms of the language benchmark's simulated tours (``semmap simulate --seed S``, seeds 0-19
 and 100-119, kept in ``--tours DIR``/tourS and simulated when absent) whose nodes all end in a corridor's (or another
 room's) region of the maximum-likelihood particle (``CASES`` below; the list of
-benchmarks/language/language_diagnostics.py's referents without a region of their own). Each tour is mapped as
-benchmarks/language/language_grounding.py does (``SemmapConfig()``: 10 particles, language on) with the bisection
+benchmarks/language/diagnostics.py's referents without a region of their own). Each tour is mapped as
+benchmarks/language/grounding.py does (``SemmapConfig()``: 10 particles, language on) with the bisection
 and merge steps recorded by a mapper observer (mapping/trace.py; a per-particle log that follows each lineage through
 resampling, as in benchmarks/mapping/topology_diagnostics.py), and the script checks that the observed run's map
 equals a plain run's (ML particle's regions, accepted edges, pose estimates, cumulative weights).

@@ -42,7 +42,8 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.mapping_quality import IPA_FLOORS, make_config, make_tour, parse_set
+from benchmarks.mapping.quality import IPA_FLOORS, make_config, make_tour, parse_set
+from benchmarks.provenance import read_results
 from mapping.evaluation.map_metrics import evaluate_map
 from mapping.evaluation.node_truth import truth_region_edges
 from mapping.evaluation.topology_metrics import close_pairs
@@ -331,7 +332,7 @@ def main() -> None:
     if args.tours:
         tours = [(t.rsplit("/", 1)[0], int(t.rsplit("/", 1)[1])) for t in args.tours.split(",")]
     else:
-        rows = json.loads((ROOT / "benchmarks" / "results" / "mapping_quality.json").read_text())
+        rows = read_results(ROOT / "benchmarks" / "results" / "mapping_quality.json")
         known = {f"gen:{i}" for i in range(1, 6)} | set(IPA_FLOORS)
         tours = [(r["floor"], r["seed"]) for r in rows
                  if r["floor"] in known and r["method"]["topological_error"] > args.threshold]

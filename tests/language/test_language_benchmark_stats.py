@@ -1,4 +1,4 @@
-"""The paired bootstrap that benchmarks/language/language_grounding.py reports its intervals with."""
+"""The paired bootstrap that benchmarks/language/grounding.py reports its intervals with."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import pytest
 
 
 def _bench():  # type: ignore[no-untyped-def]
-    return importlib.import_module("benchmarks.language.language_grounding")
+    return importlib.import_module("benchmarks.language.grounding")
 
 
 def _result(with_: dict[str, dict[str, float]], without: dict[str, dict[str, float]], cases: list[tuple[str, bool]]) -> dict:

@@ -8,12 +8,12 @@ from contextlib import asynccontextmanager
 from pathlib import Path
 
 from fastapi import FastAPI
-from fastapi.responses import JSONResponse
 
 import mapping
 from server import errors
-from server.auth import TicketSigner, load_or_create_token
+from server.auth import LoginSessions, TicketSigner, load_or_create_token
 from server.communities_job import make_communities_job
+from server.guard import Guard
 from server.jobs import JobManager, JobRunner, LocalJobRunner
 from server.log_replay import make_log_job
 from server.live_session import host_factory
@@ -21,25 +21,6 @@ from server.registry import SessionRegistry
 from server.routes import auth, health, jobs, session_views, sessions, tours, web
 from server.settings import Settings, check_data_folder
 from server.store import Store
-
-
-class UploadLimit:
-    """Refuse a body whose Content-Length exceeds the upload limit before the multipart parser spools it.
-
-    Plain ASGI (not ``BaseHTTPMiddleware``, which costs milliseconds per request with a body)."""
-
-    def __init__(self, app, *, limit: int) -> None:  # type: ignore[no-untyped-def]
-        self.app = app
-        self.limit = limit
-
-    async def __call__(self, scope, receive, send):  # type: ignore[no-untyped-def]
-        if scope["type"] == "http":
-            for key, value in scope.get("headers", ()):
-                if key == b"content-length" and value.isdigit() and int(value) > self.limit + (1 << 20):
-                    detail = f"file: request body of {int(value)} bytes exceeds the upload limit of {self.limit}"
-                    await JSONResponse({"detail": detail}, status_code=413)(scope, receive, send)
-                    return
-        await self.app(scope, receive, send)
 
 
 def create_app(
@@ -56,6 +37,7 @@ def create_app(
         # Mapper threads are CPU-bound; a short switch interval keeps request threads' latency low.
         sys.setswitchinterval(cfg.switch_interval)
         store = Store(cfg.db_path, cfg.blob_dir, synchronous="FULL" if cfg.durability == "power" else "NORMAL")
+        app.state.logins = LoginSessions(cfg.db_path, token=token, lifetime=cfg.login_seconds)
         registry = SessionRegistry(store, host=host_factory(cfg.mappers))
         manager = JobManager(store, runner or LocalJobRunner(cfg.job_workers))
         manager.register("log", make_log_job(registry))
@@ -81,6 +63,7 @@ def create_app(
             if app.state.job_viewers is not None:
                 app.state.job_viewers.close()
             registry.close()
+            app.state.logins.close()
             store.close()
 
     app = FastAPI(
@@ -95,7 +78,8 @@ def create_app(
     app.state.signer = TicketSigner(token, lifetime=cfg.ticket_seconds)
     app.state.data_dir = cfg.data_dir
 
-    app.add_middleware(UploadLimit, limit=cfg.max_upload_bytes)
+    # Authentication and body limits before any route reads a body (server/guard.py).
+    app.add_middleware(Guard, settings=cfg)
     errors.install(app)
     for module in (health, auth, sessions, session_views, tours, jobs, web):
         app.include_router(module.router)

@@ -6,9 +6,11 @@ hop per dependency per request, which costs milliseconds when mapper threads hol
 
 from __future__ import annotations
 
-from typing import Annotated
+from collections.abc import Mapping
+from typing import Annotated, Any
 
 from fastapi import Depends, HTTPException, Path, Request
+from starlette.requests import HTTPConnection
 
 from server.auth import COOKIE_NAME, TicketSigner, tokens_equal
 from server.jobs import JobManager
@@ -49,24 +51,45 @@ JobsDep = Annotated[JobManager, Depends(get_jobs)]
 SignerDep = Annotated[TicketSigner, Depends(get_signer)]
 
 
-def bearer_or_cookie(request: Request) -> str | None:
-    header = request.headers.get("authorization", "")
-    scheme, _, value = header.partition(" ")
-    if scheme.lower() == "bearer" and value:
-        return value.strip()
-    return request.cookies.get(COOKIE_NAME)
+def bearer(conn: HTTPConnection) -> str | None:
+    """The ``Authorization: Bearer`` value, if any."""
+    scheme, _, value = conn.headers.get("authorization", "").partition(" ")
+    return value.strip() if scheme.lower() == "bearer" and value.strip() else None
 
 
-def is_authorized(request: Request) -> bool:
-    return tokens_equal(bearer_or_cookie(request), request.app.state.token)
+def login_cookie_valid(app: Any, cookies: Mapping[str, str]) -> bool:
+    """The login cookie names a live login session (:class:`server.auth.LoginSessions`)."""
+    logins = getattr(app.state, "logins", None)
+    return logins is not None and logins.valid(cookies.get(COOKIE_NAME))
+
+
+def auth_problem(conn: HTTPConnection) -> str | None:
+    """None when the bearer token or the login cookie authorises ``conn``, else the 401 message (the ASGI
+    guard and :func:`require_token` answer with the same one)."""
+    given = bearer(conn)
+    if given is not None:
+        return None if tokens_equal(given, conn.app.state.token) else "Authorization: wrong token"
+    if login_cookie_valid(conn.app, conn.cookies):
+        return None
+    if conn.cookies.get(COOKIE_NAME):
+        return "Authorization: login expired or logged out (log in again, or send 'Authorization: Bearer <token>')"
+    return "Authorization: missing (send 'Authorization: Bearer <token>' or log in)"
+
+
+#: The header every 401 of a missing or wrong token carries.
+WWW_AUTHENTICATE = {"WWW-Authenticate": "Bearer"}
+
+
+def is_authorized(request: HTTPConnection) -> bool:
+    return auth_problem(request) is None
 
 
 async def require_token(request: Request) -> None:
-    """Bearer header or login cookie; 401 otherwise."""
-    if not is_authorized(request):
-        given = bearer_or_cookie(request)
-        why = "wrong token" if given else "missing (send 'Authorization: Bearer <token>' or log in)"
-        raise HTTPException(401, f"Authorization: {why}", headers={"WWW-Authenticate": "Bearer"})
+    """Bearer header or login cookie; 401 otherwise (the ASGI guard refused such a request already: this
+    dependency is the second line, and what marks the route as secured in OpenAPI)."""
+    problem = auth_problem(request)
+    if problem is not None:
+        raise HTTPException(401, problem, headers=WWW_AUTHENTICATE)
 
 
 Authorized = Depends(require_token)

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import ipaddress
 import os
 from importlib import resources
 from pathlib import Path
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 
 def _web_dir() -> Path:
@@ -36,10 +37,24 @@ class Settings(BaseModel):
     )
     web_dir: Path = DEFAULT_WEB_DIR
     max_upload_bytes: int = Field(512 * 1024 * 1024, gt=0, description="largest accepted log or image upload")
+    # -- request limits and login sessions (server/guard.py, server/auth.py) ------------------------
+    max_json_bytes: int = Field(
+        32 * 1024 * 1024, gt=0, description="largest body of every route that is not an upload ($SEMMAP_MAX_JSON_BYTES); "
+        "a batch of 10,000 of the largest real scans (mit-csail, 361 ranges) is 23.5 MB as httpx sends it",
+    )
+    upload_overhead_bytes: int = Field(
+        1024 * 1024, ge=0, description="multipart framing an upload request may carry beyond max_upload_bytes",
+    )
+    login_seconds: float = Field(
+        7 * 24 * 3600.0, gt=0.0, description="lifetime of a login cookie's server-side session (logout ends it)",
+    )
     max_batch_events: int = Field(10_000, gt=0, description="events in one POST /events batch")
     ticket_seconds: float = Field(300.0, gt=0.0, description="lifetime of a signed ?ticket= for SSE and the viewer")
     viewer: bool = Field(True, description="start a viser viewer per session on demand")
-    viewer_host: str = "127.0.0.1"
+    viewer_host: str = Field(
+        "127.0.0.1", description="the viser servers' bind address: loopback only (viser has no auth of its own, "
+        "the authenticated proxy is the way in)",
+    )
     job_workers: int = Field(2, ge=1, description="threads of the default local job runner")
     mappers: Literal["process", "thread"] = Field(
         "process", description="process: each session's mapper in a child process (the web process stays "
@@ -53,10 +68,26 @@ class Settings(BaseModel):
         0.001, gt=0.0, description="sys.setswitchinterval: mapper threads hand the GIL to request threads this often",
     )
 
+    @field_validator("viewer_host")
+    @classmethod
+    def _loopback_only(cls, value: str) -> str:
+        try:
+            loopback = value == "localhost" or ipaddress.ip_address(value).is_loopback
+        except ValueError:
+            loopback = False
+        if not loopback:
+            raise ValueError(f"viewer_host: {value!r} is not a loopback address (viser has no authentication)")
+        return value
+
+    @property
+    def upload_body_limit(self) -> int:
+        """The largest request body of an upload route (the file plus its multipart framing)."""
+        return self.max_upload_bytes + self.upload_overhead_bytes
+
     @classmethod
     def from_env(cls, **overrides: object) -> Settings:
-        """Arguments win over ``SEMMAP_TOKEN`` / ``SEMMAP_MAX_UPLOAD_BYTES`` / ``SEMMAP_DATA``; unset ones keep
-        their defaults."""
+        """Arguments win over ``SEMMAP_TOKEN`` / ``SEMMAP_MAX_UPLOAD_BYTES`` / ``SEMMAP_MAX_JSON_BYTES`` /
+        ``SEMMAP_DATA``; unset ones keep their defaults."""
         values: dict[str, object] = {}
         # The same variable the benchmarks read real data from (the shared read-only data folder).
         if os.environ.get("SEMMAP_DATA"):
@@ -65,6 +96,8 @@ class Settings(BaseModel):
             values["token"] = os.environ["SEMMAP_TOKEN"]
         if os.environ.get("SEMMAP_MAX_UPLOAD_BYTES"):
             values["max_upload_bytes"] = int(os.environ["SEMMAP_MAX_UPLOAD_BYTES"])
+        if os.environ.get("SEMMAP_MAX_JSON_BYTES"):
+            values["max_json_bytes"] = int(os.environ["SEMMAP_MAX_JSON_BYTES"])
         values.update({k: v for k, v in overrides.items() if v is not None})
         return cls.model_validate(values)
 
@@ -94,7 +127,8 @@ def check_data_folder(folder: Path) -> None:
     }
     probe = folder / ".write-probe"
     try:
-        folder.mkdir(parents=True, exist_ok=True)
+        # Owner-only: the folder holds the token, the database and every upload.
+        folder.mkdir(mode=0o700, parents=True, exist_ok=True)
         # Big enough that a nearly full disk fails here, not in the middle of the first SQLite commit.
         with probe.open("wb") as fh:
             fh.write(b"\0" * 65536)

@@ -74,8 +74,15 @@ class Store:
     """The database file plus the blob folder."""
 
     def __init__(self, db_path: Path, blob_dir: Path, *, synchronous: str = "NORMAL") -> None:
-        db_path.parent.mkdir(parents=True, exist_ok=True)
-        blob_dir.mkdir(parents=True, exist_ok=True)
+        # Owner-only (0700 folders, 0600 files): the records and uploads are the user's data. SQLite gives its
+        # -wal/-shm files the database file's mode; an older, wider database is narrowed here.
+        db_path.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
+        blob_dir.mkdir(mode=0o700, parents=True, exist_ok=True)
+        os.close(os.open(db_path, os.O_WRONLY | os.O_CREAT, 0o600))
+        for path in (db_path, db_path.with_name(db_path.name + "-wal"), db_path.with_name(db_path.name + "-shm")):
+            if path.exists():
+                path.chmod(0o600)
+        blob_dir.chmod(0o700)
         self.blob_dir = blob_dir
         self._lock = threading.Lock()
         self._db = sqlite3.connect(db_path, check_same_thread=False, isolation_level=None)

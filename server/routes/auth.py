@@ -1,4 +1,4 @@
-"""``/api/login`` (the page's HttpOnly cookie), ``/api/logout`` and ``/api/tickets``."""
+"""``/api/login`` (the page's HttpOnly session cookie), ``/api/logout`` and ``/api/tickets``."""
 
 from __future__ import annotations
 
@@ -12,18 +12,23 @@ router = APIRouter(prefix="/api", tags=["auth"])
 
 
 @router.post("/login", status_code=204)
-def login(body: LoginIn, request: Request, response: Response) -> Response:
+def login(body: LoginIn, request: Request) -> Response:
+    """Exchange the token for a login cookie: a random session id the server keeps (never the token)."""
     if not tokens_equal(body.token, request.app.state.token):
         raise HTTPException(401, "token: wrong token")
+    logins = request.app.state.logins
     response = Response(status_code=204)
-    response.set_cookie(COOKIE_NAME, body.token, httponly=True, samesite="strict", path="/")
+    response.set_cookie(COOKIE_NAME, logins.create(), max_age=int(logins.lifetime), httponly=True,
+                        samesite="strict", path="/")  # fmt: skip
     return response
 
 
 @router.post("/logout", status_code=204)
-def logout() -> Response:
+def logout(request: Request) -> Response:
+    """End the login session of the cookie sent: it no longer authorises anything (the token still does)."""
+    request.app.state.logins.revoke(request.cookies.get(COOKIE_NAME))
     response = Response(status_code=204)
-    response.delete_cookie(COOKIE_NAME, path="/")
+    response.delete_cookie(COOKIE_NAME, path="/", httponly=True, samesite="strict")
     return response
 
 

@@ -305,9 +305,9 @@ def get_job_viewer(job_id: str, request: Request, store: StoreDep, signer: Signe
 
 
 def _job_viewer_allowed(app: Any, job_id: str, ticket: str | None, cookies: dict[str, str]) -> str | None:
-    from server.auth import COOKIE_NAME, tokens_equal
+    from server.deps import login_cookie_valid
 
-    if tokens_equal(cookies.get(COOKIE_NAME), app.state.token):
+    if login_cookie_valid(app, cookies):
         return None
     for candidate in (ticket, cookies.get(JOB_VIEWER_COOKIE)):
         if candidate and app.state.signer.check(candidate, f"jobviewer:{job_id}") is None:

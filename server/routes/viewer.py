@@ -19,8 +19,7 @@ import numpy as np
 from pydantic import BaseModel, Field
 from starlette.websockets import WebSocketDisconnect
 
-from server.auth import COOKIE_NAME, tokens_equal
-from server.deps import Authorized, LiveSessionDep, SignerDep
+from server.deps import Authorized, LiveSessionDep, SignerDep, login_cookie_valid
 
 router = APIRouter(tags=["viewer"])
 VIEWER_COOKIE = "semmap_viewer"
@@ -56,7 +55,7 @@ def get_viewer(live: LiveSessionDep, request: Request, signer: SignerDep) -> Vie
 
 def _viewer_allowed(app, session_id: str, ticket: str | None, cookies: dict[str, str]) -> str | None:  # type: ignore[no-untyped-def]
     """None when allowed, else why not."""
-    if tokens_equal(cookies.get(COOKIE_NAME), app.state.token):
+    if login_cookie_valid(app, cookies):
         return None
     for candidate in (ticket, cookies.get(VIEWER_COOKIE)):
         if candidate and app.state.signer.check(candidate, f"viewer:{session_id}") is None:

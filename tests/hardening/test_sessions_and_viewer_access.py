@@ -112,6 +112,16 @@ def test_the_viewer_socket_refuses_a_cross_origin_handshake(server: ServerProces
         with pytest.raises(websockets.exceptions.InvalidStatus) as refused:
             asyncio.run(first_message(evil))
         assert refused.value.response.status_code == 403, evil
+    # Every socket of the server is checked before its route runs (the community-job viewer's too).
+
+    async def job_socket() -> None:
+        async with websockets.connect(f"ws://127.0.0.1:{server.port}/api/jobs/any-job/viewer", subprotocols=proto,  # type: ignore[arg-type]
+                                      origin="http://evil.example", open_timeout=60):  # fmt: skip
+            pass
+
+    with pytest.raises(websockets.exceptions.InvalidStatus) as refused:
+        asyncio.run(job_socket())
+    assert refused.value.response.status_code == 403
     # The page's own origin, and a client that sends none (not a browser), are served.
     assert asyncio.run(first_message(f"http://127.0.0.1:{server.port}")) > 1000
     assert asyncio.run(first_message(None)) > 1000

@@ -168,7 +168,7 @@ def main() -> None:
         env = {**os.environ, "SEMMAP_TOKEN": TOKEN}
         log = open(Path(tmp) / "server.log", "w")  # noqa: SIM115
         proc = subprocess.Popen(
-            [sys.executable, "-m", "server.cli", "serve", "--host", "127.0.0.1", "--port", str(port), "--data", tmp],
+            [sys.executable, "-m", "mapping.cli", "serve", "--host", "127.0.0.1", "--port", str(port), "--data", tmp],
             cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT,
         )  # fmt: skip
         base = f"http://127.0.0.1:{port}"

@@ -1,4 +1,8 @@
-"""Entry point of the ``semmap`` console script: the mapping CLI plus the server's commands."""
+"""The server's commands of the ``semmap`` CLI, run by :mod:`mapping.cli.serve`.
+
+``mapping/cli/serve.py`` declares ``semmap serve`` and ``semmap demo`` (so ``semmap --help`` lists them
+without importing the server) and calls :func:`serve` or :func:`demo` here when one of them runs.
+"""
 
 from __future__ import annotations
 
@@ -6,8 +10,6 @@ import threading
 import time
 
 import typer
-
-from mapping.cli import app
 
 
 def _uvicorn_server(host: str, port: int, data: str, *, viewer: bool = True):  # type: ignore[no-untyped-def]
@@ -26,28 +28,15 @@ def _uvicorn_server(host: str, port: int, data: str, *, viewer: bool = True):  #
     return uvicorn.Server(config), application
 
 
-@app.command("serve")
-def serve(
-    host: str = typer.Option("127.0.0.1", help="address to bind (loopback by default)"),
-    port: int = typer.Option(8000, help="TCP port"),
-    data: str = typer.Option(".semmap-data", help="data folder (SQLite, blobs, token)"),
-    viewer: bool = typer.Option(True, help="start a viser viewer per session on demand"),
-) -> None:
-    """Start the semmap web service."""
+def serve(host: str, port: int, data: str, *, viewer: bool) -> None:
+    """Start the semmap web service on HOST:PORT with its data folder DATA; runs until stopped."""
     server, _ = _uvicorn_server(host, port, data, viewer=viewer)
     typer.echo(f"semmap: tour page at http://{host}:{port}/ (log in with the API token)")
     server.run()
 
 
-@app.command("demo")
-def demo(
-    port: int = typer.Option(8000, help="TCP port on 127.0.0.1"),
-    data: str = typer.Option(".semmap-demo", help="data folder of the demo server"),
-    rooms: int = typer.Option(3, min=1, help="rooms the simulated tour visits"),
-    seed: int = typer.Option(0, help="seed of the generated floor and the tour"),
-    speed: float = typer.Option(4.0, min=0.0, help="replay pace, tour seconds per second (0 = at once)"),
-) -> None:
-    """Simulate a guided tour, serve it as a demo session being replayed, and print the tour page's URL."""
+def demo(port: int, data: str, *, rooms: int, seed: int, speed: float) -> None:
+    """Serve on 127.0.0.1:PORT a demo session replaying a simulated ROOMS-room tour; print the tour page's URL."""
     server, application = _uvicorn_server("127.0.0.1", port, data)
     token: str = application.state.token
     base = f"http://127.0.0.1:{port}"
@@ -71,11 +60,3 @@ def demo(
 
     threading.Thread(target=start_demo, name="semmap-demo", daemon=True).start()
     server.run()
-
-
-def main() -> None:
-    app()
-
-
-if __name__ == "__main__":
-    main()

@@ -15,8 +15,6 @@ README = Path(__file__).resolve().parents[1] / "README.md"
 
 
 def test_every_command_in_the_readme_exists() -> None:
-    import server.cli  # noqa: F401 - registers `serve` (and the server's commands) on the app
-
     text = README.read_text()
     blocks = "\n".join(re.findall(r"```bash\n(.*?)```", text, flags=re.S))
     named = set(re.findall(r"^semmap ([a-z-]+)", blocks, flags=re.M))

@@ -1,7 +1,8 @@
-"""The ``semmap`` command line: a thin typer layer over the library.
+"""The ``semmap`` command line (console script ``mapping.cli:main``): a thin typer layer over the library.
 
 Each command lives in its own module here and exposes ``register(app)``; modules are
-discovered by name so that a new command needs no edit to this file.
+discovered by name so that a new command needs no edit to this file. The web service's
+commands (``serve``, ``demo``, in :mod:`mapping.cli.serve`) import the server only when run.
 """
 
 from __future__ import annotations
@@ -36,3 +37,8 @@ def _register_all() -> None:
 
 
 _register_all()
+
+
+def main() -> None:
+    """Run the ``semmap`` command line on ``sys.argv``."""
+    app()

@@ -14,9 +14,9 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def semmap(*args: str, check: bool = True) -> subprocess.CompletedProcess[str]:
-    """The real console command (``server.cli:main``), as a child process."""
+    """The real console command (``mapping.cli:main``), as a child process."""
     return subprocess.run(
-        [sys.executable, "-c", "from server.cli import main; main()", *args],
+        [sys.executable, "-m", "mapping.cli", *args],
         cwd=ROOT, check=check, capture_output=True, text=True,
     )  # fmt: skip
 

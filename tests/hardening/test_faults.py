@@ -181,7 +181,7 @@ def _serve_on_tmpfs(tmp_path: Path, mount_opts: str, fill: bool) -> subprocess.C
     mnt.mkdir()
     fill_cmd = f"head -c 1048576 /dev/zero > {mnt}/fill 2>/dev/null; " if fill else ""
     script = (f"mount -t tmpfs -o {mount_opts} tmpfs {mnt} && {fill_cmd}"
-              f"exec {sys.executable} -m server.cli serve --host 127.0.0.1 --port {free_port()} --data {mnt}/data")  # fmt: skip
+              f"exec {sys.executable} -m mapping.cli serve --host 127.0.0.1 --port {free_port()} --data {mnt}/data")  # fmt: skip
     try:
         return subprocess.run(["unshare", "-m", "sh", "-c", script], cwd=ROOT, capture_output=True, text=True,
                               timeout=60, env={"PATH": "/usr/bin:/bin", "SEMMAP_TOKEN": TOKEN})  # fmt: skip

@@ -79,7 +79,7 @@ def cli_map(tour_dir: Path, tour_archive: Path) -> Callable[[Path], dict]:
         if path not in cache:
             out = path.parent / (path.name.replace(".", "_") + "-map.json")
             subprocess.run(
-                [sys.executable, "-c", "from server.cli import main; main()", "map", str(path), "--particles", "3",
+                [sys.executable, "-m", "mapping.cli", "map", str(path), "--particles", "3",
                  "--seed", "0", "--out", str(out), "--trajectory", str(out.with_suffix(".tum"))],
                 cwd=ROOT, check=True, capture_output=True,
             )  # fmt: skip

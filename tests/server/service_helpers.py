@@ -32,7 +32,7 @@ class ServerProcess:
         full_env = {**os.environ, "SEMMAP_TOKEN": TOKEN, **(env or {})}
         self.log = open(data.parent / f"server-{self.port}.log", "w")  # noqa: SIM115
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "server.cli", "serve", "--host", "127.0.0.1", "--port", str(self.port),
+            [sys.executable, "-m", "mapping.cli", "serve", "--host", "127.0.0.1", "--port", str(self.port),
              "--data", str(data)],
             cwd=ROOT, env=full_env, stdout=self.log, stderr=subprocess.STDOUT,
         )  # fmt: skip

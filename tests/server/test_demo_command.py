@@ -15,7 +15,7 @@ from service_helpers import ROOT, free_port
 def test_demo_prints_a_working_tour_page_url(tmp_path) -> None:
     port = free_port()
     proc = subprocess.Popen(
-        [sys.executable, "-m", "server.cli", "demo", "--port", str(port), "--data", str(tmp_path / "demo"),
+        [sys.executable, "-m", "mapping.cli", "demo", "--port", str(port), "--data", str(tmp_path / "demo"),
          "--rooms", "1", "--speed", "0"],
         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
     )  # fmt: skip

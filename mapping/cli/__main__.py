@@ -1,0 +1,5 @@
+"""``python -m mapping.cli``: the ``semmap`` command line."""
+
+from mapping.cli import main
+
+main()

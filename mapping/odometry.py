@@ -77,10 +77,6 @@ class OdometryInterpolator:
     def __len__(self) -> int:
         return len(self._t)
 
-    @property
-    def latest_t(self) -> float | None:
-        return self._t[-1] if self._t else None
-
     def add(self, event: OdometryEvent) -> None:
         """Append one reading; its time must not precede the previous one."""
         if self._t and event.t < self._t[-1]:

@@ -62,11 +62,3 @@ def truth_region_edges(truth: Truth) -> list[tuple[str, str]]:
         if a.region != b.region:
             edges.add((min(a.region, b.region), max(a.region, b.region)))
     return sorted(edges)
-
-
-def truth_categories(truth: Truth) -> dict[str, str]:
-    """True region → its category (the first record's, if records disagree)."""
-    out: dict[str, str] = {}
-    for r in truth.records:
-        out.setdefault(r.region, r.category)
-    return out

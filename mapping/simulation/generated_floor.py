@@ -6,7 +6,6 @@ behind doorways on both sides (the layout of a typical double-loaded office floo
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import NDArray
 
 from mapping.simulation.floor_plan import Category, FloorPlan, build_floor
 
@@ -140,8 +139,3 @@ def generated_floor(*, seed: int = 0, resolution: float = 0.05) -> FloorPlan:
         f"generated-{seed}", canvas.occupied, canvas.seeds, categories, resolution=resolution,
         meta={"source": "generated", "seed": str(seed)},
     )
-
-
-def floor_image(floor: FloorPlan) -> NDArray[np.uint8]:
-    """8-bit map in the ipa convention (0 occupied, 255 free), for writing next to a tour."""
-    return np.where(floor.occupied, 0, 255).astype(np.uint8)

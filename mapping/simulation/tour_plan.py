@@ -94,13 +94,6 @@ class _PlanGrid:
         c1 = w - max(0, sc)
         return a[dr : h - sr + dr, c0 + dc : c1 + dc]
 
-    def node_at(self, floor: FloorPlan, xy: tuple[float, float]) -> int:
-        rows, cols = floor.world_to_pixel(np.array([xy]))
-        r, c = int(rows[0]) // self.f, int(cols[0]) // self.f
-        if 0 <= r < self.shape[0] and 0 <= c < self.shape[1] and self.ids[r, c] >= 0:
-            return int(self.ids[r, c])
-        return -1
-
     def node_xy(self, floor: FloorPlan, nodes: NDArray[np.int64]) -> NDArray[np.float64]:
         rc = self.rc[nodes]
         centre = (rc + 0.5) * self.f - 0.5

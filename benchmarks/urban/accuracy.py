@@ -88,7 +88,7 @@ def main() -> None:
             try:
                 t = time.perf_counter()
                 bow = bow_descriptors(imgs, feature=feat, n_words=200, n_features=500,  # type: ignore[arg-type]
-                                      rng=np.random.default_rng(seed))  # fmt: skip
+                                      seed=seed)  # fmt: skip
                 t_bow = time.perf_counter() - t
             except FeatureUnavailable as exc:
                 if str(exc) not in notes:

@@ -1,12 +1,12 @@
 """Hand-crafted baselines of Urban-paper Table 2: bag-of-visual-words histograms of SIFT / ORB / SURF.
 
-Per frame: up to ``n_features`` keypoints (OpenCV); a vocabulary of ``n_words`` by k-means over a
-seeded sample of all descriptors (k-means++ seeding then Lloyd iterations, by matrix products);
-each frame's histogram of nearest words (L1 counts). The histograms then go through the same similarity, graph and community code as the
-graph descriptors (the paper scores them with eq. 1). ORB's binary descriptors are clustered as
-0/1 vectors in Euclidean space (a common simplification of binary k-majority, documented).
-SURF is patented and only in opencv-contrib's non-free build: it is skipped with a message when
-the installed OpenCV lacks it.
+Per frame: up to ``n_features`` keypoints (OpenCV); a vocabulary of ``n_words`` by scikit-learn's
+``MiniBatchKMeans`` (k-means++ seeding, ``random_state`` = the seed) over a seeded sample of all
+descriptors; each frame's histogram of nearest words (L1 counts). The histograms then go through the
+same similarity, graph and community code as the graph descriptors (the paper scores them with eq. 1).
+ORB's binary descriptors are clustered as 0/1 vectors in Euclidean space (a common simplification of
+binary k-majority, documented). SURF is patented and only in opencv-contrib's non-free build: it is
+skipped with a message when the installed OpenCV lacks it.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from typing import Literal
 
 import cv2
 import numpy as np
-from scipy import sparse
+from sklearn.cluster import MiniBatchKMeans
 
 Feature = Literal["sift", "orb", "surf"]
 
@@ -53,50 +53,24 @@ def frame_features(images: Sequence[np.ndarray], *, feature: Feature, n_features
     return out
 
 
-def _nearest(x: np.ndarray, c: np.ndarray) -> np.ndarray:
-    return np.argmin((c * c).sum(1)[None, :] - 2.0 * (x @ c.T), axis=1)
-
-
-def kmeans(x: np.ndarray, k: int, *, rng: np.random.Generator, iterations: int = 20) -> np.ndarray:
-    """(k, d) centres: k-means++ seeding (Arthur & Vassilvitskii 2007), then Lloyd steps."""
-    c = np.empty((k, x.shape[1]), np.float32)
-    c[0] = x[rng.integers(len(x))]
-    xx = (x * x).sum(1)
-    d2 = np.maximum(xx - 2.0 * (x @ c[0]) + c[0] @ c[0], 0.0)
-    for j in range(1, k):
-        p = d2 / d2.sum() if d2.sum() > 0 else None
-        c[j] = x[rng.choice(len(x), p=p)]
-        d2 = np.minimum(d2, np.maximum(xx - 2.0 * (x @ c[j]) + c[j] @ c[j], 0.0))
-    for _ in range(iterations):
-        lab = _nearest(x, c)
-        counts = np.bincount(lab, minlength=k)
-        onehot = sparse.csr_matrix((np.ones(len(x), np.float32), (lab, np.arange(len(x)))), shape=(k, len(x)))
-        sums = np.asarray(onehot @ x)
-        moved = counts > 0  # an empty cluster keeps its centre
-        c[moved] = sums[moved] / counts[moved, None]
-    return c
-
-
-def bow_histograms(
-    per_frame: list[np.ndarray], *, n_words: int, rng: np.random.Generator, sample: int = 20_000
-) -> np.ndarray:
-    """(N, n_words) word counts per frame over a k-means vocabulary learnt from a seeded sample."""
-    allf = np.concatenate([f for f in per_frame if len(f)]) if any(len(f) for f in per_frame) else None
+def bow_histograms(per_frame: list[np.ndarray], *, n_words: int, seed: int, sample: int = 20_000) -> np.ndarray:
+    """(N, n_words) word counts per frame over a k-means vocabulary learnt from a sample drawn with SEED."""
     hist = np.zeros((len(per_frame), n_words), np.float32)
-    if allf is None:
+    if not any(len(f) for f in per_frame):
         return hist
+    allf = np.concatenate([f for f in per_frame if len(f)])
+    rng = np.random.default_rng(seed)
     pick = allf[rng.choice(len(allf), size=min(sample, len(allf)), replace=False)]
     k = min(n_words, len(pick))
-    c = kmeans(pick.astype(np.float32), k, rng=rng)
+    vocabulary = MiniBatchKMeans(n_clusters=k, random_state=seed).fit(pick)
     for i, f in enumerate(per_frame):
-        if len(f):  # nearest word by one matrix product (kd-trees are slow in 128-D)
-            words = _nearest(f, c)
-            hist[i, :k] = np.bincount(words, minlength=k)
+        if len(f):
+            hist[i, :k] = np.bincount(vocabulary.predict(f), minlength=k)
     return hist
 
 
 def bow_descriptors(
-    image_paths: Sequence[Path], *, feature: Feature, n_words: int, n_features: int, rng: np.random.Generator
+    image_paths: Sequence[Path], *, feature: Feature, n_words: int, n_features: int, seed: int
 ) -> np.ndarray:
     """BoW histograms of image files, ready for :func:`mapping.urban.pipeline.cluster_descriptors`."""
     images = []
@@ -105,4 +79,4 @@ def bow_descriptors(
         if img is None:
             raise ValueError(f"{p}: cannot read image")
         images.append(img)
-    return bow_histograms(frame_features(images, feature=feature, n_features=n_features), n_words=n_words, rng=rng)
+    return bow_histograms(frame_features(images, feature=feature, n_features=n_features), n_words=n_words, seed=seed)

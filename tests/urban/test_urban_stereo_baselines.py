@@ -34,8 +34,9 @@ def test_bow_histograms_separate_textures(feature: str) -> None:
         images += [render(street, s, rig, rgb=True)[2] for s in (0.0, 4.0, 8.0)]
     feats = frame_features(images, feature=feature, n_features=300)  # type: ignore[arg-type]
     assert all(len(f) > 20 for f in feats)
-    hist = bow_histograms(feats, n_words=30, rng=np.random.default_rng(0))
+    hist = bow_histograms(feats, n_words=30, seed=0)
     assert hist.shape == (6, 30) and np.all(hist.sum(1) == [len(f) for f in feats])
+    assert np.array_equal(bow_histograms(feats, n_words=30, seed=0), hist)  # the seed fixes the vocabulary
     h = hist / np.linalg.norm(hist, axis=1, keepdims=True)
     sim = h @ h.T
     within = (sim[0, 1] + sim[3, 4]) / 2

@@ -17,7 +17,7 @@ from server.communities_job import make_communities_job
 from server.jobs import JobManager, JobRunner, LocalJobRunner
 from server.log_replay import make_log_job
 from server.live_session import host_factory
-from server.registry import SessionRegistry
+from server.registry import SessionLimits, SessionRegistry
 from server.routes import auth, health, jobs, session_views, sessions, tours, web
 from server.settings import Settings, check_data_folder
 from server.store import Store
@@ -56,7 +56,7 @@ def create_app(
         # Mapper threads are CPU-bound; a short switch interval keeps request threads' latency low.
         sys.setswitchinterval(cfg.switch_interval)
         store = Store(cfg.db_path, cfg.blob_dir, synchronous="FULL" if cfg.durability == "power" else "NORMAL")
-        registry = SessionRegistry(store, host=host_factory(cfg.mappers))
+        registry = SessionRegistry(store, host=host_factory(cfg.mappers), limits=SessionLimits.of(cfg))
         manager = JobManager(store, runner or LocalJobRunner(cfg.job_workers))
         manager.register("log", make_log_job(registry))
         manager.register("communities", make_communities_job(store, data_root=cfg.data_root))

@@ -6,6 +6,8 @@ hop per dependency per request, which costs milliseconds when mapper threads hol
 
 from __future__ import annotations
 
+import asyncio
+from collections.abc import AsyncIterator
 from typing import Annotated
 
 from fastapi import Depends, HTTPException, Path, Request
@@ -13,7 +15,7 @@ from fastapi import Depends, HTTPException, Path, Request
 from server.auth import COOKIE_NAME, TicketSigner, tokens_equal
 from server.jobs import JobManager
 from server.live_session import LiveSession
-from server.registry import SessionRegistry
+from server.registry import SessionRegistry, SessionsBusy
 from server.settings import Settings
 from server.store import Store
 
@@ -74,11 +76,19 @@ Authorized = Depends(require_token)
 
 async def get_live_session(
     registry: RegistryDep, session_id: Annotated[str, Path(description="session id")]
-) -> LiveSession:
-    live = registry.get(session_id)
+) -> AsyncIterator[LiveSession]:
+    """The session, loaded (a replay, in a worker thread) if it is not, and held in use for the request so it is
+    not unloaded meanwhile."""
+    try:
+        live = registry.acquire(session_id, load=False) or await asyncio.to_thread(registry.acquire, session_id)
+    except SessionsBusy as exc:
+        raise HTTPException(503, str(exc), headers={"Retry-After": "10"}) from None
     if live is None:
         raise HTTPException(404, f"session_id: no session {session_id!r}")
-    return live
+    try:
+        yield live
+    finally:
+        registry.release(live)
 
 
 LiveSessionDep = Annotated[LiveSession, Depends(get_live_session)]

@@ -3,12 +3,18 @@ stored records, and its apply worker.
 
 Requests append records to the store and hand them to this session's worker thread, which
 feeds them to the mapper in sequence order. So a post is acknowledged as soon as it is durable,
-and readers wait (:meth:`LiveSession.query`) until everything acknowledged before them has been
+and readers wait (:meth:`LiveSession.read`) until everything acknowledged before them has been
 applied: replay after a restart and live ingestion are the same code path, hence the same map.
+
+A read waits on the event loop (an asyncio future the worker thread resolves), not in a thread, and
+only then takes one thread of a small pool for the host call, one at a time per session: a session
+far behind holds no thread while it catches up, so other sessions and ``/api/health`` answer at once.
+The mapper host (a child process by default) starts at the first record applied or the first read.
 """
 
 from __future__ import annotations
 
+import asyncio
 import hashlib
 import json
 import logging
@@ -17,6 +23,7 @@ import queue
 import threading
 import time
 from collections.abc import Callable
+from concurrent.futures import Executor
 from typing import Any
 
 from mapping.config import ParticleConfig, SemmapConfig
@@ -62,13 +69,40 @@ def first_withdrawal_error(state: Withdrawals, bodies: list[str]) -> tuple[int, 
     return None
 
 
+class MapperBehind(Exception):
+    """A read waited its bound and the mapper had still not applied what was acknowledged before it."""
+
+    def __init__(self, live: LiveSession, waited: float) -> None:
+        self.retry_after = live.catch_up_estimate()
+        super().__init__(
+            f"session_id: session {live.row.id!r} is still mapping ({live.applied} of {live.next_seq} records applied "
+            f"after waiting {waited:g} s); retry in about {self.retry_after} s"
+        )
+
+
+class SessionStopped(Exception):
+    """The session was deleted (or the server is stopping) while a read waited for it."""
+
+
 class LiveSession:
     """One session's mapper; ``applied`` of ``next_seq`` stored records have been fed to it."""
 
-    def __init__(self, row: SessionRow, store: Store, *, host: HostFactory = InProcessHost) -> None:
+    def __init__(
+        self, row: SessionRow, store: Store, *, host: HostFactory = InProcessHost, read_pool: Executor | None = None
+    ) -> None:
         self.row = row
         self.store = store
-        self.host = host(session_config(row))
+        self._host_factory = host
+        self._host: MapperHost | None = None
+        self._host_lock = threading.Lock()
+        self._read_pool = read_pool
+        self._read_lock = asyncio.Lock()  # one pool thread per session: its host serves one call at a time anyway
+        #: requests and jobs using the session now, and when it was last used (the registry unloads idle ones)
+        self.users = 0
+        self.last_used = time.monotonic()
+        self.apply_rate = 0.0  # records per second of recent bursts (for Retry-After)
+        self._waiters: list[tuple[int, asyncio.AbstractEventLoop, asyncio.Future[bool]]] = []
+        self._stopped = False
         self.append_lock = threading.Lock()  # serialises seq assignment + store append
         self._applied_cv = threading.Condition()
         self.applied = 0
@@ -108,6 +142,7 @@ class LiveSession:
 
         Caller holds :attr:`append_lock` so checks of ``next_seq`` and the append are atomic."""
         first = self.next_seq
+        self.last_used = time.monotonic()
         self.store.append(self.row.id, first, records, job=job)
         for kind, body in records:
             self._enqueue(kind, body)
@@ -115,6 +150,21 @@ class LiveSession:
             if kind == "event":
                 self.last_t = max(self.last_t, float(json.loads(body)["t"]))
         return first
+
+    # -- the mapper host ----------------------------------------------------------------------
+    @property
+    def host(self) -> MapperHost:
+        """The mapper's host, started at first use (a child process forks only for a session that maps or is read)."""
+        with self._host_lock:
+            if self._host is None:
+                if self._stopped:
+                    raise SessionStopped(f"session_id: session {self.row.id!r} was unloaded or deleted")
+                self._host = self._host_factory(session_config(self.row))
+            return self._host
+
+    @property
+    def host_started(self) -> bool:
+        return self._host is not None
 
     # -- applying ---------------------------------------------------------------------------
     def _run(self) -> None:
@@ -141,10 +191,17 @@ class LiveSession:
             except Exception as exc:  # the host died: reads fail, the records stay stored
                 self.error = f"mapper: {type(exc).__name__}: {exc}"
             self.last_batch_enqueued = batch[0][2]
-            self.last_batch_applied = time.perf_counter()
+            started, self.last_batch_applied = self.last_batch_applied, time.perf_counter()
+            rate = len(batch) / max(self.last_batch_applied - max(started, batch[0][2]), 1e-3)
+            self.apply_rate = rate if not self.apply_rate else 0.8 * self.apply_rate + 0.2 * rate
+            self.last_used = time.monotonic()
             with self._applied_cv:
                 self.applied += len(batch)
                 self._applied_cv.notify_all()
+                ready = [w for w in self._waiters if w[0] <= self.applied]
+                self._waiters = [w for w in self._waiters if w[0] > self.applied]
+            for _target, loop, fut in ready:
+                _resolve_soon(loop, fut, True)
             for listener in list(self.listeners):
                 try:
                     listener(self)
@@ -152,24 +209,93 @@ class LiveSession:
                     log.exception("session %s: listener failed", self.row.id)
 
     def wait(self, seq: int | None = None, *, timeout: float = 600.0) -> bool:
-        """Block until every record below ``seq`` (default: all acknowledged ones) has been applied."""
+        """Block until every record below ``seq`` (default: all acknowledged ones) has been applied (threads only:
+        request handlers use :meth:`applied_by`)."""
         target = self.next_seq if seq is None else seq
         with self._applied_cv:
             return self._applied_cv.wait_for(lambda: self.applied >= target, timeout=timeout)
 
+    async def applied_by(self, seq: int | None = None, *, timeout: float) -> bool:
+        """Wait on the event loop, holding no thread, until every record below ``seq`` (default: all acknowledged
+        ones) has been applied; False after ``timeout`` s. :class:`SessionStopped` if the session stops meanwhile."""
+        target = self.next_seq if seq is None else seq
+        loop = asyncio.get_running_loop()
+        fut: asyncio.Future[bool] = loop.create_future()
+        entry = (target, loop, fut)
+        with self._applied_cv:
+            if self.applied >= target:
+                return True
+            if self._stopped:
+                raise SessionStopped(f"session_id: session {self.row.id!r} was deleted")
+            self._waiters.append(entry)
+        try:
+            applied = await asyncio.wait_for(fut, timeout)
+        except TimeoutError:
+            return False
+        finally:
+            with self._applied_cv:
+                if entry in self._waiters:
+                    self._waiters.remove(entry)
+        if not applied:
+            raise SessionStopped(f"session_id: session {self.row.id!r} was deleted")
+        return True
+
+    def catch_up_estimate(self) -> int:
+        """Seconds until the backlog is applied at the recent rate, 1..300 (a read's Retry-After)."""
+        backlog = max(self.next_seq - self.applied, 0)
+        return int(min(300, max(1, math.ceil(backlog / self.apply_rate)))) if self.apply_rate > 0 else 10
+
+    async def read(self, fn: Callable[..., Any], *args: Any, timeout: float, encode: bool = False) -> Any:
+        """``fn(mapper, *args)`` in the mapper's host once every acknowledged record is applied, on a thread of the
+        read pool (``encode``: its result as JSON bytes, encoded there too, off the event loop).
+        :class:`MapperBehind` when the mapper has not caught up within ``timeout`` s."""
+        if not await self.applied_by(timeout=timeout):
+            raise MapperBehind(self, timeout)
+        async with self._read_lock:
+            call = (lambda: json.dumps(self.host.call(fn, *args)).encode()) if encode else (lambda: self.host.call(fn, *args))
+            return await asyncio.get_running_loop().run_in_executor(self._read_pool, call)
+
     def query(self, fn: Callable[..., Any], *args: Any, fresh: bool = True) -> Any:
-        """``fn(mapper, *args)`` in the mapper's host, after every acknowledged record (``fresh``) was applied."""
+        """``fn(mapper, *args)`` in the mapper's host, after every acknowledged record (``fresh``) was applied
+        (blocking: for threads that are not request handlers, e.g. the viewer's redraw)."""
         if fresh:
             self.wait()
         return self.host.call(fn, *args)
+
+    def idle(self, now: float) -> float:
+        """Seconds since the session was last used, or 0 while a request or job uses it or records wait."""
+        if self.users or self.applied < self.next_seq:
+            return 0.0
+        return max(0.0, now - self.last_used)
 
     def digest(self) -> str:
         """``sha256:`` over the applied records' stored text, one per line (the session's ``provenance.input``)."""
         return "sha256:" + self._digest.copy().hexdigest()
 
     def stop(self) -> None:
-        """Stop without applying what is still queued (it stays stored), then close the mapper host."""
+        """Stop without applying what is still queued (it stays stored), then close the mapper host (if started)."""
         self._stopping.set()
         self._queue.put(None)
         self._worker.join(timeout=30)
-        self.host.close()
+        with self._applied_cv:
+            self._stopped = True
+            waiters, self._waiters = self._waiters, []
+        for _target, loop, fut in waiters:
+            _resolve_soon(loop, fut, False)
+        with self._host_lock:
+            host, self._host = self._host, None
+        if host is not None:
+            host.close()
+
+
+def _resolve_soon(loop: asyncio.AbstractEventLoop, fut: asyncio.Future[bool], value: bool) -> None:
+    """Resolve ``fut`` from any thread (a waiter that timed out meanwhile is left alone)."""
+
+    def resolve() -> None:
+        if not fut.done():
+            fut.set_result(value)
+
+    try:
+        loop.call_soon_threadsafe(resolve)
+    except RuntimeError:  # the loop is closed: nobody waits any more
+        pass

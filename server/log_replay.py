@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 from pathlib import Path
 import os
 import tempfile
@@ -41,18 +42,18 @@ def log_suffix(filename: str) -> str | None:
 def make_log_job(registry: SessionRegistry):  # type: ignore[no-untyped-def]
     def run_log(ctx: JobContext) -> dict[str, object]:
         row = ctx.row
-        live = registry.get(row.session or "")
-        if live is None:
-            raise SemmapError(f"session: {row.session} no longer exists")
-        path = registry.store.blob_path(row.blob or "")
-        label = str(row.params.get("filename", path.name))
-        with tempfile.TemporaryDirectory(prefix="semmap-log-") as tmp:
-            try:
-                source = extract_archive(path, tmp) if is_archive(path) else path
-                return _replay(ctx, live, registry, source, label)
-            except SemmapError as exc:
-                # Name the upload, not the blob or the temporary folder it was unpacked to.
-                raise SemmapError(str(exc).replace(str(path), label).replace(tmp, label)) from None
+        with registry.using(row.session or "") as live:  # in use: not unloaded while the job replays into it
+            if live is None:
+                raise SemmapError(f"session: {row.session} no longer exists")
+            path = registry.store.blob_path(row.blob or "")
+            label = str(row.params.get("filename", path.name))
+            with tempfile.TemporaryDirectory(prefix="semmap-log-") as tmp:
+                try:
+                    source = extract_archive(path, tmp) if is_archive(path) else path
+                    return _replay(ctx, live, registry, source, label)
+                except SemmapError as exc:
+                    # Name the upload, not the blob or the temporary folder it was unpacked to.
+                    raise SemmapError(str(exc).replace(str(path), label).replace(tmp, label)) from None
 
     return run_log
 

@@ -12,6 +12,10 @@ from pydantic import BaseModel, ConfigDict, Field
 DEFAULT_WEB_DIR = Path(__file__).resolve().parent.parent / "web"
 
 
+#: Session fields also read from ``SEMMAP_<NAME>`` (e.g. ``SEMMAP_MAX_SESSIONS``).
+SESSION_ENV = ("max_sessions", "max_loaded_sessions", "session_idle_seconds", "read_wait_seconds", "read_workers")
+
+
 class Settings(BaseModel):
     """Everything the app reads at start; built from arguments and ``SEMMAP_*`` environment variables."""
 
@@ -41,11 +45,26 @@ class Settings(BaseModel):
     switch_interval: float = Field(
         0.001, gt=0.0, description="sys.setswitchinterval: mapper threads hand the GIL to request threads this often",
     )
+    # -- sessions in memory and their reads (issue 16: caps, idle unloading, reads that hold no thread) ----------
+    max_sessions: int = Field(1000, ge=1, description="sessions the store may hold; creating one more is refused (409)")
+    max_loaded_sessions: int = Field(
+        16, ge=1, description="sessions in memory at once (each maps in its own process); past it the least recently "
+        "used idle one is unloaded, and a request needing one more while all are busy is refused (503)",
+    )
+    session_idle_seconds: float = Field(
+        600.0, gt=0.0, description="a loaded session unused this long (no request, job, backlog or watched viewer) "
+        "is unloaded: its mapper process stops; the next use rebuilds it by replaying its records",
+    )
+    read_wait_seconds: float = Field(
+        120.0, gt=0.0, description="how long a read waits for the mapper to apply what was acknowledged before it; "
+        "then 503 with Retry-After (the wait holds no thread)",
+    )
+    read_workers: int = Field(4, ge=1, description="threads that carry reads to mapper processes (one per session at a time)")
 
     @classmethod
     def from_env(cls, **overrides: object) -> Settings:
-        """Arguments win over ``SEMMAP_TOKEN`` / ``SEMMAP_MAX_UPLOAD_BYTES`` / ``SEMMAP_DATA``; unset ones keep
-        their defaults."""
+        """Arguments win over ``SEMMAP_TOKEN`` / ``SEMMAP_MAX_UPLOAD_BYTES`` / ``SEMMAP_DATA`` and ``SEMMAP_<FIELD>``
+        for the fields in :data:`SESSION_ENV`; unset ones keep their defaults."""
         values: dict[str, object] = {}
         # The same variable the benchmarks read real data from (the shared read-only data folder).
         if os.environ.get("SEMMAP_DATA"):
@@ -54,6 +73,9 @@ class Settings(BaseModel):
             values["token"] = os.environ["SEMMAP_TOKEN"]
         if os.environ.get("SEMMAP_MAX_UPLOAD_BYTES"):
             values["max_upload_bytes"] = int(os.environ["SEMMAP_MAX_UPLOAD_BYTES"])
+        for name in SESSION_ENV:
+            if os.environ.get(f"SEMMAP_{name.upper()}"):
+                values[name] = os.environ[f"SEMMAP_{name.upper()}"]
         values.update({k: v for k, v in overrides.items() if v is not None})
         return cls.model_validate(values)
 

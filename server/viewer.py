@@ -184,6 +184,8 @@ class ViewerPool(KeyedViewers["SessionViewer"]):
         self.registry = registry
         self.host = host
         registry.on_delete.append(self.stop)
+        registry.on_unload.append(self.stop)
+        registry.keep_loaded.append(self.watched)
 
     def get(self, live: LiveSession) -> SessionViewer:
         with self._lock:
@@ -191,6 +193,11 @@ class ViewerPool(KeyedViewers["SessionViewer"]):
             if v is None:
                 v = self._viewers[live.row.id] = SessionViewer(live, host=self.host)
             return v
+
+    def watched(self, session_id: str) -> bool:
+        """True while someone has the session's viewer open (the registry keeps such a session loaded)."""
+        v = self.existing(session_id)
+        return v is not None and bool(v.server.get_clients())
 
     def stop(self, session_id: str) -> None:
         with self._lock:

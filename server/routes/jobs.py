@@ -121,18 +121,21 @@ def cancel_job(job_id: str, store: StoreDep, jobs: JobsDep, signer: SignerDep) -
 
 
 @router.get("/{job_id}/result", dependencies=[Authorized])
-def get_result(job_id: str, store: StoreDep, registry: RegistryDep) -> Any:
+async def get_result(job_id: str, store: StoreDep, registry: RegistryDep, settings: SettingsDep) -> Any:
     """The job's result document; for a log job, the session's semantic map after the replay."""
     row = _job(store, job_id)
     if row.state != "done":
         raise HTTPException(409, f"job_id: job {job_id!r} is {row.state}, not done" + (f": {row.error}" if row.error else ""))
     if row.kind == "log" and row.session:
+        from contextlib import asynccontextmanager
+
+        from server.deps import get_live_session
         from server.routes.session_views import get_map
 
-        live = registry.get(row.session)
-        if live is None:
+        if store.session(row.session) is None:
             raise HTTPException(404, f"session: session {row.session!r} was deleted")
-        return get_map(live, store)
+        async with asynccontextmanager(get_live_session)(registry, row.session) as live:  # held in use meanwhile
+            return await get_map(live, store, settings)
     return row.result
 
 

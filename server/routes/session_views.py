@@ -1,7 +1,12 @@
-"""``/api/sessions/{id}/...`` reads: the map, trajectory, grid, particles, regions, "where am I", "where is X", export."""
+"""``/api/sessions/{id}/...`` reads: the map, trajectory, grid, particles, regions, "where am I", "where is X", export.
+
+Every mapper read is ``async``: it waits on the event loop for the mapper to catch up (bounded, then 503) and
+runs the host call on the registry's read pool (:func:`server.routes.sessions.read_fresh`).
+"""
 
 from __future__ import annotations
 
+import asyncio
 import io
 import json
 from typing import Annotated, Any
@@ -12,11 +17,13 @@ from pydantic import ValidationError
 
 from mapping.events import Withdrawals
 from mapping.semantic_map import input_digest
-from server.deps import Authorized, LiveSessionDep, RegistryDep, StoreDep
+from server.deps import Authorized, LiveSessionDep, RegistryDep, SettingsDep, StoreDep
 from server.errors import validation_message
 from server.live_session import LiveSession
 from server.models import RegionSummary, SessionCreate, SessionOut, WhereAnswer
-from server.routes.sessions import check_time_order, check_withdrawals, session_out, validate_records
+from server.routes.sessions import (
+    check_time_order, check_withdrawals, create_or_refuse, read_fresh, session_out, validate_records, wait_applied,
+)  # fmt: skip
 from server.store import EVENT, FINISH, Store
 from server.views import (
     all_regions, current_region, grid_image, map_document, particles_view, trajectory_text, where_or_vocabulary,
@@ -42,62 +49,71 @@ def _no_nodes(live: LiveSession) -> HTTPException:
     return HTTPException(409, f"session_id: session {live.row.id!r} has no nodes yet (post scans with odometry)")
 
 
-@router.get("/{session_id}/map")
-def get_map(live: LiveSessionDep, store: StoreDep) -> dict[str, Any]:
+@router.get("/{session_id}/map", responses={200: {"content": {"application/json": {"schema": {"type": "object"}}}},
+                                           503: {"description": "the mapper is still behind after the read's wait"}})
+async def get_map(live: LiveSessionDep, store: StoreDep, settings: SettingsDep) -> Response:
     """The semantic-map document of the ML particle (``semantic-map.md``)."""
-    live.wait()
-    doc = live.query(map_document, provenance_input(live, store))
-    if doc is None:
+    await wait_applied(live, settings)  # first: the digest covers the records applied
+    doc = await read_fresh(live, settings, map_document, provenance_input(live, store), encode=True)
+    if doc == b"null":
         raise _no_nodes(live)
-    return doc  # type: ignore[no-any-return]
+    return Response(doc, media_type="application/json")
 
 
 @router.get("/{session_id}/trajectory", response_class=PlainTextResponse)
-def get_trajectory(live: LiveSessionDep) -> str:
+async def get_trajectory(live: LiveSessionDep, settings: SettingsDep) -> str:
     """TUM text, one corrected pose per scan."""
-    return live.query(trajectory_text)  # type: ignore[no-any-return]
+    return await read_fresh(live, settings, trajectory_text)  # type: ignore[no-any-return]
+
+
+def _png(grid: tuple[Any, Any]) -> bytes:
+    from PIL import Image
+
+    buf = io.BytesIO()
+    Image.fromarray(grid[0]).save(buf, format="PNG")
+    return buf.getvalue()
 
 
 @router.get("/{session_id}/grid.png", response_class=Response, responses={200: {"content": {"image/png": {}}}})
-def get_grid(live: LiveSessionDep, resolution: Annotated[float, Query(gt=0.01, le=1.0)] = 0.05) -> Response:
+async def get_grid(
+    live: LiveSessionDep, settings: SettingsDep, resolution: Annotated[float, Query(gt=0.01, le=1.0)] = 0.05
+) -> Response:
     """Occupancy grid PNG (0 occupied, 254 free, 205 unknown); origin and resolution in headers."""
-    from PIL import Image
-
-    grid = live.query(grid_image, resolution)
+    grid = await read_fresh(live, settings, grid_image, resolution)
     if grid is None:
         raise _no_nodes(live)
-    img, origin = grid
-    buf = io.BytesIO()
-    Image.fromarray(img).save(buf, format="PNG")
+    origin = grid[1]
     headers = {"X-Grid-Origin": f"{origin[0]:.6f},{origin[1]:.6f}", "X-Grid-Resolution": repr(resolution)}
-    return Response(buf.getvalue(), media_type="image/png", headers=headers)
+    return Response(await asyncio.to_thread(_png, grid), media_type="image/png", headers=headers)
 
 
-@router.get("/{session_id}/particles")
-def get_particles(live: LiveSessionDep) -> dict[str, Any]:
+@router.get("/{session_id}/particles", responses={200: {"content": {"application/json": {"schema": {"type": "object"}}}}})
+async def get_particles(live: LiveSessionDep, settings: SettingsDep) -> Response:
     """Weights, ESS history and each particle's region-graph summary."""
-    return live.query(particles_view)  # type: ignore[no-any-return]
+    return Response(await read_fresh(live, settings, particles_view, encode=True), media_type="application/json")
 
 
 @router.get("/{session_id}/regions", response_model=list[RegionSummary])
-def get_regions(live: LiveSessionDep) -> list[RegionSummary]:
+async def get_regions(live: LiveSessionDep, settings: SettingsDep) -> list[RegionSummary]:
     """Every region of the ML particle with its category and label distributions."""
-    return live.query(all_regions)  # type: ignore[no-any-return]
+    return await read_fresh(live, settings, all_regions)  # type: ignore[no-any-return]
 
 
 @router.get("/{session_id}/region", response_model=RegionSummary)
-def get_current_region(live: LiveSessionDep) -> RegionSummary:
+async def get_current_region(live: LiveSessionDep, settings: SettingsDep) -> RegionSummary:
     """Which region am I in: the newest node's region with its category and label distributions."""
-    region = live.query(current_region)
+    region = await read_fresh(live, settings, current_region)
     if region is None:
         raise HTTPException(409, f"session_id: session {live.row.id!r} has no nodes yet")
-    return region
+    return region  # type: ignore[no-any-return]
 
 
 @router.get("/{session_id}/where", response_model=WhereAnswer)
-def get_where(live: LiveSessionDep, label: Annotated[str, Query(min_length=1, max_length=100)]) -> WhereAnswer:
+async def get_where(
+    live: LiveSessionDep, settings: SettingsDep, label: Annotated[str, Query(min_length=1, max_length=100)]
+) -> WhereAnswer:
     """Where is X: regions ranked by p(label = X)."""
-    ranked, known = live.query(where_or_vocabulary, label)
+    ranked, known = await read_fresh(live, settings, where_or_vocabulary, label)
     if ranked is None:
         raise HTTPException(422, f"label: {label!r} is not in the vocabulary ({', '.join(known)})")
     if not ranked:
@@ -154,8 +170,7 @@ def import_session(registry: RegistryDep, store: StoreDep, file: Annotated[Uploa
         )
     except ValidationError as exc:
         raise HTTPException(422, f"file: {name}:1: {validation_message(exc)}") from None
-    live = registry.create(name=body.name, particles=body.particles, seed=body.seed, language=body.language)
-    with live.append_lock:
-        if records:
-            live.append(records)
-    return session_out(registry, live.row.id)
+    session_id = create_or_refuse(registry, body)
+    if records:  # stored only: the new session maps them when it is first used (a replay, as after a restart)
+        store.append(session_id, 0, records)
+    return session_out(registry, session_id)

@@ -1,9 +1,15 @@
-"""``/api/sessions``: create, list, delete, and everything a session ingests (events, images, utterances, logs)."""
+"""``/api/sessions``: create, list, delete, and everything a session ingests (events, images, utterances, logs).
+
+Handlers that wait for the mapper are ``async`` and wait on the event loop (:meth:`LiveSession.read`), so a
+session far behind holds no request thread; the wait is bounded by ``Settings.read_wait_seconds`` (then 503).
+"""
 
 from __future__ import annotations
 
+import asyncio
 import json
 import math
+from collections.abc import Callable
 from typing import Annotated, Any
 
 from fastapi import APIRouter, File, HTTPException, Response, UploadFile
@@ -13,13 +19,14 @@ from mapping.errors import InputError
 from mapping.events import ImageEvent, UtteranceEvent, WithdrawEvent, Withdrawals, event_from_record
 from server.deps import Authorized, JobsDep, LiveSessionDep, RegistryDep, SettingsDep, SignerDep, StoreDep
 from server.language import parse_text
-from server.live_session import LiveSession, first_withdrawal_error
+from server.live_session import LiveSession, MapperBehind, SessionStopped, first_withdrawal_error
 from server.log_replay import LOG_SUFFIXES, log_suffix
 from server.models import (
     EventBatch, EventsAccepted, FileStored, JobCreated, SessionCreate, SessionOut, UtteranceIn, UtteranceOut,
     WithdrawOut,
 )  # fmt: skip
-from server.registry import SessionRegistry
+from server.registry import SessionLimitError, SessionRegistry
+from server.settings import Settings
 from server.store import EVENT, FINISH, Store, canonical
 from server.views import changed_regions, current_region, label_snapshot
 
@@ -31,9 +38,9 @@ def session_out(registry: SessionRegistry, session_id: str) -> SessionOut:
     if row is None:
         raise HTTPException(404, f"session_id: no session {session_id!r}")
     live = registry.loaded(session_id)
-    if live is None:
+    if live is None:  # not in memory (never used since the start, or unloaded when idle)
         n = registry.store.next_seq(session_id)
-        return SessionOut(**row.__dict__, state="stored", events=n, applied=0, nodes=0, regions=0)
+        return SessionOut(**row.__dict__, state="stored" if n else "empty", events=n, applied=0, nodes=0, regions=0)
     if live.error:
         state = "error"
     elif live.finished:
@@ -48,10 +55,41 @@ def session_out(registry: SessionRegistry, session_id: str) -> SessionOut:
     )  # fmt: skip
 
 
-@router.post("", status_code=201, response_model=SessionOut)
+async def read_fresh(live: LiveSession, settings: Settings, fn: Callable[..., Any], *args: Any, encode: bool = False) -> Any:
+    """``fn(mapper, *args)`` after every record acknowledged so far is applied (read-your-writes); 503 with
+    Retry-After when the mapper has not caught up within ``read_wait_seconds``."""
+    try:
+        return await live.read(fn, *args, timeout=settings.read_wait_seconds, encode=encode)
+    except MapperBehind as exc:
+        raise HTTPException(503, str(exc), headers={"Retry-After": str(exc.retry_after)}) from None
+    except SessionStopped as exc:
+        raise HTTPException(404, str(exc)) from None
+
+
+async def wait_applied(live: LiveSession, settings: Settings) -> None:
+    """Wait (on the event loop) until every acknowledged record is applied; 503 as :func:`read_fresh`."""
+    try:
+        caught_up = await live.applied_by(timeout=settings.read_wait_seconds)
+    except SessionStopped as exc:
+        raise HTTPException(404, str(exc)) from None
+    if not caught_up:
+        exc = MapperBehind(live, settings.read_wait_seconds)
+        raise HTTPException(503, str(exc), headers={"Retry-After": str(exc.retry_after)})
+
+
+def create_or_refuse(registry: SessionRegistry, body: SessionCreate) -> str:
+    """A new session's id; 409 past ``Settings.max_sessions``."""
+    try:
+        row = registry.create(name=body.name, particles=body.particles, seed=body.seed, language=body.language)
+    except SessionLimitError as exc:
+        raise HTTPException(409, str(exc)) from None
+    return row.id
+
+
+@router.post("", status_code=201, response_model=SessionOut, responses={409: {"description": "session limit"}})
 def create_session(body: SessionCreate, registry: RegistryDep) -> SessionOut:
-    live = registry.create(name=body.name, particles=body.particles, seed=body.seed, language=body.language)
-    return session_out(registry, live.row.id)
+    """A new session; its mapper process starts when it first maps or is read."""
+    return session_out(registry, create_or_refuse(registry, body))
 
 
 @router.get("", response_model=list[SessionOut])
@@ -60,8 +98,9 @@ def list_sessions(registry: RegistryDep) -> list[SessionOut]:
 
 
 @router.get("/{session_id}", response_model=SessionOut)
-def get_session(live: LiveSessionDep, registry: RegistryDep) -> SessionOut:
-    return session_out(registry, live.row.id)
+def get_session(session_id: str, registry: RegistryDep) -> SessionOut:
+    """One session's state (an unloaded one is reported from the store, not loaded)."""
+    return session_out(registry, session_id)
 
 
 @router.delete("/{session_id}", status_code=204)
@@ -156,13 +195,13 @@ def post_image(live: LiveSessionDep, store: StoreDep, settings: SettingsDep, fil
     return FileStored(file=name)
 
 
-def post_utterance_record(live: LiveSession, text: str, t: float | None) -> UtteranceOut:
+async def post_utterance_record(live: LiveSession, settings: Settings, text: str, t: float | None) -> UtteranceOut:
     """Store the utterance like any event, wait until it is applied, and say what it changed.
 
     The "before" state is read outside ``append_lock`` (the async event route takes that lock on the
     event loop, so it is only ever held for a store append); a record posted in between by another
     client counts as the utterance's change."""
-    before = live.query(label_snapshot)
+    before = await read_fresh(live, settings, label_snapshot)
     with live.append_lock:
         last = live.last_t if math.isfinite(live.last_t) else 0.0
         t = last if t is None else t
@@ -171,8 +210,12 @@ def post_utterance_record(live: LiveSession, text: str, t: float | None) -> Utte
         body = canonical(UtteranceEvent(t=t, text=text).to_record())
         index = live.withdrawals.utterances
         seq = live.append([(EVENT, body)])
-    parse, reason = parse_text(text) if live.row.language else (None, "language: off for this session")
-    after, region = live.query(label_snapshot), live.query(current_region)
+    if live.row.language:
+        parse, reason = await asyncio.to_thread(parse_text, text)
+    else:
+        parse, reason = None, "language: off for this session"
+    after = await read_fresh(live, settings, label_snapshot)
+    region = await read_fresh(live, settings, current_region)
     return UtteranceOut(
         seq=seq, t=t, parse=parse, understood=parse is not None and reason is None, reason=reason,
         regions_changed=changed_regions(before, after) if before else [], region=region, utterance=index,
@@ -180,16 +223,16 @@ def post_utterance_record(live: LiveSession, text: str, t: float | None) -> Utte
 
 
 @router.post("/{session_id}/utterances", response_model=UtteranceOut)
-def post_utterance(body: UtteranceIn, live: LiveSessionDep) -> UtteranceOut:
-    return post_utterance_record(live, body.text, body.t)
+async def post_utterance(body: UtteranceIn, live: LiveSessionDep, settings: SettingsDep) -> UtteranceOut:
+    return await post_utterance_record(live, settings, body.text, body.t)
 
 
 @router.delete("/{session_id}/utterances/{index}", response_model=WithdrawOut,
                responses={404: {"description": "no such utterance"}, 409: {"description": "withdrawn already"}})
-def withdraw_utterance(index: int, live: LiveSessionDep) -> WithdrawOut:
+async def withdraw_utterance(index: int, live: LiveSessionDep, settings: SettingsDep) -> WithdrawOut:
     """Take utterance ``index`` back (issue 5, retraction): stored as a ``withdraw`` event like any other, so a
     replay repeats it; its factors leave every particle and the marginals return to their values without it."""
-    before = live.query(label_snapshot)
+    before = await read_fresh(live, settings, label_snapshot)
     with live.append_lock:
         state = live.withdrawals.status(index) if index >= 0 else "unknown"
         if state == "unknown":
@@ -199,7 +242,7 @@ def withdraw_utterance(index: int, live: LiveSessionDep) -> WithdrawOut:
             raise HTTPException(409, f"index: utterance {index} is already withdrawn")
         t = live.last_t if math.isfinite(live.last_t) else 0.0
         seq = live.append([(EVENT, canonical(WithdrawEvent(t=t, utterance=index).to_record()))])
-    after = live.query(label_snapshot)
+    after = await read_fresh(live, settings, label_snapshot)
     return WithdrawOut(seq=seq, t=t, utterance=index, regions_changed=changed_regions(before, after) if before else [])
 
 
@@ -223,11 +266,11 @@ def post_log(
 
 
 @router.post("/{session_id}/finish", response_model=SessionOut)
-def finish_session(live: LiveSessionDep, registry: RegistryDep) -> SessionOut:
+async def finish_session(live: LiveSessionDep, registry: RegistryDep, settings: SettingsDep) -> SessionOut:
     """End of the tour: the current region is closed as ``semmap map`` does at the end of its input."""
     with live.append_lock:
         last = live.store.records(live.row.id, live.next_seq - 1, live.next_seq)
         if not last or last[0][1] != FINISH:
             live.append([(FINISH, "{}")])
-    live.wait()
+    await wait_applied(live, settings)
     return session_out(registry, live.row.id)

@@ -37,10 +37,14 @@ HostFactory = Callable[[SemmapConfig], MapperHost]
 
 
 def session_config(row: SessionRow) -> SemmapConfig:
-    """The same configuration ``semmap map --particles N --seed S`` runs with."""
+    """The same configuration ``semmap map --particles N --seed S`` runs with (``--no-language`` when the session
+    was created with ``"language": false``: its utterances are stored but not grounded)."""
     base = SemmapConfig()
     return base.model_copy(
-        update={"particles": ParticleConfig(**{**base.particles.model_dump(), "count": row.particles, "seed": row.seed})}
+        update={
+            "particles": ParticleConfig(**{**base.particles.model_dump(), "count": row.particles, "seed": row.seed}),
+            "language": base.language.model_copy(update={"enabled": base.language.enabled and row.language}),
+        }
     )
 
 

@@ -42,6 +42,15 @@ def log_suffix(filename: str) -> str | None:
 def make_log_job(registry: SessionRegistry):  # type: ignore[no-untyped-def]
     def run_log(ctx: JobContext) -> dict[str, object]:
         row = ctx.row
+        if row.blob is None and "simulate" in row.params:
+            # POST .../simulate: the tour is simulated here, in the job, and stored as the job's blob (once: a
+            # resumed job finds it), then replayed like an uploaded tour.jsonl.
+            from server.simulated_tours import store_simulated_tour
+
+            blob, size = store_simulated_tour(registry.store, **row.params["simulate"])
+            ctx.check_cancel()
+            row = ctx.row = replace(row, blob=blob, params={**row.params, "bytes": size})
+            registry.store.update_job(ctx.id, blob=blob, params=json.dumps(row.params))
         with registry.using(row.session or "") as live:  # in use: not unloaded while the job replays into it
             if live is None:
                 raise SemmapError(f"session: {row.session} no longer exists")

@@ -2,15 +2,10 @@
 
 from __future__ import annotations
 
-import io
-import tempfile
-from pathlib import Path
-
-import numpy as np
 from fastapi import APIRouter, HTTPException
 from pydantic import BaseModel, ConfigDict, Field
 
-from server.deps import Authorized, JobsDep, LiveSessionDep, SettingsDep, SignerDep, StoreDep
+from server.deps import Authorized, JobsDep, SignerDep, StoreDep
 from server.models import JobCreated
 
 router = APIRouter(prefix="/api/sessions", tags=["tours"], dependencies=[Authorized])
@@ -25,26 +20,16 @@ class SimulateIn(BaseModel):
 
 
 @router.post("/{session_id}/simulate", status_code=202, response_model=JobCreated)
-def simulate(
-    body: SimulateIn, live: LiveSessionDep, store: StoreDep, jobs: JobsDep, settings: SettingsDep, signer: SignerDep
-) -> JobCreated:
-    """Simulate a narrated tour of a generated floor and replay it as a log job (same as uploading its tour.jsonl)."""
-    from mapping.config import SimulationConfig
-    from mapping.simulation.generated_floor import generated_floor
-    from mapping.simulation.simulator import simulate_tour
+def simulate(session_id: str, body: SimulateIn, store: StoreDep, jobs: JobsDep, signer: SignerDep) -> JobCreated:
+    """Simulate a narrated tour of a generated floor and replay it as a log job (same as uploading its tour.jsonl).
 
-    tour = simulate_tour(
-        generated_floor(seed=body.seed), config=SimulationConfig(tour_rooms=body.rooms),
-        rng=np.random.default_rng(body.seed),
-    )  # fmt: skip
-    with tempfile.TemporaryDirectory(prefix="semmap-sim-") as tmp:
-        folder = tour.write(Path(tmp) / "tour")
-        data = (Path(folder) / "tour.jsonl").read_bytes()
-    try:
-        name, size = store.put_blob(io.BytesIO(data), suffix=".jsonl", limit=settings.max_upload_bytes)
-    except ValueError as exc:
-        raise HTTPException(413, f"rooms: the simulated tour is {exc}") from None
-    params = {"filename": f"simulated-seed{body.seed}-rooms{body.rooms}.jsonl", "bytes": size, "speed": body.speed}
-    job = jobs.create("log", session=live.row.id, blob=name, params=params)
+    Answers at once: the simulation runs in the job (``server.simulated_tours``), which then replays it."""
+    if store.session(session_id) is None:
+        raise HTTPException(404, f"session_id: no session {session_id!r}")
+    params = {
+        "filename": f"simulated-seed{body.seed}-rooms{body.rooms}.jsonl", "speed": body.speed,
+        "simulate": {"seed": body.seed, "rooms": body.rooms},
+    }  # fmt: skip
+    job = jobs.create("log", session=session_id, blob=None, params=params)
     ticket, _ = signer.issue(f"job:{job}")
     return JobCreated(job=job, events_url=f"/api/jobs/{job}/events?ticket={ticket}")

@@ -22,7 +22,7 @@ import math
 import queue
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Hashable
 from concurrent.futures import Executor
 from typing import Any
 
@@ -101,6 +101,7 @@ class LiveSession:
         self._host_lock = threading.Lock()
         self._read_pool = read_pool
         self._read_lock = asyncio.Lock()  # one pool thread per session: its host serves one call at a time anyway
+        self._read_cache: dict[Hashable, tuple[int, Any]] = {}  # read -> (records applied before it ran, answer)
         #: requests and jobs using the session now, and when it was last used (the registry unloads idle ones)
         self.users = 0
         self.last_used = time.monotonic()
@@ -249,15 +250,42 @@ class LiveSession:
         backlog = max(self.next_seq - self.applied, 0)
         return int(min(300, max(1, math.ceil(backlog / self.apply_rate)))) if self.apply_rate > 0 else 10
 
-    async def read(self, fn: Callable[..., Any], *args: Any, timeout: float, encode: bool = False) -> Any:
-        """``fn(mapper, *args)`` in the mapper's host once every acknowledged record is applied, on a thread of the
-        read pool (``encode``: its result as JSON bytes, encoded there too, off the event loop).
-        :class:`MapperBehind` when the mapper has not caught up within ``timeout`` s."""
-        if not await self.applied_by(timeout=timeout):
+    async def read(
+        self, fn: Callable[..., Any], *args: Any, timeout: float, encode: bool = False, share: Hashable | None = None
+    ) -> Any:
+        """``fn(mapper, *args)`` in the mapper's host once every record acknowledged before the call is applied, on
+        a thread of the read pool (an argument that is a callable is called there, just before; ``encode``: the
+        result as JSON bytes, encoded there too, off the event loop). :class:`MapperBehind` when the mapper has not
+        caught up within ``timeout`` s.
+
+        Readers share answers: a read reuses the latest answer of the same read (``share``, default ``fn`` and
+        ``args``) computed after at least the records it waited for, so 40 clients polling a map of a busy session
+        cost one map per state they can see, not 40 host calls competing with the mapper for its host."""
+        target = self.next_seq
+        if not await self.applied_by(target, timeout=timeout):
             raise MapperBehind(self, timeout)
+        key = (f"{fn.__module__}.{fn.__qualname__}", args, encode) if share is None else share
+        try:
+            hash(key)
+        except TypeError:  # unhashable arguments: not shared
+            key = None
         async with self._read_lock:
-            call = (lambda: json.dumps(self.host.call(fn, *args)).encode()) if encode else (lambda: self.host.call(fn, *args))
-            return await asyncio.get_running_loop().run_in_executor(self._read_pool, call)
+            hit = self._read_cache.get(key) if key is not None else None
+            if hit is not None and hit[0] >= target:
+                return hit[1]
+            applied = self.applied
+
+            def call() -> Any:
+                result = self.host.call(fn, *(a() if callable(a) else a for a in args))
+                return json.dumps(result).encode() if encode else result
+
+            result = await asyncio.get_running_loop().run_in_executor(self._read_pool, call)
+            if key is not None:
+                self._read_cache.pop(key, None)
+                self._read_cache[key] = (applied, result)
+                while len(self._read_cache) > 8:  # a few distinct reads (labels, resolutions) at most
+                    self._read_cache.pop(next(iter(self._read_cache)))
+            return result
 
     def query(self, fn: Callable[..., Any], *args: Any, fresh: bool = True) -> Any:
         """``fn(mapper, *args)`` in the mapper's host, after every acknowledged record (``fresh``) was applied

@@ -22,7 +22,7 @@ from server.errors import validation_message
 from server.live_session import LiveSession
 from server.models import RegionSummary, SessionCreate, SessionOut, WhereAnswer
 from server.routes.sessions import (
-    check_time_order, check_withdrawals, create_or_refuse, read_fresh, session_out, validate_records, wait_applied,
+    check_time_order, check_withdrawals, create_or_refuse, read_fresh, session_out, validate_records,
 )  # fmt: skip
 from server.store import EVENT, FINISH, Store
 from server.views import (
@@ -53,8 +53,8 @@ def _no_nodes(live: LiveSession) -> HTTPException:
                                            503: {"description": "the mapper is still behind after the read's wait"}})
 async def get_map(live: LiveSessionDep, store: StoreDep, settings: SettingsDep) -> Response:
     """The semantic-map document of the ML particle (``semantic-map.md``)."""
-    await wait_applied(live, settings)  # first: the digest covers the records applied
-    doc = await read_fresh(live, settings, map_document, provenance_input(live, store), encode=True)
+    # The digest is taken in the read's thread, right before the map is made (after the wait).
+    doc = await read_fresh(live, settings, map_document, lambda: provenance_input(live, store), encode=True, share="map")
     if doc == b"null":
         raise _no_nodes(live)
     return Response(doc, media_type="application/json")

@@ -55,11 +55,13 @@ def session_out(registry: SessionRegistry, session_id: str) -> SessionOut:
     )  # fmt: skip
 
 
-async def read_fresh(live: LiveSession, settings: Settings, fn: Callable[..., Any], *args: Any, encode: bool = False) -> Any:
-    """``fn(mapper, *args)`` after every record acknowledged so far is applied (read-your-writes); 503 with
-    Retry-After when the mapper has not caught up within ``read_wait_seconds``."""
+async def read_fresh(
+    live: LiveSession, settings: Settings, fn: Callable[..., Any], *args: Any, encode: bool = False, share: str | None = None
+) -> Any:
+    """``fn(mapper, *args)`` after every record acknowledged so far is applied (read-your-writes,
+    :meth:`LiveSession.read`); 503 with Retry-After when the mapper has not caught up within ``read_wait_seconds``."""
     try:
-        return await live.read(fn, *args, timeout=settings.read_wait_seconds, encode=encode)
+        return await live.read(fn, *args, timeout=settings.read_wait_seconds, encode=encode, share=share)
     except MapperBehind as exc:
         raise HTTPException(503, str(exc), headers={"Retry-After": str(exc.retry_after)}) from None
     except SessionStopped as exc:

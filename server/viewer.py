@@ -195,8 +195,10 @@ class ViewerPool(KeyedViewers["SessionViewer"]):
             return v
 
     def watched(self, session_id: str) -> bool:
-        """True while someone has the session's viewer open (the registry keeps such a session loaded)."""
-        v = self.existing(session_id)
+        """True while someone has the session's viewer open (the registry keeps such a session loaded).
+
+        Called under the registry's lock, so it does not take the pool's (held while a viewer starts)."""
+        v = self._viewers.get(session_id)
         return v is not None and bool(v.server.get_clients())
 
     def stop(self, session_id: str) -> None:

@@ -100,9 +100,9 @@ def list_sessions(registry: RegistryDep) -> list[SessionOut]:
 
 
 @router.get("/{session_id}", response_model=SessionOut)
-def get_session(session_id: str, registry: RegistryDep) -> SessionOut:
-    """One session's state (an unloaded one is reported from the store, not loaded)."""
-    return session_out(registry, session_id)
+async def get_session(live: LiveSessionDep, registry: RegistryDep) -> SessionOut:
+    """One session's state; it is loaded (a page polling it keeps it loaded; the list does not load any)."""
+    return session_out(registry, live.row.id)
 
 
 @router.delete("/{session_id}", status_code=204)

@@ -121,7 +121,7 @@ def test_session_caps_refuse_or_unload_with_a_message_naming_the_limit(start_ser
         post_tour(c, sid, tour_records[:120])
         hashes[sid] = map_hash(c, sid)
         assert len(mapper_processes(server)) <= 2
-    states = {sid: c.get(f"/api/sessions/{sid}").json()["state"] for sid in ids}
+    states = {row["id"]: row["state"] for row in c.get("/api/sessions").json()}  # the list loads none
     assert states[ids[0]] == "stored" and states[ids[2]] == "ready", states  # the least recently used made room
     assert map_hash(c, ids[0]) == hashes[ids[0]]  # reloaded by replay, the same map
     assert c.delete(f"/api/sessions/{ids[1]}").status_code == 204
@@ -136,7 +136,7 @@ def test_an_idle_session_is_unloaded_and_reloaded_with_the_same_map(start_server
     before = map_hash(c, sid)
     assert len(mapper_processes(server)) == 1
     wait_until("the idle session's mapper process stops", lambda: mapper_processes(server) == [])
-    assert c.get(f"/api/sessions/{sid}").json()["state"] == "stored"
+    assert [row["state"] for row in c.get("/api/sessions").json()] == ["stored"]
     assert map_hash(c, sid) == before
     assert len(mapper_processes(server)) == 1
     # It maps on after the reload as if it had never left.

@@ -167,10 +167,6 @@ class LiveSession:
                 self._host = self._host_factory(session_config(self.row))
             return self._host
 
-    @property
-    def host_started(self) -> bool:
-        return self._host is not None
-
     # -- applying ---------------------------------------------------------------------------
     def _run(self) -> None:
         while (item := self._queue.get()) is not None:

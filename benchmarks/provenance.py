@@ -8,6 +8,7 @@ A list payload is kept under ``"results"`` beside it, so every JSON result file 
 from __future__ import annotations
 
 import datetime as dt
+import functools
 import json
 import shlex
 import subprocess
@@ -19,8 +20,12 @@ REPO = Path(__file__).resolve().parents[1]
 RESULTS = REPO / "benchmarks" / "results"
 
 
+@functools.cache
 def _commit() -> str:
-    """The checkout's short commit, ``-dirty`` when tracked files differ from it; "unrecorded" outside git."""
+    """The checkout's short commit, ``-dirty`` when tracked files differ from it; "unrecorded" outside git.
+
+    Asked once per process: a run that writes its ``.json`` and then its ``.md`` stamps both with the state it
+    started from (the first write would otherwise make the second ``-dirty``)."""
     try:
         out = subprocess.run(["git", "-C", str(REPO), "describe", "--always", "--dirty", "--abbrev=10"],
                              capture_output=True, text=True, timeout=30, check=True)

@@ -17,8 +17,6 @@ README = BENCH / "README.md"
 
 #: Scripts still at their flat path, indexed under the path they move to (remove an entry when its file moves).
 PENDING = {
-    "benchmarks/service_load.py": "benchmarks/service/load.py",
-    "benchmarks/viewer_load.py": "benchmarks/service/viewer_load.py",
     "benchmarks/segmentation_diagnostics.py": "benchmarks/mapping/segmentation_diagnostics.py",
     "benchmarks/topology_diagnostics.py": "benchmarks/mapping/topology_diagnostics.py",
     "benchmarks/language_diagnostics.py": "benchmarks/language/diagnostics.py",

@@ -84,7 +84,7 @@ def test_scene_follows_the_mapper_in_float32(tmp_path, tour_records) -> None:
         np.testing.assert_allclose(pts[:, :2], ml.est[:n, :2], atol=1e-5)
         expected = (np.array([region_colour(r) for r in regions]) * 255).round()
         assert np.abs(np.asarray(handle.colors, dtype=float) - expected).max() <= 1
-        assert viewer.lags and viewer.ingest_lags  # measured here, reported by benchmarks/service_load.py
+        assert viewer.lags and viewer.ingest_lags  # measured here, reported by benchmarks/service/load.py
         # The particle switch redraws another particle; the time slider replays an earlier state.
         viewer.follow.value = False
         viewer.particle.value = "1"

@@ -1,6 +1,6 @@
 """100 viewer connections on one live session: the server's update lag and memory while they hold the stream.
 
-    .venv/bin/python benchmarks/viewer_load.py [--clients 100] [--seconds 40]
+    .venv/bin/python -m benchmarks.service.viewer_load [--clients 100] [--seconds 40]
 
 A ``semmap serve`` child on a free 127.0.0.1 port; one session replays a simulated tour in real time (one
 scan and its odometry per 200 ms tick). Plain websocket clients (real browsers would not fit this machine)
@@ -15,6 +15,7 @@ Writes benchmarks/results/viewer_load.{json,md}.
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import asyncio
 import json
 import os
@@ -29,10 +30,23 @@ import psutil
 import viser
 import websockets
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "tests" / "server"))
-from service_helpers import TOKEN, ServerProcess  # noqa: E402  (the service tests' loopback server starter)
+from benchmarks.provenance import write_results
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _service_helpers():  # type: ignore[no-untyped-def]
+    """The service tests' loopback server starter (``tests/server/service_helpers.py``), loaded from its file: the
+    tests folder is not a package, and the benchmarks edit no ``sys.path``."""
+    spec = importlib.util.spec_from_file_location("service_helpers", ROOT / "tests" / "server" / "service_helpers.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+_helpers = _service_helpers()
+TOKEN, ServerProcess = _helpers.TOKEN, _helpers.ServerProcess
 
 OUT = ROOT / "benchmarks" / "results"
 
@@ -131,8 +145,8 @@ def main() -> None:
             finally:
                 server.stop()
     OUT.mkdir(parents=True, exist_ok=True)
-    (OUT / "viewer_load.json").write_text(json.dumps({"seconds": args.seconds, "ticks": len(ticks),
-                                                      "cpus": os.cpu_count(), "runs": rows}, indent=2) + "\n")  # fmt: skip
+    write_results(OUT / "viewer_load.json", {"seconds": args.seconds, "ticks": len(ticks), "cpus": os.cpu_count(),
+                                             "runs": rows}, indent=2)  # fmt: skip
     md = [f"# {args.clients} viewer websockets on one live session ({len(ticks)} ticks at 5 Hz, {os.cpu_count()} cores)", "",
           "| viewers | connected | first msg p50 (ms) | msgs/client | redraw lag p50/p99 (ms) | stored->redraw p50/p99 (ms) "
           "| POST p50/p99 (ms) | server+children RSS before/after (GiB) |", "|---|---|---|---|---|---|---|---|"]  # fmt: skip
@@ -140,7 +154,7 @@ def main() -> None:
         md.append(f"| {r['clients']} | {r['connected']} | {r['first_message_ms_p50']} | {r['messages_per_client']} | "
                   f"{r['lag_ms_p50']}/{r['lag_ms_p99']} | {r['ingest_lag_ms_p50']}/{r['ingest_lag_ms_p99']} | "
                   f"{r['post_ms_p50']}/{r['post_ms_p99']} | {r['server_rss_gib_before']}/{r['server_rss_gib_after']} |")  # fmt: skip
-    (OUT / "viewer_load.md").write_text("\n".join(md) + "\n")
+    write_results(OUT / "viewer_load.md", "\n".join(md) + "\n")
     print("\n".join(md))
 
 

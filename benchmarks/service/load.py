@@ -1,6 +1,6 @@
 """Load on the service: N concurrent sessions each posting a scan (with its odometry) 5 times a second.
 
-Run: ``.venv/bin/python benchmarks/service_load.py [--sessions 20 --seconds 60 --particles 10]``
+Run: ``.venv/bin/python -m benchmarks.service.load [--sessions 20 --seconds 60 --particles 10]``
 (writes ``benchmarks/results/service_load.json`` and ``.md``). Loopback only and bounded: a
 ``semmap serve`` child process on a free 127.0.0.1 port, stopped at the end. Each session
 replays its own simulated tour in real time (one scan and the odometry before it per 200 ms
@@ -28,7 +28,9 @@ from pathlib import Path
 import httpx
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
+from benchmarks.provenance import write_results
+
+ROOT = Path(__file__).resolve().parents[2]
 OUT = ROOT / "benchmarks" / "results"
 TOKEN = "bench-token"
 
@@ -188,7 +190,7 @@ def main() -> None:
     result["machine"] = {"cpus": os.cpu_count(), "loadavg_before": [round(x, 2) for x in load_before],
                          "loadavg_after": [round(x, 2) for x in os.getloadavg()], "python": platform.python_version(), "sqlite_synchronous": "NORMAL (durability=process)"}
     OUT.mkdir(parents=True, exist_ok=True)
-    (OUT / f"{args.name}.json").write_text(json.dumps(result, indent=2) + "\n")
+    write_results(OUT / f"{args.name}.json", result, indent=2)
     i, v = result["ingest_ms"], result["viewer_lag_ms_worst_session"]
     md = (
         f"# Service load ({args.sessions} sessions x 5 scans/s x {args.seconds:g} s, {args.particles} particles)\n\n"
@@ -203,7 +205,7 @@ def main() -> None:
         f"| records not yet applied when posting ended (max / mean) | {result['records_not_yet_applied_at_end']['max']} / "
         f"{result['records_not_yet_applied_at_end']['mean']} |\n| catch-up after posting (s) | {result['catch_up_s']} |\n"
     )  # fmt: skip
-    (OUT / f"{args.name}.md").write_text(md)
+    write_results(OUT / f"{args.name}.md", md)
     print(md)
 
 

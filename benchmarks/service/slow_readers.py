@@ -1,6 +1,6 @@
 """Slow readers on one session must not slow the rest of the service (issue 16, finding 3).
 
-Run: ``.venv/bin/python benchmarks/service_slow_readers.py [--readers 40 --seconds 60]`` (writes
+Run: ``.venv/bin/python -m benchmarks.service.slow_readers [--readers 40 --seconds 60]`` (writes
 ``benchmarks/results/service_slow_readers.json`` and ``.md``; ``--code DIR`` runs the server of another checkout,
 e.g. the commit before a change, ``--name`` names the result files). Loopback only and bounded: a ``semmap serve``
 child process on a free 127.0.0.1 port, stopped at the end.
@@ -35,7 +35,9 @@ from pathlib import Path
 import httpx
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
+from benchmarks.provenance import write_results
+
+ROOT = Path(__file__).resolve().parents[2]
 OUT = ROOT / "benchmarks" / "results"
 TOKEN = "bench-token"
 
@@ -199,7 +201,7 @@ def main() -> None:
                 proc.kill()
                 proc.wait()
             log.close()
-    command = " ".join([".venv/bin/python benchmarks/service_slow_readers.py", *map(shlex.quote, sys.argv[1:])])
+    command = " ".join(["python -m benchmarks.service.slow_readers", *map(shlex.quote, sys.argv[1:])])
     result.update({
         "command": command, "date": started, "server_commit": _commit(args.code),
         "readers": args.readers, "seconds": args.seconds, "busy_particles": args.busy_particles,
@@ -208,7 +210,7 @@ def main() -> None:
                     "loadavg_after": [round(x, 2) for x in os.getloadavg()], "python": platform.python_version()},
     })  # fmt: skip
     OUT.mkdir(parents=True, exist_ok=True)
-    (OUT / f"{args.name}.json").write_text(json.dumps(result, indent=2) + "\n")
+    write_results(OUT / f"{args.name}.json", result, indent=2)
     rows = "".join(
         f"| {k} | {v['requests']} | {v['p50_ms']} | {v['p99_ms']} | {v['max_ms']} | {v['timeouts']} | "
         f"{', '.join(f'{s}: {n}' for s, n in sorted(v['status'].items()))} |\n"
@@ -224,7 +226,7 @@ def main() -> None:
         f"| --- | --- | --- | --- | --- | --- | --- |\n{rows}\n"
         f"Busy session's records not yet applied at the end: {result['busy_records_not_yet_applied_at_end']}\n"
     )  # fmt: skip
-    (OUT / f"{args.name}.md").write_text(md)
+    write_results(OUT / f"{args.name}.md", md)
     print(md)
 
 

@@ -16,10 +16,7 @@ BENCH = REPO / "benchmarks"
 README = BENCH / "README.md"
 
 #: Scripts still at their flat path, indexed under the path they move to (remove an entry when its file moves).
-PENDING = {
-    "benchmarks/service_load.py": "benchmarks/service/load.py",
-    "benchmarks/viewer_load.py": "benchmarks/service/viewer_load.py",
-}
+PENDING: dict[str, str] = {}
 
 
 def _scripts() -> list[str]:

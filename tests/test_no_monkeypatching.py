@@ -98,13 +98,16 @@ def test_the_scan_finds_what_the_diagnostics_used_to_do() -> None:
 
 
 def _env_reads(tree: ast.Module) -> list[tuple[int, str | None]]:
-    """(line, variable name or None when not a literal) of each ``os.environ.get/[]``, ``os.getenv``."""
+    """(line, variable name) of each ``os.environ.get/[]``, ``os.getenv``: an f-string's name with ``{}`` for its
+    fields (``SEMMAP_{}``), None when it is computed otherwise."""
     consts = {t.id: n.value.value for n in tree.body if isinstance(n, ast.Assign) and isinstance(n.value, ast.Constant)
               for t in n.targets if isinstance(t, ast.Name) and isinstance(n.value.value, str)}
 
     def name(arg: ast.expr) -> str | None:
         if isinstance(arg, ast.Constant) and isinstance(arg.value, str):
             return arg.value
+        if isinstance(arg, ast.JoinedStr):
+            return "".join(v.value if isinstance(v, ast.Constant) else "{}" for v in arg.values)
         return consts.get(arg.id) if isinstance(arg, ast.Name) else None
 
     def is_environ(e: ast.expr) -> bool:
@@ -129,7 +132,7 @@ def test_no_library_module_reads_a_test_hook_from_the_environment() -> None:
             if rel in ENV_EXCLUDED:
                 continue
             for line, var in _env_reads(ast.parse(path.read_text())):
-                # mapping/: only the documented variables; server/: its settings read SEMMAP_*, never a test hook
-                if var is None or "TEST" in var or (package == "mapping" and var not in LIBRARY_ENV):
+                # mapping/: only the documented variables; server/: its settings (SEMMAP_*), never a test hook
+                if package == "mapping" and var not in LIBRARY_ENV or var is None or "TEST" in var.upper():
                     bad.append(f"{rel}:{line}: reads {var or 'a computed name'}")
     assert bad == []

@@ -16,13 +16,7 @@ BENCH = REPO / "benchmarks"
 README = BENCH / "README.md"
 
 #: Scripts still at their flat path, indexed under the path they move to (remove an entry when its file moves).
-PENDING = {
-    "benchmarks/segmentation_diagnostics.py": "benchmarks/mapping/segmentation_diagnostics.py",
-    "benchmarks/topology_diagnostics.py": "benchmarks/mapping/topology_diagnostics.py",
-    "benchmarks/language_diagnostics.py": "benchmarks/language/diagnostics.py",
-    "benchmarks/language_grounding.py": "benchmarks/language/grounding.py",
-    "benchmarks/language_common.py": "benchmarks/language/common.py",
-}
+PENDING: dict[str, str] = {}
 
 
 def _scripts() -> list[str]:

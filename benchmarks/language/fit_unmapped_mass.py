@@ -29,12 +29,13 @@ from pathlib import Path
 
 import numpy as np
 
-import mapping.language.grounding as grounding
 from benchmarks.language.common import allocentric_truth, referent_holds, referent_log_likelihood, simulated_tour
 from benchmarks.provenance import write_results
 from mapping.config import LanguageConfig, SemmapConfig
+from mapping.io.sources import open_events
 from mapping.io.truth import read_truth
-from mapping.pipeline import map_path
+from mapping.semantic_graph import SemanticGraphMapper
+from mapping.trace import MapperEvent, ReferentsScored
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -47,35 +48,26 @@ def record_tour(tour: Path) -> list[dict]:
     """(φ over candidates, which candidates hold the referent) for the latest grounding of each clause."""
     truth = read_truth(tour / "truth.jsonl")
     lines = [json.loads(x) for x in (tour / "narration_truth.jsonl").read_text().splitlines() if x.strip()]
-    state: dict = {"mapper": None, "key": None}
     latest: dict[tuple[int, str], dict] = {}
-    orig_scores, orig_clause = grounding._referent_scores, grounding.ground_clause
+    mapper: SemanticGraphMapper | None = None
 
-    def clause(p, c, *, node, key, cfg, ctx=None, record=None):  # type: ignore[no-untyped-def]
-        state["key"], state["p"] = key, p
-        return orig_clause(p, c, node=node, key=key, cfg=cfg, ctx=ctx, record=record)
-
-    def scores(ctx, relation, lm_sets, halls):  # type: ignore[no-untyped-def]
-        phi = orig_scores(ctx, relation, lm_sets, halls)
-        ln = allocentric_truth(state, lines)
+    def watch(ev: MapperEvent) -> None:  # the relation scores of each allocentric clause, in every particle
+        if not isinstance(ev, ReferentsScored):
+            return
+        ln = allocentric_truth({"mapper": mapper, "key": ev.key}, lines)
         if ln is None:
-            return phi
-        mapper, key, p = state["mapper"], state["key"], state["p"]
-        kept = phi.copy()
-        if all(r is None for r, _ in lm_sets[0]) or lm_sets[0] == [(ctx.current, 1.0)]:
-            kept = np.where(ctx.ids == ctx.current, 0.0, kept)
-        holds = referent_holds(mapper, truth, p, ctx.regions, ln["referent"])
-        latest[(p.id, key)] = {"phi": kept.tolist(), "holds": holds, "relation": relation, "frame": ln["frame"]}
-        return phi
+            return
+        p = mapper.particles[ev.particle]  # type: ignore[union-attr]
+        holds = referent_holds(mapper, truth, p, list(ev.regions), ln["referent"])
+        latest[(ev.particle, ev.key)] = {"phi": list(ev.phi), "holds": holds, "relation": ev.relation,
+                                         "frame": ln["frame"]}
 
-    grounding._referent_scores, grounding.ground_clause = scores, clause
-    grounding.DEDUPE_GROUNDING = False  # every particle grounded on its own, so the wrappers see each
-    try:
-        cfg = SemmapConfig().model_copy(update={"language": LanguageConfig()})
-        map_path(tour, config=cfg, progress=lambda m: state.__setitem__("mapper", m))
-    finally:
-        grounding._referent_scores, grounding.ground_clause = orig_scores, orig_clause
-        grounding.DEDUPE_GROUNDING = True
+    # every particle grounded on its own, so each one's clauses are seen
+    cfg = SemmapConfig().model_copy(update={"language": LanguageConfig(dedupe_grounding=False)})
+    mapper = SemanticGraphMapper(cfg, observers=[watch])
+    for event in open_events(tour):
+        mapper.push(event)
+    mapper.finish()
     return list(latest.values())
 
 

@@ -23,7 +23,10 @@
   the earlier allocentric ones (retract, then ground on the current topology and poses).
 * **Identical particles** (resampled copies that have not diverged) are grounded once: the first of each group
   of equal pose estimates, topology and ``state_token()`` is grounded and its label factors are replayed, in
-  order, on the others (:data:`DEDUPE_GROUNDING`; the same factors and groundings bit for bit).
+  order, on the others (``LanguageConfig.dedupe_grounding``; the same factors and groundings bit for bit).
+* **Observers**: with a :class:`~mapping.trace.Trace`, each clause grounded reports a
+  :class:`~mapping.trace.ClauseGroundingStarted` before its factors are attached, an allocentric one its
+  relation scores (:class:`~mapping.trace.ReferentsScored`), and a :class:`~mapping.trace.ClauseGrounded` after.
 """
 
 from __future__ import annotations
@@ -53,14 +56,9 @@ from mapping.language.relations import (
 from mapping.particle import Particle
 from mapping.semantic_layer import SemanticLayer
 from mapping.topology import Topology
+from mapping.trace import ClauseGrounded, ClauseGroundingStarted, LandmarkCombo, ReferentsScored, Trace
 
 log = logging.getLogger(__name__)
-#: :meth:`Narration._ground` grounds each distinct particle state once and replays its label factors on the
-#: particles whose state is identical (resampled copies that have not diverged); False grounds every particle on
-#: its own. Both give the same factors and groundings bit for bit (tests/language/test_grounding_dedupe.py). Tools
-#: that wrap this module's steps to look at every particle's clauses (benchmarks/language_diagnostics.py,
-#: fit_relation_sharpness.py, fit_unmapped_mass.py) set it to False while they run.
-DEDUPE_GROUNDING = True
 #: One label factor a clause attached: (place label?, node, label, P(Φ = 1)), in the order it was attached.
 Attachment = tuple[bool, int, str, float]
 #: Relations that still mean something with the robot as landmark when the landmark word is unknown.
@@ -197,8 +195,10 @@ def landmark_combos(lm_sets: list[list[tuple[int | None, float]]], keep: float) 
 
 
 def _referent_scores(ctx: _Context, relation: str, lm_sets: list[list[tuple[int | None, float]]],
-                     halls: list[tuple[Shape, float]]) -> NDArray[np.float64]:
-    """Φ(R_f) for every region of the context, landmarks marginalised (pairs of landmarks for "between")."""
+                     halls: list[tuple[Shape, float]], *,
+                     combos_out: list[LandmarkCombo] | None = None) -> NDArray[np.float64]:
+    """Φ(R_f) for every region of the context, landmarks marginalised (pairs of landmarks for "between"); each
+    landmark assignment's weight, raw relation scores and never-related mask go to ``combos_out`` when given."""
     total = np.zeros(len(ctx.regions))
     norm = 0.0
     # p(rel | ·) = ε + (1 − ε) score^γ per relation (fitted on held-out tours, see config; γ = 1, ε = 0 = the model)
@@ -225,6 +225,8 @@ def _referent_scores(ctx: _Context, relation: str, lm_sets: list[list[tuple[int 
             same |= np.isin(ctx.ids, pieces)  # the corridor one walks along is no referent of "past"
         s = score(relation, ctx.figures, shapes, ctx.viewer, adjacent=adj, halls=halls, same=same, corridor=corridor,
                   robot_corridor=robot_corridor, doors=ctx.config.door_geometry)
+        if combos_out is not None:
+            combos_out.append(LandmarkCombo(weight, tuple(map(float, s)), tuple(map(bool, same & (relation != "in")))))
         if gamma != 1.0:
             s = s**gamma
         if floor > 0.0:
@@ -243,9 +245,11 @@ def _attach(sem: SemanticLayer, a: Attachment, key: str, record: list[Attachment
 
 
 def ground_clause(p: Particle, clause: Clause, *, node: int, key: str, cfg: LanguageConfig,
-                  ctx: _Context | None = None, record: list[Attachment] | None = None) -> ClauseGrounding:
+                  ctx: _Context | None = None, record: list[Attachment] | None = None,
+                  trace: Trace | None = None) -> ClauseGrounding:
     """Add one clause's label factors to particle ``p`` (under ``key``) and say where they went; every factor
-    is also appended to ``record`` when given."""
+    is also appended to ``record`` when given; ``trace`` gets the clause's relation scores
+    (:class:`~mapping.trace.ReferentsScored`)."""
     sem = p.semantics
     ctx = ctx or _Context(p, node, cfg)
     if clause.relation is None:  # egocentric: the region where the words were said
@@ -261,7 +265,14 @@ def ground_clause(p: Particle, clause: Clause, *, node: int, key: str, cfg: Lang
             out.label = lab.label
             out.regions[ctx.current] = cfg.egocentric_correspondence
         return out
-    terms = allocentric_terms(p, clause, ctx=ctx, cfg=cfg)
+    terms = allocentric_terms(p, clause, ctx=ctx, cfg=cfg, detail=bool(trace))
+    if trace and terms.relation_phi is not None:
+        trace.emit(ReferentsScored(
+            particle=p.id, key=key, node=node, relation=str(clause.relation), regions=tuple(terms.regions),
+            current=ctx.current, exclude_current=terms.exclude_current, viewer=tuple(map(float, ctx.viewer)),
+            centroids=tuple(tuple(map(float, c)) for c in ctx.figures.centroids), combos=tuple(terms.combos),
+            phi=tuple(map(float, terms.relation_phi)),
+        ))  # fmt: skip
     if terms.skipped is not None:
         return ClauseGrounding(label=terms.label, skipped=terms.skipped)
     out = ClauseGrounding(label=terms.label)
@@ -281,7 +292,7 @@ def ground_clause(p: Particle, clause: Clause, *, node: int, key: str, cfg: Lang
 @dataclass
 class AllocentricTerms:
     """Every intermediate of one allocentric clause in one particle (nothing attached yet): what
-    :func:`ground_clause` attaches, and what ``benchmarks/language_diagnostics.py`` explains a miss with."""
+    :func:`ground_clause` attaches, and what ``benchmarks/language/diagnostics.py`` explains a miss with."""
 
     label: str | None
     skipped: str | None = None
@@ -292,10 +303,15 @@ class AllocentricTerms:
     labels: list[str] = field(default_factory=list)  # figure label(s)
     heard: list[NDArray[np.float64]] = field(default_factory=list)  # per label: ℓ_g, P(hear it | Λ_g)
     rho: list[NDArray[np.float64]] = field(default_factory=list)  # per label: P(Φ_f = 1)
+    exclude_current: bool = True  # the robot's own region is no candidate (a robot landmark)
+    relation_phi: NDArray[np.float64] | None = None  # Φ from the relation models alone (before salience, prior)
+    combos: list[LandmarkCombo] = field(default_factory=list)  # with ``detail``: one per landmark assignment
 
 
-def allocentric_terms(p: Particle, clause: Clause, *, ctx: _Context, cfg: LanguageConfig) -> AllocentricTerms:
-    """Landmark weights, relation scores Φ, referent prior π and correspondences P(Φ = 1) of one clause."""
+def allocentric_terms(p: Particle, clause: Clause, *, ctx: _Context, cfg: LanguageConfig,
+                      detail: bool = False) -> AllocentricTerms:
+    """Landmark weights, relation scores Φ, referent prior π and correspondences P(Φ = 1) of one clause; with
+    ``detail`` also each landmark assignment's scores (``combos``)."""
     sem = p.semantics
     co = cooccurrence(sem)
     robot_figure = clause.figure == ROBOT
@@ -325,9 +341,11 @@ def allocentric_terms(p: Particle, clause: Clause, *, ctx: _Context, cfg: Langua
         return AllocentricTerms(label=first, skipped="no_referent_candidate")
     door_between = clause.relation == "between" and cfg.door_geometry
     halls = _halls(ctx) if clause.relation == "across_from" or door_between else []
-    phi = _referent_scores(ctx, clause.relation, lm_sets, halls)  # type: ignore[arg-type]
+    combos: list[LandmarkCombo] | None = [] if detail else None
+    phi = _referent_scores(ctx, clause.relation, lm_sets, halls, combos_out=combos)  # type: ignore[arg-type]
     if exclude_current:
         phi = np.where(ctx.ids == ctx.current, 0.0, phi)
+    relation_phi = phi
     if cfg.referent_salience is not None:  # the guide talks about places near them
         d = np.linalg.norm(ctx.figures.centroids - ctx.viewer[:2], axis=1)
         phi = phi * np.exp(-((d / cfg.referent_salience) ** 2))
@@ -340,7 +358,8 @@ def allocentric_terms(p: Particle, clause: Clause, *, ctx: _Context, cfg: Langua
         prior = landmark_mapped * cfg.allocentric_correspondence * phi / (phi.sum() + cfg.unmapped_mass)
     else:  # each region's own G³ correspondence, as the paper's §IV-C.2 reads
         prior = cfg.allocentric_correspondence * phi
-    terms = AllocentricTerms(label=first, regions=list(ctx.regions), landmarks=lm_sets, phi=phi, prior=prior)
+    terms = AllocentricTerms(label=first, regions=list(ctx.regions), landmarks=lm_sets, phi=phi, prior=prior,
+                             exclude_current=exclude_current, relation_phi=relation_phi, combos=combos or [])
     for lab in labs:
         heard = _landmark_weights(p, ctx.regions, lab.index, co)  # type: ignore[union-attr]
         exclusive = cfg.referent_mass == "normalised" and cfg.exclusive_referent
@@ -370,14 +389,25 @@ def exclusive_correspondence(prior: NDArray[np.float64], heard: NDArray[np.float
 
 
 def ground_parse(p: Particle, parse: UtteranceParse, *, node: int, key: str, cfg: LanguageConfig,
-                 record: list[Attachment] | None = None, offset: NDArray[np.float64] | None = None) -> list[ClauseGrounding]:
+                 record: list[Attachment] | None = None, offset: NDArray[np.float64] | None = None,
+                 trace: Trace | None = None) -> list[ClauseGrounding]:
     """Every clause of a usable parse; a rejected parse adds nothing. The label factors attached, in order,
     are appended to ``record`` when given (:func:`replay` adds them to an identical particle). ``offset``: the
-    robot's motion from ``node`` to the moment the words were said, in the node's frame (odometry)."""
+    robot's motion from ``node`` to the moment the words were said, in the node's frame (odometry). ``trace``
+    reports each clause before and after it is grounded."""
     if not parse.usable or node < 0 or node >= len(p.est):
         return []
     ctx = _Context(p, node, cfg, offset)
-    return [ground_clause(p, c, node=node, key=key, cfg=cfg, ctx=ctx, record=record) for c in parse.clauses]
+    if not trace:
+        return [ground_clause(p, c, node=node, key=key, cfg=cfg, ctx=ctx, record=record) for c in parse.clauses]
+    out = []
+    for i, c in enumerate(parse.clauses):
+        trace.emit(ClauseGroundingStarted(particle=p.id, key=key, node=node, clause_index=i, clause=c))
+        g = ground_clause(p, c, node=node, key=key, cfg=cfg, ctx=ctx, record=record, trace=trace)
+        trace.emit(ClauseGrounded(particle=p.id, key=key, node=node, clause_index=i, clause=c, label=g.label,
+                                  regions=tuple(g.regions.items()), skipped=g.skipped))
+        out.append(g)
+    return out
 
 
 def replay(p: Particle, record: Iterable[Attachment], key: str) -> None:
@@ -435,10 +465,11 @@ class HeardUtterance:
 
 
 class Narration:
-    """The utterances a mapper has heard, grounded into every particle (one per mapper)."""
+    """The utterances a mapper has heard, grounded into every particle (one per mapper; ``trace``: its observers)."""
 
-    def __init__(self, config: LanguageConfig | None = None) -> None:
+    def __init__(self, config: LanguageConfig | None = None, *, trace: Trace | None = None) -> None:
         self.config = config or LanguageConfig()
+        self.trace = trace or Trace()
         self.heard: dict[str, HeardUtterance] = {}
         # The latest utterance and the groundings its re-grounding displaced (Particle.displaced holds the factors):
         # withdrawing it while nothing else was heard or re-grounded puts them back.
@@ -486,7 +517,7 @@ class Narration:
 
     def _ground(self, particles: list[Particle], h: HeardUtterance, *, retract: bool, keep_displaced: bool = False) -> None:
         """(Retract and) ground ``h`` in every particle: each group of identical particles (after retraction) is
-        grounded once and the factors replayed on the others (:data:`DEDUPE_GROUNDING`). With ``keep_displaced``
+        grounded once and the factors replayed on the others (``config.dedupe_grounding``). With ``keep_displaced``
         the retracted factors are kept in ``Particle.displaced``."""
 
         def take_back(p: Particle) -> None:
@@ -496,11 +527,12 @@ class Narration:
 
         # Two particles holding one layer object (a stateless layer's copies) see each other's factors: one after
         # the other then, as without dedupe.
-        if not DEDUPE_GROUNDING or len({id(p.semantics) for p in particles}) < len(particles):
+        if not self.config.dedupe_grounding or len({id(p.semantics) for p in particles}) < len(particles):
             for p in particles:
                 if retract:
                     take_back(p)
-                h.groundings[p.id] = ground_parse(p, h.parse, node=h.node, key=h.key, cfg=self.config, offset=h.offset)
+                h.groundings[p.id] = ground_parse(p, h.parse, node=h.node, key=h.key, cfg=self.config, offset=h.offset,
+                                                  trace=self.trace)
             return
         if retract:  # before the state is compared: the old factors are no part of it
             for p in particles:
@@ -511,7 +543,7 @@ class Narration:
             record: list[Attachment] = []
             first = particles[group[0]]
             out[group[0]] = ground_parse(first, h.parse, node=h.node, key=h.key, cfg=self.config, record=record,
-                                         offset=h.offset)
+                                         offset=h.offset, trace=self.trace)
             for i in group[1:]:
                 replay(particles[i], record, h.key)
                 out[i] = [replace(g, regions=dict(g.regions)) for g in out[group[0]]]
@@ -552,13 +584,3 @@ class Narration:
             if not h.withdrawn and h.parse.kind == "allocentric":
                 self._ground(particles, h, retract=True)
 
-
-def narration_of(mapper: object) -> Narration:
-    """The :class:`Narration` attached to a mapper (created on first use, with the mapper's config)."""
-    existing = getattr(mapper, "narration", None)
-    if isinstance(existing, Narration):
-        return existing
-    cfg = getattr(getattr(mapper, "config", None), "language", None)
-    n = Narration(cfg)
-    setattr(mapper, "narration", n)
-    return n

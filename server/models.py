@@ -6,7 +6,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from mapping.io.limits import MAX_UTTERANCE_CHARS
+from mapping.io.limits import MAX_T, MAX_UTTERANCE_CHARS, MIN_T
 
 SQLITE_MAX_INT = 2**63 - 1  # SQLite stores INTEGER as 8-byte signed; larger ints cannot be kept
 
@@ -53,7 +53,10 @@ class EventsAccepted(BaseModel):
 
 class UtteranceIn(_Body):
     text: str = Field(min_length=1, max_length=MAX_UTTERANCE_CHARS)
-    t: float | None = Field(None, allow_inf_nan=False, description="default: the latest event's time")
+    t: float | None = Field(
+        None, allow_inf_nan=False, ge=MIN_T, le=MAX_T,
+        description="default: the latest event's time; bounded like every event's t (mapping.io.limits)",
+    )
 
 
 class RegionSummary(BaseModel):

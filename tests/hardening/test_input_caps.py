@@ -58,6 +58,9 @@ def test_event_batches_refuse_what_no_sensor_produces(server: ServerProcess) -> 
     # The utterance route has the same cap.
     r = c.post(f"/api/sessions/{sid}/utterances", json={"text": "c" * 2001})
     assert (r.status_code, r.json()) == (422, {"detail": "text: String should have at most 2000 characters"})
+    # ... and the same time bound: t = 1e300 was a 500 here (the event's own check raised inside the route).
+    r = c.post(f"/api/sessions/{sid}/utterances", json={"text": "this is the kitchen", "t": 1e300})
+    assert (r.status_code, r.json()) == (422, {"detail": "t: Input should be less than or equal to 7258118400"})
 
 
 def _bomb() -> bytes:

@@ -24,8 +24,9 @@ def _web_dir() -> Path:
 DEFAULT_WEB_DIR = _web_dir()
 
 
-#: Session fields also read from ``SEMMAP_<NAME>`` (e.g. ``SEMMAP_MAX_SESSIONS``).
-SESSION_ENV = ("max_sessions", "max_loaded_sessions", "session_idle_seconds", "read_wait_seconds", "read_workers")
+#: Fields also read from ``SEMMAP_<NAME>`` (e.g. ``SEMMAP_MAX_SESSIONS``, ``SEMMAP_DENSE_MAX_FRAMES``).
+SESSION_ENV = ("max_sessions", "max_loaded_sessions", "session_idle_seconds", "read_wait_seconds", "read_workers",
+               "dense_max_frames", "blob_grace_seconds")  # fmt: skip
 
 
 class Settings(BaseModel):
@@ -86,6 +87,19 @@ class Settings(BaseModel):
         "then 503 with Retry-After (the wait holds no thread)",
     )
     read_workers: int = Field(4, ge=1, description="threads that carry reads to mapper processes (one per session at a time)")
+    # -- jobs, imports, collection (docs/service.md, "The data folder and what is collected") -------------
+    paced_job_workers: int = Field(
+        8, ge=1, description="threads of the paced lane: replays with a speed (they mostly sleep) run there, so "
+        "they never hold the job_workers threads other jobs wait for",
+    )
+    dense_max_frames: int = Field(
+        1000, ge=1, description="largest route a community job builds a graph=dense graph of (its memory and time "
+        "grow with frames squared: 2,000 frames took 80 s); larger routes are refused, naming graph=knn",
+    )
+    blob_grace_seconds: float = Field(
+        3600.0, ge=0.0, description="an uploaded blob nothing names yet (an image before its event) is kept this "
+        "long before collection may remove it",
+    )
 
     @field_validator("viewer_host")
     @classmethod

@@ -1,5 +1,10 @@
 """SQLite persistence: sessions, their event records in order, jobs; blobs as files named by content hash.
 
+The data folder also holds ``tmp/`` (every temporary folder the server makes: extracted uploads, simulated
+tours) and ``jobs/<id>/`` (a community job's result files). :meth:`Store.sweep` at start removes what a killed
+process left (``tmp/``, partial ``blobs/.upload-*``, records of an unfinished import) and :meth:`Store.collect`
+removes blobs and job folders nothing live names (docs/reliability.md, "Collection").
+
 Every accepted record is committed before the request that sent it is acknowledged (WAL;
 ``synchronous=NORMAL`` survives a killed process, ``FULL`` also a power cut), so a session is
 rebuilt exactly after a crash by replaying its records.
@@ -11,6 +16,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import shutil
 import sqlite3
 import tempfile
 import threading
@@ -38,6 +44,8 @@ CREATE TABLE IF NOT EXISTS jobs (
 
 #: Record kinds: a tour-log event, or the end of a log (the mapper closes its current region).
 EVENT, FINISH = "event", "finish"
+#: Job states whose row still needs its blob (a done log job's blob is its session's provenance input).
+_LIVE_JOB_STATES = ("queued", "running")
 
 
 @dataclass(frozen=True)
@@ -73,7 +81,9 @@ def canonical(record: dict[str, Any]) -> str:
 class Store:
     """The database file plus the blob folder."""
 
-    def __init__(self, db_path: Path, blob_dir: Path, *, synchronous: str = "NORMAL") -> None:
+    def __init__(
+        self, db_path: Path, blob_dir: Path, *, synchronous: str = "NORMAL", blob_grace_seconds: float = 3600.0
+    ) -> None:
         # Owner-only (0700 folders, 0600 files): the records and uploads are the user's data. SQLite gives its
         # -wal/-shm files the database file's mode; an older, wider database is narrowed here.
         db_path.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
@@ -84,7 +94,15 @@ class Store:
                 path.chmod(0o600)
         blob_dir.chmod(0o700)
         self.blob_dir = blob_dir
+        self.tmp_dir = blob_dir.parent / "tmp"
+        self.jobs_dir = blob_dir.parent / "jobs"
+        self.tmp_dir.mkdir(mode=0o700, exist_ok=True)
+        self.blob_grace_seconds = blob_grace_seconds
+        #: blobs this process stored that no record or job names yet (name -> monotonic time stored): an image
+        #: posted before the event naming it is kept ``blob_grace_seconds`` for that event.
+        self._pinned: dict[str, float] = {}
         self._lock = threading.Lock()
+        self._collect_lock = threading.Lock()
         self._db = sqlite3.connect(db_path, check_same_thread=False, isolation_level=None)
         self._db.execute("PRAGMA journal_mode=WAL")
         # WAL + NORMAL: a committed transaction survives the process being killed (not a power cut).
@@ -119,6 +137,17 @@ class Store:
             self._db.execute("DELETE FROM records WHERE session = ?", (session_id,))
             self._db.execute("DELETE FROM sessions WHERE id = ?", (session_id,))
             self._db.execute("COMMIT")
+        self.collect()
+
+    def discard_records(self, session_id: str) -> None:
+        """Delete the records stored under ``session_id`` (an import's staged records after a failure)."""
+        with self._lock:
+            self._db.execute("DELETE FROM records WHERE session = ?", (session_id,))
+
+    def adopt_records(self, staging: str, session_id: str) -> None:
+        """Move the records staged under ``staging`` (no session row) to ``session_id``, in one statement."""
+        with self._lock:
+            self._db.execute("UPDATE records SET session = ? WHERE session = ?", (session_id, staging))
 
     # -- records ----------------------------------------------------------------------------
     def next_seq(self, session_id: str) -> int:
@@ -143,6 +172,10 @@ class Store:
             except BaseException:
                 self._db.execute("ROLLBACK")
                 raise
+        if self._pinned:
+            for kind, body in records:
+                if kind == EVENT and '"file":' in body:
+                    self._pinned.pop(str(json.loads(body).get("file")), None)
 
     def records(self, session_id: str, start: int = 0, stop: int | None = None) -> list[tuple[int, str, str]]:
         """``(seq, kind, body)`` in order, ``start <= seq < stop``."""
@@ -178,6 +211,8 @@ class Store:
                 "VALUES (?, ?, ?, 'queued', 0, ?, ?, ?)",
                 (job_id, kind, session, blob, json.dumps(params), time.time()),
             )
+        if blob is not None:
+            self._pinned.pop(blob, None)
 
     def update_job(self, job_id: str, **fields: Any) -> None:
         if "result" in fields:
@@ -214,6 +249,7 @@ class Store:
                     h.update(block)
                     out.write(block)
             name = h.hexdigest() + suffix
+            self._pinned[name] = time.monotonic()
             os.replace(tmp, self.blob_dir / name)
         except BaseException:
             Path(tmp).unlink(missing_ok=True)
@@ -229,6 +265,63 @@ class Store:
         if not p.is_file():
             raise KeyError(name)
         return p
+
+
+    # -- collection -------------------------------------------------------------------------
+    def sweep(self) -> None:
+        """At start, before serving: remove what a killed process left behind (nothing is in flight yet) —
+        ``tmp/`` (extracted uploads), partial uploads ``blobs/.upload-*``, the records of an import that never
+        got its session (staged under an id with no row) — then :meth:`collect`."""
+        shutil.rmtree(self.tmp_dir, ignore_errors=True)
+        self.tmp_dir.mkdir(mode=0o700, exist_ok=True)
+        for partial in self.blob_dir.glob(".upload-*"):
+            partial.unlink(missing_ok=True)
+        with self._lock:
+            self._db.execute("DELETE FROM records WHERE session NOT IN (SELECT id FROM sessions)")
+        self.collect()
+
+    def referenced_blobs(self) -> set[str]:
+        """Blob names something live needs: image events of stored sessions, jobs queued or running, and a done
+        log job of a session that still exists (its blob is the session's provenance input)."""
+        with self._lock:
+            files = self._db.execute(
+                "SELECT DISTINCT json_extract(body, '$.file') FROM records "
+                "WHERE kind = ? AND body LIKE '%\"file\":%' AND session IN (SELECT id FROM sessions)",
+                (EVENT,),
+            ).fetchall()
+            jobs = self._db.execute(
+                "SELECT blob FROM jobs WHERE blob IS NOT NULL AND (state IN (?, ?) OR (state = 'done' AND kind = 'log' "
+                "AND session IN (SELECT id FROM sessions)))",
+                _LIVE_JOB_STATES,
+            ).fetchall()
+        return {str(f) for (f,) in files if f} | {str(b) for (b,) in jobs}
+
+    def collect(self) -> list[str]:
+        """Remove blobs nothing live names (:meth:`referenced_blobs`; a blob this process stored within
+        ``blob_grace_seconds`` and nothing names yet is kept) and the result folders of community jobs that are
+        gone, failed or cancelled; returns the removed names. Runs at start, after a job ends and after a
+        session is deleted."""
+        removed: list[str] = []
+        with self._collect_lock:
+            now = time.monotonic()
+            for name, stored in list(self._pinned.items()):
+                if now - stored >= self.blob_grace_seconds:
+                    self._pinned.pop(name, None)
+            keep = self.referenced_blobs() | set(self._pinned)
+            for path in self.blob_dir.iterdir():
+                if path.name.startswith(".") or path.name in keep or not path.is_file():
+                    continue
+                path.unlink(missing_ok=True)
+                removed.append(path.name)
+            if self.jobs_dir.is_dir():
+                with self._lock:
+                    alive = {r[0] for r in self._db.execute("SELECT id FROM jobs WHERE state IN (?, ?, 'done')",
+                                                            _LIVE_JOB_STATES)}  # fmt: skip
+                for folder in self.jobs_dir.iterdir():
+                    if folder.name not in alive:
+                        shutil.rmtree(folder, ignore_errors=True)
+                        removed.append(f"jobs/{folder.name}")
+        return removed
 
 
 def _job_row(r: tuple[Any, ...]) -> JobRow:

@@ -13,25 +13,19 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, File, HTTPException, Query, UploadFile
 from fastapi.responses import PlainTextResponse, Response
-from pydantic import ValidationError
 
-from mapping.events import Withdrawals
 from mapping.semantic_map import input_digest
 from server.deps import Authorized, LiveSessionDep, RegistryDep, SettingsDep, StoreDep
-from server.errors import validation_message
 from server.live_session import LiveSession
-from server.models import RegionSummary, SessionCreate, SessionOut, WhereAnswer
-from server.routes.sessions import (
-    check_time_order, check_withdrawals, create_or_refuse, read_fresh, session_out, validate_records,
-)  # fmt: skip
-from server.store import EVENT, FINISH, Store
+from server.models import RegionSummary, SessionOut, WhereAnswer
+from server.routes.sessions import create_or_refuse, read_fresh, session_out
+from server.session_import import EXPORT_HEADER, import_session as stream_import
+from server.store import EVENT, Store
 from server.views import (
     all_regions, current_region, grid_image, map_document, particles_view, trajectory_text, where_or_vocabulary,
 )  # fmt: skip
 
 router = APIRouter(prefix="/api/sessions", tags=["session maps"], dependencies=[Authorized])
-
-EXPORT_HEADER = "semmap.session"
 
 
 def provenance_input(live: LiveSession, store: Store) -> str:
@@ -138,39 +132,8 @@ def export_session(live: LiveSessionDep, store: StoreDep) -> PlainTextResponse:
 
 @router.post("/import", status_code=201, response_model=SessionOut)
 def import_session(registry: RegistryDep, store: StoreDep, file: Annotated[UploadFile, File()]) -> SessionOut:
-    """A file from ``/export`` becomes a new session with the same records (so the same map)."""
-    name = file.filename or "upload"
-    lines = [ln for ln in file.file.read().decode("utf-8", errors="replace").splitlines() if ln.strip()]
-    try:
-        header = json.loads(lines[0]) if lines else {}
-    except json.JSONDecodeError:
-        header = {}
-    if not isinstance(header, dict) or header.get("type") != EXPORT_HEADER:
-        raise HTTPException(422, f"file: {name}:1: not a semmap session export (first line type {EXPORT_HEADER!r})")
-    records: list[tuple[str, str]] = []
-    pending: list[dict[str, Any]] = []
-    for lineno, text in enumerate(lines[1:], start=2):
-        try:
-            rec = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise HTTPException(422, f"file: {name}:{lineno}: not valid JSON ({exc.msg})") from None
-        if isinstance(rec, dict) and rec.get("type") == "semmap.finish":
-            records += [(EVENT, b) for b in validate_records(pending, store, prefix=f"{name}:lines")]
-            pending = []
-            records.append((FINISH, "{}"))
-        else:
-            pending.append(rec)
-    records += [(EVENT, b) for b in validate_records(pending, store, prefix=f"{name}:lines")]
-    check_time_order([b for k, b in records if k == EVENT], float("-inf"), prefix=f"{name}:events")
-    check_withdrawals([b for k, b in records if k == EVENT], Withdrawals(), prefix=f"{name}:events")
-    try:
-        # The same bounds as POST /api/sessions (a seed SQLite cannot store used to be a 500).
-        body = SessionCreate.model_validate(
-            {k: header[k] for k in ("name", "particles", "seed", "language") if k in header}
-        )
-    except ValidationError as exc:
-        raise HTTPException(422, f"file: {name}:1: {validation_message(exc)}") from None
-    session_id = create_or_refuse(registry, body)
-    if records:  # stored only: the new session maps them when it is first used (a replay, as after a restart)
-        store.append(session_id, 0, records)
+    """A file from ``/export`` becomes a new session with the same records (so the same map); validated while it
+    streams, the first bad line named (``server/session_import.py``). Stored only: the new session maps them when
+    it is first used (a replay, as after a restart)."""
+    session_id = stream_import(file.file, file.filename or "upload", store, create=lambda body: create_or_refuse(registry, body))
     return session_out(registry, session_id)

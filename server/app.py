@@ -36,12 +36,16 @@ def create_app(
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         # Mapper threads are CPU-bound; a short switch interval keeps request threads' latency low.
         sys.setswitchinterval(cfg.switch_interval)
-        store = Store(cfg.db_path, cfg.blob_dir, synchronous="FULL" if cfg.durability == "power" else "NORMAL")
+        store = Store(cfg.db_path, cfg.blob_dir, synchronous="FULL" if cfg.durability == "power" else "NORMAL",
+                      blob_grace_seconds=cfg.blob_grace_seconds)  # fmt: skip
+        store.sweep()  # what a killed server left: tmp/, partial uploads, unreferenced blobs
         app.state.logins = LoginSessions(cfg.db_path, token=token, lifetime=cfg.login_seconds)
         registry = SessionRegistry(store, host=host_factory(cfg.mappers), limits=SessionLimits.of(cfg))
-        manager = JobManager(store, runner or LocalJobRunner(cfg.job_workers))
+        manager = JobManager(store, runner or LocalJobRunner(cfg.job_workers), paced_workers=cfg.paced_job_workers)
         manager.register("log", make_log_job(registry))
-        manager.register("communities", make_communities_job(store, data_root=cfg.data_root))
+        manager.register(
+            "communities", make_communities_job(store, data_root=cfg.data_root, dense_max_frames=cfg.dense_max_frames)
+        )
         app.state.store, app.state.registry, app.state.jobs = store, registry, manager
         app.state.viewers = None
         if cfg.viewer:

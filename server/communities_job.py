@@ -20,7 +20,7 @@ def job_files(store: Store, job_id: str) -> Path:
     """The folder of a community job's files (localisation index, layout, pictures) in the data folder."""
     if not job_id.isalnum():
         raise KeyError(job_id)
-    return store.blob_dir.parent / "jobs" / job_id
+    return store.jobs_dir / job_id
 
 
 def route_folder(archive: Path, dest: Path, *, label: str) -> Path:
@@ -37,8 +37,15 @@ def route_folder(archive: Path, dest: Path, *, label: str) -> Path:
     return found[0].parent
 
 
-def make_communities_job(store: Store, *, data_root: Path | None = None):  # type: ignore[no-untyped-def]
-    """The job body; ``data_root`` is where a job's ``path`` (a server-side route) is resolved."""
+def dense_refusal(frames: int, cap: int) -> str:
+    """Why a ``graph=dense`` job of ``frames`` frames is refused (its graph grows with frames squared)."""
+    return (f"graph: dense would build a {frames} x {frames} graph ({frames} frames, more than dense_max_frames = "
+            f"{cap}); use graph=knn")  # fmt: skip
+
+
+def make_communities_job(store: Store, *, data_root: Path | None = None, dense_max_frames: int = 1000):  # type: ignore[no-untyped-def]
+    """The job body; ``data_root`` is where a job's ``path`` (a server-side route) is resolved; a ``graph=dense``
+    route of more than ``dense_max_frames`` frames fails before its graph is built."""
     # The feature pool's workers come from multiprocessing's one forkserver: settle its preloads (the guard
     # that ends it and them with the server, docs/reliability.md) before a resumed job can start it.
     forkserver_context()
@@ -58,7 +65,8 @@ def make_communities_job(store: Store, *, data_root: Path | None = None):  # typ
         # A resumed job starts over: files of an interrupted run are replaced.
         shutil.rmtree(out, ignore_errors=True)
         out.mkdir(parents=True)
-        with tempfile.TemporaryDirectory(prefix="semmap-route-") as tmp:
+        # In the data folder's tmp/, which the next start sweeps if the server is killed mid-extraction.
+        with tempfile.TemporaryDirectory(prefix="route-", dir=store.tmp_dir) as tmp:
             # Where the route's images may be: the extracted archive, and for a path job the data root.
             allowed, outside = [Path(tmp).resolve()], "the uploaded archive"
             if given is None:
@@ -70,7 +78,10 @@ def make_communities_job(store: Store, *, data_root: Path | None = None):  # typ
                 assert data_root is not None  # resolve_route_path refuses paths without a root
                 allowed, outside = [*allowed, data_root.resolve()], "the server's data root"
             try:
-                check_images_inside(read_route(folder), allowed, outside=outside)
+                route = read_route(folder)
+                if settings.graph == "dense" and len(route.frames) > dense_max_frames:
+                    raise SemmapError(dense_refusal(len(route.frames), dense_max_frames))
+                check_images_inside(route, allowed, outside=outside)
                 result = run_communities(
                     folder, settings=settings, progress=lambda f, _msg: ctx.progress(min(f, 0.98)),
                     should_cancel=lambda: ctx.jobs.cancel_requested(ctx.id), index_out=out / INDEX,

@@ -4,10 +4,16 @@ A job's state lives in the store (``queued`` → ``running`` → ``done``/``fail
 with its progress, so ``GET /api/jobs/{id}`` and the SSE stream read one place, and jobs left
 ``queued``/``running`` by a crash are resumed at the next start. A different runner (Ray,
 Dask) only has to implement :class:`JobRunner`.
+
+A *paced* job (params ``speed`` > 0: a replay a viewer watches unfold) spends its time asleep; it runs in its
+own lane of threads (``paced_workers``) so it never holds a thread the other jobs wait for, and its sleeps
+wait on its cancel flag, so a cancel ends it at once. When a job ends, :meth:`server.store.Store.collect`
+removes the blobs and folders nothing live names any more.
 """
 
 from __future__ import annotations
 
+import logging
 import secrets
 import threading
 from collections.abc import Callable
@@ -17,6 +23,7 @@ from typing import Any, Protocol
 from server.store import JobRow, Store
 
 TERMINAL = ("done", "failed", "cancelled")
+log = logging.getLogger(__name__)
 
 
 class Cancelled(Exception):
@@ -34,8 +41,8 @@ class JobRunner(Protocol):
 class LocalJobRunner:
     """The default: a thread pool in the server process (log replay feeds the in-process session)."""
 
-    def __init__(self, workers: int = 2) -> None:
-        self._pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="semmap-job")
+    def __init__(self, workers: int = 2, *, prefix: str = "semmap-job") -> None:
+        self._pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix=prefix)
 
     def submit(self, fn: Callable[[], None]) -> Future[None]:
         return self._pool.submit(fn)
@@ -59,6 +66,16 @@ class JobContext:
         if self.jobs.cancel_requested(self.id):
             raise Cancelled()
 
+    def sleep(self, seconds: float) -> None:
+        """Wait ``seconds``, woken at once by a cancel (or the server shutting down): then :class:`Cancelled`."""
+        self.jobs.flag(self.id).wait(max(0.0, seconds))
+        self.check_cancel()
+
+
+def is_paced(params: dict[str, Any]) -> bool:
+    """A replay paced to wall-clock time (``speed`` tour seconds per second) runs in the paced lane."""
+    return bool(params.get("speed"))
+
 
 JobBody = Callable[[JobContext], Any]
 
@@ -66,9 +83,10 @@ JobBody = Callable[[JobContext], Any]
 class JobManager:
     """Submits job bodies by kind, tracks cancel flags, resumes unfinished jobs."""
 
-    def __init__(self, store: Store, runner: JobRunner) -> None:
+    def __init__(self, store: Store, runner: JobRunner, *, paced_workers: int = 8) -> None:
         self.store = store
         self.runner = runner
+        self.paced = LocalJobRunner(paced_workers, prefix="semmap-paced-job")
         self.kinds: dict[str, JobBody] = {}
         self._cancel: dict[str, threading.Event] = {}
         self._lock = threading.Lock()
@@ -80,20 +98,27 @@ class JobManager:
     def create(self, kind: str, *, session: str | None, blob: str | None, params: dict[str, Any]) -> str:
         job_id = secrets.token_hex(6)
         self.store.add_job(job_id, kind, session, blob, params)
-        self._start(job_id)
+        self._start(job_id, paced=is_paced(params))
         return job_id
 
-    def _start(self, job_id: str) -> None:
-        with self._lock:
-            self._cancel.setdefault(job_id, threading.Event())
-        self.runner.submit(lambda: self._run(job_id))
+    def _start(self, job_id: str, *, paced: bool) -> None:
+        self.flag(job_id)
+        (self.paced if paced else self.runner).submit(lambda: self._run(job_id))
 
     def resume(self) -> list[str]:
         """Start again every job a previous process left unfinished; returns their ids."""
-        ids = [j.id for j in self.store.jobs(states=("queued", "running"))]
-        for job_id in ids:
-            self._start(job_id)
-        return ids
+        rows = self.store.jobs(states=("queued", "running"))
+        for row in rows:
+            self._start(row.id, paced=is_paced(row.params))
+        return [row.id for row in rows]
+
+    def flag(self, job_id: str) -> threading.Event:
+        """The job's cancel flag (set by :meth:`cancel`, and for every job at shutdown)."""
+        with self._lock:
+            flag = self._cancel.setdefault(job_id, threading.Event())
+        if self._closing.is_set():
+            flag.set()
+        return flag
 
     def cancel_requested(self, job_id: str) -> bool:
         flag = self._cancel.get(job_id)
@@ -103,13 +128,22 @@ class JobManager:
         row = self.store.job(job_id)
         if row is None or row.state in TERMINAL:
             return row
-        with self._lock:
-            self._cancel.setdefault(job_id, threading.Event()).set()
+        self.flag(job_id).set()
         if row.state == "queued":
             self.store.update_job(job_id, state="cancelled")
         return self.store.job(job_id)
 
     def _run(self, job_id: str) -> None:
+        try:
+            self._run_body(job_id)
+        finally:
+            if not self._closing.is_set():
+                try:
+                    self.store.collect()
+                except Exception:  # collection is housekeeping: a failure must not hide the job's end
+                    log.exception("collecting blobs after job %s", job_id)
+
+    def _run_body(self, job_id: str) -> None:
         row = self.store.job(job_id)
         if row is None or row.state in TERMINAL:
             return
@@ -135,4 +169,9 @@ class JobManager:
 
     def shutdown(self) -> None:
         self._closing.set()
+        with self._lock:
+            flags = list(self._cancel.values())
+        for flag in flags:  # wakes paced sleeps; the jobs stay "running" for the next start
+            flag.set()
         self.runner.shutdown()
+        self.paced.shutdown()

@@ -57,7 +57,8 @@ def make_log_job(registry: SessionRegistry):  # type: ignore[no-untyped-def]
                 raise SemmapError(f"session: {row.session} no longer exists")
             path = registry.store.blob_path(row.blob or "")
             label = str(row.params.get("filename", path.name))
-            with tempfile.TemporaryDirectory(prefix="semmap-log-") as tmp:
+            # In the data folder's tmp/, which the next start sweeps if the server is killed mid-extraction.
+            with tempfile.TemporaryDirectory(prefix="log-", dir=registry.store.tmp_dir) as tmp:
                 try:
                     source = extract_archive(path, tmp) if is_archive(path) else path
                     return _replay(ctx, live, registry, source, label)
@@ -159,7 +160,7 @@ def _replay(ctx: JobContext, live: LiveSession, registry: SessionRegistry, sourc
             tour0 = ev.t if tour0 is None else tour0
             ahead = (ev.t - tour0) / speed - (time.monotonic() - wall0)
             if ahead > 0:
-                time.sleep(ahead)
+                ctx.sleep(ahead)  # woken at once by a cancel
         rec = ev.to_record()
         if isinstance(ev, ImageEvent):
             rec["file"] = _image_blob(registry.store, root, ev.file, limit=1 << 30)
@@ -177,7 +178,7 @@ def _replay(ctx: JobContext, live: LiveSession, registry: SessionRegistry, sourc
             progress.stored(first, len(batch), i + 1)
             batch = []
             if _TEST_DELAY:
-                time.sleep(_TEST_DELAY)
+                ctx.sleep(_TEST_DELAY)
     ctx.check_cancel()
     _still_there(registry, live)
     with live.append_lock:

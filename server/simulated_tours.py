@@ -25,7 +25,7 @@ def store_simulated_tour(store: Store, *, seed: int, rooms: int) -> tuple[str, i
     tour = simulate_tour(
         generated_floor(seed=seed), config=SimulationConfig(tour_rooms=rooms), rng=np.random.default_rng(seed)
     )
-    with tempfile.TemporaryDirectory(prefix="semmap-sim-") as tmp:
+    with tempfile.TemporaryDirectory(prefix="sim-", dir=store.tmp_dir) as tmp:  # swept at start if killed
         folder = tour.write(Path(tmp) / "tour")
         data = (Path(folder) / "tour.jsonl").read_bytes()
     try:

@@ -3,7 +3,7 @@
 The data folder also holds ``tmp/`` (every temporary folder the server makes: extracted uploads, simulated
 tours) and ``jobs/<id>/`` (a community job's result files). :meth:`Store.sweep` at start removes what a killed
 process left (``tmp/``, partial ``blobs/.upload-*``, records of an unfinished import) and :meth:`Store.collect`
-removes blobs and job folders nothing live names (docs/reliability.md, "Collection").
+removes blobs and job folders nothing live names (docs/service.md, "The data folder and what is collected").
 
 Every accepted record is committed before the request that sent it is acknowledged (WAL;
 ``synchronous=NORMAL`` survives a killed process, ``FULL`` also a power cut), so a session is
@@ -44,7 +44,7 @@ CREATE TABLE IF NOT EXISTS jobs (
 
 #: Record kinds: a tour-log event, or the end of a log (the mapper closes its current region).
 EVENT, FINISH = "event", "finish"
-#: Job states whose row still needs its blob (a done log job's blob is its session's provenance input).
+#: Job states whose row still needs its blob and folder whatever else (done jobs keep theirs too, see collect).
 _LIVE_JOB_STATES = ("queued", "running")
 
 
@@ -281,8 +281,9 @@ class Store:
         self.collect()
 
     def referenced_blobs(self) -> set[str]:
-        """Blob names something live needs: image events of stored sessions, jobs queued or running, and a done
-        log job of a session that still exists (its blob is the session's provenance input)."""
+        """Blob names something live needs: image events of stored sessions, jobs queued or running, and done jobs
+        but those of a deleted session (a done log job's blob is its session's provenance input, a done community
+        job's the upload its result came from)."""
         with self._lock:
             files = self._db.execute(
                 "SELECT DISTINCT json_extract(body, '$.file') FROM records "
@@ -290,8 +291,8 @@ class Store:
                 (EVENT,),
             ).fetchall()
             jobs = self._db.execute(
-                "SELECT blob FROM jobs WHERE blob IS NOT NULL AND (state IN (?, ?) OR (state = 'done' AND kind = 'log' "
-                "AND session IN (SELECT id FROM sessions)))",
+                "SELECT blob FROM jobs WHERE blob IS NOT NULL AND (state IN (?, ?) OR (state = 'done' AND "
+                "(session IS NULL OR session IN (SELECT id FROM sessions))))",
                 _LIVE_JOB_STATES,
             ).fetchall()
         return {str(f) for (f,) in files if f} | {str(b) for (b,) in jobs}

@@ -3,8 +3,8 @@
 - kill -9 while a batch of events is *in flight*: every acknowledged batch survives, and the in-flight
   one is either wholly applied or not at all (a batch is one transaction);
 - kill -9 during a community job: after the restart the job ends ``done`` with the library's result,
-  or ``failed`` with a reason — never stuck ``running``; and 2 s after the kill none of the server's child
-  processes (feature pool, forkserver, resource tracker) is left, so a restart gets the same port;
+  or ``failed`` with a reason — never stuck ``running``; and after the kill none of the server's child processes
+  (feature pool, forkserver, resource tracker) is left (bounded polling, 30 s), so a restart gets the same port;
 - a read-only or full data folder at start: the server exits non-zero with one line naming the folder.
 """
 
@@ -121,13 +121,30 @@ def _server(data: Path, port: int | None) -> ServerProcess:
         sc.free_port = original
 
 
+def _alive(pids: list[int]) -> list[int]:
+    """The pids still running (not gone, not zombies)."""
+    import psutil
+
+    out = []
+    for p in pids:
+        try:
+            if psutil.Process(p).status() != psutil.STATUS_ZOMBIE:
+                out.append(p)
+        except psutil.NoSuchProcess:
+            pass
+    return out
+
+
 def _reap(pids: list[int]) -> list[int]:
     """Kill (by pid) whatever the killed server left running; returns the pids that were still alive."""
     import psutil
 
-    alive = [p for p in pids if psutil.pid_exists(p) and psutil.Process(p).status() != psutil.STATUS_ZOMBIE]
+    alive = _alive(pids)
     for p in alive:
-        psutil.Process(p).kill()
+        try:
+            psutil.Process(p).kill()
+        except psutil.NoSuchProcess:
+            pass
     return alive
 
 
@@ -179,9 +196,13 @@ def test_kill9_during_a_community_job_leaves_nothing_holding_the_port(tmp_path: 
     assert not holders, f"processes {holders} hold the server's port {port}"
     first.kill9()
     first.stop()
-    time.sleep(2)
+    # Bounded polling, not a fixed wait: the guard ends them within 0.1 s here (docs/reliability.md); 30 s is a
+    # bound a busy machine cannot miss, and a process that outlived it is reaped and named.
+    deadline = time.monotonic() + 30
+    while _alive(children) and time.monotonic() < deadline:
+        time.sleep(0.1)
     orphans = _reap(children)
-    assert not orphans, f"processes {orphans} of the killed server were still running 2 s after kill -9"
+    assert not orphans, f"processes {orphans} of the killed server were still running 30 s after kill -9"
     _server(data, port).stop()
 
 

@@ -68,7 +68,7 @@ class JobContext:
 
     def sleep(self, seconds: float) -> None:
         """Wait ``seconds``, woken at once by a cancel (or the server shutting down): then :class:`Cancelled`."""
-        self.jobs.flag(self.id).wait(max(0.0, seconds))
+        self.jobs.flag(self.id).wait(min(max(0.0, seconds), threading.TIMEOUT_MAX))
         self.check_cancel()
 
 

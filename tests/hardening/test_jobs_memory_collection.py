@@ -272,7 +272,8 @@ def test_kill9_mid_upload_and_mid_extraction_leaves_nothing_after_restart(serve,
         found += [p for p in tmpdir.rglob("padding.bin")] + [p for p in (data / "tmp").rglob("*")]
         return sorted(str(p) for p in found)
 
-    # 1. Killed while the upload is copied into blobs/.
+    # 1. Killed while the upload is copied into blobs/ (the request body before it is spooled by Starlette to an
+    #    unlinked temporary file, which the kernel frees with the process: nothing of it can stay behind).
     first = serve(data, **env)
     sid = first.client().post("/api/sessions", json={"particles": 1}).json()["id"]
     with archive.open("rb") as fh:

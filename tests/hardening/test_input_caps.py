@@ -108,8 +108,8 @@ def test_an_imported_export_is_held_to_the_same_caps(server: ServerProcess) -> N
     c = server.client()
     header = json.dumps({"type": "semmap.session", "particles": 1, "seed": 0})
     for rec, detail in [
-        ({**ODOM, "t": 1e308}, f"s.jsonl:lines[1].t: 1e+308 {T_REASON}"),
-        ({"t": 1.0, "type": "utterance", "text": "u" * 2001}, "s.jsonl:lines[1].text: String should have at most 2000 characters"),
+        ({**ODOM, "t": 1e308}, f"file: s.jsonl:3: t: 1e+308 {T_REASON}"),
+        ({"t": 1.0, "type": "utterance", "text": "u" * 2001}, "file: s.jsonl:3: text: String should have at most 2000 characters"),
     ]:  # fmt: skip
         body = "\n".join([header, json.dumps(ODOM), json.dumps(rec)]) + "\n"
         r = c.post("/api/sessions/import", files={"file": ("s.jsonl", body.encode())})

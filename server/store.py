@@ -281,13 +281,14 @@ class Store:
         self.collect()
 
     def referenced_blobs(self) -> set[str]:
-        """Blob names something live needs: image events of stored sessions, jobs queued or running, and done jobs
+        """Blob names something live needs: image events of stored records (a session's, or an import's being staged:
+        a deleted session's records are deleted with it), jobs queued or running, and done jobs
         but those of a deleted session (a done log job's blob is its session's provenance input, a done community
         job's the upload its result came from)."""
         with self._lock:
             files = self._db.execute(
                 "SELECT DISTINCT json_extract(body, '$.file') FROM records "
-                "WHERE kind = ? AND body LIKE '%\"file\":%' AND session IN (SELECT id FROM sessions)",
+                "WHERE kind = ? AND body LIKE '%\"file\":%'",
                 (EVENT,),
             ).fetchall()
             jobs = self._db.execute(

@@ -163,11 +163,17 @@ def test_paced_replays_do_not_block_another_job(serve, tour_tgz: bytes) -> None:
         c.delete(f"/api/jobs/{j}")
 
 
-def test_cancel_of_a_paced_replay_ends_it_at_once(serve) -> None:  # type: ignore[no-untyped-def]
+def test_cancel_of_a_paced_replay_ends_it_at_once(serve, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
     server = serve()
     c = server.client()
     (job,) = _paced_jobs(c, 1)
     session = c.get(f"/api/jobs/{job}").json()["session"]
+    # The job simulates the tour first (it checks the cancel flag after that); the replay, and its first sleep,
+    # start once the tour is stored as a blob.
+    deadline = time.monotonic() + 300
+    while not any((tmp_path / "data" / "blobs").glob("*.jsonl")):
+        assert time.monotonic() < deadline, c.get(f"/api/jobs/{job}").json()
+        time.sleep(0.05)
     assert c.delete(f"/api/jobs/{job}").status_code == 200
     # The replay needs days of wall time; asleep between two events it used to finish that sleep (0.2 tour s
     # = 200 s) before it looked at the cancel flag. Now the sleep waits on the flag.

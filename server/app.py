@@ -42,7 +42,7 @@ def create_app(
         app.state.logins = LoginSessions(cfg.db_path, token=token, lifetime=cfg.login_seconds)
         registry = SessionRegistry(store, host=host_factory(cfg.mappers), limits=SessionLimits.of(cfg))
         manager = JobManager(store, runner or LocalJobRunner(cfg.job_workers), paced_workers=cfg.paced_job_workers)
-        manager.register("log", make_log_job(registry))
+        manager.register("log", make_log_job(registry, batch_pause=cfg.log_batch_pause_seconds))
         manager.register(
             "communities", make_communities_job(store, data_root=cfg.data_root, dense_max_frames=cfg.dense_max_frames)
         )

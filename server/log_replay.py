@@ -14,7 +14,6 @@ import json
 import math
 from dataclasses import replace
 from pathlib import Path
-import os
 import tempfile
 import time
 
@@ -31,8 +30,6 @@ from server.store import EVENT, FINISH, Store, canonical
 #: Upload names the log job accepts, by suffix (the blob keeps it so the reader can dispatch).
 LOG_SUFFIXES = (".tar.gz", ".tgz", ".tar", ".zip", ".clf.gz", ".log.gz", ".clf", ".log", ".bag", ".mcap", ".jsonl")
 BATCH = 50
-#: Seconds to sleep between batches: only for the crash-resume test, so it can kill a replay midway.
-_TEST_DELAY = float(os.environ.get("SEMMAP_TEST_REPLAY_DELAY", "0") or 0)
 
 
 def log_suffix(filename: str) -> str | None:
@@ -40,7 +37,9 @@ def log_suffix(filename: str) -> str | None:
     return next((s for s in LOG_SUFFIXES if name.endswith(s)), None)
 
 
-def make_log_job(registry: SessionRegistry):  # type: ignore[no-untyped-def]
+def make_log_job(registry: SessionRegistry, *, batch_pause: float = 0.0):  # type: ignore[no-untyped-def]
+    """The log job's body; ``batch_pause`` is ``Settings.log_batch_pause_seconds``."""
+
     def run_log(ctx: JobContext) -> dict[str, object]:
         row = ctx.row
         if row.blob is None and "simulate" in row.params:
@@ -61,7 +60,7 @@ def make_log_job(registry: SessionRegistry):  # type: ignore[no-untyped-def]
             with tempfile.TemporaryDirectory(prefix="log-", dir=registry.store.tmp_dir) as tmp:
                 try:
                     source = extract_archive(path, tmp) if is_archive(path) else path
-                    return _replay(ctx, live, registry, source, label)
+                    return _replay(ctx, live, registry, source, label, batch_pause=batch_pause)
                 except SemmapError as exc:
                     # Name the upload, not the blob or the temporary folder it was unpacked to.
                     raise SemmapError(str(exc).replace(str(path), label).replace(tmp, label)) from None
@@ -127,7 +126,9 @@ class _MappedProgress:
         self.report()
 
 
-def _replay(ctx: JobContext, live: LiveSession, registry: SessionRegistry, source: Path, label: str) -> dict[str, object]:
+def _replay(
+    ctx: JobContext, live: LiveSession, registry: SessionRegistry, source: Path, label: str, *, batch_pause: float = 0.0
+) -> dict[str, object]:
     """Append the events of ``source`` (a tour folder or a log file) after ``ctx.row.offset`` in batches."""
     row = ctx.row
     root = source if source.is_dir() else source.parent
@@ -177,8 +178,8 @@ def _replay(ctx: JobContext, live: LiveSession, registry: SessionRegistry, sourc
                 first = live.append(batch, job=(ctx.id, i + 1))
             progress.stored(first, len(batch), i + 1)
             batch = []
-            if _TEST_DELAY:
-                ctx.sleep(_TEST_DELAY)
+            if batch_pause:
+                ctx.sleep(batch_pause)
     ctx.check_cancel()
     _still_there(registry, live)
     with live.append_lock:

@@ -25,8 +25,8 @@ DEFAULT_WEB_DIR = _web_dir()
 
 
 #: Fields also read from ``SEMMAP_<NAME>`` (e.g. ``SEMMAP_MAX_SESSIONS``, ``SEMMAP_DENSE_MAX_FRAMES``).
-SESSION_ENV = ("max_sessions", "max_loaded_sessions", "session_idle_seconds", "read_wait_seconds", "read_workers",
-               "dense_max_frames", "blob_grace_seconds")  # fmt: skip
+ENV_FIELDS = ("max_sessions", "max_loaded_sessions", "session_idle_seconds", "read_wait_seconds", "read_workers",
+              "dense_max_frames", "blob_grace_seconds", "log_batch_pause_seconds")  # fmt: skip
 
 
 class Settings(BaseModel):
@@ -87,6 +87,11 @@ class Settings(BaseModel):
         "then 503 with Retry-After (the wait holds no thread)",
     )
     read_workers: int = Field(4, ge=1, description="threads that carry reads to mapper processes (one per session at a time)")
+    log_batch_pause_seconds: float = Field(
+        0.0, ge=0.0, le=60.0, description="a log job pauses this long after each stored batch of 50 events: throttles "
+        "how fast a large upload is stored (0 = as fast as the store takes it; the crash-resume tests slow a replay "
+        "with it to stop the server midway)",
+    )
     # -- jobs, imports, collection (docs/service.md, "The data folder and what is collected") -------------
     paced_job_workers: int = Field(
         8, ge=1, description="threads of the paced lane: replays with a speed (they mostly sleep) run there, so "
@@ -120,7 +125,7 @@ class Settings(BaseModel):
     @classmethod
     def from_env(cls, **overrides: object) -> Settings:
         """Arguments win over ``SEMMAP_TOKEN`` / ``SEMMAP_MAX_UPLOAD_BYTES`` / ``SEMMAP_MAX_JSON_BYTES`` /
-        ``SEMMAP_DATA`` and ``SEMMAP_<FIELD>`` for the fields in :data:`SESSION_ENV`; unset ones keep their defaults."""
+        ``SEMMAP_DATA`` and ``SEMMAP_<FIELD>`` for the fields in :data:`ENV_FIELDS`; unset ones keep their defaults."""
         values: dict[str, object] = {}
         # The same variable the benchmarks read real data from (the shared read-only data folder).
         if os.environ.get("SEMMAP_DATA"):
@@ -131,7 +136,7 @@ class Settings(BaseModel):
             values["max_upload_bytes"] = int(os.environ["SEMMAP_MAX_UPLOAD_BYTES"])
         if os.environ.get("SEMMAP_MAX_JSON_BYTES"):
             values["max_json_bytes"] = int(os.environ["SEMMAP_MAX_JSON_BYTES"])
-        for name in SESSION_ENV:
+        for name in ENV_FIELDS:
             if os.environ.get(f"SEMMAP_{name.upper()}"):
                 values[name] = os.environ[f"SEMMAP_{name.upper()}"]
         values.update({k: v for k, v in overrides.items() if v is not None})

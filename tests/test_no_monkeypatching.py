@@ -18,9 +18,8 @@ PENDING = {"benchmarks/urban/camvid_seeds.py"}
 # Environment variables library modules may read: where the data is, the Dask scheduler (docs/scale-out.md), and
 # PYTHONPATH, passed on to the region-match worker process (mapping/match_workers.py).
 LIBRARY_ENV = {"SEMMAP_DATA", "SEMMAP_SCHEDULER", "PYTHONPATH"}
-# server/log_replay.py's SEMMAP_TEST_REPLAY_DELAY is a test hook being removed by the engineer editing that file
-# (issue 17, item 4); excluded here until then.
-ENV_EXCLUDED = {"server/log_replay.py"}
+# No file is excluded: the replay's test-only delay became Settings.log_batch_pause_seconds.
+ENV_EXCLUDED: set[str] = set()
 
 
 def _library_names(tree: ast.Module) -> set[str]:

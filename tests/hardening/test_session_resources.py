@@ -160,7 +160,7 @@ def _archive(tmp_path: Path, records: list[dict]) -> Path:
 
 
 def test_simulate_answers_before_the_tour_is_simulated(start_server, tour_records, tmp_path) -> None:
-    server = start_server(SEMMAP_TEST_REPLAY_DELAY="0.3")
+    server = start_server(SEMMAP_LOG_BATCH_PAUSE_SECONDS="0.3")
     c = server.client()
     archive = _archive(tmp_path, tour_records)
     blobs = server.data / "blobs"

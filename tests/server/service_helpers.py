@@ -109,7 +109,7 @@ def wait_for_job(client: httpx.Client, job: str, *, timeout_s: float = 120.0) ->
 
 
 def occupy_job_threads(client: httpx.Client, tour_archive: Path, *, threads: int = 2) -> list[str]:
-    """Start ``threads`` log replays (slowed by the server's ``SEMMAP_TEST_REPLAY_DELAY``) so that every job
+    """Start ``threads`` log replays (slowed by the server's ``SEMMAP_LOG_BATCH_PAUSE_SECONDS``) so that every job
     thread is busy and the next job waits in the queue; returns their job ids."""
     jobs = []
     for _ in range(threads):

@@ -170,7 +170,7 @@ def test_jobs_page_cancels_a_queued_job(start_server, tour_archive, small_route)
     from playwright.sync_api import expect, sync_playwright
 
     # Two slowed log replays hold both job threads, so the community job waits in the queue.
-    server = start_server(env={"SEMMAP_TEST_REPLAY_DELAY": "3"})
+    server = start_server(env={"SEMMAP_LOG_BATCH_PAUSE_SECONDS": "3"})
     c = server.client()
     blockers = occupy_job_threads(c, tour_archive)
     try:

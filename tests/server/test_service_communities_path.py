@@ -195,7 +195,7 @@ def test_a_path_job_survives_a_restart(start_server, tmp_path, data_root, tour_a
 
     data = tmp_path / "data"
     # Two slowed log replays hold both job threads, so the path job is still queued at the kill.
-    first = start_server(data, env={"SEMMAP_DATA": str(data_root), "SEMMAP_TEST_REPLAY_DELAY": "3"})
+    first = start_server(data, env={"SEMMAP_DATA": str(data_root), "SEMMAP_LOG_BATCH_PAUSE_SECONDS": "3"})
     c = first.client()
     blockers = occupy_job_threads(c, tour_archive)
     r = _post(c, path="drives/route")

@@ -89,7 +89,7 @@ def test_bad_logs_fail_with_a_message_naming_the_file(server, tmp_path) -> None:
 
 
 def test_cancel_a_running_log_job(start_server, tour_archive) -> None:
-    server = start_server(env={"SEMMAP_TEST_REPLAY_DELAY": "0.2"})
+    server = start_server(env={"SEMMAP_LOG_BATCH_PAUSE_SECONDS": "0.2"})
     c = server.client()
     sid = c.post("/api/sessions", json={"particles": 2}).json()["id"]
     with tour_archive.open("rb") as fh:

@@ -36,19 +36,22 @@ def test_kill9_mid_tour_loses_nothing_acknowledged(start_server, tmp_path, tour_
     assert without_input(c.get(f"/api/sessions/{sid}/map").json()) == without_input(cli_map(tour_dir))
 
 
-def test_kill9_mid_upload_resumes_the_replay(start_server, tmp_path, tour_archive, cli_map) -> None:
+def test_kill9_mid_upload_resumes_the_replay(start_server, tmp_path, tour_archive, tour_records, cli_map) -> None:
     data = tmp_path / "data"
-    first = start_server(data, env={"SEMMAP_TEST_REPLAY_DELAY": "0.05"})
+    first = start_server(data, env={"SEMMAP_LOG_BATCH_PAUSE_SECONDS": "0.2"})
     c = first.client()
     sid = c.post("/api/sessions", json={"particles": 3, "seed": 0}).json()["id"]
     with tour_archive.open("rb") as fh:
         job = c.post(f"/api/sessions/{sid}/log", files={"file": (tour_archive.name, fh)}).json()["job"]
-    deadline = time.monotonic() + 60
-    while (row := c.get(f"/api/jobs/{job}").json())["progress"] < 0.3:
+    # Killed while the log is being stored: the session's stored events (not the job's progress, which counts what
+    # the mapper applied and moves in whole bursts) are past 30 % and short of the whole log.
+    deadline = time.monotonic() + 120
+    while (stored := c.get(f"/api/sessions/{sid}").json()["events"]) < 0.3 * len(tour_records):
         assert time.monotonic() < deadline
         time.sleep(0.05)
+    row = c.get(f"/api/jobs/{job}").json()
     first.kill9()
-    assert row["state"] == "running" and row["progress"] < 1.0
+    assert stored < len(tour_records) and row["state"] == "running" and row["progress"] < 1.0, (stored, row)
     second = start_server(data)
     c = second.client()
     done = _wait_job(c, job)

@@ -2,8 +2,10 @@
 
 Each viewer binds ``127.0.0.1`` on a port the OS picks (``port=0``: viser would otherwise
 silently move to the next free port) and is reached through the main server's authenticated
-proxy (:mod:`server.routes.viewer`). Updates are batched in ``server.atomic()`` so a client
-never sees half a redraw; points use ``precision="float32"`` (viser's float16 default rounds
+proxy (:mod:`server.routes.viewer`). Each connected browser has its own controls and scene
+(viser's per-client ``client.gui`` / ``client.scene``), drawn when it connects and after each
+applied burst; a redraw is batched in ``client.atomic()`` so a client never sees half of one.
+Points use ``precision="float32"`` (viser's float16 default rounds
 metre coordinates to centimetres at 20 m).
 """
 
@@ -35,8 +37,107 @@ def _path_segments(xy: np.ndarray, z: float) -> np.ndarray:
     return np.stack([a, b], axis=1)
 
 
+GRID_RESOLUTION = 0.1  # metres per cell of the viewer's ground texture (the costly part of a redraw)
+LAYERS = ("nodes", "region edges", "trajectory", "scan", "grid", "labels")
+
+
+def grid_rgb(img: np.ndarray) -> np.ndarray:
+    """An occupancy image (row 0 = top = largest y, nav2 convention) as the RGB texture viser places.
+
+    viser draws an image on a plane rotated by pi about its x axis with the texture's top row at
+    local -y (``ViserImage`` in viser's client), so image row 0 must hold the *smallest* y: the
+    rows are flipped back here. Placed with the map's rows on top, the grid would be mirrored in y
+    against the nodes, trajectory and scans.
+    """
+    return np.repeat(img[::-1, :, None], 3, axis=2)
+
+
+class ClientView:
+    """One browser's controls and scene: its own particle, time, ghosts and layer toggles.
+
+    Controls live in ``client.gui`` and everything drawn in ``client.scene``, so one user's toggle
+    changes that user's view only (viser's per-client scope; a reload is a new client).
+    """
+
+    def __init__(self, viewer: SessionViewer, client: Any) -> None:
+        self.client = client
+        self.handles: dict[str, Any] = {}  # scene name -> this client's handle (read back by the tests)
+        self.labels: dict[int, Any] = {}
+        self.grid_nodes = -1
+        self.setting = False  # True while we move the slider ourselves (its callback must not redraw)
+        gui = client.gui
+        particles = viewer.live.row.particles
+        with gui.add_folder("Particles"):
+            self.particle = gui.add_dropdown("particle", ["ML"] + [str(i) for i in range(particles)], initial_value="ML")
+            self.ghosts = gui.add_checkbox("ghost all trajectories", False)
+        with gui.add_folder("Layers"):
+            self.layer = {name: gui.add_checkbox(name, True) for name in LAYERS}
+        self.time = gui.add_slider("time (nodes)", min=0, max=1, step=1, initial_value=1)
+        self.follow = gui.add_checkbox("follow live", True)
+        for handle in (self.particle, self.ghosts, self.time, self.follow, *self.layer.values()):
+            handle.on_update(lambda _event: None if self.setting else viewer.redraw([self]))
+        self.handles["/robot"] = client.scene.add_frame("/robot", axes_length=0.6, axes_radius=0.04)
+
+    def choice(self) -> tuple[int | None, int | None]:
+        """(particle or None = ML, last node or None = all) this client asks for."""
+        p = self.particle.value
+        return (None if p == "ML" else int(p)), (None if self.follow.value else int(self.time.value))
+
+    def draw(self, s: SceneState, grid: tuple[np.ndarray, np.ndarray] | None, total: int) -> None:
+        scene = self.client.scene
+        show = {k: v.value for k, v in self.layer.items()}
+        h = self.handles
+        with self.client.atomic():
+            if self.follow.value and total > 1:
+                self.setting = True
+                try:
+                    self.time.max = total
+                    self.time.value = total
+                finally:
+                    self.setting = False
+            colours = np.array([region_colour(int(r)) for r in s.regions]).reshape(-1, 3)
+            # The client rejects empty colour buffers: an empty layer is one hidden point instead.
+            nodes, shown = (s.nodes, show["nodes"]) if len(s.nodes) else (np.zeros((1, 3)), False)
+            colours = colours if len(s.nodes) else np.zeros((1, 3))
+            h["/nodes"] = scene.add_point_cloud("/nodes", nodes.astype(np.float32), colours, point_size=0.15,
+                                                point_shape="circle", precision="float32", visible=shown)  # fmt: skip
+            self._segments("/region_edges", s.edges, (40, 40, 40), 0.06, show["region edges"])
+            self._segments("/trajectory", _path_segments(s.nodes[:, :2], Z_NODES), (30, 90, 200), 0.04, show["trajectory"])
+            ghosts = [_path_segments(g, 0.02) for g in s.ghosts] if self.ghosts.value else []
+            ghost = np.concatenate(ghosts) if ghosts else np.zeros((0, 2, 3))
+            self._segments("/ghosts", ghost, (170, 170, 170), 0.02, True)
+            scan, shown = (s.scan, show["scan"]) if len(s.scan) else (np.zeros((1, 3)), False)
+            h["/scan"] = scene.add_point_cloud("/scan", scan.astype(np.float32), (220, 30, 30), point_size=0.06,
+                                               precision="float32", visible=shown)  # fmt: skip
+            x, y, th = (float(v) for v in s.pose)
+            h["/robot"] = scene.add_frame("/robot", axes_length=0.6, axes_radius=0.04, position=(x, y, 0.1),
+                                          wxyz=(np.cos(th / 2), 0.0, 0.0, np.sin(th / 2)))  # fmt: skip
+            seen = set()
+            for r, c, text in s.labels:
+                seen.add(r)
+                self.labels[r] = scene.add_label(f"/labels/r{r}", text, position=(float(c[0]), float(c[1]), 0.6),
+                                                 visible=show["labels"])  # fmt: skip
+            for r in list(self.labels):
+                if r not in seen:
+                    self.labels.pop(r).remove()
+            if grid is not None:
+                img, origin = grid
+                rows, cols = img.shape
+                wide, high = cols * GRID_RESOLUTION, rows * GRID_RESOLUTION
+                h["/grid"] = scene.add_image("/grid", grid_rgb(img), render_width=wide, render_height=high, format="png",
+                                             position=(origin[0] + wide / 2, origin[1] + high / 2, Z_GRID),
+                                             visible=show["grid"])  # fmt: skip
+            elif "/grid" in h:
+                h["/grid"].visible = show["grid"]
+
+    def _segments(self, name: str, segs: np.ndarray, colour: tuple[int, int, int], thickness: float, visible: bool) -> None:
+        if not len(segs):
+            segs, visible = np.zeros((1, 2, 3)), False
+        self.handles[name] = self.client.scene.add_line_segments(name, segs, colour, thickness=thickness, visible=visible)
+
+
 class SessionViewer:
-    """The viser server of one session and the GUI controls that choose what it draws."""
+    """The viser server of one session: a :class:`ClientView` per connected browser, redrawn as nodes arrive."""
 
     def __init__(self, live: LiveSession, *, host: str = "127.0.0.1") -> None:
         import viser
@@ -47,26 +148,21 @@ class SessionViewer:
         self.lags: list[float] = []  # seconds from a burst being applied to its redraw being queued
         self.ingest_lags: list[float] = []  # seconds from its oldest record being stored to the same
         self.updates = 0
-        self._grid_nodes = -1
+        self.views: dict[int, ClientView] = {}  # by viser client id
         self._drawn_nodes = -1
-        self._labels: dict[int, Any] = {}
         self._lock = threading.RLock()
-        self._setting = False  # True while we move the slider ourselves (its callback must not redraw)
-        gui = self.server.gui
-        with gui.add_folder("Particles"):
-            self.particle = gui.add_dropdown("particle", ["ML"] + [str(i) for i in range(live.row.particles)], initial_value="ML")
-            self.ghosts = gui.add_checkbox("ghost all trajectories", False)
-        with gui.add_folder("Layers"):
-            self.layer = {
-                name: gui.add_checkbox(name, True) for name in ("nodes", "region edges", "trajectory", "scan", "grid", "labels")
-            }
-        self.time = gui.add_slider("time (nodes)", min=0, max=1, step=1, initial_value=1)
-        self.follow = gui.add_checkbox("follow live", True)
-        for handle in (self.particle, self.ghosts, self.time, self.follow, *self.layer.values()):
-            handle.on_update(lambda _event: None if self._setting else self.redraw())
-        self.server.scene.add_frame("/robot", axes_length=0.6, axes_radius=0.04)
+        self.server.on_client_connect(self._connect)
+        self.server.on_client_disconnect(self._disconnect)
         live.listeners.append(self._on_applied)
-        self.redraw()
+
+    def _connect(self, client: Any) -> None:
+        with self._lock:
+            view = self.views[client.client_id] = ClientView(self, client)
+            self.redraw([view])
+
+    def _disconnect(self, client: Any) -> None:
+        with self._lock:
+            self.views.pop(client.client_id, None)
 
     def _on_applied(self, live: LiveSession) -> None:
         # The scene changes with nodes only (the current scan is the newest node's): skip other bursts.
@@ -74,75 +170,32 @@ class SessionViewer:
             return
         self.redraw(enqueued=live.last_batch_enqueued, applied=live.last_batch_applied)
 
-    def redraw(self, *, enqueued: float | None = None, applied: float | None = None) -> None:
+    def redraw(self, views: list[ClientView] | None = None, *, enqueued: float | None = None,
+               applied: float | None = None) -> None:  # fmt: skip
+        """Redraw ``views`` (None = every connected client); one mapper query per distinct choice."""
         with self._lock:
-            choice = self.particle.value
-            particle = None if choice == "ML" else int(choice)
             total = self.live.node_count
-            upto = None if self.follow.value else int(self.time.value)
-            # The grid is the costly part: redrawn every 10 nodes, or when replaying a past time.
-            want_grid = self.layer["grid"].value and total and total != self._grid_nodes and (
-                self._grid_nodes < 0 or total - self._grid_nodes >= 10 or upto is not None
-            )
-            state, grid = self.live.query(scene_state, particle, upto, 0.1 if want_grid else None, fresh=False)
-            if grid is not None:
-                self._grid_nodes = total
-            total = state.n_total
-            self._draw(state, grid, total)
+            queried: dict[tuple[int | None, int | None, bool], tuple[SceneState, Any]] = {}
+            for view in list(self.views.values()) if views is None else views:
+                particle, upto = view.choice()
+                # The grid is the costly part: redrawn every 10 nodes, or when replaying a past time.
+                want_grid = bool(view.layer["grid"].value and total and total != view.grid_nodes and (
+                    view.grid_nodes < 0 or total - view.grid_nodes >= 10 or upto is not None
+                ))  # fmt: skip
+                key = (particle, upto, want_grid)
+                if key not in queried:
+                    res = GRID_RESOLUTION if want_grid else None
+                    queried[key] = self.live.query(scene_state, particle, upto, res, fresh=False)
+                state, grid = queried[key]
+                if grid is not None:
+                    view.grid_nodes = total
+                view.draw(state, grid, state.n_total)
             self._drawn_nodes = total
             self.updates += 1
             now = time.perf_counter()
             if enqueued is not None and applied is not None:
                 self.lags.append(now - applied)
                 self.ingest_lags.append(now - enqueued)
-
-    def _draw(self, s: SceneState, grid: tuple[np.ndarray, np.ndarray] | None, total: int) -> None:
-        scene = self.server.scene
-        show = {k: v.value for k, v in self.layer.items()}
-        with self.server.atomic():
-            if self.follow.value and total > 1:
-                self._setting = True
-                try:
-                    self.time.max = total
-                    self.time.value = total
-                finally:
-                    self._setting = False
-            colours = np.array([region_colour(int(r)) for r in s.regions]).reshape(-1, 3)
-            # The client rejects empty colour buffers: an empty layer is one hidden point instead.
-            nodes, shown = (s.nodes, show["nodes"]) if len(s.nodes) else (np.zeros((1, 3)), False)
-            colours = colours if len(s.nodes) else np.zeros((1, 3))
-            scene.add_point_cloud("/nodes", nodes.astype(np.float32), colours, point_size=0.15,
-                                  point_shape="circle", precision="float32", visible=shown)  # fmt: skip
-            self._segments("/region_edges", s.edges, (40, 40, 40), 0.06, show["region edges"])
-            self._segments("/trajectory", _path_segments(s.nodes[:, :2], Z_NODES), (30, 90, 200), 0.04, show["trajectory"])
-            ghosts = [_path_segments(g, 0.02) for g in s.ghosts] if self.ghosts.value else []
-            ghost = np.concatenate(ghosts) if ghosts else np.zeros((0, 2, 3))
-            self._segments("/ghosts", ghost, (170, 170, 170), 0.02, True)
-            scan, shown = (s.scan, show["scan"]) if len(s.scan) else (np.zeros((1, 3)), False)
-            scene.add_point_cloud("/scan", scan.astype(np.float32), (220, 30, 30), point_size=0.06,
-                                  precision="float32", visible=shown)  # fmt: skip
-            x, y, th = (float(v) for v in s.pose)
-            self.server.scene.add_frame("/robot", axes_length=0.6, axes_radius=0.04, position=(x, y, 0.1),
-                                        wxyz=(np.cos(th / 2), 0.0, 0.0, np.sin(th / 2)))  # fmt: skip
-            seen = set()
-            for r, c, text in s.labels:
-                seen.add(r)
-                self._labels[r] = scene.add_label(f"/labels/r{r}", text, position=(float(c[0]), float(c[1]), 0.6),
-                                                  visible=show["labels"])  # fmt: skip
-            for r in list(self._labels):
-                if r not in seen:
-                    self._labels.pop(r).remove()
-            if grid is not None:
-                img, origin = grid
-                h, w = img.shape
-                rgb = np.repeat(img[:, :, None], 3, axis=2)
-                scene.add_image("/grid", rgb, render_width=w * 0.1, render_height=h * 0.1, format="png",
-                                position=(origin[0] + w * 0.05, origin[1] + h * 0.05, Z_GRID), visible=show["grid"])  # fmt: skip
-
-    def _segments(self, name: str, segs: np.ndarray, colour: tuple[int, int, int], thickness: float, visible: bool) -> None:
-        if not len(segs):
-            segs, visible = np.zeros((1, 2, 3)), False
-        self.server.scene.add_line_segments(name, segs, colour, thickness=thickness, visible=visible)
 
     def close(self) -> None:
         if self._on_applied in self.live.listeners:

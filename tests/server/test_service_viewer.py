@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import asyncio
-import time
 
 import httpx
+import msgspec
 import numpy as np
 import viser
 import websockets
 from service_helpers import post_tour
+from viewer_helpers import CAMERA, viser_client, wait_for
 
 
 def test_viewer_proxy_needs_a_ticket_and_streams_the_scene(server, tour_records) -> None:
@@ -31,12 +32,17 @@ def test_viewer_proxy_needs_a_ticket_and_streams_the_scene(server, tour_records)
         proto = [f"viser-v{viser.__version__}"]
         headers = {"Cookie": f"semmap_viewer={ticket}"}
         async with websockets.connect(url, subprotocols=proto, additional_headers=headers, max_size=None) as ws:  # type: ignore[arg-type]
-            # viser sends its persistent scene as one window: one binary message holding many.
-            msg = await asyncio.wait_for(ws.recv(), timeout=10)
-            return ws.subprotocol, len(msg)
+            # The scene is drawn per client once the client reports its camera (as a browser does on load).
+            await ws.send(msgspec.msgpack.encode(CAMERA))
+            got = 0
+            for _ in range(200):  # bounded: a few windows (zstd-compressed) hold the GUI and the scene
+                got += len(await asyncio.wait_for(ws.recv(), timeout=60))
+                if got > 4000:
+                    break
+            return ws.subprotocol, got
 
     protocol, size = asyncio.run(receive())
-    assert protocol == f"viser-v{viser.__version__}" and size > 1000
+    assert protocol == f"viser-v{viser.__version__}" and size > 4000
     async def refused() -> None:
         url = f"ws://127.0.0.1:{server.port}/viewer/{sid}/"
         async with websockets.connect(url, subprotocols=[f"viser-v{viser.__version__}"]) as ws:  # type: ignore[arg-type]
@@ -52,7 +58,8 @@ def test_viewer_proxy_needs_a_ticket_and_streams_the_scene(server, tour_records)
 
 
 def test_scene_follows_the_mapper_in_float32(tmp_path, tour_records) -> None:
-    """In-process: after a burst is applied the adapter draws every node at float32, coloured by region."""
+    """In-process: after a burst is applied the adapter draws every node at float32, coloured by region,
+    into the scene of each connected client."""
     from mapping.events import event_from_record
     from server.live_session import LiveSession
     from server.store import EVENT, SessionRow, Store, canonical
@@ -64,35 +71,32 @@ def test_scene_follows_the_mapper_in_float32(tmp_path, tour_records) -> None:
     live = LiveSession(row, store)
     viewer = SessionViewer(live)
     try:
-        bodies = [(EVENT, canonical(event_from_record(r).to_record())) for r in tour_records[:400]]  # type: ignore[union-attr]
-        with live.append_lock:
-            live.append(bodies)
-        live.wait()
-        mapper = live.host._core.mapper  # noqa: SLF001 (the in-process host of this test)
-        n = len(mapper.nodes)
-        ml = mapper.ml_particle()
-        regions = [ml.topology.region_of[i] for i in range(n)]
-        # The redraw after the last burst runs right after it is applied.
-        deadline = time.monotonic() + 0.2 * 10
-        while time.monotonic() < deadline:
-            handle = viewer.server.scene._handle_from_node_name["/nodes"]  # noqa: SLF001
+        with viser_client(viewer.port):
+            view = wait_for(lambda: next(iter(viewer.views.values()), None), "a client view")
+            bodies = [(EVENT, canonical(event_from_record(r).to_record())) for r in tour_records[:400]]  # type: ignore[union-attr]
+            with live.append_lock:
+                live.append(bodies)
+            live.wait()
+            mapper = live.host._core.mapper  # noqa: SLF001 (the in-process host of this test)
+            n = len(mapper.nodes)
+            ml = mapper.ml_particle()
+            regions = [ml.topology.region_of[i] for i in range(n)]
+            # The redraw after the last burst runs right after it is applied (bounded poll, no timing assert).
+            wait_for(lambda: len(view.handles["/nodes"].points) == n and viewer.lags, "the last burst drawn")
+            handle = view.handles["/nodes"]
             pts = np.asarray(handle.points)
-            if len(pts) == n and viewer.lags:
-                break
-            time.sleep(0.005)
-        assert pts.dtype == np.float32 and pts.shape == (n, 3)
-        np.testing.assert_allclose(pts[:, :2], ml.est[:n, :2], atol=1e-5)
-        expected = (np.array([region_colour(r) for r in regions]) * 255).round()
-        assert np.abs(np.asarray(handle.colors, dtype=float) - expected).max() <= 1
-        assert viewer.lags and viewer.ingest_lags  # measured here, reported by benchmarks/service/load.py
-        # The particle switch redraws another particle; the time slider replays an earlier state.
-        viewer.follow.value = False
-        viewer.particle.value = "1"
-        viewer.time.value = 5
-        viewer.redraw()
-        other = mapper.particles[1]
-        pts = np.asarray(viewer.server.scene._handle_from_node_name["/nodes"].points)  # noqa: SLF001
-        np.testing.assert_allclose(pts[:, :2], other.est[:5, :2], atol=1e-5)
+            assert pts.dtype == np.float32 and pts.shape == (n, 3)
+            np.testing.assert_allclose(pts[:, :2], ml.est[:n, :2], atol=1e-5)
+            expected = (np.array([region_colour(r) for r in regions]) * 255).round()
+            assert np.abs(np.asarray(handle.colors, dtype=float) - expected).max() <= 1
+            assert viewer.lags and viewer.ingest_lags  # measured here, reported by benchmarks/service/load.py
+            # The particle switch redraws another particle; the time slider replays an earlier state.
+            view.follow.value = False
+            view.particle.value = "1"
+            view.time.value = 5
+            other = mapper.particles[1]
+            pts = np.asarray(view.handles["/nodes"].points)
+            np.testing.assert_allclose(pts[:, :2], other.est[:5, :2], atol=1e-5)
     finally:
         viewer.close()
         live.stop()

@@ -1,0 +1,102 @@
+"""What the viewer draws, read back from viser's server-side scene: the occupancy texture lies under the ML
+particle's scan endpoints (no mirror, no transpose) on an asymmetric floor, and each browser has its own
+layer toggles and particle choice."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial import cKDTree
+from viewer_helpers import in_process_session, l_tour, viser_client, wait_for
+
+from mapping.geometry import transform_points
+
+
+def _quat_matrix(wxyz: np.ndarray) -> np.ndarray:
+    w, x, y, z = (float(v) for v in wxyz)
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ])  # fmt: skip
+
+
+def placed_pixels(handle, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # type: ignore[no-untyped-def]
+    """(rows, cols) of the image pixel drawn at world points ``xy`` (N, 2) by a viser ``ImageHandle``.
+
+    viser's client (``ViserImage``) draws a ``render_width`` x ``render_height`` plane centred on the node's
+    frame, rotated by pi about local x; three.js maps the texture's top row to the plane's +y, so after the
+    rotation image row 0 lies at local -y and column 0 at local -x.
+    """
+    img = np.asarray(handle.image)
+    rows, cols = img.shape[:2]
+    pts = np.column_stack([xy, np.full(len(xy), float(handle.position[2]))])
+    local = (pts - np.asarray(handle.position)) @ _quat_matrix(np.asarray(handle.wxyz))  # R^T (p - t)
+    c = np.floor((local[:, 0] / handle.render_width + 0.5) * cols).astype(int)
+    r = np.floor((local[:, 1] / handle.render_height + 0.5) * rows).astype(int)
+    return r, c
+
+
+def test_grid_texture_lies_under_the_scan_endpoints_of_an_asymmetric_floor(tmp_path: Path) -> None:
+    from server.viewer import SessionViewer
+
+    with in_process_session(tmp_path, l_tour()) as live:
+        viewer = SessionViewer(live)
+        try:
+            with viser_client(viewer.port):
+                view = wait_for(lambda: next(iter(viewer.views.values()), None), "a client view")
+                handle = wait_for(lambda: view.handles.get("/grid"), "the grid drawn")
+                mapper = live.host._core.mapper  # noqa: SLF001 (the in-process host of this test)
+                ml = mapper.ml_particle()
+                ends = np.vstack([transform_points(ml.est[n.id], n.points) for n in mapper.nodes if len(n.points)])
+                img = np.asarray(handle.image)[:, :, 0]
+                rows, cols = img.shape
+                assert cols * 0.1 > 1.5 * rows * 0.1 > 0  # the texture itself is far from square (16 x 9 m floor)
+                r, c = placed_pixels(handle, ends)
+                inside = (r >= 1) & (r < rows - 1) & (c >= 1) & (c < cols - 1)
+                assert inside.mean() > 0.99
+                r, c = r[inside], c[inside]
+                # An endpoint counts as drawn on an occupied cell when its pixel or a neighbour is black.
+                near = np.min([img[r + dr, c + dc] for dr in (-1, 0, 1) for dc in (-1, 0, 1)], axis=0)
+                on_wall = float((near < 128).mean())
+                assert on_wall > 0.95, f"only {on_wall:.0%} of the ML particle's scan endpoints fall on occupied texels"
+                # And the other way: every occupied texel's centre is near an endpoint.
+                occ_r, occ_c = np.nonzero(img < 128)
+                centres = np.column_stack([(occ_c + 0.5) / cols - 0.5, (occ_r + 0.5) / rows - 0.5, np.zeros(len(occ_r))])
+                centres[:, 0] *= handle.render_width
+                centres[:, 1] *= handle.render_height
+                world = centres @ _quat_matrix(np.asarray(handle.wxyz)).T + np.asarray(handle.position)
+                d, _ = cKDTree(ends).query(world[:, :2])
+                assert float((d < 0.15).mean()) > 0.95
+        finally:
+            viewer.close()
+
+
+def test_each_client_has_its_own_layers_and_particle(tmp_path: Path) -> None:
+    from server.viewer import SessionViewer
+
+    with in_process_session(tmp_path, l_tour()) as live:
+        viewer = SessionViewer(live)
+        try:
+            with viser_client(viewer.port), viser_client(viewer.port):
+                views = wait_for(lambda: list(viewer.views.values()) if len(viewer.views) == 2 else None, "two views")
+                a, b = views
+                for v in views:
+                    wait_for(lambda v=v: v.handles.get("/grid"), "the grid drawn")
+                mapper = live.host._core.mapper  # noqa: SLF001
+                # One user's toggles go through that user's GUI handles (a browser's update sets the same value).
+                a.layer["grid"].value = False
+                a.layer["nodes"].value = False
+                a.follow.value = False
+                a.particle.value = "1"
+                a.time.value = 5
+                assert a.handles["/grid"].visible is False and a.handles["/nodes"].visible is False
+                assert b.handles["/grid"].visible is True and b.handles["/nodes"].visible is True
+                np.testing.assert_allclose(np.asarray(a.handles["/nodes"].points)[:, :2], mapper.particles[1].est[:5, :2], atol=1e-5)
+                ml = mapper.ml_particle()
+                n = len(mapper.nodes)
+                np.testing.assert_allclose(np.asarray(b.handles["/nodes"].points)[:, :2], ml.est[:n, :2], atol=1e-5)
+                assert b.follow.value is True and b.particle.value == "ML"
+        finally:
+            viewer.close()

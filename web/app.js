@@ -28,7 +28,8 @@ const appReady = new Promise((resolve) => { signalReady = resolve; });
 // -- login --------------------------------------------------------------------------------
 async function login(token) {
   await postJSON("/api/login", { token });
-  history.replaceState(null, "", location.pathname);  // the token never stays in the address bar
+  // The token never stays in the address bar; the query (?session=ID, read by start()) does.
+  history.replaceState(null, "", location.pathname + location.search);
 }
 
 async function start() {

@@ -483,6 +483,17 @@ class LanguageConfig(_Section):
     )
 
 
+class OccupancyConfig(_Section):
+    """The occupancy grid written by ``semmap map --grid`` and drawn by the service (``mapping/map_export.py``).
+    An output only: it does not change the map, so it is left out of the map's provenance."""
+
+    no_return_clear_m: float = Field(
+        0.0, ge=0.0, description="metres of free space cleared along a beam without a return (no return, out of "
+        "[range_min, range_max), or exactly range_max, the drivers' 'nothing within range'); 0 = no information. "
+        "Clearing to the maximum range draws a star-burst as large as the sensor's reach"
+    )
+
+
 class DistributedConfig(_Section):
     """Scale-out on Dask distributed (docs/scale-out.md): batch mapping and blocked community graphs."""
 
@@ -513,6 +524,7 @@ class SemmapConfig(_Section):
     semantics: SemanticsConfig = SemanticsConfig()
     language: LanguageConfig = LanguageConfig()
     distributed: DistributedConfig = DistributedConfig()
+    occupancy: OccupancyConfig = OccupancyConfig()
 
 
 def load_config(path: str | Path | None = None, **overrides: Any) -> SemmapConfig:

@@ -11,7 +11,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 import mapping
-from mapping.geometry import compose, transform_points
+from mapping.events import ScanEvent
+from mapping.geometry import compose
 from mapping.io.tum import Trajectory
 from mapping.particle import Particle
 from mapping.semantic_graph import SemanticGraphMapper
@@ -62,7 +63,7 @@ def semantic_map(mapper: SemanticGraphMapper, *, input_digest: str) -> SemanticM
             version=mapping.__version__,
             seed=cfg.particles.seed,
             particles=cfg.particles.count,
-            config=cfg.model_dump(mode="json", exclude={"simulation", "urban", "evaluation"}),
+            config=cfg.model_dump(mode="json", exclude={"simulation", "urban", "evaluation", "occupancy"}),
             input=input_digest,
         ),
         nodes=nodes,
@@ -91,25 +92,47 @@ def trajectory(mapper: SemanticGraphMapper, particle: Particle | None = None) ->
     return Trajectory(t=t[order], poses=poses[order])
 
 
+def returned_beams(scan: ScanEvent) -> NDArray[np.bool_]:
+    """Beams of ``scan`` that hit something: a valid range strictly below ``range_max`` (a reading of exactly
+    ``range_max`` is how many drivers write "nothing within range")."""
+    return scan.valid_mask() & (scan.ranges < scan.range_max)
+
+
 def occupancy_grid(
-    mapper: SemanticGraphMapper, *, resolution: float = 0.05, particle: Particle | None = None
+    mapper: SemanticGraphMapper,
+    *,
+    resolution: float = 0.05,
+    particle: Particle | None = None,
+    no_return_clear_m: float | None = None,
 ) -> tuple[NDArray[np.uint8], FloatArray]:
     """An occupancy image (0 occupied, 254 free, 205 unknown; row 0 at the top) and its lower-left origin.
 
-    Built from the node scans at the particle's poses: free cells along each beam, occupied at its end.
+    Built from the node scans at the particle's poses: free cells along each returned beam from the laser,
+    occupied at its end. A beam without a return (:func:`returned_beams`) clears only its first
+    ``no_return_clear_m`` metres (default ``config.occupancy.no_return_clear_m``; 0 = none) and marks nothing
+    occupied, so the grid's extent is that of the returns, not of the sensor's reach.
     """
     p = particle or mapper.ml_particle()
-    starts, ends = [], []
+    clear = mapper.config.occupancy.no_return_clear_m if no_return_clear_m is None else no_return_clear_m
+    starts, ends, hits = [], [], []
     for n in mapper.nodes:
-        pose = p.est[n.id]
-        if len(n.points) == 0:
+        scan = n.scan
+        laser = compose(p.est[n.id], np.asarray(scan.laser_pose, dtype=float))
+        hit = returned_beams(scan)
+        reach = np.where(hit, scan.ranges, min(clear, scan.range_max))
+        keep = hit | (reach > 0.0)
+        if not keep.any():
             continue
-        ends.append(transform_points(pose, n.points))
-        starts.append(np.repeat(pose[None, :2], len(n.points), axis=0))
+        a = laser[2] + scan.angles()[keep]
+        r = reach[keep]
+        ends.append(laser[:2] + np.column_stack([r * np.cos(a), r * np.sin(a)]))
+        starts.append(np.repeat(laser[None, :2], len(r), axis=0))
+        hits.append(hit[keep])
     if not ends:
         return np.full((1, 1), 205, np.uint8), np.zeros(3)
     e = np.vstack(ends)
     s = np.vstack(starts)
+    is_hit = np.concatenate(hits)
     lo = np.minimum(e.min(axis=0), s.min(axis=0)) - 1.0
     hi = np.maximum(e.max(axis=0), s.max(axis=0)) + 1.0
     w, h = (np.ceil((hi - lo) / resolution).astype(int) + 1).tolist()
@@ -124,7 +147,7 @@ def occupancy_grid(
         pts = s[sel, None, :] + frac * (e[sel] - s[sel])[:, None, :]
         cells = np.floor((pts.reshape(-1, 2) - lo) / resolution).astype(int)
         np.add.at(free, (cells[:, 1], cells[:, 0]), 1)
-    cells = np.floor((e - lo) / resolution).astype(int)
+    cells = np.floor((e[is_hit] - lo) / resolution).astype(int)
     np.add.at(hit, (cells[:, 1], cells[:, 0]), 1)
     img = np.full((h, w), 205, np.uint8)
     img[free > 0] = 254

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -18,6 +19,11 @@ import numpy as np
 from mapping.urban.figures import community_colours
 from mapping.urban.result_files import SIMILARITY_PNG, THUMBS, ResultLayout
 from server.viewer import KeyedViewers
+
+
+def camera_clip(span: float) -> tuple[float, float]:
+    """(near, far) clip planes for a scene ``span`` metres across seen from about 1.4 spans away."""
+    return max(0.01, span / 10_000.0), max(1000.0, 20.0 * span)
 
 
 def _read_rgb(path: Path) -> np.ndarray | None:
@@ -43,17 +49,27 @@ class CommunityViewer:
         n_comm = int(layout.membership.max()) + 1 if n else 0
         # float32: viser's float16 default rounds coordinates of a km-long drive to metres.
         points = np.column_stack([xy, np.zeros(n)]).astype(np.float32)
-        scene.add_point_cloud("/route/frames", points, colours, point_size=max(span / 250.0, 0.05),
-                              point_shape="circle", precision="float32")  # fmt: skip
+        self.handles: dict[str, Any] = {}  # scene name -> handle (read back by the tests)
+        self.handles["/route/frames"] = scene.add_point_cloud(
+            "/route/frames", points, colours, point_size=max(span / 250.0, 0.05), point_shape="circle",
+            precision="float32",
+        )  # fmt: skip
         if n > 1:
             segs = np.stack([points[:-1], points[1:]], axis=1)
             seg_colours = np.repeat(colours[:-1, None, :], 2, axis=1)
-            scene.add_line_segments("/route/path", segs, seg_colours, thickness=max(span / 600.0, 0.02))
+            self.handles["/route/path"] = scene.add_line_segments(
+                "/route/path", segs, seg_colours, thickness=max(span / 600.0, 0.02)
+            )
         # Start every client above the whole route (viser's default camera sits a few metres from the
         # origin, inside the points of a km-long drive), looking down at its centre.
         centre = (xy.min(axis=0) + xy.max(axis=0)) / 2 if n else np.zeros(2)
-        self.server.initial_camera.look_at = (float(centre[0]), float(centre[1]), 0.0)
-        self.server.initial_camera.position = (float(centre[0]), float(centre[1]) - 0.6 * span, 1.2 * span)
+        camera = self.server.initial_camera
+        camera.look_at = (float(centre[0]), float(centre[1]), 0.0)
+        camera.position = (float(centre[0]), float(centre[1]) - 0.6 * span, 1.2 * span)
+        # viser's default far plane is 1 km: the camera of a longer drive sits beyond it and the scene comes
+        # up empty. Clip planes follow the route's size instead (near scaled too, for depth precision).
+        near, far = camera_clip(span)
+        camera.near, camera.far = near, far
         where = "route poses" if layout.from_poses else "no poses: frames laid out along their index"
         gui.add_markdown(f"**{n} frames, {n_comm} communities** ({where}). Colour = community.")
         sim = _read_rgb(folder / SIMILARITY_PNG)
@@ -62,7 +78,7 @@ class CommunityViewer:
             # Also a textured plane beside the route, as large as the route's extent.
             lo, hi = xy.min(axis=0), xy.max(axis=0)
             side = max(span, 1.0) * 0.8
-            scene.add_image("/similarity", sim, render_width=side, render_height=side, format="png",
+            self.handles["/similarity"] = scene.add_image("/similarity", sim, render_width=side, render_height=side, format="png",
                             position=(float(hi[0]) + 0.6 * side, float((lo[1] + hi[1]) / 2), 0.0))  # fmt: skip
         thumbs_file = folder / THUMBS
         listing = json.loads(thumbs_file.read_text()) if thumbs_file.exists() else {}

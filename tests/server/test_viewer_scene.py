@@ -6,8 +6,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import cv2
 import numpy as np
+import pytest
 from scipy.spatial import cKDTree
+from test_community_viewer_scene import GL_ARGS
+from test_tour_page_browser import CHROMIUM
 from viewer_helpers import in_process_session, l_tour, viser_client, wait_for
 
 from mapping.geometry import transform_points
@@ -98,5 +102,74 @@ def test_each_client_has_its_own_layers_and_particle(tmp_path: Path) -> None:
                 n = len(mapper.nodes)
                 np.testing.assert_allclose(np.asarray(b.handles["/nodes"].points)[:, :2], ml.est[:n, :2], atol=1e-5)
                 assert b.follow.value is True and b.particle.value == "ML"
+        finally:
+            viewer.close()
+
+
+@pytest.mark.skipif(not CHROMIUM.exists(), reason="needs /usr/bin/chromium (scripts/test.sh installs it)")
+def test_grid_render_puts_the_scan_on_the_walls(tmp_path: Path) -> None:
+    """Rendered from above in Chromium (SwiftShader WebGL): the latest scan's red points lie on black wall
+    texels of the grid, not on free or unknown ones (a mirrored texture puts them in the grey)."""
+    from playwright.sync_api import sync_playwright
+
+    from server.viewer import SessionViewer
+
+    with in_process_session(tmp_path, l_tour()) as live:
+        viewer = SessionViewer(live)
+        try:
+            mapper = live.host._core.mapper  # noqa: SLF001
+            ml = mapper.ml_particle()
+            ends = np.vstack([transform_points(ml.est[n.id], n.points) for n in mapper.nodes if len(n.points)])
+            centre = (ends.min(axis=0) + ends.max(axis=0)) / 2
+            cam = viewer.server.initial_camera
+            cam.look_at = (float(centre[0]), float(centre[1]), 0.0)
+            cam.position = (float(centre[0]), float(centre[1]) - 0.01, 14.0)
+            with sync_playwright() as pw:
+                browser = pw.chromium.launch(executable_path=str(CHROMIUM), args=GL_ARGS, headless=True)
+                try:
+                    page = browser.new_page(viewport={"width": 1600, "height": 900})
+                    page.goto(f"http://127.0.0.1:{viewer.port}/")
+                    view = wait_for(lambda: next(iter(viewer.views.values()), None), "the browser's view")
+                    wait_for(lambda: view.handles.get("/grid"), "the grid drawn")
+                    for name in ("nodes", "region edges", "trajectory", "labels"):
+                        view.layer[name].value = False
+                    shot = tmp_path / "grid.png"
+
+                    def view_pixels() -> np.ndarray:
+                        page.screenshot(path=str(shot))
+                        img = cv2.cvtColor(cv2.imread(str(shot), cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB).astype(int)
+                        return img[150:-120, 100:-420]  # the 3D view only (not the GUI, notice or axes gizmo)
+
+                    def reds(img: np.ndarray) -> np.ndarray:
+                        return np.abs(img - np.array([220, 30, 30])).max(axis=2) <= 40
+
+                    with_scan = None
+                    for _ in range(60):  # bounded: the client draws once the scene's messages arrive
+                        page.wait_for_timeout(500)
+                        img = view_pixels()
+                        if reds(img).sum() >= 50 and (img.max(axis=2) < 90).sum() >= 200:
+                            with_scan = img
+                            break
+                    assert with_scan is not None, "the scan and the grid were not rendered"
+                    # The points cover the walls they lie on: compare with the same view without the scan.
+                    view.layer["scan"].value = False
+                    grid_only = None
+                    for _ in range(60):
+                        page.wait_for_timeout(500)
+                        img = view_pixels()
+                        if reds(img).sum() < reds(with_scan).sum() / 4:
+                            grid_only = img
+                            break
+                    assert grid_only is not None, "the scan layer did not hide"
+                    scan_px = reds(with_scan) & ~reds(grid_only)  # the robot's red axis is in both
+                    dark = (grid_only.max(axis=2) < 90).astype(np.uint8)
+                    # Within about a texel (0.1 m, 4 px from 14 m up): an endpoint and its cell's centre differ by up
+                    # to half a texel, a point is drawn 0.06 m wide, and the scan floats 0.11 m above the grid
+                    # (up to 0.06 m of parallax at the floor's far end).
+                    near_dark = cv2.dilate(dark, np.ones((11, 11), np.uint8)) > 0
+                    on_wall = float(near_dark[scan_px].mean())
+                    assert on_wall > 0.9, f"{on_wall:.0%} of the rendered scan's pixels lie next to wall texels"
+                finally:
+                    browser.close()
         finally:
             viewer.close()

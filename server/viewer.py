@@ -2,10 +2,10 @@
 
 Each viewer binds ``127.0.0.1`` on a port the OS picks (``port=0``: viser would otherwise
 silently move to the next free port) and is reached through the main server's authenticated
-proxy (:mod:`server.routes.viewer`). Each connected browser has its own controls and scene
-(viser's per-client ``client.gui`` / ``client.scene``), drawn when it connects and after each
-applied burst; a redraw is batched in ``client.atomic()`` so a client never sees half of one.
-Points use ``precision="float32"`` (viser's float16 default rounds
+proxy (:mod:`server.routes.viewer`). The default view is drawn once into the shared scene; each
+browser has its own controls (``client.gui``) and, once it changes one, its own scene
+(``client.scene``, :class:`ClientView`). Redraws run after each applied burst, batched in
+``atomic()`` so a client never sees half of one. Points use ``precision="float32"`` (viser's float16 default rounds
 metre coordinates to centimetres at 20 m).
 """
 
@@ -15,7 +15,8 @@ import colorsys
 import threading
 import time
 from collections import OrderedDict
-from typing import Any, Generic, Protocol, TypeVar
+from collections.abc import Collection
+from typing import Any, Generic, NamedTuple, Protocol, TypeVar
 
 import numpy as np
 
@@ -52,49 +53,41 @@ def grid_rgb(img: np.ndarray) -> np.ndarray:
     return np.repeat(img[::-1, :, None], 3, axis=2)
 
 
-class ClientView:
-    """One browser's controls and scene: its own particle, time, ghosts and layer toggles.
+class Choice(NamedTuple):
+    """What one view shows: the particle (None = ML), the last node (None = all, following live), ghosts, layers."""
 
-    Controls live in ``client.gui`` and everything drawn in ``client.scene``, so one user's toggle
-    changes that user's view only (viser's per-client scope; a reload is a new client).
-    """
+    particle: int | None = None
+    upto: int | None = None
+    ghosts: bool = False
+    layers: tuple[bool, ...] = (True,) * len(LAYERS)
 
-    def __init__(self, viewer: SessionViewer, client: Any) -> None:
-        self.client = client
-        self.handles: dict[str, Any] = {}  # scene name -> this client's handle (read back by the tests)
+
+DEFAULT = Choice()
+
+
+class Painter:
+    """The drawn objects of one scene scope: the shared ``server.scene`` or one client's ``client.scene``."""
+
+    def __init__(self, scene: Any, atomic: Any) -> None:
+        self.scene = scene
+        self.atomic = atomic
+        self.handles: dict[str, Any] = {}  # scene name -> handle (read back by the tests)
         self.labels: dict[int, Any] = {}
         self.grid_nodes = -1
-        self.setting = False  # True while we move the slider ourselves (its callback must not redraw)
-        gui = client.gui
-        particles = viewer.live.row.particles
-        with gui.add_folder("Particles"):
-            self.particle = gui.add_dropdown("particle", ["ML"] + [str(i) for i in range(particles)], initial_value="ML")
-            self.ghosts = gui.add_checkbox("ghost all trajectories", False)
-        with gui.add_folder("Layers"):
-            self.layer = {name: gui.add_checkbox(name, True) for name in LAYERS}
-        self.time = gui.add_slider("time (nodes)", min=0, max=1, step=1, initial_value=1)
-        self.follow = gui.add_checkbox("follow live", True)
-        for handle in (self.particle, self.ghosts, self.time, self.follow, *self.layer.values()):
-            handle.on_update(lambda _event: None if self.setting else viewer.redraw([self]))
-        self.handles["/robot"] = client.scene.add_frame("/robot", axes_length=0.6, axes_radius=0.04)
+        self.handles["/robot"] = scene.add_frame("/robot", axes_length=0.6, axes_radius=0.04)
 
-    def choice(self) -> tuple[int | None, int | None]:
-        """(particle or None = ML, last node or None = all) this client asks for."""
-        p = self.particle.value
-        return (None if p == "ML" else int(p)), (None if self.follow.value else int(self.time.value))
+    def wants_grid(self, choice: Choice, total: int) -> bool:
+        # The grid is the costly part: redrawn every 10 nodes, or when replaying a past time.
+        return bool(choice.layers[LAYERS.index("grid")] and total and total != self.grid_nodes and (
+            self.grid_nodes < 0 or total - self.grid_nodes >= 10 or choice.upto is not None
+        ))  # fmt: skip
 
-    def draw(self, s: SceneState, grid: tuple[np.ndarray, np.ndarray] | None, total: int) -> None:
-        scene = self.client.scene
-        show = {k: v.value for k, v in self.layer.items()}
-        h = self.handles
-        with self.client.atomic():
-            if self.follow.value and total > 1:
-                self.setting = True
-                try:
-                    self.time.max = total
-                    self.time.value = total
-                finally:
-                    self.setting = False
+    def draw(self, s: SceneState, grid: tuple[np.ndarray, np.ndarray] | None, choice: Choice,
+             shadow: Collection[int] = ()) -> None:  # fmt: skip
+        """Draw ``s``; ``shadow``: regions of the shared scene whose labels this (client) scope must hide."""
+        scene, h = self.scene, self.handles
+        show = dict(zip(LAYERS, choice.layers))
+        with self.atomic():
             colours = np.array([region_colour(int(r)) for r in s.regions]).reshape(-1, 3)
             # The client rejects empty colour buffers: an empty layer is one hidden point instead.
             nodes, shown = (s.nodes, show["nodes"]) if len(s.nodes) else (np.zeros((1, 3)), False)
@@ -103,7 +96,7 @@ class ClientView:
                                                 point_shape="circle", precision="float32", visible=shown)  # fmt: skip
             self._segments("/region_edges", s.edges, (40, 40, 40), 0.06, show["region edges"])
             self._segments("/trajectory", _path_segments(s.nodes[:, :2], Z_NODES), (30, 90, 200), 0.04, show["trajectory"])
-            ghosts = [_path_segments(g, 0.02) for g in s.ghosts] if self.ghosts.value else []
+            ghosts = [_path_segments(g, 0.02) for g in s.ghosts] if choice.ghosts else []
             ghost = np.concatenate(ghosts) if ghosts else np.zeros((0, 2, 3))
             self._segments("/ghosts", ghost, (170, 170, 170), 0.02, True)
             scan, shown = (s.scan, show["scan"]) if len(s.scan) else (np.zeros((1, 3)), False)
@@ -117,6 +110,9 @@ class ClientView:
                 seen.add(r)
                 self.labels[r] = scene.add_label(f"/labels/r{r}", text, position=(float(c[0]), float(c[1]), 0.6),
                                                  visible=show["labels"])  # fmt: skip
+            for r in sorted(set(shadow) - seen):  # a client scope hides what it does not draw itself
+                seen.add(r)
+                self.labels[r] = scene.add_label(f"/labels/r{r}", "", visible=False)
             for r in list(self.labels):
                 if r not in seen:
                     self.labels.pop(r).remove()
@@ -129,15 +125,68 @@ class ClientView:
                                              visible=show["grid"])  # fmt: skip
             elif "/grid" in h:
                 h["/grid"].visible = show["grid"]
+            else:  # no grid drawn yet: a hidden node of the name (in a client scope, it hides the shared grid)
+                h["/grid"] = scene.add_frame("/grid", show_axes=False, visible=False)
 
     def _segments(self, name: str, segs: np.ndarray, colour: tuple[int, int, int], thickness: float, visible: bool) -> None:
         if not len(segs):
             segs, visible = np.zeros((1, 2, 3)), False
-        self.handles[name] = self.client.scene.add_line_segments(name, segs, colour, thickness=thickness, visible=visible)
+        self.handles[name] = self.scene.add_line_segments(name, segs, colour, thickness=thickness, visible=visible)
+
+    def remove(self) -> None:
+        for handle in [*self.handles.values(), *self.labels.values()]:
+            handle.remove()
+        self.handles.clear()
+        self.labels.clear()
+
+
+class ClientView:
+    """One browser's controls: its own particle, time, ghosts and layer toggles (in ``client.gui``).
+
+    At the defaults (ML particle, follow live, no ghosts, every layer on) the browser sees the shared
+    scene, drawn once for every such client. Once it changes a control it gets a :class:`Painter` of its
+    own in ``client.scene``, whose nodes shadow the shared ones of the same name for this client only
+    (viser's per-client scope); back at the defaults that painter is removed and the shared scene shows
+    again. One user's toggle thus changes that user's view only; a reload is a new client.
+    """
+
+    def __init__(self, viewer: SessionViewer, client: Any) -> None:
+        self.client = client
+        self.painter: Painter | None = None
+        self.setting = False  # True while we move the slider ourselves (its callback must not redraw)
+        gui = client.gui
+        particles = viewer.live.row.particles
+        with gui.add_folder("Particles"):
+            self.particle = gui.add_dropdown("particle", ["ML"] + [str(i) for i in range(particles)], initial_value="ML")
+            self.ghosts = gui.add_checkbox("ghost all trajectories", False)
+        with gui.add_folder("Layers"):
+            self.layer = {name: gui.add_checkbox(name, True) for name in LAYERS}
+        self.time = gui.add_slider("time (nodes)", min=0, max=1, step=1, initial_value=1)
+        self.follow = gui.add_checkbox("follow live", True)
+        for handle in (self.particle, self.ghosts, self.time, self.follow, *self.layer.values()):
+            handle.on_update(lambda _event: None if self.setting else viewer.redraw([self]))
+
+    def choice(self) -> Choice:
+        p = self.particle.value
+        return Choice(
+            particle=None if p == "ML" else int(p),
+            upto=None if self.follow.value else int(self.time.value),
+            ghosts=bool(self.ghosts.value),
+            layers=tuple(bool(self.layer[name].value) for name in LAYERS),
+        )
+
+    def follow_slider(self, total: int) -> None:
+        if self.follow.value and total > 1:
+            self.setting = True
+            try:
+                self.time.max = total
+                self.time.value = total
+            finally:
+                self.setting = False
 
 
 class SessionViewer:
-    """The viser server of one session: a :class:`ClientView` per connected browser, redrawn as nodes arrive."""
+    """The viser server of one session: the shared scene (default view) and a :class:`ClientView` per browser."""
 
     def __init__(self, live: LiveSession, *, host: str = "127.0.0.1") -> None:
         import viser
@@ -149,16 +198,18 @@ class SessionViewer:
         self.ingest_lags: list[float] = []  # seconds from its oldest record being stored to the same
         self.updates = 0
         self.views: dict[int, ClientView] = {}  # by viser client id
+        self.shared = Painter(self.server.scene, self.server.atomic)
         self._drawn_nodes = -1
         self._lock = threading.RLock()
         self.server.on_client_connect(self._connect)
         self.server.on_client_disconnect(self._disconnect)
         live.listeners.append(self._on_applied)
+        self.redraw()
 
     def _connect(self, client: Any) -> None:
         with self._lock:
             view = self.views[client.client_id] = ClientView(self, client)
-            self.redraw([view])
+            view.follow_slider(self._drawn_nodes)
 
     def _disconnect(self, client: Any) -> None:
         with self._lock:
@@ -172,24 +223,36 @@ class SessionViewer:
 
     def redraw(self, views: list[ClientView] | None = None, *, enqueued: float | None = None,
                applied: float | None = None) -> None:  # fmt: skip
-        """Redraw ``views`` (None = every connected client); one mapper query per distinct choice."""
+        """Redraw the shared scene and every client's own (``views``: only those clients' own scenes)."""
         with self._lock:
             total = self.live.node_count
             queried: dict[tuple[int | None, int | None, bool], tuple[SceneState, Any]] = {}
-            for view in list(self.views.values()) if views is None else views:
-                particle, upto = view.choice()
-                # The grid is the costly part: redrawn every 10 nodes, or when replaying a past time.
-                want_grid = bool(view.layer["grid"].value and total and total != view.grid_nodes and (
-                    view.grid_nodes < 0 or total - view.grid_nodes >= 10 or upto is not None
-                ))  # fmt: skip
-                key = (particle, upto, want_grid)
+
+            def paint(painter: Painter, choice: Choice, shadow: Collection[int] = ()) -> int:
+                want = painter.wants_grid(choice, total)
+                key = (choice.particle, choice.upto, want)
                 if key not in queried:
-                    res = GRID_RESOLUTION if want_grid else None
-                    queried[key] = self.live.query(scene_state, particle, upto, res, fresh=False)
+                    res = GRID_RESOLUTION if want else None
+                    queried[key] = self.live.query(scene_state, choice.particle, choice.upto, res, fresh=False)
                 state, grid = queried[key]
                 if grid is not None:
-                    view.grid_nodes = total
-                view.draw(state, grid, state.n_total)
+                    painter.grid_nodes = total
+                painter.draw(state, grid, choice, shadow)
+                return state.n_total
+
+            if views is None:
+                total = paint(self.shared, DEFAULT)
+            for view in list(self.views.values()) if views is None else views:
+                choice = view.choice()
+                view.follow_slider(total)
+                if choice == DEFAULT:
+                    if view.painter is not None:  # back to the shared scene
+                        view.painter.remove()
+                        view.painter = None
+                    continue
+                if view.painter is None:
+                    view.painter = Painter(view.client.scene, view.client.atomic)
+                paint(view.painter, choice, set(self.shared.labels))
             self._drawn_nodes = total
             self.updates += 1
             now = time.perf_counter()

@@ -59,7 +59,7 @@ def test_viewer_proxy_needs_a_ticket_and_streams_the_scene(server, tour_records)
 
 def test_scene_follows_the_mapper_in_float32(tmp_path, tour_records) -> None:
     """In-process: after a burst is applied the adapter draws every node at float32, coloured by region,
-    into the scene of each connected client."""
+    into the shared scene; a client that switches particle or time gets a scene of its own."""
     from mapping.events import event_from_record
     from server.live_session import LiveSession
     from server.store import EVENT, SessionRow, Store, canonical
@@ -73,6 +73,7 @@ def test_scene_follows_the_mapper_in_float32(tmp_path, tour_records) -> None:
     try:
         with viser_client(viewer.port):
             view = wait_for(lambda: next(iter(viewer.views.values()), None), "a client view")
+            shared = viewer.shared.handles
             bodies = [(EVENT, canonical(event_from_record(r).to_record())) for r in tour_records[:400]]  # type: ignore[union-attr]
             with live.append_lock:
                 live.append(bodies)
@@ -82,8 +83,8 @@ def test_scene_follows_the_mapper_in_float32(tmp_path, tour_records) -> None:
             ml = mapper.ml_particle()
             regions = [ml.topology.region_of[i] for i in range(n)]
             # The redraw after the last burst runs right after it is applied (bounded poll, no timing assert).
-            wait_for(lambda: len(view.handles["/nodes"].points) == n and viewer.lags, "the last burst drawn")
-            handle = view.handles["/nodes"]
+            wait_for(lambda: len(shared["/nodes"].points) == n and viewer.lags, "the last burst drawn")
+            handle = shared["/nodes"]
             pts = np.asarray(handle.points)
             assert pts.dtype == np.float32 and pts.shape == (n, 3)
             np.testing.assert_allclose(pts[:, :2], ml.est[:n, :2], atol=1e-5)
@@ -95,7 +96,7 @@ def test_scene_follows_the_mapper_in_float32(tmp_path, tour_records) -> None:
             view.particle.value = "1"
             view.time.value = 5
             other = mapper.particles[1]
-            pts = np.asarray(view.handles["/nodes"].points)
+            pts = np.asarray(view.painter.handles["/nodes"].points)  # this client's own scene
             np.testing.assert_allclose(pts[:, :2], other.est[:5, :2], atol=1e-5)
     finally:
         viewer.close()

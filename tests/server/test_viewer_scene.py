@@ -48,31 +48,30 @@ def test_grid_texture_lies_under_the_scan_endpoints_of_an_asymmetric_floor(tmp_p
     with in_process_session(tmp_path, l_tour()) as live:
         viewer = SessionViewer(live)
         try:
-            with viser_client(viewer.port):
-                view = wait_for(lambda: next(iter(viewer.views.values()), None), "a client view")
-                handle = wait_for(lambda: view.handles.get("/grid"), "the grid drawn")
-                mapper = live.host._core.mapper  # noqa: SLF001 (the in-process host of this test)
-                ml = mapper.ml_particle()
-                ends = np.vstack([transform_points(ml.est[n.id], n.points) for n in mapper.nodes if len(n.points)])
-                img = np.asarray(handle.image)[:, :, 0]
-                rows, cols = img.shape
-                assert cols * 0.1 > 1.5 * rows * 0.1 > 0  # the texture itself is far from square (16 x 9 m floor)
-                r, c = placed_pixels(handle, ends)
-                inside = (r >= 1) & (r < rows - 1) & (c >= 1) & (c < cols - 1)
-                assert inside.mean() > 0.99
-                r, c = r[inside], c[inside]
-                # An endpoint counts as drawn on an occupied cell when its pixel or a neighbour is black.
-                near = np.min([img[r + dr, c + dc] for dr in (-1, 0, 1) for dc in (-1, 0, 1)], axis=0)
-                on_wall = float((near < 128).mean())
-                assert on_wall > 0.95, f"only {on_wall:.0%} of the ML particle's scan endpoints fall on occupied texels"
-                # And the other way: every occupied texel's centre is near an endpoint.
-                occ_r, occ_c = np.nonzero(img < 128)
-                centres = np.column_stack([(occ_c + 0.5) / cols - 0.5, (occ_r + 0.5) / rows - 0.5, np.zeros(len(occ_r))])
-                centres[:, 0] *= handle.render_width
-                centres[:, 1] *= handle.render_height
-                world = centres @ _quat_matrix(np.asarray(handle.wxyz)).T + np.asarray(handle.position)
-                d, _ = cKDTree(ends).query(world[:, :2])
-                assert float((d < 0.15).mean()) > 0.95
+            # The shared scene: what every browser at the default controls sees.
+            handle = viewer.shared.handles["/grid"]
+            mapper = live.host._core.mapper  # noqa: SLF001 (the in-process host of this test)
+            ml = mapper.ml_particle()
+            ends = np.vstack([transform_points(ml.est[n.id], n.points) for n in mapper.nodes if len(n.points)])
+            img = np.asarray(handle.image)[:, :, 0]
+            rows, cols = img.shape
+            assert cols * 0.1 > 1.5 * rows * 0.1 > 0  # the texture itself is far from square (16 x 9 m floor)
+            r, c = placed_pixels(handle, ends)
+            inside = (r >= 1) & (r < rows - 1) & (c >= 1) & (c < cols - 1)
+            assert inside.mean() > 0.99
+            r, c = r[inside], c[inside]
+            # An endpoint counts as drawn on an occupied cell when its pixel or a neighbour is black.
+            near = np.min([img[r + dr, c + dc] for dr in (-1, 0, 1) for dc in (-1, 0, 1)], axis=0)
+            on_wall = float((near < 128).mean())
+            assert on_wall > 0.95, f"only {on_wall:.0%} of the ML particle's scan endpoints fall on occupied texels"
+            # And the other way: every occupied texel's centre is near an endpoint.
+            occ_r, occ_c = np.nonzero(img < 128)
+            centres = np.column_stack([(occ_c + 0.5) / cols - 0.5, (occ_r + 0.5) / rows - 0.5, np.zeros(len(occ_r))])
+            centres[:, 0] *= handle.render_width
+            centres[:, 1] *= handle.render_height
+            world = centres @ _quat_matrix(np.asarray(handle.wxyz)).T + np.asarray(handle.position)
+            d, _ = cKDTree(ends).query(world[:, :2])
+            assert float((d < 0.15).mean()) > 0.95
         finally:
             viewer.close()
 
@@ -86,8 +85,8 @@ def test_each_client_has_its_own_layers_and_particle(tmp_path: Path) -> None:
             with viser_client(viewer.port), viser_client(viewer.port):
                 views = wait_for(lambda: list(viewer.views.values()) if len(viewer.views) == 2 else None, "two views")
                 a, b = views
-                for v in views:
-                    wait_for(lambda v=v: v.handles.get("/grid"), "the grid drawn")
+                assert a.painter is None and b.painter is None  # both at the defaults: the shared scene
+                shared = viewer.shared.handles
                 mapper = live.host._core.mapper  # noqa: SLF001
                 # One user's toggles go through that user's GUI handles (a browser's update sets the same value).
                 a.layer["grid"].value = False
@@ -95,13 +94,23 @@ def test_each_client_has_its_own_layers_and_particle(tmp_path: Path) -> None:
                 a.follow.value = False
                 a.particle.value = "1"
                 a.time.value = 5
-                assert a.handles["/grid"].visible is False and a.handles["/nodes"].visible is False
-                assert b.handles["/grid"].visible is True and b.handles["/nodes"].visible is True
-                np.testing.assert_allclose(np.asarray(a.handles["/nodes"].points)[:, :2], mapper.particles[1].est[:5, :2], atol=1e-5)
+                own = a.painter.handles  # A's own scene, in A's client scope: it shadows the shared nodes for A
+                assert own["/grid"].visible is False and own["/nodes"].visible is False
+                np.testing.assert_allclose(np.asarray(own["/nodes"].points)[:, :2], mapper.particles[1].est[:5, :2], atol=1e-5)
+                # B still sees the shared scene, untouched: every layer on, the ML particle, all nodes.
+                assert b.painter is None and b.follow.value is True and b.particle.value == "ML"
+                assert b.layer["grid"].value is True and shared["/grid"].visible is True and shared["/nodes"].visible is True
                 ml = mapper.ml_particle()
                 n = len(mapper.nodes)
-                np.testing.assert_allclose(np.asarray(b.handles["/nodes"].points)[:, :2], ml.est[:n, :2], atol=1e-5)
-                assert b.follow.value is True and b.particle.value == "ML"
+                np.testing.assert_allclose(np.asarray(shared["/nodes"].points)[:, :2], ml.est[:n, :2], atol=1e-5)
+                # Labels of shared regions A's particle does not have are hidden in A's scope.
+                assert set(viewer.shared.labels) <= set(a.painter.labels)
+                # Back at the defaults, A's own scene is removed and A sees the shared one again.
+                a.particle.value = "ML"
+                a.follow.value = True
+                a.layer["grid"].value = True
+                a.layer["nodes"].value = True
+                assert a.painter is None
         finally:
             viewer.close()
 
@@ -130,7 +139,7 @@ def test_grid_render_puts_the_scan_on_the_walls(tmp_path: Path) -> None:
                     page = browser.new_page(viewport={"width": 1600, "height": 900})
                     page.goto(f"http://127.0.0.1:{viewer.port}/")
                     view = wait_for(lambda: next(iter(viewer.views.values()), None), "the browser's view")
-                    wait_for(lambda: view.handles.get("/grid"), "the grid drawn")
+                    wait_for(lambda: viewer.shared.handles.get("/grid"), "the grid drawn")
                     for name in ("nodes", "region edges", "trajectory", "labels"):
                         view.layer[name].value = False
                     shot = tmp_path / "grid.png"

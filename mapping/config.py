@@ -303,6 +303,29 @@ class TopologyConfig(_Section):
         None, gt=0.0, description="after the update, a new region-edge constraint whose squared Mahalanobis error "
         "exceeds this is removed again, worst first (None = keep every converged match, the paper)"
     )
+    closure_pcm_chi2: float | None = Field(
+        None, gt=0.0, description="pairwise consistency maximisation over all of a particle's region-edge "
+        "constraints after each round that added one: two closures are consistent when the cycle they close with "
+        "the odometry has squared Mahalanobis error at most this; closures outside the largest consistent set are "
+        "removed, old ones with their region edge (mapping/closure_verification.py; None = off, the paper)"
+    )
+    closure_odometry_sigma_scale: float = Field(
+        3.0, gt=0.0, description="closure verification: the odometry cycle's sigmas are the motion model's "
+        "(PoseGraphConfig) times this, for systematic drift the random-walk model leaves out"
+    )
+    closure_refuted_log_weight: float = Field(
+        -2.0, le=0.0, description="log-weight a particle gains per closure PCM refutes (closure_pcm_chi2 set): "
+        "a particle that accepted an inconsistent closure loses weight"
+    )
+    place_recognition: bool = Field(
+        False, description="also propose edges to regions whose nodes look like R_i's by a rotation-invariant submap "
+        "descriptor (Scan Context in a cKDTree, mapping/place_recognition.py), at any distance, the match starting "
+        "from the descriptor's alignment; off = the spatial prior only (the paper)"
+    )
+    place_max_distance: float = Field(0.35, gt=0.0, le=1.0, description="largest Scan Context distance of a match")
+    place_min_separation: int = Field(30, ge=1, description="nodes; a place match is searched among older nodes only")
+    place_candidates: int = Field(5, ge=1, description="look-alike nodes a node's descriptor proposes (nearest first)")
+    place_prior: float = Field(1.0, gt=0.0, le=1.0, description="eq. 7a probability of an edge proposed by appearance")
     merge_radius: float = Field(0.25, gt=0.0, description="metres; see merge_overlap")
     region_match_fitness: float = Field(
         0.45, ge=0.0, le=1.0, description="inlier share a region-to-region match needs (two regions rarely cover the "

@@ -34,6 +34,7 @@ class Particle:
     edges_tried: int = 0
     edges_accepted: int = 0
     merges: int = 0
+    closures_refuted: int = 0  # region-edge constraints removed again by closure verification
     #: utterance key → the factors the latest utterance's re-grounding displaced (a withdraw puts them back)
     displaced: dict[str, tuple] = field(default_factory=dict)  # type: ignore[type-arg]
 
@@ -54,5 +55,6 @@ class Particle:
             edges_tried=self.edges_tried,
             edges_accepted=self.edges_accepted,
             merges=self.merges,
+            closures_refuted=self.closures_refuted,
             displaced=dict(self.displaced),
         )

@@ -33,12 +33,14 @@ from mapping.config import SemmapConfig
 from mapping.events import (
     AnyEvent, AppearanceEvent, ImageEvent, OdometryEvent, ScanEvent, UtteranceEvent, WithdrawEvent,
 )  # fmt: skip
-from mapping.geometry import between, compose
+from mapping.geometry import between, compose, inverse
+from mapping.closure_verification import Closure, ClosureVerifier, OdometryChain
 from mapping.language.grounding import Narration
 from mapping.nodes import Node, NodeBuilder
 from mapping.odometry import ScanPoser
 from mapping.particle import Particle
 from mapping.particle_weights import effective_sample_size, normalise_log_weights, systematic_resample
+from mapping.place_recognition import PlaceIndex, PlaceRecognizer
 from mapping.pose_graph import PoseGraph
 from mapping.region_bisection import bisection_probability
 from mapping.region_edges import sample_edges, semantic_prior, spatial_prior
@@ -94,6 +96,8 @@ class SemanticGraphMapper:
         self.narration: Narrator | None = narration
         self.rng = np.random.default_rng(self.config.particles.seed)
         self.evidence = SharedEvidence(self.config)
+        self._verifier: ClosureVerifier | None = None  # closure_pcm_chi2: built on first use
+        self._places: PlaceRecognizer | None = None  # place_recognition: built on first use
         self._poser = ScanPoser()
         self._builder = NodeBuilder(spacing=self.config.nodes.spacing)
         factory = semantics or semantic_layer_factory(self.config.semantics)
@@ -324,6 +328,11 @@ class SemanticGraphMapper:
             ps = cfg.semantic_prior_floor + (1.0 - cfg.semantic_prior_floor) * ps
             probs[rj] = px * ps
             windows[rj] = self._search_window(rel_cov if cfg.window_covariance == "relative" else self._summed_cov(p, ni, nj))
+        guesses: dict[int, np.ndarray] = {}  # a candidate's estimate moved to its appearance match (place_recognition)
+        if cfg.place_recognition:  # appearance overrides the spatial guess, which is what drift makes wrong
+            for rj, (ni, nj, moved) in self._place_candidates(p, ri, skip={ri, rc, *existing}).items():
+                ends[rj], probs[rj], guesses[rj] = (ni, nj), max(probs.get(rj, 0.0), cfg.place_prior), moved
+                windows[rj] = (cfg.search_xy_max, cfg.search_theta_min_deg)
         accepted = []
         # Every draw of eq. 7a, then the most probable max_edge_proposals of them (what sample_edges keeps).
         drawn = sample_edges(probs, rng=self.rng, max_edges=len(probs))
@@ -337,7 +346,7 @@ class SemanticGraphMapper:
         # The round's matches all start from the estimate before any constraint: one batch (match_workers).
         matches = self.evidence.match_regions_many([
             MatchRequest(
-                topo.members[ri], topo.members[rj], p.est, windows[rj], ref_anchor=ends[rj][1],
+                topo.members[ri], topo.members[rj], guesses.get(rj, p.est), windows[rj], ref_anchor=ends[rj][1],
                 cur_anchor=ends[rj][0] if cfg.edge_distance == "nearest_pair" else None,
             )
             for rj in sampled
@@ -359,6 +368,8 @@ class SemanticGraphMapper:
             self._refresh_estimates(p)
             if cfg.closure_chi2 is not None:
                 accepted = self._consistent(p, accepted, cfg.closure_chi2)
+            if cfg.closure_pcm_chi2 is not None:
+                accepted = self._verify_closures(p, accepted, cfg.closure_pcm_chi2)
         for rj, *_ in accepted:
             topo.accept_edge(ri, rj)
             p.edges_accepted += 1
@@ -456,6 +467,69 @@ class SemanticGraphMapper:
             p.poses.update(iterations=3)
             self._refresh_estimates(p)
         return kept
+
+    def _place_candidates(self, p: Particle, ri: int, *, skip: set[int]) -> dict[int, tuple[int, int, np.ndarray]]:
+        """Beyond the paper: regions proposed by appearance (:mod:`mapping.place_recognition`), at any distance. For
+        each region some node of R_i looks like (the best-matching pair first, at most ``max_edge_proposals``): the
+        pair of nodes and the particle's estimate with R_i moved rigidly onto the match (R_i's node on the other's
+        position, turned by the descriptor's heading), from which the scan match starts."""
+        cfg = self.config.topology
+        places = self._places
+        if places is None:
+            places = self._places = PlaceRecognizer(
+                PlaceIndex(), cfg.place_max_distance, cfg.place_min_separation, cfg.place_candidates
+            )  # fmt: skip
+        relatives = [self.evidence.odometry_edge(k)[0] for k in range(len(self.nodes))]
+        places.catch_up(relatives, [n.points for n in self.nodes])
+        members = p.topology.members[ri]
+        best: dict[int, tuple[float, int, int, float]] = {}
+        for n in members:
+            for m in places.matches(n):
+                rj = p.topology.region_of[m.node]
+                if rj not in skip and (rj not in best or m.distance < best[rj][0]):
+                    best[rj] = (m.distance, n, m.node, m.yaw)
+        out: dict[int, tuple[int, int, np.ndarray]] = {}
+        for rj, (_, ni, nj, yaw) in sorted(best.items(), key=lambda kv: (kv[1][0], kv[0]))[: cfg.max_edge_proposals]:
+            move = compose(compose(p.est[nj], np.array([0.0, 0.0, yaw])), inverse(p.est[ni]))
+            moved = p.est.copy()
+            moved[members] = compose(move, p.est[members])
+            out[rj] = (ni, nj, moved)
+        return out
+
+    def _verify_closures(self, p: Particle, accepted: list, threshold: float) -> list:  # type: ignore[type-arg]
+        """Beyond the paper: pairwise consistency maximisation (:mod:`mapping.closure_verification`) over all of
+        ``p``'s region-edge constraints. Refuted ones leave the pose graph; an old one also takes its region edge
+        with it unless a kept closure joins the same two regions (a merge it caused stays: left to do). Each
+        refuted closure costs the particle ``closure_refuted_log_weight``. Returns the kept part of ``accepted``
+        (the pose graph's last constraints)."""
+        verifier = self._verifier
+        if verifier is None or verifier.threshold != threshold:
+            scale = self.config.topology.closure_odometry_sigma_scale
+            chain = OdometryChain(config=self.config.pose_graph, sigma_scale=scale)
+            verifier = self._verifier = ClosureVerifier(threshold, chain)
+        while len(verifier.chain) < len(self.nodes):
+            verifier.chain.append(self.evidence.odometry_edge(len(verifier.chain))[0])
+        positions = [i for i, r in enumerate(p.poses.factors) if r.kind == "constraint"]
+        records = [p.poses.factors[i] for i in positions]
+        bad = verifier.refuted([Closure(*r.keys, r.measurement, np.linalg.inv(r.information)) for r in records])
+        if not bad:
+            return accepted
+        first_new = len(p.poses.factors) - len(accepted)
+        region = p.topology.region_of
+        kept_pairs = {frozenset((region[r.keys[0]], region[r.keys[1]])) for i, r in enumerate(records) if i not in bad}
+        for i in reversed(bad):
+            a, b = records[i].keys
+            if positions[i] < first_new and frozenset((region[a], region[b])) not in kept_pairs:
+                p.topology.accepted.discard((min(region[a], region[b]), max(region[a], region[b])))
+            p.poses.remove(positions[i])
+        p.poses.update(iterations=3)
+        self._refresh_estimates(p)
+        penalty = self.config.topology.closure_refuted_log_weight * len(bad)
+        p.log_weight += penalty
+        p.cumulative += penalty
+        p.closures_refuted += len(bad)
+        new_bad = {positions[i] - first_new for i in bad if positions[i] >= first_new}
+        return [c for k, c in enumerate(accepted) if k not in new_bad]
 
     def _edge_information(self, match) -> np.ndarray:  # type: ignore[no-untyped-def]
         """Information of a region-edge constraint: ICP's (optimistic: it ignores correspondence errors) plus a

@@ -2,7 +2,7 @@
 
     OMP_NUM_THREADS=1 python -m benchmarks.mapping.slam_relations [--only intel,aces] [--particles 10]
         [--similarity points --alpha 50 --out benchmarks/results/mapping_relations_points]
-        [--set topology.FIELD=VALUE --out PATH]   (as benchmarks/mapping/quality.py's --set)
+        [--set topology.FIELD=VALUE --out PATH]   (as benchmarks/mapping/quality.py's --set) [--seeds 0,1,2]
 
 Reads ``$SEMMAP_DATA`` or ``../shared/data`` (carmen_slam_benchmark: the intel, aces, fr079 and fr-clinic
 bags and the MIT CSAIL CARMEN log with their relation files), maps each with ``semmap``'s filter
@@ -79,6 +79,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--only", default="", help="comma-separated subset of " + ",".join(LOGS))
     ap.add_argument("--particles", type=int, default=10)
+    ap.add_argument("--seeds", default="0", help="comma-separated filter seeds; every log runs at each")
     ap.add_argument("--similarity", default=None, help="bisection similarity (default: the config's)")
     ap.add_argument("--alpha", type=float, default=None, help="eq. 6 alpha (default: the config's)")
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "mapping_relations"))
@@ -97,11 +98,12 @@ def main() -> None:
     if not base.is_dir():
         sys.exit(f"real data not found at {base}: set SEMMAP_DATA")
     names = [n for n in LOGS if not args.only or n in args.only.split(",")]
+    seeds = [int(s) for s in args.seeds.split(",")]
     rows = []
-    for name in names:
+    for name, seed in ((n, s) for n in names for s in seeds):
         path = base / LOGS[name]
         rel = read_relations(base / "relations" / f"{name}.relations")
-        cfg = SemmapConfig(particles=ParticleConfig(count=args.particles, seed=0), bisection=bisection,
+        cfg = SemmapConfig(particles=ParticleConfig(count=args.particles, seed=seed), bisection=bisection,
                            topology=TopologyConfig(**overrides))
         t0 = time.perf_counter()
         mapper, _ = map_path(path, config=cfg)
@@ -112,11 +114,15 @@ def main() -> None:
         odo = relations_error(odo_traj, rel)
         row = {
             "log": name,
+            "seed": seed,
+            "settings": args.set,
             "nodes": len(mapper.nodes),
             "scans": len(traj),
             "seconds": round(dt, 1),
             "ms_per_node": round(1000 * dt / max(len(mapper.nodes), 1), 1),
             "regions": len(mapper.ml_particle().topology.members),
+            "closures_kept": len(mapper.ml_particle().topology.accepted),
+            "closures_refuted": mapper.ml_particle().closures_refuted,
             "trans_mean_m": round(ours.translation_m.mean, 4),
             "trans_std_m": round(ours.translation_m.std, 4),
             "trans_max_m": round(ours.translation_m.max, 4),
@@ -135,16 +141,17 @@ def main() -> None:
     out.parent.mkdir(parents=True, exist_ok=True)
     write_results(out.with_suffix(".json"), rows, indent=1)
     lines = [
-        f"# Kümmerle relations error of semmap's trajectory ({args.particles} particles, seed 0, "
-        f"bisection similarity {bisection.similarity}, alpha {bisection.alpha:g})",
+        f"# Kümmerle relations error of semmap's trajectory ({args.particles} particles, seeds {args.seeds}, "
+        f"bisection similarity {bisection.similarity}, alpha {bisection.alpha:g}"
+        + (f", {' '.join(args.set)})" if args.set else ")"),
         "",
-        "| log | nodes | translational m (mean ± std, max) | rotational deg | relations < 10 s apart | ≥ 10 s apart "
+        "| log | seed | nodes | translational m (mean ± std, max) | rotational deg | relations < 10 s apart | ≥ 10 s apart "
         "| raw odometry | graph mapping (2009) | GMapping | ms/node |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
-            f"| {r['log']} | {r['nodes']} | {r['trans_mean_m']:.3f} ± {r['trans_std_m']:.3f}, {r['trans_max_m']:.2f} "
+            f"| {r['log']} | {r['seed']} | {r['nodes']} | {r['trans_mean_m']:.3f} ± {r['trans_std_m']:.3f}, {r['trans_max_m']:.2f} "
             f"| {r['rot_mean_deg']:.2f} ± {r['rot_std_deg']:.2f} | {r['short_mean_m']:.3f} (n={r['short_n']}) "
             f"| {r['long_mean_m']:.3f} (n={r['long_n']}) | {r['odometry_trans_mean_m']:.3f} | {r['published_graph_m']} "
             f"| {r['published_gmapping_m']} | {r['ms_per_node']} |"

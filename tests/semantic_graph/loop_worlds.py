@@ -1,0 +1,111 @@
+"""Generated worlds for loop closure (issue 18): look-alike rooms far apart, and a loop driven on drifting odometry."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from two_room_world import RES
+
+from mapping.events import AnyEvent, OdometryEvent
+from mapping.geometry import between, compose
+
+
+class Grid:
+    """An occupancy grid ``width`` × ``height`` metres (rows = y from the top) with axis-aligned walls."""
+
+    def __init__(self, width: float, height: float) -> None:
+        self.occ = np.zeros((int(height / RES), int(width / RES)), dtype=bool)
+
+    def wall(self, x0: float, y0: float, x1: float, y1: float) -> None:
+        h = self.occ.shape[0]
+        r0, r1 = sorted((h - int(y1 / RES) - 1, h - int(y0 / RES) - 1))
+        c0, c1 = sorted((int(x0 / RES), int(x1 / RES)))
+        self.occ[r0 : r1 + 2, c0 : c1 + 2] = True
+
+    def room(self, x0: float, y0: float) -> None:
+        """A 6 m × 5 m room with its lower-left corner at (x0, y0), a 1.2 m door in its top wall at x0 + 2.4-3.6,
+        and the same furniture every time: rooms built by this are identical."""
+        x1, y1 = x0 + 6.0, y0 + 5.0
+        self.wall(x0, y0, x1, y0)
+        self.wall(x0, y1, x0 + 2.4, y1)
+        self.wall(x0 + 3.6, y1, x1, y1)
+        self.wall(x0, y0, x0, y1)
+        self.wall(x1, y0, x1, y1)
+        self.wall(x0 + 1.0, y0 + 3.7, x0 + 2.0, y0 + 3.8)
+        self.wall(x0 + 4.0, y0 + 0.6, x0 + 4.1, y0 + 1.6)
+        self.wall(x0 + 4.5, y0 + 4.0, x0 + 5.5, y0 + 4.1)
+
+
+TWIN_B = 30.0  # room B's x offset from room A
+
+
+def twin_rooms() -> np.ndarray:
+    """Two identical rooms (x 0.5-6.5 and 30.5-36.5, y 0.5-5.5) at the two ends of a 36 m corridor (y 5.5-7.5)
+    that both open into through the same door in their top wall: what the robot sees in B is what it saw in A."""
+    g = Grid(37.5, 8.5)
+    g.room(0.5, 0.5)
+    g.room(0.5 + TWIN_B, 0.5)
+    g.wall(0.5, 7.5, 36.5, 7.5)
+    g.wall(0.5, 5.5, 0.5, 7.5)
+    g.wall(36.5, 5.5, 36.5, 7.5)
+    g.wall(6.5, 5.5, 30.5, 5.5)
+    for x in (10.0, 15.5, 19.0, 24.0):  # doorless recesses: the corridor is not featureless
+        g.wall(x, 7.0, x + 0.3, 7.5)
+    return g.occ
+
+
+TWIN_ROOM_WALK = [(2.0, 2.0), (5.0, 2.0), (5.0, 4.0), (3.0, 4.5), (3.0, 6.5)]  # inside a room, then out its door
+
+
+def twin_path() -> list[tuple[float, float]]:
+    """Tour room A, walk the corridor, tour room B the same way (the waypoints of A shifted by TWIN_B)."""
+    into_b = [(x + TWIN_B, y) for x, y in reversed(TWIN_ROOM_WALK)]
+    again = [(x + TWIN_B, y) for x, y in TWIN_ROOM_WALK[:3]]
+    return [*TWIN_ROOM_WALK, (20.0, 6.5), (3.0 + TWIN_B, 6.5), *into_b[1:], *again]
+
+
+def ring_corridor() -> np.ndarray:
+    """A 2 m wide corridor around a 16 m × 10 m block (outer walls 20 m × 14 m), with different clutter at each
+    corner so the start is recognisable."""
+    g = Grid(21.0, 15.0)
+    g.wall(0.5, 0.5, 20.5, 0.5)
+    g.wall(0.5, 14.5, 20.5, 14.5)
+    g.wall(0.5, 0.5, 0.5, 14.5)
+    g.wall(20.5, 0.5, 20.5, 14.5)
+    g.wall(2.5, 2.5, 18.5, 2.5)
+    g.wall(2.5, 12.5, 18.5, 12.5)
+    g.wall(2.5, 2.5, 2.5, 12.5)
+    g.wall(18.5, 2.5, 18.5, 12.5)
+    g.wall(0.5, 1.2, 1.0, 1.2)  # clutter: the start corner (lower left) gets the most
+    g.wall(1.2, 2.0, 1.2, 2.5)
+    g.wall(4.0, 0.5, 4.0, 0.9)
+    g.wall(6.0, 0.5, 6.0, 1.0)
+    g.wall(19.5, 13.5, 20.5, 13.5)
+    g.wall(20.0, 1.0, 20.5, 1.0)
+    g.wall(1.0, 13.8, 1.0, 14.5)
+    g.wall(10.0, 14.0, 11.0, 14.0)
+    g.wall(20.0, 7.0, 20.5, 7.0)
+    return g.occ
+
+
+def drift(events: list[AnyEvent], *, turn_per_m: float, scale: float = 1.0) -> list[AnyEvent]:
+    """The same tour with odometry that turns ``turn_per_m`` radians too much per metre and measures distances
+    ``scale`` times too long (systematic errors, which no noise model averages out)."""
+    out: list[AnyEvent] = []
+    last_true: np.ndarray | None = None
+    pose = np.zeros(3)
+    for ev in events:
+        if not isinstance(ev, OdometryEvent):
+            out.append(ev)
+            continue
+        now = np.array([ev.x, ev.y, ev.theta])
+        if last_true is None:
+            pose = now.copy()
+        else:
+            rel = between(last_true, now)
+            d = math.hypot(rel[0], rel[1])
+            pose = compose(pose, np.array([scale * rel[0], scale * rel[1], rel[2] + turn_per_m * d]))
+        last_true = now
+        out.append(OdometryEvent(t=ev.t, x=float(pose[0]), y=float(pose[1]), theta=float(pose[2])))
+    return out

@@ -1,0 +1,140 @@
+"""Place recognition and closure verification (issue 18): look-alikes are refused, drifted loops are closed."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from loop_worlds import TWIN_B, drift, ring_corridor, twin_path, twin_rooms
+from two_room_world import drive
+
+from mapping.closure_verification import Closure, ClosureVerifier, OdometryChain
+from mapping.config import ParticleConfig, SemmapConfig, TopologyConfig
+from mapping.geometry import between, transform_points
+from mapping.place_recognition import descriptor_distance, ring_key, scan_context
+from mapping.semantic_graph import SemanticGraphMapper
+
+VERIFIED = {"place_recognition": True, "closure_pcm_chi2": 16.3}
+
+
+def _room_points(rng: np.random.Generator) -> np.ndarray:
+    """Walls of an irregular room seen from inside, with clutter, as (N, 2) points."""
+    corners = np.array([[-3.0, -2.0], [4.0, -2.0], [4.0, 1.5], [1.0, 3.0], [-3.0, 3.0]])
+    walls = [np.linspace(a, b, 80) for a, b in zip(corners, np.roll(corners, -1, axis=0))]
+    clutter = rng.uniform(-2.5, 2.5, size=(30, 2))
+    return np.vstack([*walls, clutter])
+
+
+def test_scan_context_is_rotation_invariant_and_recovers_the_heading() -> None:
+    pts = _room_points(np.random.default_rng(0))
+    desc = scan_context(pts)
+    for turn_deg in (36.0, -90.0, 40.0):  # whole sectors (6 deg) and one between them
+        turn = math.radians(turn_deg)
+        # The same place seen by a robot turned by `turn`: its points are the room's, rotated by -turn.
+        seen = transform_points(np.array([0.0, 0.0, -turn]), pts)
+        other = scan_context(seen)
+        assert np.abs(ring_key(other) - ring_key(desc)).max() <= 0.1  # cells at sector edges may change sides
+        dist, yaw = descriptor_distance(desc, other)
+        assert dist <= 0.2
+        err = math.atan2(math.sin(yaw + turn), math.cos(yaw + turn))  # the first frame's heading in the turned one
+        assert abs(err) <= math.radians(6.0) + 1e-9  # within one sector
+    elsewhere = scan_context(_room_points(np.random.default_rng(1)) * np.array([1.8, 0.6]))
+    assert descriptor_distance(desc, elsewhere)[0] > dist
+
+
+def _square_chain() -> OdometryChain:
+    chain = OdometryChain()
+    for _side in range(4):
+        for k in range(10):
+            chain.append([1.0, 0.0, math.pi / 2 if k == 9 else 0.0])
+    return chain
+
+
+def test_verification_refuses_a_look_alike_and_keeps_the_agreeing_closures() -> None:
+    chain = _square_chain()
+    cov = np.diag([0.05**2, 0.05**2, 0.01**2])
+    true = [Closure(a, b, between(chain.poses[a], chain.poses[b]), cov) for a, b in ((0, 40), (1, 39), (5, 35))]
+    # A look-alike: node 30 matched onto node 8, 5 m away in truth, as if it were the same place.
+    look_alike = Closure(8, 30, np.zeros(3), cov)
+    verifier = ClosureVerifier(16.3, chain)
+    assert verifier.refuted([*true, look_alike]) == [3]
+    assert verifier.refuted([look_alike, *true]) == [0]  # order does not save it
+
+
+def test_verification_settles_an_ambiguous_pair_by_the_closures_that_agree() -> None:
+    """Node 39 matches two places, each alone plausible under a loose odometry model; only one agrees with the
+    other closures."""
+    chain = _square_chain()
+    chain.sigma_scale = 20.0  # so loose that no closure fails the odometry check on its own
+    cov = np.diag([0.05**2, 0.05**2, 0.01**2])
+    right = Closure(1, 39, between(chain.poses[1], chain.poses[39]), cov)
+    wrong = Closure(3, 39, between(chain.poses[1], chain.poses[39]), cov)  # the same view, 2 m further on
+    support = [Closure(a, b, between(chain.poses[a], chain.poses[b]), cov) for a, b in ((0, 40), (5, 35))]
+    verifier = ClosureVerifier(16.3, chain)
+    assert verifier.plausible(wrong) and verifier.plausible(right)
+    assert verifier.refuted([wrong, right, *support]) == [0]
+
+
+def _node_truth(mapper: SemanticGraphMapper, t: np.ndarray, truth: np.ndarray) -> np.ndarray:
+    return truth[np.searchsorted(t, np.array([n.t for n in mapper.nodes]) - 1e-3)]
+
+
+@pytest.fixture(scope="module")
+def twin_tour():
+    events, t, truth = drive(twin_rooms(), twin_path())
+    return events, t, truth
+
+
+def _joins_the_twins(mapper: SemanticGraphMapper, at: np.ndarray) -> list[bool]:
+    in_a, in_b = at[:, 0] < 6.5, at[:, 0] > TWIN_B
+    joined = []
+    for p in mapper.particles:
+        links = [f.keys for f in p.poses.factors if f.kind == "constraint"]
+        joined.append(any((in_a[a] and in_b[b]) or (in_b[a] and in_a[b]) for a, b in links))
+    return joined
+
+
+def test_identical_rooms_at_the_ends_of_a_corridor_are_not_joined(twin_tour) -> None:
+    events, t, truth = twin_tour
+    cfg = SemmapConfig(particles=ParticleConfig(count=3, seed=0), topology=TopologyConfig(place_recognition=True))
+    naive = SemanticGraphMapper(cfg).run(events)
+    at = _node_truth(naive, t, truth)
+    assert all(_joins_the_twins(naive, at)), "the world must be a trap: unverified place recognition joins A and B"
+
+    cfg = SemmapConfig(particles=ParticleConfig(count=3, seed=0), topology=TopologyConfig(**VERIFIED))
+    mapper = SemanticGraphMapper(cfg).run(events)
+    assert not any(_joins_the_twins(mapper, at))
+    assert all(p.closures_refuted > 0 for p in mapper.particles)
+    # The rooms stay apart in the map: B's first node still lies about 30 m from A's corresponding node.
+    first_b = int(np.flatnonzero(at[:, 0] > TWIN_B)[0])
+    twin = int(np.argmin(np.hypot(*(at[:first_b, :2] - (at[first_b, :2] - [TWIN_B, 0.0])).T)))
+    for p in mapper.particles:
+        assert np.hypot(*(p.est[first_b, :2] - p.est[twin, :2])) > 0.8 * TWIN_B
+        assert p.merges == 0  # no region merge either
+
+RING_PATH = [(4.0, 1.5), (1.5, 1.5), (1.5, 13.5), (19.5, 13.5), (19.5, 1.5), (1.5, 1.5), (1.5, 6.0)]
+
+
+def test_a_loop_driven_on_drifting_odometry_is_closed() -> None:
+    """64 m around a ring corridor with odometry turning 0.015 rad too much per metre and 3 % long: the return
+    is 9 m and 1 rad off the start, beyond the spatial window; appearance finds it and the loop closes."""
+    events, t, truth = drive(ring_corridor(), RING_PATH)
+    events = drift(events, turn_per_m=0.015, scale=1.03)
+    topology = {**VERIFIED, "register_consecutive": False}  # odometry between nodes: the drift stays in
+    cfg = SemmapConfig(particles=ParticleConfig(count=3, seed=0), topology=TopologyConfig(**topology))
+    mapper = SemanticGraphMapper(cfg).run(events)
+    at = _node_truth(mapper, t, truth)
+    last = len(mapper.nodes) - 1
+    odometry = np.array([n.odom for n in mapper.nodes])
+    drifted = between(odometry[0], odometry[last]) - between(at[0], at[last])
+    assert np.hypot(*drifted[:2]) > 6.0 and abs(drifted[2]) > 0.8  # the drift is large
+    p = mapper.ml_particle()
+    assert any(f.kind == "constraint" and min(f.keys) < 8 and max(f.keys) > last - 8 for f in p.poses.factors)
+    err = between(p.est[0], p.est[last]) - between(at[0], at[last])
+    assert np.hypot(*err[:2]) < 0.5 and abs(math.atan2(math.sin(err[2]), math.cos(err[2]))) < 0.1
+
+
+def test_the_options_are_off_by_default() -> None:
+    t = TopologyConfig()
+    assert t.closure_pcm_chi2 is None and not t.place_recognition

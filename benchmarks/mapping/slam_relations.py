@@ -2,7 +2,7 @@
 
     OMP_NUM_THREADS=1 python -m benchmarks.mapping.slam_relations [--only intel,aces] [--particles 10]
         [--similarity points --alpha 50 --out benchmarks/results/mapping_relations_points]
-        [--set topology.FIELD=VALUE --out PATH]   (as benchmarks/mapping/quality.py's --set) [--seeds 0,1,2]
+        [--set topology.FIELD=VALUE --out PATH]   (as benchmarks/mapping/quality.py's --set) [--seeds 0,1,2] [--png]
 
 Reads ``$SEMMAP_DATA`` or ``../shared/data`` (carmen_slam_benchmark: the intel, aces, fr079 and fr-clinic
 bags and the MIT CSAIL CARMEN log with their relation files), maps each with ``semmap``'s filter
@@ -28,7 +28,7 @@ from mapping.config import BisectionConfig, ParticleConfig, SemmapConfig, Topolo
 from mapping.evaluation.relations import read_relations, relation_errors, relations_error
 from mapping.io.sources import open_events
 from mapping.io.tum import Trajectory
-from mapping.map_export import trajectory
+from mapping.map_export import occupancy_grid, trajectory
 from mapping.odometry import posed_scans
 from mapping.pipeline import map_path
 
@@ -75,11 +75,37 @@ def split_stats(traj: Trajectory, relations) -> dict[str, float]:  # type: ignor
     }
 
 
+def write_map_png(path: Path, mapper, *, resolution: float = 0.1) -> None:  # type: ignore[no-untyped-def]
+    """The ML particle's occupancy grid with its node trajectory in red, as a PNG (single straight walls at a
+    glance mean the map is globally consistent)."""
+    from PIL import Image
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    img, origin = occupancy_grid(mapper, resolution=resolution)
+    rgb = np.repeat(img[:, :, None], 3, axis=2)
+    est = mapper.ml_particle().est
+    col = np.floor((est[:, 0] - origin[0]) / resolution).astype(int)
+    row = img.shape[0] - 1 - np.floor((est[:, 1] - origin[1]) / resolution).astype(int)
+    ok = (row >= 0) & (row < img.shape[0]) & (col >= 0) & (col < img.shape[1])
+    rgb[row[ok], col[ok]] = (220, 0, 0)
+    Image.fromarray(rgb).save(path)
+
+
+def closure_agreement(mapper) -> list[int]:  # type: ignore[no-untyped-def]
+    """For each region-edge constraint of the ML particle, how many of the particles hold the same one."""
+    def held(p) -> set[tuple[int, int, bytes]]:  # type: ignore[no-untyped-def]
+        return {(*f.keys, f.measurement.tobytes()) for f in p.poses.factors if f.kind == "constraint"}
+
+    sets = [held(p) for p in mapper.particles]
+    return sorted((sum(c in s for s in sets) for c in held(mapper.ml_particle())), reverse=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--only", default="", help="comma-separated subset of " + ",".join(LOGS))
     ap.add_argument("--particles", type=int, default=10)
     ap.add_argument("--seeds", default="0", help="comma-separated filter seeds; every log runs at each")
+    ap.add_argument("--png", action="store_true", help="also write OUT_LOG_seedS.png: the map and its trajectory")
     ap.add_argument("--similarity", default=None, help="bisection similarity (default: the config's)")
     ap.add_argument("--alpha", type=float, default=None, help="eq. 6 alpha (default: the config's)")
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "mapping_relations"))
@@ -123,6 +149,10 @@ def main() -> None:
             "regions": len(mapper.ml_particle().topology.members),
             "closures_kept": len(mapper.ml_particle().topology.accepted),
             "closures_refuted": mapper.ml_particle().closures_refuted,
+            "closure_agreement": closure_agreement(mapper),
+            "ess_mean": round(float(np.mean(mapper.ess_history)), 2),
+            "ess_min": round(float(np.min(mapper.ess_history)), 2),
+            "resamples": mapper.resamples,
             "trans_mean_m": round(ours.translation_m.mean, 4),
             "trans_std_m": round(ours.translation_m.std, 4),
             "trans_max_m": round(ours.translation_m.max, 4),
@@ -135,6 +165,8 @@ def main() -> None:
             "published_gmapping_m": PUBLISHED[name][1],
             **split_stats(traj, rel),
         }
+        if args.png:
+            write_map_png(Path(f"{args.out}_{name}_seed{seed}.png"), mapper)
         rows.append(row)
         print(json.dumps(row), flush=True)
     out = Path(args.out)

@@ -9,10 +9,11 @@ import pytest
 from loop_worlds import TWIN_B, drift, ring_corridor, twin_path, twin_rooms
 from two_room_world import drive
 
-from mapping.closure_verification import Closure, ClosureVerifier, OdometryChain
+from mapping.closure_verification import Closure, ClosureVerifier, OdometryChain, compose_with_covariance
 from mapping.config import ParticleConfig, SemmapConfig, TopologyConfig
-from mapping.geometry import between, transform_points
+from mapping.geometry import between, compose, log_map, transform_points
 from mapping.place_recognition import descriptor_distance, ring_key, scan_context
+from mapping.pose_graph import odometry_sigmas
 from mapping.semantic_graph import SemanticGraphMapper
 
 VERIFIED = {"place_recognition": True, "closure_pcm_chi2": 16.3}
@@ -49,6 +50,30 @@ def _square_chain() -> OdometryChain:
         for k in range(10):
             chain.append([1.0, 0.0, math.pi / 2 if k == 9 else 0.0])
     return chain
+
+
+def test_the_chain_covariance_of_a_stretch_is_that_of_composing_its_steps() -> None:
+    """The prefix-sum covariance of T_i⁻¹ T_j equals first-order composition of the steps' own covariances, and a
+    Monte Carlo of the noisy steps agrees with it."""
+    rng = np.random.default_rng(0)
+    steps = [np.array([1.0, 0.1 * rng.standard_normal(), 0.3 * rng.standard_normal()]) for _ in range(12)]
+    chain = OdometryChain()
+    for s in steps:
+        chain.append(s)
+    i, j = 3, 11
+    rel, cov = chain.relative(i, j)
+    q = [np.diag(odometry_sigmas(s) ** 2) for s in steps[i:j]]
+    rel2, cov2 = compose_with_covariance(list(zip(steps[i:j], q)))
+    assert np.allclose(rel, rel2) and np.allclose(cov, cov2, atol=1e-12)
+    samples = []
+    for _ in range(2000):
+        pose = np.zeros(3)
+        for s, c in zip(steps[i:j], q):
+            pose = compose(compose(pose, s), rng.multivariate_normal(np.zeros(3), c))
+        samples.append(log_map(between(rel, pose)))
+    assert np.allclose(np.cov(np.array(samples).T), cov, rtol=0.2, atol=1e-5)
+    back, cov_back = chain.relative(j, i)
+    assert np.allclose(compose(rel, back), 0.0, atol=1e-12) and np.allclose(np.trace(cov_back), np.trace(cov), rtol=0.5)
 
 
 def test_verification_refuses_a_look_alike_and_keeps_the_agreeing_closures() -> None:

@@ -25,7 +25,16 @@ from mapping.semantic_graph import SemanticGraphMapper
 from mapping.trace import EventLog
 
 
-def _update(h: hashlib._Hash, mapper: SemanticGraphMapper) -> None:  # type: ignore[name-defined]
+def _without_config(doc: object) -> object:
+    """``doc`` with every ``config`` object left out (the exported map's provenance copy of the configuration)."""
+    if isinstance(doc, dict):
+        return {k: _without_config(v) for k, v in doc.items() if k != "config"}
+    if isinstance(doc, list):
+        return [_without_config(v) for v in doc]
+    return doc
+
+
+def _update(h: hashlib._Hash, mapper: SemanticGraphMapper, *, config: bool = True) -> None:  # type: ignore[name-defined]
     for p in mapper.particles:
         t = p.topology
         h.update(json.dumps([p.id, list(t.region_of), {str(k): list(v) for k, v in sorted(t.members.items())},
@@ -35,13 +44,20 @@ def _update(h: hashlib._Hash, mapper: SemanticGraphMapper) -> None:  # type: ign
         for r in sorted(t.members):
             h.update(np.asarray(p.semantics.category_distribution(r)).tobytes())
             h.update(np.asarray(p.semantics.label_distribution(r)).tobytes())
-    h.update(semantic_map(mapper, input_digest="sha256:" + "0" * 64).model_dump_json().encode())
+    exported = semantic_map(mapper, input_digest="sha256:" + "0" * 64)
+    if config:
+        h.update(exported.model_dump_json().encode())
+    else:  # a new option (a new config field at its default) changes the dumped config, not the behaviour
+        h.update(json.dumps(_without_config(exported.model_dump(mode="json")), sort_keys=True).encode())
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--nodes", type=int, default=300)
     ap.add_argument("--observe", action="store_true", help="map with an EventLog watching")
+    ap.add_argument("--behaviour-only", action="store_true",
+                    help="leave the exported map's config out of the hash: a commit that only adds config fields "
+                    "(options at their defaults) hashes the same")
     args = ap.parse_args()
     tour = make_tour(args.nodes)
     log = EventLog()
@@ -52,10 +68,10 @@ def main() -> None:
         if len(mapper.nodes) >= args.nodes:
             break
     h = hashlib.sha256()
-    _update(h, mapper)
+    _update(h, mapper, config=not args.behaviour_only)
     before = h.hexdigest()[:8]
     mapper.finish()
-    _update(h, mapper)
+    _update(h, mapper, config=not args.behaviour_only)
     match_workers.shutdown()
     out: dict[str, object] = {"nodes": len(mapper.nodes), "hash_before_finish": before,
                               "hash_after_finish": h.hexdigest()[:8], "resamples": mapper.resamples}

@@ -18,7 +18,6 @@ import json
 import os
 import platform
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
@@ -29,32 +28,10 @@ import httpx
 import numpy as np
 
 from benchmarks.provenance import write_results
+from benchmarks.service.common import TOKEN, free_port, tour_ticks
 
 ROOT = Path(__file__).resolve().parents[2]
 OUT = ROOT / "benchmarks" / "results"
-TOKEN = "bench-token"
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-def _tour_ticks(seed: int, seconds: float) -> list[list[dict]]:
-    """Records grouped into one post per scan: the odometry (and anything else) since the last scan, then the scan."""
-    from mapping.config import SimulationConfig
-    from mapping.simulation.generated_floor import generated_floor
-    from mapping.simulation.simulator import simulate_tour
-
-    tour = simulate_tour(generated_floor(seed=seed), config=SimulationConfig(tour_rooms=3), rng=np.random.default_rng(seed))
-    ticks: list[list[dict]] = [[]]
-    for ev in tour.events:
-        rec = ev.to_record()
-        ticks[-1].append(rec)
-        if rec["type"] == "scan":
-            ticks.append([])
-    return [t for t in ticks if t][: int(seconds * 5)]
 
 
 def _requests(port: int, sid: str, ticks: list[list[dict]]) -> list[bytes]:
@@ -116,7 +93,7 @@ async def _idle(client: httpx.AsyncClient, ticks: list[list[dict]]) -> list[floa
 async def _run(base: str, sessions: int, seconds: float, particles: int, viewer: bool) -> dict:
     # Four simulated tours shared round-robin (each session maps its copy on its own); sessions post at
     # evenly spread phases of the 200 ms period, as independent robots would.
-    tours = [_tour_ticks(i, seconds) for i in range(min(4, sessions))]
+    tours = [tour_ticks(i)[: int(seconds * 5)] for i in range(min(4, sessions))]
     ticks = [tours[i % len(tours)] for i in range(sessions)]
     port = int(base.rsplit(":", 1)[1])
     limits = httpx.Limits(max_connections=sessions + 4)
@@ -164,7 +141,7 @@ def main() -> None:
     ap.add_argument("--no-viewer", action="store_true", help="do not start the sessions' viewers")
     args = ap.parse_args()
     assert args.seconds <= 300 and args.sessions <= 50, "bounded benchmark"
-    port = _free_port()
+    port = free_port()
     load_before = os.getloadavg()
     with tempfile.TemporaryDirectory(prefix="semmap-load-") as tmp:
         env = {**os.environ, "SEMMAP_TOKEN": TOKEN}

@@ -25,7 +25,6 @@ import os
 import platform
 import shlex
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
@@ -36,31 +35,10 @@ import httpx
 import numpy as np
 
 from benchmarks.provenance import write_results
+from benchmarks.service.common import TOKEN, free_port, tour_ticks
 
 ROOT = Path(__file__).resolve().parents[2]
 OUT = ROOT / "benchmarks" / "results"
-TOKEN = "bench-token"
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-def _tour_ticks(seed: int) -> list[list[dict]]:
-    """A 3-room tour's records, one group per scan: the odometry (and anything else) since the last scan, then it."""
-    from mapping.config import SimulationConfig
-    from mapping.simulation.generated_floor import generated_floor
-    from mapping.simulation.simulator import simulate_tour
-
-    tour = simulate_tour(generated_floor(seed=seed), config=SimulationConfig(tour_rooms=3), rng=np.random.default_rng(seed))
-    ticks: list[list[dict]] = [[]]
-    for ev in tour.events:
-        ticks[-1].append(ev.to_record())
-        if ticks[-1][-1]["type"] == "scan":
-            ticks.append([])
-    return [t for t in ticks if t]
 
 
 class Stream:
@@ -122,7 +100,7 @@ async def _reader(c: httpx.AsyncClient, path: str, end: float, pause: float, s: 
 
 
 async def _run(base: str, args: argparse.Namespace) -> dict:
-    busy_ticks, other_ticks = _tour_ticks(0), _tour_ticks(1)
+    busy_ticks, other_ticks = tour_ticks(0), tour_ticks(1)
     limits = httpx.Limits(max_connections=args.readers + 20, max_keepalive_connections=args.readers + 20)
     headers = {"Authorization": f"Bearer {TOKEN}"}
     timeout = httpx.Timeout(args.timeout + 5)
@@ -173,7 +151,7 @@ def main() -> None:
     ap.add_argument("--name", default="service_slow_readers")
     args = ap.parse_args()
     assert args.seconds <= 300 and args.readers <= 100, "bounded benchmark"
-    port = _free_port()
+    port = free_port()
     load_before = os.getloadavg()
     started = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
     with tempfile.TemporaryDirectory(prefix="semmap-slow-") as tmp:

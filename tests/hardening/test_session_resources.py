@@ -64,48 +64,62 @@ def map_hash(c: httpx.Client, sid: str) -> str:
 
 
 def test_slow_reads_of_a_busy_session_leave_health_and_other_sessions_answering(start_server, tour_records) -> None:
-    server = start_server()
+    # Reads wait up to 900 s for the mapper (the default is 120 s): here they must wait until the test lets go.
+    server = start_server(SEMMAP_READ_WAIT_SECONDS="900")
     c = server.client()
     other = c.post("/api/sessions", json={"particles": 1}).json()["id"]
     post_tour(c, other, tour_records[:100])
     assert c.get(f"/api/sessions/{other}/regions").status_code == 200  # loaded and caught up
-    # The busy session: a whole tour acknowledged at once, mapped with 40 particles (tens of seconds here).
+    before = {p.pid for p in mapper_processes(server)}
+    # The busy session: its mapper process is started, then stopped (SIGSTOP) so it cannot catch up however fast
+    # this machine is, then a whole tour is acknowledged at once. Every read of it must wait.
     busy = c.post("/api/sessions", json={"particles": 40}).json()["id"]
-    post_tour(c, busy, tour_records, batch=1000)
-    done: list[str] = []
-    errors: list[BaseException] = []
-    lock = threading.Lock()
-    started = threading.Semaphore(0)
-    n_slow = 48  # more than AnyIO's 40 request threads
+    post_tour(c, busy, tour_records[:20])
+    assert c.get(f"/api/sessions/{busy}/regions").status_code == 200
+    (mapper,) = [p for p in mapper_processes(server) if p.pid not in before]
+    mapper.suspend()
+    try:
+        post_tour(c, busy, tour_records, batch=1000, start=20)
+        done: list[str] = []
+        errors: list[BaseException] = []
+        lock = threading.Lock()
+        started = threading.Semaphore(0)
+        n_slow = 48  # more than AnyIO's 40 request threads
 
-    def get(name: str, path: str) -> None:
-        try:
-            hooks = {"request": [lambda _r: started.release()]} if name == "slow" else {}
-            with httpx.Client(base_url=server.base, headers=c.headers, timeout=600, event_hooks=hooks) as cc:
-                r = cc.get(path)
-            assert r.status_code in (200, 503) if name == "slow" else r.status_code == 200, (name, r.status_code, r.text)
-            with lock:
-                done.append(name)
-        except BaseException as exc:  # re-raised in the test's thread below
-            errors.append(exc)
+        def get(name: str, path: str) -> None:
+            try:
+                hooks = {"request": [lambda _r: started.release()]} if name == "slow" else {}
+                with httpx.Client(base_url=server.base, headers=c.headers, timeout=900, event_hooks=hooks) as cc:
+                    r = cc.get(path)
+                assert r.status_code == 200, (name, r.status_code, r.text)
+                with lock:
+                    done.append(name)
+            except BaseException as exc:  # re-raised in the test's thread below
+                errors.append(exc)
 
-    slow = [threading.Thread(target=get, args=("slow", f"/api/sessions/{busy}/map")) for _ in range(n_slow)]
+        slow = [threading.Thread(target=get, args=("slow", f"/api/sessions/{busy}/map")) for _ in range(n_slow)]
+        for t in slow:
+            t.start()
+        for _ in range(n_slow):
+            assert started.acquire(timeout=120)
+        time.sleep(1.0)  # let the last of them reach the server
+        quick = [threading.Thread(target=get, args=(name, path)) for name, path in
+                 (("health", "/api/health"), ("other", f"/api/sessions/{other}/regions"))]  # fmt: skip
+        for t in quick:
+            t.start()
+        for t in quick:
+            t.join(timeout=600)
+        if errors:
+            raise errors[0]
+        # Both quick requests were answered while all 48 reads of the stopped session still wait.
+        assert sorted(done) == ["health", "other"], done
+    finally:
+        mapper.resume()
     for t in slow:
-        t.start()
-    for _ in range(n_slow):
-        assert started.acquire(timeout=60)
-    time.sleep(1.0)  # let the last of them reach the server
-    quick = [threading.Thread(target=get, args=(name, path)) for name, path in
-             (("health", "/api/health"), ("other", f"/api/sessions/{other}/regions"))]  # fmt: skip
-    for t in quick:
-        t.start()
-    for t in quick + slow:
         t.join(timeout=900)
     if errors:
         raise errors[0]
-    assert len(done) == n_slow + 2
-    # Order, not time: both quick requests were answered before the first of the slow reads.
-    assert done.index("health") < done.index("slow") and done.index("other") < done.index("slow"), done[:5]
+    assert done.count("slow") == n_slow  # and once the mapper runs again, every waiting read is answered
 
 
 def test_session_caps_refuse_or_unload_with_a_message_naming_the_limit(start_server, tour_records) -> None:

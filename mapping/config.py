@@ -91,7 +91,7 @@ class EvaluationConfig(_Section):
 
 
 class ScanMatchConfig(_Section):
-    """2D scan registration (``mapping/scan_matching.py``): point-to-line ICP plus an optional
+    """2D scan registration (``mapping/filter/scan_matching.py``): point-to-line ICP plus an optional
     multi-resolution correlative search (Olson 2009). The paper (§IV-A.2) only says an edge is
     accepted "upon convergence of the scan-match routine"; the thresholds below define convergence."""
 
@@ -138,7 +138,7 @@ class BisectionConfig(_Section):
     similarity: Literal["points", "area", "visibility", "mixed"] = Field(
         "visibility", description="points: the paper's laser point overlap of single node scans (Blanco et al.); "
         "area: Dice overlap of the free space sensed by all scans of each node (mapping/sensed_area.py); "
-        "visibility: either node's position lies in the other's beams (mapping/covisibility.py); "
+        "visibility: either node's position lies in the other's beams (mapping/filter/covisibility.py); "
         "mixed: the mean of points and visibility"
     )
     visibility_margin: float = Field(0.3, ge=0.0, description="metres a position must lie short of the beam's return")
@@ -307,7 +307,7 @@ class TopologyConfig(_Section):
         None, gt=0.0, description="pairwise consistency maximisation over all of a particle's region-edge "
         "constraints after each round that added one: two closures are consistent when the cycle they close with "
         "the odometry has squared Mahalanobis error at most this; closures outside the largest consistent set are "
-        "removed, old ones with their region edge (mapping/closure_verification.py; None = off, the paper)"
+        "removed, old ones with their region edge (mapping/filter/closure_verification.py; None = off, the paper)"
     )
     closure_odometry_sigma_scale: float = Field(
         3.0, gt=0.0, description="closure verification: the odometry cycle's sigmas are the motion model's "
@@ -319,7 +319,7 @@ class TopologyConfig(_Section):
     )
     place_recognition: bool = Field(
         False, description="also propose edges to regions whose nodes look like R_i's by a rotation-invariant submap "
-        "descriptor (Scan Context in a cKDTree, mapping/place_recognition.py), at any distance, the match starting "
+        "descriptor (Scan Context in a cKDTree, mapping/filter/place_recognition.py), at any distance, the match starting "
         "from the descriptor's alignment; off = the spatial prior only (the paper)"
     )
     place_max_distance: float = Field(0.35, gt=0.0, le=1.0, description="largest Scan Context distance of a match")
@@ -349,7 +349,7 @@ class TopologyConfig(_Section):
     match_workers: int | None = Field(
         None, ge=1, description="processes for the region matches of one proposal round, this one included "
         "(None: the available cores, at most 2; 1 in a multiprocessing child). Changes the wall time only: the "
-        "results are the same for any value (mapping/match_workers.py)"
+        "results are the same for any value (mapping/filter/match_workers.py)"
     )
     baseline: Literal["none", "fixed"] = Field("none", description="fixed = the old framework (Walter et al. 2013)")
     min_region_nodes: int = Field(2, ge=1, description="a bisection leaving a side smaller than this is not proposed")

@@ -14,7 +14,7 @@ import mapping
 from mapping.events import ScanEvent
 from mapping.geometry import compose
 from mapping.io.tum import Trajectory
-from mapping.particle import Particle
+from mapping.filter.particle import Particle
 from mapping.semantic_graph import SemanticGraphMapper
 from mapping.semantic_map import MapNode, MapRegion, ParticleSummary, Provenance, SemanticMap
 

@@ -14,7 +14,7 @@ then the weights are normalised and the particles resampled when the effective s
 falls below half the count. Everything random draws from one seeded generator, so a run is
 exactly reproducible. Work that does not depend on the particle (node scans, overlap values,
 bisections of one node set, region matches from one initial guess) is shared through
-:class:`~mapping.shared_evidence.SharedEvidence`.
+:class:`~mapping.filter.shared_evidence.SharedEvidence`.
 
 Collaborators are declared at construction: the semantic layer factory, the narration that grounds utterances
 (:class:`Narrator`, by default :class:`~mapping.language.grounding.Narration` when language is on) and the
@@ -34,20 +34,20 @@ from mapping.events import (
     AnyEvent, AppearanceEvent, ImageEvent, OdometryEvent, ScanEvent, UtteranceEvent, WithdrawEvent,
 )  # fmt: skip
 from mapping.geometry import between, compose, inverse
-from mapping.closure_verification import Closure, ClosureVerifier, OdometryChain
+from mapping.filter.closure_verification import Closure, ClosureVerifier, OdometryChain
 from mapping.language.grounding import Narration
-from mapping.nodes import Node, NodeBuilder
+from mapping.filter.nodes import Node, NodeBuilder
 from mapping.odometry import ScanPoser
-from mapping.particle import Particle
-from mapping.particle_weights import effective_sample_size, normalise_log_weights, systematic_resample
-from mapping.place_recognition import PlaceIndex, PlaceRecognizer
-from mapping.pose_graph import PoseGraph
-from mapping.region_bisection import bisection_probability
-from mapping.region_edges import sample_edges, semantic_prior, spatial_prior
+from mapping.filter.particle import Particle
+from mapping.filter.weights import effective_sample_size, normalise_log_weights, systematic_resample
+from mapping.filter.place_recognition import PlaceIndex, PlaceRecognizer
+from mapping.filter.pose_graph import PoseGraph
+from mapping.filter.regions import bisection_probability
+from mapping.filter.edges import sample_edges, semantic_prior, spatial_prior
 from mapping.semantic_layer import SemanticLayer
 from mapping.semantics.builtin import SceneClassifiers, observe_builtin, semantic_layer_factory, wants_builtin
-from mapping.shared_evidence import MatchRequest, RegionMatch, SharedEvidence
-from mapping.topology import Topology
+from mapping.filter.shared_evidence import MatchRequest, RegionMatch, SharedEvidence
+from mapping.filter.topology import Topology
 from mapping.trace import (
     BisectionProposed, EdgesAccepted, EdgesProposed, MapperObserver, MatchChecked, NodeAdded, ParticleWeighted,
     ProposalRoundDone, RegionsMerged, Resampled, Trace,
@@ -469,7 +469,7 @@ class SemanticGraphMapper:
         return kept
 
     def _place_candidates(self, p: Particle, ri: int, *, skip: set[int]) -> dict[int, tuple[int, int, np.ndarray]]:
-        """Beyond the paper: regions proposed by appearance (:mod:`mapping.place_recognition`), at any distance. For
+        """Beyond the paper: regions proposed by appearance (:mod:`mapping.filter.place_recognition`), at any distance. For
         each region some node of R_i looks like (the best-matching pair first, at most ``max_edge_proposals``): the
         pair of nodes and the particle's estimate with R_i moved rigidly onto the match (R_i's node on the other's
         position, turned by the descriptor's heading), from which the scan match starts."""
@@ -497,7 +497,7 @@ class SemanticGraphMapper:
         return out
 
     def _verify_closures(self, p: Particle, accepted: list, threshold: float) -> list:  # type: ignore[type-arg]
-        """Beyond the paper: pairwise consistency maximisation (:mod:`mapping.closure_verification`) over all of
+        """Beyond the paper: pairwise consistency maximisation (:mod:`mapping.filter.closure_verification`) over all of
         ``p``'s region-edge constraints. Refuted ones leave the pose graph; an old one also takes its region edge
         with it unless a kept closure joins the same two regions (a merge it caused stays: left to do). Each
         refuted closure costs the particle ``closure_refuted_log_weight``. Returns the kept part of ``accepted``

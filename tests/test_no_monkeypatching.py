@@ -16,7 +16,7 @@ LIBRARIES = ("mapping", "server")
 PENDING = {"benchmarks/urban/camvid_seeds.py"}
 
 # Environment variables library modules may read: where the data is, the Dask scheduler (docs/scale-out.md), and
-# PYTHONPATH, passed on to the region-match worker process (mapping/match_workers.py).
+# PYTHONPATH, passed on to the region-match worker process (mapping/filter/match_workers.py).
 LIBRARY_ENV = {"SEMMAP_DATA", "SEMMAP_SCHEDULER", "PYTHONPATH"}
 # No file is excluded: the replay's test-only delay became Settings.log_batch_pause_seconds.
 ENV_EXCLUDED: set[str] = set()
@@ -83,7 +83,7 @@ def test_the_scan_finds_what_the_diagnostics_used_to_do() -> None:
     source = (
         "import mapping.language.grounding as grounding\n"
         "import mapping.semantic_graph\n"
-        "from mapping.particle import Particle\n"
+        "from mapping.filter.particle import Particle\n"
         "p = Particle(id=0)\n"
         "grounding.DEDUPE_GROUNDING = False\n"
         "Particle.copy, x = None, 1\n"

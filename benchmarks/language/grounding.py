@@ -32,11 +32,11 @@ from mapping.io.truth import read_truth
 from mapping.language.grounding import Narration
 from mapping.language.labels import resolve_label
 from mapping.map_export import semantic_map
-from mapping.particle import Particle
+from mapping.filter.particle import Particle
 from mapping.pipeline import map_path
-from mapping.pose_graph import PoseGraph
+from mapping.filter.pose_graph import PoseGraph
 from mapping.semantics import FactorGraphSemantics
-from mapping.topology import Topology
+from mapping.filter.topology import Topology
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -3,8 +3,8 @@
 For each graph: batch Levenberg-Marquardt and Gauss-Newton (gtsam) from the odometry initial guess,
 LM from a LAGO initial guess, and incremental iSAM2 adding vertices in order (each new vertex
 initialised by composing its odometry edge onto the current estimate, as the mapper does), through
-:class:`mapping.pose_graph.PoseGraph`. Reports SE-Sync's Problem 1 objective
-(:func:`mapping.pose_graph_objective.se_sync_objective`) against the published optimum of SE-Sync
+:class:`mapping.filter.pose_graph.PoseGraph`. Reports SE-Sync's Problem 1 objective
+(:func:`mapping.filter.pose_graph_objective.se_sync_objective`) against the published optimum of SE-Sync
 Table 1, g2o's χ², and wall time. Writes ``benchmarks/results/pose_graph_backend.{md,json}``.
 
 Run: ``python -m benchmarks.mapping.pose_graph_backend [--data DIR]``
@@ -25,8 +25,8 @@ from benchmarks.data import data_root
 from benchmarks.provenance import write_results
 from mapping.config import PoseGraphConfig
 from mapping.io.g2o import G2OGraph, initial_from_odometry, read_g2o
-from mapping.pose_graph import from_g2o
-from mapping.pose_graph_objective import g2o_chi2, se_sync_objective
+from mapping.filter.pose_graph import from_g2o
+from mapping.filter.pose_graph_objective import g2o_chi2, se_sync_objective
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -98,7 +98,7 @@ def _batch(g: G2OGraph, init: dict[int, np.ndarray], method: str) -> tuple[dict[
 
 
 def _incremental(g: G2OGraph, factorization: str = "QR") -> tuple[dict[int, np.ndarray], float, int]:
-    """iSAM2 through :func:`mapping.pose_graph.from_g2o` (vertices in id order, one update each) plus
+    """iSAM2 through :func:`mapping.filter.pose_graph.from_g2o` (vertices in id order, one update each) plus
     five extra relinearisation passes; empty poses when iSAM2 throws (e.g. Cholesky on CSAIL)."""
     t0 = time.perf_counter()
     try:
@@ -146,7 +146,7 @@ def main() -> None:
         "# Pose-graph back end on real 2D graphs",
         "",
         "Objective: SE-Sync Problem 1, `Σ κ‖R_j − R_i R̃_ij‖²_F + τ‖t_j − t_i − R_i t̃_ij‖²` with `κ = I33`,",
-        "`τ = 2 / trace(I_tt⁻¹)` (see `mapping/pose_graph_objective.py`); published optimum from SE-Sync Table 1.",
+        "`τ = 2 / trace(I_tt⁻¹)` (see `mapping/filter/pose_graph_objective.py`); published optimum from SE-Sync Table 1.",
         "SE-Sync's problem weights each edge isotropically (τ, κ) instead of by its full information matrix, so",
         "the optimum of g2o's χ² (what LM/GN/iSAM2 on the file's information minimise) is a different point and",
         "scores higher on SE-Sync's objective. `SE-Sync weights LM` minimises SE-Sync's problem itself",

@@ -22,10 +22,10 @@ import numpy as np
 from benchmarks.provenance import write_results
 from mapping.config import ScanMatchConfig
 from mapping.geometry import between, compose
-from mapping.laser_overlap import NodeScan, overlap_row
-from mapping.pose_graph import PoseGraph
-from mapping.region_bisection import bisect
-from mapping.scan_matching import match_scans, prepare_reference
+from mapping.filter.laser_overlap import NodeScan, overlap_row
+from mapping.filter.pose_graph import PoseGraph
+from mapping.filter.regions import bisect
+from mapping.filter.scan_matching import match_scans, prepare_reference
 
 REPO = Path(__file__).resolve().parents[2]
 

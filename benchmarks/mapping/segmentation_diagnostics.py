@@ -30,7 +30,7 @@ connected by an edge accepted in that round) and whether it was the end-of-tour 
 
 Per room it also records: its visits (runs of consecutive nodes) and nodes per visit; the Nc of the cut
 {room nodes} vs {rest} of the ML region holding most of them at the end, with the similarity the mapper used
-(mapping/shared_evidence.py ``overlap``: co-visibility by default, values cached when the mapper computed them,
+(mapping/filter/shared_evidence.py ``overlap``: co-visibility by default, values cached when the mapper computed them,
 the pairs it never computed taken from the ML particle's final estimate; ``fresh_pairs`` counts them), eq. 6
 for it, and the spectral bisection's own choice on that region (Nc, room share of its sides); the best
 room-vs-rest Nc over the proposals whose region held most of the room's nodes then (at least two).
@@ -54,9 +54,9 @@ import numpy as np
 from benchmarks.language.common import observed_map, simulated_tour
 from mapping.config import SemmapConfig
 from mapping.io.truth import read_truth
-from mapping.particle import Particle
+from mapping.filter.particle import Particle
 from mapping.pipeline import map_path
-from mapping.region_bisection import bisect, bisection_probability, ncut_value
+from mapping.filter.regions import bisect, bisection_probability, ncut_value
 from mapping.semantic_graph import SemanticGraphMapper
 from mapping.trace import BisectionProposed, EdgesProposed, MapperEvent, ProposalRoundDone, RegionsMerged, Resampled
 

@@ -18,7 +18,7 @@ from collections import Counter
 import numpy as np
 
 from benchmarks.mapping.speed import make_tour
-from mapping import match_workers
+from mapping.filter import match_workers
 from mapping.config import ParticleConfig, SemmapConfig
 from mapping.map_export import semantic_map
 from mapping.semantic_graph import SemanticGraphMapper

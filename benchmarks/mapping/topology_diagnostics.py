@@ -49,7 +49,7 @@ from mapping.evaluation.node_truth import truth_region_edges
 from mapping.evaluation.topology_metrics import close_pairs
 from mapping.io.truth import Truth
 from mapping.map_export import semantic_map
-from mapping.particle import Particle
+from mapping.filter.particle import Particle
 from mapping.semantic_graph import SemanticGraphMapper
 from mapping.trace import BisectionProposed, EdgesProposed, MapperEvent, MatchChecked, ProposalRoundDone, Resampled
 

@@ -53,9 +53,9 @@ from mapping.language.relations import (
     corridor_shape,
     score,
 )
-from mapping.particle import Particle
+from mapping.filter.particle import Particle
 from mapping.semantic_layer import SemanticLayer
-from mapping.topology import Topology
+from mapping.filter.topology import Topology
 from mapping.trace import ClauseGrounded, ClauseGroundingStarted, LandmarkCombo, ReferentsScored, Trace
 
 log = logging.getLogger(__name__)

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from mapping.config import SemanticsConfig
 from mapping.events import ImageEvent
-from mapping.nodes import Node
+from mapping.filter.nodes import Node
 from mapping.semantic_layer import SemanticLayer, UniformSemantics
 from mapping.semantics.crfh import classify_image
 from mapping.semantics.factor_graph import FactorGraphSemantics

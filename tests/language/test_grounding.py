@@ -11,10 +11,10 @@ from mapping.config import LanguageConfig, PoseGraphConfig
 from mapping.language.grounding import Narration, exclusive_correspondence, ground_parse
 from mapping.language.labels import cooccurrence
 from mapping.language.parser import parse_utterance
-from mapping.particle import Particle
-from mapping.pose_graph import PoseGraph
+from mapping.filter.particle import Particle
+from mapping.filter.pose_graph import PoseGraph
 from mapping.semantics import FactorGraphSemantics
-from mapping.topology import Topology
+from mapping.filter.topology import Topology
 
 HALL = {"hallway": 0.8, "room": 0.1, "open_area": 0.1}
 ROOM = {"room": 0.8, "hallway": 0.1, "open_area": 0.1}

@@ -11,12 +11,12 @@ import pytest
 
 import mapping.language.grounding as grounding
 from mapping.config import LanguageConfig, ParticleConfig, PoseGraphConfig, SemmapConfig
-from mapping.particle import Particle
+from mapping.filter.particle import Particle
 from mapping.pipeline import map_path
-from mapping.pose_graph import PoseGraph
+from mapping.filter.pose_graph import PoseGraph
 from mapping.semantic_graph import SemanticGraphMapper
 from mapping.semantics import FactorGraphSemantics
-from mapping.topology import Topology
+from mapping.filter.topology import Topology
 from mapping.trace import ClauseGrounded, EventLog
 
 HALL = {"hallway": 0.8, "room": 0.1, "open_area": 0.1}

@@ -17,13 +17,13 @@ from mapping.language.grounding import Narration, ground_parse
 from mapping.language.labels import resolve_label
 from mapping.language.parser import parse_utterance
 from mapping.map_export import semantic_map
-from mapping.particle import Particle
+from mapping.filter.particle import Particle
 from mapping.pipeline import map_path
-from mapping.pose_graph import PoseGraph
+from mapping.filter.pose_graph import PoseGraph
 from mapping.semantic_layer import UniformSemantics
 from mapping.semantic_map import SemanticMap
 from mapping.semantics import FactorGraphSemantics, default_semantic_model
-from mapping.topology import Topology
+from mapping.filter.topology import Topology
 
 RENAMED = {"office": "library", "workshop": "server room", "meeting room": "seminar room",
            "conference room": "seminar room"}

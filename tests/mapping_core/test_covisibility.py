@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from mapping.covisibility import NodeView, covisibility
+from mapping.filter.covisibility import NodeView, covisibility
 from mapping.events import ScanEvent
 from mapping.simulation.raycast import cast_rays
 

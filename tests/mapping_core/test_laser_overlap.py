@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mapping.laser_overlap import NodeScan, overlap_row, overlap_similarity
+from mapping.filter.laser_overlap import NodeScan, overlap_row, overlap_similarity
 
 
 def test_same_place_overlaps_fully_and_disjoint_places_not(room, rng):

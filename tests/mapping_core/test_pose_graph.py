@@ -9,7 +9,7 @@ import pytest
 from mapping.config import PoseGraphConfig
 from mapping.geometry import between, compose, wrap_angle
 from mapping.io.g2o import read_g2o
-from mapping.pose_graph import PoseGraph, gtsam_factor, odometry_sigmas
+from mapping.filter.pose_graph import PoseGraph, gtsam_factor, odometry_sigmas
 
 
 def _square(rng: np.random.Generator, *, side: int = 5) -> tuple[np.ndarray, list[np.ndarray]]:
@@ -158,8 +158,8 @@ def test_to_g2o_round_trip(tmp_path, rng):
 def test_incremental_csail_reaches_the_batch_optimum(shared_data):
     """iSAM2, one vertex at a time on the real CSAIL graph (ill-conditioned information), ends where batch LM does."""
     from mapping.io.g2o import initial_from_odometry
-    from mapping.pose_graph import from_g2o
-    from mapping.pose_graph_objective import g2o_chi2
+    from mapping.filter.pose_graph import from_g2o
+    from mapping.filter.pose_graph_objective import g2o_chi2
 
     g = read_g2o(shared_data / "pose_graphs_2d" / "se_sync" / "CSAIL.g2o")
     pg = from_g2o(g)

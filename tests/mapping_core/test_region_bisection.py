@@ -8,8 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from mapping.laser_overlap import overlap_similarity
-from mapping.region_bisection import bisect, bisection_probability, ncut_value
+from mapping.filter.laser_overlap import overlap_similarity
+from mapping.filter.regions import bisect, bisection_probability, ncut_value
 
 
 def _tour(layout, rng, xy):
@@ -94,7 +94,7 @@ def test_eq6_values():
 def test_component_of_last_node_matches_connected_components():
     from scipy.sparse.csgraph import connected_components
 
-    from mapping.region_bisection import _component_of_last
+    from mapping.filter.regions import _component_of_last
 
     rng = np.random.default_rng(3)
     for _ in range(300):

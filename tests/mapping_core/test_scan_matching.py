@@ -8,7 +8,7 @@ import pytest
 from mapping.config import ScanMatchConfig
 from mapping.events import ScanEvent
 from mapping.geometry import between, compose, wrap_angle
-from mapping.scan_matching import correlative_search, match_scans, prepare_reference, scan_points
+from mapping.filter.scan_matching import correlative_search, match_scans, prepare_reference, scan_points
 
 
 def _err(pose: np.ndarray, truth: np.ndarray) -> tuple[float, float]:
@@ -144,7 +144,7 @@ def test_robust_to_clutter_points(room, rng):
 @pytest.mark.parametrize("factor", [3, 4])
 def test_branch_and_bound_equals_exhaustive_search(room, rng, factor):
     """The multi-level bound never prunes the optimum: same best score as scoring every cell."""
-    from mapping.scan_matching import _lookup
+    from mapping.filter.scan_matching import _lookup
 
     a = room.cast((4.0, 2.5, 0.3), rng=rng)
     b = room.cast(compose([4.0, 2.5, 0.3], [0.4, -0.3, 0.2]), rng=rng)
@@ -175,7 +175,7 @@ def test_branch_and_bound_equals_exhaustive_search(room, rng, factor):
 def test_field_lookup_matches_clipped_fancy_indexing(rng):
     """The flat-index lookup of the correlative search reads the same cells as grid[clip(ix), clip(iy)],
     also for off-grid indices and index arrays that broadcast against each other."""
-    from mapping.scan_matching import _lookup
+    from mapping.filter.scan_matching import _lookup
 
     grid = rng.random((37, 23))
     ix = rng.integers(-10, 50, size=(5, 4, 1, 30))
@@ -189,7 +189,7 @@ def test_field_lookup_matches_clipped_fancy_indexing(rng):
 def test_window_max_matches_sliding_window(rng):
     from numpy.lib.stride_tricks import sliding_window_view
 
-    from mapping.scan_matching import _window_max
+    from mapping.filter.scan_matching import _window_max
 
     a = rng.random((23, 17))
     for k in (2, 4, 5):
@@ -198,7 +198,7 @@ def test_window_max_matches_sliding_window(rng):
 
 
 def test_window_max_with_a_step_matches_strided_maxima(rng):
-    from mapping.scan_matching import _window_max
+    from mapping.filter.scan_matching import _window_max
 
     a = rng.random((40, 9))
     got = _window_max(a, 3, axis=0, step=4)

@@ -9,7 +9,7 @@ from mapping.config import ScanMatchConfig
 from mapping.events import OdometryEvent, ScanEvent
 from mapping.geometry import between, wrap_angle
 from mapping.io.carmen import read_carmen
-from mapping.scan_matching import match_scans, scan_points
+from mapping.filter.scan_matching import match_scans, scan_points
 
 
 @pytest.mark.realdata

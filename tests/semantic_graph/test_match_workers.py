@@ -1,4 +1,4 @@
-"""Region matches of a proposal round in a second process (mapping/match_workers.py): same results, robust."""
+"""Region matches of a proposal round in a second process (mapping/filter/match_workers.py): same results, robust."""
 
 from __future__ import annotations
 
@@ -15,11 +15,11 @@ import numpy as np
 import pytest
 from two_room_world import drive, two_rooms
 
-from mapping import match_workers
+from mapping.filter import match_workers
 from mapping.config import BisectionConfig, ParticleConfig, ScanMatchConfig, SemmapConfig, TopologyConfig
 from mapping.map_export import semantic_map
 from mapping.semantic_graph import SemanticGraphMapper
-from mapping.shared_evidence import MatchRequest, SharedEvidence
+from mapping.filter.shared_evidence import MatchRequest, SharedEvidence
 
 DIGEST = "sha256:" + "0" * 64
 REVISIT_PATH = [(1.5, 1.5), (4, 3), (5.5, 3), (8, 3), (11.5, 2.5), (11.5, 4.5), (8.5, 4.5), (8, 3), (4, 3), (1.5, 2.0), (1.5, 4.5), (4.5, 4.5)]

@@ -10,7 +10,7 @@ from two_room_world import drive, two_rooms
 
 from mapping.config import BisectionConfig, ParticleConfig, SemmapConfig, TopologyConfig
 from mapping.map_export import semantic_map, trajectory
-from mapping.particle_weights import normalise_log_weights
+from mapping.filter.weights import normalise_log_weights
 from mapping.semantic_graph import SemanticGraphMapper
 
 DIGEST = "sha256:" + "0" * 64
@@ -148,8 +148,8 @@ def test_weights_from_log_weights() -> None:
 
 
 def test_region_edge_information_is_in_the_factor_frame_and_frees_a_degenerate_direction() -> None:
-    from mapping.scan_matching import ScanMatchResult
-    from mapping.shared_evidence import RegionMatch
+    from mapping.filter.scan_matching import ScanMatchResult
+    from mapping.filter.shared_evidence import RegionMatch
 
     mapper = SemanticGraphMapper(SemmapConfig())
     info = np.diag([1e6, 1e2, 1e5])  # ICP: x (reference frame) well fixed, y weakly
@@ -177,7 +177,7 @@ def test_current_region_proposals_add_edge_attempts(revisit_run) -> None:
 def test_nearest_pair_edge_ends_are_the_two_regions_closest_nodes() -> None:
     from types import SimpleNamespace
 
-    from mapping.topology import Topology
+    from mapping.filter.topology import Topology
 
     topo = Topology()
     for k in range(8):

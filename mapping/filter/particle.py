@@ -7,9 +7,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from mapping.pose_graph import PoseGraph
+from mapping.filter.pose_graph import PoseGraph
 from mapping.semantic_layer import SemanticLayer
-from mapping.topology import Topology
+from mapping.filter.topology import Topology
 
 FloatArray = NDArray[np.float64]
 

@@ -4,12 +4,12 @@ The region matches a particle samples in one proposal round (Algorithm 1 step 1c
 particle's estimate before any of them is added to its pose graph, so they are independent jobs. A
 :class:`MatchJob` is a pure function of its inputs (two clouds, a guess, a configuration), so running jobs in
 another process changes nothing but the wall time; the caller keeps its match cache and inserts results in
-the order a single process would (:meth:`mapping.shared_evidence.SharedEvidence.match_regions_many`), so a
+the order a single process would (:meth:`mapping.filter.shared_evidence.SharedEvidence.match_regions_many`), so a
 run is reproducible whatever the schedule.
 
 Workers: ``TopologyConfig.match_workers`` processes in all, the calling one included (``None``: one per
 available core, at most 2, and 1 inside a multiprocessing child such as a server session, which must not
-start workers of its own). The extra processes are ``python -m mapping.match_workers`` children started on
+start workers of its own). The extra processes are ``python -m mapping.filter.match_workers`` children started on
 the first parallel round and shared by every mapper of the process, one job at a time each: the caller takes
 jobs from the front of the round while a worker takes them from the back. A worker exits at EOF on its
 stdin, so it ends with its parent however the parent ends.
@@ -40,7 +40,7 @@ from numpy.typing import NDArray
 
 from mapping.config import ScanMatchConfig
 from mapping.geometry import transform_points
-from mapping.scan_matching import ReferenceScan, ScanMatchResult, match_scans, prepare_reference
+from mapping.filter.scan_matching import ReferenceScan, ScanMatchResult, match_scans, prepare_reference
 
 FloatArray = NDArray[np.float64]
 COVER_DISTANCE = 1.0  # metres: a point this close to the other region's cloud lies over that region
@@ -174,15 +174,15 @@ def serve(inp: BinaryIO, out: BinaryIO) -> None:
 
 # -- caller side ---------------------------------------------------------------------------------------
 class _Worker:
-    """A child ``python -m mapping.match_workers`` fed over its stdin and stdout. A plain subprocess rather than
+    """A child ``python -m mapping.filter.match_workers`` fed over its stdin and stdout. A plain subprocess rather than
     a multiprocessing pool: it never re-imports the caller's main script (forkserver and spawn do) and never
     forks a process that may run threads (a web server, a progress bar)."""
 
     def __init__(self) -> None:
-        root = str(Path(__file__).resolve().parent.parent)  # the same mapping package as the caller's
+        root = str(Path(__file__).resolve().parents[2])  # the same mapping package as the caller's
         env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in (root, os.environ.get("PYTHONPATH")) if p))
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "mapping.match_workers"], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+            [sys.executable, "-m", "mapping.filter.match_workers"], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
             env=env, close_fds=True,
         )
         assert self.proc.stdin is not None and self.proc.stdout is not None

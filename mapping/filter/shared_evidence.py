@@ -21,15 +21,15 @@ from scipy.spatial import cKDTree
 
 from mapping.config import SemmapConfig
 from mapping.geometry import between, inverse, transform_points, wrap_angle
-from mapping.covisibility import NodeView, covisibility
-from mapping.laser_overlap import NodeScan, directed_overlap
-from mapping.nodes import Node, PosedScan
-from mapping.particle_weights import scan_log_likelihood, subsample
-from mapping.pose_graph import odometry_sigmas
-from mapping.region_bisection import Bisection, bisect
+from mapping.filter.covisibility import NodeView, covisibility
+from mapping.filter.laser_overlap import NodeScan, directed_overlap
+from mapping.filter.nodes import Node, PosedScan
+from mapping.filter.weights import scan_log_likelihood, subsample
+from mapping.filter.pose_graph import odometry_sigmas
+from mapping.filter.regions import Bisection, bisect
 from mapping.sensed_area import SensedArea, area_overlap, build_sensed_area
-from mapping.match_workers import MatchJob, MatchVerdict, resolve_workers, run_job, run_round
-from mapping.scan_matching import ReferenceScan, ScanMatchResult, match_scans, prepare_reference
+from mapping.filter.match_workers import MatchJob, MatchVerdict, resolve_workers, run_job, run_round
+from mapping.filter.scan_matching import ReferenceScan, ScanMatchResult, match_scans, prepare_reference
 
 FloatArray = NDArray[np.float64]
 _MATCH_POINTS = 300  # points of a region cloud used to search a region match
@@ -291,14 +291,14 @@ class SharedEvidence:
         """Scan-match R_i (``cur``) to R_j (``ref``) from the particle's relative pose of their mean nodes.
 
         ``window`` is the correlative search half-width (metres, degrees), sized by the caller from the
-        pose uncertainty; the verdict is :func:`mapping.match_workers.judge`'s.
+        pose uncertainty; the verdict is :func:`mapping.filter.match_workers.judge`'s.
         """
         return self.match_regions_many([MatchRequest(cur, ref, est, window, ref_anchor, cur_anchor)])[0]
 
     def match_regions_many(self, requests: list[MatchRequest]) -> list[RegionMatch]:
         """The matches of one proposal round, as :meth:`match_regions` one after another would return them.
 
-        The round's cache misses run side by side (:mod:`mapping.match_workers`); the cache is then read and
+        The round's cache misses run side by side (:mod:`mapping.filter.match_workers`); the cache is then read and
         written in request order exactly as one request at a time would, so the results do not depend on the
         number of workers (a key seen earlier in the round, or evicted by a result of the round, is handled as
         the sequential order would)."""

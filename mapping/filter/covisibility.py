@@ -1,6 +1,6 @@
 """Co-visibility of topology nodes: an alternative similarity for region bisection (§IV-A.1).
 
-The paper's similarity is the laser point overlap of two nodes' scans (:mod:`mapping.laser_overlap`).
+The paper's similarity is the laser point overlap of two nodes' scans (:mod:`mapping.filter.laser_overlap`).
 With a forward-facing 180° laser the scans taken entering a room (facing its far wall) and leaving it
 (facing its door) share few points, so the normalised cut often runs through the middle of a room
 visit and each half joins the corridor beside it. Two places of one room do see each other, though:

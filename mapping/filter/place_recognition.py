@@ -17,7 +17,7 @@ Deviations, and why (docs/semantic-graph.md, "Place recognition"):
   (``submap_nodes`` either side, posed by the mapper's odometry chain) fills most of the circle. A node's
   descriptor is therefore final only once its last neighbour exists, and is indexed from then on.
 * Look-alike places (two identical rooms) are exactly what a descriptor cannot tell apart: a candidate is only a
-  proposal; the scan match and the closure verification (:mod:`mapping.closure_verification`) decide.
+  proposal; the scan match and the closure verification (:mod:`mapping.filter.closure_verification`) decide.
 """
 
 from __future__ import annotations

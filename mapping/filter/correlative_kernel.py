@@ -1,5 +1,5 @@
 """Compiled branch and bound of the correlative search (Olson 2009 §IV), the inner loop of
-:func:`mapping.scan_matching.correlative_search`.
+:func:`mapping.filter.scan_matching.correlative_search`.
 
 The same search as the vectorised numpy version kept beside it (``engine="numpy"``), step for step: the same
 blocks opened in the same order (batches of :data:`BATCH`, children sorted by bound with numpy's stable order,

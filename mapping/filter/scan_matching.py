@@ -359,7 +359,7 @@ def correlative_search(
     """Best pose ``(3,)`` of ``current`` on the reference's likelihood field, searched exhaustively
     over the window around ``initial`` (rotations step by step; translations by branch and bound).
 
-    ``engine="compiled"`` runs the branch and bound in :mod:`mapping.correlative_kernel` (numba);
+    ``engine="compiled"`` runs the branch and bound in :mod:`mapping.filter.correlative_kernel` (numba);
     ``"numpy"`` the vectorised version below, kept as its reference: both return the same pose bit for bit."""
     cfg = config or (reference.config if isinstance(reference, ReferenceScan) else _DEFAULT)
     ref = reference if isinstance(reference, ReferenceScan) else prepare_reference(reference, config=cfg)
@@ -386,7 +386,7 @@ def correlative_search(
     starts = np.arange(-half, half + 1, sizes[0])  # first fine offset of each top block
     if engine == "compiled":
         # Imported here: numba and the compiled code cost ~100 MB, only in processes that really search.
-        from mapping.correlative_kernel import branch_and_bound
+        from mapping.filter.correlative_kernel import branch_and_bound
 
         grids = tuple(np.ascontiguousarray(fld.pooled(size)) for size in sizes)
         ti_, ox_, oy_ = branch_and_bound(grids, np.array(sizes, dtype=np.int64), ix0, iy0, starts, half, n_th)

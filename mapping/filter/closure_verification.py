@@ -13,7 +13,7 @@ Deviations, and why (docs/semantic-graph.md, "Closure verification"):
 * The ICRA 2014 paper accepts any edge whose scan match converges and trusts a clean metric back end; that is
   what lets one look-alike match bend a real building. PCM is the check the paper does not have.
 * The cycle's odometry is the dead-reckoned chain of the mapper's node-to-node edges, whatever particle asks,
-  with the *motion model's* sigmas (:func:`mapping.pose_graph.odometry_sigmas`), not the registered edges'
+  with the *motion model's* sigmas (:func:`mapping.filter.pose_graph.odometry_sigmas`), not the registered edges'
   ICP information, which is over-confident along corridors and would call true closures inconsistent; and
   those sigmas are scaled (``closure_odometry_sigma_scale``), since real odometry drifts systematically (a
   wheel-radius or heading bias) far beyond the random walk the motion model describes.
@@ -34,7 +34,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from mapping.config import PoseGraphConfig
 from mapping.geometry import between, compose, inverse
-from mapping.pose_graph import odometry_sigmas
+from mapping.filter.pose_graph import odometry_sigmas
 
 FloatArray = NDArray[np.float64]
 

@@ -1,4 +1,5 @@
-"""Edge proposals between regions: the spatial-semantic prior of ICRA 2014 §IV-A.2 (eq. 7-11).
+"""Step 1b of Algorithm 1, its first part: region-edge proposals from the spatial-semantic prior of ICRA 2014
+§IV-A.2 (eq. 7-11). The scan match that verifies a proposed edge is :mod:`mapping.filter.closures`.
 
 When a region R_i is created, an edge to every other region R_j (not the current one) is
 sampled independently (eq. 7a) with probability p_x · p_s (eq. 7b):
@@ -15,8 +16,20 @@ sampled independently (eq. 7a) with probability p_x · p_s (eq. 7b):
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+from mapping.config import SemmapConfig, TopologyConfig
+from mapping.filter.place_recognition import PlaceIndex, PlaceRecognizer
+from mapping.geometry import compose, inverse
+from mapping.trace import EdgesProposed, Trace
+
+if TYPE_CHECKING:
+    from mapping.filter.particle import Particle
+    from mapping.filter.shared_evidence import SharedEvidence
 
 FloatArray = NDArray[np.float64]
 
@@ -60,3 +73,150 @@ def sample_edges(
     draws = rng.random(len(order))
     chosen = [r for r, u in zip(order, draws) if u < probabilities[r]]
     return chosen[:max_edges]
+
+
+@dataclass(frozen=True)
+class EdgeRound:
+    """One proposal round from region R_i (eq. 7a): the edges sampled and what their scan matches start from.
+
+    ``excluded`` is the current region R_c left out of the round (-1 for none), ``mean_node`` R_i's mean node and
+    ``existing`` its neighbours, all as they were before the round (the merge test reads them too)."""
+
+    region: int
+    excluded: int
+    mean_node: int
+    existing: frozenset[int]
+    sampled: list[int]
+    ends: dict[int, tuple[int, int]]  # candidate R_j → (node of R_i, node of R_j) between which d is measured
+    windows: dict[int, tuple[float, float]]  # candidate R_j → correlative search half-width (m, deg)
+    guesses: dict[int, FloatArray]  # candidate R_j → estimate its match starts from, when not the particle's
+
+
+def proposes_from_current(p: Particle, region: int, config: TopologyConfig) -> bool:
+    """Beyond the paper: whether a region that keeps growing (a long corridor) proposes edges from itself now
+    (every ``current_proposals_every`` nodes), so loop closures do not wait for the next split."""
+    every = config.current_proposals_every
+    return every > 0 and len(p.topology.members[region]) % every == 0
+
+
+def search_window(rel_cov: FloatArray, config: TopologyConfig) -> tuple[float, float]:
+    """Correlative window (m, deg) for matching two mean nodes: 3 sigma of their relative pose, clipped."""
+    s_xy = 3.0 * float(np.sqrt(max(np.linalg.eigvalsh(rel_cov[:2, :2])[-1], 0.0)))
+    s_th = 3.0 * float(np.degrees(np.sqrt(max(rel_cov[2, 2], 0.0))))
+    return (
+        float(np.clip(s_xy, config.search_xy_min, config.search_xy_max)),
+        float(np.clip(s_th, config.search_theta_min_deg, config.search_theta_max_deg)),
+    )
+
+
+def summed_cov(p: Particle, a: int, b: int) -> FloatArray:
+    """Σ_a + Σ_b of the two nodes' map-frame marginals: an over-estimate of their relative uncertainty
+    that also covers odometry more wrong than its noise model (registered edges are over-confident)."""
+    return p.poses.marginal_covariance(a, frame="world") + p.poses.marginal_covariance(b, frame="world")
+
+
+def anchor_node(p: Particle, rj: int, mi: int, config: TopologyConfig) -> int:
+    """R_j's end of a proposed edge from R_i (mean node ``mi``): R_j's mean node (the paper, eq. 8-9), or
+    with ``edge_distance = "nearest_node"`` R_j's node nearest to ``mi`` (a revisit covers part of a
+    long region, whose mean node may lie far from it)."""
+    members = p.topology.members[rj]
+    if config.edge_distance == "mean_nodes":
+        return p.topology.mean_node(rj, p.est)
+    d = ((p.est[members, :2] - p.est[mi, :2]) ** 2).sum(axis=1)
+    return members[int(np.argmin(d))]
+
+
+def edge_ends(p: Particle, ri: int, rj: int, mi: int, config: TopologyConfig) -> tuple[int, int]:
+    """The nodes of R_i and R_j between which eq. 8-9 measure the distance: ``mi`` and R_j's anchor
+    (:func:`anchor_node`), or with ``edge_distance = "nearest_pair"`` the two regions' closest nodes
+    (a revisit may touch an earlier region far from both regions' centres)."""
+    if config.edge_distance != "nearest_pair":
+        return mi, anchor_node(p, rj, mi, config)
+    a, b = p.topology.members[ri], p.topology.members[rj]
+    d = ((p.est[a, None, :2] - p.est[None, b, :2]) ** 2).sum(axis=2)
+    i, j = np.unravel_index(int(np.argmin(d)), d.shape)
+    return a[int(i)], b[int(j)]
+
+
+class EdgeProposals:
+    """Samples a round of region edges from R_i (eq. 7a) for one particle; holds the tour's place index
+    (``topology.place_recognition``, built on first use), which every particle shares."""
+
+    def __init__(self, config: SemmapConfig, evidence: SharedEvidence, trace: Trace) -> None:
+        self.config = config
+        self.evidence = evidence
+        self.trace = trace
+        self._places: PlaceRecognizer | None = None
+
+    def propose(
+        self, p: Particle, ri: int, *, rng: np.random.Generator, exclude_current: bool, merge: bool, at_finish: bool
+    ) -> EdgeRound:
+        """Candidates R_j (not R_i, not the current region unless ``exclude_current`` is off, not already
+        adjacent, within ``edge_radius``) with their p_x · p_s; every draw of eq. 7a, of which the most probable
+        ``max_edge_proposals`` are sampled. ``merge`` and ``at_finish`` are recorded in the trace."""
+        cfg = self.config.topology
+        topo = p.topology
+        rc = topo.current_region if exclude_current else -1
+        mi = topo.mean_node(ri, p.est)
+        existing = topo.neighbours(ri)
+        labels_i = p.semantics.label_distribution(ri)
+        probs: dict[int, float] = {}
+        windows: dict[int, tuple[float, float]] = {}
+        ends: dict[int, tuple[int, int]] = {}
+        for rj in topo.regions():
+            if rj in (ri, rc) or rj in existing:
+                continue
+            ni, nj = edge_ends(p, ri, rj, mi, cfg)
+            if np.hypot(*(p.est[ni, :2] - p.est[nj, :2])) <= cfg.edge_radius:
+                ends[rj] = (ni, nj)
+        covs = p.poses.relative_covariances(list(ends.values()))  # one joint marginal for all candidates
+        for (rj, (ni, nj)), rel_cov in zip(ends.items(), covs):
+            px = spatial_prior(p.est[ni], p.est[nj], rel_cov[:2, :2], gamma=cfg.gamma)
+            ps = semantic_prior(labels_i, p.semantics.label_distribution(rj))
+            ps = cfg.semantic_prior_floor + (1.0 - cfg.semantic_prior_floor) * ps
+            probs[rj] = px * ps
+            windows[rj] = search_window(rel_cov if cfg.window_covariance == "relative" else summed_cov(p, ni, nj), cfg)
+        guesses: dict[int, FloatArray] = {}  # a candidate's estimate moved to its appearance match (place_recognition)
+        if cfg.place_recognition:  # appearance overrides the spatial guess, which is what drift makes wrong
+            for rj, (ni, nj, moved) in self._place_candidates(p, ri, skip={ri, rc, *existing}).items():
+                ends[rj], probs[rj], guesses[rj] = (ni, nj), max(probs.get(rj, 0.0), cfg.place_prior), moved
+                windows[rj] = (cfg.search_xy_max, cfg.search_theta_min_deg)
+        # Every draw of eq. 7a, then the most probable max_edge_proposals of them (what sample_edges keeps).
+        drawn = sample_edges(probs, rng=rng, max_edges=len(probs))
+        sampled = drawn[: cfg.max_edge_proposals]
+        if self.trace:
+            self.trace.emit(EdgesProposed(
+                particle=p.id, region=ri, excluded=rc,
+                candidates=tuple(sorted(probs.items(), key=lambda kv: (-kv[1], kv[0]))), drawn=tuple(drawn),
+                sampled=tuple(sampled), merge=merge, at_finish=at_finish,
+            ))  # fmt: skip
+        return EdgeRound(ri, rc, mi, frozenset(existing), sampled, ends, windows, guesses)
+
+    def _place_candidates(self, p: Particle, ri: int, *, skip: set[int]) -> dict[int, tuple[int, int, FloatArray]]:
+        """Beyond the paper: regions proposed by appearance (:mod:`mapping.filter.place_recognition`), at any
+        distance. For each region some node of R_i looks like (the best-matching pair first, at most
+        ``max_edge_proposals``): the pair of nodes and the particle's estimate with R_i moved rigidly onto the match
+        (R_i's node on the other's position, turned by the descriptor's heading), from which the scan match starts."""
+        cfg = self.config.topology
+        places = self._places
+        if places is None:
+            places = self._places = PlaceRecognizer(
+                PlaceIndex(), cfg.place_max_distance, cfg.place_min_separation, cfg.place_candidates
+            )  # fmt: skip
+        nodes = self.evidence.nodes
+        relatives = [self.evidence.odometry_edge(k)[0] for k in range(len(nodes))]
+        places.catch_up(relatives, [n.points for n in nodes])
+        members = p.topology.members[ri]
+        best: dict[int, tuple[float, int, int, float]] = {}
+        for n in members:
+            for m in places.matches(n):
+                rj = p.topology.region_of[m.node]
+                if rj not in skip and (rj not in best or m.distance < best[rj][0]):
+                    best[rj] = (m.distance, n, m.node, m.yaw)
+        out: dict[int, tuple[int, int, FloatArray]] = {}
+        for rj, (_, ni, nj, yaw) in sorted(best.items(), key=lambda kv: (kv[1][0], kv[0]))[: cfg.max_edge_proposals]:
+            move = compose(compose(p.est[nj], np.array([0.0, 0.0, yaw])), inverse(p.est[ni]))
+            moved = p.est.copy()
+            moved[members] = compose(move, p.est[members])
+            out[rj] = (ni, nj, moved)
+        return out

@@ -93,7 +93,7 @@ def judge(res: ScanMatchResult, reference: ReferenceScan, probe: FloatArray, v: 
     ICP can slide along its axis, so it may also run out of iterations) still proves that the regions are the
     same place, which is what a region edge asserts; with ``accept_degenerate`` it is accepted and its weak
     direction returned, so that the pose-graph constraint can leave that direction free
-    (:meth:`mapping.semantic_graph.SemanticGraphMapper._edge_information`).
+    (:func:`mapping.filter.closures.edge_information`).
     """
     q = transform_points(res.pose, probe)
     d, _ = reference.tree.query(q, distance_upper_bound=COVER_DISTANCE)

@@ -42,7 +42,7 @@ class Particle:
         """An independent deep copy (iSAM2 through its copy constructor; ``copy.deepcopy`` cannot copy it).
 
         With ``share_poses`` the copy holds the parent's very :class:`PoseGraph` object: the mapper then treats it
-        as copy on write (:meth:`SemanticGraphMapper._own_poses` before any change only one of them makes).
+        as copy on write (:func:`mapping.filter.closures.own_poses` before any change only one of them makes).
         """
         return Particle(
             id=new_id,

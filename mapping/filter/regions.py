@@ -1,4 +1,5 @@
-"""Spectral bisection of a region and the probability of accepting it (ICRA 2014 §IV-A.1, eq. 6).
+"""Step 1a of Algorithm 1, region allocation: spectral bisection of the current region and the probability of
+accepting it (ICRA 2014 §IV-A.1, eq. 6).
 
 The normalised cut of Shi & Malik (2000), as used by Blanco et al. (2006) on laser-overlap
 similarities: for a partition ``(A, B)`` of the nodes,
@@ -18,10 +19,18 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import eigh
+
+from mapping.config import SemmapConfig, TopologyConfig
+from mapping.trace import BisectionProposed, Trace
+
+if TYPE_CHECKING:
+    from mapping.filter.particle import Particle
+    from mapping.filter.shared_evidence import SharedEvidence
 
 FloatArray = NDArray[np.float64]
 
@@ -135,3 +144,44 @@ def bisection_probability(ncut: float, *, alpha: float) -> float:
     if math.isinf(ncut):
         return 0.0
     return 1.0 / (1.0 + alpha * ncut**3)
+
+
+def bisect_region(
+    p: Particle, region: int, *, config: SemmapConfig, evidence: SharedEvidence, rng: np.random.Generator, trace: Trace
+) -> int | None:
+    """Split ``region`` with probability 1/(1+α Nc³); the part without the new node becomes R_i (returned, or
+    None when the region stays whole)."""
+    members = p.topology.members[region]
+    min_side = config.topology.min_region_nodes
+    if len(members) < 2 * min_side:
+        return None
+    nodes = tuple(members)  # before the split changes ``members``
+    cut = evidence.bisection(nodes, p.est)
+    moved = [n for n, side in zip(nodes, cut.labels) if not side]
+    prob = bisection_probability(cut.ncut, alpha=config.bisection.alpha)
+    outcome: Literal["accepted", "rejected", "small_side"]
+    if len(moved) < min_side or len(nodes) - len(moved) < min_side:
+        outcome = "small_side"
+    else:
+        outcome = "rejected" if rng.random() >= prob else "accepted"
+    created = None
+    if outcome == "accepted":
+        created = p.topology.split(region, moved)
+        p.semantics.split(region, created, moved)
+    if trace:
+        trace.emit(BisectionProposed(
+            particle=p.id, region=region, members=nodes, moved=tuple(moved), ncut=float(cut.ncut),
+            probability=float(prob), outcome=outcome, created=created,
+        ))  # fmt: skip
+    return created
+
+
+def fixed_region(p: Particle, k: int, config: TopologyConfig) -> int | None:
+    """The old framework's allocation (``baseline = "fixed"``): a new sequential region every
+    ``baseline_region_nodes`` nodes; None for the current region."""
+    if k == 0:
+        return None
+    if config.baseline == "fixed" and len(p.topology.members[p.topology.current_region]) >= config.baseline_region_nodes:
+        return p.topology.new_region()
+    return None
+

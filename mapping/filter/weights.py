@@ -1,4 +1,5 @@
-"""Particle weights and resampling (ICRA 2014 §IV-D, done as in Walter et al. 2013).
+"""Step 4 of Algorithm 1, particle weights, and the resampling after the loop (ICRA 2014 §IV-D, done as in Walter
+et al. 2013).
 
 The weight update multiplies by the likelihood of the new scan z_t under the particle's map:
 the endpoint ("likelihood field") model of Thrun et al. — each beam endpoint, placed at the
@@ -12,12 +13,19 @@ unmapped place, so "no earlier scan nearby" is neutral rather than the best poss
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
-from mapping.config import WeightConfig
+from mapping.config import ParticleConfig, WeightConfig
 from mapping.geometry import transform_points
+from mapping.trace import ParticleWeighted, Resampled, Trace
+
+if TYPE_CHECKING:
+    from mapping.filter.particle import Particle
+    from mapping.filter.shared_evidence import SharedEvidence
 
 FloatArray = NDArray[np.float64]
 
@@ -80,3 +88,46 @@ def systematic_resample(weights: ArrayLike, *, rng: np.random.Generator) -> NDAr
     cumulative = np.cumsum(w)
     cumulative[-1] = 1.0
     return np.searchsorted(cumulative, positions, side="right").astype(np.int64).clip(0, n - 1)
+
+
+def reweigh(p: Particle, k: int, *, evidence: SharedEvidence, trace: Trace) -> None:
+    """Step 4: multiply ``p``'s weight by the likelihood of node ``k``'s scan under its map (log domain); the
+    increment also adds to ``p.cumulative``, which picks the maximum-likelihood particle."""
+    ll = evidence.scan_log_likelihood(k, p.est)
+    p.log_weight += ll
+    p.cumulative += ll
+    if trace:
+        trace.emit(ParticleWeighted(particle=p.id, node=k, log_likelihood=float(ll)))
+
+
+def normalise_and_resample(
+    particles: list[Particle], *, config: ParticleConfig, rng: np.random.Generator, trace: Trace
+) -> tuple[list[Particle] | None, float]:
+    """Normalise the weights; resample (systematic) when the effective sample size falls below
+    ``resample_ess_fraction`` of the count. Returns the new particles (None when not resampled: the weights are
+    then normalised in place) and the effective sample size before resampling.
+
+    A particle drawn once carries on as itself, each further draw is a copy (holding its parent's pose graph with
+    ``share_pose_graphs``, copy on write: :func:`mapping.filter.closures.own_poses`); each slot's particle takes the
+    slot's id and the weight 1/n."""
+    w = normalise_log_weights([p.log_weight for p in particles])
+    ess = effective_sample_size(w)
+    n = len(particles)
+    if ess >= config.resample_ess_fraction * n:
+        lw = np.log(w)
+        for p, v in zip(particles, lw):
+            p.log_weight = float(v)
+        return None, ess
+    picks = systematic_resample(w, rng=rng)
+    if trace:
+        trace.emit(Resampled(parents=tuple(picks.tolist()), ess=float(ess)))
+    used: set[int] = set()
+    new: list[Particle] = []
+    for slot, i in enumerate(picks.tolist()):
+        src = particles[i]
+        child = src.copy(new_id=slot, share_poses=config.share_pose_graphs) if i in used else src
+        used.add(i)
+        child.id = slot
+        child.log_weight = -np.log(n)
+        new.append(child)
+    return new, ess

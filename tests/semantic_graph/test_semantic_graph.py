@@ -9,8 +9,9 @@ import pytest
 from two_room_world import drive, two_rooms
 
 from mapping.config import BisectionConfig, ParticleConfig, SemmapConfig, TopologyConfig
-from mapping.map_export import semantic_map, trajectory
+from mapping.filter.closures import own_poses
 from mapping.filter.weights import normalise_log_weights
+from mapping.map_export import semantic_map, trajectory
 from mapping.semantic_graph import SemanticGraphMapper
 
 DIGEST = "sha256:" + "0" * 64
@@ -148,19 +149,20 @@ def test_weights_from_log_weights() -> None:
 
 
 def test_region_edge_information_is_in_the_factor_frame_and_frees_a_degenerate_direction() -> None:
+    from mapping.filter.closures import edge_information
     from mapping.filter.scan_matching import ScanMatchResult
     from mapping.filter.shared_evidence import RegionMatch
 
-    mapper = SemanticGraphMapper(SemmapConfig())
+    topology = SemmapConfig().topology
     info = np.diag([1e6, 1e2, 1e5])  # ICP: x (reference frame) well fixed, y weakly
     pose = np.array([1.0, 2.0, np.pi / 2])
     res = ScanMatchResult(pose=pose, converged=True, fitness=1.0, rmse=0.01, iterations=5, information=info)
     empty = np.zeros((0, 2))
-    strong = mapper._edge_information(RegionMatch(0, 1, res, empty, empty))
+    strong = edge_information(RegionMatch(0, 1, res, empty, empty), topology)
     # ICP covariance plus the 0.1 m floor, rotated by the relative heading (90°): the reference x is the
     # factor's -y, so y is now the stiff axis.
     assert np.allclose(np.diag(strong)[:2], [1 / (0.01 + 1e-2), 1 / (0.01 + 1e-6)], rtol=1e-6)
-    weak = mapper._edge_information(RegionMatch(0, 1, res, empty, empty, weak_direction=np.array([0.0, 1.0])))
+    weak = edge_information(RegionMatch(0, 1, res, empty, empty, weak_direction=np.array([0.0, 1.0])), topology)
     cov = np.linalg.inv(weak)
     assert np.sqrt(cov[0, 0]) > 1.5  # the free direction gets about degenerate_sigma (2 m)
     assert np.sqrt(cov[1, 1]) < 0.2  # the constrained one keeps the floor
@@ -247,7 +249,7 @@ def test_a_particle_adding_a_constraint_to_a_shared_graph_takes_its_own_copy(rev
     mapper.particles.append(child)
     try:
         before = len(parent.poses.factors)
-        mapper._own_poses(child)
+        own_poses(child, mapper.particles)
         assert child.poses is not parent.poses
         child.poses.add_constraint(0, len(mapper.nodes) - 1, np.array([5.0, 5.0, 1.0]), sigmas=np.array([0.01] * 3))
         child.poses.update()

@@ -1,0 +1,185 @@
+"""Step 1b of Algorithm 1, its second part: a sampled region edge is kept when the two regions' scans match
+(ICRA 2014 §IV-A.2), as a constraint of the particle's pose graph; then the metric update (step 2) and, beyond
+the paper and opt-in, the consistency checks that take a wrong closure back out.
+
+* The scan match: R_i's cloud against R_j's (:meth:`~mapping.filter.shared_evidence.SharedEvidence.match_regions_many`,
+  one batch per round, the verdict of :func:`mapping.filter.match_workers.judge`); a converged match becomes a
+  between-factor with :func:`edge_information`.
+* ``topology.closure_chi2``: the just-added closures the re-solved graph disagrees with leave it (:func:`consistent`).
+* ``topology.closure_pcm_chi2``: pairwise consistency over all of the particle's closures
+  (:mod:`mapping.filter.closure_verification`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Literal, NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mapping.config import SemmapConfig, TopologyConfig
+from mapping.filter.closure_verification import Closure, ClosureVerifier, OdometryChain
+from mapping.filter.edges import EdgeRound
+from mapping.filter.metric import update_after_closures
+from mapping.filter.particle import Particle
+from mapping.filter.shared_evidence import MatchRequest, RegionMatch, SharedEvidence
+from mapping.trace import EdgesAccepted, MatchChecked, Trace
+
+FloatArray = NDArray[np.float64]
+
+
+class AcceptedEdge(NamedTuple):
+    """A proposed edge R_i–R_j whose scan match converged: its match and the nodes its distance was measured at."""
+
+    region: int
+    match: RegionMatch
+    node_i: int
+    node_j: int
+
+
+def edge_information(match: RegionMatch, config: TopologyConfig) -> FloatArray:
+    """Information of a region-edge constraint: ICP's (optimistic: it ignores correspondence errors) plus a
+    covariance floor, so one wrong match among many cannot pin the graph (the Huber kernel does the rest)."""
+    floor = np.diag([config.edge_sigma_xy**2, config.edge_sigma_xy**2, config.edge_sigma_theta**2])
+    info = match.result.information
+    if match.weak_direction is not None:
+        # Degenerate match (a corridor): no information along its weak direction, a wide sigma there instead.
+        e = np.zeros(3)
+        e[:2] = match.weak_direction
+        proj = np.eye(3) - np.outer(e, e)
+        info = proj @ info @ proj
+        floor = floor + config.degenerate_sigma**2 * np.outer(e, e)
+    cov = np.linalg.pinv(info) + floor
+    # ICP's (x, y) are the match translation in the reference frame; gtsam's BetweenFactor error is in
+    # the frame of the relative pose itself: rotate by its heading.
+    c, s = np.cos(match.result.pose[2]), np.sin(match.result.pose[2])
+    to_body = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+    return np.linalg.inv(to_body @ cov @ to_body.T)
+
+
+def own_poses(p: Particle, particles: Sequence[Particle]) -> None:
+    """Copy on write: before ``p`` changes a pose graph other particles share, it takes its own copy.
+
+    Resampling leaves duplicates holding their parent's graph (``ParticleConfig.share_pose_graphs``). While
+    they add the same odometry nodes the graph is advanced once per step for all of them
+    (:func:`mapping.filter.proposal.add_node`); a constraint only one of them accepted is where their graphs part.
+    The result is the same as copying at resampling — the same factors in the same order — at a fraction of the
+    iSAM2 updates and copies.
+    """
+    if any(q is not p and q.poses is p.poses for q in particles):
+        p.poses = p.poses.copy()
+
+
+def emit_match(
+    trace: Trace, p: Particle, ri: int, rj: int, proposal: Literal["edge", "adjacent"], match: RegionMatch
+) -> None:
+    r = match.result
+    trace.emit(MatchChecked(particle=p.id, region=ri, other=rj, proposal=proposal,
+                            converged=bool(r.converged), reason=r.reason, fitness=float(r.fitness)))
+
+
+def consistent(p: Particle, accepted: list[AcceptedEdge], threshold: float) -> list[AcceptedEdge]:
+    """Beyond the paper: drop the just-added closures that the re-solved graph disagrees with (squared
+    Mahalanobis error above ``threshold``, without the robust kernel), worst first, re-solving after each, so
+    one wrong match cannot bend the map (a consistency test in the spirit of switchable constraints).
+    ``accepted`` are in the order their constraints were added: the pose graph's last records."""
+    kept = list(accepted)
+    while kept:
+        first = len(p.poses.factors) - len(kept)
+        chi = [p.poses.chi2(first + i) for i in range(len(kept))]
+        worst = int(np.argmax(chi))
+        if chi[worst] <= threshold:
+            break
+        p.poses.remove(first + worst)
+        del kept[worst]
+        update_after_closures(p)
+    return kept
+
+
+class ClosureCheck:
+    """Verifies a round of sampled edges by scan matching and keeps the consistent ones; holds the closure
+    verifier's odometry chain (``topology.closure_pcm_chi2``, built on first use), which every particle shares."""
+
+    def __init__(self, config: SemmapConfig, evidence: SharedEvidence, trace: Trace) -> None:
+        self.config = config
+        self.evidence = evidence
+        self.trace = trace
+        self._verifier: ClosureVerifier | None = None
+
+    def verify(self, p: Particle, rnd: EdgeRound, particles: Sequence[Particle]) -> list[AcceptedEdge]:
+        """Scan-match each sampled edge of ``rnd``; a converged one becomes a pose-graph constraint (``p`` first
+        takes its own graph if it shares it with one of ``particles``). Then the metric update (step 2) and the
+        consistency checks; the kept edges join the topology and are returned in the order they were added."""
+        cfg = self.config.topology
+        ri = rnd.region
+        topo = p.topology
+        # The round's matches all start from the estimate before any constraint: one batch (match_workers).
+        matches = self.evidence.match_regions_many([
+            MatchRequest(
+                topo.members[ri], topo.members[rj], rnd.guesses.get(rj, p.est), rnd.windows[rj],
+                ref_anchor=rnd.ends[rj][1], cur_anchor=rnd.ends[rj][0] if cfg.edge_distance == "nearest_pair" else None,
+            )
+            for rj in rnd.sampled
+        ])
+        accepted: list[AcceptedEdge] = []
+        for rj, match in zip(rnd.sampled, matches):
+            p.edges_tried += 1
+            ni, nj = rnd.ends[rj]
+            if self.trace:
+                emit_match(self.trace, p, ri, rj, "edge", match)
+            if not match.result.converged:
+                continue
+            own_poses(p, particles)
+            p.poses.add_constraint(match.ref_node, match.cur_node, match.result.pose, information=edge_information(match, cfg))
+            accepted.append(AcceptedEdge(rj, match, ni, nj))
+        verified = [a.region for a in accepted]
+        if accepted:
+            # 2. Metric update after loop closures: a few extra iSAM2 relinearisations.
+            update_after_closures(p)
+            if cfg.closure_chi2 is not None:
+                accepted = consistent(p, accepted, cfg.closure_chi2)
+            if cfg.closure_pcm_chi2 is not None:
+                accepted = self._verify_closures(p, accepted, cfg.closure_pcm_chi2)
+        for a in accepted:
+            topo.accept_edge(ri, a.region)
+            p.edges_accepted += 1
+        if self.trace:
+            kept = tuple(a.region for a in accepted)
+            self.trace.emit(EdgesAccepted(particle=p.id, region=ri, accepted=kept,
+                                          inconsistent=tuple(rj for rj in verified if rj not in kept)))
+        return accepted
+
+    def _verify_closures(self, p: Particle, accepted: list[AcceptedEdge], threshold: float) -> list[AcceptedEdge]:
+        """Beyond the paper: pairwise consistency maximisation (:mod:`mapping.filter.closure_verification`) over all
+        of ``p``'s region-edge constraints. Refuted ones leave the pose graph; an old one also takes its region edge
+        with it unless a kept closure joins the same two regions (a merge it caused stays: left to do). Each
+        refuted closure costs the particle ``closure_refuted_log_weight``. Returns the kept part of ``accepted``
+        (the pose graph's last constraints)."""
+        verifier = self._verifier
+        if verifier is None or verifier.threshold != threshold:
+            scale = self.config.topology.closure_odometry_sigma_scale
+            chain = OdometryChain(config=self.config.pose_graph, sigma_scale=scale)
+            verifier = self._verifier = ClosureVerifier(threshold, chain)
+        while len(verifier.chain) < len(self.evidence.nodes):
+            verifier.chain.append(self.evidence.odometry_edge(len(verifier.chain))[0])
+        positions = [i for i, r in enumerate(p.poses.factors) if r.kind == "constraint"]
+        records = [p.poses.factors[i] for i in positions]
+        bad = verifier.refuted([Closure(*r.keys, r.measurement, np.linalg.inv(r.information)) for r in records])
+        if not bad:
+            return accepted
+        first_new = len(p.poses.factors) - len(accepted)
+        region = p.topology.region_of
+        kept_pairs = {frozenset((region[r.keys[0]], region[r.keys[1]])) for i, r in enumerate(records) if i not in bad}
+        for i in reversed(bad):
+            a, b = records[i].keys
+            if positions[i] < first_new and frozenset((region[a], region[b])) not in kept_pairs:
+                p.topology.accepted.discard((min(region[a], region[b]), max(region[a], region[b])))
+            p.poses.remove(positions[i])
+        update_after_closures(p)
+        penalty = self.config.topology.closure_refuted_log_weight * len(bad)
+        p.log_weight += penalty
+        p.cumulative += penalty
+        p.closures_refuted += len(bad)
+        new_bad = {positions[i] - first_new for i in bad if positions[i] >= first_new}
+        return [c for k, c in enumerate(accepted) if k not in new_bad]

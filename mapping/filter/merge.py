@@ -1,0 +1,101 @@
+"""Step 1c of Algorithm 1: merge newly connected regions (ICRA 2014 §IV-A.3).
+
+"...whether it is possible to merge with each region to which it is connected": R_i is merge-tested against the
+regions just connected to it by an accepted edge (:mod:`mapping.filter.closures`) and, with
+``topology.merge_adjacent_overlap``, against the regions already adjacent to it that look alike by the bisection's
+own similarity. A test passes when a share of the smaller region's laser points lies near the larger's after the
+scan match (:meth:`~mapping.filter.shared_evidence.SharedEvidence.explains`); every region that passes joins one
+region (the best-fitting keeps its id), so a revisit spanning two earlier regions of one place unites them.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+
+from mapping.config import SemmapConfig
+from mapping.filter.closures import AcceptedEdge, emit_match
+from mapping.filter.edges import EdgeRound, anchor_node, search_window, summed_cov
+from mapping.filter.particle import Particle
+from mapping.filter.shared_evidence import MatchRequest, RegionMatch, SharedEvidence
+from mapping.trace import RegionsMerged, Trace
+
+
+def similar(
+    p: Particle, a: list[int], b: list[int], ma: int, mb: int, *, config: SemmapConfig, evidence: SharedEvidence,
+    threshold: float | None = None,
+) -> bool:
+    """Whether two regions are one place by the bisection's own similarity: the mean similarity of their
+    nodes (up to ``region_scan_nodes`` of each, nearest to ``ma``/``mb``) reaches ``threshold`` (default
+    ``merge_adjacent_similarity``)."""
+    k = config.topology.region_scan_nodes
+
+    def nearest(nodes: list[int], centre: int) -> list[int]:
+        d = ((p.est[nodes, :2] - p.est[centre, :2]) ** 2).sum(axis=1)
+        return [nodes[int(i)] for i in np.argsort(d, kind="stable")[:k]]
+
+    na, nb = nearest(a, ma), nearest(b, mb)
+    sim = np.mean([evidence.overlap(i, j, p.est) for i in na for j in nb])
+    return bool(sim >= (config.topology.merge_adjacent_similarity if threshold is None else threshold))
+
+
+class RegionMerge:
+    """Merges R_i, after its proposal round, into the regions whose laser points explain it."""
+
+    def __init__(self, config: SemmapConfig, evidence: SharedEvidence, trace: Trace) -> None:
+        self.config = config
+        self.evidence = evidence
+        self.trace = trace
+
+    def merge(self, p: Particle, rnd: EdgeRound, accepted: list[AcceptedEdge]) -> None:
+        """Merge R_i (``rnd.region``) into the regions just connected by an ``accepted`` edge and (with
+        ``merge_adjacent_overlap``) the neighbours it had before the round that look alike."""
+        cfg = self.config.topology
+        topo = p.topology
+        ri, mi = rnd.region, rnd.mean_node
+        # Regions already connected to R_i (through consecutive nodes) are merge-tested too when
+        # ``merge_adjacent_overlap`` is set (eq. 7a proposes only new edges, but §IV-A.3 tests "each region to
+        # which it is connected"): a revisit that starts right where the old visit's region ended is adjacent to
+        # it. Neighbouring rooms also see into each other through their door, so these merges need a stricter
+        # share of explained points than a revisit found by a proposed edge.
+        adjacent: list[tuple[int, RegionMatch]] = []
+        if cfg.merge_adjacent_overlap is not None:
+            gated: list[tuple[int, MatchRequest]] = []
+            for rj in sorted(rnd.existing - {rnd.excluded}):
+                mj = anchor_node(p, rj, mi, cfg)
+                # The similarity gate reads cached overlaps; the region match is a correlative search: gate first.
+                if not self._similar(p, topo.members[ri], topo.members[rj], mi, mj):
+                    continue
+                window = search_window(summed_cov(p, mi, mj), cfg)
+                gated.append((rj, MatchRequest(topo.members[ri], topo.members[rj], p.est, window, ref_anchor=mj)))
+            found = self.evidence.match_regions_many([req for _, req in gated])
+            if self.trace:
+                for (rj, _), match in zip(gated, found):
+                    emit_match(self.trace, p, ri, rj, "adjacent", match)
+            adjacent = [(rj, match) for (rj, _), match in zip(gated, found) if match.result.converged]
+        size_i = len(topo.members[ri])
+        target: int | None = None
+        gate = cfg.merge_edge_similarity
+        tests: list[tuple[int, RegionMatch, float | None, Literal["accepted_edge", "adjacent"]]] = [
+            (rj, m, cfg.merge_overlap, "accepted_edge")
+            for rj, m, ni, nj in accepted
+            if gate is None or self._similar(p, topo.members[ri], topo.members[rj], ni, nj, threshold=gate)
+        ]
+        tests += [(rj, m, cfg.merge_adjacent_overlap, "adjacent") for rj, m in adjacent]
+        for rj, match, share, test in sorted(tests, key=lambda a: -a[1].result.fitness):
+            if not self.evidence.explains(match, size_i, len(topo.members[rj]), share=share):
+                continue
+            if target is None:
+                keep, absorb = rj, ri
+                target = rj
+            else:
+                keep, absorb = target, rj
+            topo.merge(keep, absorb)
+            p.semantics.merge(keep, absorb)
+            p.merges += 1
+            if self.trace:
+                self.trace.emit(RegionsMerged(particle=p.id, keep=keep, absorb=absorb, test=test))
+
+    def _similar(self, p: Particle, a: list[int], b: list[int], ma: int, mb: int, *, threshold: float | None = None) -> bool:
+        return similar(p, a, b, ma, mb, config=self.config, evidence=self.evidence, threshold=threshold)

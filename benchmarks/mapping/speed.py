@@ -57,8 +57,8 @@ def _peak_rss_mb(pid: int) -> float:
 def run_child(
     particles: int, nodes: int, relinearize_threshold: float | None = None, match_workers: int | None = None
 ) -> dict[str, object]:
-    from mapping import match_workers as mw
     from mapping.config import ParticleConfig, PoseGraphConfig, SemmapConfig, TopologyConfig
+    from mapping.filter import match_workers as mw
     from mapping.semantic_graph import SemanticGraphMapper
 
     tour = make_tour(nodes)

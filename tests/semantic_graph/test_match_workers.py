@@ -150,7 +150,7 @@ def _alive(pid: int) -> bool:
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 def test_a_worker_ends_with_its_parent_even_after_kill_9() -> None:
     script = (
-        "from mapping import match_workers; w = match_workers._workers(1)[0]; "
+        "from mapping.filter import match_workers; w = match_workers._workers(1)[0]; "
         "print(w.proc.pid, flush=True); import time; time.sleep(120)"
     )
     parent = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)

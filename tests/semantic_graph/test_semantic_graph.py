@@ -179,6 +179,7 @@ def test_current_region_proposals_add_edge_attempts(revisit_run) -> None:
 def test_nearest_pair_edge_ends_are_the_two_regions_closest_nodes() -> None:
     from types import SimpleNamespace
 
+    from mapping.filter.edges import edge_ends
     from mapping.filter.topology import Topology
 
     topo = Topology()
@@ -187,12 +188,12 @@ def test_nearest_pair_edge_ends_are_the_two_regions_closest_nodes() -> None:
     # Region 0: nodes 0-3 along y = 0; region 1: nodes 4-7 coming back along y = 0.5, ending near node 0.
     est = np.array([[x, 0.0, 0.0] for x in (0, 1, 2, 3)] + [[x, 0.5, np.pi] for x in (6, 4, 2.7, 0.2)])
     p = SimpleNamespace(topology=topo, est=est)
-    mean = SemanticGraphMapper(SemmapConfig(topology=TopologyConfig(edge_distance="nearest_node")))
-    pair = SemanticGraphMapper(SemmapConfig(topology=TopologyConfig(edge_distance="nearest_pair")))
+    mean = TopologyConfig(edge_distance="nearest_node")
+    pair = TopologyConfig(edge_distance="nearest_pair")
     mi = topo.mean_node(1, est)  # node 5 or 6, the middle of region 1
-    assert pair._edge_ends(p, 1, 0, mi) == (7, 0)  # 0.54 m apart
+    assert edge_ends(p, 1, 0, mi, pair) == (7, 0)  # 0.54 m apart
     # nearest_node keeps R_i's mean node and takes R_j's node nearest to it.
-    ni, nj = mean._edge_ends(p, 1, 0, mi)
+    ni, nj = edge_ends(p, 1, 0, mi, mean)
     assert ni == mi and nj == int(np.argmin(np.hypot(*(est[:4, :2] - est[mi, :2]).T)))
 
 

@@ -12,9 +12,9 @@ from numpy.typing import NDArray
 
 import mapping
 from mapping.events import ScanEvent
+from mapping.filter.particle import Particle
 from mapping.geometry import compose
 from mapping.io.tum import Trajectory
-from mapping.filter.particle import Particle
 from mapping.semantic_graph import SemanticGraphMapper
 from mapping.semantic_map import MapNode, MapRegion, ParticleSummary, Provenance, SemanticMap
 
@@ -77,10 +77,10 @@ def trajectory(mapper: SemanticGraphMapper, particle: Particle | None = None) ->
     """A corrected pose for every scan: its node's optimised pose ⊕ the scan's registration to the node's scan.
 
     Where registration failed the odometry between node and scan is used instead (recorded in
-    ``mapper.evidence.scan_registered``). At a node's own scan the pose equals the node's pose.
+    ``mapper.evidence.store.scan_registered``). At a node's own scan the pose equals the node's pose.
     """
     p = particle or mapper.ml_particle()
-    ev = mapper.evidence
+    ev = mapper.evidence.store
     if not ev.scan_t:
         return Trajectory(t=np.zeros(0), poses=np.zeros((0, 3)))
     rel = ev.scan_relatives()

@@ -259,8 +259,8 @@ class SemanticGraphMapper:
                 # Beyond the paper: a region that keeps growing (a long corridor) also proposes edges from
                 # itself, so loop closures do not wait for the next split (TopologyConfig.current_proposals_every).
                 self._connect(p, region, merge=False, exclude_current=False)
-        # 2. The pose update happens as the node and each round's closures enter the graph (mapping/filter/metric.py);
-        # 3. the semantic layer follows every change of the topology and each observation as it arrives.
+        # 2. Update the poses: done as the node (1) and each round's closures (1b) entered the iSAM2 graph.
+        # 3. Update the semantic layer: it followed each change of the topology above (observations: push).
         # 4. Weight by the laser likelihood of the new scan.
         reweigh(p, k, evidence=self.evidence, trace=self.trace)
 

@@ -24,9 +24,9 @@ import numpy as np
 from benchmarks.data import data_root
 from benchmarks.provenance import write_results
 from mapping.config import PoseGraphConfig
-from mapping.io.g2o import G2OGraph, initial_from_odometry, read_g2o
 from mapping.filter.pose_graph import from_g2o
 from mapping.filter.pose_graph_objective import g2o_chi2, se_sync_objective
+from mapping.io.g2o import G2OGraph, initial_from_odometry, read_g2o
 
 REPO = Path(__file__).resolve().parents[2]
 

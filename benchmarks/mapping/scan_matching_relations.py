@@ -24,9 +24,9 @@ from benchmarks.data import data_root
 from benchmarks.provenance import write_results
 from mapping.config import ScanMatchConfig
 from mapping.events import OdometryEvent, ScanEvent
+from mapping.filter.scan_matching import match_scans, prepare_reference, scan_points
 from mapping.geometry import between, wrap_angle
 from mapping.io.carmen import read_carmen
-from mapping.filter.scan_matching import match_scans, prepare_reference, scan_points
 
 REPO = Path(__file__).resolve().parents[2]
 

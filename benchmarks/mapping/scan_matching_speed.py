@@ -21,11 +21,11 @@ import numpy as np
 
 from benchmarks.provenance import write_results
 from mapping.config import ScanMatchConfig
-from mapping.geometry import between, compose
 from mapping.filter.laser_overlap import NodeScan, overlap_row
 from mapping.filter.pose_graph import PoseGraph
 from mapping.filter.regions import bisect
 from mapping.filter.scan_matching import match_scans, prepare_reference
+from mapping.geometry import between, compose
 
 REPO = Path(__file__).resolve().parents[2]
 

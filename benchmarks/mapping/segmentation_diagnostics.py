@@ -30,7 +30,7 @@ connected by an edge accepted in that round) and whether it was the end-of-tour 
 
 Per room it also records: its visits (runs of consecutive nodes) and nodes per visit; the Nc of the cut
 {room nodes} vs {rest} of the ML region holding most of them at the end, with the similarity the mapper used
-(mapping/filter/shared_evidence.py ``overlap``: co-visibility by default, values cached when the mapper computed them,
+(mapping/filter/similarity.py ``overlap``: co-visibility by default, values cached when the mapper computed them,
 the pairs it never computed taken from the ML particle's final estimate; ``fresh_pairs`` counts them), eq. 6
 for it, and the spectral bisection's own choice on that region (Nc, room share of its sides); the best
 room-vs-rest Nc over the proposals whose region held most of the room's nodes then (at least two).
@@ -53,10 +53,10 @@ import numpy as np
 
 from benchmarks.language.common import observed_map, simulated_tour
 from mapping.config import SemmapConfig
-from mapping.io.truth import read_truth
 from mapping.filter.particle import Particle
-from mapping.pipeline import map_path
 from mapping.filter.regions import bisect, bisection_probability, ncut_value
+from mapping.io.truth import read_truth
+from mapping.pipeline import map_path
 from mapping.semantic_graph import SemanticGraphMapper
 from mapping.trace import BisectionProposed, EdgesProposed, MapperEvent, ProposalRoundDone, RegionsMerged, Resampled
 
@@ -146,17 +146,16 @@ def isolating_side(rec: dict, room: set[int]) -> str | None:
 
 
 def similarity(mapper: SemanticGraphMapper, members: list[int], est: np.ndarray) -> tuple[np.ndarray, int]:
-    """The bisection's similarity matrix of ``members`` as ``SharedEvidence.bisection`` builds it (cached values
+    """The bisection's similarity matrix of ``members`` as ``Similarity.bisection`` builds it (cached values
     where the mapper computed them; the others from ``est``) and how many pairs were not cached."""
-    ev = mapper.evidence
+    ev = mapper.evidence.similarity
     k = len(members)
     w = np.eye(k)
     fresh = 0
     for a in range(k):
         for b in range(a + 1, k):
             i, j = members[a], members[b]
-            key = (i, j) if i < j else (j, i)
-            fresh += key not in ev._overlap
+            fresh += not ev.cached(i, j)
             w[a, b] = w[b, a] = ev.overlap(i, j, est)
     return w, fresh
 

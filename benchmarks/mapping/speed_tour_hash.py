@@ -18,8 +18,8 @@ from collections import Counter
 import numpy as np
 
 from benchmarks.mapping.speed import make_tour
-from mapping.filter import match_workers
 from mapping.config import ParticleConfig, SemmapConfig
+from mapping.filter import match_workers
 from mapping.map_export import semantic_map
 from mapping.semantic_graph import SemanticGraphMapper
 from mapping.trace import EventLog

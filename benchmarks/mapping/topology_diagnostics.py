@@ -47,9 +47,9 @@ from benchmarks.provenance import read_results
 from mapping.evaluation.map_metrics import evaluate_map
 from mapping.evaluation.node_truth import truth_region_edges
 from mapping.evaluation.topology_metrics import close_pairs
+from mapping.filter.particle import Particle
 from mapping.io.truth import Truth
 from mapping.map_export import semantic_map
-from mapping.filter.particle import Particle
 from mapping.semantic_graph import SemanticGraphMapper
 from mapping.trace import BisectionProposed, EdgesProposed, MapperEvent, MatchChecked, ProposalRoundDone, Resampled
 

@@ -33,8 +33,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from mapping.config import PoseGraphConfig
-from mapping.geometry import between, compose, inverse
 from mapping.filter.pose_graph import odometry_sigmas
+from mapping.geometry import between, compose, inverse
 
 FloatArray = NDArray[np.float64]
 

@@ -2,7 +2,7 @@
 (ICRA 2014 §IV-A.2), as a constraint of the particle's pose graph; then the metric update (step 2) and, beyond
 the paper and opt-in, the consistency checks that take a wrong closure back out.
 
-* The scan match: R_i's cloud against R_j's (:meth:`~mapping.filter.shared_evidence.SharedEvidence.match_regions_many`,
+* The scan match: R_i's cloud against R_j's (:meth:`~mapping.filter.region_matching.RegionMatcher.match_regions_many`,
   one batch per round, the verdict of :func:`mapping.filter.match_workers.judge`); a converged match becomes a
   between-factor with :func:`edge_information`.
 * ``topology.closure_chi2``: the just-added closures the re-solved graph disagrees with leave it (:func:`consistent`).
@@ -23,7 +23,8 @@ from mapping.filter.closure_verification import Closure, ClosureVerifier, Odomet
 from mapping.filter.edges import EdgeRound
 from mapping.filter.metric import update_after_closures
 from mapping.filter.particle import Particle
-from mapping.filter.shared_evidence import MatchRequest, RegionMatch, SharedEvidence
+from mapping.filter.region_matching import MatchRequest, RegionMatch
+from mapping.filter.shared_evidence import SharedEvidence
 from mapping.trace import EdgesAccepted, MatchChecked, Trace
 
 FloatArray = NDArray[np.float64]
@@ -115,7 +116,7 @@ class ClosureCheck:
         ri = rnd.region
         topo = p.topology
         # The round's matches all start from the estimate before any constraint: one batch (match_workers).
-        matches = self.evidence.match_regions_many([
+        matches = self.evidence.matching.match_regions_many([
             MatchRequest(
                 topo.members[ri], topo.members[rj], rnd.guesses.get(rj, p.est), rnd.windows[rj],
                 ref_anchor=rnd.ends[rj][1], cur_anchor=rnd.ends[rj][0] if cfg.edge_distance == "nearest_pair" else None,
@@ -131,7 +132,8 @@ class ClosureCheck:
             if not match.result.converged:
                 continue
             own_poses(p, particles)
-            p.poses.add_constraint(match.ref_node, match.cur_node, match.result.pose, information=edge_information(match, cfg))
+            info = edge_information(match, cfg)
+            p.poses.add_constraint(match.ref_node, match.cur_node, match.result.pose, information=info)
             accepted.append(AcceptedEdge(rj, match, ni, nj))
         verified = [a.region for a in accepted]
         if accepted:
@@ -162,7 +164,7 @@ class ClosureCheck:
             chain = OdometryChain(config=self.config.pose_graph, sigma_scale=scale)
             verifier = self._verifier = ClosureVerifier(threshold, chain)
         while len(verifier.chain) < len(self.evidence.nodes):
-            verifier.chain.append(self.evidence.odometry_edge(len(verifier.chain))[0])
+            verifier.chain.append(self.evidence.store.odometry_edge(len(verifier.chain))[0])
         positions = [i for i, r in enumerate(p.poses.factors) if r.kind == "constraint"]
         records = [p.poses.factors[i] for i in positions]
         bad = verifier.refuted([Closure(*r.keys, r.measurement, np.linalg.inv(r.information)) for r in records])

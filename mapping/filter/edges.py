@@ -204,7 +204,7 @@ class EdgeProposals:
                 PlaceIndex(), cfg.place_max_distance, cfg.place_min_separation, cfg.place_candidates
             )  # fmt: skip
         nodes = self.evidence.nodes
-        relatives = [self.evidence.odometry_edge(k)[0] for k in range(len(nodes))]
+        relatives = [self.evidence.store.odometry_edge(k)[0] for k in range(len(nodes))]
         places.catch_up(relatives, [n.points for n in nodes])
         members = p.topology.members[ri]
         best: dict[int, tuple[float, int, int, float]] = {}

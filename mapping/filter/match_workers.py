@@ -4,7 +4,7 @@ The region matches a particle samples in one proposal round (Algorithm 1 step 1c
 particle's estimate before any of them is added to its pose graph, so they are independent jobs. A
 :class:`MatchJob` is a pure function of its inputs (two clouds, a guess, a configuration), so running jobs in
 another process changes nothing but the wall time; the caller keeps its match cache and inserts results in
-the order a single process would (:meth:`mapping.filter.shared_evidence.SharedEvidence.match_regions_many`), so a
+the order a single process would (:meth:`mapping.filter.region_matching.RegionMatcher.match_regions_many`), so a
 run is reproducible whatever the schedule.
 
 Workers: ``TopologyConfig.match_workers`` processes in all, the calling one included (``None``: one per
@@ -39,8 +39,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mapping.config import ScanMatchConfig
-from mapping.geometry import transform_points
 from mapping.filter.scan_matching import ReferenceScan, ScanMatchResult, match_scans, prepare_reference
+from mapping.geometry import transform_points
 
 FloatArray = NDArray[np.float64]
 COVER_DISTANCE = 1.0  # metres: a point this close to the other region's cloud lies over that region

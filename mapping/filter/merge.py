@@ -4,7 +4,7 @@
 regions just connected to it by an accepted edge (:mod:`mapping.filter.closures`) and, with
 ``topology.merge_adjacent_overlap``, against the regions already adjacent to it that look alike by the bisection's
 own similarity. A test passes when a share of the smaller region's laser points lies near the larger's after the
-scan match (:meth:`~mapping.filter.shared_evidence.SharedEvidence.explains`); every region that passes joins one
+scan match (:func:`explains`); every region that passes joins one
 region (the best-fitting keeps its id), so a revisit spanning two earlier regions of one place unites them.
 """
 
@@ -13,13 +13,31 @@ from __future__ import annotations
 from typing import Literal
 
 import numpy as np
+from scipy.spatial import cKDTree
 
-from mapping.config import SemmapConfig
+from mapping.config import SemmapConfig, TopologyConfig
 from mapping.filter.closures import AcceptedEdge, emit_match
 from mapping.filter.edges import EdgeRound, anchor_node, search_window, summed_cov
 from mapping.filter.particle import Particle
-from mapping.filter.shared_evidence import MatchRequest, RegionMatch, SharedEvidence
+from mapping.filter.region_matching import MatchRequest, RegionMatch
+from mapping.filter.shared_evidence import SharedEvidence
+from mapping.geometry import inverse, transform_points
 from mapping.trace import RegionsMerged, Trace
+
+
+def explains(match: RegionMatch, n_cur: int, n_ref: int, *, config: TopologyConfig, share: float | None = None) -> bool:
+    """The merge test: a ``share`` (default ``merge_overlap``) of the smaller region's points (``n_cur`` and
+    ``n_ref`` nodes) lies within ``merge_radius`` of the larger's after alignment by ``match``."""
+    if n_cur <= n_ref:
+        small = transform_points(match.result.pose, match.cur_cloud)
+        large = match.ref_cloud
+    else:
+        small = transform_points(inverse(match.result.pose), match.ref_cloud)
+        large = match.cur_cloud
+    if len(small) == 0 or len(large) == 0:
+        return False
+    d, _ = cKDTree(large).query(small, distance_upper_bound=config.merge_radius)
+    return float(np.isfinite(d).mean()) >= (config.merge_overlap if share is None else share)
 
 
 def similar(
@@ -36,7 +54,7 @@ def similar(
         return [nodes[int(i)] for i in np.argsort(d, kind="stable")[:k]]
 
     na, nb = nearest(a, ma), nearest(b, mb)
-    sim = np.mean([evidence.overlap(i, j, p.est) for i in na for j in nb])
+    sim = np.mean([evidence.similarity.overlap(i, j, p.est) for i in na for j in nb])
     return bool(sim >= (config.topology.merge_adjacent_similarity if threshold is None else threshold))
 
 
@@ -69,7 +87,7 @@ class RegionMerge:
                     continue
                 window = search_window(summed_cov(p, mi, mj), cfg)
                 gated.append((rj, MatchRequest(topo.members[ri], topo.members[rj], p.est, window, ref_anchor=mj)))
-            found = self.evidence.match_regions_many([req for _, req in gated])
+            found = self.evidence.matching.match_regions_many([req for _, req in gated])
             if self.trace:
                 for (rj, _), match in zip(gated, found):
                     emit_match(self.trace, p, ri, rj, "adjacent", match)
@@ -84,7 +102,7 @@ class RegionMerge:
         ]
         tests += [(rj, m, cfg.merge_adjacent_overlap, "adjacent") for rj, m in adjacent]
         for rj, match, share, test in sorted(tests, key=lambda a: -a[1].result.fitness):
-            if not self.evidence.explains(match, size_i, len(topo.members[rj]), share=share):
+            if not explains(match, size_i, len(topo.members[rj]), config=cfg, share=share):
                 continue
             if target is None:
                 keep, absorb = rj, ri
@@ -97,5 +115,7 @@ class RegionMerge:
             if self.trace:
                 self.trace.emit(RegionsMerged(particle=p.id, keep=keep, absorb=absorb, test=test))
 
-    def _similar(self, p: Particle, a: list[int], b: list[int], ma: int, mb: int, *, threshold: float | None = None) -> bool:
+    def _similar(
+        self, p: Particle, a: list[int], b: list[int], ma: int, mb: int, *, threshold: float | None = None
+    ) -> bool:
         return similar(p, a, b, ma, mb, config=self.config, evidence=self.evidence, threshold=threshold)

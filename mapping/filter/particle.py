@@ -8,8 +8,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mapping.filter.pose_graph import PoseGraph
-from mapping.semantic_layer import SemanticLayer
 from mapping.filter.topology import Topology
+from mapping.semantic_layer import SemanticLayer
 
 FloatArray = NDArray[np.float64]
 

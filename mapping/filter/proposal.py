@@ -3,7 +3,7 @@
 "We augment G_{t-1} to reflect the robot's motion by adding a node n_t to the topology and an edge to the previous
 node n_{t-1} [...] The new node is assigned to the current region." The node's odometry edge (the relative pose
 from node k-1, registered by a scan match of the two nodes' scans when ``topology.register_consecutive``) is the
-same for every particle and computed once (:class:`~mapping.filter.shared_evidence.SharedEvidence`); here each particle
+same for every particle and computed once (:class:`~mapping.filter.node_store.NodeStore`); here each particle
 adds the node to its topology, its semantic layer and its pose graph.
 
 The rest of the proposal follows in the mapper's loop: region allocation (1a, :mod:`mapping.filter.regions`),
@@ -33,7 +33,7 @@ def add_node(p: Particle, k: int, *, region: int | None, config: SemmapConfig, e
         p.poses.add_node(0, np.zeros(3))
         p.poses.update()
     elif k not in p.poses:
-        rel, sigmas = evidence.odometry_edge(k)
+        rel, sigmas = evidence.store.odometry_edge(k)
         p.poses.add_node(k, compose(p.est[k - 1], rel), odometry_from=k - 1, relative=rel, sigmas=sigmas)
         if not config.pose_graph.batch_odometry:
             p.poses.update()

@@ -156,7 +156,7 @@ def bisect_region(
     if len(members) < 2 * min_side:
         return None
     nodes = tuple(members)  # before the split changes ``members``
-    cut = evidence.bisection(nodes, p.est)
+    cut = evidence.similarity.bisection(nodes, p.est)
     moved = [n for n, side in zip(nodes, cut.labels) if not side]
     prob = bisection_probability(cut.ncut, alpha=config.bisection.alpha)
     outcome: Literal["accepted", "rejected", "small_side"]
@@ -181,7 +181,8 @@ def fixed_region(p: Particle, k: int, config: TopologyConfig) -> int | None:
     ``baseline_region_nodes`` nodes; None for the current region."""
     if k == 0:
         return None
-    if config.baseline == "fixed" and len(p.topology.members[p.topology.current_region]) >= config.baseline_region_nodes:
+    current = p.topology.members[p.topology.current_region]
+    if config.baseline == "fixed" and len(current) >= config.baseline_region_nodes:
         return p.topology.new_region()
     return None
 

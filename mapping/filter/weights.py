@@ -93,7 +93,7 @@ def systematic_resample(weights: ArrayLike, *, rng: np.random.Generator) -> NDAr
 def reweigh(p: Particle, k: int, *, evidence: SharedEvidence, trace: Trace) -> None:
     """Step 4: multiply ``p``'s weight by the likelihood of node ``k``'s scan under its map (log domain); the
     increment also adds to ``p.cumulative``, which picks the maximum-likelihood particle."""
-    ll = evidence.scan_log_likelihood(k, p.est)
+    ll = evidence.likelihood.scan_log_likelihood(k, p.est)
     p.log_weight += ll
     p.cumulative += ll
     if trace:

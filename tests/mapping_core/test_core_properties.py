@@ -6,10 +6,10 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mapping.geometry import compose
-from mapping.io.g2o import G2OEdge, G2OGraph, read_g2o, write_g2o
 from mapping.filter.laser_overlap import overlap_similarity
 from mapping.filter.regions import bisect, ncut_value
+from mapping.geometry import compose
+from mapping.io.g2o import G2OEdge, G2OGraph, read_g2o, write_g2o
 
 seeds = st.integers(min_value=0, max_value=2**32 - 1)
 

@@ -7,8 +7,8 @@ import pytest
 
 from mapping.config import ScanMatchConfig
 from mapping.filter.correlative_kernel import _pairwise_sum
-from mapping.geometry import compose
 from mapping.filter.scan_matching import correlative_search, prepare_reference
+from mapping.geometry import compose
 
 
 @pytest.mark.parametrize("n", [1, 5, 7, 8, 9, 15, 16, 17, 127, 128, 129, 255, 256, 257, 300, 1000, 5003])

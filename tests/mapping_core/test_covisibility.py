@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from mapping.filter.covisibility import NodeView, covisibility
 from mapping.events import ScanEvent
+from mapping.filter.covisibility import NodeView, covisibility
 from mapping.simulation.raycast import cast_rays
 
 RES = 0.05

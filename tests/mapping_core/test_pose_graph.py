@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from mapping.config import PoseGraphConfig
+from mapping.filter.pose_graph import PoseGraph, gtsam_factor, odometry_sigmas
 from mapping.geometry import between, compose, wrap_angle
 from mapping.io.g2o import read_g2o
-from mapping.filter.pose_graph import PoseGraph, gtsam_factor, odometry_sigmas
 
 
 def _square(rng: np.random.Generator, *, side: int = 5) -> tuple[np.ndarray, list[np.ndarray]]:

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from mapping.filter.pose_graph_objective import g2o_chi2, se_sync_objective
 from mapping.geometry import between, compose
 from mapping.io.g2o import G2OEdge, G2OGraph
-from mapping.filter.pose_graph_objective import g2o_chi2, se_sync_objective
 
 
 def _graph(poses: dict[int, np.ndarray], pairs: list[tuple[int, int]], info: np.ndarray) -> G2OGraph:

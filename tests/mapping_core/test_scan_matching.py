@@ -7,8 +7,8 @@ import pytest
 
 from mapping.config import ScanMatchConfig
 from mapping.events import ScanEvent
-from mapping.geometry import between, compose, wrap_angle
 from mapping.filter.scan_matching import correlative_search, match_scans, prepare_reference, scan_points
+from mapping.geometry import between, compose, wrap_angle
 
 
 def _err(pose: np.ndarray, truth: np.ndarray) -> tuple[float, float]:

@@ -7,9 +7,9 @@ import pytest
 
 from mapping.config import ScanMatchConfig
 from mapping.events import OdometryEvent, ScanEvent
+from mapping.filter.scan_matching import match_scans, scan_points
 from mapping.geometry import between, wrap_angle
 from mapping.io.carmen import read_carmen
-from mapping.filter.scan_matching import match_scans, scan_points
 
 
 @pytest.mark.realdata

@@ -9,11 +9,11 @@ import pytest
 from loop_worlds import TWIN_B, drift, ring_corridor, twin_path, twin_rooms
 from two_room_world import drive
 
-from mapping.filter.closure_verification import Closure, ClosureVerifier, OdometryChain, compose_with_covariance
 from mapping.config import ParticleConfig, SemmapConfig, TopologyConfig
-from mapping.geometry import between, compose, log_map, transform_points
+from mapping.filter.closure_verification import Closure, ClosureVerifier, OdometryChain, compose_with_covariance
 from mapping.filter.place_recognition import descriptor_distance, ring_key, scan_context
 from mapping.filter.pose_graph import odometry_sigmas
+from mapping.geometry import between, compose, log_map, transform_points
 from mapping.semantic_graph import SemanticGraphMapper
 
 VERIFIED = {"place_recognition": True, "closure_pcm_chi2": 16.3}

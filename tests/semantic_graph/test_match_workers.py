@@ -15,11 +15,11 @@ import numpy as np
 import pytest
 from two_room_world import drive, two_rooms
 
-from mapping.filter import match_workers
 from mapping.config import BisectionConfig, ParticleConfig, ScanMatchConfig, SemmapConfig, TopologyConfig
+from mapping.filter import match_workers
+from mapping.filter.region_matching import MatchRequest, RegionMatcher
 from mapping.map_export import semantic_map
 from mapping.semantic_graph import SemanticGraphMapper
-from mapping.filter.shared_evidence import MatchRequest, SharedEvidence
 
 DIGEST = "sha256:" + "0" * 64
 REVISIT_PATH = [(1.5, 1.5), (4, 3), (5.5, 3), (8, 3), (11.5, 2.5), (11.5, 4.5), (8.5, 4.5), (8, 3), (4, 3), (1.5, 2.0), (1.5, 4.5), (4.5, 4.5)]
@@ -54,18 +54,18 @@ def test_two_processes_give_the_same_map_as_one(revisit_events) -> None:
         assert a.cumulative == b.cumulative
 
 
-def _round_requests(events) -> tuple[SharedEvidence, list[MatchRequest]]:
-    """Evidence of the revisit tour (two processes) and one round: the last region against three earlier stretches."""
+def _round_requests(events) -> tuple[RegionMatcher, list[MatchRequest]]:
+    """The region matcher of the revisit tour (two processes) and one round: the last region against three earlier stretches."""
     mapper = SemanticGraphMapper(_config(2)).run(events)
     p = mapper.ml_particle()
     n = len(mapper.nodes)
     cur = list(range(n - 6, n))
     refs = [list(range(0, 6)), list(range(3, 9)), list(range(6, 12))]
-    return mapper.evidence, [MatchRequest(cur, ref, p.est, (2.0, 30.0)) for ref in refs]
+    return mapper.evidence.matching, [MatchRequest(cur, ref, p.est, (2.0, 30.0)) for ref in refs]
 
 
 def test_a_round_equals_the_matches_asked_one_at_a_time(revisit_events) -> None:
-    evidence, requests = _round_requests(revisit_events)
+    matcher, requests = _round_requests(revisit_events)
     # Both verdicts by construction, not by the CPU's rounding: the last region against itself from the
     # identity guess (every probe point lies on the reference), and against the first stretch from a guess
     # 100 m off (the ±2 m search and the 0.5 m ICP gate cannot reach it: no point within COVER_DISTANCE).
@@ -75,13 +75,13 @@ def test_a_round_equals_the_matches_asked_one_at_a_time(revisit_events) -> None:
     requests += [
         MatchRequest(last.cur, last.cur, last.est, last.window), MatchRequest(last.cur, last.ref, far, last.window),
     ]  # fmt: skip
-    evidence._matches.clear()
+    matcher._matches.clear()
     before = match_workers.STATS["remote_jobs"]
-    batch = evidence.match_regions_many(requests)
+    batch = matcher.match_regions_many(requests)
     assert match_workers.STATS["remote_jobs"] > before
-    evidence._matches.clear()
+    matcher._matches.clear()
     for req, got in zip(requests, batch, strict=True):
-        single = evidence.match_regions(req.cur, req.ref, req.est, window=req.window)
+        single = matcher.match_regions(req.cur, req.ref, req.est, window=req.window)
         assert single is not got
         np.testing.assert_array_equal(single.result.pose, got.result.pose)
         np.testing.assert_array_equal(single.result.information, got.result.information)
@@ -95,19 +95,19 @@ def test_a_round_equals_the_matches_asked_one_at_a_time(revisit_events) -> None:
 
 
 def test_a_dead_worker_hands_its_job_back_with_a_warning(revisit_events, monkeypatch) -> None:
-    evidence, requests = _round_requests(revisit_events)
-    jobs = [evidence._job(evidence._plan(r)) for r in requests]
-    expected = [evidence._run_local(j) for j in jobs]
+    matcher, requests = _round_requests(revisit_events)
+    jobs = [matcher._job(matcher._plan(r)) for r in requests]
+    expected = [matcher._run_local(j) for j in jobs]
     (worker,) = match_workers._workers(1)
     worker.proc.kill()
     worker.proc.wait()
     monkeypatch.setattr(match_workers, "_DISABLED", [])
     with pytest.warns(RuntimeWarning, match=r"region matches run in one process from now on: .*worker"):
-        got = match_workers.run_round(jobs, evidence._run_local, workers=2)
+        got = match_workers.run_round(jobs, matcher._run_local, workers=2)
     assert [np.array_equal(a[0].pose, b[0].pose) for a, b in zip(got, expected)] == [True] * len(jobs)
     assert match_workers._DISABLED and match_workers._WORKERS == []
     # Once disabled, rounds run here without trying a worker.
-    assert len(match_workers.run_round(jobs, evidence._run_local, workers=2)) == len(jobs)
+    assert len(match_workers.run_round(jobs, matcher._run_local, workers=2)) == len(jobs)
     assert match_workers._WORKERS == []
 
 

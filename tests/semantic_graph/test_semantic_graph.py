@@ -151,7 +151,7 @@ def test_weights_from_log_weights() -> None:
 def test_region_edge_information_is_in_the_factor_frame_and_frees_a_degenerate_direction() -> None:
     from mapping.filter.closures import edge_information
     from mapping.filter.scan_matching import ScanMatchResult
-    from mapping.filter.shared_evidence import RegionMatch
+    from mapping.filter.region_matching import RegionMatch
 
     topology = SemmapConfig().topology
     info = np.diag([1e6, 1e2, 1e5])  # ICP: x (reference frame) well fixed, y weakly

@@ -1,0 +1,49 @@
+"""The laser likelihood of each new scan under a particle's map, cached and shared by all particles (part of
+:mod:`mapping.filter.shared_evidence`): what step 4 (:mod:`mapping.filter.weights`) multiplies the weights by.
+
+The map is the scans of the ``weights.map_nodes`` earlier nodes nearest the new one (within ``map_radius``, not the
+``exclude_recent`` newest) at the particle's estimates; particles whose estimates agree to the millimetre on these
+nodes share the value.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mapping.config import SemmapConfig
+from mapping.filter.lru import Lru
+from mapping.filter.node_store import NodeStore
+from mapping.filter.weights import scan_log_likelihood
+from mapping.geometry import transform_points
+
+FloatArray = NDArray[np.float64]
+
+
+class ScanLikelihood:
+    """Tempered log p(z_k | map) of node ``k``'s scan (:func:`mapping.filter.weights.scan_log_likelihood`)."""
+
+    def __init__(self, config: SemmapConfig, store: NodeStore) -> None:
+        self.config = config
+        self.store = store
+        self._likelihoods = Lru(256)
+
+    def scan_log_likelihood(self, k: int, est: FloatArray) -> float:
+        """Likelihood of node ``k``'s scan at its estimate against nearby earlier nodes (not the newest)."""
+        cfg = self.config.weights
+        last = k - cfg.exclude_recent
+        if last <= 0:
+            return 0.0
+        d = np.hypot(*(est[:last, :2] - est[k, :2]).T)
+        near = np.flatnonzero(d <= cfg.map_radius)
+        if near.size == 0:
+            return 0.0
+        near = near[np.argsort(d[near], kind="stable")[: cfg.map_nodes]]
+        key = (k, tuple(near.tolist()), np.round(est[near], 3).tobytes(), np.round(est[k], 3).tobytes())
+        v = self._likelihoods.get(key)
+        if v is None:
+            nodes = self.store.nodes
+            world = np.vstack([transform_points(est[n], nodes[n].points) for n in near])
+            v = scan_log_likelihood(nodes[k].points, est[k], world, config=cfg)
+            self._likelihoods.put(key, v)
+        return float(v)

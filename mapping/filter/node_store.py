@@ -1,0 +1,119 @@
+"""The tour's nodes as every particle sees them: their scans, the odometry edge between consecutive nodes, and
+every scan's pose in its node's frame (for the trajectory export). Part of the particles' shared evidence
+(:mod:`mapping.filter.shared_evidence`).
+
+The odometry edge of node k is the relative pose from node k-1 by odometry, or with
+``topology.register_consecutive`` by a scan match of the two nodes' scans (ICP from the odometry guess, kept when
+it converges near it), with sigmas from the match's information plus a floor: the proposal's motion (step 1,
+:mod:`mapping.filter.proposal`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mapping.config import SemmapConfig
+from mapping.filter.laser_overlap import NodeScan
+from mapping.filter.nodes import Node, PosedScan
+from mapping.filter.pose_graph import odometry_sigmas
+from mapping.filter.scan_matching import ReferenceScan, ScanMatchResult, match_scans, prepare_reference
+from mapping.filter.weights import subsample
+from mapping.geometry import between, wrap_angle
+
+FloatArray = NDArray[np.float64]
+_REGISTER_POINTS = 90  # points of a scan registered to its node's scan
+
+
+class NodeStore:
+    """Nodes, their scans and odometry edges, and the tour's posed scans; shared by all particles of one mapper."""
+
+    def __init__(self, config: SemmapConfig) -> None:
+        self.config = config
+        self.nodes: list[Node] = []
+        self.scans: list[NodeScan] = []
+        self._refs: dict[int, ReferenceScan] = {}
+        self._odometry: list[tuple[FloatArray, FloatArray]] = []  # node k: (relative pose from k-1, sigmas)
+        # Per-scan registration to its node, for the trajectory export.
+        self.scan_t: list[float] = []
+        self.scan_node: list[int] = []
+        self.scan_rel: list[FloatArray] = []
+        self.scan_registered: list[bool] = []
+        self._scan_points: list[FloatArray | None] = []
+        self._registered_upto = 0
+
+    # -- nodes and odometry edges ------------------------------------------------------------
+    def add_node(self, node: Node) -> None:
+        self.nodes.append(node)
+        self.scans.append(NodeScan(node.points))
+        if node.id == 0:
+            self._odometry.append((np.zeros(3), np.zeros(3)))
+            return
+        prev = self.nodes[node.id - 1]
+        guess = between(prev.odom, node.odom)
+        rel, sigmas = guess, odometry_sigmas(guess, config=self.config.pose_graph)
+        if self.config.topology.register_consecutive:
+            res = self._register(prev.id, node.points, guess, max_shift=0.5, max_turn=0.25)
+            if res is not None:
+                rel = res.pose
+                cov = np.linalg.pinv(res.information)
+                pg = self.config.pose_graph
+                floor = np.array([pg.odom_trans_floor, pg.odom_trans_floor, pg.odom_rot_floor])
+                sigmas = np.sqrt(np.clip(np.diag(cov), 0.0, None)) + floor
+        self._odometry.append((rel, sigmas))
+
+    def odometry_edge(self, k: int) -> tuple[FloatArray, FloatArray]:
+        """Relative pose of node ``k`` in node ``k-1``'s frame and its sigmas."""
+        return self._odometry[k]
+
+    def reference(self, node: int) -> ReferenceScan:
+        ref = self._refs.get(node)
+        if ref is None:
+            ref = prepare_reference(self.nodes[node].points, config=self.config.scan_match)
+            self._refs[node] = ref
+        return ref
+
+    def _register(
+        self, node: int, points: FloatArray, guess: FloatArray, *, max_shift: float, max_turn: float
+    ) -> ScanMatchResult | None:
+        """ICP of ``points`` to node ``node``'s scan; ``None`` unless converged close to the odometry guess."""
+        if len(points) < self.config.scan_match.min_points or len(self.nodes[node].points) < 3:
+            return None
+        cfg = self.config.scan_match.model_copy(update={"correlative": "off"})
+        # Consecutive scans start from an odometry guess good to centimetres: a thinned scan suffices.
+        res = match_scans(self.reference(node), subsample(points, _REGISTER_POINTS), initial=guess, config=cfg)
+        if not res.converged:
+            return None
+        d = res.pose - guess
+        if np.hypot(d[0], d[1]) > max_shift or abs(float(wrap_angle(d[2]))) > max_turn:
+            return None
+        return res
+
+    # -- every scan, for the trajectory export ----------------------------------------------
+    def add_posed_scan(self, posed: PosedScan) -> None:
+        """Keep a scan for the trajectory export; it is registered to its node's scan only when asked
+        (:meth:`scan_relatives`), so the cost is paid once per export, not on the mapping path."""
+        node = self.nodes[posed.node]
+        guess = between(node.odom, posed.odom)
+        own = posed.t == node.t
+        self.scan_t.append(posed.t)
+        self.scan_node.append(posed.node)
+        self.scan_rel.append(np.zeros(3) if own else guess)
+        self.scan_registered.append(own)
+        self._scan_points.append(None if own else posed.points)
+
+    def scan_relatives(self) -> FloatArray:
+        """``(n_scans, 3)``: each scan's pose in its node's frame, registered by ICP where it converges
+        (odometry otherwise; ``scan_registered`` says which). Computed once per scan and kept."""
+        if self.config.topology.register_scans:
+            for i in range(self._registered_upto, len(self.scan_t)):
+                pts = self._scan_points[i]
+                if pts is None:
+                    continue
+                res = self._register(self.scan_node[i], pts, self.scan_rel[i], max_shift=0.3, max_turn=0.15)
+                if res is not None:
+                    self.scan_rel[i] = res.pose
+                    self.scan_registered[i] = True
+                self._scan_points[i] = None
+            self._registered_upto = len(self.scan_t)
+        return np.asarray(self.scan_rel).reshape(-1, 3)

@@ -1,11 +1,14 @@
 """Outputs of a mapping run: the semantic-map document, the per-scan trajectory, an occupancy grid.
 
-All of them describe the maximum-likelihood particle (highest cumulative log-weight).
+All of them describe the maximum-likelihood particle (highest cumulative log-weight) and read only the
+mapper's published :class:`~mapping.snapshot.MapSnapshot`; each takes the snapshot or anything with a
+``snapshot()`` method (a :class:`~mapping.semantic_graph.SemanticGraphMapper`).
 """
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -14,12 +17,25 @@ import mapping
 from mapping.events import ScanEvent
 from mapping.geometry import compose
 from mapping.io.tum import Trajectory
-from mapping.particle import Particle
-from mapping.semantic_graph import SemanticGraphMapper
 from mapping.semantic_map import MapNode, MapRegion, ParticleSummary, Provenance, SemanticMap
+from mapping.snapshot import MapSnapshot, ParticleSnapshot
 
 FloatArray = NDArray[np.float64]
 _MIN_LABEL_MASS = 1e-4  # labels below this are left out of the map (the contract: "non-negligible mass")
+
+
+class Snapshotting(Protocol):
+    """What publishes a :class:`MapSnapshot` (the mapper)."""
+
+    def snapshot(self) -> MapSnapshot: ...
+
+
+MapSource = MapSnapshot | Snapshotting
+
+
+def as_snapshot(source: MapSource) -> MapSnapshot:
+    """``source`` itself when it is a snapshot, else its current ``snapshot()``."""
+    return source if isinstance(source, MapSnapshot) else source.snapshot()
 
 
 def _distribution(names: tuple[str, ...], probs: FloatArray, *, min_mass: float = 0.0) -> dict[str, float]:
@@ -28,36 +44,32 @@ def _distribution(names: tuple[str, ...], probs: FloatArray, *, min_mass: float 
     return {n: v / total for n, v in keep.items()}
 
 
-def semantic_map(mapper: SemanticGraphMapper, *, input_digest: str) -> SemanticMap:
+def _particle(snap: MapSnapshot, particle: int | None) -> ParticleSnapshot:
+    return snap.ml if particle is None else snap.particles[particle]
+
+
+def semantic_map(source: MapSource, *, input_digest: str) -> SemanticMap:
     """The ML particle's semantic graph as the contract's document."""
-    ml = mapper.ml_particle()
-    topo = ml.topology
+    snap = as_snapshot(source)
+    ml = snap.ml
     nodes = [
-        MapNode(id=n.id, t=n.t, pose=tuple(float(v) for v in ml.est[n.id]), region=topo.region_of[n.id])
-        for n in mapper.nodes
+        MapNode(id=n.id, t=n.t, pose=tuple(float(v) for v in ml.poses[n.id]), region=ml.region_of[n.id])
+        for n in snap.nodes
     ]
-    sem = ml.semantics
     regions = [
         MapRegion(
-            id=r,
-            nodes=list(topo.members[r]),
-            category=_distribution(sem.categories, sem.category_distribution(r)),
-            labels=_distribution(sem.labels, sem.label_distribution(r), min_mass=_MIN_LABEL_MASS),
+            id=r.id,
+            nodes=list(r.nodes),
+            category=_distribution(ml.categories, r.category),
+            labels=_distribution(ml.labels, r.labels, min_mass=_MIN_LABEL_MASS),
         )
-        for r in topo.regions()
+        for r in ml.regions
     ]
-    weights = mapper.weights()
-    ordered = sorted(mapper.particles, key=lambda p: (p is not ml, p.id))
+    ordered = sorted(snap.particles, key=lambda p: (p is not ml, p.id))
     particles = [
-        ParticleSummary(
-            id=p.id,
-            weight=float(weights[mapper.particles.index(p)]),
-            log_weight=float(p.cumulative),
-            regions=len(p.topology.members),
-        )
-        for p in ordered
+        ParticleSummary(id=p.id, weight=p.weight, log_weight=p.log_weight, regions=len(p.regions)) for p in ordered
     ]
-    cfg = mapper.config
+    cfg = snap.config
     return SemanticMap(
         provenance=Provenance(
             version=mapping.__version__,
@@ -68,25 +80,25 @@ def semantic_map(mapper: SemanticGraphMapper, *, input_digest: str) -> SemanticM
         ),
         nodes=nodes,
         regions=regions,
-        region_edges=sorted(topo.adjacency()),
+        region_edges=list(ml.region_edges),
         particles=particles,
     )
 
 
-def trajectory(mapper: SemanticGraphMapper, particle: Particle | None = None) -> Trajectory:
+def trajectory(source: MapSource, particle: int | None = None) -> Trajectory:
     """A corrected pose for every scan: its node's optimised pose ⊕ the scan's registration to the node's scan.
 
-    Where registration failed the odometry between node and scan is used instead (recorded in
-    ``mapper.evidence.scan_registered``). At a node's own scan the pose equals the node's pose.
+    Where registration failed the odometry between node and scan is used instead
+    (``snapshot.scans.poses().registered`` says which). At a node's own scan the pose equals the node's pose.
+    ``particle``: an index (None = ML).
     """
-    p = particle or mapper.ml_particle()
-    ev = mapper.evidence
-    if not ev.scan_t:
+    snap = as_snapshot(source)
+    scans = snap.scans.poses()
+    if not len(scans.t):
         return Trajectory(t=np.zeros(0), poses=np.zeros((0, 3)))
-    rel = ev.scan_relatives()
-    node_pose = p.est[np.asarray(ev.scan_node)]
-    poses = compose(node_pose, rel)
-    t = np.asarray(ev.scan_t)
+    node_pose = _particle(snap, particle).poses[scans.node]
+    poses = compose(node_pose, scans.relative)
+    t = np.array(scans.t)
     # Equal stamps keep input order; a stable sort keeps TUM non-decreasing.
     order = np.argsort(t, kind="stable")
     return Trajectory(t=t[order], poses=poses[order])
@@ -99,10 +111,10 @@ def returned_beams(scan: ScanEvent) -> NDArray[np.bool_]:
 
 
 def occupancy_grid(
-    mapper: SemanticGraphMapper,
+    source: MapSource,
     *,
     resolution: float = 0.05,
-    particle: Particle | None = None,
+    particle: int | None = None,
     no_return_clear_m: float | None = None,
 ) -> tuple[NDArray[np.uint8], FloatArray]:
     """An occupancy image (0 occupied, 254 free, 205 unknown; row 0 at the top) and its lower-left origin.
@@ -110,14 +122,16 @@ def occupancy_grid(
     Built from the node scans at the particle's poses: free cells along each returned beam from the laser,
     occupied at its end. A beam without a return (:func:`returned_beams`) clears only its first
     ``no_return_clear_m`` metres (default ``config.occupancy.no_return_clear_m``; 0 = none) and marks nothing
-    occupied, so the grid's extent is that of the returns, not of the sensor's reach.
+    occupied, so the grid's extent is that of the returns, not of the sensor's reach. ``particle``: an index
+    (None = ML).
     """
-    p = particle or mapper.ml_particle()
-    clear = mapper.config.occupancy.no_return_clear_m if no_return_clear_m is None else no_return_clear_m
+    snap = as_snapshot(source)
+    poses = _particle(snap, particle).poses
+    clear = snap.config.occupancy.no_return_clear_m if no_return_clear_m is None else no_return_clear_m
     starts, ends, hits = [], [], []
-    for n in mapper.nodes:
+    for n in snap.nodes:
         scan = n.scan
-        laser = compose(p.est[n.id], np.asarray(scan.laser_pose, dtype=float))
+        laser = compose(poses[n.id], np.asarray(scan.laser_pose, dtype=float))
         hit = returned_beams(scan)
         reach = np.where(hit, scan.ranges, min(clear, scan.range_max))
         keep = hit | (reach > 0.0)

@@ -47,6 +47,7 @@ from mapping.region_edges import sample_edges, semantic_prior, spatial_prior
 from mapping.semantic_layer import SemanticLayer
 from mapping.semantics.builtin import SceneClassifiers, observe_builtin, semantic_layer_factory, wants_builtin
 from mapping.shared_evidence import MatchRequest, RegionMatch, SharedEvidence
+from mapping.snapshot import MapSnapshot, build_snapshot
 from mapping.topology import Topology
 from mapping.trace import (
     BisectionProposed, EdgesAccepted, EdgesProposed, MapperObserver, MatchChecked, NodeAdded, ParticleWeighted,
@@ -113,6 +114,8 @@ class SemanticGraphMapper:
         self.resamples = 0
         self.ess_history: list[float] = []
         self._closed = False
+        self._version = 0  # bumped when the particles may have changed: the snapshot reads them once per version
+        self._snapshot: MapSnapshot | None = None
 
     # -- input ---------------------------------------------------------------------------
     @property
@@ -150,6 +153,8 @@ class SemanticGraphMapper:
             probs = self.scene.camera(event) if self.nodes else None
             for p in self.particles if probs is not None else ():
                 observe_builtin(p.semantics, self.nodes[-1].id, "camera", probs)
+        if made or not isinstance(event, (OdometryEvent, ScanEvent)):  # a scan between nodes changes no particle
+            self._version += 1
         return made
 
     def _since_node(self, t: float) -> np.ndarray | None:
@@ -178,6 +183,7 @@ class SemanticGraphMapper:
         ending where it started is not scored on a region the filter never got to close; with
         ``finish_proposals`` (default "edges", beyond the paper) every other region then draws its edges once more;
         last, the tour's allocentric utterances are grounded again on the final map."""
+        self._version += 1
         for scan, odom in self._poser.flush():
             self._take_scan(scan, odom)
         if self._closed or not self.nodes or self.config.topology.baseline == "fixed":
@@ -647,6 +653,13 @@ class SemanticGraphMapper:
     # -- results -----------------------------------------------------------------------------
     def weights(self) -> np.ndarray:
         return normalise_log_weights([p.log_weight for p in self.particles])
+
+    def snapshot(self) -> MapSnapshot:
+        """The map as an immutable read model (:mod:`mapping.snapshot`), built at most once per mapper step."""
+        snap = self._snapshot
+        if snap is None or snap.version != self._version or snap.scans.count != len(self.evidence.scan_t):
+            self._snapshot = build_snapshot(self, version=self._version, previous=snap)
+        return self._snapshot
 
     def ml_particle(self) -> Particle:
         """Highest cumulative log-weight; ties to the lowest id (the contract)."""

@@ -249,7 +249,7 @@ class LiveSession:
     async def read(
         self, fn: Callable[..., Any], *args: Any, timeout: float, encode: bool = False, share: Hashable | None = None
     ) -> Any:
-        """``fn(mapper, *args)`` in the mapper's host once every record acknowledged before the call is applied, on
+        """``fn(snapshot, *args)`` in the mapper's host once every record acknowledged before the call is applied, on
         a thread of the read pool (an argument that is a callable is called there, just before; ``encode``: the
         result as JSON bytes, encoded there too, off the event loop). :class:`MapperBehind` when the mapper has not
         caught up within ``timeout`` s.
@@ -284,7 +284,7 @@ class LiveSession:
             return result
 
     def query(self, fn: Callable[..., Any], *args: Any, fresh: bool = True) -> Any:
-        """``fn(mapper, *args)`` in the mapper's host, after every acknowledged record (``fresh``) was applied
+        """``fn(snapshot, *args)`` in the mapper's host, after every acknowledged record (``fresh``) was applied
         (blocking: for threads that are not request handlers, e.g. the viewer's redraw)."""
         if fresh:
             self.wait()

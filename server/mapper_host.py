@@ -4,7 +4,9 @@ The mapper's numerical core (iSAM2, scan matching) holds the GIL for millisecond
 with many sessions in the web process every request waits behind the mappers (measured: p50 of
 200 ms at 20 sessions × 5 scans/s). A child process per session keeps the web process free to
 acknowledge. Both hosts offer the same two calls: :meth:`apply` a burst of stored records, and
-:meth:`call` a module-level function ``fn(mapper, *args)`` (a read-only view) and return its result.
+:meth:`call` a module-level function ``fn(snapshot, *args)`` (a read-only view of the mapper's
+:class:`~mapping.snapshot.MapSnapshot`) and return its result. Views run next to the mapper and only their results
+cross the pipe; the snapshot itself stays in the host.
 """
 
 from __future__ import annotations
@@ -65,9 +67,13 @@ class _Core:
                     self.mapper.push(event)
             except Exception as exc:  # reported; the stored records stay for a fixed replay
                 self.error = f"record {first_index + i + 1}: {type(exc).__name__}: {exc}"
-        m = self.mapper
-        regions = len(m.ml_particle().topology.members) if m.nodes else 0
-        return ApplyStatus(nodes=len(m.nodes), regions=regions, finished=self.finished, error=self.error)
+        snap = self.mapper.snapshot()
+        regions = len(snap.ml.regions) if snap.nodes else 0
+        return ApplyStatus(nodes=len(snap.nodes), regions=regions, finished=self.finished, error=self.error)
+
+    def view(self, fn: Callable[..., Any], *args: Any) -> Any:
+        """``fn(snapshot, *args)`` on the mapper's current snapshot."""
+        return fn(self.mapper.snapshot(), *args)
 
 
 class InProcessHost:
@@ -83,7 +89,7 @@ class InProcessHost:
 
     def call(self, fn: Callable[..., Any], *args: Any) -> Any:
         with self._lock:
-            return fn(self._core.mapper, *args)
+            return self._core.view(fn, *args)
 
     def close(self) -> None:
         return None
@@ -109,7 +115,7 @@ def _child(conn: Any, config_json: str, niceness: int) -> None:
                 conn.send(("ok", core.apply(*payload)))
             elif op == "call":
                 name, args = payload
-                conn.send(("ok", _resolve(name)(core.mapper, *args)))
+                conn.send(("ok", core.view(_resolve(name), *args)))
             else:
                 conn.send(("ok", None))
                 return
@@ -119,7 +125,8 @@ def _child(conn: Any, config_json: str, niceness: int) -> None:
 
 _CONTEXT: Any = None
 # The guard comes first, so the forkserver is tied to the server while it imports the rest.
-PRELOAD = ["server.forkserver_guard", "mapping.semantic_graph", "mapping.map_export", "server.views", "server.scene"]
+PRELOAD = ["server.forkserver_guard", "mapping.semantic_graph", "mapping.snapshot", "mapping.map_export", "server.views",
+           "server.scene"]
 
 
 def forkserver_context() -> Any:

@@ -1,4 +1,8 @@
-"""Read-only views of a session's mapper for the API: the current region, "where is X", particles."""
+"""Read-only views of a session's map for the API: the current region, "where is X", particles.
+
+Each is ``fn(snapshot, ...)`` on the mapper's :class:`~mapping.snapshot.MapSnapshot`, run in the mapper's host
+(:mod:`server.mapper_host`); only its result crosses the process boundary.
+"""
 
 from __future__ import annotations
 
@@ -6,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from mapping.semantic_graph import SemanticGraphMapper
+from mapping.snapshot import MapSnapshot
 from server.models import RegionSummary
 
 
@@ -15,14 +19,14 @@ def _named(names: tuple[str, ...], probs: np.ndarray) -> dict[str, float]:
     return {n: float(p) / total for n, p in zip(names, probs)} if total > 0 else {}
 
 
-def region_summary(mapper: SemanticGraphMapper, region: int) -> RegionSummary:
-    ml = mapper.ml_particle()
-    sem = ml.semantics
-    cat = _named(sem.categories, sem.category_distribution(region))
-    lab = _named(sem.labels, sem.label_distribution(region))
+def region_summary(snap: MapSnapshot, region: int) -> RegionSummary:
+    ml = snap.ml
+    r = ml.region(region)
+    cat = _named(ml.categories, r.category)
+    lab = _named(ml.labels, r.labels)
     return RegionSummary(
         region=region,
-        nodes=len(ml.topology.members[region]),
+        nodes=len(r.nodes),
         category=cat,
         labels=lab,
         top_category=max(cat, key=lambda k: cat[k]) if cat else "",
@@ -30,25 +34,24 @@ def region_summary(mapper: SemanticGraphMapper, region: int) -> RegionSummary:
     )
 
 
-def current_region(mapper: SemanticGraphMapper) -> RegionSummary | None:
+def current_region(snap: MapSnapshot) -> RegionSummary | None:
     """The ML particle's region of the newest node (where the robot is), or None before the first node."""
-    if not mapper.nodes:
+    if not snap.nodes:
         return None
-    ml = mapper.ml_particle()
-    return region_summary(mapper, ml.topology.region_of[mapper.nodes[-1].id])
+    return region_summary(snap, snap.ml.region_of[snap.nodes[-1].id])
 
 
-def all_regions(mapper: SemanticGraphMapper) -> list[RegionSummary]:
-    if not mapper.nodes:
+def all_regions(snap: MapSnapshot) -> list[RegionSummary]:
+    if not snap.nodes:
         return []
-    return [region_summary(mapper, r) for r in mapper.ml_particle().topology.regions()]
+    return [region_summary(snap, r.id) for r in snap.ml.regions]
 
 
-def label_snapshot(mapper: SemanticGraphMapper) -> dict[int, np.ndarray]:
-    if not mapper.nodes:
+def label_snapshot(snap: MapSnapshot) -> dict[int, np.ndarray]:
+    """Every ML region's label distribution (to tell which regions an utterance moved)."""
+    if not snap.nodes:
         return {}
-    ml = mapper.ml_particle()
-    return {r: ml.semantics.label_distribution(r).copy() for r in ml.topology.regions()}
+    return {r.id: np.array(r.labels) for r in snap.ml.regions}
 
 
 def changed_regions(before: dict[int, np.ndarray], after: dict[int, np.ndarray], *, tol: float = 1e-9) -> list[int]:
@@ -61,73 +64,69 @@ def changed_regions(before: dict[int, np.ndarray], after: dict[int, np.ndarray],
     return sorted(out)
 
 
-def where_is(mapper: SemanticGraphMapper, label: str) -> list[dict[str, Any]]:
+def where_is(snap: MapSnapshot, label: str) -> list[dict[str, Any]]:
     """Regions ranked by p(label = ``label``) under the ML particle, with their mean position."""
-    ml = mapper.ml_particle()
-    sem = ml.semantics
-    if label not in sem.labels:
+    ml = snap.ml
+    if label not in ml.labels:
         raise KeyError(label)
-    j = sem.labels.index(label)
+    j = ml.labels.index(label)
     out = []
-    for r in ml.topology.regions():
-        members = ml.topology.members[r]
-        centre = ml.est[members, :2].mean(axis=0) if len(ml.est) else np.zeros(2)
-        out.append({"region": r, "p": float(sem.label_distribution(r)[j]), "centre": [float(c) for c in centre]})
+    for r in ml.regions:
+        centre = ml.poses[list(r.nodes), :2].mean(axis=0) if len(ml.poses) else np.zeros(2)
+        out.append({"region": r.id, "p": float(r.labels[j]), "centre": [float(c) for c in centre]})
     out.sort(key=lambda d: (-d["p"], d["region"]))
     return out
 
 
-def particles_view(mapper: SemanticGraphMapper) -> dict[str, Any]:
-    w = mapper.weights()
-    ml = mapper.ml_particle() if mapper.particles else None
+def particles_view(snap: MapSnapshot) -> dict[str, Any]:
     return {
-        "ess": mapper.ess_history[-1] if mapper.ess_history else float(len(mapper.particles)),
-        "ess_history": [float(e) for e in mapper.ess_history],
-        "resamples": mapper.resamples,
-        "ml": ml.id if ml is not None else None,
+        "ess": snap.ess_history[-1] if snap.ess_history else float(len(snap.particles)),
+        "ess_history": list(snap.ess_history),
+        "resamples": snap.resamples,
+        "ml": snap.ml.id if snap.particles else None,
         "particles": [
             {
                 "id": p.id,
-                "weight": float(w[i]),
-                "log_weight": float(p.cumulative),
-                "regions": len(p.topology.members),
-                "region_edges": [list(e) for e in sorted(p.topology.adjacency())],
-                "region_sizes": {str(r): len(m) for r, m in sorted(p.topology.members.items())},
+                "weight": p.weight,
+                "log_weight": p.log_weight,
+                "regions": len(p.regions),
+                "region_edges": [list(e) for e in p.region_edges],
+                "region_sizes": {str(r.id): len(r.nodes) for r in p.regions},
                 "edges_tried": p.edges_tried,
                 "edges_accepted": p.edges_accepted,
                 "merges": p.merges,
             }
-            for i, p in enumerate(mapper.particles)
+            for p in snap.particles
         ],
     }
 
 
-def map_document(mapper: SemanticGraphMapper, digest: str) -> dict[str, Any] | None:
+def map_document(snap: MapSnapshot, digest: str) -> dict[str, Any] | None:
     """The semantic-map document as JSON-ready data, or None before the first node."""
     from mapping.map_export import semantic_map
 
-    return semantic_map(mapper, input_digest=digest).to_dict() if mapper.nodes else None
+    return semantic_map(snap, input_digest=digest).to_dict() if snap.nodes else None
 
 
-def trajectory_text(mapper: SemanticGraphMapper) -> str:
+def trajectory_text(snap: MapSnapshot) -> str:
     from mapping.io.tum import format_tum_line
     from mapping.map_export import trajectory
 
-    traj = trajectory(mapper)
+    traj = trajectory(snap)
     return "".join(format_tum_line(float(t), p) + "\n" for t, p in zip(traj.t, traj.poses))
 
 
-def grid_image(mapper: SemanticGraphMapper, resolution: float) -> tuple[np.ndarray, np.ndarray] | None:
+def grid_image(snap: MapSnapshot, resolution: float) -> tuple[np.ndarray, np.ndarray] | None:
     from mapping.map_export import occupancy_grid
 
-    return occupancy_grid(mapper, resolution=resolution) if mapper.nodes else None
+    return occupancy_grid(snap, resolution=resolution) if snap.nodes else None
 
 
-def where_or_vocabulary(mapper: SemanticGraphMapper, label: str) -> tuple[list[dict[str, Any]] | None, tuple[str, ...]]:
+def where_or_vocabulary(snap: MapSnapshot, label: str) -> tuple[list[dict[str, Any]] | None, tuple[str, ...]]:
     """``where_is`` or, for an unknown label, None and the known labels."""
-    if not mapper.nodes:
+    if not snap.nodes:
         return [], ()
     try:
-        return where_is(mapper, label), ()
+        return where_is(snap, label), ()
     except KeyError:
-        return None, tuple(mapper.ml_particle().semantics.labels)
+        return None, snap.ml.labels

@@ -58,8 +58,9 @@ def session_out(registry: SessionRegistry, session_id: str) -> SessionOut:
 async def read_fresh(
     live: LiveSession, settings: Settings, fn: Callable[..., Any], *args: Any, encode: bool = False, share: str | None = None
 ) -> Any:
-    """``fn(mapper, *args)`` after every record acknowledged so far is applied (read-your-writes,
-    :meth:`LiveSession.read`); 503 with Retry-After when the mapper has not caught up within ``read_wait_seconds``."""
+    """``fn(snapshot, *args)`` on the mapper's snapshot after every record acknowledged so far is applied
+    (read-your-writes, :meth:`LiveSession.read`); 503 with Retry-After when the mapper has not caught up within
+    ``read_wait_seconds``."""
     try:
         return await live.read(fn, *args, timeout=settings.read_wait_seconds, encode=encode, share=share)
     except MapperBehind as exc:

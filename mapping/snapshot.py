@@ -9,6 +9,7 @@ step: the mapper bumps a version counter whenever an event or ``finish()`` may c
 between nodes only adds to the scan track. Nothing in it changes afterwards: frozen dataclasses, tuples, and numpy
 arrays that cannot be written. Readers (``server/views.py``, ``server/scene.py``, :mod:`mapping.map_export`)
 therefore never see a half-applied step and never reach into a particle's topology, pose graph or semantic layer.
+The classes compare by identity (they hold arrays); a newer snapshot shares the older one's unchanged nodes.
 """
 
 from __future__ import annotations
@@ -42,7 +43,7 @@ def frozen_array(a: np.ndarray, *, copy: bool = True) -> np.ndarray:
     return out
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class NodeSnapshot:
     """One topology node: id, time, the scan's returned points in the base frame ``(m, 2)`` and the scan itself."""
 
@@ -52,7 +53,7 @@ class NodeSnapshot:
     scan: ScanEvent = field(repr=False)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class RegionSnapshot:
     """One region of a particle: its nodes (ascending) and its marginals P(C_r | ·), P(Λ_r | ·) (§IV-C) over the
     particle's ``categories`` and ``labels``, as the semantic layer returns them (not renormalised)."""
@@ -63,7 +64,7 @@ class RegionSnapshot:
     labels: FloatArray
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class ParticleSnapshot:
     """One particle P = {G, X, S, w}: its topology G (``region_of``, ``regions``, ``region_edges``), the iSAM2 mean
     of every node ``poses`` ``(n, 3)``, its semantic marginals per region, and its weights and counters.
@@ -86,7 +87,7 @@ class ParticleSnapshot:
     edges_accepted: int
     merges: int
     signature: str
-    _by_id: Mapping[int, RegionSnapshot] = field(init=False, repr=False, compare=False)
+    _by_id: Mapping[int, RegionSnapshot] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "_by_id", MappingProxyType({r.id: r for r in self.regions}))
@@ -96,7 +97,7 @@ class ParticleSnapshot:
         return self._by_id[region]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class ScanPoses:
     """Every scan of the tour (node scans and the scans between them): time ``(s,)``, node ``(s,)``, and its pose
     in that node's frame ``(s, 3)``, registered to the node's scan where ICP converges (``registered``), the
@@ -108,7 +109,7 @@ class ScanPoses:
     registered: NDArray[np.bool_]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class ScanTrack:
     """The first ``count`` scans of the tour, read on demand (:meth:`poses`).
 
@@ -120,8 +121,8 @@ class ScanTrack:
     """
 
     count: int
-    _read: Callable[[int], ScanPoses] = field(repr=False, compare=False)
-    _memo: list[ScanPoses] = field(default_factory=list, repr=False, compare=False)
+    _read: Callable[[int], ScanPoses] = field(repr=False)
+    _memo: list[ScanPoses] = field(default_factory=list, repr=False)
 
     def poses(self) -> ScanPoses:
         if not self._memo:
@@ -129,7 +130,7 @@ class ScanTrack:
         return self._memo[0]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class MapSnapshot:
     """The whole map after one mapper step (``version``): nodes, particles (index = particle id), the ML
     particle, the filter's effective-sample-size history and the per-scan trajectory."""

@@ -2,8 +2,8 @@
 
 The speed tour of ``speed_tour_hash`` (10 particles) is mapped to ``--nodes`` nodes with ``mapper.snapshot()``
 asked after every event, as a server applying one event per burst would. Reported: CPU ms of a snapshot after an
-event that made a node (every particle read again) and after one that did not (a scan between nodes: only the
-scan track is renewed), a cached snapshot, the first read of the scan track (registering every scan between nodes,
+event that made a node and after semantic input (an appearance or an utterance: every particle read again), after
+odometry or a scan between nodes (only the scan track renewed, or nothing), a cached snapshot, the first read of the scan track (registering every scan between nodes,
 off the mapping path), and the mapper's own CPU per node for scale. Then the speed-tour hash of the run: equal to
 ``speed_tour_hash``'s when the snapshots changed nothing. CPU time (``time.process_time``) of this process only:
 the region-match worker's is not counted, and a busy machine moves wall time more than CPU time.
@@ -25,6 +25,7 @@ from benchmarks.mapping.speed_tour_hash import _update
 from benchmarks.provenance import RESULTS, write_results
 from mapping import match_workers
 from mapping.config import ParticleConfig, SemmapConfig
+from mapping.events import OdometryEvent, ScanEvent
 from mapping.semantic_graph import SemanticGraphMapper
 
 
@@ -37,8 +38,7 @@ def _ms(seconds: list[float]) -> dict[str, float]:
 def run(nodes: int) -> dict[str, object]:
     tour = make_tour(nodes)
     mapper = SemanticGraphMapper(SemmapConfig(particles=ParticleConfig(count=10, seed=0)))
-    at_node: list[float] = []
-    between: list[float] = []
+    times: dict[str, list[float]] = {"node": [], "semantic": [], "between": []}
     mapping = 0.0
     for ev in tour.events:
         t0 = time.process_time()
@@ -47,7 +47,8 @@ def run(nodes: int) -> dict[str, object]:
         mapper.snapshot()
         t2 = time.process_time()
         mapping += t1 - t0
-        (at_node if made else between).append(t2 - t1)
+        kind = "node" if made else "between" if isinstance(ev, (OdometryEvent, ScanEvent)) else "semantic"
+        times[kind].append(t2 - t1)
         if len(mapper.nodes) >= nodes:
             break
     snap = mapper.snapshot()
@@ -68,22 +69,24 @@ def run(nodes: int) -> dict[str, object]:
         "nodes": len(snap.nodes), "particles": len(snap.particles), "scans": len(track.t),
         "regions_ml": len(snap.ml.regions),
         "mapping_cpu_ms_per_node": round(mapping / len(snap.nodes) * 1e3, 2),
-        "snapshot_after_a_node": _ms(at_node), "snapshot_between_nodes": _ms(between),
-        "snapshot_at_last_node_ms": round(at_node[-1] * 1e3, 3), "cached_snapshot_us": round(cached_us, 2),
+        "snapshot_after_a_node": _ms(times["node"]), "snapshot_after_semantic_input": _ms(times["semantic"]),
+        "snapshot_between_nodes": _ms(times["between"]), "snapshot_at_last_node_ms": round(times["node"][-1] * 1e3, 3),
+        "cached_snapshot_us": round(cached_us, 2),
         "scan_track_first_read_s": round(first_read, 2),
         "hash_before_finish": before, "hash_after_finish": h.hexdigest()[:8],
     }  # fmt: skip
 
 
 def markdown(r: dict[str, object]) -> str:
-    a, b = r["snapshot_after_a_node"], r["snapshot_between_nodes"]
-    assert isinstance(a, dict) and isinstance(b, dict)
+    a, c, b = r["snapshot_after_a_node"], r["snapshot_after_semantic_input"], r["snapshot_between_nodes"]
+    assert isinstance(a, dict) and isinstance(b, dict) and isinstance(c, dict)
     return "\n".join([
         "# Map snapshot cost (speed tour, 10 particles)", "",
         f"{r['nodes']} nodes, {r['scans']} scans; a snapshot asked after every event. CPU time of the mapper's process.",
         "", "| snapshot | events | median ms | p90 ms | max ms | total s |", "|---|---|---|---|---|---|",
         f"| after an event that made a node | {a['count']} | {a['median_ms']} | {a['p90_ms']} | {a['max_ms']} | {a['total_s']} |",
-        f"| after a scan between nodes | {b['count']} | {b['median_ms']} | {b['p90_ms']} | {b['max_ms']} | {b['total_s']} |",
+        f"| after an appearance or utterance (no node) | {c['count']} | {c['median_ms']} | {c['p90_ms']} | {c['max_ms']} | {c['total_s']} |",
+        f"| after odometry or a scan between nodes | {b['count']} | {b['median_ms']} | {b['p90_ms']} | {b['max_ms']} | {b['total_s']} |",
         "",
         f"At the last node a snapshot costs {r['snapshot_at_last_node_ms']} ms; the mapper's own CPU is "
         f"{r['mapping_cpu_ms_per_node']} ms per node (this process). A cached snapshot: {r['cached_snapshot_us']} µs. "

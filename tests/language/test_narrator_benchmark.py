@@ -1,0 +1,26 @@
+"""The narrator benchmark's metric (benchmarks/language/narrators.py) on tiny hand-made examples."""
+
+from __future__ import annotations
+
+import pytest
+
+from benchmarks.language.narrators import summarise, tour_gain
+
+
+def test_tour_gain_is_the_mean_category_difference_in_points() -> None:
+    with_acc = {"office": 0.9, "hallway": 0.5, "lounge": 1.0, "_all": 0.99}
+    without = {"office": 0.6, "hallway": 0.7, "_all": 0.1}  # lounge not scored without: left out
+    assert tour_gain(with_acc, without) == pytest.approx(100 * ((0.9 - 0.6) + (0.5 - 0.7)) / 2)
+    with pytest.raises(ValueError, match="no category"):
+        tour_gain({"_all": 1.0}, {"_all": 0.5})
+
+
+def test_summary_names_the_worst_tour_building_and_the_negative_tours() -> None:
+    gains = {("A", 0): 10.0, ("A", 1): -2.0, ("A", 2): 4.0, ("B", 0): 1.0, ("B", 1): 2.0, ("B", 2): 3.0}
+    s = summarise(gains)
+    assert s["tours"] == 6 and s["mean"] == pytest.approx(3.0)
+    assert s["per_seed"] == {"0": pytest.approx(5.5), "1": pytest.approx(0.0), "2": pytest.approx(3.5)}
+    assert s["per_building"] == {"A": pytest.approx(4.0), "B": pytest.approx(2.0)}
+    assert s["worst_tour"] == {"building": "A", "seed": 1, "gain": -2.0}
+    assert s["worst_building"] == {"building": "B", "gain": pytest.approx(2.0)}
+    assert s["negative"] == ["A/1"]

@@ -433,6 +433,10 @@ class LanguageConfig(_Section):
         10, ge=1, description="referent regions that receive a label factor per clause (pruning of the exact grounding)"
     )
     min_correspondence: float = Field(0.02, ge=0.0, le=1.0, description="smaller P(Φ=1) are not attached")
+    abstain_below: float = Field(
+        0.25, ge=0.0, le=1.0, description="an allocentric clause whose likeliest referent has P(Φ=1) (its probability "
+        "given the competitors' labels) below this attaches nothing (skipped 'ambiguous'); 0 = never abstain (not in the paper; docs/language.md)"
+    )
     corridor_chain: bool = Field(
         True, description="'down'/'at the end of' a hall use the corridor pieces that continue the landmark region "
         "along its axis (the segmentation splits corridors; docs/language.md)"

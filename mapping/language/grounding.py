@@ -13,6 +13,11 @@
   kept referent gets a label factor on its mean node. Pruning (config ``language``): landmarks below
   ``landmark_keep`` × the best weight and beyond ``radius`` are dropped, at most ``max_figures``
   referents receive a factor.
+* **Abstention** (``abstain_below``, not in the paper; issue 19): an allocentric clause whose best candidate has
+  P(Φ = 1) below the floor (an ambiguous landmark, many equal fits, a poor best fit: the map cannot single out the
+  referent) attaches nothing and is reported ``skipped = "ambiguous"``. Spreading it instead gives each of n
+  candidates ρ ≈ 0.8/n, and because the factor's uninformative branch is 1/L over L labels, even ρ ≈ 0.2 raises a
+  region's belief in the word by half or more: an ambiguous clause pushed every wrong candidate.
 * **Robot as figure** ("we are next to the kitchen"): the landmark's word is grounded instead, with the
   roles swapped (the current region as landmark) — exact for the symmetric relations, an approximation
   for the others (stated deviation).
@@ -73,7 +78,7 @@ class ClauseGrounding:
 
     label: str | None
     regions: dict[int, float] = field(default_factory=dict)
-    skipped: str | None = None  # unknown_label, no_landmark_candidate, no_referent_candidate
+    skipped: str | None = None  # unknown_label, no_landmark_candidate, no_referent_candidate, ambiguous
 
 
 def _landmark_weights(p: Particle, regions: list[int], idx: int, co: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -366,6 +371,11 @@ def allocentric_terms(p: Particle, clause: Clause, *, ctx: _Context, cfg: Langua
         terms.labels.append(lab.label)  # type: ignore[union-attr]
         terms.heard.append(heard)
         terms.rho.append(exclusive_correspondence(prior, heard, len(sem.labels)) if exclusive else prior)
+    if cfg.abstain_below > 0.0 and max(float(r.max(initial=0.0)) for r in terms.rho) < cfg.abstain_below:
+        # Deviation from the paper (issue 19): no mapped region is a likely referent (an ambiguous landmark, many
+        # equal fits, a poor best fit), so the clause abstains rather than push every candidate a little: P(Φ=1)
+        # of its best candidate (the referent's probability given the competitors' labels) is below the floor.
+        terms.skipped = "ambiguous"
     return terms
 
 

@@ -421,6 +421,8 @@ def main() -> None:
                   f"{t['worst_tour']['building']}/{t['worst_tour']['seed']} {t['worst_tour']['gain']:+.1f} | "
                   f"{t['worst_building']['building']} {t['worst_building']['gain']:+.1f} | {len(t['negative'])} | "
                   f"{100 * t['accuracy_with']:.1f} / {100 * t['accuracy_without']:.1f} |")
+    md += ["", "Gain per tour (points):", ""]
+    md += [f"- {name}: " + ", ".join(f"{k} {v:+.1f}" for k, v in t["per_tour"].items()) for name, t in table.items()]
     text = "\n".join(md)
     print(text)
     write_results(args.out.with_suffix(".md"), "# Language gain under varied narrators\n\n" + text + "\n")

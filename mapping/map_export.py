@@ -157,15 +157,11 @@ def occupancy_grid(
 
 def write_grid(prefix: str | Path, image: NDArray[np.uint8], origin: FloatArray, *, resolution: float = 0.05) -> Path:
     """PGM + YAML in the nav2 map_server convention (origin = lower-left pixel, image row 0 = top)."""
+    from mapping.export.occupancy import map_yaml, pgm_bytes
+
     prefix = Path(prefix)
     pgm = prefix.with_suffix(".pgm")
-    h, w = image.shape
-    with pgm.open("wb") as fh:
-        fh.write(f"P5\n{w} {h}\n255\n".encode())
-        fh.write(image.tobytes())
+    pgm.write_bytes(pgm_bytes(image))
     yaml = prefix.with_suffix(".yaml")
-    yaml.write_text(
-        f"image: {pgm.name}\nmode: trinary\nresolution: {resolution}\n"
-        f"origin: [{origin[0]:.6f}, {origin[1]:.6f}, 0.0]\nnegate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.25\n"
-    )
+    yaml.write_text(map_yaml(pgm.name, origin, resolution))
     return yaml

@@ -14,6 +14,7 @@ from typing import Annotated, Any
 from fastapi import APIRouter, File, HTTPException, Query, UploadFile
 from fastapi.responses import PlainTextResponse, Response
 
+from mapping.export import FORMATS, MapFormat
 from mapping.semantic_map import input_digest
 from server.deps import Authorized, LiveSessionDep, RegistryDep, SettingsDep, StoreDep
 from server.live_session import LiveSession
@@ -21,6 +22,7 @@ from server.models import RegionSummary, SessionOut, WhereAnswer
 from server.routes.sessions import create_or_refuse, read_fresh, session_out
 from server.session_import import EXPORT_HEADER, import_session as stream_import
 from server.store import EVENT, Store
+from server.downloads import map_download, occupancy_download, trajectory_view
 from server.views import (
     all_regions, current_region, grid_image, map_document, particles_view, trajectory_text, where_or_vocabulary,
 )  # fmt: skip
@@ -43,15 +45,33 @@ def _no_nodes(live: LiveSession) -> HTTPException:
     return HTTPException(409, f"session_id: session {live.row.id!r} has no nodes yet (post scans with odometry)")
 
 
-@router.get("/{session_id}/map", responses={200: {"content": {"application/json": {"schema": {"type": "object"}}}},
+_MAP_CONTENT = {media.split(";")[0]: {} for media, _ in FORMATS.values()}
+GridResolution = Annotated[float, Query(gt=0.01, le=1.0, description="occupancy cell size in metres")]
+
+
+@router.get("/{session_id}/map", responses={200: {"content": _MAP_CONTENT},
                                            503: {"description": "the mapper is still behind after the read's wait"}})
-async def get_map(live: LiveSessionDep, store: StoreDep, settings: SettingsDep) -> Response:
-    """The semantic-map document of the ML particle (``semantic-map.md``)."""
+async def get_map(
+    live: LiveSessionDep, store: StoreDep, settings: SettingsDep,
+    format: Annotated[MapFormat, Query(description="semantic-map (default) or a download format (docs/rest-api.md)")] = "semantic-map",
+    resolution: GridResolution = 0.05,
+) -> Response:  # fmt: skip
+    """The semantic-map document of the ML particle (``semantic-map.md``), or the map in another ``format``:
+    ``geojson``, ``tum`` (the trajectory), ``occupancy`` (a .tar.gz of PGM + YAML), ``spark-dsg`` (JSON)."""
     # The digest is taken in the read's thread, right before the map is made (after the wait).
     doc = await read_fresh(live, settings, map_document, lambda: provenance_input(live, store), encode=True, share="map")
     if doc == b"null":
         raise _no_nodes(live)
-    return Response(doc, media_type="application/json")
+    if format == "semantic-map":
+        return Response(doc, media_type="application/json")
+    media, suffix = FORMATS[format]
+    if format == "occupancy":
+        body = await asyncio.to_thread(occupancy_download, await read_fresh(live, settings, grid_image, resolution), resolution)
+    else:
+        traj = await read_fresh(live, settings, trajectory_view) if format in ("geojson", "tum") else None
+        body = await asyncio.to_thread(map_download, format, doc, traj)
+    disposition = f'attachment; filename="session-{live.row.id}-map{suffix}"'
+    return Response(body, media_type=media, headers={"Content-Disposition": disposition})
 
 
 @router.get("/{session_id}/trajectory", response_class=PlainTextResponse)
@@ -69,9 +89,7 @@ def _png(grid: tuple[Any, Any]) -> bytes:
 
 
 @router.get("/{session_id}/grid.png", response_class=Response, responses={200: {"content": {"image/png": {}}}})
-async def get_grid(
-    live: LiveSessionDep, settings: SettingsDep, resolution: Annotated[float, Query(gt=0.01, le=1.0)] = 0.05
-) -> Response:
+async def get_grid(live: LiveSessionDep, settings: SettingsDep, resolution: GridResolution = 0.05) -> Response:
     """Occupancy grid PNG (0 occupied, 254 free, 205 unknown); origin and resolution in headers."""
     grid = await read_fresh(live, settings, grid_image, resolution)
     if grid is None:

@@ -68,6 +68,19 @@ class RegionSummary(BaseModel):
     top_label: str
 
 
+class RegionChange(BaseModel):
+    """One region's largest move of a reply: its label or category ``name`` went ``before`` → ``after``."""
+
+    region: int
+    kind: Literal["label", "category"] = Field(
+        description="label: what the place is called (kitchen); category: what kind of place it is (lounge)"
+    )
+    name: str
+    before: float
+    after: float
+    new: bool = Field(False, description="the region did not exist before (before = a uniform distribution)")
+
+
 class UtteranceOut(BaseModel):
     seq: int
     t: float
@@ -79,6 +92,31 @@ class UtteranceOut(BaseModel):
     utterance: int | None = Field(
         None, description="its index among the session's utterances, from 0 (DELETE .../utterances/{index} takes it back)"
     )
+    changes: list[RegionChange] = Field(
+        default_factory=list, description="the regions whose label or category moved most, with before and after"
+    )
+    message: str = Field("", description="the reply in words: what changed, or why it was not understood")
+
+
+class ClauseGroundingOut(BaseModel):
+    label: str | None = Field(description="the label the clause named (resolved to the vocabulary), or null")
+    regions: dict[str, float] = Field(description="referent region id -> P(the description holds there)")
+    skipped: str | None = Field(None, description="why the clause attached nothing (unknown_label, ...)")
+
+
+class UtteranceRecord(BaseModel):
+    utterance: int = Field(description="index among the session's utterances, from 0")
+    t: float
+    text: str
+    node: int = Field(description="the newest node when it was said (-1: before the first node, not grounded)")
+    parse: dict[str, Any] | None
+    understood: bool
+    reason: str | None = None
+    message: str = Field("", description="a sentence for a rejection (with an example), else empty")
+    withdrawn: bool = Field(description="taken back (DELETE .../utterances/{index} or a withdraw event)")
+    grounding: list[ClauseGroundingOut] | None = Field(
+        description="per clause, the ML particle's referent regions; null when it was not grounded"
+    )
 
 
 class WithdrawOut(BaseModel):
@@ -86,6 +124,8 @@ class WithdrawOut(BaseModel):
     t: float
     utterance: int
     regions_changed: list[int] = Field(description="regions whose label distribution moved (ML particle)")
+    changes: list[RegionChange] = Field(default_factory=list, description="as in the utterance answer")
+    message: str = ""
 
 
 class FileStored(BaseModel):

@@ -23,12 +23,14 @@ from server.live_session import LiveSession, MapperBehind, SessionStopped, first
 from server.log_replay import LOG_SUFFIXES, log_suffix
 from server.models import (
     EventBatch, EventsAccepted, FileStored, JobCreated, SessionCreate, SessionOut, UtteranceIn, UtteranceOut,
-    WithdrawOut,
+    UtteranceRecord, WithdrawOut,
 )  # fmt: skip
+from server.narration_view import region_snapshot, utterance_groundings
 from server.registry import SessionLimitError, SessionRegistry
 from server.settings import Settings
 from server.store import EVENT, FINISH, Store, canonical
-from server.views import changed_regions, current_region, label_snapshot
+from server.replies import change_sentence, moved_regions, region_changes, rejection_message
+from server.views import current_region
 
 router = APIRouter(prefix="/api/sessions", tags=["sessions"], dependencies=[Authorized])
 
@@ -203,7 +205,7 @@ async def post_utterance_record(live: LiveSession, settings: Settings, text: str
     The "before" state is read outside ``append_lock`` (the async event route takes that lock on the
     event loop, so it is only ever held for a store append); a record posted in between by another
     client counts as the utterance's change."""
-    before = await read_fresh(live, settings, label_snapshot)
+    before = await read_fresh(live, settings, region_snapshot)
     with live.append_lock:
         last = live.last_t if math.isfinite(live.last_t) else 0.0
         t = last if t is None else t
@@ -216,11 +218,18 @@ async def post_utterance_record(live: LiveSession, settings: Settings, text: str
         parse, reason = await asyncio.to_thread(parse_text, text)
     else:
         parse, reason = None, "language: off for this session"
-    after = await read_fresh(live, settings, label_snapshot)
+    after = await read_fresh(live, settings, region_snapshot)
     region = await read_fresh(live, settings, current_region)
+    understood = parse is not None and reason is None
+    changes = region_changes(before, after) if before else []
+    if understood:
+        message = change_sentence(changes) if before else "Noted; it is grounded once the first node is mapped."
+    else:
+        message = rejection_message(reason, text, language=live.row.language)
     return UtteranceOut(
-        seq=seq, t=t, parse=parse, understood=parse is not None and reason is None, reason=reason,
-        regions_changed=changed_regions(before, after) if before else [], region=region, utterance=index,
+        seq=seq, t=t, parse=parse, understood=understood, reason=reason,
+        regions_changed=moved_regions(before, after) if before else [], region=region, utterance=index,
+        changes=changes, message=message,
     )  # fmt: skip
 
 
@@ -234,7 +243,7 @@ async def post_utterance(body: UtteranceIn, live: LiveSessionDep, settings: Sett
 async def withdraw_utterance(index: int, live: LiveSessionDep, settings: SettingsDep) -> WithdrawOut:
     """Take utterance ``index`` back (issue 5, retraction): stored as a ``withdraw`` event like any other, so a
     replay repeats it; its factors leave every particle and the marginals return to their values without it."""
-    before = await read_fresh(live, settings, label_snapshot)
+    before = await read_fresh(live, settings, region_snapshot)
     with live.append_lock:
         state = live.withdrawals.status(index) if index >= 0 else "unknown"
         if state == "unknown":
@@ -244,8 +253,33 @@ async def withdraw_utterance(index: int, live: LiveSessionDep, settings: Setting
             raise HTTPException(409, f"index: utterance {index} is already withdrawn")
         t = live.last_t if math.isfinite(live.last_t) else 0.0
         seq = live.append([(EVENT, canonical(WithdrawEvent(t=t, utterance=index).to_record()))])
-    after = await read_fresh(live, settings, label_snapshot)
-    return WithdrawOut(seq=seq, t=t, utterance=index, regions_changed=changed_regions(before, after) if before else [])
+    after = await read_fresh(live, settings, region_snapshot)
+    changes = region_changes(before, after) if before else []
+    return WithdrawOut(seq=seq, t=t, utterance=index, regions_changed=moved_regions(before, after) if before else [],
+                       changes=changes, message=change_sentence(changes))
+
+
+def utterance_records(groundings: list[dict[str, Any]], *, language: bool) -> list[UtteranceRecord]:
+    """The mapper's utterances with their parse (parsed again: the parser is deterministic) and a rejection's
+    sentence."""
+    out = []
+    for g in groundings:
+        if language:
+            parse, reason = parse_text(g["text"])
+        else:
+            parse, reason = None, "language: off for this session"
+        understood = parse is not None and reason is None
+        message = "" if understood else rejection_message(reason, g["text"], language=language)
+        out.append(UtteranceRecord(**g, parse=parse, understood=understood, reason=reason, message=message))
+    return out
+
+
+@router.get("/{session_id}/utterances", response_model=list[UtteranceRecord])
+async def list_utterances(live: LiveSessionDep, settings: SettingsDep) -> list[UtteranceRecord]:
+    """Every utterance of the session in order (posted ones and those of uploaded logs), with its parse, its
+    grounding in the ML particle and whether it was taken back."""
+    groundings = await read_fresh(live, settings, utterance_groundings)
+    return await asyncio.to_thread(utterance_records, groundings, language=live.row.language)
 
 
 @router.post("/{session_id}/log", status_code=202, response_model=JobCreated)

@@ -56,15 +56,26 @@ $("login-form").addEventListener("submit", async (ev) => {
 });
 
 // -- sessions -----------------------------------------------------------------------------
+function sessionLabel(s) {
+  const counts = s.nodes ? ` · ${s.nodes} nodes · ${s.regions} regions` : ` · ${s.events} events`;
+  return `${s.name || s.id} · ${s.state}${counts}`;
+}
+
+// The drop-down keeps its options (so an open list is not rebuilt under the pointer) and updates their text.
 async function loadSessions() {
   const sessions = await api("/api/sessions");
   const sel = $("session-select");
-  sel.innerHTML = "";
+  const keep = new Set(sessions.map((s) => s.id));
+  for (const opt of [...sel.options]) if (!keep.has(opt.value)) opt.remove();
   for (const s of sessions) {
-    const opt = document.createElement("option");
-    opt.value = s.id;
-    opt.textContent = `${s.name || s.id} · ${s.particles} particles · ${s.events} events`;
-    sel.appendChild(opt);
+    let opt = [...sel.options].find((o) => o.value === s.id);
+    if (!opt) {
+      opt = document.createElement("option");
+      opt.value = s.id;
+      sel.appendChild(opt);
+    }
+    opt.dataset.state = s.state;
+    if (opt.textContent !== sessionLabel(s)) opt.textContent = sessionLabel(s);
   }
   if (state.session) sel.value = state.session;
   return sessions;
@@ -87,7 +98,11 @@ $("create-session").addEventListener("click", async () => {
 async function pickSession(id) {
   state.session = id;
   $("session-select").value = id;
+  // The address names the session, so a reload opens it (and re-lists its chat) again.
+  history.replaceState(null, "", `${location.pathname}?session=${encodeURIComponent(id)}`);
   $("chat-log").innerHTML = "";
+  setDownloads(id);
+  loadChat(id).catch((e) => setStatus(`chat history: ${e.message}`));
   try {
     const v = await api(`/api/sessions/${id}/viewer`);
     $("viewer").src = v.url;
@@ -100,9 +115,11 @@ async function pickSession(id) {
 async function refresh() {
   if (!state.session) return;
   const id = state.session;
+  loadSessions().catch(() => {});
   try {
     const s = await api(`/api/sessions/${id}`);
     $("session-info").textContent = `${s.state}: ${s.events} events, ${s.nodes} nodes, ${s.regions} regions`;
+    $("downloads").classList.toggle("disabled", s.nodes === 0);
     if (s.nodes > 0) {
       const [regions, here] = await Promise.all([api(`/api/sessions/${id}/regions`), api(`/api/sessions/${id}/region`)]);
       drawRegions(regions, here);
@@ -113,7 +130,7 @@ async function refresh() {
 
 function drawRegions(regions, here) {
   $("current-region").textContent = here
-    ? `You are in region ${here.region}: ${here.top_label} (${here.top_category})` : "";
+    ? `You are in region ${here.region}: label “${pretty(here.top_label)}”, category “${pretty(here.top_category)}”` : "";
   const ul = $("regions");
   ul.innerHTML = "";
   for (const r of regions) {
@@ -121,14 +138,16 @@ function drawRegions(regions, here) {
     li.dataset.region = r.region;
     if (here && here.region === r.region) li.className = "here";
     const title = document.createElement("div");
-    title.textContent = `R${r.region} · ${r.top_label} · ${r.nodes} nodes`;
+    title.textContent = `R${r.region} · label: ${pretty(r.top_label)} · ${r.nodes} nodes`;
+    title.title = "label: what the place is called; the bars: the category, what kind of place it is";
     li.appendChild(title);
     const cats = Object.entries(r.category).sort((a, b) => b[1] - a[1]).slice(0, 4);
     for (const [name, p] of cats) {
       const bar = document.createElement("div");
       bar.className = "bar";
       bar.innerHTML = `<span class="name"></span><span class="fill"></span><span class="p"></span>`;
-      bar.querySelector(".name").textContent = name;
+      bar.querySelector(".name").textContent = pretty(name);
+      bar.querySelector(".name").title = pretty(name);
       bar.querySelector(".fill").style.width = `${Math.round(p * 100)}px`;
       bar.querySelector(".p").textContent = p.toFixed(2);
       li.appendChild(bar);
@@ -154,6 +173,7 @@ function followJob(job, eventsUrl) {
     es.close();
     refresh();
     loadSessions();
+    if (state.session) loadChat(state.session).catch(() => {});
   });
 }
 
@@ -178,11 +198,15 @@ $("log-file").addEventListener("change", () => {
   xhr.upload.onprogress = (ev) => {
     if (ev.lengthComputable) {
       $("progress").value = ev.loaded / ev.total;
-      $("job-status").textContent = `uploading ${(100 * ev.loaded / ev.total).toFixed(0)}%`;
+      $("job-status").textContent =
+        `uploading ${(100 * ev.loaded / ev.total).toFixed(0)}% (${megabytes(ev.loaded)} of ${megabytes(ev.total)})`;
     }
   };
+  xhr.onerror = () => { $("job-status").textContent = "upload failed: the connection was lost"; };
   xhr.onload = () => {
-    const body = JSON.parse(xhr.responseText || "{}");
+    let body = {};
+    try { body = JSON.parse(xhr.responseText || "{}"); } catch (e) { body = { detail: xhr.responseText }; }
+    if (xhr.status === 202) $("job-status").textContent = "uploaded; replay queued";
     if (xhr.status === 202) followJob(body.job, body.events_url);
     else $("job-status").textContent = body.detail || `upload failed (${xhr.status})`;
   };
@@ -190,16 +214,54 @@ $("log-file").addEventListener("change", () => {
 });
 
 // -- narration ----------------------------------------------------------------------------
-function describe(reply) {
-  if (!reply.understood) return `not understood: ${reply.reason}`;
-  const p = reply.parse || {};
-  const parts = [`understood (${p.kind || "parse"})`];
-  if (p.figure) parts.push(`figure "${p.figure}"`);
-  if (p.relation) parts.push(`relation "${p.relation}"`);
-  if (p.landmark) parts.push(`landmark "${p.landmark}"`);
-  parts.push(reply.regions_changed.length ? `changed regions ${reply.regions_changed.join(", ")}` : "no region changed");
-  if (reply.region) parts.push(`you are in R${reply.region.region} (${reply.region.top_label})`);
+const pretty = (name) => (name || "").replaceAll("_", " ");
+const megabytes = (n) => `${(n / 1e6).toFixed(1)} MB`;
+
+// How an utterance was read: its kind and words (the server's message says what it changed, or why not).
+function parsed(p) {
+  if (!p) return "";
+  const parts = [`understood (${p.kind})`];
+  if (p.figure) parts.push(`figure “${pretty(p.figure)}”`);
+  if (p.relation) parts.push(`relation “${pretty(p.relation)}”`);
+  if (p.landmark) parts.push(`landmark “${pretty(p.landmark)}”`);
   return parts.join(" · ");
+}
+
+function describe(reply) {
+  if (!reply.understood) return reply.message || `not understood: ${reply.reason}`;
+  const parts = [parsed(reply.parse), reply.message];
+  if (reply.region) parts.push(`you are in R${reply.region.region} (${pretty(reply.region.top_label)})`);
+  return parts.filter(Boolean).join(" · ");
+}
+
+// A listed utterance (GET .../utterances): how it was read and where it was grounded in the ML particle.
+function describeListed(u) {
+  if (!u.understood) return u.message;
+  const where = [];
+  for (const g of u.grounding || []) {
+    const best = Object.entries(g.regions).sort((a, b) => b[1] - a[1]).slice(0, 2);
+    if (g.label && best.length) where.push(`“${pretty(g.label)}” → ` + best.map(([r, p]) => `R${r} (${p.toFixed(2)})`).join(", "));
+    else if (g.skipped) where.push(`not grounded: ${pretty(g.skipped)}`);
+  }
+  const grounded = u.grounding === null ? "not grounded (said before the first node)" : where.join("; ");
+  return [parsed(u.parse), grounded].filter(Boolean).join(" · ");
+}
+
+function chatEntry(text) {
+  const li = document.createElement("li");
+  li.innerHTML = `<div class="said"></div><div class="reply">…</div>`;
+  li.querySelector(".said").textContent = text;
+  $("chat-log").appendChild(li);
+  return li;
+}
+
+function markWithdrawn(li, text) {
+  const out = li.querySelector(".reply");
+  out.textContent = text;
+  out.className = "reply withdrawn";
+  li.classList.add("withdrawn");
+  const btn = li.querySelector("button.withdraw");
+  if (btn) btn.remove();
 }
 
 // "take back": DELETE the utterance (stored as a withdraw event); its factors leave the map.
@@ -210,45 +272,77 @@ function withdrawButton(session, index, li) {
   btn.textContent = "take back";
   btn.addEventListener("click", async () => {
     btn.disabled = true;
-    const out = li.querySelector(".reply");
     try {
       const gone = await api(`/api/sessions/${session}/utterances/${index}`, { method: "DELETE" });
-      out.textContent = "withdrawn · " + (gone.regions_changed.length
-        ? `changed regions ${gone.regions_changed.join(", ")}` : "no region changed");
-      out.className = "reply withdrawn";
-      li.classList.add("withdrawn");
-      btn.remove();
+      markWithdrawn(li, `withdrawn · ${gone.message}`);
       refresh();
     } catch (e) {
-      out.textContent = `not withdrawn: ${e.message}`;
+      li.querySelector(".reply").textContent = `not withdrawn: ${e.message}`;
       btn.disabled = false;
     }
   });
   return btn;
 }
 
+// The chat history from the server: every utterance of the session (a log's own too), take-back on each live one.
+async function loadChat(session) {
+  const listed = await api(`/api/sessions/${session}/utterances`);
+  if (state.session !== session) return;  // switched away meanwhile
+  $("chat-log").innerHTML = "";
+  for (const u of listed) {
+    const li = chatEntry(u.text);
+    li.dataset.utterance = u.utterance;
+    const out = li.querySelector(".reply");
+    out.textContent = describeListed(u);
+    out.className = `reply ${u.understood ? "understood" : "rejected"}`;
+    if (u.withdrawn) markWithdrawn(li, `withdrawn · ${describeListed(u)}`);
+    else if (u.understood) li.appendChild(withdrawButton(session, u.utterance, li));
+  }
+  $("chat-log").scrollTop = $("chat-log").scrollHeight;
+}
+
 $("chat-form").addEventListener("submit", async (ev) => {
   ev.preventDefault();
   const text = $("chat-input").value.trim();
   if (!text || !state.session) return;
-  const li = document.createElement("li");
-  li.innerHTML = `<div class="said"></div><div class="reply">…</div>`;
-  li.querySelector(".said").textContent = text;
-  $("chat-log").appendChild(li);
+  const session = state.session;
+  const li = chatEntry(text);
   $("chat-input").value = "";
   const out = li.querySelector(".reply");
   try {
-    const reply = await postJSON(`/api/sessions/${state.session}/utterances`, { text });
+    const reply = await postJSON(`/api/sessions/${session}/utterances`, { text });
+    if (reply.utterance !== null && reply.utterance !== undefined) li.dataset.utterance = reply.utterance;
     out.textContent = describe(reply);
     out.className = `reply ${reply.understood ? "understood" : "rejected"}`;
     if (reply.understood && reply.utterance !== null && reply.utterance !== undefined) {
-      li.appendChild(withdrawButton(state.session, reply.utterance, li));
+      li.appendChild(withdrawButton(session, reply.utterance, li));
     }
     refresh();
   } catch (e) {
-    out.textContent = `rejected: ${e.message}`;
+    out.textContent = `not stored: ${e.message}`;
     out.className = "reply rejected";
   }
 });
+
+// -- downloads ----------------------------------------------------------------------------
+const DOWNLOADS = [
+  ["semantic-map", "semantic map (JSON)"], ["geojson", "GeoJSON"], ["tum", "trajectory (TUM)"],
+  ["occupancy", "occupancy grid (PGM + YAML, nav2)"], ["spark-dsg", "Spark-DSG scene graph (JSON)"],
+];
+
+function setDownloads(id) {
+  const ul = $("download-list");
+  ul.innerHTML = "";
+  for (const [format, title] of DOWNLOADS) {
+    const a = document.createElement("a");
+    a.href = `/api/sessions/${id}/map?format=${format}`;
+    a.download = "";
+    a.dataset.format = format;
+    a.textContent = title;
+    const li = document.createElement("li");
+    li.appendChild(a);
+    ul.appendChild(li);
+  }
+}
 
 start().catch((e) => setStatus(e.message));

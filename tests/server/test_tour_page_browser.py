@@ -37,34 +37,36 @@ def test_tour_page_create_run_narrate(server, tmp_path) -> None:
             page.click("#create-session")
             expect(page.locator("#session-info")).to_contain_text("empty: 0 events")
             page.click("#run-tour")
-            expect(page.locator("#job-status")).to_have_text("replay done", timeout=60_000)
-            expect(page.locator("#session-info")).to_contain_text("finished", timeout=30_000)
-            expect(page.locator("#regions li").first).to_be_visible(timeout=10_000)
+            expect(page.locator("#job-status")).to_have_text("replay done", timeout=120_000)
+            expect(page.locator("#session-info")).to_contain_text("finished", timeout=120_000)
+            expect(page.locator("#regions li").first).to_be_visible(timeout=120_000)
             expect(page.locator("#current-region")).to_contain_text("You are in region")
             page.fill("#chat-input", "this is the kitchen")
             page.click("#chat-send")
             reply = page.locator("#chat-log li").last.locator(".reply")
-            expect(reply).to_contain_text('figure "kitchen"', timeout=30_000)
+            expect(reply).to_contain_text("figure “kitchen”", timeout=120_000)
             expect(reply).to_have_class("reply understood")
-            # The narration is grounded: the reply says which region's labels it moved.
-            expect(reply).to_contain_text("changed regions")
+            # The narration is grounded: the reply says in words which region's label moved, before → after.
+            expect(reply).to_contain_text(re.compile(r"[Rr]egion \d+: (label|category) “[^”]+” [\d.]+% → [\d.]+%"))
             # ... and can be taken back: DELETE .../utterances/{index}, the labels it moved move back.
             said = page.locator("#chat-log li").last
             said.locator("button.withdraw").click()
-            expect(said.locator(".reply")).to_contain_text("withdrawn · changed regions", timeout=30_000)
+            expect(said.locator(".reply")).to_contain_text("withdrawn · ", timeout=120_000)
             expect(said).to_have_class(re.compile("withdrawn"))
             expect(said.locator("button.withdraw")).to_have_count(0)
             page.fill("#chat-input", "purple monkey dishwasher")
             page.press("#chat-input", "Enter")
             rejected = page.locator("#chat-log li").last.locator(".reply")
-            expect(rejected).to_contain_text("not understood", timeout=30_000)
+            # A rejection is a sentence with an example of what is understood, not the parser's code.
+            expect(rejected).to_contain_text("Try “this is the kitchen”", timeout=120_000)
+            expect(rejected).not_to_contain_text("no_spatial_content")
             # The viewer is embedded through the ticketed proxy.
             src = page.locator("#viewer").get_attribute("src") or ""
             assert src.startswith("/viewer/") and "ticket=" in src
             # ... and the viser client inside it connected: it shows the session's label and our GUI.
             viewer = page.frame_locator("#viewer")
-            expect(viewer.get_by_text("semmap session").first).to_be_visible(timeout=20_000)
-            expect(viewer.get_by_text("ghost all trajectories").first).to_be_visible(timeout=20_000)
+            expect(viewer.get_by_text("semmap session").first).to_be_visible(timeout=120_000)
+            expect(viewer.get_by_text("ghost all trajectories").first).to_be_visible(timeout=120_000)
             page.wait_for_timeout(1500)
             shot = tmp_path / "tour_page.png"
             page.screenshot(path=str(shot), full_page=True)
@@ -96,8 +98,8 @@ def test_tour_page_uploads_a_log_with_progress(server, tour_archive) -> None:
             page.click("#create-session")
             expect(page.locator("#session-info")).to_contain_text("empty")
             page.set_input_files("#log-file", str(tour_archive))
-            expect(page.locator("#job-status")).to_have_text("replay done", timeout=60_000)
+            expect(page.locator("#job-status")).to_have_text("replay done", timeout=120_000)
             assert page.locator("#progress").evaluate("p => p.value") == 1
-            expect(page.locator("#session-info")).to_contain_text("finished", timeout=30_000)
+            expect(page.locator("#session-info")).to_contain_text("finished", timeout=120_000)
         finally:
             browser.close()

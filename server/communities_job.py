@@ -55,6 +55,7 @@ def make_communities_job(store: Store, *, data_root: Path | None = None, dense_m
         from mapping.urban.communities import Cancelled as UrbanCancelled
         from mapping.urban.pipeline import run_communities
         from mapping.urban.result_files import INDEX, write_result_files
+        from mapping.urban.result_summary import write_summary_files
         from mapping.urban.route import read_route
 
         params = ctx.row.params
@@ -91,7 +92,9 @@ def make_communities_job(store: Store, *, data_root: Path | None = None, dense_m
             except SemmapError as exc:  # InputError, or InputErrors when several records are bad
                 raise SemmapError(str(exc).replace(str(folder), label)) from None
             # The thumbnails read the route's label images, so this runs before the folder goes.
-            names = write_result_files(out, read_route(folder), result.confidence or {})
+            done_route = read_route(folder)
+            names = write_result_files(out, done_route, result.confidence or {})
+            names += write_summary_files(out, done_route, result)
         doc = json.loads(result.model_dump_json(exclude_none=True))
         doc["files"] = {n: f"/api/jobs/{ctx.id}/files/{n}" for n in names}
         return doc

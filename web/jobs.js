@@ -71,8 +71,114 @@ function renderJob(id) {
     actions.append(result, " ", link("similarity", `/api/jobs/${id}/files/similarity.png`, "cj-similarity"),
       " ", link("route", `/api/jobs/${id}/files/route.png`, "cj-route"), " ",
       button("Viewer", "cj-viewer", () => openViewer(id)));
+    const gj = link("GeoJSON", `/api/jobs/${id}/files/communities.geojson`, "cj-geojson");
+    gj.download = `communities-${id}.geojson`;
+    actions.append(" ", gj);
     for (const a of actions.querySelectorAll("a:not([download])")) a.target = "_blank";
     actions.appendChild(localiseControl(id));
+    const picture = document.createElement("div");
+    picture.className = "cj-picture";
+    actions.appendChild(picture);
+    drawSummary(id, picture).catch((e) => { picture.textContent = `no picture: ${e.message}`; });
+  }
+}
+
+// -- the result as a picture: route coloured by community, class histograms, per-area table ---------------
+const PALETTE = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f",
+  "#bcbd22", "#17becf", "#393b79", "#637939", "#8c6d31", "#843c39", "#7b4173", "#3182bd"];
+const colour = (i) => PALETTE[((i % PALETTE.length) + PALETTE.length) % PALETTE.length];
+const SVG = "http://www.w3.org/2000/svg";
+
+function svgEl(tag, attrs, parent) {
+  const el = document.createElementNS(SVG, tag);
+  for (const [k, v] of Object.entries(attrs)) el.setAttribute(k, v);
+  if (parent) parent.appendChild(el);
+  return el;
+}
+
+function routeSvg(route) {
+  const W = 300, H = 200, pad = 8;
+  const xs = route.xy.map((p) => p[0]), ys = route.xy.map((p) => p[1]);
+  const [x0, x1, y0, y1] = [Math.min(...xs), Math.max(...xs), Math.min(...ys), Math.max(...ys)];
+  const s = Math.min((W - 2 * pad) / Math.max(x1 - x0, 1e-9), (H - 2 * pad) / Math.max(y1 - y0, 1e-9));
+  const ox = (W - (x1 - x0) * s) / 2, oy = (H - (y1 - y0) * s) / 2;  // centred
+  const at = ([x, y]) => [ox + (x - x0) * s, H - oy - (y - y0) * s];
+  const svg = svgEl("svg", { viewBox: `0 0 ${W} ${H}`, class: "cj-route-svg", role: "img",
+    "aria-label": "route coloured by community" });
+  // One polyline per run of consecutive frames in one community.
+  let start = 0;
+  for (let i = 1; i <= route.xy.length; i++) {
+    if (i < route.xy.length && route.community[i] === route.community[start]) continue;
+    const pts = route.xy.slice(start, Math.min(i + 1, route.xy.length)).map(at).map((p) => p.join(",")).join(" ");
+    svgEl("polyline", { points: pts, fill: "none", stroke: colour(route.community[start]), "stroke-width": 3,
+      "data-community": route.community[start] }, svg);
+    start = i;
+  }
+  return svg;
+}
+
+function histogram(communities) {
+  const box = document.createElement("div");
+  box.className = "cj-hist";
+  const classes = [...new Set(communities.flatMap((c) => Object.keys(c.classes)))].sort();
+  for (const c of communities) {
+    const row = document.createElement("div");
+    row.className = "cj-hist-row";
+    row.dataset.community = c.community;
+    const name = document.createElement("span");
+    name.className = "cj-hist-name";
+    name.style.borderLeft = `.8em solid ${colour(c.community)}`;
+    name.textContent = ` C${c.community} · ${c.frames} frames`;
+    const bar = document.createElement("span");
+    bar.className = "cj-hist-bar";
+    for (const [cls, share] of Object.entries(c.classes).sort((a, b) => b[1] - a[1])) {
+      const seg = document.createElement("span");
+      seg.style.width = `${(100 * share).toFixed(1)}%`;
+      seg.style.background = colour(classes.indexOf(cls) + 3);
+      seg.title = `${cls} ${(100 * share).toFixed(0)}%`;
+      seg.dataset.cls = cls;
+      bar.appendChild(seg);
+    }
+    const top = Object.entries(c.classes).sort((a, b) => b[1] - a[1]).slice(0, 3)
+      .map(([cls, share]) => `${cls} ${(100 * share).toFixed(0)}%`).join(", ");
+    const text = document.createElement("span");
+    text.className = "cj-hist-top muted";
+    text.textContent = top;
+    row.append(name, bar, text);
+    box.appendChild(row);
+  }
+  return box;
+}
+
+function table(headers, rows, cls) {
+  const t = document.createElement("table");
+  t.className = cls;
+  const head = t.createTHead().insertRow();
+  for (const h of headers) { const th = document.createElement("th"); th.textContent = h; head.appendChild(th); }
+  const body = t.createTBody();
+  for (const r of rows) { const tr = body.insertRow(); for (const v of r) tr.insertCell().textContent = v; }
+  return t;
+}
+
+async function drawSummary(id, box) {
+  const s = await api(`/api/jobs/${id}/files/summary.json`);
+  box.innerHTML = "";
+  const title = document.createElement("div");
+  title.className = "muted";
+  title.textContent = s.route.from_poses ? "route (poses), coloured by community" : "route along the frame index, coloured by community";
+  box.append(title, routeSvg(s.route), histogram(s.communities));
+  if (s.areas.length) {
+    box.appendChild(table(["area", "frames", "community", "accuracy"],
+      s.areas.map((a) => [a.area, a.frames, a.community === null ? "–" : `C${a.community}`, `${(100 * a.accuracy).toFixed(0)}%`]),
+      "cj-areas"));
+    const mean = document.createElement("div");
+    mean.className = "muted";
+    mean.textContent = `mean per-area accuracy ${(100 * s.mean_per_area).toFixed(0)}%`;
+    box.appendChild(mean);
+  } else {
+    box.appendChild(table(["community", "frames", "mean confidence"],
+      s.communities.map((c) => [`C${c.community}`, c.frames, c.mean_confidence === null ? "–" : c.mean_confidence.toFixed(2)]),
+      "cj-areas"));
   }
 }
 

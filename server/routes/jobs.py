@@ -198,7 +198,8 @@ def _job_folder(store: Store, job_id: str) -> Path:
 
 
 @router.get("/{job_id}/files/{name:path}", dependencies=[Authorized], response_class=FileResponse,
-            responses={200: {"content": {"image/png": {}, "application/octet-stream": {}}}})  # fmt: skip
+            responses={200: {"content": {"image/png": {}, "application/json": {}, "application/geo+json": {},
+                                         "application/octet-stream": {}}}})  # fmt: skip
 def get_job_file(job_id: str, name: str, store: StoreDep) -> FileResponse:
     """A file a community job kept (``result["files"]``): pictures, thumbnails, the localisation index."""
     _done_communities(store, job_id)
@@ -206,7 +207,12 @@ def get_job_file(job_id: str, name: str, store: StoreDep) -> FileResponse:
     path = (folder / name).resolve()
     if not path.is_relative_to(folder) or not path.is_file():
         raise HTTPException(404, f"name: job {job_id!r} has no file {name!r}")
-    return FileResponse(path, media_type="image/png" if path.suffix == ".png" else "application/octet-stream")
+    media = _FILE_TYPES.get(path.suffix, "application/octet-stream")
+    return FileResponse(path, media_type=media, filename=f"communities-{job_id}.geojson" if path.suffix == ".geojson" else None)
+
+
+#: media types of a job's kept files by suffix (anything else is octet-stream)
+_FILE_TYPES = {".png": "image/png", ".json": "application/json", ".geojson": "application/geo+json"}
 
 
 class LocalisedFrame(BaseModel):

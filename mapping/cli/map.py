@@ -54,7 +54,9 @@ def register(app: typer.Typer) -> None:
                 n = len(mapper.nodes)
                 rate = n / max(time.perf_counter() - start, 1e-9)
                 regions = len(mapper.ml_particle().topology.members)
-                bar.update(task, info=f"{n} nodes, {rate:.1f} nodes/s, {regions} regions")
+                ess = mapper.ess_history[-1] if mapper.ess_history else float(len(mapper.particles))
+                bar.update(task, info=f"{n} nodes, {rate:.1f} nodes/s, {regions} regions, "
+                                      f"ESS {ess:.1f}/{len(mapper.particles)}")  # fmt: skip
 
             try:
                 mapper, digest = map_path(path, config=cfg, pose_source=pose_source, progress=progress)  # type: ignore[arg-type]
@@ -66,15 +68,22 @@ def register(app: typer.Typer) -> None:
             raise typer.Exit(code=1)
         doc = semantic_map(mapper, input_digest=digest)
         write_map(out, doc)
+        written = {"semantic map": out}
         if traj is not None:
-            write_tum(traj, trajectory(mapper))
+            written["trajectory (TUM)"] = write_tum(traj, trajectory(mapper))
         if grid is not None:
             image, origin = occupancy_grid(mapper)
-            write_grid(grid, image, origin)
+            yaml = write_grid(grid, image, origin)
+            written["occupancy grid"] = yaml.with_suffix(".pgm")
+            written["grid YAML (nav2 map_server)"] = yaml
         if g2o is not None:
             mapper.ml_particle().poses.to_g2o(g2o)
+            written["pose graph (g2o)"] = g2o
         dt = time.perf_counter() - start
+        ess = mapper.ess_history[-1] if mapper.ess_history else float(particles)
         typer.echo(
             f"{len(doc.nodes)} nodes, {len(doc.regions)} regions, {len(doc.region_edges)} region edges "
-            f"in {dt:.1f} s ({1000 * dt / len(doc.nodes):.1f} ms/node, {particles} particles) -> {out}"
+            f"in {dt:.1f} s ({1000 * dt / len(doc.nodes):.1f} ms/node, {particles} particles, final ESS {ess:.1f}) -> {out}"
         )
+        for what, where in written.items():
+            typer.echo(f"  {what}: {Path(where).resolve()}")

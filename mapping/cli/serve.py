@@ -35,8 +35,12 @@ def register(app: typer.Typer) -> None:
         speed: Annotated[
             float, typer.Option("--speed", min=0.0, help="replay pace, tour seconds per second (0 = at once)")
         ] = 4.0,
+        access_log: Annotated[
+            bool, typer.Option("--access-log/--no-access-log", help="print uvicorn's line per request (off: the URL stays in view)")
+        ] = False,
     ) -> None:
-        """Simulate a guided tour, serve it as a demo session being replayed, and print the tour page's URL."""
+        """Simulate a guided tour, serve it as a demo session being replayed, print the tour page's URL, the
+        mapping's progress and where the map is."""
         from server.cli import demo
 
-        demo(port, data, rooms=rooms, seed=seed, speed=speed)
+        demo(port, data, rooms=rooms, seed=seed, speed=speed, access_log=access_log)

@@ -14,7 +14,8 @@ from pathlib import Path
 import typer
 
 
-def _uvicorn_server(host: str, port: int, data: str, *, viewer: bool = True, access_log: bool = True):  # type: ignore[no-untyped-def]
+def _uvicorn_server(host: str, port: int, data: str, *, viewer: bool = True, access_log: bool = True,
+                    log_level: str = "info"):  # type: ignore[no-untyped-def]
     import uvicorn
 
     from server.app import create_app
@@ -26,7 +27,7 @@ def _uvicorn_server(host: str, port: int, data: str, *, viewer: bool = True, acc
     except DataFolderError as exc:
         typer.echo(str(exc), err=True)
         raise typer.Exit(code=2) from None
-    config = uvicorn.Config(application, host=host, port=port, log_level="info", access_log=access_log)
+    config = uvicorn.Config(application, host=host, port=port, log_level=log_level, access_log=access_log)
     return uvicorn.Server(config), application
 
 
@@ -58,6 +59,10 @@ def follow_demo(client, session: str, *, base: str, data: str, stop: Callable[[]
             if s["state"] in ("finished", "error"):
                 break
             time.sleep(0.5)
+        if s["state"] == "finished" and not stop():
+            p = client.get(f"/api/sessions/{session}/particles").json()
+            ess = f", ESS {p['ess']:.1f}/{len(p['particles'])}"
+            bar.update(task, completed=s["applied"], info=f"{s['nodes']} nodes, {s['regions']} regions{ess}")
     if stop():
         return
     if s["state"] == "error":
@@ -65,15 +70,18 @@ def follow_demo(client, session: str, *, base: str, data: str, stop: Callable[[]
         return
     url = f"{base}/api/sessions/{session}/map"
     typer.echo(
-        f"semmap demo: mapped {s['nodes']} nodes into {s['regions']} regions; the server keeps it in {Path(data).resolve()}.\n"
+        f"semmap demo: mapped {s['nodes']} nodes into {s['regions']} regions{ess}; the server keeps it in "
+        f"{Path(data).resolve()}.\n"
         f"The map: {url} (with the token; ?format=geojson|tum|occupancy|spark-dsg for the downloads)\n"
     )
 
 
 def demo(port: int, data: str, *, rooms: int, seed: int, speed: float, access_log: bool = False) -> None:
     """Serve on 127.0.0.1:PORT a demo session replaying a simulated ROOMS-room tour; print the tour page's URL,
-    then the mapping's progress and where the map is. Uvicorn's access lines are off unless ``access_log``."""
-    server, application = _uvicorn_server("127.0.0.1", port, data, access_log=access_log)
+    then the mapping's progress and where the map is. Uvicorn says only warnings and errors unless
+    ``access_log`` (then also its start-up lines and a line per request)."""
+    server, application = _uvicorn_server("127.0.0.1", port, data, access_log=access_log,
+                                          log_level="info" if access_log else "warning")
     token: str = application.state.token
     base = f"http://127.0.0.1:{port}"
 

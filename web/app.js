@@ -252,6 +252,7 @@ function chatEntry(text) {
   li.innerHTML = `<div class="said"></div><div class="reply">…</div>`;
   li.querySelector(".said").textContent = text;
   $("chat-log").appendChild(li);
+  $("chat-log").scrollTop = $("chat-log").scrollHeight;  // the newest entry in view
   return li;
 }
 
@@ -317,6 +318,7 @@ $("chat-form").addEventListener("submit", async (ev) => {
     if (reply.understood && reply.utterance !== null && reply.utterance !== undefined) {
       li.appendChild(withdrawButton(session, reply.utterance, li));
     }
+    $("chat-log").scrollTop = $("chat-log").scrollHeight;
     refresh();
   } catch (e) {
     out.textContent = `not stored: ${e.message}`;

@@ -97,6 +97,30 @@ class ParticleSnapshot:
         return self._by_id[region]
 
 
+@dataclass(frozen=True)
+class ClauseSnapshot:
+    """One clause of an utterance as the ML particle grounded it: the label, the referent regions with
+    P(Φ = 1), or why it attached nothing (``skipped``)."""
+
+    label: str
+    regions: tuple[tuple[int, float], ...]
+    skipped: str | None
+
+
+@dataclass(frozen=True)
+class UtteranceSnapshot:
+    """An utterance the mapper heard (``index`` in arrival order), the node it was said at (-1: before the first),
+    whether it was taken back, and its latest grounding in the ML particle (None when it was not grounded: said
+    before the first node, rejected by the parser, or language off)."""
+
+    index: int
+    t: float
+    text: str
+    node: int
+    withdrawn: bool
+    grounding: tuple[ClauseSnapshot, ...] | None
+
+
 @dataclass(frozen=True, eq=False)
 class ScanPoses:
     """Every scan of the tour (node scans and the scans between them): time ``(s,)``, node ``(s,)``, and its pose
@@ -143,6 +167,7 @@ class MapSnapshot:
     ess_history: tuple[float, ...]
     resamples: int
     scans: ScanTrack = field(repr=False)
+    utterances: tuple[UtteranceSnapshot, ...] = ()
 
     @property
     def ml(self) -> ParticleSnapshot:
@@ -219,4 +244,23 @@ def build_snapshot(mapper: SemanticGraphMapper, *, version: int, previous: MapSn
         ess_history=tuple(float(e) for e in mapper.ess_history),
         resamples=mapper.resamples,
         scans=scans,
+        utterances=_utterances(mapper, ml.id),
     )
+
+
+def _utterances(mapper: SemanticGraphMapper, ml_id: int) -> tuple[UtteranceSnapshot, ...]:
+    heard = mapper.narration.heard if mapper.narration is not None else {}
+    out = []
+    for k, (event, node) in enumerate(mapper.utterances):
+        h = heard.get(f"utterance:{k}")
+        clauses = h.groundings.get(ml_id) if h is not None else None
+        grounding = None
+        if clauses is not None and getattr(h.parse, "usable", True):
+            grounding = tuple(
+                ClauseSnapshot(label=g.label, regions=tuple((int(r), float(p)) for r, p in sorted(g.regions.items())),
+                               skipped=g.skipped)
+                for g in clauses
+            )  # fmt: skip
+        out.append(UtteranceSnapshot(index=k, t=float(event.t), text=event.text, node=int(node),
+                                     withdrawn=k in mapper.withdrawn, grounding=grounding))  # fmt: skip
+    return tuple(out)

@@ -1,5 +1,5 @@
-"""The map downloads of ``GET /api/sessions/{id}/map?format=``: the exported documents (read from the mapper
-as the other routes read them) turned into files by :mod:`mapping.export`, off the event loop."""
+"""The map downloads of ``GET /api/sessions/{id}/map?format=``: the exported documents (read from the
+mapper's snapshot as the other routes read them) turned into files by :mod:`mapping.export`, off the event loop."""
 
 from __future__ import annotations
 
@@ -10,15 +10,15 @@ from mapping.export.occupancy import occupancy_archive
 from mapping.export.spark_dsg_json import spark_dsg_json
 from mapping.export.tum import tum_text
 from mapping.io.tum import Trajectory
-from mapping.semantic_graph import SemanticGraphMapper
 from mapping.semantic_map import SemanticMap
+from mapping.snapshot import MapSnapshot
 
 
-def trajectory_view(mapper: SemanticGraphMapper) -> Trajectory:
-    """The corrected per-scan trajectory (a mapper read, like ``server.views``)."""
+def trajectory_view(snap: MapSnapshot) -> Trajectory:
+    """The corrected per-scan trajectory (a snapshot read, like ``server.views``)."""
     from mapping.map_export import trajectory
 
-    return trajectory(mapper)
+    return trajectory(snap)
 
 
 def map_download(fmt: str, doc_json: bytes, traj: Trajectory | None) -> bytes:

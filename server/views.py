@@ -47,23 +47,6 @@ def all_regions(snap: MapSnapshot) -> list[RegionSummary]:
     return [region_summary(snap, r.id) for r in snap.ml.regions]
 
 
-def label_snapshot(snap: MapSnapshot) -> dict[int, np.ndarray]:
-    """Every ML region's label distribution (to tell which regions an utterance moved)."""
-    if not snap.nodes:
-        return {}
-    return {r.id: np.array(r.labels) for r in snap.ml.regions}
-
-
-def changed_regions(before: dict[int, np.ndarray], after: dict[int, np.ndarray], *, tol: float = 1e-9) -> list[int]:
-    """Regions whose label distribution moved (or that are new)."""
-    out = []
-    for r, dist in after.items():
-        old = before.get(r)
-        if old is None or old.shape != dist.shape or float(np.max(np.abs(old - dist))) > tol:
-            out.append(r)
-    return sorted(out)
-
-
 def where_is(snap: MapSnapshot, label: str) -> list[dict[str, Any]]:
     """Regions ranked by p(label = ``label``) under the ML particle, with their mean position."""
     ml = snap.ml

@@ -20,9 +20,11 @@ SERVER = sorted([*(ROOT / "server").glob("*.py"), *(ROOT / "server" / "routes").
 ALLOWED_MODULES = frozenset({
     "mapping", "mapping.snapshot", "mapping.map_export", "mapping.semantic_map",
     "mapping.config", "mapping.errors", "mapping.events", "mapping.geometry",
+    "mapping.language",  # the package's exports only (the parser), not its grounding modules
 })  # fmt: skip
-#: packages a server module may import anything from: readers and limits, and the pipelines beside the mapper.
-ALLOWED_PACKAGES = ("mapping.io", "mapping.urban", "mapping.batch", "mapping.simulation")
+#: packages a server module may import anything from: readers and limits, the writers of exported maps, and the
+#: pipelines beside the mapper.
+ALLOWED_PACKAGES = ("mapping.io", "mapping.urban", "mapping.batch", "mapping.simulation", "mapping.export")
 #: the mapper class, by the module that defines it, and the one server module that may hold a mapper.
 MAPPER_CLASS = ("mapping.semantic_graph", "SemanticGraphMapper")
 MAPPER_HOST = "server/mapper_host.py"

@@ -60,7 +60,9 @@ class SimulationConfig(_Section):
     narration_per_room: float = Field(0.8, ge=0.0, le=1.0, description="P(the guide names a visited room)")
     allocentric_fraction: float = Field(0.4, ge=0.0, le=1.0, description="share of utterances that are allocentric")
     revisit_fraction: float = Field(0.3, ge=0.0, le=1.0, description="share of rooms the tour visits twice")
-    images: bool = Field(False, description="render camera frames into images/ (not implemented yet)")
+    images: bool = Field(False, description="render camera frames (image events, images/ of the tour folder; "
+                         "mapping/simulation/camera.py)")
+    image_rate_hz: float = Field(1.0, gt=0.0, description="camera frames per second when images is on")
     # Tour planning and driving (simulator extension; the paper drove a wheelchair by joystick).
     tour_rooms: int = Field(8, ge=1, description="rooms (non-hallway) the tour visits; `semmap simulate --rooms`")
     max_tour_length: float = Field(400.0, gt=0.0, description="metres; visits are dropped from the end beyond it")
@@ -394,7 +396,13 @@ class SemanticsConfig(_Section):
         "a tour's laser appearance events replace it (tour-log contract)"
     )
     camera_classifier: str | None = Field(
-        None, description="camera model JSON from `semmap train-camera`; none ships (no indoor image model)"
+        "builtin", description="'builtin' = mapping/data/camera_classifier.json (trained on simulated buildings, "
+        "docs/models/camera-classifier.md), a model JSON from `semmap train-camera`, or None = off; a tour's camera "
+        "appearance events replace it"
+    )
+    image_dir: str | None = Field(
+        None, description="folder an image event's file is looked up in when it is not a file beside the log "
+        "(the server sets its blob folder: posted images are named by blob)"
     )
     appearance_correlation: float = Field(
         0.94, ge=0.0, le=1.0, description="τ: a node's appearance is its region's shared appearance A_r with "

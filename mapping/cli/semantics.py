@@ -99,34 +99,96 @@ def register(app: typer.Typer) -> None:
         out: Annotated[Path, typer.Option("--out", help="classifier JSON")] = Path("camera_classifier.json"),
         holdout: Annotated[float, typer.Option("--holdout", min=0.0, max=0.9, help="share of each class's images "
                                                "held out to measure the confusion")] = 0.25,
+        holdout_buildings: Annotated[str | None, typer.Option(
+            "--holdout-buildings", help="comma-separated buildings held out instead (images named BUILDING__*, as "
+            "`semmap camera-images` writes them); the whole building is the test set")] = None,
         seed: Annotated[int, typer.Option("--seed")] = 0,
+        l2: Annotated[float, typer.Option("--l2", min=0.0, help="L2 penalty of the logistic regression")] = 0.3,
+        report: Annotated[Path | None, typer.Option("--report", help="held-out report JSON")] = None,
         update_model: Annotated[Path | None, typer.Option("--update-model", help="write the held-out confusion "
                                                           "into this semantic model file")] = None,
     ) -> None:
-        """Train the CRFH-like camera scene classifier on labelled image folders (no indoor model ships)."""
+        """Train the CRFH-like camera scene classifier on labelled image folders (docs/models/camera-classifier.md)."""
+        from mapping.semantics.camera_data import building_of
         from mapping.semantics.crfh import camera_confusion, labelled_folder, split_holdout, train_camera
 
         try:
             pairs = labelled_folder(folder)
-            train, test = split_holdout(pairs, fraction=holdout, rng=np.random.default_rng(seed))
-            clf = train_camera(folder, pairs=train)
+            if holdout_buildings:
+                held = {b.strip() for b in holdout_buildings.split(",") if b.strip()}
+                missing = sorted(held - {building_of(p) for p, _ in pairs})
+                if missing:
+                    raise SemmapError(f"--holdout-buildings: no images of {missing} in {folder}")
+                train = [x for x in pairs if building_of(x[0]) not in held]
+                test = [x for x in pairs if building_of(x[0]) in held]
+            else:
+                train, test = split_holdout(pairs, fraction=holdout, rng=np.random.default_rng(seed))
+            if not train:
+                raise SemmapError(f"{folder}: no training images left after the hold-out")
+            clf = train_camera(folder, pairs=train, l2=l2)
             m = _base_model(update_model) if update_model is not None else None
             if m is not None and sorted(m.appearance_classes) != clf.classes:
                 raise SemmapError(f"{folder}: classes {clf.classes} differ from the model's {m.appearance_classes}")
         except SemmapError as exc:
             typer.echo(str(exc), err=True)
             raise typer.Exit(code=1) from None
+        command = f"semmap train-camera {folder}" + (f" --holdout-buildings {holdout_buildings}" if holdout_buildings else "")
+        clf = clf.model_copy(update={"meta": {**clf.meta, "command": command, "trained_on": folder.name,
+                                              "test_images": len(test)}})
         clf.save(out)
         msg = f"{len(train)} training images, classes {clf.classes} -> {out}"
         if test:
             counts = camera_confusion(clf, test)
             rows = counts / np.maximum(counts.sum(axis=1, keepdims=True), 1.0)
-            msg += f"; held-out ({len(test)} images) accuracy {np.trace(counts) / counts.sum():.3f}, " \
-                   f"confusion (rows true) {rows.round(3).tolist()}"
+            acc = float(np.trace(counts) / counts.sum())
+            msg += f"; held-out ({len(test)} images) accuracy {acc:.3f}, confusion (rows true) {rows.round(3).tolist()}"
+            if report is not None:
+                per = {}
+                for b in sorted({building_of(p) for p, _ in test}):
+                    sub = [x for x in test if building_of(x[0]) == b]
+                    c = camera_confusion(clf, sub)
+                    per[b] = {"images": len(sub), "accuracy": round(float(np.trace(c) / c.sum()), 4)}
+                report.write_text(json.dumps({
+                    "command": command, "classes": clf.classes, "train_images": len(train), "test_images": len(test),
+                    "accuracy": round(acc, 4), "confusion_counts": counts.astype(int).tolist(),
+                    "confusion_rows": rows.round(4).tolist(), "per_building": per}, indent=1) + "\n")
             if m is not None:
                 order = [clf.classes.index(c) for c in m.appearance_classes]
                 table = _confusion_table(rows[np.ix_(order, order)].tolist(), list(m.appearance_classes))
                 m = m.with_tables(confusion={"camera": table}, provenance={
-                    "confusion.camera": f"held-out {len(test)} images of {folder} (semmap train-camera)"})
+                    "confusion.camera": f"held-out {len(test)} images ({command})"})
                 update_model.write_text(m.to_json())  # type: ignore[union-attr]
-        typer.echo(msg + "; use it with config semantics.camera_classifier")
+        typer.echo(msg + "; use it with --camera-model or config semantics.camera_classifier")
+
+    @app.command("camera-images")
+    def camera_images_cmd(
+        out: Annotated[Path, typer.Argument(help="folder to write OUT/<class>/<building>__<k>.png into")],
+        floors: Annotated[str, typer.Option("--floors", help="comma-separated 'ipa:NAME' or 'generated:SEED'; "
+                                            "'ipa' = all 20 ipa test maps")] = "ipa",
+        per_building: Annotated[int, typer.Option("--per-building", min=1, help="frames per building")] = 150,
+        seed: Annotated[int, typer.Option("--seed")] = 0,
+        data: Annotated[Path | None, typer.Option("--data", help="shared data folder (default $SEMMAP_DATA or "
+                                                  "../shared/data)")] = None,
+    ) -> None:
+        """Render labelled camera frames in simulated buildings (training data of `semmap train-camera`)."""
+        from mapping.semantics.camera_data import write_camera_set
+        from mapping.simulation.generated_floor import generated_floor
+        from mapping.simulation.ipa_floor import IPA_MAPS, ipa_floor
+
+        specs = [s.strip() for s in floors.split(",") if s.strip()]
+        specs = [f"ipa:{n}" for n in IPA_MAPS] if specs == ["ipa"] else specs
+        try:
+            plans = []
+            for spec in specs:
+                if spec.startswith("ipa:"):
+                    plans.append(ipa_floor(spec[4:], data_dir=data))
+                elif spec.startswith("generated:"):
+                    plans.append(generated_floor(seed=int(spec.split(":", 1)[1])))
+                else:
+                    raise SemmapError(f"--floors: {spec!r} is neither ipa:NAME nor generated:SEED")
+            counts = write_camera_set(out, plans, per_building=per_building, seed=seed)
+        except (SemmapError, ValueError, OSError) as exc:
+            typer.echo(str(exc), err=True)
+            raise typer.Exit(code=1) from None
+        total = sum(sum(c.values()) for c in counts.values())
+        typer.echo(f"{total} frames of {len(counts)} buildings -> {out}")

@@ -18,6 +18,8 @@ def simulate(
     rooms: int | None = typer.Option(None, "--rooms", min=1, help="rooms the tour visits (default: config tour_rooms)"),
     config: Path | None = typer.Option(None, "--config", help="JSON/YAML config file (its simulation section)"),
     data_dir: Path | None = typer.Option(None, "--data", help="shared data folder (default $SEMMAP_DATA or ../shared/data)"),
+    images: bool | None = typer.Option(None, "--images/--no-images", help="render camera frames into images/ "
+                                       "(default: config simulation.images)"),
 ) -> None:
     """Simulate a narrated guided tour of a floor plan (Hemachandra et al. 2014 §V setting)."""
     import time
@@ -32,6 +34,8 @@ def simulate(
         cfg = load_config(config).simulation
         if rooms is not None:
             cfg = cfg.model_copy(update={"tour_rooms": rooms})
+        if images is not None:
+            cfg = cfg.model_copy(update={"images": images})
         t0 = time.perf_counter()
         plan = floor_from_spec(floor, seed=seed, data_dir=data_dir)
         tour = simulate_tour(plan, config=cfg, rng=np.random.default_rng(seed))
@@ -42,5 +46,5 @@ def simulate(
     n_utt = len(tour.narration)
     typer.echo(
         f"{out}: {plan.name}, {len(tour.plan.visits)} visits, {tour.length:.1f} m, {tour.duration:.1f} s, "
-        f"{len(tour.truth)} scans, {n_utt} utterances ({time.perf_counter() - t0:.1f} s)"
+        f"{len(tour.truth)} scans, {len(tour.images)} images, {n_utt} utterances ({time.perf_counter() - t0:.1f} s)"
     )

@@ -9,11 +9,13 @@ external ``appearance`` event of the same source replaces (:class:`FactorGraphSe
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
 from functools import lru_cache
 from importlib import resources
 from pathlib import Path
 
 from mapping.config import SemanticsConfig
+from mapping.errors import InputError
 from mapping.events import ImageEvent
 from mapping.nodes import Node
 from mapping.semantic_layer import SemanticLayer, UniformSemantics
@@ -33,23 +35,33 @@ def default_laser_classifier() -> LinearSceneClassifier:
     return LinearSceneClassifier.model_validate_json(text)
 
 
+@lru_cache(maxsize=1)
+def default_camera_classifier() -> LinearSceneClassifier:
+    """The shipped ``mapping/data/camera_classifier.json`` (model card: docs/models/camera-classifier.md)."""
+    text = resources.files("mapping").joinpath("data/camera_classifier.json").read_text()
+    return LinearSceneClassifier.model_validate_json(text)
+
+
+def _classifier(name: str | None, builtin: Callable[[], LinearSceneClassifier]) -> LinearSceneClassifier | None:
+    if name is None:
+        return None
+    return builtin() if name == "builtin" else load_classifier(name)
+
+
 class SceneClassifiers:
     """The configured built-in laser / camera classifiers (either may be ``None``: off)."""
 
-    def __init__(self, *, laser: LinearSceneClassifier | None, camera: LinearSceneClassifier | None) -> None:
+    def __init__(
+        self, *, laser: LinearSceneClassifier | None, camera: LinearSceneClassifier | None, image_dir: str | None = None
+    ) -> None:
         self.laser_model = laser
         self.camera_model = camera
+        self.image_dir = Path(image_dir) if image_dir else None
 
     @classmethod
     def from_config(cls, cfg: SemanticsConfig) -> SceneClassifiers:
-        if cfg.laser_classifier is None:
-            laser = None
-        elif cfg.laser_classifier == "builtin":
-            laser = default_laser_classifier()
-        else:
-            laser = load_classifier(cfg.laser_classifier)
-        camera = load_classifier(cfg.camera_classifier) if cfg.camera_classifier else None
-        return cls(laser=laser, camera=camera)
+        return cls(laser=_classifier(cfg.laser_classifier, default_laser_classifier),
+                   camera=_classifier(cfg.camera_classifier, default_camera_classifier), image_dir=cfg.image_dir)
 
     def laser(self, node: Node) -> dict[str, float] | None:
         """P(appearance | the node's scan), or ``None`` when no laser model is loaded."""
@@ -59,17 +71,30 @@ class SceneClassifiers:
         feats = scan_features(scan.ranges, scan.angles(), range_max=scan.range_max)
         return self.laser_model.probs_dict(feats)
 
+    def image_path(self, event: ImageEvent) -> Path | None:
+        """The file an image event names: in ``image_dir`` (the server's blobs) when set, else beside the log."""
+        rel = Path(event.file)
+        candidates = [rel] if rel.is_absolute() else []
+        if self.image_dir is not None and not rel.is_absolute() and ".." not in rel.parts:
+            candidates.append(self.image_dir / rel)
+        if not rel.is_absolute() and event.where:
+            candidates.append(Path(event.where.rsplit(":", 1)[0]).parent / rel)
+        return next((p for p in candidates if p.is_file()), None)
+
     def camera(self, event: ImageEvent) -> dict[str, float] | None:
-        """P(appearance | image) for an image event of a tour folder, or ``None`` (no model / no file)."""
+        """P(appearance | image) for an image event, or ``None`` (no model, no such file, a frame that does not
+        decode: logged, the frame skipped)."""
         if self.camera_model is None:
             return None
-        path = Path(event.file)
-        if not path.is_absolute() and event.where:
-            path = Path(event.where.rsplit(":", 1)[0]).parent / path
-        if not path.is_file():
-            log.warning("image %s not found: not classified", path)
+        path = self.image_path(event)
+        if path is None:
+            log.warning("%s: file: image %s not found: not classified", event.where or "image", event.file)
             return None
-        return classify_image(self.camera_model, path)
+        try:
+            return classify_image(self.camera_model, path)
+        except InputError as err:
+            log.warning("%s: file: %s: not classified", event.where or "image", err.reason)
+            return None
 
 
 def observe_builtin(layer: SemanticLayer, node: int, source: str, probs: dict[str, float]) -> None:

@@ -86,7 +86,7 @@ def labelled_folder(folder: str | Path) -> list[tuple[Path, str]]:
     return pairs
 
 
-def train_camera(folder: str | Path, *, l2: float = 1e-2, pairs: list[tuple[Path, str]] | None = None) -> LinearSceneClassifier:
+def train_camera(folder: str | Path, *, l2: float = 0.3, pairs: list[tuple[Path, str]] | None = None) -> LinearSceneClassifier:
     """Fit the camera classifier on a labelled image folder (or on the given (image, class) ``pairs`` of it)."""
     pairs = labelled_folder(folder) if pairs is None else pairs
     images = [grey_image(p) for p, _ in pairs]

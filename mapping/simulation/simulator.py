@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -18,11 +18,12 @@ from numpy.typing import NDArray
 from PIL import Image
 
 from mapping.config import SimulationConfig
-from mapping.events import AnyEvent, AppearanceEvent, OdometryEvent, ScanEvent, UtteranceEvent
+from mapping.events import AnyEvent, AppearanceEvent, ImageEvent, OdometryEvent, ScanEvent, UtteranceEvent
 from mapping.geometry import between
 from mapping.io.tour_writer import write_tour
 from mapping.io.truth import TruthRecord
 from mapping.simulation.appearance import classifier_output
+from mapping.simulation.camera import CameraRenderer
 from mapping.simulation.floor_plan import FloorPlan, load_vocabulary
 from mapping.simulation.narration import NarrationTruth, choose_labels, narrate
 from mapping.simulation.raycast import cast_rays
@@ -30,7 +31,7 @@ from mapping.simulation.tour_plan import TourPlan, plan_tour
 from mapping.simulation.trajectory import Trajectory, drive, simulate_odometry
 
 #: Order of events that share a time stamp: the pose first, then what was sensed there.
-_TYPE_ORDER = {"odometry": 0, "scan": 1, "appearance": 2, "utterance": 3}
+_TYPE_ORDER = {"odometry": 0, "scan": 1, "image": 2, "appearance": 3, "utterance": 4}
 
 
 @dataclass(frozen=True, eq=False)
@@ -46,6 +47,8 @@ class Tour:
     labels: list[str]
     #: Map-frame pose of the truth frame's origin (the robot's true start pose).
     start_pose: NDArray[np.float64]
+    #: Camera frames by the ``file`` their image events name (``images/NNNNNN.png``), when rendered.
+    images: dict[str, NDArray[np.uint8]] = field(default_factory=dict)
 
     @property
     def length(self) -> float:
@@ -56,8 +59,12 @@ class Tour:
         return self.trajectory.duration
 
     def write(self, folder: str | Path) -> Path:
-        """Write ``tour.jsonl``, ``truth.jsonl``, ``narration_truth.jsonl``, ``floor.json``/``.png``, ``rooms.png``."""
+        """Write ``tour.jsonl``, ``truth.jsonl``, ``narration_truth.jsonl``, ``floor.json``/``.png``, ``rooms.png``
+        and the camera frames (``images/``)."""
         out = write_tour(folder, self.events, truth=self.truth)
+        for name, frame in self.images.items():
+            (out / name).parent.mkdir(parents=True, exist_ok=True)
+            Image.fromarray(frame).save(out / name)
         with (out / "narration_truth.jsonl").open("w") as fh:
             for n in self.narration:
                 fh.write(json.dumps(n.model_dump(mode="json"), separators=(",", ":")) + "\n")
@@ -109,7 +116,7 @@ def simulate_scans(
 
 def simulate_tour(floor: FloorPlan, *, config: SimulationConfig, rng: np.random.Generator) -> Tour:
     """A narrated tour of ``floor`` (same floor, config and seed → identical events)."""
-    r_plan, r_odom, r_scan, r_app, r_lab, r_talk = rng.spawn(6)
+    r_plan, r_odom, r_scan, r_app, r_lab, r_talk, r_cam = rng.spawn(7)  # the first six as before images
     # 1. Route and true motion.
     plan = plan_tour(floor, config=config, rng=r_plan)
     traj = drive(plan, config=config)
@@ -153,11 +160,20 @@ def simulate_tour(floor: FloorPlan, *, config: SimulationConfig, rng: np.random.
                                 ("camera", config.camera_classifier_accuracy)):
                 probs = classifier_output(true_class, accuracy=acc, rng=r_app)
                 events.append(AppearanceEvent(t=float(t), source=source, probs=probs))  # type: ignore[arg-type]
-    # 5. The guide's narration.
+    # 5. Camera frames (rendered from the floor plan; the mapper's camera classifier reads them).
+    images: dict[str, NDArray[np.uint8]] = {}
+    if config.images:
+        renderer = CameraRenderer(floor)
+        t_img = _ticks(traj.duration, config.image_rate_hz)
+        for k, (t, pose) in enumerate(zip(t_img, traj.at(t_img))):
+            name = f"images/{k:06d}.png"
+            images[name] = renderer.render(pose, r_cam)
+            events.append(ImageEvent(t=float(t), file=name))
+    # 6. The guide's narration.
     narration = narrate(floor, traj, labels, config=config, rng=r_talk)
     events += [UtteranceEvent(t=n.t, text=n.text) for n in narration]
     events.sort(key=lambda e: (e.t, _TYPE_ORDER[e.type]))
-    return Tour(floor, plan, traj, events, truth, narration, labels, start)
+    return Tour(floor, plan, traj, events, truth, narration, labels, start, images)
 
 
 def floor_from_spec(spec: str, *, seed: int = 0, data_dir: str | Path | None = None) -> FloorPlan:

@@ -67,7 +67,7 @@ def test_mapper_classifies_image_events_with_a_loaded_camera_model(tmp_path):
         return SemanticGraphMapper(cfg).run(events).particles[0]
 
     with_camera = run(camera_classifier=str(model_path))
-    without = run()
+    without = run(camera_classifier=None)
     r = with_camera.topology.region_of[0]
     hall = with_camera.semantics.categories.index("hallway")
     assert with_camera.semantics.category_distribution(r)[hall] > 0.5

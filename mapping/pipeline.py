@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+import tempfile
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
 from mapping.config import SemmapConfig
-from mapping.io.sources import PoseSource, open_events
+from mapping.errors import InputError
+from mapping.io.rosbag import BagTopics
+from mapping.io.sources import PoseSource, open_events, source_kind
 from mapping.semantic_graph import SemanticGraphMapper
 from mapping.semantic_map import input_digest
 from mapping.trace import MapperObserver
@@ -28,12 +31,24 @@ def map_path(
     pose_source: PoseSource = "odom",
     progress: Callable[[SemanticGraphMapper], None] | None = None,
     observers: Sequence[MapperObserver] = (),
+    topics: BagTopics | Mapping[str, str] | None = None,
+    bad_frames: list[InputError] | None = None,
 ) -> tuple[SemanticGraphMapper, str]:
     """Map every event of ``path``; returns the mapper (after :meth:`~SemanticGraphMapper.finish`) and the input digest.
-    ``observers`` watch each step (:mod:`mapping.trace`)."""
-    mapper = SemanticGraphMapper(config, observers=observers)
-    for event in open_events(path, pose_source=pose_source):
-        if mapper.push(event) and progress is not None:
-            progress(mapper)
-    mapper.finish()
+    ``observers`` watch each step (:mod:`mapping.trace`). A bag's camera frames are written to a temporary folder the
+    camera classifier reads while mapping; ``bad_frames`` (a list) collects the frames skipped because they do not
+    decode (else the first one stops the run)."""
+    config = config or SemmapConfig()
+    with tempfile.TemporaryDirectory(prefix="semmap-frames-") as tmp:
+        image_dir = None
+        if source_kind(path) == "rosbag":
+            image_dir = Path(tmp) / "images"
+            sem = config.semantics.model_copy(update={"image_dir": tmp})
+            config = config.model_copy(update={"semantics": sem})
+        mapper = SemanticGraphMapper(config, observers=observers)
+        for event in open_events(path, pose_source=pose_source, topics=topics, image_dir=image_dir,
+                                 bad_frames=bad_frames):
+            if mapper.push(event) and progress is not None:
+                progress(mapper)
+        mapper.finish()
     return mapper, input_digest(input_files(path))

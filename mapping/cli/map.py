@@ -10,7 +10,7 @@ import typer
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from mapping.config import ParticleConfig, SemmapConfig, TopologyConfig, load_config
-from mapping.errors import SemmapError
+from mapping.errors import InputError, SemmapError
 from mapping.map_export import occupancy_grid, semantic_map, trajectory, write_grid
 from mapping.io.tum import write_tum
 from mapping.pipeline import map_path
@@ -31,6 +31,11 @@ def register(app: typer.Typer) -> None:
         config_file: Annotated[Path | None, typer.Option("--config", help="JSON/YAML config override")] = None,
         pose_source: Annotated[str, typer.Option("--pose-source", help="CARMEN: 'odom' or 'flaser'")] = "odom",
         no_language: Annotated[bool, typer.Option("--no-language", help="ablation: do not ground utterances")] = False,
+        camera_model: Annotated[str | None, typer.Option("--camera-model", help="camera scene classifier JSON "
+                                "(`semmap train-camera`), 'builtin' = the shipped one, 'none' = off "
+                                "(default: config semantics.camera_classifier)")] = None,
+        camera_topic: Annotated[str | None, typer.Option("--camera-topic", help="bags: the Image or CompressedImage "
+                                "topic to read (default: the first camera topic)")] = None,
     ) -> None:
         """Run the Rao-Blackwellized semantic-graph filter and write the ML particle's map."""
         if baseline not in ("none", "fixed"):
@@ -43,6 +48,9 @@ def register(app: typer.Typer) -> None:
                 "language": base.language.model_copy(update={"enabled": base.language.enabled and not no_language}),
             }
         )
+        if camera_model is not None:
+            cam = None if camera_model.lower() == "none" else camera_model
+            cfg = cfg.model_copy(update={"semantics": cfg.semantics.model_copy(update={"camera_classifier": cam})})
         start = time.perf_counter()
         with Progress(
             TextColumn("[bold]mapping"), BarColumn(bar_width=None), TextColumn("{task.fields[info]}"),
@@ -56,11 +64,16 @@ def register(app: typer.Typer) -> None:
                 regions = len(mapper.ml_particle().topology.members)
                 bar.update(task, info=f"{n} nodes, {rate:.1f} nodes/s, {regions} regions")
 
+            bad_frames: list[InputError] = []
             try:
-                mapper, digest = map_path(path, config=cfg, pose_source=pose_source, progress=progress)  # type: ignore[arg-type]
+                mapper, digest = map_path(path, config=cfg, pose_source=pose_source, progress=progress,  # type: ignore[arg-type]
+                                          topics={"camera": camera_topic} if camera_topic else None,
+                                          bad_frames=bad_frames)
             except SemmapError as exc:
                 typer.echo(str(exc), err=True)
                 raise typer.Exit(code=1) from None
+        for err in bad_frames:
+            typer.echo(f"skipped frame: {err}", err=True)
         if not mapper.nodes:
             typer.echo(f"{path}: no scans with odometry to map", err=True)
             raise typer.Exit(code=1)

@@ -68,6 +68,10 @@ class BagTopics(BaseModel):
     compressed_image: str = "/camera/image_raw/compressed"
     utterance: str = "/utterance"
     tf_static: str = "/tf_static"
+    #: The one camera stream (an Image or a CompressedImage topic). Unset, and neither ``image`` nor
+    #: ``compressed_image`` named: the first camera topic, ``/camera/image_raw``, ``/camera/image_raw/compressed``,
+    #: else the first camera topic by name. ``""`` = no images.
+    camera: str | None = None
 
 
 def is_rosbag(path: Path) -> bool:
@@ -87,12 +91,16 @@ def read_rosbag(
     topics: BagTopics | Mapping[str, str] | None = None,
     image_dir: str | Path | None = None,
     errors: list[InputError] | None = None,
+    bad_frames: list[InputError] | None = None,
 ) -> Iterator[AnyEvent]:
     """Yield the events of a bag sorted by ``header.stamp``.
 
     ``errors=None`` fails fast (the events read so far are yielded, then the error raised);
     a list collects every bad message. An unreadable bag is an :class:`InputError` naming it.
     Bad messages are named ``file: topic#k.field: reason`` (``k`` counts from 1 per topic).
+    With a ``bad_frames`` list, a camera frame that does not decode (zero size, unsupported encoding,
+    damaged compressed data) is appended there and skipped, whatever the ``errors`` mode: the rest of
+    the bag is read on.
     """
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
@@ -124,7 +132,11 @@ def read_rosbag(
                         msg = reader.deserialize(raw, conn.msgtype)
                         ev = _convert(role_of[conn.id], msg, bag_ns, laser_poses, img_dir, notes)
                 except InputError as err:
-                    raise_or_collect(InputError(where, 0, f"{conn.topic}#{k}" + _dot(err.field), err.reason), errors)
+                    named = InputError(where, 0, f"{conn.topic}#{k}" + _dot(err.field), err.reason)
+                    if bad_frames is not None and role_of[conn.id] in _CAMERA_ROLES:
+                        bad_frames.append(named)
+                    else:
+                        raise_or_collect(named, errors)
                     continue
                 except ValidationError as exc:
                     e = input_error_from_validation(exc, file=where, line=0)
@@ -185,9 +197,38 @@ def _dot(field: str) -> str:
     return ("" if field.startswith("[") else ".") + field if field else ""
 
 
+_CAMERA_ROLES = ("image", "compressed_image")
+
+
+def _pick_camera(conns: list[Any], chosen: BagTopics, explicit: set[str], where: str) -> dict[str, list[Any]] | None:
+    """The camera roles' connections when one camera stream is read (see :attr:`BagTopics.camera`); ``None``
+    when the caller named the ``image`` / ``compressed_image`` roles instead."""
+    if chosen.camera is None and explicit & set(_CAMERA_ROLES):
+        return None
+    role_of = {MSGTYPES[r]: r for r in _CAMERA_ROLES}
+    cams = [c for c in conns if c.msgtype in role_of]
+    topics = sorted({c.topic for c in cams})
+    if chosen.camera == "":
+        return {}
+    if chosen.camera is not None:
+        if chosen.camera not in topics:
+            raise InputError(where, 0, "topics.camera", f"no Image or CompressedImage topic {chosen.camera!r} in the "
+                             f"bag (has {topics})")
+        topic = chosen.camera
+    elif not topics:
+        return {}
+    else:
+        topic = next((t for t in (chosen.image, chosen.compressed_image) if t in topics), topics[0])
+    picked = [c for c in cams if c.topic == topic]
+    return {role_of[picked[0].msgtype]: picked}
+
+
 def _pick_connections(conns: list[Any], chosen: BagTopics, explicit: set[str], where: str) -> dict[str, list[Any]]:
-    out: dict[str, list[Any]] = {}
+    camera = _pick_camera(conns, chosen, explicit, where)
+    out: dict[str, list[Any]] = dict(camera or {})
     for role, msgtype in MSGTYPES.items():
+        if camera is not None and role in _CAMERA_ROLES:
+            continue
         topic = getattr(chosen, role)
         if topic == "" and role in explicit:
             continue
@@ -356,6 +397,8 @@ def _png_bytes(msg: Any, *, compressed: bool) -> bytes:
     from PIL import Image, UnidentifiedImageError
 
     if compressed:
+        if len(msg.data) == 0:
+            raise InputError("", 0, "data", "zero bytes: an empty compressed frame")
         try:
             with Image.open(io.BytesIO(bytes(msg.data))) as im:
                 im.load()
@@ -366,7 +409,11 @@ def _png_bytes(msg: Any, *, compressed: bool) -> bytes:
         enc = msg.encoding.lower()
         h, w, step = int(msg.height), int(msg.width), int(msg.step)
         data = np.asarray(msg.data, dtype=np.uint8)
+        if h * w == 0:
+            raise InputError("", 0, "height" if h == 0 else "width", f"zero-size image ({w}x{h})")
         if enc in ("mono16", "16uc1"):
+            if data.size < h * step or step < 2 * w:
+                raise InputError("", 0, "data", f"{data.size} bytes do not hold a {w}x{h} {enc} image (step {step})")
             arr16 = data[: h * step].reshape(h, step)[:, : 2 * w].copy().view(">u2" if msg.is_bigendian else "<u2")
             frame = Image.fromarray(arr16.astype(np.uint16))
         elif enc in _RAW_MODES:
@@ -378,7 +425,8 @@ def _png_bytes(msg: Any, *, compressed: bool) -> bytes:
                 arr = arr[:, :, [2, 1, 0, 3][:ch]]
             frame = Image.fromarray(np.ascontiguousarray(arr[:, :, 0] if ch == 1 else arr))
         else:
-            raise InputError("", 0, "encoding", f"{msg.encoding!r} is not supported")
+            raise InputError("", 0, "encoding", f"{msg.encoding!r} is not supported (supported: "
+                             f"{', '.join(sorted([*_RAW_MODES, 'mono16', '16uc1']))})")
     buf = io.BytesIO()
     frame.save(buf, format="PNG")
     return buf.getvalue()

@@ -58,6 +58,7 @@ def open_events(
     errors: list[InputError] | None = None,
     decode_images: bool = False,
     extract_dir: str | Path | None = None,
+    bad_frames: list[InputError] | None = None,
 ) -> Iterator[AnyEvent]:
     """The typed events of any supported input, in time order.
 
@@ -65,26 +66,32 @@ def open_events(
     skipped with a warning without ``image_dir``). ``errors`` selects collect-all mode (see
     :mod:`mapping.io.tour_log`). Archives are extracted into ``extract_dir``, or into a
     temporary folder removed when the iterator is exhausted or closed (image files named by
-    its events are then gone: pass ``extract_dir`` to keep them).
+    its events are then gone: pass ``extract_dir`` to keep them). With a ``bad_frames`` list, a camera
+    frame that is missing or does not decode is named there and skipped, and reading goes on (tour logs,
+    archives and bags alike).
     """
     kind = source_kind(path)
     if kind == "tour":
-        yield from read_tour(path, errors=errors, decode_images=decode_images)
+        yield from read_tour(path, errors=errors, decode_images=decode_images, bad_frames=bad_frames)
     elif kind == "carmen":
         yield from read_carmen(path, pose_source=pose_source, errors=errors)
     elif kind == "rosbag":
-        yield from read_rosbag(path, topics=topics, image_dir=image_dir, errors=errors)
+        yield from read_rosbag(path, topics=topics, image_dir=image_dir, errors=errors, bad_frames=bad_frames)
     elif extract_dir is not None:
-        yield from _read_archive(Path(path), Path(extract_dir), errors=errors, decode_images=decode_images)
+        yield from _read_archive(Path(path), Path(extract_dir), errors=errors, decode_images=decode_images,
+                                 bad_frames=bad_frames)
     else:
         with tempfile.TemporaryDirectory(prefix="semmap-tour-") as tmp:
-            yield from _read_archive(Path(path), Path(tmp), errors=errors, decode_images=decode_images)
+            yield from _read_archive(Path(path), Path(tmp), errors=errors, decode_images=decode_images,
+                                     bad_frames=bad_frames)
 
 
 def _read_archive(
-    archive: Path, dest: Path, *, errors: list[InputError] | None, decode_images: bool
+    archive: Path, dest: Path, *, errors: list[InputError] | None, decode_images: bool,
+    bad_frames: list[InputError] | None = None,
 ) -> Iterator[AnyEvent]:
     folder = extract_archive(archive, dest)
     # Errors name the member inside the archive, not the temporary folder it was unpacked to.
     member = (folder / TOUR_FILE).relative_to(dest).as_posix()
-    yield from read_tour(folder, errors=errors, decode_images=decode_images, label=f"{archive}/{member}")
+    yield from read_tour(folder, errors=errors, decode_images=decode_images, label=f"{archive}/{member}",
+                         bad_frames=bad_frames)

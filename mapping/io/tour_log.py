@@ -94,11 +94,14 @@ def read_tour(
     errors: list[InputError] | None = None,
     decode_images: bool = False,
     label: str | None = None,
+    bad_frames: list[InputError] | None = None,
 ) -> Iterator[AnyEvent]:
     """Yield the events of a tour folder (or of a ``tour.jsonl`` file) in file order.
 
     ``t`` must be non-decreasing; blank lines are ignored. See the module docstring for the
     two error modes. ``label`` replaces the file's path in error messages (an archive member).
+    With a ``bad_frames`` list, an image event whose file is missing or does not decode is appended
+    there (``file:line: file: reason``) and skipped, whatever the error mode.
     """
     file = tour_file(path)
     root = file.parent
@@ -121,7 +124,13 @@ def read_tour(
                         where, lineno, "t", f"time goes backwards ({event.t!r} < {last_t!r} at line {last_line})"
                     )
                 if isinstance(event, ImageEvent):
-                    resolve_image(root, event.file, where=where, line=lineno, decode=decode_images)
+                    try:
+                        resolve_image(root, event.file, where=where, line=lineno, decode=decode_images)
+                    except InputError as err:
+                        if bad_frames is None:
+                            raise
+                        bad_frames.append(err)
+                        continue
                 bad = withdrawals.check(event)
                 if bad is not None:
                     raise InputError(where, lineno, "utterance", bad)

@@ -107,7 +107,7 @@ def write_ros1(path: Path, **kw: Any) -> Path:
 def _check_small_tour(events: list[Any], image_root: Path) -> None:
     kinds = [e.type for e in events]
     assert kinds.count("scan") == 3 and kinds.count("odometry") == 4
-    assert kinds.count("image") == 2 and kinds.count("utterance") == 1
+    assert kinds.count("image") == 1 and kinds.count("utterance") == 1  # one camera stream: /camera/image_raw
     ts = [e.t for e in events]
     assert ts == sorted(ts)  # by header.stamp, not bag time
     scans = [e for e in events if isinstance(e, ScanEvent)]
@@ -120,7 +120,7 @@ def _check_small_tour(events: list[Any], image_root: Path) -> None:
     (utt,) = [e for e in events if isinstance(e, UtteranceEvent)]
     assert utt.text == "this is the lab" and utt.t == pytest.approx(100.25)
     images = [e for e in events if isinstance(e, ImageEvent)]
-    assert [e.t for e in images] == pytest.approx([100.1, 100.15])
+    assert [e.t for e in images] == pytest.approx([100.1])
     with Image.open(image_root / images[0].file) as im:
         arr = np.asarray(im)
     assert arr.shape == (4, 6, 3) and (arr[..., 0] == 200).all() and (arr[..., 1] == 0).all()
@@ -157,7 +157,8 @@ def test_same_frame_is_stored_once_by_content_hash(tmp_path: Path) -> None:
     bag = write_ros2(tmp_path / "b")
     with pytest.warns(UserWarning):
         list(read_rosbag(bag, image_dir=tmp_path / "images"))
-        list(read_rosbag(bag, image_dir=tmp_path / "images"))
+        list(read_rosbag(bag, image_dir=tmp_path / "images", topics={"image": "/camera/image_raw",
+                                                                    "compressed_image": "/front/compressed"}))
     assert len(list((tmp_path / "images").glob("*.png"))) == 2
 
 
@@ -165,7 +166,7 @@ def test_images_skipped_without_image_dir(tmp_path: Path) -> None:
     bag = write_ros2(tmp_path / "b")
     with pytest.warns(UserWarning) as caught:
         events = list(read_rosbag(bag))
-    assert f"{bag}: 2 image messages skipped: no image_dir given" in [str(w.message) for w in caught]
+    assert f"{bag}: 1 image messages skipped: no image_dir given" in [str(w.message) for w in caught]
     assert not any(e.type == "image" for e in events)
 
 
@@ -253,7 +254,7 @@ def test_validate_mcap_bag_decodes_its_frames(tmp_path: Path) -> None:
     rep = validate(next(bag.glob("*.mcap")))
     assert rep.ok, rep.errors
     assert rep.kind == "rosbag"
-    assert rep.counts == {"image": 2, "odometry": 4, "scan": 3, "utterance": 1}
+    assert rep.counts == {"image": 1, "odometry": 4, "scan": 3, "utterance": 1}
     assert rep.beams == {5: 3}
     assert rep.odometry_path_length == pytest.approx(0.3)
     assert rep.warnings == [f"{next(bag.glob('*.mcap'))}: 3 scans had NaN ranges, read as no return"]
@@ -293,3 +294,83 @@ def test_bad_messages_are_named_by_topic_and_index(tmp_path: Path) -> None:
         for ev in read_rosbag(bag):
             got.append(ev)
     assert got and [e.t for e in got] == sorted(e.t for e in got)
+
+
+def test_camera_topic_option_picks_one_stream(tmp_path: Path) -> None:
+    """Default: the first camera topic (/camera/image_raw); ``camera`` names another (of either message type);
+    naming both roles reads both streams."""
+    bag = write_ros2(tmp_path / "b")
+    with pytest.warns(UserWarning):
+        front = [e for e in read_rosbag(bag, image_dir=tmp_path / "f" / "images", topics={"camera": "/front/compressed"})
+                 if isinstance(e, ImageEvent)]
+        both = [e for e in read_rosbag(bag, image_dir=tmp_path / "b2" / "images",
+                                       topics={"image": "/camera/image_raw", "compressed_image": "/front/compressed"})
+                if isinstance(e, ImageEvent)]
+    assert [e.t for e in front] == pytest.approx([100.15])
+    with Image.open(tmp_path / "f" / front[0].file) as im:
+        assert im.size == (3, 3)
+    assert [e.t for e in both] == pytest.approx([100.1, 100.15])
+    with pytest.raises(InputError, match=r"topics.camera: no Image or CompressedImage topic '/rear' in the bag "
+                                         r"\(has \['/camera/image_raw', '/front/compressed'\]\)"):
+        list(read_rosbag(bag, topics={"camera": "/rear"}))
+
+
+def _bag_with_bad_frames(path: Path) -> Path:
+    """The small tour, its camera topic carrying a zero-size frame (#2), an unsupported encoding (#3) and, on the
+    compressed topic, bytes that are no image (#2 there) and an empty frame (#3)."""
+    T = TS2.types
+    Time = T["builtin_interfaces/msg/Time"]
+
+    def header(t: float) -> Any:
+        return T["std_msgs/msg/Header"](stamp=Time(sec=int(t), nanosec=int(round((t - int(t)) * 1e9))), frame_id="camera")
+
+    bad = [
+        ("/camera/image_raw", "sensor_msgs/msg/Image", 100_200_000_000, T["sensor_msgs/msg/Image"](
+            header=header(100.2), height=0, width=6, encoding="rgb8", is_bigendian=0, step=18,
+            data=np.zeros(0, dtype=np.uint8))),
+        ("/camera/image_raw", "sensor_msgs/msg/Image", 100_300_000_000, T["sensor_msgs/msg/Image"](
+            header=header(100.3), height=2, width=2, encoding="yuv422", is_bigendian=0, step=4,
+            data=np.zeros(8, dtype=np.uint8))),
+        ("/camera/image_raw", "sensor_msgs/msg/Image", 100_350_000_000, T["sensor_msgs/msg/Image"](
+            header=header(100.35), height=2, width=2, encoding="mono8", is_bigendian=0, step=2,
+            data=np.full(4, 90, dtype=np.uint8))),
+        ("/front/compressed", "sensor_msgs/msg/CompressedImage", 100_400_000_000, T["sensor_msgs/msg/CompressedImage"](
+            header=header(100.4), format="jpeg", data=np.frombuffer(b"not a jpeg at all", dtype=np.uint8))),
+        ("/front/compressed", "sensor_msgs/msg/CompressedImage", 100_450_000_000, T["sensor_msgs/msg/CompressedImage"](
+            header=header(100.45), format="jpeg", data=np.zeros(0, dtype=np.uint8))),
+    ]
+    with Writer2(path, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        conns: dict[str, Any] = {}
+        for topic, msgtype, ns, msg in [*_msgs(TS2, ros1=False), *bad]:
+            if topic not in conns:
+                conns[topic] = w.add_connection(topic, msgtype, typestore=TS2)
+            w.write(conns[topic], ns, TS2.serialize_cdr(msg, msgtype))
+    return path
+
+
+def test_bad_frames_are_named_and_skipped_and_the_rest_is_kept(tmp_path: Path) -> None:
+    bag = _bag_with_bad_frames(tmp_path / "bad")
+    skipped: list[InputError] = []
+    with pytest.warns(UserWarning):
+        events = list(read_rosbag(bag, image_dir=tmp_path / "o" / "images", bad_frames=skipped))
+    assert [str(e) for e in skipped] == [
+        f"{bag}: /camera/image_raw#2.height: zero-size image (6x0)",
+        f"{bag}: /camera/image_raw#3.encoding: 'yuv422' is not supported (supported: 16uc1, 8uc1, 8uc3, bgr8, bgra8, "
+        "mono16, mono8, rgb8, rgba8)",
+    ]
+    kinds = [e.type for e in events]
+    assert kinds.count("scan") == 3 and kinds.count("odometry") == 4 and kinds.count("utterance") == 1
+    assert [e.t for e in events if isinstance(e, ImageEvent)] == pytest.approx([100.1, 100.35])
+    # The compressed stream's bad frames, named by their own topic and index.
+    skipped = []
+    with pytest.warns(UserWarning):
+        events = list(read_rosbag(bag, image_dir=tmp_path / "c" / "images", bad_frames=skipped,
+                                  topics={"camera": "/front/compressed"}))
+    assert [(e.field, e.reason.split(" (")[0]) for e in skipped] == [
+        ("/front/compressed#2.data", "does not decode as an image"),
+        ("/front/compressed#3.data", "zero bytes: an empty compressed frame"),
+    ]
+    assert [e.t for e in events if isinstance(e, ImageEvent)] == pytest.approx([100.15])
+    # Without the list a bad frame is a bad message like any other: fail-fast names it.
+    with pytest.raises(InputError, match=r"/camera/image_raw#2\.height: zero-size image"):
+        list(read_rosbag(bag, image_dir=tmp_path / "ff" / "images"))

@@ -63,7 +63,9 @@ def semantic_map(mapper: SemanticGraphMapper, *, input_digest: str) -> SemanticM
             version=mapping.__version__,
             seed=cfg.particles.seed,
             particles=cfg.particles.count,
-            config=cfg.model_dump(mode="json", exclude={"simulation", "urban", "evaluation", "occupancy"}),
+            # semantics.image_dir is where this run found its frames (a blob or temporary folder), not a parameter.
+            config=cfg.model_dump(mode="json", exclude={"simulation": True, "urban": True, "evaluation": True,
+                                                        "occupancy": True, "semantics": {"image_dir"}}),
             input=input_digest,
         ),
         nodes=nodes,

@@ -40,7 +40,8 @@ def create_app(
                       blob_grace_seconds=cfg.blob_grace_seconds)  # fmt: skip
         store.sweep()  # what a killed server left: tmp/, partial uploads, unreferenced blobs
         app.state.logins = LoginSessions(cfg.db_path, token=token, lifetime=cfg.login_seconds)
-        registry = SessionRegistry(store, host=host_factory(cfg.mappers), limits=SessionLimits.of(cfg))
+        registry = SessionRegistry(store, host=host_factory(cfg.mappers), limits=SessionLimits.of(cfg),
+                                   camera_model=cfg.camera_model)
         manager = JobManager(store, runner or LocalJobRunner(cfg.job_workers), paced_workers=cfg.paced_job_workers)
         manager.register("log", make_log_job(registry, batch_pause=cfg.log_batch_pause_seconds))
         manager.register(

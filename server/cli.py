@@ -12,13 +12,20 @@ import time
 import typer
 
 
-def _uvicorn_server(host: str, port: int, data: str, *, viewer: bool = True):  # type: ignore[no-untyped-def]
+def _uvicorn_server(host: str, port: int, data: str, *, viewer: bool = True,  # type: ignore[no-untyped-def]
+                    camera_model: str | None = None):
     import uvicorn
+    from pydantic import ValidationError
 
     from server.app import create_app
     from server.settings import DataFolderError, Settings
 
-    settings = Settings.from_env(data_dir=data, viewer=viewer)
+    try:
+        settings = Settings.from_env(data_dir=data, viewer=viewer, camera_model=camera_model)
+    except ValidationError as exc:
+        for err in exc.errors():
+            typer.echo(f"semmap: {'.'.join(str(x) for x in err['loc'])}: {err['msg']}", err=True)
+        raise typer.Exit(code=2) from None
     try:
         application = create_app(settings=settings)
     except DataFolderError as exc:
@@ -28,9 +35,9 @@ def _uvicorn_server(host: str, port: int, data: str, *, viewer: bool = True):  #
     return uvicorn.Server(config), application
 
 
-def serve(host: str, port: int, data: str, *, viewer: bool) -> None:
+def serve(host: str, port: int, data: str, *, viewer: bool, camera_model: str | None = None) -> None:
     """Start the semmap web service on HOST:PORT with its data folder DATA; runs until stopped."""
-    server, _ = _uvicorn_server(host, port, data, viewer=viewer)
+    server, _ = _uvicorn_server(host, port, data, viewer=viewer, camera_model=camera_model)
     typer.echo(f"semmap: tour page at http://{host}:{port}/ (log in with the API token)")
     server.run()
 

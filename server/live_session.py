@@ -24,6 +24,7 @@ import threading
 import time
 from collections.abc import Callable, Hashable
 from concurrent.futures import Executor
+from pathlib import Path
 from typing import Any
 
 from mapping.config import ParticleConfig, SemmapConfig
@@ -36,14 +37,18 @@ Listener = Callable[["LiveSession"], None]
 HostFactory = Callable[[SemmapConfig], MapperHost]
 
 
-def session_config(row: SessionRow) -> SemmapConfig:
-    """The same configuration ``semmap map --particles N --seed S`` runs with (``--no-language`` when the session
-    was created with ``"language": false``: its utterances are stored but not grounded)."""
+def session_config(row: SessionRow, *, camera_model: str = "builtin", image_dir: Path | None = None) -> SemmapConfig:
+    """The same configuration ``semmap map --particles N --seed S --camera-model M`` runs with (``--no-language``
+    when the session was created with ``"language": false``: its utterances are stored but not grounded); image
+    events name blobs, looked up in ``image_dir`` (the blob folder)."""
     base = SemmapConfig()
+    camera = None if camera_model.lower() == "none" else camera_model
     return base.model_copy(
         update={
             "particles": ParticleConfig(**{**base.particles.model_dump(), "count": row.particles, "seed": row.seed}),
             "language": base.language.model_copy(update={"enabled": base.language.enabled and row.language}),
+            "semantics": base.semantics.model_copy(update={
+                "camera_classifier": camera, "image_dir": str(image_dir) if image_dir is not None else None}),
         }
     )
 
@@ -92,10 +97,12 @@ class LiveSession:
     """One session's mapper; ``applied`` of ``next_seq`` stored records have been fed to it."""
 
     def __init__(
-        self, row: SessionRow, store: Store, *, host: HostFactory = InProcessHost, read_pool: Executor | None = None
+        self, row: SessionRow, store: Store, *, host: HostFactory = InProcessHost, read_pool: Executor | None = None,
+        camera_model: str = "builtin",
     ) -> None:
         self.row = row
         self.store = store
+        self.camera_model = camera_model
         self._host_factory = host
         self._host: MapperHost | None = None
         self._host_lock = threading.Lock()
@@ -164,7 +171,8 @@ class LiveSession:
             if self._host is None:
                 if self._stopped:
                     raise SessionStopped(f"session_id: session {self.row.id!r} was unloaded or deleted")
-                self._host = self._host_factory(session_config(self.row))
+                self._host = self._host_factory(
+                    session_config(self.row, camera_model=self.camera_model, image_dir=self.store.blob_dir))
             return self._host
 
     # -- applying ---------------------------------------------------------------------------

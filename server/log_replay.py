@@ -17,10 +17,10 @@ from pathlib import Path
 import tempfile
 import time
 
-from mapping.errors import SemmapError
+from mapping.errors import InputError, SemmapError
 from mapping.events import ImageEvent, WithdrawEvent
 from mapping.io.archive import extract_archive, is_archive
-from mapping.io.sources import open_events
+from mapping.io.sources import open_events, source_kind
 from mapping.io.tour_log import resolve_image
 from server.jobs import JobContext
 from server.live_session import LiveSession, first_withdrawal_error
@@ -60,7 +60,7 @@ def make_log_job(registry: SessionRegistry, *, batch_pause: float = 0.0):  # typ
             with tempfile.TemporaryDirectory(prefix="log-", dir=registry.store.tmp_dir) as tmp:
                 try:
                     source = extract_archive(path, tmp) if is_archive(path) else path
-                    return _replay(ctx, live, registry, source, label, batch_pause=batch_pause)
+                    return _replay(ctx, live, registry, source, label, batch_pause=batch_pause, frames=Path(tmp))
                 except SemmapError as exc:
                     # Name the upload, not the blob or the temporary folder it was unpacked to.
                     raise SemmapError(str(exc).replace(str(path), label).replace(tmp, label)) from None
@@ -127,13 +127,25 @@ class _MappedProgress:
 
 
 def _replay(
-    ctx: JobContext, live: LiveSession, registry: SessionRegistry, source: Path, label: str, *, batch_pause: float = 0.0
+    ctx: JobContext, live: LiveSession, registry: SessionRegistry, source: Path, label: str, *,
+    batch_pause: float = 0.0, frames: Path,
 ) -> dict[str, object]:
-    """Append the events of ``source`` (a tour folder or a log file) after ``ctx.row.offset`` in batches."""
+    """Append the events of ``source`` (a tour folder or a log file) after ``ctx.row.offset`` in batches.
+
+    A bag's camera frames are written under ``frames`` (``frames/images/``) and stored as blobs like a tour's.
+    A camera frame that is missing or does not decode is skipped, named in the result's ``skipped_frames``;
+    every pass over the log skips the same frames, so the job's offsets count the same events."""
     row = ctx.row
-    root = source if source.is_dir() else source.parent
-    total = sum(1 for _ in open_events(source))
-    first_t = next((ev.t for ev in open_events(source)), 0.0)
+    bag = source_kind(source) == "rosbag"
+    root = frames if bag else (source if source.is_dir() else source.parent)
+    camera = row.params.get("camera_topic")
+
+    def events(skipped: list[InputError] | None = None):  # type: ignore[no-untyped-def]
+        return open_events(source, image_dir=frames / "images" if bag else None, decode_images=True,
+                           topics={"camera": camera} if camera else None, bad_frames=[] if skipped is None else skipped)
+
+    total = sum(1 for _ in events())
+    first_t = next((ev.t for ev in events()), 0.0)
     shift = row.params.get("time_shift")
     base = int(row.params.get("utterance_offset") or 0)
     if shift is None:
@@ -154,7 +166,8 @@ def _replay(
     size = 5 if speed else BATCH
     wall0, tour0 = time.monotonic(), None
     batch: list[tuple[str, str]] = []
-    for i, ev in enumerate(open_events(source)):
+    skipped: list[InputError] = []
+    for i, ev in enumerate(events(skipped)):
         if i < offset:
             continue
         if speed:
@@ -187,4 +200,5 @@ def _replay(
         first = live.append([*batch, (FINISH, "{}")], job=(ctx.id, total + 1))
     progress.stored(first, len(batch) + 1, total)
     progress.wait_mapped(registry)
-    return {"session": live.row.id, "events": total, "time_shift": shift, "source": label}
+    named = [str(e).replace(str(frames), label).replace(str(source), label) for e in skipped]
+    return {"session": live.row.id, "events": total, "time_shift": shift, "source": label, "skipped_frames": named}

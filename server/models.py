@@ -110,6 +110,8 @@ class JobOut(BaseModel):
     filename: str | None = Field(None, description="the uploaded (or simulated) file's name")
     path: str | None = Field(None, description="a communities job's server-side route, relative to the data root")
     settings: dict[str, Any] | None = Field(None, description="a communities job's chosen UrbanConfig fields")
+    skipped_frames: list[str] | None = Field(
+        None, description="a log job's camera frames that did not decode, skipped (file, topic#index or line, field)")
 
 
 class WhereAnswer(BaseModel):

@@ -48,9 +48,13 @@ class SessionsBusy(Exception):
 class SessionRegistry:
     """Creates, finds, lists and deletes sessions; owns their :class:`LiveSession` objects."""
 
-    def __init__(self, store: Store, *, host: HostFactory = InProcessHost, limits: SessionLimits | None = None) -> None:
+    def __init__(
+        self, store: Store, *, host: HostFactory = InProcessHost, limits: SessionLimits | None = None,
+        camera_model: str = "builtin",
+    ) -> None:
         self.store = store
         self.host = host
+        self.camera_model = camera_model  # Settings.camera_model, for every session's mapper
         self.limits = limits or SessionLimits()
         self._live: dict[str, LiveSession] = {}
         self._loading: dict[str, threading.Event] = {}  # sessions being replayed into memory now
@@ -102,7 +106,7 @@ class SessionRegistry:
             row = self.store.session(session_id)
             if row is None:
                 return None
-            live = LiveSession(row, self.store, host=self.host, read_pool=self.read_pool)
+            live = LiveSession(row, self.store, host=self.host, read_pool=self.read_pool, camera_model=self.camera_model)
             with self._lock:
                 try:
                     evicted = self._check_room()

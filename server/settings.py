@@ -26,7 +26,7 @@ DEFAULT_WEB_DIR = _web_dir()
 
 #: Fields also read from ``SEMMAP_<NAME>`` (e.g. ``SEMMAP_MAX_SESSIONS``, ``SEMMAP_DENSE_MAX_FRAMES``).
 ENV_FIELDS = ("max_sessions", "max_loaded_sessions", "session_idle_seconds", "read_wait_seconds", "read_workers",
-              "dense_max_frames", "blob_grace_seconds", "log_batch_pause_seconds")  # fmt: skip
+              "dense_max_frames", "blob_grace_seconds", "log_batch_pause_seconds", "camera_model")  # fmt: skip
 
 
 class Settings(BaseModel):
@@ -101,10 +101,31 @@ class Settings(BaseModel):
         1000, ge=1, description="largest route a community job builds a graph=dense graph of (its memory and time "
         "grow with frames squared: 2,000 frames took 80 s); larger routes are refused, naming graph=knn",
     )
+    camera_model: str = Field(
+        "builtin", description="the sessions' camera scene classifier ($SEMMAP_CAMERA_MODEL, `semmap serve "
+        "--camera-model`): 'builtin' = mapping/data/camera_classifier.json, a model JSON path, or 'none' = off",
+    )
     blob_grace_seconds: float = Field(
         3600.0, ge=0.0, description="an uploaded blob nothing names yet (an image before its event) is kept this "
         "long before collection may remove it",
     )
+
+    @field_validator("camera_model")
+    @classmethod
+    def _camera_model_loads(cls, value: str) -> str:
+        """A model path is read at start, so a bad one stops the server with its name, not a session later."""
+        if value.lower() in ("builtin", "none"):
+            return value
+        from mapping.errors import SemmapError
+        from mapping.semantics.scene_classifier import load_classifier
+
+        try:
+            model = load_classifier(value)
+        except SemmapError as exc:
+            raise ValueError(str(exc)) from None
+        if model.kind != "camera":
+            raise ValueError(f"{value}: a {model.kind} classifier, not a camera one")
+        return value
 
     @field_validator("viewer_host")
     @classmethod

@@ -20,11 +20,14 @@ def register(app: typer.Typer) -> None:
         viewer: Annotated[
             bool, typer.Option("--viewer/--no-viewer", help="start a viser viewer per session on demand")
         ] = True,
+        camera_model: Annotated[str | None, typer.Option(
+            "--camera-model", help="camera scene classifier of every session: 'builtin' (the shipped one), a model "
+            "JSON from `semmap train-camera`, or 'none' (default: $SEMMAP_CAMERA_MODEL, else builtin)")] = None,
     ) -> None:
         """Start the semmap web service."""
         from server.cli import serve
 
-        serve(host, port, data, viewer=viewer)
+        serve(host, port, data, viewer=viewer, camera_model=camera_model)
 
     @app.command("demo")
     def demo_cmd(

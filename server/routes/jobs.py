@@ -36,6 +36,7 @@ def job_out(row: JobRow, signer: Any) -> JobOut:
         progress=row.progress, error=row.error, events_url=f"/api/jobs/{row.id}/events?ticket={ticket}",
         created=row.created, filename=row.params.get("filename"), path=row.params.get("path"),
         settings=row.params.get("settings"),
+        skipped_frames=row.result.get("skipped_frames") if isinstance(row.result, dict) else None,
     )  # fmt: skip
 
 

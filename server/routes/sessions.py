@@ -12,11 +12,12 @@ import math
 from collections.abc import Callable
 from typing import Annotated, Any
 
-from fastapi import APIRouter, File, HTTPException, Response, UploadFile
+from fastapi import APIRouter, File, Form, HTTPException, Response, UploadFile
 from fastapi.responses import JSONResponse
 
 from mapping.errors import InputError
 from mapping.events import ImageEvent, UtteranceEvent, WithdrawEvent, Withdrawals, event_from_record
+from mapping.io.tour_log import decode_image
 from server.deps import Authorized, JobsDep, LiveSessionDep, RegistryDep, SettingsDep, SignerDep, StoreDep
 from server.language import parse_text
 from server.live_session import LiveSession, MapperBehind, SessionStopped, first_withdrawal_error
@@ -187,6 +188,8 @@ _IMAGE_MAGIC = {b"\x89PNG\r\n\x1a\n": ".png", b"\xff\xd8\xff": ".jpg"}
 def post_image(live: LiveSessionDep, store: StoreDep, settings: SettingsDep, file: Annotated[UploadFile, File()]) -> FileStored:
     head = file.file.read(8)
     file.file.seek(0)
+    if not head:
+        raise HTTPException(422, f"file: {file.filename!r} is empty (zero bytes)")
     suffix = next((s for magic, s in _IMAGE_MAGIC.items() if head.startswith(magic)), None)
     if suffix is None:
         raise HTTPException(422, f"file: {file.filename!r} is neither a PNG nor a JPEG")
@@ -194,6 +197,10 @@ def post_image(live: LiveSessionDep, store: StoreDep, settings: SettingsDep, fil
         name, _ = store.put_blob(file.file, suffix=suffix, limit=settings.max_upload_bytes)
     except ValueError as exc:
         raise HTTPException(413, f"file: {exc}") from None
+    try:  # every pixel: a frame the camera classifier could not read is refused here, not skipped later
+        decode_image(store.blob_path(name), where="file", line=0, name=repr(file.filename))
+    except InputError as err:
+        raise HTTPException(422, f"file: {err.reason}") from None
     return FileStored(file=name)
 
 
@@ -252,8 +259,11 @@ async def withdraw_utterance(index: int, live: LiveSessionDep, settings: Setting
 def post_log(
     live: LiveSessionDep, store: StoreDep, jobs: JobsDep, settings: SettingsDep, signer: SignerDep,
     file: Annotated[UploadFile, File()],
+    camera_topic: Annotated[str | None, Form(description="extension: a bag's Image or CompressedImage topic to "
+                                             "read (default: the first camera topic)")] = None,
 ) -> JobCreated:  # fmt: skip
-    """Upload a whole log; it is replayed into the session in the background (``/api/jobs/{job}``)."""
+    """Upload a whole log; it is replayed into the session in the background (``/api/jobs/{job}``). Camera frames
+    that do not decode are skipped and named in the job's ``skipped_frames``."""
     filename = file.filename or ""
     suffix = log_suffix(filename)
     if suffix is None:
@@ -262,7 +272,10 @@ def post_log(
         name, size = store.put_blob(file.file, suffix=suffix, limit=settings.max_upload_bytes)
     except ValueError as exc:
         raise HTTPException(413, f"file: {exc}") from None
-    job = jobs.create("log", session=live.row.id, blob=name, params={"filename": filename, "bytes": size})
+    params: dict[str, Any] = {"filename": filename, "bytes": size}
+    if camera_topic:
+        params["camera_topic"] = camera_topic
+    job = jobs.create("log", session=live.row.id, blob=name, params=params)
     ticket, _ = signer.issue(f"job:{job}")
     return JobCreated(job=job, events_url=f"/api/jobs/{job}/events?ticket={ticket}")
 

@@ -14,14 +14,20 @@ from pathlib import Path
 import typer
 
 
-def _uvicorn_server(host: str, port: int, data: str, *, viewer: bool = True, access_log: bool = True,
-                    log_level: str = "info"):  # type: ignore[no-untyped-def]
+def _uvicorn_server(host: str, port: int, data: str, *, viewer: bool = True, access_log: bool = True,  # type: ignore[no-untyped-def]
+                    log_level: str = "info", camera_model: str | None = None):
     import uvicorn
+    from pydantic import ValidationError
 
     from server.app import create_app
     from server.settings import DataFolderError, Settings
 
-    settings = Settings.from_env(data_dir=data, viewer=viewer)
+    try:
+        settings = Settings.from_env(data_dir=data, viewer=viewer, camera_model=camera_model)
+    except ValidationError as exc:
+        for err in exc.errors():
+            typer.echo(f"semmap: {'.'.join(str(x) for x in err['loc'])}: {err['msg']}", err=True)
+        raise typer.Exit(code=2) from None
     try:
         application = create_app(settings=settings)
     except DataFolderError as exc:
@@ -31,9 +37,9 @@ def _uvicorn_server(host: str, port: int, data: str, *, viewer: bool = True, acc
     return uvicorn.Server(config), application
 
 
-def serve(host: str, port: int, data: str, *, viewer: bool) -> None:
+def serve(host: str, port: int, data: str, *, viewer: bool, camera_model: str | None = None) -> None:
     """Start the semmap web service on HOST:PORT with its data folder DATA; runs until stopped."""
-    server, _ = _uvicorn_server(host, port, data, viewer=viewer)
+    server, _ = _uvicorn_server(host, port, data, viewer=viewer, camera_model=camera_model)
     typer.echo(f"semmap: tour page at http://{host}:{port}/ (log in with the API token)")
     server.run()
 

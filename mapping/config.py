@@ -561,6 +561,27 @@ class SemmapConfig(_Section):
     distributed: DistributedConfig = DistributedConfig()
     occupancy: OccupancyConfig = OccupancyConfig()
 
+    def for_run(self, *, particles: int, seed: int, language: bool = True, baseline: str | None = None,
+                camera_model: str | None = None, image_dir: str | None = None) -> SemmapConfig:
+        """This configuration with a run's own choices: what ``semmap map --particles N --seed S [--no-language]
+        [--baseline B] [--camera-model M]`` and a server session built with the same values run with (one place
+        for both). ``camera_model`` "none" turns the camera off, None keeps the configured one; ``image_dir`` is
+        where ``image`` events' files are looked up."""
+        update: dict[str, Any] = {
+            "particles": self.particles.model_copy(update={"count": particles, "seed": seed}),
+            "language": self.language.model_copy(update={"enabled": self.language.enabled and language}),
+        }
+        if baseline is not None:
+            update["topology"] = self.topology.model_copy(update={"baseline": baseline})
+        semantics: dict[str, Any] = {}
+        if camera_model is not None:
+            semantics["camera_classifier"] = None if camera_model.lower() == "none" else camera_model
+        if image_dir is not None:
+            semantics["image_dir"] = image_dir
+        if semantics:
+            update["semantics"] = self.semantics.model_copy(update=semantics)
+        return self.model_copy(update=update)
+
 
 def load_config(path: str | Path | None = None, **overrides: Any) -> SemmapConfig:
     """Defaults, then a JSON/YAML file, then keyword overrides of whole sections."""

@@ -27,7 +27,7 @@ from concurrent.futures import Executor
 from pathlib import Path
 from typing import Any
 
-from mapping.config import ParticleConfig, SemmapConfig
+from mapping.config import SemmapConfig
 from mapping.events import AnyEvent, Withdrawals, event_from_record
 from server.mapper_host import InProcessHost, MapperHost, ProcessHost
 from server.store import EVENT, SessionRow, Store
@@ -41,16 +41,8 @@ def session_config(row: SessionRow, *, camera_model: str = "builtin", image_dir:
     """The same configuration ``semmap map --particles N --seed S --camera-model M`` runs with (``--no-language``
     when the session was created with ``"language": false``: its utterances are stored but not grounded); image
     events name blobs, looked up in ``image_dir`` (the blob folder)."""
-    base = SemmapConfig()
-    camera = None if camera_model.lower() == "none" else camera_model
-    return base.model_copy(
-        update={
-            "particles": ParticleConfig(**{**base.particles.model_dump(), "count": row.particles, "seed": row.seed}),
-            "language": base.language.model_copy(update={"enabled": base.language.enabled and row.language}),
-            "semantics": base.semantics.model_copy(update={
-                "camera_classifier": camera, "image_dir": str(image_dir) if image_dir is not None else None}),
-        }
-    )
+    return SemmapConfig().for_run(particles=row.particles, seed=row.seed, language=row.language,
+                                  camera_model=camera_model, image_dir=str(image_dir) if image_dir is not None else None)
 
 
 def host_factory(kind: str) -> HostFactory:

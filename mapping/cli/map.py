@@ -9,7 +9,7 @@ from typing import Annotated
 import typer
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-from mapping.config import ParticleConfig, SemmapConfig, TopologyConfig, load_config
+from mapping.config import SemmapConfig, load_config
 from mapping.errors import InputError, SemmapError
 from mapping.map_export import occupancy_grid, semantic_map, trajectory, write_grid
 from mapping.io.tum import write_tum
@@ -41,16 +41,8 @@ def register(app: typer.Typer) -> None:
         if baseline not in ("none", "fixed"):
             raise typer.BadParameter("must be 'none' or 'fixed'", param_hint="--baseline")
         base = load_config(config_file) if config_file else SemmapConfig()
-        cfg = base.model_copy(
-            update={
-                "particles": ParticleConfig(**{**base.particles.model_dump(), "count": particles, "seed": seed}),
-                "topology": TopologyConfig(**{**base.topology.model_dump(), "baseline": baseline}),
-                "language": base.language.model_copy(update={"enabled": base.language.enabled and not no_language}),
-            }
-        )
-        if camera_model is not None:
-            cam = None if camera_model.lower() == "none" else camera_model
-            cfg = cfg.model_copy(update={"semantics": cfg.semantics.model_copy(update={"camera_classifier": cam})})
+        cfg = base.for_run(particles=particles, seed=seed, language=not no_language, baseline=baseline,
+                           camera_model=camera_model)
         start = time.perf_counter()
         with Progress(
             TextColumn("[bold]mapping"), BarColumn(bar_width=None), TextColumn("{task.fields[info]}"),

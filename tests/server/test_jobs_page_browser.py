@@ -182,14 +182,14 @@ def test_jobs_page_cancels_a_queued_job(start_server, tour_archive, small_route)
                 item = page.locator("#cj-list li").first
                 expect(item).to_have_attribute("data-state", "queued")
                 item.locator(".cj-cancel").click()
-                expect(item).to_have_attribute("data-state", "cancelled", timeout=20_000)
+                expect(item).to_have_attribute("data-state", "cancelled")
                 expect(item.locator(".cj-cancel")).to_have_count(0)
                 job = item.get_attribute("data-job")
                 assert c.get(f"/api/jobs/{job}").json()["state"] == "cancelled"
             finally:
                 browser.close()
     finally:
-        for job in blockers:
+        for job in blockers:  # on a loaded machine a blocker may have finished its replay by now
             c.delete(f"/api/jobs/{job}")
-            assert wait_for_job(c, job, timeout_s=30)["state"] == "cancelled"
+            assert wait_for_job(c, job, timeout_s=120)["state"] in ("cancelled", "done")
         c.close()

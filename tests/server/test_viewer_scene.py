@@ -152,23 +152,28 @@ def test_grid_render_puts_the_scan_on_the_walls(tmp_path: Path) -> None:
                     def reds(img: np.ndarray) -> np.ndarray:
                         return np.abs(img - np.array([220, 30, 30])).max(axis=2) <= 40
 
-                    with_scan = None
-                    for _ in range(60):  # bounded: the client draws once the scene's messages arrive
+                    # Each picture is taken once the view stands still (two screenshots in a row alike): on a
+                    # loaded machine the texture and the camera can still be arriving when the first reds show.
+                    with_scan, last = None, None
+                    for _ in range(120):  # bounded: the client draws once the scene's messages arrive
                         page.wait_for_timeout(500)
                         img = view_pixels()
-                        if reds(img).sum() >= 50 and (img.max(axis=2) < 90).sum() >= 200:
+                        drawn = reds(img).sum() >= 50 and (img.max(axis=2) < 90).sum() >= 200
+                        if drawn and last is not None and np.array_equal(img, last):
                             with_scan = img
                             break
+                        last = img
                     assert with_scan is not None, "the scan and the grid were not rendered"
                     # The points cover the walls they lie on: compare with the same view without the scan.
                     view.layer["scan"].value = False
-                    grid_only = None
-                    for _ in range(60):
+                    grid_only, last = None, None
+                    for _ in range(120):
                         page.wait_for_timeout(500)
                         img = view_pixels()
-                        if reds(img).sum() < reds(with_scan).sum() / 4:
+                        if reds(img).sum() < reds(with_scan).sum() / 4 and last is not None and np.array_equal(img, last):
                             grid_only = img
                             break
+                        last = img
                     assert grid_only is not None, "the scan layer did not hide"
                     scan_px = reds(with_scan) & ~reds(grid_only)  # the robot's red axis is in both
                     dark = (grid_only.max(axis=2) < 90).astype(np.uint8)

@@ -144,6 +144,21 @@ def test_an_authorised_chunked_upload_past_the_limit_gets_413_and_is_not_kept(li
     assert not list((server.data / "blobs").glob(".upload-*"))
 
 
+def _noise_png(at_least: int) -> bytes:
+    """A PNG of random RGB pixels (it does not compress) of at least ``at_least`` bytes."""
+    import io
+
+    import numpy as np
+    from PIL import Image
+
+    side = int((at_least / 3) ** 0.5) + 16
+    pixels = np.random.default_rng(0).integers(0, 256, size=(side, side, 3), dtype=np.uint8)
+    buf = io.BytesIO()
+    Image.fromarray(pixels).save(buf, format="PNG", compress_level=0)
+    assert len(buf.getvalue()) >= at_least
+    return buf.getvalue()
+
+
 def test_an_authorised_json_body_over_the_json_limit_gets_413_naming_the_limit(limited) -> None:
     server, _, sid = limited
     kind = "limit for requests that are not uploads (SEMMAP_MAX_JSON_BYTES)"
@@ -154,7 +169,7 @@ def test_an_authorised_json_body_over_the_json_limit_gets_413_naming_the_limit(l
         streamed = c.post(f"/api/sessions/{sid}/events", content=chunks(JSON_LIMIT + MIB),
                           headers={"Content-Type": "application/json"})  # fmt: skip
         # The same body is fine as an upload: the large limit is the upload routes' only.
-        png = b"\x89PNG\r\n\x1a\n" + b"\0" * (2 * JSON_LIMIT)
+        png = _noise_png(2 * JSON_LIMIT)  # a real image: the image route decodes every pixel
         image = c.post(f"/api/sessions/{sid}/images", files={"file": ("big.png", png)})
     assert sized.status_code == 413, sized.text
     assert sized.json() == {"detail": f"body: request body of {len(big)} bytes exceeds the {kind} of {JSON_LIMIT} bytes"}

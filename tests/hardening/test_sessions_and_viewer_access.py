@@ -131,13 +131,24 @@ def _mode(path: Path) -> int:
     return stat.S_IMODE(path.stat().st_mode)
 
 
+def _tiny_png() -> bytes:
+    """A real 4×4 PNG (the image route decodes what it stores)."""
+    import io
+
+    from PIL import Image
+
+    buf = io.BytesIO()
+    Image.new("RGB", (4, 4), (200, 10, 10)).save(buf, format="PNG")
+    return buf.getvalue()
+
+
 def test_the_database_and_blobs_are_owner_only(tmp_path: Path) -> None:
     data = tmp_path / "data"  # created by the server
     s = ServerProcess(data)
     try:
         with s.client() as c:
             sid = c.post("/api/sessions", json={"particles": 1}).json()["id"]
-            png = b"\x89PNG\r\n\x1a\n" + b"\0" * 100
+            png = _tiny_png()
             name = c.post(f"/api/sessions/{sid}/images", files={"file": ("a.png", png)}).json()["file"]
         files = {p.name: _mode(p) for p in data.iterdir() if p.is_file() and p.name.startswith("semmap.sqlite3")}
         assert "semmap.sqlite3" in files and "semmap.sqlite3-wal" in files

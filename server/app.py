@@ -47,16 +47,13 @@ def create_app(
             "communities", make_communities_job(store, data_root=cfg.data_root, dense_max_frames=cfg.dense_max_frames)
         )
         app.state.store, app.state.registry, app.state.jobs = store, registry, manager
-        app.state.viewers = None
+        app.state.viewer_host = app.state.viewers = app.state.job_viewers = None
         if cfg.viewer:
-            from server.viewer import ViewerPool
+            from server.viewer_host import CommunityViewerPool, ViewerPool, start_viewer_host
 
-            app.state.viewers = ViewerPool(registry, host=cfg.viewer_host)
-        app.state.job_viewers = None
-        if cfg.viewer:
-            from server.urban_viewer import CommunityViewerPool
-
-            app.state.job_viewers = CommunityViewerPool(host=cfg.viewer_host)
+            app.state.viewer_host = host = start_viewer_host(cfg)
+            app.state.viewers = ViewerPool(registry, host)
+            app.state.job_viewers = CommunityViewerPool(host)
         manager.resume()
         try:
             yield
@@ -66,6 +63,8 @@ def create_app(
                 app.state.viewers.close()
             if app.state.job_viewers is not None:
                 app.state.job_viewers.close()
+            if app.state.viewer_host is not None:
+                app.state.viewer_host.close()
             registry.close()
             app.state.logins.close()
             store.close()

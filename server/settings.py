@@ -26,7 +26,7 @@ DEFAULT_WEB_DIR = _web_dir()
 
 #: Fields also read from ``SEMMAP_<NAME>`` (e.g. ``SEMMAP_MAX_SESSIONS``, ``SEMMAP_DENSE_MAX_FRAMES``).
 ENV_FIELDS = ("max_sessions", "max_loaded_sessions", "session_idle_seconds", "read_wait_seconds", "read_workers",
-              "dense_max_frames", "blob_grace_seconds", "log_batch_pause_seconds")  # fmt: skip
+              "dense_max_frames", "blob_grace_seconds", "log_batch_pause_seconds", "viewer_isolation")  # fmt: skip
 
 
 class Settings(BaseModel):
@@ -59,6 +59,12 @@ class Settings(BaseModel):
     viewer_host: str = Field(
         "127.0.0.1", description="the viser servers' bind address: loopback only (viser has no auth of its own, "
         "the authenticated proxy is the way in)",
+    )
+    viewer_isolation: Literal["namespace", "loopback"] = Field(
+        "namespace", description="namespace: the viser servers run in a child process in a user and network "
+        "namespace of its own, where no other process can connect to them (where the machine refuses user "
+        "namespaces: as loopback, with a warning); loopback: that process uses the host's network, where every "
+        "local user can reach their ports (docs/service.md, 'The viewer host')",
     )
     job_workers: int = Field(2, ge=1, description="threads of the default local job runner")
     mappers: Literal["process", "thread"] = Field(

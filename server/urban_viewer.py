@@ -1,10 +1,10 @@
 """A viser viewer of a finished community job: the route coloured by community, the similarity
 matrix as an image (Urban-paper Fig. 3) and per-community thumbnails of colourised label frames.
 
-The same mechanism as the session viewers (:mod:`server.viewer`): a viser server in this process
-bound to ``127.0.0.1`` on a port the OS picks, reached only through the authenticated proxy
-(:mod:`server.routes.jobs`). The scene is static, drawn once from the job's files
-(:mod:`mapping.urban.result_files`), so no redraw machinery is needed.
+The same mechanism as the session viewers (:mod:`server.viewer`): a viser server bound to ``127.0.0.1``
+on a port the OS picks, run in the viewer host (:mod:`server.viewer_host`: its own network namespace)
+and reached only through the authenticated proxy (:mod:`server.routes.jobs`). The scene is static, drawn
+once from the job's files (:mod:`mapping.urban.result_files`), so no redraw machinery is needed.
 """
 
 from __future__ import annotations
@@ -18,7 +18,6 @@ import numpy as np
 
 from mapping.urban.figures import community_colours
 from mapping.urban.result_files import SIMILARITY_PNG, THUMBS, ResultLayout
-from server.viewer import KeyedViewers
 
 
 def camera_clip(span: float) -> tuple[float, float]:
@@ -96,24 +95,3 @@ class CommunityViewer:
 
     def close(self) -> None:
         self.server.stop()
-
-
-class CommunityViewerPool(KeyedViewers[CommunityViewer]):
-    """Viewers of finished community jobs, started on demand; the least recently opened one is
-    stopped when more than ``limit`` run (each holds a port and a thread)."""
-
-    def __init__(self, *, host: str = "127.0.0.1", limit: int = 4) -> None:
-        super().__init__()
-        self.host = host
-        self.limit = limit
-
-    def get(self, job_id: str, folder: Path) -> CommunityViewer:
-        with self._lock:
-            v = self._viewers.get(job_id)
-            if v is None:
-                v = self._viewers[job_id] = CommunityViewer(folder, job_id=job_id, host=self.host)
-            self._viewers.move_to_end(job_id)
-            old = [self._viewers.popitem(last=False)[1] for _ in range(max(0, len(self._viewers) - self.limit))]
-        for o in old:
-            o.close()
-        return v

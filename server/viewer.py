@@ -1,8 +1,9 @@
 """A live viser viewer per session: the ML particle's semantic graph, redrawn after each applied burst.
 
 Each viewer binds ``127.0.0.1`` on a port the OS picks (``port=0``: viser would otherwise
-silently move to the next free port) and is reached through the main server's authenticated
-proxy (:mod:`server.routes.viewer`). The default view is drawn once into the shared scene; each
+silently move to the next free port). The server runs it in the viewer host, a child process in a
+network namespace of its own (:mod:`server.viewer_host`), reached only through the authenticated
+proxy (:mod:`server.routes.viewer`); the tests also run one in their own process. The default view is drawn once into the shared scene; each
 browser has its own controls (``client.gui``) and, once it changes one, its own scene
 (``client.scene``, :class:`ClientView`). Redraws run after each applied burst, batched in
 ``atomic()`` so a client never sees half of one. Points use ``precision="float32"`` (viser's float16 default rounds
@@ -14,15 +15,25 @@ from __future__ import annotations
 import colorsys
 import threading
 import time
-from collections import OrderedDict
-from collections.abc import Collection
-from typing import Any, Generic, NamedTuple, Protocol, TypeVar
+from collections.abc import Callable, Collection
+from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 
-from server.live_session import LiveSession
 from server.scene import Z_GRID, Z_NODES, SceneState, scene_state
-from server.registry import SessionRegistry
+
+
+class ViewedSession(Protocol):
+    """What a viewer reads of a session: a :class:`server.live_session.LiveSession`, or in the viewer host a
+    :class:`server.viewer_child.RemoteSession` that asks the web process."""
+
+    row: Any  # the session's row: ``id`` and ``particles``
+    node_count: int
+    last_batch_enqueued: float  # perf_counter of the oldest record of the latest applied burst
+    last_batch_applied: float  # perf_counter when that burst had been applied
+    listeners: list[Callable[[Any], None]]  # called after each applied burst
+
+    def query(self, fn: Callable[..., Any], *args: Any, fresh: bool = True) -> Any: ...
 
 
 def region_colour(region: int) -> tuple[float, float, float]:
@@ -188,7 +199,7 @@ class ClientView:
 class SessionViewer:
     """The viser server of one session: the shared scene (default view) and a :class:`ClientView` per browser."""
 
-    def __init__(self, live: LiveSession, *, host: str = "127.0.0.1") -> None:
+    def __init__(self, live: ViewedSession, *, host: str = "127.0.0.1") -> None:
         import viser
 
         self.live = live
@@ -215,7 +226,7 @@ class SessionViewer:
         with self._lock:
             self.views.pop(client.client_id, None)
 
-    def _on_applied(self, live: LiveSession) -> None:
+    def _on_applied(self, live: ViewedSession) -> None:
         # The scene changes with nodes only (the current scan is the newest node's): skip other bursts.
         if live.node_count == self._drawn_nodes:
             return
@@ -264,61 +275,3 @@ class SessionViewer:
         if self._on_applied in self.live.listeners:
             self.live.listeners.remove(self._on_applied)
         self.server.stop()
-
-
-class _Closable(Protocol):
-    def close(self) -> None: ...
-
-
-V = TypeVar("V", bound=_Closable)
-
-
-class KeyedViewers(Generic[V]):
-    """Running viewers by key (a session or a job id), behind one lock; subclasses start them in ``get``."""
-
-    def __init__(self) -> None:
-        self._viewers: OrderedDict[str, V] = OrderedDict()
-        self._lock = threading.Lock()
-
-    def existing(self, key: str) -> V | None:
-        with self._lock:
-            return self._viewers.get(key)
-
-    def close(self) -> None:
-        with self._lock:
-            viewers = list(self._viewers.values())
-            self._viewers.clear()
-        for v in viewers:
-            v.close()
-
-
-class ViewerPool(KeyedViewers["SessionViewer"]):
-    """Viewers started on demand, one per session, stopped with the session or the server."""
-
-    def __init__(self, registry: SessionRegistry, *, host: str = "127.0.0.1") -> None:
-        super().__init__()
-        self.registry = registry
-        self.host = host
-        registry.on_delete.append(self.stop)
-        registry.on_unload.append(self.stop)
-        registry.keep_loaded.append(self.watched)
-
-    def get(self, live: LiveSession) -> SessionViewer:
-        with self._lock:
-            v = self._viewers.get(live.row.id)
-            if v is None:
-                v = self._viewers[live.row.id] = SessionViewer(live, host=self.host)
-            return v
-
-    def watched(self, session_id: str) -> bool:
-        """True while someone has the session's viewer open (the registry keeps such a session loaded).
-
-        Called under the registry's lock, so it does not take the pool's (held while a viewer starts)."""
-        v = self._viewers.get(session_id)
-        return v is not None and bool(v.server.get_clients())
-
-    def stop(self, session_id: str) -> None:
-        with self._lock:
-            v = self._viewers.pop(session_id, None)
-        if v is not None:
-            v.close()

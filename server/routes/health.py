@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter
+from fastapi import APIRouter, Request
 
 import mapping
 
@@ -10,5 +10,9 @@ router = APIRouter(prefix="/api", tags=["health"])
 
 
 @router.get("/health")
-def health() -> dict[str, str]:
-    return {"status": "ok", "version": mapping.__version__}
+def health(request: Request) -> dict[str, str]:
+    """``viewer_isolation``: ``namespace`` (the viser servers are reachable through the proxy only), ``loopback``
+    (also by any local user: no user namespaces here, or the setting says so) or ``off`` (no viewers)."""
+    host = getattr(request.app.state, "viewer_host", None)
+    isolation = "off" if host is None else host.isolation
+    return {"status": "ok", "version": mapping.__version__, "viewer_isolation": isolation}

@@ -280,7 +280,7 @@ async def localise(
 
 class JobViewerOut(BaseModel):
     url: str = Field(description="opens the viewer through the proxy (signed ticket)")
-    port: int = Field(description="the viser server's loopback port (reached through the proxy)")
+    port: int = Field(description="the viser server's port on the viewer host's loopback (reached through the proxy)")
     expires: int = Field(description="Unix time the ticket in url expires")
     frames: int
     communities: int
@@ -344,4 +344,4 @@ async def job_viewer_socket(websocket: WebSocket, job_id: str) -> None:
     if problem or viewer is None:
         await websocket.close(code=4401 if problem else 4404)
         return
-    await relay_to_viser(websocket, viewer.port)
+    await relay_to_viser(websocket, viewer)

@@ -1,7 +1,8 @@
 """The live viewer: ``GET /api/sessions/{id}/viewer`` and the authenticated proxy at ``/viewer/{id}/``.
 
-viser serves its client and websocket on one loopback port per session, with no auth of its
-own. The browser reaches it only through this proxy: the page URL carries a signed ticket,
+viser serves its client and websocket on one port per session, with no auth of its own, inside the
+viewer host's own network namespace (:mod:`server.viewer_host`). The browser reaches it only through
+this proxy, which connects over a socket the host hands it: the page URL carries a signed ticket,
 which the proxy turns into a cookie scoped to ``/viewer/{id}/`` — the viser client derives its
 websocket URL from the page's path (dropping the query), and a websocket handshake sends
 cookies but no custom headers.
@@ -20,6 +21,7 @@ from pydantic import BaseModel, Field
 from starlette.websockets import WebSocketDisconnect
 
 from server.deps import Authorized, LiveSessionDep, SignerDep, login_cookie_valid
+from server.viewer_host import HostGone, HostedViewer
 
 router = APIRouter(tags=["viewer"])
 VIEWER_COOKIE = "semmap_viewer"
@@ -27,7 +29,8 @@ VIEWER_COOKIE = "semmap_viewer"
 
 class ViewerOut(BaseModel):
     url: str
-    port: int = Field(description="the viser server's loopback port (reached through the proxy)")
+    port: int = Field(description="the viser server's port on the viewer host's loopback (its own network namespace "
+                      "unless /api/health says viewer_isolation: loopback); reached through the proxy")
     expires: int = Field(description="Unix time the ticket in url expires")
     updates: int = Field(description="redraws so far")
     lag_ms_p50: float | None = Field(description="median ms from a burst of records applied to its redraw queued")
@@ -45,9 +48,10 @@ def get_viewer(live: LiveSessionDep, request: Request, signer: SignerDep) -> Vie
     """Start (or find) the session's viser viewer; ``url`` opens it through the proxy with a signed ticket."""
     viewer = request.app.state.viewers.get(live)
     ticket, expires = signer.issue(f"viewer:{live.row.id}")
-    lags, ingest = list(viewer.lags), list(viewer.ingest_lags)
+    stats = viewer.stats()
+    lags, ingest = list(stats["lags"]), list(stats["ingest_lags"])
     return ViewerOut(
-        url=f"/viewer/{live.row.id}/?ticket={ticket}", port=viewer.port, expires=expires, updates=viewer.updates,
+        url=f"/viewer/{live.row.id}/?ticket={ticket}", port=viewer.port, expires=expires, updates=stats["updates"],
         lag_ms_p50=_pct(lags, 50), lag_ms_p99=_pct(lags, 99),
         ingest_lag_ms_p50=_pct(ingest, 50), ingest_lag_ms_p99=_pct(ingest, 99),
     )  # fmt: skip
@@ -94,16 +98,22 @@ async def viewer_socket(websocket: WebSocket, session_id: str) -> None:
     if problem or viewer is None:
         await websocket.close(code=4401 if problem else 4404)
         return
-    await relay_to_viser(websocket, viewer.port)
+    await relay_to_viser(websocket, viewer)
 
 
-async def relay_to_viser(websocket: WebSocket, port: int) -> None:
-    """Accept ``websocket`` with the viser subprotocol and relay both ways to the viser server on ``port``."""
+async def relay_to_viser(websocket: WebSocket, viewer: HostedViewer) -> None:
+    """Accept ``websocket`` with the viser subprotocol and relay both ways to ``viewer``'s viser server, over a
+    connection the viewer host opens inside its namespace (code 4404 when the host has no such viewer any more)."""
     import websockets
 
+    try:
+        sock = await asyncio.to_thread(viewer.connect)
+    except (HostGone, OSError):
+        await websocket.close(code=4404)
+        return
     protocols = list(websocket.scope.get("subprotocols", []))
     async with websockets.connect(
-        f"ws://127.0.0.1:{port}", subprotocols=protocols or None, max_size=None, compression=None,  # type: ignore[arg-type]
+        "ws://127.0.0.1/", sock=sock, subprotocols=protocols or None, max_size=None, compression=None,  # type: ignore[arg-type]
     ) as upstream:  # fmt: skip
         await websocket.accept(subprotocol=upstream.subprotocol)
 

@@ -1,5 +1,5 @@
 """Issue 16 finding 7: logins revocable, viewer sockets same-origin, tickets parsed strictly, data owner-only,
-viser on loopback only. A real ``semmap serve`` on loopback for each."""
+viser on loopback only (its isolation: test_viewer_isolation.py). A real ``semmap serve`` on loopback for each."""
 
 from __future__ import annotations
 
@@ -9,7 +9,6 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import httpx
-import psutil
 import pytest
 import viser
 import websockets
@@ -148,18 +147,12 @@ def test_the_database_and_blobs_are_owner_only(tmp_path: Path) -> None:
         s.stop()
 
 
-def test_viser_listens_on_loopback_only_and_cannot_be_moved_off_it(server: ServerProcess, tour_records) -> None:
-    """viser has no authentication hook (docs/reliability.md): its servers bind 127.0.0.1 on a port the OS
-    picks, and the setting that chooses the address refuses anything but loopback."""
+def test_viser_cannot_be_moved_off_loopback() -> None:
+    """viser has no authentication hook (docs/reliability.md): its servers bind loopback (inside the viewer host's
+    own network namespace: tests/hardening/test_viewer_isolation.py), and the setting that chooses the address
+    refuses anything else."""
     from server.settings import Settings
 
-    with server.client() as c:
-        sid = c.post("/api/sessions", json={"particles": 1}).json()["id"]
-        port = c.get(f"/api/sessions/{sid}/viewer").json()["port"]
-    listening = {(conn.laddr.ip, conn.laddr.port) for conn in psutil.Process(server.proc.pid).net_connections("inet")
-                 if conn.status == psutil.CONN_LISTEN}  # fmt: skip
-    assert ("127.0.0.1", port) in listening
-    assert all(ip == "127.0.0.1" for ip, _ in listening), listening
     for host in ("0.0.0.0", "::", "192.168.1.10", "example.com"):
         with pytest.raises(ValidationError, match=f"viewer_host: {host!r} is not a loopback address"):
             Settings(viewer_host=host)

@@ -77,7 +77,7 @@ class ViewerChild:
     """The host's viewers by key and the calls of the web process."""
 
     def __init__(self, conn: Any, fds: socket.socket) -> None:
-        from server.viewer_host import Peer
+        from server.viewer_peer import Peer
 
         self._viewers: dict[str, Any] = {}
         self._sessions: dict[str, RemoteSession] = {}

@@ -21,7 +21,8 @@ from pydantic import BaseModel, Field
 from starlette.websockets import WebSocketDisconnect
 
 from server.deps import Authorized, LiveSessionDep, SignerDep, login_cookie_valid
-from server.viewer_host import HostGone, HostedViewer
+from server.viewer_host import HostedViewer
+from server.viewer_peer import HostGone
 
 router = APIRouter(tags=["viewer"])
 VIEWER_COOKIE = "semmap_viewer"

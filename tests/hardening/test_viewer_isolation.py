@@ -8,6 +8,9 @@ from __future__ import annotations
 
 import asyncio
 import os
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -17,7 +20,7 @@ import viser
 import websockets
 
 from server.netns import probe
-from tests.server.service_helpers import ServerProcess, post_tour, route_archive, wait_for_job
+from tests.server.service_helpers import ROOT, ServerProcess, post_tour, route_archive, wait_for_job
 
 PROTO = [f"viser-v{viser.__version__}"]
 
@@ -123,6 +126,13 @@ def test_no_viser_port_is_reachable_on_this_host(data: Path, tour_records: list[
         assert len(hosts) == 1, [p.cmdline() for p in hosts]
         inside = _listening_ports(str(hosts[0].pid))
         assert {session_viewer["port"], job_viewer["port"]} <= {inside[i] for i in _socket_inodes(hosts[0].pid) if i in inside}
+        # The viewer host dies with the server, even by kill -9 (bounded poll; the forkserver's guard ends it).
+        viewer_host = hosts[0]
+        server.kill9()
+        deadline = time.monotonic() + 30
+        while viewer_host.is_running() and viewer_host.status() != psutil.STATUS_ZOMBIE and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert not viewer_host.is_running() or viewer_host.status() == psutil.STATUS_ZOMBIE, "the viewer host outlived kill -9"
     finally:
         server.stop()
 
@@ -137,3 +147,11 @@ def test_loopback_isolation_is_reported_and_still_served(data: Path, tour_record
     finally:
         server.stop()
 
+
+
+def test_a_process_that_cannot_isolate_says_why() -> None:
+    """The fallback's reason is named: the kernel refuses a new user namespace to a threaded process."""
+    code = ("import threading, time; threading.Thread(target=time.sleep, args=(30,), daemon=True).start(); "
+            "from server.netns import isolate; print(isolate())")  # fmt: skip
+    done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120, check=True)
+    assert done.stdout.strip() == "unshare(CLONE_NEWUSER | CLONE_NEWNET): Invalid argument", done.stdout + done.stderr

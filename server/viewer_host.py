@@ -183,11 +183,11 @@ def start_viewer_host(cfg: Settings) -> ViewerHost:
     from server.netns import probe
 
     isolate = cfg.viewer_isolation == "namespace"
-    problem = probe() if isolate else None
+    problem = probe() if isolate else "viewer_isolation is loopback in the settings"
     if problem is not None:
-        log.warning("viewer: user namespaces are not available here (%s): the viser servers will listen on the "
-                    "host's loopback, where any local user can connect to them (docs/service.md)", problem)  # fmt: skip
-    return ViewerHost(bind=cfg.viewer_host, isolate=isolate, probe_problem=problem)
+        log.warning("viewer: no network namespace for the viser servers (%s): they will listen on the host's "
+                    "loopback, where any local user can connect to them (docs/service.md)", problem)  # fmt: skip
+    return ViewerHost(bind=cfg.viewer_host, isolate=isolate, probe_problem=problem if isolate else None)
 
 
 class HostedViewer:

@@ -141,6 +141,9 @@ def test_loopback_isolation_is_reported_and_still_served(data: Path, tour_record
     """What a machine without user namespaces gets: the viser ports on the host's loopback, said by /api/health."""
     server = ServerProcess(data, env={"SEMMAP_VIEWER_ISOLATION": "loopback"})
     try:
+        warning = ("viewer: no network namespace for the viser servers (viewer_isolation is loopback in the settings): "
+                   "they will listen on the host's loopback, where any local user can connect to them")  # fmt: skip
+        assert warning in server.log_text()  # said at start, before any viewer
         session_viewer, job_viewer, _sid, _job = _open_viewers(server, tour_records, data.parent)
         assert server.client().get("/api/health").json()["viewer_isolation"] == "loopback"
         assert _listening_on_this_host(server) == {server.port, session_viewer["port"], job_viewer["port"]}

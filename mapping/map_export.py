@@ -5,6 +5,7 @@ All of them describe the maximum-likelihood particle (highest cumulative log-wei
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -28,9 +29,14 @@ def _distribution(names: tuple[str, ...], probs: FloatArray, *, min_mass: float 
     return {n: v / total for n, v in keep.items()}
 
 
-def semantic_map(mapper: SemanticGraphMapper, *, input_digest: str) -> SemanticMap:
-    """The ML particle's semantic graph as the contract's document."""
-    ml = mapper.ml_particle()
+def semantic_map(
+    mapper: SemanticGraphMapper, *, input_digest: str, among: Sequence[Particle] | None = None
+) -> SemanticMap:
+    """The ML particle's semantic graph as the contract's document. With ``among`` (a hypothesis's particles,
+    :mod:`mapping.uncertainty`), the document of the ML particle among them, listing only them, with their weights
+    normalised among them (``provenance.particles`` counts them)."""
+    chosen = list(mapper.particles if among is None else among)
+    ml = max(chosen, key=lambda p: (p.cumulative, -p.id))
     topo = ml.topology
     nodes = [
         MapNode(id=n.id, t=n.t, pose=tuple(float(v) for v in ml.est[n.id]), region=topo.region_of[n.id])
@@ -46,12 +52,17 @@ def semantic_map(mapper: SemanticGraphMapper, *, input_digest: str) -> SemanticM
         )
         for r in topo.regions()
     ]
-    weights = mapper.weights()
-    ordered = sorted(mapper.particles, key=lambda p: (p is not ml, p.id))
+    all_weights = mapper.weights()
+    w = [float(all_weights[mapper.particles.index(p)]) for p in chosen]
+    if among is not None:  # conditioned on the hypothesis
+        total = sum(w)
+        w = [v / total for v in w] if total > 0 else [1.0 / len(w)] * len(w)
+    weight_of = {p.id: v for p, v in zip(chosen, w)}
+    ordered = sorted(chosen, key=lambda p: (p is not ml, p.id))
     particles = [
         ParticleSummary(
             id=p.id,
-            weight=float(weights[mapper.particles.index(p)]),
+            weight=weight_of[p.id],
             log_weight=float(p.cumulative),
             regions=len(p.topology.members),
         )
@@ -62,7 +73,7 @@ def semantic_map(mapper: SemanticGraphMapper, *, input_digest: str) -> SemanticM
         provenance=Provenance(
             version=mapping.__version__,
             seed=cfg.particles.seed,
-            particles=cfg.particles.count,
+            particles=cfg.particles.count if among is None else len(chosen),
             config=cfg.model_dump(mode="json", exclude={"simulation", "urban", "evaluation", "occupancy"}),
             input=input_digest,
         ),

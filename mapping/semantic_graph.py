@@ -48,6 +48,7 @@ from mapping.semantic_layer import SemanticLayer
 from mapping.semantics.builtin import SceneClassifiers, observe_builtin, semantic_layer_factory, wants_builtin
 from mapping.shared_evidence import MatchRequest, RegionMatch, SharedEvidence
 from mapping.topology import Topology
+from mapping.uncertainty import ParticleBelief
 from mapping.trace import (
     BisectionProposed, EdgesAccepted, EdgesProposed, MapperObserver, MatchChecked, NodeAdded, ParticleWeighted,
     ProposalRoundDone, RegionsMerged, Resampled, Trace,
@@ -651,3 +652,8 @@ class SemanticGraphMapper:
     def ml_particle(self) -> Particle:
         """Highest cumulative log-weight; ties to the lowest id (the contract)."""
         return max(self.particles, key=lambda p: (p.cumulative, -p.id))
+
+    def belief(self) -> ParticleBelief:
+        """Queries over every particle, weighted by :meth:`weights`: hypotheses, marginals, where is X
+        (:mod:`mapping.uncertainty`)."""
+        return ParticleBelief(self)

@@ -203,6 +203,15 @@ class ParticleBelief:
             ))  # fmt: skip
         return out
 
+    def hypotheses_document(self, k: int, *, input_digest: str) -> dict[str, Any]:
+        """``{"k", "distinct", "total_probability", "hypotheses": [...]}``: :meth:`hypotheses` as JSON-ready data
+        (what ``GET .../hypotheses`` and ``semmap map --hypotheses`` write), with the count of distinct topologies
+        among all particles and the probability the k shown hold together."""
+        shown = self.hypotheses(k, input_digest=input_digest)
+        return {"k": k, "distinct": len(self.groups()) if self.n_nodes else 0,
+                "total_probability": float(sum(h.probability for h in shown)),
+                "hypotheses": [h.to_dict() for h in shown]}  # fmt: skip
+
     def _pooled_region(self, idx: list[int], node: int, shown: dict[str, float]) -> tuple[dict[str, float], dict[str, float]]:
         """A region's category and labels averaged over the group's particles (they hold the same node set); the
         labels keep the names the exporter kept (non-negligible mass), renormalised."""

@@ -112,9 +112,75 @@ class JobOut(BaseModel):
     settings: dict[str, Any] | None = Field(None, description="a communities job's chosen UrbanConfig fields")
 
 
+class Place(BaseModel):
+    nodes: list[int] = Field(description="the region's nodes: a place is a node set, pooled over the particles")
+    p: float = Field(description="Σ_i w_i P_i(label | this region) over the particles holding it")
+    support: float = Field(description="Σ_i w_i of the particles holding this region")
+    centre: list[float] = Field(description="[x, y]: the weighted mean of its nodes' positions in those particles")
+    region: int | None = Field(description="its id in the most probable hypothesis's map, null when not a region there")
+
+
 class WhereAnswer(BaseModel):
     label: str
-    regions: list[dict[str, Any]] = Field(description="regions ranked by p(label), each with its centre")
+    regions: list[dict[str, Any]] = Field(description="the ML particle's regions ranked by p(label), each with its centre")
+    places: list[Place] = Field(description="places ranked by probability mass over all particles (mapping.uncertainty)")
+    evidence: bool = Field(description="some utterance is grounded as a label factor naming the label")
+    heard: int = Field(description="how many live utterances name it (in some particle)")
+    answer: str = Field(description="one sentence for a person, saying when there is no evidence for the label")
+
+
+class RegionBelief(BaseModel):
+    nodes: list[int]
+    p: float = Field(description="Σ_i w_i over the particles whose region of the node is this node set")
+    region: int | None = Field(description="its id in the most probable hypothesis's map, or null")
+    category: dict[str, float] = Field(description="averaged over those particles by weight")
+    labels: dict[str, float]
+    top_category: str
+    top_label: str
+
+
+class RegionDistribution(BaseModel):
+    node: int = Field(description="the node asked about: the newest one, where the robot is")
+    regions: list[RegionBelief] = Field(description="most probable first; p sums to 1")
+    answer: str
+
+
+class HypothesisDiff(BaseModel):
+    regions_only_here: list[int] = Field(description="regions (ids of this map) whose node set is no region of the top map")
+    regions_only_in_top: list[int] = Field(description="regions of the top map whose node set is no region here")
+    joined: list[dict[str, Any]] = Field(description='{"region", "top_regions"}: a region here spanning several top regions')
+    divided: list[dict[str, Any]] = Field(description='{"top_region", "regions"}: a top region spread over several here')
+    closures_only_here: list[tuple[int, int]] = Field(description="accepted region edges (closures) only here, in this map's ids")
+    closures_only_in_top: list[tuple[int, int]] = Field(description="accepted region edges only in the top map, in its ids")
+
+
+class Hypothesis(BaseModel):
+    probability: float = Field(description="Σ of the normalised weights of the particles holding this topology")
+    particles: list[int]
+    representative: int = Field(description="the particle whose poses the map shows (highest cumulative log-weight)")
+    holds_ml: bool = Field(description="the ML particle (GET .../map) is among them")
+    map: dict[str, Any] = Field(description="a semantic-map document (semantic-map.md) conditioned on this topology")
+    diff: HypothesisDiff = Field(description="against the most probable hypothesis (the first)")
+
+
+class HypothesesAnswer(BaseModel):
+    k: int
+    distinct: int = Field(description="distinct topologies among all particles")
+    total_probability: float = Field(description="Σ probability of the hypotheses shown (at most 1)")
+    hypotheses: list[Hypothesis]
+
+
+class QuestionIn(_Body):
+    text: str = Field(min_length=1, max_length=MAX_UTTERANCE_CHARS)
+
+
+class QuestionAnswer(BaseModel):
+    text: str
+    kind: Literal["where_is", "which_region"]
+    label: str | None
+    answer: str = Field(description="one sentence with the probability over all particles")
+    where: WhereAnswer | None = None
+    region: RegionDistribution | None = None
 
 
 class LoginIn(_Body):

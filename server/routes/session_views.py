@@ -21,9 +21,9 @@ from server.models import RegionSummary, SessionOut, WhereAnswer
 from server.routes.sessions import create_or_refuse, read_fresh, session_out
 from server.session_import import EXPORT_HEADER, import_session as stream_import
 from server.store import EVENT, Store
-from server.views import (
-    all_regions, current_region, grid_image, map_document, particles_view, trajectory_text, where_or_vocabulary,
-)  # fmt: skip
+from server.belief_views import vocabulary_view, where_sentence, where_view
+from server.settings import Settings
+from server.views import all_regions, current_region, grid_image, map_document, particles_view, trajectory_text
 
 router = APIRouter(prefix="/api/sessions", tags=["session maps"], dependencies=[Authorized])
 
@@ -102,17 +102,26 @@ async def get_current_region(live: LiveSessionDep, settings: SettingsDep) -> Reg
     return region  # type: ignore[no-any-return]
 
 
+async def where_answer(live: LiveSession, settings: Settings, label: str) -> WhereAnswer | None:
+    """Where is ``label`` over all particles (:func:`server.belief_views.where_view`), None when no particle knows
+    the label; 409 before the first node."""
+    found = await read_fresh(live, settings, where_view, label)
+    if found is not None and not found:
+        raise _no_nodes(live)
+    return None if found is None else WhereAnswer(**found, answer=where_sentence(found, live.row.particles))
+
+
 @router.get("/{session_id}/where", response_model=WhereAnswer)
 async def get_where(
     live: LiveSessionDep, settings: SettingsDep, label: Annotated[str, Query(min_length=1, max_length=100)]
 ) -> WhereAnswer:
-    """Where is X: regions ranked by p(label = X)."""
-    ranked, known = await read_fresh(live, settings, where_or_vocabulary, label)
-    if ranked is None:
+    """Where is X over all particles: places ranked by probability mass, whether any utterance named X (else the
+    answer says there is no evidence), and the ML particle's regions ranked by p(label = X)."""
+    where = await where_answer(live, settings, label)
+    if where is None:
+        known = await read_fresh(live, settings, vocabulary_view)
         raise HTTPException(422, f"label: {label!r} is not in the vocabulary ({', '.join(known)})")
-    if not ranked:
-        raise _no_nodes(live)
-    return WhereAnswer(label=label, regions=ranked)
+    return where
 
 
 @router.get("/{session_id}/export", response_class=PlainTextResponse)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import time
 from pathlib import Path
 from typing import Annotated
@@ -15,6 +16,19 @@ from mapping.map_export import occupancy_grid, semantic_map, trajectory, write_g
 from mapping.io.tum import write_tum
 from mapping.pipeline import map_path
 from mapping.semantic_map import write_map
+from mapping.uncertainty import ParticleBelief
+
+
+def where_text(belief: ParticleBelief, label: str) -> str:
+    """``--where``: the three places of most mass for ``label`` over all particles, and whether any utterance named it."""
+    if not belief.known(label):
+        return f"{label!r}: not a label of this map"
+    found = belief.where(label)
+    head = f"{label!r}: heard in {found.heard} utterance(s)" if found.evidence else f"{label!r}: no evidence (no utterance named it)"
+    rows = [f"  p = {pl['p']:.3f}  region {pl['region'] if pl['region'] is not None else '-'}  nodes "
+            f"{pl['nodes'][0]}..{pl['nodes'][-1]}  centre ({pl['centre'][0]:.1f}, {pl['centre'][1]:.1f})"
+            for pl in found.places[:3]]  # fmt: skip
+    return "\n".join([head, *rows])
 
 
 def register(app: typer.Typer) -> None:
@@ -31,6 +45,10 @@ def register(app: typer.Typer) -> None:
         config_file: Annotated[Path | None, typer.Option("--config", help="JSON/YAML config override")] = None,
         pose_source: Annotated[str, typer.Option("--pose-source", help="CARMEN: 'odom' or 'flaser'")] = "odom",
         no_language: Annotated[bool, typer.Option("--no-language", help="ablation: do not ground utterances")] = False,
+        hypotheses: Annotated[int | None, typer.Option(
+            "--hypotheses", min=1, help="also write the K most probable distinct maps to OUT's stem + .hypotheses.json",
+        )] = None,
+        where: Annotated[str | None, typer.Option("--where", help="print where LABEL is, over all particles")] = None,
     ) -> None:
         """Run the Rao-Blackwellized semantic-graph filter and write the ML particle's map."""
         if baseline not in ("none", "fixed"):
@@ -73,6 +91,14 @@ def register(app: typer.Typer) -> None:
             write_grid(grid, image, origin)
         if g2o is not None:
             mapper.ml_particle().poses.to_g2o(g2o)
+        if hypotheses is not None:
+            doc_k = mapper.belief().hypotheses_document(hypotheses, input_digest=digest)
+            path_k = out.with_name(out.stem + ".hypotheses.json")
+            path_k.write_text(json.dumps(doc_k, indent=2) + "\n")
+            shown = ", ".join(f"{h['probability']:.3f}" for h in doc_k["hypotheses"])
+            typer.echo(f"{len(doc_k['hypotheses'])} of {doc_k['distinct']} distinct maps (p = {shown}) -> {path_k}")
+        if where is not None:
+            typer.echo(where_text(mapper.belief(), where))
         dt = time.perf_counter() - start
         typer.echo(
             f"{len(doc.nodes)} nodes, {len(doc.regions)} regions, {len(doc.region_edges)} region edges "

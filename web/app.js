@@ -227,6 +227,21 @@ function withdrawButton(session, index, li) {
   return btn;
 }
 
+// A question ("where is the kitchen?", "which region am I in?") is a read, not an utterance: the server answers
+// it from all particles (POST .../questions) and stores nothing.
+const isQuestion = (text) => /\?\s*$/.test(text) || /^(where|which|what)\b/i.test(text);
+
+async function ask(text, out) {
+  try {
+    const reply = await postJSON(`/api/sessions/${state.session}/questions`, { text });
+    out.textContent = reply.answer;
+    out.className = "reply answer";
+  } catch (e) {
+    out.textContent = `not answered: ${e.message}`;
+    out.className = "reply rejected";
+  }
+}
+
 $("chat-form").addEventListener("submit", async (ev) => {
   ev.preventDefault();
   const text = $("chat-input").value.trim();
@@ -237,6 +252,10 @@ $("chat-form").addEventListener("submit", async (ev) => {
   $("chat-log").appendChild(li);
   $("chat-input").value = "";
   const out = li.querySelector(".reply");
+  if (isQuestion(text)) {
+    await ask(text, out);
+    return;
+  }
   try {
     const reply = await postJSON(`/api/sessions/${state.session}/utterances`, { text });
     out.textContent = describe(reply);

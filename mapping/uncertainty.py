@@ -307,11 +307,31 @@ class ParticleBelief:
         """Whether ``label`` is a label value of some particle's semantic layer."""
         return any(label in p.semantics.labels for p in self.particles)
 
+    def vocabulary(self) -> list[str]:
+        """Every label value some particle has: the first particle's in its order, then the others' new ones."""
+        seen: dict[str, None] = {}
+        for p in self.particles:
+            seen.update(dict.fromkeys(p.semantics.labels))
+        return list(seen)
+
+    def ml_where(self, label: str) -> list[dict[str, Any]]:
+        """The ML particle's regions ranked by P(Λ_r = ``label``), each ``{"region", "p", "centre"}`` (its nodes' mean
+        position); empty when the ML particle has no such label value."""
+        ml = self.ml
+        if label not in ml.semantics.labels:
+            return []
+        j = ml.semantics.labels.index(label)
+        out = [{"region": r, "p": float(ml.semantics.label_distribution(r)[j]),
+                "centre": [float(c) for c in ml.est[ml.topology.members[r], :2].mean(axis=0)]}
+               for r in ml.topology.regions() if ml.topology.members[r]]  # fmt: skip
+        out.sort(key=lambda d: (-d["p"], d["region"]))
+        return out
+
     def where(self, label: str) -> WhereResult:
         """Places ranked by their probability mass for ``label`` over all particles (see the module doc)."""
         heard = self.heard(label)
         if not self.n_nodes:
-            return WhereResult(label=label, known=self.known(label), heard=heard, places=[])
+            return WhereResult(label=label, known=self.known(label), heard=heard, places=[], ml_regions=[])
         mass: dict[tuple[int, ...], float] = {}
         support: dict[tuple[int, ...], float] = {}
         centre: dict[tuple[int, ...], NDArray[np.float64]] = {}
@@ -329,7 +349,7 @@ class ParticleBelief:
         places = [self._place(s, mass[s], support[s], centre[s] / support[s] if support[s] > 0 else centre[s], top)
                   for s in mass]  # fmt: skip
         places.sort(key=lambda d: (-d["p"], d["nodes"][0]))
-        return WhereResult(label=label, known=self.known(label), heard=heard, places=places)
+        return WhereResult(label=label, known=self.known(label), heard=heard, places=places, ml_regions=self.ml_where(label))
 
     def region_distribution(self, node: int | None = None) -> list[dict[str, Any]]:
         """The region of ``node`` (default: the newest, where the robot is) over all particles: one entry per
@@ -365,12 +385,13 @@ class WhereResult:
     """The answer to "where is ``label``": ``known`` (a label value of some particle), ``heard`` (utterances naming
     it, see :meth:`ParticleBelief.heard`), ``places`` ranked by mass (each: nodes, p, support = Σ w of the
     particles holding that region, centre = their weighted mean of its node positions, region = its id in the most
-    probable map or None)."""
+    probable map or None); ``ml_regions`` the ML particle's ranking (:meth:`ParticleBelief.ml_where`)."""
 
     label: str
     known: bool
     heard: int
     places: list[dict[str, Any]]
+    ml_regions: list[dict[str, Any]]
 
     @property
     def evidence(self) -> bool:
@@ -378,4 +399,4 @@ class WhereResult:
 
     def to_dict(self) -> dict[str, Any]:
         return {"label": self.label, "known": self.known, "heard": self.heard, "evidence": self.evidence,
-                "places": self.places}  # fmt: skip
+                "places": self.places, "regions": self.ml_regions}  # fmt: skip

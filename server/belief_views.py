@@ -10,7 +10,6 @@ from __future__ import annotations
 from typing import Any
 
 from mapping.semantic_graph import SemanticGraphMapper
-from server.views import where_is
 
 
 def hypotheses_view(mapper: SemanticGraphMapper, k: int, digest: str) -> dict[str, Any] | None:
@@ -24,28 +23,20 @@ def where_view(mapper: SemanticGraphMapper, label: str) -> dict[str, Any] | None
     if not mapper.nodes:
         return {}
     belief = mapper.belief()
-    if not belief.known(label):
-        return None
-    try:
-        ml_ranking = where_is(mapper, label)
-    except KeyError:  # a label only other particles grew (a new word their groundings heard)
-        ml_ranking = []
-    return {**belief.where(label).to_dict(), "regions": ml_ranking}
+    return belief.where(label).to_dict() if belief.known(label) else None
 
 
 def vocabulary_view(mapper: SemanticGraphMapper) -> list[str]:
-    """Every label some particle knows, in the first particle's order then the rest."""
-    seen: dict[str, None] = {}
-    for p in mapper.particles:
-        seen.update(dict.fromkeys(p.semantics.labels))
-    return list(seen)
+    """Every label some particle knows."""
+    return mapper.belief().vocabulary()
 
 
 def region_view(mapper: SemanticGraphMapper) -> dict[str, Any] | None:
     """The robot's region (the newest node's) as a distribution over all particles, or None before the first node."""
     if not mapper.nodes:
         return None
-    return {"node": len(mapper.nodes) - 1, "regions": mapper.belief().region_distribution()}
+    belief = mapper.belief()
+    return {"node": belief.n_nodes - 1, "regions": belief.region_distribution()}
 
 
 def _place_name(place: dict[str, Any]) -> str:

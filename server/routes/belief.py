@@ -29,7 +29,7 @@ async def get_hypotheses(
 ) -> HypothesesAnswer:
     """The k most probable distinct maps: particles with the same topology pooled (mapping.uncertainty), each a
     semantic-map document with its probability and its diff against the most probable one."""
-    doc = await read_fresh(live, settings, hypotheses_view, k, lambda: provenance_input(live, store))
+    doc = await read_fresh(live, settings, hypotheses_view, k, lambda: provenance_input(live, store), share=f"hypotheses:{k}")
     if doc is None:
         raise HTTPException(409, f"session_id: session {live.row.id!r} has no nodes yet (post scans with odometry)")
     return HypothesesAnswer.model_validate(doc)

@@ -10,7 +10,8 @@ question "do nodes a and b lie in one region?" is asked where the truth is clear
 
 The ML particle's probability of the true answer is 0 or 1; over all particles it is Σ_i w_i [particle i answers
 truly] (:meth:`mapping.uncertainty.ParticleBelief.same_region`, computed for all pairs at once here). Reported per
-tour: the pairs the ML particle gets wrong, how many of them get more probability over all particles (> 0), the mean
+tour: the pairs the ML particle gets wrong, how many of them get more probability over all particles (> 1e-9, past
+round-off), the mean
 probability they get, the pairs the ML particle gets right that lose probability (< 1), and the Brier score of both
 answers over all questions.
 
@@ -40,6 +41,7 @@ from mapping.simulation.simulator import simulate_tour
 
 ROOT = Path(__file__).resolve().parents[2]
 DIGEST = "sha256:" + "0" * 64
+GAIN = 1e-9  # "more probability" than 0 (or less than 1) beyond the round-off of a weighted sum of ones
 
 
 def questions(true_regions: list[str], true_xy: np.ndarray, near: float) -> tuple[np.ndarray, np.ndarray]:
@@ -70,7 +72,7 @@ def run_one(job: tuple[int, int, int, float]) -> dict[str, object]:
     belief = mapper.belief()
     regions = np.array([p.topology.region_of for p in belief.particles])  # (P, N)
     same = regions[:, pairs[:, 0]] == regions[:, pairs[:, 1]]  # (P, Q)
-    p_same_all = belief.weights @ same
+    p_same_all = np.clip(belief.weights @ same, 0.0, 1.0)
     ml_row = next(i for i, p in enumerate(belief.particles) if p is belief.ml)
     p_true_ml = np.where(truth, same[ml_row], ~same[ml_row]).astype(float)
     p_true_all = np.where(truth, p_same_all, 1.0 - p_same_all)
@@ -82,10 +84,10 @@ def run_one(job: tuple[int, int, int, float]) -> dict[str, object]:
         "distinct_topologies": distinct, "questions": int(len(truth)), "revisit_pairs": int(truth.sum()),
         "neighbour_pairs": int((~truth).sum()), "ml_wrong": int(wrong.sum()),
         "ml_wrong_revisit": int((wrong & truth).sum()), "ml_wrong_neighbour": int((wrong & ~truth).sum()),
-        "wrong_gain": int((p_true_all[wrong] > 0).sum()),
+        "wrong_gain": int((p_true_all[wrong] > GAIN).sum()),
         "wrong_majority": int((p_true_all[wrong] > 0.5).sum()),
         "wrong_mean_p_all": float(p_true_all[wrong].mean()) if wrong.any() else None,
-        "right_loss": int((p_true_all[right] < 1).sum()),
+        "right_loss": int((p_true_all[right] < 1 - GAIN).sum()),
         "right_mean_p_all": float(p_true_all[right].mean()) if right.any() else None,
         "brier_ml": float(np.mean((1 - p_true_ml) ** 2)) if len(truth) else None,
         "brier_all": float(np.mean((1 - p_true_all) ** 2)) if len(truth) else None,

@@ -33,7 +33,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from mapping.particle import Particle
+from mapping.filter.particle import Particle
 
 if TYPE_CHECKING:
     from mapping.semantic_graph import SemanticGraphMapper
@@ -194,7 +194,7 @@ class ParticleBelief:
         out = []
         for prob, idx in groups[:k]:
             rep = self._representative(idx)
-            doc = semantic_map(self.mapper, input_digest=input_digest, among=[self.particles[i] for i in idx]).to_dict()
+            doc = semantic_map(self.mapper, input_digest=input_digest, among=idx).to_dict()
             for region in doc["regions"]:
                 region["category"], region["labels"] = self._pooled_region(idx, region["nodes"][0], region["labels"])
             out.append(Hypothesis(

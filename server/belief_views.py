@@ -1,42 +1,45 @@
-"""Reads over all of a session's particles (issue 20), through the mapper's public :meth:`belief` only: the distinct
-hypotheses, "where is X" and "which region am I in" as distributions, and the sentences the chat box shows.
+"""Reads over all of a session's particles (issue 20): the distinct hypotheses, "where is X" and "which region am I
+in" as distributions, and the sentences the chat box shows.
 
-The ``*_view`` functions run in the mapper's host (:meth:`server.live_session.LiveSession.read`) and return
-JSON-ready data; the sentences are made from that data in the web process.
+The ``*_view`` functions run in the mapper's host (:meth:`server.live_session.LiveSession.read`); marked
+``reads = "belief"``, they get the mapper's :class:`~mapping.uncertainty.ParticleBelief` (its public queries) in place
+of the snapshot, and return JSON-ready data. The sentences are made from that data in the web process.
 """
 
 from __future__ import annotations
 
 from typing import Any
 
-from mapping.semantic_graph import SemanticGraphMapper
+from mapping.uncertainty import ParticleBelief
 
 
-def hypotheses_view(mapper: SemanticGraphMapper, k: int, digest: str) -> dict[str, Any] | None:
+def hypotheses_view(belief: ParticleBelief, k: int, digest: str) -> dict[str, Any] | None:
     """The ``k`` most probable distinct maps (``HypothesesAnswer``), or None before the first node."""
-    return mapper.belief().hypotheses_document(k, input_digest=digest) if mapper.nodes else None
+    return belief.hypotheses_document(k, input_digest=digest) if belief.n_nodes else None
 
 
-def where_view(mapper: SemanticGraphMapper, label: str) -> dict[str, Any] | None:
+def where_view(belief: ParticleBelief, label: str) -> dict[str, Any] | None:
     """Where is ``label`` over all particles, with the ML particle's ranking as ``regions``; None when no particle
     knows the label; ``{}`` before the first node."""
-    if not mapper.nodes:
+    if not belief.n_nodes:
         return {}
-    belief = mapper.belief()
     return belief.where(label).to_dict() if belief.known(label) else None
 
 
-def vocabulary_view(mapper: SemanticGraphMapper) -> list[str]:
+def vocabulary_view(belief: ParticleBelief) -> list[str]:
     """Every label some particle knows."""
-    return mapper.belief().vocabulary()
+    return belief.vocabulary()
 
 
-def region_view(mapper: SemanticGraphMapper) -> dict[str, Any] | None:
+def region_view(belief: ParticleBelief) -> dict[str, Any] | None:
     """The robot's region (the newest node's) as a distribution over all particles, or None before the first node."""
-    if not mapper.nodes:
+    if not belief.n_nodes:
         return None
-    belief = mapper.belief()
     return {"node": belief.n_nodes - 1, "regions": belief.region_distribution()}
+
+
+for _view in (hypotheses_view, where_view, vocabulary_view, region_view):
+    _view.reads = "belief"  # type: ignore[attr-defined]  # the host passes ParticleBelief, not the snapshot
 
 
 def _place_name(place: dict[str, Any]) -> str:

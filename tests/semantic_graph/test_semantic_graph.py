@@ -9,8 +9,9 @@ import pytest
 from two_room_world import drive, two_rooms
 
 from mapping.config import BisectionConfig, ParticleConfig, SemmapConfig, TopologyConfig
+from mapping.filter.closures import own_poses
+from mapping.filter.weights import normalise_log_weights
 from mapping.map_export import semantic_map, trajectory
-from mapping.particle_weights import normalise_log_weights
 from mapping.semantic_graph import SemanticGraphMapper
 
 DIGEST = "sha256:" + "0" * 64
@@ -148,19 +149,20 @@ def test_weights_from_log_weights() -> None:
 
 
 def test_region_edge_information_is_in_the_factor_frame_and_frees_a_degenerate_direction() -> None:
-    from mapping.scan_matching import ScanMatchResult
-    from mapping.shared_evidence import RegionMatch
+    from mapping.filter.closures import edge_information
+    from mapping.filter.scan_matching import ScanMatchResult
+    from mapping.filter.region_matching import RegionMatch
 
-    mapper = SemanticGraphMapper(SemmapConfig())
+    topology = SemmapConfig().topology
     info = np.diag([1e6, 1e2, 1e5])  # ICP: x (reference frame) well fixed, y weakly
     pose = np.array([1.0, 2.0, np.pi / 2])
     res = ScanMatchResult(pose=pose, converged=True, fitness=1.0, rmse=0.01, iterations=5, information=info)
     empty = np.zeros((0, 2))
-    strong = mapper._edge_information(RegionMatch(0, 1, res, empty, empty))
+    strong = edge_information(RegionMatch(0, 1, res, empty, empty), topology)
     # ICP covariance plus the 0.1 m floor, rotated by the relative heading (90°): the reference x is the
     # factor's -y, so y is now the stiff axis.
     assert np.allclose(np.diag(strong)[:2], [1 / (0.01 + 1e-2), 1 / (0.01 + 1e-6)], rtol=1e-6)
-    weak = mapper._edge_information(RegionMatch(0, 1, res, empty, empty, weak_direction=np.array([0.0, 1.0])))
+    weak = edge_information(RegionMatch(0, 1, res, empty, empty, weak_direction=np.array([0.0, 1.0])), topology)
     cov = np.linalg.inv(weak)
     assert np.sqrt(cov[0, 0]) > 1.5  # the free direction gets about degenerate_sigma (2 m)
     assert np.sqrt(cov[1, 1]) < 0.2  # the constrained one keeps the floor
@@ -177,7 +179,8 @@ def test_current_region_proposals_add_edge_attempts(revisit_run) -> None:
 def test_nearest_pair_edge_ends_are_the_two_regions_closest_nodes() -> None:
     from types import SimpleNamespace
 
-    from mapping.topology import Topology
+    from mapping.filter.edges import edge_ends
+    from mapping.filter.topology import Topology
 
     topo = Topology()
     for k in range(8):
@@ -185,12 +188,12 @@ def test_nearest_pair_edge_ends_are_the_two_regions_closest_nodes() -> None:
     # Region 0: nodes 0-3 along y = 0; region 1: nodes 4-7 coming back along y = 0.5, ending near node 0.
     est = np.array([[x, 0.0, 0.0] for x in (0, 1, 2, 3)] + [[x, 0.5, np.pi] for x in (6, 4, 2.7, 0.2)])
     p = SimpleNamespace(topology=topo, est=est)
-    mean = SemanticGraphMapper(SemmapConfig(topology=TopologyConfig(edge_distance="nearest_node")))
-    pair = SemanticGraphMapper(SemmapConfig(topology=TopologyConfig(edge_distance="nearest_pair")))
+    mean = TopologyConfig(edge_distance="nearest_node")
+    pair = TopologyConfig(edge_distance="nearest_pair")
     mi = topo.mean_node(1, est)  # node 5 or 6, the middle of region 1
-    assert pair._edge_ends(p, 1, 0, mi) == (7, 0)  # 0.54 m apart
+    assert edge_ends(p, 1, 0, mi, pair) == (7, 0)  # 0.54 m apart
     # nearest_node keeps R_i's mean node and takes R_j's node nearest to it.
-    ni, nj = mean._edge_ends(p, 1, 0, mi)
+    ni, nj = edge_ends(p, 1, 0, mi, mean)
     assert ni == mi and nj == int(np.argmin(np.hypot(*(est[:4, :2] - est[mi, :2]).T)))
 
 
@@ -247,7 +250,7 @@ def test_a_particle_adding_a_constraint_to_a_shared_graph_takes_its_own_copy(rev
     mapper.particles.append(child)
     try:
         before = len(parent.poses.factors)
-        mapper._own_poses(child)
+        own_poses(child, mapper.particles)
         assert child.poses is not parent.poses
         child.poses.add_constraint(0, len(mapper.nodes) - 1, np.array([5.0, 5.0, 1.0]), sigmas=np.array([0.01] * 3))
         child.poses.update()

@@ -7,6 +7,7 @@ mapper's published :class:`~mapping.snapshot.MapSnapshot`; each takes the snapsh
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Protocol
 
@@ -48,10 +49,13 @@ def _particle(snap: MapSnapshot, particle: int | None) -> ParticleSnapshot:
     return snap.ml if particle is None else snap.particles[particle]
 
 
-def semantic_map(source: MapSource, *, input_digest: str) -> SemanticMap:
-    """The ML particle's semantic graph as the contract's document."""
+def semantic_map(source: MapSource, *, input_digest: str, among: Sequence[int] | None = None) -> SemanticMap:
+    """The ML particle's semantic graph as the contract's document. With ``among`` (positions in the particle list:
+    a hypothesis's particles, :mod:`mapping.uncertainty`), the document of the ML particle among them, listing only
+    them, with their weights normalised among them (``provenance.particles`` counts them)."""
     snap = as_snapshot(source)
-    ml = snap.ml
+    chosen = list(snap.particles) if among is None else [snap.particles[i] for i in among]
+    ml = snap.ml if among is None else max(chosen, key=lambda p: (p.log_weight, -p.id))
     nodes = [
         MapNode(id=n.id, t=n.t, pose=tuple(float(v) for v in ml.poses[n.id]), region=ml.region_of[n.id])
         for n in snap.nodes
@@ -65,16 +69,20 @@ def semantic_map(source: MapSource, *, input_digest: str) -> SemanticMap:
         )
         for r in ml.regions
     ]
-    ordered = sorted(snap.particles, key=lambda p: (p is not ml, p.id))
+    weight = {p.id: p.weight for p in chosen}
+    if among is not None:  # conditioned on the hypothesis
+        total = sum(weight.values())
+        weight = {k: (v / total if total > 0 else 1.0 / len(weight)) for k, v in weight.items()}
+    ordered = sorted(chosen, key=lambda p: (p is not ml, p.id))
     particles = [
-        ParticleSummary(id=p.id, weight=p.weight, log_weight=p.log_weight, regions=len(p.regions)) for p in ordered
+        ParticleSummary(id=p.id, weight=weight[p.id], log_weight=p.log_weight, regions=len(p.regions)) for p in ordered
     ]
     cfg = snap.config
     return SemanticMap(
         provenance=Provenance(
             version=mapping.__version__,
             seed=cfg.particles.seed,
-            particles=cfg.particles.count,
+            particles=cfg.particles.count if among is None else len(chosen),
             # semantics.image_dir is where this run found its frames (a blob or temporary folder), not a parameter.
             config=cfg.model_dump(mode="json", exclude={"simulation": True, "urban": True, "evaluation": True,
                                                         "occupancy": True, "semantics": {"image_dir"}}),

@@ -57,6 +57,7 @@ from mapping.semantic_layer import SemanticLayer
 from mapping.semantics.builtin import SceneClassifiers, observe_builtin, semantic_layer_factory, wants_builtin
 from mapping.snapshot import MapSnapshot, build_snapshot
 from mapping.trace import MapperObserver, NodeAdded, ProposalRoundDone, Trace
+from mapping.uncertainty import ParticleBelief
 
 SemanticsFactory = Callable[[], SemanticLayer]
 
@@ -309,3 +310,8 @@ class SemanticGraphMapper:
     def ml_particle(self) -> Particle:
         """Highest cumulative log-weight; ties to the lowest id (the contract)."""
         return max(self.particles, key=lambda p: (p.cumulative, -p.id))
+
+    def belief(self) -> ParticleBelief:
+        """Queries over every particle, weighted by :meth:`weights`: hypotheses, marginals, where is X
+        (:mod:`mapping.uncertainty`)."""
+        return ParticleBelief(self)

@@ -71,8 +71,10 @@ class _Core:
         return ApplyStatus(nodes=nodes, regions=regions, finished=self.finished, error=self.error)
 
     def view(self, fn: Callable[..., Any], *args: Any) -> Any:
-        """``fn(snapshot, *args)`` on the mapper's current snapshot."""
-        return fn(self.mapper.snapshot(), *args)
+        """``fn(snapshot, *args)`` on the mapper's current snapshot; a view marked ``reads = "belief"`` gets the
+        mapper's :meth:`~mapping.semantic_graph.SemanticGraphMapper.belief` (queries over every particle) instead."""
+        source = self.mapper.belief() if getattr(fn, "reads", None) == "belief" else self.mapper.snapshot()
+        return fn(source, *args)
 
 
 class InProcessHost:

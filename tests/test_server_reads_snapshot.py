@@ -22,6 +22,7 @@ ALLOWED_MODULES = frozenset({
     "mapping.config", "mapping.errors", "mapping.events", "mapping.geometry",
     "mapping.language",  # the package's exports only (the parser), not its grounding modules
     "mapping.semantics.scene_classifier",  # the model-file loader: a bad --camera-model stops the server at start
+    "mapping.uncertainty", "mapping.language.questions",  # queries over all particles (issue 20), their questions
 })  # fmt: skip
 #: packages a server module may import anything from: readers and limits, the writers of exported maps, and the
 #: pipelines beside the mapper.

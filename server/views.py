@@ -47,20 +47,6 @@ def all_regions(snap: MapSnapshot) -> list[RegionSummary]:
     return [region_summary(snap, r.id) for r in snap.ml.regions]
 
 
-def where_is(snap: MapSnapshot, label: str) -> list[dict[str, Any]]:
-    """Regions ranked by p(label = ``label``) under the ML particle, with their mean position."""
-    ml = snap.ml
-    if label not in ml.labels:
-        raise KeyError(label)
-    j = ml.labels.index(label)
-    out = []
-    for r in ml.regions:
-        centre = ml.poses[list(r.nodes), :2].mean(axis=0) if len(ml.poses) else np.zeros(2)
-        out.append({"region": r.id, "p": float(r.labels[j]), "centre": [float(c) for c in centre]})
-    out.sort(key=lambda d: (-d["p"], d["region"]))
-    return out
-
-
 def particles_view(snap: MapSnapshot) -> dict[str, Any]:
     return {
         "ess": snap.ess_history[-1] if snap.ess_history else float(len(snap.particles)),
@@ -103,13 +89,3 @@ def grid_image(snap: MapSnapshot, resolution: float) -> tuple[np.ndarray, np.nda
     from mapping.map_export import occupancy_grid
 
     return occupancy_grid(snap, resolution=resolution) if snap.nodes else None
-
-
-def where_or_vocabulary(snap: MapSnapshot, label: str) -> tuple[list[dict[str, Any]] | None, tuple[str, ...]]:
-    """``where_is`` or, for an unknown label, None and the known labels."""
-    if not snap.nodes:
-        return [], ()
-    try:
-        return where_is(snap, label), ()
-    except KeyError:
-        return None, snap.ml.labels

@@ -63,6 +63,22 @@ class CommunityResult(BaseModel):
         return cls.model_validate_json(Path(path).read_text())
 
 
+def community_runs(membership: np.ndarray, community: int, coords: list[list[float]]) -> list[list[list[float]]]:
+    """The consecutive runs of frames in ``community`` as MultiLineString coordinates (``coords[i]`` for frame
+    i); a run of one frame repeats its position, since a LineString needs two."""
+    runs: list[list[list[float]]] = []
+    current: list[list[float]] = []
+    for i, ci in enumerate(membership):
+        if ci == community:
+            current.append(coords[i])
+        elif current:
+            runs.append(current)
+            current = []
+    if current:
+        runs.append(current)
+    return [r if len(r) > 1 else r * 2 for r in runs]
+
+
 def communities_geojson(result: CommunityResult, route: Route) -> dict[str, object]:
     """One GeoJSON Feature per community: a MultiLineString of its consecutive runs of frames,
     coordinates ``[lon, lat]`` (GeoJSON order). Needs a GNSS route; raises ValueError otherwise."""
@@ -71,19 +87,10 @@ def communities_geojson(result: CommunityResult, route: Route) -> dict[str, obje
     enu = np.array([f.pose[:3] for f in route.frames])
     lla = enu_to_gnss(enu, route.gnss_origin)
     comm = np.array([result.communities[f.name] for f in route.frames])
+    lonlat = [[round(float(lon), 8), round(float(lat), 8)] for lat, lon in lla[:, :2]]
     features: list[dict[str, object]] = []
     for c in sorted(set(comm.tolist())):
-        runs: list[list[list[float]]] = []
-        current: list[list[float]] = []
-        for i, ci in enumerate(comm):
-            if ci == c:
-                current.append([round(float(lla[i, 1]), 8), round(float(lla[i, 0]), 8)])
-            elif current:
-                runs.append(current)
-                current = []
-        if current:
-            runs.append(current)
-        runs = [r if len(r) > 1 else r * 2 for r in runs]  # a LineString needs two positions
+        runs = community_runs(comm, c, lonlat)
         conf = [result.confidence[f.name] for f, ci in zip(route.frames, comm) if ci == c] if result.confidence else []
         features.append(
             {

@@ -17,7 +17,7 @@ import cv2
 import numpy as np
 
 from mapping.urban.figures import route_layout
-from mapping.urban.result import CommunityResult, communities_geojson
+from mapping.urban.result import CommunityResult, communities_geojson, community_runs
 from mapping.urban.route import Route
 
 SUMMARY = "summary.json"
@@ -89,19 +89,10 @@ def local_geojson(route: Route, result: CommunityResult) -> dict[str, Any]:
     membership = np.array([result.communities[n] for n in names], np.int64)
     poses = np.array([f.pose for f in route.frames]) if route.frames else None
     xy, from_poses = route_layout(poses, len(names))
+    local = [[round(float(x), 3), round(float(y), 3)] for x, y in xy[:, :2]]
     features = []
     for c in sorted(set(membership.tolist())):
-        runs: list[list[list[float]]] = []
-        current: list[list[float]] = []
-        for i, ci in enumerate(membership):
-            if ci == c:
-                current.append([round(float(xy[i, 0]), 3), round(float(xy[i, 1]), 3)])
-            elif current:
-                runs.append(current)
-                current = []
-        if current:
-            runs.append(current)
-        runs = [r if len(r) > 1 else r * 2 for r in runs]
+        runs = community_runs(membership, c, local)
         features.append({"type": "Feature", "geometry": {"type": "MultiLineString", "coordinates": runs},
                          "properties": {"community": int(c), "frames": int(np.count_nonzero(membership == c))}})  # fmt: skip
     return {"type": "FeatureCollection", "frame": "local" if from_poses else "frame index layout", "units": "m",

@@ -34,6 +34,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mapping.filter.particle import Particle
+from mapping.provenance import region_provenance
 
 if TYPE_CHECKING:
     from mapping.semantic_graph import SemanticGraphMapper
@@ -158,6 +159,10 @@ class ParticleBelief:
         self.particles: list[Particle] = list(mapper.particles)
         self.weights: NDArray[np.float64] = np.asarray(mapper.weights(), dtype=float)
         self.ml = mapper.ml_particle()
+
+    def provenance(self, region: int) -> dict[str, Any]:
+        """The factors behind ``region`` of the ML particle and their exact effects (:mod:`mapping.provenance`)."""
+        return region_provenance(self.mapper, region)
 
     @property
     def n_nodes(self) -> int:

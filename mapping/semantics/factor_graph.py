@@ -248,6 +248,33 @@ class FactorGraphSemantics:
         """log e_n(a) = Σ over the node's classifier outputs of log Σ_l P(l | a) q(l), (A,) (zeros: none)."""
         return self._node_evidence(node).copy()
 
+    def appearance_outputs(self, region: int) -> tuple[tuple[int, str, bool], ...]:
+        """The classifier outputs on ``region``'s nodes as (node, source, built-in?), by node then source: each is
+        one factor (a source's outputs at one node are summed into one message, so they count as one)."""
+        return tuple((n, s, b) for n in sorted(self._members.get(region, ()))
+                     for s, b in sorted(self._evidence.get(n, {})))
+
+    def without_appearance(self, node: int, source: str, builtin: bool) -> FactorGraphSemantics:
+        """A copy of this layer without that classifier output at ``node``: its region recomputed from the messages
+        that remain, as if the output had never been observed (provenance, docs/uncertainty.md). KeyError if absent."""
+        ev = self._evidence.get(node, {})
+        if (source, builtin) not in ev:
+            raise KeyError(f"node {node} has no {'built-in' if builtin else 'external'} {source} output")
+        new = self.copy()
+        kept = {k: v for k, v in ev.items() if k != (source, builtin)}
+        if kept:
+            new._evidence[node] = kept
+            new._refresh_node(node, incremental=False)
+        else:
+            new._evidence.pop(node)
+            new._node_msg.pop(node, None)
+            if node in new._place_labels:
+                new._joint_msg[node] = new._joint_message(node)
+        r = new._region_of.get(node)
+        if r is not None:
+            new._recompute(r)
+        return new
+
     def _node_evidence(self, node: int) -> FloatArray:
         ev = self._evidence.get(node)
         if not ev:

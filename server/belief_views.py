@@ -38,7 +38,18 @@ def region_view(belief: ParticleBelief) -> dict[str, Any] | None:
     return {"node": belief.n_nodes - 1, "regions": belief.region_distribution()}
 
 
-for _view in (hypotheses_view, where_view, vocabulary_view, region_view):
+def provenance_view(belief: ParticleBelief, region: int) -> dict[str, Any] | None:
+    """The factors behind ``region`` of the ML particle with their effects (``RegionProvenance``); ``{"missing":
+    reason}`` when there is no such region; None before the first node."""
+    if not belief.n_nodes:
+        return None
+    try:
+        return belief.provenance(region)
+    except LookupError as exc:
+        return {"missing": str(exc.args[0])}
+
+
+for _view in (hypotheses_view, where_view, vocabulary_view, region_view, provenance_view):
     _view.reads = "belief"  # type: ignore[attr-defined]  # the host passes ParticleBelief, not the snapshot
 
 

@@ -187,6 +187,49 @@ class RegionDistribution(BaseModel):
     answer: str
 
 
+class FactorEffect(BaseModel):
+    """The region's posterior with every factor minus the one the semantic layer computes without this factor."""
+
+    category: dict[str, float] = Field(description="change in P(category) per category")
+    labels: dict[str, float] = Field(description="change in P(label) per label (a label one side lacks counts 0 there)")
+    top_category: str = Field(description="the region's most probable category (with every factor)")
+    top_category_log_odds: float = Field(description="change in log(p / (1 - p)) of top_category")
+    top_label: str
+    top_label_log_odds: float = Field(description="change in log(p / (1 - p)) of top_label")
+
+
+class LabelFactorOut(BaseModel):
+    node: int
+    word: str
+    p: float = Field(description="P(Φ = 1): the grounding's correspondence probability on this node")
+    place: bool = Field(description="a place label (egocentric, about the place where it was said)")
+
+
+class ProvenanceFactor(BaseModel):
+    kind: Literal["utterance", "appearance"]
+    effect: FactorEffect
+    # utterance factors
+    key: str | None = None
+    utterance: int | None = Field(None, description="the utterance's index (as in DELETE .../utterances/{index})")
+    text: str | None = None
+    parse: str | None = Field(None, description="the parse kind: egocentric or allocentric")
+    grounding_probability: float | None = Field(None, description="the largest P(Φ = 1) of its factors in the region")
+    grounding: list[LabelFactorOut] | None = Field(None, description="its label factors on the region's nodes")
+    # appearance factors
+    source: str | None = Field(None, description="laser or camera")
+    node: int | None = None
+    builtin: bool | None = Field(None, description="the built-in classifier (false: a tour appearance event)")
+
+
+class RegionProvenance(BaseModel):
+    region: int
+    particle: int = Field(description="the ML particle's id (region ids are its own)")
+    nodes: list[int]
+    category: dict[str, float] = Field(description="the region's category posterior")
+    labels: dict[str, float] = Field(description="the region's label posterior")
+    factors: list[ProvenanceFactor] = Field(description="utterances (node order) then classifier outputs (node, source)")
+
+
 class HypothesisDiff(BaseModel):
     regions_only_here: list[int] = Field(description="regions (ids of this map) whose node set is no region of the top map")
     regions_only_in_top: list[int] = Field(description="regions of the top map whose node set is no region here")

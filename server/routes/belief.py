@@ -1,5 +1,5 @@
 """``/api/sessions/{id}/...`` reads over all particles (issue 20): the distinct hypotheses, the robot's region as a
-distribution, and typed questions ("where is the kitchen?") answered with probabilities. ``/where`` is in
+distribution, a region's provenance (the factors behind its semantics, with their effects), and typed questions ("where is the kitchen?") answered with probabilities. ``/where`` is in
 :mod:`server.routes.session_views`, answered the same way.
 
 Questions are reads: nothing is stored, the map does not change.
@@ -12,9 +12,9 @@ from typing import Annotated
 from fastapi import APIRouter, HTTPException, Query
 
 from mapping.language.questions import parse_question
-from server.belief_views import hypotheses_view, region_sentence, region_view
+from server.belief_views import hypotheses_view, provenance_view, region_sentence, region_view
 from server.deps import Authorized, LiveSessionDep, SettingsDep, StoreDep
-from server.models import HypothesesAnswer, QuestionAnswer, QuestionIn, RegionDistribution
+from server.models import HypothesesAnswer, QuestionAnswer, QuestionIn, RegionDistribution, RegionProvenance
 from server.routes.session_views import provenance_input, where_answer
 from server.routes.sessions import read_fresh
 
@@ -33,6 +33,18 @@ async def get_hypotheses(
     if doc is None:
         raise HTTPException(409, f"session_id: session {live.row.id!r} has no nodes yet (post scans with odometry)")
     return HypothesesAnswer.model_validate(doc)
+
+
+@router.get("/{session_id}/regions/{region}/provenance", response_model=RegionProvenance)
+async def get_region_provenance(live: LiveSessionDep, settings: SettingsDep, region: int) -> RegionProvenance:
+    """The factors that moved region ``region`` (of the ML particle)'s category and label posterior: classifier
+    outputs and utterances, each with the exact change its removal makes (mapping.provenance)."""
+    doc = await read_fresh(live, settings, provenance_view, region)
+    if doc is None:
+        raise HTTPException(409, f"session_id: session {live.row.id!r} has no nodes yet (post scans with odometry)")
+    if "missing" in doc:
+        raise HTTPException(404, doc["missing"])
+    return RegionProvenance.model_validate(doc)
 
 
 async def region_distribution(live: LiveSessionDep, settings: SettingsDep) -> RegionDistribution:

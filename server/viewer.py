@@ -20,7 +20,7 @@ from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 
-from server.scene import Z_GRID, Z_NODES, SceneState, scene_state
+from server.scene import PIE_RADIUS, Z_GRID, Z_NODES, SceneState, category_colour, category_meshes, readable, scene_state
 
 
 class ViewedSession(Protocol):
@@ -50,7 +50,7 @@ def _path_segments(xy: np.ndarray, z: float) -> np.ndarray:
 
 
 GRID_RESOLUTION = 0.1  # metres per cell of the viewer's ground texture (the costly part of a redraw)
-LAYERS = ("nodes", "region edges", "trajectory", "scan", "grid", "labels")
+LAYERS = ("nodes", "region edges", "trajectory", "scan", "grid", "labels", "pies", "scale bar")
 
 
 def grid_rgb(img: np.ndarray) -> np.ndarray:
@@ -84,6 +84,7 @@ class Painter:
         self.atomic = atomic
         self.handles: dict[str, Any] = {}  # scene name -> handle (read back by the tests)
         self.labels: dict[int, Any] = {}
+        self.pies = 0  # category meshes drawn, ``/pies/c{j}`` for j below this
         self.grid_nodes = -1
         self.handles["/robot"] = scene.add_frame("/robot", axes_length=0.6, axes_radius=0.04)
 
@@ -94,8 +95,9 @@ class Painter:
         ))  # fmt: skip
 
     def draw(self, s: SceneState, grid: tuple[np.ndarray, np.ndarray] | None, choice: Choice,
-             shadow: Collection[int] = ()) -> None:  # fmt: skip
-        """Draw ``s``; ``shadow``: regions of the shared scene whose labels this (client) scope must hide."""
+             shadow: Collection[int] = (), shadow_pies: int = 0) -> None:  # fmt: skip
+        """Draw ``s``; ``shadow``: regions of the shared scene whose labels this (client) scope must hide,
+        ``shadow_pies``: the shared scene's number of category meshes (hidden here when this scope has fewer)."""
         scene, h = self.scene, self.handles
         show = dict(zip(LAYERS, choice.layers))
         with self.atomic():
@@ -116,11 +118,27 @@ class Painter:
             x, y, th = (float(v) for v in s.pose)
             h["/robot"] = scene.add_frame("/robot", axes_length=0.6, axes_radius=0.04, position=(x, y, 0.1),
                                           wxyz=(np.cos(th / 2), 0.0, 0.0, np.sin(th / 2)))  # fmt: skip
+            # One mesh per category: its wedges in every region's pie, flat on the ground (seen from both sides).
+            meshes = category_meshes(s.pies, len(s.categories))
+            for j in range(max(len(meshes), self.pies, shadow_pies)):
+                verts, faces = meshes[j] if j < len(meshes) else (np.zeros((0, 3)), np.zeros((0, 3), int))
+                shown = show["pies"] and len(faces) > 0
+                if not len(faces):  # the client rejects empty buffers: one hidden degenerate triangle
+                    verts, faces = np.zeros((3, 3)), np.array([[0, 1, 2]])
+                h[f"/pies/c{j}"] = scene.add_mesh_simple(f"/pies/c{j}", verts, faces, color=category_colour(j), side="double",
+                                                        flat_shading=True, cast_shadow=False, receive_shadow=False,
+                                                        visible=shown)  # fmt: skip
+            self.pies = max(len(meshes), self.pies, shadow_pies)
+            bar, shown = (s.scale_bar, show["scale bar"]) if len(s.scale_bar) else (np.zeros((1, 2, 3)), False)
+            h["/scale_bar"] = scene.add_line_segments("/scale_bar", bar, (20, 20, 20), thickness=0.05, visible=shown)
+            h["/scale_text"] = scene.add_label("/scale_text", "5 m (ticks 1 m)", position=tuple(s.scale_at),
+                                                   anchor="top-center", visible=shown)  # fmt: skip
             seen = set()
             for r, c, text in s.labels:
                 seen.add(r)
-                self.labels[r] = scene.add_label(f"/labels/r{r}", text, position=(float(c[0]), float(c[1]), 0.6),
-                                                 visible=show["labels"])  # fmt: skip
+                # Beside its pie, not over it: the client draws a label under any mesh drawn across it.
+                self.labels[r] = scene.add_label(f"/labels/r{r}", text, anchor="top-center", visible=show["labels"],
+                                                 position=(float(c[0]), float(c[1]) - PIE_RADIUS - 0.1, Z_NODES))  # fmt: skip
             for r in sorted(set(shadow) - seen):  # a client scope hides what it does not draw itself
                 seen.add(r)
                 self.labels[r] = scene.add_label(f"/labels/r{r}", "", visible=False)
@@ -172,6 +190,10 @@ class ClientView:
             self.ghosts = gui.add_checkbox("ghost all trajectories", False)
         with gui.add_folder("Layers"):
             self.layer = {name: gui.add_checkbox(name, True) for name in LAYERS}
+        with gui.add_folder("Legend") as self.legend_folder:
+            gui.add_markdown("Each region's pie: its category distribution (wedge angle = probability). "
+                             "Its label: the region's most likely name, then its most likely category.")
+        self.legend: dict[str, Any] = {}  # category -> its colour swatch (disabled RGB control)
         self.time = gui.add_slider("time (nodes)", min=0, max=1, step=1, initial_value=1)
         self.follow = gui.add_checkbox("follow live", True)
         for handle in (self.particle, self.ghosts, self.time, self.follow, *self.layer.values()):
@@ -185,6 +207,16 @@ class ClientView:
             ghosts=bool(self.ghosts.value),
             layers=tuple(bool(self.layer[name].value) for name in LAYERS),
         )
+
+    def show_legend(self, legend: list[tuple[str, tuple[int, int, int]]]) -> None:
+        """Show a swatch for each (category, colour) of ``legend``, in its order; hide the others."""
+        used = dict(legend)
+        for name, colour in legend:
+            if name not in self.legend:
+                with self.legend_folder:
+                    self.legend[name] = self.client.gui.add_rgb(readable(name), colour, disabled=True)
+        for name, handle in self.legend.items():
+            handle.visible = name in used
 
     def follow_slider(self, total: int) -> None:
         if self.follow.value and total > 1:
@@ -211,6 +243,7 @@ class SessionViewer:
         self.views: dict[int, ClientView] = {}  # by viser client id
         self.shared = Painter(self.server.scene, self.server.atomic)
         self._drawn_nodes = -1
+        self._shared_state: SceneState | None = None  # the default view's last scene (its legend for new clients)
         self._lock = threading.RLock()
         self.server.on_client_connect(self._connect)
         self.server.on_client_disconnect(self._disconnect)
@@ -221,6 +254,8 @@ class SessionViewer:
         with self._lock:
             view = self.views[client.client_id] = ClientView(self, client)
             view.follow_slider(self._drawn_nodes)
+            if self._shared_state is not None:
+                view.show_legend(self._shared_state.legend)
 
     def _disconnect(self, client: Any) -> None:
         with self._lock:
@@ -239,7 +274,7 @@ class SessionViewer:
             total = self.live.node_count
             queried: dict[tuple[int | None, int | None, bool], tuple[SceneState, Any]] = {}
 
-            def paint(painter: Painter, choice: Choice, shadow: Collection[int] = ()) -> int:
+            def paint(painter: Painter, choice: Choice, shadow: Collection[int] = (), shadow_pies: int = 0) -> SceneState:
                 want = painter.wants_grid(choice, total)
                 key = (choice.particle, choice.upto, want)
                 if key not in queried:
@@ -248,11 +283,12 @@ class SessionViewer:
                 state, grid = queried[key]
                 if grid is not None:
                     painter.grid_nodes = total
-                painter.draw(state, grid, choice, shadow)
-                return state.n_total
+                painter.draw(state, grid, choice, shadow, shadow_pies)
+                return state
 
             if views is None:
-                total = paint(self.shared, DEFAULT)
+                self._shared_state = paint(self.shared, DEFAULT)
+                total = self._shared_state.n_total
             for view in list(self.views.values()) if views is None else views:
                 choice = view.choice()
                 view.follow_slider(total)
@@ -260,10 +296,12 @@ class SessionViewer:
                     if view.painter is not None:  # back to the shared scene
                         view.painter.remove()
                         view.painter = None
+                    if self._shared_state is not None:
+                        view.show_legend(self._shared_state.legend)
                     continue
                 if view.painter is None:
                     view.painter = Painter(view.client.scene, view.client.atomic)
-                paint(view.painter, choice, set(self.shared.labels))
+                view.show_legend(paint(view.painter, choice, set(self.shared.labels), self.shared.pies).legend)
             self._drawn_nodes = total
             self.updates += 1
             now = time.perf_counter()

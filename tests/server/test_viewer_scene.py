@@ -140,7 +140,7 @@ def test_grid_render_puts_the_scan_on_the_walls(tmp_path: Path) -> None:
                     page.goto(f"http://127.0.0.1:{viewer.port}/")
                     view = wait_for(lambda: next(iter(viewer.views.values()), None), "the browser's view")
                     wait_for(lambda: viewer.shared.handles.get("/grid"), "the grid drawn")
-                    for name in ("nodes", "region edges", "trajectory", "labels"):
+                    for name in ("nodes", "region edges", "trajectory", "labels", "pies", "scale bar"):
                         view.layer[name].value = False
                     shot = tmp_path / "grid.png"
 

@@ -117,3 +117,38 @@ def occupy_job_threads(client: httpx.Client, tour_archive: Path, *, threads: int
         with tour_archive.open("rb") as fh:
             jobs.append(client.post(f"/api/sessions/{sid}/log", files={"file": (tour_archive.name, fh)}).json()["job"])
     return jobs
+
+
+def replay_export(export: str):  # type: ignore[no-untyped-def]
+    """A session's mapper rebuilt in this process from its export (``GET …/export``), with the configuration a
+    session of that many particles and that seed runs with (``SemmapConfig.for_run``)."""
+    import json
+
+    from mapping.config import SemmapConfig
+    from mapping.events import event_from_record
+    from mapping.semantic_graph import SemanticGraphMapper
+
+    lines = [json.loads(x) for x in export.splitlines()]
+    mapper = SemanticGraphMapper(SemmapConfig().for_run(particles=lines[0]["particles"], seed=lines[0]["seed"]))
+    for i, rec in enumerate(lines[1:]):
+        if rec.get("type") == "semmap.finish":
+            mapper.finish()
+            continue
+        event = event_from_record(rec, file="export", line=i + 2)
+        if event is not None:
+            mapper.push(event)
+    return mapper
+
+
+def narrated_session(client: httpx.Client, records: list[dict], *, particles: int, said: str) -> str:
+    """A finished session of ``records`` with the utterance ``said`` posted halfway; returns its id."""
+    sid = client.post("/api/sessions", json={"particles": particles, "seed": 0}).json()["id"]
+    half = len(records) // 2
+    post_tour(client, sid, records[:half])
+    reply = client.post(f"/api/sessions/{sid}/utterances", json={"text": said}).json()
+    assert reply["understood"], reply
+    for i in range(half, len(records), 40):  # the utterance took seq `half`: the rest shift by one
+        r = client.post(f"/api/sessions/{sid}/events", json={"seq": i + 1, "events": records[i : i + 40]})
+        assert r.status_code == 200, r.text
+    assert client.post(f"/api/sessions/{sid}/finish").json()["state"] == "finished"
+    return sid

@@ -6,36 +6,15 @@ this process on the session's exported records (a session maps exactly like ``se
 
 from __future__ import annotations
 
-import json
 from typing import Any
 
 import pytest
-from service_helpers import post_tour
+from service_helpers import narrated_session, replay_export
 
-from mapping.config import ParticleConfig, SemmapConfig
-from mapping.events import event_from_record
 from mapping.semantic_graph import SemanticGraphMapper
 from mapping.semantic_map import SemanticMap
 
 PARTICLES = 6
-
-
-def _replay(export: str) -> SemanticGraphMapper:
-    """The session's mapper rebuilt from its export, in this process (the config ``session_config`` gives it)."""
-    lines = [json.loads(x) for x in export.splitlines()]
-    base = SemmapConfig()
-    header = lines[0]
-    cfg = base.model_copy(update={"particles": ParticleConfig(
-        **{**base.particles.model_dump(), "count": header["particles"], "seed": header["seed"]})})
-    mapper = SemanticGraphMapper(cfg)
-    for i, rec in enumerate(lines[1:]):
-        if rec.get("type") == "semmap.finish":
-            mapper.finish()
-            continue
-        event = event_from_record(rec, file="export", line=i + 2)
-        if event is not None:
-            mapper.push(event)
-    return mapper
 
 
 def _partition(members: dict[int, list[int]]) -> frozenset[frozenset[int]]:
@@ -46,16 +25,8 @@ def _partition(members: dict[int, list[int]]) -> frozenset[frozenset[int]]:
 def mapped(server, tour_records) -> tuple[Any, str, SemanticGraphMapper]:
     """A finished session of the test tour with "this is the kitchen" said halfway, and its replayed mapper."""
     c = server.client()
-    sid = c.post("/api/sessions", json={"particles": PARTICLES, "seed": 0}).json()["id"]
-    half = len(tour_records) // 2
-    post_tour(c, sid, tour_records[:half])
-    said = c.post(f"/api/sessions/{sid}/utterances", json={"text": "this is the kitchen"}).json()
-    assert said["understood"], said
-    for i in range(half, len(tour_records), 40):  # the utterance took seq `half`: the rest shift by one
-        r = c.post(f"/api/sessions/{sid}/events", json={"seq": i + 1, "events": tour_records[i : i + 40]})
-        assert r.status_code == 200, r.text
-    assert c.post(f"/api/sessions/{sid}/finish").json()["state"] == "finished"
-    return c, sid, _replay(c.get(f"/api/sessions/{sid}/export").text)
+    sid = narrated_session(c, tour_records, particles=PARTICLES, said="this is the kitchen")
+    return c, sid, replay_export(c.get(f"/api/sessions/{sid}/export").text)
 
 
 def test_hypotheses_are_distinct_topologies_with_pooled_weights(mapped) -> None:

@@ -7,50 +7,24 @@ makes to the region's posterior, recomputed here with the semantic layer on the 
 
 from __future__ import annotations
 
-import json
 from typing import Any
 
 import numpy as np
 import pytest
-from service_helpers import post_tour
+from service_helpers import narrated_session, replay_export
 
-from mapping.config import ParticleConfig, SemmapConfig
-from mapping.events import event_from_record
 from mapping.semantic_graph import SemanticGraphMapper
 
 PARTICLES = 6
 SAID = "this is the kitchen"
 
 
-def _replay(export: str) -> SemanticGraphMapper:
-    lines = [json.loads(x) for x in export.splitlines()]
-    base = SemmapConfig()
-    cfg = base.model_copy(update={"particles": ParticleConfig(
-        **{**base.particles.model_dump(), "count": lines[0]["particles"], "seed": lines[0]["seed"]})})
-    mapper = SemanticGraphMapper(cfg)
-    for i, rec in enumerate(lines[1:]):
-        if rec.get("type") == "semmap.finish":
-            mapper.finish()
-            continue
-        event = event_from_record(rec, file="export", line=i + 2)
-        if event is not None:
-            mapper.push(event)
-    return mapper
-
-
 @pytest.fixture
 def mapped(server, tour_records) -> tuple[Any, str, SemanticGraphMapper]:
     """A finished session of the test tour with "this is the kitchen" said halfway, and its replayed mapper."""
     c = server.client()
-    sid = c.post("/api/sessions", json={"particles": PARTICLES, "seed": 0}).json()["id"]
-    half = len(tour_records) // 2
-    post_tour(c, sid, tour_records[:half])
-    assert c.post(f"/api/sessions/{sid}/utterances", json={"text": SAID}).json()["understood"]
-    for i in range(half, len(tour_records), 40):  # the utterance took seq `half`: the rest shift by one
-        r = c.post(f"/api/sessions/{sid}/events", json={"seq": i + 1, "events": tour_records[i : i + 40]})
-        assert r.status_code == 200, r.text
-    assert c.post(f"/api/sessions/{sid}/finish").json()["state"] == "finished"
-    return c, sid, _replay(c.get(f"/api/sessions/{sid}/export").text)
+    sid = narrated_session(c, tour_records, particles=PARTICLES, said=SAID)
+    return c, sid, replay_export(c.get(f"/api/sessions/{sid}/export").text)
 
 
 def _dist(layer: Any, region: int) -> tuple[dict[str, float], dict[str, float]]:

@@ -115,6 +115,9 @@ def test_each_client_has_its_own_layers_and_particle(tmp_path: Path) -> None:
             viewer.close()
 
 
+ROBOT_AXIS_PX = 300  # more red pixels than the robot's x axis (0.6 m long, 0.08 m thick from 14 m up) draws
+
+
 @pytest.mark.skipif(not CHROMIUM.exists(), reason="needs /usr/bin/chromium (scripts/test.sh installs it)")
 def test_grid_render_puts_the_scan_on_the_walls(tmp_path: Path) -> None:
     """Rendered from above in Chromium (SwiftShader WebGL): the latest scan's red points lie on black wall
@@ -152,29 +155,32 @@ def test_grid_render_puts_the_scan_on_the_walls(tmp_path: Path) -> None:
                     def reds(img: np.ndarray) -> np.ndarray:
                         return np.abs(img - np.array([220, 30, 30])).max(axis=2) <= 40
 
-                    # Each picture is taken once the view stands still (two screenshots in a row alike): on a
-                    # loaded machine the texture and the camera can still be arriving when the first reds show.
-                    with_scan, last = None, None
-                    for _ in range(120):  # bounded: the client draws once the scene's messages arrive
-                        page.wait_for_timeout(500)
-                        img = view_pixels()
-                        drawn = reds(img).sum() >= 50 and (img.max(axis=2) < 90).sum() >= 200
-                        if drawn and last is not None and np.array_equal(img, last):
-                            with_scan = img
-                            break
-                        last = img
-                    assert with_scan is not None, "the scan and the grid were not rendered"
-                    # The points cover the walls they lie on: compare with the same view without the scan.
+                    def settled(ready) -> np.ndarray | None:  # type: ignore[no-untyped-def]
+                        """The first picture that meets ``ready`` and equals the one taken 0.5 s before it (on a
+                        loaded machine the texture, the camera or a toggle can still be arriving)."""
+                        last = None
+                        for _ in range(120):  # bounded: the client draws once the scene's messages arrive
+                            page.wait_for_timeout(500)
+                            img = view_pixels()
+                            if ready(img) and last is not None and np.array_equal(img, last):
+                                return img
+                            last = img
+                        return None
+
+                    def drawn(img: np.ndarray) -> bool:
+                        return bool(reds(img).sum() >= 50 and (img.max(axis=2) < 90).sum() >= 200)
+
+                    first = settled(drawn)
+                    assert first is not None, "the scan and the grid were not rendered"
+                    # The two pictures compared differ by the scan toggle alone: the grid-only one is taken after
+                    # every toggle above (the client applies them in order), the scan one after it. A picture taken
+                    # before the toggles arrived would still show red category pies and count them as scan points.
                     view.layer["scan"].value = False
-                    grid_only, last = None, None
-                    for _ in range(120):
-                        page.wait_for_timeout(500)
-                        img = view_pixels()
-                        if reds(img).sum() < reds(with_scan).sum() / 4 and last is not None and np.array_equal(img, last):
-                            grid_only = img
-                            break
-                        last = img
+                    grid_only = settled(lambda img: (img.max(axis=2) < 90).sum() >= 200 and reds(img).sum() < ROBOT_AXIS_PX)
                     assert grid_only is not None, "the scan layer did not hide"
+                    view.layer["scan"].value = True
+                    with_scan = settled(lambda img: drawn(img) and reds(img).sum() >= reds(grid_only).sum() + 50)
+                    assert with_scan is not None, "the scan layer did not come back"
                     scan_px = reds(with_scan) & ~reds(grid_only)  # the robot's red axis is in both
                     dark = (grid_only.max(axis=2) < 90).astype(np.uint8)
                     # Within about a texel (0.1 m, 4 px from 14 m up): an endpoint and its cell's centre differ by up

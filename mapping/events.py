@@ -9,6 +9,7 @@ float64 numpy array; "no return" (``null``, ``Infinity`` or a value outside
 from __future__ import annotations
 
 import math
+from collections.abc import Container, Iterable
 from typing import Annotated, Any, Literal, Union
 
 import numpy as np
@@ -91,6 +92,8 @@ class ScanEvent(_Event):
         if np.isnan(arr).any():
             i = int(np.flatnonzero(np.isnan(arr))[0])
             raise ValueError(f"item {i} is NaN (use null or Infinity for no return)")
+        if np.isneginf(arr).any():  # one value for "no return", so the stored record (null) reads back equal
+            arr = np.where(np.isneginf(arr), np.inf, arr)
         return arr
 
     @model_validator(mode="after")
@@ -203,15 +206,25 @@ EVENT_TYPES: dict[str, type[_Event]] = {
 AnyEvent = OdometryEvent | ScanEvent | ImageEvent | AppearanceEvent | UtteranceEvent | WithdrawEvent
 
 
+WithdrawState = Literal["unknown", "withdrawn", "live"]
+
+
+def withdraw_state(k: int, *, heard: int, withdrawn: Container[int]) -> WithdrawState:
+    """The withdrawal rule, the one place it is written: a ``withdraw`` may take back utterance ``k`` of a stream
+    that has ``heard`` utterances so far (counted from 0) only while it is ``"live"`` (heard and not withdrawn yet).
+    Readers, the event routes, ``DELETE .../utterances/{index}`` and the mapper each phrase its refusal."""
+    return "unknown" if not 0 <= k < heard else "withdrawn" if k in withdrawn else "live"
+
+
 class Withdrawals:
-    """The stream rule of ``withdraw`` events: each names an earlier utterance of the same stream, at most once."""
+    """The stream rule of ``withdraw`` events (:func:`withdraw_state`) over a stream read one event at a time."""
 
     def __init__(self) -> None:
         self.utterances = 0
         self.withdrawn: dict[int, str] = {}  # utterance index → where it was withdrawn
 
-    def status(self, k: int) -> Literal["unknown", "withdrawn", "live"]:
-        return "unknown" if k >= self.utterances else "withdrawn" if k in self.withdrawn else "live"
+    def status(self, k: int) -> WithdrawState:
+        return withdraw_state(k, heard=self.utterances, withdrawn=self.withdrawn)
 
     def check(self, event: AnyEvent) -> str | None:
         """Why ``event`` breaks the rule (a message for its ``utterance`` field), else None; counts it when valid."""
@@ -231,6 +244,16 @@ class Withdrawals:
         out = Withdrawals()
         out.utterances, out.withdrawn = self.utterances, dict(self.withdrawn)
         return out
+
+    def first_error(self, events: Iterable[AnyEvent | None]) -> tuple[int, str] | None:
+        """(position, message) of the first of ``events`` (None: a record that is no event) that breaks the rule
+        after the events seen so far, or None; this state is not changed (storing the events updates it)."""
+        trial = self.copy()
+        for i, event in enumerate(events):
+            bad = trial.check(event) if event is not None else None
+            if bad is not None:
+                return i, bad
+        return None
 
 
 def event_from_record(record: Any, *, file: str = "<events>", line: int = 0) -> AnyEvent | None:

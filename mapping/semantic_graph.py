@@ -38,6 +38,7 @@ from numpy.typing import NDArray
 from mapping.config import SemmapConfig
 from mapping.events import (
     AnyEvent, AppearanceEvent, ImageEvent, OdometryEvent, ScanEvent, UtteranceEvent, WithdrawEvent,
+    withdraw_state,
 )  # fmt: skip
 from mapping.filter.closures import ClosureCheck
 from mapping.filter.edges import EdgeProposals, proposes_from_current
@@ -70,6 +71,13 @@ class Narrator(Protocol):
     def heard(self) -> Mapping[str, object]:
         """Utterance key → what was heard under it (grounded utterances only)."""
         ...
+
+    @property
+    def parses(self) -> Mapping[str, object]:
+        """Utterance key → its parse (every utterance heard, grounded or not)."""
+        ...
+
+    def parse(self, key: str, text: str) -> object: ...
 
     def hear(self, particles: list[Particle], text: str, *, node: int, key: str | None = None,
              offset: NDArray[np.float64] | None = None) -> object: ...
@@ -149,9 +157,12 @@ class SemanticGraphMapper:
                 self._pending_appearance.append(event)
         elif isinstance(event, UtteranceEvent):
             self.utterances.append((event, len(self.nodes) - 1))
+            key = f"utterance:{len(self.utterances) - 1}"
+            if self.narration is not None:
+                self.narration.parse(key, event.text)  # once, here: grounding and the snapshot read this parse
             if self.narration is not None and self.nodes:  # §IV-C.2: ground into every particle
                 self.narration.hear(self.particles, event.text, node=len(self.nodes) - 1,
-                                    key=f"utterance:{len(self.utterances) - 1}", offset=self._since_node(event.t))
+                                    key=key, offset=self._since_node(event.t))
         elif isinstance(event, WithdrawEvent):
             self._withdraw(event)
         elif isinstance(event, ImageEvent):
@@ -176,8 +187,9 @@ class SemanticGraphMapper:
         it. ValueError for an utterance not heard yet or withdrawn already (readers check this first, naming the
         line)."""
         k = event.utterance
-        if k >= len(self.utterances) or k in self.withdrawn:
-            why = "was withdrawn already" if k in self.withdrawn else f"is not one of the {len(self.utterances)} heard"
+        state = withdraw_state(k, heard=len(self.utterances), withdrawn=self.withdrawn)
+        if state != "live":
+            why = "was withdrawn already" if state == "withdrawn" else f"is not one of the {len(self.utterances)} heard"
             raise ValueError(f"withdraw: utterance {k} {why}")
         self.withdrawn[k] = event
         if self.narration is not None and f"utterance:{k}" in self.narration.heard:  # grounded (after a node)

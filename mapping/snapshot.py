@@ -30,6 +30,7 @@ from mapping.events import ScanEvent
 
 if TYPE_CHECKING:
     from mapping.filter.node_store import NodeStore
+    from mapping.language.parser import UtteranceParse
     from mapping.filter.particle import Particle
     from mapping.semantic_graph import SemanticGraphMapper
 
@@ -119,6 +120,8 @@ class UtteranceSnapshot:
     node: int
     withdrawn: bool
     grounding: tuple[ClauseSnapshot, ...] | None
+    #: the narration's parse of ``text`` (a :class:`~mapping.language.parser.UtteranceParse`; None: language off)
+    parse: UtteranceParse | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -250,6 +253,7 @@ def build_snapshot(mapper: SemanticGraphMapper, *, version: int, previous: MapSn
 
 def _utterances(mapper: SemanticGraphMapper, ml_id: int) -> tuple[UtteranceSnapshot, ...]:
     heard = mapper.narration.heard if mapper.narration is not None else {}
+    parses = mapper.narration.parses if mapper.narration is not None else {}
     out = []
     for k, (event, node) in enumerate(mapper.utterances):
         h = heard.get(f"utterance:{k}")
@@ -262,5 +266,6 @@ def _utterances(mapper: SemanticGraphMapper, ml_id: int) -> tuple[UtteranceSnaps
                 for g in clauses
             )  # fmt: skip
         out.append(UtteranceSnapshot(index=k, t=float(event.t), text=event.text, node=int(node),
-                                     withdrawn=k in mapper.withdrawn, grounding=grounding))  # fmt: skip
+                                     withdrawn=k in mapper.withdrawn, grounding=grounding,
+                                     parse=parses.get(f"utterance:{k}")))  # fmt: skip
     return tuple(out)

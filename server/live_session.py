@@ -30,7 +30,7 @@ from typing import Any
 from mapping.config import SemmapConfig
 from mapping.events import AnyEvent, Withdrawals, event_from_record
 from server.mapper_host import InProcessHost, MapperHost, ProcessHost
-from server.store import EVENT, SessionRow, Store
+from server.store import EVENT, Record, SessionRow, Store
 
 log = logging.getLogger(__name__)
 Listener = Callable[["LiveSession"], None]
@@ -51,23 +51,11 @@ def host_factory(kind: str) -> HostFactory:
 
 def narration_event(body: str, *, line: int = 0) -> AnyEvent | None:
     """The event of a stored record's text when it is an utterance or a withdraw (what :class:`Withdrawals`
-    counts), else None. A text test comes first (``canonical`` writes ``"type":"…"`` without spaces), so scans are
-    not parsed."""
+    counts), else None. A text test comes first (``canonical`` writes ``"type":"…"`` without spaces), so a replay
+    decodes no scan here: the mapper's host decodes those, once."""
     if '"type":"utterance"' not in body and '"type":"withdraw"' not in body:
         return None
     return event_from_record(json.loads(body), file="record", line=line)
-
-
-def first_withdrawal_error(state: Withdrawals, bodies: list[str]) -> tuple[int, str] | None:
-    """(position, message) of the first record text in ``bodies`` that breaks the withdraw rule after the events
-    ``state`` has seen, or None; ``state`` is not changed."""
-    trial = state.copy()
-    for i, body in enumerate(bodies):
-        event = narration_event(body, line=i)
-        bad = trial.check(event) if event is not None else None
-        if bad is not None:
-            return i, bad
-    return None
 
 
 class MapperBehind(Exception):
@@ -118,14 +106,15 @@ class LiveSession:
         self.last_batch_enqueued = 0.0  # perf_counter of the oldest record of the latest applied burst
         self.last_batch_applied = 0.0  # perf_counter when that burst had been applied
         self._digest = hashlib.sha256()
-        self._queue: queue.SimpleQueue[tuple[str, str, float] | None] = queue.SimpleQueue()
+        #: (kind, stored text, the typed event when it is decoded already, time queued)
+        self._queue: queue.SimpleQueue[tuple[str, str, AnyEvent | None, float] | None] = queue.SimpleQueue()
         self.next_seq = 0
         self.last_t = -math.inf
         #: utterances stored so far and which were withdrawn (routes check a withdraw against it before storing)
         self.withdrawals = Withdrawals()
         # Replay: every stored record goes through the worker like a live one.
         for _seq, kind, body in store.iter_records(row.id):
-            self._enqueue(kind, body)
+            self._enqueue(Record(kind, body, narration_event(body, line=self.next_seq + 1) if kind == EVENT else None))
         last = store.last_event_body(row.id)
         if last is not None:
             self.last_t = float(json.loads(last)["t"])
@@ -134,25 +123,29 @@ class LiveSession:
         self._worker.start()
 
     # -- writing ----------------------------------------------------------------------------
-    def _enqueue(self, kind: str, body: str) -> None:
-        event = narration_event(body, line=self.next_seq + 1) if kind == EVENT else None
+    def _enqueue(self, record: Record) -> None:
+        event = record.event
         if event is not None:
+            # Named as a replay names it (``record:<seq + 1>``), so a live session and its replay are the same.
+            where = f"record:{self.next_seq + 1}"
+            if event.where != where:
+                event = event.model_copy(update={"where": where})
             self.withdrawals.check(event)
         self.next_seq += 1
-        self._queue.put((kind, body, time.perf_counter()))
+        self._queue.put((record.kind, record.body, event, time.perf_counter()))
 
-    def append(self, records: list[tuple[str, str]], *, job: tuple[str, int] | None = None) -> int:
-        """Store ``records`` durably at the next sequence numbers, then queue them; returns the first seq.
+    def append(self, records: list[Record], *, job: tuple[str, int] | None = None) -> int:
+        """Store ``records`` durably at the next sequence numbers, then queue them; returns the first seq. Event
+        records carry their typed event (:meth:`Record.of`): it travels on to the mapper, not the text.
 
         Caller holds :attr:`append_lock` so checks of ``next_seq`` and the append are atomic."""
         first = self.next_seq
         self.last_used = time.monotonic()
-        self.store.append(self.row.id, first, records, job=job)
-        for kind, body in records:
-            self._enqueue(kind, body)
-        for kind, body in records:
-            if kind == "event":
-                self.last_t = max(self.last_t, float(json.loads(body)["t"]))
+        self.store.append(self.row.id, first, [(r.kind, r.body) for r in records], job=job)
+        for record in records:
+            self._enqueue(record)
+            if record.event is not None:
+                self.last_t = max(self.last_t, record.event.t)
         return first
 
     # -- the mapper host ----------------------------------------------------------------------
@@ -183,17 +176,17 @@ class LiveSession:
                 batch.append(nxt)
             if self._stopping.is_set():
                 break  # deleted or shutting down: the records are stored; replay rebuilds the session
-            for _kind, body, _ in batch:
+            for _kind, body, _, _ in batch:
                 self._digest.update(body.encode() + b"\n")
             try:
-                status = self.host.apply([(k, b) for k, b, _ in batch], self.applied)
+                status = self.host.apply([(k, b if e is None else e) for k, b, e, _ in batch], self.applied)
                 self.node_count, self.region_count = status.nodes, status.regions
                 self.finished, self.error = status.finished, status.error
             except Exception as exc:  # the host died: reads fail, the records stay stored
                 self.error = f"mapper: {type(exc).__name__}: {exc}"
-            self.last_batch_enqueued = batch[0][2]
+            self.last_batch_enqueued = batch[0][3]
             started, self.last_batch_applied = self.last_batch_applied, time.perf_counter()
-            rate = len(batch) / max(self.last_batch_applied - max(started, batch[0][2]), 1e-3)
+            rate = len(batch) / max(self.last_batch_applied - max(started, batch[0][3]), 1e-3)
             self.apply_rate = rate if not self.apply_rate else 0.8 * self.apply_rate + 0.2 * rate
             self.last_used = time.monotonic()
             with self._applied_cv:

@@ -12,20 +12,22 @@ from __future__ import annotations
 import bisect
 import json
 import math
+import pickle
+from collections.abc import Iterator
 from dataclasses import replace
 from pathlib import Path
 import tempfile
 import time
 
 from mapping.errors import InputError, SemmapError
-from mapping.events import ImageEvent, WithdrawEvent
+from mapping.events import AnyEvent, ImageEvent, WithdrawEvent
 from mapping.io.archive import extract_archive, is_archive
 from mapping.io.sources import open_events, source_kind
 from mapping.io.tour_log import resolve_image
 from server.jobs import JobContext
-from server.live_session import LiveSession, first_withdrawal_error
+from server.live_session import LiveSession
 from server.registry import SessionRegistry
-from server.store import EVENT, FINISH, Store, canonical
+from server.store import FINISH_RECORD, Record, Store
 
 #: Upload names the log job accepts, by suffix (the blob keeps it so the reader can dispatch).
 LOG_SUFFIXES = (".tar.gz", ".tgz", ".tar", ".zip", ".clf.gz", ".log.gz", ".clf", ".log", ".bag", ".mcap", ".jsonl")
@@ -84,12 +86,19 @@ def _image_blob(store: Store, root: Path, file: str, limit: int) -> str:
     return name
 
 
-def _check_withdrawals(live: LiveSession, batch: list[tuple[str, str]], label: str, first: int) -> None:
+def _check_withdrawals(live: LiveSession, batch: list[Record], label: str, first: int) -> None:
     """A withdraw of the log that no longer names a live utterance of the session (utterances posted by another
     client during the replay moved the numbering) fails the job before it is stored."""
-    bad = first_withdrawal_error(live.withdrawals, [b for _, b in batch])
+    bad = live.withdrawals.first_error(r.event for r in batch)
     if bad is not None:
         raise SemmapError(f"{label}: event {first + bad[0] + 1}: utterance: {bad[1]}")
+
+
+def _spooled(spool: Path, count: int) -> Iterator[AnyEvent]:
+    """The ``count`` events :func:`_replay` spooled, in order."""
+    with spool.open("rb") as fh:
+        for _ in range(count):
+            yield pickle.load(fh)
 
 
 class _MappedProgress:
@@ -134,18 +143,23 @@ def _replay(
 
     A bag's camera frames are written under ``frames`` (``frames/images/``) and stored as blobs like a tour's.
     A camera frame that is missing or does not decode is skipped, named in the result's ``skipped_frames``;
-    every pass over the log skips the same frames, so the job's offsets count the same events."""
+    a resumed job reads the log again and skips the same frames, so the job's offsets count the same events."""
     row = ctx.row
     bag = source_kind(source) == "rosbag"
     root = frames if bag else (source if source.is_dir() else source.parent)
     camera = row.params.get("camera_topic")
 
-    def events(skipped: list[InputError] | None = None):  # type: ignore[no-untyped-def]
-        return open_events(source, image_dir=frames / "images" if bag else None, decode_images=True,
-                           topics={"camera": camera} if camera else None, bad_frames=[] if skipped is None else skipped)
-
-    total = sum(1 for _ in events())
-    first_t = next((ev.t for ev in events()), 0.0)
+    # The log is read (parsed, validated, its frames decoded) once, into a spool of typed events in the job's
+    # temporary folder; the replay below reads the spool back (pickled events: no parse) after counting them.
+    skipped: list[InputError] = []
+    total, first_t = 0, 0.0
+    with tempfile.NamedTemporaryFile(dir=frames, prefix="events-", suffix=".pickle", delete=False) as fh:
+        spool = Path(fh.name)
+        for ev in open_events(source, image_dir=frames / "images" if bag else None, decode_images=True,
+                              topics={"camera": camera} if camera else None, bad_frames=skipped):
+            first_t = ev.t if total == 0 else first_t
+            total += 1
+            pickle.dump(ev, fh, protocol=pickle.HIGHEST_PROTOCOL)
     shift = row.params.get("time_shift")
     base = int(row.params.get("utterance_offset") or 0)
     if shift is None:
@@ -165,9 +179,8 @@ def _replay(
     speed = float(row.params.get("speed") or 0.0)
     size = 5 if speed else BATCH
     wall0, tour0 = time.monotonic(), None
-    batch: list[tuple[str, str]] = []
-    skipped: list[InputError] = []
-    for i, ev in enumerate(events(skipped)):
+    batch: list[Record] = []
+    for i, ev in enumerate(_spooled(spool, total)):
         if i < offset:
             continue
         if speed:
@@ -175,14 +188,14 @@ def _replay(
             ahead = (ev.t - tour0) / speed - (time.monotonic() - wall0)
             if ahead > 0:
                 ctx.sleep(ahead)  # woken at once by a cancel
-        rec = ev.to_record()
+        update: dict[str, object] = {}
         if isinstance(ev, ImageEvent):
-            rec["file"] = _image_blob(registry.store, root, ev.file, limit=1 << 30)
+            update["file"] = _image_blob(registry.store, root, ev.file, limit=1 << 30)
         if shift:
-            rec["t"] = rec["t"] + shift
+            update["t"] = ev.t + shift
         if isinstance(ev, WithdrawEvent):
-            rec["utterance"] = ev.utterance + base
-        batch.append((EVENT, canonical(rec)))
+            update["utterance"] = ev.utterance + base
+        batch.append(Record.of(ev.model_copy(update=update) if update else ev))
         if len(batch) == size:
             ctx.check_cancel()
             _still_there(registry, live)
@@ -197,7 +210,7 @@ def _replay(
     _still_there(registry, live)
     with live.append_lock:
         _check_withdrawals(live, batch, label, total - len(batch))
-        first = live.append([*batch, (FINISH, "{}")], job=(ctx.id, total + 1))
+        first = live.append([*batch, FINISH_RECORD], job=(ctx.id, total + 1))
     progress.stored(first, len(batch) + 1, total)
     progress.wait_mapped(registry)
     named = [str(e).replace(str(frames), label).replace(str(source), label) for e in skipped]

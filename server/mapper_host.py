@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from typing import Any, Protocol
 
 from mapping.config import SemmapConfig
-from mapping.events import event_from_record
+from mapping.events import AnyEvent, event_from_record
 from mapping.semantic_graph import SemanticGraphMapper
 
 FINISH = "finish"
@@ -37,8 +37,12 @@ class ApplyStatus:
     error: str | None
 
 
+#: A record for the mapper: its kind and its typed event, or its stored text when nothing decoded it yet (a replay).
+HostRecord = tuple[str, str | AnyEvent]
+
+
 class MapperHost(Protocol):
-    def apply(self, records: list[tuple[str, str]], first_index: int) -> ApplyStatus: ...
+    def apply(self, records: list[HostRecord], first_index: int) -> ApplyStatus: ...
 
     def call(self, fn: Callable[..., Any], *args: Any) -> Any: ...
 
@@ -53,7 +57,7 @@ class _Core:
         self.finished = False
         self.error: str | None = None
 
-    def apply(self, records: list[tuple[str, str]], first_index: int) -> ApplyStatus:
+    def apply(self, records: list[HostRecord], first_index: int) -> ApplyStatus:
         for i, (kind, body) in enumerate(records):
             if self.error is not None:
                 break
@@ -62,7 +66,9 @@ class _Core:
                     self.mapper.finish()
                     self.finished = True
                     continue
-                event = event_from_record(json.loads(body), file="record", line=first_index + i + 1)
+                # A stored record replayed is decoded here, once; a posted one arrives as its typed event.
+                event = body if not isinstance(body, str) else \
+                    event_from_record(json.loads(body), file="record", line=first_index + i + 1)
                 if event is not None:
                     self.mapper.push(event)
             except Exception as exc:  # reported; the stored records stay for a fixed replay
@@ -84,7 +90,7 @@ class InProcessHost:
         self._core = _Core(config)
         self._lock = threading.Lock()
 
-    def apply(self, records: list[tuple[str, str]], first_index: int) -> ApplyStatus:
+    def apply(self, records: list[HostRecord], first_index: int) -> ApplyStatus:
         with self._lock:
             return self._core.apply(records, first_index)
 
@@ -164,7 +170,7 @@ class ProcessHost:
             raise value
         return value
 
-    def apply(self, records: list[tuple[str, str]], first_index: int) -> ApplyStatus:
+    def apply(self, records: list[HostRecord], first_index: int) -> ApplyStatus:
         return self._request("apply", (records, first_index))  # type: ignore[no-any-return]
 
     def call(self, fn: Callable[..., Any], *args: Any) -> Any:

@@ -26,6 +26,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from mapping.events import AnyEvent
+
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS sessions (
     id TEXT PRIMARY KEY, name TEXT NOT NULL, created REAL NOT NULL,
@@ -76,6 +78,25 @@ class JobRow:
 def canonical(record: dict[str, Any]) -> str:
     """The stored text of a record: compact JSON, floats in shortest round-trip form."""
     return json.dumps(record, separators=(",", ":"), allow_nan=False)
+
+
+@dataclass(frozen=True)
+class Record:
+    """A record on its way to the store and the mapper: its kind, its stored text and, for an event decoded at the
+    edge (a route, the log job), the typed event, so nothing downstream decodes the text again."""
+
+    kind: str
+    body: str
+    event: AnyEvent | None = None
+
+    @classmethod
+    def of(cls, event: AnyEvent) -> Record:
+        """An event record; its stored text decodes back to ``event`` (:meth:`ScanEvent.to_record` round-trips)."""
+        return cls(EVENT, canonical(event.to_record()), event)
+
+
+#: The end of a log (the mapper closes its current region).
+FINISH_RECORD = Record(FINISH, "{}")
 
 
 class Store:

@@ -481,10 +481,18 @@ class Narration:
         self.config = config or LanguageConfig()
         self.trace = trace or Trace()
         self.heard: dict[str, HeardUtterance] = {}
+        #: utterance key → its parse, made once when the utterance arrives (before the first node too)
+        self.parses: dict[str, UtteranceParse] = {}
         # The latest utterance and the groundings its re-grounding displaced (Particle.displaced holds the factors):
         # withdrawing it while nothing else was heard or re-grounded puts them back.
         self._displaced_by: str | None = None
         self._displaced_groundings: dict[str, dict[int, list[ClauseGrounding]]] = {}
+
+    def parse(self, key: str, text: str) -> UtteranceParse:
+        """``text`` parsed once under ``key``: :meth:`hear` and the map's snapshot reuse this parse."""
+        if key not in self.parses:
+            self.parses[key] = parse_utterance(text)
+        return self.parses[key]
 
     def hear(self, particles: list[Particle], text: str, *, node: int, key: str | None = None,
              offset: NDArray[np.float64] | None = None) -> HeardUtterance:
@@ -493,7 +501,7 @@ class Narration:
         key = key or f"utterance:{len(self.heard)}"
         if key in self.heard:
             raise ValueError(f"utterance key {key!r} already used")
-        heard = HeardUtterance(key=key, text=text, node=node, parse=parse_utterance(text), offset=offset)
+        heard = HeardUtterance(key=key, text=text, node=node, parse=self.parse(key, text), offset=offset)
         if not heard.parse.usable:
             log.info("utterance %r not grounded: %s (%s)", text, heard.parse.reason, heard.parse.detail)
         self._forget_displaced(particles)

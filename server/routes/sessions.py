@@ -7,7 +7,6 @@ session far behind holds no request thread; the wait is bounded by ``Settings.re
 from __future__ import annotations
 
 import asyncio
-import json
 import math
 from collections.abc import Callable
 from typing import Annotated, Any
@@ -19,17 +18,16 @@ from mapping.errors import InputError
 from mapping.events import ImageEvent, UtteranceEvent, WithdrawEvent, Withdrawals, event_from_record
 from mapping.io.tour_log import decode_image
 from server.deps import Authorized, JobsDep, LiveSessionDep, RegistryDep, SettingsDep, SignerDep, StoreDep
-from server.language import parse_text
-from server.live_session import LiveSession, MapperBehind, SessionStopped, first_withdrawal_error
+from server.live_session import LiveSession, MapperBehind, SessionStopped
 from server.log_replay import LOG_SUFFIXES, log_suffix
 from server.models import (
     EventBatch, EventsAccepted, FileStored, JobCreated, SessionCreate, SessionOut, UtteranceIn, UtteranceOut,
     UtteranceRecord, WithdrawOut,
 )  # fmt: skip
-from server.narration_view import region_snapshot, utterance_groundings
+from server.narration_view import parse_reason, region_snapshot, utterance_groundings, utterance_parse
 from server.registry import SessionLimitError, SessionRegistry
 from server.settings import Settings
-from server.store import EVENT, FINISH, Store, canonical
+from server.store import FINISH, FINISH_RECORD, Record, Store
 from server.replies import change_sentence, moved_regions, region_changes, rejection_message
 from server.views import current_region
 
@@ -116,8 +114,9 @@ def delete_session(session_id: str, registry: RegistryDep) -> Response:
     return Response(status_code=204)
 
 
-def validate_records(records: list[dict[str, Any]], store: Store, *, prefix: str = "events") -> list[str]:
-    """Each record as its stored text; 422 naming ``events[i].field`` for the first bad one."""
+def validate_records(records: list[dict[str, Any]], store: Store, *, prefix: str = "events") -> list[Record]:
+    """Each record decoded once, as its typed event and stored text; 422 naming ``events[i].field`` for the first
+    bad one."""
     out = []
     for i, rec in enumerate(records):
         try:
@@ -134,13 +133,13 @@ def validate_records(records: list[dict[str, Any]], store: Store, *, prefix: str
                 raise HTTPException(
                     422, f"{prefix}[{i}].file: no uploaded image {event.file!r} (POST .../images first)"
                 ) from None
-        out.append(canonical(event.to_record()))
+        out.append(Record.of(event))
     return out
 
 
-def check_time_order(bodies: list[str], last_t: float, *, prefix: str = "events", offset: int = 0) -> None:
-    for i, body in enumerate(bodies):
-        t = json.loads(body)["t"]
+def check_time_order(records: list[Record], last_t: float, *, prefix: str = "events", offset: int = 0) -> None:
+    for i, record in enumerate(records):
+        t = record.event.t if record.event is not None else last_t
         if t < last_t:
             raise HTTPException(
                 422, f"{prefix}[{i + offset}].t: time goes backwards ({t!r} < {last_t!r}, the session's latest)"
@@ -153,33 +152,33 @@ async def post_events(body: EventBatch, live: LiveSessionDep, store: StoreDep, s
     """Append a batch whole or not at all; a batch already applied is acknowledged again, a gap is 409."""
     if len(body.events) > settings.max_batch_events:
         raise HTTPException(422, f"events: {len(body.events)} events, more than {settings.max_batch_events} per batch")
-    bodies = validate_records(body.events, store)
+    records = validate_records(body.events, store)
     with live.append_lock:
         expected = live.next_seq
         if body.seq > expected:
             return JSONResponse(
                 {"detail": f"seq: {body.seq} would leave a gap; expected {expected}", "next_seq": expected}, 409
             )
-        overlap = min(expected - body.seq, len(bodies))
+        overlap = min(expected - body.seq, len(records))
         if overlap:
             stored = [b for _, _, b in store.records(live.row.id, body.seq, body.seq + overlap)]
-            if stored != bodies[:overlap]:
+            if stored != [r.body for r in records[:overlap]]:
                 return JSONResponse(
                     {"detail": f"seq: events {body.seq}..{body.seq + overlap - 1} differ from the ones stored there",
                      "next_seq": expected}, 409,
                 )  # fmt: skip
-        fresh = bodies[overlap:]
+        fresh = records[overlap:]
         check_time_order(fresh, live.last_t, offset=overlap)
         check_withdrawals(fresh, live.withdrawals, offset=overlap)
         if fresh:
-            live.append([(EVENT, b) for b in fresh])
-        return EventsAccepted(accepted=len(bodies), next_seq=live.next_seq, duplicate=not fresh and bool(bodies))
+            live.append(fresh)
+        return EventsAccepted(accepted=len(records), next_seq=live.next_seq, duplicate=not fresh and bool(records))
 
 
-def check_withdrawals(bodies: list[str], state: Withdrawals, *, prefix: str = "events", offset: int = 0) -> None:
+def check_withdrawals(records: list[Record], state: Withdrawals, *, prefix: str = "events", offset: int = 0) -> None:
     """422 naming ``events[i].utterance`` for a withdraw of an utterance the session (with this batch) does not
     hold, or holds withdrawn already; ``state`` is not changed (storing the records updates it)."""
-    bad = first_withdrawal_error(state, bodies)
+    bad = state.first_error(r.event for r in records)
     if bad is not None:
         raise HTTPException(422, f"{prefix}[{bad[0] + offset}].utterance: {bad[1]}")
 
@@ -219,14 +218,14 @@ async def post_utterance_record(live: LiveSession, settings: Settings, text: str
         t = last if t is None else t
         if t < last:
             raise HTTPException(422, f"t: {t!r} is before the session's latest event ({last!r})")
-        body = canonical(UtteranceEvent(t=t, text=text).to_record())
         index = live.withdrawals.utterances
-        seq = live.append([(EVENT, body)])
-    if live.row.language:
-        parse, reason = await asyncio.to_thread(parse_text, text)
+        seq = live.append([Record.of(UtteranceEvent(t=t, text=text))])
+    after = await read_fresh(live, settings, region_snapshot)
+    if live.row.language:  # the mapper's parse, made once when it applied the utterance
+        parse = await read_fresh(live, settings, utterance_parse, index)
+        reason = parse_reason(parse)
     else:
         parse, reason = None, "language: off for this session"
-    after = await read_fresh(live, settings, region_snapshot)
     region = await read_fresh(live, settings, current_region)
     understood = parse is not None and reason is None
     changes = region_changes(before, after) if before else []
@@ -253,14 +252,14 @@ async def withdraw_utterance(index: int, live: LiveSessionDep, settings: Setting
     replay repeats it; its factors leave every particle and the marginals return to their values without it."""
     before = await read_fresh(live, settings, region_snapshot)
     with live.append_lock:
-        state = live.withdrawals.status(index) if index >= 0 else "unknown"
+        state = live.withdrawals.status(index)
         if state == "unknown":
             raise HTTPException(404, f"index: no utterance {index} in this session "
                                      f"({live.withdrawals.utterances}, counted from 0)")
         if state == "withdrawn":
             raise HTTPException(409, f"index: utterance {index} is already withdrawn")
         t = live.last_t if math.isfinite(live.last_t) else 0.0
-        seq = live.append([(EVENT, canonical(WithdrawEvent(t=t, utterance=index).to_record()))])
+        seq = live.append([Record.of(WithdrawEvent(t=t, utterance=index))])
     after = await read_fresh(live, settings, region_snapshot)
     changes = region_changes(before, after) if before else []
     return WithdrawOut(seq=seq, t=t, utterance=index, regions_changed=moved_regions(before, after) if before else [],
@@ -268,17 +267,16 @@ async def withdraw_utterance(index: int, live: LiveSessionDep, settings: Setting
 
 
 def utterance_records(groundings: list[dict[str, Any]], *, language: bool) -> list[UtteranceRecord]:
-    """The mapper's utterances with their parse (parsed again: the parser is deterministic) and a rejection's
-    sentence."""
+    """The mapper's utterances with their parse (the mapper's, made once) and a rejection's sentence."""
     out = []
     for g in groundings:
         if language:
-            parse, reason = parse_text(g["text"])
+            parse, reason = g["parse"], parse_reason(g["parse"])
         else:
             parse, reason = None, "language: off for this session"
         understood = parse is not None and reason is None
         message = "" if understood else rejection_message(reason, g["text"], language=language)
-        out.append(UtteranceRecord(**g, parse=parse, understood=understood, reason=reason, message=message))
+        out.append(UtteranceRecord(**{**g, "parse": parse}, understood=understood, reason=reason, message=message))
     return out
 
 
@@ -321,6 +319,6 @@ async def finish_session(live: LiveSessionDep, registry: RegistryDep, settings: 
     with live.append_lock:
         last = live.store.records(live.row.id, live.next_seq - 1, live.next_seq)
         if not last or last[0][1] != FINISH:
-            live.append([(FINISH, "{}")])
+            live.append([FINISH_RECORD])
     await wait_applied(live, settings)
     return session_out(registry, live.row.id)

@@ -129,9 +129,8 @@ class BisectionConfig(_Section):
     alpha: float = Field(
         100.0,
         gt=0.0,
-        description="eq. 6 P = 1/(1+alpha*Nc^3); the paper gives no value. Swept on 18 simulated tours with the "
-        "co-visibility similarity (15, 50, 100, 200): 100 balances S_c against Jaccard; "
-        "see docs/semantic-graph.md",
+        description="eq. 6 P = 1/(1+alpha*Nc^3); the paper gives no value (how 100 was chosen: "
+        "docs/semantic-graph.md)",
     )
     overlap_radius: float = Field(
         0.1, gt=0.0, description="metres; laser points closer than this overlap. Below a wall's thickness, "
@@ -173,8 +172,7 @@ class PoseGraphConfig(_Section):
         False, description="odometry nodes wait in the graph's buffer and enter iSAM2 together when the graph is next "
         "read (a covariance, a constraint, the periodic refresh), the newest node's estimate meanwhile its odometry "
         "prediction (the exact solution of a chain extension); False = one iSAM2 update per node. Off: it changes "
-        "the maps (iSAM2's thresholds depend on update batching), slightly for the worse on 39 tours, and was not "
-        "faster once pose graphs are shared (docs/semantic-graph-core.md)"
+        "the maps, since iSAM2's thresholds depend on update batching (docs/semantic-graph-core.md)"
     )
     factorization: Literal["QR", "CHOLESKY"] = Field(
         "QR", description="iSAM2 elimination; QR survives ill-conditioned information (CSAIL, degenerate scans)"
@@ -240,9 +238,6 @@ class UrbanConfig(_Section):
     n_seeds: int = Field(5, ge=1, description="runs with seeds seed..seed+n-1; the max-modularity one is kept")
     # Workers for per-frame feature extraction (I/O + connected components).
     workers: int = Field(2, ge=1)
-    # Baselines (§4.2, Table 2): bag of visual words.
-    bow_vocabulary: int = Field(200, ge=2, description="k-means words (paper: unstated)")
-    bow_features: int = Field(500, ge=10, description="keypoints per frame")
 
     @property
     def route_edge_weight(self) -> float:
@@ -280,9 +275,8 @@ class TopologyConfig(_Section):
     finish_proposals: Literal["current", "edges", "merge"] = Field(
         "edges", description="at the end of the tour: every region, oldest first, proposes edges once more after the "
         "current region's usual round (edges, the default: merge test only for the current region); only the current "
-        "region proposes and is merge-tested (current, the behaviour before); or every region is merge-tested too "
-        "(merge). Beyond the paper, whose edges are drawn once, when a region is created: on 39 simulated tours the "
-        "mean topological error falls from 4.7 to 1.7 %, and no real log gets worse (docs/semantic-graph.md)",
+        "region proposes and is merge-tested (current); or every region is merge-tested too (merge). Beyond the "
+        "paper, whose edges are drawn once, when a region is created (docs/semantic-graph.md)",
     )
     region_scan_nodes: int = Field(12, ge=1, description="nodes nearest the mean node whose scans form a region's cloud")
     merge_overlap: float = Field(
@@ -357,9 +351,6 @@ class TopologyConfig(_Section):
     min_region_nodes: int = Field(2, ge=1, description="a bisection leaving a side smaller than this is not proposed")
     register_consecutive: bool = Field(
         True, description="refine each odometry edge by scan matching the two nodes' scans (paper: odometry only)"
-    )
-    register_scans: bool = Field(
-        True, description="register every scan to its node's scan for the per-scan trajectory export"
     )
     refresh_every: int = Field(25, ge=1, description="nodes between full re-reads of a particle's iSAM2 estimate")
     baseline_region_nodes: int = Field(
@@ -445,19 +436,10 @@ class LanguageConfig(_Section):
         0.25, ge=0.0, le=1.0, description="an allocentric clause whose likeliest referent has P(Φ=1) (its probability "
         "given the competitors' labels) below this attaches nothing (skipped 'ambiguous'); 0 = never abstain (not in the paper; docs/language.md)"
     )
-    corridor_chain: bool = Field(
-        True, description="'down'/'at the end of' a hall use the corridor pieces that continue the landmark region "
-        "along its axis (the segmentation splits corridors; docs/language.md)"
-    )
     egocentric_place: bool = Field(
         False, description="an egocentric label is about the place of the node where it was said: informative for "
         "its region only when that node shares the region's appearance (FactorGraphSemantics.observe_place_label; "
         "docs/semantic-layer.md)"
-    )
-    door_geometry: bool = Field(
-        True, description="'down', 'at the end of', 'past', 'between', 'across from' measured at each region's door "
-        "onto the corridor (where its nodes nearest the corridor meet the corridor's edge) rather than its centroid "
-        "(docs/language.md)"
     )
     relation_sharpness: dict[str, float] = Field(
         default_factory=lambda: dict(FITTED_RELATION_SHARPNESS), description="γ per canonical relation: "
@@ -493,12 +475,12 @@ class LanguageConfig(_Section):
     )
     referent_prior: bool = Field(
         False, description="weight referent candidates by P(hear the figure word | region) before normalising "
-        "(not in the paper; mixed on 6 tours, docs/language.md)"
+        "(not in the paper; docs/language.md)"
     )
     utterance_pose: Literal["odometry", "node"] = Field(
         "odometry", description="where the robot was when the words were said: odometry = the latest node's "
-        "estimate composed with the odometry travelled since (issue 5: the robot pose at utterance time); node = "
-        "the latest node's pose (before session 7)"
+        "estimate composed with the odometry travelled since (the robot pose at utterance time); node = "
+        "the latest node's pose (docs/language.md)"
     )
     adjacency: Literal["graph", "walked"] = Field(
         "graph", description="what 'next to' and 'through' count as adjacent: graph = every region edge (walked "
@@ -540,7 +522,6 @@ class DistributedConfig(_Section):
         1, ge=1, description="1: the mapper is CPU-bound Python/numpy, processes (not threads) give parallelism"
     )
     memory_limit: str = Field("4GiB", description="per LocalCluster worker; Dask pauses/restarts a worker above it")
-    graph_block: int = Field(50_000, ge=1, description="frames per block of the distributed candidate graph")
 
 
 class SemmapConfig(_Section):

@@ -134,7 +134,7 @@ def explain(p, clause, *, node: int, cfg, node_true: list[str], line: dict, trut
     oracle = None
     if ref_idx and lm_regions and all(r is not None and r in ctx.regions for r in lm_regions):
         sets = [[(r, 1.0)] for r in lm_regions]
-        halls = grounding._halls(ctx) if clause.relation == "across_from" or (clause.relation == "between" and cfg.door_geometry) else []
+        halls = grounding._halls(ctx) if clause.relation in ("across_from", "between") else []
         phi_o = grounding._referent_scores(ctx, clause.relation, sets, halls)
         phi_o = np.where(ctx.ids == ctx.current, 0.0, phi_o)
         order = np.argsort(-phi_o, kind="stable")

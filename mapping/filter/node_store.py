@@ -105,15 +105,14 @@ class NodeStore:
     def scan_relatives(self) -> FloatArray:
         """``(n_scans, 3)``: each scan's pose in its node's frame, registered by ICP where it converges
         (odometry otherwise; ``scan_registered`` says which). Computed once per scan and kept."""
-        if self.config.topology.register_scans:
-            for i in range(self._registered_upto, len(self.scan_t)):
-                pts = self._scan_points[i]
-                if pts is None:
-                    continue
-                res = self._register(self.scan_node[i], pts, self.scan_rel[i], max_shift=0.3, max_turn=0.15)
-                if res is not None:
-                    self.scan_rel[i] = res.pose
-                    self.scan_registered[i] = True
-                self._scan_points[i] = None
-            self._registered_upto = len(self.scan_t)
+        for i in range(self._registered_upto, len(self.scan_t)):
+            pts = self._scan_points[i]
+            if pts is None:
+                continue
+            res = self._register(self.scan_node[i], pts, self.scan_rel[i], max_shift=0.3, max_turn=0.15)
+            if res is not None:
+                self.scan_rel[i] = res.pose
+                self.scan_registered[i] = True
+            self._scan_points[i] = None
+        self._registered_upto = len(self.scan_t)
         return np.asarray(self.scan_rel).reshape(-1, 3)

@@ -88,7 +88,7 @@ def _landmark_weights(p: Particle, regions: list[int], idx: int, co: NDArray[np.
 
 def _halls(ctx: _Context) -> list[tuple[Shape, float]]:
     """The three most corridor-like of the five likeliest hallways, with P(C = hallway) (for "across from" and,
-    with door geometry, "between"); with ``door_geometry`` each joined with the pieces that continue it."""
+    "between", measured at the doors); each joined with the pieces that continue it."""
     cats = ctx.p.semantics.categories
     if "hallway" not in cats:
         return []
@@ -96,8 +96,7 @@ def _halls(ctx: _Context) -> list[tuple[Shape, float]]:
     w = np.array([float(ctx.p.semantics.category_distribution(r)[hk]) for r in ctx.regions])
     top = [ctx.regions[i] for i in np.argsort(-w, kind="stable")[:5]]
     scored = sorted(((float(w[ctx.regions.index(r)]) * corridor_likeness(ctx.shape(r)), r) for r in top), reverse=True)
-    return [(ctx.corridor(r) if ctx.config.door_geometry else ctx.shape(r), float(w[ctx.regions.index(r)]))
-            for _, r in scored[:3]]
+    return [(ctx.corridor(r), float(w[ctx.regions.index(r)])) for _, r in scored[:3]]
 
 
 class _Context:
@@ -220,16 +219,16 @@ def _referent_scores(ctx: _Context, relation: str, lm_sets: list[list[tuple[int 
         needs_adj = relation in ("next_to", "through")
         adj = ctx.adjacent(first if first is not None else ctx.current) if needs_adj else None
         corridor = None
-        if relation in _CORRIDOR_RELATIONS and first is not None and ctx.config.corridor_chain:
+        if relation in _CORRIDOR_RELATIONS and first is not None:
             pieces = ctx.chain(first)
             same |= np.isin(ctx.ids, pieces)
             corridor = corridor_shape(ctx.shape(first), [ctx.shape(r) for r in pieces])
         robot_corridor = None
-        if relation == "past" and ctx.config.door_geometry:
+        if relation == "past":
             robot_corridor, pieces = ctx.robot_corridor()
             same |= np.isin(ctx.ids, pieces)  # the corridor one walks along is no referent of "past"
         s = score(relation, ctx.figures, shapes, ctx.viewer, adjacent=adj, halls=halls, same=same, corridor=corridor,
-                  robot_corridor=robot_corridor, doors=ctx.config.door_geometry)
+                  robot_corridor=robot_corridor, doors=True)
         if combos_out is not None:
             combos_out.append(LandmarkCombo(weight, tuple(map(float, s)), tuple(map(bool, same & (relation != "in")))))
         if gamma != 1.0:
@@ -344,8 +343,7 @@ def allocentric_terms(p: Particle, clause: Clause, *, ctx: _Context, cfg: Langua
         exclude_current = all(r is None for r, _ in lm_sets[0])
     if len(ctx.regions) <= int(exclude_current):
         return AllocentricTerms(label=first, skipped="no_referent_candidate")
-    door_between = clause.relation == "between" and cfg.door_geometry
-    halls = _halls(ctx) if clause.relation == "across_from" or door_between else []
+    halls = _halls(ctx) if clause.relation in ("across_from", "between") else []
     combos: list[LandmarkCombo] | None = [] if detail else None
     phi = _referent_scores(ctx, clause.relation, lm_sets, halls, combos_out=combos)  # type: ignore[arg-type]
     if exclude_current:

@@ -123,7 +123,6 @@ class SemanticGraphMapper:
         ]
         self.utterances: list[tuple[UtteranceEvent, int]] = []  # (event, node at that time), for §IV-C.2
         self.withdrawn: dict[int, WithdrawEvent] = {}  # utterance index → the event that took it back
-        self.images: list[tuple[ImageEvent, int]] = []
         self._pending_appearance: list[AppearanceEvent] = []
         self.resamples = 0
         self.ess_history: list[float] = []
@@ -166,7 +165,6 @@ class SemanticGraphMapper:
         elif isinstance(event, WithdrawEvent):
             self._withdraw(event)
         elif isinstance(event, ImageEvent):
-            self.images.append((event, len(self.nodes) - 1))
             probs = self.scene.camera(event) if self.nodes else None
             for p in self.particles if probs is not None else ():
                 observe_builtin(p.semantics, self.nodes[-1].id, "camera", probs)

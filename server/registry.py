@@ -169,10 +169,6 @@ class SessionRegistry:
         with self._lock:
             return self._live.get(session_id)
 
-    def loaded_count(self) -> int:
-        with self._lock:
-            return len(self._live)
-
     def delete(self, session_id: str) -> bool:
         with self._lock:
             live = self._live.pop(session_id, None)

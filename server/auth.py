@@ -4,13 +4,13 @@ The token is ``$SEMMAP_TOKEN``, or generated at first start, stored in the data 
 0600) and printed once. Logging in with it gives a random session id as the cookie, never the
 token itself; the server keeps the id's hash (SQLite, so a login survives a restart) and logout
 deletes it. Tickets (``?ticket=``) are for URLs a browser cannot add a header to (server-sent
-events, the viewer); each is an HMAC of its scope and expiry under a key derived from the token,
-so they survive a restart and die with a token change, as logins do.
+events, the viewer); each is itsdangerous's timestamped signature of its scope under a key derived from
+the token (the scope itself stays out of the ticket: the URL names it), so they survive a restart and die
+with a token change, as logins do.
 """
 
 from __future__ import annotations
 
-import base64
 import hashlib
 import hmac
 import os
@@ -22,10 +22,13 @@ import threading
 import time
 from pathlib import Path
 
+from itsdangerous import BadSignature, SignatureExpired, TimestampSigner
+
 COOKIE_NAME = "semmap_session"
 TOKEN_FILE = "token"
-#: A ticket as :meth:`TicketSigner.issue` writes it: ASCII digits (at most 12), a dot, 24 url-safe base64 chars.
-_TICKET = re.compile(r"[0-9]{1,12}\.[A-Za-z0-9_-]{24}")
+#: A ticket as :meth:`TicketSigner.issue` writes it: the signing time (url-safe base64, at most 12 chars), a dot,
+#: the HMAC-SHA256 signature (43 url-safe base64 chars).
+_TICKET = re.compile(r"[A-Za-z0-9_-]{1,12}\.[A-Za-z0-9_-]{43}")
 
 
 def load_or_create_token(data_dir: Path, configured: str | None) -> str:
@@ -52,30 +55,27 @@ class TicketSigner:
     """Signs ``scope`` strings (``"job:<id>"``, ``"viewer:<session>"``) with an expiry."""
 
     def __init__(self, token: str, *, lifetime: float) -> None:
-        self._key = hashlib.sha256(b"semmap-ticket\0" + token.encode()).digest()
+        self._signer = TimestampSigner(token, salt="semmap-ticket", digest_method=hashlib.sha256)
         self.lifetime = lifetime
 
-    def _mac(self, scope: str, expires: int) -> str:
-        mac = hmac.new(self._key, f"{scope}\n{expires}".encode(), hashlib.sha256).digest()
-        return base64.urlsafe_b64encode(mac[:18]).decode()
-
-    def issue(self, scope: str, *, now: float | None = None) -> tuple[str, int]:
+    def issue(self, scope: str) -> tuple[str, int]:
         """A ticket for ``scope`` and its expiry (Unix seconds)."""
-        expires = int((now if now is not None else time.time()) + self.lifetime)
-        return f"{expires}.{self._mac(scope, expires)}", expires
+        signed = self._signer.sign(scope).decode()  # "<scope>.<time>.<signature>"
+        ticket = signed[len(scope) + 1:]
+        stamp = self._signer.unsign(signed, return_timestamp=True)[1]  # the signing time it wrote
+        return ticket, int(stamp.timestamp() + self.lifetime)
 
-    def check(self, ticket: str, scope: str, *, now: float | None = None) -> str | None:
+    def check(self, ticket: str, scope: str) -> str | None:
         """None when valid, else why not (for the 401 message)."""
-        # Strictly the issued shape: str.isdigit() also passes "²" or a 5,000-digit stamp, which int() refuses,
-        # and compare_digest() raises on non-ASCII text.
+        # Strictly the issued shape first, so nothing odd (5,000 characters, non-ASCII text) reaches the decoder.
         if _TICKET.fullmatch(ticket) is None:
             return "ticket: malformed"
-        stamp, _, mac = ticket.partition(".")
-        expires = int(stamp)
-        if not hmac.compare_digest(mac, self._mac(scope, expires)):
-            return "ticket: not valid for this URL"
-        if expires < (now if now is not None else time.time()):
+        try:
+            self._signer.unsign(f"{scope}.{ticket}", max_age=self.lifetime)
+        except SignatureExpired:
             return "ticket: expired"
+        except BadSignature:
+            return "ticket: not valid for this URL"
         return None
 
 

@@ -174,9 +174,14 @@ def serve(inp: BinaryIO, out: BinaryIO) -> None:
 
 # -- caller side ---------------------------------------------------------------------------------------
 class _Worker:
-    """A child ``python -m mapping.filter.match_workers`` fed over its stdin and stdout. A plain subprocess rather than
-    a multiprocessing pool: it never re-imports the caller's main script (forkserver and spawn do) and never
-    forks a process that may run threads (a web server, a progress bar)."""
+    """A child ``python -m mapping.filter.match_workers`` fed over its stdin and stdout.
+
+    Hand-written rather than ``concurrent.futures.ProcessPoolExecutor``, for what the pool cannot do and because
+    it is faster here: it never re-imports the caller's main script (forkserver and spawn do) and never forks a
+    process that may run threads (a web server, a progress bar); it ends at EOF on its stdin however its parent
+    ends; the caller knows which worker prepared which reference (the queue order of :func:`run_round`); and a
+    job's round trip (a 96 kB pickled pair of clouds, one job at a time) measured 2.6-3.0 ms against 12-20 ms
+    through a one-worker forkserver ``ProcessPoolExecutor`` on the 2-core machine."""
 
     def __init__(self) -> None:
         root = str(Path(__file__).resolve().parents[2])  # the same mapping package as the caller's

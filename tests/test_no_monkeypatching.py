@@ -10,10 +10,8 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 LIBRARIES = ("mapping", "server")
 
-# Not done yet (issue 17, item 4), listed so that nothing else joins it; the test fails when it no longer needs its
-# entry. urban/camvid_seeds.py replaces mapping.urban.communities' best_partition/modularity to compare variants: it
-# needs the community search to take the variant as an argument.
-PENDING = {"benchmarks/urban/camvid_seeds.py"}
+# Benchmarks not yet off the habit (none now); the test fails when one listed no longer needs its entry.
+PENDING: set[str] = set()
 
 # Environment variables library modules may read: where the data is, the Dask scheduler (docs/scale-out.md), and
 # PYTHONPATH, passed on to the region-match worker process (mapping/filter/match_workers.py).

@@ -48,7 +48,6 @@ def complement(s: tuple[int, ...]) -> tuple[int, ...]:
     return tuple(a for a in range(4) if a not in s)
 
 
-_BEST_PARTITION = communities.best_partition
 SUBSETS = list(PAIRS) + [complement((h,)) for h in range(4)] + [WHOLE]
 
 
@@ -68,11 +67,8 @@ def seed_stability(desc: np.ndarray, truth: np.ndarray, cfg: UrbanConfig, blocks
         if variant == "sequence w=1":
             part, _ = communities_of_graph(sequence_graph(prepare(desc, c.similarity), 1, c), cfg=c)
         else:
-            communities.best_partition = consensus_partition if variant == "consensus" else _BEST_PARTITION  # type: ignore[assignment]
-            try:
-                part, _, _ = cluster_descriptors(desc, cfg=c)
-            finally:
-                communities.best_partition = _BEST_PARTITION  # type: ignore[assignment]
+            rule = consensus_partition if variant == "consensus" else None
+            part, _, _ = cluster_descriptors(desc, cfg=c, partition=rule)
         acc = per_area_accuracy(truth, part.membership).mean
         outcomes.append((round(acc, 4), part.resolution, part.n_communities, round(revisit_q(desc, part.membership, cfg), 4)))
     a = np.array([o[0] for o in outcomes])
@@ -83,7 +79,7 @@ def seed_stability(desc: np.ndarray, truth: np.ndarray, cfg: UrbanConfig, blocks
 
 def consensus_partition(g, *, algorithm, implementation, resolution, seed=0, n_seeds=5, should_cancel=None):  # type: ignore[no-untyped-def]
     """Per-frame majority over the seed runs, aligned to the max-modularity run (a drop-in for best_partition)."""
-    best = _BEST_PARTITION(g, algorithm=algorithm, implementation=implementation, resolution=resolution,
+    best = communities.best_partition(g, algorithm=algorithm, implementation=implementation, resolution=resolution,
                                       seed=seed, n_seeds=n_seeds)  # fmt: skip
     k = best.n_communities
     votes = np.zeros((len(best.membership), k + 1))
@@ -120,13 +116,7 @@ def sequence_graph(x: np.ndarray, w: int, cfg: UrbanConfig) -> SimilarityGraph:
 
 def choose_at(parts: list[communities.Partition], score: SimilarityGraph, rho: float) -> communities.Partition:
     """choose_resolution with the revisit modularity taken at resolution ρ (ρ = 1 is the library's rule)."""
-    g = score.to_igraph()
-    original = communities.modularity
-    communities.modularity = lambda gr, m, resolution=1.0: original(gr, m, resolution=rho if gr is g else resolution)  # type: ignore[assignment]
-    try:
-        return communities.choose_resolution(parts, g=g)
-    finally:
-        communities.modularity = original  # type: ignore[assignment]
+    return communities.choose_resolution(parts, g=score.to_igraph(), resolution=rho)
 
 
 def fold_table(name: str, values: list[object], default: object,
@@ -214,12 +204,7 @@ def main() -> None:
 
     def consensus_score(sub: tuple[int, ...], v: object) -> tuple[float, dict[int, float]]:
         x, t = sub_desc(sub)
-        # sweep_resolution looks best_partition up in its module: swap in the consensus for this call.
-        communities.best_partition = consensus_partition if v == "consensus" else _BEST_PARTITION  # type: ignore[assignment]
-        try:
-            part, _, _ = cluster_descriptors(x, cfg=cfg)
-        finally:
-            communities.best_partition = _BEST_PARTITION  # type: ignore[assignment]
+        part, _, _ = cluster_descriptors(x, cfg=cfg, partition=consensus_partition if v == "consensus" else None)
         acc = per_area_accuracy(t, part.membership)
         return acc.mean, acc.per_area
 

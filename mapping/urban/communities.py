@@ -135,6 +135,10 @@ def best_partition(
     return Partition(best[2], best[1], resolution, best[0], agree, [(s, q) for s, q, _ in results])
 
 
+#: How a γ's partition is made from its seed runs: :func:`best_partition`'s signature.
+PartitionRule = Callable[..., Partition]
+
+
 def sweep_resolution(
     g: ig.Graph,
     *,
@@ -147,14 +151,17 @@ def sweep_resolution(
     progress: Callable[[float], None] | None = None,
     same: float = 0.95,
     score_graph: ig.Graph | None = None,
+    partition: PartitionRule | None = None,
 ) -> tuple[Partition, list[Partition]]:
     """Best partition at each γ of ``grid`` (ascending) and the chosen one (:func:`choose_resolution`,
-    scored on ``score_graph`` when given, else on ``g``)."""
+    scored on ``score_graph`` when given, else on ``g``). ``partition`` makes each γ's partition from its seed
+    runs (default :func:`best_partition`; a benchmark may pass another rule, e.g. a per-frame consensus)."""
     parts: list[Partition] = []
     grid = sorted(grid)
+    rule = partition or best_partition
     for n, gamma in enumerate(grid):
         parts.append(
-            best_partition(
+            rule(
                 g, algorithm=algorithm, implementation=implementation, resolution=float(gamma),
                 seed=seed, n_seeds=n_seeds, should_cancel=should_cancel,
             )
@@ -164,7 +171,7 @@ def sweep_resolution(
     return choose_resolution(parts, g=g if score_graph is None else score_graph, same=same), parts
 
 
-def choose_resolution(parts: list[Partition], *, g: ig.Graph, same: float = 0.95) -> Partition:
+def choose_resolution(parts: list[Partition], *, g: ig.Graph, same: float = 0.95, resolution: float = 1.0) -> Partition:
     """The paper's rule (§3.2: "we choose maximum modularity"): the sweep partition of highest plain
     modularity Q (γ = 1) on ``g``, to 3 decimals; ties go to the partition persisting over the widest run
     of γ (adjacent sweep partitions with NMI ≥ ``same``, ref. [39]), then to the γ nearest 1.
@@ -172,7 +179,8 @@ def choose_resolution(parts: list[Partition], *, g: ig.Graph, same: float = 0.95
     ``g`` may be another graph on the same frames than the one clustered: the pipeline's default passes
     the revisit edges only (:func:`mapping.urban.similarity_graph.revisit_edges`), so that Q measures how
     well a partition explains descriptor similarity beyond route contiguity (docs/urban.md). A graph with
-    no edge scores every partition 0 (the tie-breaks decide)."""
+    no edge scores every partition 0 (the tie-breaks decide). ``resolution``: the ρ of the scoring modularity
+    (1, the paper's plain Q; a benchmark sweeps it)."""
     run_length: dict[int, int] = {}
     start = 0
     for i in range(1, len(parts) + 1):
@@ -180,7 +188,7 @@ def choose_resolution(parts: list[Partition], *, g: ig.Graph, same: float = 0.95
             for j in range(start, i):
                 run_length[j] = i - start
             start = i
-    q1 = [modularity(g, p.membership) if g.ecount() else 0.0 for p in parts]
+    q1 = [modularity(g, p.membership, resolution=resolution) if g.ecount() else 0.0 for p in parts]
     best = max(
         range(len(parts)),
         key=lambda i: (round(q1[i], 3), run_length[i], -abs(np.log(parts[i].resolution))),

@@ -14,7 +14,9 @@ from pathlib import Path
 import numpy as np
 
 from mapping.config import UrbanConfig
-from mapping.urban.communities import Cancelled, Partition, best_partition, check_supported, sweep_resolution
+from mapping.urban.communities import (
+    Cancelled, Partition, PartitionRule, best_partition, check_supported, sweep_resolution,
+)  # fmt: skip
 from mapping.urban.descriptors import descriptors, smooth_along_route
 from mapping.urban.evaluation import per_area_accuracy
 from mapping.urban.features import has_depth, monocular_mode, resolve_monocular, route_slots
@@ -33,8 +35,10 @@ def cluster_descriptors(
     cfg: UrbanConfig,
     should_cancel: ShouldCancel | None = None,
     progress: Callable[[float], None] | None = None,
+    partition: PartitionRule | None = None,
 ) -> tuple[Partition, list[Partition] | None, SimilarityGraph]:
-    """Similarity graph of (N, d) descriptors and its communities (fixed γ, or the γ sweep).
+    """Similarity graph of (N, d) descriptors and its communities (fixed γ, or the γ sweep; ``partition``: as in
+    :func:`communities_of_graph`).
 
     With ``cfg.descriptor_smoothing`` the descriptors are first averaged along the route, and with
     ``cfg.knn_exclude`` kNN neighbours are searched beyond that many frames only (both off by default)."""
@@ -45,7 +49,8 @@ def cluster_descriptors(
     )  # fmt: skip
     if should_cancel is not None and should_cancel():
         raise Cancelled("cancelled after building the graph")
-    part, parts = communities_of_graph(graph, cfg=cfg, should_cancel=should_cancel, progress=progress)
+    part, parts = communities_of_graph(graph, cfg=cfg, should_cancel=should_cancel, progress=progress,
+                                       partition=partition)
     return part, parts, graph
 
 
@@ -55,8 +60,10 @@ def communities_of_graph(
     cfg: UrbanConfig,
     should_cancel: ShouldCancel | None = None,
     progress: Callable[[float], None] | None = None,
+    partition: PartitionRule | None = None,
 ) -> tuple[Partition, list[Partition] | None]:
-    """Communities of a frame graph (fixed γ, or the γ sweep), shared by the local and distributed pipelines.
+    """Communities of a frame graph (fixed γ, or the γ sweep), shared by the local and distributed pipelines;
+    ``partition`` makes a γ's partition from its seed runs (default :func:`~mapping.urban.communities.best_partition`).
 
     The kNN graph's temporal-window edges weigh ``cfg.route_edge_weight`` × their similarity, and with
     ``cfg.resolution_rule = "revisit_modularity"`` the sweep keeps the partition of highest modularity on the
@@ -67,11 +74,12 @@ def communities_of_graph(
     kw = dict(algorithm=cfg.algorithm, implementation=cfg.implementation, seed=cfg.seed, n_seeds=cfg.n_seeds,
               should_cancel=should_cancel)  # fmt: skip
     if cfg.resolution is not None:
-        return best_partition(g, resolution=cfg.resolution, **kw), None  # type: ignore[arg-type]
+        return (partition or best_partition)(g, resolution=cfg.resolution, **kw), None
     score = None
     if cfg.resolution_rule == "revisit_modularity":
         score = revisit_edges(graph, window=cfg.temporal_window).to_igraph()
-    return sweep_resolution(g, grid=cfg.sweep, progress=progress, score_graph=score, **kw)  # type: ignore[arg-type]
+    return sweep_resolution(g, grid=cfg.sweep, progress=progress, score_graph=score, partition=partition,
+                            **kw)  # type: ignore[arg-type]
 
 
 def build_result(

@@ -23,18 +23,21 @@ class Grid:
         c0, c1 = sorted((int(x0 / RES), int(x1 / RES)))
         self.occ[r0 : r1 + 2, c0 : c1 + 2] = True
 
+    def walls(self, *segments: tuple[float, float, float, float]) -> None:
+        for segment in segments:
+            self.wall(*segment)
+
+    def box(self, x0: float, y0: float, x1: float, y1: float) -> None:
+        """The four walls of the rectangle from (x0, y0) to (x1, y1)."""
+        self.walls((x0, y0, x1, y0), (x0, y1, x1, y1), (x0, y0, x0, y1), (x1, y0, x1, y1))
+
     def room(self, x0: float, y0: float) -> None:
         """A 6 m × 5 m room with its lower-left corner at (x0, y0), a 1.2 m door in its top wall at x0 + 2.4-3.6,
         and the same furniture every time: rooms built by this are identical."""
         x1, y1 = x0 + 6.0, y0 + 5.0
-        self.wall(x0, y0, x1, y0)
-        self.wall(x0, y1, x0 + 2.4, y1)
-        self.wall(x0 + 3.6, y1, x1, y1)
-        self.wall(x0, y0, x0, y1)
-        self.wall(x1, y0, x1, y1)
-        self.wall(x0 + 1.0, y0 + 3.7, x0 + 2.0, y0 + 3.8)
-        self.wall(x0 + 4.0, y0 + 0.6, x0 + 4.1, y0 + 1.6)
-        self.wall(x0 + 4.5, y0 + 4.0, x0 + 5.5, y0 + 4.1)
+        self.walls((x0, y0, x1, y0), (x0, y1, x0 + 2.4, y1), (x0 + 3.6, y1, x1, y1), (x0, y0, x0, y1), (x1, y0, x1, y1))
+        for dx0, dy0, dx1, dy1 in ((1.0, 3.7, 2.0, 3.8), (4.0, 0.6, 4.1, 1.6), (4.5, 4.0, 5.5, 4.1)):  # furniture
+            self.wall(x0 + dx0, y0 + dy0, x0 + dx1, y0 + dy1)
 
 
 TWIN_B = 30.0  # room B's x offset from room A
@@ -46,10 +49,7 @@ def twin_rooms() -> np.ndarray:
     g = Grid(37.5, 8.5)
     g.room(0.5, 0.5)
     g.room(0.5 + TWIN_B, 0.5)
-    g.wall(0.5, 7.5, 36.5, 7.5)
-    g.wall(0.5, 5.5, 0.5, 7.5)
-    g.wall(36.5, 5.5, 36.5, 7.5)
-    g.wall(6.5, 5.5, 30.5, 5.5)
+    g.walls((0.5, 7.5, 36.5, 7.5), (0.5, 5.5, 0.5, 7.5), (36.5, 5.5, 36.5, 7.5), (6.5, 5.5, 30.5, 5.5))
     for x in (10.0, 15.5, 19.0, 24.0):  # doorless recesses: the corridor is not featureless
         g.wall(x, 7.0, x + 0.3, 7.5)
     return g.occ
@@ -69,23 +69,13 @@ def ring_corridor() -> np.ndarray:
     """A 2 m wide corridor around a 16 m × 10 m block (outer walls 20 m × 14 m), with different clutter at each
     corner so the start is recognisable."""
     g = Grid(21.0, 15.0)
-    g.wall(0.5, 0.5, 20.5, 0.5)
-    g.wall(0.5, 14.5, 20.5, 14.5)
-    g.wall(0.5, 0.5, 0.5, 14.5)
-    g.wall(20.5, 0.5, 20.5, 14.5)
-    g.wall(2.5, 2.5, 18.5, 2.5)
-    g.wall(2.5, 12.5, 18.5, 12.5)
-    g.wall(2.5, 2.5, 2.5, 12.5)
-    g.wall(18.5, 2.5, 18.5, 12.5)
-    g.wall(0.5, 1.2, 1.0, 1.2)  # clutter: the start corner (lower left) gets the most
-    g.wall(1.2, 2.0, 1.2, 2.5)
-    g.wall(4.0, 0.5, 4.0, 0.9)
-    g.wall(6.0, 0.5, 6.0, 1.0)
-    g.wall(19.5, 13.5, 20.5, 13.5)
-    g.wall(20.0, 1.0, 20.5, 1.0)
-    g.wall(1.0, 13.8, 1.0, 14.5)
-    g.wall(10.0, 14.0, 11.0, 14.0)
-    g.wall(20.0, 7.0, 20.5, 7.0)
+    g.box(0.5, 0.5, 20.5, 14.5)
+    g.box(2.5, 2.5, 18.5, 12.5)
+    g.walls(  # clutter: the start corner (lower left) gets the most
+        (0.5, 1.2, 1.0, 1.2), (1.2, 2.0, 1.2, 2.5), (4.0, 0.5, 4.0, 0.9), (6.0, 0.5, 6.0, 1.0),
+        (19.5, 13.5, 20.5, 13.5), (20.0, 1.0, 20.5, 1.0), (1.0, 13.8, 1.0, 14.5), (10.0, 14.0, 11.0, 14.0),
+        (20.0, 7.0, 20.5, 7.0),
+    )
     return g.occ
 
 

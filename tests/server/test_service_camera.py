@@ -107,6 +107,29 @@ def p_hallway(doc: dict) -> float:
     return sum(n * p for n, p in weights) / sum(n for n, _ in weights)
 
 
+def _hallway_tour(records: list[dict], seed: int) -> tuple[list[dict], list[np.ndarray]]:
+    """The tour with an image event after every 8th scan, and a hallway texture for each."""
+    tour = _with_frames(records)
+    rng = np.random.default_rng(seed)
+    return tour, [texture("hallway", rng) for _ in range(sum(r["type"] == "image" for r in tour))]
+
+
+def _replay_and_export(server: ServerProcess, log: Path, **form: str) -> tuple[dict, list[str]]:
+    """:func:`_replay` of ``log`` on ``server``, and the type of each record of the session's export."""
+    with server.client() as c:
+        got = _replay(c, log, **form)
+        exported = c.get(f"/api/sessions/{got['session']}/export").text.splitlines()
+    return got, [json.loads(line).get("type") for line in exported]
+
+
+def _assert_log_kept_and_hallway(got: dict, kinds: list[str], records: list[dict], images: int, plain: dict) -> None:
+    """Everything else of the log is in the session (every scan, ``images`` frames), and the model's hallway
+    frames lean the map's regions to hallway, against the same tour without them."""
+    assert kinds.count("scan") == sum(r["type"] == "scan" for r in records)
+    assert kinds.count("image") == images
+    assert p_hallway(got["map"]) > p_hallway(plain["map"]) + 0.1, (p_hallway(got["map"]), p_hallway(plain["map"]))
+
+
 @pytest.fixture(scope="module")
 def plain(camera_server: ServerProcess, records: list[dict], tmp_path_factory: pytest.TempPathFactory) -> dict:
     path = _archive(tmp_path_factory.mktemp("plain") / "plain.tar.gz", records, {})
@@ -117,24 +140,15 @@ def plain(camera_server: ServerProcess, records: list[dict], tmp_path_factory: p
 def test_tour_archive_frames_move_the_posterior_as_the_model_predicts_and_a_bad_frame_is_named(
     camera_server: ServerProcess, records: list[dict], plain: dict, tmp_path: Path
 ) -> None:
-    tour = _with_frames(records)
-    frames_n = sum(r["type"] == "image" for r in tour)
-    rng = np.random.default_rng(9)
-    frames = {f"images/{k:03d}.png": _png(texture("hallway", rng)) for k in range(frames_n)}
+    tour, textures = _hallway_tour(records, seed=9)
+    frames = {f"images/{k:03d}.png": _png(img) for k, img in enumerate(textures)}
     frames["images/002.png"] = b"\x89PNG\r\n\x1a\n" + b"\x00" * 40  # a PNG header, then nothing decodable
     bad_line = next(i for i, r in enumerate(tour, 1) if r.get("file") == "images/002.png")
-    with camera_server.client() as c:
-        got = _replay(c, _archive(tmp_path / "frames.tar.gz", tour, frames))
-        exported = c.get(f"/api/sessions/{got['session']}/export").text.splitlines()
+    got, kinds = _replay_and_export(camera_server, _archive(tmp_path / "frames.tar.gz", tour, frames))
     skipped = got["job"]["skipped_frames"]
     assert len(skipped) == 1 and skipped[0].startswith(
         f"frames.tar.gz/tour/tour.jsonl:{bad_line}: file: images/002.png does not decode as an image"), skipped
-    # Everything else of the log is in the session: every scan and the other frames.
-    kinds = [json.loads(line).get("type") for line in exported]
-    assert kinds.count("scan") == sum(r["type"] == "scan" for r in records)
-    assert kinds.count("image") == frames_n - 1
-    # The model calls these frames hallway: the map's regions lean to hallway, against the same tour without them.
-    assert p_hallway(got["map"]) > p_hallway(plain["map"]) + 0.1, (p_hallway(got["map"]), p_hallway(plain["map"]))
+    _assert_log_kept_and_hallway(got, kinds, records, len(frames) - 1, plain)
 
 
 def _mcap(path: Path, records: list[dict], frames: list[np.ndarray | None]) -> Path:
@@ -191,19 +205,13 @@ def _mcap(path: Path, records: list[dict], frames: list[np.ndarray | None]) -> P
 def test_bag_image_topic_moves_the_posterior_and_a_zero_size_frame_is_named(
     camera_server: ServerProcess, records: list[dict], plain: dict, tmp_path: Path
 ) -> None:
-    tour = _with_frames(records)
-    n = sum(r["type"] == "image" for r in tour)
-    rng = np.random.default_rng(4)
-    frames: list[np.ndarray | None] = [texture("hallway", rng) for _ in range(n)]
+    tour, textures = _hallway_tour(records, seed=4)
+    frames: list[np.ndarray | None] = list(textures)
     frames[3] = None
     bag = _mcap(tmp_path / "tourbag", tour, frames)
-    with camera_server.client() as c:
-        got = _replay(c, bag, camera_topic="/camera/image_raw")
-        exported = c.get(f"/api/sessions/{got['session']}/export").text.splitlines()
+    got, kinds = _replay_and_export(camera_server, bag, camera_topic="/camera/image_raw")
     assert got["job"]["skipped_frames"] == [f"{bag.name}: /camera/image_raw#4.height: zero-size image (64x0)"]
-    kinds = [json.loads(line).get("type") for line in exported]
-    assert kinds.count("scan") == sum(r["type"] == "scan" for r in records) and kinds.count("image") == n - 1
-    assert p_hallway(got["map"]) > p_hallway(plain["map"]) + 0.1, (p_hallway(got["map"]), p_hallway(plain["map"]))
+    _assert_log_kept_and_hallway(got, kinds, records, len(frames) - 1, plain)
 
 
 def test_image_route_refuses_frames_that_do_not_decode(camera_server: ServerProcess) -> None:

@@ -8,7 +8,7 @@ import tarfile
 import time
 
 import httpx
-from service_helpers import TOKEN
+from service_helpers import TOKEN, wait_for_job
 
 
 def _sse(server, url: str, **kw) -> list[tuple[str, dict]]:
@@ -50,41 +50,32 @@ def test_log_job_progress_over_sse_with_ticket(server, tour_archive) -> None:
     assert wrong.status_code == 401 and wrong.json() == {"detail": "ticket: not valid for this URL"}
 
 
+def _one_member_log_job(client: httpx.Client, sid: str, name: str, member: str, data: bytes) -> dict:
+    """Upload a gzipped tar holding ``data`` as ``member`` to session ``sid`` as log ``name``; the job's final row."""
+    archive = io.BytesIO()
+    with tarfile.open(fileobj=archive, mode="w:gz") as tar:
+        info = tarfile.TarInfo(member)
+        info.size = len(data)
+        tar.addfile(info, io.BytesIO(data))
+    job = client.post(f"/api/sessions/{sid}/log", files={"file": (name, archive.getvalue())}).json()["job"]
+    return wait_for_job(client, job)
+
+
 def test_bad_logs_fail_with_a_message_naming_the_file(server, tmp_path) -> None:
     c = server.client()
     sid = c.post("/api/sessions", json={}).json()["id"]
     r = c.post(f"/api/sessions/{sid}/log", files={"file": ("notes.docx", b"hello")})
     assert r.status_code == 422 and r.json()["detail"].startswith("file: 'notes.docx' is not a known log kind")
     # An archive whose member escapes its folder is rejected by the safe extraction.
-    evil = io.BytesIO()
-    with tarfile.open(fileobj=evil, mode="w:gz") as tar:
-        data = b'{"t": 0, "type": "odometry", "x": 0, "y": 0, "theta": 0}\n'
-        info = tarfile.TarInfo("../escape/tour.jsonl")
-        info.size = len(data)
-        tar.addfile(info, io.BytesIO(data))
-    job = c.post(f"/api/sessions/{sid}/log", files={"file": ("evil.tar.gz", evil.getvalue())}).json()["job"]
-    for _ in range(200):
-        row = c.get(f"/api/jobs/{job}").json()
-        if row["state"] in ("done", "failed"):
-            break
-        time.sleep(0.05)
+    row = _one_member_log_job(c, sid, "evil.tar.gz", "../escape/tour.jsonl",
+                              b'{"t": 0, "type": "odometry", "x": 0, "y": 0, "theta": 0}\n')
+    job = row["id"]
     assert row["state"] == "failed"
     assert "evil.tar.gz" in row["error"] and "../escape/tour.jsonl" in row["error"]
     assert str(server.data) not in row["error"]
     assert c.get(f"/api/jobs/{job}/result").status_code == 409
     # A bad line inside a tour names the member file and the line.
-    bad = io.BytesIO()
-    with tarfile.open(fileobj=bad, mode="w:gz") as tar:
-        data = b'{"t": 0, "type": "odometry", "x": 0, "y": 0}\n'
-        info = tarfile.TarInfo("tour/tour.jsonl")
-        info.size = len(data)
-        tar.addfile(info, io.BytesIO(data))
-    job = c.post(f"/api/sessions/{sid}/log", files={"file": ("bad.tar.gz", bad.getvalue())}).json()["job"]
-    for _ in range(200):
-        row = c.get(f"/api/jobs/{job}").json()
-        if row["state"] in ("done", "failed"):
-            break
-        time.sleep(0.05)
+    row = _one_member_log_job(c, sid, "bad.tar.gz", "tour/tour.jsonl", b'{"t": 0, "type": "odometry", "x": 0, "y": 0}\n')
     assert row["state"] == "failed" and row["error"].endswith("tour/tour.jsonl:1: theta: missing"), row
 
 

@@ -55,7 +55,7 @@ from mapping.language.grounding import Narration
 from mapping.odometry import ScanPoser
 from mapping.semantic_layer import SemanticLayer
 from mapping.semantics.builtin import SceneClassifiers, observe_builtin, semantic_layer_factory, wants_builtin
-from mapping.snapshot import MapSnapshot, build_snapshot
+from mapping.snapshot import HistoryRecorder, MapSnapshot, build_snapshot
 from mapping.trace import MapperObserver, NodeAdded, ProposalRoundDone, Trace
 from mapping.uncertainty import ParticleBelief
 
@@ -122,6 +122,7 @@ class SemanticGraphMapper:
         self._closed = False
         self._version = 0  # bumped when the particles may have changed: the snapshot reads them once per version
         self._snapshot: MapSnapshot | None = None
+        self.history = HistoryRecorder()  # the ML particle after each node (the snapshot's ``history``)
 
     # -- input ---------------------------------------------------------------------------
     @property
@@ -243,6 +244,8 @@ class SemanticGraphMapper:
             self._pending_appearance.clear()
         # Normalize weights and resample if needed.
         self._normalise_and_resample()
+        ml = self.ml_particle()
+        self.history.record(ml, float(self.weights()[self.particles.index(ml)]))
 
     def _step(self, p: Particle, node: Node) -> None:
         """Steps 1-4 of Algorithm 1 for particle ``p`` and the new node."""

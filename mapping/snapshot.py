@@ -14,6 +14,7 @@ The classes compare by identity (they hold arrays); a newer snapshot shares the 
 
 from __future__ import annotations
 
+import bisect
 import dataclasses
 import hashlib
 from collections.abc import Callable, Mapping
@@ -168,6 +169,7 @@ class MapSnapshot:
     resamples: int
     scans: ScanTrack = field(repr=False)
     utterances: tuple[UtteranceSnapshot, ...] = ()
+    history: MapHistory | None = field(default=None, repr=False)
 
     @property
     def ml(self) -> ParticleSnapshot:
@@ -245,6 +247,7 @@ def build_snapshot(mapper: SemanticGraphMapper, *, version: int, previous: MapSn
         resamples=mapper.resamples,
         scans=scans,
         utterances=_utterances(mapper, ml.id),
+        history=mapper.history.view(),
     )
 
 
@@ -264,3 +267,166 @@ def _utterances(mapper: SemanticGraphMapper, ml_id: int) -> tuple[UtteranceSnaps
         out.append(UtteranceSnapshot(index=k, t=float(event.t), text=event.text, node=int(node),
                                      withdrawn=k in mapper.withdrawn, grounding=grounding))  # fmt: skip
     return tuple(out)
+
+
+# -- the filter's past beliefs -------------------------------------------------------------------------------------
+
+#: A past step's poses stay within this distance (m) and angle (rad) of the filter's estimate at that step: a step
+#: whose earlier poses all moved less than this stores its new node's pose only; one where any moved further (a
+#: loop closure, a resample, another particle becoming the ML one) stores every pose (a keyframe).
+HISTORY_POSE_TOLERANCE = (0.05, 0.02)
+#: Every this many steps the full ``region_of`` is kept, so a step's topology is at most this many deltas away.
+HISTORY_CHECKPOINT = 64
+
+
+@dataclass(frozen=True, eq=False)
+class _HistoryStep:
+    """One recorded step (compact): the ML particle's scalars, the ``region_of`` entries that changed since the
+    previous step, the region edges (the previous step's tuple object when unchanged), and poses (all of them when
+    ``keyframe`` is this step's index, else the new node's)."""
+
+    particle: int
+    weight: float
+    log_weight: float
+    changed: NDArray[np.int32]
+    values: NDArray[np.int32]
+    edges: tuple[tuple[int, int], ...]
+    keyframe: int
+    poses: FloatArray
+    counters: tuple[int, int, int]  # edges tried, edges accepted, merges
+    names: tuple[tuple[str, ...], tuple[str, ...]]  # categories, labels (the previous step's objects when unchanged)
+    regions: int
+
+
+class HistoryRecorder:
+    """The ML particle's belief after each node's pass of Algorithm 1, appended by the mapper (:meth:`record`) and
+    read through :class:`MapHistory` views of a snapshot.
+
+    Kept as deltas: per step the changed ``region_of`` entries, the region edges only when they changed, each
+    region's category and label distributions only at the steps where they changed (float32), and poses as
+    keyframes plus one new pose per step within :data:`HISTORY_POSE_TOLERANCE`. Append-only, so a view of the
+    first ``count`` steps never changes.
+    """
+
+    def __init__(self) -> None:
+        self._steps: list[_HistoryStep] = []
+        self._checkpoints: list[NDArray[np.int32]] = []  # region_of at steps 0, HISTORY_CHECKPOINT, ...
+        self._dist_steps: dict[int, list[int]] = {}  # region id -> the steps at which its distributions changed
+        self._dist_values: dict[int, list[tuple[np.ndarray, np.ndarray]]] = {}
+        self._last_dist: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # the latest step's, by region id
+        self._region_of = np.zeros(0, np.int32)
+        self._poses = np.zeros((0, 3))  # the latest step's poses as reconstructed (within the tolerance)
+        self._keyframe = -1
+
+    def __len__(self) -> int:
+        return len(self._steps)
+
+    def record(self, p: Particle, weight: float) -> None:
+        """Append the state of ``p`` (the ML particle, right after a node's pass) as the next step."""
+        s = len(self._steps)
+        now = _particle(p, weight)
+        region_of = np.asarray(now.region_of, dtype=np.int32)
+        old = self._region_of
+        grown = np.concatenate([old, np.full(len(region_of) - len(old), -1, np.int32)])
+        changed = np.flatnonzero(grown != region_of).astype(np.int32)
+        self._region_of = region_of
+        if s % HISTORY_CHECKPOINT == 0:
+            self._checkpoints.append(frozen_array(region_of))
+        dist: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        for r in now.regions:
+            cat, lab = r.category.astype(np.float32), r.labels.astype(np.float32)
+            last = self._last_dist.get(r.id)
+            if last is not None and np.array_equal(last[0], cat) and np.array_equal(last[1], lab):
+                dist[r.id] = last
+                continue
+            dist[r.id] = (frozen_array(cat, copy=False), frozen_array(lab, copy=False))
+            self._dist_steps.setdefault(r.id, []).append(s)
+            self._dist_values.setdefault(r.id, []).append(dist[r.id])
+        self._last_dist = dist
+        prev = self._steps[-1] if self._steps else None
+        edges = prev.edges if prev is not None and prev.edges == now.region_edges else now.region_edges
+        names = (now.categories, now.labels)
+        if prev is not None and prev.names == names:
+            names = prev.names
+        poses, m = now.poses, len(self._poses)
+        moved = np.abs(poses[:m] - self._poses) if m else np.zeros((0, 3))
+        dtheta = np.abs((moved[:, 2] + np.pi) % (2 * np.pi) - np.pi) if m else np.zeros(0)
+        keep = m > 0 and len(poses) >= m and float(np.hypot(moved[:, 0], moved[:, 1]).max()) <= HISTORY_POSE_TOLERANCE[0] \
+            and float(dtheta.max()) <= HISTORY_POSE_TOLERANCE[1]
+        if keep:
+            stored = frozen_array(poses[m:])
+            self._poses = np.vstack([self._poses, stored])
+        else:
+            stored = frozen_array(poses)
+            self._poses = np.array(poses)
+            self._keyframe = s
+        self._steps.append(_HistoryStep(
+            particle=now.id, weight=now.weight, log_weight=now.log_weight, changed=frozen_array(changed),
+            values=frozen_array(region_of[changed]), edges=edges, keyframe=self._keyframe, poses=stored,
+            counters=(now.edges_tried, now.edges_accepted, now.merges), names=names, regions=len(now.regions),
+        ))  # fmt: skip
+
+    def view(self) -> MapHistory:
+        """The steps recorded so far, as a snapshot holds them."""
+        return MapHistory(count=len(self._steps), _recorder=self)
+
+    def nbytes(self, count: int) -> int:
+        """Bytes of array data held for the first ``count`` steps (distributions counted once, checkpoints too)."""
+        steps = self._steps[:count]
+        total = sum(st.changed.nbytes + st.values.nbytes + st.poses.nbytes for st in steps)
+        total += sum(c.nbytes for c in self._checkpoints[: (count + HISTORY_CHECKPOINT - 1) // HISTORY_CHECKPOINT])
+        for r, at in self._dist_steps.items():
+            k = bisect.bisect_left(at, count)
+            total += sum(c.nbytes + lab.nbytes for c, lab in self._dist_values[r][:k])
+        return total
+
+    def particle(self, step: int) -> ParticleSnapshot:
+        """The ML particle as it was at step ``step`` (0-based: after node ``step``)."""
+        st = self._steps[step]
+        base = step - step % HISTORY_CHECKPOINT
+        region_of = np.array(self._checkpoints[base // HISTORY_CHECKPOINT])
+        for k in range(base + 1, step + 1):
+            d = self._steps[k]
+            if len(d.changed) and d.changed[-1] >= len(region_of):  # ascending: the last is the newest node
+                region_of = np.concatenate([region_of, np.full(int(d.changed[-1]) + 1 - len(region_of), -1, np.int32)])
+            region_of[d.changed] = d.values
+        poses = np.vstack([self._steps[st.keyframe].poses, *(self._steps[k].poses for k in range(st.keyframe + 1, step + 1))])
+        members: dict[int, list[int]] = {}
+        for i, r in enumerate(region_of.tolist()):
+            members.setdefault(r, []).append(i)
+        regions = []
+        for r in sorted(members):
+            k = bisect.bisect_right(self._dist_steps[r], step) - 1
+            cat, lab = self._dist_values[r][k]
+            regions.append(RegionSnapshot(id=r, nodes=tuple(members[r]), category=cat, labels=lab))
+        ro = tuple(region_of.tolist())
+        return ParticleSnapshot(
+            id=st.particle, weight=st.weight, log_weight=st.log_weight, poses=frozen_array(poses), region_of=ro,
+            regions=tuple(regions), region_edges=st.edges, categories=st.names[0], labels=st.names[1],
+            edges_tried=st.counters[0], edges_accepted=st.counters[1], merges=st.counters[2],
+            signature=topology_signature(ro, st.edges),
+        )  # fmt: skip
+
+
+@dataclass(frozen=True, eq=False)
+class MapHistory:
+    """What the filter believed after each of the first ``count`` nodes: the ML particle of that time, its regions,
+    their distributions, region edges and poses (within :data:`HISTORY_POSE_TOLERANCE`), rebuilt on demand."""
+
+    count: int
+    _recorder: HistoryRecorder = field(repr=False)
+
+    def at(self, nodes: int) -> ParticleSnapshot:
+        """The ML particle right after node ``nodes - 1`` was added (``1 <= nodes <= count``), before the events
+        that followed it; ValueError outside that range."""
+        if not 1 <= nodes <= self.count:
+            raise ValueError(f"history: nodes must be in 1..{self.count}, not {nodes}")
+        return self._recorder.particle(nodes - 1)
+
+    def region_counts(self) -> tuple[int, ...]:
+        """The ML particle's number of regions after each node, without rebuilding any step."""
+        return tuple(st.regions for st in self._recorder._steps[: self.count])  # noqa: SLF001 (its own recorder)
+
+    def nbytes(self) -> int:
+        """Bytes of array data this history holds."""
+        return self._recorder.nbytes(self.count)

@@ -49,8 +49,20 @@ def _path_segments(xy: np.ndarray, z: float) -> np.ndarray:
     return np.stack([a, b], axis=1)
 
 
+EDGE_COLOUR, EDGE_THICKNESS = (70, 70, 70), 0.02  # region edges: thin dark arcs (world metres)
+
+
+def ghost_colour(relative: float) -> tuple[int, int, int]:
+    """A ghost trajectory's grey: the heaviest particle (``relative`` = weight / the largest weight = 1) darkest."""
+    g = int(round(215 - 165 * min(1.0, max(0.0, relative))))
+    return (g, g, g)
+
+
 GRID_RESOLUTION = 0.1  # metres per cell of the viewer's ground texture (the costly part of a redraw)
-LAYERS = ("nodes", "region edges", "trajectory", "scan", "grid", "labels", "pies", "scale bar")
+LAYERS = ("nodes", "region edges", "trajectory", "scan", "all scans", "grid", "labels", "pies", "scale bar")
+#: Layers on by default: all but "all scans" (every node's scan, up to ``server.scene.ALL_SCANS_MAX_POINTS`` points,
+#: extracted and sent only while a view shows it).
+DEFAULT_LAYERS = tuple(name != "all scans" for name in LAYERS)
 
 
 def grid_rgb(img: np.ndarray) -> np.ndarray:
@@ -70,7 +82,7 @@ class Choice(NamedTuple):
     particle: int | None = None
     upto: int | None = None
     ghosts: bool = False
-    layers: tuple[bool, ...] = (True,) * len(LAYERS)
+    layers: tuple[bool, ...] = DEFAULT_LAYERS
 
 
 DEFAULT = Choice()
@@ -85,14 +97,18 @@ class Painter:
         self.handles: dict[str, Any] = {}  # scene name -> handle (read back by the tests)
         self.labels: dict[int, Any] = {}
         self.pies = 0  # category meshes drawn, ``/pies/c{j}`` for j below this
+        self.ghost_labels: dict[int, Any] = {}  # particle index -> its ghost's weight label
         self.grid_nodes = -1
+        self.grid_key: tuple[int | None, int | None] | None = None  # (particle, upto) of the grid drawn
         self.handles["/robot"] = scene.add_frame("/robot", axes_length=0.6, axes_radius=0.04)
 
     def wants_grid(self, choice: Choice, total: int) -> bool:
-        # The grid is the costly part: redrawn every 10 nodes, or when replaying a past time.
-        return bool(choice.layers[LAYERS.index("grid")] and total and total != self.grid_nodes and (
-            self.grid_nodes < 0 or total - self.grid_nodes >= 10 or choice.upto is not None
-        ))  # fmt: skip
+        # The grid is the costly part: redrawn every 10 nodes, or when the particle or the time shown changes.
+        if not choice.layers[LAYERS.index("grid")] or not total:
+            return False
+        if self.grid_key != (choice.particle, choice.upto):
+            return True
+        return choice.upto is None and total != self.grid_nodes and (self.grid_nodes < 0 or total - self.grid_nodes >= 10)
 
     def draw(self, s: SceneState, grid: tuple[np.ndarray, np.ndarray] | None, choice: Choice,
              shadow: Collection[int] = (), shadow_pies: int = 0) -> None:  # fmt: skip
@@ -107,14 +123,15 @@ class Painter:
             colours = colours if len(s.nodes) else np.zeros((1, 3))
             h["/nodes"] = scene.add_point_cloud("/nodes", nodes.astype(np.float32), colours, point_size=0.15,
                                                 point_shape="circle", precision="float32", visible=shown)  # fmt: skip
-            self._segments("/region_edges", s.edges, (40, 40, 40), 0.06, show["region edges"])
+            self._segments("/region_edges", s.edges, EDGE_COLOUR, EDGE_THICKNESS, show["region edges"])
             self._segments("/trajectory", _path_segments(s.nodes[:, :2], Z_NODES), (30, 90, 200), 0.04, show["trajectory"])
-            ghosts = [_path_segments(g, 0.02) for g in s.ghosts] if choice.ghosts else []
-            ghost = np.concatenate(ghosts) if ghosts else np.zeros((0, 2, 3))
-            self._segments("/ghosts", ghost, (170, 170, 170), 0.02, True)
+            self._ghosts(s if choice.ghosts else None)
             scan, shown = (s.scan, show["scan"]) if len(s.scan) else (np.zeros((1, 3)), False)
             h["/scan"] = scene.add_point_cloud("/scan", scan.astype(np.float32), (220, 30, 30), point_size=0.06,
                                                precision="float32", visible=shown)  # fmt: skip
+            every, shown = (s.all_scans, show["all scans"]) if len(s.all_scans) else (np.zeros((1, 3)), False)
+            h["/all_scans"] = scene.add_point_cloud("/all_scans", every.astype(np.float32), (90, 90, 90), point_size=0.03,
+                                                    precision="float32", visible=shown)  # fmt: skip
             x, y, th = (float(v) for v in s.pose)
             h["/robot"] = scene.add_frame("/robot", axes_length=0.6, axes_radius=0.04, position=(x, y, 0.1),
                                           wxyz=(np.cos(th / 2), 0.0, 0.0, np.sin(th / 2)))  # fmt: skip
@@ -157,16 +174,35 @@ class Painter:
             else:  # no grid drawn yet: a hidden node of the name (in a client scope, it hides the shared grid)
                 h["/grid"] = scene.add_frame("/grid", show_axes=False, visible=False)
 
-    def _segments(self, name: str, segs: np.ndarray, colour: tuple[int, int, int], thickness: float, visible: bool) -> None:
+    def _segments(self, name: str, segs: np.ndarray, colour: Any, thickness: float, visible: bool) -> None:
         if not len(segs):
-            segs, visible = np.zeros((1, 2, 3)), False
+            segs, colour, visible = np.zeros((1, 2, 3)), (0, 0, 0), False
         self.handles[name] = self.scene.add_line_segments(name, segs, colour, thickness=thickness, visible=visible)
 
+    def _ghosts(self, s: SceneState | None) -> None:
+        """The other particles' trajectories (``s`` None: hidden), each darker the heavier its weight, labelled
+        with its weight at its last node."""
+        paths, colours = [], []
+        weights = dict(s.ghost_weights) if s is not None else {}
+        top = max(weights.values(), default=0.0) or 1.0
+        for (i, w), xy in zip(s.ghost_weights if s is not None else (), s.ghosts if s is not None else ()):
+            segs = _path_segments(xy, 0.02)
+            paths.append(segs)
+            colours.append(np.broadcast_to(np.array(ghost_colour(w / top), np.uint8), segs.shape).copy())
+            text = f"particle {i} · weight {w:.2f}"
+            self.ghost_labels[i] = self.scene.add_label(f"/ghost_labels/p{i}", text, anchor="bottom-center",
+                                                        position=(float(xy[-1, 0]), float(xy[-1, 1]), 0.05))  # fmt: skip
+        for i in [i for i in self.ghost_labels if i not in weights]:
+            self.ghost_labels.pop(i).remove()
+        segs = np.concatenate(paths) if paths else np.zeros((0, 2, 3))
+        self._segments("/ghosts", segs, np.concatenate(colours) if colours else (0, 0, 0), 0.02, True)
+
     def remove(self) -> None:
-        for handle in [*self.handles.values(), *self.labels.values()]:
+        for handle in [*self.handles.values(), *self.labels.values(), *self.ghost_labels.values()]:
             handle.remove()
         self.handles.clear()
         self.labels.clear()
+        self.ghost_labels.clear()
 
 
 class ClientView:
@@ -189,13 +225,14 @@ class ClientView:
             self.particle = gui.add_dropdown("particle", ["ML"] + [str(i) for i in range(particles)], initial_value="ML")
             self.ghosts = gui.add_checkbox("ghost all trajectories", False)
         with gui.add_folder("Layers"):
-            self.layer = {name: gui.add_checkbox(name, True) for name in LAYERS}
+            self.layer = {name: gui.add_checkbox(name, on) for name, on in zip(LAYERS, DEFAULT_LAYERS)}
         with gui.add_folder("Legend") as self.legend_folder:
             gui.add_markdown("Each region's pie: its category distribution (wedge angle = probability). "
                              "Its label: the region's most likely name, then its most likely category.")
         self.legend: dict[str, Any] = {}  # category -> its colour swatch (disabled RGB control)
         self.time = gui.add_slider("time (nodes)", min=0, max=1, step=1, initial_value=1)
         self.follow = gui.add_checkbox("follow live", True)
+        self.status = gui.add_markdown("")  # what the time shown is: live, or the filter's belief at node n
         for handle in (self.particle, self.ghosts, self.time, self.follow, *self.layer.values()):
             handle.on_update(lambda _event: None if self.setting else viewer.redraw([self]))
 
@@ -217,6 +254,19 @@ class ClientView:
                     self.legend[name] = self.client.gui.add_rgb(readable(name), colour, disabled=True)
         for name, handle in self.legend.items():
             handle.visible = name in used
+
+    def show_status(self, s: SceneState) -> None:
+        """Say what the view shows: the live map, or the filter's belief at a past node."""
+        regions = len(s.pies)
+        if s.past:
+            text = (f"**node {s.n_shown} of {s.n_total}**: the filter's belief then, {regions} regions "
+                    f"(ML particle {s.particle_id}, weight {s.weight:.2f})")  # fmt: skip
+        elif s.n_shown < s.n_total:
+            text = f"**node {s.n_shown} of {s.n_total}**: this particle's current estimate, cut at node {s.n_shown}"
+        else:
+            text = f"**live**: {s.n_total} nodes, {regions} regions"
+        if self.status.content != text:
+            self.status.content = text
 
     def follow_slider(self, total: int) -> None:
         if self.follow.value and total > 1:
@@ -256,6 +306,7 @@ class SessionViewer:
             view.follow_slider(self._drawn_nodes)
             if self._shared_state is not None:
                 view.show_legend(self._shared_state.legend)
+                view.show_status(self._shared_state)
 
     def _disconnect(self, client: Any) -> None:
         with self._lock:
@@ -272,17 +323,19 @@ class SessionViewer:
         """Redraw the shared scene and every client's own (``views``: only those clients' own scenes)."""
         with self._lock:
             total = self.live.node_count
-            queried: dict[tuple[int | None, int | None, bool], tuple[SceneState, Any]] = {}
+            queried: dict[tuple[int | None, int | None, bool, bool], tuple[SceneState, Any]] = {}
 
             def paint(painter: Painter, choice: Choice, shadow: Collection[int] = (), shadow_pies: int = 0) -> SceneState:
                 want = painter.wants_grid(choice, total)
-                key = (choice.particle, choice.upto, want)
+                every = choice.layers[LAYERS.index("all scans")]
+                key = (choice.particle, choice.upto, want, every)
                 if key not in queried:
                     res = GRID_RESOLUTION if want else None
-                    queried[key] = self.live.query(scene_state, choice.particle, choice.upto, res, fresh=False)
+                    queried[key] = self.live.query(scene_state, choice.particle, choice.upto, res, every, fresh=False)
                 state, grid = queried[key]
                 if grid is not None:
                     painter.grid_nodes = total
+                    painter.grid_key = (choice.particle, choice.upto)
                 painter.draw(state, grid, choice, shadow, shadow_pies)
                 return state
 
@@ -298,10 +351,13 @@ class SessionViewer:
                         view.painter = None
                     if self._shared_state is not None:
                         view.show_legend(self._shared_state.legend)
+                        view.show_status(self._shared_state)
                     continue
                 if view.painter is None:
                     view.painter = Painter(view.client.scene, view.client.atomic)
-                view.show_legend(paint(view.painter, choice, set(self.shared.labels), self.shared.pies).legend)
+                state = paint(view.painter, choice, set(self.shared.labels), self.shared.pies)
+                view.show_legend(state.legend)
+                view.show_status(state)
             self._drawn_nodes = total
             self.updates += 1
             now = time.perf_counter()

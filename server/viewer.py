@@ -233,8 +233,10 @@ class ClientView:
         self.time = gui.add_slider("time (nodes)", min=0, max=1, step=1, initial_value=1)
         self.follow = gui.add_checkbox("follow live", True)
         self.status = gui.add_markdown("")  # what the time shown is: live, or the filter's belief at node n
-        for handle in (self.particle, self.ghosts, self.time, self.follow, *self.layer.values()):
-            handle.on_update(lambda _event: None if self.setting else viewer.redraw([self]))
+        # Only the slider's own moves are skipped (``setting``): a toggle made meanwhile still redraws.
+        self.time.on_update(lambda _event: None if self.setting else viewer.redraw([self]))
+        for handle in (self.particle, self.ghosts, self.follow, *self.layer.values()):
+            handle.on_update(lambda _event: viewer.redraw([self]))
 
     def choice(self) -> Choice:
         p = self.particle.value
@@ -302,11 +304,12 @@ class SessionViewer:
 
     def _connect(self, client: Any) -> None:
         with self._lock:
-            view = self.views[client.client_id] = ClientView(self, client)
+            view = ClientView(self, client)
             view.follow_slider(self._drawn_nodes)
             if self._shared_state is not None:
                 view.show_legend(self._shared_state.legend)
                 view.show_status(self._shared_state)
+            self.views[client.client_id] = view  # listed once its controls are set up
 
     def _disconnect(self, client: Any) -> None:
         with self._lock:

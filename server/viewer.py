@@ -58,6 +58,15 @@ def ghost_colour(relative: float) -> tuple[int, int, int]:
     return (g, g, g)
 
 
+def _rgb(colour: Any) -> np.ndarray:
+    """A colour (a tuple) or colours (an array: floats in [0, 1] or integers) as viser stores them, uint8 (an
+    in-place update casts without scaling)."""
+    colour = np.asarray(colour)
+    if colour.dtype.kind == "f":
+        colour = np.rint(np.clip(colour, 0.0, 1.0) * 255)
+    return colour.astype(np.uint8)
+
+
 GRID_RESOLUTION = 0.1  # metres per cell of the viewer's ground texture (the costly part of a redraw)
 LAYERS = ("nodes", "region edges", "trajectory", "scan", "all scans", "grid", "labels", "pies", "scale bar")
 #: Layers on by default: all but "all scans" (every node's scan, up to ``server.scene.ALL_SCANS_MAX_POINTS`` points,
@@ -74,6 +83,14 @@ def grid_rgb(img: np.ndarray) -> np.ndarray:
     against the nodes, trajectory and scans.
     """
     return np.repeat(img[::-1, :, None], 3, axis=2)
+
+
+def _handle_class(kind: str) -> type:
+    """The viser handle class ``scene.add_{kind}`` returns (viser imported here: only the viewer host needs it)."""
+    import viser
+
+    return {"point_cloud": viser.PointCloudHandle, "line_segments": viser.LineSegmentsHandle,
+            "frame": viser.FrameHandle, "mesh_simple": viser.MeshHandle, "label": viser.LabelHandle}[kind]  # fmt: skip
 
 
 class Choice(NamedTuple):
@@ -121,20 +138,20 @@ class Painter:
             # The client rejects empty colour buffers: an empty layer is one hidden point instead.
             nodes, shown = (s.nodes, show["nodes"]) if len(s.nodes) else (np.zeros((1, 3)), False)
             colours = colours if len(s.nodes) else np.zeros((1, 3))
-            h["/nodes"] = scene.add_point_cloud("/nodes", nodes.astype(np.float32), colours, point_size=0.15,
-                                                point_shape="circle", precision="float32", visible=shown)  # fmt: skip
+            self._put("/nodes", "point_cloud", {"point_size": 0.15, "point_shape": "circle", "precision": "float32"},
+                      points=nodes.astype(np.float32), colors=_rgb(colours), visible=shown)  # fmt: skip
             self._segments("/region_edges", s.edges, EDGE_COLOUR, EDGE_THICKNESS, show["region edges"])
             self._segments("/trajectory", _path_segments(s.nodes[:, :2], Z_NODES), (30, 90, 200), 0.04, show["trajectory"])
             self._ghosts(s if choice.ghosts else None)
             scan, shown = (s.scan, show["scan"]) if len(s.scan) else (np.zeros((1, 3)), False)
-            h["/scan"] = scene.add_point_cloud("/scan", scan.astype(np.float32), (220, 30, 30), point_size=0.06,
-                                               precision="float32", visible=shown)  # fmt: skip
+            self._put("/scan", "point_cloud", {"point_size": 0.06, "precision": "float32"},
+                      points=scan.astype(np.float32), colors=_rgb((220, 30, 30)), visible=shown)  # fmt: skip
             every, shown = (s.all_scans, show["all scans"]) if len(s.all_scans) else (np.zeros((1, 3)), False)
-            h["/all_scans"] = scene.add_point_cloud("/all_scans", every.astype(np.float32), (90, 90, 90), point_size=0.03,
-                                                    precision="float32", visible=shown)  # fmt: skip
+            self._put("/all_scans", "point_cloud", {"point_size": 0.03, "precision": "float32"},
+                      points=every.astype(np.float32), colors=_rgb((90, 90, 90)), visible=shown)  # fmt: skip
             x, y, th = (float(v) for v in s.pose)
-            h["/robot"] = scene.add_frame("/robot", axes_length=0.6, axes_radius=0.04, position=(x, y, 0.1),
-                                          wxyz=(np.cos(th / 2), 0.0, 0.0, np.sin(th / 2)))  # fmt: skip
+            self._put("/robot", "frame", {"axes_length": 0.6, "axes_radius": 0.04}, position=(x, y, 0.1),
+                      wxyz=(np.cos(th / 2), 0.0, 0.0, np.sin(th / 2)))  # fmt: skip
             # One mesh per category: its wedges in every region's pie, flat on the ground (seen from both sides).
             meshes = category_meshes(s.pies, len(s.categories))
             for j in range(max(len(meshes), self.pies, shadow_pies)):
@@ -142,23 +159,25 @@ class Painter:
                 shown = show["pies"] and len(faces) > 0
                 if not len(faces):  # the client rejects empty buffers: one hidden degenerate triangle
                     verts, faces = np.zeros((3, 3)), np.array([[0, 1, 2]])
-                h[f"/pies/c{j}"] = scene.add_mesh_simple(f"/pies/c{j}", verts, faces, color=category_colour(j), side="double",
-                                                        flat_shading=True, cast_shadow=False, receive_shadow=False,
-                                                        visible=shown)  # fmt: skip
+                fixed = {"color": category_colour(j), "side": "double", "flat_shading": True, "cast_shadow": False,
+                         "receive_shadow": False}  # fmt: skip
+                self._put(f"/pies/c{j}", "mesh_simple", fixed, vertices=verts.astype(np.float32),
+                          faces=faces.astype(np.uint32), visible=shown)  # fmt: skip
             self.pies = max(len(meshes), self.pies, shadow_pies)
             bar, shown = (s.scale_bar, show["scale bar"]) if len(s.scale_bar) else (np.zeros((1, 2, 3)), False)
-            h["/scale_bar"] = scene.add_line_segments("/scale_bar", bar, (20, 20, 20), thickness=0.05, visible=shown)
-            h["/scale_text"] = scene.add_label("/scale_text", "5 m (ticks 1 m)", position=tuple(s.scale_at),
-                                                   anchor="top-center", visible=shown)  # fmt: skip
+            self._put("/scale_bar", "line_segments", {"thickness": 0.05}, points=bar.astype(np.float32),
+                      colors=_rgb((20, 20, 20)), visible=shown)  # fmt: skip
+            self._put("/scale_text", "label", {"anchor": "top-center"}, text="5 m (ticks 1 m)",
+                      position=tuple(s.scale_at), visible=shown)  # fmt: skip
             seen = set()
             for r, c, text in s.labels:
                 seen.add(r)
                 # Beside its pie, not over it: the client draws a label under any mesh drawn across it.
-                self.labels[r] = scene.add_label(f"/labels/r{r}", text, anchor="top-center", visible=show["labels"],
-                                                 position=(float(c[0]), float(c[1]) - PIE_RADIUS - 0.1, Z_NODES))  # fmt: skip
+                self._put(f"/labels/r{r}", "label", {"anchor": "top-center"}, store=self.labels, key=r, text=text,
+                          visible=show["labels"], position=(float(c[0]), float(c[1]) - PIE_RADIUS - 0.1, Z_NODES))  # fmt: skip
             for r in sorted(set(shadow) - seen):  # a client scope hides what it does not draw itself
                 seen.add(r)
-                self.labels[r] = scene.add_label(f"/labels/r{r}", "", visible=False)
+                self._put(f"/labels/r{r}", "label", {}, store=self.labels, key=r, text="", visible=False)
             for r in list(self.labels):
                 if r not in seen:
                     self.labels.pop(r).remove()
@@ -174,10 +193,27 @@ class Painter:
             else:  # no grid drawn yet: a hidden node of the name (in a client scope, it hides the shared grid)
                 h["/grid"] = scene.add_frame("/grid", show_axes=False, visible=False)
 
+    def _put(self, name: str, kind: str, fixed: dict[str, Any], *, store: dict[Any, Any] | None = None,
+             key: Any = None, **props: Any) -> Any:  # fmt: skip
+        """The scene node ``name``: its handle updated in place when there is one of this ``kind`` (viser sends only
+        the props that changed), else added with ``fixed`` and ``props`` (``scene.add_{kind}``). Updating matters:
+        viser evaluates a handle's type hints when it is made, about 7 ms a handle, most of a redraw otherwise.
+        Kept in ``store[key]`` (default: ``handles[name]``)."""
+        store, key = (self.handles, name) if store is None else (store, key)
+        h = store.get(key)
+        if isinstance(h, _handle_class(kind)) and not h._impl.removed:  # noqa: SLF001 (viser's own flag)
+            for prop, value in props.items():
+                setattr(h, prop, value)
+        else:
+            h = getattr(self.scene, f"add_{kind}")(name, **fixed, **props)
+        store[key] = h
+        return h
+
     def _segments(self, name: str, segs: np.ndarray, colour: Any, thickness: float, visible: bool) -> None:
         if not len(segs):
             segs, colour, visible = np.zeros((1, 2, 3)), (0, 0, 0), False
-        self.handles[name] = self.scene.add_line_segments(name, segs, colour, thickness=thickness, visible=visible)
+        self._put(name, "line_segments", {}, points=segs.astype(np.float32), colors=_rgb(colour), thickness=thickness,
+                  visible=visible)  # fmt: skip
 
     def _ghosts(self, s: SceneState | None) -> None:
         """The other particles' trajectories (``s`` None: hidden), each darker the heavier its weight, labelled
@@ -190,8 +226,8 @@ class Painter:
             paths.append(segs)
             colours.append(np.broadcast_to(np.array(ghost_colour(w / top), np.uint8), segs.shape).copy())
             text = f"particle {i} · weight {w:.2f}"
-            self.ghost_labels[i] = self.scene.add_label(f"/ghost_labels/p{i}", text, anchor="bottom-center",
-                                                        position=(float(xy[-1, 0]), float(xy[-1, 1]), 0.05))  # fmt: skip
+            self._put(f"/ghost_labels/p{i}", "label", {"anchor": "bottom-center"}, store=self.ghost_labels, key=i,
+                      text=text, position=(float(xy[-1, 0]), float(xy[-1, 1]), 0.05))  # fmt: skip
         for i in [i for i in self.ghost_labels if i not in weights]:
             self.ghost_labels.pop(i).remove()
         segs = np.concatenate(paths) if paths else np.zeros((0, 2, 3))

@@ -430,3 +430,8 @@ class MapHistory:
     def nbytes(self) -> int:
         """Bytes of array data this history holds."""
         return self._recorder.nbytes(self.count)
+
+    def keyframes(self) -> int:
+        """How many of the steps hold every pose (the others hold their new node's)."""
+        steps = self._recorder._steps[: self.count]  # noqa: SLF001 (its own recorder)
+        return sum(1 for k, st in enumerate(steps) if st.keyframe == k)

@@ -182,16 +182,21 @@ class Painter:
                 if r not in seen:
                     self.labels.pop(r).remove()
             if grid is not None:
-                img, origin = grid
-                rows, cols = img.shape
-                wide, high = cols * GRID_RESOLUTION, rows * GRID_RESOLUTION
-                h["/grid"] = scene.add_image("/grid", grid_rgb(img), render_width=wide, render_height=high, format="png",
-                                             position=(origin[0] + wide / 2, origin[1] + high / 2, Z_GRID),
-                                             visible=show["grid"])  # fmt: skip
+                self.draw_grid(grid, show["grid"])
             elif "/grid" in h:
                 h["/grid"].visible = show["grid"]
             else:  # no grid drawn yet: a hidden node of the name (in a client scope, it hides the shared grid)
                 h["/grid"] = scene.add_frame("/grid", show_axes=False, visible=False)
+
+    def draw_grid(self, grid: tuple[np.ndarray, np.ndarray], visible: bool) -> None:
+        """Place the occupancy image ``grid`` (image, lower-left origin) as the ground texture."""
+        img, origin = grid
+        rows, cols = img.shape
+        wide, high = cols * GRID_RESOLUTION, rows * GRID_RESOLUTION
+        with self.atomic():
+            self.handles["/grid"] = self.scene.add_image("/grid", grid_rgb(img), render_width=wide, render_height=high,
+                                                         format="png", visible=visible,
+                                                         position=(origin[0] + wide / 2, origin[1] + high / 2, Z_GRID))  # fmt: skip
 
     def _put(self, name: str, kind: str, fixed: dict[str, Any], *, store: dict[Any, Any] | None = None,
              key: Any = None, **props: Any) -> Any:  # fmt: skip
@@ -364,18 +369,17 @@ class SessionViewer:
             total = self.live.node_count
             queried: dict[tuple[int | None, int | None, bool, bool], tuple[SceneState, Any]] = {}
 
+            grids: list[tuple[Painter, Choice]] = []  # painters whose grid is redrawn after everything else
+
             def paint(painter: Painter, choice: Choice, shadow: Collection[int] = (), shadow_pies: int = 0) -> SceneState:
-                want = painter.wants_grid(choice, total)
+                if painter.wants_grid(choice, total):
+                    grids.append((painter, choice))
                 every = choice.layers[LAYERS.index("all scans")]
-                key = (choice.particle, choice.upto, want, every)
+                key = (choice.particle, choice.upto, False, every)
                 if key not in queried:
-                    res = GRID_RESOLUTION if want else None
-                    queried[key] = self.live.query(scene_state, choice.particle, choice.upto, res, every, fresh=False)
-                state, grid = queried[key]
-                if grid is not None:
-                    painter.grid_nodes = total
-                    painter.grid_key = (choice.particle, choice.upto)
-                painter.draw(state, grid, choice, shadow, shadow_pies)
+                    queried[key] = self.live.query(scene_state, choice.particle, choice.upto, None, every, fresh=False)
+                state, _ = queried[key]
+                painter.draw(state, None, choice, shadow, shadow_pies)
                 return state
 
             if views is None:
@@ -403,6 +407,16 @@ class SessionViewer:
             if enqueued is not None and applied is not None:
                 self.lags.append(now - applied)
                 self.ingest_lags.append(now - enqueued)
+            # The grid last (a few hundred ms on a large map): the nodes, scan and pies of this burst are sent first.
+            for painter, choice in grids:
+                key = (choice.particle, choice.upto, True, False)
+                if key not in queried:
+                    queried[key] = self.live.query(scene_state, choice.particle, choice.upto, GRID_RESOLUTION, False, fresh=False)
+                grid = queried[key][1]
+                if grid is not None:
+                    painter.grid_nodes = total
+                    painter.grid_key = (choice.particle, choice.upto)
+                    painter.draw_grid(grid, choice.layers[LAYERS.index("grid")])
 
     def close(self) -> None:
         if self._on_applied in self.live.listeners:

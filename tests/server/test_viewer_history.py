@@ -8,6 +8,9 @@ import pickle
 from pathlib import Path
 
 import numpy as np
+import pytest
+from test_community_viewer_scene import GL_ARGS
+from test_tour_page_browser import CHROMIUM
 from viewer_helpers import in_process_session, viser_client, wait_for
 
 from mapping.events import event_from_record
@@ -106,3 +109,44 @@ def test_the_history_read_back_after_the_run_is_the_ml_particle_of_each_step(tou
             np.testing.assert_allclose(a.labels, b.labels, atol=1e-6)
         assert np.hypot(*(then.poses[:, :2] - now.poses[:, :2]).T).max() <= HISTORY_POSE_TOLERANCE[0], n
     assert history.region_counts() == tuple(len(held[n].regions) for n in sorted(held))
+
+
+@pytest.mark.skipif(not CHROMIUM.exists(), reason="needs /usr/bin/chromium (scripts/test.sh installs it)")
+def test_the_slider_moved_in_chromium_says_the_region_count_of_a_replay_stopped_there(tmp_path: Path,
+                                                                                      tour_records: list[dict]) -> None:  # fmt: skip
+    """In the browser: the time slider moved with the keyboard to node 8 makes the view say the region count the
+    filter had at node 8 (a replay of the log stopped there), which the final map cut at 8 does not have."""
+    from playwright.sync_api import expect, sync_playwright
+
+    from server.live_session import session_config
+    from server.viewer import SessionViewer
+
+    n = 8
+    with in_process_session(tmp_path, tour_records, particles=2) as live:
+        then = replay_stopped_at(tour_records, session_config(live.row), (n,))[n]
+        final = live.host._core.mapper.snapshot().ml  # noqa: SLF001 (the in-process host of this test)
+        assert len(set(final.region_of[:n])) != len(then.regions)  # the cut-short map would say another count
+        total = len(final.region_of)
+        viewer = SessionViewer(live)
+        try:
+            with sync_playwright() as pw:
+                browser = pw.chromium.launch(executable_path=str(CHROMIUM), args=GL_ARGS, headless=True)
+                try:
+                    page = browser.new_page(viewport={"width": 1400, "height": 900})
+                    page.goto(f"http://127.0.0.1:{viewer.port}/")
+                    view = wait_for(lambda: next(iter(viewer.views.values()), None), "the browser's view")
+                    expect(page.get_by_text(f"{total} nodes")).to_be_visible()  # the live status line
+                    view.follow.value = False
+                    thumb = page.get_by_role("slider")
+                    thumb.focus()
+                    thumb.press("Home")
+                    for _ in range(n):
+                        thumb.press("ArrowRight")
+                    wait_for(lambda: view.time.value == n, "the slider's value at the server")
+                    status = page.get_by_text("the filter's belief then")
+                    expect(status).to_contain_text(f"node {n} of {total}")
+                    expect(status).to_contain_text(f"{len(then.regions)} regions")
+                finally:
+                    browser.close()
+        finally:
+            viewer.close()

@@ -330,7 +330,7 @@ class SessionViewer:
         self.live = live
         self.server = viser.ViserServer(host=host, port=0, label=f"semmap session {live.row.id}", verbose=False)
         self.port = int(self.server.get_port())
-        self.lags: list[float] = []  # seconds from a burst being applied to its redraw being queued
+        self.lags: list[float] = []  # seconds from a burst being applied to its redraw being queued (the grid follows)
         self.ingest_lags: list[float] = []  # seconds from its oldest record being stored to the same
         self.updates = 0
         self.views: dict[int, ClientView] = {}  # by viser client id

@@ -62,7 +62,7 @@ def test_scene_follows_the_mapper_in_float32(tmp_path, tour_records) -> None:
     into the shared scene; a client that switches particle or time gets a scene of its own."""
     from mapping.events import event_from_record
     from server.live_session import LiveSession
-    from server.store import EVENT, SessionRow, Store, canonical
+    from server.store import Record, SessionRow, Store
     from server.viewer import SessionViewer, region_colour
 
     store = Store(tmp_path / "db.sqlite3", tmp_path / "blobs")
@@ -74,7 +74,7 @@ def test_scene_follows_the_mapper_in_float32(tmp_path, tour_records) -> None:
         with viser_client(viewer.port):
             view = wait_for(lambda: next(iter(viewer.views.values()), None), "a client view")
             shared = viewer.shared.handles
-            bodies = [(EVENT, canonical(event_from_record(r).to_record())) for r in tour_records[:400]]  # type: ignore[union-attr]
+            bodies = [Record.of(event_from_record(r)) for r in tour_records[:400]]  # type: ignore[union-attr]
             with live.append_lock:
                 live.append(bodies)
             live.wait()

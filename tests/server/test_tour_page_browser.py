@@ -69,7 +69,7 @@ def test_tour_page_create_run_narrate(server, tmp_path) -> None:
             expect(viewer.get_by_text("ghost all trajectories").first).to_be_visible(timeout=120_000)
             page.wait_for_timeout(1500)
             shot = tmp_path / "tour_page.png"
-            page.screenshot(path=str(shot), full_page=True)
+            page.screenshot(path=str(shot), full_page=True, timeout=180_000)
             assert shot.stat().st_size > 10_000
             if out := os.environ.get("SEMMAP_SCREENSHOT"):
                 shutil.copy(shot, out)

@@ -148,7 +148,7 @@ def test_grid_render_puts_the_scan_on_the_walls(tmp_path: Path) -> None:
                     shot = tmp_path / "grid.png"
 
                     def view_pixels() -> np.ndarray:
-                        page.screenshot(path=str(shot))
+                        page.screenshot(path=str(shot), timeout=180_000)  # a busy machine renders SwiftShader slowly
                         img = cv2.cvtColor(cv2.imread(str(shot), cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB).astype(int)
                         return img[150:-120, 100:-420]  # the 3D view only (not the GUI, notice or axes gizmo)
 

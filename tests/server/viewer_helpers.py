@@ -68,14 +68,14 @@ def in_process_session(tmp_path: Path, records: list[dict[str, Any]], *, particl
     """A :class:`LiveSession` with its mapper in this process, fed ``records`` (applied when this yields)."""
     from mapping.events import event_from_record
     from server.live_session import LiveSession
-    from server.store import EVENT, SessionRow, Store, canonical
+    from server.store import Record, SessionRow, Store
 
     store = Store(tmp_path / "db.sqlite3", tmp_path / "blobs")
     row = SessionRow("s1", "", 0.0, particles, 0, True)
     store.add_session(row)
     live = LiveSession(row, store)
     try:
-        bodies = [(EVENT, canonical(event_from_record(r).to_record())) for r in records]  # type: ignore[union-attr]
+        bodies = [Record.of(event_from_record(r)) for r in records]  # type: ignore[union-attr]
         with live.append_lock:
             live.append(bodies)
         live.wait()

@@ -150,6 +150,21 @@ class BisectionConfig(_Section):
     visibility_open_range: float = Field(8.0, gt=0.0, description="metres a beam without a return is taken to see")
     area_resolution: float = Field(0.2, gt=0.0, description="metres; raster of the sensed area")
     area_max_range: float = Field(8.0, gt=0.0, description="metres; free space farther than this is not counted")
+    door_width: float = Field(
+        1.3, gt=0.0, description="metres; a passage the robot drove through narrower than this is a doorway "
+        "(the lateral clearance of mapping/filter/doorways.py; the same 1.3 m as visibility_aperture)"
+    )
+    door_slab: float = Field(
+        0.25, gt=0.0, description="metres; half-depth of the slab across the laser whose points measure the clearance"
+    )
+    door_alpha: float | None = Field(
+        None, gt=0.0, description="eq. 6 alpha for a cut whose every crossing of the robot's path passed a doorway "
+        "(None = alpha, the paper's single alpha); docs/semantic-graph.md"
+    )
+    open_alpha: float | None = Field(
+        None, gt=0.0, description="eq. 6 alpha for a cut with a crossing wider than door_width (None = alpha); "
+        "a cut without any crossing of the path keeps alpha"
+    )
 
 
 class PoseGraphConfig(_Section):
@@ -364,6 +379,10 @@ class TopologyConfig(_Section):
     refresh_every: int = Field(25, ge=1, description="nodes between full re-reads of a particle's iSAM2 estimate")
     baseline_region_nodes: int = Field(
         5, ge=1, description="old framework: nodes per sequential region (paper: unstated; 5 m at 1 m spacing)"
+    )
+    merge_door_refusal: bool = Field(
+        False, description="refuse to merge two regions whose consecutive nodes meet only through doorways "
+        "(bisection.door_width); docs/semantic-graph.md"
     )
 
 

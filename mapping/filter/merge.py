@@ -101,6 +101,8 @@ class RegionMerge:
             if gate is None or self._similar(p, topo.members[ri], topo.members[rj], ni, nj, threshold=gate)
         ]
         tests += [(rj, m, cfg.merge_adjacent_overlap, "adjacent") for rj, m in adjacent]
+        if cfg.merge_door_refusal:
+            tests = [t for t in tests if not self._behind_door(topo.members[ri], topo.members[t[0]])]
         for rj, match, share, test in sorted(tests, key=lambda a: -a[1].result.fitness):
             if not explains(match, size_i, len(topo.members[rj]), config=cfg, share=share):
                 continue
@@ -114,6 +116,15 @@ class RegionMerge:
             p.merges += 1
             if self.trace:
                 self.trace.emit(RegionsMerged(particle=p.id, keep=keep, absorb=absorb, test=test))
+
+    def _behind_door(self, a: list[int], b: list[int]) -> bool:
+        """Whether the robot's path went between regions ``a`` and ``b`` (consecutive nodes) and only through
+        doorways (``merge_door_refusal``). Deviation from §IV-A.3, which merges whatever the scans explain: a room
+        beside a corridor is explained by the corridor's cloud (the corridor saw into it through the door), and two
+        corridor wings joined by a door look alike; the door the robot drove through between them says they are
+        two places."""
+        width = self.evidence.similarity.passages.crossing([*a, *b], b)
+        return width is not None and width < self.config.bisection.door_width
 
     def _similar(
         self, p: Particle, a: list[int], b: list[int], ma: int, mb: int, *, threshold: float | None = None

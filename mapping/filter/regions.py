@@ -146,6 +146,26 @@ def bisection_probability(ncut: float, *, alpha: float) -> float:
     return 1.0 / (1.0 + alpha * ncut**3)
 
 
+def cut_alpha(members: tuple[int, ...], moved: list[int], *, config: SemmapConfig, evidence: SharedEvidence) -> float:
+    """The α of eq. 6 for the cut of ``members`` that moves ``moved``: ``door_alpha`` when the cut follows the
+    doorways the robot drove through (:meth:`Passages.cut_kind` "door"), ``open_alpha`` when the path crosses
+    between the sides through a wider passage ("open"), else (or when the option is unset) ``alpha``.
+
+    Deviation from the paper (one α for every cut; docs/semantic-graph.md): the normalised cut divides by each
+    side's volume, so a small, tight room entered briefly keeps a high Nc and eq. 6 rejects its cut, while a long
+    corridor (a chain of nodes that do not all see each other) has low-Nc cuts anywhere along it. The doorway the
+    robot drove through is what tells a room's boundary from a place in the middle of a corridor."""
+    cfg = config.bisection
+    if cfg.door_alpha is None and cfg.open_alpha is None:
+        return cfg.alpha
+    kind = evidence.similarity.passages.cut_kind(members, moved, door_width=cfg.door_width)
+    if kind == "door" and cfg.door_alpha is not None:
+        return cfg.door_alpha
+    if kind == "open" and cfg.open_alpha is not None:
+        return cfg.open_alpha
+    return cfg.alpha
+
+
 def bisect_region(
     p: Particle, region: int, *, config: SemmapConfig, evidence: SharedEvidence, rng: np.random.Generator, trace: Trace
 ) -> int | None:
@@ -158,7 +178,7 @@ def bisect_region(
     nodes = tuple(members)  # before the split changes ``members``
     cut = evidence.similarity.bisection(nodes, p.est)
     moved = [n for n, side in zip(nodes, cut.labels) if not side]
-    prob = bisection_probability(cut.ncut, alpha=config.bisection.alpha)
+    prob = bisection_probability(cut.ncut, alpha=cut_alpha(nodes, moved, config=config, evidence=evidence))
     outcome: Literal["accepted", "rejected", "small_side"]
     if len(moved) < min_side or len(nodes) - len(moved) < min_side:
         outcome = "small_side"

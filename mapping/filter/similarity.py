@@ -18,6 +18,7 @@ from numpy.typing import NDArray
 
 from mapping.config import SemmapConfig
 from mapping.filter.covisibility import NodeView, covisibility
+from mapping.filter.doorways import Passages
 from mapping.filter.laser_overlap import directed_overlap
 from mapping.filter.lru import Lru
 from mapping.filter.node_store import NodeStore
@@ -40,9 +41,12 @@ class Similarity:
         self._areas: dict[int, SensedArea] = {}
         self._node_views: dict[int, NodeView] = {}
         self._bisections = Lru(512)
+        self.passages = Passages(slab=config.bisection.door_slab)
 
     def add_posed_scan(self, posed: PosedScan) -> None:
-        """With ``similarity = "area"``: keep the scan for its node's sensed area (built once the node is final)."""
+        """Record the scan's lateral clearance (doorway evidence, :mod:`mapping.filter.doorways`); with
+        ``similarity = "area"`` also keep the scan for its node's sensed area (built once the node is final)."""
+        self.passages.add_scan(posed.node, posed.points, float(posed.laser_origin[0]))
         if self.config.bisection.similarity == "area":
             node = self.store.nodes[posed.node]
             view = (between(node.odom, posed.odom), posed.laser_origin, posed.points)

@@ -1,0 +1,100 @@
+"""Doorways as evidence for region allocation: the narrowest passage the robot drove through between two nodes.
+
+A room is entered through a door: the free space narrows to the door's width where the robot passes it, while
+two parts of one corridor or one open room are joined by a passage as wide as the space itself. Each scan gives
+the lateral clearance at the laser: the free width across the robot's heading, from the scan's own points in a
+thin slab across the laser (``|x − x_laser| ≤ slab``, base frame), nearest point on the left plus nearest on the
+right (infinite when a side has none: open space). A node keeps the clearance of its own scan and the narrowest of the scans taken after it until the next node, so
+the passage of the stretch from node ``n`` to ``n + 1`` is ``min(after[n], own[n + 1])``.
+
+The bisection (:func:`mapping.filter.regions.cut_alpha`) reads :meth:`Passages.cut_kind` of a proposed cut, from
+the stretches where the robot's path crosses from one side to the other (consecutive nodes on different sides),
+and the merge (:mod:`mapping.filter.merge`) reads :meth:`Passages.crossing` of two regions.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Collection
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+Kind = Literal["door", "open"]
+
+
+def lateral_clearance(points: FloatArray, laser_x: float, *, slab: float) -> float:
+    """Free width across the heading at the laser: nearest point left plus nearest right within the slab
+    ``|x − laser_x| ≤ slab`` (base frame, x forward); ``inf`` when a side has no point in the slab."""
+    if len(points) == 0:
+        return math.inf
+    near = np.abs(points[:, 0] - laser_x) <= slab
+    y = points[near, 1]
+    left, right = y[y > 0.0], y[y < 0.0]
+    if len(left) == 0 or len(right) == 0:
+        return math.inf
+    return float(left.min() - right.max())
+
+
+class Passages:
+    """Per node, the lateral clearance of its own scan and the narrowest of the scans taken after it (until the
+    next node); the passage of each stretch of the path and the doorway evidence of a cut."""
+
+    def __init__(self, *, slab: float) -> None:
+        self.slab = slab
+        self.own: list[float] = []
+        self.after: list[float] = []
+
+    def add_scan(self, node: int, points: FloatArray, laser_x: float) -> None:
+        """One posed scan of ``node`` (the latest node when it was taken), points in the base frame; the first
+        scan of a node is its own."""
+        w = lateral_clearance(points, laser_x, slab=self.slab)
+        if node == len(self.own):
+            self.own.append(w)
+            self.after.append(math.inf)
+        elif w < self.after[node]:
+            self.after[node] = w
+
+    def passage(self, n: int) -> float:
+        """Narrowest clearance on the stretch from node ``n`` to node ``n + 1`` (the scans after ``n`` and
+        ``n + 1``'s own); ``inf`` outside the nodes seen so far."""
+        if n < 0 or n + 1 >= len(self.own):
+            return math.inf
+        return min(self.after[n], self.own[n + 1])
+
+    def cut_kind(self, members: Collection[int], older: Collection[int], *, door_width: float) -> Kind | None:
+        """Doorway evidence of the cut of ``members`` into ``older`` and the rest, from the stretches where the
+        path crosses between the sides (consecutive nodes on different sides).
+
+        ``"open"``: a crossing with no doorway (a passage narrower than ``door_width``) on it or on the stretch
+        either side of it (a cut a node off a door is not an open one); ``"door"``: every crossing is itself a
+        doorway and no doorway lies inside either side (the cut follows the region's doorways: a corridor cut
+        beside a briefly entered room, with the room on one side, keeps the room's second passage through its
+        door inside); None otherwise (no crossing, or no evidence either way)."""
+        side = set(older)
+        have = set(members)
+        crossed = inner = False
+        exact = True
+        for n in have:
+            m = n + 1
+            if m not in have:
+                continue
+            narrow = self.passage(n) < door_width
+            if (n in side) != (m in side):
+                crossed = True
+                if not narrow and min(self.passage(n - 1), self.passage(m)) >= door_width:
+                    return "open"
+                exact = exact and narrow
+            elif narrow:
+                inner = True
+        return "door" if crossed and exact and not inner else None
+
+    def crossing(self, members: Collection[int], older: Collection[int]) -> float | None:
+        """The widest passage over the stretches where the path crosses between ``older`` and the rest of
+        ``members`` (consecutive nodes on different sides); None without a crossing."""
+        side = set(older)
+        have = set(members)
+        widths = [self.passage(n) for n in have if n + 1 in have and (n in side) != (n + 1 in side)]
+        return max(widths) if widths else None

@@ -33,10 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
-import json
-from benchmarks.mapping.radish_common import RESULTS, load_log, require_data
+from benchmarks.mapping.radish_common import REGISTRATION_JSON, RESULTS, load_log, require_data
 from benchmarks.mapping.radish_segmentation import transforms
-from benchmarks.mapping.radish_common import REGISTRATION_JSON
 from benchmarks.mapping.segmentation_diagnostics import LineageLog, own_region
 from benchmarks.provenance import write_results
 from mapping.config import ParticleConfig, SemmapConfig, SimulationConfig

@@ -158,12 +158,13 @@ class BisectionConfig(_Section):
         0.25, gt=0.0, description="metres; half-depth of the slab across the laser whose points measure the clearance"
     )
     door_alpha: float | None = Field(
-        None, gt=0.0, description="eq. 6 alpha for a cut whose every crossing of the robot's path passed a doorway "
-        "(None = alpha, the paper's single alpha); docs/semantic-graph.md"
+        None, gt=0.0, description="eq. 6 alpha for a cut that follows the doorways the robot drove through (None = "
+        "alpha, the paper's single alpha); 10 with open_alpha 1000 and merge_door_refusal was fitted on 4 simulated "
+        "buildings (docs/semantic-graph.md, benchmarks/results/room_segmentation.md)"
     )
     open_alpha: float | None = Field(
-        None, gt=0.0, description="eq. 6 alpha for a cut with a crossing wider than door_width (None = alpha); "
-        "a cut without any crossing of the path keeps alpha"
+        None, gt=0.0, description="eq. 6 alpha for a cut whose path crossing has no doorway on or beside it "
+        "(None = alpha); a cut without a crossing, or with a doorway inside a side, keeps alpha"
     )
 
 

@@ -1,8 +1,8 @@
 """Two or more room_diagnostics runs of the same tours side by side: every seed, the mean and the worst building.
 
-    python -m benchmarks.mapping.room_compare NAME=A.json NAME=B.json ... --out benchmarks/results/NAME
+    python -m benchmarks.mapping.room_compare NAME=A.json[,A2.json] NAME=B.json ... --out benchmarks/results/NAME
 
-Each input is a ``benchmarks.mapping.room_diagnostics`` result; rows are matched by (tour, seed). Per tour and seed:
+Each input is one or more (comma-separated) ``benchmarks.mapping.room_diagnostics`` results; rows are matched by (tour, seed). Per tour and seed:
 segmentation Jaccard, S_c / ceiling and topological error of each run; then per run the mean over all rows, the
 per-building means and the worst building (lowest mean Jaccard over its seeds). Extra ``REF=radish_segmentation.json``
 inputs are read as ``benchmarks.mapping.radish_segmentation`` rows (real tours only).
@@ -55,7 +55,8 @@ def main() -> None:
     ap.add_argument("--title", default="Room segmentation: runs compared")
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args()
-    runs = {n: load(Path(p)) for n, p in (r.split("=", 1) for r in args.runs)}
+    runs = {n: {k: v for f in p.split(",") for k, v in load(Path(f)).items()}
+            for n, p in (r.split("=", 1) for r in args.runs)}
     names = list(runs)
     keys = sorted(set.intersection(*(set(r) for r in runs.values())))
     if not keys:

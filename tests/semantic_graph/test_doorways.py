@@ -1,0 +1,92 @@
+"""Doorways as evidence for region allocation (mapping/filter/doorways.py): a briefly entered room gets its region."""
+
+from __future__ import annotations
+
+from collections import Counter
+
+import numpy as np
+import pytest
+from two_room_world import RES, drive
+
+from mapping.config import BisectionConfig, ParticleConfig, SemmapConfig, TopologyConfig
+from mapping.filter.doorways import Passages, lateral_clearance
+from mapping.semantic_graph import SemanticGraphMapper
+
+DOOR = (6.5, 7.4)  # the side room's 0.9 m door in the corridor's upper wall (y = 2.5)
+# The doorway evidence as fitted (benchmarks/results/room_segmentation_fit.md); off by default.
+DOORWAYS = {"bisection": BisectionConfig(door_alpha=10.0, open_alpha=1000.0),
+            "topology": TopologyConfig(merge_door_refusal=True)}
+
+
+def corridor_with_side_room() -> np.ndarray:
+    """A 16 m x 2 m corridor (y 0.4..2.5) with a 5 m x 4 m room above it, entered through a 0.9 m door."""
+    occ = np.zeros((int(8.0 / RES), int(17.0 / RES)), dtype=bool)
+    h = occ.shape[0]
+
+    def wall(x0: float, y0: float, x1: float, y1: float) -> None:
+        r0, r1 = sorted((h - int(y1 / RES) - 1, h - int(y0 / RES) - 1))
+        c0, c1 = sorted((int(x0 / RES), int(x1 / RES)))
+        occ[r0 : r1 + 2, c0 : c1 + 2] = True
+
+    wall(0.4, 0.4, 16.6, 0.4)
+    wall(0.4, 0.4, 0.4, 2.5)
+    wall(16.6, 0.4, 16.6, 2.5)
+    wall(0.4, 2.5, DOOR[0], 2.5)
+    wall(DOOR[1], 2.5, 16.6, 2.5)
+    wall(4.5, 2.5, 4.5, 6.5)
+    wall(9.5, 2.5, 9.5, 6.5)
+    wall(4.5, 6.5, 9.5, 6.5)
+    wall(5.0, 5.6, 6.0, 5.7)  # clutter, so no two scans are alike
+    wall(8.6, 3.4, 8.7, 4.4)
+    wall(3.0, 0.4, 3.1, 0.7)
+    wall(12.0, 2.2, 12.8, 2.5)
+    return occ
+
+
+def _own_region(region_of: list[int], room: set[int]) -> bool:
+    """One region holds at least half the room's nodes, and the room is at least half of that region."""
+    for g, k in Counter(region_of[n] for n in room).most_common():
+        if k >= 0.5 * len(room) and k >= 0.5 * sum(1 for r in region_of if r == g):
+            return True
+    return False
+
+
+@pytest.mark.parametrize("depth", [3.5, 4.0])  # 1.0 m and 1.5 m into the room: 2 and 3 nodes
+def test_a_briefly_entered_room_gets_its_own_region(depth: float) -> None:
+    # Along the corridor, a step into the side room and straight back out, on along the corridor. Without doorway
+    # evidence (the defaults, the paper's single alpha) eq. 6 rejects the room's cut (a small side keeps a high Nc):
+    # the room had its own region in 0 of 3 seeds at 1.0 m and 1 of 3 at 1.5 m.
+    occ = corridor_with_side_room()
+    x = 0.5 * sum(DOOR)
+    events, t, truth = drive(occ, [(1.0, 1.5), (x, 1.5), (x, depth), (x, 1.5), (16.0, 1.5)])
+    for seed in (0, 1, 2):
+        mapper = SemanticGraphMapper(SemmapConfig(particles=ParticleConfig(count=5, seed=seed), **DOORWAYS))
+        mapper = mapper.run(events)
+        idx = np.searchsorted(t, np.array([n.t for n in mapper.nodes]) - 1e-3)
+        room = {int(i) for i in np.flatnonzero(truth[idx, 1] > 2.5)}
+        assert len(room) >= 2
+        region_of = list(mapper.ml_particle().topology.region_of)
+        assert _own_region(region_of, room), f"seed {seed}: room nodes {sorted(room)}, regions {region_of}"
+
+
+def test_lateral_clearance_is_the_free_width_across_the_heading() -> None:
+    # Points 0.45 m left and right at the laser (a door), farther points outside the slab ignored.
+    pts = np.array([[0.0, 0.45], [0.1, -0.45], [2.0, 0.2], [-1.0, -0.1]])
+    assert lateral_clearance(pts, 0.0, slab=0.25) == pytest.approx(0.9)
+    assert lateral_clearance(pts[:1], 0.0, slab=0.25) == float("inf")  # one side open
+
+
+def test_cut_kind_follows_the_doorways_of_the_path() -> None:
+    # Nodes 0-3 corridor, 4-5 a room (door on the stretches 3→4 and 5→6), 6-8 corridor again.
+    p = Passages(slab=0.25)
+    door, corridor = np.array([[0.0, 0.45], [0.0, -0.45]]), np.array([[0.0, 1.0], [0.0, -1.0]])
+    for n in range(9):
+        p.add_scan(n, corridor, 0.0)  # each node's own scan
+        p.add_scan(n, door if n in (3, 5) else corridor, 0.0)  # the scans after it
+    members = list(range(9))
+    assert p.cut_kind(members, [4, 5], door_width=1.3) == "door"  # the room: both its crossings are the door
+    assert p.cut_kind(members, [0, 1], door_width=1.3) == "open"  # the corridor cut in two, far from the door
+    # The corridor cut at the door with the room on one side keeps the room's other door passage inside: no evidence.
+    assert p.cut_kind(members, [0, 1, 2, 3], door_width=1.3) is None
+    assert p.crossing(members, [4, 5]) == pytest.approx(0.9)
+    assert p.crossing(list(range(4)), [0, 1]) == pytest.approx(2.0)

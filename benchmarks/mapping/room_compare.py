@@ -53,6 +53,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("runs", nargs="+", help="NAME=PATH")
     ap.add_argument("--title", default="Room segmentation: runs compared")
+    ap.add_argument("--note", default="", help="a paragraph under the title (what the runs are)")
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args()
     runs = {n: {k: v for f in p.split(",") for k, v in load(Path(f)).items()}
@@ -62,7 +63,7 @@ def main() -> None:
     if not keys:
         raise SystemExit("no (tour, seed) in common")
     head = " | ".join(f"{n}: Jaccard % / S_c÷ceil / topo err %" for n in names)
-    lines = [f"# {args.title}", "", f"| tour | seed | {head} |", "|---|---|" + "---|" * len(names)]
+    lines = [f"# {args.title}", "", *([args.note, ""] if args.note else []), f"| tour | seed | {head} |", "|---|---|" + "---|" * len(names)]
     for k in keys:
         cells = " | ".join(f"{100 * runs[n][k]['jaccard']:.1f} / {runs[n][k]['S_c_ratio']:.2f} / "
                            f"{100 * runs[n][k]['topological_error']:.1f}" for n in names)

@@ -2,7 +2,8 @@
 "use strict";
 
 const $ = (id) => document.getElementById(id);
-const state = { session: null, job: null, events: null, poll: null };
+// applied: the session's applied-events count (keys the provenance cache); liveRegions: the ML particle's regions.
+const state = { session: null, job: null, events: null, poll: null, applied: null, liveRegions: [], drawn: "" };
 
 async function api(path, options = {}) {
   const res = await fetch(path, { credentials: "same-origin", ...options });
@@ -101,6 +102,11 @@ async function pickSession(id) {
   // The address names the session, so a reload opens it (and re-lists its chat) again.
   history.replaceState(null, "", `${location.pathname}?session=${encodeURIComponent(id)}`);
   $("chat-log").innerHTML = "";
+  Object.assign(state, { applied: null, liveRegions: [], drawn: "" });
+  resetProvenance();
+  resetHypotheses();
+  resetCorrections();
+  loadCorrections(id);
   setDownloads(id);
   loadChat(id).catch((e) => setStatus(`chat history: ${e.message}`));
   try {
@@ -122,13 +128,21 @@ async function refresh() {
     $("downloads").classList.toggle("disabled", s.nodes === 0);
     if (s.nodes > 0) {
       const [regions, here] = await Promise.all([api(`/api/sessions/${id}/regions`), api(`/api/sessions/${id}/region`)]);
-      drawRegions(regions, here);
-      $("grid").src = `/api/sessions/${id}/grid.png?r=${s.applied}`;
+      if (state.session !== id) return;
+      state.applied = s.applied;
+      state.liveRegions = regions;
+      if (chosenHypothesis() === null) drawRegions(regions, here);  // else the chosen map's regions stay
+      if (!$("grid").src.endsWith(`r=${s.applied}`)) $("grid").src = `/api/sessions/${id}/grid.png?r=${s.applied}`;
+      loadHypotheses(id, s.applied);
     }
   } catch (e) { $("session-info").textContent = e.message; }
 }
 
+// Redrawn only when what it shows changed, so a hovered or clicked item is not replaced under the pointer.
 function drawRegions(regions, here) {
+  const drawn = JSON.stringify([regions, here && here.region]);
+  if (drawn === state.drawn) return;
+  state.drawn = drawn;
   $("current-region").textContent = here
     ? `You are in region ${here.region}: label “${pretty(here.top_label)}”, category “${pretty(here.top_category)}”` : "";
   const ul = $("regions");
@@ -136,10 +150,16 @@ function drawRegions(regions, here) {
   for (const r of regions) {
     const li = document.createElement("li");
     li.dataset.region = r.region;
+    li.tabIndex = 0;
+    li.title = "hover: where this region's label and category come from; click: keep it shown and correct it";
+    li.addEventListener("mouseenter", () => showProvenance(r.region));
+    li.addEventListener("mouseleave", () => leaveRegion(r.region));
+    li.addEventListener("click", () => showProvenance(r.region, { pin: true }));
+    li.addEventListener("keydown", (ev) => { if (ev.key === "Enter") showProvenance(r.region, { pin: true }); });
     if (here && here.region === r.region) li.className = "here";
+    if (prov.pinned === r.region) li.classList.add("pinned");
     const title = document.createElement("div");
     title.textContent = `R${r.region} · label: ${pretty(r.top_label)} · ${r.nodes} nodes`;
-    title.title = "label: what the place is called; the bars: the category, what kind of place it is";
     li.appendChild(title);
     const cats = Object.entries(r.category).sort((a, b) => b[1] - a[1]).slice(0, 4);
     for (const [name, p] of cats) {
@@ -366,4 +386,5 @@ function setDownloads(id) {
   }
 }
 
-start().catch((e) => setStatus(e.message));
+// Started once every script (provenance.js, hypotheses.js, corrections.js, jobs.js) has run.
+document.addEventListener("DOMContentLoaded", () => start().catch((e) => setStatus(e.message)));

@@ -106,7 +106,7 @@ function resetHypotheses() {
   $("hypotheses").innerHTML = "";
   $("hypotheses-total").textContent = "";
   $("regions-source").textContent = "";
-  $("hyp-map").hidden = true;
+  $("hyp-map").toggleAttribute("hidden", true);
 }
 
 // A semantic-map document's regions as the regions panel draws them (GET .../regions' shape).
@@ -120,7 +120,7 @@ function mapRegions(doc) {
 
 function showChosen() {
   const h = chosenHypothesis();
-  if (h === null) { $("regions-source").textContent = ""; $("hyp-map").hidden = true; refresh(); return; }
+  if (h === null) { $("regions-source").textContent = ""; $("hyp-map").toggleAttribute("hidden", true); refresh(); return; }
   const n = hyp.answer.hypotheses.indexOf(h) + 1;
   const regions = mapRegions(h.map);
   const last = h.map.nodes[h.map.nodes.length - 1];
@@ -145,7 +145,7 @@ function drawTrajectory(doc, n) {
   svg.innerHTML = "";
   const xs = doc.nodes.map((v) => v.pose[0]);
   const ys = doc.nodes.map((v) => v.pose[1]);
-  if (!xs.length) { svg.hidden = true; return; }
+  if (!xs.length) { svg.toggleAttribute("hidden", true); return; }
   const pad = 1;
   const [x0, x1, y0, y1] = [Math.min(...xs) - pad, Math.max(...xs) + pad, Math.min(...ys) - pad, Math.max(...ys) + pad];
   svg.setAttribute("viewBox", `${x0} ${-y1} ${x1 - x0} ${y1 - y0}`);  // y up: drawn at -y
@@ -172,5 +172,5 @@ function drawTrajectory(doc, n) {
   }
   add("text", { x: x0 + size / 50, y: -y1 + size / 20, "font-size": size / 30, fill: "#333" },
     `map #${n}: trajectory, nodes by region`);
-  svg.hidden = false;
+  svg.toggleAttribute("hidden", false);  // an SVG element has no .hidden property
 }

@@ -5,7 +5,7 @@ running ``semmap demo``.
 
 Starts ``semmap demo --speed 0`` on 127.0.0.1:PORT with a throwaway data folder, waits until the demo session is
 mapped, narrates "this is the kitchen" (and something it does not understand) from the page, and writes
-``tour-page.png`` (the page) and ``viewer.png`` (the embedded viewer).
+``viewer.png`` (the embedded viewer) and ``tour-page.png`` (the page, one region's provenance card pinned).
 """
 
 from __future__ import annotations
@@ -85,8 +85,13 @@ def shoot(out: Path, lines: list[str]) -> None:
             for i in range(notice.count()):
                 notice.nth(i).click()
             page.wait_for_timeout(8000)  # let the viewer draw the scene
-            page.screenshot(path=str(out / "tour-page.png"))
             page.locator("#viewer").screenshot(path=str(out / "viewer.png"))
+            # The page with the alternative maps listed and the first region's provenance card pinned.
+            expect(page.locator("#hypotheses li[data-probability]").first).to_be_visible()
+            page.locator("#regions li").first.click()
+            expect(page.locator("#provenance-body .factors").first).to_be_visible()
+            page.wait_for_timeout(1000)
+            page.screenshot(path=str(out / "tour-page.png"))
         finally:
             browser.close()
 

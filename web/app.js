@@ -133,7 +133,7 @@ async function refresh() {
       state.liveRegions = regions;
       if (chosenHypothesis() === null) drawRegions(regions, here);  // else the chosen map's regions stay
       if (!$("grid").src.endsWith(`r=${s.applied}`)) $("grid").src = `/api/sessions/${id}/grid.png?r=${s.applied}`;
-      loadHypotheses(id, s.applied);
+      loadHypotheses(id, s.applied, s.state === "mapping");
     }
   } catch (e) { $("session-info").textContent = e.message; }
 }

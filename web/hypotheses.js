@@ -5,7 +5,10 @@
 "use strict";
 
 const HYPOTHESES_K = 5;
-const hyp = { answer: null, applied: null, loading: false, chosen: null };  // chosen: a hypothesis's key, or null
+// While a replay maps, hypotheses are asked at most every BUSY_MS: each answer is k full maps, computed in the
+// mapper's process between bursts.
+const BUSY_MS = 10_000;
+const hyp = { answer: null, applied: null, loading: false, chosen: null, at: 0 };  // chosen: a hypothesis's key, or null
 
 const hypKey = (h) => h.particles.join(",");
 const chosenHypothesis = () =>
@@ -84,9 +87,11 @@ function drawHypotheses() {
 }
 
 // Fetched once per applied-events count (a replay moves it; one request at a time).
-async function loadHypotheses(session, applied) {
+async function loadHypotheses(session, applied, mapping) {
   if (hyp.loading || (hyp.applied === applied && hyp.answer)) return;
+  if (mapping && hyp.answer && Date.now() - hyp.at < BUSY_MS) return;
   hyp.loading = true;
+  hyp.at = Date.now();
   try {
     const a = await api(`/api/sessions/${session}/hypotheses?k=${HYPOTHESES_K}`);
     if (state.session !== session) return;
@@ -102,7 +107,7 @@ async function loadHypotheses(session, applied) {
 }
 
 function resetHypotheses() {
-  Object.assign(hyp, { answer: null, applied: null, chosen: null });
+  Object.assign(hyp, { answer: null, applied: null, chosen: null, at: 0 });
   $("hypotheses").innerHTML = "";
   $("hypotheses-total").textContent = "";
   $("regions-source").textContent = "";

@@ -23,6 +23,9 @@ def test_chat_answers_where_and_which_region(server) -> None:
         browser = pw.chromium.launch(executable_path=str(CHROMIUM), args=ARGS, headless=True)
         try:
             page = browser.new_page(viewport={"width": 1280, "height": 800})
+            # A click waits for the page to be stable; the embedded viewer's software-WebGL frames share its main
+            # thread and can hold it for tens of seconds on a loaded machine (the 30 s default then fails).
+            page.set_default_timeout(120_000)
             page.goto(f"{server.base}/#token={TOKEN}")
             expect(page).not_to_have_url(re.compile("token"))
             page.fill("#particles", "3")

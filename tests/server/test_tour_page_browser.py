@@ -26,6 +26,9 @@ def test_tour_page_create_run_narrate(server, tmp_path) -> None:
         browser = pw.chromium.launch(executable_path=str(CHROMIUM), args=ARGS, headless=True)
         try:
             page = browser.new_page(viewport={"width": 1280, "height": 800})
+            # A click waits for the page to be stable; the embedded viewer's software-WebGL frames share its main
+            # thread and can hold it for tens of seconds on a loaded machine (the 30 s default then fails).
+            page.set_default_timeout(120_000)
             console: list[str] = []
             page.on("console", lambda m: console.append(m.text) if m.type == "error" else None)
             # The token rides in the fragment (never sent to the server); the page logs in and drops it.

@@ -365,6 +365,21 @@ class TopologyConfig(_Section):
     baseline_region_nodes: int = Field(
         5, ge=1, description="old framework: nodes per sequential region (paper: unstated; 5 m at 1 m spacing)"
     )
+    robust_backend: Literal["none", "gnc"] = Field(
+        "none", description="after a round added closures, solve the particle's whole pose graph with graduated "
+        "non-convexity (gtsam GncOptimizer, truncated least squares, odometry known inliers) when a closure's "
+        "squared error exceeds robust_chi2; closures it rejects leave the pose graph and their region edge "
+        "(mapping/filter/robust_backend.py; none = iSAM2 with the Huber kernel only)"
+    )
+    robust_chi2: float = Field(
+        16.3, gt=0.0, description="robust back end: the truncated-least-squares inlier bound on a closure's squared "
+        "Mahalanobis error (chi-square, 3 dof: 16.3 is the 99.9 % quantile)"
+    )
+    closure_likelihood_scale: float = Field(
+        1.0, ge=0.0, description="robust back end: each closure of a round adds scale x -(min(chi2, robust_chi2) - 3)/2 "
+        "to the particle's log-weight (its residual under the re-solved graph; a rejected one the bound), so a "
+        "particle that accepted an inconsistent closure loses weight (0 = the laser likelihood only, the paper)"
+    )
 
 
 class WeightConfig(_Section):

@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mapping.config import SemmapConfig, TopologyConfig
+from mapping.filter import robust_backend
 from mapping.filter.closure_verification import Closure, ClosureVerifier, OdometryChain
 from mapping.filter.edges import EdgeRound
 from mapping.filter.metric import update_after_closures
@@ -143,6 +144,8 @@ class ClosureCheck:
                 accepted = consistent(p, accepted, cfg.closure_chi2)
             if cfg.closure_pcm_chi2 is not None:
                 accepted = self._verify_closures(p, accepted, cfg.closure_pcm_chi2)
+            if cfg.robust_backend != "none":  # a robust solve over all closures (mapping/filter/robust_backend.py)
+                accepted = robust_backend.revise(p, accepted, self.config)
         for a in accepted:
             topo.accept_edge(ri, a.region)
             p.edges_accepted += 1

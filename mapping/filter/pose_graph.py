@@ -332,6 +332,30 @@ class PoseGraph:
         del self._slots[position]
         self._stale()
 
+    def gnc_weights(self, inlier_chi2: float) -> dict[int, float]:
+        """Graduated non-convexity over the whole graph (Yang et al. 2020, gtsam's ``GncOptimizer`` on
+        Gauss-Newton, truncated least squares): every prior and odometry record is a known inlier, each
+        constraint a candidate outlier whose squared Mahalanobis error (without its Huber kernel) is bounded by
+        ``inlier_chi2``. Starts from iSAM2's estimate. Returns ``{position in factors: weight}`` for the
+        constraints: about 1 for an inlier, about 0 for one the solve rejects. The graph is not changed."""
+        graph = gtsam.NonlinearFactorGraph()
+        inliers: list[int] = []
+        for i, rec in enumerate(self.factors):
+            graph.add(gtsam_factor(FactorRecord(rec.kind, rec.keys, rec.measurement, rec.information, None)))
+            if rec.kind != "constraint":
+                inliers.append(i)
+        values = gtsam.Values()
+        for k, pose in zip(self.keys, self._estimate_rows()):
+            values.insert(k, _pose2(pose))
+        params = gtsam.GncGaussNewtonParams()
+        params.setLossType(gtsam.GncLossType.TLS)
+        params.setKnownInliers(inliers)
+        gnc = gtsam.GncGaussNewtonOptimizer(graph, values, params)
+        gnc.setInlierCostThresholds(0.5 * inlier_chi2)  # gtsam bounds the factor error, ½ χ²
+        gnc.optimize()
+        weights = np.asarray(gnc.getWeights(), dtype=float)
+        return {i: float(weights[i]) for i, rec in enumerate(self.factors) if rec.kind == "constraint"}
+
     def error(self) -> float:
         """Total weighted squared error ``½ Σ ‖e‖²_Σ`` of all factors at the current estimate."""
         self._flush()

@@ -1,0 +1,82 @@
+"""Beyond the paper (issue 18, items 3-4): a robust back end over a particle's loop closures, and the closures'
+likelihood in the particle weight.
+
+After a proposal round added region-edge constraints and iSAM2 re-solved (step 2), the particle's closures are
+checked against its whole pose graph (``topology.robust_backend = "gnc"``):
+
+* **Robust solve.** When some closure's squared Mahalanobis error (without the Huber kernel) exceeds
+  ``robust_chi2`` at iSAM2's estimate, the whole graph is solved by graduated non-convexity
+  (:meth:`~mapping.filter.pose_graph.PoseGraph.gnc_weights`: truncated least squares, odometry and the prior known
+  inliers). A closure with GNC weight below ½ is rejected: it leaves the pose graph, and an *old* one also takes
+  its region edge out of the topology unless a kept closure joins the same two regions (removed, not only
+  down-weighted: the particle's G no longer holds it). When no closure exceeds the bound the truncated least
+  squares optimum is the one iSAM2 holds (every closure inside its bound), so the solve is skipped. iSAM2 stays the
+  per-particle solver: the rejected factors are removed from it and it relinearises.
+* **Closure likelihood in the weight.** Each closure of the round adds
+  ``closure_likelihood_scale · −(min(χ², robust_chi2) − 3) / 2`` to the particle's log-weight, χ² its squared error
+  under the re-solved graph, 3 its expectation for a correct closure; a rejected closure (old or new) scores the
+  bound. A particle that took an inconsistent closure loses up to ``(robust_chi2 − 3) / 2`` (6.6 at 16.3) for it;
+  one whose closures fit scores about 0, as a particle that proposed none.
+
+Deviations (docs/semantic-graph.md, "Robust back end"): the paper weights by the laser likelihood only (as Walter
+et al.) and trusts a clean metric back end. The closure term is the truncated-least-squares cost of the
+measurement, shifted by its expectation so that closing a loop is neither rewarded nor punished by itself; it is
+not tempered (one closure is one 3-dof measurement, not 60 correlated beams). A merge an old rejected closure
+caused is not undone.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import TypeVar
+
+from mapping.config import SemmapConfig
+from mapping.filter.metric import update_after_closures
+from mapping.filter.particle import Particle
+
+T = TypeVar("T")
+CLOSURE_DOF = 3  # a Pose2 constraint: the expected χ² of a correct closure
+
+
+def closure_log_likelihood(chi2: float, bound: float) -> float:
+    """The weight term of one closure: −(min(χ², bound) − 3) / 2 (unscaled)."""
+    return -0.5 * (min(chi2, bound) - CLOSURE_DOF)
+
+
+def revise(p: Particle, accepted: Sequence[T], config: SemmapConfig) -> list[T]:
+    """Robust check of ``p``'s closures after a round whose kept closures ``accepted`` are the pose graph's last
+    constraints, in order (module docstring). Returns the part of ``accepted`` the robust solve keeps."""
+    cfg = config.topology
+    graph = p.poses
+    bound = cfg.robust_chi2
+    positions = [i for i, r in enumerate(graph.factors) if r.kind == "constraint"]
+    if not positions or not accepted:
+        return list(accepted)
+    first_new = positions[len(positions) - len(accepted)]
+    rejected: list[int] = []
+    if max(graph.chi2(i) for i in positions) > bound:
+        weights = graph.gnc_weights(bound)
+        rejected = sorted(i for i, w in weights.items() if w < 0.5)
+    if rejected:
+        region = p.topology.region_of
+        records = graph.factors
+        kept_pairs = {frozenset((region[records[i].keys[0]], region[records[i].keys[1]]))
+                      for i in positions if i not in rejected}  # fmt: skip
+        for i in reversed(rejected):
+            ra, rb = (region[k] for k in records[i].keys)
+            if i < first_new and frozenset((ra, rb)) not in kept_pairs:
+                p.topology.accepted.discard((min(ra, rb), max(ra, rb)))
+            graph.remove(i)
+        update_after_closures(p)
+        p.closures_refuted += len(rejected)
+    gone = {i - first_new for i in rejected if i >= first_new}
+    kept = [a for k, a in enumerate(accepted) if k not in gone]
+    if cfg.closure_likelihood_scale > 0.0:
+        now = [i for i, r in enumerate(graph.factors) if r.kind == "constraint"]
+        new_kept = now[len(now) - len(kept):] if kept else []
+        ll = sum(closure_log_likelihood(graph.chi2(i), bound) for i in new_kept)
+        ll += len(rejected) * closure_log_likelihood(bound, bound)
+        ll *= cfg.closure_likelihood_scale
+        p.log_weight += ll
+        p.cumulative += ll
+    return kept

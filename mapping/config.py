@@ -380,6 +380,15 @@ class TopologyConfig(_Section):
         "to the particle's log-weight (its residual under the re-solved graph; a rejected one the bound), so a "
         "particle that accepted an inconsistent closure loses weight (0 = the laser likelihood only, the paper)"
     )
+    search_grow_xy_max: float | None = Field(
+        None, gt=0.0, description="covariance-grown loop search (Karto/Cartographer style): region-edge candidates "
+        "lie within edge_radius plus 3 sigma of R_i's node's marginal position (the uncertainty accumulated since "
+        "the last closure), and a match window is 3 sigma of the relative pose clipped at this (metres) and at "
+        "search_grow_theta_max_deg instead of search_xy_max / search_theta_max_deg (None = the fixed window)"
+    )
+    search_grow_theta_max_deg: float = Field(
+        90.0, gt=0.0, description="degrees; the largest rotation window of the covariance-grown search"
+    )
 
 
 class WeightConfig(_Section):

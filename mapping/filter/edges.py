@@ -100,13 +100,28 @@ def proposes_from_current(p: Particle, region: int, config: TopologyConfig) -> b
 
 
 def search_window(rel_cov: FloatArray, config: TopologyConfig) -> tuple[float, float]:
-    """Correlative window (m, deg) for matching two mean nodes: 3 sigma of their relative pose, clipped."""
+    """Correlative window (m, deg) for matching two mean nodes: 3 sigma of their relative pose, clipped (with
+    ``search_grow_xy_max`` at the grown bounds)."""
     s_xy = 3.0 * float(np.sqrt(max(np.linalg.eigvalsh(rel_cov[:2, :2])[-1], 0.0)))
     s_th = 3.0 * float(np.degrees(np.sqrt(max(rel_cov[2, 2], 0.0))))
+    grown = config.search_grow_xy_max is not None
+    xy_max = max(config.search_grow_xy_max, config.search_xy_max) if grown else config.search_xy_max
+    th_max = max(config.search_grow_theta_max_deg, config.search_theta_max_deg) if grown else config.search_theta_max_deg
     return (
-        float(np.clip(s_xy, config.search_xy_min, config.search_xy_max)),
-        float(np.clip(s_th, config.search_theta_min_deg, config.search_theta_max_deg)),
+        float(np.clip(s_xy, config.search_xy_min, xy_max)),
+        float(np.clip(s_th, config.search_theta_min_deg, th_max)),
     )
+
+
+def candidate_radius(p: Particle, mi: int, config: TopologyConfig) -> float:
+    """How far (estimated distance) a region-edge candidate may lie from R_i: ``edge_radius``, plus with
+    ``search_grow_xy_max`` 3 sigma of the marginal position of R_i's mean node ``mi``: the uncertainty the pose graph
+    accumulated since the last closure (a closure shrinks it again), as Karto's and Cartographer's loop searches
+    widen with it."""
+    if config.search_grow_xy_max is None:
+        return config.edge_radius
+    cov = p.poses.marginal_covariance(mi, frame="world")[:2, :2]
+    return config.edge_radius + 3.0 * float(np.sqrt(max(np.linalg.eigvalsh(cov)[-1], 0.0)))
 
 
 def summed_cov(p: Particle, a: int, b: int) -> FloatArray:
@@ -163,11 +178,12 @@ class EdgeProposals:
         probs: dict[int, float] = {}
         windows: dict[int, tuple[float, float]] = {}
         ends: dict[int, tuple[int, int]] = {}
+        radius = candidate_radius(p, mi, cfg)
         for rj in topo.regions():
             if rj in (ri, rc) or rj in existing:
                 continue
             ni, nj = edge_ends(p, ri, rj, mi, cfg)
-            if np.hypot(*(p.est[ni, :2] - p.est[nj, :2])) <= cfg.edge_radius:
+            if np.hypot(*(p.est[ni, :2] - p.est[nj, :2])) <= radius:
                 ends[rj] = (ni, nj)
         covs = p.poses.relative_covariances(list(ends.values()))  # one joint marginal for all candidates
         for (rj, (ni, nj)), rel_cov in zip(ends.items(), covs):

@@ -104,9 +104,10 @@ def search_window(rel_cov: FloatArray, config: TopologyConfig) -> tuple[float, f
     ``search_grow_xy_max`` at the grown bounds)."""
     s_xy = 3.0 * float(np.sqrt(max(np.linalg.eigvalsh(rel_cov[:2, :2])[-1], 0.0)))
     s_th = 3.0 * float(np.degrees(np.sqrt(max(rel_cov[2, 2], 0.0))))
-    grown = config.search_grow_xy_max is not None
-    xy_max = max(config.search_grow_xy_max, config.search_xy_max) if grown else config.search_xy_max
-    th_max = max(config.search_grow_theta_max_deg, config.search_theta_max_deg) if grown else config.search_theta_max_deg
+    xy_max, th_max = config.search_xy_max, config.search_theta_max_deg
+    if config.search_grow_xy_max is not None:  # the covariance-grown search (candidate_radius)
+        xy_max = max(config.search_grow_xy_max, xy_max)
+        th_max = max(config.search_grow_theta_max_deg, th_max)
     return (
         float(np.clip(s_xy, config.search_xy_min, xy_max)),
         float(np.clip(s_th, config.search_theta_min_deg, th_max)),

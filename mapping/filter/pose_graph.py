@@ -337,7 +337,8 @@ class PoseGraph:
         Gauss-Newton, truncated least squares): every prior and odometry record is a known inlier, each
         constraint a candidate outlier whose squared Mahalanobis error (without its Huber kernel) is bounded by
         ``inlier_chi2``. Starts from iSAM2's estimate. Returns ``{position in factors: weight}`` for the
-        constraints: about 1 for an inlier, about 0 for one the solve rejects. The graph is not changed."""
+        constraints: about 1 for an inlier, about 0 for one the solve rejects (all 1 when the linear system is
+        indeterminate). The graph is not changed."""
         graph = gtsam.NonlinearFactorGraph()
         inliers: list[int] = []
         for i, rec in enumerate(self.factors):
@@ -352,7 +353,10 @@ class PoseGraph:
         params.setKnownInliers(inliers)
         gnc = gtsam.GncGaussNewtonOptimizer(graph, values, params)
         gnc.setInlierCostThresholds(0.5 * inlier_chi2)  # gtsam bounds the factor error, ½ χ²
-        gnc.optimize()
+        try:
+            gnc.optimize()
+        except RuntimeError:  # an indeterminate linear system (degenerate scans): nothing is decided
+            return {i: 1.0 for i, rec in enumerate(self.factors) if rec.kind == "constraint"}
         weights = np.asarray(gnc.getWeights(), dtype=float)
         return {i: float(weights[i]) for i, rec in enumerate(self.factors) if rec.kind == "constraint"}
 

@@ -376,6 +376,30 @@ class TopologyConfig(_Section):
         False, description="refuse to merge two regions whose consecutive nodes meet only through doorways "
         "(bisection.door_width); docs/semantic-graph.md"
     )
+    robust_backend: Literal["none", "gnc"] = Field(
+        "none", description="after a round added closures, solve the particle's whole pose graph with graduated "
+        "non-convexity (gtsam GncOptimizer, truncated least squares, odometry known inliers) when a closure's "
+        "squared error exceeds robust_chi2; closures it rejects leave the pose graph and their region edge "
+        "(mapping/filter/robust_backend.py; none = iSAM2 with the Huber kernel only)"
+    )
+    robust_chi2: float = Field(
+        16.3, gt=0.0, description="robust back end: the truncated-least-squares inlier bound on a closure's squared "
+        "Mahalanobis error (chi-square, 3 dof: 16.3 is the 99.9 % quantile)"
+    )
+    closure_likelihood_scale: float = Field(
+        1.0, ge=0.0, description="robust back end: each closure of a round adds scale x -(min(chi2, robust_chi2) - 3)/2 "
+        "to the particle's log-weight (its residual under the re-solved graph; a rejected one the bound), so a "
+        "particle that accepted an inconsistent closure loses weight (0 = the laser likelihood only, the paper)"
+    )
+    search_grow_xy_max: float | None = Field(
+        None, gt=0.0, description="covariance-grown loop search (Karto/Cartographer style): region-edge candidates "
+        "lie within edge_radius plus 3 sigma of R_i's node's marginal position (the uncertainty accumulated since "
+        "the last closure), and a match window is 3 sigma of the relative pose clipped at this (metres) and at "
+        "search_grow_theta_max_deg instead of search_xy_max / search_theta_max_deg (None = the fixed window)"
+    )
+    search_grow_theta_max_deg: float = Field(
+        90.0, gt=0.0, description="degrees; the largest rotation window of the covariance-grown search"
+    )
 
 
 class WeightConfig(_Section):

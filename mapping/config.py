@@ -365,6 +365,21 @@ class TopologyConfig(_Section):
     baseline_region_nodes: int = Field(
         5, ge=1, description="old framework: nodes per sequential region (paper: unstated; 5 m at 1 m spacing)"
     )
+    closure_submap_fitness: float | None = Field(
+        None, gt=0.0, le=1.0, description="a converged region match becomes a constraint only when the current node's "
+        "local submap (closure_submap_nodes either side along the odometry chain) has this share of inliers on the "
+        "reference node's, a chain of closure_chain_nodes consecutive scans agrees and no second peak reaches "
+        "closure_ambiguity_ratio of the best (mapping/filter/closure_submaps.py; None = off, the paper)"
+    )
+    closure_submap_nodes: int = Field(5, ge=1, description="nodes either side of a node in its verification submap")
+    closure_chain_nodes: int = Field(3, ge=1, description="consecutive agreeing scans a verified closure needs")
+    closure_ambiguity_radius: float = Field(
+        0.5, gt=0.0, description="metres; correlative peaks farther apart than this are different places"
+    )
+    closure_ambiguity_ratio: float = Field(
+        0.9, gt=0.0, le=1.0, description="a second peak (or a second place in the same round) scoring this share of "
+        "the best makes the closure ambiguous: not accepted"
+    )
 
 
 class WeightConfig(_Section):

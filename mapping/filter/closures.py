@@ -5,6 +5,8 @@ the paper and opt-in, the consistency checks that take a wrong closure back out.
 * The scan match: R_i's cloud against R_j's (:meth:`~mapping.filter.region_matching.RegionMatcher.match_regions_many`,
   one batch per round, the verdict of :func:`mapping.filter.match_workers.judge`); a converged match becomes a
   between-factor with :func:`edge_information`.
+* ``topology.closure_submap_fitness``: a converged match must also pass the submap tests (score, chain of agreeing
+  scans, ambiguity; :mod:`mapping.filter.closure_submaps`) before it becomes a constraint.
 * ``topology.closure_chi2``: the just-added closures the re-solved graph disagrees with leave it (:func:`consistent`).
 * ``topology.closure_pcm_chi2``: pairwise consistency over all of the particle's closures
   (:mod:`mapping.filter.closure_verification`).
@@ -19,12 +21,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mapping.config import SemmapConfig, TopologyConfig
+from mapping.filter.closure_submaps import SubmapVerdict, SubmapVerifier, ambiguous_pairs
 from mapping.filter.closure_verification import Closure, ClosureVerifier, OdometryChain
 from mapping.filter.edges import EdgeRound
 from mapping.filter.metric import update_after_closures
 from mapping.filter.particle import Particle
 from mapping.filter.region_matching import MatchRequest, RegionMatch
 from mapping.filter.shared_evidence import SharedEvidence
+from mapping.geometry import compose
 from mapping.trace import EdgesAccepted, MatchChecked, Trace
 
 FloatArray = NDArray[np.float64]
@@ -107,6 +111,7 @@ class ClosureCheck:
         self.evidence = evidence
         self.trace = trace
         self._verifier: ClosureVerifier | None = None
+        self._submaps: SubmapVerifier | None = None
 
     def verify(self, p: Particle, rnd: EdgeRound, particles: Sequence[Particle]) -> list[AcceptedEdge]:
         """Scan-match each sampled edge of ``rnd``; a converged one becomes a pose-graph constraint (``p`` first
@@ -123,19 +128,23 @@ class ClosureCheck:
             )
             for rj in rnd.sampled
         ])
-        accepted: list[AcceptedEdge] = []
+        converged: list[AcceptedEdge] = []
         for rj, match in zip(rnd.sampled, matches):
             p.edges_tried += 1
             ni, nj = rnd.ends[rj]
             if self.trace:
                 emit_match(self.trace, p, ri, rj, "edge", match)
-            if not match.result.converged:
-                continue
+            if match.result.converged:
+                converged.append(AcceptedEdge(rj, match, ni, nj))
+        verified = [a.region for a in converged]
+        if cfg.closure_submap_fitness is not None:
+            converged = self._submap_verified(p, converged, rnd)
+        accepted: list[AcceptedEdge] = []
+        for a in converged:
             own_poses(p, particles)
-            info = edge_information(match, cfg)
-            p.poses.add_constraint(match.ref_node, match.cur_node, match.result.pose, information=info)
-            accepted.append(AcceptedEdge(rj, match, ni, nj))
-        verified = [a.region for a in accepted]
+            info = edge_information(a.match, cfg)
+            p.poses.add_constraint(a.match.ref_node, a.match.cur_node, a.match.result.pose, information=info)
+            accepted.append(a)
         if accepted:
             # 2. Metric update after loop closures: a few extra iSAM2 relinearisations.
             update_after_closures(p)
@@ -151,6 +160,22 @@ class ClosureCheck:
             self.trace.emit(EdgesAccepted(particle=p.id, region=ri, accepted=kept,
                                           inconsistent=tuple(rj for rj in verified if rj not in kept)))
         return accepted
+
+    def _submap_verified(self, p: Particle, converged: list[AcceptedEdge], rnd: EdgeRound) -> list[AcceptedEdge]:
+        """Beyond the paper: the converged matches that pass the submap tests (score, chain, ambiguity;
+        :mod:`mapping.filter.closure_submaps`) and do not place R_i at two different places nearly equally well."""
+        cfg = self.config.topology
+        if self._submaps is None:
+            self._submaps = SubmapVerifier(self.config, self.evidence.store)
+        passed: list[tuple[AcceptedEdge, SubmapVerdict]] = []
+        for a in converged:
+            verdict = self._submaps.verify(a.match.ref_node, a.match.cur_node, a.match.result.pose, rnd.windows[a.region][0])
+            if verdict.accepted:
+                passed.append((a, verdict))
+        world = [compose(p.est[a.match.ref_node], a.match.result.pose) for a, _ in passed]
+        twins = ambiguous_pairs(world, [v.score for _, v in passed], radius=cfg.closure_ambiguity_radius,
+                                ratio=cfg.closure_ambiguity_ratio)
+        return [a for k, (a, _) in enumerate(passed) if k not in twins]
 
     def _verify_closures(self, p: Particle, accepted: list[AcceptedEdge], threshold: float) -> list[AcceptedEdge]:
         """Beyond the paper: pairwise consistency maximisation (:mod:`mapping.filter.closure_verification`) over all

@@ -1,0 +1,210 @@
+"""Verification of a loop closure against local submaps, which refuses look-alikes (issue 18 item 2).
+
+A region match (:mod:`mapping.filter.region_matching`) registers one region's cloud onto another's; two identical
+offices or two cells of a corridor register just as well as the true place. Before such a match becomes a
+pose-graph constraint (``topology.closure_submap_fitness`` set) it must pass three tests, each against a *local
+submap*: the scans of the ``closure_submap_nodes`` nodes either side of a node along the tour, posed by the
+mapper's registered odometry chain (precise over a few metres, and the same for every particle, so one verdict
+serves all of them):
+
+* **score**: the current node's submap at the match pose has at least ``closure_submap_fitness`` of its points
+  within the inlier distance of the reference node's submap. The submap reaches past the region (the corridor
+  outside an office door, the approach to it), which is where look-alikes differ.
+* **chain**: at least ``closure_chain_nodes`` consecutive nodes around the current node, each scan on its own at
+  the pose the closure implies for it, reach that score too (slam_toolbox's ``loop_match_minimum_chain_size``):
+  one scan can fit a wrong place, a stretch of the walk rarely does.
+* **ambiguity**: the correlative score of the current submap over the search window around the match pose
+  (Olson's likelihood field), best within ``closure_ambiguity_radius`` of the match against best beyond it; when
+  the second peak reaches ``closure_ambiguity_ratio`` of the first (another cell of a corridor, a repeated
+  structure) the match is not accepted. Karto judges the same thing by the covariance of its correlative
+  response; a ratio of peaks is the direct form of Lowe's test. Across places the same ratio applies between the
+  converged matches of one proposal round (:func:`ambiguous_pairs`): a region that matches two different places
+  nearly equally well closes to neither.
+
+Deviations from the ICRA 2014 paper (docs/semantic-graph.md, "Closure verification against submaps"): the paper
+accepts any converged region match. That is what joins identical rooms, and once joined nothing takes them
+apart; these tests refuse the closure before it enters the graph.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy import ndimage
+from scipy.spatial import cKDTree
+
+from mapping.config import SemmapConfig
+from mapping.filter.lru import Lru
+from mapping.filter.node_store import NodeStore
+from mapping.filter.region_matching import voxel_downsample
+from mapping.geometry import compose, inverse, transform_points
+
+FloatArray = NDArray[np.float64]
+
+_FIELD_RES = 0.05  # metres; cells of the ambiguity likelihood field
+_FIELD_SIGMA = 0.1  # metres; its Gaussian width (the correlative search's)
+_STEP_XY = 0.1  # metres; translation step of the ambiguity landscape
+_STEP_TH = math.radians(2.5)  # rotation step of the ambiguity landscape
+_HALF_TH = math.radians(10.0)  # rotation half-width of the ambiguity landscape
+_PROBE = 250  # submap points scored per pose of the landscape
+
+
+@dataclass(frozen=True)
+class SubmapVerdict:
+    """The submap tests of one closure: its score, the longest agreeing chain of nodes, the best and
+    second-best correlative peaks and, when refused, why."""
+
+    score: float
+    chain: int
+    peak: float
+    second: float
+    reason: str = ""
+
+    @property
+    def accepted(self) -> bool:
+        return not self.reason
+
+
+@dataclass
+class _Submap:
+    nodes: list[int]
+    rel: FloatArray  # (n, 3) node poses in the centre node's frame
+    cloud: FloatArray
+    tree: cKDTree
+
+
+class SubmapVerifier:
+    """Submaps of the tour's nodes along the registered odometry chain and the verdicts of closures on them,
+    cached (shared by every particle)."""
+
+    def __init__(self, config: SemmapConfig, store: NodeStore) -> None:
+        self.config = config
+        self.store = store
+        self._submaps = Lru(64)
+        self._fields = Lru(16)
+        self._verdicts = Lru(1024)
+
+    def _submap(self, centre: int) -> _Submap:
+        k = self.config.topology.closure_submap_nodes
+        last = len(self.store.nodes) - 1
+        lo, hi = max(0, centre - k), min(last, centre + k)
+        key = (centre, lo, hi)
+        sub = self._submaps.get(key)
+        if sub is None:
+            nodes = list(range(lo, hi + 1))
+            rel = np.zeros((len(nodes), 3))
+            c = centre - lo
+            for i in range(c + 1, len(nodes)):  # forwards along the chain
+                rel[i] = compose(rel[i - 1], self.store.odometry_edge(nodes[i])[0])
+            for i in range(c - 1, -1, -1):  # backwards: node i+1 in node i's frame, inverted
+                step = self.store.odometry_edge(nodes[i + 1])[0]
+                rel[i] = compose(rel[i + 1], inverse(step))
+            pts = [transform_points(r, self.store.nodes[n].points) for r, n in zip(rel, nodes)]
+            cloud = voxel_downsample(np.vstack(pts), 0.05) if pts else np.zeros((0, 2))
+            sub = _Submap(nodes, rel, cloud, cKDTree(cloud if len(cloud) else np.zeros((1, 2))))
+            self._submaps.put(key, sub)
+        return sub
+
+    def _fitness(self, ref: _Submap, points: FloatArray, pose: FloatArray) -> float:
+        if len(points) == 0:
+            return 0.0
+        d, _ = ref.tree.query(transform_points(pose, points), k=1,
+                              distance_upper_bound=self.config.scan_match.inlier_distance)
+        return float(np.isfinite(d).mean())
+
+    def verify(self, ref_node: int, cur_node: int, pose: FloatArray, window_xy: float) -> SubmapVerdict:
+        """The tests for the closure "``cur_node`` lies at ``pose`` in ``ref_node``'s frame"; ``window_xy`` the match's
+        translation window (metres), over which the ambiguity landscape is searched (at most 2 m)."""
+        bucket = tuple(np.round(np.asarray(pose) / np.array([0.05, 0.05, 0.01])).astype(int).tolist())
+        key = (ref_node, cur_node, bucket, round(window_xy, 1), len(self.store.nodes))
+        verdict = self._verdicts.get(key)
+        if verdict is None:
+            verdict = self._verify(ref_node, cur_node, np.asarray(pose, dtype=float), window_xy)
+            self._verdicts.put(key, verdict)
+        return verdict
+
+    def _verify(self, ref_node: int, cur_node: int, pose: FloatArray, window_xy: float) -> SubmapVerdict:
+        cfg = self.config.topology
+        ref, cur = self._submap(ref_node), self._submap(cur_node)
+        threshold = float(cfg.closure_submap_fitness or 0.0)
+        score = self._fitness(ref, voxel_downsample(cur.cloud, 0.1), pose)
+        # The chain: consecutive nodes around cur_node whose own scans agree with the reference submap.
+        agree = [self._fitness(ref, self.store.nodes[n].points, compose(pose, r)) >= threshold
+                 for n, r in zip(cur.nodes, cur.rel)]
+        centre = cur.nodes.index(cur_node)
+        chain = 0
+        if agree[centre]:
+            lo = hi = centre
+            while lo > 0 and agree[lo - 1]:
+                lo -= 1
+            while hi < len(agree) - 1 and agree[hi + 1]:
+                hi += 1
+            chain = hi - lo + 1
+        peak, second = self._landscape(ref_node, ref, cur, pose, min(window_xy, 2.0))
+        reasons = []
+        if score < threshold:
+            reasons.append(f"submap score {score:.2f} < {threshold:.2f}")
+        if chain < cfg.closure_chain_nodes:
+            reasons.append(f"chain of {chain} agreeing nodes < {cfg.closure_chain_nodes}")
+        if peak <= 0.0 or second >= cfg.closure_ambiguity_ratio * peak:
+            reasons.append(f"ambiguous: second peak {second:.3f} vs {peak:.3f}")
+        return SubmapVerdict(score, chain, peak, second, "; ".join(reasons))
+
+    def _field(self, ref_node: int, ref: _Submap) -> tuple[FloatArray, FloatArray]:
+        key = (ref_node, tuple(ref.nodes))
+        got = self._fields.get(key)
+        if got is None:
+            margin = 3.0 * _FIELD_SIGMA + 2.5
+            lo = ref.cloud.min(axis=0) - margin
+            shape = tuple(int(v) for v in np.ceil((ref.cloud.max(axis=0) + margin - lo) / _FIELD_RES).astype(int) + 1)
+            free = np.ones(shape, dtype=bool)
+            ij = np.floor((ref.cloud - lo) / _FIELD_RES).astype(int)
+            free[ij[:, 0], ij[:, 1]] = False
+            dist = ndimage.distance_transform_edt(free) * _FIELD_RES
+            got = (lo, np.exp(-0.5 * (dist / _FIELD_SIGMA) ** 2))
+            self._fields.put(key, got)
+        return got
+
+    def _landscape(self, ref_node: int, ref: _Submap, cur: _Submap, pose: FloatArray, half_xy: float
+                   ) -> tuple[float, float]:
+        """Best mean likelihood-field score of the current submap within ``closure_ambiguity_radius`` of ``pose``
+        and best beyond it, over translations of ±``half_xy`` and rotations of ±10°."""
+        if len(ref.cloud) == 0 or len(cur.cloud) == 0:
+            return 0.0, 0.0
+        origin, fld = self._field(ref_node, ref)
+        pts = voxel_downsample(cur.cloud, 0.1)
+        if len(pts) > _PROBE:
+            pts = pts[np.linspace(0, len(pts) - 1, _PROBE).astype(int)]
+        n_xy = int(round(half_xy / _STEP_XY))
+        offs = _STEP_XY * np.arange(-n_xy, n_xy + 1)
+        thetas = pose[2] + _STEP_TH * np.arange(-round(_HALF_TH / _STEP_TH), round(_HALF_TH / _STEP_TH) + 1)
+        nx, ny = fld.shape
+        flat = fld.reshape(-1)
+        scores = np.empty((len(thetas), len(offs), len(offs)))
+        for t, th in enumerate(thetas):
+            c, s = math.cos(th), math.sin(th)
+            wx = c * pts[:, 0] - s * pts[:, 1] + pose[0]
+            wy = s * pts[:, 0] + c * pts[:, 1] + pose[1]
+            ix = np.clip(np.round((wx[None, :] + offs[:, None] - origin[0]) / _FIELD_RES).astype(np.int64), 0, nx - 1)
+            iy = np.clip(np.round((wy[None, :] + offs[:, None] - origin[1]) / _FIELD_RES).astype(np.int64), 0, ny - 1)
+            scores[t] = np.take(flat, ix[:, None, :] * ny + iy[None, :, :]).mean(axis=-1)
+        near = np.hypot(offs[:, None], offs[None, :]) <= self.config.topology.closure_ambiguity_radius
+        peak = float(scores[:, near].max())
+        far = scores[:, ~near]
+        return peak, float(far.max()) if far.size else 0.0
+
+
+def ambiguous_pairs(world_poses: list[FloatArray], scores: list[float], *, radius: float, ratio: float) -> set[int]:
+    """Indices of closures of one node set (one region's round) that place it at two different places (world
+    poses more than ``2 · radius`` apart) with scores within ``ratio`` of each other: neither is accepted outright."""
+    out: set[int] = set()
+    for i in range(len(world_poses)):
+        for j in range(i + 1, len(world_poses)):
+            far = math.hypot(*(world_poses[i][:2] - world_poses[j][:2])) > 2.0 * radius
+            close = min(scores[i], scores[j]) >= ratio * max(scores[i], scores[j])
+            if far and close:
+                out |= {i, j}
+    return out

@@ -371,7 +371,7 @@ class TopologyConfig(_Section):
         "reference node's, a chain of closure_chain_nodes consecutive scans agrees and no second peak reaches "
         "closure_ambiguity_ratio of the best (mapping/filter/closure_submaps.py; None = off, the paper)"
     )
-    closure_submap_nodes: int = Field(5, ge=1, description="nodes either side of a node in its verification submap")
+    closure_submap_nodes: int = Field(10, ge=1, description="nodes either side of a node in its verification submap")
     closure_chain_nodes: int = Field(3, ge=1, description="consecutive agreeing scans a verified closure needs")
     closure_ambiguity_radius: float = Field(
         0.5, gt=0.0, description="metres; correlative peaks farther apart than this are different places"
@@ -379,6 +379,14 @@ class TopologyConfig(_Section):
     closure_ambiguity_ratio: float = Field(
         0.9, gt=0.0, le=1.0, description="a second peak (or a second place in the same round) scoring this share of "
         "the best makes the closure ambiguous: not accepted"
+    )
+    closure_conflict_max: float = Field(
+        0.05, ge=0.0, le=1.0, description="largest share of one verification submap's points that may fall where the "
+        "other submap's beams saw free space"
+    )
+    closure_node_conflict_max: float = Field(
+        0.1, ge=0.0, le=1.0, description="largest share of any one scan of the current submap, at the pose the "
+        "closure implies for it, that may fall where the reference submap saw free space"
     )
 
 

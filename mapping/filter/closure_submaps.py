@@ -50,6 +50,9 @@ _STEP_XY = 0.1  # metres; translation step of the ambiguity landscape
 _STEP_TH = math.radians(2.5)  # rotation step of the ambiguity landscape
 _HALF_TH = math.radians(10.0)  # rotation half-width of the ambiguity landscape
 _PROBE = 250  # submap points scored per pose of the landscape
+_FREE_RES = 0.1  # metres; cells of a submap's free space
+_FREE_RAY_MAX = 8.0  # metres; beams mark free space up to this far
+_FREE_END_GAP = 0.3  # metres; and stop this short of their return
 
 
 @dataclass(frozen=True)
@@ -61,6 +64,8 @@ class SubmapVerdict:
     chain: int
     peak: float
     second: float
+    conflict: float
+    node_conflict: float
     reason: str = ""
 
     @property
@@ -74,6 +79,47 @@ class _Submap:
     rel: FloatArray  # (n, 3) node poses in the centre node's frame
     cloud: FloatArray
     tree: cKDTree
+    free_origin: FloatArray  # cell (0, 0) of ``free``
+    free: NDArray[np.bool_]  # cells of _FREE_RES the submap's beams crossed, away from any of its points
+
+
+def free_space(rel: FloatArray, scans: list[FloatArray], cloud: FloatArray) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """The cells (``_FREE_RES``) the beams of ``scans`` (each from its node's pose ``rel``) pass through, up to
+    ``_FREE_RAY_MAX`` and short of their end by ``_FREE_END_GAP``, excluding cells within one cell of a point of
+    ``cloud``: what the submap saw to be empty."""
+    if len(cloud) == 0:
+        return np.zeros(2), np.zeros((1, 1), dtype=bool)
+    lo = np.minimum(cloud.min(axis=0), rel[:, :2].min(axis=0)) - 1.0
+    hi = np.maximum(cloud.max(axis=0), rel[:, :2].max(axis=0)) + 1.0
+    shape = tuple(int(v) for v in np.ceil((hi - lo) / _FREE_RES).astype(int) + 1)
+    seen = np.zeros(shape, dtype=bool)
+    steps = _FREE_RES * np.arange(1, int(_FREE_RAY_MAX / _FREE_RES) + 1)
+    for r, pts in zip(rel, scans):
+        if len(pts) == 0:
+            continue
+        ends = transform_points(r, pts)
+        d = ends - r[:2]
+        length = np.hypot(d[:, 0], d[:, 1])
+        unit = d / np.maximum(length, 1e-9)[:, None]
+        ok = steps[None, :] < (length[:, None] - _FREE_END_GAP)
+        xy = r[:2] + unit[:, None, :] * steps[None, :, None]
+        ij = np.floor((xy[ok] - lo) / _FREE_RES).astype(np.int64)
+        seen[ij[:, 0], ij[:, 1]] = True
+    occ = np.zeros(shape, dtype=bool)
+    ij = np.floor((cloud - lo) / _FREE_RES).astype(np.int64)
+    occ[ij[:, 0], ij[:, 1]] = True
+    return lo, seen & ~ndimage.binary_dilation(occ, iterations=1)
+
+
+def conflict(points: FloatArray, origin: FloatArray, free: NDArray[np.bool_]) -> float:
+    """Share of ``points`` (already in the grid's frame) that land in cells ``free`` marks as seen empty."""
+    if len(points) == 0:
+        return 0.0
+    ij = np.floor((points - origin) / _FREE_RES).astype(np.int64)
+    inside = (ij[:, 0] >= 0) & (ij[:, 1] >= 0) & (ij[:, 0] < free.shape[0]) & (ij[:, 1] < free.shape[1])
+    hit = np.zeros(len(points), dtype=bool)
+    hit[inside] = free[ij[inside, 0], ij[inside, 1]]
+    return float(hit.mean())
 
 
 class SubmapVerifier:
@@ -104,7 +150,9 @@ class SubmapVerifier:
                 rel[i] = compose(rel[i + 1], inverse(step))
             pts = [transform_points(r, self.store.nodes[n].points) for r, n in zip(rel, nodes)]
             cloud = voxel_downsample(np.vstack(pts), 0.05) if pts else np.zeros((0, 2))
-            sub = _Submap(nodes, rel, cloud, cKDTree(cloud if len(cloud) else np.zeros((1, 2))))
+            scans = [self.store.nodes[n].points for n in nodes]
+            origin, free = free_space(rel, scans, cloud)
+            sub = _Submap(nodes, rel, cloud, cKDTree(cloud if len(cloud) else np.zeros((1, 2))), origin, free)
             self._submaps.put(key, sub)
         return sub
 
@@ -132,8 +180,13 @@ class SubmapVerifier:
         threshold = float(cfg.closure_submap_fitness or 0.0)
         score = self._fitness(ref, voxel_downsample(cur.cloud, 0.1), pose)
         # The chain: consecutive nodes around cur_node whose own scans agree with the reference submap.
-        agree = [self._fitness(ref, self.store.nodes[n].points, compose(pose, r)) >= threshold
-                 for n, r in zip(cur.nodes, cur.rel)]
+        agree, worst = [], 0.0
+        for n, r in zip(cur.nodes, cur.rel):
+            at = compose(pose, r)
+            seen_free = conflict(transform_points(at, self.store.nodes[n].points), ref.free_origin, ref.free)
+            worst = max(worst, seen_free)
+            agree.append(self._fitness(ref, self.store.nodes[n].points, at) >= threshold
+                         and seen_free <= cfg.closure_node_conflict_max)
         centre = cur.nodes.index(cur_node)
         chain = 0
         if agree[centre]:
@@ -144,6 +197,9 @@ class SubmapVerifier:
                 hi += 1
             chain = hi - lo + 1
         peak, second = self._landscape(ref_node, ref, cur, pose, min(window_xy, 2.0))
+        # Free-space contradiction, both ways: points of one submap where the other saw empty space.
+        seen = max(conflict(transform_points(pose, voxel_downsample(cur.cloud, 0.1)), ref.free_origin, ref.free),
+                   conflict(transform_points(inverse(pose), voxel_downsample(ref.cloud, 0.1)), cur.free_origin, cur.free))
         reasons = []
         if score < threshold:
             reasons.append(f"submap score {score:.2f} < {threshold:.2f}")
@@ -151,7 +207,11 @@ class SubmapVerifier:
             reasons.append(f"chain of {chain} agreeing nodes < {cfg.closure_chain_nodes}")
         if peak <= 0.0 or second >= cfg.closure_ambiguity_ratio * peak:
             reasons.append(f"ambiguous: second peak {second:.3f} vs {peak:.3f}")
-        return SubmapVerdict(score, chain, peak, second, "; ".join(reasons))
+        if worst > cfg.closure_node_conflict_max:
+            reasons.append(f"a scan of the chain conflicts {worst:.2f} > {cfg.closure_node_conflict_max:.2f}")
+        if seen > cfg.closure_conflict_max:
+            reasons.append(f"free-space conflict {seen:.2f} > {cfg.closure_conflict_max:.2f}")
+        return SubmapVerdict(score, chain, peak, second, seen, worst, "; ".join(reasons))
 
     def _field(self, ref_node: int, ref: _Submap) -> tuple[FloatArray, FloatArray]:
         key = (ref_node, tuple(ref.nodes))

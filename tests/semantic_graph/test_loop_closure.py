@@ -10,6 +10,7 @@ from loop_worlds import TWIN_B, drift, ring_corridor, twin_path, twin_rooms
 from two_room_world import drive
 
 from mapping.config import ParticleConfig, SemmapConfig, TopologyConfig
+from mapping.filter.closure_submaps import SubmapVerifier
 from mapping.filter.closure_verification import Closure, ClosureVerifier, OdometryChain, compose_with_covariance
 from mapping.filter.place_recognition import descriptor_distance, ring_key, scan_context
 from mapping.filter.pose_graph import odometry_sigmas
@@ -138,6 +139,50 @@ def test_identical_rooms_at_the_ends_of_a_corridor_are_not_joined(twin_tour) -> 
         assert np.hypot(*(p.est[first_b, :2] - p.est[twin, :2])) > 0.8 * TWIN_B
         assert p.merges == 0  # no region merge either
 
+def test_identical_rooms_are_kept_apart_by_submap_verification_when_odometry_cannot_refute(twin_tour) -> None:
+    """The odometry model loose enough that the odometry check and PCM admit the look-alike (as on ACES, where
+    systematic drift forces a loose model): the submap tests (closure_submaps) refuse it. Inside the rooms the
+    scans are identical; the submaps of 10 nodes either side reach the corridor, whose end wall lies where the
+    other room's corridor was seen empty."""
+    events, t, truth = twin_tour
+    loose = {**VERIFIED, "closure_odometry_sigma_scale": 50.0}
+    cfg = SemmapConfig(particles=ParticleConfig(count=3, seed=0), topology=TopologyConfig(**loose))
+    today = SemanticGraphMapper(cfg).run(events)
+    at = _node_truth(today, t, truth)
+    assert all(_joins_the_twins(today, at)), "the trap: PCM with a loose odometry model joins A and B"
+
+    topology = TopologyConfig(**loose, closure_submap_fitness=0.5)
+    mapper = SemanticGraphMapper(SemmapConfig(particles=ParticleConfig(count=3, seed=0), topology=topology)).run(events)
+    assert not any(_joins_the_twins(mapper, at))
+    first_b = int(np.flatnonzero(at[:, 0] > TWIN_B)[0])
+    twin = int(np.argmin(np.hypot(*(at[:first_b, :2] - (at[first_b, :2] - [TWIN_B, 0.0])).T)))
+    for p in mapper.particles:
+        assert np.hypot(*(p.est[first_b, :2] - p.est[twin, :2])) > 0.8 * TWIN_B
+        assert p.merges == 0
+
+
+def test_submap_verification_accepts_the_true_revisit_and_refuses_the_twin(twin_tour) -> None:
+    """The verdicts themselves: room B's second pass on its first (the true revisit) passes every test; a node of
+    B just inside its door, on its twin in room A at the look-alike pose, fits as well but its submap's corridor
+    end wall lies where A's corridor was seen empty."""
+    events, t, truth = twin_tour
+    cfg = SemmapConfig(particles=ParticleConfig(count=1, seed=0), topology=TopologyConfig(closure_submap_fitness=0.5))
+    mapper = SemanticGraphMapper(cfg).run(events)
+    at = _node_truth(mapper, t, truth)
+    verifier = SubmapVerifier(cfg, mapper.evidence.store)
+    in_b = np.flatnonzero(at[:, 0] > TWIN_B)
+    first, last = int(in_b[0]), int(in_b[-1])
+    ref = first + int(np.argmin(np.hypot(*(at[first : last - 5, :2] - at[last, :2]).T)))
+    true = verifier.verify(ref, last, between(at[ref], at[last]), 2.0)
+    assert true.accepted, true.reason
+    inside = int(np.flatnonzero((at[:, 0] > TWIN_B) & (at[:, 1] < 5.0))[0])  # B's first node inside the room
+    twin_a = int(np.argmin(np.hypot(*(at[:first, :2] - (at[inside, :2] - [TWIN_B, 0.0])).T)))
+    # The pose a look-alike match finds: B's node where it would be if room A were room B.
+    look_alike = verifier.verify(twin_a, inside, between(at[twin_a] + [TWIN_B, 0.0, 0.0], at[inside]), 2.0)
+    assert look_alike.score >= 0.5  # the scans fit: only what lies beyond the room tells the places apart
+    assert not look_alike.accepted and "conflict" in look_alike.reason
+
+
 RING_PATH = [(4.0, 1.5), (1.5, 1.5), (1.5, 13.5), (19.5, 13.5), (19.5, 1.5), (1.5, 1.5), (1.5, 6.0)]
 
 
@@ -162,4 +207,4 @@ def test_a_loop_driven_on_drifting_odometry_is_closed() -> None:
 
 def test_the_options_are_off_by_default() -> None:
     t = TopologyConfig()
-    assert t.closure_pcm_chi2 is None and not t.place_recognition
+    assert t.closure_pcm_chi2 is None and not t.place_recognition and t.closure_submap_fitness is None

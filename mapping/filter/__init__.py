@@ -9,7 +9,7 @@ P = {G, X, S, w} (eq. 3-4)                  :mod:`.particle`; G :mod:`.topology`
 1. proposal: node into region, pose graph   :mod:`.proposal` (nodes: :mod:`.nodes`)
 1a. region allocation (eq. 6)               :mod:`.regions`
 1b. region edges: proposals (eq. 7-11)      :mod:`.edges` (appearance candidates: :mod:`.place_recognition`)
-1b. region edges: scan-match verification   :mod:`.closures` (pairwise consistency: :mod:`.closure_verification`)
+1b. region edges: scan-match verification   :mod:`.closures` (pairwise consistency: :mod:`.closure_verification`; submap tests: :mod:`.closure_submaps`)
 1c. merge newly connected regions           :mod:`.merge`
 2. the Gaussian over node poses (eq. 12)    :mod:`.metric`
 3. semantic update                          :mod:`mapping.semantic_layer`, :mod:`mapping.semantics`

@@ -188,8 +188,50 @@ class WithdrawEvent(_Event):
     utterance: Annotated[int, Field(ge=0, strict=True)]
 
 
+CorrectionKind = Literal["rename", "merge", "split", "not_same"]
+NodeSet = Annotated[list[Annotated[int, Field(ge=0, strict=True)]], Field(min_length=1)]
+
+
+class CorrectionEvent(_Event):
+    """A person corrects the map (extension of the tour-log contract, docs/io.md; the model: mapping.corrections).
+
+    The regions it names are stored as node sets (``nodes``, anchors fixed when it was made), so it means the same in
+    every particle and on replay: ``rename`` one set and a ``label``; ``merge``/``not_same``/``split``
+    two disjoint sets (``split``: the region's nodes before ``at_node``, and from it on). ``regions`` keeps the region
+    ids the person saw (the ML particle's), for the listing only."""
+
+    type: Literal["correction"] = "correction"
+    kind: CorrectionKind
+    nodes: Annotated[list[NodeSet], Field(min_length=1, max_length=2)]
+    label: Annotated[str, Field(min_length=1, max_length=MAX_UTTERANCE_CHARS)] | None = None
+    at_node: Annotated[int, Field(ge=0, strict=True)] | None = None
+    regions: list[int] = Field(default_factory=list)
+
+    @model_validator(mode="after")
+    def _check_kind(self) -> CorrectionEvent:
+        labelled = self.kind == "rename"
+        if len(self.nodes) != (1 if labelled else 2):
+            raise ValueError(f"nodes: a {self.kind} holds {1 if labelled else 2} node set(s), got {len(self.nodes)}")
+        if labelled != (self.label is not None):
+            raise ValueError(f"label: {'required' if labelled else 'not allowed'} for a {self.kind}")
+        if (self.kind == "split") != (self.at_node is not None):
+            raise ValueError(f"at_node: {'required' if self.kind == 'split' else 'not allowed'} for a {self.kind}")
+        if not labelled and set(self.nodes[0]) & set(self.nodes[1]):
+            raise ValueError("nodes: the two node sets must be disjoint")
+        return self
+
+
+class CorrectionWithdrawEvent(_Event):
+    """Undo of an earlier correction (extension, docs/io.md): the map becomes the one of the log without it.
+    ``correction`` counts this log's ``correction`` events from 0."""
+
+    type: Literal["withdraw_correction"] = "withdraw_correction"
+    correction: Annotated[int, Field(ge=0, strict=True)]
+
+
 Event = Annotated[
-    Union[OdometryEvent, ScanEvent, ImageEvent, AppearanceEvent, UtteranceEvent, WithdrawEvent],
+    Union[OdometryEvent, ScanEvent, ImageEvent, AppearanceEvent, UtteranceEvent, WithdrawEvent, CorrectionEvent,
+          CorrectionWithdrawEvent],
     Field(discriminator="type"),
 ]
 EVENT_TYPES: dict[str, type[_Event]] = {
@@ -199,8 +241,11 @@ EVENT_TYPES: dict[str, type[_Event]] = {
     "appearance": AppearanceEvent,
     "utterance": UtteranceEvent,
     "withdraw": WithdrawEvent,
+    "correction": CorrectionEvent,
+    "withdraw_correction": CorrectionWithdrawEvent,
 }
-AnyEvent = OdometryEvent | ScanEvent | ImageEvent | AppearanceEvent | UtteranceEvent | WithdrawEvent
+AnyEvent = (OdometryEvent | ScanEvent | ImageEvent | AppearanceEvent | UtteranceEvent | WithdrawEvent | CorrectionEvent
+            | CorrectionWithdrawEvent)
 
 
 class Withdrawals:

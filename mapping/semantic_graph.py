@@ -36,8 +36,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mapping.config import SemmapConfig
+from mapping.corrections import Corrections
 from mapping.events import (
-    AnyEvent, AppearanceEvent, ImageEvent, OdometryEvent, ScanEvent, UtteranceEvent, WithdrawEvent,
+    AnyEvent, AppearanceEvent, CorrectionEvent, CorrectionWithdrawEvent, ImageEvent, OdometryEvent, ScanEvent,
+    UtteranceEvent, WithdrawEvent,
 )  # fmt: skip
 from mapping.filter.closures import ClosureCheck
 from mapping.filter.edges import EdgeProposals, proposes_from_current
@@ -84,7 +86,8 @@ class SemanticGraphMapper:
 
     ``semantics`` makes each particle's semantic layer (default: from ``config.semantics``); ``narration`` grounds
     the utterances (default: a :class:`Narration` with ``config.language`` and the observers when
-    ``language.enabled``, else none); ``observers`` are called with each step's :mod:`mapping.trace` event.
+    ``language.enabled``, else none); ``observers`` are called with each step's :mod:`mapping.trace` event;
+    ``withdrawn_corrections`` are the corrections of the stream its log undoes later (skipped: :mod:`mapping.corrections`).
     """
 
     def __init__(
@@ -94,6 +97,7 @@ class SemanticGraphMapper:
         semantics: SemanticsFactory | None = None,
         narration: Narrator | None = None,
         observers: Sequence[MapperObserver] = (),
+        withdrawn_corrections: Iterable[int] = (),
     ) -> None:
         self.config = config or SemmapConfig()
         self.trace = Trace(observers)
@@ -116,6 +120,7 @@ class SemanticGraphMapper:
         self.utterances: list[tuple[UtteranceEvent, int]] = []  # (event, node at that time), for §IV-C.2
         self.withdrawn: dict[int, WithdrawEvent] = {}  # utterance index → the event that took it back
         self.images: list[tuple[ImageEvent, int]] = []
+        self.corrections = Corrections(withdrawn_corrections)
         self._pending_appearance: list[AppearanceEvent] = []
         self.resamples = 0
         self.ess_history: list[float] = []
@@ -154,6 +159,8 @@ class SemanticGraphMapper:
                                     key=f"utterance:{len(self.utterances) - 1}", offset=self._since_node(event.t))
         elif isinstance(event, WithdrawEvent):
             self._withdraw(event)
+        elif isinstance(event, (CorrectionEvent, CorrectionWithdrawEvent)):
+            self.corrections.push(self.particles, event, len(self.nodes))
         elif isinstance(event, ImageEvent):
             self.images.append((event, len(self.nodes) - 1))
             probs = self.scene.camera(event) if self.nodes else None
@@ -205,6 +212,7 @@ class SemanticGraphMapper:
             for ri in p.topology.regions():
                 if ri in p.topology.members and ri != p.topology.current_region:
                     self._connect(p, ri, merge=final == "merge", exclude_current=False)
+        self.corrections.enforce(self.particles)
         self._normalise_and_resample()
         if self.narration is not None:
             # A referent is often mapped only after it was described: ground every allocentric utterance once
@@ -241,6 +249,7 @@ class SemanticGraphMapper:
             for ev in self._pending_appearance:
                 self._observe(ev, 0)
             self._pending_appearance.clear()
+        self.corrections.enforce(self.particles)  # a person's merge, split, not_same hold after every step
         # Normalize weights and resample if needed.
         self._normalise_and_resample()
 

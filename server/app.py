@@ -18,7 +18,7 @@ from server.jobs import JobManager, JobRunner, LocalJobRunner
 from server.log_replay import make_log_job
 from server.live_session import host_factory
 from server.registry import SessionLimits, SessionRegistry
-from server.routes import auth, belief, health, jobs, session_views, sessions, tours, web
+from server.routes import auth, belief, corrections, health, jobs, session_views, sessions, tours, web
 from server.settings import Settings, check_data_folder
 from server.store import Store
 
@@ -85,7 +85,7 @@ def create_app(
     # Authentication and body limits before any route reads a body (server/guard.py).
     app.add_middleware(Guard, settings=cfg)
     errors.install(app)
-    for module in (health, auth, sessions, session_views, belief, tours, jobs, web):
+    for module in (health, auth, sessions, session_views, belief, corrections, tours, jobs, web):
         app.include_router(module.router)
     if cfg.viewer:
         from server.routes import viewer

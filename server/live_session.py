@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from mapping.config import SemmapConfig
+from mapping.corrections import CorrectionLog
 from mapping.events import AnyEvent, Withdrawals, event_from_record
 from server.mapper_host import InProcessHost, MapperHost, ProcessHost
 from server.store import EVENT, SessionRow, Store
@@ -49,11 +50,14 @@ def host_factory(kind: str) -> HostFactory:
     return ProcessHost if kind == "process" else InProcessHost
 
 
+_COUNTED = ('"type":"utterance"', '"type":"withdraw"', '"type":"correction"', '"type":"withdraw_correction"')
+
+
 def narration_event(body: str, *, line: int = 0) -> AnyEvent | None:
-    """The event of a stored record's text when it is an utterance or a withdraw (what :class:`Withdrawals`
-    counts), else None. A text test comes first (``canonical`` writes ``"type":"…"`` without spaces), so scans are
-    not parsed."""
-    if '"type":"utterance"' not in body and '"type":"withdraw"' not in body:
+    """The event of a stored record's text when it is an utterance, a correction or the withdrawal of one (what
+    :class:`Withdrawals` and :class:`CorrectionLog` count), else None. A text test comes first (``canonical`` writes
+    ``"type":"…"`` without spaces), so scans are not parsed."""
+    if not any(tag in body for tag in _COUNTED):
         return None
     return event_from_record(json.loads(body), file="record", line=line)
 
@@ -61,6 +65,17 @@ def narration_event(body: str, *, line: int = 0) -> AnyEvent | None:
 def first_withdrawal_error(state: Withdrawals, bodies: list[str]) -> tuple[int, str] | None:
     """(position, message) of the first record text in ``bodies`` that breaks the withdraw rule after the events
     ``state`` has seen, or None; ``state`` is not changed."""
+    trial = state.copy()
+    for i, body in enumerate(bodies):
+        event = narration_event(body, line=i)
+        bad = trial.check(event) if event is not None else None
+        if bad is not None:
+            return i, bad
+    return None
+
+
+def first_correction_error(state: CorrectionLog, bodies: list[str]) -> tuple[int, str] | None:
+    """As :func:`first_withdrawal_error`, for ``withdraw_correction`` records against the corrections ``state`` saw."""
     trial = state.copy()
     for i, body in enumerate(bodies):
         event = narration_event(body, line=i)
@@ -123,6 +138,8 @@ class LiveSession:
         self.last_t = -math.inf
         #: utterances stored so far and which were withdrawn (routes check a withdraw against it before storing)
         self.withdrawals = Withdrawals()
+        #: corrections stored so far and which were undone (the corrections routes check against it)
+        self.corrections = CorrectionLog()
         # Replay: every stored record goes through the worker like a live one.
         for _seq, kind, body in store.iter_records(row.id):
             self._enqueue(kind, body)
@@ -138,6 +155,7 @@ class LiveSession:
         event = narration_event(body, line=self.next_seq + 1) if kind == EVENT else None
         if event is not None:
             self.withdrawals.check(event)
+            self.corrections.check(event)
         self.next_seq += 1
         self._queue.put((kind, body, time.perf_counter()))
 
@@ -165,7 +183,24 @@ class LiveSession:
                     raise SessionStopped(f"session_id: session {self.row.id!r} was unloaded or deleted")
                 self._host = self._host_factory(
                     session_config(self.row, camera_model=self.camera_model, image_dir=self.store.blob_dir))
+                if self.corrections.withdrawn:  # replay: the log's undone corrections are never applied
+                    self._host.restart(self._withdrawn_corrections())
             return self._host
+
+    def _withdrawn_corrections(self) -> list[int]:
+        with self.append_lock:
+            return sorted(self.corrections.withdrawn)
+
+    def _replay(self, upto: int) -> Any:
+        """An applied correction was undone: a new mapper skipping every undone correction, fed the stored records
+        below ``upto`` again (mapping.corrections: the map of the log without it, as a restart builds it)."""
+        host = self.host
+        host.restart(self._withdrawn_corrections())
+        status = None
+        for start in range(0, upto, 500):
+            rows = self.store.records(self.row.id, start, min(start + 500, upto))
+            status = host.apply([(kind, body) for _, kind, body in rows], start)
+        return status
 
     # -- applying ---------------------------------------------------------------------------
     def _run(self) -> None:
@@ -187,6 +222,8 @@ class LiveSession:
                 self._digest.update(body.encode() + b"\n")
             try:
                 status = self.host.apply([(k, b) for k, b, _ in batch], self.applied)
+                if status.replay_from is not None:
+                    status = self._replay(self.applied + len(batch))
                 self.node_count, self.region_count = status.nodes, status.regions
                 self.finished, self.error = status.finished, status.error
             except Exception as exc:  # the host died: reads fail, the records stay stored

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from typing import Any, Protocol
 
 from mapping.config import SemmapConfig
+from mapping.corrections import ReplayNeeded
 from mapping.events import event_from_record
 from mapping.semantic_graph import SemanticGraphMapper
 
@@ -35,6 +36,9 @@ class ApplyStatus:
     regions: int
     finished: bool
     error: str | None
+    #: an applied correction was undone at this record index (from 0): the caller rebuilds the mapper (:meth:`restart`)
+    #: and applies every record again; the records after it in the burst were not applied
+    replay_from: int | None = None
 
 
 class MapperHost(Protocol):
@@ -42,18 +46,27 @@ class MapperHost(Protocol):
 
     def call(self, fn: Callable[..., Any], *args: Any) -> Any: ...
 
+    def restart(self, withdrawn_corrections: list[int]) -> None: ...
+
     def close(self) -> None: ...
 
 
 class _Core:
     """The mapper and the replay rules, shared by both hosts."""
 
-    def __init__(self, config: SemmapConfig) -> None:
-        self.mapper = SemanticGraphMapper(config)
+    def __init__(self, config: SemmapConfig, withdrawn_corrections: list[int] | None = None) -> None:
+        self.config = config
+        self.mapper = SemanticGraphMapper(config, withdrawn_corrections=withdrawn_corrections or ())
         self.finished = False
         self.error: str | None = None
 
+    def restart(self, withdrawn_corrections: list[int]) -> None:
+        """A new, empty mapper that skips ``withdrawn_corrections`` (the records are applied again)."""
+        self.mapper = SemanticGraphMapper(self.config, withdrawn_corrections=withdrawn_corrections)
+        self.finished, self.error = False, None
+
     def apply(self, records: list[tuple[str, str]], first_index: int) -> ApplyStatus:
+        replay_from = None
         for i, (kind, body) in enumerate(records):
             if self.error is not None:
                 break
@@ -65,10 +78,14 @@ class _Core:
                 event = event_from_record(json.loads(body), file="record", line=first_index + i + 1)
                 if event is not None:
                     self.mapper.push(event)
+            except ReplayNeeded:
+                replay_from = first_index + i
+                break
             except Exception as exc:  # reported; the stored records stay for a fixed replay
                 self.error = f"record {first_index + i + 1}: {type(exc).__name__}: {exc}"
         nodes, regions = self.mapper.size()  # not a snapshot: a burst's status must not cost one
-        return ApplyStatus(nodes=nodes, regions=regions, finished=self.finished, error=self.error)
+        return ApplyStatus(nodes=nodes, regions=regions, finished=self.finished, error=self.error,
+                           replay_from=replay_from)
 
     def view(self, fn: Callable[..., Any], *args: Any) -> Any:
         """``fn(snapshot, *args)`` on the mapper's current snapshot; a view marked ``reads = "belief"`` gets the
@@ -91,6 +108,10 @@ class InProcessHost:
     def call(self, fn: Callable[..., Any], *args: Any) -> Any:
         with self._lock:
             return self._core.view(fn, *args)
+
+    def restart(self, withdrawn_corrections: list[int]) -> None:
+        with self._lock:
+            self._core.restart(withdrawn_corrections)
 
     def close(self) -> None:
         return None
@@ -117,6 +138,8 @@ def _child(conn: Any, config_json: str, niceness: int) -> None:
             elif op == "call":
                 name, args = payload
                 conn.send(("ok", core.view(_resolve(name), *args)))
+            elif op == "restart":
+                conn.send(("ok", core.restart(payload)))
             else:
                 conn.send(("ok", None))
                 return
@@ -169,6 +192,9 @@ class ProcessHost:
 
     def call(self, fn: Callable[..., Any], *args: Any) -> Any:
         return self._request("call", (f"{fn.__module__}.{fn.__qualname__}", args))
+
+    def restart(self, withdrawn_corrections: list[int]) -> None:
+        self._request("restart", withdrawn_corrections)
 
     def close(self) -> None:
         try:

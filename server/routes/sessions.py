@@ -20,7 +20,9 @@ from mapping.events import ImageEvent, UtteranceEvent, WithdrawEvent, Withdrawal
 from mapping.io.tour_log import decode_image
 from server.deps import Authorized, JobsDep, LiveSessionDep, RegistryDep, SettingsDep, SignerDep, StoreDep
 from server.language import parse_text
-from server.live_session import LiveSession, MapperBehind, SessionStopped, first_withdrawal_error
+from server.live_session import (
+    LiveSession, MapperBehind, SessionStopped, first_correction_error, first_withdrawal_error,
+)  # fmt: skip
 from server.log_replay import LOG_SUFFIXES, log_suffix
 from server.models import (
     EventBatch, EventsAccepted, FileStored, JobCreated, SessionCreate, SessionOut, UtteranceIn, UtteranceOut,
@@ -171,6 +173,7 @@ async def post_events(body: EventBatch, live: LiveSessionDep, store: StoreDep, s
         fresh = bodies[overlap:]
         check_time_order(fresh, live.last_t, offset=overlap)
         check_withdrawals(fresh, live.withdrawals, offset=overlap)
+        check_correction_withdrawals(fresh, live, offset=overlap)
         if fresh:
             live.append([(EVENT, b) for b in fresh])
         return EventsAccepted(accepted=len(bodies), next_seq=live.next_seq, duplicate=not fresh and bool(bodies))
@@ -182,6 +185,13 @@ def check_withdrawals(bodies: list[str], state: Withdrawals, *, prefix: str = "e
     bad = first_withdrawal_error(state, bodies)
     if bad is not None:
         raise HTTPException(422, f"{prefix}[{bad[0] + offset}].utterance: {bad[1]}")
+
+
+def check_correction_withdrawals(bodies: list[str], live: LiveSession, *, offset: int = 0) -> None:
+    """422 naming ``events[i].correction`` for an undo of a correction the session does not hold or undid already."""
+    bad = first_correction_error(live.corrections, bodies)
+    if bad is not None:
+        raise HTTPException(422, f"events[{bad[0] + offset}].correction: {bad[1]}")
 
 
 _IMAGE_MAGIC = {b"\x89PNG\r\n\x1a\n": ".png", b"\xff\xd8\xff": ".jpg"}

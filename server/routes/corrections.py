@@ -1,0 +1,73 @@
+"""``/api/sessions/{id}/corrections`` (issue 20 item 4): a person corrects the map, as evidence on every particle, and
+undoes it. Each is stored as an event like any other (``correction``, ``withdraw_correction``: docs/io.md), so a
+restart replays it; mapping.corrections says what each does to the particles.
+"""
+
+from __future__ import annotations
+
+import math
+
+from fastapi import APIRouter, HTTPException
+
+from mapping.events import CorrectionEvent, CorrectionWithdrawEvent
+from server.corrections import CorrectionIn, CorrectionOut, correction_anchors, correction_rows, correction_sentence
+from server.deps import Authorized, LiveSessionDep, SettingsDep
+from server.live_session import LiveSession
+from server.routes.sessions import read_fresh, wait_applied
+from server.settings import Settings
+from server.store import EVENT, canonical
+
+router = APIRouter(prefix="/api/sessions", tags=["corrections"], dependencies=[Authorized])
+
+
+async def post_correction_record(live: LiveSession, settings: Settings, body: CorrectionIn) -> CorrectionOut:
+    """Translate the named regions into node sets on the map as it is now, store the event, wait until applied."""
+    fields = await read_fresh(live, settings, correction_anchors, body.model_dump(exclude_none=True))
+    if fields is None:
+        raise HTTPException(409, f"session_id: session {live.row.id!r} has no nodes yet (post scans with odometry)")
+    if "error" in fields:
+        raise HTTPException(422, fields["error"])
+    with live.append_lock:
+        t = live.last_t if math.isfinite(live.last_t) else 0.0
+        event = CorrectionEvent(t=t, **fields)
+        index = len(live.corrections.made)
+        seq = live.append([(EVENT, canonical(event.to_record()))])
+    await wait_applied(live, settings)
+    row = correction_rows([event], set())[0].model_copy(update={"index": index, "seq": seq})
+    return row.model_copy(update={"message": correction_sentence(row)})
+
+
+@router.post("/{session_id}/corrections", response_model=CorrectionOut,
+             responses={409: {"description": "no nodes yet"}, 422: {"description": "names the bad field"}})
+async def post_correction(body: CorrectionIn, live: LiveSessionDep, settings: SettingsDep) -> CorrectionOut:
+    """Rename a region, merge two, split one at a node, or say two are not the same place; the answer's ``index``
+    undoes it (``DELETE …/corrections/{index}``)."""
+    return await post_correction_record(live, settings, body)
+
+
+@router.get("/{session_id}/corrections", response_model=list[CorrectionOut])
+async def list_corrections(live: LiveSessionDep) -> list[CorrectionOut]:
+    """Every correction of the session in order, with its anchors and whether it was undone."""
+    with live.append_lock:
+        made, withdrawn = list(live.corrections.made), set(live.corrections.withdrawn)
+    return correction_rows(made, withdrawn)
+
+
+@router.delete("/{session_id}/corrections/{index}", response_model=CorrectionOut,
+               responses={404: {"description": "no such correction"}, 409: {"description": "undone already"}})
+async def withdraw_correction(index: int, live: LiveSessionDep, settings: SettingsDep) -> CorrectionOut:
+    """Undo correction ``index``: stored as a ``withdraw_correction`` event; the map becomes exactly the one of the
+    session without that correction (the mapper is rebuilt from the stored log, mapping.corrections)."""
+    with live.append_lock:
+        state = live.corrections.status(index)
+        if state == "unknown":
+            raise HTTPException(404, f"index: no correction {index} in this session "
+                                     f"({len(live.corrections.made)}, counted from 0)")
+        if state == "withdrawn":
+            raise HTTPException(409, f"index: correction {index} is already withdrawn")
+        t = live.last_t if math.isfinite(live.last_t) else 0.0
+        seq = live.append([(EVENT, canonical(CorrectionWithdrawEvent(t=t, correction=index).to_record()))])
+        event = live.corrections.made[index]
+    await wait_applied(live, settings)
+    row = correction_rows([event], {0})[0].model_copy(update={"index": index, "seq": seq})
+    return row.model_copy(update={"message": correction_sentence(row, undo=True)})

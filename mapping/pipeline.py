@@ -7,6 +7,7 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
 from mapping.config import SemmapConfig
+from mapping.corrections import ReplayNeeded
 from mapping.errors import InputError
 from mapping.io.rosbag import BagTopics
 from mapping.io.sources import PoseSource, open_events, source_kind
@@ -45,10 +46,19 @@ def map_path(
             image_dir = Path(tmp) / "images"
             sem = config.semantics.model_copy(update={"image_dir": tmp})
             config = config.model_copy(update={"semantics": sem})
-        mapper = SemanticGraphMapper(config, observers=observers)
-        for event in open_events(path, pose_source=pose_source, topics=topics, image_dir=image_dir,
-                                 bad_frames=bad_frames):
-            if mapper.push(event) and progress is not None:
-                progress(mapper)
+        withdrawn: frozenset[int] = frozenset()
+        while True:
+            mapper = SemanticGraphMapper(config, observers=observers, withdrawn_corrections=withdrawn)
+            try:
+                for event in open_events(path, pose_source=pose_source, topics=topics, image_dir=image_dir,
+                                         bad_frames=bad_frames):
+                    if mapper.push(event) and progress is not None:
+                        progress(mapper)
+            except ReplayNeeded as undone:  # the log undoes a correction: map it again without (mapping.corrections)
+                withdrawn |= {undone.index}
+                if bad_frames is not None:
+                    bad_frames.clear()
+                continue
+            break
         mapper.finish()
     return mapper, input_digest(input_files(path))

@@ -125,17 +125,19 @@ def replay_export(export: str):  # type: ignore[no-untyped-def]
     import json
 
     from mapping.config import SemmapConfig
+    from mapping.corrections import withdrawn_corrections
     from mapping.events import event_from_record
     from mapping.semantic_graph import SemanticGraphMapper
 
     lines = [json.loads(x) for x in export.splitlines()]
-    mapper = SemanticGraphMapper(SemmapConfig().for_run(particles=lines[0]["particles"], seed=lines[0]["seed"]))
-    for i, rec in enumerate(lines[1:]):
+    events = [None if rec.get("type") == "semmap.finish" else event_from_record(rec, file="export", line=i + 2)
+              for i, rec in enumerate(lines[1:])]
+    mapper = SemanticGraphMapper(SemmapConfig().for_run(particles=lines[0]["particles"], seed=lines[0]["seed"]),
+                                 withdrawn_corrections=withdrawn_corrections(e for e in events if e is not None))
+    for rec, event in zip(lines[1:], events):
         if rec.get("type") == "semmap.finish":
             mapper.finish()
-            continue
-        event = event_from_record(rec, file="export", line=i + 2)
-        if event is not None:
+        elif event is not None:
             mapper.push(event)
     return mapper
 

@@ -10,6 +10,8 @@ Corrections):
 * ``rename``: a label factor with P(Φ = 1) = :data:`CORRECTION_CORRESPONDENCE` (a near-certain observation, where an
   utterance has 0.8) on the anchor node each particle's majority region of the anchors holds (the lowest such node);
   like an utterance's factor it follows its node through later splits and merges.
+* ``not_label`` ("this is not the kitchen"): the negated label factor
+  (:meth:`~mapping.semantics.factor_graph.FactorGraphSemantics.observe_not_label`) on that node, with the same P(Φ = 1).
 * ``merge``, ``split``, ``not_same``: **constraints** on which anchors share a region. Every particle that breaks one
   is repaired (its regions merged or split, the semantic layer following), when the correction is made and again after
   every later node (the filter's own bisections and merges cannot undo it). ``merge``: every region holding an anchor
@@ -37,7 +39,7 @@ from mapping.events import AnyEvent, CorrectionEvent, CorrectionWithdrawEvent
 if TYPE_CHECKING:
     from mapping.filter.particle import Particle
 
-#: P(Φ = 1) of a rename's label factor: a person correcting the map is (nearly) certain; an utterance has 0.8.
+#: P(Φ = 1) of a rename's (and a not_label's) label factor: a person correcting the map is (nearly) certain; an utterance has 0.8.
 CORRECTION_CORRESPONDENCE = 0.99
 
 
@@ -142,17 +144,18 @@ class Corrections:
         self.events.append(event)
         if index in self.withdrawn:
             return
-        if event.kind == "rename":
+        if event.kind in ("rename", "not_label"):
             assert event.label is not None
             for p in particles:
-                p.semantics.observe_label(_majority_node(p, event.nodes[0]), event.label, CORRECTION_CORRESPONDENCE,
-                                          key=correction_key(index))
+                observe = p.semantics.observe_label if event.kind == "rename" else p.semantics.observe_not_label
+                observe(_majority_node(p, event.nodes[0]), event.label, CORRECTION_CORRESPONDENCE,
+                        key=correction_key(index))
         self.enforce(particles)
 
     def enforce(self, particles: list[Particle]) -> int:
         """Repair every particle that breaks a live constraint (merge, split, not_same); returns how many repairs."""
         repairs = 0
-        constraints = [e for _, e in self.live if e.kind != "rename"]
+        constraints = [e for _, e in self.live if e.kind in ("merge", "split", "not_same")]
         for p in particles if constraints else ():
             for e in constraints:
                 first, second = e.nodes

@@ -188,7 +188,7 @@ class WithdrawEvent(_Event):
     utterance: Annotated[int, Field(ge=0, strict=True)]
 
 
-CorrectionKind = Literal["rename", "merge", "split", "not_same"]
+CorrectionKind = Literal["rename", "not_label", "merge", "split", "not_same"]
 NodeSet = Annotated[list[Annotated[int, Field(ge=0, strict=True)]], Field(min_length=1)]
 
 
@@ -196,7 +196,7 @@ class CorrectionEvent(_Event):
     """A person corrects the map (extension of the tour-log contract, docs/io.md; the model: mapping.corrections).
 
     The regions it names are stored as node sets (``nodes``, anchors fixed when it was made), so it means the same in
-    every particle and on replay: ``rename`` one set and a ``label``; ``merge``/``not_same``/``split``
+    every particle and on replay: ``rename`` and ``not_label`` ("this is not the kitchen") one set and a ``label``; ``merge``/``not_same``/``split``
     two disjoint sets (``split``: the region's nodes before ``at_node``, and from it on). ``regions`` keeps the region
     ids the person saw (the ML particle's), for the listing only."""
 
@@ -209,7 +209,7 @@ class CorrectionEvent(_Event):
 
     @model_validator(mode="after")
     def _check_kind(self) -> CorrectionEvent:
-        labelled = self.kind == "rename"
+        labelled = self.kind in ("rename", "not_label")
         if len(self.nodes) != (1 if labelled else 2):
             raise ValueError(f"nodes: a {self.kind} holds {1 if labelled else 2} node set(s), got {len(self.nodes)}")
         if labelled != (self.label is not None):

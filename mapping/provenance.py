@@ -2,7 +2,8 @@
 
 For a region r of the ML particle (:meth:`~mapping.semantic_graph.SemanticGraphMapper.ml_particle`) the factors are
 every classifier output on r's nodes (laser or camera, built-in or from a tour ``appearance`` event: one factor per
-node and source) and every live utterance with a label factor on r's nodes. A factor's **effect** is exact: the
+node and source), every live utterance with a label factor on r's nodes and every live rename correction
+(``kind = "correction"``, :mod:`mapping.corrections`) with its factor there. A factor's **effect** is exact: the
 region's posterior with every factor minus the posterior the semantic layer computes for r with that one factor
 removed (:meth:`~mapping.semantics.factor_graph.FactorGraphSemantics.without_appearance`, or ``retract`` of the
 utterance's key on a copy), per category and per label (a label only one side knows counts 0 on the other), and
@@ -94,15 +95,20 @@ def region_provenance(mapper: SemanticGraphMapper, region: int) -> dict[str, Any
     out.update(category=full.category, labels=full.labels)
     inside = set(members)
     for key in region_utterances(layer, members):
-        index = int(key.rpartition(":")[2]) if key.startswith("utterance:") else None
-        text = mapper.utterances[index][0].text if index is not None and index < len(mapper.utterances) else ""
+        corrected = key.startswith("correction:")  # a rename (mapping.corrections): a label factor like an utterance's
+        index = int(key.rpartition(":")[2]) if key.startswith("utterance:") or corrected else None
+        if corrected:
+            text = f"rename: {mapper.corrections.events[index].label}"  # type: ignore[index]
+        else:
+            text = mapper.utterances[index][0].text if index is not None and index < len(mapper.utterances) else ""
         factors = [{"node": n, "word": w, "p": rho, "place": place}
                    for place, n, w, rho in layer.label_factors(key) if n in inside]
         gone = layer.copy()
         gone.retract(key)
         out["factors"].append({
-            "kind": "utterance", "key": key, "utterance": index, "text": text,
-            "parse": parse_utterance(text).kind if text else None,
+            "kind": "correction" if corrected else "utterance", "key": key,
+            ("correction" if corrected else "utterance"): index, "text": text,
+            "parse": parse_utterance(text).kind if text and not corrected else None,
             "grounding_probability": max(f["p"] for f in factors), "grounding": factors,
             "effect": effect(full, posterior(gone, region)),
         })  # fmt: skip

@@ -47,6 +47,11 @@ class SemanticLayer(Protocol):
         The factor follows its node through splits and merges; ``key`` names it for :meth:`retract`."""
         ...
 
+    def observe_not_label(self, node: int, label: str, correspondence: float, *, key: str) -> None:
+        """"This is not the ``label``" with P(Φ_k = 1) = ``correspondence`` on the region holding ``node`` (a
+        correction, mapping.corrections); listed by :meth:`label_factors` with P(Φ = 1) negated."""
+        ...
+
     def retract(self, key: str) -> None:
         """Remove every factor added under ``key`` (a withdrawn utterance)."""
         ...
@@ -88,6 +93,9 @@ class UniformSemantics:
         return None
 
     def observe_label(self, node: int, label: str, correspondence: float, *, key: str) -> None:
+        return None
+
+    def observe_not_label(self, node: int, label: str, correspondence: float, *, key: str) -> None:
         return None
 
     def retract(self, key: str) -> None:

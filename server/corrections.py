@@ -17,15 +17,17 @@ from mapping.uncertainty import ParticleBelief
 
 class CorrectionIn(BaseModel):
     """``{"kind": "rename", "region": 3, "label": "kitchen"}``, ``{"kind": "merge", "regions": [3, 5]}``,
-    ``{"kind": "split", "region": 3, "at_node": 41}`` or ``{"kind": "not_same", "regions": [3, 5]}``; region ids are
+    ``{"kind": "split", "region": 3, "at_node": 41}``, ``{"kind": "not_same", "regions": [3, 5]}`` or ``{"kind":
+    "not_label", "region": 3, "label": "kitchen"}`` ("this is not the kitchen"); region ids are
     the ML particle's (``GET …/regions``) when the correction is posted."""
 
     model_config = ConfigDict(extra="forbid")
 
-    kind: Literal["rename", "merge", "split", "not_same"]
+    kind: Literal["rename", "not_label", "merge", "split", "not_same"]
     region: int | None = Field(None, description="rename, split: the region")
     regions: list[int] | None = Field(None, description="merge, not_same: the two regions")
-    label: str | None = Field(None, min_length=1, max_length=MAX_UTTERANCE_CHARS, description="rename: its label")
+    label: str | None = Field(None, min_length=1, max_length=MAX_UTTERANCE_CHARS,
+                              description="rename: its label; not_label: the label it is not")
     at_node: int | None = Field(None, description="split: the first node of the second room (a node of the region)")
 
 
@@ -44,15 +46,16 @@ class CorrectionOut(BaseModel):
 
 def _needs(body: CorrectionIn) -> str | None:
     """The first field missing or not allowed for the body's kind, as ``field: reason``."""
-    one = body.kind in ("rename", "split")
+    one = body.kind in ("rename", "not_label", "split")
+    labelled = body.kind in ("rename", "not_label")
     if one and body.region is None:
         return f"region: required for a {body.kind}"
     if not one and (body.regions is None or len(body.regions) != 2):
         return f"regions: a {body.kind} names two regions"
     if not one and body.regions[0] == body.regions[1]:  # type: ignore[index]
         return f"regions: names region {body.regions[0]} twice"  # type: ignore[index]
-    if (body.kind == "rename") != (body.label is not None):
-        return f"label: {'required' if body.kind == 'rename' else 'not allowed'} for a {body.kind}"
+    if labelled != (body.label is not None):
+        return f"label: {'required' if labelled else 'not allowed'} for a {body.kind}"
     if (body.kind == "split") != (body.at_node is not None):
         return f"at_node: {'required' if body.kind == 'split' else 'not allowed'} for a {body.kind}"
     if one and body.regions is not None:
@@ -79,9 +82,9 @@ def correction_anchors(belief: ParticleBelief, body: dict[str, Any]) -> dict[str
             where = field if field == "region" else f"regions[{i}]"
             return {"error": f"{where}: no region {r} in the map (regions {', '.join(map(str, topo.regions()))})"}
     out: dict[str, Any] = {"kind": req.kind, "regions": named}
-    if req.kind == "rename":
+    if req.kind in ("rename", "not_label"):
         resolved = resolve_label(belief.ml.semantics, req.label or "")
-        if resolved is None:
+        if resolved is None or (req.kind == "not_label" and resolved.via in ("new", "nearest_category")):
             return {"error": f"label: {req.label!r} is not a place word this map knows"}
         out |= {"nodes": [list(topo.members[named[0]])], "label": resolved.label}
     elif req.kind == "split":
@@ -112,6 +115,7 @@ def correction_sentence(row: CorrectionOut, *, undo: bool = False) -> str:
     named = " and ".join(f"region {r}" for r in row.regions)
     what = {
         "rename": f"{named} is the {row.label}",
+        "not_label": f"{named} is not the {row.label}",
         "merge": f"{named} are one room",
         "split": f"{named} is two rooms, the second from node {row.at_node}",
         "not_same": f"{named} are not the same place",

@@ -7,6 +7,7 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field
 
 from mapping.io.limits import MAX_T, MAX_UTTERANCE_CHARS, MIN_T
+from server.corrections import CorrectionOut
 
 SQLITE_MAX_INT = 2**63 - 1  # SQLite stores INTEGER as 8-byte signed; larger ints cannot be kept
 
@@ -96,6 +97,10 @@ class UtteranceOut(BaseModel):
         default_factory=list, description="the regions whose label or category moved most, with before and after"
     )
     message: str = Field("", description="the reply in words: what changed, or why it was not understood")
+    correction: CorrectionOut | None = Field(
+        None, description='"no, this is the lab", "this is not the kitchen": stored as this correction of the robot\'s '
+                          "region, not as an utterance (DELETE .../corrections/{index} undoes it)",
+    )
 
 
 class ClauseGroundingOut(BaseModel):
@@ -206,11 +211,12 @@ class LabelFactorOut(BaseModel):
 
 
 class ProvenanceFactor(BaseModel):
-    kind: Literal["utterance", "appearance"]
+    kind: Literal["utterance", "appearance", "correction"]
     effect: FactorEffect
-    # utterance factors
+    # utterance factors (and a rename correction's, with "correction" in place of "utterance")
     key: str | None = None
     utterance: int | None = Field(None, description="the utterance's index (as in DELETE .../utterances/{index})")
+    correction: int | None = Field(None, description="a rename's index (as in DELETE .../corrections/{index})")
     text: str | None = None
     parse: str | None = Field(None, description="the parse kind: egocentric or allocentric")
     grounding_probability: float | None = Field(None, description="the largest P(Φ = 1) of its factors in the region")

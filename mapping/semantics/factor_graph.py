@@ -14,6 +14,10 @@ For each region r the graph is a tree rooted at the category C_r:
 - Λ_r — λ_k for every label observation, with correspondence Φ_k: P(Φ_k = 1) = ρ_k; given Φ_k = 1 the
   heard word w has P(w | Λ) = the co-occurrence table, given Φ_k = 0 it is uniform, so (summing Φ_k out)
   the message into Λ_r is m_k(Λ) = ρ_k · P(w | Λ) + (1 − ρ_k) / L;
+- a *negated* label (:meth:`FactorGraphSemantics.observe_not_label`, a person's "this is not the kitchen",
+  mapping.corrections; not in the paper): given Φ_k = 1 the place is not called w, P("not w" | Λ) = 1 − P(w | Λ) /
+  max_Λ' P(w | Λ') (0 for w itself, partly so for its synonyms), given Φ_k = 0 it is 1 − 1/L, so m_k(Λ) = ρ_k (1 −
+  P(w | Λ) / max) + (1 − ρ_k)(1 − 1/L); it is stored with ρ_k negated, so every rebuild of the messages keeps it;
 - a *place* label (:meth:`FactorGraphSemantics.observe_place_label`, the egocentric "this is the kitchen")
   describes the place of the node where it was said, which is the region's place only when that node shares
   the region appearance (z_n = 1, the same switch as above; an outlier node belongs to another place that the
@@ -323,6 +327,11 @@ class FactorGraphSemantics:
         return self._message(w, correspondence)
 
     def _message(self, w: int, correspondence: float) -> FloatArray:
+        """log m_k(Λ) of a label factor; a negative ``correspondence`` −ρ is the negated label's (module doc)."""
+        if correspondence < 0.0:
+            rho, heard = -correspondence, self._co[:, w]
+            return np.log(rho * (1.0 - heard / heard.max()) + (1.0 - rho) * (1.0 - 1.0 / len(self.labels))
+                          + _TINY)  # type: ignore[no-any-return]
         return np.log(correspondence * self._co[:, w] + (1.0 - correspondence) / len(self.labels))  # type: ignore[no-any-return]
 
     def grow_label(self, word: str, category: str) -> None:
@@ -370,6 +379,24 @@ class FactorGraphSemantics:
         if msg is None:
             return
         self._node_labels[node] = self._node_labels.get(node, ()) + ((key, msg, label, float(correspondence)),)
+        self._key_nodes[key] = self._key_nodes.get(key, frozenset()) | {node}
+        r = self._region_of.get(node)
+        if r is not None:
+            self._lab_sum[r] = self._lab_sum.get(r, 0.0) + msg
+            self._beliefs.pop(r, None)
+
+    def observe_not_label(self, node: int, label: str, correspondence: float, *, key: str) -> None:
+        """"The region of ``node`` is not called ``label``" with P(Φ_k = 1) = ``correspondence`` (module doc); a
+        word outside the label set is ignored with a warning (a negation grows no label value)."""
+        if not 0.0 <= correspondence <= 1.0:
+            raise ValueError(f"correspondence must be in [0, 1], got {correspondence}")
+        w = self.model.label_index(label)
+        if w is None:
+            log.warning("label %r is not in the vocabulary: its negation is ignored", label)
+            return
+        rho = -float(correspondence)
+        msg = self._message(w, rho)
+        self._node_labels[node] = self._node_labels.get(node, ()) + ((key, msg, label, rho),)
         self._key_nodes[key] = self._key_nodes.get(key, frozenset()) | {node}
         r = self._region_of.get(node)
         if r is not None:

@@ -10,19 +10,27 @@ import math
 from fastapi import APIRouter, HTTPException
 
 from mapping.events import CorrectionEvent, CorrectionWithdrawEvent
+from mapping.language.spoken_corrections import spoken_correction
 from server.corrections import CorrectionIn, CorrectionOut, correction_anchors, correction_rows, correction_sentence
 from server.deps import Authorized, LiveSessionDep, SettingsDep
 from server.live_session import LiveSession
+from server.models import UtteranceOut
+from server.narration_view import region_snapshot
+from server.replies import change_sentence, moved_regions, region_changes
 from server.routes.sessions import read_fresh, wait_applied
 from server.settings import Settings
 from server.store import EVENT, canonical
+from server.views import current_region
 
 router = APIRouter(prefix="/api/sessions", tags=["corrections"], dependencies=[Authorized])
 
 
-async def post_correction_record(live: LiveSession, settings: Settings, body: CorrectionIn) -> CorrectionOut:
-    """Translate the named regions into node sets on the map as it is now, store the event, wait until applied."""
-    fields = await read_fresh(live, settings, correction_anchors, body.model_dump(exclude_none=True))
+async def post_correction_record(live: LiveSession, settings: Settings, body: CorrectionIn, *,
+                                 fields: dict | None = None) -> CorrectionOut:
+    """Translate the named regions into node sets on the map as it is now (unless ``fields`` holds them already),
+    store the event, wait until it is applied."""
+    if fields is None:
+        fields = await read_fresh(live, settings, correction_anchors, body.model_dump(exclude_none=True))
     if fields is None:
         raise HTTPException(409, f"session_id: session {live.row.id!r} has no nodes yet (post scans with odometry)")
     if "error" in fields:
@@ -71,3 +79,29 @@ async def withdraw_correction(index: int, live: LiveSessionDep, settings: Settin
     await wait_applied(live, settings)
     row = correction_rows([event], {0})[0].model_copy(update={"index": index, "seq": seq})
     return row.model_copy(update={"message": correction_sentence(row, undo=True)})
+
+
+async def chat_correction(live: LiveSession, settings: Settings, text: str) -> UtteranceOut | None:
+    """The chat's "no, this is the lab" / "this is not the kitchen" (mapping.language.spoken_corrections) as a
+    correction of the robot's region (the ML particle's region of the newest node), answered like an utterance; None
+    when ``text`` is no such sentence or the correction cannot be made (no node yet, a word the map does not know):
+    then it is an utterance like any other."""
+    spoken = spoken_correction(text)
+    if spoken is None:
+        return None
+    here = await read_fresh(live, settings, current_region)
+    if here is None:
+        return None
+    body = CorrectionIn(kind=spoken.kind, region=here.region, label=spoken.label)
+    fields = await read_fresh(live, settings, correction_anchors, body.model_dump(exclude_none=True))
+    if fields is None or "error" in fields:
+        return None
+    before = await read_fresh(live, settings, region_snapshot)
+    row = await post_correction_record(live, settings, body, fields=fields)
+    after = await read_fresh(live, settings, region_snapshot)
+    changes = region_changes(before, after)
+    message = f"{row.message[:-1]} (correction {row.index}). " + change_sentence(changes)
+    return UtteranceOut(seq=row.seq or 0, t=row.t, parse=None, understood=True, reason=None,
+                        regions_changed=moved_regions(before, after), region=await read_fresh(live, settings,
+                                                                                              current_region),
+                        utterance=None, changes=changes, message=message.strip(), correction=row)  # fmt: skip

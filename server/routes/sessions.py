@@ -222,7 +222,14 @@ async def post_utterance_record(live: LiveSession, settings: Settings, text: str
 
     The "before" state is read outside ``append_lock`` (the async event route takes that lock on the
     event loop, so it is only ever held for a store append); a record posted in between by another
-    client counts as the utterance's change."""
+    client counts as the utterance's change. "No, this is the lab" and "this is not the kitchen" are corrections
+    of the robot's region instead (server.routes.corrections.chat_correction)."""
+    if live.row.language:
+        from server.routes.corrections import chat_correction  # that module builds on this one's reads
+
+        corrected = await chat_correction(live, settings, text)
+        if corrected is not None:
+            return corrected
     before = await read_fresh(live, settings, region_snapshot)
     with live.append_lock:
         last = live.last_t if math.isfinite(live.last_t) else 0.0

@@ -156,3 +156,19 @@ def test_a_bad_correction_record_names_its_field(record: dict, field: str, reaso
     with pytest.raises(InputError) as err:
         event_from_record({"t": 1.0, "type": "correction", **record}, file="tour.jsonl", line=7)
     assert (err.value.field, err.value.reason) == (field, reason)
+
+
+def test_a_not_label_lowers_the_label_in_every_particle(events: list[AnyEvent]) -> None:
+    base = _run(events, lambda m: [])
+    p0 = base.particles[0]
+    top = p0.semantics.labels[int(np.argmax(p0.semantics.label_distribution(p0.topology.region_of[8])))]
+
+    def make(m: SemanticGraphMapper) -> list[AnyEvent]:
+        r, nodes = _ml_nodes(m, 8)
+        return [CorrectionEvent(t=events_t(m), kind="not_label", nodes=[nodes], label=top, regions=[r])]
+
+    negated = _run(events, make)
+    for before, after in zip(base.particles, negated.particles):
+        assert _p_label(after, 8, top) < _p_label(before, 8, top) / 10, (top, after.id)
+    key_factors = negated.particles[0].semantics.label_factors("correction:0")
+    assert [(w, rho) for _, _, w, rho in key_factors] == [(top, -0.99)]

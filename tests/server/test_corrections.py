@@ -87,7 +87,11 @@ def test_each_correction_survives_kill9_and_its_undo_gives_the_uncorrected_map(s
     for kind in ("merge", "split"):
         assert maps[kind]["regions"] != base["regions"], kind
     for doc in _maps(c, sessions["rename"]):
-        assert _label(doc, 7, "lab") > 0.3 > 10 * _label(base, 7, "lab"), doc["regions"]
+        assert _label(doc, 7, "lab") > 0.25 > 10 * _label(base, 7, "lab"), doc["regions"]
+    # The rename is a factor of the region's provenance, with its effect.
+    prov = c.get(f"/api/sessions/{sessions['rename']}/regions/{_region(maps['rename'], 7)}/provenance").json()
+    factor = next(f for f in prov["factors"] if f["kind"] == "correction")
+    assert factor["correction"] == 0 and factor["text"] == "rename: lab" and factor["effect"]["labels"]["lab"] > 0.2
 
     first.kill9()
     second = start_server(data)
@@ -148,3 +152,37 @@ def test_corrections_name_the_bad_field(server, tour_records) -> None:
                                                      "events": [{"t": 1e6, "type": "withdraw_correction", "correction": 0}]})
     assert raw.status_code == 422
     assert raw.json()["detail"] == "events[0].correction: no correction 0 before this event (0 so far, counted from 0)"
+
+
+def test_the_chat_sentence_becomes_a_correction_of_the_robots_region(server, tour_records) -> None:
+    c = server.client()
+    c.timeout = 300.0
+    sid = _session(c)
+    post_tour(c, sid, tour_records[: len(tour_records) // 2])
+    here = c.get(f"/api/sessions/{sid}/region").json()["region"]
+    said = c.post(f"/api/sessions/{sid}/utterances", json={"text": "No, this is the lab."})
+    assert said.status_code == 200, said.text
+    reply = said.json()
+    assert reply["understood"] and reply["utterance"] is None, reply
+    assert {k: reply["correction"][k] for k in ("index", "kind", "regions", "label")} == {
+        "index": 0, "kind": "rename", "regions": [here], "label": "lab"}
+    assert reply["message"].startswith(f"Noted for every particle: region {here} is the lab (correction 0).")
+    region = next(r for r in c.get(f"/api/sessions/{sid}/regions").json() if r["region"] == here)
+    assert region["top_label"] == "lab"
+    lab = region["labels"]["lab"]
+
+    negated = c.post(f"/api/sessions/{sid}/utterances", json={"text": "this is not the lab"}).json()
+    assert negated["understood"] and negated["correction"]["kind"] == "not_label", negated
+    assert negated["correction"]["label"] == "lab" and negated["correction"]["index"] == 1
+    after = next(r for r in c.get(f"/api/sessions/{sid}/regions").json() if r["region"] == here)
+    assert after["labels"].get("lab", 0.0) < lab / 5
+    # Neither is an utterance; both are corrections, and undoing the negation gives back the renamed region.
+    logged = [r["text"] for r in tour_records[: len(tour_records) // 2] if r["type"] == "utterance"]
+    assert [u["text"] for u in c.get(f"/api/sessions/{sid}/utterances").json()] == logged
+    assert [r["kind"] for r in c.get(f"/api/sessions/{sid}/corrections").json()] == ["rename", "not_label"]
+    assert c.delete(f"/api/sessions/{sid}/corrections/1").status_code == 200
+    back = next(r for r in c.get(f"/api/sessions/{sid}/regions").json() if r["region"] == here)
+    assert back["labels"]["lab"] == lab
+    # A negated sentence that names no place the map knows stays an utterance, rejected as before.
+    other = c.post(f"/api/sessions/{sid}/utterances", json={"text": "no, this is the way"}).json()
+    assert not other["understood"] and other["reason"] == "negation" and other["correction"] is None

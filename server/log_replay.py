@@ -18,12 +18,12 @@ import tempfile
 import time
 
 from mapping.errors import InputError, SemmapError
-from mapping.events import ImageEvent, WithdrawEvent
+from mapping.events import CorrectionEvent, CorrectionWithdrawEvent, ImageEvent, WithdrawEvent
 from mapping.io.archive import extract_archive, is_archive
 from mapping.io.sources import open_events, source_kind
 from mapping.io.tour_log import resolve_image
 from server.jobs import JobContext
-from server.live_session import LiveSession, first_withdrawal_error
+from server.live_session import LiveSession, first_correction_error, first_withdrawal_error
 from server.registry import SessionRegistry
 from server.store import EVENT, FINISH, Store, canonical
 
@@ -90,6 +90,9 @@ def _check_withdrawals(live: LiveSession, batch: list[tuple[str, str]], label: s
     bad = first_withdrawal_error(live.withdrawals, [b for _, b in batch])
     if bad is not None:
         raise SemmapError(f"{label}: event {first + bad[0] + 1}: utterance: {bad[1]}")
+    bad = first_correction_error(live.corrections, [b for _, b in batch])
+    if bad is not None:
+        raise SemmapError(f"{label}: event {first + bad[0] + 1}: correction: {bad[1]}")
 
 
 class _MappedProgress:
@@ -148,13 +151,18 @@ def _replay(
     first_t = next((ev.t for ev in events()), 0.0)
     shift = row.params.get("time_shift")
     base = int(row.params.get("utterance_offset") or 0)
+    corrections = int(row.params.get("correction_offset") or 0)
+    continues = bool(row.params.get("continues"))
     if shift is None:
         # Decided once, at the first start, and kept in the job's params for a resumed run. A withdraw event counts
-        # the log's own utterances: they follow the session's, so their indices shift by that many.
+        # the log's own utterances: they follow the session's, so their indices shift by that many (and so do the
+        # indices of a withdraw_correction).
         with live.append_lock:
             shift = max(0.0, live.last_t + 1.0 - first_t) if math.isfinite(live.last_t) else 0.0
-            base = live.withdrawals.utterances
-        params = {**row.params, "time_shift": shift, "utterance_offset": base}
+            base, corrections = live.withdrawals.utterances, len(live.corrections.made)
+            continues = live.next_seq > 0
+        params = {**row.params, "time_shift": shift, "utterance_offset": base, "correction_offset": corrections,
+                  "continues": continues}
         registry.store.update_job(ctx.id, params=json.dumps(params))
     offset = row.offset
     progress = _MappedProgress(ctx, live, total, min(offset, total))
@@ -182,6 +190,11 @@ def _replay(
             rec["t"] = rec["t"] + shift
         if isinstance(ev, WithdrawEvent):
             rec["utterance"] = ev.utterance + base
+        if isinstance(ev, CorrectionWithdrawEvent):
+            rec["correction"] = ev.correction + corrections
+        if isinstance(ev, CorrectionEvent) and continues:  # its anchors are the log's node ids, not the session's
+            raise SemmapError(f"{label}: event {i + 1}: correction: a log's corrections name its own nodes; upload "
+                              "it into a new session")
         batch.append((EVENT, canonical(rec)))
         if len(batch) == size:
             ctx.check_cancel()

@@ -20,6 +20,7 @@ from typing import IO
 from fastapi import HTTPException
 from pydantic import ValidationError
 
+from mapping.corrections import CorrectionLog
 from mapping.errors import InputError
 from mapping.events import ImageEvent, Withdrawals, event_from_record
 from mapping.io.limits import bounded_lines
@@ -67,12 +68,13 @@ def _header(lineno: int, text: str, name: str) -> SessionCreate:
 
 class _Checker:
     """The stream rules of a session's records, applied one record at a time (what the event routes check per
-    batch): schema, uploaded image, time order, the withdraw rule."""
+    batch): schema, uploaded image, time order, the withdraw rules (of utterances and of corrections)."""
 
     def __init__(self, store: Store, name: str) -> None:
         self.store, self.name = store, name
         self.last_t = float("-inf")
         self.withdrawals = Withdrawals()
+        self.corrections = CorrectionLog()
 
     def record(self, lineno: int, text: str) -> tuple[str, str]:
         """The stored ``(kind, body)`` of one line, or :class:`ImportRefused` naming it."""
@@ -99,6 +101,9 @@ class _Checker:
         bad = self.withdrawals.check(event)
         if bad is not None:
             raise ImportRefused(self.name, lineno, f"utterance: {bad}")
+        bad = self.corrections.check(event)
+        if bad is not None:
+            raise ImportRefused(self.name, lineno, f"correction: {bad}")
         return EVENT, canonical(event.to_record())
 
 

@@ -22,6 +22,7 @@ import warnings
 from collections.abc import Iterator
 from pathlib import Path
 
+from mapping.corrections import CorrectionLog
 from mapping.errors import InputError, raise_or_collect
 from mapping.events import AnyEvent, ImageEvent, Withdrawals, event_from_record
 from mapping.io.limits import bounded_lines
@@ -111,6 +112,7 @@ def read_tour(
     last_t = -math.inf
     last_line = 0
     withdrawals = Withdrawals()
+    corrections = CorrectionLog()
     with file.open("rb") as fh:
         for lineno, data in bounded_lines(fh, where=where, errors=errors):
             if not data.strip():
@@ -134,6 +136,9 @@ def read_tour(
                 bad = withdrawals.check(event)
                 if bad is not None:
                     raise InputError(where, lineno, "utterance", bad)
+                bad = corrections.check(event)
+                if bad is not None:
+                    raise InputError(where, lineno, "correction", bad)
             except InputError as err:
                 raise_or_collect(err, errors)
                 continue

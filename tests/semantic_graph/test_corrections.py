@@ -172,3 +172,17 @@ def test_a_not_label_lowers_the_label_in_every_particle(events: list[AnyEvent]) 
         assert _p_label(after, 8, top) < _p_label(before, 8, top) / 10, (top, after.id)
     key_factors = negated.particles[0].semantics.label_factors("correction:0")
     assert [(w, rho) for _, _, w, rho in key_factors] == [(top, -0.99)]
+
+
+def test_the_reader_names_the_line_of_an_undo_without_its_correction(tour: Path, tmp_path: Path) -> None:
+    from mapping.io.tour_log import read_tour
+
+    copy = tmp_path / "tour"
+    shutil.copytree(tour, copy)
+    lines = (tour / "tour.jsonl").read_text().splitlines()
+    t = json.loads(lines[9])["t"]
+    undo = json.dumps({"t": t, "type": "withdraw_correction", "correction": 0})
+    (copy / "tour.jsonl").write_text("\n".join([*lines[:10], undo, undo, *lines[10:]]) + "\n")
+    with pytest.raises(InputError) as err:
+        list(read_tour(copy, label="tour.jsonl"))
+    assert str(err.value) == "tour.jsonl:11: correction: no correction 0 before this event (0 so far, counted from 0)"

@@ -11,7 +11,8 @@ Corrections):
   utterance has 0.8) on the anchor node each particle's majority region of the anchors holds (the lowest such node);
   like an utterance's factor it follows its node through later splits and merges.
 * ``not_label`` ("this is not the kitchen"): the negated label factor
-  (:meth:`~mapping.semantics.factor_graph.FactorGraphSemantics.observe_not_label`) on that node, with the same P(Φ = 1).
+  (:meth:`~mapping.semantics.factor_graph.FactorGraphSemantics.observe_not_label`) on that node, with the same
+  P(Φ = 1).
 * ``merge``, ``split``, ``not_same``: **constraints** on which anchors share a region. Every particle that breaks one
   is repaired (its regions merged or split, the semantic layer following), when the correction is made and again after
   every later node (the filter's own bisections and merges cannot undo it). ``merge``: every region holding an anchor
@@ -39,7 +40,8 @@ from mapping.events import AnyEvent, CorrectionEvent, CorrectionWithdrawEvent
 if TYPE_CHECKING:
     from mapping.filter.particle import Particle
 
-#: P(Φ = 1) of a rename's (and a not_label's) label factor: a person correcting the map is (nearly) certain; an utterance has 0.8.
+#: P(Φ = 1) of a rename's (and a not_label's) label factor: a person correcting the map is (nearly) certain;
+#: an utterance has 0.8.
 CORRECTION_CORRESPONDENCE = 0.99
 
 

@@ -3,9 +3,10 @@
 The mapper's numerical core (iSAM2, scan matching) holds the GIL for milliseconds at a time, so
 with many sessions in the web process every request waits behind the mappers (measured: p50 of
 200 ms at 20 sessions × 5 scans/s). A child process per session keeps the web process free to
-acknowledge. Both hosts offer the same two calls: :meth:`apply` a burst of stored records, and
+acknowledge. Both hosts offer the same calls: :meth:`apply` a burst of stored records,
 :meth:`call` a module-level function ``fn(snapshot, *args)`` (a read-only view of the mapper's
-:class:`~mapping.snapshot.MapSnapshot`) and return its result. Views run next to the mapper and only their results
+:class:`~mapping.snapshot.MapSnapshot`) and return its result, and :meth:`restart` the mapper empty, skipping the
+corrections the log undoes (mapping.corrections: an undo is a replay of the log without the correction). Views run next to the mapper and only their results
 cross the pipe; the snapshot itself stays in the host.
 """
 

@@ -35,7 +35,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from mapping.events import AnyEvent, CorrectionEvent, CorrectionWithdrawEvent
+from mapping.events import AnyEvent, CorrectionEvent, CorrectionLog, CorrectionWithdrawEvent, withdraw_state
+
+__all__ = ["CORRECTION_CORRESPONDENCE", "CorrectionLog", "Corrections", "ReplayNeeded", "correction_key",
+           "withdrawn_corrections"]
 
 if TYPE_CHECKING:
     from mapping.filter.particle import Particle
@@ -131,8 +134,9 @@ class Corrections:
         :class:`ReplayNeeded` for the undo of a correction this mapper applied."""
         if isinstance(event, CorrectionWithdrawEvent):
             k = event.correction
-            if k >= len(self.events) or k in self.undone:
-                why = "was undone already" if k in self.undone else f"is not one of the {len(self.events)} made"
+            state = withdraw_state(k, heard=len(self.events), withdrawn=self.undone)
+            if state != "live":
+                why = "was undone already" if state == "withdrawn" else f"is not one of the {len(self.events)} made"
                 raise ValueError(f"withdraw_correction: correction {k} {why}")
             if k not in self.withdrawn:
                 raise ReplayNeeded(k)
@@ -166,33 +170,3 @@ class Corrections:
                 else:
                     repairs += _apart(p, first, second, e.at_node)
         return repairs
-
-
-class CorrectionLog:
-    """The stream rule of corrections: each ``withdraw_correction`` names an earlier correction, at most once."""
-
-    def __init__(self) -> None:
-        self.made: list[CorrectionEvent] = []
-        self.withdrawn: set[int] = set()
-
-    def status(self, k: int) -> str:
-        return "unknown" if not 0 <= k < len(self.made) else "withdrawn" if k in self.withdrawn else "live"
-
-    def check(self, event: AnyEvent) -> str | None:
-        """Why ``event`` breaks the rule (a message for its ``correction`` field), else None; counts it when valid."""
-        if isinstance(event, CorrectionEvent):
-            self.made.append(event)
-        elif isinstance(event, CorrectionWithdrawEvent):
-            k = event.correction
-            state = self.status(k)
-            if state == "unknown":
-                return f"no correction {k} before this event ({len(self.made)} so far, counted from 0)"
-            if state == "withdrawn":
-                return f"correction {k} is already withdrawn"
-            self.withdrawn.add(k)
-        return None
-
-    def copy(self) -> CorrectionLog:
-        out = CorrectionLog()
-        out.made, out.withdrawn = list(self.made), set(self.withdrawn)
-        return out

@@ -39,7 +39,7 @@ from mapping.config import SemmapConfig
 from mapping.corrections import Corrections
 from mapping.events import (
     AnyEvent, AppearanceEvent, CorrectionEvent, CorrectionWithdrawEvent, ImageEvent, OdometryEvent, ScanEvent,
-    UtteranceEvent, WithdrawEvent,
+    UtteranceEvent, WithdrawEvent, withdraw_state,
 )  # fmt: skip
 from mapping.filter.closures import ClosureCheck
 from mapping.filter.edges import EdgeProposals, proposes_from_current
@@ -57,7 +57,7 @@ from mapping.language.grounding import Narration
 from mapping.odometry import ScanPoser
 from mapping.semantic_layer import SemanticLayer
 from mapping.semantics.builtin import SceneClassifiers, observe_builtin, semantic_layer_factory, wants_builtin
-from mapping.snapshot import MapSnapshot, build_snapshot
+from mapping.snapshot import HistoryRecorder, MapSnapshot, build_snapshot
 from mapping.trace import MapperObserver, NodeAdded, ProposalRoundDone, Trace
 from mapping.uncertainty import ParticleBelief
 
@@ -72,6 +72,13 @@ class Narrator(Protocol):
     def heard(self) -> Mapping[str, object]:
         """Utterance key → what was heard under it (grounded utterances only)."""
         ...
+
+    @property
+    def parses(self) -> Mapping[str, object]:
+        """Utterance key → its parse (every utterance heard, grounded or not)."""
+        ...
+
+    def parse(self, key: str, text: str) -> object: ...
 
     def hear(self, particles: list[Particle], text: str, *, node: int, key: str | None = None,
              offset: NDArray[np.float64] | None = None) -> object: ...
@@ -119,7 +126,6 @@ class SemanticGraphMapper:
         ]
         self.utterances: list[tuple[UtteranceEvent, int]] = []  # (event, node at that time), for §IV-C.2
         self.withdrawn: dict[int, WithdrawEvent] = {}  # utterance index → the event that took it back
-        self.images: list[tuple[ImageEvent, int]] = []
         self.corrections = Corrections(withdrawn_corrections)
         self._pending_appearance: list[AppearanceEvent] = []
         self.resamples = 0
@@ -127,6 +133,7 @@ class SemanticGraphMapper:
         self._closed = False
         self._version = 0  # bumped when the particles may have changed: the snapshot reads them once per version
         self._snapshot: MapSnapshot | None = None
+        self.history = HistoryRecorder()  # the ML particle after each node (the snapshot's ``history``)
 
     # -- input ---------------------------------------------------------------------------
     @property
@@ -154,15 +161,17 @@ class SemanticGraphMapper:
                 self._pending_appearance.append(event)
         elif isinstance(event, UtteranceEvent):
             self.utterances.append((event, len(self.nodes) - 1))
+            key = f"utterance:{len(self.utterances) - 1}"
+            if self.narration is not None:
+                self.narration.parse(key, event.text)  # once, here: grounding and the snapshot read this parse
             if self.narration is not None and self.nodes:  # §IV-C.2: ground into every particle
                 self.narration.hear(self.particles, event.text, node=len(self.nodes) - 1,
-                                    key=f"utterance:{len(self.utterances) - 1}", offset=self._since_node(event.t))
+                                    key=key, offset=self._since_node(event.t))
         elif isinstance(event, WithdrawEvent):
             self._withdraw(event)
         elif isinstance(event, (CorrectionEvent, CorrectionWithdrawEvent)):
             self.corrections.push(self.particles, event, len(self.nodes))
         elif isinstance(event, ImageEvent):
-            self.images.append((event, len(self.nodes) - 1))
             probs = self.scene.camera(event) if self.nodes else None
             for p in self.particles if probs is not None else ():
                 observe_builtin(p.semantics, self.nodes[-1].id, "camera", probs)
@@ -183,8 +192,9 @@ class SemanticGraphMapper:
         it. ValueError for an utterance not heard yet or withdrawn already (readers check this first, naming the
         line)."""
         k = event.utterance
-        if k >= len(self.utterances) or k in self.withdrawn:
-            why = "was withdrawn already" if k in self.withdrawn else f"is not one of the {len(self.utterances)} heard"
+        state = withdraw_state(k, heard=len(self.utterances), withdrawn=self.withdrawn)
+        if state != "live":
+            why = "was withdrawn already" if state == "withdrawn" else f"is not one of the {len(self.utterances)} heard"
             raise ValueError(f"withdraw: utterance {k} {why}")
         self.withdrawn[k] = event
         if self.narration is not None and f"utterance:{k}" in self.narration.heard:  # grounded (after a node)
@@ -252,6 +262,8 @@ class SemanticGraphMapper:
         self.corrections.enforce(self.particles)  # a person's merge, split, not_same hold after every step
         # Normalize weights and resample if needed.
         self._normalise_and_resample()
+        ml = self.ml_particle()
+        self.history.record(ml, float(self.weights()[self.particles.index(ml)]))
 
     def _step(self, p: Particle, node: Node) -> None:
         """Steps 1-4 of Algorithm 1 for particle ``p`` and the new node."""

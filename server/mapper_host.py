@@ -23,7 +23,7 @@ from typing import Any, Protocol
 
 from mapping.config import SemmapConfig
 from mapping.corrections import ReplayNeeded
-from mapping.events import event_from_record
+from mapping.events import AnyEvent, event_from_record
 from mapping.semantic_graph import SemanticGraphMapper
 
 FINISH = "finish"
@@ -42,8 +42,12 @@ class ApplyStatus:
     replay_from: int | None = None
 
 
+#: A record for the mapper: its kind and its typed event, or its stored text when nothing decoded it yet (a replay).
+HostRecord = tuple[str, str | AnyEvent]
+
+
 class MapperHost(Protocol):
-    def apply(self, records: list[tuple[str, str]], first_index: int) -> ApplyStatus: ...
+    def apply(self, records: list[HostRecord], first_index: int) -> ApplyStatus: ...
 
     def call(self, fn: Callable[..., Any], *args: Any) -> Any: ...
 
@@ -66,7 +70,7 @@ class _Core:
         self.mapper = SemanticGraphMapper(self.config, withdrawn_corrections=withdrawn_corrections)
         self.finished, self.error = False, None
 
-    def apply(self, records: list[tuple[str, str]], first_index: int) -> ApplyStatus:
+    def apply(self, records: list[HostRecord], first_index: int) -> ApplyStatus:
         replay_from = None
         for i, (kind, body) in enumerate(records):
             if self.error is not None:
@@ -76,7 +80,9 @@ class _Core:
                     self.mapper.finish()
                     self.finished = True
                     continue
-                event = event_from_record(json.loads(body), file="record", line=first_index + i + 1)
+                # A stored record replayed is decoded here, once; a posted one arrives as its typed event.
+                event = body if not isinstance(body, str) else \
+                    event_from_record(json.loads(body), file="record", line=first_index + i + 1)
                 if event is not None:
                     self.mapper.push(event)
             except ReplayNeeded:
@@ -102,7 +108,7 @@ class InProcessHost:
         self._core = _Core(config)
         self._lock = threading.Lock()
 
-    def apply(self, records: list[tuple[str, str]], first_index: int) -> ApplyStatus:
+    def apply(self, records: list[HostRecord], first_index: int) -> ApplyStatus:
         with self._lock:
             return self._core.apply(records, first_index)
 
@@ -188,7 +194,7 @@ class ProcessHost:
             raise value
         return value
 
-    def apply(self, records: list[tuple[str, str]], first_index: int) -> ApplyStatus:
+    def apply(self, records: list[HostRecord], first_index: int) -> ApplyStatus:
         return self._request("apply", (records, first_index))  # type: ignore[no-any-return]
 
     def call(self, fn: Callable[..., Any], *args: Any) -> Any:

@@ -20,9 +20,8 @@ from typing import IO
 from fastapi import HTTPException
 from pydantic import ValidationError
 
-from mapping.corrections import CorrectionLog
 from mapping.errors import InputError
-from mapping.events import ImageEvent, Withdrawals, event_from_record
+from mapping.events import CorrectionLog, ImageEvent, Withdrawals, event_from_record
 from mapping.io.limits import bounded_lines
 from server.errors import validation_message
 from server.models import SessionCreate

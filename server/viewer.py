@@ -49,8 +49,29 @@ def _path_segments(xy: np.ndarray, z: float) -> np.ndarray:
     return np.stack([a, b], axis=1)
 
 
+EDGE_COLOUR, EDGE_THICKNESS = (70, 70, 70), 0.02  # region edges: thin dark arcs (world metres)
+
+
+def ghost_colour(relative: float) -> tuple[int, int, int]:
+    """A ghost trajectory's grey: the heaviest particle (``relative`` = weight / the largest weight = 1) darkest."""
+    g = int(round(215 - 165 * min(1.0, max(0.0, relative))))
+    return (g, g, g)
+
+
+def _rgb(colour: Any) -> np.ndarray:
+    """A colour (a tuple) or colours (an array: floats in [0, 1] or integers) as viser stores them, uint8 (an
+    in-place update casts without scaling)."""
+    colour = np.asarray(colour)
+    if colour.dtype.kind == "f":
+        colour = np.rint(np.clip(colour, 0.0, 1.0) * 255)
+    return colour.astype(np.uint8)
+
+
 GRID_RESOLUTION = 0.1  # metres per cell of the viewer's ground texture (the costly part of a redraw)
-LAYERS = ("nodes", "region edges", "trajectory", "scan", "grid", "labels", "pies", "scale bar")
+LAYERS = ("nodes", "region edges", "trajectory", "scan", "all scans", "grid", "labels", "pies", "scale bar")
+#: Layers on by default: all but "all scans" (every node's scan, up to ``server.scene.ALL_SCANS_MAX_POINTS`` points,
+#: extracted and sent only while a view shows it).
+DEFAULT_LAYERS = tuple(name != "all scans" for name in LAYERS)
 
 
 def grid_rgb(img: np.ndarray) -> np.ndarray:
@@ -64,13 +85,21 @@ def grid_rgb(img: np.ndarray) -> np.ndarray:
     return np.repeat(img[::-1, :, None], 3, axis=2)
 
 
+def _handle_class(kind: str) -> type:
+    """The viser handle class ``scene.add_{kind}`` returns (viser imported here: only the viewer host needs it)."""
+    import viser
+
+    return {"point_cloud": viser.PointCloudHandle, "line_segments": viser.LineSegmentsHandle,
+            "frame": viser.FrameHandle, "mesh_simple": viser.MeshHandle, "label": viser.LabelHandle}[kind]  # fmt: skip
+
+
 class Choice(NamedTuple):
     """What one view shows: the particle (None = ML), the last node (None = all, following live), ghosts, layers."""
 
     particle: int | None = None
     upto: int | None = None
     ghosts: bool = False
-    layers: tuple[bool, ...] = (True,) * len(LAYERS)
+    layers: tuple[bool, ...] = DEFAULT_LAYERS
 
 
 DEFAULT = Choice()
@@ -85,14 +114,18 @@ class Painter:
         self.handles: dict[str, Any] = {}  # scene name -> handle (read back by the tests)
         self.labels: dict[int, Any] = {}
         self.pies = 0  # category meshes drawn, ``/pies/c{j}`` for j below this
+        self.ghost_labels: dict[int, Any] = {}  # particle index -> its ghost's weight label
         self.grid_nodes = -1
+        self.grid_key: tuple[int | None, int | None] | None = None  # (particle, upto) of the grid drawn
         self.handles["/robot"] = scene.add_frame("/robot", axes_length=0.6, axes_radius=0.04)
 
     def wants_grid(self, choice: Choice, total: int) -> bool:
-        # The grid is the costly part: redrawn every 10 nodes, or when replaying a past time.
-        return bool(choice.layers[LAYERS.index("grid")] and total and total != self.grid_nodes and (
-            self.grid_nodes < 0 or total - self.grid_nodes >= 10 or choice.upto is not None
-        ))  # fmt: skip
+        # The grid is the costly part: redrawn every 10 nodes, or when the particle or the time shown changes.
+        if not choice.layers[LAYERS.index("grid")] or not total:
+            return False
+        if self.grid_key != (choice.particle, choice.upto):
+            return True
+        return choice.upto is None and total != self.grid_nodes and (self.grid_nodes < 0 or total - self.grid_nodes >= 10)
 
     def draw(self, s: SceneState, grid: tuple[np.ndarray, np.ndarray] | None, choice: Choice,
              shadow: Collection[int] = (), shadow_pies: int = 0) -> None:  # fmt: skip
@@ -105,19 +138,20 @@ class Painter:
             # The client rejects empty colour buffers: an empty layer is one hidden point instead.
             nodes, shown = (s.nodes, show["nodes"]) if len(s.nodes) else (np.zeros((1, 3)), False)
             colours = colours if len(s.nodes) else np.zeros((1, 3))
-            h["/nodes"] = scene.add_point_cloud("/nodes", nodes.astype(np.float32), colours, point_size=0.15,
-                                                point_shape="circle", precision="float32", visible=shown)  # fmt: skip
-            self._segments("/region_edges", s.edges, (40, 40, 40), 0.06, show["region edges"])
+            self._put("/nodes", "point_cloud", {"point_size": 0.15, "point_shape": "circle", "precision": "float32"},
+                      points=nodes.astype(np.float32), colors=_rgb(colours), visible=shown)  # fmt: skip
+            self._segments("/region_edges", s.edges, EDGE_COLOUR, EDGE_THICKNESS, show["region edges"])
             self._segments("/trajectory", _path_segments(s.nodes[:, :2], Z_NODES), (30, 90, 200), 0.04, show["trajectory"])
-            ghosts = [_path_segments(g, 0.02) for g in s.ghosts] if choice.ghosts else []
-            ghost = np.concatenate(ghosts) if ghosts else np.zeros((0, 2, 3))
-            self._segments("/ghosts", ghost, (170, 170, 170), 0.02, True)
+            self._ghosts(s if choice.ghosts else None)
             scan, shown = (s.scan, show["scan"]) if len(s.scan) else (np.zeros((1, 3)), False)
-            h["/scan"] = scene.add_point_cloud("/scan", scan.astype(np.float32), (220, 30, 30), point_size=0.06,
-                                               precision="float32", visible=shown)  # fmt: skip
+            self._put("/scan", "point_cloud", {"point_size": 0.06, "precision": "float32"},
+                      points=scan.astype(np.float32), colors=_rgb((220, 30, 30)), visible=shown)  # fmt: skip
+            every, shown = (s.all_scans, show["all scans"]) if len(s.all_scans) else (np.zeros((1, 3)), False)
+            self._put("/all_scans", "point_cloud", {"point_size": 0.03, "precision": "float32"},
+                      points=every.astype(np.float32), colors=_rgb((90, 90, 90)), visible=shown)  # fmt: skip
             x, y, th = (float(v) for v in s.pose)
-            h["/robot"] = scene.add_frame("/robot", axes_length=0.6, axes_radius=0.04, position=(x, y, 0.1),
-                                          wxyz=(np.cos(th / 2), 0.0, 0.0, np.sin(th / 2)))  # fmt: skip
+            self._put("/robot", "frame", {"axes_length": 0.6, "axes_radius": 0.04}, position=(x, y, 0.1),
+                      wxyz=(np.cos(th / 2), 0.0, 0.0, np.sin(th / 2)))  # fmt: skip
             # One mesh per category: its wedges in every region's pie, flat on the ground (seen from both sides).
             meshes = category_meshes(s.pies, len(s.categories))
             for j in range(max(len(meshes), self.pies, shadow_pies)):
@@ -125,48 +159,91 @@ class Painter:
                 shown = show["pies"] and len(faces) > 0
                 if not len(faces):  # the client rejects empty buffers: one hidden degenerate triangle
                     verts, faces = np.zeros((3, 3)), np.array([[0, 1, 2]])
-                h[f"/pies/c{j}"] = scene.add_mesh_simple(f"/pies/c{j}", verts, faces, color=category_colour(j), side="double",
-                                                        flat_shading=True, cast_shadow=False, receive_shadow=False,
-                                                        visible=shown)  # fmt: skip
+                fixed = {"color": category_colour(j), "side": "double", "flat_shading": True, "cast_shadow": False,
+                         "receive_shadow": False}  # fmt: skip
+                self._put(f"/pies/c{j}", "mesh_simple", fixed, vertices=verts.astype(np.float32),
+                          faces=faces.astype(np.uint32), visible=shown)  # fmt: skip
             self.pies = max(len(meshes), self.pies, shadow_pies)
             bar, shown = (s.scale_bar, show["scale bar"]) if len(s.scale_bar) else (np.zeros((1, 2, 3)), False)
-            h["/scale_bar"] = scene.add_line_segments("/scale_bar", bar, (20, 20, 20), thickness=0.05, visible=shown)
-            h["/scale_text"] = scene.add_label("/scale_text", "5 m (ticks 1 m)", position=tuple(s.scale_at),
-                                                   anchor="top-center", visible=shown)  # fmt: skip
+            self._put("/scale_bar", "line_segments", {"thickness": 0.05}, points=bar.astype(np.float32),
+                      colors=_rgb((20, 20, 20)), visible=shown)  # fmt: skip
+            self._put("/scale_text", "label", {"anchor": "top-center"}, text="5 m (ticks 1 m)",
+                      position=tuple(s.scale_at), visible=shown)  # fmt: skip
             seen = set()
             for r, c, text in s.labels:
                 seen.add(r)
                 # Beside its pie, not over it: the client draws a label under any mesh drawn across it.
-                self.labels[r] = scene.add_label(f"/labels/r{r}", text, anchor="top-center", visible=show["labels"],
-                                                 position=(float(c[0]), float(c[1]) - PIE_RADIUS - 0.1, Z_NODES))  # fmt: skip
+                self._put(f"/labels/r{r}", "label", {"anchor": "top-center"}, store=self.labels, key=r, text=text,
+                          visible=show["labels"], position=(float(c[0]), float(c[1]) - PIE_RADIUS - 0.1, Z_NODES))  # fmt: skip
             for r in sorted(set(shadow) - seen):  # a client scope hides what it does not draw itself
                 seen.add(r)
-                self.labels[r] = scene.add_label(f"/labels/r{r}", "", visible=False)
+                self._put(f"/labels/r{r}", "label", {}, store=self.labels, key=r, text="", visible=False)
             for r in list(self.labels):
                 if r not in seen:
                     self.labels.pop(r).remove()
             if grid is not None:
-                img, origin = grid
-                rows, cols = img.shape
-                wide, high = cols * GRID_RESOLUTION, rows * GRID_RESOLUTION
-                h["/grid"] = scene.add_image("/grid", grid_rgb(img), render_width=wide, render_height=high, format="png",
-                                             position=(origin[0] + wide / 2, origin[1] + high / 2, Z_GRID),
-                                             visible=show["grid"])  # fmt: skip
+                self.draw_grid(grid, show["grid"])
             elif "/grid" in h:
                 h["/grid"].visible = show["grid"]
             else:  # no grid drawn yet: a hidden node of the name (in a client scope, it hides the shared grid)
                 h["/grid"] = scene.add_frame("/grid", show_axes=False, visible=False)
 
-    def _segments(self, name: str, segs: np.ndarray, colour: tuple[int, int, int], thickness: float, visible: bool) -> None:
+    def draw_grid(self, grid: tuple[np.ndarray, np.ndarray], visible: bool) -> None:
+        """Place the occupancy image ``grid`` (image, lower-left origin) as the ground texture."""
+        img, origin = grid
+        rows, cols = img.shape
+        wide, high = cols * GRID_RESOLUTION, rows * GRID_RESOLUTION
+        with self.atomic():
+            self.handles["/grid"] = self.scene.add_image("/grid", grid_rgb(img), render_width=wide, render_height=high,
+                                                         format="png", visible=visible,
+                                                         position=(origin[0] + wide / 2, origin[1] + high / 2, Z_GRID))  # fmt: skip
+
+    def _put(self, name: str, kind: str, fixed: dict[str, Any], *, store: dict[Any, Any] | None = None,
+             key: Any = None, **props: Any) -> Any:  # fmt: skip
+        """The scene node ``name``: its handle updated in place when there is one of this ``kind`` (viser sends only
+        the props that changed), else added with ``fixed`` and ``props`` (``scene.add_{kind}``). Updating matters:
+        viser evaluates a handle's type hints when it is made, about 7 ms a handle, most of a redraw otherwise.
+        Kept in ``store[key]`` (default: ``handles[name]``)."""
+        store, key = (self.handles, name) if store is None else (store, key)
+        h = store.get(key)
+        if isinstance(h, _handle_class(kind)) and not h._impl.removed:  # noqa: SLF001 (viser's own flag)
+            for prop, value in props.items():
+                setattr(h, prop, value)
+        else:
+            h = getattr(self.scene, f"add_{kind}")(name, **fixed, **props)
+        store[key] = h
+        return h
+
+    def _segments(self, name: str, segs: np.ndarray, colour: Any, thickness: float, visible: bool) -> None:
         if not len(segs):
-            segs, visible = np.zeros((1, 2, 3)), False
-        self.handles[name] = self.scene.add_line_segments(name, segs, colour, thickness=thickness, visible=visible)
+            segs, colour, visible = np.zeros((1, 2, 3)), (0, 0, 0), False
+        self._put(name, "line_segments", {}, points=segs.astype(np.float32), colors=_rgb(colour), thickness=thickness,
+                  visible=visible)  # fmt: skip
+
+    def _ghosts(self, s: SceneState | None) -> None:
+        """The other particles' trajectories (``s`` None: hidden), each darker the heavier its weight, labelled
+        with its weight at its last node."""
+        paths, colours = [], []
+        weights = dict(s.ghost_weights) if s is not None else {}
+        top = max(weights.values(), default=0.0) or 1.0
+        for (i, w), xy in zip(s.ghost_weights if s is not None else (), s.ghosts if s is not None else ()):
+            segs = _path_segments(xy, 0.02)
+            paths.append(segs)
+            colours.append(np.broadcast_to(np.array(ghost_colour(w / top), np.uint8), segs.shape).copy())
+            text = f"particle {i} · weight {w:.2f}"
+            self._put(f"/ghost_labels/p{i}", "label", {"anchor": "bottom-center"}, store=self.ghost_labels, key=i,
+                      text=text, position=(float(xy[-1, 0]), float(xy[-1, 1]), 0.05))  # fmt: skip
+        for i in [i for i in self.ghost_labels if i not in weights]:
+            self.ghost_labels.pop(i).remove()
+        segs = np.concatenate(paths) if paths else np.zeros((0, 2, 3))
+        self._segments("/ghosts", segs, np.concatenate(colours) if colours else (0, 0, 0), 0.02, True)
 
     def remove(self) -> None:
-        for handle in [*self.handles.values(), *self.labels.values()]:
+        for handle in [*self.handles.values(), *self.labels.values(), *self.ghost_labels.values()]:
             handle.remove()
         self.handles.clear()
         self.labels.clear()
+        self.ghost_labels.clear()
 
 
 class ClientView:
@@ -189,15 +266,18 @@ class ClientView:
             self.particle = gui.add_dropdown("particle", ["ML"] + [str(i) for i in range(particles)], initial_value="ML")
             self.ghosts = gui.add_checkbox("ghost all trajectories", False)
         with gui.add_folder("Layers"):
-            self.layer = {name: gui.add_checkbox(name, True) for name in LAYERS}
+            self.layer = {name: gui.add_checkbox(name, on) for name, on in zip(LAYERS, DEFAULT_LAYERS)}
         with gui.add_folder("Legend") as self.legend_folder:
             gui.add_markdown("Each region's pie: its category distribution (wedge angle = probability). "
                              "Its label: the region's most likely name, then its most likely category.")
         self.legend: dict[str, Any] = {}  # category -> its colour swatch (disabled RGB control)
         self.time = gui.add_slider("time (nodes)", min=0, max=1, step=1, initial_value=1)
         self.follow = gui.add_checkbox("follow live", True)
-        for handle in (self.particle, self.ghosts, self.time, self.follow, *self.layer.values()):
-            handle.on_update(lambda _event: None if self.setting else viewer.redraw([self]))
+        self.status = gui.add_markdown("")  # what the time shown is: live, or the filter's belief at node n
+        # Only the slider's own moves are skipped (``setting``): a toggle made meanwhile still redraws.
+        self.time.on_update(lambda _event: None if self.setting else viewer.redraw([self]))
+        for handle in (self.particle, self.ghosts, self.follow, *self.layer.values()):
+            handle.on_update(lambda _event: viewer.redraw([self]))
 
     def choice(self) -> Choice:
         p = self.particle.value
@@ -218,6 +298,19 @@ class ClientView:
         for name, handle in self.legend.items():
             handle.visible = name in used
 
+    def show_status(self, s: SceneState) -> None:
+        """Say what the view shows: the live map, or the filter's belief at a past node."""
+        regions = len(s.pies)
+        if s.past:
+            text = (f"**node {s.n_shown} of {s.n_total}**: the filter's belief then, {regions} regions "
+                    f"(ML particle {s.particle_id}, weight {s.weight:.2f})")  # fmt: skip
+        elif s.n_shown < s.n_total:
+            text = f"**node {s.n_shown} of {s.n_total}**: this particle's current estimate, cut at node {s.n_shown}"
+        else:
+            text = f"**live**: {s.n_total} nodes, {regions} regions"
+        if self.status.content != text:
+            self.status.content = text
+
     def follow_slider(self, total: int) -> None:
         if self.follow.value and total > 1:
             self.setting = True
@@ -237,7 +330,7 @@ class SessionViewer:
         self.live = live
         self.server = viser.ViserServer(host=host, port=0, label=f"semmap session {live.row.id}", verbose=False)
         self.port = int(self.server.get_port())
-        self.lags: list[float] = []  # seconds from a burst being applied to its redraw being queued
+        self.lags: list[float] = []  # seconds from a burst being applied to its redraw being queued (the grid follows)
         self.ingest_lags: list[float] = []  # seconds from its oldest record being stored to the same
         self.updates = 0
         self.views: dict[int, ClientView] = {}  # by viser client id
@@ -252,10 +345,12 @@ class SessionViewer:
 
     def _connect(self, client: Any) -> None:
         with self._lock:
-            view = self.views[client.client_id] = ClientView(self, client)
+            view = ClientView(self, client)
             view.follow_slider(self._drawn_nodes)
             if self._shared_state is not None:
                 view.show_legend(self._shared_state.legend)
+                view.show_status(self._shared_state)
+            self.views[client.client_id] = view  # listed once its controls are set up
 
     def _disconnect(self, client: Any) -> None:
         with self._lock:
@@ -272,18 +367,19 @@ class SessionViewer:
         """Redraw the shared scene and every client's own (``views``: only those clients' own scenes)."""
         with self._lock:
             total = self.live.node_count
-            queried: dict[tuple[int | None, int | None, bool], tuple[SceneState, Any]] = {}
+            queried: dict[tuple[int | None, int | None, bool, bool], tuple[SceneState, Any]] = {}
+
+            grids: list[tuple[Painter, Choice]] = []  # painters whose grid is redrawn after everything else
 
             def paint(painter: Painter, choice: Choice, shadow: Collection[int] = (), shadow_pies: int = 0) -> SceneState:
-                want = painter.wants_grid(choice, total)
-                key = (choice.particle, choice.upto, want)
+                if painter.wants_grid(choice, total):
+                    grids.append((painter, choice))
+                every = choice.layers[LAYERS.index("all scans")]
+                key = (choice.particle, choice.upto, False, every)
                 if key not in queried:
-                    res = GRID_RESOLUTION if want else None
-                    queried[key] = self.live.query(scene_state, choice.particle, choice.upto, res, fresh=False)
-                state, grid = queried[key]
-                if grid is not None:
-                    painter.grid_nodes = total
-                painter.draw(state, grid, choice, shadow, shadow_pies)
+                    queried[key] = self.live.query(scene_state, choice.particle, choice.upto, None, every, fresh=False)
+                state, _ = queried[key]
+                painter.draw(state, None, choice, shadow, shadow_pies)
                 return state
 
             if views is None:
@@ -298,16 +394,29 @@ class SessionViewer:
                         view.painter = None
                     if self._shared_state is not None:
                         view.show_legend(self._shared_state.legend)
+                        view.show_status(self._shared_state)
                     continue
                 if view.painter is None:
                     view.painter = Painter(view.client.scene, view.client.atomic)
-                view.show_legend(paint(view.painter, choice, set(self.shared.labels), self.shared.pies).legend)
+                state = paint(view.painter, choice, set(self.shared.labels), self.shared.pies)
+                view.show_legend(state.legend)
+                view.show_status(state)
             self._drawn_nodes = total
             self.updates += 1
             now = time.perf_counter()
             if enqueued is not None and applied is not None:
                 self.lags.append(now - applied)
                 self.ingest_lags.append(now - enqueued)
+            # The grid last (a few hundred ms on a large map): the nodes, scan and pies of this burst are sent first.
+            for painter, choice in grids:
+                key = (choice.particle, choice.upto, True, False)
+                if key not in queried:
+                    queried[key] = self.live.query(scene_state, choice.particle, choice.upto, GRID_RESOLUTION, False, fresh=False)
+                grid = queried[key][1]
+                if grid is not None:
+                    painter.grid_nodes = total
+                    painter.grid_key = (choice.particle, choice.upto)
+                    painter.draw_grid(grid, choice.layers[LAYERS.index("grid")])
 
     def close(self) -> None:
         if self._on_applied in self.live.listeners:

@@ -22,9 +22,8 @@ import warnings
 from collections.abc import Iterator
 from pathlib import Path
 
-from mapping.corrections import CorrectionLog
 from mapping.errors import InputError, raise_or_collect
-from mapping.events import AnyEvent, ImageEvent, Withdrawals, event_from_record
+from mapping.events import AnyEvent, CorrectionLog, ImageEvent, Withdrawals, event_from_record
 from mapping.io.limits import bounded_lines
 
 TOUR_FILE = "tour.jsonl"

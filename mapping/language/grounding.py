@@ -88,7 +88,7 @@ def _landmark_weights(p: Particle, regions: list[int], idx: int, co: NDArray[np.
 
 def _halls(ctx: _Context) -> list[tuple[Shape, float]]:
     """The three most corridor-like of the five likeliest hallways, with P(C = hallway) (for "across from" and,
-    with door geometry, "between"); with ``door_geometry`` each joined with the pieces that continue it."""
+    "between", measured at the doors); each joined with the pieces that continue it."""
     cats = ctx.p.semantics.categories
     if "hallway" not in cats:
         return []
@@ -96,8 +96,7 @@ def _halls(ctx: _Context) -> list[tuple[Shape, float]]:
     w = np.array([float(ctx.p.semantics.category_distribution(r)[hk]) for r in ctx.regions])
     top = [ctx.regions[i] for i in np.argsort(-w, kind="stable")[:5]]
     scored = sorted(((float(w[ctx.regions.index(r)]) * corridor_likeness(ctx.shape(r)), r) for r in top), reverse=True)
-    return [(ctx.corridor(r) if ctx.config.door_geometry else ctx.shape(r), float(w[ctx.regions.index(r)]))
-            for _, r in scored[:3]]
+    return [(ctx.corridor(r), float(w[ctx.regions.index(r)])) for _, r in scored[:3]]
 
 
 class _Context:
@@ -220,16 +219,16 @@ def _referent_scores(ctx: _Context, relation: str, lm_sets: list[list[tuple[int 
         needs_adj = relation in ("next_to", "through")
         adj = ctx.adjacent(first if first is not None else ctx.current) if needs_adj else None
         corridor = None
-        if relation in _CORRIDOR_RELATIONS and first is not None and ctx.config.corridor_chain:
+        if relation in _CORRIDOR_RELATIONS and first is not None:
             pieces = ctx.chain(first)
             same |= np.isin(ctx.ids, pieces)
             corridor = corridor_shape(ctx.shape(first), [ctx.shape(r) for r in pieces])
         robot_corridor = None
-        if relation == "past" and ctx.config.door_geometry:
+        if relation == "past":
             robot_corridor, pieces = ctx.robot_corridor()
             same |= np.isin(ctx.ids, pieces)  # the corridor one walks along is no referent of "past"
         s = score(relation, ctx.figures, shapes, ctx.viewer, adjacent=adj, halls=halls, same=same, corridor=corridor,
-                  robot_corridor=robot_corridor, doors=ctx.config.door_geometry)
+                  robot_corridor=robot_corridor, doors=True)
         if combos_out is not None:
             combos_out.append(LandmarkCombo(weight, tuple(map(float, s)), tuple(map(bool, same & (relation != "in")))))
         if gamma != 1.0:
@@ -344,8 +343,7 @@ def allocentric_terms(p: Particle, clause: Clause, *, ctx: _Context, cfg: Langua
         exclude_current = all(r is None for r, _ in lm_sets[0])
     if len(ctx.regions) <= int(exclude_current):
         return AllocentricTerms(label=first, skipped="no_referent_candidate")
-    door_between = clause.relation == "between" and cfg.door_geometry
-    halls = _halls(ctx) if clause.relation == "across_from" or door_between else []
+    halls = _halls(ctx) if clause.relation in ("across_from", "between") else []
     combos: list[LandmarkCombo] | None = [] if detail else None
     phi = _referent_scores(ctx, clause.relation, lm_sets, halls, combos_out=combos)  # type: ignore[arg-type]
     if exclude_current:
@@ -481,10 +479,18 @@ class Narration:
         self.config = config or LanguageConfig()
         self.trace = trace or Trace()
         self.heard: dict[str, HeardUtterance] = {}
+        #: utterance key → its parse, made once when the utterance arrives (before the first node too)
+        self.parses: dict[str, UtteranceParse] = {}
         # The latest utterance and the groundings its re-grounding displaced (Particle.displaced holds the factors):
         # withdrawing it while nothing else was heard or re-grounded puts them back.
         self._displaced_by: str | None = None
         self._displaced_groundings: dict[str, dict[int, list[ClauseGrounding]]] = {}
+
+    def parse(self, key: str, text: str) -> UtteranceParse:
+        """``text`` parsed once under ``key``: :meth:`hear` and the map's snapshot reuse this parse."""
+        if key not in self.parses:
+            self.parses[key] = parse_utterance(text)
+        return self.parses[key]
 
     def hear(self, particles: list[Particle], text: str, *, node: int, key: str | None = None,
              offset: NDArray[np.float64] | None = None) -> HeardUtterance:
@@ -493,7 +499,7 @@ class Narration:
         key = key or f"utterance:{len(self.heard)}"
         if key in self.heard:
             raise ValueError(f"utterance key {key!r} already used")
-        heard = HeardUtterance(key=key, text=text, node=node, parse=parse_utterance(text), offset=offset)
+        heard = HeardUtterance(key=key, text=text, node=node, parse=self.parse(key, text), offset=offset)
         if not heard.parse.usable:
             log.info("utterance %r not grounded: %s (%s)", text, heard.parse.reason, heard.parse.detail)
         self._forget_displaced(particles)

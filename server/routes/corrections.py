@@ -19,7 +19,7 @@ from server.narration_view import region_snapshot
 from server.replies import change_sentence, moved_regions, region_changes
 from server.routes.sessions import read_fresh, wait_applied
 from server.settings import Settings
-from server.store import EVENT, canonical
+from server.store import Record
 from server.views import current_region
 
 router = APIRouter(prefix="/api/sessions", tags=["corrections"], dependencies=[Authorized])
@@ -39,7 +39,7 @@ async def post_correction_record(live: LiveSession, settings: Settings, body: Co
         t = live.last_t if math.isfinite(live.last_t) else 0.0
         event = CorrectionEvent(t=t, **fields)
         index = len(live.corrections.made)
-        seq = live.append([(EVENT, canonical(event.to_record()))])
+        seq = live.append([Record.of(event)])
     await wait_applied(live, settings)
     row = correction_rows([event], set())[0].model_copy(update={"index": index, "seq": seq})
     return row.model_copy(update={"message": correction_sentence(row)})
@@ -74,7 +74,7 @@ async def withdraw_correction(index: int, live: LiveSessionDep, settings: Settin
         if state == "withdrawn":
             raise HTTPException(409, f"index: correction {index} is already withdrawn")
         t = live.last_t if math.isfinite(live.last_t) else 0.0
-        seq = live.append([(EVENT, canonical(CorrectionWithdrawEvent(t=t, correction=index).to_record()))])
+        seq = live.append([Record.of(CorrectionWithdrawEvent(t=t, correction=index))])
         event = live.corrections.made[index]
     await wait_applied(live, settings)
     row = correction_rows([event], {0})[0].model_copy(update={"index": index, "seq": seq})

@@ -31,17 +31,19 @@ Corrections):
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from mapping.events import AnyEvent, CorrectionEvent, CorrectionLog, CorrectionWithdrawEvent, withdraw_state
+from mapping.language.labels import resolve_label
 
-__all__ = ["CORRECTION_CORRESPONDENCE", "CorrectionLog", "Corrections", "ReplayNeeded", "correction_key",
+__all__ = ["CORRECTION_CORRESPONDENCE", "CorrectionLog", "Corrections", "ReplayNeeded", "correction_fields", "correction_key",
            "withdrawn_corrections"]
 
 if TYPE_CHECKING:
     from mapping.filter.particle import Particle
+    from mapping.uncertainty import ParticleBelief
 
 #: P(Φ = 1) of a rename's (and a not_label's) label factor: a person correcting the map is (nearly) certain;
 #: an utterance has 0.8.
@@ -170,3 +172,35 @@ class Corrections:
                 else:
                     repairs += _apart(p, first, second, e.at_node)
         return repairs
+
+
+def correction_fields(
+    belief: ParticleBelief, kind: str, named: list[int], *, label: str | None = None, at_node: int | None = None
+) -> dict[str, Any]:
+    """The stored :class:`CorrectionEvent`'s fields for a correction of ``kind`` naming the ML particle's regions
+    ``named``: the regions as node sets (the same meaning in every particle and on replay), the label resolved;
+    ``{"error": "field: reason"}`` when it cannot be made."""
+    topo = belief.ml.topology
+    field = "region" if kind in ("rename", "not_label", "split") else "regions"
+    for i, r in enumerate(named):
+        if r not in topo.members:
+            where = field if field == "region" else f"regions[{i}]"
+            return {"error": f"{where}: no region {r} in the map (regions {', '.join(map(str, topo.regions()))})"}
+    out: dict[str, Any] = {"kind": kind, "regions": named}
+    if kind in ("rename", "not_label"):
+        resolved = resolve_label(belief.ml.semantics, label or "")
+        if resolved is None or (kind == "not_label" and resolved.via in ("new", "nearest_category")):
+            return {"error": f"label: {label!r} is not a place word this map knows"}
+        out |= {"nodes": [list(topo.members[named[0]])], "label": resolved.label}
+    elif kind == "split":
+        members = topo.members[named[0]]
+        k = at_node
+        if k not in members:
+            return {"error": f"at_node: node {k} is not in region {named[0]} (its nodes {members[0]}..{members[-1]})"}
+        before = [n for n in members if n < k]  # type: ignore[operator]
+        if not before:
+            return {"error": f"at_node: node {k} is region {named[0]}'s first node: nothing would be left before it"}
+        out |= {"nodes": [before, [n for n in members if n >= k]], "at_node": k}  # type: ignore[operator]
+    else:
+        out |= {"nodes": [list(topo.members[r]) for r in named]}
+    return out

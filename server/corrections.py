@@ -9,9 +9,9 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from mapping.corrections import correction_fields
 from mapping.events import CorrectionEvent
 from mapping.io.limits import MAX_UTTERANCE_CHARS
-from mapping.language.labels import resolve_label
 from mapping.uncertainty import ParticleBelief
 
 
@@ -74,31 +74,8 @@ def correction_anchors(belief: ParticleBelief, body: dict[str, Any]) -> dict[str
     missing = _needs(req)
     if missing:
         return {"error": missing}
-    topo = belief.ml.topology
     named = [req.region] if req.region is not None else list(req.regions or [])
-    field = "region" if req.region is not None else "regions"
-    for i, r in enumerate(named):
-        if r not in topo.members:
-            where = field if field == "region" else f"regions[{i}]"
-            return {"error": f"{where}: no region {r} in the map (regions {', '.join(map(str, topo.regions()))})"}
-    out: dict[str, Any] = {"kind": req.kind, "regions": named}
-    if req.kind in ("rename", "not_label"):
-        resolved = resolve_label(belief.ml.semantics, req.label or "")
-        if resolved is None or (req.kind == "not_label" and resolved.via in ("new", "nearest_category")):
-            return {"error": f"label: {req.label!r} is not a place word this map knows"}
-        out |= {"nodes": [list(topo.members[named[0]])], "label": resolved.label}
-    elif req.kind == "split":
-        members = topo.members[named[0]]
-        k = req.at_node
-        if k not in members:
-            return {"error": f"at_node: node {k} is not in region {named[0]} (its nodes {members[0]}..{members[-1]})"}
-        before = [n for n in members if n < k]  # type: ignore[operator]
-        if not before:
-            return {"error": f"at_node: node {k} is region {named[0]}'s first node: nothing would be left before it"}
-        out |= {"nodes": [before, [n for n in members if n >= k]], "at_node": k}  # type: ignore[operator]
-    else:
-        out |= {"nodes": [list(topo.members[r]) for r in named]}
-    return out
+    return correction_fields(belief, req.kind, named, label=req.label, at_node=req.at_node)
 
 
 correction_anchors.reads = "belief"  # type: ignore[attr-defined]

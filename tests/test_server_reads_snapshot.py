@@ -24,7 +24,7 @@ ALLOWED_MODULES = frozenset({
     "mapping.semantics.scene_classifier",  # the model-file loader: a bad --camera-model stops the server at start
     "mapping.uncertainty", "mapping.language.questions",  # queries over all particles (issue 20), their questions
     "mapping.corrections",  # ReplayNeeded: the mapper host restarts its mapper on an applied correction's undo
-    "mapping.language.labels", "mapping.language.spoken_corrections",  # a correction's label and the chat's phrasing
+    "mapping.language.spoken_corrections",  # the chat's phrasing of a correction ("no, this is the lab")
 })  # fmt: skip
 #: packages a server module may import anything from: readers and limits, the writers of exported maps, and the
 #: pipelines beside the mapper.

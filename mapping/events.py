@@ -191,8 +191,50 @@ class WithdrawEvent(_Event):
     utterance: Annotated[int, Field(ge=0, strict=True)]
 
 
+CorrectionKind = Literal["rename", "not_label", "merge", "split", "not_same"]
+NodeSet = Annotated[list[Annotated[int, Field(ge=0, strict=True)]], Field(min_length=1)]
+
+
+class CorrectionEvent(_Event):
+    """A person corrects the map (extension of the tour-log contract, docs/io.md; the model: mapping.corrections).
+
+    The regions it names are stored as node sets (``nodes``, anchors fixed when it was made), so it means the same in
+    every particle and on replay: ``rename`` and ``not_label`` ("this is not the kitchen") one set and a ``label``; ``merge``/``not_same``/``split``
+    two disjoint sets (``split``: the region's nodes before ``at_node``, and from it on). ``regions`` keeps the region
+    ids the person saw (the ML particle's), for the listing only."""
+
+    type: Literal["correction"] = "correction"
+    kind: CorrectionKind
+    nodes: Annotated[list[NodeSet], Field(min_length=1, max_length=2)]
+    label: Annotated[str, Field(min_length=1, max_length=MAX_UTTERANCE_CHARS)] | None = None
+    at_node: Annotated[int, Field(ge=0, strict=True)] | None = None
+    regions: list[int] = Field(default_factory=list)
+
+    @model_validator(mode="after")
+    def _check_kind(self) -> CorrectionEvent:
+        labelled = self.kind in ("rename", "not_label")
+        if len(self.nodes) != (1 if labelled else 2):
+            raise ValueError(f"nodes: a {self.kind} holds {1 if labelled else 2} node set(s), got {len(self.nodes)}")
+        if labelled != (self.label is not None):
+            raise ValueError(f"label: {'required' if labelled else 'not allowed'} for a {self.kind}")
+        if (self.kind == "split") != (self.at_node is not None):
+            raise ValueError(f"at_node: {'required' if self.kind == 'split' else 'not allowed'} for a {self.kind}")
+        if not labelled and set(self.nodes[0]) & set(self.nodes[1]):
+            raise ValueError("nodes: the two node sets must be disjoint")
+        return self
+
+
+class CorrectionWithdrawEvent(_Event):
+    """Undo of an earlier correction (extension, docs/io.md): the map becomes the one of the log without it.
+    ``correction`` counts this log's ``correction`` events from 0."""
+
+    type: Literal["withdraw_correction"] = "withdraw_correction"
+    correction: Annotated[int, Field(ge=0, strict=True)]
+
+
 Event = Annotated[
-    Union[OdometryEvent, ScanEvent, ImageEvent, AppearanceEvent, UtteranceEvent, WithdrawEvent],
+    Union[OdometryEvent, ScanEvent, ImageEvent, AppearanceEvent, UtteranceEvent, WithdrawEvent, CorrectionEvent,
+          CorrectionWithdrawEvent],
     Field(discriminator="type"),
 ]
 EVENT_TYPES: dict[str, type[_Event]] = {
@@ -202,8 +244,11 @@ EVENT_TYPES: dict[str, type[_Event]] = {
     "appearance": AppearanceEvent,
     "utterance": UtteranceEvent,
     "withdraw": WithdrawEvent,
+    "correction": CorrectionEvent,
+    "withdraw_correction": CorrectionWithdrawEvent,
 }
-AnyEvent = OdometryEvent | ScanEvent | ImageEvent | AppearanceEvent | UtteranceEvent | WithdrawEvent
+AnyEvent = (OdometryEvent | ScanEvent | ImageEvent | AppearanceEvent | UtteranceEvent | WithdrawEvent | CorrectionEvent
+            | CorrectionWithdrawEvent)
 
 
 WithdrawState = Literal["unknown", "withdrawn", "live"]
@@ -212,7 +257,8 @@ WithdrawState = Literal["unknown", "withdrawn", "live"]
 def withdraw_state(k: int, *, heard: int, withdrawn: Container[int]) -> WithdrawState:
     """The withdrawal rule, the one place it is written: a ``withdraw`` may take back utterance ``k`` of a stream
     that has ``heard`` utterances so far (counted from 0) only while it is ``"live"`` (heard and not withdrawn yet).
-    Readers, the event routes, ``DELETE .../utterances/{index}`` and the mapper each phrase its refusal."""
+    Readers, the event routes, ``DELETE .../utterances/{index}`` and the mapper each phrase its refusal. A
+    ``withdraw_correction`` follows the same rule over the stream's ``correction`` events (:class:`CorrectionLog`)."""
     return "unknown" if not 0 <= k < heard else "withdrawn" if k in withdrawn else "live"
 
 
@@ -248,6 +294,46 @@ class Withdrawals:
     def first_error(self, events: Iterable[AnyEvent | None]) -> tuple[int, str] | None:
         """(position, message) of the first of ``events`` (None: a record that is no event) that breaks the rule
         after the events seen so far, or None; this state is not changed (storing the events updates it)."""
+        trial = self.copy()
+        for i, event in enumerate(events):
+            bad = trial.check(event) if event is not None else None
+            if bad is not None:
+                return i, bad
+        return None
+
+
+class CorrectionLog:
+    """The same rule (:func:`withdraw_state`) for ``withdraw_correction`` events: each names an earlier
+    ``correction`` of the stream (counted from 0), at most once."""
+
+    def __init__(self) -> None:
+        self.made: list[CorrectionEvent] = []
+        self.withdrawn: set[int] = set()
+
+    def status(self, k: int) -> WithdrawState:
+        return withdraw_state(k, heard=len(self.made), withdrawn=self.withdrawn)
+
+    def check(self, event: AnyEvent) -> str | None:
+        """Why ``event`` breaks the rule (a message for its ``correction`` field), else None; counts it when valid."""
+        if isinstance(event, CorrectionEvent):
+            self.made.append(event)
+        elif isinstance(event, CorrectionWithdrawEvent):
+            k = event.correction
+            state = self.status(k)
+            if state == "unknown":
+                return f"no correction {k} before this event ({len(self.made)} so far, counted from 0)"
+            if state == "withdrawn":
+                return f"correction {k} is already withdrawn"
+            self.withdrawn.add(k)
+        return None
+
+    def copy(self) -> CorrectionLog:
+        out = CorrectionLog()
+        out.made, out.withdrawn = list(self.made), set(self.withdrawn)
+        return out
+
+    def first_error(self, events: Iterable[AnyEvent | None]) -> tuple[int, str] | None:
+        """As :meth:`Withdrawals.first_error`, for the corrections rule; this state is not changed."""
         trial = self.copy()
         for i, event in enumerate(events):
             bad = trial.check(event) if event is not None else None

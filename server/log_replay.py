@@ -20,7 +20,7 @@ import tempfile
 import time
 
 from mapping.errors import InputError, SemmapError
-from mapping.events import AnyEvent, ImageEvent, WithdrawEvent
+from mapping.events import AnyEvent, CorrectionEvent, CorrectionWithdrawEvent, ImageEvent, WithdrawEvent
 from mapping.io.archive import extract_archive, is_archive
 from mapping.io.sources import open_events, source_kind
 from mapping.io.tour_log import resolve_image
@@ -92,6 +92,9 @@ def _check_withdrawals(live: LiveSession, batch: list[Record], label: str, first
     bad = live.withdrawals.first_error(r.event for r in batch)
     if bad is not None:
         raise SemmapError(f"{label}: event {first + bad[0] + 1}: utterance: {bad[1]}")
+    bad = live.corrections.first_error(r.event for r in batch)
+    if bad is not None:
+        raise SemmapError(f"{label}: event {first + bad[0] + 1}: correction: {bad[1]}")
 
 
 def _spooled(spool: Path, count: int) -> Iterator[AnyEvent]:
@@ -162,13 +165,18 @@ def _replay(
             pickle.dump(ev, fh, protocol=pickle.HIGHEST_PROTOCOL)
     shift = row.params.get("time_shift")
     base = int(row.params.get("utterance_offset") or 0)
+    corrections = int(row.params.get("correction_offset") or 0)
+    continues = bool(row.params.get("continues"))
     if shift is None:
         # Decided once, at the first start, and kept in the job's params for a resumed run. A withdraw event counts
-        # the log's own utterances: they follow the session's, so their indices shift by that many.
+        # the log's own utterances: they follow the session's, so their indices shift by that many (and so do the
+        # indices of a withdraw_correction).
         with live.append_lock:
             shift = max(0.0, live.last_t + 1.0 - first_t) if math.isfinite(live.last_t) else 0.0
-            base = live.withdrawals.utterances
-        params = {**row.params, "time_shift": shift, "utterance_offset": base}
+            base, corrections = live.withdrawals.utterances, len(live.corrections.made)
+            continues = live.next_seq > 0
+        params = {**row.params, "time_shift": shift, "utterance_offset": base, "correction_offset": corrections,
+                  "continues": continues}
         registry.store.update_job(ctx.id, params=json.dumps(params))
     offset = row.offset
     progress = _MappedProgress(ctx, live, total, min(offset, total))
@@ -195,6 +203,11 @@ def _replay(
             update["t"] = ev.t + shift
         if isinstance(ev, WithdrawEvent):
             update["utterance"] = ev.utterance + base
+        if isinstance(ev, CorrectionWithdrawEvent):
+            update["correction"] = ev.correction + corrections
+        if isinstance(ev, CorrectionEvent) and continues:  # its anchors are the log's node ids, not the session's
+            raise SemmapError(f"{label}: event {i + 1}: correction: a log's corrections name its own nodes; upload "
+                              "it into a new session")
         batch.append(Record.of(ev.model_copy(update=update) if update else ev))
         if len(batch) == size:
             ctx.check_cancel()

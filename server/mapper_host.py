@@ -3,9 +3,10 @@
 The mapper's numerical core (iSAM2, scan matching) holds the GIL for milliseconds at a time, so
 with many sessions in the web process every request waits behind the mappers (measured: p50 of
 200 ms at 20 sessions × 5 scans/s). A child process per session keeps the web process free to
-acknowledge. Both hosts offer the same two calls: :meth:`apply` a burst of stored records, and
+acknowledge. Both hosts offer the same calls: :meth:`apply` a burst of stored records,
 :meth:`call` a module-level function ``fn(snapshot, *args)`` (a read-only view of the mapper's
-:class:`~mapping.snapshot.MapSnapshot`) and return its result. Views run next to the mapper and only their results
+:class:`~mapping.snapshot.MapSnapshot`) and return its result, and :meth:`restart` the mapper empty, skipping the
+corrections the log undoes (mapping.corrections: an undo is a replay of the log without the correction). Views run next to the mapper and only their results
 cross the pipe; the snapshot itself stays in the host.
 """
 
@@ -21,6 +22,7 @@ from dataclasses import dataclass
 from typing import Any, Protocol
 
 from mapping.config import SemmapConfig
+from mapping.corrections import ReplayNeeded
 from mapping.events import AnyEvent, event_from_record
 from mapping.semantic_graph import SemanticGraphMapper
 
@@ -35,6 +37,9 @@ class ApplyStatus:
     regions: int
     finished: bool
     error: str | None
+    #: an applied correction was undone at this record index (from 0): the caller rebuilds the mapper (:meth:`restart`)
+    #: and applies every record again; the records after it in the burst were not applied
+    replay_from: int | None = None
 
 
 #: A record for the mapper: its kind and its typed event, or its stored text when nothing decoded it yet (a replay).
@@ -46,18 +51,27 @@ class MapperHost(Protocol):
 
     def call(self, fn: Callable[..., Any], *args: Any) -> Any: ...
 
+    def restart(self, withdrawn_corrections: list[int]) -> None: ...
+
     def close(self) -> None: ...
 
 
 class _Core:
     """The mapper and the replay rules, shared by both hosts."""
 
-    def __init__(self, config: SemmapConfig) -> None:
-        self.mapper = SemanticGraphMapper(config)
+    def __init__(self, config: SemmapConfig, withdrawn_corrections: list[int] | None = None) -> None:
+        self.config = config
+        self.mapper = SemanticGraphMapper(config, withdrawn_corrections=withdrawn_corrections or ())
         self.finished = False
         self.error: str | None = None
 
+    def restart(self, withdrawn_corrections: list[int]) -> None:
+        """A new, empty mapper that skips ``withdrawn_corrections`` (the records are applied again)."""
+        self.mapper = SemanticGraphMapper(self.config, withdrawn_corrections=withdrawn_corrections)
+        self.finished, self.error = False, None
+
     def apply(self, records: list[HostRecord], first_index: int) -> ApplyStatus:
+        replay_from = None
         for i, (kind, body) in enumerate(records):
             if self.error is not None:
                 break
@@ -71,10 +85,14 @@ class _Core:
                     event_from_record(json.loads(body), file="record", line=first_index + i + 1)
                 if event is not None:
                     self.mapper.push(event)
+            except ReplayNeeded:
+                replay_from = first_index + i
+                break
             except Exception as exc:  # reported; the stored records stay for a fixed replay
                 self.error = f"record {first_index + i + 1}: {type(exc).__name__}: {exc}"
         nodes, regions = self.mapper.size()  # not a snapshot: a burst's status must not cost one
-        return ApplyStatus(nodes=nodes, regions=regions, finished=self.finished, error=self.error)
+        return ApplyStatus(nodes=nodes, regions=regions, finished=self.finished, error=self.error,
+                           replay_from=replay_from)
 
     def view(self, fn: Callable[..., Any], *args: Any) -> Any:
         """``fn(snapshot, *args)`` on the mapper's current snapshot; a view marked ``reads = "belief"`` gets the
@@ -97,6 +115,10 @@ class InProcessHost:
     def call(self, fn: Callable[..., Any], *args: Any) -> Any:
         with self._lock:
             return self._core.view(fn, *args)
+
+    def restart(self, withdrawn_corrections: list[int]) -> None:
+        with self._lock:
+            self._core.restart(withdrawn_corrections)
 
     def close(self) -> None:
         return None
@@ -123,6 +145,8 @@ def _child(conn: Any, config_json: str, niceness: int) -> None:
             elif op == "call":
                 name, args = payload
                 conn.send(("ok", core.view(_resolve(name), *args)))
+            elif op == "restart":
+                conn.send(("ok", core.restart(payload)))
             else:
                 conn.send(("ok", None))
                 return
@@ -175,6 +199,9 @@ class ProcessHost:
 
     def call(self, fn: Callable[..., Any], *args: Any) -> Any:
         return self._request("call", (f"{fn.__module__}.{fn.__qualname__}", args))
+
+    def restart(self, withdrawn_corrections: list[int]) -> None:
+        self._request("restart", withdrawn_corrections)
 
     def close(self) -> None:
         try:

@@ -15,7 +15,7 @@ from fastapi import APIRouter, File, Form, HTTPException, Response, UploadFile
 from fastapi.responses import JSONResponse
 
 from mapping.errors import InputError
-from mapping.events import ImageEvent, UtteranceEvent, WithdrawEvent, Withdrawals, event_from_record
+from mapping.events import CorrectionLog, ImageEvent, UtteranceEvent, WithdrawEvent, Withdrawals, event_from_record
 from mapping.io.tour_log import decode_image
 from server.deps import Authorized, JobsDep, LiveSessionDep, RegistryDep, SettingsDep, SignerDep, StoreDep
 from server.live_session import LiveSession, MapperBehind, SessionStopped
@@ -170,6 +170,7 @@ async def post_events(body: EventBatch, live: LiveSessionDep, store: StoreDep, s
         fresh = records[overlap:]
         check_time_order(fresh, live.last_t, offset=overlap)
         check_withdrawals(fresh, live.withdrawals, offset=overlap)
+        check_correction_withdrawals(fresh, live.corrections, offset=overlap)
         if fresh:
             live.append(fresh)
         return EventsAccepted(accepted=len(records), next_seq=live.next_seq, duplicate=not fresh and bool(records))
@@ -181,6 +182,14 @@ def check_withdrawals(records: list[Record], state: Withdrawals, *, prefix: str 
     bad = state.first_error(r.event for r in records)
     if bad is not None:
         raise HTTPException(422, f"{prefix}[{bad[0] + offset}].utterance: {bad[1]}")
+
+
+def check_correction_withdrawals(records: list[Record], state: CorrectionLog, *, offset: int = 0) -> None:
+    """422 naming ``events[i].correction`` for an undo of a correction the session (with this batch) does not hold
+    or undid already; ``state`` is not changed."""
+    bad = state.first_error(r.event for r in records)
+    if bad is not None:
+        raise HTTPException(422, f"events[{bad[0] + offset}].correction: {bad[1]}")
 
 
 _IMAGE_MAGIC = {b"\x89PNG\r\n\x1a\n": ".png", b"\xff\xd8\xff": ".jpg"}
@@ -211,7 +220,14 @@ async def post_utterance_record(live: LiveSession, settings: Settings, text: str
 
     The "before" state is read outside ``append_lock`` (the async event route takes that lock on the
     event loop, so it is only ever held for a store append); a record posted in between by another
-    client counts as the utterance's change."""
+    client counts as the utterance's change. "No, this is the lab" and "this is not the kitchen" are corrections
+    of the robot's region instead (server.routes.corrections.chat_correction)."""
+    if live.row.language:
+        from server.routes.corrections import chat_correction  # that module builds on this one's reads
+
+        corrected = await chat_correction(live, settings, text)
+        if corrected is not None:
+            return corrected
     before = await read_fresh(live, settings, region_snapshot)
     with live.append_lock:
         last = live.last_t if math.isfinite(live.last_t) else 0.0

@@ -211,6 +211,7 @@ def test_corrections_from_the_page(served: tuple[ServerProcess, str]) -> None:
     nodes = c.get(f"/api/sessions/{sid}/regions/{region}/provenance").json()["nodes"]
     at = nodes[len(nodes) // 2]
     before = {r["region"]: r["top_label"] for r in regions}
+    before_p = {r["region"]: r["labels"] for r in regions}
     with sync_playwright() as pw:
         browser, page = _open(pw, s, sid)
         sent: list[dict[str, Any]] = []
@@ -237,7 +238,13 @@ def test_corrections_from_the_page(served: tuple[ServerProcess, str]) -> None:
 
             box.locator("input.rename-label").fill("kitchen")
             box.locator(".correction.rename button").click()
-            expect(page.locator(f'#regions li[data-region="{region}"]')).to_contain_text("label: kitchen", timeout=120_000)
+            expect(page.locator("#correction-status")).to_contain_text("stored as correction", timeout=120_000)
+            # The rename is evidence, not an edit: P(kitchen) rises in the region (a strong conference-room category
+            # may still keep its label on top), and the page's row shows the label the server now ranks first.
+            after = {r["region"]: r for r in c.get(f"/api/sessions/{sid}/regions").json()}
+            assert after[region]["labels"].get("kitchen", 0.0) > before_p[region].get("kitchen", 0.0)
+            expect(page.locator(f'#regions li[data-region="{region}"]')).to_contain_text(
+                f"label: {after[region]['top_label']}", timeout=120_000)
             stored_then_undone({"kind": "rename", "region": region, "label": "kitchen"})
             expect(page.locator(f'#regions li[data-region="{region}"]')).to_contain_text(
                 f"label: {before[region]}", timeout=120_000)

@@ -262,7 +262,28 @@ def withdraw_state(k: int, *, heard: int, withdrawn: Container[int]) -> Withdraw
     return "unknown" if not 0 <= k < heard else "withdrawn" if k in withdrawn else "live"
 
 
-class Withdrawals:
+class _StreamRule:
+    """A rule checked over a stream read one event at a time: :meth:`check` counts a valid event and names a bad
+    one; :meth:`copy` a state to try events on."""
+
+    def check(self, event: AnyEvent) -> str | None:
+        raise NotImplementedError
+
+    def copy(self) -> _StreamRule:
+        raise NotImplementedError
+
+    def first_error(self, events: Iterable[AnyEvent | None]) -> tuple[int, str] | None:
+        """(position, message) of the first of ``events`` (None: a record that is no event) that breaks the rule
+        after the events seen so far, or None; this state is not changed (storing the events updates it)."""
+        trial = self.copy()
+        for i, event in enumerate(events):
+            bad = trial.check(event) if event is not None else None
+            if bad is not None:
+                return i, bad
+        return None
+
+
+class Withdrawals(_StreamRule):
     """The stream rule of ``withdraw`` events (:func:`withdraw_state`) over a stream read one event at a time."""
 
     def __init__(self) -> None:
@@ -291,18 +312,8 @@ class Withdrawals:
         out.utterances, out.withdrawn = self.utterances, dict(self.withdrawn)
         return out
 
-    def first_error(self, events: Iterable[AnyEvent | None]) -> tuple[int, str] | None:
-        """(position, message) of the first of ``events`` (None: a record that is no event) that breaks the rule
-        after the events seen so far, or None; this state is not changed (storing the events updates it)."""
-        trial = self.copy()
-        for i, event in enumerate(events):
-            bad = trial.check(event) if event is not None else None
-            if bad is not None:
-                return i, bad
-        return None
 
-
-class CorrectionLog:
+class CorrectionLog(_StreamRule):
     """The same rule (:func:`withdraw_state`) for ``withdraw_correction`` events: each names an earlier
     ``correction`` of the stream (counted from 0), at most once."""
 
@@ -331,15 +342,6 @@ class CorrectionLog:
         out = CorrectionLog()
         out.made, out.withdrawn = list(self.made), set(self.withdrawn)
         return out
-
-    def first_error(self, events: Iterable[AnyEvent | None]) -> tuple[int, str] | None:
-        """As :meth:`Withdrawals.first_error`, for the corrections rule; this state is not changed."""
-        trial = self.copy()
-        for i, event in enumerate(events):
-            bad = trial.check(event) if event is not None else None
-            if bad is not None:
-                return i, bad
-        return None
 
 
 def event_from_record(record: Any, *, file: str = "<events>", line: int = 0) -> AnyEvent | None:

@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks.cli import int_ranges
 from benchmarks.provenance import write_results
 from mapping.config import ParticleConfig, SemmapConfig, SimulationConfig
 from mapping.evaluation.node_truth import node_truth
@@ -141,14 +142,6 @@ def markdown(rows: list[dict[str, object]], args: argparse.Namespace) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _ints(text: str) -> list[int]:
-    out: list[int] = []
-    for part in text.split(","):
-        lo, _, hi = part.partition("-")
-        out += list(range(int(lo), int(hi or lo) + 1))
-    return out
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--floors", default="0-4", help="generated floor seeds, e.g. 0-4 or 0,2")
@@ -158,7 +151,7 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "belief_vs_ml")
     args = ap.parse_args()
-    jobs = [(f, s, args.particles, args.near) for f in _ints(args.floors) for s in _ints(args.seeds)]
+    jobs = [(f, s, args.particles, args.near) for f in int_ranges(args.floors) for s in int_ranges(args.seeds)]
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
         rows = list(pool.map(run_one, jobs))
     payload = {"floors": args.floors, "seeds": args.seeds, "particles": args.particles, "near": args.near, "tours": rows}

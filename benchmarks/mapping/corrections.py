@@ -33,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from benchmarks.cli import int_ranges
 from benchmarks.provenance import write_results
 from mapping.config import ParticleConfig, SemmapConfig, SimulationConfig
 from mapping.evaluation.node_truth import node_truth
@@ -221,14 +222,6 @@ def markdown(rows: list[dict[str, Any]], args: argparse.Namespace) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _ints(text: str) -> list[int]:
-    out: list[int] = []
-    for part in text.split(","):
-        lo, _, hi = part.partition("-")
-        out += list(range(int(lo), int(hi or lo) + 1))
-    return out
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--floors", default="0-1", help="generated floor seeds, e.g. 0-4 or 0,2")
@@ -236,7 +229,7 @@ def main() -> None:
     ap.add_argument("--particles", type=int, default=5)
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "corrections")
     args = ap.parse_args()
-    rows = [run_one((f, s, args.particles)) for f in _ints(args.floors) for s in _ints(args.seeds)]
+    rows = [run_one((f, s, args.particles)) for f in int_ranges(args.floors) for s in int_ranges(args.seeds)]
     payload = {"floors": args.floors, "seeds": args.seeds, "particles": args.particles, "tours": rows}
     write_results(args.out.with_suffix(".json"), payload)
     write_results(args.out.with_suffix(".md"), markdown(rows, args))

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mapping.config import SemmapConfig, SimulationConfig
+from mapping.config import SemmapConfig
 from mapping.corrections import ReplayNeeded
 from mapping.errors import InputError
 from mapping.events import AnyEvent, CorrectionEvent, CorrectionWithdrawEvent, event_from_record
@@ -19,6 +19,7 @@ from mapping.filter.particle import Particle
 from mapping.map_export import semantic_map
 from mapping.pipeline import map_path
 from mapping.semantic_graph import SemanticGraphMapper
+from one_room_tour import write_one_room_tour
 
 DIGEST = "sha256:" + "0" * 64
 CONFIG = SemmapConfig().for_run(particles=4, seed=0)
@@ -27,12 +28,7 @@ Make = Callable[[SemanticGraphMapper], list[AnyEvent]]
 
 @pytest.fixture(scope="module")
 def tour(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    from mapping.simulation.generated_floor import generated_floor
-    from mapping.simulation.simulator import simulate_tour
-
-    out = tmp_path_factory.mktemp("tour") / "tour"
-    simulate_tour(generated_floor(seed=1), config=SimulationConfig(tour_rooms=1), rng=np.random.default_rng(1)).write(out)
-    return out
+    return write_one_room_tour(tmp_path_factory)
 
 
 @pytest.fixture(scope="module")

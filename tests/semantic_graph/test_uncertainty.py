@@ -12,10 +12,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mapping.config import ParticleConfig, SemmapConfig, SimulationConfig
+from mapping.config import ParticleConfig, SemmapConfig
 from mapping.semantic_graph import SemanticGraphMapper
 from mapping.semantic_map import SemanticMap
 from mapping.uncertainty import topology_key
+from one_room_tour import write_one_room_tour
 
 ROOT = Path(__file__).resolve().parents[2]
 DIGEST = "sha256:" + "0" * 64
@@ -23,12 +24,7 @@ DIGEST = "sha256:" + "0" * 64
 
 @pytest.fixture(scope="module")
 def tour(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    from mapping.simulation.generated_floor import generated_floor
-    from mapping.simulation.simulator import simulate_tour
-
-    out = tmp_path_factory.mktemp("tour") / "tour"
-    simulate_tour(generated_floor(seed=1), config=SimulationConfig(tour_rooms=1), rng=np.random.default_rng(1)).write(out)
-    return out
+    return write_one_room_tour(tmp_path_factory)
 
 
 @pytest.fixture(scope="module")

@@ -176,33 +176,13 @@ def test_alternative_maps_probabilities_and_flip(served: tuple[ServerProcess, st
             browser.close()
 
 
-def test_corrections_unavailable_without_the_route(served: tuple[ServerProcess, str]) -> None:
-    """Before the corrections routes exist the page says so, in the panel and in a pinned region's card."""
-    from playwright.sync_api import expect, sync_playwright
-
-    s, sid = served
-    if _has_corrections(s):
-        pytest.skip(f"the server has {CORRECTIONS}: test_corrections_from_the_page covers the page")
-    with sync_playwright() as pw:
-        browser, page = _open(pw, s, sid)
-        try:
-            expect(page.locator("#corrections-note")).to_have_text(re.compile("Corrections are unavailable"))
-            page.locator("#regions li").first.click()
-            expect(page.locator("#corrections-box")).to_be_visible()
-            expect(page.locator("#corrections-box")).to_contain_text("Corrections are unavailable on this server")
-            expect(page.locator("#corrections-box button")).to_have_count(0)
-        finally:
-            browser.close()
-
-
 def test_corrections_from_the_page(served: tuple[ServerProcess, str]) -> None:
     """Rename, merge with, split at, not the same place, each undone, from the pinned region's card: the page sends
     the bodies of issue 20 item 5 and the server lists and undoes them."""
     from playwright.sync_api import expect, sync_playwright
 
     s, _ = served
-    if not _has_corrections(s):
-        pytest.skip(f"the server has no {CORRECTIONS} route yet (POST/GET/DELETE, issue 20 item 4)")
+    assert _has_corrections(s), f"the server's OpenAPI schema lists no {CORRECTIONS} route"
     c = s.client()
     sid = _mapped(c)  # its own session: corrections change the map
     regions = c.get(f"/api/sessions/{sid}/regions").json()

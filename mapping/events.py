@@ -272,6 +272,13 @@ class _StreamRule:
     def copy(self) -> _StreamRule:
         raise NotImplementedError
 
+    def status(self, k: int) -> WithdrawState:
+        raise NotImplementedError
+
+    def heard(self) -> int:
+        """How many events an undo may name (utterances, corrections) so far."""
+        raise NotImplementedError
+
     def first_error(self, events: Iterable[AnyEvent | None]) -> tuple[int, str] | None:
         """(position, message) of the first of ``events`` (None: a record that is no event) that breaks the rule
         after the events seen so far, or None; this state is not changed (storing the events updates it)."""
@@ -292,6 +299,9 @@ class Withdrawals(_StreamRule):
 
     def status(self, k: int) -> WithdrawState:
         return withdraw_state(k, heard=self.utterances, withdrawn=self.withdrawn)
+
+    def heard(self) -> int:
+        return self.utterances
 
     def check(self, event: AnyEvent) -> str | None:
         """Why ``event`` breaks the rule (a message for its ``utterance`` field), else None; counts it when valid."""
@@ -323,6 +333,9 @@ class CorrectionLog(_StreamRule):
 
     def status(self, k: int) -> WithdrawState:
         return withdraw_state(k, heard=len(self.made), withdrawn=self.withdrawn)
+
+    def heard(self) -> int:
+        return len(self.made)
 
     def check(self, event: AnyEvent) -> str | None:
         """Why ``event`` breaks the rule (a message for its ``correction`` field), else None; counts it when valid."""

@@ -17,7 +17,7 @@ from server.live_session import LiveSession
 from server.models import UtteranceOut
 from server.narration_view import region_snapshot
 from server.replies import change_sentence, moved_regions, region_changes
-from server.routes.sessions import read_fresh, wait_applied
+from server.routes.sessions import append_undo, read_fresh, wait_applied
 from server.settings import Settings
 from server.store import Record
 from server.views import current_region
@@ -67,14 +67,8 @@ async def withdraw_correction(index: int, live: LiveSessionDep, settings: Settin
     """Undo correction ``index``: stored as a ``withdraw_correction`` event; the map becomes exactly the one of the
     session without that correction (the mapper is rebuilt from the stored log, mapping.corrections)."""
     with live.append_lock:
-        state = live.corrections.status(index)
-        if state == "unknown":
-            raise HTTPException(404, f"index: no correction {index} in this session "
-                                     f"({len(live.corrections.made)}, counted from 0)")
-        if state == "withdrawn":
-            raise HTTPException(409, f"index: correction {index} is already withdrawn")
-        t = live.last_t if math.isfinite(live.last_t) else 0.0
-        seq = live.append([Record.of(CorrectionWithdrawEvent(t=t, correction=index))])
+        seq, _ = append_undo(live, live.corrections, index, "correction",
+                             lambda t: CorrectionWithdrawEvent(t=t, correction=index))
         event = live.corrections.made[index]
     await wait_applied(live, settings)
     row = correction_rows([event], {0})[0].model_copy(update={"index": index, "seq": seq})

@@ -15,7 +15,9 @@ from fastapi import APIRouter, File, Form, HTTPException, Response, UploadFile
 from fastapi.responses import JSONResponse
 
 from mapping.errors import InputError
-from mapping.events import CorrectionLog, ImageEvent, UtteranceEvent, WithdrawEvent, Withdrawals, event_from_record
+from mapping.events import (
+    AnyEvent, CorrectionLog, ImageEvent, UtteranceEvent, WithdrawEvent, Withdrawals, event_from_record,
+)  # fmt: skip
 from mapping.io.tour_log import decode_image
 from server.deps import Authorized, JobsDep, LiveSessionDep, RegistryDep, SettingsDep, SignerDep, StoreDep
 from server.live_session import LiveSession, MapperBehind, SessionStopped
@@ -261,6 +263,20 @@ async def post_utterance(body: UtteranceIn, live: LiveSessionDep, settings: Sett
     return await post_utterance_record(live, settings, body.text, body.t)
 
 
+def append_undo(
+    live: LiveSession, rule: Withdrawals | CorrectionLog, index: int, noun: str, undo: Callable[[float], AnyEvent]
+) -> tuple[int, float]:
+    """Store ``undo(t)``, the undo of ``noun`` ``index`` under ``rule``, at the session's latest time; (seq, t).
+    404 naming ``index`` for an unknown one, 409 for one undone already. Caller holds ``live.append_lock``."""
+    state = rule.status(index)
+    if state == "unknown":
+        raise HTTPException(404, f"index: no {noun} {index} in this session ({rule.heard()}, counted from 0)")
+    if state == "withdrawn":
+        raise HTTPException(409, f"index: {noun} {index} is already withdrawn")
+    t = live.last_t if math.isfinite(live.last_t) else 0.0
+    return live.append([Record.of(undo(t))]), t
+
+
 @router.delete("/{session_id}/utterances/{index}", response_model=WithdrawOut,
                responses={404: {"description": "no such utterance"}, 409: {"description": "withdrawn already"}})
 async def withdraw_utterance(index: int, live: LiveSessionDep, settings: SettingsDep) -> WithdrawOut:
@@ -268,14 +284,7 @@ async def withdraw_utterance(index: int, live: LiveSessionDep, settings: Setting
     replay repeats it; its factors leave every particle and the marginals return to their values without it."""
     before = await read_fresh(live, settings, region_snapshot)
     with live.append_lock:
-        state = live.withdrawals.status(index)
-        if state == "unknown":
-            raise HTTPException(404, f"index: no utterance {index} in this session "
-                                     f"({live.withdrawals.utterances}, counted from 0)")
-        if state == "withdrawn":
-            raise HTTPException(409, f"index: utterance {index} is already withdrawn")
-        t = live.last_t if math.isfinite(live.last_t) else 0.0
-        seq = live.append([Record.of(WithdrawEvent(t=t, utterance=index))])
+        seq, t = append_undo(live, live.withdrawals, index, "utterance", lambda t: WithdrawEvent(t=t, utterance=index))
     after = await read_fresh(live, settings, region_snapshot)
     changes = region_changes(before, after) if before else []
     return WithdrawOut(seq=seq, t=t, utterance=index, regions_changed=moved_regions(before, after) if before else [],

@@ -5,19 +5,37 @@ end points span (P-features). We keep both families on whatever field of view th
 simulated robot's laser covers 180°; the model card says which it was trained on). Beams without a
 return count as ``max_range`` (clipped at ``CLIP`` m) and their fraction is a feature itself.
 
-Deviation: Mozos et al. boost ~150 single-feature stumps; we use 30 features and a multinomial logistic
-regression on their standardised values and squares (``laser_classifier.py``), which is enough for the
+Deviation: Mozos et al. boost ~150 single-feature stumps; we use these features and a multinomial logistic
+regression on their standardised values and squares (``scene_classifier.py``), which is enough for the
 three appearance classes and gives calibrated probabilities for the factor graph.
+
+Real scans differ from ray-cast ones in three ways the features must survive (``docs/models/laser-classifier.md``):
+
+- **beam spacing**: a scan finer than 1° is decimated to ≈ 1° first (:func:`decimate`), so per-beam statistics
+  (differences, gaps, run lengths) mean the same on a 0.5° SICK and on the simulator's 1° laser;
+- **clutter** (furniture, people) shortens some beams in front of the walls: the *envelope* features use the
+  scan's upper envelope (the largest range within ±``ENVELOPE_DEG``°), which looks past clutter narrower than
+  the window to the walls behind it, and high percentiles of range instead of the mean;
+- **glass and open doors** give no return or far returns: the far end points' hull and principal extents.
+
+The first 30 names are the original Mozos-style set; a model lists the names it uses (``feature_names``) and
+:func:`select_features` picks them, so a model trained on the 30 still loads and scores.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
+from scipy import ndimage
+from scipy.spatial import ConvexHull, QhullError
 
 FloatArray = NDArray[np.float64]
 #: Beam lengths are clipped here (m): farther returns say "open", their exact length adds only noise.
 CLIP = 15.0
+#: Half-width (degrees) of the window of the upper envelope.
+ENVELOPE_DEG = 6
 
 FEATURE_NAMES: tuple[str, ...] = (
     "mean_range", "std_range", "median_range", "min_range", "max_range", "no_return_fraction",
@@ -25,15 +43,89 @@ FEATURE_NAMES: tuple[str, ...] = (
     "area_per_perimeter", "sqrt_major", "sqrt_minor", "axis_ratio", "frac_below_1m", "frac_below_2m",
     "frac_below_4m", "log_kurtosis", "side_width", "front_range", "centroid_distance", "std_centroid_distance",
     "mean_inverse_range", "frac_above_8m", "log_mean_range", "quartile_spread", "longest_run_above_4m",
+    # Clutter-robust additions (envelope, high percentiles, far end points).
+    "p75_range", "p90_range", "env_mean", "env_median", "env_min", "env_log_area", "env_compactness",
+    "env_side_width", "env_front", "env_sqrt_major", "env_sqrt_minor", "env_axis_ratio", "env_frac_below_2m",
+    "env_frac_above_4m", "hull_log_area", "far_sqrt_major", "far_sqrt_minor", "far_axis_ratio", "clutter_fraction",
+    "openings",
 )
 
 
+def decimate(ranges: FloatArray, angles: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Every k-th beam of a scan finer than 1° (k = round(1° / spacing)); coarser scans unchanged."""
+    r, a = np.asarray(ranges, dtype=float), np.asarray(angles, dtype=float)
+    if a.size < 3:
+        return r, a
+    step = int(round(math.radians(1.0) / max(abs(float(a[-1] - a[0])) / (a.size - 1), 1e-9)))
+    return (r[::step], a[::step]) if step >= 2 else (r, a)
+
+
 def scan_features(ranges: FloatArray, angles: FloatArray, *, range_max: float) -> FloatArray:
-    """30 features of one scan: ``ranges`` and ``angles`` (radians, laser frame) ``(n,)``; ``inf`` = no return."""
-    r_raw = np.asarray(ranges, dtype=float)
-    a = np.asarray(angles, dtype=float)
+    """All :data:`FEATURE_NAMES` of one scan: ``ranges`` and ``angles`` (radians, laser frame) ``(n,)``;
+    ``inf`` = no return."""
+    r_raw, a = decimate(ranges, angles)
     miss = ~np.isfinite(r_raw) | (r_raw > range_max)
     r = np.minimum(np.where(miss, range_max, r_raw), CLIP)
+    return np.concatenate([_mozos(r, a, miss), _robust(r, a)])
+
+
+def _polygon(r: FloatArray, a: FloatArray) -> tuple[float, float]:
+    """Area and perimeter of the end-point polygon closed through the sensor."""
+    px, py = np.concatenate([[0.0], r * np.cos(a)]), np.concatenate([[0.0], r * np.sin(a)])
+    area = 0.5 * abs(float(np.dot(px, np.roll(py, -1)) - np.dot(py, np.roll(px, -1))))
+    return area, float(np.hypot(np.diff(px, append=px[0]), np.diff(py, append=py[0])).sum())
+
+
+def _extents(pts: FloatArray) -> tuple[float, float]:
+    """Square roots of the principal variances of ``(n, 2)`` points (major, minor)."""
+    if len(pts) < 3:
+        return 1e-4, 1e-4
+    ev = np.sort(np.linalg.eigvalsh(np.cov((pts - pts.mean(axis=0)).T)))[::-1]
+    return math.sqrt(max(float(ev[0]), 1e-9)), math.sqrt(max(float(ev[1]), 1e-9))
+
+
+def _side_width(r: FloatArray, a: FloatArray) -> float:
+    """Shortest beam on each side (45°-135° left and right) summed: a corridor width."""
+    left = r[(a > np.pi / 4) & (a < 3 * np.pi / 4)]
+    right = r[(a < -np.pi / 4) & (a > -3 * np.pi / 4)]
+    return float((left.min() if left.size else CLIP) + (right.min() if right.size else CLIP))
+
+
+def _robust(r: FloatArray, a: FloatArray) -> FloatArray:
+    """The clutter-robust features (the names after the first 30)."""
+    step = max(abs(float(a[-1] - a[0])) / max(a.size - 1, 1), 1e-9)
+    half = max(1, int(round(math.radians(ENVELOPE_DEG) / step)))
+    env = ndimage.maximum_filter1d(r, size=2 * half + 1, mode="nearest")
+    area, perim = _polygon(env, a)
+    pts = np.column_stack([env * np.cos(a), env * np.sin(a)])
+    major, minor = _extents(pts)
+    front = env[np.abs(a) < np.pi / 12]
+    far = r >= np.percentile(r, 50)
+    fpts = np.column_stack([r[far] * np.cos(a[far]), r[far] * np.sin(a[far])])
+    fmajor, fminor = _extents(fpts)
+    try:
+        hull = ConvexHull(np.vstack([[0.0, 0.0], np.column_stack([r * np.cos(a), r * np.sin(a)])])).volume
+    except QhullError:
+        hull = 0.0
+    # Openings: runs of the envelope beyond 1.5x its median (doors, corridor ends, glass), per 180°.
+    open_ = env > 1.5 * np.median(env)
+    openings = int(np.count_nonzero(np.diff(open_.astype(int)) == 1) + int(open_[0]))
+    span = max(abs(float(a[-1] - a[0])), 1e-9)
+    return np.array([
+        np.percentile(r, 75), np.percentile(r, 90), env.mean(), np.median(env), env.min(), np.log1p(area),
+        4 * np.pi * area / max(perim**2, 1e-9), _side_width(env, a), front.mean() if front.size else env.mean(),
+        major, minor, minor / major, (env < 2.0).mean(), (env > 4.0).mean(), np.log1p(hull), fmajor, fminor,
+        fminor / fmajor, (env - r > 0.5).mean(), openings * math.pi / span,
+    ])
+
+
+def select_features(features: FloatArray, names: list[str]) -> FloatArray:
+    """The columns of :func:`scan_features` output ``(..., F)`` a model lists in ``feature_names``."""
+    return np.asarray(features)[..., [FEATURE_NAMES.index(n) for n in names]]
+
+
+def _mozos(r: FloatArray, a: FloatArray, miss: NDArray[np.bool_]) -> FloatArray:
+    """The original 30 (``r`` clipped, decimated ranges; ``miss`` their no-return mask)."""
     n = r.size
     d = np.diff(r)
     # Polygon of the beam end points (closed through the sensor, since the view is not all-round).
@@ -69,5 +161,5 @@ def scan_features(ranges: FloatArray, angles: FloatArray, *, range_max: float) -
 
 
 def batch_features(ranges: FloatArray, angles: FloatArray, *, range_max: float) -> FloatArray:
-    """``(N, n)`` ranges sharing one angle grid → ``(N, 30)`` features."""
+    """``(N, n)`` ranges sharing one angle grid → ``(N, F)`` features."""
     return np.stack([scan_features(r, angles, range_max=range_max) for r in np.atleast_2d(ranges)])

@@ -73,12 +73,32 @@ def register(app: typer.Typer) -> None:
         report: Annotated[Path | None, typer.Option("--report", help="held-out report JSON")] = None,
         update_model: Annotated[Path | None, typer.Option("--update-model", help="write the held-out confusion "
                                                           "into this semantic model file")] = None,
+        furniture: Annotated[bool, typer.Option("--furniture", help="also scan the same-building ipa maps with "
+                                                "their *_furnitures.png drawn")] = False,
+        augment: Annotated[bool, typer.Option("--augment", help="also a second set of scans with clutter discs, "
+                                              "no-return runs and robot-like poses")] = False,
+        real_registration: Annotated[Path | None, typer.Option(
+            "--real-registration", help="registration results of Radish logs to their ipa plans "
+            "(benchmarks/results/radish_registration.json): their real scans join the training set")] = None,
+        real_logs: Annotated[str | None, typer.Option("--real-logs", help="comma-separated logs of that file "
+                                                      "(default: all)")] = None,
     ) -> None:
         """Train the laser scene classifier (generated floors + ipa training maps); test on held-out ipa maps."""
+        from mapping.semantics.laser_data import ScanAugmentation
+        from mapping.semantics.laser_real import read_registration
         from mapping.semantics.laser_training import train_laser
 
+        command = f"semmap train-laser --data {data} --scans {scans} --seed {seed}"
+        command += " --furniture" * furniture + " --augment" * augment
         try:
-            clf, rep = train_laser(data, per_map=scans, seed=seed)
+            real = []
+            if real_registration is not None:
+                names = [n.strip() for n in real_logs.split(",") if n.strip()] if real_logs else None
+                real = read_registration(real_registration, names)
+                command += f" --real-registration {real_registration}"
+                command += f" --real-logs {','.join(t.log for t in real)}" if real else ""
+            clf, rep = train_laser(data, per_map=scans, seed=seed, furniture=furniture,
+                                   augment=ScanAugmentation() if augment else None, real=real, command=command)
         except SemmapError as exc:
             typer.echo(str(exc), err=True)
             raise typer.Exit(code=1) from None

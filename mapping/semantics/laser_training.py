@@ -2,10 +2,17 @@
 
 ``semmap train-laser`` calls :func:`train_laser`; the held-out confusion matrix it reports (rows = true
 class, normalised) is the P(l | a) table of the semantic model's ``confusion.laser``.
+
+Training data: simulated scans of the ipa training maps, the same-building ipa test maps and generated floors;
+optionally also of the same-building maps with their furniture drawn (``furniture``), roughened by a
+:class:`~mapping.semantics.laser_data.ScanAugmentation` (``augment``), and real scans of registered Radish logs
+(``real``, :mod:`mapping.semantics.laser_real`). The held-out maps of a building with a real training log are
+dropped from the held-out test.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -18,11 +25,14 @@ from mapping.semantics.laser_data import (
     SAME_BUILDING_MAPS,
     VORONOI_TRAINING,
     LabelledMap,
+    ScanAugmentation,
     from_floor,
+    furnished,
     from_voronoi_training,
     sample_scans,
 )
 from mapping.semantics.laser_features import FEATURE_NAMES, batch_features
+from mapping.semantics.laser_real import RealLogTruth, real_labelled_scans
 from mapping.semantics.scene_classifier import LinearSceneClassifier, confusion_matrix, fit_linear_classifier
 from mapping.simulation.generated_floor import generated_floor
 from mapping.simulation.ipa_floor import ipa_floor
@@ -44,24 +54,36 @@ class LaserReport(BaseModel):
 
 
 def labelled_scans(
-    maps: list[LabelledMap], *, per_map: int, config: SimulationConfig, rng: np.random.Generator
+    maps: list[LabelledMap], *, per_map: int, config: SimulationConfig, rng: np.random.Generator,
+    augment: ScanAugmentation | None = None,
 ) -> tuple[np.ndarray, list[str], list[str]]:
     """Features (N, F), class names and map names of ``per_map`` scans from every map."""
     feats, labels, names = [], [], []
     for m in maps:
-        r, angles, lab = sample_scans(m, count=per_map, config=config, rng=rng)
+        r, angles, lab = sample_scans(m, count=per_map, config=config, rng=rng, augment=augment)
         feats.append(batch_features(r, angles, range_max=config.range_max))
         labels += lab
         names += [m.name] * len(lab)
     return np.vstack(feats), labels, names
 
 
-def training_maps(data_dir: Path, *, generated_seeds: range) -> list[LabelledMap]:
+def training_maps(data_dir: Path, *, generated_seeds: range, furniture: bool = False) -> list[LabelledMap]:
+    """The simulated training maps; with ``furniture`` also each same-building map with its furniture."""
     folder = data_dir / "ipa_room_segmentation" / "training_maps" / "voronoi_random_field"
     maps = [from_voronoi_training(folder / f) for f in VORONOI_TRAINING]
-    maps += [from_floor(ipa_floor(n, data_dir=data_dir)) for n in SAME_BUILDING_MAPS]
+    floors = [ipa_floor(n, data_dir=data_dir) for n in SAME_BUILDING_MAPS]
+    maps += [from_floor(f) for f in floors]
+    if furniture:
+        test_maps = data_dir / "ipa_room_segmentation" / "test_maps"
+        maps += [furnished(f, test_maps / f"{f.name}_furnitures.png") for f in floors]
     maps += [from_floor(generated_floor(seed=s)) for s in generated_seeds]
     return maps
+
+
+def furnished_held_out(data_dir: Path, names: tuple[str, ...] = HELD_OUT_MAPS) -> list[LabelledMap]:
+    """The held-out ipa maps with their furniture drawn."""
+    test_maps = data_dir / "ipa_room_segmentation" / "test_maps"
+    return [furnished(ipa_floor(n, data_dir=data_dir), test_maps / f"{n}_furnitures.png") for n in names]
 
 
 def room_vs_hallway(truth: list[str], pred: list[str]) -> float:
@@ -90,21 +112,36 @@ def train_laser(
     seed: int = 0,
     config: SimulationConfig | None = None,
     l2: float = 1e-3,
+    furniture: bool = False,
+    augment: ScanAugmentation | None = None,
+    real: list[RealLogTruth] | None = None,
+    command: str | None = None,
 ) -> tuple[LinearSceneClassifier, LaserReport]:
-    """Fit on training maps + same-building ipa maps + generated floors; test on :data:`HELD_OUT_MAPS`."""
+    """Fit on training maps + same-building ipa maps + generated floors (+ furnished copies, augmented scans,
+    real logs); test on :data:`HELD_OUT_MAPS` without the buildings of ``real``."""
     cfg = config or SimulationConfig()
     rng = np.random.default_rng(seed)
-    train = training_maps(data_dir, generated_seeds=generated_seeds)
+    train = training_maps(data_dir, generated_seeds=generated_seeds, furniture=furniture)
     x, y, _ = labelled_scans(train, per_map=per_map, config=cfg, rng=rng)
+    trained_on = [m.name for m in train]
+    if augment is not None:
+        xa, ya, _ = labelled_scans(train, per_map=per_map, config=cfg, rng=rng, augment=augment)
+        x, y = np.vstack([x, xa]), y + ya
+    for t in real or []:
+        xr, yr, _ = real_labelled_scans(data_dir, t)
+        x, y = np.vstack([x, xr]), y + yr
+        trained_on.append(f"{t.log} (real, plan {t.plan})")
     meta = {
-        "trained_on": [m.name for m in train], "scans_per_map": per_map, "seed": seed,
+        "trained_on": trained_on, "scans_per_map": per_map, "seed": seed,
         "laser": {"beams": cfg.beams, "fov_deg": cfg.fov_deg, "range_max": cfg.range_max,
                   "range_noise_std": cfg.range_noise_std, "dropout_rate": cfg.dropout_rate},
-        "command": f"semmap train-laser --data {data_dir} --scans {per_map} --seed {seed}",
+        "augment": None if augment is None else dataclasses.asdict(augment),
+        "command": command or f"semmap train-laser --data {data_dir} --scans {per_map} --seed {seed}",
     }
     clf = fit_linear_classifier(x, y, kind="laser", classes=list(CLASSES), feature_names=list(FEATURE_NAMES),
                                 l2=l2, meta=meta)
-    test = [from_floor(ipa_floor(n, data_dir=data_dir)) for n in HELD_OUT_MAPS]
+    seen = {t.plan for t in real or []}
+    test = [from_floor(ipa_floor(n, data_dir=data_dir)) for n in HELD_OUT_MAPS if n not in seen]
     xt, yt, nt = labelled_scans(test, per_map=per_map, config=cfg, rng=rng)
     report = evaluate(clf, xt, yt, nt).model_copy(
         update={"train_scans": len(y), "train_maps": [m.name for m in train]}

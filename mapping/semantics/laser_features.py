@@ -77,11 +77,21 @@ def _polygon(r: FloatArray, a: FloatArray) -> tuple[float, float]:
 
 
 def _extents(pts: FloatArray) -> tuple[float, float]:
-    """Square roots of the principal variances of ``(n, 2)`` points (major, minor)."""
+    """Square roots of the principal variances (ddof 1) of ``(n, 2)`` points (major, minor); closed form."""
     if len(pts) < 3:
         return 1e-4, 1e-4
-    ev = np.sort(np.linalg.eigvalsh(np.cov((pts - pts.mean(axis=0)).T)))[::-1]
-    return math.sqrt(max(float(ev[0]), 1e-9)), math.sqrt(max(float(ev[1]), 1e-9))
+    d = pts - pts.mean(axis=0)
+    sxx, syy, sxy = (float(v) / (len(pts) - 1) for v in (d[:, 0] @ d[:, 0], d[:, 1] @ d[:, 1], d[:, 0] @ d[:, 1]))
+    mid, rad = 0.5 * (sxx + syy), math.hypot(0.5 * (sxx - syy), sxy)
+    return math.sqrt(max(mid + rad, 1e-9)), math.sqrt(max(mid - rad, 1e-9))
+
+
+def _percentile(ordered: FloatArray, q: float) -> float:
+    """``np.percentile`` (linear) of already sorted values."""
+    h = (ordered.size - 1) * q / 100.0
+    lo = int(math.floor(h))
+    hi = min(lo + 1, ordered.size - 1)
+    return float(ordered[lo] + (h - lo) * (ordered[hi] - ordered[lo]))
 
 
 def _side_width(r: FloatArray, a: FloatArray) -> float:
@@ -100,7 +110,8 @@ def _robust(r: FloatArray, a: FloatArray) -> FloatArray:
     pts = np.column_stack([env * np.cos(a), env * np.sin(a)])
     major, minor = _extents(pts)
     front = env[np.abs(a) < np.pi / 12]
-    far = r >= np.percentile(r, 50)
+    ordered, env_ordered = np.sort(r), np.sort(env)
+    far = r >= _percentile(ordered, 50)
     fpts = np.column_stack([r[far] * np.cos(a[far]), r[far] * np.sin(a[far])])
     fmajor, fminor = _extents(fpts)
     try:
@@ -108,11 +119,12 @@ def _robust(r: FloatArray, a: FloatArray) -> FloatArray:
     except QhullError:
         hull = 0.0
     # Openings: runs of the envelope beyond 1.5x its median (doors, corridor ends, glass), per 180°.
-    open_ = env > 1.5 * np.median(env)
+    env_median = _percentile(env_ordered, 50)
+    open_ = env > 1.5 * env_median
     openings = int(np.count_nonzero(np.diff(open_.astype(int)) == 1) + int(open_[0]))
     span = max(abs(float(a[-1] - a[0])), 1e-9)
     return np.array([
-        np.percentile(r, 75), np.percentile(r, 90), env.mean(), np.median(env), env.min(), np.log1p(area),
+        _percentile(ordered, 75), _percentile(ordered, 90), env.mean(), env_median, env_ordered[0], np.log1p(area),
         4 * np.pi * area / max(perim**2, 1e-9), _side_width(env, a), front.mean() if front.size else env.mean(),
         major, minor, minor / major, (env < 2.0).mean(), (env > 4.0).mean(), np.log1p(hull), fmajor, fminor,
         fminor / fmajor, (env - r > 0.5).mean(), openings * math.pi / span,

@@ -90,6 +90,9 @@ def register(app: typer.Typer) -> None:
 
         command = f"semmap train-laser --data {data} --scans {scans} --seed {seed}"
         command += " --furniture" * furniture + " --augment" * augment
+        if real_logs and real_registration is None:
+            typer.echo("--real-logs: needs --real-registration", err=True)
+            raise typer.Exit(code=1)
         try:
             real = []
             if real_registration is not None:

@@ -6,7 +6,9 @@ import json
 
 import numpy as np
 import pytest
+from typer.testing import CliRunner
 
+from mapping.cli import app
 from mapping.config import SimulationConfig
 from mapping.errors import InputError
 from mapping.semantics.builtin import default_laser_classifier
@@ -81,3 +83,9 @@ def test_shipped_model_on_furnished_cluttered_held_out_scans(shared_data):
     acc = float(np.mean([a == b for a, b in zip(truth, pred)]))
     assert acc >= 0.66, acc
     assert room_vs_hallway(truth, pred) >= 0.85
+
+
+def test_train_laser_real_logs_need_a_registration(tmp_path):
+    res = CliRunner().invoke(app, ["train-laser", "--data", str(tmp_path), "--real-logs", "freiburg-079"])
+    assert res.exit_code == 1
+    assert "--real-logs: needs --real-registration" in res.output

@@ -53,7 +53,7 @@ from mapping.semantic_graph import SemanticGraphMapper
 from mapping.semantic_map import SCHEMA, SemanticMap
 from mapping.semantics import FactorGraphSemantics, default_semantic_model
 from mapping.semantics.builtin import default_laser_classifier
-from mapping.semantics.laser_features import scan_features, select_features
+from mapping.semantics.laser_features import model_features
 from mapping.simulation.ipa_floor import ipa_floor
 from mapping.simulation.simulator import simulate_tour
 
@@ -115,8 +115,7 @@ def score_tour(events, truth: Truth, *, particles: int, seed: int) -> dict[str, 
     clf = default_laser_classifier()
     by_id = {n.id: n for n in mapper.nodes}
     order = [n.id for n in doc.nodes]
-    laser = [clf.probs_dict(select_features(scan_features(s.ranges, s.angles(), range_max=s.range_max),
-                                            clf.feature_names))
+    laser = [clf.probs_dict(model_features(s.ranges, s.angles(), range_max=s.range_max, names=clf.feature_names))
              for s in (by_id[i].scan for i in order)]
     true = [truth.at(n.t).region for n in doc.nodes]
     ids = {g: k for k, g in enumerate(sorted(set(true)))}

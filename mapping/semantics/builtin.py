@@ -21,7 +21,7 @@ from mapping.filter.nodes import Node
 from mapping.semantic_layer import SemanticLayer, UniformSemantics
 from mapping.semantics.crfh import classify_image
 from mapping.semantics.factor_graph import FactorGraphSemantics
-from mapping.semantics.laser_features import scan_features, select_features
+from mapping.semantics.laser_features import model_features
 from mapping.semantics.model import default_semantic_model, load_semantic_model
 from mapping.semantics.scene_classifier import LinearSceneClassifier, load_classifier
 
@@ -68,8 +68,9 @@ class SceneClassifiers:
         if self.laser_model is None:
             return None
         scan = node.scan
-        feats = scan_features(scan.ranges, scan.angles(), range_max=scan.range_max)
-        return self.laser_model.probs_dict(select_features(feats, self.laser_model.feature_names))
+        feats = model_features(scan.ranges, scan.angles(), range_max=scan.range_max,
+                               names=self.laser_model.feature_names)
+        return self.laser_model.probs_dict(feats)
 
     def image_path(self, event: ImageEvent) -> Path | None:
         """The file an image event names: in ``image_dir`` (the server's blobs) when set, else beside the log."""

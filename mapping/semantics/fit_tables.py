@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from mapping.events import AppearanceEvent, ScanEvent
 from mapping.io.sources import open_events
 from mapping.io.truth import read_truth
-from mapping.semantics.laser_features import scan_features, select_features
+from mapping.semantics.laser_features import model_features
 from mapping.semantics.model import SemanticModel, Table
 from mapping.semantics.scene_classifier import LinearSceneClassifier
 
@@ -44,8 +44,7 @@ def tour_samples(
             scans.append(ev)
     if "laser" not in external and laser is not None:
         for s in scans[::scan_stride]:
-            p = laser.probs_dict(select_features(scan_features(s.ranges, s.angles(), range_max=s.range_max),
-                                                 laser.feature_names))
+            p = laser.probs_dict(model_features(s.ranges, s.angles(), range_max=s.range_max, names=laser.feature_names))
             external["builtin-laser"].append((s.t, conf["laser"] @ np.array([p.get(c, 0.0) for c in classes])))
     out: dict[str, list[FloatArray]] = defaultdict(list)
     for items in external.values():

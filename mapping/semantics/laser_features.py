@@ -34,6 +34,8 @@ from scipy.spatial import ConvexHull, QhullError
 FloatArray = NDArray[np.float64]
 #: Beam lengths are clipped here (m): farther returns say "open", their exact length adds only noise.
 CLIP = 15.0
+#: The original Mozos-style features come first in :data:`FEATURE_NAMES`.
+MOZOS_COUNT = 30
 #: Half-width (degrees) of the window of the upper envelope.
 ENVELOPE_DEG = 6
 
@@ -60,13 +62,19 @@ def decimate(ranges: FloatArray, angles: FloatArray) -> tuple[FloatArray, FloatA
     return (r[::step], a[::step]) if step >= 2 else (r, a)
 
 
-def scan_features(ranges: FloatArray, angles: FloatArray, *, range_max: float) -> FloatArray:
-    """All :data:`FEATURE_NAMES` of one scan: ``ranges`` and ``angles`` (radians, laser frame) ``(n,)``;
-    ``inf`` = no return."""
+def scan_features(ranges: FloatArray, angles: FloatArray, *, range_max: float, robust: bool = True) -> FloatArray:
+    """:data:`FEATURE_NAMES` of one scan (the first 30 only unless ``robust``): ``ranges`` and ``angles``
+    (radians, laser frame) ``(n,)``; ``inf`` = no return."""
     r_raw, a = decimate(ranges, angles)
     miss = ~np.isfinite(r_raw) | (r_raw > range_max)
     r = np.minimum(np.where(miss, range_max, r_raw), CLIP)
-    return np.concatenate([_mozos(r, a, miss), _robust(r, a)])
+    return np.concatenate([_mozos(r, a, miss), _robust(r, a)]) if robust else _mozos(r, a, miss)
+
+
+def model_features(ranges: FloatArray, angles: FloatArray, *, range_max: float, names: list[str]) -> FloatArray:
+    """The features a model lists (``feature_names``), in its order; the robust ones computed only if listed."""
+    robust = any(FEATURE_NAMES.index(n) >= MOZOS_COUNT for n in names)
+    return select_features(scan_features(ranges, angles, range_max=range_max, robust=robust), names)
 
 
 def _polygon(r: FloatArray, a: FloatArray) -> tuple[float, float]:

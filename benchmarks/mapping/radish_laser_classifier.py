@@ -1,24 +1,31 @@
-"""The laser scene classifier on real cluttered scans, and retrained with them, leave-one-building-out.
+"""The laser scene classifier on real cluttered scans, leave-one-building-out, and the ship verdict.
 
-    OMP_NUM_THREADS=1 python -m benchmarks.mapping.radish_laser_classifier [--scans 300] [--every 3] [--seed 0]
+    OMP_NUM_THREADS=1 python -m benchmarks.mapping.radish_laser_classifier [--scans 300] [--every 1] [--seed 0]
+        [--baseline FILE] [--candidate FILE]
 
 Real labelled scans: every ``--every``-th scan of the Radish corrected logs ``freiburg-079`` and ``freiburg-101``
 (furniture, people, glass), labelled with the appearance class (room / hallway / open_area, the simulator's rule)
-of the plan room under the registered pose (``radish_registration.json``; plans at the fitted m/px). Features
-as the mapper computes them on a node's scan. Simulated labelled scans: ``semmap train-laser``'s training and
-held-out sets (``mapping/semantics/laser_training.py``, ``--scans`` per map, ``--seed``).
+of the plan room under the registered pose (``radish_registration.json``; :mod:`mapping.semantics.laser_real`).
+Simulated labelled scans (``mapping/semantics/laser_training.py``, ``--scans`` per map, ``--seed``): the training
+maps exact and with furniture (``*_furnitures.png``), plus a second set roughened by the default
+``ScanAugmentation`` (clutter discs, no-return runs, robot-like poses); held-out: the ipa maps of buildings with
+no training map, exact (the figure the ship rule guards) and furnished + roughened (cluttered).
 
-For each real building B held out, three models are scored on B's real scans and on the simulated held-out
-maps of buildings no model in the comparison trained on (Freiburg79_scan is dropped when the other real log,
-freiburg-079, is in training):
+Leave-one-building-out: for each real building B, models are retrained without B's simulated maps and scored on
+B's real scans and on the simulated held-out maps of buildings none of them trained on (Freiburg79_scan is
+dropped when the other real log, freiburg-079, is in training):
 
-- ``shipped``: ``mapping/data/laser_classifier.json`` (note: it trained on simulated scans of Freiburg101's plans);
-- ``sim``: retrained on the simulated training set without B's maps (the simulated-only LOBO baseline);
-- ``sim+real``: the same plus the other building's real scans.
+- ``sim``: the baseline's recipe — empty plans, exact scans, the baseline's features;
+- ``sim+real``: the same plus the other building's real scans;
+- ``cluttered``: the candidate's recipe — all features, furnished plans, exact + roughened scans;
+- ``cluttered+real``: the same plus the other building's real scans.
 
-Reports overall accuracy and accuracy per true class and per room category. The mixed model would replace the
-shipped one only if it beats it on every held-out real building and is within 1 point of it (or better) on
-the simulated held-out maps; the verdict is printed and written, the model file is not touched here.
+Ship rule: the candidate (``--candidate``, default the shipped ``mapping/data/laser_classifier.json``, made by
+``semmap train-laser --furniture --augment``) against the baseline (``--baseline``, default the same file): both
+trained on the same simulated maps, so freiburg-079's real scans are held out from both and freiburg-101's plans
+(not its scans) were seen by both. Ship if the candidate is better on every real building, better than the
+baseline recipe in every leave-one-building-out fold (``cluttered`` vs ``sim``), and not worse than the baseline
+by more than 1 point on the simulated held-out maps.
 Writes ``benchmarks/results/radish_laser_classifier.{json,md}``.
 """
 
@@ -30,36 +37,36 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.data import data_root
-from benchmarks.mapping.radish_common import BUILDINGS, REGISTRATION_JSON, RESULTS, load_log, require_data, transform_from_json
-from benchmarks.provenance import read_results, write_results
+from benchmarks.mapping.radish_common import BUILDINGS, REGISTRATION_JSON, RESULTS, require_data
+from benchmarks.provenance import write_results
 from mapping.config import SimulationConfig
-from mapping.evaluation.plan_registration import plan_truth
-from mapping.semantics.builtin import default_laser_classifier
-from mapping.semantics.laser_data import CLASSES, HELD_OUT_MAPS, from_floor
-from mapping.semantics.laser_features import FEATURE_NAMES, scan_features
-from mapping.semantics.laser_training import labelled_scans, training_maps
-from mapping.semantics.scene_classifier import LinearSceneClassifier, fit_linear_classifier
+from mapping.semantics.laser_data import CLASSES, HELD_OUT_MAPS, ScanAugmentation, from_floor
+from mapping.semantics.laser_features import FEATURE_NAMES, select_features
+from mapping.semantics.laser_real import read_registration, real_labelled_scans
+from mapping.semantics.laser_training import furnished_held_out, labelled_scans, training_maps
+from mapping.semantics.scene_classifier import LinearSceneClassifier, fit_linear_classifier, load_classifier
 from mapping.simulation.ipa_floor import ipa_floor
 
+SHIPPED = Path(__file__).resolve().parents[2] / "mapping" / "data" / "laser_classifier.json"
 #: Simulated maps of each real building (training-map stems and test-map names).
 BUILDING_MAPS = {"freiburg-079": {"Freiburg79_scan"}, "freiburg-101": {"Freiburg101_scan", "training_Fr101"}}
 NOT_WORSE_POINTS = 1.0
+RECIPES = ("sim", "sim+real", "cluttered", "cluttered+real")
+
+Set = tuple[np.ndarray, list[str], list[str]]
 
 
-def real_scans(name: str, transforms: dict[str, object], every: int) -> tuple[np.ndarray, list[str], list[str]]:
-    """Features, appearance classes and room categories of every ``every``-th scan of a real log."""
-    log = load_log(name)
-    tr = transforms[name]
-    floor = ipa_floor(log.plan, resolution=tr.resolution)  # type: ignore[attr-defined]
-    scans = log.scans[::every]
-    records = plan_truth(scans, floor, tr)  # type: ignore[arg-type]
-    rooms = {r.id: r for r in floor.rooms}
-    x = np.array([scan_features(s.ranges, s.angles(), range_max=s.range_max) for s, _ in scans])
-    return x, [rooms[r.region].appearance for r in records], [r.category for r in records]
+def base_map(name: str) -> str:
+    """``Freiburg101_scan+furniture`` → ``Freiburg101_scan``."""
+    return name.split("+", 1)[0]
+
+
+def subset(s: Set, keep: np.ndarray) -> Set:
+    return s[0][keep], [v for v, k in zip(s[1], keep) if k], [v for v, k in zip(s[2], keep) if k]
 
 
 def scores(clf: LinearSceneClassifier, x: np.ndarray, y: list[str], cats: list[str] | None = None) -> dict[str, object]:
-    pred = clf.predict(x)
+    pred = clf.predict(select_features(x, clf.feature_names))
     ok = np.array([a == b for a, b in zip(pred, y)])
     out: dict[str, object] = {
         "scans": len(y), "accuracy": float(ok.mean()),
@@ -80,87 +87,141 @@ def pct(v: object) -> str:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--scans", type=int, default=300, help="simulated scans per map")
-    ap.add_argument("--every", type=int, default=3, help="use every N-th real scan")
+    ap.add_argument("--every", type=int, default=1, help="use every N-th real scan")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--registration", type=Path, default=REGISTRATION_JSON)
+    ap.add_argument("--baseline", type=Path, default=SHIPPED, help="the model to beat")
+    ap.add_argument("--candidate", type=Path, default=SHIPPED, help="the model that would ship")
     args = ap.parse_args()
     require_data()
     if not args.registration.is_file():
         raise SystemExit(f"{args.registration}: run python -m benchmarks.mapping.radish_registration first")
-    trs = {r["log"]: transform_from_json(r) for r in read_results(args.registration)}
-    real = {n: real_scans(n, trs, args.every) for n in BUILDINGS}  # type: ignore[arg-type]
+    data = data_root()
+    real: dict[str, Set] = {}
+    for t in read_registration(args.registration, list(BUILDINGS)):
+        x, y, c = real_labelled_scans(data, t)
+        real[t.log] = (x[:: args.every], y[:: args.every], c[:: args.every])
     cfg = SimulationConfig()
     rng = np.random.default_rng(args.seed)
-    data = data_root()
-    train = training_maps(data, generated_seeds=range(100, 106))
-    xs, ys, ns = labelled_scans(train, per_map=args.scans, config=cfg, rng=rng)
-    test = [from_floor(ipa_floor(n, data_dir=data)) for n in HELD_OUT_MAPS]
-    xt, yt, nt = labelled_scans(test, per_map=args.scans, config=cfg, rng=rng)
-    shipped = default_laser_classifier()
+    train = training_maps(data, generated_seeds=range(100, 106), furniture=True)
+    exact = labelled_scans(train, per_map=args.scans, config=cfg, rng=rng)
+    rough = labelled_scans(train, per_map=args.scans, config=cfg, rng=rng, augment=ScanAugmentation())
+    test = labelled_scans([from_floor(ipa_floor(n, data_dir=data)) for n in HELD_OUT_MAPS], per_map=args.scans,
+                          config=cfg, rng=rng)
+    test_clutter = labelled_scans(furnished_held_out(data), per_map=args.scans, config=cfg, rng=rng,
+                                  augment=ScanAugmentation())
+    baseline = load_classifier(args.baseline)
+    empty = np.array(["+" not in n for n in exact[2]])
 
-    def fit(x: np.ndarray, y: list[str]) -> LinearSceneClassifier:
-        return fit_linear_classifier(x, y, kind="laser", classes=list(CLASSES), feature_names=list(FEATURE_NAMES))
+    def fit(sets: list[Set], names: list[str]) -> LinearSceneClassifier:
+        x = select_features(np.vstack([s[0] for s in sets]), names)
+        return fit_linear_classifier(x, [v for s in sets for v in s[1]], kind="laser", classes=list(CLASSES),
+                                     feature_names=names)
 
     folds = []
     for held in BUILDINGS:
         other = [n for n in BUILDINGS if n != held]
-        keep = np.array([m not in BUILDING_MAPS[held] for m in ns])
-        x_sim, y_sim = xs[keep], [y for y, k in zip(ys, keep) if k]
-        x_mix = np.vstack([x_sim, *(real[o][0] for o in other)])
-        y_mix = y_sim + [c for o in other for c in real[o][1]]
-        models = {"shipped": shipped, "sim": fit(x_sim, y_sim), "sim+real": fit(x_mix, y_mix)}
+        out = lambda s: subset(s, np.array([base_map(m) not in BUILDING_MAPS[held] for m in s[2]]))  # noqa: E731
+        sim_sets, clutter_sets = [out(subset(exact, empty))], [out(exact), out(rough)]
+        real_sets = [real[o] for o in other]
+        models = {"sim": fit(sim_sets, baseline.feature_names),
+                  "sim+real": fit(sim_sets + real_sets, baseline.feature_names),
+                  "cluttered": fit(clutter_sets, list(FEATURE_NAMES)),
+                  "cluttered+real": fit(clutter_sets + real_sets, list(FEATURE_NAMES))}
         seen = set().union(*(BUILDING_MAPS[o] for o in other))
-        tmask = np.array([m not in seen for m in nt])
-        x_t, y_t = xt[tmask], [y for y, k in zip(yt, tmask) if k]
-        fold = {"held_out": held, "trained_real": other, "sim_train_scans": int(keep.sum()),
-                "real_train_scans": int(sum(len(real[o][1]) for o in other)),
-                "sim_test_maps": sorted({m for m, k in zip(nt, tmask) if k}),
+        # Every model is scored on the maps none of the four trained on (the +real ones saw the other building).
+        t_sim = subset(test, np.array([m not in seen for m in test[2]]))
+        t_clu = subset(test_clutter, np.array([base_map(m) not in seen for m in test_clutter[2]]))
+        fold = {"held_out": held, "trained_real": other, "sim_test_maps": sorted(set(t_sim[2])),
+                "real_train_scans": int(sum(len(s[1]) for s in real_sets)),
                 "real": {k: scores(m, real[held][0], real[held][1], real[held][2]) for k, m in models.items()},
-                "simulated": {k: scores(m, x_t, y_t) for k, m in models.items()}}
+                "simulated": {k: scores(m, t_sim[0], t_sim[1]) for k, m in models.items()},
+                "simulated_cluttered": {k: scores(m, t_clu[0], t_clu[1]) for k, m in models.items()}}
         folds.append(fold)
-        print({"held_out": held, **{k: (v["accuracy"], fold["simulated"][k]["accuracy"]) for k, v in fold["real"].items()}},
-              flush=True)
-    better_real = all(f["real"]["sim+real"]["accuracy"] > f["real"]["shipped"]["accuracy"] for f in folds)
-    not_worse_sim = all(100 * (f["simulated"]["sim+real"]["accuracy"] - f["simulated"]["shipped"]["accuracy"])
-                        >= -NOT_WORSE_POINTS for f in folds)
-    verdict = {"better_on_every_held_out_real_building": better_real,
-               "not_worse_on_simulated_held_out": not_worse_sim, "ship": better_real and not_worse_sim}
+        print({"held_out": held, **{k: (round(v["accuracy"], 3), round(fold["simulated"][k]["accuracy"], 3))
+                                    for k, v in fold["real"].items()}}, flush=True)
+    candidate = load_classifier(args.candidate)
+    shipped_rows = {
+        k: {"real": {b: scores(m, *real[b]) for b in BUILDINGS}, "simulated": scores(m, test[0], test[1]),
+            "simulated_cluttered": scores(m, test_clutter[0], test_clutter[1])}
+        for k, m in (("baseline", baseline), ("candidate", candidate))}
+    acc = lambda row: float(row["accuracy"])  # noqa: E731
+    better_real = all(acc(shipped_rows["candidate"]["real"][b]) > acc(shipped_rows["baseline"]["real"][b])
+                      for b in BUILDINGS)
+    better_lobo = all(acc(f["real"]["cluttered"]) > acc(f["real"]["sim"]) for f in folds)
+    sim_delta = 100 * (acc(shipped_rows["candidate"]["simulated"]) - acc(shipped_rows["baseline"]["simulated"]))
+    verdict = {"candidate_better_on_every_real_building": better_real,
+               "recipe_better_in_every_held_out_fold": better_lobo,
+               "simulated_held_out_delta_points": sim_delta,
+               "not_worse_on_simulated_held_out": sim_delta >= -NOT_WORSE_POINTS,
+               "ship": better_real and better_lobo and sim_delta >= -NOT_WORSE_POINTS}
     write_results(RESULTS / "radish_laser_classifier.json",
-                  {"scans_per_map": args.scans, "real_every": args.every, "seed": args.seed, "folds": folds,
-                   "verdict": verdict, "not_worse_points": NOT_WORSE_POINTS})
+                  {"scans_per_map": args.scans, "real_every": args.every, "seed": args.seed,
+                   "baseline": str(args.baseline), "candidate": str(args.candidate),
+                   "baseline_meta": baseline.meta, "candidate_meta": candidate.meta, "models": shipped_rows,
+                   "folds": folds, "verdict": verdict, "not_worse_points": NOT_WORSE_POINTS})
+    write_results(RESULTS / "radish_laser_classifier.md", report(args, folds, shipped_rows, verdict))
+    print(report(args, folds, shipped_rows, verdict))
+
+
+def report(args: argparse.Namespace, folds: list[dict], models: dict[str, dict], verdict: dict[str, object]) -> str:
+    every = "every scan" if args.every == 1 else f"every {args.every}th scan"
     lines = [
         "# Laser scene classifier on real scans, leave-one-building-out", "",
-        f"Real scans: every {args.every}th scan of each Radish corrected log, labelled by the registered plan "
-        "(room appearance by the simulator's rule). Simulated: `semmap train-laser`'s sets, "
-        f"{args.scans} scans per map, seed {args.seed}. Accuracy in % (3 classes: room / hallway / open_area).", "",
-        "| held-out building | model | real scans | real accuracy | room | hallway | open_area | real room-vs-hallway "
-        "| simulated held-out accuracy | simulated room-vs-hallway |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        f"Real scans: {every} of each Radish corrected log, labelled by the registered plan (room appearance by "
+        f"the simulator's rule). Simulated: {args.scans} scans per map, seed {args.seed}; held-out maps exact "
+        "(`simulated`) and furnished + roughened (`cluttered`). Accuracy in % (3 classes: room / hallway / "
+        "open_area).", "",
+        f"## Baseline vs candidate (`{args.baseline.name}` vs `{args.candidate.name}`)", "",
+        "Both trained on the same simulated maps: freiburg-079 is held out from both; freiburg-101's plans, not its "
+        "scans, were seen by both.", "",
+        "| model | building | real scans | real accuracy | room | hallway | open_area | real room-vs-hallway |",
+        "|---|---|---|---|---|---|---|---|",
     ]
-    for f in folds:
-        for k in ("shipped", "sim", "sim+real"):
-            r, s = f["real"][k], f["simulated"][k]
+    for k, row in models.items():
+        for b, r in row["real"].items():
             bc = r["by_class"]
-            lines.append(f"| {f['held_out']} | {k} | {r['scans']} | {pct(r['accuracy'])} | {pct(bc.get('room'))} "
-                         f"| {pct(bc.get('hallway'))} | {pct(bc.get('open_area'))} | {pct(r['room_vs_hallway'])} "
-                         f"| {pct(s['accuracy'])} | {pct(s['room_vs_hallway'])} |")
+            lines.append(f"| {k} | {b} | {r['scans']} | {pct(r['accuracy'])} | {pct(bc.get('room'))} "
+                         f"| {pct(bc.get('hallway'))} | {pct(bc.get('open_area'))} | {pct(r['room_vs_hallway'])} |")
+    lines += ["", "| model | simulated held-out accuracy | room-vs-hallway | cluttered held-out accuracy | "
+              "room-vs-hallway |", "|---|---|---|---|---|"]
+    for k, row in models.items():
+        s, c = row["simulated"], row["simulated_cluttered"]
+        lines.append(f"| {k} | {pct(s['accuracy'])} | {pct(s['room_vs_hallway'])} | {pct(c['accuracy'])} "
+                     f"| {pct(c['room_vs_hallway'])} |")
+    cats = sorted({c for row in models.values() for r in row["real"].values() for c in r["by_category"]})
     lines += ["", "Real accuracy by room category of the scan's plan room (%, scans in brackets):", "",
-              "| held-out building | model | " + " | ".join(sorted({c for f in folds for c in f['real']['shipped']['by_category']}))
-              + " |"]
-    cats = sorted({c for f in folds for c in f["real"]["shipped"]["by_category"]})
-    lines.append("|---|---|" + "---|" * len(cats))
+              "| model | building | " + " | ".join(cats) + " |", "|---|---|" + "---|" * len(cats)]
+    for k, row in models.items():
+        for b, r in row["real"].items():
+            cells = [f"{pct(r['by_category'][c])} ({r['category_counts'][c]})" if c in r["by_category"] else "–"
+                     for c in cats]
+            lines.append(f"| {k} | {b} | " + " | ".join(cells) + " |")
+    lines += ["", "## Leave-one-building-out recipes", "",
+              "| held-out building | recipe | real accuracy | room | hallway | open_area | real room-vs-hallway "
+              "| simulated held-out | cluttered held-out |", "|---|---|---|---|---|---|---|---|---|"]
     for f in folds:
-        for k in ("shipped", "sim", "sim+real"):
+        for k in RECIPES:
+            r, s, c = f["real"][k], f["simulated"][k], f["simulated_cluttered"][k]
+            bc = r["by_class"]
+            lines.append(f"| {f['held_out']} | {k} | {pct(r['accuracy'])} | {pct(bc.get('room'))} "
+                         f"| {pct(bc.get('hallway'))} | {pct(bc.get('open_area'))} | {pct(r['room_vs_hallway'])} "
+                         f"| {pct(s['accuracy'])} | {pct(c['accuracy'])} |")
+    cats = sorted({c for f in folds for c in f["real"]["sim"]["by_category"]})
+    lines += ["", "| held-out building | recipe | " + " | ".join(cats) + " |", "|---|---|" + "---|" * len(cats)]
+    for f in folds:
+        for k in RECIPES:
             r = f["real"][k]
-            cells = [f"{pct(r['by_category'][c])} ({r['category_counts'][c]})" if c in r["by_category"] else "–" for c in cats]
+            cells = [f"{pct(r['by_category'][c])} ({r['category_counts'][c]})" if c in r["by_category"] else "–"
+                     for c in cats]
             lines.append(f"| {f['held_out']} | {k} | " + " | ".join(cells) + " |")
-    lines += ["", f"Verdict: better on every held-out real building: {better_real}; not worse than the shipped model on "
-              f"the simulated held-out maps (within {NOT_WORSE_POINTS:g} point): {not_worse_sim}; "
-              f"ship: {verdict['ship']}.",
-              "The shipped model trained on simulated scans of Freiburg101's plans, so its freiburg-101 row is not "
-              "building-held-out; `sim` is."]
-    write_results(RESULTS / "radish_laser_classifier.md", "\n".join(lines) + "\n")
-    print("\n".join(lines))
+    lines += ["", "Verdict: candidate better on every real building: "
+              f"{verdict['candidate_better_on_every_real_building']}; "
+              f"candidate recipe better than the baseline recipe in every held-out fold: "
+              f"{verdict['recipe_better_in_every_held_out_fold']}; simulated held-out "
+              f"{float(verdict['simulated_held_out_delta_points']):+.1f} points (allowed −{NOT_WORSE_POINTS:g}); "
+              f"ship: {verdict['ship']}."]
+    return "\n".join(lines) + "\n"
 
 
 if __name__ == "__main__":

@@ -8,7 +8,7 @@ import pytest
 from mapping.config import SimulationConfig
 from mapping.semantics.builtin import default_laser_classifier
 from mapping.semantics.laser_data import HELD_OUT_MAPS, VORONOI_TRAINING, from_floor, sample_scans
-from mapping.semantics.laser_features import FEATURE_NAMES, batch_features, scan_features
+from mapping.semantics.laser_features import FEATURE_NAMES, batch_features, scan_features, select_features
 from mapping.semantics.laser_training import labelled_scans, room_vs_hallway
 from mapping.semantics.scene_classifier import fit_linear_classifier
 from mapping.simulation.generated_floor import generated_floor
@@ -66,5 +66,5 @@ def test_shipped_model_on_held_out_ipa_scans(shared_data):
         r, angles, labels = sample_scans(from_floor(ipa_floor(name, data_dir=shared_data)), count=150,
                                          config=CFG, rng=rng)
         truth += labels
-        pred += clf.predict(batch_features(r, angles, range_max=CFG.range_max))
+        pred += clf.predict(select_features(batch_features(r, angles, range_max=CFG.range_max), clf.feature_names))
     assert room_vs_hallway(truth, pred) >= 0.85

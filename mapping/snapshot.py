@@ -28,6 +28,7 @@ from numpy.typing import NDArray
 
 from mapping.config import SemmapConfig
 from mapping.events import ScanEvent
+from mapping.semantic_layer import UniformSemantics
 
 if TYPE_CHECKING:
     from mapping.filter.node_store import NodeStore
@@ -101,8 +102,9 @@ class ParticleSnapshot:
 
 @dataclass(frozen=True)
 class ClauseSnapshot:
-    """One clause of an utterance as the ML particle grounded it: the label, the referent regions with
-    P(Φ = 1), or why it attached nothing (``skipped``)."""
+    """One clause of an utterance as the ML particle grounded it: the label, the regions of the current map that
+    hold its label factors with P(Φ = 1) (the ids the region's provenance uses), or why it attached nothing
+    (``skipped``)."""
 
     label: str
     regions: tuple[tuple[int, float], ...]
@@ -254,9 +256,24 @@ def build_snapshot(mapper: SemanticGraphMapper, *, version: int, previous: MapSn
     )
 
 
+def _current_regions(ml: Particle, key: str, label: str | None) -> tuple[tuple[int, float], ...]:
+    """The regions of the ML particle that hold utterance ``key``'s label factors naming ``label`` now, each with
+    its largest P(Φ = 1): what the region's provenance lists. A grounding's own region ids are those of the moment
+    it was made (a later split gives the node's side a new id), and ``HeardUtterance.groundings`` is keyed by
+    particle slot, which resampling hands to a copy of another particle: neither is the current map's."""
+    regions: dict[int, float] = {}
+    region_of = ml.topology.region_of
+    for _, node, word, rho in ml.semantics.label_factors(key):
+        if word == label and 0 <= node < len(region_of):
+            regions[int(region_of[node])] = max(regions.get(int(region_of[node]), 0.0), float(rho))
+    return tuple(sorted(regions.items()))
+
+
 def _utterances(mapper: SemanticGraphMapper, ml_id: int) -> tuple[UtteranceSnapshot, ...]:
     heard = mapper.narration.heard if mapper.narration is not None else {}
     parses = mapper.narration.parses if mapper.narration is not None else {}
+    ml = next(p for p in mapper.particles if p.id == ml_id)
+    keeps_factors = not isinstance(ml.semantics, UniformSemantics)  # a uniform layer keeps no factor to read
     out = []
     for k, (event, node) in enumerate(mapper.utterances):
         h = heard.get(f"utterance:{k}")
@@ -264,8 +281,8 @@ def _utterances(mapper: SemanticGraphMapper, ml_id: int) -> tuple[UtteranceSnaps
         grounding = None
         if clauses is not None and getattr(h.parse, "usable", True):
             grounding = tuple(
-                ClauseSnapshot(label=g.label, regions=tuple((int(r), float(p)) for r, p in sorted(g.regions.items())),
-                               skipped=g.skipped)
+                ClauseSnapshot(label=g.label, skipped=g.skipped, regions=_current_regions(ml, h.key, g.label)
+                               if keeps_factors else tuple((int(r), float(p)) for r, p in sorted(g.regions.items())))
                 for g in clauses
             )  # fmt: skip
         out.append(UtteranceSnapshot(index=k, t=float(event.t), text=event.text, node=int(node),

@@ -2,6 +2,9 @@
 
 * **Egocentric** ("this is the kitchen"): one label observation λ_k on the region of the node where the
   words were said, P(Φ_k = 1) = 0.8 (paper), through the layer's co-occurrence factor.
+* **Said after leaving** (``egocentric_lag_m``, not in the paper; issue 19): when a place the robot left within a few
+  metres of path fits the word better than the node where it was said, the clause is about one of the two, weighed
+  by fit (:func:`egocentric_referents`): a lagging guide's "this is the kitchen" in the corridor labels the kitchen.
 * **Allocentric** ("the lounge is down the hall"): for every candidate landmark region R_l a weight
   w(R_l) = Σ_v P(Λ_l = v) · P(λ_l | Λ = v) — the probability of hearing the landmark word from that
   region's label marginal, which carries its appearance-inferred category, so a never-labelled hall is
@@ -256,7 +259,7 @@ def ground_clause(p: Particle, clause: Clause, *, node: int, key: str, cfg: Lang
     (:class:`~mapping.trace.ReferentsScored`)."""
     sem = p.semantics
     ctx = ctx or _Context(p, node, cfg)
-    if clause.relation is None:  # egocentric: the region where the words were said
+    if clause.relation is None:  # egocentric: the region where the words were said (or the place just left)
         out = ClauseGrounding(label=None)
         for fig in clause.figures:
             lab = resolve_label(sem, fig)
@@ -265,9 +268,14 @@ def ground_clause(p: Particle, clause: Clause, *, node: int, key: str, cfg: Lang
             place = cfg.egocentric_place and hasattr(sem, "observe_place_label")
             # about the place of the node where it was said (coupled to that node's appearance switch, so a
             # room named from a node the segmentation put in a corridor's region barely moves the corridor)
-            _attach(sem, (place, node, lab.label, cfg.egocentric_correspondence), key, record)
+            referents = egocentric_referents(p, ctx, node, lab.index, cfg)
+            for anchor, rho in referents:
+                _attach(sem, (place, anchor, lab.label, rho), key, record)
+                region = p.topology.region_of[anchor]
+                out.regions[region] = max(out.regions.get(region, 0.0), rho)
             out.label = lab.label
-            out.regions[ctx.current] = cfg.egocentric_correspondence
+            if not referents:
+                return ClauseGrounding(label=lab.label, skipped="ambiguous")
         return out
     terms = allocentric_terms(p, clause, ctx=ctx, cfg=cfg, detail=bool(trace))
     if trace and terms.relation_phi is not None:
@@ -291,6 +299,65 @@ def ground_clause(p: Particle, clause: Clause, *, node: int, key: str, cfg: Lang
             _attach(sem, (False, anchors[region], lab, float(rho[i])), key, record)
             out.regions[region] = max(out.regions.get(region, 0.0), float(rho[i]))
     return out
+
+
+def node_fit(sem: SemanticLayer, node: int, label_index: int) -> float | None:
+    """P(hear label ``label_index`` | the place seen at ``node``) = Σ_c P(c | a_n) P(w | c): the node's own classifier
+    outputs a_n (not its region's belief, which may hold a room and the corridor beside it in one region) and the
+    category's label prior. None when the layer keeps no per-node appearance (:class:`UniformSemantics`)."""
+    model = getattr(sem, "model", None)
+    evidence = getattr(sem, "node_evidence", None)
+    if model is None or evidence is None:
+        return None
+    e = np.asarray(evidence(node), np.float64)
+    post = model.prior * (model.appearance_table @ np.exp(e - e.max()))
+    heard = model.label_table @ cooccurrence(sem)[:, label_index]
+    return float(post @ heard / post.sum())
+
+
+def egocentric_referents(p: Particle, ctx: _Context, node: int, label_index: int,
+                         cfg: LanguageConfig) -> list[tuple[int, float]]:
+    """(anchor node, P(Φ = 1)) of an egocentric clause said at ``node``: the paper's [(node, ρ)], unless a place the
+    robot left within ``egocentric_lag_m`` metres of path (another region, or nodes the classifier calls another
+    kind of place) fits the word better than the node itself.
+
+    Deviation from the paper (issue 19 item 4; docs/language.md, "Said after leaving"): a guide (or a speech
+    pipeline) that lags says "this is the kitchen" a few seconds after the robot left the kitchen, and the paper's
+    grounding labels the corridor node it is said at. The referent is then either the current place n or the best
+    fitting node m of the place just left, a priori 1 − β and β (``egocentric_lag_prior``), each weighed by how well
+    it fits the word (:func:`node_fit`): P(m) = β ℓ_m / (β ℓ_m + (1 − β) ℓ_n), ρ_m = ρ P(m), ρ_n = ρ (1 − P(m)). A
+    share below ``abstain_below`` (or ``min_correspondence``) is not attached, as for an allocentric clause, so a
+    corridor node that cannot be a "kitchen" gets nothing; when the two fit alike both keep half (spread)."""
+    rho = cfg.egocentric_correspondence
+    if cfg.egocentric_lag_m <= 0.0:
+        return [(node, rho)]
+    fit_n = node_fit(p.semantics, node, label_index)
+    if fit_n is None:
+        return [(node, rho)]
+    region_of = p.topology.region_of
+
+    def kind(i: int) -> int:
+        return int(np.argmax(p.semantics.node_evidence(i)))  # type: ignore[attr-defined]
+
+    here = (region_of[node], kind(node))
+    best, best_fit = -1, fit_n
+    path = float(np.linalg.norm(ctx.viewer[:2] - p.est[node, :2]))
+    i = node - 1
+    while i >= 0:
+        path += float(np.linalg.norm(p.est[i + 1, :2] - p.est[i, :2]))
+        if path > cfg.egocentric_lag_m:
+            break
+        if (region_of[i], kind(i)) != here:
+            f = node_fit(p.semantics, i, label_index)
+            if f is not None and f > best_fit:
+                best, best_fit = i, f
+        i -= 1
+    if best < 0:
+        return [(node, rho)]
+    beta = cfg.egocentric_lag_prior
+    left = beta * best_fit / (beta * best_fit + (1.0 - beta) * fit_n)
+    floor = max(cfg.abstain_below, cfg.min_correspondence)
+    return [(a, r) for a, r in ((node, rho * (1.0 - left)), (best, rho * left)) if r >= floor]
 
 
 @dataclass

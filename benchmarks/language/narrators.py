@@ -26,8 +26,12 @@ tours with a negative gain. Nothing is fitted here: the grounding's constants co
 :class:`~mapping.trace.ClauseGrounded`: each referent region's majority true room when it was grounded), summed
 into mass on the true referent, on other regions by the category of their truth, and kept back.
 
+``--before FIELD=JSON`` (repeatable) maps every narrator's tours a second time with those overrides on top of
+``--set`` (the "before" arm of a change, in the same run, against the same without-language runs): each arm's
+table, and per tour the gain before → after.
+
 Run: ``OMP_NUM_THREADS=1 python -m benchmarks.language.narrators [--buildings A,B] [--seeds 0,1,2]
-[--narrators dense,third] [--set FIELD=JSON] [--workers 2] [--diagnose] [--out PATH]``
+[--narrators dense,third] [--set FIELD=JSON] [--before FIELD=JSON] [--workers 2] [--diagnose] [--out PATH]``
 → ``benchmarks/results/language_narrators.json`` (+ ``.md``).
 """
 
@@ -295,7 +299,8 @@ def _run(job: dict) -> dict:
     mapper.finish()
     m = evaluate_map(semantic_map(mapper, input_digest=input_digest(input_files(tour))), truth)
     acc = {c.category: c.semantic_accuracy for c in m.by_category} | {"_all": m.semantic_accuracy}
-    out = {"building": job["building"], "seed": job["seed"], "narrator": job.get("narrator"), "accuracy": acc}
+    out = {"building": job["building"], "seed": job["seed"], "narrator": job.get("narrator"), "accuracy": acc,
+           "arm": job.get("arm", "after")}
     if observers:
         out["diagnosis"] = diagnose(recorder, mapper, tour, truth)
     return out
@@ -344,6 +349,41 @@ def diagnose(recorder: GroundingRecorder, mapper: SemanticGraphMapper, tour: Pat
     return {"totals": {k: dict(v) for k, v in totals.items()}, "utterances": per}
 
 
+def _table(results: list[dict], without: dict, utter: dict, narrators: list[str], arm: str) -> dict:
+    """Per narrator: :func:`summarise` of its runs in ``arm`` against the without-language runs, with the per-tour
+    gains, utterances per visited room and the accuracies with and without."""
+    table = {}
+    for name in narrators:
+        runs = {(r["building"], r["seed"]): r for r in results if r["narrator"] == name and
+                r.get("arm", "after") == arm and (r["building"], r["seed"]) in without}
+        if not runs:
+            continue
+        gains = {k: tour_gain(r["accuracy"], without[k]) for k, r in runs.items()}
+        n_u = [utter[(b, s, name)] for b, s in runs]
+        table[name] = summarise(gains) | {
+            "narrator": NARRATORS[name].__dict__,
+            "per_tour": {f"{b}/{s}": round(g, 2) for (b, s), g in sorted(gains.items())},
+            "utterances_per_visit": float(np.mean([u / max(v, 1) for u, v in n_u])),
+            "accuracy_with": float(np.mean([r["accuracy"]["_all"] for r in runs.values()])),
+            "accuracy_without": float(np.mean([without[k]["_all"] for k in runs]))}
+    return table
+
+
+def _markdown(table: dict) -> list[str]:
+    """One arm's table and its per-tour gains (markdown lines)."""
+    md = ["| narrator | utt./visit | mean gain | per seed | worst tour | worst building | negative tours | acc. with / without |",
+          "|---|---|---|---|---|---|---|---|"]
+    for name, t in table.items():
+        md.append(f"| {name} | {t['utterances_per_visit']:.2f} | {t['mean']:+.1f} | "
+                  f"{', '.join(f'{v:+.1f}' for v in t['per_seed'].values())} | "
+                  f"{t['worst_tour']['building']}/{t['worst_tour']['seed']} {t['worst_tour']['gain']:+.1f} | "
+                  f"{t['worst_building']['building']} {t['worst_building']['gain']:+.1f} | {len(t['negative'])} | "
+                  f"{100 * t['accuracy_with']:.1f} / {100 * t['accuracy_without']:.1f} |")
+    md += ["", "Gain per tour (points):", ""]
+    md += [f"- {name}: " + ", ".join(f"{k} {v:+.1f}" for k, v in t["per_tour"].items()) for name, t in table.items()]
+    return md
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--buildings", default=",".join(BUILDINGS))
@@ -352,6 +392,8 @@ def main() -> None:
     ap.add_argument("--order", choices=["tour", "narrator"], default="narrator",
                     help="run the jobs narrator by narrator (every tour's without run first) or tour by tour")
     ap.add_argument("--set", action="append", default=[], metavar="FIELD=JSON", help="LanguageConfig override")
+    ap.add_argument("--before", action="append", default=[], metavar="FIELD=JSON",
+                    help="also map every narrator with these overrides on top of --set (the before arm)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--tours", type=Path, default=Path("/tmp/semmap_narrator_tours"))
     ap.add_argument("--without-from", type=Path, default=None, help="reuse the without-language runs of this file")
@@ -363,7 +405,9 @@ def main() -> None:
     buildings, seeds = args.buildings.split(","), [int(s) for s in args.seeds.split(",")]
     narrators = args.narrators.split(",")
     overrides = {k: json.loads(v) for k, v in (a.split("=", 1) for a in args.set)}
-    LanguageConfig(**overrides)
+    before = overrides | {k: json.loads(v) for k, v in (a.split("=", 1) for a in args.before)}
+    LanguageConfig(**before)
+    arms = {"after": overrides} | ({"before": before} if args.before else {})
     r2r = check_r2r(data_root()) if any(NARRATORS[n].phrasing == "r2r" for n in narrators) else {}
     jobs, utter = [], {}
     for b in buildings:
@@ -377,8 +421,9 @@ def main() -> None:
                 us = narrate_variant(tour, NARRATORS[name], rng)
                 utter[(b, s, name)] = (len(us), len(tour.trajectory.stops))
                 folder = write_variant(base, args.tours / f"{b.replace(':', '')}_{s}" / name, us)
-                jobs.append({"tour": str(folder), "building": b, "seed": s, "language": True, "narrator": name,
-                             "overrides": overrides, "diagnose": args.diagnose})
+                for arm, over in arms.items():
+                    jobs.append({"tour": str(folder), "building": b, "seed": s, "language": True, "narrator": name,
+                                 "overrides": over, "diagnose": args.diagnose, "arm": arm})
     if args.order == "narrator":
         jobs.sort(key=lambda j: -1 if j.get("narrator") is None else narrators.index(j["narrator"]))
     if args.cached_only:
@@ -387,42 +432,30 @@ def main() -> None:
     with ProcessPoolExecutor(args.workers) as pool:
         for r in pool.map(run_one, jobs):
             results.append(r)
-            print(f"{r['building']}/{r['seed']} {r['narrator'] or 'without'}: {r['accuracy']['_all']:.3f}", flush=True)
+            print(f"{r['building']}/{r['seed']} {r['narrator'] or 'without'} {r.get('arm', 'after')}: "
+                  f"{r['accuracy']['_all']:.3f}", flush=True)
     without = {(r["building"], r["seed"]): r["accuracy"] for r in results if r["narrator"] is None}
     if args.without_from is not None:
         prev = json.loads(args.without_from.read_text())
         without = {(r["building"], r["seed"]): r["accuracy"] for r in prev["runs"] if r["narrator"] is None}
         results += [r for r in prev["runs"] if r["narrator"] is None]
-    table = {}
-    for name in narrators:
-        runs = {(r["building"], r["seed"]): r for r in results if r["narrator"] == name and
-                (r["building"], r["seed"]) in without}
-        if not runs:
-            continue
-        gains = {k: tour_gain(r["accuracy"], without[k]) for k, r in runs.items()}
-        n_u = [utter[(b, s, name)] for b, s in runs]
-        table[name] = summarise(gains) | {
-            "narrator": NARRATORS[name].__dict__,
-            "per_tour": {f"{b}/{s}": round(g, 2) for (b, s), g in sorted(gains.items())},
-            "utterances_per_visit": float(np.mean([u / max(v, 1) for u, v in n_u])),
-            "accuracy_with": float(np.mean([r["accuracy"]["_all"] for r in runs.values()])),
-            "accuracy_without": float(np.mean([without[k]["_all"] for k in runs]))}
+    tables = {arm: _table(results, without, utter, narrators, arm) for arm in arms}
+    table = tables["after"]
     report = {"buildings": buildings, "seeds": seeds, "language_overrides": overrides, "particles": 10,
               "r2r_frame_counts": r2r, "narrators": table, "runs": results}
+    if args.before:
+        report["before_overrides"] = before
+        report["narrators_before"] = tables["before"]
     if args.with_only:
         write_results(args.out, {"runs": results})
         return
     write_results(args.out, report)
-    md = ["| narrator | utt./visit | mean gain | per seed | worst tour | worst building | negative tours | acc. with / without |",
-          "|---|---|---|---|---|---|---|---|"]
-    for name, t in table.items():
-        md.append(f"| {name} | {t['utterances_per_visit']:.2f} | {t['mean']:+.1f} | "
-                  f"{', '.join(f'{v:+.1f}' for v in t['per_seed'].values())} | "
-                  f"{t['worst_tour']['building']}/{t['worst_tour']['seed']} {t['worst_tour']['gain']:+.1f} | "
-                  f"{t['worst_building']['building']} {t['worst_building']['gain']:+.1f} | {len(t['negative'])} | "
-                  f"{100 * t['accuracy_with']:.1f} / {100 * t['accuracy_without']:.1f} |")
-    md += ["", "Gain per tour (points):", ""]
-    md += [f"- {name}: " + ", ".join(f"{k} {v:+.1f}" for k, v in t["per_tour"].items()) for name, t in table.items()]
+    md = _markdown(table) if not args.before else (
+        [f"After (`{json.dumps(overrides)}`):", ""] + _markdown(table) +
+        ["", f"Before (`{json.dumps(before)}`):", ""] + _markdown(tables["before"]) +
+        ["", "Gain per tour, before → after (points):", ""] +
+        [f"- {name}: " + ", ".join(f"{k} {tables['before'][name]['per_tour'][k]:+.1f} → {v:+.1f}"
+                                    for k, v in t["per_tour"].items()) for name, t in table.items()])
     text = "\n".join(md)
     print(text)
     write_results(args.out.with_suffix(".md"), "# Language gain under varied narrators\n\n" + text + "\n")

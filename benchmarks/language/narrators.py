@@ -432,8 +432,8 @@ def main() -> None:
     with ProcessPoolExecutor(args.workers) as pool:
         for r in pool.map(run_one, jobs):
             results.append(r)
-            print(f"{r['building']}/{r['seed']} {r['narrator'] or 'without'} {r.get('arm', 'after')}: "
-                  f"{r['accuracy']['_all']:.3f}", flush=True)
+            arm = f" {r.get('arm', 'after')}" if r["narrator"] and args.before else ""
+            print(f"{r['building']}/{r['seed']} {r['narrator'] or 'without'}{arm}: {r['accuracy']['_all']:.3f}", flush=True)
     without = {(r["building"], r["seed"]): r["accuracy"] for r in results if r["narrator"] is None}
     if args.without_from is not None:
         prev = json.loads(args.without_from.read_text())

@@ -3,7 +3,7 @@
 A guide (or a speech pipeline) that lags says "we are in the conference room" two seconds after the robot walked out
 into the hallway. The paper's grounding labels the hallway node where the words were said; the grounding weighs the
 place just left against the current one by how well each fits the word and labels the room (or spreads), never the
-hallway alone.
+hallway alone (``egocentric_lag_m``; the paper's grounding is ``egocentric_lag_m = 0``, the default).
 """
 
 from __future__ import annotations
@@ -13,6 +13,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from mapping.config import LanguageConfig, ParticleConfig, SemmapConfig
 from mapping.events import UtteranceEvent
@@ -22,6 +23,9 @@ from mapping.language.grounding import ground_parse
 from mapping.language.parser import parse_utterance
 from mapping.semantic_graph import SemanticGraphMapper
 from tests.language.test_grounding import HALL, ROOM, build, idx, room
+
+#: The grounding with a place just left as a candidate referent (3 m of path, the measured setting; off by default).
+LAG = LanguageConfig(egocentric_lag_m=3.0)
 
 
 def _late_tour(folder: Path) -> tuple[list, str, float]:
@@ -51,18 +55,25 @@ def test_said_two_seconds_after_leaving_labels_the_room_not_the_hallway(small_to
     truth = read_truth(folder / "truth.jsonl")
     floor = {r["id"]: r["category"] for r in json.loads((folder / "floor.json").read_text())["rooms"]}
     assert floor[truth.at(t).region] == "hallway" and floor[referent] == "lounge"  # "we are in the lounge"
-    mapper = SemanticGraphMapper(SemmapConfig(particles=ParticleConfig(count=2, seed=0)))
-    for e in events:
-        mapper.push(e)
-    mapper.finish()
-    k = next(i for i, (e, _) in enumerate(mapper.utterances) if e.t == t)
-    on: dict[str, float] = {"room": 0.0, "other": 0.0}
-    for p in mapper.particles:
-        for _, node, word, rho in p.semantics.label_factors(f"utterance:{k}"):
-            where = truth.at(mapper.nodes[node].t).region
-            on["room" if where == referent else "other"] += rho / len(mapper.particles)
+
+    def mass(language: LanguageConfig) -> dict[str, float]:
+        """The utterance's P(Φ = 1) on nodes truly in the room and elsewhere, mean over the particles."""
+        mapper = SemanticGraphMapper(SemmapConfig(particles=ParticleConfig(count=2, seed=0), language=language))
+        for e in events:
+            mapper.push(e)
+        mapper.finish()
+        k = next(i for i, (e, _) in enumerate(mapper.utterances) if e.t == t)
+        on = {"room": 0.0, "other": 0.0}
+        for p in mapper.particles:
+            for _, node, _, rho in p.semantics.label_factors(f"utterance:{k}"):
+                on["room" if truth.at(mapper.nodes[node].t).region == referent else "other"] += rho / len(mapper.particles)
+        return on
+
+    on = mass(LAG)
     assert on["room"] >= 0.4, on  # the room gets the label (all of it, or half when it is spread)
     assert on["other"] < on["room"], on  # never the hallway alone
+    paper = mass(LanguageConfig(egocentric_lag_m=0.0))
+    assert paper["room"] == 0.0 and paper["other"] == pytest.approx(0.8), paper  # what the paper's grounding does: all of it on the hallway
 
 
 def _room_then_hall(split: bool, hall: dict[str, float] = HALL):  # type: ignore[no-untyped-def]
@@ -83,13 +94,13 @@ def test_the_place_just_left_takes_the_label_when_it_fits_better() -> None:
     ``egocentric_lag_m = 0`` (the paper) all of it stays on node 4."""
     for split in (False, True):
         p, ids = _room_then_hall(split)
-        out = ground_parse(p, parse_utterance("this is the office"), node=4, key="u", cfg=LanguageConfig())
+        out = ground_parse(p, parse_utterance("this is the office"), node=4, key="u", cfg=LAG)
         nodes = {n: rho for _, n, _, rho in p.semantics.label_factors("u")}
         assert set(nodes) <= {2, 4} and nodes[2] >= 0.5 and nodes.get(4, 0.0) < 0.3, (split, nodes)
         assert out[0].regions[p.topology.region_of[2]] == max(nodes.values())
         # a clearer hallway keeps nothing (its share falls below abstain_below)
         p, ids = _room_then_hall(split, hall={"hallway": 0.95, "room": 0.025, "open_area": 0.025})
-        ground_parse(p, parse_utterance("this is the office"), node=4, key="u", cfg=LanguageConfig())
+        ground_parse(p, parse_utterance("this is the office"), node=4, key="u", cfg=LAG)
         assert [n for _, n, _, _ in p.semantics.label_factors("u")] == [2], split
         p, _ = _room_then_hall(split)
         ground_parse(p, parse_utterance("this is the office"), node=4, key="u",
@@ -102,7 +113,7 @@ def test_said_in_the_room_stays_on_the_room() -> None:
     grounding is the paper's (one factor, P(Φ=1) = 0.8, on the node where it was said)."""
     p, ids = build({"hall": ([(-2.0, 0.0), (-1.0, 0.0)], HALL), "room": ([(0.0, 0.0), (1.0, 0.0)], ROOM)})
     before = {r: p.semantics.label_distribution(r) for r in ids.values()}
-    ground_parse(p, parse_utterance("this is the kitchen"), node=3, key="u", cfg=LanguageConfig())
+    ground_parse(p, parse_utterance("this is the kitchen"), node=3, key="u", cfg=LAG)
     assert p.semantics.label_factors("u") == ((False, 3, "kitchen", 0.8),)
     assert np.array_equal(p.semantics.label_distribution(ids["hall"]), before[ids["hall"]])
     assert p.semantics.label_distribution(ids["room"])[idx(p, "kitchen")] > before[ids["room"]][idx(p, "kitchen")]
@@ -113,6 +124,6 @@ def test_two_rooms_that_fit_alike_share_the_label() -> None:
     spreads, about half each, rather than give either room all of it."""
     weak = {"room": 0.6, "hallway": 0.2, "open_area": 0.2}
     p, ids = build({"a": (room(0.0, 0.0), ROOM), "b": ([(1.5, 0.5), (2.5, 0.5)], weak)})
-    ground_parse(p, parse_utterance("this is the office"), node=5, key="u", cfg=LanguageConfig())
+    ground_parse(p, parse_utterance("this is the office"), node=5, key="u", cfg=LAG)
     rho = {p.topology.region_of[n]: r for _, n, _, r in p.semantics.label_factors("u")}
     assert set(rho) == {ids["a"], ids["b"]} and all(0.3 <= r <= 0.5 for r in rho.values()), rho

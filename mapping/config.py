@@ -565,6 +565,22 @@ class LanguageConfig(_Section):
         "on the others (same factors and groundings bit for bit); False grounds every particle on its own, so "
         "grounding events (mapping.trace) come for every particle"
     )
+    candidate_regions: bool = Field(
+        False, description="free space the laser saw beyond a doorway that no node's region covers (a room seen "
+        "through its door, never entered) is a candidate referent of allocentric clauses, sharing the clause's mass "
+        "with the mapped regions and 'not mapped' (mapping/candidate_regions.py; not in the paper; docs/language.md)"
+    )
+    candidate_resolution: float = Field(0.2, gt=0.0, description="metres; cell of the candidate regions' free-space grid")
+    candidate_min_area: float = Field(
+        3.0, ge=0.0, description="m²; smaller free pieces beyond a doorway are no candidate region (wall gaps, specks)"
+    )
+    candidate_max_range: float = Field(
+        12.0, gt=0.0, description="metres of each beam that the candidate regions' free-space grid uses"
+    )
+    candidate_lattice: float = Field(
+        1.0, gt=0.0, description="metres; a candidate's free cells are pooled on this lattice into the points the "
+        "relation models measure (a visit's nodes are 1 m apart)"
+    )
 
 
 class OccupancyConfig(_Section):

@@ -35,6 +35,7 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from mapping.candidate_regions import candidate_free_space
 from mapping.config import SemmapConfig
 from mapping.corrections import Corrections
 from mapping.events import (
@@ -108,11 +109,12 @@ class SemanticGraphMapper:
     ) -> None:
         self.config = config or SemmapConfig()
         self.trace = Trace(observers)
+        self.evidence = SharedEvidence(self.config)
         if narration is None and self.config.language.enabled:
-            narration = Narration(self.config.language, trace=self.trace)
+            narration = Narration(self.config.language, trace=self.trace, free_space=candidate_free_space(
+                self.config, self.evidence.nodes))
         self.narration: Narrator | None = narration
         self.rng = np.random.default_rng(self.config.particles.seed)
-        self.evidence = SharedEvidence(self.config)
         self._edges = EdgeProposals(self.config, self.evidence, self.trace)  # step 1b, proposals
         self._closures = ClosureCheck(self.config, self.evidence, self.trace)  # step 1b, scan-match check
         self._merger = RegionMerge(self.config, self.evidence, self.trace)  # step 1c

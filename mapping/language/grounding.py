@@ -38,12 +38,13 @@ from __future__ import annotations
 
 import itertools
 import logging
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.typing import NDArray
 
+from mapping.candidate_regions import CandidateRegion, FreeSpace
 from mapping.config import LanguageConfig
 from mapping.geometry import compose
 from mapping.language.labels import cooccurrence, resolve_label
@@ -79,6 +80,8 @@ class ClauseGrounding:
     label: str | None
     regions: dict[int, float] = field(default_factory=dict)
     skipped: str | None = None  # unknown_label, no_landmark_candidate, no_referent_candidate, ambiguous
+    #: ``candidate_regions``: rooms seen through a door, never entered, and their P(Φ = 1) (no factor: no nodes)
+    candidates: list[tuple[CandidateRegion, float]] = field(default_factory=list)
 
 
 def _landmark_weights(p: Particle, regions: list[int], idx: int, co: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -93,16 +96,19 @@ def _halls(ctx: _Context) -> list[tuple[Shape, float]]:
     if "hallway" not in cats:
         return []
     hk = cats.index("hallway")
-    w = np.array([float(ctx.p.semantics.category_distribution(r)[hk]) for r in ctx.regions])
-    top = [ctx.regions[i] for i in np.argsort(-w, kind="stable")[:5]]
-    scored = sorted(((float(w[ctx.regions.index(r)]) * corridor_likeness(ctx.shape(r)), r) for r in top), reverse=True)
-    return [(ctx.corridor(r), float(w[ctx.regions.index(r)])) for _, r in scored[:3]]
+    w = np.array([float(ctx.p.semantics.category_distribution(r)[hk]) for r in ctx.mapped])
+    top = [ctx.mapped[i] for i in np.argsort(-w, kind="stable")[:5]]
+    scored = sorted(((float(w[ctx.mapped.index(r)]) * corridor_likeness(ctx.shape(r)), r) for r in top), reverse=True)
+    return [(ctx.corridor(r), float(w[ctx.mapped.index(r)])) for _, r in scored[:3]]
 
 
 class _Context:
-    """One particle's regions near the robot, flattened for the relation models (built once per utterance)."""
+    """One particle's regions near the robot, flattened for the relation models (built once per utterance).
+    ``candidates`` (``candidate_regions``): rooms seen through a door and never entered; those within ``radius``
+    follow the mapped regions as referents with ids −1, −2, … (never landmarks: they have no label variable)."""
 
-    def __init__(self, p: Particle, node: int, cfg: LanguageConfig, offset: NDArray[np.float64] | None = None) -> None:
+    def __init__(self, p: Particle, node: int, cfg: LanguageConfig, offset: NDArray[np.float64] | None = None,
+                 candidates: Sequence[CandidateRegion] = ()) -> None:
         topo = p.topology
         self.p = p
         # The robot when the words were said: the latest node's estimate composed with the odometry travelled since
@@ -111,9 +117,12 @@ class _Context:
         self.current = topo.region_of[node]
         region_of = np.asarray(topo.region_of)
         near = np.linalg.norm(p.est[: len(region_of), :2] - self.viewer[:2], axis=1) <= cfg.radius
-        self.regions = sorted(set(region_of[near].tolist()) | {self.current})
-        nodes = [topo.members[r] for r in self.regions]
-        self.xy = {r: p.est[m, :2] for r, m in zip(self.regions, nodes)}
+        self.mapped = sorted(set(region_of[near].tolist()) | {self.current})
+        nodes = [topo.members[r] for r in self.mapped]
+        self.xy = {r: p.est[m, :2] for r, m in zip(self.mapped, nodes)}
+        self.candidates = [c for c in candidates if np.hypot(*(np.asarray(c.centroid) - self.viewer[:2])) <= cfg.radius]
+        self.xy |= {-1 - i: c.points for i, c in enumerate(self.candidates)}
+        self.regions = self.mapped + [-1 - i for i in range(len(self.candidates))]
         self.figures = Figures.of([self.xy[r] for r in self.regions])
         self.ids = np.array(self.regions)
         self._topology = topo
@@ -129,7 +138,7 @@ class _Context:
             # corridor_chain's own lateral test, vectorised over all nodes first: shapes only for the few that pass
             lateral = np.abs((self.figures.xy - hall.centroid) @ hall.normal)
             widest = np.maximum.reduceat(lateral, self.figures.starts[:-1])
-            others = [g for g, m in zip(self.regions, widest) if g != r and m <= CHAIN_LATERAL]
+            others = [g for g, m in zip(self.regions, widest) if g != r and g >= 0 and m <= CHAIN_LATERAL]
             self._chains[r] = [others[i] for i in corridor_chain(hall, [self.shape(g) for g in others])]
         return self._chains[r]
 
@@ -164,13 +173,13 @@ def _landmark_candidates(ctx: _Context, phrase: str, relation: str, cfg: Languag
     lab = resolve_label(ctx.p.semantics, phrase)
     if lab is None:
         return [(None, 1.0)] if relation in _ROBOT_FALLBACK else None
-    w = _landmark_weights(ctx.p, ctx.regions, lab.index, co)
+    w = _landmark_weights(ctx.p, ctx.mapped, lab.index, co)
     if w.size == 0:
         return []
     order = np.argsort(-w, kind="stable")[: cfg.max_landmarks]
     ratio = cfg.landmark_keep if keep is None else keep
     kept = [i for i in order if w[i] >= ratio * w[order[0]]]
-    return [(ctx.regions[i], float(w[i])) for i in kept]
+    return [(ctx.mapped[i], float(w[i])) for i in kept]
 
 
 def _landmark_mapped(ctx: _Context, phrase: str, cfg: LanguageConfig, co: NDArray[np.float64]) -> float:
@@ -183,7 +192,7 @@ def _landmark_mapped(ctx: _Context, phrase: str, cfg: LanguageConfig, co: NDArra
     lab = resolve_label(ctx.p.semantics, phrase)
     if lab is None:
         return 1.0
-    total = float(_landmark_weights(ctx.p, ctx.regions, lab.index, co).sum())
+    total = float(_landmark_weights(ctx.p, ctx.mapped, lab.index, co).sum())
     return total / (total + cfg.unmapped_landmark_mass / len(ctx.p.semantics.labels))
 
 
@@ -240,6 +249,15 @@ def _referent_scores(ctx: _Context, relation: str, lm_sets: list[list[tuple[int 
     return total / norm if norm > 0 else total
 
 
+def _heard(ctx: _Context, idx: int, co: NDArray[np.float64]) -> NDArray[np.float64]:
+    """P(hear word ``idx`` | R) for every referent candidate of the context: from the label marginal of a mapped
+    region, at chance (a uniform label, Σ_v P(w | v) / L) for a candidate region, whose label nothing has observed."""
+    heard = _landmark_weights(ctx.p, ctx.mapped, idx, co)
+    if not ctx.candidates:
+        return heard
+    return np.concatenate([heard, np.full(len(ctx.candidates), float(co[:, idx].mean()))])
+
+
 def _attach(sem: SemanticLayer, a: Attachment, key: str, record: list[Attachment] | None) -> None:
     """Add label factor ``a`` to ``sem`` under ``key`` (and append it to ``record``)."""
     place, node, label, rho = a
@@ -250,12 +268,12 @@ def _attach(sem: SemanticLayer, a: Attachment, key: str, record: list[Attachment
 
 def ground_clause(p: Particle, clause: Clause, *, node: int, key: str, cfg: LanguageConfig,
                   ctx: _Context | None = None, record: list[Attachment] | None = None,
-                  trace: Trace | None = None) -> ClauseGrounding:
+                  trace: Trace | None = None, candidates: Sequence[CandidateRegion] = ()) -> ClauseGrounding:
     """Add one clause's label factors to particle ``p`` (under ``key``) and say where they went; every factor
     is also appended to ``record`` when given; ``trace`` gets the clause's relation scores
-    (:class:`~mapping.trace.ReferentsScored`)."""
+    (:class:`~mapping.trace.ReferentsScored`). ``candidates``: rooms seen through a door (used without ``ctx``)."""
     sem = p.semantics
-    ctx = ctx or _Context(p, node, cfg)
+    ctx = ctx or _Context(p, node, cfg, candidates=candidates)
     if clause.relation is None:  # egocentric: the region where the words were said
         out = ClauseGrounding(label=None)
         for fig in clause.figures:
@@ -281,7 +299,13 @@ def ground_clause(p: Particle, clause: Clause, *, node: int, key: str, cfg: Lang
         return ClauseGrounding(label=terms.label, skipped=terms.skipped)
     out = ClauseGrounding(label=terms.label)
     anchors: dict[int, int] = {}
-    for lab, rho in zip(terms.labels, terms.rho):
+    mapped = len(ctx.mapped)
+    for lab, rho_all in zip(terms.labels, terms.rho):
+        # Candidate regions have no node for a factor: their mass is only reported (deviation, docs/language.md).
+        out.candidates += [(c, float(r)) for c, r in zip(ctx.candidates, rho_all[mapped:]) if r >= cfg.min_correspondence]
+        rho = rho_all[:mapped]
+        if terms.candidates_only:
+            continue
         for i in np.argsort(-rho, kind="stable")[: cfg.max_figures]:
             if rho[i] < cfg.min_correspondence or rho[i] <= 0.0:
                 break
@@ -308,6 +332,8 @@ class AllocentricTerms:
     heard: list[NDArray[np.float64]] = field(default_factory=list)  # per label: ℓ_g, P(hear it | Λ_g)
     rho: list[NDArray[np.float64]] = field(default_factory=list)  # per label: P(Φ_f = 1)
     exclude_current: bool = True  # the robot's own region is no candidate (a robot landmark)
+    #: a candidate region (room seen through a door), not a mapped region, is the likely referent: no factor
+    candidates_only: bool = False
     relation_phi: NDArray[np.float64] | None = None  # Φ from the relation models alone (before salience, prior)
     combos: list[LandmarkCombo] = field(default_factory=list)  # with ``detail``: one per landmark assignment
 
@@ -355,7 +381,7 @@ def allocentric_terms(p: Particle, clause: Clause, *, ctx: _Context, cfg: Langua
     if cfg.referent_prior:
         # P(referent = R | words) ∝ p(rel | R) · P(hear the figure word | R): a corridor segment beside the
         # hall is a poor referent of "the lounge" even when it is geometrically "down the hall".
-        compat = _landmark_weights(p, ctx.regions, labs[0].index, co)  # type: ignore[union-attr]
+        compat = _heard(ctx, labs[0].index, co)  # type: ignore[union-attr]
         phi = phi * compat / max(float(compat.max()), 1e-12)
     if cfg.referent_mass == "normalised":
         prior = landmark_mapped * cfg.allocentric_correspondence * phi / (phi.sum() + cfg.unmapped_mass)
@@ -364,16 +390,22 @@ def allocentric_terms(p: Particle, clause: Clause, *, ctx: _Context, cfg: Langua
     terms = AllocentricTerms(label=first, regions=list(ctx.regions), landmarks=lm_sets, phi=phi, prior=prior,
                              exclude_current=exclude_current, relation_phi=relation_phi, combos=combos or [])
     for lab in labs:
-        heard = _landmark_weights(p, ctx.regions, lab.index, co)  # type: ignore[union-attr]
+        heard = _heard(ctx, lab.index, co)  # type: ignore[union-attr]
         exclusive = cfg.referent_mass == "normalised" and cfg.exclusive_referent
         terms.labels.append(lab.label)  # type: ignore[union-attr]
         terms.heard.append(heard)
         terms.rho.append(exclusive_correspondence(prior, heard, len(sem.labels)) if exclusive else prior)
-    if cfg.abstain_below > 0.0 and max(float(r.max(initial=0.0)) for r in terms.rho) < cfg.abstain_below:
+    mapped = len(ctx.mapped)
+    if cfg.abstain_below > 0.0 and max(float(r[:mapped].max(initial=0.0)) for r in terms.rho) < cfg.abstain_below:
         # Deviation from the paper (issue 19): no mapped region is a likely referent (an ambiguous landmark, many
         # equal fits, a poor best fit), so the clause abstains rather than push every candidate a little: P(Φ=1)
         # of its best candidate (the referent's probability given the competitors' labels) is below the floor.
-        terms.skipped = "ambiguous"
+        # A candidate region (candidate_regions) above the floor is the referent instead: the mapped regions
+        # still get nothing, the candidate's mass is reported.
+        if max(float(r[mapped:].max(initial=0.0)) for r in terms.rho) >= cfg.abstain_below:
+            terms.candidates_only = True
+        else:
+            terms.skipped = "ambiguous"
     return terms
 
 
@@ -398,14 +430,15 @@ def exclusive_correspondence(prior: NDArray[np.float64], heard: NDArray[np.float
 
 def ground_parse(p: Particle, parse: UtteranceParse, *, node: int, key: str, cfg: LanguageConfig,
                  record: list[Attachment] | None = None, offset: NDArray[np.float64] | None = None,
-                 trace: Trace | None = None) -> list[ClauseGrounding]:
+                 trace: Trace | None = None, candidates: Sequence[CandidateRegion] = ()) -> list[ClauseGrounding]:
     """Every clause of a usable parse; a rejected parse adds nothing. The label factors attached, in order,
     are appended to ``record`` when given (:func:`replay` adds them to an identical particle). ``offset``: the
     robot's motion from ``node`` to the moment the words were said, in the node's frame (odometry). ``trace``
-    reports each clause before and after it is grounded."""
+    reports each clause before and after it is grounded. ``candidates``: the particle's candidate regions (rooms
+    seen through a door, never entered; :mod:`mapping.candidate_regions`)."""
     if not parse.usable or node < 0 or node >= len(p.est):
         return []
-    ctx = _Context(p, node, cfg, offset)
+    ctx = _Context(p, node, cfg, offset, candidates)
     if not trace:
         return [ground_clause(p, c, node=node, key=key, cfg=cfg, ctx=ctx, record=record) for c in parse.clauses]
     out = []
@@ -475,9 +508,12 @@ class HeardUtterance:
 class Narration:
     """The utterances a mapper has heard, grounded into every particle (one per mapper; ``trace``: its observers)."""
 
-    def __init__(self, config: LanguageConfig | None = None, *, trace: Trace | None = None) -> None:
+    def __init__(self, config: LanguageConfig | None = None, *, trace: Trace | None = None,
+                 free_space: FreeSpace | None = None) -> None:
         self.config = config or LanguageConfig()
         self.trace = trace or Trace()
+        #: the tour's node scans as free space: the candidate regions (``candidate_regions``; None = none)
+        self.free_space = free_space
         self.heard: dict[str, HeardUtterance] = {}
         #: utterance key → its parse, made once when the utterance arrives (before the first node too)
         self.parses: dict[str, UtteranceParse] = {}
@@ -536,6 +572,11 @@ class Narration:
         grounded once and the factors replayed on the others (``config.dedupe_grounding``). With ``keep_displaced``
         the retracted factors are kept in ``Particle.displaced``."""
 
+        def seen(p: Particle) -> list[CandidateRegion]:
+            if self.free_space is None or not self.config.candidate_regions:
+                return []
+            return self.free_space.candidates(p.est)
+
         def take_back(p: Particle) -> None:
             if keep_displaced:
                 p.displaced[h.key] = p.semantics.label_factors(h.key)
@@ -548,7 +589,7 @@ class Narration:
                 if retract:
                     take_back(p)
                 h.groundings[p.id] = ground_parse(p, h.parse, node=h.node, key=h.key, cfg=self.config, offset=h.offset,
-                                                  trace=self.trace)
+                                                  trace=self.trace, candidates=seen(p))
             return
         if retract:  # before the state is compared: the old factors are no part of it
             for p in particles:
@@ -559,10 +600,10 @@ class Narration:
             record: list[Attachment] = []
             first = particles[group[0]]
             out[group[0]] = ground_parse(first, h.parse, node=h.node, key=h.key, cfg=self.config, record=record,
-                                         offset=h.offset, trace=self.trace)
+                                         offset=h.offset, trace=self.trace, candidates=seen(first))
             for i in group[1:]:
                 replay(particles[i], record, h.key)
-                out[i] = [replace(g, regions=dict(g.regions)) for g in out[group[0]]]
+                out[i] = [replace(g, regions=dict(g.regions), candidates=list(g.candidates)) for g in out[group[0]]]
         for i, p in enumerate(particles):  # in particle order, as without dedupe
             h.groundings[p.id] = out[i]
 

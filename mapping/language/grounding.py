@@ -18,6 +18,11 @@
   referent) attaches nothing and is reported ``skipped = "ambiguous"``. Spreading it instead gives each of n
   candidates ρ ≈ 0.8/n, and because the factor's uninformative branch is 1/L over L labels, even ρ ≈ 0.2 raises a
   region's belief in the word by half or more: an ambiguous clause pushed every wrong candidate.
+* **Candidate regions** (``candidate_regions``, off; not in the paper, which grounds to regions only): rooms the
+  laser saw through a door but the robot never entered (:mod:`mapping.candidate_regions`) are referent candidates
+  beside the mapped regions, sharing the clause's mass with them and with ν. They have no node, so their P(Φ = 1)
+  is reported (``ClauseGrounding.candidates``), not attached; once the robot enters the room, re-grounding labels
+  its region.
 * **Robot as figure** ("we are next to the kitchen"): the landmark's word is grounded instead, with the
   roles swapped (the current region as landmark) — exact for the symmetric relations, an approximation
   for the others (stated deviation).

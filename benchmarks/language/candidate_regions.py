@@ -1,16 +1,15 @@
 """Candidate regions (issue 19 item 3) before/after on the grounding benchmark's tours: Fig. 8 and the language gain.
 
-Maps each simulated tour without language once, then with language twice: the default grounding ("before") and with
-``candidate_regions`` on ("after"), the without column shared (``benchmarks.language.grounding``'s ``tours``; 10
-particles). Reports per seed the language gain (mean over the tour's categories of with − without, points) and the
-Fig. 8 count (named label first among the mapped referents of never-labelled-landmark utterances), before and
-after, their totals, and the paired change with 95 % bootstrap intervals (``grounding.compare``).
+Maps each simulated tour with language twice, seed by seed: the default grounding ("before") and with
+``candidate_regions`` on ("after") (``benchmarks.language.grounding``'s ``tours``; 10 particles), and without language
+once, or reuses the without column of an earlier results file (``--without-from``: the paired change of the gain is
+then exact, since both runs subtract the same values, but the absolute gains are against that file's maps). Reports
+per seed the language gain (mean over the tour's categories of with − without, points) and the Fig. 8 count (named
+label first among the mapped referents of never-labelled-landmark utterances), before and after, their totals, and
+the paired change with 95 % bootstrap intervals (``grounding.compare``). The file is rewritten after every seed.
 
-Run: ``OMP_NUM_THREADS=1 python -m benchmarks.language.candidate_regions --seeds 8 [--first 100] [--tours DIR]``
-→ ``--out`` (default ``benchmarks/results/language_candidate_regions.json``). ``--from BEFORE AFTER`` reads two
-results files of ``python -m benchmarks.language.grounding`` (the same seeds, AFTER made with
-``--set candidate_regions=true --without-from BEFORE``) instead of mapping; several ``--from`` pairs (seed sets)
-go into one file.
+Run: ``OMP_NUM_THREADS=1 python -m benchmarks.language.candidate_regions --seeds 8 [--first 100] [--tours DIR]
+[--without-from FILE]`` → ``--out`` (default ``benchmarks/results/language_candidate_regions.json`` and ``.md``).
 """
 
 from __future__ import annotations
@@ -30,15 +29,16 @@ OUT = RESULTS / "language_candidate_regions.json"
 OPTION = {"candidate_regions": True}
 
 
-def run(seeds: list[int], tour_dir: Path | None) -> tuple[dict, dict]:
-    """(before, after) results of ``grounding.tours`` on ``seeds``, the after run reusing the before's without column."""
-    before = grounding.tours(seeds, tour_dir=tour_dir)
+def run(seed: int, tour_dir: Path | None, without: dict | None) -> tuple[dict, dict]:
+    """(before, after) results of ``grounding.tours`` on one seed, the after run reusing the before's without column
+    (or both ``without``)."""
+    before = grounding.tours([seed], tour_dir=tour_dir, without=without)
     before["fig8_cases"] = list(before["fig8_cases"])
     grounding.CASES.clear()  # the benchmark's module-level record of Fig. 8 cases
-    after = grounding.tours(seeds, language=OPTION, tour_dir=tour_dir, without=before["semantic_accuracy"]["without"])
+    after = grounding.tours([seed], language=OPTION, tour_dir=tour_dir, without=before["semantic_accuracy"]["without"])
     after["fig8_cases"] = list(after["fig8_cases"])
     grounding.CASES.clear()
-    after["language_overrides"] = OPTION
+    before["language_overrides"], after["language_overrides"] = {}, OPTION
     return before, after
 
 
@@ -70,8 +70,8 @@ def summary(before: dict, after: dict) -> dict:
     return {
         "seeds": before["seeds"],
         "per_seed": {s: {"before": b[s], "after": a[s]} for s in b},
-        "mean_gain_points": {"before": 100.0 * before["semantic_accuracy"]["mean_gain_over_categories"],
-                             "after": 100.0 * after["semantic_accuracy"]["mean_gain_over_categories"]},
+        "mean_gain_points": {k: 100.0 * grounding._gain(r["semantic_accuracy"], [str(t) for t in r["seeds"]])
+                             for k, r in (("before", before), ("after", after))},
         "fig8_named_first_of_mapped": {k: {"named_first": v[0], "mapped": v[1], "fraction": v[0] / max(v[1], 1)}
                                        for k, v in fig8.items()},
         "worst_seed_gain_points": {k: min(v["gain_points"] for v in d.values()) for k, d in (("before", b), ("after", a))},
@@ -109,23 +109,29 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=8)
     ap.add_argument("--first", type=int, default=0)
     ap.add_argument("--tours", type=Path, default=None, help="keep the simulated tours here (reused when present)")
-    ap.add_argument("--from", dest="runs", nargs=2, action="append", type=Path, metavar=("BEFORE", "AFTER"),
-                    help="results files of benchmarks.language.grounding instead of mapping (repeat per seed set)")
+    ap.add_argument("--without-from", type=Path, default=None,
+                    help="reuse the without-language column of this results file of benchmarks.language.grounding "
+                         "(it must hold the seeds): exact paired change, absolute gains against its maps")
     ap.add_argument("--out", type=Path, default=OUT)
     args = ap.parse_args()
-    if args.runs:
-        pairs = [tuple(json.loads(f.read_text()) for f in pair) for pair in args.runs]
-        for (before, after), files in zip(pairs, args.runs):
-            if before["seeds"] != after["seeds"] or after.get("language_overrides") != OPTION:
-                raise SystemExit(f"--from {files[0]} {files[1]}: other seeds, or AFTER not made with candidate_regions only")
-    else:
-        pairs = [run(list(range(args.first, args.first + args.seeds)), args.tours)]
-    sets = [summary(b, a) for b, a in pairs]
-    made = [{"before": str(f[0]), "after": str(f[1]), "before_commit": p[0].get("commit"), "after_commit": p[1].get("commit")}
-            for f, p in zip(args.runs or [], pairs)]
-    write_results(args.out, {"option": OPTION, "seed_sets": sets, "from_runs": made}, sys.argv)
-    write_results(args.out.with_suffix(".md"), markdown(sets), sys.argv)
-    print(markdown(sets))
+    without = None
+    if args.without_from is not None:
+        without = json.loads(args.without_from.read_text())["semantic_accuracy"]["without"]
+        absent = [s for s in range(args.first, args.first + args.seeds) if str(s) not in without["_all"]["per_tour"]]
+        if absent:
+            raise SystemExit(f"--without-from {args.without_from}: no without-language values for seeds {absent}")
+    befores: list[dict] = []
+    afters: list[dict] = []
+    for seed in range(args.first, args.first + args.seeds):
+        b, a = run(seed, args.tours, without)
+        befores.append(b)
+        afters.append(a)
+        sets = [summary(grounding.pool(befores), grounding.pool(afters))]
+        payload = {"option": OPTION, "without_from": str(args.without_from) if args.without_from else None,
+                   "seeds_done": len(befores), "seed_sets": sets}
+        write_results(args.out, payload, sys.argv)
+        write_results(args.out.with_suffix(".md"), markdown(sets), sys.argv)
+        print(markdown(sets), flush=True)
 
 
 if __name__ == "__main__":

@@ -17,28 +17,106 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import tempfile
 from collections import defaultdict
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+from PIL import Image
 
 from benchmarks.language import grounding
+from benchmarks.language.common import simulated_tour
 from benchmarks.provenance import RESULTS, write_results
+from mapping.config import LanguageConfig, SemmapConfig
+from mapping.io.truth import read_truth
+from mapping.pipeline import map_path
 
 OUT = RESULTS / "language_candidate_regions.json"
 OPTION = {"candidate_regions": True}
 
 
-def run(seed: int, tour_dir: Path | None, without: dict | None) -> tuple[dict, dict]:
-    """(before, after) results of ``grounding.tours`` on one seed, the after run reusing the before's without column
-    (or both ``without``)."""
-    before = grounding.tours([seed], tour_dir=tour_dir, without=without)
-    before["fig8_cases"] = list(before["fig8_cases"])
-    grounding.CASES.clear()  # the benchmark's module-level record of Fig. 8 cases
-    after = grounding.tours([seed], language=OPTION, tour_dir=tour_dir, without=before["semantic_accuracy"]["without"])
-    after["fig8_cases"] = list(after["fig8_cases"])
-    grounding.CASES.clear()
-    before["language_overrides"], after["language_overrides"] = {}, OPTION
+def _room_of(tour: Path) -> Callable[[tuple[float, float]], str | None]:
+    """Truth-frame point → the id of the true room under it (None on walls), from the tour's floor and rooms image."""
+    floor = json.loads((tour / "floor.json").read_text())
+    rooms = np.asarray(Image.open(tour / "rooms.png")).astype(np.int32) - 1
+    res, (h, w) = float(floor["resolution"]), rooms.shape
+    tx, ty, tt = floor["truth_frame_in_map"]
+
+    def room(xy: tuple[float, float]) -> str | None:
+        x = tx + np.cos(tt) * xy[0] - np.sin(tt) * xy[1]
+        y = ty + np.sin(tt) * xy[0] + np.cos(tt) * xy[1]
+        r, c = int(np.floor(h - y / res)), int(np.floor(x / res))
+        return floor["rooms"][rooms[r, c]]["id"] if 0 <= r < h and 0 <= c < w and rooms[r, c] >= 0 else None
+
+    return room
+
+
+def unentered(mapper, tour: Path) -> dict[str, float]:  # type: ignore[no-untyped-def]
+    """The Fig. 8 cases whose referent the robot never entered (no node: the grounding benchmark leaves them out),
+    on the ML particle after the final re-grounding: how many, how many the clause gave most of its mass to the
+    candidate region lying in the true referent room (P(Φ = 1) at least ``abstain_below``), and the clause mass put on
+    mapped regions (every one of them wrong) and on candidates (Σ P(Φ = 1))."""
+    lines = [json.loads(x) for x in (tour / "narration_truth.jsonl").read_text().splitlines() if x.strip()]
+    labelled = {ln["referent"] for ln in lines if ln["kind"] == "egocentric"}
+    truth = read_truth(tour / "truth.jsonl")
+    entered = {truth.at(n.t).region for n in mapper.nodes}
+    start = truth.at(mapper.nodes[0].t)  # the map frame is the first node's; the truth frame may differ
+    room = _room_of(tour)
+    p = mapper.ml_particle()
+    floor = mapper.config.language.abstain_below
+    out = {"cases": 0, "candidate_in_referent_first": 0, "mass_on_mapped_regions": 0.0, "mass_on_candidates": 0.0,
+           "mass_on_referent_candidate": 0.0}
+    for i, ln in enumerate(lines):
+        if ln["kind"] != "allocentric" or ln["frame"] != "map" or any(lm in labelled for lm in ln["landmarks"]):
+            continue
+        if ln["referent"] in entered:
+            continue
+        out["cases"] += 1
+        heard = mapper.narration.heard.get(f"utterance:{i}") if mapper.narration is not None else None
+        groundings = heard.groundings.get(p.id, []) if heard is not None else []
+        best: tuple[float, str | None] = (0.0, None)
+        for g in groundings:
+            out["mass_on_mapped_regions"] += sum(g.regions.values())
+            best = max([best, *((r, "mapped") for r in g.regions.values())], key=lambda b: b[0])
+            for cand, rho in g.candidates:
+                c, s_ = np.cos(start.theta), np.sin(start.theta)
+                xy = (start.x + c * cand.centroid[0] - s_ * cand.centroid[1], start.y + s_ * cand.centroid[0] + c * cand.centroid[1])
+                hit = room(xy) == ln["referent"]
+                out["mass_on_candidates"] += rho
+                out["mass_on_referent_candidate"] += rho if hit else 0.0
+                if rho > best[0]:
+                    best = (rho, "referent" if hit else "other")
+        out["candidate_in_referent_first"] += int(best[1] == "referent" and best[0] >= floor)
+    return out
+
+
+def map_seed(seed: int, tour_dir: Path, language: dict, without: dict | None) -> dict:
+    """One tour mapped with ``language`` (and without language unless ``without`` is given), in the shape
+    ``grounding.pool`` and ``grounding.compare`` read, with the unentered referents' figures (:func:`unentered`)."""
+    tour = simulated_tour(tour_dir, seed)
+    table: dict = {"with": {}, "without": without or {}}
+    for name, enabled in (("without", False),) * (without is None) + (("with", True),):
+        base = SemmapConfig()
+        cfg = base.model_copy(update={"language": LanguageConfig(enabled=enabled, **language)})
+        mapper, digest = map_path(tour, config=cfg)
+        for c, v in grounding._by_category(mapper, digest, tour).items():
+            table[name][c] = {"mean": v, "tours": 1, "per_tour": {str(seed): v}}
+        if enabled:
+            grounding.CASES.clear()  # the grounding benchmark's module-level record of Fig. 8 cases
+            grounding._fig8(mapper, tour, record="as_mapped")
+            cases = list(grounding.CASES)
+            grounding.CASES.clear()
+            never = unentered(mapper, tour)
+    print(f"seed {seed} {language}: with {table['with']['_all']['mean']:.3f}", flush=True)
+    return {"seeds": [seed], "language_overrides": language, "semantic_accuracy": table, "fig8_cases": cases,
+            "unentered": {str(seed): never}}
+
+
+def run(seed: int, tour_dir: Path, without: dict | None) -> tuple[dict, dict]:
+    """(before, after) on one seed, the after run reusing the before's without column (or both ``without``)."""
+    before = map_seed(seed, tour_dir, {}, without)
+    after = map_seed(seed, tour_dir, OPTION, before["semantic_accuracy"]["without"])
     return before, after
 
 
@@ -60,15 +138,22 @@ def per_seed(res: dict) -> dict[str, dict[str, float]]:
     return out
 
 
-def summary(before: dict, after: dict) -> dict:
+def summary(before: dict, after: dict, unentered_cases: tuple[dict, dict] | None = None) -> dict:
     """Before/after of one seed set: per seed, totals, the paired change with intervals and the default rule."""
     b, a = per_seed(before), per_seed(after)
+    if unentered_cases is not None:
+        for seeds, key in ((b, 0), (a, 1)):
+            for seed, v in seeds.items():
+                v["unentered"] = unentered_cases[key][seed]
     fig8 = {k: (sum(int(v["fig8_named_first"]) for v in d.values()), sum(int(v["fig8_mapped"]) for v in d.values()))
             for k, d in (("before", b), ("after", a))}
     change = grounding.compare(before, after)
     gain_ci = change["mean_gain_change_ci95"]
+    total = {k: {f: sum(v[f] for v in (u or {}).values()) for f in next(iter((u or {"": {}}).values()))}
+             for k, u in zip(("before", "after"), unentered_cases or (None, None))}
     return {
         "seeds": before["seeds"],
+        "unentered_referents": total,
         "per_seed": {s: {"before": b[s], "after": a[s]} for s in b},
         "mean_gain_points": {k: 100.0 * grounding._gain(r["semantic_accuracy"], [str(t) for t in r["seeds"]])
                              for k, r in (("before", before), ("after", after))},
@@ -94,13 +179,27 @@ def markdown(sets: list[dict]) -> str:
                      f"({100 * c['mean_gain_change_ci95'][0]:+.1f} … {100 * c['mean_gain_change_ci95'][1]:+.1f}) | "
                      f"{c['fig8_named_first_change']:+d} ({c['fig8_named_first_change_ci95'][0]:+.0f} … "
                      f"{c['fig8_named_first_change_ci95'][1]:+.0f}) |")
-    lines += ["", "Per seed (gain in points; Fig. 8 named first / mapped), before → after:", "",
-              "| seed | gain | Fig. 8 |", "|---|---|---|"]
+    lines += ["", "Fig. 8 cases whose referent was never entered (left out of the count above), after the option: the "
+              "candidate in the referent room gets most of the clause's mass (P(Φ=1) ≥ abstain_below); clause mass "
+              "(Σ P(Φ=1)) on mapped regions (all wrong for these cases) before → after, and on the referent's candidate.",
+              "", "| seeds | cases | candidate in referent first | mass on mapped regions | mass on referent candidate / "
+              "all candidates |", "|---|---|---|---|---|"]
+    for s in sets:
+        u = s["unentered_referents"]
+        if u["after"]:
+            lines.append(f"| {s['seeds'][0]}–{s['seeds'][-1]} | {u['after']['cases']} | "
+                         f"{u['after']['candidate_in_referent_first']} | {u['before']['mass_on_mapped_regions']:.2f} → "
+                         f"{u['after']['mass_on_mapped_regions']:.2f} | {u['after']['mass_on_referent_candidate']:.2f} / "
+                         f"{u['after']['mass_on_candidates']:.2f} |")
+    lines += ["", "Per seed (gain in points; Fig. 8 named first / mapped; unentered referents: candidate first / cases), "
+              "before → after:", "", "| seed | gain | Fig. 8 | unentered |", "|---|---|---|---|"]
     for s in sets:
         for seed, v in s["per_seed"].items():
             b, a = v["before"], v["after"]
+            ua = a.get("unentered", {})
             lines.append(f"| {seed} | {b['gain_points']:+.1f} → {a['gain_points']:+.1f} | {b['fig8_named_first']}/"
-                         f"{b['fig8_mapped']} → {a['fig8_named_first']}/{a['fig8_mapped']} |")
+                         f"{b['fig8_mapped']} → {a['fig8_named_first']}/{a['fig8_mapped']} | "
+                         f"{ua.get('candidate_in_referent_first', 0)}/{ua.get('cases', 0)} |")
     return "\n".join(lines) + "\n"
 
 
@@ -122,17 +221,19 @@ def main() -> None:
             raise SystemExit(f"--without-from {args.without_from}: no without-language values for seeds {absent}")
     befores: list[dict] = []
     afters: list[dict] = []
-    for seed in range(args.first, args.first + args.seeds):
-        b, a = run(seed, args.tours, without)
-        befores.append(b)
-        afters.append(a)
-        sets = [summary(grounding.pool(befores), grounding.pool(afters))]
-        payload = {"option": OPTION, "without_from": str(args.without_from) if args.without_from else None,
-                   "seeds_done": len(befores), "seed_sets": sets}
-        write_results(args.out, payload, sys.argv)
-        write_results(args.out.with_suffix(".md"), markdown(sets), sys.argv)
-        print(markdown(sets), flush=True)
-
+    with tempfile.TemporaryDirectory() as tmp:
+        for seed in range(args.first, args.first + args.seeds):
+            b, a = run(seed, args.tours or Path(tmp), without)
+            befores.append(b)
+            afters.append(a)
+            never = ({k: v for r in befores for k, v in r["unentered"].items()},
+                     {k: v for r in afters for k, v in r["unentered"].items()})
+            sets = [summary(grounding.pool(befores), grounding.pool(afters), never)]
+            payload = {"option": OPTION, "without_from": str(args.without_from) if args.without_from else None,
+                       "seeds_done": len(befores), "seed_sets": sets}
+            write_results(args.out, payload, sys.argv)
+            write_results(args.out.with_suffix(".md"), markdown(sets), sys.argv)
+            print(markdown(sets), flush=True)
 
 if __name__ == "__main__":
     main()

@@ -52,6 +52,20 @@ def _room_of(tour: Path) -> Callable[[tuple[float, float]], str | None]:
     return room
 
 
+def to_truth(est: np.ndarray, true: np.ndarray, xy: tuple[float, float], *, near: float = 8.0) -> tuple[float, float]:
+    """Map-frame point ``xy`` in the truth frame: the rigid transform that best fits the estimated node positions
+    ``est`` onto their true ones ``true`` (least squares), from the nodes within ``near`` metres of it (at least 5:
+    the nearest 5), so the drift of far parts of the map does not move it."""
+    d = np.hypot(*(est - np.asarray(xy)).T)
+    pick = d <= near if (d <= near).sum() >= 5 else np.argsort(d)[:5]
+    a, b = est[pick], true[pick]
+    ca, cb = a.mean(axis=0), b.mean(axis=0)
+    u, _, vt = np.linalg.svd((a - ca).T @ (b - cb))
+    rot = (u @ np.diag([1.0, np.sign(np.linalg.det(u @ vt))]) @ vt).T
+    out = rot @ (np.asarray(xy) - ca) + cb
+    return float(out[0]), float(out[1])
+
+
 def unentered(mapper, tour: Path) -> dict[str, float]:  # type: ignore[no-untyped-def]
     """The Fig. 8 cases whose referent the robot never entered (no node: the grounding benchmark leaves them out),
     on the ML particle after the final re-grounding: how many, how many the clause gave most of its mass to the
@@ -61,9 +75,10 @@ def unentered(mapper, tour: Path) -> dict[str, float]:  # type: ignore[no-untype
     labelled = {ln["referent"] for ln in lines if ln["kind"] == "egocentric"}
     truth = read_truth(tour / "truth.jsonl")
     entered = {truth.at(n.t).region for n in mapper.nodes}
-    start = truth.at(mapper.nodes[0].t)  # the map frame is the first node's; the truth frame may differ
     room = _room_of(tour)
     p = mapper.ml_particle()
+    est = p.est[: len(mapper.nodes), :2]
+    true = np.array([[truth.at(n.t).x, truth.at(n.t).y] for n in mapper.nodes])
     floor = mapper.config.language.abstain_below
     out = {"cases": 0, "candidate_in_referent_first": 0, "mass_on_mapped_regions": 0.0, "mass_on_candidates": 0.0,
            "mass_on_referent_candidate": 0.0}
@@ -80,9 +95,7 @@ def unentered(mapper, tour: Path) -> dict[str, float]:  # type: ignore[no-untype
             out["mass_on_mapped_regions"] += sum(g.regions.values())
             best = max([best, *((r, "mapped") for r in g.regions.values())], key=lambda b: b[0])
             for cand, rho in g.candidates:
-                c, s_ = np.cos(start.theta), np.sin(start.theta)
-                xy = (start.x + c * cand.centroid[0] - s_ * cand.centroid[1], start.y + s_ * cand.centroid[0] + c * cand.centroid[1])
-                hit = room(xy) == ln["referent"]
+                hit = room(to_truth(est, true, cand.centroid)) == ln["referent"]
                 out["mass_on_candidates"] += rho
                 out["mass_on_referent_candidate"] += rho if hit else 0.0
                 if rho > best[0]:

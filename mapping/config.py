@@ -566,10 +566,10 @@ class LanguageConfig(_Section):
         "grounding events (mapping.trace) come for every particle"
     )
     egocentric_lag_m: float = Field(
-        0.0, ge=0.0, description="metres of path back from where an egocentric utterance was said within which a place "
+        3.0, ge=0.0, description="metres of path back from where an egocentric utterance was said within which a place "
         "just left (another region or another kind of place by its nodes' classifier outputs) may be its referent, "
-        "weighed by how well each fits the word; 3 = a lag of about 2-4 s at walking speed (hand-set, measured in "
-        "benchmarks/results/language_narrators_lag.md); 0 = the current region only, the paper (issue 19; docs/language.md)"
+        "weighed by how well each fits the word; 3 is a lag of about 2-4 s at walking speed; 0 = the current region "
+        "only, the paper (docs/language.md, 'Said after leaving')"
     )
     egocentric_lag_prior: float = Field(
         0.5, gt=0.0, lt=1.0, description="prior probability that an egocentric utterance with a better-fitting place "

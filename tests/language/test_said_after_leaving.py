@@ -3,7 +3,7 @@
 A guide (or a speech pipeline) that lags says "we are in the conference room" two seconds after the robot walked out
 into the hallway. The paper's grounding labels the hallway node where the words were said; the grounding weighs the
 place just left against the current one by how well each fits the word and labels the room (or spreads), never the
-hallway alone (``egocentric_lag_m``; the paper's grounding is ``egocentric_lag_m = 0``, the default).
+hallway alone (``egocentric_lag_m``, 3 m by default; the paper's grounding is ``egocentric_lag_m = 0``).
 """
 
 from __future__ import annotations

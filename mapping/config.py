@@ -423,6 +423,25 @@ class TopologyConfig(_Section):
         0.1, ge=0.0, le=1.0, description="largest share of any one scan of the current submap, at the pose the "
         "closure implies for it, that may fall where the reference submap saw free space"
     )
+    closure_conflict_mode: Literal["share", "runs"] = Field(
+        "share", description="free-space conflict of the submap tests: 'share' = the share of points where the other "
+        "submap's beams passed (closure_conflict_max, closure_node_conflict_max); 'runs' = the longest connected run "
+        "of points lying in cells the other submap's scans repeatedly saw empty and never hit (a contradicting wall, "
+        "not scattered clutter), refused from closure_conflict_run metres (mapping/filter/closure_submaps.py)"
+    )
+    closure_conflict_run: float = Field(
+        1.1, gt=0.0, description="metres; with closure_conflict_mode 'runs', a run of contradicting points this long "
+        "(in the submap or in one scan of the chain) refuses the closure"
+    )
+    closure_free_misses: int = Field(
+        3, ge=1, description="with closure_conflict_mode 'runs', a cell is seen empty when the beams of at least this "
+        "many scans of the submap crossed it and no scan of it hit a cell within closure_free_clearance"
+    )
+    closure_free_clearance: float = Field(
+        0.3, ge=0.0, description="metres; with closure_conflict_mode 'runs', empty cells lie at least this far from "
+        "any of the submap's returns (a beam grazing a wall sees the cells beside it free; a wall the other pass "
+        "registered a few centimetres off would lie there)"
+    )
 
 
 class WeightConfig(_Section):

@@ -20,6 +20,13 @@ serves all of them):
   response; a ratio of peaks is the direct form of Lowe's test. Across places the same ratio applies between the
   converged matches of one proposal round (:func:`ambiguous_pairs`): a region that matches two different places
   nearly equally well closes to neither.
+* **free-space conflict**: points of one submap where the other saw empty space. ``closure_conflict_mode`` "share"
+  counts every such point (a share of the submap, of one scan); "runs" counts only what looks like a wall: the
+  submap's scans vote per cell, as in a probability grid (Cartographer's: each scan updates a cell once, a hit
+  before a miss), a cell is empty when at least ``closure_free_misses`` scans' beams crossed it and none hit it
+  or a neighbour, and only a connected run of the other submap's points in such cells, ``closure_conflict_run``
+  metres long, contradicts. People walking, glass, beams grazing a wall put isolated returns there; a corridor's
+  end wall where the other pass saw the corridor go on is a run.
 
 Deviations from the ICRA 2014 paper (docs/semantic-graph.md, "Closure verification against submaps"): the paper
 accepts any converged region match. That is what joins identical rooms, and once joined nothing takes them
@@ -34,6 +41,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from mapping.config import SemmapConfig
@@ -53,6 +62,7 @@ _PROBE = 250  # submap points scored per pose of the landscape
 _FREE_RES = 0.1  # metres; cells of a submap's free space
 _FREE_RAY_MAX = 8.0  # metres; beams mark free space up to this far
 _FREE_END_GAP = 0.3  # metres; and stop this short of their return
+_RUN_LINK = 0.25  # metres; contradicting points this close belong to one run
 
 
 @dataclass(frozen=True)
@@ -67,6 +77,8 @@ class SubmapVerdict:
     conflict: float
     node_conflict: float
     reason: str = ""
+    run: float = 0.0  # metres; the longest contradicting run of either submap in the other's empty cells
+    node_run: float = 0.0  # metres; the longest of one scan of the chain in the reference's empty cells
 
     @property
     def accepted(self) -> bool:
@@ -81,19 +93,19 @@ class _Submap:
     tree: cKDTree
     free_origin: FloatArray  # cell (0, 0) of ``free``
     free: NDArray[np.bool_]  # cells of _FREE_RES the submap's beams crossed, away from any of its points
+    empty: NDArray[np.bool_]  # cells of ``free``'s grid crossed by closure_free_misses scans, never hit nearby
 
 
-def free_space(rel: FloatArray, scans: list[FloatArray], cloud: FloatArray) -> tuple[FloatArray, NDArray[np.bool_]]:
-    """The cells (``_FREE_RES``) the beams of ``scans`` (each from its node's pose ``rel``) pass through, up to
-    ``_FREE_RAY_MAX`` and short of their end by ``_FREE_END_GAP``, excluding cells within one cell of a point of
-    ``cloud``: what the submap saw to be empty."""
-    if len(cloud) == 0:
-        return np.zeros(2), np.zeros((1, 1), dtype=bool)
-    lo = np.minimum(cloud.min(axis=0), rel[:, :2].min(axis=0)) - 1.0
-    hi = np.maximum(cloud.max(axis=0), rel[:, :2].max(axis=0)) + 1.0
-    shape = tuple(int(v) for v in np.ceil((hi - lo) / _FREE_RES).astype(int) + 1)
-    seen = np.zeros(shape, dtype=bool)
+def hit_miss_counts(rel: FloatArray, scans: list[FloatArray], lo: FloatArray, shape: tuple[int, ...]
+                    ) -> tuple[NDArray[np.int32], NDArray[np.int32]]:
+    """Per cell (``_FREE_RES``, cell (0, 0) at ``lo``) the number of ``scans`` (each from its node's pose ``rel``)
+    with a return in it (hits) and with a beam through it and no return in it (misses): each scan votes once per
+    cell, a hit before a miss, as a probability grid's update does. Beams count up to ``_FREE_RAY_MAX``, short of
+    their return by ``_FREE_END_GAP``."""
+    hits = np.zeros(shape, dtype=np.int32)
+    misses = np.zeros(shape, dtype=np.int32)
     steps = _FREE_RES * np.arange(1, int(_FREE_RAY_MAX / _FREE_RES) + 1)
+    ny = shape[1]
     for r, pts in zip(rel, scans):
         if len(pts) == 0:
             continue
@@ -103,12 +115,36 @@ def free_space(rel: FloatArray, scans: list[FloatArray], cloud: FloatArray) -> t
         unit = d / np.maximum(length, 1e-9)[:, None]
         ok = steps[None, :] < (length[:, None] - _FREE_END_GAP)
         xy = r[:2] + unit[:, None, :] * steps[None, :, None]
-        ij = np.floor((xy[ok] - lo) / _FREE_RES).astype(np.int64)
-        seen[ij[:, 0], ij[:, 1]] = True
+        ray = np.floor((xy[ok] - lo) / _FREE_RES).astype(np.int64)
+        end = np.floor((ends - lo) / _FREE_RES).astype(np.int64)
+        end = end[(end >= 0).all(axis=1) & (end[:, 0] < shape[0]) & (end[:, 1] < ny)]
+        hit_cells = np.unique(end[:, 0] * ny + end[:, 1])
+        miss_cells = np.setdiff1d(np.unique(ray[:, 0] * ny + ray[:, 1]), hit_cells, assume_unique=True)
+        hits.reshape(-1)[hit_cells] += 1
+        misses.reshape(-1)[miss_cells] += 1
+    return hits, misses
+
+
+def free_space(rel: FloatArray, scans: list[FloatArray], cloud: FloatArray, min_misses: int = 1,
+               clearance: float = 0.0) -> tuple[FloatArray, NDArray[np.bool_], NDArray[np.bool_]]:
+    """The grid origin, the cells (``_FREE_RES``) the beams of ``scans`` (each from its node's pose ``rel``) pass
+    through (:func:`hit_miss_counts`) away from any point of ``cloud`` (one cell): what the submap saw to be
+    empty; and of those the cells crossed by at least ``min_misses`` scans whose centre lies at least
+    ``clearance`` (metres) from every cell any scan hit."""
+    if len(cloud) == 0:
+        return np.zeros(2), np.zeros((1, 1), dtype=bool), np.zeros((1, 1), dtype=bool)
+    lo = np.minimum(cloud.min(axis=0), rel[:, :2].min(axis=0)) - 1.0
+    hi = np.maximum(cloud.max(axis=0), rel[:, :2].max(axis=0)) + 1.0
+    shape = tuple(int(v) for v in np.ceil((hi - lo) / _FREE_RES).astype(int) + 1)
+    hits, misses = hit_miss_counts(rel, scans, lo, shape)
     occ = np.zeros(shape, dtype=bool)
     ij = np.floor((cloud - lo) / _FREE_RES).astype(np.int64)
     occ[ij[:, 0], ij[:, 1]] = True
-    return lo, seen & ~ndimage.binary_dilation(occ, iterations=1)
+    near_occ = ndimage.binary_dilation(occ, iterations=1)
+    free = (misses > 0) & ~near_occ
+    depth = ndimage.distance_transform_edt(hits == 0) * _FREE_RES
+    empty = (misses >= min_misses) & ~near_occ & (depth >= clearance)
+    return lo, free, empty
 
 
 def conflict(points: FloatArray, origin: FloatArray, free: NDArray[np.bool_]) -> float:
@@ -120,6 +156,31 @@ def conflict(points: FloatArray, origin: FloatArray, free: NDArray[np.bool_]) ->
     hit = np.zeros(len(points), dtype=bool)
     hit[inside] = free[ij[inside, 0], ij[inside, 1]]
     return float(hit.mean())
+
+
+def in_cells(points: FloatArray, origin: FloatArray, cells: NDArray[np.bool_]) -> FloatArray:
+    """The ``points`` (in the grid's frame) that land in cells ``cells`` marks."""
+    ij = np.floor((points - origin) / _FREE_RES).astype(np.int64)
+    inside = (ij[:, 0] >= 0) & (ij[:, 1] >= 0) & (ij[:, 0] < cells.shape[0]) & (ij[:, 1] < cells.shape[1])
+    keep = np.zeros(len(points), dtype=bool)
+    keep[inside] = cells[ij[inside, 0], ij[inside, 1]]
+    return points[keep]
+
+
+def longest_run(points: FloatArray, link: float = _RUN_LINK) -> float:
+    """Length (metres, diagonal of the bounding box) of the longest run of ``points``: the connected components of
+    points within ``link`` of each other. Isolated returns make runs of about zero; a wall makes a long one."""
+    if len(points) < 2:
+        return 0.0
+    pairs = cKDTree(points).query_pairs(link, output_type="ndarray")
+    n = len(points)
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+    _, labels = connected_components(graph, directed=False)
+    lo = np.full((labels.max() + 1, 2), np.inf)
+    hi = np.full((labels.max() + 1, 2), -np.inf)
+    np.minimum.at(lo, labels, points)
+    np.maximum.at(hi, labels, points)
+    return float(np.hypot(*(hi - lo).T).max())
 
 
 class SubmapVerifier:
@@ -151,8 +212,9 @@ class SubmapVerifier:
             pts = [transform_points(r, self.store.nodes[n].points) for r, n in zip(rel, nodes)]
             cloud = voxel_downsample(np.vstack(pts), 0.05) if pts else np.zeros((0, 2))
             scans = [self.store.nodes[n].points for n in nodes]
-            origin, free = free_space(rel, scans, cloud)
-            sub = _Submap(nodes, rel, cloud, cKDTree(cloud if len(cloud) else np.zeros((1, 2))), origin, free)
+            cfg = self.config.topology
+            origin, free, empty = free_space(rel, scans, cloud, cfg.closure_free_misses, cfg.closure_free_clearance)
+            sub = _Submap(nodes, rel, cloud, cKDTree(cloud if len(cloud) else np.zeros((1, 2))), origin, free, empty)
             self._submaps.put(key, sub)
         return sub
 
@@ -180,13 +242,17 @@ class SubmapVerifier:
         threshold = float(cfg.closure_submap_fitness or 0.0)
         score = self._fitness(ref, voxel_downsample(cur.cloud, 0.1), pose)
         # The chain: consecutive nodes around cur_node whose own scans agree with the reference submap.
-        agree, worst = [], 0.0
+        runs = cfg.closure_conflict_mode == "runs"
+        agree, worst, worst_run = [], 0.0, 0.0
         for n, r in zip(cur.nodes, cur.rel):
             at = compose(pose, r)
-            seen_free = conflict(transform_points(at, self.store.nodes[n].points), ref.free_origin, ref.free)
+            scan = transform_points(at, self.store.nodes[n].points)
+            seen_free = conflict(scan, ref.free_origin, ref.free)
             worst = max(worst, seen_free)
-            agree.append(self._fitness(ref, self.store.nodes[n].points, at) >= threshold
-                         and seen_free <= cfg.closure_node_conflict_max)
+            run = longest_run(in_cells(scan, ref.free_origin, ref.empty))
+            worst_run = max(worst_run, run)
+            clear = run < cfg.closure_conflict_run if runs else seen_free <= cfg.closure_node_conflict_max
+            agree.append(self._fitness(ref, self.store.nodes[n].points, at) >= threshold and clear)
         centre = cur.nodes.index(cur_node)
         chain = 0
         if agree[centre]:
@@ -198,8 +264,11 @@ class SubmapVerifier:
             chain = hi - lo + 1
         peak, second = self._landscape(ref_node, ref, cur, pose, min(window_xy, 2.0))
         # Free-space contradiction, both ways: points of one submap where the other saw empty space.
-        seen = max(conflict(transform_points(pose, voxel_downsample(cur.cloud, 0.1)), ref.free_origin, ref.free),
-                   conflict(transform_points(inverse(pose), voxel_downsample(ref.cloud, 0.1)), cur.free_origin, cur.free))
+        cur_in_ref = transform_points(pose, voxel_downsample(cur.cloud, 0.1))
+        ref_in_cur = transform_points(inverse(pose), voxel_downsample(ref.cloud, 0.1))
+        seen = max(conflict(cur_in_ref, ref.free_origin, ref.free), conflict(ref_in_cur, cur.free_origin, cur.free))
+        wall = max(longest_run(in_cells(cur_in_ref, ref.free_origin, ref.empty)),
+                   longest_run(in_cells(ref_in_cur, cur.free_origin, cur.empty)))
         reasons = []
         if score < threshold:
             reasons.append(f"submap score {score:.2f} < {threshold:.2f}")
@@ -207,11 +276,17 @@ class SubmapVerifier:
             reasons.append(f"chain of {chain} agreeing nodes < {cfg.closure_chain_nodes}")
         if peak <= 0.0 or second >= cfg.closure_ambiguity_ratio * peak:
             reasons.append(f"ambiguous: second peak {second:.3f} vs {peak:.3f}")
-        if worst > cfg.closure_node_conflict_max:
-            reasons.append(f"a scan of the chain conflicts {worst:.2f} > {cfg.closure_node_conflict_max:.2f}")
-        if seen > cfg.closure_conflict_max:
-            reasons.append(f"free-space conflict {seen:.2f} > {cfg.closure_conflict_max:.2f}")
-        return SubmapVerdict(score, chain, peak, second, seen, worst, "; ".join(reasons))
+        if runs:
+            if worst_run >= cfg.closure_conflict_run:
+                reasons.append(f"a scan of the chain conflicts: a run of {worst_run:.2f} m >= {cfg.closure_conflict_run:.2f}")
+            if wall >= cfg.closure_conflict_run:
+                reasons.append(f"free-space conflict: a run of {wall:.2f} m >= {cfg.closure_conflict_run:.2f}")
+        else:
+            if worst > cfg.closure_node_conflict_max:
+                reasons.append(f"a scan of the chain conflicts {worst:.2f} > {cfg.closure_node_conflict_max:.2f}")
+            if seen > cfg.closure_conflict_max:
+                reasons.append(f"free-space conflict {seen:.2f} > {cfg.closure_conflict_max:.2f}")
+        return SubmapVerdict(score, chain, peak, second, seen, worst, "; ".join(reasons), wall, worst_run)
 
     def _field(self, ref_node: int, ref: _Submap) -> tuple[FloatArray, FloatArray]:
         key = (ref_node, tuple(ref.nodes))

@@ -423,6 +423,11 @@ class TopologyConfig(_Section):
         0.1, ge=0.0, le=1.0, description="largest share of any one scan of the current submap, at the pose the "
         "closure implies for it, that may fall where the reference submap saw free space"
     )
+    robust_odometry_sigma_scale: float | None = Field(
+        None, gt=0.0, description="robust back end: the GNC solve's odometry factors get the motion model's sigmas "
+        "(PoseGraphConfig odom_*) times this instead of the registered edges' scan-match information, which is "
+        "over-confident over a long loop (None = the pose graph's own odometry factors)"
+    )
 
 
 class WeightConfig(_Section):

@@ -130,6 +130,33 @@ class Resampled:
 
 
 @dataclass(frozen=True, slots=True)
+class RejectedClosure:
+    """One pose-graph closure the robust solve rejected: pose of node ``b`` in ``a``'s frame (``measurement``, x y
+    θ) with its ``information`` (row-major 3×3), its χ² at iSAM2's estimate before the solve, its GNC weight, and
+    whether it was added in an earlier round (``old``) rather than this one."""
+
+    a: int
+    b: int
+    measurement: tuple[float, ...]
+    information: tuple[float, ...]
+    chi2: float
+    weight: float
+    old: bool
+
+
+@dataclass(frozen=True, slots=True)
+class ClosuresRevised:
+    """The robust back end (``topology.robust_backend``) solved one particle's whole pose graph after a round
+    that added closures (some closure exceeded ``robust_chi2``): the ``rejected`` closures leave its pose graph
+    right after this event (an observer reading ``mapper.particles[particle].poses`` sees them still in it), the
+    ``kept`` others stay."""
+
+    particle: int
+    rejected: tuple[RejectedClosure, ...]
+    kept: int
+
+
+@dataclass(frozen=True, slots=True)
 class ClauseGroundingStarted:
     """§IV-C.2: clause ``clause_index`` of utterance ``key`` is about to be grounded in one particle (nothing
     attached yet). With ``LanguageConfig.dedupe_grounding`` only the first particle of each group of identical
@@ -191,7 +218,7 @@ class ClauseGrounded:
 
 MapperEvent: TypeAlias = (
     NodeAdded | BisectionProposed | EdgesProposed | MatchChecked | EdgesAccepted | RegionsMerged | ProposalRoundDone
-    | ParticleWeighted | Resampled | ClauseGroundingStarted | ReferentsScored | ClauseGrounded
+    | ParticleWeighted | Resampled | ClosuresRevised | ClauseGroundingStarted | ReferentsScored | ClauseGrounded
 )
 
 

@@ -154,7 +154,7 @@ class ClosureCheck:
             if cfg.closure_pcm_chi2 is not None:
                 accepted = self._verify_closures(p, accepted, cfg.closure_pcm_chi2)
             if cfg.robust_backend != "none":  # a robust solve over all closures (mapping/filter/robust_backend.py)
-                accepted = robust_backend.revise(p, accepted, self.config)
+                accepted = robust_backend.revise(p, accepted, self.config, self.trace)
         for a in accepted:
             topo.accept_edge(ri, a.region)
             p.edges_accepted += 1

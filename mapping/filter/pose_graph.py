@@ -332,16 +332,19 @@ class PoseGraph:
         del self._slots[position]
         self._stale()
 
-    def gnc_weights(self, inlier_chi2: float) -> dict[int, float]:
+    def gnc_weights(self, inlier_chi2: float, *, odometry_sigma_scale: float | None = None) -> dict[int, float]:
         """Graduated non-convexity over the whole graph (Yang et al. 2020, gtsam's ``GncOptimizer`` on
         Gauss-Newton, truncated least squares): every prior and odometry record is a known inlier, each
         constraint a candidate outlier whose squared Mahalanobis error (without its Huber kernel) is bounded by
-        ``inlier_chi2``. Starts from iSAM2's estimate. Returns ``{position in factors: weight}`` for the
+        ``inlier_chi2``. Starts from iSAM2's estimate. With ``odometry_sigma_scale`` the odometry factors get the
+        motion model's sigmas (:func:`odometry_sigmas` of their measurement) times it instead of their own
+        information (:meth:`motion_model_records`). Returns ``{position in factors: weight}`` for the
         constraints: about 1 for an inlier, about 0 for one the solve rejects (all 1 when the linear system is
         indeterminate). The graph is not changed."""
         graph = gtsam.NonlinearFactorGraph()
         inliers: list[int] = []
-        for i, rec in enumerate(self.factors):
+        records = self.factors if odometry_sigma_scale is None else self.motion_model_records(odometry_sigma_scale)
+        for i, rec in enumerate(records):
             graph.add(gtsam_factor(FactorRecord(rec.kind, rec.keys, rec.measurement, rec.information, None)))
             if rec.kind != "constraint":
                 inliers.append(i)
@@ -359,6 +362,18 @@ class PoseGraph:
             return {i: 1.0 for i, rec in enumerate(self.factors) if rec.kind == "constraint"}
         weights = np.asarray(gnc.getWeights(), dtype=float)
         return {i: float(weights[i]) for i, rec in enumerate(self.factors) if rec.kind == "constraint"}
+
+    def motion_model_records(self, sigma_scale: float) -> list[FactorRecord]:
+        """:attr:`factors` with each odometry record's information replaced by the motion model's
+        (:func:`odometry_sigmas` of its measurement, times ``sigma_scale``): a registered edge's scan-match
+        information is right over one step and over-confident over a loop, where the residual errors of many
+        steps add up systematically."""
+        return [
+            FactorRecord(r.kind, r.keys, r.measurement,
+                         _info_from(None, sigma_scale * odometry_sigmas(r.measurement, config=self.config)), r.huber)
+            if r.kind == "odometry" else r
+            for r in self.factors
+        ]  # fmt: skip
 
     def error(self) -> float:
         """Total weighted squared error ``½ Σ ‖e‖²_Σ`` of all factors at the current estimate."""

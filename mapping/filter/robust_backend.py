@@ -30,9 +30,12 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import TypeVar
 
+import numpy as np
+
 from mapping.config import SemmapConfig
 from mapping.filter.metric import update_after_closures
 from mapping.filter.particle import Particle
+from mapping.trace import ClosuresRevised, RejectedClosure, Trace
 
 T = TypeVar("T")
 CLOSURE_DOF = 3  # a Pose2 constraint: the expected χ² of a correct closure
@@ -43,9 +46,10 @@ def closure_log_likelihood(chi2: float, bound: float) -> float:
     return -0.5 * (min(chi2, bound) - CLOSURE_DOF)
 
 
-def revise(p: Particle, accepted: Sequence[T], config: SemmapConfig) -> list[T]:
+def revise(p: Particle, accepted: Sequence[T], config: SemmapConfig, trace: Trace | None = None) -> list[T]:
     """Robust check of ``p``'s closures after a round whose kept closures ``accepted`` are the pose graph's last
-    constraints, in order (module docstring). Returns the part of ``accepted`` the robust solve keeps."""
+    constraints, in order (module docstring). Returns the part of ``accepted`` the robust solve keeps; ``trace``
+    hears of every solve (:class:`~mapping.trace.ClosuresRevised`)."""
     cfg = config.topology
     graph = p.poses
     bound = cfg.robust_chi2
@@ -54,9 +58,19 @@ def revise(p: Particle, accepted: Sequence[T], config: SemmapConfig) -> list[T]:
         return list(accepted)
     first_new = positions[len(positions) - len(accepted)]
     rejected: list[int] = []
-    if max(graph.chi2(i) for i in positions) > bound:
-        weights = graph.gnc_weights(bound)
+    chi2 = {i: graph.chi2(i) for i in positions}
+    solved = max(chi2.values()) > bound
+    if solved:
+        weights = graph.gnc_weights(bound, odometry_sigma_scale=cfg.robust_odometry_sigma_scale)
         rejected = sorted(i for i, w in weights.items() if w < 0.5)
+        if trace:
+            records = graph.factors
+            trace.emit(ClosuresRevised(particle=p.id, kept=len(positions) - len(rejected), rejected=tuple(
+                RejectedClosure(a=records[i].keys[0], b=records[i].keys[1],
+                                measurement=tuple(float(v) for v in records[i].measurement),
+                                information=tuple(float(v) for v in np.ravel(records[i].information)),
+                                chi2=chi2[i], weight=weights[i], old=i < first_new)
+                for i in rejected)))  # fmt: skip
     if rejected:
         region = p.topology.region_of
         records = graph.factors

@@ -1,0 +1,213 @@
+"""Which closures the robust back end rejects on a real log, and why (issue 18 item 3).
+
+    OMP_NUM_THREADS=1 python -m benchmarks.mapping.robust_diagnosis --only intel --seeds 2 \
+        [--set topology.FIELD=VALUE ...] [--scale 3] --out benchmarks/results/robust_diagnosis_intel_s2
+
+Maps the log as ``benchmarks.mapping.slam_relations`` does (``topology.robust_backend=gnc`` unless ``--set``
+says otherwise) and watches the mapper (:class:`mapping.trace.ClosuresRevised`, nothing patched). For every
+closure a robust solve rejects it records, read from the particle's pose graph before the closure leaves it:
+
+* ``chi2_alone_registered`` / ``chi2_alone_model``: the closure's χ² at the least-squares optimum of the prior,
+  the odometry chain and this closure alone, with the registered edges' own information and with the motion
+  model's sigmas × ``--scale`` (``PoseGraph.motion_model_records``): how hard the odometry resists it;
+* ``weight_model``: its GNC weight on the particle's whole graph with the motion model's odometry
+  (``gnc_weights(..., odometry_sigma_scale=scale)``), i.e. whether ``topology.robust_odometry_sigma_scale`` keeps it;
+* ``truth_xy_m`` / ``truth_deg``: where the Radish corrected log (``radish_corrected_logs``, SLAM-corrected poses,
+  time offset fitted to the Kümmerle relations: 0.05 m against them) puts node b in node a's frame, against the
+  closure's measurement; ``right`` when within 0.5 m and 5°.
+
+The ML particle's closures at the end get the same truth check. Writes OUT.json / OUT.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import gzip
+import json
+import math
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import gtsam
+import numpy as np
+from numpy.typing import NDArray
+
+from benchmarks.data import data_root
+from benchmarks.mapping.quality import parse_set
+from benchmarks.mapping.slam_relations import LOGS
+from benchmarks.provenance import write_results
+from mapping.config import ParticleConfig, SemmapConfig, TopologyConfig
+from mapping.filter.pose_graph import FactorRecord, PoseGraph, gtsam_factor
+from mapping.geometry import between, wrap_angle
+from mapping.pipeline import map_path
+from mapping.semantic_graph import SemanticGraphMapper
+from mapping.trace import ClosuresRevised, MapperEvent
+
+FloatArray = NDArray[np.float64]
+# Corrected log of each benchmark log, and the offset (s) from its relative stamps to the bag's: fitted by
+# minimising the corrected trajectory's Kümmerle error (intel 0.055 m over 230 relations, fr079 0.050 m over 1685).
+TRUTH = {"intel": ("intel-corrected.log.gz", 976052857.50), "fr079": ("freiburg-079-corrected.log.gz", 1211.35)}
+RIGHT_XY, RIGHT_DEG = 0.5, 5.0
+
+
+class CorrectedLog:
+    """SLAM-corrected FLASER poses of a Radish log, looked up by bag time (linear between scans)."""
+
+    def __init__(self, path: Path, offset: float) -> None:
+        t, poses = [], []
+        with gzip.open(path, "rt") as f:
+            for line in f:
+                if line.startswith("FLASER") and not line.startswith("FLASER message"):
+                    v = line.split()
+                    n = int(v[1])
+                    poses.append([float(x) for x in v[2 + n : 5 + n]])
+                    t.append(float(v[8 + n]) + offset)
+        order = np.argsort(t, kind="stable")
+        self.t, self.poses = np.asarray(t)[order], np.asarray(poses)[order]
+
+    def at(self, t: float, gap: float = 3.0) -> FloatArray | None:
+        i = int(np.searchsorted(self.t, t))
+        if i == 0 or i >= len(self.t) or self.t[i] - self.t[i - 1] > gap:
+            return None
+        w = (t - self.t[i - 1]) / (self.t[i] - self.t[i - 1])
+        a, b = self.poses[i - 1], self.poses[i]
+        th = a[2] + w * float(wrap_angle(b[2] - a[2]))
+        return np.array([a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1]), th])
+
+
+@dataclass
+class Verdict:
+    particle: int
+    nodes: int
+    a: int
+    b: int
+    old: bool
+    chi2: float
+    weight: float
+    chi2_alone_registered: float
+    chi2_alone_model: float
+    weight_model: float
+    truth_xy_m: float | None
+    truth_deg: float | None
+    right: bool | None
+
+
+def _alone_chi2(records: list[FactorRecord], closure: FactorRecord, start: dict[int, FloatArray]) -> float:
+    """χ² of ``closure`` at the least-squares optimum of the prior and odometry ``records`` plus it (no kernels)."""
+    graph = gtsam.NonlinearFactorGraph()
+    for r in [*(r for r in records if r.kind != "constraint"), closure]:
+        graph.add(gtsam_factor(FactorRecord(r.kind, r.keys, r.measurement, r.information, None)))
+    values = gtsam.Values()
+    for k, pose in start.items():
+        values.insert(k, gtsam.Pose2(*(float(v) for v in pose)))
+    result = gtsam.LevenbergMarquardtOptimizer(graph, values).optimize()
+    return 2.0 * float(gtsam_factor(FactorRecord("constraint", closure.keys, closure.measurement,
+                                                 closure.information, None)).error(result))
+
+
+class RejectionLog:
+    """Observer: a :class:`Verdict` for each closure a robust solve rejects (module docstring)."""
+
+    def __init__(self, scale: float, truth: CorrectedLog | None) -> None:
+        self.scale, self.truth = scale, truth
+        self.mapper: SemanticGraphMapper | None = None
+        self.verdicts: list[Verdict] = []
+
+    def truth_error(self, a: int, b: int, z: FloatArray) -> tuple[float | None, float | None, bool | None]:
+        if self.truth is None or self.mapper is None:
+            return None, None, None
+        pa, pb = self.truth.at(self.mapper.nodes[a].t), self.truth.at(self.mapper.nodes[b].t)
+        if pa is None or pb is None:
+            return None, None, None
+        e = between(between(pa, pb), z)
+        xy, deg = float(math.hypot(e[0], e[1])), abs(math.degrees(float(wrap_angle(e[2]))))
+        return round(xy, 3), round(deg, 2), bool(xy < RIGHT_XY and deg < RIGHT_DEG)
+
+    def __call__(self, event: MapperEvent) -> None:
+        if not isinstance(event, ClosuresRevised) or not event.rejected or self.mapper is None:
+            return
+        graph: PoseGraph = self.mapper.particles[event.particle].poses
+        start = dict(zip(graph.keys, graph.estimate_array()))
+        model = graph.motion_model_records(self.scale)
+        bound = self.mapper.config.topology.robust_chi2
+        weights = graph.gnc_weights(bound, odometry_sigma_scale=self.scale)
+        at = {r.keys: i for i, r in enumerate(graph.factors) if r.kind == "constraint"}
+        for c in event.rejected:
+            rec = FactorRecord("constraint", (c.a, c.b), np.array(c.measurement), np.reshape(c.information, (3, 3)))
+            xy, deg, right = self.truth_error(c.a, c.b, rec.measurement)
+            self.verdicts.append(Verdict(
+                particle=event.particle, nodes=len(graph), a=c.a, b=c.b, old=c.old, chi2=round(c.chi2, 1),
+                weight=round(c.weight, 3), chi2_alone_registered=round(_alone_chi2(graph.factors, rec, start), 2),
+                chi2_alone_model=round(_alone_chi2(model, rec, start), 2),
+                weight_model=round(weights.get(at.get((c.a, c.b), -1), float("nan")), 3),
+                truth_xy_m=xy, truth_deg=deg, right=right,
+            ))  # fmt: skip
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--only", required=True, help="one of " + ",".join(LOGS))
+    ap.add_argument("--seeds", default="0")
+    ap.add_argument("--particles", type=int, default=10)
+    ap.add_argument("--scale", type=float, default=3.0, help="motion-model sigma scale compared (PCM's default)")
+    ap.add_argument("--set", action="append", default=[], metavar="topology.FIELD=VALUE")
+    ap.add_argument("--out", required=True)
+    args = ap.parse_args()
+    overrides = {"robust_backend": "gnc", **parse_set(args.set)}
+    base = data_root()
+    rows = []
+    for seed in (int(s) for s in args.seeds.split(",")):
+        truth = None
+        if args.only in TRUTH:
+            name, offset = TRUTH[args.only]
+            truth = CorrectedLog(base / "radish_corrected_logs" / name, offset)
+        log = RejectionLog(args.scale, truth)
+
+        def hold(mapper: SemanticGraphMapper, log: RejectionLog = log) -> None:
+            log.mapper = mapper
+
+        cfg = SemmapConfig(particles=ParticleConfig(count=args.particles, seed=seed), topology=TopologyConfig(**overrides))
+        mapper, _ = map_path(base / "carmen_slam_benchmark" / LOGS[args.only], config=cfg, observers=[log], progress=hold)
+        log.mapper = mapper
+        ml = mapper.ml_particle()
+        final = []
+        for f in ml.poses.factors:
+            if f.kind == "constraint":
+                xy, deg, right = log.truth_error(f.keys[0], f.keys[1], f.measurement)
+                final.append({"a": f.keys[0], "b": f.keys[1], "truth_xy_m": xy, "truth_deg": deg, "right": right})
+        rows.append({"log": args.only, "seed": seed, "settings": args.set, "scale": args.scale,
+                     "ml_particle": ml.id, "ml_closures_refuted": ml.closures_refuted,
+                     "rejected": [asdict(v) for v in log.verdicts], "ml_final_closures": final})
+        print(json.dumps(rows[-1]), flush=True)
+    out = Path(args.out)
+    write_results(out.with_suffix(".json"), rows, indent=1)
+    lines = [f"# Closures the robust back end rejected ({args.only}, seeds {args.seeds}, {' '.join(args.set)}; "
+             f"motion model x {args.scale:g})", ""]
+    for r in rows:
+        v = r["rejected"]
+        right = [x for x in v if x["right"]]
+        lines += [
+            f"## seed {r['seed']}", "",
+            f"- rejections (all particles): {len(v)}; right by the corrected log: {len(right)}, wrong: "
+            f"{sum(x['right'] is False for x in v)}, unknown: {sum(x['right'] is None for x in v)}",
+            f"- right ones with χ² alone > bound under the registered odometry: "
+            f"{sum(x['chi2_alone_registered'] > 16.3 for x in right)}, under the motion model: "
+            f"{sum(x['chi2_alone_model'] > 16.3 for x in right)}; kept (weight ≥ ½) by GNC on the motion model: "
+            f"{sum(x['weight_model'] >= 0.5 for x in right)}",
+            f"- wrong ones kept by GNC on the motion model: "
+            f"{sum(x['weight_model'] >= 0.5 for x in v if x['right'] is False)}",
+            f"- the ML particle's final closures: {len(r['ml_final_closures'])}, right "
+            f"{sum(bool(x['right']) for x in r['ml_final_closures'])}, wrong "
+            f"{sum(x['right'] is False for x in r['ml_final_closures'])}", "",
+            "| particle | nodes | a | b | old | χ² | w | χ² alone, registered | χ² alone, model | w, model | truth m | truth ° | right |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        ]
+        lines += [f"| {x['particle']} | {x['nodes']} | {x['a']} | {x['b']} | {x['old']} | {x['chi2']} | {x['weight']} "
+                  f"| {x['chi2_alone_registered']} | {x['chi2_alone_model']} | {x['weight_model']} | {x['truth_xy_m']} "
+                  f"| {x['truth_deg']} | {x['right']} |" for x in v]
+        lines.append("")
+    write_results(out.with_suffix(".md"), "\n".join(lines) + "\n")
+
+
+if __name__ == "__main__":
+    main()

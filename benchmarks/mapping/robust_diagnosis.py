@@ -1,7 +1,7 @@
 """Which closures the robust back end rejects on a real log, and why (issue 18 item 3).
 
     OMP_NUM_THREADS=1 python -m benchmarks.mapping.robust_diagnosis --only intel --seeds 2 \
-        [--set topology.FIELD=VALUE ...] [--scale 3] --out benchmarks/results/robust_diagnosis_intel_s2
+        [--set topology.FIELD=VALUE ...] [--scales 1,3] --out benchmarks/results/robust_diagnosis_intel_s2
 
 Maps the log as ``benchmarks.mapping.slam_relations`` does (``topology.robust_backend=gnc`` unless ``--set``
 says otherwise) and watches the mapper (:class:`mapping.trace.ClosuresRevised`, nothing patched). For every
@@ -9,8 +9,8 @@ closure a robust solve rejects it records, read from the particle's pose graph b
 
 * ``chi2_alone_registered`` / ``chi2_alone_model``: the closure's χ² at the least-squares optimum of the prior,
   the odometry chain and this closure alone, with the registered edges' own information and with the motion
-  model's sigmas × ``--scale`` (``PoseGraph.motion_model_records``): how hard the odometry resists it;
-* ``weight_model``: its GNC weight on the particle's whole graph with the motion model's odometry
+  model's sigmas × each of ``--scales`` (``PoseGraph.motion_model_records``): how hard the odometry resists it;
+* ``weight_model``: its GNC weight on the particle's whole graph with the motion model's odometry at each scale
   (``gnc_weights(..., odometry_sigma_scale=scale)``), i.e. whether ``topology.robust_odometry_sigma_scale`` keeps it;
 * ``truth_xy_m`` / ``truth_deg``: where the Radish corrected log (``radish_corrected_logs``, SLAM-corrected poses,
   time offset fitted to the Kümmerle relations: 0.05 m against them) puts node b in node a's frame, against the
@@ -85,8 +85,8 @@ class Verdict:
     chi2: float
     weight: float
     chi2_alone_registered: float
-    chi2_alone_model: float
-    weight_model: float
+    chi2_alone_model: dict[str, float]
+    weight_model: dict[str, float]
     truth_xy_m: float | None
     truth_deg: float | None
     right: bool | None
@@ -108,8 +108,8 @@ def _alone_chi2(records: list[FactorRecord], closure: FactorRecord, start: dict[
 class RejectionLog:
     """Observer: a :class:`Verdict` for each closure a robust solve rejects (module docstring)."""
 
-    def __init__(self, scale: float, truth: CorrectedLog | None) -> None:
-        self.scale, self.truth = scale, truth
+    def __init__(self, scales: list[float], truth: CorrectedLog | None) -> None:
+        self.scales, self.truth = scales, truth
         self.mapper: SemanticGraphMapper | None = None
         self.verdicts: list[Verdict] = []
 
@@ -128,9 +128,9 @@ class RejectionLog:
             return
         graph: PoseGraph = self.mapper.particles[event.particle].poses
         start = dict(zip(graph.keys, graph.estimate_array()))
-        model = graph.motion_model_records(self.scale)
+        model = {f"{s:g}": graph.motion_model_records(s) for s in self.scales}
         bound = self.mapper.config.topology.robust_chi2
-        weights = graph.gnc_weights(bound, odometry_sigma_scale=self.scale)
+        weights = {f"{s:g}": graph.gnc_weights(bound, odometry_sigma_scale=s) for s in self.scales}
         at = {r.keys: i for i, r in enumerate(graph.factors) if r.kind == "constraint"}
         for c in event.rejected:
             rec = FactorRecord("constraint", (c.a, c.b), np.array(c.measurement), np.reshape(c.information, (3, 3)))
@@ -138,8 +138,8 @@ class RejectionLog:
             self.verdicts.append(Verdict(
                 particle=event.particle, nodes=len(graph), a=c.a, b=c.b, old=c.old, chi2=round(c.chi2, 1),
                 weight=round(c.weight, 3), chi2_alone_registered=round(_alone_chi2(graph.factors, rec, start), 2),
-                chi2_alone_model=round(_alone_chi2(model, rec, start), 2),
-                weight_model=round(weights.get(at.get((c.a, c.b), -1), float("nan")), 3),
+                chi2_alone_model={s: round(_alone_chi2(m, rec, start), 2) for s, m in model.items()},
+                weight_model={s: round(w.get(at.get((c.a, c.b), -1), float("nan")), 3) for s, w in weights.items()},
                 truth_xy_m=xy, truth_deg=deg, right=right,
             ))  # fmt: skip
 
@@ -149,7 +149,7 @@ def main() -> None:
     ap.add_argument("--only", required=True, help="one of " + ",".join(LOGS))
     ap.add_argument("--seeds", default="0")
     ap.add_argument("--particles", type=int, default=10)
-    ap.add_argument("--scale", type=float, default=3.0, help="motion-model sigma scale compared (PCM's default)")
+    ap.add_argument("--scales", default="1,3", help="motion-model sigma scales compared (3: PCM's default)")
     ap.add_argument("--set", action="append", default=[], metavar="topology.FIELD=VALUE")
     ap.add_argument("--out", required=True)
     args = ap.parse_args()
@@ -161,7 +161,8 @@ def main() -> None:
         if args.only in TRUTH:
             name, offset = TRUTH[args.only]
             truth = CorrectedLog(base / "radish_corrected_logs" / name, offset)
-        log = RejectionLog(args.scale, truth)
+        scales = [float(s) for s in args.scales.split(",")]
+        log = RejectionLog(scales, truth)
 
         def hold(mapper: SemanticGraphMapper, log: RejectionLog = log) -> None:
             log.mapper = mapper
@@ -175,14 +176,14 @@ def main() -> None:
             if f.kind == "constraint":
                 xy, deg, right = log.truth_error(f.keys[0], f.keys[1], f.measurement)
                 final.append({"a": f.keys[0], "b": f.keys[1], "truth_xy_m": xy, "truth_deg": deg, "right": right})
-        rows.append({"log": args.only, "seed": seed, "settings": args.set, "scale": args.scale,
+        rows.append({"log": args.only, "seed": seed, "settings": args.set, "scales": args.scales,
                      "ml_particle": ml.id, "ml_closures_refuted": ml.closures_refuted,
                      "rejected": [asdict(v) for v in log.verdicts], "ml_final_closures": final})
         print(json.dumps(rows[-1]), flush=True)
     out = Path(args.out)
     write_results(out.with_suffix(".json"), rows, indent=1)
     lines = [f"# Closures the robust back end rejected ({args.only}, seeds {args.seeds}, {' '.join(args.set)}; "
-             f"motion model x {args.scale:g})", ""]
+             f"motion model x {args.scales})", ""]
     for r in rows:
         v = r["rejected"]
         right = [x for x in v if x["right"]]
@@ -191,15 +192,16 @@ def main() -> None:
             f"- rejections (all particles): {len(v)}; right by the corrected log: {len(right)}, wrong: "
             f"{sum(x['right'] is False for x in v)}, unknown: {sum(x['right'] is None for x in v)}",
             f"- right ones with χ² alone > bound under the registered odometry: "
-            f"{sum(x['chi2_alone_registered'] > 16.3 for x in right)}, under the motion model: "
-            f"{sum(x['chi2_alone_model'] > 16.3 for x in right)}; kept (weight ≥ ½) by GNC on the motion model: "
-            f"{sum(x['weight_model'] >= 0.5 for x in right)}",
-            f"- wrong ones kept by GNC on the motion model: "
-            f"{sum(x['weight_model'] >= 0.5 for x in v if x['right'] is False)}",
+            f"{sum(x['chi2_alone_registered'] > 16.3 for x in right)}",
+            *(f"- motion model × {s}: right ones with χ² alone > bound "
+              f"{sum(x['chi2_alone_model'][s] > 16.3 for x in right)}, right ones kept (weight ≥ ½) by GNC "
+              f"{sum(x['weight_model'][s] >= 0.5 for x in right)}, wrong ones kept "
+              f"{sum(x['weight_model'][s] >= 0.5 for x in v if x['right'] is False)}"
+              for s in (f"{float(t):g}" for t in r["scales"].split(","))),
             f"- the ML particle's final closures: {len(r['ml_final_closures'])}, right "
             f"{sum(bool(x['right']) for x in r['ml_final_closures'])}, wrong "
             f"{sum(x['right'] is False for x in r['ml_final_closures'])}", "",
-            "| particle | nodes | a | b | old | χ² | w | χ² alone, registered | χ² alone, model | w, model | truth m | truth ° | right |",
+            "| particle | nodes | a | b | old | χ² | w | χ² alone, registered | χ² alone, model (× scale) | w, model (× scale) | truth m | truth ° | right |",
             "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
         ]
         lines += [f"| {x['particle']} | {x['nodes']} | {x['a']} | {x['b']} | {x['old']} | {x['chi2']} | {x['weight']} "

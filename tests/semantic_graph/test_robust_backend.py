@@ -19,6 +19,7 @@ from mapping.filter.topology import Topology
 from mapping.geometry import between, compose
 from mapping.semantic_graph import SemanticGraphMapper
 from mapping.semantics.builtin import semantic_layer_factory
+from mapping.trace import ClosuresRevised, EventLog
 
 CONFIG = SemmapConfig(topology=TopologyConfig(robust_backend="gnc"))
 SIGMAS = [0.1, 0.1, 0.035]  # a region-edge constraint at the covariance floor
@@ -46,13 +47,15 @@ def _particle(truth: list[np.ndarray]) -> Particle:
     return p
 
 
-def _round(p: Particle, closures: list[tuple[int, int, np.ndarray]], *, robust: bool) -> list[int]:
+def _round(
+    p: Particle, closures: list[tuple[int, int, np.ndarray]], *, robust: bool, config: SemmapConfig = CONFIG
+) -> list[int]:
     """One proposal round as ClosureCheck.verify runs it: constraints added, iSAM2 re-solved, the robust check;
     the kept closures' region edges enter the topology. Returns the indices of the kept closures."""
     for a, b, z in closures:
         p.poses.add_constraint(a, b, z, sigmas=SIGMAS)
     update_after_closures(p)
-    kept = robust_backend.revise(p, list(range(len(closures))), CONFIG) if robust else list(range(len(closures)))
+    kept = robust_backend.revise(p, list(range(len(closures))), config) if robust else list(range(len(closures)))
     region = p.topology.region_of
     for k in kept:
         p.topology.accept_edge(region[closures[k][0]], region[closures[k][1]])
@@ -64,10 +67,15 @@ def _bend(p: Particle, truth: list[np.ndarray]) -> float:
     return float(np.hypot(*(between(p.est[5], p.est[25]) - between(truth[5], truth[25]))[:2]))
 
 
-def test_one_wrong_closure_is_rejected_and_does_not_bend_the_map() -> None:
+MODEL = SemmapConfig(topology=TopologyConfig(robust_backend="gnc", robust_odometry_sigma_scale=1.0))
+
+
+@pytest.mark.parametrize("config", [CONFIG, MODEL], ids=["own-odometry", "motion-model"])
+def test_one_wrong_closure_is_rejected_and_does_not_bend_the_map(config: SemmapConfig) -> None:
     """Node 25 (the square's top) wrongly matched onto node 5 (its bottom), 2 m off: alone it is absorbed by
     the odometry, but once the true closures across the corners make the square rigid it contradicts them. The
-    robust solve rejects it, its region edge leaves the topology, and the particle pays for it."""
+    robust solve rejects it, its region edge leaves the topology, and the particle pays for it (with the GNC
+    solve's odometry on the motion model's sigmas as well)."""
     truth = _square()
     wrong = (5, 25, compose(between(truth[5], truth[25]), np.array([2.0, 0.0, 0.0])))
     right = [(a, b, between(truth[a], truth[b])) for a, b in TRUE_CLOSURES]
@@ -80,23 +88,69 @@ def test_one_wrong_closure_is_rejected_and_does_not_bend_the_map() -> None:
     assert _bend(bent, truth) > 0.5 and wrong_edge in bent.topology.accepted
 
     p = _particle(truth)
-    assert _round(p, [wrong], robust=True) == [0]  # a lone closure has nothing to disagree with
+    assert _round(p, [wrong], robust=True, config=config) == [0]  # a lone closure has nothing to disagree with
     assert wrong_edge in p.topology.accepted
     before = p.log_weight
-    assert _round(p, right, robust=True) == list(range(len(right)))  # the true closures stay
+    assert _round(p, right, robust=True, config=config) == list(range(len(right)))  # the true closures stay
     assert [f.keys for f in p.poses.factors if f.kind == "constraint"] == [(a, b) for a, b, _ in right]
     assert wrong_edge not in p.topology.accepted and p.closures_refuted == 1
     assert _bend(p, truth) < 0.1
 
     clean = _particle(truth)  # the same closures without the wrong one
-    _round(clean, right, robust=True)
+    _round(clean, right, robust=True, config=config)
     assert np.allclose(p.est, clean.est, atol=0.05)
     # The closure likelihood: the rejected closure costs its bound, the fitting ones about nothing.
     assert p.log_weight - before < clean.log_weight - 0.8 * (CONFIG.topology.robust_chi2 - 3) / 2
 
 
+REGISTERED = [0.012, 0.012, 0.006]  # a registered odometry edge: ICP's sigmas plus the floor (mapping/filter/node_store)
+
+
+def _drifted_square(truth: list[np.ndarray], turn_per_m: float) -> Particle:
+    """The square on registered odometry that turns ``turn_per_m`` too much per metre, with scan-match sigmas."""
+    topo, poses = Topology(), PoseGraph(config=CONFIG.pose_graph)
+    for k, pose in enumerate(truth):
+        topo.add_node(k, topo.new_region() if k % 10 == 0 else None)
+        if k == 0:
+            poses.add_node(0, pose)
+            continue
+        rel = between(truth[k - 1], pose) + np.array([0.0, 0.0, turn_per_m])
+        poses.add_node(k, compose(poses.initial[k - 1], rel), odometry_from=k - 1, relative=rel, sigmas=REGISTERED)
+    poses.update()
+    semantics = semantic_layer_factory(SemanticsConfig(layer="uniform"))()
+    p = Particle(id=0, topology=topo, poses=poses, semantics=semantics)
+    p.est = poses.estimate_array()
+    return p
+
+
+def test_a_true_closure_after_drift_is_kept_when_the_solve_uses_the_motion_model() -> None:
+    """The square's registered odometry turns 0.012 rad too much per metre (0.47 rad over the loop, the return
+    2.9 m off); its edges' scan-match sigmas (6 mrad a step) say the chain is good to 0.04 rad. The true closures
+    back onto the start then cost more than the bound whatever the solve does, so GNC on the pose graph's own
+    odometry rejects them and the loop stays open. On the motion model's sigmas the drift is within the
+    model: GNC keeps them, and iSAM2 pulls the loop in."""
+    truth = _square()
+    closures = [(39, 0, between(truth[39], truth[0])), (38, 1, between(truth[38], truth[1]))]
+    odometry = _drifted_square(truth, 0.012).est
+    assert np.hypot(*(between(odometry[0], odometry[39]) - between(truth[0], truth[39]))[:2]) > 2.5
+
+    own = _drifted_square(truth, 0.012)
+    assert _round(own, closures, robust=True, config=CONFIG) == []
+    assert own.closures_refuted == 2 and not any(f.kind == "constraint" for f in own.poses.factors)
+
+    model = _drifted_square(truth, 0.012)
+    assert _round(model, closures, robust=True, config=MODEL) == [0, 1]
+    assert model.closures_refuted == 0
+    def gap(est: np.ndarray) -> float:
+        return float(np.hypot(*(between(est[39], est[0]) - between(truth[39], truth[0]))[:2]))
+
+    # iSAM2 keeps the registered information and the closures' Huber kernel: the loop is pulled in, not fully shut.
+    assert gap(model.est) < 0.5 * gap(own.est)
+
+
 def test_the_backend_is_off_by_default() -> None:
     assert TopologyConfig().robust_backend == "none"
+    assert TopologyConfig().robust_odometry_sigma_scale is None
 
 
 @pytest.fixture(scope="module")
@@ -110,9 +164,12 @@ def test_a_look_alike_closure_from_place_recognition_is_rejected_by_the_robust_s
     region merge follows."""
     events, t, truth = twin_tour
 
+    log = EventLog()
+
     def run(backend: str) -> tuple[SemanticGraphMapper, np.ndarray]:
         topo = TopologyConfig(place_recognition=True, robust_backend=backend)
-        mapper = SemanticGraphMapper(SemmapConfig(particles=ParticleConfig(count=3, seed=0), topology=topo))
+        mapper = SemanticGraphMapper(SemmapConfig(particles=ParticleConfig(count=3, seed=0), topology=topo),
+                                     observers=[log] if backend == "gnc" else [])
         mapper.run(events)
         return mapper, truth[np.searchsorted(t, np.array([n.t for n in mapper.nodes]) - 1e-3)]
 
@@ -128,6 +185,10 @@ def test_a_look_alike_closure_from_place_recognition_is_rejected_by_the_robust_s
     assert not any(joins(mapper, at))
     first_b = int(np.flatnonzero(at[:, 0] > TWIN_B)[0])
     twin = int(np.argmin(np.hypot(*(at[:first_b, :2] - (at[first_b, :2] - [TWIN_B, 0.0])).T)))
+    # The observers hear of each robust solve and of the closures it rejects: the join is among them.
+    rejected = [c for e in log.events if isinstance(e, ClosuresRevised) for c in e.rejected]
+    side = np.where(at[:, 0] < 6.5, -1, np.where(at[:, 0] > TWIN_B, 1, 0))  # room A, the corridor, room B
+    assert any(side[c.a] * side[c.b] == -1 for c in rejected)
     for p in mapper.particles:
         assert p.closures_refuted > 0 and p.merges == 0
         assert abs(np.hypot(*(p.est[first_b, :2] - p.est[twin, :2])) - TWIN_B) < 0.1 * TWIN_B

@@ -17,6 +17,14 @@ closure a robust solve rejects it records, read from the particle's pose graph b
   closure's measurement; ``right`` when within 0.5 m and 5°.
 
 The ML particle's closures at the end get the same truth check. Writes OUT.json / OUT.md.
+
+    OMP_NUM_THREADS=1 python -m benchmarks.mapping.robust_diagnosis --only intel --chain --out OUT
+
+skips the filter: it builds the tour's nodes and registered odometry edges as every particle shares them
+(``NodeBuilder``, ``NodeStore``) and, for every pair of nodes at least 30 apart that the corrected log puts within
+1.5 m and 45° of each other (a true loop closure), the χ² of the odometry chain's relative pose against the truth
+under the chain's covariance (first order) plus a region edge's covariance floor, with the registered edges'
+sigmas and with the motion model's × each scale. A calibrated model gives a median near 2.4 (χ², 3 dof).
 """
 
 from __future__ import annotations
@@ -37,8 +45,12 @@ from benchmarks.mapping.quality import parse_set
 from benchmarks.mapping.slam_relations import LOGS
 from benchmarks.provenance import write_results
 from mapping.config import ParticleConfig, SemmapConfig, TopologyConfig
-from mapping.filter.pose_graph import FactorRecord, PoseGraph, gtsam_factor
-from mapping.geometry import between, wrap_angle
+from mapping.filter.node_store import NodeStore
+from mapping.filter.nodes import NodeBuilder
+from mapping.filter.pose_graph import FactorRecord, PoseGraph, gtsam_factor, odometry_sigmas
+from mapping.geometry import between, compose, inverse, wrap_angle
+from mapping.io.sources import open_events
+from mapping.odometry import posed_scans
 from mapping.pipeline import map_path
 from mapping.semantic_graph import SemanticGraphMapper
 from mapping.trace import ClosuresRevised, MapperEvent
@@ -65,7 +77,7 @@ class CorrectedLog:
         order = np.argsort(t, kind="stable")
         self.t, self.poses = np.asarray(t)[order], np.asarray(poses)[order]
 
-    def at(self, t: float, gap: float = 3.0) -> FloatArray | None:
+    def at(self, t: float, gap: float = 8.0) -> FloatArray | None:
         i = int(np.searchsorted(self.t, t))
         if i == 0 or i >= len(self.t) or self.t[i] - self.t[i - 1] > gap:
             return None
@@ -144,6 +156,51 @@ class RejectionLog:
             ))  # fmt: skip
 
 
+def _chain_chi2(edges: list[tuple[FloatArray, FloatArray]], a: int, b: int, truth_rel: FloatArray,
+                floor: FloatArray) -> float:
+    """χ² of the composed edges a+1..b (relative pose, sigmas) against ``truth_rel``; first-order covariance of
+    the composition (right perturbations: Σ ← Ad(e⁻¹) Σ Ad(e⁻¹)ᵀ + Σ_e) plus ``floor`` (3, 3)."""
+    rel, cov = np.zeros(3), np.zeros((3, 3))
+    for k in range(a + 1, b + 1):
+        e, sig = edges[k]
+        x, y, th = inverse(e)
+        c, s = math.cos(th), math.sin(th)
+        ad = np.array([[c, -s, y], [s, c, -x], [0.0, 0.0, 1.0]])
+        cov = ad @ cov @ ad.T + np.diag(np.asarray(sig) ** 2)
+        rel = compose(rel, e)
+    err = between(truth_rel, rel)
+    err[2] = float(wrap_angle(err[2]))
+    return float(err @ np.linalg.solve(cov + floor, err))
+
+
+def chain_calibration(log: str, scales: list[float]) -> dict[str, object]:
+    """The ``--chain`` check of the module docstring on one log."""
+    base = data_root()
+    name, offset = TRUTH[log]
+    truth = CorrectedLog(base / "radish_corrected_logs" / name, offset)
+    cfg = SemmapConfig()
+    builder, store = NodeBuilder(spacing=cfg.nodes.spacing), NodeStore(cfg)
+    for scan, odom in posed_scans(open_events(base / "carmen_slam_benchmark" / LOGS[log])):
+        node, _ = builder.push(scan, odom)
+        if node is not None:
+            store.add_node(node)
+    n = len(store.nodes)
+    edges = [store.odometry_edge(k) for k in range(n)]
+    models = {f"{s:g}": [(e, s * odometry_sigmas(e, config=cfg.pose_graph)) for e, _ in edges] for s in scales}
+    at = [truth.at(node.t) for node in store.nodes]
+    top = cfg.topology
+    floor = np.diag([top.edge_sigma_xy**2, top.edge_sigma_xy**2, top.edge_sigma_theta**2])
+    pairs = [(a, b) for a in range(n) for b in range(a + 30, n) if at[a] is not None and at[b] is not None
+             and np.hypot(*(at[a][:2] - at[b][:2])) < 1.5 and abs(float(wrap_angle(at[a][2] - at[b][2]))) < math.pi / 4]
+    pairs = pairs[:: max(1, len(pairs) // 400)]
+    out: dict[str, object] = {"log": log, "nodes": n, "pairs": len(pairs)}
+    for label, chain in [("registered", edges), *((f"model x{s}", m) for s, m in models.items())]:
+        chi = np.array([_chain_chi2(chain, a, b, between(at[a], at[b]), floor) for a, b in pairs])
+        out[label] = {"median": round(float(np.median(chi)), 2), "p90": round(float(np.percentile(chi, 90)), 2),
+                      "above_16.3": round(float(np.mean(chi > 16.3)), 3)}
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--only", required=True, help="one of " + ",".join(LOGS))
@@ -151,8 +208,14 @@ def main() -> None:
     ap.add_argument("--particles", type=int, default=10)
     ap.add_argument("--scales", default="1,3", help="motion-model sigma scales compared (3: PCM's default)")
     ap.add_argument("--set", action="append", default=[], metavar="topology.FIELD=VALUE")
+    ap.add_argument("--chain", action="store_true", help="only the odometry chain's calibration (no filter)")
     ap.add_argument("--out", required=True)
     args = ap.parse_args()
+    if args.chain:
+        result = chain_calibration(args.only, [float(s) for s in args.scales.split(",")])
+        print(json.dumps(result), flush=True)
+        write_results(Path(args.out).with_suffix(".json"), result, indent=1)
+        return
     overrides = {"robust_backend": "gnc", **parse_set(args.set)}
     base = data_root()
     rows = []

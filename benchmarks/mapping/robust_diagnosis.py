@@ -16,7 +16,8 @@ closure a robust solve rejects it records, read from the particle's pose graph b
   time offset fitted to the Kümmerle relations: 0.05 m against them) puts node b in node a's frame, against the
   closure's measurement; ``right`` when within 0.5 m and 5°.
 
-The ML particle's closures at the end get the same truth check. Writes OUT.json / OUT.md.
+The ML particle's closures at the end get the same truth check, and the trajectory the Kümmerle relations error
+(as ``slam_relations`` scores it). Writes OUT.json / OUT.md.
 
     OMP_NUM_THREADS=1 python -m benchmarks.mapping.robust_diagnosis --only intel --chain --out OUT
 
@@ -49,7 +50,9 @@ from mapping.filter.node_store import NodeStore
 from mapping.filter.nodes import NodeBuilder
 from mapping.filter.pose_graph import FactorRecord, PoseGraph, gtsam_factor, odometry_sigmas
 from mapping.geometry import between, compose, inverse, wrap_angle
+from mapping.evaluation.relations import read_relations, relations_error
 from mapping.io.sources import open_events
+from mapping.map_export import trajectory
 from mapping.odometry import posed_scans
 from mapping.pipeline import map_path
 from mapping.semantic_graph import SemanticGraphMapper
@@ -234,12 +237,16 @@ def main() -> None:
         mapper, _ = map_path(base / "carmen_slam_benchmark" / LOGS[args.only], config=cfg, observers=[log], progress=hold)
         log.mapper = mapper
         ml = mapper.ml_particle()
+        rel = relations_error(trajectory(mapper), read_relations(base / "carmen_slam_benchmark" / "relations" / f"{args.only}.relations"))
         final = []
         for f in ml.poses.factors:
             if f.kind == "constraint":
                 xy, deg, right = log.truth_error(f.keys[0], f.keys[1], f.measurement)
                 final.append({"a": f.keys[0], "b": f.keys[1], "truth_xy_m": xy, "truth_deg": deg, "right": right})
         rows.append({"log": args.only, "seed": seed, "settings": args.set, "scales": args.scales,
+                     "trans_mean_m": round(rel.translation_m.mean, 4), "rot_mean_deg": round(rel.rotation_deg.mean, 3),
+                     "relations_used": rel.used, "ess_mean": round(float(np.mean(mapper.ess_history)), 2),
+                     "ess_min": round(float(np.min(mapper.ess_history)), 2),
                      "ml_particle": ml.id, "ml_closures_refuted": ml.closures_refuted,
                      "rejected": [asdict(v) for v in log.verdicts], "ml_final_closures": final})
         print(json.dumps(rows[-1]), flush=True)
@@ -252,6 +259,8 @@ def main() -> None:
         right = [x for x in v if x["right"]]
         lines += [
             f"## seed {r['seed']}", "",
+            f"- Kümmerle mean translational error {r['trans_mean_m']} m ({r['rot_mean_deg']}°, {r['relations_used']} "
+            f"relations; as benchmarks.mapping.slam_relations scores it), ESS mean / min {r['ess_mean']} / {r['ess_min']}",
             f"- rejections (all particles): {len(v)}; right by the corrected log: {len(right)}, wrong: "
             f"{sum(x['right'] is False for x in v)}, unknown: {sum(x['right'] is None for x in v)}",
             f"- right ones with χ² alone > bound under the registered odometry: "

@@ -233,11 +233,13 @@ def main() -> None:
         def hold(mapper: SemanticGraphMapper, log: RejectionLog = log) -> None:
             log.mapper = mapper
 
-        cfg = SemmapConfig(particles=ParticleConfig(count=args.particles, seed=seed), topology=TopologyConfig(**overrides))
-        mapper, _ = map_path(base / "carmen_slam_benchmark" / LOGS[args.only], config=cfg, observers=[log], progress=hold)
+        cfg = SemmapConfig(particles=ParticleConfig(count=args.particles, seed=seed),
+                           topology=TopologyConfig(**overrides))
+        bench = base / "carmen_slam_benchmark"
+        mapper, _ = map_path(bench / LOGS[args.only], config=cfg, observers=[log], progress=hold)
         log.mapper = mapper
         ml = mapper.ml_particle()
-        rel = relations_error(trajectory(mapper), read_relations(base / "carmen_slam_benchmark" / "relations" / f"{args.only}.relations"))
+        rel = relations_error(trajectory(mapper), read_relations(bench / "relations" / f"{args.only}.relations"))
         final = []
         for f in ml.poses.factors:
             if f.kind == "constraint":
@@ -260,7 +262,8 @@ def main() -> None:
         lines += [
             f"## seed {r['seed']}", "",
             f"- Kümmerle mean translational error {r['trans_mean_m']} m ({r['rot_mean_deg']}°, {r['relations_used']} "
-            f"relations; as benchmarks.mapping.slam_relations scores it), ESS mean / min {r['ess_mean']} / {r['ess_min']}",
+            f"relations; as benchmarks.mapping.slam_relations scores it), ESS mean / min "
+            f"{r['ess_mean']} / {r['ess_min']}",
             f"- rejections (all particles): {len(v)}; right by the corrected log: {len(right)}, wrong: "
             f"{sum(x['right'] is False for x in v)}, unknown: {sum(x['right'] is None for x in v)}",
             f"- right ones with χ² alone > bound under the registered odometry: "
@@ -273,7 +276,8 @@ def main() -> None:
             f"- the ML particle's final closures: {len(r['ml_final_closures'])}, right "
             f"{sum(bool(x['right']) for x in r['ml_final_closures'])}, wrong "
             f"{sum(x['right'] is False for x in r['ml_final_closures'])}", "",
-            "| particle | nodes | a | b | old | χ² | w | χ² alone, registered | χ² alone, model (× scale) | w, model (× scale) | truth m | truth ° | right |",
+            "| particle | nodes | a | b | old | χ² | w | χ² alone, registered | χ² alone, model (× scale) "
+            "| w, model (× scale) | truth m | truth ° | right |",
             "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
         ]
         lines += [f"| {x['particle']} | {x['nodes']} | {x['a']} | {x['b']} | {x['old']} | {x['chi2']} | {x['weight']} "

@@ -60,7 +60,7 @@ def _fingerprint(mapper: SemanticGraphMapper) -> str:
 def test_every_kind_of_step_is_reported(observed: tuple[SemanticGraphMapper, list[trace.MapperEvent]]) -> None:
     mapper, events = observed
     kinds = Counter(type(e) for e in events)
-    # Every event type the module declares; the robust back end's (off by default) in tests/semantic_graph/test_robust_backend.py.
+    # Every event type the module declares; the robust back end's (off by default): test_robust_backend.py.
     assert set(kinds) == set(typing.get_args(trace.MapperEvent)) - {trace.ClosuresRevised}
     assert kinds[NodeAdded] == len(mapper.nodes)
     assert kinds[ParticleWeighted] == len(mapper.nodes) * CONFIG.particles.count

@@ -442,6 +442,11 @@ class TopologyConfig(_Section):
         "any of the submap's returns (a beam grazing a wall sees the cells beside it free; a wall the other pass "
         "registered a few centimetres off would lie there)"
     )
+    robust_odometry_sigma_scale: float | None = Field(
+        None, gt=0.0, description="robust back end: the GNC solve's odometry factors get the motion model's sigmas "
+        "(PoseGraphConfig odom_*) times this instead of the registered edges' scan-match information, which is "
+        "over-confident over a long loop (None = the pose graph's own odometry factors)"
+    )
 
 
 class WeightConfig(_Section):

@@ -70,6 +70,16 @@ class SimulationConfig(_Section):
     plan_resolution: float = Field(0.1, gt=0.0, description="metres per cell of the planning grid")
     turn_rate: float = Field(0.8, gt=0.0, description="rad/s, maximum turn rate (turns in place at room centres)")
     dwell_s: float = Field(3.0, ge=0.0, description="seconds the guide pauses at each visited room")
+    # Systematic odometry error (miscalibrated wheels; issue 19 test bed): applied to every step, no random draw.
+    odom_scale_bias: float = Field(0.0, gt=-1.0, description="relative error of odometry translation: "
+                                   "(1 + bias) x the true travel of every step")
+    odom_turn_bias: float = Field(0.0, gt=-1.0, description="relative error of odometry rotation: "
+                                  "(1 + bias) x the true turn of every step")
+    odom_curvature_bias: float = Field(0.0, description="rad of heading the odometry adds per metre travelled "
+                                       "(unequal wheel radii: a straight path reads as an arc)")
+    # Unplanned stops along the way (a guide who halts mid-corridor).
+    pause_per_m: float = Field(0.0, ge=0.0, description="expected pauses per metre of path between visited rooms")
+    pause_s: float = Field(5.0, ge=0.0, description="seconds of each such pause")
 
 
 class EvaluationConfig(_Section):

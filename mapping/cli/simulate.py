@@ -12,7 +12,8 @@ def register(app: typer.Typer) -> None:
 
 
 def simulate(
-    floor: str = typer.Option("generated", "--floor", help="'generated' or 'ipa:NAME' (a real ipa_room_segmentation map)"),
+    floor: str = typer.Option("generated", "--floor", help="'generated', 'ipa:NAME' (a real ipa_room_segmentation map) or "
+                                "'ipa:NAME+furniture' (its furniture plan for the laser)"),
     seed: int = typer.Option(0, "--seed", help="seeds the generated floor and the tour; same seed, same bytes"),
     out: Path = typer.Option(Path("tour"), "--out", help="tour folder to write"),
     rooms: int | None = typer.Option(None, "--rooms", min=1, help="rooms the tour visits (default: config tour_rooms)"),

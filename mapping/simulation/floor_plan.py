@@ -3,7 +3,8 @@
 Pixel ``(row, col)`` covers ``x in [col·res, (col+1)·res]`` and ``y in [(H-row-1)·res, (H-row)·res]``
 (row 0 at the top of the image, y up, as the floor-plan PNGs are drawn). Every free pixel belongs to
 exactly one room (doorway pixels to the nearest room, as ``truth.jsonl`` requires); occupied pixels have
-room index ``-1``.
+room index ``-1``. An optional furniture mask marks free pixels of the plan that furniture fills: the laser
+and the tour planner see it (:attr:`FloorPlan.obstacles`), the rooms (truth, categories, relations) do not.
 """
 
 from __future__ import annotations
@@ -63,7 +64,8 @@ class Room:
 
 @dataclass(frozen=True, eq=False)
 class FloorPlan:
-    """Occupancy ``(H, W)`` bool (True = occupied), room index ``(H, W)`` int32, rooms, resolution in m/px."""
+    """Occupancy ``(H, W)`` bool (True = occupied), room index ``(H, W)`` int32, rooms, resolution in m/px;
+    ``furniture`` ``(H, W)`` bool (free in ``occupied``, filled by furniture) or None."""
 
     name: str
     occupied: NDArray[np.bool_]
@@ -71,6 +73,12 @@ class FloorPlan:
     rooms: tuple[Room, ...]
     resolution: float = 0.05
     meta: dict[str, str] = field(default_factory=dict)
+    furniture: NDArray[np.bool_] | None = None
+
+    @cached_property
+    def obstacles(self) -> NDArray[np.bool_]:
+        """What the laser hits and the robot drives round: walls, and furniture when there is any."""
+        return self.occupied if self.furniture is None else self.occupied | self.furniture
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -101,8 +109,8 @@ class FloorPlan:
 
     @cached_property
     def clearance(self) -> NDArray[np.float64]:
-        """Metres from each pixel centre to the nearest occupied pixel's edge (0 on walls)."""
-        d = ndimage.distance_transform_edt(~self.occupied) * self.resolution
+        """Metres from each pixel centre to the nearest obstacle pixel's edge (0 on walls and furniture)."""
+        d = ndimage.distance_transform_edt(~self.obstacles) * self.resolution
         return np.maximum(d - 0.5 * self.resolution, 0.0)
 
     def clearance_at(self, xy: ArrayLike) -> NDArray[np.float64]:

@@ -4,7 +4,8 @@ Read from ``$SEMMAP_DATA/ipa_room_segmentation/test_maps`` (or ``../shared/data`
 never copied. Binarisation follows the package's evaluation code (``SOURCE.md``): grey ``>= 250`` is
 free; ground-truth rooms are the 8-connected white components of ``NAME_gt_segmentation.png`` larger
 than 100 px. Free map pixels in no room (the doorway lines drawn into the ground truth, dropped
-specks) go to the nearest room.
+specks) go to the nearest room. With ``furniture=True`` the furniture of ``NAME_furnitures.png`` (plan-free pixels
+that are not free there) is the floor's furniture mask: scans and the planner see it, the rooms stay the plan's.
 
 The maps carry no categories, so each room gets one by the documented geometric rule in
 :func:`categorise_rooms` (see ``docs/simulator.md``).
@@ -114,8 +115,11 @@ def categorise_rooms(
     return [c for c in cats if c is not None]
 
 
-def ipa_floor(name: str, *, data_dir: str | Path | None = None, resolution: float = 0.05) -> FloorPlan:
-    """Load map ``name`` (one of :data:`IPA_MAPS`) with its ground-truth rooms and rule-based categories."""
+def ipa_floor(
+    name: str, *, data_dir: str | Path | None = None, resolution: float = 0.05, furniture: bool = False
+) -> FloorPlan:
+    """Load map ``name`` (one of :data:`IPA_MAPS`) with its ground-truth rooms and rule-based categories;
+    ``furniture``: with the furniture of ``NAME_furnitures.png`` as obstacles (rooms unchanged)."""
     base = Path(data_dir) if data_dir is not None else default_data_dir()
     folder = base / "ipa_room_segmentation" / "test_maps"
     if not folder.is_dir() and (base / "test_maps").is_dir():
@@ -154,4 +158,11 @@ def ipa_floor(name: str, *, data_dir: str | Path | None = None, resolution: floa
         adjacency_counts(room_index),
     )
     rooms = tuple(replace(r, category=c, appearance=appearance_of(c, r.area)) for r, c in zip(probe.rooms, cats))
-    return replace(probe, rooms=rooms)
+    if not furniture:
+        return replace(probe, rooms=rooms)
+    path = folder / f"{name}_furnitures.png"
+    furn = _grey(path) < 250
+    if furn.shape != free.shape:
+        raise InputError(path, 0, "size", f"{furn.shape[::-1]} differs from the map's {free.shape[::-1]}")
+    meta = {**probe.meta, "furniture": f"ipa_room_segmentation/test_maps/{name}_furnitures.png"}
+    return replace(probe, rooms=rooms, meta=meta, furniture=furn & ~occupied)

@@ -106,7 +106,7 @@ def simulate_scans(
     beams = -half + np.arange(config.beams) * (2.0 * half / (config.beams - 1))
     angles = (poses[:, 2:3] + beams[None, :]).ravel()
     origins = np.repeat(poses[:, :2], config.beams, axis=0)
-    r = cast_rays(floor.occupied, floor.resolution, origins, angles, max_range=config.range_max)
+    r = cast_rays(floor.obstacles, floor.resolution, origins, angles, max_range=config.range_max)
     r = r.reshape(len(poses), config.beams)
     r = r + config.range_noise_std * rng.standard_normal(r.shape)
     r[rng.random(r.shape) < config.dropout_rate] = np.inf
@@ -116,10 +116,11 @@ def simulate_scans(
 
 def simulate_tour(floor: FloorPlan, *, config: SimulationConfig, rng: np.random.Generator) -> Tour:
     """A narrated tour of ``floor`` (same floor, config and seed → identical events)."""
-    r_plan, r_odom, r_scan, r_app, r_lab, r_talk, r_cam = rng.spawn(7)  # the first six as before images
+    # The first six as before images, the first seven as before pauses (spawned children do not depend on how many).
+    r_plan, r_odom, r_scan, r_app, r_lab, r_talk, r_cam, r_pause = rng.spawn(8)
     # 1. Route and true motion.
     plan = plan_tour(floor, config=config, rng=r_plan)
-    traj = drive(plan, config=config)
+    traj = drive(plan, config=config, rng=r_pause)
     start = traj.at([0.0])[0]
     # 2. Odometry with drift.
     t_odom = _ticks(traj.duration, config.odom_rate_hz)
@@ -177,15 +178,18 @@ def simulate_tour(floor: FloorPlan, *, config: SimulationConfig, rng: np.random.
 
 
 def floor_from_spec(spec: str, *, seed: int = 0, data_dir: str | Path | None = None) -> FloorPlan:
-    """``generated`` (seeded) or ``ipa:NAME`` (a real ipa_room_segmentation map)."""
+    """``generated`` (seeded), ``ipa:NAME`` (a real ipa_room_segmentation map) or ``ipa:NAME+furniture`` (the same
+    rooms, with the laser and the planner seeing ``NAME_furnitures.png``)."""
     from mapping.simulation.generated_floor import generated_floor
     from mapping.simulation.ipa_floor import IPA_MAPS, ipa_floor
 
     if spec == "generated":
         return generated_floor(seed=seed)
     if spec.startswith("ipa:"):
-        name = spec[4:]
+        name, plus, extra = spec[4:].partition("+")
         if name not in IPA_MAPS:
             raise ValueError(f"unknown ipa map {name!r}; one of {', '.join(IPA_MAPS)}")
-        return ipa_floor(name, data_dir=data_dir)
-    raise ValueError(f"--floor must be 'generated' or 'ipa:NAME', got {spec!r}")
+        if plus and extra != "furniture":
+            raise ValueError(f"--floor ipa:{name}+{extra}: the only suffix is '+furniture'")
+        return ipa_floor(name, data_dir=data_dir, furniture=bool(plus))
+    raise ValueError(f"--floor must be 'generated', 'ipa:NAME' or 'ipa:NAME+furniture', got {spec!r}")

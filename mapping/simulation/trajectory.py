@@ -1,7 +1,8 @@
 """Drive a planned tour: true poses over time, and wheel odometry with drift.
 
 The robot follows each leg at ``speed``, slowing where the path bends faster than ``turn_rate``,
-turns in place at the start of each leg, and pauses ``dwell_s`` at each visited room.
+turns in place at the start of each leg, pauses ``dwell_s`` at each visited room and, when
+``pause_per_m`` > 0, ``pause_s`` at random points along the way (Poisson, uniform along the leg).
 """
 
 from __future__ import annotations
@@ -51,8 +52,11 @@ def _leg_headings(leg: NDArray[np.float64]) -> NDArray[np.float64]:
     return np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
 
 
-def drive(plan: TourPlan, *, config: SimulationConfig) -> Trajectory:
-    """Time-parameterise the plan's legs into a :class:`Trajectory`."""
+def drive(plan: TourPlan, *, config: SimulationConfig, rng: np.random.Generator | None = None) -> Trajectory:
+    """Time-parameterise the plan's legs into a :class:`Trajectory`; ``rng`` draws the pauses along the way
+    (needed only when ``config.pause_per_m`` > 0)."""
+    if config.pause_per_m > 0 and rng is None:
+        raise ValueError("drive: pause_per_m > 0 needs an rng")
     ts: list[float] = [0.0]
     first = next((leg for leg in plan.legs if len(leg) > 1), None)
     th0 = float(_leg_headings(first)[0]) if first is not None else 0.0
@@ -72,9 +76,17 @@ def drive(plan: TourPlan, *, config: SimulationConfig) -> Trajectory:
             dth = np.abs(np.diff(th))
             dt = np.maximum(seg / config.speed, dth / config.turn_rate)
             keep = dt > 1e-9
-            t_leg = ts[-1] + np.cumsum(dt[keep])
+            steps = dt[keep]
+            knots = np.column_stack([leg[1:][keep], th[1:][keep]])
+            if config.pause_per_m > 0 and rng is not None and len(steps) > 1:
+                # Pause at sample i: the pose is repeated pause_s later (never at the arrival: dwell_s is there).
+                n = min(int(rng.poisson(config.pause_per_m * float(seg[keep].sum()))), len(steps) - 1)
+                at = np.sort(rng.choice(len(steps) - 1, size=n, replace=False))
+                knots = np.insert(knots, at + 1, knots[at], axis=0)
+                steps = np.insert(steps, at + 1, config.pause_s)
+            t_leg = ts[-1] + np.cumsum(steps)
             ts.extend(t_leg.tolist())
-            poses.extend(np.column_stack([leg[1:][keep], th[1:][keep]]))
+            poses.extend(knots)
         t_arrive = ts[-1]
         if config.dwell_s > 0:
             ts.append(t_arrive + config.dwell_s)
@@ -91,6 +103,8 @@ def simulate_odometry(
     Error variance grows with the step's travel d and turn |dθ| (rate-independent, as in the
     odometry motion model of Thrun et al., Probabilistic Robotics §5.4): translation std
     ``odom_trans_noise·sqrt(d)``, heading std ``sqrt(odom_rot_noise²·|dθ| + odom_drift_per_m²·d)``.
+    Then the systematic error of miscalibrated wheels, the same on every step: translation times
+    ``1 + odom_scale_bias``, turn times ``1 + odom_turn_bias``, plus ``odom_curvature_bias·d`` of heading.
     Starts at ``(0, 0, 0)``.
     """
     rel = between(true_poses[:-1], true_poses[1:])
@@ -106,6 +120,9 @@ def simulate_odometry(
     noisy[:, 1] = rel[:, 1] * scale + rel[:, 0] / np.maximum(d, 1e-9) * slip
     noisy[d < 1e-9, :2] = 0.0
     noisy[:, 2] = rel[:, 2] + rot_std * rng.standard_normal(n)
+    if config.odom_scale_bias or config.odom_turn_bias or config.odom_curvature_bias:
+        noisy[:, :2] *= 1.0 + config.odom_scale_bias
+        noisy[:, 2] += config.odom_turn_bias * rel[:, 2] + config.odom_curvature_bias * d
     # Chain the steps (compose, vectorised): heading is the running sum, positions the rotated increments.
     heading = np.concatenate([[0.0], np.cumsum(noisy[:, 2])])
     c, s = np.cos(heading[:-1]), np.sin(heading[:-1])

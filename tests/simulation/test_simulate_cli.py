@@ -59,7 +59,7 @@ def test_bad_floor_names_the_problem(tmp_path: Path) -> None:
     assert "unknown ipa map 'nowhere'" in res.output
     res = runner.invoke(app, ["simulate", "--out", str(tmp_path / "x"), "--floor", "castle"])
     assert res.exit_code == 2
-    assert "--floor must be 'generated' or 'ipa:NAME', got 'castle'" in res.output
+    assert "--floor must be 'generated', 'ipa:NAME' or 'ipa:NAME+furniture', got 'castle'" in res.output
 
 
 def test_config_file_is_used(tmp_path: Path) -> None:

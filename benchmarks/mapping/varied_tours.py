@@ -1,0 +1,257 @@
+"""Varied tours (issue 19 item 1): named sensor, motion and plan variants × ipa buildings × seeds.
+
+    OMP_NUM_THREADS=1 python -m benchmarks.mapping.varied_tours [--quick] [--variants baseline,fov360]
+        [--buildings A,B] [--seeds 0-2] [--particles 10] [--workers 2] [--out PATH] [--cache ROWS.jsonl]
+
+Every (variant, building, seed) is one simulated tour (``mapping.simulation``; the variant's ``SimulationConfig``
+fields, ``furniture`` the building's ``NAME_furnitures.png`` for the laser and the planner, rooms from the plain
+plan), mapped twice by ``SemanticGraphMapper`` with the defaults (``particles``, particle seed = tour seed):
+language on and off. Appearance comes from the shipped classifiers on what the robot senses (the tour carries no
+simulated appearance events, ``appearance_rate_hz = 0``), so a changed laser reaches the semantics too. Scores
+(``mapping.evaluation.map_metrics.evaluate_map``, the paper's §V): segmentation Jaccard, S_c ÷ the ground-truth
+segmentation's S_c, topological error, semantic accuracy with and without language, and the language gain of
+``benchmarks.language.narrators.tour_gain`` (mean over the tour's categories of with − without, points).
+
+Reported per variant: the mean, the mean of every seed, every building's mean and the worst building, and the
+paired difference to ``baseline`` (same building and seed). Nothing is fitted here, and the default buildings are
+held out of everything the defaults were fitted on: the shipped laser and camera classifiers' training buildings
+(``docs/models/``), the ipa floors of ``benchmarks.mapping.quality`` and the doorway-evidence fit set
+(``benchmarks/results/room_segmentation_fit.md``); each building's figure is therefore a leave-one-building-out
+figure as it stands.
+
+``--quick``: 3 buildings (lab_b_scan, office_b, office_f) × seeds 0-2 × every variant. Writes
+``benchmarks/results/varied_tours.{json,md}`` (``--out`` elsewhere; ``--quick`` writes ``varied_tours_quick``).
+``--cache``: every finished tour is appended there as a JSON line and reused by a later run (same job and
+particles), so an interrupted run resumes; not keyed by the code (empty it after changing the mapper).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from collections import defaultdict
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from benchmarks.cli import int_ranges
+from benchmarks.language.narrators import tour_gain
+from benchmarks.provenance import RESULTS, write_results
+from mapping.config import LanguageConfig, ParticleConfig, SemmapConfig, SimulationConfig
+from mapping.evaluation.map_metrics import MapMetrics, evaluate_map
+from mapping.io.truth import Truth
+from mapping.map_export import semantic_map
+from mapping.semantic_graph import SemanticGraphMapper
+from mapping.simulation.ipa_floor import ipa_floor
+from mapping.simulation.simulator import simulate_tour
+
+DIGEST = "sha256:" + "0" * 64
+#: Variant → SimulationConfig fields (``furniture``: read the furniture plan). ``baseline`` is the simulator's
+#: defaults: 181 beams over 180° (so it is also the 180° field of view), 1 cm range noise, 1 % dropouts, 5 Hz.
+VARIANTS: dict[str, dict[str, Any]] = {
+    "baseline": {},
+    "fov270": {"fov_deg": 270.0, "beams": 271},
+    "fov360": {"fov_deg": 360.0, "beams": 361},
+    "noisy": {"range_noise_std": 0.03, "dropout_rate": 0.05},
+    "slow_scans": {"scan_rate_hz": 2.0},
+    "odom_bias": {"odom_scale_bias": 0.03, "odom_turn_bias": 0.03, "odom_curvature_bias": 0.005},
+    "stops": {"pause_per_m": 0.05, "pause_s": 8.0},
+    "fast": {"speed": 1.4},
+    "furniture": {"furniture": True},
+}
+#: Held out of every fit (see the module docstring); --quick uses the first three.
+BUILDINGS = ["lab_b_scan", "office_b", "office_f", "lab_f_scan", "office_c", "office_g"]
+METRICS = ("jaccard", "S_c_ratio", "topological_error", "semantic_no_language", "semantic_language", "language_gain")
+#: For each metric, whether lower is worse (the worst building is the min) or higher is (topological error).
+LOWER_IS_WORSE = {m: m != "topological_error" for m in METRICS}
+
+
+def variant_tour(variant: str, building: str, seed: int):  # type: ignore[no-untyped-def]
+    """The simulated tour of one job."""
+    fields = dict(VARIANTS[variant])
+    furniture = bool(fields.pop("furniture", False))
+    cfg = SimulationConfig(appearance_rate_hz=0.0, **fields)
+    return simulate_tour(ipa_floor(building, furniture=furniture), config=cfg, rng=np.random.default_rng(seed))
+
+
+def _map(events: list, seed: int, particles: int, language: bool) -> tuple[SemanticGraphMapper, float]:  # type: ignore[type-arg]
+    cfg = SemmapConfig(particles=ParticleConfig(count=particles, seed=seed), language=LanguageConfig(enabled=language))
+    t0 = time.perf_counter()
+    mapper = SemanticGraphMapper(cfg).run(events)
+    return mapper, time.perf_counter() - t0
+
+
+def _by_category(m: MapMetrics) -> dict[str, float]:
+    return {c.category: c.semantic_accuracy for c in m.by_category}
+
+
+def run_one(job: tuple[str, str, int, int]) -> dict[str, Any]:
+    """Simulate, map with and without language, score."""
+    variant, building, seed, particles = job
+    tour = variant_tour(variant, building, seed)
+    truth = Truth(tour.truth)
+    scores: dict[bool, MapMetrics] = {}
+    secs = 0.0
+    for language in (False, True):
+        mapper, dt = _map(tour.events, seed, particles, language)
+        secs += dt
+        scores[language] = evaluate_map(semantic_map(mapper, input_digest=DIGEST), truth)
+    m, m0 = scores[True], scores[False]
+    return {
+        "variant": variant, "building": building, "seed": seed, "particles": particles,
+        "length_m": round(tour.length, 1), "nodes": m.nodes, "true_rooms": m.true_regions, "regions": m.map_regions,
+        "utterances": sum(e.type == "utterance" for e in tour.events),
+        "jaccard": m.segmentation_accuracy, "S_c": m.topology.compactness, "ceiling_S_c": m.ceiling.compactness,
+        "S_c_ratio": m.topology.compactness / max(m.ceiling.compactness, 1e-9),
+        "topological_error": m.topology.topological_error,
+        "semantic_language": m.semantic_accuracy, "semantic_no_language": m0.semantic_accuracy,
+        "language_gain": tour_gain(_by_category(m), _by_category(m0)),
+        "jaccard_no_language": m0.segmentation_accuracy,
+        "by_room": [{"room": r.region, "category": r.category, "nodes": r.nodes, "jaccard": round(r.segmentation_accuracy, 3),
+                     "semantic_language": round(r.semantic_accuracy, 3),
+                     "semantic_no_language": round(next(q.semantic_accuracy for q in m0.by_region if q.region == r.region), 3)}
+                    for r in m.by_region],
+        "by_category": {c: {"language": v, "no_language": _by_category(m0).get(c)} for c, v in _by_category(m).items()},
+        "seconds": round(secs, 1),
+    }
+
+
+def summarise(rows: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """Per variant and metric: mean, per-seed means, per-building means, worst building, paired Δ to baseline."""
+    base = {(r["building"], r["seed"]): r for r in rows if r["variant"] == "baseline"}
+    out: dict[str, dict[str, Any]] = {}
+    for variant in dict.fromkeys(r["variant"] for r in rows):
+        mine = [r for r in rows if r["variant"] == variant]
+        entry: dict[str, Any] = {"tours": len(mine)}
+        for metric in METRICS:
+            by_seed: dict[int, list[float]] = defaultdict(list)
+            by_building: dict[str, list[float]] = defaultdict(list)
+            for r in mine:
+                by_seed[r["seed"]].append(r[metric])
+                by_building[r["building"]].append(r[metric])
+            bmeans = {b: float(np.mean(v)) for b, v in by_building.items()}
+            pick = min if LOWER_IS_WORSE[metric] else max
+            worst = pick(bmeans, key=lambda b: bmeans[b])
+            paired = [r[metric] - base[(r["building"], r["seed"])][metric] for r in mine if (r["building"], r["seed"]) in base]
+            entry[metric] = {
+                "mean": float(np.mean([r[metric] for r in mine])),
+                "per_seed": {str(s): float(np.mean(v)) for s, v in sorted(by_seed.items())},
+                "per_building": bmeans,
+                "worst_building": {"building": worst, "value": bmeans[worst]},
+                "worst_tour": pick(({"building": r["building"], "seed": r["seed"], "value": r[metric]} for r in mine),
+                                   key=lambda x: x["value"]),
+                "delta_vs_baseline": float(np.mean(paired)) if paired else None,
+            }
+        out[variant] = entry
+    return out
+
+
+def _pct(x: float) -> str:
+    return f"{100 * x:.1f}"
+
+
+def report(rows: list[dict[str, Any]], summary: dict[str, dict[str, Any]], particles: int) -> str:
+    lines = [
+        f"# Varied tours: sensor, motion and plan variants ({particles} particles)", "",
+        "Nothing is fitted in this benchmark, and the buildings are held out of every fit of the defaults (shipped "
+        "classifiers' training buildings, `benchmarks.mapping.quality`'s ipa floors, the doorway-evidence fit set): "
+        "each building's figure is a leave-one-building-out figure as it stands. Appearance: the shipped laser "
+        "classifier on the simulated scans (no simulated appearance events). Narration: simulator defaults "
+        "(P(speak) = 0.8 per narration moment).", "",
+        "Variants: " + "; ".join(f"`{k}` {v or 'simulator defaults (180°, 181 beams)'}" for k, v in VARIANTS.items()
+                                 if k in summary) + ".", "",
+        "## Per variant: mean over tours (worst building's mean over its seeds)", "",
+        "| variant | tours | Jaccard % | S_c / ceiling | topo err % | semantic % no lang | semantic % lang "
+        "| language gain (pts) | worst tour gain | Δ Jaccard vs baseline (pts) | Δ semantic lang vs baseline (pts) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for v, s in summary.items():
+        def cell(m: str, scale: float = 100.0, fmt: str = ".1f") -> str:
+            w = s[m]["worst_building"]
+            return f"{scale * s[m]['mean']:{fmt}} ({w['building']} {scale * w['value']:{fmt}})"
+        dj, ds = s["jaccard"]["delta_vs_baseline"], s["semantic_language"]["delta_vs_baseline"]
+        wt = s["language_gain"]["worst_tour"]
+        lines.append(
+            f"| {v} | {s['tours']} | {cell('jaccard')} | {cell('S_c_ratio', 1.0, '.2f')} | {cell('topological_error')} "
+            f"| {cell('semantic_no_language')} | {cell('semantic_language')} | {cell('language_gain', 1.0)} "
+            f"| {wt['value']:+.1f} ({wt['building']}/{wt['seed']}) "
+            f"| {'' if dj is None else f'{100 * dj:+.1f}'} | {'' if ds is None else f'{100 * ds:+.1f}'} |")
+    lines += ["", "## Per seed (mean over buildings): Jaccard % / semantic % with language", "",
+              "| variant | " + " | ".join(f"seed {k}" for k in next(iter(summary.values()))["jaccard"]["per_seed"]) + " |",
+              "|---|" + "---|" * len(next(iter(summary.values()))["jaccard"]["per_seed"])]
+    for v, s in summary.items():
+        lines.append(f"| {v} | " + " | ".join(
+            f"{_pct(j)} / {_pct(s['semantic_language']['per_seed'][k])}" for k, j in s["jaccard"]["per_seed"].items()) + " |")
+    buildings = list(dict.fromkeys(r["building"] for r in rows))
+    lines += ["", "## Per building (mean over seeds): Jaccard % / S_c ÷ ceiling / topo err % / semantic % lang", "",
+              "| variant | " + " | ".join(buildings) + " |", "|---|" + "---|" * len(buildings)]
+    for v, s in summary.items():
+        cells = []
+        for b in buildings:
+            pb = {m: s[m]["per_building"].get(b) for m in METRICS}
+            cells.append("" if pb["jaccard"] is None else
+                         f"{_pct(pb['jaccard'])} / {pb['S_c_ratio']:.2f} / {_pct(pb['topological_error'])} / "
+                         f"{_pct(pb['semantic_language'])}")
+        lines.append(f"| {v} | " + " | ".join(cells) + " |")
+    lines += ["", "## Every tour", "",
+              "| variant | building | seed | m | nodes | rooms | regions | utt. | Jaccard % | S_c / ceil | topo err % "
+              "| sem. % no lang | sem. % lang | gain (pts) | s |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(
+            f"| {r['variant']} | {r['building']} | {r['seed']} | {r['length_m']} | {r['nodes']} | {r['true_rooms']} "
+            f"| {r['regions']} | {r['utterances']} | {_pct(r['jaccard'])} | {r['S_c_ratio']:.2f} "
+            f"| {_pct(r['topological_error'])} | {_pct(r['semantic_no_language'])} | {_pct(r['semantic_language'])} "
+            f"| {r['language_gain']:+.1f} | {r['seconds']} |")
+    return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="3 buildings x seeds 0-2 x every variant")
+    ap.add_argument("--variants", default=",".join(VARIANTS))
+    ap.add_argument("--buildings", default=None, help=f"ipa plans (default {','.join(BUILDINGS)})")
+    ap.add_argument("--seeds", default="0-2")
+    ap.add_argument("--particles", type=int, default=10)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--out", type=Path, default=None)
+    ap.add_argument("--cache", type=Path, default=None, help="JSON lines of finished tours, reused and appended")
+    args = ap.parse_args()
+    variants = args.variants.split(",")
+    unknown = [v for v in variants if v not in VARIANTS]
+    if unknown:
+        raise SystemExit(f"--variants: unknown {', '.join(unknown)}; one of {', '.join(VARIANTS)}")
+    buildings = args.buildings.split(",") if args.buildings else BUILDINGS[:3] if args.quick else BUILDINGS
+    out = args.out or RESULTS / ("varied_tours_quick" if args.quick else "varied_tours")
+    jobs = [(v, b, s, args.particles) for s in int_ranges(args.seeds) for v in variants for b in buildings]
+    done: dict[tuple[Any, ...], dict[str, Any]] = {}
+    if args.cache and args.cache.exists():
+        for line in args.cache.read_text().splitlines():
+            r = json.loads(line)
+            done[(r["variant"], r["building"], r["seed"], r["particles"])] = r
+    todo = [j for j in jobs if j not in done]
+    with ProcessPoolExecutor(max_workers=args.workers) as pool:
+        for row in pool.map(run_one, todo):
+            print(f"{row['variant']:10s} {row['building']:16s} seed {row['seed']} J {_pct(row['jaccard'])} "
+                  f"topo {_pct(row['topological_error'])} sem {_pct(row['semantic_no_language'])}"
+                  f"->{_pct(row['semantic_language'])} ({row['seconds']} s)", flush=True)
+            done[(row["variant"], row["building"], row["seed"], row["particles"])] = row
+            if args.cache:
+                with args.cache.open("a") as fh:
+                    fh.write(json.dumps(row) + "\n")
+    rows = sorted((done[j] for j in jobs), key=lambda r: (variants.index(r["variant"]), buildings.index(r["building"]),
+                                                          r["seed"]))
+    summary = summarise(rows)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    write_results(out.with_suffix(".json"), {"variants": {v: VARIANTS[v] for v in variants}, "buildings": buildings,
+                                             "summary": summary, "tours": rows}, indent=1)
+    text = report(rows, summary, args.particles)
+    write_results(out.with_suffix(".md"), text)
+    print(text)
+
+
+if __name__ == "__main__":
+    main()

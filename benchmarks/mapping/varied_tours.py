@@ -1,12 +1,14 @@
 """Varied tours (issue 19 item 1): named sensor, motion and plan variants × ipa buildings × seeds.
 
     OMP_NUM_THREADS=1 python -m benchmarks.mapping.varied_tours [--quick] [--variants baseline,fov360]
-        [--buildings A,B] [--seeds 0-2] [--particles 10] [--workers 2] [--out PATH] [--cache ROWS.jsonl]
+        [--buildings A,B] [--seeds 0-2] [--language-seeds 0-2] [--particles 10] [--workers 2] [--out PATH]
+        [--cache ROWS.jsonl]
 
 Every (variant, building, seed) is one simulated tour (``mapping.simulation``; the variant's ``SimulationConfig``
 fields, ``furniture`` the building's ``NAME_furnitures.png`` for the laser and the planner, rooms from the plain
-plan), mapped twice by ``SemanticGraphMapper`` with the defaults (``particles``, particle seed = tour seed):
-language on and off. Appearance comes from the shipped classifiers on what the robot senses (the tour carries no
+plan), mapped by ``SemanticGraphMapper`` with the defaults (``particles``, particle seed = tour seed) with
+language off and, at the ``--language-seeds`` (default: every seed; the language run costs about 3× the other),
+on. Appearance comes from the shipped classifiers on what the robot senses (the tour carries no
 simulated appearance events, ``appearance_rate_hz = 0``), so a changed laser reaches the semantics too. Scores
 (``mapping.evaluation.map_metrics.evaluate_map``, the paper's §V): segmentation Jaccard, S_c ÷ the ground-truth
 segmentation's S_c, topological error, semantic accuracy with and without language, and the language gain of
@@ -88,33 +90,41 @@ def _by_category(m: MapMetrics) -> dict[str, float]:
     return {c.category: c.semantic_accuracy for c in m.by_category}
 
 
-def run_one(job: tuple[str, str, int, int]) -> dict[str, Any]:
-    """Simulate, map with and without language, score."""
-    variant, building, seed, particles = job
+def run_one(job: tuple[str, str, int, int, bool]) -> dict[str, Any]:
+    """Simulate, map without and (``job[4]``) with language, score. Segmentation figures are the language run's when
+    there is one (the map of the narrated tour), else the other's (``jaccard_no_language`` is always the run without);
+    language fields are None without a language run."""
+    variant, building, seed, particles, with_language = job
     tour = variant_tour(variant, building, seed)
     truth = Truth(tour.truth)
     scores: dict[bool, MapMetrics] = {}
     secs = 0.0
-    for language in (False, True):
+    for language in (False, True) if with_language else (False,):
         mapper, dt = _map(tour.events, seed, particles, language)
         secs += dt
         scores[language] = evaluate_map(semantic_map(mapper, input_digest=DIGEST), truth)
-    m, m0 = scores[True], scores[False]
+    m0 = scores[False]
+    ml = scores.get(True)
+    m = ml or m0
+    lang = {q.region: q.semantic_accuracy for q in ml.by_region} if ml else {}
+    no_lang = {q.region: q.semantic_accuracy for q in m0.by_region}
     return {
-        "variant": variant, "building": building, "seed": seed, "particles": particles,
+        "variant": variant, "building": building, "seed": seed, "particles": particles, "language": with_language,
         "length_m": round(tour.length, 1), "nodes": m.nodes, "true_rooms": m.true_regions, "regions": m.map_regions,
         "utterances": sum(e.type == "utterance" for e in tour.events),
         "jaccard": m.segmentation_accuracy, "S_c": m.topology.compactness, "ceiling_S_c": m.ceiling.compactness,
         "S_c_ratio": m.topology.compactness / max(m.ceiling.compactness, 1e-9),
         "topological_error": m.topology.topological_error,
-        "semantic_language": m.semantic_accuracy, "semantic_no_language": m0.semantic_accuracy,
-        "language_gain": tour_gain(_by_category(m), _by_category(m0)),
+        "semantic_language": ml.semantic_accuracy if ml else None,
+        "semantic_no_language": m0.semantic_accuracy,
+        "language_gain": tour_gain(_by_category(ml), _by_category(m0)) if ml else None,
         "jaccard_no_language": m0.segmentation_accuracy,
         "by_room": [{"room": r.region, "category": r.category, "nodes": r.nodes, "jaccard": round(r.segmentation_accuracy, 3),
-                     "semantic_language": round(r.semantic_accuracy, 3),
-                     "semantic_no_language": round(next(q.semantic_accuracy for q in m0.by_region if q.region == r.region), 3)}
+                     "semantic_no_language": round(no_lang[r.region], 3),
+                     "semantic_language": round(lang[r.region], 3) if r.region in lang else None}
                     for r in m.by_region],
-        "by_category": {c: {"language": v, "no_language": _by_category(m0).get(c)} for c, v in _by_category(m).items()},
+        "by_category": {c: {"language": _by_category(ml).get(c) if ml else None, "no_language": v}
+                        for c, v in _by_category(m0).items()},
         "seconds": round(secs, 1),
     }
 
@@ -127,21 +137,27 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
         mine = [r for r in rows if r["variant"] == variant]
         entry: dict[str, Any] = {"tours": len(mine)}
         for metric in METRICS:
+            scored = [r for r in mine if r[metric] is not None]
+            if not scored:
+                entry[metric] = None
+                continue
             by_seed: dict[int, list[float]] = defaultdict(list)
             by_building: dict[str, list[float]] = defaultdict(list)
-            for r in mine:
+            for r in scored:
                 by_seed[r["seed"]].append(r[metric])
                 by_building[r["building"]].append(r[metric])
             bmeans = {b: float(np.mean(v)) for b, v in by_building.items()}
             pick = min if LOWER_IS_WORSE[metric] else max
             worst = pick(bmeans, key=lambda b: bmeans[b])
-            paired = [r[metric] - base[(r["building"], r["seed"])][metric] for r in mine if (r["building"], r["seed"]) in base]
+            paired = [r[metric] - base[(r["building"], r["seed"])][metric] for r in scored
+                      if base.get((r["building"], r["seed"]), {}).get(metric) is not None]
             entry[metric] = {
-                "mean": float(np.mean([r[metric] for r in mine])),
+                "tours": len(scored),
+                "mean": float(np.mean([r[metric] for r in scored])),
                 "per_seed": {str(s): float(np.mean(v)) for s, v in sorted(by_seed.items())},
                 "per_building": bmeans,
                 "worst_building": {"building": worst, "value": bmeans[worst]},
-                "worst_tour": pick(({"building": r["building"], "seed": r["seed"], "value": r[metric]} for r in mine),
+                "worst_tour": pick(({"building": r["building"], "seed": r["seed"], "value": r[metric]} for r in scored),
                                    key=lambda x: x["value"]),
                 "delta_vs_baseline": float(np.mean(paired)) if paired else None,
             }
@@ -161,40 +177,54 @@ def report(rows: list[dict[str, Any]], summary: dict[str, dict[str, Any]], parti
         "each building's figure is a leave-one-building-out figure as it stands. Appearance: the shipped laser "
         "classifier on the simulated scans (no simulated appearance events). Narration: simulator defaults "
         "(P(speak) = 0.8 per narration moment).", "",
+        f"Language: {sum(r['language'] for r in rows)} of {len(rows)} tours also mapped with language (seeds "
+        f"{', '.join(str(x) for x in sorted({r['seed'] for r in rows if r['language']})) or 'none'}); the language "
+        "columns average those, and there the segmentation columns are the language run's map.", "",
         "Variants: " + "; ".join(f"`{k}` {v or 'simulator defaults (180°, 181 beams)'}" for k, v in VARIANTS.items()
                                  if k in summary) + ".", "",
         "## Per variant: mean over tours (worst building's mean over its seeds)", "",
         "| variant | tours | Jaccard % | S_c / ceiling | topo err % | semantic % no lang | semantic % lang "
-        "| language gain (pts) | worst tour gain | Δ Jaccard vs baseline (pts) | Δ semantic lang vs baseline (pts) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| language gain (pts) | worst tour gain | Δ Jaccard vs baseline (pts) | Δ semantic no lang (pts) "
+        "| Δ semantic lang (pts) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for v, s in summary.items():
         def cell(m: str, scale: float = 100.0, fmt: str = ".1f") -> str:
+            if s[m] is None:
+                return "–"
             w = s[m]["worst_building"]
             return f"{scale * s[m]['mean']:{fmt}} ({w['building']} {scale * w['value']:{fmt}})"
-        dj, ds = s["jaccard"]["delta_vs_baseline"], s["semantic_language"]["delta_vs_baseline"]
-        wt = s["language_gain"]["worst_tour"]
+
+        def delta(m: str) -> str:
+            d = s[m]["delta_vs_baseline"] if s[m] is not None else None
+            return "–" if d is None else f"{100 * d:+.1f}"
+        wt = s["language_gain"]["worst_tour"] if s["language_gain"] else None
+        worst_gain = "–" if wt is None else f"{wt['value']:+.1f} ({wt['building']}/{wt['seed']})"
         lines.append(
             f"| {v} | {s['tours']} | {cell('jaccard')} | {cell('S_c_ratio', 1.0, '.2f')} | {cell('topological_error')} "
             f"| {cell('semantic_no_language')} | {cell('semantic_language')} | {cell('language_gain', 1.0)} "
-            f"| {wt['value']:+.1f} ({wt['building']}/{wt['seed']}) "
-            f"| {'' if dj is None else f'{100 * dj:+.1f}'} | {'' if ds is None else f'{100 * ds:+.1f}'} |")
-    lines += ["", "## Per seed (mean over buildings): Jaccard % / semantic % with language", "",
-              "| variant | " + " | ".join(f"seed {k}" for k in next(iter(summary.values()))["jaccard"]["per_seed"]) + " |",
-              "|---|" + "---|" * len(next(iter(summary.values()))["jaccard"]["per_seed"])]
+            f"| {worst_gain} "
+            f"| {delta('jaccard')} | {delta('semantic_no_language')} | {delta('semantic_language')} |")
+    seeds = list(next(iter(summary.values()))["jaccard"]["per_seed"])
+    lines += ["", "## Per seed (mean over buildings): Jaccard % / topo err % / semantic % without / with language", "",
+              "| variant | " + " | ".join(f"seed {k}" for k in seeds) + " |", "|---|" + "---|" * len(seeds)]
     for v, s in summary.items():
-        lines.append(f"| {v} | " + " | ".join(
-            f"{_pct(j)} / {_pct(s['semantic_language']['per_seed'][k])}" for k, j in s["jaccard"]["per_seed"].items()) + " |")
+        def seed_cell(k: str) -> str:
+            lang = s["semantic_language"]["per_seed"].get(k) if s["semantic_language"] else None
+            return (f"{_pct(s['jaccard']['per_seed'][k])} / {_pct(s['topological_error']['per_seed'][k])} / "
+                    f"{_pct(s['semantic_no_language']['per_seed'][k])} / {'–' if lang is None else _pct(lang)}")
+        lines.append(f"| {v} | " + " | ".join(seed_cell(k) for k in seeds if k in s["jaccard"]["per_seed"]) + " |")
     buildings = list(dict.fromkeys(r["building"] for r in rows))
-    lines += ["", "## Per building (mean over seeds): Jaccard % / S_c ÷ ceiling / topo err % / semantic % lang", "",
-              "| variant | " + " | ".join(buildings) + " |", "|---|" + "---|" * len(buildings)]
+    lines += ["", "## Per building (mean over seeds): Jaccard % / S_c ÷ ceiling / topo err % / semantic % without / "
+              "with language", "", "| variant | " + " | ".join(buildings) + " |", "|---|" + "---|" * len(buildings)]
     for v, s in summary.items():
         cells = []
         for b in buildings:
-            pb = {m: s[m]["per_building"].get(b) for m in METRICS}
+            pb = {m: s[m]["per_building"].get(b) if s[m] else None for m in METRICS}
+            lang = "–" if pb["semantic_language"] is None else _pct(pb["semantic_language"])
             cells.append("" if pb["jaccard"] is None else
                          f"{_pct(pb['jaccard'])} / {pb['S_c_ratio']:.2f} / {_pct(pb['topological_error'])} / "
-                         f"{_pct(pb['semantic_language'])}")
+                         f"{_pct(pb['semantic_no_language'])} / {lang}")
         lines.append(f"| {v} | " + " | ".join(cells) + " |")
     lines += ["", "## Every tour", "",
               "| variant | building | seed | m | nodes | rooms | regions | utt. | Jaccard % | S_c / ceil | topo err % "
@@ -204,8 +234,9 @@ def report(rows: list[dict[str, Any]], summary: dict[str, dict[str, Any]], parti
         lines.append(
             f"| {r['variant']} | {r['building']} | {r['seed']} | {r['length_m']} | {r['nodes']} | {r['true_rooms']} "
             f"| {r['regions']} | {r['utterances']} | {_pct(r['jaccard'])} | {r['S_c_ratio']:.2f} "
-            f"| {_pct(r['topological_error'])} | {_pct(r['semantic_no_language'])} | {_pct(r['semantic_language'])} "
-            f"| {r['language_gain']:+.1f} | {r['seconds']} |")
+            f"| {_pct(r['topological_error'])} | {_pct(r['semantic_no_language'])} "
+            f"| {'–' if r['semantic_language'] is None else _pct(r['semantic_language'])} "
+            f"| {'–' if r['language_gain'] is None else format(r['language_gain'], '+.1f')} | {r['seconds']} |")
     return "\n".join(lines) + "\n"
 
 
@@ -215,6 +246,7 @@ def main() -> None:
     ap.add_argument("--variants", default=",".join(VARIANTS))
     ap.add_argument("--buildings", default=None, help=f"ipa plans (default {','.join(BUILDINGS)})")
     ap.add_argument("--seeds", default="0-2")
+    ap.add_argument("--language-seeds", default=None, help="seeds also mapped with language (default: every seed)")
     ap.add_argument("--particles", type=int, default=10)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", type=Path, default=None)
@@ -226,13 +258,17 @@ def main() -> None:
         raise SystemExit(f"--variants: unknown {', '.join(unknown)}; one of {', '.join(VARIANTS)}")
     buildings = args.buildings.split(",") if args.buildings else BUILDINGS[:3] if args.quick else BUILDINGS
     out = args.out or RESULTS / ("varied_tours_quick" if args.quick else "varied_tours")
-    jobs = [(v, b, s, args.particles) for s in int_ranges(args.seeds) for v in variants for b in buildings]
+    seeds = int_ranges(args.seeds)
+    lang_seeds = set(seeds if args.language_seeds is None else int_ranges(args.language_seeds))
+    jobs = [(v, b, s, args.particles, s in lang_seeds) for s in seeds for v in variants for b in buildings]
     done: dict[tuple[Any, ...], dict[str, Any]] = {}
     if args.cache and args.cache.exists():
         for line in args.cache.read_text().splitlines():
             r = json.loads(line)
+            r.setdefault("language", True)
             done[(r["variant"], r["building"], r["seed"], r["particles"])] = r
-    todo = [j for j in jobs if j not in done]
+    # A cached tour serves a job if it has the language run the job asks for.
+    todo = [j for j in jobs if j[:4] not in done or (j[4] and not done[j[:4]]["language"])]
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
         for row in pool.map(run_one, todo):
             print(f"{row['variant']:10s} {row['building']:16s} seed {row['seed']} J {_pct(row['jaccard'])} "
@@ -242,7 +278,7 @@ def main() -> None:
             if args.cache:
                 with args.cache.open("a") as fh:
                     fh.write(json.dumps(row) + "\n")
-    rows = sorted((done[j] for j in jobs), key=lambda r: (variants.index(r["variant"]), buildings.index(r["building"]),
+    rows = sorted((done[j[:4]] for j in jobs), key=lambda r: (variants.index(r["variant"]), buildings.index(r["building"]),
                                                           r["seed"]))
     summary = summarise(rows)
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -23,7 +23,10 @@ figure as it stands.
 
 ``--quick``: 3 buildings (lab_b_scan, office_b, office_f) × seeds 0-2 × every variant. Writes
 ``benchmarks/results/varied_tours.{json,md}`` (``--out`` elsewhere; ``--quick`` writes ``varied_tours_quick``).
-``--cache``: every finished tour is appended there as a JSON line and reused by a later run (same job and
+``--covisibility`` adds, per variant and building (first seed), the share of node pairs (a node per metre of
+true travel, pairs ≤ 15 m apart) that the default similarity (``mapping.filter.covisibility``, at true poses)
+calls co-visible, within one true room and across two: what the segmentation's cuts are made of.
+``--note TEXT`` is printed under the title. ``--cache``: every finished tour is appended there as a JSON line and reused by a later run (same job and
 particles), so an interrupted run resumes; not keyed by the code (empty it after changing the mapper).
 """
 
@@ -31,6 +34,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import time
 from collections import defaultdict
 from concurrent.futures import ProcessPoolExecutor
@@ -44,6 +48,8 @@ from benchmarks.language.narrators import tour_gain
 from benchmarks.provenance import RESULTS, write_results
 from mapping.config import LanguageConfig, ParticleConfig, SemmapConfig, SimulationConfig
 from mapping.evaluation.map_metrics import MapMetrics, evaluate_map
+from mapping.filter.covisibility import NodeView, covisibility
+from mapping.geometry import relative_xy
 from mapping.io.truth import Truth
 from mapping.map_export import semantic_map
 from mapping.semantic_graph import SemanticGraphMapper
@@ -129,6 +135,35 @@ def run_one(job: tuple[str, str, int, int, bool]) -> dict[str, Any]:
     }
 
 
+def covisibility_shares(job: tuple[str, str, int]) -> dict[str, Any]:
+    """Share of same-room and of cross-room node pairs the default co-visibility test joins, at true poses."""
+    variant, building, seed = job
+    tour = variant_tour(variant, building, seed)
+    cfg = SemmapConfig()
+    scans = [e for e in tour.events if e.type == "scan"]
+    poses = tour.trajectory.at([e.t for e in scans])
+    region = [r.region for r in tour.truth]
+    nodes: list[int] = []
+    for k, p in enumerate(poses):
+        if not nodes or math.hypot(*(p[:2] - poses[nodes[-1]][:2])) >= cfg.nodes.spacing:
+            nodes.append(k)
+    bis = cfg.bisection
+    views = [NodeView(scans[k], open_range=bis.visibility_open_range) for k in nodes]
+    counts = {"same": [0, 0], "cross": [0, 0]}
+    for a in range(len(nodes)):
+        for b in range(a + 1, len(nodes)):
+            pa, pb = poses[nodes[a]], poses[nodes[b]]
+            if math.hypot(*(pa[:2] - pb[:2])) > 15.0:
+                continue
+            v = covisibility(views[a], pa, views[b], pb, margin=bis.visibility_margin, min_aperture=bis.visibility_aperture)
+            c = counts["same" if region[nodes[a]] == region[nodes[b]] else "cross"]
+            c[0] += int(v > 0)
+            c[1] += 1
+    return {"variant": variant, "building": building, "seed": seed, "nodes": len(nodes),
+            "same_room": counts["same"][0] / max(counts["same"][1], 1), "same_pairs": counts["same"][1],
+            "cross_room": counts["cross"][0] / max(counts["cross"][1], 1), "cross_pairs": counts["cross"][1]}
+
+
 def summarise(rows: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
     """Per variant and metric: mean, per-seed means, per-building means, worst building, paired Δ to baseline."""
     base = {(r["building"], r["seed"]): r for r in rows if r["variant"] == "baseline"}
@@ -169,9 +204,11 @@ def _pct(x: float) -> str:
     return f"{100 * x:.1f}"
 
 
-def report(rows: list[dict[str, Any]], summary: dict[str, dict[str, Any]], particles: int) -> str:
+def report(rows: list[dict[str, Any]], summary: dict[str, dict[str, Any]], particles: int, *, note: str = "",
+           covis: list[dict[str, Any]] | None = None) -> str:
     lines = [
         f"# Varied tours: sensor, motion and plan variants ({particles} particles)", "",
+        *([note, ""] if note else []),
         "Nothing is fitted in this benchmark, and the buildings are held out of every fit of the defaults (shipped "
         "classifiers' training buildings, `benchmarks.mapping.quality`'s ipa floors, the doorway-evidence fit set): "
         "each building's figure is a leave-one-building-out figure as it stands. Appearance: the shipped laser "
@@ -226,6 +263,11 @@ def report(rows: list[dict[str, Any]], summary: dict[str, dict[str, Any]], parti
                          f"{_pct(pb['jaccard'])} / {pb['S_c_ratio']:.2f} / {_pct(pb['topological_error'])} / "
                          f"{_pct(pb['semantic_no_language'])} / {lang}")
         lines.append(f"| {v} | " + " | ".join(cells) + " |")
+    if covis:
+        lines += ["", "## Co-visibility at true poses (default similarity): share of node pairs joined", "",
+                  "| variant | building | seed | nodes | same room | across rooms |", "|---|---|---|---|---|---|"]
+        lines += [f"| {c['variant']} | {c['building']} | {c['seed']} | {c['nodes']} | {c['same_room']:.2f} "
+                  f"({c['same_pairs']} pairs) | {c['cross_room']:.3f} ({c['cross_pairs']} pairs) |" for c in covis]
     lines += ["", "## Every tour", "",
               "| variant | building | seed | m | nodes | rooms | regions | utt. | Jaccard % | S_c / ceil | topo err % "
               "| sem. % no lang | sem. % lang | gain (pts) | s |",
@@ -251,6 +293,8 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", type=Path, default=None)
     ap.add_argument("--cache", type=Path, default=None, help="JSON lines of finished tours, reused and appended")
+    ap.add_argument("--covisibility", action="store_true", help="co-visibility shares per variant and building")
+    ap.add_argument("--note", default="", help="text printed under the title")
     args = ap.parse_args()
     variants = args.variants.split(",")
     unknown = [v for v in variants if v not in VARIANTS]
@@ -281,10 +325,14 @@ def main() -> None:
     rows = sorted((done[j[:4]] for j in jobs), key=lambda r: (variants.index(r["variant"]), buildings.index(r["building"]),
                                                           r["seed"]))
     summary = summarise(rows)
+    covis: list[dict[str, Any]] = []
+    if args.covisibility:
+        with ProcessPoolExecutor(max_workers=args.workers) as pool:
+            covis = list(pool.map(covisibility_shares, [(v, b, seeds[0]) for v in variants for b in buildings]))
     out.parent.mkdir(parents=True, exist_ok=True)
     write_results(out.with_suffix(".json"), {"variants": {v: VARIANTS[v] for v in variants}, "buildings": buildings,
-                                             "summary": summary, "tours": rows}, indent=1)
-    text = report(rows, summary, args.particles)
+                                             "summary": summary, "covisibility": covis, "tours": rows}, indent=1)
+    text = report(rows, summary, args.particles, note=args.note, covis=covis)
     write_results(out.with_suffix(".md"), text)
     print(text)
 

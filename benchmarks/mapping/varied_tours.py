@@ -317,7 +317,8 @@ def main() -> None:
         for row in pool.map(run_one, todo):
             print(f"{row['variant']:10s} {row['building']:16s} seed {row['seed']} J {_pct(row['jaccard'])} "
                   f"topo {_pct(row['topological_error'])} sem {_pct(row['semantic_no_language'])}"
-                  f"->{_pct(row['semantic_language'])} ({row['seconds']} s)", flush=True)
+                  f"->{'–' if row['semantic_language'] is None else _pct(row['semantic_language'])} ({row['seconds']} s)",
+                  flush=True)
             done[(row["variant"], row["building"], row["seed"], row["particles"])] = row
             if args.cache:
                 with args.cache.open("a") as fh:

@@ -23,7 +23,7 @@ figure as it stands.
 
 ``--quick``: 3 buildings (lab_b_scan, office_b, office_f) × seeds 0-2 × every variant. Writes
 ``benchmarks/results/varied_tours.{json,md}`` (``--out`` elsewhere; ``--quick`` writes ``varied_tours_quick``).
-``--covisibility`` adds, per variant and building (first seed), the share of node pairs (a node per metre of
+``--covisibility V1,V2`` adds, for those variants per building (first seed), the share of node pairs (a node per metre of
 true travel, pairs ≤ 15 m apart) that the default similarity (``mapping.filter.covisibility``, at true poses)
 calls co-visible, within one true room and across two: what the segmentation's cuts are made of.
 ``--note TEXT`` is printed under the title. ``--cache``: every finished tour is appended there as a JSON line and reused by a later run (same job and
@@ -293,7 +293,7 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", type=Path, default=None)
     ap.add_argument("--cache", type=Path, default=None, help="JSON lines of finished tours, reused and appended")
-    ap.add_argument("--covisibility", action="store_true", help="co-visibility shares per variant and building")
+    ap.add_argument("--covisibility", default="", metavar="V1,V2", help="co-visibility shares of these variants")
     ap.add_argument("--note", default="", help="text printed under the title")
     args = ap.parse_args()
     variants = args.variants.split(",")
@@ -328,8 +328,11 @@ def main() -> None:
     summary = summarise(rows)
     covis: list[dict[str, Any]] = []
     if args.covisibility:
+        cv = args.covisibility.split(",")
+        if any(v not in VARIANTS for v in cv):
+            raise SystemExit(f"--covisibility: one of {', '.join(VARIANTS)}")
         with ProcessPoolExecutor(max_workers=args.workers) as pool:
-            covis = list(pool.map(covisibility_shares, [(v, b, seeds[0]) for v in variants for b in buildings]))
+            covis = list(pool.map(covisibility_shares, [(v, b, seeds[0]) for v in cv for b in buildings]))
     out.parent.mkdir(parents=True, exist_ok=True)
     write_results(out.with_suffix(".json"), {"variants": {v: VARIANTS[v] for v in variants}, "buildings": buildings,
                                              "summary": summary, "covisibility": covis, "tours": rows}, indent=1)

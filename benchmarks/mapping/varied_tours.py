@@ -2,7 +2,7 @@
 
     OMP_NUM_THREADS=1 python -m benchmarks.mapping.varied_tours [--quick] [--variants baseline,fov360]
         [--buildings A,B] [--seeds 0-2] [--language-seeds 0-2] [--particles 10] [--workers 2] [--out PATH]
-        [--cache ROWS.jsonl]
+        [--cache ROWS.jsonl] [--covisibility V1,V2] [--note TEXT]
 
 Every (variant, building, seed) is one simulated tour (``mapping.simulation``; the variant's ``SimulationConfig``
 fields, ``furniture`` the building's ``NAME_furnitures.png`` for the laser and the planner, rooms from the plain
@@ -23,11 +23,12 @@ figure as it stands.
 
 ``--quick``: 3 buildings (lab_b_scan, office_b, office_f) × seeds 0-2 × every variant. Writes
 ``benchmarks/results/varied_tours.{json,md}`` (``--out`` elsewhere; ``--quick`` writes ``varied_tours_quick``).
-``--covisibility V1,V2`` adds, for those variants per building (first seed), the share of node pairs (a node per metre of
-true travel, pairs ≤ 15 m apart) that the default similarity (``mapping.filter.covisibility``, at true poses)
-calls co-visible, within one true room and across two: what the segmentation's cuts are made of.
-``--note TEXT`` is printed under the title. ``--cache``: every finished tour is appended there as a JSON line and reused by a later run (same job and
-particles), so an interrupted run resumes; not keyed by the code (empty it after changing the mapper).
+``--covisibility V1,V2`` adds, for those variants per building (first seed), the share of node pairs (a node per
+metre of true travel, pairs ≤ 15 m apart) that the default similarity (``mapping.filter.covisibility``, at true
+poses) calls co-visible, within one true room and across two: what the segmentation's cuts are made of.
+``--note TEXT`` is printed under the title. ``--cache``: every finished tour is appended there as a JSON line and
+reused by a later run (same job and particles), so an interrupted run resumes; not keyed by the code (empty it
+after changing the mapper).
 """
 
 from __future__ import annotations

@@ -34,7 +34,7 @@ FloatArray = NDArray[np.float64]
 class NodeView:
     """A node's beams as (bearing, free range) in the laser frame, bearings increasing."""
 
-    __slots__ = ("laser_pose", "bearings", "free", "step")
+    __slots__ = ("laser_pose", "bearings", "free", "step", "full_circle")
 
     def __init__(self, scan: ScanEvent, *, open_range: float) -> None:
         ranges = np.asarray(scan.ranges, dtype=float)
@@ -46,6 +46,8 @@ class NodeView:
         self.bearings: FloatArray = bearings[order]
         self.free: FloatArray = free[order]
         self.step = abs(float(scan.angle_increment)) or 1e-3
+        # A 360° scan has no edge of its field of view: its first and last beams are neighbours.
+        self.full_circle = len(self.bearings) > 1 and float(self.bearings[-1] - self.bearings[0]) + 1.5 * self.step >= 2 * math.pi
 
     def sees(self, xy: ArrayLike, *, margin: float, min_aperture: float = 0.0) -> bool:
         """Whether the point ``xy`` (in this node's base frame) lies in the free space of its beams, seen
@@ -72,9 +74,14 @@ class NodeView:
         # a narrow opening; one in the same room a wide one (or an unbounded one, up to the field of view).
         blocked = np.flatnonzero(self.free < r - margin)
         k = int(np.searchsorted(blocked, i))
-        if k == 0 or k == len(blocked):
+        if len(blocked) == 0:
             return True
-        left, right = blocked[k - 1], blocked[k]
+        if k == 0 or k == len(blocked):
+            if not self.full_circle:
+                return True  # the opening reaches the edge of the field of view
+            left, right = blocked[-1], blocked[0]  # the opening spans the seam of a full circle
+        else:
+            left, right = blocked[k - 1], blocked[k]
         p1 = self.free[left] * np.array([math.cos(b[left]), math.sin(b[left])])
         p2 = self.free[right] * np.array([math.cos(b[right]), math.sin(b[right])])
         return float(np.hypot(*(p1 - p2))) >= min_aperture

@@ -81,3 +81,24 @@ def test_laser_offset_is_applied(rooms):
     v = view(rooms, (4.2, 1.0, 0.0), laser_x=0.5)
     assert v.sees((0.7, 0.0), margin=0.0)  # 0.2 m ahead of the laser: in free space (0.7 m from the base)
     assert not v.sees((0.9, 0.0), margin=0.0)  # just beyond the wall
+
+
+def full_circle_view(occ: np.ndarray, pose: tuple[float, float, float]) -> NodeView:
+    """A 360-beam scan from -180° (its seam behind the robot)."""
+    x, y, th = pose
+    angles = -math.pi + (2 * math.pi / 360) * np.arange(360)
+    r = cast_rays(occ, RES, (x, y), th + angles, max_range=30.0)
+    r = np.where(np.isfinite(r), r, np.inf)
+    scan = ScanEvent(t=0.0, angle_min=-math.pi, angle_increment=2 * math.pi / 360, range_min=0.05, range_max=30.0,
+                     ranges=r)
+    return NodeView(scan, open_range=8.0)
+
+
+def test_a_full_circle_scan_sees_a_door_behind_it_as_a_door(rooms):
+    """With the door straight behind the robot the opening spans the scan's seam (±180°): it is the door's
+    1 m gap, not an unbounded opening at the edge of a field of view (a 360° laser has none)."""
+    a = full_circle_view(rooms, (4.0, 2.5, math.pi))  # in room A, 1 m from the door, facing away from it
+    beyond = (-2.0, 0.0)  # (6, 2.5) in room B, straight through the door, in a's frame
+    assert a.sees(beyond, margin=0.3)  # seen through the doorway
+    assert not a.sees(beyond, margin=0.3, min_aperture=1.5)  # but through a 1 m opening, not a wide one
+    assert a.sees((2.0, 0.5), margin=0.3, min_aperture=1.5)  # a point of its own room through a wide opening

@@ -66,10 +66,22 @@ class EdgesProposed:
     at_finish: bool
 
 
+#: Where a proposed region edge came from: the spatial prior within ``edge_radius`` (eq. 8-9), the covariance-grown
+#: radius beyond it (``search_grow_xy_max``), place recognition (``place_recognition``; with ``+spatial``/``+grown``
+#: when the spatial prior proposed it too, the match then starting from the appearance alignment), or a region
+#: already adjacent (the merge test's match).
+ProposalSource: TypeAlias = Literal["spatial", "grown", "place", "place+spatial", "place+grown", "adjacent"]
+
+
 @dataclass(frozen=True, slots=True)
 class MatchChecked:
     """The scan-match verification of ``region`` against ``other`` (§IV-A.2-3): ``proposal = "edge"`` for a sampled
-    edge, ``"adjacent"`` for a connected region that passed the similarity gate (``merge_adjacent_overlap``)."""
+    edge, ``"adjacent"`` for a connected region that passed the similarity gate (``merge_adjacent_overlap``).
+
+    The match places node ``cur_node`` (of ``region``'s cloud) at ``pose`` (x, y, θ) in the frame of ``ref_node``
+    (of ``other``'s): a converged edge match is this constraint of the pose graph, unless a verification refuses
+    it. ``rmse`` is the match's inlier RMSE, ``source`` where the proposal came from and ``descriptor_distance``
+    the Scan Context distance of an appearance proposal (else None)."""
 
     particle: int
     region: int
@@ -78,6 +90,12 @@ class MatchChecked:
     converged: bool
     reason: str
     fitness: float
+    ref_node: int
+    cur_node: int
+    pose: tuple[float, float, float]
+    rmse: float
+    source: ProposalSource
+    descriptor_distance: float | None
 
 
 @dataclass(frozen=True, slots=True)

@@ -30,7 +30,7 @@ from mapping.filter.particle import Particle
 from mapping.filter.region_matching import MatchRequest, RegionMatch
 from mapping.filter.shared_evidence import SharedEvidence
 from mapping.geometry import compose
-from mapping.trace import EdgesAccepted, MatchChecked, Trace
+from mapping.trace import EdgesAccepted, MatchChecked, ProposalSource, Trace
 
 FloatArray = NDArray[np.float64]
 
@@ -78,11 +78,15 @@ def own_poses(p: Particle, particles: Sequence[Particle]) -> None:
 
 
 def emit_match(
-    trace: Trace, p: Particle, ri: int, rj: int, proposal: Literal["edge", "adjacent"], match: RegionMatch
+    trace: Trace, p: Particle, ri: int, rj: int, proposal: Literal["edge", "adjacent"], match: RegionMatch, *,
+    source: ProposalSource = "adjacent", descriptor_distance: float | None = None,
 ) -> None:
     r = match.result
+    x, y, th = (float(v) for v in r.pose)
     trace.emit(MatchChecked(particle=p.id, region=ri, other=rj, proposal=proposal,
-                            converged=bool(r.converged), reason=r.reason, fitness=float(r.fitness)))
+                            converged=bool(r.converged), reason=r.reason, fitness=float(r.fitness),
+                            ref_node=match.ref_node, cur_node=match.cur_node, pose=(x, y, th), rmse=float(r.rmse),
+                            source=source, descriptor_distance=descriptor_distance))  # fmt: skip
 
 
 def consistent(p: Particle, accepted: list[AcceptedEdge], threshold: float) -> list[AcceptedEdge]:
@@ -134,7 +138,8 @@ class ClosureCheck:
             p.edges_tried += 1
             ni, nj = rnd.ends[rj]
             if self.trace:
-                emit_match(self.trace, p, ri, rj, "edge", match)
+                emit_match(self.trace, p, ri, rj, "edge", match, source=rnd.sources.get(rj, "spatial"),
+                           descriptor_distance=rnd.place_distances.get(rj))
             if match.result.converged:
                 converged.append(AcceptedEdge(rj, match, ni, nj))
         verified = [a.region for a in converged]

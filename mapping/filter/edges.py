@@ -16,7 +16,7 @@ sampled independently (eq. 7a) with probability p_x · p_s (eq. 7b):
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -25,7 +25,7 @@ from numpy.typing import ArrayLike, NDArray
 from mapping.config import SemmapConfig, TopologyConfig
 from mapping.filter.place_recognition import PlaceIndex, PlaceRecognizer
 from mapping.geometry import compose, inverse
-from mapping.trace import EdgesProposed, Trace
+from mapping.trace import EdgesProposed, ProposalSource, Trace
 
 if TYPE_CHECKING:
     from mapping.filter.particle import Particle
@@ -90,6 +90,8 @@ class EdgeRound:
     ends: dict[int, tuple[int, int]]  # candidate R_j → (node of R_i, node of R_j) between which d is measured
     windows: dict[int, tuple[float, float]]  # candidate R_j → correlative search half-width (m, deg)
     guesses: dict[int, FloatArray]  # candidate R_j → estimate its match starts from, when not the particle's
+    sources: dict[int, ProposalSource] = field(default_factory=dict)  # candidate R_j → who proposed it (trace)
+    place_distances: dict[int, float] = field(default_factory=dict)  # appearance candidate → descriptor distance
 
 
 def proposes_from_current(p: Particle, region: int, config: TopologyConfig) -> bool:
@@ -179,13 +181,16 @@ class EdgeProposals:
         probs: dict[int, float] = {}
         windows: dict[int, tuple[float, float]] = {}
         ends: dict[int, tuple[int, int]] = {}
+        sources: dict[int, ProposalSource] = {}
         radius = candidate_radius(p, mi, cfg)
         for rj in topo.regions():
             if rj in (ri, rc) or rj in existing:
                 continue
             ni, nj = edge_ends(p, ri, rj, mi, cfg)
-            if np.hypot(*(p.est[ni, :2] - p.est[nj, :2])) <= radius:
+            d = np.hypot(*(p.est[ni, :2] - p.est[nj, :2]))
+            if d <= radius:
                 ends[rj] = (ni, nj)
+                sources[rj] = "spatial" if d <= cfg.edge_radius else "grown"
         covs = p.poses.relative_covariances(list(ends.values()))  # one joint marginal for all candidates
         for (rj, (ni, nj)), rel_cov in zip(ends.items(), covs):
             px = spatial_prior(p.est[ni], p.est[nj], rel_cov[:2, :2], gamma=cfg.gamma)
@@ -194,10 +199,13 @@ class EdgeProposals:
             probs[rj] = px * ps
             windows[rj] = search_window(rel_cov if cfg.window_covariance == "relative" else summed_cov(p, ni, nj), cfg)
         guesses: dict[int, FloatArray] = {}  # a candidate's estimate moved to its appearance match (place_recognition)
+        place_distances: dict[int, float] = {}
         if cfg.place_recognition:  # appearance overrides the spatial guess, which is what drift makes wrong
-            for rj, (ni, nj, moved) in self._place_candidates(p, ri, skip={ri, rc, *existing}).items():
+            for rj, (ni, nj, moved, dist) in self._place_candidates(p, ri, skip={ri, rc, *existing}).items():
                 ends[rj], probs[rj], guesses[rj] = (ni, nj), max(probs.get(rj, 0.0), cfg.place_prior), moved
                 windows[rj] = (cfg.search_xy_max, cfg.search_theta_min_deg)
+                sources[rj] = {"spatial": "place+spatial", "grown": "place+grown"}.get(sources.get(rj, ""), "place")
+                place_distances[rj] = dist
         # Every draw of eq. 7a, then the most probable max_edge_proposals of them (what sample_edges keeps).
         drawn = sample_edges(probs, rng=rng, max_edges=len(probs))
         sampled = drawn[: cfg.max_edge_proposals]
@@ -207,13 +215,16 @@ class EdgeProposals:
                 candidates=tuple(sorted(probs.items(), key=lambda kv: (-kv[1], kv[0]))), drawn=tuple(drawn),
                 sampled=tuple(sampled), merge=merge, at_finish=at_finish,
             ))  # fmt: skip
-        return EdgeRound(ri, rc, mi, frozenset(existing), sampled, ends, windows, guesses)
+        return EdgeRound(ri, rc, mi, frozenset(existing), sampled, ends, windows, guesses, sources, place_distances)
 
-    def _place_candidates(self, p: Particle, ri: int, *, skip: set[int]) -> dict[int, tuple[int, int, FloatArray]]:
+    def _place_candidates(
+        self, p: Particle, ri: int, *, skip: set[int]
+    ) -> dict[int, tuple[int, int, FloatArray, float]]:
         """Beyond the paper: regions proposed by appearance (:mod:`mapping.filter.place_recognition`), at any
         distance. For each region some node of R_i looks like (the best-matching pair first, at most
         ``max_edge_proposals``): the pair of nodes and the particle's estimate with R_i moved rigidly onto the match
-        (R_i's node on the other's position, turned by the descriptor's heading), from which the scan match starts."""
+        (R_i's node on the other's position, turned by the descriptor's heading), from which the scan match starts,
+        and the pair's descriptor distance."""
         cfg = self.config.topology
         places = self._places
         if places is None:
@@ -230,10 +241,10 @@ class EdgeProposals:
                 rj = p.topology.region_of[m.node]
                 if rj not in skip and (rj not in best or m.distance < best[rj][0]):
                     best[rj] = (m.distance, n, m.node, m.yaw)
-        out: dict[int, tuple[int, int, FloatArray]] = {}
-        for rj, (_, ni, nj, yaw) in sorted(best.items(), key=lambda kv: (kv[1][0], kv[0]))[: cfg.max_edge_proposals]:
+        out: dict[int, tuple[int, int, FloatArray, float]] = {}
+        for rj, (dist, ni, nj, yaw) in sorted(best.items(), key=lambda kv: (kv[1][0], kv[0]))[: cfg.max_edge_proposals]:
             move = compose(compose(p.est[nj], np.array([0.0, 0.0, yaw])), inverse(p.est[ni]))
             moved = p.est.copy()
             moved[members] = compose(move, p.est[members])
-            out[rj] = (ni, nj, moved)
+            out[rj] = (ni, nj, moved, dist)
         return out

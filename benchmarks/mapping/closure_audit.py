@@ -1,0 +1,485 @@
+"""Which loop closures are right? Every closure candidate of a real-log run, stage by stage, against the Radish
+SLAM-corrected poses of the same log (issue 18).
+
+    OMP_NUM_THREADS=1 python -m benchmarks.mapping.closure_audit --log intel [--seed 0] [--particles 10]
+        [--set topology.FIELD=VALUE ... --out PATH]
+
+Maps the log as benchmarks/mapping/slam_relations.py does (the same bag, ``map_path``, 10 particles, a seed, the
+``--set`` TopologyConfig overrides) and records through a mapper observer (:mod:`mapping.trace`; it changes no map)
+every region match of a proposal round, with the two nodes and the relative pose it asserts
+(:class:`~mapping.trace.MatchChecked`), and, from each particle's pose graph before and after the round, which
+converged matches became constraints and which older constraints the round took out again. A closure (two nodes
+and a relative pose; the matches are cached, so particles share them) goes through these stages:
+
+* ``proposed``: scan-matched as a sampled edge, by source (spatial prior, covariance-grown radius, place
+  recognition; :data:`~mapping.trace.ProposalSource`);
+* ``converged``: the match's verdict accepted it (fitness, RMSE, conditioning);
+* ``refused``: converged but never added to any particle (a verification: submaps, ``closure_chi2``, PCM, GNC);
+* ``accepted``: a constraint of at least one particle; ``removed``: later taken out of at least one (PCM, GNC);
+* ``held_by_ml``: a constraint of the ML particle at the end.
+
+Truth: the corrected logs' FLASER poses (``$SEMMAP_DATA/radish_corrected_logs``, SOURCE.md) are matched to the raw
+log's scans by identical ranges (their stamps are the raw stamps minus the log's start), and each node's true pose
+is the nearest corrected scan's pose moved by the raw odometry between the two scans (a second or two of
+odometry). A closure is **right** when the relative pose it asserts is within ``0.3 m`` and ``3°`` of the true
+relative pose of its two nodes (and at the looser ``1 m`` / ``10°``, which tells near misses from other places).
+Recall of proposal: revisit episodes (runs of nodes with a true position within 1 m of a node at least 30 s older)
+reached by at least one proposed match between two nodes truly within 3 m and 30 s apart, by stage.
+
+Writes OUT.json (every candidate with its scores and stages, the tables) and OUT.md (default OUT:
+benchmarks/results/closure_audit_LOG_sSEED).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections.abc import Iterable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from benchmarks.data import data_root
+from benchmarks.mapping.quality import parse_set
+from benchmarks.mapping.slam_relations import LOGS
+from benchmarks.provenance import write_results
+from mapping.config import ParticleConfig, SemmapConfig, TopologyConfig
+from mapping.evaluation.relations import read_relations, relations_error
+from mapping.events import ScanEvent
+from mapping.filter.closure_verification import Closure, OdometryChain, odometry_chi2
+from mapping.filter.particle import Particle
+from mapping.geometry import between, compose
+from mapping.io.sources import open_events
+from mapping.map_export import trajectory
+from mapping.odometry import posed_scans
+from mapping.pipeline import map_path
+from mapping.semantic_graph import SemanticGraphMapper
+from mapping.trace import EdgesAccepted, EdgesProposed, MapperEvent, MatchChecked
+
+ROOT = Path(__file__).resolve().parents[2]
+FloatArray = NDArray[np.float64]
+
+CORRECTED = {"intel": "intel-corrected.log.gz", "aces": "aces-corrected.log.gz",
+             "fr079": "freiburg-079-corrected.log.gz"}  # fmt: skip
+THRESHOLDS = ((0.3, 3.0), (1.0, 10.0))  # (m, deg): right at the first; the second tells near misses from elsewhere
+REVISIT_M, REVISIT_S, PLACE_M = 1.0, 30.0, 3.0
+STAGES = ("proposed", "converged", "refused", "accepted", "removed", "held_by_ml")
+SCORES = ("fitness", "rmse", "odometry_chi2", "odometry_disagreement_m", "descriptor_distance")
+HIGHER_IS_BETTER = {"fitness": True, "rmse": False, "odometry_chi2": False, "odometry_disagreement_m": False,
+                    "descriptor_distance": False}  # fmt: skip
+
+
+# -- truth --------------------------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class CorrectedPoses:
+    """The corrected log's scans on the raw log's clock: raw time ``t``, corrected base ``pose`` and the raw log's
+    odometry ``odom`` at the same scan."""
+
+    t: FloatArray
+    pose: FloatArray
+    odom: FloatArray
+
+    def nearest(self, t: FloatArray) -> NDArray[np.int64]:
+        """Index of the corrected scan nearest each raw time ``t``."""
+        return nearest_index(self.t, np.asarray(t, dtype=float))
+
+    def at(self, t: FloatArray, odom: FloatArray) -> FloatArray:
+        """True poses of scans at raw times ``t`` with raw odometry ``odom`` ``(n, 3)``: the nearest corrected scan's
+        pose composed with the odometry from it to the scan."""
+        i = self.nearest(t)
+        return compose(self.pose[i], between(self.odom[i], np.asarray(odom, dtype=float)))
+
+
+def nearest_index(sorted_t: FloatArray, t: FloatArray) -> NDArray[np.int64]:
+    """For each of ``t``, the index of the nearest value of the sorted ``sorted_t``."""
+    i = np.clip(np.searchsorted(sorted_t, t), 1, len(sorted_t) - 1)
+    return np.where(np.abs(sorted_t[i - 1] - t) <= np.abs(sorted_t[i] - t), i - 1, i)
+
+
+def align(raw_t: FloatArray, raw_ranges: FloatArray, raw_odom: FloatArray, corr_t: FloatArray,
+          corr_ranges: FloatArray, corr_pose: FloatArray, *, tolerance: float = 0.02) -> tuple[CorrectedPoses, dict]:  # type: ignore[type-arg]
+    """Put the corrected scans on the raw clock: the offset is the median, over up to 25 corrected scans spread over
+    the log, of (raw stamp − corrected stamp) of the raw scan with the same ranges; each corrected scan is then the
+    raw scan nearest its shifted stamp, kept when their ranges agree (mean |Δ| ≤ ``tolerance`` m; no-return beams
+    count as 0)."""
+    if raw_ranges.shape[1] != corr_ranges.shape[1]:
+        raise ValueError(f"beam counts differ: raw {raw_ranges.shape[1]}, corrected {corr_ranges.shape[1]}")
+    sample = np.unique(np.linspace(0, len(corr_t) - 1, min(25, len(corr_t))).astype(int))
+    offsets = []
+    for k in sample:
+        d = np.abs(raw_ranges - corr_ranges[k]).mean(axis=1)
+        i = int(np.argmin(d))
+        if d[i] <= tolerance:
+            offsets.append(raw_t[i] - corr_t[k])
+    if not offsets:
+        raise ValueError("no corrected scan has the ranges of a raw scan: not the same log")
+    offset = float(np.median(offsets))
+    shifted = corr_t + offset
+    j = nearest_index(raw_t, shifted)
+    ok = np.abs(raw_ranges[j] - corr_ranges).mean(axis=1) <= tolerance
+    truth = CorrectedPoses(t=raw_t[j[ok]], pose=corr_pose[ok], odom=raw_odom[j[ok]])
+    return truth, {"offset_s": round(offset, 4), "corrected_scans": int(len(corr_t)), "matched": int(ok.sum())}
+
+
+def _scans(path: Path, **kw: object) -> tuple[FloatArray, FloatArray, FloatArray]:
+    pairs = list(posed_scans(open_events(path, **kw)))  # type: ignore[arg-type]
+    t = np.array([s.t for s, _ in pairs])
+    ranges = np.array([np.nan_to_num(np.asarray(s.ranges, dtype=float), posinf=0.0, neginf=0.0) for s, _ in pairs])
+    return t, ranges, np.array([p for _, p in pairs])
+
+
+def load_truth(raw: Path, corrected: Path) -> tuple[CorrectedPoses, dict]:  # type: ignore[type-arg]
+    """The corrected poses of ``corrected`` (read with ``pose_source="flaser"``) on ``raw``'s clock."""
+    raw_t, raw_r, raw_o = _scans(raw)
+    cor_t, cor_r, cor_p = _scans(corrected, pose_source="flaser")
+    return align(raw_t, raw_r, raw_o, cor_t, cor_r, cor_p)
+
+
+def relative_error(measured: FloatArray, truth: FloatArray) -> tuple[float, float]:
+    """Translation (m) and rotation (deg) of ``truth⁻¹ · measured`` for relative poses (x, y, θ)."""
+    e = between(np.asarray(truth, dtype=float), np.asarray(measured, dtype=float))
+    return float(np.hypot(e[0], e[1])), float(abs(np.degrees(np.arctan2(np.sin(e[2]), np.cos(e[2])))))
+
+
+def is_right(err_m: float, err_deg: float, threshold: tuple[float, float]) -> bool:
+    return err_m <= threshold[0] and err_deg <= threshold[1]
+
+
+def revisit_episodes(t: FloatArray, xy: FloatArray, *, near: float = REVISIT_M, apart: float = REVISIT_S,
+                     gap: int = 2) -> list[tuple[int, int]]:
+    """Runs ``(first, last)`` of nodes that have a true position within ``near`` of a node at least ``apart``
+    seconds older; runs closer than ``gap`` nodes join."""
+    d2 = ((xy[:, None, :] - xy[None, :, :]) ** 2).sum(axis=2)
+    older = (t[:, None] - t[None, :]) >= apart
+    revisit = np.flatnonzero(((d2 <= near * near) & older).any(axis=1))
+    runs: list[tuple[int, int]] = []
+    for n in revisit.tolist():
+        if runs and n - runs[-1][1] <= gap:
+            runs[-1] = (runs[-1][0], n)
+        else:
+            runs.append((n, n))
+    return runs
+
+
+# -- the observer -------------------------------------------------------------------------------------------------------
+Key = tuple[int, int, tuple[float, float, float]]
+
+
+def closure_key(a: int, b: int, pose: Iterable[float]) -> Key:
+    x, y, th = (round(float(v), 9) for v in pose)
+    return (int(a), int(b), (x, y, th))
+
+
+def constraint_keys(p: Particle) -> set[Key]:
+    return {closure_key(*r.keys, r.measurement) for r in p.poses.factors if r.kind == "constraint"}
+
+
+@dataclass
+class Candidate:
+    """One distinct match: nodes, asserted pose, the match's scores, and in how many particle rounds it reached
+    each stage."""
+
+    ref_node: int
+    cur_node: int
+    pose: tuple[float, float, float]
+    proposal: str
+    source: str
+    converged: bool
+    reason: str
+    fitness: float
+    rmse: float
+    descriptor_distance: float | None
+    tried: int = 0
+    accepted: int = 0
+    refused: int = 0
+    removed: int = 0
+    held_by_ml: bool = False
+    held_by: int = 0
+    truth: dict[str, float] = field(default_factory=dict)
+    scores: dict[str, float] = field(default_factory=dict)
+
+
+class ClosureLog:
+    """Every region match and what each particle's round did with it. ``mapper`` is set before the first proposal
+    round (the progress callback of the first node)."""
+
+    def __init__(self) -> None:
+        self.mapper: SemanticGraphMapper | None = None
+        self.candidates: dict[Key, Candidate] = {}
+        self.unexplained_new = 0  # constraints a round added that none of its converged matches asserts
+        self._before: dict[int, set[Key]] = {}
+        self._round: dict[int, list[Key]] = {}
+
+    def __call__(self, ev: MapperEvent) -> None:
+        if isinstance(ev, EdgesProposed):
+            assert self.mapper is not None, "the mapper is set before the first round"
+            self._before[ev.particle] = constraint_keys(self.mapper.particles[ev.particle])
+            self._round[ev.particle] = []
+        elif isinstance(ev, MatchChecked):
+            key = closure_key(ev.ref_node, ev.cur_node, ev.pose)
+            c = self.candidates.get(key)
+            if c is None:
+                c = self.candidates[key] = Candidate(
+                    ev.ref_node, ev.cur_node, ev.pose, ev.proposal, ev.source, ev.converged, ev.reason, ev.fitness,
+                    ev.rmse, ev.descriptor_distance)  # fmt: skip
+            c.tried += 1
+            if ev.proposal == "edge" and ev.converged:
+                self._round[ev.particle].append(key)
+        elif isinstance(ev, EdgesAccepted):
+            assert self.mapper is not None
+            after = constraint_keys(self.mapper.particles[ev.particle])
+            before = self._before.pop(ev.particle)
+            new, gone = after - before, before - after
+            for key in self._round.pop(ev.particle):
+                c = self.candidates[key]
+                if key in new:
+                    c.accepted += 1
+                else:
+                    c.refused += 1
+            for key in gone:
+                if key in self.candidates:
+                    self.candidates[key].removed += 1
+            self.unexplained_new += len(new - set(self.candidates))
+
+    def finish(self, mapper: SemanticGraphMapper) -> None:
+        ml = constraint_keys(mapper.ml_particle())
+        held = [constraint_keys(p) for p in mapper.particles]
+        for key, c in self.candidates.items():
+            c.held_by_ml = key in ml
+            c.held_by = sum(key in h for h in held)
+
+
+def stages_of(c: Candidate) -> list[str]:
+    """The stages a closure reached (``proposed`` for every edge match; adjacent matches are not closures)."""
+    if c.proposal != "edge":
+        return []
+    out = ["proposed"]
+    if c.converged:
+        out.append("converged")
+        if c.accepted == 0:
+            out.append("refused")
+    if c.accepted:
+        out.append("accepted")
+    if c.removed:
+        out.append("removed")
+    if c.held_by_ml:
+        out.append("held_by_ml")
+    return out
+
+
+def score(log: ClosureLog, mapper: SemanticGraphMapper, truth: CorrectedPoses) -> FloatArray:
+    """Fill each candidate's truth (error against the corrected relative pose, true distance and time apart) and
+    its odometry scores (the verifier's dead-reckoned chain, the motion model's sigmas × the configured scale, the
+    closure's covariance taken as the constraint floor). Returns the nodes' true poses."""
+    nodes = mapper.nodes
+    gt = truth.at(np.array([n.t for n in nodes]), np.array([n.odom for n in nodes]))
+    cfg = mapper.config
+    chain = OdometryChain(config=cfg.pose_graph, sigma_scale=cfg.topology.closure_odometry_sigma_scale)
+    steps = [np.zeros(3)]
+    while len(chain) < len(nodes):
+        rel = mapper.evidence.store.odometry_edge(len(chain))[0]
+        chain.append(rel)
+        steps.append(np.asarray(rel, dtype=float))
+    path = np.concatenate([[0.0], np.cumsum(np.hypot(*np.array(steps)[1:, :2].T))])
+    floor = np.diag([cfg.topology.edge_sigma_xy**2, cfg.topology.edge_sigma_xy**2, cfg.topology.edge_sigma_theta**2])
+    for c in log.candidates.values():
+        a, b = c.ref_node, c.cur_node
+        err_m, err_deg = relative_error(np.array(c.pose), between(gt[a], gt[b]))
+        c.truth = {"error_m": round(err_m, 4), "error_deg": round(err_deg, 3),
+                   "distance_m": round(float(np.hypot(*(gt[a, :2] - gt[b, :2]))), 3),
+                   "seconds_apart": round(abs(nodes[b].t - nodes[a].t), 1)}  # fmt: skip
+        pose = np.array(c.pose)
+        dr, _ = chain.relative(a, b)
+        c.scores = {"fitness": c.fitness, "rmse": c.rmse,
+                    "odometry_chi2": round(odometry_chi2(chain, Closure(a, b, pose, floor)), 3),
+                    "odometry_disagreement_m": round(relative_error(pose, dr)[0], 3),
+                    "path_m": round(float(abs(path[b] - path[a])), 2)}  # fmt: skip
+        if c.descriptor_distance is not None:
+            c.scores["descriptor_distance"] = c.descriptor_distance
+    return gt
+
+
+# -- tables -------------------------------------------------------------------------------------------------------------
+def right(c: Candidate, threshold: tuple[float, float]) -> bool:
+    return is_right(c.truth["error_m"], c.truth["error_deg"], threshold)
+
+
+def stage_table(cands: list[Candidate]) -> list[dict]:  # type: ignore[type-arg]
+    rows = []
+    for stage in STAGES:
+        at = [c for c in cands if stage in stages_of(c)]
+        row: dict[str, object] = {"stage": stage, "n": len(at)}
+        for th in THRESHOLDS:
+            n_right = sum(right(c, th) for c in at)
+            row[f"right_{th[0]:g}m"] = n_right
+            row[f"wrong_{th[0]:g}m"] = len(at) - n_right
+        rows.append(row)
+    return rows
+
+
+def best_threshold(values: list[float], is_ok: list[bool], higher_is_better: bool) -> dict[str, float] | None:
+    """The cut on one score that keeps the most right closures minus wrong ones (shares; Youden's J)."""
+    v = np.array(values, dtype=float)
+    ok = np.array(is_ok, dtype=bool)
+    if ok.all() or not ok.any():
+        return None
+    best: dict[str, float] | None = None
+    for cut in np.unique(v):
+        keep = v >= cut if higher_is_better else v <= cut
+        j = keep[ok].mean() - keep[~ok].mean()
+        if best is None or j > best["j"]:
+            best = {"cut": float(cut), "j": round(float(j), 3), "right_kept": int(keep[ok].sum()),
+                    "wrong_kept": int(keep[~ok].sum())}  # fmt: skip
+    return best
+
+
+def score_table(cands: list[Candidate]) -> list[dict]:  # type: ignore[type-arg]
+    """Quantiles (10/50/90 %) of each score for right and wrong converged closures, and the best single cut."""
+    conv = [c for c in cands if c.proposal == "edge" and c.converged]
+    rows = []
+    for name in SCORES:
+        have = [c for c in conv if name in c.scores]
+        if not have:
+            continue
+        ok = [right(c, THRESHOLDS[0]) for c in have]
+        vals = [float(c.scores[name]) for c in have]
+        row: dict[str, object] = {"score": name, "n": len(have)}
+        for label, pick in (("right", True), ("wrong", False)):
+            sel = [v for v, o in zip(vals, ok) if o == pick]
+            row[label] = [round(float(q), 3) for q in np.quantile(sel, [0.1, 0.5, 0.9])] if sel else None
+        row["best_cut"] = best_threshold(vals, ok, HIGHER_IS_BETTER[name])
+        rows.append(row)
+    return rows
+
+
+def recall_table(log: ClosureLog, nodes_t: FloatArray, gt: FloatArray) -> dict[str, object]:
+    """Revisit episodes reached by a closure between two nodes truly within ``PLACE_M`` and ``REVISIT_S`` apart:
+    proposed at all, and right (0.3 m / 3°) at each later stage."""
+    episodes = revisit_episodes(nodes_t, gt[:, :2])
+    edge = [c for c in log.candidates.values() if c.proposal == "edge"]
+    revisit = [c for c in edge if c.truth["distance_m"] <= PLACE_M and c.truth["seconds_apart"] >= REVISIT_S]
+    out: dict[str, object] = {"episodes": len(episodes), "episode_nodes": int(sum(b - a + 1 for a, b in episodes))}
+    for stage in ("proposed", "converged", "accepted", "held_by_ml"):
+        pick = [c for c in revisit if stage in stages_of(c) and (stage == "proposed" or right(c, THRESHOLDS[0]))]
+        ends = np.array(sorted({n for c in pick for n in (c.ref_node, c.cur_node)}), dtype=int)
+        reached = sum(bool(((ends >= a - 2) & (ends <= b + 2)).any()) for a, b in episodes) if len(ends) else 0
+        out[stage] = reached
+    return out
+
+
+def by_source(cands: list[Candidate]) -> dict[str, list[dict]]:  # type: ignore[type-arg]
+    sources = sorted({c.source for c in cands if c.proposal == "edge"})
+    return {s: stage_table([c for c in cands if c.source == s]) for s in sources}
+
+
+def refusals(cands: list[Candidate]) -> dict[str, dict[str, int]]:
+    """Why right (0.3 m / 3°) and wrong edge matches did not converge: the verdict's reasons by kind."""
+    out: dict[str, dict[str, int]] = {"right": {}, "wrong": {}}
+    for c in cands:
+        if c.proposal != "edge" or c.converged:
+            continue
+        side = out["right" if right(c, THRESHOLDS[0]) else "wrong"]
+        for r in (c.reason or "unstated").split(";"):
+            kind = " ".join("".join(ch for ch in r.strip() if not (ch.isdigit() or ch == ".")).split())
+            side[kind] = side.get(kind, 0) + 1
+    return out
+
+
+def markdown(summary: dict) -> str:  # type: ignore[type-arg]
+    th = [f"{m:g}m" for m, _ in THRESHOLDS]
+    lines = [
+        f"# Closure audit: {summary['log']}, seed {summary['seed']}, {summary['particles']} particles"
+        + (f" ({' '.join(summary['settings'])})" if summary["settings"] else " (defaults)"),
+        "",
+        f"Right = within {THRESHOLDS[0][0]} m / {THRESHOLDS[0][1]:g}° of the corrected log's relative pose "
+        f"({THRESHOLDS[1][0]:g} m / {THRESHOLDS[1][1]:g}° in brackets). Distinct closures (node pair and pose). "
+        f"Kümmerle error of this run: {summary['relations_m']} m. Truth: {summary['truth']}.",
+        "",
+        "| stage | closures | right | wrong |",
+        "|---|---|---|---|",
+    ]
+    for r in summary["stages"]:
+        lines.append(f"| {r['stage']} | {r['n']} | {r[f'right_{th[0]}']} ({r[f'right_{th[1]}']}) "
+                     f"| {r[f'wrong_{th[0]}']} ({r[f'wrong_{th[1]}']}) |")
+    lines += ["", "By source (right / wrong at 0.3 m, per stage):", "",
+              "| source | " + " | ".join(STAGES) + " |", "|---|" + "---|" * len(STAGES)]
+    for s, rows in summary["by_source"].items():
+        lines.append(f"| {s} | " + " | ".join(f"{r[f'right_{th[0]}']} / {r[f'wrong_{th[0]}']}" for r in rows) + " |")
+    lines += ["", "Scores of converged closures (10 / 50 / 90 % quantiles), and the single cut with the largest "
+              "right-kept minus wrong-kept share:", "",
+              "| score | n | right | wrong | best cut (right kept, wrong kept) |", "|---|---|---|---|---|"]
+    for r in summary["scores"]:
+        b = r["best_cut"]
+        cut = "–" if b is None else f"{'≥' if HIGHER_IS_BETTER[r['score']] else '≤'} {b['cut']:.3g} ({b['right_kept']}, {b['wrong_kept']})"
+        lines.append(f"| {r['score']} | {r['n']} | {r['right']} | {r['wrong']} | {cut} |")
+    rec = summary["recall"]
+    lines += ["", f"Revisit episodes (true position within {REVISIT_M:g} m of a node ≥ {REVISIT_S:g} s older): "
+              f"{rec['episodes']} ({rec['episode_nodes']} nodes); reached by a proposal between nodes truly within "
+              f"{PLACE_M:g} m: {rec['proposed']}; by a right converged closure: {rec['converged']}; right accepted: "
+              f"{rec['accepted']}; right held by the ML particle: {rec['held_by_ml']}.",
+              "", f"Scan-match refusals by reason: right {summary['refusals']['right']}; "
+              f"wrong {summary['refusals']['wrong']}."]
+    return "\n".join(lines) + "\n"
+
+
+def audit(log_name: str, *, seed: int, particles: int, overrides: dict[str, object]) -> tuple[dict, list[Candidate]]:  # type: ignore[type-arg]
+    base = data_root()
+    raw = base / "carmen_slam_benchmark" / LOGS[log_name]
+    corrected = base / "radish_corrected_logs" / CORRECTED[log_name]
+    truth, truth_info = load_truth(raw, corrected)
+    cfg = SemmapConfig(particles=ParticleConfig(count=particles, seed=seed), topology=TopologyConfig(**overrides))
+    log = ClosureLog()
+
+    def progress(mapper: SemanticGraphMapper) -> None:
+        log.mapper = mapper
+
+    t0 = time.perf_counter()
+    mapper, _ = map_path(raw, config=cfg, observers=[log], progress=progress)
+    seconds = time.perf_counter() - t0
+    log.finish(mapper)
+    gt = score(log, mapper, truth)
+    rel = relations_error(trajectory(mapper), read_relations(base / "carmen_slam_benchmark" / "relations"
+                                                             / f"{log_name}.relations"))
+    cands = list(log.candidates.values())
+    node_t = np.array([n.t for n in mapper.nodes])
+    summary = {
+        "log": log_name, "seed": seed, "particles": particles, "settings": [f"{k}={v}" for k, v in overrides.items()],
+        "nodes": len(mapper.nodes), "seconds": round(seconds, 1), "truth": truth_info,
+        "truth_max_gap_s": round(float(np.max(np.abs(truth.t[truth.nearest(node_t)] - node_t))), 2),
+        "relations_m": round(rel.translation_m.mean, 4), "relations_deg": round(rel.rotation_deg.mean, 3),
+        "unexplained_new": log.unexplained_new,
+        "stages": stage_table(cands), "by_source": by_source(cands), "scores": score_table(cands),
+        "recall": recall_table(log, node_t, gt), "refusals": refusals(cands),
+    }  # fmt: skip
+    return summary, cands
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--log", required=True, choices=sorted(CORRECTED))
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--particles", type=int, default=10)
+    ap.add_argument("--set", action="append", default=[], metavar="topology.FIELD=VALUE",
+                    help="a TopologyConfig override (repeatable; needs --out)")
+    ap.add_argument("--out", default=None, help="OUT.json / OUT.md (default benchmarks/results/closure_audit_LOG_sSEED)")
+    args = ap.parse_args()
+    overrides = parse_set(args.set)
+    if overrides and args.out is None:
+        raise SystemExit("--set: give --out too (the default results are those of the default configuration)")
+    if not (data_root() / "radish_corrected_logs").is_dir():
+        sys.exit(f"real data not found at {data_root()}: set SEMMAP_DATA")
+    out = Path(args.out or ROOT / "benchmarks" / "results" / f"closure_audit_{args.log}_s{args.seed}")
+    summary, cands = audit(args.log, seed=args.seed, particles=args.particles, overrides=overrides)
+    summary["settings"] = args.set
+    write_results(out.with_suffix(".json"), {**summary, "candidates": [asdict(c) for c in cands]}, indent=None)
+    text = markdown(summary)
+    write_results(out.with_suffix(".md"), text)
+    print(text)
+
+
+if __name__ == "__main__":
+    main()

@@ -101,11 +101,12 @@ def nearest_index(sorted_t: FloatArray, t: FloatArray) -> NDArray[np.int64]:
 
 
 def align(raw_t: FloatArray, raw_ranges: FloatArray, raw_odom: FloatArray, corr_t: FloatArray,
-          corr_ranges: FloatArray, corr_pose: FloatArray, *, tolerance: float = 0.02) -> tuple[CorrectedPoses, dict]:  # type: ignore[type-arg]
+          corr_ranges: FloatArray, corr_pose: FloatArray, *, tolerance: float = 0.02, window: float = 0.05
+          ) -> tuple[CorrectedPoses, dict]:  # type: ignore[type-arg]
     """Put the corrected scans on the raw clock: the offset is the median, over up to 25 corrected scans spread over
     the log, of (raw stamp − corrected stamp) of the raw scan with the same ranges; each corrected scan is then the
-    raw scan nearest its shifted stamp, kept when their ranges agree (mean |Δ| ≤ ``tolerance`` m; no-return beams
-    count as 0)."""
+    raw scan within ``window`` s of its shifted stamp with the closest ranges, kept when they agree (mean |Δ| ≤
+    ``tolerance`` m; no-return beams count as 0)."""
     if raw_ranges.shape[1] != corr_ranges.shape[1]:
         raise ValueError(f"beam counts differ: raw {raw_ranges.shape[1]}, corrected {corr_ranges.shape[1]}")
     sample = np.unique(np.linspace(0, len(corr_t) - 1, min(25, len(corr_t))).astype(int))
@@ -118,8 +119,15 @@ def align(raw_t: FloatArray, raw_ranges: FloatArray, raw_odom: FloatArray, corr_
     if not offsets:
         raise ValueError("no corrected scan has the ranges of a raw scan: not the same log")
     offset = float(np.median(offsets))
+    # Some raw scans are a millisecond apart and the corrected stamps have 6 digits: among the raw scans within
+    # ``window`` s of the shifted stamp, the one with the same ranges.
     shifted = corr_t + offset
+    lo, hi = np.searchsorted(raw_t, shifted - window), np.searchsorted(raw_t, shifted + window)
     j = nearest_index(raw_t, shifted)
+    for k in range(len(corr_t)):
+        if hi[k] > lo[k]:
+            d = np.abs(raw_ranges[lo[k]:hi[k]] - corr_ranges[k]).mean(axis=1)
+            j[k] = lo[k] + int(np.argmin(d))
     ok = np.abs(raw_ranges[j] - corr_ranges).mean(axis=1) <= tolerance
     truth = CorrectedPoses(t=raw_t[j[ok]], pose=corr_pose[ok], odom=raw_odom[j[ok]])
     return truth, {"offset_s": round(offset, 4), "corrected_scans": int(len(corr_t)), "matched": int(ok.sum())}

@@ -68,9 +68,10 @@ CORRECTED = {"intel": "intel-corrected.log.gz", "aces": "aces-corrected.log.gz",
 THRESHOLDS = ((0.3, 3.0), (1.0, 10.0))  # (m, deg): right at the first; the second tells near misses from elsewhere
 REVISIT_M, REVISIT_S, PLACE_M = 1.0, 30.0, 3.0
 STAGES = ("proposed", "converged", "refused", "accepted", "removed", "held_by_ml")
-SCORES = ("fitness", "rmse", "odometry_chi2", "odometry_disagreement_m", "descriptor_distance")
+SCORES = ("fitness", "rmse", "odometry_chi2", "odometry_disagreement_m", "odometry_disagreement_deg",
+          "descriptor_distance")
 HIGHER_IS_BETTER = {"fitness": True, "rmse": False, "odometry_chi2": False, "odometry_disagreement_m": False,
-                    "descriptor_distance": False}  # fmt: skip
+                    "odometry_disagreement_deg": False, "descriptor_distance": False}  # fmt: skip
 
 
 # -- truth --------------------------------------------------------------------------------------------------------------
@@ -302,9 +303,10 @@ def score(log: ClosureLog, mapper: SemanticGraphMapper, truth: CorrectedPoses) -
                    "seconds_apart": round(abs(nodes[b].t - nodes[a].t), 1)}  # fmt: skip
         pose = np.array(c.pose)
         dr, _ = chain.relative(a, b)
+        dis_m, dis_deg = relative_error(pose, dr)
         c.scores = {"fitness": c.fitness, "rmse": c.rmse,
                     "odometry_chi2": round(odometry_chi2(chain, Closure(a, b, pose, floor)), 3),
-                    "odometry_disagreement_m": round(relative_error(pose, dr)[0], 3),
+                    "odometry_disagreement_m": round(dis_m, 3), "odometry_disagreement_deg": round(dis_deg, 2),
                     "path_m": round(float(abs(path[b] - path[a])), 2)}  # fmt: skip
         if c.descriptor_distance is not None:
             c.scores["descriptor_distance"] = c.descriptor_distance
@@ -462,6 +464,7 @@ def audit(log_name: str, *, seed: int, particles: int, overrides: dict[str, obje
         "unexplained_new": log.unexplained_new,
         "stages": stage_table(cands), "by_source": by_source(cands), "scores": score_table(cands),
         "recall": recall_table(log, node_t, gt), "refusals": refusals(cands),
+        "node_t": node_t.round(3).tolist(), "node_truth": gt.round(4).tolist(),
     }  # fmt: skip
     return summary, cands
 

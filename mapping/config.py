@@ -423,6 +423,12 @@ class TopologyConfig(_Section):
         0.1, ge=0.0, le=1.0, description="largest share of any one scan of the current submap, at the pose the "
         "closure implies for it, that may fall where the reference submap saw free space"
     )
+    closure_odometry_chi2: float | None = Field(
+        None, gt=0.0, description="a converged region match whose cycle with the dead-reckoned odometry between its "
+        "two nodes (the motion model's sigmas x closure_odometry_sigma_scale, the closure at the constraint floor "
+        "edge_sigma_xy / edge_sigma_theta) has squared Mahalanobis error above this is refused before it becomes a "
+        "constraint (mapping/filter/closure_verification.py, odometry_refuted; None = off, the paper)"
+    )
 
 
 class WeightConfig(_Section):

@@ -132,6 +132,18 @@ def odometry_chi2(chain: OdometryChain, c: Closure) -> float:
     return float(e @ np.linalg.solve(cov + 1e-9 * np.eye(3), e))
 
 
+def odometry_refuted(chain: OdometryChain, closures: list[Closure], threshold: float) -> list[int]:
+    """Indices of ``closures`` whose cycle with dead reckoning alone (:func:`odometry_chi2`) exceeds ``threshold``.
+
+    The check of :meth:`ClosureVerifier.plausible` on its own, before a match becomes a constraint and with its own
+    bound (``topology.closure_odometry_chi2``) and the closure's covariance at the constraint floor (the ICP
+    information makes PCM's χ² smaller, which let look-alikes at χ² 14-27 through). Fitted on the closure audit
+    (benchmarks/mapping/closure_audit.py, Intel and ACES at seed 0): every right closure (0.3 m / 3°) below 11.3,
+    wrong ones of short loops and 90°-turned look-alikes at 14-150; most wrong closures after long loops lie
+    below 3 and are not caught (benchmarks/results/notes/issue18-loops.md)."""
+    return [i for i, c in enumerate(closures) if odometry_chi2(chain, c) > threshold]
+
+
 def max_clique(adjacency: NDArray[np.bool_]) -> list[int]:
     """A large clique of the symmetric boolean ``adjacency`` (diagonal True), greedily: every vertex, in index
     order, seeds a clique grown by its neighbours of highest degree first; the largest wins (ties: the earliest

@@ -5,6 +5,8 @@ the paper and opt-in, the consistency checks that take a wrong closure back out.
 * The scan match: R_i's cloud against R_j's (:meth:`~mapping.filter.region_matching.RegionMatcher.match_regions_many`,
   one batch per round, the verdict of :func:`mapping.filter.match_workers.judge`); a converged match becomes a
   between-factor with :func:`edge_information`.
+* ``topology.closure_odometry_chi2``: a converged match must agree with dead reckoning between its two nodes
+  (:func:`~mapping.filter.closure_verification.odometry_refuted`).
 * ``topology.closure_submap_fitness``: a converged match must also pass the submap tests (score, chain of agreeing
   scans, ambiguity; :mod:`mapping.filter.closure_submaps`) before it becomes a constraint.
 * ``topology.closure_chi2``: the just-added closures the re-solved graph disagrees with leave it (:func:`consistent`).
@@ -23,7 +25,7 @@ from numpy.typing import NDArray
 from mapping.config import SemmapConfig, TopologyConfig
 from mapping.filter import robust_backend
 from mapping.filter.closure_submaps import SubmapVerdict, SubmapVerifier, ambiguous_pairs
-from mapping.filter.closure_verification import Closure, ClosureVerifier, OdometryChain
+from mapping.filter.closure_verification import Closure, ClosureVerifier, OdometryChain, odometry_refuted
 from mapping.filter.edges import EdgeRound
 from mapping.filter.metric import update_after_closures
 from mapping.filter.particle import Particle
@@ -117,6 +119,7 @@ class ClosureCheck:
         self.trace = trace
         self._verifier: ClosureVerifier | None = None
         self._submaps: SubmapVerifier | None = None
+        self._odometry: OdometryChain | None = None  # closure_odometry_chi2's dead-reckoned chain, built on first use
 
     def verify(self, p: Particle, rnd: EdgeRound, particles: Sequence[Particle]) -> list[AcceptedEdge]:
         """Scan-match each sampled edge of ``rnd``; a converged one becomes a pose-graph constraint (``p`` first
@@ -143,6 +146,8 @@ class ClosureCheck:
             if match.result.converged:
                 converged.append(AcceptedEdge(rj, match, ni, nj))
         verified = [a.region for a in converged]
+        if cfg.closure_odometry_chi2 is not None:
+            converged = self._odometry_plausible(converged, cfg.closure_odometry_chi2)
         if cfg.closure_submap_fitness is not None:
             converged = self._submap_verified(p, converged, rnd)
         accepted: list[AcceptedEdge] = []
@@ -168,6 +173,21 @@ class ClosureCheck:
             self.trace.emit(EdgesAccepted(particle=p.id, region=ri, accepted=kept,
                                           inconsistent=tuple(rj for rj in verified if rj not in kept)))
         return accepted
+
+    def _odometry_plausible(self, converged: list[AcceptedEdge], threshold: float) -> list[AcceptedEdge]:
+        """Beyond the paper: the converged matches that agree with dead reckoning between their two nodes
+        (:func:`~mapping.filter.closure_verification.odometry_refuted`; the closure at the constraint floor)."""
+        cfg = self.config.topology
+        chain = self._odometry
+        if chain is None:
+            chain = self._odometry = OdometryChain(config=self.config.pose_graph,
+                                                   sigma_scale=cfg.closure_odometry_sigma_scale)  # fmt: skip
+        while len(chain) < len(self.evidence.nodes):
+            chain.append(self.evidence.store.odometry_edge(len(chain))[0])
+        floor = np.diag([cfg.edge_sigma_xy**2, cfg.edge_sigma_xy**2, cfg.edge_sigma_theta**2])
+        closures = [Closure(a.match.ref_node, a.match.cur_node, a.match.result.pose, floor) for a in converged]
+        bad = set(odometry_refuted(chain, closures, threshold))
+        return [a for k, a in enumerate(converged) if k not in bad]
 
     def _submap_verified(self, p: Particle, converged: list[AcceptedEdge], rnd: EdgeRound) -> list[AcceptedEdge]:
         """Beyond the paper: the converged matches that pass the submap tests (score, chain, ambiguity;

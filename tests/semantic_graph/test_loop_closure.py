@@ -208,3 +208,18 @@ def test_a_loop_driven_on_drifting_odometry_is_closed() -> None:
 def test_the_options_are_off_by_default() -> None:
     t = TopologyConfig()
     assert t.closure_pcm_chi2 is None and not t.place_recognition and t.closure_submap_fitness is None
+
+
+def test_the_odometry_check_refuses_a_look_alike_before_it_becomes_a_constraint() -> None:
+    """``closure_odometry_chi2``: a closure at the constraint floor against dead reckoning alone; the true revisits
+    pass, the look-alike 5 m off after a short walk does not, whatever the order; off by default."""
+    from mapping.filter.closure_verification import odometry_refuted
+
+    chain = _square_chain()
+    t = TopologyConfig()
+    assert t.closure_odometry_chi2 is None
+    floor = np.diag([t.edge_sigma_xy**2, t.edge_sigma_xy**2, t.edge_sigma_theta**2])
+    true = [Closure(a, b, between(chain.poses[a], chain.poses[b]), floor) for a, b in ((0, 40), (1, 39), (5, 35))]
+    look_alike = Closure(8, 30, np.zeros(3), floor)
+    assert odometry_refuted(chain, [*true, look_alike], 12.0) == [3]
+    assert odometry_refuted(chain, [look_alike, *true], 12.0) == [0]

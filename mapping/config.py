@@ -457,6 +457,12 @@ class TopologyConfig(_Section):
         "(PoseGraphConfig odom_*) times this instead of the registered edges' scan-match information, which is "
         "over-confident over a long loop (None = the pose graph's own odometry factors)"
     )
+    closure_odometry_chi2: float | None = Field(
+        None, gt=0.0, description="a converged region match whose cycle with the dead-reckoned odometry between its "
+        "two nodes (the motion model's sigmas x closure_odometry_sigma_scale, the closure at the constraint floor "
+        "edge_sigma_xy / edge_sigma_theta) has squared Mahalanobis error above this is refused before it becomes a "
+        "constraint (mapping/filter/closure_verification.py, odometry_refuted; None = off, the paper)"
+    )
 
 
 class WeightConfig(_Section):

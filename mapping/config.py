@@ -1,7 +1,9 @@
 """The one place for semmap's parameters; the defaults reproduce the papers.
 
-Sections follow the pipeline (kiss-icp style). Values the papers give carry their equation
-number; values the papers leave open say so and give the reason for the choice. Load a YAML
+Sections follow Algorithm 1 of the ICRA 2014 paper, one per step, in the order it runs
+(:class:`SemmapConfig`; docs/config.md). Values the papers give carry their equation number;
+values the papers leave open say so and give the reason for the choice. Keys of the layout
+before the regrouping are still accepted (:mod:`mapping.config_legacy`). Load a YAML
 or JSON override with :func:`load_config`; environment variables ``SEMMAP_<SECTION>__<FIELD>``
 are not read here (the server has its own settings) so a run is reproducible from its file.
 """
@@ -9,10 +11,13 @@ are not read here (the server has its own settings) so a run is reproducible fro
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from mapping.config_legacy import upgrade_legacy_keys
 
 
 class _Section(BaseModel):
@@ -20,13 +25,18 @@ class _Section(BaseModel):
 
 
 class NodeConfig(_Section):
-    """Topology nodes (ICRA 2014 §IV-A): one node at the first scan after every ``spacing`` metres."""
+    """Algorithm 1 step 1, the proposal's new node (ICRA 2014 §IV-A): one node at the first scan after every
+    ``spacing`` metres, joined to the previous node by its odometry edge (G_t^-)."""
 
     spacing: float = Field(1.0, gt=0.0, description="metres of travel between nodes (paper: 1 m)")
+    register_consecutive: bool = Field(
+        True, description="refine each odometry edge by scan matching the two nodes' scans (paper: odometry only)"
+    )
 
 
 class ParticleConfig(_Section):
-    """Rao-Blackwellized particle filter (eq. 3-4, §IV-D)."""
+    """Algorithm 1's particles: the Rao-Blackwellized particle filter (eq. 3-4, §IV-D), normalised and resampled
+    after each node."""
 
     count: int = Field(10, ge=1, description="particles (paper: 10)")
     seed: int = 0
@@ -93,9 +103,10 @@ class EvaluationConfig(_Section):
 
 
 class ScanMatchConfig(_Section):
-    """2D scan registration (``mapping/filter/scan_matching.py``): point-to-line ICP plus an optional
-    multi-resolution correlative search (Olson 2009). The paper (§IV-A.2) only says an edge is
-    accepted "upon convergence of the scan-match routine"; the thresholds below define convergence."""
+    """2D scan registration (``mapping/filter/scan_matching.py``), read by step 1 (a node's odometry edge) and
+    step 1b (region matches): point-to-line ICP plus an optional multi-resolution correlative search (Olson 2009).
+    The paper (§IV-A.2) only says an edge is accepted "upon convergence of the scan-match routine"; the
+    thresholds below define convergence."""
 
     max_iterations: int = Field(30, ge=1)
     max_correspondence_distance: float = Field(0.5, gt=0.0, description="metres; pairs farther apart are trimmed")
@@ -123,24 +134,32 @@ class ScanMatchConfig(_Section):
     search_sigma: float = Field(0.1, gt=0.0, description="metres; std of the correlative likelihood field")
 
 
-class BisectionConfig(_Section):
-    """Region creation by spectral bisection (ICRA 2014 §IV-A.1, eq. 6; Blanco et al. 2006)."""
+class RegionConfig(_Section):
+    """Algorithm 1 step 1a, region allocation: probabilistic spectral bisection of the current region
+    (ICRA 2014 §IV-A.1, eq. 6; Blanco et al. 2006), or the old framework's fixed-size regions."""
 
     alpha: float = Field(
-        100.0,
-        gt=0.0,
-        description="eq. 6 P = 1/(1+alpha*Nc^3); the paper gives no value (how 100 was chosen: "
-        "docs/semantic-graph.md)",
+        100.0, gt=0.0, description="eq. 6 P = 1/(1+alpha*Nc^3); the paper gives no value (the choice: "
+        "docs/semantic-graph.md)"
+    )
+    door_alpha: float | None = Field(
+        None, gt=0.0, description="eq. 6 alpha for a cut that follows the doorways the robot drove through "
+        "(doorways section; None = alpha, the paper's single alpha)"
+    )
+    open_alpha: float | None = Field(
+        None, gt=0.0, description="eq. 6 alpha for a cut whose path crossing has no doorway on or beside it "
+        "(None = alpha); a cut without a crossing, or with a doorway inside a side, keeps alpha"
+    )
+    min_nodes: int = Field(2, ge=1, description="a bisection leaving a side smaller than this is not proposed")
+    similarity: Literal["points", "area", "visibility", "mixed"] = Field(
+        "visibility", description="the node similarity matrix the cut is computed on. points: the paper's laser "
+        "point overlap of single node scans (Blanco et al.); area: Dice overlap of the free space sensed by all "
+        "scans of each node (mapping/sensed_area.py); visibility: either node's position lies in the other's beams "
+        "(mapping/filter/covisibility.py); mixed: the mean of points and visibility"
     )
     overlap_radius: float = Field(
-        0.1, gt=0.0, description="metres; laser points closer than this overlap. Below a wall's thickness, "
-        "so the two faces of a shared wall do not count as the same place"
-    )
-    similarity: Literal["points", "area", "visibility", "mixed"] = Field(
-        "visibility", description="points: the paper's laser point overlap of single node scans (Blanco et al.); "
-        "area: Dice overlap of the free space sensed by all scans of each node (mapping/sensed_area.py); "
-        "visibility: either node's position lies in the other's beams (mapping/filter/covisibility.py); "
-        "mixed: the mean of points and visibility"
+        0.1, gt=0.0, description="metres; laser points closer than this overlap (points similarity). Below a wall's "
+        "thickness, so the two faces of a shared wall do not count as the same place"
     )
     visibility_margin: float = Field(0.3, ge=0.0, description="metres a position must lie short of the beam's return")
     visibility_aperture: float = Field(
@@ -149,26 +168,32 @@ class BisectionConfig(_Section):
     visibility_open_range: float = Field(8.0, gt=0.0, description="metres a beam without a return is taken to see")
     area_resolution: float = Field(0.2, gt=0.0, description="metres; raster of the sensed area")
     area_max_range: float = Field(8.0, gt=0.0, description="metres; free space farther than this is not counted")
-    door_width: float = Field(
+    baseline: Literal["none", "fixed"] = Field(
+        "none", description="fixed = the old framework (Walter et al. 2013): sequential regions of baseline_nodes "
+        "nodes, edges without merges, instead of bisection"
+    )
+    baseline_nodes: int = Field(
+        5, ge=1, description="old framework: nodes per sequential region (paper: unstated; 5 m at 1 m spacing)"
+    )
+
+
+class DoorwayConfig(_Section):
+    """Doorway evidence (beyond the paper): the passages the robot drove through narrower than a door, read by
+    region allocation (step 1a, ``regions.door_alpha`` / ``open_alpha``) and by merges (step 1c,
+    ``merge.door_refusal``); ``mapping/filter/doorways.py``."""
+
+    width: float = Field(
         1.3, gt=0.0, description="metres; a passage the robot drove through narrower than this is a doorway "
-        "(the lateral clearance of mapping/filter/doorways.py; the same 1.3 m as visibility_aperture)"
+        "(its lateral clearance; the same 1.3 m as regions.visibility_aperture)"
     )
-    door_slab: float = Field(
+    slab: float = Field(
         0.25, gt=0.0, description="metres; half-depth of the slab across the laser whose points measure the clearance"
-    )
-    door_alpha: float | None = Field(
-        None, gt=0.0, description="eq. 6 alpha for a cut that follows the doorways the robot drove through (None = "
-        "alpha, the paper's single alpha); 10 with open_alpha 1000 and merge_door_refusal was fitted on 4 simulated "
-        "buildings (docs/semantic-graph.md, benchmarks/results/room_segmentation.md)"
-    )
-    open_alpha: float | None = Field(
-        None, gt=0.0, description="eq. 6 alpha for a cut whose path crossing has no doorway on or beside it "
-        "(None = alpha); a cut without a crossing, or with a doorway inside a side, keeps alpha"
     )
 
 
 class PoseGraphConfig(_Section):
-    """Per-particle pose graph on iSAM2 (§IV-B, eq. 12). Odometry sigma grows with the motion, with a floor."""
+    """Algorithm 1 step 2, the metric update: each particle's pose graph on iSAM2 (§IV-B, eq. 12). Odometry sigma
+    grows with the motion, with a floor."""
 
     prior_sigmas: tuple[float, float, float] = Field((1e-3, 1e-3, 1e-3), description="anchor of the first node")
     odom_trans_per_m: float = Field(0.05, ge=0.0, description="x/y sigma per metre travelled")
@@ -180,19 +205,19 @@ class PoseGraphConfig(_Section):
         1.345, gt=0.0, description="Huber threshold (in sigmas) on scan-match constraints; None = Gaussian"
     )
     relinearize_threshold: float = Field(
-        0.03, gt=0.0, description="iSAM2 relinearisation threshold; 0.01 relinearised ~140 poses per update late in a "
-        "1000-node tour (benchmarks/mapping_speed.py), 0.03 gives the same map quality (docs/semantic-graph-core.md)"
+        0.03, gt=0.0, description="iSAM2 relinearisation threshold (the choice: docs/semantic-graph-core.md)"
     )
     relinearize_skip: int = Field(1, ge=1, description="iSAM2: relinearise every this many updates")
     batch_odometry: bool = Field(
         False, description="odometry nodes wait in the graph's buffer and enter iSAM2 together when the graph is next "
         "read (a covariance, a constraint, the periodic refresh), the newest node's estimate meanwhile its odometry "
-        "prediction (the exact solution of a chain extension); False = one iSAM2 update per node. Off: it changes "
-        "the maps, since iSAM2's thresholds depend on update batching (docs/semantic-graph-core.md)"
+        "prediction (the exact solution of a chain extension); False = one iSAM2 update per node. It changes the "
+        "maps, since iSAM2's thresholds depend on update batching (docs/semantic-graph-core.md)"
     )
     factorization: Literal["QR", "CHOLESKY"] = Field(
         "QR", description="iSAM2 elimination; QR survives ill-conditioned information (CSAIL, degenerate scans)"
     )
+    refresh_every: int = Field(25, ge=1, description="nodes between full re-reads of a particle's iSAM2 estimate")
 
 
 class UrbanConfig(_Section):
@@ -266,15 +291,16 @@ class UrbanConfig(_Section):
         return 4.0 if self.resolution is None and self.resolution_rule == "revisit_modularity" else 1.0
 
 
-class TopologyConfig(_Section):
-    """Region edges, merges and the old-framework baseline (ICRA 2014 §IV-A.2-3, eq. 7-11)."""
+class EdgeProposalConfig(_Section):
+    """Algorithm 1 step 1b, edge proposals: region edges sampled from the spatial-semantic prior
+    (ICRA 2014 §IV-A.2, eq. 7-11); each sampled edge is then scan-matched (``region_match``)."""
 
     gamma: float = Field(0.3, gt=0.0, description="eq. 9 distance bias of 1/(1+gamma d^2) (paper: 0.3)")
-    edge_radius: float = Field(
+    radius: float = Field(
         12.0, gt=0.0, description="metres; only regions whose mean nodes are this close are proposed "
         "(eq. 9 gives < 0.03 beyond it; keeps the cost flat as the tour grows)"
     )
-    edge_distance: Literal["mean_nodes", "nearest_node", "nearest_pair"] = Field(
+    distance: Literal["mean_nodes", "nearest_node", "nearest_pair"] = Field(
         "nearest_pair",
         description="eq. 8-9 distance: between mean nodes (paper), from R_i's mean node to R_j's nearest node, "
         "or between the two regions' closest pair of nodes (the match is then anchored at that pair)",
@@ -283,150 +309,175 @@ class TopologyConfig(_Section):
         1.0, ge=0.0, le=1.0, description="p_s of eq. 10-11 becomes floor + (1 - floor) * cosine (0 = the paper; "
         "1 = no semantic prior)"
     )
+    max_proposals: int = Field(8, ge=0, description="at most this many sampled edges are scan-matched per new region")
     current_proposals_every: int = Field(
         0, ge=0, description="the current region also proposes edges each time it has grown by this many nodes "
         "(0 = only new regions propose, the paper)"
     )
-    max_edge_proposals: int = Field(8, ge=0, description="at most this many sampled edges are scan-matched per new region")
     finish_proposals: Literal["current", "edges", "merge"] = Field(
         "edges", description="at the end of the tour: every region, oldest first, proposes edges once more after the "
-        "current region's usual round (edges, the default: merge test only for the current region); only the current "
-        "region proposes and is merge-tested (current); or every region is merge-tested too (merge). Beyond the "
-        "paper, whose edges are drawn once, when a region is created (docs/semantic-graph.md)",
+        "current region's usual round (edges: merge test only for the current region); only the current region "
+        "proposes and is merge-tested (current); or every region is merge-tested too (merge). Beyond the paper, "
+        "whose edges are drawn once, when a region is created (docs/semantic-graph.md)",
     )
-    region_scan_nodes: int = Field(12, ge=1, description="nodes nearest the mean node whose scans form a region's cloud")
-    merge_overlap: float = Field(
-        0.5, ge=0.0, le=1.0, description="merge when this share of the smaller region's laser points lies within "
-        "merge_radius of the larger region's points after the accepted alignment (docs/semantic-graph.md)"
+
+
+class PlaceRecognitionConfig(_Section):
+    """Step 1b, a second proposal source (beyond the paper): edges to regions whose nodes look like R_i's by a
+    rotation-invariant submap descriptor (Scan Context in a cKDTree, ``mapping/filter/place_recognition.py``), at
+    any distance, the match starting from the descriptor's alignment."""
+
+    enabled: bool = Field(False, description="propose appearance edges; off = the spatial prior only (the paper)")
+    max_distance: float = Field(0.35, gt=0.0, le=1.0, description="largest Scan Context distance of a match")
+    min_separation: int = Field(30, ge=1, description="nodes; a place match is searched among older nodes only")
+    candidates: int = Field(5, ge=1, description="look-alike nodes a node's descriptor proposes (nearest first)")
+    prior: float = Field(1.0, gt=0.0, le=1.0, description="eq. 7a probability of an edge proposed by appearance")
+
+
+class SearchWindowConfig(_Section):
+    """Step 1b: the correlative search window of a region match (a proposed edge's scan match), sized by the
+    two nodes' pose covariance, 3 sigma clipped to [min, max]."""
+
+    xy_min: float = Field(1.0, gt=0.0, description="metres; smallest correlative window of a region match")
+    xy_max: float = Field(4.0, gt=0.0, description="metres; largest (3 sigma of the relative pose, clipped)")
+    theta_min_deg: float = Field(20.0, gt=0.0, description="degrees; smallest rotation window")
+    theta_max_deg: float = Field(60.0, gt=0.0, description="degrees; largest rotation window")
+    grow_xy_max: float | None = Field(
+        None, gt=0.0, description="covariance-grown loop search (Karto/Cartographer style): region-edge candidates "
+        "lie within edges.radius plus 3 sigma of R_i's node's marginal position (the uncertainty accumulated since "
+        "the last closure), and a match window is 3 sigma of the relative pose clipped at this (metres) and at "
+        "grow_theta_max_deg instead of xy_max / theta_max_deg (None = the fixed window)"
     )
-    merge_adjacent_overlap: float | None = Field(
-        0.6, ge=0.0, le=1.0, description="also merge-test regions already adjacent to a new region, with this "
-        "stricter share; None = only regions just connected by an accepted edge"
+    grow_theta_max_deg: float = Field(
+        90.0, gt=0.0, description="degrees; the largest rotation window of the covariance-grown search"
     )
-    merge_adjacent_similarity: float = Field(
-        0.5, ge=0.0, le=1.0, description="an adjacent region is merge-tested only when the mean bisection similarity "
-        "of the two regions' nodes reaches this (a room and the corridor outside its door do not)"
-    )
-    merge_edge_similarity: float | None = Field(
-        0.3, ge=0.0, le=1.0, description="a region just connected by an accepted edge is merge-tested only when "
-        "the mean bisection similarity of the two regions' nodes at the edge reaches this (None = always tested)"
-    )
-    closure_chi2: float | None = Field(
-        None, gt=0.0, description="after the update, a new region-edge constraint whose squared Mahalanobis error "
-        "exceeds this is removed again, worst first (None = keep every converged match, the paper)"
-    )
-    closure_pcm_chi2: float | None = Field(
-        None, gt=0.0, description="pairwise consistency maximisation over all of a particle's region-edge "
-        "constraints after each round that added one: two closures are consistent when the cycle they close with "
-        "the odometry has squared Mahalanobis error at most this; closures outside the largest consistent set are "
-        "removed, old ones with their region edge (mapping/filter/closure_verification.py; None = off, the paper)"
-    )
-    closure_odometry_sigma_scale: float = Field(
-        3.0, gt=0.0, description="closure verification: the odometry cycle's sigmas are the motion model's "
-        "(PoseGraphConfig) times this, for systematic drift the random-walk model leaves out"
-    )
-    closure_refuted_log_weight: float = Field(
-        -2.0, le=0.0, description="log-weight a particle gains per closure PCM refutes (closure_pcm_chi2 set): "
-        "a particle that accepted an inconsistent closure loses weight"
-    )
-    place_recognition: bool = Field(
-        False, description="also propose edges to regions whose nodes look like R_i's by a rotation-invariant submap "
-        "descriptor (Scan Context in a cKDTree, mapping/filter/place_recognition.py), at any distance, the match starting "
-        "from the descriptor's alignment; off = the spatial prior only (the paper)"
-    )
-    place_max_distance: float = Field(0.35, gt=0.0, le=1.0, description="largest Scan Context distance of a match")
-    place_min_separation: int = Field(30, ge=1, description="nodes; a place match is searched among older nodes only")
-    place_candidates: int = Field(5, ge=1, description="look-alike nodes a node's descriptor proposes (nearest first)")
-    place_prior: float = Field(1.0, gt=0.0, le=1.0, description="eq. 7a probability of an edge proposed by appearance")
-    merge_radius: float = Field(0.25, gt=0.0, description="metres; see merge_overlap")
-    region_match_fitness: float = Field(
+
+
+class RegionMatchConfig(_Section):
+    """Step 1b, the scan-match check of a proposed edge: "upon convergence of the scan-match routine, the edge is
+    accepted" (§IV-A.2). A region's cloud is matched against the other's (``mapping/filter/region_matching.py``);
+    the thresholds below define convergence, and a converged match becomes a pose-graph constraint."""
+
+    scan_nodes: int = Field(12, ge=1, description="nodes nearest the mean node whose scans form a region's cloud")
+    fitness: float = Field(
         0.45, ge=0.0, le=1.0, description="inlier share a region-to-region match needs (two regions rarely cover the "
-        "same extent, so less than ScanMatchConfig.min_fitness for scan pairs)"
+        "same extent, so less than scan_match.min_fitness for scan pairs)"
     )
-    edge_sigma_xy: float = Field(0.1, gt=0.0, description="metres; covariance floor of a region-edge constraint")
-    edge_sigma_theta: float = Field(0.035, gt=0.0, description="radians (2 deg); covariance floor, see edge_sigma_xy")
     accept_degenerate: bool = Field(
         False, description="accept a region match that is degenerate along one direction (a corridor) as a region "
         "edge; its pose-graph constraint leaves that direction free (sigma degenerate_sigma)"
     )
     degenerate_sigma: float = Field(2.0, gt=0.0, description="metres; sigma along a degenerate match's weak direction")
-    window_covariance: Literal["relative", "summed"] = Field(
-        "summed", description="covariance sizing the region-match search window: the nodes' relative covariance "
-        "(joint marginal) or the sum of their marginals (wider; covers over-confident registered odometry)"
-    )
-    search_xy_min: float = Field(1.0, gt=0.0, description="metres; smallest correlative window of a region match")
-    search_xy_max: float = Field(4.0, gt=0.0, description="metres; largest (3 sigma of the relative pose, clipped)")
-    search_theta_min_deg: float = Field(20.0, gt=0.0, description="degrees; smallest rotation window")
-    search_theta_max_deg: float = Field(60.0, gt=0.0, description="degrees; largest rotation window")
-    match_workers: int | None = Field(
+    sigma_xy: float = Field(0.1, gt=0.0, description="metres; covariance floor of a region-edge constraint")
+    sigma_theta: float = Field(0.035, gt=0.0, description="radians (2 deg); covariance floor, see sigma_xy")
+    workers: int | None = Field(
         None, ge=1, description="processes for the region matches of one proposal round, this one included "
         "(None: the available cores, at most 2; 1 in a multiprocessing child). Changes the wall time only: the "
         "results are the same for any value (mapping/filter/match_workers.py)"
     )
-    baseline: Literal["none", "fixed"] = Field("none", description="fixed = the old framework (Walter et al. 2013)")
-    min_region_nodes: int = Field(2, ge=1, description="a bisection leaving a side smaller than this is not proposed")
-    register_consecutive: bool = Field(
-        True, description="refine each odometry edge by scan matching the two nodes' scans (paper: odometry only)"
+
+
+class ClosureConfig(_Section):
+    """Step 1b, closure verification (beyond the paper, which accepts every converged match): a match must pass
+    local submap tests before it becomes a constraint (``mapping/filter/closure_submaps.py``), and after the
+    update the closures inconsistent with the pose graph or with each other leave it (``mapping/filter/closures.py``,
+    ``closure_verification.py``). Each test is off (None) by default."""
+
+    residual_chi2: float | None = Field(
+        None, gt=0.0, description="after the update, a new region-edge constraint whose squared Mahalanobis error "
+        "exceeds this is removed again, worst first (None = keep every converged match, the paper)"
     )
-    refresh_every: int = Field(25, ge=1, description="nodes between full re-reads of a particle's iSAM2 estimate")
-    baseline_region_nodes: int = Field(
-        5, ge=1, description="old framework: nodes per sequential region (paper: unstated; 5 m at 1 m spacing)"
+    pcm_chi2: float | None = Field(
+        None, gt=0.0, description="pairwise consistency maximisation over all of a particle's region-edge "
+        "constraints after each round that added one: two closures are consistent when the cycle they close with "
+        "the odometry has squared Mahalanobis error at most this; closures outside the largest consistent set are "
+        "removed, old ones with their region edge (mapping/filter/closure_verification.py; None = off, the paper)"
     )
-    merge_door_refusal: bool = Field(
-        False, description="refuse to merge two regions whose consecutive nodes meet only through doorways "
-        "(bisection.door_width); docs/semantic-graph.md"
+    odometry_sigma_scale: float = Field(
+        3.0, gt=0.0, description="PCM: the odometry cycle's sigmas are the motion model's (pose_graph) times this, "
+        "for systematic drift the random-walk model leaves out"
     )
-    robust_backend: Literal["none", "gnc"] = Field(
-        "none", description="after a round added closures, solve the particle's whole pose graph with graduated "
-        "non-convexity (gtsam GncOptimizer, truncated least squares, odometry known inliers) when a closure's "
-        "squared error exceeds robust_chi2; closures it rejects leave the pose graph and their region edge "
-        "(mapping/filter/robust_backend.py; none = iSAM2 with the Huber kernel only)"
+    refuted_log_weight: float = Field(
+        -2.0, le=0.0, description="log-weight a particle gains per closure PCM refutes (pcm_chi2 set): a particle "
+        "that accepted an inconsistent closure loses weight"
     )
-    robust_chi2: float = Field(
-        16.3, gt=0.0, description="robust back end: the truncated-least-squares inlier bound on a closure's squared "
-        "Mahalanobis error (chi-square, 3 dof: 16.3 is the 99.9 % quantile)"
-    )
-    closure_likelihood_scale: float = Field(
-        1.0, ge=0.0, description="robust back end: each closure of a round adds scale x -(min(chi2, robust_chi2) - 3)/2 "
-        "to the particle's log-weight (its residual under the re-solved graph; a rejected one the bound), so a "
-        "particle that accepted an inconsistent closure loses weight (0 = the laser likelihood only, the paper)"
-    )
-    search_grow_xy_max: float | None = Field(
-        None, gt=0.0, description="covariance-grown loop search (Karto/Cartographer style): region-edge candidates "
-        "lie within edge_radius plus 3 sigma of R_i's node's marginal position (the uncertainty accumulated since "
-        "the last closure), and a match window is 3 sigma of the relative pose clipped at this (metres) and at "
-        "search_grow_theta_max_deg instead of search_xy_max / search_theta_max_deg (None = the fixed window)"
-    )
-    search_grow_theta_max_deg: float = Field(
-        90.0, gt=0.0, description="degrees; the largest rotation window of the covariance-grown search"
-    )
-    closure_submap_fitness: float | None = Field(
+    submap_fitness: float | None = Field(
         None, gt=0.0, le=1.0, description="a converged region match becomes a constraint only when the current node's "
-        "local submap (closure_submap_nodes either side along the odometry chain) has this share of inliers on the "
-        "reference node's, a chain of closure_chain_nodes consecutive scans agrees and no second peak reaches "
-        "closure_ambiguity_ratio of the best (mapping/filter/closure_submaps.py; None = off, the paper)"
+        "local submap (submap_nodes either side along the odometry chain) has this share of inliers on the "
+        "reference node's, a chain of chain_nodes consecutive scans agrees and no second peak reaches "
+        "ambiguity_ratio of the best (mapping/filter/closure_submaps.py; None = off, the paper)"
     )
-    closure_submap_nodes: int = Field(10, ge=1, description="nodes either side of a node in its verification submap")
-    closure_chain_nodes: int = Field(3, ge=1, description="consecutive agreeing scans a verified closure needs")
-    closure_ambiguity_radius: float = Field(
+    submap_nodes: int = Field(10, ge=1, description="nodes either side of a node in its verification submap")
+    chain_nodes: int = Field(3, ge=1, description="consecutive agreeing scans a verified closure needs")
+    ambiguity_radius: float = Field(
         0.5, gt=0.0, description="metres; correlative peaks farther apart than this are different places"
     )
-    closure_ambiguity_ratio: float = Field(
+    ambiguity_ratio: float = Field(
         0.9, gt=0.0, le=1.0, description="a second peak (or a second place in the same round) scoring this share of "
         "the best makes the closure ambiguous: not accepted"
     )
-    closure_conflict_max: float = Field(
+    conflict_max: float = Field(
         0.05, ge=0.0, le=1.0, description="largest share of one verification submap's points that may fall where the "
         "other submap's beams saw free space"
     )
-    closure_node_conflict_max: float = Field(
+    node_conflict_max: float = Field(
         0.1, ge=0.0, le=1.0, description="largest share of any one scan of the current submap, at the pose the "
         "closure implies for it, that may fall where the reference submap saw free space"
     )
 
 
+class MergeConfig(_Section):
+    """Algorithm 1 step 1c, region merges (ICRA 2014 §IV-A.3): a new region merges with a connected one when the
+    smaller one's observations are explained by the larger (``mapping/filter/merge.py``)."""
+
+    overlap: float = Field(
+        0.5, ge=0.0, le=1.0, description="merge when this share of the smaller region's laser points lies within "
+        "radius of the larger region's points after the accepted alignment (docs/semantic-graph.md)"
+    )
+    radius: float = Field(0.25, gt=0.0, description="metres; see overlap")
+    adjacent_overlap: float | None = Field(
+        0.6, ge=0.0, le=1.0, description="also merge-test regions already adjacent to a new region, with this "
+        "stricter share; None = only regions just connected by an accepted edge"
+    )
+    adjacent_similarity: float = Field(
+        0.5, ge=0.0, le=1.0, description="an adjacent region is merge-tested only when the mean bisection similarity "
+        "of the two regions' nodes reaches this (a room and the corridor outside its door do not)"
+    )
+    edge_similarity: float | None = Field(
+        0.3, ge=0.0, le=1.0, description="a region just connected by an accepted edge is merge-tested only when "
+        "the mean bisection similarity of the two regions' nodes at the edge reaches this (None = always tested)"
+    )
+    door_refusal: bool = Field(
+        False, description="refuse to merge two regions whose consecutive nodes meet only through doorways "
+        "(doorways.width); docs/semantic-graph.md"
+    )
+
+
+class RobustBackendConfig(_Section):
+    """Algorithm 1 step 2, the metric update made robust (beyond the paper's iSAM2 with a Huber kernel): after a
+    round added closures, the particle's whole pose graph is re-solved with graduated non-convexity
+    (``mapping/filter/robust_backend.py``)."""
+
+    method: Literal["none", "gnc"] = Field(
+        "none", description="gnc: solve the particle's whole pose graph with graduated non-convexity (gtsam "
+        "GncOptimizer, truncated least squares, odometry known inliers) when a closure's squared error exceeds "
+        "chi2; closures it rejects leave the pose graph and their region edge (none = iSAM2 with the Huber kernel "
+        "only)"
+    )
+    chi2: float = Field(
+        16.3, gt=0.0, description="the truncated-least-squares inlier bound on a closure's squared Mahalanobis "
+        "error (chi-square, 3 dof: 16.3 is the 99.9 % quantile)"
+    )
+    likelihood_scale: float = Field(
+        1.0, ge=0.0, description="each closure of a round adds scale x -(min(r, chi2) - 3)/2 to the particle's "
+        "log-weight, r its squared residual under the re-solved graph (a rejected one the bound), so a particle "
+        "that accepted an inconsistent closure loses weight (0 = the laser likelihood only, the paper)"
+    )
+
+
 class WeightConfig(_Section):
-    """Particle weights (§IV-D as Walter et al. 2013): laser likelihood of the new scan under the particle's map."""
+    """Algorithm 1 step 4, the particle weight (§IV-D as Walter et al. 2013): laser likelihood of the new scan
+    under the particle's map."""
 
     sigma: float = Field(0.1, gt=0.0, description="metres; likelihood-field std of a beam endpoint")
     z_hit: float = Field(0.9, gt=0.0, le=1.0, description="mixture weight of the Gaussian hit term")
@@ -445,7 +496,8 @@ class WeightConfig(_Section):
 
 
 class SemanticsConfig(_Section):
-    """Semantic layer (ICRA 2014 §IV-C, Fig. 4): model file and built-in scene classifiers (docs/semantic-layer.md)."""
+    """Algorithm 1 step 3, the semantic layer (ICRA 2014 §IV-C, Fig. 4): model file and built-in scene
+    classifiers (docs/semantic-layer.md)."""
 
     layer: Literal["factor_graph", "uniform"] = Field("factor_graph", description="uniform = no semantic evidence")
     model: str | None = Field(None, description="semantic model JSON; None = mapping/data/semantic_model.json")
@@ -483,7 +535,8 @@ FITTED_RELATION_SHARPNESS = {"across_from": 0.25, "at_end_of": 0.25, "behind": 4
 
 
 class LanguageConfig(_Section):
-    """Narration grounding (ICRA 2014 §IV-C.2, §V-E; docs/language.md). Values the paper leaves open say why."""
+    """Algorithm 1 step 3, language: narration grounding (ICRA 2014 §IV-C.2, §V-E; docs/language.md). Values the
+    paper leaves open say why."""
 
     enabled: bool = Field(True, description="ground utterances; False = `semmap map --no-language` (ablation)")
     egocentric_correspondence: float = Field(0.8, ge=0.0, le=1.0, description="P(Φ=1) on the current region (paper)")
@@ -594,20 +647,58 @@ class DistributedConfig(_Section):
 class SemmapConfig(_Section):
     """All sections together: what ``semmap map`` and a server session run with."""
 
-    nodes: NodeConfig = NodeConfig()
+    # Algorithm 1, in the order it runs: for each particle ...
     particles: ParticleConfig = ParticleConfig()
-    simulation: SimulationConfig = SimulationConfig()
+    # 1. the proposal: the new node and its odometry edge (registered by scan matching)
+    nodes: NodeConfig = NodeConfig()
     scan_match: ScanMatchConfig = ScanMatchConfig()
-    bisection: BisectionConfig = BisectionConfig()
+    # 1a. region allocation (eq. 6), with the doorway evidence it (and 1c) reads
+    regions: RegionConfig = RegionConfig()
+    doorways: DoorwayConfig = DoorwayConfig()
+    # 1b. edge proposals (eq. 7-11) and by appearance, each checked by a region match, then closure verification
+    edges: EdgeProposalConfig = EdgeProposalConfig()
+    place_recognition: PlaceRecognitionConfig = PlaceRecognitionConfig()
+    search_window: SearchWindowConfig = SearchWindowConfig()
+    region_match: RegionMatchConfig = RegionMatchConfig()
+    closures: ClosureConfig = ClosureConfig()
+    # 1c. merges
+    merge: MergeConfig = MergeConfig()
+    # 2. the metric update (eq. 12)
     pose_graph: PoseGraphConfig = PoseGraphConfig()
-    evaluation: EvaluationConfig = EvaluationConfig()
-    urban: UrbanConfig = UrbanConfig()
-    topology: TopologyConfig = TopologyConfig()
-    weights: WeightConfig = WeightConfig()
+    robust_backend: RobustBackendConfig = RobustBackendConfig()
+    # 3. the semantic layer: appearance and language
     semantics: SemanticsConfig = SemanticsConfig()
     language: LanguageConfig = LanguageConfig()
+    # 4. the particle weight (normalise and resample: particles)
+    weights: WeightConfig = WeightConfig()
+    # Around the mapper: the simulator, the metrics, the city pipeline, scale-out, outputs.
+    simulation: SimulationConfig = SimulationConfig()
+    evaluation: EvaluationConfig = EvaluationConfig()
+    urban: UrbanConfig = UrbanConfig()
     distributed: DistributedConfig = DistributedConfig()
     occupancy: OccupancyConfig = OccupancyConfig()
+
+    @model_validator(mode="before")
+    @classmethod
+    def _accept_old_keys(cls, data: Any) -> Any:
+        """The keys of the layout before the regrouping, moved to their sections (:mod:`mapping.config_legacy`)."""
+        return upgrade_legacy_keys(data) if isinstance(data, Mapping) else data
+
+    def with_overrides(self, overrides: Mapping[str, Any]) -> SemmapConfig:
+        """This configuration with ``{"SECTION.FIELD": value}`` overrides (``--set SECTION.FIELD=VALUE``; old keys
+        such as ``topology.closure_pcm_chi2`` are accepted), validated."""
+        given: dict[str, dict[str, Any]] = {}
+        for key, value in overrides.items():
+            section, _, name = key.partition(".")
+            if not section or not name or "." in name:
+                raise ValueError(f"{key}: expected SECTION.FIELD")
+            given.setdefault(section, {})[name] = value
+        data: dict[str, Any] = {name: getattr(self, name) for name in type(self).model_fields}
+        for section, fields in upgrade_legacy_keys(given).items():
+            if section not in data:
+                raise ValueError(f"{section}: not a config section (docs/config.md)")
+            data[section] = {**dict(data[section]), **fields}
+        return type(self).model_validate(data)
 
     def for_run(self, *, particles: int, seed: int, language: bool = True, baseline: str | None = None,
                 camera_model: str | None = None, image_dir: str | None = None) -> SemmapConfig:
@@ -620,7 +711,7 @@ class SemmapConfig(_Section):
             "language": self.language.model_copy(update={"enabled": self.language.enabled and language}),
         }
         if baseline is not None:
-            update["topology"] = self.topology.model_copy(update={"baseline": baseline})
+            update["regions"] = self.regions.model_copy(update={"baseline": baseline})
         semantics: dict[str, Any] = {}
         if camera_model is not None:
             semantics["camera_classifier"] = None if camera_model.lower() == "none" else camera_model

@@ -209,12 +209,12 @@ class SemanticGraphMapper:
         self._version += 1
         for scan, odom in self._poser.flush():
             self._take_scan(scan, odom)
-        if self._closed or not self.nodes or self.config.topology.baseline == "fixed":
+        if self._closed or not self.nodes or self.config.regions.baseline == "fixed":
             return
         self._closed = True
         for p in self.particles:
             self._connect(p, p.topology.current_region, merge=True, exclude_current=False)
-        final = self.config.topology.finish_proposals
+        final = self.config.edges.finish_proposals
         for p in self.particles if final != "current" else ():
             # Every other region draws its edges once more on the final estimate (a revisit whose edge was
             # not drawn, or whose match failed from a worse estimate, gets a second chance). After the default
@@ -268,9 +268,8 @@ class SemanticGraphMapper:
     def _step(self, p: Particle, node: Node) -> None:
         """Steps 1-4 of Algorithm 1 for particle ``p`` and the new node."""
         k = node.id
-        cfg = self.config.topology
-        if cfg.baseline == "fixed":  # the old framework: fixed-size sequential regions, edges without merges
-            new_region = fixed_region(p, k, cfg)
+        if self.config.regions.baseline == "fixed":  # the old framework: fixed-size sequential regions, no merges
+            new_region = fixed_region(p, k, self.config.regions)
             add_node(p, k, region=new_region, config=self.config, evidence=self.evidence)
             if new_region is not None and k > 0:
                 self._connect(p, p.topology.region_of[k - 1], merge=False)
@@ -283,9 +282,9 @@ class SemanticGraphMapper:
             if created is not None:
                 # 1b-1c. Region edges from the new region R_i, then merges.
                 self._connect(p, created, merge=True)
-            elif proposes_from_current(p, region, cfg):
+            elif proposes_from_current(p, region, self.config.edges):
                 # Beyond the paper: a region that keeps growing (a long corridor) also proposes edges from
-                # itself, so loop closures do not wait for the next split (TopologyConfig.current_proposals_every).
+                # itself, so loop closures do not wait for the next split (edges.current_proposals_every).
                 self._connect(p, region, merge=False, exclude_current=False)
         # 2. Update the poses: done as the node (1) and each round's closures (1b) entered the iSAM2 graph.
         # 3. Update the semantic layer: it followed each change of the topology above (observations: push).

@@ -33,7 +33,7 @@ class BisectionProposed:
     """Step 2 (eq. 6, §IV-A.1): the spectral cut of ``region`` (nodes ``members``) proposed in one particle.
 
     ``moved`` are the nodes of the side without the newest node (R_i if created); ``probability`` is
-    1/(1 + α Nc³). ``outcome`` is ``small_side`` when a side has fewer than ``min_region_nodes`` (no draw),
+    1/(1 + α Nc³). ``outcome`` is ``small_side`` when a side has fewer than ``regions.min_nodes`` (no draw),
     else the eq. 6 draw's ``accepted`` / ``rejected``; ``created`` is the new region's id when accepted."""
 
     particle: int

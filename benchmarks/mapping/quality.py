@@ -8,8 +8,8 @@ topological error and segmentation Jaccard.
 
     python -m benchmarks.mapping.quality            # 5 generated + 8 ipa floors x 3 seeds
     python -m benchmarks.mapping.quality --quick    # 2 generated floors x 1 seed
-    python -m benchmarks.mapping.quality --set topology.finish_proposals=edges \
-        --out benchmarks/results/mapping_quality_finish_edges     # an opt-in TopologyConfig field
+    python -m benchmarks.mapping.quality --set edges.finish_proposals=merge \
+        --out benchmarks/results/mapping_quality_finish_merge     # an opt-in config field
 
 Writes benchmarks/results/mapping_quality.{json,md}.
 """
@@ -17,15 +17,15 @@ Writes benchmarks/results/mapping_quality.{json,md}.
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
+from benchmarks.cli import config_overrides
 from benchmarks.provenance import write_results
-from mapping.config import ParticleConfig, SemmapConfig, SimulationConfig, TopologyConfig
+from mapping.config import ParticleConfig, SemmapConfig, SimulationConfig
 from mapping.evaluation.map_metrics import evaluate_map
 from mapping.io.truth import Truth
 from mapping.map_export import semantic_map
@@ -46,25 +46,10 @@ def make_tour(floor_name: str, seed: int):  # type: ignore[no-untyped-def]
 
 
 def make_config(mode: str, particles: int, seed: int, overrides: dict[str, object] | None = None) -> SemmapConfig:
-    """The mapper configuration of one run; ``overrides`` ({"FIELD": value}) go to TopologyConfig."""
-    topology = TopologyConfig(baseline=mode, **(overrides or {}))
-    return SemmapConfig(particles=ParticleConfig(count=particles, seed=seed), topology=topology)
-
-
-def parse_set(items: list[str]) -> dict[str, object]:
-    """``topology.FIELD=VALUE`` options as TopologyConfig overrides (VALUE as JSON, else as a string)."""
-    out: dict[str, object] = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        section, _, field = key.partition(".")
-        if not sep or section != "topology" or field not in TopologyConfig.model_fields:
-            raise SystemExit(f"--set {item}: expected topology.FIELD=VALUE with a TopologyConfig field")
-        try:
-            out[field] = json.loads(value)
-        except json.JSONDecodeError:
-            out[field] = value
-    TopologyConfig(**out)  # validate now, not in the workers
-    return out
+    """The mapper configuration of one run (``mode``: regions.baseline); ``overrides`` ({"SECTION.FIELD": value},
+    :func:`benchmarks.cli.config_overrides`)."""
+    cfg = SemmapConfig(particles=ParticleConfig(count=particles, seed=seed))
+    return cfg.with_overrides({"regions.baseline": mode, **(overrides or {})})
 
 
 def run_one(job: tuple) -> dict[str, object]:  # type: ignore[type-arg]
@@ -99,10 +84,10 @@ def main() -> None:
     ap.add_argument("--particles", type=int, default=10)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "mapping_quality"))
-    ap.add_argument("--set", action="append", default=[], metavar="topology.FIELD=VALUE",
-                    help="override a TopologyConfig field of the method's runs (not the baseline); use with --out")
+    ap.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
+                    help="override a config field of the method's runs (not the baseline); use with --out")
     args = ap.parse_args()
-    overrides = parse_set(args.set)
+    overrides = config_overrides(args.set)
     if overrides and Path(args.out) == ROOT / "benchmarks" / "results" / "mapping_quality":
         raise SystemExit("--set: give --out too (the default results are those of the default configuration)")
     if args.quick:

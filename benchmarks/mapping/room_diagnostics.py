@@ -1,7 +1,7 @@
 """Where does segmentation fail to find the rooms? Real scans and simulated tours of held-out buildings.
 
     OMP_NUM_THREADS=1 python -m benchmarks.mapping.room_diagnostics [--tours real:freiburg-101,sim:office_b]
-        [--seeds 0] [--particles 10] [--set bisection.FIELD=VALUE] [--out PATH]
+        [--seeds 0] [--particles 10] [--set SECTION.FIELD=VALUE] [--out PATH]
 
 A tour is ``real:LOG`` (a Radish corrected log registered to its ipa plan, as
 ``benchmarks.mapping.radish_segmentation`` scores it) or ``sim:PLAN`` (a simulated tour of an ipa plan, utterances
@@ -14,7 +14,7 @@ proposal and every merge; the maximum-likelihood particle's lineage is then read
 * **isolating cuts rejected** by eq. 6: proposals whose older side is mostly one room that the other side holds
   little of (a room that could have had its region), with their Nc and P;
 * each accepted cut and merge also by the robot's crossings between its two sides (``door``: all through a
-  passage narrower than ``bisection.door_width``, ``open``: one wider, ``none``: no crossing; doorways.py);
+  passage narrower than ``doorways.width``, ``open``: one wider, ``none``: no crossing; doorways.py);
 * **merges** by the rooms they join: ``same_room`` or ``distinct_rooms`` (a merge that joins two rooms);
 * and on the final map: **spanning** regions (a second room holds ≥ 25 % of the region's nodes), **split** rooms
   (no region holds half of the room's nodes) and rooms with no region of their own (no region holds half the
@@ -26,13 +26,13 @@ Writes ``benchmarks/results/room_diagnostics.{json,md}`` (``--out`` to write els
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from collections import Counter
 from pathlib import Path
 
 import numpy as np
 
+from benchmarks.cli import config_overrides
 from benchmarks.mapping.radish_common import REGISTRATION_JSON, RESULTS, load_log, require_data
 from benchmarks.mapping.radish_segmentation import transforms
 from benchmarks.mapping.segmentation_diagnostics import LineageLog, own_region
@@ -67,10 +67,9 @@ def majority(nodes: set[int] | list[int], true: list[str]) -> tuple[str, float]:
     return c[0], c[1] / len(nodes)
 
 
-def diagnose(tour: str, seed: int, particles: int, overrides: dict[str, dict[str, object]]) -> dict[str, object]:
+def diagnose(tour: str, seed: int, particles: int, overrides: dict[str, object]) -> dict[str, object]:
     events, truth = tour_events(tour, seed)
-    base = SemmapConfig(particles=ParticleConfig(count=particles, seed=seed)).model_dump()
-    cfg = SemmapConfig.model_validate({**base, **{k: {**base[k], **v} for k, v in overrides.items()}})
+    cfg = SemmapConfig(particles=ParticleConfig(count=particles, seed=seed)).with_overrides(overrides)
     log = LineageLog()
     mapper = SemanticGraphMapper(cfg, observers=[log])
     log.mapper = mapper
@@ -86,7 +85,7 @@ def diagnose(tour: str, seed: int, particles: int, overrides: dict[str, dict[str
     merges: Counter[str] = Counter()
     distinct: list[dict[str, object]] = []
     passages = mapper.evidence.similarity.passages
-    door = cfg.bisection.door_width
+    door = cfg.doorways.width
     crossings: Counter[str] = Counter()
     for rec in log.of(ml):
         if rec["kind"] == "bisect":
@@ -148,22 +147,6 @@ def diagnose(tour: str, seed: int, particles: int, overrides: dict[str, dict[str
     }
 
 
-def parse_overrides(items: list[str]) -> dict[str, dict[str, object]]:
-    """``SECTION.FIELD=VALUE`` options (VALUE as JSON, else a string) by config section."""
-    out: dict[str, dict[str, object]] = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        section, _, field = key.partition(".")
-        if not sep or not field:
-            raise SystemExit(f"--set {item}: expected SECTION.FIELD=VALUE")
-        try:
-            parsed: object = json.loads(value)
-        except json.JSONDecodeError:
-            parsed = value
-        out.setdefault(section, {})[field] = parsed
-    return out
-
-
 def _visits(nodes: list[int]) -> list[int]:
     out: list[int] = []
     prev = -2
@@ -184,7 +167,7 @@ def main() -> None:
     ap.add_argument("--set", action="append", default=[], help="SECTION.FIELD=VALUE (JSON value)")
     ap.add_argument("--out", type=Path, default=RESULTS / "room_diagnostics")
     args = ap.parse_args()
-    overrides = parse_overrides(args.set)
+    overrides = config_overrides(args.set)
     rows = []
     for tour in args.tours.split(","):
         for seed in (int(s) for s in args.seeds.split(",")):

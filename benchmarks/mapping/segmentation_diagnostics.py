@@ -187,7 +187,7 @@ def _finite(x: object) -> object:
 
 def classify(room_id: str, room: set[int], node_true: list[str], node_cat: list[str], log: list,
              mapper: SemanticGraphMapper, ml: Particle) -> dict:  # type: ignore[type-arg]
-    alpha = mapper.config.bisection.alpha
+    alpha = mapper.config.regions.alpha
     topo = ml.topology
     props = []
     for rec in log:

@@ -2,7 +2,7 @@
 
     OMP_NUM_THREADS=1 python -m benchmarks.mapping.slam_relations [--only intel,aces] [--particles 10]
         [--similarity points --alpha 50 --out benchmarks/results/mapping_relations_points]
-        [--set topology.FIELD=VALUE --out PATH]   (as benchmarks/mapping/quality.py's --set) [--seeds 0,1,2] [--png]
+        [--set SECTION.FIELD=VALUE --out PATH]   (as benchmarks/mapping/quality.py's --set) [--seeds 0,1,2] [--png]
 
 Reads ``$SEMMAP_DATA`` or ``../shared/data`` (carmen_slam_benchmark: the intel, aces, fr079 and fr-clinic
 bags and the MIT CSAIL CARMEN log with their relation files), maps each with ``semmap``'s filter
@@ -22,9 +22,9 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.data import data_root
-from benchmarks.mapping.quality import parse_set
+from benchmarks.cli import config_overrides
 from benchmarks.provenance import write_results
-from mapping.config import BisectionConfig, ParticleConfig, SemmapConfig, TopologyConfig
+from mapping.config import ParticleConfig, SemmapConfig
 from mapping.evaluation.relations import read_relations, relation_errors, relations_error
 from mapping.io.sources import open_events
 from mapping.io.tum import Trajectory
@@ -109,17 +109,16 @@ def main() -> None:
     ap.add_argument("--similarity", default=None, help="bisection similarity (default: the config's)")
     ap.add_argument("--alpha", type=float, default=None, help="eq. 6 alpha (default: the config's)")
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "mapping_relations"))
-    ap.add_argument("--set", action="append", default=[], metavar="topology.FIELD=VALUE",
-                    help="a TopologyConfig override (repeatable; needs --out)")
+    ap.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
+                    help="a config override (repeatable; needs --out)")
     args = ap.parse_args()
-    overrides = parse_set(args.set)
+    overrides = config_overrides(args.set)
     if overrides and "--out" not in sys.argv:
         raise SystemExit("--set: give --out too (the default results are those of the default configuration)")
-    bisection = BisectionConfig()
     if args.similarity is not None:
-        bisection = bisection.model_copy(update={"similarity": args.similarity})
+        overrides["regions.similarity"] = args.similarity
     if args.alpha is not None:
-        bisection = bisection.model_copy(update={"alpha": args.alpha})
+        overrides["regions.alpha"] = args.alpha
     base = data_dir() / "carmen_slam_benchmark"
     if not base.is_dir():
         sys.exit(f"real data not found at {base}: set SEMMAP_DATA")
@@ -129,8 +128,7 @@ def main() -> None:
     for name, seed in ((n, s) for n in names for s in seeds):
         path = base / LOGS[name]
         rel = read_relations(base / "relations" / f"{name}.relations")
-        cfg = SemmapConfig(particles=ParticleConfig(count=args.particles, seed=seed), bisection=bisection,
-                           topology=TopologyConfig(**overrides))
+        cfg = SemmapConfig(particles=ParticleConfig(count=args.particles, seed=seed)).with_overrides(overrides)
         t0 = time.perf_counter()
         mapper, _ = map_path(path, config=cfg)
         dt = time.perf_counter() - t0
@@ -172,9 +170,10 @@ def main() -> None:
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     write_results(out.with_suffix(".json"), rows, indent=1)
+    regions = SemmapConfig().with_overrides(overrides).regions
     lines = [
         f"# Kümmerle relations error of semmap's trajectory ({args.particles} particles, seeds {args.seeds}, "
-        f"bisection similarity {bisection.similarity}, alpha {bisection.alpha:g}"
+        f"bisection similarity {regions.similarity}, alpha {regions.alpha:g}"
         + (f", {' '.join(args.set)})" if args.set else ")"),
         "",
         "| log | seed | nodes | translational m (mean ± std, max) | rotational deg | relations < 10 s apart | ≥ 10 s apart "

@@ -5,7 +5,7 @@
 
 For each particle count, in a fresh process (so peak RSS is that run's own): ms per node for all
 particles (median over the whole tour and over nodes 50-150 vs 900-1000, the growth check of issue 3)
-and peak RSS of the mapper and of its region-match worker (``TopologyConfig.match_workers``: by default
+and peak RSS of the mapper and of its region-match worker (``region_match.workers``: by default
 a second process on a two-core machine; ``--match-workers 1`` keeps everything in one). The tour is simulated on the real ipa floor plan office_g (the largest; generated
 floors are used when the data is absent) until it has the requested number of nodes. Writes
 benchmarks/results/mapping_speed.{json,md}.
@@ -57,7 +57,7 @@ def _peak_rss_mb(pid: int) -> float:
 def run_child(
     particles: int, nodes: int, relinearize_threshold: float | None = None, match_workers: int | None = None
 ) -> dict[str, object]:
-    from mapping.config import ParticleConfig, PoseGraphConfig, SemmapConfig, TopologyConfig
+    from mapping.config import ParticleConfig, PoseGraphConfig, RegionMatchConfig, SemmapConfig
     from mapping.filter import match_workers as mw
     from mapping.semantic_graph import SemanticGraphMapper
 
@@ -67,7 +67,7 @@ def run_child(
         pose_graph = pose_graph.model_copy(update={"relinearize_threshold": relinearize_threshold})
     cfg = SemmapConfig(
         particles=ParticleConfig(count=particles, seed=0), pose_graph=pose_graph,
-        topology=TopologyConfig(match_workers=match_workers),
+        region_match=RegionMatchConfig(workers=match_workers),
     )  # fmt: skip
     mapper = SemanticGraphMapper(cfg)
     per_node: list[float] = []

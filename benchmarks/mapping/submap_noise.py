@@ -7,7 +7,7 @@ Maps the log with one particle (the registered odometry chain is all the tests r
 ``every``-th node n and each offset k, verifies the closure "node n+k at its chain pose in node n's frame": the
 true relation, with the chain's own geometry, so every refusal is a false one. Reports per offset the median and
 the worst of the submap score, the chain, the ambiguity ratio (second peak / peak), the free-space conflict
-and the worst scan's conflict, beside the thresholds of TopologyConfig.
+and the worst scan's conflict, beside the thresholds of the closures section.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ import numpy as np
 
 from benchmarks.data import data_root
 from benchmarks.provenance import write_results
-from mapping.config import ParticleConfig, SemmapConfig, TopologyConfig
+from mapping.config import ClosureConfig, ParticleConfig, SemmapConfig
 from mapping.filter.closure_submaps import SubmapVerifier
 from mapping.geometry import compose
 from mapping.pipeline import map_path
@@ -36,11 +36,11 @@ def main() -> None:
     ap.add_argument("--offsets", default="1,3,8")
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "closure_submap_noise"))
     args = ap.parse_args()
-    cfg = SemmapConfig(particles=ParticleConfig(count=1, seed=0), topology=TopologyConfig(closure_submap_fitness=0.5))
+    cfg = SemmapConfig(particles=ParticleConfig(count=1, seed=0), closures=ClosureConfig(submap_fitness=0.5))
     mapper, _ = map_path(data_root() / "carmen_slam_benchmark" / LOGS[args.log], config=cfg)
     store = mapper.evidence.store
     verifier = SubmapVerifier(cfg, store)
-    t = cfg.topology
+    t = cfg.closures
     rows = []
     for k in (int(v) for v in args.offsets.split(",")):
         vals, refused = [], 0
@@ -56,8 +56,8 @@ def main() -> None:
         rows.append({"offset": k, "pairs": len(vals), "refused": refused,
                      "median": dict(zip(FIELDS, np.median(a, axis=0).round(3).tolist())),
                      "worst": dict(zip(FIELDS, np.round(worst, 3).tolist()))})
-    limits = {"score": t.closure_submap_fitness, "chain": t.closure_chain_nodes, "ambiguity": t.closure_ambiguity_ratio,
-              "conflict": t.closure_conflict_max, "node_conflict": t.closure_node_conflict_max}
+    limits = {"score": t.submap_fitness, "chain": t.chain_nodes, "ambiguity": t.ambiguity_ratio,
+              "conflict": t.conflict_max, "node_conflict": t.node_conflict_max}
     out = Path(args.out)
     write_results(out.with_suffix(".json"), {"log": args.log, "nodes": len(store.nodes), "limits": limits, "rows": rows})
     lines = [f"# Submap tests on true relations of {args.log} ({len(store.nodes)} nodes, every {args.every}th node)", "",

@@ -42,7 +42,8 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.mapping.quality import IPA_FLOORS, make_config, make_tour, parse_set
+from benchmarks.cli import config_overrides
+from benchmarks.mapping.quality import IPA_FLOORS, make_config, make_tour
 from benchmarks.provenance import read_results
 from mapping.evaluation.map_metrics import evaluate_map
 from mapping.evaluation.node_truth import truth_region_edges
@@ -314,8 +315,8 @@ def main() -> None:
     ap.add_argument("--threshold", type=float, default=0.03)
     ap.add_argument("--particles", type=int, default=10)
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--set", action="append", default=[], metavar="topology.FIELD=VALUE",
-                    help="TopologyConfig overrides, as in mapping_quality.py (use with --out)")
+    ap.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
+                    help="config overrides, as in benchmarks/mapping/quality.py (use with --out)")
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "topology_diagnostics"))
     ap.add_argument("--from-json", action="store_true", help="only rewrite OUT.md from OUT.json (no mapping)")
     args = ap.parse_args()
@@ -336,7 +337,7 @@ def main() -> None:
         known = {f"gen:{i}" for i in range(1, 6)} | set(IPA_FLOORS)
         tours = [(r["floor"], r["seed"]) for r in rows
                  if r["floor"] in known and r["method"]["topological_error"] > args.threshold]
-    overrides = parse_set(args.set)
+    overrides = config_overrides(args.set)
     jobs = [(f, s, args.particles, overrides) for f, s in tours]
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
         rows = list(pool.map(diagnose, jobs))

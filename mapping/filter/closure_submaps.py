@@ -2,7 +2,7 @@
 
 A region match (:mod:`mapping.filter.region_matching`) registers one region's cloud onto another's; two identical
 offices or two cells of a corridor register just as well as the true place. Before such a match becomes a
-pose-graph constraint (``topology.closure_submap_fitness`` set) it must pass three tests, each against a *local
+pose-graph constraint (``closures.submap_fitness`` set) it must pass three tests, each against a *local
 submap*: the scans of the ``closure_submap_nodes`` nodes either side of a node along the tour, posed by the
 mapper's registered odometry chain (precise over a few metres, and the same for every particle, so one verdict
 serves all of them):
@@ -134,7 +134,7 @@ class SubmapVerifier:
         self._verdicts = Lru(1024)
 
     def _submap(self, centre: int) -> _Submap:
-        k = self.config.topology.closure_submap_nodes
+        k = self.config.closures.submap_nodes
         last = len(self.store.nodes) - 1
         lo, hi = max(0, centre - k), min(last, centre + k)
         key = (centre, lo, hi)
@@ -175,9 +175,9 @@ class SubmapVerifier:
         return verdict
 
     def _verify(self, ref_node: int, cur_node: int, pose: FloatArray, window_xy: float) -> SubmapVerdict:
-        cfg = self.config.topology
+        cfg = self.config.closures
         ref, cur = self._submap(ref_node), self._submap(cur_node)
-        threshold = float(cfg.closure_submap_fitness or 0.0)
+        threshold = float(cfg.submap_fitness or 0.0)
         score = self._fitness(ref, voxel_downsample(cur.cloud, 0.1), pose)
         # The chain: consecutive nodes around cur_node whose own scans agree with the reference submap.
         agree, worst = [], 0.0
@@ -186,7 +186,7 @@ class SubmapVerifier:
             seen_free = conflict(transform_points(at, self.store.nodes[n].points), ref.free_origin, ref.free)
             worst = max(worst, seen_free)
             agree.append(self._fitness(ref, self.store.nodes[n].points, at) >= threshold
-                         and seen_free <= cfg.closure_node_conflict_max)
+                         and seen_free <= cfg.node_conflict_max)
         centre = cur.nodes.index(cur_node)
         chain = 0
         if agree[centre]:
@@ -203,14 +203,14 @@ class SubmapVerifier:
         reasons = []
         if score < threshold:
             reasons.append(f"submap score {score:.2f} < {threshold:.2f}")
-        if chain < cfg.closure_chain_nodes:
-            reasons.append(f"chain of {chain} agreeing nodes < {cfg.closure_chain_nodes}")
-        if peak <= 0.0 or second >= cfg.closure_ambiguity_ratio * peak:
+        if chain < cfg.chain_nodes:
+            reasons.append(f"chain of {chain} agreeing nodes < {cfg.chain_nodes}")
+        if peak <= 0.0 or second >= cfg.ambiguity_ratio * peak:
             reasons.append(f"ambiguous: second peak {second:.3f} vs {peak:.3f}")
-        if worst > cfg.closure_node_conflict_max:
-            reasons.append(f"a scan of the chain conflicts {worst:.2f} > {cfg.closure_node_conflict_max:.2f}")
-        if seen > cfg.closure_conflict_max:
-            reasons.append(f"free-space conflict {seen:.2f} > {cfg.closure_conflict_max:.2f}")
+        if worst > cfg.node_conflict_max:
+            reasons.append(f"a scan of the chain conflicts {worst:.2f} > {cfg.node_conflict_max:.2f}")
+        if seen > cfg.conflict_max:
+            reasons.append(f"free-space conflict {seen:.2f} > {cfg.conflict_max:.2f}")
         return SubmapVerdict(score, chain, peak, second, seen, worst, "; ".join(reasons))
 
     def _field(self, ref_node: int, ref: _Submap) -> tuple[FloatArray, FloatArray]:
@@ -251,7 +251,7 @@ class SubmapVerifier:
             ix = np.clip(np.round((wx[None, :] + offs[:, None] - origin[0]) / _FIELD_RES).astype(np.int64), 0, nx - 1)
             iy = np.clip(np.round((wy[None, :] + offs[:, None] - origin[1]) / _FIELD_RES).astype(np.int64), 0, ny - 1)
             scores[t] = np.take(flat, ix[:, None, :] * ny + iy[None, :, :]).mean(axis=-1)
-        near = np.hypot(offs[:, None], offs[None, :]) <= self.config.topology.closure_ambiguity_radius
+        near = np.hypot(offs[:, None], offs[None, :]) <= self.config.closures.ambiguity_radius
         peak = float(scores[:, near].max())
         far = scores[:, ~near]
         return peak, float(far.max()) if far.size else 0.0

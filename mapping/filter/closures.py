@@ -5,10 +5,10 @@ the paper and opt-in, the consistency checks that take a wrong closure back out.
 * The scan match: R_i's cloud against R_j's (:meth:`~mapping.filter.region_matching.RegionMatcher.match_regions_many`,
   one batch per round, the verdict of :func:`mapping.filter.match_workers.judge`); a converged match becomes a
   between-factor with :func:`edge_information`.
-* ``topology.closure_submap_fitness``: a converged match must also pass the submap tests (score, chain of agreeing
+* ``closures.submap_fitness``: a converged match must also pass the submap tests (score, chain of agreeing
   scans, ambiguity; :mod:`mapping.filter.closure_submaps`) before it becomes a constraint.
-* ``topology.closure_chi2``: the just-added closures the re-solved graph disagrees with leave it (:func:`consistent`).
-* ``topology.closure_pcm_chi2``: pairwise consistency over all of the particle's closures
+* ``closures.residual_chi2``: the just-added closures the re-solved graph disagrees with leave it (:func:`consistent`).
+* ``closures.pcm_chi2``: pairwise consistency over all of the particle's closures
   (:mod:`mapping.filter.closure_verification`).
 """
 
@@ -20,7 +20,7 @@ from typing import Literal, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from mapping.config import SemmapConfig, TopologyConfig
+from mapping.config import RegionMatchConfig, SemmapConfig
 from mapping.filter import robust_backend
 from mapping.filter.closure_submaps import SubmapVerdict, SubmapVerifier, ambiguous_pairs
 from mapping.filter.closure_verification import Closure, ClosureVerifier, OdometryChain
@@ -44,10 +44,10 @@ class AcceptedEdge(NamedTuple):
     node_j: int
 
 
-def edge_information(match: RegionMatch, config: TopologyConfig) -> FloatArray:
+def edge_information(match: RegionMatch, config: RegionMatchConfig) -> FloatArray:
     """Information of a region-edge constraint: ICP's (optimistic: it ignores correspondence errors) plus a
     covariance floor, so one wrong match among many cannot pin the graph (the Huber kernel does the rest)."""
-    floor = np.diag([config.edge_sigma_xy**2, config.edge_sigma_xy**2, config.edge_sigma_theta**2])
+    floor = np.diag([config.sigma_xy**2, config.sigma_xy**2, config.sigma_theta**2])
     info = match.result.information
     if match.weak_direction is not None:
         # Degenerate match (a corridor): no information along its weak direction, a wide sigma there instead.
@@ -105,7 +105,7 @@ def consistent(p: Particle, accepted: list[AcceptedEdge], threshold: float) -> l
 
 class ClosureCheck:
     """Verifies a round of sampled edges by scan matching and keeps the consistent ones; holds the closure
-    verifier's odometry chain (``topology.closure_pcm_chi2``, built on first use), which every particle shares."""
+    verifier's odometry chain (``closures.pcm_chi2``, built on first use), which every particle shares."""
 
     def __init__(self, config: SemmapConfig, evidence: SharedEvidence, trace: Trace) -> None:
         self.config = config
@@ -118,14 +118,14 @@ class ClosureCheck:
         """Scan-match each sampled edge of ``rnd``; a converged one becomes a pose-graph constraint (``p`` first
         takes its own graph if it shares it with one of ``particles``). Then the metric update (step 2) and the
         consistency checks; the kept edges join the topology and are returned in the order they were added."""
-        cfg = self.config.topology
+        cfg = self.config.closures
         ri = rnd.region
         topo = p.topology
-        # The round's matches all start from the estimate before any constraint: one batch (match_workers).
+        # The round's matches all start from the estimate before any constraint: one batch (region_match.workers).
         matches = self.evidence.matching.match_regions_many([
             MatchRequest(
                 topo.members[ri], topo.members[rj], rnd.guesses.get(rj, p.est), rnd.windows[rj],
-                ref_anchor=rnd.ends[rj][1], cur_anchor=rnd.ends[rj][0] if cfg.edge_distance == "nearest_pair" else None,
+                ref_anchor=rnd.ends[rj][1], cur_anchor=rnd.ends[rj][0] if self.config.edges.distance == "nearest_pair" else None,
             )
             for rj in rnd.sampled
         ])
@@ -138,22 +138,22 @@ class ClosureCheck:
             if match.result.converged:
                 converged.append(AcceptedEdge(rj, match, ni, nj))
         verified = [a.region for a in converged]
-        if cfg.closure_submap_fitness is not None:
+        if cfg.submap_fitness is not None:
             converged = self._submap_verified(p, converged, rnd)
         accepted: list[AcceptedEdge] = []
         for a in converged:
             own_poses(p, particles)
-            info = edge_information(a.match, cfg)
+            info = edge_information(a.match, self.config.region_match)
             p.poses.add_constraint(a.match.ref_node, a.match.cur_node, a.match.result.pose, information=info)
             accepted.append(a)
         if accepted:
             # 2. Metric update after loop closures: a few extra iSAM2 relinearisations.
             update_after_closures(p)
-            if cfg.closure_chi2 is not None:
-                accepted = consistent(p, accepted, cfg.closure_chi2)
-            if cfg.closure_pcm_chi2 is not None:
-                accepted = self._verify_closures(p, accepted, cfg.closure_pcm_chi2)
-            if cfg.robust_backend != "none":  # a robust solve over all closures (mapping/filter/robust_backend.py)
+            if cfg.residual_chi2 is not None:
+                accepted = consistent(p, accepted, cfg.residual_chi2)
+            if cfg.pcm_chi2 is not None:
+                accepted = self._verify_closures(p, accepted, cfg.pcm_chi2)
+            if self.config.robust_backend.method != "none":  # a robust solve over all closures (mapping/filter/robust_backend.py)
                 accepted = robust_backend.revise(p, accepted, self.config)
         for a in accepted:
             topo.accept_edge(ri, a.region)
@@ -167,7 +167,7 @@ class ClosureCheck:
     def _submap_verified(self, p: Particle, converged: list[AcceptedEdge], rnd: EdgeRound) -> list[AcceptedEdge]:
         """Beyond the paper: the converged matches that pass the submap tests (score, chain, ambiguity;
         :mod:`mapping.filter.closure_submaps`) and do not place R_i at two different places nearly equally well."""
-        cfg = self.config.topology
+        cfg = self.config.closures
         if self._submaps is None:
             self._submaps = SubmapVerifier(self.config, self.evidence.store)
         passed: list[tuple[AcceptedEdge, SubmapVerdict]] = []
@@ -176,19 +176,19 @@ class ClosureCheck:
             if verdict.accepted:
                 passed.append((a, verdict))
         world = [compose(p.est[a.match.ref_node], a.match.result.pose) for a, _ in passed]
-        twins = ambiguous_pairs(world, [v.score for _, v in passed], radius=cfg.closure_ambiguity_radius,
-                                ratio=cfg.closure_ambiguity_ratio)
+        twins = ambiguous_pairs(world, [v.score for _, v in passed], radius=cfg.ambiguity_radius,
+                                ratio=cfg.ambiguity_ratio)
         return [a for k, (a, _) in enumerate(passed) if k not in twins]
 
     def _verify_closures(self, p: Particle, accepted: list[AcceptedEdge], threshold: float) -> list[AcceptedEdge]:
         """Beyond the paper: pairwise consistency maximisation (:mod:`mapping.filter.closure_verification`) over all
         of ``p``'s region-edge constraints. Refuted ones leave the pose graph; an old one also takes its region edge
         with it unless a kept closure joins the same two regions (a merge it caused stays: left to do). Each
-        refuted closure costs the particle ``closure_refuted_log_weight``. Returns the kept part of ``accepted``
+        refuted closure costs the particle ``closures.refuted_log_weight``. Returns the kept part of ``accepted``
         (the pose graph's last constraints)."""
         verifier = self._verifier
         if verifier is None or verifier.threshold != threshold:
-            scale = self.config.topology.closure_odometry_sigma_scale
+            scale = self.config.closures.odometry_sigma_scale
             chain = OdometryChain(config=self.config.pose_graph, sigma_scale=scale)
             verifier = self._verifier = ClosureVerifier(threshold, chain)
         while len(verifier.chain) < len(self.evidence.nodes):
@@ -207,7 +207,7 @@ class ClosureCheck:
                 p.topology.accepted.discard((min(region[a], region[b]), max(region[a], region[b])))
             p.poses.remove(positions[i])
         update_after_closures(p)
-        penalty = self.config.topology.closure_refuted_log_weight * len(bad)
+        penalty = self.config.closures.refuted_log_weight * len(bad)
         p.log_weight += penalty
         p.cumulative += penalty
         p.closures_refuted += len(bad)

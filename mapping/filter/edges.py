@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from mapping.config import SemmapConfig, TopologyConfig
+from mapping.config import EdgeProposalConfig, SearchWindowConfig, SemmapConfig
 from mapping.filter.place_recognition import PlaceIndex, PlaceRecognizer
 from mapping.geometry import compose, inverse
 from mapping.trace import EdgesProposed, Trace
@@ -92,37 +92,37 @@ class EdgeRound:
     guesses: dict[int, FloatArray]  # candidate R_j → estimate its match starts from, when not the particle's
 
 
-def proposes_from_current(p: Particle, region: int, config: TopologyConfig) -> bool:
+def proposes_from_current(p: Particle, region: int, config: EdgeProposalConfig) -> bool:
     """Beyond the paper: whether a region that keeps growing (a long corridor) proposes edges from itself now
     (every ``current_proposals_every`` nodes), so loop closures do not wait for the next split."""
     every = config.current_proposals_every
     return every > 0 and len(p.topology.members[region]) % every == 0
 
 
-def search_window(rel_cov: FloatArray, config: TopologyConfig) -> tuple[float, float]:
+def search_window(rel_cov: FloatArray, config: SearchWindowConfig) -> tuple[float, float]:
     """Correlative window (m, deg) for matching two mean nodes: 3 sigma of their relative pose, clipped (with
-    ``search_grow_xy_max`` at the grown bounds)."""
+    ``grow_xy_max`` at the grown bounds)."""
     s_xy = 3.0 * float(np.sqrt(max(np.linalg.eigvalsh(rel_cov[:2, :2])[-1], 0.0)))
     s_th = 3.0 * float(np.degrees(np.sqrt(max(rel_cov[2, 2], 0.0))))
-    xy_max, th_max = config.search_xy_max, config.search_theta_max_deg
-    if config.search_grow_xy_max is not None:  # the covariance-grown search (candidate_radius)
-        xy_max = max(config.search_grow_xy_max, xy_max)
-        th_max = max(config.search_grow_theta_max_deg, th_max)
+    xy_max, th_max = config.xy_max, config.theta_max_deg
+    if config.grow_xy_max is not None:  # the covariance-grown search (candidate_radius)
+        xy_max = max(config.grow_xy_max, xy_max)
+        th_max = max(config.grow_theta_max_deg, th_max)
     return (
-        float(np.clip(s_xy, config.search_xy_min, xy_max)),
-        float(np.clip(s_th, config.search_theta_min_deg, th_max)),
+        float(np.clip(s_xy, config.xy_min, xy_max)),
+        float(np.clip(s_th, config.theta_min_deg, th_max)),
     )
 
 
-def candidate_radius(p: Particle, mi: int, config: TopologyConfig) -> float:
-    """How far (estimated distance) a region-edge candidate may lie from R_i: ``edge_radius``, plus with
-    ``search_grow_xy_max`` 3 sigma of the marginal position of R_i's mean node ``mi``: the uncertainty the pose graph
+def candidate_radius(p: Particle, mi: int, config: SemmapConfig) -> float:
+    """How far (estimated distance) a region-edge candidate may lie from R_i: ``edges.radius``, plus with
+    ``search_window.grow_xy_max`` 3 sigma of the marginal position of R_i's mean node ``mi``: the uncertainty the pose graph
     accumulated since the last closure (a closure shrinks it again), as Karto's and Cartographer's loop searches
     widen with it."""
-    if config.search_grow_xy_max is None:
-        return config.edge_radius
+    if config.search_window.grow_xy_max is None:
+        return config.edges.radius
     cov = p.poses.marginal_covariance(mi, frame="world")[:2, :2]
-    return config.edge_radius + 3.0 * float(np.sqrt(max(np.linalg.eigvalsh(cov)[-1], 0.0)))
+    return config.edges.radius + 3.0 * float(np.sqrt(max(np.linalg.eigvalsh(cov)[-1], 0.0)))
 
 
 def summed_cov(p: Particle, a: int, b: int) -> FloatArray:
@@ -131,22 +131,22 @@ def summed_cov(p: Particle, a: int, b: int) -> FloatArray:
     return p.poses.marginal_covariance(a, frame="world") + p.poses.marginal_covariance(b, frame="world")
 
 
-def anchor_node(p: Particle, rj: int, mi: int, config: TopologyConfig) -> int:
+def anchor_node(p: Particle, rj: int, mi: int, config: EdgeProposalConfig) -> int:
     """R_j's end of a proposed edge from R_i (mean node ``mi``): R_j's mean node (the paper, eq. 8-9), or
-    with ``edge_distance = "nearest_node"`` R_j's node nearest to ``mi`` (a revisit covers part of a
+    with ``distance = "nearest_node"`` R_j's node nearest to ``mi`` (a revisit covers part of a
     long region, whose mean node may lie far from it)."""
     members = p.topology.members[rj]
-    if config.edge_distance == "mean_nodes":
+    if config.distance == "mean_nodes":
         return p.topology.mean_node(rj, p.est)
     d = ((p.est[members, :2] - p.est[mi, :2]) ** 2).sum(axis=1)
     return members[int(np.argmin(d))]
 
 
-def edge_ends(p: Particle, ri: int, rj: int, mi: int, config: TopologyConfig) -> tuple[int, int]:
+def edge_ends(p: Particle, ri: int, rj: int, mi: int, config: EdgeProposalConfig) -> tuple[int, int]:
     """The nodes of R_i and R_j between which eq. 8-9 measure the distance: ``mi`` and R_j's anchor
-    (:func:`anchor_node`), or with ``edge_distance = "nearest_pair"`` the two regions' closest nodes
+    (:func:`anchor_node`), or with ``distance = "nearest_pair"`` the two regions' closest nodes
     (a revisit may touch an earlier region far from both regions' centres)."""
-    if config.edge_distance != "nearest_pair":
+    if config.distance != "nearest_pair":
         return mi, anchor_node(p, rj, mi, config)
     a, b = p.topology.members[ri], p.topology.members[rj]
     d = ((p.est[a, None, :2] - p.est[None, b, :2]) ** 2).sum(axis=2)
@@ -156,7 +156,7 @@ def edge_ends(p: Particle, ri: int, rj: int, mi: int, config: TopologyConfig) ->
 
 class EdgeProposals:
     """Samples a round of region edges from R_i (eq. 7a) for one particle; holds the tour's place index
-    (``topology.place_recognition``, built on first use), which every particle shares."""
+    (``place_recognition.enabled``, built on first use), which every particle shares."""
 
     def __init__(self, config: SemmapConfig, evidence: SharedEvidence, trace: Trace) -> None:
         self.config = config
@@ -168,9 +168,11 @@ class EdgeProposals:
         self, p: Particle, ri: int, *, rng: np.random.Generator, exclude_current: bool, merge: bool, at_finish: bool
     ) -> EdgeRound:
         """Candidates R_j (not R_i, not the current region unless ``exclude_current`` is off, not already
-        adjacent, within ``edge_radius``) with their p_x · p_s; every draw of eq. 7a, of which the most probable
-        ``max_edge_proposals`` are sampled. ``merge`` and ``at_finish`` are recorded in the trace."""
-        cfg = self.config.topology
+        adjacent, within ``edges.radius``) with their p_x · p_s; every draw of eq. 7a, of which the most probable
+        ``edges.max_proposals`` are sampled. ``merge`` and ``at_finish`` are recorded in the trace."""
+        cfg = self.config.edges
+        places = self.config.place_recognition
+        window = self.config.search_window
         topo = p.topology
         rc = topo.current_region if exclude_current else -1
         mi = topo.mean_node(ri, p.est)
@@ -179,7 +181,7 @@ class EdgeProposals:
         probs: dict[int, float] = {}
         windows: dict[int, tuple[float, float]] = {}
         ends: dict[int, tuple[int, int]] = {}
-        radius = candidate_radius(p, mi, cfg)
+        radius = candidate_radius(p, mi, self.config)
         for rj in topo.regions():
             if rj in (ri, rc) or rj in existing:
                 continue
@@ -192,15 +194,15 @@ class EdgeProposals:
             ps = semantic_prior(labels_i, p.semantics.label_distribution(rj))
             ps = cfg.semantic_prior_floor + (1.0 - cfg.semantic_prior_floor) * ps
             probs[rj] = px * ps
-            windows[rj] = search_window(rel_cov if cfg.window_covariance == "relative" else summed_cov(p, ni, nj), cfg)
+            windows[rj] = search_window(summed_cov(p, ni, nj), window)
         guesses: dict[int, FloatArray] = {}  # a candidate's estimate moved to its appearance match (place_recognition)
-        if cfg.place_recognition:  # appearance overrides the spatial guess, which is what drift makes wrong
+        if places.enabled:  # appearance overrides the spatial guess, which is what drift makes wrong
             for rj, (ni, nj, moved) in self._place_candidates(p, ri, skip={ri, rc, *existing}).items():
-                ends[rj], probs[rj], guesses[rj] = (ni, nj), max(probs.get(rj, 0.0), cfg.place_prior), moved
-                windows[rj] = (cfg.search_xy_max, cfg.search_theta_min_deg)
-        # Every draw of eq. 7a, then the most probable max_edge_proposals of them (what sample_edges keeps).
+                ends[rj], probs[rj], guesses[rj] = (ni, nj), max(probs.get(rj, 0.0), places.prior), moved
+                windows[rj] = (window.xy_max, window.theta_min_deg)
+        # Every draw of eq. 7a, then the most probable max_proposals of them (what sample_edges keeps).
         drawn = sample_edges(probs, rng=rng, max_edges=len(probs))
-        sampled = drawn[: cfg.max_edge_proposals]
+        sampled = drawn[: cfg.max_proposals]
         if self.trace:
             self.trace.emit(EdgesProposed(
                 particle=p.id, region=ri, excluded=rc,
@@ -212,13 +214,13 @@ class EdgeProposals:
     def _place_candidates(self, p: Particle, ri: int, *, skip: set[int]) -> dict[int, tuple[int, int, FloatArray]]:
         """Beyond the paper: regions proposed by appearance (:mod:`mapping.filter.place_recognition`), at any
         distance. For each region some node of R_i looks like (the best-matching pair first, at most
-        ``max_edge_proposals``): the pair of nodes and the particle's estimate with R_i moved rigidly onto the match
+        ``edges.max_proposals``): the pair of nodes and the particle's estimate with R_i moved rigidly onto the match
         (R_i's node on the other's position, turned by the descriptor's heading), from which the scan match starts."""
-        cfg = self.config.topology
+        cfg = self.config.place_recognition
         places = self._places
         if places is None:
             places = self._places = PlaceRecognizer(
-                PlaceIndex(), cfg.place_max_distance, cfg.place_min_separation, cfg.place_candidates
+                PlaceIndex(), cfg.max_distance, cfg.min_separation, cfg.candidates
             )  # fmt: skip
         nodes = self.evidence.nodes
         relatives = [self.evidence.store.odometry_edge(k)[0] for k in range(len(nodes))]
@@ -231,7 +233,8 @@ class EdgeProposals:
                 if rj not in skip and (rj not in best or m.distance < best[rj][0]):
                     best[rj] = (m.distance, n, m.node, m.yaw)
         out: dict[int, tuple[int, int, FloatArray]] = {}
-        for rj, (_, ni, nj, yaw) in sorted(best.items(), key=lambda kv: (kv[1][0], kv[0]))[: cfg.max_edge_proposals]:
+        keep = self.config.edges.max_proposals
+        for rj, (_, ni, nj, yaw) in sorted(best.items(), key=lambda kv: (kv[1][0], kv[0]))[:keep]:
             move = compose(compose(p.est[nj], np.array([0.0, 0.0, yaw])), inverse(p.est[ni]))
             moved = p.est.copy()
             moved[members] = compose(move, p.est[members])

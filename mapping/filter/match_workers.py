@@ -7,7 +7,7 @@ another process changes nothing but the wall time; the caller keeps its match ca
 the order a single process would (:meth:`mapping.filter.region_matching.RegionMatcher.match_regions_many`), so a
 run is reproducible whatever the schedule.
 
-Workers: ``TopologyConfig.match_workers`` processes in all, the calling one included (``None``: one per
+Workers: ``region_match.workers`` processes in all, the calling one included (``None``: one per
 available core, at most 2, and 1 inside a multiprocessing child such as a server session, which must not
 start workers of its own). The extra processes are ``python -m mapping.filter.match_workers`` children started on
 the first parallel round and shared by every mapper of the process, one job at a time each: the caller takes
@@ -51,7 +51,7 @@ MAX_WORKERS = 2  # the machines this runs on have two cores; more would only que
 
 @dataclass(frozen=True)
 class MatchVerdict:
-    """The thresholds of a region-match verdict (``ScanMatchConfig`` / ``TopologyConfig`` values)."""
+    """The thresholds of a region-match verdict (``ScanMatchConfig`` / ``RegionMatchConfig`` values)."""
 
     inlier_distance: float
     min_conditioning: float

@@ -2,7 +2,7 @@
 
 "...whether it is possible to merge with each region to which it is connected": R_i is merge-tested against the
 regions just connected to it by an accepted edge (:mod:`mapping.filter.closures`) and, with
-``topology.merge_adjacent_overlap``, against the regions already adjacent to it that look alike by the bisection's
+``merge.adjacent_overlap``, against the regions already adjacent to it that look alike by the bisection's
 own similarity. A test passes when a share of the smaller region's laser points lies near the larger's after the
 scan match (:func:`explains`); every region that passes joins one
 region (the best-fitting keeps its id), so a revisit spanning two earlier regions of one place unites them.
@@ -15,7 +15,7 @@ from typing import Literal
 import numpy as np
 from scipy.spatial import cKDTree
 
-from mapping.config import SemmapConfig, TopologyConfig
+from mapping.config import MergeConfig, SemmapConfig
 from mapping.filter.closures import AcceptedEdge, emit_match
 from mapping.filter.edges import EdgeRound, anchor_node, search_window, summed_cov
 from mapping.filter.particle import Particle
@@ -25,9 +25,9 @@ from mapping.geometry import inverse, transform_points
 from mapping.trace import RegionsMerged, Trace
 
 
-def explains(match: RegionMatch, n_cur: int, n_ref: int, *, config: TopologyConfig, share: float | None = None) -> bool:
-    """The merge test: a ``share`` (default ``merge_overlap``) of the smaller region's points (``n_cur`` and
-    ``n_ref`` nodes) lies within ``merge_radius`` of the larger's after alignment by ``match``."""
+def explains(match: RegionMatch, n_cur: int, n_ref: int, *, config: MergeConfig, share: float | None = None) -> bool:
+    """The merge test: a ``share`` (default ``overlap``) of the smaller region's points (``n_cur`` and
+    ``n_ref`` nodes) lies within ``radius`` of the larger's after alignment by ``match``."""
     if n_cur <= n_ref:
         small = transform_points(match.result.pose, match.cur_cloud)
         large = match.ref_cloud
@@ -36,8 +36,8 @@ def explains(match: RegionMatch, n_cur: int, n_ref: int, *, config: TopologyConf
         large = match.cur_cloud
     if len(small) == 0 or len(large) == 0:
         return False
-    d, _ = cKDTree(large).query(small, distance_upper_bound=config.merge_radius)
-    return float(np.isfinite(d).mean()) >= (config.merge_overlap if share is None else share)
+    d, _ = cKDTree(large).query(small, distance_upper_bound=config.radius)
+    return float(np.isfinite(d).mean()) >= (config.overlap if share is None else share)
 
 
 def similar(
@@ -45,9 +45,9 @@ def similar(
     threshold: float | None = None,
 ) -> bool:
     """Whether two regions are one place by the bisection's own similarity: the mean similarity of their
-    nodes (up to ``region_scan_nodes`` of each, nearest to ``ma``/``mb``) reaches ``threshold`` (default
-    ``merge_adjacent_similarity``)."""
-    k = config.topology.region_scan_nodes
+    nodes (up to ``region_match.scan_nodes`` of each, nearest to ``ma``/``mb``) reaches ``threshold`` (default
+    ``merge.adjacent_similarity``)."""
+    k = config.region_match.scan_nodes
 
     def nearest(nodes: list[int], centre: int) -> list[int]:
         d = ((p.est[nodes, :2] - p.est[centre, :2]) ** 2).sum(axis=1)
@@ -55,7 +55,7 @@ def similar(
 
     na, nb = nearest(a, ma), nearest(b, mb)
     sim = np.mean([evidence.similarity.overlap(i, j, p.est) for i in na for j in nb])
-    return bool(sim >= (config.topology.merge_adjacent_similarity if threshold is None else threshold))
+    return bool(sim >= (config.merge.adjacent_similarity if threshold is None else threshold))
 
 
 class RegionMerge:
@@ -68,24 +68,24 @@ class RegionMerge:
 
     def merge(self, p: Particle, rnd: EdgeRound, accepted: list[AcceptedEdge]) -> None:
         """Merge R_i (``rnd.region``) into the regions just connected by an ``accepted`` edge and (with
-        ``merge_adjacent_overlap``) the neighbours it had before the round that look alike."""
-        cfg = self.config.topology
+        ``adjacent_overlap``) the neighbours it had before the round that look alike."""
+        cfg = self.config.merge
         topo = p.topology
         ri, mi = rnd.region, rnd.mean_node
         # Regions already connected to R_i (through consecutive nodes) are merge-tested too when
-        # ``merge_adjacent_overlap`` is set (eq. 7a proposes only new edges, but §IV-A.3 tests "each region to
+        # ``adjacent_overlap`` is set (eq. 7a proposes only new edges, but §IV-A.3 tests "each region to
         # which it is connected"): a revisit that starts right where the old visit's region ended is adjacent to
         # it. Neighbouring rooms also see into each other through their door, so these merges need a stricter
         # share of explained points than a revisit found by a proposed edge.
         adjacent: list[tuple[int, RegionMatch]] = []
-        if cfg.merge_adjacent_overlap is not None:
+        if cfg.adjacent_overlap is not None:
             gated: list[tuple[int, MatchRequest]] = []
             for rj in sorted(rnd.existing - {rnd.excluded}):
-                mj = anchor_node(p, rj, mi, cfg)
+                mj = anchor_node(p, rj, mi, self.config.edges)
                 # The similarity gate reads cached overlaps; the region match is a correlative search: gate first.
                 if not self._similar(p, topo.members[ri], topo.members[rj], mi, mj):
                     continue
-                window = search_window(summed_cov(p, mi, mj), cfg)
+                window = search_window(summed_cov(p, mi, mj), self.config.search_window)
                 gated.append((rj, MatchRequest(topo.members[ri], topo.members[rj], p.est, window, ref_anchor=mj)))
             found = self.evidence.matching.match_regions_many([req for _, req in gated])
             if self.trace:
@@ -94,14 +94,14 @@ class RegionMerge:
             adjacent = [(rj, match) for (rj, _), match in zip(gated, found) if match.result.converged]
         size_i = len(topo.members[ri])
         target: int | None = None
-        gate = cfg.merge_edge_similarity
+        gate = cfg.edge_similarity
         tests: list[tuple[int, RegionMatch, float | None, Literal["accepted_edge", "adjacent"]]] = [
-            (rj, m, cfg.merge_overlap, "accepted_edge")
+            (rj, m, cfg.overlap, "accepted_edge")
             for rj, m, ni, nj in accepted
             if gate is None or self._similar(p, topo.members[ri], topo.members[rj], ni, nj, threshold=gate)
         ]
-        tests += [(rj, m, cfg.merge_adjacent_overlap, "adjacent") for rj, m in adjacent]
-        if cfg.merge_door_refusal:
+        tests += [(rj, m, cfg.adjacent_overlap, "adjacent") for rj, m in adjacent]
+        if cfg.door_refusal:
             tests = [t for t in tests if not self._behind_door(topo.members[ri], topo.members[t[0]])]
         for rj, match, share, test in sorted(tests, key=lambda a: -a[1].result.fitness):
             if not explains(match, size_i, len(topo.members[rj]), config=cfg, share=share):
@@ -119,12 +119,12 @@ class RegionMerge:
 
     def _behind_door(self, a: list[int], b: list[int]) -> bool:
         """Whether the robot's path went between regions ``a`` and ``b`` (consecutive nodes) and only through
-        doorways (``merge_door_refusal``). Deviation from §IV-A.3, which merges whatever the scans explain: a room
+        doorways (``merge.door_refusal``). Deviation from §IV-A.3, which merges whatever the scans explain: a room
         beside a corridor is explained by the corridor's cloud (the corridor saw into it through the door), and two
         corridor wings joined by a door look alike; the door the robot drove through between them says they are
         two places."""
         width = self.evidence.similarity.passages.crossing([*a, *b], b)
-        return width is not None and width < self.config.bisection.door_width
+        return width is not None and width < self.config.doorways.width
 
     def _similar(
         self, p: Particle, a: list[int], b: list[int], ma: int, mb: int, *, threshold: float | None = None

@@ -26,8 +26,8 @@ def update_after_closures(p: Particle) -> None:
 
 
 def append_estimate(p: Particle, k: int, config: SemmapConfig) -> None:
-    """Extend ``p.est`` by node ``k`` (all of it re-read every ``topology.refresh_every`` nodes)."""
-    if k % config.topology.refresh_every == 0 or len(p.est) != k:
+    """Extend ``p.est`` by node ``k`` (all of it re-read every ``pose_graph.refresh_every`` nodes)."""
+    if k % config.pose_graph.refresh_every == 0 or len(p.est) != k:
         refresh_estimates(p)
         return
     if config.pose_graph.batch_odometry:

@@ -3,7 +3,7 @@ every scan's pose in its node's frame (for the trajectory export). Part of the p
 (:mod:`mapping.filter.shared_evidence`).
 
 The odometry edge of node k is the relative pose from node k-1 by odometry, or with
-``topology.register_consecutive`` by a scan match of the two nodes' scans (ICP from the odometry guess, kept when
+``nodes.register_consecutive`` by a scan match of the two nodes' scans (ICP from the odometry guess, kept when
 it converges near it), with sigmas from the match's information plus a floor: the proposal's motion (step 1,
 :mod:`mapping.filter.proposal`).
 """
@@ -52,7 +52,7 @@ class NodeStore:
         prev = self.nodes[node.id - 1]
         guess = between(prev.odom, node.odom)
         rel, sigmas = guess, odometry_sigmas(guess, config=self.config.pose_graph)
-        if self.config.topology.register_consecutive:
+        if self.config.nodes.register_consecutive:
             res = self._register(prev.id, node.points, guess, max_shift=0.5, max_turn=0.25)
             if res is not None:
                 rel = res.pose

@@ -2,7 +2,7 @@
 
 "We augment G_{t-1} to reflect the robot's motion by adding a node n_t to the topology and an edge to the previous
 node n_{t-1} [...] The new node is assigned to the current region." The node's odometry edge (the relative pose
-from node k-1, registered by a scan match of the two nodes' scans when ``topology.register_consecutive``) is the
+from node k-1, registered by a scan match of the two nodes' scans when ``nodes.register_consecutive``) is the
 same for every particle and computed once (:class:`~mapping.filter.node_store.NodeStore`); here each particle
 adds the node to its topology, its semantic layer and its pose graph.
 

@@ -88,7 +88,7 @@ class RegionMatcher:
         xy = est[members, :2]
         centre = xy.mean(axis=0) if anchor is None else est[anchor, :2]
         order = np.argsort(((xy - centre) ** 2).sum(axis=1), kind="stable")
-        return members[int(order[0])], [members[int(i)] for i in order[: self.config.topology.region_scan_nodes]]
+        return members[int(order[0])], [members[int(i)] for i in order[: self.config.region_match.scan_nodes]]
 
     def _cloud(self, mean: int, use: list[int], est: FloatArray) -> tuple[tuple[object, ...], FloatArray]:
         """The cloud of nodes ``use`` in ``mean``'s frame, and its key: particles whose estimates agree exactly on
@@ -132,7 +132,7 @@ class RegionMatcher:
             if plan.key not in self._matches and plan.key not in todo:
                 todo[plan.key] = plan
         jobs = {key: self._job(plan) for key, plan in todo.items()}
-        workers = resolve_workers(self.config.topology.match_workers)
+        workers = resolve_workers(self.config.region_match.workers)
         found = run_round(list(jobs.values()), self._run_local, workers=workers, prepared_here=self._prepared)
         computed = dict(zip(jobs, found))
         out = []
@@ -174,8 +174,8 @@ class RegionMatcher:
         )
         verdict = MatchVerdict(
             inlier_distance=sm.inlier_distance, min_conditioning=sm.min_conditioning,
-            accept_degenerate=self.config.topology.accept_degenerate,
-            region_match_fitness=self.config.topology.region_match_fitness,
+            accept_degenerate=self.config.region_match.accept_degenerate,
+            region_match_fitness=self.config.region_match.fitness,
         )
         probe = subsample(voxel_downsample(cur_cloud, 0.1), _MATCH_POINTS)
         return MatchJob(ref_cloud, probe, plan.guess, cfg, verdict, reference_key=ref_key, current_cloud=cur_cloud)

@@ -25,7 +25,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import eigh
 
-from mapping.config import SemmapConfig, TopologyConfig
+from mapping.config import RegionConfig, SemmapConfig
 from mapping.trace import BisectionProposed, Trace
 
 if TYPE_CHECKING:
@@ -155,10 +155,10 @@ def cut_alpha(members: tuple[int, ...], moved: list[int], *, config: SemmapConfi
     side's volume, so a small, tight room entered briefly keeps a high Nc and eq. 6 rejects its cut, while a long
     corridor (a chain of nodes that do not all see each other) has low-Nc cuts anywhere along it. The doorway the
     robot drove through is what tells a room's boundary from a place in the middle of a corridor."""
-    cfg = config.bisection
+    cfg = config.regions
     if cfg.door_alpha is None and cfg.open_alpha is None:
         return cfg.alpha
-    kind = evidence.similarity.passages.cut_kind(members, moved, door_width=cfg.door_width)
+    kind = evidence.similarity.passages.cut_kind(members, moved, door_width=config.doorways.width)
     if kind == "door" and cfg.door_alpha is not None:
         return cfg.door_alpha
     if kind == "open" and cfg.open_alpha is not None:
@@ -172,7 +172,7 @@ def bisect_region(
     """Split ``region`` with probability 1/(1+α Nc³); the part without the new node becomes R_i (returned, or
     None when the region stays whole)."""
     members = p.topology.members[region]
-    min_side = config.topology.min_region_nodes
+    min_side = config.regions.min_nodes
     if len(members) < 2 * min_side:
         return None
     nodes = tuple(members)  # before the split changes ``members``
@@ -196,13 +196,13 @@ def bisect_region(
     return created
 
 
-def fixed_region(p: Particle, k: int, config: TopologyConfig) -> int | None:
+def fixed_region(p: Particle, k: int, config: RegionConfig) -> int | None:
     """The old framework's allocation (``baseline = "fixed"``): a new sequential region every
-    ``baseline_region_nodes`` nodes; None for the current region."""
+    ``baseline_nodes`` nodes; None for the current region."""
     if k == 0:
         return None
     current = p.topology.members[p.topology.current_region]
-    if config.baseline == "fixed" and len(current) >= config.baseline_region_nodes:
+    if config.baseline == "fixed" and len(current) >= config.baseline_nodes:
         return p.topology.new_region()
     return None
 

@@ -2,7 +2,7 @@
 likelihood in the particle weight.
 
 After a proposal round added region-edge constraints and iSAM2 re-solved (step 2), the particle's closures are
-checked against its whole pose graph (``topology.robust_backend = "gnc"``):
+checked against its whole pose graph (``robust_backend.method = "gnc"``):
 
 * **Robust solve.** When some closure's squared Mahalanobis error (without the Huber kernel) exceeds
   ``robust_chi2`` at iSAM2's estimate, the whole graph is solved by graduated non-convexity
@@ -46,9 +46,9 @@ def closure_log_likelihood(chi2: float, bound: float) -> float:
 def revise(p: Particle, accepted: Sequence[T], config: SemmapConfig) -> list[T]:
     """Robust check of ``p``'s closures after a round whose kept closures ``accepted`` are the pose graph's last
     constraints, in order (module docstring). Returns the part of ``accepted`` the robust solve keeps."""
-    cfg = config.topology
+    cfg = config.robust_backend
     graph = p.poses
-    bound = cfg.robust_chi2
+    bound = cfg.chi2
     positions = [i for i, r in enumerate(graph.factors) if r.kind == "constraint"]
     if not positions or not accepted:
         return list(accepted)
@@ -71,12 +71,12 @@ def revise(p: Particle, accepted: Sequence[T], config: SemmapConfig) -> list[T]:
         p.closures_refuted += len(rejected)
     gone = {i - first_new for i in rejected if i >= first_new}
     kept = [a for k, a in enumerate(accepted) if k not in gone]
-    if cfg.closure_likelihood_scale > 0.0:
+    if cfg.likelihood_scale > 0.0:
         now = [i for i, r in enumerate(graph.factors) if r.kind == "constraint"]
         new_kept = now[len(now) - len(kept):] if kept else []
         ll = sum(closure_log_likelihood(graph.chi2(i), bound) for i in new_kept)
         ll += len(rejected) * closure_log_likelihood(bound, bound)
-        ll *= cfg.closure_likelihood_scale
+        ll *= cfg.likelihood_scale
         p.log_weight += ll
         p.cumulative += ll
     return kept

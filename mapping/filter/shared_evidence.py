@@ -49,6 +49,6 @@ class SharedEvidence:
 
     def add_posed_scan(self, posed: PosedScan) -> None:
         """Every scan of the tour (after its node): the trajectory export's record and, with
-        ``bisection.similarity = "area"``, its node's sensed area."""
+        ``regions.similarity = "area"``, its node's sensed area."""
         self.similarity.add_posed_scan(posed)
         self.store.add_posed_scan(posed)

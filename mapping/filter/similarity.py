@@ -2,7 +2,7 @@
 :mod:`mapping.filter.shared_evidence`): what step 1a (:mod:`mapping.filter.regions`) and the merge gate
 (:mod:`mapping.filter.merge`) read.
 
-The similarity of two nodes is ``bisection.similarity``'s: co-visibility (:mod:`mapping.filter.covisibility`,
+The similarity of two nodes is ``regions.similarity``'s: co-visibility (:mod:`mapping.filter.covisibility`,
 default), the paper's laser-point overlap (:mod:`mapping.filter.laser_overlap`), their mix, or the overlap of
 the free space the nodes' scans sensed (:mod:`mapping.sensed_area`).
 
@@ -41,13 +41,13 @@ class Similarity:
         self._areas: dict[int, SensedArea] = {}
         self._node_views: dict[int, NodeView] = {}
         self._bisections = Lru(512)
-        self.passages = Passages(slab=config.bisection.door_slab)
+        self.passages = Passages(slab=config.doorways.slab)
 
     def add_posed_scan(self, posed: PosedScan) -> None:
         """Record the scan's lateral clearance (doorway evidence, :mod:`mapping.filter.doorways`); with
         ``similarity = "area"`` also keep the scan for its node's sensed area (built once the node is final)."""
         self.passages.add_scan(posed.node, posed.points, float(posed.laser_origin[0]))
-        if self.config.bisection.similarity == "area":
+        if self.config.regions.similarity == "area":
             node = self.store.nodes[posed.node]
             view = (between(node.odom, posed.odom), posed.laser_origin, posed.points)
             self._views.setdefault(posed.node, []).append(view)
@@ -60,11 +60,11 @@ class Similarity:
         key = (i, j) if i < j else (j, i)
         v = self._overlap.get(key)
         if v is None:
-            r = self.config.bisection.overlap_radius
+            r = self.config.regions.overlap_radius
             a, b = self.store.scans[i], self.store.scans[j]
-            kind = self.config.bisection.similarity
+            kind = self.config.regions.similarity
             if kind in ("visibility", "mixed"):
-                cfg = self.config.bisection
+                cfg = self.config.regions
                 v = covisibility(
                     self.view(i), est[i], self.view(j), est[j], margin=cfg.visibility_margin,
                     min_aperture=cfg.visibility_aperture,
@@ -88,7 +88,7 @@ class Similarity:
         """The node's beams for the co-visibility test (built once)."""
         v = self._node_views.get(node)
         if v is None:
-            v = NodeView(self.store.nodes[node].scan, open_range=self.config.bisection.visibility_open_range)
+            v = NodeView(self.store.nodes[node].scan, open_range=self.config.regions.visibility_open_range)
             self._node_views[node] = v
         return v
 
@@ -96,7 +96,7 @@ class Similarity:
         """Free space sensed by the node's scans (final once the next node exists)."""
         area = self._areas.get(node)
         if area is None:
-            cfg = self.config.bisection
+            cfg = self.config.regions
             area = build_sensed_area(self._views[node], resolution=cfg.area_resolution, max_range=cfg.area_max_range)
             if node < len(self.store.nodes) - 1:
                 self._areas[node] = area

@@ -8,14 +8,13 @@ import numpy as np
 import pytest
 from two_room_world import RES, drive
 
-from mapping.config import BisectionConfig, ParticleConfig, SemmapConfig, TopologyConfig
+from mapping.config import MergeConfig, ParticleConfig, RegionConfig, SemmapConfig
 from mapping.filter.doorways import Passages, lateral_clearance
 from mapping.semantic_graph import SemanticGraphMapper
 
 DOOR = (6.5, 7.4)  # the side room's 0.9 m door in the corridor's upper wall (y = 2.5)
 # The doorway evidence as fitted (benchmarks/results/room_segmentation_fit.md); off by default.
-DOORWAYS = {"bisection": BisectionConfig(door_alpha=10.0, open_alpha=1000.0),
-            "topology": TopologyConfig(merge_door_refusal=True)}
+DOORWAYS = {"regions": RegionConfig(door_alpha=10.0, open_alpha=1000.0), "merge": MergeConfig(door_refusal=True)}
 
 
 def corridor_with_side_room() -> np.ndarray:

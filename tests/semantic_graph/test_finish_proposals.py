@@ -1,10 +1,10 @@
-"""TopologyConfig.finish_proposals: every region draws its edges once more at the end of the tour (opt-in)."""
+"""edges.finish_proposals: every region draws its edges once more at the end of the tour (opt-in)."""
 
 from __future__ import annotations
 
 from two_room_world import drive, two_rooms
 
-from mapping.config import BisectionConfig, ParticleConfig, SemmapConfig, TopologyConfig
+from mapping.config import EdgeProposalConfig, ParticleConfig, RegionConfig, SemmapConfig
 from mapping.semantic_graph import SemanticGraphMapper
 from mapping.trace import EdgesProposed, MapperEvent
 from test_semantic_graph import REVISIT_PATH
@@ -14,8 +14,8 @@ def _run(events, finish: str):  # type: ignore[no-untyped-def]
     """The run, its final rounds (particle, region, merge, the particle's regions and current region at the call)
     and each particle's (current region, regions) before them."""
     cfg = SemmapConfig(
-        particles=ParticleConfig(count=4, seed=0), bisection=BisectionConfig(alpha=20.0),
-        topology=TopologyConfig(finish_proposals=finish),
+        particles=ParticleConfig(count=4, seed=0), regions=RegionConfig(alpha=20.0),
+        edges=EdgeProposalConfig(finish_proposals=finish),
     )
     rounds: list[tuple[int, int, bool, frozenset[int], int]] = []
 

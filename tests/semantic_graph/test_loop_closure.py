@@ -9,7 +9,7 @@ import pytest
 from loop_worlds import TWIN_B, drift, ring_corridor, twin_path, twin_rooms
 from two_room_world import drive
 
-from mapping.config import ParticleConfig, SemmapConfig, TopologyConfig
+from mapping.config import ParticleConfig, SemmapConfig
 from mapping.filter.closure_submaps import SubmapVerifier
 from mapping.filter.closure_verification import Closure, ClosureVerifier, OdometryChain, compose_with_covariance
 from mapping.filter.place_recognition import descriptor_distance, ring_key, scan_context
@@ -17,7 +17,7 @@ from mapping.filter.pose_graph import odometry_sigmas
 from mapping.geometry import between, compose, log_map, transform_points
 from mapping.semantic_graph import SemanticGraphMapper
 
-VERIFIED = {"place_recognition": True, "closure_pcm_chi2": 16.3}
+VERIFIED = {"place_recognition.enabled": True, "closures.pcm_chi2": 16.3}
 
 
 def _room_points(rng: np.random.Generator) -> np.ndarray:
@@ -123,12 +123,12 @@ def _joins_the_twins(mapper: SemanticGraphMapper, at: np.ndarray) -> list[bool]:
 
 def test_identical_rooms_at_the_ends_of_a_corridor_are_not_joined(twin_tour) -> None:
     events, t, truth = twin_tour
-    cfg = SemmapConfig(particles=ParticleConfig(count=3, seed=0), topology=TopologyConfig(place_recognition=True))
+    cfg = SemmapConfig(particles=ParticleConfig(count=3, seed=0)).with_overrides({"place_recognition.enabled": True})
     naive = SemanticGraphMapper(cfg).run(events)
     at = _node_truth(naive, t, truth)
     assert all(_joins_the_twins(naive, at)), "the world must be a trap: unverified place recognition joins A and B"
 
-    cfg = SemmapConfig(particles=ParticleConfig(count=3, seed=0), topology=TopologyConfig(**VERIFIED))
+    cfg = SemmapConfig(particles=ParticleConfig(count=3, seed=0)).with_overrides(VERIFIED)
     mapper = SemanticGraphMapper(cfg).run(events)
     assert not any(_joins_the_twins(mapper, at))
     assert all(p.closures_refuted > 0 for p in mapper.particles)
@@ -145,14 +145,14 @@ def test_identical_rooms_are_kept_apart_by_submap_verification_when_odometry_can
     scans are identical; the submaps of 10 nodes either side reach the corridor, whose end wall lies where the
     other room's corridor was seen empty."""
     events, t, truth = twin_tour
-    loose = {**VERIFIED, "closure_odometry_sigma_scale": 50.0}
-    cfg = SemmapConfig(particles=ParticleConfig(count=3, seed=0), topology=TopologyConfig(**loose))
+    loose = {**VERIFIED, "closures.odometry_sigma_scale": 50.0}
+    cfg = SemmapConfig(particles=ParticleConfig(count=3, seed=0)).with_overrides(loose)
     today = SemanticGraphMapper(cfg).run(events)
     at = _node_truth(today, t, truth)
     assert all(_joins_the_twins(today, at)), "the trap: PCM with a loose odometry model joins A and B"
 
-    topology = TopologyConfig(**loose, closure_submap_fitness=0.5)
-    mapper = SemanticGraphMapper(SemmapConfig(particles=ParticleConfig(count=3, seed=0), topology=topology)).run(events)
+    cfg = cfg.with_overrides({"closures.submap_fitness": 0.5})
+    mapper = SemanticGraphMapper(cfg).run(events)
     assert not any(_joins_the_twins(mapper, at))
     first_b = int(np.flatnonzero(at[:, 0] > TWIN_B)[0])
     twin = int(np.argmin(np.hypot(*(at[:first_b, :2] - (at[first_b, :2] - [TWIN_B, 0.0])).T)))
@@ -166,7 +166,7 @@ def test_submap_verification_accepts_the_true_revisit_and_refuses_the_twin(twin_
     B just inside its door, on its twin in room A at the look-alike pose, fits as well but its submap's corridor
     end wall lies where A's corridor was seen empty."""
     events, t, truth = twin_tour
-    cfg = SemmapConfig(particles=ParticleConfig(count=1, seed=0), topology=TopologyConfig(closure_submap_fitness=0.5))
+    cfg = SemmapConfig(particles=ParticleConfig(count=1, seed=0)).with_overrides({"closures.submap_fitness": 0.5})
     mapper = SemanticGraphMapper(cfg).run(events)
     at = _node_truth(mapper, t, truth)
     verifier = SubmapVerifier(cfg, mapper.evidence.store)
@@ -191,8 +191,8 @@ def test_a_loop_driven_on_drifting_odometry_is_closed() -> None:
     is 9 m and 1 rad off the start, beyond the spatial window; appearance finds it and the loop closes."""
     events, t, truth = drive(ring_corridor(), RING_PATH)
     events = drift(events, turn_per_m=0.015, scale=1.03)
-    topology = {**VERIFIED, "register_consecutive": False}  # odometry between nodes: the drift stays in
-    cfg = SemmapConfig(particles=ParticleConfig(count=3, seed=0), topology=TopologyConfig(**topology))
+    options = {**VERIFIED, "nodes.register_consecutive": False}  # odometry between nodes: the drift stays in
+    cfg = SemmapConfig(particles=ParticleConfig(count=3, seed=0)).with_overrides(options)
     mapper = SemanticGraphMapper(cfg).run(events)
     at = _node_truth(mapper, t, truth)
     last = len(mapper.nodes) - 1
@@ -206,5 +206,5 @@ def test_a_loop_driven_on_drifting_odometry_is_closed() -> None:
 
 
 def test_the_options_are_off_by_default() -> None:
-    t = TopologyConfig()
-    assert t.closure_pcm_chi2 is None and not t.place_recognition and t.closure_submap_fitness is None
+    t = SemmapConfig()
+    assert t.closures.pcm_chi2 is None and not t.place_recognition.enabled and t.closures.submap_fitness is None

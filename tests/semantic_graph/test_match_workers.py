@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+import json
 import multiprocessing as mp
 import pickle
 import signal
@@ -15,7 +16,7 @@ import numpy as np
 import pytest
 from two_room_world import drive, two_rooms
 
-from mapping.config import BisectionConfig, ParticleConfig, ScanMatchConfig, SemmapConfig, TopologyConfig
+from mapping.config import ParticleConfig, RegionConfig, RegionMatchConfig, ScanMatchConfig, SemmapConfig
 from mapping.filter import match_workers
 from mapping.filter.region_matching import MatchRequest, RegionMatcher
 from mapping.map_export import semantic_map
@@ -27,8 +28,8 @@ REVISIT_PATH = [(1.5, 1.5), (4, 3), (5.5, 3), (8, 3), (11.5, 2.5), (11.5, 4.5), 
 
 def _config(workers: int) -> SemmapConfig:
     return SemmapConfig(
-        particles=ParticleConfig(count=10, seed=0), bisection=BisectionConfig(alpha=20.0),
-        topology=TopologyConfig(match_workers=workers),
+        particles=ParticleConfig(count=10, seed=0), regions=RegionConfig(alpha=20.0),
+        region_match=RegionMatchConfig(workers=workers),
     )  # fmt: skip
 
 
@@ -44,10 +45,10 @@ def test_two_processes_give_the_same_map_as_one(revisit_events) -> None:
     before = match_workers.STATS["remote_jobs"]
     two = SemanticGraphMapper(_config(2)).run(revisit_events)
     assert match_workers.STATS["remote_jobs"] > before, "no match ran in the worker: the test would prove nothing"
-    flag = '"match_workers": '
-    assert semantic_map(two, input_digest=DIGEST).to_json().replace(flag + "2", flag + "1") == semantic_map(
-        one, input_digest=DIGEST
-    ).to_json()
+    two_doc, one_doc = (json.loads(semantic_map(m, input_digest=DIGEST).to_json()) for m in (two, one))
+    assert two_doc["provenance"]["config"]["region_match"]["workers"] == 2
+    two_doc["provenance"]["config"]["region_match"]["workers"] = 1
+    assert two_doc == one_doc
     for a, b in zip(one.particles, two.particles, strict=True):
         assert a.topology.region_of == b.topology.region_of and a.topology.accepted == b.topology.accepted
         np.testing.assert_array_equal(a.est, b.est)

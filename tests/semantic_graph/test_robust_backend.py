@@ -10,7 +10,7 @@ import pytest
 from loop_worlds import TWIN_B, drift, ring_corridor, twin_path, twin_rooms
 from two_room_world import drive
 
-from mapping.config import ParticleConfig, SemanticsConfig, SemmapConfig, TopologyConfig
+from mapping.config import ParticleConfig, RobustBackendConfig, SemanticsConfig, SemmapConfig
 from mapping.filter import robust_backend
 from mapping.filter.metric import update_after_closures
 from mapping.filter.particle import Particle
@@ -20,7 +20,7 @@ from mapping.geometry import between, compose
 from mapping.semantic_graph import SemanticGraphMapper
 from mapping.semantics.builtin import semantic_layer_factory
 
-CONFIG = SemmapConfig(topology=TopologyConfig(robust_backend="gnc"))
+CONFIG = SemmapConfig(robust_backend=RobustBackendConfig(method="gnc"))
 SIGMAS = [0.1, 0.1, 0.035]  # a region-edge constraint at the covariance floor
 TRUE_CLOSURES = ((39, 0), (38, 1), (11, 9), (21, 19), (31, 29))  # across the square's corners
 
@@ -92,11 +92,11 @@ def test_one_wrong_closure_is_rejected_and_does_not_bend_the_map() -> None:
     _round(clean, right, robust=True)
     assert np.allclose(p.est, clean.est, atol=0.05)
     # The closure likelihood: the rejected closure costs its bound, the fitting ones about nothing.
-    assert p.log_weight - before < clean.log_weight - 0.8 * (CONFIG.topology.robust_chi2 - 3) / 2
+    assert p.log_weight - before < clean.log_weight - 0.8 * (CONFIG.robust_backend.chi2 - 3) / 2
 
 
 def test_the_backend_is_off_by_default() -> None:
-    assert TopologyConfig().robust_backend == "none"
+    assert RobustBackendConfig().method == "none"
 
 
 @pytest.fixture(scope="module")
@@ -111,8 +111,8 @@ def test_a_look_alike_closure_from_place_recognition_is_rejected_by_the_robust_s
     events, t, truth = twin_tour
 
     def run(backend: str) -> tuple[SemanticGraphMapper, np.ndarray]:
-        topo = TopologyConfig(place_recognition=True, robust_backend=backend)
-        mapper = SemanticGraphMapper(SemmapConfig(particles=ParticleConfig(count=3, seed=0), topology=topo))
+        options = {"place_recognition.enabled": True, "robust_backend.method": backend}
+        mapper = SemanticGraphMapper(SemmapConfig(particles=ParticleConfig(count=3, seed=0)).with_overrides(options))
         mapper.run(events)
         return mapper, truth[np.searchsorted(t, np.array([n.t for n in mapper.nodes]) - 1e-3)]
 
@@ -143,9 +143,9 @@ def test_a_drifted_loop_is_closed_by_the_covariance_grown_search() -> None:
     events, t, truth = drive(ring_corridor(), RING_PATH)
     events = drift(events, turn_per_m=0.010, scale=1.02)
 
-    def run(**topology: object) -> tuple[SemanticGraphMapper, np.ndarray]:
-        topo = TopologyConfig(register_consecutive=False, **topology)  # odometry between nodes: the drift stays in
-        mapper = SemanticGraphMapper(SemmapConfig(particles=ParticleConfig(count=3, seed=1), topology=topo))
+    def run(**options: object) -> tuple[SemanticGraphMapper, np.ndarray]:
+        cfg = SemmapConfig(particles=ParticleConfig(count=3, seed=1))  # odometry between nodes: the drift stays in
+        mapper = SemanticGraphMapper(cfg.with_overrides({"nodes.register_consecutive": False, **options}))
         mapper.run(events)
         return mapper, truth[np.searchsorted(t, np.array([n.t for n in mapper.nodes]) - 1e-3)]
 
@@ -161,6 +161,6 @@ def test_a_drifted_loop_is_closed_by_the_covariance_grown_search() -> None:
     drifted = between(odometry[0], odometry[-1]) - between(at[0], at[-1])
     assert np.hypot(*drifted[:2]) > 5.0 and abs(drifted[2]) > 0.6  # the drift is large
     assert closed(fixed, at)[1] > 2.0, "the world must be a trap: the fixed window leaves the loop open"
-    grown, at = run(search_grow_xy_max=12.0, robust_backend="gnc")
+    grown, at = run(**{"search_window.grow_xy_max": 12.0, "robust_backend.method": "gnc"})
     joined, err_xy, err_th = closed(grown, at)
     assert joined and err_xy < 0.5 and err_th < 0.15

@@ -8,7 +8,9 @@ import numpy as np
 import pytest
 from two_room_world import drive, two_rooms
 
-from mapping.config import BisectionConfig, ParticleConfig, SemmapConfig, TopologyConfig
+from mapping.config import (
+    ClosureConfig, EdgeProposalConfig, ParticleConfig, RegionConfig, SemmapConfig,
+)
 from mapping.filter.closures import own_poses
 from mapping.filter.weights import normalise_log_weights
 from mapping.map_export import semantic_map, trajectory
@@ -34,7 +36,7 @@ def _majority(p, nodes: np.ndarray) -> int:
 def two_room_run():
     occ, _ = two_rooms()
     events, t, truth = drive(occ, TWO_ROOM_PATH)
-    cfg = SemmapConfig(particles=ParticleConfig(count=10, seed=0), bisection=BisectionConfig(alpha=20.0))
+    cfg = SemmapConfig(particles=ParticleConfig(count=10, seed=0), regions=RegionConfig(alpha=20.0))
     mapper = SemanticGraphMapper(cfg).run(events)
     return mapper, _room_of([n.t for n in mapper.nodes], t, truth)
 
@@ -71,7 +73,7 @@ def test_weights_stay_normalised_through_resampling() -> None:
 def revisit_run():
     occ, _ = two_rooms()
     events, t, truth = drive(occ, REVISIT_PATH, seed=1)
-    cfg = SemmapConfig(particles=ParticleConfig(count=10, seed=0), bisection=BisectionConfig(alpha=20.0))
+    cfg = SemmapConfig(particles=ParticleConfig(count=10, seed=0), regions=RegionConfig(alpha=20.0))
     mapper = SemanticGraphMapper(cfg).run(events)
     return mapper, events, _room_of([n.t for n in mapper.nodes], t, truth)
 
@@ -131,7 +133,7 @@ def test_particle_copy_is_independent_of_its_parent(revisit_run) -> None:
 def test_baseline_makes_fixed_sequential_regions_and_never_merges() -> None:
     occ, _ = two_rooms()
     events, _, _ = drive(occ, REVISIT_PATH, seed=1)
-    cfg = SemmapConfig(particles=ParticleConfig(count=3), topology=TopologyConfig(baseline="fixed", baseline_region_nodes=4))
+    cfg = SemmapConfig(particles=ParticleConfig(count=3), regions=RegionConfig(baseline="fixed", baseline_nodes=4))
     mapper = SemanticGraphMapper(cfg).run(events)
     for p in mapper.particles:
         assert p.merges == 0
@@ -153,16 +155,16 @@ def test_region_edge_information_is_in_the_factor_frame_and_frees_a_degenerate_d
     from mapping.filter.scan_matching import ScanMatchResult
     from mapping.filter.region_matching import RegionMatch
 
-    topology = SemmapConfig().topology
+    region_match = SemmapConfig().region_match
     info = np.diag([1e6, 1e2, 1e5])  # ICP: x (reference frame) well fixed, y weakly
     pose = np.array([1.0, 2.0, np.pi / 2])
     res = ScanMatchResult(pose=pose, converged=True, fitness=1.0, rmse=0.01, iterations=5, information=info)
     empty = np.zeros((0, 2))
-    strong = edge_information(RegionMatch(0, 1, res, empty, empty), topology)
+    strong = edge_information(RegionMatch(0, 1, res, empty, empty), region_match)
     # ICP covariance plus the 0.1 m floor, rotated by the relative heading (90°): the reference x is the
     # factor's -y, so y is now the stiff axis.
     assert np.allclose(np.diag(strong)[:2], [1 / (0.01 + 1e-2), 1 / (0.01 + 1e-6)], rtol=1e-6)
-    weak = edge_information(RegionMatch(0, 1, res, empty, empty, weak_direction=np.array([0.0, 1.0])), topology)
+    weak = edge_information(RegionMatch(0, 1, res, empty, empty, weak_direction=np.array([0.0, 1.0])), region_match)
     cov = np.linalg.inv(weak)
     assert np.sqrt(cov[0, 0]) > 1.5  # the free direction gets about degenerate_sigma (2 m)
     assert np.sqrt(cov[1, 1]) < 0.2  # the constrained one keeps the floor
@@ -170,9 +172,9 @@ def test_region_edge_information_is_in_the_factor_frame_and_frees_a_degenerate_d
 
 def test_current_region_proposals_add_edge_attempts(revisit_run) -> None:
     _, events, _ = revisit_run
-    base = dict(particles=ParticleConfig(count=4, seed=0), bisection=BisectionConfig(alpha=20.0))
+    base = dict(particles=ParticleConfig(count=4, seed=0), regions=RegionConfig(alpha=20.0))
     off = SemanticGraphMapper(SemmapConfig(**base)).run(events)
-    on = SemanticGraphMapper(SemmapConfig(**base, topology=TopologyConfig(current_proposals_every=3))).run(events)
+    on = SemanticGraphMapper(SemmapConfig(**base, edges=EdgeProposalConfig(current_proposals_every=3))).run(events)
     assert sum(p.edges_tried for p in on.particles) > sum(p.edges_tried for p in off.particles)
 
 
@@ -188,8 +190,8 @@ def test_nearest_pair_edge_ends_are_the_two_regions_closest_nodes() -> None:
     # Region 0: nodes 0-3 along y = 0; region 1: nodes 4-7 coming back along y = 0.5, ending near node 0.
     est = np.array([[x, 0.0, 0.0] for x in (0, 1, 2, 3)] + [[x, 0.5, np.pi] for x in (6, 4, 2.7, 0.2)])
     p = SimpleNamespace(topology=topo, est=est)
-    mean = TopologyConfig(edge_distance="nearest_node")
-    pair = TopologyConfig(edge_distance="nearest_pair")
+    mean = EdgeProposalConfig(distance="nearest_node")
+    pair = EdgeProposalConfig(distance="nearest_pair")
     mi = topo.mean_node(1, est)  # node 5 or 6, the middle of region 1
     assert edge_ends(p, 1, 0, mi, pair) == (7, 0)  # 0.54 m apart
     # nearest_node keeps R_i's mean node and takes R_j's node nearest to it.
@@ -200,8 +202,8 @@ def test_nearest_pair_edge_ends_are_the_two_regions_closest_nodes() -> None:
 def test_the_closure_consistency_test_keeps_the_true_revisit_closure(revisit_run) -> None:
     _, events, _ = revisit_run
     cfg = SemmapConfig(
-        particles=ParticleConfig(count=10, seed=0), bisection=BisectionConfig(alpha=20.0),
-        topology=TopologyConfig(closure_chi2=16.3),
+        particles=ParticleConfig(count=10, seed=0), regions=RegionConfig(alpha=20.0),
+        closures=ClosureConfig(residual_chi2=16.3),
     )  # fmt: skip
     mapper = SemanticGraphMapper(cfg).run(events)
     kept = [p for p in mapper.particles if p.edges_accepted > 0]

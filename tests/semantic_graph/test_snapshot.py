@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from two_room_world import drive, two_rooms
 
-from mapping.config import BisectionConfig, ParticleConfig, SemmapConfig
+from mapping.config import ParticleConfig, RegionConfig, SemmapConfig
 from mapping.map_export import semantic_map, trajectory
 from mapping.semantic_graph import SemanticGraphMapper
 from mapping.snapshot import MapSnapshot, topology_signature
@@ -25,7 +25,7 @@ def events():  # type: ignore[no-untyped-def]
 
 
 def _mapper() -> SemanticGraphMapper:
-    return SemanticGraphMapper(SemmapConfig(particles=ParticleConfig(count=6, seed=0), bisection=BisectionConfig(alpha=20.0)))
+    return SemanticGraphMapper(SemmapConfig(particles=ParticleConfig(count=6, seed=0), regions=RegionConfig(alpha=20.0)))
 
 
 def _plain(snap: MapSnapshot) -> list[object]:

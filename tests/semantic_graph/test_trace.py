@@ -73,7 +73,7 @@ def test_events_describe_the_map(observed: tuple[SemanticGraphMapper, list[trace
     """Each step's event agrees with what the step did: nodes in order, eq. 6 outcomes against their draws' inputs,
     rounds that match exactly their sampled edges, lineages that end in the final particles' counters."""
     mapper, events = observed
-    cfg = CONFIG.topology
+    cfg = CONFIG.regions
     assert [e.node for e in events if isinstance(e, NodeAdded)] == list(range(len(mapper.nodes)))
     n = CONFIG.particles.count
     tried, accepted, merges = [0] * n, [0] * n, [0] * n  # along each lineage
@@ -81,14 +81,14 @@ def test_events_describe_the_map(observed: tuple[SemanticGraphMapper, list[trace
     for e in events:
         if isinstance(e, BisectionProposed):
             assert 0.0 <= e.probability <= 1.0 and set(e.moved) < set(e.members)
-            small = min(len(e.moved), len(e.members) - len(e.moved)) < cfg.min_region_nodes
+            small = min(len(e.moved), len(e.members) - len(e.moved)) < cfg.min_nodes
             assert (e.outcome == "small_side") == small
             assert (e.created is not None) == (e.outcome == "accepted")
         elif isinstance(e, EdgesProposed):
             assert e.particle not in open_round
             open_round[e.particle] = e
             probs = dict(e.candidates)
-            assert set(e.drawn) <= set(probs) and list(e.sampled) == list(e.drawn[: cfg.max_edge_proposals])
+            assert set(e.drawn) <= set(probs) and list(e.sampled) == list(e.drawn[: CONFIG.edges.max_proposals])
             assert [probs[r] for r in e.drawn] == sorted((probs[r] for r in e.drawn), reverse=True)
             assert e.excluded not in probs and e.region not in probs
         elif isinstance(e, MatchChecked) and e.proposal == "edge":

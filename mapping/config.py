@@ -234,8 +234,8 @@ class UrbanConfig(_Section):
     max_depth: float = Field(80.0, gt=0.0, description="metres; farther or invalid (sky) pixels are clipped here")
     monocular: Literal["auto", "image_plane", "flat_ground"] = Field(
         "auto", description="centroids when a frame has no depth (CamVid): not in the paper. auto = flat_ground on a "
-        "route without any depth (scores higher on held-out CamVid sequences), image_plane for depth-less frames "
-        "of, or queries against, a route with depth (docs/urban.md)"
+        "route without any depth, image_plane for depth-less frames of, or queries against, a route with depth "
+        "(docs/urban.md gives the choice)"
     )
     camera_height: float = Field(1.5, gt=0.0, description="metres, for the flat-ground fallback")
     image_plane_scale: float = Field(20.0, gt=0.0, description="metres per image width, image-plane fallback")
@@ -516,8 +516,8 @@ class SemanticsConfig(_Section):
     )
     appearance_correlation: float = Field(
         0.94, ge=0.0, le=1.0, description="τ: a node's appearance is its region's shared appearance A_r with "
-        "probability τ, else an outlier (0 with 'category' outliers = Fig. 4's independent a_n); 0.94 = ML fit on "
-        "the map regions of held-out simulated tours (benchmarks/fit_appearance_correlation.py); docs/semantic-layer.md"
+        "probability τ, else an outlier (0 with 'category' outliers = Fig. 4's independent a_n); the default is "
+        "fitted (docs/semantic-layer.md)"
     )
     appearance_outliers: Literal["category", "marginal"] = Field(
         "marginal", description="a node not sharing A_r draws its appearance from the category-independent marginal "
@@ -563,14 +563,12 @@ class LanguageConfig(_Section):
     )
     relation_sharpness: dict[str, float] = Field(
         default_factory=lambda: dict(FITTED_RELATION_SHARPNESS), description="γ per canonical relation: "
-        "p(rel | figure, landmark) = score^γ (1 when absent); the default is the maximum-likelihood fit of "
-        "benchmarks/fit_relation_sharpness.py on simulated tours 100-111 (not the benchmark's; docs/language.md)"
+        "p(rel | figure, landmark) = score^γ (1 when absent); the default is FITTED_RELATION_SHARPNESS (docs/language.md)"
     )
     referent_salience: float | None = Field(
         None, gt=0.0, description="metres σ: a guide describes places near them, so the referent prior is "
-        "Φ(R_f) · exp(−(d_f/σ)²), d_f the distance from the robot to R_f's centroid (None: off). The maximum-"
-        "likelihood σ on tours 100-111 is 10 m; off because it weakens the factor on well-fitting referents "
-        "(docs/language.md)"
+        "Φ(R_f) · exp(−(d_f/σ)²), d_f the distance from the robot to R_f's centroid (None: off; docs/language.md "
+        "gives the fitted σ and why it is off)"
     )
     relation_floor: dict[str, float] = Field(
         default_factory=dict, description="ε per canonical relation: p(rel | ·) = ε + (1 − ε) score^γ, the chance the "

@@ -563,7 +563,8 @@ class LanguageConfig(_Section):
     )
     relation_sharpness: dict[str, float] = Field(
         default_factory=lambda: dict(FITTED_RELATION_SHARPNESS), description="γ per canonical relation: "
-        "p(rel | figure, landmark) = score^γ (1 when absent); the default is FITTED_RELATION_SHARPNESS (docs/language.md)"
+        "p(rel | figure, landmark) = score^γ (1 when absent); the default is FITTED_RELATION_SHARPNESS "
+        "(docs/language.md)"
     )
     referent_salience: float | None = Field(
         None, gt=0.0, description="metres σ: a guide describes places near them, so the referent prior is "

@@ -119,13 +119,14 @@ class ClosureCheck:
         takes its own graph if it shares it with one of ``particles``). Then the metric update (step 2) and the
         consistency checks; the kept edges join the topology and are returned in the order they were added."""
         cfg = self.config.closures
+        nearest_pair = self.config.edges.distance == "nearest_pair"
         ri = rnd.region
         topo = p.topology
         # The round's matches all start from the estimate before any constraint: one batch (region_match.workers).
         matches = self.evidence.matching.match_regions_many([
             MatchRequest(
                 topo.members[ri], topo.members[rj], rnd.guesses.get(rj, p.est), rnd.windows[rj],
-                ref_anchor=rnd.ends[rj][1], cur_anchor=rnd.ends[rj][0] if self.config.edges.distance == "nearest_pair" else None,
+                ref_anchor=rnd.ends[rj][1], cur_anchor=rnd.ends[rj][0] if nearest_pair else None,
             )
             for rj in rnd.sampled
         ])
@@ -153,7 +154,7 @@ class ClosureCheck:
                 accepted = consistent(p, accepted, cfg.residual_chi2)
             if cfg.pcm_chi2 is not None:
                 accepted = self._verify_closures(p, accepted, cfg.pcm_chi2)
-            if self.config.robust_backend.method != "none":  # a robust solve over all closures (mapping/filter/robust_backend.py)
+            if self.config.robust_backend.method != "none":  # a robust solve over all closures (robust_backend.py)
                 accepted = robust_backend.revise(p, accepted, self.config)
         for a in accepted:
             topo.accept_edge(ri, a.region)

@@ -116,8 +116,8 @@ def search_window(rel_cov: FloatArray, config: SearchWindowConfig) -> tuple[floa
 
 def candidate_radius(p: Particle, mi: int, config: SemmapConfig) -> float:
     """How far (estimated distance) a region-edge candidate may lie from R_i: ``edges.radius``, plus with
-    ``search_window.grow_xy_max`` 3 sigma of the marginal position of R_i's mean node ``mi``: the uncertainty the pose graph
-    accumulated since the last closure (a closure shrinks it again), as Karto's and Cartographer's loop searches
+    ``search_window.grow_xy_max`` 3 sigma of the marginal position of R_i's mean node ``mi``: the uncertainty the pose
+    graph accumulated since the last closure (a closure shrinks it again), as Karto's and Cartographer's loop searches
     widen with it."""
     if config.search_window.grow_xy_max is None:
         return config.edges.radius

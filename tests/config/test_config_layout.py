@@ -61,7 +61,8 @@ def test_a_config_file_with_old_keys_loads_at_the_new_places(tmp_path: Path) -> 
                                        "  register_consecutive: false\n  refresh_every: 10\n"
                                        "bisection: {door_alpha: 10.0, door_width: 1.1}\nparticles: {count: 3}\n")
     for cfg in (load_config(tmp_path / "old.json"), load_config(tmp_path / "old.yaml"), SemmapConfig(**old)):
-        assert (cfg.closures.pcm_chi2, cfg.place_recognition.enabled, cfg.nodes.register_consecutive) == (9.5, True, False)
+        assert (cfg.closures.pcm_chi2, cfg.place_recognition.enabled) == (9.5, True)
+        assert cfg.nodes.register_consecutive is False
         assert (cfg.pose_graph.refresh_every, cfg.regions.door_alpha, cfg.doorways.width) == (10, 10.0, 1.1)
         assert cfg.particles.count == 3 and cfg.regions.alpha == 100.0  # the rest keeps its defaults
         assert "topology" not in cfg.model_dump() and "bisection" not in cfg.model_dump()

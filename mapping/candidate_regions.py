@@ -176,5 +176,5 @@ def candidate_free_space(config: SemmapConfig, nodes: Sequence[Node]) -> FreeSpa
     lang = config.language
     if not lang.candidate_regions:
         return None
-    return FreeSpace(nodes, door_width=config.bisection.door_width, resolution=lang.candidate_resolution,
+    return FreeSpace(nodes, door_width=config.doorways.width, resolution=lang.candidate_resolution,
                      min_area=lang.candidate_min_area, max_range=lang.candidate_max_range, lattice=lang.candidate_lattice)

@@ -5,7 +5,7 @@ SLAM-corrected poses of the same log (issue 18).
         [--set topology.FIELD=VALUE ... --out PATH]
 
 Maps the log as benchmarks/mapping/slam_relations.py does (the same bag, ``map_path``, 10 particles, a seed, the
-``--set`` TopologyConfig overrides) and records through a mapper observer (:mod:`mapping.trace`; it changes no map)
+``--set SECTION.FIELD=VALUE`` config overrides) and records through a mapper observer (:mod:`mapping.trace`; it changes no map)
 every region match of a proposal round, with the two nodes and the relative pose it asserts
 (:class:`~mapping.trace.MatchChecked`), and, from each particle's pose graph before and after the round, which
 converged matches became constraints and which older constraints the round took out again. A closure (two nodes
@@ -44,10 +44,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from benchmarks.data import data_root
-from benchmarks.mapping.quality import parse_set
+from benchmarks.cli import config_overrides
 from benchmarks.mapping.slam_relations import LOGS
 from benchmarks.provenance import write_results
-from mapping.config import ParticleConfig, SemmapConfig, TopologyConfig
+from mapping.config import ParticleConfig, SemmapConfig
 from mapping.evaluation.relations import read_relations, relations_error
 from mapping.events import ScanEvent
 from mapping.filter.closure_verification import Closure, OdometryChain, odometry_chi2
@@ -287,14 +287,15 @@ def score(log: ClosureLog, mapper: SemanticGraphMapper, truth: CorrectedPoses) -
     nodes = mapper.nodes
     gt = truth.at(np.array([n.t for n in nodes]), np.array([n.odom for n in nodes]))
     cfg = mapper.config
-    chain = OdometryChain(config=cfg.pose_graph, sigma_scale=cfg.topology.closure_odometry_sigma_scale)
+    chain = OdometryChain(config=cfg.pose_graph, sigma_scale=cfg.closures.odometry_sigma_scale)
     steps = [np.zeros(3)]
     while len(chain) < len(nodes):
         rel = mapper.evidence.store.odometry_edge(len(chain))[0]
         chain.append(rel)
         steps.append(np.asarray(rel, dtype=float))
     path = np.concatenate([[0.0], np.cumsum(np.hypot(*np.array(steps)[1:, :2].T))])
-    floor = np.diag([cfg.topology.edge_sigma_xy**2, cfg.topology.edge_sigma_xy**2, cfg.topology.edge_sigma_theta**2])
+    m = cfg.region_match
+    floor = np.diag([m.sigma_xy**2, m.sigma_xy**2, m.sigma_theta**2])
     for c in log.candidates.values():
         a, b = c.ref_node, c.cur_node
         err_m, err_deg = relative_error(np.array(c.pose), between(gt[a], gt[b]))
@@ -441,7 +442,7 @@ def audit(log_name: str, *, seed: int, particles: int, overrides: dict[str, obje
     raw = base / "carmen_slam_benchmark" / LOGS[log_name]
     corrected = base / "radish_corrected_logs" / CORRECTED[log_name]
     truth, truth_info = load_truth(raw, corrected)
-    cfg = SemmapConfig(particles=ParticleConfig(count=particles, seed=seed), topology=TopologyConfig(**overrides))
+    cfg = SemmapConfig(particles=ParticleConfig(count=particles, seed=seed)).with_overrides(overrides)
     log = ClosureLog()
 
     def progress(mapper: SemanticGraphMapper) -> None:
@@ -474,11 +475,11 @@ def main() -> None:
     ap.add_argument("--log", required=True, choices=sorted(CORRECTED))
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--particles", type=int, default=10)
-    ap.add_argument("--set", action="append", default=[], metavar="topology.FIELD=VALUE",
-                    help="a TopologyConfig override (repeatable; needs --out)")
+    ap.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
+                    help="a config override (repeatable; needs --out)")
     ap.add_argument("--out", default=None, help="OUT.json / OUT.md (default benchmarks/results/closure_audit_LOG_sSEED)")
     args = ap.parse_args()
-    overrides = parse_set(args.set)
+    overrides = config_overrides(args.set)
     if overrides and args.out is None:
         raise SystemExit("--set: give --out too (the default results are those of the default configuration)")
     if not (data_root() / "radish_corrected_logs").is_dir():

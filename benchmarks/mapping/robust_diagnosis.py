@@ -1,9 +1,9 @@
 """Which closures the robust back end rejects on a real log, and why (issue 18 item 3).
 
     OMP_NUM_THREADS=1 python -m benchmarks.mapping.robust_diagnosis --only intel --seeds 2 \
-        [--set topology.FIELD=VALUE ...] [--scales 1,3] --out benchmarks/results/robust_diagnosis_intel_s2
+        [--set SECTION.FIELD=VALUE ...] [--scales 1,3] --out benchmarks/results/robust_diagnosis_intel_s2
 
-Maps the log as ``benchmarks.mapping.slam_relations`` does (``topology.robust_backend=gnc`` unless ``--set``
+Maps the log as ``benchmarks.mapping.slam_relations`` does (``robust_backend.method=gnc`` unless ``--set``
 says otherwise) and watches the mapper (:class:`mapping.trace.ClosuresRevised`, nothing patched). For every
 closure a robust solve rejects it records, read from the particle's pose graph before the closure leaves it:
 
@@ -11,7 +11,7 @@ closure a robust solve rejects it records, read from the particle's pose graph b
   the odometry chain and this closure alone, with the registered edges' own information and with the motion
   model's sigmas × each of ``--scales`` (``PoseGraph.motion_model_records``): how hard the odometry resists it;
 * ``weight_model``: its GNC weight on the particle's whole graph with the motion model's odometry at each scale
-  (``gnc_weights(..., odometry_sigma_scale=scale)``), i.e. whether ``topology.robust_odometry_sigma_scale`` keeps it;
+  (``gnc_weights(..., odometry_sigma_scale=scale)``), i.e. whether ``robust_backend.odometry_sigma_scale`` keeps it;
 * ``truth_xy_m`` / ``truth_deg``: where the Radish corrected log (``radish_corrected_logs``, SLAM-corrected poses,
   time offset fitted to the Kümmerle relations: 0.05 m against them) puts node b in node a's frame, against the
   closure's measurement; ``right`` when within 0.5 m and 5°.
@@ -42,10 +42,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from benchmarks.data import data_root
-from benchmarks.mapping.quality import parse_set
+from benchmarks.cli import config_overrides
 from benchmarks.mapping.slam_relations import LOGS
 from benchmarks.provenance import write_results
-from mapping.config import ParticleConfig, SemmapConfig, TopologyConfig
+from mapping.config import ParticleConfig, SemmapConfig
 from mapping.filter.node_store import NodeStore
 from mapping.filter.nodes import NodeBuilder
 from mapping.filter.pose_graph import FactorRecord, PoseGraph, gtsam_factor, odometry_sigmas
@@ -144,7 +144,7 @@ class RejectionLog:
         graph: PoseGraph = self.mapper.particles[event.particle].poses
         start = dict(zip(graph.keys, graph.estimate_array()))
         model = {f"{s:g}": graph.motion_model_records(s) for s in self.scales}
-        bound = self.mapper.config.topology.robust_chi2
+        bound = self.mapper.config.robust_backend.chi2
         weights = {f"{s:g}": graph.gnc_weights(bound, odometry_sigma_scale=s) for s in self.scales}
         at = {r.keys: i for i, r in enumerate(graph.factors) if r.kind == "constraint"}
         for c in event.rejected:
@@ -191,8 +191,8 @@ def chain_calibration(log: str, scales: list[float]) -> dict[str, object]:
     edges = [store.odometry_edge(k) for k in range(n)]
     models = {f"{s:g}": [(e, s * odometry_sigmas(e, config=cfg.pose_graph)) for e, _ in edges] for s in scales}
     at = [truth.at(node.t) for node in store.nodes]
-    top = cfg.topology
-    floor = np.diag([top.edge_sigma_xy**2, top.edge_sigma_xy**2, top.edge_sigma_theta**2])
+    top = cfg.region_match
+    floor = np.diag([top.sigma_xy**2, top.sigma_xy**2, top.sigma_theta**2])
     pairs = [(a, b) for a in range(n) for b in range(a + 30, n) if at[a] is not None and at[b] is not None
              and np.hypot(*(at[a][:2] - at[b][:2])) < 1.5 and abs(float(wrap_angle(at[a][2] - at[b][2]))) < math.pi / 4]
     pairs = pairs[:: max(1, len(pairs) // 400)]
@@ -210,7 +210,7 @@ def main() -> None:
     ap.add_argument("--seeds", default="0")
     ap.add_argument("--particles", type=int, default=10)
     ap.add_argument("--scales", default="1,3", help="motion-model sigma scales compared (3: PCM's default)")
-    ap.add_argument("--set", action="append", default=[], metavar="topology.FIELD=VALUE")
+    ap.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE")
     ap.add_argument("--chain", action="store_true", help="only the odometry chain's calibration (no filter)")
     ap.add_argument("--out", required=True)
     args = ap.parse_args()
@@ -219,7 +219,7 @@ def main() -> None:
         print(json.dumps(result), flush=True)
         write_results(Path(args.out).with_suffix(".json"), result, indent=1)
         return
-    overrides = {"robust_backend": "gnc", **parse_set(args.set)}
+    overrides = {"robust_backend.method": "gnc", **config_overrides(args.set)}
     base = data_root()
     rows = []
     for seed in (int(s) for s in args.seeds.split(",")):
@@ -233,8 +233,7 @@ def main() -> None:
         def hold(mapper: SemanticGraphMapper, log: RejectionLog = log) -> None:
             log.mapper = mapper
 
-        cfg = SemmapConfig(particles=ParticleConfig(count=args.particles, seed=seed),
-                           topology=TopologyConfig(**overrides))
+        cfg = SemmapConfig(particles=ParticleConfig(count=args.particles, seed=seed)).with_overrides(overrides)
         bench = base / "carmen_slam_benchmark"
         mapper, _ = map_path(bench / LOGS[args.only], config=cfg, observers=[log], progress=hold)
         log.mapper = mapper

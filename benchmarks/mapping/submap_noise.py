@@ -9,8 +9,8 @@ Maps the log with one particle (the registered odometry chain is all the tests r
 true relation, with the chain's own geometry, so every refusal is a false one. Reports per offset the median and
 the worst of the submap score, the chain, the ambiguity ratio (second peak / peak), the free-space conflict
 (share), the worst scan's conflict (share) and the longest contradicting runs (metres, of the submaps and of one
-scan), beside the thresholds of TopologyConfig, for each conflict mode of ``--modes`` (``runs`` with
-``closure_conflict_run = --run`` and ``closure_free_misses = --misses``).
+scan), beside the thresholds of the closures section, for each conflict mode of ``--modes`` (``runs`` with
+``closures.conflict_run = --run`` and ``closures.free_misses = --misses``).
 
 ``--twin`` adds the other side: the twin-room world of tests/semantic_graph/loop_worlds.py (two identical rooms at
 the two ends of a corridor), mapped with one particle; every node of room B's first pass inside the room is
@@ -30,7 +30,7 @@ import numpy as np
 
 from benchmarks.data import data_root
 from benchmarks.provenance import write_results
-from mapping.config import ParticleConfig, SemmapConfig, TopologyConfig
+from mapping.config import ClosureConfig, ParticleConfig, SemmapConfig
 from mapping.filter.closure_submaps import SubmapVerdict, SubmapVerifier
 from mapping.filter.node_store import NodeStore
 from mapping.geometry import between, compose
@@ -59,19 +59,19 @@ def _summary(verdicts: list[SubmapVerdict]) -> dict:
 def _configs(modes: list[str], run: float, misses: int) -> dict[str, SemmapConfig]:
     out = {}
     for mode in modes:
-        extra = {"closure_conflict_run": run, "closure_free_misses": misses} if mode == "runs" else {}
-        topology = TopologyConfig(closure_submap_fitness=0.5, closure_conflict_mode=mode, **extra)
-        out[mode] = SemmapConfig(particles=ParticleConfig(count=1, seed=0), topology=topology)
+        extra = {"conflict_run": run, "free_misses": misses} if mode == "runs" else {}
+        closures = ClosureConfig(submap_fitness=0.5, conflict_mode=mode, **extra)
+        out[mode] = SemmapConfig(particles=ParticleConfig(count=1, seed=0), closures=closures)
     return out
 
 
 def _limits(cfg: SemmapConfig) -> dict:
-    t = cfg.topology
-    if t.closure_conflict_mode == "runs":
-        return {"score": t.closure_submap_fitness, "chain": t.closure_chain_nodes, "ambiguity": t.closure_ambiguity_ratio,
-                "run": t.closure_conflict_run, "node_run": t.closure_conflict_run, "free_misses": t.closure_free_misses}
-    return {"score": t.closure_submap_fitness, "chain": t.closure_chain_nodes, "ambiguity": t.closure_ambiguity_ratio,
-            "conflict": t.closure_conflict_max, "node_conflict": t.closure_node_conflict_max}
+    t = cfg.closures
+    if t.conflict_mode == "runs":
+        return {"score": t.submap_fitness, "chain": t.chain_nodes, "ambiguity": t.ambiguity_ratio,
+                "run": t.conflict_run, "node_run": t.conflict_run, "free_misses": t.free_misses}
+    return {"score": t.submap_fitness, "chain": t.chain_nodes, "ambiguity": t.ambiguity_ratio,
+            "conflict": t.conflict_max, "node_conflict": t.node_conflict_max}
 
 
 def true_relations(store: NodeStore, cfg: SemmapConfig, offsets: list[int], every: int) -> list[dict]:
@@ -128,9 +128,9 @@ def main() -> None:
     ap.add_argument("--log", default="aces", choices=sorted(LOGS))
     ap.add_argument("--every", type=int, default=25)
     ap.add_argument("--offsets", default="1,3,8")
-    ap.add_argument("--modes", default="share", help="comma-separated closure_conflict_mode values to compare")
-    ap.add_argument("--run", type=float, default=TopologyConfig().closure_conflict_run)
-    ap.add_argument("--misses", type=int, default=TopologyConfig().closure_free_misses)
+    ap.add_argument("--modes", default="share", help="comma-separated closures.conflict_mode values to compare")
+    ap.add_argument("--run", type=float, default=ClosureConfig().conflict_run)
+    ap.add_argument("--misses", type=int, default=ClosureConfig().free_misses)
     ap.add_argument("--twin", action="store_true", help="also the twin-room world's look-alikes and true revisit")
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "closure_submap_noise"))
     args = ap.parse_args()

@@ -148,7 +148,7 @@ def covisibility_shares(job: tuple[str, str, int]) -> dict[str, Any]:
     for k, p in enumerate(poses):
         if not nodes or math.hypot(*(p[:2] - poses[nodes[-1]][:2])) >= cfg.nodes.spacing:
             nodes.append(k)
-    bis = cfg.bisection
+    bis = cfg.regions
     views = [NodeView(scans[k], open_range=bis.visibility_open_range) for k in nodes]
     counts = {"same": [0, 0], "cross": [0, 0]}
     for a in range(len(nodes)):

@@ -2,7 +2,7 @@
 
 A region match (:mod:`mapping.filter.region_matching`) registers one region's cloud onto another's; two identical
 offices or two cells of a corridor register just as well as the true place. Before such a match becomes a
-pose-graph constraint (``topology.closure_submap_fitness`` set) it must pass three tests, each against a *local
+pose-graph constraint (``closures.submap_fitness`` set) it must pass three tests, each against a *local
 submap*: the scans of the ``closure_submap_nodes`` nodes either side of a node along the tour, posed by the
 mapper's registered odometry chain (precise over a few metres, and the same for every particle, so one verdict
 serves all of them):
@@ -20,11 +20,11 @@ serves all of them):
   response; a ratio of peaks is the direct form of Lowe's test. Across places the same ratio applies between the
   converged matches of one proposal round (:func:`ambiguous_pairs`): a region that matches two different places
   nearly equally well closes to neither.
-* **free-space conflict**: points of one submap where the other saw empty space. ``closure_conflict_mode`` "share"
+* **free-space conflict**: points of one submap where the other saw empty space. ``closures.conflict_mode`` "share"
   counts every such point (a share of the submap, of one scan); "runs" counts only what looks like a wall: the
   submap's scans vote per cell, as in a probability grid (Cartographer's: each scan updates a cell once, a hit
-  before a miss), a cell is empty when at least ``closure_free_misses`` scans' beams crossed it and none hit it
-  or a neighbour, and only a connected run of the other submap's points in such cells, ``closure_conflict_run``
+  before a miss), a cell is empty when at least ``closures.free_misses`` scans' beams crossed it and none hit it
+  or a neighbour, and only a connected run of the other submap's points in such cells, ``closures.conflict_run``
   metres long, contradicts. People walking, glass, beams grazing a wall put isolated returns there; a corridor's
   end wall where the other pass saw the corridor go on is a run.
 
@@ -93,7 +93,7 @@ class _Submap:
     tree: cKDTree
     free_origin: FloatArray  # cell (0, 0) of ``free``
     free: NDArray[np.bool_]  # cells of _FREE_RES the submap's beams crossed, away from any of its points
-    empty: NDArray[np.bool_]  # cells of ``free``'s grid crossed by closure_free_misses scans, never hit nearby
+    empty: NDArray[np.bool_]  # cells of ``free``'s grid crossed by closures.free_misses scans, never hit nearby
 
 
 def hit_miss_counts(rel: FloatArray, scans: list[FloatArray], lo: FloatArray, shape: tuple[int, ...]
@@ -195,7 +195,7 @@ class SubmapVerifier:
         self._verdicts = Lru(1024)
 
     def _submap(self, centre: int) -> _Submap:
-        k = self.config.topology.closure_submap_nodes
+        k = self.config.closures.submap_nodes
         last = len(self.store.nodes) - 1
         lo, hi = max(0, centre - k), min(last, centre + k)
         key = (centre, lo, hi)
@@ -212,8 +212,8 @@ class SubmapVerifier:
             pts = [transform_points(r, self.store.nodes[n].points) for r, n in zip(rel, nodes)]
             cloud = voxel_downsample(np.vstack(pts), 0.05) if pts else np.zeros((0, 2))
             scans = [self.store.nodes[n].points for n in nodes]
-            cfg = self.config.topology
-            origin, free, empty = free_space(rel, scans, cloud, cfg.closure_free_misses, cfg.closure_free_clearance)
+            cfg = self.config.closures
+            origin, free, empty = free_space(rel, scans, cloud, cfg.free_misses, cfg.free_clearance)
             sub = _Submap(nodes, rel, cloud, cKDTree(cloud if len(cloud) else np.zeros((1, 2))), origin, free, empty)
             self._submaps.put(key, sub)
         return sub
@@ -237,12 +237,12 @@ class SubmapVerifier:
         return verdict
 
     def _verify(self, ref_node: int, cur_node: int, pose: FloatArray, window_xy: float) -> SubmapVerdict:
-        cfg = self.config.topology
+        cfg = self.config.closures
         ref, cur = self._submap(ref_node), self._submap(cur_node)
-        threshold = float(cfg.closure_submap_fitness or 0.0)
+        threshold = float(cfg.submap_fitness or 0.0)
         score = self._fitness(ref, voxel_downsample(cur.cloud, 0.1), pose)
         # The chain: consecutive nodes around cur_node whose own scans agree with the reference submap.
-        runs = cfg.closure_conflict_mode == "runs"
+        runs = cfg.conflict_mode == "runs"
         agree, worst, worst_run = [], 0.0, 0.0
         for n, r in zip(cur.nodes, cur.rel):
             at = compose(pose, r)
@@ -251,7 +251,7 @@ class SubmapVerifier:
             worst = max(worst, seen_free)
             run = longest_run(in_cells(scan, ref.free_origin, ref.empty))
             worst_run = max(worst_run, run)
-            clear = run < cfg.closure_conflict_run if runs else seen_free <= cfg.closure_node_conflict_max
+            clear = run < cfg.conflict_run if runs else seen_free <= cfg.node_conflict_max
             agree.append(self._fitness(ref, self.store.nodes[n].points, at) >= threshold and clear)
         centre = cur.nodes.index(cur_node)
         chain = 0
@@ -272,20 +272,20 @@ class SubmapVerifier:
         reasons = []
         if score < threshold:
             reasons.append(f"submap score {score:.2f} < {threshold:.2f}")
-        if chain < cfg.closure_chain_nodes:
-            reasons.append(f"chain of {chain} agreeing nodes < {cfg.closure_chain_nodes}")
-        if peak <= 0.0 or second >= cfg.closure_ambiguity_ratio * peak:
+        if chain < cfg.chain_nodes:
+            reasons.append(f"chain of {chain} agreeing nodes < {cfg.chain_nodes}")
+        if peak <= 0.0 or second >= cfg.ambiguity_ratio * peak:
             reasons.append(f"ambiguous: second peak {second:.3f} vs {peak:.3f}")
         if runs:
-            if worst_run >= cfg.closure_conflict_run:
-                reasons.append(f"a scan of the chain conflicts: a run of {worst_run:.2f} m >= {cfg.closure_conflict_run:.2f}")
-            if wall >= cfg.closure_conflict_run:
-                reasons.append(f"free-space conflict: a run of {wall:.2f} m >= {cfg.closure_conflict_run:.2f}")
+            if worst_run >= cfg.conflict_run:
+                reasons.append(f"a scan of the chain conflicts: a run of {worst_run:.2f} m >= {cfg.conflict_run:.2f}")
+            if wall >= cfg.conflict_run:
+                reasons.append(f"free-space conflict: a run of {wall:.2f} m >= {cfg.conflict_run:.2f}")
         else:
-            if worst > cfg.closure_node_conflict_max:
-                reasons.append(f"a scan of the chain conflicts {worst:.2f} > {cfg.closure_node_conflict_max:.2f}")
-            if seen > cfg.closure_conflict_max:
-                reasons.append(f"free-space conflict {seen:.2f} > {cfg.closure_conflict_max:.2f}")
+            if worst > cfg.node_conflict_max:
+                reasons.append(f"a scan of the chain conflicts {worst:.2f} > {cfg.node_conflict_max:.2f}")
+            if seen > cfg.conflict_max:
+                reasons.append(f"free-space conflict {seen:.2f} > {cfg.conflict_max:.2f}")
         return SubmapVerdict(score, chain, peak, second, seen, worst, "; ".join(reasons), wall, worst_run)
 
     def _field(self, ref_node: int, ref: _Submap) -> tuple[FloatArray, FloatArray]:
@@ -326,7 +326,7 @@ class SubmapVerifier:
             ix = np.clip(np.round((wx[None, :] + offs[:, None] - origin[0]) / _FIELD_RES).astype(np.int64), 0, nx - 1)
             iy = np.clip(np.round((wy[None, :] + offs[:, None] - origin[1]) / _FIELD_RES).astype(np.int64), 0, ny - 1)
             scores[t] = np.take(flat, ix[:, None, :] * ny + iy[None, :, :]).mean(axis=-1)
-        near = np.hypot(offs[:, None], offs[None, :]) <= self.config.topology.closure_ambiguity_radius
+        near = np.hypot(offs[:, None], offs[None, :]) <= self.config.closures.ambiguity_radius
         peak = float(scores[:, near].max())
         far = scores[:, ~near]
         return peak, float(far.max()) if far.size else 0.0

@@ -15,7 +15,7 @@ Deviations, and why (docs/semantic-graph.md, "Closure verification"):
 * The cycle's odometry is the dead-reckoned chain of the mapper's node-to-node edges, whatever particle asks,
   with the *motion model's* sigmas (:func:`mapping.filter.pose_graph.odometry_sigmas`), not the registered edges'
   ICP information, which is over-confident along corridors and would call true closures inconsistent; and
-  those sigmas are scaled (``closure_odometry_sigma_scale``), since real odometry drifts systematically (a
+  those sigmas are scaled (``closures.odometry_sigma_scale``), since real odometry drifts systematically (a
   wheel-radius or heading bias) far beyond the random walk the motion model describes.
 * Each closure is first checked against dead reckoning alone (the cycle it closes with the odometry between
   its own ends), as Kimera-RPGO does before PCM: a single look-alike closure, which PCM alone would keep (a
@@ -136,7 +136,7 @@ def odometry_refuted(chain: OdometryChain, closures: list[Closure], threshold: f
     """Indices of ``closures`` whose cycle with dead reckoning alone (:func:`odometry_chi2`) exceeds ``threshold``.
 
     The check of :meth:`ClosureVerifier.plausible` on its own, before a match becomes a constraint and with its own
-    bound (``topology.closure_odometry_chi2``) and the closure's covariance at the constraint floor (the ICP
+    bound (``closures.odometry_chi2``) and the closure's covariance at the constraint floor (the ICP
     information makes PCM's χ² smaller, which let look-alikes at χ² 14-27 through). Fitted on the closure audit
     (benchmarks/mapping/closure_audit.py, Intel and ACES at seed 0): every right closure (0.3 m / 3°) below 11.3,
     wrong ones of short loops and 90°-turned look-alikes at 14-150; most wrong closures after long loops lie

@@ -2,10 +2,10 @@
 likelihood in the particle weight.
 
 After a proposal round added region-edge constraints and iSAM2 re-solved (step 2), the particle's closures are
-checked against its whole pose graph (``topology.robust_backend = "gnc"``):
+checked against its whole pose graph (``robust_backend.method = "gnc"``):
 
 * **Robust solve.** When some closure's squared Mahalanobis error (without the Huber kernel) exceeds
-  ``robust_chi2`` at iSAM2's estimate, the whole graph is solved by graduated non-convexity
+  ``robust_backend.chi2`` at iSAM2's estimate, the whole graph is solved by graduated non-convexity
   (:meth:`~mapping.filter.pose_graph.PoseGraph.gnc_weights`: truncated least squares, odometry and the prior known
   inliers). A closure with GNC weight below ½ is rejected: it leaves the pose graph, and an *old* one also takes
   its region edge out of the topology unless a kept closure joins the same two regions (removed, not only
@@ -13,9 +13,9 @@ checked against its whole pose graph (``topology.robust_backend = "gnc"``):
   squares optimum is the one iSAM2 holds (every closure inside its bound), so the solve is skipped. iSAM2 stays the
   per-particle solver: the rejected factors are removed from it and it relinearises.
 * **Closure likelihood in the weight.** Each closure of the round adds
-  ``closure_likelihood_scale · −(min(χ², robust_chi2) − 3) / 2`` to the particle's log-weight, χ² its squared error
+  ``robust_backend.likelihood_scale · −(min(χ², chi2) − 3) / 2`` to the particle's log-weight, χ² its squared error
   under the re-solved graph, 3 its expectation for a correct closure; a rejected closure (old or new) scores the
-  bound. A particle that took an inconsistent closure loses up to ``(robust_chi2 − 3) / 2`` (6.6 at 16.3) for it;
+  bound. A particle that took an inconsistent closure loses up to ``(chi2 − 3) / 2`` (6.6 at 16.3) for it;
   one whose closures fit scores about 0, as a particle that proposed none.
 
 Deviations (docs/semantic-graph.md, "Robust back end"): the paper weights by the laser likelihood only (as Walter
@@ -50,9 +50,9 @@ def revise(p: Particle, accepted: Sequence[T], config: SemmapConfig, trace: Trac
     """Robust check of ``p``'s closures after a round whose kept closures ``accepted`` are the pose graph's last
     constraints, in order (module docstring). Returns the part of ``accepted`` the robust solve keeps; ``trace``
     hears of every solve (:class:`~mapping.trace.ClosuresRevised`)."""
-    cfg = config.topology
+    cfg = config.robust_backend
     graph = p.poses
-    bound = cfg.robust_chi2
+    bound = cfg.chi2
     positions = [i for i, r in enumerate(graph.factors) if r.kind == "constraint"]
     if not positions or not accepted:
         return list(accepted)
@@ -61,7 +61,7 @@ def revise(p: Particle, accepted: Sequence[T], config: SemmapConfig, trace: Trac
     chi2 = {i: graph.chi2(i) for i in positions}
     solved = max(chi2.values()) > bound
     if solved:
-        weights = graph.gnc_weights(bound, odometry_sigma_scale=cfg.robust_odometry_sigma_scale)
+        weights = graph.gnc_weights(bound, odometry_sigma_scale=cfg.odometry_sigma_scale)
         rejected = sorted(i for i, w in weights.items() if w < 0.5)
         if trace:
             records = graph.factors
@@ -85,12 +85,12 @@ def revise(p: Particle, accepted: Sequence[T], config: SemmapConfig, trace: Trac
         p.closures_refuted += len(rejected)
     gone = {i - first_new for i in rejected if i >= first_new}
     kept = [a for k, a in enumerate(accepted) if k not in gone]
-    if cfg.closure_likelihood_scale > 0.0:
+    if cfg.likelihood_scale > 0.0:
         now = [i for i, r in enumerate(graph.factors) if r.kind == "constraint"]
         new_kept = now[len(now) - len(kept):] if kept else []
         ll = sum(closure_log_likelihood(graph.chi2(i), bound) for i in new_kept)
         ll += len(rejected) * closure_log_likelihood(bound, bound)
-        ll *= cfg.closure_likelihood_scale
+        ll *= cfg.likelihood_scale
         p.log_weight += ll
         p.cumulative += ll
     return kept

@@ -11,7 +11,7 @@ import pytest
 from loop_worlds import TWIN_B, ring_corridor, twin_path, twin_rooms
 from two_room_world import RES, drive
 
-from mapping.config import ParticleConfig, SemmapConfig, TopologyConfig
+from mapping.config import ClosureConfig, ParticleConfig, SemmapConfig
 from mapping.events import AnyEvent, ScanEvent
 from mapping.filter.closure_submaps import SubmapVerdict, SubmapVerifier
 from mapping.geometry import between
@@ -65,8 +65,8 @@ def _tour(changed: Callable[[np.ndarray], np.ndarray]) -> tuple[list[AnyEvent], 
 def _mapped(changed: Callable[[np.ndarray], np.ndarray]) -> tuple[SemanticGraphMapper, np.ndarray, float]:
     """The tour mapped with one particle; the true pose of each node and the time the way back starts."""
     events, t, truth, t_back = _tour(changed)
-    topology = TopologyConfig(closure_submap_fitness=0.5)
-    mapper = SemanticGraphMapper(SemmapConfig(particles=ParticleConfig(count=1, seed=0), topology=topology)).run(events)
+    closures = ClosureConfig(submap_fitness=0.5)
+    mapper = SemanticGraphMapper(SemmapConfig(particles=ParticleConfig(count=1, seed=0), closures=closures)).run(events)
     return mapper, truth[np.searchsorted(t, np.array([n.t for n in mapper.nodes]) - 1e-3)], t_back
 
 
@@ -81,7 +81,7 @@ def _revisits(tour: tuple[SemanticGraphMapper, np.ndarray, float], mode: str) ->
     mapper, at, t_back = tour
     nt = np.array([n.t for n in mapper.nodes])
     cfg = SemmapConfig(particles=ParticleConfig(count=1, seed=0),
-                       topology=TopologyConfig(closure_submap_fitness=0.5, closure_conflict_mode=mode))
+                       closures=ClosureConfig(submap_fitness=0.5, conflict_mode=mode))
     verifier = SubmapVerifier(cfg, mapper.evidence.store)
     out_nodes = np.flatnonzero((nt < t_back) & (at[:, 1] < 12.5))
     verdicts = []
@@ -113,7 +113,7 @@ def test_a_wall_where_the_other_pass_saw_free_space_refuses_the_revisit_in_runs_
     refuses the revisits whose submaps see it."""
     verdicts = _revisits(_mapped(_wall), "runs")
     assert any(not v.accepted and "run of" in v.reason for v in verdicts)
-    assert max(max(v.run, v.node_run) for v in verdicts) >= TopologyConfig().closure_conflict_run
+    assert max(max(v.run, v.node_run) for v in verdicts) >= ClosureConfig().conflict_run
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
@@ -122,9 +122,10 @@ def test_identical_rooms_are_kept_apart_in_runs_mode(seed: int) -> None:
     'runs' measure still refuses it in every particle (the corridor's end wall, where the other room's corridor
     was seen going on, is a contradicting run of about 1.2-1.4 m beside the 0.3 m clearance)."""
     events, t, truth = drive(twin_rooms(), twin_path())
-    loose = {"place_recognition": True, "closure_pcm_chi2": 16.3, "closure_odometry_sigma_scale": 50.0}
-    topology = TopologyConfig(**loose, closure_submap_fitness=0.5, closure_conflict_mode="runs")
-    mapper = SemanticGraphMapper(SemmapConfig(particles=ParticleConfig(count=3, seed=seed), topology=topology)).run(events)
+    loose = {"place_recognition.enabled": True, "closures.pcm_chi2": 16.3, "closures.odometry_sigma_scale": 50.0,
+             "closures.submap_fitness": 0.5, "closures.conflict_mode": "runs"}
+    config = SemmapConfig(particles=ParticleConfig(count=3, seed=seed)).with_overrides(loose)
+    mapper = SemanticGraphMapper(config).run(events)
     at = truth[np.searchsorted(t, np.array([n.t for n in mapper.nodes]) - 1e-3)]
     in_a, in_b = at[:, 0] < 6.5, at[:, 0] > TWIN_B
     for p in mapper.particles:

@@ -119,7 +119,7 @@ class ClosureCheck:
         self.trace = trace
         self._verifier: ClosureVerifier | None = None
         self._submaps: SubmapVerifier | None = None
-        self._odometry: OdometryChain | None = None  # closures.odometry_chi2's dead-reckoned chain, built on first use
+        self._odometry: OdometryChain | None = None  # the dead-reckoned chain of PCM and odometry_chi2, on first use
 
     def verify(self, p: Particle, rnd: EdgeRound, particles: Sequence[Particle]) -> list[AcceptedEdge]:
         """Scan-match each sampled edge of ``rnd``; a converged one becomes a pose-graph constraint (``p`` first
@@ -175,16 +175,22 @@ class ClosureCheck:
                                           inconsistent=tuple(rj for rj in verified if rj not in kept)))
         return accepted
 
-    def _odometry_plausible(self, converged: list[AcceptedEdge], threshold: float) -> list[AcceptedEdge]:
-        """Beyond the paper: the converged matches that agree with dead reckoning between their two nodes
-        (:func:`~mapping.filter.closure_verification.odometry_refuted`; the closure at the constraint floor)."""
-        cfg = self.config.closures
+    def _odometry_chain(self) -> OdometryChain:
+        """The registered odometry of every node so far, with the motion model's sigmas times
+        ``closures.odometry_sigma_scale``: one chain, grown as nodes arrive, for PCM's cycles and for the
+        dead-reckoning check alike."""
         chain = self._odometry
         if chain is None:
             chain = self._odometry = OdometryChain(config=self.config.pose_graph,
-                                                   sigma_scale=cfg.odometry_sigma_scale)  # fmt: skip
+                                                   sigma_scale=self.config.closures.odometry_sigma_scale)  # fmt: skip
         while len(chain) < len(self.evidence.nodes):
             chain.append(self.evidence.store.odometry_edge(len(chain))[0])
+        return chain
+
+    def _odometry_plausible(self, converged: list[AcceptedEdge], threshold: float) -> list[AcceptedEdge]:
+        """Beyond the paper: the converged matches that agree with dead reckoning between their two nodes
+        (:func:`~mapping.filter.closure_verification.odometry_refuted`; the closure at the constraint floor)."""
+        chain = self._odometry_chain()
         match = self.config.region_match
         floor = np.diag([match.sigma_xy**2, match.sigma_xy**2, match.sigma_theta**2])
         closures = [Closure(a.match.ref_node, a.match.cur_node, a.match.result.pose, floor) for a in converged]
@@ -213,13 +219,10 @@ class ClosureCheck:
         with it unless a kept closure joins the same two regions (a merge it caused stays: left to do). Each
         refuted closure costs the particle ``closures.refuted_log_weight``. Returns the kept part of ``accepted``
         (the pose graph's last constraints)."""
+        chain = self._odometry_chain()
         verifier = self._verifier
         if verifier is None or verifier.threshold != threshold:
-            scale = self.config.closures.odometry_sigma_scale
-            chain = OdometryChain(config=self.config.pose_graph, sigma_scale=scale)
             verifier = self._verifier = ClosureVerifier(threshold, chain)
-        while len(verifier.chain) < len(self.evidence.nodes):
-            verifier.chain.append(self.evidence.store.odometry_edge(len(verifier.chain))[0])
         positions = [i for i, r in enumerate(p.poses.factors) if r.kind == "constraint"]
         records = [p.poses.factors[i] for i in positions]
         bad = verifier.refuted([Closure(*r.keys, r.measurement, np.linalg.inv(r.information)) for r in records])

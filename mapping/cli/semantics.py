@@ -82,6 +82,8 @@ def register(app: typer.Typer) -> None:
             "(benchmarks/results/radish_registration.json): their real scans join the training set")] = None,
         real_logs: Annotated[str | None, typer.Option("--real-logs", help="comma-separated logs of that file "
                                                       "(default: all)")] = None,
+        fov: Annotated[float, typer.Option("--fov", min=10.0, max=360.0, help="the laser's field of view (degrees; "
+                                           "one beam per degree); 180 = the simulator's default laser")] = 180.0,
     ) -> None:
         """Train the laser scene classifier (generated floors + ipa training maps); test on held-out ipa maps."""
         from mapping.semantics.laser_data import ScanAugmentation
@@ -90,6 +92,7 @@ def register(app: typer.Typer) -> None:
 
         command = f"semmap train-laser --data {data} --scans {scans} --seed {seed}"
         command += " --furniture" * furniture + " --augment" * augment
+        command += f" --fov {fov:g}" if fov != 180.0 else ""
         if real_logs and real_registration is None:
             typer.echo("--real-logs: needs --real-registration", err=True)
             raise typer.Exit(code=1)
@@ -101,7 +104,8 @@ def register(app: typer.Typer) -> None:
                 command += f" --real-registration {real_registration}"
                 command += f" --real-logs {','.join(t.log for t in real)}" if real else ""
             clf, rep = train_laser(data, per_map=scans, seed=seed, furniture=furniture,
-                                   augment=ScanAugmentation() if augment else None, real=real, command=command)
+                                   augment=ScanAugmentation() if augment else None, real=real, command=command,
+                                   fov_deg=None if fov == 180.0 else fov)
         except SemmapError as exc:
             typer.echo(str(exc), err=True)
             raise typer.Exit(code=1) from None

@@ -8,6 +8,10 @@ optionally also of the same-building maps with their furniture drawn (``furnitur
 :class:`~mapping.semantics.laser_data.ScanAugmentation` (``augment``), and real scans of registered Radish logs
 (``real``, :mod:`mapping.semantics.laser_real`). The held-out maps of a building with a real training log are
 dropped from the held-out test.
+
+``fov_deg`` trains a model for another laser: the simulator's laser with that field of view and one beam per
+degree (``fov_deg + 1`` beams, the 1° spacing of the default 181 over 180°); everything else (maps, poses, labels,
+held-out maps) is the same, so each field of view's model sees the same buildings.
 """
 
 from __future__ import annotations
@@ -104,6 +108,11 @@ def evaluate(clf: LinearSceneClassifier, x: np.ndarray, y: list[str], names: lis
     )
 
 
+def fov_laser(config: SimulationConfig, fov_deg: float) -> SimulationConfig:
+    """``config``'s laser with field of view ``fov_deg`` and one beam per degree (``fov_deg + 1`` beams)."""
+    return config.model_copy(update={"fov_deg": float(fov_deg), "beams": int(round(fov_deg)) + 1})
+
+
 def train_laser(
     data_dir: Path,
     *,
@@ -116,10 +125,14 @@ def train_laser(
     augment: ScanAugmentation | None = None,
     real: list[RealLogTruth] | None = None,
     command: str | None = None,
+    fov_deg: float | None = None,
 ) -> tuple[LinearSceneClassifier, LaserReport]:
     """Fit on training maps + same-building ipa maps + generated floors (+ furnished copies, augmented scans,
-    real logs); test on :data:`HELD_OUT_MAPS` without the buildings of ``real``."""
+    real logs); test on :data:`HELD_OUT_MAPS` without the buildings of ``real``. ``fov_deg``: the laser of
+    :func:`fov_laser` instead of ``config``'s."""
     cfg = config or SimulationConfig()
+    if fov_deg is not None:
+        cfg = fov_laser(cfg, fov_deg)
     rng = np.random.default_rng(seed)
     train = training_maps(data_dir, generated_seeds=generated_seeds, furniture=furniture)
     x, y, _ = labelled_scans(train, per_map=per_map, config=cfg, rng=rng)

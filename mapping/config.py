@@ -542,7 +542,8 @@ class SemanticsConfig(_Section):
     layer: Literal["factor_graph", "uniform"] = Field("factor_graph", description="uniform = no semantic evidence")
     model: str | None = Field(None, description="semantic model JSON; None = mapping/data/semantic_model.json")
     laser_classifier: str | None = Field(
-        "builtin", description="'builtin' = mapping/data/laser_classifier.json, a model path, or None = off; "
+        "builtin", description="'builtin' = the shipped model nearest the scan's field of view (mapping/data/"
+        "laser_classifier*.json: 180°, 270°, 360°), a model path (every scan), or None = off; "
         "a tour's laser appearance events replace it (tour-log contract)"
     )
     camera_classifier: str | None = Field(

@@ -1,7 +1,9 @@
 """Built-in scene classifiers run by the mapper, and the semantic-layer factory (docs/semantic-layer.md).
 
 The laser classifier runs once per node on the node's scan (particle-independent: the mapper computes it
-once and gives the same output to every particle); the camera classifier, when a model is configured,
+once and gives the same output to every particle). The built-in laser model depends on the laser: one model per
+trained field of view (:data:`LASER_MODELS`), the one nearest the scan's angular extent (:func:`laser_model_for`);
+a configured model file is used for every scan. The camera classifier, when a model is configured,
 runs on each ``image`` event. Both enter the factor graph as *built-in* evidence, which the first
 external ``appearance`` event of the same source replaces (:class:`FactorGraphSemantics`).
 """
@@ -9,10 +11,12 @@ external ``appearance`` event of the same source replaces (:class:`FactorGraphSe
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Callable
 from functools import lru_cache
 from importlib import resources
 from pathlib import Path
+from typing import Literal
 
 from mapping.config import SemanticsConfig
 from mapping.errors import InputError
@@ -28,11 +32,41 @@ from mapping.semantics.scene_classifier import LinearSceneClassifier, load_class
 log = logging.getLogger(__name__)
 
 
-@lru_cache(maxsize=1)
-def default_laser_classifier() -> LinearSceneClassifier:
-    """The shipped ``mapping/data/laser_classifier.json`` (model card: docs/models/laser-classifier.md)."""
-    text = resources.files("mapping").joinpath("data/laser_classifier.json").read_text()
+#: The shipped laser models by the field of view (degrees) they were trained on (docs/models/laser-classifier.md):
+#: 180° is the simulator's default laser (and the Radish logs' SICK); the others are trained by
+#: ``semmap train-laser --fov``.
+LASER_MODELS: dict[float, str] = {
+    180.0: "data/laser_classifier.json",
+    270.0: "data/laser_classifier_fov270.json",
+    360.0: "data/laser_classifier_fov360.json",
+}
+
+
+def scan_fov_deg(angle_increment: float, beams: int) -> float:
+    """A scan's angular extent in degrees: first to last beam (181 beams 1° apart: 180°)."""
+    return abs(math.degrees(angle_increment)) * max(beams - 1, 0)
+
+
+def nearest_fov(fov_deg: float) -> float:
+    """The field of view of :data:`LASER_MODELS` nearest ``fov_deg`` (a tie goes to the narrower)."""
+    return min(LASER_MODELS, key=lambda f: (abs(f - fov_deg), f))
+
+
+@lru_cache(maxsize=len(LASER_MODELS))
+def builtin_laser_classifier(fov_deg: float) -> LinearSceneClassifier:
+    """The shipped laser model of field of view ``fov_deg`` (a key of :data:`LASER_MODELS`)."""
+    text = resources.files("mapping").joinpath(LASER_MODELS[fov_deg]).read_text()
     return LinearSceneClassifier.model_validate_json(text)
+
+
+def laser_model_for(fov_deg: float) -> LinearSceneClassifier:
+    """The shipped laser model for a scan of angular extent ``fov_deg``: the nearest trained field of view."""
+    return builtin_laser_classifier(nearest_fov(fov_deg))
+
+
+def default_laser_classifier() -> LinearSceneClassifier:
+    """The shipped 180° ``mapping/data/laser_classifier.json`` (model card: docs/models/laser-classifier.md)."""
+    return builtin_laser_classifier(180.0)
 
 
 @lru_cache(maxsize=1)
@@ -49,10 +83,12 @@ def _classifier(name: str | None, builtin: Callable[[], LinearSceneClassifier]) 
 
 
 class SceneClassifiers:
-    """The configured built-in laser / camera classifiers (either may be ``None``: off)."""
+    """The configured built-in laser / camera classifiers (either may be ``None``: off). ``laser="builtin"``: the
+    shipped model per field of view, picked per scan (:func:`laser_model_for`)."""
 
     def __init__(
-        self, *, laser: LinearSceneClassifier | None, camera: LinearSceneClassifier | None, image_dir: str | None = None
+        self, *, laser: LinearSceneClassifier | Literal["builtin"] | None, camera: LinearSceneClassifier | None,
+        image_dir: str | None = None,
     ) -> None:
         self.laser_model = laser
         self.camera_model = camera
@@ -60,7 +96,8 @@ class SceneClassifiers:
 
     @classmethod
     def from_config(cls, cfg: SemanticsConfig) -> SceneClassifiers:
-        return cls(laser=_classifier(cfg.laser_classifier, default_laser_classifier),
+        laser = cfg.laser_classifier
+        return cls(laser="builtin" if laser == "builtin" else None if laser is None else load_classifier(laser),
                    camera=_classifier(cfg.camera_classifier, default_camera_classifier), image_dir=cfg.image_dir)
 
     def laser(self, node: Node) -> dict[str, float] | None:
@@ -68,9 +105,11 @@ class SceneClassifiers:
         if self.laser_model is None:
             return None
         scan = node.scan
-        feats = model_features(scan.ranges, scan.angles(), range_max=scan.range_max,
-                               names=self.laser_model.feature_names)
-        return self.laser_model.probs_dict(feats)
+        model = self.laser_model
+        if model == "builtin":
+            model = laser_model_for(scan_fov_deg(scan.angle_increment, scan.n_beams))
+        feats = model_features(scan.ranges, scan.angles(), range_max=scan.range_max, names=model.feature_names)
+        return model.probs_dict(feats)
 
     def image_path(self, event: ImageEvent) -> Path | None:
         """The file an image event names: in ``image_dir`` (the server's blobs) when set, else beside the log."""

@@ -8,7 +8,9 @@ from importlib import resources
 
 import numpy as np
 import pytest
+from typer.testing import CliRunner
 
+from mapping.cli import app
 from mapping.config import SemanticsConfig, SimulationConfig
 from mapping.events import ScanEvent
 from mapping.filter.nodes import Node
@@ -24,6 +26,7 @@ from mapping.semantics.builtin import (
 from mapping.semantics.laser_data import CLASSES, HELD_OUT_MAPS, from_floor, sample_scans
 from mapping.semantics.laser_features import model_features
 from mapping.semantics.laser_training import fov_laser, room_vs_hallway
+from mapping.semantics.scene_classifier import load_classifier
 from mapping.simulation.generated_floor import generated_floor
 
 #: Three-class accuracy a wider model must reach on a held-out generated floor (the 180° model's held-out figure is
@@ -129,3 +132,16 @@ def test_360_model_calls_a_360_room_scan_a_room():
     hall = clf.probs_dict(model_features(box(1.0, 12.0), angles, range_max=30.0, names=clf.feature_names))
     assert max(room, key=room.__getitem__) == "room"
     assert max(hall, key=hall.__getitem__) == "hallway"
+
+
+@pytest.mark.realdata
+@pytest.mark.slow
+def test_train_laser_fov_trains_on_that_laser(shared_data, tmp_path):
+    out = tmp_path / "laser360.json"
+    res = CliRunner().invoke(app, ["train-laser", "--data", str(shared_data), "--out", str(out), "--scans", "10",
+                                   "--fov", "360"])
+    assert res.exit_code == 0, res.output
+    clf = load_classifier(out)
+    assert clf.meta["laser"]["fov_deg"] == 360.0 and clf.meta["laser"]["beams"] == 361
+    assert clf.meta["command"] == f"semmap train-laser --data {shared_data} --scans 10 --seed 0 --fov 360"
+    assert not set(clf.meta["trained_on"]) & set(HELD_OUT_MAPS)

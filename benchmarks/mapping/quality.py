@@ -8,6 +8,7 @@ topological error and segmentation Jaccard.
 
     python -m benchmarks.mapping.quality            # 5 generated + 8 ipa floors x 3 seeds
     python -m benchmarks.mapping.quality --quick    # 2 generated floors x 1 seed
+    python -m benchmarks.mapping.quality --floors Freiburg79_scan --out PATH   # a subset of the floors x 3 seeds
     python -m benchmarks.mapping.quality --set edges.finish_proposals=merge \
         --out benchmarks/results/mapping_quality_finish_merge     # an opt-in config field
 
@@ -84,16 +85,26 @@ def main() -> None:
     ap.add_argument("--particles", type=int, default=10)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "mapping_quality"))
+    ap.add_argument("--floors", default="", metavar="F1,F2",
+                    help="a subset of the tour set's floors (gen:N or ipa names), 3 seeds; use with --out")
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
                     help="override a config field of the method's runs (not the baseline); use with --out")
     args = ap.parse_args()
     overrides = config_overrides(args.set)
     if overrides and Path(args.out) == ROOT / "benchmarks" / "results" / "mapping_quality":
         raise SystemExit("--set: give --out too (the default results are those of the default configuration)")
-    if args.quick:
+    every = [f"gen:{i}" for i in range(1, 6)] + IPA_FLOORS
+    if args.floors:
+        floors, seeds = args.floors.split(","), [0, 1, 2]
+        unknown = [f for f in floors if f not in every]
+        if unknown:
+            raise SystemExit(f"--floors: {', '.join(unknown)} not in the tour set ({', '.join(every)})")
+        if Path(args.out) == ROOT / "benchmarks" / "results" / "mapping_quality":
+            raise SystemExit("--floors: give --out too (the default results are those of the whole tour set)")
+    elif args.quick:
         floors, seeds = ["gen:1", "gen:2"], [0]
     else:
-        floors, seeds = [f"gen:{i}" for i in range(1, 6)] + IPA_FLOORS, [0, 1, 2]
+        floors, seeds = every, [0, 1, 2]
     jobs = [(f, s, args.particles, overrides) for f in floors for s in seeds]
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
         rows = list(pool.map(run_one, jobs))

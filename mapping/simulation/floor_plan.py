@@ -62,6 +62,11 @@ class Room:
         return f"R{self.index + 1}"
 
 
+#: Metres per pixel of a floor drawn at the ipa package's nominal scale (the ipa plans with a measured scale:
+#: ``mapping.simulation.ipa_floor.PLAN_RESOLUTION``).
+DEFAULT_RESOLUTION = 0.05
+
+
 @dataclass(frozen=True, eq=False)
 class FloorPlan:
     """Occupancy ``(H, W)`` bool (True = occupied), room index ``(H, W)`` int32, rooms, resolution in m/px;
@@ -71,7 +76,7 @@ class FloorPlan:
     occupied: NDArray[np.bool_]
     room_index: NDArray[np.int32]
     rooms: tuple[Room, ...]
-    resolution: float = 0.05
+    resolution: float = DEFAULT_RESOLUTION
     meta: dict[str, str] = field(default_factory=dict)
     furniture: NDArray[np.bool_] | None = None
 
@@ -155,7 +160,7 @@ def build_floor(
     seeds: NDArray[np.int32],
     categories: list[Category],
     *,
-    resolution: float = 0.05,
+    resolution: float = DEFAULT_RESOLUTION,
     meta: dict[str, str] | None = None,
 ) -> FloorPlan:
     """Assemble a :class:`FloorPlan` from room seeds (doorways filled in) and one category per room."""

@@ -9,6 +9,9 @@ that are not free there) is the floor's furniture mask: scans and the planner se
 
 The maps carry no categories, so each room gets one by the documented geometric rule in
 :func:`categorise_rooms` (see ``docs/simulator.md``).
+
+Scale: a plan is read at its measured metres per pixel (:data:`PLAN_RESOLUTION`), else at
+:data:`DEFAULT_RESOLUTION`.
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ from scipy import ndimage
 
 from mapping.errors import InputError
 from mapping.simulation.floor_plan import (
+    DEFAULT_RESOLUTION,
     MIN_OPENING_PX,
     Category,
     FloorPlan,
@@ -39,6 +43,23 @@ IPA_MAPS: tuple[str, ...] = (
     "office_a", "office_b", "office_c", "office_d", "office_e", "office_f", "office_g", "office_h", "office_i",
 )
 _MIN_ROOM_PX = 100
+
+#: Measured metres per pixel of the plans a real laser log was registered to; the only place these figures live.
+#: Freiburg79_scan and Freiburg101_scan: ``benchmarks/results/radish_registration.json`` (the Radish corrected logs
+#: freiburg-079 / freiburg-101 registered to the plans' walls by ``benchmarks.mapping.radish_registration``, the
+#: fitted ``transform.resolution``, commit a1492ab581). lab_intel: issue #19's notes (a registration of the Intel
+#: log to the plan made when the issue was filed; the project keeps the Intel pairing as an independent check and
+#: registers nothing on it itself).
+PLAN_RESOLUTION: dict[str, float] = {
+    "Freiburg79_scan": 0.0601,
+    "Freiburg101_scan": 0.0495,
+    "lab_intel": 0.0427,
+}
+
+
+def plan_resolution(name: str) -> float:
+    """Metres per pixel of ipa plan ``name``: its measured scale, else :data:`DEFAULT_RESOLUTION`."""
+    return PLAN_RESOLUTION.get(name, DEFAULT_RESOLUTION)
 
 # Category rule thresholds (docs/simulator.md, "Categories of ipa rooms").
 HALLWAY_ELONGATION = 4.0
@@ -116,10 +137,13 @@ def categorise_rooms(
 
 
 def ipa_floor(
-    name: str, *, data_dir: str | Path | None = None, resolution: float = 0.05, furniture: bool = False
+    name: str, *, data_dir: str | Path | None = None, resolution: float | None = None, furniture: bool = False
 ) -> FloorPlan:
     """Load map ``name`` (one of :data:`IPA_MAPS`) with its ground-truth rooms and rule-based categories;
-    ``furniture``: with the furniture of ``NAME_furnitures.png`` as obstacles (rooms unchanged)."""
+    ``resolution`` (m/px): the plan's scale, by default :func:`plan_resolution`; ``furniture``: with the furniture
+    of ``NAME_furnitures.png`` as obstacles (rooms unchanged)."""
+    if resolution is None:
+        resolution = plan_resolution(name)
     base = Path(data_dir) if data_dir is not None else default_data_dir()
     folder = base / "ipa_room_segmentation" / "test_maps"
     if not folder.is_dir() and (base / "test_maps").is_dir():

@@ -1,21 +1,28 @@
 """Varied tours (issue 19 item 1): named sensor, motion and plan variants × ipa buildings × seeds.
 
     OMP_NUM_THREADS=1 python -m benchmarks.mapping.varied_tours [--quick] [--variants baseline,fov360]
-        [--buildings A,B] [--seeds 0-2] [--language-seeds 0-2] [--particles 10] [--workers 2] [--out PATH]
-        [--cache ROWS.jsonl] [--covisibility V1,V2] [--note TEXT]
+        [--buildings A,B] [--seeds 0-2] [--language-seeds 0-2] [--narrators dense,third] [--particles 10]
+        [--workers 2] [--out PATH] [--cache ROWS.jsonl] [--covisibility V1,V2] [--note TEXT]
 
 Every (variant, building, seed) is one simulated tour (``mapping.simulation``; the variant's ``SimulationConfig``
 fields, ``furniture`` the building's ``NAME_furnitures.png`` for the laser and the planner, rooms from the plain
 plan), mapped by ``SemanticGraphMapper`` with the defaults (``particles``, particle seed = tour seed) with
-language off and, at the ``--language-seeds`` (default: every seed; the language run costs about 3× the other),
-on. Appearance comes from the shipped classifiers on what the robot senses (the tour carries no
+language off and, at the ``--language-seeds`` (default: every seed; a language run costs several times the other),
+once per narrator with it on. The tour is simulated with the guide speaking at every narration moment
+(``narration_per_room = 1``); each narrator of ``--narrators`` (``benchmarks.language.narrators.NARRATORS``:
+``dense`` keeps every utterance, ``third`` one per three visited rooms, ``quarter`` one per four; timing and
+phrasing variants too) rewrites its utterances before mapping, so every narrator's run has the same sensor data
+and the same run without language. Appearance comes from the shipped classifiers on what the robot senses (the tour carries no
 simulated appearance events, ``appearance_rate_hz = 0``), so a changed laser reaches the semantics too. Scores
 (``mapping.evaluation.map_metrics.evaluate_map``, the paper's §V): segmentation Jaccard, S_c ÷ the ground-truth
 segmentation's S_c, topological error, semantic accuracy with and without language, and the language gain of
-``benchmarks.language.narrators.tour_gain`` (mean over the tour's categories of with − without, points).
+``benchmarks.language.narrators.tour_gain`` (mean over the tour's categories of with − without, points), per
+narrator. The segmentation figures are those of the first narrator's map when the tour has language runs.
 
 Reported per variant: the mean, the mean of every seed, every building's mean and the worst building, and the
-paired difference to ``baseline`` (same building and seed). Nothing is fitted here, and the default buildings are
+paired difference to ``baseline`` (same building and seed); per variant and narrator the language gain, its
+worst tour and the count of tours it made worse; and issue 19's "done when" targets over every tour of the run
+(:data:`TARGETS`: the mean, every seed, the worst building and whether it is met). Nothing is fitted here, and the default buildings are
 held out of everything the defaults were fitted on: the shipped laser and camera classifiers' training buildings
 (``docs/models/``), the ipa floors of ``benchmarks.mapping.quality`` and the doorway-evidence fit set
 (``benchmarks/results/room_segmentation_fit.md``); each building's figure is therefore a leave-one-building-out
@@ -27,8 +34,8 @@ figure as it stands.
 metre of true travel, pairs ≤ 15 m apart) that the default similarity (``mapping.filter.covisibility``, at true
 poses) calls co-visible, within one true room and across two: what the segmentation's cuts are made of.
 ``--note TEXT`` is printed under the title. ``--cache``: every finished tour is appended there as a JSON line and
-reused by a later run (same job and particles), so an interrupted run resumes; not keyed by the code (empty it
-after changing the mapper).
+reused by a later run (same job and particles, and every narrator asked for), so an interrupted run resumes; not
+keyed by the code (empty it after changing the mapper).
 """
 
 from __future__ import annotations
@@ -45,9 +52,10 @@ from typing import Any
 import numpy as np
 
 from benchmarks.cli import int_ranges
-from benchmarks.language.narrators import tour_gain
+from benchmarks.language.narrators import NARRATORS, narrate_variant, tour_gain
 from benchmarks.provenance import RESULTS, write_results
 from mapping.config import LanguageConfig, ParticleConfig, SemmapConfig, SimulationConfig
+from mapping.events import UtteranceEvent
 from mapping.evaluation.map_metrics import MapMetrics, evaluate_map
 from mapping.filter.covisibility import NodeView, covisibility
 from mapping.geometry import relative_xy
@@ -74,16 +82,51 @@ VARIANTS: dict[str, dict[str, Any]] = {
 #: Held out of every fit (see the module docstring); --quick uses the first three.
 BUILDINGS = ["lab_b_scan", "office_b", "office_f", "lab_f_scan", "office_c", "office_g"]
 METRICS = ("jaccard", "S_c_ratio", "topological_error", "semantic_no_language", "semantic_language", "language_gain")
-#: For each metric, whether lower is worse (the worst building is the min) or higher is (topological error).
-LOWER_IS_WORSE = {m: m != "topological_error" for m in METRICS}
+#: Narrators mapped by default (``benchmarks.language.narrators.NARRATORS``): the two densities issue 19 targets.
+DEFAULT_NARRATORS = ("dense", "third")
+#: Issue 19's "done when" figures on the test bed: (name, row key, kind, threshold). ``min``: the mean must reach
+#: the threshold; ``max``: must not exceed it; ``worst_min`` / ``worst_max``: the worst building's mean likewise;
+#: ``no_negative``: no tour below zero (over every narrator).
+TARGETS: tuple[tuple[str, str, str, float], ...] = (
+    ("segmentation Jaccard, mean", "jaccard", "min", 0.75),
+    ("segmentation Jaccard, worst building", "jaccard", "worst_min", 0.55),
+    ("topological error, mean", "topological_error", "max", 0.02),
+    ("topological error, worst building", "topological_error", "worst_max", 0.05),
+    ("S_c / perfect segmentation's S_c, mean", "S_c_ratio", "min", 0.9),
+    ("language gain >= 0 on every tour (negative tours)", "language_gain_*", "no_negative", 0.0),
+    ("language gain at dense narration, mean (pts)", "language_gain_dense", "min", 15.0),
+    ("language gain at one utterance per three rooms, mean (pts)", "language_gain_third", "min", 5.0),
+    ("semantic accuracy with dense narration, mean", "semantic_language_dense", "min", 0.85),
+)
+
+
+def lower_is_worse(metric: str) -> bool:
+    """Whether lower is worse for ``metric`` (the worst building is the min), else higher is (topological error)."""
+    return metric != "topological_error"
+
+
+def metrics_of(rows: list[dict[str, Any]]) -> list[str]:
+    """:data:`METRICS` and the per-narrator language metrics the rows carry, in first-seen order."""
+    extra = [k for r in rows for k in r.get("narrator_metrics", [])]
+    return [*METRICS, *dict.fromkeys(extra)]
 
 
 def variant_tour(variant: str, building: str, seed: int):  # type: ignore[no-untyped-def]
-    """The simulated tour of one job."""
+    """The simulated tour of one job (the guide speaking at every narration moment)."""
     fields = dict(VARIANTS[variant])
     furniture = bool(fields.pop("furniture", False))
-    cfg = SimulationConfig(appearance_rate_hz=0.0, **fields)
+    cfg = SimulationConfig(appearance_rate_hz=0.0, narration_per_room=1.0, **fields)
     return simulate_tour(ipa_floor(building, furniture=furniture), config=cfg, rng=np.random.default_rng(seed))
+
+
+def narrated_events(tour, building: str, seed: int, narrator: str) -> list:  # type: ignore[no-untyped-def,type-arg]
+    """``tour``'s events with its utterances replaced by ``narrator``'s (seeded by seed, building and narrator, as
+    ``benchmarks.language.narrators`` does)."""
+    rng = np.random.default_rng([seed, sum(map(ord, building)), sum(map(ord, narrator))])
+    said = [UtteranceEvent(t=t, text=text) for t, text, _ in narrate_variant(tour, NARRATORS[narrator], rng)]
+    events = [e for e in tour.events if e.type != "utterance"] + said
+    order = {"odometry": 0, "scan": 1, "image": 2, "appearance": 3, "utterance": 4}
+    return sorted(events, key=lambda e: (e.t, order[e.type]))
 
 
 def _map(events: list, seed: int, particles: int, language: bool) -> tuple[SemanticGraphMapper, float]:  # type: ignore[type-arg]
@@ -97,28 +140,42 @@ def _by_category(m: MapMetrics) -> dict[str, float]:
     return {c.category: c.semantic_accuracy for c in m.by_category}
 
 
-def run_one(job: tuple[str, str, int, int, bool]) -> dict[str, Any]:
-    """Simulate, map without and (``job[4]``) with language, score. Segmentation figures are the language run's when
-    there is one (the map of the narrated tour), else the other's (``jaccard_no_language`` is always the run without);
-    language fields are None without a language run."""
-    variant, building, seed, particles, with_language = job
+def run_one(job: tuple[str, str, int, int, bool] | tuple[str, str, int, int, bool, tuple[str, ...]]) -> dict[str, Any]:
+    """Simulate, map without and (``job[4]``) with language once per narrator (``job[5]``, default
+    :data:`DEFAULT_NARRATORS`), score. Segmentation figures are the first narrator's run when there is one (the map
+    of the narrated tour), else the run without's (``jaccard_no_language`` is always the run without); language
+    fields are None without language runs. ``semantic_language`` / ``language_gain`` are the first narrator's;
+    ``semantic_language_<narrator>`` / ``language_gain_<narrator>`` / ``utterances_<narrator>`` every narrator's."""
+    variant, building, seed, particles, with_language = job[:5]
+    narrators = tuple(job[5]) if len(job) > 5 else DEFAULT_NARRATORS  # type: ignore[misc]
     tour = variant_tour(variant, building, seed)
     truth = Truth(tour.truth)
-    scores: dict[bool, MapMetrics] = {}
-    secs = 0.0
-    for language in (False, True) if with_language else (False,):
-        mapper, dt = _map(tour.events, seed, particles, language)
+    mapper, secs = _map(tour.events, seed, particles, False)
+    m0 = evaluate_map(semantic_map(mapper, input_digest=DIGEST), truth)
+    runs: dict[str, MapMetrics] = {}
+    said: dict[str, int] = {}
+    for name in narrators if with_language else ():
+        events = narrated_events(tour, building, seed, name)
+        said[name] = sum(e.type == "utterance" for e in events)
+        mapper, dt = _map(events, seed, particles, True)
         secs += dt
-        scores[language] = evaluate_map(semantic_map(mapper, input_digest=DIGEST), truth)
-    m0 = scores[False]
-    ml = scores.get(True)
+        runs[name] = evaluate_map(semantic_map(mapper, input_digest=DIGEST), truth)
+    ml = runs[narrators[0]] if runs else None
     m = ml or m0
     lang = {q.region: q.semantic_accuracy for q in ml.by_region} if ml else {}
     no_lang = {q.region: q.semantic_accuracy for q in m0.by_region}
+    per_narrator: dict[str, Any] = {}
+    for name, mn in runs.items():
+        per_narrator[f"semantic_language_{name}"] = mn.semantic_accuracy
+        per_narrator[f"language_gain_{name}"] = tour_gain(_by_category(mn), _by_category(m0))
+        per_narrator[f"jaccard_{name}"] = mn.segmentation_accuracy
+        per_narrator[f"utterances_{name}"] = said[name]
     return {
         "variant": variant, "building": building, "seed": seed, "particles": particles, "language": with_language,
+        "narrators": list(narrators) if with_language else [],
+        "narrator_metrics": [k for name in runs for k in (f"semantic_language_{name}", f"language_gain_{name}")],
         "length_m": round(tour.length, 1), "nodes": m.nodes, "true_rooms": m.true_regions, "regions": m.map_regions,
-        "utterances": sum(e.type == "utterance" for e in tour.events),
+        "utterances": said.get(narrators[0], sum(e.type == "utterance" for e in tour.events)),
         "jaccard": m.segmentation_accuracy, "S_c": m.topology.compactness, "ceiling_S_c": m.ceiling.compactness,
         "S_c_ratio": m.topology.compactness / max(m.ceiling.compactness, 1e-9),
         "topological_error": m.topology.topological_error,
@@ -130,8 +187,10 @@ def run_one(job: tuple[str, str, int, int, bool]) -> dict[str, Any]:
                      "semantic_no_language": round(no_lang[r.region], 3),
                      "semantic_language": round(lang[r.region], 3) if r.region in lang else None}
                     for r in m.by_region],
-        "by_category": {c: {"language": _by_category(ml).get(c) if ml else None, "no_language": v}
+        "by_category": {c: {"language": _by_category(ml).get(c) if ml else None, "no_language": v,
+                            **{name: _by_category(mn).get(c) for name, mn in runs.items()}}
                         for c, v in _by_category(m0).items()},
+        **per_narrator,
         "seconds": round(secs, 1),
     }
 
@@ -172,8 +231,8 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
     for variant in dict.fromkeys(r["variant"] for r in rows):
         mine = [r for r in rows if r["variant"] == variant]
         entry: dict[str, Any] = {"tours": len(mine)}
-        for metric in METRICS:
-            scored = [r for r in mine if r[metric] is not None]
+        for metric in metrics_of(rows):
+            scored = [r for r in mine if r.get(metric) is not None]
             if not scored:
                 entry[metric] = None
                 continue
@@ -183,10 +242,11 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
                 by_seed[r["seed"]].append(r[metric])
                 by_building[r["building"]].append(r[metric])
             bmeans = {b: float(np.mean(v)) for b, v in by_building.items()}
-            pick = min if LOWER_IS_WORSE[metric] else max
+            pick = min if lower_is_worse(metric) else max
             worst = pick(bmeans, key=lambda b: bmeans[b])
             paired = [r[metric] - base[(r["building"], r["seed"])][metric] for r in scored
                       if base.get((r["building"], r["seed"]), {}).get(metric) is not None]
+            negative = sorted(f"{r['building']}/{r['seed']}" for r in scored if r[metric] < 0)
             entry[metric] = {
                 "tours": len(scored),
                 "mean": float(np.mean([r[metric] for r in scored])),
@@ -196,8 +256,52 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
                 "worst_tour": pick(({"building": r["building"], "seed": r["seed"], "value": r[metric]} for r in scored),
                                    key=lambda x: x["value"]),
                 "delta_vs_baseline": float(np.mean(paired)) if paired else None,
+                "negative_tours": negative,
             }
         out[variant] = entry
+    return out
+
+
+def targets(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Issue 19's :data:`TARGETS` over every tour of ``rows`` (all variants pooled): per target the mean (for
+    ``no_negative`` the count of tours below zero), every seed's, every building's, the worst building, the worst
+    tour and ``met`` (None when no tour carries the figure)."""
+    out: list[dict[str, Any]] = []
+    for name, key, kind, threshold in TARGETS:
+        keys = ([k for k in metrics_of(rows) if k.startswith("language_gain_")] if key.endswith("*") else [key])
+        vals = [(r["building"], r["seed"], r[k], k) for r in rows for k in keys if r.get(k) is not None]
+        entry: dict[str, Any] = {"target": name, "key": key, "kind": kind, "threshold": threshold, "tours": len(vals)}
+        if not vals:
+            out.append(entry | {"met": None})
+            continue
+        by_seed: dict[int, list[float]] = defaultdict(list)
+        by_building: dict[str, list[float]] = defaultdict(list)
+        for b, s, v, _ in vals:
+            by_seed[s].append(v)
+            by_building[b].append(v)
+        higher_worse = kind in ("max", "worst_max")
+        if kind == "no_negative":
+            worst_b = min(by_building, key=lambda b: min(by_building[b]))
+            neg = sorted(f"{b}/{s} ({k.removeprefix('language_gain_')} {v:+.1f})" for b, s, v, k in vals if v < 0)
+            wt = min(vals, key=lambda x: x[2])
+            out.append(entry | {
+                "mean": float(len(neg)),
+                "per_seed": {str(s): float(sum(x < 0 for x in v)) for s, v in sorted(by_seed.items())},
+                "per_building": {b: float(sum(x < 0 for x in v)) for b, v in by_building.items()},
+                "worst_building": {"building": worst_b, "value": float(min(by_building[worst_b]))},
+                "worst_tour": {"building": wt[0], "seed": wt[1], "value": float(wt[2]), "metric": wt[3]},
+                "negative_tours": neg, "met": not neg})
+            continue
+        bmeans = {b: float(np.mean(v)) for b, v in by_building.items()}
+        worst_b = (max if higher_worse else min)(bmeans, key=lambda b: bmeans[b])
+        wt = (max if higher_worse else min)(vals, key=lambda x: x[2])
+        mean = float(np.mean([v for _, _, v, _ in vals]))
+        value = bmeans[worst_b] if kind.startswith("worst") else mean
+        met = value <= threshold if higher_worse else value >= threshold
+        out.append(entry | {
+            "mean": mean, "per_seed": {str(s): float(np.mean(v)) for s, v in sorted(by_seed.items())},
+            "per_building": bmeans, "worst_building": {"building": worst_b, "value": bmeans[worst_b]},
+            "worst_tour": {"building": wt[0], "seed": wt[1], "value": float(wt[2])}, "met": bool(met)})
     return out
 
 
@@ -205,21 +309,56 @@ def _pct(x: float) -> str:
     return f"{100 * x:.1f}"
 
 
+def target_lines(result: list[dict[str, Any]]) -> list[str]:
+    """The markdown table of :func:`targets`."""
+    lines = ["## Issue 19 targets (every tour of this run, all variants pooled)", "",
+             "| target | threshold | tours | mean | per seed | worst building | worst tour | met |",
+             "|---|---|---|---|---|---|---|---|"]
+    for t in result:
+        gain = "gain" in t["key"]
+        pct = not gain and t["kind"] != "no_negative" and "S_c" not in t["key"]
+
+        def f(x: float) -> str:
+            return f"{100 * x:.1f} %" if pct else f"{x:+.1f}" if gain else f"{x:.2f}"
+        op = {"min": "≥", "worst_min": "≥", "max": "≤", "worst_max": "≤", "no_negative": "="}[t["kind"]]
+        thr = "0 tours < 0" if t["kind"] == "no_negative" else f"{op} {f(t['threshold'])}"
+        if t["met"] is None:
+            lines.append(f"| {t['target']} | {thr} | 0 | – | – | – | – | not run |")
+            continue
+        wb, wt = t["worst_building"], t["worst_tour"]
+        if t["kind"] == "no_negative":
+            mean = f"{int(t['mean'])} negative" + (f": {', '.join(t['negative_tours'])}" if t["negative_tours"] else "")
+            seeds = ", ".join(f"{k}: {int(v)}" for k, v in t["per_seed"].items())
+            worst = f"{wb['building']} (lowest tour {wb['value']:+.1f})"
+            tour = f"{wt['value']:+.1f} ({wt['building']}/{wt['seed']}, {wt['metric'].removeprefix('language_gain_')})"
+        else:
+            mean = f(t["mean"])
+            seeds = ", ".join(f"{k}: {f(v)}" for k, v in t["per_seed"].items())
+            worst = f"{wb['building']} {f(wb['value'])}"
+            tour = f"{f(wt['value'])} ({wt['building']}/{wt['seed']})"
+        lines.append(f"| {t['target']} | {thr} | {t['tours']} | {mean} | {seeds} | {worst} | {tour} "
+                     f"| {'yes' if t['met'] else '**no**'} |")
+    return lines
+
+
 def report(rows: list[dict[str, Any]], summary: dict[str, dict[str, Any]], particles: int, *, note: str = "",
-           covis: list[dict[str, Any]] | None = None) -> str:
+           covis: list[dict[str, Any]] | None = None, narrators: tuple[str, ...] = ()) -> str:
     lines = [
         f"# Varied tours: sensor, motion and plan variants ({particles} particles)", "",
         *([note, ""] if note else []),
         "Nothing is fitted in this benchmark, and the buildings are held out of every fit of the defaults (shipped "
         "classifiers' training buildings, `benchmarks.mapping.quality`'s ipa floors, the doorway-evidence fit set): "
         "each building's figure is a leave-one-building-out figure as it stands. Appearance: the shipped laser "
-        "classifier on the simulated scans (no simulated appearance events). Narration: simulator defaults "
-        "(P(speak) = 0.8 per narration moment).", "",
+        "classifier on the simulated scans (no simulated appearance events). Narration: the guide speaks at every "
+        "narration moment (`narration_per_room = 1`), and each narrator of `benchmarks.language.narrators` rewrites "
+        "those utterances (`dense` keeps them all, `third` one per three visited rooms).", "",
         f"Language: {sum(r['language'] for r in rows)} of {len(rows)} tours also mapped with language (seeds "
-        f"{', '.join(str(x) for x in sorted({r['seed'] for r in rows if r['language']})) or 'none'}); the language "
-        "columns average those, and there the segmentation columns are the language run's map.", "",
+        f"{', '.join(str(x) for x in sorted({r['seed'] for r in rows if r['language']})) or 'none'}; narrators "
+        f"{', '.join(narrators) or 'none'}); the language columns average those, and there the segmentation columns "
+        f"are the map of the first narrator's run ({narrators[0] if narrators else '–'}).", "",
         "Variants: " + "; ".join(f"`{k}` {v or 'simulator defaults (180°, 181 beams)'}" for k, v in VARIANTS.items()
                                  if k in summary) + ".", "",
+        *target_lines(targets(rows)), "",
         "## Per variant: mean over tours (worst building's mean over its seeds)", "",
         "| variant | tours | Jaccard % | S_c / ceiling | topo err % | semantic % no lang | semantic % lang "
         "| language gain (pts) | worst tour gain | Δ Jaccard vs baseline (pts) | Δ semantic no lang (pts) "
@@ -243,6 +382,22 @@ def report(rows: list[dict[str, Any]], summary: dict[str, dict[str, Any]], parti
             f"| {cell('semantic_no_language')} | {cell('semantic_language')} | {cell('language_gain', 1.0)} "
             f"| {worst_gain} "
             f"| {delta('jaccard')} | {delta('semantic_no_language')} | {delta('semantic_language')} |")
+    if narrators:
+        lines += ["", "## Language per narrator: mean over tours (worst building), worst tour, tours made worse", "",
+                  "| variant | narrator | tours | utterances / tour | semantic % lang | language gain (pts) "
+                  "| worst tour gain | tours with gain < 0 |", "|---|---|---|---|---|---|---|---|"]
+        for v, s in summary.items():
+            for n in narrators:
+                g, a = s.get(f"language_gain_{n}"), s.get(f"semantic_language_{n}")
+                if g is None or a is None:
+                    continue
+                said = [r[f"utterances_{n}"] for r in rows if r["variant"] == v and r.get(f"utterances_{n}") is not None]
+                wb, wa, wt = g["worst_building"], a["worst_building"], g["worst_tour"]
+                lines.append(
+                    f"| {v} | {n} | {g['tours']} | {np.mean(said):.1f} | {_pct(a['mean'])} ({wa['building']} "
+                    f"{_pct(wa['value'])}) | {g['mean']:+.1f} ({wb['building']} {wb['value']:+.1f}) "
+                    f"| {wt['value']:+.1f} ({wt['building']}/{wt['seed']}) "
+                    f"| {len(g['negative_tours'])}{' (' + ', '.join(g['negative_tours']) + ')' if g['negative_tours'] else ''} |")
     seeds = list(next(iter(summary.values()))["jaccard"]["per_seed"])
     lines += ["", "## Per seed (mean over buildings): Jaccard % / topo err % / semantic % without / with language", "",
               "| variant | " + " | ".join(f"seed {k}" for k in seeds) + " |", "|---|" + "---|" * len(seeds)]
@@ -271,15 +426,18 @@ def report(rows: list[dict[str, Any]], summary: dict[str, dict[str, Any]], parti
                   f"({c['same_pairs']} pairs) | {c['cross_room']:.3f} ({c['cross_pairs']} pairs) |" for c in covis]
     lines += ["", "## Every tour", "",
               "| variant | building | seed | m | nodes | rooms | regions | utt. | Jaccard % | S_c / ceil | topo err % "
-              "| sem. % no lang | sem. % lang | gain (pts) | s |",
-              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+              "| sem. % no lang | sem. % lang | gain (pts) | per narrator: utt. / sem. % / gain | s |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
+        per = "; ".join(f"{n} {r[f'utterances_{n}']} / {_pct(r[f'semantic_language_{n}'])} / "
+                        f"{r[f'language_gain_{n}']:+.1f}" for n in r.get("narrators", [])
+                        if r.get(f"language_gain_{n}") is not None) or "–"
         lines.append(
             f"| {r['variant']} | {r['building']} | {r['seed']} | {r['length_m']} | {r['nodes']} | {r['true_rooms']} "
             f"| {r['regions']} | {r['utterances']} | {_pct(r['jaccard'])} | {r['S_c_ratio']:.2f} "
             f"| {_pct(r['topological_error'])} | {_pct(r['semantic_no_language'])} "
             f"| {'–' if r['semantic_language'] is None else _pct(r['semantic_language'])} "
-            f"| {'–' if r['language_gain'] is None else format(r['language_gain'], '+.1f')} | {r['seconds']} |")
+            f"| {'–' if r['language_gain'] is None else format(r['language_gain'], '+.1f')} | {per} | {r['seconds']} |")
     return "\n".join(lines) + "\n"
 
 
@@ -290,6 +448,9 @@ def main() -> None:
     ap.add_argument("--buildings", default=None, help=f"ipa plans (default {','.join(BUILDINGS)})")
     ap.add_argument("--seeds", default="0-2")
     ap.add_argument("--language-seeds", default=None, help="seeds also mapped with language (default: every seed)")
+    ap.add_argument("--narrators", default=",".join(DEFAULT_NARRATORS),
+                    help=f"narrators of the language runs, the first one's map gives the segmentation figures "
+                         f"(one of {', '.join(NARRATORS)})")
     ap.add_argument("--particles", type=int, default=10)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", type=Path, default=None)
@@ -301,19 +462,24 @@ def main() -> None:
     unknown = [v for v in variants if v not in VARIANTS]
     if unknown:
         raise SystemExit(f"--variants: unknown {', '.join(unknown)}; one of {', '.join(VARIANTS)}")
+    narrators = tuple(args.narrators.split(","))
+    if any(n not in NARRATORS for n in narrators):
+        raise SystemExit(f"--narrators: one of {', '.join(NARRATORS)}")
     buildings = args.buildings.split(",") if args.buildings else BUILDINGS[:3] if args.quick else BUILDINGS
     out = args.out or RESULTS / ("varied_tours_quick" if args.quick else "varied_tours")
     seeds = int_ranges(args.seeds)
     lang_seeds = set(seeds if args.language_seeds is None else int_ranges(args.language_seeds))
-    jobs = [(v, b, s, args.particles, s in lang_seeds) for s in seeds for v in variants for b in buildings]
+    jobs = [(v, b, s, args.particles, s in lang_seeds, narrators) for s in seeds for v in variants for b in buildings]
     done: dict[tuple[Any, ...], dict[str, Any]] = {}
     if args.cache and args.cache.exists():
         for line in args.cache.read_text().splitlines():
             r = json.loads(line)
             r.setdefault("language", True)
+            r.setdefault("narrators", [])
             done[(r["variant"], r["building"], r["seed"], r["particles"])] = r
-    # A cached tour serves a job if it has the language run the job asks for.
-    todo = [j for j in jobs if j[:4] not in done or (j[4] and not done[j[:4]]["language"])]
+    # A cached tour serves a job if it has the language runs (every narrator) the job asks for.
+    todo = [j for j in jobs if j[:4] not in done
+            or (j[4] and not (done[j[:4]]["language"] and set(narrators) <= set(done[j[:4]]["narrators"])))]
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
         for row in pool.map(run_one, todo):
             print(f"{row['variant']:10s} {row['building']:16s} seed {row['seed']} J {_pct(row['jaccard'])} "
@@ -336,8 +502,9 @@ def main() -> None:
             covis = list(pool.map(covisibility_shares, [(v, b, seeds[0]) for v in cv for b in buildings]))
     out.parent.mkdir(parents=True, exist_ok=True)
     write_results(out.with_suffix(".json"), {"variants": {v: VARIANTS[v] for v in variants}, "buildings": buildings,
+                                             "narrators": list(narrators), "targets": targets(rows),
                                              "summary": summary, "covisibility": covis, "tours": rows}, indent=1)
-    text = report(rows, summary, args.particles, note=args.note, covis=covis)
+    text = report(rows, summary, args.particles, note=args.note, covis=covis, narrators=narrators)
     write_results(out.with_suffix(".md"), text)
     print(text)
 

@@ -12,8 +12,9 @@ once per narrator with it on. The tour is simulated with the guide speaking at e
 (``narration_per_room = 1``); each narrator of ``--narrators`` (``benchmarks.language.narrators.NARRATORS``:
 ``dense`` keeps every utterance, ``third`` one per three visited rooms, ``quarter`` one per four; timing and
 phrasing variants too) rewrites its utterances before mapping, so every narrator's run has the same sensor data
-and the same run without language. Appearance comes from the shipped classifiers on what the robot senses (the tour carries no
-simulated appearance events, ``appearance_rate_hz = 0``), so a changed laser reaches the semantics too. Scores
+and the same run without language. Appearance comes from the shipped classifiers on what the robot senses (the
+tour carries no simulated appearance events, ``appearance_rate_hz = 0``), so a changed laser reaches the semantics
+too. Scores
 (``mapping.evaluation.map_metrics.evaluate_map``, the paper's §V): segmentation Jaccard, S_c ÷ the ground-truth
 segmentation's S_c, topological error, semantic accuracy with and without language, and the language gain of
 ``benchmarks.language.narrators.tour_gain`` (mean over the tour's categories of with − without, points), per
@@ -22,20 +23,21 @@ narrator. The segmentation figures are those of the first narrator's map when th
 Reported per variant: the mean, the mean of every seed, every building's mean and the worst building, and the
 paired difference to ``baseline`` (same building and seed); per variant and narrator the language gain, its
 worst tour and the count of tours it made worse; and issue 19's "done when" targets over every tour of the run
-(:data:`TARGETS`: the mean, every seed, the worst building and whether it is met). Nothing is fitted here, and the default buildings are
-held out of everything the defaults were fitted on: the shipped laser and camera classifiers' training buildings
-(``docs/models/``), the ipa floors of ``benchmarks.mapping.quality`` and the doorway-evidence fit set
-(``benchmarks/results/room_segmentation_fit.md``); each building's figure is therefore a leave-one-building-out
-figure as it stands.
+(:data:`TARGETS`: the mean, every seed, the worst building and whether it is met).
+
+Nothing is fitted here, and the default buildings are held out of everything the defaults were fitted on: the
+shipped laser and camera classifiers' training buildings (``docs/models/``), the ipa floors of
+``benchmarks.mapping.quality`` and the doorway-evidence fit set (``benchmarks/results/room_segmentation_fit.md``);
+each building's figure is therefore a leave-one-building-out figure as it stands.
 
 ``--quick``: 3 buildings (lab_b_scan, office_b, office_f) × seeds 0-2 × every variant. Writes
 ``benchmarks/results/varied_tours.{json,md}`` (``--out`` elsewhere; ``--quick`` writes ``varied_tours_quick``).
 ``--covisibility V1,V2`` adds, for those variants per building (first seed), the share of node pairs (a node per
 metre of true travel, pairs ≤ 15 m apart) that the default similarity (``mapping.filter.covisibility``, at true
 poses) calls co-visible, within one true room and across two: what the segmentation's cuts are made of.
-``--note TEXT`` is printed under the title. ``--cache``: every finished tour is appended there as a JSON line and
-reused by a later run (same job and particles, and every narrator asked for), so an interrupted run resumes; not
-keyed by the code (empty it after changing the mapper).
+``--note TEXT`` is printed under the title. Tours run variant by variant in ``--variants`` order. ``--cache``: every
+finished tour is appended there as a JSON line and reused by a later run (same job and particles, and every
+narrator asked for), so an interrupted run resumes; not keyed by the code (empty it after changing the mapper).
 """
 
 from __future__ import annotations
@@ -469,7 +471,8 @@ def main() -> None:
     out = args.out or RESULTS / ("varied_tours_quick" if args.quick else "varied_tours")
     seeds = int_ranges(args.seeds)
     lang_seeds = set(seeds if args.language_seeds is None else int_ranges(args.language_seeds))
-    jobs = [(v, b, s, args.particles, s in lang_seeds, narrators) for s in seeds for v in variants for b in buildings]
+    # Variant by variant (in --variants order), so a run stopped early has whole variants done.
+    jobs = [(v, b, s, args.particles, s in lang_seeds, narrators) for v in variants for b in buildings for s in seeds]
     done: dict[tuple[Any, ...], dict[str, Any]] = {}
     if args.cache and args.cache.exists():
         for line in args.cache.read_text().splitlines():

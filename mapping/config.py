@@ -385,6 +385,15 @@ class RegionMatchConfig(_Section):
         "(None: the available cores, at most 2; 1 in a multiprocessing child). Changes the wall time only: the "
         "results are the same for any value (mapping/filter/match_workers.py)"
     )
+    chain_cloud: bool = Field(
+        False, description="build a region's cloud from the registered odometry chain: each run of consecutive "
+        "cloud nodes (gaps up to chain_gap nodes) is posed by composing the consecutive scan-match edges from one "
+        "anchor node, and only the anchor is placed by the particle's estimate, so a map bent by an earlier closure "
+        "does not bend the cloud (mapping/filter/region_matching.py; off = every scan at the particle's estimate)"
+    )
+    chain_gap: int = Field(
+        5, ge=0, description="chain_cloud: nodes outside the cloud a run of its nodes may pass through along the chain"
+    )
 
 
 class ClosureConfig(_Section):

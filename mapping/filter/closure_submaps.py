@@ -48,7 +48,7 @@ from scipy.spatial import cKDTree
 from mapping.config import SemmapConfig
 from mapping.filter.lru import Lru
 from mapping.filter.node_store import NodeStore
-from mapping.filter.region_matching import voxel_downsample
+from mapping.filter.region_matching import chain_poses, voxel_downsample
 from mapping.geometry import compose, inverse, transform_points
 
 FloatArray = NDArray[np.float64]
@@ -202,13 +202,7 @@ class SubmapVerifier:
         sub = self._submaps.get(key)
         if sub is None:
             nodes = list(range(lo, hi + 1))
-            rel = np.zeros((len(nodes), 3))
-            c = centre - lo
-            for i in range(c + 1, len(nodes)):  # forwards along the chain
-                rel[i] = compose(rel[i - 1], self.store.odometry_edge(nodes[i])[0])
-            for i in range(c - 1, -1, -1):  # backwards: node i+1 in node i's frame, inverted
-                step = self.store.odometry_edge(nodes[i + 1])[0]
-                rel[i] = compose(rel[i + 1], inverse(step))
+            rel = chain_poses(self.store, centre, lo, hi)
             pts = [transform_points(r, self.store.nodes[n].points) for r, n in zip(rel, nodes)]
             cloud = voxel_downsample(np.vstack(pts), 0.05) if pts else np.zeros((0, 2))
             scans = [self.store.nodes[n].points for n in nodes]

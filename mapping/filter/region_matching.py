@@ -5,6 +5,12 @@
 A region's cloud is the scans of its ``region_scan_nodes`` nodes nearest its mean node (or an anchor node), in
 that node's frame, voxel-thinned. A match is keyed by the two node sets, the two frame nodes, the initial guess
 rounded to 0.2 m / 0.05 rad and the search window, so particles that agree on a region pair share it.
+
+The scans are posed by the particle's estimate (the paper), or, with ``region_match.chain_cloud``, by the
+registered odometry chain (:func:`chain_relative`): each run of consecutive cloud nodes is composed from the
+consecutive scan-match edges of one anchor node, and only the anchor's place relative to the frame node is the
+particle's. Over a few metres of path the chain is consistent to centimetres, while a particle's estimate after a
+wrong or near-right closure is bent, and a bent cloud bends every later match against it.
 """
 
 from __future__ import annotations
@@ -20,7 +26,7 @@ from mapping.filter.match_workers import MatchJob, MatchVerdict, resolve_workers
 from mapping.filter.node_store import NodeStore
 from mapping.filter.scan_matching import ScanMatchResult, prepare_reference
 from mapping.filter.weights import subsample
-from mapping.geometry import between, transform_points
+from mapping.geometry import between, compose, inverse, transform_points
 
 FloatArray = NDArray[np.float64]
 _MATCH_POINTS = 300  # points of a region cloud used to search a region match
@@ -72,6 +78,47 @@ def voxel_downsample(points: FloatArray, size: float) -> FloatArray:
     return points[np.sort(idx)]
 
 
+def chain_poses(store: NodeStore, anchor: int, lo: int, hi: int) -> FloatArray:
+    """Poses of nodes ``lo`` .. ``hi`` (``lo <= anchor <= hi``) in ``anchor``'s frame, composed along the registered
+    consecutive edges (:meth:`~mapping.filter.node_store.NodeStore.odometry_edge`): forwards from the anchor, and
+    backwards by the inverted edges."""
+    rel = np.zeros((hi - lo + 1, 3))
+    a = anchor - lo
+    for i in range(a + 1, len(rel)):
+        rel[i] = compose(rel[i - 1], store.odometry_edge(lo + i)[0])
+    for i in range(a - 1, -1, -1):  # node i+1 in node i's frame, inverted
+        rel[i] = compose(rel[i + 1], inverse(store.odometry_edge(lo + i + 1)[0]))
+    return rel
+
+
+def chain_runs(nodes: list[int], gap: int) -> list[list[int]]:
+    """``nodes`` sorted and split where more than ``gap`` node indices lie between two of them."""
+    runs: list[list[int]] = []
+    for n in sorted(nodes):
+        if runs and n - runs[-1][-1] <= gap + 1:
+            runs[-1].append(n)
+        else:
+            runs.append([n])
+    return runs
+
+
+def chain_relative(store: NodeStore, frame: int, use: list[int], est: FloatArray, gap: int) -> FloatArray:
+    """Poses of nodes ``use`` in node ``frame``'s frame from the odometry chain (``region_match.chain_cloud``).
+
+    Each run of ``use`` (:func:`chain_runs`) is composed along the chain from one anchor: ``frame`` for its own run,
+    the run's middle node for another (a revisit of the region), placed by the particle's estimate ``est``. The
+    cloud's shape within a run is the chain's; only the runs' placement is the particle's."""
+    at = {n: i for i, n in enumerate(use)}
+    rel = np.zeros((len(use), 3))
+    for run in chain_runs(use, gap):
+        anchor = frame if frame in run else run[len(run) // 2]
+        place = np.zeros(3) if anchor == frame else between(est[frame], est[anchor])
+        poses = chain_poses(store, anchor, run[0], run[-1])
+        for n in run:
+            rel[at[n]] = compose(place, poses[n - run[0]])
+    return rel
+
+
 class RegionMatcher:
     """Region clouds, their prepared references and the region matches, cached in bounded LRUs."""
 
@@ -93,7 +140,12 @@ class RegionMatcher:
     def _cloud(self, mean: int, use: list[int], est: FloatArray) -> tuple[tuple[object, ...], FloatArray]:
         """The cloud of nodes ``use`` in ``mean``'s frame, and its key: particles whose estimates agree exactly on
         these relative poses (shared pose graphs) share the cloud and, in :meth:`match_regions`, its reference."""
-        rel = between(est[mean], est[use]) if use else np.zeros((0, 3))
+        if not use:
+            rel = np.zeros((0, 3))
+        elif self.config.region_match.chain_cloud:
+            rel = chain_relative(self.store, mean, use, est, self.config.region_match.chain_gap)
+        else:
+            rel = between(est[mean], est[use])
         key = (mean, tuple(use), rel.tobytes())
         cloud = self._clouds.get(key)
         if cloud is None:

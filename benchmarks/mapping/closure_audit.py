@@ -52,7 +52,8 @@ from mapping.evaluation.relations import read_relations, relations_error
 from mapping.events import ScanEvent
 from mapping.filter.closure_verification import Closure, OdometryChain, odometry_chi2
 from mapping.filter.particle import Particle
-from mapping.geometry import between, compose
+from mapping.filter.region_matching import chain_relative
+from mapping.geometry import between, compose, wrap_angle
 from mapping.io.sources import open_events
 from mapping.map_export import trajectory
 from mapping.odometry import posed_scans
@@ -210,6 +211,7 @@ class Candidate:
     held_by: int = 0
     truth: dict[str, float] = field(default_factory=dict)
     scores: dict[str, float] = field(default_factory=dict)
+    bend: dict[str, float] = field(default_factory=dict)  # ClosureLog._bend: the particle's clouds against the chain
 
 
 class ClosureLog:
@@ -235,6 +237,7 @@ class ClosureLog:
                 c = self.candidates[key] = Candidate(
                     ev.ref_node, ev.cur_node, ev.pose, ev.proposal, ev.source, ev.converged, ev.reason, ev.fitness,
                     ev.rmse, ev.descriptor_distance)  # fmt: skip
+                c.bend = self._bend(ev)
             c.tried += 1
             if ev.proposal == "edge" and ev.converged:
                 self._round[ev.particle].append(key)
@@ -253,6 +256,28 @@ class ClosureLog:
                 if key in self.candidates:
                     self.candidates[key].removed += 1
             self.unexplained_new += len(new - set(self.candidates))
+
+    def _bend(self, ev: MatchChecked) -> dict[str, float]:
+        """How far the matching particle's estimate bends the two region clouds of a match, when first seen: the
+        largest difference (metres, degrees) between a cloud node's pose relative to the cloud's frame node in the
+        estimate and along the registered odometry chain (``region_match.chain_cloud``'s poses), over the
+        ``region_match.scan_nodes`` members nearest the frame node."""
+        assert self.mapper is not None
+        p = self.mapper.particles[ev.particle]
+        store, cfg = self.mapper.evidence.store, self.mapper.config.region_match
+        out = {"cloud_bend_m": 0.0, "cloud_bend_deg": 0.0}
+        for region, frame in ((ev.region, ev.cur_node), (ev.other, ev.ref_node)):
+            members = list(p.topology.members[region])
+            d = ((p.est[members, :2] - p.est[frame, :2]) ** 2).sum(axis=1)
+            use = [members[int(i)] for i in np.argsort(d, kind="stable")[: cfg.scan_nodes]]
+            if frame not in use:
+                continue
+            own = between(p.est[frame], p.est[use])
+            chain = chain_relative(store, frame, use, p.est, cfg.chain_gap)
+            out["cloud_bend_m"] = max(out["cloud_bend_m"], float(np.hypot(*(own[:, :2] - chain[:, :2]).T).max()))
+            turn = np.degrees(np.abs(wrap_angle(own[:, 2] - chain[:, 2])))
+            out["cloud_bend_deg"] = max(out["cloud_bend_deg"], float(turn.max()))
+        return {k: round(v, 3) for k, v in out.items()}
 
     def finish(self, mapper: SemanticGraphMapper) -> None:
         ml = constraint_keys(mapper.ml_particle())

@@ -32,6 +32,21 @@ class NodeConfig(_Section):
     register_consecutive: bool = Field(
         True, description="refine each odometry edge by scan matching the two nodes' scans (paper: odometry only)"
     )
+    register_recovery: Literal["off", "correlative"] = Field(
+        "off", description="when ICP from the odometry guess fails or lands beyond the consecutive bounds: "
+        "correlative: a correlative search around the guess over the recovery window, then ICP, kept when it "
+        "converges (wheel slip: FR079's odometry is metres off at some nodes); off: the odometry edge"
+    )
+    recovery_window_xy: float = Field(2.5, gt=0.0, description="metres, half-width of the recovery search")
+    recovery_window_theta_deg: float = Field(30.0, gt=0.0, description="degrees, half-width of the recovery search")
+    register_min_fitness: float | None = Field(
+        None, ge=0.0, le=1.0, description="inlier fraction a consecutive match needs (None: scan_match.min_fitness, "
+        "the loop-closure verdict; a consecutive match starts from odometry and is bounded near it)"
+    )
+    register_degenerate: bool = Field(
+        False, description="keep a degenerate consecutive match (a corridor): its pose and information fused with "
+        "the motion model's, so the unobservable axis follows odometry and the rest the scans"
+    )
 
 
 class ParticleConfig(_Section):

@@ -17,7 +17,13 @@ from mapping.config import SemmapConfig
 from mapping.filter.laser_overlap import NodeScan
 from mapping.filter.nodes import Node, PosedScan
 from mapping.filter.pose_graph import odometry_sigmas
-from mapping.filter.scan_matching import ReferenceScan, ScanMatchResult, match_scans, prepare_reference
+from mapping.filter.scan_matching import (
+    ReferenceScan,
+    ScanMatchResult,
+    fuse_with_prior,
+    match_scans,
+    prepare_reference,
+)
 from mapping.filter.weights import subsample
 from mapping.geometry import between, wrap_angle
 
@@ -52,11 +58,21 @@ class NodeStore:
         prev = self.nodes[node.id - 1]
         guess = between(prev.odom, node.odom)
         rel, sigmas = guess, odometry_sigmas(guess, config=self.config.pose_graph)
-        if self.config.nodes.register_consecutive:
-            res = self._register(prev.id, node.points, guess, max_shift=0.5, max_turn=0.25)
+        nc = self.config.nodes
+        if nc.register_consecutive:
+            verdict: dict[str, float] = {}
+            if nc.register_min_fitness is not None:
+                verdict["min_fitness"] = nc.register_min_fitness
+            if nc.register_degenerate:
+                verdict["min_conditioning"] = 0.0
+            res = self._register(prev.id, node.points, guess, max_shift=0.5, max_turn=0.25, verdict=verdict)
+            if res is None and nc.register_recovery == "correlative":
+                res = self._recover(prev.id, node.points, guess)
             if res is not None:
                 rel = res.pose
                 cov = np.linalg.pinv(res.information)
+                if nc.register_degenerate and res.conditioning < self.config.scan_match.min_conditioning:
+                    rel, cov = fuse_with_prior(res.pose, res.information, guess, sigmas)
                 pg = self.config.pose_graph
                 floor = np.array([pg.odom_trans_floor, pg.odom_trans_floor, pg.odom_rot_floor])
                 sigmas = np.sqrt(np.clip(np.diag(cov), 0.0, None)) + floor
@@ -74,12 +90,14 @@ class NodeStore:
         return ref
 
     def _register(
-        self, node: int, points: FloatArray, guess: FloatArray, *, max_shift: float, max_turn: float
+        self, node: int, points: FloatArray, guess: FloatArray, *, max_shift: float, max_turn: float,
+        verdict: dict[str, float] | None = None,
     ) -> ScanMatchResult | None:
-        """ICP of ``points`` to node ``node``'s scan; ``None`` unless converged close to the odometry guess."""
+        """ICP of ``points`` to node ``node``'s scan; ``None`` unless converged close to the odometry guess.
+        ``verdict``: scan_match thresholds replaced for this match (``min_fitness``, ``min_conditioning``)."""
         if len(points) < self.config.scan_match.min_points or len(self.nodes[node].points) < 3:
             return None
-        cfg = self.config.scan_match.model_copy(update={"correlative": "off"})
+        cfg = self.config.scan_match.model_copy(update={"correlative": "off", **(verdict or {})})
         # Consecutive scans start from an odometry guess good to centimetres: a thinned scan suffices.
         res = match_scans(self.reference(node), subsample(points, _REGISTER_POINTS), initial=guess, config=cfg)
         if not res.converged:
@@ -88,6 +106,19 @@ class NodeStore:
         if np.hypot(d[0], d[1]) > max_shift or abs(float(wrap_angle(d[2]))) > max_turn:
             return None
         return res
+
+    def _recover(self, node: int, points: FloatArray, guess: FloatArray) -> ScanMatchResult | None:
+        """A failed consecutive match searched again: correlative search over the recovery window around the
+        odometry guess, then ICP (:func:`~mapping.filter.scan_matching.match_scans` with ``correlative="always"``);
+        ``None`` unless that converges. For odometry that slipped beyond ICP's reach of the guess."""
+        if len(points) < self.config.scan_match.min_points or len(self.nodes[node].points) < 3:
+            return None
+        nc = self.config.nodes
+        cfg = self.config.scan_match.model_copy(update={
+            "correlative": "always", "search_window_xy": nc.recovery_window_xy,
+            "search_window_theta_deg": nc.recovery_window_theta_deg})  # fmt: skip
+        res = match_scans(self.reference(node), subsample(points, _REGISTER_POINTS), initial=guess, config=cfg)
+        return res if res.converged else None
 
     # -- every scan, for the trajectory export ----------------------------------------------
     def add_posed_scan(self, posed: PosedScan) -> None:

@@ -297,6 +297,27 @@ def _assess(
     )
 
 
+def fuse_with_prior(
+    pose: ArrayLike, information: ArrayLike, prior: ArrayLike, prior_sigmas: ArrayLike
+) -> tuple[FloatArray, FloatArray]:
+    """A match's ``pose`` and ``information`` (3 × 3) combined with an independent prior (pose and sigmas, e.g.
+    the odometry of a consecutive edge): ``(pose, covariance)`` of the product of the two Gaussians, linearised at
+    ``pose`` (the prior's angle taken within π of it). Along an axis the match does not observe (a corridor) the
+    result follows the prior, elsewhere the match."""
+    x = np.asarray(pose, dtype=float).reshape(3)
+    info_m = np.asarray(information, dtype=float).reshape(3, 3)
+    s = np.asarray(prior_sigmas, dtype=float).reshape(3)
+    if (s <= 0).any():
+        raise ValueError("prior_sigmas: must be positive")
+    info_p = np.diag(1.0 / s**2)
+    d = np.asarray(prior, dtype=float).reshape(3) - x
+    d[2] = math.remainder(float(d[2]), math.tau)
+    cov = np.linalg.inv(info_m + info_p)
+    out = x + cov @ (info_p @ d)
+    out[2] = math.remainder(float(out[2]), math.tau)
+    return out, 0.5 * (cov + cov.T)
+
+
 # --- correlative search (Olson 2009) -----------------------------------------------------------
 
 

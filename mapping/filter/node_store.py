@@ -23,6 +23,7 @@ from mapping.filter.scan_matching import (
     fuse_with_prior,
     match_scans,
     prepare_reference,
+    without_weak_axis,
 )
 from mapping.filter.weights import subsample
 from mapping.geometry import between, wrap_angle
@@ -72,7 +73,7 @@ class NodeStore:
                 rel = res.pose
                 cov = np.linalg.pinv(res.information)
                 if nc.register_degenerate and res.conditioning < self.config.scan_match.min_conditioning:
-                    rel, cov = fuse_with_prior(res.pose, res.information, guess, sigmas)
+                    rel, cov = fuse_with_prior(res.pose, without_weak_axis(res.information), guess, sigmas)
                 pg = self.config.pose_graph
                 floor = np.array([pg.odom_trans_floor, pg.odom_trans_floor, pg.odom_rot_floor])
                 sigmas = np.sqrt(np.clip(np.diag(cov), 0.0, None)) + floor

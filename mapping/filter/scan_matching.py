@@ -297,6 +297,19 @@ def _assess(
     )
 
 
+def without_weak_axis(information: ArrayLike) -> FloatArray:
+    """``information`` (3 × 3, x y θ) with its weakest translational direction taken out: ``Pᵀ I P`` with ``P`` the
+    projector off the translational Hessian's smallest eigenvector. A degenerate match's information along a
+    corridor comes from the noise of the walls' normals, not from the walls; removing it leaves that axis to a
+    prior (:func:`fuse_with_prior`)."""
+    info = np.asarray(information, dtype=float).reshape(3, 3)
+    _, vec = np.linalg.eigh(0.5 * (info[:2, :2] + info[:2, :2].T))
+    v = np.array([vec[0, 0], vec[1, 0], 0.0])
+    proj = np.eye(3) - np.outer(v, v)
+    out = proj.T @ info @ proj
+    return 0.5 * (out + out.T)
+
+
 def fuse_with_prior(
     pose: ArrayLike, information: ArrayLike, prior: ArrayLike, prior_sigmas: ArrayLike
 ) -> tuple[FloatArray, FloatArray]:

@@ -10,7 +10,7 @@ from mapping.config import NodeConfig, SemmapConfig
 from mapping.events import ScanEvent
 from mapping.filter.node_store import NodeStore
 from mapping.filter.nodes import Node
-from mapping.filter.scan_matching import fuse_with_prior
+from mapping.filter.scan_matching import fuse_with_prior, without_weak_axis
 from mapping.geometry import between, compose, wrap_angle
 
 _SCAN = ScanEvent(t=0.0, angle_min=0.0, angle_increment=0.01, range_min=0.0, range_max=10.0, ranges=[1.0])
@@ -69,3 +69,18 @@ def test_fuse_with_prior_is_the_product_of_two_gaussians():
     with pytest.raises(ValueError, match="prior_sigmas"):
         fuse_with_prior(pose, info, prior, [0.1, 0.0, 0.1])
 
+
+
+def test_without_weak_axis_removes_only_the_weakest_translation():
+    # A corridor along 30°: the translational information is tiny along (cos 30°, sin 30°), large across it.
+    u, n = np.array([np.cos(np.pi / 6), np.sin(np.pi / 6)]), np.array([-np.sin(np.pi / 6), np.cos(np.pi / 6)])
+    info = np.zeros((3, 3))
+    info[:2, :2] = 50.0 * np.outer(u, u) + 1e5 * np.outer(n, n)
+    info[2, 2], info[:2, 2], info[2, :2] = 1e4, 30.0 * n, 30.0 * n
+    out = without_weak_axis(info)
+    along = np.array([u[0], u[1], 0.0])
+    np.testing.assert_allclose(out @ along, 0.0, atol=1e-9)  # nothing left along the corridor
+    across = np.array([n[0], n[1], 0.0])
+    assert across @ out @ across == pytest.approx(1e5)
+    assert out[2, 2] == pytest.approx(1e4)
+    np.testing.assert_allclose(out, out.T)

@@ -342,6 +342,15 @@ class PlaceRecognitionConfig(_Section):
     min_separation: int = Field(30, ge=1, description="nodes; a place match is searched among older nodes only")
     candidates: int = Field(5, ge=1, description="look-alike nodes a node's descriptor proposes (nearest first)")
     prior: float = Field(1.0, gt=0.0, le=1.0, description="eq. 7a probability of an edge proposed by appearance")
+    submap_nodes: int = Field(
+        3, ge=0, description="nodes either side along the odometry chain whose scans join a node's descriptor "
+        "(a 180° laser sees half the circle; more nodes fill it)"
+    )
+    max_heading_gap_deg: float | None = Field(
+        None, gt=0.0, le=180.0, description="degrees; refuse a place match whose descriptor heading differs from "
+        "the registered odometry chain's relative heading of the two nodes by more than this (a corridor turned by "
+        "90° looks alike; the chain's heading drifts far less). None = no heading test"
+    )
 
 
 class SearchWindowConfig(_Section):

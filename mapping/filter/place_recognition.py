@@ -143,6 +143,7 @@ class PlaceRecognizer:
     max_distance: float
     min_separation: int
     candidates: int
+    max_heading_gap_deg: float | None = None
     _poses: list[FloatArray] = field(default_factory=list)
     _matches: dict[int, list[PlaceMatch]] = field(default_factory=dict)
 
@@ -164,5 +165,19 @@ class PlaceRecognizer:
             if node not in self.index.descriptors:
                 return []
             near = self.index.query(self.index.descriptors[node], k=self.candidates, before=node - self.min_separation)
-            found = self._matches[node] = [m for m in near if m.distance <= self.max_distance]
+            found = self._matches[node] = [
+                m for m in near if m.distance <= self.max_distance and self.heading_gap_deg(node, m) <= self._gap_bound
+            ]
         return found
+
+    @property
+    def _gap_bound(self) -> float:
+        return math.inf if self.max_heading_gap_deg is None else self.max_heading_gap_deg
+
+    def heading_gap_deg(self, node: int, match: PlaceMatch) -> float:
+        """Degrees between the descriptor's heading of ``node`` in ``match.node``'s frame and the dead-reckoned
+        chain's. The chain drifts in heading slowly (CSAIL: under 45° over 340 m of registered odometry) while a
+        look-alike corridor or room turned by 90° matches at the turn, so a large gap marks a look-alike."""
+        rel = between(self._poses[match.node], self._poses[node])[2]
+        gap = match.yaw - float(rel)
+        return abs(math.degrees(math.atan2(math.sin(gap), math.cos(gap))))

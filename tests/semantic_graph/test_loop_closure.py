@@ -224,3 +224,30 @@ def test_the_odometry_check_refuses_a_look_alike_before_it_becomes_a_constraint(
     look_alike = Closure(8, 30, np.zeros(3), floor)
     assert odometry_refuted(chain, [*true, look_alike], 12.0) == [3]
     assert odometry_refuted(chain, [look_alike, *true], 12.0) == [0]
+
+
+def test_the_heading_test_refuses_a_place_match_turned_against_the_odometry_chain() -> None:
+    """``place_recognition.max_heading_gap_deg``: node 40 revisits node 5's room with the chain's heading, node 60
+    sees the same room turned by 90° where the chain has not turned (a corridor crossing that looks alike); both
+    match by appearance, only the first passes the heading test."""
+    from mapping.filter.place_recognition import PlaceIndex, PlaceRecognizer
+
+    rng = np.random.default_rng(1)
+    room = _room_points(rng)
+    poses = np.array([[0.7 * k, 0.0, 0.0] for k in range(70)])
+    poses[40] = [0.2, 0.1, 0.05]  # back at the room (node 5 at the origin), 3° of chain heading drift
+    scans = [rng.uniform(-6.0, 6.0, size=(300, 2)) for _ in range(70)]  # clutter: no two alike
+    scans[5] = room
+    scans[40] = transform_points(np.array([0.0, 0.0, -0.05]), room)  # the room in node 40's frame
+    scans[60] = transform_points(np.array([0.0, 0.0, -math.pi / 2]), room)  # turned by 90°, the chain straight
+    relatives = [poses[0], *(between(a, b) for a, b in zip(poses[:-1], poses[1:]))]
+
+    def matched(gap: float | None) -> dict[int, list[int]]:
+        places = PlaceRecognizer(PlaceIndex(submap_nodes=0), 0.35, 30, 5, max_heading_gap_deg=gap)
+        places.catch_up(relatives, scans)
+        return {n: [m.node for m in places.matches(n)] for n in (40, 60)}
+
+    assert matched(None) == {40: [5], 60: [5]}  # appearance alone takes the turned look-alike too
+    assert matched(45.0) == {40: [5], 60: []}
+    assert SemmapConfig().place_recognition.max_heading_gap_deg is None
+    assert SemmapConfig().place_recognition.submap_nodes == 3  # the descriptor's submap as before

@@ -23,7 +23,8 @@ log's scans by identical ranges (their stamps are the raw stamps minus the log's
 is the nearest corrected scan's pose moved by the raw odometry between the two scans (a second or two of
 odometry). A closure is **right** when the relative pose it asserts is within ``0.3 m`` and ``3°`` of the true
 relative pose of its two nodes (and at the looser ``1 m`` / ``10°``, which tells near misses from other places).
-Recall of proposal: revisit episodes (runs of nodes with a true position within 1 m of a node at least 30 s older)
+MIT CSAIL has no corrected log: its truth is every scan's pose fitted to the relations file
+(:func:`relations_truth`; the relations joining scans minutes apart are its revisits). Recall of proposal: revisit episodes (runs of nodes with a true position within 1 m of a node at least 30 s older)
 reached by at least one proposed match between two nodes truly within 3 m and 30 s apart, by stage.
 
 Writes OUT.json (every candidate with its scores and stages, the tables) and OUT.md (default OUT:
@@ -146,6 +147,45 @@ def load_truth(raw: Path, corrected: Path) -> tuple[CorrectedPoses, dict]:  # ty
     raw_t, raw_r, raw_o = _scans(raw)
     cor_t, cor_r, cor_p = _scans(corrected, pose_source="flaser")
     return align(raw_t, raw_r, raw_o, cor_t, cor_r, cor_p)
+
+
+def relations_truth(raw: Path, relations: Path) -> tuple[CorrectedPoses, dict]:  # type: ignore[type-arg]
+    """True poses of every scan of ``raw`` from a relations file alone (MIT CSAIL has no corrected log):
+    :func:`fit_relations` on the raw log's scans."""
+    t, _, odom = _scans(raw)
+    rel = read_relations(relations)
+    return fit_relations(t, odom, rel.t1, rel.t2, rel.delta)
+
+
+def fit_relations(t: FloatArray, odom: FloatArray, t1: FloatArray, t2: FloatArray, delta: FloatArray, *,
+                  sigma_xy: float = 0.005, sigma_theta_deg: float = 0.2) -> tuple[CorrectedPoses, dict]:  # type: ignore[type-arg]
+    """Poses of the scans at times ``t`` (raw odometry ``odom``) that the relations (``delta``: the pose at ``t2``
+    in the frame at ``t1``, each stamp the nearest scan's) fix: a gtsam pose graph over all scans, the raw
+    odometry between consecutive scans as loose constraints (2 cm + 10 % of the step, 1° + 10 % of the turn +
+    0.05 rad/m), every relation as a tight one (``sigma_xy`` m, ``sigma_theta_deg``), scan 0 at its odometry pose.
+    The relations fix the revisits; the odometry only fills the seconds between relation stamps. Returns the poses
+    and the relations' residuals after the fit."""
+    import gtsam
+
+    i1, i2 = nearest_index(t, np.asarray(t1, dtype=float)), nearest_index(t, np.asarray(t2, dtype=float))
+    graph, init = gtsam.NonlinearFactorGraph(), gtsam.Values()
+    graph.add(gtsam.PriorFactorPose2(0, gtsam.Pose2(*odom[0]), gtsam.noiseModel.Isotropic.Sigma(3, 1e-3)))
+    for k, pose in enumerate(odom):
+        init.insert(k, gtsam.Pose2(*pose))
+    for k, d in enumerate(between(odom[:-1], odom[1:]), start=1):
+        step = float(np.hypot(d[0], d[1]))
+        sig = [0.02 + 0.1 * step, 0.02 + 0.1 * step, np.radians(1.0) + 0.1 * abs(float(d[2])) + 0.05 * step]
+        graph.add(gtsam.BetweenFactorPose2(k - 1, k, gtsam.Pose2(*d), gtsam.noiseModel.Diagonal.Sigmas(sig)))
+    tight = gtsam.noiseModel.Diagonal.Sigmas([sigma_xy, sigma_xy, np.radians(sigma_theta_deg)])
+    for a, b, d in zip(i1.tolist(), i2.tolist(), np.asarray(delta, dtype=float)):
+        graph.add(gtsam.BetweenFactorPose2(a, b, gtsam.Pose2(*d), tight))
+    res = gtsam.LevenbergMarquardtOptimizer(graph, init).optimize()
+    pose = np.array([[res.atPose2(k).x(), res.atPose2(k).y(), res.atPose2(k).theta()] for k in range(len(t))])
+    err_m, err_deg = np.array([relative_error(between(pose[a], pose[b]), d) for a, b, d in zip(i1, i2, delta)]).T
+    gap = max(float(np.abs(t[i1] - t1).max()), float(np.abs(t[i2] - t2).max()))
+    info = {"relations": int(len(i1)), "stamp_gap_s": round(gap, 6), "residual_mean_m": round(float(err_m.mean()), 4),
+            "residual_max_m": round(float(err_m.max()), 4), "residual_max_deg": round(float(err_deg.max()), 3)}
+    return CorrectedPoses(t=t, pose=pose, odom=odom), info
 
 
 def relative_error(measured: FloatArray, truth: FloatArray) -> tuple[float, float]:
@@ -314,6 +354,14 @@ def score(log: ClosureLog, mapper: SemanticGraphMapper, truth: CorrectedPoses) -
     return gt
 
 
+def chain_poses(mapper: SemanticGraphMapper) -> FloatArray:
+    """The nodes dead-reckoned along the registered odometry edges (the mapper's shared chain), from node 0."""
+    poses = [np.zeros(3)]
+    for k in range(1, len(mapper.nodes)):
+        poses.append(compose(poses[-1], np.asarray(mapper.evidence.store.odometry_edge(k)[0], dtype=float)))
+    return np.array(poses)
+
+
 # -- tables -------------------------------------------------------------------------------------------------------------
 def right(c: Candidate, threshold: tuple[float, float]) -> bool:
     return is_right(c.truth["error_m"], c.truth["error_deg"], threshold)
@@ -440,8 +488,11 @@ def markdown(summary: dict) -> str:  # type: ignore[type-arg]
 def audit(log_name: str, *, seed: int, particles: int, overrides: dict[str, object]) -> tuple[dict, list[Candidate]]:  # type: ignore[type-arg]
     base = data_root()
     raw = base / "carmen_slam_benchmark" / LOGS[log_name]
-    corrected = base / "radish_corrected_logs" / CORRECTED[log_name]
-    truth, truth_info = load_truth(raw, corrected)
+    relations = base / "carmen_slam_benchmark" / "relations" / f"{log_name}.relations"
+    if log_name in CORRECTED:
+        truth, truth_info = load_truth(raw, base / "radish_corrected_logs" / CORRECTED[log_name])
+    else:  # no corrected log (MIT CSAIL): the poses the relations fix
+        truth, truth_info = relations_truth(raw, relations)
     cfg = SemmapConfig(particles=ParticleConfig(count=particles, seed=seed)).with_overrides(overrides)
     log = ClosureLog()
 
@@ -453,8 +504,7 @@ def audit(log_name: str, *, seed: int, particles: int, overrides: dict[str, obje
     seconds = time.perf_counter() - t0
     log.finish(mapper)
     gt = score(log, mapper, truth)
-    rel = relations_error(trajectory(mapper), read_relations(base / "carmen_slam_benchmark" / "relations"
-                                                             / f"{log_name}.relations"))
+    rel = relations_error(trajectory(mapper), read_relations(relations))
     cands = list(log.candidates.values())
     node_t = np.array([n.t for n in mapper.nodes])
     summary = {
@@ -466,13 +516,14 @@ def audit(log_name: str, *, seed: int, particles: int, overrides: dict[str, obje
         "stages": stage_table(cands), "by_source": by_source(cands), "scores": score_table(cands),
         "recall": recall_table(log, node_t, gt), "refusals": refusals(cands),
         "node_t": node_t.round(3).tolist(), "node_truth": gt.round(4).tolist(),
+        "node_ml": mapper.ml_particle().est.round(4).tolist(), "node_chain": chain_poses(mapper).round(4).tolist(),
     }  # fmt: skip
     return summary, cands
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--log", required=True, choices=sorted(CORRECTED))
+    ap.add_argument("--log", required=True, choices=sorted(CORRECTED) + ["mit-csail"])
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--particles", type=int, default=10)
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
@@ -482,7 +533,7 @@ def main() -> None:
     overrides = config_overrides(args.set)
     if overrides and args.out is None:
         raise SystemExit("--set: give --out too (the default results are those of the default configuration)")
-    if not (data_root() / "radish_corrected_logs").is_dir():
+    if args.log in CORRECTED and not (data_root() / "radish_corrected_logs").is_dir():
         sys.exit(f"real data not found at {data_root()}: set SEMMAP_DATA")
     out = Path(args.out or ROOT / "benchmarks" / "results" / f"closure_audit_{args.log}_s{args.seed}")
     summary, cands = audit(args.log, seed=args.seed, particles=args.particles, overrides=overrides)

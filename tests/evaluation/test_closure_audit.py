@@ -6,7 +6,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from benchmarks.mapping.closure_audit import THRESHOLDS, align, is_right, relative_error, revisit_episodes
+from benchmarks.mapping.closure_audit import (
+    THRESHOLDS, align, fit_relations, is_right, relative_error, revisit_episodes,
+)
 from mapping.geometry import between, compose
 
 
@@ -73,3 +75,21 @@ def test_a_log_of_other_scans_is_refused() -> None:
         assert "not the same log" in str(e)
     else:
         raise AssertionError("align accepted scans that are not the raw log's")
+
+
+def test_truth_from_relations_alone_closes_the_loop_the_odometry_misses() -> None:
+    """MIT CSAIL has no corrected log: the poses are fitted to its relations. Relations between every fourth scan and
+    a few between the two laps (the revisits) recover the true trajectory from metre-off odometry."""
+    g = _generated_log()
+    t, true = g["t"], g["true"]
+    local = np.stack([np.arange(0, len(t) - 4, 4), np.arange(4, len(t), 4)], axis=1)
+    half = len(t) // 2
+    loops = np.array([[k, k + half] for k in (20, 80, 150)])
+    pairs = np.vstack([local, loops])
+    delta = between(true[pairs[:, 0]], true[pairs[:, 1]])
+    truth, info = fit_relations(t, g["odom"], t[pairs[:, 0]], t[pairs[:, 1]], delta)
+    assert info["relations"] == len(pairs) and info["residual_max_m"] < 0.02
+    fitted = between(truth.pose[0], truth.pose)
+    assert np.hypot(*(fitted[:, :2] - between(true[0], true)[:, :2]).T).max() < 0.1
+    odo = between(g["odom"][0], g["odom"])
+    assert np.hypot(*(odo[:, :2] - between(true[0], true)[:, :2]).T).max() > 1.0  # the odometry alone is metres off

@@ -459,6 +459,16 @@ class ClosureConfig(_Section):
         "region_match.sigma_xy / sigma_theta) has squared Mahalanobis error above this is refused before it becomes a "
         "constraint (mapping/filter/closure_verification.py, odometry_refuted; None = off, the paper)"
     )
+    heading_sigma0_deg: float | None = Field(
+        None, gt=0.0, description="degrees; a converged region match whose heading differs from the registered "
+        "odometry chain's between its two nodes by more than heading_bound_sigmas x (this + "
+        "heading_drift_deg_per_sqrt_m x sqrt(chain path, m)) is refused before it becomes a constraint "
+        "(mapping/filter/heading_check.py; None = off, the paper)"
+    )
+    heading_drift_deg_per_sqrt_m: float = Field(
+        1.5, ge=0.0, description="degrees per sqrt(metre); the registered chain's heading drift in the heading test"
+    )
+    heading_bound_sigmas: float = Field(3.0, gt=0.0, description="sigmas of the heading test's bound")
 
 
 class MergeConfig(_Section):

@@ -234,9 +234,29 @@ class ClauseGrounded:
     skipped: str | None
 
 
+@dataclass(frozen=True, slots=True)
+class ClosureRefused:
+    """A converged edge match (:class:`MatchChecked`) that a check before the pose graph refused: ``test`` names
+    it, ``value`` is the closure's score on it and ``bound`` the largest it may have (``heading``: the match's
+    heading disagreement with the registered odometry chain between its two nodes and the bound at that chain's
+    path length, degrees; ``closures.heading_sigma0_deg``). The region edge ``region``-``other`` is also among
+    the round's :class:`EdgesAccepted` ``inconsistent``."""
+
+    particle: int
+    region: int
+    other: int
+    ref_node: int
+    cur_node: int
+    pose: tuple[float, float, float]
+    test: Literal["heading"]
+    value: float
+    bound: float
+
+
 MapperEvent: TypeAlias = (
     NodeAdded | BisectionProposed | EdgesProposed | MatchChecked | EdgesAccepted | RegionsMerged | ProposalRoundDone
     | ParticleWeighted | Resampled | ClosuresRevised | ClauseGroundingStarted | ReferentsScored | ClauseGrounded
+    | ClosureRefused
 )
 
 

@@ -7,6 +7,8 @@ the paper and opt-in, the consistency checks that take a wrong closure back out.
   between-factor with :func:`edge_information`.
 * ``closures.odometry_chi2``: a converged match must agree with dead reckoning between its two nodes
   (:func:`~mapping.filter.closure_verification.odometry_refuted`).
+* ``closures.heading_sigma0_deg``: a converged match's heading must agree with the registered odometry chain's
+  between its two nodes, within a bound that grows with the chain's path (:mod:`mapping.filter.heading_check`).
 * ``closures.submap_fitness``: a converged match must also pass the submap tests (score, chain of agreeing
   scans, ambiguity; :mod:`mapping.filter.closure_submaps`) before it becomes a constraint.
 * ``closures.residual_chi2``: the just-added closures the re-solved graph disagrees with leave it (:func:`consistent`).
@@ -27,12 +29,13 @@ from mapping.filter import robust_backend
 from mapping.filter.closure_submaps import SubmapVerdict, SubmapVerifier, ambiguous_pairs
 from mapping.filter.closure_verification import Closure, ClosureVerifier, OdometryChain, odometry_refuted
 from mapping.filter.edges import EdgeRound
+from mapping.filter.heading_check import HeadingCheck
 from mapping.filter.metric import update_after_closures
 from mapping.filter.particle import Particle
 from mapping.filter.region_matching import MatchRequest, RegionMatch
 from mapping.filter.shared_evidence import SharedEvidence
 from mapping.geometry import compose
-from mapping.trace import EdgesAccepted, MatchChecked, ProposalSource, Trace
+from mapping.trace import ClosureRefused, EdgesAccepted, MatchChecked, ProposalSource, Trace
 
 FloatArray = NDArray[np.float64]
 
@@ -120,6 +123,7 @@ class ClosureCheck:
         self._verifier: ClosureVerifier | None = None
         self._submaps: SubmapVerifier | None = None
         self._odometry: OdometryChain | None = None  # the dead-reckoned chain of PCM and odometry_chi2, on first use
+        self._heading: HeadingCheck | None = None  # closures.heading_sigma0_deg, on first use
 
     def verify(self, p: Particle, rnd: EdgeRound, particles: Sequence[Particle]) -> list[AcceptedEdge]:
         """Scan-match each sampled edge of ``rnd``; a converged one becomes a pose-graph constraint (``p`` first
@@ -149,6 +153,8 @@ class ClosureCheck:
         verified = [a.region for a in converged]
         if cfg.odometry_chi2 is not None:
             converged = self._odometry_plausible(converged, cfg.odometry_chi2)
+        if cfg.heading_sigma0_deg is not None:
+            converged = self._heading_consistent(p, ri, converged)
         if cfg.submap_fitness is not None:
             converged = self._submap_verified(p, converged, rnd)
         accepted: list[AcceptedEdge] = []
@@ -196,6 +202,30 @@ class ClosureCheck:
         closures = [Closure(a.match.ref_node, a.match.cur_node, a.match.result.pose, floor) for a in converged]
         bad = set(odometry_refuted(chain, closures, threshold))
         return [a for k, a in enumerate(converged) if k not in bad]
+
+    def _heading_consistent(self, p: Particle, ri: int, converged: list[AcceptedEdge]) -> list[AcceptedEdge]:
+        """Beyond the paper: the converged matches whose heading agrees with the registered odometry chain's between
+        their two nodes within the bound at the chain's path length (:mod:`mapping.filter.heading_check`); each
+        refused one is reported (:class:`~mapping.trace.ClosureRefused`)."""
+        cfg = self.config.closures
+        assert cfg.heading_sigma0_deg is not None
+        check = self._heading
+        if check is None:
+            check = self._heading = HeadingCheck(cfg.heading_sigma0_deg, cfg.heading_drift_deg_per_sqrt_m,
+                                                 cfg.heading_bound_sigmas)  # fmt: skip
+        chain = self._odometry_chain()
+        kept: list[AcceptedEdge] = []
+        for a in converged:
+            m = a.match
+            v = check.verdict(chain, m.ref_node, m.cur_node, m.result.pose)
+            if not v.refused:
+                kept.append(a)
+            elif self.trace:
+                x, y, th = (float(c) for c in m.result.pose)
+                self.trace.emit(ClosureRefused(particle=p.id, region=ri, other=a.region, ref_node=m.ref_node,
+                                               cur_node=m.cur_node, pose=(x, y, th), test="heading",
+                                               value=v.disagreement_deg, bound=v.bound_deg))  # fmt: skip
+        return kept
 
     def _submap_verified(self, p: Particle, converged: list[AcceptedEdge], rnd: EdgeRound) -> list[AcceptedEdge]:
         """Beyond the paper: the converged matches that pass the submap tests (score, chain, ambiguity;

@@ -34,10 +34,21 @@ class Grid:
     def room(self, x0: float, y0: float) -> None:
         """A 6 m × 5 m room with its lower-left corner at (x0, y0), a 1.2 m door in its top wall at x0 + 2.4-3.6,
         and the same furniture every time: rooms built by this are identical."""
-        x1, y1 = x0 + 6.0, y0 + 5.0
-        self.walls((x0, y0, x1, y0), (x0, y1, x0 + 2.4, y1), (x0 + 3.6, y1, x1, y1), (x0, y0, x0, y1), (x1, y0, x1, y1))
-        for dx0, dy0, dx1, dy1 in ((1.0, 3.7, 2.0, 3.8), (4.0, 0.6, 4.1, 1.6), (4.5, 4.0, 5.5, 4.1)):  # furniture
+        for dx0, dy0, dx1, dy1 in ROOM:
             self.wall(x0 + dx0, y0 + dy0, x0 + dx1, y0 + dy1)
+
+    def room_turned(self, x0: float, y0: float) -> None:
+        """The room of :meth:`room` turned by +90°: its lower-left corner at (x0, y0), 5 m × 6 m, the door in its
+        left wall at y0 + 2.4-3.6 (room point (x, y) lies at (x0 + 5 − y, y0 + x))."""
+        for dx0, dy0, dx1, dy1 in ROOM:
+            self.wall(x0 + 5.0 - dy0, y0 + dx0, x0 + 5.0 - dy1, y0 + dx1)
+
+
+#: The room of :meth:`Grid.room` in its own frame (6 m × 5 m, door in the top wall at x 2.4-3.6, furniture).
+ROOM = (
+    (0.0, 0.0, 6.0, 0.0), (0.0, 5.0, 2.4, 5.0), (3.6, 5.0, 6.0, 5.0), (0.0, 0.0, 0.0, 5.0), (6.0, 0.0, 6.0, 5.0),
+    (1.0, 3.7, 2.0, 3.8), (4.0, 0.6, 4.1, 1.6), (4.5, 4.0, 5.5, 4.1),
+)
 
 
 TWIN_B = 30.0  # room B's x offset from room A
@@ -99,3 +110,31 @@ def drift(events: list[AnyEvent], *, turn_per_m: float, scale: float = 1.0) -> l
         last_true = now
         out.append(OdometryEvent(t=ev.t, x=float(pose[0]), y=float(pose[1]), theta=float(pose[2])))
     return out
+
+
+TURNED_X, TURNED_Y = 30.5, 3.5  # room B's lower-left corner in the turned-twin world
+
+
+def turned_twin_rooms() -> np.ndarray:
+    """Room A (x 0.5-6.5, y 0.5-5.5, door in its top wall) and, at the far end of a 30 m corridor (y 5.5-7.5), its
+    twin turned by 90° (x 30.5-35.5, y 3.5-9.5, door in its left wall, facing the corridor): inside B the robot sees
+    what it saw in A, turned, as ACES's square of look-alike corridors does."""
+    g = Grid(36.5, 10.5)
+    g.room(0.5, 0.5)
+    g.room_turned(TURNED_X, TURNED_Y)
+    g.walls((0.5, 7.5, 30.5, 7.5), (0.5, 5.5, 0.5, 7.5), (6.5, 5.5, 30.5, 5.5))
+    for x in (10.0, 15.5, 19.0, 24.0):  # doorless recesses: the corridor is not featureless
+        g.wall(x, 7.0, x + 0.3, 7.5)
+    return g.occ
+
+
+def turned_twin_path() -> list[tuple[float, float]]:
+    """Tour room A, walk the corridor, tour room B the same way turned (A's waypoints in B's turned frame), and
+    walk B's first waypoints again: a true revisit inside B."""
+
+    def in_b(x: float, y: float) -> tuple[float, float]:
+        return (TURNED_X + 5.0 - (y - 0.5), TURNED_Y + (x - 0.5))
+
+    into_b = [in_b(x, y) for x, y in reversed(TWIN_ROOM_WALK)]
+    again = [in_b(x, y) for x, y in TWIN_ROOM_WALK[:3]]
+    return [*TWIN_ROOM_WALK, (20.0, 6.5), into_b[0], *into_b[1:], *again]

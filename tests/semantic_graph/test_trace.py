@@ -60,8 +60,9 @@ def _fingerprint(mapper: SemanticGraphMapper) -> str:
 def test_every_kind_of_step_is_reported(observed: tuple[SemanticGraphMapper, list[trace.MapperEvent]]) -> None:
     mapper, events = observed
     kinds = Counter(type(e) for e in events)
-    # Every event type the module declares; the robust back end's (off by default): test_robust_backend.py.
-    assert set(kinds) == set(typing.get_args(trace.MapperEvent)) - {trace.ClosuresRevised}
+    # Every event type the module declares; the robust back end's and the heading test's (off by default):
+    # test_robust_backend.py, test_heading_check.py.
+    assert set(kinds) == set(typing.get_args(trace.MapperEvent)) - {trace.ClosuresRevised, trace.ClosureRefused}
     assert kinds[NodeAdded] == len(mapper.nodes)
     assert kinds[ParticleWeighted] == len(mapper.nodes) * CONFIG.particles.count
     assert kinds[Resampled] == mapper.resamples

@@ -52,6 +52,7 @@ from mapping.evaluation.relations import read_relations, relations_error
 from mapping.events import ScanEvent
 from mapping.filter.closure_verification import Closure, OdometryChain, odometry_chi2
 from mapping.filter.particle import Particle
+from mapping.filter.pose_graph import odometry_sigmas
 from mapping.geometry import between, compose
 from mapping.io.sources import open_events
 from mapping.map_export import trajectory
@@ -289,11 +290,16 @@ def score(log: ClosureLog, mapper: SemanticGraphMapper, truth: CorrectedPoses) -
     cfg = mapper.config
     chain = OdometryChain(config=cfg.pose_graph, sigma_scale=cfg.closures.odometry_sigma_scale)
     steps = [np.zeros(3)]
+    var_theta = [0.0]  # the registered edges' own heading variance (ICP + floor; the motion model's when it failed)
+    fallback = [0]  # edges whose registration failed (the raw odometry's step, the motion model's sigmas)
     while len(chain) < len(nodes):
-        rel = mapper.evidence.store.odometry_edge(len(chain))[0]
+        rel, sigmas = mapper.evidence.store.odometry_edge(len(chain))
         chain.append(rel)
         steps.append(np.asarray(rel, dtype=float))
+        var_theta.append(float(sigmas[2]) ** 2)
+        fallback.append(int(np.allclose(sigmas, odometry_sigmas(rel, config=cfg.pose_graph))))
     path = np.concatenate([[0.0], np.cumsum(np.hypot(*np.array(steps)[1:, :2].T))])
+    cum_var, cum_fallback = np.cumsum(var_theta), np.cumsum(fallback)
     m = cfg.region_match
     floor = np.diag([m.sigma_xy**2, m.sigma_xy**2, m.sigma_theta**2])
     for c in log.candidates.values():
@@ -303,12 +309,16 @@ def score(log: ClosureLog, mapper: SemanticGraphMapper, truth: CorrectedPoses) -
                    "distance_m": round(float(np.hypot(*(gt[a, :2] - gt[b, :2]))), 3),
                    "seconds_apart": round(abs(nodes[b].t - nodes[a].t), 1)}  # fmt: skip
         pose = np.array(c.pose)
-        dr, _ = chain.relative(a, b)
+        dr, dr_cov = chain.relative(a, b)
         dis_m, dis_deg = relative_error(pose, dr)
+        lo, hi = min(a, b), max(a, b)
         c.scores = {"fitness": c.fitness, "rmse": c.rmse,
                     "odometry_chi2": round(odometry_chi2(chain, Closure(a, b, pose, floor)), 3),
                     "odometry_disagreement_m": round(dis_m, 3), "odometry_disagreement_deg": round(dis_deg, 2),
-                    "path_m": round(float(abs(path[b] - path[a])), 2)}  # fmt: skip
+                    "path_m": round(float(abs(path[b] - path[a])), 2),
+                    "chain_sigma_theta_deg": round(float(np.degrees(np.sqrt(dr_cov[2, 2]))), 3),
+                    "registered_sigma_theta_deg": round(float(np.degrees(np.sqrt(cum_var[hi] - cum_var[lo]))), 3),
+                    "unregistered_edges": int(cum_fallback[hi] - cum_fallback[lo])}  # fmt: skip
         if c.descriptor_distance is not None:
             c.scores["descriptor_distance"] = c.descriptor_distance
     return gt

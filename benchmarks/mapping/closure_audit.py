@@ -284,7 +284,9 @@ def stages_of(c: Candidate) -> list[str]:
 def score(log: ClosureLog, mapper: SemanticGraphMapper, truth: CorrectedPoses) -> FloatArray:
     """Fill each candidate's truth (error against the corrected relative pose, true distance and time apart) and
     its odometry scores (the verifier's dead-reckoned chain, the motion model's sigmas × the configured scale, the
-    closure's covariance taken as the constraint floor). Returns the nodes' true poses."""
+    closure's covariance taken as the constraint floor; its heading against the chain's, the chain's path, the chain's
+    heading sigma, the registered edges' own heading sigma summed along it and how many of them fell back to raw
+    odometry). Returns the nodes' true poses."""
     nodes = mapper.nodes
     gt = truth.at(np.array([n.t for n in nodes]), np.array([n.odom for n in nodes]))
     cfg = mapper.config

@@ -45,8 +45,11 @@ def needed_drift(cands: list[dict], *, sigma0: float, sigmas: float) -> float:  
 
 
 def counts(cands: list[dict], *, sigma0: float, drift: float, sigmas: float) -> dict[str, object]:  # type: ignore[type-arg]
+    """Right and wrong closures (all, and those the ML particle held) the bound at ``drift`` refuses."""
+
     def refused(c: dict) -> bool:  # type: ignore[type-arg]
-        return c["deg"] > heading_bound_deg(c["path_m"], sigma0_deg=sigma0, drift_deg_per_sqrt_m=drift, sigmas=sigmas)
+        bound = heading_bound_deg(c["path_m"], sigma0_deg=sigma0, drift_deg_per_sqrt_m=drift, sigmas=sigmas)
+        return bool(c["deg"] > bound)
 
     row: dict[str, object] = {"drift": drift}
     for kind in ("right", "wrong"):
@@ -70,20 +73,20 @@ def main() -> None:
              f"n = {args.sigmas}", "",
              "Refused by the bound: right (0.3 m / 3°) and wrong (beyond 1 m / 10°) converged closures, all and held "
              "by the ML particle at the end of the audited run.", ""]  # fmt: skip
-    summary: dict[str, object] = {"sigma0_deg": args.sigma0, "sigmas": args.sigmas, "audits": {}}
+    audits: dict[str, object] = {}
+    summary: dict[str, object] = {"sigma0_deg": args.sigma0, "sigmas": args.sigmas, "audits": audits}
     for path in args.audits:
         cands = converged(path)
         need = needed_drift(cands, sigma0=args.sigma0, sigmas=args.sigmas)
         rows = [counts(cands, sigma0=args.sigma0, drift=k, sigmas=args.sigmas) for k in drifts]
-        right = [c for c in cands if c["right"]]
-        wrong = [c for c in cands if c["wrong"]]
-        summary["audits"][path.stem] = {"needed_drift": round(need, 3), "rows": rows,  # type: ignore[index]
-                                        "right_max_deg": max((c["deg"] for c in right), default=None),
-                                        "wrong_min_deg": min((c["deg"] for c in wrong), default=None)}
+        right_max = max((c["deg"] for c in cands if c["right"]), default=None)
+        wrong_min = min((c["deg"] for c in cands if c["wrong"]), default=None)
+        n_right, n_wrong = sum(c["right"] for c in cands), sum(c["wrong"] for c in cands)
+        audits[path.stem] = {"needed_drift": round(need, 3), "rows": rows, "right_max_deg": right_max,
+                             "wrong_min_deg": wrong_min}  # fmt: skip
         lines += [f"## {path.stem}", "",
-                  f"Right closures: {len(right)}, heading disagreement up to {summary['audits'][path.stem]['right_max_deg']}°; "  # type: ignore[index]
-                  f"wrong: {len(wrong)}, from {summary['audits'][path.stem]['wrong_min_deg']}°. "  # type: ignore[index]
-                  f"Smallest k keeping every right closure: {need:.3f} °/√m.", "",
+                  f"Right closures: {n_right}, heading disagreement up to {right_max}°; wrong: {n_wrong}, from "
+                  f"{wrong_min}°. Smallest k keeping every right closure: {need:.3f} °/√m.", "",
                   "| k (°/√m) | right refused | right ML refused | wrong refused | wrong ML refused |",
                   "|---|---|---|---|---|"]
         lines += [f"| {r['drift']:g} | {r['right']} | {r['right_ml']} | {r['wrong']} | {r['wrong_ml']} |" for r in rows]

@@ -32,7 +32,8 @@ def test_the_bound_grows_with_the_square_root_of_the_path() -> None:
 
 
 def test_the_heading_difference_is_wrapped() -> None:
-    assert heading_difference_deg([0.0, 0.0, math.radians(179.0)], [5.0, 1.0, math.radians(-179.0)]) == pytest.approx(2.0)
+    turned = heading_difference_deg([0.0, 0.0, math.radians(179.0)], [5.0, 1.0, math.radians(-179.0)])
+    assert turned == pytest.approx(2.0)
     assert heading_difference_deg([0.0, 0.0, math.radians(90.0)], [0.0, 0.0, 0.0]) == pytest.approx(90.0)
 
 

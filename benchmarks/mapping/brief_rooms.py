@@ -1,6 +1,8 @@
 """Rooms the robot enters briefly (issue 19 item 3): what becomes of them, and what they cost in Jaccard.
 
-For every tour of a tour set, map it (10 particles, particle seed = tour seed, language off) with the defaults or
+For every tour of a tour set, map it (10 particles, particle seed = tour seed; language off on ``varied`` as that
+benchmark's runs without language, on for ``quality`` as ``benchmarks.mapping.quality`` maps; ``--language``
+overrides) with the defaults or
 ``--set SECTION.FIELD=VALUE`` overrides, with the bisection and merge steps recorded along each particle's lineage
 (``benchmarks.mapping.segmentation_diagnostics.LineageLog``, an observer: the map is unchanged). Every true room
 with at most ``--max-nodes`` map nodes is a *brief room*; its fate along the maximum-likelihood particle's lineage
@@ -49,12 +51,12 @@ def _tour(tour_set: str, building: str, seed: int):  # type: ignore[no-untyped-d
     return variant_tour("baseline", building, seed) if tour_set == "varied" else make_tour(building, seed)
 
 
-def run_one(job: tuple[str, str, int, int, dict[str, object], int]) -> dict[str, Any]:
-    tour_set, building, seed, particles, overrides, max_nodes = job
+def run_one(job: tuple[str, str, int, int, dict[str, object], int, bool]) -> dict[str, Any]:
+    tour_set, building, seed, particles, overrides, max_nodes, language = job
     tour = _tour(tour_set, building, seed)
     truth = Truth(tour.truth)
     cfg = SemmapConfig(particles=ParticleConfig(count=particles, seed=seed),
-                       language=LanguageConfig(enabled=False)).with_overrides(overrides)
+                       language=LanguageConfig(enabled=language)).with_overrides(overrides)
     log = LineageLog()
     mapper = SemanticGraphMapper(cfg, observers=[log])
     log.mapper = mapper
@@ -147,11 +149,13 @@ def main() -> None:
     ap.add_argument("--max-nodes", type=int, default=5)
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE")
+    ap.add_argument("--language", choices=["on", "off"], default=None, help="default: off for varied, on for quality")
     ap.add_argument("--out", type=Path, default=RESULTS / "brief_rooms")
     args = ap.parse_args()
     overrides = config_overrides(args.set)
     buildings = args.buildings.split(",") if args.buildings else TOUR_SETS[args.tours]
-    jobs = [(args.tours, b, s, args.particles, overrides, args.max_nodes) for s in int_ranges(args.seeds)
+    language = (args.language or ("on" if args.tours == "quality" else "off")) == "on"
+    jobs = [(args.tours, b, s, args.particles, overrides, args.max_nodes, language) for s in int_ranges(args.seeds)
             for b in buildings]
     rows = []
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
@@ -159,8 +163,9 @@ def main() -> None:
             print(f"{row['building']:16s} seed {row['seed']} J {_pct(row['jaccard'])} topo "
                   f"{_pct(row['topological_error'])} brief {len(row['brief_rooms'])} ({row['seconds']} s)", flush=True)
             rows.append(row)
-    title = f"`{args.tours}` tours, seeds {args.seeds}, {args.particles} particles, overrides {overrides or 'none'}"
-    write_results(args.out.with_suffix(".json"), {"tour_set": args.tours, "overrides": overrides, "tours": rows},
+    title = (f"`{args.tours}` tours, seeds {args.seeds}, {args.particles} particles, language {'on' if language else 'off'}, "
+             f"overrides {overrides or 'none'}")
+    write_results(args.out.with_suffix(".json"), {"tour_set": args.tours, "overrides": overrides, "language": language, "tours": rows},
                   indent=1)
     text = report(rows, title=title, max_nodes=args.max_nodes)
     write_results(args.out.with_suffix(".md"), text)

@@ -185,6 +185,17 @@ class RegionConfig(_Section):
     baseline_nodes: int = Field(
         5, ge=1, description="old framework: nodes per sequential region (paper: unstated; 5 m at 1 m spacing)"
     )
+    excursion_alpha: float | None = Field(
+        None, gt=0.0, description="beyond the paper: nodes visited between going through a doorway and coming back "
+        "out by the same one (doorways section) are split off with P = 1/(1+excursion_alpha*r^3), r their "
+        "size-normalised cut (mapping/filter/regions.py excursion_ratio), before the spectral cut is drawn; "
+        "None = off (the paper)"
+    )
+    excursion_max_nodes: int = Field(8, ge=2, description="nodes; a longer excursion is left to the spectral cut")
+    excursion_door_distance: float = Field(
+        1.5, gt=0.0, description="metres between the doorway stretches going in and coming out for them to be "
+        "one door"
+    )
 
 
 class DoorwayConfig(_Section):

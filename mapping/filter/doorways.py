@@ -9,7 +9,8 @@ the passage of the stretch from node ``n`` to ``n + 1`` is ``min(after[n], own[n
 
 The bisection (:func:`mapping.filter.regions.cut_alpha`) reads :meth:`Passages.cut_kind` of a proposed cut, from
 the stretches where the robot's path crosses from one side to the other (consecutive nodes on different sides),
-and the merge (:mod:`mapping.filter.merge`) reads :meth:`Passages.crossing` of two regions.
+the merge (:mod:`mapping.filter.merge`) reads :meth:`Passages.crossing` of two regions, and the excursion cut
+(:func:`mapping.filter.regions.excursion_cut`) reads :meth:`Passages.excursions` of a region.
 """
 
 from __future__ import annotations
@@ -98,3 +99,29 @@ class Passages:
         have = set(members)
         widths = [self.passage(n) for n in have if n + 1 in have and (n in side) != (n + 1 in side)]
         return max(widths) if widths else None
+
+    def excursions(
+        self, members: Collection[int], xy: FloatArray, *, door_width: float, door_distance: float,
+        min_nodes: int, max_nodes: int,
+    ) -> list[list[int]]:
+        """Short excursions through one doorway: runs of consecutive nodes ``a..b`` of ``members``, ``min_nodes``
+        to ``max_nodes`` long, entered through a doorway (the stretch from ``a − 1``) and left through a doorway (the
+        stretch to ``b + 1``, a node of ``members``: the robot came back into the region), with no doorway between,
+        where the two doorways lie within ``door_distance`` of each other (midpoints of the stretches in ``xy``,
+        the nodes' positions ``(n, 2)``) and were passed in opposite directions: the robot went into a room and came
+        back out by the door it went in by. (Two doors facing each other across a corridor are passed in one
+        direction by a path that leaves one room and enters the other.)
+        Oldest first."""
+        have = set(members)
+        doors = sorted(m - 1 for m in have if self.passage(m - 1) < door_width)
+        out = []
+        for d1, d2 in zip(doors, doors[1:]):
+            run = list(range(d1 + 1, d2 + 1))
+            if not min_nodes <= len(run) <= max_nodes or d2 + 1 not in have or not have.issuperset(run):
+                continue
+            enter = 0.5 * (xy[d1] + xy[d1 + 1])
+            leave = 0.5 * (xy[d2] + xy[d2 + 1])
+            back = float(np.dot(xy[d1 + 1] - xy[d1], xy[d2 + 1] - xy[d2])) < 0.0
+            if back and float(np.hypot(*(enter - leave))) <= door_distance:
+                out.append(run)
+        return out

@@ -166,11 +166,85 @@ def cut_alpha(members: tuple[int, ...], moved: list[int], *, config: SemmapConfi
     return cfg.alpha
 
 
+def excursion_ratio(similarity: ArrayLike, inside: ArrayLike) -> float:
+    """Size-normalised cut of a small side ``inside`` (bool ``(K,)``, at least two nodes): the mean similarity of
+    its nodes to the other nodes that see any of them, over the mean similarity among its own nodes; 0 when no
+    other node sees them, inf when its own nodes do not see each other.
+
+    Unlike the normalised cut, which divides the cut by the side's volume (so a side of two or three nodes that a
+    long corridor sees through a door keeps Nc 0.4-1), both means are per node pair: a room whose nodes see each
+    other and see the corridor only through the door scores low whatever the sizes of the two sides."""
+    w = np.asarray(similarity, dtype=float)
+    a = np.asarray(inside, dtype=bool)
+    if a.sum() < 2:
+        raise ValueError("inside: needs at least two nodes")
+    own = w[np.ix_(a, a)][~np.eye(int(a.sum()), dtype=bool)]
+    inner = float(own.mean())
+    across = w[np.ix_(a, ~a)]
+    seen = across.max(axis=0) > _EDGE_EPS
+    if not seen.any():
+        return 0.0
+    if inner <= _EDGE_EPS:
+        return math.inf
+    return float(across[:, seen].mean()) / inner
+
+
+def excursion_cut(
+    p: Particle, region: int, *, config: SemmapConfig, evidence: SharedEvidence, rng: np.random.Generator, trace: Trace
+) -> int | None:
+    """The cut of a short excursion (``regions.excursion_alpha``; beyond the paper). When the newest node ends an
+    excursion of the current region (:meth:`Passages.excursions`: the robot went through a doorway and has just
+    come back out by the same one) and it came back out into the place it went in from (the nodes either side of
+    the excursion see each other), the excursion is split off as R_i with probability
+    ``1 / (1 + excursion_alpha · r³)``, eq. 6's form on the size-normalised cut ``r`` (:func:`excursion_ratio`).
+    One draw per excursion, when the robot comes out. Returns the new region, or None."""
+    cfg = config.regions
+    assert cfg.excursion_alpha is not None
+    nodes = tuple(p.topology.members[region])
+    newest = max(nodes)
+    if evidence.similarity.passages.passage(newest - 1) >= config.doorways.width:
+        return None  # the last stretch is no doorway: no excursion ends here (the common case, checked first)
+    runs = evidence.similarity.passages.excursions(
+        nodes, p.est[:, :2], door_width=config.doorways.width, door_distance=cfg.excursion_door_distance,
+        min_nodes=max(cfg.min_nodes, 2), max_nodes=cfg.excursion_max_nodes,
+    )  # fmt: skip
+    if not runs or runs[-1][-1] + 1 != newest:
+        return None
+    moved = runs[-1]
+    if evidence.similarity.overlap(moved[0] - 1, newest, p.est) <= _EDGE_EPS:
+        return None  # out into another place (a room left for the next room through adjacent doors)
+    inside = set(moved)
+    order = [*moved, *(n for n in nodes if n not in inside)]
+    w = np.zeros((len(order), len(order)))
+    for a in range(len(moved)):
+        for b in range(len(order)):
+            if a != b:
+                w[a, b] = w[b, a] = evidence.similarity.overlap(order[a], order[b], p.est)
+    ratio = excursion_ratio(w, np.arange(len(order)) < len(moved))
+    prob = bisection_probability(ratio, alpha=cfg.excursion_alpha)
+    accepted = rng.random() < prob
+    created = None
+    if accepted:
+        created = p.topology.split(region, moved)
+        p.semantics.split(region, created, moved)
+    if trace:
+        trace.emit(BisectionProposed(
+            particle=p.id, region=region, members=nodes, moved=tuple(moved), ncut=float(ratio),
+            probability=float(prob), outcome="accepted" if accepted else "rejected", created=created,
+        ))  # fmt: skip
+    return created
+
+
 def bisect_region(
     p: Particle, region: int, *, config: SemmapConfig, evidence: SharedEvidence, rng: np.random.Generator, trace: Trace
 ) -> int | None:
     """Split ``region`` with probability 1/(1+α Nc³); the part without the new node becomes R_i (returned, or
-    None when the region stays whole)."""
+    None when the region stays whole). With ``regions.excursion_alpha`` set, a short excursion through one doorway
+    is tried first (:func:`excursion_cut`)."""
+    if config.regions.excursion_alpha is not None:
+        created = excursion_cut(p, region, config=config, evidence=evidence, rng=rng, trace=trace)
+        if created is not None:
+            return created
     members = p.topology.members[region]
     min_side = config.regions.min_nodes
     if len(members) < 2 * min_side:

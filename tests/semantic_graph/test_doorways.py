@@ -10,6 +10,7 @@ from two_room_world import RES, drive
 
 from mapping.config import MergeConfig, ParticleConfig, RegionConfig, SemmapConfig
 from mapping.filter.doorways import Passages, lateral_clearance
+from mapping.filter.regions import excursion_ratio
 from mapping.semantic_graph import SemanticGraphMapper
 
 DOOR = (6.5, 7.4)  # the side room's 0.9 m door in the corridor's upper wall (y = 2.5)
@@ -89,3 +90,73 @@ def test_cut_kind_follows_the_doorways_of_the_path() -> None:
     assert p.cut_kind(members, [0, 1, 2, 3], door_width=1.3) is None
     assert p.crossing(members, [4, 5]) == pytest.approx(0.9)
     assert p.crossing(list(range(4)), [0, 1]) == pytest.approx(2.0)
+
+
+def _room_has_own_region(config: SemmapConfig, depth: float) -> list[bool]:
+    occ = corridor_with_side_room()
+    x = 0.5 * sum(DOOR)
+    events, t, truth = drive(occ, [(1.0, 1.5), (x, 1.5), (x, depth), (x, 1.5), (16.0, 1.5)])
+    out = []
+    for seed in (0, 1, 2):
+        mapper = SemanticGraphMapper(config.with_overrides({"particles.seed": seed})).run(events)
+        idx = np.searchsorted(t, np.array([n.t for n in mapper.nodes]) - 1e-3)
+        room = {int(i) for i in np.flatnonzero(truth[idx, 1] > 2.5)}
+        assert len(room) == 2
+        out.append(_own_region(list(mapper.ml_particle().topology.region_of), room))
+    return out
+
+
+def test_a_room_entered_for_one_metre_gets_its_own_region_as_an_excursion() -> None:
+    # A step 1 m into the side room (2 nodes) and back out by the same door. With the default acceptance the
+    # room's region never survives (the spectral cut's Nc stays ~0.5-1.3); the excursion cut splits it off in
+    # every seed.
+    base = SemmapConfig(particles=ParticleConfig(count=5))
+    assert not any(_room_has_own_region(base, 3.5))
+    assert all(_room_has_own_region(base.with_overrides({"regions.excursion_alpha": 1.0}), 3.5))
+
+
+def _passages(doors: set[int], n: int = 12) -> Passages:
+    p = Passages(slab=0.25)
+    door, corridor = np.array([[0.0, 0.45], [0.0, -0.45]]), np.array([[0.0, 1.0], [0.0, -1.0]])
+    for k in range(n):
+        p.add_scan(k, corridor, 0.0)
+        p.add_scan(k, door if k in doors else corridor, 0.0)
+    return p
+
+
+def test_excursions_are_runs_between_two_passes_of_one_door() -> None:
+    # Corridor 0-3, into a room through the door on stretch 3→4, room 4-5, out through it on 5→6, corridor 6-11.
+    xy = np.array([[0, 0], [1, 0], [2, 0], [3, 0], [3, 1], [3, 2], [3, 0.2], [4, 0], [5, 0], [6, 0], [7, 0], [8, 0]],
+                  dtype=float)
+    kw = {"door_width": 1.3, "door_distance": 1.5, "min_nodes": 2, "max_nodes": 8}
+    p = _passages({3, 5})
+    assert p.excursions(range(12), xy, **kw) == [[4, 5]]
+    assert p.excursions(range(6), xy, **kw) == []  # not yet come back out: no node after the exit in the region
+    assert p.excursions(range(12), xy, **{**kw, "max_nodes": 1}) == []
+    # Out by another door 4 m away (a room passed through): not an excursion.
+    far = xy.copy()
+    far[6:] += [4.0, 0.0]
+    assert p.excursions(range(12), far, **kw) == []
+    # A narrow spot inside splits the run: two runs of one node, below min_nodes.
+    assert _passages({3, 4, 5}).excursions(range(12), xy, **kw) == []
+
+
+def test_excursion_ratio_is_per_node_pair() -> None:
+    # Two room nodes that see each other (1.0); of six corridor nodes two see into the room (0.5 each).
+    w = np.zeros((8, 8))
+    w[0, 1] = w[1, 0] = 1.0
+    w[:2, 2:4] = w[2:4, :2] = 0.5
+    w[2:, 2:] = 1.0
+    inside = np.arange(8) < 2
+    assert excursion_ratio(w, inside) == pytest.approx(0.5)
+    # The same room beside a corridor three times as long: the same ratio (the Ncut would fall).
+    big = np.zeros((20, 20))
+    big[:8, :8] = w
+    big[8:, 8:] = 1.0
+    big[2:8, 8:] = big[8:, 2:8] = 1.0
+    assert excursion_ratio(big, np.arange(20) < 2) == pytest.approx(0.5)
+    w2 = w.copy()
+    w2[:2, 2:] = w2[2:, :2] = 0.0
+    assert excursion_ratio(w2, inside) == 0.0  # nothing outside sees it
+    with pytest.raises(ValueError, match="inside"):
+        excursion_ratio(w, np.arange(8) < 1)

@@ -137,6 +137,11 @@ def test_excursions_are_runs_between_two_passes_of_one_door() -> None:
     far = xy.copy()
     far[6:] += [4.0, 0.0]
     assert p.excursions(range(12), far, **kw) == []
+    # Out the far side of the room in the direction it was entered (through it, not back out), even within reach.
+    through = xy.copy()
+    through[6:] += [0.0, 2.8]
+    assert p.excursions(range(12), through, **{**kw, "door_distance": 5.0}) == []
+    assert p.excursions(range(12), xy, **{**kw, "door_distance": 5.0}) == [[4, 5]]
     # A narrow spot inside splits the run: two runs of one node, below min_nodes.
     assert _passages({3, 4, 5}).excursions(range(12), xy, **kw) == []
 

@@ -197,7 +197,8 @@ def excursion_cut(
     come back out by the same one) and it came back out into the place it went in from (the nodes either side of
     the excursion see each other), the excursion is split off as R_i with probability
     ``1 / (1 + excursion_alpha · r³)``, eq. 6's form on the size-normalised cut ``r`` (:func:`excursion_ratio`).
-    One draw per excursion, when the robot comes out. Returns the new region, or None."""
+    One draw per excursion, when the robot comes out; its ``BisectionProposed`` carries ``r`` as its ``ncut``.
+    Returns the new region, or None."""
     cfg = config.regions
     assert cfg.excursion_alpha is not None
     nodes = tuple(p.topology.members[region])

@@ -228,6 +228,13 @@ class PoseGraphConfig(_Section):
         "QR", description="iSAM2 elimination; QR survives ill-conditioned information (CSAIL, degenerate scans)"
     )
     refresh_every: int = Field(25, ge=1, description="nodes between full re-reads of a particle's iSAM2 estimate")
+    odometry_heading_sigma_scale: float | None = Field(
+        None, gt=0.0, description="calibrated odometry: every consecutive edge's heading sigma (registered or motion "
+        "model) times this in the pose graph, in PCM's and odometry_chi2's dead-reckoned chain (instead of the motion "
+        "model x closures.odometry_sigma_scale), and the closure likelihood (robust_backend.likelihood_scale) enters "
+        "the weight with either back end; fitted 3.5 on the Intel and FR079 corrected logs (mapping/filter/"
+        "pose_graph.py, calibrated_sigmas; None = off, the registered edges' own sigmas)"
+    )
 
 
 class UrbanConfig(_Section):

@@ -82,11 +82,13 @@ class OdometryChain:
     def __len__(self) -> int:
         return len(self.poses)
 
-    def append(self, relative: ArrayLike) -> None:
-        """Add the next node, ``relative`` to the last one (its noise: the motion model's sigmas)."""
+    def append(self, relative: ArrayLike, sigmas: ArrayLike | None = None) -> None:
+        """Add the next node, ``relative`` to the last one (its noise: ``sigmas`` as given, else the motion model's
+        sigmas times ``sigma_scale``)."""
         rel = np.asarray(relative, dtype=float).reshape(3)
         pose = compose(self.poses[-1], rel)
-        q = np.diag((self.sigma_scale * odometry_sigmas(rel, config=self.config)) ** 2)
+        s = self.sigma_scale * odometry_sigmas(rel, config=self.config) if sigmas is None else np.asarray(sigmas)
+        q = np.diag(np.asarray(s, dtype=float).reshape(3) ** 2)
         a = adjoint(pose)
         self.poses.append(pose)
         self.sums.append(self.sums[-1] + a @ q @ a.T)

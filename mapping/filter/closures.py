@@ -29,6 +29,7 @@ from mapping.filter.closure_verification import Closure, ClosureVerifier, Odomet
 from mapping.filter.edges import EdgeRound
 from mapping.filter.metric import update_after_closures
 from mapping.filter.particle import Particle
+from mapping.filter.pose_graph import calibrated_sigmas
 from mapping.filter.region_matching import MatchRequest, RegionMatch
 from mapping.filter.shared_evidence import SharedEvidence
 from mapping.geometry import compose
@@ -164,7 +165,7 @@ class ClosureCheck:
                 accepted = consistent(p, accepted, cfg.residual_chi2)
             if cfg.pcm_chi2 is not None:
                 accepted = self._verify_closures(p, accepted, cfg.pcm_chi2)
-            if self.config.robust_backend.method != "none":  # a robust solve over all closures (robust_backend.py)
+            if robust_backend.applies(self.config):  # a robust solve and/or the closure likelihood (robust_backend.py)
                 accepted = robust_backend.revise(p, accepted, self.config, self.trace)
         for a in accepted:
             topo.accept_edge(ri, a.region)
@@ -177,14 +178,18 @@ class ClosureCheck:
 
     def _odometry_chain(self) -> OdometryChain:
         """The registered odometry of every node so far, with the motion model's sigmas times
-        ``closures.odometry_sigma_scale``: one chain, grown as nodes arrive, for PCM's cycles and for the
+        ``closures.odometry_sigma_scale`` (with ``pose_graph.odometry_heading_sigma_scale``: the edges' own sigmas,
+        calibrated as the pose graph's): one chain, grown as nodes arrive, for PCM's cycles and for the
         dead-reckoning check alike."""
         chain = self._odometry
         if chain is None:
             chain = self._odometry = OdometryChain(config=self.config.pose_graph,
                                                    sigma_scale=self.config.closures.odometry_sigma_scale)  # fmt: skip
+        calibrated = self.config.pose_graph.odometry_heading_sigma_scale is not None
         while len(chain) < len(self.evidence.nodes):
-            chain.append(self.evidence.store.odometry_edge(len(chain))[0])
+            rel, sigmas = self.evidence.store.odometry_edge(len(chain))
+            # With calibrated odometry the chain has the pose graph's own (calibrated) noise, else the motion model's.
+            chain.append(rel, calibrated_sigmas(sigmas, config=self.config.pose_graph) if calibrated else None)
         return chain
 
     def _odometry_plausible(self, converged: list[AcceptedEdge], threshold: float) -> list[AcceptedEdge]:

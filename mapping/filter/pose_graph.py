@@ -55,6 +55,22 @@ def odometry_sigmas(relative: ArrayLike, *, config: PoseGraphConfig | None = Non
     return np.array([s_xy, s_xy, s_th])
 
 
+def calibrated_sigmas(sigmas: ArrayLike, *, config: PoseGraphConfig | None = None) -> FloatArray:
+    """An odometry edge's sigmas ``(σx, σy, σθ)`` as every consumer of the consecutive edges uses them: the heading
+    sigma times ``config.odometry_heading_sigma_scale`` (unchanged when it is None).
+
+    Beyond the paper (issue 18 items 3-4): a registered edge's scan-match information is right over one step but
+    over-confident over a loop, where small heading errors of many steps add up. Against the Radish corrected logs
+    (``benchmarks.mapping.robust_diagnosis --chain``) the registered chain's χ² over true loops has median 35 (Intel)
+    and 21 (FR079) for 2.37 expected; scaling the heading sigma alone by 3.9 / 3.0 calibrates it, scaling x/y
+    changes little (benchmarks/results/notes/issue18-loops.md)."""
+    s = np.asarray(sigmas, dtype=float).reshape(3).copy()
+    cfg = config or PoseGraphConfig()
+    if cfg.odometry_heading_sigma_scale is not None:
+        s[2] *= cfg.odometry_heading_sigma_scale
+    return s
+
+
 def _info_from(information: ArrayLike | None, sigmas: ArrayLike | None) -> FloatArray:
     if information is not None:
         info = np.asarray(information, dtype=float).reshape(3, 3)
@@ -129,8 +145,8 @@ class PoseGraph:
         """Add node ``key`` at ``initial_pose`` (map frame).
 
         With ``odometry_from`` an odometry edge is added (``relative`` defaults to the motion between the
-        two initial poses; its noise is ``information`` ``(3, 3)``, else ``sigmas``, else
-        :func:`odometry_sigmas`). Without it the node is anchored by a prior: the first node with
+        two initial poses; its noise is ``information`` ``(3, 3)`` as given, else ``sigmas``, else
+        :func:`odometry_sigmas`, either through :func:`calibrated_sigmas`). Without it the node is anchored by a prior: the first node with
         ``config.prior_sigmas``, any later one only if ``sigmas`` or ``information`` are given (an
         unanchored, unconnected node would make the system singular).
         """
@@ -150,8 +166,10 @@ class PoseGraph:
                 if relative is not None
                 else between(self.initial[odometry_from], pose)
             )
-            if information is None and sigmas is None:
-                sigmas = odometry_sigmas(rel, config=self.config)
+            if information is None:
+                # One place for the odometry noise rule: the calibration applies to given and model sigmas alike.
+                sigmas = calibrated_sigmas(odometry_sigmas(rel, config=self.config) if sigmas is None else sigmas,
+                                           config=self.config)  # fmt: skip
             rec = FactorRecord("odometry", (odometry_from, key), rel.copy(), _info_from(information, sigmas))
         self.initial[key] = pose
         self._values.insert(key, _pose2(pose))

@@ -16,7 +16,11 @@ checked against its whole pose graph (``robust_backend.method = "gnc"``):
   ``robust_backend.likelihood_scale · −(min(χ², chi2) − 3) / 2`` to the particle's log-weight, χ² its squared error
   under the re-solved graph, 3 its expectation for a correct closure; a rejected closure (old or new) scores the
   bound. A particle that took an inconsistent closure loses up to ``(chi2 − 3) / 2`` (6.6 at 16.3) for it;
-  one whose closures fit scores about 0, as a particle that proposed none.
+  one whose closures fit scores about 0, as a particle that proposed none. With calibrated odometry
+  (``pose_graph.odometry_heading_sigma_scale``) the term enters with the default back end too (no robust solve):
+  χ² is then taken on odometry factors whose information holds over a loop, so a true loop after drift scores near
+  0 and a look-alike near the bound; on the registered information both score near the bound, which is why the
+  term waits for the calibration there.
 
 Deviations (docs/semantic-graph.md, "Robust back end"): the paper weights by the laser likelihood only (as Walter
 et al.) and trusts a clean metric back end. The closure term is the truncated-least-squares cost of the
@@ -46,6 +50,13 @@ def closure_log_likelihood(chi2: float, bound: float) -> float:
     return -0.5 * (min(chi2, bound) - CLOSURE_DOF)
 
 
+def applies(config: SemmapConfig) -> bool:
+    """Whether :func:`revise` runs after a round: with the GNC back end, or with calibrated odometry
+    (``pose_graph.odometry_heading_sigma_scale``), under which the closure likelihood enters the weight with the
+    default iSAM2 back end too."""
+    return config.robust_backend.method != "none" or config.pose_graph.odometry_heading_sigma_scale is not None
+
+
 def revise(p: Particle, accepted: Sequence[T], config: SemmapConfig, trace: Trace | None = None) -> list[T]:
     """Robust check of ``p``'s closures after a round whose kept closures ``accepted`` are the pose graph's last
     constraints, in order (module docstring). Returns the part of ``accepted`` the robust solve keeps; ``trace``
@@ -59,7 +70,7 @@ def revise(p: Particle, accepted: Sequence[T], config: SemmapConfig, trace: Trac
     first_new = positions[len(positions) - len(accepted)]
     rejected: list[int] = []
     chi2 = {i: graph.chi2(i) for i in positions}
-    solved = max(chi2.values()) > bound
+    solved = cfg.method == "gnc" and max(chi2.values()) > bound
     if solved:
         weights = graph.gnc_weights(bound, odometry_sigma_scale=cfg.odometry_sigma_scale)
         rejected = sorted(i for i, w in weights.items() if w < 0.5)

@@ -1,0 +1,124 @@
+"""Calibrated odometry information (issue 18 items 3-4): the consecutive edges' heading sigma scaled by
+``pose_graph.odometry_heading_sigma_scale`` reaches the pose graph's odometry factors, PCM's dead-reckoned chain and,
+through the closure likelihood, the particle weight with the default (iSAM2) back end."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from mapping.config import PoseGraphConfig, SemanticsConfig, SemmapConfig
+from mapping.filter import robust_backend
+from mapping.filter.closure_verification import OdometryChain
+from mapping.filter.metric import update_after_closures
+from mapping.filter.particle import Particle
+from mapping.filter.pose_graph import PoseGraph, calibrated_sigmas, odometry_sigmas
+from mapping.filter.topology import Topology
+from mapping.geometry import between, compose
+from mapping.semantics.builtin import semantic_layer_factory
+
+REGISTERED = np.array([0.012, 0.012, 0.006])  # a registered edge: ICP's sigmas plus the floor (node_store)
+CLOSURE_SIGMAS = [0.1, 0.1, 0.035]  # a region-edge constraint at the covariance floor
+CALIBRATED = SemmapConfig().with_overrides({"pose_graph.odometry_heading_sigma_scale": 3.5})
+
+
+def test_the_rule_scales_the_heading_sigma_only_and_is_off_by_default() -> None:
+    assert PoseGraphConfig().odometry_heading_sigma_scale is None
+    assert np.array_equal(calibrated_sigmas(REGISTERED), REGISTERED)
+    s = calibrated_sigmas(REGISTERED, config=PoseGraphConfig(odometry_heading_sigma_scale=3.5))
+    assert np.allclose(s, [0.012, 0.012, 0.021])
+    assert np.array_equal(REGISTERED, [0.012, 0.012, 0.006])  # the caller's sigmas are not changed in place
+    assert not robust_backend.applies(SemmapConfig()) and robust_backend.applies(CALIBRATED)
+
+
+def test_the_pose_graph_odometry_factor_carries_the_calibrated_information() -> None:
+    """Given sigmas (a registered edge) and the motion model's alike; an explicit information matrix is kept."""
+    g = PoseGraph(config=CALIBRATED.pose_graph)
+    g.add_node(0, np.zeros(3))
+    g.add_node(1, [0.5, 0.0, 0.0], odometry_from=0, sigmas=REGISTERED)
+    g.add_node(2, [1.0, 0.0, 0.1], odometry_from=1)
+    g.add_node(3, [1.5, 0.0, 0.1], odometry_from=2, information=np.eye(3))
+    odometry = [f for f in g.factors if f.kind == "odometry"]
+    assert np.allclose(np.diag(odometry[0].information), 1.0 / np.array([0.012, 0.012, 0.021]) ** 2)
+    plain = PoseGraph()
+    plain.add_node(0, np.zeros(3))
+    plain.add_node(2, [0.5, 0.0, 0.1], odometry_from=0)
+    model = np.diag(plain.factors[1].information)
+    assert np.allclose(np.diag(odometry[1].information), model / np.array([1.0, 1.0, 3.5**2]))
+    assert np.array_equal(odometry[2].information, np.eye(3))
+
+
+def test_the_dead_reckoned_chain_takes_the_edges_sigmas_when_given() -> None:
+    """PCM's chain: with sigmas its covariance is theirs (a straight 1-step chain: the step's own), else the motion
+    model's times ``sigma_scale``."""
+    given, model = OdometryChain(), OdometryChain(sigma_scale=3.0)
+    given.append([0.5, 0.0, 0.0], calibrated_sigmas(REGISTERED, config=CALIBRATED.pose_graph))
+    model.append([0.5, 0.0, 0.0])
+    assert np.allclose(np.diag(given.relative(0, 1)[1]), [0.012**2, 0.012**2, 0.021**2])
+    assert np.allclose(np.diag(model.relative(0, 1)[1]), (3.0 * odometry_sigmas([0.5, 0.0, 0.0])) ** 2)
+
+
+def _square() -> list[np.ndarray]:
+    """40 nodes 1 m apart around a 10 m square, turning left at every tenth."""
+    poses = [np.zeros(3)]
+    for k in range(1, 40):
+        poses.append(compose(poses[-1], np.array([1.0, 0.0, math.pi / 2 if k % 10 == 0 else 0.0])))
+    return poses
+
+
+def _drifted(truth: list[np.ndarray], config: SemmapConfig, turn_per_m: float = 0.006) -> Particle:
+    """The square on registered odometry that turns ``turn_per_m`` too much per metre (0.23 rad over the loop), its
+    edges with scan-match sigmas (6 mrad a step), in four regions of ten nodes."""
+    topo, poses = Topology(), PoseGraph(config=config.pose_graph)
+    for k, pose in enumerate(truth):
+        topo.add_node(k, topo.new_region() if k % 10 == 0 else None)
+        if k == 0:
+            poses.add_node(0, pose)
+            continue
+        rel = between(truth[k - 1], pose) + np.array([0.0, 0.0, turn_per_m])
+        poses.add_node(k, compose(poses.initial[k - 1], rel), odometry_from=k - 1, relative=rel, sigmas=REGISTERED)
+    poses.update()
+    p = Particle(id=0, topology=topo, poses=poses, semantics=semantic_layer_factory(SemanticsConfig(layer="uniform"))())
+    p.est = poses.estimate_array()
+    return p
+
+
+def _weight_of_round(p: Particle, closures: list[tuple[int, int, np.ndarray]], config: SemmapConfig) -> float:
+    """One round as ClosureCheck.verify runs it (constraints, iSAM2, then revise when it applies): the log-weight
+    the round's closures add."""
+    before = p.log_weight
+    for a, b, z in closures:
+        p.poses.add_constraint(a, b, z, sigmas=CLOSURE_SIGMAS)
+    update_after_closures(p)
+    if robust_backend.applies(config):
+        robust_backend.revise(p, list(range(len(closures))), config)
+    return p.log_weight - before
+
+
+def test_a_particle_that_accepts_an_inconsistent_closure_loses_weight_on_calibrated_odometry() -> None:
+    """With the default back end and calibrated odometry, the true closure back onto the start after a drifted loop
+    scores about nothing and a look-alike (the square's top matched onto its bottom, 2 m off) costs near the bound:
+    the particle that took the look-alike loses weight against the one that took the true closure. On the
+    registered information (the GNC back end's term today) the true closure after drift costs about as much as the
+    look-alike, so the weight could not tell them apart: why the term waits for the calibration."""
+    truth = _square()
+    true = [(39, 0, between(truth[39], truth[0]))]
+    wrong = [(5, 25, compose(between(truth[5], truth[25]), np.array([2.0, 0.0, 0.0])))]
+    bound = CALIBRATED.robust_backend.chi2
+
+    right_w = _weight_of_round(_drifted(truth, CALIBRATED), true, CALIBRATED)
+    wrong_w = _weight_of_round(_drifted(truth, CALIBRATED), wrong, CALIBRATED)
+    assert right_w > -1.5  # a true closure: χ² about its expectation
+    assert wrong_w < -0.6 * (bound - 3) / 2  # the look-alike: near the bound
+    assert wrong_w < right_w - 3.0
+
+    # Off (today's default): no term at all; on the registered information the true closure costs as a wrong one.
+    assert _weight_of_round(_drifted(truth, SemmapConfig()), wrong, SemmapConfig()) == 0.0
+    registered = SemmapConfig().with_overrides({"robust_backend.likelihood_scale": 1.0})
+    p = _drifted(truth, registered)
+    for a, b, z in true:
+        p.poses.add_constraint(a, b, z, sigmas=CLOSURE_SIGMAS)
+    update_after_closures(p)
+    chi2 = p.poses.chi2(len(p.poses.factors) - 1)
+    assert chi2 > 0.6 * bound

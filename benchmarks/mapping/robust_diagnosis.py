@@ -25,7 +25,9 @@ skips the filter: it builds the tour's nodes and registered odometry edges as ev
 (``NodeBuilder``, ``NodeStore``) and, for every pair of nodes at least 30 apart that the corrected log puts within
 1.5 m and 45° of each other (a true loop closure), the χ² of the odometry chain's relative pose against the truth
 under the chain's covariance (first order) plus a region edge's covariance floor, with the registered edges'
-sigmas and with the motion model's × each scale. A calibrated model gives a median near 2.4 (χ², 3 dof).
+sigmas, with the motion model's × each scale and (``--set pose_graph.odometry_heading_sigma_scale=S``) with the
+registered sigmas calibrated by it; ``aces`` too (its corrected log, held out of the fit). A calibrated model gives a
+median near 2.4 (χ², 3 dof) and 5 % above 7.81.
 """
 
 from __future__ import annotations
@@ -48,7 +50,7 @@ from benchmarks.provenance import write_results
 from mapping.config import ParticleConfig, SemmapConfig
 from mapping.filter.node_store import NodeStore
 from mapping.filter.nodes import NodeBuilder
-from mapping.filter.pose_graph import FactorRecord, PoseGraph, gtsam_factor, odometry_sigmas
+from mapping.filter.pose_graph import FactorRecord, PoseGraph, calibrated_sigmas, gtsam_factor, odometry_sigmas
 from mapping.geometry import between, compose, inverse, wrap_angle
 from mapping.evaluation.relations import read_relations, relations_error
 from mapping.io.sources import open_events
@@ -61,7 +63,9 @@ from mapping.trace import ClosuresRevised, MapperEvent
 FloatArray = NDArray[np.float64]
 # Corrected log of each benchmark log, and the offset (s) from its relative stamps to the bag's: fitted by
 # minimising the corrected trajectory's Kümmerle error (intel 0.055 m over 230 relations, fr079 0.050 m over 1685).
-TRUTH = {"intel": ("intel-corrected.log.gz", 976052857.50), "fr079": ("freiburg-079-corrected.log.gz", 1211.35)}
+# ACES: the offset of benchmarks.mapping.closure_audit (the raw scan with the same ranges; 440 of 440 matched).
+TRUTH = {"intel": ("intel-corrected.log.gz", 976052857.50), "fr079": ("freiburg-079-corrected.log.gz", 1211.35),
+         "aces": ("aces-corrected.log.gz", 70.18)}
 RIGHT_XY, RIGHT_DEG = 0.5, 5.0
 
 
@@ -176,12 +180,13 @@ def _chain_chi2(edges: list[tuple[FloatArray, FloatArray]], a: int, b: int, trut
     return float(err @ np.linalg.solve(cov + floor, err))
 
 
-def chain_calibration(log: str, scales: list[float]) -> dict[str, object]:
-    """The ``--chain`` check of the module docstring on one log."""
+def chain_calibration(log: str, scales: list[float], cfg: SemmapConfig | None = None) -> dict[str, object]:
+    """The ``--chain`` check of the module docstring on one log; with ``pose_graph.odometry_heading_sigma_scale`` set
+    in ``cfg`` also the registered edges calibrated by it (:func:`~mapping.filter.pose_graph.calibrated_sigmas`)."""
     base = data_root()
     name, offset = TRUTH[log]
     truth = CorrectedLog(base / "radish_corrected_logs" / name, offset)
-    cfg = SemmapConfig()
+    cfg = cfg or SemmapConfig()
     builder, store = NodeBuilder(spacing=cfg.nodes.spacing), NodeStore(cfg)
     for scan, odom in posed_scans(open_events(base / "carmen_slam_benchmark" / LOGS[log])):
         node, _ = builder.push(scan, odom)
@@ -197,9 +202,15 @@ def chain_calibration(log: str, scales: list[float]) -> dict[str, object]:
              and np.hypot(*(at[a][:2] - at[b][:2])) < 1.5 and abs(float(wrap_angle(at[a][2] - at[b][2]))) < math.pi / 4]
     pairs = pairs[:: max(1, len(pairs) // 400)]
     out: dict[str, object] = {"log": log, "nodes": n, "pairs": len(pairs)}
-    for label, chain in [("registered", edges), *((f"model x{s}", m) for s, m in models.items())]:
+    chains = [("registered", edges), *((f"model x{s}", m) for s, m in models.items())]
+    heading = cfg.pose_graph.odometry_heading_sigma_scale
+    if heading is not None:
+        chains.append((f"registered, heading x{heading:g}",
+                       [(e, calibrated_sigmas(sig, config=cfg.pose_graph)) for e, sig in edges]))
+    for label, chain in chains:
         chi = np.array([_chain_chi2(chain, a, b, between(at[a], at[b]), floor) for a, b in pairs])
         out[label] = {"median": round(float(np.median(chi)), 2), "p90": round(float(np.percentile(chi, 90)), 2),
+                      "above_7.81": round(float(np.mean(chi > 7.81)), 3),  # the 95 % bound (3 dof)
                       "above_16.3": round(float(np.mean(chi > 16.3)), 3)}
     return out
 
@@ -215,7 +226,8 @@ def main() -> None:
     ap.add_argument("--out", required=True)
     args = ap.parse_args()
     if args.chain:
-        result = chain_calibration(args.only, [float(s) for s in args.scales.split(",")])
+        result = chain_calibration(args.only, [float(s) for s in args.scales.split(",")],
+                                   SemmapConfig().with_overrides(config_overrides(args.set)))
         print(json.dumps(result), flush=True)
         write_results(Path(args.out).with_suffix(".json"), result, indent=1)
         return

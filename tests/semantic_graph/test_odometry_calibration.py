@@ -7,8 +7,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from two_room_world import drive, two_rooms
 
-from mapping.config import PoseGraphConfig, SemanticsConfig, SemmapConfig
+from mapping.config import ParticleConfig, PoseGraphConfig, SemanticsConfig, SemmapConfig
 from mapping.filter import robust_backend
 from mapping.filter.closure_verification import OdometryChain
 from mapping.filter.metric import update_after_closures
@@ -16,6 +17,7 @@ from mapping.filter.particle import Particle
 from mapping.filter.pose_graph import PoseGraph, calibrated_sigmas, odometry_sigmas
 from mapping.filter.topology import Topology
 from mapping.geometry import between, compose
+from mapping.semantic_graph import SemanticGraphMapper
 from mapping.semantics.builtin import semantic_layer_factory
 
 REGISTERED = np.array([0.012, 0.012, 0.006])  # a registered edge: ICP's sigmas plus the floor (node_store)
@@ -122,3 +124,22 @@ def test_a_particle_that_accepts_an_inconsistent_closure_loses_weight_on_calibra
     update_after_closures(p)
     chi2 = p.poses.chi2(len(p.poses.factors) - 1)
     assert chi2 > 0.6 * bound
+
+
+def test_the_mapper_gives_every_particle_the_calibrated_odometry_on_a_generated_tour() -> None:
+    """A short tour through two rooms: each particle's odometry factor k carries the shared registered edge's sigmas
+    with the heading sigma × 3.5 (the option reaches the filter's pose graphs, not only a hand-built one)."""
+    occ, _ = two_rooms()
+    events, _, _ = drive(occ, [(2.0, 2.0), (5.0, 2.0), (5.0, 4.0), (9.0, 3.0)])
+    cfg = SemmapConfig(particles=ParticleConfig(count=2, seed=0)).with_overrides(
+        {"pose_graph.odometry_heading_sigma_scale": 3.5})
+    mapper = SemanticGraphMapper(cfg)
+    mapper.run(events)
+    store = mapper.evidence.store
+    assert len(mapper.nodes) > 5
+    for p in mapper.particles:
+        odometry = {f.keys[1]: f.information for f in p.poses.factors if f.kind == "odometry"}
+        assert sorted(odometry) == list(range(1, len(mapper.nodes)))
+        for k, info in odometry.items():
+            s = store.odometry_edge(k)[1]
+            assert np.allclose(np.diag(info), 1.0 / (s * np.array([1.0, 1.0, 3.5])) ** 2)

@@ -146,8 +146,8 @@ class PoseGraph:
 
         With ``odometry_from`` an odometry edge is added (``relative`` defaults to the motion between the
         two initial poses; its noise is ``information`` ``(3, 3)`` as given, else ``sigmas``, else
-        :func:`odometry_sigmas`, either through :func:`calibrated_sigmas`). Without it the node is anchored by a prior: the first node with
-        ``config.prior_sigmas``, any later one only if ``sigmas`` or ``information`` are given (an
+        :func:`odometry_sigmas`, either through :func:`calibrated_sigmas`). Without it the node is anchored by
+        a prior: the first node with ``config.prior_sigmas``, any later one only if ``sigmas`` or ``information`` are given (an
         unanchored, unconnected node would make the system singular).
         """
         if key in self.initial:

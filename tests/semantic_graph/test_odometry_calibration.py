@@ -4,23 +4,19 @@ through the closure likelihood, the particle weight with the default (iSAM2) bac
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
+from drifted_square import REGISTERED, drifted_square, square
 from two_room_world import drive, two_rooms
 
-from mapping.config import ParticleConfig, PoseGraphConfig, SemanticsConfig, SemmapConfig
+from mapping.config import ParticleConfig, PoseGraphConfig, SemmapConfig
 from mapping.filter import robust_backend
 from mapping.filter.closure_verification import OdometryChain
 from mapping.filter.metric import update_after_closures
 from mapping.filter.particle import Particle
 from mapping.filter.pose_graph import PoseGraph, calibrated_sigmas, odometry_sigmas
-from mapping.filter.topology import Topology
 from mapping.geometry import between, compose
 from mapping.semantic_graph import SemanticGraphMapper
-from mapping.semantics.builtin import semantic_layer_factory
 
-REGISTERED = np.array([0.012, 0.012, 0.006])  # a registered edge: ICP's sigmas plus the floor (node_store)
 CLOSURE_SIGMAS = [0.1, 0.1, 0.035]  # a region-edge constraint at the covariance floor
 CALIBRATED = SemmapConfig().with_overrides({"pose_graph.odometry_heading_sigma_scale": 3.5})
 
@@ -61,31 +57,6 @@ def test_the_dead_reckoned_chain_takes_the_edges_sigmas_when_given() -> None:
     assert np.allclose(np.diag(model.relative(0, 1)[1]), (3.0 * odometry_sigmas([0.5, 0.0, 0.0])) ** 2)
 
 
-def _square() -> list[np.ndarray]:
-    """40 nodes 1 m apart around a 10 m square, turning left at every tenth."""
-    poses = [np.zeros(3)]
-    for k in range(1, 40):
-        poses.append(compose(poses[-1], np.array([1.0, 0.0, math.pi / 2 if k % 10 == 0 else 0.0])))
-    return poses
-
-
-def _drifted(truth: list[np.ndarray], config: SemmapConfig, turn_per_m: float = 0.006) -> Particle:
-    """The square on registered odometry that turns ``turn_per_m`` too much per metre (0.23 rad over the loop), its
-    edges with scan-match sigmas (6 mrad a step), in four regions of ten nodes."""
-    topo, poses = Topology(), PoseGraph(config=config.pose_graph)
-    for k, pose in enumerate(truth):
-        topo.add_node(k, topo.new_region() if k % 10 == 0 else None)
-        if k == 0:
-            poses.add_node(0, pose)
-            continue
-        rel = between(truth[k - 1], pose) + np.array([0.0, 0.0, turn_per_m])
-        poses.add_node(k, compose(poses.initial[k - 1], rel), odometry_from=k - 1, relative=rel, sigmas=REGISTERED)
-    poses.update()
-    p = Particle(id=0, topology=topo, poses=poses, semantics=semantic_layer_factory(SemanticsConfig(layer="uniform"))())
-    p.est = poses.estimate_array()
-    return p
-
-
 def _weight_of_round(p: Particle, closures: list[tuple[int, int, np.ndarray]], config: SemmapConfig) -> float:
     """One round as ClosureCheck.verify runs it (constraints, iSAM2, then revise when it applies): the log-weight
     the round's closures add."""
@@ -104,21 +75,21 @@ def test_a_particle_that_accepts_an_inconsistent_closure_loses_weight_on_calibra
     the particle that took the look-alike loses weight against the one that took the true closure. On the
     registered information (the GNC back end's term today) the true closure after drift costs about as much as the
     look-alike, so the weight could not tell them apart: why the term waits for the calibration."""
-    truth = _square()
+    truth = square()
     true = [(39, 0, between(truth[39], truth[0]))]
     wrong = [(5, 25, compose(between(truth[5], truth[25]), np.array([2.0, 0.0, 0.0])))]
     bound = CALIBRATED.robust_backend.chi2
 
-    right_w = _weight_of_round(_drifted(truth, CALIBRATED), true, CALIBRATED)
-    wrong_w = _weight_of_round(_drifted(truth, CALIBRATED), wrong, CALIBRATED)
+    right_w = _weight_of_round(drifted_square(truth, CALIBRATED.pose_graph, 0.006), true, CALIBRATED)
+    wrong_w = _weight_of_round(drifted_square(truth, CALIBRATED.pose_graph, 0.006), wrong, CALIBRATED)
     assert right_w > -1.5  # a true closure: χ² about its expectation
     assert wrong_w < -0.6 * (bound - 3) / 2  # the look-alike: near the bound
     assert wrong_w < right_w - 3.0
 
     # Off (today's default): no term at all; on the registered information the true closure costs as a wrong one.
-    assert _weight_of_round(_drifted(truth, SemmapConfig()), wrong, SemmapConfig()) == 0.0
+    assert _weight_of_round(drifted_square(truth, SemmapConfig().pose_graph, 0.006), wrong, SemmapConfig()) == 0.0
     registered = SemmapConfig().with_overrides({"robust_backend.likelihood_scale": 1.0})
-    p = _drifted(truth, registered)
+    p = drifted_square(truth, registered.pose_graph, 0.006)
     for a, b, z in true:
         p.poses.add_constraint(a, b, z, sigmas=CLOSURE_SIGMAS)
     update_after_closures(p)

@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+from drifted_square import drifted_square, square
 from loop_worlds import TWIN_B, drift, ring_corridor, twin_path, twin_rooms
 from two_room_world import drive
 
@@ -24,14 +25,6 @@ from mapping.trace import ClosuresRevised, EventLog
 CONFIG = SemmapConfig(robust_backend=RobustBackendConfig(method="gnc"))
 SIGMAS = [0.1, 0.1, 0.035]  # a region-edge constraint at the covariance floor
 TRUE_CLOSURES = ((39, 0), (38, 1), (11, 9), (21, 19), (31, 29))  # across the square's corners
-
-
-def _square() -> list[np.ndarray]:
-    """40 nodes 1 m apart around a 10 m square, turning left at every tenth."""
-    poses = [np.zeros(3)]
-    for k in range(1, 40):
-        poses.append(compose(poses[-1], np.array([1.0, 0.0, math.pi / 2 if k % 10 == 0 else 0.0])))
-    return poses
 
 
 def _particle(truth: list[np.ndarray]) -> Particle:
@@ -76,7 +69,7 @@ def test_one_wrong_closure_is_rejected_and_does_not_bend_the_map(config: SemmapC
     the odometry, but once the true closures across the corners make the square rigid it contradicts them. The
     robust solve rejects it, its region edge leaves the topology, and the particle pays for it (with the GNC
     solve's odometry on the motion model's sigmas as well)."""
-    truth = _square()
+    truth = square()
     wrong = (5, 25, compose(between(truth[5], truth[25]), np.array([2.0, 0.0, 0.0])))
     right = [(a, b, between(truth[a], truth[b])) for a, b in TRUE_CLOSURES]
     region = _particle(truth).topology.region_of
@@ -103,42 +96,22 @@ def test_one_wrong_closure_is_rejected_and_does_not_bend_the_map(config: SemmapC
     assert p.log_weight - before < clean.log_weight - 0.8 * (CONFIG.robust_backend.chi2 - 3) / 2
 
 
-REGISTERED = [0.012, 0.012, 0.006]  # a registered odometry edge: ICP's sigmas plus the floor (mapping/filter/node_store)
-
-
-def _drifted_square(truth: list[np.ndarray], turn_per_m: float) -> Particle:
-    """The square on registered odometry that turns ``turn_per_m`` too much per metre, with scan-match sigmas."""
-    topo, poses = Topology(), PoseGraph(config=CONFIG.pose_graph)
-    for k, pose in enumerate(truth):
-        topo.add_node(k, topo.new_region() if k % 10 == 0 else None)
-        if k == 0:
-            poses.add_node(0, pose)
-            continue
-        rel = between(truth[k - 1], pose) + np.array([0.0, 0.0, turn_per_m])
-        poses.add_node(k, compose(poses.initial[k - 1], rel), odometry_from=k - 1, relative=rel, sigmas=REGISTERED)
-    poses.update()
-    semantics = semantic_layer_factory(SemanticsConfig(layer="uniform"))()
-    p = Particle(id=0, topology=topo, poses=poses, semantics=semantics)
-    p.est = poses.estimate_array()
-    return p
-
-
 def test_a_true_closure_after_drift_is_kept_when_the_solve_uses_the_motion_model() -> None:
     """The square's registered odometry turns 0.012 rad too much per metre (0.47 rad over the loop, the return
     2.9 m off); its edges' scan-match sigmas (6 mrad a step) say the chain is good to 0.04 rad. The true closures
     back onto the start then cost more than the bound whatever the solve does, so GNC on the pose graph's own
     odometry rejects them and the loop stays open. On the motion model's sigmas the drift is within the
     model: GNC keeps them, and iSAM2 pulls the loop in."""
-    truth = _square()
+    truth = square()
     closures = [(39, 0, between(truth[39], truth[0])), (38, 1, between(truth[38], truth[1]))]
-    odometry = _drifted_square(truth, 0.012).est
+    odometry = drifted_square(truth, CONFIG.pose_graph, 0.012).est
     assert np.hypot(*(between(odometry[0], odometry[39]) - between(truth[0], truth[39]))[:2]) > 2.5
 
-    own = _drifted_square(truth, 0.012)
+    own = drifted_square(truth, CONFIG.pose_graph, 0.012)
     assert _round(own, closures, robust=True, config=CONFIG) == []
     assert own.closures_refuted == 2 and not any(f.kind == "constraint" for f in own.poses.factors)
 
-    model = _drifted_square(truth, 0.012)
+    model = drifted_square(truth, CONFIG.pose_graph, 0.012)
     assert _round(model, closures, robust=True, config=MODEL) == [0, 1]
     assert model.closures_refuted == 0
     def gap(est: np.ndarray) -> float:

@@ -34,3 +34,12 @@ def config_overrides(items: list[str]) -> dict[str, object]:
     except ValueError as e:  # pydantic's ValidationError is one
         raise SystemExit(f"--set: {e}") from None
     return out
+
+
+def overrides_needing_out(items: list[str], *, out_given: bool) -> dict[str, object]:
+    """:func:`config_overrides` of a benchmark whose default results file holds the default configuration's figures:
+    ``--set`` without ``--out`` is refused, so an override never overwrites them."""
+    overrides = config_overrides(items)
+    if overrides and not out_given:
+        raise SystemExit("--set: give --out too (the default results are those of the default configuration)")
+    return overrides

@@ -45,7 +45,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from benchmarks.data import data_root
-from benchmarks.cli import config_overrides
+from benchmarks.cli import overrides_needing_out
 from benchmarks.mapping.slam_relations import LOGS
 from benchmarks.provenance import write_results
 from mapping.config import ParticleConfig, SemmapConfig
@@ -567,9 +567,7 @@ def main() -> None:
                     help="a config override (repeatable; needs --out)")
     ap.add_argument("--out", default=None, help="OUT.json / OUT.md (default benchmarks/results/closure_audit_LOG_sSEED)")
     args = ap.parse_args()
-    overrides = config_overrides(args.set)
-    if overrides and args.out is None:
-        raise SystemExit("--set: give --out too (the default results are those of the default configuration)")
+    overrides = overrides_needing_out(args.set, out_given=args.out is not None)
     if args.log in CORRECTED and not (data_root() / "radish_corrected_logs").is_dir():
         sys.exit(f"real data not found at {data_root()}: set SEMMAP_DATA")
     out = Path(args.out or ROOT / "benchmarks" / "results" / f"closure_audit_{args.log}_s{args.seed}")

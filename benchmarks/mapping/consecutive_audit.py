@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from benchmarks.cli import config_overrides
+from benchmarks.cli import overrides_needing_out
 from benchmarks.data import data_root
 from benchmarks.mapping.closure_audit import CORRECTED, CorrectedPoses, load_truth, relative_error
 from benchmarks.mapping.slam_relations import LOGS
@@ -146,9 +146,7 @@ def main() -> None:
                     help="a config override (repeatable; needs --out)")
     ap.add_argument("--out", default=None, help="OUT.json / OUT.md (default benchmarks/results/consecutive_audit)")
     args = ap.parse_args()
-    overrides = config_overrides(args.set)
-    if overrides and args.out is None:
-        raise SystemExit("--set: give --out too (the default results are those of the default configuration)")
+    overrides = overrides_needing_out(args.set, out_given=args.out is not None)
     logs = [s for s in args.logs.split(",") if s]
     for name in logs:
         if name not in CORRECTED:

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.cli import config_overrides
+from benchmarks.cli import overrides_needing_out
 from benchmarks.provenance import write_results
 from mapping.config import ParticleConfig, SemmapConfig, SimulationConfig
 from mapping.evaluation.map_metrics import evaluate_map
@@ -90,9 +90,7 @@ def main() -> None:
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
                     help="override a config field of the method's runs (not the baseline); use with --out")
     args = ap.parse_args()
-    overrides = config_overrides(args.set)
-    if overrides and Path(args.out) == ROOT / "benchmarks" / "results" / "mapping_quality":
-        raise SystemExit("--set: give --out too (the default results are those of the default configuration)")
+    overrides = overrides_needing_out(args.set, out_given=Path(args.out) != ROOT / "benchmarks" / "results" / "mapping_quality")
     every = [f"gen:{i}" for i in range(1, 6)] + IPA_FLOORS
     if args.floors:
         floors, seeds = args.floors.split(","), [0, 1, 2]

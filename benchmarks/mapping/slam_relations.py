@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.data import data_root
-from benchmarks.cli import config_overrides
+from benchmarks.cli import overrides_needing_out
 from benchmarks.provenance import write_results
 from mapping.config import ParticleConfig, SemmapConfig
 from mapping.evaluation.relations import read_relations, relation_errors, relations_error
@@ -112,9 +112,7 @@ def main() -> None:
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
                     help="a config override (repeatable; needs --out)")
     args = ap.parse_args()
-    overrides = config_overrides(args.set)
-    if overrides and "--out" not in sys.argv:
-        raise SystemExit("--set: give --out too (the default results are those of the default configuration)")
+    overrides = overrides_needing_out(args.set, out_given="--out" in sys.argv)
     if args.similarity is not None:
         overrides["regions.similarity"] = args.similarity
     if args.alpha is not None:

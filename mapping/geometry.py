@@ -6,6 +6,8 @@ Batch functions take ``(N, 3)`` arrays.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -16,6 +18,12 @@ def wrap_angle(a: ArrayLike) -> FloatArray | float:
     """Wrap angles to ``[-pi, pi)``."""
     out = (np.asarray(a, dtype=float) + np.pi) % (2.0 * np.pi) - np.pi
     return float(out) if np.ndim(out) == 0 else out
+
+
+def angle_gap_deg(a: float, b: float) -> float:
+    """``|a − b|`` of two headings (radians) wrapped to ``[0, 180]`` degrees."""
+    d = a - b
+    return abs(math.degrees(math.atan2(math.sin(d), math.cos(d))))
 
 
 def compose(a: ArrayLike, b: ArrayLike) -> FloatArray:

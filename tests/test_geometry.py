@@ -2,11 +2,24 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from mapping.geometry import between, compose, exp_map, interpolate, inverse, log_map, relative_xy, wrap_angle
+from mapping.geometry import (
+    angle_gap_deg,
+    between,
+    compose,
+    exp_map,
+    interpolate,
+    inverse,
+    log_map,
+    relative_xy,
+    wrap_angle,
+)
 
 coord = st.floats(-50, 50, allow_nan=False)
 angle = st.floats(-np.pi, np.pi, allow_nan=False, exclude_max=True)
@@ -66,3 +79,10 @@ def test_interpolate_midpoint_of_a_turn_lies_on_the_arc() -> None:
     b = np.array([1.0, 1.0, np.pi / 2])
     m = interpolate(a, b, 0.5)
     assert np.allclose(m, [np.sin(np.pi / 4), 1 - np.cos(np.pi / 4), np.pi / 4])
+
+
+def test_angle_gap_is_the_wrapped_absolute_difference_in_degrees() -> None:
+    assert angle_gap_deg(math.radians(170.0), math.radians(-170.0)) == pytest.approx(20.0)
+    assert angle_gap_deg(0.0, math.pi / 2) == pytest.approx(90.0)
+    assert angle_gap_deg(3 * math.pi, 0.0) == pytest.approx(180.0)
+    assert angle_gap_deg(0.25, 0.25) == 0.0

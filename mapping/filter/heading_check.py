@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from mapping.filter.closure_verification import OdometryChain
-from mapping.geometry import between
+from mapping.geometry import angle_gap_deg, between
 
 
 def heading_bound_deg(path_m: float, *, sigma0_deg: float, drift_deg_per_sqrt_m: float, sigmas: float) -> float:
@@ -40,8 +40,8 @@ def heading_bound_deg(path_m: float, *, sigma0_deg: float, drift_deg_per_sqrt_m:
 def heading_difference_deg(measured: ArrayLike, chain_relative: ArrayLike) -> float:
     """``|θ_measured − θ_chain|`` in degrees, wrapped to [0, 180]: how far the closure's heading turns from the
     chain's for the same two nodes."""
-    d = float(np.asarray(measured, dtype=float).reshape(3)[2] - np.asarray(chain_relative, dtype=float).reshape(3)[2])
-    return abs(math.degrees(math.atan2(math.sin(d), math.cos(d))))
+    m, c = np.asarray(measured, dtype=float).reshape(3), np.asarray(chain_relative, dtype=float).reshape(3)
+    return angle_gap_deg(float(m[2]), float(c[2]))
 
 
 @dataclass(frozen=True)

@@ -29,7 +29,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
-from mapping.geometry import between, compose, transform_points
+from mapping.geometry import angle_gap_deg, between, compose, transform_points
 
 FloatArray = NDArray[np.float64]
 
@@ -179,5 +179,4 @@ class PlaceRecognizer:
         chain's. The chain drifts in heading slowly (CSAIL: under 45° over 340 m of registered odometry) while a
         look-alike corridor or room turned by 90° matches at the turn, so a large gap marks a look-alike."""
         rel = between(self._poses[match.node], self._poses[node])[2]
-        gap = match.yaw - float(rel)
-        return abs(math.degrees(math.atan2(math.sin(gap), math.cos(gap))))
+        return angle_gap_deg(match.yaw, float(rel))

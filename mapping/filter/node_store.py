@@ -84,11 +84,20 @@ class NodeStore:
         return self._odometry[k]
 
     def reference(self, node: int) -> ReferenceScan:
+        """Node ``node``'s scan prepared for matching (KD-tree, normals; the likelihood field once a correlative
+        search builds it). Only the newest is held: a node is registered to its predecessor alone, and a recovery
+        search's field is hundreds of MB on a long-range scan (fr-clinic), so keeping every node's grew without
+        bound."""
         ref = self._refs.get(node)
         if ref is None:
             ref = prepare_reference(self.nodes[node].points, config=self.config.scan_match)
-            self._refs[node] = ref
+            self._refs = {node: ref}
         return ref
+
+    @property
+    def held_references(self) -> tuple[int, ...]:
+        """The nodes whose prepared scan (:meth:`reference`) the store holds now."""
+        return tuple(self._refs)
 
     def _register(
         self, node: int, points: FloatArray, guess: FloatArray, *, max_shift: float, max_turn: float,

@@ -41,6 +41,20 @@ def test_slipped_odometry_is_found_by_the_recovery_search(room, rng):
     assert (sig < 0.05).all()  # a converged match's sigmas, not the motion model's
 
 
+def test_the_store_holds_one_prepared_scan_however_many_recoveries(room, rng):
+    # Every edge slips (odometry 1.1 m, truth 0.2 m), so every node is searched again with the correlative
+    # recovery, which builds the reference's likelihood field; only the newest reference may stay held.
+    store = NodeStore(SemmapConfig(nodes=NodeConfig(register_recovery="correlative")))
+    truth, odom = np.array([2.0, 2.5, 0.0]), np.array([2.0, 2.5, 0.0])
+    for k in range(6):
+        pts = room.cast(truth, rng=rng)
+        store.add_node(Node(id=k, t=float(k), odom=odom.copy(), points=pts, scan=_SCAN))
+        truth, odom = compose(truth, [0.2, 0.0, 0.0]), compose(odom, [1.1, 0.0, 0.0])
+    assert store.held_references == (4,)
+    edge, _ = store.odometry_edge(5)
+    assert np.hypot(*(edge[:2] - [0.2, 0.0])) < 0.05  # the recovery still registered the last edge
+
+
 def test_corridor_match_keeps_its_heading_and_follows_odometry_along_the_axis(corridor, rng):
     # A featureless corridor: the match pins the heading and the lateral offset, not the travel. Odometry's heading
     # is 6° wrong; its travel (1.0 m for 1.05 m) is what the chain can know along the corridor.

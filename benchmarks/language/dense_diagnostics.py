@@ -1,0 +1,231 @@
+"""Where does semantic accuracy go with dense narration? Every scored node's loss attributed to one cause (issue 19).
+
+    OMP_NUM_THREADS=1 python -m benchmarks.language.dense_diagnostics [--buildings A,B] [--seeds 0]
+        [--narrator dense] [--particles 10] [--set SECTION.FIELD=VALUE ...] [--out PATH]
+
+Each (building, seed) is the varied test bed's ``baseline`` tour (``benchmarks.mapping.varied_tours``: the same
+simulation, narrator and mapper), mapped with language. On the map's document (the ML particle, as
+``mapping.evaluation.map_metrics`` scores it), a node of true room G (category c, |G| nodes, N rooms) in map region
+R costs ``(1 − cos(P(C | R), e_c)) / (|G| N)`` of the tour's semantic accuracy (the metric's per-node cosine, averaged
+per room then over rooms), so the costs sum to 1 − accuracy. Each node's cost goes to the first cause that holds:
+
+* ``soft``: R's most probable category is c; the cost is the belief's spread over other categories.
+* ``mixed_region``: R holds most of another room of another category than c (R spans rooms: one region, one
+  category; the segmentation's loss).
+* ``hallway``: c is the hallway (R mostly hallway nodes, its belief another category).
+* ``never_named``: no utterance of the narration is about G (its referent).
+* ``mass_elsewhere``: G is named, but no label factor of a word of category c sits on a node of R: the named
+  mass landed in other regions (the report gives, per utterance, the true rooms and distances of its anchors).
+* ``outvoted``: a label factor of a word of c sits on R and R still believes another category:
+  ``outvoted_by_labels`` when factors of other categories' words on R outweigh it (Σ ρ), else
+  ``outvoted_by_appearance``.
+
+Per utterance about a room the report also gives where its factors are at the end (ML particle): on a node of a
+region mostly of the room (``on_room``), elsewhere, or nowhere (skipped / abstained).
+
+Writes ``benchmarks/results/language_dense_diagnostics.{json,md}`` (``--out`` elsewhere; needed with ``--set``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from collections import Counter, defaultdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from benchmarks.cli import int_ranges, overrides_needing_out
+from benchmarks.language.narrators import NARRATORS, narrate_variant
+from benchmarks.mapping.varied_tours import BUILDINGS, DIGEST, narrated_events, variant_tour
+from benchmarks.provenance import RESULTS, write_results
+from mapping.config import LanguageConfig, ParticleConfig, SemmapConfig
+from mapping.evaluation.map_metrics import evaluate_map
+from mapping.evaluation.node_truth import node_truth
+from mapping.evaluation.semantic_metrics import cosine_to_one_hot
+from mapping.io.truth import Truth
+from mapping.language.labels import resolve_label
+from mapping.map_export import semantic_map
+from mapping.semantic_graph import SemanticGraphMapper
+
+#: Causes in the order they are tested (the module docstring).
+CAUSES = ("soft", "mixed_region", "hallway", "never_named", "mass_elsewhere", "outvoted_by_labels",
+          "outvoted_by_appearance")
+
+
+def _word_category(sem: Any, word: str) -> str | None:
+    """The category whose words hold ``word`` (a grown label: the category it was tied to)."""
+    cats = getattr(getattr(sem, "model", None), "categories", {})
+    for c, words in cats.items():
+        if word in words:
+            return str(c)
+    lab = resolve_label(sem, word)
+    return lab.category if lab is not None else None
+
+
+def _appearance(sem: Any, node: int) -> str:
+    """The appearance class a node's own classifier outputs favour (``-`` without any)."""
+    e = np.asarray(sem.node_evidence(node))
+    return str(sem.model.appearance_classes[int(np.argmax(e))]) if e.size and np.ptp(e) > 0 else "-"
+
+
+def diagnose_tour(building: str, seed: int, *, narrator: str = "dense", particles: int = 10,
+                  overrides: dict[str, object] | None = None) -> dict[str, Any]:
+    """Map one varied tour with ``narrator``'s utterances and attribute every node's loss (module docstring)."""
+    tour = variant_tour("baseline", building, seed)
+    truth = Truth(tour.truth)
+    rng = np.random.default_rng([seed, sum(map(ord, building)), sum(map(ord, narrator))])
+    said = narrate_variant(tour, NARRATORS[narrator], rng)
+    events = narrated_events(tour, building, seed, narrator)
+    cfg = SemmapConfig(particles=ParticleConfig(count=particles, seed=seed),
+                       language=LanguageConfig(enabled=True)).with_overrides(dict(overrides or {}))
+    mapper = SemanticGraphMapper(cfg).run(events)
+    doc = semantic_map(mapper, input_digest=DIGEST)
+    metrics = evaluate_map(doc, truth)
+    nt = node_truth(doc, truth)
+    p = mapper.ml_particle()
+    sem = p.semantics
+    cats = {r.id: r.category for r in doc.regions}
+    region_of = {int(i): int(r) for i, r in zip(nt.node_ids, nt.map_regions, strict=True)}
+    room_of = {int(i): g for i, g in zip(nt.node_ids, nt.true_regions, strict=True)}
+    cat_of_room = dict(zip(nt.true_regions, nt.true_categories, strict=True))
+    pos = {int(i): nt.true_poses[k, :2] for k, i in enumerate(nt.node_ids)}
+    members: dict[int, list[int]] = defaultdict(list)
+    for n, r in region_of.items():
+        members[r].append(n)
+    region_room = {r: Counter(room_of[n] for n in ns).most_common(1)[0][0] for r, ns in members.items()}
+    # Every label factor at the end: (utterance index, node, word, its category, ρ).
+    factors = []
+    for k in range(len(mapper.utterances)):
+        for _, node, word, rho in sem.label_factors(f"utterance:{k}"):
+            factors.append((k, node, word, _word_category(sem, word), rho))
+    on_region: dict[int, dict[str, float]] = defaultdict(lambda: defaultdict(float))
+    for _, node, _, wc, rho in factors:
+        if node in region_of and wc is not None:
+            on_region[region_of[node]][wc] += rho
+    # The utterances, matched to their truth records by order (both in time order).
+    texts = [e.text for e, _ in mapper.utterances]
+    assert texts == [t for _, t, _ in said], "utterances and narration truth out of step"
+    named: dict[str, list[int]] = defaultdict(list)
+    for k, (_, _, rec) in enumerate(said):
+        named[rec["referent"]].append(k)
+    rooms = sorted(set(nt.true_regions))
+    size = Counter(nt.true_regions)
+    loss: dict[str, float] = defaultdict(float)
+    loss_by_cat: dict[str, dict[str, float]] = defaultdict(lambda: defaultdict(float))
+    per_room = []
+    for g in rooms:
+        c = cat_of_room[g]
+        nodes = [n for n in region_of if room_of[n] == g]
+        causes: Counter[str] = Counter()
+        for n in nodes:
+            r = region_of[n]
+            dist = cats[r]
+            cost = (1.0 - cosine_to_one_hot(dist, c)) / (size[g] * len(rooms))
+            top = max(dist, key=lambda k: dist[k]) if dist else None
+            if top == c:
+                cause = "soft"
+            elif region_room[r] != g and cat_of_room[region_room[r]] != c:
+                cause = "mixed_region"
+            elif c == "hallway":
+                cause = "hallway"
+            elif not named.get(g):
+                cause = "never_named"
+            elif on_region[r].get(c, 0.0) <= 0.0:
+                cause = "mass_elsewhere"
+            elif sum(v for k, v in on_region[r].items() if k != c) > on_region[r][c]:
+                cause = "outvoted_by_labels"
+            else:
+                cause = "outvoted_by_appearance"
+            loss[cause] += cost
+            loss_by_cat[c][cause] += cost
+            causes[cause] += 1
+        regs = Counter(region_of[n] for n in nodes)
+        utts = []
+        for k in named.get(g, []):
+            rec = said[k][2]
+            mine = [(node, rho) for kk, node, _, _, rho in factors if kk == k]
+            said_node = mapper.utterances[k][1]
+            land = []
+            for node, rho in mine:
+                room = room_of.get(node)
+                d = min(float(np.linalg.norm(pos[node] - pos[m])) for m in nodes) if nodes and node in pos else math.nan
+                land.append({"node": node, "rho": round(rho, 3), "room": room, "region": region_of.get(node),
+                             "region_room": region_room.get(region_of.get(node, -1)), "m_from_room": round(d, 2)})
+            on_room = sum(x["rho"] for x in land if x["region_room"] == g)
+            utts.append({"k": k, "kind": rec["kind"], "relation": rec["relation"], "text": rec["text"],
+                         "said_in": room_of.get(said_node), "factors": land, "on_room": round(on_room, 3),
+                         "elsewhere": round(sum(x["rho"] for x in land) - on_room, 3)})
+        per_room.append({"room": g, "category": c, "nodes": len(nodes), "accuracy": next(
+            q.semantic_accuracy for q in metrics.by_region if q.region == g),
+            "regions": [{"region": r, "nodes": k, "of": len(members[r]), "majority_room": region_room[r],
+                         "belief": dict(sorted(((x, round(v, 3)) for x, v in cats[r].items()), key=lambda kv: -kv[1])[:3]),
+                         "appearance": dict(Counter(_appearance(sem, n) for n in members[r])),
+                         "labels": [(kk, w, round(rho, 3)) for kk, node, w, _, rho in factors
+                                    if region_of.get(node) == r]} for r, k in regs.most_common()],
+            "causes": dict(causes), "utterances": utts})
+    flat = [u for room in per_room for u in room["utterances"]]
+    return {"building": building, "seed": seed, "narrator": narrator, "nodes": len(region_of), "rooms": len(rooms),
+            "regions": len(doc.regions), "utterances": len(said), "semantic_accuracy": metrics.semantic_accuracy,
+            "jaccard": metrics.segmentation_accuracy, "loss": {k: loss.get(k, 0.0) for k in CAUSES},
+            "loss_by_category": {c: dict(v) for c, v in loss_by_cat.items()},
+            "utterance_mass": {"on_room": sum(u["on_room"] for u in flat), "elsewhere": sum(u["elsewhere"] for u in flat),
+                               "none": sum(not u["factors"] for u in flat),
+                               "egocentric_elsewhere": sum(u["elsewhere"] for u in flat if u["kind"] == "egocentric"),
+                               "allocentric_elsewhere": sum(u["elsewhere"] for u in flat if u["kind"] == "allocentric")},
+            "rooms_detail": per_room}
+
+
+def report(rows: list[dict[str, Any]]) -> str:
+    head = "| building | seed | sem. % | loss (pts) | " + " | ".join(CAUSES) + " |"
+    lines = ["# Dense narration: where semantic accuracy is lost (points of the tour's accuracy, per cause)", "",
+             head, "|" + "---|" * (4 + len(CAUSES))]
+    tot: dict[str, float] = defaultdict(float)
+    for r in rows:
+        lost = 100 * sum(r["loss"].values())
+        cells = " | ".join(f"{100 * r['loss'][c]:.1f}" for c in CAUSES)
+        lines.append(f"| {r['building']} | {r['seed']} | {100 * r['semantic_accuracy']:.1f} | {lost:.1f} | {cells} |")
+        for c in CAUSES:
+            tot[c] += r["loss"][c] / len(rows)
+    all_lost = sum(tot.values())
+    lines.append(f"| mean | | {100 * np.mean([r['semantic_accuracy'] for r in rows]):.1f} | {100 * all_lost:.1f} | "
+                 + " | ".join(f"{100 * tot[c]:.1f} ({100 * tot[c] / max(all_lost, 1e-9):.0f} %)" for c in CAUSES) + " |")
+    lines += ["", "Utterances about a room: ρ summed on a region mostly of the room / elsewhere (egocentric, allocentric), "
+              "utterances with no factor at the end.", "",
+              "| building | seed | on room | elsewhere | egocentric elsewhere | allocentric elsewhere | no factor |",
+              "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        u = r["utterance_mass"]
+        lines.append(f"| {r['building']} | {r['seed']} | {u['on_room']:.2f} | {u['elsewhere']:.2f} | "
+                     f"{u['egocentric_elsewhere']:.2f} | {u['allocentric_elsewhere']:.2f} | {u['none']} |")
+    return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--buildings", default=",".join(BUILDINGS[:3]))
+    ap.add_argument("--seeds", default="0")
+    ap.add_argument("--narrator", default="dense", choices=sorted(NARRATORS))
+    ap.add_argument("--particles", type=int, default=10)
+    ap.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE")
+    ap.add_argument("--out", type=Path, default=None)
+    args = ap.parse_args()
+    overrides = overrides_needing_out(args.set, out_given=args.out is not None)
+    rows = []
+    for b in args.buildings.split(","):
+        for s in int_ranges(args.seeds):
+            row = diagnose_tour(b, s, narrator=args.narrator, particles=args.particles, overrides=overrides)
+            print(f"{b} seed {s}: sem {100 * row['semantic_accuracy']:.1f} %; loss "
+                  + ", ".join(f"{k} {100 * v:.1f}" for k, v in row["loss"].items()), flush=True)
+            rows.append(row)
+    out = args.out or RESULTS / "language_dense_diagnostics"
+    write_results(out.with_suffix(".json"), {"overrides": overrides, "tours": rows}, sys.argv)
+    text = report(rows)
+    write_results(out.with_suffix(".md"), text, sys.argv)
+    print(text)
+
+
+if __name__ == "__main__":
+    main()

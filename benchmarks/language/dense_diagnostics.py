@@ -1,7 +1,7 @@
 """Where does semantic accuracy go with dense narration? Every scored node's loss attributed to one cause (issue 19).
 
     OMP_NUM_THREADS=1 python -m benchmarks.language.dense_diagnostics [--buildings A,B] [--seeds 0]
-        [--narrator dense] [--particles 10] [--set SECTION.FIELD=VALUE ...] [--out PATH]
+        [--narrator dense] [--particles 10] [--set SECTION.FIELD=VALUE ...] [--out PATH] [--from JSON ...]
 
 Each (building, seed) is the varied test bed's ``baseline`` tour (``benchmarks.mapping.varied_tours``: the same
 simulation, narrator and mapper), mapped with language. On the map's document (the ML particle, as
@@ -24,6 +24,7 @@ Per utterance about a room the report also gives where its factors are at the en
 region mostly of the room (``on_room``), elsewhere, or nowhere (skipped / abstained).
 
 Writes ``benchmarks/results/language_dense_diagnostics.{json,md}`` (``--out`` elsewhere; needed with ``--set``).
+``--from A.json B.json`` reports the tours of earlier result files together (nothing is mapped).
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ import argparse
 import math
 import sys
 from collections import Counter, defaultdict
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -40,7 +42,7 @@ import numpy as np
 from benchmarks.cli import int_ranges, overrides_needing_out
 from benchmarks.language.narrators import NARRATORS, narrate_variant
 from benchmarks.mapping.varied_tours import BUILDINGS, DIGEST, narrated_events, variant_tour
-from benchmarks.provenance import RESULTS, write_results
+from benchmarks.provenance import RESULTS, read_results, write_results
 from mapping.config import LanguageConfig, ParticleConfig, SemmapConfig
 from mapping.evaluation.map_metrics import evaluate_map
 from mapping.evaluation.node_truth import node_truth
@@ -63,6 +65,48 @@ def _word_category(sem: Any, word: str) -> str | None:
             return str(c)
     lab = resolve_label(sem, word)
     return lab.category if lab is not None else None
+
+
+def _members(region_of: Mapping[int, int]) -> dict[int, list[int]]:
+    out: dict[int, list[int]] = defaultdict(list)
+    for n, r in region_of.items():
+        out[r].append(n)
+    return out
+
+
+def attribute(*, room_of: Mapping[int, str], room_category: Mapping[str, str], region_of: Mapping[int, int],
+              beliefs: Mapping[int, Mapping[str, float]], named: set[str],
+              labels_on_region: Mapping[int, Mapping[str, float]]) -> tuple[dict[int, str], dict[int, float]]:
+    """Each node's cause (:data:`CAUSES`, the module docstring's order) and its cost, the share of the map's semantic
+    accuracy it loses: (1 − cos(P(C | its region), e_c)) / (|its room| · rooms), so the costs sum to 1 − the
+    accuracy of ``mapping.evaluation.semantic_metrics``. ``room_of`` / ``region_of``: node → true room / map region;
+    ``beliefs``: region → P(C); ``named``: rooms some utterance is about; ``labels_on_region``: region → category →
+    Σ ρ of the label factors on its nodes whose word is of that category."""
+    size = Counter(room_of.values())
+    members = _members(region_of)
+    majority = {r: Counter(room_of[n] for n in ns).most_common(1)[0][0] for r, ns in members.items()}
+    cause: dict[int, str] = {}
+    cost: dict[int, float] = {}
+    for n, g in room_of.items():
+        c, r = room_category[g], region_of[n]
+        dist = beliefs[r]
+        labs = labels_on_region.get(r, {})
+        cost[n] = (1.0 - cosine_to_one_hot(dist, c)) / (size[g] * len(size))
+        if dist and max(dist, key=lambda k: dist[k]) == c:
+            cause[n] = "soft"
+        elif majority[r] != g and room_category[majority[r]] != c:
+            cause[n] = "mixed_region"
+        elif c == "hallway":
+            cause[n] = "hallway"
+        elif g not in named:
+            cause[n] = "never_named"
+        elif labs.get(c, 0.0) <= 0.0:
+            cause[n] = "mass_elsewhere"
+        elif sum(v for k, v in labs.items() if k != c) > labs[c]:
+            cause[n] = "outvoted_by_labels"
+        else:
+            cause[n] = "outvoted_by_appearance"
+    return cause, cost
 
 
 def _appearance(sem: Any, node: int) -> str:
@@ -92,9 +136,7 @@ def diagnose_tour(building: str, seed: int, *, narrator: str = "dense", particle
     room_of = {int(i): g for i, g in zip(nt.node_ids, nt.true_regions, strict=True)}
     cat_of_room = dict(zip(nt.true_regions, nt.true_categories, strict=True))
     pos = {int(i): nt.true_poses[k, :2] for k, i in enumerate(nt.node_ids)}
-    members: dict[int, list[int]] = defaultdict(list)
-    for n, r in region_of.items():
-        members[r].append(n)
+    members = _members(region_of)
     region_room = {r: Counter(room_of[n] for n in ns).most_common(1)[0][0] for r, ns in members.items()}
     # Every label factor at the end: (utterance index, node, word, its category, ρ).
     factors = []
@@ -112,7 +154,8 @@ def diagnose_tour(building: str, seed: int, *, narrator: str = "dense", particle
     for k, (_, _, rec) in enumerate(said):
         named[rec["referent"]].append(k)
     rooms = sorted(set(nt.true_regions))
-    size = Counter(nt.true_regions)
+    node_cause, node_cost = attribute(room_of=room_of, room_category=cat_of_room, region_of=region_of, beliefs=cats,
+                                      named={g for g, ks in named.items() if ks}, labels_on_region=on_region)
     loss: dict[str, float] = defaultdict(float)
     loss_by_cat: dict[str, dict[str, float]] = defaultdict(lambda: defaultdict(float))
     per_room = []
@@ -121,27 +164,9 @@ def diagnose_tour(building: str, seed: int, *, narrator: str = "dense", particle
         nodes = [n for n in region_of if room_of[n] == g]
         causes: Counter[str] = Counter()
         for n in nodes:
-            r = region_of[n]
-            dist = cats[r]
-            cost = (1.0 - cosine_to_one_hot(dist, c)) / (size[g] * len(rooms))
-            top = max(dist, key=lambda k: dist[k]) if dist else None
-            if top == c:
-                cause = "soft"
-            elif region_room[r] != g and cat_of_room[region_room[r]] != c:
-                cause = "mixed_region"
-            elif c == "hallway":
-                cause = "hallway"
-            elif not named.get(g):
-                cause = "never_named"
-            elif on_region[r].get(c, 0.0) <= 0.0:
-                cause = "mass_elsewhere"
-            elif sum(v for k, v in on_region[r].items() if k != c) > on_region[r][c]:
-                cause = "outvoted_by_labels"
-            else:
-                cause = "outvoted_by_appearance"
-            loss[cause] += cost
-            loss_by_cat[c][cause] += cost
-            causes[cause] += 1
+            loss[node_cause[n]] += node_cost[n]
+            loss_by_cat[c][node_cause[n]] += node_cost[n]
+            causes[node_cause[n]] += 1
         regs = Counter(region_of[n] for n in nodes)
         utts = []
         for k in named.get(g, []):
@@ -192,6 +217,15 @@ def report(rows: list[dict[str, Any]]) -> str:
     all_lost = sum(tot.values())
     lines.append(f"| mean | | {100 * np.mean([r['semantic_accuracy'] for r in rows]):.1f} | {100 * all_lost:.1f} | "
                  + " | ".join(f"{100 * tot[c]:.1f} ({100 * tot[c] / max(all_lost, 1e-9):.0f} %)" for c in CAUSES) + " |")
+    lines += ["", "Per building (mean over its seeds): points lost per cause (share of the building's loss).", "",
+              "| building | tours | sem. % | loss (pts) | " + " | ".join(CAUSES) + " |", "|" + "---|" * (4 + len(CAUSES))]
+    for b in dict.fromkeys(r["building"] for r in rows):
+        mine = [r for r in rows if r["building"] == b]
+        per = {c: float(np.mean([r["loss"][c] for r in mine])) for c in CAUSES}
+        lost = sum(per.values())
+        lines.append(f"| {b} | {len(mine)} | {100 * np.mean([r['semantic_accuracy'] for r in mine]):.1f} | "
+                     f"{100 * lost:.1f} | " + " | ".join(f"{100 * per[c]:.1f} ({100 * per[c] / max(lost, 1e-9):.0f} %)"
+                                                        for c in CAUSES) + " |")
     lines += ["", "Utterances about a room: ρ summed on a region mostly of the room / elsewhere (egocentric, allocentric), "
               "utterances with no factor at the end.", "",
               "| building | seed | on room | elsewhere | egocentric elsewhere | allocentric elsewhere | no factor |",
@@ -211,17 +245,25 @@ def main() -> None:
     ap.add_argument("--particles", type=int, default=10)
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE")
     ap.add_argument("--out", type=Path, default=None)
+    ap.add_argument("--from", dest="from_files", type=Path, nargs="*", default=[], metavar="JSON",
+                    help="report the tours of earlier result files together (no mapping; needs --out)")
     args = ap.parse_args()
-    overrides = overrides_needing_out(args.set, out_given=args.out is not None)
+    overrides = overrides_needing_out(args.set, out_given=args.out is not None or bool(args.from_files))
     rows = []
-    for b in args.buildings.split(","):
+    if args.from_files:  # re-report earlier results together, nothing mapped
+        if args.out is None:
+            raise SystemExit("--from: give --out too")
+        for f in args.from_files:
+            rows += read_results(f)["tours"]
+    for b in args.buildings.split(",") if not args.from_files else ():
         for s in int_ranges(args.seeds):
             row = diagnose_tour(b, s, narrator=args.narrator, particles=args.particles, overrides=overrides)
             print(f"{b} seed {s}: sem {100 * row['semantic_accuracy']:.1f} %; loss "
                   + ", ".join(f"{k} {100 * v:.1f}" for k, v in row["loss"].items()), flush=True)
             rows.append(row)
     out = args.out or RESULTS / "language_dense_diagnostics"
-    write_results(out.with_suffix(".json"), {"overrides": overrides, "tours": rows}, sys.argv)
+    write_results(out.with_suffix(".json"), {"overrides": overrides, "sources": [str(f) for f in args.from_files],
+                                             "tours": rows}, sys.argv)
     text = report(rows)
     write_results(out.with_suffix(".md"), text, sys.argv)
     print(text)

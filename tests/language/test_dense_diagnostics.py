@@ -1,0 +1,49 @@
+"""benchmarks.language.dense_diagnostics.attribute: every node gets one cause, in the documented order, and the
+costs account for the whole semantic loss the evaluation's own metric gives (1 − semantic accuracy)."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from benchmarks.language.dense_diagnostics import CAUSES, attribute
+from mapping.evaluation.semantic_metrics import semantic_accuracy
+
+# Rooms: A office (nodes 0-3), B lounge (4-5), H hallway (6-8), D office (9-10), E lab (11-12), F office (13).
+ROOM_OF = {0: "A", 1: "A", 2: "A", 3: "A", 4: "B", 5: "B", 6: "H", 7: "H", 8: "H", 9: "D", 10: "D",
+           11: "E", 12: "E", 13: "F"}
+CATEGORY = {"A": "office", "B": "lounge", "H": "hallway", "D": "office", "E": "lab", "F": "office"}
+# Region 1 holds A and B (mostly A), region 2 the hallway, region 3 D, region 4 E, region 5 F.
+REGION_OF = {0: 1, 1: 1, 2: 1, 3: 1, 4: 1, 5: 1, 6: 2, 7: 2, 8: 2, 9: 3, 10: 3, 11: 4, 12: 4, 13: 5}
+BELIEFS = {
+    1: {"office": 0.7, "lounge": 0.2, "hallway": 0.1},  # right for A (soft), B is the minority: mixed_region
+    2: {"office": 0.6, "hallway": 0.4},  # the hallway believed an office
+    3: {"lab": 0.6, "office": 0.4},  # D: named, an office label on it, still lab: outvoted by appearance
+    4: {"office": 0.5, "lab": 0.3, "lounge": 0.2},  # E: named, no lab label on it: mass elsewhere
+    5: {"lab": 0.9, "office": 0.1},  # F: never named
+}
+LABELS = {2: {"office": 0.8}, 3: {"office": 0.8}, 4: {"office": 0.8}}
+
+
+def test_every_node_gets_its_cause_and_the_costs_sum_to_the_metric_loss() -> None:
+    cause, cost = attribute(room_of=ROOM_OF, room_category=CATEGORY, region_of=REGION_OF, beliefs=BELIEFS,
+                            named={"A", "B", "D", "E"}, labels_on_region=LABELS)
+    assert set(cause.values()) <= set(CAUSES)
+    assert [cause[n] for n in range(4)] == ["soft"] * 4
+    assert cause[4] == cause[5] == "mixed_region"
+    assert cause[6] == "hallway"
+    assert cause[9] == "outvoted_by_appearance"
+    assert cause[11] == "mass_elsewhere"
+    assert cause[13] == "never_named"
+    nodes = sorted(ROOM_OF)
+    acc = semantic_accuracy([ROOM_OF[n] for n in nodes], [CATEGORY[ROOM_OF[n]] for n in nodes],
+                            [BELIEFS[REGION_OF[n]] for n in nodes])
+    assert math.fsum(cost.values()) == pytest.approx(1.0 - sum(acc.values()) / len(acc), abs=1e-12)
+
+
+def test_other_categories_labels_outweighing_the_rooms_own_are_named() -> None:
+    labels = {3: {"office": 0.3, "lab": 0.8}}
+    cause, _ = attribute(room_of=ROOM_OF, room_category=CATEGORY, region_of=REGION_OF, beliefs=BELIEFS,
+                         named={"D"}, labels_on_region=labels)
+    assert cause[9] == cause[10] == "outvoted_by_labels"

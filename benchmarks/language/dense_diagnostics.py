@@ -149,7 +149,8 @@ def diagnose_tour(building: str, seed: int, *, narrator: str = "dense", particle
             on_region[region_of[node]][wc] += rho
     # The utterances, matched to their truth records by order (both in time order).
     texts = [e.text for e, _ in mapper.utterances]
-    assert texts == [t for _, t, _ in said], "utterances and narration truth out of step"
+    if texts != [t for _, t, _ in said]:
+        raise RuntimeError(f"{building}/{seed}: the mapper's utterances and the narration truth are out of step")
     named: dict[str, list[int]] = defaultdict(list)
     for k, (_, _, rec) in enumerate(said):
         named[rec["referent"]].append(k)
@@ -203,6 +204,20 @@ def diagnose_tour(building: str, seed: int, *, narrator: str = "dense", particle
             "rooms_detail": per_room}
 
 
+def where_mass(row: Mapping[str, Any]) -> dict[tuple[str, str], float]:
+    """(kind, where) → Σ ρ of one tour's factors of utterances about a room: on a region mostly of the room
+    (``on_room``), on a node of the room in a region mostly of another (``room_node_other_region``), on a node of
+    another room (``other_room``)."""
+    out: dict[tuple[str, str], float] = defaultdict(float)
+    for room in row["rooms_detail"]:
+        for u in room["utterances"]:
+            for f in u["factors"]:
+                where = ("on_room" if f["region_room"] == room["room"] else
+                         "room_node_other_region" if f["room"] == room["room"] else "other_room")
+                out[(u["kind"], where)] += f["rho"]
+    return out
+
+
 def report(rows: list[dict[str, Any]]) -> str:
     head = "| building | seed | sem. % | loss (pts) | " + " | ".join(CAUSES) + " |"
     lines = ["# Dense narration: where semantic accuracy is lost (points of the tour's accuracy, per cause)", "",
@@ -226,14 +241,16 @@ def report(rows: list[dict[str, Any]]) -> str:
         lines.append(f"| {b} | {len(mine)} | {100 * np.mean([r['semantic_accuracy'] for r in mine]):.1f} | "
                      f"{100 * lost:.1f} | " + " | ".join(f"{100 * per[c]:.1f} ({100 * per[c] / max(lost, 1e-9):.0f} %)"
                                                         for c in CAUSES) + " |")
-    lines += ["", "Utterances about a room: ρ summed on a region mostly of the room / elsewhere (egocentric, allocentric), "
-              "utterances with no factor at the end.", "",
-              "| building | seed | on room | elsewhere | egocentric elsewhere | allocentric elsewhere | no factor |",
-              "|---|---|---|---|---|---|---|"]
+    lines += ["", "Utterances about a room, at the end: Σ ρ of their factors on a region mostly of the room, on a node of "
+              "the room in a region mostly of another room, on a node of another room (egocentric / allocentric), and "
+              "the utterances with no factor.", "",
+              "| building | seed | on the room's region | room's node, other room's region | node of another room | "
+              "no factor |", "|---|---|---|---|---|---|"]
     for r in rows:
-        u = r["utterance_mass"]
-        lines.append(f"| {r['building']} | {r['seed']} | {u['on_room']:.2f} | {u['elsewhere']:.2f} | "
-                     f"{u['egocentric_elsewhere']:.2f} | {u['allocentric_elsewhere']:.2f} | {u['none']} |")
+        mass = where_mass(r)
+        cells = " | ".join(f"{mass[('egocentric', k)]:.2f} / {mass[('allocentric', k)]:.2f}"
+                           for k in ("on_room", "room_node_other_region", "other_room"))
+        lines.append(f"| {r['building']} | {r['seed']} | {cells} | {r['utterance_mass']['none']} |")
     return "\n".join(lines) + "\n"
 
 

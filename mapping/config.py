@@ -547,6 +547,13 @@ class MergeConfig(_Section):
         False, description="refuse to merge two regions whose consecutive nodes meet only through doorways "
         "(doorways.width); docs/semantic-graph.md"
     )
+    colocation: float | None = Field(
+        None, ge=0.0, le=1.0, description="beyond the paper: a merge also needs this share of the smaller region's "
+        "nodes within colocation_radius of a node of the larger (the particle's estimate; mapping/filter/merge.py "
+        "colocated_share): two visits of one place stand in the same places, two rooms that see into each other "
+        "do not; None = off (the paper)"
+    )
+    colocation_radius: float = Field(1.0, gt=0.0, description="metres; see colocation")
 
 
 class RobustBackendConfig(_Section):

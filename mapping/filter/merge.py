@@ -13,6 +13,7 @@ from __future__ import annotations
 from typing import Literal
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.spatial import cKDTree
 
 from mapping.config import MergeConfig, SemmapConfig
@@ -56,6 +57,22 @@ def similar(
     na, nb = nearest(a, ma), nearest(b, mb)
     sim = np.mean([evidence.similarity.overlap(i, j, p.est) for i in na for j in nb])
     return bool(sim >= (config.merge.adjacent_similarity if threshold is None else threshold))
+
+
+def colocated_share(small: ArrayLike, large: ArrayLike, *, radius: float) -> float:
+    """The share of the positions ``small`` ``(n, 2)`` within ``radius`` of one of ``large`` ``(m, 2)``
+    (``merge.colocation``; 0 when either is empty).
+
+    Deviation from §IV-A.3, which merges whatever the scans explain: two rooms joined by a wide opening, or
+    two stretches of one open floor, explain each other's laser points, since the laser sees across, and
+    their regions merge although the robot never stood in the one where it stood in the other. Two visits
+    of one place put their nodes in the same places."""
+    a = np.asarray(small, dtype=float).reshape(-1, 2)
+    b = np.asarray(large, dtype=float).reshape(-1, 2)
+    if len(a) == 0 or len(b) == 0:
+        return 0.0
+    d = cKDTree(b).query(a, distance_upper_bound=radius)[0]
+    return float(np.isfinite(d).mean())
 
 
 class RegionMerge:
@@ -106,16 +123,23 @@ class RegionMerge:
         for rj, match, share, test in sorted(tests, key=lambda a: -a[1].result.fitness):
             if not explains(match, size_i, len(topo.members[rj]), config=cfg, share=share):
                 continue
-            if target is None:
-                keep, absorb = rj, ri
-                target = rj
-            else:
-                keep, absorb = target, rj
+            keep, absorb = (rj, ri) if target is None else (target, rj)
+            if cfg.colocation is not None and not self._colocated(p, topo.members[keep], topo.members[absorb]):
+                continue
+            target = keep
             topo.merge(keep, absorb)
             p.semantics.merge(keep, absorb)
             p.merges += 1
             if self.trace:
                 self.trace.emit(RegionsMerged(particle=p.id, keep=keep, absorb=absorb, test=test))
+
+    def _colocated(self, p: Particle, a: list[int], b: list[int]) -> bool:
+        """Whether regions ``a`` and ``b`` share places (``merge.colocation``, :func:`colocated_share`)."""
+        cfg = self.config.merge
+        assert cfg.colocation is not None
+        small, large = (a, b) if len(a) <= len(b) else (b, a)
+        share = colocated_share(p.est[small, :2], p.est[large, :2], radius=cfg.colocation_radius)
+        return share >= cfg.colocation
 
     def _behind_door(self, a: list[int], b: list[int]) -> bool:
         """Whether the robot's path went between regions ``a`` and ``b`` (consecutive nodes) and only through

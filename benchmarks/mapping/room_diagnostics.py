@@ -90,7 +90,7 @@ def diagnose(tour: str, seed: int, particles: int, overrides: dict[str, object])
     dt = time.perf_counter() - t0
     doc = semantic_map(mapper, input_digest=DIGEST)
     metrics = evaluate_map(doc, truth)
-    ml = max(mapper.particles, key=lambda p: p.log_weight)
+    ml = mapper.ml_particle()  # the particle the exported map is made of (highest cumulative log-weight)
     true = [truth.at(n.t).region for n in mapper.nodes]
     cuts: Counter[str] = Counter()
     rejected: list[dict[str, object]] = []

@@ -152,7 +152,8 @@ def run_one(job: tuple[Any, ...]) -> dict[str, Any]:
     :data:`DEFAULT_NARRATORS`), with the configuration overrides ``job[6]`` (default none), score. Segmentation figures are the first narrator's run when there is one (the map
     of the narrated tour), else the run without's (``jaccard_no_language`` is always the run without); language
     fields are None without language runs. ``semantic_language`` / ``language_gain`` are the first narrator's;
-    ``semantic_language_<narrator>`` / ``language_gain_<narrator>`` / ``utterances_<narrator>`` every narrator's."""
+    ``semantic_language_<narrator>`` / ``language_gain_<narrator>`` / ``utterances_<narrator>`` every narrator's.
+    ``job[6]``, when given, is the configuration overrides of every run (``--set``)."""
     variant, building, seed, particles, with_language = job[:5]
     narrators = tuple(job[5]) if len(job) > 5 else DEFAULT_NARRATORS
     overrides: dict[str, object] = dict(job[6]) if len(job) > 6 else {}

@@ -3,6 +3,7 @@
     OMP_NUM_THREADS=1 python -m benchmarks.mapping.varied_tours [--quick] [--variants baseline,fov360]
         [--buildings A,B] [--seeds 0-2] [--language-seeds 0-2] [--narrators dense,third] [--particles 10]
         [--workers 2] [--out PATH] [--cache ROWS.jsonl] [--covisibility V1,V2] [--note TEXT]
+        [--set SECTION.FIELD=VALUE ...]
 
 Every (variant, building, seed) is one simulated tour (``mapping.simulation``; the variant's ``SimulationConfig``
 fields, ``furniture`` the building's ``NAME_furnitures.png`` for the laser and the planner, rooms from the plain
@@ -36,8 +37,10 @@ each building's figure is therefore a leave-one-building-out figure as it stands
 metre of true travel, pairs ≤ 15 m apart) that the default similarity (``mapping.filter.covisibility``, at true
 poses) calls co-visible, within one true room and across two: what the segmentation's cuts are made of.
 ``--note TEXT`` is printed under the title. Tours run variant by variant in ``--variants`` order. ``--cache``: every
-finished tour is appended there as a JSON line and reused by a later run (same job and particles, and every
-narrator asked for), so an interrupted run resumes; not keyed by the code (empty it after changing the mapper).
+finished tour is appended there as a JSON line and reused by a later run (same job and particles, every
+narrator asked for and the same ``--set`` overrides), so an interrupted run resumes; not keyed by the code (empty it
+after changing the mapper). ``--set SECTION.FIELD=VALUE`` (``benchmarks.cli.config_overrides``; needs ``--out``)
+changes the mapper's configuration in every run of a tour, with and without language.
 """
 
 from __future__ import annotations
@@ -53,10 +56,10 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks.cli import int_ranges
+from benchmarks.cli import int_ranges, overrides_needing_out
 from benchmarks.language.narrators import NARRATORS, narrate_variant, tour_gain
 from benchmarks.provenance import RESULTS, write_results
-from mapping.config import LanguageConfig, ParticleConfig, SemmapConfig, SimulationConfig
+from mapping.config import ParticleConfig, SemmapConfig, SimulationConfig
 from mapping.events import UtteranceEvent
 from mapping.evaluation.map_metrics import MapMetrics, evaluate_map
 from mapping.filter.covisibility import NodeView, covisibility
@@ -131,8 +134,10 @@ def narrated_events(tour, building: str, seed: int, narrator: str) -> list:  # t
     return sorted(events, key=lambda e: (e.t, order[e.type]))
 
 
-def _map(events: list, seed: int, particles: int, language: bool) -> tuple[SemanticGraphMapper, float]:  # type: ignore[type-arg]
-    cfg = SemmapConfig(particles=ParticleConfig(count=particles, seed=seed), language=LanguageConfig(enabled=language))
+def _map(events: list, seed: int, particles: int, language: bool,  # type: ignore[type-arg]
+         overrides: dict[str, object] | None = None) -> tuple[SemanticGraphMapper, float]:
+    cfg = SemmapConfig(particles=ParticleConfig(count=particles, seed=seed)).with_overrides(dict(overrides or {}))
+    cfg = cfg.model_copy(update={"language": cfg.language.model_copy(update={"enabled": language})})
     t0 = time.perf_counter()
     mapper = SemanticGraphMapper(cfg).run(events)
     return mapper, time.perf_counter() - t0
@@ -142,24 +147,25 @@ def _by_category(m: MapMetrics) -> dict[str, float]:
     return {c.category: c.semantic_accuracy for c in m.by_category}
 
 
-def run_one(job: tuple[str, str, int, int, bool] | tuple[str, str, int, int, bool, tuple[str, ...]]) -> dict[str, Any]:
+def run_one(job: tuple[Any, ...]) -> dict[str, Any]:
     """Simulate, map without and (``job[4]``) with language once per narrator (``job[5]``, default
-    :data:`DEFAULT_NARRATORS`), score. Segmentation figures are the first narrator's run when there is one (the map
+    :data:`DEFAULT_NARRATORS`), with the configuration overrides ``job[6]`` (default none), score. Segmentation figures are the first narrator's run when there is one (the map
     of the narrated tour), else the run without's (``jaccard_no_language`` is always the run without); language
     fields are None without language runs. ``semantic_language`` / ``language_gain`` are the first narrator's;
     ``semantic_language_<narrator>`` / ``language_gain_<narrator>`` / ``utterances_<narrator>`` every narrator's."""
     variant, building, seed, particles, with_language = job[:5]
-    narrators = tuple(job[5]) if len(job) > 5 else DEFAULT_NARRATORS  # type: ignore[misc]
+    narrators = tuple(job[5]) if len(job) > 5 else DEFAULT_NARRATORS
+    overrides: dict[str, object] = dict(job[6]) if len(job) > 6 else {}
     tour = variant_tour(variant, building, seed)
     truth = Truth(tour.truth)
-    mapper, secs = _map(tour.events, seed, particles, False)
+    mapper, secs = _map(tour.events, seed, particles, False, overrides)
     m0 = evaluate_map(semantic_map(mapper, input_digest=DIGEST), truth)
     runs: dict[str, MapMetrics] = {}
     said: dict[str, int] = {}
     for name in narrators if with_language else ():
         events = narrated_events(tour, building, seed, name)
         said[name] = sum(e.type == "utterance" for e in events)
-        mapper, dt = _map(events, seed, particles, True)
+        mapper, dt = _map(events, seed, particles, True, overrides)
         secs += dt
         runs[name] = evaluate_map(semantic_map(mapper, input_digest=DIGEST), truth)
     ml = runs[narrators[0]] if runs else None
@@ -174,7 +180,7 @@ def run_one(job: tuple[str, str, int, int, bool] | tuple[str, str, int, int, boo
         per_narrator[f"utterances_{name}"] = said[name]
     return {
         "variant": variant, "building": building, "seed": seed, "particles": particles, "language": with_language,
-        "narrators": list(narrators) if with_language else [],
+        "narrators": list(narrators) if with_language else [], "overrides": overrides,
         "narrator_metrics": [k for name in runs for k in (f"semantic_language_{name}", f"language_gain_{name}")],
         "length_m": round(tour.length, 1), "nodes": m.nodes, "true_rooms": m.true_regions, "regions": m.map_regions,
         "utterances": said.get(narrators[0], sum(e.type == "utterance" for e in tour.events)),
@@ -459,7 +465,10 @@ def main() -> None:
     ap.add_argument("--cache", type=Path, default=None, help="JSON lines of finished tours, reused and appended")
     ap.add_argument("--covisibility", default="", metavar="V1,V2", help="co-visibility shares of these variants")
     ap.add_argument("--note", default="", help="text printed under the title")
+    ap.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
+                    help="configuration override of every mapping run (needs --out)")
     args = ap.parse_args()
+    overrides = overrides_needing_out(args.set, out_given=args.out is not None)
     variants = args.variants.split(",")
     unknown = [v for v in variants if v not in VARIANTS]
     if unknown:
@@ -472,13 +481,16 @@ def main() -> None:
     seeds = int_ranges(args.seeds)
     lang_seeds = set(seeds if args.language_seeds is None else int_ranges(args.language_seeds))
     # Variant by variant (in --variants order), so a run stopped early has whole variants done.
-    jobs = [(v, b, s, args.particles, s in lang_seeds, narrators) for v in variants for b in buildings for s in seeds]
+    jobs = [(v, b, s, args.particles, s in lang_seeds, narrators, overrides)
+            for v in variants for b in buildings for s in seeds]
     done: dict[tuple[Any, ...], dict[str, Any]] = {}
     if args.cache and args.cache.exists():
         for line in args.cache.read_text().splitlines():
             r = json.loads(line)
             r.setdefault("language", True)
             r.setdefault("narrators", [])
+            if r.get("overrides", {}) != overrides:
+                continue
             done[(r["variant"], r["building"], r["seed"], r["particles"])] = r
     # A cached tour serves a job if it has the language runs (every narrator) the job asks for.
     todo = [j for j in jobs if j[:4] not in done

@@ -745,6 +745,12 @@ class LanguageConfig(_Section):
         1.0, gt=0.0, description="metres; a candidate's free cells are pooled on this lattice into the points the "
         "relation models measure (a visit's nodes are 1 m apart)"
     )
+    contradicted_below: float = Field(
+        0.0, ge=0.0, le=1.0, description="an allocentric referent candidate whose own label belief speaks against "
+        "the word (P(hear it | Λ) below chance) and whose probability of being the referent given every candidate's "
+        "belief, its own too, is below this gets no label factor; 0 = off, the paper (mapping/language/support.py; "
+        "docs/language.md)"
+    )
 
 
 class OccupancyConfig(_Section):

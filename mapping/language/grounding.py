@@ -67,6 +67,7 @@ from mapping.language.relations import (
     corridor_shape,
     score,
 )
+from mapping.language.support import contradicted
 from mapping.filter.particle import Particle
 from mapping.semantic_layer import SemanticLayer
 from mapping.filter.topology import Topology
@@ -466,7 +467,10 @@ def allocentric_terms(p: Particle, clause: Clause, *, ctx: _Context, cfg: Langua
         exclusive = cfg.referent_mass == "normalised" and cfg.exclusive_referent
         terms.labels.append(lab.label)  # type: ignore[union-attr]
         terms.heard.append(heard)
-        terms.rho.append(exclusive_correspondence(prior, heard, len(sem.labels)) if exclusive else prior)
+        rho = exclusive_correspondence(prior, heard, len(sem.labels)) if exclusive else prior
+        # contradicted_below (not in the paper; mapping/language/support.py): no factor where the candidate's own
+        # belief speaks against the word and it is then an unlikely referent
+        terms.rho.append(np.where(contradicted(prior, heard, len(sem.labels), cfg.contradicted_below), 0.0, rho))
     mapped = len(ctx.mapped)
     if cfg.abstain_below > 0.0 and max(float(r[:mapped].max(initial=0.0)) for r in terms.rho) < cfg.abstain_below:
         # Deviation from the paper (issue 19): no mapped region is a likely referent (an ambiguous landmark, many

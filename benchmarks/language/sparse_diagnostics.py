@@ -64,6 +64,15 @@ def _by_category(m: MapMetrics) -> dict[str, float]:
     return {c.category: c.semantic_accuracy for c in m.by_category}
 
 
+def ceiling_gain(rooms: list[dict[str, Any]], named: set[str]) -> float:
+    """The tour's gain (points, ``tour_gain``'s mean over categories) if every room in ``named`` had accuracy 1 and
+    every other room kept its accuracy without language (``rooms``: room, category, without)."""
+    by_category: dict[str, list[float]] = defaultdict(list)
+    for x in rooms:
+        by_category[x["category"]].append((1.0 if x["room"] in named else x["without"]) - x["without"])
+    return float(100.0 * np.mean([np.mean(v) for v in by_category.values()]))
+
+
 def diagnose_tour(job: tuple[str, int, str, dict[str, Any]]) -> dict[str, Any]:
     """Map one tour without and with ``narrator``'s utterances (config ``overrides`` on both) and trace every
     utterance's label mass to the nodes it moved."""
@@ -121,13 +130,9 @@ def diagnose_tour(job: tuple[str, int, str, dict[str, Any]]) -> dict[str, Any]:
               "named": r.region in touched_rooms} for r in e1.by_region]
     c0, c1 = _by_category(e0), _by_category(e1)
     named = {u["referent"] for u in utterances if u["referent_nodes"] > 0}
-    ceiling: dict[str, list[float]] = defaultdict(list)
-    for x in rooms:
-        ceiling[x["category"]].append((1.0 if x["room"] in named else x["without"]) - x["without"])
     return {"building": building, "seed": seed, "narrator": narrator, "overrides": overrides,
             "gain": tour_gain(c1, c0),
-            # every mapped referent's room at accuracy 1, every other room as without language
-            "ceiling_gain": float(100.0 * np.mean([np.mean(v) for v in ceiling.values()])),
+            "ceiling_gain": ceiling_gain(rooms, named),
             "referents_mapped": len(named),
             "category_terms": {c: round(100 * (c1[c] - c0[c]), 2) for c in sorted(c1) if c in c0},
             "category_rooms": dict(Counter(r.category for r in e1.by_region)),

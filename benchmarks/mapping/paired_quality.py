@@ -7,8 +7,8 @@ The same tours (5 generated + 8 ipa floors x seeds 0-2, simulated as ``quality``
 configuration (``quality.make_config`` with ``regions.baseline = none``); the old-framework baseline is not run.
 Each tour is mapped by both arms in one process, one after the other, and scored on the ML particle: S_c / ceiling,
 topological error, segmentation Jaccard, wall and CPU ms/node. Jobs run seed by seed (every floor at seed 0, then
-seed 1, ...), each finished tour appended to ``--cache`` (reused when the command is run again), so a run stopped
-early holds whole seeds. Reported: every tour's pair and difference (candidate - defaults), the means per seed and
+seed 1, ...), each finished tour appended to ``--cache`` (reused when the command is run again, and its defaults
+arm by any other candidate on that tour), so a run stopped early holds whole seeds. Reported: every tour's pair and difference (candidate - defaults), the means per seed and
 per floor, the worst floor, and the mean paired difference with its standard error and a bootstrap 95 % interval
 over tours. Default candidate: the three consecutive-registration options of issue 18. Writes
 benchmarks/results/paired_quality.{json,md}.
@@ -34,8 +34,11 @@ METRICS = ("sc_ratio", "topological_error", "jaccard")
 LOWER_IS_BETTER = ("topological_error", "ms_per_node", "cpu_ms_per_node")
 
 
-def score_one(floor: str, seed: int, particles: int, overrides: dict[str, object]) -> dict[str, object]:
-    """One tour mapped by both arms: ``{"floor", "seed", "nodes", "defaults": {...}, "candidate": {...}}``."""
+def score_one(
+    floor: str, seed: int, particles: int, overrides: dict[str, object], defaults: dict[str, object] | None = None
+) -> dict[str, object]:
+    """One tour mapped by both arms: ``{"floor", "seed", "length_m", "defaults": {...}, "candidate": {...}}``;
+    ``defaults``: that arm's scores from an earlier run of the same tour (not mapped again)."""
     from mapping.evaluation.map_metrics import evaluate_map
     from mapping.io.truth import Truth
     from mapping.map_export import semantic_map
@@ -44,7 +47,9 @@ def score_one(floor: str, seed: int, particles: int, overrides: dict[str, object
     tour = make_tour(floor, seed)
     truth = Truth(tour.truth)
     row: dict[str, object] = {"floor": floor, "seed": seed, "length_m": round(tour.length, 1)}
-    for arm in ARMS:
+    if defaults is not None:
+        row["defaults"] = defaults
+    for arm in ARMS[1:] if defaults is not None else ARMS:
         cfg = make_config("none", particles, seed, overrides if arm == "candidate" else None)
         cpu0, t0 = time.process_time(), time.perf_counter()
         mapper = SemanticGraphMapper(cfg).run(tour.events)
@@ -155,18 +160,21 @@ def main() -> None:
     if unknown:
         raise SystemExit(f"--floors: {', '.join(unknown)} not in the tour set ({', '.join(every)})")
     done: dict[tuple[str, int], dict] = {}  # type: ignore[type-arg]
+    base: dict[tuple[str, int], dict] = {}  # type: ignore[type-arg]  # the defaults arm of any cached candidate
     if args.cache and args.cache.exists():
         for line in args.cache.read_text().splitlines():
             r = json.loads(line)
-            if r.get("overrides") == overrides and r.get("particles") == args.particles:
-                done[(r["floor"], r["seed"])] = r
+            if r.get("particles") == args.particles:
+                base[(r["floor"], r["seed"])] = r["defaults"]
+                if r.get("overrides") == overrides:
+                    done[(r["floor"], r["seed"])] = r
     rows = []
     for seed in int_ranges(args.seeds):
         for floor in floors:
             row = done.get((floor, seed))
             if row is None:
-                row = {**score_one(floor, seed, args.particles, overrides), "overrides": overrides,
-                       "particles": args.particles}
+                scored = score_one(floor, seed, args.particles, overrides, base.get((floor, seed)))
+                row = {**scored, "overrides": overrides, "particles": args.particles}
                 if args.cache:
                     with args.cache.open("a") as f:
                         f.write(json.dumps(row) + "\n")

@@ -8,9 +8,9 @@ configuration (``quality.make_config`` with ``regions.baseline = none``); the ol
 Each tour is mapped by both arms in one process, one after the other, and scored on the ML particle: S_c / ceiling,
 topological error, segmentation Jaccard, wall and CPU ms/node. Jobs run seed by seed (every floor at seed 0, then
 seed 1, ...), each finished tour appended to ``--cache`` (reused when the command is run again, and its defaults
-arm by any other candidate on that tour), so a run stopped early holds whole seeds. Reported: every tour's pair and difference (candidate - defaults), the means per seed and
-per floor, the worst floor, and the mean paired difference with its standard error and a bootstrap 95 % interval
-over tours. Default candidate: the three consecutive-registration options of issue 18. Writes
+arm by any other candidate on that tour), so a run stopped early holds whole seeds. Reported: every tour's pair
+and difference (candidate - defaults), the means per seed and per floor, the worst floor, and the mean paired
+difference with its standard error and a bootstrap 95 % interval over tours. Default candidate: the three consecutive-registration options of issue 18. Writes
 benchmarks/results/paired_quality.{json,md}.
 """
 

@@ -10,8 +10,8 @@ topological error, segmentation Jaccard, wall and CPU ms/node. Jobs run seed by 
 seed 1, ...), each finished tour appended to ``--cache`` (reused when the command is run again, and its defaults
 arm by any other candidate on that tour), so a run stopped early holds whole seeds. Reported: every tour's pair
 and difference (candidate - defaults), the means per seed and per floor, the worst floor, and the mean paired
-difference with its standard error and a bootstrap 95 % interval over tours. Default candidate: the three consecutive-registration options of issue 18. Writes
-benchmarks/results/paired_quality.{json,md}.
+difference with its standard error and a bootstrap 95 % interval over tours. Default candidate: the three
+consecutive-registration options of issue 18. Writes benchmarks/results/paired_quality.{json,md}.
 """
 
 from __future__ import annotations

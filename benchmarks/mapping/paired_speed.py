@@ -12,7 +12,8 @@ log, ``finish()`` timed apart) or ``tour:N`` (the speed tour of ``benchmarks.map
 
 Per run: wall ms/node (the pushes up to the N-th node, events read beforehand), CPU ms/node (this process and
 its region-match workers), peak RSS, the load average before and after. Per arm: the median over rounds and
-the paired ratio arm / defaults of each round (median, min, max). Writes benchmarks/results/paired_speed.{json,md}.
+the paired ratio arm / defaults of each round (median, min, max). ``--runs LOG`` summarises the per-run lines an
+earlier invocation printed (one stopped before its end). Writes benchmarks/results/paired_speed.{json,md}.
 """
 
 from __future__ import annotations
@@ -198,6 +199,8 @@ def main() -> None:
     ap.add_argument("--singles", action="store_true", help="also one arm per --set option alone")
     ap.add_argument("--particles", type=int, default=10)
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "paired_speed"))
+    ap.add_argument("--runs", type=Path, default=None, metavar="LOG",
+                    help="no runs: summarise the per-run JSON lines an earlier invocation printed (one stopped early)")
     ap.add_argument("--child", default="", help=argparse.SUPPRESS)
     args = ap.parse_args()
     sets = args.set or CONSEC
@@ -209,7 +212,11 @@ def main() -> None:
     targets = args.targets.split(",")
     env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
     runs: list[dict[str, object]] = []
-    for target in targets:
+    if args.runs is not None:
+        runs = [json.loads(line) for line in args.runs.read_text().splitlines() if line.startswith("{")]
+        targets = list(dict.fromkeys(str(r["target"]) for r in runs))
+        named = {str(r["arm"]): list(r["sets"]) for r in runs}  # type: ignore[call-overload]
+    for target in targets if args.runs is None else []:
         for rnd, name in schedule(list(named), args.pairs):
             cmd = [sys.executable, "-m", "benchmarks.mapping.paired_speed", "--child", target,
                    "--particles", str(args.particles), *(x for s in named[name] for x in ("--set", s))]

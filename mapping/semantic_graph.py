@@ -252,9 +252,9 @@ class SemanticGraphMapper:
         # 3. (laser appearance) The built-in laser scene classifier: once per node, the same output for every
         # particle, observed before the proposal (the semantic prior of 1b reads it); skipped once the tour's own
         # laser appearance events replaced it (tour-log contract, docs/semantic-layer.md).
-        probs = self.scene.laser(node) if wants_builtin(self.particles[0].semantics, "laser") else None
-        for p in self.particles if probs is not None else ():
-            observe_builtin(p.semantics, node.id, "laser", probs)
+        out = self.scene.laser(node) if wants_builtin(self.particles[0].semantics, "laser") else None
+        for p in self.particles if out is not None else ():
+            observe_builtin(p.semantics, node.id, "laser", out.probs, out.confusion)
         for p in self.particles:
             self._step(p, node)
         if node.id == 0:

@@ -35,6 +35,17 @@ def _confusion_table(rows: list[list[float]], classes: list[str]) -> dict[str, d
     return out
 
 
+def _write_laser_report(rep, command: str, report: Path | None, confusion_out: Path | None) -> None:  # type: ignore[no-untyped-def]
+    """The held-out report and the model's own confusion table (its ``command``: ``command --confusion-out``)."""
+    from mapping.semantics.laser_training import laser_confusion
+
+    if report is not None:
+        report.write_text(rep.model_dump_json(indent=1) + "\n")
+    if confusion_out is not None:
+        table = laser_confusion(rep, f"{command} --confusion-out {confusion_out}")
+        confusion_out.write_text(table.model_dump_json(indent=1, by_alias=True) + "\n")
+
+
 def register(app: typer.Typer) -> None:
     @app.command("train-semantics")
     def train_semantics(
@@ -84,13 +95,41 @@ def register(app: typer.Typer) -> None:
                                                       "(default: all)")] = None,
         fov: Annotated[float, typer.Option("--fov", min=10.0, max=360.0, help="the laser's field of view (degrees; "
                                            "one beam per degree); 180 = the simulator's default laser")] = 180.0,
+        confusion_out: Annotated[Path | None, typer.Option(
+            "--confusion-out", help="write the model's own confusion table (held-out maps no varied-test-bed tour "
+            "scores), the file shipped beside a model of another field of view")] = None,
+        measure: Annotated[Path | None, typer.Option(
+            "--measure", help="measure this trained model file on the held-out scans of the --fov laser instead "
+            "of training one (--report / --confusion-out as after training; --out is not written)")] = None,
     ) -> None:
         """Train the laser scene classifier (generated floors + ipa training maps); test on held-out ipa maps."""
         from mapping.semantics.laser_data import ScanAugmentation
         from mapping.semantics.laser_real import read_registration
-        from mapping.semantics.laser_training import train_laser
+        from mapping.semantics.laser_training import measure_laser, train_laser
+        from mapping.semantics.scene_classifier import load_classifier
 
         command = f"semmap train-laser --data {data} --scans {scans} --seed {seed}"
+        if measure is not None:
+            if furniture or augment or real_registration is not None or update_model is not None:
+                typer.echo("--measure: measures a trained model; --furniture, --augment, --real-registration and "
+                           "--update-model train one", err=True)
+                raise typer.Exit(code=1)
+            command += (f" --fov {fov:g}" if fov != 180.0 else "") + f" --measure {measure}"
+            try:
+                clf = load_classifier(measure)
+                trained = clf.meta.get("laser", {}).get("fov_deg")
+                if trained is not None and float(trained) != fov:
+                    typer.echo(f"--measure: {measure} was trained on a {trained:g}° laser, --fov is {fov:g}", err=True)
+                    raise typer.Exit(code=1)
+                rep = measure_laser(clf, data, per_map=scans, seed=seed, fov_deg=None if fov == 180.0 else fov)
+            except SemmapError as exc:
+                typer.echo(str(exc), err=True)
+                raise typer.Exit(code=1) from None
+            _write_laser_report(rep, command, report, confusion_out)
+            typer.echo(f"{measure} held-out: accuracy {rep.accuracy:.3f}, room vs hallway "
+                       f"{rep.room_vs_hallway_accuracy:.3f} on {rep.test_scans} scans; on {', '.join(rep.table_maps)}: "
+                       f"{rep.table_confusion_counts}")
+            return
         command += " --furniture" * furniture + " --augment" * augment
         command += f" --fov {fov:g}" if fov != 180.0 else ""
         if real_logs and real_registration is None:
@@ -110,8 +149,7 @@ def register(app: typer.Typer) -> None:
             typer.echo(str(exc), err=True)
             raise typer.Exit(code=1) from None
         clf.save(out)
-        if report is not None:
-            report.write_text(rep.model_dump_json(indent=1) + "\n")
+        _write_laser_report(rep, clf.meta["command"], report, confusion_out)
         if update_model is not None:
             m = _base_model(update_model)
             m = m.with_tables(confusion={"laser": _confusion_table(rep.confusion, rep.classes)},

@@ -3,7 +3,10 @@
 The laser classifier runs once per node on the node's scan (particle-independent: the mapper computes it
 once and gives the same output to every particle). The built-in laser model depends on the laser: one model per
 trained field of view (:data:`LASER_MODELS`), the one nearest the scan's angular extent (:func:`laser_model_for`);
-a configured model file is used for every scan. The camera classifier, when a model is configured,
+a configured model file is used for every scan. Each output goes to the factor graph with the confusion table
+P(l | a) of the model that made it (:class:`LaserOutput`): a wider model's own table, shipped beside it
+(:mod:`mapping.semantics.laser_confusion`), or ``None`` for the 180° model and a configured file, whose table is
+the semantic model's ``confusion.laser``. The camera classifier, when a model is configured,
 runs on each ``image`` event. Both enter the factor graph as *built-in* evidence, which the first
 external ``appearance`` event of the same source replaces (:class:`FactorGraphSemantics`).
 """
@@ -13,6 +16,7 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
 from functools import lru_cache
 from importlib import resources
 from pathlib import Path
@@ -25,21 +29,48 @@ from mapping.filter.nodes import Node
 from mapping.semantic_layer import SemanticLayer, UniformSemantics
 from mapping.semantics.crfh import classify_image
 from mapping.semantics.factor_graph import FactorGraphSemantics
+from mapping.semantics.laser_confusion import load_laser_confusion
 from mapping.semantics.laser_features import model_features
-from mapping.semantics.model import default_semantic_model, load_semantic_model
+from mapping.semantics.model import Table, default_semantic_model, load_semantic_model
 from mapping.semantics.scene_classifier import LinearSceneClassifier, load_classifier
 
 log = logging.getLogger(__name__)
 
 
+@dataclass(frozen=True)
+class LaserModelFiles:
+    """A shipped laser model and its confusion table (package paths); ``confusion=None``: the semantic model's
+    ``confusion.laser`` is this model's table."""
+
+    model: str
+    confusion: str | None
+
+
 #: The shipped laser models by the field of view (degrees) they were trained on (docs/models/laser-classifier.md):
-#: 180° is the simulator's default laser (and the Radish logs' SICK); the others are trained by
-#: ``semmap train-laser --fov``.
-LASER_MODELS: dict[float, str] = {
-    180.0: "data/laser_classifier.json",
-    270.0: "data/laser_classifier_fov270.json",
-    360.0: "data/laser_classifier_fov360.json",
+#: 180° is the simulator's default laser (and the Radish logs' SICK), its table the semantic model's
+#: ``confusion.laser``; the others are trained by ``semmap train-laser --fov N``, their own tables written by its
+#: ``--confusion-out``. The one place of the model → table rule.
+LASER_MODELS: dict[float, LaserModelFiles] = {
+    180.0: LaserModelFiles("data/laser_classifier.json", None),
+    270.0: LaserModelFiles("data/laser_classifier_fov270.json", "data/laser_confusion_fov270.json"),
+    360.0: LaserModelFiles("data/laser_classifier_fov360.json", "data/laser_confusion_fov360.json"),
 }
+
+
+@dataclass(frozen=True)
+class LaserModel:
+    """A laser classifier with its P(l | a) (``None``: the semantic model's ``confusion.laser``)."""
+
+    classifier: LinearSceneClassifier
+    confusion: Table | None
+
+
+@dataclass(frozen=True)
+class LaserOutput:
+    """P(appearance | scan) of one node's scan and the confusion table of the model that gave it."""
+
+    probs: dict[str, float]
+    confusion: Table | None
 
 
 def scan_fov_deg(angle_increment: float, beams: int) -> float:
@@ -53,14 +84,28 @@ def nearest_fov(fov_deg: float) -> float:
 
 
 @lru_cache(maxsize=len(LASER_MODELS))
+def builtin_laser_model(fov_deg: float) -> LaserModel:
+    """The shipped laser model of field of view ``fov_deg`` (a key of :data:`LASER_MODELS`) with its table, each
+    file parsed once; a table whose classes are not the classifier's is an error naming the file."""
+    files = LASER_MODELS[fov_deg]
+    data = resources.files("mapping")
+    clf = LinearSceneClassifier.model_validate_json(data.joinpath(files.model).read_text())
+    if files.confusion is None:
+        return LaserModel(clf, None)
+    where = f"mapping/{files.confusion}"
+    table = load_laser_confusion(data.joinpath(files.confusion).read_text(), where)
+    if table.classes != clf.classes:
+        raise InputError(where, 0, "classes", f"{table.classes} are not the classes of {files.model} {clf.classes}")
+    return LaserModel(clf, table.confusion)
+
+
 def builtin_laser_classifier(fov_deg: float) -> LinearSceneClassifier:
-    """The shipped laser model of field of view ``fov_deg`` (a key of :data:`LASER_MODELS`)."""
-    text = resources.files("mapping").joinpath(LASER_MODELS[fov_deg]).read_text()
-    return LinearSceneClassifier.model_validate_json(text)
+    """The shipped laser classifier of field of view ``fov_deg`` (a key of :data:`LASER_MODELS`)."""
+    return builtin_laser_model(fov_deg).classifier
 
 
 def laser_model_for(fov_deg: float) -> LinearSceneClassifier:
-    """The shipped laser model for a scan of angular extent ``fov_deg``: the nearest trained field of view."""
+    """The shipped laser classifier for a scan of angular extent ``fov_deg``: the nearest trained field of view."""
     return builtin_laser_classifier(nearest_fov(fov_deg))
 
 
@@ -100,16 +145,18 @@ class SceneClassifiers:
         return cls(laser="builtin" if laser == "builtin" else None if laser is None else load_classifier(laser),
                    camera=_classifier(cfg.camera_classifier, default_camera_classifier), image_dir=cfg.image_dir)
 
-    def laser(self, node: Node) -> dict[str, float] | None:
-        """P(appearance | the node's scan), or ``None`` when no laser model is loaded."""
+    def laser(self, node: Node) -> LaserOutput | None:
+        """P(appearance | the node's scan) with its model's table, or ``None`` when no laser model is loaded."""
         if self.laser_model is None:
             return None
         scan = node.scan
-        model = self.laser_model
-        if model == "builtin":
-            model = laser_model_for(scan_fov_deg(scan.angle_increment, scan.n_beams))
+        if self.laser_model == "builtin":
+            chosen = builtin_laser_model(nearest_fov(scan_fov_deg(scan.angle_increment, scan.n_beams)))
+        else:
+            chosen = LaserModel(self.laser_model, None)
+        model = chosen.classifier
         feats = model_features(scan.ranges, scan.angles(), range_max=scan.range_max, names=model.feature_names)
-        return model.probs_dict(feats)
+        return LaserOutput(model.probs_dict(feats), chosen.confusion)
 
     def image_path(self, event: ImageEvent) -> Path | None:
         """The file an image event names: in ``image_dir`` (the server's blobs) when set, else beside the log."""
@@ -137,11 +184,13 @@ class SceneClassifiers:
             return None
 
 
-def observe_builtin(layer: SemanticLayer, node: int, source: str, probs: dict[str, float]) -> None:
-    """Give a built-in classifier's output to a layer that separates built-in from external evidence."""
+def observe_builtin(layer: SemanticLayer, node: int, source: str, probs: dict[str, float],
+                    confusion: Table | None = None) -> None:
+    """Give a built-in classifier's output to a layer that separates built-in from external evidence;
+    ``confusion``: the classifier's own P(l | a) (``None``: the layer's table of ``source``)."""
     method = getattr(layer, "observe_builtin", None)
     if method is not None:
-        method(node, source, probs)
+        method(node, source, probs, confusion=confusion)
 
 
 def wants_builtin(layer: SemanticLayer, source: str) -> bool:

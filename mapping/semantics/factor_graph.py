@@ -10,7 +10,9 @@ For each region r the graph is a tree rooted at the category C_r:
   or, with ``appearance_outliers="marginal"``, from the category-independent Σ_c P(c) P(a | c) (a node that
   belongs to another place: segmentation mixes corridor nodes into rooms);
 - a_n — l_n (laser) and a_n — i_n (camera) through the classifiers' confusion matrices P(l | a); each
-  classifier output q is a unary factor on l_n, so the message into a_n is e(a) = Σ_l P(l | a) q(l);
+  classifier output q is a unary factor on l_n, so the message into a_n is e(a) = Σ_l P(l | a) q(l); P(l | a)
+  is the model's table of the source, or the classifier's own one given with a built-in output (each shipped
+  laser model of a wider field of view has its own, ``mapping.semantics.builtin.LASER_MODELS``);
 - Λ_r — λ_k for every label observation, with correspondence Φ_k: P(Φ_k = 1) = ρ_k; given Φ_k = 1 the
   heard word w has P(w | Λ) = the co-occurrence table, given Φ_k = 0 it is uniform, so (summing Φ_k out)
   the message into Λ_r is m_k(Λ) = ρ_k · P(w | Λ) + (1 − ρ_k) / L;
@@ -55,7 +57,7 @@ import logging
 import numpy as np
 from numpy.typing import NDArray
 
-from mapping.semantics.model import SemanticModel, default_semantic_model
+from mapping.semantics.model import SemanticModel, Table, default_semantic_model
 
 FloatArray = NDArray[np.float64]
 log = logging.getLogger(__name__)
@@ -205,11 +207,14 @@ class FactorGraphSemantics:
             self._drop_builtin(source)
         self._add_evidence(node, source, probs, builtin=False)
 
-    def observe_builtin(self, node: int, source: str, probs: dict[str, float]) -> None:
-        """A built-in classifier's output; ignored once the tour has given external events of ``source``."""
+    def observe_builtin(self, node: int, source: str, probs: dict[str, float], *,
+                        confusion: Table | None = None) -> None:
+        """A built-in classifier's output; ignored once the tour has given external events of ``source``.
+        ``confusion``: that classifier's own P(l | a) (true → predicted), in place of the model's table of
+        ``source`` (a wider laser model's, :data:`mapping.semantics.builtin.LASER_MODELS`)."""
         if source in self._external:
             return
-        self._add_evidence(node, source, probs, builtin=True)
+        self._add_evidence(node, source, probs, builtin=True, confusion=confusion)
 
     def uses_builtin(self, source: str) -> bool:
         return source not in self._external
@@ -220,12 +225,13 @@ class FactorGraphSemantics:
             return None
         return q / q.sum()
 
-    def _add_evidence(self, node: int, source: str, probs: dict[str, float], *, builtin: bool) -> None:
+    def _add_evidence(self, node: int, source: str, probs: dict[str, float], *, builtin: bool,
+                      confusion: Table | None = None) -> None:
         q = self._vector(probs)
         if q is None:
             log.warning("appearance of node %d from %s names no known class: ignored", node, source)
             return
-        conf = self._conf.get(source)
+        conf = self._conf.get(source) if confusion is None else self._table_array(confusion)
         e = np.log(np.maximum(q if conf is None else conf @ q, _TINY))  # Σ_l P(l | a) q(l) for every a
         ev = dict(self._evidence.get(node, {}))
         key = (source, builtin)
@@ -233,6 +239,14 @@ class FactorGraphSemantics:
         self._evidence[node] = ev
         self._chain_evidence(repr((node, source, builtin)).encode() + b"\0" + e.tobytes())
         self._refresh_node(node)
+
+    def _table_array(self, table: Table) -> FloatArray:
+        """(A, A) P(l | a) of a classifier's own table in the layer's appearance-class order."""
+        try:
+            return np.array([[table[a][b] for b in self._classes] for a in self._classes])
+        except KeyError as exc:
+            raise ValueError(f"confusion: no entry for appearance class {exc.args[0]!r}; classes are "
+                             f"{', '.join(self._classes)}") from None
 
     def _chain_evidence(self, item: bytes) -> None:
         self._evidence_digest = hashlib.blake2b(self._evidence_digest + item, digest_size=32).digest()

@@ -39,6 +39,11 @@ HELD_OUT_MAPS: tuple[str, ...] = (
     "Freiburg79_scan", "lab_b_scan", "lab_f_scan", "office_a", "office_b", "office_c", "office_d", "office_f",
     "office_g", "office_i",
 )
+#: The held-out maps whose scans measure a model's confusion table (``semmap train-laser --confusion-out``,
+#: :mod:`mapping.semantics.laser_confusion`): :data:`HELD_OUT_MAPS` without the six buildings the varied test bed
+#: scores (``benchmarks.mapping.varied_tours.BUILDINGS``), so the reliability the semantic layer gives a model is
+#: never measured on a building it is scored on.
+TABLE_MAPS: tuple[str, ...] = ("Freiburg79_scan", "office_a", "office_d", "office_i")
 #: ipa test maps of the buildings the training maps show (usable for training). The Intel lab (``lab_intel``,
 #: ``training_intel.png``) is left out: issue #19 keeps the Intel log ↔ ``lab_intel`` pairing as an independent
 #: check that nothing is fit on.

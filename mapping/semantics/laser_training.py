@@ -1,13 +1,20 @@
 """Train the laser scene classifier and measure it on ipa test maps of buildings not used in training.
 
 ``semmap train-laser`` calls :func:`train_laser`; the held-out confusion matrix it reports (rows = true
-class, normalised) is the P(l | a) table of the semantic model's ``confusion.laser``.
+class, normalised) is the P(l | a) table of the semantic model's ``confusion.laser`` (the 180° model's). The
+report also gives the confusion on :data:`~mapping.semantics.laser_data.TABLE_MAPS` only (the held-out maps no
+varied-test-bed tour scores): :func:`laser_confusion` makes it the model's own table, shipped beside a model of
+another field of view (:mod:`mapping.semantics.laser_confusion`).
 
 Training data: simulated scans of the ipa training maps, the same-building ipa test maps and generated floors;
 optionally also of the same-building maps with their furniture drawn (``furniture``), roughened by a
 :class:`~mapping.semantics.laser_data.ScanAugmentation` (``augment``), and real scans of registered Radish logs
 (``real``, :mod:`mapping.semantics.laser_real`). The held-out maps of a building with a real training log are
 dropped from the held-out test.
+
+:func:`measure_laser` gives the same held-out report of a model already trained (``semmap train-laser
+--measure MODEL``): the shipped wider models' tables are measured so, on the ipa plans as the simulator draws them
+today.
 
 ``fov_deg`` trains a model for another laser: the simulator's laser with that field of view and one beam per
 degree (``fov_deg + 1`` beams, the 1° spacing of the default 181 over 180°); everything else (maps, poses, labels,
@@ -27,6 +34,7 @@ from mapping.semantics.laser_data import (
     CLASSES,
     HELD_OUT_MAPS,
     SAME_BUILDING_MAPS,
+    TABLE_MAPS,
     VORONOI_TRAINING,
     LabelledMap,
     ScanAugmentation,
@@ -35,7 +43,8 @@ from mapping.semantics.laser_data import (
     from_voronoi_training,
     sample_scans,
 )
-from mapping.semantics.laser_features import FEATURE_NAMES, batch_features
+from mapping.semantics.laser_confusion import LaserConfusion, confusion_from_counts
+from mapping.semantics.laser_features import FEATURE_NAMES, batch_features, select_features
 from mapping.semantics.laser_real import RealLogTruth, real_labelled_scans
 from mapping.semantics.scene_classifier import LinearSceneClassifier, confusion_matrix, fit_linear_classifier
 from mapping.simulation.generated_floor import generated_floor
@@ -55,6 +64,16 @@ class LaserReport(BaseModel):
     per_map_accuracy: dict[str, float]
     train_maps: list[str]
     test_maps: list[str]
+    table_maps: list[str] = []
+    table_confusion_counts: list[list[int]] = []
+
+
+def laser_confusion(report: LaserReport, command: str) -> LaserConfusion:
+    """The model's own confusion table: its confusion on the report's ``table_maps`` (:data:`TABLE_MAPS`)."""
+    counts = report.table_confusion_counts
+    return LaserConfusion(classes=report.classes, confusion=confusion_from_counts(counts, report.classes),
+                          test_maps=report.table_maps, test_scans=sum(map(sum, counts)), confusion_counts=counts,
+                          command=command)
 
 
 def labelled_scans(
@@ -99,12 +118,16 @@ def evaluate(clf: LinearSceneClassifier, x: np.ndarray, y: list[str], names: lis
     counts = confusion_matrix(y, pred, list(CLASSES))
     rows = counts / np.maximum(counts.sum(axis=1, keepdims=True), 1.0)
     per_map = {n: float(np.mean([t == p for t, p, m in zip(y, pred, names) if m == n])) for n in dict.fromkeys(names)}
+    on_table = [i for i, m in enumerate(names) if m in TABLE_MAPS]
+    table_counts = confusion_matrix([y[i] for i in on_table], [pred[i] for i in on_table], list(CLASSES))
     return LaserReport(
         classes=list(CLASSES), train_scans=0, test_scans=len(y),
         accuracy=float(np.mean([t == p for t, p in zip(y, pred)])),
         room_vs_hallway_accuracy=room_vs_hallway(y, pred),
         confusion_counts=counts.astype(int).tolist(), confusion=rows.round(4).tolist(),
         per_map_accuracy=per_map, train_maps=[], test_maps=list(dict.fromkeys(names)),
+        table_maps=[m for m in dict.fromkeys(names) if m in TABLE_MAPS],
+        table_confusion_counts=table_counts.astype(int).tolist(),
     )
 
 
@@ -153,10 +176,26 @@ def train_laser(
     }
     clf = fit_linear_classifier(x, y, kind="laser", classes=list(CLASSES), feature_names=list(FEATURE_NAMES),
                                 l2=l2, meta=meta)
-    seen = {t.plan for t in real or []}
-    test = [from_floor(ipa_floor(n, data_dir=data_dir)) for n in HELD_OUT_MAPS if n not in seen]
-    xt, yt, nt = labelled_scans(test, per_map=per_map, config=cfg, rng=rng)
-    report = evaluate(clf, xt, yt, nt).model_copy(
-        update={"train_scans": len(y), "train_maps": [m.name for m in train]}
-    )
-    return clf, report
+    report = held_out_report(clf, data_dir, per_map=per_map, config=cfg, rng=rng,
+                             skip={t.plan for t in real or []})
+    return clf, report.model_copy(update={"train_scans": len(y), "train_maps": [m.name for m in train]})
+
+
+def held_out_report(
+    clf: LinearSceneClassifier, data_dir: Path, *, per_map: int, config: SimulationConfig, rng: np.random.Generator,
+    skip: set[str] | frozenset[str] = frozenset(),
+) -> LaserReport:
+    """``clf`` on ``per_map`` scans of every :data:`HELD_OUT_MAPS` map not in ``skip``, with ``config``'s laser."""
+    test = [from_floor(ipa_floor(n, data_dir=data_dir)) for n in HELD_OUT_MAPS if n not in skip]
+    xt, yt, nt = labelled_scans(test, per_map=per_map, config=config, rng=rng)
+    return evaluate(clf, select_features(xt, clf.feature_names), yt, nt)
+
+
+def measure_laser(
+    clf: LinearSceneClassifier, data_dir: Path, *, per_map: int = 300, seed: int = 0, fov_deg: float | None = None,
+) -> LaserReport:
+    """A trained model's held-out report (no training): scans of :func:`fov_laser`'s laser (the default one when
+    ``fov_deg`` is ``None``) drawn with ``seed``."""
+    cfg = SimulationConfig() if fov_deg is None else fov_laser(SimulationConfig(), fov_deg)
+    report = held_out_report(clf, data_dir, per_map=per_map, config=cfg, rng=np.random.default_rng(seed))
+    return report.model_copy(update={"train_maps": list(clf.meta.get("trained_on", []))})

@@ -73,7 +73,7 @@ def test_every_listed_model_loads_with_its_field_of_view():
 
 
 def test_shipped_180_model_is_unchanged():
-    data = resources.files("mapping").joinpath(LASER_MODELS[180.0]).read_bytes()
+    data = resources.files("mapping").joinpath(LASER_MODELS[180.0].model).read_bytes()
     assert hashlib.sha256(data).hexdigest() == SHIPPED_180_SHA256
     assert default_laser_classifier() is builtin_laser_classifier(180.0)
 
@@ -87,7 +87,7 @@ def test_mapper_runs_the_model_of_the_scans_field_of_view(fov, beams, model):
     clf = builtin_laser_classifier(model)
     want = clf.probs_dict(model_features(scan.ranges, scan.angles(), range_max=scan.range_max,
                                          names=clf.feature_names))
-    assert scene.laser(_node(scan)) == want
+    assert scene.laser(_node(scan)).probs == want
 
 
 def test_a_configured_model_file_serves_every_field_of_view(tmp_path):
@@ -96,7 +96,7 @@ def test_a_configured_model_file_serves_every_field_of_view(tmp_path):
     scan = _scan(360.0, 361, np.linspace(1.0, 6.0, 361))
     clf = default_laser_classifier()
     want = clf.probs_dict(model_features(scan.ranges, scan.angles(), range_max=30.0, names=clf.feature_names))
-    assert scene.laser(_node(scan)) == want
+    assert scene.laser(_node(scan)).probs == want
     assert SceneClassifiers.from_config(SemanticsConfig(laser_classifier=None)).laser(_node(scan)) is None
 
 

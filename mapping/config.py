@@ -625,6 +625,12 @@ class SemanticsConfig(_Section):
         "marginal", description="a node not sharing A_r draws its appearance from the category-independent marginal "
         "(marginal: a node of another place; fits the map regions better) or from P(a | C) (category)"
     )
+    laser_model_confusion: bool = Field(
+        False, description="the built-in 270° / 360° laser models' outputs go through their own confusion tables "
+        "(mapping/data/laser_confusion_fov*.json) instead of the semantic model's confusion.laser (the 180° "
+        "model's); off: not at least as good on every varied-test-bed fov270 tour "
+        "(benchmarks/results/varied_tours_fov_confusion_after.md)"
+    )
 
 
 #: γ per relation fitted on held-out simulated tours 100-111 (benchmarks/results/fit_relation_sharpness.json):

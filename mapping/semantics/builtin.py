@@ -3,10 +3,11 @@
 The laser classifier runs once per node on the node's scan (particle-independent: the mapper computes it
 once and gives the same output to every particle). The built-in laser model depends on the laser: one model per
 trained field of view (:data:`LASER_MODELS`), the one nearest the scan's angular extent (:func:`laser_model_for`);
-a configured model file is used for every scan. Each output goes to the factor graph with the confusion table
-P(l | a) of the model that made it (:class:`LaserOutput`): a wider model's own table, shipped beside it
-(:mod:`mapping.semantics.laser_confusion`), or ``None`` for the 180° model and a configured file, whose table is
-the semantic model's ``confusion.laser``. The camera classifier, when a model is configured,
+a configured model file is used for every scan. With ``semantics.laser_model_confusion`` each output goes to the
+factor graph with the confusion table P(l | a) of the model that made it (:class:`LaserOutput`): a wider model's
+own table, shipped beside it (:mod:`mapping.semantics.laser_confusion`), or ``None`` for the 180° model and a
+configured file, whose table is the semantic model's ``confusion.laser``; without it (the default) every output
+carries ``None``. The camera classifier, when a model is configured,
 runs on each ``image`` event. Both enter the factor graph as *built-in* evidence, which the first
 external ``appearance`` event of the same source replaces (:class:`FactorGraphSemantics`).
 """
@@ -129,21 +130,24 @@ def _classifier(name: str | None, builtin: Callable[[], LinearSceneClassifier]) 
 
 class SceneClassifiers:
     """The configured built-in laser / camera classifiers (either may be ``None``: off). ``laser="builtin"``: the
-    shipped model per field of view, picked per scan (:func:`laser_model_for`)."""
+    shipped model per field of view, picked per scan (:func:`laser_model_for`); ``model_confusion``: its outputs
+    carry the model's own table (:data:`LASER_MODELS`)."""
 
     def __init__(
         self, *, laser: LinearSceneClassifier | Literal["builtin"] | None, camera: LinearSceneClassifier | None,
-        image_dir: str | None = None,
+        image_dir: str | None = None, model_confusion: bool = False,
     ) -> None:
         self.laser_model = laser
         self.camera_model = camera
         self.image_dir = Path(image_dir) if image_dir else None
+        self.model_confusion = model_confusion
 
     @classmethod
     def from_config(cls, cfg: SemanticsConfig) -> SceneClassifiers:
         laser = cfg.laser_classifier
         return cls(laser="builtin" if laser == "builtin" else None if laser is None else load_classifier(laser),
-                   camera=_classifier(cfg.camera_classifier, default_camera_classifier), image_dir=cfg.image_dir)
+                   camera=_classifier(cfg.camera_classifier, default_camera_classifier), image_dir=cfg.image_dir,
+                   model_confusion=cfg.laser_model_confusion)
 
     def laser(self, node: Node) -> LaserOutput | None:
         """P(appearance | the node's scan) with its model's table, or ``None`` when no laser model is loaded."""
@@ -156,7 +160,7 @@ class SceneClassifiers:
             chosen = LaserModel(self.laser_model, None)
         model = chosen.classifier
         feats = model_features(scan.ranges, scan.angles(), range_max=scan.range_max, names=model.feature_names)
-        return LaserOutput(model.probs_dict(feats), chosen.confusion)
+        return LaserOutput(model.probs_dict(feats), chosen.confusion if self.model_confusion else None)
 
     def image_path(self, event: ImageEvent) -> Path | None:
         """The file an image event names: in ``image_dir`` (the server's blobs) when set, else beside the log."""

@@ -68,37 +68,56 @@ def test_the_180_model_keeps_the_semantic_models_table():
     assert LASER_MODELS[180.0].confusion is None and builtin_laser_model(180.0).confusion is None
     scan = _scan(180.0, 181, np.linspace(1.0, 5.0, 181))
     node = Node(id=0, t=0.0, odom=np.zeros(3), points=scan.points(), scan=scan)
-    assert SceneClassifiers.from_config(SemanticsConfig()).laser(node).confusion is None
+    assert SceneClassifiers.from_config(SemanticsConfig(laser_model_confusion=True)).laser(node).confusion is None
+
+
+@pytest.mark.parametrize("fov", WIDE)
+def test_a_wide_scan_carries_its_models_table_only_when_asked(fov):
+    beams = int(fov) + 1
+    scan = _scan(fov, beams, np.linspace(1.0, 5.0, beams))
+    node = Node(id=0, t=0.0, odom=np.zeros(3), points=scan.points(), scan=scan)
+    on = SceneClassifiers.from_config(SemanticsConfig(laser_model_confusion=True)).laser(node)
+    off = SceneClassifiers.from_config(SemanticsConfig()).laser(node)
+    assert on.confusion == _shipped_table(fov)["confusion"] and off.confusion is None
+    assert on.probs == off.probs
 
 
 def test_a_configured_model_file_uses_the_semantic_models_table(tmp_path):
     path = laser_model_for(360.0).save(tmp_path / "mine360.json")
     scan = _scan(360.0, 361, np.linspace(1.0, 5.0, 361))
     node = Node(id=0, t=0.0, odom=np.zeros(3), points=scan.points(), scan=scan)
-    out = SceneClassifiers.from_config(SemanticsConfig(laser_classifier=str(path))).laser(node)
+    out = SceneClassifiers.from_config(SemanticsConfig(laser_classifier=str(path), laser_model_confusion=True)).laser(node)
     assert out.confusion is None
 
 
-def test_factor_graph_reads_the_360_models_table_on_a_360_tour():
-    """The evidence of every node of a 360° tour is Σ_l P_360(l | a) q(l), not the semantic model's 180° table."""
+@pytest.fixture(scope="module")
+def tour360():
     sim = SimulationConfig(fov_deg=360.0, beams=361, appearance_rate_hz=0.0, tour_rooms=2, revisit_fraction=0.0,
                            max_tour_length=20.0)
     tour = simulate_tour(generated_floor(seed=8), config=sim, rng=np.random.default_rng(8))
-    events = [e for e in tour.events if e.type not in ("utterance", "appearance")]
-    mapper = SemanticGraphMapper(SemmapConfig(particles=ParticleConfig(count=2))).run(events)
+    return [e for e in tour.events if e.type not in ("utterance", "appearance")]
+
+
+@pytest.mark.parametrize("own_table", [True, False])
+def test_factor_graph_reads_the_360_models_table_on_a_360_tour(tour360, own_table):
+    """With ``laser_model_confusion`` the evidence of every node of a 360° tour is Σ_l P_360(l | a) q(l), not the
+    semantic model's 180° table; without it (the default), the semantic model's."""
+    cfg = SemmapConfig(particles=ParticleConfig(count=2), semantics=SemanticsConfig(laser_model_confusion=own_table))
+    mapper = SemanticGraphMapper(cfg).run(tour360)
     layer = mapper.particles[0].semantics
     assert isinstance(layer, FactorGraphSemantics)
     classes = layer.appearance_classes
     own = _array(_shipped_table(360.0)["confusion"], classes)
     old = default_semantic_model().confusion_table("laser")
+    want, other = (own, old) if own_table else (old, own)
     clf = laser_model_for(360.0)
     assert len(mapper.nodes) >= 3
     for node in mapper.nodes:
         s = node.scan
         probs = clf.probs_dict(model_features(s.ranges, s.angles(), range_max=s.range_max, names=clf.feature_names))
         q = np.array([probs[c] for c in classes])
-        np.testing.assert_allclose(layer.node_evidence(node.id), np.log(own @ q), rtol=0, atol=1e-12)
-        assert not np.allclose(layer.node_evidence(node.id), np.log(old @ q), rtol=0, atol=1e-6)
+        np.testing.assert_allclose(layer.node_evidence(node.id), np.log(want @ q), rtol=0, atol=1e-12)
+        assert not np.allclose(layer.node_evidence(node.id), np.log(other @ q), rtol=0, atol=1e-6)
 
 
 def test_observe_builtin_with_a_table_uses_it_and_other_outputs_keep_the_models():

@@ -47,6 +47,17 @@ class NodeConfig(_Section):
         False, description="keep a degenerate consecutive match (a corridor): its pose and information fused with "
         "the motion model's, so the unobservable axis follows odometry and the rest the scans"
     )
+    register_odometry_chi2: float | None = Field(
+        None, gt=0.0, description="χ² bound (3 dof) on a consecutive match accepted only by a relaxed verdict "
+        "(register_min_fitness, register_degenerate) or found by register_recovery: its pose must agree with the "
+        "odometry guess under the motion model's sigmas, the heading sigma times register_odometry_heading_scale, "
+        "else the edge is the odometry (None: no check)"
+    )
+    register_odometry_heading_scale: float = Field(
+        3.0, gt=0.0, description="factor on the motion model's heading sigma in the register_odometry_chi2 check "
+        "(real odometry's heading is several degrees off after a turn: Intel's right relaxed matches are up to 26° "
+        "from it, while the wrong ones on fr-clinic slide in translation)"
+    )
 
 
 class ParticleConfig(_Section):

@@ -23,6 +23,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -34,7 +35,9 @@ from benchmarks.mapping.closure_audit import CORRECTED, CorrectedPoses, load_tru
 from benchmarks.mapping.slam_relations import LOGS
 from benchmarks.provenance import write_results
 from mapping.config import SemmapConfig
-from mapping.filter.node_store import NodeStore
+from mapping.evaluation.relations import Relations, read_relations
+from mapping.filter.node_store import NodeStore, odometry_chi2
+from mapping.filter.pose_graph import odometry_sigmas
 from mapping.filter.nodes import Node, NodeBuilder
 from mapping.geometry import between, compose, wrap_angle
 from mapping.io.sources import open_events
@@ -44,15 +47,33 @@ ROOT = Path(__file__).resolve().parents[2]
 FloatArray = NDArray[np.float64]
 THRESHOLDS = ((0.1, 2.0), (0.3, 5.0))  # (m, deg): off, badly off
 SHOWN = 25  # worst edges listed per log in the .md
+RELATION_EDGES = 3  # relations spanning at most this many edges score the edges they span
 
 
-def chain(path: Path, config: SemmapConfig) -> tuple[list[Node], FloatArray, FloatArray, float]:
-    """The nodes of ``path``, their registered edges ``(n, 3)`` (row k: node k in node k-1's frame; row 0 zero),
-    the raw odometry edges, and the seconds the registration took."""
+@dataclass
+class Chain:
+    """The registered chain of a log: its nodes, registered and raw odometry edges ``(n, 3)`` (row k: node k in
+    node k-1's frame; row 0 zero), each edge's source (:meth:`NodeStore.edge_source`), every scan's time and raw
+    odometry, and the seconds the registration took."""
+
+    nodes: list[Node]
+    reg: FloatArray
+    raw: FloatArray
+    sources: list[str]
+    scan_t: FloatArray
+    scan_odom: FloatArray
+    seconds: float
+
+
+def chain(path: Path, config: SemmapConfig) -> Chain:
+    """Build the nodes of ``path`` and their registered edges as the mapper does."""
     builder = NodeBuilder(spacing=config.nodes.spacing)
     store = NodeStore(config)
     seconds = 0.0
+    scan_t, scan_odom = [], []
     for scan, odom in posed_scans(open_events(path)):
+        scan_t.append(scan.t)
+        scan_odom.append(np.asarray(odom, dtype=float))
         node, _ = builder.push(scan, odom)
         if node is not None:
             t0 = time.perf_counter()
@@ -61,7 +82,43 @@ def chain(path: Path, config: SemmapConfig) -> tuple[list[Node], FloatArray, Flo
     nodes = store.nodes
     reg = np.array([store.odometry_edge(k)[0] for k in range(len(nodes))])
     raw = np.array([np.zeros(3)] + [between(nodes[k - 1].odom, nodes[k].odom) for k in range(1, len(nodes))])
-    return nodes, reg, raw, seconds
+    return Chain(nodes, reg, raw, [store.edge_source(k) for k in range(len(nodes))], np.array(scan_t),
+                 np.array(scan_odom), seconds)
+
+
+def relation_check(c: Chain, edges: FloatArray, relations: Relations) -> tuple[FloatArray, FloatArray]:
+    """Per edge ``k`` (node k-1 → k), the smallest error (m, deg) of the relations within ``RELATION_EDGES``
+    edges that span it, with the chain ``edges`` dead-reckoned and each relation's scans put on their node by the
+    raw odometry; NaN where no such relation spans the edge. The smallest, because a wrong edge makes every
+    relation across it wrong, while a right edge can sit in a relation made wrong by its neighbour."""
+    node_t = np.array([n.t for n in c.nodes])
+    node_odom = np.array([n.odom for n in c.nodes])
+    poses = [np.zeros(3)]
+    for k in range(1, len(edges)):
+        poses.append(compose(poses[-1], edges[k]))
+    at = np.array(poses)
+
+    def pose_at(t: float) -> tuple[int, FloatArray] | None:
+        s = int(np.argmin(np.abs(c.scan_t - t)))
+        if abs(c.scan_t[s] - t) > 1e-3:
+            return None
+        i = int(np.searchsorted(node_t, c.scan_t[s], side="right")) - 1
+        if i < 0:
+            return None
+        return i, compose(at[i], between(node_odom[i], c.scan_odom[s]))
+
+    best_m = np.full(len(edges), np.nan)
+    best_d = np.full(len(edges), np.nan)
+    for t1, t2, delta in zip(relations.t1, relations.t2, relations.delta):
+        a, b = pose_at(min(t1, t2)), pose_at(max(t1, t2))
+        if a is None or b is None or not 0 < b[0] - a[0] <= RELATION_EDGES:
+            continue
+        rel = between(a[1], b[1]) if t1 <= t2 else between(b[1], a[1])
+        m, d = relative_error(rel, delta)
+        for k in range(a[0] + 1, b[0] + 1):
+            if not m >= best_m[k]:
+                best_m[k], best_d[k] = m, d
+    return best_m, best_d
 
 
 def true_poses(truth: CorrectedPoses, t: FloatArray, odom: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -83,65 +140,123 @@ def true_poses(truth: CorrectedPoses, t: FloatArray, odom: FloatArray) -> tuple[
 def audit(log_name: str, config: SemmapConfig) -> dict:  # type: ignore[type-arg]
     base = data_root()
     raw_path = base / "carmen_slam_benchmark" / LOGS[log_name]
-    truth, truth_info = load_truth(raw_path, base / "radish_corrected_logs" / CORRECTED[log_name])
-    nodes, reg, raw, seconds = chain(raw_path, config)
+    c = chain(raw_path, config)
+    nodes, reg, raw = c.nodes, c.reg, c.raw
     t = np.array([n.t for n in nodes])
-    odom = np.array([n.odom for n in nodes])
-    true_pose, gap = true_poses(truth, t, odom)
+    relations = read_relations(base / "carmen_slam_benchmark" / "relations" / f"{log_name}.relations")
+    rel_m, rel_d = relation_check(c, reg, relations)
+    orel_m, orel_d = relation_check(c, raw, relations)
+    truth_info = None
+    if log_name in CORRECTED:
+        truth, truth_info = load_truth(raw_path, base / "radish_corrected_logs" / CORRECTED[log_name])
+        true_pose, gap = true_poses(truth, t, np.array([n.odom for n in nodes]))
     edges = []
     for k in range(1, len(nodes)):
-        true_rel = between(true_pose[k - 1], true_pose[k])
-        rm, rd = relative_error(reg[k], true_rel)
-        om, od = relative_error(raw[k], true_rel)
-        edges.append({
-            "node": k, "t": round(float(t[k]), 3), "registered": bool(np.any(reg[k] != raw[k])),
-            "err_m": round(rm, 4), "err_deg": round(rd, 3), "odom_err_m": round(om, 4), "odom_err_deg": round(od, 3),
+        e = {
+            "node": k, "t": round(float(t[k]), 3), "source": c.sources[k], "registered": c.sources[k] != "odometry",
             "odom_turn_deg": round(float(np.degrees(abs(raw[k][2]))), 2),
             "reg_vs_odom_m": round(float(np.hypot(*(reg[k][:2] - raw[k][:2]))), 4),
-            "truth_gap_m": round(float(max(gap[k - 1], gap[k])), 3),
-        })  # fmt: skip
+            "odom_chi2": round(odometry_chi2(reg[k], raw[k], odometry_sigmas(raw[k], config=config.pose_graph)), 3),
+            "rel_err_m": _rounded(rel_m[k], 4), "rel_err_deg": _rounded(rel_d[k], 3),
+            "odom_rel_err_m": _rounded(orel_m[k], 4), "odom_rel_err_deg": _rounded(orel_d[k], 3),
+        }  # fmt: skip
+        if truth_info is not None:
+            true_rel = between(true_pose[k - 1], true_pose[k])
+            rm, rd = relative_error(reg[k], true_rel)
+            om, od = relative_error(raw[k], true_rel)
+            e.update({"err_m": round(rm, 4), "err_deg": round(rd, 3), "odom_err_m": round(om, 4),
+                      "odom_err_deg": round(od, 3), "truth_gap_m": round(float(max(gap[k - 1], gap[k])), 3)})
+        edges.append(e)
+    score = ("err_m", "err_deg", "odom_err_m", "odom_err_deg") if truth_info is not None else (
+        "rel_err_m", "rel_err_deg", "odom_rel_err_m", "odom_rel_err_deg")
     table = {}
-    for which, (m_key, d_key) in (("registered", ("err_m", "err_deg")), ("odometry", ("odom_err_m", "odom_err_deg"))):
+    for which, (m_key, d_key) in (("registered", score[:2]), ("odometry", score[2:])):
         for m, deg in THRESHOLDS:
-            bad = [e["node"] for e in edges if e[m_key] > m or e[d_key] > deg]
+            bad = [e["node"] for e in edges if _off(e, m_key, d_key, m, deg)]
             table[f"{which}>{m}m/{deg}deg"] = bad
+    scored = [e for e in edges if e[score[0]] is not None]
     return {
-        "log": log_name, "nodes": len(nodes), "truth": truth_info, "register_seconds": round(seconds, 1),
-        "fallbacks": sum(not e["registered"] for e in edges),
-        "median_err_m": round(float(np.median([e["err_m"] for e in edges])), 4),
-        "median_err_deg": round(float(np.median([e["err_deg"] for e in edges])), 3),
+        "log": log_name, "nodes": len(nodes), "truth": truth_info, "scored_by": "corrected log" if truth_info
+        else f"relations spanning at most {RELATION_EDGES} edges", "scored_edges": len(scored),
+        "register_seconds": round(c.seconds, 1), "fallbacks": sum(not e["registered"] for e in edges),
+        "sources": {s: sum(e["source"] == s for e in edges) for s in SOURCES},
+        "median_err_m": round(float(np.median([e[score[0]] for e in scored])), 4),
+        "median_err_deg": round(float(np.median([e[score[1]] for e in scored])), 3),
+        "chi2_by_verdict": chi2_distributions(edges, score[:2]),
         "off": table, "edges": edges,
     }  # fmt: skip
 
 
+SOURCES = ("match", "relaxed", "recovered", "odometry")
+QUANTILES = (0.5, 0.9, 0.95, 1.0)
+
+
+def _rounded(v: float, digits: int) -> float | None:
+    return None if not np.isfinite(v) else round(float(v), digits)
+
+
+def _off(e: dict, m_key: str, d_key: str, m: float, deg: float) -> bool:  # type: ignore[type-arg]
+    return e[m_key] is not None and (e[m_key] > m or e[d_key] > deg)
+
+
+def chi2_distributions(edges: list[dict], keys: tuple[str, str]) -> dict:  # type: ignore[type-arg]
+    """Odometry χ² of the edges per source, split into right (within the first threshold) and badly off (beyond
+    the second): count, quantiles ``QUANTILES`` and the sorted values, so a bound can be read off."""
+    (m0, d0), (m1, d1) = THRESHOLDS
+    out = {}
+    for src in ("match", "relaxed", "recovered"):
+        for label, pick in (("right", lambda e: not _off(e, *keys, m0, d0)), ("badly_off", lambda e: _off(e, *keys, m1, d1))):
+            v = sorted(e["odom_chi2"] for e in edges if e["source"] == src and e[keys[0]] is not None and pick(e))
+            out[f"{src}/{label}"] = {"n": len(v), "quantiles": [round(float(np.quantile(v, q)), 2) for q in QUANTILES]
+                                     if v else [], "values": v}
+    return out
+
+
 def markdown(results: list[dict], settings: list[str]) -> str:  # type: ignore[type-arg]
-    lines = ["# Consecutive registration audit (against the Radish corrected logs)", "",
+    lines = ["# Consecutive registration audit (against the Radish corrected logs, or the relations file)", "",
              f"Settings: {', '.join(settings) or 'defaults'}. Edge k: node k in node k-1's frame; off = more than "
-             "the threshold in translation or rotation from the corrected log's relative pose.", "",
-             "| log | edges | odometry fallbacks | median error m (deg) | registered > 0.1 m / 2° | > 0.3 m / 5° "
-             "| raw odometry > 0.1 m / 2° | > 0.3 m / 5° | registration s |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "the threshold in translation or rotation from the corrected log's relative pose, or (logs without a "
+             f"corrected log) the smallest error of the relations spanning at most {RELATION_EDGES} edges across "
+             "it, the chain dead-reckoned. Odometry χ²: the edge against the raw odometry under the motion model's "
+             "sigmas (3 dof).", "",
+             "| log | scored by | edges (scored) | match / relaxed / recovered / odometry | median error m (deg) "
+             "| registered > 0.1 m / 2° | > 0.3 m / 5° | raw odometry > 0.1 m / 2° | > 0.3 m / 5° | registration s |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for r in results:
-        o = r["off"]
-        lines.append(f"| {r['log']} | {r['nodes'] - 1} | {r['fallbacks']} | {r['median_err_m']} ({r['median_err_deg']}) "
+        o, src = r["off"], r["sources"]
+        lines.append(f"| {r['log']} | {r['scored_by']} | {r['nodes'] - 1} ({r['scored_edges']}) "
+                     f"| {' / '.join(str(src[s]) for s in SOURCES)} | {r['median_err_m']} ({r['median_err_deg']}) "
                      f"| {len(o['registered>0.1m/2.0deg'])} | {len(o['registered>0.3m/5.0deg'])} "
                      f"| {len(o['odometry>0.1m/2.0deg'])} | {len(o['odometry>0.3m/5.0deg'])} | {r['register_seconds']} |")
+    lines += ["", "Odometry χ² of the kept edges by verdict, right (≤ 0.1 m / 2°) and badly off (> 0.3 m / 5°): "
+              "n, quantiles " + " / ".join(f"{q:g}" for q in QUANTILES), "",
+              "| log | " + " | ".join(f"{s} {lab}" for s in ("match", "relaxed", "recovered")
+                                    for lab in ("right", "badly off")) + " |", "|---|" + "---|" * 6]
     for r in results:
-        worst = sorted(r["edges"], key=lambda e: -(e["err_m"] / 0.1 + e["err_deg"] / 2.0))[:SHOWN]
+        cells = []
+        for key, d in r["chi2_by_verdict"].items():
+            cells.append(f"{d['n']}: " + " / ".join(f"{v:g}" for v in d["quantiles"]) if d["n"] else "0")
+        lines.append(f"| {r['log']} | " + " | ".join(cells) + " |")
+    for r in results:
+        truth = r["truth"] is not None
+        m_key, d_key, om, od = ("err_m", "err_deg", "odom_err_m", "odom_err_deg") if truth else (
+            "rel_err_m", "rel_err_deg", "odom_rel_err_m", "odom_rel_err_deg")
+        scored = [e for e in r["edges"] if e[m_key] is not None]
+        worst = sorted(scored, key=lambda e: -(e[m_key] / 0.1 + e[d_key] / 2.0))[:SHOWN]
         lines += ["", f"## {r['log']}: registered edges off by > 0.3 m / 5°: "
                   f"{r['off']['registered>0.3m/5.0deg'] or 'none'}", "",
                   f"Worst {len(worst)} edges (by err/0.1 m + err/2°):", "",
-                  "| node | t | registered | err m | err deg | raw odometry err m | err deg | odometry turn deg "
-                  "| registered − odometry m | truth gap m |", "|---|---|---|---|---|---|---|---|---|---|"]
-        lines += [f"| {e['node']} | {e['t']} | {'yes' if e['registered'] else 'fallback'} | {e['err_m']} | "
-                  f"{e['err_deg']} | {e['odom_err_m']} | {e['odom_err_deg']} | {e['odom_turn_deg']} | "
-                  f"{e['reg_vs_odom_m']} | {e['truth_gap_m']} |" for e in worst]
+                  "| node | t | source | err m | err deg | raw odometry err m | err deg | odometry turn deg "
+                  "| registered − odometry m | odometry χ² |", "|---|---|---|---|---|---|---|---|---|---|"]
+        lines += [f"| {e['node']} | {e['t']} | {e['source']} | {e[m_key]} | {e[d_key]} | {e[om]} | {e[od]} "
+                  f"| {e['odom_turn_deg']} | {e['reg_vs_odom_m']} | {e['odom_chi2']} |" for e in worst]
     return "\n".join(lines) + "\n"
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--logs", default="intel,fr079,aces", help="comma-separated, of " + ", ".join(sorted(CORRECTED)))
+    ap.add_argument("--logs", default="intel,fr079,aces", help="comma-separated, of " + ", ".join(sorted(LOGS))
+                    + " (those without a corrected log are scored by their relations)")
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
                     help="a config override (repeatable; needs --out)")
     ap.add_argument("--out", default=None, help="OUT.json / OUT.md (default benchmarks/results/consecutive_audit)")
@@ -149,9 +264,9 @@ def main() -> None:
     overrides = overrides_needing_out(args.set, out_given=args.out is not None)
     logs = [s for s in args.logs.split(",") if s]
     for name in logs:
-        if name not in CORRECTED:
-            raise SystemExit(f"--logs: {name!r} has no corrected log (one of {', '.join(sorted(CORRECTED))})")
-    if not (data_root() / "radish_corrected_logs").is_dir():
+        if name not in LOGS:
+            raise SystemExit(f"--logs: {name!r} is not a benchmark log (one of {', '.join(sorted(LOGS))})")
+    if not (data_root() / "carmen_slam_benchmark").is_dir():
         sys.exit(f"real data not found at {data_root()}: set SEMMAP_DATA")
     config = SemmapConfig().with_overrides(overrides)
     results = [audit(name, config) for name in logs]

@@ -32,6 +32,14 @@ FloatArray = NDArray[np.float64]
 _REGISTER_POINTS = 90  # points of a scan registered to its node's scan
 
 
+def odometry_chi2(pose: FloatArray, guess: FloatArray, sigmas: FloatArray) -> float:
+    """``Σ ((pose − guess) / sigmas)²`` over x, y, θ (the angle wrapped): a consecutive match's distance from the
+    odometry guess under the motion model's sigmas, χ² with 3 degrees of freedom when the odometry is right."""
+    d = np.asarray(pose, dtype=float).reshape(3) - np.asarray(guess, dtype=float).reshape(3)
+    d[2] = float(wrap_angle(d[2]))
+    return float(np.sum((d / np.asarray(sigmas, dtype=float).reshape(3)) ** 2))
+
+
 class NodeStore:
     """Nodes, their scans and odometry edges, and the tour's posed scans; shared by all particles of one mapper."""
 
@@ -41,6 +49,7 @@ class NodeStore:
         self.scans: list[NodeScan] = []
         self._refs: dict[int, ReferenceScan] = {}
         self._odometry: list[tuple[FloatArray, FloatArray]] = []  # node k: (relative pose from k-1, sigmas)
+        self._sources: list[str] = []  # node k: how its edge was made (edge_source)
         # Per-scan registration to its node, for the trajectory export.
         self.scan_t: list[float] = []
         self.scan_node: list[int] = []
@@ -55,10 +64,12 @@ class NodeStore:
         self.scans.append(NodeScan(node.points))
         if node.id == 0:
             self._odometry.append((np.zeros(3), np.zeros(3)))
+            self._sources.append("odometry")
             return
         prev = self.nodes[node.id - 1]
         guess = between(prev.odom, node.odom)
         rel, sigmas = guess, odometry_sigmas(guess, config=self.config.pose_graph)
+        source = "odometry"
         nc = self.config.nodes
         if nc.register_consecutive:
             verdict: dict[str, float] = {}
@@ -67,9 +78,17 @@ class NodeStore:
             if nc.register_degenerate:
                 verdict["min_conditioning"] = 0.0
             res = self._register(prev.id, node.points, guess, max_shift=0.5, max_turn=0.25, verdict=verdict)
+            source = "match" if res is None or self._strict(res) else "relaxed"
+            if res is not None and source == "relaxed" and not self._agrees_with_odometry(res.pose, guess, sigmas):
+                res = None
             if res is None and nc.register_recovery == "correlative":
                 res = self._recover(prev.id, node.points, guess)
-            if res is not None:
+                source = "recovered"
+                if res is not None and not self._agrees_with_odometry(res.pose, guess, sigmas):
+                    res = None
+            if res is None:
+                source = "odometry"
+            else:
                 rel = res.pose
                 cov = np.linalg.pinv(res.information)
                 if nc.register_degenerate and res.conditioning < self.config.scan_match.min_conditioning:
@@ -78,6 +97,29 @@ class NodeStore:
                 floor = np.array([pg.odom_trans_floor, pg.odom_trans_floor, pg.odom_rot_floor])
                 sigmas = np.sqrt(np.clip(np.diag(cov), 0.0, None)) + floor
         self._odometry.append((rel, sigmas))
+        self._sources.append(source)
+
+    def _strict(self, res: ScanMatchResult) -> bool:
+        """Whether a converged consecutive match also passes the loop-closure verdict (scan_match's fitness and
+        conditioning thresholds), not only a relaxed one."""
+        sm = self.config.scan_match
+        return res.fitness >= sm.min_fitness and res.conditioning >= sm.min_conditioning
+
+    def _agrees_with_odometry(self, pose: FloatArray, guess: FloatArray, sigmas: FloatArray) -> bool:
+        """``nodes.register_odometry_chi2``: a match's pose within the χ² bound of the odometry guess under the
+        motion model's ``sigmas``, the heading's times ``register_odometry_heading_scale``; always true when the
+        bound is None."""
+        nc = self.config.nodes
+        if nc.register_odometry_chi2 is None:
+            return True
+        scaled = np.asarray(sigmas, dtype=float) * np.array([1.0, 1.0, nc.register_odometry_heading_scale])
+        return odometry_chi2(pose, guess, scaled) <= nc.register_odometry_chi2
+
+    def edge_source(self, k: int) -> str:
+        """How node ``k``'s odometry edge was made: ``"match"`` (the consecutive match passed the loop-closure
+        verdict), ``"relaxed"`` (only ``register_min_fitness`` / ``register_degenerate``'s verdict),
+        ``"recovered"`` (``register_recovery``'s search) or ``"odometry"`` (no match kept; node 0 too)."""
+        return self._sources[k]
 
     def odometry_edge(self, k: int) -> tuple[FloatArray, FloatArray]:
         """Relative pose of node ``k`` in node ``k-1``'s frame and its sigmas."""

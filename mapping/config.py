@@ -58,6 +58,13 @@ class NodeConfig(_Section):
         "(real odometry's heading is several degrees off after a turn: Intel's right relaxed matches are up to 26° "
         "from it, while the wrong ones on fr-clinic slide in translation)"
     )
+    register_triangle_deg: float | None = Field(
+        None, gt=0.0, description="degrees: a consecutive match accepted only by a relaxed verdict or found by "
+        "register_recovery is matched again from node k-2 (ICP from the two edges composed, the same relaxed "
+        "verdict); unless that converges within this in heading and register_triangle_m in translation of the "
+        "composition, the edge is the odometry (None: no check)"
+    )
+    register_triangle_m: float = Field(0.2, gt=0.0, description="metres, the translation bound of register_triangle_deg")
 
 
 class ParticleConfig(_Section):

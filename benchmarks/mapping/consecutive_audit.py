@@ -15,6 +15,13 @@ Intel's odometry turns about 3° per metre wrong; ``truth_gap_m`` is the odometr
 scans, the truth's own uncertainty). An edge is **off** when its relative pose is more than ``0.1 m`` or
 ``2°`` from the true one, **badly off** beyond ``0.3 m`` or ``5°``; the raw odometry's edge is scored the same way.
 
+Logs without a corrected log (fr-clinic, MIT CSAIL) are scored by their relations file instead: an edge's error is
+the smallest error of the relations spanning at most ``RELATION_EDGES`` edges across it, the chain dead-reckoned
+(every log gets these ``rel_err`` columns too). Each edge also records which verdict made it
+(:meth:`~mapping.filter.node_store.NodeStore.edge_source`) and its odometry χ² (the motion model's sigmas, and
+``guard_chi2`` with the heading sigma times ``nodes.register_odometry_heading_scale``, the statistic of
+``nodes.register_odometry_chi2``); the report gives that χ²'s distribution per verdict for right and badly-off edges.
+
 Writes OUT.json (every edge) and OUT.md (default OUT: benchmarks/results/consecutive_audit).
 """
 
@@ -86,10 +93,11 @@ def chain(path: Path, config: SemmapConfig) -> Chain:
                  np.array(scan_odom), seconds)
 
 
-def relation_check(c: Chain, edges: FloatArray, relations: Relations) -> tuple[FloatArray, FloatArray]:
+def relation_check(c: Chain, edges: FloatArray, relations: Relations) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Per edge ``k`` (node k-1 → k), the smallest error (m, deg) of the relations within ``RELATION_EDGES``
     edges that span it, with the chain ``edges`` dead-reckoned and each relation's scans put on their node by the
-    raw odometry; NaN where no such relation spans the edge. The smallest, because a wrong edge makes every
+    raw odometry; NaN where no such relation spans the edge; and ``(seconds apart, m, deg)`` of every relation the
+    chain covers. The smallest, because a wrong edge makes every
     relation across it wrong, while a right edge can sit in a relation made wrong by its neighbour."""
     node_t = np.array([n.t for n in c.nodes])
     node_odom = np.array([n.odom for n in c.nodes])
@@ -109,16 +117,29 @@ def relation_check(c: Chain, edges: FloatArray, relations: Relations) -> tuple[F
 
     best_m = np.full(len(edges), np.nan)
     best_d = np.full(len(edges), np.nan)
+    every: list[tuple[float, float, float]] = []  # (seconds apart, m, deg) of every relation the chain covers
     for t1, t2, delta in zip(relations.t1, relations.t2, relations.delta):
         a, b = pose_at(min(t1, t2)), pose_at(max(t1, t2))
-        if a is None or b is None or not 0 < b[0] - a[0] <= RELATION_EDGES:
+        if a is None or b is None:
             continue
         rel = between(a[1], b[1]) if t1 <= t2 else between(b[1], a[1])
         m, d = relative_error(rel, delta)
+        every.append((abs(t2 - t1), m, d))
+        if not 0 < b[0] - a[0] <= RELATION_EDGES:
+            continue
         for k in range(a[0] + 1, b[0] + 1):
             if not m >= best_m[k]:
                 best_m[k], best_d[k] = m, d
-    return best_m, best_d
+    return best_m, best_d, np.array(every).reshape(-1, 3)
+
+
+def chain_relations(every: FloatArray) -> dict[str, float]:
+    """Mean translational (m) and rotational (deg) error of every relation over the dead-reckoned chain, and of
+    those under / at least 10 s apart: the chain alone, no filter."""
+    short, long = every[:, 0] < 10.0, every[:, 0] >= 10.0
+    return {"n": len(every), "mean_m": round(float(every[:, 1].mean()), 4), "mean_deg": round(float(every[:, 2].mean()), 3),
+            "short_mean_m": round(float(every[short, 1].mean()), 4) if short.any() else float("nan"),
+            "long_mean_m": round(float(every[long, 1].mean()), 4) if long.any() else float("nan")}  # fmt: skip
 
 
 def true_poses(truth: CorrectedPoses, t: FloatArray, odom: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -144,19 +165,23 @@ def audit(log_name: str, config: SemmapConfig) -> dict:  # type: ignore[type-arg
     nodes, reg, raw = c.nodes, c.reg, c.raw
     t = np.array([n.t for n in nodes])
     relations = read_relations(base / "carmen_slam_benchmark" / "relations" / f"{log_name}.relations")
-    rel_m, rel_d = relation_check(c, reg, relations)
-    orel_m, orel_d = relation_check(c, raw, relations)
+    rel_m, rel_d, every = relation_check(c, reg, relations)
+    orel_m, orel_d, every_raw = relation_check(c, raw, relations)
     truth_info = None
     if log_name in CORRECTED:
         truth, truth_info = load_truth(raw_path, base / "radish_corrected_logs" / CORRECTED[log_name])
         true_pose, gap = true_poses(truth, t, np.array([n.odom for n in nodes]))
+    sigmas = [odometry_sigmas(r, config=config.pose_graph) for r in raw]
+    heading = np.array([1.0, 1.0, config.nodes.register_odometry_heading_scale])
     edges = []
     for k in range(1, len(nodes)):
         e = {
             "node": k, "t": round(float(t[k]), 3), "source": c.sources[k], "registered": c.sources[k] != "odometry",
             "odom_turn_deg": round(float(np.degrees(abs(raw[k][2]))), 2),
             "reg_vs_odom_m": round(float(np.hypot(*(reg[k][:2] - raw[k][:2]))), 4),
-            "odom_chi2": round(odometry_chi2(reg[k], raw[k], odometry_sigmas(raw[k], config=config.pose_graph)), 3),
+            "reg_vs_odom_deg": round(float(np.degrees(abs(wrap_angle(reg[k][2] - raw[k][2])))), 3),
+            "odom_chi2": round(odometry_chi2(reg[k], raw[k], sigmas[k]), 3),
+            "guard_chi2": round(odometry_chi2(reg[k], raw[k], sigmas[k] * heading), 3),
             "rel_err_m": _rounded(rel_m[k], 4), "rel_err_deg": _rounded(rel_d[k], 3),
             "odom_rel_err_m": _rounded(orel_m[k], 4), "odom_rel_err_deg": _rounded(orel_d[k], 3),
         }  # fmt: skip
@@ -182,13 +207,18 @@ def audit(log_name: str, config: SemmapConfig) -> dict:  # type: ignore[type-arg
         "sources": {s: sum(e["source"] == s for e in edges) for s in SOURCES},
         "median_err_m": round(float(np.median([e[score[0]] for e in scored])), 4),
         "median_err_deg": round(float(np.median([e[score[1]] for e in scored])), 3),
-        "chi2_by_verdict": chi2_distributions(edges, score[:2]),
+        "chain_relations": chain_relations(every), "odometry_relations": chain_relations(every_raw),
+        "chi2_by_verdict": chi2_distributions(edges, score),
         "off": table, "edges": edges,
     }  # fmt: skip
 
 
 SOURCES = ("match", "relaxed", "recovered", "odometry")
 QUANTILES = (0.5, 0.9, 0.95, 1.0)
+
+
+def _relations_cell(c: dict) -> str:  # type: ignore[type-arg]
+    return f"{c['mean_m']} ({c['mean_deg']}), {c['short_mean_m']}, {c['long_mean_m']}"
 
 
 def _rounded(v: float, digits: int) -> float | None:
@@ -199,14 +229,21 @@ def _off(e: dict, m_key: str, d_key: str, m: float, deg: float) -> bool:  # type
     return e[m_key] is not None and (e[m_key] > m or e[d_key] > deg)
 
 
-def chi2_distributions(edges: list[dict], keys: tuple[str, str]) -> dict:  # type: ignore[type-arg]
-    """Odometry χ² of the edges per source, split into right (within the first threshold) and badly off (beyond
-    the second): count, quantiles ``QUANTILES`` and the sorted values, so a bound can be read off."""
+def chi2_distributions(edges: list[dict], keys: tuple[str, str, str, str]) -> dict:  # type: ignore[type-arg]
+    """The guard's odometry χ² (``guard_chi2``) of the edges per source, for the right ones (within the first
+    threshold), the badly-off ones (beyond the second) and those worse than the raw odometry (by more than the
+    first threshold: on fr-clinic the relations hold several edges, so an edge badly off by them can be the
+    neighbour's fault, but one worse than the odometry it replaced is its own): count, quantiles ``QUANTILES``
+    and the sorted values, so a bound can be read off."""
     (m0, d0), (m1, d1) = THRESHOLDS
+    m_key, d_key, om, od = keys
+    groups = {"right": lambda e: not _off(e, m_key, d_key, m0, d0),
+              "badly_off": lambda e: _off(e, m_key, d_key, m1, d1),
+              "worse_than_odometry": lambda e: e[m_key] - e[om] > m0 or e[d_key] - e[od] > d0}  # fmt: skip
     out = {}
     for src in ("match", "relaxed", "recovered"):
-        for label, pick in (("right", lambda e: not _off(e, *keys, m0, d0)), ("badly_off", lambda e: _off(e, *keys, m1, d1))):
-            v = sorted(e["odom_chi2"] for e in edges if e["source"] == src and e[keys[0]] is not None and pick(e))
+        for label, pick in groups.items():
+            v = sorted(e["guard_chi2"] for e in edges if e["source"] == src and e[m_key] is not None and pick(e))
             out[f"{src}/{label}"] = {"n": len(v), "quantiles": [round(float(np.quantile(v, q)), 2) for q in QUANTILES]
                                      if v else [], "values": v}
     return out
@@ -220,18 +257,22 @@ def markdown(results: list[dict], settings: list[str]) -> str:  # type: ignore[t
              "it, the chain dead-reckoned. Odometry χ²: the edge against the raw odometry under the motion model's "
              "sigmas (3 dof).", "",
              "| log | scored by | edges (scored) | match / relaxed / recovered / odometry | median error m (deg) "
-             "| registered > 0.1 m / 2° | > 0.3 m / 5° | raw odometry > 0.1 m / 2° | > 0.3 m / 5° | registration s |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "| registered > 0.1 m / 2° | > 0.3 m / 5° | raw odometry > 0.1 m / 2° | > 0.3 m / 5° | registration s "
+             "| chain alone: all relations m (deg), < 10 s, ≥ 10 s | raw odometry: the same |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in results:
         o, src = r["off"], r["sources"]
         lines.append(f"| {r['log']} | {r['scored_by']} | {r['nodes'] - 1} ({r['scored_edges']}) "
                      f"| {' / '.join(str(src[s]) for s in SOURCES)} | {r['median_err_m']} ({r['median_err_deg']}) "
                      f"| {len(o['registered>0.1m/2.0deg'])} | {len(o['registered>0.3m/5.0deg'])} "
-                     f"| {len(o['odometry>0.1m/2.0deg'])} | {len(o['odometry>0.3m/5.0deg'])} | {r['register_seconds']} |")
-    lines += ["", "Odometry χ² of the kept edges by verdict, right (≤ 0.1 m / 2°) and badly off (> 0.3 m / 5°): "
-              "n, quantiles " + " / ".join(f"{q:g}" for q in QUANTILES), "",
+                     f"| {len(o['odometry>0.1m/2.0deg'])} | {len(o['odometry>0.3m/5.0deg'])} | {r['register_seconds']} "
+                     f"| {_relations_cell(r['chain_relations'])} | {_relations_cell(r['odometry_relations'])} |")
+    lines += ["", "Odometry χ² of the kept edges (heading sigma × register_odometry_heading_scale) by verdict: right "
+              "(≤ 0.1 m / 2°), badly off (> 0.3 m / 5°), worse than the raw odometry's edge (by > 0.1 m / 2°); "
+              "n: quantiles " + " / ".join(f"{q:g}" for q in QUANTILES), "",
               "| log | " + " | ".join(f"{s} {lab}" for s in ("match", "relaxed", "recovered")
-                                    for lab in ("right", "badly off")) + " |", "|---|" + "---|" * 6]
+                                    for lab in ("right", "badly off", "worse than odometry")) + " |",
+              "|---|" + "---|" * 9]
     for r in results:
         cells = []
         for key, d in r["chi2_by_verdict"].items():
@@ -247,9 +288,10 @@ def markdown(results: list[dict], settings: list[str]) -> str:  # type: ignore[t
                   f"{r['off']['registered>0.3m/5.0deg'] or 'none'}", "",
                   f"Worst {len(worst)} edges (by err/0.1 m + err/2°):", "",
                   "| node | t | source | err m | err deg | raw odometry err m | err deg | odometry turn deg "
-                  "| registered − odometry m | odometry χ² |", "|---|---|---|---|---|---|---|---|---|---|"]
+                  "| registered − odometry m | deg | odometry χ² | × heading scale |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
         lines += [f"| {e['node']} | {e['t']} | {e['source']} | {e[m_key]} | {e[d_key]} | {e[om]} | {e[od]} "
-                  f"| {e['odom_turn_deg']} | {e['reg_vs_odom_m']} | {e['odom_chi2']} |" for e in worst]
+                  f"| {e['odom_turn_deg']} | {e['reg_vs_odom_m']} | {e['reg_vs_odom_deg']} | {e['odom_chi2']} "
+                  f"| {e['guard_chi2']} |" for e in worst]
     return "\n".join(lines) + "\n"
 
 

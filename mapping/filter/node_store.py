@@ -26,7 +26,7 @@ from mapping.filter.scan_matching import (
     without_weak_axis,
 )
 from mapping.filter.weights import subsample
-from mapping.geometry import between, wrap_angle
+from mapping.geometry import between, compose, wrap_angle
 
 FloatArray = NDArray[np.float64]
 _REGISTER_POINTS = 90  # points of a scan registered to its node's scan
@@ -79,12 +79,12 @@ class NodeStore:
                 verdict["min_conditioning"] = 0.0
             res = self._register(prev.id, node.points, guess, max_shift=0.5, max_turn=0.25, verdict=verdict)
             source = "match" if res is None or self._strict(res) else "relaxed"
-            if res is not None and source == "relaxed" and not self._agrees_with_odometry(res.pose, guess, sigmas):
+            if res is not None and source == "relaxed" and not self._checked(node, res.pose, guess, sigmas, verdict):
                 res = None
             if res is None and nc.register_recovery == "correlative":
                 res = self._recover(prev.id, node.points, guess)
                 source = "recovered"
-                if res is not None and not self._agrees_with_odometry(res.pose, guess, sigmas):
+                if res is not None and not self._checked(node, res.pose, guess, sigmas, verdict):
                     res = None
             if res is None:
                 source = "odometry"
@@ -104,6 +104,41 @@ class NodeStore:
         conditioning thresholds), not only a relaxed one."""
         sm = self.config.scan_match
         return res.fitness >= sm.min_fitness and res.conditioning >= sm.min_conditioning
+
+    def _checked(
+        self, node: Node, pose: FloatArray, guess: FloatArray, sigmas: FloatArray, verdict: dict[str, float]
+    ) -> bool:
+        """The checks a consecutive match accepted only by a relaxed verdict or the recovery must pass: the odometry
+        χ² (``register_odometry_chi2``) and the triangle (``register_triangle_deg``)."""
+        return self._agrees_with_odometry(pose, guess, sigmas) and self._agrees_with_triangle(node, pose, verdict)
+
+    def triangle_gap(self, node: Node, pose: FloatArray, verdict: dict[str, float]) -> tuple[float, float] | None:
+        """``node`` (being added) matched to node ``node.id - 2`` by ICP from its predecessor's edge composed with
+        ``pose``, under ``verdict``: the gap (m, deg) between that match and the composition, ``None`` when there is
+        no node k-2 or the match does not converge. The k-2 scan is prepared for this match only (the store keeps
+        the newest reference alone)."""
+        k = node.id
+        if k < 2 or len(self.nodes[k - 2].points) < 3 or len(node.points) < self.config.scan_match.min_points:
+            return None
+        composed = compose(self._odometry[k - 1][0], pose)
+        cfg = self.config.scan_match.model_copy(update={"correlative": "off", **verdict})
+        ref = prepare_reference(self.nodes[k - 2].points, config=cfg)
+        res = match_scans(ref, subsample(node.points, _REGISTER_POINTS), initial=composed, config=cfg)
+        if not res.converged:
+            return None
+        d = between(composed, res.pose)
+        return float(np.hypot(d[0], d[1])), float(np.degrees(abs(wrap_angle(d[2]))))
+
+    def _agrees_with_triangle(self, node: Node, pose: FloatArray, verdict: dict[str, float]) -> bool:
+        """``nodes.register_triangle_deg``: the match from node k-2 (:meth:`triangle_gap`) converges and lands within
+        ``register_triangle_deg`` / ``register_triangle_m`` of the two edges composed; always true when off, and for
+        node 1 (no node k-2). A match the k-2 scan cannot confirm is refused: on fr-clinic the wrong relaxed
+        matches that turn the chain 4-8° are those whose k-2 match does not converge."""
+        nc = self.config.nodes
+        if nc.register_triangle_deg is None or node.id < 2:
+            return True
+        gap = self.triangle_gap(node, pose, verdict)
+        return gap is not None and gap[0] <= nc.register_triangle_m and gap[1] <= nc.register_triangle_deg
 
     def _agrees_with_odometry(self, pose: FloatArray, guess: FloatArray, sigmas: FloatArray) -> bool:
         """``nodes.register_odometry_chi2``: a match's pose within the χ² bound of the odometry guess under the

@@ -8,7 +8,7 @@ import pytest
 
 from mapping.config import NodeConfig, SemmapConfig
 from mapping.events import ScanEvent
-from mapping.filter.node_store import NodeStore
+from mapping.filter.node_store import NodeStore, odometry_chi2
 from mapping.filter.nodes import Node
 from mapping.filter.scan_matching import fuse_with_prior, without_weak_axis
 from mapping.geometry import between, compose, wrap_angle
@@ -16,14 +16,19 @@ from mapping.geometry import between, compose, wrap_angle
 _SCAN = ScanEvent(t=0.0, angle_min=0.0, angle_increment=0.01, range_min=0.0, range_max=10.0, ranges=[1.0])
 
 
-def _edge(layout, rng, true_a, true_b, odom_b, nodes: NodeConfig) -> tuple[np.ndarray, np.ndarray]:
-    """The registered edge of node 1 (truly at ``true_b``, odometry ``odom_b``) from node 0 (at ``true_a``, odometry
-    at its true pose), and its sigmas."""
+def _store(layout, rng, true_a, true_b, odom_b, nodes: NodeConfig, second=None) -> NodeStore:
+    """Node 0 at ``true_a`` (odometry at its true pose) and node 1 truly at ``true_b`` with odometry ``odom_b``;
+    node 1's scan is ``second`` when given (points in its frame), else cast in ``layout``."""
     store = NodeStore(SemmapConfig(nodes=nodes))
     for k, (truth, odom) in enumerate(((true_a, true_a), (true_b, odom_b))):
-        pts = layout.cast(np.asarray(truth, dtype=float), rng=rng)
+        pts = layout.cast(np.asarray(truth, dtype=float), rng=rng) if k == 0 or second is None else second
         store.add_node(Node(id=k, t=float(k), odom=np.asarray(odom, dtype=float), points=pts, scan=_SCAN))
-    return store.odometry_edge(1)
+    return store
+
+
+def _edge(layout, rng, true_a, true_b, odom_b, nodes: NodeConfig) -> tuple[np.ndarray, np.ndarray]:
+    """The registered edge of node 1 from node 0 (see :func:`_store`), and its sigmas."""
+    return _store(layout, rng, true_a, true_b, odom_b, nodes).odometry_edge(1)
 
 
 def test_slipped_odometry_is_found_by_the_recovery_search(room, rng):
@@ -98,3 +103,69 @@ def test_without_weak_axis_removes_only_the_weakest_translation():
     assert across @ out @ across == pytest.approx(1e5)
     assert out[2, 2] == pytest.approx(1e4)
     np.testing.assert_allclose(out, out.T)
+
+
+def _cluttered(points: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Half the returns cut short (people and clutter in front of the walls): a match's inlier fraction falls
+    below the loop-closure verdict's 0.6, above a relaxed 0.3."""
+    out = points.copy()
+    idx = rng.choice(len(out), len(out) // 2, replace=False)
+    out[idx] *= rng.uniform(0.3, 0.8, (len(idx), 1))
+    return out
+
+
+_RELAXED = NodeConfig(register_min_fitness=0.3)
+_GUARDED = NodeConfig(register_min_fitness=0.3, register_odometry_chi2=16.3)
+
+
+def test_the_odometry_check_refuses_a_relaxed_match_that_slides_away_from_right_odometry(room, rng):
+    # The odometry is right, but what the second scan sees has moved 0.35 m (a long cabinet row, a parked
+    # trolley, a crowd: fr-clinic's wide open halls): the low-fitness match aligns to it and slides 0.35 m.
+    a = np.array([3.0, 2.0, 0.3])
+    b = compose(a, [0.9, 0.1, np.deg2rad(20.0)])
+    truth = between(a, b)
+    moved = type(room)(room.segments + np.array([0.35, 0.0, 0.35, 0.0]))
+    second = _cluttered(moved.cast(b, rng=rng), rng)
+    strict = _store(room, rng, a, b, b, NodeConfig(), second)
+    relaxed = _store(room, rng, a, b, b, _RELAXED, second)
+    guarded = _store(room, rng, a, b, b, _GUARDED, second)
+    assert strict.edge_source(1) == "odometry"  # below scan_match.min_fitness: refused
+    assert relaxed.edge_source(1) == "relaxed"
+    assert np.hypot(*(relaxed.odometry_edge(1)[0][:2] - truth[:2])) > 0.25  # the relaxed verdict keeps the slide
+    assert guarded.edge_source(1) == "odometry"
+    np.testing.assert_allclose(guarded.odometry_edge(1)[0], truth, atol=1e-12)  # the (right) odometry edge
+    np.testing.assert_allclose(guarded.odometry_edge(1)[1], strict.odometry_edge(1)[1])  # and its sigmas
+
+
+def test_the_odometry_check_keeps_a_relaxed_match_that_corrects_the_heading_after_a_turn(room, rng):
+    # The scan match is right and the odometry's heading is 6° off after the turn (Intel's odometry is 5-12° off
+    # after its turns): the check, with the motion model's heading sigma tripled, keeps the match.
+    a = np.array([3.0, 2.0, 0.3])
+    b = compose(a, [0.9, 0.1, np.deg2rad(20.0)])
+    odom_b = compose(a, [0.9, 0.1, np.deg2rad(26.0)])
+    truth = between(a, b)
+    second = _cluttered(room.cast(b, rng=rng), rng)
+    guarded = _store(room, rng, a, b, odom_b, _GUARDED, second)
+    assert guarded.edge_source(1) == "relaxed"
+    edge, sig = guarded.odometry_edge(1)
+    assert np.hypot(*(edge[:2] - truth[:2])) < 0.02
+    assert abs(wrap_angle(edge[2] - truth[2])) < np.deg2rad(0.5)
+    assert (sig < 0.05).all()
+
+
+def test_the_odometry_check_also_guards_the_recovery_search(room, rng):
+    # The recovery finds the slipped odometry's truth 0.9 m away: right here, but beyond the check's bound, so a
+    # guarded store keeps the odometry (the check trades FR079's slips for fr-clinic's wrong recoveries).
+    a = np.array([3.0, 2.5, 0.2])
+    b = compose(a, [0.2, 0.05, np.deg2rad(3.0)])
+    odom_b = compose(a, [1.1, 0.0, np.deg2rad(3.0)])
+    recovered = _store(room, rng, a, b, odom_b, NodeConfig(register_recovery="correlative"))
+    guarded = _store(room, rng, a, b, odom_b, NodeConfig(register_recovery="correlative", register_odometry_chi2=16.3))
+    assert recovered.edge_source(1) == "recovered"
+    assert guarded.edge_source(1) == "odometry"
+    np.testing.assert_allclose(guarded.odometry_edge(1)[0], between(a, odom_b), atol=1e-12)
+
+
+def test_odometry_chi2_wraps_the_heading():
+    sig = np.array([0.05, 0.05, 0.1])
+    assert odometry_chi2([0.1, 0.0, np.pi - 0.05], [0.0, 0.0, -np.pi + 0.05], sig) == pytest.approx(4.0 + 1.0)

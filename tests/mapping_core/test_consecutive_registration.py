@@ -105,11 +105,11 @@ def test_without_weak_axis_removes_only_the_weakest_translation():
     np.testing.assert_allclose(out, out.T)
 
 
-def _cluttered(points: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """Half the returns cut short (people and clutter in front of the walls): a match's inlier fraction falls
-    below the loop-closure verdict's 0.6, above a relaxed 0.3."""
+def _cluttered(points: np.ndarray, rng: np.random.Generator, fraction: float = 0.5) -> np.ndarray:
+    """A ``fraction`` of the returns cut short (people and clutter in front of the walls): a match's inlier fraction
+    falls below the loop-closure verdict's 0.6, above a relaxed 0.3."""
     out = points.copy()
-    idx = rng.choice(len(out), len(out) // 2, replace=False)
+    idx = rng.choice(len(out), int(fraction * len(out)), replace=False)
     out[idx] *= rng.uniform(0.3, 0.8, (len(idx), 1))
     return out
 
@@ -169,3 +169,37 @@ def test_the_odometry_check_also_guards_the_recovery_search(room, rng):
 def test_odometry_chi2_wraps_the_heading():
     sig = np.array([0.05, 0.05, 0.1])
     assert odometry_chi2([0.1, 0.0, np.pi - 0.05], [0.0, 0.0, -np.pi + 0.05], sig) == pytest.approx(4.0 + 1.0)
+
+
+def _three(room, rng, headings_deg, nodes: NodeConfig) -> NodeStore:
+    """Three nodes 0.7 m apart along x in the room (node 2's odometry heading 6° off, its scan cluttered so its match
+    to node 1 passes only a relaxed verdict); node k's true heading is ``headings_deg[k]``."""
+    store = NodeStore(SemmapConfig(nodes=nodes))
+    for k, x in enumerate((2.8, 3.5, 4.2)):
+        truth = np.array([x, 3.0 - 0.2 * k, np.deg2rad(headings_deg[k])])
+        odom = truth + [0.0, 0.0, np.deg2rad(6.0) if k == 2 else 0.0]
+        pts = room.cast(truth, rng=rng)
+        store.add_node(Node(id=k, t=float(k), odom=odom, points=_cluttered(pts, rng, 0.4) if k == 2 else pts, scan=_SCAN))
+    return store
+
+
+_TRIANGLE = NodeConfig(register_min_fitness=0.3, register_triangle_deg=2.0)
+
+
+def test_the_triangle_keeps_a_relaxed_match_that_the_scan_two_nodes_back_confirms(room, rng):
+    store = _three(room, rng, (-10.0, -5.0, 0.0), _TRIANGLE)
+    assert store.edge_source(2) == "relaxed"
+    edge, _ = store.odometry_edge(2)
+    truth = between([3.5, 2.8, np.deg2rad(-5.0)], [4.2, 2.6, 0.0])
+    assert abs(wrap_angle(edge[2] - truth[2])) < np.deg2rad(0.5)  # the match, not the 6° wrong odometry
+
+
+def test_the_triangle_refuses_a_relaxed_match_that_the_scan_two_nodes_back_cannot_confirm(room, rng):
+    # Node 0 looks the other way (a 180° laser): nothing it saw is in node 2's scan, so node 2's low-fitness match
+    # to node 1 has no second opinion and the edge is the odometry; without the triangle the match is kept.
+    unchecked = _three(room, rng, (180.0, -5.0, 0.0), NodeConfig(register_min_fitness=0.3))
+    store = _three(room, np.random.default_rng(12345), (180.0, -5.0, 0.0), _TRIANGLE)
+    assert unchecked.edge_source(2) == "relaxed"
+    assert store.edge_source(2) == "odometry"
+    assert store.triangle_gap(store.nodes[2], unchecked.odometry_edge(2)[0], {"min_fitness": 0.3}) is None
+    np.testing.assert_allclose(store.odometry_edge(2)[0], between(store.nodes[1].odom, store.nodes[2].odom))

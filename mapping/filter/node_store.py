@@ -26,10 +26,18 @@ from mapping.filter.scan_matching import (
     without_weak_axis,
 )
 from mapping.filter.weights import subsample
-from mapping.geometry import between, wrap_angle
+from mapping.geometry import between, compose, wrap_angle
 
 FloatArray = NDArray[np.float64]
 _REGISTER_POINTS = 90  # points of a scan registered to its node's scan
+
+
+def odometry_chi2(pose: FloatArray, guess: FloatArray, sigmas: FloatArray) -> float:
+    """``Σ ((pose − guess) / sigmas)²`` over x, y, θ (the angle wrapped): a consecutive match's distance from the
+    odometry guess under the motion model's sigmas, χ² with 3 degrees of freedom when the odometry is right."""
+    d = np.asarray(pose, dtype=float).reshape(3) - np.asarray(guess, dtype=float).reshape(3)
+    d[2] = float(wrap_angle(d[2]))
+    return float(np.sum((d / np.asarray(sigmas, dtype=float).reshape(3)) ** 2))
 
 
 class NodeStore:
@@ -41,6 +49,7 @@ class NodeStore:
         self.scans: list[NodeScan] = []
         self._refs: dict[int, ReferenceScan] = {}
         self._odometry: list[tuple[FloatArray, FloatArray]] = []  # node k: (relative pose from k-1, sigmas)
+        self._sources: list[str] = []  # node k: how its edge was made (edge_source)
         # Per-scan registration to its node, for the trajectory export.
         self.scan_t: list[float] = []
         self.scan_node: list[int] = []
@@ -55,10 +64,12 @@ class NodeStore:
         self.scans.append(NodeScan(node.points))
         if node.id == 0:
             self._odometry.append((np.zeros(3), np.zeros(3)))
+            self._sources.append("odometry")
             return
         prev = self.nodes[node.id - 1]
         guess = between(prev.odom, node.odom)
         rel, sigmas = guess, odometry_sigmas(guess, config=self.config.pose_graph)
+        source = "odometry"
         nc = self.config.nodes
         if nc.register_consecutive:
             verdict: dict[str, float] = {}
@@ -67,9 +78,17 @@ class NodeStore:
             if nc.register_degenerate:
                 verdict["min_conditioning"] = 0.0
             res = self._register(prev.id, node.points, guess, max_shift=0.5, max_turn=0.25, verdict=verdict)
+            source = "match" if res is None or self._strict(res) else "relaxed"
+            if res is not None and source == "relaxed" and not self._checked(node, res.pose, guess, sigmas, verdict):
+                res = None
             if res is None and nc.register_recovery == "correlative":
                 res = self._recover(prev.id, node.points, guess)
-            if res is not None:
+                source = "recovered"
+                if res is not None and not self._checked(node, res.pose, guess, sigmas, verdict):
+                    res = None
+            if res is None:
+                source = "odometry"
+            else:
                 rel = res.pose
                 cov = np.linalg.pinv(res.information)
                 if nc.register_degenerate and res.conditioning < self.config.scan_match.min_conditioning:
@@ -78,6 +97,64 @@ class NodeStore:
                 floor = np.array([pg.odom_trans_floor, pg.odom_trans_floor, pg.odom_rot_floor])
                 sigmas = np.sqrt(np.clip(np.diag(cov), 0.0, None)) + floor
         self._odometry.append((rel, sigmas))
+        self._sources.append(source)
+
+    def _strict(self, res: ScanMatchResult) -> bool:
+        """Whether a converged consecutive match also passes the loop-closure verdict (scan_match's fitness and
+        conditioning thresholds), not only a relaxed one."""
+        sm = self.config.scan_match
+        return res.fitness >= sm.min_fitness and res.conditioning >= sm.min_conditioning
+
+    def _checked(
+        self, node: Node, pose: FloatArray, guess: FloatArray, sigmas: FloatArray, verdict: dict[str, float]
+    ) -> bool:
+        """The checks a consecutive match accepted only by a relaxed verdict or the recovery must pass: the odometry
+        χ² (``register_odometry_chi2``) and the triangle (``register_triangle_deg``)."""
+        return self._agrees_with_odometry(pose, guess, sigmas) and self._agrees_with_triangle(node, pose, verdict)
+
+    def triangle_gap(self, node: Node, pose: FloatArray, verdict: dict[str, float]) -> tuple[float, float] | None:
+        """``node`` (being added) matched to node ``node.id - 2`` by ICP from its predecessor's edge composed with
+        ``pose``, under ``verdict``: the gap (m, deg) between that match and the composition, ``None`` when there is
+        no node k-2 or the match does not converge. The k-2 scan is prepared for this match only (the store keeps
+        the newest reference alone)."""
+        k = node.id
+        if k < 2 or len(self.nodes[k - 2].points) < 3 or len(node.points) < self.config.scan_match.min_points:
+            return None
+        composed = compose(self._odometry[k - 1][0], pose)
+        cfg = self.config.scan_match.model_copy(update={"correlative": "off", **verdict})
+        ref = prepare_reference(self.nodes[k - 2].points, config=cfg)
+        res = match_scans(ref, subsample(node.points, _REGISTER_POINTS), initial=composed, config=cfg)
+        if not res.converged:
+            return None
+        d = between(composed, res.pose)
+        return float(np.hypot(d[0], d[1])), float(np.degrees(abs(wrap_angle(d[2]))))
+
+    def _agrees_with_triangle(self, node: Node, pose: FloatArray, verdict: dict[str, float]) -> bool:
+        """``nodes.register_triangle_deg``: the match from node k-2 (:meth:`triangle_gap`) converges and lands within
+        ``register_triangle_deg`` / ``register_triangle_m`` of the two edges composed; always true when off, and for
+        node 1 (no node k-2). A match the k-2 scan cannot confirm is refused: on fr-clinic the wrong relaxed
+        matches that turn the chain 4-8° are those whose k-2 match does not converge."""
+        nc = self.config.nodes
+        if nc.register_triangle_deg is None or node.id < 2:
+            return True
+        gap = self.triangle_gap(node, pose, verdict)
+        return gap is not None and gap[0] <= nc.register_triangle_m and gap[1] <= nc.register_triangle_deg
+
+    def _agrees_with_odometry(self, pose: FloatArray, guess: FloatArray, sigmas: FloatArray) -> bool:
+        """``nodes.register_odometry_chi2``: a match's pose within the χ² bound of the odometry guess under the
+        motion model's ``sigmas``, the heading's times ``register_odometry_heading_scale``; always true when the
+        bound is None."""
+        nc = self.config.nodes
+        if nc.register_odometry_chi2 is None:
+            return True
+        scaled = np.asarray(sigmas, dtype=float) * np.array([1.0, 1.0, nc.register_odometry_heading_scale])
+        return odometry_chi2(pose, guess, scaled) <= nc.register_odometry_chi2
+
+    def edge_source(self, k: int) -> str:
+        """How node ``k``'s odometry edge was made: ``"match"`` (the consecutive match passed the loop-closure
+        verdict), ``"relaxed"`` (only ``register_min_fitness`` / ``register_degenerate``'s verdict),
+        ``"recovered"`` (``register_recovery``'s search) or ``"odometry"`` (no match kept; node 0 too)."""
+        return self._sources[k]
 
     def odometry_edge(self, k: int) -> tuple[FloatArray, FloatArray]:
         """Relative pose of node ``k`` in node ``k-1``'s frame and its sigmas."""

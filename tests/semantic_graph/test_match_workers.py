@@ -134,8 +134,9 @@ def test_a_multiprocessing_child_matches_in_its_own_process() -> None:
     queue = ctx.Queue()
     proc = ctx.Process(target=_child_workers, args=(queue,))
     proc.start()
-    assert queue.get(timeout=60) == 1
-    proc.join()
+    # A spawned child imports numpy, scipy and gtsam afresh: at load 15 on two cores that took over 60 s.
+    assert queue.get(timeout=600) == 1
+    proc.join(timeout=600)
     assert match_workers.resolve_workers(3) == 3 and match_workers.resolve_workers(None) >= 1
 
 

@@ -625,6 +625,12 @@ class SemanticsConfig(_Section):
         "marginal", description="a node not sharing A_r draws its appearance from the category-independent marginal "
         "(marginal: a node of another place; fits the map regions better) or from P(a | C) (category)"
     )
+    appearance_smoothing: float = Field(
+        0.0, ge=0.0, le=1.0, description="ε: P(a | C) ← (1 − ε) P(a | C) + ε / |A| (additive smoothing of the "
+        "category→appearance table, a deviation from ICRA 2014 §IV-C.1: the table fit on simulated floors says "
+        "an office is never an open area, so a region's appearance outvotes the room's own label in other "
+        "buildings; mapping/semantics/appearance_smoothing.py); 0 = the table as fitted (off)"
+    )
 
 
 #: γ per relation fitted on held-out simulated tours 100-111 (benchmarks/results/fit_relation_sharpness.json):

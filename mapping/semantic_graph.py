@@ -57,6 +57,7 @@ from mapping.geometry import between
 from mapping.language.grounding import Narration
 from mapping.odometry import ScanPoser
 from mapping.semantic_layer import SemanticLayer
+from mapping.semantics.appearance_smoothing import smoothed_layer_factory
 from mapping.semantics.builtin import SceneClassifiers, observe_builtin, semantic_layer_factory, wants_builtin
 from mapping.snapshot import HistoryRecorder, MapSnapshot, build_snapshot
 from mapping.trace import MapperObserver, NodeAdded, ProposalRoundDone, Trace
@@ -120,7 +121,8 @@ class SemanticGraphMapper:
         self._merger = RegionMerge(self.config, self.evidence, self.trace)  # step 1c
         self._poser = ScanPoser()
         self._builder = NodeBuilder(spacing=self.config.nodes.spacing)
-        factory = semantics or semantic_layer_factory(self.config.semantics)
+        factory = semantics or smoothed_layer_factory(self.config.semantics.appearance_smoothing,
+                                                      semantic_layer_factory(self.config.semantics))
         self.scene = SceneClassifiers.from_config(self.config.semantics)  # built-in laser/camera classifiers
         self.particles = [
             Particle(id=i, topology=Topology(), poses=PoseGraph(config=self.config.pose_graph), semantics=factory())

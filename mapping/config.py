@@ -211,6 +211,16 @@ class RegionConfig(_Section):
         1.5, gt=0.0, description="metres between the doorway stretches going in and coming out for them to be "
         "one door"
     )
+    uniform_alpha: float | None = Field(
+        None, gt=0.0, description="beyond the paper: eq. 6 alpha for a cut whose every path crossing is as wide as "
+        "the path either side of it (doorways section, Passages.uniformity: the space goes on through the cut, as "
+        "in a hall or corridor; checked before door_alpha / open_alpha); None = off (the paper)"
+    )
+    uniform_ratio: float = Field(
+        1.1, gt=1.0, description="a crossing is uniform when the passages of the uniform_reach stretches either side "
+        "of it are within this factor of its own (and it is no doorway)"
+    )
+    uniform_reach: int = Field(2, ge=1, description="stretches of path read on each side of a crossing")
 
 
 class DoorwayConfig(_Section):

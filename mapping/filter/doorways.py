@@ -100,6 +100,47 @@ class Passages:
         widths = [self.passage(n) for n in have if n + 1 in have and (n in side) != (n + 1 in side)]
         return max(widths) if widths else None
 
+    def uniformity(self, members: Collection[int], older: Collection[int], *, door_width: float, reach: int) -> float | None:
+        """How much the path's width changes at the cut of ``members`` into ``older`` and the rest: over the
+        crossings (consecutive nodes on different sides), the largest ``|ln(p / w)|`` between a crossing's passage
+        ``w`` and the passages ``p`` of the up to ``reach`` stretches of path before it on the first node's side
+        and after it on the second's (consecutive nodes of one side). 0 when the space goes on through the cut
+        as wide as it is either side (a hall, a corridor); ``inf`` when a crossing is a doorway (narrower than
+        ``door_width``) or has no stretch on one side; None without a crossing. Two infinite widths (no wall
+        within the slab on a side either way) count as equal."""
+        side = set(older)
+        have = set(members)
+        worst: float | None = None
+        for n in sorted(have):
+            m = n + 1
+            if m not in have or (n in side) == (m in side):
+                continue
+            w = self.passage(n)
+            if w < door_width:
+                return math.inf
+            before = self._run(have, side, n, -1, reach)
+            after = self._run(have, side, m, +1, reach)
+            if not before or not after:
+                return math.inf
+            change = max(_log_ratio(self.passage(k), w) for k in (*before, *after))
+            worst = change if worst is None else max(worst, change)
+        return worst
+
+    @staticmethod
+    def _run(have: set[int], side: set[int], start: int, step: int, reach: int) -> list[int]:
+        """The up to ``reach`` stretches (by their first node) of consecutive nodes of ``have`` on ``start``'s side
+        of ``side``, going from ``start`` backwards (``step = -1``) or forwards (``+1``)."""
+        out: list[int] = []
+        inside = start in side
+        k = start
+        while len(out) < reach:
+            j = k + step
+            if j not in have or (j in side) != inside:
+                break
+            out.append(min(k, j))
+            k = j
+        return out
+
     def excursions(
         self, members: Collection[int], xy: FloatArray, *, door_width: float, door_distance: float,
         min_nodes: int, max_nodes: int,
@@ -125,3 +166,10 @@ class Passages:
             if back and float(np.hypot(*(enter - leave))) <= door_distance:
                 out.append(run)
         return out
+
+
+def _log_ratio(a: float, b: float) -> float:
+    """``|ln(a / b)|`` of two widths, 0 when both are infinite, inf when one is."""
+    if math.isinf(a) or math.isinf(b):
+        return 0.0 if a == b else math.inf
+    return abs(math.log(a / b))

@@ -154,11 +154,23 @@ def cut_alpha(members: tuple[int, ...], moved: list[int], *, config: SemmapConfi
     Deviation from the paper (one α for every cut; docs/semantic-graph.md): the normalised cut divides by each
     side's volume, so a small, tight room entered briefly keeps a high Nc and eq. 6 rejects its cut, while a long
     corridor (a chain of nodes that do not all see each other) has low-Nc cuts anywhere along it. The doorway the
-    robot drove through is what tells a room's boundary from a place in the middle of a corridor."""
+    robot drove through is what tells a room's boundary from a place in the middle of a corridor.
+
+    With ``uniform_alpha`` set, a cut whose every crossing is as wide as the path either side of it
+    (:meth:`Passages.uniformity` within ``ln(uniform_ratio)``) takes ``uniform_alpha`` first. Deviation from the
+    paper (beyond the door / open distinction): eq. 6 accepts low-Nc cuts inside a long hall (the varied test bed's
+    office_g hall, 3.2 m wide, cut into 14-16 regions), whose crossings are wider than a door like an open-plan
+    room's 1.5-5 m gaps; what differs is that the hall goes on as wide as it is through the cut, while an
+    opening into another room is narrower or wider than the space on one side."""
     cfg = config.regions
+    passages = evidence.similarity.passages
+    if cfg.uniform_alpha is not None:
+        change = passages.uniformity(members, moved, door_width=config.doorways.width, reach=cfg.uniform_reach)
+        if change is not None and change <= math.log(cfg.uniform_ratio):
+            return cfg.uniform_alpha
     if cfg.door_alpha is None and cfg.open_alpha is None:
         return cfg.alpha
-    kind = evidence.similarity.passages.cut_kind(members, moved, door_width=config.doorways.width)
+    kind = passages.cut_kind(members, moved, door_width=config.doorways.width)
     if kind == "door" and cfg.door_alpha is not None:
         return cfg.door_alpha
     if kind == "open" and cfg.open_alpha is not None:

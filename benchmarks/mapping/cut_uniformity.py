@@ -68,7 +68,8 @@ def main() -> None:
     write_results(args.out.with_suffix(".json"), rows, indent=1)
     lines = [f"# Uniformity of the cuts eq. 6 proposed (ML lineage, 10 particles, reach {args.reach})", "",
              "| tour | seed | outcome | where | proposals | uniform at ratio " + " / ".join(map(str, RATIOS))
-             + " | Nc of the uniform (ratio 1.1) | uniformity of the accepted (sorted) |", "|---|---|---|---|---|---|---|---|"]
+             + " | Nc of the uniform (ratio 1.1) | uniformity of the accepted (sorted) |",
+             "|---|---|---|---|---|---|---|---|"]
     keys = sorted({(r["tour"], r["seed"], r["outcome"], r["where"]) for r in rows})
     for key in keys:
         sel = [r for r in rows if (r["tour"], r["seed"], r["outcome"], r["where"]) == key]

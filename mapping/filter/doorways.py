@@ -9,7 +9,8 @@ the passage of the stretch from node ``n`` to ``n + 1`` is ``min(after[n], own[n
 
 The bisection (:func:`mapping.filter.regions.cut_alpha`) reads :meth:`Passages.cut_kind` of a proposed cut, from
 the stretches where the robot's path crosses from one side to the other (consecutive nodes on different sides),
-the merge (:mod:`mapping.filter.merge`) reads :meth:`Passages.crossing` of two regions, and the excursion cut
+the merge (:mod:`mapping.filter.merge`) reads :meth:`Passages.crossing` of two regions, ``regions.uniform_alpha``
+reads :meth:`Passages.uniformity` of a cut, and the excursion cut
 (:func:`mapping.filter.regions.excursion_cut`) reads :meth:`Passages.excursions` of a region.
 """
 
@@ -100,7 +101,9 @@ class Passages:
         widths = [self.passage(n) for n in have if n + 1 in have and (n in side) != (n + 1 in side)]
         return max(widths) if widths else None
 
-    def uniformity(self, members: Collection[int], older: Collection[int], *, door_width: float, reach: int) -> float | None:
+    def uniformity(
+        self, members: Collection[int], older: Collection[int], *, door_width: float, reach: int
+    ) -> float | None:
         """How much the path's width changes at the cut of ``members`` into ``older`` and the rest: over the
         crossings (consecutive nodes on different sides), the largest ``|ln(p / w)|`` between a crossing's passage
         ``w`` and the passages ``p`` of the up to ``reach`` stretches of path before it on the first node's side

@@ -1,4 +1,4 @@
-"""A cut inside a hall or corridor, where the path goes on as wide as it is (regions.uniform_alpha; beyond the paper)."""
+"""A cut inside a hall or corridor, where the path goes on as wide as it is (regions.uniform_alpha)."""
 
 from __future__ import annotations
 

@@ -43,7 +43,7 @@ from benchmarks.mapping.slam_relations import LOGS
 from benchmarks.provenance import write_results
 from mapping.config import SemmapConfig
 from mapping.evaluation.relations import Relations, read_relations
-from mapping.filter.node_store import NodeStore, odometry_chi2
+from mapping.filter.node_store import NodeStore, guess_chi2
 from mapping.filter.pose_graph import odometry_sigmas
 from mapping.filter.nodes import Node, NodeBuilder
 from mapping.geometry import between, compose, wrap_angle
@@ -180,8 +180,8 @@ def audit(log_name: str, config: SemmapConfig) -> dict:  # type: ignore[type-arg
             "odom_turn_deg": round(float(np.degrees(abs(raw[k][2]))), 2),
             "reg_vs_odom_m": round(float(np.hypot(*(reg[k][:2] - raw[k][:2]))), 4),
             "reg_vs_odom_deg": round(float(np.degrees(abs(wrap_angle(reg[k][2] - raw[k][2])))), 3),
-            "odom_chi2": round(odometry_chi2(reg[k], raw[k], sigmas[k]), 3),
-            "guard_chi2": round(odometry_chi2(reg[k], raw[k], sigmas[k] * heading), 3),
+            "odom_chi2": round(guess_chi2(reg[k], raw[k], sigmas[k]), 3),
+            "guard_chi2": round(guess_chi2(reg[k], raw[k], sigmas[k] * heading), 3),
             "rel_err_m": _rounded(rel_m[k], 4), "rel_err_deg": _rounded(rel_d[k], 3),
             "odom_rel_err_m": _rounded(orel_m[k], 4), "odom_rel_err_deg": _rounded(orel_d[k], 3),
         }  # fmt: skip

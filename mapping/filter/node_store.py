@@ -32,9 +32,10 @@ FloatArray = NDArray[np.float64]
 _REGISTER_POINTS = 90  # points of a scan registered to its node's scan
 
 
-def odometry_chi2(pose: FloatArray, guess: FloatArray, sigmas: FloatArray) -> float:
+def guess_chi2(pose: FloatArray, guess: FloatArray, sigmas: FloatArray) -> float:
     """``Σ ((pose − guess) / sigmas)²`` over x, y, θ (the angle wrapped): a consecutive match's distance from the
-    odometry guess under the motion model's sigmas, χ² with 3 degrees of freedom when the odometry is right."""
+    odometry guess under the motion model's diagonal sigmas, χ² with 3 degrees of freedom when the odometry is
+    right. (Not :func:`mapping.filter.closure_verification.odometry_chi2`, a closure's cycle with the chain.)"""
     d = np.asarray(pose, dtype=float).reshape(3) - np.asarray(guess, dtype=float).reshape(3)
     d[2] = float(wrap_angle(d[2]))
     return float(np.sum((d / np.asarray(sigmas, dtype=float).reshape(3)) ** 2))
@@ -148,7 +149,7 @@ class NodeStore:
         if nc.register_odometry_chi2 is None:
             return True
         scaled = np.asarray(sigmas, dtype=float) * np.array([1.0, 1.0, nc.register_odometry_heading_scale])
-        return odometry_chi2(pose, guess, scaled) <= nc.register_odometry_chi2
+        return guess_chi2(pose, guess, scaled) <= nc.register_odometry_chi2
 
     def edge_source(self, k: int) -> str:
         """How node ``k``'s odometry edge was made: ``"match"`` (the consecutive match passed the loop-closure

@@ -8,7 +8,7 @@ import pytest
 
 from mapping.config import NodeConfig, SemmapConfig
 from mapping.events import ScanEvent
-from mapping.filter.node_store import NodeStore, odometry_chi2
+from mapping.filter.node_store import NodeStore, guess_chi2
 from mapping.filter.nodes import Node
 from mapping.filter.scan_matching import fuse_with_prior, without_weak_axis
 from mapping.geometry import between, compose, wrap_angle
@@ -166,9 +166,9 @@ def test_the_odometry_check_also_guards_the_recovery_search(room, rng):
     np.testing.assert_allclose(guarded.odometry_edge(1)[0], between(a, odom_b), atol=1e-12)
 
 
-def test_odometry_chi2_wraps_the_heading():
+def test_guess_chi2_wraps_the_heading():
     sig = np.array([0.05, 0.05, 0.1])
-    assert odometry_chi2([0.1, 0.0, np.pi - 0.05], [0.0, 0.0, -np.pi + 0.05], sig) == pytest.approx(4.0 + 1.0)
+    assert guess_chi2([0.1, 0.0, np.pi - 0.05], [0.0, 0.0, -np.pi + 0.05], sig) == pytest.approx(4.0 + 1.0)
 
 
 def _three(room, rng, headings_deg, nodes: NodeConfig) -> NodeStore:

@@ -17,6 +17,11 @@ from mapping.config import DistributedConfig
 SCHEDULER_ENV = "SEMMAP_SCHEDULER"
 
 
+# The scheduler always serves /health and /metrics over HTTP, dashboard or not, on port 8787 unless told otherwise:
+# a second cluster (or anything else on 8787) makes it warn and move. Any free loopback port instead.
+LOOPBACK_HTTP = {"dashboard_address": "127.0.0.1:0"}
+
+
 def scheduler_address(cfg: DistributedConfig) -> str | None:
     """The configured scheduler, else ``$SEMMAP_SCHEDULER``, else None (= start a local cluster)."""
     return cfg.scheduler or os.environ.get(SCHEDULER_ENV) or None
@@ -40,5 +45,6 @@ def engine_client(cfg: DistributedConfig | None = None) -> Iterator["distributed
         host="127.0.0.1",
         dashboard_address=None,
         memory_limit=cfg.memory_limit,
+        scheduler_kwargs=LOOPBACK_HTTP,
     ) as cluster, Client(cluster) as client:
         yield client

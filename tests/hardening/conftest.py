@@ -42,8 +42,11 @@ def cluster() -> Iterator[object]:
     """A real Dask LocalCluster: 2 worker processes, 1 thread each, loopback only, no dashboard."""
     from distributed import LocalCluster
 
+    from mapping.batch.engine import LOOPBACK_HTTP
+
     with LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
+        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None,
+        scheduler_kwargs=LOOPBACK_HTTP,
     ) as c:
         yield c
 

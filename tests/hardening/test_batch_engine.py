@@ -9,6 +9,7 @@ import pytest
 from distributed import Client
 
 from mapping.batch import map_batch, tour_inputs
+from mapping.batch.engine import LOOPBACK_HTTP, engine_client
 from mapping.config import ParticleConfig, SemmapConfig
 from tests.hardening.conftest import semmap
 
@@ -49,7 +50,8 @@ def test_one_and_two_workers_give_equal_maps_and_use_both(tours: Path, cluster, 
     assert len({r.worker for r in two}) == 2, "both workers should have taken a tour"
     from distributed import LocalCluster
 
-    with LocalCluster(n_workers=1, threads_per_worker=1, host="127.0.0.1", dashboard_address=None) as c1, Client(c1) as cl1:
+    with LocalCluster(n_workers=1, threads_per_worker=1, host="127.0.0.1", dashboard_address=None,
+                      scheduler_kwargs=LOOPBACK_HTTP) as c1, Client(c1) as cl1:
         one = map_batch(inputs, tmp_path / "one", client=cl1, config=cfg)
     assert [r.error for r in one + two] == [None] * 6
     for r1, r2 in zip(one, two):
@@ -80,3 +82,29 @@ def test_duplicate_output_names_are_refused(tours: Path, tmp_path: Path) -> None
     r = semmap("map-batch", str(tours / "t00"), str(other), "--workers", "1", "--out", str(tmp_path / "o"), check=False)
     assert r.returncode == 1
     assert f"two inputs would both write {tmp_path / 'o' / 't00.json'}" in r.stderr
+
+
+def test_local_engine_binds_no_fixed_port(cluster) -> None:
+    """The engine's own cluster asks for a free loopback HTTP port: with another cluster (the fixture) and a
+    listener on the scheduler's default 8787, it starts without the 'Port 8787 is already in use' warning."""
+    import socket
+    import warnings
+
+    from mapping.config import DistributedConfig
+
+    holder = socket.socket()
+    try:
+        holder.bind(("127.0.0.1", 8787))
+        holder.listen()
+    except OSError:
+        pass  # 8787 is already taken by something else: the condition under test holds anyway
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            with engine_client(DistributedConfig(workers=1)) as client:
+                assert client.submit(sum, [1, 2]).result(timeout=600) == 3
+                http = client.run_on_scheduler(lambda dask_scheduler: dask_scheduler.http_server.port)
+    finally:
+        holder.close()
+    assert [str(w.message) for w in caught if "already in use" in str(w.message)] == []
+    assert http != 8787

@@ -16,7 +16,14 @@ Real scans differ from ray-cast ones in three ways the features must survive (``
 - **clutter** (furniture, people) shortens some beams in front of the walls: the *envelope* features use the
   scan's upper envelope (the largest range within ±``ENVELOPE_DEG``°), which looks past clutter narrower than
   the window to the walls behind it, and high percentiles of range instead of the mean;
-- **glass and open doors** give no return or far returns: the far end points' hull and principal extents.
+- **glass and open doors** give no return or far returns: the far end points' hull and principal extents;
+- **failed returns**: a real laser misses beams on glass, dark or grazing surfaces in short runs between returns
+  (freiburg-101's SICK: 10 % of a hallway scan's beams, about nine runs a scan, median 1.5°), which the
+  simulator's 1 % independent dropouts do not reproduce. Counted as far, each run is a 15 m spike that makes a
+  corridor's end-point polygon jagged (compactness 0.09 real against 0.44 simulated at the same poses). The
+  *filled* features (names ``filled:<name>``, :data:`ALL_NAMES`) are every feature again on the scan with each run
+  of misses up to ``FILL_DEG``° wide interpolated from the returns beside it (:func:`fill_short_misses`); wider
+  runs stay far (open doors, glass fronts, corridor ends beyond the range).
 
 The first 30 names are the original Mozos-style set; a model lists the names it uses (``feature_names``) and
 :func:`select_features` picks them, so a model trained on the 30 still loads and scores.
@@ -51,6 +58,12 @@ FEATURE_NAMES: tuple[str, ...] = (
     "env_frac_above_4m", "hull_log_area", "far_sqrt_major", "far_sqrt_minor", "far_axis_ratio", "clutter_fraction",
     "openings",
 )
+#: Prefix of a feature computed on the scan with its short no-return runs filled (:func:`fill_short_misses`).
+FILLED = "filled:"
+#: Every feature a model may list: :data:`FEATURE_NAMES`, then each of them filled.
+ALL_NAMES: tuple[str, ...] = FEATURE_NAMES + tuple(FILLED + n for n in FEATURE_NAMES)
+#: Widest run of no-return beams (degrees) taken for a failed return and filled.
+FILL_DEG = 10.0
 
 
 def decimate(ranges: FloatArray, angles: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -62,19 +75,52 @@ def decimate(ranges: FloatArray, angles: FloatArray) -> tuple[FloatArray, FloatA
     return (r[::step], a[::step]) if step >= 2 else (r, a)
 
 
-def scan_features(ranges: FloatArray, angles: FloatArray, *, range_max: float, robust: bool = True) -> FloatArray:
-    """:data:`FEATURE_NAMES` of one scan (the first 30 only unless ``robust``): ``ranges`` and ``angles``
-    (radians, laser frame) ``(n,)``; ``inf`` = no return."""
+def fill_short_misses(
+    r: FloatArray, miss: NDArray[np.bool_], a: FloatArray, *, max_deg: float = FILL_DEG
+) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """``r`` with every run of ``miss`` beams at most ``max_deg``° wide linearly interpolated (over the beam
+    index) from the nearest returns on each side (the nearest one at a scan end), and the misses left."""
+    if not miss.any() or miss.all() or a.size < 2:
+        return r, miss
+    step = math.degrees(abs(float(a[-1] - a[0])) / (a.size - 1))
+    edges = np.diff(np.concatenate([[0], miss.astype(np.int8), [0]]))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    short = np.zeros(r.size + 1, dtype=np.int32)
+    for s, e in zip(starts, ends):
+        if (e - s) * step <= max_deg + 1e-9:
+            short[s] += 1
+            short[e] -= 1
+    fill = np.cumsum(short[:-1]) > 0
+    if not fill.any():
+        return r, miss
+    idx = np.arange(r.size)
+    out = r.copy()
+    out[fill] = np.interp(idx[fill], idx[~miss], r[~miss])
+    return out, miss & ~fill
+
+
+def scan_features(
+    ranges: FloatArray, angles: FloatArray, *, range_max: float, robust: bool = True, filled: bool = False
+) -> FloatArray:
+    """:data:`FEATURE_NAMES` of one scan (the first 30 only unless ``robust``), followed with ``filled`` by the
+    same on the scan with its short no-return runs filled (:data:`ALL_NAMES` when ``robust``): ``ranges`` and
+    ``angles`` (radians, laser frame) ``(n,)``; ``inf`` = no return."""
     r_raw, a = decimate(ranges, angles)
     miss = ~np.isfinite(r_raw) | (r_raw > range_max)
     r = np.minimum(np.where(miss, range_max, r_raw), CLIP)
-    return np.concatenate([_mozos(r, a, miss), _robust(r, a)]) if robust else _mozos(r, a, miss)
+    parts = [_mozos(r, a, miss)] + ([_robust(r, a)] if robust else [])
+    if filled:
+        rf, mf = fill_short_misses(r, miss, a)
+        parts += [_mozos(rf, a, mf)] + ([_robust(rf, a)] if robust else [])
+    return np.concatenate(parts)
 
 
 def model_features(ranges: FloatArray, angles: FloatArray, *, range_max: float, names: list[str]) -> FloatArray:
-    """The features a model lists (``feature_names``), in its order; the robust ones computed only if listed."""
-    robust = any(FEATURE_NAMES.index(n) >= MOZOS_COUNT for n in names)
-    return select_features(scan_features(ranges, angles, range_max=range_max, robust=robust), names)
+    """The features a model lists (``feature_names``), in its order; the robust and the filled ones computed
+    only if listed."""
+    filled = any(n.startswith(FILLED) for n in names)
+    robust = filled or any(FEATURE_NAMES.index(n) >= MOZOS_COUNT for n in names)
+    return select_features(scan_features(ranges, angles, range_max=range_max, robust=robust, filled=filled), names)
 
 
 def _polygon(r: FloatArray, a: FloatArray) -> tuple[float, float]:
@@ -141,7 +187,7 @@ def _robust(r: FloatArray, a: FloatArray) -> FloatArray:
 
 def select_features(features: FloatArray, names: list[str]) -> FloatArray:
     """The columns of :func:`scan_features` output ``(..., F)`` a model lists in ``feature_names``."""
-    return np.asarray(features)[..., [FEATURE_NAMES.index(n) for n in names]]
+    return np.asarray(features)[..., [ALL_NAMES.index(n) for n in names]]
 
 
 def _mozos(r: FloatArray, a: FloatArray, miss: NDArray[np.bool_]) -> FloatArray:
@@ -175,11 +221,12 @@ def _mozos(r: FloatArray, a: FloatArray, miss: NDArray[np.bool_]) -> FloatArray:
         area / max(perim, 1e-9), major, minor, minor / major,
         (r < 1.0).mean(), (r < 2.0).mean(), (r < 4.0).mean(), np.log1p(kurt), side,
         front.mean() if front.size else r.mean(), float(np.hypot(*cen)), cd.std(),
-        (1.0 / np.maximum(r, 0.05)).mean(), (r > 8.0).mean(), np.log(r.mean()), q3 - q1,
+        (1.0 / np.maximum(r, 0.05)).mean(), (r > 8.0).mean(), np.log(np.maximum(r, 0.05).mean()), q3 - q1,
         float(max(runs)) / n,
     ])
 
 
-def batch_features(ranges: FloatArray, angles: FloatArray, *, range_max: float) -> FloatArray:
-    """``(N, n)`` ranges sharing one angle grid → ``(N, F)`` features."""
-    return np.stack([scan_features(r, angles, range_max=range_max) for r in np.atleast_2d(ranges)])
+def batch_features(ranges: FloatArray, angles: FloatArray, *, range_max: float, filled: bool = False) -> FloatArray:
+    """``(N, n)`` ranges sharing one angle grid → ``(N, F)`` features (:data:`FEATURE_NAMES`; :data:`ALL_NAMES`
+    with ``filled``)."""
+    return np.stack([scan_features(r, angles, range_max=range_max, filled=filled) for r in np.atleast_2d(ranges)])

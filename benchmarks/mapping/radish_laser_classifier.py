@@ -1,7 +1,7 @@
 """The laser scene classifier on real cluttered scans, leave-one-building-out, and the ship verdict.
 
     OMP_NUM_THREADS=1 python -m benchmarks.mapping.radish_laser_classifier [--scans 300] [--every 1] [--seed 0]
-        [--baseline FILE] [--candidate FILE]
+        [--baseline FILE] [--candidate FILE] [--recipe roughened] [--save-folds DIR]
 
 Real labelled scans: every ``--every``-th scan of the Radish corrected logs ``freiburg-079`` and ``freiburg-101``
 (furniture, people, glass), labelled with the appearance class (room / hallway / open_area, the simulator's rule)
@@ -18,14 +18,24 @@ dropped when the other real log, freiburg-079, is in training):
 - ``sim``: the baseline's recipe — empty plans, exact scans, the baseline's features;
 - ``sim+real``: the same plus the other building's real scans;
 - ``cluttered``: the candidate's recipe — all features, furnished plans, exact + roughened scans;
-- ``cluttered+real``: the same plus the other building's real scans.
+- ``cluttered+real``: the same plus the other building's real scans;
+- ``cluttered-filled``: the ``cluttered`` recipe on the filled features (``filled:*``: short no-return runs
+  interpolated, :func:`mapping.semantics.laser_features.fill_short_misses`);
+- ``roughened``: exact scans of the empty plans plus the roughened scans (no exact scans of furnished plans), all
+  features; ``roughened+real``: the same plus the other building's real scans.
+
+Each fold model is also scored on the held-out building's scans **cast in its plan** at the same poses, beam
+angles and range (:func:`mapping.semantics.laser_real.plan_cast_scans`): accuracy that is low there as well is
+the building's geometry (a model that never saw it), not the real sensor or clutter. ``--save-folds DIR`` writes
+each fold's ``--recipe`` model as ``DIR/laser_classifier_without_<building>.json`` (for
+``radish_segmentation --laser-classifier``: semantic figures of a building its laser model never saw).
 
 Ship rule: the candidate (``--candidate``, default the shipped ``mapping/data/laser_classifier.json``, made by
 ``semmap train-laser --furniture --augment``) against the baseline (``--baseline``, default the same file): both
 trained on the same simulated maps, so freiburg-079's real scans are held out from both and freiburg-101's plans
 (not its scans) were seen by both. Ship if the candidate is better on every real building, better than the
-baseline recipe in every leave-one-building-out fold (``cluttered`` vs ``sim``), and not worse than the baseline
-by more than 1 point on the simulated held-out maps.
+baseline recipe in every leave-one-building-out fold (``--recipe``, default ``roughened``, vs ``sim``), and not
+worse than the baseline by more than 1 point on the simulated held-out maps.
 Writes ``benchmarks/results/radish_laser_classifier.{json,md}``.
 """
 
@@ -41,7 +51,7 @@ from benchmarks.mapping.radish_common import BUILDINGS, REGISTRATION_JSON, RESUL
 from benchmarks.provenance import write_results
 from mapping.config import SimulationConfig
 from mapping.semantics.laser_data import CLASSES, HELD_OUT_MAPS, ScanAugmentation, from_floor
-from mapping.semantics.laser_features import FEATURE_NAMES, select_features
+from mapping.semantics.laser_features import FEATURE_NAMES, FILLED, select_features
 from mapping.semantics.laser_real import read_registration, real_labelled_scans
 from mapping.semantics.laser_training import furnished_held_out, labelled_scans, training_maps
 from mapping.semantics.scene_classifier import LinearSceneClassifier, fit_linear_classifier, load_classifier
@@ -51,7 +61,7 @@ SHIPPED = Path(__file__).resolve().parents[2] / "mapping" / "data" / "laser_clas
 #: Simulated maps of each real building (training-map stems and test-map names).
 BUILDING_MAPS = {"freiburg-079": {"Freiburg79_scan"}, "freiburg-101": {"Freiburg101_scan", "training_Fr101"}}
 NOT_WORSE_POINTS = 1.0
-RECIPES = ("sim", "sim+real", "cluttered", "cluttered+real")
+RECIPES = ("sim", "sim+real", "cluttered", "cluttered+real", "cluttered-filled", "roughened", "roughened+real")
 
 Set = tuple[np.ndarray, list[str], list[str]]
 
@@ -92,24 +102,30 @@ def main() -> None:
     ap.add_argument("--registration", type=Path, default=REGISTRATION_JSON)
     ap.add_argument("--baseline", type=Path, default=SHIPPED, help="the model to beat")
     ap.add_argument("--candidate", type=Path, default=SHIPPED, help="the model that would ship")
+    ap.add_argument("--recipe", choices=RECIPES[1:], default="roughened", help="the candidate's recipe")
+    ap.add_argument("--save-folds", type=Path, default=None, help="write each fold's --recipe model here")
     args = ap.parse_args()
     require_data()
     if not args.registration.is_file():
         raise SystemExit(f"{args.registration}: run python -m benchmarks.mapping.radish_registration first")
     data = data_root()
     real: dict[str, Set] = {}
+    cast: dict[str, Set] = {}
     for t in read_registration(args.registration, list(BUILDINGS)):
-        x, y, c = real_labelled_scans(data, t)
+        x, y, c = real_labelled_scans(data, t, filled=True)
         real[t.log] = (x[:: args.every], y[:: args.every], c[:: args.every])
+        x, y, c = real_labelled_scans(data, t, plan_cast=True, filled=True)
+        cast[t.log] = (x[:: args.every], y[:: args.every], c[:: args.every])
     cfg = SimulationConfig()
     rng = np.random.default_rng(args.seed)
     train = training_maps(data, generated_seeds=range(100, 106), furniture=True)
-    exact = labelled_scans(train, per_map=args.scans, config=cfg, rng=rng)
-    rough = labelled_scans(train, per_map=args.scans, config=cfg, rng=rng, augment=ScanAugmentation())
+    exact = labelled_scans(train, per_map=args.scans, config=cfg, rng=rng, filled=True)
+    rough = labelled_scans(train, per_map=args.scans, config=cfg, rng=rng, augment=ScanAugmentation(),
+                           filled=True)
     test = labelled_scans([from_floor(ipa_floor(n, data_dir=data)) for n in HELD_OUT_MAPS], per_map=args.scans,
-                          config=cfg, rng=rng)
+                          config=cfg, rng=rng, filled=True)
     test_clutter = labelled_scans(furnished_held_out(data), per_map=args.scans, config=cfg, rng=rng,
-                                  augment=ScanAugmentation())
+                                  augment=ScanAugmentation(), filled=True)
     baseline = load_classifier(args.baseline)
     empty = np.array(["+" not in n for n in exact[2]])
 
@@ -123,11 +139,26 @@ def main() -> None:
         other = [n for n in BUILDINGS if n != held]
         out = lambda s: subset(s, np.array([base_map(m) not in BUILDING_MAPS[held] for m in s[2]]))  # noqa: E731
         sim_sets, clutter_sets = [out(subset(exact, empty))], [out(exact), out(rough)]
+        rough_sets = sim_sets + [out(rough)]
         real_sets = [real[o] for o in other]
+        filled = [FILLED + n for n in FEATURE_NAMES]
         models = {"sim": fit(sim_sets, baseline.feature_names),
                   "sim+real": fit(sim_sets + real_sets, baseline.feature_names),
                   "cluttered": fit(clutter_sets, list(FEATURE_NAMES)),
-                  "cluttered+real": fit(clutter_sets + real_sets, list(FEATURE_NAMES))}
+                  "cluttered+real": fit(clutter_sets + real_sets, list(FEATURE_NAMES)),
+                  "cluttered-filled": fit(clutter_sets, filled),
+                  "roughened": fit(rough_sets, list(FEATURE_NAMES)),
+                  "roughened+real": fit(rough_sets + real_sets, list(FEATURE_NAMES))}
+        if args.save_folds is not None:
+            args.save_folds.mkdir(parents=True, exist_ok=True)
+            meta = {"recipe": args.recipe, "held_out_building": held,
+                    "trained_on": sorted(set(map(base_map, out(exact)[2])))
+                    + [f"{o} (real)" for o in other if args.recipe.endswith("+real")],
+                    "scans_per_map": args.scans, "seed": args.seed,
+                    "command": f"python -m benchmarks.mapping.radish_laser_classifier --scans {args.scans} "
+                               f"--seed {args.seed} --recipe {args.recipe} --save-folds {args.save_folds}"}
+            models[args.recipe].model_copy(update={"meta": meta}).save(
+                args.save_folds / f"laser_classifier_without_{held}.json")
         seen = set().union(*(BUILDING_MAPS[o] for o in other))
         # Every model is scored on the maps none of the four trained on (the +real ones saw the other building).
         t_sim = subset(test, np.array([m not in seen for m in test[2]]))
@@ -135,6 +166,7 @@ def main() -> None:
         fold = {"held_out": held, "trained_real": other, "sim_test_maps": sorted(set(t_sim[2])),
                 "real_train_scans": int(sum(len(s[1]) for s in real_sets)),
                 "real": {k: scores(m, real[held][0], real[held][1], real[held][2]) for k, m in models.items()},
+                "plan_cast": {k: scores(m, cast[held][0], cast[held][1], cast[held][2]) for k, m in models.items()},
                 "simulated": {k: scores(m, t_sim[0], t_sim[1]) for k, m in models.items()},
                 "simulated_cluttered": {k: scores(m, t_clu[0], t_clu[1]) for k, m in models.items()}}
         folds.append(fold)
@@ -148,7 +180,7 @@ def main() -> None:
     acc = lambda row: float(row["accuracy"])  # noqa: E731
     better_real = all(acc(shipped_rows["candidate"]["real"][b]) > acc(shipped_rows["baseline"]["real"][b])
                       for b in BUILDINGS)
-    better_lobo = all(acc(f["real"]["cluttered"]) > acc(f["real"]["sim"]) for f in folds)
+    better_lobo = all(acc(f["real"][args.recipe]) > acc(f["real"]["sim"]) for f in folds)
     sim_delta = 100 * (acc(shipped_rows["candidate"]["simulated"]) - acc(shipped_rows["baseline"]["simulated"]))
     verdict = {"candidate_better_on_every_real_building": better_real,
                "recipe_better_in_every_held_out_fold": better_lobo,
@@ -157,7 +189,7 @@ def main() -> None:
                "ship": better_real and better_lobo and sim_delta >= -NOT_WORSE_POINTS}
     write_results(RESULTS / "radish_laser_classifier.json",
                   {"scans_per_map": args.scans, "real_every": args.every, "seed": args.seed,
-                   "baseline": str(args.baseline), "candidate": str(args.candidate),
+                   "baseline": str(args.baseline), "candidate": str(args.candidate), "recipe": args.recipe,
                    "baseline_meta": baseline.meta, "candidate_meta": candidate.meta, "models": shipped_rows,
                    "folds": folds, "verdict": verdict, "not_worse_points": NOT_WORSE_POINTS})
     write_results(RESULTS / "radish_laser_classifier.md", report(args, folds, shipped_rows, verdict))
@@ -215,9 +247,18 @@ def report(args: argparse.Namespace, folds: list[dict], models: dict[str, dict],
             cells = [f"{pct(r['by_category'][c])} ({r['category_counts'][c]})" if c in r["by_category"] else "–"
                      for c in cats]
             lines.append(f"| {f['held_out']} | {k} | " + " | ".join(cells) + " |")
+    lines += ["", "The held-out building's scans cast in its plan at the same poses (no clutter, no failed returns: "
+              "what the building's geometry alone asks of a model that never saw it), accuracy % real → plan-cast:", "",
+              "| held-out building | recipe | all | room | hallway | open_area |", "|---|---|---|---|---|---|"]
+    for f in folds:
+        for k in RECIPES:
+            r, c = f["real"][k], f["plan_cast"][k]
+            cells = [f"{pct(r['by_class'].get(x))} → {pct(c['by_class'].get(x))}" if x in r["by_class"] else "–"
+                     for x in CLASSES]
+            lines.append(f"| {f['held_out']} | {k} | {pct(r['accuracy'])} → {pct(c['accuracy'])} | " + " | ".join(cells) + " |")
     lines += ["", "Verdict: candidate better on every real building: "
               f"{verdict['candidate_better_on_every_real_building']}; "
-              f"candidate recipe better than the baseline recipe in every held-out fold: "
+              f"candidate recipe (`{args.recipe}`) better than the baseline recipe in every held-out fold: "
               f"{verdict['recipe_better_in_every_held_out_fold']}; simulated held-out "
               f"{float(verdict['simulated_held_out_delta_points']):+.1f} points (allowed −{NOT_WORSE_POINTS:g}); "
               f"ship: {verdict['ship']}."]

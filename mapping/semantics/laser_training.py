@@ -78,13 +78,14 @@ def laser_confusion(report: LaserReport, command: str) -> LaserConfusion:
 
 def labelled_scans(
     maps: list[LabelledMap], *, per_map: int, config: SimulationConfig, rng: np.random.Generator,
-    augment: ScanAugmentation | None = None,
+    augment: ScanAugmentation | None = None, filled: bool = False,
 ) -> tuple[np.ndarray, list[str], list[str]]:
-    """Features (N, F), class names and map names of ``per_map`` scans from every map."""
+    """Features (N, F), class names and map names of ``per_map`` scans from every map (``filled``: F =
+    :data:`~mapping.semantics.laser_features.ALL_NAMES`, else the plain features)."""
     feats, labels, names = [], [], []
     for m in maps:
         r, angles, lab = sample_scans(m, count=per_map, config=config, rng=rng, augment=augment)
-        feats.append(batch_features(r, angles, range_max=config.range_max))
+        feats.append(batch_features(r, angles, range_max=config.range_max, filled=filled))
         labels += lab
         names += [m.name] * len(lab)
     return np.vstack(feats), labels, names

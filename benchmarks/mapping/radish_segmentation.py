@@ -2,6 +2,7 @@
 
     OMP_NUM_THREADS=1 python -m benchmarks.mapping.radish_segmentation [--seeds 0,1,2] [--particles 10]
         [--only freiburg-079] [--registration benchmarks/results/radish_registration.json]
+        [--laser-classifier freiburg-079=FILE ...]
 
 Each Radish corrected log (``freiburg-079``, ``freiburg-101``; SLAM-corrected FLASER poses used as odometry, so
 the poses are given and only segmentation and semantics are tested) is registered to its ipa plan
@@ -18,6 +19,10 @@ true rooms, edges = the tour's true adjacency); both get categories from a fresh
 built-in laser outputs, so their semantic accuracy is what the classifier allows with that segmentation.
 Beside them, **simulated**: a simulated tour (default ``SimulationConfig``, seed = the filter seed) of the same
 plan at the fitted resolution, its utterances and simulated appearance events removed, mapped the same way.
+
+``--laser-classifier LOG=FILE`` maps that building (real and simulated tours) with the laser model ``FILE``
+(``semantics.laser_classifier``, and the brackets' outputs) instead of the built-in one: a model trained without
+the building (``benchmarks.mapping.radish_laser_classifier --save-folds``), so its figures are held out.
 
 Writes ``benchmarks/results/radish_segmentation.{json,md}``.
 """
@@ -43,7 +48,7 @@ from benchmarks.mapping.radish_common import (
     transform_from_json,
 )
 from benchmarks.provenance import read_results, write_results
-from mapping.config import ParticleConfig, SemmapConfig, SimulationConfig
+from mapping.config import ParticleConfig, SemanticsConfig, SemmapConfig, SimulationConfig
 from mapping.evaluation.map_metrics import MapMetrics, evaluate_map
 from mapping.evaluation.node_truth import truth_region_edges
 from mapping.evaluation.plan_registration import PlanTransform, plan_truth, register_to_plan, scan_endpoints
@@ -54,6 +59,7 @@ from mapping.semantic_map import SCHEMA, SemanticMap
 from mapping.semantics import FactorGraphSemantics, default_semantic_model
 from mapping.semantics.builtin import default_laser_classifier
 from mapping.semantics.laser_features import model_features
+from mapping.semantics.scene_classifier import load_classifier
 from mapping.simulation.ipa_floor import ipa_floor
 from mapping.simulation.simulator import simulate_tour
 
@@ -104,15 +110,18 @@ def scores(m: MapMetrics) -> dict[str, object]:
     }
 
 
-def score_tour(events, truth: Truth, *, particles: int, seed: int) -> dict[str, object]:  # type: ignore[no-untyped-def]
-    """Map ``events`` with the defaults; score it and its two brackets on the same nodes."""
+def score_tour(events, truth: Truth, *, particles: int, seed: int, laser_model: str | None = None) -> dict[str, object]:  # type: ignore[no-untyped-def]
+    """Map ``events`` with the defaults (``laser_model``: that laser model file); score it and its two brackets
+    on the same nodes."""
     cfg = SemmapConfig(particles=ParticleConfig(count=particles, seed=seed))
+    if laser_model is not None:
+        cfg = cfg.model_copy(update={"semantics": SemanticsConfig(laser_classifier=laser_model)})
     t0 = time.perf_counter()
     mapper = SemanticGraphMapper(cfg).run(events)
     dt = time.perf_counter() - t0
     doc = semantic_map(mapper, input_digest=DIGEST)
     method = evaluate_map(doc, truth)
-    clf = default_laser_classifier()
+    clf = default_laser_classifier() if laser_model is None else load_classifier(laser_model)
     by_id = {n.id: n for n in mapper.nodes}
     order = [n.id for n in doc.nodes]
     laser = [clf.probs_dict(model_features(s.ranges, s.angles(), range_max=s.range_max, names=clf.feature_names))
@@ -130,29 +139,31 @@ def score_tour(events, truth: Truth, *, particles: int, seed: int) -> dict[str, 
     }
 
 
-def real_row(log: RealLog, tr: PlanTransform, *, particles: int, seed: int) -> dict[str, object]:
+def real_row(log: RealLog, tr: PlanTransform, *, particles: int, seed: int, laser_model: str | None = None) -> dict[str, object]:
     floor = ipa_floor(log.plan, resolution=tr.resolution)
     records = plan_truth(log.scans, floor, tr)
     snapped = [r.snap_m for r in records if r.snap_m > 0]  # type: ignore[attr-defined]
-    row = score_tour(log.events, Truth(records), particles=particles, seed=seed)
+    row = score_tour(log.events, Truth(records), particles=particles, seed=seed, laser_model=laser_model)
     return {"log": log.name, "plan": log.plan, "kind": "real", "seed": seed, "resolution": tr.resolution,
             "scans": len(records), "scans_off_rooms": len(snapped),
             "max_snap_m": max(snapped) if snapped else 0.0, **row}
 
 
-def simulated_row(log: RealLog, tr: PlanTransform, *, particles: int, seed: int) -> dict[str, object]:
+def simulated_row(log: RealLog, tr: PlanTransform, *, particles: int, seed: int, laser_model: str | None = None) -> dict[str, object]:
     floor = ipa_floor(log.plan, resolution=tr.resolution)
     tour = simulate_tour(floor, config=SimulationConfig(), rng=np.random.default_rng(seed))
     events = [e for e in tour.events if e.type not in ("utterance", "appearance")]
-    row = score_tour(events, Truth(tour.truth), particles=particles, seed=seed)
+    row = score_tour(events, Truth(tour.truth), particles=particles, seed=seed, laser_model=laser_model)
     return {"log": log.name, "plan": log.plan, "kind": "simulated", "seed": seed, "resolution": tr.resolution,
             "scans": len(tour.truth), **row}
 
 
-def run_job(job: tuple[str, PlanTransform, str, int, int]) -> dict[str, object]:
-    name, tr, kind, seed, particles = job
+def run_job(job: tuple[str, PlanTransform, str, int, int, str | None]) -> dict[str, object]:
+    name, tr, kind, seed, particles, laser_model = job
     make = real_row if kind == "real" else simulated_row
-    row = make(load_log(name), tr, particles=particles, seed=seed)
+    row = make(load_log(name), tr, particles=particles, seed=seed, laser_model=laser_model)
+    if laser_model is not None:
+        row["laser_classifier"] = laser_model
     print({k: v for k, v in row.items() if k not in ("one_region", "perfect")}, flush=True)
     return row
 
@@ -206,13 +217,19 @@ def main() -> None:
     ap.add_argument("--registration", type=Path, default=REGISTRATION_JSON)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", type=Path, default=RESULTS / "radish_segmentation")
+    ap.add_argument("--laser-classifier", action="append", default=[], metavar="LOG=FILE",
+                    help="map building LOG with laser model FILE (repeatable)")
     args = ap.parse_args()
+    models = dict(a.split("=", 1) for a in args.laser_classifier)
+    unknown = sorted(set(models) - set(BUILDINGS))
+    if unknown:
+        raise SystemExit(f"--laser-classifier: {unknown[0]}: not one of {', '.join(BUILDINGS)}")
     require_data()
     names = [n for n in BUILDINGS if not args.only or n in args.only.split(",")]
     seeds = [int(s) for s in args.seeds.split(",")]
     trs = transforms(args.registration)
     kinds = ["real"] if args.no_simulated else ["real", "simulated"]
-    jobs = [(n, trs[n], k, s, args.particles) for n in names for s in seeds for k in kinds]
+    jobs = [(n, trs[n], k, s, args.particles, models.get(n)) for n in names for s in seeds for k in kinds]
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
         rows = list(pool.map(run_job, jobs))
     write_results(args.out.with_suffix(".json"), rows, indent=1)
@@ -230,6 +247,8 @@ def main() -> None:
         "Brackets: [one region; perfect segmentation] on the same nodes, categories from a fresh layer given the same "
         "built-in laser outputs. `simulated` = a simulated tour of the same plan at the same m/px, appearance events "
         "and utterances removed (the built-in laser classifier on simulated scans).", "",
+        *(["Laser model instead of the built-in one: " + "; ".join(f"{n}: `{m}`" for n, m in models.items()) + ".", ""]
+          if models else []),
         *table(rows), "",
         f"Real logs, mean over buildings and seeds: Jaccard {mean('jaccard')} % (one region {mean('jaccard', 'one_region')}, "
         f"perfect {mean('jaccard', 'perfect')}); semantic accuracy on room categories (non-hallway true regions) "

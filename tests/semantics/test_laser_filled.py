@@ -1,4 +1,4 @@
-"""Laser features on degenerate and real-looking scans: no NaN, and short no-return runs filled."""
+"""Laser features on degenerate and real-looking scans (no NaN, short no-return runs filled), and scans cast in a plan."""
 
 from __future__ import annotations
 
@@ -15,6 +15,7 @@ from mapping.semantics.laser_features import (
     scan_features,
     select_features,
 )
+from mapping.semantics.laser_real import plan_cast_scans
 
 ANGLES = np.linspace(-np.pi / 2, np.pi / 2, 181)
 
@@ -74,3 +75,16 @@ def test_a_model_of_plain_features_reads_the_same_columns() -> None:
     np.testing.assert_array_equal(full[: len(FEATURE_NAMES)], scan_features(r, ANGLES, range_max=30.0))
     np.testing.assert_array_equal(model_features(r, ANGLES, range_max=30.0, names=list(FEATURE_NAMES[:30])),
                                   full[:30])
+
+
+def test_plan_cast_scans_turn_the_beams_by_the_pose_heading() -> None:
+    # A 5 m x 4 m box (0.05 m/px, one-pixel walls); from (1, 1) the beams along +x and +y end at the far walls.
+    occupied = np.zeros((80, 100), dtype=bool)
+    occupied[[0, -1], :] = True
+    occupied[:, [0, -1]] = True
+    beams = np.array([0.0, np.pi / 2])
+    east_north = plan_cast_scans(occupied, 0.05, np.array([1.0, 1.0, 0.0]), beams, 30.0)
+    np.testing.assert_allclose(east_north, [3.95, 2.95], atol=0.06)
+    # Heading north: the first beam now looks north, the second west (the wall at x = 0.05 m).
+    north_west = plan_cast_scans(occupied, 0.05, np.array([1.0, 1.0, np.pi / 2]), beams, 30.0)
+    np.testing.assert_allclose(north_west, [2.95, 0.95], atol=0.06)

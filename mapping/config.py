@@ -65,6 +65,11 @@ class NodeConfig(_Section):
         "composition, the edge is the odometry (None: no check)"
     )
     register_triangle_m: float = Field(0.2, gt=0.0, description="metres, the translation bound of register_triangle_deg")
+    register_submap_nodes: int | None = Field(
+        None, ge=2, description="match a node's scan to a local submap of the last this many nodes' scans (the "
+        "previous node's and its predecessors', put in its frame by the chain's registered edges, voxel-thinned) "
+        "instead of the previous node's scan alone, as Cartographer's local SLAM does (None: the one scan)"
+    )
 
 
 class ParticleConfig(_Section):

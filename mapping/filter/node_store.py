@@ -14,6 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mapping.config import SemmapConfig
+from mapping.filter.chain_submap import node_submap
 from mapping.filter.laser_overlap import NodeScan
 from mapping.filter.nodes import Node, PosedScan
 from mapping.filter.pose_graph import odometry_sigmas
@@ -165,10 +166,13 @@ class NodeStore:
         """Node ``node``'s scan prepared for matching (KD-tree, normals; the likelihood field once a correlative
         search builds it). Only the newest is held: a node is registered to its predecessor alone, and a recovery
         search's field is hundreds of MB on a long-range scan (fr-clinic), so keeping every node's grew without
-        bound."""
+        bound. With ``nodes.register_submap_nodes`` the reference is the node's local submap instead."""
         ref = self._refs.get(node)
         if ref is None:
-            ref = prepare_reference(self.nodes[node].points, config=self.config.scan_match)
+            points, count = self.nodes[node].points, self.config.nodes.register_submap_nodes
+            if count is not None:  # the last nodes' scans merged (mapping/filter/chain_submap.py)
+                points = node_submap([n.points for n in self.nodes], [e for e, _ in self._odometry], node, count)
+            ref = prepare_reference(points, config=self.config.scan_match)
             self._refs = {node: ref}
         return ref
 

@@ -629,6 +629,13 @@ class WeightConfig(_Section):
         0.1, gt=0.0, le=1.0, description="log-likelihood scale; beams are not independent, so the full product "
         "would collapse every filter to one particle (a standard tempering, documented)"
     )
+    finish_rescore: bool = Field(
+        False, description="at the end of the stream, after the finish round's proposals (edges.finish_proposals), "
+        "each particle's weight gains the change of its whole map's laser likelihood (every node's scan rescored "
+        "at the particle's estimates before and after the round, the map rule above): closures the finish round "
+        "accepts otherwise never reach the weight, and particles of one lineage tie for the ML pick "
+        "(mapping/filter/weights.py, rescore_after_finish); off: the paper's per-node weight only"
+    )
 
 
 class SemanticsConfig(_Section):

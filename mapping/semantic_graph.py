@@ -52,7 +52,9 @@ from mapping.filter.proposal import add_node
 from mapping.filter.regions import bisect_region, fixed_region
 from mapping.filter.shared_evidence import SharedEvidence
 from mapping.filter.topology import Topology
-from mapping.filter.weights import normalise_and_resample, normalise_log_weights, reweigh
+from mapping.filter.weights import (
+    map_scores, normalise_and_resample, normalise_log_weights, rescore_after_finish, reweigh,
+)
 from mapping.geometry import between
 from mapping.language.grounding import Narration
 from mapping.odometry import ScanPoser
@@ -216,6 +218,8 @@ class SemanticGraphMapper:
         if self._closed or not self.nodes or self.config.regions.baseline == "fixed":
             return
         self._closed = True
+        # weights.finish_rescore: the round's closures enter the weight as the change of the map's laser likelihood.
+        before = map_scores(self.particles, evidence=self.evidence) if self.config.weights.finish_rescore else None
         for p in self.particles:
             self._connect(p, p.topology.current_region, merge=True, exclude_current=False)
         final = self.config.edges.finish_proposals
@@ -227,6 +231,8 @@ class SemanticGraphMapper:
                 if ri in p.topology.members and ri != p.topology.current_region:
                     self._connect(p, ri, merge=final == "merge", exclude_current=False)
         self.corrections.enforce(self.particles)
+        if before is not None:
+            rescore_after_finish(self.particles, before, evidence=self.evidence, trace=self.trace)
         self._normalise_and_resample()
         if self.narration is not None:
             # A referent is often mapped only after it was described: ground every allocentric utterance once

@@ -253,10 +253,20 @@ class ClosureRefused:
     bound: float
 
 
+@dataclass(frozen=True, slots=True)
+class MapRescored:
+    """``weights.finish_rescore``: the particle's whole-map laser log-likelihood (every node's scan at its
+    estimates) before and after the finish round; ``after - before`` was added to its weight."""
+
+    particle: int
+    before: float
+    after: float
+
+
 MapperEvent: TypeAlias = (
     NodeAdded | BisectionProposed | EdgesProposed | MatchChecked | EdgesAccepted | RegionsMerged | ProposalRoundDone
     | ParticleWeighted | Resampled | ClosuresRevised | ClauseGroundingStarted | ReferentsScored | ClauseGrounded
-    | ClosureRefused
+    | ClosureRefused | MapRescored
 )
 
 

@@ -47,3 +47,8 @@ class ScanLikelihood:
             v = scan_log_likelihood(nodes[k].points, est[k], world, config=cfg)
             self._likelihoods.put(key, v)
         return float(v)
+
+    def map_log_likelihood(self, est: FloatArray) -> float:
+        """The whole map's laser log-likelihood at ``est``: Σ over every node of :meth:`scan_log_likelihood` (each
+        scan against its own map rule), what the per-node weights would have summed to on these estimates."""
+        return float(sum(self.scan_log_likelihood(k, est) for k in range(len(est))))

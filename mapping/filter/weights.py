@@ -21,7 +21,7 @@ from scipy.spatial import cKDTree
 
 from mapping.config import ParticleConfig, WeightConfig
 from mapping.geometry import transform_points
-from mapping.trace import ParticleWeighted, Resampled, Trace
+from mapping.trace import MapRescored, ParticleWeighted, Resampled, Trace
 
 if TYPE_CHECKING:
     from mapping.filter.particle import Particle
@@ -98,6 +98,36 @@ def reweigh(p: Particle, k: int, *, evidence: SharedEvidence, trace: Trace) -> N
     p.cumulative += ll
     if trace:
         trace.emit(ParticleWeighted(particle=p.id, node=k, log_likelihood=float(ll)))
+
+
+def map_scores(particles: list[Particle], *, evidence: SharedEvidence) -> list[float]:
+    """Each particle's whole-map laser log-likelihood (:meth:`~mapping.filter.likelihood.ScanLikelihood.map_log_likelihood`);
+    particles with the same estimates (resampled copies that have not diverged) are scored once."""
+    seen: dict[bytes, float] = {}
+    out = []
+    for p in particles:
+        key = np.round(p.est, 3).tobytes()
+        if key not in seen:
+            seen[key] = evidence.likelihood.map_log_likelihood(p.est)
+        out.append(seen[key])
+    return out
+
+
+def rescore_after_finish(
+    particles: list[Particle], before: list[float], *, evidence: SharedEvidence, trace: Trace
+) -> None:
+    """``weights.finish_rescore`` (beyond the paper): the finish round (:meth:`~mapping.semantic_graph.SemanticGraphMapper.finish`)
+    proposes edges with no new scan to weigh, so the closures it accepts never reach the weight and the particles of
+    one lineage tie for the ML pick. Each particle gains the change of its whole map's laser likelihood over the round,
+    ``after − before`` (``before`` from :func:`map_scores` at the start of the round): a particle whose closures
+    aligned its revisits scores their scans better, one whose closures bent the map scores worse, one that accepted
+    nothing gains 0."""
+    after = map_scores(particles, evidence=evidence)
+    for p, b, a in zip(particles, before, after):
+        p.log_weight += a - b
+        p.cumulative += a - b
+        if trace:
+            trace.emit(MapRescored(particle=p.id, before=float(b), after=float(a)))
 
 
 def normalise_and_resample(

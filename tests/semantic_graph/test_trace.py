@@ -60,9 +60,10 @@ def _fingerprint(mapper: SemanticGraphMapper) -> str:
 def test_every_kind_of_step_is_reported(observed: tuple[SemanticGraphMapper, list[trace.MapperEvent]]) -> None:
     mapper, events = observed
     kinds = Counter(type(e) for e in events)
-    # Every event type the module declares; the robust back end's and the heading test's (off by default):
-    # test_robust_backend.py, test_heading_check.py.
-    assert set(kinds) == set(typing.get_args(trace.MapperEvent)) - {trace.ClosuresRevised, trace.ClosureRefused}
+    # Every event type the module declares; the robust back end's, the heading test's and the finish rescore's (off
+    # by default): test_robust_backend.py, test_heading_check.py, test_finish_rescore.py.
+    off = {trace.ClosuresRevised, trace.ClosureRefused, trace.MapRescored}
+    assert set(kinds) == set(typing.get_args(trace.MapperEvent)) - off
     assert kinds[NodeAdded] == len(mapper.nodes)
     assert kinds[ParticleWeighted] == len(mapper.nodes) * CONFIG.particles.count
     assert kinds[Resampled] == mapper.resamples

@@ -31,6 +31,7 @@ from mapping.io.tum import Trajectory
 from mapping.map_export import occupancy_grid, trajectory
 from mapping.odometry import posed_scans
 from mapping.pipeline import map_path
+from mapping.trace import EdgesProposed, MapperEvent
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -100,6 +101,28 @@ def closure_agreement(mapper) -> list[int]:  # type: ignore[no-untyped-def]
     return sorted((sum(c in s for s in sets) for c in held(mapper.ml_particle())), reverse=True)
 
 
+class FinishAgreement:
+    """A mapper observer: :func:`closure_agreement` at the start of the finish round (the first end-of-tour
+    :class:`~mapping.trace.EdgesProposed`), before that round's closures and the last resampling, which with
+    ``weights.finish_rescore`` makes every particle a copy of the winner. ``mapper`` is set by map_path's progress."""
+
+    def __init__(self) -> None:
+        self.mapper = None
+        self.agreement: list[int] | None = None
+
+    def progress(self, mapper) -> None:  # type: ignore[no-untyped-def]
+        self.mapper = mapper
+
+    def __call__(self, ev: MapperEvent) -> None:
+        if self.agreement is None and isinstance(ev, EdgesProposed) and ev.at_finish and self.mapper is not None:
+            self.agreement = closure_agreement(self.mapper)
+
+
+def disagreement(agreement: list[int] | None, particles: int) -> int | None:
+    """Σ over the ML particle's closures of the particles that do not hold it."""
+    return None if agreement is None else sum(particles - a for a in agreement)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--only", default="", help="comma-separated subset of " + ",".join(LOGS))
@@ -128,7 +151,8 @@ def main() -> None:
         rel = read_relations(base / "relations" / f"{name}.relations")
         cfg = SemmapConfig(particles=ParticleConfig(count=args.particles, seed=seed)).with_overrides(overrides)
         t0 = time.perf_counter()
-        mapper, _ = map_path(path, config=cfg)
+        finish = FinishAgreement()
+        mapper, _ = map_path(path, config=cfg, observers=[finish], progress=finish.progress)
         dt = time.perf_counter() - t0
         traj = trajectory(mapper)
         ours = relations_error(traj, rel)
@@ -146,6 +170,7 @@ def main() -> None:
             "closures_kept": len(mapper.ml_particle().topology.accepted),
             "closures_refuted": mapper.ml_particle().closures_refuted,
             "closure_agreement": closure_agreement(mapper),
+            "closure_agreement_at_finish": finish.agreement,
             "ess_mean": round(float(np.mean(mapper.ess_history)), 2),
             "ess_min": round(float(np.min(mapper.ess_history)), 2),
             "resamples": mapper.resamples,
@@ -175,20 +200,24 @@ def main() -> None:
         + (f", {' '.join(args.set)})" if args.set else ")"),
         "",
         "| log | seed | nodes | translational m (mean ± std, max) | rotational deg | relations < 10 s apart | ≥ 10 s apart "
-        "| raw odometry | graph mapping (2009) | GMapping | ms/node |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| raw odometry | graph mapping (2009) | GMapping | ms/node | ESS mean / min | disagreement, finish round → end |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
             f"| {r['log']} | {r['seed']} | {r['nodes']} | {r['trans_mean_m']:.3f} ± {r['trans_std_m']:.3f}, {r['trans_max_m']:.2f} "
             f"| {r['rot_mean_deg']:.2f} ± {r['rot_std_deg']:.2f} | {r['short_mean_m']:.3f} (n={r['short_n']}) "
             f"| {r['long_mean_m']:.3f} (n={r['long_n']}) | {r['odometry_trans_mean_m']:.3f} | {r['published_graph_m']} "
-            f"| {r['published_gmapping_m']} | {r['ms_per_node']} |"
+            f"| {r['published_gmapping_m']} | {r['ms_per_node']} | {r['ess_mean']} / {r['ess_min']} "
+            f"| {disagreement(r['closure_agreement_at_finish'], args.particles)} → "
+            f"{disagreement(r['closure_agreement'], args.particles)} |"
         )
     lines += [
         "",
         "Relations under 10 s apart measure local accuracy (scan registration); those 10 s or more apart need loop",
         "closure, which in this filter happens only through region edges accepted by scan matching (§IV-A.2).",
+        "Disagreement: over the ML particle's closures, the particles (of the count) that do not hold each, at the start",
+        "of the finish round (the ML particle then) and at the end (after the last resampling).",
     ]
     write_results(out.with_suffix(".md"), "\n".join(lines) + "\n")
     print("\n".join(lines))

@@ -9,7 +9,8 @@ every node, along its lineage (resampling copies the parent's history):
 
 * ``laser``: the weight's laser log-likelihood (:class:`~mapping.trace.ParticleWeighted`), what the filter uses;
 * ``far_G``: the same likelihood with the map restricted to nodes at least ``G`` nodes older than the new one
-  (the *earlier pass*; ``weights.exclude_recent = G``), near in the particle's estimate;
+  (``weights.exclude_recent = G``: at 30 or 100 the *earlier pass*), near in the particle's estimate; G = 5 is the
+  weight's own rule, so the final map rescored at G = 5 is what ``weights.finish_rescore`` sums;
 * ``closure_new``: the round's new closures' χ² term, Σ −(min(χ², 16.3) − 3) / 2 under the re-solved graph
   (``robust_backend.closure_log_likelihood``), which enters the weight only with GNC or calibrated odometry;
 * ``closure_set``: the same term over all of the particle's closures at the node (a state, not an increment).
@@ -44,7 +45,7 @@ from mapping.semantic_graph import SemanticGraphMapper
 from mapping.trace import EdgesAccepted, MapperEvent, ParticleWeighted, Resampled
 
 ROOT = Path(__file__).resolve().parents[2]
-GAPS = (30, 100)
+GAPS = (5, 30, 100)  # 5: the weight's own map rule (weights.exclude_recent), what weights.finish_rescore sums
 BOUND = 16.3
 
 

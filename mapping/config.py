@@ -634,7 +634,9 @@ class WeightConfig(_Section):
         "each particle's weight gains the change of its whole map's laser likelihood (every node's scan rescored "
         "at the particle's estimates before and after the round, the map rule above): closures the finish round "
         "accepts otherwise never reach the weight, and particles of one lineage tie for the ML pick "
-        "(mapping/filter/weights.py, rescore_after_finish); off: the paper's per-node weight only"
+        "(mapping/filter/weights.py, rescore_after_finish); off (the paper's per-node weight only): with the "
+        "consecutive options it fixes FR079 s2 and ACES s1 but is worse at Intel s2 and on the defaults' FR079 s1 "
+        "(benchmarks/results/notes/issue18-loops.md)"
     )
 
 

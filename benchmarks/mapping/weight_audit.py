@@ -114,7 +114,8 @@ class WeightLog:
 
 def closure_set(p) -> float:  # type: ignore[no-untyped-def]
     g = p.poses
-    return float(sum(closure_log_likelihood(g.chi2(i), BOUND) for i, r in enumerate(g.factors) if r.kind == "constraint"))
+    cons = [i for i, r in enumerate(g.factors) if r.kind == "constraint"]
+    return float(sum(closure_log_likelihood(g.chi2(i), BOUND) for i in cons))
 
 
 def right_big(audit: dict, apart: float) -> list[tuple[int, int, np.ndarray]]:  # type: ignore[type-arg]
@@ -186,7 +187,8 @@ def main() -> None:
             **{f"rescore_far_{g}": round(sum(log._far(p.est, k, g) for k in range(len(mapper.nodes))), 1)
                for g in GAPS},
         })  # fmt: skip
-    summary = {"log": args.log, "seed": args.seed, "settings": args.set, "relations_m": round(rel.translation_m.mean, 4),
+    summary = {"log": args.log, "seed": args.seed, "settings": args.set,
+               "relations_m": round(rel.translation_m.mean, 4),
                "audit_relations_m": audit.get("relations_m"), "right_big_loops": len(loops),
                "loops": [(a, b) for a, b, _ in loops], "particles": rows}  # fmt: skip
     out = Path(args.out)

@@ -101,8 +101,9 @@ def reweigh(p: Particle, k: int, *, evidence: SharedEvidence, trace: Trace) -> N
 
 
 def map_scores(particles: list[Particle], *, evidence: SharedEvidence) -> list[float]:
-    """Each particle's whole-map laser log-likelihood (:meth:`~mapping.filter.likelihood.ScanLikelihood.map_log_likelihood`);
-    particles with the same estimates (resampled copies that have not diverged) are scored once."""
+    """Each particle's whole-map laser log-likelihood
+    (:meth:`~mapping.filter.likelihood.ScanLikelihood.map_log_likelihood`); particles with the same estimates
+    (resampled copies that have not diverged) are scored once."""
     seen: dict[bytes, float] = {}
     out = []
     for p in particles:
@@ -116,12 +117,12 @@ def map_scores(particles: list[Particle], *, evidence: SharedEvidence) -> list[f
 def rescore_after_finish(
     particles: list[Particle], before: list[float], *, evidence: SharedEvidence, trace: Trace
 ) -> None:
-    """``weights.finish_rescore`` (beyond the paper): the finish round (:meth:`~mapping.semantic_graph.SemanticGraphMapper.finish`)
-    proposes edges with no new scan to weigh, so the closures it accepts never reach the weight and the particles of
-    one lineage tie for the ML pick. Each particle gains the change of its whole map's laser likelihood over the round,
-    ``after − before`` (``before`` from :func:`map_scores` at the start of the round): a particle whose closures
-    aligned its revisits scores their scans better, one whose closures bent the map scores worse, one that accepted
-    nothing gains 0."""
+    """``weights.finish_rescore`` (beyond the paper): the finish round
+    (:meth:`~mapping.semantic_graph.SemanticGraphMapper.finish`) proposes edges with no new scan to weigh, so the
+    closures it accepts never reach the weight and the particles of one lineage tie for the ML pick. Each particle
+    gains the change of its whole map's laser likelihood over the round, ``after − before`` (``before`` from
+    :func:`map_scores` at the start of the round): a particle whose closures aligned its revisits scores their scans
+    better, one whose closures bent the map scores worse, one that accepted nothing gains 0."""
     after = map_scores(particles, evidence=evidence)
     for p, b, a in zip(particles, before, after):
         p.log_weight += a - b

@@ -70,11 +70,21 @@ def _room_sequence(total: float, cats: list[str], rng: np.random.Generator) -> l
         used += width + _WALL
 
 
-def generated_floor(*, seed: int = 0, resolution: float = 0.05) -> FloorPlan:
-    """A seeded office floor with 3 hallway regions, 1 elevator lobby and rooms of the other categories."""
+#: Width range (m) of the corridors (and of the connector along them) unless ``hall_width`` is given.
+CORRIDOR_WIDTH: tuple[float, float] = (1.8, 2.4)
+
+
+def generated_floor(
+    *, seed: int = 0, resolution: float = 0.05, hall_width: tuple[float, float] | None = None,
+) -> FloorPlan:
+    """A seeded office floor with 3 hallway regions, 1 elevator lobby and rooms of the other categories.
+
+    ``hall_width``: the corridors' width range (m) instead of :data:`CORRIDOR_WIDTH` (e.g. ``(6, 10)``: halls as
+    wide as an open area, for the laser classifier's training; the floor is named ``generated-wide-<seed>``);
+    ``None`` gives exactly the default floor (same draws)."""
     rng = np.random.default_rng(seed)
     length = float(rng.uniform(30.0, 42.0))
-    cw = float(rng.uniform(1.8, 2.4))
+    cw = float(rng.uniform(*(hall_width or CORRIDOR_WIDTH)))
     d_a, d_b, d_c = (float(v) for v in rng.uniform([4.5, 5.0, 4.5], [6.5, 7.0, 6.5]))
     lobby_w = float(rng.uniform(3.5, 5.0))
     xs = _MARGIN + _OUTER
@@ -136,6 +146,8 @@ def generated_floor(*, seed: int = 0, resolution: float = 0.05) -> FloorPlan:
                 door(x, x + width, *wall)
             x += width + _WALL
     return build_floor(
-        f"generated-{seed}", canvas.occupied, canvas.seeds, categories, resolution=resolution,
-        meta={"source": "generated", "seed": str(seed)},
+        f"generated-{seed}" if hall_width is None else f"generated-wide-{seed}", canvas.occupied, canvas.seeds,
+        categories, resolution=resolution,
+        meta={"source": "generated", "seed": str(seed)}
+        | ({} if hall_width is None else {"hall_width": f"{hall_width[0]:g}-{hall_width[1]:g}"}),
     )

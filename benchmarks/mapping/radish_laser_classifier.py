@@ -22,7 +22,9 @@ dropped when the other real log, freiburg-079, is in training):
 - ``cluttered-filled``: the ``cluttered`` recipe on the filled features (``filled:*``: short no-return runs
   interpolated, :func:`mapping.semantics.laser_features.fill_short_misses`);
 - ``roughened``: exact scans of the empty plans plus the roughened scans (no exact scans of furnished plans), all
-  features; ``roughened+real``: the same plus the other building's real scans.
+  features; ``roughened+real``: the same plus the other building's real scans;
+- ``roughened+wide``: ``roughened`` plus exact and roughened scans of generated floors whose corridors are halls
+  6–10 m wide (:func:`mapping.semantics.laser_training.wide_hall_maps`), so "hallway" is not a width.
 
 Each fold model is also scored on the held-out building's scans **cast in its plan** at the same poses, beam
 angles and range (:func:`mapping.semantics.laser_real.plan_cast_scans`): accuracy that is low there as well is
@@ -30,12 +32,15 @@ the building's geometry (a model that never saw it), not the real sensor or clut
 each fold's ``--recipe`` model as ``DIR/laser_classifier_without_<building>.json`` (for
 ``radish_segmentation --laser-classifier``: semantic figures of a building its laser model never saw).
 
-Ship rule: the candidate (``--candidate``, default the shipped ``mapping/data/laser_classifier.json``, made by
-``semmap train-laser --furniture --augment``) against the baseline (``--baseline``, default the same file): both
-trained on the same simulated maps, so freiburg-079's real scans are held out from both and freiburg-101's plans
-(not its scans) were seen by both. Ship if the candidate is better on every real building, better than the
-baseline recipe in every leave-one-building-out fold (``--recipe``, default ``roughened``, vs ``sim``), and not
-worse than the baseline by more than 1 point on the simulated held-out maps.
+Ship rule: the candidate (``--candidate``, default the shipped ``mapping/data/laser_classifier.json``; with
+``--save-candidate FILE`` the ``--recipe`` fit here on every training map, no real scans, written to FILE)
+against the baseline (``--baseline``, default the shipped file): freiburg-079's real scans are held out from both
+and freiburg-101's plans (not its scans) were seen by both. Ship if the candidate is better than the baseline on
+every real building, the recipe better than the baseline recipe (``sim``) in every leave-one-building-out fold,
+and the candidate not worse by more than 1 point on the simulated held-out maps than the baseline recipe
+**retrained here on the same maps** (``sim`` on every training map): the shipped file of 2026-12 trained on the
+Intel lab's maps, which no new model may use (issue 19 keeps them an independent check), so comparing a new
+model's simulated figure with it would charge the new model for the maps it is not allowed.
 Writes ``benchmarks/results/radish_laser_classifier.{json,md}``.
 """
 
@@ -53,7 +58,7 @@ from mapping.config import SimulationConfig
 from mapping.semantics.laser_data import CLASSES, HELD_OUT_MAPS, ScanAugmentation, from_floor
 from mapping.semantics.laser_features import FEATURE_NAMES, FILLED, select_features
 from mapping.semantics.laser_real import read_registration, real_labelled_scans
-from mapping.semantics.laser_training import furnished_held_out, labelled_scans, training_maps
+from mapping.semantics.laser_training import furnished_held_out, labelled_scans, training_maps, wide_hall_maps
 from mapping.semantics.scene_classifier import LinearSceneClassifier, fit_linear_classifier, load_classifier
 from mapping.simulation.ipa_floor import ipa_floor
 
@@ -61,7 +66,8 @@ SHIPPED = Path(__file__).resolve().parents[2] / "mapping" / "data" / "laser_clas
 #: Simulated maps of each real building (training-map stems and test-map names).
 BUILDING_MAPS = {"freiburg-079": {"Freiburg79_scan"}, "freiburg-101": {"Freiburg101_scan", "training_Fr101"}}
 NOT_WORSE_POINTS = 1.0
-RECIPES = ("sim", "sim+real", "cluttered", "cluttered+real", "cluttered-filled", "roughened", "roughened+real")
+RECIPES = ("sim", "sim+real", "cluttered", "cluttered+real", "cluttered-filled", "roughened", "roughened+real",
+           "roughened+wide")
 
 Set = tuple[np.ndarray, list[str], list[str]]
 
@@ -102,8 +108,10 @@ def main() -> None:
     ap.add_argument("--registration", type=Path, default=REGISTRATION_JSON)
     ap.add_argument("--baseline", type=Path, default=SHIPPED, help="the model to beat")
     ap.add_argument("--candidate", type=Path, default=SHIPPED, help="the model that would ship")
-    ap.add_argument("--recipe", choices=RECIPES[1:], default="roughened", help="the candidate's recipe")
+    ap.add_argument("--recipe", choices=RECIPES[1:], default="roughened+wide", help="the candidate's recipe")
     ap.add_argument("--save-folds", type=Path, default=None, help="write each fold's --recipe model here")
+    ap.add_argument("--save-candidate", type=Path, default=None,
+                    help="fit --recipe on every training map (no real scans), write it here and judge it")
     args = ap.parse_args()
     require_data()
     if not args.registration.is_file():
@@ -126,6 +134,11 @@ def main() -> None:
                           config=cfg, rng=rng, filled=True)
     test_clutter = labelled_scans(furnished_held_out(data), per_map=args.scans, config=cfg, rng=rng,
                                   augment=ScanAugmentation(), filled=True)
+    # Drawn after the held-out scans, so every figure of the other recipes is the same as without them.
+    wide = wide_hall_maps()
+    wide_sets = [labelled_scans(wide, per_map=args.scans, config=cfg, rng=rng, filled=True),
+                 labelled_scans(wide, per_map=args.scans, config=cfg, rng=rng, augment=ScanAugmentation(),
+                                filled=True)]
     baseline = load_classifier(args.baseline)
     empty = np.array(["+" not in n for n in exact[2]])
 
@@ -148,12 +161,14 @@ def main() -> None:
                   "cluttered+real": fit(clutter_sets + real_sets, list(FEATURE_NAMES)),
                   "cluttered-filled": fit(clutter_sets, filled),
                   "roughened": fit(rough_sets, list(FEATURE_NAMES)),
-                  "roughened+real": fit(rough_sets + real_sets, list(FEATURE_NAMES))}
+                  "roughened+real": fit(rough_sets + real_sets, list(FEATURE_NAMES)),
+                  "roughened+wide": fit(rough_sets + wide_sets, list(FEATURE_NAMES))}
         if args.save_folds is not None:
             args.save_folds.mkdir(parents=True, exist_ok=True)
             meta = {"recipe": args.recipe, "held_out_building": held,
                     "trained_on": sorted(set(map(base_map, out(exact)[2])))
-                    + [f"{o} (real)" for o in other if args.recipe.endswith("+real")],
+                    + [f"{o} (real)" for o in other if args.recipe.endswith("+real")]
+                    + ([m.name for m in wide] if args.recipe.endswith("+wide") else []),
                     "scans_per_map": args.scans, "seed": args.seed,
                     "command": f"python -m benchmarks.mapping.radish_laser_classifier --scans {args.scans} "
                                f"--seed {args.seed} --recipe {args.recipe} --save-folds {args.save_folds}"}
@@ -172,16 +187,31 @@ def main() -> None:
         folds.append(fold)
         print({"held_out": held, **{k: (round(v["accuracy"], 3), round(fold["simulated"][k]["accuracy"], 3))
                                     for k, v in fold["real"].items()}}, flush=True)
-    candidate = load_classifier(args.candidate)
+    all_rough = [subset(exact, empty), rough] + (wide_sets if args.recipe.endswith("+wide") else [])
+    if args.save_candidate is not None:
+        if args.recipe not in ("roughened", "roughened+wide"):
+            raise SystemExit("--save-candidate: only the roughened recipes (a +real one would hold no building out)")
+        candidate = fit(all_rough, list(FEATURE_NAMES)).model_copy(update={"meta": {
+            "recipe": args.recipe, "trained_on": sorted(set(map(base_map, exact[2])))
+            + ([m.name for m in wide] if args.recipe.endswith("+wide") else []),
+            "scans_per_map": args.scans, "seed": args.seed,
+            "command": f"python -m benchmarks.mapping.radish_laser_classifier --scans {args.scans} --seed {args.seed} "
+                       f"--recipe {args.recipe} --save-candidate {args.save_candidate}"}})
+        candidate.save(args.save_candidate)
+    else:
+        candidate = load_classifier(args.candidate)
+    # The baseline recipe retrained on the same maps as the candidate (no Intel lab maps): the simulated yardstick.
+    retrained = fit([subset(exact, empty)], baseline.feature_names)
     shipped_rows = {
         k: {"real": {b: scores(m, *real[b]) for b in BUILDINGS}, "simulated": scores(m, test[0], test[1]),
             "simulated_cluttered": scores(m, test_clutter[0], test_clutter[1])}
-        for k, m in (("baseline", baseline), ("candidate", candidate))}
+        for k, m in (("baseline", baseline), ("baseline recipe retrained", retrained), ("candidate", candidate))}
     acc = lambda row: float(row["accuracy"])  # noqa: E731
     better_real = all(acc(shipped_rows["candidate"]["real"][b]) > acc(shipped_rows["baseline"]["real"][b])
                       for b in BUILDINGS)
     better_lobo = all(acc(f["real"][args.recipe]) > acc(f["real"]["sim"]) for f in folds)
-    sim_delta = 100 * (acc(shipped_rows["candidate"]["simulated"]) - acc(shipped_rows["baseline"]["simulated"]))
+    sim_delta = 100 * (acc(shipped_rows["candidate"]["simulated"])
+                       - acc(shipped_rows["baseline recipe retrained"]["simulated"]))
     verdict = {"candidate_better_on_every_real_building": better_real,
                "recipe_better_in_every_held_out_fold": better_lobo,
                "simulated_held_out_delta_points": sim_delta,
@@ -189,7 +219,8 @@ def main() -> None:
                "ship": better_real and better_lobo and sim_delta >= -NOT_WORSE_POINTS}
     write_results(RESULTS / "radish_laser_classifier.json",
                   {"scans_per_map": args.scans, "real_every": args.every, "seed": args.seed,
-                   "baseline": str(args.baseline), "candidate": str(args.candidate), "recipe": args.recipe,
+                   "baseline": str(args.baseline), "candidate": str(args.save_candidate or args.candidate),
+                   "recipe": args.recipe,
                    "baseline_meta": baseline.meta, "candidate_meta": candidate.meta, "models": shipped_rows,
                    "folds": folds, "verdict": verdict, "not_worse_points": NOT_WORSE_POINTS})
     write_results(RESULTS / "radish_laser_classifier.md", report(args, folds, shipped_rows, verdict))
@@ -204,9 +235,10 @@ def report(args: argparse.Namespace, folds: list[dict], models: dict[str, dict],
         f"the simulator's rule). Simulated: {args.scans} scans per map, seed {args.seed}; held-out maps exact "
         "(`simulated`) and furnished + roughened (`cluttered`). Accuracy in % (3 classes: room / hallway / "
         "open_area).", "",
-        f"## Baseline vs candidate (`{args.baseline.name}` vs `{args.candidate.name}`)", "",
-        "Both trained on the same simulated maps: freiburg-079 is held out from both; freiburg-101's plans, not its "
-        "scans, were seen by both.", "",
+        f"## Baseline vs candidate (`{args.baseline.name}` vs `{(args.save_candidate or args.candidate).name}`)", "",
+        "freiburg-079 is held out from both; freiburg-101's plans, not its scans, were seen by both. `baseline "
+        "recipe retrained`: the baseline's recipe (`sim`) fit here on the candidate's maps (no Intel lab maps), "
+        "the yardstick of the simulated rule.", "",
         "| model | building | real scans | real accuracy | room | hallway | open_area | real room-vs-hallway |",
         "|---|---|---|---|---|---|---|---|",
     ]
@@ -260,7 +292,8 @@ def report(args: argparse.Namespace, folds: list[dict], models: dict[str, dict],
               f"{verdict['candidate_better_on_every_real_building']}; "
               f"candidate recipe (`{args.recipe}`) better than the baseline recipe in every held-out fold: "
               f"{verdict['recipe_better_in_every_held_out_fold']}; simulated held-out "
-              f"{float(verdict['simulated_held_out_delta_points']):+.1f} points (allowed −{NOT_WORSE_POINTS:g}); "
+              f"{float(verdict['simulated_held_out_delta_points']):+.1f} points against the baseline recipe retrained "
+              f"(allowed −{NOT_WORSE_POINTS:g}); "
               f"ship: {verdict['ship']}."]
     return "\n".join(lines) + "\n"
 

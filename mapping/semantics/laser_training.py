@@ -104,6 +104,18 @@ def training_maps(data_dir: Path, *, generated_seeds: range, furniture: bool = F
     return maps
 
 
+#: Generated floors whose corridors are halls as wide as an open area (:func:`wide_hall_maps`): seeds and width
+#: range (m). freiburg-101's hallway is a hall ~8.8 m wide (shortest beam left + right), the other training
+#: hallways ~3.2 m; a model that never saw such a hall calls it an open area.
+WIDE_HALL_SEEDS: range = range(300, 306)
+WIDE_HALL_WIDTH: tuple[float, float] = (6.0, 10.0)
+
+
+def wide_hall_maps(seeds: range = WIDE_HALL_SEEDS, width: tuple[float, float] = WIDE_HALL_WIDTH) -> list[LabelledMap]:
+    """Generated office floors with ``width``-wide halls for corridors (``generated-wide-<seed>``)."""
+    return [from_floor(generated_floor(seed=s, hall_width=width)) for s in seeds]
+
+
 def furnished_held_out(data_dir: Path, names: tuple[str, ...] = HELD_OUT_MAPS) -> list[LabelledMap]:
     """The held-out ipa maps with their furniture drawn."""
     test_maps = data_dir / "ipa_room_segmentation" / "test_maps"

@@ -582,6 +582,22 @@ class MergeConfig(_Section):
         "do not; None = off (the paper)"
     )
     colocation_radius: float = Field(1.0, gt=0.0, description="metres; see colocation")
+    uniform_hall: float | None = Field(
+        None, ge=0.0, le=1.0, description="beyond the paper: at the end of the tour, two regions merge when the "
+        "path crosses between them only where it is as wide on both sides (doorways section, Passages.uniformity "
+        "within regions.uniform_ratio: a hall cut in two), or when both run along a hall of one width "
+        "(Passages.hall_width) and this share of the smaller region's nodes lies within uniform_hall_radius of the "
+        "larger's (two visits of one stretch of hall, whose scan match is degenerate along it); "
+        "mapping/filter/merge.py merge_halls; None = off (the paper)"
+    )
+    uniform_hall_radius: float = Field(1.0, gt=0.0, description="metres; see uniform_hall")
+    uniform_hall_share: float = Field(
+        0.6, gt=0.0, le=1.0, description="share of a region's path stretches within regions.uniform_ratio of its "
+        "median passage for it to run along a hall (uniform_hall)"
+    )
+    uniform_hall_stretches: int = Field(
+        4, ge=1, description="a region with fewer finite path stretches than this is no hall (uniform_hall)"
+    )
 
 
 class RobustBackendConfig(_Section):

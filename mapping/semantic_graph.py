@@ -209,6 +209,7 @@ class SemanticGraphMapper:
         region is closed as if the robot had left it (its edges proposed and merge tested), so that a tour
         ending where it started is not scored on a region the filter never got to close; with
         ``finish_proposals`` (default "edges", beyond the paper) every other region then draws its edges once more;
+        with ``merge.uniform_hall`` (beyond the paper) one hall's pieces merge (:meth:`RegionMerge.merge_halls`);
         last, the tour's allocentric utterances are grounded again on the final map."""
         self._version += 1
         for scan, odom in self._poser.flush():
@@ -226,6 +227,8 @@ class SemanticGraphMapper:
             for ri in p.topology.regions():
                 if ri in p.topology.members and ri != p.topology.current_region:
                     self._connect(p, ri, merge=final == "merge", exclude_current=False)
+        for p in self.particles if self.config.merge.uniform_hall is not None else ():
+            self._merger.merge_halls(p)  # beyond the paper: one hall's pieces (merge.uniform_hall)
         self.corrections.enforce(self.particles)
         self._normalise_and_resample()
         if self.narration is not None:

@@ -106,6 +106,14 @@ class LineageLog:
         elif isinstance(ev, EdgesProposed):  # the round's start: nothing changed yet
             sizes = {r: len(m) for r, m in topo.members.items()}
             self._rounds[ev.particle] = (tuple(topo.region_of), sizes, ev.at_finish, [])
+        elif isinstance(ev, RegionsMerged) and ev.particle not in self._rounds:  # merge.uniform_hall, at the end
+            pre = tuple(topo.region_of)  # emitted before the merge
+            self.logs[ev.particle].append({
+                "kind": "merge", "n": len(pre), "ri": ev.keep, "pre": pre,
+                "post": tuple(ev.keep if r == ev.absorb else r for r in pre), "at_finish": True,
+                "joined": [{"keep": ev.keep, "absorb": ev.absorb, "keep_size": len(topo.members[ev.keep]),
+                            "absorb_size": len(topo.members[ev.absorb]), "test": ev.test}],
+            })  # fmt: skip
         elif isinstance(ev, RegionsMerged):
             self._rounds[ev.particle][3].append((ev.keep, ev.absorb, ev.test))
         else:

@@ -10,8 +10,9 @@ the passage of the stretch from node ``n`` to ``n + 1`` is ``min(after[n], own[n
 The bisection (:func:`mapping.filter.regions.cut_alpha`) reads :meth:`Passages.cut_kind` of a proposed cut, from
 the stretches where the robot's path crosses from one side to the other (consecutive nodes on different sides),
 the merge (:mod:`mapping.filter.merge`) reads :meth:`Passages.crossing` of two regions, ``regions.uniform_alpha``
-reads :meth:`Passages.uniformity` of a cut, and the excursion cut
-(:func:`mapping.filter.regions.excursion_cut`) reads :meth:`Passages.excursions` of a region.
+reads :meth:`Passages.uniformity` of a cut, ``merge.uniform_hall`` reads :meth:`Passages.hall_width` of two
+regions, and the excursion cut (:func:`mapping.filter.regions.excursion_cut`) reads :meth:`Passages.excursions`
+of a region.
 """
 
 from __future__ import annotations
@@ -96,10 +97,19 @@ class Passages:
     def crossing(self, members: Collection[int], older: Collection[int]) -> float | None:
         """The widest passage over the stretches where the path crosses between ``older`` and the rest of
         ``members`` (consecutive nodes on different sides); None without a crossing."""
+        widths = self._crossings(members, older)
+        return max(widths) if widths else None
+
+    def narrowest_crossing(self, members: Collection[int], older: Collection[int]) -> float | None:
+        """The narrowest passage over the stretches where the path crosses between ``older`` and the rest of
+        ``members``; None without a crossing."""
+        widths = self._crossings(members, older)
+        return min(widths) if widths else None
+
+    def _crossings(self, members: Collection[int], older: Collection[int]) -> list[float]:
         side = set(older)
         have = set(members)
-        widths = [self.passage(n) for n in have if n + 1 in have and (n in side) != (n + 1 in side)]
-        return max(widths) if widths else None
+        return [self.passage(n) for n in have if n + 1 in have and (n in side) != (n + 1 in side)]
 
     def uniformity(
         self, members: Collection[int], older: Collection[int], *, door_width: float, reach: int
@@ -128,6 +138,25 @@ class Passages:
             change = max(_log_ratio(self.passage(k), w) for k in (*before, *after))
             worst = change if worst is None else max(worst, change)
         return worst
+
+    def hall_width(
+        self, members: Collection[int], *, door_width: float, ratio: float, share: float, min_stretches: int
+    ) -> float | None:
+        """The width of the hall or corridor a region's path runs along: the median passage of the stretches
+        between its consecutive nodes, when at least ``min_stretches`` of them are finite, the median is no
+        doorway (at least ``door_width``) and a ``share`` of the stretches lies within a factor ``ratio`` of it
+        (the space is as wide all along; the ends where the path turns through a door or into a room may
+        differ); None otherwise (a room, open space, too short a path)."""
+        have = set(members)
+        widths = [self.passage(n) for n in have if n + 1 in have]
+        finite = [w for w in widths if math.isfinite(w)]
+        if len(finite) < min_stretches:
+            return None
+        width = float(np.median(finite))
+        if width < door_width:
+            return None
+        near = sum(1 for w in widths if _log_ratio(w, width) <= math.log(ratio))
+        return width if near >= share * len(widths) else None
 
     @staticmethod
     def _run(have: set[int], side: set[int], start: int, step: int, reach: int) -> list[int]:

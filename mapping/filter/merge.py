@@ -133,6 +133,56 @@ class RegionMerge:
             if self.trace:
                 self.trace.emit(RegionsMerged(particle=p.id, keep=keep, absorb=absorb, test=test))
 
+    def merge_halls(self, p: Particle) -> None:
+        """``merge.uniform_hall``, once at the end of the tour (:meth:`SemanticGraphMapper.finish`): two regions
+        merge when the path crosses between them only where the hall goes on as wide on both sides
+        (:meth:`Passages.uniformity` within ``ln(regions.uniform_ratio)``: a hall cut in two), or when both run
+        along a hall of one width (:meth:`Passages.hall_width`) and a ``uniform_hall`` share of the smaller
+        one's nodes lies within ``uniform_hall_radius`` of the larger's (:func:`colocated_share`: two visits of
+        one stretch of hall); repeated until no pair qualifies, the larger region keeping its id.
+
+        Deviation from §IV-A.3, which merges only what a converged scan match explains: eq. 6 cuts a long hall
+        anywhere along it (its nodes do not all see each other), and the match of two visits of a hall is
+        degenerate along it (two parallel walls), so the pieces stay apart and close places end up more than one
+        region hop apart. At the end, so the run itself (its proposals, matches and draws) is the paper's: a
+        merge only contracts the region graph, which brings no two regions farther apart."""
+        cfg = self.config.merge
+        assert cfg.uniform_hall is not None
+        topo = p.topology
+        passages = self.evidence.similarity.passages
+        door = self.config.doorways.width
+        limit = float(np.log(self.config.regions.uniform_ratio))
+
+        def width(nodes: list[int]) -> float | None:
+            return passages.hall_width(nodes, door_width=door, ratio=self.config.regions.uniform_ratio,
+                                       share=cfg.uniform_hall_share, min_stretches=cfg.uniform_hall_stretches)
+
+        def one_hall(a: int, b: int) -> bool:
+            ma, mb = topo.members[a], topo.members[b]
+            change = passages.uniformity([*ma, *mb], mb, door_width=door, reach=self.config.regions.uniform_reach)
+            if change is not None and change <= limit:
+                return True
+            wa, wb = width(ma), width(mb)
+            if wa is None or wb is None or abs(np.log(wa / wb)) > limit:
+                return False
+            narrowest = passages.narrowest_crossing([*ma, *mb], mb)
+            if narrowest is not None and narrowest >= door:
+                return True  # consecutive along one hall (round a corner, where the clearance reads the next leg)
+            small, large = (ma, mb) if len(ma) <= len(mb) else (mb, ma)
+            return colocated_share(p.est[small, :2], p.est[large, :2], radius=cfg.uniform_hall_radius) >= cfg.uniform_hall
+
+        while True:
+            regions = [r for r in topo.regions() if topo.members[r]]
+            pair = next(((a, b) for k, a in enumerate(regions) for b in regions[k + 1:] if one_hall(a, b)), None)
+            if pair is None:
+                return
+            keep, absorb = sorted(pair, key=lambda r: (-len(topo.members[r]), r))
+            if self.trace:  # outside a proposal round: emitted before the merge, so observers see both regions
+                self.trace.emit(RegionsMerged(particle=p.id, keep=keep, absorb=absorb, test="uniform_hall"))
+            topo.merge(keep, absorb)
+            p.semantics.merge(keep, absorb)
+            p.merges += 1
+
     def _colocated(self, p: Particle, a: list[int], b: list[int]) -> bool:
         """Whether regions ``a`` and ``b`` share places (``merge.colocation``, :func:`colocated_share`)."""
         cfg = self.config.merge

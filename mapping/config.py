@@ -586,9 +586,10 @@ class MergeConfig(_Section):
         None, ge=0.0, le=1.0, description="beyond the paper: at the end of the tour, two regions merge when the "
         "path crosses between them only where it is as wide on both sides (doorways section, Passages.uniformity "
         "within regions.uniform_ratio: a hall cut in two), or when both run along a hall of one width "
-        "(Passages.hall_width) and this share of the smaller region's nodes lies within uniform_hall_radius of the "
-        "larger's (two visits of one stretch of hall, whose scan match is degenerate along it); "
-        "mapping/filter/merge.py merge_halls; None = off (the paper)"
+        "(Passages.hall_width) and the path crosses between them through no narrowing (round a corner) or this "
+        "share of the smaller region's nodes lies within uniform_hall_radius of the larger's (two visits of one "
+        "stretch of hall, whose scan match is degenerate along it); mapping/filter/merge.py merge_halls; None = off "
+        "(the paper)"
     )
     uniform_hall_radius: float = Field(1.0, gt=0.0, description="metres; see uniform_hall")
     uniform_hall_share: float = Field(

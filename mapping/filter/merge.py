@@ -137,9 +137,11 @@ class RegionMerge:
         """``merge.uniform_hall``, once at the end of the tour (:meth:`SemanticGraphMapper.finish`): two regions
         merge when the path crosses between them only where the hall goes on as wide on both sides
         (:meth:`Passages.uniformity` within ``ln(regions.uniform_ratio)``: a hall cut in two), or when both run
-        along a hall of one width (:meth:`Passages.hall_width`) and a ``uniform_hall`` share of the smaller
-        one's nodes lies within ``uniform_hall_radius`` of the larger's (:func:`colocated_share`: two visits of
-        one stretch of hall); repeated until no pair qualifies, the larger region keeping its id.
+        along a hall of one width (:meth:`Passages.hall_width`) and either the path crosses between them through
+        no narrowing (every crossing at least the hall's width over ``regions.uniform_ratio``: round a corner) or
+        a ``uniform_hall`` share of the smaller one's nodes lies within ``uniform_hall_radius`` of the larger's
+        (:func:`colocated_share`: two visits of one stretch of hall); repeated until no pair qualifies, the larger
+        region keeping its id.
 
         Deviation from §IV-A.3, which merges only what a converged scan match explains: eq. 6 cuts a long hall
         anywhere along it (its nodes do not all see each other), and the match of two visits of a hall is
@@ -166,10 +168,11 @@ class RegionMerge:
             if wa is None or wb is None or abs(np.log(wa / wb)) > limit:
                 return False
             narrowest = passages.narrowest_crossing([*ma, *mb], mb)
-            if narrowest is not None and narrowest >= door:
-                return True  # consecutive along one hall (round a corner, where the clearance reads the next leg)
+            if narrowest is not None and narrowest >= min(wa, wb) / self.config.regions.uniform_ratio:
+                return True  # along one hall through no narrowing (a corner: the clearance reads the next leg)
             small, large = (ma, mb) if len(ma) <= len(mb) else (mb, ma)
-            return colocated_share(p.est[small, :2], p.est[large, :2], radius=cfg.uniform_hall_radius) >= cfg.uniform_hall
+            share = colocated_share(p.est[small, :2], p.est[large, :2], radius=cfg.uniform_hall_radius)
+            return share >= cfg.uniform_hall
 
         while True:
             regions = [r for r in topo.regions() if topo.members[r]]

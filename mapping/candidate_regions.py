@@ -28,6 +28,7 @@ from __future__ import annotations
 from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -35,6 +36,10 @@ from scipy import ndimage
 
 from mapping.config import SemmapConfig
 from mapping.filter.nodes import Node
+
+if TYPE_CHECKING:
+    from mapping.filter.particle import Particle
+    from mapping.language.grounding import Narration
 
 FloatArray = NDArray[np.float64]
 #: Pose estimates of this many particle states are kept (a mapper's particles, plus re-grounding in between).
@@ -178,3 +183,44 @@ def candidate_free_space(config: SemmapConfig, nodes: Sequence[Node]) -> FreeSpa
         return None
     return FreeSpace(nodes, door_width=config.doorways.width, resolution=lang.candidate_resolution,
                      min_area=lang.candidate_min_area, max_range=lang.candidate_max_range, lattice=lang.candidate_lattice)
+
+
+@dataclass(frozen=True)
+class CandidateBelief:
+    """A candidate region with its own label and category beliefs: the category prior and the label factors of the
+    clauses whose referent it is (word, P(Φ = 1)), no appearance (no node saw it from inside)."""
+
+    region: CandidateRegion
+    labels: tuple[tuple[str, float], ...]
+    category: FloatArray  # P(C | ·) over the semantic layer's categories
+    label: FloatArray  # P(Λ | ·) over its labels
+
+
+def candidate_beliefs(particle: Particle, narration: Narration) -> list[CandidateBelief]:
+    """Every candidate region of ``particle`` at its current pose estimates, with the label factors its live
+    allocentric groundings put on it. A grounding made at earlier estimates names the candidate of that moment:
+    it is the current candidate whose extent (grown by a grid cell) holds its centroid, the nearest such one. A
+    candidate the robot has since entered is no candidate any more, and its clauses' mass goes to the room's
+    region through re-grounding (``Narration``). Empty without ``candidate_regions`` or with a semantic layer that
+    has no ``unvisited_distributions``."""
+    space = narration.free_space
+    unvisited = getattr(particle.semantics, "unvisited_distributions", None)
+    if space is None or not narration.config.candidate_regions or unvisited is None:
+        return []
+    current = space.candidates(particle.est)
+    factors: list[list[tuple[str, float]]] = [[] for _ in current]
+    for h in narration.heard.values():
+        if h.withdrawn:
+            continue
+        for g in h.groundings.get(particle.id, []):
+            for (c, rho), word in zip(g.candidates, g.candidate_labels):
+                xy = np.asarray(c.centroid)
+                hits = [i for i, k in enumerate(current) if k.contains(xy, margin=space.resolution)]
+                if hits:
+                    i = min(hits, key=lambda i: float(np.hypot(*(np.asarray(current[i].centroid) - xy))))
+                    factors[i].append((word, rho))
+    out = []
+    for c, labels in zip(current, factors):
+        category, label = unvisited(labels)
+        out.append(CandidateBelief(region=c, labels=tuple(labels), category=category, label=label))
+    return out

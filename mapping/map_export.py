@@ -18,7 +18,7 @@ import mapping
 from mapping.events import ScanEvent
 from mapping.geometry import compose
 from mapping.io.tum import Trajectory
-from mapping.semantic_map import MapNode, MapRegion, ParticleSummary, Provenance, SemanticMap
+from mapping.semantic_map import MapCandidateRegion, MapNode, MapRegion, ParticleSummary, Provenance, SemanticMap
 from mapping.snapshot import MapSnapshot, ParticleSnapshot
 
 FloatArray = NDArray[np.float64]
@@ -92,6 +92,13 @@ def semantic_map(source: MapSource, *, input_digest: str, among: Sequence[int] |
         regions=regions,
         region_edges=list(ml.region_edges),
         particles=particles,
+        # extension: the ML particle's candidate regions (language.candidate_regions), none for another particle
+        candidate_regions=[
+            MapCandidateRegion(centroid=b.region.centroid, area=b.region.area, extent=b.region.extent,
+                               category=_distribution(ml.categories, b.category),
+                               labels=_distribution(ml.labels, b.label, min_mass=_MIN_LABEL_MASS))
+            for b in (snap.candidates if ml is snap.ml else ())
+        ],
     )
 
 

@@ -100,6 +100,30 @@ class MapRegion(_Strict):
         return max(self.category, key=lambda k: self.category[k])
 
 
+class MapCandidateRegion(_Strict):
+    """**Extension** (``language.candidate_regions``, docs/language.md): a room the laser saw through a doorway but
+    no node stands in, with the category and label beliefs its allocentric descriptions give it (category prior,
+    no appearance). Not a region: it has no id among ``regions``, no nodes and no edges."""
+
+    centroid: tuple[Finite, Finite]
+    area: Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
+    extent: tuple[Finite, Finite, Finite, Finite]  # x_min, y_min, x_max, y_max (map frame)
+    category: dict[str, float]
+    labels: dict[str, float]
+
+    @field_validator("category", "labels")
+    @classmethod
+    def _normalised(cls, d: dict[str, float]) -> dict[str, float]:
+        return _check_distribution(d)
+
+    @model_validator(mode="after")
+    def _ordered(self) -> MapCandidateRegion:
+        x0, y0, x1, y1 = self.extent
+        if x0 > x1 or y0 > y1:
+            raise ValueError(f"extent {self.extent!r} is not (x_min, y_min, x_max, y_max)")
+        return self
+
+
 class ParticleSummary(_Strict):
     """One particle: stable id, normalised weight, cumulative log-weight, region count."""
 
@@ -129,6 +153,9 @@ class SemanticMap(_Strict):
     regions: list[MapRegion]
     region_edges: list[tuple[NonNegInt, NonNegInt]]
     particles: list[ParticleSummary]
+    #: extension (``language.candidate_regions``): written only when non-empty, so a map without candidates is
+    #: the contract's document byte for byte
+    candidate_regions: list[MapCandidateRegion] = Field(default_factory=list)
 
     model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
 
@@ -151,7 +178,8 @@ class SemanticMap(_Strict):
 
     # -- JSON --------------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
-        return self.model_dump(mode="json", by_alias=True)
+        return self.model_dump(mode="json", by_alias=True,
+                               exclude=None if self.candidate_regions else {"candidate_regions"})
 
     def to_json(self, *, indent: int | None = 2) -> str:
         """Deterministic JSON text (floats by ``repr``, key order of the contract)."""

@@ -26,6 +26,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
+from mapping.candidate_regions import CandidateBelief, candidate_beliefs
 from mapping.config import SemmapConfig
 from mapping.events import ScanEvent
 from mapping.semantic_layer import UniformSemantics
@@ -175,6 +176,9 @@ class MapSnapshot:
     scans: ScanTrack = field(repr=False)
     utterances: tuple[UtteranceSnapshot, ...] = ()
     history: MapHistory | None = field(default=None, repr=False)
+    #: ``language.candidate_regions``: the ML particle's candidate regions (rooms seen through a door, never
+    #: entered) with their label and category beliefs (:func:`mapping.candidate_regions.candidate_beliefs`)
+    candidates: tuple[CandidateBelief, ...] = ()
 
     @property
     def ml(self) -> ParticleSnapshot:
@@ -253,7 +257,16 @@ def build_snapshot(mapper: SemanticGraphMapper, *, version: int, previous: MapSn
         scans=scans,
         utterances=_utterances(mapper, ml.id),
         history=mapper.history.view(),
+        candidates=_candidates(mapper, ml),
     )
+
+
+def _candidates(mapper: SemanticGraphMapper, ml: Particle) -> tuple[CandidateBelief, ...]:
+    if mapper.narration is None:
+        return ()
+    return tuple(dataclasses.replace(b, category=frozen_array(b.category, copy=False),
+                                     label=frozen_array(b.label, copy=False))
+                 for b in candidate_beliefs(ml, mapper.narration))
 
 
 def _current_regions(ml: Particle, key: str, label: str | None) -> tuple[tuple[int, float], ...]:

@@ -91,6 +91,8 @@ class ClauseGrounding:
     skipped: str | None = None  # unknown_label, no_landmark_candidate, no_referent_candidate, ambiguous
     #: ``candidate_regions``: rooms seen through a door, never entered, and their P(Φ = 1) (no factor: no nodes)
     candidates: list[tuple[CandidateRegion, float]] = field(default_factory=list)
+    #: the label word of each entry of ``candidates`` (what the candidate's label belief takes from the clause)
+    candidate_labels: list[str] = field(default_factory=list)
 
 
 def _landmark_weights(p: Particle, regions: list[int], idx: int, co: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -316,7 +318,9 @@ def ground_clause(p: Particle, clause: Clause, *, node: int, key: str, cfg: Lang
     mapped = len(ctx.mapped)
     for lab, rho_all in zip(terms.labels, terms.rho):
         # Candidate regions have no node for a factor: their mass is only reported (deviation, docs/language.md).
-        out.candidates += [(c, float(r)) for c, r in zip(ctx.candidates, rho_all[mapped:]) if r >= cfg.min_correspondence]
+        kept = [(c, float(r)) for c, r in zip(ctx.candidates, rho_all[mapped:]) if r >= cfg.min_correspondence]
+        out.candidates += kept
+        out.candidate_labels += [lab] * len(kept)
         rho = rho_all[:mapped]
         if terms.candidates_only:
             continue
@@ -679,7 +683,8 @@ class Narration:
                                          offset=h.offset, trace=self.trace, candidates=seen(first))
             for i in group[1:]:
                 replay(particles[i], record, h.key)
-                out[i] = [replace(g, regions=dict(g.regions), candidates=list(g.candidates)) for g in out[group[0]]]
+                out[i] = [replace(g, regions=dict(g.regions), candidates=list(g.candidates),
+                                   candidate_labels=list(g.candidate_labels)) for g in out[group[0]]]
         for i, p in enumerate(particles):  # in particle order, as without dedupe
             h.groundings[p.id] = out[i]
 

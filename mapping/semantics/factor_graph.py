@@ -53,6 +53,7 @@ from __future__ import annotations
 import hashlib
 import itertools
 import logging
+from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -528,6 +529,19 @@ class FactorGraphSemantics:
 
     def label_distribution(self, region: int) -> FloatArray:
         return self._belief(region)[1].copy()
+
+    def unvisited_distributions(self, labels: Sequence[tuple[str, float]]) -> tuple[FloatArray, FloatArray]:
+        """(P(C | ·), P(Λ | ·)) of a place no node stands in (a candidate region, :mod:`mapping.candidate_regions`):
+        the category prior and the label factors ``labels`` (word, ρ) across ψ, no appearance. Unknown words are
+        skipped (the vocabulary is not grown here)."""
+        beta = np.zeros(len(self.labels))
+        for word, rho in labels:
+            w = self.model.label_index(word)
+            if w is not None:
+                beta += self._message(w, rho)
+        alpha = self._log_prior
+        return (_normalise_log(alpha + _logsumexp_rows(beta, self._psi.T)),
+                _normalise_log(beta + _logsumexp_rows(alpha, self._psi)))
 
     def label_log_likelihood(self, node: int, label: str, correspondence: float) -> float | None:
         """log p(λ = ``label`` | the evidence so far) on the region of ``node``: log Σ_Λ P(Λ | ·) (ρ P(λ | Λ) +

@@ -798,6 +798,12 @@ class LanguageConfig(_Section):
         "belief, its own too, is below this gets no label factor; 0 = off, the paper (mapping/language/support.py; "
         "docs/language.md)"
     )
+    candidate_separate: bool = Field(
+        False, description="with candidate_regions: the mapped regions are grounded as without candidates (their "
+        "factors unchanged) and a clause's mass on candidate regions goes to the candidates' own beliefs only "
+        "(the exported map's candidate_regions); off = candidates share the clause's mass with the mapped regions "
+        "(docs/language.md, 'Candidate regions')"
+    )
 
 
 class OccupancyConfig(_Section):

@@ -28,6 +28,7 @@ from PIL import Image
 from benchmarks.language import grounding
 from benchmarks.language.common import simulated_tour
 from benchmarks.provenance import RESULTS, write_results
+from mapping.candidate_regions import candidate_beliefs
 from mapping.config import LanguageConfig, SemmapConfig
 from mapping.io.truth import read_truth
 from mapping.pipeline import map_path
@@ -81,7 +82,11 @@ def unentered(mapper, tour: Path) -> dict[str, float]:  # type: ignore[no-untype
     true = np.array([[truth.at(n.t).x, truth.at(n.t).y] for n in mapper.nodes])
     floor = mapper.config.language.abstain_below
     out = {"cases": 0, "candidate_in_referent_first": 0, "mass_on_mapped_regions": 0.0, "mass_on_candidates": 0.0,
-           "mass_on_referent_candidate": 0.0}
+           "mass_on_referent_candidate": 0.0, "referent_has_candidate": 0, "candidate_named_label_first": 0}
+    # Each candidate's own label belief (candidate_beliefs) and the true room under its centroid.
+    beliefs = candidate_beliefs(p, mapper.narration) if mapper.narration is not None else []
+    labels = tuple(p.semantics.labels)
+    in_room = [room(to_truth(est, true, b.region.centroid)) for b in beliefs]
     for i, ln in enumerate(lines):
         if ln["kind"] != "allocentric" or ln["frame"] != "map" or any(lm in labelled for lm in ln["landmarks"]):
             continue
@@ -101,6 +106,11 @@ def unentered(mapper, tour: Path) -> dict[str, float]:  # type: ignore[no-untype
                 if rho > best[0]:
                     best = (rho, "referent" if hit else "other")
         out["candidate_in_referent_first"] += int(best[1] == "referent" and best[0] >= floor)
+        # Fig. 8 counted on the candidate: the referent room's candidate holds the named label first.
+        mine = [b for b, r in zip(beliefs, in_room) if r == ln["referent"]]
+        out["referent_has_candidate"] += int(bool(mine))
+        out["candidate_named_label_first"] += int(any(labels[int(np.argmax(b.label))] == ln["referent_label"]
+                                                      for b in mine))
     return out
 
 
@@ -126,10 +136,11 @@ def map_seed(seed: int, tour_dir: Path, language: dict, without: dict | None) ->
             "unentered": {str(seed): never}}
 
 
-def run(seed: int, tour_dir: Path, without: dict | None) -> tuple[dict, dict]:
-    """(before, after) on one seed, the after run reusing the before's without column (or both ``without``)."""
+def run(seed: int, tour_dir: Path, without: dict | None, option: dict = OPTION) -> tuple[dict, dict]:
+    """(before, after) on one seed, the after run (language ``option``) reusing the before's without column (or
+    both ``without``)."""
     before = map_seed(seed, tour_dir, {}, without)
-    after = map_seed(seed, tour_dir, OPTION, before["semantic_accuracy"]["without"])
+    after = map_seed(seed, tour_dir, option, before["semantic_accuracy"]["without"])
     return before, after
 
 
@@ -195,15 +206,19 @@ def markdown(sets: list[dict]) -> str:
     lines += ["", "Fig. 8 cases whose referent was never entered (left out of the count above), after the option: the "
               "candidate in the referent room gets most of the clause's mass (P(Φ=1) ≥ abstain_below); clause mass "
               "(Σ P(Φ=1)) on mapped regions (all wrong for these cases) before → after, and on the referent's candidate.",
+              " Then how many referent rooms have a candidate in the ML map, and how many of those candidates hold "
+              "the named label first in their own belief (Fig. 8 counted on candidates).",
               "", "| seeds | cases | candidate in referent first | mass on mapped regions | mass on referent candidate / "
-              "all candidates |", "|---|---|---|---|---|"]
+              "all candidates | referent has a candidate | its candidate names the label first |",
+              "|---|---|---|---|---|---|---|"]
     for s in sets:
         u = s["unentered_referents"]
         if u["after"]:
             lines.append(f"| {s['seeds'][0]}–{s['seeds'][-1]} | {u['after']['cases']} | "
                          f"{u['after']['candidate_in_referent_first']} | {u['before']['mass_on_mapped_regions']:.2f} → "
                          f"{u['after']['mass_on_mapped_regions']:.2f} | {u['after']['mass_on_referent_candidate']:.2f} / "
-                         f"{u['after']['mass_on_candidates']:.2f} |")
+                         f"{u['after']['mass_on_candidates']:.2f} | {u['after'].get('referent_has_candidate', '–')} | "
+                         f"{u['after'].get('candidate_named_label_first', '–')} |")
     lines += ["", "Per seed (gain in points; Fig. 8 named first / mapped; unentered referents: candidate first / cases), "
               "before → after:", "", "| seed | gain | Fig. 8 | unentered |", "|---|---|---|---|"]
     for s in sets:
@@ -225,7 +240,10 @@ def main() -> None:
                     help="reuse the without-language column of this results file of benchmarks.language.grounding "
                          "(it must hold the seeds): exact paired change, absolute gains against its maps")
     ap.add_argument("--out", type=Path, default=OUT)
+    ap.add_argument("--separate", action="store_true",
+                    help="after = candidate_regions with candidate_separate (the mapped regions' factors unchanged)")
     args = ap.parse_args()
+    option = {**OPTION, "candidate_separate": True} if args.separate else OPTION
     without = None
     if args.without_from is not None:
         without = json.loads(args.without_from.read_text())["semantic_accuracy"]["without"]
@@ -236,13 +254,13 @@ def main() -> None:
     afters: list[dict] = []
     with tempfile.TemporaryDirectory() as tmp:
         for seed in range(args.first, args.first + args.seeds):
-            b, a = run(seed, args.tours or Path(tmp), without)
+            b, a = run(seed, args.tours or Path(tmp), without, option)
             befores.append(b)
             afters.append(a)
             never = ({k: v for r in befores for k, v in r["unentered"].items()},
                      {k: v for r in afters for k, v in r["unentered"].items()})
             sets = [summary(grounding.pool(befores), grounding.pool(afters), never)]
-            payload = {"option": OPTION, "without_from": str(args.without_from) if args.without_from else None,
+            payload = {"option": option, "without_from": str(args.without_from) if args.without_from else None,
                        "seeds_done": len(befores), "seed_sets": sets}
             write_results(args.out, payload, sys.argv)
             write_results(args.out.with_suffix(".md"), markdown(sets), sys.argv)

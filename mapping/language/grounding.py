@@ -519,16 +519,47 @@ def ground_parse(p: Particle, parse: UtteranceParse, *, node: int, key: str, cfg
     if not parse.usable or node < 0 or node >= len(p.est):
         return []
     ctx = _Context(p, node, cfg, offset, candidates)
+    # candidate_separate: the mapped regions are grounded as without candidates, and the candidates' mass is
+    # measured against the mapped regions and ν apart, for their own beliefs only (docs/language.md).
+    separate = cfg.candidate_separate and bool(ctx.candidates)
+    mapped_ctx = _Context(p, node, cfg, offset) if separate else ctx
+
+    def one(c: Clause, trace: Trace | None = None) -> ClauseGrounding:
+        # The candidates' mass first: the clause's own factors would raise the mapped regions' ℓ against them.
+        found = _candidate_mass(p, c, ctx, cfg) if separate and c.relation is not None else None
+        g = ground_clause(p, c, node=node, key=key, cfg=cfg, ctx=mapped_ctx, record=record, trace=trace)
+        if found is not None:
+            g.candidates, g.candidate_labels = found
+        return g
+
     if not trace:
-        return [ground_clause(p, c, node=node, key=key, cfg=cfg, ctx=ctx, record=record) for c in parse.clauses]
+        return [one(c) for c in parse.clauses]
     out = []
     for i, c in enumerate(parse.clauses):
         trace.emit(ClauseGroundingStarted(particle=p.id, key=key, node=node, clause_index=i, clause=c))
-        g = ground_clause(p, c, node=node, key=key, cfg=cfg, ctx=ctx, record=record, trace=trace)
+        g = one(c, trace)
         trace.emit(ClauseGrounded(particle=p.id, key=key, node=node, clause_index=i, clause=c, label=g.label,
                                   regions=tuple(g.regions.items()), skipped=g.skipped))
         out.append(g)
     return out
+
+
+def _candidate_mass(p: Particle, clause: Clause, ctx: _Context, cfg: LanguageConfig,
+                    ) -> tuple[list[tuple[CandidateRegion, float]], list[str]]:
+    """An allocentric clause's P(Φ = 1) on each candidate region of ``ctx`` (mapped regions, candidates and ν
+    competing, as in the shared grounding), at or above ``min_correspondence``, with the word of each; nothing is
+    attached."""
+    terms = allocentric_terms(p, clause, ctx=ctx, cfg=cfg)
+    if terms.skipped is not None:
+        return [], []
+    mapped = len(ctx.mapped)
+    found: list[tuple[CandidateRegion, float]] = []
+    words: list[str] = []
+    for lab, rho_all in zip(terms.labels, terms.rho):
+        kept = [(c, float(r)) for c, r in zip(ctx.candidates, rho_all[mapped:]) if r >= cfg.min_correspondence]
+        found += kept
+        words += [lab] * len(kept)
+    return found, words
 
 
 def replay(p: Particle, record: Iterable[Attachment], key: str) -> None:

@@ -11,6 +11,7 @@ is through the door on the left".
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -24,7 +25,7 @@ from mapping.semantic_graph import SemanticGraphMapper
 from mapping.semantic_map import SemanticMap, read_map, write_map
 from mapping.semantics import FactorGraphSemantics
 
-from test_candidate_regions import LAB, inside, layout, scan_at
+from test_candidate_regions import HALL, LAB, ROOM, Tour, inside, layout, narration, scan_at
 
 DIGEST = "sha256:" + "0" * 64
 TEXT = "the lab is through the door on the left"
@@ -94,3 +95,33 @@ def test_a_map_with_candidate_regions_round_trips_through_the_contracts_reader(w
     cat[first] += 0.1
     with pytest.raises(InputError, match=r"candidate_regions\[0\]\.category"):
         SemanticMap.from_dict(bad, source="map.json")
+
+
+def _south_room_tour() -> tuple[Tour, int]:
+    """The corridor to x = 8, the room south of it entered (a mapped region beside the unentered lab), then on to
+    x = 10 in a region of its own: returns the tour and the node the words are said at."""
+    tour = Tour()
+    tour.drive([(float(x), 1.0, 0.0) for x in range(1, 9)], HALL)
+    tour.drive([(11.5, 0.5, -math.pi / 2), (11.5, -0.5, -math.pi / 2), (11.5, -1.5, -math.pi / 2),
+                (11.5, -2.5, -math.pi / 2)], ROOM)
+    tour.drive([(9.0, 1.0, 0.0), (10.0, 1.0, 0.0)], HALL)
+    return tour, len(tour.nodes) - 1
+
+
+def _factors(**language: object) -> tuple[tuple[tuple[bool, int, str, float], ...], list[float]]:
+    """The label factors of "the lab is near us" said at the corridor's east end, and its P(Φ = 1) on the lab."""
+    tour, here = _south_room_tour()
+    said = narration(tour, **language)
+    heard = said.hear([tour.particle], "the lab is near us", node=here)
+    lab = [rho for g in heard.groundings[0] for c, rho in g.candidates if inside(c.centroid, LAB)]
+    return tour.particle.semantics.label_factors(heard.key), lab
+
+
+def test_separate_candidates_leave_the_mapped_regions_factors_as_without_candidates() -> None:
+    off, none = _factors()
+    shared, lab_shared = _factors(candidate_regions=True)
+    separate, lab_separate = _factors(candidate_regions=True, candidate_separate=True)
+    assert off and not none  # without candidates the corridor and the south room take the clause (wrong regions)
+    assert shared != off  # sharing the mass with the candidate changes the mapped regions' factors ...
+    assert separate == off  # ... the separate mode does not
+    assert lab_separate and max(lab_separate) == pytest.approx(max(lab_shared))  # the lab gets the same mass

@@ -20,7 +20,8 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import (BaseModel, ConfigDict, Field, SerializerFunctionWrapHandler, ValidationError, field_validator,
+                      model_serializer, model_validator)
 
 from mapping.errors import InputError
 
@@ -159,6 +160,15 @@ class SemanticMap(_Strict):
 
     model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
 
+    @model_serializer(mode="wrap")
+    def _without_empty_extension(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
+        """Every dump (``to_dict``, ``model_dump``, ``model_dump_json``) leaves ``candidate_regions`` out when it is
+        empty: a map without candidates is the contract's document."""
+        out: dict[str, Any] = handler(self)
+        if not self.candidate_regions:
+            out.pop("candidate_regions", None)
+        return out
+
     @model_validator(mode="after")
     def _consistent(self) -> SemanticMap:
         for field, reason in _problems(self):
@@ -178,8 +188,7 @@ class SemanticMap(_Strict):
 
     # -- JSON --------------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
-        return self.model_dump(mode="json", by_alias=True,
-                               exclude=None if self.candidate_regions else {"candidate_regions"})
+        return self.model_dump(mode="json", by_alias=True)
 
     def to_json(self, *, indent: int | None = 2) -> str:
         """Deterministic JSON text (floats by ``repr``, key order of the contract)."""

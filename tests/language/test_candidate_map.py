@@ -74,7 +74,9 @@ def test_the_room_seen_through_the_door_takes_the_label_and_the_map_carries_it(w
 def test_without_the_option_no_place_in_the_map_holds_the_lab() -> None:
     doc = mapped(False)
     assert doc.candidate_regions == []
-    assert "candidate_regions" not in doc.to_dict()  # the contract's document, byte for byte
+    # the contract's document, byte for byte, however it is dumped
+    assert "candidate_regions" not in doc.to_dict() and "candidate_regions" not in doc.model_dump()
+    assert "candidate_regions" not in json.loads(doc.model_dump_json())
     assert all(max(r.labels, key=lambda w: r.labels[w]) != "lab" for r in doc.regions)
 
 

@@ -20,7 +20,8 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import (BaseModel, ConfigDict, Field, SerializerFunctionWrapHandler, ValidationError, field_validator,
+                      model_serializer, model_validator)
 
 from mapping.errors import InputError
 
@@ -100,6 +101,30 @@ class MapRegion(_Strict):
         return max(self.category, key=lambda k: self.category[k])
 
 
+class MapCandidateRegion(_Strict):
+    """**Extension** (``language.candidate_regions``, docs/language.md): a room the laser saw through a doorway but
+    no node stands in, with the category and label beliefs its allocentric descriptions give it (category prior,
+    no appearance). Not a region: it has no id among ``regions``, no nodes and no edges."""
+
+    centroid: tuple[Finite, Finite]
+    area: Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
+    extent: tuple[Finite, Finite, Finite, Finite]  # x_min, y_min, x_max, y_max (map frame)
+    category: dict[str, float]
+    labels: dict[str, float]
+
+    @field_validator("category", "labels")
+    @classmethod
+    def _normalised(cls, d: dict[str, float]) -> dict[str, float]:
+        return _check_distribution(d)
+
+    @model_validator(mode="after")
+    def _ordered(self) -> MapCandidateRegion:
+        x0, y0, x1, y1 = self.extent
+        if x0 > x1 or y0 > y1:
+            raise ValueError(f"extent {self.extent!r} is not (x_min, y_min, x_max, y_max)")
+        return self
+
+
 class ParticleSummary(_Strict):
     """One particle: stable id, normalised weight, cumulative log-weight, region count."""
 
@@ -129,8 +154,20 @@ class SemanticMap(_Strict):
     regions: list[MapRegion]
     region_edges: list[tuple[NonNegInt, NonNegInt]]
     particles: list[ParticleSummary]
+    #: extension (``language.candidate_regions``): written only when non-empty, so a map without candidates is
+    #: the contract's document byte for byte
+    candidate_regions: list[MapCandidateRegion] = Field(default_factory=list)
 
     model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
+
+    @model_serializer(mode="wrap")
+    def _without_empty_extension(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
+        """Every dump (``to_dict``, ``model_dump``, ``model_dump_json``) leaves ``candidate_regions`` out when it is
+        empty: a map without candidates is the contract's document."""
+        out: dict[str, Any] = handler(self)
+        if not self.candidate_regions:
+            out.pop("candidate_regions", None)
+        return out
 
     @model_validator(mode="after")
     def _consistent(self) -> SemanticMap:

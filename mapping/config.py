@@ -65,6 +65,30 @@ class NodeConfig(_Section):
         "composition, the edge is the odometry (None: no check)"
     )
     register_triangle_m: float = Field(0.2, gt=0.0, description="metres, the translation bound of register_triangle_deg")
+    scan_odometry: bool = Field(
+        False, description="laser odometry: the edge guess from every scan between the two nodes, each registered by "
+        "ICP to a rolling cloud of the last scan_odometry_window scans from its wheel increment (the increment where "
+        "that fails), not the wheel odometry alone; the node-to-node match refines it (paper: odometry edges)"
+    )
+    scan_odometry_step_m: float = Field(
+        0.2, ge=0.0, description="metres: scan_odometry registers a scan once the wheels moved this far (or turned "
+        "scan_odometry_step_deg) since the last registered one; a node's scan always"
+    )
+    scan_odometry_step_deg: float = Field(5.0, ge=0.0, description="degrees, the turn of scan_odometry_step_m")
+    scan_odometry_window: int = Field(3, ge=1, description="registered scans in scan_odometry's rolling cloud")
+    scan_odometry_max_shift_m: float = Field(
+        0.25, gt=0.0, description="metres: a scan's scan_odometry match farther than this from its wheel increment "
+        "is refused (the increment kept)"
+    )
+    scan_odometry_max_turn_deg: float = Field(
+        8.0, gt=0.0, description="degrees: a scan's scan_odometry match turned farther than this from its wheel "
+        "increment is refused (the increment kept)"
+    )
+    scan_odometry_min_fitness: float = Field(
+        0.9, ge=0.0, le=1.0, description="inlier fraction a scan_odometry match needs (two scans centimetres apart "
+        "overlap almost wholly: Intel's median is 0.96, fr-clinic's sparse long-range scans' 0.78, where the wheels "
+        "are better than the matches)"
+    )
 
 
 class ParticleConfig(_Section):

@@ -70,27 +70,33 @@ class Chain:
     scan_t: FloatArray
     scan_odom: FloatArray
     seconds: float
+    scan_odometry: dict[str, int] | None = None  # nodes.scan_odometry's registered scans and wheel fallbacks
 
 
-def chain(path: Path, config: SemmapConfig) -> Chain:
-    """Build the nodes of ``path`` and their registered edges as the mapper does."""
+def chain(path: Path, config: SemmapConfig, *, max_nodes: int | None = None) -> Chain:
+    """Build the nodes of ``path`` (the first ``max_nodes``) and their registered edges as the mapper does."""
     builder = NodeBuilder(spacing=config.nodes.spacing)
     store = NodeStore(config)
     seconds = 0.0
     scan_t, scan_odom = [], []
     for scan, odom in posed_scans(open_events(path)):
+        if max_nodes is not None and len(store.nodes) >= max_nodes:
+            break
         scan_t.append(scan.t)
         scan_odom.append(np.asarray(odom, dtype=float))
-        node, _ = builder.push(scan, odom)
+        node, posed = builder.push(scan, odom)
+        t0 = time.perf_counter()
         if node is not None:
-            t0 = time.perf_counter()
             store.add_node(node)
-            seconds += time.perf_counter() - t0
+        store.add_posed_scan(posed)  # as the mapper does: nodes.scan_odometry's scans between two nodes
+        seconds += time.perf_counter() - t0
     nodes = store.nodes
     reg = np.array([store.odometry_edge(k)[0] for k in range(len(nodes))])
     raw = np.array([np.zeros(3)] + [between(nodes[k - 1].odom, nodes[k].odom) for k in range(1, len(nodes))])
+    lo = store.scan_odometry
     return Chain(nodes, reg, raw, [store.edge_source(k) for k in range(len(nodes))], np.array(scan_t),
-                 np.array(scan_odom), seconds)
+                 np.array(scan_odom), seconds,
+                 None if lo is None else {"registered": lo.registered, "fallbacks": lo.fallbacks})
 
 
 def relation_check(c: Chain, edges: FloatArray, relations: Relations) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -158,10 +164,10 @@ def true_poses(truth: CorrectedPoses, t: FloatArray, odom: FloatArray) -> tuple[
     return out, np.hypot(*(co[j, :2] - co[i, :2]).T)
 
 
-def audit(log_name: str, config: SemmapConfig) -> dict:  # type: ignore[type-arg]
+def audit(log_name: str, config: SemmapConfig, *, max_nodes: int | None = None) -> dict:  # type: ignore[type-arg]
     base = data_root()
     raw_path = base / "carmen_slam_benchmark" / LOGS[log_name]
-    c = chain(raw_path, config)
+    c = chain(raw_path, config, max_nodes=max_nodes)
     nodes, reg, raw = c.nodes, c.reg, c.raw
     t = np.array([n.t for n in nodes])
     relations = read_relations(base / "carmen_slam_benchmark" / "relations" / f"{log_name}.relations")
@@ -203,7 +209,7 @@ def audit(log_name: str, config: SemmapConfig) -> dict:  # type: ignore[type-arg
     return {
         "log": log_name, "nodes": len(nodes), "truth": truth_info, "scored_by": "corrected log" if truth_info
         else f"relations spanning at most {RELATION_EDGES} edges", "scored_edges": len(scored),
-        "register_seconds": round(c.seconds, 1), "fallbacks": sum(not e["registered"] for e in edges),
+        "register_seconds": round(c.seconds, 1), "scan_odometry": c.scan_odometry, "fallbacks": sum(not e["registered"] for e in edges),
         "sources": {s: sum(e["source"] == s for e in edges) for s in SOURCES},
         "median_err_m": round(float(np.median([e[score[0]] for e in scored])), 4),
         "median_err_deg": round(float(np.median([e[score[1]] for e in scored])), 3),
@@ -301,6 +307,8 @@ def main() -> None:
                     + " (those without a corrected log are scored by their relations)")
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
                     help="a config override (repeatable; needs --out)")
+    ap.add_argument("--nodes", type=int, default=None, help="only the first N nodes of each log (a quick check; "
+                    "the relations are scored on that part alone)")
     ap.add_argument("--out", default=None, help="OUT.json / OUT.md (default benchmarks/results/consecutive_audit)")
     args = ap.parse_args()
     overrides = overrides_needing_out(args.set, out_given=args.out is not None)
@@ -311,7 +319,7 @@ def main() -> None:
     if not (data_root() / "carmen_slam_benchmark").is_dir():
         sys.exit(f"real data not found at {data_root()}: set SEMMAP_DATA")
     config = SemmapConfig().with_overrides(overrides)
-    results = [audit(name, config) for name in logs]
+    results = [audit(name, config, max_nodes=args.nodes) for name in logs]
     out = Path(args.out or ROOT / "benchmarks" / "results" / "consecutive_audit")
     write_results(out.with_suffix(".json"), {"settings": args.set, "logs": results}, indent=None)
     text = markdown(results, args.set)

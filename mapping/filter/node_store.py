@@ -5,7 +5,8 @@ every scan's pose in its node's frame (for the trajectory export). Part of the p
 The odometry edge of node k is the relative pose from node k-1 by odometry, or with
 ``nodes.register_consecutive`` by a scan match of the two nodes' scans (ICP from the odometry guess, kept when
 it converges near it), with sigmas from the match's information plus a floor: the proposal's motion (step 1,
-:mod:`mapping.filter.proposal`).
+:mod:`mapping.filter.proposal`). With ``nodes.scan_odometry`` the guess is the laser odometry of every scan between
+the two nodes (:mod:`mapping.filter.laser_odometry`), not the wheels'.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mapping.config import SemmapConfig
+from mapping.filter.laser_odometry import ScanOdometry
 from mapping.filter.laser_overlap import NodeScan
 from mapping.filter.nodes import Node, PosedScan
 from mapping.filter.pose_graph import odometry_sigmas
@@ -58,17 +60,19 @@ class NodeStore:
         self.scan_registered: list[bool] = []
         self._scan_points: list[FloatArray | None] = []
         self._registered_upto = 0
+        self._scan_odometry = ScanOdometry(config) if config.nodes.scan_odometry else None  # the edge guess
 
     # -- nodes and odometry edges ------------------------------------------------------------
     def add_node(self, node: Node) -> None:
         self.nodes.append(node)
         self.scans.append(NodeScan(node.points))
+        lo = None if self._scan_odometry is None else self._scan_odometry.add_node(node.id, node.points, node.odom)
         if node.id == 0:
             self._odometry.append((np.zeros(3), np.zeros(3)))
             self._sources.append("odometry")
             return
         prev = self.nodes[node.id - 1]
-        guess = between(prev.odom, node.odom)
+        guess = between(prev.odom, node.odom) if lo is None else lo
         rel, sigmas = guess, odometry_sigmas(guess, config=self.config.pose_graph)
         source = "odometry"
         nc = self.config.nodes
@@ -173,6 +177,11 @@ class NodeStore:
         return ref
 
     @property
+    def scan_odometry(self) -> ScanOdometry | None:
+        """The laser odometry making the edge guesses (``nodes.scan_odometry``), ``None`` when off."""
+        return self._scan_odometry
+
+    @property
     def held_references(self) -> tuple[int, ...]:
         """The nodes whose prepared scan (:meth:`reference`) the store holds now."""
         return tuple(self._refs)
@@ -215,6 +224,8 @@ class NodeStore:
         node = self.nodes[posed.node]
         guess = between(node.odom, posed.odom)
         own = posed.t == node.t
+        if self._scan_odometry is not None and not own:  # the scans before the next node, for its edge guess
+            self._scan_odometry.push(posed.points, posed.odom)
         self.scan_t.append(posed.t)
         self.scan_node.append(posed.node)
         self.scan_rel.append(np.zeros(3) if own else guess)

@@ -1,0 +1,119 @@
+"""Laser odometry for the node chain (``nodes.scan_odometry``, issue 18): the edge guess between two nodes from
+every scan the robot took between them, not from the wheels alone.
+
+Each scan that moved far enough since the last registered one (a motion filter, as GMapping's ``linearUpdate`` /
+``angularUpdate`` and Cartographer's ``motion_filter`` do) is registered by ICP to a small rolling cloud of the
+last few registered scans, starting from its wheel-odometry increment. Consecutive scans are centimetres apart
+and overlap almost wholly, so these matches are reliable where a node-to-node match over a metre is not. A match
+that fails, or lands farther than ``nodes.scan_odometry_max_shift_m`` / ``scan_odometry_max_turn_deg`` from the
+wheel increment, gives way to that increment (over a step of centimetres the wheels are right to a centimetre or
+two; a match that slides farther along a long, featureless wall is the matcher's fault); a degenerate one (a corridor) keeps its rotation and cross-corridor axis and takes the
+along-corridor axis from the wheels (:func:`~mapping.filter.scan_matching.fuse_with_prior`). The poses so
+tracked, composed between two nodes' scans, are the node edge's guess, which the consecutive node-to-node match
+refines (:meth:`mapping.filter.node_store.NodeStore.add_node`).
+
+Beyond the paper, whose edges are wheel odometry: real wheel odometry turns a few degrees per metre wrong
+(Intel), and a node-to-node match that fails falls back to it, so the chain drifts in heading between closures.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mapping.config import SemmapConfig
+from mapping.filter.pose_graph import odometry_sigmas
+from mapping.filter.scan_matching import fuse_with_prior, match_scans, prepare_reference, without_weak_axis
+from mapping.filter.weights import subsample
+from mapping.geometry import between, compose, transform_points, wrap_angle
+
+FloatArray = NDArray[np.float64]
+POINTS = 120  # points of each scan registered to the rolling cloud
+
+
+class ScanOdometry:
+    """The tracked pose of every registered scan in one odometry frame of its own (the first scan at the origin)."""
+
+    def __init__(self, config: SemmapConfig) -> None:
+        self.config = config
+        nc = config.nodes
+        self._cloud: deque[FloatArray] = deque(maxlen=nc.scan_odometry_window)  # scans in the odometry frame
+        self._ref = None  # the cloud prepared for matching, rebuilt after each registered scan
+        self._pose: FloatArray | None = None  # odometry-frame pose of the last registered scan
+        self._odom: FloatArray | None = None  # its wheel-odometry pose
+        self._node_poses: dict[int, FloatArray] = {}
+        self.registered = 0  # scans registered (their match kept)
+        self.fallbacks = 0  # scans whose match was refused (the wheel increment kept)
+
+    def push(self, points: FloatArray, odom: FloatArray, *, force: bool = False) -> FloatArray | None:
+        """Feed one scan (``(m, 2)`` base-frame points) with its wheel-odometry pose; returns its tracked pose, or
+        ``None`` when the motion filter skips it (moved less than ``nodes.scan_odometry_step_m`` and turned less
+        than ``scan_odometry_step_deg`` since the last registered scan; ``force`` registers it regardless)."""
+        odom = np.asarray(odom, dtype=float).reshape(3)
+        if self._pose is None or self._odom is None:
+            self._pose, self._odom = np.zeros(3), odom
+            self._add_to_cloud(points)
+            return self._pose.copy()
+        # 1. Motion filter: the wheel increment since the last registered scan.
+        increment = between(self._odom, odom)
+        nc = self.config.nodes
+        small = math.hypot(increment[0], increment[1]) < nc.scan_odometry_step_m and abs(
+            float(wrap_angle(increment[2]))) < math.radians(nc.scan_odometry_step_deg)
+        if small and not force:
+            return None
+        # 2. ICP to the rolling cloud from the wheel increment; the increment where the match is refused. (Leaving
+        # such a scan out and matching the next one to the same cloud was worse on Intel and fr-clinic alike: the
+        # increments grow and more matches fail.)
+        guess = compose(self._pose, increment)
+        pose = self._match(points, guess, increment)
+        if pose is None:
+            pose = guess
+            self.fallbacks += 1
+        else:
+            self.registered += 1
+        # 3. The scan joins the cloud at its tracked pose.
+        self._pose, self._odom = pose, odom
+        self._add_to_cloud(points)
+        return pose.copy()
+
+    def add_node(self, node_id: int, points: FloatArray, odom: FloatArray) -> FloatArray:
+        """Register node ``node_id``'s own scan (always, past the motion filter) and return the guess of its edge:
+        its tracked pose in node ``node_id - 1``'s (zero for the first node pushed)."""
+        pose = self.push(points, odom, force=True)
+        assert pose is not None
+        self._node_poses = {k: v for k, v in self._node_poses.items() if k >= node_id - 1}
+        self._node_poses[node_id] = pose
+        prev = self._node_poses.get(node_id - 1)
+        return np.zeros(3) if prev is None else between(prev, pose)
+
+    def _match(self, points: FloatArray, guess: FloatArray, increment: FloatArray) -> FloatArray | None:
+        """The scan's pose in the odometry frame: its ICP match to the cloud from ``guess``, fused with the wheel
+        increment when degenerate; ``None`` when the match fails or lands beyond the bounds."""
+        sm = self.config.scan_match
+        if self._ref is None or len(points) < sm.min_points:
+            return None
+        cfg = sm.model_copy(update={"correlative": "off", "min_conditioning": 0.0,
+                                    "min_fitness": self.config.nodes.scan_odometry_min_fitness})
+        res = match_scans(self._ref, subsample(points, POINTS), initial=guess, config=cfg)
+        d = between(guess, res.pose)
+        nc = self.config.nodes
+        far = math.hypot(d[0], d[1]) > nc.scan_odometry_max_shift_m or abs(float(wrap_angle(d[2]))) > math.radians(
+            nc.scan_odometry_max_turn_deg)
+        if not res.converged or far:
+            return None
+        if res.conditioning >= sm.min_conditioning:
+            return np.asarray(res.pose, dtype=float)
+        # A corridor: the along-axis from the wheels, the rest from the walls (as a degenerate node match).
+        sigmas = odometry_sigmas(increment, config=self.config.pose_graph)
+        pose, _ = fuse_with_prior(res.pose, without_weak_axis(res.information), guess, sigmas)
+        return pose
+
+    def _add_to_cloud(self, points: FloatArray) -> None:
+        assert self._pose is not None
+        if len(points) == 0:
+            return
+        self._cloud.append(transform_points(self._pose, points))
+        self._ref = prepare_reference(np.concatenate(list(self._cloud)), config=self.config.scan_match)

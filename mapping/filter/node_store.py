@@ -17,6 +17,7 @@ from mapping.config import SemmapConfig
 from mapping.filter.chain_submap import node_submap
 from mapping.filter.laser_overlap import NodeScan
 from mapping.filter.nodes import Node, PosedScan
+from mapping.filter.odometry_noise import OdometryNoise
 from mapping.filter.pose_graph import odometry_sigmas
 from mapping.filter.scan_matching import (
     ReferenceScan,
@@ -59,6 +60,7 @@ class NodeStore:
         self.scan_registered: list[bool] = []
         self._scan_points: list[FloatArray | None] = []
         self._registered_upto = 0
+        self.noise = OdometryNoise(config.nodes.register_learned_noise_min)  # learned from the strict matches
 
     # -- nodes and odometry edges ------------------------------------------------------------
     def add_node(self, node: Node) -> None:
@@ -81,6 +83,8 @@ class NodeStore:
                 verdict["min_conditioning"] = 0.0
             res = self._register(prev.id, node.points, guess, max_shift=0.5, max_turn=0.25, verdict=verdict)
             source = "match" if res is None or self._strict(res) else "relaxed"
+            if res is not None and source == "match":
+                self.noise.observe(res.pose, guess, sigmas)
             if res is not None and source == "relaxed" and not self._checked(node, res.pose, guess, sigmas, verdict):
                 res = None
             if res is None and nc.register_recovery == "correlative":
@@ -144,12 +148,15 @@ class NodeStore:
 
     def _agrees_with_odometry(self, pose: FloatArray, guess: FloatArray, sigmas: FloatArray) -> bool:
         """``nodes.register_odometry_chi2``: a match's pose within the χ² bound of the odometry guess under the
-        motion model's ``sigmas``, the heading's times ``register_odometry_heading_scale``; always true when the
-        bound is None."""
+        motion model's ``sigmas``, the heading's times ``register_odometry_heading_scale``, or with
+        ``register_learned_noise`` the log's learned sigmas (:mod:`mapping.filter.odometry_noise`) once enough
+        strict matches are in; always true when the bound is None."""
         nc = self.config.nodes
         if nc.register_odometry_chi2 is None:
             return True
-        scaled = np.asarray(sigmas, dtype=float) * np.array([1.0, 1.0, nc.register_odometry_heading_scale])
+        learned = self.noise.sigmas(sigmas) if nc.register_learned_noise else None
+        scaled = learned if learned is not None else (
+            np.asarray(sigmas, dtype=float) * np.array([1.0, 1.0, nc.register_odometry_heading_scale]))
         return guess_chi2(pose, guess, scaled) <= nc.register_odometry_chi2
 
     def edge_source(self, k: int) -> str:

@@ -70,12 +70,13 @@ class NodeConfig(_Section):
         "previous node's and its predecessors', put in its frame by the chain's registered edges, voxel-thinned) "
         "instead of the previous node's scan alone, as Cartographer's local SLAM does (None: the one scan)"
     )
-    register_learned_noise: bool = Field(
-        False, description="the register_odometry_chi2 check uses the log's odometry noise learned online from the "
+    register_learned_noise: Literal["off", "relaxed", "all"] = Field(
+        "off", description="the register_odometry_chi2 check uses the log's odometry noise learned online from the "
         "consecutive matches that passed the strict verdict (mapping/filter/odometry_noise.py: their residuals "
         "from the odometry guess over the motion model's sigmas, robust scale per axis) instead of the motion "
-        "model's sigmas times register_odometry_heading_scale; the configured ones until "
-        "register_learned_noise_min strict matches are in"
+        "model's sigmas times register_odometry_heading_scale, once register_learned_noise_min strict matches are "
+        "in; relaxed: on the relaxed and recovered matches, as the configured check; all: on the strict matches "
+        "too; off: the configured check"
     )
     register_learned_noise_min: int = Field(
         20, ge=1, description="strict consecutive matches before register_learned_noise's sigmas replace the "

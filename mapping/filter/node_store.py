@@ -85,6 +85,9 @@ class NodeStore:
             source = "match" if res is None or self._strict(res) else "relaxed"
             if res is not None and source == "match":
                 self.noise.observe(res.pose, guess, sigmas)
+                learned = nc.register_learned_noise == "all" and self.noise.scale() is not None
+                if learned and not self._agrees_with_odometry(res.pose, guess, sigmas):
+                    res = None  # a strict match the log's own (learned) odometry noise refutes: as a failed one
             if res is not None and source == "relaxed" and not self._checked(node, res.pose, guess, sigmas, verdict):
                 res = None
             if res is None and nc.register_recovery == "correlative":
@@ -154,7 +157,7 @@ class NodeStore:
         nc = self.config.nodes
         if nc.register_odometry_chi2 is None:
             return True
-        learned = self.noise.sigmas(sigmas) if nc.register_learned_noise else None
+        learned = self.noise.sigmas(sigmas) if nc.register_learned_noise != "off" else None
         scaled = learned if learned is not None else (
             np.asarray(sigmas, dtype=float) * np.array([1.0, 1.0, nc.register_odometry_heading_scale]))
         return guess_chi2(pose, guess, scaled) <= nc.register_odometry_chi2

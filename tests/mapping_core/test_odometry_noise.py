@@ -17,9 +17,9 @@ from mapping.geometry import between, compose
 
 _SCAN = ScanEvent(t=0.0, angle_min=0.0, angle_increment=0.01, range_min=0.0, range_max=10.0, ranges=[1.0])
 _LAPS = 12  # nodes on the circle before the last, relaxed one
-_LEARNED = NodeConfig(register_min_fitness=0.3, register_odometry_chi2=16.3, register_learned_noise=True,
+_LEARNED = NodeConfig(register_min_fitness=0.3, register_odometry_chi2=16.3, register_learned_noise="relaxed",
                       register_learned_noise_min=8)
-_CONFIGURED = _LEARNED.model_copy(update={"register_learned_noise": False})
+_CONFIGURED = _LEARNED.model_copy(update={"register_learned_noise": "off"})
 
 
 def _cluttered(points: np.ndarray, rng: np.random.Generator, fraction: float = 0.5) -> np.ndarray:
@@ -94,3 +94,18 @@ def test_the_estimate_is_the_configured_model_until_enough_matches_then_robust_a
     np.testing.assert_allclose(noise.sigmas(model), [1.4826 * 0.02, FLOOR[1], FLOOR[2]])
     assert noise.count == 3
     assert pytest.approx(float(FLOOR[0])) == 0.005
+
+
+def test_all_also_checks_the_strict_matches_against_the_learned_noise(room, rng):
+    # A clean scan of the slid room passes the strict verdict: only "all" checks it, and refuses it.
+    moved = type(room)(room.segments + np.array([0.0, 0.2, 0.0, 0.2]))
+
+    def slid(truth):
+        return moved.cast(truth, rng=rng)
+
+    relaxed = _tour(room, rng, (0.0, 0.0), slid, np.zeros(3), _LEARNED)
+    every = _LEARNED.model_copy(update={"register_learned_noise": "all"})
+    checked = _tour(room, rng, (0.0, 0.0), slid, np.zeros(3), every)
+    assert relaxed.edge_source(_LAPS) == "match"
+    assert checked.edge_source(_LAPS) == "odometry"
+    np.testing.assert_allclose(checked.odometry_edge(_LAPS)[0], between(_circle(_LAPS - 1), _circle(_LAPS)), atol=1e-9)

@@ -9,6 +9,9 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 LIBRARIES = ("mapping", "server")
+# Whose attributes no benchmark may replace: the library's, and another benchmark module's (a wrapper that swaps a
+# benchmark's globals is the same habit one level up).
+PATCH_TARGETS = (*LIBRARIES, "benchmarks")
 
 # Benchmarks not yet off the habit (none now); the test fails when one listed no longer needs its entry.
 PENDING: set[str] = set()
@@ -21,15 +24,15 @@ ENV_EXCLUDED: set[str] = set()
 
 
 def _library_names(tree: ast.Module) -> set[str]:
-    """Names a module binds to library modules, classes or functions (``import mapping.x as y``, ``from mapping.x
-    import Y``, ``import mapping.x``)."""
+    """Names a module binds to library or benchmark modules, classes or functions (``import mapping.x as y``,
+    ``from mapping.x import Y``, ``import mapping.x``; ``PATCH_TARGETS``)."""
     names: set[str] = set()
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
             for a in node.names:
-                if a.name.split(".")[0] in LIBRARIES:
+                if a.name.split(".")[0] in PATCH_TARGETS:
                     names.add(a.asname or a.name.split(".")[0])
-        elif isinstance(node, ast.ImportFrom) and node.module and node.module.split(".")[0] in LIBRARIES:
+        elif isinstance(node, ast.ImportFrom) and node.module and node.module.split(".")[0] in PATCH_TARGETS:
             names.update(a.asname or a.name for a in node.names)
     return names
 
@@ -88,9 +91,11 @@ def test_the_scan_finds_what_the_diagnostics_used_to_do() -> None:
         "mapping.semantic_graph.sample_edges = None\n"
         "setattr(grounding, 'ground_clause', None)\n"
         "p.id = 3\n"  # an instance the script made: its own business
+        "import benchmarks.mapping.consecutive_audit as audit\n"
+        "audit.NodeStore = None\n"  # another benchmark's global swapped
     )
     got = library_assignments(source, "probe.py")
-    assert [line.split(":")[1] for line in got] == ["5", "6", "7", "8"]
+    assert sorted(int(line.split(":")[1]) for line in got) == [5, 6, 7, 8, 11]
     assert got[0] == "probe.py:5: grounding.DEDUPE_GROUNDING = ..."
 
 

@@ -71,6 +71,7 @@ class Chain:
     scan_odom: FloatArray
     seconds: float
     scan_odometry: dict[str, int] | None = None  # nodes.scan_odometry's registered scans and wheel fallbacks
+    learned_noise: dict[str, object] | None = None  # the store's learned odometry noise (nodes.register_learned_noise)
 
 
 def chain(path: Path, config: SemmapConfig, *, max_nodes: int | None = None) -> Chain:
@@ -94,9 +95,12 @@ def chain(path: Path, config: SemmapConfig, *, max_nodes: int | None = None) -> 
     reg = np.array([store.odometry_edge(k)[0] for k in range(len(nodes))])
     raw = np.array([np.zeros(3)] + [between(nodes[k - 1].odom, nodes[k].odom) for k in range(1, len(nodes))])
     lo = store.scan_odometry
+    scale = store.noise.scale()
+    learned = {"scale_x_y_theta": None if scale is None else [float(v) for v in scale],
+               "residuals": store.noise.count}
     return Chain(nodes, reg, raw, [store.edge_source(k) for k in range(len(nodes))], np.array(scan_t),
                  np.array(scan_odom), seconds,
-                 None if lo is None else {"registered": lo.registered, "fallbacks": lo.fallbacks})
+                 None if lo is None else {"registered": lo.registered, "fallbacks": lo.fallbacks}, learned)
 
 
 def relation_check(c: Chain, edges: FloatArray, relations: Relations) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -209,7 +213,8 @@ def audit(log_name: str, config: SemmapConfig, *, max_nodes: int | None = None) 
     return {
         "log": log_name, "nodes": len(nodes), "truth": truth_info, "scored_by": "corrected log" if truth_info
         else f"relations spanning at most {RELATION_EDGES} edges", "scored_edges": len(scored),
-        "register_seconds": round(c.seconds, 1), "scan_odometry": c.scan_odometry, "fallbacks": sum(not e["registered"] for e in edges),
+        "register_seconds": round(c.seconds, 1), "scan_odometry": c.scan_odometry,
+        "learned_noise": c.learned_noise, "fallbacks": sum(not e["registered"] for e in edges),
         "sources": {s: sum(e["source"] == s for e in edges) for s in SOURCES},
         "median_err_m": round(float(np.median([e[score[0]] for e in scored])), 4),
         "median_err_deg": round(float(np.median([e[score[1]] for e in scored])), 3),

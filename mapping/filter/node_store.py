@@ -19,6 +19,7 @@ from mapping.filter.chain_submap import node_submap
 from mapping.filter.laser_odometry import ScanOdometry
 from mapping.filter.laser_overlap import NodeScan
 from mapping.filter.nodes import Node, PosedScan
+from mapping.filter.odometry_noise import OdometryNoise
 from mapping.filter.pose_graph import odometry_sigmas
 from mapping.filter.scan_matching import (
     ReferenceScan,
@@ -62,6 +63,7 @@ class NodeStore:
         self._scan_points: list[FloatArray | None] = []
         self._registered_upto = 0
         self._scan_odometry = ScanOdometry(config) if config.nodes.scan_odometry else None  # the edge guess
+        self.noise = OdometryNoise(config.nodes.register_learned_noise_min)  # learned from the strict matches
 
     # -- nodes and odometry edges ------------------------------------------------------------
     def add_node(self, node: Node) -> None:
@@ -85,6 +87,11 @@ class NodeStore:
                 verdict["min_conditioning"] = 0.0
             res = self._register(prev.id, node.points, guess, max_shift=0.5, max_turn=0.25, verdict=verdict)
             source = "match" if res is None or self._strict(res) else "relaxed"
+            if res is not None and source == "match":
+                self.noise.observe(res.pose, guess, sigmas)
+                learned = nc.register_learned_noise == "all" and self.noise.scale() is not None
+                if learned and not self._agrees_with_odometry(res.pose, guess, sigmas):
+                    res = None  # a strict match the log's own (learned) odometry noise refutes: as a failed one
             if res is not None and source == "relaxed" and not self._checked(node, res.pose, guess, sigmas, verdict):
                 res = None
             if res is None and nc.register_recovery == "correlative":
@@ -148,12 +155,15 @@ class NodeStore:
 
     def _agrees_with_odometry(self, pose: FloatArray, guess: FloatArray, sigmas: FloatArray) -> bool:
         """``nodes.register_odometry_chi2``: a match's pose within the χ² bound of the odometry guess under the
-        motion model's ``sigmas``, the heading's times ``register_odometry_heading_scale``; always true when the
-        bound is None."""
+        motion model's ``sigmas``, the heading's times ``register_odometry_heading_scale``, or with
+        ``register_learned_noise`` the log's learned sigmas (:mod:`mapping.filter.odometry_noise`) once enough
+        strict matches are in; always true when the bound is None."""
         nc = self.config.nodes
         if nc.register_odometry_chi2 is None:
             return True
-        scaled = np.asarray(sigmas, dtype=float) * np.array([1.0, 1.0, nc.register_odometry_heading_scale])
+        learned = self.noise.sigmas(sigmas) if nc.register_learned_noise != "off" else None
+        scaled = learned if learned is not None else (
+            np.asarray(sigmas, dtype=float) * np.array([1.0, 1.0, nc.register_odometry_heading_scale]))
         return guess_chi2(pose, guess, scaled) <= nc.register_odometry_chi2
 
     def edge_source(self, k: int) -> str:

@@ -588,13 +588,14 @@ class MergeConfig(_Section):
     )
     colocation_radius: float = Field(1.0, gt=0.0, description="metres; see colocation")
     uniform_hall: float | None = Field(
-        None, ge=0.0, le=1.0, description="beyond the paper: at the end of the tour, two regions merge when the "
+        0.5, ge=0.0, le=1.0, description="beyond the paper: at the end of the tour, two regions merge when the "
         "path crosses between them only where it is as wide on both sides (doorways section, Passages.uniformity "
         "within regions.uniform_ratio: a hall cut in two), or when both run along a hall of one width "
         "(Passages.hall_width) and the path crosses between them through no narrowing (round a corner) or this "
         "share of the smaller region's nodes lies within uniform_hall_radius of the larger's (two visits of one "
-        "stretch of hall, whose scan match is degenerate along it); mapping/filter/merge.py merge_halls; None = off "
-        "(the paper)"
+        "stretch of hall, whose scan match is degenerate along it); mapping/filter/merge.py merge_halls; on by "
+        "default (0.5: as good or better at every seed of the varied test bed, the real Freiburg logs unchanged); "
+        "None = off (the paper)"
     )
     uniform_hall_radius: float = Field(1.0, gt=0.0, description="metres; see uniform_hall")
     uniform_hall_share: float = Field(

@@ -131,4 +131,7 @@ def test_identical_rooms_are_kept_apart_in_runs_mode(seed: int) -> None:
     for p in mapper.particles:
         links = [f.keys for f in p.poses.factors if f.kind == "constraint"]
         assert not any((in_a[a] and in_b[b]) or (in_b[a] and in_a[b]) for a, b in links)
-        assert p.merges == 0
+        region_of = p.topology.region_of  # the twin rooms never share a region (the corridor's pieces may merge)
+        rooms_a = {region_of[n] for n in np.flatnonzero(in_a)}
+        rooms_b = {region_of[n] for n in np.flatnonzero(in_b)}
+        assert rooms_a and rooms_b and not rooms_a & rooms_b, (rooms_a, rooms_b)

@@ -53,10 +53,12 @@ def _hall_regions(config: SemmapConfig) -> list[tuple[int, bool]]:
 
 def test_an_l_shaped_hall_is_one_region_and_its_rooms_stay_apart() -> None:
     # eq. 6 cuts the 40 m hall (a chain of nodes that do not all see each other round its corner) into pieces at
-    # every seed; merged back at the end, the hall is one region, and neither room, entered through a door, joins it.
+    # every seed (the paper, uniform_hall=None); merged back at the end (the default), the hall is one region, and
+    # neither room, entered through a door, joins it.
     base = SemmapConfig(particles=ParticleConfig(count=5))
-    before = _hall_regions(base)
-    after = _hall_regions(base.with_overrides({"merge.uniform_hall": 0.5}))
+    assert base.merge.uniform_hall == 0.5
+    before = _hall_regions(base.with_overrides({"merge.uniform_hall": None}))
+    after = _hall_regions(base)
     assert all(k >= 2 for k, _ in before), before
     assert all(k == 1 and not joined for k, joined in after), (before, after)
 

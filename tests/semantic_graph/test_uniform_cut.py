@@ -55,8 +55,9 @@ def _regions(config: SemmapConfig) -> list[int]:
 def test_a_corridor_driven_along_is_cut_less() -> None:
     # The corridor is a chain of nodes that do not all see each other round its corners: eq. 6 with the paper's
     # single alpha cuts it in three at every seed (measured: 3, 3, 3); its cuts cross the path where it is as wide
-    # as either side, so uniform_alpha keeps it in one or two regions.
-    base = SemmapConfig(particles=ParticleConfig(count=5))
+    # as either side, so uniform_alpha keeps it in one or two regions. About the cuts eq. 6 makes, so without the
+    # end-of-tour hall merge (merge.uniform_hall, test_hall_merge.py), which joins the pieces afterwards.
+    base = SemmapConfig(particles=ParticleConfig(count=5)).with_overrides({"merge.uniform_hall": None})
     before = _regions(base)
     after = _regions(base.with_overrides({"regions.uniform_alpha": 1e4}))
     assert min(before) >= 3, before

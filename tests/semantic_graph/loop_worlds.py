@@ -66,6 +66,15 @@ def twin_rooms() -> np.ndarray:
     return g.occ
 
 
+def twin_room_regions(region_of: list[int], at: np.ndarray) -> tuple[set[int], set[int]]:
+    """The regions holding nodes inside room A and inside room B (``at``: each node's true pose; the rooms' nodes
+    below the corridor, not the corridor's stretches above their doors)."""
+    inside = at[:, 1] < 5.5
+    a = {region_of[n] for n in np.flatnonzero(inside & (at[:, 0] < 6.5))}
+    b = {region_of[n] for n in np.flatnonzero(inside & (at[:, 0] > TWIN_B))}
+    return a, b
+
+
 TWIN_ROOM_WALK = [(2.0, 2.0), (5.0, 2.0), (5.0, 4.0), (3.0, 4.5), (3.0, 6.5)]  # inside a room, then out its door
 
 

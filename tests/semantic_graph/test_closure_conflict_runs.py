@@ -8,7 +8,7 @@ from collections.abc import Callable
 
 import numpy as np
 import pytest
-from loop_worlds import TWIN_B, ring_corridor, twin_path, twin_rooms
+from loop_worlds import TWIN_B, ring_corridor, twin_path, twin_room_regions, twin_rooms
 from two_room_world import RES, drive
 
 from mapping.config import ClosureConfig, ParticleConfig, SemmapConfig
@@ -131,7 +131,6 @@ def test_identical_rooms_are_kept_apart_in_runs_mode(seed: int) -> None:
     for p in mapper.particles:
         links = [f.keys for f in p.poses.factors if f.kind == "constraint"]
         assert not any((in_a[a] and in_b[b]) or (in_b[a] and in_a[b]) for a, b in links)
-        region_of = p.topology.region_of  # the twin rooms never share a region (the corridor's pieces may merge)
-        rooms_a = {region_of[n] for n in np.flatnonzero(in_a)}
-        rooms_b = {region_of[n] for n in np.flatnonzero(in_b)}
+        # The twin rooms never share a region (the corridor's pieces may merge: merge.uniform_hall, at the end).
+        rooms_a, rooms_b = twin_room_regions(p.topology.region_of, at)
         assert rooms_a and rooms_b and not rooms_a & rooms_b, (rooms_a, rooms_b)

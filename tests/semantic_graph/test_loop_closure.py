@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from loop_worlds import TWIN_B, drift, ring_corridor, twin_path, twin_rooms
+from loop_worlds import TWIN_B, drift, ring_corridor, twin_path, twin_room_regions, twin_rooms
 from two_room_world import drive
 
 from mapping.config import ParticleConfig, SemmapConfig
@@ -137,7 +137,8 @@ def test_identical_rooms_at_the_ends_of_a_corridor_are_not_joined(twin_tour) -> 
     twin = int(np.argmin(np.hypot(*(at[:first_b, :2] - (at[first_b, :2] - [TWIN_B, 0.0])).T)))
     for p in mapper.particles:
         assert np.hypot(*(p.est[first_b, :2] - p.est[twin, :2])) > 0.8 * TWIN_B
-        assert p.merges == 0  # no region merge either
+        rooms_a, rooms_b = twin_room_regions(p.topology.region_of, at)  # nor do their regions merge (the
+        assert rooms_a and rooms_b and not rooms_a & rooms_b, (rooms_a, rooms_b)  # corridor's pieces may)
 
 def test_identical_rooms_are_kept_apart_by_submap_verification_when_odometry_cannot_refute(twin_tour) -> None:
     """The odometry model loose enough that the odometry check and PCM admit the look-alike (as on ACES, where
@@ -158,7 +159,8 @@ def test_identical_rooms_are_kept_apart_by_submap_verification_when_odometry_can
     twin = int(np.argmin(np.hypot(*(at[:first_b, :2] - (at[first_b, :2] - [TWIN_B, 0.0])).T)))
     for p in mapper.particles:
         assert np.hypot(*(p.est[first_b, :2] - p.est[twin, :2])) > 0.8 * TWIN_B
-        assert p.merges == 0
+        rooms_a, rooms_b = twin_room_regions(p.topology.region_of, at)
+        assert rooms_a and rooms_b and not rooms_a & rooms_b, (rooms_a, rooms_b)
 
 
 def test_submap_verification_accepts_the_true_revisit_and_refuses_the_twin(twin_tour) -> None:

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 from drifted_square import drifted_square, square
-from loop_worlds import TWIN_B, drift, ring_corridor, twin_path, twin_rooms
+from loop_worlds import TWIN_B, drift, ring_corridor, twin_path, twin_room_regions, twin_rooms
 from two_room_world import drive
 
 from mapping.config import ParticleConfig, RobustBackendConfig, SemanticsConfig, SemmapConfig
@@ -133,8 +133,8 @@ def twin_tour():
 
 def test_a_look_alike_closure_from_place_recognition_is_rejected_by_the_robust_solve(twin_tour) -> None:
     """Two identical rooms at the ends of a 30 m corridor: place recognition alone joins them in every particle;
-    the robust back end (without the pairwise verification) rejects the join, the rooms stay 30 m apart, and no
-    region merge follows."""
+    the robust back end (without the pairwise verification) rejects the join, the rooms stay 30 m apart, and
+    no region merge joins them (the corridor's pieces may merge at the end, merge.uniform_hall)."""
     events, t, truth = twin_tour
 
     log = EventLog()
@@ -163,7 +163,9 @@ def test_a_look_alike_closure_from_place_recognition_is_rejected_by_the_robust_s
     side = np.where(at[:, 0] < 6.5, -1, np.where(at[:, 0] > TWIN_B, 1, 0))  # room A, the corridor, room B
     assert any(side[c.a] * side[c.b] == -1 for c in rejected)
     for p in mapper.particles:
-        assert p.closures_refuted > 0 and p.merges == 0
+        assert p.closures_refuted > 0
+        rooms_a, rooms_b = twin_room_regions(p.topology.region_of, at)
+        assert rooms_a and rooms_b and not rooms_a & rooms_b, (rooms_a, rooms_b)
         assert abs(np.hypot(*(p.est[first_b, :2] - p.est[twin, :2])) - TWIN_B) < 0.1 * TWIN_B
 
 

@@ -36,6 +36,7 @@ from benchmarks.mapping.slam_relations import LOGS
 from benchmarks.provenance import write_results
 from mapping.config import ParticleConfig, SemmapConfig
 from mapping.evaluation.relations import read_relations, relations_error
+from mapping.filter.likelihood import map_nodes
 from mapping.filter.robust_backend import closure_log_likelihood
 from mapping.filter.weights import scan_log_likelihood
 from mapping.geometry import transform_points
@@ -99,14 +100,9 @@ class WeightLog:
     def _far(self, est: np.ndarray, k: int, gap: int) -> float:
         assert self.mapper is not None
         cfg = self.mapper.config.weights
-        last = k - gap
-        if last <= 0:
-            return 0.0
-        d = np.hypot(*(est[:last, :2] - est[k, :2]).T)
-        near = np.flatnonzero(d <= cfg.map_radius)
+        near = map_nodes(est, k, exclude=gap, config=cfg)  # the weight's own map rule, `gap` nodes back
         if near.size == 0:
             return 0.0
-        near = near[np.argsort(d[near], kind="stable")[: cfg.map_nodes]]
         nodes = self.mapper.evidence.store.nodes
         world = np.vstack([transform_points(est[n], nodes[n].points) for n in near])
         return scan_log_likelihood(nodes[k].points, est[k], world, config=cfg, tree=cKDTree(world))

@@ -11,13 +11,24 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from mapping.config import SemmapConfig
+from mapping.config import SemmapConfig, WeightConfig
 from mapping.filter.lru import Lru
 from mapping.filter.node_store import NodeStore
 from mapping.filter.weights import scan_log_likelihood
 from mapping.geometry import transform_points
 
 FloatArray = NDArray[np.float64]
+
+
+def map_nodes(est: FloatArray, k: int, *, exclude: int, config: WeightConfig) -> NDArray[np.intp]:
+    """The earlier nodes whose scans form node ``k``'s map at the estimates ``est``: the ``config.map_nodes``
+    nearest node ``k`` within ``config.map_radius``, among those at least ``exclude`` nodes older (empty when none)."""
+    last = k - exclude
+    if last <= 0:
+        return np.zeros(0, dtype=np.intp)
+    d = np.hypot(*(est[:last, :2] - est[k, :2]).T)
+    near = np.flatnonzero(d <= config.map_radius)
+    return near[np.argsort(d[near], kind="stable")[: config.map_nodes]]
 
 
 class ScanLikelihood:
@@ -31,14 +42,9 @@ class ScanLikelihood:
     def scan_log_likelihood(self, k: int, est: FloatArray) -> float:
         """Likelihood of node ``k``'s scan at its estimate against nearby earlier nodes (not the newest)."""
         cfg = self.config.weights
-        last = k - cfg.exclude_recent
-        if last <= 0:
-            return 0.0
-        d = np.hypot(*(est[:last, :2] - est[k, :2]).T)
-        near = np.flatnonzero(d <= cfg.map_radius)
+        near = map_nodes(est, k, exclude=cfg.exclude_recent, config=cfg)
         if near.size == 0:
             return 0.0
-        near = near[np.argsort(d[near], kind="stable")[: cfg.map_nodes]]
         key = (k, tuple(near.tolist()), np.round(est[near], 3).tobytes(), np.round(est[k], 3).tobytes())
         v = self._likelihoods.get(key)
         if v is None:

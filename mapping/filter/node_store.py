@@ -185,7 +185,12 @@ class NodeStore:
         if ref is None:
             points, count = self.nodes[node].points, self.config.nodes.register_submap_nodes
             if count is not None:  # the last nodes' scans merged (mapping/filter/chain_submap.py)
-                points = node_submap([n.points for n in self.nodes], [e for e, _ in self._odometry], node, count)
+                # Only the window's scans and edges: node_submap reads no further back (O(count) per node).
+                window = range(max(0, node - count + 1), node + 1)
+                points = node_submap(
+                    [self.nodes[j].points for j in window], [self._odometry[j][0] for j in window],
+                    len(window) - 1, count,
+                )
             ref = prepare_reference(points, config=self.config.scan_match)
             self._refs = {node: ref}
         return ref

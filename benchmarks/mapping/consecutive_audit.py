@@ -95,9 +95,9 @@ def chain(path: Path, config: SemmapConfig, *, max_nodes: int | None = None) -> 
     reg = np.array([store.odometry_edge(k)[0] for k in range(len(nodes))])
     raw = np.array([np.zeros(3)] + [between(nodes[k - 1].odom, nodes[k].odom) for k in range(1, len(nodes))])
     lo = store.scan_odometry
-    scale = store.noise.scale()
-    learned = {"scale_x_y_theta": None if scale is None else [float(v) for v in scale],
-               "residuals": store.noise.count}
+    scale = store.noise.scale()  # the store learns only with nodes.register_learned_noise on
+    learned = None if config.nodes.register_learned_noise == "off" else {
+        "scale_x_y_theta": None if scale is None else [float(v) for v in scale], "residuals": store.noise.count}
     return Chain(nodes, reg, raw, [store.edge_source(k) for k in range(len(nodes))], np.array(scan_t),
                  np.array(scan_odom), seconds,
                  None if lo is None else {"registered": lo.registered, "fallbacks": lo.fallbacks}, learned)

@@ -63,7 +63,8 @@ class NodeStore:
         self._scan_points: list[FloatArray | None] = []
         self._registered_upto = 0
         self._scan_odometry = ScanOdometry(config) if config.nodes.scan_odometry else None  # the edge guess
-        self.noise = OdometryNoise(config.nodes.register_learned_noise_min)  # learned from the strict matches
+        # Learned from the strict matches, only with nodes.register_learned_noise on.
+        self.noise = OdometryNoise(config.nodes.register_learned_noise_min)
 
     # -- nodes and odometry edges ------------------------------------------------------------
     def add_node(self, node: Node) -> None:
@@ -87,7 +88,7 @@ class NodeStore:
                 verdict["min_conditioning"] = 0.0
             res = self._register(prev.id, node.points, guess, max_shift=0.5, max_turn=0.25, verdict=verdict)
             source = "match" if res is None or self._strict(res) else "relaxed"
-            if res is not None and source == "match":
+            if res is not None and source == "match" and nc.register_learned_noise != "off":
                 self.noise.observe(res.pose, guess, sigmas)
                 learned = nc.register_learned_noise == "all" and self.noise.scale() is not None
                 if learned and not self._agrees_with_odometry(res.pose, guess, sigmas):

@@ -6,7 +6,8 @@ the strict matches' residuals over the motion model per axis at the end of the l
         --set nodes.register_learned_noise=relaxed --set nodes.register_odometry_chi2=16.3 ... --out PATH
 
 Takes consecutive_audit's arguments; writes its OUT.json / OUT.md and OUT_noise.json (per log: the scale, the
-residuals held, the edges by source), read from the audit's own per-log ``learned_noise`` and ``sources``.
+residuals held, the edges by source), read from the audit's own per-log ``learned_noise`` and ``sources``. The store
+learns only with ``nodes.register_learned_noise`` on: with it off a log's entry holds its sources alone.
 """
 
 from __future__ import annotations

@@ -20,7 +20,7 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import (BaseModel, ConfigDict, Field, SerializerFunctionWrapHandler, ValidationError, field_validator,
+from pydantic import (AfterValidator, BaseModel, ConfigDict, Field, SerializerFunctionWrapHandler, ValidationError,
                       model_serializer, model_validator)
 
 from mapping.errors import InputError
@@ -61,6 +61,11 @@ def _check_distribution(d: Mapping[str, float]) -> dict[str, float]:
     return {str(k): float(v) for k, v in d.items()}
 
 
+#: A category or label distribution: non-empty, finite, non-negative masses summing to 1 (the one rule for both the
+#: regions and the candidate regions).
+Distribution = Annotated[dict[str, float], AfterValidator(_check_distribution)]
+
+
 def normalised_distribution(masses: Mapping[str, float], *, min_mass: float = 0.0) -> dict[str, float]:
     """Drop entries with mass ``<= min_mass`` (relative to the total), renormalise, keep key order.
 
@@ -88,13 +93,8 @@ class MapRegion(_Strict):
 
     id: NonNegInt
     nodes: list[NonNegInt] = Field(min_length=1)
-    category: dict[str, float]
-    labels: dict[str, float]
-
-    @field_validator("category", "labels")
-    @classmethod
-    def _normalised(cls, d: dict[str, float]) -> dict[str, float]:
-        return _check_distribution(d)
+    category: Distribution
+    labels: Distribution
 
     def most_likely_category(self) -> str:
         """The category of highest probability (first in key order on ties)."""
@@ -109,13 +109,8 @@ class MapCandidateRegion(_Strict):
     centroid: tuple[Finite, Finite]
     area: Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
     extent: tuple[Finite, Finite, Finite, Finite]  # x_min, y_min, x_max, y_max (map frame)
-    category: dict[str, float]
-    labels: dict[str, float]
-
-    @field_validator("category", "labels")
-    @classmethod
-    def _normalised(cls, d: dict[str, float]) -> dict[str, float]:
-        return _check_distribution(d)
+    category: Distribution
+    labels: Distribution
 
     @model_validator(mode="after")
     def _ordered(self) -> MapCandidateRegion:

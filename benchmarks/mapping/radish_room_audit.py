@@ -171,10 +171,9 @@ def audit_seed(log: RealLog, floor: FloorPlan, truth: Truth, seed: int, args: ar
                                "by_category": {c: dict(v) for c, v in sorted(table.items())}}
     sources["oracle"] = [{a: float(a == t) for a in APPEARANCES} for t in true_app]
 
-    with_prior = cfg.semantics
     layers: tuple[tuple[str, SemanticsConfig | None, SemanticModel | None], ...] = (
         ("fresh layer", None, None), ("mapper's layer", cfg.semantics, None),
-        ("mapper's layer + training-floor P(C)", with_prior,
+        ("mapper's layer + training-floor P(C)", cfg.semantics,
          with_prior(default_semantic_model(), prior)))
     variants: dict[str, dict[str, object]] = {"mapper": figures(doc, truth, true_cats)}
     for name, probs in sources.items():

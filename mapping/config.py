@@ -280,6 +280,16 @@ class RegionConfig(_Section):
         "of it are within this factor of its own (and it is no doorway)"
     )
     uniform_reach: int = Field(2, ge=1, description="stretches of path read on each side of a crossing")
+    visibility_narrowing: float | None = Field(
+        None, gt=1.0, description="beyond the paper: a position seen through an opening narrower than "
+        "visibility_narrowing_aperture is not co-visible either when the seeing node's own lateral clearance "
+        "(doorways section) is at least this many times the opening (a gap in a partial wall seen from a wide room; "
+        "a corridor seen along from inside is as wide as the node's own space); mapping/filter/covisibility.py; "
+        "None = off"
+    )
+    visibility_narrowing_aperture: float = Field(
+        2.0, gt=0.0, description="metres; openings narrower than this are read by visibility_narrowing"
+    )
 
 
 class DoorwayConfig(_Section):

@@ -49,9 +49,15 @@ class NodeView:
         # A 360° scan has no edge of its field of view: its first and last beams are neighbours.
         self.full_circle = len(self.bearings) > 1 and float(self.bearings[-1] - self.bearings[0]) + 1.5 * self.step >= 2 * math.pi
 
-    def sees(self, xy: ArrayLike, *, margin: float, min_aperture: float = 0.0) -> bool:
+    def sees(
+        self, xy: ArrayLike, *, margin: float, min_aperture: float = 0.0, narrow_aperture: float = 0.0,
+        clearance: float = 0.0, narrowing: float = math.inf,
+    ) -> bool:
         """Whether the point ``xy`` (in this node's base frame) lies in the free space of its beams, seen
-        through an opening at least ``min_aperture`` wide (not through a doorway)."""
+        through an opening at least ``min_aperture`` wide (not through a doorway), and not through an opening
+        narrower than ``narrow_aperture`` that is ``narrowing`` times narrower than the node's own ``clearance``
+        (its lateral clearance, :func:`mapping.filter.doorways.lateral_clearance`): a gap in a partial wall seen
+        from a wide room, where a corridor seen along from inside it is as wide as the node's own space."""
         lx, ly, lt = self.laser_pose
         dx, dy = float(xy[0]) - lx, float(xy[1]) - ly
         c, s = math.cos(lt), math.sin(lt)
@@ -67,7 +73,7 @@ class NodeView:
         lo, hi = max(i - 1, 0), min(i + 1, len(b))
         if r >= float(self.free[lo:hi].min()) - margin:
             return False
-        if min_aperture <= 0.0:
+        if min_aperture <= 0.0 and narrow_aperture <= 0.0:
             return True
         # The opening the point is seen through: the run of beams reaching past it, bounded by the first
         # beams on either side that stop short of it. A point seen through a doorway from the other room has
@@ -84,13 +90,20 @@ class NodeView:
             left, right = blocked[k - 1], blocked[k]
         p1 = self.free[left] * np.array([math.cos(b[left]), math.sin(b[left])])
         p2 = self.free[right] * np.array([math.cos(b[right]), math.sin(b[right])])
-        return float(np.hypot(*(p1 - p2))) >= min_aperture
+        width = float(np.hypot(*(p1 - p2)))
+        if width < narrow_aperture and clearance >= narrowing * width:
+            return False
+        return width >= min_aperture
 
 
 def covisibility(
-    a: NodeView, pose_a: ArrayLike, b: NodeView, pose_b: ArrayLike, *, margin: float, min_aperture: float = 0.0
+    a: NodeView, pose_a: ArrayLike, b: NodeView, pose_b: ArrayLike, *, margin: float, min_aperture: float = 0.0,
+    narrow_aperture: float = 0.0, clearance_a: float = 0.0, clearance_b: float = 0.0, narrowing: float = math.inf,
 ) -> float:
-    """S_ab = 1 when either node sees the other's position (module docstring), else 0."""
-    if a.sees(relative_xy(pose_a, pose_b), margin=margin, min_aperture=min_aperture):
+    """S_ab = 1 when either node sees the other's position (module docstring, :meth:`NodeView.sees`; each node
+    with its own lateral clearance), else 0."""
+    if a.sees(relative_xy(pose_a, pose_b), margin=margin, min_aperture=min_aperture, narrow_aperture=narrow_aperture,
+              clearance=clearance_a, narrowing=narrowing):
         return 1.0
-    return 1.0 if b.sees(relative_xy(pose_b, pose_a), margin=margin, min_aperture=min_aperture) else 0.0
+    return 1.0 if b.sees(relative_xy(pose_b, pose_a), margin=margin, min_aperture=min_aperture,
+                         narrow_aperture=narrow_aperture, clearance=clearance_b, narrowing=narrowing) else 0.0

@@ -65,9 +65,13 @@ class Similarity:
             kind = self.config.regions.similarity
             if kind in ("visibility", "mixed"):
                 cfg = self.config.regions
+                narrow = {} if cfg.visibility_narrowing is None else {
+                    "narrow_aperture": cfg.visibility_narrowing_aperture, "narrowing": cfg.visibility_narrowing,
+                    "clearance_a": self.passages.own[i], "clearance_b": self.passages.own[j],
+                }  # fmt: skip
                 v = covisibility(
                     self.view(i), est[i], self.view(j), est[j], margin=cfg.visibility_margin,
-                    min_aperture=cfg.visibility_aperture,
+                    min_aperture=cfg.visibility_aperture, **narrow,
                 )
                 if kind == "mixed":
                     v = 0.5 * v + 0.25 * (

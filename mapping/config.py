@@ -740,6 +740,13 @@ class SemanticsConfig(_Section):
         "an office is never an open area, so a region's appearance outvotes the room's own label in other "
         "buildings; mapping/semantics/appearance_smoothing.py); 0 = the table as fitted (off)"
     )
+    labelled_appearance_ratio: float | None = Field(
+        None, gt=1.0, description="R: in a region whose label factors say at least R× for one category over "
+        "another (a directly heard label: ρ 0.8 ≈ 16×), the region's appearance factor says at most R× (its ratios "
+        "clipped; a deviation from ICRA 2014 §IV-C: the appearance table fit on simulated floors outvotes the "
+        "room's own label in other buildings; docs/semantic-layer.md); regions without such labels, hence maps "
+        "without language, are unchanged; None = the paper's factor (off)"
+    )
 
 
 #: γ per relation fitted on held-out simulated tours 100-111 (benchmarks/results/fit_relation_sharpness.json):

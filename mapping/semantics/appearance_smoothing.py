@@ -46,5 +46,6 @@ def smoothed_layer_factory(epsilon: float,
     if not isinstance(proto, FactorGraphSemantics):
         return base
     model = smoothed_model(proto.model, epsilon)
-    tau, outliers = proto.appearance_correlation, proto.appearance_outliers
-    return lambda: FactorGraphSemantics(model, appearance_correlation=tau, appearance_outliers=outliers)
+    tau, outliers, ratio = proto.appearance_correlation, proto.appearance_outliers, proto.labelled_appearance_ratio
+    return lambda: FactorGraphSemantics(model, appearance_correlation=tau, appearance_outliers=outliers,
+                                        labelled_appearance_ratio=ratio)

@@ -72,6 +72,16 @@ def _logsumexp_rows(log_a: FloatArray, table: FloatArray) -> FloatArray:
     return m + np.log(np.maximum(np.exp(log_a - m) @ table, _TINY))
 
 
+def labelled_appearance_bound(app: FloatArray, label_msg: FloatArray, log_ratio: float) -> FloatArray:
+    """The region appearance factor log F(C) with its likelihood ratios clipped to R = exp(``log_ratio``),
+    max(log F(C), max log F − log R), when the region's label message into C (``label_msg``) itself spans at least
+    log R (a label that strong: a directly heard one, ρ = 0.8 ≈ 16×); ``app`` unchanged otherwise (a deviation
+    from ICRA 2014 §IV-C, docs/semantic-layer.md "Labelled appearance bound")."""
+    if float(label_msg.max() - label_msg.min()) < log_ratio:
+        return app
+    return np.maximum(app, float(app.max()) - log_ratio)
+
+
 def _normalise_log(v: FloatArray) -> FloatArray:
     p = np.exp(v - v.max())
     return p / p.sum()
@@ -81,7 +91,9 @@ class FactorGraphSemantics:
     """The semantic layer S of one particle (implements :class:`mapping.semantic_layer.SemanticLayer`)."""
 
     def __init__(self, model: SemanticModel | None = None, *, appearance_correlation: float = 0.0,
-                 appearance_outliers: str = "category") -> None:
+                 appearance_outliers: str = "category", labelled_appearance_ratio: float | None = None) -> None:
+        if labelled_appearance_ratio is not None and not labelled_appearance_ratio > 1.0:
+            raise ValueError(f"labelled_appearance_ratio must be > 1, got {labelled_appearance_ratio}")
         if not 0.0 <= appearance_correlation <= 1.0:
             raise ValueError(f"appearance_correlation must be in [0, 1], got {appearance_correlation}")
         if appearance_outliers not in ("category", "marginal"):
@@ -89,6 +101,10 @@ class FactorGraphSemantics:
         m = model or default_semantic_model()
         self.appearance_correlation = float(appearance_correlation)
         self.appearance_outliers = appearance_outliers
+        # R: in a region whose label message into C_r spans ≥ R, the appearance factor's ratios are clipped to R
+        # (labelled_appearance_bound; None = the paper's factor).
+        self.labelled_appearance_ratio = labelled_appearance_ratio
+        self._log_bound = None if labelled_appearance_ratio is None else float(np.log(labelled_appearance_ratio))
         self.model = m
         self._base_model = m  # the model as given; self.model is it grown by self._grown
         self._grown: tuple[tuple[str, str], ...] = ()  # (new word, its category), sorted
@@ -503,8 +519,11 @@ class FactorGraphSemantics:
             out = (pc / pc.sum(), pl / pl.sum())
             self._beliefs[region] = out
             return out
-        alpha = self._log_prior + self._region_appearance(self._app_sum.get(region))  # into C from prior and nodes
         mu = _logsumexp_rows(beta, self._psi.T)  # Λ → C
+        app = self._region_appearance(self._app_sum.get(region))
+        if self._log_bound is not None and region in self._lab_sum:
+            app = labelled_appearance_bound(app, mu, self._log_bound)
+        alpha = self._log_prior + app  # into C from prior and nodes
         nu = _logsumexp_rows(alpha, self._psi)  # C → Λ
         out = (_normalise_log(alpha + mu), _normalise_log(beta + nu))
         self._beliefs[region] = out
@@ -628,6 +647,8 @@ class FactorGraphSemantics:
         regions = sorted(self._members)
         parts = [self._evidence_digest, repr((self.appearance_correlation, self.appearance_outliers, id(self.model),
                                               sorted(self._external), regions)).encode(), b"\0"]
+        if self._log_bound is not None:
+            parts.append(repr(("labelled_appearance_ratio", self.labelled_appearance_ratio)).encode())
         sums = [[table.get(r) for r in regions] for table in (self._app_sum, self._lab_sum, self._joint_sum)]
         # per region: its size and which sums it has; then every member, then the sums (each of a fixed shape)
         head = [(len(self._members[r]), *(s[i] is not None for s in sums)) for i, r in enumerate(regions)]

@@ -72,14 +72,22 @@ def _logsumexp_rows(log_a: FloatArray, table: FloatArray) -> FloatArray:
     return m + np.log(np.maximum(np.exp(log_a - m) @ table, _TINY))
 
 
-def labelled_appearance_bound(app: FloatArray, label_msg: FloatArray, log_ratio: float) -> FloatArray:
-    """The region appearance factor log F(C) with its likelihood ratios clipped to R = exp(``log_ratio``),
-    max(log F(C), max log F − log R), when the region's label message into C (``label_msg``) itself spans at least
-    log R (a label that strong: a directly heard one, ρ = 0.8 ≈ 16×); ``app`` unchanged otherwise (a deviation
-    from ICRA 2014 §IV-C, docs/semantic-layer.md "Labelled appearance bound")."""
+#: Categories whose appearance ratios the labelled appearance bound leaves as fitted: a corridor's look transfers
+#: across buildings (real Freiburg scans: hallways 96-98 % right, offices 3 %), the room categories' does not.
+UNBOUNDED_CATEGORIES = frozenset({"hallway"})
+
+
+def labelled_appearance_bound(app: FloatArray, label_msg: FloatArray, log_ratio: float,
+                              bounded: NDArray[np.bool_]) -> FloatArray:
+    """The region appearance factor log F(C) with its ratios among the ``bounded`` categories clipped to
+    R = exp(``log_ratio``), max(log F(C), max_bounded log F − log R), when the region's label message into C
+    (``label_msg``) itself spans at least log R (a label that strong: a directly heard one, ρ = 0.8 ≈ 16×); ``app``
+    unchanged otherwise and for the other categories (a deviation from ICRA 2014 §IV-C, docs/semantic-layer.md
+    "Labelled appearance bound")."""
     if float(label_msg.max() - label_msg.min()) < log_ratio:
         return app
-    return np.maximum(app, float(app.max()) - log_ratio)
+    floor = float(app[bounded].max()) - log_ratio
+    return np.where(bounded, np.maximum(app, floor), app)
 
 
 def _normalise_log(v: FloatArray) -> FloatArray:
@@ -101,10 +109,12 @@ class FactorGraphSemantics:
         m = model or default_semantic_model()
         self.appearance_correlation = float(appearance_correlation)
         self.appearance_outliers = appearance_outliers
-        # R: in a region whose label message into C_r spans ≥ R, the appearance factor's ratios are clipped to R
+        # R: in a region whose label message into C_r spans ≥ R, the appearance factor's ratios among the room
+        # categories (not UNBOUNDED_CATEGORIES) are clipped to R
         # (labelled_appearance_bound; None = the paper's factor).
         self.labelled_appearance_ratio = labelled_appearance_ratio
         self._log_bound = None if labelled_appearance_ratio is None else float(np.log(labelled_appearance_ratio))
+        self._bounded = np.array([c not in UNBOUNDED_CATEGORIES for c in m.category_names])
         self.model = m
         self._base_model = m  # the model as given; self.model is it grown by self._grown
         self._grown: tuple[tuple[str, str], ...] = ()  # (new word, its category), sorted
@@ -522,7 +532,7 @@ class FactorGraphSemantics:
         mu = _logsumexp_rows(beta, self._psi.T)  # Λ → C
         app = self._region_appearance(self._app_sum.get(region))
         if self._log_bound is not None and region in self._lab_sum:
-            app = labelled_appearance_bound(app, mu, self._log_bound)
+            app = labelled_appearance_bound(app, mu, self._log_bound, self._bounded)
         alpha = self._log_prior + app  # into C from prior and nodes
         nu = _logsumexp_rows(alpha, self._psi)  # C → Λ
         out = (_normalise_log(alpha + mu), _normalise_log(beta + nu))

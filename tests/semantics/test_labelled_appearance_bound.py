@@ -12,6 +12,7 @@ from mapping.semantic_graph import SemanticGraphMapper
 from mapping.semantics import FactorGraphSemantics
 
 LASER_OPEN_AREA = {"room": 0.05, "hallway": 0.05, "open_area": 0.9}
+LASER_HALLWAY = {"room": 0.05, "hallway": 0.9, "open_area": 0.05}
 
 
 def _layer(**semantics: object) -> FactorGraphSemantics:
@@ -23,10 +24,11 @@ def _layer(**semantics: object) -> FactorGraphSemantics:
     return layer
 
 
-def _open_region(layer: FactorGraphSemantics, region: int, nodes: range, label: tuple[str, float] | None) -> None:
+def _open_region(layer: FactorGraphSemantics, region: int, nodes: range, label: tuple[str, float] | None,
+                 look: dict[str, float] = LASER_OPEN_AREA) -> None:
     for n in nodes:
         layer.add_node(n, region)
-        layer.observe_appearance(n, "laser", LASER_OPEN_AREA)
+        layer.observe_appearance(n, "laser", look)
     if label is not None:
         layer.observe_label(nodes[0], label[0], label[1], key=f"utterance:{region}")
 
@@ -58,3 +60,14 @@ def test_the_bound_is_validated() -> None:
         FactorGraphSemantics(labelled_appearance_ratio=1.0)
     with pytest.raises(ValueError, match="labelled_appearance_ratio"):
         SemmapConfig().with_overrides({"semantics.labelled_appearance_ratio": 0.5})
+
+
+def test_a_room_label_leaked_into_a_corridor_region_does_not_flip_it() -> None:
+    """The hallway's appearance ratios stay as fitted: a room's "office" landing on a corridor's region (the
+    segmentation put the room's node there, or the lag picked it) leaves the corridor a hallway."""
+    fitted, bounded = _layer(), _layer(labelled_appearance_ratio=8.0)
+    for layer in (fitted, bounded):
+        _open_region(layer, 0, range(12), ("office", 0.8), look=LASER_HALLWAY)
+    hallway = fitted.categories.index("hallway")
+    assert fitted.category_distribution(0)[hallway] > 0.8
+    np.testing.assert_allclose(bounded.category_distribution(0), fitted.category_distribution(0), atol=1e-3)

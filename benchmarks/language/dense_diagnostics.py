@@ -23,6 +23,10 @@ per room then over rooms), so the costs sum to 1 − accuracy. Each node's cost 
 Per utterance about a room the report also gives where its factors are at the end (ML particle): on a node of a
 region mostly of the room (``on_room``), elsewhere, or nowhere (skipped / abstained).
 
+The report's ``ceiling`` column is the accuracy the tour would reach if a label of the room's category on its region
+could never be outvoted by appearance: the accuracy plus the ``outvoted_by_appearance`` loss (those nodes at cosine
+1), an upper bound of what bounding the appearance factor in labelled regions can give.
+
 Writes ``benchmarks/results/language_dense_diagnostics.{json,md}`` (``--out`` elsewhere; needed with ``--set``).
 ``--from A.json B.json`` reports the tours of earlier result files together (nothing is mapped).
 """
@@ -218,20 +222,28 @@ def where_mass(row: Mapping[str, Any]) -> dict[tuple[str, str], float]:
     return out
 
 
+def appearance_ceiling(row: Mapping[str, Any]) -> float:
+    """The tour's accuracy had no node been outvoted by appearance (module docstring, ``ceiling``)."""
+    return float(row["semantic_accuracy"] + row["loss"]["outvoted_by_appearance"])
+
+
 def report(rows: list[dict[str, Any]]) -> str:
-    head = "| building | seed | sem. % | loss (pts) | " + " | ".join(CAUSES) + " |"
+    head = "| building | seed | sem. % | loss (pts) | " + " | ".join(CAUSES) + " | ceiling % |"
     lines = ["# Dense narration: where semantic accuracy is lost (points of the tour's accuracy, per cause)", "",
-             head, "|" + "---|" * (4 + len(CAUSES))]
+             "ceiling: the accuracy with no node outvoted by appearance (a label on the room's region always wins).", "",
+             head, "|" + "---|" * (5 + len(CAUSES))]
     tot: dict[str, float] = defaultdict(float)
     for r in rows:
         lost = 100 * sum(r["loss"].values())
         cells = " | ".join(f"{100 * r['loss'][c]:.1f}" for c in CAUSES)
-        lines.append(f"| {r['building']} | {r['seed']} | {100 * r['semantic_accuracy']:.1f} | {lost:.1f} | {cells} |")
+        lines.append(f"| {r['building']} | {r['seed']} | {100 * r['semantic_accuracy']:.1f} | {lost:.1f} | {cells} | "
+                     f"{100 * appearance_ceiling(r):.1f} |")
         for c in CAUSES:
             tot[c] += r["loss"][c] / len(rows)
     all_lost = sum(tot.values())
     lines.append(f"| mean | | {100 * np.mean([r['semantic_accuracy'] for r in rows]):.1f} | {100 * all_lost:.1f} | "
-                 + " | ".join(f"{100 * tot[c]:.1f} ({100 * tot[c] / max(all_lost, 1e-9):.0f} %)" for c in CAUSES) + " |")
+                 + " | ".join(f"{100 * tot[c]:.1f} ({100 * tot[c] / max(all_lost, 1e-9):.0f} %)" for c in CAUSES)
+                 + f" | {100 * np.mean([appearance_ceiling(r) for r in rows]):.1f} |")
     lines += ["", "Per building (mean over its seeds): points lost per cause (share of the building's loss).", "",
               "| building | tours | sem. % | loss (pts) | " + " | ".join(CAUSES) + " |", "|" + "---|" * (4 + len(CAUSES))]
     for b in dict.fromkeys(r["building"] for r in rows):

@@ -742,10 +742,10 @@ class SemanticsConfig(_Section):
     )
     labelled_appearance_ratio: float | None = Field(
         None, gt=1.0, description="R: in a region whose label factors say at least R× for one category over "
-        "another (a directly heard label: ρ 0.8 ≈ 16×), the region's appearance factor says at most R× between room "
-        "categories (its ratios clipped, the hallway's kept; a deviation from ICRA 2014 §IV-C: the appearance table fit on simulated floors outvotes the "
-        "room's own label in other buildings; docs/semantic-layer.md); regions without such labels, hence maps "
-        "without language, are unchanged; None = the paper's factor (off)"
+        "another (a directly heard label: ρ 0.8 ≈ 16×), the region's appearance factor says at most R× between "
+        "room categories (its ratios clipped, the hallway's kept; a deviation from ICRA 2014 §IV-C: the appearance "
+        "table fit on simulated floors outvotes the room's own label in other buildings; docs/semantic-layer.md); "
+        "regions without such labels, hence maps without language, are unchanged; None = the paper's factor (off)"
     )
 
 

@@ -27,6 +27,10 @@ For each region r the graph is a tree rooted at the category C_r:
   joint message log(τ e_n(A) Π_k m_k(Λ) + (1 − τ) Σ_a out(a | C) e_n(a) · L^−k) into (C_r, A_r, Λ_r) (a
   deviation, docs/semantic-layer.md); a region holding one is marginalised over its K·A·L joint states.
 
+With ``labelled_appearance_ratio`` R (a deviation, docs/semantic-layer.md "Labelled appearance bound") a region whose
+label message into C_r spans ≥ R has its appearance factor's ratios among the room categories clipped to R before the
+product at C_r (:func:`labelled_appearance_bound`; regions with place labels are not bounded).
+
 Sum-product on this tree (with place labels: on the joint of C_r, A_r, Λ_r) is exact (with τ > 0 the pair (C_r, A_r) is one K·A-state variable, still a tree). Each region keeps the sum of its nodes' log-messages into C_r and of
 its label observations' log-messages into Λ_r, so a new node or observation costs O(1) messages (one
 (K, A) product and a K-vector add); the marginals of C_r and Λ_r are then two (K, L) contractions.

@@ -280,6 +280,12 @@ class RegionConfig(_Section):
         "of it are within this factor of its own (and it is no doorway)"
     )
     uniform_reach: int = Field(2, ge=1, description="stretches of path read on each side of a crossing")
+    peek_regions: bool = Field(
+        False, description="beyond the paper: at the end of the tour, a node the robot reached through a doorway "
+        "and left at once back out through it, turning round (a one-node excursion: Passages.excursions, "
+        "excursion_door_distance; its two neighbours see each other), becomes a region of its own, which eq. 6 "
+        "cannot propose (min_nodes); mapping/filter/peeks.py; False = off (the paper)"
+    )
 
 
 class DoorwayConfig(_Section):

@@ -47,6 +47,7 @@ from mapping.filter.edges import EdgeProposals, proposes_from_current
 from mapping.filter.merge import RegionMerge
 from mapping.filter.nodes import Node, NodeBuilder
 from mapping.filter.particle import Particle
+from mapping.filter.peeks import split_peeks
 from mapping.filter.pose_graph import PoseGraph
 from mapping.filter.proposal import add_node
 from mapping.filter.regions import bisect_region, fixed_region
@@ -212,6 +213,7 @@ class SemanticGraphMapper:
         ending where it started is not scored on a region the filter never got to close; with
         ``finish_proposals`` (default "edges", beyond the paper) every other region then draws its edges once more;
         with ``merge.uniform_hall`` (beyond the paper) one hall's pieces merge (:meth:`RegionMerge.merge_halls`);
+        with ``regions.peek_regions`` (beyond the paper) a node only peeked into gets its region (``split_peeks``);
         last, the tour's allocentric utterances are grounded again on the final map."""
         self._version += 1
         for scan, odom in self._poser.flush():
@@ -233,6 +235,8 @@ class SemanticGraphMapper:
                     self._connect(p, ri, merge=final == "merge", exclude_current=False)
         for p in self.particles if self.config.merge.uniform_hall is not None else ():
             self._merger.merge_halls(p)  # beyond the paper: one hall's pieces (merge.uniform_hall)
+        for p in self.particles if self.config.regions.peek_regions else ():
+            split_peeks(p, config=self.config, evidence=self.evidence, trace=self.trace)  # regions.peek_regions
         self.corrections.enforce(self.particles)
         if before is not None:
             rescore_after_finish(self.particles, before, evidence=self.evidence, trace=self.trace)

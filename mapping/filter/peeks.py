@@ -1,0 +1,61 @@
+"""Places the robot only peeks into get a region of their own (``regions.peek_regions``; beyond the paper).
+
+A robot that drives through a doorway into a room or a dead-end corridor, stops there for one node and turns
+back out through the same doorway leaves one node beyond the door. Eq. 6 can never give that node its region: a
+bisection leaving a side smaller than ``regions.min_nodes`` (2) is not proposed, and the node, looking back
+through the doorway, sees the place it came from, so its similarity to it is high. Once, at the end of the tour
+(:meth:`mapping.semantic_graph.SemanticGraphMapper.finish`, after the hall merges), every such node becomes a
+region of its own: a one-node excursion of :meth:`mapping.filter.doorways.Passages.excursions` (the stretch into
+it and the stretch out of it are both doorways, narrower than ``doorways.width``, within
+``regions.excursion_door_distance`` of each other and passed in opposite directions) whose two neighbours see each
+other (the robot came back out into the place it went in from). The run up to the end is the paper's; the split
+moves no pose.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from mapping.config import SemmapConfig
+from mapping.trace import BisectionProposed, Trace
+
+if TYPE_CHECKING:
+    from mapping.filter.particle import Particle
+    from mapping.filter.shared_evidence import SharedEvidence
+
+_SEEN = 1e-12  # a similarity above this: the two nodes see each other
+
+
+def peek_nodes(p: Particle, *, config: SemmapConfig, evidence: SharedEvidence) -> list[int]:
+    """The nodes of ``p`` the robot only peeked into (module docstring) that share their region with other
+    nodes, oldest first."""
+    passages = evidence.similarity.passages
+    out: list[int] = []
+    for members in p.topology.members.values():
+        if len(members) < 2:
+            continue
+        runs = passages.excursions(
+            members, p.est[:, :2], door_width=config.doorways.width,
+            door_distance=config.regions.excursion_door_distance, min_nodes=1, max_nodes=1,
+        )  # fmt: skip
+        out += [run[0] for run in runs if evidence.similarity.overlap(run[0] - 1, run[0] + 1, p.est) > _SEEN]
+    return sorted(out)
+
+
+def split_peeks(p: Particle, *, config: SemmapConfig, evidence: SharedEvidence, trace: Trace) -> list[int]:
+    """Give every node of :func:`peek_nodes` a region of its own (its categories recomputed from its own
+    messages, as a bisection does); each split is traced as an accepted ``BisectionProposed`` of probability 1.
+    Returns the new regions."""
+    created: list[int] = []
+    for n in peek_nodes(p, config=config, evidence=evidence):
+        region = p.topology.region_of[n]
+        members = tuple(p.topology.members[region])
+        new = p.topology.split(region, [n])
+        p.semantics.split(region, new, [n])
+        created.append(new)
+        if trace:
+            trace.emit(BisectionProposed(
+                particle=p.id, region=region, members=members, moved=(n,), ncut=0.0, probability=1.0,
+                outcome="accepted", created=new,
+            ))  # fmt: skip
+    return created

@@ -7,9 +7,10 @@ through the doorway, sees the place it came from, so its similarity to it is hig
 (:meth:`mapping.semantic_graph.SemanticGraphMapper.finish`, after the hall merges), every such node becomes a
 region of its own: a one-node excursion of :meth:`mapping.filter.doorways.Passages.excursions` (the stretch into
 it and the stretch out of it are both doorways, narrower than ``doorways.width``, within
-``regions.excursion_door_distance`` of each other and passed in opposite directions) whose two neighbours see each
-other (the robot came back out into the place it went in from). The run up to the end is the paper's; the split
-moves no pose.
+``regions.excursion_door_distance`` of each other and passed in opposite directions), flanked by stretches that are no doorways (the robot came out of a place wider
+than a door and went back into it: in a cluttered room, where the robot turns round between furniture, the
+stretches around it are narrow too) and whose two neighbours see each other (it came back out into the place it
+went in from). The run up to the end is the paper's; the split moves no pose.
 """
 
 from __future__ import annotations
@@ -38,7 +39,10 @@ def peek_nodes(p: Particle, *, config: SemmapConfig, evidence: SharedEvidence) -
             members, p.est[:, :2], door_width=config.doorways.width,
             door_distance=config.regions.excursion_door_distance, min_nodes=1, max_nodes=1,
         )  # fmt: skip
-        out += [run[0] for run in runs if evidence.similarity.overlap(run[0] - 1, run[0] + 1, p.est) > _SEEN]
+        for (n,) in runs:
+            flanked = min(passages.passage(n - 2), passages.passage(n + 1)) >= config.doorways.width
+            if flanked and evidence.similarity.overlap(n - 1, n + 1, p.est) > _SEEN:
+                out.append(n)
     return sorted(out)
 
 

@@ -283,8 +283,9 @@ class RegionConfig(_Section):
     peek_regions: bool = Field(
         False, description="beyond the paper: at the end of the tour, a node the robot reached through a doorway "
         "and left at once back out through it, turning round (a one-node excursion: Passages.excursions, "
-        "excursion_door_distance; the stretches before and after it no doorways; its two neighbours see each other), becomes a region of its own, which eq. 6 "
-        "cannot propose (min_nodes); mapping/filter/peeks.py; False = off (the paper)"
+        "excursion_door_distance; the stretches before and after it no doorways; its two neighbours see each "
+        "other), becomes a region of its own, which eq. 6 cannot propose (min_nodes); mapping/filter/peeks.py; "
+        "False = off (the paper)"
     )
 
 

@@ -7,10 +7,11 @@ through the doorway, sees the place it came from, so its similarity to it is hig
 (:meth:`mapping.semantic_graph.SemanticGraphMapper.finish`, after the hall merges), every such node becomes a
 region of its own: a one-node excursion of :meth:`mapping.filter.doorways.Passages.excursions` (the stretch into
 it and the stretch out of it are both doorways, narrower than ``doorways.width``, within
-``regions.excursion_door_distance`` of each other and passed in opposite directions), flanked by stretches that are no doorways (the robot came out of a place wider
-than a door and went back into it: in a cluttered room, where the robot turns round between furniture, the
-stretches around it are narrow too) and whose two neighbours see each other (it came back out into the place it
-went in from). The run up to the end is the paper's; the split moves no pose.
+``regions.excursion_door_distance`` of each other and passed in opposite directions), flanked by stretches that
+are no doorways (the robot came out of a place wider than a door and went back into it: in a cluttered room, where
+the robot turns round between furniture, the stretches around it are narrow too) and whose two neighbours see each
+other (it came back out into the place it went in from). The run up to the end is the paper's; the split moves no
+pose.
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 
     OMP_NUM_THREADS=1 python -m benchmarks.mapping.radish_segmentation [--seeds 0,1,2] [--particles 10]
         [--only freiburg-079] [--registration benchmarks/results/radish_registration.json]
-        [--laser-classifier freiburg-079=FILE ...]
+        [--laser-classifier freiburg-079=FILE ...] [--set SECTION.FIELD=VALUE ...]
 
 Each Radish corrected log (``freiburg-079``, ``freiburg-101``; SLAM-corrected FLASER poses used as odometry, so
 the poses are given and only segmentation and semantics are tested) is registered to its ipa plan
@@ -22,7 +22,7 @@ plan at the fitted resolution, its utterances and simulated appearance events re
 
 ``--laser-classifier LOG=FILE`` maps that building (real and simulated tours) with the laser model ``FILE``
 (``semantics.laser_classifier``, and the brackets' outputs) instead of the built-in one: a model trained without
-the building (``benchmarks.mapping.radish_laser_classifier --save-folds``), so its figures are held out.
+the building (``benchmarks.mapping.radish_laser_classifier --save-folds``), so its figures are held out. ``--set`` overrides a config field for every map (real and simulated tours).
 
 Writes ``benchmarks/results/radish_segmentation.{json,md}``.
 """
@@ -37,6 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks.cli import config_overrides
 from benchmarks.mapping.radish_common import (
     BUILDINGS,
     REGISTRATION_JSON,
@@ -110,10 +111,11 @@ def scores(m: MapMetrics) -> dict[str, object]:
     }
 
 
-def score_tour(events, truth: Truth, *, particles: int, seed: int, laser_model: str | None = None) -> dict[str, object]:  # type: ignore[no-untyped-def]
-    """Map ``events`` with the defaults (``laser_model``: that laser model file); score it and its two brackets
-    on the same nodes."""
-    cfg = SemmapConfig(particles=ParticleConfig(count=particles, seed=seed))
+def score_tour(events, truth: Truth, *, particles: int, seed: int, laser_model: str | None = None,  # type: ignore[no-untyped-def]
+               overrides: dict[str, object] | None = None) -> dict[str, object]:
+    """Map ``events`` with the defaults (``laser_model``: that laser model file; ``overrides``: config fields);
+    score it and its two brackets on the same nodes."""
+    cfg = SemmapConfig(particles=ParticleConfig(count=particles, seed=seed)).with_overrides(overrides or {})
     if laser_model is not None:
         cfg = cfg.model_copy(update={"semantics": SemanticsConfig(laser_classifier=laser_model)})
     t0 = time.perf_counter()
@@ -139,29 +141,33 @@ def score_tour(events, truth: Truth, *, particles: int, seed: int, laser_model: 
     }
 
 
-def real_row(log: RealLog, tr: PlanTransform, *, particles: int, seed: int, laser_model: str | None = None) -> dict[str, object]:
+def real_row(log: RealLog, tr: PlanTransform, *, particles: int, seed: int, laser_model: str | None = None,
+             overrides: dict[str, object] | None = None) -> dict[str, object]:
     floor = ipa_floor(log.plan, resolution=tr.resolution)
     records = plan_truth(log.scans, floor, tr)
     snapped = [r.snap_m for r in records if r.snap_m > 0]  # type: ignore[attr-defined]
-    row = score_tour(log.events, Truth(records), particles=particles, seed=seed, laser_model=laser_model)
+    row = score_tour(log.events, Truth(records), particles=particles, seed=seed, laser_model=laser_model,
+                     overrides=overrides)
     return {"log": log.name, "plan": log.plan, "kind": "real", "seed": seed, "resolution": tr.resolution,
             "scans": len(records), "scans_off_rooms": len(snapped),
             "max_snap_m": max(snapped) if snapped else 0.0, **row}
 
 
-def simulated_row(log: RealLog, tr: PlanTransform, *, particles: int, seed: int, laser_model: str | None = None) -> dict[str, object]:
+def simulated_row(log: RealLog, tr: PlanTransform, *, particles: int, seed: int, laser_model: str | None = None,
+                  overrides: dict[str, object] | None = None) -> dict[str, object]:
     floor = ipa_floor(log.plan, resolution=tr.resolution)
     tour = simulate_tour(floor, config=SimulationConfig(), rng=np.random.default_rng(seed))
     events = [e for e in tour.events if e.type not in ("utterance", "appearance")]
-    row = score_tour(events, Truth(tour.truth), particles=particles, seed=seed, laser_model=laser_model)
+    row = score_tour(events, Truth(tour.truth), particles=particles, seed=seed, laser_model=laser_model,
+                     overrides=overrides)
     return {"log": log.name, "plan": log.plan, "kind": "simulated", "seed": seed, "resolution": tr.resolution,
             "scans": len(tour.truth), **row}
 
 
-def run_job(job: tuple[str, PlanTransform, str, int, int, str | None]) -> dict[str, object]:
-    name, tr, kind, seed, particles, laser_model = job
+def run_job(job: tuple[str, PlanTransform, str, int, int, str | None, dict[str, object]]) -> dict[str, object]:
+    name, tr, kind, seed, particles, laser_model, overrides = job
     make = real_row if kind == "real" else simulated_row
-    row = make(load_log(name), tr, particles=particles, seed=seed, laser_model=laser_model)
+    row = make(load_log(name), tr, particles=particles, seed=seed, laser_model=laser_model, overrides=overrides)
     if laser_model is not None:
         row["laser_classifier"] = laser_model
     print({k: v for k, v in row.items() if k not in ("one_region", "perfect")}, flush=True)
@@ -219,7 +225,9 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=RESULTS / "radish_segmentation")
     ap.add_argument("--laser-classifier", action="append", default=[], metavar="LOG=FILE",
                     help="map building LOG with laser model FILE (repeatable)")
+    ap.add_argument("--set", action="append", default=[], help="SECTION.FIELD=VALUE (JSON value), every map")
     args = ap.parse_args()
+    overrides = config_overrides(args.set)
     models = dict(a.split("=", 1) for a in args.laser_classifier)
     unknown = sorted(set(models) - set(BUILDINGS))
     if unknown:
@@ -229,7 +237,7 @@ def main() -> None:
     seeds = [int(s) for s in args.seeds.split(",")]
     trs = transforms(args.registration)
     kinds = ["real"] if args.no_simulated else ["real", "simulated"]
-    jobs = [(n, trs[n], k, s, args.particles, models.get(n)) for n in names for s in seeds for k in kinds]
+    jobs = [(n, trs[n], k, s, args.particles, models.get(n), overrides) for n in names for s in seeds for k in kinds]
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
         rows = list(pool.map(run_job, jobs))
     write_results(args.out.with_suffix(".json"), rows, indent=1)
@@ -249,6 +257,7 @@ def main() -> None:
         "and utterances removed (the built-in laser classifier on simulated scans).", "",
         *(["Laser model instead of the built-in one: " + "; ".join(f"{n}: `{m}`" for n, m in models.items()) + ".", ""]
           if models else []),
+        *([f"Config overrides: {args.set}.", ""] if args.set else []),
         *table(rows), "",
         f"Real logs, mean over buildings and seeds: Jaccard {mean('jaccard')} % (one region {mean('jaccard', 'one_region')}, "
         f"perfect {mean('jaccard', 'perfect')}); semantic accuracy on room categories (non-hallway true regions) "

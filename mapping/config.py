@@ -330,6 +330,26 @@ class PoseGraphConfig(_Section):
         "the weight with either back end; fitted 3.5 on the Intel and FR079 corrected logs (mapping/filter/"
         "pose_graph.py, calibrated_sigmas; None = off, the registered edges' own sigmas)"
     )
+    finish_local_radius: float | None = Field(
+        None, gt=0.0, description="metres: at the end of the stream every node of the exported (ML) particle is "
+        "scan matched (ICP from its final estimate) to its finish_local_pairs nearest earlier nodes (two or more "
+        "back) within this radius; each match that converges within finish_local_max_shift_m / "
+        "finish_local_max_turn_deg of the estimate becomes a constraint, and the whole graph is re-solved "
+        "(Levenberg-Marquardt): the revisits no region edge linked, closed locally (mapping/filter/final_refine.py; "
+        "None = off, the filter's graph as it ends)"
+    )
+    finish_local_pairs: int = Field(6, ge=1, description="nodes each node is matched to by finish_local_radius")
+    finish_local_max_shift_m: float = Field(
+        0.3, gt=0.0, description="metres: a finish_local_radius match farther than this from the estimate is dropped"
+    )
+    finish_local_max_turn_deg: float = Field(
+        6.0, gt=0.0, description="degrees: a finish_local_radius match turned farther than this from the estimate is "
+        "dropped"
+    )
+    finish_local_sigma_xy: float = Field(0.05, gt=0.0, description="metres, x/y sigma of a finish_local_radius constraint")
+    finish_local_sigma_theta_deg: float = Field(
+        1.0, gt=0.0, description="degrees, heading sigma of a finish_local_radius constraint"
+    )
 
 
 class UrbanConfig(_Section):

@@ -44,6 +44,7 @@ from mapping.events import (
 )  # fmt: skip
 from mapping.filter.closures import ClosureCheck
 from mapping.filter.edges import EdgeProposals, proposes_from_current
+from mapping.filter.final_refine import refine as refine_locally
 from mapping.filter.merge import RegionMerge
 from mapping.filter.nodes import Node, NodeBuilder
 from mapping.filter.particle import Particle
@@ -237,6 +238,8 @@ class SemanticGraphMapper:
         if before is not None:
             rescore_after_finish(self.particles, before, evidence=self.evidence, trace=self.trace)
         self._normalise_and_resample()
+        if self.config.pose_graph.finish_local_radius is not None:  # beyond the paper: the exported particle's
+            refine_locally(self.ml_particle(), self.evidence.store, self.config)  # revisits tied node by node
         if self.narration is not None:
             # A referent is often mapped only after it was described: ground every allocentric utterance once
             # more on the final topology and poses (docs/language.md, re-grounding).

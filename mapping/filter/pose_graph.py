@@ -38,7 +38,8 @@ FloatArray = NDArray[np.float64]
 class FactorRecord:
     """One factor as added, enough to rebuild the graph or export it."""
 
-    kind: Literal["prior", "odometry", "constraint"]
+    #: ``"local"``: a node-to-node match of the final refinement (:mod:`mapping.filter.final_refine`), not a region edge
+    kind: Literal["prior", "odometry", "constraint", "local"]
     keys: tuple[int, ...]
     measurement: FloatArray  # prior pose, or relative pose of keys[1] in keys[0]'s frame
     information: FloatArray  # (3, 3)

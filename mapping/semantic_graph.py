@@ -213,7 +213,9 @@ class SemanticGraphMapper:
         ending where it started is not scored on a region the filter never got to close; with
         ``finish_proposals`` (default "edges", beyond the paper) every other region then draws its edges once more;
         with ``merge.uniform_hall`` (beyond the paper) one hall's pieces merge (:meth:`RegionMerge.merge_halls`);
-        last, the tour's allocentric utterances are grounded again on the final map."""
+        with ``pose_graph.finish_local_radius`` (beyond the paper) the exported particle's nodes are matched to their
+        nearest earlier nodes and its graph re-solved (:mod:`mapping.filter.final_refine`); last, the tour's
+        allocentric utterances are grounded again on the final map."""
         self._version += 1
         for scan, odom in self._poser.flush():
             self._take_scan(scan, odom)

@@ -29,7 +29,7 @@ from mapping.filter.metric import refresh_estimates
 from mapping.filter.node_store import NodeStore
 from mapping.filter.particle import Particle
 from mapping.filter.pose_graph import FactorRecord, PoseGraph, gtsam_factor
-from mapping.filter.scan_matching import match_scans, prepare_reference
+from mapping.filter.scan_matching import ReferenceScan, match_scans, prepare_reference
 from mapping.filter.weights import subsample
 from mapping.geometry import between, wrap_angle
 
@@ -45,7 +45,7 @@ def local_matches(est: FloatArray, store: NodeStore, config: SemmapConfig) -> li
     assert pg.finish_local_radius is not None
     cfg = config.scan_match.model_copy(update={"correlative": "off"})
     points = [n.points for n in store.nodes]
-    refs: dict[int, object] = {}
+    refs: dict[int, ReferenceScan] = {}
     info = np.diag(1.0 / np.square([pg.finish_local_sigma_xy, pg.finish_local_sigma_xy,
                                     math.radians(pg.finish_local_sigma_theta_deg)]))  # fmt: skip
     max_turn = math.radians(pg.finish_local_max_turn_deg)
@@ -63,7 +63,7 @@ def local_matches(est: FloatArray, store: NodeStore, config: SemmapConfig) -> li
             if ref is None:
                 ref = refs[j] = prepare_reference(points[j], config=cfg)
             guess = between(est[j], est[k])
-            res = match_scans(ref, cur, initial=guess, config=cfg)  # type: ignore[arg-type]
+            res = match_scans(ref, cur, initial=guess, config=cfg)
             if not res.converged:
                 continue
             d = between(guess, res.pose)

@@ -44,6 +44,7 @@ from mapping.events import (
 )  # fmt: skip
 from mapping.filter.closures import ClosureCheck
 from mapping.filter.edges import EdgeProposals, proposes_from_current
+from mapping.filter.final_refine import refine as refine_locally
 from mapping.filter.merge import RegionMerge
 from mapping.filter.nodes import Node, NodeBuilder
 from mapping.filter.particle import Particle
@@ -214,7 +215,9 @@ class SemanticGraphMapper:
         ``finish_proposals`` (default "edges", beyond the paper) every other region then draws its edges once more;
         with ``merge.uniform_hall`` (beyond the paper) one hall's pieces merge (:meth:`RegionMerge.merge_halls`);
         with ``regions.peek_regions`` (beyond the paper) a node only peeked into gets its region (``split_peeks``);
-        last, the tour's allocentric utterances are grounded again on the final map."""
+        with ``pose_graph.finish_local_radius`` (beyond the paper) the exported particle's nodes are matched to their
+        nearest earlier nodes and its graph re-solved (:mod:`mapping.filter.final_refine`); last, the tour's
+        allocentric utterances are grounded again on the final map."""
         self._version += 1
         for scan, odom in self._poser.flush():
             self._take_scan(scan, odom)
@@ -241,6 +244,8 @@ class SemanticGraphMapper:
         if before is not None:
             rescore_after_finish(self.particles, before, evidence=self.evidence, trace=self.trace)
         self._normalise_and_resample()
+        if self.config.pose_graph.finish_local_radius is not None:  # beyond the paper: the exported particle's
+            refine_locally(self.ml_particle(), self.evidence.store, self.config)  # revisits tied node by node
         if self.narration is not None:
             # A referent is often mapped only after it was described: ground every allocentric utterance once
             # more on the final topology and poses (docs/language.md, re-grounding).

@@ -740,6 +740,11 @@ class SemanticsConfig(_Section):
         "an office is never an open area, so a region's appearance outvotes the room's own label in other "
         "buildings; mapping/semantics/appearance_smoothing.py); 0 = the table as fitted (off)"
     )
+    category_prior: Literal["uniform", "fitted"] = Field(
+        "uniform", description="P(C_r) of every region: uniform (ICRA 2014 Fig. 4 has no prior factor on C_r; "
+        "off) or fitted = the semantic model's `fitted_category_prior` (room-category frequencies of its training "
+        "floors, benchmarks/mapping/fit_semantic_model.py; docs/semantic-layer.md)"
+    )
 
 
 #: γ per relation fitted on held-out simulated tours 100-111 (benchmarks/results/fit_relation_sharpness.json):

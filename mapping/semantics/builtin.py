@@ -208,5 +208,6 @@ def semantic_layer_factory(cfg: SemanticsConfig):  # type: ignore[no-untyped-def
     if cfg.layer == "uniform":
         return UniformSemantics
     model = load_semantic_model(cfg.model) if cfg.model else default_semantic_model()
+    model = model.with_fitted_prior() if cfg.category_prior == "fitted" else model
     tau, outliers = cfg.appearance_correlation, cfg.appearance_outliers
     return lambda: FactorGraphSemantics(model, appearance_correlation=tau, appearance_outliers=outliers)

@@ -106,6 +106,10 @@ class SemanticModel(BaseModel):
     )
     cooccurrence_floor: float = Field(0.01, gt=0.0, le=1.0, description="co-occurrence with unrelated labels")
     provenance: dict[str, Any] = Field(default_factory=dict, description="how the tables were made")
+    fitted_category_prior: dict[str, float] | None = Field(
+        None, description="P(C_r) fitted on the training floors' room frequencies; used as `category_prior` when "
+        "`semantics.category_prior` is 'fitted' (:meth:`with_fitted_prior`)"
+    )
 
     @model_validator(mode="after")
     def _check(self) -> SemanticModel:
@@ -122,8 +126,10 @@ class SemanticModel(BaseModel):
             if source not in ("laser", "camera"):
                 raise ValueError(f"confusion.{source}: unknown source; sources are laser, camera")
             _table_errors(f"confusion.{source}", table, apps, apps)
-        if self.category_prior is not None:
-            _table_errors("category_prior", {"prior": self.category_prior}, ("prior",), cats)
+        for field in ("category_prior", "fitted_category_prior"):
+            table = getattr(self, field)
+            if table is not None:
+                _table_errors(field, {"prior": table}, ("prior",), cats)
         labels = set(self.label_names)
         for word, target in self.synonyms.items():
             if target not in labels:
@@ -251,6 +257,16 @@ class SemanticModel(BaseModel):
             data["confusion"] = {**data["confusion"], **confusion}
         if provenance is not None:
             data["provenance"] = {**data["provenance"], **provenance}
+        return SemanticModel.model_validate(data)
+
+    def with_fitted_prior(self) -> SemanticModel:
+        """A validated copy whose ``category_prior`` is ``fitted_category_prior`` (``semantics.category_prior =
+        'fitted'``); an :class:`~mapping.errors.InputError` naming the field when the model has none."""
+        if self.fitted_category_prior is None:
+            raise InputError("<semantic model>", 0, "fitted_category_prior",
+                             "absent: semantics.category_prior 'fitted' needs it (benchmarks/mapping/fit_semantic_model.py)")
+        data = self.model_dump(by_alias=True)
+        data["category_prior"] = dict(self.fitted_category_prior)
         return SemanticModel.model_validate(data)
 
     def to_json(self) -> str:

@@ -20,7 +20,10 @@ so the brackets' figures can be told apart from what the mapper's own layer allo
 
 A third layer adds a category prior P(C) (the semantic model's ``category_prior``, uniform when absent) of the
 room-category frequencies of the laser training floors (never the audited building's plan): what a prior would
-give, not a shipped setting.
+give, not a shipped setting. A fourth is the mapper's layer with ``semantics.category_prior = "fitted"`` (the
+shipped model's ``fitted_category_prior``: room frequencies of the semantic model's own training floors, generated
+floors 200–205, ``benchmarks/mapping/fit_semantic_model.py``); with no language the prior does not move the
+segmentation, so on the map's segmentation it is what the mapper itself gives with the option on.
 
 Per variant: semantic accuracy on room categories (mean over non-hallway true regions, the issue's figure) and
 hallways, per true category, and the **region confusion**: for the nodes of each true category, the share whose
@@ -174,7 +177,8 @@ def audit_seed(log: RealLog, floor: FloorPlan, truth: Truth, seed: int, args: ar
     layers: tuple[tuple[str, SemanticsConfig | None, SemanticModel | None], ...] = (
         ("fresh layer", None, None), ("mapper's layer", cfg.semantics, None),
         ("mapper's layer + training-floor P(C)", cfg.semantics,
-         with_prior(default_semantic_model(), prior)))
+         with_prior(default_semantic_model(), prior)),
+        ("mapper's layer + fitted P(C)", cfg.semantics, default_semantic_model().with_fitted_prior()))
     variants: dict[str, dict[str, object]] = {"mapper": figures(doc, truth, true_cats)}
     for name, probs in sources.items():
         for layer_name, layer_cfg, model in layers:
@@ -207,7 +211,8 @@ def main() -> None:
     truth = Truth(plan_truth(log.scans, floor, tr))
     prior = training_prior(data_root(), log.plan)
     seeds = [audit_seed(log, floor, truth, int(s), args, prior) for s in args.seeds.split(",")]
-    result = {"log": args.log, "particles": args.particles, "training_prior": prior, "seeds": seeds}
+    result = {"log": args.log, "particles": args.particles, "training_prior": prior,
+              "fitted_prior": default_semantic_model().fitted_category_prior, "seeds": seeds}
     write_results(args.out.with_suffix(".json"), result)
     write_results(args.out.with_suffix(".md"), report(result))
     print(report(result))
@@ -220,7 +225,9 @@ def report(r: dict) -> str:  # type: ignore[type-arg]
              "soft = the map's category distributions, the reported figure; hard = each region's most probable "
              "category one-hot). `oracle` = the true appearance class of the node's plan room. Fresh layer = "
              "`radish_segmentation`'s brackets (τ = 0); mapper's layer = τ 0.94, marginal outliers; training-floor "
-             "P(C) = " + ", ".join(f"{c} {v:.2f}" for c, v in r["training_prior"].items()) + ".", ""]
+             "P(C) = " + ", ".join(f"{c} {v:.2f}" for c, v in r["training_prior"].items()) + "; fitted P(C) "
+             "(`semantics.category_prior = fitted`) = "
+             + ", ".join(f"{c} {v:.2f}" for c, v in (r.get("fitted_prior") or {}).items()) + ".", ""]
     for sd in r["seeds"]:
         lines += [f"## Seed {sd['seed']}", "",
                   f"{sd['nodes']} nodes, {sd['map_regions']} map regions; true regions by category: "

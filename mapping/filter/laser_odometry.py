@@ -20,15 +20,15 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
 
-from mapping.config import SemmapConfig
+from mapping.config import NodeConfig, SemmapConfig
 from mapping.filter.pose_graph import odometry_sigmas
 from mapping.filter.scan_matching import fuse_with_prior, match_scans, prepare_reference, without_weak_axis
-from mapping.filter.weights import subsample
-from mapping.geometry import between, compose, transform_points, wrap_angle
+from mapping.geometry import between, compose, relative_xy, transform_points, wrap_angle
 
 FloatArray = NDArray[np.float64]
 POINTS = 120  # points of each scan registered to the rolling cloud
@@ -45,6 +45,8 @@ class ScanOdometry:
         self._pose: FloatArray | None = None  # odometry-frame pose of the last registered scan
         self._odom: FloatArray | None = None  # its wheel-odometry pose
         self._node_poses: dict[int, FloatArray] = {}
+        self._match_config = config.scan_match.model_copy(update={
+            "correlative": "off", "min_conditioning": 0.0, "min_fitness": nc.scan_odometry_min_fitness})
         self.registered = 0  # scans registered (their match kept)
         self.fallbacks = 0  # scans whose match was refused (the wheel increment kept)
 
@@ -58,12 +60,9 @@ class ScanOdometry:
             self._add_to_cloud(points)
             return self._pose.copy()
         # 1. Motion filter: the wheel increment since the last registered scan.
-        increment = between(self._odom, odom)
-        nc = self.config.nodes
-        small = math.hypot(increment[0], increment[1]) < nc.scan_odometry_step_m and abs(
-            float(wrap_angle(increment[2]))) < math.radians(nc.scan_odometry_step_deg)
-        if small and not force:
+        if not force and not _moved(self._odom, odom, self.config.nodes):
             return None
+        increment = between(self._odom, odom)
         # 2. ICP to the rolling cloud from the wheel increment; the increment where the match is refused. (Leaving
         # such a scan out and matching the next one to the same cloud was worse on Intel and fr-clinic alike: the
         # increments grow and more matches fail.)
@@ -95,9 +94,7 @@ class ScanOdometry:
         sm = self.config.scan_match
         if self._ref is None or len(points) < sm.min_points:
             return None
-        cfg = sm.model_copy(update={"correlative": "off", "min_conditioning": 0.0,
-                                    "min_fitness": self.config.nodes.scan_odometry_min_fitness})
-        res = match_scans(self._ref, subsample(points, POINTS), initial=guess, config=cfg)
+        res = match_scans(self._ref, points[_pick(len(points), POINTS)], initial=guess, config=self._match_config)
         d = between(guess, res.pose)
         nc = self.config.nodes
         far = math.hypot(d[0], d[1]) > nc.scan_odometry_max_shift_m or abs(float(wrap_angle(d[2]))) > math.radians(
@@ -117,3 +114,23 @@ class ScanOdometry:
             return
         self._cloud.append(transform_points(self._pose, points))
         self._ref = prepare_reference(np.concatenate(list(self._cloud)), config=self.config.scan_match)
+
+
+def _moved(a: FloatArray, b: FloatArray, nc: NodeConfig) -> bool:
+    """Whether the wheel increment ``between(a, b)`` reaches the motion filter's step (``nodes.scan_odometry_step_m``
+    or ``scan_odometry_step_deg``): :func:`~mapping.geometry.between`'s float64 operations on scalars, bit for bit
+    (every scan passes the filter, most are skipped; the array version costs ten times as much)."""
+    x, y = relative_xy(a, b)
+    a2, b2 = np.float64(a[2]), np.float64(b[2])
+    ith = (-a2 + np.pi) % (2.0 * np.pi) - np.pi  # inverse(a)'s heading
+    th = (ith + b2 + np.pi) % (2.0 * np.pi) - np.pi  # compose(inverse(a), b)'s
+    turn = abs(float((th + np.pi) % (2.0 * np.pi) - np.pi))
+    return not (math.hypot(x, y) < nc.scan_odometry_step_m and turn < math.radians(nc.scan_odometry_step_deg))
+
+
+@lru_cache(maxsize=64)
+def _pick(m: int, n: int) -> NDArray[np.intp]:
+    """Rows of :func:`mapping.filter.weights.subsample` (``n`` evenly spaced of ``m``), made once per scan size."""
+    idx = np.arange(m) if m <= n else np.linspace(0, m - 1, n).round().astype(int)
+    idx.flags.writeable = False  # shared by every call
+    return idx

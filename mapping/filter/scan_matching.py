@@ -235,14 +235,16 @@ def _icp(ref: ReferenceScan, cur: FloatArray, init: FloatArray, cfg: ScanMatchCo
 
 
 def _linearise(
-    ref: ReferenceScan, cur: FloatArray, pose: FloatArray, cfg: ScanMatchConfig, max_dist: float
+    ref: ReferenceScan, cur: FloatArray, pose: FloatArray, cfg: ScanMatchConfig, max_dist: float,
+    pairs: tuple[FloatArray, NDArray[np.intp]] | None = None,
 ) -> tuple[FloatArray, FloatArray, FloatArray] | None:
-    """Jacobian ``(n, 3)``, residuals ``(n,)`` and Huber weights of the paired points at ``pose``."""
+    """Jacobian ``(n, 3)``, residuals ``(n,)`` and Huber weights of the paired points at ``pose``; ``pairs``: the
+    nearest-neighbour query ``(d, idx)`` of the points at ``pose`` with ``max_dist``, when already made."""
     c, s = math.cos(pose[2]), math.sin(pose[2])
     rot = np.array([[c, -s], [s, c]])
     rp = cur @ rot.T  # rotated current points
     q = rp + pose[:2]
-    d, idx = ref.tree.query(q, k=1, distance_upper_bound=max_dist)
+    d, idx = ref.tree.query(q, k=1, distance_upper_bound=max_dist) if pairs is None else pairs
     keep = np.isfinite(d)
     keep[keep] = ref.normal_ok[idx[keep]]
     if int(keep.sum()) < 3:
@@ -265,10 +267,10 @@ def _assess(
     """Fitness, inlier RMSE, information and the convergence verdict at the final pose."""
     c, s = math.cos(pose[2]), math.sin(pose[2])
     q = cur @ np.array([[c, -s], [s, c]]).T + pose[:2]
-    d, _ = ref.tree.query(q, k=1, distance_upper_bound=cfg.inlier_distance)
+    d, idx = ref.tree.query(q, k=1, distance_upper_bound=cfg.inlier_distance)
     inlier = np.isfinite(d)
     fitness = float(inlier.mean())
-    lin = _linearise(ref, cur, pose, cfg, cfg.inlier_distance)
+    lin = _linearise(ref, cur, pose, cfg, cfg.inlier_distance, pairs=(d, idx))  # the same points, one query
     if lin is None:
         return ScanMatchResult(
             pose=pose, converged=False, fitness=fitness, rmse=math.inf, iterations=iterations,

@@ -106,6 +106,17 @@ class NodeConfig(_Section):
         20, ge=1, description="strict consecutive matches before register_learned_noise's sigmas replace the "
         "motion model's"
     )
+    scan_odometry_points: int = Field(
+        120, ge=3, description="points of each scan scan_odometry registers to its rolling cloud (evenly spaced)"
+    )
+    scan_odometry_voxel_m: float = Field(
+        0.0, ge=0.0, description="metres: scan_odometry's rolling cloud keeps one point (the mean) per square cell "
+        "of this side, a smaller cloud to build and search; 0: every point"
+    )
+    scan_odometry_tolerance: float | None = Field(
+        None, gt=0.0, description="metres and radians: scan_odometry's ICP stops once a step is smaller than this "
+        "(fewer iterations); None: scan_match.translation_tolerance and rotation_tolerance"
+    )
 
 
 class ParticleConfig(_Section):

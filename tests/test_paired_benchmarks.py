@@ -68,3 +68,14 @@ def test_language_gain_per_tour_and_over_the_set() -> None:
     rows = [{"d": a}, {"d": b}]
     # per category over the tours: office (0.65 - 0.4), lab (0.2 - 0.2): mean 0.125, not the mean of tour gains 0.2
     assert set_gain(rows, "d") == pytest.approx(0.125)
+
+
+def test_an_extra_arm_is_mapped_beside_the_candidate_with_its_own_options() -> None:
+    named = arms(["nodes.scan_odometry=true"], singles=False,
+                 extra=["tol:nodes.scan_odometry=true,nodes.scan_odometry_tolerance=0.001"])
+    assert list(named) == [DEFAULTS, "candidate", "tol"]
+    assert named["tol"] == ["nodes.scan_odometry=true", "nodes.scan_odometry_tolerance=0.001"]
+    assert [name for _, name in schedule(list(named), 2)] == [DEFAULTS, "candidate", "tol"] * 2
+    for bad in ("no-colon", "candidate:nodes.spacing=2", "x:"):
+        with pytest.raises(SystemExit, match="--arm"):
+            arms([], singles=False, extra=[bad])

@@ -1,12 +1,13 @@
 """Paired speed of a config change against the defaults: ms/node on a real log and on the simulated speed tour.
 
     OMP_NUM_THREADS=1 python -m benchmarks.mapping.paired_speed [--targets intel:300,tour:1000] [--pairs 3]
-        [--set SECTION.FIELD=VALUE ...] [--singles] [--particles 10] [--out PATH]
+        [--set SECTION.FIELD=VALUE ...] [--singles] [--arm NAME:SECTION.FIELD=VALUE,...] [--particles 10] [--out PATH]
 
 Each target is mapped by every arm in turn, round after round (defaults, candidate[, each option alone],
 defaults, candidate, ...: ``--pairs`` rounds), each run in a fresh process, so that a change in the shared
 machine's load falls on both sides of a pair. The candidate is the ``--set`` options (default: the three
-consecutive-registration options of issue 18); ``--singles`` adds one arm per option alone. A target is
+consecutive-registration options of issue 18); ``--singles`` adds one arm per option alone, ``--arm`` another
+candidate of its own options (its name, a colon, comma-separated SECTION.FIELD=VALUE). A target is
 ``intel:N`` (the first N nodes of a real log of ``benchmarks.mapping.slam_relations``; ``intel:0`` the whole
 log, ``finish()`` timed apart) or ``tour:N`` (the speed tour of ``benchmarks.mapping.speed``, N nodes).
 
@@ -38,12 +39,18 @@ CONSEC = ["nodes.register_min_fitness=0.3", "nodes.register_degenerate=true", "n
 DEFAULTS = "defaults"
 
 
-def arms(sets: list[str], singles: bool) -> dict[str, list[str]]:
-    """Arm name -> its ``--set`` items: the defaults, the candidate (all of ``sets``), and with ``singles`` one arm
-    per item alone (when there are several)."""
+def arms(sets: list[str], singles: bool, extra: list[str] | None = None) -> dict[str, list[str]]:
+    """Arm name -> its ``--set`` items: the defaults, the candidate (all of ``sets``), with ``singles`` one arm
+    per item alone (when there are several), then one arm per ``extra`` item ``NAME:SECTION.FIELD=VALUE,...``
+    (``--arm``: another candidate in the same rounds)."""
     out: dict[str, list[str]] = {DEFAULTS: [], "candidate": list(sets)}
     if singles and len(sets) > 1:
         out |= {item: [item] for item in sets}
+    for spec in extra or []:
+        name, sep, items = spec.partition(":")
+        if not sep or not name or name in out or not items:
+            raise SystemExit(f"--arm {spec}: expected NAME:SECTION.FIELD=VALUE[,...] with a new NAME")
+        out[name] = items.split(",")
     return out
 
 
@@ -197,6 +204,8 @@ def main() -> None:
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
                     help="the candidate's options (default: " + " ".join(CONSEC) + ")")
     ap.add_argument("--singles", action="store_true", help="also one arm per --set option alone")
+    ap.add_argument("--arm", action="append", default=[], metavar="NAME:SECTION.FIELD=VALUE[,...]",
+                    help="another candidate arm, mapped in the same rounds (repeatable)")
     ap.add_argument("--particles", type=int, default=10)
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "paired_speed"))
     ap.add_argument("--runs", type=Path, default=None, metavar="LOG",
@@ -207,8 +216,9 @@ def main() -> None:
     if args.child:
         print(json.dumps(run_child(args.child, args.set, args.particles)))
         return
-    config_overrides(sets)  # refused now, not in a child
-    named = arms(sets, args.singles)
+    named = arms(sets, args.singles, args.arm)
+    for items in named.values():
+        config_overrides(items)  # refused now, not in a child
     targets = args.targets.split(",")
     env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
     runs: list[dict[str, object]] = []

@@ -31,7 +31,6 @@ from mapping.filter.scan_matching import fuse_with_prior, match_scans, prepare_r
 from mapping.geometry import between, compose, relative_xy, transform_points, wrap_angle
 
 FloatArray = NDArray[np.float64]
-POINTS = 120  # points of each scan registered to the rolling cloud
 
 
 class ScanOdometry:
@@ -45,8 +44,12 @@ class ScanOdometry:
         self._pose: FloatArray | None = None  # odometry-frame pose of the last registered scan
         self._odom: FloatArray | None = None  # its wheel-odometry pose
         self._node_poses: dict[int, FloatArray] = {}
-        self._match_config = config.scan_match.model_copy(update={
-            "correlative": "off", "min_conditioning": 0.0, "min_fitness": nc.scan_odometry_min_fitness})
+        update: dict[str, object] = {"correlative": "off", "min_conditioning": 0.0,
+                                     "min_fitness": nc.scan_odometry_min_fitness}
+        if nc.scan_odometry_tolerance is not None:
+            update |= {"translation_tolerance": nc.scan_odometry_tolerance,
+                       "rotation_tolerance": nc.scan_odometry_tolerance}
+        self._match_config = config.scan_match.model_copy(update=update)
         self.registered = 0  # scans registered (their match kept)
         self.fallbacks = 0  # scans whose match was refused (the wheel increment kept)
 
@@ -94,7 +97,8 @@ class ScanOdometry:
         sm = self.config.scan_match
         if self._ref is None or len(points) < sm.min_points:
             return None
-        res = match_scans(self._ref, points[_pick(len(points), POINTS)], initial=guess, config=self._match_config)
+        pick = _pick(len(points), self.config.nodes.scan_odometry_points)
+        res = match_scans(self._ref, points[pick], initial=guess, config=self._match_config)
         d = between(guess, res.pose)
         nc = self.config.nodes
         far = math.hypot(d[0], d[1]) > nc.scan_odometry_max_shift_m or abs(float(wrap_angle(d[2]))) > math.radians(
@@ -113,7 +117,9 @@ class ScanOdometry:
         if len(points) == 0:
             return
         self._cloud.append(transform_points(self._pose, points))
-        self._ref = prepare_reference(np.concatenate(list(self._cloud)), config=self.config.scan_match)
+        cloud = np.concatenate(list(self._cloud))
+        voxel = self.config.nodes.scan_odometry_voxel_m
+        self._ref = prepare_reference(cloud if voxel <= 0 else voxel_means(cloud, voxel), config=self.config.scan_match)
 
 
 def _moved(a: FloatArray, b: FloatArray, nc: NodeConfig) -> bool:
@@ -134,3 +140,16 @@ def _pick(m: int, n: int) -> NDArray[np.intp]:
     idx = np.arange(m) if m <= n else np.linspace(0, m - 1, n).round().astype(int)
     idx.flags.writeable = False  # shared by every call
     return idx
+
+
+def voxel_means(points: FloatArray, size: float) -> FloatArray:
+    """``points`` ``(n, 2)`` reduced to the mean of those in each ``size`` × ``size`` cell of a grid at the origin,
+    one row per occupied cell (``nodes.scan_odometry_voxel_m``)."""
+    if len(points) == 0:
+        return points
+    cells = np.floor(points / size).astype(np.int64)
+    cells -= cells.min(axis=0)
+    key = cells[:, 0] * (int(cells[:, 1].max()) + 1) + cells[:, 1]
+    _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
+    sums = np.column_stack([np.bincount(inverse, weights=points[:, i], minlength=len(counts)) for i in (0, 1)])
+    return sums / counts[:, None]

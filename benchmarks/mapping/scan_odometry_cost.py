@@ -40,10 +40,11 @@ from mapping.odometry import posed_scans
 ROOT = Path(__file__).resolve().parents[2]
 FloatArray = NDArray[np.float64]
 Feed = list[tuple[int | None, FloatArray, FloatArray]]  # (node id or None for a posed scan, points, odometry)
+# The parts profiled; the KD-tree's queries (Cython) count in their callers' own time.
 PARTS = ("laser_odometry.py:push", "laser_odometry.py:add_node", "laser_odometry.py:_match",
          "laser_odometry.py:_add_to_cloud", "scan_matching.py:_icp", "scan_matching.py:_linearise",
          "scan_matching.py:_assess", "scan_matching.py:prepare_reference", "scan_matching.py:_normals",
-         "laser_odometry.py:_moved", "geometry.py:between")  # the KD-tree's queries (Cython) are in their callers' own time
+         "laser_odometry.py:_moved", "geometry.py:between")
 
 
 def feed(log: str, nodes: int) -> Feed:
@@ -153,8 +154,8 @@ def main() -> None:
             print(lines[-1], flush=True)
     if args.profile:
         for row in results:
-            lines += ["", f"cProfile, {row['log']}, {row['variant']} (share: cumulative time over the whole pass's; the KD-tree "
-                      "queries are in their callers' own time):", "",
+            lines += ["", f"cProfile, {row['log']}, {row['variant']} (share: cumulative time over the whole "
+                      "pass's; the KD-tree queries are in their callers' own time):", "",
                       "| part | calls | own s | cumulative s | share |", "|---|---|---|---|---|"]
             lines += [f"| `{p['part']}` | {p['calls']} | {p['own_s']} | {p['cum_s']} | {p['cum_share']} |"
                       for p in row["profile"]]  # type: ignore[attr-defined]

@@ -20,18 +20,17 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
 
-from mapping.config import SemmapConfig
+from mapping.config import NodeConfig, SemmapConfig
 from mapping.filter.pose_graph import odometry_sigmas
 from mapping.filter.scan_matching import fuse_with_prior, match_scans, prepare_reference, without_weak_axis
-from mapping.filter.weights import subsample
-from mapping.geometry import between, compose, transform_points, wrap_angle
+from mapping.geometry import between, compose, relative_xy, transform_points, wrap_angle
 
 FloatArray = NDArray[np.float64]
-POINTS = 120  # points of each scan registered to the rolling cloud
 
 
 class ScanOdometry:
@@ -45,6 +44,12 @@ class ScanOdometry:
         self._pose: FloatArray | None = None  # odometry-frame pose of the last registered scan
         self._odom: FloatArray | None = None  # its wheel-odometry pose
         self._node_poses: dict[int, FloatArray] = {}
+        update: dict[str, object] = {"correlative": "off", "min_conditioning": 0.0,
+                                     "min_fitness": nc.scan_odometry_min_fitness}
+        if nc.scan_odometry_tolerance is not None:
+            update |= {"translation_tolerance": nc.scan_odometry_tolerance,
+                       "rotation_tolerance": nc.scan_odometry_tolerance}
+        self._match_config = config.scan_match.model_copy(update=update)
         self.registered = 0  # scans registered (their match kept)
         self.fallbacks = 0  # scans whose match was refused (the wheel increment kept)
 
@@ -58,12 +63,9 @@ class ScanOdometry:
             self._add_to_cloud(points)
             return self._pose.copy()
         # 1. Motion filter: the wheel increment since the last registered scan.
-        increment = between(self._odom, odom)
-        nc = self.config.nodes
-        small = math.hypot(increment[0], increment[1]) < nc.scan_odometry_step_m and abs(
-            float(wrap_angle(increment[2]))) < math.radians(nc.scan_odometry_step_deg)
-        if small and not force:
+        if not force and not _moved(self._odom, odom, self.config.nodes):
             return None
+        increment = between(self._odom, odom)
         # 2. ICP to the rolling cloud from the wheel increment; the increment where the match is refused. (Leaving
         # such a scan out and matching the next one to the same cloud was worse on Intel and fr-clinic alike: the
         # increments grow and more matches fail.)
@@ -95,9 +97,8 @@ class ScanOdometry:
         sm = self.config.scan_match
         if self._ref is None or len(points) < sm.min_points:
             return None
-        cfg = sm.model_copy(update={"correlative": "off", "min_conditioning": 0.0,
-                                    "min_fitness": self.config.nodes.scan_odometry_min_fitness})
-        res = match_scans(self._ref, subsample(points, POINTS), initial=guess, config=cfg)
+        pick = _pick(len(points), self.config.nodes.scan_odometry_points)
+        res = match_scans(self._ref, points[pick], initial=guess, config=self._match_config)
         d = between(guess, res.pose)
         nc = self.config.nodes
         far = math.hypot(d[0], d[1]) > nc.scan_odometry_max_shift_m or abs(float(wrap_angle(d[2]))) > math.radians(
@@ -116,4 +117,39 @@ class ScanOdometry:
         if len(points) == 0:
             return
         self._cloud.append(transform_points(self._pose, points))
-        self._ref = prepare_reference(np.concatenate(list(self._cloud)), config=self.config.scan_match)
+        cloud = np.concatenate(list(self._cloud))
+        voxel = self.config.nodes.scan_odometry_voxel_m
+        self._ref = prepare_reference(cloud if voxel <= 0 else voxel_means(cloud, voxel), config=self.config.scan_match)
+
+
+def _moved(a: FloatArray, b: FloatArray, nc: NodeConfig) -> bool:
+    """Whether the wheel increment ``between(a, b)`` reaches the motion filter's step (``nodes.scan_odometry_step_m``
+    or ``scan_odometry_step_deg``): :func:`~mapping.geometry.between`'s float64 operations on scalars, bit for bit
+    (every scan passes the filter, most are skipped; the array version costs ten times as much)."""
+    x, y = relative_xy(a, b)
+    a2, b2 = np.float64(a[2]), np.float64(b[2])
+    ith = (-a2 + np.pi) % (2.0 * np.pi) - np.pi  # inverse(a)'s heading
+    th = (ith + b2 + np.pi) % (2.0 * np.pi) - np.pi  # compose(inverse(a), b)'s
+    turn = abs(float((th + np.pi) % (2.0 * np.pi) - np.pi))
+    return not (math.hypot(x, y) < nc.scan_odometry_step_m and turn < math.radians(nc.scan_odometry_step_deg))
+
+
+@lru_cache(maxsize=64)
+def _pick(m: int, n: int) -> NDArray[np.intp]:
+    """Rows of :func:`mapping.filter.weights.subsample` (``n`` evenly spaced of ``m``), made once per scan size."""
+    idx = np.arange(m) if m <= n else np.linspace(0, m - 1, n).round().astype(int)
+    idx.flags.writeable = False  # shared by every call
+    return idx
+
+
+def voxel_means(points: FloatArray, size: float) -> FloatArray:
+    """``points`` ``(n, 2)`` reduced to the mean of those in each ``size`` × ``size`` cell of a grid at the origin,
+    one row per occupied cell (``nodes.scan_odometry_voxel_m``)."""
+    if len(points) == 0:
+        return points
+    cells = np.floor(points / size).astype(np.int64)
+    cells -= cells.min(axis=0)
+    key = cells[:, 0] * (int(cells[:, 1].max()) + 1) + cells[:, 1]
+    _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
+    sums = np.column_stack([np.bincount(inverse, weights=points[:, i], minlength=len(counts)) for i in (0, 1)])
+    return sums / counts[:, None]

@@ -106,6 +106,17 @@ class NodeConfig(_Section):
         20, ge=1, description="strict consecutive matches before register_learned_noise's sigmas replace the "
         "motion model's"
     )
+    scan_odometry_reverse: bool = Field(
+        False, description="scan_odometry: a scan whose match from the wheel increment is refused is matched again "
+        "from the increment driven backwards (translation negated, rotation kept), kept when converged, well "
+        "conditioned, within the bounds of the reversed increment, at scan_odometry_reverse_min_fitness and "
+        "fitting at least as well as the forward match (mapping/filter/reversed_odometry.py; FR079's wheels "
+        "report backing up as driving forward at a few nodes)"
+    )
+    scan_odometry_reverse_min_fitness: float = Field(
+        0.7, ge=0.0, le=1.0, description="inlier fraction a scan_odometry_reverse match needs (it must also fit at "
+        "least as well as the match from the forward increment)"
+    )
 
 
 class ParticleConfig(_Section):

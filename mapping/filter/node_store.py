@@ -21,6 +21,7 @@ from mapping.filter.laser_overlap import NodeScan
 from mapping.filter.nodes import Node, PosedScan
 from mapping.filter.odometry_noise import OdometryNoise
 from mapping.filter.pose_graph import odometry_sigmas
+from mapping.filter.reversed_odometry import ReversibleScanOdometry
 from mapping.filter.scan_matching import (
     ReferenceScan,
     ScanMatchResult,
@@ -62,7 +63,8 @@ class NodeStore:
         self.scan_registered: list[bool] = []
         self._scan_points: list[FloatArray | None] = []
         self._registered_upto = 0
-        self._scan_odometry = ScanOdometry(config) if config.nodes.scan_odometry else None  # the edge guess
+        odometry = ReversibleScanOdometry if config.nodes.scan_odometry_reverse else ScanOdometry
+        self._scan_odometry = odometry(config) if config.nodes.scan_odometry else None  # the edge guess
         self.noise = OdometryNoise(config.nodes.register_learned_noise_min)  # learned from the strict matches
 
     # -- nodes and odometry edges ------------------------------------------------------------

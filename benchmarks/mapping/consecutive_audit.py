@@ -45,6 +45,7 @@ from mapping.config import SemmapConfig
 from mapping.evaluation.relations import Relations, read_relations
 from mapping.filter.node_store import NodeStore, guess_chi2
 from mapping.filter.pose_graph import odometry_sigmas
+from mapping.filter.reversed_odometry import ReversibleScanOdometry
 from mapping.filter.nodes import Node, NodeBuilder
 from mapping.geometry import between, compose, wrap_angle
 from mapping.io.sources import open_events
@@ -70,7 +71,7 @@ class Chain:
     scan_t: FloatArray
     scan_odom: FloatArray
     seconds: float
-    scan_odometry: dict[str, int] | None = None  # nodes.scan_odometry's registered scans and wheel fallbacks
+    scan_odometry: dict[str, int] | None = None  # nodes.scan_odometry's registered scans, wheel fallbacks (reversed)
     learned_noise: dict[str, object] | None = None  # the store's learned odometry noise (nodes.register_learned_noise)
 
 
@@ -100,7 +101,8 @@ def chain(path: Path, config: SemmapConfig, *, max_nodes: int | None = None) -> 
                "residuals": store.noise.count}
     return Chain(nodes, reg, raw, [store.edge_source(k) for k in range(len(nodes))], np.array(scan_t),
                  np.array(scan_odom), seconds,
-                 None if lo is None else {"registered": lo.registered, "fallbacks": lo.fallbacks}, learned)
+                 None if lo is None else {"registered": lo.registered, "fallbacks": lo.fallbacks, **(
+                     {"reversed": lo.reversed} if isinstance(lo, ReversibleScanOdometry) else {})}, learned)
 
 
 def relation_check(c: Chain, edges: FloatArray, relations: Relations) -> tuple[FloatArray, FloatArray, FloatArray]:

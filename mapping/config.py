@@ -117,6 +117,17 @@ class NodeConfig(_Section):
         None, gt=0.0, description="metres and radians: scan_odometry's ICP stops once a step is smaller than this "
         "(fewer iterations); None: scan_match.translation_tolerance and rotation_tolerance"
     )
+    scan_odometry_reverse: bool = Field(
+        False, description="scan_odometry: a scan whose match from the wheel increment is refused is matched again "
+        "from the increment driven backwards (translation negated, rotation kept), kept when converged, well "
+        "conditioned, within the bounds of the reversed increment, at scan_odometry_reverse_min_fitness and "
+        "fitting at least as well as the forward match (mapping/filter/reversed_odometry.py; FR079's wheels "
+        "report backing up as driving forward at a few nodes)"
+    )
+    scan_odometry_reverse_min_fitness: float = Field(
+        0.7, ge=0.0, le=1.0, description="inlier fraction a scan_odometry_reverse match needs (it must also fit at "
+        "least as well as the match from the forward increment)"
+    )
 
 
 class ParticleConfig(_Section):

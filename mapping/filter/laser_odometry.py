@@ -97,8 +97,7 @@ class ScanOdometry:
         sm = self.config.scan_match
         if self._ref is None or len(points) < sm.min_points:
             return None
-        pick = _pick(len(points), self.config.nodes.scan_odometry_points)
-        res = match_scans(self._ref, points[pick], initial=guess, config=self._match_config)
+        res = match_scans(self._ref, self._thinned(points), initial=guess, config=self._match_config)
         d = between(guess, res.pose)
         nc = self.config.nodes
         far = math.hypot(d[0], d[1]) > nc.scan_odometry_max_shift_m or abs(float(wrap_angle(d[2]))) > math.radians(
@@ -111,6 +110,10 @@ class ScanOdometry:
         sigmas = odometry_sigmas(increment, config=self.config.pose_graph)
         pose, _ = fuse_with_prior(res.pose, without_weak_axis(res.information), guess, sigmas)
         return pose
+
+    def _thinned(self, points: FloatArray) -> FloatArray:
+        """The points of a scan the ICP registers: ``nodes.scan_odometry_points`` of them, evenly spaced."""
+        return points[_pick(len(points), self.config.nodes.scan_odometry_points)]
 
     def _add_to_cloud(self, points: FloatArray) -> None:
         assert self._pose is not None

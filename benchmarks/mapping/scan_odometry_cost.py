@@ -75,11 +75,11 @@ def run(items: Feed, config: SemmapConfig) -> tuple[ScanOdometry, list[FloatArra
         if node is not None:
             edges.append(lo.add_node(node, pts, odom))
             continue
-        ref = lo._ref  # noqa: SLF001 - read only, the cloud this scan is matched against
+        cloud = lo.cloud_size  # the cloud this scan is matched against
         pose = lo.push(pts, odom)
         if pose is not None:
             poses.append(pose)
-            clouds.append(0 if ref is None else len(ref.points))
+            clouds.append(cloud)
     return lo, poses, edges, clouds
 
 

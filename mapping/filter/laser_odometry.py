@@ -111,6 +111,11 @@ class ScanOdometry:
         pose, _ = fuse_with_prior(res.pose, without_weak_axis(res.information), guess, sigmas)
         return pose
 
+    @property
+    def cloud_size(self) -> int:
+        """Points in the rolling cloud the next scan is matched against (0 before the first registered scan)."""
+        return 0 if self._ref is None else len(self._ref.points)
+
     def _thinned(self, points: FloatArray) -> FloatArray:
         """The points of a scan the ICP registers: ``nodes.scan_odometry_points`` of them, evenly spaced."""
         return points[_pick(len(points), self.config.nodes.scan_odometry_points)]

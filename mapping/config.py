@@ -106,6 +106,16 @@ class NodeConfig(_Section):
         20, ge=1, description="strict consecutive matches before register_learned_noise's sigmas replace the "
         "motion model's"
     )
+    scan_odometry_slip_deg: float | None = Field(
+        None, gt=0.0, description="degrees: a scan_odometry match refused for its inlier fraction alone (converged, "
+        "within the bounds, at least scan_odometry_slip_min_fitness) whose rotation differs from the wheel "
+        "increment's by more than this keeps its rotation, the wheels giving the translation: over one step that "
+        "much turn is a wheel slip, not the match's heading noise (ACES; mapping/filter/wheel_slip.py); None: off, "
+        "such a match gives way to the wheel increment whole"
+    )
+    scan_odometry_slip_min_fitness: float = Field(
+        0.7, ge=0.0, le=1.0, description="inlier fraction a match needs for scan_odometry_slip_deg's heading"
+    )
 
 
 class ParticleConfig(_Section):

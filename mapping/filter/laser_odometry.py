@@ -7,7 +7,9 @@ last few registered scans, starting from its wheel-odometry increment. Consecuti
 and overlap almost wholly, so these matches are reliable where a node-to-node match over a metre is not. A match
 that fails, or lands farther than ``nodes.scan_odometry_max_shift_m`` / ``scan_odometry_max_turn_deg`` from the
 wheel increment, gives way to that increment (over a step of centimetres the wheels are right to a centimetre or
-two; a match that slides farther along a long, featureless wall is the matcher's fault); a degenerate one (a corridor) keeps its rotation and cross-corridor axis and takes the
+two; a match that slides farther along a long, featureless wall is the matcher's fault), except that with
+``nodes.scan_odometry_slip_deg`` a partial match turned well away from the wheels keeps its rotation (a wheel
+slip, :mod:`mapping.filter.wheel_slip`); a degenerate one (a corridor) keeps its rotation and cross-corridor axis and takes the
 along-corridor axis from the wheels (:func:`~mapping.filter.scan_matching.fuse_with_prior`). The poses so
 tracked, composed between two nodes' scans, are the node edge's guess, which the consecutive node-to-node match
 refines (:meth:`mapping.filter.node_store.NodeStore.add_node`).
@@ -27,6 +29,7 @@ from numpy.typing import NDArray
 from mapping.config import SemmapConfig
 from mapping.filter.pose_graph import odometry_sigmas
 from mapping.filter.scan_matching import fuse_with_prior, match_scans, prepare_reference, without_weak_axis
+from mapping.filter.wheel_slip import wheel_slip_heading
 from mapping.filter.weights import subsample
 from mapping.geometry import between, compose, transform_points, wrap_angle
 
@@ -95,15 +98,19 @@ class ScanOdometry:
         sm = self.config.scan_match
         if self._ref is None or len(points) < sm.min_points:
             return None
-        cfg = sm.model_copy(update={"correlative": "off", "min_conditioning": 0.0,
-                                    "min_fitness": self.config.nodes.scan_odometry_min_fitness})
+        nc = self.config.nodes
+        need = nc.scan_odometry_min_fitness
+        if nc.scan_odometry_slip_deg is not None:  # the slip test below sees the matches short of ``need`` too
+            need = min(need, nc.scan_odometry_slip_min_fitness)
+        cfg = sm.model_copy(update={"correlative": "off", "min_conditioning": 0.0, "min_fitness": need})
         res = match_scans(self._ref, subsample(points, POINTS), initial=guess, config=cfg)
         d = between(guess, res.pose)
-        nc = self.config.nodes
         far = math.hypot(d[0], d[1]) > nc.scan_odometry_max_shift_m or abs(float(wrap_angle(d[2]))) > math.radians(
             nc.scan_odometry_max_turn_deg)
         if not res.converged or far:
             return None
+        if res.fitness < nc.scan_odometry_min_fitness:
+            return wheel_slip_heading(res.pose, guess, config=self.config)
         if res.conditioning >= sm.min_conditioning:
             return np.asarray(res.pose, dtype=float)
         # A corridor: the along-axis from the wheels, the rest from the walls (as a degenerate node match).

@@ -95,3 +95,36 @@ def test_with_the_option_off_the_posed_scans_leave_the_chain_as_it_was(room, rng
             np.testing.assert_array_equal(fed.odometry_edge(k)[1], bare.odometry_edge(k)[1])
         if not nodes.register_consecutive:  # the paper's edges: the wheel odometry between the nodes
             np.testing.assert_allclose(fed.odometry_edge(1)[0], between(fed.nodes[0].odom, fed.nodes[1].odom))
+
+
+def _slipping_tour(room, rng, nodes: NodeConfig) -> tuple[float, float]:
+    """The loop of :func:`_tour` with wheels right but for a 4° slip every tenth scan (ACES's doorways), every
+    match short of the inlier fraction (``scan_odometry_min_fitness`` 1, as where the scans see much that is new):
+    the worst position (m) and heading (deg) error of the chain."""
+    truth, _, scans = _tour(room, rng)
+    odom = [truth[0].copy()]
+    for i in range(1, len(truth)):
+        slip = np.deg2rad(4.0) if i % 10 == 0 else 0.0
+        odom.append(compose(odom[-1], between(truth[i - 1], truth[i]) + [0.0, 0.0, slip]))
+    store = NodeStore(SemmapConfig(nodes=nodes.model_copy(update={"register_consecutive": False,
+                                                                   "scan_odometry": True,
+                                                                   "scan_odometry_min_fitness": 1.0})))
+    node_scans: list[int] = []
+    travelled = 0.0
+    for i, (o, pts) in enumerate(zip(odom, scans)):
+        if i:
+            travelled += float(np.hypot(*(o[:2] - odom[i - 1][:2])))
+        if not node_scans or travelled >= 1.0:
+            store.add_node(Node(id=len(node_scans), t=float(i), odom=o, points=pts, scan=_SCAN))
+            node_scans.append(i)
+            travelled = 0.0
+        store.add_posed_scan(PosedScan(t=float(i), odom=o, points=pts, node=len(node_scans) - 1,
+                                       laser_origin=np.zeros(2)))
+    return _worst(store, node_scans, truth)
+
+
+def test_a_partial_match_keeps_the_heading_of_a_wheel_slip(room, rng):
+    kept_wheels = _slipping_tour(room, np.random.default_rng(3), NodeConfig())
+    slip = _slipping_tour(room, np.random.default_rng(3), NodeConfig(scan_odometry_slip_deg=1.5))
+    assert kept_wheels[1] > 20.0  # seven 4° slips, each kept whole where the match is refused
+    assert slip[1] < 2.0 and slip[0] < 0.1

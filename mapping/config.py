@@ -114,7 +114,8 @@ class NodeConfig(_Section):
         "such a match gives way to the wheel increment whole"
     )
     scan_odometry_slip_min_fitness: float = Field(
-        0.7, ge=0.0, le=1.0, description="inlier fraction a match needs for scan_odometry_slip_deg's heading"
+        0.8, ge=0.0, le=1.0, description="inlier fraction a match needs for scan_odometry_slip_deg's heading "
+        "(fr-clinic's partial matches, median 0.78, stay below it: at 0.7 their heading noise passes for slips)"
     )
 
 

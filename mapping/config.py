@@ -128,6 +128,17 @@ class NodeConfig(_Section):
         0.7, ge=0.0, le=1.0, description="inlier fraction a scan_odometry_reverse match needs (it must also fit at "
         "least as well as the match from the forward increment)"
     )
+    scan_odometry_slip_deg: float | None = Field(
+        None, gt=0.0, description="degrees: a scan_odometry match refused for its inlier fraction alone (converged, "
+        "within the bounds, at least scan_odometry_slip_min_fitness) whose rotation differs from the wheel "
+        "increment's by more than this keeps its rotation, the wheels giving the translation: over one step that "
+        "much turn is a wheel slip, not the match's heading noise (ACES; mapping/filter/wheel_slip.py); None: off, "
+        "such a match gives way to the wheel increment whole"
+    )
+    scan_odometry_slip_min_fitness: float = Field(
+        0.8, ge=0.0, le=1.0, description="inlier fraction a match needs for scan_odometry_slip_deg's heading "
+        "(fr-clinic's partial matches, median 0.78, stay below it: at 0.7 their heading noise passes for slips)"
+    )
 
 
 class ParticleConfig(_Section):

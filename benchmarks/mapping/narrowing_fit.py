@@ -34,37 +34,6 @@ RATIOS = (2.0, 2.5, 3.0)
 BUILDINGS = "lab_b_scan,office_b,office_f,lab_f_scan,office_c,office_g"
 
 
-def opening(view: NodeView, xy: np.ndarray, margin: float) -> float | None:
-    """The width of the opening ``view`` sees the point ``xy`` (its base frame) through, as ``NodeView.sees``
-    bounds it (inf when it reaches the edge of the field of view); None when the point is not in its free space."""
-    lx, ly, lt = view.laser_pose
-    dx, dy = float(xy[0]) - lx, float(xy[1]) - ly
-    c, s = math.cos(lt), math.sin(lt)
-    x, y = c * dx + s * dy, -s * dx + c * dy
-    r = math.hypot(x, y)
-    if r < 1e-6:
-        return math.inf
-    phi, b = math.atan2(y, x), view.bearings
-    if phi < b[0] - view.step or phi > b[-1] + view.step:
-        return None
-    i = int(np.searchsorted(b, phi))
-    if r >= float(view.free[max(i - 1, 0) : min(i + 1, len(b))].min()) - margin:
-        return None
-    blocked = np.flatnonzero(view.free < r - margin)
-    k = int(np.searchsorted(blocked, i))
-    if len(blocked) == 0:
-        return math.inf
-    if k == 0 or k == len(blocked):
-        if not view.full_circle:
-            return math.inf
-        left, right = blocked[-1], blocked[0]
-    else:
-        left, right = blocked[k - 1], blocked[k]
-    p1 = view.free[left] * np.array([math.cos(b[left]), math.sin(b[left])])
-    p2 = view.free[right] * np.array([math.cos(b[right]), math.sin(b[right])])
-    return float(np.hypot(*(p1 - p2)))
-
-
 def counts(building: str, seed: int) -> dict[str, Any]:
     """Per candidate ``"aperture/ratio"``: the same-room and cross-room co-visible pairs the option removes."""
     tour = variant_tour("baseline", building, seed)
@@ -94,9 +63,10 @@ def counts(building: str, seed: int) -> dict[str, Any]:
             pi, pj = poses[nodes[i]], poses[nodes[j]]
             if math.hypot(*(pi[:2] - pj[:2])) > 15.0:
                 continue
-            seen = [(w, c) for w, c in ((opening(views[i], relative_xy(pi, pj), reg.visibility_margin), clear[i]),
-                                        (opening(views[j], relative_xy(pj, pi), reg.visibility_margin), clear[j]))
-                    if w is not None and w >= reg.visibility_aperture]
+            m = reg.visibility_margin
+            widths = ((views[i].opening(relative_xy(pi, pj), margin=m), clear[i]),
+                      (views[j].opening(relative_xy(pj, pi), margin=m), clear[j]))
+            seen = [(w, c) for w, c in widths if w is not None and w >= reg.visibility_aperture]
             if not seen:
                 continue  # not co-visible at the defaults
             kind = "same" if room[nodes[i]] == room[nodes[j]] else "cross"

@@ -58,42 +58,64 @@ class NodeView:
         narrower than ``narrow_aperture`` that is ``narrowing`` times narrower than the node's own ``clearance``
         (its lateral clearance, :func:`mapping.filter.doorways.lateral_clearance`): a gap in a partial wall seen
         from a wide room, where a corridor seen along from inside it is as wide as the node's own space."""
+        reach = self._reach(xy, margin)
+        if reach is None:
+            return False
+        if min_aperture <= 0.0 and narrow_aperture <= 0.0:
+            return True
+        width = self._opening(*reach, margin)
+        if width < narrow_aperture and clearance >= narrowing * width:
+            return False
+        return width >= min_aperture
+
+    def opening(self, xy: ArrayLike, *, margin: float) -> float | None:
+        """The width of the opening the point ``xy`` (this node's base frame) is seen through, as :meth:`sees`
+        bounds it (inf when it reaches the edge of the field of view); None when the point is not in the free
+        space of the beams."""
+        reach = self._reach(xy, margin)
+        return None if reach is None else self._opening(*reach, margin)
+
+    def _reach(self, xy: ArrayLike, margin: float) -> tuple[int, float] | None:
+        """The beam index and range of the point ``xy`` when it lies in the free space of the beams (index -1
+        and range 0 at the laser itself), else None."""
         lx, ly, lt = self.laser_pose
-        dx, dy = float(xy[0]) - lx, float(xy[1]) - ly
+        dx, dy = float(xy[0]) - lx, float(xy[1]) - ly  # type: ignore[index]
         c, s = math.cos(lt), math.sin(lt)
         x, y = c * dx + s * dy, -s * dx + c * dy
         r = math.hypot(x, y)
         if r < 1e-6:
-            return True
+            return -1, 0.0
         phi = math.atan2(y, x)
         b = self.bearings
         if phi < b[0] - self.step or phi > b[-1] + self.step:
-            return False
+            return None
         i = int(np.searchsorted(b, phi))
         lo, hi = max(i - 1, 0), min(i + 1, len(b))
         if r >= float(self.free[lo:hi].min()) - margin:
-            return False
-        if min_aperture <= 0.0 and narrow_aperture <= 0.0:
-            return True
-        # The opening the point is seen through: the run of beams reaching past it, bounded by the first
-        # beams on either side that stop short of it. A point seen through a doorway from the other room has
-        # a narrow opening; one in the same room a wide one (or an unbounded one, up to the field of view).
+            return None
+        return i, r
+
+    def _opening(self, i: int, r: float, margin: float) -> float:
+        """The opening a point at range ``r`` on beam ``i`` is seen through: the run of beams reaching past it,
+        bounded by the first beams on either side that stop short of it. A point seen through a doorway from the
+        other room has a narrow opening; one in the same room a wide one (or an unbounded one, inf, up to the
+        field of view)."""
+        if i < 0:
+            return math.inf  # the laser itself
+        b = self.bearings
         blocked = np.flatnonzero(self.free < r - margin)
         k = int(np.searchsorted(blocked, i))
         if len(blocked) == 0:
-            return True
+            return math.inf
         if k == 0 or k == len(blocked):
             if not self.full_circle:
-                return True  # the opening reaches the edge of the field of view
+                return math.inf  # the opening reaches the edge of the field of view
             left, right = blocked[-1], blocked[0]  # the opening spans the seam of a full circle
         else:
             left, right = blocked[k - 1], blocked[k]
         p1 = self.free[left] * np.array([math.cos(b[left]), math.sin(b[left])])
         p2 = self.free[right] * np.array([math.cos(b[right]), math.sin(b[right])])
-        width = float(np.hypot(*(p1 - p2)))
-        if width < narrow_aperture and clearance >= narrowing * width:
-            return False
-        return width >= min_aperture
+        return float(np.hypot(*(p1 - p2)))
 
 
 def covisibility(

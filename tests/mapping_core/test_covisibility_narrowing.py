@@ -78,3 +78,15 @@ def test_a_corridor_as_narrow_as_the_gap_stays_covisible_along_it(corridor):
     opt = narrowing(visibility_narrowing=2.5, visibility_narrowing_aperture=1.8)
     assert covisibility(a, np.array(pa), b, np.array(pb), margin=0.3, min_aperture=1.3, clearance_a=clear_a,
                         clearance_b=clear_b, **opt) == 1.0
+
+
+def test_opening_is_the_width_sees_bounds(open_plan):
+    a, _ = node(open_plan, (3.0, 3.0, 0.0))
+    beyond = (4.0, 2.4)  # (7, 5.4): the next room, seen through the 1.6 m gap in the partial wall
+    width = a.opening(beyond, margin=0.3)
+    assert width is not None and 1.3 < width < 2.0
+    assert a.sees(beyond, margin=0.3, min_aperture=width - 0.01)
+    assert not a.sees(beyond, margin=0.3, min_aperture=width + 0.01)
+    assert a.opening((2.0, 1.0), margin=0.3) == math.inf  # in the lounge: up to the edge of the field of view
+    assert a.opening((0.0, 0.0), margin=0.3) == math.inf  # the laser itself
+    assert a.opening((12.0, 0.0), margin=0.3) is None  # behind the far wall: not in the free space

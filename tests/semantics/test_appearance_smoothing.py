@@ -9,16 +9,9 @@ from mapping.config import ParticleConfig, SemmapConfig
 from mapping.semantic_graph import SemanticGraphMapper
 from mapping.semantics import FactorGraphSemantics
 
+from layer_helpers import mapper_layer
+
 LASER_OPEN_AREA = {"room": 0.05, "hallway": 0.05, "open_area": 0.9}
-
-
-def _layer(**semantics: object) -> FactorGraphSemantics:
-    """The layer the mapper builds for its particles under these ``semantics.*`` settings."""
-    cfg = SemmapConfig(particles=ParticleConfig(count=2)).with_overrides(
-        {f"semantics.{k}": v for k, v in semantics.items()})
-    layer = SemanticGraphMapper(cfg).particles[0].semantics
-    assert isinstance(layer, FactorGraphSemantics)
-    return layer
 
 
 def _office_region(layer: FactorGraphSemantics, nodes: int) -> np.ndarray:
@@ -31,12 +24,12 @@ def _office_region(layer: FactorGraphSemantics, nodes: int) -> np.ndarray:
 
 
 def test_the_named_office_keeps_its_label_against_open_area_appearance() -> None:
-    cats = _layer().categories
-    fitted = _office_region(_layer(), 11)
+    cats = mapper_layer().categories
+    fitted = _office_region(mapper_layer(), 11)
     office, lab = cats.index("office"), cats.index("lab")
     # The fitted table (P(open_area | office) = 0.005, lab 0.73) outvotes the label: lab 0.53, office 0.06.
     assert cats[int(np.argmax(fitted))] == "lab" and fitted[lab] > 5 * fitted[office]
-    smoothed = _office_region(_layer(appearance_smoothing=0.15), 11)
+    smoothed = _office_region(mapper_layer(appearance_smoothing=0.15), 11)
     assert cats[int(np.argmax(smoothed))] == "office"  # office 0.40, lab 0.30
     assert smoothed[office] > 1.2 * smoothed[lab] and smoothed[office] > 6 * fitted[office]
 
@@ -45,7 +38,7 @@ def test_smoothing_bounds_the_appearance_odds_of_a_region_however_many_nodes() -
     eps, classes = 0.15, 3
     bound = ((1 - eps) + eps / classes) / (eps / classes)
     for nodes in (1, 10, 100):
-        layer = _layer(appearance_smoothing=eps)
+        layer = mapper_layer(appearance_smoothing=eps)
         for n in range(nodes):
             layer.add_node(n, 0)
             layer.observe_appearance(n, "laser", LASER_OPEN_AREA)
@@ -58,7 +51,7 @@ def test_zero_is_the_fitted_table_and_particles_share_one_model() -> None:
     cfg = SemmapConfig(particles=ParticleConfig(count=3)).with_overrides({"semantics.appearance_smoothing": 0.15})
     layers = [p.semantics for p in SemanticGraphMapper(cfg).particles]
     assert all(isinstance(s, FactorGraphSemantics) and s.model is layers[0].model for s in layers)
-    off = _layer()
-    assert off.model is _layer(appearance_smoothing=0.0).model  # ε = 0: the default model object itself
-    np.testing.assert_allclose(_layer(appearance_smoothing=0.15).model.appearance_table,
+    off = mapper_layer()
+    assert off.model is mapper_layer(appearance_smoothing=0.0).model  # ε = 0: the default model object itself
+    np.testing.assert_allclose(mapper_layer(appearance_smoothing=0.15).model.appearance_table,
                                0.85 * off.model.appearance_table + 0.05, atol=1e-12)

@@ -10,23 +10,14 @@ import numpy as np
 import pytest
 
 from benchmarks.mapping.fit_semantic_model import room_frequency_prior
-from mapping.config import ParticleConfig, SemmapConfig
 from mapping.errors import InputError
-from mapping.semantic_graph import SemanticGraphMapper
-from mapping.semantics import FactorGraphSemantics, default_semantic_model
+from mapping.semantics import default_semantic_model
 from mapping.semantics.model import parse_semantic_model
 from mapping.simulation import generated_floor
 
+from layer_helpers import mapper_layer
+
 ROOM = {"room": 1.0, "hallway": 0.0, "open_area": 0.0}
-
-
-def _layer(**semantics: object) -> FactorGraphSemantics:
-    """The layer the mapper builds for its particles under these ``semantics.*`` settings."""
-    cfg = SemmapConfig(particles=ParticleConfig(count=2)).with_overrides(
-        {f"semantics.{k}": v for k, v in semantics.items()})
-    layer = SemanticGraphMapper(cfg).particles[0].semantics
-    assert isinstance(layer, FactorGraphSemantics)
-    return layer
 
 
 def test_the_fitted_prior_is_the_add_one_room_frequency_of_the_floors() -> None:
@@ -47,8 +38,8 @@ def test_the_shipped_fitted_prior_is_the_training_floors_and_is_off_by_default()
     expected = room_frequency_prior([generated_floor(seed=s) for s in range(200, 206)], model.category_names)
     for c, v in expected.items():
         assert model.fitted_category_prior[c] == pytest.approx(v, abs=1e-6)
-    np.testing.assert_allclose(_layer().model.prior, 1.0 / len(model.category_names))  # uniform: the default
-    np.testing.assert_allclose(_layer(category_prior="fitted").model.prior,
+    np.testing.assert_allclose(mapper_layer().model.prior, 1.0 / len(model.category_names))  # uniform: the default
+    np.testing.assert_allclose(mapper_layer(category_prior="fitted").model.prior,
                                [model.fitted_category_prior[c] for c in model.category_names])
 
 
@@ -56,8 +47,8 @@ def test_a_region_without_evidence_reads_the_prior_and_room_regions_pass_the_cap
     model = default_semantic_model()
     assert model.fitted_category_prior is not None
     top = max(model.fitted_category_prior, key=model.fitted_category_prior.get)  # type: ignore[arg-type]
-    cats = _layer().categories
-    fitted = _layer(category_prior="fitted")
+    cats = mapper_layer().categories
+    fitted = mapper_layer(category_prior="fitted")
     fitted.add_node(0, 0)
     p = fitted.category_distribution(0)
     assert cats[int(np.argmax(p))] == top
@@ -65,7 +56,7 @@ def test_a_region_without_evidence_reads_the_prior_and_room_regions_pass_the_cap
     # A region read as 'room' by every node: office ~0.27 (tied with lobby and conference room) uniform, first
     # by a clear margin with the prior.
     ratios = []
-    for layer in (_layer(), _layer(category_prior="fitted")):
+    for layer in (mapper_layer(), mapper_layer(category_prior="fitted")):
         for n in range(20):
             layer.add_node(n, 0)
             layer.observe_appearance(n, "laser", ROOM)

@@ -7,21 +7,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mapping.config import ParticleConfig, SemmapConfig
-from mapping.semantic_graph import SemanticGraphMapper
+from mapping.config import SemmapConfig
 from mapping.semantics import FactorGraphSemantics
+
+from layer_helpers import mapper_layer
 
 LASER_OPEN_AREA = {"room": 0.05, "hallway": 0.05, "open_area": 0.9}
 LASER_HALLWAY = {"room": 0.05, "hallway": 0.9, "open_area": 0.05}
-
-
-def _layer(**semantics: object) -> FactorGraphSemantics:
-    """The layer the mapper builds for its particles under these ``semantics.*`` settings."""
-    cfg = SemmapConfig(particles=ParticleConfig(count=2)).with_overrides(
-        {f"semantics.{k}": v for k, v in semantics.items()})
-    layer = SemanticGraphMapper(cfg).particles[0].semantics
-    assert isinstance(layer, FactorGraphSemantics)
-    return layer
 
 
 def _open_region(layer: FactorGraphSemantics, region: int, nodes: range, label: tuple[str, float] | None,
@@ -35,7 +27,7 @@ def _open_region(layer: FactorGraphSemantics, region: int, nodes: range, label: 
 
 def test_a_heard_office_label_wins_over_open_area_appearance() -> None:
     """office_g/0's region 15 in small: 11 open-area nodes and one "this room is the office"."""
-    fitted, bounded = _layer(), _layer(labelled_appearance_ratio=8.0)
+    fitted, bounded = mapper_layer(), mapper_layer(labelled_appearance_ratio=8.0)
     for layer in (fitted, bounded):
         _open_region(layer, 0, range(11), ("office", 0.8))
     cats = fitted.categories
@@ -46,7 +38,7 @@ def test_a_heard_office_label_wins_over_open_area_appearance() -> None:
 
 
 def test_regions_without_a_strong_label_keep_the_fitted_factor_bit_for_bit() -> None:
-    fitted, bounded = _layer(), _layer(labelled_appearance_ratio=8.0)
+    fitted, bounded = mapper_layer(), mapper_layer(labelled_appearance_ratio=8.0)
     for layer in (fitted, bounded):
         _open_region(layer, 0, range(10), None)  # no label: a map without language
         _open_region(layer, 1, range(10, 20), ("office", 0.05))  # a weak (allocentric-like) label: < 8×
@@ -65,7 +57,7 @@ def test_the_bound_is_validated() -> None:
 def test_a_room_label_leaked_into_a_corridor_region_does_not_flip_it() -> None:
     """The hallway's appearance ratios stay as fitted: a room's "office" landing on a corridor's region (the
     segmentation put the room's node there, or the lag picked it) leaves the corridor a hallway."""
-    fitted, bounded = _layer(), _layer(labelled_appearance_ratio=8.0)
+    fitted, bounded = mapper_layer(), mapper_layer(labelled_appearance_ratio=8.0)
     for layer in (fitted, bounded):
         _open_region(layer, 0, range(12), ("office", 0.8), look=LASER_HALLWAY)
     hallway = fitted.categories.index("hallway")

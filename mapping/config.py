@@ -139,6 +139,12 @@ class NodeConfig(_Section):
         0.8, ge=0.0, le=1.0, description="inlier fraction a match needs for scan_odometry_slip_deg's heading "
         "(fr-clinic's partial matches, median 0.78, stay below it: at 0.7 their heading noise passes for slips)"
     )
+    export_scan_odometry: bool = Field(
+        False, description="scan_odometry: the exported trajectory registers each scan between two nodes to its "
+        "node's scan from its laser-odometry pose relative to the node (the last tracked scan plus the wheel "
+        "increment for a scan the motion filter skips), not from the wheels, and keeps that pose where the "
+        "registration fails; the filter is unchanged (mapping/filter/node_store.py)"
+    )
 
 
 class ParticleConfig(_Section):

@@ -6,7 +6,8 @@ The odometry edge of node k is the relative pose from node k-1 by odometry, or w
 ``nodes.register_consecutive`` by a scan match of the two nodes' scans (ICP from the odometry guess, kept when
 it converges near it), with sigmas from the match's information plus a floor: the proposal's motion (step 1,
 :mod:`mapping.filter.proposal`). With ``nodes.scan_odometry`` the guess is the laser odometry of every scan between
-the two nodes (:mod:`mapping.filter.laser_odometry`), not the wheels'.
+the two nodes (:mod:`mapping.filter.laser_odometry`), not the wheels'; with ``nodes.export_scan_odometry`` too the
+exported trajectory registers each scan between two nodes to its node from its laser-odometry pose, not the wheels'.
 """
 
 from __future__ import annotations
@@ -63,6 +64,11 @@ class NodeStore:
         self.scan_registered: list[bool] = []
         self._scan_points: list[FloatArray | None] = []
         self._registered_upto = 0
+        # nodes.scan_odometry: each scan's laser-odometry pose in its node's frame (None: the node's own scan, or
+        # scan_odometry off), and the tracked state it is read from (node poses, the last tracked scan).
+        self.scan_lo_rel: list[FloatArray | None] = []
+        self._lo_node: dict[int, FloatArray] = {}
+        self._lo_last: tuple[FloatArray, FloatArray] | None = None  # (odometry-frame pose, wheel pose)
         odometry = ReversibleScanOdometry if config.nodes.scan_odometry_reverse else ScanOdometry
         self._scan_odometry = odometry(config) if config.nodes.scan_odometry else None  # the edge guess
         # Learned from the strict matches, only with nodes.register_learned_noise on.
@@ -73,6 +79,10 @@ class NodeStore:
         self.nodes.append(node)
         self.scans.append(NodeScan(node.points))
         lo = None if self._scan_odometry is None else self._scan_odometry.add_node(node.id, node.points, node.odom)
+        if lo is not None:  # the node's laser-odometry pose, the edges' guesses chained (node 0 at the origin)
+            pose = lo if node.id == 0 else compose(self._lo_node[node.id - 1], lo)
+            self._lo_node = {node.id: pose}
+            self._lo_last = (pose, np.asarray(node.odom, dtype=float).reshape(3))
         if node.id == 0:
             self._odometry.append((np.zeros(3), np.zeros(3)))
             self._sources.append("odometry")
@@ -246,10 +256,21 @@ class NodeStore:
         node = self.nodes[posed.node]
         guess = between(node.odom, posed.odom)
         own = posed.t == node.t
+        lo_rel = None
         if self._scan_odometry is not None and not own:  # the scans before the next node, for its edge guess
-            self._scan_odometry.push(posed.points, posed.odom)
+            tracked = self._scan_odometry.push(posed.points, posed.odom)
+            odom = np.asarray(posed.odom, dtype=float).reshape(3)
+            if tracked is not None:
+                self._lo_last = (tracked, odom)
+            elif self._lo_last is not None:  # skipped by the motion filter: the last tracked scan plus the wheels
+                tracked = compose(self._lo_last[0], between(self._lo_last[1], odom))
+            if tracked is not None and posed.node in self._lo_node:
+                lo_rel = between(self._lo_node[posed.node], tracked)
+        self.scan_lo_rel.append(lo_rel)
         self.scan_t.append(posed.t)
         self.scan_node.append(posed.node)
+        if lo_rel is not None and self.config.nodes.export_scan_odometry:
+            guess = lo_rel  # the registration starts from (and falls back to) the laser odometry
         self.scan_rel.append(np.zeros(3) if own else guess)
         self.scan_registered.append(own)
         self._scan_points.append(None if own else posed.points)

@@ -45,20 +45,35 @@ TURNS = ((0.0, 3.0), (3.0, 15.0), (15.0, 60.0), (60.0, 360.0))  # degrees a segm
 STRAIGHT_DEG = 3.0  # a segment turning less is straight
 
 
-def tracked(path: Path, config: SemmapConfig) -> tuple[FloatArray, FloatArray, FloatArray, NDArray[np.bool_]]:
-    """Every registered scan of ``path``: its time, wheel odometry, tracked pose and whether its match was kept."""
+def tracked(path: Path, config: SemmapConfig) -> tuple[FloatArray, FloatArray, FloatArray, NDArray[np.bool_],
+                                                      dict[int, dict[str, float]]]:
+    """Every registered scan of ``path``: its time, wheel odometry, tracked pose and whether its match was kept; and
+    for each scan (by index) that kept a partial match's heading (``nodes.scan_odometry_slip_deg``) that match's
+    inlier fraction, conditioning, heading sigma from its information (deg), turn from the wheels (deg) and the
+    wheels' step (m, deg)."""
     builder = NodeBuilder(spacing=config.nodes.spacing)
     lo = ScanOdometry(config)
     t, odom, pose, kept = [], [], [], []
+    slips: dict[int, dict[str, float]] = {}
 
     def push(scan_t: float, points: FloatArray, scan_odom: FloatArray, force: bool) -> None:
-        before = lo.registered
+        before, slipped = lo.registered, lo.slips
         p = lo.push(points, scan_odom, force=force)
         if p is not None:
             t.append(scan_t)
             odom.append(np.asarray(scan_odom, dtype=float))
             pose.append(p)
             kept.append(lo.registered > before or not t[:-1])
+            if lo.slips > slipped and lo.last_match is not None:
+                step = between(odom[-2], odom[-1])
+                cov = np.linalg.pinv(lo.last_match.information)
+                slips[len(t) - 1] = {
+                    "fitness": round(float(lo.last_match.fitness), 4),
+                    "conditioning": round(float(lo.last_match.conditioning), 4),
+                    "sigma_deg": round(float(np.degrees(np.sqrt(max(float(cov[2, 2]), 0.0)))), 4),
+                    "turn_deg": round(float(np.degrees(wrap_angle(p[2] - pose[-2][2] - step[2]))), 3),
+                    "step_m": round(float(np.hypot(step[0], step[1])), 4),
+                    "step_deg": round(float(np.degrees(wrap_angle(step[2]))), 3)}  # fmt: skip
 
     for scan, scan_odom in posed_scans(open_events(path)):
         node, posed = builder.push(scan, scan_odom)
@@ -66,20 +81,22 @@ def tracked(path: Path, config: SemmapConfig) -> tuple[FloatArray, FloatArray, F
             push(node.t, node.points, node.odom, True)
         if node is None or posed.t != node.t:
             push(posed.t, posed.points, posed.odom, False)
-    return np.array(t), np.array(odom), np.array(pose), np.array(kept)
+    return np.array(t), np.array(odom), np.array(pose), np.array(kept), slips
 
 
-def segments(log_name: str, config: SemmapConfig) -> list[dict[str, float]]:
+def segments(log_name: str, config: SemmapConfig) -> tuple[list[dict[str, float]], list[dict[str, float]]]:
     """Per pair of consecutive corrected scans: the true turn (deg) and distance (m), the laser odometry's and the
-    wheels' signed heading error (deg) and position error (m), and the scans kept / given way to the wheels."""
+    wheels' signed heading error (deg) and position error (m), and the scans kept / given way to the wheels. And
+    every slip-kept heading (:func:`tracked`) with its segment's true turn and heading error, and that error
+    without the segment's slips (their turns taken back): the slip is **right** when it made the error smaller."""
     base = data_root()
     raw_path = base / "carmen_slam_benchmark" / LOGS[log_name]
     truth, _ = load_truth(raw_path, base / "radish_corrected_logs" / CORRECTED[log_name])
-    t, odom, pose, kept = tracked(raw_path, config)
+    t, odom, pose, kept, slips = tracked(raw_path, config)
     order = np.argsort(truth.t, kind="stable")
     ct, cp, co = truth.t[order], truth.pose[order], truth.odom[order]
     last = np.searchsorted(t, ct, side="right") - 1  # the last registered scan at or before each corrected scan
-    out = []
+    out, slip_rows = [], []
     for k in range(1, len(ct)):
         i, j = int(last[k - 1]), int(last[k])
         if i < 0:
@@ -96,6 +113,27 @@ def segments(log_name: str, config: SemmapConfig) -> list[dict[str, float]]:
             "wheels_m": round(float(np.hypot(*(wheels[:2] - true[:2]))), 4),
             "kept": int(kept[i + 1:j + 1].sum()), "wheels": int((~kept[i + 1:j + 1]).sum()),
         })  # fmt: skip
+        here = [n for n in range(i + 1, j + 1) if n in slips]
+        without = out[-1]["laser_deg"] - sum(slips[n]["turn_deg"] for n in here)
+        for n in here:
+            slip_rows.append({**slips[n], "t": round(float(t[n]), 3), "segment_turn_deg": out[-1]["turn_deg"],
+                              "segment_err_deg": out[-1]["laser_deg"], "without_deg": round(without, 3),
+                              "right": abs(out[-1]["laser_deg"]) < abs(without)})  # fmt: skip
+    return out, slip_rows
+
+
+SLIP_KEYS = ("fitness", "conditioning", "sigma_deg", "turn_deg", "step_m", "step_deg", "segment_turn_deg")
+
+
+def slip_summary(rows: list[dict[str, float]]) -> dict[str, object]:
+    """Right and wrong slip-kept headings: how many, the heading they took off the segments' |error| (deg), and
+    the 10th / 50th / 90th percentiles of each feature's magnitude: whether any of them tells the two apart."""
+    out: dict[str, object] = {}
+    for label, right in (("right", True), ("wrong", False)):
+        g = [r for r in rows if r["right"] == right]
+        out[label] = {"n": len(g), "gain_deg": round(sum(abs(r["without_deg"]) - abs(r["segment_err_deg"]) for r in g), 1),
+                      **{k: [round(float(q), 3) for q in np.percentile([abs(r[k]) for r in g], (10, 50, 90))]
+                         if g else [] for k in SLIP_KEYS}}  # fmt: skip
     return out
 
 
@@ -132,6 +170,17 @@ def markdown(results: list[dict], settings: list[str]) -> str:  # type: ignore[t
             lines.append(f"| {r['log']} | {label} | {v['n']} | {v['laser_signed']} | {v['laser_abs']} "
                          f"| {v['wheels_signed']} | {v['wheels_abs']} | {v['laser_m']} | {v['wheels_m']} "
                          f"| {v['kept']} / {v['to_wheels']} |")
+    if any(r["slips"]["right"]["n"] + r["slips"]["wrong"]["n"] for r in results):
+        lines += ["", "Slip-kept headings (nodes.scan_odometry_slip_deg): right when the segment's |heading error| is "
+                  "smaller with them than with their turns taken back; |gain| taken off the segments' errors, deg; "
+                  "each feature's |value| at the 10th / 50th / 90th percentile.", "",
+                  "| log | verdict | n | gain deg | " + " | ".join(SLIP_KEYS) + " |",
+                  "|---|---|---|---|" + "---|" * len(SLIP_KEYS)]
+        for r in results:
+            for label in ("right", "wrong"):
+                v = r["slips"][label]
+                lines.append(f"| {r['log']} | {label} | {v['n']} | {v['gain_deg']} | "
+                             + " | ".join(" / ".join(f"{q:g}" for q in v[k]) for k in SLIP_KEYS) + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -152,8 +201,9 @@ def main() -> None:
     config = SemmapConfig().with_overrides({"nodes.scan_odometry": True, **overrides})
     results = []
     for name in logs:
-        seg = segments(name, config)
-        results.append({"log": name, "summary": summary(seg), "segments": seg})
+        seg, slip_rows = segments(name, config)
+        results.append({"log": name, "summary": summary(seg), "slips": slip_summary(slip_rows), "segments": seg,
+                        "slip_rows": slip_rows})
     out = Path(args.out or ROOT / "benchmarks" / "results" / "scan_odometry_audit")
     write_results(out.with_suffix(".json"), {"settings": args.set, "logs": results}, indent=None)
     text = markdown(results, args.set)

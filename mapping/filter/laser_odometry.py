@@ -29,7 +29,13 @@ from numpy.typing import NDArray
 
 from mapping.config import NodeConfig, SemmapConfig
 from mapping.filter.pose_graph import odometry_sigmas
-from mapping.filter.scan_matching import fuse_with_prior, match_scans, prepare_reference, without_weak_axis
+from mapping.filter.scan_matching import (
+    ScanMatchResult,
+    fuse_with_prior,
+    match_scans,
+    prepare_reference,
+    without_weak_axis,
+)
 from mapping.filter.wheel_slip import wheel_slip_heading
 from mapping.geometry import between, compose, relative_xy, transform_points, wrap_angle
 
@@ -57,6 +63,8 @@ class ScanOdometry:
         self._match_config = config.scan_match.model_copy(update=update)
         self.registered = 0  # scans registered (their match kept)
         self.fallbacks = 0  # scans whose match was refused (the wheel increment kept)
+        self.slips = 0  # registered scans that kept a partial match's heading (nodes.scan_odometry_slip_deg)
+        self.last_match: ScanMatchResult | None = None  # the last scan's ICP result, whatever its verdict
 
     def push(self, points: FloatArray, odom: FloatArray, *, force: bool = False) -> FloatArray | None:
         """Feed one scan (``(m, 2)`` base-frame points) with its wheel-odometry pose; returns its tracked pose, or
@@ -103,14 +111,16 @@ class ScanOdometry:
         if self._ref is None or len(points) < sm.min_points:
             return None
         nc = self.config.nodes
-        res = match_scans(self._ref, self._thinned(points), initial=guess, config=self._match_config)
+        res = self.last_match = match_scans(self._ref, self._thinned(points), initial=guess, config=self._match_config)
         d = between(guess, res.pose)
         far = math.hypot(d[0], d[1]) > nc.scan_odometry_max_shift_m or abs(float(wrap_angle(d[2]))) > math.radians(
             nc.scan_odometry_max_turn_deg)
         if not res.converged or far:
             return None
         if res.fitness < nc.scan_odometry_min_fitness:
-            return wheel_slip_heading(res.pose, guess, config=self.config)
+            slipped = wheel_slip_heading(res.pose, guess, config=self.config)
+            self.slips += slipped is not None
+            return slipped
         if res.conditioning >= sm.min_conditioning:
             return np.asarray(res.pose, dtype=float)
         # A corridor: the along-axis from the wheels, the rest from the walls (as a degenerate node match).

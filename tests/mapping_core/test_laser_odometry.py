@@ -8,6 +8,7 @@ import numpy as np
 
 from mapping.config import NodeConfig, SemmapConfig
 from mapping.events import ScanEvent
+from mapping.filter.laser_odometry import ScanOdometry
 from mapping.filter.node_store import NodeStore
 from mapping.filter.nodes import Node, PosedScan
 from mapping.geometry import between, compose, wrap_angle
@@ -128,3 +129,23 @@ def test_a_partial_match_keeps_the_heading_of_a_wheel_slip(room, rng):
     slip = _slipping_tour(room, np.random.default_rng(3), NodeConfig(scan_odometry_slip_deg=1.5))
     assert kept_wheels[1] > 20.0  # seven 4° slips, each kept whole where the match is refused
     assert slip[1] < 2.0 and slip[0] < 0.1
+
+
+def test_the_laser_odometry_counts_the_slips_it_keeps(room):
+    """``ScanOdometry.slips`` counts the registered scans that kept a partial match's heading (what
+    benchmarks/mapping/scan_odometry_audit.py lists against the corrected log): the loop's 4° slips, one each, and
+    none with the option off, every match being partial."""
+    truth, _, scans = _tour(room, np.random.default_rng(3))
+    odom = [truth[0].copy()]
+    for i in range(1, len(truth)):
+        slip = np.deg2rad(4.0) if i % 10 == 0 else 0.0
+        odom.append(compose(odom[-1], between(truth[i - 1], truth[i]) + [0.0, 0.0, slip]))
+    counts = []
+    for slip_deg in (None, 1.5):
+        lo = ScanOdometry(SemmapConfig(nodes=NodeConfig(scan_odometry=True, scan_odometry_min_fitness=1.0,
+                                                        scan_odometry_slip_deg=slip_deg)))
+        for o, pts in zip(odom, scans):
+            lo.push(pts, o, force=True)
+        counts.append(lo.slips)
+        assert lo.last_match is not None and lo.last_match.fitness < 1.0
+    assert counts == [0, sum(1 for i in range(1, len(truth)) if i % 10 == 0)]

@@ -14,6 +14,10 @@ corrected one. The report gives the signed and absolute heading error summed ove
 is the heading the odometry has lost by the end; the absolute sum its local accuracy), by how far the segment
 turned, and for straight segments with every scan matched against those where some fell back to the wheels:
 where the laser odometry's heading drift enters. ``nodes.scan_odometry`` is set on; ``--set`` adds to it.
+With ``nodes.scan_odometry_slip_deg`` set, each heading the slip rule kept (:mod:`mapping.filter.wheel_slip`) is
+listed with its match's inlier fraction, conditioning, heading sigma and turn from the wheels, and called right when
+its segment's heading error is smaller with it than with its turn taken back: whether anything in the match tells
+a wheel slip from the partial match's own heading error.
 
 Writes OUT.json (every segment) and OUT.md (default OUT: benchmarks/results/scan_odometry_audit).
 """

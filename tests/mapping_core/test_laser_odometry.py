@@ -42,6 +42,12 @@ def _chain(room, rng, nodes: NodeConfig, *, posed: bool = True) -> tuple[NodeSto
     ``posed=False`` leaves the posed scans out), the scan index of every node and the true poses."""
     truth, odom, scans = _tour(room, rng)
     store = NodeStore(SemmapConfig(nodes=nodes))
+    return store, _feed(store, odom, scans, posed=posed), truth
+
+
+def _feed(store: NodeStore, odom: list[np.ndarray], scans: list[np.ndarray], *, posed: bool = True) -> list[int]:
+    """Feed ``store`` as the mapper does (a node every metre of odometry, then every scan as a posed scan unless
+    ``posed`` is False); the scan index of every node."""
     node_scans: list[int] = []
     travelled = 0.0
     for i, (o, pts) in enumerate(zip(odom, scans)):
@@ -54,7 +60,7 @@ def _chain(room, rng, nodes: NodeConfig, *, posed: bool = True) -> tuple[NodeSto
         if posed:
             store.add_posed_scan(PosedScan(t=float(i), odom=o, points=pts, node=len(node_scans) - 1,
                                            laser_origin=np.zeros(2)))
-    return store, node_scans, truth
+    return node_scans
 
 
 def _worst(store: NodeStore, node_scans: list[int], truth: list[np.ndarray]) -> tuple[float, float]:
@@ -110,18 +116,7 @@ def _slipping_tour(room, rng, nodes: NodeConfig) -> tuple[float, float]:
     store = NodeStore(SemmapConfig(nodes=nodes.model_copy(update={"register_consecutive": False,
                                                                    "scan_odometry": True,
                                                                    "scan_odometry_min_fitness": 1.0})))
-    node_scans: list[int] = []
-    travelled = 0.0
-    for i, (o, pts) in enumerate(zip(odom, scans)):
-        if i:
-            travelled += float(np.hypot(*(o[:2] - odom[i - 1][:2])))
-        if not node_scans or travelled >= 1.0:
-            store.add_node(Node(id=len(node_scans), t=float(i), odom=o, points=pts, scan=_SCAN))
-            node_scans.append(i)
-            travelled = 0.0
-        store.add_posed_scan(PosedScan(t=float(i), odom=o, points=pts, node=len(node_scans) - 1,
-                                       laser_origin=np.zeros(2)))
-    return _worst(store, node_scans, truth)
+    return _worst(store, _feed(store, odom, scans), truth)
 
 
 def test_a_partial_match_keeps_the_heading_of_a_wheel_slip(room, rng):

@@ -104,6 +104,16 @@ class ScanOdometry:
         prev = self._node_poses.get(node_id - 1)
         return np.zeros(3) if prev is None else between(prev, pose)
 
+    def node_pose(self, node_id: int) -> FloatArray | None:
+        """Node ``node_id``'s tracked pose in the odometry frame (the last two nodes are held), else None."""
+        pose = self._node_poses.get(node_id)
+        return None if pose is None else pose.copy()
+
+    @property
+    def last_tracked(self) -> tuple[FloatArray, FloatArray] | None:
+        """The last tracked scan's pose in the odometry frame and its wheel-odometry pose (None before the first)."""
+        return None if self._pose is None or self._odom is None else (self._pose.copy(), self._odom.copy())
+
     def _match(self, points: FloatArray, guess: FloatArray, increment: FloatArray) -> FloatArray | None:
         """The scan's pose in the odometry frame: its ICP match to the cloud from ``guess``, fused with the wheel
         increment when degenerate; ``None`` when the match fails or lands beyond the bounds."""

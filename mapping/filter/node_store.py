@@ -65,10 +65,8 @@ class NodeStore:
         self._scan_points: list[FloatArray | None] = []
         self._registered_upto = 0
         # nodes.scan_odometry: each scan's laser-odometry pose in its node's frame (None: the node's own scan, or
-        # scan_odometry off), and the tracked state it is read from (node poses, the last tracked scan).
+        # scan_odometry off), read from the laser odometry's tracked poses.
         self.scan_lo_rel: list[FloatArray | None] = []
-        self._lo_node: dict[int, FloatArray] = {}
-        self._lo_last: tuple[FloatArray, FloatArray] | None = None  # (odometry-frame pose, wheel pose)
         odometry = ReversibleScanOdometry if config.nodes.scan_odometry_reverse else ScanOdometry
         self._scan_odometry = odometry(config) if config.nodes.scan_odometry else None  # the edge guess
         # Learned from the strict matches, only with nodes.register_learned_noise on.
@@ -79,10 +77,6 @@ class NodeStore:
         self.nodes.append(node)
         self.scans.append(NodeScan(node.points))
         lo = None if self._scan_odometry is None else self._scan_odometry.add_node(node.id, node.points, node.odom)
-        if lo is not None:  # the node's laser-odometry pose, the edges' guesses chained (node 0 at the origin)
-            pose = lo if node.id == 0 else compose(self._lo_node[node.id - 1], lo)
-            self._lo_node = {node.id: pose}
-            self._lo_last = (pose, np.asarray(node.odom, dtype=float).reshape(3))
         if node.id == 0:
             self._odometry.append((np.zeros(3), np.zeros(3)))
             self._sources.append("odometry")
@@ -258,14 +252,14 @@ class NodeStore:
         own = posed.t == node.t
         lo_rel = None
         if self._scan_odometry is not None and not own:  # the scans before the next node, for its edge guess
-            tracked = self._scan_odometry.push(posed.points, posed.odom)
-            odom = np.asarray(posed.odom, dtype=float).reshape(3)
-            if tracked is not None:
-                self._lo_last = (tracked, odom)
-            elif self._lo_last is not None:  # skipped by the motion filter: the last tracked scan plus the wheels
-                tracked = compose(self._lo_last[0], between(self._lo_last[1], odom))
-            if tracked is not None and posed.node in self._lo_node:
-                lo_rel = between(self._lo_node[posed.node], tracked)
+            lo = self._scan_odometry
+            tracked = lo.push(posed.points, posed.odom)
+            last = lo.last_tracked
+            if tracked is None and last is not None:  # skipped by the motion filter: the last tracked scan + wheels
+                tracked = compose(last[0], between(last[1], np.asarray(posed.odom, dtype=float).reshape(3)))
+            base = lo.node_pose(posed.node)
+            if tracked is not None and base is not None:
+                lo_rel = between(base, tracked)
         self.scan_lo_rel.append(lo_rel)
         self.scan_t.append(posed.t)
         self.scan_node.append(posed.node)

@@ -53,18 +53,15 @@ def main() -> None:
     node = np.asarray(store.scan_node, dtype=int)
     t = np.asarray(store.scan_t, dtype=float)
     wheel_guess = np.asarray(store.scan_rel, dtype=float).copy()
-    points = list(store._scan_points)  # before scan_relatives() drops them
-    own = np.array([p is None for p in points])
+    own = np.array([not store.holds_scan_points(i) for i in range(len(t))])  # before scan_relatives() drops them
     laser = np.array([w if lo is None else lo for w, lo in zip(wheel_guess, store.scan_lo_rel)])
-    wheels = store.scan_relatives().copy()
-    wheels_reg = np.asarray(store.scan_registered, dtype=bool).copy()
     laser_icp, laser_reg = laser.copy(), own.copy()
-    for i, pts in enumerate(points):
-        if pts is None:
-            continue
-        res = store._register(int(node[i]), pts, laser[i], max_shift=0.3, max_turn=0.15)  # scan_relatives' call
+    for i in np.flatnonzero(~own):  # the export's registration, from the laser odometry's guess
+        res = store.register_export_scan(int(i), laser[i])
         if res is not None:
             laser_icp[i], laser_reg[i] = res.pose, True
+    wheels = store.scan_relatives().copy()
+    wheels_reg = np.asarray(store.scan_registered, dtype=bool).copy()
     order = np.argsort(t, kind="stable")
     scan_of = lambda ts: order[np.clip(np.searchsorted(t[order], ts), 0, len(t) - 1)]  # noqa: E731
     i1, i2 = scan_of(rel.t1), scan_of(rel.t2)

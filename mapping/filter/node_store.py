@@ -36,6 +36,7 @@ from mapping.geometry import between, compose, wrap_angle
 
 FloatArray = NDArray[np.float64]
 _REGISTER_POINTS = 90  # points of a scan registered to its node's scan
+_EXPORT_MAX_SHIFT, _EXPORT_MAX_TURN = 0.3, 0.15  # m, rad: how far an exported in-between scan may move off its guess
 
 
 def guess_chi2(pose: FloatArray, guess: FloatArray, sigmas: FloatArray) -> float:
@@ -269,14 +270,28 @@ class NodeStore:
         self.scan_registered.append(own)
         self._scan_points.append(None if own else posed.points)
 
+    def holds_scan_points(self, i: int) -> bool:
+        """Whether in-between scan ``i``'s points are still held: not a node's own scan, and not yet registered
+        by :meth:`scan_relatives` (which drops them)."""
+        return self._scan_points[i] is not None
+
+    def register_export_scan(self, i: int, guess: FloatArray | None = None) -> ScanMatchResult | None:
+        """The export's registration of in-between scan ``i`` to its node's scan (:meth:`scan_relatives`' match),
+        from ``guess`` (default: its stored guess, ``scan_rel[i]``); ``None`` unless it converges within
+        0.3 m / 0.15 rad of the guess, or when the scan's points are no longer held. Changes nothing."""
+        pts = self._scan_points[i]
+        if pts is None:
+            return None
+        start = self.scan_rel[i] if guess is None else np.asarray(guess, dtype=float)
+        return self._register(self.scan_node[i], pts, start, max_shift=_EXPORT_MAX_SHIFT, max_turn=_EXPORT_MAX_TURN)
+
     def scan_relatives(self) -> FloatArray:
         """``(n_scans, 3)``: each scan's pose in its node's frame, registered by ICP where it converges
         (odometry otherwise; ``scan_registered`` says which). Computed once per scan and kept."""
         for i in range(self._registered_upto, len(self.scan_t)):
-            pts = self._scan_points[i]
-            if pts is None:
+            if self._scan_points[i] is None:
                 continue
-            res = self._register(self.scan_node[i], pts, self.scan_rel[i], max_shift=0.3, max_turn=0.15)
+            res = self.register_export_scan(i)
             if res is not None:
                 self.scan_rel[i] = res.pose
                 self.scan_registered[i] = True

@@ -28,7 +28,6 @@ Writes OUT.json (every edge) and OUT.md (default OUT: benchmarks/results/consecu
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,7 +36,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from benchmarks.cli import overrides_needing_out
-from benchmarks.data import data_root
+from benchmarks.data import data_root, slam_logs
 from benchmarks.mapping.closure_audit import CORRECTED, CorrectedPoses, load_truth, relative_error
 from benchmarks.mapping.slam_relations import LOGS
 from benchmarks.provenance import write_results
@@ -319,12 +318,7 @@ def main() -> None:
     ap.add_argument("--out", default=None, help="OUT.json / OUT.md (default benchmarks/results/consecutive_audit)")
     args = ap.parse_args()
     overrides = overrides_needing_out(args.set, out_given=args.out is not None)
-    logs = [s for s in args.logs.split(",") if s]
-    for name in logs:
-        if name not in LOGS:
-            raise SystemExit(f"--logs: {name!r} is not a benchmark log (one of {', '.join(sorted(LOGS))})")
-    if not (data_root() / "carmen_slam_benchmark").is_dir():
-        sys.exit(f"real data not found at {data_root()}: set SEMMAP_DATA")
+    logs = slam_logs(args.logs, LOGS)
     config = SemmapConfig().with_overrides(overrides)
     results = [audit(name, config, max_nodes=args.nodes) for name in logs]
     out = Path(args.out or ROOT / "benchmarks" / "results" / "consecutive_audit")

@@ -25,14 +25,13 @@ Writes OUT.json (every segment) and OUT.md (default OUT: benchmarks/results/scan
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
 from benchmarks.cli import overrides_needing_out
-from benchmarks.data import data_root
+from benchmarks.data import data_root, slam_logs
 from benchmarks.mapping.closure_audit import CORRECTED, load_truth
 from benchmarks.mapping.slam_relations import LOGS
 from benchmarks.provenance import write_results
@@ -196,12 +195,7 @@ def main() -> None:
     ap.add_argument("--out", default=None, help="OUT.json / OUT.md (default benchmarks/results/scan_odometry_audit)")
     args = ap.parse_args()
     overrides = overrides_needing_out(args.set, out_given=args.out is not None)
-    logs = [s for s in args.logs.split(",") if s]
-    for name in logs:
-        if name not in CORRECTED:
-            raise SystemExit(f"--logs: {name!r} has no corrected log (one of {', '.join(sorted(CORRECTED))})")
-    if not (data_root() / "carmen_slam_benchmark").is_dir():
-        sys.exit(f"real data not found at {data_root()}: set SEMMAP_DATA")
+    logs = slam_logs(args.logs, CORRECTED, unknown="has no corrected log")
     config = SemmapConfig().with_overrides({"nodes.scan_odometry": True, **overrides})
     results = []
     for name in logs:

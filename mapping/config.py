@@ -717,6 +717,13 @@ class MergeConfig(_Section):
     uniform_hall_stretches: int = Field(
         4, ge=1, description="a region with fewer finite path stretches than this is no hall (uniform_hall)"
     )
+    covisible_space: float | None = Field(
+        None, gt=0.0, description="beyond the paper: at the end of the tour (after uniform_hall, before "
+        "regions.peek_regions), two regions the path goes between merge when the mean similarity of their node pairs "
+        "(the bisection's) is at least this times the mean within the less coherent of the two (pieces of one walled "
+        "space that eq. 6 cut inside a furnished room; a room and its corridor see each other only through the "
+        "door); highest first, repeated; mapping/filter/covisible_merge.py; None = off (the paper)"
+    )
 
 
 class RobustBackendConfig(_Section):

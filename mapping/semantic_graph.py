@@ -43,6 +43,7 @@ from mapping.events import (
     UtteranceEvent, WithdrawEvent, withdraw_state,
 )  # fmt: skip
 from mapping.filter.closures import ClosureCheck
+from mapping.filter.covisible_merge import merge_covisible
 from mapping.filter.edges import EdgeProposals, proposes_from_current
 from mapping.filter.final_refine import refine as refine_locally
 from mapping.filter.merge import RegionMerge
@@ -214,6 +215,7 @@ class SemanticGraphMapper:
         ending where it started is not scored on a region the filter never got to close; with
         ``finish_proposals`` (default "edges", beyond the paper) every other region then draws its edges once more;
         with ``merge.uniform_hall`` (beyond the paper) one hall's pieces merge (:meth:`RegionMerge.merge_halls`);
+        with ``merge.covisible_space`` (beyond the paper) the pieces of one walled space merge (``merge_covisible``);
         with ``regions.peek_regions`` (beyond the paper) a node only peeked into gets its region (``split_peeks``);
         with ``pose_graph.finish_local_radius`` (beyond the paper) the exported particle's nodes are matched to their
         nearest earlier nodes and its graph re-solved (:mod:`mapping.filter.final_refine`); last, the tour's
@@ -238,6 +240,8 @@ class SemanticGraphMapper:
                     self._connect(p, ri, merge=final == "merge", exclude_current=False)
         for p in self.particles if self.config.merge.uniform_hall is not None else ():
             self._merger.merge_halls(p)  # beyond the paper: one hall's pieces (merge.uniform_hall)
+        for p in self.particles if self.config.merge.covisible_space is not None else ():
+            merge_covisible(p, config=self.config, evidence=self.evidence, trace=self.trace)  # merge.covisible_space
         for p in self.particles if self.config.regions.peek_regions else ():
             split_peeks(p, config=self.config, evidence=self.evidence, trace=self.trace)  # regions.peek_regions
         self.corrections.enforce(self.particles)

@@ -114,12 +114,12 @@ class RegionsMerged:
     """Step 4 (§IV-A.3): region ``absorb`` joined region ``keep``; ``test`` is the merge test that region passed
     (``accepted_edge``: merge_overlap on a region joined by an edge of this round; ``adjacent``:
     merge_adjacent_overlap on a region already connected; ``uniform_hall``: ``merge.uniform_hall``, one hall's two
-    visits)."""
+    visits; ``covisible_space``: ``merge.covisible_space``, two pieces of one walled space)."""
 
     particle: int
     keep: int
     absorb: int
-    test: Literal["accepted_edge", "adjacent", "uniform_hall"]
+    test: Literal["accepted_edge", "adjacent", "uniform_hall", "covisible_space"]
 
 
 @dataclass(frozen=True, slots=True)

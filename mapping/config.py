@@ -336,6 +336,12 @@ class RegionConfig(_Section):
         "other), becomes a region of its own, which eq. 6 cannot propose (min_nodes); mapping/filter/peeks.py; "
         "False = off (the paper)"
     )
+    visibility_narrowing_returns: bool = Field(
+        False, description="with visibility_narrowing: the narrow opening is bounded by beams with a return only (a "
+        "beam with no return reaches visibility_open_range only because nothing came back; beside the line of sight "
+        "to a point farther than that, down a long hall, it is no edge of a gap); mapping/filter/covisibility.py; "
+        "False = every beam stopping short bounds it"
+    )
 
 
 class DoorwayConfig(_Section):

@@ -34,7 +34,7 @@ FloatArray = NDArray[np.float64]
 class NodeView:
     """A node's beams as (bearing, free range) in the laser frame, bearings increasing."""
 
-    __slots__ = ("laser_pose", "bearings", "free", "step", "full_circle")
+    __slots__ = ("laser_pose", "bearings", "free", "returned", "step", "full_circle")
 
     def __init__(self, scan: ScanEvent, *, open_range: float) -> None:
         ranges = np.asarray(scan.ranges, dtype=float)
@@ -45,27 +45,31 @@ class NodeView:
         self.laser_pose: FloatArray = np.asarray(scan.laser_pose, dtype=float)
         self.bearings: FloatArray = bearings[order]
         self.free: FloatArray = free[order]
+        self.returned: NDArray[np.bool_] = valid[order]  # the beam has a return (else its free range is open_range)
         self.step = abs(float(scan.angle_increment)) or 1e-3
         # A 360° scan has no edge of its field of view: its first and last beams are neighbours.
         self.full_circle = len(self.bearings) > 1 and float(self.bearings[-1] - self.bearings[0]) + 1.5 * self.step >= 2 * math.pi
 
     def sees(
         self, xy: ArrayLike, *, margin: float, min_aperture: float = 0.0, narrow_aperture: float = 0.0,
-        clearance: float = 0.0, narrowing: float = math.inf,
+        clearance: float = 0.0, narrowing: float = math.inf, narrow_returns: bool = False,
     ) -> bool:
         """Whether the point ``xy`` (in this node's base frame) lies in the free space of its beams, seen
         through an opening at least ``min_aperture`` wide (not through a doorway), and not through an opening
         narrower than ``narrow_aperture`` that is ``narrowing`` times narrower than the node's own ``clearance``
         (its lateral clearance, :func:`mapping.filter.doorways.lateral_clearance`): a gap in a partial wall seen
-        from a wide room, where a corridor seen along from inside it is as wide as the node's own space."""
+        from a wide room, where a corridor seen along from inside it is as wide as the node's own space. With
+        ``narrow_returns`` that narrow opening is bounded by beams with a return only (:meth:`_opening`)."""
         reach = self._reach(xy, margin)
         if reach is None:
             return False
         if min_aperture <= 0.0 and narrow_aperture <= 0.0:
             return True
         width = self._opening(*reach, margin)
-        if width < narrow_aperture and clearance >= narrowing * width:
-            return False
+        if width < narrow_aperture:
+            gap = self._opening(*reach, margin, returns_only=True) if narrow_returns else width
+            if gap < narrow_aperture and clearance >= narrowing * gap:
+                return False
         return width >= min_aperture
 
     def opening(self, xy: ArrayLike, *, margin: float) -> float | None:
@@ -95,15 +99,19 @@ class NodeView:
             return None
         return i, r
 
-    def _opening(self, i: int, r: float, margin: float) -> float:
+    def _opening(self, i: int, r: float, margin: float, *, returns_only: bool = False) -> float:
         """The opening a point at range ``r`` on beam ``i`` is seen through: the run of beams reaching past it,
         bounded by the first beams on either side that stop short of it. A point seen through a doorway from the
         other room has a narrow opening; one in the same room a wide one (or an unbounded one, inf, up to the
-        field of view)."""
+        field of view). With ``returns_only`` a beam with no return (free up to ``open_range`` only because
+        nothing came back: out of range, a dropout, glass) bounds no opening: a point farther than
+        ``open_range`` down a long hall is then bounded by the walls the beams beside it hit, not by the
+        ``open_range`` ends of beams that saw nothing."""
         if i < 0:
             return math.inf  # the laser itself
         b = self.bearings
-        blocked = np.flatnonzero(self.free < r - margin)
+        short = self.free < r - margin
+        blocked = np.flatnonzero(short & self.returned if returns_only else short)
         k = int(np.searchsorted(blocked, i))
         if len(blocked) == 0:
             return math.inf
@@ -121,11 +129,13 @@ class NodeView:
 def covisibility(
     a: NodeView, pose_a: ArrayLike, b: NodeView, pose_b: ArrayLike, *, margin: float, min_aperture: float = 0.0,
     narrow_aperture: float = 0.0, clearance_a: float = 0.0, clearance_b: float = 0.0, narrowing: float = math.inf,
+    narrow_returns: bool = False,
 ) -> float:
     """S_ab = 1 when either node sees the other's position (module docstring, :meth:`NodeView.sees`; each node
     with its own lateral clearance), else 0."""
     if a.sees(relative_xy(pose_a, pose_b), margin=margin, min_aperture=min_aperture, narrow_aperture=narrow_aperture,
-              clearance=clearance_a, narrowing=narrowing):
+              clearance=clearance_a, narrowing=narrowing, narrow_returns=narrow_returns):
         return 1.0
     return 1.0 if b.sees(relative_xy(pose_b, pose_a), margin=margin, min_aperture=min_aperture,
-                         narrow_aperture=narrow_aperture, clearance=clearance_b, narrowing=narrowing) else 0.0
+                         narrow_aperture=narrow_aperture, clearance=clearance_b, narrowing=narrowing,
+                         narrow_returns=narrow_returns) else 0.0

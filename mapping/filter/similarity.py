@@ -68,6 +68,7 @@ class Similarity:
                 narrow = {} if cfg.visibility_narrowing is None else {
                     "narrow_aperture": cfg.visibility_narrowing_aperture, "narrowing": cfg.visibility_narrowing,
                     "clearance_a": self.passages.own[i], "clearance_b": self.passages.own[j],
+                    "narrow_returns": cfg.visibility_narrowing_returns,
                 }  # fmt: skip
                 v = covisibility(
                     self.view(i), est[i], self.view(j), est[j], margin=cfg.visibility_margin,

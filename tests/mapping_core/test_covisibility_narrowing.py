@@ -52,10 +52,13 @@ def node(occ: np.ndarray, pose: tuple[float, float, float]) -> tuple[NodeView, f
     return NodeView(scan, open_range=8.0), lateral_clearance(points, 0.0, slab=0.25)
 
 
-def narrowing(**fields: float) -> dict[str, float]:
+def narrowing(**fields: float) -> dict[str, float | bool]:
     cfg = SemmapConfig().with_overrides({f"regions.{k}": v for k, v in fields.items()}).regions
     assert cfg.visibility_narrowing is not None
-    return {"narrow_aperture": cfg.visibility_narrowing_aperture, "narrowing": cfg.visibility_narrowing}
+    opt = {"narrow_aperture": cfg.visibility_narrowing_aperture, "narrowing": cfg.visibility_narrowing}
+    if "visibility_narrowing_returns" in fields:
+        opt["narrow_returns"] = cfg.visibility_narrowing_returns
+    return opt
 
 
 def test_a_gap_in_a_partial_wall_seen_from_a_wide_room_is_not_covisible(open_plan):
@@ -90,3 +93,32 @@ def test_opening_is_the_width_sees_bounds(open_plan):
     assert a.opening((2.0, 1.0), margin=0.3) == math.inf  # in the lounge: up to the edge of the field of view
     assert a.opening((0.0, 0.0), margin=0.3) == math.inf  # the laser itself
     assert a.opening((12.0, 0.0), margin=0.3) is None  # behind the far wall: not in the free space
+
+
+def test_a_far_end_seen_past_beams_with_no_return_is_no_gap():
+    """A node in a hall 6 m wide (side walls at y = ±3 m) looks at a point 11 m ahead: the beams within 5° of it
+    return from the far wall at 14 m, the beams 6-20° either side return nothing (the real Freiburg 101 hall:
+    glass, dark or too far). With every beam stopping short of the point bounding its opening, the
+    no-return beams (free up to open_range, 8 m) bound a 1.5 m "gap" and the old rule cuts the hall lengthwise;
+    bounded by beams with a return, the opening is the hall's width and the point stays co-visible."""
+    bearings = np.radians(np.arange(-90.0, 91.0))
+    ranges = np.where(np.abs(bearings) <= np.radians(5.5), 14.0, 3.0 / np.maximum(np.abs(np.sin(bearings)), 1e-9))
+    ranges = np.where((np.abs(bearings) > np.radians(5.5)) & (np.abs(bearings) <= np.radians(20.5)), np.inf, ranges)
+    scan = ScanEvent(t=0.0, angle_min=-math.pi / 2, angle_increment=math.pi / 180, range_min=0.05, range_max=30.0,
+                     ranges=np.minimum(ranges, 100.0), laser_pose=(0.0, 0.0, 0.0))
+    view = NodeView(scan, open_range=8.0)
+    far = (11.0, 0.0)
+    width = view.opening(far, margin=0.3)
+    assert width is not None and 1.3 < width < 1.8  # bounded by the 8 m ends of the no-return beams
+    opt = narrowing(visibility_narrowing=2.5, visibility_narrowing_aperture=2.0)
+    assert not view.sees(far, margin=0.3, min_aperture=1.3, clearance=6.0, **opt)
+    assert view.sees(far, margin=0.3, min_aperture=1.3, clearance=6.0, narrow_returns=True, **opt)
+
+
+def test_a_gap_bounded_by_returns_is_still_a_gap_with_narrow_returns(open_plan):
+    pa, pb = (3.0, 3.0, 0.0), (7.0, 5.4, 0.0)
+    a, clear_a = node(open_plan, pa)
+    b, clear_b = node(open_plan, pb)
+    opt = narrowing(visibility_narrowing=2.5, visibility_narrowing_aperture=1.8, visibility_narrowing_returns=True)
+    assert covisibility(a, np.array(pa), b, np.array(pb), margin=0.3, min_aperture=1.3, clearance_a=clear_a,
+                        clearance_b=clear_b, **opt) == 0.0

@@ -960,6 +960,12 @@ class LanguageConfig(_Section):
         "(the exported map's candidate_regions); off = candidates share the clause's mass with the mapped regions "
         "(docs/language.md, 'Candidate regions')"
     )
+    posterior_support: bool = Field(
+        False, description="an allocentric referent candidate keeps its label factor only when its probability of "
+        "being the referent given every candidate's belief, its own too, reaches abstain_below, and the clause "
+        "abstains only when no candidate does; off = abstain when the best P(Φ=1) (own belief excluded) is below "
+        "abstain_below, else attach every candidate (mapping/language/support.py; not in the paper; docs/language.md)"
+    )
 
 
 class OccupancyConfig(_Section):

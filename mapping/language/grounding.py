@@ -21,6 +21,9 @@
   referent) attaches nothing and is reported ``skipped = "ambiguous"``. Spreading it instead gives each of n
   candidates ρ ≈ 0.8/n, and because the factor's uninformative branch is 1/L over L labels, even ρ ≈ 0.2 raises a
   region's belief in the word by half or more: an ambiguous clause pushed every wrong candidate.
+* **Posterior support** (``posterior_support``, off; not in the paper; :mod:`mapping.language.support`): the
+  abstention is judged per candidate on P(referent = f | every candidate's belief, f's own included); only candidates
+  at or above ``abstain_below`` keep their factor (of unchanged ρ_f), and the clause abstains when none does.
 * **Candidate regions** (``candidate_regions``, off; not in the paper, which grounds to regions only): rooms the
   laser saw through a door but the robot never entered (:mod:`mapping.candidate_regions`) are referent candidates
   beside the mapped regions, sharing the clause's mass with them and with ν. They have no node, so their P(Φ = 1)
@@ -67,7 +70,7 @@ from mapping.language.relations import (
     corridor_shape,
     score,
 )
-from mapping.language.support import contradicted
+from mapping.language.support import contradicted, supported
 from mapping.filter.particle import Particle
 from mapping.semantic_layer import SemanticLayer
 from mapping.filter.topology import Topology
@@ -475,8 +478,13 @@ def allocentric_terms(p: Particle, clause: Clause, *, ctx: _Context, cfg: Langua
         # contradicted_below (not in the paper; mapping/language/support.py): no factor where the candidate's own
         # belief speaks against the word and it is then an unlikely referent
         terms.rho.append(np.where(contradicted(prior, heard, len(sem.labels), cfg.contradicted_below), 0.0, rho))
+        if cfg.posterior_support:
+            # posterior_support (not in the paper; mapping/language/support.py): each candidate keeps its factor
+            # only where its probability of being the referent, its own belief included, reaches abstain_below
+            terms.rho[-1] = np.where(supported(prior, heard, len(sem.labels), cfg.abstain_below), terms.rho[-1], 0.0)
     mapped = len(ctx.mapped)
-    if cfg.abstain_below > 0.0 and max(float(r[:mapped].max(initial=0.0)) for r in terms.rho) < cfg.abstain_below:
+    if cfg.abstain_below > 0.0 and max(float(r[:mapped].max(initial=0.0)) for r in terms.rho) < cfg.abstain_below \
+            and not (cfg.posterior_support and any(float(r[:mapped].max(initial=0.0)) > 0.0 for r in terms.rho)):
         # Deviation from the paper (issue 19): no mapped region is a likely referent (an ambiguous landmark, many
         # equal fits, a poor best fit), so the clause abstains rather than push every candidate a little: P(Φ=1)
         # of its best candidate (the referent's probability given the competitors' labels) is below the floor.

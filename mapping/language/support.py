@@ -37,3 +37,14 @@ def contradicted(prior: NDArray[np.float64], heard: NDArray[np.float64], n_label
     if floor <= 0.0:
         return np.zeros(len(prior), dtype=bool)
     return (heard * n_labels < 1.0) & (referent_posterior(prior, heard, n_labels) < floor)
+
+
+def supported(prior: NDArray[np.float64], heard: NDArray[np.float64], n_labels: int,
+              floor: float) -> NDArray[np.bool_]:
+    """``LanguageConfig.posterior_support``: candidates whose :func:`referent_posterior` reaches ``floor`` (the
+    clause's ``abstain_below``). Only they keep a label factor, and the clause abstains only when none does: a
+    region whose own belief fits the word ("the elevator lobby" beside a region the classifier half calls a lobby)
+    is singled out by the map even when the relation fits many regions alike, while the candidates the map cannot
+    single out get nothing rather than ρ ≈ 0.8/n each. The kept factors keep their strength ρ_f (own belief
+    excluded), so nothing is counted twice."""
+    return referent_posterior(prior, heard, n_labels) >= floor

@@ -966,6 +966,13 @@ class LanguageConfig(_Section):
         "abstains only when no candidate does; off = abstain when the best P(Φ=1) (own belief excluded) is below "
         "abstain_below, else attach every candidate (mapping/language/support.py; not in the paper; docs/language.md)"
     )
+    egocentric_visit_m: float = Field(
+        0.0, ge=0.0, description="metres of path both ways from where an egocentric utterance was said: the "
+        "consecutive nodes the classifier calls the same kind of place are the visit it names, and each region "
+        "holding some of them gets rho times its share (one factor of rho when they share a region, the paper); "
+        "egocentric utterances are grounded again on the final map; 0 = off, the paper (mapping/language/visit.py; "
+        "docs/language.md)"
+    )
 
 
 class OccupancyConfig(_Section):

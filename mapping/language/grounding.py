@@ -21,6 +21,9 @@
   referent) attaches nothing and is reported ``skipped = "ambiguous"``. Spreading it instead gives each of n
   candidates ρ ≈ 0.8/n, and because the factor's uninformative branch is 1/L over L labels, even ρ ≈ 0.2 raises a
   region's belief in the word by half or more: an ambiguous clause pushed every wrong candidate.
+* **The visit** (``egocentric_visit_m``, off; not in the paper; :mod:`mapping.language.visit`): an egocentric
+  label is about the run of same-kind nodes around the node where it was said; each region holding some of them gets
+  ρ times its share, and the final re-grounding grounds egocentric utterances too.
 * **Posterior support** (``posterior_support``, off; not in the paper; :mod:`mapping.language.support`): the
   abstention is judged per candidate on P(referent = f | every candidate's belief, f's own included); only candidates
   at or above ``abstain_below`` keep their factor (of unchanged ρ_f), and the clause abstains when none does.
@@ -71,6 +74,7 @@ from mapping.language.relations import (
     score,
 )
 from mapping.language.support import contradicted, supported
+from mapping.language.visit import visit_anchors
 from mapping.filter.particle import Particle
 from mapping.semantic_layer import SemanticLayer
 from mapping.filter.topology import Topology
@@ -298,6 +302,9 @@ def ground_clause(p: Particle, clause: Clause, *, node: int, key: str, cfg: Lang
             # about the place of the node where it was said (coupled to that node's appearance switch, so a
             # room named from a node the segmentation put in a corridor's region barely moves the corridor)
             referents = egocentric_referents(p, ctx, node, lab.index, cfg)
+            if cfg.egocentric_visit_m > 0.0:  # the visit's nodes, split by their regions (mapping/language/visit.py)
+                referents = [x for a, r in referents for x in visit_anchors(p, a, r, cfg.egocentric_visit_m,
+                                                                             floor=cfg.min_correspondence)]
             for anchor, rho in referents:
                 _attach(sem, (place, anchor, lab.label, rho), key, record)
                 region = p.topology.region_of[anchor]
@@ -755,9 +762,11 @@ class Narration:
         self._forget_displaced(particles)
 
     def reground(self, particles: list[Particle]) -> None:
-        """Ground every live allocentric utterance again on the particles' current topology and poses."""
+        """Ground every live allocentric utterance again on the particles' current topology and poses (and, with
+        ``egocentric_visit_m``, every egocentric one: its visit's nodes may have moved to other regions since)."""
         self._forget_displaced(particles)
+        kinds = ("allocentric", "egocentric") if self.config.egocentric_visit_m > 0.0 else ("allocentric",)
         for h in self.heard.values():
-            if not h.withdrawn and h.parse.kind == "allocentric":
+            if not h.withdrawn and h.parse.kind in kinds:
                 self._ground(particles, h, retract=True)
 

@@ -21,6 +21,12 @@
   referent) attaches nothing and is reported ``skipped = "ambiguous"``. Spreading it instead gives each of n
   candidates ρ ≈ 0.8/n, and because the factor's uninformative branch is 1/L over L labels, even ρ ≈ 0.2 raises a
   region's belief in the word by half or more: an ambiguous clause pushed every wrong candidate.
+* **The visit** (``egocentric_visit_m``, off; not in the paper; :mod:`mapping.language.visit`): an egocentric
+  label is about the run of same-kind nodes around the node where it was said; each region holding some of them gets
+  ρ times its share, and the final re-grounding grounds egocentric utterances too.
+* **Posterior support** (``posterior_support``, off; not in the paper; :mod:`mapping.language.support`): the
+  abstention is judged per candidate on P(referent = f | every candidate's belief, f's own included); only candidates
+  at or above ``abstain_below`` keep their factor (of unchanged ρ_f), and the clause abstains when none does.
 * **Candidate regions** (``candidate_regions``, off; not in the paper, which grounds to regions only): rooms the
   laser saw through a door but the robot never entered (:mod:`mapping.candidate_regions`) are referent candidates
   beside the mapped regions, sharing the clause's mass with them and with ν. They have no node, so their P(Φ = 1)
@@ -67,7 +73,8 @@ from mapping.language.relations import (
     corridor_shape,
     score,
 )
-from mapping.language.support import contradicted
+from mapping.language.support import contradicted, supported
+from mapping.language.visit import visit_anchors
 from mapping.filter.particle import Particle
 from mapping.semantic_layer import SemanticLayer
 from mapping.filter.topology import Topology
@@ -295,6 +302,9 @@ def ground_clause(p: Particle, clause: Clause, *, node: int, key: str, cfg: Lang
             # about the place of the node where it was said (coupled to that node's appearance switch, so a
             # room named from a node the segmentation put in a corridor's region barely moves the corridor)
             referents = egocentric_referents(p, ctx, node, lab.index, cfg)
+            if cfg.egocentric_visit_m > 0.0:  # the visit's nodes, split by their regions (mapping/language/visit.py)
+                referents = [x for a, r in referents for x in visit_anchors(p, a, r, cfg.egocentric_visit_m,
+                                                                             floor=cfg.min_correspondence)]
             for anchor, rho in referents:
                 _attach(sem, (place, anchor, lab.label, rho), key, record)
                 region = p.topology.region_of[anchor]
@@ -475,8 +485,13 @@ def allocentric_terms(p: Particle, clause: Clause, *, ctx: _Context, cfg: Langua
         # contradicted_below (not in the paper; mapping/language/support.py): no factor where the candidate's own
         # belief speaks against the word and it is then an unlikely referent
         terms.rho.append(np.where(contradicted(prior, heard, len(sem.labels), cfg.contradicted_below), 0.0, rho))
+        if cfg.posterior_support:
+            # posterior_support (not in the paper; mapping/language/support.py): each candidate keeps its factor
+            # only where its probability of being the referent, its own belief included, reaches abstain_below
+            terms.rho[-1] = np.where(supported(prior, heard, len(sem.labels), cfg.abstain_below), terms.rho[-1], 0.0)
     mapped = len(ctx.mapped)
-    if cfg.abstain_below > 0.0 and max(float(r[:mapped].max(initial=0.0)) for r in terms.rho) < cfg.abstain_below:
+    if cfg.abstain_below > 0.0 and max(float(r[:mapped].max(initial=0.0)) for r in terms.rho) < cfg.abstain_below \
+            and not (cfg.posterior_support and any(float(r[:mapped].max(initial=0.0)) > 0.0 for r in terms.rho)):
         # Deviation from the paper (issue 19): no mapped region is a likely referent (an ambiguous landmark, many
         # equal fits, a poor best fit), so the clause abstains rather than push every candidate a little: P(Φ=1)
         # of its best candidate (the referent's probability given the competitors' labels) is below the floor.
@@ -747,9 +762,11 @@ class Narration:
         self._forget_displaced(particles)
 
     def reground(self, particles: list[Particle]) -> None:
-        """Ground every live allocentric utterance again on the particles' current topology and poses."""
+        """Ground every live allocentric utterance again on the particles' current topology and poses (and, with
+        ``egocentric_visit_m``, every egocentric one: its visit's nodes may have moved to other regions since)."""
         self._forget_displaced(particles)
+        kinds = ("allocentric", "egocentric") if self.config.egocentric_visit_m > 0.0 else ("allocentric",)
         for h in self.heard.values():
-            if not h.withdrawn and h.parse.kind == "allocentric":
+            if not h.withdrawn and h.parse.kind in kinds:
                 self._ground(particles, h, retract=True)
 

@@ -223,6 +223,13 @@ class EvaluationConfig(_Section):
     )
     rpe_delta: float = Field(1.0, gt=0.0, description="RPE step: metres of true travel (or seconds)")
     rpe_unit: Literal["m", "s"] = Field("m", description="unit of rpe_delta")
+    trajectory_frame: Literal["base", "laser"] = Field(
+        "base", description="frame of the per-scan trajectory (semmap map --trajectory, the Kümmerle relations of "
+        "benchmarks/mapping/slam_relations.py): 'base' = the robot base (each scan at its node's pose ⊕ its "
+        "registration), 'laser' = that pose ⊕ the laser mounting (ScanEvent.laser_pose, from the bag's /tf_static "
+        "or CARMEN's robot_frontlaser_offset), the frame of the corrected logs' FLASER poses the Freiburg relations "
+        "are made from; the same on a log whose laser sits at the base (mapping/map_export.py, trajectory)"
+    )
 
 
 class ScanMatchConfig(_Section):

@@ -108,6 +108,11 @@ def trajectory(source: MapSource, particle: int | None = None) -> Trajectory:
     Where registration failed the odometry between node and scan is used instead
     (``snapshot.scans.poses().registered`` says which). At a node's own scan the pose equals the node's pose.
     ``particle``: an index (None = ML).
+
+    With ``evaluation.trajectory_frame = "laser"`` every pose is moved on by the laser mounting (each scan by its
+    node's ``ScanEvent.laser_pose``: one laser, mounted once, so the scans between two nodes share it): the frame of
+    the Radish corrected logs' FLASER poses, from which the Freiburg relations are made (docs/metrics.md). On a log
+    whose laser sits at the base the two frames are one.
     """
     snap = as_snapshot(source)
     scans = snap.scans.poses()
@@ -115,6 +120,10 @@ def trajectory(source: MapSource, particle: int | None = None) -> Trajectory:
         return Trajectory(t=np.zeros(0), poses=np.zeros((0, 3)))
     node_pose = _particle(snap, particle).poses[scans.node]
     poses = compose(node_pose, scans.relative)
+    if snap.config.evaluation.trajectory_frame == "laser":
+        mount = np.array([n.scan.laser_pose for n in snap.nodes], dtype=float).reshape(-1, 3)
+        if mount.any():
+            poses = compose(poses, mount[scans.node])
     t = np.array(scans.t)
     # Equal stamps keep input order; a stable sort keeps TUM non-decreasing.
     order = np.argsort(t, kind="stable")

@@ -227,8 +227,8 @@ class EvaluationConfig(_Section):
         "base", description="frame of the per-scan trajectory (semmap map --trajectory, the Kümmerle relations of "
         "benchmarks/mapping/slam_relations.py): 'base' = the robot base (each scan at its node's pose ⊕ its "
         "registration), 'laser' = that pose ⊕ the laser mounting (ScanEvent.laser_pose, from the bag's /tf_static "
-        "or CARMEN's robot_frontlaser_offset), the frame of the corrected logs' FLASER poses the Freiburg relations "
-        "are made from; the same on a log whose laser sits at the base (mapping/map_export.py, trajectory)"
+        "or CARMEN's robot_frontlaser_offset), the frame of the corrected logs' FLASER poses, which FR079's relations "
+        "are in; the same on a log whose laser sits at the base (mapping/map_export.py, trajectory)"
     )
 
 

@@ -111,7 +111,7 @@ def trajectory(source: MapSource, particle: int | None = None) -> Trajectory:
 
     With ``evaluation.trajectory_frame = "laser"`` every pose is moved on by the laser mounting (each scan by its
     node's ``ScanEvent.laser_pose``: one laser, mounted once, so the scans between two nodes share it): the frame of
-    the Radish corrected logs' FLASER poses, from which the Freiburg relations are made (docs/metrics.md). On a log
+    the Radish corrected logs' FLASER poses, which FR079's relations are in (docs/metrics.md). On a log
     whose laser sits at the base the two frames are one.
     """
     snap = as_snapshot(source)

@@ -828,6 +828,17 @@ class SemanticsConfig(_Section):
         "off) or fitted = the semantic model's `fitted_category_prior` (room-category frequencies of its training "
         "floors, benchmarks/mapping/fit_semantic_model.py; docs/semantic-layer.md)"
     )
+    region_extent_cue: str | None = Field(
+        None, description="P(s_r | C_r) of each region's median free-space extent (its nodes' scan fan area, "
+        "m²) as one more factor on C_r (a deviation from ICRA 2014 Fig. 4: room size tells an office from a "
+        "conference room, lounge or lab where the appearance classes cannot; mapping/semantics/region_extent.py, "
+        "docs/semantic-layer.md): 'builtin' = mapping/data/region_extent_cue.json (fitted on generated floors "
+        "200-205, benchmarks/mapping/fit_region_extent_cue.py), a table path, or None = off"
+    )
+    region_extent_max_ratio: float = Field(
+        4.0, ge=1.0, description="the region extent cue says at most this many times between two categories (its "
+        "table's ratios clipped): below one directly heard label (ρ 0.8 ≈ 16×), so it never outweighs one"
+    )
 
 
 #: γ per relation fitted on held-out simulated tours 100-111 (benchmarks/results/fit_relation_sharpness.json):

@@ -63,6 +63,7 @@ from mapping.odometry import ScanPoser
 from mapping.semantic_layer import SemanticLayer
 from mapping.semantics.appearance_smoothing import smoothed_layer_factory
 from mapping.semantics.builtin import SceneClassifiers, observe_builtin, semantic_layer_factory, wants_builtin
+from mapping.semantics.region_extent import scan_extent
 from mapping.snapshot import HistoryRecorder, MapSnapshot, build_snapshot
 from mapping.trace import MapperObserver, NodeAdded, ProposalRoundDone, Trace
 from mapping.uncertainty import ParticleBelief
@@ -275,6 +276,9 @@ class SemanticGraphMapper:
         out = self.scene.laser(node) if wants_builtin(self.particles[0].semantics, "laser") else None
         for p in self.particles if out is not None else ():
             observe_builtin(p.semantics, node.id, "laser", out.probs, out.confusion)
+        extent = self._extent(node)
+        for p in self.particles if extent is not None else ():
+            p.semantics.observe_extent(node.id, extent)  # type: ignore[attr-defined]
         for p in self.particles:
             self._step(p, node)
         if node.id == 0:
@@ -286,6 +290,14 @@ class SemanticGraphMapper:
         self._normalise_and_resample()
         ml = self.ml_particle()
         self.history.record(ml, float(self.weights()[self.particles.index(ml)]))
+
+    def _extent(self, node: Node) -> float | None:
+        """The node's scan extent for the region extent cue (``semantics.region_extent_cue``; None when off)."""
+        cue = getattr(self.particles[0].semantics, "region_extent_cue", None)
+        if cue is None:
+            return None
+        scan = node.scan
+        return scan_extent(scan.ranges, scan.angle_increment, scan.range_min, cue.clip)
 
     def _step(self, p: Particle, node: Node) -> None:
         """Steps 1-4 of Algorithm 1 for particle ``p`` and the new node."""

@@ -3,7 +3,7 @@ model's spread of "room" over the room sub-categories.
 
     OMP_NUM_THREADS=1 python -m benchmarks.mapping.radish_room_audit [--log freiburg-079] [--seeds 0,1,2]
         --laser-classifier FILE [--laser-classifier FILE ...] [--out benchmarks/results/radish_room_audit]
-        [--map-cache DIR]
+        [--map-cache DIR] [--region-extent-cue]
 
 Maps the log once (``radish_segmentation``'s defaults, 10 particles; the laser model feeds only the semantic
 layer, so the segmentation is the same for every laser model) and re-derives the categories on **the map's own
@@ -24,6 +24,10 @@ give, not a shipped setting. A fourth is the mapper's layer with ``semantics.cat
 shipped model's ``fitted_category_prior``: room frequencies of the semantic model's own training floors, generated
 floors 200–205, ``benchmarks/mapping/fit_semantic_model.py``); with no language the prior does not move the
 segmentation, so on the map's segmentation it is what the mapper itself gives with the option on.
+
+With ``--region-extent-cue`` two more layers: the mapper's layer with ``semantics.region_extent_cue = "builtin"``
+(the region extent cue, ``mapping.semantics.region_extent``), alone and with the fitted prior; the cue does not move
+the segmentation either, so on the map's segmentation these too are what the mapper gives with the option on.
 
 Per variant: semantic accuracy on room categories (mean over non-hallway true regions, the issue's figure) and
 hallways, per true category, and the **region confusion**: for the nodes of each true category, the share whose
@@ -65,6 +69,7 @@ from mapping.semantics import FactorGraphSemantics, default_semantic_model
 from mapping.semantics.laser_data import SAME_BUILDING_MAPS
 from mapping.semantics.laser_features import model_features
 from mapping.semantics.model import SemanticModel
+from mapping.semantics.region_extent import load_region_extent_cue, scan_extent
 from mapping.semantics.scene_classifier import load_classifier
 from mapping.simulation.floor_plan import FloorPlan
 from mapping.simulation.generated_floor import generated_floor
@@ -74,17 +79,22 @@ APPEARANCES = ("room", "hallway", "open_area")
 
 
 def layered(doc: SemanticMap, assign: list[int], edges: set[tuple[int, int]], laser: list[dict[str, float]],
-            cfg: SemanticsConfig | None, model: SemanticModel | None = None) -> SemanticMap:
-    """:func:`bracket_map` with the layer of ``cfg`` (τ, outliers; ``None``: the fresh layer's defaults) and
-    ``model`` (``None``: the shipped semantic model)."""
+            cfg: SemanticsConfig | None, model: SemanticModel | None = None,
+            extents: list[float] | None = None) -> SemanticMap:
+    """:func:`bracket_map` with the layer of ``cfg`` (τ, outliers, ``region_extent_cue`` with the nodes' scan
+    ``extents``; ``None``: the fresh layer's defaults) and ``model`` (``None``: the shipped semantic model)."""
     if cfg is None and model is None:
         return bracket_map(doc, assign, edges, laser)
     cfg = cfg or SemanticsConfig(appearance_correlation=0.0, appearance_outliers="category")
+    cue = None if cfg.region_extent_cue is None else load_region_extent_cue(cfg.region_extent_cue)
     layer = FactorGraphSemantics(model or default_semantic_model(), appearance_correlation=cfg.appearance_correlation,
-                                 appearance_outliers=cfg.appearance_outliers)
+                                 appearance_outliers=cfg.appearance_outliers, region_extent_cue=cue,
+                                 region_extent_max_ratio=cfg.region_extent_max_ratio)
     for k, (g, probs) in enumerate(zip(assign, laser, strict=True)):
         layer.add_node(k, g)
         layer.observe_builtin(k, "laser", probs)
+        if extents is not None:
+            layer.observe_extent(k, extents[k])
     data = bracket_map(doc, assign, edges, laser).model_dump()
     for r in data["regions"]:
         r["category"] = dict(zip(layer.categories, layer.category_distribution(r["id"]).tolist()))
@@ -179,13 +189,20 @@ def audit_seed(log: RealLog, floor: FloorPlan, truth: Truth, seed: int, args: ar
         ("mapper's layer + training-floor P(C)", cfg.semantics,
          with_prior(default_semantic_model(), prior)),
         ("mapper's layer + fitted P(C)", cfg.semantics, default_semantic_model().with_fitted_prior()))
+    if args.region_extent_cue:  # semantics.region_extent_cue = builtin, alone and with the fitted prior
+        with_cue = cfg.semantics.model_copy(update={"region_extent_cue": "builtin"})
+        layers += (("mapper's layer + region extent cue", with_cue, None),
+                   ("mapper's layer + fitted P(C) + region extent cue", with_cue,
+                    default_semantic_model().with_fitted_prior()))
+    clip = load_region_extent_cue("builtin").clip
+    extents = [scan_extent(s.ranges, s.angle_increment, s.range_min, clip) for s in scans]
     variants: dict[str, dict[str, object]] = {"mapper": figures(doc, truth, true_cats)}
     for name, probs in sources.items():
         for layer_name, layer_cfg, model in layers:
             variants[f"{name} | map segmentation, {layer_name}"] = figures(
-                layered(doc, assign, edges, probs, layer_cfg, model), truth, true_cats)
+                layered(doc, assign, edges, probs, layer_cfg, model, extents), truth, true_cats)
             variants[f"{name} | perfect segmentation, {layer_name}"] = figures(
-                layered(doc, perfect_assign, perfect_edges, probs, layer_cfg, model), truth, true_cats)
+                layered(doc, perfect_assign, perfect_edges, probs, layer_cfg, model, extents), truth, true_cats)
     return {"seed": seed, "nodes": len(doc.nodes), "map_regions": len(doc.regions),
             "true_appearance": {f"{c}/{a}": n for (c, a), n in Counter(zip(true_cats, true_app)).items()},
             "true_region_categories": dict(Counter(c for _, c in {(r.region, r.category) for r in recs})),
@@ -201,6 +218,8 @@ def main() -> None:
     ap.add_argument("--laser-classifier", action="append", type=Path, required=True,
                     help="a laser model (repeatable; the first also drives the mapper)")
     ap.add_argument("--out", type=Path, default=RESULTS / "radish_room_audit")
+    ap.add_argument("--region-extent-cue", action="store_true",
+                    help="also the mapper's layer with semantics.region_extent_cue = builtin (alone, with fitted P(C))")
     ap.add_argument("--map-cache", type=Path, default=None,
                     help="folder of pickled maps: read when present, else written (re-scoring other models)")
     args = ap.parse_args()

@@ -33,6 +33,7 @@ from mapping.semantics.factor_graph import FactorGraphSemantics
 from mapping.semantics.laser_confusion import load_laser_confusion
 from mapping.semantics.laser_features import model_features
 from mapping.semantics.model import Table, default_semantic_model, load_semantic_model
+from mapping.semantics.region_extent import load_region_extent_cue
 from mapping.semantics.scene_classifier import LinearSceneClassifier, load_classifier
 
 log = logging.getLogger(__name__)
@@ -210,5 +211,8 @@ def semantic_layer_factory(cfg: SemanticsConfig):  # type: ignore[no-untyped-def
     model = load_semantic_model(cfg.model) if cfg.model else default_semantic_model()
     model = model.with_fitted_prior() if cfg.category_prior == "fitted" else model
     tau, outliers, ratio = cfg.appearance_correlation, cfg.appearance_outliers, cfg.labelled_appearance_ratio
+    cue = None if cfg.region_extent_cue is None else load_region_extent_cue(cfg.region_extent_cue)
+    cue_ratio = cfg.region_extent_max_ratio
     return lambda: FactorGraphSemantics(model, appearance_correlation=tau, appearance_outliers=outliers,
-                                        labelled_appearance_ratio=ratio)
+                                        labelled_appearance_ratio=ratio, region_extent_cue=cue,
+                                        region_extent_max_ratio=cue_ratio)

@@ -31,6 +31,12 @@ With ``labelled_appearance_ratio`` R (a deviation, docs/semantic-layer.md "Label
 label message into C_r spans ≥ R has its appearance factor's ratios among the room categories clipped to R before the
 product at C_r (:func:`labelled_appearance_bound`; regions with place labels are not bounded).
 
+With ``region_extent_cue`` (a deviation, docs/semantic-layer.md "Region extent cue";
+:mod:`mapping.semantics.region_extent`) every region's C_r has one more factor, P(s_r | C_r) of the median free-space
+extent of its nodes' scans, its ratios clipped to ``region_extent_max_ratio``; it enters beside the prior (the product
+at C_r, the message back to a_n) in every region without a heard label (no place label, region labels spanning less
+than ``HEARD_LABEL_RATIO``), and not at all in the others.
+
 Sum-product on this tree (with place labels: on the joint of C_r, A_r, Λ_r) is exact (with τ > 0 the pair (C_r, A_r) is one K·A-state variable, still a tree). Each region keeps the sum of its nodes' log-messages into C_r and of
 its label observations' log-messages into Λ_r, so a new node or observation costs O(1) messages (one
 (K, A) product and a K-vector add); the marginals of C_r and Λ_r are then two (K, L) contractions.
@@ -63,6 +69,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mapping.semantics.model import SemanticModel, Table, default_semantic_model
+from mapping.semantics.region_extent import HEARD_LABEL_RATIO, RegionExtentCue, extent_log_factor
 
 FloatArray = NDArray[np.float64]
 log = logging.getLogger(__name__)
@@ -103,7 +110,10 @@ class FactorGraphSemantics:
     """The semantic layer S of one particle (implements :class:`mapping.semantic_layer.SemanticLayer`)."""
 
     def __init__(self, model: SemanticModel | None = None, *, appearance_correlation: float = 0.0,
-                 appearance_outliers: str = "category", labelled_appearance_ratio: float | None = None) -> None:
+                 appearance_outliers: str = "category", labelled_appearance_ratio: float | None = None,
+                 region_extent_cue: RegionExtentCue | None = None, region_extent_max_ratio: float = 4.0) -> None:
+        if not region_extent_max_ratio >= 1.0:
+            raise ValueError(f"region_extent_max_ratio must be >= 1, got {region_extent_max_ratio}")
         if labelled_appearance_ratio is not None and not labelled_appearance_ratio > 1.0:
             raise ValueError(f"labelled_appearance_ratio must be > 1, got {labelled_appearance_ratio}")
         if not 0.0 <= appearance_correlation <= 1.0:
@@ -119,6 +129,11 @@ class FactorGraphSemantics:
         self.labelled_appearance_ratio = labelled_appearance_ratio
         self._log_bound = None if labelled_appearance_ratio is None else float(np.log(labelled_appearance_ratio))
         self._bounded = np.array([c not in UNBOUNDED_CATEGORIES for c in m.category_names])
+        # P(s_r | C_r) of the region extent cue (None = the paper's graph, no such factor) and log of its ratio bound.
+        self.region_extent_cue = region_extent_cue
+        self._log_extent_ratio = float(np.log(region_extent_max_ratio))
+        self._log_heard = float(np.log(HEARD_LABEL_RATIO))
+        self._extent: dict[int, float] = {}  # node → its scan's free-space extent e_n, m² (region_extent.scan_extent)
         self.model = m
         self._base_model = m  # the model as given; self.model is it grown by self._grown
         self._grown: tuple[tuple[str, str], ...] = ()  # (new word, its category), sorted
@@ -237,6 +252,29 @@ class FactorGraphSemantics:
             self._external = self._external | {source}
             self._drop_builtin(source)
         self._add_evidence(node, source, probs, builtin=False)
+
+    def observe_extent(self, node: int, extent: float) -> None:
+        """The free-space extent e_n (m²) of ``node``'s scan for the region extent cue; ignored without the cue."""
+        if self.region_extent_cue is None:
+            return
+        self._extent[node] = float(extent)
+        r = self._region_of.get(node)
+        if r is not None:
+            self._beliefs.pop(r, None)
+
+    def _extent_factor(self, region: int | None) -> FloatArray | float:
+        """log P(s_r | C) of ``region`` (clipped), or 0.0 without the cue and in a region with a heard label: place
+        labels, or region labels whose message into C_r spans ≥ ``HEARD_LABEL_RATIO`` (the cue then leaves the
+        region to its label and appearance, so it can never turn a heard label's category)."""
+        if self.region_extent_cue is None or region is None or region in self._joint_sum:
+            return 0.0
+        beta = self._lab_sum.get(region)
+        if beta is not None:
+            mu = _logsumexp_rows(beta, self._psi.T)
+            if float(mu.max() - mu.min()) >= self._log_heard:
+                return 0.0
+        ext = [self._extent[n] for n in self._members.get(region, ()) if n in self._extent]
+        return extent_log_factor(self.region_extent_cue, self.categories, ext, self._log_extent_ratio)
 
     def observe_builtin(self, node: int, source: str, probs: dict[str, float], *,
                         confusion: Table | None = None) -> None:
@@ -537,7 +575,7 @@ class FactorGraphSemantics:
         app = self._region_appearance(self._app_sum.get(region))
         if self._log_bound is not None and region in self._lab_sum:
             app = labelled_appearance_bound(app, mu, self._log_bound, self._bounded)
-        alpha = self._log_prior + app  # into C from prior and nodes
+        alpha = self._log_prior + app + self._extent_factor(region)  # into C from prior, nodes (and extent cue)
         nu = _logsumexp_rows(alpha, self._psi)  # C → Λ
         out = (_normalise_log(alpha + mu), _normalise_log(beta + nu))
         self._beliefs[region] = out
@@ -600,7 +638,7 @@ class FactorGraphSemantics:
         if r is not None and (r in self._joint_sum or node in self._joint_msg):
             return self._appearance_distribution_joint(node, r, e)
         # J(C, A): everything but this node's own message, i.e. prior, label message Λ → C, P(A | C), other nodes.
-        j = self._log_prior[:, None] + self._log_app
+        j = (self._log_prior + self._extent_factor(r))[:, None] + self._log_app
         if r is not None:
             beta = self._lab_sum.get(r)
             if beta is not None:
@@ -663,6 +701,9 @@ class FactorGraphSemantics:
                                               sorted(self._external), regions)).encode(), b"\0"]
         if self._log_bound is not None:
             parts.append(repr(("labelled_appearance_ratio", self.labelled_appearance_ratio)).encode())
+        if self.region_extent_cue is not None:
+            parts.append(repr(("region_extent", id(self.region_extent_cue), self._log_extent_ratio,
+                               sorted(self._extent.items()))).encode())
         sums = [[table.get(r) for r in regions] for table in (self._app_sum, self._lab_sum, self._joint_sum)]
         # per region: its size and which sums it has; then every member, then the sums (each of a fixed shape)
         head = [(len(self._members[r]), *(s[i] is not None for s in sums)) for i, r in enumerate(regions)]
@@ -695,4 +736,5 @@ class FactorGraphSemantics:
         new._app_sum = dict(self._app_sum)
         new._lab_sum = dict(self._lab_sum)
         new._beliefs = dict(self._beliefs)
+        new._extent = dict(self._extent)
         return new

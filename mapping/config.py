@@ -839,6 +839,11 @@ class SemanticsConfig(_Section):
         4.0, ge=1.0, description="the region extent cue says at most this many times between two categories (its "
         "table's ratios clipped): below one directly heard label (ρ 0.8 ≈ 16×), so it never outweighs one"
     )
+    region_extent_label_ratio: float = Field(
+        8.0, ge=1.0, description="a region whose label factors say at least this many times between two categories "
+        "holds a heard label and gets no region extent cue (8: one heard 'this is the office' at ρ 0.8 ≈ 16× does, "
+        "an allocentric clause at ρ 0.3 ≈ 4× does not; 1: every region with a label factor)"
+    )
 
 
 #: γ per relation fitted on held-out simulated tours 100-111 (benchmarks/results/fit_relation_sharpness.json):

@@ -89,7 +89,8 @@ def layered(doc: SemanticMap, assign: list[int], edges: set[tuple[int, int]], la
     cue = None if cfg.region_extent_cue is None else load_region_extent_cue(cfg.region_extent_cue)
     layer = FactorGraphSemantics(model or default_semantic_model(), appearance_correlation=cfg.appearance_correlation,
                                  appearance_outliers=cfg.appearance_outliers, region_extent_cue=cue,
-                                 region_extent_max_ratio=cfg.region_extent_max_ratio)
+                                 region_extent_max_ratio=cfg.region_extent_max_ratio,
+                                 region_extent_label_ratio=cfg.region_extent_label_ratio)
     for k, (g, probs) in enumerate(zip(assign, laser, strict=True)):
         layer.add_node(k, g)
         layer.observe_builtin(k, "laser", probs)

@@ -212,7 +212,7 @@ def semantic_layer_factory(cfg: SemanticsConfig):  # type: ignore[no-untyped-def
     model = model.with_fitted_prior() if cfg.category_prior == "fitted" else model
     tau, outliers, ratio = cfg.appearance_correlation, cfg.appearance_outliers, cfg.labelled_appearance_ratio
     cue = None if cfg.region_extent_cue is None else load_region_extent_cue(cfg.region_extent_cue)
-    cue_ratio = cfg.region_extent_max_ratio
+    cue_ratio, heard = cfg.region_extent_max_ratio, cfg.region_extent_label_ratio
     return lambda: FactorGraphSemantics(model, appearance_correlation=tau, appearance_outliers=outliers,
                                         labelled_appearance_ratio=ratio, region_extent_cue=cue,
-                                        region_extent_max_ratio=cue_ratio)
+                                        region_extent_max_ratio=cue_ratio, region_extent_label_ratio=heard)

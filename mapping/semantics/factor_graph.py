@@ -111,7 +111,10 @@ class FactorGraphSemantics:
 
     def __init__(self, model: SemanticModel | None = None, *, appearance_correlation: float = 0.0,
                  appearance_outliers: str = "category", labelled_appearance_ratio: float | None = None,
-                 region_extent_cue: RegionExtentCue | None = None, region_extent_max_ratio: float = 4.0) -> None:
+                 region_extent_cue: RegionExtentCue | None = None, region_extent_max_ratio: float = 4.0,
+                 region_extent_label_ratio: float = HEARD_LABEL_RATIO) -> None:
+        if not region_extent_label_ratio >= 1.0:
+            raise ValueError(f"region_extent_label_ratio must be >= 1, got {region_extent_label_ratio}")
         if not region_extent_max_ratio >= 1.0:
             raise ValueError(f"region_extent_max_ratio must be >= 1, got {region_extent_max_ratio}")
         if labelled_appearance_ratio is not None and not labelled_appearance_ratio > 1.0:
@@ -132,7 +135,7 @@ class FactorGraphSemantics:
         # P(s_r | C_r) of the region extent cue (None = the paper's graph, no such factor) and log of its ratio bound.
         self.region_extent_cue = region_extent_cue
         self._log_extent_ratio = float(np.log(region_extent_max_ratio))
-        self._log_heard = float(np.log(HEARD_LABEL_RATIO))
+        self._log_heard = float(np.log(region_extent_label_ratio))
         self._extent: dict[int, float] = {}  # node → its scan's free-space extent e_n, m² (region_extent.scan_extent)
         self.model = m
         self._base_model = m  # the model as given; self.model is it grown by self._grown
@@ -264,7 +267,7 @@ class FactorGraphSemantics:
 
     def _extent_factor(self, region: int | None) -> FloatArray | float:
         """log P(s_r | C) of ``region`` (clipped), or 0.0 without the cue and in a region with a heard label: place
-        labels, or region labels whose message into C_r spans ≥ ``HEARD_LABEL_RATIO`` (the cue then leaves the
+        labels, or region labels whose message into C_r spans ≥ ``region_extent_label_ratio`` (the cue then leaves the
         region to its label and appearance, so it can never turn a heard label's category)."""
         if self.region_extent_cue is None or region is None or region in self._joint_sum:
             return 0.0
@@ -702,7 +705,7 @@ class FactorGraphSemantics:
         if self._log_bound is not None:
             parts.append(repr(("labelled_appearance_ratio", self.labelled_appearance_ratio)).encode())
         if self.region_extent_cue is not None:
-            parts.append(repr(("region_extent", id(self.region_extent_cue), self._log_extent_ratio,
+            parts.append(repr(("region_extent", id(self.region_extent_cue), self._log_extent_ratio, self._log_heard,
                                sorted(self._extent.items()))).encode())
         sums = [[table.get(r) for r in regions] for table in (self._app_sum, self._lab_sum, self._joint_sum)]
         # per region: its size and which sums it has; then every member, then the sums (each of a fixed shape)

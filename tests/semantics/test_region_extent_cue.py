@@ -59,3 +59,13 @@ def test_the_cue_never_says_more_than_its_ratio_nor_outweighs_a_heard_label() ->
             p = labelled.category_distribution(0)
             assert labelled.categories[int(np.argmax(p))] == word.replace(" ", "_")
             np.testing.assert_allclose(p, plain.category_distribution(0))  # a heard label's region: no cue
+
+
+def test_a_weak_label_keeps_the_cue_unless_the_label_ratio_is_one() -> None:
+    weak = [_room_region(30.0, region_extent_cue="builtin"), _room_region(30.0),
+            _room_region(30.0, region_extent_cue="builtin", region_extent_label_ratio=1.0)]
+    for layer in weak:
+        layer.observe_label(3, "office", 0.3, key="u")  # an allocentric clause's ρ: ≈ 4×, below the default 8×
+    with_cue, plain, any_label = (layer.category_distribution(0) for layer in weak)
+    assert not np.allclose(with_cue, plain)
+    np.testing.assert_allclose(any_label, plain)

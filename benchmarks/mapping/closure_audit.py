@@ -253,6 +253,9 @@ class Candidate:
     truth: dict[str, float] = field(default_factory=dict)
     scores: dict[str, float] = field(default_factory=dict)
     bend: dict[str, float] = field(default_factory=dict)  # ClosureLog._bend: the particle's clouds against the chain
+    # ClosureLog._estimate: the asserted pose against the matching particle's estimate of the two nodes (least and
+    # largest over the particles that tried it: metres, degrees)
+    estimate: dict[str, float] = field(default_factory=dict)
 
 
 class ClosureLog:
@@ -279,6 +282,7 @@ class ClosureLog:
                     ev.ref_node, ev.cur_node, ev.pose, ev.proposal, ev.source, ev.converged, ev.reason, ev.fitness,
                     ev.rmse, ev.descriptor_distance)  # fmt: skip
                 c.bend = self._bend(ev)
+            self._estimate(c, ev)
             c.tried += 1
             if ev.proposal == "edge" and ev.converged:
                 self._round[ev.particle].append(key)
@@ -297,6 +301,17 @@ class ClosureLog:
                 if key in self.candidates:
                     self.candidates[key].removed += 1
             self.unexplained_new += len(new - set(self.candidates))
+
+    def _estimate(self, c: Candidate, ev: MatchChecked) -> None:
+        """The asserted relative pose against the matching particle's estimate of the two nodes before the round
+        (what the particle's map already says): the least and largest disagreement over the particles that tried it."""
+        assert self.mapper is not None
+        est = self.mapper.particles[ev.particle].est
+        dm, ddeg = relative_error(np.array(ev.pose), between(est[ev.ref_node], est[ev.cur_node]))
+        e = c.estimate
+        for unit, v, digits in (("m", dm, 3), ("deg", ddeg, 2)):
+            e[f"min_{unit}"] = round(min(e.get(f"min_{unit}", v), v), digits)
+            e[f"max_{unit}"] = round(max(e.get(f"max_{unit}", v), v), digits)
 
     def _bend(self, ev: MatchChecked) -> dict[str, float]:
         """How far the matching particle's estimate bends the two region clouds of a match, when first seen: the

@@ -4,8 +4,10 @@ Hashes, after ``--nodes`` nodes and again after :meth:`SemanticGraphMapper.finis
 estimates, weights, counters and beliefs (category and label distribution of each region) and the exported map
 (config included). Two commits that give the same two hashes map the tour the same. ``--observe`` maps with an
 :class:`~mapping.trace.EventLog` watching and prints how many events of each kind it saw (the hashes must not move).
+``--set SECTION.FIELD=VALUE`` maps with options on (a speed-up of an option's code must keep its hashes too).
 
     OMP_NUM_THREADS=1 SEMMAP_DATA=/work/shared/data .venv/bin/python -m benchmarks.mapping.speed_tour_hash --nodes 300
+        [--set SECTION.FIELD=VALUE ...]
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from collections import Counter
 
 import numpy as np
 
+from benchmarks.cli import config_overrides
 from benchmarks.mapping.speed import make_tour
 from mapping.config import ParticleConfig, SemmapConfig
 from mapping.filter import match_workers
@@ -58,11 +61,15 @@ def main() -> None:
     ap.add_argument("--behaviour-only", action="store_true",
                     help="leave the exported map's config out of the hash: a commit that only adds config fields "
                     "(options at their defaults) hashes the same")
+    ap.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
+                    help="map with these options (default: none, the default configuration)")
     args = ap.parse_args()
+    config = SemmapConfig(particles=ParticleConfig(count=10, seed=0))
+    if args.set:
+        config = config.with_overrides(config_overrides(args.set))
     tour = make_tour(args.nodes)
     log = EventLog()
-    mapper = SemanticGraphMapper(SemmapConfig(particles=ParticleConfig(count=10, seed=0)),
-                                 observers=[log] if args.observe else [])
+    mapper = SemanticGraphMapper(config, observers=[log] if args.observe else [])
     for ev in tour.events:
         mapper.push(ev)
         if len(mapper.nodes) >= args.nodes:

@@ -11,8 +11,9 @@ wrong increment, and the node-to-node match and the recovery search fail as well
 while backing out of a room share 20-35 % inliers at the true pose): the chain is off by 2 m at each such node and
 the closures do not always repair it (FR079 seed 1: 1.6 m).
 
-With the option, a scan whose match from the wheel increment is refused is matched twice more by ICP, from the
-increment and from the reversed increment (translation negated, rotation kept), and the reversed match is kept
+With the option, a scan whose match from the wheel increment is refused is matched once more by ICP, from the
+reversed increment (translation negated, rotation kept; the match from the increment is the refused one, whose pose
+and inlier fraction the verdict's thresholds do not move), and the reversed match is kept
 when it is converged, well conditioned (a corridor's degenerate match is not fused here: its along-axis would come
 from the reversed wheels), within ``scan_odometry_max_shift_m`` / ``scan_odometry_max_turn_deg`` of the reversed
 increment, has the inlier fraction ``scan_odometry_reverse_min_fitness`` and fits at least as well as the match
@@ -64,7 +65,12 @@ class ReversibleScanOdometry(ScanOdometry):
             return None
         cfg = sm.model_copy(update={"correlative": "off", "min_fitness": 0.0, "min_conditioning": 0.0})
         pts = self._thinned(points)  # the points the forward match registers
-        forward = match_scans(self._ref, pts, initial=guess, config=cfg)
+        # The match from the forward increment is the one ScanOdometry._match just made (the same points, start and
+        # cloud; ICP's iterations and the fitness do not depend on the verdict's min_fitness / min_conditioning,
+        # only on the tolerances, which are the same unless nodes.scan_odometry_tolerance sets its own).
+        forward = self.last_match
+        if forward is None or nc.scan_odometry_tolerance is not None:
+            forward = match_scans(self._ref, pts, initial=guess, config=cfg)
         back = compose(self._pose, reversed_increment(increment))
         res = match_scans(self._ref, pts, initial=back, config=cfg)
         d = between(back, res.pose)

@@ -12,6 +12,7 @@ from mapping.events import ScanEvent
 from mapping.filter.node_store import NodeStore
 from mapping.filter.nodes import Node, PosedScan
 from mapping.filter.reversed_odometry import ReversibleScanOdometry, reversed_increment
+from mapping.filter.scan_matching import match_scans, prepare_reference
 from mapping.geometry import between, compose, wrap_angle
 
 _SCAN = ScanEvent(t=0.0, angle_min=0.0, angle_increment=0.01, range_min=0.0, range_max=10.0, ranges=[1.0])
@@ -82,3 +83,26 @@ def test_right_wheels_give_the_same_chain_with_the_option(room):
     assert isinstance(b.scan_odometry, ReversibleScanOdometry) and b.scan_odometry.reversed == 0
     for k in range(1, len(a.nodes)):
         np.testing.assert_array_equal(a.odometry_edge(k)[0], b.odometry_edge(k)[0])
+
+
+def test_the_forward_match_the_reversal_compares_with_is_the_laser_odometrys_own(room):
+    # The reversal reuses ScanOdometry._match's forward ICP (its own min_fitness / min_conditioning) instead of an
+    # ICP of its own at min_fitness = min_conditioning = 0: the verdict's thresholds must not move ICP's pose, fitness
+    # or iterations, refused matches (the only ones the reversal sees) included.
+    rng = np.random.default_rng(11)
+    sm = SemmapConfig().scan_match
+    odometry = ReversibleScanOdometry(SemmapConfig(nodes=NodeConfig(scan_odometry=True, scan_odometry_reverse=True)))
+    own = odometry._match_config
+    retry = sm.model_copy(update={"correlative": "off", "min_fitness": 0.0, "min_conditioning": 0.0})
+    ref = prepare_reference(room.cast((1.5, 3.0, 0.0), rng=rng), config=sm)
+    refused = 0
+    for k in range(12):
+        truth = np.array([1.5 + 0.1 * k, 3.0 - 0.05 * k, 0.03 * k])
+        cur = odometry._thinned(room.cast(truth, rng=rng))
+        guess = truth + rng.normal(0.0, [0.15, 0.15, 0.05])
+        a = match_scans(ref, cur, initial=guess, config=own)
+        b = match_scans(ref, cur, initial=guess, config=retry)
+        np.testing.assert_array_equal(a.pose, b.pose)
+        assert (a.fitness, a.iterations) == (b.fitness, b.iterations)
+        refused += not a.converged
+    assert refused >= 3  # the verdicts differ where the poses must not

@@ -145,6 +145,17 @@ class NodeConfig(_Section):
         "increment for a scan the motion filter skips), not from the wheels, and keeps that pose where the "
         "registration fails; the filter is unchanged (mapping/filter/node_store.py)"
     )
+    scan_odometry_reverse_stop_m: float | None = Field(
+        None, gt=0.0, description="metres; scan_odometry_reverse: a reversed match is kept only within "
+        "scan_odometry_reverse_stop_scans scans of a wheel step (from one scan to the next) shorter than this, or of "
+        "the last reversed match kept: a robot whose wheels read a reversal as forward still stops before it backs, "
+        "and one cruising at a steady speed is not backing (fr-clinic's corridor, where ICP slides back from either "
+        "start; mapping/filter/reverse_onset.py); None: off, any scan may reverse"
+    )
+    scan_odometry_reverse_stop_scans: int = Field(
+        10, ge=1, description="scans after a wheel stop (or a kept reversal) within which "
+        "scan_odometry_reverse_stop_m lets a reversed match be kept"
+    )
 
 
 class ParticleConfig(_Section):

@@ -23,7 +23,7 @@ log's scans by identical ranges (their stamps are the raw stamps minus the log's
 is the nearest corrected scan's pose moved by the raw odometry between the two scans (a second or two of
 odometry). A closure is **right** when the relative pose it asserts is within ``0.3 m`` and ``3°`` of the true
 relative pose of its two nodes (and at the looser ``1 m`` / ``10°``, which tells near misses from other places).
-MIT CSAIL has no corrected log: its truth is every scan's pose fitted to the relations file
+MIT CSAIL and FR clinic have no corrected log: their truth is every scan's pose fitted to the relations file
 (:func:`relations_truth`; the relations joining scans minutes apart are its revisits). Recall of proposal: revisit episodes (runs of nodes with a true position within 1 m of a node at least 30 s older)
 reached by at least one proposed match between two nodes truly within 3 m and 30 s apart, by stage.
 
@@ -68,6 +68,7 @@ FloatArray = NDArray[np.float64]
 
 CORRECTED = {"intel": "intel-corrected.log.gz", "aces": "aces-corrected.log.gz",
              "fr079": "freiburg-079-corrected.log.gz"}  # fmt: skip
+RELATIONS_TRUTH = ("fr-clinic", "mit-csail")  # no corrected log: the truth is the poses the relations file fixes
 THRESHOLDS = ((0.3, 3.0), (1.0, 10.0))  # (m, deg): right at the first; the second tells near misses from elsewhere
 REVISIT_M, REVISIT_S, PLACE_M = 1.0, 30.0, 3.0
 STAGES = ("proposed", "converged", "refused", "accepted", "removed", "held_by_ml")
@@ -137,6 +138,12 @@ def align(raw_t: FloatArray, raw_ranges: FloatArray, raw_odom: FloatArray, corr_
     return truth, {"offset_s": round(offset, 4), "corrected_scans": int(len(corr_t)), "matched": int(ok.sum())}
 
 
+def _stamps_odometry(path: Path) -> tuple[FloatArray, FloatArray]:
+    """Every scan's stamp and raw odometry pose (no ranges: FR clinic's scans differ in beam count)."""
+    pairs = list(posed_scans(open_events(path)))
+    return np.array([s.t for s, _ in pairs]), np.array([p for _, p in pairs])
+
+
 def _scans(path: Path, **kw: object) -> tuple[FloatArray, FloatArray, FloatArray]:
     pairs = list(posed_scans(open_events(path, **kw)))  # type: ignore[arg-type]
     t = np.array([s.t for s, _ in pairs])
@@ -152,9 +159,9 @@ def load_truth(raw: Path, corrected: Path) -> tuple[CorrectedPoses, dict]:  # ty
 
 
 def relations_truth(raw: Path, relations: Path) -> tuple[CorrectedPoses, dict]:  # type: ignore[type-arg]
-    """True poses of every scan of ``raw`` from a relations file alone (MIT CSAIL has no corrected log):
+    """True poses of every scan of ``raw`` from a relations file alone (MIT CSAIL and FR clinic have no corrected log):
     :func:`fit_relations` on the raw log's scans."""
-    t, _, odom = _scans(raw)
+    t, odom = _stamps_odometry(raw)
     rel = read_relations(relations)
     return fit_relations(t, odom, rel.t1, rel.t2, rel.delta)
 
@@ -528,7 +535,7 @@ def audit(log_name: str, *, seed: int, particles: int, overrides: dict[str, obje
     relations = base / "carmen_slam_benchmark" / "relations" / f"{log_name}.relations"
     if log_name in CORRECTED:
         truth, truth_info = load_truth(raw, base / "radish_corrected_logs" / CORRECTED[log_name])
-    else:  # no corrected log (MIT CSAIL): the poses the relations fix
+    else:  # no corrected log (RELATIONS_TRUTH): the poses the relations fix
         truth, truth_info = relations_truth(raw, relations)
     cfg = SemmapConfig(particles=ParticleConfig(count=particles, seed=seed)).with_overrides(overrides)
     log = ClosureLog()
@@ -560,7 +567,7 @@ def audit(log_name: str, *, seed: int, particles: int, overrides: dict[str, obje
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--log", required=True, choices=sorted(CORRECTED) + ["mit-csail"])
+    ap.add_argument("--log", required=True, choices=sorted(CORRECTED) + list(RELATIONS_TRUTH))
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--particles", type=int, default=10)
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",

@@ -35,6 +35,7 @@ from numpy.typing import NDArray
 
 from mapping.config import SemmapConfig
 from mapping.filter.laser_odometry import ScanOdometry
+from mapping.filter.reverse_onset import ReverseOnset
 from mapping.filter.scan_matching import match_scans
 from mapping.geometry import between, compose, wrap_angle
 
@@ -54,6 +55,13 @@ class ReversibleScanOdometry(ScanOdometry):
     def __init__(self, config: SemmapConfig) -> None:
         super().__init__(config)
         self.reversed = 0  # scans whose match from the reversed increment was kept
+        # nodes.scan_odometry_reverse_stop_m: a reversal begins after a wheel stop (mapping/filter/reverse_onset.py)
+        self._onset = None if config.nodes.scan_odometry_reverse_stop_m is None else ReverseOnset(config.nodes)
+
+    def push(self, points: FloatArray, odom: FloatArray, *, force: bool = False) -> FloatArray | None:
+        if self._onset is not None:
+            self._onset.scan(odom)
+        return super().push(points, odom, force=force)
 
     def _match(self, points: FloatArray, guess: FloatArray, increment: FloatArray) -> FloatArray | None:
         pose = super()._match(points, guess, increment)
@@ -61,6 +69,8 @@ class ReversibleScanOdometry(ScanOdometry):
         if pose is not None or math.hypot(increment[0], increment[1]) <= nc.scan_odometry_max_shift_m / 2:
             return pose
         if self._ref is None or self._pose is None or len(points) < sm.min_points:
+            return None
+        if self._onset is not None and not self._onset.allows():  # cruising, not backing: no reversal here
             return None
         cfg = sm.model_copy(update={"correlative": "off", "min_fitness": 0.0, "min_conditioning": 0.0})
         pts = self._thinned(points)  # the points the forward match registers
@@ -73,5 +83,7 @@ class ReversibleScanOdometry(ScanOdometry):
         if (not res.converged or far or res.conditioning < sm.min_conditioning
                 or res.fitness < nc.scan_odometry_reverse_min_fitness or res.fitness < forward.fitness - FITNESS_TIE):
             return None
+        if self._onset is not None:
+            self._onset.reversed()
         self.reversed += 1
         return np.asarray(res.pose, dtype=float)

@@ -2,10 +2,10 @@
 
 ``nodes.scan_odometry_reverse`` (:mod:`mapping.filter.reversed_odometry`) keeps a scan's match from the wheel
 increment driven backwards when the forward match is refused and the reversed one converges, is well conditioned
-and fits at least as well. In fr-clinic's long corridor (nodes 544-556, the robot cruising at 0.33 m/s, every
+and fits at least as well. In fr-clinic's long corridor (nodes 544-557, the robot cruising at 0.33 m/s, every
 scan 0.2 m on from the last by the wheels) ICP slides back along the corridor from either start, to poses up to
-0.4 m behind the last scan with 80-97 % inliers and conditioning 0.07-0.5, so the rule keeps sixteen reversals and
-the chain loses 3.4 m over five node edges where the wheels are right to 0.1 m.
+0.4 m behind the last scan with 80-97 % inliers and conditioning 0.07-0.5, so the rule keeps 21 reversals there and
+the chain loses 3.4 m over four node edges where the wheels are right to 0.1 m.
 
 A wheel odometry that reports backing up as driving forward (FR079) still reports the robot's speed: a robot
 stops before it backs, so its wheel step from one scan to the next falls near zero first. FR079's true reversals

@@ -717,6 +717,13 @@ class MergeConfig(_Section):
     uniform_hall_stretches: int = Field(
         4, ge=1, description="a region with fewer finite path stretches than this is no hall (uniform_hall)"
     )
+    uniform_hall_rooms: bool = Field(
+        True, description="with uniform_hall, first the rooms the robot entered from a hall region through a doorway "
+        "and left by the same one (Passages.excursions; regions.min_nodes to regions.excursion_max_nodes nodes, "
+        "regions.excursion_door_distance) become regions of their own when the rest of the region runs along a hall "
+        "(Passages.hall_width): eq. 6's draws may all have refused the door cut; mapping/filter/merge.py "
+        "_split_rooms; False = the hall merge alone"
+    )
 
 
 class RobustBackendConfig(_Section):

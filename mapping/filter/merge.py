@@ -10,6 +10,7 @@ region (the best-fitting keeps its id), so a revisit spanning two earlier region
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Literal
 
 import numpy as np
@@ -20,6 +21,7 @@ from mapping.config import MergeConfig, SemmapConfig
 from mapping.filter.closures import AcceptedEdge, emit_match
 from mapping.filter.edges import EdgeRound, anchor_node, search_window, summed_cov
 from mapping.filter.particle import Particle
+from mapping.filter.peeks import split_off
 from mapping.filter.region_matching import MatchRequest, RegionMatch
 from mapping.filter.shared_evidence import SharedEvidence
 from mapping.geometry import inverse, transform_points
@@ -174,6 +176,9 @@ class RegionMerge:
             share = colocated_share(p.est[small, :2], p.est[large, :2], radius=cfg.uniform_hall_radius)
             return share >= cfg.uniform_hall
 
+        if cfg.uniform_hall_rooms:
+            for r in [r for r in topo.regions() if topo.members[r]]:
+                self._split_rooms(p, r, width)
         while True:
             regions = [r for r in topo.regions() if topo.members[r]]
             pair = next(((a, b) for k, a in enumerate(regions) for b in regions[k + 1:] if one_hall(a, b)), None)
@@ -185,6 +190,28 @@ class RegionMerge:
             topo.merge(keep, absorb)
             p.semantics.merge(keep, absorb)
             p.merges += 1
+
+    def _split_rooms(self, p: Particle, region: int, width: Callable[[list[int]], float | None]) -> list[int]:
+        """``merge.uniform_hall_rooms``: the rooms the robot went into from hall ``region`` through a doorway and
+        came back out of by the same one (:meth:`Passages.excursions`, ``regions.min_nodes`` (at least 2) to
+        ``regions.excursion_max_nodes`` nodes, ``regions.excursion_door_distance``) become regions of their own,
+        when the rest of ``region`` runs along a hall (``width``, :meth:`Passages.hall_width`); returns the new
+        regions.
+
+        Deviation from eq. 6, whose draw may leave a room in the hall's region however clean the door cut (one
+        draw per node, P = 1/(1+α Nc³), each of them refused): the hall merge would then read the hall piece and
+        its room as one region that runs along no hall, and leave the hall in pieces (and the room in the hall).
+        The doorway driven through in and back out says the room is a place of its own whatever the draws were."""
+        rc = self.config.regions
+        members = p.topology.members[region]
+        rooms = self.evidence.similarity.passages.excursions(
+            members, p.est[:, :2], door_width=self.config.doorways.width, door_distance=rc.excursion_door_distance,
+            min_nodes=max(rc.min_nodes, 2), max_nodes=rc.excursion_max_nodes,
+        )  # fmt: skip
+        inside = {n for room in rooms for n in room}
+        if not rooms or width([n for n in members if n not in inside]) is None:
+            return []
+        return [split_off(p, room, trace=self.trace) for room in rooms]
 
     def _colocated(self, p: Particle, a: list[int], b: list[int]) -> bool:
         """Whether regions ``a`` and ``b`` share places (``merge.colocation``, :func:`colocated_share`)."""

@@ -51,16 +51,20 @@ def split_peeks(p: Particle, *, config: SemmapConfig, evidence: SharedEvidence, 
     """Give every node of :func:`peek_nodes` a region of its own (its categories recomputed from its own
     messages, as a bisection does); each split is traced as an accepted ``BisectionProposed`` of probability 1.
     Returns the new regions."""
-    created: list[int] = []
-    for n in peek_nodes(p, config=config, evidence=evidence):
-        region = p.topology.region_of[n]
-        members = tuple(p.topology.members[region])
-        new = p.topology.split(region, [n])
-        p.semantics.split(region, new, [n])
-        created.append(new)
-        if trace:
-            trace.emit(BisectionProposed(
-                particle=p.id, region=region, members=members, moved=(n,), ncut=0.0, probability=1.0,
-                outcome="accepted", created=new,
-            ))  # fmt: skip
-    return created
+    return [split_off(p, [n], trace=trace) for n in peek_nodes(p, config=config, evidence=evidence)]
+
+
+def split_off(p: Particle, nodes: list[int], *, trace: Trace) -> int:
+    """Move ``nodes`` (all of one region, not all of it) to a new region of ``p``, its categories recomputed from
+    its own messages as a bisection does; traced as an accepted ``BisectionProposed`` of probability 1. Returns
+    the new region."""
+    region = p.topology.region_of[nodes[0]]
+    members = tuple(p.topology.members[region])
+    new = p.topology.split(region, nodes)
+    p.semantics.split(region, new, nodes)
+    if trace:
+        trace.emit(BisectionProposed(
+            particle=p.id, region=region, members=members, moved=tuple(nodes), ncut=0.0, probability=1.0,
+            outcome="accepted", created=new,
+        ))  # fmt: skip
+    return new

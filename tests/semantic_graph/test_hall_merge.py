@@ -35,26 +35,32 @@ PATH = [(2.0, 1.5), (2.0, 18.5), *(p for d in DOORS for p in ((d, 18.5), (d, 14.
 
 
 def _hall_regions(config: SemmapConfig) -> list[tuple[int, bool]]:
-    """Per seed: the regions the hall's nodes fall in, and whether a room's nodes share the hall's main region."""
+    """Per seed: the regions the hall's nodes fall in (the exported particle), and whether in any particle a room's
+    nodes share the hall's main region."""
     events, t, truth = drive(l_hall(), PATH)
     out = []
     for seed in (0, 1, 2):
         mapper = SemanticGraphMapper(config.with_overrides({"particles.seed": seed})).run(events)
         idx = np.searchsorted(t, np.array([n.t for n in mapper.nodes]) - 1e-3)
-        region_of = mapper.ml_particle().topology.region_of
         x, y = truth[idx, 0], truth[idx, 1]
         off_doors = np.all([np.abs(x - d) > 0.7 for d in DOORS], axis=0)  # not turning into or out of a door
         hall = [int(n) for n in np.flatnonzero((y > 17.5) & off_doors | (x < 3.5))]
         rooms = [int(n) for n in np.flatnonzero((y < 16.5) & (x > 3.5))]
-        main = Counter(region_of[n] for n in hall).most_common(1)[0][0]
-        out.append((len({region_of[n] for n in hall}), any(region_of[n] == main for n in rooms)))
+
+        def joined(region_of: list[int]) -> bool:
+            main = Counter(region_of[n] for n in hall).most_common(1)[0][0]
+            return any(region_of[n] == main for n in rooms)
+
+        region_of = mapper.ml_particle().topology.region_of
+        out.append((len({region_of[n] for n in hall}), any(joined(p.topology.region_of) for p in mapper.particles)))
     return out
 
 
 def test_an_l_shaped_hall_is_one_region_and_its_rooms_stay_apart() -> None:
     # eq. 6 cuts the 40 m hall (a chain of nodes that do not all see each other round its corner) into pieces at
     # every seed (the paper, uniform_hall=None); merged back at the end (the default), the hall is one region, and
-    # neither room, entered through a door, joins it.
+    # neither room, entered through a door, joins it in any particle: eq. 6's draws may refuse every cut of a short
+    # room visit (seed 0 on an AMD EPYC), and merge.uniform_hall_rooms then gives the room its region.
     base = SemmapConfig(particles=ParticleConfig(count=5))
     assert base.merge.uniform_hall == 0.5
     before = _hall_regions(base.with_overrides({"merge.uniform_hall": None}))

@@ -720,8 +720,8 @@ class MergeConfig(_Section):
     uniform_hall_rooms: bool = Field(
         True, description="with uniform_hall, first the rooms the robot entered from a hall region through a doorway "
         "and left by the same one (Passages.excursions; regions.min_nodes to regions.excursion_max_nodes nodes, "
-        "regions.excursion_door_distance) become regions of their own when the rest of the region runs along a hall "
-        "(Passages.hall_width): eq. 6's draws may all have refused the door cut; mapping/filter/merge.py "
+        "regions.excursion_door_distance) become regions of their own when the rest of the region then merges with another piece of hall "
+        "(the uniform_hall test): eq. 6's draws may all have refused the door cut; mapping/filter/merge.py "
         "_split_rooms; False = the hall merge alone"
     )
 

@@ -161,8 +161,7 @@ class RegionMerge:
             return passages.hall_width(nodes, door_width=door, ratio=self.config.regions.uniform_ratio,
                                        share=cfg.uniform_hall_share, min_stretches=cfg.uniform_hall_stretches)
 
-        def one_hall(a: int, b: int) -> bool:
-            ma, mb = topo.members[a], topo.members[b]
+        def one_hall(ma: list[int], mb: list[int]) -> bool:
             change = passages.uniformity([*ma, *mb], mb, door_width=door, reach=self.config.regions.uniform_reach)
             if change is not None and change <= limit:
                 return True
@@ -178,10 +177,12 @@ class RegionMerge:
 
         if cfg.uniform_hall_rooms:
             for r in [r for r in topo.regions() if topo.members[r]]:
-                self._split_rooms(p, r, width)
+                others = [topo.members[b] for b in topo.regions() if b != r and topo.members[b]]
+                self._split_rooms(p, r, lambda rest, others=others: any(one_hall(rest, mb) for mb in others))
         while True:
             regions = [r for r in topo.regions() if topo.members[r]]
-            pair = next(((a, b) for k, a in enumerate(regions) for b in regions[k + 1:] if one_hall(a, b)), None)
+            pair = next(((a, b) for k, a in enumerate(regions) for b in regions[k + 1:]
+                         if one_hall(topo.members[a], topo.members[b])), None)
             if pair is None:
                 return
             keep, absorb = sorted(pair, key=lambda r: (-len(topo.members[r]), r))
@@ -191,17 +192,19 @@ class RegionMerge:
             p.semantics.merge(keep, absorb)
             p.merges += 1
 
-    def _split_rooms(self, p: Particle, region: int, width: Callable[[list[int]], float | None]) -> list[int]:
-        """``merge.uniform_hall_rooms``: the rooms the robot went into from hall ``region`` through a doorway and
-        came back out of by the same one (:meth:`Passages.excursions`, ``regions.min_nodes`` (at least 2) to
+    def _split_rooms(self, p: Particle, region: int, joins: Callable[[list[int]], bool]) -> list[int]:
+        """``merge.uniform_hall_rooms``: the rooms the robot went into from ``region`` through a doorway and came
+        back out of by the same one (:meth:`Passages.excursions`, ``regions.min_nodes`` (at least 2) to
         ``regions.excursion_max_nodes`` nodes, ``regions.excursion_door_distance``) become regions of their own,
-        when the rest of ``region`` runs along a hall (``width``, :meth:`Passages.hall_width`); returns the new
-        regions.
+        when the rest of ``region`` then ``joins`` another region as one hall (the hall merge's test); returns the
+        new regions.
 
         Deviation from eq. 6, whose draw may leave a room in the hall's region however clean the door cut (one
         draw per node, P = 1/(1+α Nc³), each of them refused): the hall merge would then read the hall piece and
         its room as one region that runs along no hall, and leave the hall in pieces (and the room in the hall).
-        The doorway driven through in and back out says the room is a place of its own whatever the draws were."""
+        The doorway driven through in and back out says the room is a place of its own whatever the draws were;
+        the split is made only where it lets the hall merge join the rest to another piece of hall (elsewhere the
+        run's regions are left as they are)."""
         rc = self.config.regions
         members = p.topology.members[region]
         rooms = self.evidence.similarity.passages.excursions(
@@ -209,7 +212,7 @@ class RegionMerge:
             min_nodes=max(rc.min_nodes, 2), max_nodes=rc.excursion_max_nodes,
         )  # fmt: skip
         inside = {n for room in rooms for n in room}
-        if not rooms or width([n for n in members if n not in inside]) is None:
+        if not rooms or not joins([n for n in members if n not in inside]):
             return []
         return [split_off(p, room, trace=self.trace) for room in rooms]
 

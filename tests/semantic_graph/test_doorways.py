@@ -108,13 +108,11 @@ def _room_has_own_region(config: SemmapConfig, depth: float) -> list[bool]:
 
 def test_a_room_entered_for_one_metre_gets_its_own_region_as_an_excursion() -> None:
     # A step 1 m into the side room (2 nodes) and back out by the same door. With the default acceptance the
-    # room's region never survives the run (the spectral cut's Nc stays ~0.5-1.3): without the end-of-tour split
-    # (merge.uniform_hall_rooms) it ends in the corridor's region; the excursion cut splits it off during the run
-    # in every seed, and the end-of-tour split (on by default) at the end of it.
+    # room's region never survives (the spectral cut's Nc stays ~0.5-1.3); the excursion cut splits it off in
+    # every seed.
     base = SemmapConfig(particles=ParticleConfig(count=5))
-    assert not any(_room_has_own_region(base.with_overrides({"merge.uniform_hall_rooms": False}), 3.5))
+    assert not any(_room_has_own_region(base, 3.5))
     assert all(_room_has_own_region(base.with_overrides({"regions.excursion_alpha": 1.0}), 3.5))
-    assert all(_room_has_own_region(base, 3.5))
 
 
 def _passages(doors: set[int], n: int = 12) -> Passages:

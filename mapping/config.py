@@ -748,6 +748,13 @@ class MergeConfig(_Section):
         "space that eq. 6 cut inside a furnished room; a room and its corridor see each other only through the "
         "door); highest first, repeated; mapping/filter/covisible_merge.py; None = off (the paper)"
     )
+    uniform_hall_rooms: bool = Field(
+        False, description="with uniform_hall, first the rooms the robot entered from a hall region through a doorway "
+        "and left by the same one (Passages.excursions; regions.min_nodes to regions.excursion_max_nodes nodes, "
+        "regions.excursion_door_distance) become regions of their own when the rest of the region then merges with another piece of hall "
+        "(the uniform_hall test): eq. 6's draws may all have refused the door cut; mapping/filter/merge.py "
+        "_split_rooms; False = the hall merge alone"
+    )
 
 
 class RobustBackendConfig(_Section):

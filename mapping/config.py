@@ -737,6 +737,13 @@ class MergeConfig(_Section):
         "space that eq. 6 cut inside a furnished room; a room and its corridor see each other only through the "
         "door); highest first, repeated; mapping/filter/covisible_merge.py; None = off (the paper)"
     )
+    label_overlap: float | None = Field(
+        None, ge=0.0, le=1.0, description="beyond the paper: a step-1c merge (accepted_edge / adjacent) is refused "
+        "when one of the two regions holds a heard label (its label message into C_r spans >= 8x, "
+        "region_extent.HEARD_LABEL_RATIO; any place label) and the Bhattacharyya coefficient of the two regions' "
+        "category beliefs is below this (a label must not spread onto a neighbour the appearance calls something "
+        "else); mapping/filter/label_merge.py; None = off (the paper)"
+    )
 
 
 class RobustBackendConfig(_Section):

@@ -68,6 +68,10 @@ class SemanticLayer(Protocol):
 
     def label_distribution(self, region: int) -> NDArray[np.float64]: ...
 
+    def label_span(self, region: int) -> float:
+        """log(max/min) of the region's label factors' message into C_r (inf with a place label, 0 with none)."""
+        ...
+
     def state_token(self) -> bytes:
         """Equal bytes for two layers only when every marginal and every later update is the same bit for bit
         (narration grounding is done once per distinct state and replayed on the others)."""
@@ -115,6 +119,9 @@ class UniformSemantics:
 
     def label_distribution(self, region: int) -> NDArray[np.float64]:
         return self._lab.copy()
+
+    def label_span(self, region: int) -> float:
+        return 0.0  # no label factors
 
     def state_token(self) -> bytes:
         return repr((self.categories, self.labels)).encode()  # no other state

@@ -19,6 +19,7 @@ from scipy.spatial import cKDTree
 from mapping.config import MergeConfig, SemmapConfig
 from mapping.filter.closures import AcceptedEdge, emit_match
 from mapping.filter.edges import EdgeRound, anchor_node, search_window, summed_cov
+from mapping.filter.label_merge import label_conflict
 from mapping.filter.particle import Particle
 from mapping.filter.region_matching import MatchRequest, RegionMatch
 from mapping.filter.shared_evidence import SharedEvidence
@@ -126,6 +127,9 @@ class RegionMerge:
             keep, absorb = (rj, ri) if target is None else (target, rj)
             if cfg.colocation is not None and not self._colocated(p, topo.members[keep], topo.members[absorb]):
                 continue
+            if cfg.label_overlap is not None and label_conflict(p.semantics, keep, absorb,
+                                                                min_overlap=cfg.label_overlap):
+                continue  # beyond the paper: a heard label stays off a disagreeing neighbour (label_merge.py)
             target = keep
             topo.merge(keep, absorb)
             p.semantics.merge(keep, absorb)

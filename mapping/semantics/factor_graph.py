@@ -604,6 +604,17 @@ class FactorGraphSemantics:
     def label_distribution(self, region: int) -> FloatArray:
         return self._belief(region)[1].copy()
 
+    def label_span(self, region: int) -> float:
+        """log(max/min) over C of the region's label factors' message into C_r, Σ_Λ ψ(C, Λ) exp(β_r(Λ)); inf when
+        the region holds a place label (its joint message), 0 without label factors (``merge.label_overlap``)."""
+        if region in self._joint_sum:
+            return float("inf")
+        beta = self._lab_sum.get(region)
+        if beta is None:
+            return 0.0
+        mu = _logsumexp_rows(beta, self._psi.T)
+        return float(mu.max() - mu.min())
+
     def unvisited_distributions(self, labels: Sequence[tuple[str, float]]) -> tuple[FloatArray, FloatArray]:
         """(P(C | ·), P(Λ | ·)) of a place no node stands in (a candidate region, :mod:`mapping.candidate_regions`):
         the category prior and the label factors ``labels`` (word, ρ) across ψ, no appearance. Unknown words are

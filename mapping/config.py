@@ -755,6 +755,13 @@ class MergeConfig(_Section):
         "(the uniform_hall test): eq. 6's draws may all have refused the door cut; mapping/filter/merge.py "
         "_split_rooms; False = the hall merge alone"
     )
+    label_overlap: float | None = Field(
+        None, ge=0.0, le=1.0, description="beyond the paper: a step-1c merge (accepted_edge / adjacent) is refused "
+        "when one of the two regions holds a heard label (its label message into C_r spans >= 8x, "
+        "region_extent.HEARD_LABEL_RATIO; any place label) and the Bhattacharyya coefficient of the two regions' "
+        "category beliefs is below this (a label must not spread onto a neighbour the appearance calls something "
+        "else); mapping/filter/label_merge.py; None = off (the paper)"
+    )
 
 
 class RobustBackendConfig(_Section):

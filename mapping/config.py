@@ -678,6 +678,12 @@ class ClosureConfig(_Section):
         1.5, ge=0.0, description="degrees per sqrt(metre); the registered chain's heading drift in the heading test"
     )
     heading_bound_sigmas: float = Field(3.0, gt=0.0, description="sigmas of the heading test's bound")
+    pcm_pair_nodes: int | None = Field(
+        None, ge=1, description="PCM (pcm_chi2 set) over short chain stretches only: a closure is tested against "
+        "the odometry alone only when its two nodes are at most this many nodes apart, and two closures are compared "
+        "only when their ends lie within this many nodes of each other on both sides (other pairs count as "
+        "consistent); mapping/filter/local_pcm.py; None = every pair and every closure's own cycle (PCM as is)"
+    )
 
 
 class MergeConfig(_Section):

@@ -13,7 +13,8 @@ the paper and opt-in, the consistency checks that take a wrong closure back out.
   scans, ambiguity; :mod:`mapping.filter.closure_submaps`) before it becomes a constraint.
 * ``closures.residual_chi2``: the just-added closures the re-solved graph disagrees with leave it (:func:`consistent`).
 * ``closures.pcm_chi2``: pairwise consistency over all of the particle's closures
-  (:mod:`mapping.filter.closure_verification`).
+  (:mod:`mapping.filter.closure_verification`); with ``closures.pcm_pair_nodes`` over short chain stretches only
+  (:mod:`mapping.filter.local_pcm`).
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ from mapping.filter.closure_submaps import SubmapVerdict, SubmapVerifier, ambigu
 from mapping.filter.closure_verification import Closure, ClosureVerifier, OdometryChain, odometry_refuted
 from mapping.filter.edges import EdgeRound
 from mapping.filter.heading_check import HeadingCheck
+from mapping.filter.local_pcm import LocalClosureVerifier
 from mapping.filter.metric import update_after_closures
 from mapping.filter.particle import Particle
 from mapping.filter.pose_graph import calibrated_sigmas
@@ -256,8 +258,11 @@ class ClosureCheck:
         (the pose graph's last constraints)."""
         chain = self._odometry_chain()
         verifier = self._verifier
+        span = self.config.closures.pcm_pair_nodes
         if verifier is None or verifier.threshold != threshold:
-            verifier = self._verifier = ClosureVerifier(threshold, chain)
+            # closures.pcm_pair_nodes: the cycles over short chain stretches only (mapping/filter/local_pcm.py).
+            verifier = self._verifier = ClosureVerifier(threshold, chain) if span is None else \
+                LocalClosureVerifier(threshold, chain, span=span)
         positions = [i for i, r in enumerate(p.poses.factors) if r.kind == "constraint"]
         records = [p.poses.factors[i] for i in positions]
         bad = verifier.refuted([Closure(*r.keys, r.measurement, np.linalg.inv(r.information)) for r in records])

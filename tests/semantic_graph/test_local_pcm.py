@@ -28,3 +28,19 @@ def test_short_stretch_pcm_keeps_the_revisit_after_a_slip_and_refutes_the_look_a
     closures.append(Closure(6, 92, compose(between(truth[6], truth[92]), np.array([3.0, 0.0, 0.0])), floor))
     assert ClosureVerifier(16.3, chain).refuted(closures) == [0, 1, 2, 3, 4]  # PCM as is loses the revisit
     assert LocalClosureVerifier(16.3, chain, span=20).refuted(closures) == [4]
+
+
+def test_a_look_alike_against_one_right_closure_takes_both_out_until_a_second_one_agrees() -> None:
+    # A precise chain round a 10 m square, twice; the look-alike (node 92 onto 6, 3 m off) arrives first.
+    steps = [np.array([0.5, 0.0, math.pi / 2 if k % 20 == 19 else 0.0]) for k in range(160)]
+    truth, chain = [np.zeros(3)], OdometryChain(sigma_scale=1.0)
+    for s in steps:
+        truth.append(compose(truth[-1], s))
+        chain.append(s)
+    m = RegionMatchConfig()
+    floor = np.diag([m.sigma_xy**2, m.sigma_xy**2, m.sigma_theta**2])
+    look_alike = Closure(6, 92, compose(between(truth[6], truth[92]), np.array([3.0, 0.0, 0.0])), floor)
+    right = [Closure(a, a + 80, between(truth[a], truth[a + 80]), floor) for a in (8, 11)]
+    verifier = LocalClosureVerifier(16.3, chain, span=20)
+    assert verifier.refuted([look_alike, right[0]]) == [0, 1]  # a tie: neither bends the map
+    assert verifier.refuted([look_alike, *right]) == [0]  # a second closure of the revisit decides

@@ -211,7 +211,11 @@ def _icp(ref: ReferenceScan, cur: FloatArray, init: FloatArray, cfg: ScanMatchCo
         lam_t = 1e-3 * 0.5 * (hess[0, 0] + hess[1, 1]) + 1e-12
         lam_r = 1e-3 * hess[2, 2] + 1e-12
         try:
-            delta = -np.linalg.solve(hess + np.diag([lam_t, lam_t, lam_r]), grad)
+            damped = hess.copy()  # hess + diag(lam_t, lam_t, lam_r), without building the diagonal matrix
+            damped[0, 0] += lam_t
+            damped[1, 1] += lam_t
+            damped[2, 2] += lam_r
+            delta = -np.linalg.solve(damped, grad)
         except np.linalg.LinAlgError:
             break
         # Trust region: never move further than the correspondence gate in one step.
@@ -245,16 +249,21 @@ def _linearise(
     rp = cur @ rot.T  # rotated current points
     q = rp + pose[:2]
     d, idx = ref.tree.query(q, k=1, distance_upper_bound=max_dist) if pairs is None else pairs
-    keep = np.isfinite(d)
-    keep[keep] = ref.normal_ok[idx[keep]]
-    if int(keep.sum()) < 3:
+    rows = np.flatnonzero(np.isfinite(d))  # the paired points, as indices (one boolean mask costs as much as a take)
+    rows = rows[ref.normal_ok[idx[rows]]]
+    if len(rows) < 3:
         return None
-    j = idx[keep]
+    j = idx[rows]
     nrm = ref.normals[j]
-    res = np.einsum("ij,ij->i", nrm, q[keep] - ref.points[j])
-    # d q / d θ = R' p = (−(R p)_y, (R p)_x)
-    dq = np.column_stack([-rp[keep, 1], rp[keep, 0]])
-    jac = np.column_stack([nrm, np.einsum("ij,ij->i", nrm, dq)])
+    res = np.einsum("ij,ij->i", nrm, q[rows] - ref.points[j])
+    # d q / d θ = R' p = (−(R p)_y, (R p)_x); the Jacobian filled in place (column_stack cost a third of the call)
+    rk = rp[rows]
+    dq = np.empty_like(rk)
+    np.negative(rk[:, 1], out=dq[:, 0])
+    dq[:, 1] = rk[:, 0]
+    jac = np.empty((len(j), 3))
+    jac[:, :2] = nrm
+    np.einsum("ij,ij->i", nrm, dq, out=jac[:, 2])
     a = np.abs(res)
     w = np.where(a <= cfg.huber_delta, 1.0, cfg.huber_delta / np.maximum(a, 1e-12))
     return jac, res, w

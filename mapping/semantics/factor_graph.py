@@ -269,13 +269,11 @@ class FactorGraphSemantics:
         """log P(s_r | C) of ``region`` (clipped), or 0.0 without the cue and in a region with a heard label: place
         labels, or region labels whose message into C_r spans ≥ ``region_extent_label_ratio`` (the cue then leaves the
         region to its label and appearance, so it can never turn a heard label's category)."""
-        if self.region_extent_cue is None or region is None or region in self._joint_sum:
+        if self.region_extent_cue is None or region is None:
             return 0.0
-        beta = self._lab_sum.get(region)
-        if beta is not None:
-            mu = _logsumexp_rows(beta, self._psi.T)
-            if float(mu.max() - mu.min()) >= self._log_heard:
-                return 0.0
+        labelled = region in self._joint_sum or region in self._lab_sum
+        if labelled and self.label_span(region) >= self._log_heard:
+            return 0.0
         ext = [self._extent[n] for n in self._members.get(region, ()) if n in self._extent]
         return extent_log_factor(self.region_extent_cue, self.categories, ext, self._log_extent_ratio)
 

@@ -127,8 +127,30 @@ def _normals(
     """Unit normals from the PCA of each point's ``k`` nearest neighbours within ``max_spread``.
 
     A normal is invalid where fewer than 3 neighbours are close enough or the neighbourhood is not
-    line-like (eigenvalue ratio > 0.2, e.g. a corner or clutter): such points get no residual.
+    line-like (eigenvalue ratio > 0.2, e.g. a corner or clutter): such points get no residual. The
+    neighbourhood sums are compiled (:mod:`mapping.filter.normals_kernel`, bit for bit the numpy version's,
+    :func:`_normals_numpy`) for up to ``normals_kernel.MAX_K`` neighbours.
     """
+    n = len(pts)
+    kk = min(k, n)
+    if n < 3 or kk > 7:  # 7: normals_kernel.MAX_K (not imported here: numba only where it runs)
+        return _normals_numpy(pts, tree, k=k, max_spread=max_spread)
+    # Imported here, as the correlative kernel is: numba only in processes that prepare a reference.
+    from mapping.filter.normals_kernel import neighbourhood_moments
+
+    d, idx = tree.query(pts, k=kk)
+    a, b, cc, ok = neighbourhood_moments(pts, idx, d, max_spread)
+    phi = 0.5 * np.arctan2(2.0 * b, a - cc)
+    normals = np.empty((n, 2))
+    normals[:, 0] = -np.sin(phi)
+    normals[:, 1] = np.cos(phi)
+    return normals, ok
+
+
+def _normals_numpy(
+    pts: FloatArray, tree: cKDTree, *, k: int, max_spread: float
+) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """:func:`_normals` in numpy alone (any ``k``; the reference the compiled sums are tested against)."""
     n = len(pts)
     normals = np.zeros((n, 2))
     if n < 3:

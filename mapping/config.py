@@ -360,6 +360,14 @@ class RegionConfig(_Section):
         "to a point farther than that, down a long hall, it is no edge of a gap); mapping/filter/covisibility.py; "
         "False = every beam stopping short bounds it"
     )
+    door_stay_alpha: float | None = Field(
+        None, gt=0.0, description="beyond the paper: when the newest node lies just past a doorway (doorways "
+        "section; mapping/filter/doorways.py Passages.past_door), the current region's older nodes are split off "
+        "with P = 1/(1+door_stay_alpha*r^3), r the newest node's mean similarity to the door_stay_reach nodes "
+        "before it farther than excursion_door_distance from the door (mapping/filter/regions.py door_stay_cut), before the spectral cut is drawn: a room entered "
+        "briefly gets its region while the robot is in it; None = off (the paper)"
+    )
+    door_stay_reach: int = Field(5, ge=1, description="nodes before the newest read by door_stay_alpha's r")
 
 
 class DoorwayConfig(_Section):

@@ -11,8 +11,8 @@ The bisection (:func:`mapping.filter.regions.cut_alpha`) reads :meth:`Passages.c
 the stretches where the robot's path crosses from one side to the other (consecutive nodes on different sides),
 the merge (:mod:`mapping.filter.merge`) reads :meth:`Passages.crossing` of two regions, ``regions.uniform_alpha``
 reads :meth:`Passages.uniformity` of a cut, ``merge.uniform_hall`` reads :meth:`Passages.hall_width` of two
-regions, and the excursion cut (:func:`mapping.filter.regions.excursion_cut`) reads :meth:`Passages.excursions`
-of a region.
+regions, the excursion cut (:func:`mapping.filter.regions.excursion_cut`) reads :meth:`Passages.excursions`
+of a region, and the door-stay cut (:func:`mapping.filter.regions.door_stay_cut`) :meth:`Passages.past_door`.
 """
 
 from __future__ import annotations
@@ -198,6 +198,18 @@ class Passages:
             if back and float(np.hypot(*(enter - leave))) <= door_distance:
                 out.append(run)
         return out
+
+
+    def past_door(self, newest: int, *, door_width: float) -> bool:
+        """Whether ``newest`` lies just past a doorway: the stretch into it is narrower than ``door_width`` and
+        the stretch before that is not (the robot came from a place wider than a door; in a narrow corridor every
+        stretch is narrow), or the two stretches into it are narrow and the one before them is not (the node
+        before it stood in the door)."""
+        if self.passage(newest - 1) >= door_width:
+            return False
+        if self.passage(newest - 2) >= door_width:
+            return newest >= 2
+        return newest >= 3 and self.passage(newest - 3) >= door_width
 
 
 def _log_ratio(a: float, b: float) -> float:

@@ -201,6 +201,68 @@ def excursion_ratio(similarity: ArrayLike, inside: ArrayLike) -> float:
     return float(across[:, seen].mean()) / inner
 
 
+def side_ratio(p: Particle, side: list[int], nodes: tuple[int, ...], *, evidence: SharedEvidence) -> float:
+    """:func:`excursion_ratio` of the nodes ``side`` (at least two) within the region ``nodes``, on the similarity
+    the bisection reads (pairs with a node of ``side`` only)."""
+    inside = set(side)
+    order = [*side, *(n for n in nodes if n not in inside)]
+    w = np.zeros((len(order), len(order)))
+    for a in range(len(side)):
+        for b in range(len(order)):
+            if a != b:
+                w[a, b] = w[b, a] = evidence.similarity.overlap(order[a], order[b], p.est)
+    return excursion_ratio(w, np.arange(len(order)) < len(side))
+
+
+def door_stay_cut(
+    p: Particle, region: int, *, config: SemmapConfig, evidence: SharedEvidence, rng: np.random.Generator, trace: Trace
+) -> int | None:
+    """The cut at a doorway the robot has just gone through (``regions.door_stay_alpha``; beyond the paper). When
+    the newest node lies just past a doorway (:meth:`Passages.past_door`), the current region's older nodes (at
+    least ``regions.min_nodes``) are split off as R_i with probability ``1 / (1 + door_stay_alpha · r³)``, eq. 6's
+    form on ``r``, the mean similarity of the newest node to the region's ``door_stay_reach`` newest older nodes
+    farther than ``regions.excursion_door_distance`` from the door (the path before it, past the door's
+    surroundings, from where one sees through a doorway: 0 when none of them sees it, as a place behind a doorway
+    is not co-visible, and when there are none, 1 when all do, as across a gap between furniture inside one
+    room). The newest node alone stays in the current region (a side of one
+    node, which eq. 6 never proposes: ``min_nodes``). One draw per node past a doorway; its ``BisectionProposed``
+    carries ``r`` as its ``ncut``. Returns the new region, or None.
+
+    Deviation from the paper (eq. 6 draws only the spectral cut, on its Ncut; docs/semantic-graph.md "Door-stay
+    cut"): a room the robot enters for two to five nodes is a side of a few nodes whose normalised cut stays high
+    (Ncut divides by the side's volume), so eq. 6 rarely accepts it, and while the robot is in the room it is in a
+    region that is mostly the place it came from: a place label heard there ("I'm at the study") lands on that
+    place. The doorway the robot drove through marks where the cut goes, and the cut can be drawn as soon as the
+    robot is past it; the draw on the way out (the first node past the room's door) gives the room its region."""
+    cfg = config.regions
+    assert cfg.door_stay_alpha is not None
+    nodes = tuple(p.topology.members[region])
+    newest = max(nodes)
+    if not evidence.similarity.passages.past_door(newest, door_width=config.doorways.width):
+        return None
+    moved = [n for n in nodes if n != newest]
+    if len(moved) < cfg.min_nodes:
+        return None
+    passages = evidence.similarity.passages
+    first = newest - 1 if passages.passage(newest - 2) >= config.doorways.width else newest - 2  # the door's stretch
+    door = 0.5 * (p.est[first, :2] + p.est[newest, :2])
+    behind = [n for n in sorted(moved, reverse=True)
+              if float(np.hypot(*(p.est[n, :2] - door))) > cfg.excursion_door_distance][: cfg.door_stay_reach]
+    ratio = float(np.mean([evidence.similarity.overlap(n, newest, p.est) for n in behind])) if behind else 0.0
+    prob = bisection_probability(ratio, alpha=cfg.door_stay_alpha)
+    accepted = rng.random() < prob
+    created = None
+    if accepted:
+        created = p.topology.split(region, moved)
+        p.semantics.split(region, created, moved)
+    if trace:
+        trace.emit(BisectionProposed(
+            particle=p.id, region=region, members=nodes, moved=tuple(moved), ncut=ratio,
+            probability=float(prob), outcome="accepted" if accepted else "rejected", created=created,
+        ))  # fmt: skip
+    return created
+
+
 def excursion_cut(
     p: Particle, region: int, *, config: SemmapConfig, evidence: SharedEvidence, rng: np.random.Generator, trace: Trace
 ) -> int | None:
@@ -226,14 +288,7 @@ def excursion_cut(
     moved = runs[-1]
     if evidence.similarity.overlap(moved[0] - 1, newest, p.est) <= _EDGE_EPS:
         return None  # out into another place (a room left for the next room through adjacent doors)
-    inside = set(moved)
-    order = [*moved, *(n for n in nodes if n not in inside)]
-    w = np.zeros((len(order), len(order)))
-    for a in range(len(moved)):
-        for b in range(len(order)):
-            if a != b:
-                w[a, b] = w[b, a] = evidence.similarity.overlap(order[a], order[b], p.est)
-    ratio = excursion_ratio(w, np.arange(len(order)) < len(moved))
+    ratio = side_ratio(p, moved, nodes, evidence=evidence)
     prob = bisection_probability(ratio, alpha=cfg.excursion_alpha)
     accepted = rng.random() < prob
     created = None
@@ -253,9 +308,14 @@ def bisect_region(
 ) -> int | None:
     """Split ``region`` with probability 1/(1+α Nc³); the part without the new node becomes R_i (returned, or
     None when the region stays whole). With ``regions.excursion_alpha`` set, a short excursion through one doorway
-    is tried first (:func:`excursion_cut`)."""
+    is tried first (:func:`excursion_cut`); with ``regions.door_stay_alpha`` set, then the cut at a doorway the robot
+    has just gone through (:func:`door_stay_cut`)."""
     if config.regions.excursion_alpha is not None:
         created = excursion_cut(p, region, config=config, evidence=evidence, rng=rng, trace=trace)
+        if created is not None:
+            return created
+    if config.regions.door_stay_alpha is not None:
+        created = door_stay_cut(p, region, config=config, evidence=evidence, rng=rng, trace=trace)
         if created is not None:
             return created
     members = p.topology.members[region]

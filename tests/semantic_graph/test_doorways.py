@@ -165,3 +165,36 @@ def test_excursion_ratio_is_per_node_pair() -> None:
     assert excursion_ratio(w2, inside) == 0.0  # nothing outside sees it
     with pytest.raises(ValueError, match="inside"):
         excursion_ratio(w, np.arange(8) < 1)
+
+
+def test_a_room_entered_for_two_nodes_gets_its_own_region_with_the_door_stay_cut() -> None:
+    # The same 1 m step into the side room (2 nodes) and back out. With the defaults the room's region never
+    # survives; the door-stay cut (regions.door_stay_alpha) splits at the door going in and coming out.
+    base = SemmapConfig(particles=ParticleConfig(count=5))
+    assert base.regions.door_stay_alpha is None
+    assert not any(_room_has_own_region(base, 3.5))
+    assert all(_room_has_own_region(base.with_overrides({"regions.door_stay_alpha": 10.0}), 3.5))
+
+
+def _stay_regions(config: SemmapConfig) -> list[tuple[int, bool]]:
+    """The tour ends 1 m into the side room: per seed, the room's nodes and whether they are the current region
+    alone (the region a place label said there lands on)."""
+    occ = corridor_with_side_room()
+    x = 0.5 * sum(DOOR)
+    events, t, truth = drive(occ, [(1.0, 1.5), (x, 1.5), (x, 3.5)])
+    out = []
+    for seed in (0, 1, 2):
+        mapper = SemanticGraphMapper(config.with_overrides({"particles.seed": seed})).run(events)
+        idx = np.searchsorted(t, np.array([n.t for n in mapper.nodes]) - 1e-3)
+        room = {int(i) for i in np.flatnonzero(truth[idx, 1] > 2.5)}
+        topo = mapper.ml_particle().topology
+        out.append((len(room), set(topo.members[topo.region_of[max(room)]]) <= room))
+    return out
+
+
+def test_a_short_stay_past_a_door_is_the_current_region_with_the_door_stay_cut() -> None:
+    base = SemmapConfig(particles=ParticleConfig(count=5))
+    before = _stay_regions(base)
+    after = _stay_regions(base.with_overrides({"regions.door_stay_alpha": 10.0}))
+    assert all(n >= 1 for n, _ in before) and not any(own for _, own in before)
+    assert all(own for _, own in after), after

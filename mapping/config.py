@@ -156,6 +156,28 @@ class NodeConfig(_Section):
         10, ge=1, description="scans after a wheel stop (or a kept reversal) within which "
         "scan_odometry_reverse_stop_m lets a reversed match be kept"
     )
+    scan_odometry_slip_oscillating: bool = Field(
+        False, description="scan_odometry_slip_deg: a scan_odometry match refused only for running out of ICP "
+        "iterations (scan_match.max_iterations; at least scan_odometry_slip_min_fitness inliers, RMSE within "
+        "scan_match.max_rmse, within the bounds) is a slip candidate too: its nearest neighbours cycle over a few "
+        "poses at the minimum (MIT CSAIL; mapping/filter/refused_slip.py)"
+    )
+    scan_odometry_slip_max_turn_deg: float | None = Field(
+        None, gt=0.0, description="degrees; scan_odometry_slip_deg: a converged scan_odometry match turned beyond "
+        "scan_odometry_max_turn_deg but within this (within scan_odometry_max_shift_m, at least "
+        "scan_odometry_slip_min_fitness inliers) keeps its rotation, the wheels giving the translation, when the "
+        "wheels moved at least scan_odometry_slip_min_step_m since the last registered scan: MIT CSAIL's wheels "
+        "turn 8-20 deg wrong within one step while driving (mapping/filter/refused_slip.py); None: off"
+    )
+    scan_odometry_slip_min_step_m: float = Field(
+        0.1, ge=0.0, description="metres of wheel travel since the last registered scan that scan_odometry_slip_max_turn_deg "
+        "needs (turning on the spot Intel's matches beyond the turn bound are wrong)"
+    )
+    odometry_delay_s: float = Field(
+        0.0, description="seconds: each scan's odometry pose is interpolated at its stamp minus this, for a laser "
+        "stamped late against its odometry (MIT CSAIL's FLASER poses fit its relations best about 0.1 s early: "
+        "the wheels' heading per relation 2.9 -> 2.0 deg; Intel's at 0); 0: at the stamp (mapping/odometry.py)"
+    )
 
 
 class ParticleConfig(_Section):

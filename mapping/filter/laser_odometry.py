@@ -9,7 +9,9 @@ that fails, or lands farther than ``nodes.scan_odometry_max_shift_m`` / ``scan_o
 wheel increment, gives way to that increment (over a step of centimetres the wheels are right to a centimetre or
 two; a match that slides farther along a long, featureless wall is the matcher's fault), except that with
 ``nodes.scan_odometry_slip_deg`` a partial match turned well away from the wheels keeps its rotation (a wheel
-slip, :mod:`mapping.filter.wheel_slip`); a degenerate one (a corridor) keeps its rotation and cross-corridor axis and takes the
+slip, :mod:`mapping.filter.wheel_slip`; with ``scan_odometry_slip_oscillating`` / ``scan_odometry_slip_max_turn_deg``
+also a match refused for running out of ICP iterations or for a turn beyond the bound while driving,
+:mod:`mapping.filter.refused_slip`); a degenerate one (a corridor) keeps its rotation and cross-corridor axis and takes the
 along-corridor axis from the wheels (:func:`~mapping.filter.scan_matching.fuse_with_prior`). The poses so
 tracked, composed between two nodes' scans, are the node edge's guess, which the consecutive node-to-node match
 refines (:meth:`mapping.filter.node_store.NodeStore.add_node`).
@@ -36,6 +38,7 @@ from mapping.filter.scan_matching import (
     prepare_reference,
     without_weak_axis,
 )
+from mapping.filter.refused_slip import refused_slip_heading
 from mapping.filter.wheel_slip import wheel_slip_heading
 from mapping.geometry import between, compose, relative_xy, transform_points, wrap_angle
 
@@ -125,8 +128,10 @@ class ScanOdometry:
         d = between(guess, res.pose)
         far = math.hypot(d[0], d[1]) > nc.scan_odometry_max_shift_m or abs(float(wrap_angle(d[2]))) > math.radians(
             nc.scan_odometry_max_turn_deg)
-        if not res.converged or far:
-            return None
+        if not res.converged or far:  # refused; with the refused-slip options some keep their heading
+            slipped = refused_slip_heading(res, guess, increment, config=self.config)
+            self.slips += slipped is not None
+            return slipped
         if res.fitness < nc.scan_odometry_min_fitness:
             slipped = wheel_slip_heading(res.pose, guess, config=self.config)
             self.slips += slipped is not None

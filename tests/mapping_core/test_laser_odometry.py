@@ -144,3 +144,44 @@ def test_the_laser_odometry_counts_the_slips_it_keeps(room):
         counts.append(lo.slips)
         assert lo.last_match is not None and lo.last_match.fitness < 1.0
     assert counts == [0, sum(1 for i in range(1, len(truth)) if i % 10 == 0)]
+
+
+def _refused_slips(room, nodes: NodeConfig, *, slip_deg: float, max_iterations: int = 30) -> tuple[float, float]:
+    """The loop of :func:`_tour` with wheels right but for a ``slip_deg`` slip every tenth scan, ICP capped at
+    ``max_iterations``, the slip rule on (1.5°): the worst position (m) and heading (deg) error of the chain."""
+    truth, _, scans = _tour(room, np.random.default_rng(3))
+    odom = [truth[0].copy()]
+    for i in range(1, len(truth)):
+        slip = np.deg2rad(slip_deg) if i % 10 == 0 else 0.0
+        odom.append(compose(odom[-1], between(truth[i - 1], truth[i]) + [0.0, 0.0, slip]))
+    config = SemmapConfig(
+        nodes=nodes.model_copy(update={"register_consecutive": False, "scan_odometry": True,
+                                       "scan_odometry_slip_deg": 1.5}),
+        scan_match={"max_iterations": max_iterations})
+    store = NodeStore(config)
+    return _worst(store, _feed(store, odom, scans), truth)
+
+
+def test_a_slip_beyond_the_turn_bound_keeps_its_heading_while_driving(room):
+    """12° slips (beyond ``scan_odometry_max_turn_deg``, 8°) are refused whole by the bound; with
+    ``scan_odometry_slip_max_turn_deg`` the match's heading is kept while the wheels moved at least
+    ``scan_odometry_slip_min_step_m`` (each step is 0.1 m), and not below it (turning on the spot)."""
+    kept_wheels = _refused_slips(room, NodeConfig(), slip_deg=12.0)
+    driving = _refused_slips(room, NodeConfig(scan_odometry_slip_max_turn_deg=25.0,
+                                              scan_odometry_slip_min_step_m=0.05), slip_deg=12.0)
+    on_the_spot = _refused_slips(room, NodeConfig(scan_odometry_slip_max_turn_deg=25.0,
+                                                  scan_odometry_slip_min_step_m=0.5), slip_deg=12.0)
+    assert kept_wheels[1] > 60.0  # seven 12° slips kept whole
+    assert driving[1] < 2.0 and driving[0] < 0.1
+    assert on_the_spot == kept_wheels
+
+
+def test_a_match_that_runs_out_of_iterations_keeps_the_heading_of_a_slip(room):
+    """With ICP capped at 3 iterations no match converges (the verdict refuses them all, the wheels' 4° slips
+    kept whole); with ``scan_odometry_slip_oscillating`` a match that ran out of iterations near its minimum keeps
+    the slip's heading."""
+    refused = _refused_slips(room, NodeConfig(), slip_deg=4.0, max_iterations=3)
+    oscillating = _refused_slips(room, NodeConfig(scan_odometry_slip_oscillating=True), slip_deg=4.0,
+                                 max_iterations=3)
+    assert refused[1] > 20.0
+    assert oscillating[1] < 2.0 and oscillating[0] < 0.1

@@ -109,9 +109,12 @@ class ScanPoser:
     Scans seen before any odometry wait for the first reading.
     """
 
-    def __init__(self) -> None:
+    def __init__(self, *, delay_s: float = 0.0) -> None:
         self.odometry = OdometryInterpolator()
         self._pending: deque[ScanEvent] = deque()
+        # nodes.odometry_delay_s: a scan's pose is the odometry at its stamp minus this (a laser stamped late
+        # against its odometry); 0 reads it at the stamp.
+        self.delay_s = float(delay_s)
 
     def push(self, event: AnyEvent) -> list[tuple[ScanEvent, FloatArray]]:
         """Feed one event; returns the scans whose pose became known, in order."""
@@ -131,17 +134,19 @@ class ScanPoser:
         out: list[tuple[ScanEvent, FloatArray]] = []
         while self._pending:
             scan = self._pending[0]
-            if not (self.odometry.follows(scan.t) or (final and len(self.odometry))):
+            at = scan.t - self.delay_s if self.delay_s else scan.t
+            if not (self.odometry.follows(at) or (final and len(self.odometry))):
                 break
-            pose = self.odometry.pose_at(scan.t)
+            pose = self.odometry.pose_at(at)
             assert pose is not None
             out.append((self._pending.popleft(), pose))
         return out
 
 
-def posed_scans(events: Iterable[AnyEvent]) -> Iterator[tuple[ScanEvent, FloatArray]]:
-    """Every scan of a time-ordered stream with its interpolated base pose (scans of a tour with no odometry are dropped)."""
-    poser = ScanPoser()
+def posed_scans(events: Iterable[AnyEvent], *, delay_s: float = 0.0) -> Iterator[tuple[ScanEvent, FloatArray]]:
+    """Every scan of a time-ordered stream with its interpolated base pose (scans of a tour with no odometry are
+    dropped); ``delay_s``: the odometry read that much before each scan's stamp (:class:`ScanPoser`)."""
+    poser = ScanPoser(delay_s=delay_s)
     for ev in events:
         yield from poser.push(ev)
     yield from poser.flush()

@@ -125,7 +125,7 @@ class SemanticGraphMapper:
         self._edges = EdgeProposals(self.config, self.evidence, self.trace)  # step 1b, proposals
         self._closures = ClosureCheck(self.config, self.evidence, self.trace)  # step 1b, scan-match check
         self._merger = RegionMerge(self.config, self.evidence, self.trace)  # step 1c
-        self._poser = ScanPoser()
+        self._poser = ScanPoser(delay_s=self.config.nodes.odometry_delay_s)
         self._builder = NodeBuilder(spacing=self.config.nodes.spacing)
         factory = semantics or smoothed_layer_factory(self.config.semantics.appearance_smoothing,
                                                       semantic_layer_factory(self.config.semantics))

@@ -69,6 +69,19 @@ def test_scan_poser_waits_for_following_odometry_and_flushes_at_end() -> None:
     assert last[1].tolist() == [2.0, 0.0, math.pi / 2]
 
 
+def test_a_delayed_poser_reads_the_odometry_before_the_scan_stamp() -> None:
+    """``nodes.odometry_delay_s`` (MIT CSAIL's laser is stamped about 0.12 s late against its odometry): the scan's
+    pose is the odometry at its stamp minus the delay, and the scan is released once that time is covered."""
+    events = [OdometryEvent(t=1.0, x=0, y=0, theta=0), _scan(1.5), OdometryEvent(t=1.6, x=3, y=0, theta=0),
+              OdometryEvent(t=2.0, x=4, y=0, theta=0)]
+    (plain,) = list(posed_scans(events))
+    (delayed,) = list(posed_scans(events, delay_s=0.3))
+    np.testing.assert_allclose(plain[1], [2.5, 0.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(delayed[1], [1.0, 0.0, 0.0], atol=1e-12)  # the odometry at t = 1.2
+    poser = ScanPoser(delay_s=0.3)
+    poser.push(OdometryEvent(t=1.0, x=0, y=0, theta=0))
+    assert len(poser.push(_scan(1.3))) == 1  # t − delay = 1.0 is covered: released before the next reading
+
 @settings(max_examples=40, deadline=None)
 @given(
     st.lists(st.floats(0.01, 1.0), min_size=2, max_size=15),

@@ -695,6 +695,13 @@ class ClosureConfig(_Section):
         "only when their ends lie within this many nodes of each other on both sides (other pairs count as "
         "consistent); mapping/filter/local_pcm.py; None = every pair and every closure's own cycle (PCM as is)"
     )
+    readmit_revisit_nodes: int | None = Field(
+        None, ge=1, description="PCM (pcm_chi2 set) per revisit over every closure seen so far: closures whose ends "
+        "lie within this many nodes of each other on both sides are one revisit, and each revisit keeps the closures "
+        "common to all maximum cliques of its consistency graph among the pose graph's closures and those PCM took "
+        "out before, so a refused closure re-enters (with its region edge) when later ones agree with it and a kept "
+        "one leaves when it loses (mapping/filter/closure_readmission.py; None = a refuted closure is gone for good)"
+    )
 
 
 class MergeConfig(_Section):

@@ -13,6 +13,13 @@ sigmas × s) and asks of the accepted closures, and of those the ML particle hol
 * PCM (:class:`~mapping.filter.closure_verification.ClosureVerifier`, ``closures.pcm_chi2``): which fall outside the
   largest pairwise-consistent set, the closures taken all at once in the order they arrived.
 
+With ``--readmit SPAN`` (``closures.readmit_revisit_nodes``; ``--pair-nodes K`` for ``closures.pcm_pair_nodes``) it
+also replays the closures one at a time in arrival order and compares PCM decided at arrival (a refused closure is
+gone: :meth:`~mapping.filter.closure_verification.ClosureVerifier.refuted` over the kept ones and the new one) with
+the choice per revisit over every closure seen so far (:func:`~mapping.filter.closure_readmission.readmitted`).
+The closures of all particles are pooled (the audit's "accepted"), so a node pair some particles matched counts once
+per distinct measurement.
+
 Each closure is taken at the constraint floor (``region_match.sigma_xy`` / ``sigma_theta``), not its ICP
 information (the audit does not keep it). This is a what-if on one run's closures, not a run with the test on: a
 refused closure changes what the filter proposes next. Right = the audit's 0.3 m / 3°. Writes OUT.json and OUT.md
@@ -31,7 +38,9 @@ from numpy.typing import ArrayLike, NDArray
 from benchmarks.mapping.closure_audit import THRESHOLDS, is_right
 from benchmarks.provenance import write_results
 from mapping.config import PoseGraphConfig, RegionMatchConfig
+from mapping.filter.closure_readmission import readmitted, revisit_groups
 from mapping.filter.closure_verification import Closure, ClosureVerifier, OdometryChain, odometry_refuted
+from mapping.filter.local_pcm import LocalClosureVerifier
 from mapping.geometry import between
 
 FloatArray = NDArray[np.float64]
@@ -85,6 +94,53 @@ def verdicts(candidates: Candidates, poses: ArrayLike, *, scales: tuple[float, .
     return rows
 
 
+def readmission(candidates: Candidates, poses: ArrayLike, *, scales: tuple[float, ...], chi2: float, span: int,
+                pair_nodes: int | None = None, match: RegionMatchConfig | None = None) -> Candidates:
+    """One row per scale: the accepted closures replayed in arrival order, kept by PCM decided at arrival and by the
+    choice per revisit (:func:`~mapping.filter.closure_readmission.readmitted`, groups of ``span`` nodes): right and
+    wrong kept, right lost, and the far ones kept (node pairs); PCM over short stretches with ``pair_nodes``."""
+    m = match or RegionMatchConfig()
+    floor = np.diag([m.sigma_xy**2, m.sigma_xy**2, m.sigma_theta**2])
+    edges = [c for c in candidates if c.get("proposal") != "adjacent" and c["accepted"]]
+    edges.sort(key=lambda c: (max(c["ref_node"], c["cur_node"]), min(c["ref_node"], c["cur_node"])))  # arrival
+    closures = [Closure(c["ref_node"], c["cur_node"], np.asarray(c["pose"], dtype=float), floor) for c in edges]
+    ok = [_right(c) for c in edges]
+    far = [not ok[k] and c["truth"]["error_m"] > FAR_M for k, c in enumerate(edges)]
+    rows = []
+    for scale in scales:
+        chain = chain_of(poses, scale=scale)
+        verifier = ClosureVerifier(chi2, chain) if pair_nodes is None else \
+            LocalClosureVerifier(chi2, chain, span=pair_nodes)
+        kept: list[int] = []
+        for k in range(len(closures)):
+            seen = [*kept, k]
+            bad = set(verifier.refuted([closures[i] for i in seen]))
+            kept = [seen[i] for i in range(len(seen)) if i not in bad]
+        row: dict = {"scale": scale, "n": len(edges), "right": sum(ok), "wrong_far": sum(far),  # type: ignore[type-arg]
+                     "groups": len(revisit_groups(closures, span))}
+        for name, keep in (("at_arrival", set(kept)), ("per_revisit", set(readmitted(verifier, closures, span)))):
+            row[name] = {"kept_right": sum(ok[i] for i in keep), "kept_wrong": sum(not ok[i] for i in keep),
+                         "lost_right": sum(ok[i] for i in range(len(edges)) if i not in keep),
+                         "kept_far": [[edges[i]["ref_node"], edges[i]["cur_node"]] for i in sorted(keep) if far[i]]}
+        rows.append(row)
+    return rows
+
+
+def readmission_markdown(rows: list[dict]) -> str:  # type: ignore[type-arg]
+    lines = ["", "Replayed in arrival order: PCM decided at arrival against the choice per revisit over every closure "
+             "seen so far (closures.readmit_revisit_nodes).", "",
+             "| scale | n (right, far) | revisits | at arrival: kept right / wrong, right lost | far kept "
+             "| per revisit: kept right / wrong, right lost | far kept |", "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        cells = []
+        for name in ("at_arrival", "per_revisit"):
+            v = r[name]
+            cells.append(f"{v['kept_right']} / {v['kept_wrong']}, {v['lost_right']}")
+            cells.append(", ".join(f"{a}–{b}" for a, b in v["kept_far"]) or "none")
+        lines.append(f"| {r['scale']:g} | {r['n']} ({r['right']}, {r['wrong_far']}) | {r['groups']} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def markdown(audit: dict, rows: list[dict], chi2: float) -> str:  # type: ignore[type-arg]
     lines = [
         f"# Chain tests on a closure audit's closures: {audit['log']}, seed {audit['seed']}"
@@ -112,13 +168,21 @@ def main() -> None:
     ap.add_argument("--scales", default="3,1,0.5", help="comma-separated closures.odometry_sigma_scale values")
     ap.add_argument("--chi2", type=float, default=16.3, help="the tests' χ² bound (closures.pcm_chi2)")
     ap.add_argument("--out", type=Path, default=None, help="OUT.json / OUT.md (default AUDIT_chain_verification)")
+    ap.add_argument("--readmit", type=int, default=None, help="replay with closures.readmit_revisit_nodes = SPAN")
+    ap.add_argument("--pair-nodes", type=int, default=None, help="with --readmit: closures.pcm_pair_nodes = K")
     args = ap.parse_args()
     audit = json.loads(args.audit.read_text())
     scales = tuple(float(s) for s in args.scales.split(","))
     rows = verdicts(audit["candidates"], audit["node_chain"], scales=scales, chi2=args.chi2)
     out = args.out or args.audit.with_name(args.audit.stem + "_chain_verification")
-    write_results(out.with_suffix(".json"), {"audit": str(args.audit), "chi2": args.chi2, "rows": rows})
+    result = {"audit": str(args.audit), "chi2": args.chi2, "rows": rows}
     text = markdown(audit, rows, args.chi2)
+    if args.readmit is not None:
+        replay = readmission(audit["candidates"], audit["node_chain"], scales=scales, chi2=args.chi2,
+                             span=args.readmit, pair_nodes=args.pair_nodes)
+        result.update(readmit_revisit_nodes=args.readmit, pcm_pair_nodes=args.pair_nodes, readmission=replay)
+        text += readmission_markdown(replay)
+    write_results(out.with_suffix(".json"), result)
     write_results(out.with_suffix(".md"), text)
     print(text)
 

@@ -27,6 +27,7 @@ from numpy.typing import NDArray
 
 from mapping.config import RegionMatchConfig, SemmapConfig
 from mapping.filter import robust_backend
+from mapping.filter.closure_readmission import readmitted
 from mapping.filter.closure_submaps import SubmapVerdict, SubmapVerifier, ambiguous_pairs
 from mapping.filter.closure_verification import Closure, ClosureVerifier, OdometryChain, odometry_refuted
 from mapping.filter.edges import EdgeRound
@@ -263,6 +264,8 @@ class ClosureCheck:
             # closures.pcm_pair_nodes: the cycles over short chain stretches only (mapping/filter/local_pcm.py).
             verifier = self._verifier = ClosureVerifier(threshold, chain) if span is None else \
                 LocalClosureVerifier(threshold, chain, span=span)
+        if self.config.closures.readmit_revisit_nodes is not None:
+            return self._readmit(p, accepted, verifier, self.config.closures.readmit_revisit_nodes)
         positions = [i for i, r in enumerate(p.poses.factors) if r.kind == "constraint"]
         records = [p.poses.factors[i] for i in positions]
         bad = verifier.refuted([Closure(*r.keys, r.measurement, np.linalg.inv(r.information)) for r in records])
@@ -276,6 +279,44 @@ class ClosureCheck:
             if positions[i] < first_new and frozenset((region[a], region[b])) not in kept_pairs:
                 p.topology.accepted.discard((min(region[a], region[b]), max(region[a], region[b])))
             p.poses.remove(positions[i])
+        update_after_closures(p)
+        penalty = self.config.closures.refuted_log_weight * len(bad)
+        p.log_weight += penalty
+        p.cumulative += penalty
+        p.closures_refuted += len(bad)
+        new_bad = {positions[i] - first_new for i in bad if positions[i] >= first_new}
+        return [c for k, c in enumerate(accepted) if k not in new_bad]
+
+    def _readmit(self, p: Particle, accepted: list[AcceptedEdge], verifier: ClosureVerifier,
+                 span: int) -> list[AcceptedEdge]:
+        """``closures.readmit_revisit_nodes``: PCM per revisit over the pose graph's closures and those taken out
+        before (``p.withheld``; :func:`~mapping.filter.closure_readmission.readmitted`). A graph closure outside its
+        revisit's kept set leaves the graph (with its region edge, as in :meth:`_verify_closures`) and is withheld;
+        a withheld one inside re-enters the graph with its region edge. A merge a closure caused is not revised.
+        Each closure taken out of the graph costs ``closures.refuted_log_weight``; a re-admitted one gives nothing
+        back. Returns the kept part of ``accepted``."""
+        positions = [i for i, r in enumerate(p.poses.factors) if r.kind == "constraint"]
+        records = [p.poses.factors[i] for i in positions] + list(p.withheld)
+        closures = [Closure(*r.keys, r.measurement, np.linalg.inv(r.information)) for r in records]
+        keep = set(readmitted(verifier, closures, span))
+        n_graph = len(positions)
+        bad = [i for i in range(n_graph) if i not in keep]
+        back = [i for i in range(n_graph, len(records)) if i in keep]
+        if not bad and not back:
+            return accepted
+        first_new = len(p.poses.factors) - len(accepted)
+        region = p.topology.region_of
+        kept_pairs = {frozenset((region[r.keys[0]], region[r.keys[1]])) for i, r in enumerate(records) if i in keep}
+        for i in reversed(bad):
+            a, b = records[i].keys
+            if positions[i] < first_new and frozenset((region[a], region[b])) not in kept_pairs:
+                p.topology.accepted.discard((min(region[a], region[b]), max(region[a], region[b])))
+            p.poses.remove(positions[i])
+        for i in back:
+            r = records[i]
+            p.poses.add_constraint(r.keys[0], r.keys[1], r.measurement, information=r.information, huber=r.huber)
+            p.topology.accept_edge(region[r.keys[0]], region[r.keys[1]])
+        p.withheld = tuple(r for i, r in enumerate(records) if i not in keep)
         update_after_closures(p)
         penalty = self.config.closures.refuted_log_weight * len(bad)
         p.log_weight += penalty

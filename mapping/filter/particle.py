@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from mapping.filter.pose_graph import PoseGraph
+from mapping.filter.pose_graph import FactorRecord, PoseGraph
 from mapping.filter.topology import Topology
 from mapping.semantic_layer import SemanticLayer
 
@@ -37,6 +37,8 @@ class Particle:
     closures_refuted: int = 0  # region-edge constraints removed again by closure verification
     #: utterance key → the factors the latest utterance's re-grounding displaced (a withdraw puts them back)
     displaced: dict[str, tuple] = field(default_factory=dict)  # type: ignore[type-arg]
+    #: closures.readmit_revisit_nodes: the region-edge constraints PCM took out, candidates to re-enter the graph
+    withheld: tuple[FactorRecord, ...] = ()
 
     def copy(self, *, new_id: int, share_poses: bool = False) -> Particle:
         """An independent deep copy (iSAM2 through its copy constructor; ``copy.deepcopy`` cannot copy it).
@@ -57,4 +59,5 @@ class Particle:
             merges=self.merges,
             closures_refuted=self.closures_refuted,
             displaced=dict(self.displaced),
+            withheld=self.withheld,
         )

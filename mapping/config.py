@@ -702,6 +702,11 @@ class ClosureConfig(_Section):
         "out before, so a refused closure re-enters (with its region edge) when later ones agree with it and a kept "
         "one leaves when it loses (mapping/filter/closure_readmission.py; None = a refuted closure is gone for good)"
     )
+    readmit_quorum: int = Field(
+        1, ge=1, description="with readmit_revisit_nodes: a revisit holding a closure whose two nodes are more than "
+        "readmit_revisit_nodes apart enters the pose graph only when at least this many of its closures agree "
+        "(1 = as soon as it has one)"
+    )
 
 
 class MergeConfig(_Section):

@@ -18,7 +18,11 @@ closure outside yesterday's clique re-enters when later ones agree with it. Here
   (:meth:`~mapping.filter.closure_verification.ClosureVerifier.consistent`, PCM's cycle, Mangelson et al. 2018
   eq. 4) and its *maximum* cliques are found exactly (Bron-Kerbosch with pivoting; a group holds a few dozen
   closures at most), not greedily;
-* the closures in every maximum clique of their group are kept (:func:`readmitted`); the others wait.
+* the closures in every maximum clique of their group are kept (:func:`readmitted`); the others wait;
+* with ``closures.readmit_quorum`` Q > 1, a revisit after a long loop (a closure whose two nodes are more than
+  ``span`` apart) enters the graph only once Q of its closures agree: until then the particle's estimate is not
+  bent by the first look-alike pair (MIT CSAIL s1 102-166 and 100-168 agree with each other), so the scan matches
+  of the revisit's next proposals start from an unbent guess.
 
 Deviations from PCM / Kimera-RPGO, and why (docs/semantic-graph.md, "Closure verification"):
 
@@ -33,6 +37,7 @@ Deviations from PCM / Kimera-RPGO, and why (docs/semantic-graph.md, "Closure ver
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -90,10 +95,19 @@ def maximum_cliques(adjacency: NDArray[np.bool_]) -> list[list[int]]:
     return best
 
 
-def readmitted(verifier: ClosureVerifier, closures: Sequence[Closure], span: int) -> list[int]:
-    """Indices of ``closures`` kept, ascending: per revisit group (:func:`revisit_groups`), the plausible closures
-    common to every maximum clique of the group's consistency graph."""
+class RevisitChoice(NamedTuple):
+    """The closures kept, and those that agree but wait for their revisit's quorum (ascending indices)."""
+
+    kept: list[int]
+    waiting: list[int]
+
+
+def revisit_choice(verifier: ClosureVerifier, closures: Sequence[Closure], span: int, quorum: int = 1) -> RevisitChoice:
+    """Per revisit group (:func:`revisit_groups`), the plausible closures common to every maximum clique of the
+    group's consistency graph: kept when they are at least ``quorum`` or every closure of the group is a short loop
+    (its two nodes at most ``span`` apart, where the chain decides), else waiting."""
     keep: list[int] = []
+    wait: list[int] = []
     for group in revisit_groups(closures, span):
         ok = [i for i in group if verifier.plausible(closures[i])]
         m = np.eye(len(ok), dtype=bool)
@@ -102,6 +116,12 @@ def readmitted(verifier: ClosureVerifier, closures: Sequence[Closure], span: int
                 m[u, v] = m[v, u] = verifier.consistent(closures[ok[u]], closures[ok[v]])
         cliques = maximum_cliques(m)
         if cliques:
-            common = set(cliques[0]).intersection(*cliques[1:])
-            keep.extend(ok[u] for u in common)
-    return sorted(keep)
+            common = [ok[u] for u in set(cliques[0]).intersection(*cliques[1:])]
+            short = all(abs(closures[i].a - closures[i].b) <= span for i in group)
+            (keep if len(common) >= quorum or short else wait).extend(common)
+    return RevisitChoice(sorted(keep), sorted(wait))
+
+
+def readmitted(verifier: ClosureVerifier, closures: Sequence[Closure], span: int, quorum: int = 1) -> list[int]:
+    """Indices of ``closures`` kept, ascending (:func:`revisit_choice`)."""
+    return revisit_choice(verifier, closures, span, quorum).kept

@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 
 from mapping.config import RegionMatchConfig, SemmapConfig
 from mapping.filter import robust_backend
-from mapping.filter.closure_readmission import readmitted
+from mapping.filter.closure_readmission import revisit_choice
 from mapping.filter.closure_submaps import SubmapVerdict, SubmapVerifier, ambiguous_pairs
 from mapping.filter.closure_verification import Closure, ClosureVerifier, OdometryChain, odometry_refuted
 from mapping.filter.edges import EdgeRound
@@ -290,15 +290,16 @@ class ClosureCheck:
     def _readmit(self, p: Particle, accepted: list[AcceptedEdge], verifier: ClosureVerifier,
                  span: int) -> list[AcceptedEdge]:
         """``closures.readmit_revisit_nodes``: PCM per revisit over the pose graph's closures and those taken out
-        before (``p.withheld``; :func:`~mapping.filter.closure_readmission.readmitted`). A graph closure outside its
+        before (``p.withheld``; :func:`~mapping.filter.closure_readmission.revisit_choice`). A graph closure outside its
         revisit's kept set leaves the graph (with its region edge, as in :meth:`_verify_closures`) and is withheld;
         a withheld one inside re-enters the graph with its region edge. A merge a closure caused is not revised.
-        Each closure taken out of the graph costs ``closures.refuted_log_weight``; a re-admitted one gives nothing
-        back. Returns the kept part of ``accepted``."""
+        Each closure taken out of the graph costs ``closures.refuted_log_weight`` unless it only waits for its
+        revisit's quorum (``closures.readmit_quorum``); a re-admitted one gives nothing back. Returns the kept part of ``accepted``."""
         positions = [i for i, r in enumerate(p.poses.factors) if r.kind == "constraint"]
         records = [p.poses.factors[i] for i in positions] + list(p.withheld)
         closures = [Closure(*r.keys, r.measurement, np.linalg.inv(r.information)) for r in records]
-        keep = set(readmitted(verifier, closures, span))
+        choice = revisit_choice(verifier, closures, span, self.config.closures.readmit_quorum)
+        keep, waiting = set(choice.kept), set(choice.waiting)
         n_graph = len(positions)
         bad = [i for i in range(n_graph) if i not in keep]
         back = [i for i in range(n_graph, len(records)) if i in keep]
@@ -318,9 +319,10 @@ class ClosureCheck:
             p.topology.accept_edge(region[r.keys[0]], region[r.keys[1]])
         p.withheld = tuple(r for i, r in enumerate(records) if i not in keep)
         update_after_closures(p)
-        penalty = self.config.closures.refuted_log_weight * len(bad)
+        lost = sum(i not in waiting for i in bad)  # a closure waiting for its revisit's quorum is not refuted
+        penalty = self.config.closures.refuted_log_weight * lost
         p.log_weight += penalty
         p.cumulative += penalty
-        p.closures_refuted += len(bad)
+        p.closures_refuted += lost
         new_bad = {positions[i] - first_new for i in bad if positions[i] >= first_new}
         return [c for k, c in enumerate(accepted) if k not in new_bad]

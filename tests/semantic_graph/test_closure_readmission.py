@@ -10,7 +10,7 @@ import math
 import numpy as np
 
 from mapping.config import RegionMatchConfig
-from mapping.filter.closure_readmission import maximum_cliques, readmitted, revisit_groups
+from mapping.filter.closure_readmission import maximum_cliques, readmitted, revisit_choice, revisit_groups
 from mapping.filter.closure_verification import Closure, ClosureVerifier, OdometryChain
 from mapping.geometry import between, compose
 
@@ -53,3 +53,14 @@ def test_the_maximum_cliques_are_exact_and_all_found() -> None:
     for a, b in edges:
         adj[a, b] = adj[b, a] = True
     assert maximum_cliques(adj) == [[0, 1, 2], [2, 3, 4]]
+
+
+def test_a_revisit_after_a_long_loop_waits_for_its_quorum_and_a_short_loop_does_not() -> None:
+    truth, chain = square_twice()
+    m = RegionMatchConfig()
+    floor = np.diag([m.sigma_xy**2, m.sigma_xy**2, m.sigma_theta**2])
+    long_loop = [Closure(a, a + 80, between(truth[a], truth[a + 80]), floor) for a in (8, 11, 14)]
+    short_loop = Closure(100, 112, between(truth[100], truth[112]), floor)
+    verifier = ClosureVerifier(16.3, chain)
+    assert revisit_choice(verifier, [*long_loop[:2], short_loop], span=20, quorum=3) == ([2], [0, 1])
+    assert revisit_choice(verifier, [*long_loop, short_loop], span=20, quorum=3) == ([0, 1, 2, 3], [])

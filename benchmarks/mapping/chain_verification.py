@@ -1,7 +1,8 @@
 """Which of a run's closures would the chain tests refuse? The closures of a closure audit checked offline against
 the run's own dead-reckoned chain (issue 18).
 
-    python -m benchmarks.mapping.chain_verification AUDIT.json [--scales 3,1,0.5] [--chi2 16.3] [--out PATH]
+    python -m benchmarks.mapping.chain_verification AUDIT.json [--scales 3,1,0.5] [--chi2 16.3] [--readmit SPAN
+        [--pair-nodes K]] [--out PATH]
 
 Reads the JSON a closure audit wrote (``benchmarks/mapping/closure_audit.py``: every candidate with its truth, the
 nodes' chain poses ``node_chain``) and, for each odometry sigma scale ``s`` (``closures.odometry_sigma_scale``),

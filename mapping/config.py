@@ -707,6 +707,11 @@ class ClosureConfig(_Section):
         "readmit_revisit_nodes apart enters the pose graph only when at least this many of its closures agree "
         "(1 = as soon as it has one)"
     )
+    readmit_shared: bool = Field(
+        False, description="with readmit_revisit_nodes: each revisit votes over the closures any particle's pose graph "
+        "held (the scan matches are shared evidence), and a particle takes a kept one it never matched into its graph "
+        "with its region edge (mapping/filter/closures.py; False = each particle votes over its own closures)"
+    )
 
 
 class MergeConfig(_Section):

@@ -138,7 +138,8 @@ def readmission_markdown(rows: list[dict]) -> str:  # type: ignore[type-arg]
             v = r[name]
             cells.append(f"{v['kept_right']} / {v['kept_wrong']}, {v['lost_right']}")
             cells.append(", ".join(f"{a}–{b}" for a, b in v["kept_far"]) or "none")
-        lines.append(f"| {r['scale']:g} | {r['n']} ({r['right']}, {r['wrong_far']}) | {r['groups']} | " + " | ".join(cells) + " |")
+        head = f"| {r['scale']:g} | {r['n']} ({r['right']}, {r['wrong_far']}) | {r['groups']} | "
+        lines.append(head + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 

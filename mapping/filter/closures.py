@@ -35,7 +35,7 @@ from mapping.filter.heading_check import HeadingCheck
 from mapping.filter.local_pcm import LocalClosureVerifier
 from mapping.filter.metric import update_after_closures
 from mapping.filter.particle import Particle
-from mapping.filter.pose_graph import calibrated_sigmas
+from mapping.filter.pose_graph import FactorRecord, calibrated_sigmas
 from mapping.filter.region_matching import MatchRequest, RegionMatch
 from mapping.filter.shared_evidence import SharedEvidence
 from mapping.geometry import compose
@@ -128,6 +128,8 @@ class ClosureCheck:
         self._submaps: SubmapVerifier | None = None
         self._odometry: OdometryChain | None = None  # the dead-reckoned chain of PCM and odometry_chi2, on first use
         self._heading: HeadingCheck | None = None  # closures.heading_sigma0_deg, on first use
+        #: closures.readmit_shared: every closure any particle's pose graph held, by its nodes and measurement
+        self._pool: dict[bytes, FactorRecord] = {}
 
     def verify(self, p: Particle, rnd: EdgeRound, particles: Sequence[Particle]) -> list[AcceptedEdge]:
         """Scan-match each sampled edge of ``rnd``; a converged one becomes a pose-graph constraint (``p`` first
@@ -290,14 +292,22 @@ class ClosureCheck:
     def _readmit(self, p: Particle, accepted: list[AcceptedEdge], verifier: ClosureVerifier,
                  span: int) -> list[AcceptedEdge]:
         """``closures.readmit_revisit_nodes``: PCM per revisit over the pose graph's closures and those taken out
-        before (``p.withheld``; :func:`~mapping.filter.closure_readmission.revisit_choice`). A graph closure outside its
-        revisit's kept set leaves the graph (with its region edge, as in :meth:`_verify_closures`) and is withheld;
+        before (``p.withheld``; :func:`~mapping.filter.closure_readmission.revisit_choice`). A graph closure outside
+        its revisit's kept set leaves the graph (with its region edge, as in :meth:`_verify_closures`) and is withheld;
         a withheld one inside re-enters the graph with its region edge. A merge a closure caused is not revised.
         Each closure taken out of the graph costs ``closures.refuted_log_weight`` unless it only waits for its
-        revisit's quorum (``closures.readmit_quorum``); a re-admitted one gives nothing back. Returns the kept part of ``accepted``."""
+        revisit's quorum (``closures.readmit_quorum``); a re-admitted one gives nothing back. Returns the kept part
+        of ``accepted``."""
         positions = [i for i, r in enumerate(p.poses.factors) if r.kind == "constraint"]
         records = [p.poses.factors[i] for i in positions] + list(p.withheld)
+        if self.config.closures.readmit_shared:
+            # The matches are evidence every particle shares: the revisit votes over the closures all particles found.
+            own = {_record_key(r) for r in records}
+            for r in records:
+                self._pool.setdefault(_record_key(r), r)
+            records += [r for k, r in self._pool.items() if k not in own]
         closures = [Closure(*r.keys, r.measurement, np.linalg.inv(r.information)) for r in records]
+        n_own = len(positions) + len(p.withheld)  # the pool's other closures follow (closures.readmit_shared)
         choice = revisit_choice(verifier, closures, span, self.config.closures.readmit_quorum)
         keep, waiting = set(choice.kept), set(choice.waiting)
         n_graph = len(positions)
@@ -317,7 +327,7 @@ class ClosureCheck:
             r = records[i]
             p.poses.add_constraint(r.keys[0], r.keys[1], r.measurement, information=r.information, huber=r.huber)
             p.topology.accept_edge(region[r.keys[0]], region[r.keys[1]])
-        p.withheld = tuple(r for i, r in enumerate(records) if i not in keep)
+        p.withheld = tuple(r for i, r in enumerate(records[:n_own]) if i not in keep)
         update_after_closures(p)
         lost = sum(i not in waiting for i in bad)  # a closure waiting for its revisit's quorum is not refuted
         penalty = self.config.closures.refuted_log_weight * lost
@@ -326,3 +336,7 @@ class ClosureCheck:
         p.closures_refuted += lost
         new_bad = {positions[i] - first_new for i in bad if positions[i] >= first_new}
         return [c for k, c in enumerate(accepted) if k not in new_bad]
+
+
+def _record_key(r: FactorRecord) -> bytes:
+    return np.array(r.keys, dtype=np.int64).tobytes() + r.measurement.tobytes()

@@ -128,8 +128,8 @@ class ClosureCheck:
         self._submaps: SubmapVerifier | None = None
         self._odometry: OdometryChain | None = None  # the dead-reckoned chain of PCM and odometry_chi2, on first use
         self._heading: HeadingCheck | None = None  # closures.heading_sigma0_deg, on first use
-        #: closures.readmit_shared: every closure any particle's pose graph held, by its nodes and measurement
-        self._pool: dict[bytes, FactorRecord] = {}
+        #: closures.readmit_shared: the first closure of each node pair any particle's pose graph held
+        self._pool: dict[tuple[int, int], FactorRecord] = {}
 
     def verify(self, p: Particle, rnd: EdgeRound, particles: Sequence[Particle]) -> list[AcceptedEdge]:
         """Scan-match each sampled edge of ``rnd``; a converged one becomes a pose-graph constraint (``p`` first
@@ -302,9 +302,10 @@ class ClosureCheck:
         records = [p.poses.factors[i] for i in positions] + list(p.withheld)
         if self.config.closures.readmit_shared:
             # The matches are evidence every particle shares: the revisit votes over the closures all particles found.
-            own = {_record_key(r) for r in records}
+            # One vote per node pair: the particles' matches of one pair are one observation, not several.
+            own = {_pair(r) for r in records}
             for r in records:
-                self._pool.setdefault(_record_key(r), r)
+                self._pool.setdefault(_pair(r), r)
             records += [r for k, r in self._pool.items() if k not in own]
         closures = [Closure(*r.keys, r.measurement, np.linalg.inv(r.information)) for r in records]
         n_own = len(positions) + len(p.withheld)  # the pool's other closures follow (closures.readmit_shared)
@@ -338,5 +339,6 @@ class ClosureCheck:
         return [c for k, c in enumerate(accepted) if k not in new_bad]
 
 
-def _record_key(r: FactorRecord) -> bytes:
-    return np.array(r.keys, dtype=np.int64).tobytes() + r.measurement.tobytes()
+def _pair(r: FactorRecord) -> tuple[int, int]:
+    """A closure's two nodes, older first (the pool's key: the first match of a pair any particle held)."""
+    return min(r.keys), max(r.keys)

@@ -725,6 +725,23 @@ class ClosureConfig(_Section):
         "only when their ends lie within this many nodes of each other on both sides (other pairs count as "
         "consistent); mapping/filter/local_pcm.py; None = every pair and every closure's own cycle (PCM as is)"
     )
+    readmit_revisit_nodes: int | None = Field(
+        None, ge=1, description="PCM (pcm_chi2 set) per revisit over every closure seen so far: closures whose ends "
+        "lie within this many nodes of each other on both sides are one revisit, and each revisit keeps the closures "
+        "common to all maximum cliques of its consistency graph among the pose graph's closures and those PCM took "
+        "out before, so a refused closure re-enters (with its region edge) when later ones agree with it and a kept "
+        "one leaves when it loses (mapping/filter/closure_readmission.py; None = a refuted closure is gone for good)"
+    )
+    readmit_quorum: int = Field(
+        1, ge=1, description="with readmit_revisit_nodes: a revisit holding a closure whose two nodes are more than "
+        "readmit_revisit_nodes apart enters the pose graph only when at least this many of its closures agree "
+        "(1 = as soon as it has one)"
+    )
+    readmit_shared: bool = Field(
+        False, description="with readmit_revisit_nodes: each revisit votes over the closures any particle's pose graph "
+        "held (the scan matches are shared evidence), and a particle takes a kept one it never matched into its graph "
+        "with its region edge (mapping/filter/closures.py; False = each particle votes over its own closures)"
+    )
 
 
 class MergeConfig(_Section):

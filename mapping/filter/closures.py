@@ -27,6 +27,7 @@ from numpy.typing import NDArray
 
 from mapping.config import RegionMatchConfig, SemmapConfig
 from mapping.filter import robust_backend
+from mapping.filter.closure_readmission import revisit_choice
 from mapping.filter.closure_submaps import SubmapVerdict, SubmapVerifier, ambiguous_pairs
 from mapping.filter.closure_verification import Closure, ClosureVerifier, OdometryChain, odometry_refuted
 from mapping.filter.edges import EdgeRound
@@ -34,7 +35,7 @@ from mapping.filter.heading_check import HeadingCheck
 from mapping.filter.local_pcm import LocalClosureVerifier
 from mapping.filter.metric import update_after_closures
 from mapping.filter.particle import Particle
-from mapping.filter.pose_graph import calibrated_sigmas
+from mapping.filter.pose_graph import FactorRecord, calibrated_sigmas
 from mapping.filter.region_matching import MatchRequest, RegionMatch
 from mapping.filter.shared_evidence import SharedEvidence
 from mapping.geometry import compose
@@ -127,6 +128,8 @@ class ClosureCheck:
         self._submaps: SubmapVerifier | None = None
         self._odometry: OdometryChain | None = None  # the dead-reckoned chain of PCM and odometry_chi2, on first use
         self._heading: HeadingCheck | None = None  # closures.heading_sigma0_deg, on first use
+        #: closures.readmit_shared: the first closure of each node pair any particle's pose graph held
+        self._pool: dict[tuple[int, int], FactorRecord] = {}
 
     def verify(self, p: Particle, rnd: EdgeRound, particles: Sequence[Particle]) -> list[AcceptedEdge]:
         """Scan-match each sampled edge of ``rnd``; a converged one becomes a pose-graph constraint (``p`` first
@@ -263,6 +266,8 @@ class ClosureCheck:
             # closures.pcm_pair_nodes: the cycles over short chain stretches only (mapping/filter/local_pcm.py).
             verifier = self._verifier = ClosureVerifier(threshold, chain) if span is None else \
                 LocalClosureVerifier(threshold, chain, span=span)
+        if self.config.closures.readmit_revisit_nodes is not None:
+            return self._readmit(p, accepted, verifier, self.config.closures.readmit_revisit_nodes)
         positions = [i for i, r in enumerate(p.poses.factors) if r.kind == "constraint"]
         records = [p.poses.factors[i] for i in positions]
         bad = verifier.refuted([Closure(*r.keys, r.measurement, np.linalg.inv(r.information)) for r in records])
@@ -283,3 +288,57 @@ class ClosureCheck:
         p.closures_refuted += len(bad)
         new_bad = {positions[i] - first_new for i in bad if positions[i] >= first_new}
         return [c for k, c in enumerate(accepted) if k not in new_bad]
+
+    def _readmit(self, p: Particle, accepted: list[AcceptedEdge], verifier: ClosureVerifier,
+                 span: int) -> list[AcceptedEdge]:
+        """``closures.readmit_revisit_nodes``: PCM per revisit over the pose graph's closures and those taken out
+        before (``p.withheld``; :func:`~mapping.filter.closure_readmission.revisit_choice`). A graph closure outside
+        its revisit's kept set leaves the graph (with its region edge, as in :meth:`_verify_closures`) and is withheld;
+        a withheld one inside re-enters the graph with its region edge. A merge a closure caused is not revised.
+        Each closure taken out of the graph costs ``closures.refuted_log_weight`` unless it only waits for its
+        revisit's quorum (``closures.readmit_quorum``); a re-admitted one gives nothing back. Returns the kept part
+        of ``accepted``."""
+        positions = [i for i, r in enumerate(p.poses.factors) if r.kind == "constraint"]
+        records = [p.poses.factors[i] for i in positions] + list(p.withheld)
+        if self.config.closures.readmit_shared:
+            # The matches are evidence every particle shares: the revisit votes over the closures all particles found.
+            # One vote per node pair: the particles' matches of one pair are one observation, not several.
+            own = {_pair(r) for r in records}
+            for r in records:
+                self._pool.setdefault(_pair(r), r)
+            records += [r for k, r in self._pool.items() if k not in own]
+        closures = [Closure(*r.keys, r.measurement, np.linalg.inv(r.information)) for r in records]
+        n_own = len(positions) + len(p.withheld)  # the pool's other closures follow (closures.readmit_shared)
+        choice = revisit_choice(verifier, closures, span, self.config.closures.readmit_quorum)
+        keep, waiting = set(choice.kept), set(choice.waiting)
+        n_graph = len(positions)
+        bad = [i for i in range(n_graph) if i not in keep]
+        back = [i for i in range(n_graph, len(records)) if i in keep]
+        if not bad and not back:
+            return accepted
+        first_new = len(p.poses.factors) - len(accepted)
+        region = p.topology.region_of
+        kept_pairs = {frozenset((region[r.keys[0]], region[r.keys[1]])) for i, r in enumerate(records) if i in keep}
+        for i in reversed(bad):
+            a, b = records[i].keys
+            if positions[i] < first_new and frozenset((region[a], region[b])) not in kept_pairs:
+                p.topology.accepted.discard((min(region[a], region[b]), max(region[a], region[b])))
+            p.poses.remove(positions[i])
+        for i in back:
+            r = records[i]
+            p.poses.add_constraint(r.keys[0], r.keys[1], r.measurement, information=r.information, huber=r.huber)
+            p.topology.accept_edge(region[r.keys[0]], region[r.keys[1]])
+        p.withheld = tuple(r for i, r in enumerate(records[:n_own]) if i not in keep)
+        update_after_closures(p)
+        lost = sum(i not in waiting for i in bad)  # a closure waiting for its revisit's quorum is not refuted
+        penalty = self.config.closures.refuted_log_weight * lost
+        p.log_weight += penalty
+        p.cumulative += penalty
+        p.closures_refuted += lost
+        new_bad = {positions[i] - first_new for i in bad if positions[i] >= first_new}
+        return [c for k, c in enumerate(accepted) if k not in new_bad]
+
+
+def _pair(r: FactorRecord) -> tuple[int, int]:
+    """A closure's two nodes, older first (the pool's key: the first match of a pair any particle held)."""
+    return min(r.keys), max(r.keys)

@@ -5,7 +5,12 @@ Every tour (ipa floor plan × seed) is simulated once with the guide speaking at
 *narrator* rewrites that tour's utterances before mapping:
 
 * **density**: ``every`` keeps them all; ``1/k`` keeps round(visits / k) of them (at least one), drawn at
-  random (seeded by tour and narrator): one utterance per k visited rooms.
+  random (seeded by tour and narrator) from every moment, hallway ones included: one utterance per k visits in
+  number, but about half of them said in a hallway (``third``, ``quarter``).
+* **placement** (``visited``): ``1/k`` per visited room instead: the tour's distinct stop rooms, round(rooms / k)
+  of them (at least one) drawn at random, each with the line said at its first stop (egocentric or allocentric
+  at the simulator's mix, ``allocentric_fraction``); nothing said in a hallway (``third_visited``). The guide
+  speaks in one of every k rooms it visits, the density issue 19's target names.
 * **timing** (utterances said at a stop, egocentric or map-frame allocentric): ``middle`` (the simulator's
   mid-dwell), ``enter`` (1 s after the robot entered the room on that visit), ``after`` (2 s after it left:
   a guide, or a speech pipeline, that lags). Words are unchanged, so a late "this is the kitchen" is said in
@@ -76,6 +81,7 @@ class Narrator:
     density: int  # 1: every narration moment; k > 1: one utterance per k visited rooms
     timing: str  # middle | enter | after
     phrasing: str  # templates | r2r
+    placement: str = "any"  # any: drawn from every moment; visited: one per k visited rooms, said there
 
 
 NARRATORS: dict[str, Narrator] = {
@@ -85,6 +91,7 @@ NARRATORS: dict[str, Narrator] = {
     "dense_r2r": Narrator(1, "middle", "r2r"),
     "third": Narrator(3, "middle", "templates"),
     "quarter": Narrator(4, "middle", "templates"),
+    "third_visited": Narrator(3, "middle", "templates", "visited"),
 }
 
 #: R2R-worded forms per relation ({r} referent, {l}/{m} landmarks; a hallway landmark is called "the hall", R2R's
@@ -195,10 +202,27 @@ def _r2r_text(n, rng: np.random.Generator, hall_words: set[str]) -> str:  # type
     return form.format(r=n.referent_label, l=lm[0] if lm else "", m=lm[1] if len(lm) > 1 else "")
 
 
+def visited_room_lines(tour, density: int, rng: np.random.Generator) -> list:  # type: ignore[no-untyped-def,type-arg]
+    """One line per ``density`` visited rooms: of the tour's distinct stop rooms (first-visit order), round(rooms /
+    density) drawn at random (at least one), each with the line said mid-dwell at its first stop; time order."""
+    first: dict[int, float] = {}
+    for s in tour.trajectory.stops:
+        first.setdefault(s.room, round(0.5 * (s.t0 + s.t1), 6))
+    said = {round(n.t, 6): n for n in tour.narration}
+    rooms = [r for r, t in first.items() if t in said]
+    if not rooms:
+        return []
+    keep = max(1, round(len(first) / density))
+    idx = rng.choice(len(rooms), size=min(keep, len(rooms)), replace=False).tolist()
+    return sorted((said[first[rooms[i]]] for i in idx), key=lambda n: n.t)
+
+
 def narrate_variant(tour, narrator: Narrator, rng: np.random.Generator) -> list[tuple[float, str, dict]]:  # type: ignore[no-untyped-def]
     """The (time, text, narration-truth record) of ``narrator``'s utterances on ``tour``."""
     lines = list(tour.narration)
-    if narrator.density > 1:
+    if narrator.placement == "visited":
+        lines = visited_room_lines(tour, narrator.density, rng)
+    elif narrator.density > 1:
         keep = max(1, round(len(tour.trajectory.stops) / narrator.density))
         idx = sorted(rng.choice(len(lines), size=min(keep, len(lines)), replace=False).tolist())
         lines = [lines[i] for i in idx]

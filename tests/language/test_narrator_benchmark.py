@@ -24,3 +24,25 @@ def test_summary_names_the_worst_tour_building_and_the_negative_tours() -> None:
     assert s["worst_tour"] == {"building": "A", "seed": 1, "gain": -2.0}
     assert s["worst_building"] == {"building": "B", "gain": pytest.approx(2.0)}
     assert s["negative"] == ["A/1"]
+
+
+def test_third_visited_speaks_once_per_three_visited_rooms_inside_them() -> None:
+    import numpy as np
+
+    from benchmarks.language.narrators import NARRATORS, narrate_variant
+    from mapping.config import SimulationConfig
+    from mapping.simulation.generated_floor import generated_floor
+    from mapping.simulation.simulator import simulate_tour
+
+    floor = generated_floor(seed=3)
+    tour = simulate_tour(floor, config=SimulationConfig(narration_per_room=1.0), rng=np.random.default_rng(3))
+    first: dict[int, float] = {}
+    for stop in tour.trajectory.stops:
+        first.setdefault(stop.room, round(0.5 * (stop.t0 + stop.t1), 6))
+    said = narrate_variant(tour, NARRATORS["third_visited"], np.random.default_rng(0))
+    assert len(first) >= 6 and len(said) == round(len(first) / 3)
+    # Each said mid-dwell at the first stop of a distinct visited room, so in that room (none from a hallway).
+    rooms = [next(r for r, t0 in first.items() if t0 == t) for t, _, _ in said]
+    assert len(set(rooms)) == len(said)
+    for (t, _, _), room in zip(said, rooms):
+        assert floor.region_at(tour.trajectory.at([t])[:, :2])[0] == room

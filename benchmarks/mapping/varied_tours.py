@@ -11,7 +11,8 @@ plan), mapped by ``SemanticGraphMapper`` with the defaults (``particles``, parti
 language off and, at the ``--language-seeds`` (default: every seed; a language run costs several times the other),
 once per narrator with it on. The tour is simulated with the guide speaking at every narration moment
 (``narration_per_room = 1``); each narrator of ``--narrators`` (``benchmarks.language.narrators.NARRATORS``:
-``dense`` keeps every utterance, ``third`` one per three visited rooms, ``quarter`` one per four; timing and
+``dense`` keeps every utterance, ``third`` one per three visited rooms in number (drawn from every moment,
+hallways included), ``quarter`` one per four, ``third_visited`` one per three visited rooms said in them; timing and
 phrasing variants too) rewrites its utterances before mapping, so every narrator's run has the same sensor data
 and the same run without language. Appearance comes from the shipped classifiers on what the robot senses (the
 tour carries no simulated appearance events, ``appearance_rate_hz = 0``), so a changed laser reaches the semantics

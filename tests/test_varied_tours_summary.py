@@ -73,6 +73,8 @@ def test_targets_pool_every_tour_and_count_negative_gains() -> None:
     assert neg["negative_tours"] == ["B/0 (third -2.0)"] and neg["per_seed"] == {"0": 1.0, "1": 0.0}
     assert got["language_gain_dense:min"]["mean"] == pytest.approx(18.0) and got["language_gain_dense:min"]["met"]
     assert got["language_gain_third:min"]["mean"] == pytest.approx(32 / 6) and got["language_gain_third:min"]["met"]
+    # The visited-rooms narrator's target is "not run" when no tour carries it.
+    assert got["language_gain_third_visited:min"]["met"] is None and got["language_gain_third_visited:min"]["tours"] == 0
     sem = got["semantic_language_dense:min"]
     assert sem["mean"] == pytest.approx(5.2 / 6) and sem["met"] is True
     # Without language runs a language target is "not run", never met.

@@ -102,6 +102,10 @@ TARGETS: tuple[tuple[str, str, str, float], ...] = (
     ("language gain >= 0 on every tour (negative tours)", "language_gain_*", "no_negative", 0.0),
     ("language gain at dense narration, mean (pts)", "language_gain_dense", "min", 15.0),
     ("language gain at one utterance per three rooms, mean (pts)", "language_gain_third", "min", 5.0),
+    # The same target read with the narrator that places its lines in the rooms it visits (``third`` draws them
+    # from every narration moment, hallways and rooms never entered included); met is None when it was not run.
+    ("language gain at one utterance per three visited rooms said in them, mean (pts)", "language_gain_third_visited",
+     "min", 5.0),
     ("semantic accuracy with dense narration, mean", "semantic_language_dense", "min", 0.85),
 )
 

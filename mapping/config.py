@@ -553,6 +553,10 @@ class PlaceRecognitionConfig(_Section):
         "the registered odometry chain's relative heading of the two nodes by more than this (a corridor turned by "
         "90° looks alike; the chain's heading drifts far less). None = no heading test"
     )
+    max_range: float = Field(
+        10.0, gt=0.0, description="metres; the descriptor's outer ring (Scan Context's 20 rings span this): a hall "
+        "wider than the default 10 m (FR clinic) is told apart by its far walls"
+    )
 
 
 class SearchWindowConfig(_Section):

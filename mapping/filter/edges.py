@@ -231,7 +231,8 @@ class EdgeProposals:
         places = self._places
         if places is None:
             places = self._places = PlaceRecognizer(
-                PlaceIndex(submap_nodes=cfg.submap_nodes), cfg.max_distance, cfg.min_separation, cfg.candidates,
+                PlaceIndex(submap_nodes=cfg.submap_nodes, max_range=cfg.max_range), cfg.max_distance,
+                cfg.min_separation, cfg.candidates,
                 max_heading_gap_deg=cfg.max_heading_gap_deg,
             )  # fmt: skip
         nodes = self.evidence.nodes

@@ -557,6 +557,12 @@ class PlaceRecognitionConfig(_Section):
         10.0, gt=0.0, description="metres; the descriptor's outer ring (Scan Context's 20 rings span this): a hall "
         "wider than the default 10 m (FR clinic) is told apart by its far walls"
     )
+    submap_fitness: float | None = Field(
+        None, ge=0.0, le=1.0, description="verify a converged appearance proposal against local submaps "
+        "(closure_submaps' score, chain, ambiguity and free-space tests at this score) before it becomes a constraint; "
+        "spatial proposals are left as they are. None = as any other proposal (closures.submap_fitness, when set, "
+        "verifies every proposal and takes precedence)"
+    )
 
 
 class SearchWindowConfig(_Section):

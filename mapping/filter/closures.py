@@ -34,6 +34,7 @@ from mapping.filter.heading_check import HeadingCheck
 from mapping.filter.local_pcm import LocalClosureVerifier
 from mapping.filter.metric import update_after_closures
 from mapping.filter.particle import Particle
+from mapping.filter.place_verification import place_verifier, refused_places
 from mapping.filter.pose_graph import calibrated_sigmas
 from mapping.filter.region_matching import MatchRequest, RegionMatch
 from mapping.filter.shared_evidence import SharedEvidence
@@ -127,6 +128,7 @@ class ClosureCheck:
         self._submaps: SubmapVerifier | None = None
         self._odometry: OdometryChain | None = None  # the dead-reckoned chain of PCM and odometry_chi2, on first use
         self._heading: HeadingCheck | None = None  # closures.heading_sigma0_deg, on first use
+        self._place_submaps: SubmapVerifier | None = None  # place_recognition.submap_fitness, on first use
 
     def verify(self, p: Particle, rnd: EdgeRound, particles: Sequence[Particle]) -> list[AcceptedEdge]:
         """Scan-match each sampled edge of ``rnd``; a converged one becomes a pose-graph constraint (``p`` first
@@ -160,6 +162,8 @@ class ClosureCheck:
             converged = self._heading_consistent(p, ri, converged)
         if cfg.submap_fitness is not None:
             converged = self._submap_verified(p, converged, rnd)
+        elif self.config.place_recognition.submap_fitness is not None:
+            converged = self._places_verified(converged, rnd)
         accepted: list[AcceptedEdge] = []
         for a in converged:
             own_poses(p, particles)
@@ -249,6 +253,15 @@ class ClosureCheck:
         twins = ambiguous_pairs(world, [v.score for _, v in passed], radius=cfg.ambiguity_radius,
                                 ratio=cfg.ambiguity_ratio)
         return [a for k, (a, _) in enumerate(passed) if k not in twins]
+
+    def _places_verified(self, converged: list[AcceptedEdge], rnd: EdgeRound) -> list[AcceptedEdge]:
+        """Beyond the paper: the converged matches without the appearance proposals that fail the submap tests
+        (``place_recognition.submap_fitness``, :mod:`mapping.filter.place_verification`)."""
+        if self._place_submaps is None:
+            self._place_submaps = place_verifier(self.config, self.evidence.store)
+        bad = refused_places(self._place_submaps, [(a.region, a.match.ref_node, a.match.cur_node,
+                                                    a.match.result.pose) for a in converged], rnd.sources, rnd.windows)
+        return [a for k, a in enumerate(converged) if k not in bad]
 
     def _verify_closures(self, p: Particle, accepted: list[AcceptedEdge], threshold: float) -> list[AcceptedEdge]:
         """Beyond the paper: pairwise consistency maximisation (:mod:`mapping.filter.closure_verification`) over all

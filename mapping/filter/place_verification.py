@@ -1,0 +1,57 @@
+"""Appearance proposals verified against local submaps (``place_recognition.submap_fitness``; issue 18 items 1-2).
+
+Scan Context (:mod:`mapping.filter.place_recognition`) ranks places; on a log whose halls all look alike (FR
+clinic: the right revisit's descriptor distance 0.43-0.66, the nearest look-alike's 0.54-0.72) it cannot tell a
+revisit from a look-alike by a threshold, so a threshold loose enough to propose the true revisits proposes
+look-alikes at most nodes. Their region match starts from the descriptor's alignment and a 4 m window, where a
+look-alike converges as readily as the true place. With this option an appearance proposal (source ``place``,
+``place+spatial``, ``place+grown``) that converged must also pass the submap tests of
+:mod:`mapping.filter.closure_submaps` (score, a chain of agreeing scans, the ambiguity test, free-space conflict) at
+``place_recognition.submap_fitness`` before it becomes a constraint; proposals of the spatial prior are left as
+they are (``closures.submap_fitness`` verifies every proposal instead, and takes precedence).
+
+Deviation from the ICRA 2014 paper (docs/semantic-graph.md, "Place recognition"): the paper accepts any converged
+match and has no appearance proposals at all.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mapping.config import SemmapConfig
+from mapping.filter.closure_submaps import SubmapVerifier
+from mapping.filter.node_store import NodeStore
+from mapping.trace import ProposalSource
+
+#: One converged match of a round: candidate region, reference node, current node, match pose (x, y, θ).
+Converged = tuple[int, int, int, NDArray[np.float64]]
+
+
+def is_appearance(source: ProposalSource | None) -> bool:
+    """Whether a proposal came from place recognition (alone or beside the spatial prior)."""
+    return source is not None and source.startswith("place")
+
+
+def place_verifier(config: SemmapConfig, store: NodeStore) -> SubmapVerifier:
+    """The submap verifier of appearance proposals: :class:`SubmapVerifier` with ``closures.submap_fitness`` set to
+    ``place_recognition.submap_fitness`` (every other submap parameter is the closures section's)."""
+    fitness = config.place_recognition.submap_fitness
+    if fitness is None:
+        raise ValueError("place_recognition.submap_fitness is not set")
+    closures = config.closures.model_copy(update={"submap_fitness": fitness})
+    return SubmapVerifier(config.model_copy(update={"closures": closures}), store)
+
+
+def refused_places(verifier: SubmapVerifier, converged: Sequence[Converged], sources: dict[int, ProposalSource],
+                   windows: dict[int, tuple[float, float]]) -> set[int]:
+    """Indices of the ``converged`` matches that came from appearance and fail the submap tests; ``sources`` and
+    ``windows`` are the round's, by candidate region."""
+    out: set[int] = set()
+    for k, (region, ref_node, cur_node, pose) in enumerate(converged):
+        if is_appearance(sources.get(region)):
+            if not verifier.verify(ref_node, cur_node, pose, windows[region][0]).accepted:
+                out.add(k)
+    return out

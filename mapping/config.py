@@ -563,6 +563,11 @@ class PlaceRecognitionConfig(_Section):
         "spatial proposals are left as they are. None = as any other proposal (closures.submap_fitness, when set, "
         "verifies every proposal and takes precedence)"
     )
+    submap_tests: Literal["all", "chain_ambiguity"] = Field(
+        "all", description="which of the submap tests refuse an appearance proposal (submap_fitness set): all of them, "
+        "or only the chain of agreeing scans and the ambiguity test (FR clinic's sparse scans of wide halls score 0.26-"
+        "0.36 and meet free space at the right pose, while look-alikes fail the chain or are ambiguous)"
+    )
 
 
 class SearchWindowConfig(_Section):

@@ -8,7 +8,11 @@ look-alike converges as readily as the true place. With this option an appearanc
 ``place+spatial``, ``place+grown``) that converged must also pass the submap tests of
 :mod:`mapping.filter.closure_submaps` (score, a chain of agreeing scans, the ambiguity test, free-space conflict) at
 ``place_recognition.submap_fitness`` before it becomes a constraint; proposals of the spatial prior are left as
-they are (``closures.submap_fitness`` verifies every proposal instead, and takes precedence).
+they are (``closures.submap_fitness`` verifies every proposal instead, and takes precedence). With
+``place_recognition.submap_tests = "chain_ambiguity"`` only the chain and the ambiguity test refuse: on FR clinic
+the right closures of the return to the start score 0.26-0.36 on their submaps (±10 nodes of sparse long-range
+scans seen from the other way) and meet 6-11 % free space, so the score and free-space tests refuse them with the
+look-alikes, while every look-alike there either has no chain of agreeing scans or a second peak as high.
 
 Deviation from the ICRA 2014 paper (docs/semantic-graph.md, "Place recognition"): the paper accepts any converged
 match and has no appearance proposals at all.
@@ -22,7 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mapping.config import SemmapConfig
-from mapping.filter.closure_submaps import SubmapVerifier
+from mapping.filter.closure_submaps import SubmapVerdict, SubmapVerifier
 from mapping.filter.node_store import NodeStore
 from mapping.trace import ProposalSource
 
@@ -52,6 +56,16 @@ def refused_places(verifier: SubmapVerifier, converged: Sequence[Converged], sou
     out: set[int] = set()
     for k, (region, ref_node, cur_node, pose) in enumerate(converged):
         if is_appearance(sources.get(region)):
-            if not verifier.verify(ref_node, cur_node, pose, windows[region][0]).accepted:
+            if not passes(verifier.verify(ref_node, cur_node, pose, windows[region][0]), verifier.config):
                 out.add(k)
     return out
+
+
+def passes(verdict: SubmapVerdict, config: SemmapConfig) -> bool:
+    """Whether an appearance proposal's submap verdict lets it through: every test (``place_recognition.submap_tests
+    = "all"``), or only the chain of agreeing scans (at least ``closures.chain_nodes``) and the ambiguity test (the
+    second peak below ``closures.ambiguity_ratio`` of the first) with ``"chain_ambiguity"``."""
+    if config.place_recognition.submap_tests == "all":
+        return verdict.accepted
+    c = config.closures
+    return verdict.chain >= c.chain_nodes and verdict.peak > 0.0 and verdict.second < c.ambiguity_ratio * verdict.peak

@@ -43,3 +43,18 @@ def test_a_look_alike_room_proposed_by_appearance_is_refused_by_its_submaps() ->
     verified, at, log = run(**{"place_recognition.submap_fitness": 0.6})
     assert converged_joins(log, at) > 0
     assert not any(joins(verified, at))
+
+
+def test_chain_and_ambiguity_alone_pass_a_low_scoring_revisit_and_refuse_a_look_alike() -> None:
+    """``place_recognition.submap_tests = "chain_ambiguity"``: FR clinic's right return closure 448-1333 (submap score
+    0.27, 6 % free-space conflict, a chain of 4 agreeing scans, unambiguous) passes, a look-alike with no chain or an
+    equal second peak does not; with every test (the default) the revisit is refused too."""
+    from mapping.filter.closure_submaps import SubmapVerdict
+    from mapping.filter.place_verification import passes
+
+    revisit = SubmapVerdict(0.27, 4, 0.30, 0.20, 0.06, 0.11, "submap score 0.27 < 0.50; free-space conflict 0.06 > 0.05")
+    no_chain = SubmapVerdict(0.27, 0, 0.27, 0.20, 0.02, 0.02, "chain of 0 agreeing nodes < 3")
+    twin = SubmapVerdict(0.55, 5, 0.26, 0.26, 0.01, 0.01, "ambiguous: second peak 0.260 vs 0.260")
+    cfg = SemmapConfig().with_overrides({"place_recognition.submap_tests": "chain_ambiguity"})
+    assert passes(revisit, cfg) and not passes(no_chain, cfg) and not passes(twin, cfg)
+    assert not passes(revisit, SemmapConfig())

@@ -583,6 +583,21 @@ class PlaceRecognitionConfig(_Section):
         "the registered odometry chain's relative heading of the two nodes by more than this (a corridor turned by "
         "90° looks alike; the chain's heading drifts far less). None = no heading test"
     )
+    max_range: float = Field(
+        10.0, gt=0.0, description="metres; the descriptor's outer ring (Scan Context's 20 rings span this): a hall "
+        "wider than the default 10 m (FR clinic) is told apart by its far walls"
+    )
+    submap_fitness: float | None = Field(
+        None, ge=0.0, le=1.0, description="verify a converged appearance proposal against local submaps "
+        "(closure_submaps' score, chain, ambiguity and free-space tests at this score) before it becomes a constraint; "
+        "spatial proposals are left as they are. None = as any other proposal (closures.submap_fitness, when set, "
+        "verifies every proposal and takes precedence)"
+    )
+    submap_tests: Literal["all", "chain_ambiguity"] = Field(
+        "all", description="which of the submap tests refuse an appearance proposal (submap_fitness set): all of them, "
+        "or only the chain of agreeing scans and the ambiguity test (FR clinic's sparse scans of wide halls score 0.26-"
+        "0.36 and meet free space at the right pose, while look-alikes fail the chain or are ambiguous)"
+    )
 
 
 class SearchWindowConfig(_Section):

@@ -214,6 +214,25 @@ def side_ratio(p: Particle, side: list[int], nodes: tuple[int, ...], *, evidence
     return excursion_ratio(w, np.arange(len(order)) < len(side))
 
 
+def _apply_cut(
+    p: Particle, region: int, nodes: tuple[int, ...], moved: list[int], *, ncut: float, probability: float,
+    outcome: Literal["accepted", "rejected", "small_side"], trace: Trace,
+) -> int | None:
+    """The end of every cut's draw: an accepted cut splits ``moved`` off ``region`` as R_i (topology and semantic
+    layer), and the draw is reported as a ``BisectionProposed`` (``ncut`` = the cut's value or ratio). Returns R_i,
+    or None when the cut was not accepted."""
+    created = None
+    if outcome == "accepted":
+        created = p.topology.split(region, moved)
+        p.semantics.split(region, created, moved)
+    if trace:
+        trace.emit(BisectionProposed(
+            particle=p.id, region=region, members=nodes, moved=tuple(moved), ncut=float(ncut),
+            probability=float(probability), outcome=outcome, created=created,
+        ))  # fmt: skip
+    return created
+
+
 def door_stay_cut(
     p: Particle, region: int, *, config: SemmapConfig, evidence: SharedEvidence, rng: np.random.Generator, trace: Trace
 ) -> int | None:
@@ -250,17 +269,8 @@ def door_stay_cut(
               if float(np.hypot(*(p.est[n, :2] - door))) > cfg.excursion_door_distance][: cfg.door_stay_reach]
     ratio = float(np.mean([evidence.similarity.overlap(n, newest, p.est) for n in behind])) if behind else 0.0
     prob = bisection_probability(ratio, alpha=cfg.door_stay_alpha)
-    accepted = rng.random() < prob
-    created = None
-    if accepted:
-        created = p.topology.split(region, moved)
-        p.semantics.split(region, created, moved)
-    if trace:
-        trace.emit(BisectionProposed(
-            particle=p.id, region=region, members=nodes, moved=tuple(moved), ncut=ratio,
-            probability=float(prob), outcome="accepted" if accepted else "rejected", created=created,
-        ))  # fmt: skip
-    return created
+    outcome: Literal["accepted", "rejected"] = "accepted" if rng.random() < prob else "rejected"
+    return _apply_cut(p, region, nodes, moved, ncut=ratio, probability=prob, outcome=outcome, trace=trace)
 
 
 def excursion_cut(
@@ -290,17 +300,8 @@ def excursion_cut(
         return None  # out into another place (a room left for the next room through adjacent doors)
     ratio = side_ratio(p, moved, nodes, evidence=evidence)
     prob = bisection_probability(ratio, alpha=cfg.excursion_alpha)
-    accepted = rng.random() < prob
-    created = None
-    if accepted:
-        created = p.topology.split(region, moved)
-        p.semantics.split(region, created, moved)
-    if trace:
-        trace.emit(BisectionProposed(
-            particle=p.id, region=region, members=nodes, moved=tuple(moved), ncut=float(ratio),
-            probability=float(prob), outcome="accepted" if accepted else "rejected", created=created,
-        ))  # fmt: skip
-    return created
+    outcome: Literal["accepted", "rejected"] = "accepted" if rng.random() < prob else "rejected"
+    return _apply_cut(p, region, nodes, moved, ncut=ratio, probability=prob, outcome=outcome, trace=trace)
 
 
 def bisect_region(
@@ -331,16 +332,7 @@ def bisect_region(
         outcome = "small_side"
     else:
         outcome = "rejected" if rng.random() >= prob else "accepted"
-    created = None
-    if outcome == "accepted":
-        created = p.topology.split(region, moved)
-        p.semantics.split(region, created, moved)
-    if trace:
-        trace.emit(BisectionProposed(
-            particle=p.id, region=region, members=nodes, moved=tuple(moved), ncut=float(cut.ncut),
-            probability=float(prob), outcome=outcome, created=created,
-        ))  # fmt: skip
-    return created
+    return _apply_cut(p, region, nodes, moved, ncut=cut.ncut, probability=prob, outcome=outcome, trace=trace)
 
 
 def fixed_region(p: Particle, k: int, config: RegionConfig) -> int | None:

@@ -178,6 +178,11 @@ class NodeConfig(_Section):
         "stamped late against its odometry (MIT CSAIL's FLASER poses fit its relations best about 0.1 s early: "
         "the wheels' heading per relation 2.9 -> 2.0 deg; Intel's at 0); 0: at the stamp (mapping/odometry.py)"
     )
+    odometry_delay_auto: bool = Field(
+        False, description="map_path estimates the log's delay from the log alone before mapping "
+        "(mapping/odometry_delay.py: the laser odometry's full matches against the wheels' heading change) and "
+        "maps with it as odometry_delay_s; needs the whole log first, so a mapper fed events directly refuses it"
+    )
 
 
 class ParticleConfig(_Section):

@@ -130,3 +130,13 @@ def estimate_log_delay(events: Iterable[AnyEvent], config: SemmapConfig | None =
                 return
             yield scan.t, scan_points(scan), np.asarray(odom, dtype=float)
     return estimate_delay(scans(), config, delays_s=delays_s)
+
+
+def with_estimated_delay(config: SemmapConfig, events: Iterable[AnyEvent]) -> SemmapConfig:
+    """``config`` with ``nodes.odometry_delay_auto`` resolved: ``nodes.odometry_delay_s`` set to the delay
+    :func:`estimate_log_delay` finds in ``events`` (the whole log) and the flag cleared; unchanged when it is off."""
+    if not config.nodes.odometry_delay_auto:
+        return config
+    delay = estimate_log_delay(events, config).delay_s
+    nodes = config.nodes.model_copy(update={"odometry_delay_s": delay, "odometry_delay_auto": False})
+    return config.model_copy(update={"nodes": nodes})

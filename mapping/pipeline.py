@@ -11,6 +11,7 @@ from mapping.corrections import ReplayNeeded
 from mapping.errors import InputError
 from mapping.io.rosbag import BagTopics
 from mapping.io.sources import PoseSource, open_events, source_kind
+from mapping.odometry_delay import with_estimated_delay
 from mapping.semantic_graph import SemanticGraphMapper
 from mapping.semantic_map import input_digest
 from mapping.trace import MapperObserver
@@ -40,6 +41,8 @@ def map_path(
     camera classifier reads while mapping; ``bad_frames`` (a list) collects the frames skipped because they do not
     decode (else the first one stops the run)."""
     config = config or SemmapConfig()
+    if config.nodes.odometry_delay_auto:  # one pass over the log (the laser odometry alone) finds its delay first
+        config = with_estimated_delay(config, open_events(path, pose_source=pose_source, topics=topics))
     with tempfile.TemporaryDirectory(prefix="semmap-frames-") as tmp:
         image_dir = None
         if source_kind(path) == "rosbag":

@@ -115,6 +115,10 @@ class SemanticGraphMapper:
         withdrawn_corrections: Iterable[int] = (),
     ) -> None:
         self.config = config or SemmapConfig()
+        if self.config.nodes.odometry_delay_auto:  # estimated from the whole log before mapping (map_path)
+            raise ValueError("nodes.odometry_delay_auto needs the whole log first: map it with "
+                             "mapping.pipeline.map_path (or set nodes.odometry_delay_s, e.g. from "
+                             "mapping.odometry_delay.estimate_log_delay)")
         self.trace = Trace(observers)
         self.evidence = SharedEvidence(self.config)
         if narration is None and self.config.language.enabled:

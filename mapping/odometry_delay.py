@@ -12,10 +12,11 @@ compared with the wheels' heading change between the two scans' stamps minus ``d
 The delay is the ``d`` whose mean absolute difference is least.
 
 Beyond the papers (Kümmerle et al. 2009's logs are evaluated as stamped; GMapping reads the odometry at the
-scan's stamp). Two known biases: the matches start from the wheel increment at the stamp (``d = 0``) and those
-more than ``nodes.scan_odometry_max_turn_deg`` from it are refused, so the fast turns where a delay shows most are
-partly left out and the estimate leans towards 0 (CSAIL: 0.10 s here against 0.12 from the relations); and a
-scan's wheel heading between two odometry readings is the scans' own interpolated odometry, as the mapper uses.
+scan's stamp). The matches start from the wheel increment, and those more than ``nodes.scan_odometry_max_turn_deg``
+from it are refused, so with the increment at the stamps the fast turns where a delay shows most are partly left
+out and the estimate leans towards 0 (one pass: MIT CSAIL 0.10 s, FR079 0.12, against 0.12 and 0.14 from the
+relations); a second pass registers the scans again from the wheel guesses read the first estimate before each
+stamp (``PASSES``; CSAIL 0.12, FR079 0.13). The wheels between two scans are the scans' own interpolated odometry.
 """
 
 from __future__ import annotations
@@ -31,10 +32,13 @@ from mapping.events import AnyEvent
 from mapping.filter.laser_odometry import ScanOdometry
 from mapping.filter.scan_matching import scan_points
 from mapping.geometry import wrap_angle
-from mapping.odometry import posed_scans
+from mapping.odometry import posed_scans, poses_at
 
 FloatArray = NDArray[np.float64]
 DEFAULT_DELAYS_S: tuple[float, ...] = tuple(round(0.01 * k, 2) for k in range(26))  # 0 to 0.25 s by 0.01
+# Registration passes (:func:`estimate_delay`): the second, with the first's delay in the wheel guesses, moves
+# MIT CSAIL 0.10 -> 0.12 s and FR079 0.12 -> 0.13 (relations: 0.12, 0.14); a third changes neither.
+PASSES = 2
 
 
 class MatchedTurns(BaseModel):
@@ -63,10 +67,16 @@ class DelayEstimate(BaseModel):
     scans: int
 
 
-def matched_turns(scans: Iterable[tuple[float, FloatArray, FloatArray]], config: SemmapConfig) -> MatchedTurns:
+def matched_turns(scans: Sequence[tuple[float, FloatArray, FloatArray]], config: SemmapConfig, *,
+                  guess_delay_s: float = 0.0) -> MatchedTurns:
     """Register ``(stamp, (m, 2) base-frame points, wheel-odometry pose at the stamp)`` scans by the laser odometry
-    and collect its full matches' heading changes (:class:`MatchedTurns`)."""
+    and collect its full matches' heading changes (:class:`MatchedTurns`). ``guess_delay_s``: the laser odometry
+    reads each scan's wheel pose (its motion filter and ICP start) that much before the stamp, as the mapper does
+    with ``nodes.odometry_delay_s``; the wheel headings kept for scoring stay those at the stamps."""
     lo = ScanOdometry(config)
+    stamps = np.array([t for t, _, _ in scans])
+    at_stamp = np.array([odom for _, _, odom in scans]).reshape(-1, 3)
+    guesses = at_stamp if not guess_delay_s or not len(scans) else poses_at(stamps, at_stamp, stamps - guess_delay_s)
     min_fitness = config.nodes.scan_odometry_min_fitness
     t_prev: list[float] = []
     t_now: list[float] = []
@@ -74,13 +84,13 @@ def matched_turns(scans: Iterable[tuple[float, FloatArray, FloatArray]], config:
     scan_t: list[float] = []
     scan_th: list[float] = []
     last_t: float | None = None
-    for t, points, odom in scans:
+    for (t, points, odom), guess in zip(scans, guesses):
         scan_t.append(float(t))
         scan_th.append(float(odom[2]))
         before = lo.last_tracked
         registered, slips = lo.registered, lo.slips
         lo.last_match = None
-        pose = lo.push(points, odom)
+        pose = lo.push(points, guess)
         if pose is None:  # the motion filter skipped it
             continue
         res = lo.last_match
@@ -109,19 +119,27 @@ def delay_scores(turns: MatchedTurns, delays_s: Sequence[float]) -> FloatArray:
 
 
 def estimate_delay(scans: Iterable[tuple[float, FloatArray, FloatArray]], config: SemmapConfig | None = None, *,
-                   delays_s: Sequence[float] = DEFAULT_DELAYS_S) -> DelayEstimate:
+                   delays_s: Sequence[float] = DEFAULT_DELAYS_S, passes: int = PASSES) -> DelayEstimate:
     """The delay of ``(stamp, points, odometry)`` scans (:func:`matched_turns`, :func:`delay_scores`); the least
-    score's delay, 0 when no full match scored."""
-    turns = matched_turns(scans, config or SemmapConfig())
-    scores = delay_scores(turns, delays_s)
-    best = float(delays_s[int(np.nanargmin(scores))]) if len(turns.t) else 0.0
+    score's delay, 0 when no full match scored. Each pass after the first registers the scans again with the
+    previous pass's delay applied to the laser odometry's wheel guesses (``guess_delay_s``), so the fast turns its
+    turn bound refused at the stamps' guesses can score; the last pass's estimate and curve are returned."""
+    listed = list(scans)
+    cfg = config or SemmapConfig()
+    best, scores, turns = 0.0, np.full(len(delays_s), np.nan), None
+    for _ in range(max(passes, 1)):
+        turns = matched_turns(listed, cfg, guess_delay_s=best)
+        scores = delay_scores(turns, delays_s)
+        best = float(delays_s[int(np.nanargmin(scores))]) if len(turns.t) else 0.0
+    assert turns is not None
     return DelayEstimate(delay_s=best, delays_s=[float(d) for d in delays_s],
                          scores_deg=[round(float(s), 4) for s in scores], matches=len(turns.t),
                          scans=len(turns.scan_t))
 
 
 def estimate_log_delay(events: Iterable[AnyEvent], config: SemmapConfig | None = None, *,
-                       delays_s: Sequence[float] = DEFAULT_DELAYS_S, max_scans: int | None = None) -> DelayEstimate:
+                       delays_s: Sequence[float] = DEFAULT_DELAYS_S, max_scans: int | None = None,
+                       passes: int = PASSES) -> DelayEstimate:
     """The delay of a time-ordered event stream (its scans posed at their stamps, :func:`mapping.odometry.posed_scans`;
     the first ``max_scans`` of them when given)."""
     def scans() -> Iterable[tuple[float, FloatArray, FloatArray]]:
@@ -129,7 +147,7 @@ def estimate_log_delay(events: Iterable[AnyEvent], config: SemmapConfig | None =
             if max_scans is not None and k >= max_scans:
                 return
             yield scan.t, scan_points(scan), np.asarray(odom, dtype=float)
-    return estimate_delay(scans(), config, delays_s=delays_s)
+    return estimate_delay(scans(), config, delays_s=delays_s, passes=passes)
 
 
 def with_estimated_delay(config: SemmapConfig, events: Iterable[AnyEvent]) -> SemmapConfig:

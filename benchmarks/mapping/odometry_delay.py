@@ -5,7 +5,8 @@
         [--set SECTION.FIELD=VALUE ... --out PATH]
 
 :func:`mapping.odometry_delay.estimate_log_delay` on each log (the laser odometry's full matches against the
-wheels' heading change read ``d`` before each scan's stamp, ``d`` = 0 to 0.25 s by 0.01; no ground truth, no
+wheels' heading change read ``d`` before each scan's stamp, ``d`` = 0 to 0.25 s by 0.01, ``--passes`` registration
+passes, default 2; no ground truth, no
 particle filter: seconds to a minute a log). ``RELATIONS_FIT`` is the delay that fits the wheels' heading change
 best to the log's relations under 3 s apart (benchmarks/results/notes/issue18-loops.md, "Session 17, csailslip"),
 the reference the estimate is compared with. Writes OUT.json (every score curve) and OUT.md (default OUT:
@@ -24,7 +25,7 @@ from benchmarks.mapping.slam_relations import LOGS
 from benchmarks.provenance import write_results
 from mapping.config import SemmapConfig
 from mapping.io.sources import open_events
-from mapping.odometry_delay import estimate_log_delay
+from mapping.odometry_delay import PASSES, estimate_log_delay
 
 ROOT = Path(__file__).resolve().parents[2]
 # The wheels' heading change against the relations under 3 s apart, least mean |error| (s; notes "csailslip").
@@ -49,22 +50,25 @@ def main() -> None:
                     help="comma-separated, of " + ", ".join(sorted(LOGS)))
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
                     help="a config override (repeatable; needs --out)")
+    ap.add_argument("--passes", type=int, default=PASSES, help=f"registration passes (default {PASSES})")
     ap.add_argument("--out", default=None, help="OUT.json / OUT.md (default benchmarks/results/odometry_delay)")
     args = ap.parse_args()
     overrides = overrides_needing_out(args.set, out_given=args.out is not None)
     logs = slam_logs(args.logs, LOGS)
     config = SemmapConfig().with_overrides(overrides)
     rows = []
+    settings = [*args.set, *([f"passes={args.passes}"] if args.passes != PASSES else [])]
     for name in logs:
         t0 = time.perf_counter()
-        est = estimate_log_delay(open_events(data_root() / "carmen_slam_benchmark" / LOGS[name]), config)
+        est = estimate_log_delay(open_events(data_root() / "carmen_slam_benchmark" / LOGS[name]), config,
+                                 passes=args.passes)
         rows.append({"log": name, "relations_fit_s": RELATIONS_FIT[name], "estimate": est.model_dump(),
                      "seconds": time.perf_counter() - t0})
         print(f"{name}: estimate {est.delay_s:.2f} s (relations fit {RELATIONS_FIT[name]:.2f}), "
               f"{est.matches} full matches", flush=True)
     out = Path(args.out or ROOT / "benchmarks" / "results" / "odometry_delay")
-    write_results(out.with_suffix(".json"), {"settings": args.set, "logs": rows}, indent=None)
-    text = markdown(rows, args.set)
+    write_results(out.with_suffix(".json"), {"settings": settings, "passes": args.passes, "logs": rows}, indent=None)
+    text = markdown(rows, settings)
     write_results(out.with_suffix(".md"), text)
     print(text)
 

@@ -287,20 +287,10 @@ class ClosureCheck:
         if not bad:
             return accepted
         first_new = len(p.poses.factors) - len(accepted)
-        region = p.topology.region_of
-        kept_pairs = {frozenset((region[r.keys[0]], region[r.keys[1]])) for i, r in enumerate(records) if i not in bad}
-        for i in reversed(bad):
-            a, b = records[i].keys
-            if positions[i] < first_new and frozenset((region[a], region[b])) not in kept_pairs:
-                p.topology.accepted.discard((min(region[a], region[b]), max(region[a], region[b])))
-            p.poses.remove(positions[i])
+        _remove_closures(p, records, positions, bad, [r for i, r in enumerate(records) if i not in bad], first_new)
         update_after_closures(p)
-        penalty = self.config.closures.refuted_log_weight * len(bad)
-        p.log_weight += penalty
-        p.cumulative += penalty
-        p.closures_refuted += len(bad)
-        new_bad = {positions[i] - first_new for i in bad if positions[i] >= first_new}
-        return [c for k, c in enumerate(accepted) if k not in new_bad]
+        self._charge_refuted(p, len(bad))
+        return _kept_new(accepted, positions, bad, first_new)
 
     def _readmit(self, p: Particle, accepted: list[AcceptedEdge], verifier: ClosureVerifier,
                  span: int) -> list[AcceptedEdge]:
@@ -331,27 +321,45 @@ class ClosureCheck:
             return accepted
         first_new = len(p.poses.factors) - len(accepted)
         region = p.topology.region_of
-        kept_pairs = {frozenset((region[r.keys[0]], region[r.keys[1]])) for i, r in enumerate(records) if i in keep}
-        for i in reversed(bad):
-            a, b = records[i].keys
-            if positions[i] < first_new and frozenset((region[a], region[b])) not in kept_pairs:
-                p.topology.accepted.discard((min(region[a], region[b]), max(region[a], region[b])))
-            p.poses.remove(positions[i])
+        _remove_closures(p, records, positions, bad, [r for i, r in enumerate(records) if i in keep], first_new)
         for i in back:
             r = records[i]
             p.poses.add_constraint(r.keys[0], r.keys[1], r.measurement, information=r.information, huber=r.huber)
             p.topology.accept_edge(region[r.keys[0]], region[r.keys[1]])
         p.withheld = tuple(r for i, r in enumerate(records[:n_own]) if i not in keep)
         update_after_closures(p)
-        lost = sum(i not in waiting for i in bad)  # a closure waiting for its revisit's quorum is not refuted
-        penalty = self.config.closures.refuted_log_weight * lost
+        # A closure waiting for its revisit's quorum is not refuted.
+        self._charge_refuted(p, sum(i not in waiting for i in bad))
+        return _kept_new(accepted, positions, bad, first_new)
+
+    def _charge_refuted(self, p: Particle, n: int) -> None:
+        """``n`` closures refuted: each costs ``p`` ``closures.refuted_log_weight``, and ``p`` counts them."""
+        penalty = self.config.closures.refuted_log_weight * n
         p.log_weight += penalty
         p.cumulative += penalty
-        p.closures_refuted += lost
-        new_bad = {positions[i] - first_new for i in bad if positions[i] >= first_new}
-        return [c for k, c in enumerate(accepted) if k not in new_bad]
+        p.closures_refuted += n
 
 
 def _pair(r: FactorRecord) -> tuple[int, int]:
     """A closure's two nodes, older first (the pool's key: the first match of a pair any particle held)."""
     return min(r.keys), max(r.keys)
+
+
+def _remove_closures(p: Particle, records: Sequence[FactorRecord], positions: Sequence[int], bad: Sequence[int],
+                     kept: Sequence[FactorRecord], first_new: int) -> None:
+    """Take the closures ``bad`` (indices into ``records``, at pose-graph ``positions``) out of ``p``'s pose graph;
+    an old one (before ``first_new``) also takes its region edge unless a ``kept`` closure joins the same regions."""
+    region = p.topology.region_of
+    kept_pairs = {frozenset((region[r.keys[0]], region[r.keys[1]])) for r in kept}
+    for i in reversed(bad):
+        a, b = records[i].keys
+        if positions[i] < first_new and frozenset((region[a], region[b])) not in kept_pairs:
+            p.topology.accepted.discard((min(region[a], region[b]), max(region[a], region[b])))
+        p.poses.remove(positions[i])
+
+
+def _kept_new(accepted: list[AcceptedEdge], positions: Sequence[int], bad: Sequence[int],
+              first_new: int) -> list[AcceptedEdge]:
+    """The part of ``accepted`` (the pose graph's constraints from ``first_new`` on) that ``bad`` did not remove."""
+    new_bad = {positions[i] - first_new for i in bad if positions[i] >= first_new}
+    return [c for k, c in enumerate(accepted) if k not in new_bad]

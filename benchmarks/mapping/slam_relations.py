@@ -162,6 +162,7 @@ def main() -> None:
             "log": name,
             "seed": seed,
             "settings": args.set,
+            "odometry_delay_s": mapper.config.nodes.odometry_delay_s,  # as resolved by nodes.odometry_delay_auto
             "nodes": len(mapper.nodes),
             "scans": len(traj),
             "seconds": round(dt, 1),

@@ -14,8 +14,13 @@ per room then over rooms), so the costs sum to 1 − accuracy. Each node's cost 
   category; the segmentation's loss).
 * ``hallway``: c is the hallway (R mostly hallway nodes, its belief another category).
 * ``never_named``: no utterance of the narration is about G (its referent).
-* ``mass_elsewhere``: G is named, but no label factor of a word of category c sits on a node of R: the named
-  mass landed in other regions (the report gives, per utterance, the true rooms and distances of its anchors).
+* ``abstained``: G is named, but no utterance about G left a label factor in the ML particle (an allocentric
+  description the grounding abstained on, or a skipped one).
+* ``misworded``: G is named and its utterances left factors, but none of a word of category c: the grounding
+  read the narrator's word for G as another category.
+* ``mass_elsewhere``: G is named, a factor of a word of c from an utterance about G exists, but no label factor
+  of a word of category c sits on a node of R: the named mass landed in other regions (the report gives, per
+  utterance, the true rooms and distances of its anchors).
 * ``outvoted``: a label factor of a word of c sits on R and R still believes another category:
   ``outvoted_by_labels`` when factors of other categories' words on R outweigh it (Σ ρ), else
   ``outvoted_by_appearance``.
@@ -26,6 +31,12 @@ region mostly of the room (``on_room``), elsewhere, or nowhere (skipped / abstai
 The report's ``ceiling`` column is the accuracy the tour would reach if a label of the room's category on its region
 could never be outvoted by appearance: the accuracy plus the ``outvoted_by_appearance`` loss (those nodes at cosine
 1), an upper bound of what bounding the appearance factor in labelled regions can give.
+
+Two brackets of the same run, no mapping: ``hard``, the accuracy when each node scores 1 if its region's most
+probable category is its room's and 0 otherwise (what the ``soft`` cause costs: the metric's cosine against an
+argmax reading); ``perfect_segmentation``, the accuracy of the ML particle's own semantic layer (its appearance
+messages and the label factors on the nodes where the grounding put them) with every node moved into a region
+per true room (:func:`perfect_segmentation_beliefs`): what the same evidence gives with the segmentation made right.
 
 Writes ``benchmarks/results/language_dense_diagnostics.{json,md}`` (``--out`` elsewhere; needed with ``--set``).
 ``--from A.json B.json`` reports the tours of earlier result files together (nothing is mapped).
@@ -57,8 +68,8 @@ from mapping.map_export import semantic_map
 from mapping.semantic_graph import SemanticGraphMapper
 
 #: Causes in the order they are tested (the module docstring).
-CAUSES = ("soft", "mixed_region", "hallway", "never_named", "mass_elsewhere", "outvoted_by_labels",
-          "outvoted_by_appearance")
+CAUSES = ("soft", "mixed_region", "hallway", "never_named", "abstained", "misworded", "mass_elsewhere",
+          "outvoted_by_labels", "outvoted_by_appearance")
 
 
 def _word_category(sem: Any, word: str) -> str | None:
@@ -80,12 +91,15 @@ def _members(region_of: Mapping[int, int]) -> dict[int, list[int]]:
 
 def attribute(*, room_of: Mapping[int, str], room_category: Mapping[str, str], region_of: Mapping[int, int],
               beliefs: Mapping[int, Mapping[str, float]], named: set[str],
-              labels_on_region: Mapping[int, Mapping[str, float]]) -> tuple[dict[int, str], dict[int, float]]:
+              labels_on_region: Mapping[int, Mapping[str, float]],
+              named_words: Mapping[str, set[str]] | None = None) -> tuple[dict[int, str], dict[int, float]]:
     """Each node's cause (:data:`CAUSES`, the module docstring's order) and its cost, the share of the map's semantic
     accuracy it loses: (1 − cos(P(C | its region), e_c)) / (|its room| · rooms), so the costs sum to 1 − the
     accuracy of ``mapping.evaluation.semantic_metrics``. ``room_of`` / ``region_of``: node → true room / map region;
     ``beliefs``: region → P(C); ``named``: rooms some utterance is about; ``labels_on_region``: region → category →
-    Σ ρ of the label factors on its nodes whose word is of that category."""
+    Σ ρ of the label factors on its nodes whose word is of that category; ``named_words``: named room → the categories
+    of the words of the factors its utterances left (empty: they left none); without it ``abstained`` and
+    ``misworded`` are not told apart from ``mass_elsewhere``."""
     size = Counter(room_of.values())
     members = _members(region_of)
     majority = {r: Counter(room_of[n] for n in ns).most_common(1)[0][0] for r, ns in members.items()}
@@ -104,6 +118,10 @@ def attribute(*, room_of: Mapping[int, str], room_category: Mapping[str, str], r
             cause[n] = "hallway"
         elif g not in named:
             cause[n] = "never_named"
+        elif named_words is not None and not named_words.get(g):
+            cause[n] = "abstained"
+        elif named_words is not None and c not in named_words[g]:
+            cause[n] = "misworded"
         elif labs.get(c, 0.0) <= 0.0:
             cause[n] = "mass_elsewhere"
         elif sum(v for k, v in labs.items() if k != c) > labs[c]:
@@ -111,6 +129,38 @@ def attribute(*, room_of: Mapping[int, str], room_category: Mapping[str, str], r
         else:
             cause[n] = "outvoted_by_appearance"
     return cause, cost
+
+
+def perfect_segmentation_beliefs(sem: Any, room_of: Mapping[int, str]) -> dict[str, dict[str, float]]:
+    """True room → P(C) of a copy of the semantic layer ``sem`` (a ``FactorGraphSemantics``) with every node of
+    ``room_of`` moved into one region per true room (``split``: each side recomputed from its nodes' own appearance
+    messages and label factors, so the labels stay on the nodes the grounding chose). Room regions take ids above
+    every region of ``sem``."""
+    layer = sem.copy()
+    rooms = sorted(set(room_of.values()))
+    base = max([int(r) for r in (layer.region_of(n) for n in room_of) if r is not None], default=0) + 1
+    new_id = {g: base + k for k, g in enumerate(rooms)}
+    moves: dict[tuple[int, str], list[int]] = defaultdict(list)
+    for n, g in room_of.items():
+        r = layer.region_of(n)
+        if r is None:
+            raise ValueError(f"node {n} is not in the semantic layer")
+        moves[(int(r), g)].append(n)
+    for (r, g), nodes in sorted(moves.items()):
+        layer.split(r, new_id[g], nodes)
+    return {g: dict(zip(layer.categories, (float(v) for v in layer.category_distribution(new_id[g])), strict=True))
+            for g in rooms}
+
+
+def room_mean_accuracy(room_of: Mapping[int, str], room_category: Mapping[str, str],
+                       belief_of_node: Mapping[int, Mapping[str, float]], *, hard: bool = False) -> float:
+    """The metric's accuracy (per node, mean per room, mean over rooms) of the node beliefs ``belief_of_node``;
+    ``hard``: a node scores 1 when its belief's most probable category is its room's, else 0."""
+    per_room: dict[str, list[float]] = defaultdict(list)
+    for n, g in room_of.items():
+        p, c = belief_of_node[n], room_category[g]
+        per_room[g].append(float(bool(p) and max(p, key=lambda k: p[k]) == c) if hard else cosine_to_one_hot(p, c))
+    return float(np.mean([np.mean(v) for v in per_room.values()]))
 
 
 def _appearance(sem: Any, node: int) -> str:
@@ -159,8 +209,17 @@ def diagnose_tour(building: str, seed: int, *, narrator: str = "dense", particle
     for k, (_, _, rec) in enumerate(said):
         named[rec["referent"]].append(k)
     rooms = sorted(set(nt.true_regions))
+    words_of_room = {g: {wc for kk, _, _, wc, _ in factors if kk in ks and wc is not None}
+                     for g, ks in named.items() if ks}
     node_cause, node_cost = attribute(room_of=room_of, room_category=cat_of_room, region_of=region_of, beliefs=cats,
-                                      named={g for g, ks in named.items() if ks}, labels_on_region=on_region)
+                                      named={g for g, ks in named.items() if ks}, labels_on_region=on_region,
+                                      named_words=words_of_room)
+    perfect = perfect_segmentation_beliefs(sem, room_of)
+    brackets = {
+        "hard": room_mean_accuracy(room_of, cat_of_room, {n: cats[r] for n, r in region_of.items()}, hard=True),
+        "perfect_segmentation": room_mean_accuracy(room_of, cat_of_room, {n: perfect[g] for n, g in room_of.items()}),
+        "perfect_segmentation_hard": room_mean_accuracy(room_of, cat_of_room, {n: perfect[g] for n, g in room_of.items()},
+                                                        hard=True)}
     loss: dict[str, float] = defaultdict(float)
     loss_by_cat: dict[str, dict[str, float]] = defaultdict(lambda: defaultdict(float))
     per_room = []
@@ -195,11 +254,16 @@ def diagnose_tour(building: str, seed: int, *, narrator: str = "dense", particle
                          "appearance": dict(Counter(_appearance(sem, n) for n in members[r])),
                          "labels": [(kk, w, round(rho, 3)) for kk, node, w, _, rho in factors
                                     if region_of.get(node) == r]} for r, k in regs.most_common()],
-            "causes": dict(causes), "utterances": utts})
+            "causes": dict(causes), "word_categories": sorted(words_of_room.get(g, ())),
+            "perfect_segmentation": {"belief": dict(sorted(((x, round(v, 3)) for x, v in perfect[g].items()),
+                                                           key=lambda kv: -kv[1])[:3]),
+                                     "accuracy": round(cosine_to_one_hot(perfect[g], c), 3)},
+            "utterances": utts})
     flat = [u for room in per_room for u in room["utterances"]]
     return {"building": building, "seed": seed, "narrator": narrator, "nodes": len(region_of), "rooms": len(rooms),
             "regions": len(doc.regions), "utterances": len(said), "semantic_accuracy": metrics.semantic_accuracy,
             "jaccard": metrics.segmentation_accuracy, "loss": {k: loss.get(k, 0.0) for k in CAUSES},
+            "brackets": brackets,
             "loss_by_category": {c: dict(v) for c, v in loss_by_cat.items()},
             "utterance_mass": {"on_room": sum(u["on_room"] for u in flat), "elsewhere": sum(u["elsewhere"] for u in flat),
                                "none": sum(not u["factors"] for u in flat),
@@ -228,31 +292,51 @@ def appearance_ceiling(row: Mapping[str, Any]) -> float:
 
 
 def report(rows: list[dict[str, Any]]) -> str:
-    head = "| building | seed | sem. % | loss (pts) | " + " | ".join(CAUSES) + " | ceiling % |"
+    def loss(r: Mapping[str, Any], c: str) -> float:  # earlier result files lack the newer causes
+        return float(r["loss"].get(c, 0.0))
+
+    def bracket(r: Mapping[str, Any], k: str) -> str:
+        v = r.get("brackets", {}).get(k)
+        return "–" if v is None else f"{100 * v:.1f}"
+
+    marks = ("hard", "perfect_segmentation", "perfect_segmentation_hard")
+    head = "| building | seed | sem. % | loss (pts) | " + " | ".join(CAUSES) + " | ceiling % | hard % | perfect seg. % | perfect seg. hard % |"
     lines = ["# Dense narration: where semantic accuracy is lost (points of the tour's accuracy, per cause)", "",
-             "ceiling: the accuracy with no node outvoted by appearance (a label on the room's region always wins).", "",
-             head, "|" + "---|" * (5 + len(CAUSES))]
+             "ceiling: the accuracy with no node outvoted by appearance (a label on the room's region always wins). "
+             "hard: each node 1 if its region's most probable category is right, else 0. perfect seg.: the ML "
+             "particle's own evidence and label factors with one region per true room (soft, and hard).", "",
+             head, "|" + "---|" * (8 + len(CAUSES))]
     tot: dict[str, float] = defaultdict(float)
     for r in rows:
         lost = 100 * sum(r["loss"].values())
-        cells = " | ".join(f"{100 * r['loss'][c]:.1f}" for c in CAUSES)
+        cells = " | ".join(f"{100 * loss(r, c):.1f}" for c in CAUSES)
         lines.append(f"| {r['building']} | {r['seed']} | {100 * r['semantic_accuracy']:.1f} | {lost:.1f} | {cells} | "
-                     f"{100 * appearance_ceiling(r):.1f} |")
+                     f"{100 * appearance_ceiling(r):.1f} | " + " | ".join(bracket(r, k) for k in marks) + " |")
         for c in CAUSES:
-            tot[c] += r["loss"][c] / len(rows)
+            tot[c] += loss(r, c) / len(rows)
     all_lost = sum(tot.values())
+    with_b = [r for r in rows if "brackets" in r]
     lines.append(f"| mean | | {100 * np.mean([r['semantic_accuracy'] for r in rows]):.1f} | {100 * all_lost:.1f} | "
                  + " | ".join(f"{100 * tot[c]:.1f} ({100 * tot[c] / max(all_lost, 1e-9):.0f} %)" for c in CAUSES)
-                 + f" | {100 * np.mean([appearance_ceiling(r) for r in rows]):.1f} |")
+                 + f" | {100 * np.mean([appearance_ceiling(r) for r in rows]):.1f} | "
+                 + " | ".join(f"{100 * np.mean([r['brackets'][k] for r in with_b]):.1f}" if with_b else "–"
+                              for k in marks) + " |")
     lines += ["", "Per building (mean over its seeds): points lost per cause (share of the building's loss).", "",
               "| building | tours | sem. % | loss (pts) | " + " | ".join(CAUSES) + " |", "|" + "---|" * (4 + len(CAUSES))]
     for b in dict.fromkeys(r["building"] for r in rows):
         mine = [r for r in rows if r["building"] == b]
-        per = {c: float(np.mean([r["loss"][c] for r in mine])) for c in CAUSES}
+        per = {c: float(np.mean([loss(r, c) for r in mine])) for c in CAUSES}
         lost = sum(per.values())
         lines.append(f"| {b} | {len(mine)} | {100 * np.mean([r['semantic_accuracy'] for r in mine]):.1f} | "
                      f"{100 * lost:.1f} | " + " | ".join(f"{100 * per[c]:.1f} ({100 * per[c] / max(lost, 1e-9):.0f} %)"
                                                         for c in CAUSES) + " |")
+    lines += ["", "Per category (mean over the tours that have it): points of the tour's accuracy lost per cause.", "",
+              "| category | tours | " + " | ".join(CAUSES) + " |", "|" + "---|" * (2 + len(CAUSES))]
+    cats = sorted({c for r in rows for c in r["loss_by_category"]})
+    for cat in cats:
+        mine = [r["loss_by_category"][cat] for r in rows if cat in r["loss_by_category"]]
+        lines.append(f"| {cat} | {len(mine)} | " + " | ".join(f"{100 * np.mean([m.get(c, 0.0) for m in mine]):.1f}"
+                                                          for c in CAUSES) + " |")
     lines += ["", "Utterances about a room, at the end: Σ ρ of their factors on a region mostly of the room, on a node of "
               "the room in a region mostly of another room, on a node of another room (egocentric / allocentric), and "
               "the utterances with no factor.", "",

@@ -47,3 +47,41 @@ def test_other_categories_labels_outweighing_the_rooms_own_are_named() -> None:
     cause, _ = attribute(room_of=ROOM_OF, room_category=CATEGORY, region_of=REGION_OF, beliefs=BELIEFS,
                          named={"D"}, labels_on_region=labels)
     assert cause[9] == cause[10] == "outvoted_by_labels"
+
+
+def test_named_rooms_whose_utterances_left_no_factor_or_another_category_are_told_apart() -> None:
+    # E (lab) is named: its utterances left no factor (abstained), or only factors of an office word (misworded).
+    for words, want in (({"E": set()}, "abstained"), ({"E": {"office"}}, "misworded"), ({"E": {"lab"}}, "mass_elsewhere")):
+        cause, _ = attribute(room_of=ROOM_OF, room_category=CATEGORY, region_of=REGION_OF, beliefs=BELIEFS,
+                             named={"E"}, labels_on_region=LABELS, named_words=words)
+        assert cause[11] == cause[12] == want
+
+
+def test_the_perfect_segmentation_bracket_equals_a_layer_built_on_the_true_rooms() -> None:
+    from benchmarks.language.dense_diagnostics import perfect_segmentation_beliefs, room_mean_accuracy
+    from tests.semantics.layer_helpers import mapper_layer
+
+    room = {"room": 0.9, "hallway": 0.05, "open_area": 0.05}
+    hall = {"room": 0.05, "hallway": 0.9, "open_area": 0.05}
+    truth = {0: "A", 1: "A", 2: "A", 3: "H", 4: "H", 5: "H"}
+    looks = {0: room, 1: room, 2: room, 3: hall, 4: hall, 5: hall}
+
+    def layer(region_of: dict[int, int]):  # type: ignore[no-untyped-def]
+        sem = mapper_layer()
+        for n, r in region_of.items():
+            sem.add_node(n, r)
+            sem.observe_appearance(n, "laser", looks[n])
+        sem.observe_label(1, "office", 0.8, key="utterance:0")
+        return sem
+
+    # The map joined the office with two hallway nodes (region 7) and kept one hallway node apart (region 9).
+    merged = layer({0: 7, 1: 7, 2: 7, 3: 7, 4: 7, 5: 9})
+    got = perfect_segmentation_beliefs(merged, truth)
+    ref = layer({0: 1, 1: 1, 2: 1, 3: 2, 4: 2, 5: 2})
+    for g, r in (("A", 1), ("H", 2)):
+        want = dict(zip(ref.categories, ref.category_distribution(r).tolist(), strict=True))
+        assert got[g] == pytest.approx(want, abs=1e-9)
+    assert merged.region_of(3) == 7  # the map's own layer is left as it was
+    cats = {"A": "office", "H": "hallway"}
+    perfect = room_mean_accuracy(truth, cats, {n: got[g] for n, g in truth.items()}, hard=True)
+    assert perfect == 1.0

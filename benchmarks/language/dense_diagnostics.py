@@ -227,9 +227,11 @@ def diagnose_tour(building: str, seed: int, *, narrator: str = "dense", particle
         c = cat_of_room[g]
         nodes = [n for n in region_of if room_of[n] == g]
         causes: Counter[str] = Counter()
+        room_loss: dict[str, float] = defaultdict(float)
         for n in nodes:
             loss[node_cause[n]] += node_cost[n]
             loss_by_cat[c][node_cause[n]] += node_cost[n]
+            room_loss[node_cause[n]] += node_cost[n]
             causes[node_cause[n]] += 1
         regs = Counter(region_of[n] for n in nodes)
         utts = []
@@ -254,7 +256,7 @@ def diagnose_tour(building: str, seed: int, *, narrator: str = "dense", particle
                          "appearance": dict(Counter(_appearance(sem, n) for n in members[r])),
                          "labels": [(kk, w, round(rho, 3)) for kk, node, w, _, rho in factors
                                     if region_of.get(node) == r]} for r, k in regs.most_common()],
-            "causes": dict(causes), "word_categories": sorted(words_of_room.get(g, ())),
+            "causes": dict(causes), "loss": dict(room_loss), "named": bool(named.get(g)), "word_categories": sorted(words_of_room.get(g, ())),
             "perfect_segmentation": {"belief": dict(sorted(((x, round(v, 3)) for x, v in perfect[g].items()),
                                                            key=lambda kv: -kv[1])[:3]),
                                      "accuracy": round(cosine_to_one_hot(perfect[g], c), 3)},

@@ -288,6 +288,32 @@ def where_mass(row: Mapping[str, Any]) -> dict[tuple[str, str], float]:
     return out
 
 
+#: Room-level buckets of :func:`room_view`, in its order.
+ROOM_BUCKETS = ("hallways", "never_named", "abstained_only", "named_other_region", "named_rest")
+
+
+def room_view(row: Mapping[str, Any]) -> dict[str, float]:
+    """One tour's loss (share of its accuracy) by whole rooms: each room loses (1 − its accuracy) / rooms, given to
+    ``hallways``; ``never_named`` (no utterance about it); ``abstained_only`` (every utterance about it left no
+    factor); else split by its nodes' causes into ``named_other_region`` (``mixed_region`` nodes, by node count)
+    and ``named_rest``. Unlike the node causes, a room whose region's argmax is right by a tie still counts as
+    never named or abstained here."""
+    out = dict.fromkeys(ROOM_BUCKETS, 0.0)
+    for r in row["rooms_detail"]:
+        lost = (1.0 - r["accuracy"]) / row["rooms"]
+        if r["category"] == "hallway":
+            out["hallways"] += lost
+        elif not r["utterances"]:
+            out["never_named"] += lost
+        elif all(not u["factors"] for u in r["utterances"]):
+            out["abstained_only"] += lost
+        else:
+            share = r["causes"].get("mixed_region", 0) / max(sum(r["causes"].values()), 1)
+            out["named_other_region"] += lost * share
+            out["named_rest"] += lost * (1.0 - share)
+    return out
+
+
 def appearance_ceiling(row: Mapping[str, Any]) -> float:
     """The tour's accuracy had no node been outvoted by appearance (module docstring, ``ceiling``)."""
     return float(row["semantic_accuracy"] + row["loss"]["outvoted_by_appearance"])
@@ -339,6 +365,14 @@ def report(rows: list[dict[str, Any]]) -> str:
         mine = [r["loss_by_category"][cat] for r in rows if cat in r["loss_by_category"]]
         lines.append(f"| {cat} | {len(mine)} | " + " | ".join(f"{100 * np.mean([m.get(c, 0.0) for m in mine]):.1f}"
                                                           for c in CAUSES) + " |")
+    lines += ["", "By whole rooms (points of the tour's accuracy; `room_view`): hallways, rooms no utterance is about, rooms "
+              "whose every utterance attached nothing, and the named rooms' loss split into nodes in a region mostly of "
+              "another room and the rest.", "", "| building | seed | " + " | ".join(ROOM_BUCKETS) + " |",
+              "|" + "---|" * (2 + len(ROOM_BUCKETS))]
+    views = [room_view(r) for r in rows]
+    for r, v in zip(rows, views, strict=True):
+        lines.append(f"| {r['building']} | {r['seed']} | " + " | ".join(f"{100 * v[k]:.1f}" for k in ROOM_BUCKETS) + " |")
+    lines.append("| mean | | " + " | ".join(f"{100 * np.mean([v[k] for v in views]):.1f}" for k in ROOM_BUCKETS) + " |")
     lines += ["", "Utterances about a room, at the end: Σ ρ of their factors on a region mostly of the room, on a node of "
               "the room in a region mostly of another room, on a node of another room (egocentric / allocentric), and "
               "the utterances with no factor.", "",

@@ -85,3 +85,18 @@ def test_the_perfect_segmentation_bracket_equals_a_layer_built_on_the_true_rooms
     cats = {"A": "office", "H": "hallway"}
     perfect = room_mean_accuracy(truth, cats, {n: got[g] for n, g in truth.items()}, hard=True)
     assert perfect == 1.0
+
+
+def test_the_room_view_gives_every_rooms_loss_to_one_bucket() -> None:
+    from benchmarks.language.dense_diagnostics import room_view
+
+    said = {"factors": [{"rho": 0.8}]}
+    row = {"rooms": 4, "rooms_detail": [
+        {"category": "hallway", "accuracy": 0.9, "utterances": [], "causes": {"soft": 3}},
+        {"category": "office", "accuracy": 0.5, "utterances": [], "causes": {"soft": 2}},
+        {"category": "lab", "accuracy": 0.2, "utterances": [{"factors": []}], "causes": {"abstained": 5}},
+        {"category": "lounge", "accuracy": 0.6, "utterances": [said], "causes": {"mixed_region": 1, "soft": 3}}]}
+    v = room_view(row)
+    assert v == pytest.approx({"hallways": 0.025, "never_named": 0.125, "abstained_only": 0.2,
+                               "named_other_region": 0.025, "named_rest": 0.075})
+    assert sum(v.values()) == pytest.approx(1 - (0.9 + 0.5 + 0.2 + 0.6) / 4)

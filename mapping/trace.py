@@ -114,12 +114,13 @@ class RegionsMerged:
     """Step 4 (§IV-A.3): region ``absorb`` joined region ``keep``; ``test`` is the merge test that region passed
     (``accepted_edge``: merge_overlap on a region joined by an edge of this round; ``adjacent``:
     merge_adjacent_overlap on a region already connected; ``uniform_hall``: ``merge.uniform_hall``, one hall's two
-    visits; ``covisible_space``: ``merge.covisible_space``, two pieces of one walled space)."""
+    visits; ``covisible_space``: ``merge.covisible_space``, two pieces of one walled space; ``door_stay_rejoin``:
+    ``regions.door_stay_rejoin``, the node past a room's door back in the region the room was entered from)."""
 
     particle: int
     keep: int
     absorb: int
-    test: Literal["accepted_edge", "adjacent", "uniform_hall", "covisible_space"]
+    test: Literal["accepted_edge", "adjacent", "uniform_hall", "covisible_space", "door_stay_rejoin"]
 
 
 @dataclass(frozen=True, slots=True)

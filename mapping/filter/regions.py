@@ -26,6 +26,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import eigh
 
 from mapping.config import RegionConfig, SemmapConfig
+from mapping.filter.door_stay import rejoin_entered_from
 from mapping.trace import BisectionProposed, Trace
 
 if TYPE_CHECKING:
@@ -252,12 +253,21 @@ def door_stay_cut(
     (Ncut divides by the side's volume), so eq. 6 rarely accepts it, and while the robot is in the room it is in a
     region that is mostly the place it came from: a place label heard there ("I'm at the study") lands on that
     place. The doorway the robot drove through marks where the cut goes, and the cut can be drawn as soon as the
-    robot is past it; the draw on the way out (the first node past the room's door) gives the room its region."""
+    robot is past it; the draw on the way out (the first node past the room's door) gives the room its region.
+    With ``regions.door_stay_rejoin`` set, an accepted cut is followed by
+    :func:`mapping.filter.door_stay.rejoin_entered_from`: coming out into the place the split-off nodes were
+    entered from, the newest node joins that place's region."""
     cfg = config.regions
     assert cfg.door_stay_alpha is not None
     nodes = tuple(p.topology.members[region])
     newest = max(nodes)
     if not evidence.similarity.passages.past_door(newest, door_width=config.doorways.width):
+        return None
+    region_of = p.topology.region_of
+    if (cfg.door_stay_rejoin is not None and newest >= 2 and region_of[newest - 2] != region
+            and evidence.similarity.passages.past_door(newest - 1, door_width=config.doorways.width)):
+        # A door two stretches deep was drawn at the node in it, which rejoined this region (door_stay.py): this
+        # node is on the same side of the door as the region's older nodes, not past the door from them.
         return None
     moved = [n for n in nodes if n != newest]
     if len(moved) < cfg.min_nodes:
@@ -270,7 +280,11 @@ def door_stay_cut(
     ratio = float(np.mean([evidence.similarity.overlap(n, newest, p.est) for n in behind])) if behind else 0.0
     prob = bisection_probability(ratio, alpha=cfg.door_stay_alpha)
     outcome: Literal["accepted", "rejected"] = "accepted" if rng.random() < prob else "rejected"
-    return _apply_cut(p, region, nodes, moved, ncut=ratio, probability=prob, outcome=outcome, trace=trace)
+    created = _apply_cut(p, region, nodes, moved, ncut=ratio, probability=prob, outcome=outcome, trace=trace)
+    if created is not None and cfg.door_stay_rejoin is not None:
+        # Out of a room into the place it was entered from: the newest node rejoins that place (door_stay.py).
+        rejoin_entered_from(p, region, created, config=config, evidence=evidence, trace=trace)
+    return created
 
 
 def excursion_cut(

@@ -198,3 +198,36 @@ def test_a_short_stay_past_a_door_is_the_current_region_with_the_door_stay_cut()
     after = _stay_regions(base.with_overrides({"regions.door_stay_alpha": 10.0}))
     assert all(n >= 1 for n, _ in before) and not any(own for _, own in before)
     assert all(own for _, own in after), after
+
+
+def _corridor_regions(config: SemmapConfig) -> list[tuple[bool, int]]:
+    """The 1 m step into the side room and back out, on along the corridor: per seed, whether the room has its own
+    region and how many regions the corridor's nodes are in."""
+    occ = corridor_with_side_room()
+    x = 0.5 * sum(DOOR)
+    events, t, truth = drive(occ, [(1.0, 1.5), (x, 1.5), (x, 3.5), (x, 1.5), (16.0, 1.5)])
+    out = []
+    for seed in (0, 1, 2):
+        mapper = SemanticGraphMapper(config.with_overrides({"particles.seed": seed})).run(events)
+        idx = np.searchsorted(t, np.array([n.t for n in mapper.nodes]) - 1e-3)
+        room = {int(i) for i in np.flatnonzero(truth[idx, 1] > 2.5)}
+        region_of = list(mapper.ml_particle().topology.region_of)
+        corridor = {region_of[n] for n in range(len(region_of)) if n not in room}
+        out.append((_own_region(region_of, room), len(corridor)))
+    return out
+
+
+def test_the_corridor_stays_one_region_across_a_room_visit_with_the_door_stay_rejoin() -> None:
+    # The door-stay cut gives the room its region coming out, but the node past the door starts a region of its
+    # own: the corridor is cut in two at the room, and only a §IV-A.3 merge (a scan-matched edge) joins it again,
+    # which on the varied test bed's long halls seldom happens. Here merges are ruled out (no region's points can
+    # all be explained) to see the cut alone: the corridor stays in two regions at every seed. With
+    # regions.door_stay_rejoin the robot, back out by the door it went in by, rejoins the corridor's region; the
+    # room keeps its own.
+    stay = SemmapConfig(particles=ParticleConfig(count=5)).with_overrides(
+        {"regions.door_stay_alpha": 10.0, "merge.overlap": 1.0, "merge.adjacent_overlap": None})
+    assert stay.regions.door_stay_rejoin is None
+    before = _corridor_regions(stay)
+    after = _corridor_regions(stay.with_overrides({"regions.door_stay_rejoin": 0.5}))
+    assert all(own and k == 2 for own, k in before), before
+    assert all(own and k == 1 for own, k in after), after

@@ -397,8 +397,8 @@ class RegionConfig(_Section):
     door_stay_reach: int = Field(5, ge=1, description="nodes before the newest read by door_stay_alpha's r")
     door_stay_rejoin: float | None = Field(
         None, gt=0.0, description="beyond the paper: with door_stay_alpha, when the door-stay cut is accepted, the "
-        "split-off nodes were entered through a doorway, the robot came out by the same door (within "
-        "excursion_door_distance) and the newest node sees the region they were entered from (its mean similarity "
+        "split-off nodes were entered through a doorway, the robot came back out by the same door (within "
+        "excursion_door_distance, passed the other way) and the newest node sees the region they were entered from (its mean similarity "
         "to that region's door_stay_reach nodes just before the entry is at least this), the newest node joins that "
         "region instead of staying alone: a corridor left for a room and come back to stays one region "
         "(mapping/filter/door_stay.py); None = off (the newest node stays alone)"

@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from mapping.config import SemmapConfig
+from mapping.filter.doorways import back_through
 from mapping.trace import RegionsMerged, Trace
 
 if TYPE_CHECKING:
@@ -32,9 +33,9 @@ def rejoin_entered_from(
     """After a door-stay cut moved the older nodes of ``region`` into ``created`` (``region`` keeps the newest node
     alone), the region the robot entered ``created`` from (the region of the node before ``created``'s first)
     absorbs ``region`` when ``created`` was entered through a doorway (the stretch into its first node narrower
-    than ``doorways.width``), the robot came out by the same door (the midpoints of the stretches into ``created``'s
-    first node and into the newest within ``regions.excursion_door_distance``, as
-    :meth:`mapping.filter.doorways.Passages.excursions` reads a room left by the door it was entered by) and the
+    than ``doorways.width``), the robot came back out by the same door (the stretches into ``created``'s first node
+    and into the newest: :func:`mapping.filter.doorways.back_through` within ``regions.excursion_door_distance``,
+    as :meth:`mapping.filter.doorways.Passages.excursions` reads a room left by the door it was entered by) and the
     newest node's mean similarity to that region's ``regions.door_stay_reach`` newest nodes before the entry is at
     least ``regions.door_stay_rejoin``. Returns the region the newest node is in afterwards when it
     moved, else None. Emits a ``RegionsMerged`` (``test="door_stay_rejoin"``) before the merge."""
@@ -50,10 +51,8 @@ def rejoin_entered_from(
     newest = topo.members[region][-1]
     if evidence.similarity.passages.passage(first - 1) >= config.doorways.width:
         return None  # ``created`` was not entered through a doorway
-    enter = 0.5 * (p.est[first - 1, :2] + p.est[first, :2])
-    leave = 0.5 * (p.est[newest - 1, :2] + p.est[newest, :2])
-    if float(np.hypot(*(enter - leave))) > config.regions.excursion_door_distance:
-        return None  # out by another door
+    if not back_through(p.est[:, :2], first - 1, newest - 1, door_distance=config.regions.excursion_door_distance):
+        return None  # out by another door, or on through a door facing the one it went in by
     before = [n for n in reversed(topo.members[entered_from]) if n < first][: config.regions.door_stay_reach]
     if not before:
         return None

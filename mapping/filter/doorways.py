@@ -192,10 +192,7 @@ class Passages:
             run = list(range(d1 + 1, d2 + 1))
             if not min_nodes <= len(run) <= max_nodes or d2 + 1 not in have or not have.issuperset(run):
                 continue
-            enter = 0.5 * (xy[d1] + xy[d1 + 1])
-            leave = 0.5 * (xy[d2] + xy[d2 + 1])
-            back = float(np.dot(xy[d1 + 1] - xy[d1], xy[d2 + 1] - xy[d2])) < 0.0
-            if back and float(np.hypot(*(enter - leave))) <= door_distance:
+            if back_through(xy, d1, d2, door_distance=door_distance):
                 out.append(run)
         return out
 
@@ -210,6 +207,17 @@ class Passages:
         if self.passage(newest - 2) >= door_width:
             return newest >= 2
         return newest >= 3 and self.passage(newest - 3) >= door_width
+
+
+def back_through(xy: FloatArray, d1: int, d2: int, *, door_distance: float) -> bool:
+    """Whether the stretch ``d2 → d2 + 1`` goes back out through the doorway the stretch ``d1 → d1 + 1`` went in
+    by: their midpoints (``xy`` the nodes' positions ``(n, 2)``) lie within ``door_distance`` of each other and the
+    two were passed in opposite directions (two doors facing each other across a corridor are passed in one
+    direction by a path that leaves one room and enters the other)."""
+    enter = 0.5 * (xy[d1] + xy[d1 + 1])
+    leave = 0.5 * (xy[d2] + xy[d2 + 1])
+    back = float(np.dot(xy[d1 + 1] - xy[d1], xy[d2 + 1] - xy[d2])) < 0.0
+    return back and float(np.hypot(*(enter - leave))) <= door_distance
 
 
 def _log_ratio(a: float, b: float) -> float:

@@ -100,11 +100,21 @@ class ReferenceScan:
     normal_ok: NDArray[np.bool_]
     config: ScanMatchConfig
     _field: _LikelihoodField | None = field(default=None, repr=False)
+    _grid: tuple[FloatArray, NDArray[np.int64], NDArray[np.int64]] | None = field(default=None, repr=False)
 
     def likelihood_field(self) -> _LikelihoodField:
         if self._field is None:
             self._field = _build_field(self.points, self.config)
         return self._field
+
+    def grid(self) -> tuple[FloatArray, NDArray[np.int64], NDArray[np.int64]]:
+        """The points' uniform grid for ICP's compiled pairing (:func:`mapping.filter.icp_kernel.build_grid`),
+        built on first use."""
+        if self._grid is None:
+            from mapping.filter.icp_kernel import build_grid  # numba only in processes that run ICP
+
+            self._grid = build_grid(np.ascontiguousarray(self.points))
+        return self._grid
 
 
 def scan_points(scan: ScanEvent) -> FloatArray:
@@ -221,7 +231,7 @@ def _icp(ref: ReferenceScan, cur: FloatArray, init: FloatArray, cfg: ScanMatchCo
     it = 0
     before = np.full(3, np.inf)  # the pose two iterations back
     for it in range(1, cfg.max_iterations + 1):
-        lin = _linearise(ref, cur, pose, cfg, cfg.max_correspondence_distance)
+        _, lin = _linearise(ref, cur, pose, cfg, cfg.max_correspondence_distance)
         if lin is None:
             break
         jac, res, w = lin
@@ -262,19 +272,36 @@ def _icp(ref: ReferenceScan, cur: FloatArray, init: FloatArray, cfg: ScanMatchCo
 
 def _linearise(
     ref: ReferenceScan, cur: FloatArray, pose: FloatArray, cfg: ScanMatchConfig, max_dist: float,
-    pairs: tuple[FloatArray, NDArray[np.intp]] | None = None,
-) -> tuple[FloatArray, FloatArray, FloatArray] | None:
-    """Jacobian ``(n, 3)``, residuals ``(n,)`` and Huber weights of the paired points at ``pose``; ``pairs``: the
-    nearest-neighbour query ``(d, idx)`` of the points at ``pose`` with ``max_dist``, when already made."""
+) -> tuple[int, tuple[FloatArray, FloatArray, FloatArray] | None]:
+    """The number of points paired within ``max_dist`` of a reference point at ``pose``, and the Jacobian
+    ``(n, 3)``, residuals ``(n,)`` and Huber weights of those paired with a valid normal (``None`` for fewer than
+    3). The pairing and the rows are compiled
+    (:mod:`mapping.filter.icp_kernel`, bit for bit :func:`_linearise_numpy`'s); the rotation stays numpy's."""
+    from mapping.filter.icp_kernel import pair_and_linearise  # numba only in processes that run ICP
+
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    rotated = cur @ np.array([[c, -s], [s, c]]).T  # numpy's product (its BLAS may fuse multiply-adds)
+    geom, start, order = ref.grid()
+    paired, jac, res, w = pair_and_linearise(
+        rotated, float(pose[0]), float(pose[1]), ref.points, ref.normals, ref.normal_ok, geom, start, order,
+        float(max_dist), float(cfg.huber_delta))
+    return paired, (None if len(res) < 3 else (jac, res, w))
+
+
+def _linearise_numpy(
+    ref: ReferenceScan, cur: FloatArray, pose: FloatArray, cfg: ScanMatchConfig, max_dist: float,
+) -> tuple[int, tuple[FloatArray, FloatArray, FloatArray] | None]:
+    """:func:`_linearise` in numpy and the KD-tree alone (the reference the compiled pairing is tested against)."""
     c, s = math.cos(pose[2]), math.sin(pose[2])
     rot = np.array([[c, -s], [s, c]])
     rp = cur @ rot.T  # rotated current points
     q = rp + pose[:2]
-    d, idx = ref.tree.query(q, k=1, distance_upper_bound=max_dist) if pairs is None else pairs
+    d, idx = ref.tree.query(q, k=1, distance_upper_bound=max_dist)
     rows = np.flatnonzero(np.isfinite(d))  # the paired points, as indices (one boolean mask costs as much as a take)
+    paired = len(rows)
     rows = rows[ref.normal_ok[idx[rows]]]
     if len(rows) < 3:
-        return None
+        return paired, None
     j = idx[rows]
     nrm = ref.normals[j]
     res = np.einsum("ij,ij->i", nrm, q[rows] - ref.points[j])
@@ -288,7 +315,7 @@ def _linearise(
     np.einsum("ij,ij->i", nrm, dq, out=jac[:, 2])
     a = np.abs(res)
     w = np.where(a <= cfg.huber_delta, 1.0, cfg.huber_delta / np.maximum(a, 1e-12))
-    return jac, res, w
+    return paired, (jac, res, w)
 
 
 def _assess(
@@ -296,12 +323,8 @@ def _assess(
     cfg: ScanMatchConfig,
 ) -> ScanMatchResult:
     """Fitness, inlier RMSE, information and the convergence verdict at the final pose."""
-    c, s = math.cos(pose[2]), math.sin(pose[2])
-    q = cur @ np.array([[c, -s], [s, c]]).T + pose[:2]
-    d, idx = ref.tree.query(q, k=1, distance_upper_bound=cfg.inlier_distance)
-    inlier = np.isfinite(d)
-    fitness = float(inlier.mean())
-    lin = _linearise(ref, cur, pose, cfg, cfg.inlier_distance, pairs=(d, idx))  # the same points, one query
+    paired, lin = _linearise(ref, cur, pose, cfg, cfg.inlier_distance)  # the inliers and their rows, one pairing
+    fitness = paired / len(cur)
     if lin is None:
         return ScanMatchResult(
             pose=pose, converged=False, fitness=fitness, rmse=math.inf, iterations=iterations,

@@ -21,6 +21,7 @@ conditioning of the translational Hessian pass the thresholds of :class:`ScanMat
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -89,18 +90,26 @@ class _LikelihoodField:
 
 @dataclass
 class ReferenceScan:
-    """A reference scan prepared once and reused: points, KD-tree, unit normals and their validity.
+    """A reference scan prepared once and reused: points, unit normals and their validity, KD-tree.
 
-    Build with :func:`prepare_reference`; the correlative likelihood field is built lazily.
+    Build with :func:`prepare_reference`; the KD-tree, the grid and the correlative likelihood field are built
+    lazily (ICP pairs on the grid; the KD-tree serves the other nearest-neighbour queries).
     """
 
     points: FloatArray
-    tree: cKDTree
     normals: FloatArray
     normal_ok: NDArray[np.bool_]
     config: ScanMatchConfig
+    _tree: cKDTree | None = field(default=None, repr=False)
     _field: _LikelihoodField | None = field(default=None, repr=False)
     _grid: tuple[FloatArray, NDArray[np.int64], NDArray[np.int64]] | None = field(default=None, repr=False)
+
+    @property
+    def tree(self) -> cKDTree:
+        """The points' KD-tree, built on first use."""
+        if self._tree is None:
+            self._tree = cKDTree(self.points)
+        return self._tree
 
     def likelihood_field(self) -> _LikelihoodField:
         if self._field is None:
@@ -123,32 +132,46 @@ def scan_points(scan: ScanEvent) -> FloatArray:
 
 
 def prepare_reference(points: ArrayLike, *, config: ScanMatchConfig | None = None) -> ReferenceScan:
-    """KD-tree and PCA normals of a reference scan ``(N, 2)``, to reuse across many matches."""
+    """PCA normals of a reference scan ``(N, 2)`` (its grid, KD-tree and likelihood field built on use), to reuse
+    across many matches."""
     cfg = config or _DEFAULT
     pts = np.asarray(points, dtype=float).reshape(-1, 2)
-    tree = cKDTree(pts)
-    normals, ok = _normals(pts, tree, k=cfg.normal_neighbours, max_spread=cfg.normal_max_spread)
-    return ReferenceScan(points=pts, tree=tree, normals=normals, normal_ok=ok, config=cfg)
+    ref = ReferenceScan(points=pts, normals=np.zeros((0, 2)), normal_ok=np.zeros(0, dtype=bool), config=cfg)
+    ref.normals, ref.normal_ok = _normals(pts, None, k=cfg.normal_neighbours, max_spread=cfg.normal_max_spread,
+                                          grid=ref.grid if len(pts) else None)
+    return ref
 
 
 def _normals(
-    pts: FloatArray, tree: cKDTree, *, k: int, max_spread: float
+    pts: FloatArray, tree: cKDTree | None, *, k: int, max_spread: float,
+    grid: Callable[[], tuple[FloatArray, NDArray[np.int64], NDArray[np.int64]]] | None = None,
 ) -> tuple[FloatArray, NDArray[np.bool_]]:
     """Unit normals from the PCA of each point's ``k`` nearest neighbours within ``max_spread``.
 
     A normal is invalid where fewer than 3 neighbours are close enough or the neighbourhood is not
-    line-like (eigenvalue ratio > 0.2, e.g. a corner or clutter): such points get no residual. The
-    neighbourhood sums are compiled (:mod:`mapping.filter.normals_kernel`, bit for bit the numpy version's,
+    line-like (eigenvalue ratio > 0.2, e.g. a corner or clutter): such points get no residual. ``tree``: the
+    points' KD-tree (``None``: built where needed). ``grid``: the
+    points' grid (:meth:`ReferenceScan.grid`), whose compiled k-nearest search (:func:`mapping.filter.icp_kernel.
+    nearest_k`) replaces the KD-tree's query but where two neighbours tie in distance. The neighbourhood sums are
+    compiled (:mod:`mapping.filter.normals_kernel`, bit for bit the numpy version's,
     :func:`_normals_numpy`) for up to ``normals_kernel.MAX_K`` neighbours.
     """
     n = len(pts)
     kk = min(k, n)
     if n < 3 or kk > 7:  # 7: normals_kernel.MAX_K (not imported here: numba only where it runs)
-        return _normals_numpy(pts, tree, k=k, max_spread=max_spread)
+        return _normals_numpy(pts, cKDTree(pts) if tree is None else tree, k=k, max_spread=max_spread)
     # Imported here, as the correlative kernel is: numba only in processes that prepare a reference.
     from mapping.filter.normals_kernel import neighbourhood_moments
 
-    d, idx = tree.query(pts, k=kk)
+    if grid is None:
+        d, idx = (cKDTree(pts) if tree is None else tree).query(pts, k=kk)
+    else:  # the k nearest from the points' grid, compiled; rows with a tie between points from the KD-tree
+        from mapping.filter.icp_kernel import nearest_k
+
+        d, idx, tied = nearest_k(pts, *grid(), kk)
+        if tied.any():
+            rows = np.flatnonzero(tied)
+            d[rows], idx[rows] = (cKDTree(pts) if tree is None else tree).query(pts[rows], k=kk)
     a, b, cc, ok = neighbourhood_moments(pts, idx, d, max_spread)
     phi = 0.5 * np.arctan2(2.0 * b, a - cc)
     normals = np.empty((n, 2))
@@ -254,7 +277,7 @@ def _icp(ref: ReferenceScan, cur: FloatArray, init: FloatArray, cfg: ScanMatchCo
         step = math.hypot(delta[0], delta[1])
         if step > cfg.max_correspondence_distance:
             delta[:2] *= cfg.max_correspondence_distance / step
-        delta[2] = float(np.clip(delta[2], -0.2, 0.2))
+        delta[2] = min(max(float(delta[2]), -0.2), 0.2)  # np.clip's value (NaN and -0.0 alike), without its overhead
         last, pose = pose, pose + delta
         pose[2] = math.atan2(math.sin(pose[2]), math.cos(pose[2]))
         if math.hypot(delta[0], delta[1]) < cfg.translation_tolerance and abs(delta[2]) < cfg.rotation_tolerance:
@@ -282,9 +305,11 @@ def _linearise(
     c, s = math.cos(pose[2]), math.sin(pose[2])
     rotated = cur @ np.array([[c, -s], [s, c]]).T  # numpy's product (its BLAS may fuse multiply-adds)
     geom, start, order = ref.grid()
-    paired, jac, res, w = pair_and_linearise(
+    paired, tied, jac, res, w = pair_and_linearise(
         rotated, float(pose[0]), float(pose[1]), ref.points, ref.normals, ref.normal_ok, geom, start, order,
         float(max_dist), float(cfg.huber_delta))
+    if tied:  # two reference points at exactly the same distance: the KD-tree's choice, as the numpy version's
+        return _linearise_numpy(ref, cur, pose, cfg, max_dist)
     return paired, (None if len(res) < 3 else (jac, res, w))
 
 

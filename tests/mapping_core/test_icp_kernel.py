@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from mapping.config import ScanMatchConfig
-from mapping.filter.scan_matching import _linearise, _linearise_numpy, prepare_reference
+from mapping.filter.scan_matching import _linearise, _linearise_numpy, _normals_numpy, prepare_reference
 
 
 @pytest.mark.parametrize("shape", ["ring", "lattice", "wide"])
@@ -37,3 +37,20 @@ def test_linearise_equals_numpys_bit_for_bit(shape: str) -> None:
                 if lin is not None and want_lin is not None:
                     for got, want in zip(lin, want_lin):
                         assert got.shape == want.shape and got.tobytes() == want.tobytes()
+
+
+@pytest.mark.parametrize("k", [3, 5, 7])
+@pytest.mark.parametrize("lattice", [False, True])
+def test_grid_normals_equal_kdtrees_bit_for_bit(k: int, lattice: bool) -> None:
+    """The reference normals from the grid's k nearest (prepare_reference) are the KD-tree query's, bit for bit:
+    random clouds, and clouds on a 0.1 m lattice, whose many equal distances the KD-tree breaks its own way."""
+    rng = np.random.default_rng(10 * k + lattice)
+    cfg = ScanMatchConfig(normal_neighbours=k)
+    for n in (3, 4, 40, 600):
+        pts = rng.normal(0.0, rng.uniform(0.1, 4.0), (n, 2))
+        if lattice:
+            pts = np.round(pts, 1)
+        ref = prepare_reference(pts, config=cfg)
+        want_normals, want_ok = _normals_numpy(ref.points, ref.tree, k=k, max_spread=cfg.normal_max_spread)
+        assert ref.normals.tobytes() == want_normals.tobytes()
+        assert np.array_equal(ref.normal_ok, want_ok)

@@ -21,6 +21,7 @@ conditioning of the translational Hessian pass the thresholds of :class:`ScanMat
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -89,22 +90,40 @@ class _LikelihoodField:
 
 @dataclass
 class ReferenceScan:
-    """A reference scan prepared once and reused: points, KD-tree, unit normals and their validity.
+    """A reference scan prepared once and reused: points, unit normals and their validity, KD-tree.
 
-    Build with :func:`prepare_reference`; the correlative likelihood field is built lazily.
+    Build with :func:`prepare_reference`; the KD-tree, the grid and the correlative likelihood field are built
+    lazily (ICP pairs on the grid; the KD-tree serves the other nearest-neighbour queries).
     """
 
     points: FloatArray
-    tree: cKDTree
     normals: FloatArray
     normal_ok: NDArray[np.bool_]
     config: ScanMatchConfig
+    _tree: cKDTree | None = field(default=None, repr=False)
     _field: _LikelihoodField | None = field(default=None, repr=False)
+    _grid: tuple[FloatArray, NDArray[np.int64], NDArray[np.int64]] | None = field(default=None, repr=False)
+
+    @property
+    def tree(self) -> cKDTree:
+        """The points' KD-tree, built on first use."""
+        if self._tree is None:
+            self._tree = cKDTree(self.points)
+        return self._tree
 
     def likelihood_field(self) -> _LikelihoodField:
         if self._field is None:
             self._field = _build_field(self.points, self.config)
         return self._field
+
+    def grid(self) -> tuple[FloatArray, NDArray[np.int64], NDArray[np.int64]]:
+        """The points' uniform grid for ICP's compiled pairing (:func:`mapping.filter.icp_kernel.build_grid`),
+        built on first use."""
+        if self._grid is None:
+            from mapping.filter.icp_kernel import build_grid  # numba only in processes that run ICP
+
+            self._grid = build_grid(np.ascontiguousarray(self.points))
+        return self._grid
 
 
 def scan_points(scan: ScanEvent) -> FloatArray:
@@ -113,32 +132,46 @@ def scan_points(scan: ScanEvent) -> FloatArray:
 
 
 def prepare_reference(points: ArrayLike, *, config: ScanMatchConfig | None = None) -> ReferenceScan:
-    """KD-tree and PCA normals of a reference scan ``(N, 2)``, to reuse across many matches."""
+    """PCA normals of a reference scan ``(N, 2)`` (its grid, KD-tree and likelihood field built on use), to reuse
+    across many matches."""
     cfg = config or _DEFAULT
     pts = np.asarray(points, dtype=float).reshape(-1, 2)
-    tree = cKDTree(pts)
-    normals, ok = _normals(pts, tree, k=cfg.normal_neighbours, max_spread=cfg.normal_max_spread)
-    return ReferenceScan(points=pts, tree=tree, normals=normals, normal_ok=ok, config=cfg)
+    ref = ReferenceScan(points=pts, normals=np.zeros((0, 2)), normal_ok=np.zeros(0, dtype=bool), config=cfg)
+    ref.normals, ref.normal_ok = _normals(pts, None, k=cfg.normal_neighbours, max_spread=cfg.normal_max_spread,
+                                          grid=ref.grid if len(pts) else None)
+    return ref
 
 
 def _normals(
-    pts: FloatArray, tree: cKDTree, *, k: int, max_spread: float
+    pts: FloatArray, tree: cKDTree | None, *, k: int, max_spread: float,
+    grid: Callable[[], tuple[FloatArray, NDArray[np.int64], NDArray[np.int64]]] | None = None,
 ) -> tuple[FloatArray, NDArray[np.bool_]]:
     """Unit normals from the PCA of each point's ``k`` nearest neighbours within ``max_spread``.
 
     A normal is invalid where fewer than 3 neighbours are close enough or the neighbourhood is not
-    line-like (eigenvalue ratio > 0.2, e.g. a corner or clutter): such points get no residual. The
-    neighbourhood sums are compiled (:mod:`mapping.filter.normals_kernel`, bit for bit the numpy version's,
+    line-like (eigenvalue ratio > 0.2, e.g. a corner or clutter): such points get no residual. ``tree``: the
+    points' KD-tree (``None``: built where needed). ``grid``: the
+    points' grid (:meth:`ReferenceScan.grid`), whose compiled k-nearest search (:func:`mapping.filter.icp_kernel.
+    nearest_k`) replaces the KD-tree's query but where two neighbours tie in distance. The neighbourhood sums are
+    compiled (:mod:`mapping.filter.normals_kernel`, bit for bit the numpy version's,
     :func:`_normals_numpy`) for up to ``normals_kernel.MAX_K`` neighbours.
     """
     n = len(pts)
     kk = min(k, n)
     if n < 3 or kk > 7:  # 7: normals_kernel.MAX_K (not imported here: numba only where it runs)
-        return _normals_numpy(pts, tree, k=k, max_spread=max_spread)
+        return _normals_numpy(pts, cKDTree(pts) if tree is None else tree, k=k, max_spread=max_spread)
     # Imported here, as the correlative kernel is: numba only in processes that prepare a reference.
     from mapping.filter.normals_kernel import neighbourhood_moments
 
-    d, idx = tree.query(pts, k=kk)
+    if grid is None:
+        d, idx = (cKDTree(pts) if tree is None else tree).query(pts, k=kk)
+    else:  # the k nearest from the points' grid, compiled; rows with a tie between points from the KD-tree
+        from mapping.filter.icp_kernel import nearest_k
+
+        d, idx, tied = nearest_k(pts, *grid(), kk)
+        if tied.any():
+            rows = np.flatnonzero(tied)
+            d[rows], idx[rows] = (cKDTree(pts) if tree is None else tree).query(pts[rows], k=kk)
     a, b, cc, ok = neighbourhood_moments(pts, idx, d, max_spread)
     phi = 0.5 * np.arctan2(2.0 * b, a - cc)
     normals = np.empty((n, 2))
@@ -221,7 +254,7 @@ def _icp(ref: ReferenceScan, cur: FloatArray, init: FloatArray, cfg: ScanMatchCo
     it = 0
     before = np.full(3, np.inf)  # the pose two iterations back
     for it in range(1, cfg.max_iterations + 1):
-        lin = _linearise(ref, cur, pose, cfg, cfg.max_correspondence_distance)
+        _, lin = _linearise(ref, cur, pose, cfg, cfg.max_correspondence_distance)
         if lin is None:
             break
         jac, res, w = lin
@@ -244,7 +277,7 @@ def _icp(ref: ReferenceScan, cur: FloatArray, init: FloatArray, cfg: ScanMatchCo
         step = math.hypot(delta[0], delta[1])
         if step > cfg.max_correspondence_distance:
             delta[:2] *= cfg.max_correspondence_distance / step
-        delta[2] = float(np.clip(delta[2], -0.2, 0.2))
+        delta[2] = min(max(float(delta[2]), -0.2), 0.2)  # np.clip's value (NaN and -0.0 alike), without its overhead
         last, pose = pose, pose + delta
         pose[2] = math.atan2(math.sin(pose[2]), math.cos(pose[2]))
         if math.hypot(delta[0], delta[1]) < cfg.translation_tolerance and abs(delta[2]) < cfg.rotation_tolerance:
@@ -262,19 +295,38 @@ def _icp(ref: ReferenceScan, cur: FloatArray, init: FloatArray, cfg: ScanMatchCo
 
 def _linearise(
     ref: ReferenceScan, cur: FloatArray, pose: FloatArray, cfg: ScanMatchConfig, max_dist: float,
-    pairs: tuple[FloatArray, NDArray[np.intp]] | None = None,
-) -> tuple[FloatArray, FloatArray, FloatArray] | None:
-    """Jacobian ``(n, 3)``, residuals ``(n,)`` and Huber weights of the paired points at ``pose``; ``pairs``: the
-    nearest-neighbour query ``(d, idx)`` of the points at ``pose`` with ``max_dist``, when already made."""
+) -> tuple[int, tuple[FloatArray, FloatArray, FloatArray] | None]:
+    """The number of points paired within ``max_dist`` of a reference point at ``pose``, and the Jacobian
+    ``(n, 3)``, residuals ``(n,)`` and Huber weights of those paired with a valid normal (``None`` for fewer than
+    3). The pairing and the rows are compiled
+    (:mod:`mapping.filter.icp_kernel`, bit for bit :func:`_linearise_numpy`'s); the rotation stays numpy's."""
+    from mapping.filter.icp_kernel import pair_and_linearise  # numba only in processes that run ICP
+
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    rotated = cur @ np.array([[c, -s], [s, c]]).T  # numpy's product (its BLAS may fuse multiply-adds)
+    geom, start, order = ref.grid()
+    paired, tied, jac, res, w = pair_and_linearise(
+        rotated, float(pose[0]), float(pose[1]), ref.points, ref.normals, ref.normal_ok, geom, start, order,
+        float(max_dist), float(cfg.huber_delta))
+    if tied:  # two reference points at exactly the same distance: the KD-tree's choice, as the numpy version's
+        return _linearise_numpy(ref, cur, pose, cfg, max_dist)
+    return paired, (None if len(res) < 3 else (jac, res, w))
+
+
+def _linearise_numpy(
+    ref: ReferenceScan, cur: FloatArray, pose: FloatArray, cfg: ScanMatchConfig, max_dist: float,
+) -> tuple[int, tuple[FloatArray, FloatArray, FloatArray] | None]:
+    """:func:`_linearise` in numpy and the KD-tree alone (the reference the compiled pairing is tested against)."""
     c, s = math.cos(pose[2]), math.sin(pose[2])
     rot = np.array([[c, -s], [s, c]])
     rp = cur @ rot.T  # rotated current points
     q = rp + pose[:2]
-    d, idx = ref.tree.query(q, k=1, distance_upper_bound=max_dist) if pairs is None else pairs
+    d, idx = ref.tree.query(q, k=1, distance_upper_bound=max_dist)
     rows = np.flatnonzero(np.isfinite(d))  # the paired points, as indices (one boolean mask costs as much as a take)
+    paired = len(rows)
     rows = rows[ref.normal_ok[idx[rows]]]
     if len(rows) < 3:
-        return None
+        return paired, None
     j = idx[rows]
     nrm = ref.normals[j]
     res = np.einsum("ij,ij->i", nrm, q[rows] - ref.points[j])
@@ -288,7 +340,7 @@ def _linearise(
     np.einsum("ij,ij->i", nrm, dq, out=jac[:, 2])
     a = np.abs(res)
     w = np.where(a <= cfg.huber_delta, 1.0, cfg.huber_delta / np.maximum(a, 1e-12))
-    return jac, res, w
+    return paired, (jac, res, w)
 
 
 def _assess(
@@ -296,12 +348,8 @@ def _assess(
     cfg: ScanMatchConfig,
 ) -> ScanMatchResult:
     """Fitness, inlier RMSE, information and the convergence verdict at the final pose."""
-    c, s = math.cos(pose[2]), math.sin(pose[2])
-    q = cur @ np.array([[c, -s], [s, c]]).T + pose[:2]
-    d, idx = ref.tree.query(q, k=1, distance_upper_bound=cfg.inlier_distance)
-    inlier = np.isfinite(d)
-    fitness = float(inlier.mean())
-    lin = _linearise(ref, cur, pose, cfg, cfg.inlier_distance, pairs=(d, idx))  # the same points, one query
+    paired, lin = _linearise(ref, cur, pose, cfg, cfg.inlier_distance)  # the inliers and their rows, one pairing
+    fitness = paired / len(cur)
     if lin is None:
         return ScanMatchResult(
             pose=pose, converged=False, fitness=fitness, rmse=math.inf, iterations=iterations,

@@ -26,11 +26,11 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.language.common import simulated_tour
+from benchmarks.language.fig8 import fig8_cases
 from mapping.config import LanguageConfig, PoseGraphConfig, SemmapConfig
 from mapping.evaluation.map_metrics import evaluate_map
 from mapping.io.truth import read_truth
 from mapping.language.grounding import Narration
-from mapping.language.labels import resolve_label
 from mapping.map_export import semantic_map
 from mapping.filter.particle import Particle
 from mapping.pipeline import map_path
@@ -92,41 +92,24 @@ def laser_coverage(tour: Path, *, scan_step: int = 4, beam_step: int = 2, ds: fl
 
 
 def _fig8(mapper, tour: Path, *, record: str | None = None) -> tuple[int, int, int, int]:  # type: ignore[no-untyped-def]
-    """(cases, named label first, category first, unmapped referents) over never-labelled-landmark utterances."""
+    """(cases, named label first, category first, unmapped referents) over never-labelled-landmark utterances
+    (:func:`benchmarks.language.fig8.fig8_cases`); ``record``: each case also goes to :data:`CASES`."""
     lines = [json.loads(x) for x in (tour / "narration_truth.jsonl").read_text().splitlines() if x.strip()]
-    labelled = {ln["referent"] for ln in lines if ln["kind"] == "egocentric"}
-    truth = read_truth(tour / "truth.jsonl")
-    p = mapper.ml_particle()
-    node_region = [truth.at(n.t).region for n in mapper.nodes]
-    cases = first = cat_first = unmapped = 0
+    cases = fig8_cases(mapper, lines, read_truth(tour / "truth.jsonl"))
     coverage = laser_coverage(tour) if record else {}
-    for ln in lines:
-        if ln["kind"] != "allocentric" or ln["frame"] != "map" or any(lm in labelled for lm in ln["landmarks"]):
-            continue
-        nodes = [i for i, r in enumerate(node_region) if r == ln["referent"]]
-        cases += 1
-        lm_cats = sorted({c for rec in truth.records for c in [rec.category] if rec.region in ln["landmarks"]})
-        rec = {"tour": tour.name, "text": ln["text"], "relation": ln["relation"], "landmark_categories": lm_cats,
-               "mapped": bool(nodes), "named_first": False,
-               # the referent also named egocentrically in the tour: then the label need not come from this utterance
-               "referent_labelled": ln["referent"] in labelled,
-               # the paper's Fig. 8 case proper: the landmark is a region of the map, only never labelled
-               "landmarks_mapped": all(lm in node_region for lm in ln["landmarks"]),
-               "referent_laser_coverage": round(coverage.get(ln["referent"], float("nan")), 3)}
-        if record:
-            CASES.append(rec)
-        if not nodes:
-            unmapped += 1
-            continue
-        regions = [p.topology.region_of[i] for i in nodes]
-        region = max(set(regions), key=regions.count)
-        lab = resolve_label(p.semantics, ln["referent_label"])
-        ok = lab is not None and int(np.argmax(p.semantics.label_distribution(region))) == lab.index
-        first += ok
-        rec["named_first"] = bool(ok)
-        cat = truth.at(mapper.nodes[nodes[0]].t).category
-        cat_first += p.semantics.categories[int(np.argmax(p.semantics.category_distribution(region)))] == cat
-    return cases, first, cat_first, unmapped
+    for c in cases if record else ():
+        ln = c["line"]
+        CASES.append({"tour": tour.name, "text": ln["text"], "relation": ln["relation"],
+                      "landmark_categories": c["landmark_categories"], "mapped": c["mapped"],
+                      "named_first": c["named_first"],
+                      # the referent also named egocentrically in the tour: then the label need not come from this
+                      # utterance
+                      "referent_labelled": c["referent_labelled"],
+                      # the paper's Fig. 8 case proper: the landmark is a region of the map, only never labelled
+                      "landmarks_mapped": c["landmarks_mapped"],
+                      "referent_laser_coverage": round(coverage.get(ln["referent"], float("nan")), 3)})
+    return (len(cases), sum(c["named_first"] for c in cases), sum(c["category_first"] for c in cases),
+            sum(not c["mapped"] for c in cases))
 
 
 def tours(seeds: list[int], *, language: dict | None = None, tour_dir: Path | None = None,

@@ -20,7 +20,10 @@ too. Scores
 (``mapping.evaluation.map_metrics.evaluate_map``, the paper's §V): segmentation Jaccard, S_c ÷ the ground-truth
 segmentation's S_c, topological error, semantic accuracy with and without language, and the language gain of
 ``benchmarks.language.narrators.tour_gain`` (mean over the tour's categories of with − without, points), per
-narrator. The segmentation figures are those of the first narrator's map when the tour has language runs.
+narrator; and per narrator the Fig. 8 count (``fig8_<narrator>``, ``benchmarks.language.fig8``, the grounding
+benchmark's definition: allocentric map-frame utterances with never-labelled landmarks whose referent's region has
+the named label first, of mapped referents, with its misses by cause; ``all_allocentric`` the same over every
+allocentric utterance). The segmentation figures are those of the first narrator's map when the tour has language runs.
 
 Reported per variant: the mean, the mean of every seed, every building's mean and the worst building, and the
 paired difference to ``baseline`` (same building and seed); per variant and narrator the language gain, its
@@ -58,6 +61,7 @@ from typing import Any
 import numpy as np
 
 from benchmarks.cli import int_ranges, overrides_needing_out
+from benchmarks.language.fig8 import fig8_lines, tour_fig8, tour_labels, truth_room_of
 from benchmarks.language.narrators import NARRATORS, narrate_variant, tour_gain
 from benchmarks.provenance import RESULTS, write_results
 from mapping.config import ParticleConfig, SemmapConfig, SimulationConfig
@@ -129,11 +133,16 @@ def variant_tour(variant: str, building: str, seed: int):  # type: ignore[no-unt
     return simulate_tour(ipa_floor(building, furniture=furniture), config=cfg, rng=np.random.default_rng(seed))
 
 
-def narrated_events(tour, building: str, seed: int, narrator: str) -> list:  # type: ignore[no-untyped-def,type-arg]
-    """``tour``'s events with its utterances replaced by ``narrator``'s (seeded by seed, building and narrator, as
+def narration_lines(tour, building: str, seed: int, narrator: str) -> list[tuple[float, str, dict]]:  # type: ignore[no-untyped-def,type-arg]
+    """``narrator``'s (time, text, narration-truth record) on ``tour`` (seeded by seed, building and narrator, as
     ``benchmarks.language.narrators`` does)."""
     rng = np.random.default_rng([seed, sum(map(ord, building)), sum(map(ord, narrator))])
-    said = [UtteranceEvent(t=t, text=text) for t, text, _ in narrate_variant(tour, NARRATORS[narrator], rng)]
+    return narrate_variant(tour, NARRATORS[narrator], rng)
+
+
+def narrated_events(tour, building: str, seed: int, narrator: str) -> list:  # type: ignore[no-untyped-def,type-arg]
+    """``tour``'s events with its utterances replaced by ``narrator``'s (:func:`narration_lines`)."""
+    said = [UtteranceEvent(t=t, text=text) for t, text, _ in narration_lines(tour, building, seed, narrator)]
     events = [e for e in tour.events if e.type != "utterance"] + said
     order = {"odometry": 0, "scan": 1, "image": 2, "appearance": 3, "utterance": 4}
     return sorted(events, key=lambda e: (e.t, order[e.type]))
@@ -168,12 +177,15 @@ def run_one(job: tuple[Any, ...]) -> dict[str, Any]:
     m0 = evaluate_map(semantic_map(mapper, input_digest=DIGEST), truth)
     runs: dict[str, MapMetrics] = {}
     said: dict[str, int] = {}
+    fig8: dict[str, dict[str, Any]] = {}
     for name in narrators if with_language else ():
         events = narrated_events(tour, building, seed, name)
         said[name] = sum(e.type == "utterance" for e in events)
         mapper, dt = _map(events, seed, particles, True, overrides)
         secs += dt
         runs[name] = evaluate_map(semantic_map(mapper, input_digest=DIGEST), truth)
+        fig8[name] = tour_fig8(mapper, [u[2] for u in narration_lines(tour, building, seed, name)], truth,
+                               tour_labels(tour), room_of=truth_room_of(tour))
     ml = runs[narrators[0]] if runs else None
     m = ml or m0
     lang = {q.region: q.semantic_accuracy for q in ml.by_region} if ml else {}
@@ -184,6 +196,7 @@ def run_one(job: tuple[Any, ...]) -> dict[str, Any]:
         per_narrator[f"language_gain_{name}"] = tour_gain(_by_category(mn), _by_category(m0))
         per_narrator[f"jaccard_{name}"] = mn.segmentation_accuracy
         per_narrator[f"utterances_{name}"] = said[name]
+        per_narrator[f"fig8_{name}"] = fig8[name]
     return {
         "variant": variant, "building": building, "seed": seed, "particles": particles, "language": with_language,
         "narrators": list(narrators) if with_language else [], "overrides": overrides,
@@ -452,6 +465,7 @@ def report(rows: list[dict[str, Any]], summary: dict[str, dict[str, Any]], parti
             f"| {_pct(r['topological_error'])} | {_pct(r['semantic_no_language'])} "
             f"| {'–' if r['semantic_language'] is None else _pct(r['semantic_language'])} "
             f"| {'–' if r['language_gain'] is None else format(r['language_gain'], '+.1f')} | {per} | {r['seconds']} |")
+    lines += fig8_lines(rows, narrators)
     return "\n".join(lines) + "\n"
 
 

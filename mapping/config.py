@@ -611,6 +611,12 @@ class PlaceRecognitionConfig(_Section):
         "or only the chain of agreeing scans and the ambiguity test (FR clinic's sparse scans of wide halls score 0.26-"
         "0.36 and meet free space at the right pose, while look-alikes fail the chain or are ambiguous)"
     )
+    turned_alternative_ratio: float | None = Field(
+        None, gt=0.0, le=1.0, description="also score an appearance proposal's current submap at the match pose turned "
+        "by 180° about the submap's centroid (refined over the ambiguity landscape's ±2 m, ±10°); when that scores at "
+        "least this share of the match's peak the match is ambiguous and refused (a straight corridor fits itself "
+        "reversed; the ambiguity window never reaches the turn). None = no turned alternative"
+    )
 
 
 class SearchWindowConfig(_Section):

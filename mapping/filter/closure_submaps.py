@@ -79,6 +79,7 @@ class SubmapVerdict:
     reason: str = ""
     run: float = 0.0  # metres; the longest contradicting run of either submap in the other's empty cells
     node_run: float = 0.0  # metres; the longest of one scan of the chain in the reference's empty cells
+    turned: float = 0.0  # best landscape score of the current submap turned by 180° (place_recognition.turned_alternative_ratio)
 
     @property
     def accepted(self) -> bool:
@@ -257,6 +258,9 @@ class SubmapVerifier:
                 hi += 1
             chain = hi - lo + 1
         peak, second = self._landscape(ref_node, ref, cur, pose, min(window_xy, 2.0))
+        turned = 0.0
+        if self.config.place_recognition.turned_alternative_ratio is not None:
+            turned = self.turned_score(ref_node, ref, cur, pose, min(window_xy, 2.0))
         # Free-space contradiction, both ways: points of one submap where the other saw empty space.
         cur_in_ref = transform_points(pose, voxel_downsample(cur.cloud, 0.1))
         ref_in_cur = transform_points(inverse(pose), voxel_downsample(ref.cloud, 0.1))
@@ -280,7 +284,19 @@ class SubmapVerifier:
                 reasons.append(f"a scan of the chain conflicts {worst:.2f} > {cfg.node_conflict_max:.2f}")
             if seen > cfg.conflict_max:
                 reasons.append(f"free-space conflict {seen:.2f} > {cfg.conflict_max:.2f}")
-        return SubmapVerdict(score, chain, peak, second, seen, worst, "; ".join(reasons), wall, worst_run)
+        return SubmapVerdict(score, chain, peak, second, seen, worst, "; ".join(reasons), wall, worst_run, turned)
+
+    def turned_score(self, ref_node: int, ref: _Submap, cur: _Submap, pose: FloatArray, half_xy: float) -> float:
+        """The turned alternative (``place_recognition.turned_alternative_ratio``; beyond the paper and Karto): the
+        best likelihood-field score of the current submap at ``pose`` turned by 180° about the submap's centroid,
+        refined over the ambiguity landscape (±``half_xy``, ±10°). A straight corridor fits itself reversed, so a
+        match there has an alternative turned by 180° that the landscape around the match never reaches."""
+        if len(cur.cloud) == 0:
+            return 0.0
+        c = cur.cloud.mean(axis=0)
+        near, far = self._landscape(ref_node, ref, cur, compose(pose, np.array([2.0 * c[0], 2.0 * c[1], math.pi])),
+                                    half_xy)
+        return max(near, far)
 
     def _field(self, ref_node: int, ref: _Submap) -> tuple[FloatArray, FloatArray]:
         key = (ref_node, tuple(ref.nodes))

@@ -64,7 +64,12 @@ def refused_places(verifier: SubmapVerifier, converged: Sequence[Converged], sou
 def passes(verdict: SubmapVerdict, config: SemmapConfig) -> bool:
     """Whether an appearance proposal's submap verdict lets it through: every test (``place_recognition.submap_tests
     = "all"``), or only the chain of agreeing scans (at least ``closures.chain_nodes``) and the ambiguity test (the
-    second peak below ``closures.ambiguity_ratio`` of the first) with ``"chain_ambiguity"``."""
+    second peak below ``closures.ambiguity_ratio`` of the first) with ``"chain_ambiguity"``; with
+    ``place_recognition.turned_alternative_ratio`` set, in either mode the match turned by 180° must also score below
+    that share of the match's peak (``SubmapVerdict.turned``)."""
+    ratio = config.place_recognition.turned_alternative_ratio
+    if ratio is not None and verdict.turned >= ratio * verdict.peak:
+        return False  # the match turned by 180° fits as well: ambiguous (SubmapVerifier.turned_score)
     if config.place_recognition.submap_tests == "all":
         return verdict.accepted
     c = config.closures

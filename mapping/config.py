@@ -617,6 +617,14 @@ class PlaceRecognitionConfig(_Section):
         "least this share of the match's peak the match is ambiguous and refused (a straight corridor fits itself "
         "reversed; the ambiguity window never reaches the turn). None = no turned alternative"
     )
+    turned_alternative_pivot: Literal["centroid", "node"] = Field(
+        "centroid", description="what the turned alternative turns about: the current submap's centroid, or the "
+        "current node itself (a 180° laser's submap lies ahead of its robot, so its centroid is no centre of symmetry)"
+    )
+    turned_alternative_window_m: float = Field(
+        2.0, gt=0.0, description="metres; translation half-width over which the turned alternative is refined (at most "
+        "the match's window; ACES's 186-270 look-alike lies 3.9 m from its turned truth)"
+    )
 
 
 class SearchWindowConfig(_Section):

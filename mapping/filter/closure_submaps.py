@@ -260,7 +260,8 @@ class SubmapVerifier:
         peak, second = self._landscape(ref_node, ref, cur, pose, min(window_xy, 2.0))
         turned = 0.0
         if self.config.place_recognition.turned_alternative_ratio is not None:
-            turned = self.turned_score(ref_node, ref, cur, pose, min(window_xy, 2.0))
+            turned = self.turned_score(ref_node, ref, cur, pose,
+                                       min(window_xy, self.config.place_recognition.turned_alternative_window_m))
         # Free-space contradiction, both ways: points of one submap where the other saw empty space.
         cur_in_ref = transform_points(pose, voxel_downsample(cur.cloud, 0.1))
         ref_in_cur = transform_points(inverse(pose), voxel_downsample(ref.cloud, 0.1))
@@ -288,12 +289,13 @@ class SubmapVerifier:
 
     def turned_score(self, ref_node: int, ref: _Submap, cur: _Submap, pose: FloatArray, half_xy: float) -> float:
         """The turned alternative (``place_recognition.turned_alternative_ratio``; beyond the paper and Karto): the
-        best likelihood-field score of the current submap at ``pose`` turned by 180° about the submap's centroid,
-        refined over the ambiguity landscape (±``half_xy``, ±10°). A straight corridor fits itself reversed, so a
-        match there has an alternative turned by 180° that the landscape around the match never reaches."""
+        best likelihood-field score of the current submap at ``pose`` turned by 180° about the submap's centroid
+        (``turned_alternative_pivot = "node"``: about the current node itself), refined over the ambiguity landscape
+        (±``half_xy``, ±10°). A straight corridor fits itself reversed, so a match there has an alternative turned by
+        180° that the landscape around the match never reaches."""
         if len(cur.cloud) == 0:
             return 0.0
-        c = cur.cloud.mean(axis=0)
+        c = cur.cloud.mean(axis=0) if self.config.place_recognition.turned_alternative_pivot == "centroid" else np.zeros(2)
         near, far = self._landscape(ref_node, ref, cur, compose(pose, np.array([2.0 * c[0], 2.0 * c[1], math.pi])),
                                     half_xy)
         return max(near, far)

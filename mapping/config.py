@@ -403,6 +403,13 @@ class RegionConfig(_Section):
         "region instead of staying alone: a corridor left for a room and come back to stays one region "
         "(mapping/filter/door_stay.py); None = off (the newest node stays alone)"
     )
+    visibility_corridor: float | None = Field(
+        None, gt=0.0, description="beyond the paper: with the visibility similarity, a position seen through an "
+        "opening narrower than visibility_aperture is still co-visible when the opening is at least this times the "
+        "wider of the two nodes' own lateral clearances (doorways section): both stand in a corridor narrower than "
+        "a door and see along it, not through a doorway (mapping/filter/covisibility.py); None = off (every "
+        "opening narrower than visibility_aperture is a doorway)"
+    )
 
 
 class DoorwayConfig(_Section):

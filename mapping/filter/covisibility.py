@@ -53,13 +53,17 @@ class NodeView:
     def sees(
         self, xy: ArrayLike, *, margin: float, min_aperture: float = 0.0, narrow_aperture: float = 0.0,
         clearance: float = 0.0, narrowing: float = math.inf, narrow_returns: bool = False,
+        corridor: float = math.inf,
     ) -> bool:
         """Whether the point ``xy`` (in this node's base frame) lies in the free space of its beams, seen
         through an opening at least ``min_aperture`` wide (not through a doorway), and not through an opening
         narrower than ``narrow_aperture`` that is ``narrowing`` times narrower than the node's own ``clearance``
         (its lateral clearance, :func:`mapping.filter.doorways.lateral_clearance`): a gap in a partial wall seen
         from a wide room, where a corridor seen along from inside it is as wide as the node's own space. With
-        ``narrow_returns`` that narrow opening is bounded by beams with a return only (:meth:`_opening`)."""
+        ``narrow_returns`` that narrow opening is bounded by beams with a return only (:meth:`_opening`). An
+        opening at least ``corridor`` wide is seen through even when narrower than ``min_aperture``
+        (``regions.visibility_corridor``: the caller's share of the space the two nodes stand in; beyond the
+        paper, docs/semantic-graph.md "Corridors narrower than a door")."""
         reach = self._reach(xy, margin)
         if reach is None:
             return False
@@ -70,7 +74,7 @@ class NodeView:
             gap = self._opening(*reach, margin, returns_only=True) if narrow_returns else width
             if gap < narrow_aperture and clearance >= narrowing * gap:
                 return False
-        return width >= min_aperture
+        return width >= min_aperture or width >= corridor
 
     def opening(self, xy: ArrayLike, *, margin: float) -> float | None:
         """The width of the opening the point ``xy`` (this node's base frame) is seen through, as :meth:`sees`
@@ -129,13 +133,14 @@ class NodeView:
 def covisibility(
     a: NodeView, pose_a: ArrayLike, b: NodeView, pose_b: ArrayLike, *, margin: float, min_aperture: float = 0.0,
     narrow_aperture: float = 0.0, clearance_a: float = 0.0, clearance_b: float = 0.0, narrowing: float = math.inf,
-    narrow_returns: bool = False,
+    narrow_returns: bool = False, corridor: float = math.inf,
 ) -> float:
     """S_ab = 1 when either node sees the other's position (module docstring, :meth:`NodeView.sees`; each node
-    with its own lateral clearance), else 0."""
+    with its own lateral clearance), else 0. ``corridor``: an opening at least this wide is seen through even when
+    narrower than ``min_aperture`` (``regions.visibility_corridor``, :meth:`NodeView.sees`)."""
     if a.sees(relative_xy(pose_a, pose_b), margin=margin, min_aperture=min_aperture, narrow_aperture=narrow_aperture,
-              clearance=clearance_a, narrowing=narrowing, narrow_returns=narrow_returns):
+              clearance=clearance_a, narrowing=narrowing, narrow_returns=narrow_returns, corridor=corridor):
         return 1.0
     return 1.0 if b.sees(relative_xy(pose_b, pose_a), margin=margin, min_aperture=min_aperture,
                          narrow_aperture=narrow_aperture, clearance=clearance_b, narrowing=narrowing,
-                         narrow_returns=narrow_returns) else 0.0
+                         narrow_returns=narrow_returns, corridor=corridor) else 0.0

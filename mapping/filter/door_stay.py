@@ -5,11 +5,12 @@ The door-stay cut (:func:`mapping.filter.regions.door_stay_cut`) splits the curr
 every doorway the robot goes through and leaves the newest node alone in the current region. Going into a room,
 that gives the room the current region; coming back out, it gives the room its own region, but the node past the
 door starts a region of its own too, so a corridor the robot leaves for a room and comes back to is cut at every
-room it visits (the varied test bed's office_g seed 2: the 233-node hall's Jaccard 0.98 → 0.65 with the cut;
-office_c seed 1: 0.98 → 0.57), and §IV-A.3's merges, which need a scan-matched revisit edge, join few of the pieces
-again. When the robot comes back out into the place it went in from, the newest node sees that place's nodes just
-before the entry (it stands beside them, on their side of the door); it then joins their region, which becomes the
-current region again, and the room keeps the region the cut gave it.
+room it visits, and §IV-A.3's merges, which need a scan-matched revisit edge, join few of the pieces again. When
+the robot comes back out into the place it went in from, the newest node sees that place's nodes just before the
+entry (it stands beside them, on their side of the door); it then joins their region, which becomes the current
+region again, and the room keeps the region the cut gave it. Deviation from §IV-A.3 (a merge follows a
+scan-matched region edge): this merge is read off the path through the doorway and the co-visibility of the nodes
+either side of the room (docs/semantic-graph.md "Door-stay rejoin"; the measurements are in the issue-19 notes).
 """
 
 from __future__ import annotations

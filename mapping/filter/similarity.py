@@ -13,6 +13,8 @@ pose, which particles agree on for nodes of one region.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -70,9 +72,13 @@ class Similarity:
                     "clearance_a": self.passages.own[i], "clearance_b": self.passages.own[j],
                     "narrow_returns": cfg.visibility_narrowing_returns,
                 }  # fmt: skip
+                # regions.visibility_corridor (beyond the paper; docs/semantic-graph.md "Corridors narrower than
+                # a door"): an opening as wide as the space both nodes stand in is no doorway between them.
+                corridor = math.inf if cfg.visibility_corridor is None else cfg.visibility_corridor * max(
+                    self.passages.own[i], self.passages.own[j])
                 v = covisibility(
                     self.view(i), est[i], self.view(j), est[j], margin=cfg.visibility_margin,
-                    min_aperture=cfg.visibility_aperture, **narrow,
+                    min_aperture=cfg.visibility_aperture, corridor=corridor, **narrow,
                 )
                 if kind == "mixed":
                     v = 0.5 * v + 0.25 * (

@@ -1129,6 +1129,11 @@ class LanguageConfig(_Section):
         "egocentric utterances are grounded again on the final map; 0 = off, the paper (mapping/language/visit.py; "
         "docs/language.md)"
     )
+    abstain_keep_lead: float | None = Field(
+        None, ge=1.0, description="an allocentric clause that abstain_below would skip still attaches its likeliest "
+        "mapped candidate alone (its P(Φ=1) unchanged) when that P(Φ=1) is at least this many times every other "
+        "candidate's; None = off, the clause abstains (not in the paper; docs/language.md)"
+    )
 
 
 class OccupancyConfig(_Section):

@@ -61,7 +61,7 @@ from typing import Any
 import numpy as np
 
 from benchmarks.cli import int_ranges, overrides_needing_out
-from benchmarks.language.fig8 import fig8_lines, tour_fig8, tour_labels, truth_room_of
+from benchmarks.language.fig8 import clause_lines, fig8_lines, tour_fig8, tour_labels, truth_room_of
 from benchmarks.language.narrators import NARRATORS, narrate_variant, tour_gain
 from benchmarks.provenance import RESULTS, write_results
 from mapping.config import ParticleConfig, SemmapConfig, SimulationConfig
@@ -466,6 +466,8 @@ def report(rows: list[dict[str, Any]], summary: dict[str, dict[str, Any]], parti
             f"| {'–' if r['semantic_language'] is None else _pct(r['semantic_language'])} "
             f"| {'–' if r['language_gain'] is None else format(r['language_gain'], '+.1f')} | {per} | {r['seconds']} |")
     lines += fig8_lines(rows, narrators)
+    for n in narrators:
+        lines += clause_lines(rows, n)
     return "\n".join(lines) + "\n"
 
 

@@ -21,6 +21,10 @@
   referent) attaches nothing and is reported ``skipped = "ambiguous"``. Spreading it instead gives each of n
   candidates ρ ≈ 0.8/n, and because the factor's uninformative branch is 1/L over L labels, even ρ ≈ 0.2 raises a
   region's belief in the word by half or more: an ambiguous clause pushed every wrong candidate.
+* **Keep the leader** (``abstain_keep_lead``, off; not in the paper; issue 19): a clause the abstention would skip
+  still attaches its single likeliest mapped candidate, of unchanged P(Φ = 1), when that candidate's P(Φ = 1) is at
+  least ``abstain_keep_lead`` times every other candidate's: the map singles the referent out, only ν and weak
+  competitors keep its P(Φ = 1) below the floor. The other candidates get nothing, as with the abstention.
 * **The visit** (``egocentric_visit_m``, off; not in the paper; :mod:`mapping.language.visit`): an egocentric
   label is about the run of same-kind nodes around the node where it was said; each region holding some of them gets
   ρ times its share, and the final re-grounding grounds egocentric utterances too.
@@ -499,9 +503,35 @@ def allocentric_terms(p: Particle, clause: Clause, *, ctx: _Context, cfg: Langua
         # still get nothing, the candidate's mass is reported.
         if max(float(r[mapped:].max(initial=0.0)) for r in terms.rho) >= cfg.abstain_below:
             terms.candidates_only = True
+        elif cfg.abstain_keep_lead is not None and _keep_leader(terms.rho, mapped, cfg):
+            # Deviation from the paper and from the abstention (abstain_keep_lead, off; docs/language.md): the
+            # map does single one referent out, its P(Φ=1) only kept below the floor by ν and weak competitors;
+            # that candidate alone keeps its factor, of unchanged ρ_f, the others none.
+            pass
         else:
             terms.skipped = "ambiguous"
     return terms
+
+
+def _keep_leader(rhos: list[NDArray[np.float64]], mapped: int, cfg: LanguageConfig) -> bool:
+    """``abstain_keep_lead``: whether one mapped candidate leads every other candidate (mapped or not) by the
+    factor ``abstain_keep_lead`` in each of the clause's labels; if so, every other ρ in ``rhos`` is zeroed (in
+    place) and True is returned, else ``rhos`` is left alone."""
+    lead = float(cfg.abstain_keep_lead)  # type: ignore[arg-type]
+    best = []
+    for r in rhos:
+        if mapped == 0:
+            return False
+        i = int(np.argmax(r[:mapped]))
+        second = float(np.max(np.delete(r, i), initial=0.0))
+        if r[i] < max(cfg.min_correspondence, 1e-12) or r[i] < lead * second:
+            return False
+        best.append(i)
+    for r, i in zip(rhos, best):
+        keep = r[i]
+        r[:] = 0.0
+        r[i] = keep
+    return True
 
 
 def exclusive_correspondence(prior: NDArray[np.float64], heard: NDArray[np.float64], n_labels: int) -> NDArray[np.float64]:

@@ -54,3 +54,35 @@ def test_named_label_first_counts_mapped_referents_of_never_labelled_landmarks()
     text = "\n".join(fig8_lines(rows, ("dense",)))
     assert "| dense | **pooled (2 tours)** | | | 5 | 4 | 3 | 75 |" in text
     assert "worst 50 (a/0)" in text
+
+
+def test_each_mapped_case_says_why_its_clause_attached_nothing_or_that_it_did() -> None:
+    """A heard allocentric line about the visited room, its landmark the hall (mapped, never labelled: the paper's
+    Fig. 8 case): its clause_diagnosis record says what the ML particle's grounding did on the referent's region,
+    and the report counts it (named first, the paper's case, one cause)."""
+    from benchmarks.language.fig8 import ATTACH_CAUSES, clause_lines
+
+    tour = simulate_tour(generated_floor(seed=1), config=SimulationConfig(tour_rooms=1, appearance_rate_hz=0.0),
+                         rng=np.random.default_rng(1))
+    truth = Truth(tour.truth)
+    stop = tour.trajectory.stops[0]
+    t = 0.5 * (stop.t0 + stop.t1)
+    room, hall = truth.at(t).region, truth.at(0.0).region
+    said = ["we are in the office", "the lab is next to the corridor"]
+    events = [e for e in tour.events if e.type != "utterance"] + [UtteranceEvent(t=t + 0.1 * k, text=x)
+                                                                   for k, x in enumerate(said)]
+    order = {"odometry": 0, "scan": 1, "image": 2, "appearance": 3, "utterance": 4}
+    events.sort(key=lambda e: (e.t, order[e.type]))
+    cfg = SemmapConfig(particles=ParticleConfig(count=2, seed=1), language=LanguageConfig(enabled=True))
+    mapper = SemanticGraphMapper(cfg).run(events)
+    lines = [_line("egocentric", room, "office", [], []), {**_line("allocentric", room, "lab", [hall], ["corridor"]),
+                                                            "text": said[1]}]
+    labels = {r.id: "corridor" if r.id == hall else "office" if r.id == room else f"w{r.index}" for r in tour.floor.rooms}
+    f = tour_fig8(mapper, lines, truth, labels)
+    (c,) = f["clauses"]
+    assert c["cause"] in ATTACH_CAUSES and (c["cause"] == "attached") == (c["rho_on_referent"] > 0.0)
+    assert c["landmark_rooms_regions"][0] and c["referent_candidate"]
+    assert f["attach_causes"] == {c["cause"]: 1}
+    text = "\n".join(clause_lines([{"variant": "baseline", "building": "a", "seed": 0, "fig8_dense": f}], "dense"))
+    hit = int(c["named_first"])
+    assert f"| **pooled (1 tours)** | | 1 | {hit} |" in text and f"| 1 / {hit} / " in text

@@ -41,3 +41,28 @@ def test_a_description_that_singles_out_one_or_two_rooms_still_labels_them() -> 
     out = ground_parse(p, parse_utterance("the lounge is down the hall"), node=0, key="u", cfg=LanguageConfig())
     assert out[0].skipped is None and set(out[0].regions) == {ids["far_room"], ids["south_room"]}
 
+
+
+def test_an_abstained_clause_that_singles_one_room_out_keeps_it_with_abstain_keep_lead() -> None:
+    """"The study is next to the hallway" said at the hall's west end: the room beside the robot leads (ρ 0.13,
+    2.5 times any other room) but stays below the abstention's floor. By default the clause abstains and that room's
+    label distribution ties office and study (ψ gives both words of the category the same P(Λ | C)), so the heard
+    word is not first; with ``abstain_keep_lead`` 2 that room alone takes the factor, its ρ unchanged, and "study"
+    is first there; at a lead of 3 the clause abstains again."""
+    text = "the study is next to the hallway"
+    p, ids = build(SIX_ROOMS)
+    s, o = idx(p, "study"), idx(p, "office")
+    before = {n: p.semantics.label_distribution(r) for n, r in ids.items()}
+    assert before["n3"][s] == before["n3"][o]  # the tie
+    out = ground_parse(p, parse_utterance(text), node=0, key="u", cfg=LanguageConfig())
+    assert out[0].skipped == "ambiguous" and int(np.argmax(p.semantics.label_distribution(ids["n3"]))) != s
+    p, ids = build(SIX_ROOMS)
+    out = ground_parse(p, parse_utterance(text), node=0, key="u", cfg=LanguageConfig(abstain_keep_lead=2.0))
+    assert out[0].skipped is None and set(out[0].regions) == {ids["n3"]} and 0.1 < out[0].regions[ids["n3"]] < 0.25
+    assert int(np.argmax(p.semantics.label_distribution(ids["n3"]))) == s
+    for n, r in ids.items():
+        if n != "n3":
+            assert np.array_equal(p.semantics.label_distribution(r), before[n]), n
+    p, ids = build(SIX_ROOMS)
+    out = ground_parse(p, parse_utterance(text), node=0, key="u", cfg=LanguageConfig(abstain_keep_lead=3.0))
+    assert out[0].skipped == "ambiguous"

@@ -984,6 +984,14 @@ class SemanticsConfig(_Section):
         "holds a heard label and gets no region extent cue (8: one heard 'this is the office' at ρ 0.8 ≈ 16× does, "
         "an allocentric clause at ρ 0.3 ≈ 4× does not; 1: every region with a label factor)"
     )
+    appearance_region_correlation: float | None = Field(
+        None, gt=0.0, le=1.0, description="ρ: the classifier outputs of one region's N nodes are correlated (the "
+        "same room seen again, its furniture misread the same way), so their summed appearance messages into "
+        "(C_r, A_r) are tempered by 1 / (1 + (N − 1) ρ), N_eff = N / (1 + (N − 1) ρ) ≤ 1/ρ independent looks (a "
+        "deviation from ICRA 2014 Fig. 4, whose a_n — l_n factors are independent given A_r; "
+        "mapping/semantics/factor_graph.py, docs/semantic-layer.md \"Correlated node appearance\"); None = the "
+        "paper's product (off)"
+    )
 
 
 #: γ per relation fitted on held-out simulated tours 100-111 (benchmarks/results/fit_relation_sharpness.json):

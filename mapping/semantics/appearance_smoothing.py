@@ -47,5 +47,6 @@ def smoothed_layer_factory(epsilon: float,
         return base
     model = smoothed_model(proto.model, epsilon)
     tau, outliers, ratio = proto.appearance_correlation, proto.appearance_outliers, proto.labelled_appearance_ratio
+    rho = proto.appearance_region_correlation
     return lambda: FactorGraphSemantics(model, appearance_correlation=tau, appearance_outliers=outliers,
-                                        labelled_appearance_ratio=ratio)
+                                        labelled_appearance_ratio=ratio, appearance_region_correlation=rho)

@@ -31,6 +31,12 @@ With ``labelled_appearance_ratio`` R (a deviation, docs/semantic-layer.md "Label
 label message into C_r spans ≥ R has its appearance factor's ratios among the room categories clipped to R before the
 product at C_r (:func:`labelled_appearance_bound`; regions with place labels are not bounded).
 
+With ``appearance_region_correlation`` ρ (a deviation, docs/semantic-layer.md "Correlated node appearance") the
+classifier outputs of one region's nodes are not independent looks given A_r: the region's summed node messages into
+(C_r, A_r) are tempered by w_r = 1 / (1 + (N_r − 1) ρ) (N_r its nodes with a message), the power likelihood of
+N_eff = N_r w_r ≤ 1/ρ independent looks (:func:`appearance_tempering`), wherever the sum enters: the region's
+appearance factor, the joint of a region with place labels, the per-node appearance marginal (the other nodes' share).
+
 With ``region_extent_cue`` (a deviation, docs/semantic-layer.md "Region extent cue";
 :mod:`mapping.semantics.region_extent`) every region's C_r has one more factor, P(s_r | C_r) of the median free-space
 extent of its nodes' scans, its ratios clipped to ``region_extent_max_ratio``; it enters beside the prior (the product
@@ -101,6 +107,17 @@ def labelled_appearance_bound(app: FloatArray, label_msg: FloatArray, log_ratio:
     return np.where(bounded, np.maximum(app, floor), app)
 
 
+def appearance_tempering(nodes: int, correlation: float | None) -> float:
+    """w = 1 / (1 + (N − 1) ρ): the exponent on the summed appearance messages of a region of N nodes whose
+    classifier outputs have pairwise correlation ρ (N_eff = N w, the design effect of an intra-class correlation;
+    1 for ρ None or N ≤ 1). A deviation from ICRA 2014 Fig. 4, where every a_n — l_n factor is independent given
+    A_r: a laser or camera classifier that misreads a furnished room misreads every scan of it alike, so N nodes
+    reading "open area" are not N independent looks (docs/semantic-layer.md "Correlated node appearance")."""
+    if correlation is None or nodes <= 1:
+        return 1.0
+    return 1.0 / (1.0 + (nodes - 1) * correlation)
+
+
 def _normalise_log(v: FloatArray) -> FloatArray:
     p = np.exp(v - v.max())
     return p / p.sum()
@@ -112,7 +129,10 @@ class FactorGraphSemantics:
     def __init__(self, model: SemanticModel | None = None, *, appearance_correlation: float = 0.0,
                  appearance_outliers: str = "category", labelled_appearance_ratio: float | None = None,
                  region_extent_cue: RegionExtentCue | None = None, region_extent_max_ratio: float = 4.0,
-                 region_extent_label_ratio: float = HEARD_LABEL_RATIO) -> None:
+                 region_extent_label_ratio: float = HEARD_LABEL_RATIO,
+                 appearance_region_correlation: float | None = None) -> None:
+        if appearance_region_correlation is not None and not 0.0 < appearance_region_correlation <= 1.0:
+            raise ValueError(f"appearance_region_correlation must be in (0, 1], got {appearance_region_correlation}")
         if not region_extent_label_ratio >= 1.0:
             raise ValueError(f"region_extent_label_ratio must be >= 1, got {region_extent_label_ratio}")
         if not region_extent_max_ratio >= 1.0:
@@ -132,6 +152,9 @@ class FactorGraphSemantics:
         self.labelled_appearance_ratio = labelled_appearance_ratio
         self._log_bound = None if labelled_appearance_ratio is None else float(np.log(labelled_appearance_ratio))
         self._bounded = np.array([c not in UNBOUNDED_CATEGORIES for c in m.category_names])
+        # ρ: a region's summed node messages into (C_r, A_r) are tempered by appearance_tempering(N_r, ρ) (None = the
+        # paper's product of independent a_n — l_n factors).
+        self.appearance_region_correlation = appearance_region_correlation
         # P(s_r | C_r) of the region extent cue (None = the paper's graph, no such factor) and log of its ratio bound.
         self.region_extent_cue = region_extent_cue
         self._log_extent_ratio = float(np.log(region_extent_max_ratio))
@@ -573,7 +596,7 @@ class FactorGraphSemantics:
             self._beliefs[region] = out
             return out
         mu = _logsumexp_rows(beta, self._psi.T)  # Λ → C
-        app = self._region_appearance(self._app_sum.get(region))
+        app = self._region_appearance(self._tempered_sum(region))
         if self._log_bound is not None and region in self._lab_sum:
             app = labelled_appearance_bound(app, mu, self._log_bound, self._bounded)
         alpha = self._log_prior + app + self._extent_factor(region)  # into C from prior, nodes (and extent cue)
@@ -582,9 +605,23 @@ class FactorGraphSemantics:
         self._beliefs[region] = out
         return out
 
+    def _tempering(self, region: int | None) -> float:
+        """:func:`appearance_tempering` of ``region``: N_r = its nodes whose message is in its (C, A) sum."""
+        if self.appearance_region_correlation is None or region is None:
+            return 1.0
+        n = sum(1 for m in self._members.get(region, ()) if m in self._node_msg and m not in self._joint_msg)
+        return appearance_tempering(n, self.appearance_region_correlation)
+
+    def _tempered_sum(self, region: int) -> FloatArray | None:
+        """The region's summed node messages into (C_r, A_r), times its tempering w_r (the sum itself at w_r = 1)."""
+        app = self._app_sum.get(region)
+        w = self._tempering(region)
+        return app if app is None or w == 1.0 else w * app
+
     def _joint_log(self, region: int, joint: FloatArray, beta: FloatArray) -> FloatArray:
         """log of the region's unnormalised joint over (C, A, Λ), (K, A, L)."""
-        app = self._app_sum.get(region, self._zero_app())
+        app = self._tempered_sum(region)
+        app = self._zero_app() if app is None else app
         cat_app = self._log_prior[:, None] + self._log_app + app  # (K, A)
         return cat_app[:, :, None] + np.log(np.maximum(self._psi, _TINY))[:, None, :] + beta[None, None, :] + joint
 
@@ -656,7 +693,7 @@ class FactorGraphSemantics:
             if beta is not None:
                 j = j + _logsumexp_rows(beta, self._psi.T)[:, None]
             own = self._node_msg.get(node)
-            j = j + self._app_sum.get(r, 0.0) - (0.0 if own is None else own)
+            j = j + self._tempering(r) * (self._app_sum.get(r, 0.0) - (0.0 if own is None else own))
         j = np.exp(j - j.max())
         tau = self.appearance_correlation
         # Sent back to a_n: τ · [a = A_r] + (1 − τ) · outlier(a | C).
@@ -676,7 +713,7 @@ class FactorGraphSemantics:
         if own_joint is None:
             own = self._node_msg.get(node)
             if own is not None:
-                j = j - own[:, :, None]
+                j = j - self._tempering(r) * own[:, :, None]
             lab, k = np.zeros(len(self.labels)), 0
         else:
             lab = np.sum([m for _, m, _, _ in self._place_labels[node]], axis=0)
@@ -713,6 +750,8 @@ class FactorGraphSemantics:
                                               sorted(self._external), regions)).encode(), b"\0"]
         if self._log_bound is not None:
             parts.append(repr(("labelled_appearance_ratio", self.labelled_appearance_ratio)).encode())
+        if self.appearance_region_correlation is not None:
+            parts.append(repr(("appearance_region_correlation", self.appearance_region_correlation)).encode())
         if self.region_extent_cue is not None:
             parts.append(repr(("region_extent", id(self.region_extent_cue), self._log_extent_ratio, self._log_heard,
                                sorted(self._extent.items()))).encode())

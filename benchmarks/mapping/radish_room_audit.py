@@ -3,7 +3,7 @@ model's spread of "room" over the room sub-categories.
 
     OMP_NUM_THREADS=1 python -m benchmarks.mapping.radish_room_audit [--log freiburg-079] [--seeds 0,1,2]
         --laser-classifier FILE [--laser-classifier FILE ...] [--out benchmarks/results/radish_room_audit]
-        [--map-cache DIR] [--region-extent-cue]
+        [--map-cache DIR] [--region-extent-cue] [--appearance-region-correlation RHO]
 
 Maps the log once (``radish_segmentation``'s defaults, 10 particles; the laser model feeds only the semantic
 layer, so the segmentation is the same for every laser model) and re-derives the categories on **the map's own
@@ -28,6 +28,10 @@ segmentation, so on the map's segmentation it is what the mapper itself gives wi
 With ``--region-extent-cue`` two more layers: the mapper's layer with ``semantics.region_extent_cue = "builtin"``
 (the region extent cue, ``mapping.semantics.region_extent``), alone and with the fitted prior; the cue does not move
 the segmentation either, so on the map's segmentation these too are what the mapper gives with the option on.
+
+With ``--appearance-region-correlation RHO`` one more: the mapper's layer with ``semantics.appearance_region_correlation
+= RHO`` (a region's node appearance messages tempered as N_eff = N / (1 + (N − 1) ρ) looks,
+``mapping.semantics.factor_graph.appearance_tempering``); it does not move the segmentation either.
 
 Per variant: semantic accuracy on room categories (mean over non-hallway true regions, the issue's figure) and
 hallways, per true category, and the **region confusion**: for the nodes of each true category, the share whose
@@ -90,7 +94,8 @@ def layered(doc: SemanticMap, assign: list[int], edges: set[tuple[int, int]], la
     layer = FactorGraphSemantics(model or default_semantic_model(), appearance_correlation=cfg.appearance_correlation,
                                  appearance_outliers=cfg.appearance_outliers, region_extent_cue=cue,
                                  region_extent_max_ratio=cfg.region_extent_max_ratio,
-                                 region_extent_label_ratio=cfg.region_extent_label_ratio)
+                                 region_extent_label_ratio=cfg.region_extent_label_ratio,
+                                 appearance_region_correlation=cfg.appearance_region_correlation)
     for k, (g, probs) in enumerate(zip(assign, laser, strict=True)):
         layer.add_node(k, g)
         layer.observe_builtin(k, "laser", probs)
@@ -195,6 +200,10 @@ def audit_seed(log: RealLog, floor: FloorPlan, truth: Truth, seed: int, args: ar
         layers += (("mapper's layer + region extent cue", with_cue, None),
                    ("mapper's layer + fitted P(C) + region extent cue", with_cue,
                     default_semantic_model().with_fitted_prior()))
+    if args.appearance_region_correlation is not None:  # semantics.appearance_region_correlation = RHO
+        rho = args.appearance_region_correlation
+        layers += ((f"mapper's layer + correlated appearance ρ {rho:g}",
+                    cfg.semantics.model_copy(update={"appearance_region_correlation": rho}), None),)
     clip = load_region_extent_cue("builtin").clip
     extents = [scan_extent(s.ranges, s.angle_increment, s.range_min, clip) for s in scans]
     variants: dict[str, dict[str, object]] = {"mapper": figures(doc, truth, true_cats)}
@@ -221,6 +230,8 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=RESULTS / "radish_room_audit")
     ap.add_argument("--region-extent-cue", action="store_true",
                     help="also the mapper's layer with semantics.region_extent_cue = builtin (alone, with fitted P(C))")
+    ap.add_argument("--appearance-region-correlation", type=float, default=None, metavar="RHO",
+                    help="also the mapper's layer with semantics.appearance_region_correlation = RHO")
     ap.add_argument("--map-cache", type=Path, default=None,
                     help="folder of pickled maps: read when present, else written (re-scoring other models)")
     args = ap.parse_args()

@@ -913,6 +913,17 @@ class WeightConfig(_Section):
         "consecutive options it fixes FR079 s2 and ACES s1 but is worse at Intel s2 and on the defaults' FR079 s1 "
         "(benchmarks/results/notes/issue18-loops.md)"
     )
+    revisit_closures: bool = Field(
+        False, description="after each node's weights (and the finish round), every distinct closure (a, b) some "
+        "particle accepted in the step, spanning at least revisit_min_gap nodes, adds to every particle's weight the "
+        "tempered likelihood of node b's scan against the revisited place's scans (nodes a ± map_nodes // 2) at "
+        "that particle's estimates: a particle that closed the loop consistently scores the revisit, one that did "
+        "not sees the old place misplaced (mapping/filter/revisit_weight.py; beyond the paper's map rule); off"
+    )
+    revisit_min_gap: int = Field(
+        30, ge=1, description="nodes: weights.revisit_closures scores only closures spanning at least this many "
+        "nodes, and the revisited place keeps no node this close to the closure's later node"
+    )
 
 
 class SemanticsConfig(_Section):

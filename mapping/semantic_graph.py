@@ -53,6 +53,7 @@ from mapping.filter.peeks import split_peeks
 from mapping.filter.pose_graph import PoseGraph
 from mapping.filter.proposal import add_node
 from mapping.filter.regions import bisect_region, fixed_region
+from mapping.filter.revisit_weight import weigh_revisits
 from mapping.filter.shared_evidence import SharedEvidence
 from mapping.filter.topology import Topology
 from mapping.filter.weights import (
@@ -144,6 +145,7 @@ class SemanticGraphMapper:
         self._pending_appearance: list[AppearanceEvent] = []
         self.resamples = 0
         self.ess_history: list[float] = []
+        self._step_closures: list[tuple[int, int]] = []  # weights.revisit_closures: this step's accepted closures
         self._closed = False
         self._version = 0  # bumped when the particles may have changed: the snapshot reads them once per version
         self._snapshot: MapSnapshot | None = None
@@ -250,6 +252,7 @@ class SemanticGraphMapper:
         for p in self.particles if self.config.regions.peek_regions else ():
             split_peeks(p, config=self.config, evidence=self.evidence, trace=self.trace)  # regions.peek_regions
         self.corrections.enforce(self.particles)
+        self._weigh_revisits()
         if before is not None:
             rescore_after_finish(self.particles, before, evidence=self.evidence, trace=self.trace)
         self._normalise_and_resample()
@@ -289,6 +292,7 @@ class SemanticGraphMapper:
             p.semantics.observe_extent(node.id, extent)  # type: ignore[attr-defined]
         for p in self.particles:
             self._step(p, node)
+        self._weigh_revisits()
         if node.id == 0:
             for ev in self._pending_appearance:
                 self._observe(ev, 0)
@@ -340,11 +344,21 @@ class SemanticGraphMapper:
                                   at_finish=self._closed)  # fmt: skip
         # ... kept when the regions' scans match, as pose-graph constraints; 2. metric update after closures.
         accepted = self._closures.verify(p, rnd, self.particles)
+        if self.config.weights.revisit_closures:  # beyond the paper: the step's closures, weighed after step 4
+            self._step_closures += [(a.match.ref_node, a.match.cur_node) for a in accepted]
         if merge:
             # 1c. Merge newly connected regions.
             self._merger.merge(p, rnd, accepted)
         if self.trace:
             self.trace.emit(ProposalRoundDone(particle=p.id, region=ri))
+
+    def _weigh_revisits(self) -> None:
+        """``weights.revisit_closures`` (beyond the paper): the step's long closures score every particle's map of the
+        revisited place (:mod:`mapping.filter.revisit_weight`)."""
+        if self._step_closures:
+            weigh_revisits(self.particles, self._step_closures, store=self.evidence.store,
+                           config=self.config.weights, trace=self.trace)  # fmt: skip
+            self._step_closures = []
 
     def _normalise_and_resample(self) -> None:
         new, ess = normalise_and_resample(self.particles, config=self.config.particles, rng=self.rng, trace=self.trace)

@@ -265,10 +265,22 @@ class MapRescored:
     after: float
 
 
+@dataclass(frozen=True, slots=True)
+class RevisitWeighted:
+    """``weights.revisit_closures``: the tempered likelihood of closure (``ref_node``, ``cur_node``)'s later scan
+    against the revisited place's scans at the particle's estimates, added to its weight
+    (:mod:`mapping.filter.revisit_weight`)."""
+
+    particle: int
+    ref_node: int
+    cur_node: int
+    log_likelihood: float
+
+
 MapperEvent: TypeAlias = (
     NodeAdded | BisectionProposed | EdgesProposed | MatchChecked | EdgesAccepted | RegionsMerged | ProposalRoundDone
     | ParticleWeighted | Resampled | ClosuresRevised | ClauseGroundingStarted | ReferentsScored | ClauseGrounded
-    | ClosureRefused | MapRescored
+    | ClosureRefused | MapRescored | RevisitWeighted
 )
 
 

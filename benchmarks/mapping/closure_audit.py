@@ -37,7 +37,7 @@ import argparse
 import json
 import sys
 import time
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -61,7 +61,7 @@ from mapping.map_export import trajectory
 from mapping.odometry import posed_scans
 from mapping.pipeline import map_path
 from mapping.semantic_graph import SemanticGraphMapper
-from mapping.trace import EdgesAccepted, EdgesProposed, MapperEvent, MatchChecked
+from mapping.trace import EdgesAccepted, EdgesProposed, MapperEvent, MapperObserver, MatchChecked
 
 ROOT = Path(__file__).resolve().parents[2]
 FloatArray = NDArray[np.float64]
@@ -544,7 +544,10 @@ def markdown(summary: dict) -> str:  # type: ignore[type-arg]
     return "\n".join(lines) + "\n"
 
 
-def audit(log_name: str, *, seed: int, particles: int, overrides: dict[str, object]) -> tuple[dict, list[Candidate]]:  # type: ignore[type-arg]
+def audit(log_name: str, *, seed: int, particles: int, overrides: dict[str, object],
+          extra: Sequence[ClosureLog | MapperObserver] = ()) -> tuple[dict, list[Candidate]]:  # type: ignore[type-arg]
+    """Map the log with :class:`ClosureLog` (and the ``extra`` observers; each one's ``mapper`` attribute, when it has
+    one, is set with the log's) and score every candidate; returns the summary and the candidates."""
     base = data_root()
     raw = base / "carmen_slam_benchmark" / LOGS[log_name]
     relations = base / "carmen_slam_benchmark" / "relations" / f"{log_name}.relations"
@@ -556,10 +559,12 @@ def audit(log_name: str, *, seed: int, particles: int, overrides: dict[str, obje
     log = ClosureLog()
 
     def progress(mapper: SemanticGraphMapper) -> None:
-        log.mapper = mapper
+        for obs in (log, *extra):
+            if hasattr(obs, "mapper"):
+                obs.mapper = mapper
 
     t0 = time.perf_counter()
-    mapper, _ = map_path(raw, config=cfg, observers=[log], progress=progress)
+    mapper, _ = map_path(raw, config=cfg, observers=[log, *extra], progress=progress)
     seconds = time.perf_counter() - t0
     log.finish(mapper)
     gt = score(log, mapper, truth)

@@ -168,6 +168,7 @@ def closure_rows(steps: list[Step], cands: dict[Key, Candidate]) -> list[dict]: 
             "weight_share_at_last_resampling": share_at_resample, "laser_gap_summed_while_split": round(laser_sum, 2),
             "truth": c.truth if c is not None else {}, "source": c.source if c is not None else None,
             "right": bool(c is not None and c.truth and right(c, THRESHOLDS[0])),
+            "held_by_ml": bool(c is not None and c.held_by_ml), "held_after_last_resampling": c.held_by if c else None,
         })  # fmt: skip
     return rows
 
@@ -183,16 +184,17 @@ def markdown(summary: dict, apart: float) -> str:  # type: ignore[type-arg]
              "Gaps are the holders' mean minus the others' at the step the closure was first held (laser: step 4's "
              "term; revisit: `weights.revisit_closures`' term, measured whether or not it is on); summed while split: "
              "the laser gap over every step some but not all particles held it, until it was lost; 'finish': first "
-             "held after the finish round (no laser term).", "",
-             "| closure | s apart | error m / deg | accepted at node | holders then / max / end (of N) | lost at node | "
+             "held after the finish round (no laser term); 'end': after the finish round, before its resampling.", "",
+             "| closure | s apart | error m / deg | accepted at node | holders then / max / end (of N) | held by ML | lost at node | "
              "holders' weight share | laser gap | revisit gap | laser gap summed while split | ESS, holders' share at "
              "the last resampling while split |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
     for r in long_right:
         t = r["truth"]
         lines.append(f"| {r['ref_node']}–{r['cur_node']} | {t['seconds_apart']} | {t['error_m']} / {t['error_deg']} | "
                      f"{'finish' if r['in_finish'] else r['accepted_at_node']} | {r['holders_at_acceptance']} / {r['holders_max']} / "
-                     f"{r['holders_at_end']} ({r['particles']}) | {r['lost_at_node'] or '–'} | "
+                     f"{r['holders_at_end']} ({r['particles']}) | {'yes' if r['held_by_ml'] else 'no'} | "
+                     f"{r['lost_at_node'] or '–'} | "
                      f"{r['weight_share_at_acceptance']} | {r['laser_gap_at_acceptance']} | "
                      f"{r['revisit_gap_at_acceptance']} | {r['laser_gap_summed_while_split']} | "
                      f"{r['ess_at_last_resampling_held']}, {r['weight_share_at_last_resampling']} |")

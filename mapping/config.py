@@ -918,7 +918,9 @@ class WeightConfig(_Section):
         "particle accepted in the step, spanning at least revisit_min_gap nodes, adds to every particle's weight the "
         "tempered likelihood of node b's scan against the revisited place's scans (nodes a ± map_nodes // 2) at "
         "that particle's estimates: a particle that closed the loop consistently scores the revisit, one that did "
-        "not sees the old place misplaced (mapping/filter/revisit_weight.py; beyond the paper's map rule); off"
+        "not sees the old place misplaced (mapping/filter/revisit_weight.py; beyond the paper's map rule); off: with "
+        "the lead configuration it passes ACES at every seed and fixes Intel s1 but breaks Intel s2, a finish-round "
+        "look-alike (benchmarks/results/notes/issue18-loops.md)"
     )
     revisit_min_gap: int = Field(
         30, ge=1, description="nodes: weights.revisit_closures scores only closures spanning at least this many "

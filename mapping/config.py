@@ -625,6 +625,11 @@ class PlaceRecognitionConfig(_Section):
         2.0, gt=0.0, description="metres; translation half-width over which the turned alternative is refined (at most "
         "the match's window; ACES's 186-270 look-alike lies 3.9 m from its turned truth)"
     )
+    spatial_fallback: bool = Field(
+        False, description="an appearance match of a region the spatial prior also proposed that does not converge or "
+        "fails the submap tests (submap_fitness) is matched again as the spatial proposal it displaced (the particle's "
+        "estimate, the covariance window), unverified as without place recognition (mapping/filter/place_fallback.py)"
+    )
 
 
 class SearchWindowConfig(_Section):

@@ -53,6 +53,7 @@ from mapping.evaluation.relations import read_relations, relations_error
 from mapping.events import ScanEvent
 from mapping.filter.closure_verification import Closure, OdometryChain, odometry_chi2
 from mapping.filter.particle import Particle
+from mapping.filter.place_verification import is_appearance, passes, place_verifier
 from mapping.filter.pose_graph import odometry_sigmas
 from mapping.filter.region_matching import chain_relative
 from mapping.geometry import between, compose, wrap_angle
@@ -263,6 +264,13 @@ class Candidate:
     # ClosureLog._estimate: the asserted pose against the matching particle's estimate of the two nodes (least and
     # largest over the particles that tried it: metres, degrees)
     estimate: dict[str, float] = field(default_factory=dict)
+    # ClosureLog._place_verdict: a converged appearance match's submap verdict when first seen (place_verifier on the
+    # node store as it was then), with place_verification.passes's answer; empty for the spatial prior's matches
+    place: dict[str, float] = field(default_factory=dict)
+    # the matching particle's newest node joined by one of its closures when the match was first seen (-1: none);
+    # score() turns it into the path since that closure (scores["path_since_closure_m"])
+    last_closed_node: int = -1
+    held_at_finish: bool = False  # a constraint of the ML particle at the start of the finish round
 
 
 class ClosureLog:
@@ -275,10 +283,14 @@ class ClosureLog:
         self.unexplained_new = 0  # constraints a round added that none of its converged matches asserts
         self._before: dict[int, set[Key]] = {}
         self._round: dict[int, list[Key]] = {}
+        self._place_verifier = None  # place_recognition.submap_fitness's verifier, on the first appearance match
+        self.at_finish: set[Key] | None = None  # the ML particle's constraints at the start of the finish round
 
     def __call__(self, ev: MapperEvent) -> None:
         if isinstance(ev, EdgesProposed):
             assert self.mapper is not None, "the mapper is set before the first round"
+            if ev.at_finish and self.at_finish is None:
+                self.at_finish = constraint_keys(self.mapper.ml_particle())
             self._before[ev.particle] = constraint_keys(self.mapper.particles[ev.particle])
             self._round[ev.particle] = []
         elif isinstance(ev, MatchChecked):
@@ -289,6 +301,9 @@ class ClosureLog:
                     ev.ref_node, ev.cur_node, ev.pose, ev.proposal, ev.source, ev.converged, ev.reason, ev.fitness,
                     ev.rmse, ev.descriptor_distance)  # fmt: skip
                 c.bend = self._bend(ev)
+                c.last_closed_node = self._last_closed(ev.particle)
+                if ev.proposal == "edge" and ev.converged and is_appearance(ev.source):
+                    c.place = self._place_verdict(ev)
             self._estimate(c, ev)
             c.tried += 1
             if ev.proposal == "edge" and ev.converged:
@@ -320,6 +335,29 @@ class ClosureLog:
             e[f"min_{unit}"] = round(min(e.get(f"min_{unit}", v), v), digits)
             e[f"max_{unit}"] = round(max(e.get(f"max_{unit}", v), v), digits)
 
+    def _last_closed(self, particle: int) -> int:
+        """The newest node joined by one of the particle's closures (-1 when it has none)."""
+        assert self.mapper is not None
+        return max((max(k[0], k[1]) for k in constraint_keys(self.mapper.particles[particle])), default=-1)
+
+    def _place_verdict(self, ev: MatchChecked) -> dict[str, float]:
+        """The submap verdict of a converged appearance match as the run computes it (``place_verifier`` on the
+        mapper's node store as it is at the match; an appearance proposal's window is ``search_window.xy_max``): score,
+        chain, peak, second peak and their ratio, conflicts, the turned score, and whether
+        :func:`~mapping.filter.place_verification.passes` lets it through. Empty without
+        ``place_recognition.submap_fitness``."""
+        assert self.mapper is not None
+        cfg = self.mapper.config
+        if cfg.place_recognition.submap_fitness is None:
+            return {}
+        if self._place_verifier is None:
+            self._place_verifier = place_verifier(cfg, self.mapper.evidence.store)
+        v = self._place_verifier.verify(ev.ref_node, ev.cur_node, np.array(ev.pose), cfg.search_window.xy_max)
+        return {"score": round(v.score, 3), "chain": v.chain, "peak": round(v.peak, 3), "second": round(v.second, 3),
+                "ambiguity": round(v.second / v.peak, 3) if v.peak > 0 else 1.0, "conflict": round(v.conflict, 3),
+                "node_conflict": round(v.node_conflict, 3), "turned": round(v.turned, 3),
+                "passes": float(passes(v, cfg))}  # fmt: skip
+
     def _bend(self, ev: MatchChecked) -> dict[str, float]:
         """How far the matching particle's estimate bends the two region clouds of a match, when first seen: the
         largest difference (metres, degrees) between a cloud node's pose relative to the cloud's frame node in the
@@ -348,6 +386,7 @@ class ClosureLog:
         for key, c in self.candidates.items():
             c.held_by_ml = key in ml
             c.held_by = sum(key in h for h in held)
+            c.held_at_finish = self.at_finish is not None and key in self.at_finish
 
 
 def stages_of(c: Candidate) -> list[str]:
@@ -410,6 +449,9 @@ def score(log: ClosureLog, mapper: SemanticGraphMapper, truth: CorrectedPoses) -
                     "unregistered_edges": int(cum_fallback[hi] - cum_fallback[lo])}  # fmt: skip
         if c.descriptor_distance is not None:
             c.scores["descriptor_distance"] = c.descriptor_distance
+        if c.last_closed_node >= 0:
+            c.scores["path_since_closure_m"] = round(float(max(path[c.cur_node], path[c.ref_node])
+                                                           - path[c.last_closed_node]), 2)
     return gt
 
 
@@ -507,6 +549,22 @@ def refusals(cands: list[Candidate]) -> dict[str, dict[str, int]]:
     return out
 
 
+def accepted_table(cands: list[Candidate]) -> list[dict]:  # type: ignore[type-arg]
+    """Every edge closure some particle accepted, by its newer node: truth, source, who held it, and the scores of
+    each test (scan match, the chain's χ² and heading gap, path, the appearance submap verdict)."""
+    rows = []
+    for c in sorted((c for c in cands if c.proposal == "edge" and c.accepted), key=lambda c: (max(c.ref_node, c.cur_node), c.ref_node)):
+        rows.append({"ref": c.ref_node, "cur": c.cur_node, "source": c.source, "right": right(c, THRESHOLDS[0]),
+                     "error_m": c.truth["error_m"], "error_deg": c.truth["error_deg"],
+                     "apart_m": c.truth["distance_m"], "apart_s": c.truth["seconds_apart"],
+                     "accepted": c.accepted, "removed": c.removed, "held_by": c.held_by, "held_by_ml": c.held_by_ml,
+                     "held_at_finish": c.held_at_finish, "fitness": round(c.fitness, 3),
+                     "chi2": c.scores.get("odometry_chi2"), "gap_deg": c.scores.get("odometry_disagreement_deg"),
+                     "path_m": c.scores.get("path_m"), "since_m": c.scores.get("path_since_closure_m"),
+                     "estimate_deg": c.estimate.get("max_deg"), "place": c.place})  # fmt: skip
+    return rows
+
+
 def markdown(summary: dict) -> str:  # type: ignore[type-arg]
     th = [f"{m:g}m" for m, _ in THRESHOLDS]
     lines = [
@@ -541,6 +599,18 @@ def markdown(summary: dict) -> str:  # type: ignore[type-arg]
               f"{rec['accepted']}; right held by the ML particle: {rec['held_by_ml']}.",
               "", f"Scan-match refusals by reason: right {summary['refusals']['right']}; "
               f"wrong {summary['refusals']['wrong']}."]
+    lines += ["", "Accepted closures (any particle; ML = held by the ML particle at the end / at the start of the finish "
+              "round; gap = heading against the registered chain; since = path since the particle's last closure; "
+              "place: the appearance submap verdict chain / second÷peak / score, pass):", "",
+              "| ref ← cur | source | right | error m / ° | truly apart m, s | held by (ML end/finish) | fitness | χ² | gap ° "
+              "| path m | since m | place |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in summary.get("accepted", []):
+        pl = r["place"]
+        place = f"{pl['chain']} / {pl['ambiguity']} / {pl['score']}, {'pass' if pl['passes'] else 'fail'}" if pl else "–"
+        lines.append(f"| {r['ref']} ← {r['cur']} | {r['source']} | {'yes' if r['right'] else '**no**'} "
+                     f"| {r['error_m']} / {r['error_deg']} | {r['apart_m']}, {r['apart_s']} "
+                     f"| {r['held_by']} ({'y' if r['held_by_ml'] else 'n'}/{'y' if r['held_at_finish'] else 'n'}) "
+                     f"| {r['fitness']} | {r['chi2']} | {r['gap_deg']} | {r['path_m']} | {r['since_m']} | {place} |")
     return "\n".join(lines) + "\n"
 
 
@@ -573,7 +643,7 @@ def audit(log_name: str, *, seed: int, particles: int, overrides: dict[str, obje
         "relations_m": round(rel.translation_m.mean, 4), "relations_deg": round(rel.rotation_deg.mean, 3),
         "unexplained_new": log.unexplained_new,
         "stages": stage_table(cands), "by_source": by_source(cands), "scores": score_table(cands),
-        "recall": recall_table(log, node_t, gt), "refusals": refusals(cands),
+        "recall": recall_table(log, node_t, gt), "refusals": refusals(cands), "accepted": accepted_table(cands),
         "node_t": node_t.round(3).tolist(), "node_truth": gt.round(4).tolist(),
         "node_ml": mapper.ml_particle().est.round(4).tolist(), "node_chain": chain_poses(mapper).round(4).tolist(),
     }  # fmt: skip

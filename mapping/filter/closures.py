@@ -20,6 +20,7 @@ the paper and opt-in, the consistency checks that take a wrong closure back out.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import replace
 from typing import Literal, NamedTuple
 
 import numpy as np
@@ -35,6 +36,7 @@ from mapping.filter.heading_check import HeadingCheck
 from mapping.filter.local_pcm import LocalClosureVerifier
 from mapping.filter.metric import update_after_closures
 from mapping.filter.particle import Particle
+from mapping.filter.place_fallback import failed_displacing, spatial_request
 from mapping.filter.place_verification import place_verifier, refused_places
 from mapping.filter.pose_graph import FactorRecord, calibrated_sigmas
 from mapping.filter.region_matching import MatchRequest, RegionMatch
@@ -158,6 +160,8 @@ class ClosureCheck:
                            descriptor_distance=rnd.place_distances.get(rj))
             if match.result.converged:
                 converged.append(AcceptedEdge(rj, match, ni, nj))
+        if self.config.place_recognition.spatial_fallback and rnd.displaced:
+            converged, rnd = self._spatial_fallback(p, rnd, matches, converged)
         verified = [a.region for a in converged]
         if cfg.odometry_chi2 is not None:
             converged = self._odometry_plausible(converged, cfg.odometry_chi2)
@@ -190,6 +194,38 @@ class ClosureCheck:
             self.trace.emit(EdgesAccepted(particle=p.id, region=ri, accepted=kept,
                                           inconsistent=tuple(rj for rj in verified if rj not in kept)))
         return accepted
+
+    def _spatial_fallback(self, p: Particle, rnd: EdgeRound, matches: Sequence[RegionMatch],
+                          converged: list[AcceptedEdge]) -> tuple[list[AcceptedEdge], EdgeRound]:
+        """Beyond the paper (``place_recognition.spatial_fallback``, :mod:`mapping.filter.place_fallback`): each
+        appearance match that displaced a spatial proposal and failed (did not converge, or fails the place submap
+        tests) is replaced by the spatial proposal's own match; the round is returned with those regions as spatial
+        proposals (their ends, window and source), so the later checks treat them as the spatial prior's."""
+        verifier = None
+        if self.config.place_recognition.submap_fitness is not None and self.config.closures.submap_fitness is None:
+            if self._place_submaps is None:
+                self._place_submaps = place_verifier(self.config, self.evidence.store)
+            verifier = self._place_submaps
+        redo = failed_displacing(rnd, matches, verifier, self.config)
+        if not redo:
+            return converged, rnd
+        nearest_pair = self.config.edges.distance == "nearest_pair"
+        again = self.evidence.matching.match_regions_many(
+            [spatial_request(p, rnd, rnd.sampled[k], nearest_pair=nearest_pair) for k in redo])
+        ends, windows, sources = dict(rnd.ends), dict(rnd.windows), dict(rnd.sources)
+        by_region = {a.region: a for a in converged}
+        for k, match in zip(redo, again):
+            rj = rnd.sampled[k]
+            ends[rj], windows[rj] = rnd.displaced[rj]
+            sources[rj] = "spatial"
+            by_region.pop(rj, None)
+            p.edges_tried += 1
+            if self.trace:
+                emit_match(self.trace, p, rnd.region, rj, "edge", match, source="spatial")
+            if match.result.converged:
+                by_region[rj] = AcceptedEdge(rj, match, *ends[rj])
+        kept = [by_region[rj] for rj in rnd.sampled if rj in by_region]
+        return kept, replace(rnd, ends=ends, windows=windows, sources=sources)
 
     def _odometry_chain(self) -> OdometryChain:
         """The registered odometry of every node so far, with the motion model's sigmas times

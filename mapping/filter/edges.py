@@ -92,6 +92,9 @@ class EdgeRound:
     guesses: dict[int, FloatArray]  # candidate R_j → estimate its match starts from, when not the particle's
     sources: dict[int, ProposalSource] = field(default_factory=dict)  # candidate R_j → who proposed it (trace)
     place_distances: dict[int, float] = field(default_factory=dict)  # appearance candidate → descriptor distance
+    # appearance candidate the spatial prior also proposed → the spatial proposal's (ends, window) it displaced
+    # (place_recognition.spatial_fallback; mapping/filter/place_fallback.py)
+    displaced: dict[int, tuple[tuple[int, int], tuple[float, float]]] = field(default_factory=dict)
 
 
 def proposes_from_current(p: Particle, region: int, config: EdgeProposalConfig) -> bool:
@@ -202,8 +205,11 @@ class EdgeProposals:
             windows[rj] = search_window(summed_cov(p, ni, nj), window)
         guesses: dict[int, FloatArray] = {}  # a candidate's estimate moved to its appearance match (place_recognition)
         place_distances: dict[int, float] = {}
+        displaced: dict[int, tuple[tuple[int, int], tuple[float, float]]] = {}
         if places.enabled:  # appearance overrides the spatial guess, which is what drift makes wrong
             for rj, (ni, nj, moved, dist) in self._place_candidates(p, ri, skip={ri, rc, *existing}).items():
+                if rj in ends:
+                    displaced[rj] = (ends[rj], windows[rj])
                 ends[rj], probs[rj], guesses[rj] = (ni, nj), max(probs.get(rj, 0.0), places.prior), moved
                 windows[rj] = (window.xy_max, window.theta_min_deg)
                 sources[rj] = {"spatial": "place+spatial", "grown": "place+grown"}.get(sources.get(rj, ""), "place")
@@ -217,7 +223,8 @@ class EdgeProposals:
                 candidates=tuple(sorted(probs.items(), key=lambda kv: (-kv[1], kv[0]))), drawn=tuple(drawn),
                 sampled=tuple(sampled), merge=merge, at_finish=at_finish,
             ))  # fmt: skip
-        return EdgeRound(ri, rc, mi, frozenset(existing), sampled, ends, windows, guesses, sources, place_distances)
+        return EdgeRound(ri, rc, mi, frozenset(existing), sampled, ends, windows, guesses, sources, place_distances,
+                         displaced)
 
     def _place_candidates(
         self, p: Particle, ri: int, *, skip: set[int]

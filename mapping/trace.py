@@ -241,8 +241,10 @@ class ClosureRefused:
     """A converged edge match (:class:`MatchChecked`) that a check before the pose graph refused: ``test`` names
     it, ``value`` is the closure's score on it and ``bound`` the largest it may have (``heading``: the match's
     heading disagreement with the registered odometry chain between its two nodes and the bound at that chain's
-    path length, degrees; ``closures.heading_sigma0_deg``). The region edge ``region``-``other`` is also among
-    the round's :class:`EdgesAccepted` ``inconsistent``."""
+    path length, degrees; ``closures.heading_sigma0_deg``; ``place_heading``: an appearance match's heading
+    disagreement with the particle's estimate and the bound at the path and turn since the particle's last closure,
+    degrees; ``place_recognition.heading_sigma0_deg``). The region edge ``region``-``other`` is also among the
+    round's :class:`EdgesAccepted` ``inconsistent``."""
 
     particle: int
     region: int
@@ -250,7 +252,7 @@ class ClosureRefused:
     ref_node: int
     cur_node: int
     pose: tuple[float, float, float]
-    test: Literal["heading"]
+    test: Literal["heading", "place_heading"]
     value: float
     bound: float
 

@@ -53,6 +53,7 @@ from mapping.evaluation.relations import read_relations, relations_error
 from mapping.events import ScanEvent
 from mapping.filter.closure_verification import Closure, OdometryChain, odometry_chi2
 from mapping.filter.particle import Particle
+from mapping.filter.place_heading import ChainTravel, PlaceHeadingBound, closure_pairs
 from mapping.filter.pose_graph import odometry_sigmas
 from mapping.filter.region_matching import chain_relative
 from mapping.geometry import between, compose, wrap_angle
@@ -263,6 +264,10 @@ class Candidate:
     # ClosureLog._estimate: the asserted pose against the matching particle's estimate of the two nodes (least and
     # largest over the particles that tried it: metres, degrees)
     estimate: dict[str, float] = field(default_factory=dict)
+    # ClosureLog._place_try, appearance proposals only: per particle round that matched it, the asserted heading
+    # against that particle's estimate and the chain's path / turn its closures leave between the two nodes (since
+    # its last closure, on a revisit; mapping.filter.place_heading)
+    place_tries: list[dict[str, float]] = field(default_factory=list)
 
 
 class ClosureLog:
@@ -275,6 +280,7 @@ class ClosureLog:
         self.unexplained_new = 0  # constraints a round added that none of its converged matches asserts
         self._before: dict[int, set[Key]] = {}
         self._round: dict[int, list[Key]] = {}
+        self._travel = ChainTravel()
 
     def __call__(self, ev: MapperEvent) -> None:
         if isinstance(ev, EdgesProposed):
@@ -290,6 +296,8 @@ class ClosureLog:
                     ev.rmse, ev.descriptor_distance)  # fmt: skip
                 c.bend = self._bend(ev)
             self._estimate(c, ev)
+            if ev.source.startswith("place"):
+                self._place_try(c, ev)
             c.tried += 1
             if ev.proposal == "edge" and ev.converged:
                 self._round[ev.particle].append(key)
@@ -319,6 +327,22 @@ class ClosureLog:
         for unit, v, digits in (("m", dm, 3), ("deg", ddeg, 2)):
             e[f"min_{unit}"] = round(min(e.get(f"min_{unit}", v), v), digits)
             e[f"max_{unit}"] = round(max(e.get(f"max_{unit}", v), v), digits)
+
+    def _place_try(self, c: Candidate, ev: MatchChecked) -> None:
+        """An appearance match against the matching particle before the round
+        (:class:`~mapping.filter.place_heading.PlaceHeadingBound`'s verdict, the bound left out): the asserted
+        heading's gap to the particle's estimate, the chain's path and turn left between the two nodes through the
+        particle's graph (``ChainTravel.through``) and how many closures the particle holds."""
+        assert self.mapper is not None
+        p = self.mapper.particles[ev.particle]
+        store = self.mapper.evidence.store
+        self._travel.catch_up(len(self.mapper.nodes), lambda k: store.odometry_edge(k)[0])
+        pairs = closure_pairs(p)
+        v = PlaceHeadingBound(0.0, 0.0, 0.0, 1.0).verdict(p.est, pairs, self._travel, ev.ref_node, ev.cur_node,
+                                                          ev.pose[2])  # fmt: skip
+        c.place_tries.append({"particle": ev.particle, "converged": int(ev.converged), "gap_deg": round(v.gap_deg, 2),
+                              "graph_path_m": round(v.path_m, 2), "graph_turn_deg": round(v.turn_deg, 1),
+                              "closures": len(pairs)})
 
     def _bend(self, ev: MatchChecked) -> dict[str, float]:
         """How far the matching particle's estimate bends the two region clouds of a match, when first seen: the

@@ -9,6 +9,9 @@ the paper and opt-in, the consistency checks that take a wrong closure back out.
   (:func:`~mapping.filter.closure_verification.odometry_refuted`).
 * ``closures.heading_sigma0_deg``: a converged match's heading must agree with the registered odometry chain's
   between its two nodes, within a bound that grows with the chain's path (:mod:`mapping.filter.heading_check`).
+* ``place_recognition.heading_sigma0_deg``: a converged appearance match's heading must agree with the particle's
+  estimate between its two nodes, within a bound that grows with the path and turn of chain the particle's closures
+  leave between them (since its last closure, on a revisit; :mod:`mapping.filter.place_heading`).
 * ``closures.submap_fitness``: a converged match must also pass the submap tests (score, chain of agreeing
   scans, ambiguity; :mod:`mapping.filter.closure_submaps`) before it becomes a constraint.
 * ``closures.residual_chi2``: the just-added closures the re-solved graph disagrees with leave it (:func:`consistent`).
@@ -35,6 +38,7 @@ from mapping.filter.heading_check import HeadingCheck
 from mapping.filter.local_pcm import LocalClosureVerifier
 from mapping.filter.metric import update_after_closures
 from mapping.filter.particle import Particle
+from mapping.filter.place_heading import ChainTravel, PlaceHeadingBound, closure_pairs
 from mapping.filter.place_verification import place_verifier, refused_places
 from mapping.filter.pose_graph import FactorRecord, calibrated_sigmas
 from mapping.filter.region_matching import MatchRequest, RegionMatch
@@ -132,6 +136,7 @@ class ClosureCheck:
         #: closures.readmit_shared: the first closure of each node pair any particle's pose graph held
         self._pool: dict[tuple[int, int], FactorRecord] = {}
         self._place_submaps: SubmapVerifier | None = None  # place_recognition.submap_fitness, on first use
+        self._travel = ChainTravel()  # place_recognition.heading_sigma0_deg: the chain's path and turn
 
     def verify(self, p: Particle, rnd: EdgeRound, particles: Sequence[Particle]) -> list[AcceptedEdge]:
         """Scan-match each sampled edge of ``rnd``; a converged one becomes a pose-graph constraint (``p`` first
@@ -163,6 +168,8 @@ class ClosureCheck:
             converged = self._odometry_plausible(converged, cfg.odometry_chi2)
         if cfg.heading_sigma0_deg is not None:
             converged = self._heading_consistent(p, ri, converged)
+        if self.config.place_recognition.heading_sigma0_deg is not None:
+            converged = self._place_heading_consistent(p, converged, rnd)
         if cfg.submap_fitness is not None:
             converged = self._submap_verified(p, converged, rnd)
         elif self.config.place_recognition.submap_fitness is not None:
@@ -239,6 +246,34 @@ class ClosureCheck:
                 self.trace.emit(ClosureRefused(particle=p.id, region=ri, other=a.region, ref_node=m.ref_node,
                                                cur_node=m.cur_node, pose=(x, y, th), test="heading",
                                                value=v.disagreement_deg, bound=v.bound_deg))  # fmt: skip
+        return kept
+
+    def _place_heading_consistent(self, p: Particle, converged: list[AcceptedEdge], rnd: EdgeRound
+                                  ) -> list[AcceptedEdge]:
+        """Beyond the paper: the converged matches without the appearance proposals whose heading disagrees with
+        ``p``'s estimate beyond the bound at the path and turn its graph leaves between their two nodes
+        (``place_recognition.heading_sigma0_deg``, :mod:`mapping.filter.place_heading`); each refused one is
+        reported (:class:`~mapping.trace.ClosureRefused`)."""
+        cfg = self.config.place_recognition
+        assert cfg.heading_sigma0_deg is not None
+        bound = PlaceHeadingBound(cfg.heading_sigma0_deg, cfg.heading_drift_deg_per_sqrt_m,
+                                  cfg.heading_drift_deg_per_sqrt_deg, cfg.heading_bound_sigmas)  # fmt: skip
+        self._travel.catch_up(len(self.evidence.nodes), lambda k: self.evidence.store.odometry_edge(k)[0])
+        pairs = closure_pairs(p)
+        kept: list[AcceptedEdge] = []
+        for a in converged:
+            m = a.match
+            if not rnd.sources.get(a.region, "spatial").startswith("place"):
+                kept.append(a)
+                continue
+            v = bound.verdict(p.est, pairs, self._travel, m.ref_node, m.cur_node, float(m.result.pose[2]))
+            if not v.refused:
+                kept.append(a)
+            elif self.trace:
+                x, y, th = (float(c) for c in m.result.pose)
+                self.trace.emit(ClosureRefused(particle=p.id, region=rnd.region, other=a.region, ref_node=m.ref_node,
+                                               cur_node=m.cur_node, pose=(x, y, th), test="place_heading",
+                                               value=v.gap_deg, bound=v.bound_deg))  # fmt: skip
         return kept
 
     def _submap_verified(self, p: Particle, converged: list[AcceptedEdge], rnd: EdgeRound) -> list[AcceptedEdge]:

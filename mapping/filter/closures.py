@@ -34,7 +34,7 @@ from mapping.filter.closure_readmission import revisit_choice
 from mapping.filter.closure_submaps import SubmapVerdict, SubmapVerifier, ambiguous_pairs
 from mapping.filter.closure_verification import Closure, ClosureVerifier, OdometryChain, odometry_refuted
 from mapping.filter.edges import EdgeRound
-from mapping.filter.heading_check import HeadingCheck
+from mapping.filter.heading_check import HeadingCheck, HeadingVerdict
 from mapping.filter.local_pcm import LocalClosureVerifier
 from mapping.filter.metric import update_after_closures
 from mapping.filter.particle import Particle
@@ -137,6 +137,7 @@ class ClosureCheck:
         self._pool: dict[tuple[int, int], FactorRecord] = {}
         self._place_submaps: SubmapVerifier | None = None  # place_recognition.submap_fitness, on first use
         self._travel = ChainTravel()  # place_recognition.heading_sigma0_deg: the chain's path and turn
+        self._place_chain_check: HeadingCheck | None = None  # place_recognition.heading_chain_admits, on first use
 
     def verify(self, p: Particle, rnd: EdgeRound, particles: Sequence[Particle]) -> list[AcceptedEdge]:
         """Scan-match each sampled edge of ``rnd``; a converged one becomes a pose-graph constraint (``p`` first
@@ -260,6 +261,7 @@ class ClosureCheck:
                                   cfg.heading_drift_deg_per_sqrt_deg, cfg.heading_bound_sigmas)  # fmt: skip
         self._travel.catch_up(len(self.evidence.nodes), lambda k: self.evidence.store.odometry_edge(k)[0])
         pairs = closure_pairs(p)
+        chain = self._odometry_chain() if cfg.heading_chain_admits else None
         kept: list[AcceptedEdge] = []
         for a in converged:
             m = a.match
@@ -267,7 +269,7 @@ class ClosureCheck:
                 kept.append(a)
                 continue
             v = bound.verdict(p.est, pairs, self._travel, m.ref_node, m.cur_node, float(m.result.pose[2]))
-            if not v.refused:
+            if not v.refused or (chain is not None and not self._place_chain_heading(chain, m).refused):
                 kept.append(a)
             elif self.trace:
                 x, y, th = (float(c) for c in m.result.pose)
@@ -275,6 +277,16 @@ class ClosureCheck:
                                                cur_node=m.cur_node, pose=(x, y, th), test="place_heading",
                                                value=v.gap_deg, bound=v.bound_deg))  # fmt: skip
         return kept
+
+    def _place_chain_heading(self, chain: OdometryChain, m: RegionMatch) -> HeadingVerdict:
+        """``place_recognition.heading_chain_admits``: the match's heading against the registered chain's between its
+        two nodes, at the place bound's constants and the chain's path (:class:`HeadingCheck`)."""
+        cfg = self.config.place_recognition
+        assert cfg.heading_sigma0_deg is not None
+        if self._place_chain_check is None:
+            self._place_chain_check = HeadingCheck(cfg.heading_sigma0_deg, cfg.heading_drift_deg_per_sqrt_m,
+                                                   cfg.heading_bound_sigmas)  # fmt: skip
+        return self._place_chain_check.verdict(chain, m.ref_node, m.cur_node, m.result.pose)
 
     def _submap_verified(self, p: Particle, converged: list[AcceptedEdge], rnd: EdgeRound) -> list[AcceptedEdge]:
         """Beyond the paper: the converged matches that pass the submap tests (score, chain, ambiguity;

@@ -68,20 +68,26 @@ def _turned_joins(mapper: SemanticGraphMapper, at: np.ndarray) -> list[bool]:
     return out
 
 
-def test_the_turned_twin_room_proposed_by_appearance_is_refused(turned_tour) -> None:
+@pytest.mark.parametrize("chain_admits", [False, True])
+def test_the_turned_twin_room_proposed_by_appearance_is_refused(turned_tour, chain_admits: bool) -> None:
     """Room B is room A turned by 90°: place recognition proposes A for B and, unverified, the mapper joins them
     turned. With the bound (no closure before B: it grows over the whole corridor, 3 · (2 + √d) < 90° for d < 800 m)
-    every particle refuses the turned match, reports it, and none holds it."""
+    every particle refuses the turned match, reports it, and none holds it; the registered chain (``heading_chain_admits``)
+    has not turned either, so it admits nothing back."""
     events, t, truth = turned_tour
     trap = {"place_recognition.enabled": True, "place_recognition.max_distance": 0.6}
     base = SemmapConfig(particles=ParticleConfig(count=3, seed=0)).with_overrides(trap)
     assert base.place_recognition.heading_sigma0_deg is None  # off by default
-    naive = SemanticGraphMapper(base).run(events)
-    at = truth[np.searchsorted(t, np.array([n.t for n in naive.nodes]) - 1e-3)]
-    assert all(_turned_joins(naive, at)), "the trap: unverified place recognition joins A and B turned by 90°"
+    assert not base.place_recognition.heading_chain_admits
+    if not chain_admits:
+        naive = SemanticGraphMapper(base).run(events)
+        at = truth[np.searchsorted(t, np.array([n.t for n in naive.nodes]) - 1e-3)]
+        assert all(_turned_joins(naive, at)), "the trap: unverified place recognition joins A and B turned by 90°"
 
     log = EventLog()
-    mapper = SemanticGraphMapper(base.with_overrides(BOUND), observers=[log]).run(events)
+    bounded = base.with_overrides({**BOUND, "place_recognition.heading_chain_admits": chain_admits})
+    mapper = SemanticGraphMapper(bounded, observers=[log]).run(events)
+    at = truth[np.searchsorted(t, np.array([n.t for n in mapper.nodes]) - 1e-3)]
     assert not any(_turned_joins(mapper, at))
     refused = [e for e in log.events if isinstance(e, ClosureRefused)]
     assert refused and all(e.test == "place_heading" and e.value > e.bound for e in refused)

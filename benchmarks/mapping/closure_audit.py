@@ -27,6 +27,10 @@ MIT CSAIL and FR clinic have no corrected log: their truth is every scan's pose 
 (:func:`relations_truth`; the relations joining scans minutes apart are its revisits). Recall of proposal: revisit episodes (runs of nodes with a true position within 1 m of a node at least 30 s older)
 reached by at least one proposed match between two nodes truly within 3 m and 30 s apart, by stage.
 
+Appearance proposals (``place*`` sources) also record, per particle round that tried them, the asserted heading against
+that particle's estimate and the chain its closures leave between the two nodes (``place_tries``;
+:mod:`mapping.filter.place_heading`, the quantities of ``place_recognition.heading_sigma0_deg``).
+
 Writes OUT.json (every candidate with its scores and stages, the tables) and OUT.md (default OUT:
 benchmarks/results/closure_audit_LOG_sSEED).
 """

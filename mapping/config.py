@@ -626,19 +626,19 @@ class PlaceRecognitionConfig(_Section):
         "the match's window; ACES's 186-270 look-alike lies 3.9 m from its turned truth)"
     )
     heading_sigma0_deg: float | None = Field(
-        None, gt=0.0, description="degrees; refuse, for a particle, a place match whose descriptor heading differs from "
-        "the particle's estimate of the two nodes' relative heading by more than heading_bound_sigmas x (this + "
+        None, gt=0.0, description="degrees; refuse, for a particle, a converged appearance match whose heading differs "
+        "from the particle's estimate of the two nodes' relative heading by more than heading_bound_sigmas x (this + "
         "heading_drift_deg_per_sqrt_m x sqrt(path, m) + heading_drift_deg_per_sqrt_deg x sqrt(turn, deg)), path and "
-        "turn along the registered chain since the particle's last closure (between the two nodes at most; "
-        "mapping/filter/place_heading.py). None = no such test"
+        "turn the registered chain leaves between the two nodes through the particle's closures (since its last "
+        "closure, on a revisit; mapping/filter/place_heading.py). None = no such test"
     )
     heading_drift_deg_per_sqrt_m: float = Field(
-        1.5, ge=0.0, description="degrees per sqrt(metre); the estimate's heading drift with the path since the "
-        "particle's last closure (heading_sigma0_deg set)"
+        1.5, ge=0.0, description="degrees per sqrt(metre); the estimate's heading drift with the chain its closures "
+        "leave open (heading_sigma0_deg set)"
     )
     heading_drift_deg_per_sqrt_deg: float = Field(
-        0.0, ge=0.0, description="degrees per sqrt(degree); its drift with the chain's accumulated turn since the "
-        "particle's last closure (heading_sigma0_deg set)"
+        0.0, ge=0.0, description="degrees per sqrt(degree); its drift with that chain's accumulated turn "
+        "(heading_sigma0_deg set)"
     )
     heading_bound_sigmas: float = Field(3.0, gt=0.0, description="sigmas of the place heading bound")
     heading_chain_admits: bool = Field(

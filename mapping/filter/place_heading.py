@@ -1,5 +1,5 @@
-"""The heading bound of appearance proposals against a particle's own estimate, growing with the path since the
-particle's last closure (``place_recognition.heading_sigma0_deg``).
+"""The heading bound of appearance proposals against a particle's own estimate, growing with the chain its closures
+leave open between the two nodes — the path since its last closure, on a revisit (``place_recognition.heading_sigma0_deg``).
 
 An appearance match (:mod:`mapping.filter.place_recognition`) gives the heading of the query node in the matched
 node's frame, and the region match refines it. ``place_recognition.max_heading_gap_deg`` compares the descriptor's
@@ -21,7 +21,8 @@ older end to the matched node); with no closure it is the chain's path between t
 
 Deviations, and why (docs/semantic-graph.md, "Place recognition"): the ICRA 2014 paper has no appearance proposals.
 ACES's straight corridors fit themselves turned by 180° scan by scan, so the submap chain and ambiguity tests pass
-such look-alikes (14 ← 161, 186 ← 270); their heading is 164-176° off any estimate, a right revisit's a few degrees.
+such look-alikes (14 ← 161, 186 ← 270); their heading is 164-176° off the registered chain, a right revisit's a few degrees
+off the particle's estimate (up to 29° on Intel after 53 m of chain left open; benchmarks/results/notes/issue18-loops.md).
 """
 
 from __future__ import annotations

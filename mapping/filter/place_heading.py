@@ -1,5 +1,6 @@
 """The heading bound of appearance proposals against a particle's own estimate, growing with the chain its closures
-leave open between the two nodes — the path since its last closure, on a revisit (``place_recognition.heading_sigma0_deg``).
+leave open between the two nodes — the path since its last closure, on a revisit
+(``place_recognition.heading_sigma0_deg``).
 
 An appearance match (:mod:`mapping.filter.place_recognition`) gives the heading of the query node in the matched
 node's frame, and the region match refines it. ``place_recognition.max_heading_gap_deg`` compares the descriptor's

@@ -644,8 +644,8 @@ class PlaceRecognitionConfig(_Section):
     heading_chain_admits: bool = Field(
         False, description="with heading_sigma0_deg: a match the particle's estimate refuses is admitted all the same "
         "when its heading agrees with the registered chain's within the same bound at the chain's path between the "
-        "two nodes (closures.heading_sigma0_deg's test; a particle folded by a wrong closure otherwise refuses the right "
-        "closures that would unfold it)"
+        "two nodes (closures.heading_sigma0_deg's test; a particle folded by a wrong closure otherwise refuses the "
+        "right closures that would unfold it)"
     )
 
 

@@ -22,8 +22,8 @@ older end to the matched node); with no closure it is the chain's path between t
 
 Deviations, and why (docs/semantic-graph.md, "Place recognition"): the ICRA 2014 paper has no appearance proposals.
 ACES's straight corridors fit themselves turned by 180° scan by scan, so the submap chain and ambiguity tests pass
-such look-alikes (14 ← 161, 186 ← 270); their heading is 164-176° off the registered chain, a right revisit's a few degrees
-off the particle's estimate (up to 29° on Intel after 53 m of chain left open; benchmarks/results/notes/issue18-loops.md).
+such look-alikes (14 ← 161, 186 ← 270); their heading is 164-176° off the registered chain, a right revisit's a few
+degrees off the particle's estimate (up to 29° on Intel after 53 m of chain left open; the issue-18 notes).
 """
 
 from __future__ import annotations

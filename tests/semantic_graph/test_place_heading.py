@@ -72,8 +72,8 @@ def _turned_joins(mapper: SemanticGraphMapper, at: np.ndarray) -> list[bool]:
 def test_the_turned_twin_room_proposed_by_appearance_is_refused(turned_tour, chain_admits: bool) -> None:
     """Room B is room A turned by 90°: place recognition proposes A for B and, unverified, the mapper joins them
     turned. With the bound (no closure before B: it grows over the whole corridor, 3 · (2 + √d) < 90° for d < 800 m)
-    every particle refuses the turned match, reports it, and none holds it; the registered chain (``heading_chain_admits``)
-    has not turned either, so it admits nothing back."""
+    every particle refuses the turned match, reports it, and none holds it; the registered chain
+    (``heading_chain_admits``) has not turned either, so it admits nothing back."""
     events, t, truth = turned_tour
     trap = {"place_recognition.enabled": True, "place_recognition.max_distance": 0.6}
     base = SemmapConfig(particles=ParticleConfig(count=3, seed=0)).with_overrides(trap)

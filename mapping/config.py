@@ -637,6 +637,28 @@ class PlaceRecognitionConfig(_Section):
         "fails the submap tests (submap_fitness) is matched again as the spatial proposal it displaced (the particle's "
         "estimate, the covariance window), unverified as without place recognition (mapping/filter/place_fallback.py)"
     )
+    heading_sigma0_deg: float | None = Field(
+        None, gt=0.0, description="degrees; refuse, for a particle, a converged appearance match whose heading differs "
+        "from the particle's estimate of the two nodes' relative heading by more than heading_bound_sigmas x (this + "
+        "heading_drift_deg_per_sqrt_m x sqrt(path, m) + heading_drift_deg_per_sqrt_deg x sqrt(turn, deg)), path and "
+        "turn the registered chain leaves between the two nodes through the particle's closures (since its last "
+        "closure, on a revisit; mapping/filter/place_heading.py). None = no such test"
+    )
+    heading_drift_deg_per_sqrt_m: float = Field(
+        1.5, ge=0.0, description="degrees per sqrt(metre); the estimate's heading drift with the chain its closures "
+        "leave open (heading_sigma0_deg set)"
+    )
+    heading_drift_deg_per_sqrt_deg: float = Field(
+        0.0, ge=0.0, description="degrees per sqrt(degree); its drift with that chain's accumulated turn "
+        "(heading_sigma0_deg set)"
+    )
+    heading_bound_sigmas: float = Field(3.0, gt=0.0, description="sigmas of the place heading bound")
+    heading_chain_admits: bool = Field(
+        False, description="with heading_sigma0_deg: a match the particle's estimate refuses is admitted all the same "
+        "when its heading agrees with the registered chain's within the same bound at the chain's path between the "
+        "two nodes (closures.heading_sigma0_deg's test; a particle folded by a wrong closure otherwise refuses the "
+        "right closures that would unfold it)"
+    )
 
 
 class SearchWindowConfig(_Section):

@@ -27,6 +27,10 @@ MIT CSAIL and FR clinic have no corrected log: their truth is every scan's pose 
 (:func:`relations_truth`; the relations joining scans minutes apart are its revisits). Recall of proposal: revisit episodes (runs of nodes with a true position within 1 m of a node at least 30 s older)
 reached by at least one proposed match between two nodes truly within 3 m and 30 s apart, by stage.
 
+Appearance proposals (``place*`` sources) also record, per particle round that tried them, the asserted heading against
+that particle's estimate and the chain its closures leave between the two nodes (``place_tries``;
+:mod:`mapping.filter.place_heading`, the quantities of ``place_recognition.heading_sigma0_deg``).
+
 Writes OUT.json (every candidate with its scores and stages, the tables) and OUT.md (default OUT:
 benchmarks/results/closure_audit_LOG_sSEED).
 """
@@ -54,6 +58,7 @@ from mapping.events import ScanEvent
 from mapping.filter.closure_verification import Closure, OdometryChain, odometry_chi2
 from mapping.filter.particle import Particle
 from mapping.filter.place_verification import is_appearance, passes, place_verifier
+from mapping.filter.place_heading import ChainTravel, PlaceHeadingBound, closure_pairs
 from mapping.filter.pose_graph import odometry_sigmas
 from mapping.filter.region_matching import chain_relative
 from mapping.geometry import between, compose, wrap_angle
@@ -271,6 +276,10 @@ class Candidate:
     # score() turns it into the path since that closure (scores["path_since_closure_m"])
     last_closed_node: int = -1
     held_at_finish: bool = False  # a constraint of the ML particle at the start of the finish round
+    # ClosureLog._place_try, appearance proposals only: per particle round that matched it, the asserted heading
+    # against that particle's estimate and the chain's path / turn its closures leave between the two nodes (since
+    # its last closure, on a revisit; mapping.filter.place_heading)
+    place_tries: list[dict[str, float]] = field(default_factory=list)
 
 
 class ClosureLog:
@@ -285,6 +294,7 @@ class ClosureLog:
         self._round: dict[int, list[Key]] = {}
         self._place_verifier = None  # place_recognition.submap_fitness's verifier, on the first appearance match
         self.at_finish: set[Key] | None = None  # the ML particle's constraints at the start of the finish round
+        self._travel = ChainTravel()
 
     def __call__(self, ev: MapperEvent) -> None:
         if isinstance(ev, EdgesProposed):
@@ -305,6 +315,8 @@ class ClosureLog:
                 if ev.proposal == "edge" and ev.converged and is_appearance(ev.source):
                     c.place = self._place_verdict(ev)
             self._estimate(c, ev)
+            if ev.source.startswith("place"):
+                self._place_try(c, ev)
             c.tried += 1
             if ev.proposal == "edge" and ev.converged:
                 self._round[ev.particle].append(key)
@@ -357,6 +369,22 @@ class ClosureLog:
                 "ambiguity": round(v.second / v.peak, 3) if v.peak > 0 else 1.0, "conflict": round(v.conflict, 3),
                 "node_conflict": round(v.node_conflict, 3), "turned": round(v.turned, 3),
                 "passes": float(passes(v, cfg))}  # fmt: skip
+
+    def _place_try(self, c: Candidate, ev: MatchChecked) -> None:
+        """An appearance match against the matching particle before the round
+        (:class:`~mapping.filter.place_heading.PlaceHeadingBound`'s verdict, the bound left out): the asserted
+        heading's gap to the particle's estimate, the chain's path and turn left between the two nodes through the
+        particle's graph (``ChainTravel.through``) and how many closures the particle holds."""
+        assert self.mapper is not None
+        p = self.mapper.particles[ev.particle]
+        store = self.mapper.evidence.store
+        self._travel.catch_up(len(self.mapper.nodes), lambda k: store.odometry_edge(k)[0])
+        pairs = closure_pairs(p)
+        v = PlaceHeadingBound(0.0, 0.0, 0.0, 1.0).verdict(p.est, pairs, self._travel, ev.ref_node, ev.cur_node,
+                                                          ev.pose[2])  # fmt: skip
+        c.place_tries.append({"particle": ev.particle, "converged": int(ev.converged), "gap_deg": round(v.gap_deg, 2),
+                              "graph_path_m": round(v.path_m, 2), "graph_turn_deg": round(v.turn_deg, 1),
+                              "closures": len(pairs)})
 
     def _bend(self, ev: MatchChecked) -> dict[str, float]:
         """How far the matching particle's estimate bends the two region clouds of a match, when first seen: the

@@ -8,7 +8,9 @@ import numpy as np
 from two_room_world import RES
 
 from mapping.events import AnyEvent, OdometryEvent
+from mapping.filter.heading_check import heading_difference_deg
 from mapping.geometry import between, compose
+from mapping.semantic_graph import SemanticGraphMapper
 
 
 class Grid:
@@ -147,3 +149,18 @@ def turned_twin_path() -> list[tuple[float, float]]:
     into_b = [in_b(x, y) for x, y in reversed(TWIN_ROOM_WALK)]
     again = [in_b(x, y) for x, y in TWIN_ROOM_WALK[:3]]
     return [*TWIN_ROOM_WALK, (20.0, 6.5), into_b[0], *into_b[1:], *again]
+
+
+def turned_joins(mapper: SemanticGraphMapper, at: np.ndarray) -> list[bool]:
+    """Per particle: a constraint joins room A and room B of the turned-twin world with a heading more than 45° from
+    the true relative heading of its two nodes (the turned look-alike; a look-alike in position only is not this)."""
+    in_a, in_b = at[:, 0] < 6.5, at[:, 0] > TURNED_X
+    out = []
+    for p in mapper.particles:
+        turned = False
+        for f in (f for f in p.poses.factors if f.kind == "constraint"):
+            a, b = f.keys
+            if (in_a[a] and in_b[b]) or (in_b[a] and in_a[b]):
+                turned |= heading_difference_deg(f.measurement, between(at[a], at[b])) > 45.0
+        out.append(turned)
+    return out

@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from loop_worlds import TURNED_X, turned_twin_path, turned_twin_rooms
+from loop_worlds import turned_joins, turned_twin_path, turned_twin_rooms
 from two_room_world import drive
 
 from mapping.config import ParticleConfig, SemmapConfig
@@ -60,20 +60,6 @@ def turned_tour():
     return drive(turned_twin_rooms(), turned_twin_path())
 
 
-def _turned_joins(mapper: SemanticGraphMapper, at: np.ndarray) -> list[bool]:
-    """Per particle: a constraint joins room A and room B with a heading more than 45° from the true relative
-    heading of its two nodes (the turned look-alike; a look-alike in position only is not this test's)."""
-    in_a, in_b = at[:, 0] < 6.5, at[:, 0] > TURNED_X
-    out = []
-    for p in mapper.particles:
-        turned = False
-        for f in (f for f in p.poses.factors if f.kind == "constraint"):
-            a, b = f.keys
-            if (in_a[a] and in_b[b]) or (in_b[a] and in_a[b]):
-                turned |= heading_difference_deg(f.measurement, between(at[a], at[b])) > 45.0
-        out.append(turned)
-    return out
-
 
 def test_the_turned_twin_room_is_refused_before_it_becomes_a_constraint(turned_tour) -> None:
     """Room B is room A turned by 90°: place recognition (rotation invariant) proposes A for B, the match converges
@@ -87,11 +73,11 @@ def test_the_turned_twin_room_is_refused_before_it_becomes_a_constraint(turned_t
     assert base.closures.heading_sigma0_deg is None  # off by default
     naive = SemanticGraphMapper(base).run(events)
     at = truth[np.searchsorted(t, np.array([n.t for n in naive.nodes]) - 1e-3)]
-    assert all(_turned_joins(naive, at)), "the trap: unverified place recognition joins A and B turned by 90°"
+    assert all(turned_joins(naive, at)), "the trap: unverified place recognition joins A and B turned by 90°"
 
     log = EventLog()
     mapper = SemanticGraphMapper(base.with_overrides(HEADING), observers=[log]).run(events)
-    assert not any(_turned_joins(mapper, at))
+    assert not any(turned_joins(mapper, at))
     refused = [e for e in log.events if isinstance(e, ClosureRefused)]
     assert refused and all(e.test == "heading" and e.value > e.bound for e in refused)
     assert {e.particle for e in refused} == {0, 1, 2}

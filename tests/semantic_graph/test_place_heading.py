@@ -9,13 +9,11 @@ import math
 
 import numpy as np
 import pytest
-from loop_worlds import TURNED_X, turned_twin_path, turned_twin_rooms
+from loop_worlds import turned_joins, turned_twin_path, turned_twin_rooms
 from two_room_world import drive
 
 from mapping.config import ParticleConfig, SemmapConfig
-from mapping.filter.heading_check import heading_difference_deg
 from mapping.filter.place_heading import ChainTravel, PlaceHeadingBound
-from mapping.geometry import between
 from mapping.semantic_graph import SemanticGraphMapper
 from mapping.trace import ClosureRefused, EventLog
 
@@ -53,20 +51,6 @@ def turned_tour():
     return drive(turned_twin_rooms(), turned_twin_path())
 
 
-def _turned_joins(mapper: SemanticGraphMapper, at: np.ndarray) -> list[bool]:
-    """Per particle: a constraint joins room A and room B with a heading more than 45° from the true relative
-    heading of its two nodes."""
-    in_a, in_b = at[:, 0] < 6.5, at[:, 0] > TURNED_X
-    out = []
-    for p in mapper.particles:
-        turned = False
-        for f in (f for f in p.poses.factors if f.kind == "constraint"):
-            a, b = f.keys
-            if (in_a[a] and in_b[b]) or (in_b[a] and in_a[b]):
-                turned |= heading_difference_deg(f.measurement, between(at[a], at[b])) > 45.0
-        out.append(turned)
-    return out
-
 
 @pytest.mark.parametrize("chain_admits", [False, True])
 def test_the_turned_twin_room_proposed_by_appearance_is_refused(turned_tour, chain_admits: bool) -> None:
@@ -82,13 +66,13 @@ def test_the_turned_twin_room_proposed_by_appearance_is_refused(turned_tour, cha
     if not chain_admits:
         naive = SemanticGraphMapper(base).run(events)
         at = truth[np.searchsorted(t, np.array([n.t for n in naive.nodes]) - 1e-3)]
-        assert all(_turned_joins(naive, at)), "the trap: unverified place recognition joins A and B turned by 90°"
+        assert all(turned_joins(naive, at)), "the trap: unverified place recognition joins A and B turned by 90°"
 
     log = EventLog()
     bounded = base.with_overrides({**BOUND, "place_recognition.heading_chain_admits": chain_admits})
     mapper = SemanticGraphMapper(bounded, observers=[log]).run(events)
     at = truth[np.searchsorted(t, np.array([n.t for n in mapper.nodes]) - 1e-3)]
-    assert not any(_turned_joins(mapper, at))
+    assert not any(turned_joins(mapper, at))
     refused = [e for e in log.events if isinstance(e, ClosureRefused)]
     assert refused and all(e.test == "place_heading" and e.value > e.bound for e in refused)
     assert {e.particle for e in refused} == {0, 1, 2}

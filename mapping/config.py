@@ -183,6 +183,13 @@ class NodeConfig(_Section):
         "(mapping/odometry_delay.py: the laser odometry's full matches against the wheels' heading change) and "
         "maps with it as odometry_delay_s; needs the whole log first, so a mapper fed events directly refuses it"
     )
+    register_consecutive_on_refusal: bool = Field(
+        False, description="with scan_odometry and register_consecutive: the node-to-node match refines a node edge "
+        "only when the laser odometry refused a scan's match outright (unconverged or beyond its bounds, the wheel "
+        "increment kept) since the previous node; elsewhere the edge is the laser odometry's own, with the motion "
+        "model's sigmas (as register_consecutive=false): ACES's single-scan node matches turn the chain clockwise "
+        "0.05-0.1 deg an edge against the laser odometry, MIT CSAIL's repair its wheel steps (mapping/filter/node_store.py)"
+    )
 
 
 class ParticleConfig(_Section):

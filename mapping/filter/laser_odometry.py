@@ -67,6 +67,10 @@ class ScanOdometry:
         self.registered = 0  # scans registered (their match kept)
         self.fallbacks = 0  # scans whose match was refused (the wheel increment kept)
         self.slips = 0  # registered scans that kept a partial match's heading (nodes.scan_odometry_slip_deg)
+        # fallbacks whose match was refused outright (unconverged or beyond the bounds), not only short of the
+        # inlier share: what nodes.register_consecutive_on_refusal counts between two nodes
+        self.refusals = 0
+        self._refused = False  # the last _match refused its ICP result outright
         self.last_match: ScanMatchResult | None = None  # the last scan's ICP result, whatever its verdict
 
     def push(self, points: FloatArray, odom: FloatArray, *, force: bool = False) -> FloatArray | None:
@@ -86,10 +90,12 @@ class ScanOdometry:
         # such a scan out and matching the next one to the same cloud was worse on Intel and fr-clinic alike: the
         # increments grow and more matches fail.)
         guess = compose(self._pose, increment)
+        self._refused = False
         pose = self._match(points, guess, increment)
         if pose is None:
             pose = guess
             self.fallbacks += 1
+            self.refusals += self._refused
         else:
             self.registered += 1
         # 3. The scan joins the cloud at its tracked pose.
@@ -129,6 +135,7 @@ class ScanOdometry:
         far = math.hypot(d[0], d[1]) > nc.scan_odometry_max_shift_m or abs(float(wrap_angle(d[2]))) > math.radians(
             nc.scan_odometry_max_turn_deg)
         if not res.converged or far:  # refused; with the refused-slip options some keep their heading
+            self._refused = True
             slipped = refused_slip_heading(res, guess, increment, config=self.config)
             self.slips += slipped is not None
             return slipped

@@ -72,12 +72,14 @@ class NodeStore:
         self._scan_odometry = odometry(config) if config.nodes.scan_odometry else None  # the edge guess
         # Learned from the strict matches, only with nodes.register_learned_noise on.
         self.noise = OdometryNoise(config.nodes.register_learned_noise_min)
+        self._lo_refusals = 0  # the laser odometry's refusals when the last node was added
 
     # -- nodes and odometry edges ------------------------------------------------------------
     def add_node(self, node: Node) -> None:
         self.nodes.append(node)
         self.scans.append(NodeScan(node.points))
         lo = None if self._scan_odometry is None else self._scan_odometry.add_node(node.id, node.points, node.odom)
+        refused = self._lo_refusals_since_last_node()
         if node.id == 0:
             self._odometry.append((np.zeros(3), np.zeros(3)))
             self._sources.append("odometry")
@@ -87,7 +89,10 @@ class NodeStore:
         rel, sigmas = guess, odometry_sigmas(guess, config=self.config.pose_graph)
         source = "odometry"
         nc = self.config.nodes
-        if nc.register_consecutive:
+        # nodes.register_consecutive_on_refusal: with the laser odometry's guess, the node-to-node match only where
+        # the laser odometry refused a scan's match since the previous node (the guess there holds a wheel step).
+        gated = nc.register_consecutive_on_refusal and lo is not None and not refused
+        if nc.register_consecutive and not gated:
             verdict: dict[str, float] = {}
             if nc.register_min_fitness is not None:
                 verdict["min_fitness"] = nc.register_min_fitness
@@ -119,6 +124,15 @@ class NodeStore:
                 sigmas = np.sqrt(np.clip(np.diag(cov), 0.0, None)) + floor
         self._odometry.append((rel, sigmas))
         self._sources.append(source)
+
+    def _lo_refusals_since_last_node(self) -> int:
+        """Scans whose laser-odometry match was refused outright (:attr:`ScanOdometry.refusals`) since the previous
+        node was added, this node's own scan included; 0 without ``nodes.scan_odometry``."""
+        if self._scan_odometry is None:
+            return 0
+        now = self._scan_odometry.refusals
+        since, self._lo_refusals = now - self._lo_refusals, now
+        return since
 
     def _strict(self, res: ScanMatchResult) -> bool:
         """Whether a converged consecutive match also passes the loop-closure verdict (scan_match's fitness and

@@ -187,8 +187,9 @@ class NodeConfig(_Section):
         False, description="with scan_odometry and register_consecutive: the node-to-node match refines a node edge "
         "only when the laser odometry refused a scan's match outright (unconverged or beyond its bounds, the wheel "
         "increment kept) since the previous node; elsewhere the edge is the laser odometry's own, with the motion "
-        "model's sigmas (as register_consecutive=false): ACES's single-scan node matches turn the chain clockwise "
-        "0.05-0.1 deg an edge against the laser odometry, MIT CSAIL's repair its wheel steps (mapping/filter/node_store.py)"
+        "model's sigmas (as register_consecutive=false): single-scan node matches can lean the chain's heading one way "
+        "edge after edge, while they repair the wheel steps the laser odometry refused (mapping/filter/node_store.py; "
+        "measured in benchmarks/results/notes/issue18-loops.md)"
     )
 
 
@@ -959,9 +960,8 @@ class WeightConfig(_Section):
         "particle accepted in the step, spanning at least revisit_min_gap nodes, adds to every particle's weight the "
         "tempered likelihood of node b's scan against the revisited place's scans (nodes a ± map_nodes // 2) at "
         "that particle's estimates: a particle that closed the loop consistently scores the revisit, one that did "
-        "not sees the old place misplaced (mapping/filter/revisit_weight.py; beyond the paper's map rule); off: with "
-        "the lead configuration it passes ACES at every seed and fixes Intel s1 but breaks Intel s2, a finish-round "
-        "look-alike (benchmarks/results/notes/issue18-loops.md)"
+        "not sees the old place misplaced (mapping/filter/revisit_weight.py; beyond the paper's map rule); a look-alike "
+        "that lines its scans up scores as a true loop does (measured in benchmarks/results/notes/issue18-loops.md)"
     )
     revisit_min_gap: int = Field(
         30, ge=1, description="nodes: weights.revisit_closures scores only closures spanning at least this many "

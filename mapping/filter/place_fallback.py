@@ -7,12 +7,11 @@ nodes the descriptor paired (:meth:`mapping.filter.edges.EdgeProposals.propose`)
 proposed the same region (source ``place+spatial`` / ``place+grown``), that spatial proposal — the particle's own
 estimate, the window of its relative covariance, the nearest pair of nodes — is not matched at all, and with
 ``place_recognition.submap_fitness`` the appearance match must pass the submap tests, which the spatial one never
-had to. On Intel at seed 1 (``benchmarks/results/notes/issue18-loops.md``, Session 19, auditintel) the robot's
-return to the start (nodes 188-236 revisiting 9-25) is proposed by both; the appearance matches converge on the
-right place (0.06-0.15 m, 0.7-4°) but fail the chain test (no agreeing chain: the current node's own scan does not
-pass), so no particle closes the return, the laser chain's 20-40° heading drift stays in the map, and the spatial
-prior then accepts three look-alikes 80-97° off (57-276, 146-289, 71-305) that break it (3.31 m; 0.025 m without
-place recognition, where the spatial matches 9-188 and 13-200 close the return).
+had to. A right revisit whose appearance match converges on the right place but fails the chain test (the
+current node's own scan has no agreeing chain) is then closed by no particle, although the spatial match would have
+closed it: the chain's heading drift stays in the map, and later spatial look-alikes consistent with that drift
+can bend it (the case measured on the Intel log is in ``benchmarks/results/notes/issue18-loops.md``, Session 19,
+auditintel).
 
 With this option, such a displaced spatial proposal is matched again as it would have been without place
 recognition whenever its appearance match does not converge or fails the submap tests, and the re-match is a

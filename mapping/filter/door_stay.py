@@ -21,6 +21,7 @@ import numpy as np
 
 from mapping.config import SemmapConfig
 from mapping.filter.doorways import back_through
+from mapping.filter.peeks import split_off
 from mapping.trace import RegionsMerged, Trace
 
 if TYPE_CHECKING:
@@ -64,5 +65,83 @@ def rejoin_entered_from(
         trace.emit(RegionsMerged(particle=p.id, keep=entered_from, absorb=region, test="door_stay_rejoin"))
     topo.merge(entered_from, region)
     p.semantics.merge(entered_from, region)
+    p.merges += 1
+    return entered_from
+
+
+
+def seen_from_behind(p: Particle, node: int, older: list[int], *, config: SemmapConfig, evidence: SharedEvidence) -> float:
+    """The door-stay cut's ``r`` (:func:`mapping.filter.regions.door_stay_cut`) of ``node``, just past a doorway:
+    its mean similarity to the ``regions.door_stay_reach`` newest of the nodes ``older`` that stand farther than
+    ``regions.excursion_door_distance`` from the door (the midpoint of the door's stretch and ``node``); 0 when
+    there are none."""
+    cfg = config.regions
+    passages = evidence.similarity.passages
+    first = node - 1 if passages.passage(node - 2) >= config.doorways.width else node - 2  # the door's stretch
+    door = 0.5 * (p.est[first, :2] + p.est[node, :2])
+    behind = [n for n in sorted(older, reverse=True)
+              if float(np.hypot(*(p.est[n, :2] - door))) > cfg.excursion_door_distance][: cfg.door_stay_reach]
+    return float(np.mean([evidence.similarity.overlap(n, node, p.est) for n in behind])) if behind else 0.0
+
+
+def back_from_peek(p: Particle, newest: int, *, config: SemmapConfig, evidence: SharedEvidence) -> bool:
+    """Whether the robot went through a doorway into the node before ``newest``, a place behind the door, and came
+    straight back out by the same door: the stretches into and out of ``newest − 1`` are both narrower than
+    ``doorways.width`` and go back through one door (:func:`mapping.filter.doorways.back_through` within
+    ``regions.excursion_door_distance``; a door two stretches deep that the robot goes on through is passed in one
+    direction), and the place it came from does not see it: :func:`seen_from_behind` below
+    ``regions.door_stay_rejoin``, the share of nodes by which the rejoin reads that the newest node sees a region (a
+    place behind a doorway is not co-visible; the robot turning round where a corridor narrows is seen from along the
+    corridor)."""
+    peek = newest - 1
+    if peek < 1:
+        return False
+    passages, width = evidence.similarity.passages, config.doorways.width
+    if passages.passage(peek - 1) >= width or passages.passage(peek) >= width:
+        return False
+    if not back_through(p.est[:, :2], peek - 1, peek, door_distance=config.regions.excursion_door_distance):
+        return False
+    topo = p.topology
+    older = [n for n in topo.members[topo.region_of[peek - 1]] if n < peek]
+    threshold = config.regions.door_stay_rejoin
+    assert threshold is not None
+    return seen_from_behind(p, peek, older, config=config, evidence=evidence) < threshold
+
+
+def rejoin_after_peek(
+    p: Particle, region: int, *, config: SemmapConfig, evidence: SharedEvidence, trace: Trace
+) -> int | None:
+    """The rejoin for a room of one node (``regions.door_stay_peek`` with ``regions.door_stay_rejoin``; beyond the
+    paper). The door-stay cut at a node just past a doorway split the region the robot came from off and left that
+    node (``peek``) alone in ``region``; the robot turned round there and the newest node is already back out by the
+    same door (:func:`back_from_peek`). :func:`rejoin_entered_from` never reads this case, as the room's side is one
+    node, a side the door-stay cut does not split off (``min_nodes``), so the newest node would stay with the node it
+    peeked into and the place it came from would stay cut at the door (a hall cut at the mouth of a dead-end
+    corridor the robot drove one node into; docs/semantic-graph.md "Door-stay peek"). When ``region``
+    holds ``peek`` and the newest node only and the newest node's mean similarity to the
+    ``regions.door_stay_reach`` newest nodes before ``peek`` of the region ``peek`` was entered from is at least
+    ``regions.door_stay_rejoin``, the newest node moves to that region (the current region again) and ``peek`` keeps
+    ``region`` alone. Returns the region the newest node is in afterwards, or None when nothing moved. Traced as an
+    accepted ``BisectionProposed`` of probability 1 (the newest node split off ``region``) and a ``RegionsMerged``
+    (``test="door_stay_peek"``)."""
+    threshold = config.regions.door_stay_rejoin
+    assert threshold is not None
+    topo = p.topology
+    nodes = topo.members[region]
+    if len(nodes) != 2 or nodes[1] != nodes[0] + 1 or nodes[0] == 0:
+        return None
+    peek, newest = nodes
+    entered_from = topo.region_of[peek - 1]
+    if entered_from == region:
+        return None
+    before = [n for n in reversed(topo.members[entered_from]) if n < peek][: config.regions.door_stay_reach]
+    seen = float(np.mean([evidence.similarity.overlap(n, newest, p.est) for n in before]))
+    if seen < threshold:
+        return None
+    moved = split_off(p, [newest], trace=trace)
+    if trace:
+        trace.emit(RegionsMerged(particle=p.id, keep=entered_from, absorb=moved, test="door_stay_peek"))
+    topo.merge(entered_from, moved)
+    p.semantics.merge(entered_from, moved)
     p.merges += 1
     return entered_from

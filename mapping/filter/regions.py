@@ -26,7 +26,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import eigh
 
 from mapping.config import RegionConfig, SemmapConfig
-from mapping.filter.door_stay import rejoin_entered_from
+from mapping.filter.door_stay import back_from_peek, rejoin_after_peek, rejoin_entered_from, seen_from_behind
 from mapping.trace import BisectionProposed, Trace
 
 if TYPE_CHECKING:
@@ -264,6 +264,13 @@ def door_stay_cut(
     if not evidence.similarity.passages.past_door(newest, door_width=config.doorways.width):
         return None
     region_of = p.topology.region_of
+    peeked = cfg.door_stay_peek and cfg.door_stay_rejoin is not None and back_from_peek(
+        p, newest, config=config, evidence=evidence)
+    if peeked and (
+            rejoin_after_peek(p, region, config=config, evidence=evidence, trace=trace) is not None):
+        # Straight back out of a node peeked into, which the cut there left alone (door_stay.py,
+        # regions.door_stay_peek): the newest node joined the place it came from.
+        return None
     if (cfg.door_stay_rejoin is not None and newest >= 2 and region_of[newest - 2] != region
             and evidence.similarity.passages.past_door(newest - 1, door_width=config.doorways.width)):
         # A door two stretches deep was drawn at the node in it, which rejoined this region (door_stay.py): this
@@ -272,14 +279,15 @@ def door_stay_cut(
     moved = [n for n in nodes if n != newest]
     if len(moved) < cfg.min_nodes:
         return None
-    passages = evidence.similarity.passages
-    first = newest - 1 if passages.passage(newest - 2) >= config.doorways.width else newest - 2  # the door's stretch
-    door = 0.5 * (p.est[first, :2] + p.est[newest, :2])
-    behind = [n for n in sorted(moved, reverse=True)
-              if float(np.hypot(*(p.est[n, :2] - door))) > cfg.excursion_door_distance][: cfg.door_stay_reach]
-    ratio = float(np.mean([evidence.similarity.overlap(n, newest, p.est) for n in behind])) if behind else 0.0
+    ratio = seen_from_behind(p, newest, moved, config=config, evidence=evidence)
     prob = bisection_probability(ratio, alpha=cfg.door_stay_alpha)
-    outcome: Literal["accepted", "rejected"] = "accepted" if rng.random() < prob else "rejected"
+    draw = rng.random()
+    if peeked:
+        # Straight back out of a node peeked into (regions.door_stay_peek): the newest node is on the side of the
+        # door the region's older nodes are, so no cut is drawn here. The draw is made all the same, so the random
+        # stream of the later draws (shared by the particles) is the one without the option.
+        return None
+    outcome: Literal["accepted", "rejected"] = "accepted" if draw < prob else "rejected"
     created = _apply_cut(p, region, nodes, moved, ncut=ratio, probability=prob, outcome=outcome, trace=trace)
     if created is not None and cfg.door_stay_rejoin is not None:
         # Out of a room into the place it was entered from: the newest node rejoins that place (door_stay.py).

@@ -419,13 +419,13 @@ class RegionConfig(_Section):
         "opening narrower than visibility_aperture is a doorway)"
     )
     door_stay_peek: bool = Field(
-        False, description="beyond the paper: with door_stay_alpha, a node the robot reaches through a doorway and "
-        "leaves at once back out by the same door (both stretches narrower than a door, within "
-        "excursion_door_distance, passed the other way) is a room of one node: the next node is on the side of the "
-        "door the place it came from is, so no door-stay cut is drawn there, and with door_stay_rejoin, when the "
-        "cut at the node peeked into left it alone, the next node joins the region it came from (its mean "
-        "similarity to that region's door_stay_reach nodes before the peek at least door_stay_rejoin) and the node "
-        "keeps its one-node region (mapping/filter/door_stay.py); False = off"
+        False, description="beyond the paper: with door_stay_alpha and door_stay_rejoin, a node the robot reaches "
+        "through a doorway and leaves at once back out by the same door (both stretches narrower than a door, within "
+        "excursion_door_distance, passed the other way) that the place it came from does not see (its door-stay r "
+        "below door_stay_rejoin) is a room of one node: no door-stay cut is drawn at the next node (on the side of "
+        "the door the place it came from is), and when the cut at the node peeked into left it alone, the next node "
+        "joins the region it came from (its mean similarity to that region's door_stay_reach nodes before the peek "
+        "at least door_stay_rejoin) and the node keeps its one-node region (mapping/filter/door_stay.py); False = off"
     )
 
 

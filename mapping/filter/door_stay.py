@@ -69,7 +69,6 @@ def rejoin_entered_from(
     return entered_from
 
 
-
 def seen_from_behind(p: Particle, node: int, older: list[int], *, config: SemmapConfig, evidence: SharedEvidence) -> float:
     """The door-stay cut's ``r`` (:func:`mapping.filter.regions.door_stay_cut`) of ``node``, just past a doorway:
     its mean similarity to the ``regions.door_stay_reach`` newest of the nodes ``older`` that stand farther than

@@ -1046,6 +1046,14 @@ class SemanticsConfig(_Section):
         "mapping/semantics/factor_graph.py, docs/semantic-layer.md \"Correlated node appearance\"); None = the "
         "paper's product (off)"
     )
+    appearance_correlation_length: float | None = Field(
+        None, gt=0.0, description="ℓ (m): with appearance_region_correlation ρ, two nodes' classifier outputs are "
+        "correlated by ρ exp(−d / ℓ) of their distance d (odometry positions) instead of ρ across the whole region, "
+        "and each node's appearance message is weighted by 1 / (1 + ρ Σ_j exp(−d_nj / ℓ)): one room's scans count "
+        "as ≤ 1/ρ looks, the rooms of an under-segmented region add up (a deviation from ICRA 2014 Fig. 4; "
+        "mapping/semantics/appearance_decay.py, docs/semantic-layer.md \"Correlation that decays with distance\"); "
+        "None = one ρ per region (off)"
+    )
 
 
 #: γ per relation fitted on held-out simulated tours 100-111 (benchmarks/results/fit_relation_sharpness.json):

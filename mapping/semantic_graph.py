@@ -290,6 +290,12 @@ class SemanticGraphMapper:
         extent = self._extent(node)
         for p in self.particles if extent is not None else ():
             p.semantics.observe_extent(node.id, extent)  # type: ignore[attr-defined]
+        # The node's odometry position for the decaying appearance correlation (semantics.appearance_correlation_
+        # length, docs/semantic-layer.md; the same for every particle: in a room's few metres the drift is small).
+        if getattr(self.particles[0].semantics, "appearance_correlation_length", None) is not None:
+            x, y = float(node.odom[0]), float(node.odom[1])
+            for p in self.particles:
+                p.semantics.observe_position(node.id, x, y)  # type: ignore[attr-defined]
         for p in self.particles:
             self._step(p, node)
         self._weigh_revisits()

@@ -4,6 +4,7 @@ model's spread of "room" over the room sub-categories.
     OMP_NUM_THREADS=1 python -m benchmarks.mapping.radish_room_audit [--log freiburg-079] [--seeds 0,1,2]
         --laser-classifier FILE [--laser-classifier FILE ...] [--out benchmarks/results/radish_room_audit]
         [--map-cache DIR] [--region-extent-cue] [--appearance-region-correlation RHO]
+        [--appearance-correlation-length L ...]
 
 Maps the log once (``radish_segmentation``'s defaults, 10 particles; the laser model feeds only the semantic
 layer, so the segmentation is the same for every laser model) and re-derives the categories on **the map's own
@@ -31,7 +32,11 @@ the segmentation either, so on the map's segmentation these too are what the map
 
 With ``--appearance-region-correlation RHO`` one more: the mapper's layer with ``semantics.appearance_region_correlation
 = RHO`` (a region's node appearance messages tempered as N_eff = N / (1 + (N − 1) ρ) looks,
-``mapping.semantics.factor_graph.appearance_tempering``); it does not move the segmentation either.
+``mapping.semantics.factor_graph.appearance_tempering``); it does not move the segmentation either. With
+``--appearance-correlation-length L`` (repeatable, needs ``--appearance-region-correlation``) one more per L: that
+layer with ``semantics.appearance_correlation_length = L`` (the correlation decays as ρ exp(−d / L) with the nodes'
+distance, ``mapping.semantics.appearance_decay``; the positions are the map's node poses, where the mapper gives its
+layer the nodes' odometry positions: on these registered logs both are the given poses up to the map's corrections).
 
 Per variant: semantic accuracy on room categories (mean over non-hallway true regions, the issue's figure) and
 hallways, per true category, and the **region confusion**: for the nodes of each true category, the share whose
@@ -95,8 +100,10 @@ def layered(doc: SemanticMap, assign: list[int], edges: set[tuple[int, int]], la
                                  appearance_outliers=cfg.appearance_outliers, region_extent_cue=cue,
                                  region_extent_max_ratio=cfg.region_extent_max_ratio,
                                  region_extent_label_ratio=cfg.region_extent_label_ratio,
-                                 appearance_region_correlation=cfg.appearance_region_correlation)
+                                 appearance_region_correlation=cfg.appearance_region_correlation,
+                                 appearance_correlation_length=cfg.appearance_correlation_length)
     for k, (g, probs) in enumerate(zip(assign, laser, strict=True)):
+        layer.observe_position(k, doc.nodes[k].pose[0], doc.nodes[k].pose[1])  # ignored without the length
         layer.add_node(k, g)
         layer.observe_builtin(k, "laser", probs)
         if extents is not None:
@@ -204,6 +211,10 @@ def audit_seed(log: RealLog, floor: FloorPlan, truth: Truth, seed: int, args: ar
         rho = args.appearance_region_correlation
         layers += ((f"mapper's layer + correlated appearance ρ {rho:g}",
                     cfg.semantics.model_copy(update={"appearance_region_correlation": rho}), None),)
+        for length in args.appearance_correlation_length:  # semantics.appearance_correlation_length = L
+            layers += ((f"mapper's layer + correlated appearance ρ {rho:g}, length {length:g} m",
+                        cfg.semantics.model_copy(update={"appearance_region_correlation": rho,
+                                                         "appearance_correlation_length": length}), None),)
     clip = load_region_extent_cue("builtin").clip
     extents = [scan_extent(s.ranges, s.angle_increment, s.range_min, clip) for s in scans]
     variants: dict[str, dict[str, object]] = {"mapper": figures(doc, truth, true_cats)}
@@ -232,6 +243,9 @@ def main() -> None:
                     help="also the mapper's layer with semantics.region_extent_cue = builtin (alone, with fitted P(C))")
     ap.add_argument("--appearance-region-correlation", type=float, default=None, metavar="RHO",
                     help="also the mapper's layer with semantics.appearance_region_correlation = RHO")
+    ap.add_argument("--appearance-correlation-length", type=float, action="append", default=[], metavar="L",
+                    help="also the layer of --appearance-region-correlation with semantics.appearance_correlation_length"
+                         " = L (repeatable)")
     ap.add_argument("--map-cache", type=Path, default=None,
                     help="folder of pickled maps: read when present, else written (re-scoring other models)")
     args = ap.parse_args()

@@ -47,6 +47,7 @@ def smoothed_layer_factory(epsilon: float,
         return base
     model = smoothed_model(proto.model, epsilon)
     tau, outliers, ratio = proto.appearance_correlation, proto.appearance_outliers, proto.labelled_appearance_ratio
-    rho = proto.appearance_region_correlation
+    rho, length = proto.appearance_region_correlation, proto.appearance_correlation_length
     return lambda: FactorGraphSemantics(model, appearance_correlation=tau, appearance_outliers=outliers,
-                                        labelled_appearance_ratio=ratio, appearance_region_correlation=rho)
+                                        labelled_appearance_ratio=ratio, appearance_region_correlation=rho,
+                                        appearance_correlation_length=length)

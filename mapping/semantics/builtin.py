@@ -213,8 +213,8 @@ def semantic_layer_factory(cfg: SemanticsConfig):  # type: ignore[no-untyped-def
     tau, outliers, ratio = cfg.appearance_correlation, cfg.appearance_outliers, cfg.labelled_appearance_ratio
     cue = None if cfg.region_extent_cue is None else load_region_extent_cue(cfg.region_extent_cue)
     cue_ratio, heard = cfg.region_extent_max_ratio, cfg.region_extent_label_ratio
-    rho = cfg.appearance_region_correlation
+    rho, length = cfg.appearance_region_correlation, cfg.appearance_correlation_length
     return lambda: FactorGraphSemantics(model, appearance_correlation=tau, appearance_outliers=outliers,
                                         labelled_appearance_ratio=ratio, region_extent_cue=cue,
                                         region_extent_max_ratio=cue_ratio, region_extent_label_ratio=heard,
-                                        appearance_region_correlation=rho)
+                                        appearance_region_correlation=rho, appearance_correlation_length=length)

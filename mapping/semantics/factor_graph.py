@@ -36,6 +36,10 @@ classifier outputs of one region's nodes are not independent looks given A_r: th
 (C_r, A_r) are tempered by w_r = 1 / (1 + (N_r − 1) ρ) (N_r its nodes with a message), the power likelihood of
 N_eff = N_r w_r ≤ 1/ρ independent looks (:func:`appearance_tempering`), wherever the sum enters: the region's
 appearance factor, the joint of a region with place labels, the per-node appearance marginal (the other nodes' share).
+With ``appearance_correlation_length`` ℓ as well (docs/semantic-layer.md "Correlation that decays with distance";
+:mod:`mapping.semantics.appearance_decay`) the correlation of two nodes is ρ exp(−d / ℓ) of their distance d (the
+positions given by :meth:`FactorGraphSemantics.observe_position`), and each node's message is weighted on its own by
+w_n = 1 / (1 + ρ Σ_{j≠n} exp(−d_nj / ℓ)): the looks of one room count as ≤ 1/ρ, the rooms of one region add up.
 
 With ``region_extent_cue`` (a deviation, docs/semantic-layer.md "Region extent cue";
 :mod:`mapping.semantics.region_extent`) every region's C_r has one more factor, P(s_r | C_r) of the median free-space
@@ -74,6 +78,7 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from mapping.semantics.appearance_decay import decayed_look_weights
 from mapping.semantics.model import SemanticModel, Table, default_semantic_model
 from mapping.semantics.region_extent import HEARD_LABEL_RATIO, RegionExtentCue, extent_log_factor
 
@@ -130,9 +135,15 @@ class FactorGraphSemantics:
                  appearance_outliers: str = "category", labelled_appearance_ratio: float | None = None,
                  region_extent_cue: RegionExtentCue | None = None, region_extent_max_ratio: float = 4.0,
                  region_extent_label_ratio: float = HEARD_LABEL_RATIO,
-                 appearance_region_correlation: float | None = None) -> None:
+                 appearance_region_correlation: float | None = None,
+                 appearance_correlation_length: float | None = None) -> None:
         if appearance_region_correlation is not None and not 0.0 < appearance_region_correlation <= 1.0:
             raise ValueError(f"appearance_region_correlation must be in (0, 1], got {appearance_region_correlation}")
+        if appearance_correlation_length is not None and not appearance_correlation_length > 0.0:
+            raise ValueError(f"appearance_correlation_length must be > 0, got {appearance_correlation_length}")
+        if appearance_correlation_length is not None and appearance_region_correlation is None:
+            raise ValueError("appearance_correlation_length needs appearance_region_correlation (the correlation ρ "
+                             "at distance 0)")
         if not region_extent_label_ratio >= 1.0:
             raise ValueError(f"region_extent_label_ratio must be >= 1, got {region_extent_label_ratio}")
         if not region_extent_max_ratio >= 1.0:
@@ -155,6 +166,12 @@ class FactorGraphSemantics:
         # ρ: a region's summed node messages into (C_r, A_r) are tempered by appearance_tempering(N_r, ρ) (None = the
         # paper's product of independent a_n — l_n factors).
         self.appearance_region_correlation = appearance_region_correlation
+        # ℓ: the correlation decays as ρ exp(−d / ℓ) with the nodes' distance, each node weighted on its own
+        # (appearance_decay.decayed_look_weights; None = one ρ for the whole region).
+        self.appearance_correlation_length = appearance_correlation_length
+        self._position: dict[int, tuple[float, float]] = {}  # node → (x, y), m (observe_position; only with ℓ)
+        # region → (members, their (C, A) sum object, nodes in it, their weights w_n, Σ_n w_n msg_n): with ℓ only
+        self._looks: dict[int, tuple[tuple[int, ...], FloatArray, tuple[int, ...], FloatArray, FloatArray]] = {}
         # P(s_r | C_r) of the region extent cue (None = the paper's graph, no such factor) and log of its ratio bound.
         self.region_extent_cue = region_extent_cue
         self._log_extent_ratio = float(np.log(region_extent_max_ratio))
@@ -287,6 +304,45 @@ class FactorGraphSemantics:
         r = self._region_of.get(node)
         if r is not None:
             self._beliefs.pop(r, None)
+
+    def observe_position(self, node: int, x: float, y: float) -> None:
+        """The position (m) of ``node`` for the decaying appearance correlation; ignored without
+        ``appearance_correlation_length``."""
+        if self.appearance_correlation_length is None:
+            return
+        self._position[node] = (float(x), float(y))
+        self._chain_evidence(repr(("position", node, float(x), float(y))).encode())
+        r = self._region_of.get(node)
+        if r is not None:
+            self._beliefs.pop(r, None)
+            self._looks.pop(r, None)
+
+    def _decayed_looks(self, region: int) -> tuple[tuple[int, ...], FloatArray, FloatArray] | None:
+        """(nodes in the region's (C, A) sum, their weights w_n, Σ_n w_n msg_n) with ℓ (None: no (C, A) sum),
+        cached on the region's members and its sum object (every change of either makes a new one)."""
+        app = self._app_sum.get(region)
+        if app is None:
+            return None
+        members = tuple(self._members.get(region, ()))
+        cached = self._looks.get(region)
+        if cached is not None and cached[1] is app and cached[0] == members:
+            return cached[2], cached[3], cached[4]
+        nodes = tuple(m for m in members if m in self._node_msg and m not in self._joint_msg)
+        pos = np.array([self._position.get(m, (np.nan, np.nan)) for m in nodes], dtype=float).reshape(-1, 2)
+        assert self.appearance_region_correlation is not None and self.appearance_correlation_length is not None
+        w = decayed_look_weights(pos, self.appearance_region_correlation, self.appearance_correlation_length)
+        total = np.tensordot(w, np.stack([self._node_msg[m] for m in nodes]), axes=1) if nodes else app
+        self._looks[region] = (members, app, nodes, w, total)
+        return nodes, w, total
+
+    def _node_weight(self, region: int, node: int) -> float:
+        """The weight of ``node``'s message in ``region``'s (C, A) sum (the region's tempering without ℓ)."""
+        if self.appearance_correlation_length is None:
+            return self._tempering(region)
+        looks = self._decayed_looks(region)
+        if looks is None or node not in looks[0]:
+            return 1.0
+        return float(looks[1][looks[0].index(node)])
 
     def _extent_factor(self, region: int | None) -> FloatArray | float:
         """log P(s_r | C) of ``region`` (clipped), or 0.0 without the cue and in a region with a heard label: place
@@ -614,6 +670,9 @@ class FactorGraphSemantics:
 
     def _tempered_sum(self, region: int) -> FloatArray | None:
         """The region's summed node messages into (C_r, A_r), times its tempering w_r (the sum itself at w_r = 1)."""
+        if self.appearance_correlation_length is not None:
+            looks = self._decayed_looks(region)
+            return None if looks is None else looks[2]
         app = self._app_sum.get(region)
         w = self._tempering(region)
         return app if app is None or w == 1.0 else w * app
@@ -693,7 +752,11 @@ class FactorGraphSemantics:
             if beta is not None:
                 j = j + _logsumexp_rows(beta, self._psi.T)[:, None]
             own = self._node_msg.get(node)
-            j = j + self._tempering(r) * (self._app_sum.get(r, 0.0) - (0.0 if own is None else own))
+            if self.appearance_correlation_length is None:
+                j = j + self._tempering(r) * (self._app_sum.get(r, 0.0) - (0.0 if own is None else own))
+            else:  # the others' weighted share: Σ_n w_n msg_n − w_own msg_own
+                total = self._tempered_sum(r)
+                j = j + ((0.0 if total is None else total) - (0.0 if own is None else self._node_weight(r, node) * own))
         j = np.exp(j - j.max())
         tau = self.appearance_correlation
         # Sent back to a_n: τ · [a = A_r] + (1 − τ) · outlier(a | C).
@@ -713,7 +776,7 @@ class FactorGraphSemantics:
         if own_joint is None:
             own = self._node_msg.get(node)
             if own is not None:
-                j = j - self._tempering(r) * own[:, :, None]
+                j = j - self._node_weight(r, node) * own[:, :, None]
             lab, k = np.zeros(len(self.labels)), 0
         else:
             lab = np.sum([m for _, m, _, _ in self._place_labels[node]], axis=0)
@@ -752,6 +815,8 @@ class FactorGraphSemantics:
             parts.append(repr(("labelled_appearance_ratio", self.labelled_appearance_ratio)).encode())
         if self.appearance_region_correlation is not None:
             parts.append(repr(("appearance_region_correlation", self.appearance_region_correlation)).encode())
+        if self.appearance_correlation_length is not None:  # the positions are in the evidence digest
+            parts.append(repr(("appearance_correlation_length", self.appearance_correlation_length)).encode())
         if self.region_extent_cue is not None:
             parts.append(repr(("region_extent", id(self.region_extent_cue), self._log_extent_ratio, self._log_heard,
                                sorted(self._extent.items()))).encode())
@@ -788,4 +853,6 @@ class FactorGraphSemantics:
         new._lab_sum = dict(self._lab_sum)
         new._beliefs = dict(self._beliefs)
         new._extent = dict(self._extent)
+        new._position = dict(self._position)
+        new._looks = dict(self._looks)
         return new

@@ -1196,6 +1196,11 @@ class LanguageConfig(_Section):
         "mapped candidate alone (its P(Φ=1) unchanged) when that P(Φ=1) is at least this many times every other "
         "candidate's; None = off, the clause abstains (not in the paper; docs/language.md)"
     )
+    landmark_proximity: float | None = Field(
+        None, gt=0.0, description="metres σ: a guide names landmarks near them, so an allocentric clause's landmark "
+        "weight is w(R_l) · exp(−(d_l/σ)²), d_l the distance from the robot at the utterance to R_l's nearest node, "
+        "before the landmarks are pruned; None = off, the paper's w(R_l) (not in the paper; docs/language.md)"
+    )
 
 
 class OccupancyConfig(_Section):

@@ -25,6 +25,9 @@
   still attaches its single likeliest mapped candidate, of unchanged P(Φ = 1), when that candidate's P(Φ = 1) is at
   least ``abstain_keep_lead`` times every other candidate's: the map singles the referent out, only ν and weak
   competitors keep its P(Φ = 1) below the floor. The other candidates get nothing, as with the abstention.
+* **Landmarks near the robot** (``landmark_proximity``, off; not in the paper; issue 19): the landmark weight
+  w(R_l) is multiplied by exp(−(d_l/σ)²), d_l the robot's distance to R_l's nearest node when the words were said, so
+  a landmark word that names many rooms of the building weighs the look-alike regions near the robot first.
 * **The visit** (``egocentric_visit_m``, off; not in the paper; :mod:`mapping.language.visit`): an egocentric
   label is about the run of same-kind nodes around the node where it was said; each region holding some of them gets
   ρ times its share, and the final re-grounding grounds egocentric utterances too.
@@ -198,10 +201,23 @@ def _landmark_candidates(ctx: _Context, phrase: str, relation: str, cfg: Languag
     w = _landmark_weights(ctx.p, ctx.mapped, lab.index, co)
     if w.size == 0:
         return []
+    if cfg.landmark_proximity is not None:
+        # Deviation from the paper (landmark_proximity, off; docs/language.md): the paper weighs a landmark region by
+        # its label marginal alone (§IV-C.2), so a word that names many rooms of the building ("the office" among 27)
+        # spreads the clause over look-alike regions anywhere within `radius`; a guide names landmarks near them.
+        w = w * landmark_nearness(ctx, cfg.landmark_proximity)
     order = np.argsort(-w, kind="stable")[: cfg.max_landmarks]
     ratio = cfg.landmark_keep if keep is None else keep
     kept = [i for i in order if w[i] >= ratio * w[order[0]]]
     return [(ctx.mapped[i], float(w[i])) for i in kept]
+
+
+def landmark_nearness(ctx: _Context, sigma: float) -> NDArray[np.float64]:
+    """exp(−(d_r/σ)²) for each mapped region r of ``ctx``, d_r the distance from the robot at the utterance
+    (``ctx.viewer``) to r's nearest node: the spatial prior of ``landmark_proximity`` on which region a landmark
+    word names."""
+    d = np.array([float(np.min(np.linalg.norm(ctx.xy[r] - ctx.viewer[:2], axis=1))) for r in ctx.mapped])
+    return np.exp(-((d / sigma) ** 2))
 
 
 def _landmark_mapped(ctx: _Context, phrase: str, cfg: LanguageConfig, co: NDArray[np.float64]) -> float:

@@ -17,3 +17,10 @@ def test_overrides_reach_the_mapper_and_language_stays_the_arms() -> None:
         assert mapper.config.particles.count == 2 and mapper.config.particles.seed == 1
     default, _ = _map([], 1, 2, True)
     assert default.config.language.egocentric_lag_m == 3.0
+
+
+def test_the_estimated_delay_option_is_resolved_from_the_tour_before_mapping() -> None:
+    # nodes.odometry_delay_auto (part of issue 18's LEAD) needs the whole event stream first, as map_path does
+    mapper, _ = _map([], 1, 2, False, {"nodes.odometry_delay_auto": True, "nodes.odometry_delay_s": 0.3})
+    assert mapper.config.nodes.odometry_delay_auto is False
+    assert mapper.config.nodes.odometry_delay_s == 0.0  # no scans: no full match scores, the estimate is 0

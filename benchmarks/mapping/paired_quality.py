@@ -42,6 +42,7 @@ def score_one(
     from mapping.evaluation.map_metrics import evaluate_map
     from mapping.io.truth import Truth
     from mapping.map_export import semantic_map
+    from mapping.odometry_delay import with_estimated_delay
     from mapping.semantic_graph import SemanticGraphMapper
 
     tour = make_tour(floor, seed)
@@ -52,6 +53,7 @@ def score_one(
     for arm in ARMS[1:] if defaults is not None else ARMS:
         cfg = make_config("none", particles, seed, overrides if arm == "candidate" else None)
         cpu0, t0 = time.process_time(), time.perf_counter()
+        cfg = with_estimated_delay(cfg, tour.events)  # nodes.odometry_delay_auto: the whole tour first, as map_path
         mapper = SemanticGraphMapper(cfg).run(tour.events)
         wall, cpu = time.perf_counter() - t0, time.process_time() - cpu0
         m = evaluate_map(semantic_map(mapper, input_digest="sha256:" + "0" * 64), truth)

@@ -71,6 +71,7 @@ from mapping.filter.covisibility import NodeView, covisibility
 from mapping.geometry import relative_xy
 from mapping.io.truth import Truth
 from mapping.map_export import semantic_map
+from mapping.odometry_delay import with_estimated_delay
 from mapping.semantic_graph import SemanticGraphMapper
 from mapping.simulation.ipa_floor import ipa_floor
 from mapping.simulation.simulator import simulate_tour
@@ -153,6 +154,7 @@ def _map(events: list, seed: int, particles: int, language: bool,  # type: ignor
     cfg = SemmapConfig(particles=ParticleConfig(count=particles, seed=seed)).with_overrides(dict(overrides or {}))
     cfg = cfg.model_copy(update={"language": cfg.language.model_copy(update={"enabled": language})})
     t0 = time.perf_counter()
+    cfg = with_estimated_delay(cfg, events)  # nodes.odometry_delay_auto: the whole tour first, as map_path
     mapper = SemanticGraphMapper(cfg).run(events)
     return mapper, time.perf_counter() - t0
 

@@ -12,7 +12,9 @@ candidate of its own options (its name, a colon, comma-separated SECTION.FIELD=V
 log, ``finish()`` timed apart) or ``tour:N`` (the speed tour of ``benchmarks.mapping.speed``, N nodes).
 
 Per run: wall ms/node (the pushes up to the N-th node, events read beforehand), CPU ms/node (this process and
-its region-match workers), peak RSS, the load average before and after. Per arm: the median over rounds and
+its region-match workers), peak RSS, the load average before and after. With ``nodes.odometry_delay_auto`` the
+delay is estimated from the target's events before the timed pushes (as :func:`mapping.pipeline.map_path` does
+from the whole log; a tour's events are all of it) and that pre-pass's CPU seconds are reported apart. Per arm: the median over rounds and
 the paired ratio arm / defaults of each round (median, min, max). ``--runs LOG`` summarises the per-run lines an
 earlier invocation printed (one stopped before its end). Writes benchmarks/results/paired_speed.{json,md}.
 """
@@ -111,6 +113,7 @@ def run_child(target: str, sets: list[str], particles: int) -> dict[str, object]
     """One timed run in this process."""
     from mapping.config import SemmapConfig
     from mapping.filter import match_workers as mw
+    from mapping.odometry_delay import with_estimated_delay
     from mapping.semantic_graph import SemanticGraphMapper
 
     load_before = os.getloadavg()
@@ -119,7 +122,11 @@ def run_child(target: str, sets: list[str], particles: int) -> dict[str, object]
         overrides = {"particles.count": particles, "particles.seed": 0, **config_overrides(sets)}
         if image_dir is not None:
             overrides["semantics.image_dir"] = tmp
-        mapper = SemanticGraphMapper(SemmapConfig().with_overrides(overrides))
+        config = SemmapConfig().with_overrides(overrides)
+        delay_cpu0 = time.process_time()
+        config = with_estimated_delay(config, events)  # nodes.odometry_delay_auto: the pre-pass, timed apart
+        delay_cpu = time.process_time() - delay_cpu0 if overrides.get("nodes.odometry_delay_auto") else None
+        mapper = SemanticGraphMapper(config)
         cpu0, t0 = time.process_time(), time.perf_counter()
         per_node: list[float] = []
         last = t0
@@ -148,6 +155,8 @@ def run_child(target: str, sets: list[str], particles: int) -> dict[str, object]
         "ms_per_node_median": round(1000 * float(np.median(per_node)), 2) if per_node else None,
         "cpu_ms_per_node": round(1000 * cpu / n, 2),
         "finish_s": finish_s,
+        "delay_s": config.nodes.odometry_delay_s,
+        "delay_estimate_cpu_s": None if delay_cpu is None else round(delay_cpu, 2),
         "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
         "regions_ml": len(mapper.ml_particle().topology.members),
         "load_before": [round(x, 2) for x in load_before],
@@ -184,13 +193,14 @@ def report(targets: list[str], runs: list[dict[str, object]], named: dict[str, l
                 f"| {c['median']:.1f} | {_fmt(c['ratio_median'])} ({_fmt(c['ratio_min'])}-{_fmt(c['ratio_max'])}) |"
             )
     lines += ["", "Every run, in order:", "",
-              "| # | target | round | arm | nodes | wall ms/node | median per node | CPU ms/node | finish s | peak RSS MB "
-              "| load avg before | after |",
-              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+              "| # | target | round | arm | nodes | wall ms/node | median per node | CPU ms/node | finish s "
+              "| delay estimate CPU s (delay s) | peak RSS MB | load avg before | after |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for i, r in enumerate(runs):
         lines.append(
             f"| {i} | {r['target']} | {r['round']} | {r['arm']} | {r['nodes']} | {r['ms_per_node']} | "
-            f"{r['ms_per_node_median']} | {r['cpu_ms_per_node']} | {_fmt(r['finish_s'], 1)} | {r['peak_rss_mb']} | "
+            f"{r['ms_per_node_median']} | {r['cpu_ms_per_node']} | {_fmt(r['finish_s'], 1)} | "
+            f"{_fmt(r.get('delay_estimate_cpu_s'), 1)} ({_fmt(r.get('delay_s'), 3)}) | {r['peak_rss_mb']} | "
             f"{' '.join(map(str, r['load_before']))} | {' '.join(map(str, r['load_after']))} |"  # type: ignore[call-overload]
         )
     lines += ["", "Issue 18's bound: the candidate's ms/node no more than 1.5x the defaults' (paired, one run)."]

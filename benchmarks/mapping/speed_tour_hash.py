@@ -24,6 +24,7 @@ from benchmarks.mapping.speed import make_tour
 from mapping.config import ParticleConfig, SemmapConfig
 from mapping.filter import match_workers
 from mapping.map_export import semantic_map
+from mapping.odometry_delay import with_estimated_delay
 from mapping.semantic_graph import SemanticGraphMapper
 from mapping.trace import EventLog
 
@@ -68,6 +69,7 @@ def main() -> None:
     if args.set:
         config = config.with_overrides(config_overrides(args.set))
     tour = make_tour(args.nodes)
+    config = with_estimated_delay(config, tour.events)  # nodes.odometry_delay_auto, as mapping.pipeline.map_path
     log = EventLog()
     mapper = SemanticGraphMapper(config, observers=[log] if args.observe else [])
     for ev in tour.events:

@@ -46,6 +46,7 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from mapping.config import SemmapConfig
+from mapping.filter.free_space_kernel import beam_cells, count_votes
 from mapping.filter.lru import Lru
 from mapping.filter.node_store import NodeStore
 from mapping.filter.region_matching import chain_poses, voxel_downsample
@@ -102,7 +103,42 @@ def hit_miss_counts(rel: FloatArray, scans: list[FloatArray], lo: FloatArray, sh
     """Per cell (``_FREE_RES``, cell (0, 0) at ``lo``) the number of ``scans`` (each from its node's pose ``rel``)
     with a return in it (hits) and with a beam through it and no return in it (misses): each scan votes once per
     cell, a hit before a miss, as a probability grid's update does. Beams count up to ``_FREE_RAY_MAX``, short of
-    their return by ``_FREE_END_GAP``."""
+    their return by ``_FREE_END_GAP``.
+
+    The beams' cells of every scan are computed at once (element-wise, the same values as scan by scan) and counted
+    by :func:`mapping.filter.free_space_kernel.count_votes`; a beam cell outside the grid (which the per-scan
+    version's flat indexing would wrap) sends the call to :func:`_hit_miss_counts_numpy`, the same counts scan by
+    scan."""
+    used = [(r, pts) for r, pts in zip(rel, scans) if len(pts)]
+    cells = int(np.prod(shape))
+    if not used:
+        return np.zeros(shape, dtype=np.int32), np.zeros(shape, dtype=np.int32)
+    steps = _FREE_RES * np.arange(1, int(_FREE_RAY_MAX / _FREE_RES) + 1)
+    ny = shape[1]
+    ends = np.vstack([transform_points(r, pts) for r, pts in used])
+    counts = np.array([len(pts) for _, pts in used])
+    at = np.repeat(np.array([r[:2] for r, _ in used]), counts, axis=0)
+    d = ends - at
+    length = np.hypot(d[:, 0], d[:, 1])
+    unit = d / np.maximum(length, 1e-9)[:, None]
+    ray_keys = beam_cells(at, unit, length, steps, _FREE_END_GAP, np.asarray(lo, dtype=float), _FREE_RES, ny)
+    if len(ray_keys) and (ray_keys.min() < 0 or ray_keys.max() >= cells):
+        return _hit_miss_counts_numpy(rel, scans, lo, shape)
+    end = np.floor((ends - lo) / _FREE_RES).astype(np.int64)
+    inside = (end >= 0).all(axis=1) & (end[:, 0] < shape[0]) & (end[:, 1] < ny)
+    scan_of = np.repeat(np.arange(len(used)), counts)
+    starts = np.concatenate([[0], np.cumsum(counts)])
+    end_starts = np.searchsorted(scan_of[inside], np.arange(len(used) + 1)).astype(np.int64)
+    per_beam = (steps[None, :] < (length[:, None] - _FREE_END_GAP)).sum(axis=1)
+    ray_starts = np.concatenate([[0], np.cumsum(per_beam)])[starts].astype(np.int64)
+    hits, misses = count_votes(end[inside, 0] * ny + end[inside, 1], end_starts, ray_keys, ray_starts, cells)
+    return hits.reshape(shape), misses.reshape(shape)
+
+
+def _hit_miss_counts_numpy(rel: FloatArray, scans: list[FloatArray], lo: FloatArray, shape: tuple[int, ...]
+                           ) -> tuple[NDArray[np.int32], NDArray[np.int32]]:
+    """:func:`hit_miss_counts` scan by scan with ``np.unique`` (the straightforward computation, kept as the
+    reference and for beams that leave the grid)."""
     hits = np.zeros(shape, dtype=np.int32)
     misses = np.zeros(shape, dtype=np.int32)
     steps = _FREE_RES * np.arange(1, int(_FREE_RAY_MAX / _FREE_RES) + 1)

@@ -55,7 +55,49 @@ def ring_key(desc: FloatArray) -> FloatArray:
 def descriptor_distance(a: FloatArray, b: FloatArray) -> tuple[float, float]:
     """Scan Context distance of ``a`` and ``b`` and the heading ``ψ`` that aligns them: the mean over columns
     occupied in both of ``1 − cos`` of the columns, at the best circular shift. ``ψ`` is the heading of ``a``'s
-    frame in ``b``'s (a point at bearing α for ``a`` is at α + ψ for ``b``). Distance 1 when nothing overlaps."""
+    frame in ``b``'s (a point at bearing α for ``a`` is at α + ψ for ``b``). Distance 1 when nothing overlaps.
+
+    Binary descriptors (those of :func:`scan_context`) take :func:`_binary_descriptor_distance`, every shift's
+    column products at once, which gives the same bits; others the per-shift loop
+    (:func:`_descriptor_distance_loop`)."""
+    if a.shape == b.shape and _is_binary(a) and _is_binary(b):
+        return _binary_descriptor_distance(a, b)
+    return _descriptor_distance_loop(a, b)
+
+
+def _is_binary(desc: FloatArray) -> bool:
+    return bool(((desc == 0.0) | (desc == 1.0)).all())
+
+
+def _binary_descriptor_distance(a: FloatArray, b: FloatArray) -> tuple[float, float]:
+    """:func:`_descriptor_distance_loop` of 0/1 descriptors, bit for bit. The column products of every shift s,
+    Σ_r a[r, c] b[r, c + s], are sums of ones and zeros, exact in any order, so one product ``aᵀ b`` gives them all;
+    a column's norm (√ of its count) is the same whichever shift moved it; only the sum of ``1 − cos`` over the
+    shared columns depends on the order of addition, and it is taken per shift from the same values in the same
+    order as the loop's (numpy's pairwise sum of a contiguous vector of the same length)."""
+    sectors = a.shape[1]
+    cols = np.arange(sectors)
+    shifted = (cols[None, :] + cols[:, None]) % sectors  # shifted[s, c] = c + s (mod sectors)
+    na = np.linalg.norm(a, axis=0)
+    nbs = np.linalg.norm(b, axis=0)[shifted]  # nbs[s, c]: column c's norm of b rolled by −s
+    dots = (a.T @ b)[cols[None, :], shifted]  # dots[s, c] = Σ_r a[r, c] b[r, c + s]
+    has_a, has_b = na > 0, nbs > 0
+    both = has_a[None, :] & has_b
+    either = (has_a[None, :] | has_b).sum(axis=1)
+    one_only = (has_a[None, :] ^ has_b).sum(axis=1)
+    best, best_shift = 1.0, 0
+    for s in np.flatnonzero(both.any(axis=1)).tolist():
+        m = both[s]
+        cos = dots[s, m] / (na[m] * nbs[s, m])
+        d = (float((1.0 - cos).sum()) + float(one_only[s])) / float(either[s])
+        if d < best:
+            best, best_shift = d, s
+    yaw = best_shift * 2.0 * math.pi / sectors
+    return best, math.atan2(math.sin(yaw), math.cos(yaw))
+
+
+def _descriptor_distance_loop(a: FloatArray, b: FloatArray) -> tuple[float, float]:
+    """:func:`descriptor_distance` shift by shift (the straightforward computation; any descriptor)."""
     sectors = a.shape[1]
     na = np.linalg.norm(a, axis=0)
     best, best_shift = 1.0, 0

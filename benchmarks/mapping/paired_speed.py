@@ -14,9 +14,10 @@ log, ``finish()`` timed apart) or ``tour:N`` (the speed tour of ``benchmarks.map
 Per run: wall ms/node (the pushes up to the N-th node, events read beforehand), CPU ms/node (this process and
 its region-match workers), peak RSS, the load average before and after. With ``nodes.odometry_delay_auto`` the
 delay is estimated from the target's events before the timed pushes (as :func:`mapping.pipeline.map_path` does
-from the whole log; a tour's events are all of it) and that pre-pass's CPU seconds are reported apart. Per arm: the median over rounds and
-the paired ratio arm / defaults of each round (median, min, max). ``--runs LOG`` summarises the per-run lines an
-earlier invocation printed (one stopped before its end). Writes benchmarks/results/paired_speed.{json,md}.
+from the whole log; a tour's events are all of it) and that pre-pass's CPU seconds are reported apart. Per arm:
+the median over rounds and the paired ratio arm / defaults of each round (median, min, max). ``--runs LOG``
+summarises the per-run lines an earlier invocation printed (one stopped before its end). Writes
+benchmarks/results/paired_speed.{json,md}.
 """
 
 from __future__ import annotations

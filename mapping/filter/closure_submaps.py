@@ -46,6 +46,7 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from mapping.config import SemmapConfig
+from mapping.filter.distance_kernel import distance_transform
 from mapping.filter.free_space_kernel import beam_cells, count_votes
 from mapping.filter.lru import Lru
 from mapping.filter.node_store import NodeStore
@@ -179,7 +180,7 @@ def free_space(rel: FloatArray, scans: list[FloatArray], cloud: FloatArray, min_
     occ[ij[:, 0], ij[:, 1]] = True
     near_occ = ndimage.binary_dilation(occ, iterations=1)
     free = (misses > 0) & ~near_occ
-    depth = ndimage.distance_transform_edt(hits == 0) * _FREE_RES
+    depth = distance_transform(hits == 0) * _FREE_RES  # scipy's distance_transform_edt, bit for bit
     empty = (misses >= min_misses) & ~near_occ & (depth >= clearance)
     return lo, free, empty
 
@@ -346,7 +347,7 @@ class SubmapVerifier:
             free = np.ones(shape, dtype=bool)
             ij = np.floor((ref.cloud - lo) / _FIELD_RES).astype(int)
             free[ij[:, 0], ij[:, 1]] = False
-            dist = ndimage.distance_transform_edt(free) * _FIELD_RES
+            dist = distance_transform(free) * _FIELD_RES  # scipy's distance_transform_edt, bit for bit
             got = (lo, np.exp(-0.5 * (dist / _FIELD_SIGMA) ** 2))
             self._fields.put(key, got)
         return got

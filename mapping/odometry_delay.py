@@ -65,6 +65,7 @@ class DelayEstimate(BaseModel):
     scores_deg: list[float]
     matches: int
     scans: int
+    passes: int = 1  # registration passes run: fewer than asked when one found the delay it started from
 
 
 def matched_turns(scans: Sequence[tuple[float, FloatArray, FloatArray]], config: SemmapConfig, *,
@@ -123,18 +124,24 @@ def estimate_delay(scans: Iterable[tuple[float, FloatArray, FloatArray]], config
     """The delay of ``(stamp, points, odometry)`` scans (:func:`matched_turns`, :func:`delay_scores`); the least
     score's delay, 0 when no full match scored. Each pass after the first registers the scans again with the
     previous pass's delay applied to the laser odometry's wheel guesses (``guess_delay_s``), so the fast turns its
-    turn bound refused at the stamps' guesses can score; the last pass's estimate and curve are returned."""
+    turn bound refused at the stamps' guesses can score; the last pass's estimate and curve are returned. A pass
+    that finds the delay it started from ends the passes early (``DelayEstimate.passes``): the next would repeat it."""
     listed = list(scans)
     cfg = config or SemmapConfig()
-    best, scores, turns = 0.0, np.full(len(delays_s), np.nan), None
-    for _ in range(max(passes, 1)):
+    best, scores, turns, run = 0.0, np.full(len(delays_s), np.nan), None, 0
+    for run in range(1, max(passes, 1) + 1):
         turns = matched_turns(listed, cfg, guess_delay_s=best)
         scores = delay_scores(turns, delays_s)
-        best = float(delays_s[int(np.nanargmin(scores))]) if len(turns.t) else 0.0
+        found = float(delays_s[int(np.nanargmin(scores))]) if len(turns.t) else 0.0
+        # A pass that finds the delay it started from is a fixed point: the next would register the same scans
+        # with the same guesses and give the same turns and scores, so it is not run.
+        repeat, best = found == best, found
+        if repeat:
+            break
     assert turns is not None
     return DelayEstimate(delay_s=best, delays_s=[float(d) for d in delays_s],
                          scores_deg=[round(float(s), 4) for s in scores], matches=len(turns.t),
-                         scans=len(turns.scan_t))
+                         scans=len(turns.scan_t), passes=run)
 
 
 def estimate_log_delay(events: Iterable[AnyEvent], config: SemmapConfig | None = None, *,

@@ -46,8 +46,6 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from mapping.config import SemmapConfig
-from mapping.filter.distance_kernel import distance_transform
-from mapping.filter.free_space_kernel import beam_cells, count_votes
 from mapping.filter.lru import Lru
 from mapping.filter.node_store import NodeStore
 from mapping.filter.region_matching import chain_poses, voxel_downsample
@@ -110,6 +108,8 @@ def hit_miss_counts(rel: FloatArray, scans: list[FloatArray], lo: FloatArray, sh
     by :func:`mapping.filter.free_space_kernel.count_votes`; a beam cell outside the grid (which the per-scan
     version's flat indexing would wrap) sends the call to :func:`_hit_miss_counts_numpy`, the same counts scan by
     scan."""
+    from mapping.filter.free_space_kernel import beam_cells, count_votes  # numba only in processes that verify
+
     used = [(r, pts) for r, pts in zip(rel, scans) if len(pts)]
     cells = int(np.prod(shape))
     if not used:
@@ -180,6 +180,8 @@ def free_space(rel: FloatArray, scans: list[FloatArray], cloud: FloatArray, min_
     occ[ij[:, 0], ij[:, 1]] = True
     near_occ = ndimage.binary_dilation(occ, iterations=1)
     free = (misses > 0) & ~near_occ
+    from mapping.filter.distance_kernel import distance_transform  # numba only in processes that verify
+
     depth = distance_transform(hits == 0) * _FREE_RES  # scipy's distance_transform_edt, bit for bit
     empty = (misses >= min_misses) & ~near_occ & (depth >= clearance)
     return lo, free, empty
@@ -347,6 +349,8 @@ class SubmapVerifier:
             free = np.ones(shape, dtype=bool)
             ij = np.floor((ref.cloud - lo) / _FIELD_RES).astype(int)
             free[ij[:, 0], ij[:, 1]] = False
+            from mapping.filter.distance_kernel import distance_transform  # numba only where it runs
+
             dist = distance_transform(free) * _FIELD_RES  # scipy's distance_transform_edt, bit for bit
             got = (lo, np.exp(-0.5 * (dist / _FIELD_SIGMA) ** 2))
             self._fields.put(key, got)

@@ -55,3 +55,12 @@ def test_auto_delay_is_resolved_from_the_whole_log_and_refused_by_a_streaming_ma
     assert abs(resolved.nodes.odometry_delay_s - 0.08) <= 0.02
     with pytest.raises(ValueError, match="nodes.odometry_delay_auto needs the whole log first"):
         SemanticGraphMapper(auto)
+
+
+def test_a_pass_that_finds_the_delay_it_started_from_ends_the_passes(room, rng):
+    """Scans stamped on time: the first pass finds 0 s, the guess it started from, so the second pass (which would
+    register the same scans with the same guesses) is not run, and the estimate is the one-pass estimate."""
+    scans = _log(room, rng, 0.0)
+    est = estimate_delay(scans, passes=2)
+    assert est.delay_s == 0.0 and est.passes == 1
+    assert est == estimate_delay(scans, passes=1)

@@ -191,6 +191,13 @@ class NodeConfig(_Section):
         "edge after edge, while they repair the wheel steps the laser odometry refused (mapping/filter/node_store.py; "
         "measured in benchmarks/results/notes/issue18-loops.md)"
     )
+    register_on_refusal_match_sigmas: bool = Field(
+        False, description="with register_consecutive_on_refusal: an edge the gate leaves to the laser odometry keeps "
+        "the laser odometry's pose but takes the sigmas of the node-to-node match of its two scans (the match's "
+        "information plus the floors) when that match converges strictly, not the motion model's: the laser "
+        "odometry's edge is registered at least as well, and the motion model's sigmas on most edges let closures "
+        "bend the pose graph's chain (MIT CSAIL s1; mapping/filter/node_store.py)"
+    )
 
 
 class ParticleConfig(_Section):

@@ -92,12 +92,14 @@ class NodeStore:
         # nodes.register_consecutive_on_refusal: with the laser odometry's guess, the node-to-node match only where
         # the laser odometry refused a scan's match since the previous node (the guess there holds a wheel step).
         gated = nc.register_consecutive_on_refusal and lo is not None and not refused
+        verdict: dict[str, float] = {}
+        if nc.register_min_fitness is not None:
+            verdict["min_fitness"] = nc.register_min_fitness
+        if nc.register_degenerate:
+            verdict["min_conditioning"] = 0.0
+        if nc.register_consecutive and gated and nc.register_on_refusal_match_sigmas:
+            sigmas = self._gated_sigmas(prev.id, node.points, guess, sigmas, verdict)
         if nc.register_consecutive and not gated:
-            verdict: dict[str, float] = {}
-            if nc.register_min_fitness is not None:
-                verdict["min_fitness"] = nc.register_min_fitness
-            if nc.register_degenerate:
-                verdict["min_conditioning"] = 0.0
             res = self._register(prev.id, node.points, guess, max_shift=0.5, max_turn=0.25, verdict=verdict)
             source = "match" if res is None or self._strict(res) else "relaxed"
             if res is not None and source == "match" and nc.register_learned_noise != "off":
@@ -119,11 +121,30 @@ class NodeStore:
                 cov = np.linalg.pinv(res.information)
                 if nc.register_degenerate and res.conditioning < self.config.scan_match.min_conditioning:
                     rel, cov = fuse_with_prior(res.pose, without_weak_axis(res.information), guess, sigmas)
-                pg = self.config.pose_graph
-                floor = np.array([pg.odom_trans_floor, pg.odom_trans_floor, pg.odom_rot_floor])
-                sigmas = np.sqrt(np.clip(np.diag(cov), 0.0, None)) + floor
+                sigmas = self._floored_sigmas(cov)
         self._odometry.append((rel, sigmas))
         self._sources.append(source)
+
+    def _floored_sigmas(self, cov: FloatArray) -> FloatArray:
+        """A consecutive match's sigmas: the square roots of its covariance's diagonal plus the odometry floors."""
+        pg = self.config.pose_graph
+        floor = np.array([pg.odom_trans_floor, pg.odom_trans_floor, pg.odom_rot_floor])
+        return np.sqrt(np.clip(np.diag(cov), 0.0, None)) + floor
+
+    def _gated_sigmas(
+        self, prev: int, points: FloatArray, guess: FloatArray, sigmas: FloatArray, verdict: dict[str, float]
+    ) -> FloatArray:
+        """``nodes.register_on_refusal_match_sigmas``: the sigmas of an edge that ``register_consecutive_on_refusal``
+        leaves to the laser odometry (its pose ``guess`` kept): those of the node-to-node match of the same two
+        scans (its information plus the floors) when that match converges strictly, else ``sigmas`` (the motion
+        model's). The motion model's sigmas describe wheel odometry over the step; the laser odometry's edge is at
+        least as well registered as the node match of its two scans (it matched every scan between them), and with
+        the motion model's sigmas on most edges the pose graph lets closures bend the chain (MIT CSAIL s1: the
+        registered chain's heading sigma over 180 m of path 24° against 16°)."""
+        res = self._register(prev, points, guess, max_shift=0.5, max_turn=0.25, verdict=verdict)
+        if res is None or not self._strict(res):
+            return sigmas
+        return self._floored_sigmas(np.linalg.pinv(res.information))
 
     def _lo_refusals_since_last_node(self) -> int:
         """Scans whose laser-odometry match was refused outright (:attr:`ScanOdometry.refusals`) since the previous

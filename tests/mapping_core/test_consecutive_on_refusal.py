@@ -49,3 +49,19 @@ def test_a_refused_scan_brings_the_node_match_back(room, rng):
     at = next(k for k, i in enumerate(node_scans) if i >= jump)  # the first node at or after the jump
     assert gated.edge_source(at) == "match"
     assert plain.edge_source(next(k for k, i in enumerate(plain_nodes) if i >= jump)) == "odometry"
+
+
+def test_match_sigmas_keep_the_laser_odometrys_pose_with_the_matchs_sigmas(room, rng):
+    """``nodes.register_on_refusal_match_sigmas``: a gated edge keeps the laser odometry's pose and takes the
+    default's node-match sigmas where that match is strict, far under the motion model's."""
+    _, odom, scans = _tour(room, rng)
+    plain, _ = _store(odom, scans, register_consecutive_on_refusal=True)
+    sigmas, _ = _store(odom, scans, register_consecutive_on_refusal=True, register_on_refusal_match_sigmas=True)
+    matched, _ = _store(odom, scans)
+    gated = [k for k in range(1, len(plain.nodes)) if plain.edge_source(k) == "odometry"]
+    strict = [k for k in gated if matched.edge_source(k) == "match"]
+    assert strict
+    for k in strict:
+        np.testing.assert_array_equal(sigmas.odometry_edge(k)[0], plain.odometry_edge(k)[0])
+        np.testing.assert_allclose(sigmas.odometry_edge(k)[1], matched.odometry_edge(k)[1])
+        assert sigmas.odometry_edge(k)[1][2] < 0.5 * plain.odometry_edge(k)[1][2]

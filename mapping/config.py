@@ -198,6 +198,11 @@ class NodeConfig(_Section):
         "odometry's edge is registered at least as well, and the motion model's sigmas on most edges let closures "
         "bend the pose graph's chain (MIT CSAIL s1; mapping/filter/node_store.py)"
     )
+    register_on_refusal_sigma_gap: bool = Field(
+        False, description="with register_on_refusal_match_sigmas: each of those sigmas (x, y, theta) plus the gap "
+        "between the node match's pose and the laser odometry's on that axis, so an edge where the two disagree "
+        "keeps an uncertainty of their disagreement (mapping/filter/node_store.py)"
+    )
 
 
 class ParticleConfig(_Section):

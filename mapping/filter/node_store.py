@@ -144,7 +144,14 @@ class NodeStore:
         res = self._register(prev, points, guess, max_shift=0.5, max_turn=0.25, verdict=verdict)
         if res is None or not self._strict(res):
             return sigmas
-        return self._floored_sigmas(np.linalg.pinv(res.information))
+        matched = self._floored_sigmas(np.linalg.pinv(res.information))
+        if not self.config.nodes.register_on_refusal_sigma_gap:
+            return matched
+        # nodes.register_on_refusal_sigma_gap: plus the two estimates' gap on each axis (x, y in node k-1's frame,
+        # θ wrapped): where the laser odometry and the node match disagree, one of them is off by about that much.
+        gap = np.abs(np.asarray(res.pose, dtype=float) - np.asarray(guess, dtype=float))
+        gap[2] = abs(float(wrap_angle(res.pose[2] - guess[2])))
+        return matched + gap
 
     def _lo_refusals_since_last_node(self) -> int:
         """Scans whose laser-odometry match was refused outright (:attr:`ScanOdometry.refusals`) since the previous

@@ -65,3 +65,19 @@ def test_match_sigmas_keep_the_laser_odometrys_pose_with_the_matchs_sigmas(room,
         np.testing.assert_array_equal(sigmas.odometry_edge(k)[0], plain.odometry_edge(k)[0])
         np.testing.assert_allclose(sigmas.odometry_edge(k)[1], matched.odometry_edge(k)[1])
         assert sigmas.odometry_edge(k)[1][2] < 0.5 * plain.odometry_edge(k)[1][2]
+
+
+def test_sigma_gap_adds_the_match_and_laser_odometry_disagreement(room, rng):
+    """``nodes.register_on_refusal_sigma_gap``: those sigmas plus the node match's gap from the laser odometry."""
+    _, odom, scans = _tour(room, rng)
+    on = {"register_consecutive_on_refusal": True, "register_on_refusal_match_sigmas": True}
+    plain, _ = _store(odom, scans, **on)
+    gap, _ = _store(odom, scans, **on, register_on_refusal_sigma_gap=True)
+    matched, _ = _store(odom, scans)
+    strict = [k for k in range(1, len(plain.nodes)) if plain.edge_source(k) == "odometry"
+              and matched.edge_source(k) == "match"]
+    assert strict
+    for k in strict:
+        d = np.abs(matched.odometry_edge(k)[0] - plain.odometry_edge(k)[0])
+        np.testing.assert_array_equal(gap.odometry_edge(k)[0], plain.odometry_edge(k)[0])
+        np.testing.assert_allclose(gap.odometry_edge(k)[1], plain.odometry_edge(k)[1] + d)

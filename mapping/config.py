@@ -826,6 +826,12 @@ class ClosureConfig(_Section):
         "held (the scan matches are shared evidence), and a particle takes a kept one it never matched into its graph "
         "with its region edge (mapping/filter/closures.py; False = each particle votes over its own closures)"
     )
+    finish_graph_chi2: float | None = Field(
+        None, gt=0.0, description="in the finish round, a converged region match whose asserted pose has squared "
+        "Mahalanobis distance above this from the particle's estimate of its two nodes (under their relative "
+        "covariance in the particle's pose graph before the round plus the match's) is refused before it becomes a "
+        "constraint or a region edge (mapping/filter/finish_consistency.py; None = off, the paper)"
+    )
 
 
 class MergeConfig(_Section):

@@ -343,7 +343,7 @@ class SemanticGraphMapper:
         rnd = self._edges.propose(p, ri, rng=self.rng, exclude_current=exclude_current, merge=merge,
                                   at_finish=self._closed)  # fmt: skip
         # ... kept when the regions' scans match, as pose-graph constraints; 2. metric update after closures.
-        accepted = self._closures.verify(p, rnd, self.particles)
+        accepted = self._closures.verify(p, rnd, self.particles, at_finish=self._closed)
         if self.config.weights.revisit_closures:  # beyond the paper: the step's closures, weighed after step 4
             self._step_closures += [(a.match.ref_node, a.match.cur_node) for a in accepted]
         if merge:

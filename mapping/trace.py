@@ -243,7 +243,8 @@ class ClosureRefused:
     heading disagreement with the registered odometry chain between its two nodes and the bound at that chain's
     path length, degrees; ``closures.heading_sigma0_deg``; ``place_heading``: an appearance match's heading
     disagreement with the particle's estimate and the bound at the path and turn since the particle's last closure,
-    degrees; ``place_recognition.heading_sigma0_deg``). The region edge ``region``-``other`` is also among the
+    degrees; ``place_recognition.heading_sigma0_deg``; ``finish_graph``: a finish-round match's χ² against the
+    particle's pose graph before the round, ``closures.finish_graph_chi2``). The region edge ``region``-``other`` is also among the
     round's :class:`EdgesAccepted` ``inconsistent``."""
 
     particle: int
@@ -252,7 +253,7 @@ class ClosureRefused:
     ref_node: int
     cur_node: int
     pose: tuple[float, float, float]
-    test: Literal["heading", "place_heading"]
+    test: Literal["heading", "place_heading", "finish_graph"]
     value: float
     bound: float
 

@@ -14,6 +14,8 @@ the paper and opt-in, the consistency checks that take a wrong closure back out.
   leave between them (since its last closure, on a revisit; :mod:`mapping.filter.place_heading`).
 * ``closures.submap_fitness``: a converged match must also pass the submap tests (score, chain of agreeing
   scans, ambiguity; :mod:`mapping.filter.closure_submaps`) before it becomes a constraint.
+* ``closures.finish_graph_chi2``: in the finish round, a converged match must agree with the particle's pose graph
+  before the round (:mod:`mapping.filter.finish_consistency`).
 * ``closures.residual_chi2``: the just-added closures the re-solved graph disagrees with leave it (:func:`consistent`).
 * ``closures.pcm_chi2``: pairwise consistency over all of the particle's closures
   (:mod:`mapping.filter.closure_verification`); with ``closures.pcm_pair_nodes`` over short chain stretches only
@@ -35,6 +37,7 @@ from mapping.filter.closure_readmission import revisit_choice
 from mapping.filter.closure_submaps import SubmapVerdict, SubmapVerifier, ambiguous_pairs
 from mapping.filter.closure_verification import Closure, ClosureVerifier, OdometryChain, odometry_refuted
 from mapping.filter.edges import EdgeRound
+from mapping.filter.finish_consistency import graph_refuted
 from mapping.filter.heading_check import HeadingCheck, HeadingVerdict
 from mapping.filter.local_pcm import LocalClosureVerifier
 from mapping.filter.metric import update_after_closures
@@ -141,10 +144,12 @@ class ClosureCheck:
         self._travel = ChainTravel()  # place_recognition.heading_sigma0_deg: the chain's path and turn
         self._place_chain_check: HeadingCheck | None = None  # place_recognition.heading_chain_admits, on first use
 
-    def verify(self, p: Particle, rnd: EdgeRound, particles: Sequence[Particle]) -> list[AcceptedEdge]:
+    def verify(self, p: Particle, rnd: EdgeRound, particles: Sequence[Particle], *,
+               at_finish: bool = False) -> list[AcceptedEdge]:
         """Scan-match each sampled edge of ``rnd``; a converged one becomes a pose-graph constraint (``p`` first
         takes its own graph if it shares it with one of ``particles``). Then the metric update (step 2) and the
-        consistency checks; the kept edges join the topology and are returned in the order they were added."""
+        consistency checks; the kept edges join the topology and are returned in the order they were added.
+        ``at_finish``: the round is one of the end-of-tour rounds (``closures.finish_graph_chi2``)."""
         cfg = self.config.closures
         nearest_pair = self.config.edges.distance == "nearest_pair"
         ri = rnd.region
@@ -179,6 +184,8 @@ class ClosureCheck:
             converged = self._submap_verified(p, converged, rnd)
         elif self.config.place_recognition.submap_fitness is not None:
             converged = self._places_verified(converged, rnd)
+        if at_finish and cfg.finish_graph_chi2 is not None and converged:
+            converged = self._graph_consistent(p, ri, converged, cfg.finish_graph_chi2)
         accepted: list[AcceptedEdge] = []
         for a in converged:
             own_poses(p, particles)
@@ -234,6 +241,23 @@ class ClosureCheck:
                 by_region[rj] = AcceptedEdge(rj, match, *ends[rj])
         kept = [by_region[rj] for rj in rnd.sampled if rj in by_region]
         return kept, replace(rnd, ends=ends, windows=windows, sources=sources)
+
+    def _graph_consistent(self, p: Particle, ri: int, converged: list[AcceptedEdge],
+                          threshold: float) -> list[AcceptedEdge]:
+        """Beyond the paper (``closures.finish_graph_chi2``, :mod:`mapping.filter.finish_consistency`): the finish
+        round's converged matches that agree with ``p``'s pose graph before the round (χ² under the two nodes'
+        relative covariance plus the match's); each refused one is reported (:class:`~mapping.trace.ClosureRefused`)."""
+        pairs = [(a.match.ref_node, a.match.cur_node) for a in converged]
+        covs = [np.linalg.inv(edge_information(a.match, self.config.region_match)) for a in converged]
+        relative = p.poses.relative_covariances(pairs)
+        bad = dict(graph_refuted(p.est, pairs, [a.match.result.pose for a in converged], covs, relative, threshold))
+        for k in bad if self.trace else ():
+            m = converged[k].match
+            x, y, th = (float(c) for c in m.result.pose)
+            self.trace.emit(ClosureRefused(particle=p.id, region=ri, other=converged[k].region, ref_node=m.ref_node,
+                                           cur_node=m.cur_node, pose=(x, y, th), test="finish_graph", value=bad[k],
+                                           bound=threshold))  # fmt: skip
+        return [a for k, a in enumerate(converged) if k not in bad]
 
     def _odometry_chain(self) -> OdometryChain:
         """The registered odometry of every node so far, with the motion model's sigmas times

@@ -18,7 +18,6 @@ test ``finish_graph``). Writes OUT.json / OUT.md.
 
 from __future__ import annotations
 
-import argparse
 import math
 import sys
 from pathlib import Path
@@ -26,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.cli import overrides_needing_out
-from benchmarks.mapping.closure_audit import CORRECTED, RELATIONS_TRUTH, Key, audit, closure_key, constraint_keys
+from benchmarks.mapping.closure_audit import Key, audit, audit_parser, closure_key, constraint_keys
 from benchmarks.provenance import write_results
 from mapping.filter.closure_verification import Closure, OdometryChain, cycle_chi2, odometry_chi2
 from mapping.filter.finish_consistency import body_frame, graph_chi2
@@ -140,10 +139,7 @@ def markdown(out: dict) -> str:  # type: ignore[type-arg]
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--log", required=True, choices=sorted(CORRECTED) + list(RELATIONS_TRUTH))
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--particles", type=int, default=10)
+    ap = audit_parser(__doc__)
     ap.add_argument("--min-gap", type=int, default=30, help="nodes between a closure's two nodes to list it")
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE")
     ap.add_argument("--out", required=True)

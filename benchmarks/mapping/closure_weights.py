@@ -21,7 +21,6 @@ size (mean / min over the steps) and the Kümmerle error. Writes OUT.json / OUT.
 
 from __future__ import annotations
 
-import argparse
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -30,7 +29,7 @@ import numpy as np
 
 from benchmarks.cli import overrides_needing_out
 from benchmarks.mapping.closure_audit import (
-    CORRECTED, RELATIONS_TRUTH, THRESHOLDS, Candidate, Key, audit, closure_key, constraint_keys, right,
+    THRESHOLDS, Candidate, Key, audit, audit_parser, closure_key, constraint_keys, right,
 )
 from benchmarks.provenance import write_results
 from mapping.filter.revisit_weight import revisit_log_likelihood
@@ -220,10 +219,7 @@ def markdown(summary: dict, apart: float) -> str:  # type: ignore[type-arg]
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--log", required=True, choices=sorted(CORRECTED) + list(RELATIONS_TRUTH))
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--particles", type=int, default=10)
+    ap = audit_parser(__doc__)
     ap.add_argument("--apart", type=float, default=300.0, help="seconds apart for a long-loop closure")
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE")
     ap.add_argument("--out", required=True)

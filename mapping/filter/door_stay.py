@@ -58,15 +58,25 @@ def rejoin_entered_from(
     before = [n for n in reversed(topo.members[entered_from]) if n < first][: config.regions.door_stay_reach]
     if not before:
         return None
-    seen = float(np.mean([evidence.similarity.overlap(n, newest, p.est) for n in before]))
-    if seen < threshold:
+    if _mean_similarity(p, before, newest, evidence=evidence) < threshold:
         return None
-    if trace:
-        trace.emit(RegionsMerged(particle=p.id, keep=entered_from, absorb=region, test="door_stay_rejoin"))
-    topo.merge(entered_from, region)
-    p.semantics.merge(entered_from, region)
-    p.merges += 1
+    _join(p, entered_from, region, test="door_stay_rejoin", trace=trace)
     return entered_from
+
+
+def _mean_similarity(p: Particle, nodes: list[int], node: int, *, evidence: SharedEvidence) -> float:
+    """``node``'s mean laser similarity (eq. 5) to ``nodes`` at ``p``'s estimates."""
+    return float(np.mean([evidence.similarity.overlap(n, node, p.est) for n in nodes]))
+
+
+def _join(p: Particle, keep: int, absorb: int, *, test: str, trace: Trace) -> None:
+    """Merge region ``absorb`` into ``keep`` (topology and semantics) and count it, traced before the merge so
+    observers see both regions."""
+    if trace:
+        trace.emit(RegionsMerged(particle=p.id, keep=keep, absorb=absorb, test=test))
+    p.topology.merge(keep, absorb)
+    p.semantics.merge(keep, absorb)
+    p.merges += 1
 
 
 def seen_from_behind(p: Particle, node: int, older: list[int], *, config: SemmapConfig, evidence: SharedEvidence) -> float:
@@ -80,7 +90,7 @@ def seen_from_behind(p: Particle, node: int, older: list[int], *, config: Semmap
     door = 0.5 * (p.est[first, :2] + p.est[node, :2])
     behind = [n for n in sorted(older, reverse=True)
               if float(np.hypot(*(p.est[n, :2] - door))) > cfg.excursion_door_distance][: cfg.door_stay_reach]
-    return float(np.mean([evidence.similarity.overlap(n, node, p.est) for n in behind])) if behind else 0.0
+    return _mean_similarity(p, behind, node, evidence=evidence) if behind else 0.0
 
 
 def back_from_peek(p: Particle, newest: int, *, config: SemmapConfig, evidence: SharedEvidence) -> bool:
@@ -134,13 +144,8 @@ def rejoin_after_peek(
     if entered_from == region:
         return None
     before = [n for n in reversed(topo.members[entered_from]) if n < peek][: config.regions.door_stay_reach]
-    seen = float(np.mean([evidence.similarity.overlap(n, newest, p.est) for n in before]))
-    if seen < threshold:
+    if _mean_similarity(p, before, newest, evidence=evidence) < threshold:
         return None
     moved = split_off(p, [newest], trace=trace)
-    if trace:
-        trace.emit(RegionsMerged(particle=p.id, keep=entered_from, absorb=moved, test="door_stay_peek"))
-    topo.merge(entered_from, moved)
-    p.semantics.merge(entered_from, moved)
-    p.merges += 1
+    _join(p, entered_from, moved, test="door_stay_peek", trace=trace)
     return entered_from

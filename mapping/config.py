@@ -196,7 +196,7 @@ class NodeConfig(_Section):
         "the laser odometry's pose but takes the sigmas of the node-to-node match of its two scans (the match's "
         "information plus the floors) when that match converges strictly, not the motion model's: the laser "
         "odometry's edge is registered at least as well, and the motion model's sigmas on most edges let closures "
-        "bend the pose graph's chain (MIT CSAIL s1; mapping/filter/node_store.py)"
+        "bend the pose graph's chain (mapping/filter/node_store.py)"
     )
     register_on_refusal_sigma_gap: bool = Field(
         False, description="with register_on_refusal_match_sigmas: each of those sigmas (x, y, theta) plus the gap "

@@ -139,8 +139,8 @@ class NodeStore:
         scans (its information plus the floors) when that match converges strictly, else ``sigmas`` (the motion
         model's). The motion model's sigmas describe wheel odometry over the step; the laser odometry's edge is at
         least as well registered as the node match of its two scans (it matched every scan between them), and with
-        the motion model's sigmas on most edges the pose graph lets closures bend the chain (MIT CSAIL s1: the
-        registered chain's heading sigma over 180 m of path 24° against 16°)."""
+        the motion model's sigmas on most edges the pose graph lets closures bend the chain (measured in the
+        issue-18 notes)."""
         res = self._register(prev, points, guess, max_shift=0.5, max_turn=0.25, verdict=verdict)
         if res is None or not self._strict(res):
             return sigmas

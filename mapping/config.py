@@ -216,6 +216,12 @@ class ParticleConfig(_Section):
         True, description="copies made by resampling share their parent's iSAM2 graph until one of them adds a "
         "constraint of its own (copy on write); the same maps as independent copies, each shared step solved once"
     )
+    ml_ties_shared_map: bool = Field(
+        False, description="beyond the paper: at the end of the tour, after the finish rounds, the particles tied for "
+        "the highest cumulative log-weight (copies of one lineage whose finish rounds drew differently) that hold "
+        "another map than the one most of them hold become copies of it, so the exported particle (the lowest id "
+        "of the tied) holds the map with the most weight (mapping/filter/ml_ties.py); False = off"
+    )
 
 
 class SimulationConfig(_Section):
@@ -438,6 +444,12 @@ class RegionConfig(_Section):
         "the door the place it came from is), and when the cut at the node peeked into left it alone, the next node "
         "joins the region it came from (its mean similarity to that region's door_stay_reach nodes before the peek "
         "at least door_stay_rejoin) and the node keeps its one-node region (mapping/filter/door_stay.py); False = off"
+    )
+    door_stay_peek_borrow: bool = Field(
+        False, description="beyond the paper: with door_stay_peek, the one-node region it leaves behind the door reads "
+        "its category and label beliefs together with the region it was entered from (the two regions' factor sums "
+        "combined, its own node counted once) while it holds that one node; a one-node region's own evidence is one "
+        "scan at the door (mapping/semantics/borrowed_belief.py); False = off (its own node's factors only)"
     )
 
 

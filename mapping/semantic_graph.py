@@ -47,6 +47,7 @@ from mapping.filter.covisible_merge import merge_covisible
 from mapping.filter.edges import EdgeProposals, proposes_from_current
 from mapping.filter.final_refine import refine as refine_locally
 from mapping.filter.merge import RegionMerge
+from mapping.filter.ml_ties import adopt_tied_majority
 from mapping.filter.nodes import Node, NodeBuilder
 from mapping.filter.particle import Particle
 from mapping.filter.peeks import split_peeks
@@ -255,6 +256,8 @@ class SemanticGraphMapper:
         self._weigh_revisits()
         if before is not None:
             rescore_after_finish(self.particles, before, evidence=self.evidence, trace=self.trace)
+        if self.config.particles.ml_ties_shared_map:  # beyond the paper: tied particles take the map most hold
+            self.particles = adopt_tied_majority(self.particles, share_poses=self.config.particles.share_pose_graphs)
         self._normalise_and_resample()
         if self.config.pose_graph.finish_local_radius is not None:  # beyond the paper: the exported particle's
             refine_locally(self.ml_particle(), self.evidence.store, self.config)  # revisits tied node by node

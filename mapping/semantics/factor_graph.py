@@ -79,6 +79,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mapping.semantics.appearance_decay import decayed_look_weights
+from mapping.semantics.borrowed_belief import after_merge, borrowed_belief
 from mapping.semantics.model import SemanticModel, Table, default_semantic_model
 from mapping.semantics.region_extent import HEARD_LABEL_RATIO, RegionExtentCue, extent_log_factor
 
@@ -215,6 +216,8 @@ class FactorGraphSemantics:
         # for state_token without hashing every node's evidence at each call.
         self._evidence_digest = bytes(32)
         self._beliefs: dict[int, tuple[FloatArray, FloatArray]] = {}
+        # borrower region → lender region (borrow; regions.door_stay_peek_borrow, mapping/semantics/borrowed_belief.py)
+        self._borrow: dict[int, int] = {}
 
     # -- topology --------------------------------------------------------------------------
     def add_node(self, node: int, region: int) -> None:
@@ -232,6 +235,8 @@ class FactorGraphSemantics:
         for _, lm, _, _ in self._node_labels.get(node, ()):
             self._lab_sum[region] = self._lab_sum.get(region, 0.0) + lm
         self._beliefs.pop(region, None)
+        if region in self._borrow:  # a borrower gaining a node reads its own evidence from now on
+            self._borrow = {r: g for r, g in self._borrow.items() if r != region}
 
     def split(self, region: int, new_region: int, moved: list[int]) -> None:
         """Move ``moved`` into ``new_region``; both sides recomputed from their own nodes' messages."""
@@ -257,6 +262,8 @@ class FactorGraphSemantics:
             self._joint_sum[keep] = self._joint_sum[keep] + other if keep in self._joint_sum else other
         self._beliefs.pop(keep, None)
         self._beliefs.pop(absorb, None)
+        if self._borrow:
+            self._borrow = after_merge(self._borrow, keep, absorb)
 
     def _zero_app(self) -> FloatArray:
         return np.zeros((len(self.categories), len(self._classes)))
@@ -637,6 +644,9 @@ class FactorGraphSemantics:
     # -- marginals -----------------------------------------------------------------------------
     def _belief(self, region: int) -> tuple[FloatArray, FloatArray]:
         """(P(C_r | ·), P(Λ_r | ·)): the two messages across ψ, then products at each variable."""
+        lender = self._borrow.get(region) if self._borrow else None
+        if lender is not None and lender in self._members:  # regions.door_stay_peek_borrow (not cached: it reads
+            return borrowed_belief(self, region, lender)  # the lender's state)
         cached = self._beliefs.get(region)
         if cached is not None:
             return cached
@@ -691,6 +701,20 @@ class FactorGraphSemantics:
         j = self._log_app + app_sum
         m = j.max(axis=1)
         return m + np.log(np.exp(j - m[:, None]).sum(axis=1))
+
+    def beliefs(self, region: int) -> tuple[FloatArray, FloatArray]:
+        """(P(C_r | ·), P(Λ_r | ·)) of ``region``."""
+        return self._belief(region)
+
+    def borrow(self, region: int, lender: int) -> None:
+        """``region`` (one node) reads its beliefs together with ``lender`` until it gains or merges nodes
+        (``regions.door_stay_peek_borrow``; mapping/semantics/borrowed_belief.py)."""
+        if region != lender:
+            self._borrow = {**self._borrow, region: lender}
+
+    def end_borrowing(self) -> None:
+        """Every region reads its own nodes' factors only (the paper's layer)."""
+        self._borrow = {}
 
     def category_distribution(self, region: int) -> FloatArray:
         return self._belief(region)[0].copy()
@@ -834,6 +858,8 @@ class FactorGraphSemantics:
         parts.append(repr([n for n, _ in joints]).encode() + b"\0")
         parts.extend(m.tobytes() for _, m in joints)
         parts.append(repr(sorted((k, sorted(v)) for k, v in self._key_nodes.items())).encode())
+        if self._borrow:  # regions.door_stay_peek_borrow
+            parts.append(repr(("borrow", sorted(self._borrow.items()))).encode())
         return b"".join(parts)
 
     def copy(self) -> FactorGraphSemantics:

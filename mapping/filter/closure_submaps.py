@@ -95,6 +95,8 @@ class _Submap:
     free_origin: FloatArray  # cell (0, 0) of ``free``
     free: NDArray[np.bool_]  # cells of _FREE_RES the submap's beams crossed, away from any of its points
     empty: NDArray[np.bool_]  # cells of ``free``'s grid crossed by closures.free_misses scans, never hit nearby
+    thinned: FloatArray | None = None  # the cloud thinned to 0.1 m (SubmapVerifier._thinned), on first use
+    probe: FloatArray | None = None  # the ambiguity landscape's probe points (SubmapVerifier._probe), on first use
 
 
 def hit_miss_counts(rel: FloatArray, scans: list[FloatArray], lo: FloatArray, shape: tuple[int, ...]
@@ -209,7 +211,21 @@ def in_cells(points: FloatArray, origin: FloatArray, cells: NDArray[np.bool_]) -
 
 def longest_run(points: FloatArray, link: float = _RUN_LINK) -> float:
     """Length (metres, diagonal of the bounding box) of the longest run of ``points``: the connected components of
-    points within ``link`` of each other. Isolated returns make runs of about zero; a wall makes a long one."""
+    points within ``link`` of each other. Isolated returns make runs of about zero; a wall makes a long one. The
+    components by :func:`mapping.filter.components_kernel.component_boxes` (the same boxes as
+    :func:`_longest_run_sparse`)."""
+    if len(points) < 2:
+        return 0.0
+    from mapping.filter.components_kernel import component_boxes  # numba only in processes that verify
+
+    pairs = cKDTree(points).query_pairs(link, output_type="ndarray")
+    lo, hi = component_boxes(np.ascontiguousarray(points, dtype=np.float64), pairs.astype(np.int64).reshape(-1, 2))
+    return float(np.hypot(*(hi - lo).T).max())
+
+
+def _longest_run_sparse(points: FloatArray, link: float = _RUN_LINK) -> float:
+    """:func:`longest_run` by a sparse matrix and scipy's ``connected_components`` (the straightforward
+    computation, kept as the reference)."""
     if len(points) < 2:
         return 0.0
     pairs = cKDTree(points).query_pairs(link, output_type="ndarray")
@@ -274,7 +290,7 @@ class SubmapVerifier:
         cfg = self.config.closures
         ref, cur = self._submap(ref_node), self._submap(cur_node)
         threshold = float(cfg.submap_fitness or 0.0)
-        score = self._fitness(ref, voxel_downsample(cur.cloud, 0.1), pose)
+        score = self._fitness(ref, self._thinned(cur), pose)
         # The chain: consecutive nodes around cur_node whose own scans agree with the reference submap.
         runs = cfg.conflict_mode == "runs"
         agree, worst, worst_run = [], 0.0, 0.0
@@ -302,8 +318,8 @@ class SubmapVerifier:
             turned = self.turned_score(ref_node, ref, cur, pose,
                                        min(window_xy, self.config.place_recognition.turned_alternative_window_m))
         # Free-space contradiction, both ways: points of one submap where the other saw empty space.
-        cur_in_ref = transform_points(pose, voxel_downsample(cur.cloud, 0.1))
-        ref_in_cur = transform_points(inverse(pose), voxel_downsample(ref.cloud, 0.1))
+        cur_in_ref = transform_points(pose, self._thinned(cur))
+        ref_in_cur = transform_points(inverse(pose), self._thinned(ref))
         seen = max(conflict(cur_in_ref, ref.free_origin, ref.free), conflict(ref_in_cur, cur.free_origin, cur.free))
         wall = max(longest_run(in_cells(cur_in_ref, ref.free_origin, ref.empty)),
                    longest_run(in_cells(ref_in_cur, cur.free_origin, cur.empty)))
@@ -340,6 +356,9 @@ class SubmapVerifier:
         return max(near, far)
 
     def _field(self, ref_node: int, ref: _Submap) -> tuple[FloatArray, FloatArray]:
+        """The origin of the reference submap's likelihood-field grid and its cells' distances (metres) to the
+        nearest submap point's cell; the field's values, ``exp(−½ (d / _FIELD_SIGMA)²)``, are taken by
+        :meth:`_landscape` on the block of cells it reads (element-wise, the same values as over the whole grid)."""
         key = (ref_node, tuple(ref.nodes))
         got = self._fields.get(key)
         if got is None:
@@ -351,38 +370,76 @@ class SubmapVerifier:
             free[ij[:, 0], ij[:, 1]] = False
             from mapping.filter.distance_kernel import distance_transform  # numba only where it runs
 
-            dist = distance_transform(free) * _FIELD_RES  # scipy's distance_transform_edt, bit for bit
-            got = (lo, np.exp(-0.5 * (dist / _FIELD_SIGMA) ** 2))
+            got = (lo, distance_transform(free) * _FIELD_RES)  # scipy's distance_transform_edt, bit for bit
             self._fields.put(key, got)
         return got
 
     def _landscape(self, ref_node: int, ref: _Submap, cur: _Submap, pose: FloatArray, half_xy: float
                    ) -> tuple[float, float]:
         """Best mean likelihood-field score of the current submap within ``closure_ambiguity_radius`` of ``pose``
-        and best beyond it, over translations of ±``half_xy`` and rotations of ±10°."""
+        and best beyond it, over translations of ±``half_xy`` and rotations of ±10°.
+
+        The points' cells are computed here; the field's values on the block of cells they reach and the mean per
+        pose by :func:`mapping.filter.landscape_kernel.landscape_scores` (numpy's pairwise sum, the same bits as
+        :func:`_landscape_scores_numpy`, kept as the reference)."""
         if len(ref.cloud) == 0 or len(cur.cloud) == 0:
             return 0.0, 0.0
-        origin, fld = self._field(ref_node, ref)
-        pts = voxel_downsample(cur.cloud, 0.1)
-        if len(pts) > _PROBE:
-            pts = pts[np.linspace(0, len(pts) - 1, _PROBE).astype(int)]
-        n_xy = int(round(half_xy / _STEP_XY))
-        offs = _STEP_XY * np.arange(-n_xy, n_xy + 1)
-        thetas = pose[2] + _STEP_TH * np.arange(-round(_HALF_TH / _STEP_TH), round(_HALF_TH / _STEP_TH) + 1)
-        nx, ny = fld.shape
-        flat = fld.reshape(-1)
-        scores = np.empty((len(thetas), len(offs), len(offs)))
-        for t, th in enumerate(thetas):
-            c, s = math.cos(th), math.sin(th)
-            wx = c * pts[:, 0] - s * pts[:, 1] + pose[0]
-            wy = s * pts[:, 0] + c * pts[:, 1] + pose[1]
-            ix = np.clip(np.round((wx[None, :] + offs[:, None] - origin[0]) / _FIELD_RES).astype(np.int64), 0, nx - 1)
-            iy = np.clip(np.round((wy[None, :] + offs[:, None] - origin[1]) / _FIELD_RES).astype(np.int64), 0, ny - 1)
-            scores[t] = np.take(flat, ix[:, None, :] * ny + iy[None, :, :]).mean(axis=-1)
+        origin, dist = self._field(ref_node, ref)
+        ix, iy, offs = _landscape_cells(origin, dist.shape, self._probe(cur), pose, half_xy)
+        i0, i1, j0, j1 = int(ix.min()), int(ix.max()), int(iy.min()), int(iy.max())
+        block = np.exp(-0.5 * (np.ascontiguousarray(dist[i0 : i1 + 1, j0 : j1 + 1]) / _FIELD_SIGMA) ** 2)
+        from mapping.filter.landscape_kernel import landscape_scores  # numba only where it runs
+
+        scores = landscape_scores(block.reshape(-1), ix - i0, iy - j0, j1 - j0 + 1)
         near = np.hypot(offs[:, None], offs[None, :]) <= self.config.closures.ambiguity_radius
         peak = float(scores[:, near].max())
         far = scores[:, ~near]
         return peak, float(far.max()) if far.size else 0.0
+
+    def _probe(self, sub: _Submap) -> FloatArray:
+        """The landscape's probe points of a submap: its cloud thinned to 0.1 m, at most ``_PROBE`` of them evenly
+        spaced (cached with the submap)."""
+        if sub.probe is None:
+            pts = self._thinned(sub)
+            if len(pts) > _PROBE:
+                pts = pts[np.linspace(0, len(pts) - 1, _PROBE).astype(int)]
+            sub.probe = pts
+        return sub.probe
+
+    @staticmethod
+    def _thinned(sub: _Submap) -> FloatArray:
+        """``voxel_downsample(sub.cloud, 0.1)``, computed once per submap."""
+        if sub.thinned is None:
+            sub.thinned = voxel_downsample(sub.cloud, 0.1)
+        return sub.thinned
+
+
+def _landscape_cells(origin: FloatArray, shape: tuple[int, ...], pts: FloatArray, pose: FloatArray, half_xy: float
+                     ) -> tuple[NDArray[np.int64], NDArray[np.int64], FloatArray]:
+    """The landscape's cells: ``ix[t, a, p]``, ``iy[t, b, p]``, the row and column (clipped to the grid of
+    ``shape``, cell (0, 0) at ``origin``) of probe point ``p`` turned to rotation ``t`` of ±10° about ``pose`` and
+    moved by translation offset ``a`` in x and ``b`` in y (``offs``, ±``half_xy``)."""
+    n_xy = int(round(half_xy / _STEP_XY))
+    offs = _STEP_XY * np.arange(-n_xy, n_xy + 1)
+    thetas = pose[2] + _STEP_TH * np.arange(-round(_HALF_TH / _STEP_TH), round(_HALF_TH / _STEP_TH) + 1)
+    nx, ny = shape
+    ix = np.empty((len(thetas), len(offs), len(pts)), dtype=np.int64)
+    iy = np.empty((len(thetas), len(offs), len(pts)), dtype=np.int64)
+    for t, th in enumerate(thetas):
+        c, s = math.cos(th), math.sin(th)
+        wx = c * pts[:, 0] - s * pts[:, 1] + pose[0]
+        wy = s * pts[:, 0] + c * pts[:, 1] + pose[1]
+        ix[t] = np.clip(np.round((wx[None, :] + offs[:, None] - origin[0]) / _FIELD_RES).astype(np.int64), 0, nx - 1)
+        iy[t] = np.clip(np.round((wy[None, :] + offs[:, None] - origin[1]) / _FIELD_RES).astype(np.int64), 0, ny - 1)
+    return ix, iy, offs
+
+
+def _landscape_scores_numpy(field: FloatArray, ix: NDArray[np.int64], iy: NDArray[np.int64]) -> FloatArray:
+    """:func:`mapping.filter.landscape_kernel.landscape_scores` by ``np.take`` and ``mean`` (the straightforward
+    computation, kept as the reference): ``scores[t, a, b]`` the mean of ``field[ix[t, a, p], iy[t, b, p]]``."""
+    ny = field.shape[1]
+    flat = field.reshape(-1)
+    return np.stack([np.take(flat, ix[t][:, None, :] * ny + iy[t][None, :, :]).mean(axis=-1) for t in range(len(ix))])
 
 
 def ambiguous_pairs(world_poses: list[FloatArray], scores: list[float], *, radius: float, ratio: float) -> set[int]:

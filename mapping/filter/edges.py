@@ -243,8 +243,9 @@ class EdgeProposals:
                 max_heading_gap_deg=cfg.max_heading_gap_deg,
             )  # fmt: skip
         nodes = self.evidence.nodes
-        relatives = [self.evidence.store.odometry_edge(k)[0] for k in range(len(nodes))]
-        places.catch_up(relatives, [n.points for n in nodes])
+        if places.chain_length < len(nodes):  # catch_up reads only the nodes it has not yet chained
+            relatives = [self.evidence.store.odometry_edge(k)[0] for k in range(len(nodes))]
+            places.catch_up(relatives, [n.points for n in nodes])
         members = p.topology.members[ri]
         best: dict[int, tuple[float, int, int, float]] = {}
         for n in members:

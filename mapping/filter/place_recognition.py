@@ -74,24 +74,17 @@ def _binary_descriptor_distance(a: FloatArray, b: FloatArray) -> tuple[float, fl
     Σ_r a[r, c] b[r, c + s], are sums of ones and zeros, exact in any order, so one product ``aᵀ b`` gives them all;
     a column's norm (√ of its count) is the same whichever shift moved it; only the sum of ``1 − cos`` over the
     shared columns depends on the order of addition, and it is taken per shift from the same values in the same
-    order as the loop's (numpy's pairwise sum of a contiguous vector of the same length)."""
+    order as the loop's (numpy's pairwise sum of a contiguous vector of the same length), every shift in one
+    compiled loop (:func:`mapping.filter.descriptor_kernel.best_shift`)."""
     sectors = a.shape[1]
     cols = np.arange(sectors)
     shifted = (cols[None, :] + cols[:, None]) % sectors  # shifted[s, c] = c + s (mod sectors)
     na = np.linalg.norm(a, axis=0)
     nbs = np.linalg.norm(b, axis=0)[shifted]  # nbs[s, c]: column c's norm of b rolled by −s
     dots = (a.T @ b)[cols[None, :], shifted]  # dots[s, c] = Σ_r a[r, c] b[r, c + s]
-    has_a, has_b = na > 0, nbs > 0
-    both = has_a[None, :] & has_b
-    either = (has_a[None, :] | has_b).sum(axis=1)
-    one_only = (has_a[None, :] ^ has_b).sum(axis=1)
-    best, best_shift = 1.0, 0
-    for s in np.flatnonzero(both.any(axis=1)).tolist():
-        m = both[s]
-        cos = dots[s, m] / (na[m] * nbs[s, m])
-        d = (float((1.0 - cos).sum()) + float(one_only[s])) / float(either[s])
-        if d < best:
-            best, best_shift = d, s
+    from mapping.filter.descriptor_kernel import best_shift as kernel  # numba only in processes that look places up
+
+    best, best_shift = kernel(np.ascontiguousarray(dots), na, np.ascontiguousarray(nbs))
     yaw = best_shift * 2.0 * math.pi / sectors
     return best, math.atan2(math.sin(yaw), math.cos(yaw))
 
@@ -198,6 +191,11 @@ class PlaceRecognizer:
         est = np.array(self._poses)
         for k in range(len(self.index.descriptors), max(ready, 0)):
             self.index.add(k, self.index.describe(k, est, scans))
+
+    @property
+    def chain_length(self) -> int:
+        """How many nodes :meth:`catch_up` has chained: a call with no more relatives than this does nothing."""
+        return len(self._poses)
 
     def matches(self, node: int) -> list[PlaceMatch]:
         """Older nodes that look like ``node`` (descriptor distance at most ``max_distance``); empty until

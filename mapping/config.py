@@ -926,6 +926,13 @@ class MergeConfig(_Section):
         "category beliefs is below this (a label must not spread onto a neighbour the appearance calls something "
         "else); mapping/filter/label_merge.py; None = off (the paper)"
     )
+    edge_covisible: float | None = Field(
+        None, ge=0.0, description="beyond the paper: a step-1c merge (accepted_edge / adjacent) also needs the "
+        "co-visible share of the two regions' nodes (covisible_space's c: mean bisection similarity across them over "
+        "the mean within the less coherent one) to be at least this (a room whose points a corridor's cloud explains "
+        "through its door is not merged into the corridor); regions of one node are not gated; "
+        "mapping/filter/merge_covisibility.py; None = off (the paper)"
+    )
 
 
 class RobustBackendConfig(_Section):

@@ -21,6 +21,7 @@ from mapping.config import MergeConfig, SemmapConfig
 from mapping.filter.closures import AcceptedEdge, emit_match
 from mapping.filter.edges import EdgeRound, anchor_node, search_window, summed_cov
 from mapping.filter.label_merge import label_conflict
+from mapping.filter.merge_covisibility import sees_each_other
 from mapping.filter.particle import Particle
 from mapping.filter.peeks import split_off
 from mapping.filter.region_matching import MatchRequest, RegionMatch
@@ -132,6 +133,9 @@ class RegionMerge:
             if cfg.label_overlap is not None and label_conflict(p.semantics, keep, absorb,
                                                                 min_overlap=cfg.label_overlap):
                 continue  # beyond the paper: a heard label stays off a disagreeing neighbour (label_merge.py)
+            if cfg.edge_covisible is not None and not sees_each_other(
+                    p, topo.members[keep], topo.members[absorb], threshold=cfg.edge_covisible, evidence=self.evidence):
+                continue  # beyond the paper: two regions that barely see each other stay apart (merge_covisibility.py)
             target = keep
             topo.merge(keep, absorb)
             p.semantics.merge(keep, absorb)

@@ -3,12 +3,10 @@
 §IV-A.3 merges R_i into a region connected to it by an accepted edge when a share of the smaller region's laser
 points lies near the larger's after the scan match (:func:`mapping.filter.merge.explains`). A corridor's cloud
 holds what its nodes saw through every open door along it, so the points of a room the robot has just entered are
-explained by the corridor's cloud, and a revisit edge between a room node and a corridor node (or a room node of the
-corridor region's end) merges the room into the corridor: on the real Freiburg 079 scans (door-stay cut on) three
-rooms of 6-14 nodes end in the corridor's 190-225-node region at each seed this way (R13, R4, R17, R6), taking 5-15
-points of mean Jaccard, while the two regions' nodes see each other in 1-6 % of the share the nodes of the less
-coherent of them do (``c``, below). Pieces of one room or corridor merged by the same test see each other in 21-180 %
-of it (the issue-19 notes).
+explained by the corridor's cloud, and a revisit edge between a room node and a corridor node merges the room into
+the corridor (the real Freiburg 079 scans with the door-stay cut: whole offices end in the corridor's region). The
+nodes of two such regions barely see each other, while pieces of one room or corridor merged by the same test see
+each other far more often (the measurements are in the issue-19 notes, Session 21 fr079seg).
 
 With ``edge_covisible`` set, a step-1c merge (``accepted_edge`` or ``adjacent``) also needs the co-visible share
 of the two regions' nodes, the measure of ``merge.covisible_space``

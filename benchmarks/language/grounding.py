@@ -27,6 +27,7 @@ import numpy as np
 
 from benchmarks.language.common import simulated_tour
 from benchmarks.language.fig8 import fig8_cases
+from benchmarks.provenance import write_results
 from mapping.config import LanguageConfig, PoseGraphConfig, SemmapConfig
 from mapping.evaluation.map_metrics import evaluate_map
 from mapping.io.truth import read_truth
@@ -176,7 +177,8 @@ def tours(seeds: list[int], *, language: dict | None = None, tour_dir: Path | No
 def pool(results: list[dict]) -> dict:
     """Several results files of disjoint seeds as one: per-tour values and Fig. 8 cases joined, means recomputed."""
     seeds = [s for r in results for s in r["seeds"]]
-    if len(set(seeds)) < len(seeds) or len({json.dumps(r["language_overrides"], sort_keys=True) for r in results}) > 1:
+    configs = {json.dumps([r["language_overrides"], r.get("semantics_overrides", {})], sort_keys=True) for r in results}
+    if len(set(seeds)) < len(seeds) or len(configs) > 1:
         raise SystemExit("--pool: the files must hold disjoint seeds of one configuration")
     table: dict = {}
     for name in ("with", "without"):
@@ -188,7 +190,9 @@ def pool(results: list[dict]) -> dict:
     cats = [c for c in table["with"] if c != "_all"]
     table["mean_gain_over_categories"] = float(np.mean([table["with"][c]["mean"] - table["without"][c]["mean"] for c in cats]))
     cases = [c for r in results for c in r["fig8_cases"]]
-    out = {"language_overrides": results[0]["language_overrides"], "seeds": seeds, "semantic_accuracy": table,
+    out = {"language_overrides": results[0]["language_overrides"],
+           "semantics_overrides": results[0].get("semantics_overrides", {}),
+           "mapped_at": [r.get("commit") for r in results], "seeds": seeds, "semantic_accuracy": table,
            "fig8_cases": cases, "fig8_mapped": sum(c["mapped"] for c in cases),
            "fig8_named_first_of_mapped": sum(c["mapped"] and c["named_first"] for c in cases)}
     out["ci95"] = bootstrap(out)
@@ -344,12 +348,12 @@ def main() -> None:
         diff = compare(base, other) | {"base": str(args.compare[0]), "other": str(args.compare[1])}
         print(json.dumps(diff))
         if args.out != OUT:
-            args.out.write_text(json.dumps(diff, indent=1))
+            write_results(args.out, diff)
         return
     if args.pool:
         pooled = pool([json.loads(f.read_text()) for f in args.pool])
         pooled["pooled_from"] = [str(f) for f in args.pool]
-        args.out.write_text(json.dumps(pooled, indent=1))
+        write_results(args.out, pooled)
         sa = pooled["semantic_accuracy"]
         print(f"{len(pooled['seeds'])} tours: mean gain {sa['mean_gain_over_categories']:+.3f}, Fig. 8 "
               f"{pooled['fig8_named_first_of_mapped']} of {pooled['fig8_mapped']}; 95 %: {json.dumps(pooled['ci95'])}")
@@ -361,7 +365,7 @@ def main() -> None:
         report["cost"] = cost()
         print(json.dumps(report["cost"]), flush=True)
     if args.cost_only:
-        args.out.write_text(json.dumps(report, indent=1))
+        write_results(args.out, report)
         return
     seeds = list(range(args.first, args.first + args.seeds))
     without = None
@@ -373,7 +377,7 @@ def main() -> None:
         report["without_from"] = str(args.without_from)
     report |= tours(seeds, language=overrides, tour_dir=args.tours, semantics=sem, without=without)
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(report, indent=1))
+    write_results(args.out, report)
     sa = report["semantic_accuracy"]
     print(f"mean gain over categories {sa['mean_gain_over_categories']:+.3f}")
     for c in sorted(sa["with"]):

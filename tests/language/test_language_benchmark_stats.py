@@ -63,3 +63,16 @@ def test_compare_is_the_paired_change() -> None:
     assert d["fig8_named_first_change"] == 1 and d["fig8_named_first_change_ci95"] == [0.0, 2.0]
     with pytest.raises(SystemExit, match="other seeds"):
         bench.compare(base, _result({"lab": {"5": 0.5}}, {"lab": {"5": 0.5}}, []))
+
+
+def test_pool_keeps_the_semantics_overrides_and_refuses_mixed_ones() -> None:
+    bench = _bench()
+    sem = {"appearance_region_correlation": 0.25}
+    a = _result({"lab": {"0": 0.9}}, {"lab": {"0": 0.8}}, [("0", True)]) | {"language_overrides": {},
+                                                                           "semantics_overrides": sem, "commit": "abc"}
+    b = _result({"lab": {"1": 0.5}}, {"lab": {"1": 0.2}}, [("1", False)]) | {"language_overrides": {},
+                                                                            "semantics_overrides": sem, "commit": "abc"}
+    p = bench.pool([a, b])
+    assert p["semantics_overrides"] == sem and p["mapped_at"] == ["abc", "abc"]
+    with pytest.raises(SystemExit, match="one configuration"):
+        bench.pool([a, b | {"semantics_overrides": {}}])

@@ -439,6 +439,16 @@ class RegionConfig(_Section):
         "joins the region it came from (its mean similarity to that region's door_stay_reach nodes before the peek "
         "at least door_stay_rejoin) and the node keeps its one-node region (mapping/filter/door_stay.py); False = off"
     )
+    label_cut_alpha: float | None = Field(
+        None, gt=0.0, description="beyond the paper: eq. 6 alpha (at most) for a spectral cut of the current region "
+        "whose two sides are heard as different kinds of place: each side's category is that of the heard labels on "
+        "its nodes (sum of rho of one category at least label_cut_mass) or else of its classifier outputs alone, at "
+        "least one side is heard and the two categories differ (mapping/filter/label_cut.py); None = off"
+    )
+    label_cut_mass: float = Field(
+        0.5, gt=0.0, description="with label_cut_alpha: the sum of rho of one category's labels a side needs to count "
+        "as heard (an egocentric label is language.egocentric_correspondence)"
+    )
 
 
 class DoorwayConfig(_Section):

@@ -27,6 +27,7 @@ from scipy.linalg import eigh
 
 from mapping.config import RegionConfig, SemmapConfig
 from mapping.filter.door_stay import back_from_peek, rejoin_after_peek, rejoin_entered_from, seen_from_behind
+from mapping.filter.label_cut import label_cut_alpha
 from mapping.trace import BisectionProposed, Trace
 
 if TYPE_CHECKING:
@@ -348,7 +349,10 @@ def bisect_region(
     nodes = tuple(members)  # before the split changes ``members``
     cut = evidence.similarity.bisection(nodes, p.est)
     moved = [n for n, side in zip(nodes, cut.labels) if not side]
-    prob = bisection_probability(cut.ncut, alpha=cut_alpha(nodes, moved, config=config, evidence=evidence))
+    alpha = cut_alpha(nodes, moved, config=config, evidence=evidence)
+    if config.regions.label_cut_alpha is not None:  # beyond the paper: sides heard as different places (label_cut.py)
+        alpha = label_cut_alpha(p, nodes, moved, alpha, config.regions)
+    prob = bisection_probability(cut.ncut, alpha=alpha)
     outcome: Literal["accepted", "rejected", "small_side"]
     if len(moved) < min_side or len(nodes) - len(moved) < min_side:
         outcome = "small_side"

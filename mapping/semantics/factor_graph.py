@@ -73,7 +73,7 @@ from __future__ import annotations
 import hashlib
 import itertools
 import logging
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -793,6 +793,32 @@ class FactorGraphSemantics:
 
     def region_of(self, node: int) -> int | None:
         return self._region_of.get(node)
+
+    def heard_category_mass(self, nodes: Iterable[int]) -> dict[str, float]:
+        """Category → Σ ρ of the label factors (region and place labels, ρ > 0) on ``nodes``, each by the category
+        whose words hold its word (``regions.label_cut_alpha``, mapping/filter/label_cut.py)."""
+        cat_of = {w: c for c, words in self.model.categories.items() for w in words}
+        out: dict[str, float] = {}
+        for n in nodes:
+            for _, _, w, rho in self._node_labels.get(n, ()) + self._place_labels.get(n, ()):
+                c = cat_of.get(w)
+                if c is not None and rho > 0.0:
+                    out[c] = out.get(c, 0.0) + rho
+        return out
+
+    def appearance_category(self, nodes: Iterable[int]) -> str | None:
+        """The most probable category of ``nodes`` from their classifier outputs alone, as one place
+        (argmax_C P(C) Σ_A P(A | C) Π_n e_n(A)); None without any output."""
+        e = np.zeros(len(self._classes))
+        seen = False
+        for n in nodes:
+            if n in self._evidence:
+                e += self._node_evidence(n)
+                seen = True
+        if not seen:
+            return None
+        post = self.model.prior * (self.model.appearance_table @ np.exp(e - e.max()))
+        return self.categories[int(np.argmax(post))]
 
     # -- particles -------------------------------------------------------------------------------
     def state_token(self) -> bytes:

@@ -119,7 +119,7 @@ def classify_room(room: Mapping[str, Any], labels: Mapping[int, Mapping[str, Map
                 out["c"] += v * rest
             else:
                 out["b"] += v * rest
-    return out
+    return {k: max(v, 0.0) for k, v in out.items()}  # the shares of one loss, so ≥ 0 (rounding aside)
 
 
 def audit_row(row: Mapping[str, Any]) -> dict[str, Any]:

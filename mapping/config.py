@@ -449,6 +449,11 @@ class RegionConfig(_Section):
         0.5, gt=0.0, description="with label_cut_alpha: the sum of rho of one category's labels a side needs to count "
         "as heard (an egocentric label is language.egocentric_correspondence)"
     )
+    label_cut_looks: bool = Field(
+        False, description="with label_cut_alpha: a cut between a heard side and a side read by its classifier "
+        "outputs also needs the two sides' own appearance categories to differ (mapping/filter/label_cut.py); "
+        "False = the heard category against the other side's looks alone"
+    )
 
 
 class DoorwayConfig(_Section):

@@ -12,7 +12,10 @@ unchanged (one uniform per proposal), so the random stream of every later draw i
 A side's kind of place is the category of the heard labels on its nodes when one category's Σ ρ reaches
 ``regions.label_cut_mass`` (the most heard), else the category its nodes' classifier outputs favour as one place
 (:meth:`FactorGraphSemantics.appearance_category`). The cut counts as between two kinds of place when at least one
-side is heard and the two categories differ; without any heard label nothing changes.
+side is heard and the two categories differ; without any heard label nothing changes. With ``regions.label_cut_looks``
+a cut between a heard side and a side read by its looks also needs the two sides' looks to differ (the heard side's
+own appearance category against the other's): where one room's scans are all misread alike (the varied bed's office_g,
+whose offices scan as open area), the heard "office" and the unheard side's lab-like looks are one place.
 """
 
 from __future__ import annotations
@@ -45,8 +48,15 @@ def label_cut_alpha(p: Particle, nodes: tuple[int, ...], moved: list[int], alpha
     if cut is None or cut >= alpha or not moved or len(moved) == len(nodes):
         return alpha
     out = set(moved)
-    a, heard_a = side_category(p, list(moved), mass=config.label_cut_mass)
-    b, heard_b = side_category(p, [n for n in nodes if n not in out], mass=config.label_cut_mass)
-    if (heard_a or heard_b) and a is not None and b is not None and a != b:
-        return cut
-    return alpha
+    side_a, side_b = list(moved), [n for n in nodes if n not in out]
+    a, heard_a = side_category(p, side_a, mass=config.label_cut_mass)
+    b, heard_b = side_category(p, side_b, mass=config.label_cut_mass)
+    if not (heard_a or heard_b) or a is None or b is None or a == b:
+        return alpha
+    if config.label_cut_looks and heard_a != heard_b:
+        # One side heard, the other read by its looks: the heard side must also look unlike the other (a room
+        # whose scans are misread alike, office_g's offices read as open area, is not two places).
+        sem = p.semantics
+        if sem.appearance_category(side_a) == sem.appearance_category(side_b):
+            return alpha
+    return cut

@@ -451,6 +451,21 @@ class RegionConfig(_Section):
         "combined, its own node counted once) while it holds that one node; a one-node region's own evidence is one "
         "scan at the door (mapping/semantics/borrowed_belief.py); False = off (its own node's factors only)"
     )
+    label_cut_alpha: float | None = Field(
+        None, gt=0.0, description="beyond the paper: eq. 6 alpha (at most) for a spectral cut of the current region "
+        "whose two sides are heard as different kinds of place: each side's category is that of the heard labels on "
+        "its nodes (sum of rho of one category at least label_cut_mass) or else of its classifier outputs alone, at "
+        "least one side is heard and the two categories differ (mapping/filter/label_cut.py); None = off"
+    )
+    label_cut_mass: float = Field(
+        0.5, gt=0.0, description="with label_cut_alpha: the sum of rho of one category's labels a side needs to count "
+        "as heard (an egocentric label is language.egocentric_correspondence)"
+    )
+    label_cut_looks: bool = Field(
+        False, description="with label_cut_alpha: a cut between a heard side and a side read by its classifier "
+        "outputs also needs the two sides' own appearance categories to differ (mapping/filter/label_cut.py); "
+        "False = the heard category against the other side's looks alone"
+    )
 
 
 class DoorwayConfig(_Section):

@@ -171,8 +171,9 @@ class FactorGraphSemantics:
         # (appearance_decay.decayed_look_weights; None = one ρ for the whole region).
         self.appearance_correlation_length = appearance_correlation_length
         self._position: dict[int, tuple[float, float]] = {}  # node → (x, y), m (observe_position; only with ℓ)
-        # region → (members, their (C, A) sum object, nodes in it, their weights w_n, Σ_n w_n msg_n): with ℓ only
-        self._looks: dict[int, tuple[tuple[int, ...], FloatArray, tuple[int, ...], FloatArray, FloatArray]] = {}
+        # region → (members, their (C, A) sum object, nodes in it, weights w_n, Σ_n w_n msg_n, node → row): ℓ
+        self._looks: dict[int, tuple[tuple[int, ...], FloatArray, tuple[int, ...], FloatArray, FloatArray,
+                                      dict[int, int]]] = {}
         # P(s_r | C_r) of the region extent cue (None = the paper's graph, no such factor) and log of its ratio bound.
         self.region_extent_cue = region_extent_cue
         self._log_extent_ratio = float(np.log(region_extent_max_ratio))
@@ -339,7 +340,7 @@ class FactorGraphSemantics:
         assert self.appearance_region_correlation is not None and self.appearance_correlation_length is not None
         w = decayed_look_weights(pos, self.appearance_region_correlation, self.appearance_correlation_length)
         total = np.tensordot(w, np.stack([self._node_msg[m] for m in nodes]), axes=1) if nodes else app
-        self._looks[region] = (members, app, nodes, w, total)
+        self._looks[region] = (members, app, nodes, w, total, {m: i for i, m in enumerate(nodes)})
         return nodes, w, total
 
     def _node_weight(self, region: int, node: int) -> float:
@@ -347,9 +348,10 @@ class FactorGraphSemantics:
         if self.appearance_correlation_length is None:
             return self._tempering(region)
         looks = self._decayed_looks(region)
-        if looks is None or node not in looks[0]:
+        if looks is None:
             return 1.0
-        return float(looks[1][looks[0].index(node)])
+        i = self._looks[region][5].get(node)  # the cache _decayed_looks just filled: node -> its row
+        return 1.0 if i is None else float(looks[1][i])
 
     def _extent_factor(self, region: int | None) -> FloatArray | float:
         """log P(s_r | C) of ``region`` (clipped), or 0.0 without the cue and in a region with a heard label: place

@@ -853,6 +853,13 @@ class ClosureConfig(_Section):
         "covariance in the particle's pose graph before the round plus the match's) is refused before it becomes a "
         "constraint or a region edge (mapping/filter/finish_consistency.py; None = off, the paper)"
     )
+    spatial_ambiguity_nodes: int | None = Field(
+        None, ge=1, description="a converged match of a spatial-prior proposal (not place recognition's) between "
+        "two nodes at least this many nodes apart must pass the submaps' ambiguity test: its second correlative "
+        "peak (beyond ambiguity_radius, within the match's window up to 2 m) below ambiguity_ratio of the first, "
+        "else it is refused before it becomes a constraint, a region edge or a revisit term; a corridor fits itself "
+        "shifted along its axis (mapping/filter/spatial_ambiguity.py; None = off, the paper)"
+    )
 
 
 class MergeConfig(_Section):

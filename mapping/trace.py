@@ -244,7 +244,9 @@ class ClosureRefused:
     path length, degrees; ``closures.heading_sigma0_deg``; ``place_heading``: an appearance match's heading
     disagreement with the particle's estimate and the bound at the path and turn since the particle's last closure,
     degrees; ``place_recognition.heading_sigma0_deg``; ``finish_graph``: a finish-round match's χ² against the
-    particle's pose graph before the round, ``closures.finish_graph_chi2``). The region edge ``region``-``other`` is also among the
+    particle's pose graph before the round, ``closures.finish_graph_chi2``; ``spatial_ambiguity``: a long
+    spatial-prior match's second correlative peak over its first and the ratio it must stay below,
+    ``closures.spatial_ambiguity_nodes``). The region edge ``region``-``other`` is also among the
     round's :class:`EdgesAccepted` ``inconsistent``."""
 
     particle: int
@@ -253,7 +255,7 @@ class ClosureRefused:
     ref_node: int
     cur_node: int
     pose: tuple[float, float, float]
-    test: Literal["heading", "place_heading", "finish_graph"]
+    test: Literal["heading", "place_heading", "finish_graph", "spatial_ambiguity"]
     value: float
     bound: float
 

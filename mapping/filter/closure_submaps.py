@@ -270,6 +270,20 @@ class SubmapVerifier:
             self._verdicts.put(key, verdict)
         return verdict
 
+    def ambiguity(self, ref_node: int, cur_node: int, pose: FloatArray, window_xy: float) -> tuple[float, float]:
+        """The ambiguity test's two peaks alone (``closures.spatial_ambiguity_nodes``): the best correlative score of
+        ``cur_node``'s submap within ``closures.ambiguity_radius`` of ``pose`` and the best beyond it, over the
+        match's translation window (at most 2 m), as :meth:`verify` computes them."""
+        key = ("ambiguity", ref_node, cur_node,
+               tuple(np.round(np.asarray(pose) / np.array([0.05, 0.05, 0.01])).astype(int).tolist()),
+               round(window_xy, 1), len(self.store.nodes))
+        got = self._verdicts.get(key)
+        if got is None:
+            got = self._landscape(ref_node, self._submap(ref_node), self._submap(cur_node), np.asarray(pose, dtype=float),
+                                  min(window_xy, 2.0))
+            self._verdicts.put(key, got)
+        return got
+
     def _verify(self, ref_node: int, cur_node: int, pose: FloatArray, window_xy: float) -> SubmapVerdict:
         cfg = self.config.closures
         ref, cur = self._submap(ref_node), self._submap(cur_node)

@@ -48,6 +48,7 @@ from mapping.filter.place_verification import place_verifier, refused_places
 from mapping.filter.pose_graph import FactorRecord, calibrated_sigmas
 from mapping.filter.region_matching import MatchRequest, RegionMatch
 from mapping.filter.shared_evidence import SharedEvidence
+from mapping.filter.spatial_ambiguity import ambiguous_spatial
 from mapping.geometry import compose
 from mapping.trace import ClosureRefused, EdgesAccepted, MatchChecked, ProposalSource, Trace
 
@@ -184,6 +185,8 @@ class ClosureCheck:
             converged = self._submap_verified(p, converged, rnd)
         elif self.config.place_recognition.submap_fitness is not None:
             converged = self._places_verified(converged, rnd)
+        if cfg.spatial_ambiguity_nodes is not None and converged:
+            converged = self._spatial_unambiguous(p, ri, converged, rnd, cfg.spatial_ambiguity_nodes)
         if at_finish and cfg.finish_graph_chi2 is not None and converged:
             converged = self._graph_consistent(p, ri, converged, cfg.finish_graph_chi2)
         accepted: list[AcceptedEdge] = []
@@ -363,6 +366,32 @@ class ClosureCheck:
         twins = ambiguous_pairs(world, [v.score for _, v in passed], radius=cfg.ambiguity_radius,
                                 ratio=cfg.ambiguity_ratio)
         return [a for k, (a, _) in enumerate(passed) if k not in twins]
+
+    def _spatial_unambiguous(self, p: Particle, ri: int, converged: list[AcceptedEdge], rnd: EdgeRound,
+                             min_nodes: int) -> list[AcceptedEdge]:
+        """Beyond the paper (``closures.spatial_ambiguity_nodes``, :mod:`mapping.filter.spatial_ambiguity`): the
+        converged matches without the long spatial-prior ones whose second correlative peak reaches
+        ``closures.ambiguity_ratio`` of the first; each refused one is reported (:class:`~mapping.trace.ClosureRefused`,
+        value the ratio of the peaks)."""
+        if self.config.place_recognition.submap_fitness is not None:  # the same submaps and landscape: share them
+            if self._place_submaps is None:
+                self._place_submaps = place_verifier(self.config, self.evidence.store)
+            verifier = self._place_submaps
+        else:
+            if self._submaps is None:
+                self._submaps = SubmapVerifier(self.config, self.evidence.store)
+            verifier = self._submaps
+        ratio = self.config.closures.ambiguity_ratio
+        bad = ambiguous_spatial(verifier, [(a.region, a.match.ref_node, a.match.cur_node, a.match.result.pose)
+                                           for a in converged], rnd.sources, rnd.windows, min_nodes=min_nodes,
+                                ratio=ratio)
+        for k, (peak, second) in bad.items() if self.trace else ():
+            m = converged[k].match
+            x, y, th = (float(c) for c in m.result.pose)
+            self.trace.emit(ClosureRefused(particle=p.id, region=ri, other=converged[k].region, ref_node=m.ref_node,
+                                           cur_node=m.cur_node, pose=(x, y, th), test="spatial_ambiguity",
+                                           value=second / peak if peak > 0.0 else float("inf"), bound=ratio))
+        return [a for k, a in enumerate(converged) if k not in bad]
 
     def _places_verified(self, converged: list[AcceptedEdge], rnd: EdgeRound) -> list[AcceptedEdge]:
         """Beyond the paper: the converged matches without the appearance proposals that fail the submap tests

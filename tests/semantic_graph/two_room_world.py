@@ -38,9 +38,11 @@ def two_rooms() -> tuple[np.ndarray, dict[str, tuple[float, float, float, float]
 
 
 def drive(
-    occ: np.ndarray, waypoints: list[tuple[float, float]], *, seed: int = 0, speed: float = 0.5, rate: float = 5.0
+    occ: np.ndarray, waypoints: list[tuple[float, float]], *, seed: int = 0, speed: float = 0.5, rate: float = 5.0,
+    max_range: float = 30.0,
 ) -> tuple[list[AnyEvent], np.ndarray, np.ndarray]:
-    """Events (odometry + 181-beam scans) along straight legs between waypoints; returns events, times, true poses."""
+    """Events (odometry + 181-beam scans of ``max_range`` metres) along straight legs between waypoints; returns
+    events, times, true poses."""
     rng = np.random.default_rng(seed)
     poses = []
     for (x0, y0), (x1, y1) in zip(waypoints, waypoints[1:]):
@@ -64,12 +66,12 @@ def drive(
             noisy = rel + rng.normal(0.0, [0.01 * abs(rel[0]) + 1e-4, 0.005 * abs(rel[0]) + 1e-4, 0.01 * abs(rel[2]) + 1e-4])
             odom = compose(odom, noisy)
         events.append(OdometryEvent(t=float(t[k]), x=float(odom[0]), y=float(odom[1]), theta=float(odom[2])))
-        r = cast_rays(occ, RES, truth[k, :2], truth[k, 2] + angles, max_range=30.0)
+        r = cast_rays(occ, RES, truth[k, :2], truth[k, 2] + angles, max_range=max_range)
         r = r + rng.normal(0.0, 0.01, r.size)
         events.append(
             ScanEvent(
                 t=float(t[k]) + 1e-3, angle_min=-math.pi / 2, angle_increment=math.pi / 180, range_min=0.05,
-                range_max=30.0, ranges=np.where(np.isfinite(r), r, np.inf),
+                range_max=max_range, ranges=np.where(np.isfinite(r), r, np.inf),
             )
         )
     return events, t, truth

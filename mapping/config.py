@@ -853,6 +853,13 @@ class ClosureConfig(_Section):
         "covariance in the particle's pose graph before the round plus the match's) is refused before it becomes a "
         "constraint or a region edge (mapping/filter/finish_consistency.py; None = off, the paper)"
     )
+    share_agreeing_chi2: float | None = Field(
+        None, gt=0.0, description="after each node's steps (not in the finish round), a closure some particle accepted "
+        "in the step spanning at least weights.revisit_min_gap nodes joins the pose graph (with its region edge) of "
+        "every particle holding no closure of that node pair whose estimate already agrees with the asserted pose: "
+        "squared Mahalanobis distance under the match's covariance alone at most this (mapping/filter/"
+        "closure_sharing.py; None = off, the paper: each particle keeps only the edges it drew)"
+    )
 
 
 class MergeConfig(_Section):

@@ -53,6 +53,7 @@ from mapping.filter.peeks import split_peeks
 from mapping.filter.pose_graph import PoseGraph
 from mapping.filter.proposal import add_node
 from mapping.filter.regions import bisect_region, fixed_region
+from mapping.filter.closure_sharing import share_closures
 from mapping.filter.revisit_weight import weigh_revisits
 from mapping.filter.shared_evidence import SharedEvidence
 from mapping.filter.topology import Topology
@@ -146,6 +147,8 @@ class SemanticGraphMapper:
         self.resamples = 0
         self.ess_history: list[float] = []
         self._step_closures: list[tuple[int, int]] = []  # weights.revisit_closures: this step's accepted closures
+        #: closures.share_agreeing_chi2: this step's accepted closures (holder slot, node a, node b, asserted pose)
+        self._step_accepted: list[tuple[int, int, int, np.ndarray]] = []
         self._closed = False
         self._version = 0  # bumped when the particles may have changed: the snapshot reads them once per version
         self._snapshot: MapSnapshot | None = None
@@ -298,6 +301,7 @@ class SemanticGraphMapper:
                 p.semantics.observe_position(node.id, x, y)  # type: ignore[attr-defined]
         for p in self.particles:
             self._step(p, node)
+        self._share_closures()
         self._weigh_revisits()
         if node.id == 0:
             for ev in self._pending_appearance:
@@ -352,11 +356,23 @@ class SemanticGraphMapper:
         accepted = self._closures.verify(p, rnd, self.particles, at_finish=self._closed)
         if self.config.weights.revisit_closures:  # beyond the paper: the step's closures, weighed after step 4
             self._step_closures += [(a.match.ref_node, a.match.cur_node) for a in accepted]
+        if self.config.closures.share_agreeing_chi2 is not None and not self._closed:
+            self._step_accepted += [(p.id, a.match.ref_node, a.match.cur_node, np.asarray(a.match.result.pose))
+                                    for a in accepted]  # fmt: skip
         if merge:
             # 1c. Merge newly connected regions.
             self._merger.merge(p, rnd, accepted)
         if self.trace:
             self.trace.emit(ProposalRoundDone(particle=p.id, region=ri))
+
+    def _share_closures(self) -> None:
+        """``closures.share_agreeing_chi2`` (beyond the paper): the step's long closures join the graphs of the particles
+        whose estimates already agree with them (:mod:`mapping.filter.closure_sharing`)."""
+        threshold = self.config.closures.share_agreeing_chi2
+        if self._step_accepted and threshold is not None:
+            share_closures(self.particles, self._step_accepted, threshold=threshold,
+                           min_gap=self.config.weights.revisit_min_gap)  # fmt: skip
+        self._step_accepted = []
 
     def _weigh_revisits(self) -> None:
         """``weights.revisit_closures`` (beyond the paper): the step's long closures score every particle's map of the

@@ -887,6 +887,13 @@ class ClosureConfig(_Section):
         "else it is refused before it becomes a constraint, a region edge or a revisit term; a corridor fits itself "
         "shifted along its axis (mapping/filter/spatial_ambiguity.py; None = off, the paper)"
     )
+    share_agreeing_chi2: float | None = Field(
+        None, gt=0.0, description="after each node's steps (not in the finish round), a closure some particle accepted "
+        "in the step spanning at least weights.revisit_min_gap nodes joins the pose graph (with its region edge) of "
+        "every particle holding no closure of that node pair whose estimate already agrees with the asserted pose: "
+        "squared Mahalanobis distance under the match's covariance alone at most this (mapping/filter/"
+        "closure_sharing.py; None = off, the paper: each particle keeps only the edges it drew)"
+    )
 
 
 class MergeConfig(_Section):

@@ -6,14 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from pydantic import ValidationError
-from two_room_world import drive, two_rooms
+from two_room_world import REVISIT_PATH, drive, merged_back, two_rooms
 
 from mapping.config import MergeConfig, ParticleConfig, RegionConfig, SemmapConfig
 from mapping.filter.merge import colocated_share
 from mapping.semantic_graph import SemanticGraphMapper
-
-REVISIT_PATH = [(1.5, 1.5), (4, 3), (5.5, 3), (8, 3), (11.5, 2.5), (11.5, 4.5), (8.5, 4.5), (8, 3), (4, 3), (1.5, 2.0),
-                (1.5, 4.5), (4.5, 4.5)]
 
 
 def test_colocated_share_counts_the_smaller_regions_nodes_near_the_other() -> None:
@@ -42,14 +39,5 @@ def test_a_revisit_still_merges_back_with_the_colocation_test() -> None:
     cfg = SemmapConfig(particles=ParticleConfig(count=10, seed=0), regions=RegionConfig(alpha=20.0),
                        merge=MergeConfig(colocation=0.5))
     mapper = SemanticGraphMapper(cfg).run(events)
-    t_nodes = np.array([n.t for n in mapper.nodes])
-    x = truth[np.clip(np.searchsorted(t, t_nodes), 0, len(t) - 1), 0]
-    a = np.flatnonzero(x < rooms["A"][2])
-    first, again = a[a < len(x) // 2], a[a >= len(x) // 2]
-
-    def majority(p, nodes: np.ndarray) -> int:  # type: ignore[no-untyped-def]
-        values, counts = np.unique([p.topology.region_of[n] for n in nodes], return_counts=True)
-        return int(values[np.argmax(counts)])
-
-    merged = [p for p in mapper.particles if p.merges > 0 and majority(p, first) == majority(p, again)]
+    merged = merged_back(mapper, t, truth, rooms["A"][2])
     assert merged, "no particle merged the revisit of room A into its first visit"

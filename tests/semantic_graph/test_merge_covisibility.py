@@ -4,7 +4,7 @@ see each other and pass."""
 from __future__ import annotations
 
 import numpy as np
-from two_room_world import drive, two_rooms
+from two_room_world import REVISIT_PATH, drive, merged_back, two_rooms
 
 from mapping.config import ParticleConfig, SemmapConfig
 from mapping.filter.merge_covisibility import region_covisibility, sees_each_other
@@ -33,23 +33,11 @@ def test_two_rooms_joined_by_a_door_fail_the_gate_and_two_halves_of_one_room_pas
     assert sees_each_other(p, room_a[:1], room_b, threshold=0.5, evidence=mapper.evidence)  # one node: not gated
 
 
-REVISIT_PATH = [(1.5, 1.5), (4, 3), (5.5, 3), (8, 3), (11.5, 2.5), (11.5, 4.5), (8.5, 4.5), (8, 3), (4, 3), (1.5, 2.0),
-                (1.5, 4.5), (4.5, 4.5)]  # test_merge_colocation.py's revisit of room A
-
-
 def test_a_revisit_still_merges_back_with_the_gate() -> None:
     occ, rooms = two_rooms()
     events, t, truth = drive(occ, REVISIT_PATH, seed=1)
     cfg = SemmapConfig(particles=ParticleConfig(count=10, seed=0)).with_overrides(
         {"regions.alpha": 20.0, "merge.edge_covisible": 0.1})
     mapper = SemanticGraphMapper(cfg).run(events)
-    x = truth[np.clip(np.searchsorted(t, np.array([n.t for n in mapper.nodes])), 0, len(t) - 1), 0]
-    a = np.flatnonzero(x < rooms["A"][2])
-    first, again = a[a < len(x) // 2], a[a >= len(x) // 2]
-
-    def majority(p, nodes: np.ndarray) -> int:  # type: ignore[no-untyped-def]
-        values, counts = np.unique([p.topology.region_of[n] for n in nodes], return_counts=True)
-        return int(values[np.argmax(counts)])
-
-    merged = [p for p in mapper.particles if p.merges > 0 and majority(p, first) == majority(p, again)]
+    merged = merged_back(mapper, t, truth, rooms["A"][2])
     assert merged, "no particle merged the revisit of room A into its first visit"

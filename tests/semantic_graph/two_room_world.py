@@ -3,12 +3,17 @@
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from mapping.events import AnyEvent, OdometryEvent, ScanEvent
 from mapping.geometry import between, compose
 from mapping.simulation.raycast import cast_rays
+
+if TYPE_CHECKING:
+    from mapping.filter.particle import Particle
+    from mapping.semantic_graph import SemanticGraphMapper
 
 RES = 0.05
 
@@ -75,3 +80,22 @@ def drive(
             )
         )
     return events, t, truth
+
+
+# Room A, room B through the door, back into A along the first visit's path (the merge tests' revisit run).
+REVISIT_PATH = [(1.5, 1.5), (4, 3), (5.5, 3), (8, 3), (11.5, 2.5), (11.5, 4.5), (8.5, 4.5), (8, 3), (4, 3), (1.5, 2.0),
+                (1.5, 4.5), (4.5, 4.5)]
+
+
+def merged_back(mapper: "SemanticGraphMapper", t: np.ndarray, truth: np.ndarray, room_a_x: float) -> list["Particle"]:
+    """The particles that merged room A's second visit (nodes with true x below ``room_a_x`` in the run's second
+    half) into its first: both visits' nodes lie mostly in one region, and the particle made a merge."""
+    x = truth[np.clip(np.searchsorted(t, np.array([n.t for n in mapper.nodes])), 0, len(t) - 1), 0]
+    a = np.flatnonzero(x < room_a_x)
+    first, again = a[a < len(x) // 2], a[a >= len(x) // 2]
+
+    def majority(p: "Particle", nodes: np.ndarray) -> int:
+        values, counts = np.unique([p.topology.region_of[n] for n in nodes], return_counts=True)
+        return int(values[np.argmax(counts)])
+
+    return [p for p in mapper.particles if p.merges > 0 and majority(p, first) == majority(p, again)]

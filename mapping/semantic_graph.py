@@ -42,6 +42,7 @@ from mapping.events import (
     AnyEvent, AppearanceEvent, CorrectionEvent, CorrectionWithdrawEvent, ImageEvent, OdometryEvent, ScanEvent,
     UtteranceEvent, WithdrawEvent, withdraw_state,
 )  # fmt: skip
+from mapping.filter.closure_sharing import share_closures
 from mapping.filter.closures import ClosureCheck
 from mapping.filter.covisible_merge import merge_covisible
 from mapping.filter.edges import EdgeProposals, proposes_from_current
@@ -54,7 +55,6 @@ from mapping.filter.peeks import split_peeks
 from mapping.filter.pose_graph import PoseGraph
 from mapping.filter.proposal import add_node
 from mapping.filter.regions import bisect_region, fixed_region
-from mapping.filter.closure_sharing import share_closures
 from mapping.filter.revisit_weight import weigh_revisits
 from mapping.filter.shared_evidence import SharedEvidence
 from mapping.filter.topology import Topology

@@ -451,6 +451,14 @@ class RegionConfig(_Section):
         "combined, its own node counted once) while it holds that one node; a one-node region's own evidence is one "
         "scan at the door (mapping/semantics/borrowed_belief.py); False = off (its own node's factors only)"
     )
+    door_stay_unseen: Literal["none", "spectral", "near"] = Field(
+        "none", description="beyond the paper: with door_stay_alpha, the door-stay cut at a node past a doorway none of "
+        "whose region's older nodes stands farther than excursion_door_distance from the door (nothing behind the "
+        "door to read r from; a gap between furniture inside a room the robot has just entered): 'none' = r is 0 "
+        "(the cut is certain), 'spectral' = no door-stay cut is drawn there (eq. 6's spectral cut decides; the draw "
+        "is made all the same), 'near' = r is the mean similarity to the door_stay_reach newest older nodes at any "
+        "distance (mapping/filter/door_stay.py, unseen_door)"
+    )
 
 
 class DoorwayConfig(_Section):

@@ -58,13 +58,13 @@ def rejoin_entered_from(
     before = [n for n in reversed(topo.members[entered_from]) if n < first][: config.regions.door_stay_reach]
     if not before:
         return None
-    if _mean_similarity(p, before, newest, evidence=evidence) < threshold:
+    if mean_similarity(p, before, newest, evidence=evidence) < threshold:
         return None
     _join(p, entered_from, region, test="door_stay_rejoin", trace=trace)
     return entered_from
 
 
-def _mean_similarity(p: Particle, nodes: list[int], node: int, *, evidence: SharedEvidence) -> float:
+def mean_similarity(p: Particle, nodes: list[int], node: int, *, evidence: SharedEvidence) -> float:
     """``node``'s mean laser similarity (eq. 5) to ``nodes`` at ``p``'s estimates."""
     return float(np.mean([evidence.similarity.overlap(n, node, p.est) for n in nodes]))
 
@@ -84,13 +84,20 @@ def seen_from_behind(p: Particle, node: int, older: list[int], *, config: Semmap
     its mean similarity to the ``regions.door_stay_reach`` newest of the nodes ``older`` that stand farther than
     ``regions.excursion_door_distance`` from the door (the midpoint of the door's stretch and ``node``); 0 when
     there are none."""
+    behind = behind_door(p, node, older, config=config, evidence=evidence)
+    return mean_similarity(p, behind, node, evidence=evidence) if behind else 0.0
+
+
+def behind_door(p: Particle, node: int, older: list[int], *, config: SemmapConfig, evidence: SharedEvidence) -> list[int]:
+    """The ``regions.door_stay_reach`` newest of the nodes ``older`` that stand farther than
+    ``regions.excursion_door_distance`` from the door ``node`` lies just past (the midpoint of the door's stretch and
+    ``node``), the nodes :func:`seen_from_behind` reads."""
     cfg = config.regions
     passages = evidence.similarity.passages
     first = node - 1 if passages.passage(node - 2) >= config.doorways.width else node - 2  # the door's stretch
     door = 0.5 * (p.est[first, :2] + p.est[node, :2])
-    behind = [n for n in sorted(older, reverse=True)
-              if float(np.hypot(*(p.est[n, :2] - door))) > cfg.excursion_door_distance][: cfg.door_stay_reach]
-    return _mean_similarity(p, behind, node, evidence=evidence) if behind else 0.0
+    return [n for n in sorted(older, reverse=True)
+            if float(np.hypot(*(p.est[n, :2] - door))) > cfg.excursion_door_distance][: cfg.door_stay_reach]
 
 
 def back_from_peek(p: Particle, newest: int, *, config: SemmapConfig, evidence: SharedEvidence) -> bool:
@@ -144,7 +151,7 @@ def rejoin_after_peek(
     if entered_from == region:
         return None
     before = [n for n in reversed(topo.members[entered_from]) if n < peek][: config.regions.door_stay_reach]
-    if _mean_similarity(p, before, newest, evidence=evidence) < threshold:
+    if mean_similarity(p, before, newest, evidence=evidence) < threshold:
         return None
     moved = split_off(p, [newest], trace=trace)
     _join(p, entered_from, moved, test="door_stay_peek", trace=trace)

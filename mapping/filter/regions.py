@@ -26,7 +26,8 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import eigh
 
 from mapping.config import RegionConfig, SemmapConfig
-from mapping.filter.door_stay import back_from_peek, rejoin_after_peek, rejoin_entered_from, seen_from_behind
+from mapping.filter.door_stay import back_from_peek, rejoin_after_peek, rejoin_entered_from
+from mapping.filter.unseen_door import door_stay_ratio
 from mapping.trace import BisectionProposed, Trace
 
 if TYPE_CHECKING:
@@ -243,7 +244,8 @@ def door_stay_cut(
     form on ``r``, the mean similarity of the newest node to the region's ``door_stay_reach`` newest older nodes
     farther than ``regions.excursion_door_distance`` from the door (the path before it, past the door's
     surroundings, from where one sees through a doorway: 0 when none of them sees it, as a place behind a doorway
-    is not co-visible, and when there are none, 1 when all do, as across a gap between furniture inside one
+    is not co-visible, and when there are none unless ``regions.door_stay_unseen`` says otherwise
+    (:func:`mapping.filter.unseen_door.door_stay_ratio`), 1 when all do, as across a gap between furniture inside one
     room). The newest node alone stays in the current region (a side of one
     node, which eq. 6 never proposes: ``min_nodes``). One draw per node past a doorway; its ``BisectionProposed``
     carries ``r`` as its ``ncut``. Returns the new region, or None.
@@ -279,9 +281,14 @@ def door_stay_cut(
     moved = [n for n in nodes if n != newest]
     if len(moved) < cfg.min_nodes:
         return None
-    ratio = seen_from_behind(p, newest, moved, config=config, evidence=evidence)
-    prob = bisection_probability(ratio, alpha=cfg.door_stay_alpha)
+    unseen = door_stay_ratio(p, newest, moved, config=config, evidence=evidence)
     draw = rng.random()
+    if unseen is None:
+        # Nothing behind the door to read r from (regions.door_stay_unseen="spectral", unseen_door.py): no door-stay
+        # cut; the draw is made all the same, so the shared random stream of the later draws is unchanged.
+        return None
+    ratio = unseen
+    prob = bisection_probability(ratio, alpha=cfg.door_stay_alpha)
     if peeked:
         # Straight back out of a node peeked into (regions.door_stay_peek): the newest node is on the side of the
         # door the region's older nodes are, so no cut is drawn here. The draw is made all the same, so the random

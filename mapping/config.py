@@ -700,6 +700,12 @@ class PlaceRecognitionConfig(_Section):
         "two nodes (closures.heading_sigma0_deg's test; a particle folded by a wrong closure otherwise refuses the "
         "right closures that would unfold it)"
     )
+    max_proposals_per_round: int | None = Field(
+        None, ge=1, description="at most this many appearance proposals per proposal round (a particle's round of "
+        "edges from R_i), the nearest by descriptor distance first, and so at most this many region matches and "
+        "submap verdicts of appearance per round (fewer than edges.max_proposals: a speed cap; a region it drops is "
+        "left to the spatial prior). None = edges.max_proposals, as before"
+    )
 
 
 class SearchWindowConfig(_Section):

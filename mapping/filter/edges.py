@@ -231,9 +231,9 @@ class EdgeProposals:
     ) -> dict[int, tuple[int, int, FloatArray, float]]:
         """Beyond the paper: regions proposed by appearance (:mod:`mapping.filter.place_recognition`), at any
         distance. For each region some node of R_i looks like (the best-matching pair first, at most
-        ``edges.max_proposals``): the pair of nodes and the particle's estimate with R_i moved rigidly onto the match
-        (R_i's node on the other's position, turned by the descriptor's heading), from which the scan match starts,
-        and the pair's descriptor distance."""
+        ``edges.max_proposals``, and ``place_recognition.max_proposals_per_round`` when set): the pair of nodes and
+        the particle's estimate with R_i moved rigidly onto the match (R_i's node on the other's position, turned by
+        the descriptor's heading), from which the scan match starts, and the pair's descriptor distance."""
         cfg = self.config.place_recognition
         places = self._places
         if places is None:
@@ -255,6 +255,9 @@ class EdgeProposals:
                     best[rj] = (m.distance, n, m.node, m.yaw)
         out: dict[int, tuple[int, int, FloatArray, float]] = {}
         keep = self.config.edges.max_proposals
+        if cfg.max_proposals_per_round is not None:
+            # Beyond the paper, a speed cap (place_recognition.max_proposals_per_round): the nearest descriptors only.
+            keep = min(keep, cfg.max_proposals_per_round)
         for rj, (dist, ni, nj, yaw) in sorted(best.items(), key=lambda kv: (kv[1][0], kv[0]))[:keep]:
             move = compose(compose(p.est[nj], np.array([0.0, 0.0, yaw])), inverse(p.est[ni]))
             moved = p.est.copy()

@@ -5,10 +5,9 @@ ICRA 2014 §IV-A.2: each particle samples its own region edges from the spatial-
 those whose scans match. The match itself — node b's pose in node a's frame from the two scans — is evidence every
 particle shares; only the proposal that led to it is the particle's own draw. So a right long closure can end up in
 a minority of particles that the weight then loses on other grounds, while the majority never drew the proposal:
-the map keeps the place twice and the topology misses the loop (benchmarks/results/notes/issue18-loops.md, session 21,
-"gen:1 seed 1": 85-130 accepted by the three particles of a lineage the laser term had already dropped 36 in
-log-weight; the surviving lineage places node 130 at node 85 within a few centimetres — the revisit term scores it
-alike — but never proposed the edge, so at the end no particle holds it and the topological error is 17.9 %).
+the map keeps the place twice and the topology misses the loop (on a generated tour a lineage the laser term had
+already dropped accepted the right closure, while the surviving lineage placed the two nodes as the match does but
+never proposed the edge; measured in benchmarks/results/notes/issue18-loops.md, revgen1).
 
 With the option, after every particle's steps 1-4 for a node (not in the finish round), each closure (a, b) some
 particle accepted in the step that spans at least ``weights.revisit_min_gap`` nodes is offered to every other

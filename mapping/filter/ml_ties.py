@@ -5,13 +5,13 @@ Copies made by resampling carry one weight until their maps diverge, and the end
 (:meth:`mapping.semantic_graph.SemanticGraphMapper.finish`) change maps without changing weights (eq. 7a's draws of
 the finish round are made per particle, and no later node weighs what they did). So at the end several particles
 often tie on the highest cumulative log-weight, each with its own finish-round draws, and the exported particle is
-the lowest id of them (the map contract), whichever draws it made: on Freiburg 101 at seed 2 with
-``regions.door_stay_peek`` seven copies tie, six drew the edge (p 0.59) between two pieces of the hall and merged
-them, and the lowest id is the seventh, which did not. A segmentation's weight is the sum of its particles' weights
-(the mixture of eq. 3), so among tied particles the map most of them hold is the most probable one. Once, after the
-finish rounds and before the last resampling, every tied particle holding another map is replaced by a copy of the
-lowest id of those holding that one (the copy keeps its slot's id; a resampling that draws the map more often). With
-no tie, or when the tied ones agree, nothing changes. Deviation from Algorithm 1 (the particles are changed only
+the lowest id of them (the map contract), whichever draws it made: most of the tied copies may have drawn an edge
+and merged two pieces of a hall, and the lowest id be one that did not (the real Freiburg 101 scans with
+``regions.door_stay_peek``; benchmarks/results/notes/issue19-openplan.md, peekseg). A segmentation's weight is the
+sum of its particles' weights (the mixture of eq. 3), so among tied particles the map most of them hold is the most
+probable one. Once, after the finish rounds and before the last resampling, every tied particle holding another map
+is replaced by a copy of the lowest id of those holding that one (the copy keeps its slot's id; a resampling that
+draws the map more often). With no tie, or when the tied ones agree, nothing changes. Deviation from Algorithm 1 (the particles are changed only
 by their own steps and by resampling by weight): docs/semantic-graph-core.md "Tied particles at the end".
 """
 

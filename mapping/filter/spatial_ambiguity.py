@@ -3,8 +3,9 @@
 Under ``place_recognition.submap_fitness`` only appearance proposals pass the submap tests
 (:mod:`mapping.filter.place_verification`); a proposal of the spatial prior that converges is accepted outright. In a
 corridor the region match converges as readily with the current submap slid along the corridor's axis as at the
-right pose (varied lab_b_scan seed 0: closure 58→24, 4.11 m along the corridor, accepted by one particle; the
-revisit term ``weights.revisit_closures`` then scores that particle +21.5 and the filter resamples onto it). With
+right pose; when one particle accepts such a slide, the revisit term ``weights.revisit_closures`` scores it far above
+the others and the filter resamples onto it (a simulated corridor tour; benchmarks/results/notes/issue18-loops.md,
+revamb). With
 this option a converged spatial match between nodes at least ``closures.spatial_ambiguity_nodes`` apart must pass the
 submaps' ambiguity test (:mod:`mapping.filter.closure_submaps`, Lowe's ratio of the two best correlative peaks):
 when the best score beyond ``closures.ambiguity_radius`` of the match reaches ``closures.ambiguity_ratio`` of the best

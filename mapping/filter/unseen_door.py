@@ -2,8 +2,8 @@
 
 The door-stay cut (:func:`mapping.filter.regions.door_stay_cut`) reads ``r`` off the region's older nodes that stand
 farther than ``regions.excursion_door_distance`` from the door, as nodes next to a doorway see through it. When none
-stands that far, :func:`mapping.filter.door_stay.seen_from_behind` gives ``r = 0`` and the cut is certain. On Freiburg
-079 most such cuts are at gaps of 0.6-1.2 m between furniture inside a room the robot has just entered or turned in:
+stands that far, :func:`mapping.filter.door_stay.seen_from_behind` gives ``r = 0`` and the cut is certain. On the real
+Freiburg 079 scans most such cuts are at gaps between furniture inside a room the robot has just entered or turned in:
 the passage is narrower than ``doorways.width``, but the region behind it is the few nodes the robot has just made
 beside the gap, so the room is cut in pieces that no merge joins again (issue-19 notes, Session 21 fr079seg and
 doorgap). With ``door_stay_unseen`` the absence of evidence behind the door no longer makes the cut certain:

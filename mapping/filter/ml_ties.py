@@ -11,8 +11,9 @@ and merged two pieces of a hall, and the lowest id be one that did not (the real
 sum of its particles' weights (the mixture of eq. 3), so among tied particles the map most of them hold is the most
 probable one. Once, after the finish rounds and before the last resampling, every tied particle holding another map
 is replaced by a copy of the lowest id of those holding that one (the copy keeps its slot's id; a resampling that
-draws the map more often). With no tie, or when the tied ones agree, nothing changes. Deviation from Algorithm 1 (the particles are changed only
-by their own steps and by resampling by weight): docs/semantic-graph-core.md "Tied particles at the end".
+draws the map more often). With no tie, or when the tied ones agree, nothing changes. Deviation from Algorithm 1
+(the particles are changed only by their own steps and by resampling by weight): docs/semantic-graph-core.md "Tied
+particles at the end".
 """
 
 from __future__ import annotations

@@ -684,18 +684,19 @@ def audit(log_name: str, *, seed: int, particles: int, overrides: dict[str, obje
 
 
 def audit_parser(doc: str | None) -> argparse.ArgumentParser:
-    """The arguments every audit built on :func:`audit` takes: the log, the seed and the particle count."""
+    """The arguments every audit built on :func:`audit` takes: the log, the seed, the particle count and the config
+    overrides (``--out`` is each audit's own)."""
     ap = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--log", required=True, choices=sorted(CORRECTED) + list(RELATIONS_TRUTH))
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--particles", type=int, default=10)
+    ap.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
+                    help="a config override (repeatable; needs --out)")
     return ap
 
 
 def main() -> None:
     ap = audit_parser(__doc__)
-    ap.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
-                    help="a config override (repeatable; needs --out)")
     ap.add_argument("--out", default=None, help="OUT.json / OUT.md (default benchmarks/results/closure_audit_LOG_sSEED)")
     args = ap.parse_args()
     overrides = overrides_needing_out(args.set, out_given=args.out is not None)

@@ -141,7 +141,6 @@ def markdown(out: dict) -> str:  # type: ignore[type-arg]
 def main() -> None:
     ap = audit_parser(__doc__)
     ap.add_argument("--min-gap", type=int, default=30, help="nodes between a closure's two nodes to list it")
-    ap.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE")
     ap.add_argument("--out", required=True)
     args = ap.parse_args()
     overrides = overrides_needing_out(args.set, out_given=True)

@@ -221,7 +221,6 @@ def markdown(summary: dict, apart: float) -> str:  # type: ignore[type-arg]
 def main() -> None:
     ap = audit_parser(__doc__)
     ap.add_argument("--apart", type=float, default=300.0, help="seconds apart for a long-loop closure")
-    ap.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE")
     ap.add_argument("--out", required=True)
     args = ap.parse_args()
     overrides = overrides_needing_out(args.set, out_given=True)

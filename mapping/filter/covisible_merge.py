@@ -51,6 +51,14 @@ def covisible_share(s_cross: np.ndarray, s_a: np.ndarray, s_b: np.ndarray) -> fl
     return float(np.mean(s_cross)) / coherence
 
 
+def similarity_block(p: Particle, a: list[int], b: list[int], *, evidence: SharedEvidence) -> np.ndarray:
+    """The (len(a), len(b)) block of eq. 5's similarity S_ij between nodes ``a`` and ``b`` at ``p``'s estimates
+    (1 on a node against itself)."""
+    similarity = evidence.similarity
+    s = [[similarity.overlap(i, j, p.est) if i != j else 1.0 for j in b] for i in a]
+    return np.array(s, dtype=float).reshape(len(a), len(b))
+
+
 def adjacent_pairs(region_of: list[int] | tuple[int, ...]) -> set[tuple[int, int]]:
     """The pairs of regions (smaller id first) the path goes between: consecutive nodes in different regions."""
     return {(min(a, b), max(a, b)) for a, b in zip(region_of, region_of[1:]) if a != b}
@@ -62,10 +70,9 @@ def merge_covisible(p: Particle, *, config: SemmapConfig, evidence: SharedEviden
     threshold = config.merge.covisible_space
     assert threshold is not None
     topo = p.topology
-    similarity = evidence.similarity
 
     def block(a: list[int], b: list[int]) -> np.ndarray:
-        return np.array([[similarity.overlap(i, j, p.est) if i != j else 1.0 for j in b] for i in a]).reshape(len(a), len(b))
+        return similarity_block(p, a, b, evidence=evidence)
 
     within: dict[tuple[int, ...], np.ndarray] = {}
 

@@ -23,9 +23,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-import numpy as np
-
-from mapping.filter.covisible_merge import covisible_share
+from mapping.filter.covisible_merge import covisible_share, similarity_block
 
 if TYPE_CHECKING:
     from mapping.filter.particle import Particle
@@ -37,12 +35,7 @@ def region_covisibility(p: Particle, a: list[int], b: list[int], *, evidence: Sh
     docstring); None when either has fewer than two nodes."""
     if len(a) < 2 or len(b) < 2:
         return None
-    similarity = evidence.similarity
-
-    def block(x: list[int], y: list[int]) -> np.ndarray:
-        return np.array([[similarity.overlap(i, j, p.est) if i != j else 1.0 for j in y] for i in x])
-
-    return covisible_share(block(a, b), block(a, a), block(b, b))
+    return covisible_share(*(similarity_block(p, x, y, evidence=evidence) for x, y in ((a, b), (a, a), (b, b))))
 
 
 def sees_each_other(p: Particle, a: list[int], b: list[int], *, threshold: float, evidence: SharedEvidence) -> bool:

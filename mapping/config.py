@@ -729,6 +729,12 @@ class PlaceRecognitionConfig(_Section):
         "submap verdicts of appearance per round (fewer than edges.max_proposals: a speed cap; a region it drops is "
         "left to the spatial prior). None = edges.max_proposals, as before"
     )
+    remember_refusals: Literal["verdict", "any"] | None = Field(
+        None, description="an appearance proposal's pair of nodes once refused is not proposed again, for any particle "
+        "(mapping/filter/place_memory.py; a speed option): 'verdict' a pair whose match converged and failed the place "
+        "submap tests, 'any' also one whose match did not converge; remembered once both submaps are whole. None = "
+        "every pair each time, as before"
+    )
 
 
 class SearchWindowConfig(_Section):

@@ -44,7 +44,7 @@ from mapping.filter.metric import update_after_closures
 from mapping.filter.particle import Particle
 from mapping.filter.place_fallback import failed_displacing, spatial_request
 from mapping.filter.place_heading import ChainTravel, PlaceHeadingBound, closure_pairs
-from mapping.filter.place_verification import place_verifier, refused_places
+from mapping.filter.place_verification import is_appearance, place_verifier, refused_places
 from mapping.filter.pose_graph import FactorRecord, calibrated_sigmas
 from mapping.filter.region_matching import MatchRequest, RegionMatch
 from mapping.filter.shared_evidence import SharedEvidence
@@ -172,6 +172,8 @@ class ClosureCheck:
                            descriptor_distance=rnd.place_distances.get(rj))
             if match.result.converged:
                 converged.append(AcceptedEdge(rj, match, ni, nj))
+            elif self.config.place_recognition.remember_refusals == "any" and is_appearance(rnd.sources.get(rj)):
+                self._remember_refusal(ni, nj)
         if self.config.place_recognition.spatial_fallback and rnd.displaced:
             converged, rnd = self._spatial_fallback(p, rnd, matches, converged)
         verified = [a.region for a in converged]
@@ -400,7 +402,16 @@ class ClosureCheck:
             self._place_submaps = place_verifier(self.config, self.evidence.store)
         bad = refused_places(self._place_submaps, [(a.region, a.match.ref_node, a.match.cur_node,
                                                     a.match.result.pose) for a in converged], rnd.sources, rnd.windows)
+        if self.config.place_recognition.remember_refusals is not None:
+            for k in bad:
+                self._remember_refusal(converged[k].node_i, converged[k].node_j)
         return [a for k, a in enumerate(converged) if k not in bad]
+
+    def _remember_refusal(self, ni: int, nj: int) -> None:
+        """``place_recognition.remember_refusals``: the appearance proposal of ``ni`` looking like ``nj`` is not
+        proposed again (:mod:`mapping.filter.place_memory`)."""
+        self.evidence.refused_places.refuse(ni, nj, nodes=len(self.evidence.nodes),
+                                            submap_nodes=self.config.closures.submap_nodes)
 
     def _verify_closures(self, p: Particle, accepted: list[AcceptedEdge], threshold: float) -> list[AcceptedEdge]:
         """Beyond the paper: pairwise consistency maximisation (:mod:`mapping.filter.closure_verification`) over all

@@ -231,7 +231,8 @@ class EdgeProposals:
     ) -> dict[int, tuple[int, int, FloatArray, float]]:
         """Beyond the paper: regions proposed by appearance (:mod:`mapping.filter.place_recognition`), at any
         distance. For each region some node of R_i looks like (the best-matching pair first, at most
-        ``edges.max_proposals``, and ``place_recognition.max_proposals_per_round`` when set): the pair of nodes and
+        ``edges.max_proposals``, and ``place_recognition.max_proposals_per_round`` when set; with
+        ``place_recognition.remember_refusals`` no pair refused before): the pair of nodes and
         the particle's estimate with R_i moved rigidly onto the match (R_i's node on the other's position, turned by
         the descriptor's heading), from which the scan match starts, and the pair's descriptor distance."""
         cfg = self.config.place_recognition
@@ -247,10 +248,14 @@ class EdgeProposals:
             relatives = [self.evidence.store.odometry_edge(k)[0] for k in range(len(nodes))]
             places.catch_up(relatives, [n.points for n in nodes])
         members = p.topology.members[ri]
+        # Beyond the paper, a speed option (place_recognition.remember_refusals): pairs refused before are left out.
+        refused = self.evidence.refused_places if cfg.remember_refusals is not None else None
         best: dict[int, tuple[float, int, int, float]] = {}
         for n in members:
             for m in places.matches(n):
                 rj = p.topology.region_of[m.node]
+                if refused is not None and (n, m.node) in refused:
+                    continue
                 if rj not in skip and (rj not in best or m.distance < best[rj][0]):
                     best[rj] = (m.distance, n, m.node, m.yaw)
         out: dict[int, tuple[int, int, FloatArray, float]] = {}

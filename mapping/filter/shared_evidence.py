@@ -16,6 +16,8 @@ part               holds                                                        
                    (:class:`~mapping.filter.region_matching.RegionMatcher`)
 ``likelihood``     scan likelihoods under a particle's map                      step 4
                    (:class:`~mapping.filter.likelihood.ScanLikelihood`)
+``refused_places`` appearance proposals refused (place_recognition.remember_     step 1b (places)
+                   refusals; :class:`~mapping.filter.place_memory.RefusedPlaces`)
 =================  ===========================================================  ==============================
 """
 
@@ -25,12 +27,13 @@ from mapping.config import SemmapConfig
 from mapping.filter.likelihood import ScanLikelihood
 from mapping.filter.node_store import NodeStore
 from mapping.filter.nodes import Node, PosedScan
+from mapping.filter.place_memory import RefusedPlaces
 from mapping.filter.region_matching import RegionMatcher
 from mapping.filter.similarity import Similarity
 
 
 class SharedEvidence:
-    """The four parts of the shared evidence of one mapper; :meth:`add_node` and :meth:`add_posed_scan` feed the
+    """The parts of the shared evidence of one mapper; :meth:`add_node` and :meth:`add_posed_scan` feed the
     parts that keep per-node data."""
 
     def __init__(self, config: SemmapConfig) -> None:
@@ -39,6 +42,7 @@ class SharedEvidence:
         self.similarity = Similarity(config, self.store)
         self.matching = RegionMatcher(config, self.store)
         self.likelihood = ScanLikelihood(config, self.store)
+        self.refused_places = RefusedPlaces()  # place_recognition.remember_refusals
 
     @property
     def nodes(self) -> list[Node]:

@@ -4,9 +4,8 @@ speed clause).
 Scan Context (:mod:`mapping.filter.place_recognition`) proposes the same pair of nodes — a node of R_i and the older
 node it looks like — round after round: every particle's round from the regions holding them, and every
 ``edges.current_proposals_every`` nodes while R_i grows. Each time the pair costs a region match over the 4 m window
-and, when the match converges, the submap verdict (:mod:`mapping.filter.place_verification`). On the speed tour
-(LEADF, 300 nodes) 252 appearance matches came from 66 pairs of anchor nodes, and not one became a closure. With this
-option a refused pair is remembered, for every particle, and left out of later appearance proposals (the spatial
+and, when the match converges, the submap verdict (:mod:`mapping.filter.place_verification`). With this option a
+refused pair is remembered, for every particle, and left out of later appearance proposals (the spatial
 prior, eq. 7-11, still proposes the region): with ``"verdict"`` a pair whose match converged and failed the place
 submap tests, with ``"any"`` also a pair whose match did not converge. A refusal is remembered only once both nodes'
 submaps are whole (``closures.submap_nodes`` nodes recorded past the newer node): before that the verdict can change
@@ -15,6 +14,8 @@ as the submaps grow (the verdict cache keys on the node count for the same reaso
 Deviation from the ICRA 2014 paper (docs/semantic-graph.md, "Place recognition"): the paper has no appearance
 proposals. The verdict depends on the match pose and a match on the particle's region clouds, so a pair refused
 for one particle is also left out for another whose match could have passed: this trades such closures for speed.
+A region a remembered pair no longer proposes goes back to the spatial prior, whose matches and closures then cost
+what the appearance ones saved (benchmarks/results/notes/issue18-loops.md, session 22, cap22).
 """
 
 from __future__ import annotations

@@ -12,6 +12,7 @@ import numpy as np
 
 from mapping.config import SemmapConfig
 from mapping.io.sources import open_events
+from mapping.odometry_delay import with_estimated_delay
 from mapping.pipeline import input_files
 from mapping.semantic_graph import SemanticGraphMapper
 from mapping.semantic_map import input_digest
@@ -38,7 +39,9 @@ class MapperWatcher(Protocol):
 
 
 def observed_map(tour: Path, config: SemmapConfig, watcher: MapperWatcher) -> tuple[SemanticGraphMapper, str]:
-    """``mapping.pipeline.map_path(tour, config=config)`` with ``watcher`` observing the mapper."""
+    """``mapping.pipeline.map_path(tour, config=config)`` with ``watcher`` observing the mapper
+    (``nodes.odometry_delay_auto`` resolved first, as ``map_path`` does)."""
+    config = with_estimated_delay(config, open_events(tour))
     mapper = SemanticGraphMapper(config, observers=[watcher])
     watcher.mapper = mapper
     for event in open_events(tour):

@@ -12,7 +12,7 @@ ML particle:
   referent's regions got; at the end, the rank of the named label in the referent's main map region.
 
 Run: ``OMP_NUM_THREADS=1 .venv/bin/python -m benchmarks.language.diagnostics [--seeds 6] [--first 100]
-[--tours DIR] [--set FIELD=JSON]``
+[--tours DIR] [--set FIELD=JSON] [--config-set SECTION.FIELD=VALUE ...]``
 → ``benchmarks/results/language_diagnostics.json`` plus a short summary on stdout.
 """
 
@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 import mapping.language.grounding as grounding
+from benchmarks.cli import config_overrides
 from benchmarks.language.common import observed_map, simulated_tour
 from mapping.config import LanguageConfig, SemmapConfig
 from mapping.evaluation.map_metrics import evaluate_map
@@ -167,7 +168,9 @@ def explain(p, clause, *, node: int, cfg, node_true: list[str], line: dict, trut
             "robot_heading": round(float(p.est[node, 2]), 3)}
 
 
-def diagnose(tour: Path, language: dict | None = None) -> dict:
+def diagnose(tour: Path, language: dict | None = None, config: SemmapConfig | None = None) -> dict:
+    """The tour mapped without and with language under ``config`` (default: the defaults) with ``language``'s
+    LanguageConfig overrides, diagnosed as the module says."""
     truth = read_truth(tour / "truth.jsonl")
     lines = [json.loads(x) for x in (tour / "narration_truth.jsonl").read_text().splitlines() if x.strip()]
     labelled = {ln["referent"] for ln in lines if ln["kind"] == "egocentric"}
@@ -175,8 +178,10 @@ def diagnose(tour: Path, language: dict | None = None) -> dict:
     maps = {}
     for name, enabled in (("without", False), ("with", True)):
         # every particle grounded on its own, so the recorder sees each
-        language_cfg = LanguageConfig(enabled=enabled, **{"dedupe_grounding": False, **(language or {})})
-        cfg = SemmapConfig().model_copy(update={"language": language_cfg})
+        base = config or SemmapConfig()
+        language_cfg = LanguageConfig.model_validate(
+            {**base.language.model_dump(), "enabled": enabled, "dedupe_grounding": False, **(language or {})})
+        cfg = base.model_copy(update={"language": language_cfg})
         rec = Recorder(truth, lines)
         mapper, digest = observed_map(tour, cfg, rec)
         m = evaluate_map(semantic_map(mapper, input_digest=digest), truth)
@@ -346,14 +351,18 @@ def main() -> None:
     ap.add_argument("--tours", type=Path, default=Path("/tmp/semmap_lang_tours"))
     ap.add_argument("--out", type=Path, default=OUT)
     ap.add_argument("--set", action="append", default=[], metavar="FIELD=JSON", help="LanguageConfig override")
+    ap.add_argument("--config-set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
+                    help="the mapping's config overrides (e.g. issue 18's options)")
     args = ap.parse_args()
     overrides = {k: json.loads(v) for k, v in (a.split("=", 1) for a in args.set)}
+    config = SemmapConfig().with_overrides(config_overrides(args.config_set)) if args.config_set else None
     out = []
     for seed in range(args.first, args.first + args.seeds):
         tour = simulated_tour(args.tours, seed)
-        out.append(diagnose(tour, overrides))
+        out.append(diagnose(tour, overrides, config))
         print(f"seed {seed} done", flush=True)
-    report = {"language_overrides": overrides, "summary": summary(out), "tours": out}
+    report = {"language_overrides": overrides, "config_overrides": args.config_set, "summary": summary(out),
+              "tours": out}
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(report, indent=1))
     print(json.dumps(report["summary"], indent=1))

@@ -1,15 +1,15 @@
 """The language gain of ``benchmarks.language.grounding`` with the defaults and with a config change, paired per tour.
 
     OMP_NUM_THREADS=1 python -m benchmarks.mapping.paired_language [--set SECTION.FIELD=VALUE ...] [--seeds 10]
-        [--first 0] [--tours DIR] [--cache ROWS.jsonl] [--out PATH]
+        [--first 0] [--tours DIR] [--cache ROWS.jsonl] [--particle-seed 0] [--out PATH]
 
 The grounding benchmark's narrated tours (``semmap simulate --seed S``), each mapped four times (defaults and
 candidate, each without and with ``language.enabled``; 10 particles, the default config otherwise, as
 ``grounding`` maps them) and scored like ``grounding``: semantic accuracy per category of the ML particle's map
-as mapped. The language gain is grounding's headline, the mean over categories of (with - without) of the
-per-category means over tours; per tour, the mean over that tour's categories. Tours run in order and are
-appended to ``--cache`` (reused). Default candidate: the three consecutive-registration options of issue 18.
-Writes benchmarks/results/paired_language.{json,md}.
+as mapped (``--particle-seed``: both arms' ``particles.seed``, a second draw of the filters). The language gain
+is grounding's headline, the mean over categories of (with - without) of the per-category means over tours; per
+tour, the mean over that tour's categories. Tours run in order and are appended to ``--cache`` (reused). Default
+candidate: the three consecutive-registration options of issue 18. Writes benchmarks/results/paired_language.{json,md}.
 """
 
 from __future__ import annotations
@@ -29,8 +29,10 @@ from benchmarks.provenance import write_results
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def score_tour(tour: Path, overrides: dict[str, object]) -> dict[str, dict[str, dict[str, float]]]:
-    """``{arm: {"without"|"with": {category: accuracy, "_all": ...}}}`` of one narrated tour."""
+def score_tour(tour: Path, overrides: dict[str, object], *,
+               particle_seed: int = 0) -> dict[str, dict[str, dict[str, float]]]:
+    """``{arm: {"without"|"with": {category: accuracy, "_all": ...}}}`` of one narrated tour; both arms' particle
+    filters seeded with ``particle_seed`` (``particles.seed``)."""
     from mapping.config import SemmapConfig
     from mapping.evaluation.map_metrics import evaluate_map
     from mapping.io.truth import read_truth
@@ -42,7 +44,9 @@ def score_tour(tour: Path, overrides: dict[str, object]) -> dict[str, dict[str, 
     for arm in ARMS:
         out[arm] = {}
         for name, enabled in (("without", False), ("with", True)):
-            cfg = SemmapConfig().with_overrides({**(overrides if arm == "candidate" else {}), "language.enabled": enabled})
+            seeded = {"particles.seed": particle_seed} if particle_seed else {}
+            cfg = SemmapConfig().with_overrides(
+                {**(overrides if arm == "candidate" else {}), "language.enabled": enabled, **seeded})
             mapper, digest = map_path(tour, config=cfg)
             m = evaluate_map(semantic_map(mapper, input_digest=digest), truth)
             out[arm][name] = {c.category: c.semantic_accuracy for c in m.by_category} | {"_all": m.semantic_accuracy}
@@ -77,6 +81,8 @@ def main() -> None:
     ap.add_argument("--first", type=int, default=0)
     ap.add_argument("--tours", type=Path, default=None, help="keep the simulated tours here (reused when present)")
     ap.add_argument("--cache", type=Path, default=None, help="JSON lines of finished tours, reused and appended")
+    ap.add_argument("--particle-seed", type=int, default=0,
+                    help="both arms' particles.seed (a second draw of the filter)")
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "paired_language"))
     args = ap.parse_args()
     overrides = config_overrides(args.set or CONSEC)
@@ -84,7 +90,7 @@ def main() -> None:
     if args.cache and args.cache.exists():
         for line in args.cache.read_text().splitlines():
             r = json.loads(line)
-            if r.get("overrides") == overrides:
+            if r.get("overrides") == overrides and r.get("particle_seed", 0) == args.particle_seed:
                 done[r["seed"]] = r
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -92,7 +98,9 @@ def main() -> None:
             row = done.get(seed)
             if row is None:
                 row = {"seed": seed, "overrides": overrides,
-                       **score_tour(simulated_tour(args.tours or Path(tmp), seed), overrides)}
+                       **({"particle_seed": args.particle_seed} if args.particle_seed else {}),
+                       **score_tour(simulated_tour(args.tours or Path(tmp), seed), overrides,
+                                    particle_seed=args.particle_seed)}
                 for arm in ARMS:
                     row[arm]["gain"] = tour_gain(row[arm])
                     row[arm]["all_without"] = row[arm]["without"]["_all"]
@@ -107,10 +115,10 @@ def main() -> None:
     headline = {arm: set_gain(rows, arm) for arm in ARMS}
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    write_results(out.with_suffix(".json"), {"overrides": overrides, "seeds": [r["seed"] for r in rows],
-                                             "language_gain": headline, "paired": summary, "rows": rows}, indent=1)
+    write_results(out.with_suffix(".json"), {"overrides": overrides, "particle_seed": args.particle_seed,
+                                             "seeds": [r["seed"] for r in rows], "language_gain": headline, "paired": summary, "rows": rows}, indent=1)
     lines = [f"# Language gain paired per tour: defaults vs {', '.join(f'{k} = {v}' for k, v in overrides.items())}, "
-             "10 particles, grounding's tours", "",
+             f"10 particles (seed {args.particle_seed}), grounding's tours", "",
              "| seed | gain d | gain c | Δ | accuracy without d / c | with d / c |", "|---|---|---|---|---|---|"]
     for r in rows:
         d, c = r["defaults"], r["candidate"]

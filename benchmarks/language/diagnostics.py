@@ -28,6 +28,7 @@ import numpy as np
 import mapping.language.grounding as grounding
 from benchmarks.cli import config_overrides
 from benchmarks.language.common import observed_map, simulated_tour
+from benchmarks.provenance import write_results
 from mapping.config import LanguageConfig, SemmapConfig
 from mapping.evaluation.map_metrics import evaluate_map
 from mapping.io.truth import read_truth
@@ -363,8 +364,7 @@ def main() -> None:
         print(f"seed {seed} done", flush=True)
     report = {"language_overrides": overrides, "config_overrides": args.config_set, "summary": summary(out),
               "tours": out}
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(report, indent=1))
+    write_results(args.out, report, indent=1)
     print(json.dumps(report["summary"], indent=1))
 
 

@@ -38,6 +38,7 @@ room-vs-rest Nc over the proposals whose region held most of the room's nodes th
     OMP_NUM_THREADS=1 .venv/bin/python -m benchmarks.mapping.segmentation_diagnostics --tours-dir DIR
     ... --tours 0,110        # only the cases of these seeds
     ... --from-json          # only print the summary of the results file
+    ... --set SECTION.FIELD=VALUE ...   # under a config change (both the plain and the observed run)
 
 Writes benchmarks/results/segmentation_diagnostics.json and prints a summary table.
 """
@@ -45,13 +46,14 @@ Writes benchmarks/results/segmentation_diagnostics.json and prints a summary tab
 from __future__ import annotations
 
 import argparse
-import json
 from collections import Counter
 from pathlib import Path
 
 import numpy as np
 
+from benchmarks.cli import config_overrides
 from benchmarks.language.common import observed_map, simulated_tour
+from benchmarks.provenance import read_results, write_results
 from mapping.config import SemmapConfig
 from mapping.filter.particle import Particle
 from mapping.filter.regions import bisect, bisection_probability, ncut_value
@@ -305,14 +307,16 @@ def _fingerprint(mapper: SemanticGraphMapper) -> dict:
             "est": ml.est.round(9).tolist(), "cumulative": [round(p.cumulative, 6) for p in mapper.particles]}
 
 
-def diagnose(seed: int, rooms: list[str], tours: Path) -> dict:
+def diagnose(seed: int, rooms: list[str], tours: Path, config: SemmapConfig | None = None) -> dict:
+    """The ``rooms`` of tour ``seed`` mapped under ``config`` (default: the defaults), classified as the module says."""
+    config = config or SemmapConfig()
     tour = simulated_tour(tours, seed)
     truth = read_truth(tour / "truth.jsonl")
-    plain, _ = map_path(tour, config=SemmapConfig())
+    plain, _ = map_path(tour, config=config)
     ref = _fingerprint(plain)
     del plain
     log = LineageLog()
-    mapper, _ = observed_map(tour, SemmapConfig(), log)
+    mapper, _ = observed_map(tour, config, log)
     same = _fingerprint(mapper) == ref
     ml = mapper.ml_particle()
     recs = [truth.at(n.t) for n in mapper.nodes]
@@ -386,10 +390,13 @@ def main() -> None:
                     help="simulated tours, DIR/tourS (simulated when absent; language_diagnostics' default)")
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "segmentation_diagnostics.json"))
     ap.add_argument("--from-json", action="store_true", help="only print the summary of OUT (no mapping)")
+    ap.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
+                    help="config overrides of both runs (e.g. issue 18's options, particles.seed)")
     args = ap.parse_args()
     if args.from_json:
-        print("\n".join(summarise(json.loads(Path(args.out).read_text()))))
+        print("\n".join(summarise(read_results(Path(args.out)))))
         return
+    config = SemmapConfig().with_overrides(config_overrides(args.set)) if args.set else None
     cases = CASES if args.rooms is None else [(int(s), r) for s, r in (x.split(":") for x in args.rooms.split(","))]
     if args.tours:
         keep = {int(s) for s in args.tours.split(",")}
@@ -399,12 +406,10 @@ def main() -> None:
         by_seed.setdefault(s, []).append(r)
     rows = []
     for s, rooms in by_seed.items():
-        rows.append(diagnose(s, rooms, args.tours_dir))
+        rows.append(diagnose(s, rooms, args.tours_dir, config))
         print(f"tour{s}: " + ", ".join(f"{c['room']} {c['cause']}" for c in rows[-1]["rooms"])
               + ("" if rows[-1]["same_map_as_plain_run"] else "  (OBSERVED MAP DIFFERS)"), flush=True)
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(_finite(rows), indent=1) + "\n")
+    write_results(Path(args.out), _finite(rows), indent=1)
     print("\n".join(summarise(rows)))
 
 

@@ -474,6 +474,13 @@ class RegionConfig(_Section):
         "is made all the same), 'near' = r is the mean similarity to the door_stay_reach newest older nodes at any "
         "distance (mapping/filter/door_stay.py, unseen_door)"
     )
+    door_stay_exit_room: bool = Field(
+        False, description="beyond the paper: with door_stay_alpha, when the newest node ends a short excursion of the "
+        "current region (in through a doorway and back out by the same door, min_nodes to excursion_max_nodes nodes) "
+        "that does not start the region (the door-stay draw on the way in refused), the door-stay cut drawn at the "
+        "newest node moves the excursion's nodes only and reads its r off them (the same single draw); the newest "
+        "node stays in the current region (mapping/filter/room_exit.py); False = off (all older nodes move)"
+    )
 
 
 class DoorwayConfig(_Section):

@@ -28,6 +28,7 @@ from scipy.linalg import eigh
 from mapping.config import RegionConfig, SemmapConfig
 from mapping.filter.door_stay import back_from_peek, rejoin_after_peek, rejoin_entered_from
 from mapping.filter.label_cut import label_cut_alpha
+from mapping.filter.room_exit import room_left_uncut
 from mapping.filter.unseen_door import door_stay_ratio
 from mapping.trace import BisectionProposed, Trace
 
@@ -259,7 +260,10 @@ def door_stay_cut(
     robot is past it; the draw on the way out (the first node past the room's door) gives the room its region.
     With ``regions.door_stay_rejoin`` set, an accepted cut is followed by
     :func:`mapping.filter.door_stay.rejoin_entered_from`: coming out into the place the split-off nodes were
-    entered from, the newest node joins that place's region."""
+    entered from, the newest node joins that place's region. With ``regions.door_stay_exit_room`` set, the cut drawn
+    where the newest node ends a short excursion that the draw on the way in left in the region moves the excursion's
+    nodes only (:func:`mapping.filter.room_exit.room_left_uncut`; docs/semantic-graph.md "Door-stay cut on the way
+    out of a room")."""
     cfg = config.regions
     assert cfg.door_stay_alpha is not None
     nodes = tuple(p.topology.members[region])
@@ -280,6 +284,10 @@ def door_stay_cut(
         # node is on the same side of the door as the region's older nodes, not past the door from them.
         return None
     moved = [n for n in nodes if n != newest]
+    if cfg.door_stay_exit_room:
+        # Back out of a room the draw on the way in left in this region (regions.door_stay_exit_room, room_exit.py):
+        # the cut moves the room's nodes only, and reads r off them.
+        moved = room_left_uncut(p, nodes, newest, config=config, evidence=evidence) or moved
     if len(moved) < cfg.min_nodes:
         return None
     unseen = door_stay_ratio(p, newest, moved, config=config, evidence=evidence)

@@ -474,6 +474,12 @@ class RegionConfig(_Section):
         "is made all the same), 'near' = r is the mean similarity to the door_stay_reach newest older nodes at any "
         "distance (mapping/filter/door_stay.py, unseen_door)"
     )
+    door_stay_wall: float | None = Field(
+        None, gt=0.0, description="beyond the paper: with door_stay_alpha, metres; the door-stay cut is drawn only "
+        "at a doorway that is a gap in a wall: in the scans around the door (at the particle's estimates) the "
+        "obstacles at both jambs go on along the line through them for this long beyond each (a gap between "
+        "furniture inside a room is not; mapping/filter/door_walls.py); None = every doorway"
+    )
 
 
 class DoorwayConfig(_Section):

@@ -7,6 +7,7 @@ from test_doorways import DOOR, corridor_with_side_room
 from two_room_world import RES, drive
 
 from mapping.config import ParticleConfig, SemmapConfig
+from mapping.filter.door_walls import walled_gap
 from mapping.semantic_graph import SemanticGraphMapper
 
 
@@ -37,3 +38,18 @@ def test_the_cut_at_a_gap_between_cabinets_is_not_drawn_and_the_cut_at_the_door_
     assert base.regions.door_stay_wall is None
     assert _regions(base) == (2, True)
     assert _regions(base.with_overrides({"regions.door_stay_wall": 1.0})) == (1, True)
+
+
+def test_a_door_in_a_wall_is_walled_and_the_gap_between_two_cabinets_is_not() -> None:
+    # The world's obstacle cells as the cloud: the 0.9 m door has 2 m of wall beyond each jamb, the 0.9 m gap
+    # between the 0.5 m cabinets (y 4.0..4.2, the door's x) has 0.5 m of cabinet beyond each.
+    occ = corridor_with_side_room()
+    h = occ.shape[0]
+    for x0, x1 in ((6.0, 6.5), (7.4, 7.9)):
+        occ[h - int(4.2 / RES) - 1 : h - int(4.0 / RES) + 1, int(x0 / RES) : int(x1 / RES) + 2] = True
+    rows, cols = np.nonzero(occ)
+    cloud = np.column_stack([(cols + 0.5) * RES, (h - rows - 0.5) * RES])
+    x = 0.5 * sum(DOOR)
+    assert walled_gap(cloud, np.array([x, 2.0]), np.array([x, 3.0]), length=1.0)
+    assert not walled_gap(cloud, np.array([x, 3.6]), np.array([x, 4.6]), length=1.0)
+    assert walled_gap(cloud, np.array([x, 3.6]), np.array([x, 4.6]), length=0.4)  # a 0.4 m "wall" the cabinets hold

@@ -480,6 +480,12 @@ class RegionConfig(_Section):
         "obstacles at both jambs go on along the line through them for this long beyond each (a gap between "
         "furniture inside a room is not; mapping/filter/door_walls.py); None = every doorway"
     )
+    door_stay_closure: float | None = Field(
+        None, gt=0.0, description="beyond the paper: with door_stay_alpha, metres; the door-stay cut is drawn only "
+        "at a doorway that is the only way through: closing the gap between its jambs separates the node before the "
+        "door from the newest in the free space the scans around the door sensed within this radius (past a gap "
+        "between furniture the free space goes round it; mapping/filter/door_closure.py); None = every doorway"
+    )
 
 
 class DoorwayConfig(_Section):

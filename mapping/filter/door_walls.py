@@ -57,10 +57,24 @@ def walled_gap(cloud: FloatArray, a: FloatArray, b: FloatArray, *, length: float
     gap between the nearest points left and right (within ``_REACH``) is narrowest, each of those two jambs has
     obstacle points within ``_BAND`` of the line through both in at least ``_COVER`` of the ``_BIN`` bins over
     ``length`` metres beyond it, away from the gap. False when no slab has points on both sides."""
+    found = jambs(cloud, a, b)
+    if found is None:
+        return False
+    jl, jr = cloud[found[0]], cloud[found[1]]
+    d = jl - jr
+    d = d / max(float(np.hypot(*d)), 1e-9)
+    return _wall_beyond(cloud, jl, d, length=length) and _wall_beyond(cloud, jr, -d, length=length)
+
+
+def jambs(cloud: FloatArray, a: FloatArray, b: FloatArray) -> tuple[int, int] | None:
+    """The door's two jambs on the path from ``a`` to ``b`` (world xy) among the obstacle points ``cloud`` ``(m, 2)``:
+    the indices of the nearest points left and right of the path (within ``_REACH``) in the slab across it (``±_SLAB``
+    along it, stepped by ``_STEP`` from ``a`` to ``b``) where they are closest together; None when no slab has points
+    on both sides or ``a`` and ``b`` coincide."""
     seg = np.asarray(b, dtype=float) - np.asarray(a, dtype=float)
     span = float(np.hypot(*seg))
     if span < 1e-6 or len(cloud) == 0:
-        return False
+        return None
     t = seg / span
     n = np.array([-t[1], t[0]])
     rel = cloud - np.asarray(a, dtype=float)
@@ -76,12 +90,7 @@ def walled_gap(cloud: FloatArray, a: FloatArray, b: FloatArray, *, length: float
         gap = float(v[jl] - v[jr])
         if best is None or gap < best[0]:
             best = (gap, jl, jr)
-    if best is None:
-        return False
-    _, jl, jr = best
-    d = cloud[jl] - cloud[jr]
-    d = d / max(float(np.hypot(*d)), 1e-9)
-    return _wall_beyond(cloud, cloud[jl], d, length=length) and _wall_beyond(cloud, cloud[jr], -d, length=length)
+    return None if best is None else (best[1], best[2])
 
 
 def _wall_beyond(cloud: FloatArray, jamb: FloatArray, out: FloatArray, *, length: float) -> bool:

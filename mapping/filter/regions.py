@@ -27,6 +27,7 @@ from scipy.linalg import eigh
 
 from mapping.config import RegionConfig, SemmapConfig
 from mapping.filter.door_stay import back_from_peek, rejoin_after_peek, rejoin_entered_from
+from mapping.filter.door_closure import closes_off
 from mapping.filter.door_walls import in_wall
 from mapping.filter.label_cut import label_cut_alpha
 from mapping.filter.unseen_door import door_stay_ratio
@@ -292,6 +293,10 @@ def door_stay_cut(
     if cfg.door_stay_wall is not None and not in_wall(p, newest, config=config, evidence=evidence):
         # The doorway is no gap in a wall (regions.door_stay_wall, door_walls.py: a gap between furniture inside a
         # room): no door-stay cut; the draw is made all the same, so the shared random stream is unchanged.
+        return None
+    if cfg.door_stay_closure is not None and not closes_off(p, newest, config=config, evidence=evidence):
+        # Closing the doorway leaves a way round it (regions.door_stay_closure, door_closure.py: a gap between
+        # furniture inside a room): no door-stay cut; the draw is made all the same.
         return None
     ratio = unseen
     prob = bisection_probability(ratio, alpha=cfg.door_stay_alpha)

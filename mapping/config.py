@@ -481,6 +481,18 @@ class RegionConfig(_Section):
         "newest node moves the excursion's nodes only and reads its r off them (the same single draw); the newest "
         "node stays in the current region (mapping/filter/room_exit.py); False = off (all older nodes move)"
     )
+    door_stay_wall: float | None = Field(
+        None, gt=0.0, description="beyond the paper: with door_stay_alpha, metres; the door-stay cut is drawn only "
+        "at a doorway that is a gap in a wall: in the scans around the door (at the particle's estimates) the "
+        "obstacles at both jambs go on along the line through them for this long beyond each (a gap between "
+        "furniture inside a room is not; mapping/filter/door_walls.py); None = every doorway"
+    )
+    door_stay_closure: float | None = Field(
+        None, gt=0.0, description="beyond the paper: with door_stay_alpha, metres; the door-stay cut is drawn only "
+        "at a doorway that is the only way through: closing the gap between its jambs separates the node before the "
+        "door from the newest in the free space the scans around the door sensed within this radius (past a gap "
+        "between furniture the free space goes round it; mapping/filter/door_closure.py); None = every doorway"
+    )
 
 
 class DoorwayConfig(_Section):

@@ -70,7 +70,12 @@ def _nearest(qx: float, qy: float, pts: NDArray[np.float64], geom: NDArray[np.fl
              order: NDArray[np.int64], r2: float, reach: float) -> tuple[int, bool]:  # pragma: no cover
     """Index of ``pts``' nearest point to ``(qx, qy)`` with squared distance below ``r2``, −1 if none, and whether
     another point of other coordinates lies at the same distance (a tie the KD-tree may break otherwise);
-    ``reach`` > √r2 by more than the rounding of ``dx² + dy²``: the half-width of the cells searched."""
+    ``reach`` > √r2 by more than the rounding of ``dx² + dy²``: the half-width of the cells that can hold it.
+
+    The cells are searched in rings around ``(qx, qy)``'s own, and the search stops once the nearest so far is
+    nearer than every cell outside the rings searched (by more than a rounding margin): the point and the tie flag
+    of a search of every cell within ``reach`` (a point left out lies strictly farther than the nearest, so it is
+    neither nearer nor tied; points of equal coordinates share a cell, searched in ascending index either way)."""
     lox, loy, cell = geom[0], geom[1], geom[2]
     nx, ny = int(geom[3]), int(geom[4])
     x0 = math.floor((qx - reach - lox) / cell)
@@ -81,19 +86,44 @@ def _nearest(qx: float, qy: float, pts: NDArray[np.float64], geom: NDArray[np.fl
         return -1, False
     x0, y0 = max(int(x0), 0), max(int(y0), 0)
     x1, y1 = min(int(x1), nx - 1), min(int(y1), ny - 1)
+    cx = min(max(int(math.floor((qx - lox) / cell)), x0), x1)  # the query's cell, or the nearest searched one
+    cy = min(max(int(math.floor((qy - loy) / cell)), y0), y1)
     best, best_d, tie = -1, r2, False
-    for ix in range(x0, x1 + 1):
-        for iy in range(y0, y1 + 1):
-            c = ix * ny + iy
-            for s in range(start[c], start[c + 1]):
-                j = order[s]
-                dx = qx - pts[j, 0]
-                dy = qy - pts[j, 1]
-                d = dx * dx + dy * dy
-                if d < best_d:
-                    best, best_d, tie = j, d, False
-                elif d == best_d and best >= 0 and (pts[j, 0] != pts[best, 0] or pts[j, 1] != pts[best, 1]):
-                    tie = True
+    r = 0
+    while True:
+        for ix in range(max(cx - r, x0), min(cx + r, x1) + 1):
+            edge_x = ix == cx - r or ix == cx + r
+            for iy in range(max(cy - r, y0), min(cy + r, y1) + 1):
+                if not edge_x and iy != cy - r and iy != cy + r:
+                    continue  # inside the ring: searched already
+                c = ix * ny + iy
+                for s in range(start[c], start[c + 1]):
+                    j = order[s]
+                    dx = qx - pts[j, 0]
+                    dy = qy - pts[j, 1]
+                    d = dx * dx + dy * dy
+                    if d < best_d:
+                        best, best_d, tie = j, d, False
+                    elif d == best_d and best >= 0 and (pts[j, 0] != pts[best, 0] or pts[j, 1] != pts[best, 1]):
+                        tie = True
+        if cx - r <= x0 and cx + r >= x1 and cy - r <= y0 and cy + r >= y1:
+            break  # every cell within reach searched
+        if best >= 0:
+            # the nearest distance from the query to a cell outside the rings (a side clipped at the searched
+            # range has none beyond it), less a margin for the rounding of the cells and of dx² + dy²
+            gap = math.inf
+            if cx - r > x0:
+                gap = min(gap, qx - (lox + (cx - r) * cell))
+            if cx + r < x1:
+                gap = min(gap, lox + (cx + r + 1) * cell - qx)
+            if cy - r > y0:
+                gap = min(gap, qy - (loy + (cy - r) * cell))
+            if cy + r < y1:
+                gap = min(gap, loy + (cy + r + 1) * cell - qy)
+            gap -= 1e-6 * cell + 1e-9 * (abs(qx) + abs(qy) + abs(lox) + abs(loy))
+            if gap > 0.0 and best_d < gap * gap * (1.0 - 1e-9):
+                break
+        r += 1
     return best, tie
 
 

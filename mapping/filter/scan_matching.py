@@ -253,25 +253,10 @@ def _icp(ref: ReferenceScan, cur: FloatArray, init: FloatArray, cfg: ScanMatchCo
     steps_converged = False
     it = 0
     before = np.full(3, np.inf)  # the pose two iterations back
+    compiled = _compiled_step()
     for it in range(1, cfg.max_iterations + 1):
-        _, lin = _linearise(ref, cur, pose, cfg, cfg.max_correspondence_distance)
-        if lin is None:
-            break
-        jac, res, w = lin
-        hess = jac.T @ (w[:, None] * jac)
-        grad = jac.T @ (w * res)
-        # Tikhonov damping at 0.1 % of the mean curvature of each block: negligible when the problem
-        # is well posed, but along a corridor's unobservable axis it keeps the pose at the guess
-        # instead of taking a huge Gauss-Newton step (seen on MIT CSAIL scans without it).
-        lam_t = 1e-3 * 0.5 * (hess[0, 0] + hess[1, 1]) + 1e-12
-        lam_r = 1e-3 * hess[2, 2] + 1e-12
-        try:
-            damped = hess.copy()  # hess + diag(lam_t, lam_t, lam_r), without building the diagonal matrix
-            damped[0, 0] += lam_t
-            damped[1, 1] += lam_t
-            damped[2, 2] += lam_r
-            delta = -np.linalg.solve(damped, grad)
-        except np.linalg.LinAlgError:
+        delta = _gauss_newton_step(ref, cur, pose, cfg) if compiled else _gauss_newton_numpy(ref, cur, pose, cfg)
+        if delta is None:
             break
         # Trust region: never move further than the correspondence gate in one step.
         step = math.hypot(delta[0], delta[1])
@@ -291,6 +276,52 @@ def _icp(ref: ReferenceScan, cur: FloatArray, init: FloatArray, cfg: ScanMatchCo
             break
         before = last
     return _assess(ref, cur, pose, it, steps_converged, cfg)
+
+
+def _compiled_step() -> bool:
+    """Whether ICP's Gauss-Newton step runs compiled (:mod:`mapping.filter.gauss_newton_kernel`): where its kernels
+    reproduce this machine's numpy (BLAS / LAPACK) bits, checked once per process."""
+    from mapping.filter.gauss_newton_kernel import agrees_with_numpy  # numba only in processes that run ICP
+
+    return agrees_with_numpy()
+
+
+def _gauss_newton_step(ref: ReferenceScan, cur: FloatArray, pose: FloatArray, cfg: ScanMatchConfig) -> FloatArray | None:
+    """:func:`_gauss_newton_numpy`'s step in one compiled call (its rotation, pairing, ``JᵀWJ``, ``JᵀWe`` and solve,
+    numpy's bits: :mod:`mapping.filter.gauss_newton_kernel`); numpy's own where the pairing ties or a pivot is left
+    to LAPACK."""
+    from mapping.filter.gauss_newton_kernel import FEW, STEP, icp_step
+
+    geom, start, order = ref.grid()
+    status, delta = icp_step(cur, math.cos(pose[2]), math.sin(pose[2]), float(pose[0]), float(pose[1]), ref.points,
+                             ref.normals, ref.normal_ok, geom, start, order, float(cfg.max_correspondence_distance),
+                             float(cfg.huber_delta))
+    if status == STEP:
+        return delta
+    return None if status == FEW else _gauss_newton_numpy(ref, cur, pose, cfg)
+
+
+def _gauss_newton_numpy(ref: ReferenceScan, cur: FloatArray, pose: FloatArray, cfg: ScanMatchConfig) -> FloatArray | None:
+    """The damped Gauss-Newton step of ICP at ``pose`` (``None``: fewer than 3 rows, or a singular system)."""
+    _, lin = _linearise(ref, cur, pose, cfg, cfg.max_correspondence_distance)
+    if lin is None:
+        return None
+    jac, res, w = lin
+    hess = jac.T @ (w[:, None] * jac)
+    grad = jac.T @ (w * res)
+    # Tikhonov damping at 0.1 % of the mean curvature of each block: negligible when the problem
+    # is well posed, but along a corridor's unobservable axis it keeps the pose at the guess
+    # instead of taking a huge Gauss-Newton step (seen on MIT CSAIL scans without it).
+    lam_t = 1e-3 * 0.5 * (hess[0, 0] + hess[1, 1]) + 1e-12
+    lam_r = 1e-3 * hess[2, 2] + 1e-12
+    damped = hess.copy()  # hess + diag(lam_t, lam_t, lam_r), without building the diagonal matrix
+    damped[0, 0] += lam_t
+    damped[1, 1] += lam_t
+    damped[2, 2] += lam_r
+    try:
+        return -np.linalg.solve(damped, grad)
+    except np.linalg.LinAlgError:
+        return None
 
 
 def _linearise(

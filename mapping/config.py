@@ -908,6 +908,14 @@ class ClosureConfig(_Section):
         "squared Mahalanobis distance under the match's covariance alone at most this (mapping/filter/"
         "closure_sharing.py; None = off, the paper: each particle keeps only the edges it drew)"
     )
+    share_proposals_chi2: float | None = Field(
+        None, gt=0.0, description="after each node's steps and after the finish round's proposal rounds, a closure "
+        "some particle accepted in the step spanning at least weights.revisit_min_gap nodes is proposed to every "
+        "particle holding no closure of that node pair, whose two regions are neither one nor neighbours and whose "
+        "estimate agrees with the asserted pose (squared Mahalanobis distance under the match's covariance alone at "
+        "most this); that particle verifies it in a round of its own (its own scan match and checks, constraint, "
+        "region edge and merge test; mapping/filter/shared_proposals.py; None = off, the paper)"
+    )
 
 
 class MergeConfig(_Section):
@@ -1055,6 +1063,13 @@ class WeightConfig(_Section):
     revisit_min_gap: int = Field(
         30, ge=1, description="nodes: weights.revisit_closures scores only closures spanning at least this many "
         "nodes, and the revisited place keeps no node this close to the closure's later node"
+    )
+    revisit_agreeing_chi2: float | None = Field(
+        None, gt=0.0, description="with revisit_closures: a particle whose estimate agrees with an asserted pose of "
+        "the step's long closure (squared Mahalanobis distance under the match's covariance alone at most this) "
+        "scores the better of its own revisit term and the term with the closure's later node where that match "
+        "places it, holder or not; the maps are not changed (mapping/filter/revisit_agreement.py; None = off: "
+        "every particle scores its own estimate)"
     )
 
 

@@ -42,7 +42,7 @@ from mapping.events import (
     AnyEvent, AppearanceEvent, CorrectionEvent, CorrectionWithdrawEvent, ImageEvent, OdometryEvent, ScanEvent,
     UtteranceEvent, WithdrawEvent, withdraw_state,
 )  # fmt: skip
-from mapping.filter.closure_sharing import share_closures
+from mapping.filter.closure_sharing import holds_pair, share_closures
 from mapping.filter.closures import ClosureCheck
 from mapping.filter.covisible_merge import merge_covisible
 from mapping.filter.edges import EdgeProposals, proposes_from_current
@@ -55,7 +55,9 @@ from mapping.filter.peeks import split_peeks
 from mapping.filter.pose_graph import PoseGraph
 from mapping.filter.proposal import add_node
 from mapping.filter.regions import bisect_region, fixed_region
+from mapping.filter.revisit_agreement import weigh_revisits_agreeing
 from mapping.filter.revisit_weight import weigh_revisits
+from mapping.filter.shared_proposals import shared_offers, shared_round
 from mapping.filter.shared_evidence import SharedEvidence
 from mapping.filter.topology import Topology
 from mapping.filter.weights import (
@@ -69,7 +71,7 @@ from mapping.semantics.appearance_smoothing import smoothed_layer_factory
 from mapping.semantics.builtin import SceneClassifiers, observe_builtin, semantic_layer_factory, wants_builtin
 from mapping.semantics.region_extent import scan_extent
 from mapping.snapshot import HistoryRecorder, MapSnapshot, build_snapshot
-from mapping.trace import MapperObserver, NodeAdded, ProposalRoundDone, Trace
+from mapping.trace import ClosureShared, MapperObserver, NodeAdded, ProposalRoundDone, Trace
 from mapping.uncertainty import ParticleBelief
 
 SemanticsFactory = Callable[[], SemanticLayer]
@@ -249,6 +251,7 @@ class SemanticGraphMapper:
             for ri in p.topology.regions():
                 if ri in p.topology.members and ri != p.topology.current_region:
                     self._connect(p, ri, merge=final == "merge", exclude_current=False)
+        self._share_proposals()  # closures.share_proposals_chi2: the finish round's long closures too
         for p in self.particles if self.config.merge.uniform_hall is not None else ():
             self._merger.merge_halls(p)  # beyond the paper: one hall's pieces (merge.uniform_hall)
         for p in self.particles if self.config.merge.covisible_space is not None else ():
@@ -305,6 +308,7 @@ class SemanticGraphMapper:
         for p in self.particles:
             self._step(p, node)
         self._share_closures()
+        self._share_proposals()
         self._weigh_revisits()
         if node.id == 0:
             for ev in self._pending_appearance:
@@ -359,7 +363,9 @@ class SemanticGraphMapper:
         accepted = self._closures.verify(p, rnd, self.particles, at_finish=self._closed)
         if self.config.weights.revisit_closures:  # beyond the paper: the step's closures, weighed after step 4
             self._step_closures += [(a.match.ref_node, a.match.cur_node) for a in accepted]
-        if self.config.closures.share_agreeing_chi2 is not None and not self._closed:
+        if (self.config.closures.share_agreeing_chi2 is not None and not self._closed) or (
+                self.config.weights.revisit_agreeing_chi2 is not None
+                or self.config.closures.share_proposals_chi2 is not None):
             self._step_accepted += [(p.id, a.match.ref_node, a.match.cur_node, np.asarray(a.match.result.pose))
                                     for a in accepted]  # fmt: skip
         if merge:
@@ -374,16 +380,48 @@ class SemanticGraphMapper:
         threshold = self.config.closures.share_agreeing_chi2
         if self._step_accepted and threshold is not None:
             share_closures(self.particles, self._step_accepted, threshold=threshold,
-                           min_gap=self.config.weights.revisit_min_gap)  # fmt: skip
-        self._step_accepted = []
+                           min_gap=self.config.weights.revisit_min_gap, trace=self.trace)  # fmt: skip
+
+    def _share_proposals(self) -> None:
+        """``closures.share_proposals_chi2`` (beyond the paper): each of the step's long closures is proposed to the
+        particles whose estimates already agree with it, which verify it in a round of their own, merge included
+        (:mod:`mapping.filter.shared_proposals`)."""
+        threshold = self.config.closures.share_proposals_chi2
+        if threshold is None or not self._step_accepted:
+            return
+        offers = shared_offers(self.particles, self._step_accepted, threshold=threshold,
+                               min_gap=self.config.weights.revisit_min_gap)  # fmt: skip
+        for i, holder, lo, hi, chi2 in offers:
+            p = self.particles[i]
+            ri, rj = p.topology.region_of[hi], p.topology.region_of[lo]
+            if holds_pair(p, lo, hi) or ri == rj or rj in p.topology.neighbours(ri):
+                continue  # an earlier offer's round already tied the two places
+            rnd = shared_round(p, lo, hi, window=self.config.search_window, at_finish=self._closed, trace=self.trace)
+            accepted = self._closures.verify(p, rnd, self.particles, at_finish=self._closed)
+            if self.config.weights.revisit_closures:
+                self._step_closures += [(a.match.ref_node, a.match.cur_node) for a in accepted]
+            self._merger.merge(p, rnd, accepted)
+            if self.trace:
+                if accepted:
+                    self.trace.emit(ClosureShared(particle=i, holder=holder, ref_node=lo, cur_node=hi, chi2=chi2))
+                self.trace.emit(ProposalRoundDone(particle=p.id, region=rnd.region))
 
     def _weigh_revisits(self) -> None:
         """``weights.revisit_closures`` (beyond the paper): the step's long closures score every particle's map of the
-        revisited place (:mod:`mapping.filter.revisit_weight`)."""
-        if self._step_closures:
+        revisited place (:mod:`mapping.filter.revisit_weight`); with ``weights.revisit_agreeing_chi2`` a particle that
+        agrees with a closure it never drew scores the revisit as the match places it
+        (:mod:`mapping.filter.revisit_agreement`)."""
+        agreeing = self.config.weights.revisit_agreeing_chi2
+        if self._step_closures and agreeing is not None:
+            weigh_revisits_agreeing(self.particles, self._step_closures, self._step_accepted,
+                                    store=self.evidence.store, config=self.config.weights, threshold=agreeing,
+                                    trace=self.trace)  # fmt: skip
+            self._step_closures = []
+        elif self._step_closures:
             weigh_revisits(self.particles, self._step_closures, store=self.evidence.store,
                            config=self.config.weights, trace=self.trace)  # fmt: skip
             self._step_closures = []
+        self._step_accepted = []
 
     def _normalise_and_resample(self) -> None:
         new, ess = normalise_and_resample(self.particles, config=self.config.particles, rng=self.rng, trace=self.trace)

@@ -282,10 +282,22 @@ class RevisitWeighted:
     log_likelihood: float
 
 
+@dataclass(frozen=True, slots=True)
+class ClosureShared:
+    """``closures.share_agreeing_chi2``: particle ``particle`` took the long closure (``ref_node``, ``cur_node``) that
+    slot ``holder`` accepted in the step, its estimate agreeing with it at ``chi2`` (:mod:`mapping.filter.closure_sharing`)."""
+
+    particle: int
+    holder: int
+    ref_node: int
+    cur_node: int
+    chi2: float
+
+
 MapperEvent: TypeAlias = (
     NodeAdded | BisectionProposed | EdgesProposed | MatchChecked | EdgesAccepted | RegionsMerged | ProposalRoundDone
     | ParticleWeighted | Resampled | ClosuresRevised | ClauseGroundingStarted | ReferentsScored | ClauseGrounded
-    | ClosureRefused | MapRescored | RevisitWeighted
+    | ClosureRefused | MapRescored | RevisitWeighted | ClosureShared
 )
 
 

@@ -37,6 +37,7 @@ from numpy.typing import NDArray
 from mapping.filter.closures import own_poses
 from mapping.filter.finish_consistency import graph_chi2
 from mapping.filter.metric import update_after_closures
+from mapping.trace import ClosureShared, Trace
 
 if TYPE_CHECKING:
     from mapping.filter.particle import Particle
@@ -68,11 +69,12 @@ def agreement_chi2(est: FloatArray, rec: FactorRecord) -> float:
 
 def share_closures(
     particles: Sequence[Particle], accepted: Sequence[tuple[int, int, int, FloatArray]], *, threshold: float,
-    min_gap: int,
+    min_gap: int, trace: Trace | None = None,
 ) -> list[tuple[int, int, int]]:
     """Offer each long closure of ``accepted`` (holder slot, node a, node b, asserted pose) to the particles that
     hold none of its node pair; one whose estimate agrees (:func:`agreement_chi2` ≤ ``threshold``) takes the
-    constraint and its region edge. Returns (particle slot, a, b) of each closure taken."""
+    constraint and its region edge (a :class:`~mapping.trace.ClosureShared` to ``trace``). Returns (particle slot, a,
+    b) of each closure taken."""
     taken: list[tuple[int, int, int]] = []
     offered: set[tuple[int, int]] = set()
     changed: set[int] = set()
@@ -84,7 +86,10 @@ def share_closures(
         if rec is None:
             continue
         for i, p in enumerate(particles):
-            if i == holder or holds_pair(p, a, b) or agreement_chi2(p.est, rec) > threshold:
+            if i == holder or holds_pair(p, a, b):
+                continue
+            chi2 = agreement_chi2(p.est, rec)
+            if chi2 > threshold:
                 continue
             own_poses(p, particles)
             p.poses.add_constraint(a, b, rec.measurement, information=rec.information, huber=rec.huber)
@@ -92,6 +97,8 @@ def share_closures(
             p.topology.accept_edge(region[a], region[b])
             changed.add(i)
             taken.append((i, a, b))
+            if trace:
+                trace.emit(ClosureShared(particle=i, holder=holder, ref_node=a, cur_node=b, chi2=chi2))
     for i in sorted(changed):
         update_after_closures(particles[i])
     return taken

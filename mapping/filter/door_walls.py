@@ -2,16 +2,14 @@
 
 The door-stay cut (:func:`mapping.filter.regions.door_stay_cut`) fires at every node just past a passage narrower than
 ``doorways.width`` (:meth:`mapping.filter.doorways.Passages.past_door`). The passage is the lateral clearance of one
-scan, so a gap between two pieces of furniture inside a room is as narrow as a door, and on the real Freiburg 079
-scans most of the rooms' pieces are cut there (issue-19 notes, Session 21 fr079seg: 19-20 door-stay cuts per seed
-inside rooms, at gaps of 0.62-1.24 m). A door is a gap in a wall: the obstacles on either side of it are not of
-limited extent but go on, in one line through both jambs, away from the gap. This module reads that from the scans
-of the nodes around the door at a particle's estimates: the door line is where the path's clearance is narrowest
-(the jambs, the nearest obstacle points left and right of the path there), and each side must hold obstacle points
-along that line, within ``_BAND`` of it, over at least ``_COVER`` of the ``door_stay_wall`` metres beyond its jamb
-(in ``_BIN`` bins). A cabinet, a desk's legs or a chair is shorter or has holes; a wall seen from either side of the
-door is not (docs/semantic-graph.md "Door-stay cut at a gap in a wall").
-"""
+scan, so a gap between two pieces of furniture inside a room is as narrow as a door, and on the real Freiburg 079 scans
+many rooms are cut there (issue-19 notes, Session 21 fr079seg). A door is a gap in a wall: the obstacles on either side
+of it are not of limited extent but go on, in one line through both jambs, away from the gap. This module reads that
+from the scans of the nodes around the door at a particle's estimates: the door line is where the path's clearance is
+narrowest (the jambs, the nearest obstacle points left and right of the path there), and each side must hold obstacle
+points along that line, within ``_BAND`` of it, over at least ``_COVER`` of the ``door_stay_wall`` metres beyond its
+jamb (in ``_BIN`` bins). A cabinet, a desk's legs or a chair is shorter or has holes; a wall seen from either side of
+the door is not (docs/semantic-graph.md "Door-stay cut at a gap in a wall")."""
 
 from __future__ import annotations
 

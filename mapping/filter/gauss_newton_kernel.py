@@ -4,7 +4,7 @@ own rounding.
 The numpy step is four library calls: the rotation ``cur @ Rᵀ`` and the Hessian ``Jᵀ (w J)`` (OpenBLAS's
 ``dgemm``), the gradient ``Jᵀ (w e)`` (``dgemv``) and the damped 3 × 3 solve (``np.linalg.solve``: LAPACK's
 ``dgesv``, OpenBLAS's own ``getf2`` / ``getrs``). Each costs a few microseconds of call overhead on arrays of 3 to
-120 rows, which is most of an ICP iteration (about 32 of 52 µs, session 18). Here the same operations run in one
+120 rows, which is most of an ICP iteration (issue-18 notes, session 18). Here the same operations run in one
 compiled call, each in the order and rounding the library uses on this machine's OpenBLAS kernels (Haswell /
 Zen):
 

@@ -8,7 +8,7 @@ one that never drew the proposal (eq. 7-11 are each particle's own draw) places 
 closures alone. When that estimate already agrees with the match within the match's own covariance, the two
 particles' maps differ by less than the match can tell, yet the term can differ by several log-units (the place's
 scans are sharp): the particle is demoted for the draw it did not make, not for its map. On a generated tour that
-step (a +8 term for the four holders of one closure) left two lineages, one of which never drew the next loop's
+step (a large term for the few holders of one closure) left two lineages, one of which never drew the next loop's
 proposal, and the loop was lost with the other (benchmarks/results/notes/issue18-loops.md, revgen1).
 
 ``closures.share_agreeing_chi2`` (:mod:`mapping.filter.closure_sharing`) answers it by adding the closure to the

@@ -1,19 +1,18 @@
 """The door-stay cut on the way out of a room whose way in it refused (``regions.door_stay_exit_room``; beyond the
 paper).
 
-The door-stay cut (:func:`mapping.filter.regions.door_stay_cut`) is drawn at the node past every doorway and moves
-all the current region's older nodes into R_i. Going into a room, the draw at the first node inside decides whether
-the place the robot came from is cut off at the door; its ``r`` is that node's similarity to the place behind it,
-which it sees through the door (0.3-0.4 beside a corridor, accepted about two draws in three at ``door_stay_alpha``
-10). When that draw refuses, the room's nodes are appended to the place's region, and the draw on the way out, at the
-first node past the room's door, can only move the place and the room together into R_i: the room never gets a region
-(on the varied test bed, offices and lobbies of two to eight nodes in the corridor's region; issue-19 notes, Session
-22 seg22). With the option, when the newest node ends a short excursion of the current region (the robot went into
-it through a doorway and came back out by the same door, :meth:`mapping.filter.doorways.Passages.excursions`) that
-does not start the region, the cut drawn at the newest node moves the excursion's nodes only, and its ``r`` is read
-off them: the cut the way in should have made, drawn on the way out. The same single draw decides it, so the random
-stream of the later draws is the one without the option; the newest node stays with the place it came back into.
-"""
+The door-stay cut (:func:`mapping.filter.regions.door_stay_cut`) is drawn at the node past every doorway and moves all
+the current region's older nodes into R_i. Going into a room, the draw at the first node inside decides whether the
+place the robot came from is cut off at the door; its ``r`` is that node's similarity to the place behind it, which it
+sees through the door, so it is not small beside a corridor and the draw often refuses. When that draw refuses, the
+room's nodes are appended to the place's region, and the draw on the way out, at the first node past the room's door,
+can only move the place and the room together into R_i: the room never gets a region (on the varied test bed, small
+offices and lobbies in the corridor's region; issue-19 notes, Session 22 seg22). With the option, when the newest node
+ends a short excursion of the current region (the robot went into it through a doorway and came back out by the same
+door, :meth:`mapping.filter.doorways.Passages.excursions`) that does not start the region, the cut drawn at the newest
+node moves the excursion's nodes only, and its ``r`` is read off them: the cut the way in should have made, drawn on the
+way out. The same single draw decides it, so the random stream of the later draws is the one without the option; the
+newest node stays with the place it came back into."""
 
 from __future__ import annotations
 

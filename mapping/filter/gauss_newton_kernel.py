@@ -34,6 +34,7 @@ from numba import njit, types
 from numba.extending import intrinsic
 from numpy.typing import NDArray
 
+from mapping.filter.correlative_kernel import _pairwise_sum_in
 from mapping.filter.icp_kernel import pair_and_linearise
 
 GEMM_Q = 256  # OpenBLAS dgemm's K block (Haswell / Zen)
@@ -193,6 +194,37 @@ def icp_step(
     if not ok:
         return NUMPY, np.zeros(3)
     return STEP, -x
+
+
+@njit(cache=True, nogil=True)
+def assess_sums(
+    cur: NDArray[np.float64], c: float, s: float, tx: float, ty: float, pts: NDArray[np.float64],
+    normals: NDArray[np.float64], normal_ok: NDArray[np.bool_], geom: NDArray[np.float64], start: NDArray[np.int64],
+    order: NDArray[np.int64], max_dist: float, huber_delta: float,
+) -> tuple[int, int, int, NDArray[np.float64], float, float]:  # pragma: no cover
+    """``_assess``'s numpy part at the final pose (``c, s = cos θ, sin θ``) in one call: the status (``STEP``;
+    ``FEW`` when fewer than 3 points pair with a valid normal; ``NUMPY`` on a tie in the pairing or one row, numpy's
+    way then), the points paired within ``max_dist``, the rows (those with a valid normal), their Hessian ``Jᵀ (w J)`` and the sums ``Σ e²`` and
+    ``Σ w e²`` in numpy's pairwise order (``np.mean(res ** 2)``'s and ``np.sum(w * res ** 2)``'s,
+    :func:`mapping.filter.correlative_kernel._pairwise_sum_in`)."""
+    if cur.shape[0] < 2:  # numpy multiplies one row otherwise (not dgemm)
+        return NUMPY, 0, 0, np.zeros((3, 3)), 0.0, 0.0
+    rp = rotate(cur, c, s)
+    paired, tied, jac, res, w = pair_and_linearise(rp, tx, ty, pts, normals, normal_ok, geom, start, order, max_dist,
+                                                   huber_delta)
+    if tied:
+        return NUMPY, paired, 0, np.zeros((3, 3)), 0.0, 0.0
+    m = len(res)
+    if m < 3:
+        return FEW, paired, m, np.zeros((3, 3)), 0.0, 0.0
+    hess, _ = hessian_gradient(jac, res, w)
+    sq = np.empty(m)
+    wsq = np.empty(m)
+    for i in range(m):
+        sq[i] = res[i] * res[i]  # res ** 2 (numpy squares by one product)
+        wsq[i] = w[i] * sq[i]
+    stack, vals = np.empty((64, 3), np.int64), np.empty(64)
+    return STEP, paired, m, hess, _pairwise_sum_in(sq, 0, m, stack, vals), _pairwise_sum_in(wsq, 0, m, stack, vals)
 
 
 @lru_cache(maxsize=1)

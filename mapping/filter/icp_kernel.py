@@ -175,7 +175,8 @@ def nearest_k(pts: NDArray[np.float64], geom: NDArray[np.float64], start: NDArra
     indices by increasing distance, as ``cKDTree(pts).query(pts, k=k)`` (``k ≤ n``), and per point whether two
     points of different coordinates tie in distance where the order or the choice of the ``k`` depends on how the
     tie is broken (those rows the caller takes from the KD-tree: its order is its traversal's). The grid's rings
-    around the point's cell are searched until the ``k``-th distance is below the next ring's."""
+    around the point's cell are searched until the ``k``-th distance is below the distance from the point to any
+    cell outside them (by more than a rounding margin, as :func:`_nearest` stops)."""
     n = pts.shape[0]
     lox, loy, cell = geom[0], geom[1], geom[2]
     nx, ny = int(geom[3]), int(geom[4])
@@ -223,10 +224,26 @@ def nearest_k(pts: NDArray[np.float64], geom: NDArray[np.float64], start: NDArra
                                 pts[kth, 0] != pts[bi[k - 1], 0] or pts[kth, 1] != pts[bi[k - 1], 1]):
                             tie = True  # the one pushed out was at the new k-th distance
                         m = min(m + 1, k)
-            # every point beyond ring r is more than r cells (r · cell, less a rounding margin) away
-            reach = r * cell * (1.0 - 1e-9)
-            if (m == k and bd[k - 1] < reach * reach) or r >= last:
+            if r >= last:
                 break
+            if m == k:
+                # the nearest distance from the point to a cell outside the rings searched (a side at the grid's
+                # edge has none beyond it), less a margin for the rounding of the cells and of dx² + dy², as in
+                # _nearest: a point left out lies strictly farther than the k-th, neither among the k nor tied
+                gap = math.inf
+                if cx - r > 0:
+                    gap = min(gap, qx - (lox + (cx - r) * cell))
+                if cx + r < nx - 1:
+                    gap = min(gap, lox + (cx + r + 1) * cell - qx)
+                if cy - r > 0:
+                    gap = min(gap, qy - (loy + (cy - r) * cell))
+                if cy + r < ny - 1:
+                    gap = min(gap, loy + (cy + r + 1) * cell - qy)
+                if gap == math.inf:
+                    break  # every cell searched
+                gap -= 1e-6 * cell + 1e-9 * (abs(qx) + abs(qy) + abs(lox) + abs(loy))
+                if gap > 0.0 and bd[k - 1] < gap * gap * (1.0 - 1e-9):
+                    break
             r += 1
         for j in range(k - 1):  # equal distances inside the k: their order
             if bd[j] == bd[j + 1] and (pts[bi[j], 0] != pts[bi[j + 1], 0] or pts[bi[j], 1] != pts[bi[j + 1], 1]):

@@ -378,19 +378,26 @@ def _assess(
     ref: ReferenceScan, cur: FloatArray, pose: FloatArray, iterations: int, steps_converged: bool,
     cfg: ScanMatchConfig,
 ) -> ScanMatchResult:
-    """Fitness, inlier RMSE, information and the convergence verdict at the final pose."""
-    paired, lin = _linearise(ref, cur, pose, cfg, cfg.inlier_distance)  # the inliers and their rows, one pairing
+    """Fitness, inlier RMSE, information and the convergence verdict at the final pose. Its pairing, Hessian and
+    sums in one compiled call where ICP's step runs compiled (:func:`_assess_sums`), else numpy's."""
+    sums = _assess_sums(ref, cur, pose, cfg) if _compiled_step() else None
+    if sums is None:
+        paired, lin = _linearise(ref, cur, pose, cfg, cfg.inlier_distance)  # the inliers and their rows, one pairing
+        if lin is not None:
+            jac, res, w = lin
+            n = len(res)
+            sums = paired, n, jac.T @ (w[:, None] * jac), float(np.mean(res**2)), float(np.sum(w * res**2))
+        else:
+            sums = paired, 0, None, 0.0, 0.0
+    paired, n, hess, mean_sq, sum_wsq = sums
     fitness = paired / len(cur)
-    if lin is None:
+    if hess is None:
         return ScanMatchResult(
             pose=pose, converged=False, fitness=fitness, rmse=math.inf, iterations=iterations,
             information=np.zeros((3, 3)), reason="no correspondences at the final pose",
         )
-    jac, res, w = lin
-    n = len(res)
-    rmse = float(np.sqrt(np.mean(res**2)))
-    hess = jac.T @ (w[:, None] * jac)
-    var = max(float(np.sum(w * res**2)) / max(n - 3, 1), cfg.residual_std_floor**2)
+    rmse = math.sqrt(mean_sq)  # np.sqrt's value: both correctly rounded
+    var = max(sum_wsq / max(n - 3, 1), cfg.residual_std_floor**2)
     info = hess / var
     ev = np.linalg.eigvalsh(hess[:2, :2])
     conditioning = float(ev[0] / ev[1]) if ev[1] > 0 else 0.0
@@ -407,6 +414,26 @@ def _assess(
         pose=pose, converged=not reasons, fitness=fitness, rmse=rmse, iterations=iterations,
         information=0.5 * (info + info.T), conditioning=conditioning, reason="; ".join(reasons),
     )
+
+
+def _assess_sums(
+    ref: ReferenceScan, cur: FloatArray, pose: FloatArray, cfg: ScanMatchConfig,
+) -> tuple[int, int, FloatArray | None, float, float] | None:
+    """:func:`_assess`'s inliers at ``pose`` from one compiled call (:func:`mapping.filter.gauss_newton_kernel.
+    assess_sums`, numpy's bits): the points paired within ``inlier_distance``, the rows with a valid normal, their
+    Hessian ``Jᵀ (w J)`` (``None`` for fewer than 3 rows), ``mean(e²)`` and ``Σ w e²``; ``None`` where numpy's way
+    decides (a tie in the pairing, one point)."""
+    from mapping.filter.gauss_newton_kernel import FEW, NUMPY, assess_sums
+
+    geom, start, order = ref.grid()
+    status, paired, n, hess, sum_sq, sum_wsq = assess_sums(
+        cur, math.cos(pose[2]), math.sin(pose[2]), float(pose[0]), float(pose[1]), ref.points, ref.normals,
+        ref.normal_ok, geom, start, order, float(cfg.inlier_distance), float(cfg.huber_delta))
+    if status == NUMPY:
+        return None
+    if status == FEW:
+        return paired, n, None, 0.0, 0.0
+    return paired, n, hess, sum_sq / n, sum_wsq  # np.mean's value: its pairwise sum divided by the count
 
 
 def without_weak_axis(information: ArrayLike) -> FloatArray:

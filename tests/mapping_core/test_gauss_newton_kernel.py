@@ -7,7 +7,13 @@ import pytest
 
 from mapping.config import ScanMatchConfig
 from mapping.filter.gauss_newton_kernel import agrees_with_numpy, hessian_gradient, rotate, solve3
-from mapping.filter.scan_matching import _gauss_newton_numpy, _gauss_newton_step, prepare_reference
+from mapping.filter.scan_matching import (
+    _assess_sums,
+    _gauss_newton_numpy,
+    _gauss_newton_step,
+    _linearise_numpy,
+    prepare_reference,
+)
 
 
 def test_kernels_equal_numpys_bit_for_bit() -> None:
@@ -67,3 +73,46 @@ def test_icp_step_equals_numpys_bit_for_bit(shape: str) -> None:
             assert (got is None) == (want is None)
             if got is not None and want is not None:
                 assert got.tobytes() == want.tobytes()
+
+
+@pytest.mark.parametrize("shape", ["ring", "lattice", "room"])
+def test_assess_sums_equal_numpys_bit_for_bit(shape: str) -> None:
+    """``_assess``'s compiled inliers (pairing within ``inlier_distance``, ``JᵀWJ``, ``mean(e²)``, ``Σ w e²``) equal
+    the numpy pairing's and products, or the kernel leaves the pose to numpy (a tie): rings, a 0.1 m lattice, walls."""
+    if not agrees_with_numpy():
+        pytest.skip("this machine's BLAS/LAPACK rounds otherwise than the kernels: ICP uses numpy's step here")
+    cfg = ScanMatchConfig()
+    rng = np.random.default_rng(10 + ["ring", "lattice", "room"].index(shape))
+    compiled = 0
+    for n in (3, 40, 600):
+        if shape == "ring":
+            ang = rng.uniform(0.0, 2 * np.pi, n)
+            ref = np.c_[np.cos(ang), np.sin(ang)] * rng.uniform(1.0, 6.0) + rng.normal(0.0, 0.01, (n, 2))
+        elif shape == "lattice":
+            ref = np.round(rng.uniform(-3.0, 3.0, (n, 2)), 1)
+        else:
+            t = rng.uniform(0.0, 4.0, n)
+            side = rng.integers(0, 4, n)
+            ref = np.where(side[:, None] % 2 == 0, np.c_[t, 4.0 * (side // 2)], np.c_[4.0 * (side // 2), t])
+            ref = ref + rng.normal(0.0, 0.005, (n, 2))
+        reference = prepare_reference(ref, config=cfg)
+        for _ in range(20):
+            m = int(rng.integers(2, 300))
+            cur = ref[rng.integers(0, n, m)] + rng.normal(0.0, 0.03, (m, 2))
+            if shape == "lattice":
+                cur = np.round(cur, 1)
+            pose = rng.normal(0.0, [0.03, 0.03, 0.01])
+            got = _assess_sums(reference, cur, pose, cfg)
+            if got is None:
+                continue
+            compiled += 1
+            paired, lin = _linearise_numpy(reference, cur, pose, cfg, cfg.inlier_distance)
+            assert got[0] == paired
+            if lin is None:
+                assert got[2] is None
+                continue
+            jac, res, w = lin
+            assert got[1] == len(res) and got[2] is not None
+            assert got[2].tobytes() == (jac.T @ (w[:, None] * jac)).tobytes()
+            assert got[3] == np.mean(res**2) and got[4] == np.sum(w * res**2)
+    assert compiled > 20

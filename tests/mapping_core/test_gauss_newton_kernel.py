@@ -16,6 +16,19 @@ from mapping.filter.scan_matching import (
 )
 
 
+def _points(shape: str, n: int, rng: np.random.Generator) -> np.ndarray:
+    """``n`` reference points: a noisy ring, a 0.1 m lattice (pairing ties) or a square room's walls."""
+    if shape == "ring":
+        ang = rng.uniform(0.0, 2 * np.pi, n)
+        return np.c_[np.cos(ang), np.sin(ang)] * rng.uniform(1.0, 6.0) + rng.normal(0.0, 0.01, (n, 2))
+    if shape == "lattice":
+        return np.round(rng.uniform(-3.0, 3.0, (n, 2)), 1)
+    t = rng.uniform(0.0, 4.0, n)
+    side = rng.integers(0, 4, n)
+    ref = np.where(side[:, None] % 2 == 0, np.c_[t, 4.0 * (side // 2)], np.c_[4.0 * (side // 2), t])
+    return ref + rng.normal(0.0, 0.005, (n, 2))
+
+
 def test_kernels_equal_numpys_bit_for_bit() -> None:
     """The rotation (of two points or more: icp_step leaves one to numpy), ``JᵀWJ`` / ``JᵀWe`` (1 to 1 500 rows:
     every dgemm block and dgemv tail) and the damped solve (general and normal matrices) are numpy's values, bit for bit, on this machine. Where this machine's BLAS sums in
@@ -52,16 +65,7 @@ def test_icp_step_equals_numpys_bit_for_bit(shape: str) -> None:
     cfg = ScanMatchConfig()
     rng = np.random.default_rng(["ring", "lattice", "room"].index(shape))
     for n in (3, 40, 600):
-        if shape == "ring":
-            ang = rng.uniform(0.0, 2 * np.pi, n)
-            ref = np.c_[np.cos(ang), np.sin(ang)] * rng.uniform(1.0, 6.0) + rng.normal(0.0, 0.01, (n, 2))
-        elif shape == "lattice":
-            ref = np.round(rng.uniform(-3.0, 3.0, (n, 2)), 1)
-        else:
-            t = rng.uniform(0.0, 4.0, n)
-            side = rng.integers(0, 4, n)
-            ref = np.where(side[:, None] % 2 == 0, np.c_[t, 4.0 * (side // 2)], np.c_[4.0 * (side // 2), t])
-            ref = ref + rng.normal(0.0, 0.005, (n, 2))
+        ref = _points(shape, n, rng)
         reference = prepare_reference(ref, config=cfg)
         for _ in range(20):
             m = int(rng.integers(3, 300))
@@ -85,16 +89,7 @@ def test_assess_sums_equal_numpys_bit_for_bit(shape: str) -> None:
     rng = np.random.default_rng(10 + ["ring", "lattice", "room"].index(shape))
     compiled = 0
     for n in (3, 40, 600):
-        if shape == "ring":
-            ang = rng.uniform(0.0, 2 * np.pi, n)
-            ref = np.c_[np.cos(ang), np.sin(ang)] * rng.uniform(1.0, 6.0) + rng.normal(0.0, 0.01, (n, 2))
-        elif shape == "lattice":
-            ref = np.round(rng.uniform(-3.0, 3.0, (n, 2)), 1)
-        else:
-            t = rng.uniform(0.0, 4.0, n)
-            side = rng.integers(0, 4, n)
-            ref = np.where(side[:, None] % 2 == 0, np.c_[t, 4.0 * (side // 2)], np.c_[4.0 * (side // 2), t])
-            ref = ref + rng.normal(0.0, 0.005, (n, 2))
+        ref = _points(shape, n, rng)
         reference = prepare_reference(ref, config=cfg)
         for _ in range(20):
             m = int(rng.integers(2, 300))

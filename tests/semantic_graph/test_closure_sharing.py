@@ -11,6 +11,7 @@ from mapping.config import SemmapConfig
 from mapping.filter.closure_sharing import holds_pair, share_closures
 from mapping.filter.metric import update_after_closures
 from mapping.geometry import between
+from mapping.trace import ClosureShared, EventLog, Trace
 
 
 def test_a_long_closure_joins_the_particle_that_agrees_with_it_and_not_the_one_metres_off() -> None:
@@ -30,8 +31,13 @@ def test_a_long_closure_joins_the_particle_that_agrees_with_it_and_not_the_one_m
     edge = (min(region[0], region[last]), max(region[0], region[last]))
     assert region[0] != region[last] and edge not in agreeing.topology.accepted
     pose = between(at[0], at[last])
-    taken = share_closures(particles, [(0, 0, last, pose)], threshold=16.3, min_gap=mapper.config.weights.revisit_min_gap)
+    log = EventLog()
+    taken = share_closures(particles, [(0, 0, last, pose)], threshold=16.3, min_gap=mapper.config.weights.revisit_min_gap,
+                           trace=Trace([log]))  # fmt: skip
     assert taken == [(1, 0, last)]
+    shared = [e for e in log.events if isinstance(e, ClosureShared)]
+    assert [(e.particle, e.holder, e.ref_node, e.cur_node) for e in shared] == [(1, 0, 0, last)]
+    assert 0.0 <= shared[0].chi2 <= 16.3
     assert holds_pair(agreeing, 0, last) and not holds_pair(open_, 0, last)
     assert edge in agreeing.topology.accepted and edge not in open_.topology.accepted
     # A closure shorter than the gap is not offered.

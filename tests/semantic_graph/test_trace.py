@@ -62,8 +62,8 @@ def test_every_kind_of_step_is_reported(observed: tuple[SemanticGraphMapper, lis
     kinds = Counter(type(e) for e in events)
     # Every event type the module declares; the robust back end's, the heading test's and the finish rescore's (off
     # by default): test_robust_backend.py, test_heading_check.py, test_finish_rescore.py; the revisit weight's (off):
-    # test_revisit_weight.py.
-    off = {trace.ClosuresRevised, trace.ClosureRefused, trace.MapRescored, trace.RevisitWeighted}
+    # test_revisit_weight.py; the closure sharing's (off): test_closure_sharing.py.
+    off = {trace.ClosuresRevised, trace.ClosureRefused, trace.MapRescored, trace.RevisitWeighted, trace.ClosureShared}
     assert set(kinds) == set(typing.get_args(trace.MapperEvent)) - off
     assert kinds[NodeAdded] == len(mapper.nodes)
     assert kinds[ParticleWeighted] == len(mapper.nodes) * CONFIG.particles.count

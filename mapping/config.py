@@ -4,7 +4,8 @@ Sections follow Algorithm 1 of the ICRA 2014 paper, one per step, in the order i
 (:class:`SemmapConfig`; docs/config.md). Values the papers give carry their equation number;
 values the papers leave open say so and give the reason for the choice. Keys of the layout
 before the regrouping are still accepted (:mod:`mapping.config_legacy`). Load a YAML
-or JSON override with :func:`load_config`; environment variables ``SEMMAP_<SECTION>__<FIELD>``
+or JSON override with :func:`load_config`; named profiles of overrides (``paper``, ``robust``) are in
+:mod:`mapping.config_profiles`, this module's companion; environment variables ``SEMMAP_<SECTION>__<FIELD>``
 are not read here (the server has its own settings) so a run is reproducible from its file.
 """
 
@@ -1442,17 +1443,21 @@ class SemmapConfig(_Section):
         return self.model_copy(update=update)
 
 
-def load_config(path: str | Path | None = None, **overrides: Any) -> SemmapConfig:
-    """Defaults, then a JSON/YAML file, then keyword overrides of whole sections."""
-    data: dict[str, Any] = {}
-    if path is not None:
-        p = Path(path)
-        text = p.read_text()
-        if p.suffix in {".yaml", ".yml"}:
-            import yaml  # optional: only needed for YAML files
+def read_config_file(path: str | Path) -> dict[str, Any]:
+    """A JSON or YAML config file's nested dict, not yet validated (:func:`load_config`,
+    :func:`mapping.config_profiles.resolve_config`)."""
+    p = Path(path)
+    text = p.read_text()
+    if p.suffix in {".yaml", ".yml"}:
+        import yaml  # optional: only needed for YAML files
 
-            data = yaml.safe_load(text) or {}
-        else:
-            data = json.loads(text)
+        return yaml.safe_load(text) or {}
+    return json.loads(text)
+
+
+def load_config(path: str | Path | None = None, **overrides: Any) -> SemmapConfig:
+    """Defaults, then a JSON/YAML file, then keyword overrides of whole sections (a named profile first:
+    :func:`mapping.config_profiles.resolve_config`)."""
+    data: dict[str, Any] = read_config_file(path) if path is not None else {}
     data.update(overrides)
     return SemmapConfig.model_validate(data)

@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from mapping.config import SemmapConfig
+from mapping.config_profiles import resolve_config
 from mapping.events import AnyEvent, CorrectionLog, Withdrawals, event_from_record
 from server.mapper_host import InProcessHost, MapperHost, ProcessHost
 from server.store import EVENT, Record, SessionRow, Store
@@ -38,10 +39,15 @@ HostFactory = Callable[[SemmapConfig], MapperHost]
 
 
 def session_config(row: SessionRow, *, camera_model: str = "builtin", image_dir: Path | None = None) -> SemmapConfig:
-    """The same configuration ``semmap map --particles N --seed S --camera-model M`` runs with (``--no-language``
-    when the session was created with ``"language": false``: its utterances are stored but not grounded); image
-    events name blobs, looked up in ``image_dir`` (the blob folder)."""
-    return SemmapConfig().for_run(particles=row.particles, seed=row.seed, language=row.language,
+    """The same configuration ``semmap map --profile P --particles N --seed S --camera-model M`` runs with
+    (``--no-language`` when the session was created with ``"language": false``: its utterances are stored but not
+    grounded); image events name blobs, looked up in ``image_dir`` (the blob folder). A session maps its records as
+    they arrive, never a whole log first, so a profile's ``nodes.odometry_delay_auto`` (the delay estimated from the
+    whole log, :func:`mapping.pipeline.map_path`) is off in a session: it maps with ``nodes.odometry_delay_s``."""
+    config = resolve_config(row.profile)
+    if config.nodes.odometry_delay_auto:
+        config = config.with_overrides({"nodes.odometry_delay_auto": False})
+    return config.for_run(particles=row.particles, seed=row.seed, language=row.language,
                                   camera_model=camera_model, image_dir=str(image_dir) if image_dir is not None else None)
 
 

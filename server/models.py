@@ -4,8 +4,9 @@ from __future__ import annotations
 
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
+from mapping.config_profiles import DEFAULT_PROFILE, get_profile, profile_names
 from mapping.io.limits import MAX_T, MAX_UTTERANCE_CHARS, MIN_T
 from server.corrections import CorrectionOut
 
@@ -21,6 +22,13 @@ class SessionCreate(_Body):
     seed: int = Field(0, ge=0, le=SQLITE_MAX_INT, description="random seed: same seed and events, same map")
     language: bool = Field(True, description="parse utterances with mapping.language when it is available")
     name: str = Field("", max_length=200)
+    profile: str = Field(DEFAULT_PROFILE, description="named config profile the session maps with ("
+                         + ", ".join(profile_names()) + "; docs/config.md, \"Profiles\"): 'robust' for real SLAM logs")
+
+    @field_validator("profile")
+    @classmethod
+    def _a_profile(cls, name: str) -> str:
+        return get_profile(name).name  # UnknownProfile (a ValueError) names the value and the valid ones
 
 
 SessionState = Literal["stored", "empty", "mapping", "ready", "finished", "error"]
@@ -33,6 +41,7 @@ class SessionOut(BaseModel):
     particles: int
     seed: int
     language: bool
+    profile: str = Field(DEFAULT_PROFILE, description="the config profile it maps with (extension)")
     state: SessionState
     events: int = Field(description="records stored (the next seq)")
     applied: int = Field(description="records applied to the mapper so far")

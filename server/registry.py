@@ -69,11 +69,12 @@ class SessionRegistry:
         self._reaper = threading.Thread(target=self._reap, name="semmap-session-reaper", daemon=True)
         self._reaper.start()
 
-    def create(self, *, name: str, particles: int, seed: int, language: bool) -> SessionRow:
+    def create(self, *, name: str, particles: int, seed: int, language: bool, profile: str = "paper") -> SessionRow:
         """Store a new session (not loaded: its mapper starts at first use); :class:`SessionLimitError` past
         ``max_sessions``."""
         row = SessionRow(
-            id=secrets.token_hex(6), name=name, created=time.time(), particles=particles, seed=seed, language=language
+            id=secrets.token_hex(6), name=name, created=time.time(), particles=particles, seed=seed, language=language,
+            profile=profile,
         )
         with self._lock:
             held = len(self.store.sessions())

@@ -60,7 +60,8 @@ def _header(lineno: int, text: str, name: str) -> SessionCreate:
         raise ImportRefused(name, lineno, f"not a semmap session export (first line type {EXPORT_HEADER!r})")
     try:
         # The same bounds as POST /api/sessions (a seed SQLite cannot store used to be a 500).
-        return SessionCreate.model_validate({k: header[k] for k in ("name", "particles", "seed", "language") if k in header})
+        return SessionCreate.model_validate({k: header[k] for k in ("name", "particles", "seed", "language", "profile")
+                                              if k in header})
     except ValidationError as exc:
         raise ImportRefused(name, lineno, validation_message(exc)) from None
 

@@ -31,7 +31,8 @@ from mapping.events import AnyEvent
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS sessions (
     id TEXT PRIMARY KEY, name TEXT NOT NULL, created REAL NOT NULL,
-    particles INTEGER NOT NULL, seed INTEGER NOT NULL, language INTEGER NOT NULL
+    particles INTEGER NOT NULL, seed INTEGER NOT NULL, language INTEGER NOT NULL,
+    profile TEXT NOT NULL DEFAULT 'paper'
 );
 CREATE TABLE IF NOT EXISTS records (
     session TEXT NOT NULL, seq INTEGER NOT NULL, kind TEXT NOT NULL, body TEXT NOT NULL,
@@ -58,6 +59,7 @@ class SessionRow:
     particles: int
     seed: int
     language: bool
+    profile: str = "paper"  # mapping.config_profiles; a database older than profiles reads "paper"
 
 
 @dataclass(frozen=True)
@@ -99,6 +101,10 @@ class Record:
 FINISH_RECORD = Record(FINISH, "{}")
 
 
+def _session_row(r: Sequence[Any]) -> SessionRow:
+    return SessionRow(r[0], r[1], r[2], r[3], r[4], bool(r[5]), r[6])
+
+
 class Store:
     """The database file plus the blob folder."""
 
@@ -129,6 +135,9 @@ class Store:
         # WAL + NORMAL: a committed transaction survives the process being killed (not a power cut).
         self._db.execute(f"PRAGMA synchronous={'FULL' if synchronous == 'FULL' else 'NORMAL'}")
         self._db.executescript(_SCHEMA)
+        columns = {r[1] for r in self._db.execute("PRAGMA table_info(sessions)")}
+        if "profile" not in columns:  # a database made before sessions had a config profile: theirs is "paper"
+            self._db.execute("ALTER TABLE sessions ADD COLUMN profile TEXT NOT NULL DEFAULT 'paper'")
 
     def close(self) -> None:
         with self._lock:
@@ -138,19 +147,19 @@ class Store:
     def add_session(self, row: SessionRow) -> None:
         with self._lock:
             self._db.execute(
-                "INSERT INTO sessions VALUES (?, ?, ?, ?, ?, ?)",
-                (row.id, row.name, row.created, row.particles, row.seed, int(row.language)),
+                "INSERT INTO sessions VALUES (?, ?, ?, ?, ?, ?, ?)",
+                (row.id, row.name, row.created, row.particles, row.seed, int(row.language), row.profile),
             )
 
     def sessions(self) -> list[SessionRow]:
         with self._lock:
             rows = self._db.execute("SELECT * FROM sessions ORDER BY created, id").fetchall()
-        return [SessionRow(r[0], r[1], r[2], r[3], r[4], bool(r[5])) for r in rows]
+        return [_session_row(r) for r in rows]
 
     def session(self, session_id: str) -> SessionRow | None:
         with self._lock:
             r = self._db.execute("SELECT * FROM sessions WHERE id = ?", (session_id,)).fetchone()
-        return None if r is None else SessionRow(r[0], r[1], r[2], r[3], r[4], bool(r[5]))
+        return None if r is None else _session_row(r)
 
     def delete_session(self, session_id: str) -> None:
         with self._lock:

@@ -87,7 +87,8 @@ $("session-select").addEventListener("change", () => pickSession($("session-sele
 $("create-session").addEventListener("click", async () => {
   try {
     const s = await postJSON("/api/sessions", {
-      particles: Number($("particles").value), seed: Number($("seed").value), name: `tour ${new Date().toLocaleTimeString()}`,
+      particles: Number($("particles").value), seed: Number($("seed").value), profile: $("profile").value,
+      name: `tour ${new Date().toLocaleTimeString()}`,
     });
     state.session = s.id;
     await loadSessions();
@@ -124,7 +125,8 @@ async function refresh() {
   loadSessions().catch(() => {});
   try {
     const s = await api(`/api/sessions/${id}`);
-    $("session-info").textContent = `${s.state}: ${s.events} events, ${s.nodes} nodes, ${s.regions} regions`;
+    $("session-info").textContent = `${s.state}: ${s.events} events, ${s.nodes} nodes, ${s.regions} regions`
+      + (s.profile && s.profile !== "paper" ? `, profile ${s.profile}` : "");
     $("downloads").classList.toggle("disabled", s.nodes === 0);
     if (s.nodes > 0) {
       const [regions, here] = await Promise.all([api(`/api/sessions/${id}/regions`), api(`/api/sessions/${id}/region`)]);

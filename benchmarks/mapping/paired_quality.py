@@ -1,6 +1,6 @@
 """The tour set of ``benchmarks.mapping.quality`` mapped with the defaults and with a config change, paired per tour.
 
-    OMP_NUM_THREADS=1 python -m benchmarks.mapping.paired_quality [--set SECTION.FIELD=VALUE ...]
+    OMP_NUM_THREADS=1 python -m benchmarks.mapping.paired_quality [--profile NAME] [--set SECTION.FIELD=VALUE ...]
         [--floors F1,F2] [--seeds 0-2] [--particles 10] [--cache ROWS.jsonl] [--out PATH]
 
 The same tours (5 generated + 8 ipa floors x seeds 0-2, simulated as ``quality`` does) and the same method
@@ -11,7 +11,8 @@ seed 1, ...), each finished tour appended to ``--cache`` (reused when the comman
 arm by any other candidate on that tour), so a run stopped early holds whole seeds. Reported: every tour's pair
 and difference (candidate - defaults), the means per seed and per floor, the worst floor, and the mean paired
 difference with its standard error and a bootstrap 95 % interval over tours. Default candidate: the three
-consecutive-registration options of issue 18. Writes benchmarks/results/paired_quality.{json,md}.
+consecutive-registration options of issue 18; with ``--profile NAME`` (docs/config.md, "Profiles") the candidate is
+that profile, then the ``--set`` options. Writes benchmarks/results/paired_quality.{json,md}.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.cli import config_overrides, int_ranges
+from benchmarks.cli import config_overrides, int_ranges, profile_option
 from benchmarks.mapping.paired_speed import CONSEC
 from benchmarks.mapping.quality import IPA_FLOORS, make_config, make_tour
 from benchmarks.provenance import write_results
@@ -148,14 +149,16 @@ def report(rows: list[dict], overrides: dict[str, object], particles: int) -> st
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
-                    help="the candidate's options (default: " + " ".join(CONSEC) + ")")
+                    help="the candidate's options (default: " + " ".join(CONSEC) + ", none with --profile)")
     ap.add_argument("--floors", default="", metavar="F1,F2", help="a subset of the tour set (default: all 13)")
     ap.add_argument("--seeds", default="0-2")
     ap.add_argument("--particles", type=int, default=10)
     ap.add_argument("--cache", type=Path, default=None, help="JSON lines of finished tours, reused and appended")
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "paired_quality"))
+    profile_option(ap, help="the candidate's config profile, its --set options applied after (default: paper, the "
+                   "defaults; docs/config.md, \"Profiles\")")
     args = ap.parse_args()
-    overrides = config_overrides(args.set or CONSEC)
+    overrides = config_overrides(args.set or ([] if args.profile != "paper" else CONSEC), profile=args.profile)
     every = [f"gen:{i}" for i in range(1, 6)] + IPA_FLOORS
     floors = args.floors.split(",") if args.floors else every
     unknown = [f for f in floors if f not in every]
@@ -188,7 +191,7 @@ def main() -> None:
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     summary = {m: paired(rows, m) for m in METRICS + ("cpu_ms_per_node", "ms_per_node")}
-    write_results(out.with_suffix(".json"), {"overrides": overrides, "particles": args.particles,
+    write_results(out.with_suffix(".json"), {"profile": args.profile, "overrides": overrides, "particles": args.particles,
                                              "paired": summary, "rows": rows}, indent=1)
     text = report(rows, overrides, args.particles)
     write_results(out.with_suffix(".md"), text)

@@ -1,12 +1,13 @@
 """Paired speed of a config change against the defaults: ms/node on a real log and on the simulated speed tour.
 
     OMP_NUM_THREADS=1 python -m benchmarks.mapping.paired_speed [--targets intel:300,tour:1000] [--pairs 3]
-        [--set SECTION.FIELD=VALUE ...] [--singles] [--arm NAME:SECTION.FIELD=VALUE,...] [--particles 10] [--out PATH]
+        [--profile NAME] [--set SECTION.FIELD=VALUE ...] [--singles] [--arm NAME:SECTION.FIELD=VALUE,...] [--particles 10] [--out PATH]
 
 Each target is mapped by every arm in turn, round after round (defaults, candidate[, each option alone],
 defaults, candidate, ...: ``--pairs`` rounds), each run in a fresh process, so that a change in the shared
 machine's load falls on both sides of a pair. The candidate is the ``--set`` options (default: the three
-consecutive-registration options of issue 18); ``--singles`` adds one arm per option alone, ``--arm`` another
+consecutive-registration options of issue 18, none when ``--profile`` names a profile other than ``paper``); every arm
+but the defaults starts from ``--profile``'s overrides (docs/config.md, "Profiles"); ``--singles`` adds one arm per option alone, ``--arm`` another
 candidate of its own options (its name, a colon, comma-separated SECTION.FIELD=VALUE). A target is
 ``intel:N`` (the first N nodes of a real log of ``benchmarks.mapping.slam_relations``; ``intel:0`` the whole
 log, ``finish()`` timed apart) or ``tour:N`` (the speed tour of ``benchmarks.mapping.speed``, N nodes).
@@ -34,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.cli import config_overrides
+from benchmarks.cli import config_overrides, profile_option
 from benchmarks.provenance import write_results
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -110,8 +111,8 @@ def _events(target: str, tmp: str):  # type: ignore[no-untyped-def]
     return events, nodes, f"{kind}, " + (f"first {nodes} nodes" if nodes else "whole log"), image_dir
 
 
-def run_child(target: str, sets: list[str], particles: int) -> dict[str, object]:
-    """One timed run in this process."""
+def run_child(target: str, sets: list[str], particles: int, profile: str = "paper") -> dict[str, object]:
+    """One timed run in this process: profile ``profile``, then ``sets``."""
     from mapping.config import SemmapConfig
     from mapping.filter import match_workers as mw
     from mapping.odometry_delay import with_estimated_delay
@@ -120,7 +121,7 @@ def run_child(target: str, sets: list[str], particles: int) -> dict[str, object]
     load_before = os.getloadavg()
     with tempfile.TemporaryDirectory(prefix="semmap-speed-") as tmp:
         events, nodes, label, image_dir = _events(target, tmp)
-        overrides = {"particles.count": particles, "particles.seed": 0, **config_overrides(sets)}
+        overrides = {"particles.count": particles, "particles.seed": 0, **config_overrides(sets, profile=profile)}
         if image_dir is not None:
             overrides["semantics.image_dir"] = tmp
         config = SemmapConfig().with_overrides(overrides)
@@ -150,6 +151,7 @@ def run_child(target: str, sets: list[str], particles: int) -> dict[str, object]
     return {
         "target": target,
         "label": label,
+        "profile": profile,
         "sets": sets,
         "nodes": len(mapper.nodes),
         "ms_per_node": round(1000 * wall / n, 2),
@@ -169,11 +171,13 @@ def _fmt(x: object, digits: int = 2) -> str:
     return "-" if x is None else f"{x:.{digits}f}"  # type: ignore[str-format]
 
 
-def report(targets: list[str], runs: list[dict[str, object]], named: dict[str, list[str]], particles: int) -> str:
+def report(targets: list[str], runs: list[dict[str, object]], named: dict[str, list[str]], particles: int,
+           profile: str = "paper") -> str:
     """The markdown tables: per target and arm, medians and paired ratios (wall and CPU), then every run."""
     lines = [f"# Paired speed against the defaults, {particles} particles, one thread per process", ""]
     for name, sets in named.items():
-        lines.append(f"- `{name}`: " + (" ".join(f"--set {s}" for s in sets) or "the defaults"))
+        base = [f"--profile {profile}"] if profile != "paper" and name != DEFAULTS else []
+        lines.append(f"- `{name}`: " + (" ".join([*base, *(f"--set {s}" for s in sets)]) or "the defaults"))
     for target in targets:
         mine = [r for r in runs if r["target"] == target]
         if not mine:
@@ -217,19 +221,21 @@ def main() -> None:
     ap.add_argument("--singles", action="store_true", help="also one arm per --set option alone")
     ap.add_argument("--arm", action="append", default=[], metavar="NAME:SECTION.FIELD=VALUE[,...]",
                     help="another candidate arm, mapped in the same rounds (repeatable)")
+    profile_option(ap, help="the config profile every arm but the defaults starts from, its --set options applied "
+                   "after (default: paper, the defaults; docs/config.md, \"Profiles\")")
     ap.add_argument("--particles", type=int, default=10)
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "paired_speed"))
     ap.add_argument("--runs", type=Path, default=None, metavar="LOG",
                     help="no runs: summarise the per-run JSON lines an earlier invocation printed (one stopped early)")
     ap.add_argument("--child", default="", help=argparse.SUPPRESS)
     args = ap.parse_args()
-    sets = args.set or CONSEC
+    sets = args.set or ([] if args.profile != "paper" else CONSEC)
     if args.child:
-        print(json.dumps(run_child(args.child, args.set, args.particles)))
+        print(json.dumps(run_child(args.child, args.set, args.particles, args.profile)))
         return
     named = arms(sets, args.singles, args.arm)
     for items in named.values():
-        config_overrides(items)  # refused now, not in a child
+        config_overrides(items, profile=args.profile)  # refused now, not in a child
     targets = args.targets.split(",")
     env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
     runs: list[dict[str, object]] = []
@@ -237,10 +243,12 @@ def main() -> None:
         runs = [json.loads(line) for line in args.runs.read_text().splitlines() if line.startswith("{")]
         targets = list(dict.fromkeys(str(r["target"]) for r in runs))
         named = {str(r["arm"]): list(r["sets"]) for r in runs}  # type: ignore[call-overload]
+        args.profile = next((str(r.get("profile", "paper")) for r in runs if r["arm"] != DEFAULTS), args.profile)
     for target in targets if args.runs is None else []:
         for rnd, name in schedule(list(named), args.pairs):
+            profile = [] if name == DEFAULTS else ["--profile", args.profile]
             cmd = [sys.executable, "-m", "benchmarks.mapping.paired_speed", "--child", target,
-                   "--particles", str(args.particles), *(x for s in named[name] for x in ("--set", s))]
+                   "--particles", str(args.particles), *profile, *(x for s in named[name] for x in ("--set", s))]
             res = subprocess.run(cmd, capture_output=True, text=True, env=env, check=True, cwd=ROOT)
             row = {"round": rnd, "arm": name, **json.loads(res.stdout.strip().splitlines()[-1])}
             runs.append(row)
@@ -249,8 +257,9 @@ def main() -> None:
     out.parent.mkdir(parents=True, exist_ok=True)
     summary = {t: {"wall": summarise([r for r in runs if r["target"] == t], "ms_per_node"),
                    "cpu": summarise([r for r in runs if r["target"] == t], "cpu_ms_per_node")} for t in targets}
-    write_results(out.with_suffix(".json"), {"arms": named, "summary": summary, "runs": runs}, indent=1)
-    text = report(targets, runs, named, args.particles)
+    write_results(out.with_suffix(".json"), {"profile": args.profile, "arms": named, "summary": summary, "runs": runs},
+                  indent=1)
+    text = report(targets, runs, named, args.particles, args.profile)
     write_results(out.with_suffix(".md"), text)
     print(text)
 

@@ -22,7 +22,8 @@ plan at the fitted resolution, its utterances and simulated appearance events re
 
 ``--laser-classifier LOG=FILE`` maps that building (real and simulated tours) with the laser model ``FILE``
 (``semantics.laser_classifier``, and the brackets' outputs) instead of the built-in one: a model trained without
-the building (``benchmarks.mapping.radish_laser_classifier --save-folds``), so its figures are held out. ``--set`` overrides a config field for every map (real and simulated tours).
+the building (``benchmarks.mapping.radish_laser_classifier --save-folds``), so its figures are held out. ``--set`` overrides a config field for every map (real and simulated tours),
+after ``--profile NAME``'s (docs/config.md, "Profiles").
 
 Writes ``benchmarks/results/radish_segmentation.{json,md}``.
 """
@@ -37,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.cli import config_overrides
+from benchmarks.cli import config_overrides, profile_option
 from benchmarks.mapping.radish_common import (
     BUILDINGS,
     REGISTRATION_JSON,
@@ -226,8 +227,9 @@ def main() -> None:
     ap.add_argument("--laser-classifier", action="append", default=[], metavar="LOG=FILE",
                     help="map building LOG with laser model FILE (repeatable)")
     ap.add_argument("--set", action="append", default=[], help="SECTION.FIELD=VALUE (JSON value), every map")
+    profile_option(ap)
     args = ap.parse_args()
-    overrides = config_overrides(args.set)
+    overrides = config_overrides(args.set, profile=args.profile)
     models = dict(a.split("=", 1) for a in args.laser_classifier)
     unknown = sorted(set(models) - set(BUILDINGS))
     if unknown:
@@ -257,6 +259,7 @@ def main() -> None:
         "and utterances removed (the built-in laser classifier on simulated scans).", "",
         *(["Laser model instead of the built-in one: " + "; ".join(f"{n}: `{m}`" for n, m in models.items()) + ".", ""]
           if models else []),
+        *([f"Config profile: {args.profile}.", ""] if args.profile != "paper" else []),
         *([f"Config overrides: {args.set}.", ""] if args.set else []),
         *table(rows), "",
         f"Real logs, mean over buildings and seeds: Jaccard {mean('jaccard')} % (one region {mean('jaccard', 'one_region')}, "

@@ -2,7 +2,8 @@
 
     OMP_NUM_THREADS=1 python -m benchmarks.mapping.slam_relations [--only intel,aces] [--particles 10]
         [--similarity points --alpha 50 --out benchmarks/results/mapping_relations_points]
-        [--set SECTION.FIELD=VALUE --out PATH]   (as benchmarks/mapping/quality.py's --set) [--seeds 0,1,2] [--png]
+        [--profile robust] [--set SECTION.FIELD=VALUE --out PATH]   (as benchmarks/mapping/quality.py's --set)
+        [--seeds 0,1,2] [--png]
 
 Reads ``$SEMMAP_DATA`` or ``../shared/data`` (carmen_slam_benchmark: the intel, aces, fr079 and fr-clinic
 bags and the MIT CSAIL CARMEN log with their relation files), maps each with ``semmap``'s filter
@@ -22,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.data import data_root
-from benchmarks.cli import overrides_needing_out
+from benchmarks.cli import overrides_needing_out, profile_option
 from benchmarks.provenance import write_results
 from mapping.config import ParticleConfig, SemmapConfig
 from mapping.evaluation.relations import read_relations, relation_errors, relations_error
@@ -134,8 +135,10 @@ def main() -> None:
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "mapping_relations"))
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
                     help="a config override (repeatable; needs --out)")
+    profile_option(ap, help="config profile the --set options apply after (default: paper, the defaults; another "
+                   "needs --out; docs/config.md, \"Profiles\")")
     args = ap.parse_args()
-    overrides = overrides_needing_out(args.set, out_given="--out" in sys.argv)
+    overrides = overrides_needing_out(args.set, out_given="--out" in sys.argv, profile=args.profile)
     if args.similarity is not None:
         overrides["regions.similarity"] = args.similarity
     if args.alpha is not None:
@@ -161,6 +164,7 @@ def main() -> None:
         row = {
             "log": name,
             "seed": seed,
+            "profile": args.profile,
             "settings": args.set,
             "odometry_delay_s": mapper.config.nodes.odometry_delay_s,  # as resolved by nodes.odometry_delay_auto
             "nodes": len(mapper.nodes),
@@ -198,6 +202,7 @@ def main() -> None:
     lines = [
         f"# Kümmerle relations error of semmap's trajectory ({args.particles} particles, seeds {args.seeds}, "
         f"bisection similarity {regions.similarity}, alpha {regions.alpha:g}"
+        + (f", profile {args.profile}" if args.profile != "paper" else "")
         + (f", {' '.join(args.set)})" if args.set else ")"),
         "",
         "| log | seed | nodes | translational m (mean ± std, max) | rotational deg | relations < 10 s apart | ≥ 10 s apart "

@@ -4,10 +4,11 @@ Hashes, after ``--nodes`` nodes and again after :meth:`SemanticGraphMapper.finis
 estimates, weights, counters and beliefs (category and label distribution of each region) and the exported map
 (config included). Two commits that give the same two hashes map the tour the same. ``--observe`` maps with an
 :class:`~mapping.trace.EventLog` watching and prints how many events of each kind it saw (the hashes must not move).
-``--set SECTION.FIELD=VALUE`` maps with options on (a speed-up of an option's code must keep its hashes too).
+``--set SECTION.FIELD=VALUE`` maps with options on (a speed-up of an option's code must keep its hashes too),
+``--profile NAME`` with a named profile's (docs/config.md, "Profiles"; the ``--set`` options apply after it).
 
     OMP_NUM_THREADS=1 SEMMAP_DATA=/work/shared/data .venv/bin/python -m benchmarks.mapping.speed_tour_hash --nodes 300
-        [--set SECTION.FIELD=VALUE ...]
+        [--profile robust] [--set SECTION.FIELD=VALUE ...]
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from collections import Counter
 
 import numpy as np
 
-from benchmarks.cli import config_overrides
+from benchmarks.cli import config_overrides, profile_option
 from benchmarks.mapping.speed import make_tour
 from mapping.config import ParticleConfig, SemmapConfig
 from mapping.filter import match_workers
@@ -64,10 +65,10 @@ def main() -> None:
                     "(options at their defaults) hashes the same")
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
                     help="map with these options (default: none, the default configuration)")
+    profile_option(ap)
     args = ap.parse_args()
-    config = SemmapConfig(particles=ParticleConfig(count=10, seed=0))
-    if args.set:
-        config = config.with_overrides(config_overrides(args.set))
+    config = SemmapConfig(particles=ParticleConfig(count=10, seed=0)).with_overrides(
+        config_overrides(args.set, profile=args.profile))
     tour = make_tour(args.nodes)
     config = with_estimated_delay(config, tour.events)  # nodes.odometry_delay_auto, as mapping.pipeline.map_path
     log = EventLog()

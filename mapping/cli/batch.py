@@ -8,7 +8,8 @@ from typing import Annotated
 
 import typer
 
-from mapping.config import ParticleConfig, SemmapConfig, load_config
+from mapping.cli._config_options import DEFAULT_PROFILE, ConfigFileOption, ProfileOption, SetOption, run_config
+from mapping.config import ParticleConfig
 
 
 def register(app: typer.Typer) -> None:
@@ -22,14 +23,16 @@ def register(app: typer.Typer) -> None:
         ] = None,
         particles: Annotated[int, typer.Option("--particles", min=1, help="particle count")] = 10,
         seed: Annotated[int, typer.Option("--seed", help="random seed")] = 0,
-        config_file: Annotated[Path | None, typer.Option("--config", help="JSON/YAML config override")] = None,
+        profile: ProfileOption = DEFAULT_PROFILE,
+        config_file: ConfigFileOption = None,
+        sets: SetOption = None,
         pose_source: Annotated[str, typer.Option("--pose-source", help="CARMEN: 'odom' or 'flaser'")] = "odom",
         no_language: Annotated[bool, typer.Option("--no-language", help="ablation: do not ground utterances")] = False,
     ) -> None:
         """Map every tour with the same filter and outputs as ``semmap map``, one Dask task per tour."""
         from mapping.batch import engine_client, map_batch, tour_inputs
 
-        base = load_config(config_file) if config_file else SemmapConfig()
+        base = run_config(profile, config_file, sets)
         cfg = base.model_copy(
             update={
                 "particles": ParticleConfig(**{**base.particles.model_dump(), "count": particles, "seed": seed}),

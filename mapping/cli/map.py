@@ -10,7 +10,7 @@ from typing import Annotated
 import typer
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-from mapping.config import SemmapConfig, load_config
+from mapping.cli._config_options import DEFAULT_PROFILE, ConfigFileOption, ProfileOption, SetOption, run_config
 from mapping.errors import InputError, SemmapError
 from mapping.map_export import occupancy_grid, semantic_map, trajectory, write_grid
 from mapping.io.tum import write_tum
@@ -42,7 +42,9 @@ def register(app: typer.Typer) -> None:
         grid: Annotated[Path | None, typer.Option("--grid", help="occupancy grid PREFIX (.pgm + .yaml)")] = None,
         g2o: Annotated[Path | None, typer.Option("--g2o", help="the ML particle's pose graph")] = None,
         baseline: Annotated[str, typer.Option("--baseline", help="'none' or 'fixed' (the old framework)")] = "none",
-        config_file: Annotated[Path | None, typer.Option("--config", help="JSON/YAML config override")] = None,
+        profile: ProfileOption = DEFAULT_PROFILE,
+        config_file: ConfigFileOption = None,
+        sets: SetOption = None,
         pose_source: Annotated[str, typer.Option("--pose-source", help="CARMEN: 'odom' or 'flaser'")] = "odom",
         no_language: Annotated[bool, typer.Option("--no-language", help="ablation: do not ground utterances")] = False,
         camera_model: Annotated[str | None, typer.Option("--camera-model", help="camera scene classifier JSON "
@@ -58,7 +60,7 @@ def register(app: typer.Typer) -> None:
         """Run the Rao-Blackwellized semantic-graph filter and write the ML particle's map."""
         if baseline not in ("none", "fixed"):
             raise typer.BadParameter("must be 'none' or 'fixed'", param_hint="--baseline")
-        base = load_config(config_file) if config_file else SemmapConfig()
+        base = run_config(profile, config_file, sets)
         cfg = base.for_run(particles=particles, seed=seed, language=not no_language, baseline=baseline,
                            camera_model=camera_model)
         start = time.perf_counter()

@@ -86,7 +86,8 @@ async def wait_applied(live: LiveSession, settings: Settings) -> None:
 def create_or_refuse(registry: SessionRegistry, body: SessionCreate) -> str:
     """A new session's id; 409 past ``Settings.max_sessions``."""
     try:
-        row = registry.create(name=body.name, particles=body.particles, seed=body.seed, language=body.language)
+        row = registry.create(name=body.name, particles=body.particles, seed=body.seed, language=body.language,
+                              profile=body.profile)
     except SessionLimitError as exc:
         raise HTTPException(409, str(exc)) from None
     return row.id

@@ -51,7 +51,7 @@ class ConfigProfile(BaseModel):
         return self
 
 
-#: Issue 18's options for real SLAM logs (docs/config.md, "Profiles", and docs/reliability.md for each option).
+#: Issue 18's options for real SLAM logs (docs/config.md, "Profiles"; each option in docs/semantic-graph.md).
 _ROBUST: dict[str, Any] = {
     # Laser odometry: the odometry edge from scan-to-scan registration, with slip and reverse handling, a local
     # refinement at the finish, and the laser odometry exported as the map's trajectory.

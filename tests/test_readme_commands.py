@@ -61,3 +61,22 @@ def test_map_reports_bad_input_with_its_location(tmp_path: Path) -> None:
     r = CliRunner().invoke(app, ["map", str(tour), "--out", str(tmp_path / "m.json")])
     assert r.exit_code == 1
     assert f"{tour / 'tour.jsonl'}:2: y: missing" in r.output
+
+
+def test_the_readme_profile_commands_parse_and_name_profiles() -> None:
+    """The README's ``--profile`` commands (the real-log quick start) parse as written and name a profile."""
+    import shlex
+
+    import typer
+
+    from mapping.config_profiles import profile_names
+
+    blocks = "\n".join(re.findall(r"```bash\n(.*?)```", README.read_text(), flags=re.S))
+    lines = [line.split("#")[0] for line in blocks.splitlines() if "--profile" in line]
+    assert lines, "the README shows no --profile command"
+    group = typer.main.get_command(app)
+    for line in lines:
+        words = shlex.split(line)
+        assert words[0] == "semmap"
+        ctx = group.commands[words[1]].make_context(words[1], words[2:])  # type: ignore[attr-defined]
+        assert ctx.params["profile"] in profile_names(), line

@@ -20,6 +20,7 @@ SERVER = sorted([*(ROOT / "server").glob("*.py"), *(ROOT / "server" / "routes").
 ALLOWED_MODULES = frozenset({
     "mapping", "mapping.snapshot", "mapping.map_export", "mapping.semantic_map",
     "mapping.config", "mapping.errors", "mapping.events", "mapping.geometry",
+    "mapping.config_profiles",  # the config's named profiles (a session's "profile")
     "mapping.language",  # the package's exports only (the parser), not its grounding modules
     "mapping.semantics.scene_classifier",  # the model-file loader: a bad --camera-model stops the server at start
     "mapping.uncertainty", "mapping.language.questions",  # queries over all particles (issue 20), their questions

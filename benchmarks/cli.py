@@ -55,5 +55,6 @@ def overrides_needing_out(items: list[str], *, out_given: bool, profile: str = "
     ``--set`` or a profile other than ``paper`` without ``--out`` is refused, so an override never overwrites them."""
     overrides = config_overrides(items, profile=profile)
     if overrides and not out_given:
-        raise SystemExit("--set: give --out too (the default results are those of the default configuration)")
+        what = "--set" if items else "--profile"
+        raise SystemExit(f"{what}: give --out too (the default results are those of the default configuration)")
     return overrides

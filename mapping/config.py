@@ -507,6 +507,16 @@ class DoorwayConfig(_Section):
     slab: float = Field(
         0.25, gt=0.0, description="metres; half-depth of the slab across the laser whose points measure the clearance"
     )
+    corridor_ratio: float | None = Field(
+        None, gt=0.0, lt=1.0, description="beyond the paper: in region allocation (step 1a) a passage is also a "
+        "doorway when narrower than this times the corridor the tour runs along (the median of the path's finite "
+        "passages so far, once there are corridor_stretches of them), at most DOUBLE_DOOR_M (2.44 m, two 48 in "
+        "door leaves, IBC 2018 1010.1.1): a door wider than doorways.width in a wide corridor; "
+        "mapping/filter/corridor_doors.py; None = off, doorways.width alone"
+    )
+    corridor_stretches: int = Field(
+        50, ge=1, description="finite path stretches (about metres) before corridor_ratio's corridor width is read"
+    )
 
 
 class PoseGraphConfig(_Section):

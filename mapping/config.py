@@ -517,6 +517,10 @@ class DoorwayConfig(_Section):
     corridor_stretches: int = Field(
         50, ge=1, description="finite path stretches (about metres) before corridor_ratio's corridor width is read"
     )
+    corridor_hall_merge: bool = Field(
+        False, description="with corridor_ratio, the end-of-tour hall merge (merge.uniform_hall) reads the same "
+        "widened doorway width as region allocation (mapping/filter/corridor_doors.py); False = doorways.width"
+    )
 
 
 class PoseGraphConfig(_Section):

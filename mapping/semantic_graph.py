@@ -253,8 +253,10 @@ class SemanticGraphMapper:
                 if ri in p.topology.members and ri != p.topology.current_region:
                     self._connect(p, ri, merge=final == "merge", exclude_current=False)
         self._share_proposals()  # closures.share_proposals_chi2: the finish round's long closures too
+        halls = self._merger if not self.config.doorways.corridor_hall_merge else RegionMerge(
+            corridor_doors(self.config, self.evidence.similarity.passages), self.evidence, self.trace)
         for p in self.particles if self.config.merge.uniform_hall is not None else ():
-            self._merger.merge_halls(p)  # beyond the paper: one hall's pieces (merge.uniform_hall)
+            halls.merge_halls(p)  # beyond the paper: one hall's pieces (merge.uniform_hall; doorways.corridor_*)
         for p in self.particles if self.config.merge.covisible_space is not None else ():
             merge_covisible(p, config=self.config, evidence=self.evidence, trace=self.trace)  # merge.covisible_space
         for p in self.particles if self.config.regions.peek_regions else ():

@@ -44,6 +44,7 @@ from mapping.events import (
 )  # fmt: skip
 from mapping.filter.closure_sharing import holds_pair, share_closures
 from mapping.filter.closures import ClosureCheck
+from mapping.filter.corridor_doors import corridor_doors
 from mapping.filter.covisible_merge import merge_covisible
 from mapping.filter.edges import EdgeProposals, proposes_from_current
 from mapping.filter.final_refine import refine as refine_locally
@@ -252,8 +253,10 @@ class SemanticGraphMapper:
                 if ri in p.topology.members and ri != p.topology.current_region:
                     self._connect(p, ri, merge=final == "merge", exclude_current=False)
         self._share_proposals()  # closures.share_proposals_chi2: the finish round's long closures too
+        halls = self._merger if not self.config.doorways.corridor_hall_merge else RegionMerge(
+            corridor_doors(self.config, self.evidence.similarity.passages), self.evidence, self.trace)
         for p in self.particles if self.config.merge.uniform_hall is not None else ():
-            self._merger.merge_halls(p)  # beyond the paper: one hall's pieces (merge.uniform_hall)
+            halls.merge_halls(p)  # beyond the paper: one hall's pieces (merge.uniform_hall; doorways.corridor_*)
         for p in self.particles if self.config.merge.covisible_space is not None else ():
             merge_covisible(p, config=self.config, evidence=self.evidence, trace=self.trace)  # merge.covisible_space
         for p in self.particles if self.config.regions.peek_regions else ():
@@ -340,7 +343,8 @@ class SemanticGraphMapper:
             # 1. Proposal: the node joins the current region and the pose graph (odometry edge): G_t^-.
             region = add_node(p, k, region=None, config=self.config, evidence=self.evidence)
             # 1a. Sample region allocation: probabilistic bisection of the current region (eq. 6).
-            created = bisect_region(p, region, config=self.config, evidence=self.evidence, rng=self.rng,
+            created = bisect_region(p, region, config=corridor_doors(self.config, self.evidence.similarity.passages),
+                                    evidence=self.evidence, rng=self.rng,
                                     trace=self.trace)  # fmt: skip
             if created is not None:
                 # 1b-1c. Region edges from the new region R_i, then merges.

@@ -28,7 +28,7 @@ the solution of its graph, already agrees with it); it is not merged (step 1c) �
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -67,38 +67,51 @@ def agreement_chi2(est: FloatArray, rec: FactorRecord) -> float:
     return graph_chi2(est, a, b, rec.measurement, np.zeros((3, 3)), np.linalg.inv(rec.information))
 
 
+def long_closure_offers(
+    particles: Sequence[Particle], accepted: Sequence[tuple[int, int, int, FloatArray]], min_gap: int,
+) -> Iterator[tuple[int, int, int, FactorRecord, int]]:
+    """The offers of ``accepted`` (holder slot, node a, node b, asserted pose): (holder slot, earlier node, later
+    node, the holder's constraint, particle slot) for each closure spanning at least ``min_gap`` nodes, once per node
+    pair, that the holder still holds, and each other particle whose graph holds none of the pair. Lazy: a particle
+    that took an earlier offer of the pair is checked again when its turn comes."""
+    offered: set[tuple[int, int]] = set()
+    for holder, a, b, pose in accepted:
+        lo, hi = min(a, b), max(a, b)
+        if hi - lo < min_gap or (lo, hi) in offered:
+            continue
+        offered.add((lo, hi))
+        rec = closure_record(particles[holder], a, b, pose)
+        if rec is None:
+            continue
+        for i, p in enumerate(particles):
+            if i != holder and not holds_pair(p, a, b):
+                yield holder, lo, hi, rec, i
+
+
 def share_closures(
     particles: Sequence[Particle], accepted: Sequence[tuple[int, int, int, FloatArray]], *, threshold: float,
     min_gap: int, trace: Trace | None = None,
 ) -> list[tuple[int, int, int]]:
     """Offer each long closure of ``accepted`` (holder slot, node a, node b, asserted pose) to the particles that
-    hold none of its node pair; one whose estimate agrees (:func:`agreement_chi2` ≤ ``threshold``) takes the
-    constraint and its region edge (a :class:`~mapping.trace.ClosureShared` to ``trace``). Returns (particle slot, a,
-    b) of each closure taken."""
+    hold none of its node pair (:func:`long_closure_offers`); one whose estimate agrees (:func:`agreement_chi2` ≤
+    ``threshold``) takes the constraint and its region edge (a :class:`~mapping.trace.ClosureShared` to ``trace``).
+    Returns (particle slot, a, b) of each closure taken."""
     taken: list[tuple[int, int, int]] = []
-    offered: set[tuple[int, int]] = set()
     changed: set[int] = set()
-    for holder, a, b, pose in accepted:
-        if abs(b - a) < min_gap or (min(a, b), max(a, b)) in offered:
+    for holder, _, _, rec, i in long_closure_offers(particles, accepted, min_gap):
+        p = particles[i]
+        chi2 = agreement_chi2(p.est, rec)
+        if chi2 > threshold:
             continue
-        offered.add((min(a, b), max(a, b)))
-        rec = closure_record(particles[holder], a, b, pose)
-        if rec is None:
-            continue
-        for i, p in enumerate(particles):
-            if i == holder or holds_pair(p, a, b):
-                continue
-            chi2 = agreement_chi2(p.est, rec)
-            if chi2 > threshold:
-                continue
-            own_poses(p, particles)
-            p.poses.add_constraint(a, b, rec.measurement, information=rec.information, huber=rec.huber)
-            region = p.topology.region_of
-            p.topology.accept_edge(region[a], region[b])
-            changed.add(i)
-            taken.append((i, a, b))
-            if trace:
-                trace.emit(ClosureShared(particle=i, holder=holder, ref_node=a, cur_node=b, chi2=chi2))
+        a, b = rec.keys
+        own_poses(p, particles)
+        p.poses.add_constraint(a, b, rec.measurement, information=rec.information, huber=rec.huber)
+        region = p.topology.region_of
+        p.topology.accept_edge(region[a], region[b])
+        changed.add(i)
+        taken.append((i, a, b))
+        if trace:
+            trace.emit(ClosureShared(particle=i, holder=holder, ref_node=a, cur_node=b, chi2=chi2))
     for i in sorted(changed):
         update_after_closures(particles[i])
     return taken

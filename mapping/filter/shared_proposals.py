@@ -29,7 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mapping.config import SearchWindowConfig
-from mapping.filter.closure_sharing import agreement_chi2, closure_record, holds_pair
+from mapping.filter.closure_sharing import agreement_chi2, long_closure_offers
 from mapping.filter.edges import EdgeRound, search_window, summed_cov
 from mapping.trace import EdgesProposed, Trace
 
@@ -44,27 +44,18 @@ def shared_offers(
     min_gap: int,
 ) -> list[tuple[int, int, int, int, float]]:
     """The offers of ``accepted`` (holder slot, node a, node b, asserted pose): (particle slot, holder slot, earlier
-    node, later node, χ²) for each long closure and each other particle that holds none of its node pair, whose
-    regions of the two nodes are neither one nor neighbours, and whose estimate agrees (χ² ≤ ``threshold``)."""
+    node, later node, χ²) for each long closure and each other particle that holds none of its node pair
+    (:func:`~mapping.filter.closure_sharing.long_closure_offers`), whose regions of the two nodes are neither one nor
+    neighbours, and whose estimate agrees (χ² ≤ ``threshold``)."""
     out: list[tuple[int, int, int, int, float]] = []
-    offered: set[tuple[int, int]] = set()
-    for holder, a, b, pose in accepted:
-        lo, hi = min(a, b), max(a, b)
-        if hi - lo < min_gap or (lo, hi) in offered:
+    for holder, lo, hi, rec, i in long_closure_offers(particles, accepted, min_gap):
+        p = particles[i]
+        ri, rj = p.topology.region_of[hi], p.topology.region_of[lo]
+        if ri == rj or rj in p.topology.neighbours(ri):
             continue
-        offered.add((lo, hi))
-        rec = closure_record(particles[holder], a, b, pose)
-        if rec is None:
-            continue
-        for i, p in enumerate(particles):
-            if i == holder or holds_pair(p, a, b):
-                continue
-            ri, rj = p.topology.region_of[hi], p.topology.region_of[lo]
-            if ri == rj or rj in p.topology.neighbours(ri):
-                continue
-            chi2 = agreement_chi2(p.est, rec)
-            if chi2 <= threshold:
-                out.append((i, holder, lo, hi, chi2))
+        chi2 = agreement_chi2(p.est, rec)
+        if chi2 <= threshold:
+            out.append((i, holder, lo, hi, chi2))
     return out
 
 

@@ -5,32 +5,22 @@ whose estimate is metres off does not take it, and nothing changes with the opti
 from __future__ import annotations
 
 import numpy as np
-from test_revisit_weight import CLOSURE_SIGMAS, _drifted_ring
+from test_revisit_weight import closure_trio
 
 from mapping.config import SemmapConfig
 from mapping.filter.closure_sharing import holds_pair, share_closures
-from mapping.filter.metric import update_after_closures
 from mapping.geometry import between
 from mapping.trace import ClosureShared, EventLog, Trace
 
 
 def test_a_long_closure_joins_the_particle_that_agrees_with_it_and_not_the_one_metres_off() -> None:
     assert SemmapConfig().closures.share_agreeing_chi2 is None
-    mapper, at = _drifted_ring({})
-    last = len(mapper.nodes) - 1
-    base = mapper.ml_particle()
-    holder, agreeing, open_ = base.copy(new_id=0), base.copy(new_id=1), base.copy(new_id=2)
-    holder.poses.add_constraint(0, last, between(at[0], at[last]), sigmas=CLOSURE_SIGMAS)
-    update_after_closures(holder)
-    # The agreeing particle closed the same loop by another pair (node 1): it places node `last` at node 0 too.
-    agreeing.poses.add_constraint(1, last, between(at[1], at[last]), sigmas=CLOSURE_SIGMAS)
-    update_after_closures(agreeing)
+    mapper, at, last, pose, particles = closure_trio()
+    _, agreeing, open_ = particles
     assert np.hypot(*(open_.est[last, :2] - open_.est[0, :2])) > 3.0  # unclosed: the return is metres off
-    particles = [holder, agreeing, open_]
     region = agreeing.topology.region_of
     edge = (min(region[0], region[last]), max(region[0], region[last]))
     assert region[0] != region[last] and edge not in agreeing.topology.accepted
-    pose = between(at[0], at[last])
     log = EventLog()
     taken = share_closures(particles, [(0, 0, last, pose)], threshold=16.3, min_gap=mapper.config.weights.revisit_min_gap,
                            trace=Trace([log]))  # fmt: skip

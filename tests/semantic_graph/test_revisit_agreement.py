@@ -5,32 +5,21 @@ metres off keeps its own (low) term; no map changes, and the option is off by de
 from __future__ import annotations
 
 import numpy as np
-from test_revisit_weight import CLOSURE_SIGMAS, _drifted_ring
+from test_revisit_weight import closure_trio
 
 from mapping.config import SemmapConfig
 from mapping.filter.closure_sharing import agreement_chi2, closure_record, holds_pair
-from mapping.filter.metric import update_after_closures
 from mapping.filter.revisit_agreement import weigh_revisits_agreeing
 from mapping.filter.revisit_weight import revisit_log_likelihood
-from mapping.geometry import between, compose
 from mapping.trace import Trace
 
 
 def test_an_agreeing_particle_scores_the_revisit_as_the_holder_and_one_metres_off_does_not() -> None:
     assert SemmapConfig().weights.revisit_agreeing_chi2 is None
-    mapper, at = _drifted_ring({})
-    cfg, store = mapper.config.weights, mapper.evidence.store
-    last = len(mapper.nodes) - 1
-    base = mapper.ml_particle()
-    holder, agreeing, open_ = base.copy(new_id=0), base.copy(new_id=1), base.copy(new_id=2)
-    pose = between(at[0], at[last])
-    holder.poses.add_constraint(0, last, pose, sigmas=CLOSURE_SIGMAS)
-    update_after_closures(holder)
     # The agreeing particle closed the loop by another pair, 0.15 m to the side of where the match puts node `last`.
-    agreeing.poses.add_constraint(1, last, compose(between(at[1], at[last]), np.array([0.0, 0.15, 0.0])),
-                                  sigmas=CLOSURE_SIGMAS)  # fmt: skip
-    update_after_closures(agreeing)
-    particles = [holder, agreeing, open_]
+    mapper, _, last, pose, particles = closure_trio(agreeing_offset=np.array([0.0, 0.15, 0.0]))
+    cfg, store = mapper.config.weights, mapper.evidence.store
+    holder, agreeing, open_ = particles
     rec = closure_record(holder, 0, last, pose)
     assert rec is not None and not holds_pair(agreeing, 0, last)
     assert agreement_chi2(agreeing.est, rec) <= 16.3 < agreement_chi2(open_.est, rec)

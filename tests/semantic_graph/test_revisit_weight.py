@@ -4,12 +4,15 @@ holds a misplaced closure gains no more than the unclosed one."""
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from loop_worlds import drift, ring_corridor
 from two_room_world import drive
 
 from mapping.config import ParticleConfig, SemmapConfig
 from mapping.filter.metric import update_after_closures
+from mapping.filter.particle import Particle
 from mapping.filter.revisit_weight import revisited_place, weigh_revisits
 from mapping.geometry import between, compose
 from mapping.semantic_graph import SemanticGraphMapper
@@ -31,6 +34,37 @@ def _drifted_ring(options: dict[str, object]) -> tuple[SemanticGraphMapper, np.n
         mapper.push(ev)
     return mapper, truth[np.searchsorted(t, np.array([n.t for n in mapper.nodes]) - 1e-3)]
 
+
+
+class ClosureTrio(NamedTuple):
+    """The drifted ring's mapper, its nodes' true poses, the last node, the long closure's asserted pose (node 0 to
+    the last) and three copies of its ML particle: the closure's holder, one that agrees and one left open."""
+
+    mapper: SemanticGraphMapper
+    at: np.ndarray
+    last: int
+    pose: np.ndarray
+    particles: list[Particle]
+
+
+def closure_trio(agreeing_offset: np.ndarray | None = None) -> ClosureTrio:
+    """:func:`_drifted_ring` with its ML particle three times: the holder accepted the closure 0–last as the true
+    poses place it; the agreeing one closed the same loop by another pair (node 1 to the last, ``agreeing_offset``
+    beside the truth when given), so it places the last node at node 0 too; the open one holds no closure, so its
+    return is metres off."""
+    mapper, at = _drifted_ring({})
+    last = len(mapper.nodes) - 1
+    base = mapper.ml_particle()
+    holder, agreeing, open_ = base.copy(new_id=0), base.copy(new_id=1), base.copy(new_id=2)
+    pose = between(at[0], at[last])
+    holder.poses.add_constraint(0, last, pose, sigmas=CLOSURE_SIGMAS)
+    update_after_closures(holder)
+    other = between(at[1], at[last])
+    if agreeing_offset is not None:
+        other = compose(other, agreeing_offset)
+    agreeing.poses.add_constraint(1, last, other, sigmas=CLOSURE_SIGMAS)
+    update_after_closures(agreeing)
+    return ClosureTrio(mapper, at, last, pose, [holder, agreeing, open_])
 
 def test_the_true_closure_raises_its_holder_and_a_misplaced_one_gains_less() -> None:
     mapper, at = _drifted_ring({})

@@ -5,13 +5,12 @@ metres off is not offered the proposal; the option is off by default."""
 
 from __future__ import annotations
 
-from test_revisit_weight import CLOSURE_SIGMAS, _drifted_ring
+from test_revisit_weight import closure_trio
 
 from mapping.config import SemmapConfig
 from mapping.filter.closure_sharing import holds_pair
 from mapping.filter.closures import ClosureCheck
 from mapping.filter.merge import RegionMerge
-from mapping.filter.metric import update_after_closures
 from mapping.filter.shared_proposals import shared_offers, shared_round
 from mapping.geometry import between
 from mapping.trace import Trace
@@ -19,17 +18,8 @@ from mapping.trace import Trace
 
 def test_an_agreeing_particle_verifies_the_shared_proposal_itself_and_merges_the_two_passes() -> None:
     assert SemmapConfig().closures.share_proposals_chi2 is None
-    mapper, at = _drifted_ring({})
-    last = len(mapper.nodes) - 1
-    base = mapper.ml_particle()
-    holder, agreeing, open_ = base.copy(new_id=0), base.copy(new_id=1), base.copy(new_id=2)
-    pose = between(at[0], at[last])
-    holder.poses.add_constraint(0, last, pose, sigmas=CLOSURE_SIGMAS)
-    update_after_closures(holder)
-    # The agreeing particle closed the same loop by another pair (node 1): it places node `last` at node 0 too.
-    agreeing.poses.add_constraint(1, last, between(at[1], at[last]), sigmas=CLOSURE_SIGMAS)
-    update_after_closures(agreeing)
-    particles = [holder, agreeing, open_]
+    mapper, at, last, pose, particles = closure_trio()
+    _, agreeing, open_ = particles
     topo = agreeing.topology
     assert topo.region_of[0] != topo.region_of[last]
     offers = shared_offers(particles, [(0, 0, last, pose)], threshold=16.3, min_gap=mapper.config.weights.revisit_min_gap)

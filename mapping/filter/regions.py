@@ -26,12 +26,9 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import eigh
 
 from mapping.config import RegionConfig, SemmapConfig
-from mapping.filter.door_stay import back_from_peek, rejoin_after_peek, rejoin_entered_from
-from mapping.filter.door_closure import closes_off
-from mapping.filter.door_walls import in_wall
+from mapping.filter.door_stay import rejoin_entered_from
+from mapping.filter.door_stay_policy import door_stay_policy
 from mapping.filter.label_cut import label_cut_alpha
-from mapping.filter.room_exit import room_left_uncut
-from mapping.filter.unseen_door import door_stay_ratio
 from mapping.trace import BisectionProposed, Trace
 
 if TYPE_CHECKING:
@@ -272,47 +269,17 @@ def door_stay_cut(
     newest = max(nodes)
     if not evidence.similarity.passages.past_door(newest, door_width=config.doorways.width):
         return None
-    region_of = p.topology.region_of
-    peeked = cfg.door_stay_peek and cfg.door_stay_rejoin is not None and back_from_peek(
-        p, newest, config=config, evidence=evidence)
-    if peeked and (
-            rejoin_after_peek(p, region, config=config, evidence=evidence, trace=trace) is not None):
-        # Straight back out of a node peeked into, which the cut there left alone (door_stay.py,
-        # regions.door_stay_peek): the newest node joined the place it came from.
-        return None
-    if (cfg.door_stay_rejoin is not None and newest >= 2 and region_of[newest - 2] != region
-            and evidence.similarity.passages.past_door(newest - 1, door_width=config.doorways.width)):
-        # A door two stretches deep was drawn at the node in it, which rejoined this region (door_stay.py): this
-        # node is on the same side of the door as the region's older nodes, not past the door from them.
-        return None
-    moved = [n for n in nodes if n != newest]
-    if cfg.door_stay_exit_room:
-        # Back out of a room the draw on the way in left in this region (regions.door_stay_exit_room, room_exit.py):
-        # the cut moves the room's nodes only, and reads r off them.
-        moved = room_left_uncut(p, nodes, newest, config=config, evidence=evidence) or moved
-    if len(moved) < cfg.min_nodes:
-        return None
-    unseen = door_stay_ratio(p, newest, moved, config=config, evidence=evidence)
+    # The options' vetoes and re-selections, in the order door_stay_policy.py documents.
+    cut = door_stay_policy(cfg).cut(p, region, nodes, newest, config=config, evidence=evidence, trace=trace)
+    if cut is None:
+        return None  # no door-stay cut and no draw
     draw = rng.random()
-    if unseen is None:
-        # Nothing behind the door to read r from (regions.door_stay_unseen="spectral", unseen_door.py): no door-stay
-        # cut; the draw is made all the same, so the shared random stream of the later draws is unchanged.
+    if cut.ratio is None:
+        # Vetoed at the draw: the draw is made all the same, so the random stream of the later draws (shared by the
+        # particles) is the one without the option.
         return None
-    if cfg.door_stay_wall is not None and not in_wall(p, newest, config=config, evidence=evidence):
-        # The doorway is no gap in a wall (regions.door_stay_wall, door_walls.py: a gap between furniture inside a
-        # room): no door-stay cut; the draw is made all the same, so the shared random stream is unchanged.
-        return None
-    if cfg.door_stay_closure is not None and not closes_off(p, newest, config=config, evidence=evidence):
-        # Closing the doorway leaves a way round it (regions.door_stay_closure, door_closure.py: a gap between
-        # furniture inside a room): no door-stay cut; the draw is made all the same.
-        return None
-    ratio = unseen
+    moved, ratio = cut.moved, cut.ratio
     prob = bisection_probability(ratio, alpha=cfg.door_stay_alpha)
-    if peeked:
-        # Straight back out of a node peeked into (regions.door_stay_peek): the newest node is on the side of the
-        # door the region's older nodes are, so no cut is drawn here. The draw is made all the same, so the random
-        # stream of the later draws (shared by the particles) is the one without the option.
-        return None
     outcome: Literal["accepted", "rejected"] = "accepted" if draw < prob else "rejected"
     created = _apply_cut(p, region, nodes, moved, ncut=ratio, probability=prob, outcome=outcome, trace=trace)
     if created is not None and cfg.door_stay_rejoin is not None:

@@ -285,9 +285,9 @@ class RevisitWeighted:
 @dataclass(frozen=True, slots=True)
 class ClosureShared:
     """``closures.share_agreeing_chi2``: particle ``particle`` took the long closure (``ref_node``, ``cur_node``) that
-    slot ``holder`` accepted in the step, its estimate agreeing with it at ``chi2`` (:mod:`mapping.filter.closure_sharing`);
-    ``closures.share_proposals_chi2``: the particle's own round on that proposal accepted a closure
-    (:mod:`mapping.filter.shared_proposals`)."""
+    slot ``holder`` accepted in the step, its estimate agreeing with it at ``chi2``
+    (:mod:`mapping.filter.closure_sharing`); ``closures.share_proposals_chi2``: the particle's own round on that
+    proposal accepted a closure (:mod:`mapping.filter.shared_proposals`)."""
 
     particle: int
     holder: int

@@ -116,7 +116,8 @@ def main() -> None:
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     write_results(out.with_suffix(".json"), {"overrides": overrides, "particle_seed": args.particle_seed,
-                                             "seeds": [r["seed"] for r in rows], "language_gain": headline, "paired": summary, "rows": rows}, indent=1)
+                                             "seeds": [r["seed"] for r in rows], "language_gain": headline,
+                                             "paired": summary, "rows": rows}, indent=1)
     lines = [f"# Language gain paired per tour: defaults vs {', '.join(f'{k} = {v}' for k, v in overrides.items())}, "
              f"10 particles (seed {args.particle_seed}), grounding's tours", "",
              "| seed | gain d | gain c | Δ | accuracy without d / c | with d / c |", "|---|---|---|---|---|---|"]

@@ -58,8 +58,8 @@ def _fma(typingctx, a, b, c):  # type: ignore[no-untyped-def]  # pragma: no cove
 
 @njit(cache=True, nogil=True)
 def rotate(cur: NDArray[np.float64], c: float, s: float) -> NDArray[np.float64]:  # pragma: no cover
-    """``cur @ [[c, −s], [s, c]].T`` (two rows or more) as numpy's ``dgemm`` rounds it: ``(fma(y, −s, x c), fma(y, c, x s))``, each
-    added to the zeroed output."""
+    """``cur @ [[c, −s], [s, c]].T`` (two rows or more) as numpy's ``dgemm`` rounds it:
+    ``(fma(y, −s, x c), fma(y, c, x s))``, each added to the zeroed output."""
     n = cur.shape[0]
     rp = np.empty((n, 2))
     for i in range(n):
@@ -105,7 +105,9 @@ def hessian_gradient(jac: NDArray[np.float64], res: NDArray[np.float64], w: NDAr
 
 
 @njit(cache=True, nogil=True)
-def solve3(a_in: NDArray[np.float64], b_in: NDArray[np.float64]) -> tuple[NDArray[np.float64], bool]:  # pragma: no cover
+def solve3(
+    a_in: NDArray[np.float64], b_in: NDArray[np.float64],
+) -> tuple[NDArray[np.float64], bool]:  # pragma: no cover
     """``np.linalg.solve(a, b)`` for a 3 × 3 ``a`` in LAPACK's (OpenBLAS's ``dgesv``) order; ``False`` (and no
     solution) where a pivot is below ``DBL_MIN`` or not finite: numpy's call decides those."""
     a = a_in.copy()
@@ -204,9 +206,9 @@ def assess_sums(
 ) -> tuple[int, int, int, NDArray[np.float64], float, float]:  # pragma: no cover
     """``_assess``'s numpy part at the final pose (``c, s = cos θ, sin θ``) in one call: the status (``STEP``;
     ``FEW`` when fewer than 3 points pair with a valid normal; ``NUMPY`` on a tie in the pairing or one row, numpy's
-    way then), the points paired within ``max_dist``, the rows (those with a valid normal), their Hessian ``Jᵀ (w J)`` and the sums ``Σ e²`` and
-    ``Σ w e²`` in numpy's pairwise order (``np.mean(res ** 2)``'s and ``np.sum(w * res ** 2)``'s,
-    :func:`mapping.filter.correlative_kernel._pairwise_sum_in`)."""
+    way then), the points paired within ``max_dist``, the rows (those with a valid normal), their Hessian
+    ``Jᵀ (w J)`` and the sums ``Σ e²`` and ``Σ w e²`` in numpy's pairwise order (``np.mean(res ** 2)``'s and
+    ``np.sum(w * res ** 2)``'s, :func:`mapping.filter.correlative_kernel._pairwise_sum_in`)."""
     if cur.shape[0] < 2:  # numpy multiplies one row otherwise (not dgemm)
         return NUMPY, 0, 0, np.zeros((3, 3)), 0.0, 0.0
     rp = rotate(cur, c, s)

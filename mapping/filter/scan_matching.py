@@ -286,7 +286,9 @@ def _compiled_step() -> bool:
     return agrees_with_numpy()
 
 
-def _gauss_newton_step(ref: ReferenceScan, cur: FloatArray, pose: FloatArray, cfg: ScanMatchConfig) -> FloatArray | None:
+def _gauss_newton_step(
+    ref: ReferenceScan, cur: FloatArray, pose: FloatArray, cfg: ScanMatchConfig,
+) -> FloatArray | None:
     """:func:`_gauss_newton_numpy`'s step in one compiled call (its rotation, pairing, ``JᵀWJ``, ``JᵀWe`` and solve,
     numpy's bits: :mod:`mapping.filter.gauss_newton_kernel`); numpy's own where the pairing ties or a pivot is left
     to LAPACK."""
@@ -301,7 +303,9 @@ def _gauss_newton_step(ref: ReferenceScan, cur: FloatArray, pose: FloatArray, cf
     return None if status == FEW else _gauss_newton_numpy(ref, cur, pose, cfg)
 
 
-def _gauss_newton_numpy(ref: ReferenceScan, cur: FloatArray, pose: FloatArray, cfg: ScanMatchConfig) -> FloatArray | None:
+def _gauss_newton_numpy(
+    ref: ReferenceScan, cur: FloatArray, pose: FloatArray, cfg: ScanMatchConfig,
+) -> FloatArray | None:
     """The damped Gauss-Newton step of ICP at ``pose`` (``None``: fewer than 3 rows, or a singular system)."""
     _, lin = _linearise(ref, cur, pose, cfg, cfg.max_correspondence_distance)
     if lin is None:

@@ -31,8 +31,9 @@ def _points(shape: str, n: int, rng: np.random.Generator) -> np.ndarray:
 
 def test_kernels_equal_numpys_bit_for_bit() -> None:
     """The rotation (of two points or more: icp_step leaves one to numpy), ``JᵀWJ`` / ``JᵀWe`` (1 to 1 500 rows:
-    every dgemm block and dgemv tail) and the damped solve (general and normal matrices) are numpy's values, bit for bit, on this machine. Where this machine's BLAS sums in
-    another order the mapper keeps numpy's step (``scan_matching._compiled_step``), and both tests skip."""
+    every dgemm block and dgemv tail) and the damped solve (general and normal matrices) are numpy's values, bit for
+    bit, on this machine. Where this machine's BLAS sums in another order the mapper keeps numpy's step
+    (``scan_matching._compiled_step``), and both tests skip."""
     if not agrees_with_numpy():
         pytest.skip("this machine's BLAS/LAPACK rounds otherwise than the kernels: ICP uses numpy's step here")
     rng = np.random.default_rng(7)

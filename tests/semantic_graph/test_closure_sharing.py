@@ -22,8 +22,8 @@ def test_a_long_closure_joins_the_particle_that_agrees_with_it_and_not_the_one_m
     edge = (min(region[0], region[last]), max(region[0], region[last]))
     assert region[0] != region[last] and edge not in agreeing.topology.accepted
     log = EventLog()
-    taken = share_closures(particles, [(0, 0, last, pose)], threshold=16.3, min_gap=mapper.config.weights.revisit_min_gap,
-                           trace=Trace([log]))  # fmt: skip
+    taken = share_closures(particles, [(0, 0, last, pose)], threshold=16.3,
+                           min_gap=mapper.config.weights.revisit_min_gap, trace=Trace([log]))  # fmt: skip
     assert taken == [(1, 0, last)]
     shared = [e for e in log.events if isinstance(e, ClosureShared)]
     assert [(e.particle, e.holder, e.ref_node, e.cur_node) for e in shared] == [(1, 0, 0, last)]

@@ -22,7 +22,8 @@ def test_an_agreeing_particle_verifies_the_shared_proposal_itself_and_merges_the
     _, agreeing, open_ = particles
     topo = agreeing.topology
     assert topo.region_of[0] != topo.region_of[last]
-    offers = shared_offers(particles, [(0, 0, last, pose)], threshold=16.3, min_gap=mapper.config.weights.revisit_min_gap)
+    offers = shared_offers(particles, [(0, 0, last, pose)], threshold=16.3,
+                           min_gap=mapper.config.weights.revisit_min_gap)
     assert [o[:4] for o in offers] == [(1, 0, 0, last)]  # the agreeing particle only: the open one is metres off
     trace = Trace()
     rnd = shared_round(agreeing, 0, last, window=mapper.config.search_window, at_finish=False, trace=trace)

@@ -823,7 +823,7 @@ class FactorGraphSemantics:
     def heard_category_mass(self, nodes: Iterable[int]) -> dict[str, float]:
         """Category → Σ ρ of the label factors (region and place labels, ρ > 0) on ``nodes``, each by the category
         whose words hold its word (``regions.label_cut_alpha``, mapping/filter/label_cut.py)."""
-        cat_of = {w: c for c, words in self.model.categories.items() for w in words}
+        cat_of = self.model.word_category
         out: dict[str, float] = {}
         for n in nodes:
             for _, _, w, rho in self._node_labels.get(n, ()) + self._place_labels.get(n, ()):

@@ -150,6 +150,11 @@ class SemanticModel(BaseModel):
         return tuple(out)
 
     @cached_property
+    def word_category(self) -> dict[str, str]:
+        """Label word → the category whose words hold it (the later category where two do)."""
+        return {w: c for c, words in self.categories.items() for w in words}
+
+    @cached_property
     def appearance_table(self) -> FloatArray:
         """(K, A) P(a | C)."""
         return np.array([[self.category_appearance[c][a] for a in self.appearance_classes] for c in self.categories])

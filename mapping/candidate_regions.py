@@ -204,7 +204,7 @@ def candidate_beliefs(particle: Particle, narration: Narration) -> list[Candidat
     region through re-grounding (``Narration``). Empty without ``candidate_regions`` or with a semantic layer that
     has no ``unvisited_distributions``."""
     space = narration.free_space
-    unvisited = getattr(particle.semantics, "unvisited_distributions", None)
+    unvisited = particle.semantics.unvisited_distributions
     if space is None or not narration.config.candidate_regions or unvisited is None:
         return []
     current = space.candidates(particle.est)

@@ -301,7 +301,7 @@ class SemanticGraphMapper:
             p.semantics.observe_extent(node.id, extent)  # type: ignore[attr-defined]
         # The node's odometry position for the decaying appearance correlation (semantics.appearance_correlation_
         # length, docs/semantic-layer.md; the same for every particle: in a room's few metres the drift is small).
-        if getattr(self.particles[0].semantics, "appearance_correlation_length", None) is not None:
+        if self.particles[0].semantics.appearance_correlation_length is not None:
             x, y = float(node.odom[0]), float(node.odom[1])
             for p in self.particles:
                 p.semantics.observe_position(node.id, x, y)  # type: ignore[attr-defined]
@@ -322,7 +322,7 @@ class SemanticGraphMapper:
 
     def _extent(self, node: Node) -> float | None:
         """The node's scan extent for the region extent cue (``semantics.region_extent_cue``; None when off)."""
-        cue = getattr(self.particles[0].semantics, "region_extent_cue", None)
+        cue = self.particles[0].semantics.region_extent_cue
         if cue is None:
             return None
         scan = node.scan

@@ -155,7 +155,7 @@ def rejoin_after_peek(
         return None
     moved = split_off(p, [newest], trace=trace)
     _join(p, entered_from, moved, test="door_stay_peek", trace=trace)
-    borrow = getattr(p.semantics, "borrow", None) if config.regions.door_stay_peek_borrow else None
+    borrow = p.semantics.borrow if config.regions.door_stay_peek_borrow else None
     if borrow is not None:  # regions.door_stay_peek_borrow: the peeked node reads its beliefs with the place it
         borrow(region, entered_from)  # opens off (mapping/semantics/borrowed_belief.py)
     return entered_from

@@ -30,7 +30,7 @@ if TYPE_CHECKING:
 def side_category(p: Particle, nodes: list[int], *, mass: float) -> tuple[str | None, bool]:
     """(the side's kind of place, whether it was heard) for ``nodes`` of particle ``p`` (module docstring)."""
     sem = p.semantics
-    heard = getattr(sem, "heard_category_mass", None)
+    heard = sem.heard_category_mass
     if heard is None:
         return None, False
     labels = heard(nodes)

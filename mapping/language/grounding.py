@@ -299,7 +299,9 @@ def _heard(ctx: _Context, idx: int, co: NDArray[np.float64]) -> NDArray[np.float
 def _attach(sem: SemanticLayer, a: Attachment, key: str, record: list[Attachment] | None) -> None:
     """Add label factor ``a`` to ``sem`` under ``key`` (and append it to ``record``)."""
     place, node, label, rho = a
-    (getattr(sem, "observe_place_label") if place else sem.observe_label)(node, label, rho, key=key)
+    observe = sem.observe_place_label if place else sem.observe_label
+    assert observe is not None  # a place label only where the layer has them (ground_clause)
+    observe(node, label, rho, key=key)
     if record is not None:
         record.append(a)
 
@@ -318,7 +320,7 @@ def ground_clause(p: Particle, clause: Clause, *, node: int, key: str, cfg: Lang
             lab = resolve_label(sem, fig)
             if lab is None:
                 return ClauseGrounding(label=fig, skipped="unknown_label")
-            place = cfg.egocentric_place and hasattr(sem, "observe_place_label")
+            place = cfg.egocentric_place and sem.observe_place_label is not None
             # about the place of the node where it was said (coupled to that node's appearance switch, so a
             # room named from a node the segmentation put in a corridor's region barely moves the corridor)
             referents = egocentric_referents(p, ctx, node, lab.index, cfg)
@@ -369,8 +371,7 @@ def node_fit(sem: SemanticLayer, node: int, label_index: int) -> float | None:
     """P(hear label ``label_index`` | the place seen at ``node``) = Σ_c P(c | a_n) P(w | c): the node's own classifier
     outputs a_n (not its region's belief, which may hold a room and the corridor beside it in one region) and the
     category's label prior. None when the layer keeps no per-node appearance (:class:`UniformSemantics`)."""
-    model = getattr(sem, "model", None)
-    evidence = getattr(sem, "node_evidence", None)
+    model, evidence = sem.model, sem.node_evidence
     if model is None or evidence is None:
         return None
     e = np.asarray(evidence(node), np.float64)
@@ -652,7 +653,7 @@ def identical_groups(particles: list[Particle]) -> list[list[int]]:
     for same_est in by_est.values():
         by_state: dict[tuple[bytes, bytes], list[int]] = {}
         for i in same_est:
-            token = getattr(particles[i].semantics, "state_token", None) if len(same_est) > 1 else None
+            token = particles[i].semantics.state_token if len(same_est) > 1 else None
             if token is None:
                 groups.append([i])
             else:
@@ -729,7 +730,7 @@ class Narration:
         corridor before it was named) gain against those that hold it inside a corridor's region."""
         rho = self.config.egocentric_correspondence
         for p in particles:
-            like = getattr(p.semantics, "label_log_likelihood", None)
+            like = p.semantics.label_log_likelihood
             if like is None or h.node >= len(p.est):
                 continue
             for fig in (f for c in h.parse.clauses for f in c.figures):

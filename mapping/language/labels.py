@@ -51,9 +51,8 @@ class ResolvedLabel:
 
 
 def _label_index(layer: SemanticLayer, word: str) -> int | None:
-    model = getattr(layer, "model", None)
-    if model is not None and hasattr(model, "label_index"):
-        return model.label_index(word)
+    if layer.model is not None:
+        return layer.model.label_index(word)
     return layer.labels.index(word) if word in layer.labels else None
 
 
@@ -76,7 +75,7 @@ def resolve_label(layer: SemanticLayer, phrase: str) -> ResolvedLabel | None:
             cat = NEAREST_CATEGORY.get(" ".join(words[i:i + n]))
             if cat is not None and cat in layer.categories:
                 first = _category_words(layer, cat)[0]
-                if hasattr(layer, "grow_label"):  # a label factor naming the word grows it (FactorGraphSemantics)
+                if layer.grow_label is not None:  # a label factor naming the word grows it (FactorGraphSemantics)
                     word = " ".join(words[i:i + n])
                     log.info("label %r is not in the vocabulary yet: new label value %r of category %s",
                              phrase, word, cat)
@@ -94,17 +93,15 @@ def _default_categories() -> dict[str, list[str]]:
 
 def _category_words(layer: SemanticLayer, category: str) -> list[str]:
     """The words of ``category``: the layer's model file when it has one, else the shipped vocabulary."""
-    cats = getattr(getattr(layer, "model", None), "categories", None)
-    if isinstance(cats, dict) and category in cats:
-        return list(cats[category])
+    if layer.model is not None and category in layer.model.categories:
+        return list(layer.model.categories[category])
     return _default_categories()[category]
 
 
 def cooccurrence(layer: SemanticLayer) -> NDArray[np.float64]:
     """(L, L) P(heard word | Λ) with Φ = 1: the model's table, or 1 / 0.5 / 0.01 for self / synonym / other."""
-    model = getattr(layer, "model", None)
-    if model is not None and hasattr(model, "cooccurrence"):
-        return np.asarray(model.cooccurrence)
+    if layer.model is not None:
+        return np.asarray(layer.model.cooccurrence)
     labels = list(layer.labels)
     m = np.full((len(labels), len(labels)), 0.01)
     for cat in layer.categories:

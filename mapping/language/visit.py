@@ -25,7 +25,7 @@ def visit_nodes(p: Particle, node: int, window_m: float) -> list[int]:
     """The consecutive nodes around ``node`` (both ways along the path, within ``window_m`` metres of path) whose
     classifier outputs have the same most likely kind of place as ``node``'s; ``[node]`` when the particle's layer
     keeps no per-node appearance."""
-    evidence = getattr(p.semantics, "node_evidence", None)
+    evidence = p.semantics.node_evidence
     if evidence is None:
         return [node]
 

@@ -193,14 +193,14 @@ def observe_builtin(layer: SemanticLayer, node: int, source: str, probs: dict[st
                     confusion: Table | None = None) -> None:
     """Give a built-in classifier's output to a layer that separates built-in from external evidence;
     ``confusion``: the classifier's own P(l | a) (``None``: the layer's table of ``source``)."""
-    method = getattr(layer, "observe_builtin", None)
+    method = layer.observe_builtin
     if method is not None:
         method(node, source, probs, confusion=confusion)
 
 
 def wants_builtin(layer: SemanticLayer, source: str) -> bool:
     """False once the layer has external evidence of ``source`` (then running the classifier is wasted)."""
-    check = getattr(layer, "uses_builtin", None)
+    check = layer.uses_builtin
     return bool(check(source)) if check is not None else False
 
 

@@ -11,7 +11,7 @@ if TYPE_CHECKING:  # the mapper imports this package; import it only for type ch
 def appearance_marginals(mapper: SemanticGraphMapper) -> dict[int, dict[str, float]]:
     """Node id → P(a_n = class | all evidence) in the ML particle; empty when its layer has no appearance variables."""
     sem = mapper.ml_particle().semantics
-    marginal = getattr(sem, "appearance_distribution", None)
+    marginal = sem.appearance_distribution
     if marginal is None:
         return {}
     classes = sem.appearance_classes  # type: ignore[attr-defined]

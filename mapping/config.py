@@ -1021,6 +1021,12 @@ class MergeConfig(_Section):
         "through its door is not merged into the corridor); regions of one node are not gated; "
         "mapping/filter/merge_covisibility.py; None = off (the paper)"
     )
+    hallway_gap: float | None = Field(
+        None, gt=0.0, le=1.0, description="beyond the paper: a step-1c merge (accepted_edge / adjacent) of two regions "
+        "of at least two nodes each is refused when their P(C_r = hallway) differ by at least this (an office whose "
+        "points a corridor's cloud explains through its door is not merged into the corridor the laser reads as a "
+        "hallway); mapping/filter/hallway_merge.py; None = off (the paper)"
+    )
 
 
 class RobustBackendConfig(_Section):

@@ -1,0 +1,41 @@
+"""``merge.hallway_gap``: a step-1c merge of a region the semantic layer calls a hallway with one it calls a room is
+refused (beyond the paper).
+
+§IV-A.3 merges R_i into a region connected to it by an accepted edge when a share of the smaller region's laser
+points lies near the larger's after the scan match (:func:`mapping.filter.merge.explains`). A corridor's cloud holds
+what its nodes saw through every open door along it, so an office the robot has just entered is explained by it, and
+a revisit edge between the office and the corridor merges the office into the corridor: its nodes then take the
+corridor's category (the real Freiburg 079 scans, office R13 at every filter seed: the issue-19 notes, Sessions 21
+fr079seg and 23 cat23). The semantic layer has already told the two apart. Of its categories, hallway is the one a
+laser scan's look tells from the rest across buildings (real Freiburg corridors read 96-98 % right by a model trained
+on neither building; the room categories among themselves far less, which is why
+:data:`mapping.semantics.factor_graph.UNBOUNDED_CATEGORIES` keeps the hallway's ratios alone), so the rule reads only
+P(C_r = hallway): with ``hallway_gap`` set, a step-1c merge (``accepted_edge`` or ``adjacent``) of two regions of at
+least two nodes each is not made when |P_a(hallway) − P_b(hallway)| ≥ ``hallway_gap`` (eq. 4's marginals of C_r,
+each region with its own factors). Pieces of one corridor (both near 1) and pieces of one room (both near 0, however
+their belief spreads over the room categories) differ little; a corridor and a room by most of the range. A region
+of one node (one scan's look) is not gated, nor are the door-stay rejoin and the end-of-tour merges. Deviation from
+§IV-A.3 (docs/semantic-graph.md "A merge needs the two regions to agree on hallway").
+"""
+
+from __future__ import annotations
+
+from mapping.semantic_layer import SemanticLayer
+
+HALLWAY = "hallway"
+
+
+def hallway_belief(layer: SemanticLayer, region: int) -> float:
+    """P(C_r = hallway) of ``region`` (0 when the layer has no hallway category)."""
+    cats = list(layer.categories)
+    if HALLWAY not in cats:
+        return 0.0
+    return float(layer.category_distribution(region)[cats.index(HALLWAY)])
+
+
+def hallway_conflict(layer: SemanticLayer, a: int, b: int, *, sizes: tuple[int, int], gap: float) -> bool:
+    """Whether regions ``a`` and ``b`` (of ``sizes`` nodes) disagree on being a hallway: both hold at least two nodes
+    and their P(C_r = hallway) differ by at least ``gap``."""
+    if min(sizes) < 2:
+        return False
+    return abs(hallway_belief(layer, a) - hallway_belief(layer, b)) >= gap

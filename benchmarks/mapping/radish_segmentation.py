@@ -49,7 +49,7 @@ from benchmarks.mapping.radish_common import (
     transform_from_json,
 )
 from benchmarks.provenance import read_results, write_results
-from mapping.config import ParticleConfig, SemanticsConfig, SemmapConfig, SimulationConfig
+from mapping.config import ParticleConfig, SemmapConfig, SimulationConfig
 from mapping.evaluation.map_metrics import MapMetrics, evaluate_map
 from mapping.evaluation.node_truth import truth_region_edges
 from mapping.evaluation.plan_registration import PlanTransform, plan_truth, register_to_plan, scan_endpoints
@@ -111,13 +111,21 @@ def scores(m: MapMetrics) -> dict[str, object]:
     }
 
 
+def tour_config(*, particles: int, seed: int, laser_model: str | None = None,
+                overrides: dict[str, object] | None = None) -> SemmapConfig:
+    """The defaults with ``particles`` at filter ``seed``, the ``overrides`` (config fields) and, when given, the laser
+    model file ``laser_model`` as ``semantics.laser_classifier`` (the other ``semantics`` overrides kept)."""
+    cfg = SemmapConfig(particles=ParticleConfig(count=particles, seed=seed)).with_overrides(overrides or {})
+    if laser_model is None:
+        return cfg
+    return cfg.model_copy(update={"semantics": cfg.semantics.model_copy(update={"laser_classifier": laser_model})})
+
+
 def score_tour(events, truth: Truth, *, particles: int, seed: int, laser_model: str | None = None,  # type: ignore[no-untyped-def]
                overrides: dict[str, object] | None = None) -> dict[str, object]:
     """Map ``events`` with the defaults (``laser_model``: that laser model file; ``overrides``: config fields);
     score it and its two brackets on the same nodes."""
-    cfg = SemmapConfig(particles=ParticleConfig(count=particles, seed=seed)).with_overrides(overrides or {})
-    if laser_model is not None:
-        cfg = cfg.model_copy(update={"semantics": SemanticsConfig(laser_classifier=laser_model)})
+    cfg = tour_config(particles=particles, seed=seed, laser_model=laser_model, overrides=overrides)
     t0 = time.perf_counter()
     mapper = SemanticGraphMapper(cfg).run(events)
     dt = time.perf_counter() - t0

@@ -1183,6 +1183,13 @@ class SemanticsConfig(_Section):
         "mapping/semantics/appearance_decay.py, docs/semantic-layer.md \"Correlation that decays with distance\"); "
         "None = one ρ per region (off)"
     )
+    labelled_hallway_looks: float | None = Field(
+        None, gt=0.0, description="K: with labelled_appearance_ratio R, the bound clips the hallway's appearance "
+        "entry too in a labelled region whose appearance counts as at most K independent looks (N_eff of the "
+        "correlation options: one room's nodes, not a corridor's with a room's node in it), so a room the "
+        "classifiers read as a corridor keeps its heard label (a deviation from ICRA 2014 §IV-C; "
+        "mapping/semantics/hallway_bound.py, docs/semantic-layer.md); None = the hallway never bounded (off)"
+    )
 
 
 #: γ per relation fitted on held-out simulated tours 100-111 (benchmarks/results/fit_relation_sharpness.json):

@@ -48,7 +48,7 @@ import argparse
 import math
 import sys
 from collections import Counter, defaultdict
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -170,8 +170,12 @@ def _appearance(sem: Any, node: int) -> str:
 
 
 def diagnose_tour(building: str, seed: int, *, narrator: str = "dense", particles: int = 10,
-                  overrides: dict[str, object] | None = None) -> dict[str, Any]:
-    """Map one varied tour with ``narrator``'s utterances and attribute every node's loss (module docstring)."""
+                  overrides: dict[str, object] | None = None,
+                  layer_view: Callable[[Any, Mapping[int, int], Mapping[int, str], Mapping[str, str]], Any] | None = None
+                  ) -> dict[str, Any]:
+    """Map one varied tour with ``narrator``'s utterances and attribute every node's loss (module docstring).
+    ``layer_view(semantic layer, node → map region, node → true room, true room → category)`` of the ML particle is
+    kept under the row's ``layer_view`` (e.g. ``benchmarks.language.appearance_outvoting``)."""
     tour = variant_tour("baseline", building, seed)
     truth = Truth(tour.truth)
     rng = np.random.default_rng([seed, sum(map(ord, building)), sum(map(ord, narrator))])
@@ -262,7 +266,8 @@ def diagnose_tour(building: str, seed: int, *, narrator: str = "dense", particle
                                      "accuracy": round(cosine_to_one_hot(perfect[g], c), 3)},
             "utterances": utts})
     flat = [u for room in per_room for u in room["utterances"]]
-    return {"building": building, "seed": seed, "narrator": narrator, "nodes": len(region_of), "rooms": len(rooms),
+    view = {} if layer_view is None else {"layer_view": layer_view(sem, region_of, room_of, cat_of_room)}
+    return {**view, "building": building, "seed": seed, "narrator": narrator, "nodes": len(region_of), "rooms": len(rooms),
             "regions": len(doc.regions), "utterances": len(said), "semantic_accuracy": metrics.semantic_accuracy,
             "jaccard": metrics.segmentation_accuracy, "loss": {k: loss.get(k, 0.0) for k in CAUSES},
             "brackets": brackets,

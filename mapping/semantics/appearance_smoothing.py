@@ -50,4 +50,5 @@ def smoothed_layer_factory(epsilon: float,
     rho, length = proto.appearance_region_correlation, proto.appearance_correlation_length
     return lambda: FactorGraphSemantics(model, appearance_correlation=tau, appearance_outliers=outliers,
                                         labelled_appearance_ratio=ratio, appearance_region_correlation=rho,
-                                        appearance_correlation_length=length)
+                                        appearance_correlation_length=length,
+                                        labelled_hallway_looks=proto.labelled_hallway_looks)

@@ -217,4 +217,5 @@ def semantic_layer_factory(cfg: SemanticsConfig):  # type: ignore[no-untyped-def
     return lambda: FactorGraphSemantics(model, appearance_correlation=tau, appearance_outliers=outliers,
                                         labelled_appearance_ratio=ratio, region_extent_cue=cue,
                                         region_extent_max_ratio=cue_ratio, region_extent_label_ratio=heard,
-                                        appearance_region_correlation=rho, appearance_correlation_length=length)
+                                        appearance_region_correlation=rho, appearance_correlation_length=length,
+                                        labelled_hallway_looks=cfg.labelled_hallway_looks)

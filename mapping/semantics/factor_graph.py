@@ -80,6 +80,7 @@ from numpy.typing import NDArray
 
 from mapping.semantics.appearance_decay import decayed_look_weights
 from mapping.semantics.borrowed_belief import after_merge, borrowed_belief
+from mapping.semantics.hallway_bound import bounded_categories
 from mapping.semantics.model import SemanticModel, Table, default_semantic_model
 from mapping.semantics.region_extent import HEARD_LABEL_RATIO, RegionExtentCue, extent_log_factor
 
@@ -137,7 +138,8 @@ class FactorGraphSemantics:
                  region_extent_cue: RegionExtentCue | None = None, region_extent_max_ratio: float = 4.0,
                  region_extent_label_ratio: float = HEARD_LABEL_RATIO,
                  appearance_region_correlation: float | None = None,
-                 appearance_correlation_length: float | None = None) -> None:
+                 appearance_correlation_length: float | None = None,
+                 labelled_hallway_looks: float | None = None) -> None:
         if appearance_region_correlation is not None and not 0.0 < appearance_region_correlation <= 1.0:
             raise ValueError(f"appearance_region_correlation must be in (0, 1], got {appearance_region_correlation}")
         if appearance_correlation_length is not None and not appearance_correlation_length > 0.0:
@@ -164,6 +166,10 @@ class FactorGraphSemantics:
         self.labelled_appearance_ratio = labelled_appearance_ratio
         self._log_bound = None if labelled_appearance_ratio is None else float(np.log(labelled_appearance_ratio))
         self._bounded = np.array([c not in UNBOUNDED_CATEGORIES for c in m.category_names])
+        # K: the bound clips the hallway too in a region of ≤ K effective looks (hallway_bound; None = never).
+        if labelled_hallway_looks is not None and labelled_appearance_ratio is None:
+            raise ValueError("labelled_hallway_looks needs labelled_appearance_ratio (the bound it extends)")
+        self.labelled_hallway_looks = labelled_hallway_looks
         # ρ: a region's summed node messages into (C_r, A_r) are tempered by appearance_tempering(N_r, ρ) (None = the
         # paper's product of independent a_n — l_n factors).
         self.appearance_region_correlation = appearance_region_correlation
@@ -666,12 +672,18 @@ class FactorGraphSemantics:
         mu = _logsumexp_rows(beta, self._psi.T)  # Λ → C
         app = self._region_appearance(self._tempered_sum(region))
         if self._log_bound is not None and region in self._lab_sum:
-            app = labelled_appearance_bound(app, mu, self._log_bound, self._bounded)
+            app = labelled_appearance_bound(app, mu, self._log_bound, self._bounded_in(region))
         alpha = self._log_prior + app + self._extent_factor(region)  # into C from prior, nodes (and extent cue)
         nu = _logsumexp_rows(alpha, self._psi)  # C → Λ
         out = (_normalise_log(alpha + mu), _normalise_log(beta + nu))
         self._beliefs[region] = out
         return out
+
+    def _bounded_in(self, region: int) -> NDArray[np.bool_]:
+        """The categories the labelled appearance bound clips in ``region`` (:func:`bounded_categories`)."""
+        if self.labelled_hallway_looks is None:
+            return self._bounded
+        return bounded_categories(self._bounded, self.appearance_looks(region), self.labelled_hallway_looks)
 
     def _tempering(self, region: int | None) -> float:
         """:func:`appearance_tempering` of ``region``: N_r = its nodes whose message is in its (C, A) sum."""
@@ -723,6 +735,36 @@ class FactorGraphSemantics:
 
     def label_distribution(self, region: int) -> FloatArray:
         return self._belief(region)[1].copy()
+
+    def category_factors(self, region: int) -> dict[str, FloatArray] | None:
+        """The log messages into C_r whose product is ``region``'s category belief on the region path of the
+        layer (``category_distribution`` = normalised exp of ``prior + appearance + extent + label``), (K,) each:
+        ``prior``; ``appearance``, the region's appearance factor as it enters (tempered by the correlation options,
+        clipped by the labelled appearance bound); ``appearance_paper``, the same factor as Fig. 4 has it (every node
+        message an independent look, nothing clipped); ``extent`` (zeros without the cue); ``label``, the message
+        Λ_r → C_r of its label factors (zeros without). None for a region holding place labels (its C_r, A_r, Λ_r
+        are marginalised jointly) or one borrowing another's belief. Read-only (diagnostics)."""
+        if region in self._joint_sum or (self._borrow and region in self._borrow):
+            return None
+        zero = np.zeros(len(self.categories))
+        beta = self._lab_sum.get(region)
+        label = zero if beta is None else _logsumexp_rows(beta, self._psi.T)
+        app = self._region_appearance(self._tempered_sum(region))
+        if self._log_bound is not None and beta is not None:
+            app = labelled_appearance_bound(app, label, self._log_bound, self._bounded_in(region))
+        extent = self._extent_factor(region)
+        return {"prior": self._log_prior.copy(), "appearance": app,
+                "appearance_paper": self._region_appearance(self._app_sum.get(region)),
+                "extent": zero + extent, "label": label}
+
+    def appearance_looks(self, region: int) -> float:
+        """N_eff: the number of independent looks ``region``'s appearance factor counts its node messages as (its
+        nodes with a message when no correlation option is on; Σ_n w_n with them)."""
+        n = sum(1 for m in self._members.get(region, ()) if m in self._node_msg and m not in self._joint_msg)
+        if self.appearance_correlation_length is not None:
+            looks = self._decayed_looks(region)
+            return 0.0 if looks is None else float(np.sum(looks[1]))
+        return n * self._tempering(region)
 
     def label_span(self, region: int) -> float:
         """log(max/min) over C of the region's label factors' message into C_r, Σ_Λ ψ(C, Λ) exp(β_r(Λ)); inf when
@@ -865,6 +907,8 @@ class FactorGraphSemantics:
                                               sorted(self._external), regions)).encode(), b"\0"]
         if self._log_bound is not None:
             parts.append(repr(("labelled_appearance_ratio", self.labelled_appearance_ratio)).encode())
+        if self.labelled_hallway_looks is not None:
+            parts.append(repr(("labelled_hallway_looks", self.labelled_hallway_looks)).encode())
         if self.appearance_region_correlation is not None:
             parts.append(repr(("appearance_region_correlation", self.appearance_region_correlation)).encode())
         if self.appearance_correlation_length is not None:  # the positions are in the evidence digest

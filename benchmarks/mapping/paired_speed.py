@@ -57,16 +57,19 @@ def arms(sets: list[str], singles: bool, extra: list[str] | None = None) -> dict
     return out
 
 
-def schedule(names: list[str], pairs: int) -> list[tuple[int, str]]:
-    """(round, arm) in run order: every arm once per round, in the given order, ``pairs`` rounds."""
-    return [(r, name) for r in range(pairs) for name in names]
+def schedule(names: list[str], pairs: int, *, swap: bool = False) -> list[tuple[int, str]]:
+    """(round, arm) in run order: every arm once per round, in the given order, ``pairs`` rounds; with ``swap``
+    the order is reversed every other round (a, b, c, then c, b, a), so no arm always runs first or last."""
+    return [(r, name) for r in range(pairs) for name in (names[::-1] if swap and r % 2 else names)]
 
 
-def summarise(runs: list[dict[str, object]], key: str = "ms_per_node") -> dict[str, dict[str, object]]:
+def summarise(
+    runs: list[dict[str, object]], key: str = "ms_per_node", base_arm: str = DEFAULTS
+) -> dict[str, dict[str, object]]:
     """Per arm of ``runs`` (rows with ``arm``, ``round`` and ``key``): every round's value, their median, and the
-    ratio to the defaults' run of the same round (each round's, median, min, max). Rounds without a defaults run
-    give no ratio."""
-    base = {int(r["round"]): float(r[key]) for r in runs if r["arm"] == DEFAULTS}  # type: ignore[arg-type]
+    ratio to ``base_arm``'s run of the same round (each round's, median, min, max). Rounds without a run of
+    ``base_arm`` give no ratio."""
+    base = {int(r["round"]): float(r[key]) for r in runs if r["arm"] == base_arm}  # type: ignore[arg-type]
     out: dict[str, dict[str, object]] = {}
     for name in dict.fromkeys(str(r["arm"]) for r in runs):
         mine = sorted((int(r["round"]), float(r[key])) for r in runs if r["arm"] == name)  # type: ignore[arg-type]

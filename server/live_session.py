@@ -15,6 +15,7 @@ The mapper host (a child process by default) starts at the first record applied 
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import hashlib
 import json
 import logging
@@ -41,14 +42,24 @@ HostFactory = Callable[[SemmapConfig], MapperHost]
 def session_config(row: SessionRow, *, camera_model: str = "builtin", image_dir: Path | None = None) -> SemmapConfig:
     """The same configuration ``semmap map --profile P --particles N --seed S --camera-model M`` runs with
     (``--no-language`` when the session was created with ``"language": false``: its utterances are stored but not
-    grounded); image events name blobs, looked up in ``image_dir`` (the blob folder). A session maps its records as
-    they arrive, never a whole log first, so a profile's ``nodes.odometry_delay_auto`` (the delay estimated from the
-    whole log, :func:`mapping.pipeline.map_path`) is off in a session: it maps with ``nodes.odometry_delay_s``."""
-    config = resolve_config(row.profile)
+    grounded); image events name blobs, looked up in ``image_dir`` (the blob folder). A profile's
+    ``nodes.odometry_delay_auto`` (the delay estimated from the whole log first, :func:`mapping.pipeline.map_path`)
+    is resolved by the session's stored delay (:attr:`SessionRow.odometry_delay_s`: what a log job estimated from
+    the session's first upload, :mod:`server.log_replay`), as the CLI resolves it from the log; a session fed
+    live (no upload first) has no stored delay and maps with ``nodes.odometry_delay_s``."""
+    config = profile_config(row, camera_model=camera_model, image_dir=image_dir)
     if config.nodes.odometry_delay_auto:
-        config = config.with_overrides({"nodes.odometry_delay_auto": False})
-    return config.for_run(particles=row.particles, seed=row.seed, language=row.language,
-                                  camera_model=camera_model, image_dir=str(image_dir) if image_dir is not None else None)
+        delayed = {} if row.odometry_delay_s is None else {"nodes.odometry_delay_s": row.odometry_delay_s}
+        config = config.with_overrides({"nodes.odometry_delay_auto": False, **delayed})
+    return config
+
+
+def profile_config(row: SessionRow, *, camera_model: str = "builtin", image_dir: Path | None = None) -> SemmapConfig:
+    """The session's profile for its run, ``nodes.odometry_delay_auto`` as the profile sets it (what the CLI's
+    ``map_path`` starts from; :func:`session_config` is what the session's mapper runs)."""
+    return resolve_config(row.profile).for_run(
+        particles=row.particles, seed=row.seed, language=row.language, camera_model=camera_model,
+        image_dir=str(image_dir) if image_dir is not None else None)
 
 
 def host_factory(kind: str) -> HostFactory:
@@ -173,6 +184,18 @@ class LiveSession:
                 if self.corrections.withdrawn:  # replay: the log's undone corrections are never applied
                     self._host.restart(self._withdrawn_corrections())
             return self._host
+
+    def set_odometry_delay(self, delay_s: float) -> None:
+        """Map with ``delay_s`` as the profile's auto delay (:func:`session_config`), stored with the session so a
+        restart maps the same. Caller holds :attr:`append_lock` and the session has no records yet: a host a read
+        started on the empty session is closed, and the next use starts one with the delay."""
+        assert self.next_seq == 0, "the delay is set before the session's first record"
+        self.store.set_odometry_delay(self.row.id, delay_s)
+        with self._host_lock:
+            self.row = dataclasses.replace(self.row, odometry_delay_s=float(delay_s))
+            host, self._host = self._host, None
+        if host is not None:
+            host.close()
 
     def _withdrawn_corrections(self) -> list[int]:
         with self.append_lock:

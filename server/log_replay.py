@@ -5,6 +5,12 @@ offset in the log, so a job interrupted by a crash resumes exactly after the las
 batch and the session ends with the same records as an uninterrupted run. A log continuing a
 session that already has events ("the robot comes back another day") is shifted in time to
 start one second after the session's last event, since events must not go back in time.
+
+A session whose profile estimates the laser-odometry delay from the whole log (``nodes.odometry_delay_auto``, the
+``robust`` profile) and that has no records yet estimates it from the upload first, as ``semmap map --profile P``
+does (:func:`mapping.odometry_delay.with_estimated_delay`); the job's ``stage`` says so meanwhile
+(:data:`ESTIMATING`). The delay is stored with the session (:meth:`server.store.Store.set_odometry_delay`) before
+the first record, so the session, its restarts and its replays map with it.
 """
 
 from __future__ import annotations
@@ -24,14 +30,17 @@ from mapping.events import AnyEvent, CorrectionEvent, CorrectionWithdrawEvent, I
 from mapping.io.archive import extract_archive, is_archive
 from mapping.io.sources import open_events, source_kind
 from mapping.io.tour_log import resolve_image
+from mapping.odometry_delay import with_estimated_delay
 from server.jobs import JobContext
-from server.live_session import LiveSession
+from server.live_session import LiveSession, profile_config
 from server.registry import SessionRegistry
 from server.store import FINISH_RECORD, Record, Store
 
 #: Upload names the log job accepts, by suffix (the blob keeps it so the reader can dispatch).
 LOG_SUFFIXES = (".tar.gz", ".tgz", ".tar", ".zip", ".clf.gz", ".log.gz", ".clf", ".log", ".bag", ".mcap", ".jsonl")
 BATCH = 50
+#: The log job's ``stage`` (job params, ``JobOut.stage``) while it estimates a session's odometry delay, then after.
+ESTIMATING, MAPPING = "estimating the odometry delay…", "mapping"
 
 
 def log_suffix(filename: str) -> str | None:
@@ -104,6 +113,33 @@ def _spooled(spool: Path, count: int) -> Iterator[AnyEvent]:
             yield pickle.load(fh)
 
 
+def _set_stage(ctx: JobContext, registry: SessionRegistry, stage: str) -> None:
+    ctx.row = replace(ctx.row, params={**ctx.row.params, "stage": stage})
+    registry.store.update_job(ctx.id, params=json.dumps(ctx.row.params))
+
+
+def _estimated_delay(ctx: JobContext, live: LiveSession, registry: SessionRegistry, spool: Path,
+                     total: int) -> float | None:
+    """The odometry delay the session maps with: the stored one, else (a profile with ``nodes.odometry_delay_auto``
+    and no records yet) the one :func:`with_estimated_delay` finds in the spooled log, stored before any record;
+    None when the session maps without (its profile's ``nodes.odometry_delay_s``: records came first, posted live)."""
+    with live.append_lock:
+        if live.row.odometry_delay_s is not None or live.next_seq:
+            return live.row.odometry_delay_s
+    config = profile_config(live.row, camera_model=live.camera_model)
+    if not config.nodes.odometry_delay_auto:
+        return None
+    _set_stage(ctx, registry, ESTIMATING)
+    delay = with_estimated_delay(config, _spooled(spool, total)).nodes.odometry_delay_s
+    ctx.check_cancel()
+    _still_there(registry, live)
+    with live.append_lock:
+        if live.next_seq:  # records were posted meanwhile and mapped without: the session keeps mapping so
+            return None
+        live.set_odometry_delay(delay)
+    return delay
+
+
 class _MappedProgress:
     """The job's progress: the share of the log's events the session's *mapper* has applied, not only stored.
 
@@ -163,6 +199,10 @@ def _replay(
             first_t = ev.t if total == 0 else first_t
             total += 1
             pickle.dump(ev, fh, protocol=pickle.HIGHEST_PROTOCOL)
+    delay = _estimated_delay(ctx, live, registry, spool, total)
+    if "stage" in ctx.row.params:
+        _set_stage(ctx, registry, MAPPING)
+    row = ctx.row
     shift = row.params.get("time_shift")
     base = int(row.params.get("utterance_offset") or 0)
     corrections = int(row.params.get("correction_offset") or 0)
@@ -182,7 +222,7 @@ def _replay(
     progress = _MappedProgress(ctx, live, total, min(offset, total))
     if offset > total:  # the finish record is already in
         progress.wait_mapped(registry)
-        return {"session": live.row.id, "events": total}
+        return {"session": live.row.id, "events": total, "odometry_delay_s": delay}
     # A paced replay (``speed`` tour seconds per wall second) lets a viewer watch the tour unfold.
     speed = float(row.params.get("speed") or 0.0)
     size = 5 if speed else BATCH
@@ -227,4 +267,5 @@ def _replay(
     progress.stored(first, len(batch) + 1, total)
     progress.wait_mapped(registry)
     named = [str(e).replace(str(frames), label).replace(str(source), label) for e in skipped]
-    return {"session": live.row.id, "events": total, "time_shift": shift, "source": label, "skipped_frames": named}
+    return {"session": live.row.id, "events": total, "time_shift": shift, "source": label, "skipped_frames": named,
+            "odometry_delay_s": delay}

@@ -42,6 +42,9 @@ class SessionOut(BaseModel):
     seed: int
     language: bool
     profile: str = Field(DEFAULT_PROFILE, description="the config profile it maps with (extension)")
+    odometry_delay_s: float | None = Field(
+        None, description="the laser-odometry delay (s) a log job estimated from the session's first upload, which "
+        "it maps with (a profile with nodes.odometry_delay_auto, docs/rest-api.md); null when none was (extension)")
     state: SessionState
     events: int = Field(description="records stored (the next seq)")
     applied: int = Field(description="records applied to the mapper so far")
@@ -164,6 +167,9 @@ class JobOut(BaseModel):
     filename: str | None = Field(None, description="the uploaded (or simulated) file's name")
     path: str | None = Field(None, description="a communities job's server-side route, relative to the data root")
     settings: dict[str, Any] | None = Field(None, description="a communities job's chosen UrbanConfig fields")
+    stage: str | None = Field(
+        None, description="a log job's step when it has more than one: 'estimating the odometry delay…' (a session "
+        "whose profile estimates it from the upload), then 'mapping'")
     skipped_frames: list[str] | None = Field(
         None, description="a log job's camera frames that did not decode, skipped (file, topic#index or line, field)")
 

@@ -29,6 +29,8 @@ from server.store import EVENT, FINISH, Store, canonical
 
 #: The first line's ``type`` of a session export.
 EXPORT_HEADER = "semmap.session"
+#: The largest ``odometry_delay_s`` an export header may carry (s; the estimator's grid ends at 0.25).
+MAX_DELAY_S = 10.0
 #: Record texts stored per transaction while an import streams.
 CHUNK = 1000
 
@@ -51,7 +53,7 @@ def _lines(fh: IO[bytes], name: str) -> Iterator[tuple[int, str]]:
         raise ImportRefused(name, err.line, err.reason) from None
 
 
-def _header(lineno: int, text: str, name: str) -> SessionCreate:
+def _header(lineno: int, text: str, name: str) -> tuple[SessionCreate, float | None]:
     try:
         header = json.loads(text)
     except json.JSONDecodeError:
@@ -60,10 +62,16 @@ def _header(lineno: int, text: str, name: str) -> SessionCreate:
         raise ImportRefused(name, lineno, f"not a semmap session export (first line type {EXPORT_HEADER!r})")
     try:
         # The same bounds as POST /api/sessions (a seed SQLite cannot store used to be a 500).
-        return SessionCreate.model_validate({k: header[k] for k in ("name", "particles", "seed", "language", "profile")
-                                              if k in header})
+        body = SessionCreate.model_validate({k: header[k] for k in ("name", "particles", "seed", "language", "profile")
+                                             if k in header})
     except ValidationError as exc:
         raise ImportRefused(name, lineno, validation_message(exc)) from None
+    delay = header.get("odometry_delay_s")  # the delay the exported session mapped with (server/log_replay.py)
+    if delay is not None and (isinstance(delay, bool) or not isinstance(delay, (int, float))
+                              or not 0.0 <= delay <= MAX_DELAY_S):
+        raise ImportRefused(name, lineno, f"odometry_delay_s: not a delay in seconds from 0 to {MAX_DELAY_S:g} "
+                                          f"({delay!r})")
+    return body, None if delay is None else float(delay)
 
 
 class _Checker:
@@ -114,7 +122,7 @@ def import_session(fh: IO[bytes], name: str, store: Store, *, create: Callable[[
     first = next(lines, None)
     if first is None:
         raise ImportRefused(name, 1, f"not a semmap session export (first line type {EXPORT_HEADER!r})")
-    body = _header(*first, name)
+    body, delay = _header(*first, name)
     staging = "import-" + secrets.token_hex(6)
     checker = _Checker(store, name)
     chunk: list[tuple[str, str]] = []
@@ -128,6 +136,8 @@ def import_session(fh: IO[bytes], name: str, store: Store, *, create: Callable[[
         if chunk:
             store.append(staging, seq, chunk)
         session_id = create(body)
+        if delay is not None:  # before the records are adopted: the session's first use maps with it
+            store.set_odometry_delay(session_id, delay)
         # Not loaded yet (a session loads at its first use), so it finds the records there when it is.
         store.adopt_records(staging, session_id)
     finally:

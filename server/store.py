@@ -32,7 +32,7 @@ _SCHEMA = """
 CREATE TABLE IF NOT EXISTS sessions (
     id TEXT PRIMARY KEY, name TEXT NOT NULL, created REAL NOT NULL,
     particles INTEGER NOT NULL, seed INTEGER NOT NULL, language INTEGER NOT NULL,
-    profile TEXT NOT NULL DEFAULT 'paper'
+    profile TEXT NOT NULL DEFAULT 'paper', odometry_delay_s REAL
 );
 CREATE TABLE IF NOT EXISTS records (
     session TEXT NOT NULL, seq INTEGER NOT NULL, kind TEXT NOT NULL, body TEXT NOT NULL,
@@ -60,6 +60,9 @@ class SessionRow:
     seed: int
     language: bool
     profile: str = "paper"  # mapping.config_profiles; a database older than profiles reads "paper"
+    #: the laser-odometry delay (s) a log job estimated from the session's first upload when its profile has
+    #: ``nodes.odometry_delay_auto`` (server/log_replay.py); None when none was (a database older than it reads None)
+    odometry_delay_s: float | None = None
 
 
 @dataclass(frozen=True)
@@ -102,7 +105,7 @@ FINISH_RECORD = Record(FINISH, "{}")
 
 
 def _session_row(r: Sequence[Any]) -> SessionRow:
-    return SessionRow(r[0], r[1], r[2], r[3], r[4], bool(r[5]), r[6])
+    return SessionRow(r[0], r[1], r[2], r[3], r[4], bool(r[5]), r[6], None if r[7] is None else float(r[7]))
 
 
 class Store:
@@ -138,6 +141,8 @@ class Store:
         columns = {r[1] for r in self._db.execute("PRAGMA table_info(sessions)")}
         if "profile" not in columns:  # a database made before sessions had a config profile: theirs is "paper"
             self._db.execute("ALTER TABLE sessions ADD COLUMN profile TEXT NOT NULL DEFAULT 'paper'")
+        if "odometry_delay_s" not in columns:  # a database made before log jobs estimated the delay: none was
+            self._db.execute("ALTER TABLE sessions ADD COLUMN odometry_delay_s REAL")
 
     def close(self) -> None:
         with self._lock:
@@ -147,9 +152,15 @@ class Store:
     def add_session(self, row: SessionRow) -> None:
         with self._lock:
             self._db.execute(
-                "INSERT INTO sessions VALUES (?, ?, ?, ?, ?, ?, ?)",
-                (row.id, row.name, row.created, row.particles, row.seed, int(row.language), row.profile),
+                "INSERT INTO sessions VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
+                (row.id, row.name, row.created, row.particles, row.seed, int(row.language), row.profile,
+                 row.odometry_delay_s),
             )
+
+    def set_odometry_delay(self, session_id: str, delay_s: float) -> None:
+        """Store the laser-odometry delay a session maps with (:attr:`SessionRow.odometry_delay_s`)."""
+        with self._lock:
+            self._db.execute("UPDATE sessions SET odometry_delay_s = ? WHERE id = ?", (float(delay_s), session_id))
 
     def sessions(self) -> list[SessionRow]:
         with self._lock:

@@ -35,7 +35,7 @@ def job_out(row: JobRow, signer: Any) -> JobOut:
         id=row.id, kind=row.kind, session=row.session, state=row.state,  # type: ignore[arg-type]
         progress=row.progress, error=row.error, events_url=f"/api/jobs/{row.id}/events?ticket={ticket}",
         created=row.created, filename=row.params.get("filename"), path=row.params.get("path"),
-        settings=row.params.get("settings"),
+        settings=row.params.get("settings"), stage=row.params.get("stage"),
         skipped_frames=row.result.get("skipped_frames") if isinstance(row.result, dict) else None,
     )  # fmt: skip
 

@@ -147,7 +147,8 @@ def export_session(live: LiveSessionDep, store: StoreDep) -> PlainTextResponse:
     """The session as one JSON-lines file: a header, then its records (a tour log; readers skip the extras)."""
     row = live.row
     header = {"type": EXPORT_HEADER, "version": 1, "name": row.name, "particles": row.particles,
-              "seed": row.seed, "language": row.language, "profile": row.profile}  # fmt: skip
+              "seed": row.seed, "language": row.language, "profile": row.profile,
+              "odometry_delay_s": row.odometry_delay_s}  # fmt: skip
     lines = [json.dumps(header)]
     for _seq, kind, body in store.iter_records(row.id):
         lines.append(body if kind == EVENT else json.dumps({"type": "semmap.finish"}))

@@ -39,8 +39,10 @@ def test_a_robust_session_and_its_log_job_map_with_the_profile(server, tour_arch
     recorded = got.json()["provenance"]["config"]
     robust = resolve_config("robust").for_run(particles=2, seed=0).model_dump(mode="json")
     assert _mapper_sections(recorded) == _mapper_sections(robust)
-    # Records are mapped as they arrive, never a whole log first: no delay estimate (docs/rest-api.md).
-    assert (recorded["nodes"]["odometry_delay_auto"], recorded["nodes"]["odometry_delay_s"]) == (False, 0.0)
+    # The upload's delay is estimated first and mapped with, as the CLI does (docs/rest-api.md;
+    # tests/server/test_session_odometry_delay.py): the tour's stamps are on time.
+    delay = c.get(f"/api/sessions/{sid}").json()["odometry_delay_s"]
+    assert (recorded["nodes"]["odometry_delay_auto"], recorded["nodes"]["odometry_delay_s"]) == (False, delay)
     assert _mapper_sections(recorded) != _mapper_sections(resolve_config("paper").model_dump(mode="json"))
     # The export carries the profile and an import maps with it again.
     export = c.get(f"/api/sessions/{sid}/export").text

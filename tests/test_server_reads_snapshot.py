@@ -21,6 +21,7 @@ ALLOWED_MODULES = frozenset({
     "mapping", "mapping.snapshot", "mapping.map_export", "mapping.semantic_map",
     "mapping.config", "mapping.errors", "mapping.events", "mapping.geometry",
     "mapping.config_profiles",  # the config's named profiles (a session's "profile")
+    "mapping.odometry_delay",  # a log job estimates a profile's auto delay from the upload, as map_path does
     "mapping.language",  # the package's exports only (the parser), not its grounding modules
     "mapping.semantics.scene_classifier",  # the model-file loader: a bad --camera-model stops the server at start
     "mapping.uncertainty", "mapping.language.questions",  # queries over all particles (issue 20), their questions

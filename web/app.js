@@ -3,7 +3,7 @@
 
 const $ = (id) => document.getElementById(id);
 // applied: the session's applied-events count (keys the provenance cache); liveRegions: the ML particle's regions.
-const state = { session: null, job: null, events: null, poll: null, applied: null, liveRegions: [], drawn: "" };
+const state = { session: null, job: null, jobEnded: null, events: null, poll: null, applied: null, liveRegions: [], drawn: "" };
 
 async function api(path, options = {}) {
   const res = await fetch(path, { credentials: "same-origin", ...options });
@@ -123,6 +123,7 @@ async function refresh() {
   if (!state.session) return;
   const id = state.session;
   loadSessions().catch(() => {});
+  loadJobStage();
   try {
     const s = await api(`/api/sessions/${id}`);
     $("session-info").textContent = `${s.state}: ${s.events} events, ${s.nodes} nodes, ${s.regions} regions`
@@ -179,8 +180,22 @@ function drawRegions(regions, here) {
 }
 
 // -- tours and uploads --------------------------------------------------------------------
+// The replay's stage (a log job's step, `GET /api/jobs/{id}`'s `stage`: estimating the odometry delay, then mapping)
+// beside its progress; asked with the page's poll until the job has ended (its last answer, the final stage, stays).
+async function loadJobStage() {
+  const job = state.job;
+  if (!job || state.jobEnded === job) return;
+  try {
+    const j = await api(`/api/jobs/${job}`);
+    if (state.job !== job) return;
+    $("job-stage").textContent = j.stage || "";
+    if (["done", "failed", "cancelled"].includes(j.state)) state.jobEnded = job;
+  } catch (e) { /* the next poll asks again */ }
+}
+
 function followJob(job, eventsUrl) {
   state.job = job;
+  $("job-stage").textContent = "";
   if (state.events) state.events.close();
   const es = new EventSource(eventsUrl);
   state.events = es;

@@ -40,7 +40,7 @@ function jobItem(id) {
   if (li) return li;
   li = document.createElement("li");
   li.dataset.job = id;
-  li.innerHTML = `<div class="cj-head"><span class="cj-name"></span><span class="cj-state"></span></div>
+  li.innerHTML = `<div class="cj-head"><span class="cj-name"></span><span><span class="cj-state"></span><span class="cj-stage"></span></span></div>
     <div class="cj-meta muted"></div><progress max="1" value="0"></progress>
     <div class="cj-error-text error"></div><div class="cj-actions"></div>`;
   $("cj-list").prepend(li);  // newest first, as the list answer
@@ -54,6 +54,7 @@ function renderJob(id) {
   li.querySelector(".cj-name").textContent = row.filename || row.path || id;
   li.querySelector(".cj-state").textContent =
     row.state === "running" ? `running ${(100 * row.progress).toFixed(0)}%` : row.state;
+  li.querySelector(".cj-stage").textContent = row.stage || "";  // a job with more than one step (GET /api/jobs)
   const created = row.created ? new Date(row.created * 1000).toLocaleString() : "";
   li.querySelector(".cj-meta").textContent = `${id} · ${created} · ${describeSettings(row.settings)}`;
   li.querySelector("progress").value = row.state === "done" ? 1 : row.progress;

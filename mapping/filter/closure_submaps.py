@@ -49,6 +49,7 @@ from mapping.config import SemmapConfig
 from mapping.filter.lru import Lru
 from mapping.filter.node_store import NodeStore
 from mapping.filter.region_matching import chain_poses, voxel_downsample
+from mapping.filter.verification_memo import VerificationMemo, call_digest, submap_digest
 from mapping.geometry import compose, inverse, transform_points
 
 FloatArray = NDArray[np.float64]
@@ -97,6 +98,7 @@ class _Submap:
     empty: NDArray[np.bool_]  # cells of ``free``'s grid crossed by closures.free_misses scans, never hit nearby
     thinned: FloatArray | None = None  # the cloud thinned to 0.1 m (SubmapVerifier._thinned), on first use
     probe: FloatArray | None = None  # the ambiguity landscape's probe points (SubmapVerifier._probe), on first use
+    digest: bytes = b""  # of its centre, nodes, poses and scans (verification_memo.submap_digest)
 
 
 def hit_miss_counts(rel: FloatArray, scans: list[FloatArray], lo: FloatArray, shape: tuple[int, ...]
@@ -249,6 +251,8 @@ class SubmapVerifier:
         self._submaps = Lru(64)
         self._fields = Lru(16)
         self._verdicts = Lru(1024)
+        #: verdicts by the bytes of their inputs, across node counts (mapping/filter/verification_memo.py)
+        self.memo = VerificationMemo()
 
     def _submap(self, centre: int) -> _Submap:
         k = self.config.closures.submap_nodes
@@ -264,7 +268,8 @@ class SubmapVerifier:
             scans = [self.store.nodes[n].points for n in nodes]
             cfg = self.config.closures
             origin, free, empty = free_space(rel, scans, cloud, cfg.free_misses, cfg.free_clearance)
-            sub = _Submap(nodes, rel, cloud, cKDTree(cloud if len(cloud) else np.zeros((1, 2))), origin, free, empty)
+            sub = _Submap(nodes, rel, cloud, cKDTree(cloud if len(cloud) else np.zeros((1, 2))), origin, free, empty,
+                          digest=submap_digest(centre, nodes, rel, scans))
             self._submaps.put(key, sub)
         return sub
 
@@ -282,7 +287,10 @@ class SubmapVerifier:
         key = (ref_node, cur_node, bucket, round(window_xy, 1), len(self.store.nodes))
         verdict = self._verdicts.get(key)
         if verdict is None:
-            verdict = self._verify(ref_node, cur_node, np.asarray(pose, dtype=float), window_xy)
+            at = np.asarray(pose, dtype=float)
+            # The same inputs' bytes as an earlier call (a later round, the tour longer by some nodes): its verdict.
+            same = call_digest("verdict", self._submap(ref_node).digest, self._submap(cur_node).digest, at, window_xy)
+            verdict = self.memo.get_or_compute(same, lambda: self._verify(ref_node, cur_node, at, window_xy))
             self._verdicts.put(key, verdict)
         return verdict
 
@@ -370,11 +378,12 @@ class SubmapVerifier:
         return max(near, far)
 
     def _field(self, ref_node: int, ref: _Submap) -> tuple[FloatArray, FloatArray]:
-        """The origin of the reference submap's likelihood-field grid and its cells' distances (metres) to the
-        nearest submap point's cell; the field's values, ``exp(−½ (d / _FIELD_SIGMA)²)``, are taken by
-        :meth:`_landscape` on the block of cells it reads (element-wise, the same values as over the whole grid)."""
-        key = (ref_node, tuple(ref.nodes))
-        got = self._fields.get(key)
+        """The origin of the reference submap's likelihood-field grid and the field's values,
+        ``exp(−½ (d / _FIELD_SIGMA)²)`` with ``d`` each cell's distance (metres) to the nearest submap point's cell,
+        cached by the submap's digest. numpy's ``exp`` (and the arithmetic before it) gives an element the same
+        bits in any contiguous array, so the values over the whole grid, taken once, are those :meth:`_landscape`
+        took on the block of cells it read (checked on 15 000 blocks of 3 000 grids)."""
+        got = self._fields.get(ref.digest)
         if got is None:
             margin = 3.0 * _FIELD_SIGMA + 2.5
             lo = ref.cloud.min(axis=0) - margin
@@ -384,8 +393,9 @@ class SubmapVerifier:
             free[ij[:, 0], ij[:, 1]] = False
             from mapping.filter.distance_kernel import distance_transform  # numba only where it runs
 
-            got = (lo, distance_transform(free) * _FIELD_RES)  # scipy's distance_transform_edt, bit for bit
-            self._fields.put(key, got)
+            dist = distance_transform(free) * _FIELD_RES  # scipy's distance_transform_edt, bit for bit
+            got = (lo, np.exp(-0.5 * (dist / _FIELD_SIGMA) ** 2))
+            self._fields.put(ref.digest, got)
         return got
 
     def _landscape(self, ref_node: int, ref: _Submap, cur: _Submap, pose: FloatArray, half_xy: float
@@ -393,18 +403,16 @@ class SubmapVerifier:
         """Best mean likelihood-field score of the current submap within ``closure_ambiguity_radius`` of ``pose``
         and best beyond it, over translations of ±``half_xy`` and rotations of ±10°.
 
-        The points' cells are computed here; the field's values on the block of cells they reach and the mean per
+        The points' cells are computed here; the field's values (:meth:`_field`, over the whole grid) and the mean per
         pose by :func:`mapping.filter.landscape_kernel.landscape_scores` (numpy's pairwise sum, the same bits as
         :func:`_landscape_scores_numpy`, kept as the reference)."""
         if len(ref.cloud) == 0 or len(cur.cloud) == 0:
             return 0.0, 0.0
-        origin, dist = self._field(ref_node, ref)
-        ix, iy, offs = _landscape_cells(origin, dist.shape, self._probe(cur), pose, half_xy)
-        i0, i1, j0, j1 = int(ix.min()), int(ix.max()), int(iy.min()), int(iy.max())
-        block = np.exp(-0.5 * (np.ascontiguousarray(dist[i0 : i1 + 1, j0 : j1 + 1]) / _FIELD_SIGMA) ** 2)
+        origin, field = self._field(ref_node, ref)
+        ix, iy, offs = _landscape_cells(origin, field.shape, self._probe(cur), pose, half_xy)
         from mapping.filter.landscape_kernel import landscape_scores  # numba only where it runs
 
-        scores = landscape_scores(block.reshape(-1), ix - i0, iy - j0, j1 - j0 + 1)
+        scores = landscape_scores(field.reshape(-1), ix, iy, field.shape[1])
         near = np.hypot(offs[:, None], offs[None, :]) <= self.config.closures.ambiguity_radius
         peak = float(scores[:, near].max())
         far = scores[:, ~near]

@@ -68,7 +68,6 @@ from mapping.geometry import between
 from mapping.language.grounding import Narration
 from mapping.odometry import ScanPoser
 from mapping.semantic_layer import SemanticLayer
-from mapping.semantics.appearance_smoothing import smoothed_layer_factory
 from mapping.semantics.builtin import SceneClassifiers, observe_builtin, semantic_layer_factory, wants_builtin
 from mapping.semantics.region_extent import scan_extent
 from mapping.snapshot import HistoryRecorder, MapSnapshot, build_snapshot
@@ -137,8 +136,7 @@ class SemanticGraphMapper:
         self._merger = RegionMerge(self.config, self.evidence, self.trace)  # step 1c
         self._poser = ScanPoser(delay_s=self.config.nodes.odometry_delay_s)
         self._builder = NodeBuilder(spacing=self.config.nodes.spacing)
-        factory = semantics or smoothed_layer_factory(self.config.semantics.appearance_smoothing,
-                                                      semantic_layer_factory(self.config.semantics))
+        factory = semantics or semantic_layer_factory(self.config.semantics)
         self.scene = SceneClassifiers.from_config(self.config.semantics)  # built-in laser/camera classifiers
         self.particles = [
             Particle(id=i, topology=Topology(), poses=PoseGraph(config=self.config.pose_graph), semantics=factory())

@@ -36,7 +36,7 @@ from mapping.map_export import semantic_map
 from mapping.filter.particle import Particle
 from mapping.pipeline import map_path
 from mapping.filter.pose_graph import PoseGraph
-from mapping.semantics import FactorGraphSemantics
+from mapping.semantics.builtin import semantic_layer_factory
 from mapping.filter.topology import Topology
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -270,11 +270,10 @@ def bootstrap(result: dict, *, draws: int = 2000, seed: int = 0) -> dict | None:
 
 def synthetic_particles(n_particles: int, n_regions: int, rng: np.random.Generator) -> list[Particle]:
     """Rooms of 6 nodes on both sides of parallel corridors, ``n_regions`` regions in all."""
-    out = []
+    out, layer = [], semantic_layer_factory(SemmapConfig().semantics)  # the mapper's default layer
     for pid in range(n_particles):
-        sc = SemmapConfig().semantics
         topo, poses = Topology(), []
-        sem = FactorGraphSemantics(appearance_correlation=sc.appearance_correlation, appearance_outliers=sc.appearance_outliers)
+        sem = layer()
         for r in range(n_regions):
             rid = topo.new_region()
             hall = r % 5 == 0

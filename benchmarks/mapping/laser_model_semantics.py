@@ -26,7 +26,8 @@ from mapping.evaluation.map_metrics import evaluate_map
 from mapping.io.truth import Truth
 from mapping.map_export import semantic_map
 from mapping.semantic_graph import SemanticGraphMapper
-from mapping.semantics import FactorGraphSemantics, default_semantic_model
+from mapping.semantics import default_semantic_model
+from mapping.semantics.builtin import semantic_layer_factory
 from mapping.simulation import generated_floor, simulate_tour
 
 DATA = Path(__file__).resolve().parents[2] / "mapping" / "data"
@@ -38,9 +39,7 @@ def run(tour, classifier: str, confusion: dict, particles: int):  # type: ignore
     model = default_semantic_model().with_tables(confusion={"laser": confusion})
     sem = SemanticsConfig(laser_classifier=classifier)
     cfg = SemmapConfig(particles=ParticleConfig(count=particles), semantics=sem)
-    mapper = SemanticGraphMapper(cfg, semantics=lambda: FactorGraphSemantics(
-        model, appearance_correlation=sem.appearance_correlation,
-        appearance_outliers=sem.appearance_outliers)).run(events)
+    mapper = SemanticGraphMapper(cfg, semantics=semantic_layer_factory(sem, model)).run(events)
     return evaluate_map(semantic_map(mapper, input_digest=DIGEST), Truth(tour.truth))
 
 

@@ -75,6 +75,7 @@ from mapping.map_export import semantic_map
 from mapping.semantic_graph import SemanticGraphMapper
 from mapping.semantic_map import SemanticMap
 from mapping.semantics import FactorGraphSemantics, default_semantic_model
+from mapping.semantics.builtin import semantic_layer_factory
 from mapping.semantics.laser_data import SAME_BUILDING_MAPS
 from mapping.semantics.laser_features import model_features
 from mapping.semantics.model import SemanticModel
@@ -95,13 +96,8 @@ def layered(doc: SemanticMap, assign: list[int], edges: set[tuple[int, int]], la
     if cfg is None and model is None:
         return bracket_map(doc, assign, edges, laser)
     cfg = cfg or SemanticsConfig(appearance_correlation=0.0, appearance_outliers="category")
-    cue = None if cfg.region_extent_cue is None else load_region_extent_cue(cfg.region_extent_cue)
-    layer = FactorGraphSemantics(model or default_semantic_model(), appearance_correlation=cfg.appearance_correlation,
-                                 appearance_outliers=cfg.appearance_outliers, region_extent_cue=cue,
-                                 region_extent_max_ratio=cfg.region_extent_max_ratio,
-                                 region_extent_label_ratio=cfg.region_extent_label_ratio,
-                                 appearance_region_correlation=cfg.appearance_region_correlation,
-                                 appearance_correlation_length=cfg.appearance_correlation_length)
+    layer = semantic_layer_factory(cfg, model)()  # every semantics.* option of cfg, as the mapper builds it
+    assert isinstance(layer, FactorGraphSemantics)
     for k, (g, probs) in enumerate(zip(assign, laser, strict=True)):
         layer.observe_position(k, doc.nodes[k].pose[0], doc.nodes[k].pose[1])  # ignored without the length
         layer.add_node(k, g)

@@ -37,7 +37,8 @@ from mapping.evaluation.map_metrics import evaluate_map
 from mapping.io.truth import Truth
 from mapping.map_export import semantic_map
 from mapping.semantic_graph import SemanticGraphMapper
-from mapping.semantics import FactorGraphSemantics, default_semantic_model
+from mapping.semantics import default_semantic_model
+from mapping.semantics.builtin import semantic_layer_factory
 from mapping.simulation import generated_floor, simulate_tour
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -72,9 +73,7 @@ def run_mode(tour, mode: str, *, particles: int):  # type: ignore[no-untyped-def
         sem_cfg = SemanticsConfig(laser_classifier=None)
     cfg = SemmapConfig(particles=ParticleConfig(count=particles), semantics=sem_cfg)
     t0 = time.perf_counter()
-    mapper = SemanticGraphMapper(cfg, semantics=lambda: FactorGraphSemantics(
-        model, appearance_correlation=sem_cfg.appearance_correlation,
-        appearance_outliers=sem_cfg.appearance_outliers)).run(events)
+    mapper = SemanticGraphMapper(cfg, semantics=semantic_layer_factory(sem_cfg, model)).run(events)
     dt = time.perf_counter() - t0
     doc = semantic_map(mapper, input_digest=DIGEST)
     return doc, evaluate_map(doc, Truth(tour.truth)), dt, mapper

@@ -14,14 +14,13 @@ classes, P'(a | C) = (1 − ε) P(a | C) + ε / A: the posterior mean of a symme
 category–appearance relation is not the training floors'". It bounds what one region's appearance can say about
 its category by ((1 − ε) max + ε / A) / (ε / A) (ε = 0.15: ≈ 18×; office_g's open_area lab : office 0.67 / 0.054
 ≈ 12×, below the one label's 16×). ε = 0 is the paper's factor (off, the default).
+
+The layer factory (``mapping.semantics.builtin.semantic_layer_factory``) applies :func:`smoothed_model` to the
+configured model, so a smoothed layer has every other ``semantics.*`` option as well.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
-from mapping.semantic_layer import SemanticLayer
-from mapping.semantics.factor_graph import FactorGraphSemantics
 from mapping.semantics.model import SemanticModel
 
 
@@ -34,21 +33,3 @@ def smoothed_model(model: SemanticModel, epsilon: float) -> SemanticModel:
              for c, row in model.category_appearance.items()}
     return model.with_tables(category_appearance=table)
 
-
-def smoothed_layer_factory(epsilon: float,
-                           base: Callable[[], SemanticLayer]) -> Callable[[], SemanticLayer]:
-    """``base`` (one layer per call) with its factor graph's P(a | C) smoothed by ε; ``base`` itself at ε = 0 or
-    for a layer that is not a factor graph. The smoothed model is built once, so every particle shares one model
-    object (label growth is memoised per model, and layers compare their model by identity)."""
-    if epsilon == 0.0:
-        return base
-    proto = base()
-    if not isinstance(proto, FactorGraphSemantics):
-        return base
-    model = smoothed_model(proto.model, epsilon)
-    tau, outliers, ratio = proto.appearance_correlation, proto.appearance_outliers, proto.labelled_appearance_ratio
-    rho, length = proto.appearance_region_correlation, proto.appearance_correlation_length
-    return lambda: FactorGraphSemantics(model, appearance_correlation=tau, appearance_outliers=outliers,
-                                        labelled_appearance_ratio=ratio, appearance_region_correlation=rho,
-                                        appearance_correlation_length=length,
-                                        labelled_hallway_looks=proto.labelled_hallway_looks)

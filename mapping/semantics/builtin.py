@@ -32,7 +32,8 @@ from mapping.semantics.crfh import classify_image
 from mapping.semantics.factor_graph import FactorGraphSemantics
 from mapping.semantics.laser_confusion import load_laser_confusion
 from mapping.semantics.laser_features import model_features
-from mapping.semantics.model import Table, default_semantic_model, load_semantic_model
+from mapping.semantics.appearance_smoothing import smoothed_model
+from mapping.semantics.model import SemanticModel, Table, default_semantic_model, load_semantic_model
 from mapping.semantics.region_extent import load_region_extent_cue
 from mapping.semantics.scene_classifier import LinearSceneClassifier, load_classifier
 
@@ -204,12 +205,19 @@ def wants_builtin(layer: SemanticLayer, source: str) -> bool:
     return bool(check(source)) if check is not None else False
 
 
-def semantic_layer_factory(cfg: SemanticsConfig):  # type: ignore[no-untyped-def]
-    """A zero-argument factory of the configured layer (one call per particle)."""
+def semantic_layer_factory(cfg: SemanticsConfig, model: SemanticModel | None = None):  # type: ignore[no-untyped-def]
+    """A zero-argument factory of the configured layer (one call per particle): the one place a layer is built from
+    ``semantics.*``, every option carried through. ``model`` replaces the configured one (``cfg.model`` and
+    ``cfg.category_prior``: a benchmark's own tables, its prior as given); ``appearance_smoothing`` still applies.
+    The model is built once, so every particle shares one model object (label growth is memoised per model, and
+    layers compare their model by identity)."""
     if cfg.layer == "uniform":
         return UniformSemantics
-    model = load_semantic_model(cfg.model) if cfg.model else default_semantic_model()
-    model = model.with_fitted_prior() if cfg.category_prior == "fitted" else model
+    if model is None:
+        model = load_semantic_model(cfg.model) if cfg.model else default_semantic_model()
+        model = model.with_fitted_prior() if cfg.category_prior == "fitted" else model
+    if cfg.appearance_smoothing:  # ε = 0 keeps the model object itself
+        model = smoothed_model(model, cfg.appearance_smoothing)
     tau, outliers, ratio = cfg.appearance_correlation, cfg.appearance_outliers, cfg.labelled_appearance_ratio
     cue = None if cfg.region_extent_cue is None else load_region_extent_cue(cfg.region_extent_cue)
     cue_ratio, heard = cfg.region_extent_max_ratio, cfg.region_extent_label_ratio

@@ -55,3 +55,20 @@ def test_zero_is_the_fitted_table_and_particles_share_one_model() -> None:
     assert off.model is mapper_layer(appearance_smoothing=0.0).model  # ε = 0: the default model object itself
     np.testing.assert_allclose(mapper_layer(appearance_smoothing=0.15).model.appearance_table,
                                0.85 * off.model.appearance_table + 0.05, atol=1e-12)
+
+
+def test_smoothing_keeps_the_region_extent_cue() -> None:
+    """With ε > 0 the mapper's layer still has every other ``semantics.*`` option: here the region extent cue, whose
+    factor into C_r (``category_factors``' ``extent``) is the same as without smoothing."""
+    factors = []
+    for eps in (0.0, 0.15):
+        layer = mapper_layer(appearance_smoothing=eps, region_extent_cue="builtin")
+        for n in range(5):
+            layer.add_node(n, 0)
+            layer.observe_appearance(n, "laser", LASER_OPEN_AREA)
+            layer.observe_extent(n, 60.0)
+        f = layer.category_factors(0)
+        assert f is not None
+        factors.append(f["extent"])
+    assert np.ptp(factors[0]) > 0.1  # the cue says something about a 60 m² region
+    np.testing.assert_allclose(factors[1], factors[0], atol=1e-12)

@@ -4,39 +4,26 @@ beside the replay's progress, in a real browser (docs/web.md, "Tour")."""
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
-import pytest
-from service_helpers import TOKEN
+from browser_helpers import needs_chromium, tour_page
 
-CHROMIUM = Path("/usr/bin/chromium")
 #: The tour's first records: a short log keeps the robust profile's delay estimate and mapping to seconds.
 RECORDS = 100
 
 
-@pytest.mark.skipif(not CHROMIUM.exists(), reason="needs /usr/bin/chromium (scripts/test.sh installs it)")
+@needs_chromium
 def test_the_tour_page_shows_a_robust_log_jobs_stage(server, tour_records, tmp_path) -> None:
-    from playwright.sync_api import expect, sync_playwright
-
-    from test_tour_page_browser import ARGS
+    from playwright.sync_api import expect
 
     log = tmp_path / "short.jsonl"
     log.write_text("".join(json.dumps(r) + "\n" for r in tour_records[:RECORDS]))
-    with sync_playwright() as pw:
-        browser = pw.chromium.launch(executable_path=str(CHROMIUM), args=ARGS, headless=True)
-        try:
-            page = browser.new_page(viewport={"width": 1280, "height": 800})
-            page.set_default_timeout(120_000)
-            page.goto(f"{server.base}/#token={TOKEN}")
-            expect(page.locator("#app")).to_be_visible()
-            page.select_option("#profile", "robust")
-            page.click("#create-session")
-            expect(page.locator("#session-info")).to_contain_text("profile robust")
-            page.set_input_files("#log-file", str(log))
-            expect(page.locator("#job-status")).to_have_text("replay done", timeout=300_000)
-            [job] = server.client().get("/api/jobs", params={"kind": "log"}).json()
-            assert (job["state"], job["stage"]) == ("done", "mapping")
-            # The page's stage is the server's field, from the job answer it fetched once the job had ended.
-            expect(page.locator("#job-stage")).to_have_text(job["stage"])
-        finally:
-            browser.close()
+    with tour_page(server) as page:
+        page.select_option("#profile", "robust")
+        page.click("#create-session")
+        expect(page.locator("#session-info")).to_contain_text("profile robust")
+        page.set_input_files("#log-file", str(log))
+        expect(page.locator("#job-status")).to_have_text("replay done", timeout=300_000)
+        [job] = server.client().get("/api/jobs", params={"kind": "log"}).json()
+        assert (job["state"], job["stage"]) == ("done", "mapping")
+        # The page's stage is the server's field, from the job answer it fetched once the job had ended.
+        expect(page.locator("#job-stage")).to_have_text(job["stage"])

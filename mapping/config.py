@@ -1042,6 +1042,12 @@ class MergeConfig(_Section):
         "points a corridor's cloud explains through its door is not merged into the corridor the laser reads as a "
         "hallway); mapping/filter/hallway_merge.py; None = off (the paper)"
     )
+    hallway_gap_covisible: float | None = Field(
+        None, ge=0.0, description="beyond the paper: with hallway_gap set, its refusal also needs the geometry to "
+        "disagree: the co-visible share of the two regions' nodes (edge_covisible's c) below this (a piece of "
+        "corridor the laser reads as room still merges with the corridor it sees along); a priori 0.12, eq. 6's "
+        "P = 1/2 share at regions.alpha = 100; mapping/filter/hallway_merge.py; None = the hallway gap alone"
+    )
 
 
 class RobustBackendConfig(_Section):

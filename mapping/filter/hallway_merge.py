@@ -16,9 +16,22 @@ each region with its own factors). Pieces of one corridor (both near 1) and piec
 their belief spreads over the room categories) differ little; a corridor and a room by most of the range. A region
 of one node (one scan's look) is not gated, nor are the door-stay rejoin and the end-of-tour merges. Deviation from
 §IV-A.3 (docs/semantic-graph.md "A merge needs the two regions to agree on hallway").
+
+With ``merge.hallway_gap_covisible`` also set, the laser's disagreement alone does not refuse the merge: the geometry
+must disagree too. The merge is refused only when, besides the hallway gap, the co-visible share of the two regions'
+nodes (:func:`mapping.filter.merge_covisibility.region_covisibility`, the ``merge.edge_covisible`` measure
+c(A, B) = mean similarity across / mean within the less coherent region) is below ``hallway_gap_covisible``. Pieces
+of one corridor that the laser reads as room see the rest of the corridor along it; an office entered through its
+door sees the corridor only through the door. A priori value: the share at which eq. 6 would accept the cut
+between the two regions with P = 1/2. With P = 1/(1 + α·Nc³), P = 1/2 at Nc* = α^(-1/3); for two regions of equal
+size and within-similarity w with cross-similarity s = c·w, Nc = 2c/(1 + c), so c* = Nc*/(2 − Nc*) (α = 100,
+``regions.alpha``: Nc* = 0.215, c* = 0.12). Below it eq. 6's own similarity would more likely than not keep the
+two apart.
 """
 
 from __future__ import annotations
+
+from collections.abc import Callable
 
 from mapping.semantic_layer import SemanticLayer
 
@@ -39,3 +52,18 @@ def hallway_conflict(layer: SemanticLayer, a: int, b: int, *, sizes: tuple[int, 
     if min(sizes) < 2:
         return False
     return abs(hallway_belief(layer, a) - hallway_belief(layer, b)) >= gap
+
+
+def hallway_refused(layer: SemanticLayer, a: int, b: int, *, sizes: tuple[int, int], gap: float,
+                    covisible: float | None = None, share: Callable[[], float | None] | None = None) -> bool:
+    """Whether ``merge.hallway_gap`` refuses a step-1c merge of ``a`` and ``b``: they conflict on hallway
+    (:func:`hallway_conflict`) and, when ``covisible`` is set, their co-visible share (``share()``, read only on a
+    conflict; None for a region of one node) is below it as well (module docstring)."""
+    if not hallway_conflict(layer, a, b, sizes=sizes, gap=gap):
+        return False
+    if covisible is None:
+        return True
+    if share is None:
+        raise ValueError("hallway_gap_covisible needs the regions' co-visible share")
+    c = share()
+    return c is not None and c < covisible

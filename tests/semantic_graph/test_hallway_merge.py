@@ -1,10 +1,17 @@
 """merge.hallway_gap: a room region and a corridor region the laser looks tell apart do not merge; pieces of one room
-(beliefs spread over the room categories) and regions of one node do."""
+(beliefs spread over the room categories) and regions of one node do; with merge.hallway_gap_covisible, only when the
+two regions also barely see each other."""
 
 from __future__ import annotations
 
-from mapping.config import SemmapConfig
-from mapping.filter.hallway_merge import hallway_belief, hallway_conflict
+import numpy as np
+from test_merge_covisibility import PATH
+from two_room_world import drive, two_rooms
+
+from mapping.config import ParticleConfig, SemmapConfig
+from mapping.filter.hallway_merge import hallway_belief, hallway_conflict, hallway_refused
+from mapping.filter.merge_covisibility import region_covisibility
+from mapping.semantic_graph import SemanticGraphMapper
 from mapping.semantics import FactorGraphSemantics, default_semantic_model
 
 ROOM = {"room": 0.65, "hallway": 0.2, "open_area": 0.15}  # the held-out Freiburg laser fold's typical office look
@@ -35,3 +42,32 @@ def test_a_corridor_and_a_room_conflict_and_pieces_of_one_room_do_not() -> None:
     assert hallway_conflict(layer, 2, 0, sizes=(4, 9), gap=0.5)
     assert not hallway_conflict(layer, 1, 2, sizes=(6, 4), gap=0.5)  # office vs furnished room: both rooms
     assert not hallway_conflict(layer, 0, 3, sizes=(9, 1), gap=0.5)  # one node: not gated
+
+
+def test_with_hallway_gap_covisible_the_gap_refuses_only_regions_that_do_not_see_each_other() -> None:
+    """merge.hallway_gap_covisible: the laser's hallway gap refuses a merge only when the geometry disagrees too (the
+    co-visible share of the real driven two-room world: two halves of one room see each other, two rooms through a
+    door barely)."""
+    config = SemmapConfig(particles=ParticleConfig(count=2, seed=0))
+    assert config.merge.hallway_gap_covisible is None
+    events, t, truth = drive(two_rooms()[0], PATH)
+    mapper = SemanticGraphMapper(config).run(events)
+    p = mapper.ml_particle()
+    at = truth[np.searchsorted(t, np.array([n.t for n in mapper.nodes]) - 1e-3), 0]
+    room_a = [n for n in range(len(at)) if at[n] < 6.0]
+    room_b = [n for n in range(len(at)) if at[n] > 7.1]
+    half = len(room_a) // 2
+
+    def halves() -> float | None:
+        return region_covisibility(p, room_a[:half], room_a[half:], evidence=mapper.evidence)
+
+    def rooms() -> float | None:
+        return region_covisibility(p, room_a, room_b, evidence=mapper.evidence)
+
+    layer = _layer()
+    sizes = (9, 6)  # corridor region 0 against office region 1: a hallway conflict at gap 0.5
+    assert hallway_refused(layer, 0, 1, sizes=sizes, gap=0.5)  # the gap alone (cat23's rule)
+    assert not hallway_refused(layer, 0, 1, sizes=sizes, gap=0.5, covisible=0.5, share=halves)  # same space
+    assert hallway_refused(layer, 0, 1, sizes=sizes, gap=0.5, covisible=0.5, share=rooms)  # through a door only
+    assert not hallway_refused(layer, 0, 1, sizes=sizes, gap=0.5, covisible=0.5, share=lambda: None)  # one node
+    assert not hallway_refused(layer, 1, 2, sizes=(6, 4), gap=0.5, covisible=0.5, share=rooms)  # no hallway gap

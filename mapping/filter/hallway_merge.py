@@ -7,8 +7,8 @@ what its nodes saw through every open door along it, so an office the robot has 
 a revisit edge between the office and the corridor merges the office into the corridor: its nodes then take the
 corridor's category (the real Freiburg 079 scans, office R13 at every filter seed: the issue-19 notes, Sessions 21
 fr079seg and 23 cat23). The semantic layer has already told the two apart. Of its categories, hallway is the one a
-laser scan's look tells from the rest across buildings (real Freiburg corridors read 96-98 % right by a model trained
-on neither building; the room categories among themselves far less, which is why
+laser scan's look tells from the rest across buildings (a model trained on neither Freiburg building reads their real
+corridors as hallway almost always; the room categories among themselves far less, which is why
 :data:`mapping.semantics.factor_graph.UNBOUNDED_CATEGORIES` keeps the hallway's ratios alone), so the rule reads only
 P(C_r = hallway): with ``hallway_gap`` set, a step-1c merge (``accepted_edge`` or ``adjacent``) of two regions of at
 least two nodes each is not made when |P_a(hallway) − P_b(hallway)| ≥ ``hallway_gap`` (eq. 4's marginals of C_r,

@@ -3,9 +3,10 @@
 A verdict is a pure function of the two local submaps (their nodes, the nodes' poses along the registered chain,
 the nodes' scans), the match pose, the translation window and the verifier's configuration (fixed per verifier).
 The verifier's own verdict cache is keyed by the node count of the tour (and a 5 cm pose bucket), so a pair
-verified again after the tour grew by a node is computed afresh even when nothing it reads has changed: on the
-speed tour under the place submap tests (``place_recognition.submap_fitness``) a quarter of the verdicts computed
-are of byte-identical inputs, the same region match repeated in a later proposal round. This memo reuses those.
+verified again after the tour grew by a node is computed afresh even when nothing it reads has changed: under the
+place submap tests (``place_recognition.submap_fitness``) the same region match is often repeated, with
+byte-identical inputs, in a later proposal round (counted in the issue-18 notes, Session 23 verif23). This memo
+reuses those verdicts.
 
 It changes no result: an entry is reused only when a strong hash (BLAKE2b, 256 bits) of all the inputs' bytes
 equals the stored one, so the verdict returned is the one the computation would give again.

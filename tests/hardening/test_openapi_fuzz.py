@@ -7,6 +7,12 @@ message, so a regression names the route rather than a count. Two streaming rout
 fuzzer's request to them does not end until the stream does: ``GET /api/jobs/{job_id}/events`` (SSE, open
 until the job ends) and ``GET /api/sessions/{session_id}/viewer`` (a proxied viser page / websocket); both
 are tested by tests/server/.
+
+A read of a session whose mapper is still behind answers 503 with Retry-After once ``read_wait_seconds`` has passed
+(the server's designed "busy", docs/service.md), as does a request for a loaded-session slot while all are busy. The
+fuzzer creates sessions of many particles and replays large simulated tours into them, so on a busy machine such a
+read would wait out the default 120 s and the request time out; the server here waits 5 s, and 503 counts as an
+answer (every other 5xx still fails the route, and a 500 in the server's log fails the test).
 """
 
 from __future__ import annotations
@@ -21,6 +27,8 @@ import pytest
 from tests.server.service_helpers import TOKEN, ServerProcess
 
 EXAMPLES = 8
+#: seconds a read waits for a busy session's mapper before its 503 (the server's default is 120 s)
+READ_WAIT_S = 5
 STREAMS = ("/api/jobs/{job_id}/events", "/api/sessions/{session_id}/viewer")
 
 
@@ -49,10 +57,14 @@ def failures(ndjson: Path) -> dict[str, set[str]]:
 
 @pytest.mark.slow
 def test_no_server_errors_and_no_schema_violations(tmp_path: Path) -> None:
-    server = ServerProcess(tmp_path / "data", env={"SEMMAP_MAX_UPLOAD_BYTES": str(4 << 20)})
+    server = ServerProcess(tmp_path / "data", env={"SEMMAP_MAX_UPLOAD_BYTES": str(4 << 20),
+                                                   "SEMMAP_READ_WAIT_SECONDS": str(READ_WAIT_S)})
     report = tmp_path / "events.ndjson"
+    config = tmp_path / "schemathesis.toml"
+    config.write_text('[checks.not_a_server_error]\nexpected-statuses = ["2XX", "3XX", "4XX", "503"]\n')
     try:
-        args = [str(Path(sys.executable).parent / "schemathesis"), "run", server.base + "/openapi.json",
+        args = [str(Path(sys.executable).parent / "schemathesis"), "--config-file", str(config), "run",
+                server.base + "/openapi.json",
                 "-H", f"Authorization: Bearer {TOKEN}", "-c", "not_a_server_error,response_schema_conformance",
                 "-n", str(EXAMPLES), "--seed", "1", "--phases", "examples,coverage,fuzzing",
                 "--request-timeout", "30", "--report", "ndjson", "--report-ndjson-path", str(report)]  # fmt: skip

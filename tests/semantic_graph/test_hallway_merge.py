@@ -4,14 +4,11 @@ two regions also barely see each other."""
 
 from __future__ import annotations
 
-import numpy as np
-from test_merge_covisibility import PATH
-from two_room_world import drive, two_rooms
+from test_merge_covisibility import mapped_two_rooms
 
 from mapping.config import ParticleConfig, SemmapConfig
 from mapping.filter.hallway_merge import hallway_belief, hallway_conflict, hallway_refused
 from mapping.filter.merge_covisibility import region_covisibility
-from mapping.semantic_graph import SemanticGraphMapper
 from mapping.semantics import FactorGraphSemantics, default_semantic_model
 
 ROOM = {"room": 0.65, "hallway": 0.2, "open_area": 0.15}  # the held-out Freiburg laser fold's typical office look
@@ -50,12 +47,8 @@ def test_with_hallway_gap_covisible_the_gap_refuses_only_regions_that_do_not_see
     door barely)."""
     config = SemmapConfig(particles=ParticleConfig(count=2, seed=0))
     assert config.merge.hallway_gap_covisible is None
-    events, t, truth = drive(two_rooms()[0], PATH)
-    mapper = SemanticGraphMapper(config).run(events)
+    mapper, room_a, room_b = mapped_two_rooms(config)
     p = mapper.ml_particle()
-    at = truth[np.searchsorted(t, np.array([n.t for n in mapper.nodes]) - 1e-3), 0]
-    room_a = [n for n in range(len(at)) if at[n] < 6.0]
-    room_b = [n for n in range(len(at)) if at[n] > 7.1]
     half = len(room_a) // 2
 
     def halves() -> float | None:

@@ -14,15 +14,20 @@ from mapping.semantic_graph import SemanticGraphMapper
 PATH = [(1.5, 1.5), (5.0, 1.5), (5.0, 4.0), (1.5, 4.0), (1.5, 3.0), (8.0, 3.0), (11.5, 1.5), (11.5, 4.5), (8.0, 4.5)]
 
 
+def mapped_two_rooms(config: SemmapConfig) -> tuple[SemanticGraphMapper, list[int], list[int]]:
+    """The two-room world driven along :data:`PATH` and mapped with ``config``; the mapper and the nodes in room A
+    (x < 6 m) and in room B (x > 7.1 m), by the driven truth."""
+    events, t, truth = drive(two_rooms()[0], PATH)
+    mapper = SemanticGraphMapper(config).run(events)
+    at = truth[np.searchsorted(t, np.array([n.t for n in mapper.nodes]) - 1e-3), 0]
+    return mapper, [n for n in range(len(at)) if at[n] < 6.0], [n for n in range(len(at)) if at[n] > 7.1]
+
+
 def test_two_rooms_joined_by_a_door_fail_the_gate_and_two_halves_of_one_room_pass() -> None:
     config = SemmapConfig(particles=ParticleConfig(count=2, seed=0))
     assert config.merge.edge_covisible is None
-    events, t, truth = drive(two_rooms()[0], PATH)
-    mapper = SemanticGraphMapper(config).run(events)
+    mapper, room_a, room_b = mapped_two_rooms(config)
     p = mapper.ml_particle()
-    at = truth[np.searchsorted(t, np.array([n.t for n in mapper.nodes]) - 1e-3), 0]
-    room_a = [n for n in range(len(at)) if at[n] < 6.0]
-    room_b = [n for n in range(len(at)) if at[n] > 7.1]
     half = len(room_a) // 2
     rooms = region_covisibility(p, room_a, room_b, evidence=mapper.evidence)
     halves = region_covisibility(p, room_a[:half], room_a[half:], evidence=mapper.evidence)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import signal
 import socket
+import sqlite3
 import subprocess
 import sys
 import time
@@ -154,3 +155,18 @@ def narrated_session(client: httpx.Client, records: list[dict], *, particles: in
         assert r.status_code == 200, r.text
     assert client.post(f"/api/sessions/{sid}/finish").json()["state"] == "finished"
     return sid
+
+
+#: The sessions table before profiles (and before stored odometry delays): the columns every version has.
+OLD_SESSION_COLUMNS = ("id TEXT PRIMARY KEY, name TEXT NOT NULL, created REAL NOT NULL, particles INTEGER NOT NULL, "
+                       "seed INTEGER NOT NULL, language INTEGER NOT NULL")
+
+
+def old_sessions_db(path: Path, columns: str, row: tuple[object, ...]) -> Path:
+    """A store database written by an older server: a ``sessions`` table of ``columns`` (SQL) holding ``row``."""
+    db = sqlite3.connect(path)
+    db.execute(f"CREATE TABLE sessions ({columns})")
+    db.execute(f"INSERT INTO sessions VALUES ({', '.join('?' * len(row))})", row)
+    db.commit()
+    db.close()
+    return path

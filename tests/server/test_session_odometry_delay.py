@@ -5,13 +5,12 @@ session (a restart and an import map with it) and shows it; a session fed live h
 from __future__ import annotations
 
 import json
-import sqlite3
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
-from service_helpers import ROOT, post_tour, wait_for_job, without_input
+from service_helpers import OLD_SESSION_COLUMNS, ROOT, old_sessions_db, post_tour, wait_for_job, without_input
 
 from server.store import Store
 
@@ -77,13 +76,8 @@ def test_a_session_fed_live_keeps_no_delay(server, tour_records) -> None:
 
 
 def test_a_database_from_before_estimated_delays_reads_none(tmp_path: Path) -> None:
-    db = sqlite3.connect(tmp_path / "semmap.db")
-    db.execute("CREATE TABLE sessions (id TEXT PRIMARY KEY, name TEXT NOT NULL, created REAL NOT NULL, "
-               "particles INTEGER NOT NULL, seed INTEGER NOT NULL, language INTEGER NOT NULL, "
-               "profile TEXT NOT NULL DEFAULT 'paper')")
-    db.execute("INSERT INTO sessions VALUES ('s1', 'old', 1.0, 3, 0, 1, 'robust')")
-    db.commit()
-    db.close()
+    old_sessions_db(tmp_path / "semmap.db", OLD_SESSION_COLUMNS + ", profile TEXT NOT NULL DEFAULT 'paper'",
+                    ("s1", "old", 1.0, 3, 0, 1, "robust"))
     store = Store(tmp_path / "semmap.db", tmp_path / "blobs")
     try:
         row = store.session("s1")

@@ -3,10 +3,9 @@ too; an unknown profile is a 422 naming the field and the valid ones; a database
 
 from __future__ import annotations
 
-import sqlite3
 from pathlib import Path
 
-from service_helpers import wait_for_job
+from service_helpers import OLD_SESSION_COLUMNS, old_sessions_db, wait_for_job
 
 from mapping.config_profiles import resolve_config
 from server.store import Store
@@ -51,12 +50,7 @@ def test_a_robust_session_and_its_log_job_map_with_the_profile(server, tour_arch
 
 
 def test_a_database_from_before_profiles_reads_paper(tmp_path: Path) -> None:
-    db = sqlite3.connect(tmp_path / "semmap.db")
-    db.execute("CREATE TABLE sessions (id TEXT PRIMARY KEY, name TEXT NOT NULL, created REAL NOT NULL, "
-               "particles INTEGER NOT NULL, seed INTEGER NOT NULL, language INTEGER NOT NULL)")
-    db.execute("INSERT INTO sessions VALUES ('s1', 'old', 1.0, 3, 0, 1)")
-    db.commit()
-    db.close()
+    old_sessions_db(tmp_path / "semmap.db", OLD_SESSION_COLUMNS, ("s1", "old", 1.0, 3, 0, 1))
     store = Store(tmp_path / "semmap.db", tmp_path / "blobs")
     try:
         row = store.session("s1")

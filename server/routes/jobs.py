@@ -155,20 +155,24 @@ async def ticket_or_token(request: Request, job_id: str, ticket: Annotated[str |
     responses={200: {"content": {"text/event-stream": {}}}},
 )  # fmt: skip
 async def job_events(job_id: str, store: StoreDep) -> StreamingResponse:
-    """Server-sent ``progress`` events (JSON like ``GET /api/jobs/{id}``) until the job ends, then ``end``."""
+    """Server-sent ``progress`` events (JSON like ``GET /api/jobs/{id}``: id, state, progress, error, and a log job's
+    ``stage`` when it has one) whenever one of state, progress or stage changes, until the job ends, then ``end``."""
     _job(store, job_id)
 
     async def stream() -> AsyncIterator[str]:
-        last: tuple[str, float] | None = None
+        last: tuple[str, float, str | None] | None = None
         n = 0
         while True:
             row = store.job(job_id)
             if row is None:
                 return
-            now = (row.state, round(row.progress, 4))
+            stage = row.params.get("stage")
+            now = (row.state, round(row.progress, 4), stage)
             if now != last:
                 n += 1
                 data = {"id": row.id, "state": row.state, "progress": row.progress, "error": row.error}
+                if stage is not None:
+                    data["stage"] = stage
                 yield f"id: {n}\nevent: progress\ndata: {json.dumps(data)}\n\n"
                 last = now
             if row.state in TERMINAL:

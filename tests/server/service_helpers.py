@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import socket
@@ -107,6 +108,24 @@ def wait_for_job(client: httpx.Client, job: str, *, timeout_s: float = 120.0) ->
             break
         time.sleep(0.1)
     return row
+
+
+def sse_events(server: ServerProcess, url: str, *, timeout_s: float = 60.0, **kw) -> list[tuple[str, dict]]:
+    """The ``(event, data)`` pairs of a server-sent event stream at ``url`` (``GET /api/jobs/{id}/events``), up to
+    and including its ``end`` event; ``timeout_s`` bounds each read."""
+    events = []
+    with httpx.stream("GET", server.base + url, timeout=timeout_s, **kw) as r:
+        assert r.status_code == 200, r.read()
+        assert r.headers["content-type"].startswith("text/event-stream")
+        kind = None
+        for line in r.iter_lines():
+            if line.startswith("event: "):
+                kind = line[7:]
+            elif line.startswith("data: "):
+                events.append((kind, json.loads(line[6:])))
+                if kind == "end":
+                    break
+    return events
 
 
 def occupy_job_threads(client: httpx.Client, tour_archive: Path, *, threads: int = 2) -> list[str]:

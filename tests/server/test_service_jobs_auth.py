@@ -8,23 +8,7 @@ import tarfile
 import time
 
 import httpx
-from service_helpers import TOKEN, wait_for_job
-
-
-def _sse(server, url: str, **kw) -> list[tuple[str, dict]]:
-    events = []
-    with httpx.stream("GET", server.base + url, timeout=60, **kw) as r:
-        assert r.status_code == 200, r.read()
-        assert r.headers["content-type"].startswith("text/event-stream")
-        kind = None
-        for line in r.iter_lines():
-            if line.startswith("event: "):
-                kind = line[7:]
-            elif line.startswith("data: "):
-                events.append((kind, json.loads(line[6:])))
-                if kind == "end":
-                    break
-    return events
+from service_helpers import TOKEN, sse_events, wait_for_job
 
 
 def test_log_job_progress_over_sse_with_ticket(server, tour_archive) -> None:
@@ -35,7 +19,7 @@ def test_log_job_progress_over_sse_with_ticket(server, tour_archive) -> None:
     assert r.status_code == 202
     body = r.json()
     # The SSE URL works with no header and no cookie: the ticket is the credential.
-    events = _sse(server, body["events_url"])
+    events = sse_events(server, body["events_url"])
     assert events[-1] == ("end", {"state": "done"})
     progress = [d["progress"] for k, d in events if k == "progress"]
     assert progress == sorted(progress) and progress[-1] == 1.0

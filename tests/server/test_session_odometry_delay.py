@@ -10,8 +10,11 @@ import sys
 from pathlib import Path
 
 import pytest
-from service_helpers import OLD_SESSION_COLUMNS, ROOT, old_sessions_db, post_tour, wait_for_job, without_input
+from service_helpers import (
+    OLD_SESSION_COLUMNS, ROOT, old_sessions_db, post_tour, sse_events, wait_for_job, without_input,
+)
 
+from server.log_replay import ESTIMATING, MAPPING
 from server.store import Store
 
 #: The simulated tour's scans are stamped this late against its odometry (the estimator's grid step is 0.01 s).
@@ -43,8 +46,12 @@ def test_an_uploaded_log_is_mapped_with_its_estimated_delay_like_the_cli(start_s
     sid = c.post("/api/sessions", json={"particles": 2, "profile": "robust"}).json()["id"]
     assert c.get(f"/api/sessions/{sid}").json()["odometry_delay_s"] is None
     with delayed_log.open("rb") as fh:
-        job = c.post(f"/api/sessions/{sid}/log", files={"file": (delayed_log.name, fh)}).json()["job"]
-    done = wait_for_job(c, job, timeout_s=900)
+        created = c.post(f"/api/sessions/{sid}/log", files={"file": (delayed_log.name, fh)}).json()
+    # The job's event stream carries its stage as it changes: the estimate first, then the mapping.
+    events = sse_events(first, created["events_url"], timeout_s=900)
+    stages = [d["stage"] for kind, d in events if kind == "progress" and "stage" in d]
+    assert [s for i, s in enumerate(stages) if i == 0 or stages[i - 1] != s] == [ESTIMATING, MAPPING], events
+    done = wait_for_job(c, created["job"], timeout_s=900)
     assert (done["state"], done["stage"]) == ("done", "mapping"), (done, first.log_text()[-4000:])
     delay = c.get(f"/api/sessions/{sid}").json()["odometry_delay_s"]
     assert delay is not None and abs(delay - DELAY_S) <= GRID_STEP_S + 1e-9

@@ -3,7 +3,7 @@
 
 const $ = (id) => document.getElementById(id);
 // applied: the session's applied-events count (keys the provenance cache); liveRegions: the ML particle's regions.
-const state = { session: null, job: null, jobEnded: null, events: null, poll: null, applied: null, liveRegions: [], drawn: "" };
+const state = { session: null, job: null, events: null, poll: null, applied: null, liveRegions: [], drawn: "" };
 
 async function api(path, options = {}) {
   const res = await fetch(path, { credentials: "same-origin", ...options });
@@ -123,7 +123,6 @@ async function refresh() {
   if (!state.session) return;
   const id = state.session;
   loadSessions().catch(() => {});
-  loadJobStage();
   try {
     const s = await api(`/api/sessions/${id}`);
     $("session-info").textContent = `${s.state}: ${s.events} events, ${s.nodes} nodes, ${s.regions} regions`
@@ -180,19 +179,6 @@ function drawRegions(regions, here) {
 }
 
 // -- tours and uploads --------------------------------------------------------------------
-// The replay's stage (a log job's step, `GET /api/jobs/{id}`'s `stage`: estimating the odometry delay, then mapping)
-// beside its progress; asked with the page's poll until the job has ended (its last answer, the final stage, stays).
-async function loadJobStage() {
-  const job = state.job;
-  if (!job || state.jobEnded === job) return;
-  try {
-    const j = await api(`/api/jobs/${job}`);
-    if (state.job !== job) return;
-    $("job-stage").textContent = j.stage || "";
-    if (["done", "failed", "cancelled"].includes(j.state)) state.jobEnded = job;
-  } catch (e) { /* the next poll asks again */ }
-}
-
 function followJob(job, eventsUrl) {
   state.job = job;
   $("job-stage").textContent = "";
@@ -203,6 +189,8 @@ function followJob(job, eventsUrl) {
     const d = JSON.parse(ev.data);
     $("progress").value = d.progress;
     $("job-status").textContent = `replay ${d.state} ${(100 * d.progress).toFixed(0)}%` + (d.error ? `: ${d.error}` : "");
+    // A log job's step (estimating the odometry delay, then mapping), sent by the stream when it changes.
+    if (d.stage !== undefined) $("job-stage").textContent = d.stage;
   });
   es.addEventListener("end", (ev) => {
     const d = JSON.parse(ev.data);

@@ -1,5 +1,5 @@
-"""The tour page shows a log job's ``stage`` (``GET /api/jobs/{id}``: estimating the odometry delay, then mapping)
-beside the replay's progress, in a real browser (docs/web.md, "Tour")."""
+"""The tour page shows a log job's ``stage`` (estimating the odometry delay, then mapping; sent by the job's event
+stream ``GET /api/jobs/{id}/events``) beside the replay's progress, in a real browser (docs/web.md, "Tour")."""
 
 from __future__ import annotations
 
@@ -25,5 +25,5 @@ def test_the_tour_page_shows_a_robust_log_jobs_stage(server, tour_records, tmp_p
         expect(page.locator("#job-status")).to_have_text("replay done", timeout=300_000)
         [job] = server.client().get("/api/jobs", params={"kind": "log"}).json()
         assert (job["state"], job["stage"]) == ("done", "mapping")
-        # The page's stage is the server's field, from the job answer it fetched once the job had ended.
+        # The page's stage is the server's field, from the job's event stream.
         expect(page.locator("#job-stage")).to_have_text(job["stage"])

@@ -522,6 +522,14 @@ class DoorwayConfig(_Section):
         False, description="with corridor_ratio, the end-of-tour hall merge (merge.uniform_hall) reads the same "
         "widened doorway width as region allocation (mapping/filter/corridor_doors.py); False = doorways.width"
     )
+    hall_ratio: float | None = Field(
+        None, gt=0.0, lt=1.0, description="beyond the paper: in region allocation (step 1a) a passage is also a "
+        "doorway when narrower than this times the width of the hall the particle's current region runs along "
+        "(Passages.hall_width, as merge.uniform_hall reads it; None in a room or open space), at most DOUBLE_DOOR_M "
+        "(2.44 m): a door opening off a corridor is at most half as wide as it (IBC 2018 1005.7.1: a door in any "
+        "position reduces the required width by no more than one-half), so 0.5; mapping/filter/corridor_doors.py "
+        "hall_doors; None = off"
+    )
 
 
 class PoseGraphConfig(_Section):

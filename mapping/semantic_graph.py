@@ -44,7 +44,7 @@ from mapping.events import (
 )  # fmt: skip
 from mapping.filter.closure_sharing import holds_pair, share_closures
 from mapping.filter.closures import ClosureCheck
-from mapping.filter.corridor_doors import corridor_doors
+from mapping.filter.corridor_doors import corridor_doors, entered_from, hall_doors
 from mapping.filter.covisible_merge import merge_covisible
 from mapping.filter.edges import EdgeProposals, proposes_from_current
 from mapping.filter.final_refine import refine as refine_locally
@@ -341,8 +341,11 @@ class SemanticGraphMapper:
             # 1. Proposal: the node joins the current region and the pose graph (odometry edge): G_t^-.
             region = add_node(p, k, region=None, config=self.config, evidence=self.evidence)
             # 1a. Sample region allocation: probabilistic bisection of the current region (eq. 6).
-            created = bisect_region(p, region, config=corridor_doors(self.config, self.evidence.similarity.passages),
-                                    evidence=self.evidence, rng=self.rng,
+            passages = self.evidence.similarity.passages
+            allocation = corridor_doors(self.config, passages)
+            if allocation.doorways.hall_ratio is not None:  # doorways.hall_ratio: the hall a door opens from
+                allocation = hall_doors(allocation, passages, entered_from(p, region))
+            created = bisect_region(p, region, config=allocation, evidence=self.evidence, rng=self.rng,
                                     trace=self.trace)  # fmt: skip
             if created is not None:
                 # 1b-1c. Region edges from the new region R_i, then merges.

@@ -1210,6 +1210,13 @@ class SemanticsConfig(_Section):
         "mapping/semantics/appearance_decay.py, docs/semantic-layer.md \"Correlation that decays with distance\"); "
         "None = one ρ per region (off)"
     )
+    unheard_category_prior: bool = Field(
+        False, description="every region without a heard label (the region extent cue's rule: no place label, region "
+        "labels spanning less than region_extent_label_ratio) takes the semantic model's fitted_category_prior as "
+        "P(C_r); a region the narration named keeps the uniform prior, so a label naming a rare category is not "
+        "fought (a deviation from ICRA 2014 Fig. 4, which has no prior factor; mapping/semantics/factor_graph.py, "
+        "docs/semantic-layer.md \"Category prior of unnamed regions\"); False = the paper's uniform P(C_r) (off)"
+    )
     labelled_hallway_looks: float | None = Field(
         None, gt=0.0, description="K: with labelled_appearance_ratio R, the bound clips the hallway's appearance "
         "entry too in a labelled region whose appearance counts as at most K independent looks (N_eff of the "

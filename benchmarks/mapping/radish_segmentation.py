@@ -15,8 +15,12 @@ utterances, so there is no language) and scored with ``evaluate_map``: segmentat
 ground truth's S_c, topological error, semantic accuracy per category.
 
 Brackets on the same nodes: **one region** (every node in one region) and **perfect segmentation** (regions =
-true rooms, edges = the tour's true adjacency); both get categories from a fresh factor-graph layer fed the same
-built-in laser outputs, so their semantic accuracy is what the classifier allows with that segmentation.
+true rooms, edges = the tour's true adjacency); both get categories from a fresh layer built as the mapper builds
+its own (every ``semantics.*`` option: τ, the correlation options, ...), fed the same laser outputs (and the nodes'
+odometry positions and scan extents where that layer wants them), so their semantic accuracy is what the mapper's
+semantic layer allows with that segmentation. Beside them, **perfect segmentation, independent looks**: the same
+perfect segmentation with Fig. 4's layer (τ = 0, each node an independent look at its region's category), which
+sharpens a room's category with every scan and so is not a ceiling of the mapper's layer.
 Beside them, **simulated**: a simulated tour (default ``SimulationConfig``, seed = the filter seed) of the same
 plan at the fitted resolution, its utterances and simulated appearance events removed, mapped the same way.
 
@@ -50,7 +54,7 @@ from benchmarks.mapping.radish_common import (
     transform_from_json,
 )
 from benchmarks.provenance import read_results, write_results
-from mapping.config import ParticleConfig, SemmapConfig, SimulationConfig
+from mapping.config import ParticleConfig, SemanticsConfig, SemmapConfig, SimulationConfig
 from mapping.evaluation.map_metrics import MapMetrics, evaluate_map
 from mapping.evaluation.node_truth import truth_region_edges
 from mapping.evaluation.plan_registration import PlanTransform, plan_truth, register_to_plan, scan_endpoints
@@ -59,8 +63,9 @@ from mapping.map_export import semantic_map
 from mapping.semantic_graph import SemanticGraphMapper
 from mapping.semantic_map import SCHEMA, SemanticMap
 from mapping.semantics import FactorGraphSemantics, default_semantic_model
-from mapping.semantics.builtin import default_laser_classifier
+from mapping.semantics.builtin import default_laser_classifier, semantic_layer_factory
 from mapping.semantics.laser_features import model_features
+from mapping.semantics.region_extent import scan_extent
 from mapping.semantics.scene_classifier import load_classifier
 from mapping.simulation.ipa_floor import ipa_floor
 from mapping.simulation.simulator import simulate_tour
@@ -78,12 +83,22 @@ def transforms(path: Path) -> dict[str, PlanTransform]:
     return have
 
 
-def bracket_map(doc: SemanticMap, assign: list[int], edges: set[tuple[int, int]], laser: list[dict[str, float]]) -> SemanticMap:
-    """``doc``'s nodes regrouped by ``assign``, with categories from a fresh layer fed the nodes' laser outputs."""
-    layer = FactorGraphSemantics(default_semantic_model())
+def bracket_map(doc: SemanticMap, assign: list[int], edges: set[tuple[int, int]], laser: list[dict[str, float]], *,
+                semantics: SemanticsConfig | None = None, positions: list[tuple[float, float]] | None = None,
+                extents: list[float] | None = None) -> SemanticMap:
+    """``doc``'s nodes regrouped by ``assign``, with categories from a fresh layer fed the nodes' laser outputs: the
+    layer ``semantics`` configures (the mapper's own, every ``semantics.*`` option, given the nodes' odometry
+    ``positions`` and scan ``extents`` where it wants them) or, ``None``, Fig. 4's independent looks (τ = 0)."""
+    layer = (FactorGraphSemantics(default_semantic_model()) if semantics is None
+             else semantic_layer_factory(semantics)())
+    assert isinstance(layer, FactorGraphSemantics)
     for k, (g, probs) in enumerate(zip(assign, laser, strict=True)):
+        if positions is not None and layer.appearance_correlation_length is not None:
+            layer.observe_position(k, *positions[k])
         layer.add_node(k, g)
         layer.observe_builtin(k, "laser", probs)
+        if extents is not None and layer.region_extent_cue is not None:
+            layer.observe_extent(k, extents[k])
     used = sorted(set(assign))
     cats = layer.categories
     return SemanticMap.model_validate({
@@ -135,17 +150,25 @@ def score_tour(events, truth: Truth, *, particles: int, seed: int, laser_model: 
     clf = default_laser_classifier() if laser_model is None else load_classifier(laser_model)
     by_id = {n.id: n for n in mapper.nodes}
     order = [n.id for n in doc.nodes]
+    scans = [by_id[i].scan for i in order]
     laser = [clf.probs_dict(model_features(s.ranges, s.angles(), range_max=s.range_max, names=clf.feature_names))
-             for s in (by_id[i].scan for i in order)]
+             for s in scans]
+    # The mapper's own layer as it was fed: odometry positions, scan extents (each only where the layer wants it).
+    own = {"semantics": cfg.semantics, "positions": [(float(by_id[i].odom[0]), float(by_id[i].odom[1])) for i in order],
+           "extents": None if (cue := mapper.particles[0].semantics.region_extent_cue) is None else
+           [scan_extent(s.ranges, s.angle_increment, s.range_min, cue.clip) for s in scans]}
     true = [truth.at(n.t).region for n in doc.nodes]
     ids = {g: k for k, g in enumerate(sorted(set(true)))}
     perfect_edges = {(ids[a], ids[b]) for a, b in truth_region_edges(truth) if a in ids and b in ids}
-    one = evaluate_map(bracket_map(doc, [0] * len(order), set(), laser), truth)
-    perfect = evaluate_map(bracket_map(doc, [ids[g] for g in true], perfect_edges, laser), truth)
+    perfect_assign = [ids[g] for g in true]
+    one = evaluate_map(bracket_map(doc, [0] * len(order), set(), laser, **own), truth)  # type: ignore[arg-type]
+    perfect = evaluate_map(bracket_map(doc, perfect_assign, perfect_edges, laser, **own), truth)  # type: ignore[arg-type]
+    independent = evaluate_map(bracket_map(doc, perfect_assign, perfect_edges, laser), truth)
     return {
         "nodes": method.nodes, "true_regions": method.true_regions, "ceiling_S_c": method.ceiling.compactness,
         "ms_per_node": round(1000 * dt / max(method.nodes, 1), 1),
         "method": scores(method), "one_region": scores(one), "perfect": scores(perfect),
+        "perfect_independent_looks": scores(independent),
         "true_categories": dict(sorted(defaultdict(int, {c.category: c.regions for c in method.by_category}).items())),
     }
 
@@ -179,7 +202,7 @@ def run_job(job: tuple[str, PlanTransform, str, int, int, str | None, dict[str, 
     row = make(load_log(name), tr, particles=particles, seed=seed, laser_model=laser_model, overrides=overrides)
     if laser_model is not None:
         row["laser_classifier"] = laser_model
-    print({k: v for k, v in row.items() if k not in ("one_region", "perfect")}, flush=True)
+    print({k: v for k, v in row.items() if k not in ("one_region", "perfect", "perfect_independent_looks")}, flush=True)
     return row
 
 
@@ -191,8 +214,8 @@ def table(rows: list[dict]) -> list[str]:  # type: ignore[type-arg]
     lines = [
         "| building | tour | seed | nodes | true rooms (visited) | map regions | Jaccard % [one; perfect] | S_c [one; perfect] "
         "| topo err % [one; perfect] | semantic % all [one; perfect] | semantic % rooms (non-hallway) [one; perfect] "
-        "| semantic % hallways [one; perfect] | ms/node |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| semantic % hallways [one; perfect] | rooms % perfect, indep. | ms/node |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         m, o, p = r["method"], r["one_region"], r["perfect"]
@@ -206,7 +229,7 @@ def table(rows: list[dict]) -> list[str]:  # type: ignore[type-arg]
         lines.append(
             f"| {r['plan']} | {r['kind']} | {r['seed']} | {r['nodes']} | {r['true_regions']} | {m['regions']} | {tri('jaccard')} "
             f"| {tri('S_c', num)} | {tri('topological_error')} | {tri('semantic')} | {tri('semantic_rooms')} "
-            f"| {tri('semantic_hallways')} | {r['ms_per_node']} |"
+            f"| {tri('semantic_hallways')} | {pct(r['perfect_independent_looks']['semantic_rooms'])} | {r['ms_per_node']} |"
         )
     return lines
 
@@ -262,8 +285,9 @@ def main() -> None:
         "Radish corrected logs (SLAM-corrected poses as odometry: segmentation and semantics only, no language) registered "
         "to their ipa plans (`radish_registration.md`); per-scan truth = the plan's room under the registered base pose; "
         "room categories from the plan by the simulator's geometric rule (`docs/simulator.md`) at the fitted m/px. "
-        "Brackets: [one region; perfect segmentation] on the same nodes, categories from a fresh layer given the same "
-        "built-in laser outputs. `simulated` = a simulated tour of the same plan at the same m/px, appearance events "
+        "Brackets: [one region; perfect segmentation] on the same nodes, categories from a fresh layer built as the "
+        "mapper's own (every `semantics.*` option) given the same laser outputs; `indep.` = perfect segmentation with "
+        "Fig. 4's independent looks (τ = 0). `simulated` = a simulated tour of the same plan at the same m/px, appearance events "
         "and utterances removed (the built-in laser classifier on simulated scans).", "",
         *(["Laser model instead of the built-in one: " + "; ".join(f"{n}: `{m}`" for n, m in models.items()) + ".", ""]
           if models else []),

@@ -226,4 +226,5 @@ def semantic_layer_factory(cfg: SemanticsConfig, model: SemanticModel | None = N
                                         labelled_appearance_ratio=ratio, region_extent_cue=cue,
                                         region_extent_max_ratio=cue_ratio, region_extent_label_ratio=heard,
                                         appearance_region_correlation=rho, appearance_correlation_length=length,
-                                        labelled_hallway_looks=cfg.labelled_hallway_looks)
+                                        labelled_hallway_looks=cfg.labelled_hallway_looks,
+                                        unheard_category_prior=cfg.unheard_category_prior)

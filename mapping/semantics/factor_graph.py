@@ -47,6 +47,10 @@ extent of its nodes' scans, its ratios clipped to ``region_extent_max_ratio``; i
 at C_r, the message back to a_n) in every region without a heard label (no place label, region labels spanning less
 than ``HEARD_LABEL_RATIO``), and not at all in the others.
 
+With ``unheard_category_prior`` (a deviation, docs/semantic-layer.md "Category prior of unnamed regions") the same
+regions without a heard label take the semantic model's ``fitted_category_prior`` in place of its prior: one factor
+log P_fit(C) − log P(C) beside the extent cue; regions with a heard label keep the model's prior.
+
 Sum-product on this tree (with place labels: on the joint of C_r, A_r, Λ_r) is exact (with τ > 0 the pair (C_r, A_r) is one K·A-state variable, still a tree). Each region keeps the sum of its nodes' log-messages into C_r and of
 its label observations' log-messages into Λ_r, so a new node or observation costs O(1) messages (one
 (K, A) product and a K-vector add); the marginals of C_r and Λ_r are then two (K, L) contractions.
@@ -139,7 +143,7 @@ class FactorGraphSemantics:
                  region_extent_label_ratio: float = HEARD_LABEL_RATIO,
                  appearance_region_correlation: float | None = None,
                  appearance_correlation_length: float | None = None,
-                 labelled_hallway_looks: float | None = None) -> None:
+                 labelled_hallway_looks: float | None = None, unheard_category_prior: bool = False) -> None:
         if appearance_region_correlation is not None and not 0.0 < appearance_region_correlation <= 1.0:
             raise ValueError(f"appearance_region_correlation must be in (0, 1], got {appearance_region_correlation}")
         if appearance_correlation_length is not None and not appearance_correlation_length > 0.0:
@@ -185,6 +189,15 @@ class FactorGraphSemantics:
         self._log_extent_ratio = float(np.log(region_extent_max_ratio))
         self._log_heard = float(np.log(region_extent_label_ratio))
         self._extent: dict[int, float] = {}  # node → its scan's free-space extent e_n, m² (region_extent.scan_extent)
+        # log P_fit(C) − log P(C): the model's fitted_category_prior in place of its prior, in every region without a
+        # heard label (the extent cue's rule; None = the paper's graph, no such factor).
+        if unheard_category_prior and m.fitted_category_prior is None:
+            raise ValueError("unheard_category_prior needs the semantic model's fitted_category_prior")
+        self.unheard_category_prior = unheard_category_prior
+        self._log_unheard_prior = (np.log(np.maximum(np.array([m.fitted_category_prior[c] for c in m.category_names])
+                                                     / sum(m.fitted_category_prior.values()), _TINY))
+                                   - np.log(np.maximum(m.prior, _TINY))
+                                   if unheard_category_prior and m.fitted_category_prior is not None else None)
         self.model = m
         self._base_model = m  # the model as given; self.model is it grown by self._grown
         self._grown: tuple[tuple[str, str], ...] = ()  # (new word, its category), sorted
@@ -359,17 +372,31 @@ class FactorGraphSemantics:
         i = self._looks[region][5].get(node)  # the cache _decayed_looks just filled: node -> its row
         return 1.0 if i is None else float(looks[1][i])
 
-    def _extent_factor(self, region: int | None) -> FloatArray | float:
-        """log P(s_r | C) of ``region`` (clipped), or 0.0 without the cue and in a region with a heard label: place
-        labels, or region labels whose message into C_r spans ≥ ``region_extent_label_ratio`` (the cue then leaves the
-        region to its label and appearance, so it can never turn a heard label's category)."""
-        if self.region_extent_cue is None or region is None:
-            return 0.0
+    def _heard(self, region: int) -> bool:
+        """``region`` holds a heard label: place labels, or region labels whose message into C_r spans ≥
+        ``region_extent_label_ratio`` (the factors of unheard regions then leave it to its label and appearance)."""
         labelled = region in self._joint_sum or region in self._lab_sum
-        if labelled and self.label_span(region) >= self._log_heard:
+        return labelled and self.label_span(region) >= self._log_heard
+
+    def _extent_factor(self, region: int | None) -> FloatArray | float:
+        """log P(s_r | C) of ``region`` (clipped), or 0.0 without the cue and in a region with a heard label (the
+        cue can never turn a heard label's category)."""
+        if self.region_extent_cue is None or region is None or self._heard(region):
             return 0.0
         ext = [self._extent[n] for n in self._members.get(region, ()) if n in self._extent]
         return extent_log_factor(self.region_extent_cue, self.categories, ext, self._log_extent_ratio)
+
+    def _unheard_prior(self, region: int | None) -> FloatArray | float:
+        """log P_fit(C) − log P(C) in a region without a heard label (``unheard_category_prior``), else 0.0: a
+        region the narration never named takes its category prior from the training floors' room frequencies,
+        a named one keeps the model's prior (uniform: Fig. 4), so a label naming a rare category is not fought."""
+        if self._log_unheard_prior is None or region is None or self._heard(region):
+            return 0.0
+        return self._log_unheard_prior
+
+    def _unheard_factors(self, region: int | None) -> FloatArray | float:
+        """The factors on C_r that only regions without a heard label get: the extent cue and the unheard prior."""
+        return self._extent_factor(region) + self._unheard_prior(region)
 
     def observe_builtin(self, node: int, source: str, probs: dict[str, float], *,
                         confusion: Table | None = None) -> None:
@@ -673,7 +700,7 @@ class FactorGraphSemantics:
         app = self._region_appearance(self._tempered_sum(region))
         if self._log_bound is not None and region in self._lab_sum:
             app = labelled_appearance_bound(app, mu, self._log_bound, self._bounded_in(region))
-        alpha = self._log_prior + app + self._extent_factor(region)  # into C from prior, nodes (and extent cue)
+        alpha = self._log_prior + app + self._unheard_factors(region)  # into C from prior, nodes (extent, prior)
         nu = _logsumexp_rows(alpha, self._psi)  # C → Λ
         out = (_normalise_log(alpha + mu), _normalise_log(beta + nu))
         self._beliefs[region] = out
@@ -739,7 +766,7 @@ class FactorGraphSemantics:
     def category_factors(self, region: int) -> dict[str, FloatArray] | None:
         """The log messages into C_r whose product is ``region``'s category belief on the region path of the
         layer (``category_distribution`` = normalised exp of ``prior + appearance + extent + label``), (K,) each:
-        ``prior``; ``appearance``, the region's appearance factor as it enters (tempered by the correlation options,
+        ``prior`` (with ``unheard_category_prior``, the fitted prior in a region without a heard label); ``appearance``, the region's appearance factor as it enters (tempered by the correlation options,
         clipped by the labelled appearance bound); ``appearance_paper``, the same factor as Fig. 4 has it (every node
         message an independent look, nothing clipped); ``extent`` (zeros without the cue); ``label``, the message
         Λ_r → C_r of its label factors (zeros without). None for a region holding place labels (its C_r, A_r, Λ_r
@@ -753,7 +780,7 @@ class FactorGraphSemantics:
         if self._log_bound is not None and beta is not None:
             app = labelled_appearance_bound(app, label, self._log_bound, self._bounded_in(region))
         extent = self._extent_factor(region)
-        return {"prior": self._log_prior.copy(), "appearance": app,
+        return {"prior": self._log_prior + self._unheard_prior(region), "appearance": app,
                 "appearance_paper": self._region_appearance(self._app_sum.get(region)),
                 "extent": zero + extent, "label": label}
 
@@ -814,7 +841,7 @@ class FactorGraphSemantics:
         if r is not None and (r in self._joint_sum or node in self._joint_msg):
             return self._appearance_distribution_joint(node, r, e)
         # J(C, A): everything but this node's own message, i.e. prior, label message Λ → C, P(A | C), other nodes.
-        j = (self._log_prior + self._extent_factor(r))[:, None] + self._log_app
+        j = (self._log_prior + self._unheard_factors(r))[:, None] + self._log_app
         if r is not None:
             beta = self._lab_sum.get(r)
             if beta is not None:
@@ -913,6 +940,8 @@ class FactorGraphSemantics:
             parts.append(repr(("appearance_region_correlation", self.appearance_region_correlation)).encode())
         if self.appearance_correlation_length is not None:  # the positions are in the evidence digest
             parts.append(repr(("appearance_correlation_length", self.appearance_correlation_length)).encode())
+        if self._log_unheard_prior is not None:
+            parts.append(repr(("unheard_category_prior", self._log_heard)).encode())
         if self.region_extent_cue is not None:
             parts.append(repr(("region_extent", id(self.region_extent_cue), self._log_extent_ratio, self._log_heard,
                                sorted(self._extent.items()))).encode())

@@ -81,3 +81,29 @@ def test_a_malformed_fitted_prior_is_rejected_naming_the_field() -> None:
     data["fitted_category_prior"] = {c: 0.5 for c in data["categories"]}
     with pytest.raises(InputError, match="fitted_category_prior.prior: row must sum to 1"):
         parse_semantic_model(data)
+
+
+def test_unheard_category_prior_is_the_fitted_prior_where_nothing_was_heard_and_uniform_where_a_label_was() -> None:
+    """semantics.unheard_category_prior: an unnamed region (room looks only) believes what category_prior='fitted'
+    gives it; a region that heard "elevator lobby" (ρ 0.8) believes what the uniform prior gives it, so the rare
+    category the narration named is not fought by the prior."""
+    def regions(layer):  # type: ignore[no-untyped-def]
+        for n in range(10):
+            layer.add_node(n, 0)
+            layer.observe_appearance(n, "laser", ROOM)
+            layer.add_node(100 + n, 1)
+            layer.observe_appearance(100 + n, "laser", ROOM)
+        layer.observe_label(100, "elevator lobby", 0.8, key="utterance:0")
+        return layer.category_distribution(0), layer.category_distribution(1)
+
+    uniform, fitted = regions(mapper_layer()), regions(mapper_layer(category_prior="fitted"))
+    unheard = regions(mapper_layer(unheard_category_prior=True))
+    # (not to the digit: the marginal an outlier node draws from stays the model's, uniform-weighted)
+    np.testing.assert_allclose(unheard[0], fitted[0], atol=1e-6)
+    np.testing.assert_allclose(unheard[1], uniform[1], atol=1e-12)
+    cats = mapper_layer().categories
+    office, lobby = cats.index("office"), cats.index("elevator_lobby")
+    assert unheard[0][office] > 0.45 > uniform[0][office]  # past the cap of a room-looking region
+    assert unheard[1][lobby] > 0.8 > fitted[1][lobby]  # the heard lobby keeps the label's weight
+    both = regions(mapper_layer(category_prior="fitted", unheard_category_prior=True))
+    np.testing.assert_allclose(both[0], fitted[0], atol=1e-12)  # the fitted prior once, not twice

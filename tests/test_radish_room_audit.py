@@ -28,7 +28,7 @@ def office(doc: SemanticMap) -> float:
 
 
 def test_the_mappers_layer_caps_a_room_region_where_the_fresh_layer_keeps_sharpening() -> None:
-    # Fresh layer (τ = 0, the brackets of radish_segmentation): every 'room' reading multiplies office's lead.
+    # Fresh layer (τ = 0, radish_segmentation's independent-looks bracket): every 'room' reading multiplies office's lead.
     # Mapper's layer (τ 0.94, one shared appearance): the region's appearance is 'room' and the categories that
     # look like a room share it however many nodes agree.
     cfg = SemanticsConfig()

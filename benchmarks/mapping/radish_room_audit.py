@@ -14,10 +14,10 @@ brackets of ``radish_segmentation`` do) and on the perfect segmentation, with ea
 - each ``--laser-classifier FILE`` (the first one is also the mapper's);
 - ``oracle``: the true appearance class of the node's plan room, one-hot (a classifier without per-scan errors).
 
-Each variant is scored twice: with the fresh layer of ``radish_segmentation``'s brackets
+Each variant is scored twice: with the fresh layer of ``radish_segmentation``'s independent-looks bracket
 (``FactorGraphSemantics`` defaults: τ = 0, independent node appearances) and with **the mapper's layer settings**
-(``semantics.appearance_correlation`` τ = 0.94, ``appearance_outliers`` marginal: one shared region appearance),
-so the brackets' figures can be told apart from what the mapper's own layer allows.
+(``semantics.appearance_correlation`` τ = 0.94, ``appearance_outliers`` marginal: one shared region appearance;
+``radish_segmentation``'s one-region and perfect brackets use the mapper's layer).
 
 A third layer adds a category prior P(C) (the semantic model's ``category_prior``, uniform when absent) of the
 room-category frequencies of the laser training floors (never the audited building's plan): what a prior would
@@ -265,7 +265,7 @@ def report(r: dict) -> str:  # type: ignore[type-arg]
              "Semantic accuracy without language, % (rooms = mean over non-hallway true regions, the issue's figure; "
              "soft = the map's category distributions, the reported figure; hard = each region's most probable "
              "category one-hot). `oracle` = the true appearance class of the node's plan room. Fresh layer = "
-             "`radish_segmentation`'s brackets (τ = 0); mapper's layer = τ 0.94, marginal outliers; training-floor "
+             "`radish_segmentation`'s independent-looks bracket (τ = 0); mapper's layer = τ 0.94, marginal outliers; training-floor "
              "P(C) = " + ", ".join(f"{c} {v:.2f}" for c, v in r["training_prior"].items()) + "; fitted P(C) "
              "(`semantics.category_prior = fitted`) = "
              + ", ".join(f"{c} {v:.2f}" for c, v in (r.get("fitted_prior") or {}).items()) + ".", ""]

@@ -123,7 +123,7 @@ def main() -> None:
     ap.add_argument("--particles", type=int, default=10)
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "robust_attribution_tour300"))
     ap.add_argument("--warmup", action="store_true",
-                    help="first one uncounted run of every arm (a fresh clone compiles its kernels on the first)")
+                    help="first one uncounted run of robust (a fresh clone compiles its kernels on the first run)")
     ap.add_argument("--runs", type=Path, default=None, metavar="LOG",
                     help="no runs: summarise the per-run JSON lines an earlier invocation printed")
     args = ap.parse_args()
@@ -136,7 +136,7 @@ def main() -> None:
     runs: list[dict[str, object]] = []
     if args.runs is not None:
         runs = [json.loads(line) for line in args.runs.read_text().splitlines() if line.startswith("{")]
-    warm = [(-1, name) for name in named] if args.warmup else []
+    warm = [(-1, ROBUST_ARM)] if args.warmup else []
     for rnd, name in [*warm, *schedule(list(named), args.rounds, swap=True)] if args.runs is None else []:
         cmd = [sys.executable, "-m", "benchmarks.mapping.paired_speed", "--child", args.target,
                "--particles", str(args.particles), *(x for s in named[name] for x in ("--set", s))]

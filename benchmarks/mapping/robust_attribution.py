@@ -2,16 +2,17 @@
 
     OMP_NUM_THREADS=1 python -m benchmarks.mapping.robust_attribution [--target tour:300] [--rounds 3]
         [--groups lo,export,pcm,auto,pr,sa,rev,fin] [--arms minus,plus] [--warmup]
-        [--particles 10] [--out PATH]
+        [--jobs 1] [--particles 10] [--out PATH]
 
 ``robust``'s overrides (:mod:`mapping.config_profiles`) are split into groups (:data:`GROUPS`): the laser odometry
 (scan odometry, slip, reverse, finish-local refinement), its export as the trajectory, PCM with the odometry's
 covariance, the delay pre-pass (``nodes.odometry_delay_auto``), place recognition with its submap verification,
 spatial ambiguity (SA), revisit weighting with agreeing revisits (REV/AGREE) and the finish round's graph-wide
 test. Arms: the defaults, ``robust``, ``robust`` minus each group (its fields back at their defaults) and the
-defaults plus each group alone. Every arm maps the target once per round in a fresh process
-(:func:`benchmarks.mapping.paired_speed.run_child`: CPU of the mapper and its region-match workers, the delay
-pre-pass timed apart), the arm order reversed every other round, so load changes fall on all arms. Per arm: CPU
+defaults plus each group alone. Every arm maps the target once per round in a fresh process (timed as
+:func:`benchmarks.mapping.paired_speed.run_child` times it: CPU of the mapper and its region-match workers, the
+delay pre-pass apart; the target's events made once and read by every run), the arm order reversed every other
+round, ``--jobs`` runs at once in that order, so load changes fall on all arms. Per arm: CPU
 ms/node every round, the median, the paired difference to the same round's defaults and to ``robust`` (median,
 min, max), and the pre-pass CPU. Writes OUT.{json,md} (default benchmarks/results/robust_attribution_tour300).
 """
@@ -21,8 +22,11 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import pickle
 import subprocess
 import sys
+import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -113,6 +117,53 @@ def report(target: str, runs: list[dict[str, object]], named: dict[str, list[str
     return "\n".join(lines) + "\n"
 
 
+def _target_events(target: str) -> list[object]:
+    """The events of ``target`` (``tour:N``: the speed tour; ``LOG:N``: a real log, bags without camera frames)."""
+    kind, _, n = target.partition(":")
+    if kind == "tour":
+        from benchmarks.mapping.speed import make_tour
+
+        return list(make_tour(int(n or 0)).events)
+    from benchmarks.mapping.slam_relations import LOGS, data_dir
+    from mapping.io.sources import open_events
+
+    return list(open_events(data_dir() / "carmen_slam_benchmark" / LOGS[kind]))
+
+
+def run_child(events_file: Path, target: str, sets: list[str], particles: int) -> dict[str, object]:
+    """One run in this process, as :func:`benchmarks.mapping.paired_speed.run_child` times it (the pushes up to the
+    target's N-th node; CPU of this process and its region-match workers; the delay pre-pass apart), on events
+    read from ``events_file``."""
+    from benchmarks.cli import config_overrides
+    from benchmarks.mapping.paired_speed import _cpu_seconds
+    from mapping.config import SemmapConfig
+    from mapping.filter import match_workers as mw
+    from mapping.odometry_delay import with_estimated_delay
+    from mapping.semantic_graph import SemanticGraphMapper
+
+    load_before = os.getloadavg()
+    with events_file.open("rb") as f:
+        events = pickle.load(f)
+    nodes = int(target.partition(":")[2] or 0)
+    overrides = {"particles.count": particles, "particles.seed": 0, **config_overrides(sets)}
+    config = SemmapConfig().with_overrides(overrides)
+    pre0 = time.process_time()
+    config = with_estimated_delay(config, events)  # nodes.odometry_delay_auto: the pre-pass, timed apart
+    pre = time.process_time() - pre0 if overrides.get("nodes.odometry_delay_auto") else None
+    mapper = SemanticGraphMapper(config)
+    cpu0 = time.process_time()
+    for ev in events:
+        mapper.push(ev)
+        if nodes and len(mapper.nodes) >= nodes:
+            break
+    cpu = time.process_time() - cpu0 + sum(_cpu_seconds(pid) for pid in mw.worker_pids())
+    mw.shutdown()
+    n = max(len(mapper.nodes), 1)
+    return {"target": target, "sets": sets, "nodes": len(mapper.nodes), "cpu_ms_per_node": round(1000 * cpu / n, 2),
+            "delay_s": config.nodes.odometry_delay_s, "delay_estimate_cpu_s": None if pre is None else round(pre, 2),
+            "load_before": [round(x, 2) for x in load_before], "load_after": [round(x, 2) for x in os.getloadavg()]}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--target", default="tour:300", help="tour:N or LOG:N (benchmarks.mapping.paired_speed)")
@@ -126,7 +177,14 @@ def main() -> None:
                     help="first one uncounted run of robust (a fresh clone compiles its kernels on the first run)")
     ap.add_argument("--runs", type=Path, default=None, metavar="LOG",
                     help="no runs: summarise the per-run JSON lines an earlier invocation printed")
+    ap.add_argument("--jobs", type=int, default=1,
+                    help="runs at once, in run order (the arms of a round side by side share the machine's load)")
+    ap.add_argument("--set", action="append", default=[], help=argparse.SUPPRESS)  # a --child run's options
+    ap.add_argument("--child", default="", help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.child:
+        print(json.dumps(run_child(Path(args.child), args.target, args.set, args.particles)))
+        return
     groups = args.groups.split(",")
     unknown = [g for g in groups if g not in GROUPS]
     if unknown:
@@ -136,16 +194,28 @@ def main() -> None:
     runs: list[dict[str, object]] = []
     if args.runs is not None:
         runs = [json.loads(line) for line in args.runs.read_text().splitlines() if line.startswith("{")]
-    warm = [(-1, ROBUST_ARM)] if args.warmup else []
-    for rnd, name in [*warm, *schedule(list(named), args.rounds, swap=True)] if args.runs is None else []:
-        cmd = [sys.executable, "-m", "benchmarks.mapping.paired_speed", "--child", args.target,
-               "--particles", str(args.particles), *(x for s in named[name] for x in ("--set", s))]
-        res = subprocess.run(cmd, capture_output=True, text=True, env=env, check=True, cwd=ROOT)
-        row = {"round": rnd, "arm": name, **json.loads(res.stdout.strip().splitlines()[-1])}
-        if rnd < 0:  # --warmup
-            continue
-        runs.append(row)
-        print(json.dumps(row), flush=True)
+    else:
+        with tempfile.TemporaryDirectory(prefix="semmap-attr-") as tmp:
+            events_file = Path(tmp) / "events.pickle"
+            with events_file.open("wb") as f:  # the target's events made once, read by every run
+                pickle.dump(_target_events(args.target), f)
+            warm = [[(-1, ROBUST_ARM)]] if args.warmup else []
+            order = schedule(list(named), args.rounds, swap=True)
+            batches = [order[i:i + args.jobs] for i in range(0, len(order), args.jobs)]
+            for batch in [*warm, *batches]:
+                procs = [(rnd, name, subprocess.Popen(
+                    [sys.executable, "-m", "benchmarks.mapping.robust_attribution", "--child", str(events_file),
+                     "--target", args.target, "--particles", str(args.particles),
+                     *(x for s in named[name] for x in ("--set", s))],
+                    stdout=subprocess.PIPE, text=True, env=env, cwd=ROOT)) for rnd, name in batch]
+                for rnd, name, proc in procs:
+                    stdout, _ = proc.communicate()
+                    if proc.returncode:
+                        raise SystemExit(f"{name} round {rnd}: exit {proc.returncode}")
+                    row = {"round": rnd, "arm": name, **json.loads(stdout.strip().splitlines()[-1])}
+                    if rnd >= 0:  # round -1: --warmup
+                        runs.append(row)
+                        print(json.dumps(row), flush=True)
     out = Path(args.out)
     write_results(out.with_suffix(".json"), {"target": args.target, "groups": {g: list(GROUPS[g]) for g in groups},
                                              "arms": named, "summary": summary(runs, list(named)), "runs": runs},

@@ -19,6 +19,7 @@ Both give the same poses for a time-ordered stream once every scan has been rele
 
 from __future__ import annotations
 
+from bisect import bisect_right
 from collections import deque
 from collections.abc import Iterable, Iterator
 
@@ -91,7 +92,9 @@ class OdometryInterpolator:
             return None
         if t >= self._t[-1]:
             return self._p[-1].copy()
-        j = int(np.searchsorted(self._t, t, side="right"))
+        # The first reading strictly after t (np.searchsorted(side="right")'s index): bisect on the list itself, as
+        # searchsorted would first copy the whole list into an array, once per scan over a log of 10^4 readings.
+        j = bisect_right(self._t, t)
         if j == 0:
             return self._p[0].copy()
         return _interp_pair(self._t[j - 1], self._p[j - 1], self._t[j], self._p[j], t)

@@ -1,7 +1,7 @@
 """What each option group of the ``robust`` profile costs in CPU beyond the defaults (issue 18's speed clause).
 
     OMP_NUM_THREADS=1 python -m benchmarks.mapping.robust_attribution [--target tour:300] [--rounds 3]
-        [--groups lo,export,pcm,auto,pr,sa,rev,fin] [--arms minus,plus] [--warmup]
+        [--groups lo,export,pcm,auto,pr,sa,rev,fin] [--arms minus,plus] [--plus-groups G,...] [--warmup]
         [--jobs 1] [--particles 10] [--out PATH]
 
 ``robust``'s overrides (:mod:`mapping.config_profiles`) are split into groups (:data:`GROUPS`): the laser odometry
@@ -51,15 +51,17 @@ GROUPS: dict[str, tuple[str, ...]] = {
 DEFAULTS, ROBUST_ARM = "defaults", "robust"
 
 
-def arm_sets(groups: list[str], kinds: tuple[str, ...] = ("minus", "plus")) -> dict[str, list[str]]:
-    """Arm name -> ``--set`` items (on the defaults): ``defaults``, ``robust``, ``robust-G`` and ``+G`` per group."""
+def arm_sets(groups: list[str], kinds: tuple[str, ...] = ("minus", "plus"),
+             plus_groups: list[str] | None = None) -> dict[str, list[str]]:
+    """Arm name -> ``--set`` items (on the defaults): ``defaults``, ``robust``, ``robust-G`` per group and ``+G`` per
+    group of ``plus_groups`` (default: ``groups``)."""
     def items(keys: list[str]) -> list[str]:
         return [f"{k}={json.dumps(ROBUST[k])}" for k in keys]
 
     out = {DEFAULTS: [], ROBUST_ARM: items(list(ROBUST))}
     for g in groups if "minus" in kinds else []:
         out[f"robust-{g}"] = items([k for k in ROBUST if k not in GROUPS[g]])
-    for g in groups if "plus" in kinds else []:
+    for g in (groups if plus_groups is None else plus_groups) if "plus" in kinds else []:
         out[f"+{g}"] = items(list(GROUPS[g]))
     return out
 
@@ -169,6 +171,7 @@ def main() -> None:
     ap.add_argument("--target", default="tour:300", help="tour:N or LOG:N (benchmarks.mapping.paired_speed)")
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--groups", default=",".join(GROUPS), help="comma-separated, of " + ", ".join(GROUPS))
+    ap.add_argument("--plus-groups", default=None, help="the groups of the plus arms (default: --groups)")
     ap.add_argument("--arms", default="minus,plus", help="which group arms: minus (robust minus each), plus "
                     "(the defaults plus each), or both (beside the defaults and robust)")
     ap.add_argument("--particles", type=int, default=10)
@@ -186,10 +189,11 @@ def main() -> None:
         print(json.dumps(run_child(Path(args.child), args.target, args.set, args.particles)))
         return
     groups = args.groups.split(",")
-    unknown = [g for g in groups if g not in GROUPS]
+    plus_groups = None if args.plus_groups is None else args.plus_groups.split(",")
+    unknown = [g for g in [*groups, *(plus_groups or [])] if g not in GROUPS]
     if unknown:
         raise SystemExit(f"--groups: unknown {unknown}; of {', '.join(GROUPS)}")
-    named = arm_sets(groups, tuple(args.arms.split(",")))
+    named = arm_sets(groups, tuple(args.arms.split(",")), plus_groups)
     env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
     runs: list[dict[str, object]] = []
     if args.runs is not None:

@@ -101,3 +101,17 @@ def test_incremental_equals_batch(steps: list[float], scan_ts: list[float], seed
     assert [s.t for s, _ in streamed] == scan_order
     batch = poses_at(odom_t, poses, scan_order)
     np.testing.assert_allclose(np.array([p for _, p in streamed]), batch, atol=1e-12)
+
+
+def test_incremental_lookup_picks_the_batch_bracket_bit_for_bit_at_ties_and_exact_stamps() -> None:
+    """pose_at's bracket (a bisection of its readings) is np.searchsorted(side="right")'s: queries at a reading's own
+    time, between repeated times, before the first and after the last give poses_at's poses to the bit."""
+    rng = np.random.default_rng(3)
+    odom_t = np.repeat(np.cumsum(rng.uniform(0.01, 0.2, size=60)), rng.integers(1, 3, size=60))
+    poses = np.cumsum(rng.normal(0, 0.2, size=(len(odom_t), 3)), axis=0)
+    interp = OdometryInterpolator()
+    for t, p in zip(odom_t, poses):
+        interp.add(OdometryEvent(t=float(t), x=p[0], y=p[1], theta=p[2]))
+    queries = np.concatenate([odom_t, odom_t[:-1] + np.diff(odom_t) / 3, [odom_t[0] - 1.0, odom_t[-1] + 1.0]])
+    got = np.array([interp.pose_at(float(q)) for q in queries])
+    np.testing.assert_array_equal(got, poses_at(odom_t, poses, queries))

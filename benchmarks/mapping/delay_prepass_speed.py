@@ -2,13 +2,14 @@
 alternated round by round on the same events, and whether both find the same estimate (issue 18's speed clause).
 
     OMP_NUM_THREADS=1 python -m benchmarks.mapping.delay_prepass_speed [--baseline-commit fd417bc]
-        [--targets tour:300,intel] [--rounds 3] [--profile robust] [--out PATH]
+        [--targets tour:300,intel] [--rounds 3] [--jobs 1] [--profile robust] [--out PATH]
 
 Each target's events are made once (``tour:N``: the speed tour of :func:`benchmarks.mapping.speed.make_tour`;
 a log name: the whole real log of :mod:`benchmarks.mapping.slam_relations`, as :func:`mapping.pipeline.map_path`
 reads it before mapping) and pickled; every run is a fresh process with the ``mapping`` package of one tree that
 unpickles them and times :func:`mapping.odometry_delay.estimate_log_delay` under the profile's config by
-``time.process_time`` (the first run of each tree per target is an uncounted warm-up: kernel caches). Per target
+``time.process_time`` (the first run of each tree per target is an uncounted warm-up: kernel caches; ``--jobs``
+runs at once, in run order). Per target
 and tree: CPU seconds every round, the median, the paired ratio this tree / baseline, and the
 :class:`~mapping.odometry_delay.DelayEstimate` of each (which must agree field for field when the change is exact).
 Writes OUT.{json,md} (default benchmarks/results/delay_prepass_speed).
@@ -98,6 +99,7 @@ def main() -> None:
     ap.add_argument("--baseline-commit", default="fd417bc", help="the commit whose pre-pass is the baseline")
     ap.add_argument("--targets", default="tour:300,intel", help="comma-separated tour:N or log names")
     ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--jobs", type=int, default=1, help="runs at once, in run order (a round's two trees side by side)")
     ap.add_argument("--profile", default="robust", help="the config profile (mapping/config_profiles.py)")
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "delay_prepass_speed"))
     ap.add_argument("--child", default="", help=argparse.SUPPRESS)
@@ -122,19 +124,23 @@ def main() -> None:
             plan = [(-1, BASELINE), (-1, CURRENT)]
             plan += [(r, arm) for r in range(args.rounds) for arm in ((BASELINE, CURRENT) if r % 2 == 0
                                                                       else (CURRENT, BASELINE))]
-            for rnd, arm in plan:
-                env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "PYTHONPATH": str(trees[arm])}
-                res = subprocess.run([sys.executable, "-P", str(Path(__file__).resolve()), "--child",
-                                      str(events_file), "--profile", args.profile],
-                                     capture_output=True, text=True, env=env, cwd=ROOT)
-                if res.returncode:
-                    raise SystemExit(f"{arm} on {target} failed:\n{res.stderr[-3000:]}")
-                row = {"target": target, "round": rnd, "arm": arm, **json.loads(res.stdout.strip().splitlines()[-1])}
-                if Path(str(row["tree"])) != trees[arm].resolve():
-                    raise SystemExit(f"the child ran {row['tree']}, not {trees[arm]}")
-                print(json.dumps({k: v for k, v in row.items() if k != "estimate"}), flush=True)
-                if rnd >= 0:
-                    runs.append(row)
+            for i in range(0, len(plan), args.jobs):  # --jobs runs at once, in plan order
+                batch = plan[i:i + args.jobs]
+                env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+                procs = [(rnd, arm, subprocess.Popen(
+                    [sys.executable, "-P", str(Path(__file__).resolve()), "--child", str(events_file),
+                     "--profile", args.profile], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                    env={**env, "PYTHONPATH": str(trees[arm])}, cwd=ROOT)) for rnd, arm in batch]
+                for rnd, arm, proc in procs:
+                    stdout, stderr = proc.communicate()
+                    if proc.returncode:
+                        raise SystemExit(f"{arm} on {target} failed:\n{stderr[-3000:]}")
+                    row = {"target": target, "round": rnd, "arm": arm, **json.loads(stdout.strip().splitlines()[-1])}
+                    if Path(str(row["tree"])) != trees[arm].resolve():
+                        raise SystemExit(f"the child ran {row['tree']}, not {trees[arm]}")
+                    print(json.dumps({k: v for k, v in row.items() if k != "estimate"}), flush=True)
+                    if rnd >= 0:
+                        runs.append(row)
     meta = {"baseline_commit": commit, "profile": args.profile, "rounds": args.rounds}
     out = Path(args.out)
     write_results(out.with_suffix(".json"), {**meta, "runs": runs}, indent=1)

@@ -124,8 +124,8 @@ def main() -> None:
             plan = [(-1, BASELINE), (-1, CURRENT)]
             plan += [(r, arm) for r in range(args.rounds) for arm in ((BASELINE, CURRENT) if r % 2 == 0
                                                                       else (CURRENT, BASELINE))]
-            for i in range(0, len(plan), args.jobs):  # --jobs runs at once, in plan order
-                batch = plan[i:i + args.jobs]
+            # the two warm-ups first, then --jobs runs at once in plan order
+            for batch in [plan[:2], *(plan[i:i + args.jobs] for i in range(2, len(plan), args.jobs))]:
                 env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
                 procs = [(rnd, arm, subprocess.Popen(
                     [sys.executable, "-P", str(Path(__file__).resolve()), "--child", str(events_file),

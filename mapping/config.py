@@ -1048,6 +1048,13 @@ class MergeConfig(_Section):
         "corridor the laser reads as room still merges with the corridor it sees along); a priori 0.12, eq. 6's "
         "P = 1/2 share at regions.alpha = 100; mapping/filter/hallway_merge.py; None = the hallway gap alone"
     )
+    hallway_gap_places: bool = Field(
+        False, description="beyond the paper: with hallway_gap and hallway_gap_covisible, the region of lower "
+        "P(hallway) is judged per place: when eq. 6 at regions.alpha would accept its best bisection with P > 1/2 "
+        "(a stretch of corridor and an office, or two offices, in one region: a blended belief, an inflated share), "
+        "each side's own P(hallway) and co-visible share are tested against the other region; "
+        "mapping/filter/hallway_merge.py place_refused; False = the whole regions"
+    )
 
 
 class RobustBackendConfig(_Section):

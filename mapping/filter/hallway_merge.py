@@ -27,13 +27,30 @@ between the two regions with P = 1/2. With P = 1/(1 + α·Nc³), P = 1/2 at Nc* 
 size and within-similarity w with cross-similarity s = c·w, Nc = 2c/(1 + c), so c* = Nc*/(2 − Nc*) (α = 100,
 ``regions.alpha``: Nc* = 0.215, c* = 0.12). Below it eq. 6's own similarity would more likely than not keep the
 two apart.
+
+With ``merge.hallway_gap_places`` also set, the region of the two that the laser calls less of a hallway is judged
+per place (:func:`place_refused`). A region can hold two places, a stretch of corridor and the office entered from
+it, or two offices joined through their door, when eq. 6's draw refused the cut between them or a merge joined
+them: its belief is then a blend (P(hallway) between a room's and a corridor's, below the gap), and its co-visible
+share is that of the place that sees the other region best, or inflated by its low within-similarity (c divides by
+the less coherent region's), so the office rides into the corridor with it. When eq. 6 would itself cut that region
+in two (P > 1/2 at its best bisection, :func:`mapping.filter.merge_covisibility.places`), each side is read as a
+region of its own: P(hallway) from its own nodes' factors (the layer split on a copy) and its co-visible share
+against the other region; the merge is refused when some place conflicts on hallway with the other region and does
+not see it. A region eq. 6 would not cut is one place, and the rule is the one above.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
+from typing import TYPE_CHECKING
 
+from mapping.filter.merge_covisibility import places, region_covisibility
 from mapping.semantic_layer import SemanticLayer
+
+if TYPE_CHECKING:
+    from mapping.filter.particle import Particle
+    from mapping.filter.shared_evidence import SharedEvidence
 
 HALLWAY = "hallway"
 
@@ -67,3 +84,30 @@ def hallway_refused(layer: SemanticLayer, a: int, b: int, *, sizes: tuple[int, i
         raise ValueError("hallway_gap_covisible needs the regions' co-visible share")
     c = share()
     return c is not None and c < covisible
+
+
+def place_refused(p: Particle, layer: SemanticLayer, members: Mapping[int, list[int]], keep: int, absorb: int, *,
+                  gap: float, covisible: float, evidence: SharedEvidence) -> bool:
+    """Whether ``merge.hallway_gap`` with ``hallway_gap_covisible`` and ``hallway_gap_places`` refuses the step-1c
+    merge of regions ``keep`` and ``absorb`` (``members``: region -> nodes; ``layer``: their semantic layer; the
+    similarity at ``p``'s estimates) (module docstring): the region of lower P(hallway) is split into its places
+    (eq. 6 at ``alpha``), and the merge is refused when one of them differs from the other region's P(hallway) by
+    at least ``gap`` and their co-visible share is below ``covisible``."""
+    room, hall = sorted((keep, absorb), key=lambda r: (hallway_belief(layer, r), r))
+    if min(len(members[room]), len(members[hall])) < 2:
+        return False
+    parts = places(p, members[room], evidence=evidence)
+    beliefs = [hallway_belief(layer, room)]
+    if len(parts) > 1:  # each side's belief from its own nodes' factors, on a copy of the layer
+        trial = layer.copy()
+        side = max(members) + 1
+        trial.split(room, side, parts[1])
+        beliefs = [hallway_belief(trial, room), hallway_belief(trial, side)]
+    h = hallway_belief(layer, hall)
+    for nodes, belief in zip(parts, beliefs, strict=True):
+        if abs(belief - h) < gap:
+            continue
+        share = region_covisibility(p, nodes, members[hall], evidence=evidence)
+        if share is not None and share < covisible:
+            return True
+    return False

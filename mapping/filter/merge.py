@@ -20,7 +20,7 @@ from scipy.spatial import cKDTree
 from mapping.config import MergeConfig, SemmapConfig
 from mapping.filter.closures import AcceptedEdge, emit_match
 from mapping.filter.edges import EdgeRound, anchor_node, search_window, summed_cov
-from mapping.filter.hallway_merge import hallway_refused
+from mapping.filter.hallway_merge import hallway_refused, place_refused
 from mapping.filter.label_merge import label_conflict
 from mapping.filter.merge_covisibility import region_covisibility, sees_each_other
 from mapping.filter.particle import Particle
@@ -137,7 +137,11 @@ class RegionMerge:
             if cfg.edge_covisible is not None and not sees_each_other(
                     p, topo.members[keep], topo.members[absorb], threshold=cfg.edge_covisible, evidence=self.evidence):
                 continue  # beyond the paper: two regions that barely see each other stay apart (merge_covisibility.py)
-            if cfg.hallway_gap is not None and hallway_refused(
+            if cfg.hallway_gap_places and cfg.hallway_gap is not None and cfg.hallway_gap_covisible is not None:
+                if place_refused(p, p.semantics, topo.members, keep, absorb, gap=cfg.hallway_gap, covisible=cfg.hallway_gap_covisible,
+                                 evidence=self.evidence):
+                    continue  # beyond the paper: each place of a two-place region judged on its own (hallway_merge.py)
+            elif cfg.hallway_gap is not None and hallway_refused(
                     p.semantics, keep, absorb, sizes=(len(topo.members[keep]), len(topo.members[absorb])),
                     gap=cfg.hallway_gap, covisible=cfg.hallway_gap_covisible,
                     share=lambda: region_covisibility(p, topo.members[keep], topo.members[absorb], evidence=self.evidence)):

@@ -23,7 +23,10 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 from mapping.filter.covisible_merge import covisible_share, similarity_block
+from mapping.filter.regions import bisect
 
 if TYPE_CHECKING:
     from mapping.filter.particle import Particle
@@ -43,3 +46,13 @@ def sees_each_other(p: Particle, a: list[int], b: list[int], *, threshold: float
     co-visible share reaches it, or one of them has a single node."""
     share = region_covisibility(p, a, b, evidence=evidence)
     return share is None or share >= threshold
+
+
+def places(p: Particle, nodes: list[int], *, evidence: SharedEvidence) -> list[list[int]]:
+    """The two sides of the region of ``nodes`` at its best normalised cut (eq. 5's similarity at ``p``'s estimates,
+    the bisection eq. 6 weighs), or the whole region when a side would hold fewer than two nodes."""
+    if len(nodes) < 4:
+        return [list(nodes)]
+    cut = bisect(similarity_block(p, nodes, nodes, evidence=evidence))
+    sides = [[nodes[k] for k in np.flatnonzero(side)] for side in (cut.labels, ~cut.labels)]
+    return sides if min(len(x) for x in sides) >= 2 else [list(nodes)]

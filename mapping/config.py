@@ -1050,9 +1050,9 @@ class MergeConfig(_Section):
     )
     hallway_gap_places: bool = Field(
         False, description="beyond the paper: with hallway_gap and hallway_gap_covisible, the region of lower "
-        "P(hallway) is judged per place: when eq. 6 at regions.alpha would accept its best bisection with P > 1/2 "
-        "(a stretch of corridor and an office, or two offices, in one region: a blended belief, an inflated share), "
-        "each side's own P(hallway) and co-visible share are tested against the other region; "
+        "P(hallway) is judged per side of its best normalised cut (a stretch of corridor and an office, or two offices, "
+        "in one region: a blended belief, an inflated share): the merge is refused when a side's own P(hallway) is "
+        "hallway_gap from the other region's and the side's co-visible share with it is below hallway_gap_covisible; "
         "mapping/filter/hallway_merge.py place_refused; False = the whole regions"
     )
 

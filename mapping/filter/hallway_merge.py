@@ -29,15 +29,17 @@ size and within-similarity w with cross-similarity s = c·w, Nc = 2c/(1 + c), so
 two apart.
 
 With ``merge.hallway_gap_places`` also set, the region of the two that the laser calls less of a hallway is judged
-per place (:func:`place_refused`). A region can hold two places, a stretch of corridor and the office entered from
-it, or two offices joined through their door, when eq. 6's draw refused the cut between them or a merge joined
-them: its belief is then a blend (P(hallway) between a room's and a corridor's, below the gap), and its co-visible
-share is that of the place that sees the other region best, or inflated by its low within-similarity (c divides by
-the less coherent region's), so the office rides into the corridor with it. When eq. 6 would itself cut that region
-in two (P > 1/2 at its best bisection, :func:`mapping.filter.merge_covisibility.places`), each side is read as a
-region of its own: P(hallway) from its own nodes' factors (the layer split on a copy) and its co-visible share
-against the other region; the merge is refused when some place conflicts on hallway with the other region and does
-not see it. A region eq. 6 would not cut is one place, and the rule is the one above.
+per side of its best normalised cut (:func:`place_refused`). A region can hold two places, a stretch of corridor and
+the office entered from it, or two offices joined through their door, when eq. 6's draw refused the cut between them
+or a merge joined them. Its belief is then a blend (P(hallway) between a room's and a corridor's, possibly within
+the gap of the corridor's) and its co-visible share is that of the place that sees the other region best, or
+inflated by its own low within-similarity (c divides by the less coherent region's), so the office rides into the
+corridor with it. Each side of the region's best bisection (eq. 5's similarity, the cut eq. 6 weighs; sides of at
+least two nodes) is read as a region of its own: P(hallway) from its own nodes' factors (the layer split on a copy)
+and its co-visible share against the other region, and the merge is refused when some side conflicts on hallway
+with the other region and does not see it. No new threshold: a side is kept out by the same gap and the same
+eq.-6 share c* as a whole region. The sides of a region that is one place each see what the whole sees; a region
+of fewer than four nodes is not split.
 """
 
 from __future__ import annotations
@@ -90,9 +92,9 @@ def place_refused(p: Particle, layer: SemanticLayer, members: Mapping[int, list[
                   gap: float, covisible: float, evidence: SharedEvidence) -> bool:
     """Whether ``merge.hallway_gap`` with ``hallway_gap_covisible`` and ``hallway_gap_places`` refuses the step-1c
     merge of regions ``keep`` and ``absorb`` (``members``: region -> nodes; ``layer``: their semantic layer; the
-    similarity at ``p``'s estimates) (module docstring): the region of lower P(hallway) is split into its places
-    (eq. 6 at ``alpha``), and the merge is refused when one of them differs from the other region's P(hallway) by
-    at least ``gap`` and their co-visible share is below ``covisible``."""
+    similarity at ``p``'s estimates) (module docstring): the region of lower P(hallway) is split at its best
+    normalised cut (:func:`places`), and the merge is refused when a side's own P(hallway) differs from the other
+    region's by at least ``gap`` and its co-visible share with the other region is below ``covisible``."""
     room, hall = sorted((keep, absorb), key=lambda r: (hallway_belief(layer, r), r))
     if min(len(members[room]), len(members[hall])) < 2:
         return False

@@ -138,8 +138,8 @@ class RegionMerge:
                     p, topo.members[keep], topo.members[absorb], threshold=cfg.edge_covisible, evidence=self.evidence):
                 continue  # beyond the paper: two regions that barely see each other stay apart (merge_covisibility.py)
             if cfg.hallway_gap_places and cfg.hallway_gap is not None and cfg.hallway_gap_covisible is not None:
-                if place_refused(p, p.semantics, topo.members, keep, absorb, gap=cfg.hallway_gap, covisible=cfg.hallway_gap_covisible,
-                                 evidence=self.evidence):
+                if place_refused(p, p.semantics, topo.members, keep, absorb, gap=cfg.hallway_gap,
+                                 covisible=cfg.hallway_gap_covisible, evidence=self.evidence):
                     continue  # beyond the paper: each place of a two-place region judged on its own (hallway_merge.py)
             elif cfg.hallway_gap is not None and hallway_refused(
                     p.semantics, keep, absorb, sizes=(len(topo.members[keep]), len(topo.members[absorb])),

@@ -7,6 +7,10 @@ Every tour (ipa floor plan × seed) is simulated once with the guide speaking at
 * **density**: ``every`` keeps them all; ``1/k`` keeps round(visits / k) of them (at least one), drawn at
   random (seeded by tour and narrator) from every moment, hallway ones included: one utterance per k visits in
   number, but about half of them said in a hallway (``third``, ``quarter``).
+* **every room** (``dense_every_room``): ``dense``'s lines, and for every room the robot enters that no line
+  names (a room whose stop line was allocentric about another room, or a room passed through without a stop) one
+  egocentric line said in it (:func:`every_room_lines`): the top of issue 19's density range, "from every room",
+  read as every room entered named. ``dense`` is kept unchanged so earlier figures stay comparable.
 * **placement** (``visited``): ``1/k`` per visited room instead: the tour's distinct stop rooms, round(rooms / k)
   of them (at least one) drawn at random, each with the line said at its first stop (egocentric or allocentric
   at the simulator's mix, ``allocentric_fraction``); nothing said in a hallway (``third_visited``). The guide
@@ -65,6 +69,7 @@ from mapping.semantic_graph import SemanticGraphMapper
 from mapping.semantic_map import input_digest
 from mapping.io.sources import open_events
 from mapping.simulation.generated_floor import generated_floor
+from mapping.simulation.narration import EGOCENTRIC, EGOCENTRIC_ROOM_ONLY, NarrationTruth
 from mapping.simulation.ipa_floor import ipa_floor
 from mapping.simulation.simulator import simulate_tour
 from mapping.trace import ClauseGrounded, MapperEvent
@@ -82,10 +87,12 @@ class Narrator:
     timing: str  # middle | enter | after
     phrasing: str  # templates | r2r
     placement: str = "any"  # any: drawn from every moment; visited: one per k visited rooms, said there
+    every_room: bool = False  # also name, egocentrically, every entered room no line names (every_room_lines)
 
 
 NARRATORS: dict[str, Narrator] = {
     "dense": Narrator(1, "middle", "templates"),
+    "dense_every_room": Narrator(1, "middle", "templates", every_room=True),
     "dense_enter": Narrator(1, "enter", "templates"),
     "dense_after": Narrator(1, "after", "templates"),
     "dense_r2r": Narrator(1, "middle", "r2r"),
@@ -217,6 +224,50 @@ def visited_room_lines(tour, density: int, rng: np.random.Generator) -> list:  #
     return sorted((said[first[rooms[i]]] for i in idx), key=lambda n: n.t)
 
 
+#: A room counts as entered when the robot's true pose stays in it this long (s) on one visit (a doorway graze
+#: is not a visit).
+ENTERED_S = 1.0
+
+
+def every_room_lines(tour, lines: list, rng: np.random.Generator) -> list:  # type: ignore[no-untyped-def,type-arg]
+    """One egocentric line for every room (hallways aside: guides rarely name them, §V-D) that the robot is in for
+    at least :data:`ENTERED_S` on one visit and that no line of ``lines`` has as its referent; said mid-dwell − 1 s
+    at its first stop (beside that stop's own line), or, for a room passed through without a stop, in the middle of
+    its longest visit; the simulator's egocentric forms and the tour's word for the room."""
+    floor, traj = tour.floor, tour.trajectory
+    named = {n.referent for n in lines}
+    taken = {round(n.t, 6) for n in lines}
+    grid = np.arange(0.0, traj.duration, 0.25)
+    region = floor.region_at(traj.at(grid)[:, :2])
+    longest: dict[int, tuple[float, float]] = {}  # room → (entered, left) of its longest visit
+    start = 0
+    for i in range(1, len(grid) + 1):
+        if i == len(grid) or region[i] != region[start]:
+            r = int(region[start])
+            span = (float(grid[start]), float(grid[i - 1]))
+            if r >= 0 and (r not in longest or span[1] - span[0] > longest[r][1] - longest[r][0]):
+                longest[r] = span
+            start = i
+    first_stop: dict[int, float] = {}
+    for s in traj.stops:
+        first_stop.setdefault(s.room, max(s.t0, 0.5 * (s.t0 + s.t1) - 1.0))
+    out = []
+    for r in sorted(longest, key=lambda k: longest[k][0]):
+        room = floor.rooms[r]
+        if room.category == "hallway" or room.id in named or longest[r][1] - longest[r][0] < ENTERED_S:
+            continue
+        t = round(first_stop.get(r, 0.5 * sum(longest[r])), 6)
+        while t in taken:
+            t = round(t - 0.25, 6)
+        taken.add(t)
+        forms = EGOCENTRIC + EGOCENTRIC_ROOM_ONLY
+        label = tour.labels[r]
+        out.append(NarrationTruth(t=t, text=forms[int(rng.integers(len(forms)))].format(r=label), kind="egocentric",
+                                  relation=None, referent=room.id, landmarks=[], frame="map", referent_label=label,
+                                  landmark_labels=[]))
+    return out
+
+
 def narrate_variant(tour, narrator: Narrator, rng: np.random.Generator) -> list[tuple[float, str, dict]]:  # type: ignore[no-untyped-def]
     """The (time, text, narration-truth record) of ``narrator``'s utterances on ``tour``."""
     lines = list(tour.narration)
@@ -226,6 +277,8 @@ def narrate_variant(tour, narrator: Narrator, rng: np.random.Generator) -> list[
         keep = max(1, round(len(tour.trajectory.stops) / narrator.density))
         idx = sorted(rng.choice(len(lines), size=min(keep, len(lines)), replace=False).tolist())
         lines = [lines[i] for i in idx]
+    if narrator.every_room:
+        lines = sorted(lines + every_room_lines(tour, lines, rng), key=lambda n: n.t)
     stop_times = {round(0.5 * (s.t0 + s.t1), 6) for s in tour.trajectory.stops}
     hall_words = {lab for lab, room in zip(tour.labels, tour.floor.rooms) if room.category == "hallway"}
     out = []

@@ -1217,6 +1217,12 @@ class SemanticsConfig(_Section):
         "classifiers read as a corridor keeps its heard label (a deviation from ICRA 2014 §IV-C; "
         "mapping/semantics/hallway_bound.py, docs/semantic-layer.md); None = the hallway never bounded (off)"
     )
+    laser_confusion_held_out: bool = Field(
+        False, description="the semantic model's confusion.laser (the 180° laser model's P(l | a), measured on the "
+        "ten held-out ipa maps, six of them the varied test bed's scored buildings) is replaced by the same model's "
+        "table measured on TABLE_MAPS only (mapping/data/laser_confusion_fov180.json: held-out maps no varied-bed "
+        "tour scores), so nothing in the appearance factor is measured on a scored building; off: the shipped table"
+    )
 
 
 #: γ per relation fitted on held-out simulated tours 100-111 (benchmarks/results/fit_relation_sharpness.json):

@@ -30,7 +30,7 @@ from mapping.filter.nodes import Node
 from mapping.semantic_layer import SemanticLayer, UniformSemantics
 from mapping.semantics.crfh import classify_image
 from mapping.semantics.factor_graph import FactorGraphSemantics
-from mapping.semantics.laser_confusion import load_laser_confusion
+from mapping.semantics.laser_confusion import load_laser_confusion, with_held_out_laser_confusion
 from mapping.semantics.laser_features import model_features
 from mapping.semantics.appearance_smoothing import smoothed_model
 from mapping.semantics.model import SemanticModel, Table, default_semantic_model, load_semantic_model
@@ -218,6 +218,8 @@ def semantic_layer_factory(cfg: SemanticsConfig, model: SemanticModel | None = N
         model = model.with_fitted_prior() if cfg.category_prior == "fitted" else model
     if cfg.appearance_smoothing:  # ε = 0 keeps the model object itself
         model = smoothed_model(model, cfg.appearance_smoothing)
+    if cfg.laser_confusion_held_out:
+        model = with_held_out_laser_confusion(model)
     tau, outliers, ratio = cfg.appearance_correlation, cfg.appearance_outliers, cfg.labelled_appearance_ratio
     cue = None if cfg.region_extent_cue is None else load_region_extent_cue(cfg.region_extent_cue)
     cue_ratio, heard = cfg.region_extent_max_ratio, cfg.region_extent_label_ratio

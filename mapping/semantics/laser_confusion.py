@@ -5,7 +5,10 @@ factor). How much to trust q is a property of the classifier, measured on scans 
 shipped model of a field of view other than 180° has its table in ``mapping/data/laser_confusion_fov<N>.json``,
 written by ``semmap train-laser --fov N --confusion-out`` (the held-out maps of
 :data:`~mapping.semantics.laser_data.TABLE_MAPS`). The 180° model's table is the semantic model's
-``confusion.laser`` (written by ``--update-model``). The rule which model gets which table is
+``confusion.laser`` (written by ``--update-model``), measured on every held-out map, the varied test bed's six
+scored buildings among them; the same model's table on :data:`~mapping.semantics.laser_data.TABLE_MAPS` only is
+``mapping/data/laser_confusion_fov180.json``, which ``semantics.laser_confusion_held_out`` puts in its place
+(:func:`with_held_out_laser_confusion`). The rule which model gets which table is
 :data:`mapping.semantics.builtin.LASER_MODELS`.
 """
 
@@ -18,7 +21,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from mapping.errors import InputError
 from mapping.events import input_error_from_validation
-from mapping.semantics.model import Table, _table_errors
+from mapping.semantics.model import SemanticModel, Table, _table_errors
 
 SCHEMA = "semmap.laser-confusion/1"
 
@@ -70,3 +73,21 @@ def confusion_from_counts(counts: list[list[int]], classes: list[str]) -> Table:
         r[k] = round(r[k] + 1.0 - sum(r), 4)
         out[c] = dict(zip(classes, r))
     return out
+
+
+#: The 180° model's table measured on the held-out maps no varied-test-bed tour scores (package path).
+HELD_OUT_180 = "data/laser_confusion_fov180.json"
+
+
+def with_held_out_laser_confusion(model: SemanticModel) -> SemanticModel:
+    """``model`` with ``confusion.laser`` replaced by :data:`HELD_OUT_180`'s table (its classes must be the model's
+    appearance classes; an :class:`~mapping.errors.InputError` naming the file otherwise)."""
+    from importlib import resources
+
+    where = f"mapping/{HELD_OUT_180}"
+    table = load_laser_confusion(resources.files("mapping").joinpath(HELD_OUT_180).read_text(), where)
+    if table.classes != list(model.appearance_classes):
+        raise InputError(where, 0, "classes", f"{table.classes} are not the semantic model's appearance classes "
+                         f"{list(model.appearance_classes)}")
+    return model.with_tables(confusion={"laser": table.confusion},
+                             provenance={"confusion.laser": f"{table.command} (on {', '.join(table.test_maps)})"})

@@ -196,3 +196,27 @@ def test_train_laser_confusion_out_writes_the_table_of_the_table_maps(shared_dat
     assert table.test_maps == list(TABLE_MAPS) and table.test_scans == 10 * len(TABLE_MAPS)
     assert table.command == (f"semmap train-laser --data {shared_data} --scans 10 --seed 0 --fov 270 "
                              f"--confusion-out {conf}")
+
+
+def test_held_out_180_table_is_measured_on_no_scored_building_and_replaces_the_models_when_asked():
+    """``semantics.laser_confusion_held_out``: the semantic model's confusion.laser (measured on every held-out map,
+    the varied bed's six among them) is replaced by the 180° model's table on TABLE_MAPS; off, the shipped one."""
+    raw = _shipped_table(180.0)
+    table = LaserConfusion.model_validate(raw)
+    assert table.test_maps == list(TABLE_MAPS) and not set(table.test_maps) & set(BUILDINGS)
+    assert table.test_scans == sum(map(sum, table.confusion_counts))
+    assert table.confusion == confusion_from_counts(table.confusion_counts, table.classes)
+    assert table.command == ("semmap train-laser --data ../shared/data --scans 300 --seed 0 --measure "
+                             "mapping/data/laser_classifier.json --confusion-out mapping/data/laser_confusion_fov180.json")
+    from mapping.semantics.builtin import semantic_layer_factory
+
+    held = semantic_layer_factory(SemanticsConfig(laser_confusion_held_out=True))()
+    shipped = semantic_layer_factory(SemanticsConfig())()
+    classes = held.appearance_classes
+    np.testing.assert_allclose(held.model.confusion_table("laser"), _array(raw["confusion"], classes), atol=0)
+    np.testing.assert_allclose(shipped.model.confusion_table("laser"),
+                               default_semantic_model().confusion_table("laser"), atol=0)
+    assert not np.allclose(held.model.confusion_table("laser"), shipped.model.confusion_table("laser"), atol=1e-3)
+    # every other table is the shipped model's
+    assert held.model.category_appearance == shipped.model.category_appearance
+    np.testing.assert_allclose(held.model.confusion_table("camera"), shipped.model.confusion_table("camera"), atol=0)

@@ -12,7 +12,8 @@ language off and, at the ``--language-seeds`` (default: every seed; a language r
 once per narrator with it on. The tour is simulated with the guide speaking at every narration moment
 (``narration_per_room = 1``); each narrator of ``--narrators`` (``benchmarks.language.narrators.NARRATORS``:
 ``dense`` keeps every utterance, ``third`` one per three visited rooms in number (drawn from every moment,
-hallways included), ``quarter`` one per four, ``third_visited`` one per three visited rooms said in them; timing and
+hallways included), ``quarter`` one per four, ``third_visited`` one per three visited rooms said in them,
+``dense_every_room`` ``dense`` with one egocentric line more in every entered room no line names; timing and
 phrasing variants too) rewrites its utterances before mapping, so every narrator's run has the same sensor data
 and the same run without language. Appearance comes from the shipped classifiers on what the robot senses (the
 tour carries no simulated appearance events, ``appearance_rate_hz = 0``), so a changed laser reaches the semantics
@@ -112,6 +113,12 @@ TARGETS: tuple[tuple[str, str, str, float], ...] = (
     ("language gain at one utterance per three visited rooms said in them, mean (pts)", "language_gain_third_visited",
      "min", 5.0),
     ("semantic accuracy with dense narration, mean", "semantic_language_dense", "min", 0.85),
+    # The same two dense targets read with the narrator that names every room the robot enters (``dense`` leaves a
+    # room unnamed when its stop line is allocentric about another room or when no stop is made in it).
+    ("language gain at dense narration, every room entered named, mean (pts)", "language_gain_dense_every_room",
+     "min", 15.0),
+    ("semantic accuracy with dense narration, every room entered named, mean", "semantic_language_dense_every_room",
+     "min", 0.85),
 )
 
 

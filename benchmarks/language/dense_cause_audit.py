@@ -1,12 +1,13 @@
 """Issue 19: the dense-narration accuracy the varied bed loses, by the five causes of the issue (a)-(e).
 
     OMP_NUM_THREADS=1 python -m benchmarks.language.dense_cause_audit [--buildings A,B] [--seeds 0-2]
-        [--set SECTION.FIELD=VALUE ...] [--from DIAG.json ...] --out PATH
+        [--narrator dense] [--set SECTION.FIELD=VALUE ...] [--from DIAG.json ...] --out PATH
 
 The metric (``mapping.evaluation.semantic_metrics``, ICRA 2014 §V-D) counts **ground-truth rooms**: a node of room G
 scores cos(P(C | its map region), e_c), averaged per room, then over the tour's rooms. So a room loses
 (1 − its accuracy) / rooms of the tour's accuracy. Every tour is mapped exactly as
-``benchmarks.language.dense_diagnostics`` maps it (the varied bed's baseline tour, the dense narrator, nothing patched:
+``benchmarks.language.dense_diagnostics`` maps it (the varied bed's baseline tour, the dense narrator or
+``--narrator``'s, e.g. ``dense_every_room``, nothing patched:
 the ML particle's semantic layer and label factors are read after the run), and each node's cost there goes to one
 of the diagnostic's causes; this audit folds those causes into the issue's five:
 
@@ -44,6 +45,7 @@ import numpy as np
 
 from benchmarks.cli import int_ranges, overrides_needing_out
 from benchmarks.language.dense_diagnostics import diagnose_tour
+from benchmarks.language.narrators import NARRATORS
 from benchmarks.mapping.varied_tours import BUILDINGS
 from benchmarks.provenance import read_results, write_results
 
@@ -201,6 +203,7 @@ def main() -> None:
     ap.add_argument("--buildings", default=",".join(BUILDINGS))
     ap.add_argument("--seeds", default="0-2")
     ap.add_argument("--particles", type=int, default=10)
+    ap.add_argument("--narrator", default="dense", choices=sorted(NARRATORS))
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE")
     ap.add_argument("--from", dest="from_files", type=Path, nargs="*", default=[], metavar="JSON",
                     help="dense_diagnostics result files to re-read (nothing mapped)")
@@ -215,7 +218,7 @@ def main() -> None:
     if not args.from_files:
         for b in args.buildings.split(","):
             for s in int_ranges(args.seeds):
-                rows.append(diagnose_tour(b, s, narrator="dense", particles=args.particles, overrides=overrides))
+                rows.append(diagnose_tour(b, s, narrator=args.narrator, particles=args.particles, overrides=overrides))
                 print(f"{b}/{s}: sem {100 * rows[-1]['semantic_accuracy']:.1f} %", flush=True)
     tours = [audit_row(r) for r in rows]
     write_results(args.out.with_suffix(".json"), {"overrides": overrides, "sources": [str(f) for f in args.from_files],

@@ -177,9 +177,9 @@ class FreeSpace:
 
 def candidate_free_space(config: SemmapConfig, nodes: Sequence[Node]) -> FreeSpace | None:
     """The free space of a mapper's ``nodes`` (its evidence's list, read as it grows) with ``config``'s doorway
-    width and grid, when ``language.candidate_regions`` is on; None otherwise."""
+    width and grid, when ``language.candidate_regions`` or ``language.candidate_landmarks`` is on; None otherwise."""
     lang = config.language
-    if not lang.candidate_regions:
+    if not (lang.candidate_regions or lang.candidate_landmarks):
         return None
     return FreeSpace(nodes, door_width=config.doorways.width, resolution=lang.candidate_resolution,
                      min_area=lang.candidate_min_area, max_range=lang.candidate_max_range, lattice=lang.candidate_lattice)

@@ -1326,6 +1326,12 @@ class LanguageConfig(_Section):
         "through its door, never entered) is a candidate referent of allocentric clauses, sharing the clause's mass "
         "with the mapped regions and 'not mapped' (mapping/candidate_regions.py; not in the paper; docs/language.md)"
     )
+    candidate_landmarks: bool = Field(
+        False, description="the candidate regions (rooms seen through a door, never entered; the free space of "
+        "candidate_regions) are landmark candidates of allocentric clauses beside the mapped regions, weighed by "
+        "P(hear the landmark word | the candidate's label belief, the category prior); referents stay mapped "
+        "regions unless candidate_regions is on too (mapping/candidate_regions.py; not in the paper; docs/language.md)"
+    )
     candidate_resolution: float = Field(0.2, gt=0.0, description="metres; cell of the candidate regions' free-space grid")
     candidate_min_area: float = Field(
         3.0, ge=0.0, description="m²; smaller free pieces beyond a doorway are no candidate region (wall gaps, specks)"

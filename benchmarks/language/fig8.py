@@ -256,7 +256,9 @@ def clause_diagnosis(mapper, case: dict[str, Any], truth: Truth) -> dict[str, An
     # but for the later utterances' factors of the final re-grounding).
     q = Particle(id=p.id, topology=p.topology, poses=p.poses, semantics=p.semantics.copy(), est=p.est)
     q.semantics.retract(key)
-    ctx = g._Context(q, heard.node, cfg, heard.offset)
+    space = mapper.narration.free_space
+    seen = space.candidates(q.est) if space is not None and cfg.candidate_landmarks else ()  # candidate_landmarks
+    ctx = g._Context(q, heard.node, cfg, heard.offset, landmarks=seen)
     clause = next((c for c in heard.parse.clauses if c.relation is not None), None)
     if clause is None:
         return out | {"cause": "other"}

@@ -94,6 +94,8 @@ Attachment = tuple[bool, int, str, float]
 _ROBOT_FALLBACK = PROJECTIVE | {"around", "near"}
 #: Relations measured along the landmark corridor as a whole (its continuing pieces joined, see relations.py).
 _CORRIDOR_RELATIONS = ("down", "at_end_of")
+#: Id of the first candidate region used as a landmark (``candidate_landmarks``); the i-th is this − i.
+CANDIDATE_LANDMARK = -1_000_000
 
 
 @dataclass
@@ -130,10 +132,11 @@ def _halls(ctx: _Context) -> list[tuple[Shape, float]]:
 class _Context:
     """One particle's regions near the robot, flattened for the relation models (built once per utterance).
     ``candidates`` (``candidate_regions``): rooms seen through a door and never entered; those within ``radius``
-    follow the mapped regions as referents with ids −1, −2, … (never landmarks: they have no label variable)."""
+    follow the mapped regions as referents with ids −1, −2, …. ``landmarks`` (``candidate_landmarks``): such rooms
+    as landmark candidates only, ids ``CANDIDATE_LANDMARK`` − i (shapes, no referent: :func:`_landmark_candidates`)."""
 
     def __init__(self, p: Particle, node: int, cfg: LanguageConfig, offset: NDArray[np.float64] | None = None,
-                 candidates: Sequence[CandidateRegion] = ()) -> None:
+                 candidates: Sequence[CandidateRegion] = (), landmarks: Sequence[CandidateRegion] = ()) -> None:
         topo = p.topology
         self.p = p
         # The robot when the words were said: the latest node's estimate composed with the odometry travelled since
@@ -148,6 +151,8 @@ class _Context:
         self.candidates = [c for c in candidates if np.hypot(*(np.asarray(c.centroid) - self.viewer[:2])) <= cfg.radius]
         self.xy |= {-1 - i: c.points for i, c in enumerate(self.candidates)}
         self.regions = self.mapped + [-1 - i for i in range(len(self.candidates))]
+        self.landmarks = [c for c in landmarks if np.hypot(*(np.asarray(c.centroid) - self.viewer[:2])) <= cfg.radius]
+        self.xy |= {CANDIDATE_LANDMARK - i: c.points for i, c in enumerate(self.landmarks)}
         self.figures = Figures.of([self.xy[r] for r in self.regions])
         self.ids = np.array(self.regions)
         self._topology = topo
@@ -199,24 +204,35 @@ def _landmark_candidates(ctx: _Context, phrase: str, relation: str, cfg: Languag
     if lab is None:
         return [(None, 1.0)] if relation in _ROBOT_FALLBACK else None
     w = _landmark_weights(ctx.p, ctx.mapped, lab.index, co)
+    ids = list(ctx.mapped)
+    seen = room_fit(ctx.p.semantics, lab.index) if ctx.landmarks else None
+    if seen is not None:
+        # Deviation from the paper (candidate_landmarks, off; docs/language.md): a room seen through its door and
+        # never entered is a landmark region R_l too, w(R_l) = Σ_v P(Λ_l = v) P(λ_l | Λ = v) with its label belief
+        # that of a place whose appearance is a room (free space beyond a doorway; no node, no factor), so "the
+        # study is close to the office" is measured from the office the robot only looked into, not only from the
+        # look-alike rooms it entered.
+        w = np.concatenate([w, np.full(len(ctx.landmarks), seen)])
+        ids += [CANDIDATE_LANDMARK - i for i in range(len(ctx.landmarks))]
     if w.size == 0:
         return []
     if cfg.landmark_proximity is not None:
         # Deviation from the paper (landmark_proximity, off; docs/language.md): the paper weighs a landmark region by
         # its label marginal alone (§IV-C.2), so a word that names many rooms of the building ("the office" among 27)
         # spreads the clause over look-alike regions anywhere within `radius`; a guide names landmarks near them.
-        w = w * landmark_nearness(ctx, cfg.landmark_proximity)
+        w = w * landmark_nearness(ctx, cfg.landmark_proximity, ids)
     order = np.argsort(-w, kind="stable")[: cfg.max_landmarks]
     ratio = cfg.landmark_keep if keep is None else keep
     kept = [i for i in order if w[i] >= ratio * w[order[0]]]
-    return [(ctx.mapped[i], float(w[i])) for i in kept]
+    return [(ids[i], float(w[i])) for i in kept]
 
 
-def landmark_nearness(ctx: _Context, sigma: float) -> NDArray[np.float64]:
-    """exp(−(d_r/σ)²) for each mapped region r of ``ctx``, d_r the distance from the robot at the utterance
-    (``ctx.viewer``) to r's nearest node: the spatial prior of ``landmark_proximity`` on which region a landmark
-    word names."""
-    d = np.array([float(np.min(np.linalg.norm(ctx.xy[r] - ctx.viewer[:2], axis=1))) for r in ctx.mapped])
+def landmark_nearness(ctx: _Context, sigma: float, ids: Sequence[int] | None = None) -> NDArray[np.float64]:
+    """exp(−(d_r/σ)²) for each region r of ``ids`` (default: the mapped regions of ``ctx``), d_r the distance from
+    the robot at the utterance (``ctx.viewer``) to r's nearest node (a candidate region's nearest point): the spatial
+    prior of ``landmark_proximity`` on which region a landmark word names."""
+    d = np.array([float(np.min(np.linalg.norm(ctx.xy[r] - ctx.viewer[:2], axis=1)))
+                  for r in (ctx.mapped if ids is None else ids)])
     return np.exp(-((d / sigma) ** 2))
 
 
@@ -376,6 +392,19 @@ def node_fit(sem: SemanticLayer, node: int, label_index: int) -> float | None:
         return None
     e = np.asarray(evidence(node), np.float64)
     post = model.prior * (model.appearance_table @ np.exp(e - e.max()))
+    heard = model.label_table @ cooccurrence(sem)[:, label_index]
+    return float(post @ heard / post.sum())
+
+
+def room_fit(sem: SemanticLayer, label_index: int) -> float | None:
+    """P(hear label ``label_index`` | a room seen through its door) = Σ_c P(c | a = room) P(w | c), P(c | a = room) ∝
+    P(c) P(a = room | c): the category prior and the appearance factor given the model's ``room`` appearance class,
+    the one thing known of free space beyond a doorway (``candidate_landmarks``). None when the layer has no model
+    or its model no ``room`` class."""
+    model = sem.model
+    if model is None or "room" not in model.appearance_classes:
+        return None
+    post = model.prior * model.appearance_table[:, model.appearance_classes.index("room")]
     heard = model.label_table @ cooccurrence(sem)[:, label_index]
     return float(post @ heard / post.sum())
 
@@ -572,19 +601,21 @@ def exclusive_correspondence(prior: NDArray[np.float64], heard: NDArray[np.float
 
 def ground_parse(p: Particle, parse: UtteranceParse, *, node: int, key: str, cfg: LanguageConfig,
                  record: list[Attachment] | None = None, offset: NDArray[np.float64] | None = None,
-                 trace: Trace | None = None, candidates: Sequence[CandidateRegion] = ()) -> list[ClauseGrounding]:
+                 trace: Trace | None = None, candidates: Sequence[CandidateRegion] = (),
+                 landmarks: Sequence[CandidateRegion] = ()) -> list[ClauseGrounding]:
     """Every clause of a usable parse; a rejected parse adds nothing. The label factors attached, in order,
     are appended to ``record`` when given (:func:`replay` adds them to an identical particle). ``offset``: the
     robot's motion from ``node`` to the moment the words were said, in the node's frame (odometry). ``trace``
     reports each clause before and after it is grounded. ``candidates``: the particle's candidate regions (rooms
-    seen through a door, never entered; :mod:`mapping.candidate_regions`)."""
+    seen through a door, never entered; :mod:`mapping.candidate_regions`) as referents; ``landmarks``: the same as
+    landmark candidates (``candidate_landmarks``)."""
     if not parse.usable or node < 0 or node >= len(p.est):
         return []
-    ctx = _Context(p, node, cfg, offset, candidates)
+    ctx = _Context(p, node, cfg, offset, candidates, landmarks)
     # candidate_separate: the mapped regions are grounded as without candidates, and the candidates' mass is
     # measured against the mapped regions and ν apart, for their own beliefs only (docs/language.md).
     separate = cfg.candidate_separate and bool(ctx.candidates)
-    mapped_ctx = _Context(p, node, cfg, offset) if separate else ctx
+    mapped_ctx = _Context(p, node, cfg, offset, landmarks=landmarks) if separate else ctx
 
     def one(c: Clause, trace: Trace | None = None) -> ClauseGrounding:
         # The candidates' mass first: the clause's own factors would raise the mapped regions' ℓ against them.
@@ -750,6 +781,11 @@ class Narration:
                 return []
             return self.free_space.candidates(p.est)
 
+        def seen_landmarks(p: Particle) -> list[CandidateRegion]:
+            if self.free_space is None or not self.config.candidate_landmarks:
+                return []
+            return self.free_space.candidates(p.est)
+
         def take_back(p: Particle) -> None:
             if keep_displaced:
                 p.displaced[h.key] = p.semantics.label_factors(h.key)
@@ -762,7 +798,7 @@ class Narration:
                 if retract:
                     take_back(p)
                 h.groundings[p.id] = ground_parse(p, h.parse, node=h.node, key=h.key, cfg=self.config, offset=h.offset,
-                                                  trace=self.trace, candidates=seen(p))
+                                                  trace=self.trace, candidates=seen(p), landmarks=seen_landmarks(p))
             return
         if retract:  # before the state is compared: the old factors are no part of it
             for p in particles:
@@ -773,7 +809,8 @@ class Narration:
             record: list[Attachment] = []
             first = particles[group[0]]
             out[group[0]] = ground_parse(first, h.parse, node=h.node, key=h.key, cfg=self.config, record=record,
-                                         offset=h.offset, trace=self.trace, candidates=seen(first))
+                                         offset=h.offset, trace=self.trace, candidates=seen(first),
+                                         landmarks=seen_landmarks(first))
             for i in group[1:]:
                 replay(particles[i], record, h.key)
                 out[i] = [replace(g, regions=dict(g.regions), candidates=list(g.candidates),

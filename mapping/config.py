@@ -1329,7 +1329,7 @@ class LanguageConfig(_Section):
     candidate_landmarks: bool = Field(
         False, description="the candidate regions (rooms seen through a door, never entered; the free space of "
         "candidate_regions) are landmark candidates of allocentric clauses beside the mapped regions, weighed by "
-        "P(hear the landmark word | the candidate's label belief, the category prior); referents stay mapped "
+        "P(hear the landmark word | a place whose appearance is a room, grounding.room_fit); referents stay mapped "
         "regions unless candidate_regions is on too (mapping/candidate_regions.py; not in the paper; docs/language.md)"
     )
     candidate_resolution: float = Field(0.2, gt=0.0, description="metres; cell of the candidate regions' free-space grid")

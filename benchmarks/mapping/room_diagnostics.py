@@ -175,7 +175,7 @@ def union_ncut(mapper: SemanticGraphMapper, p: Particle, a: list[int], b: list[i
     w = np.eye(k)
     for i in range(k):
         for j in range(i + 1, k):
-            w[i, j] = w[j, i] = mapper.evidence.similarity.overlap(nodes[i], nodes[j], p.est)
+            w[i, j] = w[j, i] = mapper.evidence.similarity.peek(nodes[i], nodes[j], p.est)
     return ncut_value(w, np.arange(k) >= len(a))
 
 

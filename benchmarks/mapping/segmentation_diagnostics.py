@@ -166,7 +166,7 @@ def similarity(mapper: SemanticGraphMapper, members: list[int], est: np.ndarray)
         for b in range(a + 1, k):
             i, j = members[a], members[b]
             fresh += not ev.cached(i, j)
-            w[a, b] = w[b, a] = ev.overlap(i, j, est)
+            w[a, b] = w[b, a] = ev.peek(i, j, est)
     return w, fresh
 
 

@@ -59,41 +59,55 @@ class Similarity:
         return ((i, j) if i < j else (j, i)) in self._overlap
 
     def overlap(self, i: int, j: int, est: FloatArray) -> float:
+        """The similarity of nodes ``i`` and ``j``: the cached value, else computed at ``est`` and cached."""
         key = (i, j) if i < j else (j, i)
         v = self._overlap.get(key)
         if v is None:
-            r = self.config.regions.overlap_radius
-            a, b = self.store.scans[i], self.store.scans[j]
-            kind = self.config.regions.similarity
-            if kind in ("visibility", "mixed"):
-                cfg = self.config.regions
-                narrow = {} if cfg.visibility_narrowing is None else {
-                    "narrow_aperture": cfg.visibility_narrowing_aperture, "narrowing": cfg.visibility_narrowing,
-                    "clearance_a": self.passages.own[i], "clearance_b": self.passages.own[j],
-                    "narrow_returns": cfg.visibility_narrowing_returns,
-                }  # fmt: skip
-                # regions.visibility_corridor (beyond the paper; docs/semantic-graph.md "Corridors narrower than
-                # a door"): an opening as wide as the space both nodes stand in is no doorway between them.
-                corridor = math.inf if cfg.visibility_corridor is None else cfg.visibility_corridor * max(
-                    self.passages.own[i], self.passages.own[j])
-                v = covisibility(
-                    self.view(i), est[i], self.view(j), est[j], margin=cfg.visibility_margin,
-                    min_aperture=cfg.visibility_aperture, corridor=corridor, **narrow,
-                )
-                if kind == "mixed":
-                    v = 0.5 * v + 0.25 * (
-                        directed_overlap(a, est[i], b, est[j], radius=r) + directed_overlap(b, est[j], a, est[i], radius=r)
-                    )
-            elif kind == "area":
-                v = area_overlap(self.sensed_area(i), est[i], self.sensed_area(j), est[j])
-                if max(i, j) == len(self.store.nodes) - 1:
-                    return v  # the newest node's area still grows with its next scans: not cached
-            else:
-                v = 0.5 * (
+            v, final = self._compute(i, j, est)
+            if final:
+                self._overlap[key] = v
+        return v
+
+    def peek(self, i: int, j: int, est: FloatArray) -> float:
+        """:meth:`overlap` for diagnostics: the cached value, else computed at ``est`` and *not* cached, so an
+        observer reading similarities never decides the value the mapper later reads (the cache keeps the first
+        asker's poses)."""
+        v = self._overlap.get((i, j) if i < j else (j, i))
+        return self._compute(i, j, est)[0] if v is None else v
+
+    def _compute(self, i: int, j: int, est: FloatArray) -> tuple[float, bool]:
+        """The similarity at ``est`` and whether it is final (the newest node's sensed area still grows)."""
+        r = self.config.regions.overlap_radius
+        a, b = self.store.scans[i], self.store.scans[j]
+        kind = self.config.regions.similarity
+        if kind in ("visibility", "mixed"):
+            cfg = self.config.regions
+            narrow = {} if cfg.visibility_narrowing is None else {
+                "narrow_aperture": cfg.visibility_narrowing_aperture, "narrowing": cfg.visibility_narrowing,
+                "clearance_a": self.passages.own[i], "clearance_b": self.passages.own[j],
+                "narrow_returns": cfg.visibility_narrowing_returns,
+            }  # fmt: skip
+            # regions.visibility_corridor (beyond the paper; docs/semantic-graph.md "Corridors narrower than
+            # a door"): an opening as wide as the space both nodes stand in is no doorway between them.
+            corridor = math.inf if cfg.visibility_corridor is None else cfg.visibility_corridor * max(
+                self.passages.own[i], self.passages.own[j])
+            v = covisibility(
+                self.view(i), est[i], self.view(j), est[j], margin=cfg.visibility_margin,
+                min_aperture=cfg.visibility_aperture, corridor=corridor, **narrow,
+            )
+            if kind == "mixed":
+                v = 0.5 * v + 0.25 * (
                     directed_overlap(a, est[i], b, est[j], radius=r) + directed_overlap(b, est[j], a, est[i], radius=r)
                 )
-            self._overlap[key] = v
-        return v
+        elif kind == "area":
+            v = area_overlap(self.sensed_area(i), est[i], self.sensed_area(j), est[j])
+            if max(i, j) == len(self.store.nodes) - 1:
+                return v, False  # the newest node's area still grows with its next scans: not cached
+        else:
+            v = 0.5 * (
+                directed_overlap(a, est[i], b, est[j], radius=r) + directed_overlap(b, est[j], a, est[i], radius=r)
+            )
+        return v, True
 
     def view(self, node: int) -> NodeView:
         """The node's beams for the co-visibility test (built once)."""

@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import NDArray
@@ -87,18 +88,53 @@ class SubmapVerdict:
         return not self.reason
 
 
-@dataclass
 class _Submap:
-    nodes: list[int]
-    rel: FloatArray  # (n, 3) node poses in the centre node's frame
-    cloud: FloatArray
-    tree: cKDTree
-    free_origin: FloatArray  # cell (0, 0) of ``free``
-    free: NDArray[np.bool_]  # cells of _FREE_RES the submap's beams crossed, away from any of its points
-    empty: NDArray[np.bool_]  # cells of ``free``'s grid crossed by closures.free_misses scans, never hit nearby
-    thinned: FloatArray | None = None  # the cloud thinned to 0.1 m (SubmapVerifier._thinned), on first use
-    probe: FloatArray | None = None  # the ambiguity landscape's probe points (SubmapVerifier._probe), on first use
-    digest: bytes = b""  # of its centre, nodes, poses and scans (verification_memo.submap_digest)
+    """One local submap: its nodes, their poses ``rel`` (n, 3) in the centre node's frame and their scans, with its
+    digest (:func:`~mapping.filter.verification_memo.submap_digest`). What is derived from them (the cloud, its
+    KD-tree, the free-space grids, the thinned cloud, the probe points) is computed on first use: a call answered by
+    the memo reads only the digest, the ambiguity landscape only the cloud."""
+
+    def __init__(self, nodes: list[int], rel: FloatArray, scans: list[FloatArray], digest: bytes, free_misses: int,
+                 free_clearance: float) -> None:
+        self.nodes = nodes
+        self.rel = rel
+        self.scans = scans
+        self.digest = digest
+        self._free_misses = free_misses
+        self._free_clearance = free_clearance
+        self._grids: tuple[FloatArray, NDArray[np.bool_], NDArray[np.bool_]] | None = None
+        self.thinned: FloatArray | None = None  # the cloud thinned to 0.1 m (SubmapVerifier._thinned), on first use
+        self.probe: FloatArray | None = None  # the ambiguity landscape's probe points (SubmapVerifier._probe)
+
+    @cached_property
+    def cloud(self) -> FloatArray:
+        """The nodes' scans in the centre's frame, voxel-downsampled to 5 cm."""
+        pts = [transform_points(r, scan) for r, scan in zip(self.rel, self.scans)]
+        return voxel_downsample(np.vstack(pts), 0.05) if pts else np.zeros((0, 2))
+
+    @cached_property
+    def tree(self) -> cKDTree:
+        return cKDTree(self.cloud if len(self.cloud) else np.zeros((1, 2)))
+
+    def _free_space(self) -> tuple[FloatArray, NDArray[np.bool_], NDArray[np.bool_]]:
+        if self._grids is None:
+            self._grids = free_space(self.rel, self.scans, self.cloud, self._free_misses, self._free_clearance)
+        return self._grids
+
+    @property
+    def free_origin(self) -> FloatArray:
+        """Cell (0, 0) of ``free`` and ``empty``."""
+        return self._free_space()[0]
+
+    @property
+    def free(self) -> NDArray[np.bool_]:
+        """Cells of _FREE_RES the submap's beams crossed, away from any of its points."""
+        return self._free_space()[1]
+
+    @property
+    def empty(self) -> NDArray[np.bool_]:
+        """Cells of ``free``'s grid crossed by closures.free_misses scans, never hit nearby."""
+        return self._free_space()[2]
 
 
 def hit_miss_counts(rel: FloatArray, scans: list[FloatArray], lo: FloatArray, shape: tuple[int, ...]
@@ -253,6 +289,8 @@ class SubmapVerifier:
         self._verdicts = Lru(1024)
         #: verdicts by the bytes of their inputs, across node counts (mapping/filter/verification_memo.py)
         self.memo = VerificationMemo()
+        #: the ambiguity landscape's two peaks by the bytes of their inputs (:meth:`_landscape`)
+        self.landscapes = VerificationMemo()
 
     def _submap(self, centre: int) -> _Submap:
         k = self.config.closures.submap_nodes
@@ -263,13 +301,10 @@ class SubmapVerifier:
         if sub is None:
             nodes = list(range(lo, hi + 1))
             rel = chain_poses(self.store, centre, lo, hi)
-            pts = [transform_points(r, self.store.nodes[n].points) for r, n in zip(rel, nodes)]
-            cloud = voxel_downsample(np.vstack(pts), 0.05) if pts else np.zeros((0, 2))
             scans = [self.store.nodes[n].points for n in nodes]
             cfg = self.config.closures
-            origin, free, empty = free_space(rel, scans, cloud, cfg.free_misses, cfg.free_clearance)
-            sub = _Submap(nodes, rel, cloud, cKDTree(cloud if len(cloud) else np.zeros((1, 2))), origin, free, empty,
-                          digest=submap_digest(centre, nodes, rel, scans))
+            sub = _Submap(nodes, rel, scans, submap_digest(centre, nodes, rel, scans), cfg.free_misses,
+                          cfg.free_clearance)
             self._submaps.put(key, sub)
         return sub
 
@@ -306,7 +341,7 @@ class SubmapVerifier:
             got = self._landscape(ref_node, self._submap(ref_node), self._submap(cur_node), np.asarray(pose, dtype=float),
                                   min(window_xy, 2.0))
             self._verdicts.put(key, got)
-        return got
+        return got  # type: ignore[no-any-return]
 
     def _verify(self, ref_node: int, cur_node: int, pose: FloatArray, window_xy: float) -> SubmapVerdict:
         cfg = self.config.closures
@@ -408,6 +443,15 @@ class SubmapVerifier:
         :func:`_landscape_scores_numpy`, kept as the reference)."""
         if len(ref.cloud) == 0 or len(cur.cloud) == 0:
             return 0.0, 0.0
+        at = np.asarray(pose, dtype=np.float64)
+        # The same two submaps' bytes, pose and window as an earlier landscape (another round, the ambiguity test of a
+        # spatial proposal, a verdict's): its peaks.
+        same = call_digest("landscape", ref.digest, cur.digest, at, half_xy)
+        return self.landscapes.get_or_compute(same, lambda: self._landscape_peaks(ref_node, ref, cur, at, half_xy))
+
+    def _landscape_peaks(self, ref_node: int, ref: _Submap, cur: _Submap, pose: FloatArray, half_xy: float
+                         ) -> tuple[float, float]:
+        """:meth:`_landscape`, computed."""
         origin, field = self._field(ref_node, ref)
         ix, iy, offs = _landscape_cells(origin, field.shape, self._probe(cur), pose, half_xy)
         from mapping.filter.landscape_kernel import landscape_scores  # numba only where it runs

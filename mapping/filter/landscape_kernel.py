@@ -26,12 +26,15 @@ def landscape_scores(flat: NDArray[np.float64], ix: NDArray[np.int64], iy: NDArr
     nt, no, npts = ix.shape
     out = np.empty((nt, no, no), dtype=np.float64)
     buf = np.empty(npts, dtype=np.float64)
+    rows = np.empty(npts, dtype=np.int64)  # the flat index of each point's row, once per rotation and x offset
     stack = np.empty((64, 3), np.int64)  # work arrays of every mean's pairwise sum, allocated once
     vals = np.empty(64)
     for t in range(nt):
         for a in range(no):
+            for p in range(npts):
+                rows[p] = ix[t, a, p] * ny
             for b in range(no):
                 for p in range(npts):
-                    buf[p] = flat[ix[t, a, p] * ny + iy[t, b, p]]
+                    buf[p] = flat[rows[p] + iy[t, b, p]]
                 out[t, a, b] = _pairwise_sum_in(buf, 0, npts, stack, vals) / npts
     return out

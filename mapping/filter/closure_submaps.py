@@ -92,17 +92,19 @@ class _Submap:
     """One local submap: its nodes, their poses ``rel`` (n, 3) in the centre node's frame and their scans, with its
     digest (:func:`~mapping.filter.verification_memo.submap_digest`). What is derived from them (the cloud, its
     KD-tree, the free-space grids, the thinned cloud, the probe points) is computed on first use: a call answered by
-    the memo reads only the digest, the ambiguity landscape only the cloud."""
+    the memo reads only the digest, the ambiguity landscape only the cloud, a verifier that measures no runs never
+    reads ``empty``."""
 
     def __init__(self, nodes: list[int], rel: FloatArray, scans: list[FloatArray], digest: bytes, free_misses: int,
-                 free_clearance: float) -> None:
+                 free_clearance: float, *, with_empty: bool = True) -> None:
         self.nodes = nodes
         self.rel = rel
         self.scans = scans
         self.digest = digest
         self._free_misses = free_misses
         self._free_clearance = free_clearance
-        self._grids: tuple[FloatArray, NDArray[np.bool_], NDArray[np.bool_]] | None = None
+        self._with_empty = with_empty  # build ``empty`` with ``free`` (else only when it is read)
+        self._free: tuple[FloatArray, NDArray[np.bool_], NDArray[np.bool_] | None] | None = None
         self.thinned: FloatArray | None = None  # the cloud thinned to 0.1 m (SubmapVerifier._thinned), on first use
         self.probe: FloatArray | None = None  # the ambiguity landscape's probe points (SubmapVerifier._probe)
 
@@ -116,25 +118,28 @@ class _Submap:
     def tree(self) -> cKDTree:
         return cKDTree(self.cloud if len(self.cloud) else np.zeros((1, 2)))
 
-    def _free_space(self) -> tuple[FloatArray, NDArray[np.bool_], NDArray[np.bool_]]:
-        if self._grids is None:
-            self._grids = free_space(self.rel, self.scans, self.cloud, self._free_misses, self._free_clearance)
-        return self._grids
+    def _grids(self, *, with_empty: bool) -> tuple[FloatArray, NDArray[np.bool_], NDArray[np.bool_] | None]:
+        if self._free is None or (with_empty and self._free[2] is None):
+            self._free = _free_space(self.rel, self.scans, self.cloud, self._free_misses, self._free_clearance,
+                                     with_empty=with_empty)
+        return self._free
 
     @property
     def free_origin(self) -> FloatArray:
         """Cell (0, 0) of ``free`` and ``empty``."""
-        return self._free_space()[0]
+        return self._grids(with_empty=self._with_empty)[0]
 
     @property
     def free(self) -> NDArray[np.bool_]:
         """Cells of _FREE_RES the submap's beams crossed, away from any of its points."""
-        return self._free_space()[1]
+        return self._grids(with_empty=self._with_empty)[1]
 
     @property
     def empty(self) -> NDArray[np.bool_]:
         """Cells of ``free``'s grid crossed by closures.free_misses scans, never hit nearby."""
-        return self._free_space()[2]
+        got = self._grids(with_empty=True)[2]
+        assert got is not None
+        return got
 
 
 def hit_miss_counts(rel: FloatArray, scans: list[FloatArray], lo: FloatArray, shape: tuple[int, ...]
@@ -209,6 +214,14 @@ def free_space(rel: FloatArray, scans: list[FloatArray], cloud: FloatArray, min_
     through (:func:`hit_miss_counts`) away from any point of ``cloud`` (one cell): what the submap saw to be
     empty; and of those the cells crossed by at least ``min_misses`` scans whose centre lies at least
     ``clearance`` (metres) from every cell any scan hit."""
+    lo, free, empty = _free_space(rel, scans, cloud, min_misses, clearance, with_empty=True)
+    assert empty is not None
+    return lo, free, empty
+
+
+def _free_space(rel: FloatArray, scans: list[FloatArray], cloud: FloatArray, min_misses: int, clearance: float, *,
+                with_empty: bool) -> tuple[FloatArray, NDArray[np.bool_], NDArray[np.bool_] | None]:
+    """:func:`free_space`; the third grid (and the distance transform it takes) only ``with_empty``, else None."""
     if len(cloud) == 0:
         return np.zeros(2), np.zeros((1, 1), dtype=bool), np.zeros((1, 1), dtype=bool)
     lo = np.minimum(cloud.min(axis=0), rel[:, :2].min(axis=0)) - 1.0
@@ -220,6 +233,8 @@ def free_space(rel: FloatArray, scans: list[FloatArray], cloud: FloatArray, min_
     occ[ij[:, 0], ij[:, 1]] = True
     near_occ = ndimage.binary_dilation(occ, iterations=1)
     free = (misses > 0) & ~near_occ
+    if not with_empty:
+        return lo, free, None
     from mapping.filter.distance_kernel import distance_transform  # numba only in processes that verify
 
     depth = distance_transform(hits == 0) * _FREE_RES  # scipy's distance_transform_edt, bit for bit
@@ -281,9 +296,12 @@ class SubmapVerifier:
     """Submaps of the tour's nodes along the registered odometry chain and the verdicts of closures on them,
     cached (shared by every particle)."""
 
-    def __init__(self, config: SemmapConfig, store: NodeStore) -> None:
+    def __init__(self, config: SemmapConfig, store: NodeStore, *, all_fields: bool = True) -> None:
         self.config = config
         self.store = store
+        #: measure the contradicting runs (``SubmapVerdict.run``, ``node_run``; the submaps' ``empty`` grids) in
+        #: either conflict mode; else only where a test reads them (``closures.conflict_mode = "runs"``), NaN otherwise
+        self.measures_runs = all_fields or config.closures.conflict_mode == "runs"
         self._submaps = Lru(64)
         self._fields = Lru(16)
         self._verdicts = Lru(1024)
@@ -304,7 +322,7 @@ class SubmapVerifier:
             scans = [self.store.nodes[n].points for n in nodes]
             cfg = self.config.closures
             sub = _Submap(nodes, rel, scans, submap_digest(centre, nodes, rel, scans), cfg.free_misses,
-                          cfg.free_clearance)
+                          cfg.free_clearance, with_empty=self.measures_runs)
             self._submaps.put(key, sub)
         return sub
 
@@ -350,14 +368,16 @@ class SubmapVerifier:
         score = self._fitness(ref, self._thinned(cur), pose)
         # The chain: consecutive nodes around cur_node whose own scans agree with the reference submap.
         runs = cfg.conflict_mode == "runs"
-        agree, worst, worst_run = [], 0.0, 0.0
+        measure = self.measures_runs
+        agree, worst, worst_run = [], 0.0, 0.0 if measure else math.nan
         for n, r in zip(cur.nodes, cur.rel):
             at = compose(pose, r)
             scan = transform_points(at, self.store.nodes[n].points)
             seen_free = conflict(scan, ref.free_origin, ref.free)
             worst = max(worst, seen_free)
-            run = longest_run(in_cells(scan, ref.free_origin, ref.empty))
-            worst_run = max(worst_run, run)
+            if measure:
+                run = longest_run(in_cells(scan, ref.free_origin, ref.empty))
+                worst_run = max(worst_run, run)
             clear = run < cfg.conflict_run if runs else seen_free <= cfg.node_conflict_max
             agree.append(self._fitness(ref, self.store.nodes[n].points, at) >= threshold and clear)
         centre = cur.nodes.index(cur_node)
@@ -379,7 +399,7 @@ class SubmapVerifier:
         ref_in_cur = transform_points(inverse(pose), self._thinned(ref))
         seen = max(conflict(cur_in_ref, ref.free_origin, ref.free), conflict(ref_in_cur, cur.free_origin, cur.free))
         wall = max(longest_run(in_cells(cur_in_ref, ref.free_origin, ref.empty)),
-                   longest_run(in_cells(ref_in_cur, cur.free_origin, cur.empty)))
+                   longest_run(in_cells(ref_in_cur, cur.free_origin, cur.empty))) if measure else math.nan
         reasons = []
         if score < threshold:
             reasons.append(f"submap score {score:.2f} < {threshold:.2f}")

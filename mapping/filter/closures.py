@@ -358,7 +358,7 @@ class ClosureCheck:
         :mod:`mapping.filter.closure_submaps`) and do not place R_i at two different places nearly equally well."""
         cfg = self.config.closures
         if self._submaps is None:
-            self._submaps = SubmapVerifier(self.config, self.evidence.store)
+            self._submaps = SubmapVerifier(self.config, self.evidence.store, all_fields=False)
         passed: list[tuple[AcceptedEdge, SubmapVerdict]] = []
         for a in converged:
             verdict = self._submaps.verify(a.match.ref_node, a.match.cur_node, a.match.result.pose, rnd.windows[a.region][0])
@@ -381,7 +381,7 @@ class ClosureCheck:
             verifier = self._place_submaps
         else:
             if self._submaps is None:
-                self._submaps = SubmapVerifier(self.config, self.evidence.store)
+                self._submaps = SubmapVerifier(self.config, self.evidence.store, all_fields=False)
             verifier = self._submaps
         ratio = self.config.closures.ambiguity_ratio
         bad = ambiguous_spatial(verifier, [(a.region, a.match.ref_node, a.match.cur_node, a.match.result.pose)

@@ -41,12 +41,13 @@ def is_appearance(source: ProposalSource | None) -> bool:
 
 def place_verifier(config: SemmapConfig, store: NodeStore) -> SubmapVerifier:
     """The submap verifier of appearance proposals: :class:`SubmapVerifier` with ``closures.submap_fitness`` set to
-    ``place_recognition.submap_fitness`` (every other submap parameter is the closures section's)."""
+    ``place_recognition.submap_fitness`` (every other submap parameter is the closures section's), measuring the
+    contradicting runs only where a test reads them (``all_fields=False``: in the "share" conflict mode none does)."""
     fitness = config.place_recognition.submap_fitness
     if fitness is None:
         raise ValueError("place_recognition.submap_fitness is not set")
     closures = config.closures.model_copy(update={"submap_fitness": fitness})
-    return SubmapVerifier(config.model_copy(update={"closures": closures}), store)
+    return SubmapVerifier(config.model_copy(update={"closures": closures}), store, all_fields=False)
 
 
 def refused_places(verifier: SubmapVerifier, converged: Sequence[Converged], sources: dict[int, ProposalSource],

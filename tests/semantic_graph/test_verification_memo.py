@@ -5,6 +5,7 @@ one a fresh verifier computes; a submap that changed is verified afresh."""
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 from loop_worlds import ring_corridor
@@ -72,3 +73,36 @@ def test_a_submap_that_grew_is_verified_afresh() -> None:
     grown = verifier.verify(20, 45, pose, 2.0)
     assert (verifier.memo.hits, verifier.memo.misses) == (0, 2)
     assert grown == SubmapVerifier(CONFIG, store).verify(20, 45, pose, 2.0)
+
+
+def test_the_ambiguity_peaks_asked_again_after_the_tour_grew_are_reused_and_fresh() -> None:
+    """``SubmapVerifier.ambiguity`` (``closures.spatial_ambiguity_nodes``) of nodes 12 and 30 at 50 nodes, then at 51:
+    the second is the landscape memo's, equal to a fresh verifier's; the verdict of the same call then reuses the
+    landscape too (one computation for both tests)."""
+    truth = _walk(51)
+    store = _store(truth[:50])
+    verifier = SubmapVerifier(CONFIG, store)
+    pose = between(truth[12], truth[30]) + np.array([0.03, -0.02, 0.01])
+    first = verifier.ambiguity(12, 30, pose, 2.0)
+    assert (verifier.landscapes.hits, verifier.landscapes.misses) == (0, 1)
+    _add(store, ring_corridor(), 50, truth[50], np.linspace(-math.pi, math.pi, 361, endpoint=False))
+    again = verifier.ambiguity(12, 30, pose, 2.0)
+    assert (verifier.landscapes.hits, verifier.landscapes.misses) == (1, 1)
+    assert again == first == SubmapVerifier(CONFIG, store).ambiguity(12, 30, pose, 2.0) and first[0] > 0.0
+    verdict = verifier.verify(12, 30, pose, 2.0)
+    assert verifier.landscapes.hits == 2 and (verdict.peak, verdict.second) == first
+
+
+def test_a_verifier_measuring_no_runs_gives_the_same_verdicts_without_the_empty_grids() -> None:
+    """In the "share" conflict mode no test reads the contradicting runs: a verifier built with ``all_fields=False``
+    (the mapper's) gives every other field of the full verifier's verdict, runs NaN, and builds no submap's
+    ``empty`` grid (nor its distance transform)."""
+    truth = _walk(50)
+    store = _store(truth)
+    full, lean = SubmapVerifier(CONFIG, store), SubmapVerifier(CONFIG, store, all_fields=False)
+    for ref, cur, off in ((12, 30, (0.03, -0.02, 0.01)), (20, 45, (0.0, 0.0, 0.0)), (5, 40, (0.4, 0.1, -0.05))):
+        pose = between(truth[ref], truth[cur]) + np.array(off)
+        want, got = full.verify(ref, cur, pose, 2.0), lean.verify(ref, cur, pose, 2.0)
+        assert math.isnan(got.run) and math.isnan(got.node_run) and not math.isnan(want.run)
+        assert replace(got, run=want.run, node_run=want.node_run) == want
+    assert all(sub._free is None or sub._free[2] is None for sub in lean._submaps.values())

@@ -6,7 +6,9 @@ The verifier's own verdict cache is keyed by the node count of the tour (and a 5
 verified again after the tour grew by a node is computed afresh even when nothing it reads has changed: under the
 place submap tests (``place_recognition.submap_fitness``) the same region match is often repeated, with
 byte-identical inputs, in a later proposal round (counted in the issue-18 notes, Session 23 verif23). This memo
-reuses those verdicts.
+reuses those verdicts, and a second one the ambiguity landscape's two peaks (a pure function of the two submaps,
+the pose and the window), which the spatial ambiguity test (``closures.spatial_ambiguity_nodes``) asks for again
+round after round as the verdicts are.
 
 It changes no result: an entry is reused only when a strong hash (BLAKE2b, 256 bits) of all the inputs' bytes
 equals the stored one, so the verdict returned is the one the computation would give again.
@@ -43,7 +45,7 @@ def submap_digest(centre: int, nodes: Sequence[int], rel: NDArray[np.float64],
 
 
 def call_digest(kind: str, ref: bytes, cur: bytes, pose: NDArray[np.float64], window_xy: float) -> bytes:
-    """A digest of one verifier call: its ``kind`` (``"verdict"``, ``"ambiguity"``), the two submaps' digests
+    """A digest of one verifier call: its ``kind`` (``"verdict"``, ``"landscape"``), the two submaps' digests
     (:func:`submap_digest`), the match pose's bytes (x, y, θ as float64) and the window's."""
     h = hashlib.blake2b(kind.encode(), digest_size=_DIGEST)
     h.update(ref)

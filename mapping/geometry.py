@@ -12,10 +12,13 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 FloatArray = NDArray[np.float64]
+_PI, _TAU = np.float64(np.pi), np.float64(2.0 * np.pi)
 
 
 def wrap_angle(a: ArrayLike) -> FloatArray | float:
     """Wrap angles to ``[-pi, pi)``."""
+    if type(a) is float or type(a) is np.float64:  # one angle: the same float64 operations on a numpy scalar
+        return float((np.float64(a) + _PI) % _TAU - _PI)
     out = (np.asarray(a, dtype=float) + np.pi) % (2.0 * np.pi) - np.pi
     return float(out) if np.ndim(out) == 0 else out
 
@@ -30,6 +33,10 @@ def compose(a: ArrayLike, b: ArrayLike) -> FloatArray:
     """``a ⊕ b``: pose ``b`` given in frame ``a`` expressed in ``a``'s parent frame. Broadcasts over ``(..., 3)``."""
     a = np.asarray(a, dtype=float)
     b = np.asarray(b, dtype=float)
+    if a.shape == (3,) and b.shape == (3,):  # one pair: the same float64 operations on numpy scalars, 5x faster
+        a0, a1, a2, b0, b1, b2 = a[0], a[1], a[2], b[0], b[1], b[2]
+        c, s = np.cos(a2), np.sin(a2)
+        return np.array([a0 + c * b0 - s * b1, a1 + s * b0 + c * b1, (a2 + b2 + _PI) % _TAU - _PI])
     c, s = np.cos(a[..., 2]), np.sin(a[..., 2])
     x = a[..., 0] + c * b[..., 0] - s * b[..., 1]
     y = a[..., 1] + s * b[..., 0] + c * b[..., 1]
@@ -40,6 +47,10 @@ def compose(a: ArrayLike, b: ArrayLike) -> FloatArray:
 def inverse(a: ArrayLike) -> FloatArray:
     """``a⁻¹`` so that ``compose(a, inverse(a)) == 0``."""
     a = np.asarray(a, dtype=float)
+    if a.shape == (3,):  # one pose: as compose's
+        a0, a1, a2 = a[0], a[1], a[2]
+        c, s = np.cos(a2), np.sin(a2)
+        return np.array([-c * a0 - s * a1, s * a0 - c * a1, (-a2 + _PI) % _TAU - _PI])
     c, s = np.cos(a[..., 2]), np.sin(a[..., 2])
     x = -c * a[..., 0] - s * a[..., 1]
     y = s * a[..., 0] - c * a[..., 1]

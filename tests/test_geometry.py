@@ -86,3 +86,18 @@ def test_angle_gap_is_the_wrapped_absolute_difference_in_degrees() -> None:
     assert angle_gap_deg(0.0, math.pi / 2) == pytest.approx(90.0)
     assert angle_gap_deg(3 * math.pi, 0.0) == pytest.approx(180.0)
     assert angle_gap_deg(0.25, 0.25) == 0.0
+
+
+def test_one_pose_equals_the_batch_bit_for_bit() -> None:
+    # compose / inverse / between of one (3,) pose and wrap_angle of one angle take a scalar path: the same
+    # float64 operations as the batch's rows, bit for bit (the speed-tour hashes rest on it)
+    rng = np.random.default_rng(1)
+    a = rng.uniform([-1e4, -1e4, -4.0], [1e4, 1e4, 4.0], size=(20_000, 3))
+    a[::7, 2] = rng.choice([np.pi, -np.pi, 0.0, -0.0, np.pi / 2, 3 * np.pi, np.nextafter(np.pi, 0.0)], len(a[::7]))
+    b = np.concatenate([a[1:], a[:1]]) * rng.choice([1.0, 1e-3], size=(len(a), 1))
+    for one, batch in ((compose, compose(a, b)), (between, between(a, b))):
+        assert np.array_equal(np.array([one(p, q) for p, q in zip(a, b)]), batch)
+    assert np.array_equal(np.array([inverse(p) for p in a]), inverse(a))
+    angles = a[:, 2] * 7.0
+    assert np.array_equal(np.array([wrap_angle(float(t)) for t in angles]), wrap_angle(angles))
+    assert np.array_equal(np.array([wrap_angle(t) for t in angles]), wrap_angle(angles))  # np.float64

@@ -6,7 +6,7 @@ from collections import Counter
 
 import numpy as np
 import pytest
-from two_room_world import RES, drive
+from two_room_world import drive, walled
 
 from mapping.config import MergeConfig, ParticleConfig, RegionConfig, SemmapConfig
 from mapping.filter.doorways import Passages, lateral_clearance
@@ -20,27 +20,11 @@ DOORWAYS = {"regions": RegionConfig(door_alpha=10.0, open_alpha=1000.0), "merge"
 
 def corridor_with_side_room() -> np.ndarray:
     """A 16 m x 2 m corridor (y 0.4..2.5) with a 5 m x 4 m room above it, entered through a 0.9 m door."""
-    occ = np.zeros((int(8.0 / RES), int(17.0 / RES)), dtype=bool)
-    h = occ.shape[0]
-
-    def wall(x0: float, y0: float, x1: float, y1: float) -> None:
-        r0, r1 = sorted((h - int(y1 / RES) - 1, h - int(y0 / RES) - 1))
-        c0, c1 = sorted((int(x0 / RES), int(x1 / RES)))
-        occ[r0 : r1 + 2, c0 : c1 + 2] = True
-
-    wall(0.4, 0.4, 16.6, 0.4)
-    wall(0.4, 0.4, 0.4, 2.5)
-    wall(16.6, 0.4, 16.6, 2.5)
-    wall(0.4, 2.5, DOOR[0], 2.5)
-    wall(DOOR[1], 2.5, 16.6, 2.5)
-    wall(4.5, 2.5, 4.5, 6.5)
-    wall(9.5, 2.5, 9.5, 6.5)
-    wall(4.5, 6.5, 9.5, 6.5)
-    wall(5.0, 5.6, 6.0, 5.7)  # clutter, so no two scans are alike
-    wall(8.6, 3.4, 8.7, 4.4)
-    wall(3.0, 0.4, 3.1, 0.7)
-    wall(12.0, 2.2, 12.8, 2.5)
-    return occ
+    return walled(17.0, 8.0, [
+        (0.4, 0.4, 16.6, 0.4), (0.4, 0.4, 0.4, 2.5), (16.6, 0.4, 16.6, 2.5), (0.4, 2.5, DOOR[0], 2.5),
+        (DOOR[1], 2.5, 16.6, 2.5), (4.5, 2.5, 4.5, 6.5), (9.5, 2.5, 9.5, 6.5), (4.5, 6.5, 9.5, 6.5),
+        (5.0, 5.6, 6.0, 5.7), (8.6, 3.4, 8.7, 4.4), (3.0, 0.4, 3.1, 0.7), (12.0, 2.2, 12.8, 2.5),  # clutter
+    ])
 
 
 def _own_region(region_of: list[int], room: set[int]) -> bool:

@@ -6,7 +6,7 @@ from __future__ import annotations
 from collections import Counter
 
 import numpy as np
-from two_room_world import RES, drive
+from two_room_world import drive, walled
 
 from mapping.config import ParticleConfig, SemmapConfig
 from mapping.semantic_graph import SemanticGraphMapper
@@ -16,25 +16,11 @@ DOOR = (6.3, 7.7)  # the side room's 1.4 m door in the corridor's upper wall (y 
 
 def wide_corridor_with_side_room() -> np.ndarray:
     """A 16 m x 3.2 m corridor (y 0.4..3.6) with a 5 m x 4 m room above it, entered through a 1.4 m door."""
-    occ = np.zeros((int(9.0 / RES), int(17.0 / RES)), dtype=bool)
-    h = occ.shape[0]
-
-    def wall(x0: float, y0: float, x1: float, y1: float) -> None:
-        r0, r1 = sorted((h - int(y1 / RES) - 1, h - int(y0 / RES) - 1))
-        c0, c1 = sorted((int(x0 / RES), int(x1 / RES)))
-        occ[r0 : r1 + 2, c0 : c1 + 2] = True
-
-    wall(0.4, 0.4, 16.6, 0.4)
-    wall(0.4, 0.4, 0.4, 3.6)
-    wall(16.6, 0.4, 16.6, 3.6)
-    wall(0.4, 3.6, DOOR[0], 3.6)
-    wall(DOOR[1], 3.6, 16.6, 3.6)
-    wall(4.5, 3.6, 4.5, 7.6)
-    wall(9.5, 3.6, 9.5, 7.6)
-    wall(4.5, 7.6, 9.5, 7.6)
-    wall(5.0, 6.7, 6.0, 6.8)  # clutter, so no two scans are alike
-    wall(8.6, 4.5, 8.7, 5.5)
-    return occ
+    return walled(17.0, 9.0, [
+        (0.4, 0.4, 16.6, 0.4), (0.4, 0.4, 0.4, 3.6), (16.6, 0.4, 16.6, 3.6), (0.4, 3.6, DOOR[0], 3.6),
+        (DOOR[1], 3.6, 16.6, 3.6), (4.5, 3.6, 4.5, 7.6), (9.5, 3.6, 9.5, 7.6), (4.5, 7.6, 9.5, 7.6),
+        (5.0, 6.7, 6.0, 6.8), (8.6, 4.5, 8.7, 5.5),  # clutter, so no two scans are alike
+    ])
 
 
 def _room_has_own_region(config: SemmapConfig) -> bool:

@@ -5,7 +5,7 @@ laser reads as room still merges."""
 from __future__ import annotations
 
 import numpy as np
-from two_room_world import RES, drive
+from two_room_world import drive, walled
 
 from mapping.config import ParticleConfig, SemmapConfig
 from mapping.filter.hallway_merge import hallway_belief, hallway_refused, place_refused
@@ -23,19 +23,11 @@ PATH = [(11.5, 1.4), (1.5, 1.4), (3.0, 1.4), (3.0, 4.0), (5.5, 4.0), (5.5, 5.0),
 def corridor_and_offices() -> np.ndarray:
     """A 12 m corridor (y 0.4-2.4) with office A (x < 6.5) off it through a 1 m door at x 2.5-3.5, and office B
     (x > 6.5) reached only through A's side door (y 4.5-5.5)."""
-    occ = np.zeros((int(8.0 / RES), int(13.1 / RES)), dtype=bool)
-    h = occ.shape[0]
-
-    def wall(x0: float, y0: float, x1: float, y1: float) -> None:
-        r0, r1 = sorted((h - int(y1 / RES) - 1, h - int(y0 / RES) - 1))
-        c0, c1 = sorted((int(x0 / RES), int(x1 / RES)))
-        occ[r0 : r1 + 2, c0 : c1 + 2] = True
-
-    for x0, y0, x1, y1 in [(0.4, 0.4, 12.7, 0.4), (0.4, 7.6, 12.7, 7.6), (0.4, 0.4, 0.4, 7.6), (12.7, 0.4, 12.7, 7.6),
-                           (0.4, 2.4, 2.5, 2.4), (3.5, 2.4, 12.7, 2.4), (6.5, 2.4, 6.5, 4.5), (6.5, 5.5, 6.5, 7.6),
-                           (2.0, 6.2, 3.0, 6.3), (9.5, 3.2, 9.6, 4.0), (11.0, 6.5, 12.0, 6.6)]:
-        wall(x0, y0, x1, y1)
-    return occ
+    return walled(13.1, 8.0, [
+        (0.4, 0.4, 12.7, 0.4), (0.4, 7.6, 12.7, 7.6), (0.4, 0.4, 0.4, 7.6), (12.7, 0.4, 12.7, 7.6),
+        (0.4, 2.4, 2.5, 2.4), (3.5, 2.4, 12.7, 2.4), (6.5, 2.4, 6.5, 4.5), (6.5, 5.5, 6.5, 7.6),
+        (2.0, 6.2, 3.0, 6.3), (9.5, 3.2, 9.6, 4.0), (11.0, 6.5, 12.0, 6.6),
+    ])
 
 
 def _layer(regions: dict[int, list[int]], looks: dict[int, dict[str, float]]) -> FactorGraphSemantics:

@@ -18,26 +18,26 @@ if TYPE_CHECKING:
 RES = 0.05
 
 
-def two_rooms() -> tuple[np.ndarray, dict[str, tuple[float, float, float, float]]]:
-    """Two 6 m x 5 m rooms side by side (x in [0.5, 6.5] and [6.6, 12.6]), joined by a 1 m door at y = 3."""
-    occ = np.zeros((int(6.0 / RES), int(13.1 / RES)), dtype=bool)  # rows = y from the top
+def walled(width_m: float, height_m: float, walls: list[tuple[float, float, float, float]]) -> np.ndarray:
+    """An occupancy grid ``height_m`` x ``width_m`` (rows = y from the top, :data:`RES` a cell) with each wall
+    ``(x0, y0, x1, y1)`` drawn two cells thick."""
+    occ = np.zeros((int(height_m / RES), int(width_m / RES)), dtype=bool)
     h = occ.shape[0]
-
-    def wall(x0: float, y0: float, x1: float, y1: float) -> None:
+    for x0, y0, x1, y1 in walls:
         r0, r1 = sorted((h - int(y1 / RES) - 1, h - int(y0 / RES) - 1))
         c0, c1 = sorted((int(x0 / RES), int(x1 / RES)))
         occ[r0 : r1 + 2, c0 : c1 + 2] = True
+    return occ
 
-    wall(0.4, 0.4, 12.7, 0.4)
-    wall(0.4, 5.6, 12.7, 5.6)
-    wall(0.4, 0.4, 0.4, 5.6)
-    wall(12.7, 0.4, 12.7, 5.6)
-    wall(6.5, 0.4, 6.5, 2.5)  # the shared wall, with a door between y = 2.5 and 3.5
-    wall(6.5, 3.5, 6.5, 5.6)
-    # Furniture-like clutter so the rooms are not perfect boxes (and not mirror images of each other).
-    wall(2.0, 4.2, 3.0, 4.3)
-    wall(9.5, 1.2, 9.6, 2.0)
-    wall(11.0, 4.5, 12.0, 4.6)
+
+def two_rooms() -> tuple[np.ndarray, dict[str, tuple[float, float, float, float]]]:
+    """Two 6 m x 5 m rooms side by side (x in [0.5, 6.5] and [6.6, 12.6]), joined by a 1 m door at y = 3."""
+    occ = walled(13.1, 6.0, [
+        (0.4, 0.4, 12.7, 0.4), (0.4, 5.6, 12.7, 5.6), (0.4, 0.4, 0.4, 5.6), (12.7, 0.4, 12.7, 5.6),
+        (6.5, 0.4, 6.5, 2.5), (6.5, 3.5, 6.5, 5.6),  # the shared wall, with a door between y = 2.5 and 3.5
+        # Furniture-like clutter so the rooms are not perfect boxes (and not mirror images of each other).
+        (2.0, 4.2, 3.0, 4.3), (9.5, 1.2, 9.6, 2.0), (11.0, 4.5, 12.0, 4.6),
+    ])
     rooms = {"A": (0.5, 0.5, 6.4, 5.5), "B": (6.6, 0.5, 12.6, 5.5)}
     return occ, rooms
 

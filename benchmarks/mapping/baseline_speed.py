@@ -152,6 +152,15 @@ def report(runs: list[dict[str, object]], meta: dict[str, object]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def archived_tree(commit: str, parent: Path) -> Path:
+    """``git archive COMMIT`` of this checkout unpacked as ``parent/tree-COMMIT``: an older commit's code, unpatched."""
+    tree = parent / f"tree-{commit}"
+    tree.mkdir()
+    archive = subprocess.run(["git", "archive", commit], cwd=ROOT, check=True, capture_output=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(tree)], input=archive, check=True)
+    return tree
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--baseline-commit", default="64ba951", help="the commit whose code is the baseline "
@@ -184,10 +193,7 @@ def main() -> None:
         rounds = rounds * len(targets) if len(rounds) == 1 else rounds
         with tempfile.TemporaryDirectory(prefix="semmap-baseline-") as tmp_name:
             tmp = Path(tmp_name)
-            old = tmp / f"tree-{commit}"
-            old.mkdir()
-            archive = subprocess.run(["git", "archive", commit], cwd=ROOT, check=True, capture_output=True).stdout
-            subprocess.run(["tar", "-x", "-C", str(old)], input=archive, check=True)
+            old = archived_tree(commit, tmp)
             trees = {CANDIDATE: ROOT, BASELINE: old, DEFAULTS: ROOT}
             sets = {CANDIDATE: list(args.set), BASELINE: [], DEFAULTS: []}
             inputs = [(t, *_input(t, tmp)) for t in targets]

@@ -29,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks.mapping.baseline_speed import archived_tree
 from benchmarks.provenance import write_results
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -112,10 +113,7 @@ def main() -> None:
     runs: list[dict[str, object]] = []
     with tempfile.TemporaryDirectory(prefix="semmap-prepass-") as tmp_name:
         tmp = Path(tmp_name)
-        old = tmp / f"tree-{commit}"
-        old.mkdir()
-        archive = subprocess.run(["git", "archive", commit], cwd=ROOT, check=True, capture_output=True).stdout
-        subprocess.run(["tar", "-x", "-C", str(old)], input=archive, check=True)
+        old = archived_tree(commit, tmp)
         trees = {BASELINE: old, CURRENT: ROOT}
         for target in args.targets.split(","):
             events_file = tmp / "events.pickle"

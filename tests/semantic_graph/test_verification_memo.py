@@ -44,17 +44,27 @@ def _add(store: NodeStore, occ: np.ndarray, k: int, pose: np.ndarray, angles: np
     store.add_node(Node(id=k, t=float(k), odom=pose.copy(), points=points, scan=None))  # type: ignore[arg-type]
 
 
+def _fifty_of_51() -> tuple[np.ndarray, NodeStore, SubmapVerifier]:
+    """A 51-pose walk, a store of its first 50 nodes and a verifier on that store."""
+    truth = _walk(51)
+    store = _store(truth[:50])
+    return truth, store, SubmapVerifier(CONFIG, store)
+
+
+def _grow(store: NodeStore, truth: np.ndarray) -> None:
+    """The walk's 51st node added to the store (the tour grew by one node)."""
+    _add(store, ring_corridor(), 50, truth[50], np.linspace(-math.pi, math.pi, 361, endpoint=False))
+
+
 def test_a_pair_verified_again_after_the_tour_grew_reuses_the_fresh_verdict() -> None:
     """Nodes 12 and 30 (submaps of ±10 nodes, both whole) verified at 50 nodes, then again at 51 (the verdict cache's
     node count differs): the memo takes the second, and it equals a fresh verifier's verdict at 51 nodes field for
     field."""
-    truth = _walk(51)
-    store = _store(truth[:50])
-    verifier = SubmapVerifier(CONFIG, store)
+    truth, store, verifier = _fifty_of_51()
     pose = between(truth[12], truth[30]) + np.array([0.03, -0.02, 0.01])
     first = verifier.verify(12, 30, pose, 2.0)
     assert (verifier.memo.hits, verifier.memo.misses) == (0, 1)
-    _add(store, ring_corridor(), 50, truth[50], np.linspace(-math.pi, math.pi, 361, endpoint=False))
+    _grow(store, truth)
     again = verifier.verify(12, 30, pose, 2.0)
     assert (verifier.memo.hits, verifier.memo.misses) == (1, 1)
     fresh = SubmapVerifier(CONFIG, store).verify(12, 30, pose, 2.0)
@@ -64,12 +74,10 @@ def test_a_pair_verified_again_after_the_tour_grew_reuses_the_fresh_verdict() ->
 def test_a_submap_that_grew_is_verified_afresh() -> None:
     """The current node 45's submap is partial at 50 nodes (nodes 35-49) and grows by node 50: the same call at 51
     nodes is not taken from the memo, and it equals a fresh verifier's."""
-    truth = _walk(51)
-    store = _store(truth[:50])
-    verifier = SubmapVerifier(CONFIG, store)
+    truth, store, verifier = _fifty_of_51()
     pose = between(truth[20], truth[45])
     verifier.verify(20, 45, pose, 2.0)
-    _add(store, ring_corridor(), 50, truth[50], np.linspace(-math.pi, math.pi, 361, endpoint=False))
+    _grow(store, truth)
     grown = verifier.verify(20, 45, pose, 2.0)
     assert (verifier.memo.hits, verifier.memo.misses) == (0, 2)
     assert grown == SubmapVerifier(CONFIG, store).verify(20, 45, pose, 2.0)
@@ -79,13 +87,11 @@ def test_the_ambiguity_peaks_asked_again_after_the_tour_grew_are_reused_and_fres
     """``SubmapVerifier.ambiguity`` (``closures.spatial_ambiguity_nodes``) of nodes 12 and 30 at 50 nodes, then at 51:
     the second is the landscape memo's, equal to a fresh verifier's; the verdict of the same call then reuses the
     landscape too (one computation for both tests)."""
-    truth = _walk(51)
-    store = _store(truth[:50])
-    verifier = SubmapVerifier(CONFIG, store)
+    truth, store, verifier = _fifty_of_51()
     pose = between(truth[12], truth[30]) + np.array([0.03, -0.02, 0.01])
     first = verifier.ambiguity(12, 30, pose, 2.0)
     assert (verifier.landscapes.hits, verifier.landscapes.misses) == (0, 1)
-    _add(store, ring_corridor(), 50, truth[50], np.linspace(-math.pi, math.pi, 361, endpoint=False))
+    _grow(store, truth)
     again = verifier.ambiguity(12, 30, pose, 2.0)
     assert (verifier.landscapes.hits, verifier.landscapes.misses) == (1, 1)
     assert again == first == SubmapVerifier(CONFIG, store).ambiguity(12, 30, pose, 2.0) and first[0] > 0.0
